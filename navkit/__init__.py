@@ -1,0 +1,45 @@
+"""navkit: local robot navigation among moving obstacles, built from plugins.
+
+The enhanced Dynamic Window Approach of Hahn 2025 and its conventional baseline are two
+compositions of the same machinery::
+
+    import navkit
+    planner = navkit.build_local_planner("enhanced")
+    decision = planner.plan(navkit.RobotState(0, 0, 0), goal=(5, 0),
+                            obstacles=navkit.observations([[2, 0.5]], 0.15, time_s=0.0))
+    v, omega = decision.command
+"""
+
+from navkit.components import (
+    Component,
+    Constraint,
+    ConstraintResult,
+    CostTerm,
+    MotionModel,
+    Planner,
+    Predictor,
+    Sensor,
+)
+from navkit.composition import PlannerComposition, load_composition, preset_names
+from navkit.context import TickContext
+from navkit.errors import ConfigError, NavkitError, PluginError, UnknownComponentError
+from navkit.explanation import CandidateEvaluation, Decision, Selection, TickExplanation
+from navkit.local_planner import LocalPlanner, build_local_planner, observations
+from navkit.markers import hookimpl
+from navkit.obstacles import ObstacleObservations, Prediction
+from navkit.plugin_manager import Plugins, get_plugin_manager, load_plugins
+from navkit.registry import ComponentInfo, ComponentRegistry
+from navkit.robot import RobotLimits, RobotState
+from navkit.rollout import rollout, rollout_time_axis
+from navkit.window import DynamicWindow
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CandidateEvaluation", "Component", "ComponentInfo", "ComponentRegistry", "ConfigError", "Constraint",
+    "ConstraintResult", "CostTerm", "Decision", "DynamicWindow", "LocalPlanner", "MotionModel", "NavkitError",
+    "ObstacleObservations", "Planner", "PlannerComposition", "PluginError", "Plugins", "Prediction", "Predictor",
+    "RobotLimits", "RobotState", "Selection", "Sensor", "TickContext", "TickExplanation", "UnknownComponentError",
+    "build_local_planner", "get_plugin_manager", "hookimpl", "load_composition", "load_plugins", "observations",
+    "preset_names", "rollout", "rollout_time_axis",
+]

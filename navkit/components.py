@@ -1,0 +1,172 @@
+"""The typed interfaces of every kind of plugin component.
+
+A component is a class with a ``name`` (unique within its kind) whose constructor
+parameters are its configuration: write it as a dataclass and every field becomes a key
+of its table in a composition file, type-checked on load. Components are registered by
+plugins through the registration hooks in :mod:`navkit.hookspecs`.
+
+Hot-path methods take the whole batch (every candidate, every rollout step, every
+obstacle) and return arrays; they must not loop over candidates in Python.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navkit.obstacles import ObstacleObservations, Prediction
+
+if TYPE_CHECKING:
+    from navkit.context import TickContext
+    from navkit.explanation import CandidateEvaluation, Selection
+
+
+class Component(ABC):
+    """Base of all components. Subclasses set ``name``; the base of each kind sets ``kind``."""
+
+    name: ClassVar[str]
+    kind: ClassVar[str]
+
+
+# --- prediction -----------------------------------------------------------------------
+
+
+class Predictor(Component):
+    """Tracks observed obstacles and predicts their positions along the rollout's time axis.
+
+    A predictor is stateful across the ticks of one episode (it may remember earlier
+    observations); ``reset`` forgets everything before a new episode.
+    """
+
+    kind = "predictor"
+
+    def reset(self) -> None:
+        """Forget every track. Called before each episode. The default does nothing."""
+
+    @abstractmethod
+    def observe(self, observations: ObstacleObservations) -> None:
+        """Take this tick's observations. Tracks appear and disappear by id."""
+
+    @abstractmethod
+    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
+        """Predicted positions of the obstacles of the latest observation.
+
+        times_s: (H,) absolute instants [s], at or after the latest observation's time.
+        Returns a :class:`~navkit.obstacles.Prediction` whose ``ids`` follow the order of
+        the latest observation, positions (N, H, 2) [m], optional covariance (N, H, 2, 2).
+        """
+
+
+# --- admissibility --------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class ConstraintResult:
+    """A constraint's verdict on every candidate.
+
+    admissible: (K,) bool, True where the candidate may be chosen.
+    violation_time_s: (K,) first rollout instant [s after now] at which a rejected
+        candidate violates the constraint; NaN where admissible.
+    obstacle_id: (K,) id of the obstacle involved; -1 where admissible or not about an obstacle.
+    """
+
+    admissible: NDArray[np.bool_]
+    violation_time_s: NDArray[np.float64]
+    obstacle_id: NDArray[np.int64]
+
+
+class Constraint(Component):
+    """Rejects candidates outright (hard constraint). A constraint has no weight: it
+    cannot be switched off by a zero weight, only by leaving it out of the composition.
+
+    ``rejection`` is the sentence for a rejected candidate, formatted with
+    ``obstacle_id`` and ``time_s``.
+    """
+
+    kind = "constraint"
+    rejection: ClassVar[str] = "rejected at t+{time_s:.2f} s"
+
+    @abstractmethod
+    def evaluate(self, context: "TickContext") -> ConstraintResult:
+        """Judge every candidate of ``context``; arrays of shape (K,)."""
+
+
+# --- scoring --------------------------------------------------------------------------
+
+
+class CostTerm(Component):
+    """One term of the objective: a cost per candidate, lower is better.
+
+    The composition gives each term a ``weight``; the planner normalises and weights.
+    ``unit`` names the unit of the raw cost, for explanations and plots.
+    """
+
+    kind = "cost_term"
+    unit: ClassVar[str] = "1"
+
+    @abstractmethod
+    def cost(self, context: "TickContext") -> NDArray[np.float64]:
+        """(K,) raw cost of each candidate; finite wherever the candidate is admissible."""
+
+
+# --- selection ------------------------------------------------------------------------
+
+
+class Planner(Component):
+    """Turns weighted cost terms and admissibility into one command."""
+
+    kind = "planner"
+
+    @abstractmethod
+    def select(self, context: "TickContext", evaluation: "CandidateEvaluation") -> "Selection":
+        """Choose one candidate, or brake when none is admissible."""
+
+
+# --- the world around the planner ------------------------------------------------------
+
+
+class Sensor(Component):
+    """Turns true obstacle states into what the tracker reports (noise, misses, delay).
+
+    Sensors chain: each one's output is the next one's input.
+    """
+
+    kind = "sensor"
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start an episode; ``rng`` is the sensor's own seeded random stream."""
+
+    @abstractmethod
+    def sense(self, observations: ObstacleObservations) -> ObstacleObservations:
+        """The observations this sensor reports, given its input for this tick."""
+
+
+class MotionModel(Component):
+    """Generates the motion of a group of obstacles for one trial.
+
+    Trajectories are generated once per trial from its seed and then replayed to every
+    planner compared on that trial.
+    """
+
+    kind = "motion_model"
+
+    @abstractmethod
+    def generate(
+        self, start_positions: NDArray[np.float64], times_s: NDArray[np.float64], rng: np.random.Generator, **world: Any
+    ) -> NDArray[np.float64]:
+        """Positions (M, T, 2) [m] of the M obstacles starting at ``start_positions`` (M, 2)
+        at each instant of ``times_s`` (T,); ``world`` carries the arena and radii."""
+
+
+KINDS: dict[str, type[Component]] = {
+    "predictor": Predictor,
+    "constraint": Constraint,
+    "cost_term": CostTerm,
+    "planner": Planner,
+    "sensor": Sensor,
+    "motion_model": MotionModel,
+}

@@ -1,0 +1,200 @@
+"""Planner compositions: which predictor, constraints, cost terms and planner, from TOML.
+
+A composition is a preset shipped with navkit (``conventional``, ``enhanced``) or any
+TOML file path. Its layout::
+
+    description = "..."
+    [window]                 # candidate grid over the dynamic window
+    linear_samples = 11
+    angular_samples = 21
+    [rollout]                # the rollout's time axis
+    horizon_s = 2.0
+    step_s = 0.1
+    [predictor]
+    name = "linear"          # plus the predictor's own parameters
+    [planner]
+    name = "dwa"
+    normalisation = "minmax"
+    [[constraints]]
+    name = "predicted_collision"
+    [[cost_terms]]
+    name = "heading"
+    weight = 0.5             # plus the term's own parameters; optional label
+
+Every component name is checked against the registry and every parameter against the
+component's declared types as the file is loaded.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from navkit.config import build, read_toml
+from navkit.errors import ConfigError, UnknownComponentError, did_you_mean
+from navkit.registry import ComponentRegistry
+
+_PRESET_PACKAGE = "navkit.presets"
+
+
+@dataclass(frozen=True)
+class WindowSettings:
+    """Candidate grid over the dynamic window: samples per axis (endpoints included)."""
+
+    linear_samples: int = 11
+    angular_samples: int = 21
+
+    def __post_init__(self) -> None:
+        if self.linear_samples < 1 or self.angular_samples < 1:
+            raise ValueError(f"samples per axis must be at least 1, found {self.linear_samples} and {self.angular_samples}")
+
+
+@dataclass(frozen=True)
+class RolloutSettings:
+    """The rollout's time axis: ``horizon_s`` [s] in steps of ``step_s`` [s]."""
+
+    horizon_s: float = 2.0
+    step_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        from navkit.rollout import rollout_time_axis
+
+        rollout_time_axis(self.horizon_s, self.step_s)  # raises ValueError if inconsistent
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """One component as a composition names it.
+
+    kind, name: what to look up in the registry. label: the name it goes by in this
+    composition (defaults to ``name``). params: its parameters, already type-checked.
+    weight: a cost term's weight (None for other kinds). key_path: where it was written.
+    """
+
+    kind: str
+    name: str
+    label: str
+    params: Mapping[str, Any]
+    key_path: str
+    weight: float | None = None
+
+
+@dataclass(frozen=True)
+class PlannerComposition:
+    """A validated composition, ready to build a :class:`navkit.local_planner.LocalPlanner`."""
+
+    name: str
+    source: str
+    description: str
+    window: WindowSettings
+    rollout: RolloutSettings
+    predictor: ComponentSpec
+    planner: ComponentSpec
+    constraints: tuple[ComponentSpec, ...]
+    cost_terms: tuple[ComponentSpec, ...] = field(default_factory=tuple)
+
+
+_TOP_KEYS = ("description", "window", "rollout", "predictor", "planner", "constraints", "cost_terms")
+
+
+def preset_names() -> list[str]:
+    """Names of the compositions shipped with navkit."""
+    return sorted(p.name[: -len(".toml")] for p in importlib.resources.files(_PRESET_PACKAGE).iterdir() if p.name.endswith(".toml"))
+
+
+def resolve_composition_source(name_or_path: str | Path) -> Path:
+    """The file behind a preset name or a path; unknown names list the presets."""
+    text = str(name_or_path)
+    if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
+        return Path(text)
+    presets = preset_names()
+    if text not in presets:
+        raise ConfigError(
+            text, "", f"unknown planner preset{did_you_mean(text, presets)}; presets: {', '.join(presets)}; or give the path of a .toml file"
+        )
+    return Path(str(importlib.resources.files(_PRESET_PACKAGE) / f"{text}.toml"))
+
+
+def load_composition(name_or_path: str | Path, registry: ComponentRegistry) -> PlannerComposition:
+    """Read and validate a composition (preset name or TOML path) against ``registry``."""
+    path = resolve_composition_source(name_or_path)
+    table = read_toml(path)
+    name = path.stem
+    return composition_from_table(table, registry, source=str(path), name=name)
+
+
+def composition_from_table(
+    table: Mapping[str, Any], registry: ComponentRegistry, *, source: str = "<dict>", name: str = "custom"
+) -> PlannerComposition:
+    """Validate a composition given as a (TOML-shaped) mapping."""
+    for key in table:
+        if key not in _TOP_KEYS:
+            raise ConfigError(source, key, f"unknown section{did_you_mean(key, _TOP_KEYS)}; valid sections: {', '.join(_TOP_KEYS)}")
+    description = table.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(source, "description", f"expected a string, found {description!r}")
+    window = build(WindowSettings, table.get("window", {}), source, "window", "[window]")
+    rollout = build(RolloutSettings, table.get("rollout", {}), source, "rollout", "[rollout]")
+    for required in ("predictor", "planner"):
+        if required not in table:
+            raise ConfigError(source, required, f"missing; expected a [{required}] table with at least a name")
+    predictor = _component(table["predictor"], "predictor", registry, source, "predictor")
+    planner = _component(table["planner"], "planner", registry, source, "planner")
+    constraints = _component_list(table.get("constraints", []), "constraint", registry, source, "constraints")
+    cost_terms = _component_list(table.get("cost_terms", []), "cost_term", registry, source, "cost_terms")
+    if not cost_terms:
+        raise ConfigError(source, "cost_terms", "expected at least one [[cost_terms]] table; a planner with no cost cannot choose")
+    return PlannerComposition(name, source, description, window, rollout, predictor, planner, constraints, cost_terms)
+
+
+def _component_list(value: Any, kind: str, registry: ComponentRegistry, source: str, key: str) -> tuple[ComponentSpec, ...]:
+    if not isinstance(value, list):
+        raise ConfigError(source, key, f"expected an array of tables ([[{key}]]), found {value!r}")
+    specs = tuple(_component(item, kind, registry, source, f"{key}[{i}]") for i, item in enumerate(value))
+    seen: dict[str, str] = {}
+    for spec in specs:
+        if spec.label in seen:
+            raise ConfigError(
+                source, f"{spec.key_path}.name",
+                f"{spec.label!r} appears twice (also at {seen[spec.label]}); give one of them a distinct 'label'",
+            )
+        seen[spec.label] = spec.key_path
+    return specs
+
+
+def _component(value: Any, kind: str, registry: ComponentRegistry, source: str, key_path: str) -> ComponentSpec:
+    if not isinstance(value, Mapping):
+        raise ConfigError(source, key_path, f"expected a table with a 'name', found {value!r}")
+    if "name" not in value:
+        raise ConfigError(source, f"{key_path}.name", f"missing; expected the name of a {kind.replace('_', ' ')}: {', '.join(registry.names(kind))}")
+    name = value["name"]
+    if not isinstance(name, str):
+        raise ConfigError(source, f"{key_path}.name", f"expected a string, found {name!r}")
+    try:
+        info = registry.get(kind, name)
+    except UnknownComponentError as exc:
+        raise ConfigError(source, f"{key_path}.name", str(exc)) from None
+    params = {k: v for k, v in value.items() if k not in ("name", "label", "weight")}
+    label = value.get("label", name)
+    if not isinstance(label, str):
+        raise ConfigError(source, f"{key_path}.label", f"expected a string, found {label!r}")
+    weight = None
+    if kind == "cost_term":
+        if "weight" not in value:
+            raise ConfigError(source, f"{key_path}.weight", "missing; every cost term needs a weight (a number >= 0)")
+        weight = value["weight"]
+        if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not weight >= 0 or weight == float("inf"):
+            raise ConfigError(source, f"{key_path}.weight", f"expected a finite number >= 0, found {weight!r}")
+        weight = float(weight)
+    elif "weight" in value:
+        raise ConfigError(
+            source, f"{key_path}.weight",
+            f"a {kind.replace('_', ' ')} takes no weight" + (" (a constraint is on or off: leave it out to turn it off)" if kind == "constraint" else ""),
+        )
+    # Build once now so every parameter error surfaces while loading, with its key path.
+    component = build(info.target, params, source, key_path, f"{kind.replace('_', ' ')} {name!r}")
+    del component
+    return ComponentSpec(kind, name, label, dict(params), key_path, weight)

@@ -1,0 +1,196 @@
+"""Typed reading of configuration tables (composition and scenario files).
+
+Component parameters are the fields of the component's dataclass (or its constructor's
+annotated parameters). A table is checked key by key against those types: an unknown
+key gets the valid keys and a "did you mean"; a wrong type gets the key path, what was
+expected and what was found. Nothing is silently replaced by a default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal, Union
+
+from navkit.errors import ConfigError, did_you_mean
+
+_MISSING = object()
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameter:
+    """One configurable parameter: its name, type and default (``_MISSING`` if required)."""
+
+    name: str
+    annotation: Any
+    default: Any = _MISSING
+
+    @property
+    def required(self) -> bool:
+        return self.default is _MISSING
+
+    def describe(self) -> str:
+        default = "required" if self.required else f"default {self.default!r}"
+        return f"{self.name}: {describe_type(self.annotation)} ({default})"
+
+
+def parameters_of(cls: type) -> dict[str, Parameter]:
+    """The configurable parameters of a component class or settings dataclass."""
+    hints = typing.get_type_hints(cls)
+    if dataclasses.is_dataclass(cls):
+        result = {}
+        for f in dataclasses.fields(cls):
+            if not f.init or f.name.startswith("_"):
+                continue
+            if f.default is not dataclasses.MISSING:
+                default = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                default = f.default_factory()
+            else:
+                default = _MISSING
+            result[f.name] = Parameter(f.name, hints.get(f.name, Any), default)
+        return result
+    result = {}
+    for p in inspect.signature(cls).parameters.values():
+        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        default = _MISSING if p.default is inspect.Parameter.empty else p.default
+        result[p.name] = Parameter(p.name, hints.get(p.name, Any), default)
+    return result
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file; a missing or malformed file is a :class:`ConfigError`."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(str(path), "", "no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(str(path), "", "expected a TOML file, found a directory") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(str(path), "", f"not valid TOML: {exc}") from None
+
+
+def build(cls: type, table: Mapping[str, Any], source: str, key_path: str, what: str | None = None) -> Any:
+    """Instantiate ``cls`` from a configuration table, checking every key and type.
+
+    ``what`` names the thing in messages ("cost term 'clearance'"); a constructor that
+    raises ``ValueError`` or ``TypeError`` is reported at ``key_path``.
+    """
+    what = what or cls.__name__
+    params = parameters_of(cls)
+    if not isinstance(table, Mapping):
+        raise ConfigError(source, key_path, f"expected a table for {what}, found {_found(table)}")
+    kwargs = {}
+    for key, value in table.items():
+        path = _join(key_path, key)
+        if key not in params:
+            valid = ", ".join(sorted(params)) or "(it takes none)"
+            raise ConfigError(source, path, f"unknown parameter of {what}{did_you_mean(key, params)}; valid parameters: {valid}")
+        kwargs[key] = convert(value, params[key].annotation, source, path)
+    for p in params.values():
+        if p.required and p.name not in kwargs:
+            raise ConfigError(source, _join(key_path, p.name), f"missing; {what} requires {describe_type(p.annotation)}")
+    try:
+        return cls(**kwargs)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(source, key_path, f"{what} rejected its parameters: {exc}") from None
+
+
+def convert(value: Any, annotation: Any, source: str, path: str) -> Any:
+    """Check ``value`` against ``annotation`` and convert TOML forms (lists to tuples,
+    integers to floats, tables to dataclasses). Raises :class:`ConfigError` at ``path``."""
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if annotation is Any:
+        return value
+    if origin in (Union, types.UnionType):
+        errors = []
+        for option in args:
+            if option is type(None):
+                continue
+            try:
+                return convert(value, option, source, path)
+            except ConfigError as exc:
+                errors.append(exc)
+        raise ConfigError(source, path, f"expected {describe_type(annotation)}, found {_found(value)}")
+    if origin is Literal:
+        if value in args and type(value) is type(next(a for a in args if a == value)):
+            return value
+        names = [str(a) for a in args]
+        hint = did_you_mean(value, names) if isinstance(value, str) else ""
+        raise ConfigError(source, path, f"expected {describe_type(annotation)}, found {_found(value)}{hint}")
+    if annotation is bool:
+        if isinstance(value, bool):
+            return value
+    elif annotation is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif annotation is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif annotation is str:
+        if isinstance(value, str):
+            return value
+    elif origin is tuple:
+        if isinstance(value, list):
+            if len(args) == 2 and args[1] is Ellipsis:
+                return tuple(convert(v, args[0], source, f"{path}[{i}]") for i, v in enumerate(value))
+            if len(value) == len(args):
+                return tuple(convert(v, a, source, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    elif dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
+        if isinstance(value, Mapping):
+            return build(annotation, value, source, path)
+    else:
+        raise TypeError(f"navkit cannot read parameters of type {annotation!r} (at {path})")
+    raise ConfigError(source, path, f"expected {describe_type(annotation)}, found {_found(value)}")
+
+
+def describe_type(annotation: Any) -> str:
+    """A phrase for messages: ``a number``, ``one of 'minmax', 'none'``, ``a list of numbers``."""
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if annotation is Any:
+        return "any value"
+    if origin in (Union, types.UnionType):
+        return " or ".join(describe_type(a) for a in args if a is not type(None))
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in args)
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_plural(describe_type(args[0]))}"
+        return f"a list of {len(args)} values ({', '.join(describe_type(a) for a in args)})"
+    if dataclasses.is_dataclass(annotation):
+        keys = ", ".join(f.name for f in dataclasses.fields(annotation) if f.init)
+        return f"a table with keys {keys}"
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}.get(annotation, repr(annotation))
+
+
+def _plural(phrase: str) -> str:
+    for article in ("a ", "an "):
+        if phrase.startswith(article):
+            return phrase[len(article):] + "s"
+    return phrase
+
+
+def _found(value: Any) -> str:
+    kind = {bool: "boolean", int: "integer", float: "float", str: "string", list: "array", dict: "table"}.get(
+        type(value), type(value).__name__
+    )
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{value} (float)"
+    shown = repr(value)
+    if len(shown) > 60:
+        shown = shown[:57] + "..."
+    return f"{shown} ({kind})"
+
+
+def _join(key_path: str, key: str) -> str:
+    return f"{key_path}.{key}" if key_path else key

@@ -1,0 +1,162 @@
+"""The per-tick context that constraints and cost terms read. One immutable object per tick."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navkit.obstacles import ObstacleObservations, Prediction
+from navkit.angles import wrap_angle
+from navkit.robot import RobotLimits, RobotState
+from navkit.window import DynamicWindow
+
+
+def _read_only(a: NDArray) -> NDArray:
+    a.setflags(write=False)
+    return a
+
+
+def _min_over_obstacles(distance: NDArray) -> NDArray:
+    k, h, n = distance.shape
+    return distance.min(axis=2) if n else np.full((k, h), np.inf)
+
+
+def _centre_distance(trajectories: NDArray, obstacle_x: NDArray, obstacle_y: NDArray) -> NDArray:
+    """(K, H, N) distances from rollout positions (K, H, 3) to obstacle centres given as
+    (N, 1, 1) or (N, 1, H) coordinates.
+
+    Computed obstacle-major, (N, K, H) in memory, and returned as a (K, H, N) view:
+    reductions over obstacles then run over contiguous slabs, several times faster than
+    over a short last axis.
+    """
+    dx = trajectories[None, :, :, 0] - obstacle_x
+    dy = trajectories[None, :, :, 1] - obstacle_y
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return np.moveaxis(np.sqrt(dx, out=dx), 0, 2)
+
+
+@dataclass(frozen=True, eq=False)
+class TickContext:
+    """Everything one planning tick knows, shared read-only by every constraint and cost term.
+
+    Attributes
+    ----------
+    now_s: the tick's instant [s].
+    state: the robot's state now.
+    limits: the robot's limits.
+    goal: (2,) goal position x, y [m].
+    candidates: (K, 2) velocity pairs v [m/s], omega [rad/s].
+    time_axis: (H,) rollout instants as seconds after ``now_s``.
+    trajectories: (K, H, 3) rolled-out poses x [m], y [m], theta [rad] at ``time_axis``.
+    obstacles: the obstacles as observed (current positions and radii), N of them.
+    prediction: the predictor's output on ``now_s + time_axis``: positions (N, H, 2).
+    window: the dynamic window the candidates were sampled from.
+    static_geometry: a shapely geometry of walls and fixed objects, or None.
+
+    Derived arrays (computed on first use, then shared by every component) are read-only:
+    ``distance_to_current`` and ``distance_to_predicted``, both (K, H, N) surface-to-surface
+    distances [m] (centre distance minus robot radius minus obstacle radius), and their
+    minimum over obstacles, ``nearest_current`` and ``nearest_predicted`` (K, H).
+    """
+
+    now_s: float
+    state: RobotState
+    limits: RobotLimits
+    goal: NDArray[np.float64]
+    candidates: NDArray[np.float64]
+    time_axis: NDArray[np.float64]
+    trajectories: NDArray[np.float64]
+    obstacles: ObstacleObservations
+    prediction: Prediction
+    window: DynamicWindow
+    static_geometry: Any = None
+
+    def __post_init__(self) -> None:
+        for name in ("goal", "candidates", "time_axis", "trajectories"):
+            a = np.array(getattr(self, name), dtype=float, copy=True)
+            object.__setattr__(self, name, _read_only(a))
+        k, h = self.candidates.shape[0], self.time_axis.shape[0]
+        if self.trajectories.shape != (k, h, 3):
+            raise ValueError(f"TickContext.trajectories: expected shape {(k, h, 3)}, found {self.trajectories.shape}")
+        if len(self.prediction) != len(self.obstacles) or self.prediction.positions.shape[1] != h:
+            raise ValueError(
+                f"TickContext.prediction: expected positions of shape {(len(self.obstacles), h, 2)}, "
+                f"found {self.prediction.positions.shape}"
+            )
+
+    @property
+    def d_safe(self) -> float:
+        """Safety distance d_safe [m] of the robot (v_max / 4 unless set)."""
+        return self.limits.d_safe
+
+    @property
+    def final_poses(self) -> NDArray[np.float64]:
+        """(K, 3) each rollout's last pose."""
+        return self.trajectories[:, -1, :]
+
+    @cached_property
+    def contact_distance(self) -> NDArray[np.float64]:
+        """(N,) centre distance [m] at which the robot touches each obstacle."""
+        return _read_only(self.limits.radius_m + self.obstacles.radii)
+
+    @cached_property
+    def centre_distance_to_current(self) -> NDArray[np.float64]:
+        """(K, H, N) centre distance [m] from each rollout pose to each obstacle's current position."""
+        positions = self.obstacles.positions
+        return _read_only(_centre_distance(self.trajectories, positions[:, 0, None, None], positions[:, 1, None, None]))
+
+    @cached_property
+    def centre_distance_to_predicted(self) -> NDArray[np.float64]:
+        """(K, H, N) centre distance [m] from each rollout pose to each obstacle's predicted
+        position at the same instant (time-aligned)."""
+        predicted = self.prediction.positions  # (N, H, 2)
+        return _read_only(_centre_distance(self.trajectories, predicted[:, None, :, 0], predicted[:, None, :, 1]))
+
+    @cached_property
+    def distance_to_current(self) -> NDArray[np.float64]:
+        """(K, H, N) surface distance [m] to the obstacles' current positions; < 0 is overlap."""
+        return _read_only(self.centre_distance_to_current - self.contact_distance)
+
+    @cached_property
+    def distance_to_predicted(self) -> NDArray[np.float64]:
+        """(K, H, N) surface distance [m] to the obstacles' predicted positions; < 0 is overlap."""
+        return _read_only(self.centre_distance_to_predicted - self.contact_distance)
+
+    @cached_property
+    def nearest_current(self) -> NDArray[np.float64]:
+        """(K, H) least surface distance [m] over obstacles at their current positions, per
+        rollout step; +inf where there is no obstacle."""
+        return _read_only(_min_over_obstacles(self.distance_to_current))
+
+    @cached_property
+    def nearest_predicted(self) -> NDArray[np.float64]:
+        """(K, H) least surface distance [m] over obstacles at their predicted positions
+        (time-aligned), per rollout step; +inf where there is no obstacle."""
+        return _read_only(_min_over_obstacles(self.distance_to_predicted))
+
+    @cached_property
+    def final_offset_to_predicted(self) -> NDArray[np.float64]:
+        """(K, N, 2) vector [m] from each rollout's final position to each obstacle's
+        predicted position at the rollout's final instant."""
+        return _read_only(self.prediction.positions[None, :, -1, :] - self.final_poses[:, None, :2])
+
+    @cached_property
+    def final_bearing_to_predicted(self) -> NDArray[np.float64]:
+        """(K, N) bearing [rad] in [-pi, pi) of each obstacle's predicted position at the
+        rollout's end, relative to the rollout's final heading (positive to the left)."""
+        offset = self.final_offset_to_predicted
+        absolute = np.arctan2(offset[..., 1], offset[..., 0])
+        return _read_only(wrap_angle(absolute - self.final_poses[:, 2:3]))
+
+    @cached_property
+    def final_centre_distance_to_predicted(self) -> NDArray[np.float64]:
+        """(K, N) centre distance [m] between each rollout's final position and each
+        obstacle's predicted position at that instant."""
+        offset = self.final_offset_to_predicted
+        return _read_only(np.hypot(offset[..., 0], offset[..., 1]))

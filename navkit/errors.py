@@ -1,0 +1,61 @@
+"""Errors navkit raises on bad input or misbehaving plugins.
+
+Every error here carries a message meant for the person at the keyboard: which file,
+which key, what was expected, what was found, and for unknown names the valid ones.
+The command line prints the message alone, without a traceback.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class NavkitError(Exception):
+    """Base class of every error navkit raises on purpose."""
+
+
+class ConfigError(NavkitError):
+    """A composition or scenario file (or a dict standing for one) is malformed.
+
+    Parameters
+    ----------
+    source:
+        Where the configuration came from: a file path, a preset name, or ``"<dict>"``.
+    key_path:
+        Dotted path of the offending key, with list indices: ``cost_terms[2].gain``.
+        Empty for a problem with the file as a whole.
+    problem:
+        What is wrong, already phrased as "expected ..., found ...".
+    """
+
+    def __init__(self, source: str, key_path: str, problem: str) -> None:
+        self.source = source
+        self.key_path = key_path
+        self.problem = problem
+        where = f"{source}: {key_path}" if key_path else source
+        super().__init__(f"{where}: {problem}")
+
+
+class UnknownComponentError(NavkitError, LookupError):
+    """A component name that no plugin registered."""
+
+    def __init__(self, kind: str, name: str, valid: Iterable[str]) -> None:
+        self.kind = kind
+        self.name = name
+        self.valid = sorted(valid)
+        super().__init__(
+            f"unknown {kind.replace('_', ' ')} {name!r}"
+            f"{did_you_mean(name, self.valid)}; valid names: {', '.join(self.valid) or '(none registered)'}"
+        )
+
+
+class PluginError(NavkitError):
+    """A plugin failed: it could not be imported, it registered something invalid,
+    two plugins claimed one name, or a component raised or returned a bad value."""
+
+
+def did_you_mean(name: str, valid: Iterable[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest valid name, or ``""`` if none is close."""
+    close = difflib.get_close_matches(name, list(valid), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""

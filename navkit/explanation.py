@@ -1,0 +1,129 @@
+"""What a planning tick decided and why: arrays that plots and tests can read.
+
+This plays the role of Nav2 DWB's evaluation message: for every candidate, its raw and
+weighted cost per term, whether it was admissible, and which constraint rejected it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navkit.obstacles import Prediction
+from navkit.window import DynamicWindow
+
+
+@dataclass(frozen=True, eq=False)
+class CandidateEvaluation:
+    """Inputs of the selection step, as the local planner computed them.
+
+    term_names: (T,) cost-term names in composition order.
+    weights: (T,) the composition's weights.
+    raw_costs: (T, K) each term's raw cost per candidate.
+    admissible: (K,) bool, True where every constraint accepted the candidate.
+    """
+
+    term_names: tuple[str, ...]
+    weights: NDArray[np.float64]
+    raw_costs: NDArray[np.float64]
+    admissible: NDArray[np.bool_]
+
+
+@dataclass(frozen=True, eq=False)
+class Selection:
+    """The planner's choice.
+
+    index: the chosen candidate's row, or -1 when braking.
+    command: (v [m/s], omega [rad/s]) to send to the robot.
+    braking: True when no candidate was admissible and the robot brakes at its
+        deceleration limit.
+    normalised_costs: (T, K) each term after normalisation (NaN where inadmissible).
+    total_cost: (K,) weighted sum (NaN where inadmissible).
+    """
+
+    index: int
+    command: tuple[float, float]
+    braking: bool
+    normalised_costs: NDArray[np.float64]
+    total_cost: NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class TickExplanation:
+    """Everything about one tick's candidates.
+
+    candidates: (K, 2) v [m/s], omega [rad/s].
+    trajectories: (K, H, 3) rolled-out poses.
+    term_names: (T,) cost-term names; weights (T,).
+    raw_costs, normalised_costs, weighted_costs: (T, K); the last two NaN where inadmissible.
+    total_cost: (K,) sum of weighted costs, NaN where inadmissible.
+    admissible: (K,) bool.
+    rejected_by: (K,) name of the first constraint (in composition order) that rejected
+        the candidate, "" where admissible.
+    violation_time_s: (K,) that constraint's first violation instant [s after now], NaN if none.
+    obstacle_id: (K,) the obstacle involved, -1 if none.
+    """
+
+    candidates: NDArray[np.float64]
+    trajectories: NDArray[np.float64]
+    term_names: tuple[str, ...]
+    weights: NDArray[np.float64]
+    raw_costs: NDArray[np.float64]
+    normalised_costs: NDArray[np.float64]
+    weighted_costs: NDArray[np.float64]
+    total_cost: NDArray[np.float64]
+    admissible: NDArray[np.bool_]
+    rejected_by: NDArray[np.str_]
+    violation_time_s: NDArray[np.float64]
+    obstacle_id: NDArray[np.int64]
+    rejection_templates: dict[str, str]
+
+    def raw(self, term: str) -> NDArray[np.float64]:
+        """(K,) raw cost of the named term."""
+        return self.raw_costs[self._term_index(term)]
+
+    def weighted(self, term: str) -> NDArray[np.float64]:
+        """(K,) weighted, normalised cost of the named term."""
+        return self.weighted_costs[self._term_index(term)]
+
+    def reason(self, k: int) -> str:
+        """A sentence saying why candidate ``k`` was rejected, or ``""`` if it was admissible."""
+        constraint = str(self.rejected_by[k])
+        if not constraint:
+            return ""
+        text = self.rejection_templates[constraint].format(
+            obstacle_id=int(self.obstacle_id[k]), time_s=float(self.violation_time_s[k])
+        )
+        return f"{constraint}: {text}"
+
+    def find(self, v: float, omega: float) -> int:
+        """Row of the candidate nearest to (v, omega)."""
+        return int(np.argmin(np.hypot(self.candidates[:, 0] - v, self.candidates[:, 1] - omega)))
+
+    def _term_index(self, term: str) -> int:
+        try:
+            return self.term_names.index(term)
+        except ValueError:
+            raise KeyError(f"no cost term {term!r} in this tick; terms: {', '.join(self.term_names)}") from None
+
+
+@dataclass(frozen=True, eq=False)
+class Decision:
+    """The outcome of one planning tick.
+
+    command: (v [m/s], omega [rad/s]), within the dynamic window and the robot's limits.
+    braking: True when no candidate was admissible.
+    index: the chosen candidate's row in ``explanation.candidates``, -1 when braking.
+    window: the dynamic window the candidates were drawn from.
+    explanation: per-candidate costs and verdicts.
+    prediction: what the predictor expected of the obstacles.
+    """
+
+    command: tuple[float, float]
+    braking: bool
+    index: int
+    window: DynamicWindow
+    explanation: TickExplanation
+    prediction: Prediction

@@ -1,0 +1,254 @@
+"""The local planner: one control tick from observations to a velocity command.
+
+    observations --predictor--> prediction (N, H, 2)
+    state + limits --window--> candidates (K, 2) --rollout--> trajectories (K, H, 3)
+    context --constraints--> admissible (K,);  context --cost terms--> costs (T, K)
+    planner: normalise, weight, sum, choose -> command, or brake when nothing is admissible
+
+Components are called directly, once per tick, on the whole batch. Each component's
+output is checked (shape, dtype, NaN) and a misbehaving component is named in the error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from navkit.components import Constraint, ConstraintResult, CostTerm, Planner, Predictor
+from navkit.composition import ComponentSpec, PlannerComposition, load_composition
+from navkit.config import build
+from navkit.context import TickContext
+from navkit.errors import PluginError
+from navkit.explanation import CandidateEvaluation, Decision, TickExplanation
+from navkit.obstacles import ObstacleObservations, Prediction
+from navkit.plugin_manager import load_plugins
+from navkit.registry import ComponentRegistry
+from navkit.robot import RobotLimits, RobotState
+from navkit.rollout import rollout, rollout_time_axis
+from navkit.window import DynamicWindow
+
+
+@dataclass(frozen=True)
+class _Named:
+    label: str
+    plugin: str
+    component: Any
+
+
+class LocalPlanner:
+    """A planner assembled from components: call :meth:`plan` once per control tick.
+
+    Build one with :func:`build_local_planner` (from a preset name or TOML path) or
+    :meth:`from_composition`. A local planner holds the predictor's tracks, so use one
+    per robot and episode, and :meth:`reset` it between episodes.
+    """
+
+    def __init__(
+        self,
+        composition: PlannerComposition,
+        registry: ComponentRegistry,
+        limits: RobotLimits,
+        control_period_s: float,
+        static_geometry: Any = None,
+    ) -> None:
+        if not control_period_s > 0:
+            raise ValueError(f"control_period_s: expected a positive number of seconds, found {control_period_s!r}")
+        self.composition = composition
+        self.limits = limits
+        self.control_period_s = float(control_period_s)
+        self.static_geometry = static_geometry
+        self.time_axis = rollout_time_axis(composition.rollout.horizon_s, composition.rollout.step_s)
+        self._predictor = self._instantiate(composition.predictor, registry)
+        self._planner = self._instantiate(composition.planner, registry)
+        self._constraints = [self._instantiate(s, registry) for s in composition.constraints]
+        self._cost_terms = [self._instantiate(s, registry) for s in composition.cost_terms]
+        self._weights = np.array([s.weight for s in composition.cost_terms], dtype=float)
+        self._templates = {c.label: c.component.rejection for c in self._constraints}
+
+    @classmethod
+    def from_composition(cls, composition: PlannerComposition, registry: ComponentRegistry, **kwargs: Any) -> "LocalPlanner":
+        """Same as the constructor; for symmetry with :func:`build_local_planner`."""
+        return cls(composition, registry, **kwargs)
+
+    def _instantiate(self, spec: ComponentSpec, registry: ComponentRegistry) -> _Named:
+        info = registry.get(spec.kind, spec.name)
+        what = f"{spec.kind.replace('_', ' ')} {spec.name!r}"
+        component = build(info.target, spec.params, self.composition.source, spec.key_path, what)
+        return _Named(spec.label, info.plugin, component)
+
+    @property
+    def predictor(self) -> Predictor:
+        return self._predictor.component
+
+    @property
+    def term_names(self) -> tuple[str, ...]:
+        return tuple(t.label for t in self._cost_terms)
+
+    @property
+    def constraint_names(self) -> tuple[str, ...]:
+        return tuple(c.label for c in self._constraints)
+
+    def reset(self) -> None:
+        """Forget the predictor's tracks before a new episode."""
+        self._guard(self._predictor, "reset", None, self.predictor.reset)
+
+    def plan(
+        self,
+        state: RobotState,
+        goal: ArrayLike,
+        obstacles: ObstacleObservations,
+        now_s: float | None = None,
+    ) -> Decision:
+        """Plan one control tick.
+
+        Parameters
+        ----------
+        state: the robot's current state.
+        goal: (2,) goal position x, y [m].
+        obstacles: this tick's observations (fed to the predictor).
+        now_s: the tick's instant [s]; defaults to ``obstacles.time_s``.
+
+        Returns a :class:`~navkit.explanation.Decision`: the command (within the dynamic
+        window and the robot's limits), whether the robot brakes, and the explanation.
+        """
+        now = obstacles.time_s if now_s is None else float(now_s)
+        goal_xy = np.asarray(goal, dtype=float).reshape(2)
+        window = DynamicWindow.reachable(state, self.limits, self.control_period_s)
+        settings = self.composition.window
+        candidates = window.sample(settings.linear_samples, settings.angular_samples)
+        trajectories = rollout(state, candidates, self.time_axis)
+
+        self._guard(self._predictor, "observe", now, self.predictor.observe, obstacles)
+        prediction = self._guard(self._predictor, "predict", now, self.predictor.predict, now + self.time_axis)
+        self._check_prediction(prediction, obstacles, now)
+
+        context = TickContext(
+            now_s=now, state=state, limits=self.limits, goal=goal_xy, candidates=candidates,
+            time_axis=self.time_axis, trajectories=trajectories, obstacles=obstacles,
+            prediction=prediction, window=window, static_geometry=self.static_geometry,
+        )
+        k = candidates.shape[0]
+        admissible = np.ones(k, dtype=bool)
+        rejected_by = np.full(k, "", dtype=object)
+        violation_time = np.full(k, np.nan)
+        obstacle_id = np.full(k, -1, dtype=np.int64)
+        for named in self._constraints:
+            result = self._guard(named, "evaluate", now, named.component.evaluate, context)
+            self._check_constraint(named, result, k, now)
+            newly = ~result.admissible & admissible
+            rejected_by[newly] = named.label
+            violation_time[newly] = result.violation_time_s[newly]
+            obstacle_id[newly] = result.obstacle_id[newly]
+            admissible &= result.admissible
+
+        raw = np.empty((len(self._cost_terms), k))
+        for t, named in enumerate(self._cost_terms):
+            cost = self._guard(named, "cost", now, named.component.cost, context)
+            raw[t] = self._check_cost(named, cost, k, admissible, now)
+        raw.setflags(write=False)
+        admissible.setflags(write=False)
+
+        evaluation = CandidateEvaluation(self.term_names, self._weights, raw, admissible)
+        selection = self._guard(self._planner, "select", now, self._planner.component.select, context, evaluation)
+        v, omega = (float(c) for c in selection.command)
+        if not (np.isfinite(v) and np.isfinite(omega) and window.contains(v, omega)):
+            raise PluginError(
+                f"planner {self._planner.label!r} (plugin {self._planner.plugin!r}) at t={now:.3f} s chose "
+                f"({v!r}, {omega!r}), outside the dynamic window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x "
+                f"[{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s"
+            )
+        weighted = self._weights[:, None] * selection.normalised_costs
+        explanation = TickExplanation(
+            candidates=candidates, trajectories=trajectories, term_names=self.term_names, weights=self._weights,
+            raw_costs=raw, normalised_costs=selection.normalised_costs, weighted_costs=weighted,
+            total_cost=selection.total_cost, admissible=admissible, rejected_by=rejected_by.astype(str),
+            violation_time_s=violation_time, obstacle_id=obstacle_id, rejection_templates=self._templates,
+        )
+        return Decision((v, omega), bool(selection.braking), int(selection.index), window, explanation, prediction)
+
+    # --- checks on what components return ---------------------------------------------
+
+    def _guard(self, named: _Named, method: str, now: float | None, fn: Any, *args: Any) -> Any:
+        try:
+            return fn(*args)
+        except PluginError:
+            raise
+        except Exception as exc:
+            at = f" at t={now:.3f} s" if now is not None else ""
+            raise PluginError(
+                f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r}) raised in {method}{at}: "
+                f"{type(exc).__name__}: {exc}"
+            ) from exc
+
+    def _fail(self, named: _Named, now: float, problem: str) -> PluginError:
+        return PluginError(
+            f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r}) at t={now:.3f} s: {problem}"
+        )
+
+    def _check_prediction(self, prediction: Any, obstacles: ObstacleObservations, now: float) -> None:
+        if not isinstance(prediction, Prediction):
+            raise self._fail(self._predictor, now, f"predict returned {type(prediction).__name__}, expected a navkit Prediction")
+        if not np.array_equal(prediction.ids, obstacles.ids) or prediction.positions.shape[1] != self.time_axis.shape[0]:
+            raise self._fail(
+                self._predictor, now,
+                f"predicted ids {prediction.ids.tolist()} over {prediction.positions.shape[1]} steps; expected the "
+                f"observed ids {obstacles.ids.tolist()} over {self.time_axis.shape[0]} steps",
+            )
+
+    def _check_constraint(self, named: _Named, result: Any, k: int, now: float) -> None:
+        if not isinstance(result, ConstraintResult):
+            raise self._fail(named, now, f"evaluate returned {type(result).__name__}, expected a ConstraintResult")
+        for field_name, dtype_ok in (
+            ("admissible", lambda a: a.dtype == bool),
+            ("violation_time_s", lambda a: a.dtype.kind == "f"),
+            ("obstacle_id", lambda a: a.dtype.kind in "iu"),
+        ):
+            a = np.asarray(getattr(result, field_name))
+            if a.shape != (k,) or not dtype_ok(a):
+                raise self._fail(named, now, f"{field_name} has shape {a.shape} and dtype {a.dtype}; expected shape ({k},)")
+
+    def _check_cost(self, named: _Named, cost: Any, k: int, admissible: np.ndarray, now: float) -> np.ndarray:
+        a = np.asarray(cost)
+        if a.shape != (k,) or a.dtype.kind not in "fiu":
+            raise self._fail(named, now, f"cost has shape {a.shape} and dtype {a.dtype}; expected ({k},) floats")
+        bad = admissible & ~np.isfinite(a)
+        if np.any(bad):
+            first = int(np.flatnonzero(bad)[0])
+            raise self._fail(named, now, f"cost is {a[first]!r} for admissible candidate {first}; expected finite values")
+        return a.astype(float)
+
+
+def build_local_planner(
+    composition: str | Path | PlannerComposition,
+    *,
+    limits: RobotLimits | None = None,
+    control_period_s: float = 0.1,
+    registry: ComponentRegistry | None = None,
+    static_geometry: Any = None,
+) -> LocalPlanner:
+    """A local planner from a preset name (``"enhanced"``), a TOML path or a composition.
+
+    limits: the robot's limits (default: Table 1 of Hahn 2025, see :class:`RobotLimits`).
+    control_period_s: time between ticks [s]; the dynamic window spans one period.
+    registry: components to build from; default: a fresh load of every installed plugin.
+    """
+    if registry is None:
+        registry = load_plugins().registry
+    if not isinstance(composition, PlannerComposition):
+        composition = load_composition(composition, registry)
+    return LocalPlanner(composition, registry, limits or RobotLimits(), control_period_s, static_geometry)
+
+
+def observations(
+    positions: ArrayLike, radii: float | ArrayLike, time_s: float, ids: Sequence[int] | None = None
+) -> ObstacleObservations:
+    """Shorthand for :class:`ObstacleObservations`: ids default to 0..N-1, a scalar radius is shared."""
+    pos = np.asarray(positions, dtype=float).reshape(-1, 2)
+    n = pos.shape[0]
+    r = np.broadcast_to(np.asarray(radii, dtype=float), (n,))
+    return ObstacleObservations(np.arange(n) if ids is None else np.asarray(ids), pos, r, time_s)

@@ -1,0 +1,105 @@
+"""What the robot knows of moving obstacles: observations and predictions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+def _frozen(array: ArrayLike, dtype: type, shape_name: str, ndim: int) -> NDArray:
+    a = np.array(array, dtype=dtype, copy=True)
+    if a.ndim != ndim:
+        raise ValueError(f"{shape_name}: expected {ndim} dimensions, found shape {a.shape}")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class ObstacleObservations:
+    """Obstacles as observed at one instant (by a sensor chain, or perfectly).
+
+    Attributes
+    ----------
+    ids: (N,) int, track identities; stable across ticks for one obstacle, unique per tick.
+    positions: (N, 2) x, y [m] of the obstacles' centres.
+    radii: (N,) [m], disc radii.
+    time_s: the instant the observations describe [s].
+
+    Arrays are copied and made read-only.
+    """
+
+    ids: NDArray[np.int64]
+    positions: NDArray[np.float64]
+    radii: NDArray[np.float64]
+    time_s: float
+
+    def __post_init__(self) -> None:
+        ids = _frozen(self.ids, np.int64, "ids", 1)
+        positions = _frozen(np.reshape(self.positions, (-1, 2)) if np.size(self.positions) == 0 else self.positions, float, "positions", 2)
+        radii = _frozen(self.radii, float, "radii", 1)
+        n = ids.shape[0]
+        if positions.shape != (n, 2) or radii.shape != (n,):
+            raise ValueError(
+                f"ObstacleObservations: expected ids (N,), positions (N, 2), radii (N,) with one N, "
+                f"found {ids.shape}, {positions.shape}, {radii.shape}"
+            )
+        if len(np.unique(ids)) != n:
+            raise ValueError(f"ObstacleObservations.ids: expected unique track ids, found {ids.tolist()}")
+        if not (np.all(np.isfinite(positions)) and np.all(np.isfinite(radii)) and np.all(radii > 0)):
+            raise ValueError("ObstacleObservations: positions must be finite and radii finite and positive")
+        object.__setattr__(self, "ids", ids)
+        object.__setattr__(self, "positions", positions)
+        object.__setattr__(self, "radii", radii)
+        object.__setattr__(self, "time_s", float(self.time_s))
+
+    @classmethod
+    def empty(cls, time_s: float) -> "ObstacleObservations":
+        """No obstacle in sight at ``time_s``."""
+        return cls(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0), time_s)
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """Where a predictor expects the observed obstacles to be along the rollout.
+
+    Attributes
+    ----------
+    ids: (N,) track ids, in the order of the observations they were predicted from.
+    times_s: (H,) absolute instants [s] of the prediction: the rollout's time axis.
+    positions: (N, H, 2) predicted centres x, y [m].
+    covariance: (N, H, 2, 2) [m^2] position covariance, or None for predictors without
+        uncertainty.
+    """
+
+    ids: NDArray[np.int64]
+    times_s: NDArray[np.float64]
+    positions: NDArray[np.float64]
+    covariance: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        ids = _frozen(self.ids, np.int64, "ids", 1)
+        times = _frozen(self.times_s, float, "times_s", 1)
+        n, h = ids.shape[0], times.shape[0]
+        positions = _frozen(np.reshape(self.positions, (n, h, 2)) if n == 0 else self.positions, float, "positions", 3)
+        if positions.shape != (n, h, 2):
+            raise ValueError(f"Prediction.positions: expected shape {(n, h, 2)}, found {positions.shape}")
+        if not np.all(np.isfinite(positions)):
+            raise ValueError("Prediction.positions: expected finite values, found NaN or infinity")
+        object.__setattr__(self, "ids", ids)
+        object.__setattr__(self, "times_s", times)
+        object.__setattr__(self, "positions", positions)
+        if self.covariance is not None:
+            cov = _frozen(np.reshape(self.covariance, (n, h, 2, 2)) if n == 0 else self.covariance, float, "covariance", 4)
+            if cov.shape != (n, h, 2, 2):
+                raise ValueError(f"Prediction.covariance: expected shape {(n, h, 2, 2)}, found {cov.shape}")
+            if not np.all(np.isfinite(cov)):
+                raise ValueError("Prediction.covariance: expected finite values, found NaN or infinity")
+            object.__setattr__(self, "covariance", cov)
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])

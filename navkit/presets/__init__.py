@@ -1,0 +1,1 @@
+"""Planner compositions shipped with navkit (package data): ``conventional`` and ``enhanced``."""

@@ -1,0 +1,52 @@
+"""Vectorised unicycle rollout: where each candidate velocity pair takes the robot."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navkit.robot import RobotState
+
+
+def rollout_time_axis(horizon_s: float, step_s: float) -> NDArray[np.float64]:
+    """The rollout's time axis: (H,) seconds after now, ``step_s, 2 step_s, ..., horizon_s``.
+
+    H = round(horizon_s / step_s); horizon_s must be a whole number of steps.
+    """
+    if not (step_s > 0 and horizon_s > 0):
+        raise ValueError(f"horizon_s and step_s must be positive, found {horizon_s!r} and {step_s!r}")
+    steps = round(horizon_s / step_s)
+    if steps < 1 or abs(steps * step_s - horizon_s) > 1e-9 * max(1.0, horizon_s):
+        raise ValueError(f"horizon_s ({horizon_s}) must be a whole number of steps of {step_s} s")
+    return step_s * np.arange(1, steps + 1, dtype=float)
+
+
+def rollout(state: RobotState, candidates: NDArray[np.float64], time_axis: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Poses reached by holding each candidate (v, omega) constant from ``state``.
+
+    The discrete unicycle update of Hahn 2025, Eq. 14, with step dt between successive
+    entries of ``time_axis`` (the first step runs from 0 to time_axis[0]):
+
+        x_{k+1} = x_k + v cos(theta_k) dt,  y_{k+1} = y_k + v sin(theta_k) dt,
+        theta_{k+1} = theta_k + omega dt
+
+    Parameters
+    ----------
+    candidates: (K, 2) v [m/s], omega [rad/s].
+    time_axis: (H,) strictly increasing seconds after now.
+
+    Returns
+    -------
+    (K, H, 3): x [m], y [m], theta [rad] (unwrapped) at each time of ``time_axis``.
+    """
+    candidates = np.asarray(candidates, dtype=float)
+    dt = np.diff(np.concatenate([[0.0], time_axis]))  # (H,)
+    v = candidates[:, 0:1]  # (K, 1)
+    omega = candidates[:, 1:2]
+    # Heading at the start of each step, then the heading after each step.
+    elapsed_before = np.concatenate([[0.0], np.cumsum(dt)[:-1]])  # (H,)
+    theta_start = state.theta + omega * elapsed_before  # (K, H)
+    theta_end = state.theta + omega * time_axis  # (K, H)
+    x = state.x + np.cumsum(v * np.cos(theta_start) * dt, axis=1)
+    y = state.y + np.cumsum(v * np.sin(theta_start) * dt, axis=1)
+    return np.stack([x, y, theta_end], axis=-1)

@@ -1,0 +1,80 @@
+"""The dynamic window: the velocities reachable within one control period.
+
+Fox, Burgard and Thrun (1997): the window is the box of (v, omega) reachable from the
+current velocity under the acceleration limits in one control period, intersected with
+the robot's speed and turn-rate bounds. Candidates are a regular grid over that box.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from navkit.robot import RobotLimits, RobotState
+
+
+@dataclass(frozen=True)
+class DynamicWindow:
+    """The reachable velocity box for one tick.
+
+    v_low, v_high [m/s]; omega_low, omega_high [rad/s]. Always non-empty:
+    ``v_low <= v_high`` and ``omega_low <= omega_high``.
+    """
+
+    v_low: float
+    v_high: float
+    omega_low: float
+    omega_high: float
+
+    @classmethod
+    def reachable(cls, state: RobotState, limits: RobotLimits, control_period_s: float) -> "DynamicWindow":
+        """The window reachable from ``state`` in ``control_period_s`` seconds.
+
+        A state whose velocity lies further outside the limits than one period can
+        mend (a robot placed moving too fast) gets a window collapsed onto the nearest
+        bound on that axis: commands always respect the limits, and the window is
+        never empty.
+        """
+        if not control_period_s > 0:
+            raise ValueError(f"control_period_s: expected a positive number of seconds, found {control_period_s!r}")
+        dv = limits.linear_acceleration * control_period_s
+        dw = limits.angular_acceleration * control_period_s
+        v_low, v_high = _intersect(state.v - dv, state.v + dv, limits.v_min, limits.v_max)
+        w_low, w_high = _intersect(state.omega - dw, state.omega + dw, -limits.omega_max, limits.omega_max)
+        return cls(v_low, v_high, w_low, w_high)
+
+    def sample(self, linear_samples: int, angular_samples: int) -> NDArray[np.float64]:
+        """Candidate velocity pairs on a regular grid over the window, endpoints included.
+
+        Returns (K, 2) [v m/s, omega rad/s], K <= linear_samples * angular_samples
+        (duplicates from a collapsed axis are removed), rows ordered by v then omega.
+        """
+        if linear_samples < 1 or angular_samples < 1:
+            raise ValueError(f"samples per axis must be at least 1, found {linear_samples} x {angular_samples}")
+        v = np.unique(np.linspace(self.v_low, self.v_high, linear_samples))
+        w = np.unique(np.linspace(self.omega_low, self.omega_high, angular_samples))
+        vv, ww = np.meshgrid(v, w, indexing="ij")
+        return np.column_stack([vv.ravel(), ww.ravel()])
+
+    def brake(self) -> tuple[float, float]:
+        """The emergency command: slow down at the deceleration limit and stop turning
+        as fast as allowed, i.e. the window's lowest speed and the turn rate nearest 0."""
+        return self.v_low, float(np.clip(0.0, self.omega_low, self.omega_high))
+
+    def contains(self, v: float, omega: float, tolerance: float = 1e-9) -> bool:
+        """Whether (v, omega) lies in the window, within ``tolerance``."""
+        return (self.v_low - tolerance <= v <= self.v_high + tolerance) and (
+            self.omega_low - tolerance <= omega <= self.omega_high + tolerance
+        )
+
+
+def _intersect(low: float, high: float, bound_low: float, bound_high: float) -> tuple[float, float]:
+    lo, hi = max(low, bound_low), min(high, bound_high)
+    if lo <= hi:
+        return lo, hi
+    # The current velocity is further outside the limits than one period can mend:
+    # a command must still respect the limits, so the window collapses onto the bound.
+    nearest = bound_high if low > bound_high else bound_low
+    return nearest, nearest

@@ -1,0 +1,256 @@
+"""Built-in cost terms (lower is better), each evaluated on every candidate's rollout.
+
+``heading``, ``velocity``, ``goal_distance``, ``clearance``, ``future_clearance``,
+``risk`` and ``count``: Hahn 2025, Eq. 6-12, as restated in the paper notes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+import navkit
+from navkit.angles import wrap_angle
+from navkit.components import CostTerm
+from navkit.context import TickContext
+
+# exp() of anything above this overflows float64; clearance costs saturate there.
+_MAX_EXPONENT = 700.0
+
+
+def exponential_proximity(distance: NDArray[np.float64], d_safe: float, gain: float) -> NDArray[np.float64]:
+    """exp(gain * (d_safe - distance)): about 1 at d_safe, rising steeply closer in (Eq. 9-10).
+
+    distance: (K,) [m] (may be +inf where no obstacle exists: cost 0). gain [1/m].
+    """
+    return np.exp(np.minimum(gain * (d_safe - distance), _MAX_EXPONENT))
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not (value > 0 and math.isfinite(value)):
+        raise ValueError(f"{name} must be a finite positive number, found {value!r}")
+
+
+@dataclass(frozen=True)
+class HeadingCost(CostTerm):
+    """|angle| [rad] between the rollout's final heading and the bearing from its final
+    position to the goal, in [0, pi] (Eq. 7)."""
+
+    name = "heading"
+    unit = "rad"
+
+    def cost(self, context: TickContext) -> NDArray[np.float64]:
+        final = context.final_poses
+        bearing = np.arctan2(context.goal[1] - final[:, 1], context.goal[0] - final[:, 0])
+        return np.abs(wrap_angle(bearing - final[:, 2]))
+
+
+@dataclass(frozen=True)
+class VelocityCost(CostTerm):
+    """v_max - v [m/s]: the conventional DWA's preference for speed."""
+
+    name = "velocity"
+    unit = "m/s"
+
+    def cost(self, context: TickContext) -> NDArray[np.float64]:
+        return context.limits.v_max - context.candidates[:, 0]
+
+
+@dataclass(frozen=True)
+class GoalDistanceCost(CostTerm):
+    """Distance [m] from the rollout's final position to the goal (Eq. 8: the enhanced
+    DWA's replacement of the velocity term)."""
+
+    name = "goal_distance"
+    unit = "m"
+
+    def cost(self, context: TickContext) -> NDArray[np.float64]:
+        final = context.final_poses
+        return np.hypot(context.goal[0] - final[:, 0], context.goal[1] - final[:, 1])
+
+
+def _least(distance: NDArray[np.float64], steps: str) -> NDArray[np.float64]:
+    """(K,) least of per-step distances (K, H) [m] over the rollout (or its last step)."""
+    return distance[:, -1] if steps == "final" else distance.min(axis=1)
+
+
+def _min_over_obstacles(distance: NDArray[np.float64]) -> NDArray[np.float64]:
+    k, h, n = distance.shape
+    return distance.min(axis=2) if n else np.full((k, h), np.inf)
+
+
+@dataclass(frozen=True)
+class ClearanceCost(CostTerm):
+    """exp(gain (d_safe - c)), c the least distance [m] between the rollout and the
+    obstacles' *current* positions (Eq. 9).
+
+    gain [1/m]: the paper's alpha_c inside the exponent. distance: ``"surface"``
+    (centre distance minus both radii) or ``"centre"``. steps: ``"all"`` takes the least
+    distance over the whole rollout, ``"final"`` only its last pose.
+    """
+
+    name = "clearance"
+    gain: float = 5.0
+    distance: Literal["surface", "centre"] = "surface"
+    steps: Literal["all", "final"] = "all"
+
+    def __post_init__(self) -> None:
+        _check_positive("gain", self.gain)
+
+    def cost(self, context: TickContext) -> NDArray[np.float64]:
+        if self.distance == "surface":
+            per_step = context.nearest_current
+        else:
+            per_step = _min_over_obstacles(context.centre_distance_to_current)
+        return exponential_proximity(_least(per_step, self.steps), context.d_safe, self.gain)
+
+
+@dataclass(frozen=True)
+class FutureClearanceCost(CostTerm):
+    """exp(gain (d_safe - f)), f the least distance [m] between the rollout and the
+    obstacles' *predicted* positions at the same instants (Eq. 10, time-aligned).
+
+    Parameters as for ``clearance``; ``steps = "final"`` is the paper's t+1-only reading.
+    """
+
+    name = "future_clearance"
+    gain: float = 5.0
+    distance: Literal["surface", "centre"] = "surface"
+    steps: Literal["all", "final"] = "all"
+
+    def __post_init__(self) -> None:
+        _check_positive("gain", self.gain)
+
+    def cost(self, context: TickContext) -> NDArray[np.float64]:
+        if self.distance == "surface":
+            per_step = context.nearest_predicted
+        else:
+            per_step = _min_over_obstacles(context.centre_distance_to_predicted)
+        return exponential_proximity(_least(per_step, self.steps), context.d_safe, self.gain)
+
+
+@dataclass(frozen=True)
+class RiskRule:
+    """One row of the risk table: an obstacle whose bearing satisfies |theta| <= max_bearing_rad
+    and whose distance d satisfies min_distance_dsafe * d_safe < d <= max_distance_dsafe * d_safe
+    costs ``beta``."""
+
+    max_bearing_rad: float
+    beta: float
+    max_distance_dsafe: float = math.inf
+    min_distance_dsafe: float = -math.inf
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.max_bearing_rad <= math.pi):
+            raise ValueError(f"max_bearing_rad must lie in [0, pi], found {self.max_bearing_rad!r}")
+        if not (self.beta >= 0 and math.isfinite(self.beta)):
+            raise ValueError(f"beta must be a finite number >= 0, found {self.beta!r}")
+        if not self.min_distance_dsafe < self.max_distance_dsafe:
+            raise ValueError(f"min_distance_dsafe ({self.min_distance_dsafe}) must be below max_distance_dsafe ({self.max_distance_dsafe})")
+
+
+_PI12, _PI6 = math.pi / 12, math.pi / 6
+
+
+def risk_table(table: str, betas: tuple[float, ...]) -> tuple[RiskRule, ...]:
+    """The named rule tables, first match wins. ``betas`` = (beta1, ..., beta5).
+
+    ``default``: navkit's reading of Eq. 11, the penalty rising as the obstacle nears
+    the heading and the robot. ``paper_literal``: the rows exactly as printed.
+    """
+    b1, b2, b3, b4, b5 = betas
+    if table == "default":
+        return (
+            RiskRule(_PI12, b5, max_distance_dsafe=1.0),
+            RiskRule(_PI6, b4, max_distance_dsafe=1.0),
+            RiskRule(_PI6, b3, max_distance_dsafe=2.0),
+            RiskRule(_PI6, b2, max_distance_dsafe=3.0),
+            RiskRule(_PI12, b1, min_distance_dsafe=3.0),
+        )
+    if table == "paper_literal":
+        return (
+            RiskRule(_PI12, b1, min_distance_dsafe=1.0),
+            RiskRule(_PI12, b2, max_distance_dsafe=1.0),
+            RiskRule(_PI6, b3, max_distance_dsafe=1.0),
+            RiskRule(_PI6, b4, max_distance_dsafe=2.0),
+            RiskRule(_PI6, b5, max_distance_dsafe=3.0),
+        )
+    raise ValueError(f"unknown risk table {table!r}")
+
+
+@dataclass(frozen=True)
+class RiskCost(CostTerm):
+    """Sum over obstacles of a penalty by bearing and distance (Eq. 11).
+
+    Bearing and centre distance are taken from the rollout's final pose to each obstacle's
+    predicted position at that instant. table: ``"default"``, ``"paper_literal"`` (both
+    with ``betas`` = beta1..beta5), or ``"custom"`` with ``rules`` (first match wins).
+    """
+
+    name = "risk"
+    table: Literal["default", "paper_literal", "custom"] = "default"
+    betas: tuple[float, ...] = (0.1, 0.2, 0.4, 0.8, 1.6)
+    rules: tuple[RiskRule, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.table == "custom":
+            if not self.rules:
+                raise ValueError("table 'custom' needs at least one entry in 'rules'")
+        else:
+            if self.rules:
+                raise ValueError(f"'rules' is only read with table = 'custom' (table is {self.table!r})")
+            if len(self.betas) != 5 or any(not (b >= 0 and math.isfinite(b)) for b in self.betas):
+                raise ValueError(f"betas must be five finite numbers >= 0, found {self.betas!r}")
+        rules = self.rules if self.table == "custom" else risk_table(self.table, self.betas)
+        object.__setattr__(self, "_rules", np.array(
+            [(r.max_bearing_rad, r.min_distance_dsafe, r.max_distance_dsafe, r.beta) for r in rules], dtype=float
+        ))
+
+    @property
+    def active_rules(self) -> NDArray[np.float64]:
+        """(R, 4) rows of max_bearing_rad, min_distance_dsafe, max_distance_dsafe, beta."""
+        return self._rules  # type: ignore[attr-defined]
+
+    def cost(self, context: TickContext) -> NDArray[np.float64]:
+        bearing = np.abs(context.final_bearing_to_predicted)  # (K, N)
+        distance = context.final_centre_distance_to_predicted / context.d_safe  # (K, N) in d_safe
+        rules = self.active_rules
+        max_b, min_d, max_d, beta = (rules[:, i, None, None] for i in range(4))  # (R, 1, 1)
+        matches = (bearing[None] <= max_b) & (distance[None] > min_d) & (distance[None] <= max_d)  # (R, K, N)
+        first = np.argmax(matches, axis=0)  # (K, N)
+        penalty = np.where(matches.any(axis=0), rules[first, 3], 0.0)
+        return penalty.sum(axis=1)
+
+
+@dataclass(frozen=True)
+class CountCost(CostTerm):
+    """|left - right|: the imbalance of obstacles within ``cone_rad`` either side of the
+    rollout's final heading (Eq. 12; pi/9, 20 degrees, by default). Obstacles are taken
+    at their predicted positions at the rollout's final instant; only those within
+    ``max_distance_m`` [m] (centre distance) count."""
+
+    name = "count"
+    cone_rad: float = math.pi / 9
+    max_distance_m: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not (0 < self.cone_rad <= math.pi):
+            raise ValueError(f"cone_rad must lie in (0, pi], found {self.cone_rad!r}")
+        if not self.max_distance_m > 0:
+            raise ValueError(f"max_distance_m must be positive, found {self.max_distance_m!r}")
+
+    def cost(self, context: TickContext) -> NDArray[np.float64]:
+        bearing = context.final_bearing_to_predicted  # (K, N)
+        near = context.final_centre_distance_to_predicted <= self.max_distance_m
+        left = ((bearing > 0) & (bearing < self.cone_rad) & near).sum(axis=1)
+        right = ((bearing < 0) & (bearing > -self.cone_rad) & near).sum(axis=1)
+        return np.abs(left - right).astype(float)
+
+
+@navkit.hookimpl
+def register_cost_terms() -> list[type[CostTerm]]:
+    return [HeadingCost, VelocityCost, GoalDistanceCost, ClearanceCost, FutureClearanceCost, RiskCost, CountCost]

@@ -1,0 +1,54 @@
+"""Built-in planner ``dwa``: normalise each term over the admissible candidates, weight,
+sum, and take the least; brake when nothing is admissible."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+import navkit
+from navkit.components import Planner
+from navkit.context import TickContext
+from navkit.explanation import CandidateEvaluation, Selection
+
+
+@dataclass(frozen=True)
+class DWAPlanner(Planner):
+    """Weighted-sum selection of the Dynamic Window Approach (Fox et al. 1997; Hahn 2025).
+
+    normalisation: ``"minmax"`` rescales each term to [0, 1] over the admissible
+    candidates (a term equal on all of them becomes 0), so weights compare terms of
+    different units; ``"none"`` sums raw costs (the paper's literal Eq. 6).
+    Ties on the total cost go to the faster candidate, then the one turning least,
+    then the first in candidate order.
+    """
+
+    name = "dwa"
+    normalisation: Literal["minmax", "none"] = "minmax"
+
+    def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
+        raw = evaluation.raw_costs
+        admissible = evaluation.admissible
+        normalised = np.full(raw.shape, np.nan)
+        total = np.full(raw.shape[1], np.nan)
+        if not admissible.any():
+            return Selection(-1, context.window.brake(), True, normalised, total)
+        costs = raw[:, admissible]
+        if self.normalisation == "minmax":
+            low = costs.min(axis=1, keepdims=True)
+            span = costs.max(axis=1, keepdims=True) - low
+            costs = np.divide(costs - low, span, out=np.zeros_like(costs), where=span > 0)
+        normalised[:, admissible] = costs
+        total[admissible] = evaluation.weights @ costs
+        rows = np.flatnonzero(admissible)
+        v, omega = context.candidates[rows, 0], context.candidates[rows, 1]
+        best = rows[np.lexsort((rows, np.abs(omega), -v, total[rows]))[0]]
+        command = (float(context.candidates[best, 0]), float(context.candidates[best, 1]))
+        return Selection(int(best), command, False, normalised, total)
+
+
+@navkit.hookimpl
+def register_planners() -> list[type[Planner]]:
+    return [DWAPlanner]
