@@ -1,0 +1,75 @@
+"""Helpers for testing components: hand-built tick contexts and the conformance checks.
+
+``make_context`` builds a :class:`~navkit.context.TickContext` from plain numbers, so a
+cost term or constraint can be tested on a situation worked out by hand. The
+conformance suite (:mod:`navkit.testing.conformance`) runs the rules every component of
+a kind must follow; run it on your own plugin with pytest.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from navkit.context import TickContext
+from navkit.obstacles import ObstacleObservations, Prediction
+from navkit.robot import RobotLimits, RobotState
+from navkit.rollout import rollout, rollout_time_axis
+from navkit.window import DynamicWindow
+
+
+def make_context(
+    *,
+    state: RobotState | None = None,
+    goal: ArrayLike = (5.0, 0.0),
+    candidates: ArrayLike | None = None,
+    obstacle_positions: ArrayLike = (),
+    obstacle_radii: float | ArrayLike = 0.15,
+    obstacle_ids: Sequence[int] | None = None,
+    obstacle_velocities: ArrayLike | None = None,
+    predicted_positions: ArrayLike | None = None,
+    covariance: ArrayLike | None = None,
+    limits: RobotLimits | None = None,
+    horizon_s: float = 2.0,
+    step_s: float = 0.1,
+    control_period_s: float = 0.1,
+    now_s: float = 0.0,
+    static_geometry: Any = None,
+) -> TickContext:
+    """A tick context from plain numbers.
+
+    state: default at the origin facing +x, at rest. candidates: (K, 2) [v, omega];
+    default the 11 x 21 grid of the dynamic window reachable from ``state``.
+    obstacle_positions: (N, 2) current centres [m]. The prediction is, in order of
+    precedence: ``predicted_positions`` (N, H, 2) as given; constant velocity from
+    ``obstacle_velocities`` (N, 2) [m/s]; otherwise obstacles stay put.
+    """
+    state = state or RobotState(0.0, 0.0, 0.0)
+    limits = limits or RobotLimits()
+    time_axis = rollout_time_axis(horizon_s, step_s)
+    window = DynamicWindow.reachable(state, limits, control_period_s)
+    cands = window.sample(11, 21) if candidates is None else np.asarray(candidates, dtype=float).reshape(-1, 2)
+    positions = np.asarray(obstacle_positions, dtype=float).reshape(-1, 2)
+    n = positions.shape[0]
+    ids = np.arange(n) if obstacle_ids is None else np.asarray(obstacle_ids)
+    radii = np.broadcast_to(np.asarray(obstacle_radii, dtype=float), (n,))
+    observed = ObstacleObservations(ids, positions, radii, now_s)
+    if predicted_positions is not None:
+        predicted = np.asarray(predicted_positions, dtype=float).reshape(n, len(time_axis), 2)
+    elif obstacle_velocities is not None:
+        velocities = np.asarray(obstacle_velocities, dtype=float).reshape(n, 2)
+        predicted = positions[:, None, :] + time_axis[None, :, None] * velocities[:, None, :]
+    else:
+        predicted = np.broadcast_to(positions[:, None, :], (n, len(time_axis), 2))
+    prediction = Prediction(ids, now_s + time_axis, predicted, None if covariance is None else np.asarray(covariance))
+    return TickContext(
+        now_s=now_s, state=state, limits=limits, goal=np.asarray(goal, dtype=float), candidates=cands,
+        time_axis=time_axis, trajectories=rollout(state, cands, time_axis), obstacles=observed,
+        prediction=prediction, window=window, static_geometry=static_geometry,
+    )
+
+
+__all__ = ["make_context"]
