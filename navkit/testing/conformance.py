@@ -1,0 +1,503 @@
+"""The conformance suite: rules every component of a kind must follow.
+
+One plain function per rule, named for the rule, so ``pytest -k <rule>`` selects it and
+a failure names what was broken. Two entry points run the same checks:
+
+* :func:`parametrize_with_checks`, a pytest decorator yielding one test per
+  (component, check) pair::
+
+      from navkit.testing.conformance import parametrize_with_checks
+      from my_package import MyCost
+
+      @parametrize_with_checks([MyCost()])
+      def test_navkit_conformance(component, check):
+          check(component)
+
+* :func:`run_checks`, which works without pytest and returns the outcomes.
+
+Checks are chosen by the component's kind. A component that knowingly breaks a rule
+declares it as ``{check_name: reason}`` in ``expected_failures``; such checks are
+reported as expected failures (pytest ``xfail``), never silently skipped. Each check
+receives a fresh deep copy of the component, so stateful components are not shared.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from navkit.components import (
+    KINDS,
+    Component,
+    Constraint,
+    ConstraintResult,
+    CostTerm,
+    MotionModel,
+    Planner,
+    Predictor,
+    Sensor,
+)
+from navkit.config import convert, parameters_of
+from navkit.context import TickContext
+from navkit.explanation import CandidateEvaluation, Selection
+from navkit.obstacles import ObstacleObservations, Prediction
+from navkit.robot import RobotState
+from navkit.testing import make_context
+
+Check = Callable[[Component], None]
+
+
+class ConformanceError(AssertionError):
+    """A component broke a rule of the conformance suite."""
+
+
+def _fail(component: Component, rule: str, problem: str) -> ConformanceError:
+    return ConformanceError(f"{component.kind} {component.name!r} breaks {rule}: {problem}")
+
+
+# --- situations the checks use ------------------------------------------------------------
+
+
+def sample_contexts() -> list[TickContext]:
+    """Hand-built ticks covering: no obstacle; obstacles ahead, beside and behind, moving
+    and still; a single candidate; a robot turning at speed; a rejected straight-ahead."""
+    return [
+        make_context(),
+        make_context(
+            state=RobotState(0.0, 0.0, 0.0, 0.8, 0.2),
+            obstacle_positions=[[2.0, 0.3], [1.0, -1.0], [-1.5, 0.5], [3.0, 2.0]],
+            obstacle_velocities=[[-0.5, 0.0], [0.0, 1.0], [0.3, 0.0], [0.0, 0.0]],
+            goal=(6.0, 1.0),
+        ),
+        make_context(candidates=[[0.5, 0.0]], obstacle_positions=[[1.0, 0.0]], obstacle_radii=0.3),
+        make_context(
+            state=RobotState(1.0, -2.0, math.pi / 2, 1.4, -0.9),
+            obstacle_positions=[[1.0, 0.0], [1.5, -1.0]], obstacle_velocities=[[0.0, -1.0], [-1.0, 0.0]],
+            obstacle_ids=[7, 3], goal=(1.0, 5.0),
+        ),
+    ]
+
+
+def _permuted(context: TickContext, order: np.ndarray) -> TickContext:
+    fields = {f.name: getattr(context, f.name) for f in dataclasses.fields(context)}
+    fields["candidates"] = context.candidates[order]
+    fields["trajectories"] = context.trajectories[order]
+    return TickContext(**fields)
+
+
+def _observation_sequence() -> list[ObstacleObservations]:
+    """Five ticks, 0.1 s apart: track 1 moves at (1, 0) m/s throughout, track 2 is still and
+    vanishes after tick 2, track 5 appears at tick 3."""
+    seq = []
+    for i in range(5):
+        t = 0.1 * i
+        ids, pos = [1], [[0.1 * i, 0.0]]
+        if i <= 2:
+            ids.append(2)
+            pos.append([2.0, 2.0])
+        if i >= 3:
+            ids.append(5)
+            pos.append([-1.0, 0.5 - 0.05 * i])
+        seq.append(ObstacleObservations(np.array(ids), np.array(pos), np.full(len(ids), 0.15), t))
+    return seq
+
+
+# --- every component ----------------------------------------------------------------------
+
+
+def check_name_is_valid(component: Component) -> None:
+    """The name is a non-empty identifier-like string (what composition files say)."""
+    name = getattr(component, "name", None)
+    if not (isinstance(name, str) and name and name[0].isalpha() and all(c.isalnum() or c in "_-" for c in name)):
+        raise _fail(component, "check_name_is_valid", f"name {name!r} is not letters, digits, '_' or '-'")
+
+
+def check_has_docstring(component: Component) -> None:
+    """The class says what it does: its docstring's first line is listed by ``navkit plugins``."""
+    doc = type(component).__doc__ or ""
+    generated = doc.startswith(type(component).__name__ + "(")  # dataclass's automatic docstring
+    if not doc.strip() or generated:
+        raise _fail(component, "check_has_docstring", "the class has no docstring of its own")
+
+
+def _as_toml(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_as_toml(v) for v in value]
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _as_toml(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init}
+    return value
+
+
+def check_parameters_read_from_toml(component: Component) -> None:
+    """Every parameter has a type navkit can read from TOML, and its default, written as
+    TOML would hold it, reads back to the same value."""
+    try:
+        params = parameters_of(type(component))
+    except Exception as exc:
+        raise _fail(component, "check_parameters_read_from_toml", f"parameters cannot be inspected: {exc}") from exc
+    for p in params.values():
+        if p.required:
+            continue
+        try:
+            back = convert(_as_toml(p.default), p.annotation, "<check>", p.name)
+        except TypeError as exc:
+            raise _fail(component, "check_parameters_read_from_toml", str(exc)) from exc
+        if back != p.default:
+            raise _fail(component, "check_parameters_read_from_toml", f"default of {p.name!r} reads back as {back!r}, not {p.default!r}")
+
+
+# --- cost terms -----------------------------------------------------------------------------
+
+
+def check_cost_term_returns_one_finite_cost_per_candidate(component: CostTerm) -> None:
+    """``cost`` returns a (K,) array of finite floats on every sample tick."""
+    for i, context in enumerate(sample_contexts()):
+        cost = np.asarray(component.cost(context))
+        k = context.candidates.shape[0]
+        if cost.shape != (k,) or cost.dtype.kind not in "fiu":
+            raise _fail(component, "check_cost_term_returns_one_finite_cost_per_candidate", f"tick {i}: shape {cost.shape}, dtype {cost.dtype}; expected ({k},) floats")
+        if not np.all(np.isfinite(cost)):
+            raise _fail(component, "check_cost_term_returns_one_finite_cost_per_candidate", f"tick {i}: non-finite cost {cost[~np.isfinite(cost)][:3]}")
+
+
+def check_cost_term_is_deterministic(component: CostTerm) -> None:
+    """The same tick gives bit-identical costs."""
+    for context in sample_contexts():
+        if not np.array_equal(component.cost(context), component.cost(context)):
+            raise _fail(component, "check_cost_term_is_deterministic", "two calls on one tick differ")
+
+
+def check_cost_term_scores_each_candidate_on_its_own(component: CostTerm) -> None:
+    """Reordering the candidates reorders the costs and changes nothing else: a term scores
+    each candidate on its own rollout (normalisation is the planner's job)."""
+    rng = np.random.default_rng(0)
+    for context in sample_contexts():
+        order = rng.permutation(context.candidates.shape[0])
+        expected = np.asarray(component.cost(context))[order]
+        got = np.asarray(component.cost(_permuted(context, order)))
+        if not np.allclose(got, expected, rtol=1e-12, atol=1e-12, equal_nan=True):
+            raise _fail(component, "check_cost_term_scores_each_candidate_on_its_own", "costs depend on the other candidates")
+
+
+# --- constraints ------------------------------------------------------------------------------
+
+
+def check_constraint_result_shapes(component: Constraint) -> None:
+    """``evaluate`` returns a ConstraintResult of (K,) arrays: bool, float seconds, int ids;
+    NaN time and id -1 where admissible; a violation time on the rollout's time axis where not."""
+    for i, context in enumerate(sample_contexts()):
+        result = component.evaluate(context)
+        k = context.candidates.shape[0]
+        rule = "check_constraint_result_shapes"
+        if not isinstance(result, ConstraintResult):
+            raise _fail(component, rule, f"tick {i}: returned {type(result).__name__}")
+        ok = np.asarray(result.admissible)
+        time_s = np.asarray(result.violation_time_s)
+        ids = np.asarray(result.obstacle_id)
+        if ok.shape != (k,) or ok.dtype != bool or time_s.shape != (k,) or ids.shape != (k,) or ids.dtype.kind not in "iu":
+            raise _fail(component, rule, f"tick {i}: shapes {ok.shape}, {time_s.shape}, {ids.shape}; dtypes {ok.dtype}, {ids.dtype}")
+        if not (np.all(np.isnan(time_s[ok])) and np.all(ids[ok] == -1)):
+            raise _fail(component, rule, f"tick {i}: admissible candidates carry a violation time or obstacle id")
+        if np.any(~ok) and not np.all(np.isin(np.round(time_s[~ok], 9), np.round(context.time_axis, 9))):
+            raise _fail(component, rule, f"tick {i}: violation times are not instants of the rollout's time axis")
+        known = np.concatenate([context.obstacles.ids, [-1]])
+        if not np.all(np.isin(ids, known)):
+            raise _fail(component, rule, f"tick {i}: obstacle ids {set(ids.tolist()) - set(known.tolist())} were not observed")
+
+
+def check_constraint_is_deterministic(component: Constraint) -> None:
+    """The same tick gives the same verdicts."""
+    for context in sample_contexts():
+        a, b = component.evaluate(context), component.evaluate(context)
+        if not (np.array_equal(a.admissible, b.admissible) and np.array_equal(a.obstacle_id, b.obstacle_id)):
+            raise _fail(component, "check_constraint_is_deterministic", "two calls on one tick differ")
+
+
+def check_constraint_judges_each_candidate_on_its_own(component: Constraint) -> None:
+    """Reordering the candidates reorders the verdicts."""
+    rng = np.random.default_rng(1)
+    for context in sample_contexts():
+        order = rng.permutation(context.candidates.shape[0])
+        expected = np.asarray(component.evaluate(context).admissible)[order]
+        got = np.asarray(component.evaluate(_permuted(context, order)).admissible)
+        if not np.array_equal(got, expected):
+            raise _fail(component, "check_constraint_judges_each_candidate_on_its_own", "verdicts depend on the other candidates")
+
+
+def check_constraint_rejection_sentence_formats(component: Constraint) -> None:
+    """The ``rejection`` sentence formats with ``obstacle_id`` and ``time_s``."""
+    try:
+        text = type(component).rejection.format(obstacle_id=3, time_s=1.25)
+    except (KeyError, IndexError, ValueError) as exc:
+        raise _fail(component, "check_constraint_rejection_sentence_formats", f"{type(component).rejection!r}: {exc}") from exc
+    if not text.strip():
+        raise _fail(component, "check_constraint_rejection_sentence_formats", "the sentence is empty")
+
+
+# --- predictors ---------------------------------------------------------------------------------
+
+
+def _predictions(component: Predictor, times_ahead: np.ndarray) -> list[Prediction]:
+    out = []
+    for obs in _observation_sequence():
+        component.observe(obs)
+        out.append(component.predict(obs.time_s + times_ahead))
+    return out
+
+
+_AHEAD = 0.1 * np.arange(1, 21)
+
+
+def check_predictor_follows_the_observed_tracks(component: Predictor) -> None:
+    """Each prediction has the latest observation's ids in its order, positions (N, H, 2)
+    that are finite, and if present a covariance (N, H, 2, 2) that is symmetric and
+    positive semi-definite; tracks appear and disappear by id."""
+    component.reset()
+    rule = "check_predictor_follows_the_observed_tracks"
+    for obs, pred in zip(_observation_sequence(), _predictions(component, _AHEAD)):
+        if not isinstance(pred, Prediction):
+            raise _fail(component, rule, f"predict returned {type(pred).__name__}")
+        if not np.array_equal(pred.ids, obs.ids):
+            raise _fail(component, rule, f"at t={obs.time_s:.1f} s ids {pred.ids.tolist()}, observed {obs.ids.tolist()}")
+        if pred.positions.shape != (len(obs), len(_AHEAD), 2):
+            raise _fail(component, rule, f"positions shape {pred.positions.shape}")
+        if pred.covariance is not None:
+            cov = pred.covariance
+            if not np.allclose(cov, np.swapaxes(cov, -1, -2), atol=1e-12):
+                raise _fail(component, rule, "covariance is not symmetric")
+            if np.any(np.linalg.eigvalsh(cov) < -1e-12):
+                raise _fail(component, rule, "covariance is not positive semi-definite")
+
+
+def check_predictor_keeps_still_obstacles_still(component: Predictor) -> None:
+    """An obstacle observed at the same place tick after tick is predicted to stay there (1e-6 m)."""
+    component.reset()
+    for i in range(5):
+        obs = ObstacleObservations(np.array([4]), np.array([[1.5, -0.5]]), np.array([0.2]), 0.1 * i)
+        component.observe(obs)
+    pred = component.predict(0.4 + _AHEAD)
+    if not np.allclose(pred.positions, [1.5, -0.5], atol=1e-6):
+        raise _fail(component, "check_predictor_keeps_still_obstacles_still", f"moved to {pred.positions[0, -1]}")
+
+
+def check_predictor_reset_forgets_tracks(component: Predictor) -> None:
+    """After ``reset``, the same observations give the same predictions as a fresh copy."""
+    fresh = copy.deepcopy(component)
+    _predictions(component, _AHEAD)
+    component.reset()
+    fresh.reset()
+    for a, b in zip(_predictions(component, _AHEAD), _predictions(fresh, _AHEAD)):
+        if not np.array_equal(a.positions, b.positions):
+            raise _fail(component, "check_predictor_reset_forgets_tracks", "predictions after reset depend on earlier episodes")
+
+
+def check_predictor_is_deterministic(component: Predictor) -> None:
+    """Two copies fed the same observations predict bit-identically."""
+    twin = copy.deepcopy(component)
+    component.reset()
+    twin.reset()
+    for a, b in zip(_predictions(component, _AHEAD), _predictions(twin, _AHEAD)):
+        if not np.array_equal(a.positions, b.positions):
+            raise _fail(component, "check_predictor_is_deterministic", "two copies disagree")
+
+
+# --- planners -------------------------------------------------------------------------------------
+
+
+def _evaluation(context: TickContext, admissible: np.ndarray) -> CandidateEvaluation:
+    k = context.candidates.shape[0]
+    heading = np.abs(context.candidates[:, 1])
+    speed = context.limits.v_max - context.candidates[:, 0]
+    return CandidateEvaluation(("turning", "slowness"), np.array([0.5, 0.5]), np.stack([heading, speed]).reshape(2, k), admissible)
+
+
+def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
+    """With some candidates admissible, the choice is one of them and its command is that
+    candidate's velocity pair; no braking."""
+    rule = "check_planner_chooses_an_admissible_candidate"
+    for context in sample_contexts():
+        k = context.candidates.shape[0]
+        admissible = np.arange(k) % 3 == 0
+        selection = component.select(context, _evaluation(context, admissible))
+        if not isinstance(selection, Selection):
+            raise _fail(component, rule, f"select returned {type(selection).__name__}")
+        if selection.braking or not (0 <= selection.index < k) or not admissible[selection.index]:
+            raise _fail(component, rule, f"chose index {selection.index} (braking={selection.braking})")
+        if tuple(selection.command) != tuple(context.candidates[selection.index]):
+            raise _fail(component, rule, f"command {selection.command} is not candidate {selection.index}")
+
+
+def check_planner_brakes_when_nothing_is_admissible(component: Planner) -> None:
+    """With no admissible candidate, the planner brakes: index -1, braking True, and the
+    window's braking command."""
+    for context in sample_contexts():
+        k = context.candidates.shape[0]
+        selection = component.select(context, _evaluation(context, np.zeros(k, dtype=bool)))
+        if not (selection.braking and selection.index == -1 and tuple(selection.command) == context.window.brake()):
+            raise _fail(component, "check_planner_brakes_when_nothing_is_admissible", f"returned {selection.command}, braking={selection.braking}")
+
+
+def check_planner_is_deterministic(component: Planner) -> None:
+    """The same evaluation gives the same choice."""
+    for context in sample_contexts():
+        ev = _evaluation(context, np.ones(context.candidates.shape[0], dtype=bool))
+        if component.select(context, ev).index != component.select(context, ev).index:
+            raise _fail(component, "check_planner_is_deterministic", "two calls differ")
+
+
+# --- sensors --------------------------------------------------------------------------------------
+
+
+def check_sensor_reports_observations(component: Sensor) -> None:
+    """``sense`` returns ObstacleObservations no later than its input, with ids it was given."""
+    component.reset(np.random.default_rng(0))
+    for obs in _observation_sequence():
+        out = component.sense(obs)
+        if not isinstance(out, ObstacleObservations):
+            raise _fail(component, "check_sensor_reports_observations", f"returned {type(out).__name__}")
+        if out.time_s > obs.time_s + 1e-12 or not np.all(np.isin(out.ids, [1, 2, 5])):
+            raise _fail(component, "check_sensor_reports_observations", f"reported time {out.time_s} or ids {out.ids.tolist()}")
+
+
+def check_sensor_is_reproducible_from_its_seed(component: Sensor) -> None:
+    """Reset with the same seed, a sensor reports the same observations."""
+    runs = []
+    for _ in range(2):
+        component.reset(np.random.default_rng(42))
+        runs.append([component.sense(obs) for obs in _observation_sequence()])
+    for a, b in zip(*runs):
+        if not (np.array_equal(a.ids, b.ids) and np.array_equal(a.positions, b.positions) and a.time_s == b.time_s):
+            raise _fail(component, "check_sensor_is_reproducible_from_its_seed", "same seed, different observations")
+
+
+# --- motion models ---------------------------------------------------------------------------------
+
+
+def _generate(component: MotionModel, seed: int) -> np.ndarray:
+    from shapely.geometry import box
+
+    starts = np.array([[0.0, 0.0], [2.0, 1.0], [-2.0, -1.0]])
+    times = 0.1 * np.arange(50)
+    return np.asarray(component.generate(starts, times, np.random.default_rng(seed), arena=box(-5, -5, 5, 5), radii=np.full(3, 0.15)))
+
+
+def check_motion_model_generates_finite_positions(component: MotionModel) -> None:
+    """``generate`` returns finite positions (M, T, 2) starting at the start positions."""
+    positions = _generate(component, 0)
+    if positions.shape != (3, 50, 2) or not np.all(np.isfinite(positions)):
+        raise _fail(component, "check_motion_model_generates_finite_positions", f"shape {positions.shape}")
+    if not np.allclose(positions[:, 0], [[0.0, 0.0], [2.0, 1.0], [-2.0, -1.0]]):
+        raise _fail(component, "check_motion_model_generates_finite_positions", "the first positions are not the starts")
+
+
+def check_motion_model_is_reproducible_from_its_seed(component: MotionModel) -> None:
+    """The same seed generates the same trajectories."""
+    if not np.array_equal(_generate(component, 3), _generate(component, 3)):
+        raise _fail(component, "check_motion_model_is_reproducible_from_its_seed", "same seed, different trajectories")
+
+
+# --- selection and running -------------------------------------------------------------------------
+
+_COMMON: tuple[Check, ...] = (check_name_is_valid, check_has_docstring, check_parameters_read_from_toml)
+CHECKS: dict[str, tuple[Check, ...]] = {
+    "cost_term": (
+        check_cost_term_returns_one_finite_cost_per_candidate,
+        check_cost_term_is_deterministic,
+        check_cost_term_scores_each_candidate_on_its_own,
+    ),
+    "constraint": (
+        check_constraint_result_shapes,
+        check_constraint_is_deterministic,
+        check_constraint_judges_each_candidate_on_its_own,
+        check_constraint_rejection_sentence_formats,
+    ),
+    "predictor": (
+        check_predictor_follows_the_observed_tracks,
+        check_predictor_keeps_still_obstacles_still,
+        check_predictor_reset_forgets_tracks,
+        check_predictor_is_deterministic,
+    ),
+    "planner": (
+        check_planner_chooses_an_admissible_candidate,
+        check_planner_brakes_when_nothing_is_admissible,
+        check_planner_is_deterministic,
+    ),
+    "sensor": (check_sensor_reports_observations, check_sensor_is_reproducible_from_its_seed),
+    "motion_model": (check_motion_model_generates_finite_positions, check_motion_model_is_reproducible_from_its_seed),
+}
+
+
+def checks_for(component: Component) -> tuple[Check, ...]:
+    """The checks that apply to ``component``, by its kind."""
+    kind = getattr(component, "kind", None)
+    if kind not in CHECKS or not isinstance(component, KINDS[kind]):
+        raise TypeError(f"{component!r} is not an instance of a navkit component kind ({', '.join(KINDS)})")
+    return _COMMON + CHECKS[kind]
+
+
+@dataclasses.dataclass(frozen=True)
+class CheckOutcome:
+    """One check's result: ``passed``, or the error; ``expected_failure`` gives the declared reason."""
+
+    component: str
+    check: str
+    passed: bool
+    error: str = ""
+    expected_failure: str = ""
+
+
+def run_checks(component: Component, expected_failures: Mapping[str, str] | None = None) -> list[CheckOutcome]:
+    """Run every applicable check on ``component`` without pytest."""
+    expected_failures = dict(expected_failures or {})
+    outcomes = []
+    for check in checks_for(component):
+        label = f"{component.kind}:{component.name}"
+        try:
+            check(copy.deepcopy(component))
+        except Exception as exc:  # a check fails by raising; a component may raise anything
+            outcomes.append(CheckOutcome(label, check.__name__, False, f"{type(exc).__name__}: {exc}", expected_failures.get(check.__name__, "")))
+        else:
+            outcomes.append(CheckOutcome(label, check.__name__, True, "", expected_failures.get(check.__name__, "")))
+    return outcomes
+
+
+def parametrize_with_checks(
+    components: Iterable[Component], expected_failures: Mapping[str, Mapping[str, str]] | None = None
+) -> Any:
+    """A pytest ``parametrize`` mark over (component, check) pairs, with ids ``<name>-<check>``.
+
+    expected_failures: ``{component name: {check name: reason}}``; those pairs are
+    marked ``xfail(strict=True)`` with the reason, so a fixed component is noticed.
+    """
+    import pytest
+
+    expected_failures = expected_failures or {}
+    params: list[Any] = []
+    for component in components:
+        declared = expected_failures.get(component.name, {})
+        for check in checks_for(component):
+            marks = [pytest.mark.xfail(reason=declared[check.__name__], strict=True)] if check.__name__ in declared else []
+            params.append(pytest.param(copy.deepcopy(component), check, id=f"{component.kind}-{component.name}-{check.__name__}", marks=marks))
+    return pytest.mark.parametrize("component, check", params)
+
+
+def default_instances(infos: Sequence[Any]) -> list[Component]:
+    """Instances with default parameters of registered components (ComponentInfo rows)
+    that can be built without arguments; scenarios are skipped."""
+    out = []
+    for info in infos:
+        if info.kind == "scenario":
+            continue
+        params = parameters_of(info.target)
+        if any(p.required for p in params.values()):
+            continue
+        out.append(info.target())
+    return out
+
+
+__all__ = ["CHECKS", "CheckOutcome", "ConformanceError", "checks_for", "default_instances", "parametrize_with_checks", "run_checks", "sample_contexts"]
