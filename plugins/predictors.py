@@ -81,8 +81,9 @@ class LinearPredictor(Predictor):
             known = self._ids[order]
             slot = np.clip(np.searchsorted(known, observations.ids), 0, len(known) - 1)
             previous = order[slot]
-            matched = known[slot] == observations.ids
             gap = now - self._times[previous]
+            # A track unseen for longer than forget_after_s comes back as a new track.
+            matched = (known[slot] == observations.ids) & (gap <= self.forget_after_s)
             moving = matched & (gap > 0)
             velocities[moving] = (observations.positions[moving] - self._positions[previous[moving]]) / gap[moving, None]
             # Observed again at the same instant: keep the velocity estimated before.
