@@ -80,6 +80,12 @@ class TickExplanation:
     obstacle_id: NDArray[np.int64]
     rejection_templates: dict[str, str]
 
+    def __post_init__(self) -> None:
+        # Observers (the tick hook, recorders) share these arrays: nobody may write to them.
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
     def raw(self, term: str) -> NDArray[np.float64]:
         """(K,) raw cost of the named term."""
         return self.raw_costs[self._term_index(term)]

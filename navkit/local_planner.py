@@ -68,6 +68,7 @@ class LocalPlanner:
         self._constraints = [self._instantiate(s, registry) for s in composition.constraints]
         self._cost_terms = [self._instantiate(s, registry) for s in composition.cost_terms]
         self._weights = np.array([s.weight for s in composition.cost_terms], dtype=float)
+        self._weights.setflags(write=False)
         self._templates = {c.label: c.component.rejection for c in self._constraints}
 
     @classmethod

@@ -1,0 +1,118 @@
+"""Properties of the planner over random ticks, for both presets: commands stay in the
+dynamic window and the robot's limits, are never NaN, are deterministic; costs stay in
+their ranges; braking happens only when nothing is admissible."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import navkit
+
+PRESETS = ("conventional", "enhanced")
+LIMITS = navkit.RobotLimits()  # Table 1 of Hahn 2025: v in [0, 1.5] m/s, |omega| <= 1 rad/s
+PERIOD = 0.1
+
+SETTINGS = settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+coordinate = st.floats(-4.0, 4.0, allow_nan=False)
+speed = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@st.composite
+def ticks(draw: st.DrawFn) -> dict:
+    """A robot state (within the limits or up to 0.5 outside them), a goal, and 0-15
+    obstacles seen at two instants one control period apart (so velocities are known)."""
+    state = navkit.RobotState(
+        draw(coordinate), draw(coordinate), draw(st.floats(-math.pi, math.pi)),
+        v=draw(st.floats(LIMITS.v_min - 0.5, LIMITS.v_max + 0.5)),
+        omega=draw(st.floats(-LIMITS.omega_max - 0.5, LIMITS.omega_max + 0.5)),
+    )
+    goal = (draw(coordinate), draw(coordinate))
+    n = draw(st.integers(0, 15))
+    positions = np.array(draw(st.lists(st.tuples(coordinate, coordinate), min_size=n, max_size=n)), dtype=float).reshape(n, 2)
+    velocities = np.array(draw(st.lists(st.tuples(speed, speed), min_size=n, max_size=n)), dtype=float).reshape(n, 2)
+    radius = draw(st.floats(0.05, 0.4))
+    return {"state": state, "goal": goal, "before": positions - PERIOD * velocities, "now": positions, "radius": radius}
+
+
+@pytest.fixture(scope="module")
+def shared_registry() -> navkit.ComponentRegistry:
+    return navkit.load_plugins().registry
+
+
+def decide(preset: str, registry: navkit.ComponentRegistry, tick: dict) -> navkit.Decision:
+    """A fresh planner of ``preset`` fed the tick's two observations; the second decision."""
+    planner = navkit.build_local_planner(preset, registry=registry, limits=LIMITS, control_period_s=PERIOD)
+    planner.plan(tick["state"], tick["goal"], navkit.observations(tick["before"], tick["radius"], time_s=0.0))
+    return planner.plan(tick["state"], tick["goal"], navkit.observations(tick["now"], tick["radius"], time_s=PERIOD))
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@SETTINGS
+@given(tick=ticks())
+def test_command_lies_in_the_dynamic_window(shared_registry, preset: str, tick: dict) -> None:
+    decision = decide(preset, shared_registry, tick)
+    assert decision.window.contains(*decision.command)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@SETTINGS
+@given(tick=ticks())
+def test_command_respects_the_robots_limits_even_from_a_state_outside_them(shared_registry, preset: str, tick: dict) -> None:
+    v, omega = decide(preset, shared_registry, tick).command
+    assert LIMITS.v_min <= v <= LIMITS.v_max and abs(omega) <= LIMITS.omega_max
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@SETTINGS
+@given(tick=ticks())
+def test_command_is_never_nan(shared_registry, preset: str, tick: dict) -> None:
+    assert np.isfinite(decide(preset, shared_registry, tick).command).all()
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@SETTINGS
+@given(tick=ticks())
+def test_same_observations_give_an_identical_command(shared_registry, preset: str, tick: dict) -> None:
+    # Two planners built the same way and fed the same observations: bit-identical output.
+    assert decide(preset, shared_registry, tick).command == decide(preset, shared_registry, tick).command
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@SETTINGS
+@given(tick=ticks())
+def test_heading_cost_lies_between_zero_and_pi(shared_registry, preset: str, tick: dict) -> None:
+    # An absolute angle error wrapped to [-pi, pi) has magnitude in [0, pi].
+    heading = decide(preset, shared_registry, tick).explanation.raw("heading")
+    assert ((heading >= 0.0) & (heading <= math.pi)).all()
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@SETTINGS
+@given(tick=ticks())
+def test_planner_brakes_exactly_when_no_candidate_is_admissible(shared_registry, preset: str, tick: dict) -> None:
+    decision = decide(preset, shared_registry, tick)
+    assert decision.braking == (not decision.explanation.admissible.any())
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@SETTINGS
+@given(tick=ticks())
+def test_chosen_candidate_is_admissible_unless_braking(shared_registry, preset: str, tick: dict) -> None:
+    decision = decide(preset, shared_registry, tick)
+    assert decision.braking or bool(decision.explanation.admissible[decision.index])
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+@SETTINGS
+@given(tick=ticks())
+def test_normalised_costs_lie_in_the_unit_interval_on_admissible_candidates(shared_registry, preset: str, tick: dict) -> None:
+    # min-max normalisation (both presets) maps each term onto [0, 1].
+    e = decide(preset, shared_registry, tick).explanation
+    normalised = e.normalised_costs[:, e.admissible]
+    assert ((normalised >= 0.0) & (normalised <= 1.0)).all()
