@@ -28,7 +28,7 @@ def cmd_plugins(args: argparse.Namespace) -> int:
             "kind": info.kind,
             "name": info.name,
             "plugin": info.plugin,
-            "module": info.module if info.kind != "scenario" else str(info.target),
+            "module": info.module,
             "distribution": info.distribution or "(in-process)",
             "summary": info.summary,
         }

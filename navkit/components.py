@@ -103,10 +103,17 @@ class CostTerm(Component):
 
     The composition gives each term a ``weight``; the planner normalises and weights.
     ``unit`` names the unit of the raw cost, for explanations and plots.
+
+    ``span_floor`` (in the raw cost's unit) is the least spread over the admissible
+    candidates that min-max normalisation stretches to the full [0, 1]; a smaller spread
+    is divided by the floor instead, so that differences too small to matter (1e-9 between
+    two exponential clearance costs with every obstacle far away) are not amplified to the
+    term's full weight. 0 is plain min-max. A composition may override it per term.
     """
 
     kind = "cost_term"
     unit: ClassVar[str] = "1"
+    span_floor: ClassVar[float] = 0.0
 
     @abstractmethod
     def cost(self, context: "TickContext") -> NDArray[np.float64]:
@@ -149,17 +156,26 @@ class MotionModel(Component):
     """Generates the motion of a group of obstacles for one trial.
 
     Trajectories are generated once per trial from its seed and then replayed to every
-    planner compared on that trial.
+    planner compared on that trial. A model whose obstacles come with their own starts
+    (a recording) sets ``supplies_starts = True``; it then receives ``start_positions=None``
+    and decides the group's size itself.
     """
 
     kind = "motion_model"
+    supplies_starts: ClassVar[bool] = False
 
     @abstractmethod
     def generate(
         self, start_positions: NDArray[np.float64], times_s: NDArray[np.float64], rng: np.random.Generator, **world: Any
     ) -> NDArray[np.float64]:
-        """Positions (M, T, 2) [m] of the M obstacles starting at ``start_positions`` (M, 2)
-        at each instant of ``times_s`` (T,); ``world`` carries the arena and radii."""
+        """Positions (M, T, 2) [m] of the group's M obstacles at each instant of ``times_s``
+        (T,), starting from ``start_positions`` (M, 2) at ``times_s[0]``; NaN where an
+        obstacle is absent (not yet arrived, or gone).
+
+        ``world`` holds ``arena`` (a shapely Polygon the obstacles should stay in),
+        ``radii`` (M,) [m], and ``scenario_dir`` (the scenario file's folder, for data
+        files named relative to it).
+        """
 
 
 KINDS: dict[str, type[Component]] = {

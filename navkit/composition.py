@@ -71,7 +71,9 @@ class ComponentSpec:
 
     kind, name: what to look up in the registry. label: the name it goes by in this
     composition (defaults to ``name``). params: its parameters, already type-checked.
-    weight: a cost term's weight (None for other kinds). key_path: where it was written.
+    weight: a cost term's weight (None for other kinds). span_floor: a cost term's
+    normalisation floor if the composition sets one (None: the term's own default).
+    key_path: where it was written.
     """
 
     kind: str
@@ -80,6 +82,7 @@ class ComponentSpec:
     params: Mapping[str, Any]
     key_path: str
     weight: float | None = None
+    span_floor: float | None = None
 
 
 @dataclass(frozen=True)
@@ -177,11 +180,11 @@ def _component(value: Any, kind: str, registry: ComponentRegistry, source: str, 
         info = registry.get(kind, name)
     except UnknownComponentError as exc:
         raise ConfigError(source, f"{key_path}.name", str(exc)) from None
-    params = {k: v for k, v in value.items() if k not in ("name", "label", "weight")}
+    params = {k: v for k, v in value.items() if k not in ("name", "label", "weight", "span_floor")}
     label = value.get("label", name)
     if not isinstance(label, str):
         raise ConfigError(source, f"{key_path}.label", f"expected a string, found {label!r}")
-    weight = None
+    weight = span_floor = None
     if kind == "cost_term":
         if "weight" not in value:
             raise ConfigError(source, f"{key_path}.weight", "missing; every cost term needs a weight (a number >= 0)")
@@ -189,12 +192,16 @@ def _component(value: Any, kind: str, registry: ComponentRegistry, source: str, 
         if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not weight >= 0 or weight == float("inf"):
             raise ConfigError(source, f"{key_path}.weight", f"expected a finite number >= 0, found {weight!r}")
         weight = float(weight)
-    elif "weight" in value:
+        span_floor = value.get("span_floor")
+        if span_floor is not None and (isinstance(span_floor, bool) or not isinstance(span_floor, (int, float)) or not 0 <= span_floor < float("inf")):
+            raise ConfigError(source, f"{key_path}.span_floor", f"expected a finite number >= 0, found {span_floor!r}")
+    elif "weight" in value or "span_floor" in value:
+        key = "weight" if "weight" in value else "span_floor"
         raise ConfigError(
-            source, f"{key_path}.weight",
-            f"a {kind.replace('_', ' ')} takes no weight" + (" (a constraint is on or off: leave it out to turn it off)" if kind == "constraint" else ""),
+            source, f"{key_path}.{key}",
+            f"a {kind.replace('_', ' ')} takes no {key}" + (" (a constraint is on or off: leave it out to turn it off)" if kind == "constraint" else ""),
         )
     # Build once now so every parameter error surfaces while loading, with its key path.
     component = build(info.target, params, source, key_path, f"{kind.replace('_', ' ')} {name!r}")
     del component
-    return ComponentSpec(kind, name, label, dict(params), key_path, weight)
+    return ComponentSpec(kind, name, label, dict(params), key_path, weight, None if span_floor is None else float(span_floor))

@@ -101,6 +101,11 @@ class TickContext:
         return self.trajectories[:, -1, :]
 
     @cached_property
+    def goal_distance_along_rollout(self) -> NDArray[np.float64]:
+        """(K, H) distance [m] from each rollout pose to the goal."""
+        return _read_only(np.hypot(self.trajectories[:, :, 0] - self.goal[0], self.trajectories[:, :, 1] - self.goal[1]))
+
+    @cached_property
     def contact_distance(self) -> NDArray[np.float64]:
         """(N,) centre distance [m] at which the robot touches each obstacle."""
         return _read_only(self.limits.radius_m + self.obstacles.radii)

@@ -23,12 +23,15 @@ class CandidateEvaluation:
     weights: (T,) the composition's weights.
     raw_costs: (T, K) each term's raw cost per candidate.
     admissible: (K,) bool, True where every constraint accepted the candidate.
+    span_floors: (T,) each term's normalisation floor (see ``CostTerm.span_floor``), in
+        the term's raw unit; None means 0 for every term.
     """
 
     term_names: tuple[str, ...]
     weights: NDArray[np.float64]
     raw_costs: NDArray[np.float64]
     admissible: NDArray[np.bool_]
+    span_floors: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -69,6 +69,11 @@ class LocalPlanner:
         self._cost_terms = [self._instantiate(s, registry) for s in composition.cost_terms]
         self._weights = np.array([s.weight for s in composition.cost_terms], dtype=float)
         self._weights.setflags(write=False)
+        self._span_floors = np.array(
+            [s.span_floor if s.span_floor is not None else t.component.span_floor for s, t in zip(composition.cost_terms, self._cost_terms)],
+            dtype=float,
+        )
+        self._span_floors.setflags(write=False)
         self._templates = {c.label: c.component.rejection for c in self._constraints}
 
     @classmethod
@@ -85,6 +90,16 @@ class LocalPlanner:
     @property
     def predictor(self) -> Predictor:
         return self._predictor.component
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(T,) the cost terms' weights, in composition order (read-only)."""
+        return self._weights
+
+    @property
+    def span_floors(self) -> np.ndarray:
+        """(T,) the cost terms' normalisation floors (composition value or the term's default)."""
+        return self._span_floors
 
     @property
     def term_names(self) -> tuple[str, ...]:
@@ -154,7 +169,7 @@ class LocalPlanner:
         raw.setflags(write=False)
         admissible.setflags(write=False)
 
-        evaluation = CandidateEvaluation(self.term_names, self._weights, raw, admissible)
+        evaluation = CandidateEvaluation(self.term_names, self._weights, raw, admissible, self._span_floors)
         selection = self._guard(self._planner, "select", now, self._planner.component.select, context, evaluation)
         v, omega = (float(c) for c in selection.command)
         if not (np.isfinite(v) and np.isfinite(omega) and window.contains(v, omega)):

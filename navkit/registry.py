@@ -25,7 +25,7 @@ class ComponentInfo:
     name: its name within the kind (what a composition or scenario file says).
     target: the component class, or for a scenario the path of its file.
     plugin: the name of the plugin that registered it.
-    module: the module that defines it.
+    module: the module that defines it (for a scenario, the path of its file).
     distribution: ``"name version"`` of the installed distribution that provides the
         plugin, or None for a plugin registered in-process.
     summary: the first line of its docstring.
@@ -88,7 +88,7 @@ def _describe(kind: str, target: object, plugin: str, distribution: str | None) 
         path = Path(str(target))
         if path.suffix != ".toml" or not path.is_file():
             raise PluginError(f"{what}, but expected the path of an existing .toml file")
-        return ComponentInfo(kind, path.stem, path, plugin, "", distribution, f"scenario file {path.name}")
+        return ComponentInfo(kind, path.stem, path, plugin, str(path), distribution, f"scenario file {path.name}")
     base = KINDS[kind]
     if not (isinstance(target, type) and issubclass(target, base)):
         raise PluginError(f"{what}, but expected a subclass of navkit.components.{base.__name__}")

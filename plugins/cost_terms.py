@@ -38,15 +38,29 @@ def _check_positive(name: str, value: float) -> None:
 @dataclass(frozen=True)
 class HeadingCost(CostTerm):
     """|angle| [rad] between the rollout's final heading and the bearing from its final
-    position to the goal, in [0, pi] (Eq. 7)."""
+    position to the goal, in [0, pi] (Eq. 7).
+
+    arrival_radius_m [m]: a rollout that passes within this distance of the goal has
+    arrived and costs 0 (its heading beyond the goal is irrelevant); 0 turns this off,
+    the paper's literal reading.
+    """
 
     name = "heading"
     unit = "rad"
+    arrival_radius_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (self.arrival_radius_m >= 0 and math.isfinite(self.arrival_radius_m)):
+            raise ValueError(f"arrival_radius_m must be a finite number >= 0, found {self.arrival_radius_m!r}")
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
         final = context.final_poses
         bearing = np.arctan2(context.goal[1] - final[:, 1], context.goal[0] - final[:, 0])
-        return np.abs(wrap_angle(bearing - final[:, 2]))
+        error = np.abs(wrap_angle(bearing - final[:, 2]))
+        if self.arrival_radius_m > 0:
+            arrived = context.goal_distance_along_rollout.min(axis=1) <= self.arrival_radius_m
+            error = np.where(arrived, 0.0, error)
+        return error
 
 
 @dataclass(frozen=True)
@@ -62,15 +76,23 @@ class VelocityCost(CostTerm):
 
 @dataclass(frozen=True)
 class GoalDistanceCost(CostTerm):
-    """Distance [m] from the rollout's final position to the goal (Eq. 8: the enhanced
-    DWA's replacement of the velocity term)."""
+    """Distance [m] from the rollout to the goal (Eq. 8: the enhanced DWA's replacement
+    of the velocity term).
+
+    measure: ``"closest"`` (default) takes the rollout's closest approach to the goal, so a
+    rollout that passes through the goal is not penalised for carrying on beyond it;
+    ``"final"`` takes its final position, the paper's literal reading.
+    """
 
     name = "goal_distance"
     unit = "m"
+    measure: Literal["closest", "final"] = "closest"
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        final = context.final_poses
-        return np.hypot(context.goal[0] - final[:, 0], context.goal[1] - final[:, 1])
+        if self.measure == "final":
+            final = context.final_poses
+            return np.hypot(context.goal[0] - final[:, 0], context.goal[1] - final[:, 1])
+        return context.goal_distance_along_rollout.min(axis=1)
 
 
 def _least(distance: NDArray[np.float64], steps: str) -> NDArray[np.float64]:
@@ -94,6 +116,7 @@ class ClearanceCost(CostTerm):
     """
 
     name = "clearance"
+    span_floor = 1.0  # the cost at d = d_safe
     gain: float = 5.0
     distance: Literal["surface", "centre"] = "surface"
     steps: Literal["all", "final"] = "all"
@@ -118,6 +141,7 @@ class FutureClearanceCost(CostTerm):
     """
 
     name = "future_clearance"
+    span_floor = 1.0  # the cost at d = d_safe
     gain: float = 5.0
     distance: Literal["surface", "centre"] = "surface"
     steps: Literal["all", "final"] = "all"
@@ -192,6 +216,7 @@ class RiskCost(CostTerm):
     """
 
     name = "risk"
+    span_floor = 1.0  # about one close obstacle straight ahead (beta4..beta5)
     table: Literal["default", "paper_literal", "custom"] = "default"
     betas: tuple[float, ...] = (0.1, 0.2, 0.4, 0.8, 1.6)
     rules: tuple[RiskRule, ...] = ()
@@ -234,6 +259,7 @@ class CountCost(CostTerm):
     ``max_distance_m`` [m] (centre distance) count."""
 
     name = "count"
+    span_floor = 1.0  # one obstacle of imbalance
     cone_rad: float = math.pi / 9
     max_distance_m: float = math.inf
 

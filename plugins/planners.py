@@ -18,9 +18,10 @@ from navkit.explanation import CandidateEvaluation, Selection
 class DWAPlanner(Planner):
     """Weighted-sum selection of the Dynamic Window Approach (Fox et al. 1997; Hahn 2025).
 
-    normalisation: ``"minmax"`` rescales each term to [0, 1] over the admissible
-    candidates (a term equal on all of them becomes 0), so weights compare terms of
-    different units; ``"none"`` sums raw costs (the paper's literal Eq. 6).
+    normalisation: ``"minmax"`` rescales each term over the admissible candidates as
+    (c - min) / max(max - min, span_floor), so weights compare terms of different units
+    (a term equal on all of them becomes 0; a spread below the term's span floor is not
+    stretched to the full [0, 1]); ``"none"`` sums raw costs (the paper's literal Eq. 6).
     Ties on the total cost go to the faster candidate, then the one turning least,
     then the first in candidate order.
     """
@@ -39,6 +40,8 @@ class DWAPlanner(Planner):
         if self.normalisation == "minmax":
             low = costs.min(axis=1, keepdims=True)
             span = costs.max(axis=1, keepdims=True) - low
+            if evaluation.span_floors is not None:
+                span = np.maximum(span, np.asarray(evaluation.span_floors, dtype=float)[:, None])
             costs = np.divide(costs - low, span, out=np.zeros_like(costs), where=span > 0)
         normalised[:, admissible] = costs
         total[admissible] = evaluation.weights @ costs

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.resources
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import navkit
@@ -308,3 +309,24 @@ def test_composition_from_a_dict_is_validated_the_same_way(registry: navkit.Comp
     with pytest.raises(navkit.ConfigError) as info:
         composition_from_table(table, registry)
     assert str(info.value).startswith("<dict>: cost_terms[0].name")
+
+
+# --- normalisation floors -------------------------------------------------------------------
+
+
+def test_span_floor_in_a_composition_overrides_the_terms_default(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:
+    path = write(tmp_path, MINIMAL + "span_floor = 0.25\n\n[[cost_terms]]\nname = \"clearance\"\nweight = 1.0\n")
+    planner = navkit.build_local_planner(path, registry=registry)
+    # heading given 0.25 in the file; clearance keeps its class default of 1.0.
+    np.testing.assert_array_equal(planner.span_floors, [0.25, 1.0])
+
+
+def test_span_floor_on_a_constraint_is_rejected(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:
+    text = MINIMAL.replace('name = "collision"', 'name = "collision"\nspan_floor = 1.0')
+    path, message = config_error(tmp_path, registry, text)
+    assert f"{path}: constraints[0].span_floor" in message and "takes no span_floor" in message
+
+
+def test_negative_span_floor_is_rejected(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:
+    _, message = config_error(tmp_path, registry, MINIMAL + "span_floor = -1\n")
+    assert "cost_terms[0].span_floor" in message and "expected a finite number >= 0, found -1" in message

@@ -431,3 +431,25 @@ def test_count_is_unchanged_by_mirroring_the_scene(bearings):
     distances = [1.0 + 0.3 * i for i in range(len(bearings))]
     mirrored = [-b for b in bearings]
     assert count_with(bearings, distances) == count_with(mirrored, distances)
+
+
+def test_goal_distance_closest_measure_takes_the_closest_approach():
+    # Straight at 1 m/s passes through (1, 0) at t = 1 s and ends at (2, 0); goal at (1, 0).
+    ctx = make_context(candidates=STRAIGHT, goal=(1.0, 0.0))
+    assert GoalDistanceCost().cost(ctx)[0] == pytest.approx(0.0, abs=1e-9)
+    assert GoalDistanceCost(measure="final").cost(ctx)[0] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_heading_cost_is_zero_once_the_rollout_reaches_the_goal():
+    # The rollout ends at (2, 0) facing +x, 1 m past the goal at (1, 0): heading error pi
+    # unless the arrival radius says the goal was reached on the way.
+    ctx = make_context(candidates=STRAIGHT, goal=(1.0, 0.0))
+    assert HeadingCost().cost(ctx)[0] == pytest.approx(math.pi, abs=1e-9)
+    assert HeadingCost(arrival_radius_m=0.2).cost(ctx)[0] == 0.0
+
+
+def test_heading_arrival_radius_does_not_apply_to_rollouts_that_miss_the_goal():
+    # Goal 0.5 m to the side of the straight path: closest approach 0.5 m > 0.2 m.
+    ctx = make_context(candidates=STRAIGHT, goal=(1.0, 0.5))
+    expected = abs(math.atan2(0.5, 1.0 - 2.0))  # bearing from (2, 0) to (1, 0.5)
+    assert HeadingCost(arrival_radius_m=0.2).cost(ctx)[0] == pytest.approx(expected, abs=1e-9)

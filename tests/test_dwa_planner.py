@@ -181,3 +181,25 @@ def test_braking_totals_and_normalised_costs_are_nan():
     sel, _ = braking_selection()
     assert sel.total_cost.shape == (3,) and np.isnan(sel.total_cost).all()
     assert sel.normalised_costs.shape == (1, 3) and np.isnan(sel.normalised_costs).all()
+
+
+# --- normalisation floor ------------------------------------------------------------------
+
+
+def test_span_floor_keeps_a_negligible_spread_from_being_stretched_to_full_weight():
+    # Term 0 spreads by 1e-9 (two far-away clearance costs); with floor 1 its normalised
+    # values are (c - min) / 1, i.e. 0 and 1e-9, not 0 and 1.
+    raw = np.array([[1e-9, 0.0, 0.5e-9], [0.0, 1.0, 0.5]])
+    ev = CandidateEvaluation(("clearance", "heading"), np.array([1.0, 1.0]), raw, np.ones(3, bool), np.array([1.0, 0.0]))
+    sel = DWAPlanner().select(make_context(candidates=CANDIDATES[:3]), ev)
+    np.testing.assert_allclose(sel.normalised_costs[0], [1e-9, 0.0, 0.5e-9], rtol=1e-12)
+    # Heading decides: candidate 0 has heading 0 and only a negligible clearance penalty.
+    assert sel.index == 0
+
+
+def test_span_floor_below_the_spread_is_plain_minmax():
+    raw = np.array([[2.0, 0.0, 1.0]])
+    ev = CandidateEvaluation(("t",), np.array([1.0]), raw, np.ones(3, bool), np.array([0.5]))
+    sel = DWAPlanner().select(make_context(candidates=CANDIDATES[:3]), ev)
+    # Spread 2 exceeds the floor 0.5, so (c - 0) / 2.
+    np.testing.assert_allclose(sel.normalised_costs[0], [1.0, 0.0, 0.5])
