@@ -58,6 +58,26 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, found {value}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, found {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
@@ -74,8 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("benchmark", parents=[common], help="median and p95 time of one planning tick")
     b.add_argument("--presets", nargs="+", default=["conventional", "enhanced"], metavar="PLANNER",
                    help="preset names or composition files (default: conventional enhanced)")
-    b.add_argument("--obstacles", type=int, nargs="+", default=[12], metavar="N", help="obstacle counts (default: 12)")
-    b.add_argument("--ticks", type=int, default=500, help="timed ticks per configuration (default: 500)")
+    b.add_argument("--obstacles", type=_count, nargs="+", default=[12], metavar="N", help="obstacle counts (default: 12)")
+    b.add_argument("--ticks", type=_positive_int, default=500, help="timed ticks per configuration (default: 500)")
     b.add_argument("--seed", type=int, default=0, help="seed of the random tick states (default: 0)")
     b.set_defaults(func=cmd_benchmark)
     return parser

@@ -28,6 +28,7 @@ component's declared types as the file is loaded.
 from __future__ import annotations
 
 import importlib.resources
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +39,8 @@ from navkit.errors import ConfigError, UnknownComponentError, did_you_mean
 from navkit.registry import ComponentRegistry
 
 _PRESET_PACKAGE = "navkit.presets"
+#: Upper bound on the candidate grid (each candidate costs H x N distances per tick).
+MAX_CANDIDATES = 20_000
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,11 @@ class WindowSettings:
     def __post_init__(self) -> None:
         if self.linear_samples < 1 or self.angular_samples < 1:
             raise ValueError(f"samples per axis must be at least 1, found {self.linear_samples} and {self.angular_samples}")
+        if self.linear_samples * self.angular_samples > MAX_CANDIDATES:
+            raise ValueError(
+                f"{self.linear_samples} x {self.angular_samples} = {self.linear_samples * self.angular_samples} candidates; "
+                f"at most {MAX_CANDIDATES} are allowed"
+            )
 
 
 @dataclass(frozen=True)
@@ -100,6 +108,7 @@ class PlannerComposition:
     cost_terms: tuple[ComponentSpec, ...] = field(default_factory=tuple)
 
 
+_LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
 _TOP_KEYS = ("description", "window", "rollout", "predictor", "planner", "constraints", "cost_terms")
 
 
@@ -182,8 +191,8 @@ def _component(value: Any, kind: str, registry: ComponentRegistry, source: str, 
         raise ConfigError(source, f"{key_path}.name", str(exc)) from None
     params = {k: v for k, v in value.items() if k not in ("name", "label", "weight", "span_floor")}
     label = value.get("label", name)
-    if not isinstance(label, str):
-        raise ConfigError(source, f"{key_path}.label", f"expected a string, found {label!r}")
+    if not isinstance(label, str) or not _LABEL.match(label):
+        raise ConfigError(source, f"{key_path}.label", f"expected letters, digits, '_' or '-', starting with a letter; found {label!r}")
     weight = span_floor = None
     if kind == "cost_term":
         if "weight" not in value:

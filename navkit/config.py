@@ -65,6 +65,40 @@ def parameters_of(cls: type) -> dict[str, Parameter]:
     return result
 
 
+def check_readable(cls: type) -> None:
+    """Raise ``TypeError`` if a parameter of ``cls`` has a type navkit cannot read from TOML
+    (or annotations that cannot be resolved). Called when a component is registered."""
+    try:
+        params = parameters_of(cls)
+    except Exception as exc:  # NameError from a TYPE_CHECKING-only name, and the like
+        raise TypeError(f"its parameter annotations cannot be resolved: {type(exc).__name__}: {exc}") from exc
+    for p in params.values():
+        _check_annotation(p.annotation, p.name)
+
+
+def _check_annotation(annotation: Any, name: str) -> None:
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if annotation in (Any, bool, int, float, str) or origin is Literal:
+        return
+    if origin in (Union, types.UnionType):
+        for a in args:
+            if a is not type(None):
+                _check_annotation(a, name)
+        return
+    if origin is tuple:
+        for a in args:
+            if a is not Ellipsis:
+                _check_annotation(a, name)
+        return
+    if dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
+        check_readable(annotation)
+        return
+    raise TypeError(
+        f"parameter {name!r} has type {annotation!r}, which a TOML file cannot give; use bool, int, float, str, "
+        "Literal[...], tuple[X, ...], a dataclass, or a union of these"
+    )
+
+
 def read_toml(path: Path) -> dict[str, Any]:
     """Parse a TOML file; a missing or malformed file is a :class:`ConfigError`."""
     try:
@@ -76,6 +110,10 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(str(path), "", "expected a TOML file, found a directory") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(str(path), "", f"not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(path), "", f"expected a UTF-8 text file: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(str(path), "", f"cannot be read: {exc.strerror or exc}") from None
 
 
 def build(cls: type, table: Mapping[str, Any], source: str, key_path: str, what: str | None = None) -> Any:
@@ -102,6 +140,8 @@ def build(cls: type, table: Mapping[str, Any], source: str, key_path: str, what:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
         raise ConfigError(source, key_path, f"{what} rejected its parameters: {exc}") from None
+    except Exception as exc:  # a plugin's constructor may raise anything; name it
+        raise ConfigError(source, key_path, f"{what} failed to build: {type(exc).__name__}: {exc}") from exc
 
 
 def convert(value: Any, annotation: Any, source: str, path: str) -> Any:
@@ -176,7 +216,8 @@ def describe_type(annotation: Any) -> str:
 def _plural(phrase: str) -> str:
     for article in ("a ", "an "):
         if phrase.startswith(article):
-            return phrase[len(article):] + "s"
+            head, sep, tail = phrase[len(article):].partition(" with ")
+            return head + "s" + sep + tail
     return phrase
 
 

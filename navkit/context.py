@@ -15,9 +15,20 @@ from navkit.robot import RobotLimits, RobotState
 from navkit.window import DynamicWindow
 
 
+#: Sweep distances are computed exactly below this surface distance [m] (see TickContext).
+SWEEP_EXACT_BELOW_M = 1.0
+
+
 def _read_only(a: NDArray) -> NDArray:
-    a.setflags(write=False)
-    return a
+    """A read-only view of ``a`` whose owner is read-only too, so that the flag cannot be
+    turned back on through the view."""
+    owner = a
+    while isinstance(owner.base, np.ndarray):
+        owner = owner.base
+    owner.setflags(write=False)
+    view = a.view()
+    view.setflags(write=False)
+    return view
 
 
 def _min_over_obstacles(distance: NDArray) -> NDArray:
@@ -132,6 +143,53 @@ class TickContext:
     def distance_to_predicted(self) -> NDArray[np.float64]:
         """(K, H, N) surface distance [m] to the obstacles' predicted positions; < 0 is overlap."""
         return _read_only(self.centre_distance_to_predicted - self.contact_distance)
+
+    @cached_property
+    def sweep_distance_to_current(self) -> NDArray[np.float64]:
+        """(K, H, N) least surface distance [m] to each obstacle's current position during
+        each rollout step (from the previous pose, or the start, to pose h): the closest
+        approach of a straight segment, so contacts between samples are not missed.
+        Exact wherever it is below :data:`SWEEP_EXACT_BELOW_M`; above that, the lesser of
+        the step's two sampled distances."""
+        positions = self.obstacles.positions
+        path = np.broadcast_to(positions[:, None, :], (len(positions), self.time_axis.shape[0], 2))
+        return self._sweep_distance(self.distance_to_current, path)
+
+    @cached_property
+    def sweep_distance_to_predicted(self) -> NDArray[np.float64]:
+        """(K, H, N) least surface distance [m] to each obstacle during each rollout step,
+        both moving straight between consecutive predicted instants (the prediction starts
+        at the obstacle's observed position): the exact closest approach of the relative
+        motion, so a fast crossing between two samples is not missed. Exact wherever it is
+        below :data:`SWEEP_EXACT_BELOW_M`; above that, the lesser sampled distance."""
+        return self._sweep_distance(self.distance_to_predicted, self.prediction.positions)
+
+    def _sweep_distance(self, sampled: NDArray[np.float64], obstacle_path: NDArray[np.float64]) -> NDArray[np.float64]:
+        k, h, n = sampled.shape
+        if n == 0:
+            return sampled
+        here = self.state.position
+        start = np.hypot(here[0] - self.obstacles.positions[:, 0], here[1] - self.obstacles.positions[:, 1]) - self.contact_distance
+        before = np.concatenate([np.broadcast_to(start, (k, 1, n)), sampled[:, :-1, :]], axis=1)
+        lesser = np.minimum(before, sampled)
+        # Within a step every point lies within half the relative displacement of an end, so
+        # steps whose ends are both far cannot come closer than SWEEP_EXACT_BELOW_M.
+        dt = np.diff(np.concatenate([[0.0], self.time_axis])).max()
+        obstacle_steps = np.diff(np.concatenate([self.obstacles.positions[:, None, :], obstacle_path], axis=1), axis=1)
+        half_step = 0.5 * (np.abs(self.candidates[:, 0]).max() * dt + np.hypot(obstacle_steps[..., 0], obstacle_steps[..., 1]).max())
+        kk, hh, nn = np.nonzero(lesser - half_step < SWEEP_EXACT_BELOW_M)
+        if kk.size:
+            robot_end = self.trajectories[kk, hh, :2]
+            robot_start = np.where((hh > 0)[:, None], self.trajectories[kk, np.maximum(hh - 1, 0), :2], here)
+            obstacle_end = obstacle_path[nn, hh]
+            obstacle_start = np.where((hh > 0)[:, None], obstacle_path[nn, np.maximum(hh - 1, 0)], self.obstacles.positions[nn])
+            a = robot_start - obstacle_start
+            d = (robot_end - obstacle_end) - a
+            length2 = np.einsum("ij,ij->i", d, d)
+            s = np.clip(-np.einsum("ij,ij->i", a, d) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+            closest = a + s[:, None] * d
+            lesser[kk, hh, nn] = np.hypot(closest[:, 0], closest[:, 1]) - self.contact_distance[nn]
+        return _read_only(lesser)
 
     @cached_property
     def nearest_current(self) -> NDArray[np.float64]:

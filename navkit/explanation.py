@@ -6,6 +6,7 @@ weighted cost per term, whether it was admissible, and which constraint rejected
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,7 +82,7 @@ class TickExplanation:
     rejected_by: NDArray[np.str_]
     violation_time_s: NDArray[np.float64]
     obstacle_id: NDArray[np.int64]
-    rejection_templates: dict[str, str]
+    rejection_templates: Mapping[str, str]
 
     def __post_init__(self) -> None:
         # Observers (the tick hook, recorders) share these arrays: nobody may write to them.

@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -23,8 +24,8 @@ from navkit.components import Constraint, ConstraintResult, CostTerm, Planner, P
 from navkit.composition import ComponentSpec, PlannerComposition, load_composition
 from navkit.config import build
 from navkit.context import TickContext
-from navkit.errors import PluginError
-from navkit.explanation import CandidateEvaluation, Decision, TickExplanation
+from navkit.errors import NavkitError, PluginError
+from navkit.explanation import CandidateEvaluation, Decision, Selection, TickExplanation
 from navkit.obstacles import ObstacleObservations, Prediction
 from navkit.plugin_manager import load_plugins
 from navkit.registry import ComponentRegistry
@@ -63,6 +64,7 @@ class LocalPlanner:
         self.control_period_s = float(control_period_s)
         self.static_geometry = static_geometry
         self.time_axis = rollout_time_axis(composition.rollout.horizon_s, composition.rollout.step_s)
+        self.time_axis.setflags(write=False)
         self._predictor = self._instantiate(composition.predictor, registry)
         self._planner = self._instantiate(composition.planner, registry)
         self._constraints = [self._instantiate(s, registry) for s in composition.constraints]
@@ -74,7 +76,7 @@ class LocalPlanner:
             dtype=float,
         )
         self._span_floors.setflags(write=False)
-        self._templates = {c.label: c.component.rejection for c in self._constraints}
+        self._templates = MappingProxyType({c.label: c.component.rejection for c in self._constraints})
 
     @classmethod
     def from_composition(cls, composition: PlannerComposition, registry: ComponentRegistry, **kwargs: Any) -> "LocalPlanner":
@@ -132,11 +134,10 @@ class LocalPlanner:
         Returns a :class:`~navkit.explanation.Decision`: the command (within the dynamic
         window and the robot's limits), whether the robot brakes, and the explanation.
         """
-        now = obstacles.time_s if now_s is None else float(now_s)
-        goal_xy = np.asarray(goal, dtype=float).reshape(2)
+        now, goal_xy = _check_inputs(state, goal, obstacles, now_s)
         window = DynamicWindow.reachable(state, self.limits, self.control_period_s)
         settings = self.composition.window
-        candidates = window.sample(settings.linear_samples, settings.angular_samples)
+        candidates = window.sample(settings.linear_samples, settings.angular_samples, (state.v, state.omega))
         trajectories = rollout(state, candidates, self.time_axis)
 
         self._guard(self._predictor, "observe", now, self.predictor.observe, obstacles)
@@ -171,6 +172,7 @@ class LocalPlanner:
 
         evaluation = CandidateEvaluation(self.term_names, self._weights, raw, admissible, self._span_floors)
         selection = self._guard(self._planner, "select", now, self._planner.component.select, context, evaluation)
+        self._check_selection(selection, candidates, len(self._cost_terms), now)
         v, omega = (float(c) for c in selection.command)
         if not (np.isfinite(v) and np.isfinite(omega) and window.contains(v, omega)):
             raise PluginError(
@@ -178,9 +180,12 @@ class LocalPlanner:
                 f"({v!r}, {omega!r}), outside the dynamic window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x "
                 f"[{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s"
             )
+        if selection.index >= 0 and not (v == candidates[selection.index, 0] and omega == candidates[selection.index, 1]):
+            chosen = tuple(float(c) for c in candidates[selection.index])
+            raise self._fail(self._planner, now, f"command ({v!r}, {omega!r}) is not candidate {selection.index} {chosen}")
         weighted = self._weights[:, None] * selection.normalised_costs
         explanation = TickExplanation(
-            candidates=candidates, trajectories=trajectories, term_names=self.term_names, weights=self._weights,
+            candidates=candidates, trajectories=trajectories, term_names=self.term_names, weights=self._weights.copy(),
             raw_costs=raw, normalised_costs=selection.normalised_costs, weighted_costs=weighted,
             total_cost=selection.total_cost, admissible=admissible, rejected_by=rejected_by.astype(str),
             violation_time_s=violation_time, obstacle_id=obstacle_id, rejection_templates=self._templates,
@@ -216,6 +221,22 @@ class LocalPlanner:
                 f"observed ids {obstacles.ids.tolist()} over {self.time_axis.shape[0]} steps",
             )
 
+    def _check_selection(self, selection: Any, candidates: np.ndarray, t: int, now: float) -> None:
+        k = candidates.shape[0]
+        if not isinstance(selection, Selection):
+            raise self._fail(self._planner, now, f"select returned {type(selection).__name__}, expected a navkit Selection")
+        problems = []
+        index = selection.index
+        if not isinstance(index, (int, np.integer)) or not -1 <= index < k:
+            problems.append(f"index {index!r} is not a candidate row or -1 (K = {k})")
+        elif bool(selection.braking) != (index == -1):
+            problems.append(f"braking={selection.braking} but index={index}")
+        for name, shape in (("normalised_costs", (t, k)), ("total_cost", (k,))):
+            if np.shape(getattr(selection, name)) != shape:
+                problems.append(f"{name} has shape {np.shape(getattr(selection, name))}, expected {shape}")
+        if problems:
+            raise self._fail(self._planner, now, "; ".join(problems))
+
     def _check_constraint(self, named: _Named, result: Any, k: int, now: float) -> None:
         if not isinstance(result, ConstraintResult):
             raise self._fail(named, now, f"evaluate returned {type(result).__name__}, expected a ConstraintResult")
@@ -227,6 +248,7 @@ class LocalPlanner:
             a = np.asarray(getattr(result, field_name))
             if a.shape != (k,) or not dtype_ok(a):
                 raise self._fail(named, now, f"{field_name} has shape {a.shape} and dtype {a.dtype}; expected shape ({k},)")
+            object.__setattr__(result, field_name, a)
 
     def _check_cost(self, named: _Named, cost: Any, k: int, admissible: np.ndarray, now: float) -> np.ndarray:
         a = np.asarray(cost)
@@ -237,6 +259,28 @@ class LocalPlanner:
             first = int(np.flatnonzero(bad)[0])
             raise self._fail(named, now, f"cost is {a[first]!r} for admissible candidate {first}; expected finite values")
         return a.astype(float)
+
+
+def _check_inputs(state: Any, goal: Any, obstacles: Any, now_s: Any) -> tuple[float, np.ndarray]:
+    """The caller's inputs, checked before any component sees them."""
+    if not isinstance(state, RobotState):
+        raise NavkitError(f"plan: state: expected a navkit.RobotState, found {type(state).__name__}")
+    if not isinstance(obstacles, ObstacleObservations):
+        raise NavkitError(
+            f"plan: obstacles: expected navkit.ObstacleObservations (see navkit.observations), found {type(obstacles).__name__}"
+        )
+    try:
+        goal_xy = np.asarray(goal, dtype=float)
+    except (TypeError, ValueError):
+        raise NavkitError(f"plan: goal: expected (x, y) in metres, found {goal!r}") from None
+    if goal_xy.shape != (2,) or not np.all(np.isfinite(goal_xy)):
+        raise NavkitError(f"plan: goal: expected two finite numbers (x, y) in metres, found {goal!r}")
+    now = obstacles.time_s if now_s is None else float(now_s)
+    if not np.isfinite(now):
+        raise NavkitError(f"plan: now_s: expected a finite time in seconds, found {now_s!r}")
+    if now < obstacles.time_s:
+        raise NavkitError(f"plan: now_s = {now} s is before the observations' time {obstacles.time_s} s")
+    return now, goal_xy
 
 
 def build_local_planner(

@@ -36,6 +36,9 @@ class ObstacleObservations:
     time_s: float
 
     def __post_init__(self) -> None:
+        raw_ids = np.asarray(self.ids)
+        if raw_ids.dtype.kind not in "iu" and raw_ids.size and not np.all(np.asarray(raw_ids, dtype=float) % 1 == 0):
+            raise ValueError(f"ObstacleObservations.ids: expected whole numbers, found {raw_ids.tolist()}")
         ids = _frozen(self.ids, np.int64, "ids", 1)
         positions = _frozen(np.reshape(self.positions, (-1, 2)) if np.size(self.positions) == 0 else self.positions, float, "positions", 2)
         radii = _frozen(self.radii, float, "radii", 1)
@@ -53,6 +56,8 @@ class ObstacleObservations:
         object.__setattr__(self, "positions", positions)
         object.__setattr__(self, "radii", radii)
         object.__setattr__(self, "time_s", float(self.time_s))
+        if not np.isfinite(self.time_s):
+            raise ValueError(f"ObstacleObservations.time_s: expected a finite time, found {self.time_s!r}")
 
     @classmethod
     def empty(cls, time_s: float) -> "ObstacleObservations":

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from navkit.components import KINDS, Component
+from navkit.config import check_readable
 from navkit.errors import PluginError, UnknownComponentError
 
 #: Every kind of component, in the order ``navkit plugins`` lists them.
@@ -95,6 +96,10 @@ def _describe(kind: str, target: object, plugin: str, distribution: str | None) 
     if inspect.isabstract(target):
         missing = ", ".join(sorted(target.__abstractmethods__))
         raise PluginError(f"{what}, but it does not implement {missing}")
+    try:
+        check_readable(target)
+    except TypeError as exc:
+        raise PluginError(f"{what}, but {exc}") from exc
     name = getattr(target, "name", None)
     if not isinstance(name, str) or not _NAME.match(name):
         raise PluginError(f"{what}, but its 'name' is {name!r}; expected letters, digits, '_' or '-', starting with a letter")

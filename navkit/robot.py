@@ -36,20 +36,14 @@ class RobotLimits:
     safety_distance_m: float | None = None
 
     def __post_init__(self) -> None:
-        checks = {
-            "radius_m": self.radius_m > 0,
-            "v_max": self.v_max > 0 and self.v_max >= self.v_min,
-            "omega_max": self.omega_max > 0,
-            "linear_acceleration": self.linear_acceleration > 0,
-            "angular_acceleration": self.angular_acceleration > 0,
-        }
-        for key, ok in checks.items():
-            if not ok or not math.isfinite(getattr(self, key)):
-                raise ValueError(f"RobotLimits.{key}: expected a finite positive value, found {getattr(self, key)!r}")
-        if not math.isfinite(self.v_min):
-            raise ValueError(f"RobotLimits.v_min: expected a finite value, found {self.v_min!r}")
-        if self.safety_distance_m is not None and not self.safety_distance_m > 0:
-            raise ValueError(f"RobotLimits.safety_distance_m: expected a positive value or None, found {self.safety_distance_m!r}")
+        for key in ("radius_m", "v_max", "omega_max", "linear_acceleration", "angular_acceleration"):
+            value = getattr(self, key)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"RobotLimits.{key}: expected a finite positive value, found {value!r}")
+        if not (math.isfinite(self.v_min) and self.v_min <= self.v_max):
+            raise ValueError(f"RobotLimits.v_min: expected a finite value at most v_max ({self.v_max}), found {self.v_min!r}")
+        if self.safety_distance_m is not None and not (self.safety_distance_m > 0 and math.isfinite(self.safety_distance_m)):
+            raise ValueError(f"RobotLimits.safety_distance_m: expected a finite positive value or None, found {self.safety_distance_m!r}")
 
     @property
     def d_safe(self) -> float:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -13,8 +15,8 @@ def rollout_time_axis(horizon_s: float, step_s: float) -> NDArray[np.float64]:
 
     H = round(horizon_s / step_s); horizon_s must be a whole number of steps.
     """
-    if not (step_s > 0 and horizon_s > 0):
-        raise ValueError(f"horizon_s and step_s must be positive, found {horizon_s!r} and {step_s!r}")
+    if not (step_s > 0 and horizon_s > 0 and math.isfinite(step_s) and math.isfinite(horizon_s)):
+        raise ValueError(f"horizon_s and step_s must be finite positive numbers, found {horizon_s!r} and {step_s!r}")
     steps = round(horizon_s / step_s)
     if steps < 1 or abs(steps * step_s - horizon_s) > 1e-9 * max(1.0, horizon_s):
         raise ValueError(f"horizon_s ({horizon_s}) must be a whole number of steps of {step_s} s")

@@ -37,7 +37,7 @@ class DynamicWindow:
         bound on that axis: commands always respect the limits, and the window is
         never empty.
         """
-        if not control_period_s > 0:
+        if not (control_period_s > 0 and np.isfinite(control_period_s)):
             raise ValueError(f"control_period_s: expected a positive number of seconds, found {control_period_s!r}")
         dv = limits.linear_acceleration * control_period_s
         dw = limits.angular_acceleration * control_period_s
@@ -45,29 +45,42 @@ class DynamicWindow:
         w_low, w_high = _intersect(state.omega - dw, state.omega + dw, -limits.omega_max, limits.omega_max)
         return cls(v_low, v_high, w_low, w_high)
 
-    def sample(self, linear_samples: int, angular_samples: int) -> NDArray[np.float64]:
-        """Candidate velocity pairs on a regular grid over the window, endpoints included.
+    def sample(
+        self, linear_samples: int, angular_samples: int, current: tuple[float, float] | None = None
+    ) -> NDArray[np.float64]:
+        """Candidate velocity pairs on a grid over the window.
 
-        Returns (K, 2) [v m/s, omega rad/s], K <= linear_samples * angular_samples
-        (duplicates from a collapsed axis are removed), rows ordered by v then omega.
+        Each axis holds ``linear_samples`` (``angular_samples``) evenly spaced values with
+        the endpoints (one sample: the window's middle), plus, where the window contains
+        them, the current velocity ``current`` = (v, omega) and omega = 0, so that keeping
+        the present command and driving straight are always candidates whatever the
+        sample counts. Returns (K, 2) [v m/s, omega rad/s], rows ordered by v then omega,
+        no duplicates.
         """
         if linear_samples < 1 or angular_samples < 1:
             raise ValueError(f"samples per axis must be at least 1, found {linear_samples} x {angular_samples}")
-        v = np.unique(np.linspace(self.v_low, self.v_high, linear_samples))
-        w = np.unique(np.linspace(self.omega_low, self.omega_high, angular_samples))
+        v = _axis(self.v_low, self.v_high, linear_samples, [] if current is None else [current[0]])
+        w = _axis(self.omega_low, self.omega_high, angular_samples, [0.0] + ([] if current is None else [current[1]]))
         vv, ww = np.meshgrid(v, w, indexing="ij")
         return np.column_stack([vv.ravel(), ww.ravel()])
 
     def brake(self) -> tuple[float, float]:
-        """The emergency command: slow down at the deceleration limit and stop turning
-        as fast as allowed, i.e. the window's lowest speed and the turn rate nearest 0."""
-        return self.v_low, float(np.clip(0.0, self.omega_low, self.omega_high))
+        """The emergency command: slow towards standstill and stop turning as fast as the
+        limits allow, i.e. the speed and the turn rate in the window nearest 0 (a reversing
+        robot brakes towards 0 too, never faster backwards)."""
+        return float(np.clip(0.0, self.v_low, self.v_high)), float(np.clip(0.0, self.omega_low, self.omega_high))
 
     def contains(self, v: float, omega: float, tolerance: float = 1e-9) -> bool:
         """Whether (v, omega) lies in the window, within ``tolerance``."""
         return (self.v_low - tolerance <= v <= self.v_high + tolerance) and (
             self.omega_low - tolerance <= omega <= self.omega_high + tolerance
         )
+
+
+def _axis(low: float, high: float, samples: int, extra: list[float]) -> NDArray[np.float64]:
+    grid = np.linspace(low, high, samples) if samples > 1 else np.array([(low + high) / 2])
+    inside = [x for x in extra if low <= x <= high]
+    return np.unique(np.concatenate([grid, inside]))
 
 
 def _intersect(low: float, high: float, bound_low: float, bound_high: float) -> tuple[float, float]:

@@ -38,6 +38,11 @@ def first_contact(
     return ConstraintResult(admissible, time_s, obstacle_id)
 
 
+def _min_over_obstacles(distance: NDArray[np.float64]) -> NDArray[np.float64]:
+    k, h, n = distance.shape
+    return distance.min(axis=2) if n else np.full((k, h), np.inf)
+
+
 def _check_margin(margin_m: float) -> None:
     if not (margin_m >= 0 and math.isfinite(margin_m)):
         raise ValueError(f"margin_m must be a finite number >= 0, found {margin_m!r}")
@@ -48,16 +53,22 @@ class CollisionConstraint(Constraint):
     """Rejects rollouts that touch an obstacle at its *current* position (conventional DWA).
 
     margin_m: extra clearance [m] required beyond contact (0 = the paper's test).
+    between_steps: test each rollout step's whole segment (closest approach), not only
+        the sampled poses, so a contact between two samples is not missed.
     """
 
     name = "collision"
-    rejection = "rollout touches obstacle {obstacle_id} (at its current position) at t+{time_s:.2f} s"
+    rejection = "rollout touches obstacle {obstacle_id} (at its current position) by t+{time_s:.2f} s"
     margin_m: float = 0.0
+    between_steps: bool = True
 
     def __post_init__(self) -> None:
         _check_margin(self.margin_m)
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
+        if self.between_steps:
+            distance = context.sweep_distance_to_current
+            return first_contact(_min_over_obstacles(distance), distance, self.margin_m, context)
         return first_contact(context.nearest_current, context.distance_to_current, self.margin_m, context)
 
 
@@ -67,16 +78,24 @@ class PredictedCollisionConstraint(Constraint):
     (Hahn 2025, Eq. 5, evaluated at every rollout step).
 
     margin_m: extra clearance [m] required beyond contact (0 = the paper's test).
+    between_steps: test the closest approach during each rollout step, robot and obstacle
+        both moving straight between consecutive instants, not only the sampled instants
+        (at 1.5 m/s against 1.05 m/s the two close 0.25 m per 0.1 s step: as much as the
+        contact distance).
     """
 
     name = "predicted_collision"
-    rejection = "rollout touches the predicted position of obstacle {obstacle_id} at t+{time_s:.2f} s"
+    rejection = "rollout touches the predicted position of obstacle {obstacle_id} by t+{time_s:.2f} s"
     margin_m: float = 0.0
+    between_steps: bool = True
 
     def __post_init__(self) -> None:
         _check_margin(self.margin_m)
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
+        if self.between_steps:
+            distance = context.sweep_distance_to_predicted
+            return first_contact(_min_over_obstacles(distance), distance, self.margin_m, context)
         return first_contact(context.nearest_predicted, context.distance_to_predicted, self.margin_m, context)
 
 

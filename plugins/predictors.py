@@ -75,6 +75,7 @@ class LinearPredictor(Predictor):
 
     def observe(self, observations: ObstacleObservations) -> None:
         now = observations.time_s
+        _check_time_order(self.name, self._latest, now)
         velocities = np.zeros((len(observations), 2))
         if len(self._ids):
             order = np.argsort(self._ids)
@@ -100,8 +101,8 @@ class LinearPredictor(Predictor):
 
     @property
     def velocities(self) -> NDArray[np.float64]:
-        """(N, 2) [m/s] estimated velocity of each track of the latest observation."""
-        return self._velocities
+        """(N, 2) [m/s] estimated velocity of each track of the latest observation (a copy)."""
+        return self._velocities.copy()
 
     def predict(self, times_s: NDArray[np.float64]) -> Prediction:
         latest = _require(self._latest, self.name)
@@ -133,6 +134,8 @@ class KalmanPredictor(Predictor):
     forget_after_s: float = 1.0
     _tracks: dict[int, tuple[KalmanFilter, float]] = field(default_factory=dict, init=False, repr=False)
     _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
+    _x: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)), init=False, repr=False)
+    _p: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4, 4)), init=False, repr=False)
 
     def __post_init__(self) -> None:
         for key in ("acceleration_std", "measurement_std", "initial_velocity_std", "forget_after_s"):
@@ -143,6 +146,8 @@ class KalmanPredictor(Predictor):
     def reset(self) -> None:
         self._tracks = {}
         self._latest = None
+        self._x = np.zeros((0, 4))
+        self._p = np.zeros((0, 4, 4))
 
     def _new_filter(self, position: NDArray[np.float64]) -> KalmanFilter:
         kf = KalmanFilter(dim_x=4, dim_z=2)
@@ -154,6 +159,15 @@ class KalmanPredictor(Predictor):
 
     def observe(self, observations: ObstacleObservations) -> None:
         now = observations.time_s
+        _check_time_order(self.name, self._latest, now)
+        if self._latest is not None and now == self._latest.time_s:
+            # The same instant again: not a new measurement (as for the linear predictor).
+            self._latest = observations
+            for track_id, position in zip(observations.ids.tolist(), observations.positions):
+                if track_id not in self._tracks:
+                    self._tracks[track_id] = (self._new_filter(position), now)
+            self._stack()
+            return
         self._tracks = {i: t for i, t in self._tracks.items() if now - t[1] <= self.forget_after_s}
         for track_id, position in zip(observations.ids.tolist(), observations.positions):
             if track_id not in self._tracks:
@@ -166,6 +180,13 @@ class KalmanPredictor(Predictor):
             kf.update(position.reshape(2, 1))
             self._tracks[track_id] = (kf, now)
         self._latest = observations
+        self._stack()
+
+    def _stack(self) -> None:
+        # Gather the observed tracks' states once per observation, for a vectorised predict.
+        filters = [self._tracks[i][0] for i in self._latest.ids.tolist()]
+        self._x = np.array([kf.x.ravel() for kf in filters]).reshape(-1, 4)
+        self._p = np.array([kf.P for kf in filters]).reshape(-1, 4, 4)
 
     def state_of(self, track_id: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The filter's state (4,) [x, vx, y, vy] and covariance (4, 4) for one track."""
@@ -178,9 +199,7 @@ class KalmanPredictor(Predictor):
         n = len(latest)
         if n == 0:
             return Prediction(latest.ids, times_s, np.zeros((0, len(offsets), 2)), np.zeros((0, len(offsets), 2, 2)))
-        filters = [self._tracks[i][0] for i in latest.ids.tolist()]
-        x = np.stack([kf.x.ravel() for kf in filters])  # (N, 4)
-        p = np.stack([kf.P for kf in filters])  # (N, 4, 4)
+        x, p = self._x, self._p  # (N, 4), (N, 4, 4)
         f = transition_batch(offsets)  # (H, 4, 4)
         q = white_noise_batch(offsets, self.acceleration_std**2)  # (H, 4, 4)
         mean = np.einsum("hij,nj->nhi", f, x)  # (N, H, 4)
@@ -214,6 +233,14 @@ def white_noise_batch(dts: NDArray[np.float64], var: float) -> NDArray[np.float6
     q[:, 0:2, 0:2] = block
     q[:, 2:4, 2:4] = block
     return q * var
+
+
+def _check_time_order(name: str, latest: ObstacleObservations | None, now: float) -> None:
+    if latest is not None and now < latest.time_s:
+        raise ValueError(
+            f"observations at t={now} s are older than the previous ones at t={latest.time_s} s; "
+            "observations must come in time order (reset() the planner between episodes)"
+        )
 
 
 def _require(latest: ObstacleObservations | None, name: str) -> ObstacleObservations:

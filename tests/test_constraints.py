@@ -182,3 +182,36 @@ def test_no_obstacles_makes_every_candidate_admissible(constraint):
     assert result.admissible.shape == (k,) and result.admissible.all()
     assert np.isnan(result.violation_time_s).all()
     assert (result.obstacle_id == -1).all()
+
+
+# --- contacts between rollout samples ----------------------------------------------------
+
+FAST = [[1.5, 0.0]]  # 1.5 m/s along +x: 0.15 m per 0.1 s step
+
+
+def crossing_between_samples():
+    # Obstacle 0.22 m off the robot's line closing head-on at 1.05 m/s: relative speed
+    # 2.55 m/s, 0.255 m per step. Started at x0 = 1.4025 m its relative x is +0.1275 m at
+    # t = 0.5 s and -0.1275 m at t = 0.6 s: centre distance hypot(0.1275, 0.22) = 0.2543 m
+    # > 0.25 m at both samples, but 0.22 m < 0.25 m at t = 0.55 s.
+    return make_context(candidates=FAST, obstacle_positions=[[1.4025, 0.22]], obstacle_velocities=[[-1.05, 0.0]])
+
+
+def test_predicted_collision_catches_a_contact_between_two_samples():
+    result = PredictedCollisionConstraint().evaluate(crossing_between_samples())
+    assert not result.admissible[0]
+    # The contact lies in the step from 0.5 s to 0.6 s, reported by its end.
+    assert result.violation_time_s[0] == pytest.approx(0.6, abs=1e-9)
+
+
+def test_predicted_collision_on_samples_only_misses_it():
+    result = PredictedCollisionConstraint(between_steps=False).evaluate(crossing_between_samples())
+    assert result.admissible[0]
+
+
+def test_collision_catches_a_still_obstacle_grazed_between_two_samples():
+    # Obstacle at (0.525, 0.249): samples at x = 0.45 and 0.60 are hypot(0.075, 0.249) =
+    # 0.260 m away, but the path passes 0.249 m < 0.25 m from it at x = 0.525.
+    ctx = make_context(candidates=FAST, obstacle_positions=[[0.525, 0.249]])
+    assert not CollisionConstraint().evaluate(ctx).admissible[0]
+    assert CollisionConstraint(between_steps=False).evaluate(ctx).admissible[0]

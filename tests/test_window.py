@@ -191,7 +191,8 @@ def test_sample_with_fewer_than_one_sample_per_axis_raises(counts):
 def test_every_sample_lies_in_the_window_and_is_unique(v, omega, nv, nw):
     w = window_from(v, omega)
     grid = w.sample(nv, nw)
-    assert grid.shape[0] <= nv * nw
+    # nv speeds; nw turn rates plus omega = 0 when the window holds it.
+    assert grid.shape[0] <= nv * (nw + 1)
     assert all(w.contains(a, b, tolerance=0.0) for a, b in grid)
     assert len(np.unique(grid, axis=0)) == len(grid)
 
@@ -249,3 +250,44 @@ def test_contains_tolerance_admits_points_just_outside():
     # 1e-6 beyond the top speed: outside with the default 1e-9, inside with 1e-5.
     assert not w.contains(1.15 + 1e-6, 0.0)
     assert w.contains(1.15 + 1e-6, 0.0, tolerance=1e-5)
+
+
+# --- what the grid always contains -------------------------------------------------------
+
+
+def test_one_sample_per_axis_takes_the_middle_of_the_window():
+    # Window [0.85, 1.15] x [-0.3, 0.3]: middle (1.0, 0.0), not the lower edge (0.85, -0.3).
+    grid = DynamicWindow(0.85, 1.15, -0.3, 0.3).sample(1, 1)
+    np.testing.assert_allclose(grid, [[1.0, 0.0]])
+
+
+def test_an_even_turn_rate_count_still_offers_driving_straight():
+    # linspace(-0.3, 0.3, 10) misses 0; the grid adds it.
+    grid = DynamicWindow(0.85, 1.15, -0.3, 0.3).sample(3, 10)
+    assert np.any(grid[:, 1] == 0.0)
+    assert len(np.unique(grid[:, 1])) == 11
+
+
+def test_turning_straight_is_not_added_when_the_window_excludes_it():
+    # A robot turning at 0.9 rad/s with 3 rad/s^2 reaches only [0.6, 1.0] in 0.1 s.
+    grid = DynamicWindow(0.85, 1.15, 0.6, 1.0).sample(3, 5)
+    assert grid[:, 1].min() == pytest.approx(0.6)
+
+
+def test_the_current_velocity_is_always_a_candidate():
+    # With 2 samples per axis the grid is the window's corners; the current (0.93, 0.07) is added.
+    grid = DynamicWindow(0.85, 1.15, -0.3, 0.3).sample(2, 2, current=(0.93, 0.07))
+    assert any(np.allclose(row, [0.93, 0.07]) for row in grid)
+
+
+def test_brake_of_a_reversing_robot_slows_towards_standstill():
+    # Reversing at -0.3 m/s with v_min = -0.5: the window is [-0.45, -0.15]; braking is -0.15.
+    limits = RobotLimits(v_min=-0.5)
+    w = DynamicWindow.reachable(RobotState(0.0, 0.0, 0.0, v=-0.3), limits, 0.1)
+    assert w.brake()[0] == pytest.approx(-0.15)
+
+
+def test_brake_at_rest_with_reverse_allowed_stays_at_rest():
+    # At rest the window is [-0.15, 0.15]; braking must not start reversing.
+    w = DynamicWindow.reachable(RobotState(0.0, 0.0, 0.0), RobotLimits(v_min=-0.5), 0.1)
+    assert w.brake() == (0.0, 0.0)
