@@ -11,6 +11,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from navkit.errors import NavkitError
 from navkit.plugin_manager import DISABLE_EXTERNAL_ENV, Plugins, load_plugins
@@ -58,6 +59,79 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    """One episode: episode.json, timing.json, trace.npz, trajectory.png (and a GIF)."""
+    import numpy as np
+
+    from navkit.experiments import build_planner, episode_document, planner_label
+    from navkit.figures import save_animation, save_trajectory
+    from navkit.scenario import load_scenario
+    from navkit.simulation import run_episode
+
+    plugins = _plugins_from(args)
+    scenario = load_scenario(args.scenario, plugins.registry)
+    planner = build_planner(args.planner, scenario, plugins.registry)
+    label = planner_label(args.planner)
+    seed = scenario.seed if args.seed is None else args.seed
+    result = run_episode(scenario, planner, plugins.registry, seed=seed, plugins=plugins, planner_name=label)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    document = episode_document(scenario, label, args.planner, seed, result)
+    (out / "episode.json").write_text(json.dumps(document, indent=2) + "\n")
+    (out / "timing.json").write_text(json.dumps(result.timing, indent=2) + "\n")
+    trace = result.trace.arrays()
+    np.savez_compressed(out / "trace.npz", **trace)
+    figure = save_trajectory(out / "trajectory.png", scenario, [(f"{label} (seed {seed}): {document['outcome']}", trace, document["outcome"])])
+    written = [out / "episode.json", out / "timing.json", out / "trace.npz", figure]
+    if args.gif:
+        written.append(save_animation(out / "trajectory.gif", scenario, trace, f"{scenario.name}, {label}, seed {seed}"))
+    arrival = "" if document["arrival_time_s"] is None else f" at {document['arrival_time_s']:.1f} s"
+    print(f"{scenario.name} / {label} / seed {seed}: {document['outcome']}{arrival}; path {document['path_length_m']:.2f} m, "
+          f"min clearance {document['min_clearance_m']:.3f} m, planning median {result.timing['planning_median_ms']:.2f} ms")
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Paired trials: the table, results.json, timing.json, trials.csv and figures."""
+    import time
+
+    from navkit.experiments import build_planner, compare, progress_bar, trial_table, write_comparison
+    from navkit.figures import save_trajectory, save_trial_chart
+    from navkit.scenario import load_scenario
+    from navkit.simulation import generate_obstacle_motion, run_episode, trial_seed
+
+    started = time.perf_counter()
+    comparison = compare(
+        args.scenario, args.planners, trials=args.trials, seed=args.seed, jobs=args.jobs,
+        load_external=False if args.no_external_plugins else None,
+        progress=None if args.quiet else progress_bar(sys.stderr),
+    )
+    wall = time.perf_counter() - started
+    comparison.timing["wall_time_s"] = wall
+    comparison.timing["jobs"] = args.jobs
+    print(trial_table(comparison))
+    out = Path(args.out)
+    written = write_comparison(comparison, out)
+    written.append(save_trial_chart(out / "trials.png", comparison.results, comparison.labels))
+    # Trajectories of one trial, every planner on the same obstacle motion.
+    registry = _plugins_from(args).registry
+    scenario = load_scenario(args.scenario, registry)
+    trial = min(args.plot_trial, args.trials)
+    seed = trial_seed(comparison.results["seed"], trial)
+    motion = generate_obstacle_motion(scenario, registry, seed)
+    panels = []
+    for source, label in zip(args.planners, comparison.labels):
+        result = run_episode(scenario, build_planner(source, scenario, registry), registry, seed=seed, motion=motion)
+        panels.append((f"{label}, trial {trial}: {result.metrics['outcome']}", result.trace.arrays(), result.metrics["outcome"]))
+    written.append(save_trajectory(out / f"trajectories_trial{trial}.png", scenario, panels))
+    print(f"\nwall time {wall:.1f} s with --jobs {args.jobs}")
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -90,6 +164,25 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plugins", parents=[common], help="list every registered component and where it came from")
     p.add_argument("--json", action="store_true", help="print JSON for machines")
     p.set_defaults(func=cmd_plugins)
+
+    r = sub.add_parser("run", parents=[common], help="run one episode and write its metrics, trace and figure")
+    r.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
+    r.add_argument("--planner", required=True, metavar="NAME|FILE", help="a preset name or a composition file")
+    r.add_argument("--seed", type=int, default=None, help="the episode's seed (default: the scenario's)")
+    r.add_argument("--out", default="out/run", metavar="DIR", help="output folder (default: out/run)")
+    r.add_argument("--gif", action="store_true", help="also write trajectory.gif")
+    r.set_defaults(func=cmd_run)
+
+    c = sub.add_parser("compare", parents=[common], help="paired trials of several planners on one scenario")
+    c.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
+    c.add_argument("--planners", nargs="+", required=True, metavar="NAME|FILE", help="preset names or composition files")
+    c.add_argument("--trials", type=_positive_int, default=20, help="paired trials (default: 20, as the paper)")
+    c.add_argument("--seed", type=int, default=None, help="base seed: trial i uses seed + i - 1 (default: the scenario's)")
+    c.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (default: 1)")
+    c.add_argument("--out", default="out/compare", metavar="DIR", help="output folder (default: out/compare)")
+    c.add_argument("--plot-trial", type=_positive_int, default=1, metavar="N", help="trial whose trajectories are plotted (default: 1)")
+    c.add_argument("--quiet", action="store_true", help="no progress bar")
+    c.set_defaults(func=cmd_compare)
 
     b = sub.add_parser("benchmark", parents=[common], help="median and p95 time of one planning tick")
     b.add_argument("--presets", nargs="+", default=["conventional", "enhanced"], metavar="PLANNER",

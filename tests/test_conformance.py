@@ -25,9 +25,20 @@ def test_builtin_component_conforms(component, check):
 
 
 def test_every_builtin_is_checked():
-    # 3 predictors + 2 constraints + 7 cost terms + 1 planner + 1 sensor registered in pyproject's plugins.
-    assert len(BUILTINS) == 14
-    assert {c.kind for c in BUILTINS} == {"predictor", "constraint", "cost_term", "planner", "sensor"}
+    # 3 predictors + 2 constraints + 7 cost terms + 1 planner + 1 sensor + 3 motion models
+    # that build with defaults (replay needs a file: checked below).
+    assert len(BUILTINS) == 17
+    assert {c.kind for c in BUILTINS} == {"predictor", "constraint", "cost_term", "planner", "sensor", "motion_model"}
+
+
+def test_replay_conforms_on_a_recording(tmp_path):
+    from navkit_builtins.motion_models import Replay
+
+    # Two pedestrians annotated every 0.4 s (frames 10 apart at 25 Hz) over the first 5 s.
+    rows = [f"{10 * k} {p} {p + 0.1 * k} 0 {0.05 * k} 0.25 0 0.125" for k in range(13) for p in (1, 2)]
+    (tmp_path / "two.txt").write_text("\n".join(rows))
+    failures = [o for o in run_checks(Replay(file=str(tmp_path / "two.txt"))) if not o.passed]
+    assert failures == []
 
 
 @dataclasses.dataclass(frozen=True)

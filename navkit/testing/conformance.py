@@ -381,23 +381,33 @@ def check_sensor_is_reproducible_from_its_seed(component: Sensor) -> None:
 def _generate(component: MotionModel, seed: int) -> np.ndarray:
     from shapely.geometry import box
 
-    starts = np.array([[0.0, 0.0], [2.0, 1.0], [-2.0, -1.0]])
+    starts = None if component.supplies_starts else np.array([[0.0, 0.0], [2.0, 1.0], [-2.0, -1.0]])
     times = 0.1 * np.arange(50)
-    return np.asarray(component.generate(starts, times, np.random.default_rng(seed), arena=box(-5, -5, 5, 5), radii=np.full(3, 0.15)))
+    return np.asarray(component.generate(starts, times, np.random.default_rng(seed), arena=box(-5, -5, 5, 5), radii=np.full(3, 0.15), scenario_dir="."))
 
 
 def check_motion_model_generates_finite_positions(component: MotionModel) -> None:
-    """``generate`` returns finite positions (M, T, 2) starting at the start positions."""
+    """``generate`` returns positions (M, T, 2) that start at the start positions and are
+    finite throughout; a model that supplies its own starts may mark absence with NaN (both
+    coordinates), but each of its obstacles is present at some instant."""
+    rule = "check_motion_model_generates_finite_positions"
     positions = _generate(component, 0)
+    if component.supplies_starts:
+        present = np.isfinite(positions[..., 0])
+        if positions.ndim != 3 or positions.shape[1:] != (50, 2) or not np.array_equal(present, np.isfinite(positions[..., 1])):
+            raise _fail(component, rule, f"shape {positions.shape} or NaN in one coordinate only")
+        if not present.any(axis=1).all():
+            raise _fail(component, rule, "an obstacle is never present")
+        return
     if positions.shape != (3, 50, 2) or not np.all(np.isfinite(positions)):
-        raise _fail(component, "check_motion_model_generates_finite_positions", f"shape {positions.shape}")
+        raise _fail(component, rule, f"shape {positions.shape}")
     if not np.allclose(positions[:, 0], [[0.0, 0.0], [2.0, 1.0], [-2.0, -1.0]]):
-        raise _fail(component, "check_motion_model_generates_finite_positions", "the first positions are not the starts")
+        raise _fail(component, rule, "the first positions are not the starts")
 
 
 def check_motion_model_is_reproducible_from_its_seed(component: MotionModel) -> None:
     """The same seed generates the same trajectories."""
-    if not np.array_equal(_generate(component, 3), _generate(component, 3)):
+    if not np.array_equal(_generate(component, 3), _generate(component, 3), equal_nan=True):
         raise _fail(component, "check_motion_model_is_reproducible_from_its_seed", "same seed, different trajectories")
 
 

@@ -1,0 +1,273 @@
+"""Paired comparisons of planners over seeded trials (the paper's method, Sec. 4.3).
+
+A trial's seed generates its obstacle trajectories once; every planner of the comparison
+then replays exactly that motion. Trial ``i`` (1-based) of a comparison with base seed
+``S`` has seed ``S + i - 1``, so ``navkit run SCENARIO --seed S+i-1`` replays it alone.
+Results other than wall-clock timings are identical for one seed and configuration.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from navkit.composition import load_composition
+from navkit.local_planner import LocalPlanner
+from navkit.plugin_manager import load_plugins
+from navkit.registry import ComponentRegistry
+from navkit.scenario import Scenario, load_scenario
+from navkit.simulation import EpisodeResult, generate_obstacle_motion, run_episode, trial_seed
+
+EPISODE_FIELDS = (
+    "outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "collisions", "time_near_s",
+    "mean_abs_angular_acceleration", "ticks", "braking_ticks",
+)
+
+
+def planner_label(source: str) -> str:
+    """The name a planner goes by in tables: the preset name, or a file's stem."""
+    return Path(source).stem if source.endswith(".toml") else source
+
+
+def build_planner(source: str, scenario: Scenario, registry: ComponentRegistry) -> LocalPlanner:
+    """The local planner ``source`` (preset name or TOML path) for ``scenario``'s robot."""
+    composition = load_composition(source, registry)
+    return LocalPlanner(composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
+
+
+# --- workers ---------------------------------------------------------------------------------
+
+_WORKER: dict[str, Any] = {}
+
+
+def _worker_init(scenario_source: str, planner_sources: Sequence[str], load_external: bool | None) -> None:
+    registry = load_plugins(load_external=load_external).registry
+    scenario = load_scenario(scenario_source, registry)
+    _WORKER.update(
+        registry=registry, scenario=scenario,
+        planners=[(planner_label(p), build_planner(p, scenario, registry)) for p in planner_sources],
+    )
+
+
+def _run_trial(args: tuple[int, int]) -> tuple[int, list[dict[str, Any]]]:
+    trial, seed = args
+    scenario, registry = _WORKER["scenario"], _WORKER["registry"]
+    motion = generate_obstacle_motion(scenario, registry, seed)
+    rows = []
+    for label, planner in _WORKER["planners"]:
+        result = run_episode(scenario, planner, registry, seed=seed, motion=motion, planner_name=label, record=False)
+        rows.append({"planner": label, "trial": trial, "seed": seed, **result.metrics, "_timing": result.timing})
+    return trial, rows
+
+
+# --- the comparison --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The outcome of :func:`compare`: ``results`` (JSON-ready, reproducible), ``timing``
+    (wall-clock, not reproducible), and the planners' labels in order."""
+
+    results: dict[str, Any]
+    timing: dict[str, Any]
+    labels: tuple[str, ...]
+
+
+def compare(
+    scenario_source: str,
+    planner_sources: Sequence[str],
+    *,
+    trials: int,
+    seed: int | None = None,
+    jobs: int = 1,
+    load_external: bool | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Comparison:
+    """Run ``trials`` paired trials of every planner on the scenario.
+
+    seed: base seed (default: the scenario's). jobs: worker processes (1 runs in this
+    process). progress: called with (done, total) after each trial.
+    """
+    if trials < 1:
+        raise ValueError(f"trials must be at least 1, found {trials}")
+    if jobs < 1:
+        raise ValueError(f"jobs must be at least 1, found {jobs}")
+    labels = tuple(planner_label(p) for p in planner_sources)
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"two planners share a name: {', '.join(labels)}")
+    _worker_init(scenario_source, planner_sources, load_external)  # validates everything up front
+    scenario: Scenario = _WORKER["scenario"]
+    base = scenario.seed if seed is None else seed
+    tasks = [(t, trial_seed(base, t)) for t in range(1, trials + 1)]
+    by_trial: dict[int, list[dict[str, Any]]] = {}
+    if jobs == 1:
+        for task in tasks:
+            trial, rows = _run_trial(task)
+            by_trial[trial] = rows
+            if progress:
+                progress(len(by_trial), trials)
+    else:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(scenario_source, list(planner_sources), load_external)) as pool:
+            for trial, rows in pool.map(_run_trial, tasks, chunksize=1):
+                by_trial[trial] = rows
+                if progress:
+                    progress(len(by_trial), trials)
+
+    planners: dict[str, Any] = {}
+    timing: dict[str, Any] = {"planners": {}}
+    for label, source in zip(labels, planner_sources):
+        episodes = []
+        medians, p95s = [], []
+        for t in sorted(by_trial):
+            row = next(r for r in by_trial[t] if r["planner"] == label)
+            episodes.append({"trial": row["trial"], "seed": row["seed"], **{k: row[k] for k in EPISODE_FIELDS}})
+            medians.append(row["_timing"]["planning_median_ms"])
+            p95s.append(row["_timing"]["planning_p95_ms"])
+        planners[label] = {"composition": source, "episodes": episodes, "summary": summarise(episodes)}
+        timing["planners"][label] = {
+            "planning_median_ms": float(np.median(medians)), "planning_p95_ms": float(np.median(p95s)),
+        }
+    paired = {}
+    for i, a in enumerate(labels):
+        for b in labels[i + 1:]:
+            paired[f"{a}/{b}"] = pair(planners[a]["episodes"], planners[b]["episodes"])
+    results = {
+        "scenario": scenario.name, "scenario_file": str(scenario.source), "seed": base, "trials": trials,
+        "planners": planners, "paired": paired,
+    }
+    return Comparison(results, timing, labels)
+
+
+def _ci95(values: Sequence[float]) -> list[float] | None:
+    if len(values) < 2:
+        return None
+    a = np.asarray(values, dtype=float)
+    half = float(stats.t.ppf(0.975, len(a) - 1) * a.std(ddof=1) / math.sqrt(len(a)))
+    return [round(float(a.mean()) - half, 6), round(float(a.mean()) + half, 6)]
+
+
+def summarise(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Rates of each outcome, and the mean arrival time over successful trials with its
+    95% confidence interval (Student's t; null with fewer than two successes)."""
+    n = len(episodes)
+    arrivals = [e["arrival_time_s"] for e in episodes if e["outcome"] == "goal"]
+    return {
+        "success_rate": round(sum(e["outcome"] == "goal" for e in episodes) / n, 6),
+        "collision_rate": round(sum(e["outcome"] == "collision" for e in episodes) / n, 6),
+        "timeout_rate": round(sum(e["outcome"] == "timeout" for e in episodes) / n, 6),
+        "collisions": sum(e["outcome"] == "collision" for e in episodes),
+        "successes": len(arrivals),
+        "mean_arrival_time_s": round(float(np.mean(arrivals)), 6) if arrivals else None,
+        "ci95_arrival_time_s": _ci95(arrivals),
+        "mean_min_clearance_m": round(float(np.mean([e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None])), 6),
+    }
+
+
+def pair(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Paired statistics over the trials both planners finished: how many, each one's mean
+    arrival time there, and the mean of the per-trial ratios b / a with its 95% CI."""
+    both = [(x["arrival_time_s"], y["arrival_time_s"]) for x, y in zip(a, b) if x["outcome"] == "goal" and y["outcome"] == "goal"]
+    ratios = [y / x for x, y in both]
+    return {
+        "both_succeeded": len(both),
+        "mean_arrival_time_s": [round(float(np.mean([x for x, _ in both])), 6), round(float(np.mean([y for _, y in both])), 6)] if both else None,
+        "arrival_time_ratio": round(float(np.mean(ratios)), 6) if ratios else None,
+        "ci95_arrival_time_ratio": _ci95(ratios),
+        "only_first_collided": sum(x["outcome"] == "collision" and y["outcome"] != "collision" for x, y in zip(a, b)),
+        "only_second_collided": sum(y["outcome"] == "collision" and x["outcome"] != "collision" for x, y in zip(a, b)),
+    }
+
+
+# --- output -----------------------------------------------------------------------------------
+
+
+def trial_table(comparison: Comparison) -> str:
+    """Per-trial arrival time or outcome per planner, in the layout of the paper's Table 2,
+    then the summary rows."""
+    labels = comparison.labels
+    planners = comparison.results["planners"]
+    width = max(12, *(len(label) for label in labels))
+    lines = ["trial  seed   " + "  ".join(label.rjust(width) for label in labels)]
+    for i, first in enumerate(planners[labels[0]]["episodes"]):
+        cells = []
+        for label in labels:
+            e = planners[label]["episodes"][i]
+            cells.append((f"{e['arrival_time_s']:.1f}" if e["outcome"] == "goal" else e["outcome"]).rjust(width))
+        lines.append(f"{first['trial']:5d}  {first['seed']:<5d}  " + "  ".join(cells))
+    lines.append("")
+    rows = {
+        "success": lambda s: f"{s['successes']}/{comparison.results['trials']}",
+        "collisions": lambda s: f"{s['collisions']}/{comparison.results['trials']}",
+        "timeouts": lambda s: f"{round(s['timeout_rate'] * comparison.results['trials'])}/{comparison.results['trials']}",
+        "mean arrival [s]": lambda s: "-" if s["mean_arrival_time_s"] is None else f"{s['mean_arrival_time_s']:.1f}",
+        "95% CI [s]": lambda s: "-" if s["ci95_arrival_time_s"] is None else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}",
+    }
+    for name, fmt in rows.items():
+        lines.append(f"{name:<13}" + "  ".join(fmt(planners[label]["summary"]).rjust(width) for label in labels))
+    for key, p in comparison.results["paired"].items():
+        a, b = key.split("/")
+        if p["arrival_time_ratio"] is None:
+            lines.append(f"paired {key}: no trial finished by both")
+            continue
+        ci = p["ci95_arrival_time_ratio"]
+        ci_text = f" (95% CI {ci[0]:.3f}-{ci[1]:.3f})" if ci else ""
+        lines.append(
+            f"paired {key}: both reached the goal in {p['both_succeeded']} trials; mean arrival there "
+            f"{p['mean_arrival_time_s'][0]:.1f} s vs {p['mean_arrival_time_s'][1]:.1f} s; {b}/{a} time ratio {p['arrival_time_ratio']:.3f}{ci_text}"
+        )
+    return "\n".join(lines)
+
+
+def write_comparison(comparison: Comparison, out: Path) -> list[Path]:
+    """Write results.json, timing.json and trials.csv into ``out``; return their paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    results = out / "results.json"
+    results.write_text(json.dumps(comparison.results, indent=2, sort_keys=False) + "\n")
+    timing = out / "timing.json"
+    timing.write_text(json.dumps(comparison.timing, indent=2) + "\n")
+    table = out / "trials.csv"
+    with open(table, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["trial", "seed", "planner", *EPISODE_FIELDS])
+        for label in comparison.labels:
+            for e in comparison.results["planners"][label]["episodes"]:
+                writer.writerow([e["trial"], e["seed"], label, *("" if e[k] is None else e[k] for k in EPISODE_FIELDS)])
+    return [results, timing, table]
+
+
+def progress_bar(stream: Any = sys.stderr) -> Callable[[int, int], None]:
+    """A progress callback: a redrawn bar on a terminal, a line per tenth otherwise."""
+    interactive = hasattr(stream, "isatty") and stream.isatty()
+
+    def show(done: int, total: int) -> None:
+        if interactive:
+            filled = int(30 * done / total)
+            stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {done}/{total} trials")
+            if done == total:
+                stream.write("\n")
+            stream.flush()
+        elif total >= 10 and (done * 10 // total) != ((done - 1) * 10 // total) or done == total:
+            stream.write(f"{done}/{total} trials\n")
+            stream.flush()
+
+    return show
+
+
+def default_jobs() -> int:
+    return max(1, (os.cpu_count() or 1))
+
+
+def episode_document(scenario: Scenario, label: str, source: str, seed: int, result: EpisodeResult) -> dict[str, Any]:
+    """The reproducible part of one episode, for episode.json."""
+    return {"scenario": scenario.name, "scenario_file": str(scenario.source), "planner": label, "composition": source, "seed": seed, **result.metrics}

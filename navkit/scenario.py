@@ -1,0 +1,354 @@
+"""Scenario files: the world an episode runs in.
+
+A scenario states the arena, static geometry, the robot (start, goal, limits), groups of
+obstacles with their motion models, the sensor chain, the control period, the episode
+limits and a seed. Layout (TOML; every section is checked key by key)::
+
+    name = "case_ii"
+    description = "..."
+    seed = 0                    # base seed: trial i uses seed + i
+    control_period_s = 0.1
+    time_limit_s = 120.0
+    goal_tolerance_m = 0.2
+
+    [arena]                     # axis-aligned rectangle [m]; obstacles stay inside
+    x = [0.0, 20.0]
+    y = [0.0, 20.0]
+
+    [robot]
+    start = [1.0, 1.0]
+    heading_rad = 0.785
+    goal = [19.0, 19.0]
+    v_max = 1.5                 # and any other RobotLimits field
+
+    [[static]]                  # fixed geometry: exactly one of box, polygon, wall
+    box = [8.0, 8.0, 9.0, 12.0] # x_min, y_min, x_max, y_max
+    [[static]]
+    wall = [[0.0, 5.0], [6.0, 5.0]]
+    thickness_m = 0.1
+
+    [[obstacles]]               # a group sharing a radius and a motion model
+    count = 12                  # random starts in `spawn` (default: the arena) ...
+    radius_m = 0.15
+    spawn = { x = [2.0, 18.0], y = [2.0, 18.0] }
+    motion = { name = "random_heading", speed_m_s = 1.05, heading_period_s = 0.5 }
+    [[obstacles]]
+    positions = [[5.0, 10.0]]   # ... or explicit starts
+    motion = { name = "constant_velocity", velocity_m_s = [0.0, -1.0] }
+
+    [[sensors]]                 # the chain from truth to observations (default: perfect)
+    name = "perfect"
+
+Scenario files never execute code. Explicit starts that overlap the robot or each other
+are an error; random starts are drawn without overlap from the trial's seed.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Polygon, box
+
+from navkit.composition import ComponentSpec, _component
+from navkit.config import build, read_toml
+from navkit.errors import ConfigError, did_you_mean
+from navkit.registry import ComponentRegistry
+from navkit.robot import RobotLimits
+
+_SCENARIO_PACKAGE = "navkit_scenarios"
+
+
+@dataclass(frozen=True)
+class Range:
+    """A closed interval [low, high]."""
+
+    x: tuple[float, float]
+    y: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        for axis in ("x", "y"):
+            lo, hi = getattr(self, axis)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"{axis} must be [low, high] with low < high, found {[lo, hi]}")
+
+    @property
+    def polygon(self) -> Polygon:
+        return box(self.x[0], self.y[0], self.x[1], self.y[1])
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The robot: start pose, goal, limits (fields of :class:`navkit.RobotLimits`)."""
+
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    heading_rad: float = 0.0
+    radius_m: float = 0.1
+    v_min: float = 0.0
+    v_max: float = 1.5
+    omega_max: float = 1.0
+    linear_acceleration: float = 1.5
+    angular_acceleration: float = 3.0
+    safety_distance_m: float | None = None
+
+    @property
+    def limits(self) -> RobotLimits:
+        return RobotLimits(
+            radius_m=self.radius_m, v_min=self.v_min, v_max=self.v_max, omega_max=self.omega_max,
+            linear_acceleration=self.linear_acceleration, angular_acceleration=self.angular_acceleration,
+            safety_distance_m=self.safety_distance_m,
+        )
+
+    def __post_init__(self) -> None:
+        self.limits  # noqa: B018  (validates the limits)
+
+
+@dataclass(frozen=True)
+class StaticObject:
+    """A fixed obstacle: exactly one of ``box`` [x_min, y_min, x_max, y_max], ``polygon``
+    (a list of [x, y] vertices) or ``wall`` (a polyline of [x, y] points, ``thickness_m`` thick)."""
+
+    box: tuple[float, ...] = ()
+    polygon: tuple[tuple[float, float], ...] = ()
+    wall: tuple[tuple[float, float], ...] = ()
+    thickness_m: float = 0.1
+
+    def __post_init__(self) -> None:
+        given = [k for k in ("box", "polygon", "wall") if getattr(self, k)]
+        if len(given) != 1:
+            raise ValueError(f"expected exactly one of box, polygon, wall; found {', '.join(given) or 'none'}")
+        if self.box and (len(self.box) != 4 or not (self.box[0] < self.box[2] and self.box[1] < self.box[3])):
+            raise ValueError(f"box must be [x_min, y_min, x_max, y_max] with min < max, found {list(self.box)}")
+        if self.polygon and len(self.polygon) < 3:
+            raise ValueError("polygon needs at least 3 vertices")
+        if self.wall and len(self.wall) < 2:
+            raise ValueError("wall needs at least 2 points")
+        if not self.thickness_m > 0:
+            raise ValueError(f"thickness_m must be positive, found {self.thickness_m!r}")
+        geometry = self.geometry
+        if not geometry.is_valid or geometry.is_empty:
+            raise ValueError(f"the shape is not a valid polygon: {shapely.is_valid_reason(geometry)}")
+
+    @property
+    def geometry(self) -> Polygon:
+        if self.box:
+            return box(*self.box)
+        if self.polygon:
+            return Polygon(self.polygon)
+        return LineString(self.wall).buffer(self.thickness_m / 2, cap_style="flat")
+
+
+@dataclass(frozen=True)
+class ObstacleGroup:
+    """A group of obstacles sharing a radius and a motion model.
+
+    Starts: ``positions`` (explicit), or ``count`` random starts in ``spawn`` (default the
+    arena), or none for a motion model that supplies its own (``replay``).
+    ``min_start_gap_m`` [m]: least surface gap between random starts and to the robot.
+    """
+
+    motion: ComponentSpec
+    radius_m: float = 0.15
+    positions: tuple[tuple[float, float], ...] = ()
+    count: int = 0
+    spawn: Range | None = None
+    min_start_gap_m: float = 1.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. See the module docstring for the file layout."""
+
+    name: str
+    source: str
+    description: str
+    seed: int
+    control_period_s: float
+    time_limit_s: float
+    goal_tolerance_m: float
+    arena: Range
+    robot: RobotSpec
+    static: tuple[StaticObject, ...]
+    obstacles: tuple[ObstacleGroup, ...]
+    sensors: tuple[ComponentSpec, ...]
+    stop_on_collision: bool = True
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def static_geometry(self) -> Any:
+        """The union of the static objects as one shapely geometry, or None."""
+        if not self.static:
+            return None
+        return shapely.union_all([s.geometry for s in self.static])
+
+    @property
+    def n_ticks(self) -> int:
+        return int(round(self.time_limit_s / self.control_period_s))
+
+
+_TOP = (
+    "name", "description", "seed", "control_period_s", "time_limit_s", "goal_tolerance_m", "stop_on_collision",
+    "arena", "robot", "static", "obstacles", "sensors",
+)
+_GROUP_KEYS = ("motion", "radius_m", "positions", "count", "spawn", "min_start_gap_m")
+
+
+def scenario_names(registry: ComponentRegistry | None = None) -> list[str]:
+    """Names of the scenarios registered by plugins (the shipped ones included)."""
+    return registry.names("scenario") if registry is not None else []
+
+
+def resolve_scenario_source(name_or_path: str | Path, registry: ComponentRegistry) -> Path:
+    """The file behind a registered scenario name or a path."""
+    text = str(name_or_path)
+    if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
+        return Path(text)
+    names = registry.names("scenario")
+    if text not in names:
+        raise ConfigError(text, "", f"unknown scenario{did_you_mean(text, names)}; registered scenarios: {', '.join(names) or '(none)'}; or give the path of a .toml file")
+    return Path(str(registry.get("scenario", text).target))
+
+
+def load_scenario(name_or_path: str | Path, registry: ComponentRegistry) -> Scenario:
+    """Read and validate a scenario (registered name or TOML path) against ``registry``."""
+    path = resolve_scenario_source(name_or_path, registry)
+    return scenario_from_table(read_toml(path), registry, source=str(path), default_name=path.stem)
+
+
+def _number(table: Mapping[str, Any], key: str, source: str, default: Any, kind: type = float, positive: bool = True) -> Any:
+    if key not in table:
+        if default is None:
+            raise ConfigError(source, key, f"missing; expected {'an integer' if kind is int else 'a number'}")
+        return default
+    value = table[key]
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) if kind is float else isinstance(value, int) and not isinstance(value, bool)
+    if not ok or (kind is float and not math.isfinite(value)) or (positive and not value > 0):
+        expected = ("a positive " if positive else "a ") + ("integer" if kind is int else "finite number")
+        raise ConfigError(source, key, f"expected {expected}, found {value!r}")
+    return kind(value)
+
+
+def scenario_from_table(
+    table: Mapping[str, Any], registry: ComponentRegistry, *, source: str = "<dict>", default_name: str = "scenario"
+) -> Scenario:
+    """Validate a scenario given as a (TOML-shaped) mapping."""
+    for key in table:
+        if key not in _TOP:
+            raise ConfigError(source, key, f"unknown key{did_you_mean(key, _TOP)}; valid keys: {', '.join(_TOP)}")
+    name = table.get("name", default_name)
+    description = table.get("description", "")
+    for key, value in (("name", name), ("description", description)):
+        if not isinstance(value, str):
+            raise ConfigError(source, key, f"expected a string, found {value!r}")
+    seed = _number(table, "seed", source, 0, kind=int, positive=False)
+    if seed < 0:
+        raise ConfigError(source, "seed", f"expected an integer >= 0, found {seed}")
+    period = _number(table, "control_period_s", source, 0.1)
+    time_limit = _number(table, "time_limit_s", source, None)
+    tolerance = _number(table, "goal_tolerance_m", source, 0.2)
+    stop = table.get("stop_on_collision", True)
+    if not isinstance(stop, bool):
+        raise ConfigError(source, "stop_on_collision", f"expected true or false, found {stop!r}")
+    if "arena" not in table:
+        raise ConfigError(source, "arena", "missing; expected a table with x = [low, high] and y = [low, high] in metres")
+    arena = build(Range, table["arena"], source, "arena", "[arena]")
+    if "robot" not in table:
+        raise ConfigError(source, "robot", "missing; expected a table with at least start and goal")
+    robot = build(RobotSpec, table["robot"], source, "robot", "[robot]")
+    static = tuple(build(StaticObject, item, source, f"static[{i}]", "a static object") for i, item in enumerate(_array(table, "static", source)))
+    groups = tuple(_group(item, registry, source, f"obstacles[{i}]") for i, item in enumerate(_array(table, "obstacles", source)))
+    sensor_tables = _array(table, "sensors", source) or [{"name": "perfect"}]
+    sensors = tuple(_component(item, "sensor", registry, source, f"sensors[{i}]") for i, item in enumerate(sensor_tables))
+
+    scenario = Scenario(
+        name, source, description, seed, period, time_limit, tolerance, arena, robot, static, groups, sensors, stop, dict(table)
+    )
+    _check_geometry(scenario, source)
+    return scenario
+
+
+def _array(table: Mapping[str, Any], key: str, source: str) -> list[Any]:
+    value = table.get(key, [])
+    if not isinstance(value, list):
+        raise ConfigError(source, key, f"expected an array of tables ([[{key}]]), found {value!r}")
+    return value
+
+
+def _group(item: Any, registry: ComponentRegistry, source: str, key_path: str) -> ObstacleGroup:
+    if not isinstance(item, Mapping):
+        raise ConfigError(source, key_path, f"expected a table, found {item!r}")
+    for key in item:
+        if key not in _GROUP_KEYS:
+            raise ConfigError(source, f"{key_path}.{key}", f"unknown key{did_you_mean(key, _GROUP_KEYS)}; valid keys: {', '.join(_GROUP_KEYS)}")
+    if "motion" not in item:
+        raise ConfigError(source, f"{key_path}.motion", f"missing; expected a table naming a motion model: {', '.join(registry.names('motion_model'))}")
+    motion = _component(item["motion"], "motion_model", registry, source, f"{key_path}.motion")
+    rest = {k: v for k, v in item.items() if k != "motion"}
+    group = build(_GroupFields, rest, source, key_path, "an obstacle group")
+    model = registry.get("motion_model", motion.name).target
+    supplies_starts = getattr(model, "supplies_starts", False)
+    if group.positions and group.count:
+        raise ConfigError(source, key_path, "give either positions (explicit starts) or count (random starts), not both")
+    if not supplies_starts and not group.positions and not group.count:
+        raise ConfigError(source, key_path, f"expected positions = [[x, y], ...] or count = N; motion model {motion.name!r} needs starts")
+    if supplies_starts and (group.positions or group.count):
+        raise ConfigError(source, key_path, f"motion model {motion.name!r} supplies its own starts: remove positions and count")
+    return ObstacleGroup(motion, group.radius_m, group.positions, group.count, group.spawn, group.min_start_gap_m)
+
+
+@dataclass(frozen=True)
+class _GroupFields:
+    radius_m: float = 0.15
+    positions: tuple[tuple[float, float], ...] = ()
+    count: int = 0
+    spawn: Range | None = None
+    min_start_gap_m: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (self.radius_m > 0 and math.isfinite(self.radius_m)):
+            raise ValueError(f"radius_m must be a finite positive number, found {self.radius_m!r}")
+        if self.count < 0:
+            raise ValueError(f"count must be >= 0, found {self.count}")
+        if not self.min_start_gap_m >= 0:
+            raise ValueError(f"min_start_gap_m must be >= 0, found {self.min_start_gap_m!r}")
+
+
+def _check_geometry(scenario: Scenario, source: str) -> None:
+    robot = scenario.robot
+    arena = scenario.arena.polygon
+    for key in ("start", "goal"):
+        point = shapely.Point(getattr(robot, key))
+        if not arena.contains(point):
+            raise ConfigError(source, f"robot.{key}", f"expected a point inside the arena x={list(scenario.arena.x)}, y={list(scenario.arena.y)}, found {list(getattr(robot, key))}")
+    geometry = scenario.static_geometry
+    if geometry is not None:
+        start = shapely.Point(robot.start)
+        if shapely.distance(start, geometry) <= robot.radius_m:
+            raise ConfigError(source, "robot.start", f"the robot at {list(robot.start)} overlaps static geometry")
+    starts: list[tuple[str, np.ndarray, float]] = []
+    for g, group in enumerate(scenario.obstacles):
+        for j, position in enumerate(group.positions):
+            where = f"obstacles[{g}].positions[{j}]"
+            p = np.asarray(position)
+            gap = float(np.hypot(*(p - np.asarray(robot.start)))) - robot.radius_m - group.radius_m
+            if gap <= 0:
+                raise ConfigError(source, where, f"obstacle at {list(position)} overlaps the robot's start {list(robot.start)} (surface gap {gap:.3f} m)")
+            for other_where, q, radius in starts:
+                gap = float(np.hypot(*(p - q))) - radius - group.radius_m
+                if gap <= 0:
+                    raise ConfigError(source, where, f"obstacle at {list(position)} overlaps the one at {other_where} (surface gap {gap:.3f} m)")
+            starts.append((where, p, group.radius_m))
+        if group.spawn is not None and not arena.contains(group.spawn.polygon):
+            raise ConfigError(source, f"obstacles[{g}].spawn", "expected a region inside the arena")
+
+
+def shipped_scenario_dir() -> Path:
+    """The folder of the scenario files shipped with navkit."""
+    return Path(str(importlib.resources.files(_SCENARIO_PACKAGE)))

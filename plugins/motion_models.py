@@ -1,0 +1,185 @@
+"""Built-in obstacle motion models: ``constant_velocity``, ``random_heading`` (Case II of
+Hahn 2025), ``waypoints`` and ``replay`` (recorded pedestrian trajectories).
+
+Trajectories are generated once per trial, before any planner runs, so the loops over
+time here are not part of a planning tick; each step is vectorised over the group.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+import navkit
+from navkit.components import MotionModel
+from navkit.pedestrians import read_obsmat
+
+
+def _arena_bounds(world: dict[str, Any]) -> tuple[float, float, float, float] | None:
+    arena = world.get("arena")
+    return None if arena is None else tuple(arena.bounds)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class ConstantVelocity(MotionModel):
+    """Every obstacle of the group moves at ``velocity_m_s`` [vx, vy] (m/s) for ever."""
+
+    name = "constant_velocity"
+    velocity_m_s: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if not all(math.isfinite(v) for v in self.velocity_m_s):
+            raise ValueError(f"velocity_m_s must be finite, found {self.velocity_m_s!r}")
+
+    def generate(self, start_positions, times_s, rng, **world):
+        elapsed = np.asarray(times_s, dtype=float) - times_s[0]
+        return start_positions[:, None, :] + elapsed[None, :, None] * np.asarray(self.velocity_m_s)[None, None, :]
+
+
+@dataclass(frozen=True)
+class RandomHeading(MotionModel):
+    """Constant speed, a new uniformly random heading every ``heading_period_s`` (Hahn 2025,
+    Case II: 0.5 s).
+
+    Two obstacles whose next step would overlap turn to opposite directions: each heads
+    straight away from the other. An obstacle whose next step would leave the arena has
+    the offending velocity component reflected. ``speed_m_s`` [m/s]; the first heading is
+    drawn at the first instant.
+    """
+
+    name = "random_heading"
+    speed_m_s: float = 1.05
+    heading_period_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not (self.speed_m_s >= 0 and math.isfinite(self.speed_m_s)):
+            raise ValueError(f"speed_m_s must be a finite number >= 0, found {self.speed_m_s!r}")
+        if not (self.heading_period_s > 0 and math.isfinite(self.heading_period_s)):
+            raise ValueError(f"heading_period_s must be a finite positive number, found {self.heading_period_s!r}")
+
+    def generate(self, start_positions, times_s, rng, **world):
+        times = np.asarray(times_s, dtype=float)
+        m = start_positions.shape[0]
+        radii = np.broadcast_to(np.asarray(world.get("radii", 0.0), dtype=float), (m,))
+        bounds = _arena_bounds(world)
+        out = np.empty((m, len(times), 2))
+        position = np.array(start_positions, dtype=float)
+        out[:, 0] = position
+        heading = rng.uniform(-math.pi, math.pi, m)
+        period_index = 0
+        contact = radii[:, None] + radii[None, :]
+        for i in range(1, len(times)):
+            dt = times[i] - times[i - 1]
+            current_period = int(math.floor((times[i - 1] - times[0]) / self.heading_period_s + 1e-9))
+            if current_period != period_index:
+                heading = rng.uniform(-math.pi, math.pi, m)
+                period_index = current_period
+            step = self.speed_m_s * dt * np.column_stack([np.cos(heading), np.sin(heading)])
+            nxt = position + step
+            # Pairs that would overlap turn away from each other.
+            gap = np.linalg.norm(nxt[:, None, :] - nxt[None, :, :], axis=2) - contact
+            np.fill_diagonal(gap, np.inf)
+            conflicted = np.isfinite(gap).any(axis=1) & (gap.min(axis=1) < 0) if m > 1 else np.zeros(m, bool)
+            if conflicted.any():
+                nearest = np.argmin(gap, axis=1)
+                away = position - position[nearest]
+                heading = np.where(conflicted, np.arctan2(away[:, 1], away[:, 0]), heading)
+            if bounds is not None:
+                vx, vy = np.cos(heading), np.sin(heading)
+                nx = position[:, 0] + self.speed_m_s * dt * vx
+                ny = position[:, 1] + self.speed_m_s * dt * vy
+                vx = np.where((nx - radii < bounds[0]) & (vx < 0) | (nx + radii > bounds[2]) & (vx > 0), -vx, vx)
+                vy = np.where((ny - radii < bounds[1]) & (vy < 0) | (ny + radii > bounds[3]) & (vy > 0), -vy, vy)
+                heading = np.arctan2(vy, vx)
+            nxt = position + self.speed_m_s * dt * np.column_stack([np.cos(heading), np.sin(heading)])
+            # Still overlapping after turning (hemmed in): stay put this step.
+            if m > 1:
+                gap = np.linalg.norm(nxt[:, None, :] - nxt[None, :, :], axis=2) - contact
+                np.fill_diagonal(gap, np.inf)
+                stuck = gap.min(axis=1) < 0
+                nxt[stuck] = position[stuck]
+            position = nxt
+            out[:, i] = position
+        return out
+
+
+@dataclass(frozen=True)
+class Waypoints(MotionModel):
+    """Each obstacle walks from its start through ``points`` ([[x, y], ...], m) at
+    ``speed_m_s``; at the last point it stops, or with ``loop`` returns to its start and
+    goes round again."""
+
+    name = "waypoints"
+    points: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
+    speed_m_s: float = 1.0
+    loop: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.points:
+            raise ValueError("points needs at least one [x, y]")
+        if not (self.speed_m_s > 0 and math.isfinite(self.speed_m_s)):
+            raise ValueError(f"speed_m_s must be a finite positive number, found {self.speed_m_s!r}")
+
+    def generate(self, start_positions, times_s, rng, **world):
+        times = np.asarray(times_s, dtype=float)
+        distance = self.speed_m_s * (times - times[0])  # (T,)
+        out = np.empty((start_positions.shape[0], len(times), 2))
+        for j, start in enumerate(start_positions):  # per obstacle of the group, at generation
+            path = np.vstack([start, np.asarray(self.points, dtype=float)] + ([start[None]] if self.loop else []))
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+            s = np.mod(distance, arc[-1]) if (self.loop and arc[-1] > 0) else np.minimum(distance, arc[-1])
+            out[j, :, 0] = np.interp(s, arc, path[:, 0])
+            out[j, :, 1] = np.interp(s, arc, path[:, 1])
+        return out
+
+
+@dataclass(frozen=True)
+class Replay(MotionModel):
+    """Obstacles replay recorded trajectories from an ETH/UCY ``obsmat`` file.
+
+    file: path of the recording, relative to the scenario file's folder.
+    pedestrians: ids to replay (empty: every pedestrian present in the window).
+    start_s: the recording's time [s] (frame / frame rate) that becomes the episode's t = 0.
+    frame_rate_hz: video frames per second of the recording (ETH, hotel: 15 after the
+        files' 6-frame annotation step of 0.4 s; UCY: 25).
+    offset_m: [dx, dy] added to every position, to place the recording in the arena.
+    Positions between annotations are interpolated linearly; before a pedestrian's first
+    and after its last annotation it is absent (NaN).
+    """
+
+    name = "replay"
+    supplies_starts = True
+    file: str
+    pedestrians: tuple[int, ...] = ()
+    start_s: float = 0.0
+    frame_rate_hz: float = 25.0
+    offset_m: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if not self.file:
+            raise ValueError("file: expected the path of an obsmat recording, found an empty string")
+        if not self.frame_rate_hz > 0:
+            raise ValueError(f"frame_rate_hz must be positive, found {self.frame_rate_hz!r}")
+
+    def _recording(self, world: dict[str, Any]):
+        path = Path(self.file)
+        if not path.is_absolute():
+            path = Path(world.get("scenario_dir", ".")) / path
+        return read_obsmat(path, frame_rate_hz=self.frame_rate_hz, pedestrians=self.pedestrians or None)
+
+    def generate(self, start_positions, times_s, rng, **world):
+        recording = self._recording(world)
+        times = np.asarray(times_s, dtype=float) + self.start_s
+        positions = recording.positions_at(times)  # (P, T, 2), NaN where absent
+        keep = np.isfinite(positions[:, :, 0]).any(axis=1)
+        return positions[keep] + np.asarray(self.offset_m)
+
+
+@navkit.hookimpl
+def register_motion_models() -> list[type[MotionModel]]:
+    return [ConstantVelocity, RandomHeading, Waypoints, Replay]

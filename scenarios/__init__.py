@@ -1,0 +1,1 @@
+"""The scenario files shipped with navkit (package data of ``navkit_scenarios``)."""
