@@ -76,7 +76,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = run_episode(scenario, planner, plugins.registry, seed=seed, plugins=plugins, planner_name=label)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    document = episode_document(scenario, label, args.planner, seed, result)
+    document = episode_document(scenario, args.scenario, label, args.planner, seed, result)
     (out / "episode.json").write_text(json.dumps(document, indent=2) + "\n")
     (out / "timing.json").write_text(json.dumps(result.timing, indent=2) + "\n")
     trace = result.trace.arrays()
@@ -86,8 +86,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.gif:
         written.append(save_animation(out / "trajectory.gif", scenario, trace, f"{scenario.name}, {label}, seed {seed}"))
     arrival = "" if document["arrival_time_s"] is None else f" at {document['arrival_time_s']:.1f} s"
+    clearance = "no obstacle" if document["min_clearance_m"] is None else f"{document['min_clearance_m']:.3f} m"
     print(f"{scenario.name} / {label} / seed {seed}: {document['outcome']}{arrival}; path {document['path_length_m']:.2f} m, "
-          f"min clearance {document['min_clearance_m']:.3f} m, planning median {result.timing['planning_median_ms']:.2f} ms")
+          f"min clearance {clearance}, planning median {result.timing['planning_median_ms']:.2f} ms")
     for path in written:
         print(f"wrote {path}")
     return 0

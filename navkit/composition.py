@@ -45,7 +45,9 @@ MAX_CANDIDATES = 20_000
 
 @dataclass(frozen=True)
 class WindowSettings:
-    """Candidate grid over the dynamic window: samples per axis (endpoints included)."""
+    """Candidate grid over the dynamic window: evenly spaced samples per axis with the
+    endpoints (one sample: the middle), plus the current velocity and omega = 0 where the
+    window holds them (see :meth:`navkit.window.DynamicWindow.sample`)."""
 
     linear_samples: int = 11
     angular_samples: int = 21

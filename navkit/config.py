@@ -216,7 +216,10 @@ def describe_type(annotation: Any) -> str:
 def _plural(phrase: str) -> str:
     for article in ("a ", "an "):
         if phrase.startswith(article):
-            head, sep, tail = phrase[len(article):].partition(" with ")
+            rest = phrase[len(article):]
+            if rest.startswith("list of "):
+                return "lists of " + rest[len("list of "):]
+            head, sep, tail = rest.partition(" with ")
             return head + "s" + sep + tail
     return phrase
 

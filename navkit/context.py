@@ -7,6 +7,7 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from navkit.obstacles import ObstacleObservations, Prediction
@@ -73,7 +74,11 @@ class TickContext:
     Derived arrays (computed on first use, then shared by every component) are read-only:
     ``distance_to_current`` and ``distance_to_predicted``, both (K, H, N) surface-to-surface
     distances [m] (centre distance minus robot radius minus obstacle radius), and their
-    minimum over obstacles, ``nearest_current`` and ``nearest_predicted`` (K, H).
+    minimum over obstacles, ``nearest_current`` and ``nearest_predicted`` (K, H); the
+    closest approach during each rollout step, ``sweep_distance_to_current`` and
+    ``sweep_distance_to_predicted`` (K, H, N); ``goal_distance_along_rollout`` (K, H);
+    bearings and distances at the rollout's final instant, ``final_bearing_to_predicted``
+    and ``final_centre_distance_to_predicted`` (K, N).
     """
 
     now_s: float
@@ -110,6 +115,20 @@ class TickContext:
     def final_poses(self) -> NDArray[np.float64]:
         """(K, 3) each rollout's last pose."""
         return self.trajectories[:, -1, :]
+
+    @cached_property
+    def static_sweep_distance(self) -> NDArray[np.float64]:
+        """(K, H) distance [m] from the robot's surface to the static geometry during each
+        rollout step (the segment from the previous pose, or the start, to pose h), from
+        shapely's vectorised distance; +inf everywhere when there is no static geometry."""
+        k, h, _ = self.trajectories.shape
+        if self.static_geometry is None:
+            return _read_only(np.full((k, h), np.inf))
+        ends = self.trajectories[:, :, :2]
+        starts = np.concatenate([np.broadcast_to(self.state.position, (k, 1, 2)), ends[:, :-1]], axis=1)
+        segments = shapely.linestrings(np.stack([starts, ends], axis=2).reshape(k * h, 2, 2))
+        distance = shapely.distance(segments, self.static_geometry).reshape(k, h) - self.limits.radius_m
+        return _read_only(distance)
 
     @cached_property
     def goal_distance_along_rollout(self) -> NDArray[np.float64]:

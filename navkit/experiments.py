@@ -143,7 +143,7 @@ def compare(
         for b in labels[i + 1:]:
             paired[f"{a}/{b}"] = pair(planners[a]["episodes"], planners[b]["episodes"])
     results = {
-        "scenario": scenario.name, "scenario_file": str(scenario.source), "seed": base, "trials": trials,
+        "scenario": scenario.name, "scenario_source": str(scenario_source), "seed": base, "trials": trials,
         "planners": planners, "paired": paired,
     }
     return Comparison(results, timing, labels)
@@ -157,20 +157,34 @@ def _ci95(values: Sequence[float]) -> list[float] | None:
     return [round(float(a.mean()) - half, 6), round(float(a.mean()) + half, 6)]
 
 
+def _mean_or_none(values: Sequence[float]) -> float | None:
+    return round(float(np.mean(values)), 6) if values else None
+
+
+def clopper_pearson(k: int, n: int) -> list[float]:
+    """Exact (Clopper-Pearson) 95% confidence interval of a rate of k events in n trials."""
+    low = 0.0 if k == 0 else float(stats.beta.ppf(0.025, k, n - k + 1))
+    high = 1.0 if k == n else float(stats.beta.ppf(0.975, k + 1, n - k))
+    return [round(low, 6), round(high, 6)]
+
+
 def summarise(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Rates of each outcome, and the mean arrival time over successful trials with its
-    95% confidence interval (Student's t; null with fewer than two successes)."""
+    """Rates of each outcome (the collision rate with its exact 95% interval), and the mean
+    arrival time over successful trials with its 95% confidence interval (Student's t;
+    null with fewer than two successes)."""
     n = len(episodes)
     arrivals = [e["arrival_time_s"] for e in episodes if e["outcome"] == "goal"]
+    collided = sum(e["outcome"] == "collision" for e in episodes)
     return {
         "success_rate": round(sum(e["outcome"] == "goal" for e in episodes) / n, 6),
-        "collision_rate": round(sum(e["outcome"] == "collision" for e in episodes) / n, 6),
+        "collision_rate": round(collided / n, 6),
+        "ci95_collision_rate": clopper_pearson(collided, n),
         "timeout_rate": round(sum(e["outcome"] == "timeout" for e in episodes) / n, 6),
         "collisions": sum(e["outcome"] == "collision" for e in episodes),
         "successes": len(arrivals),
         "mean_arrival_time_s": round(float(np.mean(arrivals)), 6) if arrivals else None,
         "ci95_arrival_time_s": _ci95(arrivals),
-        "mean_min_clearance_m": round(float(np.mean([e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None])), 6),
+        "mean_min_clearance_m": _mean_or_none([e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None]),
     }
 
 
@@ -209,6 +223,7 @@ def trial_table(comparison: Comparison) -> str:
     rows = {
         "success": lambda s: f"{s['successes']}/{comparison.results['trials']}",
         "collisions": lambda s: f"{s['collisions']}/{comparison.results['trials']}",
+        "  95% CI": lambda s: f"{100 * s['ci95_collision_rate'][0]:.0f}-{100 * s['ci95_collision_rate'][1]:.0f} %",
         "timeouts": lambda s: f"{round(s['timeout_rate'] * comparison.results['trials'])}/{comparison.results['trials']}",
         "mean arrival [s]": lambda s: "-" if s["mean_arrival_time_s"] is None else f"{s['mean_arrival_time_s']:.1f}",
         "95% CI [s]": lambda s: "-" if s["ci95_arrival_time_s"] is None else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}",
@@ -268,6 +283,7 @@ def default_jobs() -> int:
     return max(1, (os.cpu_count() or 1))
 
 
-def episode_document(scenario: Scenario, label: str, source: str, seed: int, result: EpisodeResult) -> dict[str, Any]:
-    """The reproducible part of one episode, for episode.json."""
-    return {"scenario": scenario.name, "scenario_file": str(scenario.source), "planner": label, "composition": source, "seed": seed, **result.metrics}
+def episode_document(scenario: Scenario, scenario_source: str, label: str, source: str, seed: int, result: EpisodeResult) -> dict[str, Any]:
+    """The reproducible part of one episode, for episode.json (sources as the user gave them,
+    so that the file does not depend on where the checkout lies)."""
+    return {"scenario": scenario.name, "scenario_source": str(scenario_source), "planner": label, "composition": source, "seed": seed, **result.metrics}

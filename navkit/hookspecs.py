@@ -15,8 +15,9 @@ typed registry, attributing each to the plugin that returned it. Two plugins reg
 one name for one kind is an error naming both. The planning loop calls the registered
 components directly: no hook is dispatched per candidate or per tick of planning.
 
-Lifecycle hooks are for observers (loggers, recorders): they are called by the episode
-runner, and their return values are ignored.
+Lifecycle hooks are for observers (loggers, recorders): :func:`navkit.simulation.run_episode`
+calls them when it is given the loaded plugins, as ``navkit run`` does; the trials of
+``navkit compare`` run in worker processes without observers. Return values are ignored.
 """
 
 from __future__ import annotations

@@ -329,9 +329,10 @@ def _check_geometry(scenario: Scenario, source: str) -> None:
             raise ConfigError(source, f"robot.{key}", f"expected a point inside the arena x={list(scenario.arena.x)}, y={list(scenario.arena.y)}, found {list(getattr(robot, key))}")
     geometry = scenario.static_geometry
     if geometry is not None:
-        start = shapely.Point(robot.start)
-        if shapely.distance(start, geometry) <= robot.radius_m:
-            raise ConfigError(source, "robot.start", f"the robot at {list(robot.start)} overlaps static geometry")
+        for key in ("start", "goal"):
+            point = shapely.Point(getattr(robot, key))
+            if shapely.distance(point, geometry) <= robot.radius_m:
+                raise ConfigError(source, f"robot.{key}", f"the robot at {list(getattr(robot, key))} overlaps static geometry")
     starts: list[tuple[str, np.ndarray, float]] = []
     for g, group in enumerate(scenario.obstacles):
         for j, position in enumerate(group.positions):

@@ -2,7 +2,8 @@
 
 Fox, Burgard and Thrun (1997): the window is the box of (v, omega) reachable from the
 current velocity under the acceleration limits in one control period, intersected with
-the robot's speed and turn-rate bounds. Candidates are a regular grid over that box.
+the robot's speed and turn-rate bounds. Candidates are a grid over that box, with the
+current velocity and omega = 0 added where reachable (see DynamicWindow.sample).
 """
 
 from __future__ import annotations

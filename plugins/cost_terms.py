@@ -137,7 +137,8 @@ class FutureClearanceCost(CostTerm):
     """exp(gain (d_safe - f)), f the least distance [m] between the rollout and the
     obstacles' *predicted* positions at the same instants (Eq. 10, time-aligned).
 
-    Parameters as for ``clearance``; ``steps = "final"`` is the paper's t+1-only reading.
+    Parameters as for ``clearance``; ``steps = "final"`` takes only the rollout's last
+    instant (the paper's t+1 when the horizon is one step).
     """
 
     name = "future_clearance"

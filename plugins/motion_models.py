@@ -97,12 +97,19 @@ class RandomHeading(MotionModel):
                 vy = np.where((ny - radii < bounds[1]) & (vy < 0) | (ny + radii > bounds[3]) & (vy > 0), -vy, vy)
                 heading = np.arctan2(vy, vx)
             nxt = position + self.speed_m_s * dt * np.column_stack([np.cos(heading), np.sin(heading)])
-            # Still overlapping after turning (hemmed in): stay put this step.
+            # Still overlapping after turning (hemmed in): stay put this step. Holding one
+            # obstacle back can put it in a neighbour's way, so repeat until none overlaps
+            # (at worst every obstacle stays where it was, which overlaps nothing).
             if m > 1:
-                gap = np.linalg.norm(nxt[:, None, :] - nxt[None, :, :], axis=2) - contact
-                np.fill_diagonal(gap, np.inf)
-                stuck = gap.min(axis=1) < 0
-                nxt[stuck] = position[stuck]
+                stuck = np.zeros(m, dtype=bool)
+                for _ in range(m):
+                    gap = np.linalg.norm(nxt[:, None, :] - nxt[None, :, :], axis=2) - contact
+                    np.fill_diagonal(gap, np.inf)
+                    newly = (gap.min(axis=1) < 0) & ~stuck
+                    if not newly.any():
+                        break
+                    stuck |= newly
+                    nxt[stuck] = position[stuck]
             position = nxt
             out[:, i] = position
         return out

@@ -113,7 +113,8 @@ def test_unknown_preset_name_without_a_close_match_still_lists_the_presets(regis
     with pytest.raises(navkit.ConfigError) as info:
         navkit.load_composition("zzz", registry)
     message = str(info.value)
-    assert "did you mean" not in message and "conventional, enhanced" in message
+    assert "did you mean" not in message
+    assert "presets: " + ", ".join(navkit.preset_names()) in message and "conventional" in message and "enhanced" in message
 
 
 def test_missing_file_names_the_file(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:

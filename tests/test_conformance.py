@@ -25,9 +25,9 @@ def test_builtin_component_conforms(component, check):
 
 
 def test_every_builtin_is_checked():
-    # 3 predictors + 2 constraints + 7 cost terms + 1 planner + 1 sensor + 3 motion models
-    # that build with defaults (replay needs a file: checked below).
-    assert len(BUILTINS) == 17
+    # 3 predictors + 3 constraints + 8 cost terms (the static map's included) + 1 planner
+    # + 1 sensor + 3 motion models that build with defaults (replay needs a file: below).
+    assert len(BUILTINS) == 19
     assert {c.kind for c in BUILTINS} == {"predictor", "constraint", "cost_term", "planner", "sensor", "motion_model"}
 
 

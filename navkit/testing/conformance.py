@@ -141,7 +141,7 @@ def check_parameters_read_from_toml(component: Component) -> None:
     except Exception as exc:
         raise _fail(component, "check_parameters_read_from_toml", f"parameters cannot be inspected: {exc}") from exc
     for p in params.values():
-        if p.required:
+        if p.required or p.default is None:  # TOML has no null: a None default is "not set"
             continue
         try:
             back = convert(_as_toml(p.default), p.annotation, "<check>", p.name)
