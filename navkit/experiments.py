@@ -223,10 +223,10 @@ def trial_table(comparison: Comparison) -> str:
     rows = {
         "success": lambda s: f"{s['successes']}/{comparison.results['trials']}",
         "collisions": lambda s: f"{s['collisions']}/{comparison.results['trials']}",
-        "  95% CI": lambda s: f"{100 * s['ci95_collision_rate'][0]:.0f}-{100 * s['ci95_collision_rate'][1]:.0f} %",
+        "  95% CI [%]": lambda s: f"{100 * s['ci95_collision_rate'][0]:.0f}-{100 * s['ci95_collision_rate'][1]:.0f}",
         "timeouts": lambda s: f"{round(s['timeout_rate'] * comparison.results['trials'])}/{comparison.results['trials']}",
         "mean arrival [s]": lambda s: "-" if s["mean_arrival_time_s"] is None else f"{s['mean_arrival_time_s']:.1f}",
-        "95% CI [s]": lambda s: "-" if s["ci95_arrival_time_s"] is None else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}",
+        "  95% CI [s]": lambda s: "-" if s["ci95_arrival_time_s"] is None else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}",
     }
     for name, fmt in rows.items():
         lines.append(f"{name:<13}" + "  ".join(fmt(planners[label]["summary"]).rjust(width) for label in labels))

@@ -98,8 +98,8 @@ def test_composition_records_its_source_file(tmp_path: Path, registry: navkit.Co
 
 def test_cost_term_parameters_and_weights_are_read(registry: navkit.ComponentRegistry) -> None:
     clearance = navkit.load_composition("enhanced", registry).cost_terms[2]
-    # enhanced.toml: [[cost_terms]] name = "clearance", weight = 0.5, gain = 5.0
-    assert (clearance.name, clearance.weight, dict(clearance.params)) == ("clearance", 0.5, {"gain": 5.0})
+    # enhanced.toml: [[cost_terms]] name = "clearance", weight = 2.0, gain = 5.0
+    assert (clearance.name, clearance.weight, dict(clearance.params)) == ("clearance", 2.0, {"gain": 5.0})
 
 
 def test_unknown_preset_name_suggests_the_closest_and_lists_the_presets(registry: navkit.ComponentRegistry) -> None:

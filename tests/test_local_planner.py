@@ -137,9 +137,9 @@ def test_explanation_per_candidate_arrays_have_one_entry_per_candidate(head_on: 
 
 
 def test_explanation_term_names_and_weights_follow_the_composition(head_on: navkit.Decision) -> None:
-    # enhanced.toml lists six terms, each of weight 0.5.
+    # enhanced.toml lists six terms: weight 0.5 each, but 2.0 for the two clearance terms.
     e = head_on.explanation
-    assert (e.term_names, e.weights.tolist()) == (ENHANCED_TERMS, [0.5] * 6)
+    assert (e.term_names, e.weights.tolist()) == (ENHANCED_TERMS, [0.5, 0.5, 2.0, 2.0, 0.5, 0.5])
 
 
 def test_admissible_is_a_boolean_mask(head_on: navkit.Decision) -> None:
@@ -176,7 +176,8 @@ def test_normalised_and_weighted_costs_are_nan_where_inadmissible(head_on: navki
 def test_weighted_costs_are_weight_times_normalised(head_on: navkit.Decision) -> None:
     e = head_on.explanation
     ok = e.admissible
-    np.testing.assert_allclose(e.weighted_costs[:, ok], 0.5 * e.normalised_costs[:, ok])  # every weight is 0.5
+    weights = np.array([0.5, 0.5, 2.0, 2.0, 0.5, 0.5])[:, None]  # as enhanced.toml sets them
+    np.testing.assert_allclose(e.weighted_costs[:, ok], weights * e.normalised_costs[:, ok])
 
 
 def test_total_cost_is_the_sum_of_weighted_costs(head_on: navkit.Decision) -> None:
