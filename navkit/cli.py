@@ -68,8 +68,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from navkit.scenario import load_scenario
     from navkit.simulation import run_episode
 
+    from navkit.experiments import with_sensors
+
     plugins = _plugins_from(args)
-    scenario = load_scenario(args.scenario, plugins.registry)
+    scenario = with_sensors(load_scenario(args.scenario, plugins.registry), args.sensor, plugins.registry)
     planner = build_planner(args.planner, scenario, plugins.registry)
     label = planner_label(args.planner)
     seed = scenario.seed if args.seed is None else args.seed
@@ -107,7 +109,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     comparison = compare(
         args.scenario, args.planners, trials=args.trials, seed=args.seed, jobs=args.jobs,
         load_external=False if args.no_external_plugins else None,
-        progress=None if args.quiet else progress_bar(sys.stderr),
+        progress=None if args.quiet else progress_bar(sys.stderr), sensors=args.sensor,
     )
     wall = time.perf_counter() - started
     comparison.timing["wall_time_s"] = wall
@@ -117,8 +119,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     written = write_comparison(comparison, out)
     written.append(save_trial_chart(out / "trials.png", comparison.results, comparison.labels))
     # Trajectories of one trial, every planner on the same obstacle motion.
+    from navkit.experiments import with_sensors
+
     registry = _plugins_from(args).registry
-    scenario = load_scenario(args.scenario, registry)
+    scenario = with_sensors(load_scenario(args.scenario, registry), args.sensor, registry)
     trial = min(args.plot_trial, args.trials)
     seed = trial_seed(comparison.results["seed"], trial)
     motion = generate_obstacle_motion(scenario, registry, seed)
@@ -131,6 +135,48 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def cmd_predict_eval(args: argparse.Namespace) -> int:
+    """ADE/FDE of predictors against the true future."""
+    from navkit.composition import parse_component_spec
+    from navkit.experiments import with_sensors
+    from navkit.prediction_eval import evaluate_predictors
+    from navkit.scenario import load_scenario
+
+    registry = _plugins_from(args).registry
+    scenario = with_sensors(load_scenario(args.scenario, registry), args.sensor, registry)
+    specs = [parse_component_spec(text, "predictor", registry, "--predictors") for text in args.predictors]
+    scores = evaluate_predictors(
+        scenario, registry, specs, trials=args.trials, seed=args.seed, horizon_s=args.horizon_s, step_s=args.step_s,
+        warmup_ticks=args.warmup_ticks,
+    )
+    if args.json:
+        document = {
+            "scenario": scenario.name, "scenario_source": args.scenario, "trials": args.trials,
+            "seed": scenario.seed if args.seed is None else args.seed, "horizon_s": args.horizon_s,
+            "step_s": args.step_s or scenario.control_period_s, "sensors": [s.label for s in scenario.sensors],
+            "predictors": [s.as_dict() for s in scores],
+        }
+        print(json.dumps(document, indent=2))
+        return 0
+    sensors = " -> ".join(s.label for s in scenario.sensors)
+    print(f"{scenario.name}: {args.trials} trials, horizon {args.horizon_s:g} s, sensors {sensors}")
+    width = max(9, *(len(s.predictor) for s in scores))
+    print(f"{'predictor'.ljust(width)}  {'ADE [m]':>8}  {'FDE [m]':>8}  {'samples':>8}")
+    for s in scores:
+        print(f"{s.predictor.ljust(width)}  {s.ade_m:8.3f}  {s.fde_m:8.3f}  {s.samples:8d}")
+    return 0
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, found {value}")
+    return value
 
 
 def _positive_int(text: str) -> int:
@@ -169,21 +215,35 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", parents=[common], help="run one episode and write its metrics, trace and figure")
     r.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     r.add_argument("--planner", required=True, metavar="NAME|FILE", help="a preset name or a composition file")
-    r.add_argument("--seed", type=int, default=None, help="the episode's seed (default: the scenario's)")
+    r.add_argument("--seed", type=_count, default=None, help="the episode's seed (default: the scenario's)")
     r.add_argument("--out", default="out/run", metavar="DIR", help="output folder (default: out/run)")
     r.add_argument("--gif", action="store_true", help="also write trajectory.gif")
+    r.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,...")
     r.set_defaults(func=cmd_run)
 
     c = sub.add_parser("compare", parents=[common], help="paired trials of several planners on one scenario")
     c.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     c.add_argument("--planners", nargs="+", required=True, metavar="NAME|FILE", help="preset names or composition files")
     c.add_argument("--trials", type=_positive_int, default=20, help="paired trials (default: 20, as the paper)")
-    c.add_argument("--seed", type=int, default=None, help="base seed: trial i uses seed + i - 1 (default: the scenario's)")
+    c.add_argument("--seed", type=_count, default=None, help="base seed: trial i uses seed + i - 1 (default: the scenario's)")
     c.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (default: 1)")
     c.add_argument("--out", default="out/compare", metavar="DIR", help="output folder (default: out/compare)")
     c.add_argument("--plot-trial", type=_positive_int, default=1, metavar="N", help="trial whose trajectories are plotted (default: 1)")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
+    c.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,...")
     c.set_defaults(func=cmd_compare)
+
+    e = sub.add_parser("predict-eval", parents=[common], help="ADE/FDE of predictors against the true future")
+    e.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
+    e.add_argument("--predictors", nargs="+", required=True, metavar="SPEC", help="predictors: name or name:key=value,...")
+    e.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's")
+    e.add_argument("--trials", type=_positive_int, default=5, help="trials (default: 5)")
+    e.add_argument("--seed", type=_count, default=None, help="base seed (default: the scenario's)")
+    e.add_argument("--horizon-s", type=_positive_float, default=2.0, help="prediction horizon [s] (default: 2.0)")
+    e.add_argument("--step-s", type=_positive_float, default=None, help="spacing of the horizon's instants [s] (default: the control period)")
+    e.add_argument("--warmup-ticks", type=_count, default=2, help="ticks an obstacle must have been observed on before it is scored (default: 2)")
+    e.add_argument("--json", action="store_true", help="print JSON for machines")
+    e.set_defaults(func=cmd_predict_eval)
 
     b = sub.add_parser("benchmark", parents=[common], help="median and p95 time of one planning tick")
     b.add_argument("--presets", nargs="+", default=["conventional", "enhanced"], metavar="PLANNER",

@@ -39,25 +39,41 @@ class Predictor(Component):
     """Tracks observed obstacles and predicts their positions along the rollout's time axis.
 
     A predictor is stateful across the ticks of one episode (it may remember earlier
-    observations); ``reset`` forgets everything before a new episode.
+    observations); ``reset`` forgets everything before a new episode. Its tracks are the
+    obstacles the planner avoids: those of the latest observation, in its order, followed
+    by any track it coasts (recently seen, missing now: a missed detection).
+
+    A predictor with ``needs_truth = True`` (an oracle, for upper bounds) is handed the
+    trial's true obstacle motion through :meth:`use_truth` before each episode.
     """
 
     kind = "predictor"
+    needs_truth: ClassVar[bool] = False
 
     def reset(self) -> None:
         """Forget every track. Called before each episode. The default does nothing."""
+
+    def use_truth(self, motion: Any) -> None:
+        """Receive the trial's :class:`navkit.simulation.ObstacleMotion` (only called when
+        ``needs_truth`` is set)."""
+        raise NotImplementedError(f"predictor {self.name!r} does not read the true motion")
 
     @abstractmethod
     def observe(self, observations: ObstacleObservations) -> None:
         """Take this tick's observations. Tracks appear and disappear by id."""
 
     @abstractmethod
+    def tracked(self, now_s: float) -> ObstacleObservations:
+        """The predictor's tracks at ``now_s``: ids (the latest observation's, in its order,
+        then coasted ones), its estimate of their positions at ``now_s`` [m], and radii."""
+
+    @abstractmethod
     def predict(self, times_s: NDArray[np.float64]) -> Prediction:
-        """Predicted positions of the obstacles of the latest observation.
+        """Predicted positions of the tracks, in the order of :meth:`tracked`.
 
         times_s: (H,) absolute instants [s], at or after the latest observation's time.
-        Returns a :class:`~navkit.obstacles.Prediction` whose ``ids`` follow the order of
-        the latest observation, positions (N, H, 2) [m], optional covariance (N, H, 2, 2).
+        Returns a :class:`~navkit.obstacles.Prediction`: positions (N, H, 2) [m], optional
+        covariance (N, H, 2, 2) [m^2].
         """
 
 

@@ -27,8 +27,11 @@ component's declared types as the file is loaded.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.resources
+import json
 import re
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -162,6 +165,27 @@ def composition_from_table(
     if not cost_terms:
         raise ConfigError(source, "cost_terms", "expected at least one [[cost_terms]] table; a planner with no cost cannot choose")
     return PlannerComposition(name, source, description, window, rollout, predictor, planner, constraints, cost_terms)
+
+
+def parse_component_spec(text: str, kind: str, registry: ComponentRegistry, source: str) -> ComponentSpec:
+    """A component written on the command line: ``name`` or ``name:key=value,key=value``,
+    each value in TOML syntax (``sigma_m=0.05``, ``dynamics="constant_acceleration"``).
+    Its label in tables is the text itself."""
+    name, _, rest = text.partition(":")
+    table: dict[str, Any] = {"name": name}
+    for i, item in enumerate(filter(None, rest.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise ConfigError(source, text, f"expected name:key=value,key=value; found {item!r}")
+        try:
+            table[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            try:  # a bare word is a string
+                table[key.strip()] = tomllib.loads(f"v = {json.dumps(value.strip())}")["v"]
+            except tomllib.TOMLDecodeError:
+                raise ConfigError(source, text, f"value {value!r} of {key!r} is not a TOML value") from None
+    spec = _component(table, kind, registry, source, text)
+    return dataclasses.replace(spec, label=text)
 
 
 def _component_list(value: Any, kind: str, registry: ComponentRegistry, source: str, key: str) -> tuple[ComponentSpec, ...]:

@@ -211,6 +211,19 @@ class TickContext:
         return _read_only(lesser)
 
     @cached_property
+    def predicted_sigma(self) -> NDArray[np.float64]:
+        """(K=1, H, N) broadcastable standard deviation [m] of each predicted position along its
+        worst direction (square root of the covariance's largest eigenvalue); zeros when the
+        predictor gives no covariance."""
+        n, h = len(self.prediction), self.time_axis.shape[0]
+        cov = self.prediction.covariance
+        if cov is None:
+            return _read_only(np.zeros((1, h, n)))
+        a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]  # (N, H)
+        largest = 0.5 * (a + c) + np.sqrt(0.25 * (a - c) ** 2 + b * b)
+        return _read_only(np.sqrt(np.maximum(largest, 0.0)).T[None, :, :])
+
+    @cached_property
     def nearest_current(self) -> NDArray[np.float64]:
         """(K, H) least surface distance [m] over obstacles at their current positions, per
         rollout step; +inf where there is no obstacle."""

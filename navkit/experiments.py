@@ -9,6 +9,7 @@ Results other than wall-clock timings are identical for one seed and configurati
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -22,7 +23,8 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from navkit.composition import load_composition
+from navkit.composition import load_composition, parse_component_spec
+from navkit.errors import NavkitError
 from navkit.local_planner import LocalPlanner
 from navkit.plugin_manager import load_plugins
 from navkit.registry import ComponentRegistry
@@ -51,9 +53,19 @@ def build_planner(source: str, scenario: Scenario, registry: ComponentRegistry) 
 _WORKER: dict[str, Any] = {}
 
 
-def _worker_init(scenario_source: str, planner_sources: Sequence[str], load_external: bool | None) -> None:
+def with_sensors(scenario: Scenario, sensors: Sequence[str] | None, registry: ComponentRegistry) -> Scenario:
+    """The scenario with its sensor chain replaced by ``sensors`` (command-line specs), if given."""
+    if not sensors:
+        return scenario
+    chain = tuple(parse_component_spec(text, "sensor", registry, "--sensor") for text in sensors)
+    return dataclasses.replace(scenario, sensors=chain)
+
+
+def _worker_init(
+    scenario_source: str, planner_sources: Sequence[str], load_external: bool | None, sensors: Sequence[str] | None = None
+) -> None:
     registry = load_plugins(load_external=load_external).registry
-    scenario = load_scenario(scenario_source, registry)
+    scenario = with_sensors(load_scenario(scenario_source, registry), sensors, registry)
     _WORKER.update(
         registry=registry, scenario=scenario,
         planners=[(planner_label(p), build_planner(p, scenario, registry)) for p in planner_sources],
@@ -93,20 +105,22 @@ def compare(
     jobs: int = 1,
     load_external: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
+    sensors: Sequence[str] | None = None,
 ) -> Comparison:
     """Run ``trials`` paired trials of every planner on the scenario.
 
     seed: base seed (default: the scenario's). jobs: worker processes (1 runs in this
-    process). progress: called with (done, total) after each trial.
+    process). progress: called with (done, total) after each trial. sensors: a sensor
+    chain (``name:key=value,...`` specs) replacing the scenario's.
     """
     if trials < 1:
-        raise ValueError(f"trials must be at least 1, found {trials}")
+        raise NavkitError(f"trials must be at least 1, found {trials}")
     if jobs < 1:
-        raise ValueError(f"jobs must be at least 1, found {jobs}")
+        raise NavkitError(f"jobs must be at least 1, found {jobs}")
     labels = tuple(planner_label(p) for p in planner_sources)
     if len(set(labels)) != len(labels):
-        raise ValueError(f"two planners share a name: {', '.join(labels)}")
-    _worker_init(scenario_source, planner_sources, load_external)  # validates everything up front
+        raise NavkitError(f"two planners share a name: {', '.join(labels)}; give each composition file its own name")
+    _worker_init(scenario_source, planner_sources, load_external, sensors)  # validates everything up front
     scenario: Scenario = _WORKER["scenario"]
     base = scenario.seed if seed is None else seed
     tasks = [(t, trial_seed(base, t)) for t in range(1, trials + 1)]
@@ -118,7 +132,7 @@ def compare(
             if progress:
                 progress(len(by_trial), trials)
     else:
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(scenario_source, list(planner_sources), load_external)) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(scenario_source, list(planner_sources), load_external, list(sensors or []))) as pool:
             for trial, rows in pool.map(_run_trial, tasks, chunksize=1):
                 by_trial[trial] = rows
                 if progress:
@@ -144,6 +158,7 @@ def compare(
             paired[f"{a}/{b}"] = pair(planners[a]["episodes"], planners[b]["episodes"])
     results = {
         "scenario": scenario.name, "scenario_source": str(scenario_source), "seed": base, "trials": trials,
+        "sensors": [spec.label for spec in scenario.sensors],
         "planners": planners, "paired": paired,
     }
     return Comparison(results, timing, labels)

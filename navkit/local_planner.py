@@ -141,12 +141,13 @@ class LocalPlanner:
         trajectories = rollout(state, candidates, self.time_axis)
 
         self._guard(self._predictor, "observe", now, self.predictor.observe, obstacles)
+        tracked = self._guard(self._predictor, "tracked", now, self.predictor.tracked, now)
         prediction = self._guard(self._predictor, "predict", now, self.predictor.predict, now + self.time_axis)
-        self._check_prediction(prediction, obstacles, now)
+        self._check_prediction(prediction, tracked, obstacles, now)
 
         context = TickContext(
             now_s=now, state=state, limits=self.limits, goal=goal_xy, candidates=candidates,
-            time_axis=self.time_axis, trajectories=trajectories, obstacles=obstacles,
+            time_axis=self.time_axis, trajectories=trajectories, obstacles=tracked,
             prediction=prediction, window=window, static_geometry=self.static_geometry,
         )
         k = candidates.shape[0]
@@ -211,14 +212,22 @@ class LocalPlanner:
             f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r}) at t={now:.3f} s: {problem}"
         )
 
-    def _check_prediction(self, prediction: Any, obstacles: ObstacleObservations, now: float) -> None:
+    def _check_prediction(self, prediction: Any, tracked: Any, obstacles: ObstacleObservations, now: float) -> None:
+        if not isinstance(tracked, ObstacleObservations):
+            raise self._fail(self._predictor, now, f"tracked returned {type(tracked).__name__}, expected navkit ObstacleObservations")
         if not isinstance(prediction, Prediction):
             raise self._fail(self._predictor, now, f"predict returned {type(prediction).__name__}, expected a navkit Prediction")
-        if not np.array_equal(prediction.ids, obstacles.ids) or prediction.positions.shape[1] != self.time_axis.shape[0]:
+        n = len(obstacles)
+        if not np.array_equal(tracked.ids[:n], obstacles.ids):
+            raise self._fail(
+                self._predictor, now,
+                f"tracks {tracked.ids.tolist()} do not begin with the observed ids {obstacles.ids.tolist()} in their order",
+            )
+        if not np.array_equal(prediction.ids, tracked.ids) or prediction.positions.shape[1] != self.time_axis.shape[0]:
             raise self._fail(
                 self._predictor, now,
                 f"predicted ids {prediction.ids.tolist()} over {prediction.positions.shape[1]} steps; expected the "
-                f"observed ids {obstacles.ids.tolist()} over {self.time_axis.shape[0]} steps",
+                f"tracked ids {tracked.ids.tolist()} over {self.time_axis.shape[0]} steps",
             )
 
     def _check_selection(self, selection: Any, candidates: np.ndarray, t: int, now: float) -> None:

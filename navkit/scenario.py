@@ -6,12 +6,12 @@ limits and a seed. Layout (TOML; every section is checked key by key)::
 
     name = "case_ii"
     description = "..."
-    seed = 0                    # base seed: trial i uses seed + i
+    seed = 0                    # base seed: trial i (from 1) uses seed + i - 1
     control_period_s = 0.1
     time_limit_s = 120.0
     goal_tolerance_m = 0.2
 
-    [arena]                     # axis-aligned rectangle [m]; obstacles stay inside
+    [arena]                     # axis-aligned rectangle [m]; random_heading obstacles stay inside
     x = [0.0, 20.0]
     y = [0.0, 20.0]
 

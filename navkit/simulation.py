@@ -70,7 +70,10 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
     times = scenario.control_period_s * np.arange(scenario.n_ticks + 1)
     arena = scenario.arena.polygon
     geometry = scenario.static_geometry
-    placed: list[tuple[NDArray[np.float64], float]] = []
+    # Random starts keep clear of every explicit start, whichever group comes first.
+    placed: list[tuple[NDArray[np.float64], float]] = [
+        (np.asarray(p, dtype=float), g.radius_m) for g in scenario.obstacles for p in g.positions
+    ]
     all_positions, all_radii = [], []
     for g, group in enumerate(scenario.obstacles):
         where = f"obstacles[{g}]"
@@ -95,7 +98,7 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
         m = positions.shape[0] if positions.ndim == 3 else -1
         if positions.shape != (m, len(times), 2) or (starts is not None and m != len(starts)):
             raise PluginError(f"motion model {group.motion.name!r} (plugin {info.plugin!r}) returned shape {positions.shape}, expected ({m_hint or 'M'}, {len(times)}, 2)")
-        if starts is not None:
+        if starts is not None and not group.positions:
             placed.extend((p, group.radius_m) for p in starts)
         all_positions.append(positions)
         all_radii.append(np.full(m, group.radius_m))
@@ -236,6 +239,8 @@ def run_episode(
     for s, (_, sensor) in enumerate(sensors):
         sensor.reset(_rng(seed, 1000 + s))
     planner.reset()
+    if planner.predictor.needs_truth:
+        planner.predictor.use_truth(motion)
     if plugins is not None:
         plugins.episode_start(scenario=scenario.name, planner=planner_name, seed=seed)
 
@@ -282,7 +287,7 @@ def run_episode(
             distance, _ = closest_approach(start, end, motion.positions[both, i], motion.positions[both, i + 1])
             nearest = float(np.min(distance - limits.radius_m - motion.radii[both]))
         if geometry is not None:
-            swept = shapely.LineString([start, end]) if v > 0 else shapely.Point(start)
+            swept = shapely.LineString([start, end]) if v != 0 else shapely.Point(start)
             nearest = min(nearest, float(shapely.distance(swept, geometry)) - limits.radius_m)
         min_clearance = min(min_clearance, nearest)
         if nearest < limits.d_safe:

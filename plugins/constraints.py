@@ -82,21 +82,27 @@ class PredictedCollisionConstraint(Constraint):
         both moving straight between consecutive instants, not only the sampled instants
         (at 1.5 m/s against 1.05 m/s the two close 0.25 m per 0.1 s step: as much as the
         contact distance).
+    inflation_sigmas: grow each obstacle's radius by this many standard deviations of its
+        predicted position (the covariance's worst direction, at the step's end) for
+        predictors that give a covariance; 0 (default) uses the prediction as certain.
     """
 
     name = "predicted_collision"
     rejection = "rollout touches the predicted position of obstacle {obstacle_id} by t+{time_s:.2f} s"
     margin_m: float = 0.0
     between_steps: bool = True
+    inflation_sigmas: float = 0.0
 
     def __post_init__(self) -> None:
         _check_margin(self.margin_m)
+        if not (self.inflation_sigmas >= 0 and math.isfinite(self.inflation_sigmas)):
+            raise ValueError(f"inflation_sigmas must be a finite number >= 0, found {self.inflation_sigmas!r}")
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
-        if self.between_steps:
-            distance = context.sweep_distance_to_predicted
-            return first_contact(_min_over_obstacles(distance), distance, self.margin_m, context)
-        return first_contact(context.nearest_predicted, context.distance_to_predicted, self.margin_m, context)
+        distance = context.sweep_distance_to_predicted if self.between_steps else context.distance_to_predicted
+        if self.inflation_sigmas > 0:
+            distance = distance - self.inflation_sigmas * context.predicted_sigma
+        return first_contact(_min_over_obstacles(distance), distance, self.margin_m, context)
 
 
 @navkit.hookimpl

@@ -138,7 +138,9 @@ class FutureClearanceCost(CostTerm):
     obstacles' *predicted* positions at the same instants (Eq. 10, time-aligned).
 
     Parameters as for ``clearance``; ``steps = "final"`` takes only the rollout's last
-    instant (the paper's t+1 when the horizon is one step).
+    instant (the paper's t+1 when the horizon is one step). inflation_sigmas: subtract this
+    many standard deviations of each predicted position (covariance's worst direction)
+    from the distance, for predictors that give a covariance; 0 (default) ignores it.
     """
 
     name = "future_clearance"
@@ -146,12 +148,18 @@ class FutureClearanceCost(CostTerm):
     gain: float = 5.0
     distance: Literal["surface", "centre"] = "surface"
     steps: Literal["all", "final"] = "all"
+    inflation_sigmas: float = 0.0
 
     def __post_init__(self) -> None:
         _check_positive("gain", self.gain)
+        if not (self.inflation_sigmas >= 0 and math.isfinite(self.inflation_sigmas)):
+            raise ValueError(f"inflation_sigmas must be a finite number >= 0, found {self.inflation_sigmas!r}")
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        if self.distance == "surface":
+        if self.inflation_sigmas > 0:
+            base = context.distance_to_predicted if self.distance == "surface" else context.centre_distance_to_predicted
+            per_step = _min_over_obstacles(base - self.inflation_sigmas * context.predicted_sigma)
+        elif self.distance == "surface":
             per_step = context.nearest_predicted
         else:
             per_step = _min_over_obstacles(context.centre_distance_to_predicted)

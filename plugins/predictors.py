@@ -1,9 +1,16 @@
-"""Built-in predictors: ``static``, ``linear`` (Hahn 2025, Eq. 1-3) and ``kalman`` (filterpy)."""
+"""Built-in predictors: ``static``, ``linear`` (Hahn 2025, Eq. 1-3), ``kalman`` (filterpy;
+constant velocity or constant acceleration) and ``oracle`` (the true future: an upper bound).
+
+Every predictor keeps a track per obstacle id. A track missing from an observation (a
+missed detection) is coasted, predicted from its last estimate, for up to
+``forget_after_s`` seconds, then dropped.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
@@ -15,224 +22,16 @@ from navkit.components import Predictor
 from navkit.obstacles import ObstacleObservations, Prediction
 
 
-def _horizon_offsets(times_s: NDArray[np.float64], observed_at: float) -> NDArray[np.float64]:
-    offsets = np.asarray(times_s, dtype=float) - observed_at
-    if offsets.ndim != 1 or np.any(offsets < -1e-9):
+def _check_times(times_s: NDArray[np.float64], observed_at: float) -> NDArray[np.float64]:
+    times = np.asarray(times_s, dtype=float)
+    if times.ndim != 1 or np.any(times < observed_at - 1e-9):
         raise ValueError(f"prediction instants must be a 1-D array at or after the observation time {observed_at}")
-    return offsets
+    return times
 
 
-@dataclass
-class StaticPredictor(Predictor):
-    """Obstacles stay where they were last seen: the conventional DWA's assumption."""
-
-    name = "static"
-    _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
-
-    def reset(self) -> None:
-        self._latest = None
-
-    def observe(self, observations: ObstacleObservations) -> None:
-        self._latest = observations
-
-    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
-        latest = _require(self._latest, self.name)
-        _horizon_offsets(times_s, latest.time_s)
-        positions = np.broadcast_to(latest.positions[:, None, :], (len(latest), len(times_s), 2))
-        return Prediction(latest.ids, times_s, positions)
-
-
-@dataclass
-class LinearPredictor(Predictor):
-    """Constant velocity from each track's last two observed positions (Hahn 2025, Eq. 1-3).
-
-    V = |P(t) - P(t-1)| / dt along theta = atan2 of the same difference, so
-    P(t + tau) = P(t) + tau * (P(t) - P(t-1)) / dt. A track seen for the first time is
-    predicted to stay put. A track unseen for longer than ``forget_after_s`` [s] is
-    forgotten; one that reappears sooner gets its velocity over the true time gap.
-    """
-
-    name = "linear"
-    forget_after_s: float = 1.0
-    _ids: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64), init=False, repr=False)
-    _positions: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)), init=False, repr=False)
-    _times: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), init=False, repr=False)
-    _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
-    _track_velocities: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)), init=False, repr=False)
-    _velocities: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)), init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if not self.forget_after_s > 0:
-            raise ValueError(f"forget_after_s must be positive, found {self.forget_after_s!r}")
-
-    def reset(self) -> None:
-        self._ids = np.zeros(0, dtype=np.int64)
-        self._positions = np.zeros((0, 2))
-        self._times = np.zeros(0)
-        self._track_velocities = np.zeros((0, 2))
-        self._velocities = np.zeros((0, 2))
-        self._latest = None
-
-    def observe(self, observations: ObstacleObservations) -> None:
-        now = observations.time_s
-        _check_time_order(self.name, self._latest, now)
-        velocities = np.zeros((len(observations), 2))
-        if len(self._ids):
-            order = np.argsort(self._ids)
-            known = self._ids[order]
-            slot = np.clip(np.searchsorted(known, observations.ids), 0, len(known) - 1)
-            previous = order[slot]
-            gap = now - self._times[previous]
-            # A track unseen for longer than forget_after_s comes back as a new track.
-            matched = (known[slot] == observations.ids) & (gap <= self.forget_after_s)
-            moving = matched & (gap > 0)
-            velocities[moving] = (observations.positions[moving] - self._positions[previous[moving]]) / gap[moving, None]
-            # Observed again at the same instant: keep the velocity estimated before.
-            repeated = matched & (gap <= 0)
-            velocities[repeated] = self._track_velocities[previous[repeated]]
-        # Remember every track's latest position, forgetting those unseen for too long.
-        keep = ~np.isin(self._ids, observations.ids) & (now - self._times <= self.forget_after_s)
-        self._ids = np.concatenate([self._ids[keep], observations.ids])
-        self._positions = np.concatenate([self._positions[keep], observations.positions])
-        self._times = np.concatenate([self._times[keep], np.full(len(observations), now)])
-        self._track_velocities = np.concatenate([self._track_velocities[keep], velocities])
-        self._velocities = velocities
-        self._latest = observations
-
-    @property
-    def velocities(self) -> NDArray[np.float64]:
-        """(N, 2) [m/s] estimated velocity of each track of the latest observation (a copy)."""
-        return self._velocities.copy()
-
-    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
-        latest = _require(self._latest, self.name)
-        offsets = _horizon_offsets(times_s, latest.time_s)
-        positions = latest.positions[:, None, :] + offsets[None, :, None] * self._velocities[:, None, :]
-        return Prediction(latest.ids, times_s, positions)
-
-
-@dataclass
-class KalmanPredictor(Predictor):
-    """Constant-velocity Kalman filter per track (filterpy), state [x, vx, y, vy].
-
-    Process noise is filterpy's discrete white-noise acceleration model with standard
-    deviation ``acceleration_std`` [m/s^2]; measurements are positions with standard
-    deviation ``measurement_std`` [m]. A new track starts at its first position with zero
-    velocity and velocity standard deviation ``initial_velocity_std`` [m/s]. Tracks unseen
-    for longer than ``forget_after_s`` [s] are dropped. The prediction carries the
-    position covariance (N, H, 2, 2) along the horizon.
-
-    The measurement update runs one filterpy filter per observed track (filterpy filters
-    are per-track objects); extrapolation along the horizon is vectorised over tracks and
-    steps with the same motion model.
-    """
-
-    name = "kalman"
-    acceleration_std: float = 0.5
-    measurement_std: float = 0.05
-    initial_velocity_std: float = 1.0
-    forget_after_s: float = 1.0
-    _tracks: dict[int, tuple[KalmanFilter, float]] = field(default_factory=dict, init=False, repr=False)
-    _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
-    _x: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)), init=False, repr=False)
-    _p: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4, 4)), init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        for key in ("acceleration_std", "measurement_std", "initial_velocity_std", "forget_after_s"):
-            value = getattr(self, key)
-            if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
-
-    def reset(self) -> None:
-        self._tracks = {}
-        self._latest = None
-        self._x = np.zeros((0, 4))
-        self._p = np.zeros((0, 4, 4))
-
-    def _new_filter(self, position: NDArray[np.float64]) -> KalmanFilter:
-        kf = KalmanFilter(dim_x=4, dim_z=2)
-        kf.x = np.array([[position[0]], [0.0], [position[1]], [0.0]])
-        kf.P = np.diag([self.measurement_std**2, self.initial_velocity_std**2] * 2)
-        kf.H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
-        kf.R = np.eye(2) * self.measurement_std**2
-        return kf
-
-    def observe(self, observations: ObstacleObservations) -> None:
-        now = observations.time_s
-        _check_time_order(self.name, self._latest, now)
-        if self._latest is not None and now == self._latest.time_s:
-            # The same instant again: not a new measurement (as for the linear predictor).
-            self._latest = observations
-            for track_id, position in zip(observations.ids.tolist(), observations.positions):
-                if track_id not in self._tracks:
-                    self._tracks[track_id] = (self._new_filter(position), now)
-            self._stack()
-            return
-        self._tracks = {i: t for i, t in self._tracks.items() if now - t[1] <= self.forget_after_s}
-        for track_id, position in zip(observations.ids.tolist(), observations.positions):
-            if track_id not in self._tracks:
-                self._tracks[track_id] = (self._new_filter(position), now)
-                continue
-            kf, last = self._tracks[track_id]
-            dt = now - last
-            if dt > 0:
-                kf.predict(F=_transition(dt), Q=Q_discrete_white_noise(dim=2, dt=dt, var=self.acceleration_std**2, block_size=2))
-            kf.update(position.reshape(2, 1))
-            self._tracks[track_id] = (kf, now)
-        self._latest = observations
-        self._stack()
-
-    def _stack(self) -> None:
-        # Gather the observed tracks' states once per observation, for a vectorised predict.
-        filters = [self._tracks[i][0] for i in self._latest.ids.tolist()]
-        self._x = np.array([kf.x.ravel() for kf in filters]).reshape(-1, 4)
-        self._p = np.array([kf.P for kf in filters]).reshape(-1, 4, 4)
-
-    def state_of(self, track_id: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The filter's state (4,) [x, vx, y, vy] and covariance (4, 4) for one track."""
-        kf, _ = self._tracks[track_id]
-        return kf.x.ravel().copy(), kf.P.copy()
-
-    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
-        latest = _require(self._latest, self.name)
-        offsets = _horizon_offsets(times_s, latest.time_s)
-        n = len(latest)
-        if n == 0:
-            return Prediction(latest.ids, times_s, np.zeros((0, len(offsets), 2)), np.zeros((0, len(offsets), 2, 2)))
-        x, p = self._x, self._p  # (N, 4), (N, 4, 4)
-        f = transition_batch(offsets)  # (H, 4, 4)
-        q = white_noise_batch(offsets, self.acceleration_std**2)  # (H, 4, 4)
-        mean = np.einsum("hij,nj->nhi", f, x)  # (N, H, 4)
-        cov = np.einsum("hij,njk,hlk->nhil", f, p, f) + q[None]  # (N, H, 4, 4)
-        positions = mean[..., [0, 2]]
-        position_cov = cov[..., [0, 2], :][..., [0, 2]]
-        return Prediction(latest.ids, times_s, positions, position_cov)
-
-
-def _transition(dt: float) -> NDArray[np.float64]:
-    return transition_batch(np.array([dt]))[0]
-
-
-def transition_batch(dts: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(H, 4, 4) constant-velocity transitions for state [x, vx, y, vy] over each dt [s]."""
-    f = np.broadcast_to(np.eye(4), (len(dts), 4, 4)).copy()
-    f[:, 0, 1] = dts
-    f[:, 2, 3] = dts
-    return f
-
-
-def white_noise_batch(dts: NDArray[np.float64], var: float) -> NDArray[np.float64]:
-    """(H, 4, 4) filterpy's ``Q_discrete_white_noise(dim=2, dt, var, block_size=2)`` for
-    each dt [s], evaluated for all dts at once (the test suite checks it against filterpy)."""
-    dts = np.asarray(dts, dtype=float)
-    block = np.empty((len(dts), 2, 2))
-    block[:, 0, 0] = dts**4 / 4
-    block[:, 0, 1] = block[:, 1, 0] = dts**3 / 2
-    block[:, 1, 1] = dts**2
-    q = np.zeros((len(dts), 4, 4))
-    q[:, 0:2, 0:2] = block
-    q[:, 2:4, 2:4] = block
-    return q * var
+def _check_forget(value: float) -> None:
+    if not (value > 0 and math.isfinite(value)):
+        raise ValueError(f"forget_after_s must be a finite positive number, found {value!r}")
 
 
 def _check_time_order(name: str, latest: ObstacleObservations | None, now: float) -> None:
@@ -249,6 +48,339 @@ def _require(latest: ObstacleObservations | None, name: str) -> ObstacleObservat
     return latest
 
 
+@dataclass
+class _Tracks:
+    """Each live track's last estimate: ids (M,), positions (M, 2) [m] at times (M,) [s],
+    velocities (M, 2) [m/s], radii (M,) [m]. Observed tracks first, in observation order."""
+
+    ids: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    positions: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    times: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    velocities: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    radii: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    def previous(self, ids: NDArray[np.int64]) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+        """For each id: whether a track exists, and its row."""
+        if not len(self.ids):
+            return np.zeros(len(ids), dtype=bool), np.zeros(len(ids), dtype=np.int64)
+        order = np.argsort(self.ids, kind="stable")
+        slot = np.clip(np.searchsorted(self.ids[order], ids), 0, len(self.ids) - 1)
+        rows = order[slot]
+        return self.ids[rows] == ids, rows
+
+    def merge(self, observations: ObstacleObservations, velocities: NDArray[np.float64], forget_after_s: float) -> None:
+        """Put the observed tracks first, then keep the unobserved ones seen within forget_after_s."""
+        now = observations.time_s
+        keep = ~np.isin(self.ids, observations.ids) & (now - self.times <= forget_after_s)
+        self.ids = np.concatenate([observations.ids, self.ids[keep]])
+        self.positions = np.concatenate([observations.positions, self.positions[keep]])
+        self.times = np.concatenate([np.full(len(observations), now), self.times[keep]])
+        self.velocities = np.concatenate([velocities, self.velocities[keep]])
+        self.radii = np.concatenate([observations.radii, self.radii[keep]])
+
+    def at(self, times_s: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(M, T, 2) constant-velocity positions at ``times_s`` (T,)."""
+        offsets = np.asarray(times_s, dtype=float)[None, :] - self.times[:, None]
+        return self.positions[:, None, :] + offsets[:, :, None] * self.velocities[:, None, :]
+
+
+class _TrackingPredictor(Predictor):
+    """Shared bookkeeping of the constant-velocity predictors (static, linear)."""
+
+    name = "_tracking"
+    forget_after_s: float = 1.0
+
+    def reset(self) -> None:
+        self._tracks = _Tracks()
+        self._latest = None
+
+    def _ensure(self) -> None:
+        if not hasattr(self, "_tracks"):
+            self.reset()
+
+    def tracked(self, now_s: float) -> ObstacleObservations:
+        self._ensure()
+        latest = _require(self._latest, self.name)
+        _check_times(np.array([now_s]), latest.time_s)
+        return ObstacleObservations(self._tracks.ids, self._tracks.at(np.array([now_s]))[:, 0], self._tracks.radii, now_s)
+
+    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
+        self._ensure()
+        latest = _require(self._latest, self.name)
+        times = _check_times(times_s, latest.time_s)
+        return Prediction(self._tracks.ids, times, self._tracks.at(times))
+
+
+@dataclass
+class StaticPredictor(_TrackingPredictor):
+    """Obstacles stay where they were last seen: the conventional DWA's assumption.
+
+    forget_after_s [s]: a track missing from the observations stays where it was last
+    seen for this long, then is dropped.
+    """
+
+    name = "static"
+    forget_after_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_forget(self.forget_after_s)
+        self.reset()
+
+    def observe(self, observations: ObstacleObservations) -> None:
+        self._ensure()
+        _check_time_order(self.name, self._latest, observations.time_s)
+        self._tracks.merge(observations, np.zeros((len(observations), 2)), self.forget_after_s)
+        self._latest = observations
+
+
+@dataclass
+class LinearPredictor(_TrackingPredictor):
+    """Constant velocity from each track's last two observed positions (Hahn 2025, Eq. 1-3).
+
+    V = |P(t) - P(t-1)| / dt along theta = atan2 of the same difference, so
+    P(t + tau) = P(t) + tau * (P(t) - P(t-1)) / dt. A track seen for the first time is
+    predicted to stay put. forget_after_s [s]: a track missing from the observations is
+    coasted at its last velocity for this long, then dropped; one that reappears sooner
+    gets its velocity over the true time gap, one that reappears later starts afresh.
+    """
+
+    name = "linear"
+    forget_after_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_forget(self.forget_after_s)
+        self.reset()
+
+    def observe(self, observations: ObstacleObservations) -> None:
+        self._ensure()
+        now = observations.time_s
+        _check_time_order(self.name, self._latest, now)
+        tracks = self._tracks
+        found, rows = tracks.previous(observations.ids)
+        gap = now - tracks.times[rows] if len(tracks.ids) else np.zeros(len(observations))
+        found &= gap <= self.forget_after_s
+        velocities = np.zeros((len(observations), 2))
+        moving = found & (gap > 0)
+        velocities[moving] = (observations.positions[moving] - tracks.positions[rows[moving]]) / gap[moving, None]
+        repeated = found & (gap <= 0)  # observed again at the same instant: keep the estimate
+        velocities[repeated] = tracks.velocities[rows[repeated]]
+        tracks.merge(observations, velocities, self.forget_after_s)
+        self._latest = observations
+
+    @property
+    def velocities(self) -> NDArray[np.float64]:
+        """(N, 2) [m/s] estimated velocity of each track of the latest observation (a copy)."""
+        self._ensure()
+        n = 0 if self._latest is None else len(self._latest)
+        return self._tracks.velocities[:n].copy()
+
+
+# --- Kalman filters (filterpy) ------------------------------------------------------------------
+
+
+def _block_transition(dts: NDArray[np.float64], order: int) -> NDArray[np.float64]:
+    """(..., d, d) one axis's transition over dt for d = order + 1 states (position, velocity[, acceleration])."""
+    d = order + 1
+    f = np.zeros(dts.shape + (d, d))
+    for i in range(d):  # d <= 3: the state's own derivatives, not obstacles or steps
+        for j in range(i, d):
+            f[..., i, j] = dts ** (j - i) / math.factorial(j - i)
+    return f
+
+
+def _block_white_noise(dts: NDArray[np.float64], order: int) -> NDArray[np.float64]:
+    """(..., d, d) filterpy's ``Q_discrete_white_noise(dim=d, dt, var=1)`` for one axis: the
+    outer product of [dt^2/2, dt] (d = 2) or [dt^2/2, dt, 1] (d = 3)."""
+    g = np.stack([dts ** (2 - k) / math.factorial(2 - k) for k in range(order + 1)], axis=-1)  # (..., d)
+    return g[..., :, None] * g[..., None, :]
+
+
+def _two_axes(block: NDArray[np.float64]) -> NDArray[np.float64]:
+    d = block.shape[-1]
+    out = np.zeros(block.shape[:-2] + (2 * d, 2 * d))
+    out[..., :d, :d] = block
+    out[..., d:, d:] = block
+    return out
+
+
+def transition_batch(dts: NDArray[np.float64], order: int = 1) -> NDArray[np.float64]:
+    """(..., 2d, 2d) transitions for state [x, vx(, ax), y, vy(, ay)] over each dt [s]."""
+    return _two_axes(_block_transition(np.asarray(dts, dtype=float), order))
+
+
+def white_noise_batch(dts: NDArray[np.float64], var: float, order: int = 1) -> NDArray[np.float64]:
+    """(..., 2d, 2d) filterpy's ``Q_discrete_white_noise(dim=order+1, dt, var, block_size=2)``
+    for every dt at once (the test suite checks it against filterpy)."""
+    return _two_axes(_block_white_noise(np.asarray(dts, dtype=float), order)) * var
+
+
+@dataclass
+class KalmanPredictor(Predictor):
+    """A Kalman filter per track (filterpy): constant velocity, state [x, vx, y, vy], or
+    constant acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
+
+    Process noise is filterpy's discrete white-noise model of the highest derivative, with
+    standard deviation ``acceleration_std`` [m/s^2] (constant velocity) or the jerk's
+    ``acceleration_std`` [m/s^3] (constant acceleration); measurements are positions with
+    standard deviation ``measurement_std`` [m]. A new track starts at its first position at
+    rest, velocity standard deviation ``initial_velocity_std`` [m/s]. A missing track is
+    coasted for up to ``forget_after_s`` [s]. The prediction carries the position covariance
+    (N, H, 2, 2) along the horizon.
+
+    The measurement update runs one filterpy filter per observed track (filterpy filters are
+    per-track objects); extrapolation along the horizon is vectorised over tracks and steps
+    with the same model.
+    """
+
+    name = "kalman"
+    dynamics: Literal["constant_velocity", "constant_acceleration"] = "constant_velocity"
+    acceleration_std: float = 0.5
+    measurement_std: float = 0.05
+    initial_velocity_std: float = 1.0
+    forget_after_s: float = 1.0
+    _tracks: dict[int, tuple[KalmanFilter, float, float]] = field(default_factory=dict, init=False, repr=False)
+    _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
+    _order: list[int] = field(default_factory=list, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for key in ("acceleration_std", "measurement_std", "initial_velocity_std", "forget_after_s"):
+            value = getattr(self, key)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
+
+    @property
+    def _derivatives(self) -> int:
+        return 1 if self.dynamics == "constant_velocity" else 2
+
+    def reset(self) -> None:
+        self._tracks = {}
+        self._latest = None
+        self._order = []
+
+    def _new_filter(self, position: NDArray[np.float64]) -> KalmanFilter:
+        d = self._derivatives + 1
+        kf = KalmanFilter(dim_x=2 * d, dim_z=2)
+        kf.x = np.zeros((2 * d, 1))
+        kf.x[0, 0], kf.x[d, 0] = position
+        spread = [self.measurement_std**2, self.initial_velocity_std**2] + [self.acceleration_std**2] * (d - 2)
+        kf.P = np.diag(spread * 2)
+        kf.H = np.zeros((2, 2 * d))
+        kf.H[0, 0] = kf.H[1, d] = 1.0
+        kf.R = np.eye(2) * self.measurement_std**2
+        return kf
+
+    def observe(self, observations: ObstacleObservations) -> None:
+        now = observations.time_s
+        _check_time_order(self.name, self._latest, now)
+        same_instant = self._latest is not None and now == self._latest.time_s
+        self._tracks = {i: t for i, t in self._tracks.items() if now - t[1] <= self.forget_after_s}
+        d = self._derivatives + 1
+        for track_id, position, radius in zip(observations.ids.tolist(), observations.positions, observations.radii.tolist()):
+            if track_id not in self._tracks:
+                self._tracks[track_id] = (self._new_filter(position), now, radius)
+                continue
+            kf, last, _ = self._tracks[track_id]
+            if same_instant or now == last:
+                continue  # the same instant again is not a new measurement
+            dt = now - last
+            kf.predict(F=_transition_one(dt, self._derivatives), Q=Q_discrete_white_noise(dim=d, dt=dt, var=self.acceleration_std**2, block_size=2))
+            kf.update(position.reshape(2, 1))
+            self._tracks[track_id] = (kf, now, radius)
+        observed = observations.ids.tolist()
+        coasting = sorted(set(self._tracks) - set(observed))
+        self._order = observed + coasting
+        self._latest = observations
+        # Gather the tracks' states once per observation, for a vectorised predict.
+        entries = [self._tracks[i] for i in self._order]
+        self._x = np.array([kf.x.ravel() for kf, _, _ in entries]).reshape(-1, 2 * d)
+        self._p = np.array([kf.P for kf, _, _ in entries]).reshape(-1, 2 * d, 2 * d)
+        self._t = np.array([t for _, t, _ in entries], dtype=float)
+        self._r = np.array([r for _, _, r in entries], dtype=float)
+
+    def state_of(self, track_id: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The filter's state (2d,) [x, vx(, ax), y, vy(, ay)] and covariance for one track."""
+        kf, _, _ = self._tracks[track_id]
+        return kf.x.ravel().copy(), kf.P.copy()
+
+    def _propagate(self, times: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        offsets = times[None, :] - self._t[:, None]  # (N, H)
+        f = transition_batch(offsets, self._derivatives)  # (N, H, D, D)
+        q = white_noise_batch(offsets, self.acceleration_std**2, self._derivatives)
+        mean = np.einsum("nhij,nj->nhi", f, self._x)
+        cov = np.einsum("nhij,njk,nhlk->nhil", f, self._p, f) + q
+        d = self._derivatives + 1
+        return mean[..., [0, d]], cov[..., [0, d], :][..., [0, d]]
+
+    def tracked(self, now_s: float) -> ObstacleObservations:
+        latest = _require(self._latest, self.name)
+        times = _check_times(np.array([now_s]), latest.time_s)
+        positions, _ = self._propagate(times)
+        return ObstacleObservations(np.array(self._order, dtype=np.int64), positions[:, 0], self._r, now_s)
+
+    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
+        latest = _require(self._latest, self.name)
+        times = _check_times(times_s, latest.time_s)
+        positions, cov = self._propagate(times)
+        return Prediction(np.array(self._order, dtype=np.int64), times, positions, cov)
+
+
+def _transition_one(dt: float, order: int) -> NDArray[np.float64]:
+    return transition_batch(np.array(dt), order)
+
+
+# --- the oracle -------------------------------------------------------------------------------
+
+
+@dataclass
+class OraclePredictor(Predictor):
+    """The true future: each observed obstacle's real position at every instant, read from
+    the trial's generated motion. No real predictor can beat it; it measures what perfect
+    prediction is worth. Runs only inside the simulator (``needs_truth``)."""
+
+    name = "oracle"
+    needs_truth = True
+    _motion: Any = field(default=None, init=False, repr=False)
+    _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
+
+    def reset(self) -> None:
+        self._latest = None
+
+    def use_truth(self, motion: Any) -> None:
+        self._motion = motion
+
+    def observe(self, observations: ObstacleObservations) -> None:
+        if self._motion is None:
+            raise RuntimeError("predictor 'oracle' needs the true motion: it runs only in the simulator (use_truth)")
+        _check_time_order(self.name, self._latest, observations.time_s)
+        self._latest = observations
+
+    def _truth(self, times: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+        latest = _require(self._latest, self.name)
+        motion = self._motion
+        rows = np.searchsorted(motion.ids, latest.ids)
+        grid = motion.times_s
+        # Linear interpolation on the motion's sample grid, vectorised over obstacles and times.
+        position = np.clip(np.interp(times, grid, np.arange(len(grid))), 0, len(grid) - 1)
+        lower = np.floor(position).astype(int)
+        upper = np.minimum(lower + 1, len(grid) - 1)
+        w = (position - lower)[None, :, None]
+        path = motion.positions[rows]  # (N, T, 2)
+        truth = (1 - w) * path[:, lower] + w * path[:, upper]
+        # An obstacle that leaves (NaN) is held where it was last observed.
+        truth = np.where(np.isnan(truth), latest.positions[:, None, :], truth)
+        return latest.ids, truth, motion.radii[rows]
+
+    def tracked(self, now_s: float) -> ObstacleObservations:
+        ids, truth, radii = self._truth(np.array([now_s]))
+        return ObstacleObservations(ids, truth[:, 0], radii, now_s)
+
+    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
+        latest = _require(self._latest, self.name)
+        times = _check_times(times_s, latest.time_s)
+        ids, truth, _ = self._truth(times)
+        return Prediction(ids, times, truth)
+
+
 @navkit.hookimpl
 def register_predictors() -> list[type[Predictor]]:
-    return [StaticPredictor, LinearPredictor, KalmanPredictor]
+    return [StaticPredictor, LinearPredictor, KalmanPredictor, OraclePredictor]

@@ -25,10 +25,12 @@ def test_builtin_component_conforms(component, check):
 
 
 def test_every_builtin_is_checked():
-    # 3 predictors + 3 constraints + 8 cost terms (the static map's included) + 1 planner
-    # + 1 sensor + 3 motion models that build with defaults (replay needs a file: below).
-    assert len(BUILTINS) == 19
-    assert {c.kind for c in BUILTINS} == {"predictor", "constraint", "cost_term", "planner", "sensor", "motion_model"}
+    # Every registered component builds with its defaults and is checked, except replay,
+    # which needs a recording (checked on one below).
+    registered = {(i.kind, i.name) for i in navkit.load_plugins().registry if i.kind != "scenario"}
+    checked = {(c.kind, c.name) for c in BUILTINS}
+    assert registered - checked == {("motion_model", "replay")}
+    assert checked <= registered
 
 
 def test_replay_conforms_on_a_recording(tmp_path):

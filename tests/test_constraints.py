@@ -215,3 +215,34 @@ def test_collision_catches_a_still_obstacle_grazed_between_two_samples():
     ctx = make_context(candidates=FAST, obstacle_positions=[[0.525, 0.249]])
     assert not CollisionConstraint().evaluate(ctx).admissible[0]
     assert CollisionConstraint(between_steps=False).evaluate(ctx).admissible[0]
+
+
+# --- inflating predicted obstacles by their uncertainty ------------------------------------
+
+
+def uncertain_obstacle_beside_the_path(sigma):
+    # Still obstacle at (1.0, 0.4): the straight 1 m/s rollout passes 0.4 m from its centre,
+    # 0.15 m from its surface; its predicted position has standard deviation sigma each way.
+    h = 20
+    cov = np.broadcast_to(np.eye(2) * sigma**2, (1, h, 2, 2))
+    return make_context(candidates=STRAIGHT, obstacle_positions=[[1.0, 0.4]], covariance=cov)
+
+
+def test_inflation_by_two_sigmas_rejects_a_pass_inside_the_uncertainty():
+    ctx = uncertain_obstacle_beside_the_path(0.1)
+    # 0.15 m of surface gap is less than 2 x 0.1 m of inflation.
+    assert PredictedCollisionConstraint().evaluate(ctx).admissible[0]
+    assert not PredictedCollisionConstraint(inflation_sigmas=2.0).evaluate(ctx).admissible[0]
+
+
+def test_inflation_by_one_sigma_admits_a_pass_outside_it():
+    # 0.15 m of surface gap exceeds 1 x 0.1 m.
+    assert PredictedCollisionConstraint(inflation_sigmas=1.0).evaluate(uncertain_obstacle_beside_the_path(0.1)).admissible[0]
+
+
+def test_inflation_uses_the_covariances_worst_direction():
+    # Variances 0.01 and 0.0001 m^2 with no correlation: the worst direction has sigma 0.1 m.
+    h = 20
+    cov = np.broadcast_to(np.diag([0.0001, 0.01]), (1, h, 2, 2))
+    ctx = make_context(candidates=STRAIGHT, obstacle_positions=[[1.0, 0.4]], covariance=cov)
+    np.testing.assert_allclose(ctx.predicted_sigma, 0.1, rtol=1e-12)

@@ -453,3 +453,12 @@ def test_heading_arrival_radius_does_not_apply_to_rollouts_that_miss_the_goal():
     ctx = make_context(candidates=STRAIGHT, goal=(1.0, 0.5))
     expected = abs(math.atan2(0.5, 1.0 - 2.0))  # bearing from (2, 0) to (1, 0.5)
     assert HeadingCost(arrival_radius_m=0.2).cost(ctx)[0] == pytest.approx(expected, abs=1e-9)
+
+
+def test_future_clearance_inflation_subtracts_sigmas_from_the_distance():
+    # Obstacle 1.0 m ahead of a still robot, surface gap 0.75 m, sigma 0.1 m: inflated by 2
+    # sigmas the gap is 0.55 m, cost exp(5 (0.375 - 0.55)).
+    cov = np.broadcast_to(np.eye(2) * 0.01, (1, 20, 2, 2))
+    ctx = make_context(candidates=STILL, obstacle_positions=[[1.0, 0.0]], covariance=cov)
+    got = FutureClearanceCost(inflation_sigmas=2.0).cost(ctx)[0]
+    assert got == pytest.approx(math.exp(5.0 * (0.375 - 0.55)), rel=1e-9)

@@ -14,7 +14,7 @@ import navkit
 from navkit.components import Constraint, ConstraintResult, CostTerm, Planner, Predictor
 from navkit.composition import composition_from_table
 from navkit.explanation import Selection
-from navkit.obstacles import Prediction
+from navkit.obstacles import ObstacleObservations, Prediction
 
 GOAL = (5.0, 0.0)
 # Both presets sample an 11 x 21 grid; from v = 1 m/s, omega = 0 the window is
@@ -365,6 +365,9 @@ class ForgetfulPredictor(Predictor):
 
     def observe(self, observations):
         pass
+
+    def tracked(self, now_s):
+        return ObstacleObservations.empty(now_s)
 
     def predict(self, times_s):
         return Prediction(np.zeros(0, dtype=np.int64), times_s, np.zeros((0, len(times_s), 2)))

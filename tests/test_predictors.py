@@ -355,3 +355,70 @@ def test_white_noise_batch_evaluates_each_dt_separately():
 def test_kalman_invalid_parameters_raise(kwargs):
     with pytest.raises(ValueError):
         KalmanPredictor(**kwargs)
+
+
+@pytest.mark.parametrize("dt", [0.05, 0.4, 1.3])
+def test_constant_acceleration_white_noise_equals_filterpy(dt):
+    from navkit_builtins.predictors import white_noise_batch as batch
+
+    expected = Q_discrete_white_noise(dim=3, dt=dt, var=0.2, block_size=2)
+    np.testing.assert_allclose(batch(np.array([dt]), 0.2, order=2)[0], expected, rtol=1e-13, atol=0)
+
+
+def test_constant_acceleration_kalman_follows_a_uniformly_accelerating_track():
+    # x = 0.5 a t^2 with a = 1 m/s^2, measured exactly every 0.1 s for 4 s: the filter's
+    # prediction 1 s ahead should be close to 0.5 (t + 1)^2, which constant velocity misses
+    # by 0.5 a (1 s)^2 = 0.5 m.
+    ca, cv = KalmanPredictor(dynamics="constant_acceleration", acceleration_std=0.1), KalmanPredictor()
+    for k in range(41):
+        t = 0.1 * k
+        obs = ObstacleObservations(np.array([0]), np.array([[0.5 * t * t, 0.0]]), np.array([0.15]), t)
+        ca.observe(obs)
+        cv.observe(obs)
+    truth = 0.5 * 5.0**2
+    assert abs(ca.predict(np.array([5.0])).positions[0, 0, 0] - truth) < 0.1
+    assert abs(cv.predict(np.array([5.0])).positions[0, 0, 0] - truth) > 0.3
+
+
+# --- coasting missed detections --------------------------------------------------------
+
+
+def test_linear_predictor_coasts_a_missed_track_at_its_last_velocity():
+    # Seen at (0, 0) and (0.1, 0) (1 m/s along x), then missed at t = 0.2 s: it is still a
+    # track, estimated at (0.2, 0) now and predicted at (1.2, 0) one second later.
+    p = LinearPredictor()
+    p.observe(ObstacleObservations(np.array([3]), np.array([[0.0, 0.0]]), np.array([0.15]), 0.0))
+    p.observe(ObstacleObservations(np.array([3]), np.array([[0.1, 0.0]]), np.array([0.15]), 0.1))
+    p.observe(ObstacleObservations.empty(0.2))
+    tracked = p.tracked(0.2)
+    assert tracked.ids.tolist() == [3]
+    np.testing.assert_allclose(tracked.positions, [[0.2, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(p.predict(np.array([1.2])).positions[0, 0], [1.2, 0.0], atol=1e-12)
+
+
+def test_a_coasted_track_is_dropped_after_forget_after_s():
+    p = LinearPredictor(forget_after_s=0.25)
+    p.observe(ObstacleObservations(np.array([3]), np.array([[0.0, 0.0]]), np.array([0.15]), 0.0))
+    p.observe(ObstacleObservations.empty(0.2))
+    assert p.tracked(0.2).ids.tolist() == [3]  # 0.2 s unseen <= 0.25 s
+    p.observe(ObstacleObservations.empty(0.3))
+    assert p.tracked(0.3).ids.tolist() == []  # 0.3 s unseen > 0.25 s
+
+
+def test_coasted_tracks_follow_the_observed_ones():
+    p = LinearPredictor()
+    p.observe(ObstacleObservations(np.array([5, 2]), np.array([[0.0, 0.0], [1.0, 1.0]]), np.full(2, 0.15), 0.0))
+    p.observe(ObstacleObservations(np.array([2]), np.array([[1.0, 1.0]]), np.array([0.15]), 0.1))
+    assert p.tracked(0.1).ids.tolist() == [2, 5]
+
+
+def test_kalman_coasts_a_missed_track_and_its_uncertainty_grows():
+    p = KalmanPredictor()
+    for k in range(10):
+        p.observe(ObstacleObservations(np.array([1]), np.array([[0.1 * k, 0.0]]), np.array([0.15]), 0.1 * k))
+    seen = p.predict(np.array([1.0])).covariance[0, 0, 0, 0]
+    p.observe(ObstacleObservations.empty(1.0))
+    coasted = p.predict(np.array([1.0]))
+    assert coasted.ids.tolist() == [1]
+    # The coasted estimate at t = 1.0 s is the one the filter predicted for that instant.
+    assert coasted.covariance[0, 0, 0, 0] == pytest.approx(seen, rel=1e-12)

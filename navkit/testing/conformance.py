@@ -242,8 +242,31 @@ def check_constraint_rejection_sentence_formats(component: Constraint) -> None:
 # --- predictors ---------------------------------------------------------------------------------
 
 
+def _truth_of(sequence: list[ObstacleObservations]) -> Any:
+    """The true motion behind a sequence of observations 0.1 s apart, held still after its
+    end, for predictors that read the truth (an oracle)."""
+    from navkit.simulation import ObstacleMotion
+
+    ids = np.unique(np.concatenate([o.ids for o in sequence]))
+    times = 0.1 * np.arange(len(sequence) + 30)
+    positions = np.full((len(ids), len(times), 2), np.nan)
+    for i, obs in enumerate(sequence):  # builds a test fixture, once per check
+        positions[np.searchsorted(ids, obs.ids), i] = obs.positions
+    last = positions[:, len(sequence) - 1 : len(sequence)]
+    positions[:, len(sequence):] = last
+    radii = np.full(len(ids), 0.15)
+    return ObstacleMotion(ids, radii, times, positions)
+
+
+def _start(component: Predictor, sequence: list[ObstacleObservations]) -> None:
+    component.reset()
+    if component.needs_truth:
+        component.use_truth(_truth_of(sequence))
+
+
 def _predictions(component: Predictor, times_ahead: np.ndarray) -> list[Prediction]:
     out = []
+    _start(component, _observation_sequence())
     for obs in _observation_sequence():
         component.observe(obs)
         out.append(component.predict(obs.time_s + times_ahead))
@@ -254,18 +277,24 @@ _AHEAD = 0.1 * np.arange(1, 21)
 
 
 def check_predictor_follows_the_observed_tracks(component: Predictor) -> None:
-    """Each prediction has the latest observation's ids in its order, positions (N, H, 2)
-    that are finite, and if present a covariance (N, H, 2, 2) that is symmetric and
-    positive semi-definite; tracks appear and disappear by id."""
-    component.reset()
+    """Each prediction's ids are the tracks at that instant, which begin with the latest
+    observation's ids in its order (coasted tracks may follow); positions (N, H, 2) are
+    finite; a covariance, if any, (N, H, 2, 2) is symmetric and positive semi-definite; an
+    observed track's estimate at the observation instant is within 1 m of the observation."""
+    _start(component, _observation_sequence())
     rule = "check_predictor_follows_the_observed_tracks"
-    for obs, pred in zip(_observation_sequence(), _predictions(component, _AHEAD)):
-        if not isinstance(pred, Prediction):
-            raise _fail(component, rule, f"predict returned {type(pred).__name__}")
-        if not np.array_equal(pred.ids, obs.ids):
-            raise _fail(component, rule, f"at t={obs.time_s:.1f} s ids {pred.ids.tolist()}, observed {obs.ids.tolist()}")
-        if pred.positions.shape != (len(obs), len(_AHEAD), 2):
+    for obs in _observation_sequence():
+        component.observe(obs)
+        tracked = component.tracked(obs.time_s)
+        pred = component.predict(obs.time_s + _AHEAD)
+        if not isinstance(pred, Prediction) or not isinstance(tracked, ObstacleObservations):
+            raise _fail(component, rule, f"predict returned {type(pred).__name__}, tracked {type(tracked).__name__}")
+        if not np.array_equal(tracked.ids[: len(obs)], obs.ids) or not np.array_equal(pred.ids, tracked.ids):
+            raise _fail(component, rule, f"at t={obs.time_s:.1f} s tracks {tracked.ids.tolist()}, predicted {pred.ids.tolist()}, observed {obs.ids.tolist()}")
+        if pred.positions.shape != (len(tracked), len(_AHEAD), 2):
             raise _fail(component, rule, f"positions shape {pred.positions.shape}")
+        if np.any(np.hypot(*(tracked.positions[: len(obs)] - obs.positions).T) > 1.0):
+            raise _fail(component, rule, "an observed track's estimate is more than 1 m from its observation")
         if pred.covariance is not None:
             cov = pred.covariance
             if not np.allclose(cov, np.swapaxes(cov, -1, -2), atol=1e-12):
@@ -276,9 +305,9 @@ def check_predictor_follows_the_observed_tracks(component: Predictor) -> None:
 
 def check_predictor_keeps_still_obstacles_still(component: Predictor) -> None:
     """An obstacle observed at the same place tick after tick is predicted to stay there (1e-6 m)."""
-    component.reset()
-    for i in range(5):
-        obs = ObstacleObservations(np.array([4]), np.array([[1.5, -0.5]]), np.array([0.2]), 0.1 * i)
+    still = [ObstacleObservations(np.array([4]), np.array([[1.5, -0.5]]), np.array([0.2]), 0.1 * i) for i in range(5)]
+    _start(component, still)
+    for obs in still:
         component.observe(obs)
     pred = component.predict(0.4 + _AHEAD)
     if not np.allclose(pred.positions, [1.5, -0.5], atol=1e-6):
@@ -289,8 +318,6 @@ def check_predictor_reset_forgets_tracks(component: Predictor) -> None:
     """After ``reset``, the same observations give the same predictions as a fresh copy."""
     fresh = copy.deepcopy(component)
     _predictions(component, _AHEAD)
-    component.reset()
-    fresh.reset()
     for a, b in zip(_predictions(component, _AHEAD), _predictions(fresh, _AHEAD)):
         if not np.array_equal(a.positions, b.positions):
             raise _fail(component, "check_predictor_reset_forgets_tracks", "predictions after reset depend on earlier episodes")
@@ -299,8 +326,6 @@ def check_predictor_reset_forgets_tracks(component: Predictor) -> None:
 def check_predictor_is_deterministic(component: Predictor) -> None:
     """Two copies fed the same observations predict bit-identically."""
     twin = copy.deepcopy(component)
-    component.reset()
-    twin.reset()
     for a, b in zip(_predictions(component, _AHEAD), _predictions(twin, _AHEAD)):
         if not np.array_equal(a.positions, b.positions):
             raise _fail(component, "check_predictor_is_deterministic", "two copies disagree")

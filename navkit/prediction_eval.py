@@ -1,0 +1,108 @@
+"""Prediction accuracy against the true future: average and final displacement error.
+
+For every tick of every trial, each predictor observes what the sensor chain reports and
+predicts the tracks' positions along a horizon; wherever the true position exists at every
+instant of the horizon, the displacement error is ``|predicted - true|``. ADE is its mean
+over the horizon's instants, FDE its value at the last one; both are averaged over every
+(tick, observed obstacle) pair evaluated, counting an obstacle once it has been observed on
+at least ``warmup_ticks`` ticks (8 is the convention of pedestrian-prediction benchmarks).
+The robot plays no part: obstacles move as the scenario's motion models say.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from navkit.components import Predictor, Sensor
+from navkit.composition import ComponentSpec
+from navkit.config import build
+from navkit.obstacles import ObstacleObservations
+from navkit.registry import ComponentRegistry
+from navkit.rollout import rollout_time_axis
+from navkit.scenario import Scenario
+from navkit.simulation import _rng, generate_obstacle_motion, trial_seed
+
+
+@dataclass(frozen=True)
+class PredictionScore:
+    """ADE and FDE [m] of one predictor over ``samples`` (tick, obstacle) pairs."""
+
+    predictor: str
+    ade_m: float
+    fde_m: float
+    samples: int
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"predictor": self.predictor, "ade_m": round(self.ade_m, 6), "fde_m": round(self.fde_m, 6), "samples": self.samples}
+
+
+def evaluate_predictors(
+    scenario: Scenario,
+    registry: ComponentRegistry,
+    predictors: Sequence[ComponentSpec],
+    *,
+    trials: int = 1,
+    seed: int | None = None,
+    horizon_s: float = 2.0,
+    step_s: float | None = None,
+    warmup_ticks: int = 2,
+) -> list[PredictionScore]:
+    """ADE/FDE of each predictor on ``trials`` trials of the scenario (seeds as in comparisons).
+
+    step_s: spacing of the horizon's instants (default: the control period); both it and
+    horizon_s must be whole multiples of the control period.
+    """
+    dt = scenario.control_period_s
+    step = dt if step_s is None else step_s
+    axis = rollout_time_axis(horizon_s, step)
+    offsets = np.round(axis / dt).astype(int)
+    if not np.allclose(offsets * dt, axis, atol=1e-9):
+        raise ValueError(f"horizon steps of {step} s are not whole control periods of {dt} s")
+    base = scenario.seed if seed is None else seed
+    totals = {spec.label: [0.0, 0.0, 0] for spec in predictors}
+    for trial in range(1, trials + 1):
+        s = trial_seed(base, trial)
+        motion = generate_obstacle_motion(scenario, registry, s)
+        sensors: list[Sensor] = []
+        for i, spec in enumerate(scenario.sensors):
+            sensor = build(registry.get("sensor", spec.name).target, spec.params, scenario.source, spec.key_path)
+            sensor.reset(_rng(s, 1000 + i))
+            sensors.append(sensor)
+        models: list[tuple[str, Predictor]] = []
+        for spec in predictors:
+            model = build(registry.get("predictor", spec.name).target, spec.params, spec.key_path, spec.key_path)
+            model.reset()
+            if model.needs_truth:
+                model.use_truth(motion)
+            models.append((spec.label, model))
+        ticks = motion.positions.shape[1]
+        seen = np.zeros(len(motion.ids), dtype=np.int64)  # ticks on which each obstacle was observed
+        for i in range(ticks - offsets[-1]):  # ticks whose whole horizon lies in the episode
+            now = motion.times_s[i]
+            present = np.isfinite(motion.positions[:, i, 0])
+            observed = ObstacleObservations(motion.ids[present], motion.positions[present, i], motion.radii[present], now)
+            for sensor in sensors:
+                observed = sensor.sense(observed)
+            future = motion.positions[:, i + offsets]  # (M, H, 2)
+            observed_rows = np.searchsorted(motion.ids, observed.ids)
+            seen[observed_rows] += 1
+            for label, model in models:
+                model.observe(observed)
+                if len(observed) == 0:
+                    continue
+                prediction = model.predict(now + axis)
+                rows = np.searchsorted(motion.ids, prediction.ids[: len(observed)])
+                truth = future[rows]
+                error = np.hypot(*(prediction.positions[: len(observed)] - truth).transpose(2, 0, 1))  # (N, H)
+                valid = np.all(np.isfinite(error), axis=1) & (seen[rows] >= warmup_ticks)
+                totals[label][0] += float(error[valid].mean(axis=1).sum())
+                totals[label][1] += float(error[valid, -1].sum())
+                totals[label][2] += int(valid.sum())
+    return [
+        PredictionScore(label, ade / n if n else float("nan"), fde / n if n else float("nan"), n)
+        for label, (ade, fde, n) in totals.items()
+    ]
