@@ -241,7 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=_count, default=None, help="base seed (default: the scenario's)")
     e.add_argument("--horizon-s", type=_positive_float, default=2.0, help="prediction horizon [s] (default: 2.0)")
     e.add_argument("--step-s", type=_positive_float, default=None, help="spacing of the horizon's instants [s] (default: the control period)")
-    e.add_argument("--warmup-ticks", type=_count, default=2, help="ticks an obstacle must have been observed on before it is scored (default: 2)")
+    e.add_argument("--warmup-ticks", type=_count, default=2, help="ticks an obstacle must have been observed on, the current one included, before it is scored (default: 2)")
     e.add_argument("--json", action="store_true", help="print JSON for machines")
     e.set_defaults(func=cmd_predict_eval)
 

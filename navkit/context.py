@@ -66,7 +66,8 @@ class TickContext:
     candidates: (K, 2) velocity pairs v [m/s], omega [rad/s].
     time_axis: (H,) rollout instants as seconds after ``now_s``.
     trajectories: (K, H, 3) rolled-out poses x [m], y [m], theta [rad] at ``time_axis``.
-    obstacles: the obstacles as observed (current positions and radii), N of them.
+    obstacles: the predictor's tracks now (see ``Predictor.tracked``): the observed
+        obstacles, then any coasted ones, at its estimate of their current positions; N.
     prediction: the predictor's output on ``now_s + time_axis``: positions (N, H, 2).
     window: the dynamic window the candidates were sampled from.
     static_geometry: a shapely geometry of walls and fixed objects, or None.

@@ -301,4 +301,7 @@ def default_jobs() -> int:
 def episode_document(scenario: Scenario, scenario_source: str, label: str, source: str, seed: int, result: EpisodeResult) -> dict[str, Any]:
     """The reproducible part of one episode, for episode.json (sources as the user gave them,
     so that the file does not depend on where the checkout lies)."""
-    return {"scenario": scenario.name, "scenario_source": str(scenario_source), "planner": label, "composition": source, "seed": seed, **result.metrics}
+    return {
+        "scenario": scenario.name, "scenario_source": str(scenario_source), "planner": label, "composition": source,
+        "seed": seed, "sensors": [spec.label for spec in scenario.sensors], **result.metrics,
+    }

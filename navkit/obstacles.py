@@ -74,7 +74,8 @@ class Prediction:
 
     Attributes
     ----------
-    ids: (N,) track ids, in the order of the observations they were predicted from.
+    ids: (N,) track ids, in the order of the predictor's tracks (the observed ones in
+        observation order, then coasted ones).
     times_s: (H,) absolute instants [s] of the prediction: the rollout's time axis.
     positions: (N, H, 2) predicted centres x, y [m].
     covariance: (N, H, 2, 2) [m^2] position covariance, or None for predictors without

@@ -20,6 +20,7 @@ import numpy as np
 from navkit.components import Predictor, Sensor
 from navkit.composition import ComponentSpec
 from navkit.config import build
+from navkit.errors import NavkitError
 from navkit.obstacles import ObstacleObservations
 from navkit.registry import ComponentRegistry
 from navkit.rollout import rollout_time_axis
@@ -37,7 +38,10 @@ class PredictionScore:
     samples: int
 
     def as_dict(self) -> dict[str, Any]:
-        return {"predictor": self.predictor, "ade_m": round(self.ade_m, 6), "fde_m": round(self.fde_m, 6), "samples": self.samples}
+        """JSON-ready; ADE and FDE are null when nothing could be scored."""
+        ade = None if self.samples == 0 else round(self.ade_m, 6)
+        fde = None if self.samples == 0 else round(self.fde_m, 6)
+        return {"predictor": self.predictor, "ade_m": ade, "fde_m": fde, "samples": self.samples}
 
 
 def evaluate_predictors(
@@ -58,10 +62,16 @@ def evaluate_predictors(
     """
     dt = scenario.control_period_s
     step = dt if step_s is None else step_s
-    axis = rollout_time_axis(horizon_s, step)
+    try:
+        axis = rollout_time_axis(horizon_s, step)
+    except ValueError as exc:
+        raise NavkitError(f"prediction horizon: {exc}") from None
     offsets = np.round(axis / dt).astype(int)
     if not np.allclose(offsets * dt, axis, atol=1e-9):
-        raise ValueError(f"horizon steps of {step} s are not whole control periods of {dt} s")
+        raise NavkitError(f"horizon steps of {step} s are not whole control periods of {dt} s")
+    labels = [spec.label for spec in predictors]
+    if len(set(labels)) != len(labels):
+        raise NavkitError(f"a predictor is named twice: {', '.join(labels)}")
     base = scenario.seed if seed is None else seed
     totals = {spec.label: [0.0, 0.0, 0] for spec in predictors}
     for trial in range(1, trials + 1):

@@ -1,9 +1,9 @@
 """Built-in predictors: ``static``, ``linear`` (Hahn 2025, Eq. 1-3), ``kalman`` (filterpy;
 constant velocity or constant acceleration) and ``oracle`` (the true future: an upper bound).
 
-Every predictor keeps a track per obstacle id. A track missing from an observation (a
-missed detection) is coasted, predicted from its last estimate, for up to
-``forget_after_s`` seconds, then dropped.
+Every predictor but the oracle keeps a track per obstacle id. A track missing from an
+observation (a missed detection) is coasted, predicted from its last estimate, for up to
+``forget_after_s`` seconds, then dropped. The oracle follows the observed ids only.
 """
 
 from __future__ import annotations
@@ -221,9 +221,10 @@ class KalmanPredictor(Predictor):
 
     Process noise is filterpy's discrete white-noise model of the highest derivative, with
     standard deviation ``acceleration_std`` [m/s^2] (constant velocity) or the jerk's
-    ``acceleration_std`` [m/s^3] (constant acceleration); measurements are positions with
-    standard deviation ``measurement_std`` [m]. A new track starts at its first position at
-    rest, velocity standard deviation ``initial_velocity_std`` [m/s]. A missing track is
+    ``acceleration_std`` [m/s^3] (constant acceleration; a new track's acceleration also
+    starts with that spread, read in m/s^2); measurements are positions with standard
+    deviation ``measurement_std`` [m]. A new track starts at its first position at rest,
+    velocity standard deviation ``initial_velocity_std`` [m/s]. A missing track is
     coasted for up to ``forget_after_s`` [s]. The prediction carries the position covariance
     (N, H, 2, 2) along the horizon.
 

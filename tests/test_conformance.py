@@ -72,3 +72,10 @@ def test_checks_are_chosen_by_kind():
     assert not any("predictor" in n for n in names)
     with pytest.raises(TypeError, match="not an instance of a navkit component kind"):
         checks_for(object())
+
+
+def test_constant_acceleration_kalman_conforms():
+    from navkit_builtins.predictors import KalmanPredictor
+
+    failures = [o for o in run_checks(KalmanPredictor(dynamics="constant_acceleration")) if not o.passed]
+    assert failures == []

@@ -89,7 +89,7 @@ def test_noise_makes_the_linear_predictor_worse(registry):
 
 
 def test_horizon_steps_must_be_whole_control_periods(straight_line, registry):
-    with pytest.raises(ValueError, match="whole control periods"):
+    with pytest.raises(navkit.NavkitError, match="whole control periods"):
         evaluate_predictors(straight_line, registry, specs(registry, "linear"), horizon_s=1.0, step_s=0.25)
 
 

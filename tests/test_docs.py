@@ -1,0 +1,515 @@
+"""The documentation says what the code does.
+
+Every hook has a section in docs/hooks.md headed by its exact signature; every parameter
+of every built-in component has a row with its default, in docs/configuration.md (and
+so have the composition's own sections, the robot's limits and every cost term's span
+floor) or, for sensors and motion models, in docs/scenarios.md; docs/scenarios.md has a
+row for every key of a scenario file, with its default, and names every shipped
+scenario; every default docs/paper-notes.md states is the code's; the example plugin in
+docs/examples/ imports, registers and plans; every Python block of the docs runs (the
+test_* functions it defines included) and every TOML block parses (compositions and
+scenarios are validated); the shipped presets are shown verbatim; docs/formats.md has a
+row for every key `navkit predict-eval --json` prints, and names every key of
+results.json; relative links between the docs resolve.
+"""
+
+import dataclasses
+import importlib.util
+import inspect
+import json
+import math
+import re
+import sys
+import tomllib
+import types
+import typing
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import navkit
+from navkit import hookspecs
+from navkit.composition import RolloutSettings, WindowSettings, composition_from_table, preset_names
+from navkit.config import parameters_of
+from navkit.markers import PROJECT_NAME
+from navkit.scenario import ObstacleGroup, Range, RobotSpec, StaticObject, scenario_from_table
+
+ROOT = Path(__file__).resolve().parent.parent
+DOCS = ROOT / "docs"
+EXAMPLES = DOCS / "examples"
+EXAMPLE_MODULE = EXAMPLES / "left_turn_plugin.py"
+EXAMPLE_COMPOSITION = EXAMPLES / "left_turn.toml"
+DOC_PAGES = ("architecture.md", "configuration.md", "formats.md", "hooks.md", "paper-notes.md", "plugin-guide.md", "scenarios.md")
+#: Kinds of component documented with the scenario file format rather than with compositions.
+SCENARIO_KINDS = ("sensor", "motion_model")
+
+
+# --- reading markdown ------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Section:
+    level: int
+    heading: str
+    body: list[str]  # the lines up to the next heading of the same or a higher level
+
+
+@dataclasses.dataclass(frozen=True)
+class CodeBlock:
+    language: str
+    text: str
+    line: int
+
+
+def _lines_outside_code(lines: list[str]) -> Iterator[tuple[int, str, bool]]:
+    """(index, line, inside a fenced block) for every line."""
+    fenced = False
+    for i, line in enumerate(lines):
+        if line.startswith("```"):
+            fenced = not fenced
+            yield i, line, True
+            continue
+        yield i, line, fenced
+
+
+def sections(page: str) -> list[Section]:
+    lines = (DOCS / page).read_text().splitlines()
+    heads = [
+        (i, len(m.group(1)), m.group(2).strip())
+        for i, line, fenced in _lines_outside_code(lines)
+        if not fenced and (m := re.match(r"^(#{1,6})\s+(.*)$", line))
+    ]
+    result = []
+    for n, (i, level, heading) in enumerate(heads):
+        end = next((j for j, lv, _ in heads[n + 1:] if lv <= level), len(lines))
+        result.append(Section(level, heading, lines[i + 1:end]))
+    return result
+
+
+def code_blocks(page: str) -> list[CodeBlock]:
+    lines = (DOCS / page).read_text().splitlines(keepends=True)
+    blocks, language, start, body = [], None, 0, []
+    for i, line in enumerate(lines):
+        if line.startswith("```"):
+            if language is None:
+                language, start, body = line[3:].strip(), i + 1, []
+            else:
+                blocks.append(CodeBlock(language, "".join(body), start + 1))
+                language = None
+        elif language is not None:
+            body.append(line)
+    assert language is None, f"{page}: unclosed code block from line {start}"
+    return blocks
+
+
+def table_rows(body: list[str]) -> Iterator[dict[str, str]]:
+    """Each row of each table in ``body`` as {header: cell}, cells stripped."""
+    header: list[str] | None = None
+    for n, line in enumerate(body):
+        if not line.startswith("|"):
+            header = None
+            continue
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip())[1:-1]]
+        if header is None:
+            header = [c.lower() for c in cells]
+        elif set(line.replace("|", "").strip()) <= {"-", " ", ":"}:
+            continue
+        else:
+            yield dict(zip(header, cells))
+
+
+def slug(heading: str) -> str:
+    """The anchor a Markdown renderer gives a heading."""
+    text = heading.strip().lower().replace("`", "")
+    text = re.sub(r"[^\w\- ]", "", text)
+    return text.replace(" ", "-")
+
+
+# --- hooks.md --------------------------------------------------------------------------
+
+
+def hook_specs() -> list[types.FunctionType]:
+    """Every hook specification function defined in navkit.hookspecs."""
+    return [
+        fn
+        for _, fn in inspect.getmembers(hookspecs, inspect.isfunction)
+        if fn.__module__ == hookspecs.__name__ and getattr(fn, f"{PROJECT_NAME}_spec", None) is not None
+    ]
+
+
+def _annotation(annotation: Any) -> str | None:
+    if annotation is inspect.Signature.empty:
+        return None
+    return annotation if isinstance(annotation, str) else inspect.formatannotation(annotation)
+
+
+def rendered_signature(fn: types.FunctionType) -> str:
+    """``name(arg: type, ...) -> return``, annotations as written in hookspecs.py."""
+    signature = inspect.signature(fn)
+    params = []
+    for p in signature.parameters.values():
+        text = p.name if _annotation(p.annotation) is None else f"{p.name}: {_annotation(p.annotation)}"
+        if p.default is not inspect.Parameter.empty:
+            text += f" = {p.default!r}"
+        params.append(text)
+    returned = _annotation(signature.return_annotation)
+    return f"{fn.__name__}({', '.join(params)})" + (f" -> {returned}" if returned else "")
+
+
+def test_hookspecs_define_hooks():
+    names = {fn.__name__ for fn in hook_specs()}
+    assert set(hookspecs.REGISTRATION_HOOKS) <= names
+    assert {"episode_start", "tick", "episode_end"} <= names
+
+
+@pytest.mark.parametrize("hook", hook_specs(), ids=lambda fn: fn.__name__)
+def test_every_hook_has_a_section_headed_by_its_signature(hook):
+    signature = rendered_signature(hook)
+    matching = [s for s in sections("hooks.md") if signature in s.heading]
+    assert matching, f"docs/hooks.md has no heading containing `{signature}`"
+    summary = inspect.getdoc(hook).splitlines()[0]
+    assert summary in "\n".join(matching[0].body), f"the section for {hook.__name__} lacks its docstring summary {summary!r}"
+
+
+def test_every_signature_heading_in_hooks_md_is_a_hook():
+    signatures = {rendered_signature(fn) for fn in hook_specs()}
+    for section in sections("hooks.md"):
+        m = re.fullmatch(r"`([a-z_]+\(.*\).*)`", section.heading)
+        if m:
+            assert m.group(1) in signatures, f"docs/hooks.md documents {m.group(1)!r}, which is not a hook in navkit.hookspecs"
+
+
+# --- configuration.md --------------------------------------------------------------------
+
+
+def builtin_components() -> list[navkit.ComponentInfo]:
+    registry = navkit.load_plugins(load_external=False).registry
+    return [info for info in registry if info.kind != "scenario"]
+
+
+def toml_value(value: Any) -> str:
+    """A default as written in TOML (None, which TOML cannot write, as ``none``)."""
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise TypeError(f"no TOML rendering for default {value!r}")
+
+
+def nested_dataclasses(annotation: Any) -> list[type]:
+    """Dataclasses a parameter of this type is built from (tables in TOML)."""
+    if dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
+        return [annotation]
+    return [dc for arg in typing.get_args(annotation) for dc in nested_dataclasses(arg)]
+
+
+def parameters_with_nesting(cls: type, nested: bool = True) -> list[tuple[str, Any]]:
+    """(qualified name, Parameter) of cls's parameters and, with ``nested``, of any nested
+    dataclass's."""
+    result = []
+    for name, param in parameters_of(cls).items():
+        result.append((f"{cls.__name__}.{name}", param))
+        for inner in nested_dataclasses(param.annotation) if nested else []:
+            result.extend(parameters_with_nesting(inner))
+    return result
+
+
+def assert_documented(section: Section, cls: type, page: str = "configuration.md", nested: bool = True) -> None:
+    rows = {row.get("key", ""): row for row in table_rows(section.body)}
+    for qualified, param in parameters_with_nesting(cls, nested):
+        row = rows.get(f"`{param.name}`")
+        assert row is not None, f"docs/{page}, section {section.heading!r}: no row for `{param.name}` ({qualified})"
+        expected = "required" if param.required else ("none" if param.default is None else f"`{toml_value(param.default)}`")
+        assert row.get("default", "").startswith(expected), (
+            f"docs/{page}, section {section.heading!r}: `{param.name}` ({qualified}) defaults to "
+            f"{expected} in the code, but the page says {row.get('default')!r}"
+        )
+
+
+def section_headed(page: str, text: str) -> Section:
+    matching = [s for s in sections(page) if text in s.heading]
+    assert matching, f"docs/{page} has no heading containing {text!r}"
+    return matching[0]
+
+
+@pytest.mark.parametrize("info", builtin_components(), ids=lambda info: f"{info.kind}:{info.name}")
+def test_every_builtin_component_parameter_is_documented(info):
+    """In docs/scenarios.md for sensors and motion models, docs/configuration.md otherwise."""
+    page = "scenarios.md" if info.kind in SCENARIO_KINDS else "configuration.md"
+    section = section_headed(page, f"{info.kind.replace('_', ' ')} `{info.name}`")
+    assert_documented(section, info.target, page)
+
+
+@pytest.mark.parametrize(
+    "info", [i for i in builtin_components() if i.kind == "cost_term"], ids=lambda info: info.name
+)
+def test_every_builtin_cost_term_span_floor_is_in_configuration_md(info):
+    section = section_headed("configuration.md", f"cost term `{info.name}`")
+    rows = {row.get("key", ""): row for row in table_rows(section.body)}
+    assert "`span_floor`" in rows, f"docs/configuration.md, section {section.heading!r}: no row for `span_floor`"
+    expected = f"`{toml_value(float(info.target.span_floor))}`"
+    assert rows["`span_floor`"].get("default", "").startswith(expected), (
+        f"cost term {info.name!r} has span_floor {info.target.span_floor} in the code, "
+        f"but docs/configuration.md says {rows['`span_floor`'].get('default')!r}"
+    )
+
+
+@pytest.mark.parametrize(
+    ("heading", "cls"), [("`[window]`", WindowSettings), ("`[rollout]`", RolloutSettings), ("the robot", navkit.RobotLimits)]
+)
+def test_composition_settings_and_robot_limits_are_in_configuration_md(heading, cls):
+    assert_documented(section_headed("configuration.md", heading), cls)
+
+
+def code_defaults() -> dict[str, set[str]]:
+    """Every default a built-in parameter, composition setting, robot limit, obstacle group
+    key or cost term span floor has, by key name, written as TOML."""
+    from navkit.scenario import ObstacleGroup
+
+    classes = [info.target for info in builtin_components()] + [WindowSettings, RolloutSettings, navkit.RobotLimits, ObstacleGroup]
+    defaults: dict[str, set[str]] = {}
+    for cls in classes:
+        for _, param in parameters_with_nesting(cls):
+            if not param.required:
+                defaults.setdefault(param.name, set()).add(toml_value(param.default))
+        if isinstance(cls, type) and issubclass(cls, navkit.CostTerm):
+            defaults.setdefault("span_floor", set()).add(toml_value(float(cls.span_floor)))
+    return defaults
+
+
+def test_every_default_paper_notes_states_is_the_codes():
+    text = (DOCS / "paper-notes.md").read_text()
+    stated = re.findall(r"`(\w+)` \(default(?: [^`(]*?=)?\s+`([^`]+)`", text)
+    assert len(stated) >= 15, "the pattern `key` (default `value`) no longer finds the stated defaults"
+    defaults = code_defaults()
+    for key, value in stated:
+        assert key in defaults, f"docs/paper-notes.md states a default for `{key}`, which is no parameter of a built-in"
+        assert value in defaults[key], f"docs/paper-notes.md says `{key}` defaults to {value}; the code has {sorted(defaults[key])}"
+
+
+@pytest.mark.parametrize("preset", preset_names())
+def test_configuration_md_shows_each_shipped_preset_verbatim(preset):
+    shipped = (ROOT / "navkit" / "presets" / f"{preset}.toml").read_text().strip()
+    shown = [b.text.strip() for b in code_blocks("configuration.md") if b.language == "toml"]
+    assert shipped in shown, f"docs/configuration.md does not show navkit/presets/{preset}.toml as it ships"
+
+
+@pytest.mark.parametrize("base", ["conventional", "enhanced"])
+def test_each_map_preset_is_its_base_plus_the_static_map(base):
+    # docs/configuration.md says so.
+    plain, with_map = (tomllib.loads((ROOT / "navkit" / "presets" / f"{name}.toml").read_text()) for name in (base, f"{base}_map"))
+    assert with_map.pop("constraints") == plain.pop("constraints") + [{"name": "static_collision"}]
+    assert with_map.pop("cost_terms") == plain.pop("cost_terms") + [{"name": "static_clearance", "weight": 0.5}]
+    for table in (plain, with_map):
+        table.pop("description")
+    assert with_map == plain
+
+
+# --- scenarios.md ------------------------------------------------------------------------
+
+
+def test_scenarios_md_has_a_row_for_every_top_level_key():
+    from navkit.scenario import _TOP
+
+    rows = {row.get("key", "") for row in table_rows(section_headed("scenarios.md", "Top-level keys").body)}
+    for key in _TOP:
+        forms = {f"`{key}`", f"`[{key}]`", f"`[[{key}]]`"}
+        assert forms & rows, f"docs/scenarios.md, section 'Top-level keys': no row for `{key}`"
+
+
+@pytest.mark.parametrize(
+    ("heading", "cls"),
+    [("`[arena]`", Range), ("`[robot]`", RobotSpec), ("`[[static]]`", StaticObject), ("`[[obstacles]]`", ObstacleGroup)],
+)
+def test_every_scenario_table_key_is_in_scenarios_md(heading, cls):
+    # motion is a component table (its parameters are the motion model's), spawn a range.
+    assert_documented(section_headed("scenarios.md", heading), cls, "scenarios.md", nested=False)
+
+
+def test_robot_table_takes_every_robot_limit_with_its_default():
+    # docs/scenarios.md and docs/configuration.md say so.
+    spec = parameters_of(RobotSpec)
+    for name, param in parameters_of(navkit.RobotLimits).items():
+        assert name in spec and spec[name].default == param.default, f"[robot] {name}: not a RobotLimits field with its default"
+
+
+def test_scenarios_md_lists_every_shipped_scenario():
+    registry = navkit.load_plugins(load_external=False).registry
+    listed = {row.get("scenario", "") for row in table_rows(section_headed("scenarios.md", "Shipped scenarios").body)}
+    shipped = {f"`{name}`" for name in registry.names("scenario")}
+    assert shipped - listed == set(), f"docs/scenarios.md does not list the shipped scenarios {sorted(shipped - listed)}"
+    assert listed - shipped == set(), f"docs/scenarios.md lists {sorted(listed - shipped)}, which navkit does not ship"
+
+
+# --- formats.md --------------------------------------------------------------------------
+
+
+def test_formats_md_has_a_row_for_every_predict_eval_json_key(capsys):
+    from navkit.cli import main
+
+    argv = ["predict-eval", "head_on", "--predictors", "linear", "--trials", "1", "--horizon-s", "0.5", "--json", "--no-external-plugins"]
+    assert main(argv) == 0
+    document = json.loads(capsys.readouterr().out)
+    printed = set(document) | {f"predictors[].{key}" for key in document["predictors"][0]}
+    rows = {row.get("key", "").strip("`") for row in table_rows(section_headed("formats.md", "`navkit predict-eval`").body)}
+    assert printed == rows, f"docs/formats.md, `navkit predict-eval`: undocumented {sorted(printed - rows)}, not printed {sorted(rows - printed)}"
+
+
+def test_formats_md_names_every_key_of_results_json():
+    from navkit.experiments import compare
+
+    results = compare("head_on", ["conventional"], trials=1, load_external=False).results
+    shown = next(b.text for b in code_blocks("formats.md") if b.language == "json")
+    for key in results:
+        assert f'"{key}":' in shown, f"docs/formats.md: the results.json sketch lacks the key {key!r}"
+
+
+# --- the example plugin ------------------------------------------------------------------
+
+
+@pytest.fixture
+def example_module() -> Iterator[types.ModuleType]:
+    """docs/examples/left_turn_plugin.py, imported from its file path."""
+    spec = importlib.util.spec_from_file_location("left_turn_plugin", EXAMPLE_MODULE)
+    module = importlib.util.module_from_spec(spec)
+    previous = sys.modules.get(spec.name)
+    sys.modules[spec.name] = module  # dataclasses resolve the module's annotations through sys.modules
+    try:
+        spec.loader.exec_module(module)
+        yield module
+    finally:
+        if previous is None:
+            sys.modules.pop(spec.name, None)
+        else:
+            sys.modules[spec.name] = previous
+
+
+def test_example_plugin_registers_its_cost_term(example_module):
+    plugins = navkit.load_plugins(plugins=[example_module])
+    info = plugins.registry.get("cost_term", "left_turn")
+    assert info.target is example_module.LeftTurnCost
+    assert (info.plugin, info.distribution) == ("left_turn_plugin", None)
+
+
+def test_example_composition_builds_a_planner_that_plans_a_tick(example_module):
+    registry = navkit.load_plugins(plugins=[example_module]).registry
+    planner = navkit.build_local_planner(EXAMPLE_COMPOSITION, registry=registry)
+    assert planner.term_names[-1] == "left_turn"
+    state = navkit.RobotState(0.0, 0.0, 0.0, v=0.8)
+    planner.plan(state, goal=(6.0, 0.0), obstacles=navkit.observations([[2.0, 0.1]], 0.15, time_s=0.0))
+    decision = planner.plan(state, goal=(6.0, 0.0), obstacles=navkit.observations([[1.95, 0.1]], 0.15, time_s=0.1))
+    v, omega = decision.command
+    assert not decision.braking and decision.window.contains(v, omega)
+    explanation = decision.explanation
+    left_turn = explanation.raw("left_turn")
+    # Within 1 m of the obstacle, a candidate turning right for the 2 s horizon pays 2 |omega|.
+    turning_right = explanation.candidates[:, 1] < 0
+    assert np.allclose(left_turn[turning_right], -2.0 * explanation.candidates[turning_right, 1])
+    assert np.all(left_turn[~turning_right] == 0.0)
+
+
+def test_example_composition_is_the_enhanced_preset_plus_left_turn():
+    # The plugin guide says so; keep it true when the preset changes.
+    example = tomllib.loads(EXAMPLE_COMPOSITION.read_text())
+    preset = tomllib.loads((ROOT / "navkit" / "presets" / "enhanced.toml").read_text())
+    assert example["cost_terms"][-1]["name"] == "left_turn"
+    example["cost_terms"] = example["cost_terms"][:-1]
+    for table in (example, preset):
+        table.pop("description")
+    assert example == preset
+
+
+def test_plugin_guide_shows_the_example_module_verbatim():
+    shown = [b.text for b in code_blocks("plugin-guide.md") if b.language == "python"]
+    assert EXAMPLE_MODULE.read_text() in shown, "docs/plugin-guide.md must show docs/examples/left_turn_plugin.py verbatim"
+
+
+def test_plugin_guide_shows_the_left_turn_table_of_the_example_composition():
+    composition = tomllib.loads(EXAMPLE_COMPOSITION.read_text())
+    shown = [tomllib.loads(b.text) for b in code_blocks("plugin-guide.md") if b.language == "toml"]
+    fragments = [t["cost_terms"][0] for t in shown if list(t) == ["cost_terms"]]
+    assert fragments and all(f in composition["cost_terms"] for f in fragments)
+
+
+# --- every example in the docs runs --------------------------------------------------------
+
+
+@pytest.mark.parametrize("page", DOC_PAGES)
+def test_every_toml_block_parses_and_every_composition_validates(page, example_module):
+    registry = navkit.load_plugins(load_external=False, plugins=[example_module]).registry
+    for block in code_blocks(page):
+        if block.language != "toml":
+            continue
+        try:
+            table = tomllib.loads(block.text)
+        except tomllib.TOMLDecodeError as exc:
+            pytest.fail(f"docs/{page}, block at line {block.line}: not valid TOML: {exc}")
+        if "predictor" in table:
+            composition_from_table(table, registry, source=f"docs/{page}:{block.line}")
+        if "arena" in table:
+            scenario_from_table(table, registry, source=f"docs/{page}:{block.line}")
+
+
+def _parametrized_calls(fn: Any) -> list[dict[str, Any]]:
+    """The keyword arguments of each call a single ``pytest.mark.parametrize`` asks for."""
+    marks = [m for m in getattr(fn, "pytestmark", []) if m.name == "parametrize"]
+    if not marks:
+        return [{}]
+    assert len(marks) == 1, f"{fn.__name__}: only one parametrize mark is supported here"
+    names, values = marks[0].args[:2]
+    names = [n.strip() for n in names.split(",")] if isinstance(names, str) else list(names)
+    calls = []
+    for value in values:
+        value = value.values if hasattr(value, "values") else (value if len(names) > 1 else (value,))
+        calls.append(dict(zip(names, value)))
+    return calls
+
+
+@pytest.mark.parametrize("page", DOC_PAGES)
+def test_every_python_block_runs(page, monkeypatch):
+    """A page's Python blocks run in order as one script, from the project root, with
+    docs/examples importable; the test_* functions they define are then called."""
+    blocks = [b for b in code_blocks(page) if b.language == "python"]
+    if not blocks:
+        pytest.skip(f"docs/{page} has no Python blocks")
+    monkeypatch.chdir(ROOT)
+    monkeypatch.syspath_prepend(str(EXAMPLES))
+    module = types.ModuleType(f"navkit_docs_{page.replace('-', '_').removesuffix('.md')}")
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    monkeypatch.delitem(sys.modules, "left_turn_plugin", raising=False)
+    try:
+        for block in blocks:
+            code = compile(block.text, f"docs/{page}:{block.line}", "exec", dont_inherit=True)
+            exec(code, module.__dict__)
+        for name, fn in list(module.__dict__.items()):
+            if name.startswith("test_") and callable(fn):
+                for kwargs in _parametrized_calls(fn):
+                    fn(**kwargs)
+    finally:
+        sys.modules.pop("left_turn_plugin", None)  # imported by the blocks from docs/examples
+
+
+# --- links between pages ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("page", DOC_PAGES)
+def test_relative_links_resolve(page):
+    text = (DOCS / page).read_text()
+    for target, anchor in re.findall(r"\]\(([\w\-./]+\.md)?(?:#([\w\-]+))?\)", text):
+        linked = target or page
+        path = DOCS / linked
+        assert path.is_file(), f"docs/{page} links to {linked}, which does not exist"
+        if anchor:
+            anchors = {slug(s.heading) for s in sections(linked)}
+            assert anchor in anchors, f"docs/{page} links to {linked}#{anchor}, which has no such heading"
