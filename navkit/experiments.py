@@ -207,7 +207,7 @@ def pair(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> dict[str, 
     """Paired statistics over the trials both planners finished: how many, each one's mean
     arrival time there, and the mean of the per-trial ratios b / a with its 95% CI."""
     both = [(x["arrival_time_s"], y["arrival_time_s"]) for x, y in zip(a, b) if x["outcome"] == "goal" and y["outcome"] == "goal"]
-    ratios = [y / x for x, y in both]
+    ratios = [y / x for x, y in both if x > 0]
     return {
         "both_succeeded": len(both),
         "mean_arrival_time_s": [round(float(np.mean([x for x, _ in both])), 6), round(float(np.mean([y for _, y in both])), 6)] if both else None,

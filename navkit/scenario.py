@@ -327,6 +327,8 @@ def _check_geometry(scenario: Scenario, source: str) -> None:
         point = shapely.Point(getattr(robot, key))
         if not arena.contains(point):
             raise ConfigError(source, f"robot.{key}", f"expected a point inside the arena x={list(scenario.arena.x)}, y={list(scenario.arena.y)}, found {list(getattr(robot, key))}")
+    if np.hypot(*(np.asarray(robot.start) - np.asarray(robot.goal))) <= scenario.goal_tolerance_m:
+        raise ConfigError(source, "robot.goal", f"the goal {list(robot.goal)} lies within goal_tolerance_m = {scenario.goal_tolerance_m} m of the start {list(robot.start)}: nothing to drive")
     geometry = scenario.static_geometry
     if geometry is not None:
         for key in ("start", "goal"):
@@ -348,6 +350,10 @@ def _check_geometry(scenario: Scenario, source: str) -> None:
             starts.append((where, p, group.radius_m))
         if group.spawn is not None and not arena.contains(group.spawn.polygon):
             raise ConfigError(source, f"obstacles[{g}].spawn", "expected a region inside the arena")
+        region = group.spawn or scenario.arena
+        if group.count and min(region.x[1] - region.x[0], region.y[1] - region.y[0]) <= 2 * group.radius_m:
+            where = f"obstacles[{g}].spawn" if group.spawn is not None else "arena"
+            raise ConfigError(source, where, f"expected a region wider than an obstacle ({2 * group.radius_m} m) on both axes to place random starts in, found x = {list(region.x)}, y = {list(region.y)}")
 
 
 def shipped_scenario_dir() -> Path:

@@ -313,7 +313,7 @@ def run_episode(
             trace.predicted_positions.append(pred_full)
             trace.nearest_surface_m.append(nearest)
 
-        path_length += v * dt
+        path_length += abs(v) * dt
         omegas.append(omega)
         state = next_state
         if touching and scenario.stop_on_collision:

@@ -366,7 +366,8 @@ class OraclePredictor(Predictor):
         upper = np.minimum(lower + 1, len(grid) - 1)
         w = (position - lower)[None, :, None]
         path = motion.positions[rows]  # (N, T, 2)
-        truth = (1 - w) * path[:, lower] + w * path[:, upper]
+        # On a sample (w = 0) take it as it is: its neighbour may be NaN (the obstacle leaves).
+        truth = np.where(w == 0, path[:, lower], (1 - w) * path[:, lower] + w * path[:, upper])
         # An obstacle that leaves (NaN) is held where it was last observed.
         truth = np.where(np.isnan(truth), latest.positions[:, None, :], truth)
         return latest.ids, truth, motion.radii[rows]
