@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -18,12 +19,19 @@ from matplotlib.figure import Figure
 
 from navkit.experiments import compare, write_comparison
 
-HERE = Path(__file__).parent
+HERE = Path(__file__).resolve().parent
+
+
+def _relative(path: Path) -> str:
+    """The path as seen from the working folder (the project root), so results name it portably."""
+    return os.path.relpath(path, Path.cwd())
+
+
 PLANNERS = {
     "conventional": "conventional",
     "enhanced + linear": "enhanced",
-    "enhanced + kalman": str(HERE / "enhanced_kalman.toml"),
-    "enhanced + oracle": str(HERE / "enhanced_oracle.toml"),
+    "enhanced + kalman": _relative(HERE / "enhanced_kalman.toml"),
+    "enhanced + oracle": _relative(HERE / "enhanced_oracle.toml"),
 }
 SIGMAS = (0.0, 0.02, 0.05, 0.1, 0.2)
 
