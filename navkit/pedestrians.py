@@ -33,7 +33,8 @@ class Recording:
         times = np.asarray(times_s, dtype=float)
         out = np.full((len(self.ids), len(times), 2), np.nan)
         for p, (t, xy) in enumerate(self.tracks):  # per pedestrian, once per trial
-            inside = (times >= t[0]) & (times <= t[-1])
+            # A nanosecond of slack: sample instants k * period carry rounding error.
+            inside = (times >= t[0] - 1e-9) & (times <= t[-1] + 1e-9)
             out[p, inside, 0] = np.interp(times[inside], t, xy[:, 0])
             out[p, inside, 1] = np.interp(times[inside], t, xy[:, 1])
         return out

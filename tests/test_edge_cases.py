@@ -73,3 +73,16 @@ def test_path_length_counts_reversing_as_distance(tmp_path, registry):
     driven = float(np.sum(np.abs(trace["command"][:, 0])) * scenario.control_period_s)
     assert result.metrics["path_length_m"] == pytest.approx(driven, rel=1e-9)
     assert result.metrics["path_length_m"] >= 2.8 - 1e-9
+
+
+def test_a_recordings_last_annotation_survives_float_rounding(tmp_path):
+    from navkit.pedestrians import read_obsmat
+
+    # Annotated at frames 0..28 step 4 at 10 Hz: the last at exactly 2.8 s, which the
+    # sample instant 0.1 * 28 = 2.8000000000000003 must still see.
+    rows = [f"{f} 1 {0.1 * f} 0 0 0 0 0" for f in range(0, 29, 4)]
+    (tmp_path / "one.txt").write_text("\n".join(rows))
+    recording = read_obsmat(tmp_path / "one.txt", frame_rate_hz=10.0)
+    positions = recording.positions_at(0.1 * np.arange(29))
+    assert np.isfinite(positions[0, 28]).all()
+    assert positions[0, 28, 0] == pytest.approx(2.8)
