@@ -20,6 +20,17 @@ from navkit.window import DynamicWindow
 SWEEP_EXACT_BELOW_M = 1.0
 
 
+def _frozen_throughout(a: object) -> bool:
+    """Whether ``a`` is a float array that neither it nor any array it views can write to."""
+    if not (isinstance(a, np.ndarray) and a.dtype == float):
+        return False
+    while isinstance(a, np.ndarray):
+        if a.flags.writeable:
+            return False
+        a = a.base
+    return True
+
+
 def _read_only(a: NDArray) -> NDArray:
     """A read-only view of ``a`` whose owner is read-only too, so that the flag cannot be
     turned back on through the view."""
@@ -96,7 +107,10 @@ class TickContext:
 
     def __post_init__(self) -> None:
         for name in ("goal", "candidates", "time_axis", "trajectories"):
-            a = np.array(getattr(self, name), dtype=float, copy=True)
+            a = getattr(self, name)
+            # An array whose memory is already read-only throughout is shared, not copied again.
+            if not _frozen_throughout(a):
+                a = np.array(a, dtype=float, copy=True)
             object.__setattr__(self, name, _read_only(a))
         k, h = self.candidates.shape[0], self.time_axis.shape[0]
         if self.trajectories.shape != (k, h, 3):

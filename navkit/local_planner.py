@@ -144,6 +144,9 @@ class LocalPlanner:
         tracked = self._guard(self._predictor, "tracked", now, self.predictor.tracked, now)
         prediction = self._guard(self._predictor, "predict", now, self.predictor.predict, now + self.time_axis)
         self._check_prediction(prediction, tracked, obstacles, now)
+        # Fresh arrays of this tick: frozen here so the context shares rather than copies them.
+        candidates.setflags(write=False)
+        trajectories.setflags(write=False)
 
         context = TickContext(
             now_s=now, state=state, limits=self.limits, goal=goal_xy, candidates=candidates,
@@ -152,7 +155,8 @@ class LocalPlanner:
         )
         k = candidates.shape[0]
         admissible = np.ones(k, dtype=bool)
-        rejected_by = np.full(k, "", dtype=object)
+        longest = max((len(c.label) for c in self._constraints), default=1)
+        rejected_by = np.full(k, "", dtype=f"<U{longest}")
         violation_time = np.full(k, np.nan)
         obstacle_id = np.full(k, -1, dtype=np.int64)
         for named in self._constraints:
@@ -188,7 +192,7 @@ class LocalPlanner:
         explanation = TickExplanation(
             candidates=candidates, trajectories=trajectories, term_names=self.term_names, weights=self._weights.copy(),
             raw_costs=raw, normalised_costs=selection.normalised_costs, weighted_costs=weighted,
-            total_cost=selection.total_cost, admissible=admissible, rejected_by=rejected_by.astype(str),
+            total_cost=selection.total_cost, admissible=admissible, rejected_by=rejected_by,
             violation_time_s=violation_time, obstacle_id=obstacle_id, rejection_templates=self._templates,
         )
         return Decision((v, omega), bool(selection.braking), int(selection.index), window, explanation, prediction)
@@ -267,7 +271,7 @@ class LocalPlanner:
         if np.any(bad):
             first = int(np.flatnonzero(bad)[0])
             raise self._fail(named, now, f"cost is {a[first]!r} for admissible candidate {first}; expected finite values")
-        return a.astype(float)
+        return a  # converted to float by the assignment into the (T, K) cost array
 
 
 def _check_inputs(state: Any, goal: Any, obstacles: Any, now_s: Any) -> tuple[float, np.ndarray]:

@@ -45,6 +45,7 @@ are an error; random starts are drawn without overlap from the trial's seed.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.resources
 import math
 from collections.abc import Mapping
@@ -83,28 +84,28 @@ class Range:
         return box(self.x[0], self.y[0], self.x[1], self.y[1])
 
 
+_LIMITS = RobotLimits()  # the defaults of the limit fields below: one source of truth
+
+
 @dataclass(frozen=True)
 class RobotSpec:
-    """The robot: start pose, goal, limits (fields of :class:`navkit.RobotLimits`)."""
+    """The robot: start pose, goal, limits (the fields of :class:`navkit.RobotLimits`,
+    with its defaults)."""
 
     start: tuple[float, float]
     goal: tuple[float, float]
     heading_rad: float = 0.0
-    radius_m: float = 0.1
-    v_min: float = 0.0
-    v_max: float = 1.5
-    omega_max: float = 1.0
-    linear_acceleration: float = 1.5
-    angular_acceleration: float = 3.0
-    safety_distance_m: float | None = None
+    radius_m: float = _LIMITS.radius_m
+    v_min: float = _LIMITS.v_min
+    v_max: float = _LIMITS.v_max
+    omega_max: float = _LIMITS.omega_max
+    linear_acceleration: float = _LIMITS.linear_acceleration
+    angular_acceleration: float = _LIMITS.angular_acceleration
+    safety_distance_m: float | None = _LIMITS.safety_distance_m
 
     @property
     def limits(self) -> RobotLimits:
-        return RobotLimits(
-            radius_m=self.radius_m, v_min=self.v_min, v_max=self.v_max, omega_max=self.omega_max,
-            linear_acceleration=self.linear_acceleration, angular_acceleration=self.angular_acceleration,
-            safety_distance_m=self.safety_distance_m,
-        )
+        return RobotLimits(**{f.name: getattr(self, f.name) for f in dataclasses.fields(RobotLimits)})
 
     def __post_init__(self) -> None:
         self.limits  # noqa: B018  (validates the limits)

@@ -84,28 +84,27 @@ class _Tracks:
         return self.positions[:, None, :] + offsets[:, :, None] * self.velocities[:, None, :]
 
 
+@dataclass
 class _TrackingPredictor(Predictor):
     """Shared bookkeeping of the constant-velocity predictors (static, linear)."""
 
     name = "_tracking"
     forget_after_s: float = 1.0
 
+    def __post_init__(self) -> None:
+        _check_forget(self.forget_after_s)
+        self.reset()
+
     def reset(self) -> None:
         self._tracks = _Tracks()
         self._latest = None
 
-    def _ensure(self) -> None:
-        if not hasattr(self, "_tracks"):
-            self.reset()
-
     def tracked(self, now_s: float) -> ObstacleObservations:
-        self._ensure()
         latest = _require(self._latest, self.name)
         _check_times(np.array([now_s]), latest.time_s)
         return ObstacleObservations(self._tracks.ids, self._tracks.at(np.array([now_s]))[:, 0], self._tracks.radii, now_s)
 
     def predict(self, times_s: NDArray[np.float64]) -> Prediction:
-        self._ensure()
         latest = _require(self._latest, self.name)
         times = _check_times(times_s, latest.time_s)
         return Prediction(self._tracks.ids, times, self._tracks.at(times))
@@ -120,14 +119,8 @@ class StaticPredictor(_TrackingPredictor):
     """
 
     name = "static"
-    forget_after_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        _check_forget(self.forget_after_s)
-        self.reset()
 
     def observe(self, observations: ObstacleObservations) -> None:
-        self._ensure()
         _check_time_order(self.name, self._latest, observations.time_s)
         self._tracks.merge(observations, np.zeros((len(observations), 2)), self.forget_after_s)
         self._latest = observations
@@ -145,14 +138,8 @@ class LinearPredictor(_TrackingPredictor):
     """
 
     name = "linear"
-    forget_after_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        _check_forget(self.forget_after_s)
-        self.reset()
 
     def observe(self, observations: ObstacleObservations) -> None:
-        self._ensure()
         now = observations.time_s
         _check_time_order(self.name, self._latest, now)
         tracks = self._tracks
@@ -170,7 +157,6 @@ class LinearPredictor(_TrackingPredictor):
     @property
     def velocities(self) -> NDArray[np.float64]:
         """(N, 2) [m/s] estimated velocity of each track of the latest observation (a copy)."""
-        self._ensure()
         n = 0 if self._latest is None else len(self._latest)
         return self._tracks.velocities[:n].copy()
 
