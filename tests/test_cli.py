@@ -15,6 +15,7 @@ import pytest
 import navkit
 from navkit.cli import main
 from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
+from navkit.testing import install_distribution
 
 # pyproject.toml's entry points: "navkit.<x>" = "navkit_builtins.<x>", one module per kind.
 BUILTIN_MODULES = {
@@ -64,11 +65,7 @@ def clean_env(monkeypatch: pytest.MonkeyPatch) -> None:
 def external_distribution(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
     """Distribution 'navkit-cli-zero 2.0' with one `navkit` entry point, on sys.path."""
     module = "navkit_cli_zero_plugin"
-    (tmp_path / f"{module}.py").write_text(EXTERNAL_SOURCE)
-    info = tmp_path / "navkit_cli_zero-2.0.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: navkit-cli-zero\nVersion: 2.0\n")
-    (info / "entry_points.txt").write_text(f"[navkit]\ncli_zero = {module}\n")
+    install_distribution(tmp_path, "navkit-cli-zero", "2.0", {"cli_zero": module}, {f"{module}.py": EXTERNAL_SOURCE})
     monkeypatch.syspath_prepend(str(tmp_path))
     yield "navkit-cli-zero 2.0"
     sys.modules.pop(module, None)

@@ -13,6 +13,7 @@ import pytest
 import navkit
 from navkit.components import CostTerm
 from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
+from navkit.testing import LifecycleRecorder, install_distribution
 
 # What DESIGN.md says ships built in (the kinds this release implements).
 BUILTINS = {
@@ -81,11 +82,9 @@ def register_cost_terms():
 def external_distribution(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
     """Installs (on sys.path) distribution 'navkit-external-zero' with one `navkit` entry point."""
     module_name = "navkit_external_zero_plugin"
-    (tmp_path / f"{module_name}.py").write_text(EXTERNAL_SOURCE)
-    info = tmp_path / "navkit_external_zero-1.2.3.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: navkit-external-zero\nVersion: 1.2.3\n")
-    (info / "entry_points.txt").write_text(f"[navkit]\nexternal_zero = {module_name}\n")
+    install_distribution(
+        tmp_path, "navkit-external-zero", "1.2.3", {"external_zero": module_name}, {f"{module_name}.py": EXTERNAL_SOURCE}
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delenv(DISABLE_EXTERNAL_ENV, raising=False)
     yield "external_zero"
@@ -231,23 +230,7 @@ def test_the_same_in_process_plugin_can_be_loaded_twice_in_separate_loads() -> N
 # --- lifecycle hooks --------------------------------------------------------------------
 
 
-class Recorder:
-    """An observer plugin that records every lifecycle call it receives."""
-
-    def __init__(self) -> None:
-        self.calls: list[tuple[str, dict]] = []
-
-    @navkit.hookimpl
-    def episode_start(self, scenario, planner, seed):
-        self.calls.append(("episode_start", {"scenario": scenario, "planner": planner, "seed": seed}))
-
-    @navkit.hookimpl
-    def tick(self, now_s, state, decision):
-        self.calls.append(("tick", {"now_s": now_s, "state": state, "decision": decision}))
-
-    @navkit.hookimpl
-    def episode_end(self, scenario, planner, seed, outcome):
-        self.calls.append(("episode_end", {"scenario": scenario, "planner": planner, "seed": seed, "outcome": outcome}))
+Recorder = LifecycleRecorder
 
 
 def test_lifecycle_hooks_reach_an_observer_with_their_arguments() -> None:

@@ -25,6 +25,7 @@ from navkit.experiments import build_planner
 from navkit.pedestrians import read_obsmat
 from navkit.scenario import load_scenario
 from navkit.simulation import OUTCOMES, closest_approach, generate_obstacle_motion, run_episode, trial_seed
+from navkit.testing import LifecycleRecorder
 from navkit_builtins.motion_models import ConstantVelocity, RandomHeading, Replay, Waypoints
 
 ROAD = """\
@@ -328,23 +329,7 @@ def test_one_seed_and_configuration_give_identical_traces(tmp_path, registry):
 # --- observers and sensors ----------------------------------------------------------------------
 
 
-class _Recorder:
-    """An observer plugin: records every lifecycle call."""
-
-    def __init__(self) -> None:
-        self.calls: list[tuple[str, dict]] = []
-
-    @navkit.hookimpl
-    def episode_start(self, scenario, planner, seed):
-        self.calls.append(("episode_start", {"scenario": scenario, "planner": planner, "seed": seed}))
-
-    @navkit.hookimpl
-    def tick(self, now_s, state, decision):
-        self.calls.append(("tick", {"now_s": now_s}))
-
-    @navkit.hookimpl
-    def episode_end(self, scenario, planner, seed, outcome):
-        self.calls.append(("episode_end", {"scenario": scenario, "planner": planner, "seed": seed, "outcome": outcome}))
+_Recorder = LifecycleRecorder
 
 
 def _observed_episode(tmp_path):

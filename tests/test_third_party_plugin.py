@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 import navkit
+from navkit.testing import install_distribution
 from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
 
 DIST_NAME = "navkit-leftturn"
@@ -41,18 +42,6 @@ class LeftTurnCost(CostTerm):
 def register_cost_terms():
     return [LeftTurnCost]
 '''
-
-
-def install_distribution(root: Path, dist_name: str, version: str, entry_points: dict[str, str], files: dict[str, str]) -> None:
-    """Write the modules ``files`` and a ``<name>-<version>.dist-info`` declaring ``entry_points``
-    in the ``navkit`` group under ``root``: an installed distribution as importlib.metadata sees it."""
-    for filename, text in files.items():
-        (root / filename).write_text(text)
-    info = root / f"{dist_name.replace('-', '_')}-{version}.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist_name}\nVersion: {version}\n")
-    lines = "".join(f"{name} = {target}\n" for name, target in entry_points.items())
-    (info / "entry_points.txt").write_text(f"[navkit]\n{lines}")
 
 
 @pytest.fixture

@@ -9,12 +9,14 @@ a kind must follow; run it on your own plugin with pytest.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from navkit.context import TickContext
+from navkit.markers import hookimpl
 from navkit.obstacles import ObstacleObservations, Prediction
 from navkit.robot import RobotLimits, RobotState
 from navkit.rollout import rollout, rollout_time_axis
@@ -72,4 +74,40 @@ def make_context(
     )
 
 
-__all__ = ["make_context"]
+class LifecycleRecorder:
+    """An observer plugin that records every lifecycle call it receives, in order, as
+    ``(hook name, {argument: value})`` in ``calls``. Register it with
+    ``navkit.load_plugins(plugins=[recorder])``."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, dict[str, Any]]] = []
+
+    @hookimpl
+    def episode_start(self, scenario: str, planner: str, seed: int) -> None:
+        self.calls.append(("episode_start", {"scenario": scenario, "planner": planner, "seed": seed}))
+
+    @hookimpl
+    def tick(self, now_s: float, state: RobotState, decision: Any) -> None:
+        self.calls.append(("tick", {"now_s": now_s, "state": state, "decision": decision}))
+
+    @hookimpl
+    def episode_end(self, scenario: str, planner: str, seed: int, outcome: str) -> None:
+        self.calls.append(("episode_end", {"scenario": scenario, "planner": planner, "seed": seed, "outcome": outcome}))
+
+
+def install_distribution(
+    root: Path, dist_name: str, version: str, entry_points: dict[str, str], files: dict[str, str]
+) -> None:
+    """Write the modules ``files`` (file name -> source) and a ``<name>-<version>.dist-info``
+    declaring ``entry_points`` (name -> module) in the ``navkit`` group under ``root``: an
+    installed distribution as importlib.metadata sees it once ``root`` is on sys.path."""
+    for filename, text in files.items():
+        (root / filename).write_text(text)
+    info = root / f"{dist_name.replace('-', '_')}-{version}.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist_name}\nVersion: {version}\n")
+    lines = "".join(f"{name} = {target}\n" for name, target in entry_points.items())
+    (info / "entry_points.txt").write_text(f"[navkit]\n{lines}")
+
+
+__all__ = ["LifecycleRecorder", "install_distribution", "make_context"]
