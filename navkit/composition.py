@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from navkit.config import build, read_toml
+from navkit.config import build, check_keys, read_toml
 from navkit.errors import ConfigError, UnknownComponentError, did_you_mean
 from navkit.registry import ComponentRegistry
 
@@ -147,9 +147,7 @@ def composition_from_table(
     table: Mapping[str, Any], registry: ComponentRegistry, *, source: str = "<dict>", name: str = "custom"
 ) -> PlannerComposition:
     """Validate a composition given as a (TOML-shaped) mapping."""
-    for key in table:
-        if key not in _TOP_KEYS:
-            raise ConfigError(source, key, f"unknown section{did_you_mean(key, _TOP_KEYS)}; valid sections: {', '.join(_TOP_KEYS)}")
+    check_keys(table, _TOP_KEYS, source, what="section")
     description = table.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(source, "description", f"expected a string, found {description!r}")

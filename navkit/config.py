@@ -14,7 +14,7 @@ import math
 import tomllib
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, Union
 
@@ -97,6 +97,15 @@ def _check_annotation(annotation: Any, name: str) -> None:
         f"parameter {name!r} has type {annotation!r}, which a TOML file cannot give; use bool, int, float, str, "
         "Literal[...], tuple[X, ...], a dataclass, or a union of these"
     )
+
+
+def check_keys(table: Mapping[str, Any], valid: Sequence[str], source: str, key_path: str = "", what: str = "key") -> None:
+    """Raise :class:`ConfigError` at the first key of ``table`` not in ``valid``, with a
+    "did you mean" and the valid ones (``what`` names them: "key", "section")."""
+    for key in table:
+        if key not in valid:
+            path = f"{key_path}.{key}" if key_path else key
+            raise ConfigError(source, path, f"unknown {what}{did_you_mean(key, valid)}; valid {what}s: {', '.join(valid)}")
 
 
 def read_toml(path: Path) -> dict[str, Any]:

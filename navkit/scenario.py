@@ -58,7 +58,7 @@ import shapely
 from shapely.geometry import LineString, Polygon, box
 
 from navkit.composition import ComponentSpec, _component
-from navkit.config import build, read_toml
+from navkit.config import build, check_keys, read_toml
 from navkit.errors import ConfigError, did_you_mean
 from navkit.registry import ComponentRegistry
 from navkit.robot import RobotLimits
@@ -240,9 +240,7 @@ def scenario_from_table(
     table: Mapping[str, Any], registry: ComponentRegistry, *, source: str = "<dict>", default_name: str = "scenario"
 ) -> Scenario:
     """Validate a scenario given as a (TOML-shaped) mapping."""
-    for key in table:
-        if key not in _TOP:
-            raise ConfigError(source, key, f"unknown key{did_you_mean(key, _TOP)}; valid keys: {', '.join(_TOP)}")
+    check_keys(table, _TOP, source)
     name = table.get("name", default_name)
     description = table.get("description", "")
     for key, value in (("name", name), ("description", description)):
@@ -285,9 +283,7 @@ def _array(table: Mapping[str, Any], key: str, source: str) -> list[Any]:
 def _group(item: Any, registry: ComponentRegistry, source: str, key_path: str) -> ObstacleGroup:
     if not isinstance(item, Mapping):
         raise ConfigError(source, key_path, f"expected a table, found {item!r}")
-    for key in item:
-        if key not in _GROUP_KEYS:
-            raise ConfigError(source, f"{key_path}.{key}", f"unknown key{did_you_mean(key, _GROUP_KEYS)}; valid keys: {', '.join(_GROUP_KEYS)}")
+    check_keys(item, _GROUP_KEYS, source, key_path)
     if "motion" not in item:
         raise ConfigError(source, f"{key_path}.motion", f"missing; expected a table naming a motion model: {', '.join(registry.names('motion_model'))}")
     motion = _component(item["motion"], "motion_model", registry, source, f"{key_path}.motion")
