@@ -101,10 +101,16 @@ class Constraint(Component):
 
     ``rejection`` is the sentence for a rejected candidate, formatted with
     ``obstacle_id`` and ``time_s``.
+
+    ``static`` says the constraint is about fixed surroundings (walls, boxes) rather than
+    obstacles that move: when nothing is admissible, the ``escape`` fallback never picks
+    a candidate that a static constraint rejects (a wall does not get out of the way), and
+    brakes if every candidate is so rejected.
     """
 
     kind = "constraint"
     rejection: ClassVar[str] = "rejected at t+{time_s:.2f} s"
+    static: ClassVar[bool] = False
 
     @abstractmethod
     def evaluate(self, context: "TickContext") -> ConstraintResult:
@@ -146,7 +152,8 @@ class Planner(Component):
 
     @abstractmethod
     def select(self, context: "TickContext", evaluation: "CandidateEvaluation") -> "Selection":
-        """Choose one candidate, or brake when none is admissible."""
+        """Choose one candidate; when none is admissible, apply a fallback
+        (:func:`navkit.fallback.fallback_selection`) and say so in the selection."""
 
 
 # --- the world around the planner ------------------------------------------------------

@@ -26,6 +26,13 @@ class CandidateEvaluation:
     admissible: (K,) bool, True where every constraint accepted the candidate.
     span_floors: (T,) each term's normalisation floor (see ``CostTerm.span_floor``), in
         the term's raw unit; None means 0 for every term.
+    violation_time_s: (K,) earliest instant [s after now] at which any constraint about
+        obstacles (not about static geometry) rejects the candidate; NaN where none does.
+    obstacle_id: (K,) the obstacle of that earliest violation, -1 if none.
+    static_violation: (K,) bool, True where a constraint about static geometry (see
+        ``Constraint.static``) rejects the candidate.
+    The last three are what a fallback (:mod:`navkit.fallback`) reads when nothing is
+    admissible; None where a caller does not provide them.
     """
 
     term_names: tuple[str, ...]
@@ -33,6 +40,9 @@ class CandidateEvaluation:
     raw_costs: NDArray[np.float64]
     admissible: NDArray[np.bool_]
     span_floors: NDArray[np.float64] | None = None
+    violation_time_s: NDArray[np.float64] | None = None
+    obstacle_id: NDArray[np.int64] | None = None
+    static_violation: NDArray[np.bool_] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,10 +51,12 @@ class Selection:
 
     index: the chosen candidate's row, or -1 when braking.
     command: (v [m/s], omega [rad/s]) to send to the robot.
-    braking: True when no candidate was admissible and the robot brakes at its
-        deceleration limit.
+    braking: True when the robot brakes at its deceleration limit (index -1).
     normalised_costs: (T, K) each term after normalisation (NaN where inadmissible).
     total_cost: (K,) weighted sum (NaN where inadmissible).
+    fallback: ``""`` when an admissible candidate was chosen; otherwise the fallback
+        that chose the command when nothing was admissible (``"escape"`` or ``"brake"``).
+    fallback_reason: a sentence saying why the fallback chose what it did (``""`` if none).
     """
 
     index: int
@@ -52,6 +64,8 @@ class Selection:
     braking: bool
     normalised_costs: NDArray[np.float64]
     total_cost: NDArray[np.float64]
+    fallback: str = ""
+    fallback_reason: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +82,9 @@ class TickExplanation:
         the candidate, "" where admissible.
     violation_time_s: (K,) that constraint's first violation instant [s after now], NaN if none.
     obstacle_id: (K,) the obstacle involved, -1 if none.
+    fallback: ``""`` when an admissible candidate was chosen, else the fallback used when
+        nothing was admissible (``"escape"``: the least-bad candidate; ``"brake"``).
+    fallback_reason: why the fallback chose what it did, ``""`` if no fallback ran.
     """
 
     candidates: NDArray[np.float64]
@@ -83,6 +100,8 @@ class TickExplanation:
     violation_time_s: NDArray[np.float64]
     obstacle_id: NDArray[np.int64]
     rejection_templates: Mapping[str, str]
+    fallback: str = ""
+    fallback_reason: str = ""
 
     def __post_init__(self) -> None:
         # Observers (the tick hook, recorders) share these arrays: nobody may write to them.
@@ -124,8 +143,10 @@ class Decision:
     """The outcome of one planning tick.
 
     command: (v [m/s], omega [rad/s]), within the dynamic window and the robot's limits.
-    braking: True when no candidate was admissible.
+    braking: True when the robot brakes at its deceleration limit (nothing was admissible
+        and the fallback braked).
     index: the chosen candidate's row in ``explanation.candidates``, -1 when braking.
+    fallback: see :attr:`TickExplanation.fallback`.
     window: the dynamic window the candidates were drawn from.
     explanation: per-candidate costs and verdicts.
     prediction: what the predictor expected of the obstacles.
@@ -137,3 +158,8 @@ class Decision:
     window: DynamicWindow
     explanation: TickExplanation
     prediction: Prediction
+
+    @property
+    def fallback(self) -> str:
+        """``""`` when an admissible candidate was chosen, else ``"escape"`` or ``"brake"``."""
+        return self.explanation.fallback

@@ -3,7 +3,8 @@
     observations --predictor--> prediction (N, H, 2)
     state + limits --window--> candidates (K, 2) --rollout--> trajectories (K, H, 3)
     context --constraints--> admissible (K,);  context --cost terms--> costs (T, K)
-    planner: normalise, weight, sum, choose -> command, or brake when nothing is admissible
+    planner: normalise, weight, sum, choose -> command; nothing admissible -> a fallback
+    (escape: the least-bad candidate; or brake), said in the explanation
 
 Components are called directly, once per tick, on the whole batch. Each component's
 output is checked (shape, dtype, NaN) and a misbehaving component is named in the error.
@@ -159,14 +160,26 @@ class LocalPlanner:
         rejected_by = np.full(k, "", dtype=f"<U{longest}")
         violation_time = np.full(k, np.nan)
         obstacle_id = np.full(k, -1, dtype=np.int64)
+        # For the fallback: the earliest violation by any constraint about obstacles, and
+        # whether a constraint about static geometry rejects the candidate.
+        earliest_time = np.full(k, np.nan)
+        earliest_obstacle = np.full(k, -1, dtype=np.int64)
+        static_violation = np.zeros(k, dtype=bool)
         for named in self._constraints:
             result = self._guard(named, "evaluate", now, named.component.evaluate, context)
             self._check_constraint(named, result, k, now)
-            newly = ~result.admissible & admissible
+            rejected = ~result.admissible
+            newly = rejected & admissible
             rejected_by[newly] = named.label
             violation_time[newly] = result.violation_time_s[newly]
             obstacle_id[newly] = result.obstacle_id[newly]
             admissible &= result.admissible
+            if named.component.static:
+                static_violation |= rejected
+            else:
+                sooner = rejected & (np.isnan(earliest_time) | (result.violation_time_s < earliest_time))
+                earliest_time[sooner] = result.violation_time_s[sooner]
+                earliest_obstacle[sooner] = result.obstacle_id[sooner]
 
         raw = np.empty((len(self._cost_terms), k))
         for t, named in enumerate(self._cost_terms):
@@ -175,7 +188,12 @@ class LocalPlanner:
         raw.setflags(write=False)
         admissible.setflags(write=False)
 
-        evaluation = CandidateEvaluation(self.term_names, self._weights, raw, admissible, self._span_floors)
+        for a in (earliest_time, earliest_obstacle, static_violation):
+            a.setflags(write=False)
+        evaluation = CandidateEvaluation(
+            self.term_names, self._weights, raw, admissible, self._span_floors,
+            violation_time_s=earliest_time, obstacle_id=earliest_obstacle, static_violation=static_violation,
+        )
         selection = self._guard(self._planner, "select", now, self._planner.component.select, context, evaluation)
         self._check_selection(selection, candidates, len(self._cost_terms), now)
         v, omega = (float(c) for c in selection.command)
@@ -194,6 +212,7 @@ class LocalPlanner:
             raw_costs=raw, normalised_costs=selection.normalised_costs, weighted_costs=weighted,
             total_cost=selection.total_cost, admissible=admissible, rejected_by=rejected_by,
             violation_time_s=violation_time, obstacle_id=obstacle_id, rejection_templates=self._templates,
+            fallback=str(selection.fallback), fallback_reason=str(selection.fallback_reason),
         )
         return Decision((v, omega), bool(selection.braking), int(selection.index), window, explanation, prediction)
 
@@ -244,6 +263,10 @@ class LocalPlanner:
             problems.append(f"index {index!r} is not a candidate row or -1 (K = {k})")
         elif bool(selection.braking) != (index == -1):
             problems.append(f"braking={selection.braking} but index={index}")
+        if selection.fallback not in ("", "escape", "brake"):
+            problems.append(f"fallback {selection.fallback!r} is not '', 'escape' or 'brake'")
+        elif bool(selection.braking) and selection.fallback != "brake":
+            problems.append(f"braking without fallback 'brake' (fallback={selection.fallback!r})")
         for name, shape in (("normalised_costs", (t, k)), ("total_cost", (k,))):
             if np.shape(getattr(selection, name)) != shape:
                 problems.append(f"{name} has shape {np.shape(getattr(selection, name))}, expected {shape}")

@@ -1,5 +1,6 @@
 """Built-in planner ``dwa``: normalise each term over the admissible candidates, weight,
-sum, and take the least; brake when nothing is admissible."""
+sum, and take the least; when nothing is admissible, escape (the least-bad candidate) or
+brake, as its ``fallback`` says (:mod:`navkit.fallback`)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import navkit
 from navkit.components import Planner
 from navkit.context import TickContext
 from navkit.explanation import CandidateEvaluation, Selection
+from navkit.fallback import Fallback, fallback_selection
 
 
 @dataclass(frozen=True)
@@ -24,10 +26,17 @@ class DWAPlanner(Planner):
     stretched to the full [0, 1]); ``"none"`` sums raw costs (the paper's literal Eq. 6).
     Ties on the total cost go to the faster candidate, then the one turning least,
     then the first in candidate order.
+
+    fallback: what to do when no candidate is admissible. ``"escape"`` (default) drives
+    the least-bad candidate: never into static geometry, the latest first predicted
+    contact, then the most room (rules in :mod:`navkit.fallback`); ``"brake"`` slows at
+    the deceleration limit, which suits static surroundings but lets a moving obstacle
+    run the robot over.
     """
 
     name = "dwa"
     normalisation: Literal["minmax", "none"] = "minmax"
+    fallback: Fallback = "escape"
 
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         raw = evaluation.raw_costs
@@ -35,7 +44,7 @@ class DWAPlanner(Planner):
         normalised = np.full(raw.shape, np.nan)
         total = np.full(raw.shape[1], np.nan)
         if not admissible.any():
-            return Selection(-1, context.window.brake(), True, normalised, total)
+            return fallback_selection(self.fallback, context, evaluation, normalised, total)
         costs = raw[:, admissible]
         if self.normalisation == "minmax":
             low = costs.min(axis=1, keepdims=True)

@@ -22,6 +22,7 @@ class StaticCollisionConstraint(Constraint):
     (the robot's surface touching a wall at 0). Admits everything when there is none."""
 
     name = "static_collision"
+    static = True
     rejection = "rollout touches static geometry by t+{time_s:.2f} s"
     margin_m: float = 0.0
 

@@ -1,4 +1,4 @@
-"""The ``dwa`` planner: normalise, weight, sum, take the least; brake when nothing is admissible."""
+"""The ``dwa`` planner: normalise, weight, sum, take the least; a fallback when nothing is admissible."""
 
 from __future__ import annotations
 
@@ -25,9 +25,9 @@ def evaluation(raw, weights, admissible=None, names=None):
     return CandidateEvaluation(tuple(names), np.asarray(weights, dtype=float), raw, admissible)
 
 
-def select(raw, weights, admissible=None, candidates=CANDIDATES, normalisation="minmax", **context_kwargs):
+def select(raw, weights, admissible=None, candidates=CANDIDATES, normalisation="minmax", fallback="escape", **context_kwargs):
     ctx = make_context(candidates=candidates, **context_kwargs)
-    return DWAPlanner(normalisation=normalisation).select(ctx, evaluation(raw, weights, admissible))
+    return DWAPlanner(normalisation=normalisation, fallback=fallback).select(ctx, evaluation(raw, weights, admissible))
 
 
 # --- min-max normalisation --------------------------------------------------------------
@@ -157,18 +157,19 @@ def test_tie_break_ignores_faster_inadmissible_candidates():
     assert sel.index == 0
 
 
-# --- braking -----------------------------------------------------------------------------
+# --- braking (fallback = "brake") ----------------------------------------------------------
 
 
 def braking_selection():
     state = RobotState(0.0, 0.0, 0.0, v=1.0, omega=0.5)
-    return select([[0.0, 1.0, 2.0]], [1.0], admissible=[False, False, False], state=state), state
+    return select([[0.0, 1.0, 2.0]], [1.0], admissible=[False, False, False], state=state, fallback="brake"), state
 
 
 def test_brakes_when_nothing_is_admissible():
     sel, _ = braking_selection()
     assert sel.braking is True
     assert sel.index == -1
+    assert sel.fallback == "brake" and "braking" in sel.fallback_reason
 
 
 def test_braking_command_is_the_window_brake():

@@ -233,16 +233,51 @@ def test_observer_writing_to_a_decision_does_not_change_the_planners_weights(enh
     assert after.explanation.weights[0] == 0.5  # enhanced.toml: heading weight 0.5
 
 
-def test_braking_decision_has_no_chosen_candidate(enhanced: navkit.LocalPlanner) -> None:
-    # An obstacle overlapping the robot now: every rollout starts in contact, nothing is admissible.
-    decision = enhanced.plan(moving_robot(), GOAL, navkit.observations([(0.05, 0.0)], 0.15, time_s=0.0))
+def with_fallback(registry: navkit.ComponentRegistry, preset: str, fallback: str) -> navkit.LocalPlanner:
+    """``preset`` with its planner's fallback set to ``fallback``."""
+    import tomllib
+    from navkit.composition import resolve_composition_source
+
+    table = tomllib.loads(resolve_composition_source(preset).read_text())
+    table["planner"]["fallback"] = fallback
+    return navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
+
+
+# An obstacle overlapping the robot now: every rollout starts in contact, nothing is admissible.
+OVERLAPPING = navkit.observations([(0.05, 0.0)], 0.15, time_s=0.0)
+
+
+def test_braking_decision_has_no_chosen_candidate(registry: navkit.ComponentRegistry) -> None:
+    decision = with_fallback(registry, "enhanced", "brake").plan(moving_robot(), GOAL, OVERLAPPING)
     assert (decision.braking, decision.index, bool(decision.explanation.admissible.any())) == (True, -1, False)
+    assert decision.fallback == "brake"
 
 
-def test_braking_command_slows_at_the_deceleration_limit_and_stops_turning(enhanced: navkit.LocalPlanner) -> None:
+def test_braking_command_slows_at_the_deceleration_limit_and_stops_turning(registry: navkit.ComponentRegistry) -> None:
     # From 1 m/s, 1.5 m/s^2 for 0.1 s takes 0.15 m/s off; omega = 0 is inside the window.
-    decision = enhanced.plan(moving_robot(), GOAL, navkit.observations([(0.05, 0.0)], 0.15, time_s=0.0))
+    decision = with_fallback(registry, "enhanced", "brake").plan(moving_robot(), GOAL, OVERLAPPING)
     assert decision.command == pytest.approx((0.85, 0.0))
+
+
+def test_escape_decision_drives_a_candidate_and_says_so(enhanced: navkit.LocalPlanner) -> None:
+    decision = enhanced.plan(moving_robot(), GOAL, OVERLAPPING)
+    e = decision.explanation
+    assert not e.admissible.any()
+    assert (decision.fallback, decision.braking) == ("escape", False)
+    assert decision.command == tuple(e.candidates[decision.index])
+    assert e.fallback == "escape" and e.fallback_reason.startswith("no admissible candidate: escaping")
+
+
+def test_escape_from_an_overlap_turns_away_from_the_obstacle(enhanced: navkit.LocalPlanner) -> None:
+    # The obstacle's centre is 0.1 m ahead and 0.1 m to the left: 0.141 m away, inside the
+    # contact distance 0.25 m, so every rollout violates at its first step (t+0.1 s) and the
+    # escape takes the shallowest intrusion. Straight on, the robot passes the centre 0.1 m
+    # off (intrusion 0.15 m); turning left brings it closer; turning right at the window's
+    # limit (omega = -0.3 rad/s) takes it furthest away.
+    decision = enhanced.plan(moving_robot(), GOAL, navkit.observations([(0.1, 0.1)], 0.15, time_s=0.0))
+    assert decision.fallback == "escape"
+    assert decision.command[1] == pytest.approx(-0.3)
+    assert "t+0.10 s" in decision.explanation.fallback_reason
 
 
 # --- misbehaving plugin components ------------------------------------------------------------

@@ -1,6 +1,6 @@
 """Properties of the planner over random ticks, for both presets: commands stay in the
 dynamic window and the robot's limits, are never NaN, are deterministic; costs stay in
-their ranges; braking happens only when nothing is admissible."""
+their ranges; a fallback runs exactly when nothing is admissible."""
 
 from __future__ import annotations
 
@@ -95,17 +95,20 @@ def test_heading_cost_lies_between_zero_and_pi(shared_registry, preset: str, tic
 @pytest.mark.parametrize("preset", PRESETS)
 @SETTINGS
 @given(tick=ticks())
-def test_planner_brakes_exactly_when_no_candidate_is_admissible(shared_registry, preset: str, tick: dict) -> None:
+def test_planner_falls_back_exactly_when_no_candidate_is_admissible(shared_registry, preset: str, tick: dict) -> None:
     decision = decide(preset, shared_registry, tick)
-    assert decision.braking == (not decision.explanation.admissible.any())
+    nothing = not decision.explanation.admissible.any()
+    assert (decision.fallback != "") == nothing
+    # Both presets escape (no static geometry here), so they never brake.
+    assert not decision.braking
 
 
 @pytest.mark.parametrize("preset", PRESETS)
 @SETTINGS
 @given(tick=ticks())
-def test_chosen_candidate_is_admissible_unless_braking(shared_registry, preset: str, tick: dict) -> None:
+def test_chosen_candidate_is_admissible_unless_falling_back(shared_registry, preset: str, tick: dict) -> None:
     decision = decide(preset, shared_registry, tick)
-    assert decision.braking or bool(decision.explanation.admissible[decision.index])
+    assert decision.fallback or bool(decision.explanation.admissible[decision.index])
 
 
 @pytest.mark.parametrize("preset", PRESETS)

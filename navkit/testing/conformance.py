@@ -357,14 +357,30 @@ def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
             raise _fail(component, rule, f"command {selection.command} is not candidate {selection.index}")
 
 
-def check_planner_brakes_when_nothing_is_admissible(component: Planner) -> None:
-    """With no admissible candidate, the planner brakes: index -1, braking True, and the
-    window's braking command."""
+def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> None:
+    """With no admissible candidate, the planner says which fallback it used and keeps to
+    it: ``"brake"`` is index -1, braking True and the window's braking command;
+    ``"escape"`` is a candidate row, braking False and that candidate's velocity pair.
+    Either way the reason is a sentence."""
+    rule = "check_planner_falls_back_when_nothing_is_admissible"
     for context in sample_contexts():
         k = context.candidates.shape[0]
         selection = component.select(context, _evaluation(context, np.zeros(k, dtype=bool)))
-        if not (selection.braking and selection.index == -1 and tuple(selection.command) == context.window.brake()):
-            raise _fail(component, "check_planner_brakes_when_nothing_is_admissible", f"returned {selection.command}, braking={selection.braking}")
+        if selection.fallback == "brake":
+            ok = selection.braking and selection.index == -1 and tuple(selection.command) == context.window.brake()
+        elif selection.fallback == "escape":
+            ok = (
+                not selection.braking and 0 <= selection.index < k
+                and tuple(selection.command) == tuple(context.candidates[selection.index])
+            )
+        else:
+            raise _fail(component, rule, f"fallback is {selection.fallback!r}; expected 'escape' or 'brake'")
+        if not ok or not selection.fallback_reason:
+            raise _fail(
+                component, rule,
+                f"fallback {selection.fallback!r} returned {selection.command} at index {selection.index}, "
+                f"braking={selection.braking}, reason {selection.fallback_reason!r}",
+            )
 
 
 def check_planner_is_deterministic(component: Planner) -> None:
@@ -459,7 +475,7 @@ CHECKS: dict[str, tuple[Check, ...]] = {
     ),
     "planner": (
         check_planner_chooses_an_admissible_candidate,
-        check_planner_brakes_when_nothing_is_admissible,
+        check_planner_falls_back_when_nothing_is_admissible,
         check_planner_is_deterministic,
     ),
     "sensor": (check_sensor_reports_observations, check_sensor_is_reproducible_from_its_seed),
