@@ -43,24 +43,38 @@ class ConstantVelocity(MotionModel):
 
 @dataclass(frozen=True)
 class RandomHeading(MotionModel):
-    """Constant speed, a new uniformly random heading every ``heading_period_s`` (Hahn 2025,
+    """Constant speed, a new random heading every ``heading_period_s`` (Hahn 2025,
     Case II: 0.5 s).
 
     Two obstacles whose next step would overlap turn to opposite directions: each heads
     straight away from the other. An obstacle whose next step would leave the arena has
     the offending velocity component reflected. ``speed_m_s`` [m/s]; the first heading is
-    drawn at the first instant.
+    drawn uniformly in [-pi, pi) at the first instant.
+
+    ``max_turn_rad`` [rad] says how a renewed heading is drawn. None (the default): a
+    uniformly random absolute heading in [-pi, pi), independent of the old one (a mean
+    turn of 90 degrees). A number b in (0, pi]: the old heading (as the obstacle last
+    moved, after any turn away from another obstacle or reflection at a wall) plus a
+    turn drawn uniformly in [-b, +b]; pi/4 turns by at most 45 degrees per renewal.
     """
 
     name = "random_heading"
     speed_m_s: float = 1.05
     heading_period_s: float = 0.5
+    max_turn_rad: float | None = None
 
     def __post_init__(self) -> None:
         if not (self.speed_m_s >= 0 and math.isfinite(self.speed_m_s)):
             raise ValueError(f"speed_m_s must be a finite number >= 0, found {self.speed_m_s!r}")
         if not (self.heading_period_s > 0 and math.isfinite(self.heading_period_s)):
             raise ValueError(f"heading_period_s must be a finite positive number, found {self.heading_period_s!r}")
+        turn = self.max_turn_rad
+        if turn is not None and (
+            isinstance(turn, bool) or not isinstance(turn, (int, float)) or not (math.isfinite(turn) and 0 < turn <= math.pi)
+        ):
+            raise ValueError(
+                f"max_turn_rad must be a finite number of radians in (0, pi], or None for a uniform heading, found {turn!r}"
+            )
 
     def generate(self, start_positions, times_s, rng, **world):
         times = np.asarray(times_s, dtype=float)
@@ -77,7 +91,11 @@ class RandomHeading(MotionModel):
             dt = times[i] - times[i - 1]
             current_period = int(math.floor((times[i - 1] - times[0]) / self.heading_period_s + 1e-9))
             if current_period != period_index:
-                heading = rng.uniform(-math.pi, math.pi, m)
+                if self.max_turn_rad is None:
+                    heading = rng.uniform(-math.pi, math.pi, m)
+                else:  # the old heading plus a bounded turn, wrapped to [-pi, pi)
+                    turned = heading + rng.uniform(-self.max_turn_rad, self.max_turn_rad, m)
+                    heading = np.mod(turned + math.pi, 2 * math.pi) - math.pi
                 period_index = current_period
             step = self.speed_m_s * dt * np.column_stack([np.cos(heading), np.sin(heading)])
             nxt = position + step
