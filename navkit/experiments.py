@@ -29,12 +29,48 @@ from navkit.local_planner import LocalPlanner
 from navkit.plugin_manager import load_plugins
 from navkit.registry import ComponentRegistry
 from navkit.scenario import Scenario, load_scenario
-from navkit.simulation import EpisodeResult, generate_obstacle_motion, run_episode, trial_seed
+from navkit.simulation import STATIONARY_BELOW_M_S, EpisodeResult, generate_obstacle_motion, run_episode, trial_seed
 
 EPISODE_FIELDS = (
     "outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "collisions", "time_near_s",
-    "mean_abs_angular_acceleration", "ticks", "braking_ticks",
+    "mean_abs_angular_acceleration", "ticks", "braking_ticks", "fallback_ticks", "time_no_admissible_s", "time_stationary_s",
 )
+"""The scalar fields of an episode, in the order of results.json and trials.csv; an episode
+also carries ``contacts``, one record per contact (:data:`CONTACT_FIELDS`)."""
+
+CONTACT_FIELDS = (
+    "time_s", "obstacle_id", "robot_speed_m_s", "braking", "fallback", "ticks_without_admissible",
+    "robot_closing_m_s", "obstacle_closing_m_s", "closed_by", "bearing_rad", "since_heading_change_s",
+)
+"""The keys of a contact record (docs/formats.md)."""
+
+RECENT_HEADING_CHANGE_S = 0.5
+"""A contact follows a recent change of the obstacle's course if ``since_heading_change_s`` is at most this [s]."""
+
+
+def contact_csv_columns() -> tuple[str, ...]:
+    """trials.csv's columns for an episode's first contact: ``contact_`` and the contact field,
+    the bearing in degrees (``contact_bearing_deg``)."""
+    return tuple("contact_bearing_deg" if k == "bearing_rad" else f"contact_{k}" for k in CONTACT_FIELDS)
+
+
+def _contact_csv_cells(contacts: Sequence[dict[str, Any]]) -> list[Any]:
+    if not contacts:
+        return [""] * len(CONTACT_FIELDS)
+    first = contacts[0]
+    cells = []
+    for k in CONTACT_FIELDS:
+        value = first[k]
+        if k == "bearing_rad":
+            value = round(math.degrees(value), 6)
+        cells.append("" if value is None else value)
+    return cells
+
+
+def bearing_sector(bearing_rad: float) -> str:
+    """``"front"`` for |bearing| <= 45 deg, ``"side"`` up to 135 deg, ``"rear"`` beyond."""
+    b = abs(math.degrees(bearing_rad))
+    return "front" if b <= 45.0 else "side" if b <= 135.0 else "rear"
 
 
 def planner_label(source: str) -> str:
@@ -145,7 +181,7 @@ def compare(
         medians, p95s = [], []
         for t in sorted(by_trial):
             row = next(r for r in by_trial[t] if r["planner"] == label)
-            episodes.append({"trial": row["trial"], "seed": row["seed"], **{k: row[k] for k in EPISODE_FIELDS}})
+            episodes.append({"trial": row["trial"], "seed": row["seed"], **{k: row[k] for k in EPISODE_FIELDS}, "contacts": row["contacts"]})
             medians.append(row["_timing"]["planning_median_ms"])
             p95s.append(row["_timing"]["planning_p95_ms"])
         planners[label] = {"composition": source, "episodes": episodes, "summary": summarise(episodes)}
@@ -183,10 +219,29 @@ def clopper_pearson(k: int, n: int) -> list[float]:
     return [round(low, 6), round(high, 6)]
 
 
+def summarise_contacts(contacts: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """How a set of contacts came about (the ``contacts`` block of a summary, docs/formats.md)."""
+    runs = [c["ticks_without_admissible"] for c in contacts]
+    sectors = [bearing_sector(c["bearing_rad"]) for c in contacts]
+    return {
+        "count": len(contacts),
+        "at_standstill": sum(abs(c["robot_speed_m_s"]) < STATIONARY_BELOW_M_S for c in contacts),
+        "braking": sum(bool(c["braking"]) for c in contacts),
+        "under_fallback": sum(c["fallback"] != "" for c in contacts),
+        "median_ticks_without_admissible": float(np.median(runs)) if runs else None,
+        "closed_by": {who: sum(c["closed_by"] == who for c in contacts) for who in ("obstacle", "robot")},
+        "bearing_sector": {sector: sectors.count(sector) for sector in ("front", "side", "rear")},
+        "heading_change_within_0_5_s": sum(
+            c["since_heading_change_s"] is not None and c["since_heading_change_s"] <= RECENT_HEADING_CHANGE_S for c in contacts
+        ),
+    }
+
+
 def summarise(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Rates of each outcome (the collision rate with its exact 95% interval), and the mean
     arrival time over successful trials with its 95% confidence interval (Student's t;
-    null with fewer than two successes)."""
+    null with fewer than two successes); the mean times with nothing admissible and
+    stationary, and how every contact of the episodes came about."""
     n = len(episodes)
     arrivals = [e["arrival_time_s"] for e in episodes if e["outcome"] == "goal"]
     collided = sum(e["outcome"] == "collision" for e in episodes)
@@ -200,6 +255,9 @@ def summarise(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "mean_arrival_time_s": round(float(np.mean(arrivals)), 6) if arrivals else None,
         "ci95_arrival_time_s": _ci95(arrivals),
         "mean_min_clearance_m": _mean_or_none([e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None]),
+        "mean_time_no_admissible_s": _mean_or_none([e["time_no_admissible_s"] for e in episodes]),
+        "mean_time_stationary_s": _mean_or_none([e["time_stationary_s"] for e in episodes]),
+        "contacts": summarise_contacts([c for e in episodes for c in e["contacts"]]),
     }
 
 
@@ -269,10 +327,12 @@ def write_comparison(comparison: Comparison, out: Path) -> list[Path]:
     table = out / "trials.csv"
     with open(table, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["trial", "seed", "planner", *EPISODE_FIELDS])
+        writer.writerow(["trial", "seed", "planner", *EPISODE_FIELDS, *contact_csv_columns()])
         for label in comparison.labels:
             for e in comparison.results["planners"][label]["episodes"]:
-                writer.writerow([e["trial"], e["seed"], label, *("" if e[k] is None else e[k] for k in EPISODE_FIELDS)])
+                writer.writerow([
+                    e["trial"], e["seed"], label, *("" if e[k] is None else e[k] for k in EPISODE_FIELDS), *_contact_csv_cells(e["contacts"]),
+                ])
     return [results, timing, table]
 
 

@@ -9,12 +9,18 @@ each tick: the closest approach of the robot's and each obstacle's segments (rel
 motion is linear within a tick, so the closest approach is exact), and the distance of
 the robot's swept segment to the static geometry (shapely). A fast crossing cannot pass
 through an obstacle between two ticks.
+
+Besides the outcome, an episode's metrics diagnose how it went: the time with nothing
+admissible, the time the robot stood (nearly) still, and one record per contact (what
+was touched, when, from which side, who closed the gap, what the planner was doing and
+whether the obstacle had just changed its course). docs/formats.md defines each field.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,6 +29,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from navkit.angles import wrap_angle
 from navkit.components import MotionModel, Sensor
 from navkit.config import build
 from navkit.errors import ConfigError, PluginError
@@ -34,6 +41,17 @@ from navkit.robot import RobotState
 from navkit.scenario import Scenario
 
 OUTCOMES = ("goal", "collision", "timeout")
+
+STATIONARY_BELOW_M_S = 0.05
+"""The robot counts as stationary while its speed |v| [m/s] is below this: ``time_stationary_s``
+counts the ticks that start so, and a contact at a commanded speed below it is at standstill."""
+
+MOVING_ABOVE_M = 1e-9
+"""An obstacle moves during a tick when its true displacement over the tick exceeds this [m]."""
+
+HEADING_CHANGE_ABOVE_RAD = 1e-3
+"""An obstacle's direction of motion changes between two consecutive ticks when their
+displacement directions differ by more than this [rad] (see :func:`motion_changes`)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,6 +171,131 @@ def closest_approach(
     return np.hypot(closest[:, 0], closest[:, 1]), s
 
 
+def first_contact_fraction(
+    robot_start: NDArray[np.float64], robot_end: NDArray[np.float64], obstacle_start: NDArray[np.float64], obstacle_end: NDArray[np.float64],
+    contact_m: float,
+) -> float:
+    """The first fraction of a tick in [0, 1] at which the centre distance of the robot and one
+    obstacle, both moving linearly (all (2,)), drops to ``contact_m`` [m] (the sum of the radii):
+    the smaller root of |d0 + s dd|^2 = contact_m^2. 0 if they already overlap at the tick's
+    start; the closest approach's fraction if they never come that close."""
+    r0, r1 = np.asarray(robot_start, dtype=float), np.asarray(robot_end, dtype=float)
+    o0, o1 = np.asarray(obstacle_start, dtype=float), np.asarray(obstacle_end, dtype=float)
+    d0, dd = r0 - o0, (r1 - r0) - (o1 - o0)
+    c = float(d0 @ d0) - contact_m**2
+    if c <= 0:
+        return 0.0
+    a, b = float(dd @ dd), float(d0 @ dd)
+    disc = b * b - a * c
+    if a == 0 or b >= 0 or disc < 0:
+        return float(closest_approach(r0, r1, o0[None], o1[None])[1][0])
+    # The smaller root (-b - sqrt(disc)) / a, written as c / (-b + sqrt(disc)) (no cancellation; b < 0).
+    return min(1.0, c / (-b + math.sqrt(disc)))
+
+
+def _static_contact_fraction(start: NDArray[np.float64], end: NDArray[np.float64], radius_m: float, geometry: Any) -> float:
+    """The first fraction of a tick at which the robot, moving start -> end, comes within
+    ``radius_m`` of the static geometry: the first of 65 evenly spaced fractions (and the swept
+    segment's closest point) inside, refined by bisection against the one before it."""
+
+    def inside(s: float) -> bool:
+        return float(shapely.distance(shapely.Point(start + s * (end - start)), geometry)) < radius_m
+
+    if inside(0.0) or not np.any(end != start):
+        return 0.0
+    swept = shapely.LineString([start, end])
+    closest = shapely.get_coordinates(shapely.shortest_line(swept, geometry))[0]
+    s_min = float(shapely.line_locate_point(swept, shapely.Point(closest), normalized=True))
+    grid = sorted({*np.linspace(0.0, 1.0, 65).tolist(), s_min})
+    hi = next((s for s in grid if inside(s)), None)
+    if hi is None:
+        return s_min
+    lo = max(s for s in grid if s < hi)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if inside(mid) else (mid, hi)
+    return hi
+
+
+def motion_changes(positions: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The samples at which one obstacle's true motion changes course: positions (T, 2), its
+    samples, one per control period (NaN where absent). Tick k moves it by d_k = p_{k+1} - p_k;
+    it moves during tick k if |d_k| > MOVING_ABOVE_M (an absent sample counts as not moving).
+    Its motion changes at sample k (1 <= k <= T - 2) when tick k moves and tick k - 1 did not,
+    or the other way round, or both move in directions more than HEADING_CHANGE_ABOVE_RAD
+    apart. Motion as it begins at t = 0 is no change. Returns the sample indices k, ascending."""
+    d = np.diff(np.asarray(positions, dtype=float), axis=0)  # (T-1, 2)
+    length = np.hypot(d[:, 0], d[:, 1])
+    moving = np.isfinite(length) & (length > MOVING_ABOVE_M)
+    angle = np.where(moving, np.arctan2(np.where(moving, d[:, 1], 0.0), np.where(moving, d[:, 0], 1.0)), 0.0)
+    turned = moving[1:] & moving[:-1] & (np.abs(wrap_angle(angle[1:] - angle[:-1])) > HEADING_CHANGE_ABOVE_RAD)
+    switched = moving[1:] != moving[:-1]
+    return np.flatnonzero(turned | switched) + 1
+
+
+def since_motion_change_s(motion: ObstacleMotion, obstacle: int, tick: int, time_s: float) -> float | None:
+    """Time [s] from the last change of course (:func:`motion_changes`) of obstacle row
+    ``obstacle`` at or before the start of tick ``tick`` until ``time_s`` (an instant within
+    that tick); None if its motion had not changed since t = 0."""
+    changes = motion_changes(motion.positions[obstacle, : tick + 2])
+    if not changes.size:
+        return None
+    return time_s - float(motion.times_s[changes[-1]])
+
+
+def trailing_run(flags: Sequence[bool]) -> int:
+    """How many entries at the end of ``flags`` are true in a row (0 if the last is false)."""
+    run = 0
+    for flag in reversed(flags):
+        if not flag:
+            break
+        run += 1
+    return run
+
+
+def _contact_record(
+    *, now: float, dt: float, tick: int, theta: float, v: float, start: NDArray[np.float64], end: NDArray[np.float64],
+    radius_m: float, motion: ObstacleMotion, obstacle: int | None, geometry: Any, decision: Any, no_admissible: Sequence[bool],
+) -> dict[str, Any]:
+    """The record of a contact that began during tick ``tick``: with obstacle row ``obstacle``,
+    or with the static geometry if None (see docs/formats.md, ``contacts``)."""
+    if obstacle is not None:
+        p0, p1 = motion.positions[obstacle, tick], motion.positions[obstacle, tick + 1]
+        s = first_contact_fraction(start, end, p0, p1, radius_m + float(motion.radii[obstacle]))
+        time_s = now + s * dt
+        towards = (p0 + s * (p1 - p0)) - (start + s * (end - start))  # robot -> obstacle
+        velocity = (p1 - p0) / dt
+        obstacle_id: int | None = int(motion.ids[obstacle])
+        since = since_motion_change_s(motion, obstacle, tick, time_s)
+    else:
+        s = _static_contact_fraction(start, end, radius_m, geometry)
+        time_s = now + s * dt
+        here = start + s * (end - start)
+        nearest = shapely.get_coordinates(shapely.shortest_line(shapely.Point(here), geometry))[-1]
+        towards = nearest - here
+        velocity = np.zeros(2)
+        obstacle_id, since = None, None
+    heading = np.array([math.cos(theta), math.sin(theta)])
+    length = float(np.hypot(*towards))
+    unit = towards / length if length > 0 else heading
+    robot_closing = float(v * heading @ unit)
+    obstacle_closing = float(-(velocity @ unit))
+    bearing = float(wrap_angle(math.atan2(unit[1], unit[0]) - theta))
+    return {
+        "time_s": round(time_s, 9),
+        "obstacle_id": obstacle_id,
+        "robot_speed_m_s": round(float(v), 9),
+        "braking": bool(decision.braking),
+        "fallback": str(decision.fallback),
+        "ticks_without_admissible": trailing_run(no_admissible),
+        "robot_closing_m_s": round(robot_closing, 9),
+        "obstacle_closing_m_s": round(obstacle_closing, 9),
+        "closed_by": "robot" if robot_closing > obstacle_closing else "obstacle",
+        "bearing_rad": round(bearing, 9),
+        "since_heading_change_s": None if since is None else round(since, 9),
+    }
+
+
 @dataclass
 class EpisodeTrace:
     """Per-tick record of an episode (see docs/formats.md). T ticks, M obstacles, H steps.
@@ -255,6 +398,10 @@ def run_episode(
     in_contact = False
     omegas = [0.0]
     braking_ticks = 0
+    fallback_ticks = 0
+    no_admissible: list[bool] = []
+    stationary_ticks = 0
+    contacts: list[dict[str, Any]] = []
     horizon = len(planner.time_axis)
     m = len(motion.ids)
 
@@ -275,26 +422,40 @@ def run_episode(
             plugins.tick(now_s=now, state=state, decision=decision)
         v, omega = decision.command
         braking_ticks += decision.braking
+        fallback_ticks += decision.fallback != ""
+        n_admissible = int(decision.explanation.admissible.sum())
+        no_admissible.append(n_admissible == 0)
+        stationary_ticks += abs(state.v) < STATIONARY_BELOW_M_S
 
         start = np.array([state.x, state.y])
         end = start + v * dt * np.array([math.cos(state.theta), math.sin(state.theta)])
         next_state = RobotState(end[0], end[1], state.theta + omega * dt, v, omega)
 
         # Continuous collision test over the tick.
-        nearest = math.inf
+        nearest = nearest_obstacle = nearest_static = math.inf
+        closest_row = -1
         both = present & np.isfinite(motion.positions[:, i + 1, 0])
         if both.any():
             distance, _ = closest_approach(start, end, motion.positions[both, i], motion.positions[both, i + 1])
-            nearest = float(np.min(distance - limits.radius_m - motion.radii[both]))
+            surface = distance - limits.radius_m - motion.radii[both]
+            closest = int(np.argmin(surface))
+            nearest_obstacle = float(surface[closest])
+            closest_row = int(np.flatnonzero(both)[closest])
         if geometry is not None:
             swept = shapely.LineString([start, end]) if v != 0 else shapely.Point(start)
-            nearest = min(nearest, float(shapely.distance(swept, geometry)) - limits.radius_m)
+            nearest_static = float(shapely.distance(swept, geometry)) - limits.radius_m
+        nearest = min(nearest_obstacle, nearest_static)
         min_clearance = min(min_clearance, nearest)
         if nearest < limits.d_safe:
             time_near += dt
         touching = nearest < 0
         if touching and not in_contact:
             collisions += 1
+            contacts.append(_contact_record(
+                now=now, dt=dt, tick=i, theta=state.theta, v=v, start=start, end=end, radius_m=limits.radius_m, motion=motion,
+                obstacle=closest_row if nearest_obstacle <= nearest_static else None, geometry=geometry,
+                decision=decision, no_admissible=no_admissible,
+            ))
         in_contact = touching
 
         if trace is not None:
@@ -302,7 +463,7 @@ def run_episode(
             trace.robot.append(np.array([state.x, state.y, state.theta, state.v, state.omega]))
             trace.command.append((v, omega))
             trace.braking.append(decision.braking)
-            trace.admissible.append(int(decision.explanation.admissible.sum()))
+            trace.admissible.append(n_admissible)
             trace.true_positions.append(motion.positions[:, i])
             obs_full = np.full((m, 2), np.nan)
             pred_full = np.full((m, horizon, 2), np.nan)
@@ -343,6 +504,10 @@ def run_episode(
         "mean_abs_angular_acceleration": round(float(np.mean(np.abs(np.diff(omega_arr)) / dt)) if ticks else 0.0, 9),
         "ticks": ticks,
         "braking_ticks": int(braking_ticks),
+        "fallback_ticks": int(fallback_ticks),
+        "time_no_admissible_s": round(sum(no_admissible) * dt, 9),
+        "time_stationary_s": round(int(stationary_ticks) * dt, 9),
+        "contacts": contacts,
     }
     times = np.asarray(tick_times) * 1e3
     timing = {

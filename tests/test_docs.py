@@ -9,8 +9,9 @@ scenario; every default docs/paper-notes.md states is the code's; the example pl
 docs/examples/ imports, registers and plans; every Python block of the docs runs (the
 test_* functions it defines included) and every TOML block parses (compositions and
 scenarios are validated); the shipped presets are shown verbatim; docs/formats.md has a
-row for every key `navkit predict-eval --json` prints, and names every key of
-results.json; relative links between the docs resolve.
+row for every key `navkit predict-eval --json` prints, for every episode field, contact
+key and summary key, and names every key of results.json; relative links between the docs
+resolve.
 """
 
 import dataclasses
@@ -373,6 +374,37 @@ def test_formats_md_names_every_key_of_results_json():
     shown = next(b.text for b in code_blocks("formats.md") if b.language == "json")
     for key in results:
         assert f'"{key}":' in shown, f"docs/formats.md: the results.json sketch lacks the key {key!r}"
+
+
+def _documented_keys(section: str) -> set[str]:
+    """Every key a table row of ``section`` of formats.md names (rows may name several, comma-separated)."""
+    rows = table_rows(section_headed("formats.md", section).body)
+    return {key.strip().strip("`") for row in rows for key in row.get("key", "").split(",") if key.strip()}
+
+
+def _leaf_keys(document: dict, prefix: str = "") -> set[str]:
+    """``a.b.c`` for every value of a nested dict that is not itself a dict."""
+    keys = set()
+    for key, value in document.items():
+        keys |= _leaf_keys(value, f"{prefix}{key}.") if isinstance(value, dict) else {prefix + key}
+    return keys
+
+
+def test_formats_md_has_a_row_for_every_episode_field_and_contact_key():
+    from navkit.experiments import CONTACT_FIELDS, EPISODE_FIELDS
+
+    documented = _documented_keys("`navkit compare`: `results.json`")
+    expected = {"trial", "seed", *EPISODE_FIELDS, "contacts", *(f"contacts[].{key}" for key in CONTACT_FIELDS)}
+    assert expected <= documented, f"docs/formats.md, results.json: no row for {sorted(expected - documented)}"
+
+
+def test_formats_md_has_a_row_for_every_summary_key():
+    from navkit.experiments import summarise
+
+    episode = {"outcome": "goal", "arrival_time_s": 1.0, "min_clearance_m": 0.5, "time_no_admissible_s": 0.0, "time_stationary_s": 0.1, "contacts": []}
+    keys = _leaf_keys(summarise([episode]))
+    documented = _documented_keys("`navkit compare`: `results.json`")
+    assert keys <= documented, f"docs/formats.md, summary: no row for {sorted(keys - documented)}"
 
 
 # --- the example plugin ------------------------------------------------------------------
