@@ -35,7 +35,7 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from navkit.config import build, check_keys, read_toml
 from navkit.errors import ConfigError, UnknownComponentError, did_you_mean
@@ -50,10 +50,17 @@ MAX_CANDIDATES = 20_000
 class WindowSettings:
     """Candidate grid over the dynamic window: evenly spaced samples per axis with the
     endpoints (one sample: the middle), plus the current velocity and omega = 0 where the
-    window holds them (see :meth:`navkit.window.DynamicWindow.sample`)."""
+    window holds them (see :meth:`navkit.window.DynamicWindow.sample`).
+
+    bounds: ``"acceleration"`` (default) samples the velocities the acceleration limits
+    reach within one control period (Fox et al. 1997); ``"limits"`` samples the robot's
+    whole speed and turn-rate box, Hahn 2025's Eq. 4 as printed: the commanded velocity
+    then changes at once, as for an ideal actuator (the simulator follows the command).
+    """
 
     linear_samples: int = 11
     angular_samples: int = 21
+    bounds: Literal["acceleration", "limits"] = "acceleration"
 
     def __post_init__(self) -> None:
         if self.linear_samples < 1 or self.angular_samples < 1:

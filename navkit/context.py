@@ -90,7 +90,8 @@ class TickContext:
     closest approach during each rollout step, ``sweep_distance_to_current`` and
     ``sweep_distance_to_predicted`` (K, H, N); ``goal_distance_along_rollout`` (K, H);
     bearings and distances at the rollout's final instant, ``final_bearing_to_predicted``
-    and ``final_centre_distance_to_predicted`` (K, N).
+    and ``final_centre_distance_to_predicted`` (K, N); ``predicted_speed`` (N,) and
+    :meth:`look_ahead_margin` (1, H, N), how far a prediction may be off.
     """
 
     now_s: float
@@ -237,6 +238,22 @@ class TickContext:
         a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]  # (N, H)
         largest = 0.5 * (a + c) + np.sqrt(0.25 * (a - c) ** 2 + b * b)
         return _read_only(np.sqrt(np.maximum(largest, 0.0)).T[None, :, :])
+
+    @cached_property
+    def predicted_speed(self) -> NDArray[np.float64]:
+        """(N,) mean speed [m/s] of each obstacle along its prediction: the distance from its
+        tracked position now to its predicted position at the horizon, over the horizon."""
+        end = self.prediction.positions[:, -1, :] - self.obstacles.positions
+        return _read_only(np.hypot(end[:, 0], end[:, 1]) / self.time_axis[-1])
+
+    def look_ahead_margin(self, growth: float, max_m: float) -> NDArray[np.float64]:
+        """(1, H, N) how far [m] each obstacle may be from its prediction at each rollout
+        instant: ``min(growth * speed * t, max_m)``, with ``speed`` its predicted speed
+        (:attr:`predicted_speed`) and t the look-ahead time [s]. growth is a fraction of
+        the obstacle's speed (1: it may have gone anywhere it could reach at that speed, had
+        it turned at once; 0: the prediction is exact); a still obstacle gets no margin."""
+        margin = growth * self.time_axis[None, :, None] * self.predicted_speed[None, None, :]
+        return np.minimum(margin, max_m)
 
     @cached_property
     def nearest_current(self) -> NDArray[np.float64]:

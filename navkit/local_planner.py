@@ -136,8 +136,11 @@ class LocalPlanner:
         window and the robot's limits), whether the robot brakes, and the explanation.
         """
         now, goal_xy = _check_inputs(state, goal, obstacles, now_s)
-        window = DynamicWindow.reachable(state, self.limits, self.control_period_s)
         settings = self.composition.window
+        if settings.bounds == "limits":
+            window = DynamicWindow.whole_box(self.limits)
+        else:
+            window = DynamicWindow.reachable(state, self.limits, self.control_period_s)
         candidates = window.sample(settings.linear_samples, settings.angular_samples, (state.v, state.omega))
         trajectories = rollout(state, candidates, self.time_axis)
 

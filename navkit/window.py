@@ -46,6 +46,13 @@ class DynamicWindow:
         w_low, w_high = _intersect(state.omega - dw, state.omega + dw, -limits.omega_max, limits.omega_max)
         return cls(v_low, v_high, w_low, w_high)
 
+    @classmethod
+    def whole_box(cls, limits: RobotLimits) -> "DynamicWindow":
+        """Every velocity the limits allow, [v_min, v_max] x [-omega_max, omega_max], with
+        no acceleration bound: Hahn 2025's Eq. 4 as printed (an ideal actuator that reaches
+        any command within one control period)."""
+        return cls(limits.v_min, limits.v_max, -limits.omega_max, limits.omega_max)
+
     def sample(
         self, linear_samples: int, angular_samples: int, current: tuple[float, float] | None = None
     ) -> NDArray[np.float64]:

@@ -43,6 +43,13 @@ def _min_over_obstacles(distance: NDArray[np.float64]) -> NDArray[np.float64]:
     return distance.min(axis=2) if n else np.full((k, h), np.inf)
 
 
+def check_uncertainty(inflation_sigmas: float, growth: float, growth_max_m: float) -> None:
+    """The parameters that widen a prediction (shared by predicted_collision and future_clearance)."""
+    for name, value in (("inflation_sigmas", inflation_sigmas), ("growth", growth), ("growth_max_m", growth_max_m)):
+        if not (value >= 0 and math.isfinite(value)):
+            raise ValueError(f"{name} must be a finite number >= 0, found {value!r}")
+
+
 def _check_margin(margin_m: float) -> None:
     if not (margin_m >= 0 and math.isfinite(margin_m)):
         raise ValueError(f"margin_m must be a finite number >= 0, found {margin_m!r}")
@@ -85,6 +92,11 @@ class PredictedCollisionConstraint(Constraint):
     inflation_sigmas: grow each obstacle's radius by this many standard deviations of its
         predicted position (the covariance's worst direction, at the step's end) for
         predictors that give a covariance; 0 (default) uses the prediction as certain.
+    growth: grow each obstacle's radius with look-ahead time by this fraction of its
+        predicted speed, ``min(growth * speed * t, growth_max_m)`` [m]
+        (:meth:`TickContext.look_ahead_margin`): a prediction 1.5 s ahead of a walker at
+        1 m/s is further off than one 0.1 s ahead. 0 (default): no growth.
+    growth_max_m: the most [m] that ``growth`` adds.
     """
 
     name = "predicted_collision"
@@ -92,16 +104,19 @@ class PredictedCollisionConstraint(Constraint):
     margin_m: float = 0.0
     between_steps: bool = True
     inflation_sigmas: float = 0.0
+    growth: float = 0.0
+    growth_max_m: float = 1.0
 
     def __post_init__(self) -> None:
         _check_margin(self.margin_m)
-        if not (self.inflation_sigmas >= 0 and math.isfinite(self.inflation_sigmas)):
-            raise ValueError(f"inflation_sigmas must be a finite number >= 0, found {self.inflation_sigmas!r}")
+        check_uncertainty(self.inflation_sigmas, self.growth, self.growth_max_m)
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
         distance = context.sweep_distance_to_predicted if self.between_steps else context.distance_to_predicted
         if self.inflation_sigmas > 0:
             distance = distance - self.inflation_sigmas * context.predicted_sigma
+        if self.growth > 0:
+            distance = distance - context.look_ahead_margin(self.growth, self.growth_max_m)
         return first_contact(_min_over_obstacles(distance), distance, self.margin_m, context)
 
 

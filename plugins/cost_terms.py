@@ -17,6 +17,7 @@ import navkit
 from navkit.angles import wrap_angle
 from navkit.components import CostTerm
 from navkit.context import TickContext
+from navkit_builtins.constraints import check_uncertainty
 
 # exp() of anything above this overflows float64; clearance costs saturate there.
 _MAX_EXPONENT = 700.0
@@ -141,6 +142,8 @@ class FutureClearanceCost(CostTerm):
     instant (the paper's t+1 when the horizon is one step). inflation_sigmas: subtract this
     many standard deviations of each predicted position (covariance's worst direction)
     from the distance, for predictors that give a covariance; 0 (default) ignores it.
+    growth, growth_max_m: subtract ``min(growth * speed * t, growth_max_m)`` [m], how far
+    a prediction t seconds ahead may be off (as for ``predicted_collision``); 0: none.
     """
 
     name = "future_clearance"
@@ -149,16 +152,21 @@ class FutureClearanceCost(CostTerm):
     distance: Literal["surface", "centre"] = "surface"
     steps: Literal["all", "final"] = "all"
     inflation_sigmas: float = 0.0
+    growth: float = 0.0
+    growth_max_m: float = 1.0
 
     def __post_init__(self) -> None:
         _check_positive("gain", self.gain)
-        if not (self.inflation_sigmas >= 0 and math.isfinite(self.inflation_sigmas)):
-            raise ValueError(f"inflation_sigmas must be a finite number >= 0, found {self.inflation_sigmas!r}")
+        check_uncertainty(self.inflation_sigmas, self.growth, self.growth_max_m)
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        if self.inflation_sigmas > 0:
+        if self.inflation_sigmas > 0 or self.growth > 0:
             base = context.distance_to_predicted if self.distance == "surface" else context.centre_distance_to_predicted
-            per_step = _min_over_obstacles(base - self.inflation_sigmas * context.predicted_sigma)
+            if self.inflation_sigmas > 0:
+                base = base - self.inflation_sigmas * context.predicted_sigma
+            if self.growth > 0:
+                base = base - context.look_ahead_margin(self.growth, self.growth_max_m)
+            per_step = _min_over_obstacles(base)
         elif self.distance == "surface":
             per_step = context.nearest_predicted
         else:

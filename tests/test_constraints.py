@@ -246,3 +246,43 @@ def test_inflation_uses_the_covariances_worst_direction():
     cov = np.broadcast_to(np.diag([0.0001, 0.01]), (1, h, 2, 2))
     ctx = make_context(candidates=STRAIGHT, obstacle_positions=[[1.0, 0.4]], covariance=cov)
     np.testing.assert_allclose(ctx.predicted_sigma, 0.1, rtol=1e-12)
+
+
+# --- a margin that grows with look-ahead time (growth, growth_max_m) ----------------------
+
+
+def approaching_walker(start_x: float = 2.0):
+    """A robot standing at the origin (its one candidate is (0, 0)) and a walker of radius
+    0.15 m predicted to come straight at it at 1 m/s from (start_x, 0)."""
+    from navkit.testing import make_context
+
+    return make_context(candidates=[[0.0, 0.0]], obstacle_positions=[[start_x, 0.0]], obstacle_velocities=[[-1.0, 0.0]])
+
+
+def test_growth_rejects_sooner_by_the_widened_radius():
+    # Surface distance at t: 2 - t - 0.25 = 1.75 - t. Without growth it reaches 0 at
+    # t = 1.75 s: first rollout step 1.8 s. With growth 0.5 (of 1 m/s) the margin is 0.5 t:
+    # 1.75 - 1.5 t <= 0 from t = 1.167 s: first step 1.2 s.
+    ctx = approaching_walker()
+    assert PredictedCollisionConstraint().evaluate(ctx).violation_time_s[0] == pytest.approx(1.8)
+    assert PredictedCollisionConstraint(growth=0.5).evaluate(ctx).violation_time_s[0] == pytest.approx(1.2)
+
+
+def test_growth_is_capped_by_growth_max_m():
+    # Margin min(0.5 t, 0.2): 0.2 from t = 0.4 s, so 1.75 - t - 0.2 <= 0 from t = 1.55 s.
+    ctx = approaching_walker()
+    assert PredictedCollisionConstraint(growth=0.5, growth_max_m=0.2).evaluate(ctx).violation_time_s[0] == pytest.approx(1.6)
+
+
+def test_growth_gives_a_still_obstacle_no_margin():
+    from navkit.testing import make_context
+
+    # 0.05 m of surface clearance to an obstacle that stays put: admissible at any growth.
+    ctx = make_context(candidates=[[0.0, 0.0]], obstacle_positions=[[0.3, 0.0]])
+    assert PredictedCollisionConstraint(growth=1.0).evaluate(ctx).admissible[0]
+
+
+@pytest.mark.parametrize(("key", "value"), [("growth", -0.1), ("growth", math.inf), ("growth_max_m", -1.0), ("growth_max_m", math.nan)])
+def test_invalid_growth_raises(key, value):
+    with pytest.raises(ValueError, match=key):
+        PredictedCollisionConstraint(**{key: value})

@@ -462,3 +462,14 @@ def test_future_clearance_inflation_subtracts_sigmas_from_the_distance():
     ctx = make_context(candidates=STILL, obstacle_positions=[[1.0, 0.0]], covariance=cov)
     got = FutureClearanceCost(inflation_sigmas=2.0).cost(ctx)[0]
     assert got == pytest.approx(math.exp(5.0 * (0.375 - 0.55)), rel=1e-9)
+
+
+def test_future_clearance_growth_subtracts_the_widened_radius():
+    from navkit.testing import make_context
+
+    # A robot standing at the origin; a walker (radius 0.15 m) predicted from (3, 0) at
+    # 1 m/s towards it. Surface distance at t: 3 - t - 0.25, least at t = 2 s: 0.75 m.
+    # With growth 0.5 the margin there is 1.0 m: f = -0.25 m. d_safe = 1.5 / 4 = 0.375 m.
+    ctx = make_context(candidates=[[0.0, 0.0]], obstacle_positions=[[3.0, 0.0]], obstacle_velocities=[[-1.0, 0.0]])
+    assert FutureClearanceCost().cost(ctx)[0] == pytest.approx(math.exp(5.0 * (0.375 - 0.75)))
+    assert FutureClearanceCost(growth=0.5).cost(ctx)[0] == pytest.approx(math.exp(5.0 * (0.375 + 0.25)))
