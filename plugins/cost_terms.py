@@ -114,6 +114,12 @@ class ClearanceCost(CostTerm):
     gain [1/m]: the paper's alpha_c inside the exponent. distance: ``"surface"``
     (centre distance minus both radii) or ``"centre"``. steps: ``"all"`` takes the least
     distance over the whole rollout, ``"final"`` only its last pose.
+
+    look_ahead_s [s]: read only the rollout instants at most this far ahead (at least the
+    first). Where a moving obstacle is now says little about where it will be seconds
+    later: over a 2 s rollout, a robot that moves at all comes closer to some obstacle's
+    present position and pays for it, so among moving obstacles the term rewards standing
+    still. inf (default): the whole rollout, the paper's reading.
     """
 
     name = "clearance"
@@ -121,15 +127,20 @@ class ClearanceCost(CostTerm):
     gain: float = 5.0
     distance: Literal["surface", "centre"] = "surface"
     steps: Literal["all", "final"] = "all"
+    look_ahead_s: float = math.inf
 
     def __post_init__(self) -> None:
         _check_positive("gain", self.gain)
+        if not self.look_ahead_s > 0:
+            raise ValueError(f"look_ahead_s must be a positive number of seconds (inf: the whole rollout), found {self.look_ahead_s!r}")
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
         if self.distance == "surface":
             per_step = context.nearest_current
         else:
             per_step = _min_over_obstacles(context.centre_distance_to_current)
+        if math.isfinite(self.look_ahead_s):
+            per_step = per_step[:, : max(1, int(np.searchsorted(context.time_axis, self.look_ahead_s + 1e-9)))]
         return exponential_proximity(_least(per_step, self.steps), context.d_safe, self.gain)
 
 

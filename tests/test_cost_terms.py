@@ -473,3 +473,22 @@ def test_future_clearance_growth_subtracts_the_widened_radius():
     ctx = make_context(candidates=[[0.0, 0.0]], obstacle_positions=[[3.0, 0.0]], obstacle_velocities=[[-1.0, 0.0]])
     assert FutureClearanceCost().cost(ctx)[0] == pytest.approx(math.exp(5.0 * (0.375 - 0.75)))
     assert FutureClearanceCost(growth=0.5).cost(ctx)[0] == pytest.approx(math.exp(5.0 * (0.375 + 0.25)))
+
+
+def test_clearance_look_ahead_reads_only_the_near_rollout():
+    from navkit.testing import make_context
+
+    # Driving straight at 1 m/s toward an obstacle (radius 0.15 m) whose centre is now at
+    # (1.5, 0): over the whole 2 s rollout the robot reaches x = 2 m, overlapping it
+    # (surface distance at least -0.25 m); within 0.5 s it reaches x = 0.5 m, 1.0 - 0.25
+    # = 0.75 m of surface distance. d_safe = 0.375 m, gain 5.
+    ctx = make_context(candidates=[[1.0, 0.0]], obstacle_positions=[[1.5, 0.0]])
+    near = ClearanceCost(look_ahead_s=0.5).cost(ctx)[0]
+    assert near == pytest.approx(math.exp(5.0 * (0.375 - 0.75)))
+    assert ClearanceCost().cost(ctx)[0] > math.exp(5.0 * (0.375 + 0.2))
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, math.nan])
+def test_clearance_look_ahead_must_be_positive(value):
+    with pytest.raises(ValueError, match="look_ahead_s"):
+        ClearanceCost(look_ahead_s=value)
