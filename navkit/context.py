@@ -253,7 +253,7 @@ class TickContext:
         the obstacle's speed (1: it may have gone anywhere it could reach at that speed, had
         it turned at once; 0: the prediction is exact); a still obstacle gets no margin."""
         margin = growth * self.time_axis[None, :, None] * self.predicted_speed[None, None, :]
-        return np.minimum(margin, max_m)
+        return _read_only(np.minimum(margin, max_m))
 
     @cached_property
     def nearest_current(self) -> NDArray[np.float64]:

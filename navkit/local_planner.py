@@ -199,6 +199,12 @@ class LocalPlanner:
         )
         selection = self._guard(self._planner, "select", now, self._planner.component.select, context, evaluation)
         self._check_selection(selection, candidates, len(self._cost_terms), now)
+        if admissible.any() == bool(selection.fallback):
+            problem = (f"fallback {selection.fallback!r} although {int(admissible.sum())} candidates are admissible"
+                       if selection.fallback else "no fallback named although no candidate is admissible")
+            raise self._fail(self._planner, now, problem)
+        if not selection.fallback and not admissible[selection.index]:
+            raise self._fail(self._planner, now, f"chose candidate {selection.index}, which is not admissible, without a fallback")
         v, omega = (float(c) for c in selection.command)
         if not (np.isfinite(v) and np.isfinite(omega) and window.contains(v, omega)):
             raise PluginError(

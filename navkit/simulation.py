@@ -301,7 +301,8 @@ class EpisodeTrace:
     """Per-tick record of an episode (see docs/formats.md). T ticks, M obstacles, H steps.
 
     time_s (T,); robot (T, 5) x, y, theta, v, omega at the start of each tick;
-    command (T, 2); braking (T,) bool; admissible (T,) candidates admissible;
+    command (T, 2); braking (T,) bool; fallback (T,) str, "" or the fallback that ran
+    ("escape", "brake"); admissible (T,) candidates admissible;
     true_positions (T, M, 2) NaN where absent; observed_positions (T, M, 2) NaN where
     not observed; predicted_positions (T, M, H, 2) NaN where not predicted;
     nearest_surface_m (T,) least surface distance during the tick; final robot pose
@@ -312,6 +313,7 @@ class EpisodeTrace:
     robot: list[NDArray[np.float64]] = field(default_factory=list)
     command: list[tuple[float, float]] = field(default_factory=list)
     braking: list[bool] = field(default_factory=list)
+    fallback: list[str] = field(default_factory=list)
     admissible: list[int] = field(default_factory=list)
     true_positions: list[NDArray[np.float64]] = field(default_factory=list)
     observed_positions: list[NDArray[np.float64]] = field(default_factory=list)
@@ -326,6 +328,7 @@ class EpisodeTrace:
         return {
             "time_s": np.asarray(self.time_s), "robot": np.asarray(self.robot).reshape(-1, 5),
             "command": np.asarray(self.command).reshape(-1, 2), "braking": np.asarray(self.braking, dtype=bool),
+            "fallback": np.asarray(self.fallback, dtype="<U6"),
             "admissible": np.asarray(self.admissible, dtype=np.int64),
             "true_positions": np.asarray(self.true_positions), "observed_positions": np.asarray(self.observed_positions),
             "predicted_positions": np.asarray(self.predicted_positions), "nearest_surface_m": np.asarray(self.nearest_surface_m),
@@ -463,6 +466,7 @@ def run_episode(
             trace.robot.append(np.array([state.x, state.y, state.theta, state.v, state.omega]))
             trace.command.append((v, omega))
             trace.braking.append(decision.braking)
+            trace.fallback.append(decision.fallback)
             trace.admissible.append(n_admissible)
             trace.true_positions.append(motion.positions[:, i])
             obs_full = np.full((m, 2), np.nan)
