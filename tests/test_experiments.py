@@ -292,7 +292,7 @@ def test_trials_csv_rows_match_the_episodes(written, comparison):
 # with H = 2 s / 0.1 s = 20 for the presets, (5,) final pose, (M,) per obstacle.
 def _trace_shapes(t, m):
     return {
-        "time_s": (t,), "robot": (t, 5), "command": (t, 2), "braking": (t,), "admissible": (t,),
+        "time_s": (t,), "robot": (t, 5), "command": (t, 2), "braking": (t,), "fallback": (t,), "admissible": (t,),
         "true_positions": (t, m, 2), "observed_positions": (t, m, 2), "predicted_positions": (t, m, 20, 2),
         "nearest_surface_m": (t,), "final_robot": (5,), "obstacle_ids": (m,), "obstacle_radii": (m,),
     }
