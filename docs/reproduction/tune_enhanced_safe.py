@@ -1,17 +1,22 @@
 """Tune the enhanced_safe preset on Case II, on tuning seeds only (1..TRIALS).
 
-A grid of four knobs around the enhanced preset: the growth of the prediction margin
-with look-ahead time (``growth``, as a fraction of each obstacle's speed), its cap
-(``growth_max_m``), the weight of a velocity term added beside goal_distance, and how far
-ahead the clearance term reads the obstacles' present positions (``look_ahead_s``; 2 s is
-the whole rollout, the enhanced preset). Every other weight is the enhanced preset's. All
-candidates run as one paired comparison.
+Knobs around the enhanced preset: the growth of the prediction margin with look-ahead
+time (``growth``, as a fraction of each obstacle's speed), its cap (``growth_max_m``), the
+weight of a velocity term added beside goal_distance (0: none), how far ahead the
+clearance term reads the obstacles' present positions (``look_ahead_s``; 2 s is the whole
+rollout, the enhanced preset), and the weight of goal_distance. Every other weight is the
+enhanced preset's. All candidates of a round run as one paired comparison.
+
+Round 1 is a grid of the first four knobs; round 2, after it, refines around round 1's
+choice (its arrival time was long: more growth and cap, with and without the velocity
+term, and a heavier goal_distance).
 
 The choice rule, fixed before the run: among candidates whose collisions plus timeouts
 are at most 2 % of the trials (the goal for the report), the shortest mean arrival time;
 if none qualifies, the fewest collisions plus timeouts, then the shortest mean arrival.
 
-    python docs/reproduction/tune_enhanced_safe.py --trials 100 --jobs 2 --out out/tuning_safe
+    python docs/reproduction/tune_enhanced_safe.py --round 1 --trials 100 --jobs 2 --out out/tuning_safe
+    python docs/reproduction/tune_enhanced_safe.py --round 2 --trials 100 --jobs 2 --out out/tuning_safe
 """
 
 from __future__ import annotations
@@ -28,13 +33,14 @@ from tune_case_ii import PRESETS, write_composition  # noqa: E402
 
 from navkit.experiments import compare  # noqa: E402
 
-GROWTH = (0.5, 1.0)
-GROWTH_MAX_M = (0.5, 1.0)
-VELOCITY_WEIGHT = (0.5, 1.0)
-CLEARANCE_LOOK_AHEAD_S = (2.0, 0.5)
+ROUNDS = {
+    # growth, growth_max_m, velocity weight, clearance look-ahead [s], goal_distance weight
+    1: ((0.5, 1.0), (0.5, 1.0), (0.5, 1.0), (2.0, 0.5), (0.5,)),
+    2: ((1.0, 1.5), (0.75, 1.0), (0.0, 0.5), (2.0,), (0.5, 1.0)),
+}
 
 
-def variant(growth: float, growth_max_m: float, velocity_weight: float, look_ahead_s: float) -> dict:
+def variant(growth: float, growth_max_m: float, velocity_weight: float, look_ahead_s: float, goal_weight: float) -> dict:
     table = tomllib.loads((PRESETS / "enhanced.toml").read_text())
     table["planner"]["fallback"] = "escape"
     for item in table["constraints"] + table["cost_terms"]:
@@ -42,11 +48,14 @@ def variant(growth: float, growth_max_m: float, velocity_weight: float, look_ahe
             item["growth"], item["growth_max_m"] = growth, growth_max_m
         if item["name"] == "clearance" and look_ahead_s < 2.0:
             item["look_ahead_s"] = look_ahead_s
-    at = next(i for i, t in enumerate(table["cost_terms"]) if t["name"] == "goal_distance") + 1
-    table["cost_terms"].insert(at, {"name": "velocity", "weight": velocity_weight})
+        if item["name"] == "goal_distance":
+            item["weight"] = goal_weight
+    if velocity_weight > 0:
+        at = next(i for i, t in enumerate(table["cost_terms"]) if t["name"] == "goal_distance") + 1
+        table["cost_terms"].insert(at, {"name": "velocity", "weight": velocity_weight})
     table["description"] = (
         f"enhanced_safe candidate: growth {growth}, growth_max_m {growth_max_m}, velocity weight {velocity_weight}, "
-        f"clearance look-ahead {look_ahead_s} s"
+        f"clearance look-ahead {look_ahead_s} s, goal_distance weight {goal_weight}"
     )
     return table
 
@@ -56,21 +65,24 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=100)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", default="out/tuning_safe")
+    parser.add_argument("--round", type=int, choices=sorted(ROUNDS), default=1)
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     paths, knobs = [], {}
-    for growth, cap, velocity, look in itertools.product(GROWTH, GROWTH_MAX_M, VELOCITY_WEIGHT, CLEARANCE_LOOK_AHEAD_S):
-        name = f"safe_g{growth:g}_cap{cap:g}_v{velocity:g}_la{look:g}".replace(".", "p")
-        paths.append(str(write_composition(variant(growth, cap, velocity, look), out / f"{name}.toml")))
-        knobs[name] = {"growth": growth, "growth_max_m": cap, "velocity_weight": velocity, "clearance_look_ahead_s": look}
+    for growth, cap, velocity, look, goal in itertools.product(*ROUNDS[args.round]):
+        name = f"safe_g{growth:g}_cap{cap:g}_v{velocity:g}_la{look:g}_gd{goal:g}".replace(".", "p")
+        paths.append(str(write_composition(variant(growth, cap, velocity, look, goal), out / f"{name}.toml")))
+        knobs[name] = {
+            "growth": growth, "growth_max_m": cap, "velocity_weight": velocity, "clearance_look_ahead_s": look, "goal_distance_weight": goal,
+        }
     result = compare("case_ii", paths, trials=args.trials, seed=1, jobs=args.jobs).results
     rows = []
     for name, setting in knobs.items():
         s = result["planners"][name]["summary"]
         failures = s["collisions"] + round(s["timeout_rate"] * args.trials)
         rows.append({"name": name, **setting, "failures": failures, **s})
-        print(f"{name:34s} collisions {s['collisions']:3d}/{args.trials}  timeouts {round(s['timeout_rate'] * args.trials):2d}  "
+        print(f"{name:40s} collisions {s['collisions']:3d}/{args.trials}  timeouts {round(s['timeout_rate'] * args.trials):2d}  "
               f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s  stationary {s['mean_time_stationary_s']:5.2f} s", flush=True)
     qualified = [r for r in rows if r["failures"] <= 0.02 * args.trials]
     if qualified:
@@ -78,8 +90,8 @@ def main() -> None:
     else:
         best = min(rows, key=lambda r: (r["failures"], r["mean_arrival_time_s"] or 1e9))
     print(f"chosen: {best['name']}", flush=True)
-    record = {"trials": args.trials, "tuning_seeds": [1, args.trials], "candidates": rows, "chosen": best["name"]}
-    (out / "tuning.json").write_text(json.dumps(record, indent=2) + "\n")
+    record = {"round": args.round, "trials": args.trials, "tuning_seeds": [1, args.trials], "candidates": rows, "chosen": best["name"]}
+    (out / f"tuning_round{args.round}.json").write_text(json.dumps(record, indent=2) + "\n")
 
 
 if __name__ == "__main__":
