@@ -291,3 +291,36 @@ def test_brake_at_rest_with_reverse_allowed_stays_at_rest():
     # At rest the window is [-0.15, 0.15]; braking must not start reversing.
     w = DynamicWindow.reachable(RobotState(0.0, 0.0, 0.0), RobotLimits(v_min=-0.5), 0.1)
     assert w.brake() == (0.0, 0.0)
+
+
+# --- the whole box (Hahn 2025's Eq. 4 as printed) ------------------------------------------
+
+
+def test_whole_box_is_the_limits_whatever_the_state():
+    from navkit.robot import RobotLimits, RobotState
+    from navkit.window import DynamicWindow
+
+    limits = RobotLimits()
+    box = DynamicWindow.whole_box(limits)
+    assert (box.v_low, box.v_high, box.omega_low, box.omega_high) == (0.0, 1.5, -1.0, 1.0)
+    # From rest the reachable window is only [0, 0.15] m/s x [-0.3, 0.3] rad/s.
+    reach = DynamicWindow.reachable(RobotState(0.0, 0.0, 0.0), limits, 0.1)
+    assert (reach.v_high, reach.omega_high) == pytest.approx((0.15, 0.3))
+
+
+def test_a_planner_on_the_whole_box_reaches_full_speed_at_once(registry):
+    import tomllib
+
+    import navkit
+    from navkit.composition import composition_from_table, resolve_composition_source
+
+    # Conventional (heading + velocity + clearance), no obstacle, goal straight ahead: the
+    # best command is full speed straight on. With bounds = "limits" it is available from
+    # rest; with the acceleration window the robot gets 0.15 m/s in the first tick.
+    table = tomllib.loads(resolve_composition_source("conventional").read_text())
+    table["window"]["bounds"] = "limits"
+    planner = navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
+    at_rest = navkit.RobotState(0.0, 0.0, 0.0)
+    assert planner.plan(at_rest, (10.0, 0.0), navkit.observations([], 0.15, time_s=0.0)).command == (1.5, 0.0)
+    stepwise = navkit.build_local_planner("conventional", registry=registry)
+    assert stepwise.plan(at_rest, (10.0, 0.0), navkit.observations([], 0.15, time_s=0.0)).command == pytest.approx((0.15, 0.0))
