@@ -250,8 +250,10 @@ class TickContext:
         """(1, H, N) how far [m] each obstacle may be from its prediction at each rollout
         instant: ``min(growth * speed * t, max_m)``, with ``speed`` its predicted speed
         (:attr:`predicted_speed`) and t the look-ahead time [s]. growth is a fraction of
-        the obstacle's speed (1: it may have gone anywhere it could reach at that speed, had
-        it turned at once; 0: the prediction is exact); a still obstacle gets no margin."""
+        the obstacle's speed. An obstacle at speed s that turns by an angle phi at once is
+        2 s t sin(phi / 2) from its linear prediction t seconds later: growth 1 covers turns
+        up to 60 degrees, 2 any turn, a full reversal; 0: the prediction is taken as exact.
+        A still obstacle gets no margin."""
         margin = growth * self.time_axis[None, :, None] * self.predicted_speed[None, None, :]
         return _read_only(np.minimum(margin, max_m))
 

@@ -51,7 +51,8 @@ class Selection:
 
     index: the chosen candidate's row, or -1 when braking.
     command: (v [m/s], omega [rad/s]) to send to the robot.
-    braking: True when the robot brakes at its deceleration limit (index -1).
+    braking: True when the robot brakes (index -1): towards standstill as fast as the
+        window allows, at the deceleration limit (at once with ``[window] bounds = "limits"``).
     normalised_costs: (T, K) each term after normalisation (NaN where inadmissible).
     total_cost: (K,) weighted sum (NaN where inadmissible).
     fallback: ``""`` when an admissible candidate was chosen; otherwise the fallback

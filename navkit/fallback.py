@@ -61,11 +61,11 @@ def fallback_selection(
     best = int(rows[np.lexsort((rows, np.abs(omega), -v, -room[rows], -latest[rows]))[0]])
     command = (float(context.candidates[best, 0]), float(context.candidates[best, 1]))
     obstacle = -1 if evaluation.obstacle_id is None else int(evaluation.obstacle_id[best])
-    when = "no contact predicted" if np.isinf(latest[best]) else f"first predicted contact at t+{latest[best]:.2f} s"
+    when = "no contact with an obstacle" if np.isinf(latest[best]) else f"first contact at t+{latest[best]:.2f} s"
     of = f" (obstacle {obstacle})" if obstacle >= 0 else ""
     reason = (
-        f"no admissible candidate: escaping on ({command[0]:.3f} m/s, {command[1]:.3f} rad/s), {when}{of}, "
-        f"the latest of {rows.size} candidates clear of static geometry"
+        f"no admissible candidate: escaping on ({command[0]:.3f} m/s, {command[1]:.3f} rad/s), {when}{of}: "
+        f"the latest first contact, then the most room, of {rows.size} candidates clear of static geometry"
     )
     return Selection(best, command, False, normalised, total, fallback="escape", fallback_reason=reason)
 

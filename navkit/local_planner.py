@@ -27,6 +27,7 @@ from navkit.config import build
 from navkit.context import TickContext
 from navkit.errors import NavkitError, PluginError
 from navkit.explanation import CandidateEvaluation, Decision, Selection, TickExplanation
+from navkit.fallback import FALLBACKS
 from navkit.obstacles import ObstacleObservations, Prediction
 from navkit.plugin_manager import load_plugins
 from navkit.registry import ComponentRegistry
@@ -272,10 +273,10 @@ class LocalPlanner:
             problems.append(f"index {index!r} is not a candidate row or -1 (K = {k})")
         elif bool(selection.braking) != (index == -1):
             problems.append(f"braking={selection.braking} but index={index}")
-        if selection.fallback not in ("", "escape", "brake"):
-            problems.append(f"fallback {selection.fallback!r} is not '', 'escape' or 'brake'")
-        elif bool(selection.braking) and selection.fallback != "brake":
-            problems.append(f"braking without fallback 'brake' (fallback={selection.fallback!r})")
+        if selection.fallback not in ("", *FALLBACKS):
+            problems.append(f"fallback {selection.fallback!r} is not one of '', {', '.join(repr(f) for f in FALLBACKS)}")
+        elif bool(selection.braking) != (selection.fallback == "brake"):
+            problems.append(f"braking={selection.braking} with fallback {selection.fallback!r}: a planner brakes exactly when its fallback is 'brake'")
         for name, shape in (("normalised_costs", (t, k)), ("total_cost", (k,))):
             if np.shape(getattr(selection, name)) != shape:
                 problems.append(f"{name} has shape {np.shape(getattr(selection, name))}, expected {shape}")

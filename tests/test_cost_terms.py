@@ -480,12 +480,12 @@ def test_clearance_look_ahead_reads_only_the_near_rollout():
 
     # Driving straight at 1 m/s toward an obstacle (radius 0.15 m) whose centre is now at
     # (1.5, 0): over the whole 2 s rollout the robot reaches x = 2 m, overlapping it
-    # (surface distance at least -0.25 m); within 0.5 s it reaches x = 0.5 m, 1.0 - 0.25
-    # = 0.75 m of surface distance. d_safe = 0.375 m, gain 5.
+    # (it passes through the centre at t = 1.5 s: surface distance -0.25 m); within 0.5 s
+    # it reaches x = 0.5 m, 1.0 - 0.25 = 0.75 m of surface distance. d_safe = 0.375 m, gain 5.
     ctx = make_context(candidates=[[1.0, 0.0]], obstacle_positions=[[1.5, 0.0]])
     near = ClearanceCost(look_ahead_s=0.5).cost(ctx)[0]
     assert near == pytest.approx(math.exp(5.0 * (0.375 - 0.75)))
-    assert ClearanceCost().cost(ctx)[0] > math.exp(5.0 * (0.375 + 0.2))
+    assert ClearanceCost().cost(ctx)[0] == pytest.approx(math.exp(5.0 * (0.375 + 0.25)))
 
 
 @pytest.mark.parametrize("value", [0.0, -1.0, math.nan])

@@ -74,8 +74,9 @@ def test_equally_late_contacts_go_to_the_shallowest_intrusion():
 
 
 def test_a_robot_boxed_in_by_walls_still_brakes(registry):
-    # Walls 0.05 m ahead and on both sides of a robot driving at 1 m/s: every rollout of
-    # the window [0.85, 1.15] m/s x [-0.3, 0.3] rad/s meets a wall within its first step.
+    # Walls 0.3 m ahead and 0.3 m to either side of a robot (radius 0.1 m) driving at 1 m/s:
+    # 0.2 m of room each way. Every rollout of the window [0.85, 1.15] m/s x [-0.3, 0.3]
+    # rad/s covers that within its third step (0.26 m at 0.85 m/s) and meets a wall.
     walls = shapely.MultiLineString([[(0.3, -1.0), (0.3, 1.0)], [(-1.0, 0.3), (0.3, 0.3)], [(-1.0, -0.3), (0.3, -0.3)]])
     planner = navkit.build_local_planner("enhanced_map", registry=registry, static_geometry=walls)
     state = navkit.RobotState(0.0, 0.0, 0.0, v=1.0, omega=0.0)

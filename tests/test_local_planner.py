@@ -477,3 +477,42 @@ def test_predictor_losing_observed_obstacles_is_reported_with_component_plugin_a
                                       predictor="forgetful"))
     message = str(error)
     assert "'forgetful'" in message and "'forgetful_plugin'" in message and "t=2.500 s" in message
+
+
+# --- a planner's fallback must match what was admissible -------------------------------------
+
+
+def labelling_planner(index: int, braking: bool, fallback: str) -> type[Planner]:
+    """A planner that returns candidate ``index`` (or brakes) with the given fallback label."""
+
+    @dataclass(frozen=True)
+    class Labelling(Planner):
+        name = "labelling"
+
+        def select(self, context, evaluation):
+            k = context.candidates.shape[0]
+            command = context.window.brake() if braking else tuple(context.candidates[index])
+            return Selection(index, command, braking, np.full(evaluation.raw_costs.shape, np.nan), np.full(k, np.nan),
+                             fallback=fallback, fallback_reason="test")
+
+    return Labelling
+
+
+# The obstacle at (3, 2) of plan_once leaves every candidate admissible; one overlapping
+# the robot at (0.05, 0) leaves none.
+@pytest.mark.parametrize(
+    ("index", "braking", "fallback", "obstacle", "expected"),
+    [
+        (0, False, "escape", (3.0, 2.0), "fallback 'escape' although 231 candidates are admissible"),
+        (0, False, "", (0.05, 0.0), "no fallback named although no candidate is admissible"),
+        (0, False, "brake", (0.05, 0.0), "braking=False with fallback 'brake'"),
+        (-1, True, "escape", (0.05, 0.0), "braking=True with fallback 'escape'"),
+        (0, False, "swerve", (0.05, 0.0), "fallback 'swerve' is not one of ''"),
+    ],
+)
+def test_a_fallback_label_that_contradicts_admissibility_is_refused(index, braking, fallback, obstacle, expected) -> None:
+    planner = planner_with(plugin_of("labelling_plugin", register_planners=[labelling_planner(index, braking, fallback)]),
+                           planner="labelling")
+    with pytest.raises(navkit.PluginError) as info:
+        planner.plan(moving_robot(), GOAL, navkit.observations([obstacle], 0.15, time_s=NOW))
+    assert expected in str(info.value) and "'labelling_plugin'" in str(info.value)

@@ -343,7 +343,7 @@ def _evaluation(context: TickContext, admissible: np.ndarray) -> CandidateEvalua
 
 def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
     """With some candidates admissible, the choice is one of them and its command is that
-    candidate's velocity pair; no braking."""
+    candidate's velocity pair; no braking and no fallback named."""
     rule = "check_planner_chooses_an_admissible_candidate"
     for context in sample_contexts():
         k = context.candidates.shape[0]
@@ -353,6 +353,8 @@ def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
             raise _fail(component, rule, f"select returned {type(selection).__name__}")
         if selection.braking or not (0 <= selection.index < k) or not admissible[selection.index]:
             raise _fail(component, rule, f"chose index {selection.index} (braking={selection.braking})")
+        if selection.fallback:
+            raise _fail(component, rule, f"named fallback {selection.fallback!r} although candidates are admissible")
         if tuple(selection.command) != tuple(context.candidates[selection.index]):
             raise _fail(component, rule, f"command {selection.command} is not candidate {selection.index}")
 
