@@ -34,6 +34,7 @@ from navkit.simulation import STATIONARY_BELOW_M_S, EpisodeResult, generate_obst
 EPISODE_FIELDS = (
     "outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "collisions", "time_near_s",
     "mean_abs_angular_acceleration", "ticks", "braking_ticks", "fallback_ticks", "time_no_admissible_s", "time_stationary_s",
+    "time_stationary_admissible_s",
 )
 """The scalar fields of an episode, in the order of results.json and trials.csv; an episode
 also carries ``contacts``, one record per contact (:data:`CONTACT_FIELDS`)."""
@@ -257,6 +258,7 @@ def summarise(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "mean_min_clearance_m": _mean_or_none([e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None]),
         "mean_time_no_admissible_s": _mean_or_none([e["time_no_admissible_s"] for e in episodes]),
         "mean_time_stationary_s": _mean_or_none([e["time_stationary_s"] for e in episodes]),
+        "mean_time_stationary_admissible_s": _mean_or_none([e["time_stationary_admissible_s"] for e in episodes]),
         "contacts": summarise_contacts([c for e in episodes for c in e["contacts"]]),
     }
 

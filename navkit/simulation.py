@@ -404,6 +404,7 @@ def run_episode(
     fallback_ticks = 0
     no_admissible: list[bool] = []
     stationary_ticks = 0
+    stationary_admissible_ticks = 0
     contacts: list[dict[str, Any]] = []
     horizon = len(planner.time_axis)
     m = len(motion.ids)
@@ -429,6 +430,7 @@ def run_episode(
         n_admissible = int(decision.explanation.admissible.sum())
         no_admissible.append(n_admissible == 0)
         stationary_ticks += abs(state.v) < STATIONARY_BELOW_M_S
+        stationary_admissible_ticks += abs(state.v) < STATIONARY_BELOW_M_S and n_admissible > 0
 
         start = np.array([state.x, state.y])
         end = start + v * dt * np.array([math.cos(state.theta), math.sin(state.theta)])
@@ -511,6 +513,7 @@ def run_episode(
         "fallback_ticks": int(fallback_ticks),
         "time_no_admissible_s": round(sum(no_admissible) * dt, 9),
         "time_stationary_s": round(int(stationary_ticks) * dt, 9),
+        "time_stationary_admissible_s": round(int(stationary_admissible_ticks) * dt, 9),
         "contacts": contacts,
     }
     times = np.asarray(tick_times) * 1e3

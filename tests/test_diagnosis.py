@@ -263,12 +263,19 @@ def test_a_robot_driving_off_from_rest_is_stationary_for_its_first_tick_only(fil
     # 3 s / 0.1 s = 30 ticks (3 s is too short to reach the goal 10 m ahead).
     assert (m["outcome"], m["ticks"]) == ("timeout", 30)
     assert (m["time_stationary_s"], m["time_no_admissible_s"], m["fallback_ticks"], m["contacts"]) == (pytest.approx(0.1, abs=1e-12), 0.0, 0, [])
+    # That one tick at rest had admissible candidates: it counts as standing still while
+    # the robot could have moved.
+    assert m["time_stationary_admissible_s"] == pytest.approx(0.1, abs=1e-12)
 
 
 def test_a_frozen_robot_is_stationary_on_every_tick(files, registry):
     m = episode(files, registry, HEAD_ON, "wary")
     # Ticks 0..27 (the contact in tick 27): 28 ticks below 0.05 m/s (its speed < 3e-6 m/s).
     assert (m["ticks"], m["time_stationary_s"]) == (28, pytest.approx(2.8, abs=1e-12))
+    # Of those, the run of ticks with nothing admissible that ended in the contact does not
+    # count as standing still by choice; every earlier tick does.
+    run = m["contacts"][0]["ticks_without_admissible"]
+    assert run > 0 and m["time_stationary_admissible_s"] == pytest.approx(0.1 * (28 - run), abs=1e-9)
 
 
 def test_the_new_metrics_are_plain_json_of_their_documented_types(files, registry):
@@ -389,7 +396,8 @@ def _contact(speed=0.0, braking=False, fallback="", run=0, closed_by="obstacle",
 
 def _ep(outcome, contacts, no_admissible=0.0, stationary=0.0):
     return {"outcome": outcome, "arrival_time_s": 10.0 if outcome == "goal" else None, "min_clearance_m": 0.1,
-            "time_no_admissible_s": no_admissible, "time_stationary_s": stationary, "contacts": contacts}
+            "time_no_admissible_s": no_admissible, "time_stationary_s": stationary,
+            "time_stationary_admissible_s": stationary, "contacts": contacts}
 
 
 # Four contacts in three episodes (the third ran on after a contact and reached its goal).

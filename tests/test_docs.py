@@ -401,7 +401,8 @@ def test_formats_md_has_a_row_for_every_episode_field_and_contact_key():
 def test_formats_md_has_a_row_for_every_summary_key():
     from navkit.experiments import summarise
 
-    episode = {"outcome": "goal", "arrival_time_s": 1.0, "min_clearance_m": 0.5, "time_no_admissible_s": 0.0, "time_stationary_s": 0.1, "contacts": []}
+    episode = {"outcome": "goal", "arrival_time_s": 1.0, "min_clearance_m": 0.5, "time_no_admissible_s": 0.0, "time_stationary_s": 0.1,
+               "time_stationary_admissible_s": 0.1, "contacts": []}
     keys = _leaf_keys(summarise([episode]))
     documented = _documented_keys("`navkit compare`: `results.json`")
     assert keys <= documented, f"docs/formats.md, summary: no row for {sorted(keys - documented)}"

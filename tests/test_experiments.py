@@ -54,7 +54,8 @@ SUMMARY_KEYS = {"success_rate", "collision_rate", "timeout_rate", "mean_arrival_
 
 
 def _episode(outcome, arrival=None, clearance=0.5):
-    return {"outcome": outcome, "arrival_time_s": arrival, "min_clearance_m": clearance, "time_no_admissible_s": 0.0, "time_stationary_s": 0.0, "contacts": []}
+    return {"outcome": outcome, "arrival_time_s": arrival, "min_clearance_m": clearance, "time_no_admissible_s": 0.0, "time_stationary_s": 0.0,
+            "time_stationary_admissible_s": 0.0, "contacts": []}
 
 
 # --- summary statistics -----------------------------------------------------------------------

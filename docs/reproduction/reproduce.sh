@@ -45,3 +45,7 @@ navkit compare case_ii_paper_scale --planners conventional enhanced enhanced_saf
 # 7. The collision classification of every Case II run.
 python "$R/classify.py" "$R"/case_ii_200_before/results.json "$R"/case_ii_200/results.json \
   "$R"/case_ii_bounded_turn_200/results.json "$R"/case_ii_full_box_200/results.json "$R"/case_ii_paper_scale_200/results.json
+
+# 8. Standing still in a denser crowd (24 obstacles), before and after, 20 trials.
+navkit compare "$R/case_ii_24.toml" --planners "$R/enhanced_brake.toml" enhanced enhanced_safe --trials 20 --seed 1000 --jobs 2 \
+  --out "$R/case_ii_24_20" --quiet
