@@ -86,7 +86,8 @@ class ConstraintResult:
 
     admissible: (K,) bool, True where the candidate may be chosen.
     violation_time_s: (K,) first rollout instant [s after now] at which a rejected
-        candidate violates the constraint; NaN where admissible.
+        candidate violates the constraint (finite: the local planner refuses a rejection
+        without one, which the escape fallback could not rank); NaN where admissible.
     obstacle_id: (K,) id of the obstacle involved; -1 where admissible or not about an obstacle.
     """
 

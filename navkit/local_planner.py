@@ -295,6 +295,14 @@ class LocalPlanner:
             if a.shape != (k,) or not dtype_ok(a):
                 raise self._fail(named, now, f"{field_name} has shape {a.shape} and dtype {a.dtype}; expected shape ({k},)")
             object.__setattr__(result, field_name, a)
+        untimed = ~result.admissible & ~np.isfinite(result.violation_time_s)
+        if untimed.any():
+            first = int(np.flatnonzero(untimed)[0])
+            raise self._fail(
+                named, now,
+                f"rejects candidate {first} with violation_time_s {float(result.violation_time_s[first])}; "
+                "a rejected candidate needs the finite instant [s after now] of its first violation",
+            )
 
     def _check_cost(self, named: _Named, cost: Any, k: int, admissible: np.ndarray, now: float) -> np.ndarray:
         a = np.asarray(cost)

@@ -516,3 +516,24 @@ def test_a_fallback_label_that_contradicts_admissibility_is_refused(index, braki
     with pytest.raises(navkit.PluginError) as info:
         planner.plan(moving_robot(), GOAL, navkit.observations([obstacle], 0.15, time_s=NOW))
     assert expected in str(info.value) and "'labelling_plugin'" in str(info.value)
+
+
+@dataclass(frozen=True)
+class UntimedConstraint(Constraint):
+    """Rejects every candidate without saying when the violation happens."""
+
+    name = "untimed"
+
+    def evaluate(self, context):
+        k = context.candidates.shape[0]
+        return ConstraintResult(np.zeros(k, dtype=bool), np.full(k, np.nan), np.full(k, -1, dtype=np.int64))
+
+
+def test_a_rejection_without_a_violation_time_is_reported_with_component_plugin_and_tick() -> None:
+    # The escape fallback ranks rejected candidates by their violation time: a NaN there
+    # would read as "never violates". Candidate 0 is the first rejected.
+    error = plugin_error(planner_with(plugin_of("untimed_plugin", register_constraints=[UntimedConstraint]),
+                                      constraints=[{"name": "untimed"}]))
+    message = str(error)
+    assert "'untimed'" in message and "'untimed_plugin'" in message and "t=2.500 s" in message
+    assert "candidate 0" in message and "violation_time_s nan" in message
