@@ -52,7 +52,7 @@ def fallback_selection(
     if static.all():
         return _brake(context, normalised, total, "no admissible candidate and every one meets static geometry: braking")
     time = evaluation.violation_time_s if evaluation.violation_time_s is not None else np.full(k, np.nan)
-    # A candidate no obstacle constraint rejects (only some non-static, obstacle-free rule) is as late as can be.
+    # NaN: no time known (an evaluation built without violation times) ranks as never in contact.
     latest = np.where(np.isnan(time), np.inf, time)
     sweep = context.sweep_distance_to_predicted  # (K, H, N) [m]
     room = sweep.min(axis=(1, 2)) if sweep.shape[2] else np.full(k, np.inf)  # (K,) shallowest intrusion
