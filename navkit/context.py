@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -41,6 +42,13 @@ def _read_only(a: NDArray) -> NDArray:
     view = a.view()
     view.setflags(write=False)
     return view
+
+
+def check_prediction_widening(inflation_sigmas: float, growth: float, growth_max_m: float) -> None:
+    """The parameters of :meth:`TickContext.widen_prediction`, checked: each a finite number >= 0."""
+    for name, value in (("inflation_sigmas", inflation_sigmas), ("growth", growth), ("growth_max_m", growth_max_m)):
+        if not (value >= 0 and math.isfinite(value)):
+            raise ValueError(f"{name} must be a finite number >= 0, found {value!r}")
 
 
 def _min_over_obstacles(distance: NDArray) -> NDArray:
@@ -256,6 +264,19 @@ class TickContext:
         A still obstacle gets no margin."""
         margin = growth * self.time_axis[None, :, None] * self.predicted_speed[None, None, :]
         return _read_only(np.minimum(margin, max_m))
+
+    def widen_prediction(
+        self, distance: NDArray[np.float64], inflation_sigmas: float, growth: float, growth_max_m: float
+    ) -> NDArray[np.float64]:
+        """``distance`` (K, H, N) [m] to the predicted positions, less how far each prediction
+        may be off: ``inflation_sigmas`` standard deviations (:attr:`predicted_sigma`), then
+        :meth:`look_ahead_margin` with ``growth`` and ``growth_max_m``. Zeros leave it as it is
+        (the same array). Shared by ``predicted_collision`` and ``future_clearance``."""
+        if inflation_sigmas > 0:
+            distance = distance - inflation_sigmas * self.predicted_sigma
+        if growth > 0:
+            distance = distance - self.look_ahead_margin(growth, growth_max_m)
+        return distance
 
     @cached_property
     def nearest_current(self) -> NDArray[np.float64]:

@@ -35,6 +35,15 @@ FALLBACKS = ("escape", "brake")
 Fallback = Literal["escape", "brake"]
 
 
+def choose(rows: np.ndarray, candidates: np.ndarray, *keys: np.ndarray) -> int:
+    """The row of ``rows`` (indices into ``candidates`` (K, 2)) that sorts first by ``keys``
+    (each over ``rows``, most significant first, lower first), ties going to the faster
+    candidate, then the one turning least, then the first row: the ``dwa`` planner's
+    choice and the escape's."""
+    v, omega = candidates[rows, 0], candidates[rows, 1]
+    return int(rows[np.lexsort((rows, np.abs(omega), -v, *reversed(keys)))[0]])
+
+
 def fallback_selection(
     mode: Fallback, context: TickContext, evaluation: CandidateEvaluation, normalised: np.ndarray, total: np.ndarray
 ) -> Selection:
@@ -57,8 +66,7 @@ def fallback_selection(
     sweep = context.sweep_distance_to_predicted  # (K, H, N) [m]
     room = sweep.min(axis=(1, 2)) if sweep.shape[2] else np.full(k, np.inf)  # (K,) shallowest intrusion
     rows = np.flatnonzero(~static)
-    v, omega = context.candidates[rows, 0], context.candidates[rows, 1]
-    best = int(rows[np.lexsort((rows, np.abs(omega), -v, -room[rows], -latest[rows]))[0]])
+    best = choose(rows, context.candidates, -latest[rows], -room[rows])
     command = (float(context.candidates[best, 0]), float(context.candidates[best, 1]))
     obstacle = -1 if evaluation.obstacle_id is None else int(evaluation.obstacle_id[best])
     when = "no contact with an obstacle" if np.isinf(latest[best]) else f"first contact at t+{latest[best]:.2f} s"

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 import navkit
 from navkit.components import Constraint, ConstraintResult
-from navkit.context import TickContext
+from navkit.context import TickContext, check_prediction_widening
 
 
 def first_contact(
@@ -41,13 +41,6 @@ def first_contact(
 def _min_over_obstacles(distance: NDArray[np.float64]) -> NDArray[np.float64]:
     k, h, n = distance.shape
     return distance.min(axis=2) if n else np.full((k, h), np.inf)
-
-
-def check_uncertainty(inflation_sigmas: float, growth: float, growth_max_m: float) -> None:
-    """The parameters that widen a prediction (shared by predicted_collision and future_clearance)."""
-    for name, value in (("inflation_sigmas", inflation_sigmas), ("growth", growth), ("growth_max_m", growth_max_m)):
-        if not (value >= 0 and math.isfinite(value)):
-            raise ValueError(f"{name} must be a finite number >= 0, found {value!r}")
 
 
 def _check_margin(margin_m: float) -> None:
@@ -109,14 +102,11 @@ class PredictedCollisionConstraint(Constraint):
 
     def __post_init__(self) -> None:
         _check_margin(self.margin_m)
-        check_uncertainty(self.inflation_sigmas, self.growth, self.growth_max_m)
+        check_prediction_widening(self.inflation_sigmas, self.growth, self.growth_max_m)
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
         distance = context.sweep_distance_to_predicted if self.between_steps else context.distance_to_predicted
-        if self.inflation_sigmas > 0:
-            distance = distance - self.inflation_sigmas * context.predicted_sigma
-        if self.growth > 0:
-            distance = distance - context.look_ahead_margin(self.growth, self.growth_max_m)
+        distance = context.widen_prediction(distance, self.inflation_sigmas, self.growth, self.growth_max_m)
         return first_contact(_min_over_obstacles(distance), distance, self.margin_m, context)
 
 

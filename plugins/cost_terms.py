@@ -16,8 +16,7 @@ from numpy.typing import NDArray
 import navkit
 from navkit.angles import wrap_angle
 from navkit.components import CostTerm
-from navkit.context import TickContext
-from navkit_builtins.constraints import check_uncertainty
+from navkit.context import TickContext, check_prediction_widening
 
 # exp() of anything above this overflows float64; clearance costs saturate there.
 _MAX_EXPONENT = 700.0
@@ -168,16 +167,12 @@ class FutureClearanceCost(CostTerm):
 
     def __post_init__(self) -> None:
         _check_positive("gain", self.gain)
-        check_uncertainty(self.inflation_sigmas, self.growth, self.growth_max_m)
+        check_prediction_widening(self.inflation_sigmas, self.growth, self.growth_max_m)
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
         if self.inflation_sigmas > 0 or self.growth > 0:
             base = context.distance_to_predicted if self.distance == "surface" else context.centre_distance_to_predicted
-            if self.inflation_sigmas > 0:
-                base = base - self.inflation_sigmas * context.predicted_sigma
-            if self.growth > 0:
-                base = base - context.look_ahead_margin(self.growth, self.growth_max_m)
-            per_step = _min_over_obstacles(base)
+            per_step = _min_over_obstacles(context.widen_prediction(base, self.inflation_sigmas, self.growth, self.growth_max_m))
         elif self.distance == "surface":
             per_step = context.nearest_predicted
         else:

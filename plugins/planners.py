@@ -13,7 +13,7 @@ import navkit
 from navkit.components import Planner
 from navkit.context import TickContext
 from navkit.explanation import CandidateEvaluation, Selection
-from navkit.fallback import Fallback, fallback_selection
+from navkit.fallback import Fallback, choose, fallback_selection
 
 
 @dataclass(frozen=True)
@@ -55,8 +55,7 @@ class DWAPlanner(Planner):
         normalised[:, admissible] = costs
         total[admissible] = evaluation.weights @ costs
         rows = np.flatnonzero(admissible)
-        v, omega = context.candidates[rows, 0], context.candidates[rows, 1]
-        best = rows[np.lexsort((rows, np.abs(omega), -v, total[rows]))[0]]
+        best = choose(rows, context.candidates, total[rows])
         command = (float(context.candidates[best, 0]), float(context.candidates[best, 1]))
         return Selection(int(best), command, False, normalised, total)
 
