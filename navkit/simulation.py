@@ -206,11 +206,12 @@ def _static_contact_fraction(start: NDArray[np.float64], end: NDArray[np.float64
     swept = shapely.LineString([start, end])
     closest = shapely.get_coordinates(shapely.shortest_line(swept, geometry))[0]
     s_min = float(shapely.line_locate_point(swept, shapely.Point(closest), normalized=True))
-    grid = sorted({*np.linspace(0.0, 1.0, 65).tolist(), s_min})
-    hi = next((s for s in grid if inside(s)), None)
-    if hi is None:
+    grid = np.array(sorted({*np.linspace(0.0, 1.0, 65).tolist(), s_min}))
+    points = shapely.points(start[None, :] + grid[:, None] * (end - start)[None, :])
+    hits = np.flatnonzero(shapely.distance(points, geometry) < radius_m)
+    if not hits.size:
         return s_min
-    lo = max(s for s in grid if s < hi)
+    lo, hi = float(grid[hits[0] - 1]), float(grid[hits[0]])
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if inside(mid) else (mid, hi)
