@@ -50,8 +50,9 @@ def run_benchmark(
           f"{platform.machine()}", file=stream)
     for preset in presets:
         planner = build_local_planner(preset, registry=registry)
-        grid = planner.composition.window
-        print(f"{preset}: {grid.linear_samples} x {grid.angular_samples} candidate grid, "
+        spec = planner.composition.trajectories
+        params = ", ".join(f"{k} = {v!r}" for k, v in spec.params.items())
+        print(f"{preset}: trajectories {spec.name}{f' ({params})' if params else ''}, "
               f"horizon {planner.composition.rollout.horizon_s} s in {len(planner.time_axis)} steps", file=stream)
         for n in obstacles:
             t = time_ticks(preset, n, ticks, seed, registry) * 1e3

@@ -19,6 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from navkit.obstacles import ObstacleObservations, Prediction
+from navkit.robot import RobotLimits, RobotState
+from navkit.window import DynamicWindow
+
+#: Upper bound on the candidates of one tick (each costs H x N distances per tick).
+MAX_CANDIDATES = 20_000
 
 if TYPE_CHECKING:
     from navkit.context import TickContext
@@ -75,6 +80,98 @@ class Predictor(Component):
         Returns a :class:`~navkit.obstacles.Prediction`: positions (N, H, 2) [m], optional
         covariance (N, H, 2, 2) [m^2].
         """
+
+
+# --- candidates --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryRequest:
+    """What a trajectory generator is given each tick.
+
+    now_s: the tick's instant [s]. state: the robot's state now. limits: its limits.
+    control_period_s: time between ticks [s]; the first command must be reachable within it.
+    time_axis: (H,) the composition's rollout instants [s after now].
+    previous_controls: (H, 2) the control sequence [v m/s, omega rad/s] the planner chose
+        at the previous tick, on that tick's time axis (its solution: the chosen
+        candidate's sequence, or a planner's own, such as MPPI's weighted average); None
+        at the first tick of an episode.
+    previous_time_s: the instant [s] of that previous tick; None with it.
+    """
+
+    now_s: float
+    state: RobotState
+    limits: RobotLimits
+    control_period_s: float
+    time_axis: NDArray[np.float64]
+    previous_controls: NDArray[np.float64] | None = None
+    previous_time_s: float | None = None
+
+    def shifted_previous(self) -> NDArray[np.float64] | None:
+        """(H, 2) the previous solution moved forward to now: shifted by the whole steps
+        elapsed since it was made (one step when the control period equals the rollout
+        step), its last row repeated to fill the horizon; None if there is none."""
+        if self.previous_controls is None or self.previous_time_s is None:
+            return None
+        h = self.time_axis.shape[0]
+        step = float(self.time_axis[0])
+        shift = min(h, max(0, round((self.now_s - self.previous_time_s) / step)))
+        previous = np.asarray(self.previous_controls, dtype=float)
+        return np.concatenate([previous[shift:], np.repeat(previous[-1:], shift, axis=0)])
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryBatch:
+    """A trajectory generator's candidates for one tick, on the request's time axis.
+
+    commands: (K, 2) each candidate's first command, v [m/s], omega [rad/s]; equal to
+        ``controls[:, 0]``; all inside ``window``.
+    controls: (K, H, 2) each candidate's control sequence (row h held during step h).
+    trajectories: (K, H, 3) the poses x [m], y [m], theta [rad] it reaches at each instant.
+    window: the dynamic window the first commands were drawn from (the braking fallback
+        brakes within it).
+    """
+
+    commands: NDArray[np.float64]
+    controls: NDArray[np.float64]
+    trajectories: NDArray[np.float64]
+    window: DynamicWindow
+
+
+class TrajectoryGenerator(Component):
+    """Supplies the tick's candidates: first commands, control sequences and the
+    trajectories they produce (Nav2 DWB's TrajectoryGenerator).
+
+    Every command lies within the robot's limits; the first within ``window``; when
+    :attr:`acceleration_bounded` is True (the default), the window is the velocity box
+    reachable within one control period and each later step changes the command by no
+    more than the acceleration limits allow over that step. The local planner checks all
+    of this every tick and names the generator when something is off.
+
+    A generator may keep state across the ticks of an episode (a random stream): ``reset``
+    starts a new episode.
+    """
+
+    kind = "trajectory_generator"
+
+    @property
+    def acceleration_bounded(self) -> bool:
+        """Whether the commands respect the acceleration limits (False: an ideal actuator
+        that reaches any command within the limits at once)."""
+        return True
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start an episode. ``seed`` (the trial's seed, when the caller has one) may be mixed
+        into the generator's own random stream. The default does nothing."""
+
+    def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
+        """Raise ``ValueError`` if the generator cannot work with these limits, control period
+        and time axis (too many candidates, say). Called once when a planner is built. The
+        default accepts everything."""
+
+    @abstractmethod
+    def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:
+        """The candidates of one tick."""
 
 
 # --- admissibility --------------------------------------------------------------------
@@ -203,6 +300,7 @@ class MotionModel(Component):
 
 
 KINDS: dict[str, type[Component]] = {
+    "trajectory_generator": TrajectoryGenerator,
     "predictor": Predictor,
     "constraint": Constraint,
     "cost_term": CostTerm,

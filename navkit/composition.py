@@ -4,12 +4,12 @@ A composition is a preset shipped with navkit (``conventional``, ``enhanced``) o
 TOML file path. Its layout::
 
     description = "..."
-    [window]                 # candidate grid over the dynamic window
-    linear_samples = 11
-    angular_samples = 21
-    [rollout]                # the rollout's time axis
-    horizon_s = 2.0
+    [trajectories]           # where the candidates come from: a trajectory generator
+    name = "dwa_grid"        # (the default when the table is left out)
+    horizon_s = 2.0          # the composition's time axis: horizon_s in steps of step_s
     step_s = 0.1
+    linear_samples = 11      # plus the generator's own parameters
+    angular_samples = 21
     [predictor]
     name = "linear"          # plus the predictor's own parameters
     [planner]
@@ -35,46 +35,24 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
+from navkit.components import MAX_CANDIDATES  # noqa: F401  (the bound on candidates per tick, re-exported)
 from navkit.config import build, check_keys, read_toml
 from navkit.errors import ConfigError, UnknownComponentError, did_you_mean
 from navkit.registry import ComponentRegistry
 
 _PRESET_PACKAGE = "navkit.presets"
-#: Upper bound on the candidate grid (each candidate costs H x N distances per tick).
-MAX_CANDIDATES = 20_000
-
-
-@dataclass(frozen=True)
-class WindowSettings:
-    """Candidate grid over the dynamic window: evenly spaced samples per axis with the
-    endpoints (one sample: the middle), plus the current velocity and omega = 0 where the
-    window holds them (see :meth:`navkit.window.DynamicWindow.sample`).
-
-    bounds: ``"acceleration"`` (default) samples the velocities the acceleration limits
-    reach within one control period (Fox et al. 1997); ``"limits"`` samples the robot's
-    whole speed and turn-rate box, Hahn 2025's Eq. 4 as printed: the commanded velocity
-    then changes at once, as for an ideal actuator (the simulator follows the command).
-    """
-
-    linear_samples: int = 11
-    angular_samples: int = 21
-    bounds: Literal["acceleration", "limits"] = "acceleration"
-
-    def __post_init__(self) -> None:
-        if self.linear_samples < 1 or self.angular_samples < 1:
-            raise ValueError(f"samples per axis must be at least 1, found {self.linear_samples} and {self.angular_samples}")
-        if self.linear_samples * self.angular_samples > MAX_CANDIDATES:
-            raise ValueError(
-                f"{self.linear_samples} x {self.angular_samples} = {self.linear_samples * self.angular_samples} candidates; "
-                f"at most {MAX_CANDIDATES} are allowed"
-            )
+#: The trajectory generator of a composition without a [trajectories] table.
+DEFAULT_TRAJECTORY_GENERATOR = "dwa_grid"
+#: Keys of [trajectories] that belong to the composition (its time axis), not to the generator.
+TIME_AXIS_KEYS = ("horizon_s", "step_s")
 
 
 @dataclass(frozen=True)
 class RolloutSettings:
-    """The rollout's time axis: ``horizon_s`` [s] in steps of ``step_s`` [s]."""
+    """The composition's time axis, from ``[trajectories]``: ``horizon_s`` [s] in steps of
+    ``step_s`` [s]. Predictions, rollouts and every term share it."""
 
     horizon_s: float = 2.0
     step_s: float = 0.1
@@ -112,7 +90,7 @@ class PlannerComposition:
     name: str
     source: str
     description: str
-    window: WindowSettings
+    trajectories: ComponentSpec
     rollout: RolloutSettings
     predictor: ComponentSpec
     planner: ComponentSpec
@@ -121,7 +99,7 @@ class PlannerComposition:
 
 
 _LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
-_TOP_KEYS = ("description", "window", "rollout", "predictor", "planner", "constraints", "cost_terms")
+_TOP_KEYS = ("description", "trajectories", "predictor", "planner", "constraints", "cost_terms")
 
 
 def preset_names() -> list[str]:
@@ -154,12 +132,20 @@ def composition_from_table(
     table: Mapping[str, Any], registry: ComponentRegistry, *, source: str = "<dict>", name: str = "custom"
 ) -> PlannerComposition:
     """Validate a composition given as a (TOML-shaped) mapping."""
+    _refuse_old_layout(table, source)
     check_keys(table, _TOP_KEYS, source, what="section")
     description = table.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(source, "description", f"expected a string, found {description!r}")
-    window = build(WindowSettings, table.get("window", {}), source, "window", "[window]")
-    rollout = build(RolloutSettings, table.get("rollout", {}), source, "rollout", "[rollout]")
+    trajectories_table = table.get("trajectories", {"name": DEFAULT_TRAJECTORY_GENERATOR})
+    if not isinstance(trajectories_table, Mapping):
+        raise ConfigError(source, "trajectories", f"expected a table ([trajectories]) with a generator's name, found {trajectories_table!r}")
+    rollout = build(
+        RolloutSettings, {k: v for k, v in trajectories_table.items() if k in TIME_AXIS_KEYS}, source, "trajectories", "[trajectories]"
+    )
+    trajectories = _component(
+        {k: v for k, v in trajectories_table.items() if k not in TIME_AXIS_KEYS}, "trajectory_generator", registry, source, "trajectories"
+    )
     for required in ("predictor", "planner"):
         if required not in table:
             raise ConfigError(source, required, f"missing; expected a [{required}] table with at least a name")
@@ -169,7 +155,28 @@ def composition_from_table(
     cost_terms = _component_list(table.get("cost_terms", []), "cost_term", registry, source, "cost_terms")
     if not cost_terms:
         raise ConfigError(source, "cost_terms", "expected at least one [[cost_terms]] table; a planner with no cost cannot choose")
-    return PlannerComposition(name, source, description, window, rollout, predictor, planner, constraints, cost_terms)
+    return PlannerComposition(name, source, description, trajectories, rollout, predictor, planner, constraints, cost_terms)
+
+
+def _refuse_old_layout(table: Mapping[str, Any], source: str) -> None:
+    """The [window] and [rollout] tables of navkit 0.1 are refused, with what to write instead."""
+    old = [key for key in ("window", "rollout") if key in table]
+    if not old:
+        return
+    merged: dict[str, Any] = {"name": DEFAULT_TRAJECTORY_GENERATOR}
+    for key in ("rollout", "window"):
+        value = table.get(key, {})
+        if isinstance(value, Mapping):
+            merged.update(value)
+    if isinstance(table.get("trajectories"), Mapping):
+        merged.update(table["trajectories"])
+    lines = "; ".join(f"{k} = {json.dumps(v)}" for k, v in merged.items())
+    raise ConfigError(
+        source, old[0],
+        f"[{'] and ['.join(old)}] {'are' if len(old) > 1 else 'is'} no longer read: the candidates come from a trajectory "
+        f"generator, chosen in one [trajectories] table that also holds the time axis. Write instead: "
+        f"[trajectories] {lines} (docs/configuration.md, \"Trajectories\")",
+    )
 
 
 def parse_component_spec(text: str, kind: str, registry: ComponentRegistry, source: str) -> ComponentSpec:

@@ -82,9 +82,12 @@ class TickContext:
     state: the robot's state now.
     limits: the robot's limits.
     goal: (2,) goal position x, y [m].
-    candidates: (K, 2) velocity pairs v [m/s], omega [rad/s].
+    candidates: (K, 2) each candidate's first command, v [m/s], omega [rad/s].
     time_axis: (H,) rollout instants as seconds after ``now_s``.
     trajectories: (K, H, 3) rolled-out poses x [m], y [m], theta [rad] at ``time_axis``.
+    controls: (K, H, 2) each candidate's control sequence, v [m/s], omega [rad/s], row h
+        held during step h (ending at time_axis[h]). None (default): each candidate holds
+        its first command, as the DWA generators' candidates do.
     obstacles: the predictor's tracks now (see ``Predictor.tracked``): the observed
         obstacles, then any coasted ones, at its estimate of their current positions; N.
     prediction: the predictor's output on ``now_s + time_axis``: positions (N, H, 2).
@@ -113,10 +116,13 @@ class TickContext:
     prediction: Prediction
     window: DynamicWindow
     static_geometry: Any = None
+    controls: Any = None
 
     def __post_init__(self) -> None:
-        for name in ("goal", "candidates", "time_axis", "trajectories"):
+        for name in ("goal", "candidates", "time_axis", "trajectories", "controls"):
             a = getattr(self, name)
+            if name == "controls" and a is None:  # each candidate holds its first command
+                a = np.broadcast_to(self.candidates[:, None, :], (self.candidates.shape[0], self.time_axis.shape[0], 2))
             # An array whose memory is already read-only throughout is shared, not copied again.
             if not _frozen_throughout(a):
                 a = np.array(a, dtype=float, copy=True)
@@ -124,6 +130,8 @@ class TickContext:
         k, h = self.candidates.shape[0], self.time_axis.shape[0]
         if self.trajectories.shape != (k, h, 3):
             raise ValueError(f"TickContext.trajectories: expected shape {(k, h, 3)}, found {self.trajectories.shape}")
+        if self.controls.shape != (k, h, 2):
+            raise ValueError(f"TickContext.controls: expected shape {(k, h, 2)}, found {self.controls.shape}")
         if len(self.prediction) != len(self.obstacles) or self.prediction.positions.shape[1] != h:
             raise ValueError(
                 f"TickContext.prediction: expected positions of shape {(len(self.obstacles), h, 2)}, "
@@ -153,6 +161,15 @@ class TickContext:
         segments = shapely.linestrings(np.stack([starts, ends], axis=2).reshape(k * h, 2, 2))
         distance = shapely.distance(segments, self.static_geometry).reshape(k, h) - self.limits.radius_m
         return _read_only(distance)
+
+    @cached_property
+    def mean_speed(self) -> NDArray[np.float64]:
+        """(K,) time-weighted mean commanded speed v [m/s] of each candidate over the horizon;
+        exactly the first command's for a candidate that holds it (computed as the first
+        value plus the mean change from it)."""
+        v = self.controls[:, :, 0]
+        dt = np.diff(np.concatenate([[0.0], self.time_axis]))
+        return _read_only(v[:, 0] + np.average(v - v[:, :1], axis=1, weights=dt))
 
     @cached_property
     def goal_distance_along_rollout(self) -> NDArray[np.float64]:
@@ -219,7 +236,7 @@ class TickContext:
         # steps whose ends are both far cannot come closer than SWEEP_EXACT_BELOW_M.
         dt = np.diff(np.concatenate([[0.0], self.time_axis])).max()
         obstacle_steps = np.diff(np.concatenate([self.obstacles.positions[:, None, :], obstacle_path], axis=1), axis=1)
-        half_step = 0.5 * (np.abs(self.candidates[:, 0]).max() * dt + np.hypot(obstacle_steps[..., 0], obstacle_steps[..., 1]).max())
+        half_step = 0.5 * (np.abs(self.controls[:, :, 0]).max() * dt + np.hypot(obstacle_steps[..., 0], obstacle_steps[..., 1]).max())
         kk, hh, nn = np.nonzero(lesser - half_step < SWEEP_EXACT_BELOW_M)
         if kk.size:
             robot_end = self.trajectories[kk, hh, :2]

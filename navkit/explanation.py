@@ -49,7 +49,8 @@ class CandidateEvaluation:
 class Selection:
     """The planner's choice.
 
-    index: the chosen candidate's row, or -1 when braking.
+    index: the chosen candidate's row; -1 when braking, or when the command is the
+        planner's own (a blend of candidates, as MPPI's weighted average), not a row.
     command: (v [m/s], omega [rad/s]) to send to the robot.
     braking: True when the robot brakes (index -1): towards standstill as fast as the
         window allows, at the deceleration limit (at once with ``[window] bounds = "limits"``).
@@ -58,6 +59,10 @@ class Selection:
     fallback: ``""`` when an admissible candidate was chosen; otherwise the fallback
         that chose the command when nothing was admissible (``"escape"`` or ``"brake"``).
     fallback_reason: a sentence saying why the fallback chose what it did (``""`` if none).
+    control_sequence: (H, 2) the planner's whole plan, v [m/s], omega [rad/s] per rollout
+        step, whose first row is ``command``; None: the chosen candidate's sequence (the
+        braking command held, when braking). The local planner hands it to the trajectory
+        generator at the next tick, as the previous solution.
     """
 
     index: int
@@ -67,13 +72,14 @@ class Selection:
     total_cost: NDArray[np.float64]
     fallback: str = ""
     fallback_reason: str = ""
+    control_sequence: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True, eq=False)
 class TickExplanation:
     """Everything about one tick's candidates.
 
-    candidates: (K, 2) v [m/s], omega [rad/s].
+    candidates: (K, 2) each candidate's first command, v [m/s], omega [rad/s].
     trajectories: (K, H, 3) rolled-out poses.
     term_names: (T,) cost-term names; weights (T,).
     raw_costs, normalised_costs, weighted_costs: (T, K); the last two NaN where inadmissible.
@@ -86,6 +92,9 @@ class TickExplanation:
     fallback: ``""`` when an admissible candidate was chosen, else the fallback used when
         nothing was admissible (``"escape"``: the least-bad candidate; ``"brake"``).
     fallback_reason: why the fallback chose what it did, ``""`` if no fallback ran.
+    controls: (K, H, 2) each candidate's control sequence (None: each holds its command).
+    solution: (H, 2) the plan the planner chose, first row the command.
+    generator: the label of the trajectory generator that supplied the candidates.
     """
 
     candidates: NDArray[np.float64]
@@ -103,6 +112,9 @@ class TickExplanation:
     rejection_templates: Mapping[str, str]
     fallback: str = ""
     fallback_reason: str = ""
+    controls: NDArray[np.float64] | None = None
+    solution: NDArray[np.float64] | None = None
+    generator: str = ""
 
     def __post_init__(self) -> None:
         # Observers (the tick hook, recorders) share these arrays: nobody may write to them.
@@ -146,7 +158,8 @@ class Decision:
     command: (v [m/s], omega [rad/s]), within the dynamic window and the robot's limits.
     braking: True when the robot brakes at its deceleration limit (nothing was admissible
         and the fallback braked).
-    index: the chosen candidate's row in ``explanation.candidates``, -1 when braking.
+    index: the chosen candidate's row in ``explanation.candidates``; -1 when braking or
+        when the command is the planner's own blend (see :attr:`Selection.index`).
     fallback: see :attr:`TickExplanation.fallback`.
     window: the dynamic window the candidates were drawn from.
     explanation: per-candidate costs and verdicts.

@@ -31,7 +31,7 @@ from navkit.markers import PROJECT_NAME
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from navkit.components import Constraint, CostTerm, MotionModel, Planner, Predictor, Sensor
+    from navkit.components import Constraint, CostTerm, MotionModel, Planner, Predictor, Sensor, TrajectoryGenerator
     from navkit.explanation import Decision
     from navkit.robot import RobotState
 
@@ -40,6 +40,19 @@ _hookspec = pluggy.HookspecMarker(PROJECT_NAME)
 
 
 # --- registration: components ------------------------------------------------------------
+
+
+@_hookspec
+def register_trajectory_generators() -> list[type[TrajectoryGenerator]]:
+    """Trajectory generators (the tick's candidates: commands, control sequences and
+    trajectories) this plugin provides.
+
+    :return: a list of :class:`navkit.components.TrajectoryGenerator` subclasses.
+        ``generate`` receives a :class:`navkit.components.TrajectoryRequest` and returns a
+        :class:`navkit.components.TrajectoryBatch`.
+
+    Call mode: every implementation is called. Added in 0.2.
+    """
 
 
 @_hookspec
@@ -160,6 +173,7 @@ def episode_end(scenario: str, planner: str, seed: int, outcome: str) -> None:
 
 
 REGISTRATION_HOOKS: dict[str, str] = {
+    "register_trajectory_generators": "trajectory_generator",
     "register_predictors": "predictor",
     "register_constraints": "constraint",
     "register_cost_terms": "cost_term",

@@ -1,7 +1,8 @@
 """The local planner: one control tick from observations to a velocity command.
 
     observations --predictor--> prediction (N, H, 2)
-    state + limits --window--> candidates (K, 2) --rollout--> trajectories (K, H, 3)
+    state + limits + previous solution --trajectory generator--> first commands (K, 2),
+        control sequences (K, H, 2), trajectories (K, H, 3), dynamic window
     context --constraints--> admissible (K,);  context --cost terms--> costs (T, K)
     planner: normalise, weight, sum, choose -> command; nothing admissible -> a fallback
     (escape: the least-bad candidate; or brake), said in the explanation
@@ -21,18 +22,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from navkit.components import Constraint, ConstraintResult, CostTerm, Planner, Predictor
+from navkit.components import (
+    MAX_CANDIDATES, Constraint, ConstraintResult, CostTerm, Planner, Predictor, TrajectoryBatch, TrajectoryGenerator,
+    TrajectoryRequest,
+)
 from navkit.composition import ComponentSpec, PlannerComposition, load_composition
 from navkit.config import build
 from navkit.context import TickContext
-from navkit.errors import NavkitError, PluginError
+from navkit.errors import ConfigError, NavkitError, PluginError
 from navkit.explanation import CandidateEvaluation, Decision, Selection, TickExplanation
 from navkit.fallback import FALLBACKS
 from navkit.obstacles import ObstacleObservations, Prediction
 from navkit.plugin_manager import load_plugins
 from navkit.registry import ComponentRegistry
 from navkit.robot import RobotLimits, RobotState
-from navkit.rollout import rollout, rollout_time_axis
+from navkit.rollout import rollout_time_axis
 from navkit.window import DynamicWindow
 
 
@@ -67,6 +71,17 @@ class LocalPlanner:
         self.static_geometry = static_geometry
         self.time_axis = rollout_time_axis(composition.rollout.horizon_s, composition.rollout.step_s)
         self.time_axis.setflags(write=False)
+        self._generator = self._instantiate(composition.trajectories, registry)
+        try:
+            self._generator.component.check(limits, self.control_period_s, self.time_axis)
+        except ValueError as exc:
+            raise ConfigError(
+                composition.source, composition.trajectories.key_path,
+                f"trajectory generator {composition.trajectories.name!r} refuses these limits and time axis: {exc}",
+            ) from None
+        except Exception as exc:
+            raise self._fail_build(self._generator, "check", exc) from exc
+        self._previous: tuple[np.ndarray, float] | None = None
         self._predictor = self._instantiate(composition.predictor, registry)
         self._planner = self._instantiate(composition.planner, registry)
         self._constraints = [self._instantiate(s, registry) for s in composition.constraints]
@@ -96,6 +111,10 @@ class LocalPlanner:
         return self._predictor.component
 
     @property
+    def trajectory_generator(self) -> TrajectoryGenerator:
+        return self._generator.component
+
+    @property
     def weights(self) -> np.ndarray:
         """(T,) the cost terms' weights, in composition order (read-only)."""
         return self._weights
@@ -113,9 +132,12 @@ class LocalPlanner:
     def constraint_names(self) -> tuple[str, ...]:
         return tuple(c.label for c in self._constraints)
 
-    def reset(self) -> None:
-        """Forget the predictor's tracks before a new episode."""
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new episode: forget the predictor's tracks and the previous solution, and
+        restart the trajectory generator (``seed``, the trial's seed, goes to it)."""
         self._guard(self._predictor, "reset", None, self.predictor.reset)
+        self._guard(self._generator, "reset", None, self.trajectory_generator.reset, seed)
+        self._previous = None
 
     def plan(
         self,
@@ -137,27 +159,21 @@ class LocalPlanner:
         window and the robot's limits), whether the robot brakes, and the explanation.
         """
         now, goal_xy = _check_inputs(state, goal, obstacles, now_s)
-        settings = self.composition.window
-        if settings.bounds == "limits":
-            window = DynamicWindow.whole_box(self.limits)
-        else:
-            window = DynamicWindow.reachable(state, self.limits, self.control_period_s)
-        candidates = window.sample(settings.linear_samples, settings.angular_samples, (state.v, state.omega))
-        trajectories = rollout(state, candidates, self.time_axis)
+        previous, previous_time = self._previous if self._previous is not None else (None, None)
+        request = TrajectoryRequest(now, state, self.limits, self.control_period_s, self.time_axis, previous, previous_time)
+        batch = self._guard(self._generator, "generate", now, self.trajectory_generator.generate, request)
+        candidates, controls, trajectories, window = self._check_batch(batch, state, now)
 
         self._guard(self._predictor, "observe", now, self.predictor.observe, obstacles)
         tracked = self._guard(self._predictor, "tracked", now, self.predictor.tracked, now)
         prediction = self._guard(self._predictor, "predict", now, self.predictor.predict, now + self.time_axis)
         self._check_prediction(prediction, tracked, obstacles, now)
-        # Fresh arrays of this tick: frozen here so the context shares rather than copies them.
-        candidates.setflags(write=False)
-        trajectories.setflags(write=False)
-
         context = TickContext(
             now_s=now, state=state, limits=self.limits, goal=goal_xy, candidates=candidates,
             time_axis=self.time_axis, trajectories=trajectories, obstacles=tracked,
-            prediction=prediction, window=window, static_geometry=self.static_geometry,
+            prediction=prediction, window=window, static_geometry=self.static_geometry, controls=controls,
         )
+        candidates, controls, trajectories = context.candidates, context.controls, context.trajectories
         k = candidates.shape[0]
         admissible = np.ones(k, dtype=bool)
         longest = max((len(c.label) for c in self._constraints), default=1)
@@ -204,7 +220,7 @@ class LocalPlanner:
             problem = (f"fallback {selection.fallback!r} although {int(admissible.sum())} candidates are admissible"
                        if selection.fallback else "no fallback named although no candidate is admissible")
             raise self._fail(self._planner, now, problem)
-        if not selection.fallback and not admissible[selection.index]:
+        if not selection.fallback and selection.index >= 0 and not admissible[selection.index]:
             raise self._fail(self._planner, now, f"chose candidate {selection.index}, which is not admissible, without a fallback")
         v, omega = (float(c) for c in selection.command)
         if not (np.isfinite(v) and np.isfinite(omega) and window.contains(v, omega)):
@@ -216,6 +232,8 @@ class LocalPlanner:
         if selection.index >= 0 and not (v == candidates[selection.index, 0] and omega == candidates[selection.index, 1]):
             chosen = tuple(float(c) for c in candidates[selection.index])
             raise self._fail(self._planner, now, f"command ({v!r}, {omega!r}) is not candidate {selection.index} {chosen}")
+        solution = self._solution(selection, controls, (v, omega), now)
+        self._previous = (solution, now)
         weighted = self._weights[:, None] * selection.normalised_costs
         explanation = TickExplanation(
             candidates=candidates, trajectories=trajectories, term_names=self.term_names, weights=self._weights.copy(),
@@ -223,10 +241,106 @@ class LocalPlanner:
             total_cost=selection.total_cost, admissible=admissible, rejected_by=rejected_by,
             violation_time_s=violation_time, obstacle_id=obstacle_id, rejection_templates=self._templates,
             fallback=str(selection.fallback), fallback_reason=str(selection.fallback_reason),
+            controls=controls, solution=solution, generator=self._generator.label,
         )
         return Decision((v, omega), bool(selection.braking), int(selection.index), window, explanation, prediction)
 
     # --- checks on what components return ---------------------------------------------
+
+    def _fail_build(self, named: _Named, method: str, exc: Exception) -> PluginError:
+        return PluginError(
+            f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r}) raised in {method}: "
+            f"{type(exc).__name__}: {exc}"
+        )
+
+    def _check_batch(self, batch: Any, state: RobotState, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, DynamicWindow]:
+        """The generator's batch, checked: shapes, finite values, first commands in the window,
+        every command within the limits and, for an acceleration-bounded generator, the window
+        reachable from ``state`` and each step's change within the acceleration limits."""
+        named = self._generator
+        if not isinstance(batch, TrajectoryBatch):
+            raise self._fail(named, now, f"generate returned {type(batch).__name__}, expected a navkit TrajectoryBatch")
+        window = batch.window
+        if not isinstance(window, DynamicWindow):
+            raise self._fail(named, now, f"its batch's window is {type(window).__name__}, expected a navkit DynamicWindow")
+        h = self.time_axis.shape[0]
+        arrays = {}
+        for name, tail in (("commands", (2,)), ("controls", (h, 2)), ("trajectories", (h, 3))):
+            a = getattr(batch, name)
+            if not isinstance(a, np.ndarray) or a.dtype.kind != "f" or a.ndim != 1 + len(tail) or a.shape[1:] != tail:
+                found = f"shape {a.shape} and dtype {a.dtype}" if isinstance(a, np.ndarray) else type(a).__name__
+                raise self._fail(named, now, f"{name} has {found}; expected floats of shape (K, {', '.join(map(str, tail))}) with H = {h}")
+            if not np.all(np.isfinite(a)):
+                raise self._fail(named, now, f"{name} holds non-finite values")
+            arrays[name] = a
+        commands, controls, trajectories = arrays["commands"], arrays["controls"], arrays["trajectories"]
+        k = commands.shape[0]
+        if not 1 <= k <= MAX_CANDIDATES or controls.shape[0] != k or trajectories.shape[0] != k:
+            raise self._fail(
+                named, now,
+                f"{k} commands, {controls.shape[0]} control sequences and {trajectories.shape[0]} trajectories; "
+                f"expected the same K, between 1 and {MAX_CANDIDATES}",
+            )
+        if not np.array_equal(commands, controls[:, 0, :]):
+            raise self._fail(named, now, "commands differ from the control sequences' first rows")
+        tol = 1e-9
+        limits = self.limits
+        if named.component.acceleration_bounded:
+            reachable = DynamicWindow.reachable(state, limits, self.control_period_s)
+        else:
+            reachable = DynamicWindow.whole_box(limits)
+        if not (reachable.v_low - tol <= window.v_low and window.v_high <= reachable.v_high + tol
+                and reachable.omega_low - tol <= window.omega_low and window.omega_high <= reachable.omega_high + tol):
+            what = "reachable within one control period" if named.component.acceleration_bounded else "within the robot's limits"
+            raise self._fail(
+                named, now,
+                f"window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x [{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s "
+                f"is not {what}: [{reachable.v_low:.4g}, {reachable.v_high:.4g}] x [{reachable.omega_low:.4g}, {reachable.omega_high:.4g}]",
+            )
+        outside = (
+            (commands[:, 0] < window.v_low - tol) | (commands[:, 0] > window.v_high + tol)
+            | (commands[:, 1] < window.omega_low - tol) | (commands[:, 1] > window.omega_high + tol)
+        )
+        if outside.any():
+            first = int(np.flatnonzero(outside)[0])
+            raise self._fail(named, now, f"first command {tuple(float(c) for c in commands[first])} of candidate {first} is outside its window")
+        v, w = controls[..., 0], controls[..., 1]
+        beyond = (v < limits.v_min - tol) | (v > limits.v_max + tol) | (np.abs(w) > limits.omega_max + tol)
+        if beyond.any():
+            kk, hh = (int(i[0]) for i in np.nonzero(beyond))
+            raise self._fail(named, now, f"command {tuple(float(c) for c in controls[kk, hh])} of candidate {kk} at step {hh} is beyond the robot's limits")
+        if named.component.acceleration_bounded and h > 1:
+            step = np.abs(np.diff(controls, axis=1))  # (K, H - 1, 2)
+            dt = np.diff(self.time_axis)[:, None]  # (H - 1, 1)
+            bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt
+            too_fast = (step > bound + tol).any(axis=2)
+            if too_fast.any():
+                kk, hh = (int(i[0]) for i in np.nonzero(too_fast))
+                raise self._fail(
+                    named, now,
+                    f"candidate {kk} changes its command by {tuple(float(c) for c in step[kk, hh])} between steps {hh} and {hh + 1}, "
+                    f"more than the acceleration limits allow ({tuple(float(c) for c in bound[hh])})",
+                )
+        for a in (commands, controls, trajectories):
+            a.setflags(write=False)  # fresh arrays of this tick: the context shares rather than copies them
+        return commands, controls, trajectories, window
+
+    def _solution(self, selection: Selection, controls: np.ndarray, command: tuple[float, float], now: float) -> np.ndarray:
+        """(H, 2) the plan of this tick: the planner's control sequence, else the chosen
+        candidate's, else (braking) the command held."""
+        h = self.time_axis.shape[0]
+        if selection.control_sequence is not None:
+            sequence = np.array(selection.control_sequence, dtype=float)
+            if sequence.shape != (h, 2) or not np.all(np.isfinite(sequence)):
+                raise self._fail(self._planner, now, f"control_sequence has shape {sequence.shape}; expected ({h}, 2) finite values")
+            if not (sequence[0, 0] == command[0] and sequence[0, 1] == command[1]):
+                raise self._fail(self._planner, now, f"control_sequence begins with {tuple(sequence[0])}, not the command {command}")
+        elif selection.index >= 0:
+            sequence = np.array(controls[selection.index])
+        else:
+            sequence = np.tile(np.asarray(command, dtype=float), (h, 1))
+        sequence.setflags(write=False)
+        return sequence
 
     def _guard(self, named: _Named, method: str, now: float | None, fn: Any, *args: Any) -> Any:
         try:
@@ -271,8 +385,10 @@ class LocalPlanner:
         index = selection.index
         if not isinstance(index, (int, np.integer)) or not -1 <= index < k:
             problems.append(f"index {index!r} is not a candidate row or -1 (K = {k})")
-        elif bool(selection.braking) != (index == -1):
+        elif selection.braking and index != -1:
             problems.append(f"braking={selection.braking} but index={index}")
+        elif index == -1 and not selection.braking and selection.control_sequence is None:
+            problems.append("index -1 without braking (a command of the planner's own) needs its control_sequence")
         if selection.fallback not in ("", *FALLBACKS):
             problems.append(f"fallback {selection.fallback!r} is not one of '', {', '.join(repr(f) for f in FALLBACKS)}")
         elif bool(selection.braking) != (selection.fallback == "brake"):

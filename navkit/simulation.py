@@ -385,7 +385,7 @@ def run_episode(
     sensors = _sensor_chain(scenario, registry)
     for s, (_, sensor) in enumerate(sensors):
         sensor.reset(_rng(seed, 1000 + s))
-    planner.reset()
+    planner.reset(seed)
     if planner.predictor.needs_truth:
         planner.predictor.use_truth(motion)
     if plugins is not None:

@@ -65,13 +65,15 @@ class HeadingCost(CostTerm):
 
 @dataclass(frozen=True)
 class VelocityCost(CostTerm):
-    """v_max - v [m/s]: the conventional DWA's preference for speed."""
+    """v_max - v [m/s]: the conventional DWA's preference for speed. v is the candidate's
+    mean commanded speed over the horizon (``TickContext.mean_speed``): its one speed for a
+    candidate that holds one command."""
 
     name = "velocity"
     unit = "m/s"
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        return context.limits.v_max - context.candidates[:, 0]
+        return context.limits.v_max - context.mean_speed
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,12 @@
-"""Built-in planner ``dwa``: normalise each term over the admissible candidates, weight,
-sum, and take the least; when nothing is admissible, escape (the least-bad candidate) or
-brake, as its ``fallback`` says (:mod:`navkit.fallback`)."""
+"""Built-in planners. ``dwa``: normalise each term over the admissible candidates, weight,
+sum, and take the least. ``mppi``: weight every sampled control sequence by
+exp(-cost / temperature) and command the weighted average. When nothing is admissible
+both escape (the least-bad candidate) or brake, as their ``fallback`` says
+(:mod:`navkit.fallback`)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -39,27 +42,117 @@ class DWAPlanner(Planner):
     fallback: Fallback = "escape"
 
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
-        raw = evaluation.raw_costs
         admissible = evaluation.admissible
-        normalised = np.full(raw.shape, np.nan)
-        total = np.full(raw.shape[1], np.nan)
+        total = np.full(admissible.shape[0], np.nan)
         if not admissible.any():
-            return fallback_selection(self.fallback, context, evaluation, normalised, total)
-        costs = raw[:, admissible]
-        if self.normalisation == "minmax":
-            low = costs.min(axis=1, keepdims=True)
-            span = costs.max(axis=1, keepdims=True) - low
-            if evaluation.span_floors is not None:
-                span = np.maximum(span, np.asarray(evaluation.span_floors, dtype=float)[:, None])
-            costs = np.divide(costs - low, span, out=np.zeros_like(costs), where=span > 0)
-        normalised[:, admissible] = costs
-        total[admissible] = evaluation.weights @ costs
+            return fallback_selection(self.fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), total)
+        normalised = normalised_costs(evaluation, self.normalisation)
+        total[admissible] = evaluation.weights @ normalised[:, admissible]
         rows = np.flatnonzero(admissible)
         best = choose(rows, context.candidates, total[rows])
         command = (float(context.candidates[best, 0]), float(context.candidates[best, 1]))
         return Selection(int(best), command, False, normalised, total)
 
 
+def normalised_costs(evaluation: CandidateEvaluation, normalisation: str, everywhere: bool = False) -> np.ndarray:
+    """(T, K) each term's raw costs normalised on the admissible candidates' scale:
+    ``"minmax"`` (c - min) / max(max - min, span_floor), min and max over the admissible
+    candidates (0 for a term equal on all of them); ``"none"`` the raw costs.
+
+    everywhere: False gives NaN for inadmissible candidates (``dwa``); True scores them
+    too, clipped to [0, 1] (a non-finite cost counts as 1; raw costs with ``"none"``,
+    non-finite as 0), for a planner that penalises rather than drops them (``mppi``).
+    """
+    raw, admissible = evaluation.raw_costs, evaluation.admissible
+    columns = slice(None) if everywhere else admissible
+    costs = raw[:, columns]
+    if normalisation == "minmax":
+        low = raw[:, admissible].min(axis=1, keepdims=True)
+        span = raw[:, admissible].max(axis=1, keepdims=True) - low
+        if evaluation.span_floors is not None:
+            span = np.maximum(span, np.asarray(evaluation.span_floors, dtype=float)[:, None])
+        with np.errstate(invalid="ignore"):
+            costs = np.divide(costs - low, span, out=np.zeros_like(costs), where=span > 0)
+        if everywhere:
+            costs = np.where(np.isfinite(costs), np.clip(costs, 0.0, 1.0), 1.0)
+    elif everywhere:
+        costs = np.where(np.isfinite(costs), costs, 0.0)
+    if everywhere:
+        return costs
+    normalised = np.full(raw.shape, np.nan)
+    normalised[:, admissible] = costs
+    return normalised
+
+
+def control_effort(context: TickContext) -> np.ndarray:
+    """(K,) mean squared change of command per step, each axis in units of the most the
+    acceleration limits allow over that step (the first step from the robot's current
+    velocity, over the rollout step): 0 for a candidate that holds the current velocity,
+    at most 2 for one that changes both v and omega as fast as the robot can at every step."""
+    limits = context.limits
+    current = np.array([context.state.v, context.state.omega])
+    steps = np.diff(np.concatenate([np.broadcast_to(current, (context.controls.shape[0], 1, 2)), context.controls], axis=1), axis=1)
+    dt = np.diff(np.concatenate([[0.0], context.time_axis]))[:, None]
+    bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt  # (H, 2)
+    return ((steps / bound) ** 2).sum(axis=2).mean(axis=1)
+
+
+@dataclass(frozen=True)
+class MPPIPlanner(Planner):
+    """Model-predictive path integral control (Williams et al. 2017; Nav2's MPPI): score
+    every sampled control sequence, weight each by exp(-cost / temperature) and command the
+    first step of the weighted average sequence.
+
+    The score of a sample is the composition's weighted, normalised cost terms (as
+    ``dwa``'s ``normalisation``: each term over the admissible samples, so weights compare
+    terms of different units; a rejected sample's terms are clipped to [0, 1]) plus
+    ``effort_weight`` times its control effort (:func:`control_effort`: squared changes of
+    command in units of the acceleration limits) plus ``violation_cost`` if a constraint
+    rejects it: a large finite cost, as Nav2's MPPI does, rather than a dropped sample.
+    temperature: lambda, in units of the score: lower follows the best samples more
+    closely (0.02 is close to taking the best one); higher averages more of them.
+
+    The planner's solution is the whole weighted-average sequence
+    (``Selection.control_sequence``); the local planner hands it to the trajectory
+    generator at the next tick (``mppi_sampler`` samples around it, shifted by one step)
+    and forgets it at each episode's start. When every sample violates a constraint, the
+    ``fallback`` is ``dwa``'s (:mod:`navkit.fallback`) and the explanation says so.
+
+    The average of admissible sequences need not be admissible itself (two samples
+    passing an obstacle on either side average to one through it); a low temperature makes
+    that rare. navkit does not re-check the average against the constraints.
+    """
+
+    name = "mppi"
+    temperature: float = 0.1
+    effort_weight: float = 0.1
+    violation_cost: float = 1000.0
+    normalisation: Literal["minmax", "none"] = "minmax"
+    fallback: Fallback = "escape"
+
+    def __post_init__(self) -> None:
+        for key in ("temperature", "violation_cost"):
+            value = getattr(self, key)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
+        if not (self.effort_weight >= 0 and math.isfinite(self.effort_weight)):
+            raise ValueError(f"effort_weight must be a finite number >= 0, found {self.effort_weight!r}")
+
+    def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
+        admissible = evaluation.admissible
+        if not admissible.any():
+            nothing = np.full(admissible.shape, np.nan)
+            return fallback_selection(self.fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), nothing)
+        normalised = normalised_costs(evaluation, self.normalisation, everywhere=True)
+        total = evaluation.weights @ normalised + self.effort_weight * control_effort(context) + np.where(admissible, 0.0, self.violation_cost)
+        weights = np.exp(-(total - total.min()) / self.temperature)
+        weights /= weights.sum()
+        # A weighted average of commands within the window and the limits lies within them.
+        sequence = np.einsum("k,khc->hc", weights, context.controls)
+        command = (float(sequence[0, 0]), float(sequence[0, 1]))
+        return Selection(-1, command, False, normalised, total, control_sequence=sequence)
+
+
 @navkit.hookimpl
 def register_planners() -> list[type[Planner]]:
-    return [DWAPlanner]
+    return [DWAPlanner, MPPIPlanner]

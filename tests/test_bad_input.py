@@ -40,12 +40,12 @@ def test_a_file_that_is_not_utf8_is_named(tmp_path, registry):
 
 def test_an_infinite_horizon_is_a_config_error(tmp_path, registry):
     message = _error_for(tmp_path, registry, ENHANCED.replace("horizon_s = 2.0", "horizon_s = inf"))
-    assert "rollout" in message and "finite positive" in message
+    assert "trajectories" in message and "finite positive" in message
 
 
 def test_a_candidate_grid_too_large_to_plan_is_refused_at_load(tmp_path, registry):
     message = _error_for(tmp_path, registry, ENHANCED.replace("linear_samples = 11", "linear_samples = 100000000000"))
-    assert "window" in message and "at most" in message
+    assert "trajectories" in message and "at most" in message
 
 
 def test_an_empty_label_is_refused(tmp_path, registry):

@@ -232,13 +232,13 @@ def test_invalid_toml_syntax_names_the_file(tmp_path: Path, registry: navkit.Com
 
 def test_inconsistent_rollout_settings_name_the_section(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:
     # 2.05 s is not a whole number of 0.1 s steps.
-    _, message = config_error(tmp_path, registry, "[rollout]\nhorizon_s = 2.05\nstep_s = 0.1\n" + MINIMAL)
-    assert "rollout" in message and "whole number" in message
+    _, message = config_error(tmp_path, registry, "[trajectories]\nname = \"dwa_grid\"\nhorizon_s = 2.05\nstep_s = 0.1\n" + MINIMAL)
+    assert "trajectories" in message and "whole number" in message
 
 
-def test_window_sample_count_of_wrong_type_names_the_key(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:
-    _, message = config_error(tmp_path, registry, "[window]\nlinear_samples = 5.5\n" + MINIMAL)
-    assert "window.linear_samples" in message and "expected an integer" in message and "5.5" in message
+def test_grid_sample_count_of_wrong_type_names_the_key(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:
+    _, message = config_error(tmp_path, registry, "[trajectories]\nname = \"dwa_grid\"\nlinear_samples = 5.5\n" + MINIMAL)
+    assert "trajectories.linear_samples" in message and "expected an integer" in message and "5.5" in message
 
 
 # --- nested tables (risk rules) ---------------------------------------------------------

@@ -108,13 +108,12 @@ LATE_TURN = road(frozen=True, obstacle=walker((2.5, 7.0), '{ name = "waypoints",
 WALL = road(extra="\n[[static]]\nbox = [5.0, 3.0, 6.0, 7.0]\n")
 
 BLIND = """\
-[window]
-linear_samples = 11
-angular_samples = 21
-
-[rollout]
+[trajectories]
+name = "dwa_grid"
 horizon_s = 2.0
 step_s = 0.1
+linear_samples = 11
+angular_samples = 21
 
 [predictor]
 name = "static"

@@ -33,7 +33,7 @@ import pytest
 
 import navkit
 from navkit import hookspecs
-from navkit.composition import RolloutSettings, WindowSettings, composition_from_table, preset_names
+from navkit.composition import RolloutSettings, composition_from_table, preset_names
 from navkit.config import parameters_of
 from navkit.markers import PROJECT_NAME
 from navkit.scenario import ObstacleGroup, Range, RobotSpec, StaticObject, scenario_from_table
@@ -267,7 +267,7 @@ def test_every_builtin_cost_term_span_floor_is_in_configuration_md(info):
 
 
 @pytest.mark.parametrize(
-    ("heading", "cls"), [("`[window]`", WindowSettings), ("`[rollout]`", RolloutSettings), ("the robot", navkit.RobotLimits)]
+    ("heading", "cls"), [("`[trajectories]`", RolloutSettings), ("the robot", navkit.RobotLimits)]
 )
 def test_composition_settings_and_robot_limits_are_in_configuration_md(heading, cls):
     assert_documented(section_headed("configuration.md", heading), cls)
@@ -278,7 +278,7 @@ def code_defaults() -> dict[str, set[str]]:
     key or cost term span floor has, by key name, written as TOML."""
     from navkit.scenario import ObstacleGroup
 
-    classes = [info.target for info in builtin_components()] + [WindowSettings, RolloutSettings, navkit.RobotLimits, ObstacleGroup]
+    classes = [info.target for info in builtin_components()] + [RolloutSettings, navkit.RobotLimits, ObstacleGroup]
     defaults: dict[str, set[str]] = {}
     for cls in classes:
         for _, param in parameters_with_nesting(cls):

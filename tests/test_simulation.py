@@ -44,13 +44,12 @@ goal = [12.0, 5.0]
 """
 
 BLIND = """\
-[window]
-linear_samples = 11
-angular_samples = 21
-
-[rollout]
+[trajectories]
+name = "dwa_grid"
 horizon_s = 2.0
 step_s = 0.1
+linear_samples = 11
+angular_samples = 21
 
 [predictor]
 name = "static"

@@ -318,7 +318,7 @@ def test_a_planner_on_the_whole_box_reaches_full_speed_at_once(registry):
     # best command is full speed straight on. With bounds = "limits" it is available from
     # rest; with the acceleration window the robot gets 0.15 m/s in the first tick.
     table = tomllib.loads(resolve_composition_source("conventional").read_text())
-    table["window"]["bounds"] = "limits"
+    table["trajectories"]["bounds"] = "limits"
     planner = navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
     at_rest = navkit.RobotState(0.0, 0.0, 0.0)
     assert planner.plan(at_rest, (10.0, 0.0), navkit.observations([], 0.15, time_s=0.0)).command == (1.5, 0.0)

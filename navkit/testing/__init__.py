@@ -19,7 +19,7 @@ from navkit.context import TickContext
 from navkit.markers import hookimpl
 from navkit.obstacles import ObstacleObservations, Prediction
 from navkit.robot import RobotLimits, RobotState
-from navkit.rollout import rollout, rollout_time_axis
+from navkit.rollout import rollout, rollout_controls, rollout_time_axis
 from navkit.window import DynamicWindow
 
 
@@ -28,6 +28,7 @@ def make_context(
     state: RobotState | None = None,
     goal: ArrayLike = (5.0, 0.0),
     candidates: ArrayLike | None = None,
+    controls: ArrayLike | None = None,
     obstacle_positions: ArrayLike = (),
     obstacle_radii: float | ArrayLike = 0.15,
     obstacle_ids: Sequence[int] | None = None,
@@ -44,7 +45,9 @@ def make_context(
     """A tick context from plain numbers.
 
     state: default at the origin facing +x, at rest. candidates: (K, 2) [v, omega];
-    default the 11 x 21 grid of the dynamic window reachable from ``state``.
+    default the 11 x 21 grid of the dynamic window reachable from ``state``, each held
+    over the horizon. controls: (K, H, 2) control sequences instead (candidates are then
+    their first rows), rolled out step by step (:func:`navkit.rollout.rollout_controls`).
     obstacle_positions: (N, 2) current centres [m]. The prediction is, in order of
     precedence: ``predicted_positions`` (N, H, 2) as given; constant velocity from
     ``obstacle_velocities`` (N, 2) [m/s]; otherwise obstacles stay put.
@@ -53,7 +56,14 @@ def make_context(
     limits = limits or RobotLimits()
     time_axis = rollout_time_axis(horizon_s, step_s)
     window = DynamicWindow.reachable(state, limits, control_period_s)
-    cands = window.sample(11, 21) if candidates is None else np.asarray(candidates, dtype=float).reshape(-1, 2)
+    if controls is not None:
+        sequences = np.asarray(controls, dtype=float).reshape(-1, len(time_axis), 2)
+        cands = sequences[:, 0, :].copy()
+        trajectories = rollout_controls(state, sequences, time_axis)
+    else:
+        sequences = None
+        cands = window.sample(11, 21) if candidates is None else np.asarray(candidates, dtype=float).reshape(-1, 2)
+        trajectories = rollout(state, cands, time_axis)
     positions = np.asarray(obstacle_positions, dtype=float).reshape(-1, 2)
     n = positions.shape[0]
     ids = np.arange(n) if obstacle_ids is None else np.asarray(obstacle_ids)
@@ -69,8 +79,8 @@ def make_context(
     prediction = Prediction(ids, now_s + time_axis, predicted, None if covariance is None else np.asarray(covariance))
     return TickContext(
         now_s=now_s, state=state, limits=limits, goal=np.asarray(goal, dtype=float), candidates=cands,
-        time_axis=time_axis, trajectories=rollout(state, cands, time_axis), obstacles=observed,
-        prediction=prediction, window=window, static_geometry=static_geometry,
+        time_axis=time_axis, trajectories=trajectories, obstacles=observed,
+        prediction=prediction, window=window, static_geometry=static_geometry, controls=sequences,
     )
 
 

@@ -41,13 +41,18 @@ from navkit.components import (
     Planner,
     Predictor,
     Sensor,
+    TrajectoryBatch,
+    TrajectoryGenerator,
+    TrajectoryRequest,
 )
 from navkit.config import convert, parameters_of
 from navkit.context import TickContext
 from navkit.explanation import CandidateEvaluation, Selection
 from navkit.obstacles import ObstacleObservations, Prediction
-from navkit.robot import RobotState
+from navkit.robot import RobotLimits, RobotState
+from navkit.rollout import rollout_time_axis
 from navkit.testing import make_context
+from navkit.window import DynamicWindow
 
 Check = Callable[[Component], None]
 
@@ -80,13 +85,31 @@ def sample_contexts() -> list[TickContext]:
             obstacle_positions=[[1.0, 0.0], [1.5, -1.0]], obstacle_velocities=[[0.0, -1.0], [-1.0, 0.0]],
             obstacle_ids=[7, 3], goal=(1.0, 5.0),
         ),
+        make_context(
+            state=RobotState(0.0, 0.0, 0.3, 0.6, 0.0),
+            controls=_varying_controls(0.6, 0.0), obstacle_positions=[[1.5, 0.5], [2.5, -0.5]],
+            obstacle_velocities=[[-0.4, 0.0], [0.0, 0.3]], goal=(5.0, 2.0),
+        ),
     ]
+
+
+def _varying_controls(v: float, omega: float, k: int = 24, h: int = 20) -> np.ndarray:
+    """(k, h, 2) control sequences that change over the horizon (speeding up, slowing down,
+    turning one way then the other), starting at (v, omega), within the default limits and
+    acceleration bounds at 0.1 s per step."""
+    steps = np.arange(h)[None, :]
+    rate_v = np.linspace(-0.1, 0.1, k)[:, None]  # m/s per step, within 1.5 m/s^2 x 0.1 s
+    rate_w = np.tile([-0.2, 0.0, 0.2], k // 3 + 1)[:k, None] * np.cos(steps / 5.0)  # rad/s per step
+    speed = np.clip(v + rate_v * steps, 0.0, 1.5)
+    turn = np.clip(omega + np.cumsum(rate_w, axis=1) - rate_w[:, :1], -1.0, 1.0)
+    return np.stack([speed, turn], axis=-1)
 
 
 def _permuted(context: TickContext, order: np.ndarray) -> TickContext:
     fields = {f.name: getattr(context, f.name) for f in dataclasses.fields(context)}
     fields["candidates"] = context.candidates[order]
     fields["trajectories"] = context.trajectories[order]
+    fields["controls"] = context.controls[order]
     return TickContext(**fields)
 
 
@@ -343,20 +366,36 @@ def _evaluation(context: TickContext, admissible: np.ndarray) -> CandidateEvalua
 
 def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
     """With some candidates admissible, the choice is one of them and its command is that
-    candidate's velocity pair; no braking and no fallback named."""
+    candidate's velocity pair, or (index -1, a planner's own command such as a weighted
+    average) a command within the range of the admissible candidates' commands, with a
+    control sequence that begins with it; no
+    braking and no fallback named. With exactly one candidate admissible, the command is
+    that candidate's: what is rejected never steers the robot."""
     rule = "check_planner_chooses_an_admissible_candidate"
     for context in sample_contexts():
         k = context.candidates.shape[0]
-        admissible = np.arange(k) % 3 == 0
-        selection = component.select(context, _evaluation(context, admissible))
-        if not isinstance(selection, Selection):
-            raise _fail(component, rule, f"select returned {type(selection).__name__}")
-        if selection.braking or not (0 <= selection.index < k) or not admissible[selection.index]:
-            raise _fail(component, rule, f"chose index {selection.index} (braking={selection.braking})")
-        if selection.fallback:
-            raise _fail(component, rule, f"named fallback {selection.fallback!r} although candidates are admissible")
-        if tuple(selection.command) != tuple(context.candidates[selection.index]):
-            raise _fail(component, rule, f"command {selection.command} is not candidate {selection.index}")
+        h = context.time_axis.shape[0]
+        for admissible in (np.arange(k) % 3 == 0, np.arange(k) == k // 2):
+            selection = component.select(context, _evaluation(context, admissible))
+            if not isinstance(selection, Selection):
+                raise _fail(component, rule, f"select returned {type(selection).__name__}")
+            if selection.braking or selection.fallback:
+                raise _fail(component, rule, f"braking={selection.braking}, fallback {selection.fallback!r} although candidates are admissible")
+            command = tuple(float(c) for c in selection.command)
+            if selection.index == -1:
+                sequence = selection.control_sequence
+                if sequence is None or np.shape(sequence) != (h, 2) or tuple(np.asarray(sequence)[0]) != command:
+                    raise _fail(component, rule, f"index -1 with command {command} needs a ({h}, 2) control_sequence beginning with it")
+                chosen_from = context.candidates[admissible]
+                low, high = chosen_from.min(axis=0) - 1e-9, chosen_from.max(axis=0) + 1e-9
+                if not (np.all(np.asarray(command) >= low) and np.all(np.asarray(command) <= high)):
+                    raise _fail(component, rule, f"command {command} lies outside the range of the admissible candidates' commands")
+            elif not (0 <= selection.index < k) or not admissible[selection.index]:
+                raise _fail(component, rule, f"chose index {selection.index}, not an admissible candidate")
+            elif command != tuple(context.candidates[selection.index]):
+                raise _fail(component, rule, f"command {command} is not candidate {selection.index}")
+            if admissible.sum() == 1 and command != tuple(context.candidates[k // 2]):
+                raise _fail(component, rule, f"with only candidate {k // 2} admissible the command is {command}, not its {tuple(context.candidates[k // 2])}")
 
 
 def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> None:
@@ -386,11 +425,107 @@ def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> N
 
 
 def check_planner_is_deterministic(component: Planner) -> None:
-    """The same evaluation gives the same choice."""
+    """The same evaluation gives the same choice and command."""
     for context in sample_contexts():
         ev = _evaluation(context, np.ones(context.candidates.shape[0], dtype=bool))
-        if component.select(context, ev).index != component.select(context, ev).index:
+        first, second = component.select(context, ev), component.select(context, ev)
+        if first.index != second.index or tuple(first.command) != tuple(second.command):
             raise _fail(component, "check_planner_is_deterministic", "two calls differ")
+
+
+# --- trajectory generators ------------------------------------------------------------------
+
+
+def sample_requests() -> list[TrajectoryRequest]:
+    """Ticks a generator must handle: at rest; at speed and turning; at the speed limit;
+    beyond its limits (a robot placed moving too fast); a reversing robot (v_min < 0) at
+    rest; a longer horizon; with a previous solution (shifted by one step, and by three)."""
+    axis = rollout_time_axis(2.0, 0.1)
+    default, reversing = RobotLimits(), RobotLimits(v_min=-0.5)
+    previous = np.column_stack([np.linspace(0.8, 1.2, 20), np.linspace(0.3, -0.3, 20)])
+    return [
+        TrajectoryRequest(0.0, RobotState(0.0, 0.0, 0.0), default, 0.1, axis),
+        TrajectoryRequest(3.0, RobotState(1.0, -1.0, 2.0, 0.9, -0.7), default, 0.1, axis, previous, 2.9),
+        TrajectoryRequest(1.0, RobotState(0.0, 0.0, -1.0, 1.5, 1.0), default, 0.1, axis),
+        TrajectoryRequest(1.0, RobotState(0.0, 0.0, 0.0, 2.5, 1.8), default, 0.1, axis),
+        TrajectoryRequest(0.0, RobotState(2.0, 2.0, math.pi, 0.0, 0.0), reversing, 0.1, axis),
+        TrajectoryRequest(5.0, RobotState(0.0, 0.0, 0.0, 0.4, 0.2), reversing, 0.1, rollout_time_axis(2.8, 0.1), np.tile([[0.3, 0.1]], (28, 1)), 4.7),
+    ]
+
+
+def _batch(component: TrajectoryGenerator, request: TrajectoryRequest, rule: str) -> TrajectoryBatch:
+    batch = component.generate(request)
+    if not isinstance(batch, TrajectoryBatch):
+        raise _fail(component, rule, f"generate returned {type(batch).__name__}, expected a TrajectoryBatch")
+    return batch
+
+
+def check_trajectory_generator_stays_within_limits(component: TrajectoryGenerator) -> None:
+    """Shapes (K, 2), (K, H, 2) and (K, H, 3), finite; the commands are the sequences' first
+    rows and lie in the window; every command is within the robot's limits; and for an
+    acceleration-bounded generator the window is the one reachable within a control period
+    and no step changes the command by more than the acceleration limits allow."""
+    rule = "check_trajectory_generator_stays_within_limits"
+    tol = 1e-9
+    for i, request in enumerate(sample_requests()):
+        component.reset(0)
+        batch = _batch(component, request, rule)
+        h = request.time_axis.shape[0]
+        commands, controls, trajectories = (np.asarray(a) for a in (batch.commands, batch.controls, batch.trajectories))
+        k = commands.shape[0]
+        if commands.shape != (k, 2) or controls.shape != (k, h, 2) or trajectories.shape != (k, h, 3) or k < 1:
+            raise _fail(component, rule, f"request {i}: shapes {commands.shape}, {controls.shape}, {trajectories.shape} (H = {h})")
+        if not all(np.all(np.isfinite(a)) for a in (commands, controls, trajectories)):
+            raise _fail(component, rule, f"request {i}: non-finite values")
+        if not np.array_equal(commands, controls[:, 0]):
+            raise _fail(component, rule, f"request {i}: commands are not the sequences' first rows")
+        w, limits = batch.window, request.limits
+        if not (np.all(commands[:, 0] >= w.v_low - tol) and np.all(commands[:, 0] <= w.v_high + tol)
+                and np.all(commands[:, 1] >= w.omega_low - tol) and np.all(commands[:, 1] <= w.omega_high + tol)):
+            raise _fail(component, rule, f"request {i}: a first command lies outside the window")
+        v, omega = controls[..., 0], controls[..., 1]
+        if np.any(v < limits.v_min - tol) or np.any(v > limits.v_max + tol) or np.any(np.abs(omega) > limits.omega_max + tol):
+            raise _fail(component, rule, f"request {i}: a command lies beyond the robot's limits")
+        if component.acceleration_bounded:
+            reachable = DynamicWindow.reachable(request.state, limits, request.control_period_s)
+            if (w.v_low < reachable.v_low - tol or w.v_high > reachable.v_high + tol
+                    or w.omega_low < reachable.omega_low - tol or w.omega_high > reachable.omega_high + tol):
+                raise _fail(component, rule, f"request {i}: window {w} is not within the reachable {reachable}")
+            bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * np.diff(request.time_axis)[:, None]
+            if np.any(np.abs(np.diff(controls, axis=1)) > bound + tol):
+                raise _fail(component, rule, f"request {i}: a step changes the command beyond the acceleration limits")
+
+
+def check_trajectory_generator_moves_as_commanded(component: TrajectoryGenerator) -> None:
+    """Each rollout step moves no further than the fastest command allows and turns no more
+    than the turn-rate limit allows: trajectories are where the robot can get to."""
+    rule = "check_trajectory_generator_moves_as_commanded"
+    for i, request in enumerate(sample_requests()):
+        component.reset(0)
+        batch = _batch(component, request, rule)
+        poses = np.concatenate([np.broadcast_to(request.state.pose, (batch.trajectories.shape[0], 1, 3)), batch.trajectories], axis=1)
+        dt = np.diff(np.concatenate([[0.0], request.time_axis]))
+        step = np.hypot(*np.diff(poses[..., :2], axis=1).transpose(2, 0, 1))  # (K, H)
+        speed = max(abs(request.limits.v_min), request.limits.v_max)
+        if np.any(step > speed * dt + 1e-9):
+            raise _fail(component, rule, f"request {i}: a step moves {step.max():.4g} m, more than {speed} m/s allows")
+        if np.any(np.abs(np.diff(poses[..., 2], axis=1)) > request.limits.omega_max * dt + 1e-9):
+            raise _fail(component, rule, f"request {i}: a step turns faster than omega_max")
+
+
+def check_trajectory_generator_is_reproducible_from_its_seed(component: TrajectoryGenerator) -> None:
+    """After ``reset(seed)`` the same requests give the same batches, on two copies and on one
+    copy reset again."""
+    rule = "check_trajectory_generator_is_reproducible_from_its_seed"
+    other = copy.deepcopy(component)
+    runs = []
+    for generator in (component, other, component):
+        generator.reset(11)
+        runs.append([generator.generate(r) for r in sample_requests()])
+    for run in runs[1:]:
+        for i, (a, b) in enumerate(zip(runs[0], run)):
+            if not (np.array_equal(a.controls, b.controls) and np.array_equal(a.trajectories, b.trajectories)):
+                raise _fail(component, rule, f"request {i}: batches differ after reset(11)")
 
 
 # --- sensors --------------------------------------------------------------------------------------
@@ -480,6 +615,11 @@ CHECKS: dict[str, tuple[Check, ...]] = {
         check_planner_falls_back_when_nothing_is_admissible,
         check_planner_is_deterministic,
     ),
+    "trajectory_generator": (
+        check_trajectory_generator_stays_within_limits,
+        check_trajectory_generator_moves_as_commanded,
+        check_trajectory_generator_is_reproducible_from_its_seed,
+    ),
     "sensor": (check_sensor_reports_observations, check_sensor_is_reproducible_from_its_seed),
     "motion_model": (check_motion_model_generates_finite_positions, check_motion_model_is_reproducible_from_its_seed),
 }
@@ -553,4 +693,7 @@ def default_instances(infos: Sequence[Any]) -> list[Component]:
     return out
 
 
-__all__ = ["CHECKS", "CheckOutcome", "ConformanceError", "checks_for", "default_instances", "parametrize_with_checks", "run_checks", "sample_contexts"]
+__all__ = [
+    "CHECKS", "CheckOutcome", "ConformanceError", "checks_for", "default_instances", "parametrize_with_checks", "run_checks",
+    "sample_contexts", "sample_requests",
+]

@@ -1,0 +1,257 @@
+"""Built-in trajectory generators: where a tick's candidates come from.
+
+``dwa_grid`` (the default): an evenly spaced grid over the dynamic window, every
+candidate holding one (v, omega) over the horizon, Hahn 2025's Eq. 14 rollout.
+``dwa_resolution``: the window sampled at a fixed step in m/s and rad/s, as the common
+Python DWA does. ``mppi_sampler``: control sequences sampled around the previous
+solution, for the ``mppi`` planner (Williams et al. 2017; Nav2's MPPI controller).
+
+Each takes an ``integration``: ``"move_then_turn"`` (Eq. 14: move along the heading at
+the start of a step, then turn) or ``"turn_then_move"`` (turn first). Reversing
+(``v_min < 0``) and turning in place come from the robot's limits: whatever the window
+holds is sampled.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+import navkit
+from navkit.components import MAX_CANDIDATES, TrajectoryBatch, TrajectoryGenerator, TrajectoryRequest
+from navkit.robot import RobotLimits
+from navkit.rollout import Integration, rollout, rollout_controls
+from navkit.window import DynamicWindow
+
+Bounds = Literal["acceleration", "limits"]
+
+
+def dynamic_window(request: TrajectoryRequest, bounds: Bounds) -> DynamicWindow:
+    """The window of ``request``: reachable within one control period under the acceleration
+    limits (``"acceleration"``, Fox et al. 1997), or the whole box of the robot's limits
+    (``"limits"``, an ideal actuator: Hahn 2025's Eq. 4 as printed)."""
+    if bounds == "limits":
+        return DynamicWindow.whole_box(request.limits)
+    return DynamicWindow.reachable(request.state, request.limits, request.control_period_s)
+
+
+def constant_batch(request: TrajectoryRequest, commands: NDArray[np.float64], window: DynamicWindow, integration: Integration) -> TrajectoryBatch:
+    """Candidates that hold each of ``commands`` (K, 2) over the whole horizon."""
+    commands.setflags(write=False)
+    h = request.time_axis.shape[0]
+    controls = np.broadcast_to(commands[:, None, :], (commands.shape[0], h, 2))
+    trajectories = rollout(request.state, commands, request.time_axis, integration)
+    return TrajectoryBatch(commands, controls, trajectories, window)
+
+
+def _check_bounds(bounds: str) -> None:
+    if bounds not in ("acceleration", "limits"):
+        raise ValueError(f"bounds must be 'acceleration' or 'limits', found {bounds!r}")
+
+
+@dataclass(frozen=True)
+class DWAGrid(TrajectoryGenerator):
+    """An evenly spaced grid over the dynamic window, each candidate one (v, omega) held.
+
+    linear_samples, angular_samples: values per axis, endpoints included (one sample: the
+    window's middle); the current velocity and omega = 0 are added where the window holds
+    them, so that keeping the present command and driving straight are always candidates
+    (:meth:`navkit.window.DynamicWindow.sample`). K is at most (linear + 1) x (angular + 2).
+    bounds: ``"acceleration"`` (default) samples what the acceleration limits reach within
+    one control period; ``"limits"`` the robot's whole speed and turn-rate box, Hahn 2025's
+    Eq. 4 as printed (an ideal actuator). integration: ``"move_then_turn"`` (Eq. 14) or
+    ``"turn_then_move"``.
+    """
+
+    name = "dwa_grid"
+    linear_samples: int = 11
+    angular_samples: int = 21
+    bounds: Bounds = "acceleration"
+    integration: Integration = "move_then_turn"
+
+    def __post_init__(self) -> None:
+        _check_bounds(self.bounds)
+        if self.linear_samples < 1 or self.angular_samples < 1:
+            raise ValueError(f"samples per axis must be at least 1, found {self.linear_samples} and {self.angular_samples}")
+        if self.linear_samples * self.angular_samples > MAX_CANDIDATES:
+            raise ValueError(
+                f"{self.linear_samples} x {self.angular_samples} = {self.linear_samples * self.angular_samples} candidates; "
+                f"at most {MAX_CANDIDATES} are allowed"
+            )
+
+    @property
+    def acceleration_bounded(self) -> bool:
+        return self.bounds == "acceleration"
+
+    def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:
+        window = dynamic_window(request, self.bounds)
+        commands = window.sample(self.linear_samples, self.angular_samples, (request.state.v, request.state.omega))
+        return constant_batch(request, commands, window, self.integration)
+
+
+def resolution_axis(low: float, high: float, step: float, endpoint: bool) -> NDArray[np.float64]:
+    """``low, low + step, low + 2 step, ...`` up to ``high`` [the axis' unit].
+
+    endpoint: True adds ``high`` itself when the steps fall short of it; False keeps only
+    values below ``high``, as ``numpy.arange`` does (a window of one point keeps that point).
+    Values within a billionth of a step of ``high`` count as ``high``.
+    """
+    tolerance = 1e-9 * step
+    n = int(math.floor((high - low) / step + 1e-9))
+    values = low + step * np.arange(n + 1, dtype=float)
+    if high - values[-1] <= tolerance:
+        values[-1] = high
+    if endpoint:
+        if high - values[-1] > tolerance:
+            values = np.append(values, high)
+    elif values.size > 1 or high > low:
+        values = values[values < high - tolerance]
+        if values.size == 0:
+            values = np.array([low])
+    return values
+
+
+@dataclass(frozen=True)
+class DWAResolution(TrajectoryGenerator):
+    """The dynamic window sampled at a fixed step per axis, each candidate one (v, omega)
+    held over the horizon: the sampling of the common Python DWA
+    (``numpy.arange(v_low, v_high, resolution)``).
+
+    linear_resolution [m/s], angular_resolution [rad/s]: the steps, from the window's lower
+    edge. endpoint: whether the window's upper edge is a sample too (True, default), or
+    only values below it, as ``numpy.arange`` gives (False: the reference DWA's sampling,
+    which never commands the window's top speed). The lower edge is always a sample.
+    bounds, integration: as for ``dwa_grid``. Nothing is added to the grid: with
+    ``endpoint = False`` omega = 0 is a candidate only when the grid falls on it.
+    """
+
+    name = "dwa_resolution"
+    linear_resolution: float = 0.05
+    angular_resolution: float = 0.05
+    endpoint: bool = True
+    bounds: Bounds = "acceleration"
+    integration: Integration = "move_then_turn"
+
+    def __post_init__(self) -> None:
+        _check_bounds(self.bounds)
+        for key in ("linear_resolution", "angular_resolution"):
+            value = getattr(self, key)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
+
+    @property
+    def acceleration_bounded(self) -> bool:
+        return self.bounds == "acceleration"
+
+    def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
+        """The largest window these limits allow must stay within :data:`MAX_CANDIDATES`."""
+        v_span, w_span = limits.v_max - limits.v_min, 2 * limits.omega_max
+        if self.bounds == "acceleration":
+            v_span = min(v_span, 2 * limits.linear_acceleration * control_period_s)
+            w_span = min(w_span, 2 * limits.angular_acceleration * control_period_s)
+        worst = (math.floor(v_span / self.linear_resolution + 1e-9) + 2) * (math.floor(w_span / self.angular_resolution + 1e-9) + 2)
+        if worst > MAX_CANDIDATES:
+            raise ValueError(
+                f"linear_resolution {self.linear_resolution} m/s and angular_resolution {self.angular_resolution} rad/s give up to "
+                f"{worst} candidates over a window of {v_span:.4g} m/s x {w_span:.4g} rad/s; at most {MAX_CANDIDATES} are allowed"
+            )
+
+    def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:
+        window = dynamic_window(request, self.bounds)
+        v = resolution_axis(window.v_low, window.v_high, self.linear_resolution, self.endpoint)
+        w = resolution_axis(window.omega_low, window.omega_high, self.angular_resolution, self.endpoint)
+        vv, ww = np.meshgrid(v, w, indexing="ij")
+        return constant_batch(request, np.column_stack([vv.ravel(), ww.ravel()]), window, self.integration)
+
+
+def feasible_controls(
+    wanted: NDArray[np.float64], request: TrajectoryRequest, window: DynamicWindow
+) -> NDArray[np.float64]:
+    """Control sequences (K, H, 2) [v m/s, omega rad/s] as near ``wanted`` (K, H, 2) as the
+    robot allows, vectorised over candidates and steps.
+
+    Each step's change is clipped to the acceleration limits (over one control period for
+    the first command, from the current velocity; over the rollout step after that), the
+    changes are summed, and the result is clipped to the speed and turn-rate limits.
+    Clipping values never enlarges a change between two of them, so the sequences keep
+    within both bounds; the first command is finally clipped into ``window`` (which it
+    already lies in, unless the robot started outside its limits).
+    """
+    limits, state = request.limits, request.state
+    dt = np.diff(np.concatenate([[0.0], request.time_axis]))
+    dt[0] = request.control_period_s
+    bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt[:, None]  # (H, 2)
+    current = np.array([state.v, state.omega])
+    steps = np.diff(np.concatenate([np.broadcast_to(current, (wanted.shape[0], 1, 2)), wanted], axis=1), axis=1)
+    np.clip(steps, -bound, bound, out=steps)
+    controls = current + np.cumsum(steps, axis=1)
+    np.clip(controls[..., 0], limits.v_min, limits.v_max, out=controls[..., 0])
+    np.clip(controls[..., 1], -limits.omega_max, limits.omega_max, out=controls[..., 1])
+    np.clip(controls[:, 0, 0], window.v_low, window.v_high, out=controls[:, 0, 0])
+    np.clip(controls[:, 0, 1], window.omega_low, window.omega_high, out=controls[:, 0, 1])
+    return controls
+
+
+@dataclass(frozen=True)
+class MPPISampler(TrajectoryGenerator):
+    """Control sequences sampled around the previous solution, for model-predictive path
+    integral control (Williams et al. 2017; Nav2's MPPI controller).
+
+    Each tick: the planner's previous solution shifted forward by the time elapsed (the
+    current velocity held, at an episode's first tick), plus Gaussian noise on (v, omega)
+    at every step, with standard deviations ``sigma_v`` [m/s] and ``sigma_omega`` [rad/s],
+    made feasible (:func:`feasible_controls`: acceleration limits at every step, then the
+    speed and turn-rate limits) and rolled out.
+
+    samples: K, the number of sequences. keep_previous: make the first sample the
+    shifted previous solution itself, without noise, so a good plan is never lost to
+    noise alone. seed: the random stream's seed; :meth:`reset` restarts it, mixed with
+    the trial's seed when given, so the same seed gives the same samples.
+    integration: as for ``dwa_grid``.
+    """
+
+    name = "mppi_sampler"
+    samples: int = 1000
+    sigma_v: float = 0.2
+    sigma_omega: float = 0.3
+    keep_previous: bool = True
+    seed: int = 0
+    integration: Integration = "move_then_turn"
+    _rng: np.random.Generator = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.samples <= MAX_CANDIDATES:
+            raise ValueError(f"samples must lie in [1, {MAX_CANDIDATES}], found {self.samples!r}")
+        for key in ("sigma_v", "sigma_omega"):
+            value = getattr(self, key)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{key} must be a finite number >= 0, found {value!r}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be a whole number >= 0, found {self.seed!r}")
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        entropy = [self.seed] if seed is None else [self.seed, int(seed) % 2**63]
+        object.__setattr__(self, "_rng", np.random.default_rng(np.random.SeedSequence(entropy)))
+
+    def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:
+        window = dynamic_window(request, "acceleration")
+        h = request.time_axis.shape[0]
+        base = request.shifted_previous()
+        if base is None:
+            base = np.broadcast_to(np.array([request.state.v, request.state.omega]), (h, 2))
+        noise = self._rng.standard_normal((self.samples, h, 2)) * np.array([self.sigma_v, self.sigma_omega])
+        if self.keep_previous:
+            noise[0] = 0.0
+        controls = feasible_controls(base + noise, request, window)
+        trajectories = rollout_controls(request.state, controls, request.time_axis, self.integration)
+        return TrajectoryBatch(controls[:, 0, :].copy(), controls, trajectories, window)
+
+
+@navkit.hookimpl
+def register_trajectory_generators() -> list[type[TrajectoryGenerator]]:
+    return [DWAGrid, DWAResolution, MPPISampler]
