@@ -19,6 +19,9 @@ from navkit.components import (
     Planner,
     Predictor,
     Sensor,
+    TrajectoryBatch,
+    TrajectoryGenerator,
+    TrajectoryRequest,
 )
 from navkit.composition import PlannerComposition, load_composition, preset_names
 from navkit.context import TickContext
@@ -30,7 +33,7 @@ from navkit.obstacles import ObstacleObservations, Prediction
 from navkit.plugin_manager import Plugins, get_plugin_manager, load_plugins
 from navkit.registry import ComponentInfo, ComponentRegistry
 from navkit.robot import RobotLimits, RobotState
-from navkit.rollout import rollout, rollout_time_axis
+from navkit.rollout import rollout, rollout_controls, rollout_time_axis
 from navkit.window import DynamicWindow
 
 __version__ = "0.1.0"
@@ -39,7 +42,8 @@ __all__ = [
     "CandidateEvaluation", "Component", "ComponentInfo", "ComponentRegistry", "ConfigError", "Constraint",
     "ConstraintResult", "CostTerm", "Decision", "DynamicWindow", "LocalPlanner", "MotionModel", "NavkitError",
     "ObstacleObservations", "Planner", "PlannerComposition", "PluginError", "Plugins", "Prediction", "Predictor",
-    "RobotLimits", "RobotState", "Selection", "Sensor", "TickContext", "TickExplanation", "UnknownComponentError",
+    "RobotLimits", "RobotState", "Selection", "Sensor", "TickContext", "TickExplanation", "TrajectoryBatch",
+    "TrajectoryGenerator", "TrajectoryRequest", "UnknownComponentError",
     "build_local_planner", "get_plugin_manager", "hookimpl", "load_composition", "load_plugins", "observations",
-    "preset_names", "rollout", "rollout_time_axis",
+    "preset_names", "rollout", "rollout_controls", "rollout_time_axis",
 ]
