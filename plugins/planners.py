@@ -147,8 +147,10 @@ class MPPIPlanner(Planner):
         total = evaluation.weights @ normalised + self.effort_weight * control_effort(context) + np.where(admissible, 0.0, self.violation_cost)
         weights = np.exp(-(total - total.min()) / self.temperature)
         weights /= weights.sum()
-        # A weighted average of commands within the window and the limits lies within them.
+        # A weighted average lies within the range of the samples at each step, and so within
+        # the window and the limits they keep; the clip removes rounding beyond that range.
         sequence = np.einsum("k,khc->hc", weights, context.controls)
+        np.clip(sequence, context.controls.min(axis=0), context.controls.max(axis=0), out=sequence)
         command = (float(sequence[0, 0]), float(sequence[0, 1]))
         return Selection(-1, command, False, normalised, total, control_sequence=sequence)
 

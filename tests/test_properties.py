@@ -1,4 +1,5 @@
-"""Properties of the planner over random ticks, for both presets: commands stay in the
+"""Properties of the planner over random ticks, for the paper's two presets and their MPPI
+counterparts: commands stay in the
 dynamic window and the robot's limits, are never NaN, are deterministic; costs stay in
 their ranges; a fallback runs exactly when nothing is admissible."""
 
@@ -13,7 +14,7 @@ from hypothesis import strategies as st
 
 import navkit
 
-PRESETS = ("conventional", "enhanced")
+PRESETS = ("conventional", "enhanced", "conventional_mppi", "enhanced_mppi")
 LIMITS = navkit.RobotLimits()  # Table 1 of Hahn 2025: v in [0, 1.5] m/s, |omega| <= 1 rad/s
 PERIOD = 0.1
 
@@ -108,7 +109,15 @@ def test_planner_falls_back_exactly_when_no_candidate_is_admissible(shared_regis
 @given(tick=ticks())
 def test_chosen_candidate_is_admissible_unless_falling_back(shared_registry, preset: str, tick: dict) -> None:
     decision = decide(preset, shared_registry, tick)
-    assert decision.fallback or bool(decision.explanation.admissible[decision.index])
+    e = decision.explanation
+    if decision.fallback:
+        return
+    if decision.index >= 0:
+        assert bool(e.admissible[decision.index])
+    else:  # mppi: a weighted average, within the range of the admissible candidates' commands
+        chosen_from = e.candidates[e.admissible]
+        assert np.all(np.asarray(decision.command) >= chosen_from.min(axis=0) - 1e-9)
+        assert np.all(np.asarray(decision.command) <= chosen_from.max(axis=0) + 1e-9)
 
 
 @pytest.mark.parametrize("preset", PRESETS)

@@ -5,6 +5,7 @@ table of a composition."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -289,3 +290,27 @@ def test_an_unknown_generator_lists_the_valid_names():
 def test_a_generator_parameter_error_names_the_key():
     with pytest.raises(ConfigError, match=r"x.toml: trajectories.integration: .*move_then_turn"):
         composition_from_table(_table({"name": "dwa_grid", "integration": "sideways"}), navkit.load_plugins().registry, source="x.toml")
+
+
+# --- a composition that could not be written before ----------------------------------------
+
+REFERENCE_DWA = Path(__file__).resolve().parent.parent / "docs" / "planners" / "reference_dwa.toml"
+
+
+def test_the_reference_dwa_sampling_never_commands_the_windows_top_speed_nor_exactly_straight():
+    # At rest, goal straight ahead, nothing around: the window is [0, 0.15] m/s x
+    # [-0.3, 0.3] rad/s (1.5 m/s^2 and 3 rad/s^2 over 0.1 s). Sampled by arange every
+    # 0.01 m/s the speeds are 0, 0.01, ..., 0.14; every 0.1 deg/s from -0.3 rad/s the
+    # turn rates are -0.3 + n r, and none is 0: the nearest is n = ceil(0.3 / r) = 172.
+    r = math.radians(0.1)
+    n = math.ceil(0.3 / r)
+    planner = navkit.build_local_planner(REFERENCE_DWA)
+    decision = planner.plan(navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
+    assert decision.explanation.candidates.shape[0] == 15 * 344
+    # Fastest speed and least turning are both on the best candidate: heading and velocity agree.
+    assert decision.command == pytest.approx((0.14, -0.3 + n * r), abs=1e-12)
+    assert decision.command[1] != 0.0
+    # The grid generator of the shipped presets reaches the window's edge and drives straight.
+    grid = navkit.build_local_planner("conventional").plan(
+        navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
+    assert grid.command == pytest.approx((0.15, 0.0))
