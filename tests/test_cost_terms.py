@@ -492,3 +492,17 @@ def test_clearance_look_ahead_reads_only_the_near_rollout():
 def test_clearance_look_ahead_must_be_positive(value):
     with pytest.raises(ValueError, match="look_ahead_s"):
         ClearanceCost(look_ahead_s=value)
+
+
+def test_velocity_reads_the_mean_commanded_speed_of_a_changing_sequence():
+    # Over 20 steps of 0.1 s: one candidate holds 1.0 m/s; one ramps 0.1, 0.2, ..., 1.5
+    # (capped at 1.5 from step 15: mean (0.1 + ... + 1.5 + 5 x 1.5) / 20 = (12 + 7.5) / 20
+    # = 0.975 m/s); one slows 1.0 -> 0 by 0.1 a step and stays (mean 5.5 / 20 = 0.275 m/s).
+    h = 20
+    hold = np.full(h, 1.0)
+    ramp = np.minimum(0.1 * np.arange(1, h + 1), 1.5)
+    slow = np.maximum(1.0 - 0.1 * np.arange(h), 0.0)
+    controls = np.stack([np.column_stack([v, np.zeros(h)]) for v in (hold, ramp, slow)])
+    context = make_context(controls=controls, state=RobotState(0.0, 0.0, 0.0, 1.0, 0.0))
+    cost = VelocityCost().cost(context)
+    np.testing.assert_allclose(cost, [1.5 - 1.0, 1.5 - 0.975, 1.5 - 0.275], rtol=0, atol=1e-12)
