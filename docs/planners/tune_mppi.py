@@ -5,10 +5,15 @@ Knobs of the mppi planner and its sampler, around ``conventional_mppi`` and
 temperature, the sampling noise (sigma_v, sigma_omega) and the weight of the control
 effort. All candidates run as one paired comparison, so every one sees the same trials.
 
+Round 1 is a grid of three temperatures, two noise levels and two effort weights. Round 2,
+after it, refines round 1's choice (the lowest temperature and the larger noise won for
+both presets): a lower temperature still, and more noise, with the effort weight kept.
+
 The choice rule, fixed before the run, per preset: the fewest collisions plus timeouts;
 among the candidates within one failure of the fewest, the shortest mean arrival time.
 
-    python docs/planners/tune_mppi.py --trials 20 --jobs 2 --out out/tuning_mppi
+    python docs/planners/tune_mppi.py --round 1 --trials 20 --jobs 2 --out out/tuning_mppi
+    python docs/planners/tune_mppi.py --round 2 --trials 20 --jobs 2 --out out/tuning_mppi
 """
 
 from __future__ import annotations
@@ -26,9 +31,11 @@ from tune_case_ii import PRESETS, write_composition  # noqa: E402
 
 from navkit.experiments import compare  # noqa: E402
 
-TEMPERATURES = (0.03, 0.1, 0.3)
-NOISE = ((0.2, 0.3), (0.35, 0.5))  # (sigma_v m/s, sigma_omega rad/s)
-EFFORT = (0.0, 0.1)
+ROUNDS = {
+    # temperatures, noise (sigma_v m/s, sigma_omega rad/s), effort weights
+    1: ((0.03, 0.1, 0.3), ((0.2, 0.3), (0.35, 0.5)), (0.0, 0.1)),
+    2: ((0.01, 0.03), ((0.35, 0.5), (0.5, 0.7)), (0.1,)),
+}
 
 
 def variant(base: str, temperature: float, sigma: tuple[float, float], effort: float) -> dict:
@@ -44,12 +51,13 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=20)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", default="out/tuning_mppi")
+    parser.add_argument("--round", type=int, choices=sorted(ROUNDS), default=1)
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     paths, knobs = [], {}
     for base in ("conventional_mppi", "enhanced_mppi"):
-        for temperature, sigma, effort in itertools.product(TEMPERATURES, NOISE, EFFORT):
+        for temperature, sigma, effort in itertools.product(*ROUNDS[args.round]):
             name = f"{base}_t{temperature:g}_s{sigma[0]:g}_e{effort:g}".replace(".", "p")
             paths.append(str(write_composition(variant(base, temperature, sigma, effort), out / f"{name}.toml")))
             knobs[name] = {"base": base, "temperature": temperature, "sigma_v": sigma[0], "sigma_omega": sigma[1], "effort_weight": effort}
@@ -68,8 +76,8 @@ def main() -> None:
         best = min((r for r in mine if r["failures"] <= fewest + 1), key=lambda r: r["mean_arrival_time_s"] or 1e9)
         chosen[base] = best["name"]
         print(f"chosen for {base}: {best['name']}", flush=True)
-    record = {"trials": args.trials, "tuning_seeds": [1, args.trials], "candidates": rows, "chosen": chosen}
-    (out / "tuning.json").write_text(json.dumps(record, indent=2) + "\n")
+    record = {"round": args.round, "trials": args.trials, "tuning_seeds": [1, args.trials], "candidates": rows, "chosen": chosen}
+    (out / f"tuning_round{args.round}.json").write_text(json.dumps(record, indent=2) + "\n")
 
 
 if __name__ == "__main__":
