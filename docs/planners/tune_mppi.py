@@ -18,7 +18,6 @@ among the candidates within one failure of the fewest, the shortest mean arrival
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import sys
@@ -27,9 +26,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 sys.path.insert(0, str(ROOT / "docs" / "reproduction"))
-from tune_case_ii import PRESETS, write_composition  # noqa: E402
-
-from navkit.experiments import compare  # noqa: E402
+from tune_case_ii import PRESETS, score_candidates, tuning_arguments  # noqa: E402
 
 ROUNDS = {
     # temperatures, noise (sigma_v m/s, sigma_omega rad/s), effort weights
@@ -47,28 +44,15 @@ def variant(base: str, temperature: float, sigma: tuple[float, float], effort: f
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=20)
-    parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--out", default="out/tuning_mppi")
-    parser.add_argument("--round", type=int, choices=sorted(ROUNDS), default=1)
-    args = parser.parse_args()
+    args = tuning_arguments(__doc__, 20, "out/tuning_mppi", ROUNDS)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    paths, knobs = [], {}
+    candidates = {}
     for base in ("conventional_mppi", "enhanced_mppi"):
         for temperature, sigma, effort in itertools.product(*ROUNDS[args.round]):
             name = f"{base}_t{temperature:g}_s{sigma[0]:g}_e{effort:g}".replace(".", "p")
-            paths.append(str(write_composition(variant(base, temperature, sigma, effort), out / f"{name}.toml")))
-            knobs[name] = {"base": base, "temperature": temperature, "sigma_v": sigma[0], "sigma_omega": sigma[1], "effort_weight": effort}
-    result = compare("case_ii", paths, trials=args.trials, seed=1, jobs=args.jobs).results
-    rows = []
-    for name, setting in knobs.items():
-        s = result["planners"][name]["summary"]
-        failures = s["collisions"] + round(s["timeout_rate"] * args.trials)
-        rows.append({"name": name, **setting, "failures": failures, **s})
-        print(f"{name:45s} collisions {s['collisions']:3d}/{args.trials}  timeouts {round(s['timeout_rate'] * args.trials):2d}  "
-              f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s", flush=True)
+            knobs = {"base": base, "temperature": temperature, "sigma_v": sigma[0], "sigma_omega": sigma[1], "effort_weight": effort}
+            candidates[name] = (variant(base, temperature, sigma, effort), knobs)
+    rows = score_candidates(candidates, out, args.trials, args.jobs)
     chosen = {}
     for base in ("conventional_mppi", "enhanced_mppi"):
         mine = [r for r in rows if r["base"] == base]

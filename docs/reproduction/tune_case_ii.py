@@ -48,6 +48,35 @@ def write_composition(table: dict, path: Path) -> Path:
     return path
 
 
+def tuning_arguments(doc: str, trials: int, out: str, rounds: dict | None = None) -> argparse.Namespace:
+    """The command line of a tuning script: --trials, --jobs, --out and, with ``rounds``, --round."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=trials)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--out", default=out)
+    if rounds is not None:
+        parser.add_argument("--round", type=int, choices=sorted(rounds), default=1)
+    args = parser.parse_args()
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    return args
+
+
+def score_candidates(candidates: dict[str, tuple[dict, dict]], out: Path, trials: int, jobs: int) -> list[dict]:
+    """Write each candidate composition (name -> (table, its knobs)) to ``out`` and run them
+    all as one paired comparison on Case II seeds 1..trials. Returns a row per candidate:
+    its name, knobs, ``failures`` (collisions plus timeouts) and summary; printed as a table."""
+    paths = [str(write_composition(table, out / f"{name}.toml")) for name, (table, _) in candidates.items()]
+    result = compare("case_ii", paths, trials=trials, seed=1, jobs=jobs).results
+    rows = []
+    for name, (_, knobs) in candidates.items():
+        s = result["planners"][name]["summary"]
+        failures = s["collisions"] + round(s["timeout_rate"] * trials)
+        rows.append({"name": name, **knobs, "failures": failures, **s})
+        print(f"{name:45s} collisions {s['collisions']:3d}/{trials}  timeouts {round(s['timeout_rate'] * trials):2d}  "
+              f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s  stationary {s['mean_time_stationary_s']:5.2f} s", flush=True)
+    return rows
+
+
 def variant(preset: str, constraint_margin: float, clearance_weight: float) -> dict:
     table = tomllib.loads((PRESETS / f"{preset}.toml").read_text())
     table["constraints"][0]["margin_m"] = constraint_margin

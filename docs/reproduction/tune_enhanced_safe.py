@@ -21,7 +21,6 @@ if none qualifies, the fewest collisions plus timeouts, then the shortest mean a
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import sys
@@ -29,9 +28,7 @@ import tomllib
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tune_case_ii import PRESETS, write_composition  # noqa: E402
-
-from navkit.experiments import compare  # noqa: E402
+from tune_case_ii import PRESETS, score_candidates, tuning_arguments  # noqa: E402
 
 ROUNDS = {
     # growth, growth_max_m, velocity weight, clearance look-ahead [s], goal_distance weight
@@ -61,29 +58,14 @@ def variant(growth: float, growth_max_m: float, velocity_weight: float, look_ahe
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=100)
-    parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--out", default="out/tuning_safe")
-    parser.add_argument("--round", type=int, choices=sorted(ROUNDS), default=1)
-    args = parser.parse_args()
+    args = tuning_arguments(__doc__, 100, "out/tuning_safe", ROUNDS)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    paths, knobs = [], {}
+    candidates = {}
     for growth, cap, velocity, look, goal in itertools.product(*ROUNDS[args.round]):
         name = f"safe_g{growth:g}_cap{cap:g}_v{velocity:g}_la{look:g}_gd{goal:g}".replace(".", "p")
-        paths.append(str(write_composition(variant(growth, cap, velocity, look, goal), out / f"{name}.toml")))
-        knobs[name] = {
-            "growth": growth, "growth_max_m": cap, "velocity_weight": velocity, "clearance_look_ahead_s": look, "goal_distance_weight": goal,
-        }
-    result = compare("case_ii", paths, trials=args.trials, seed=1, jobs=args.jobs).results
-    rows = []
-    for name, setting in knobs.items():
-        s = result["planners"][name]["summary"]
-        failures = s["collisions"] + round(s["timeout_rate"] * args.trials)
-        rows.append({"name": name, **setting, "failures": failures, **s})
-        print(f"{name:40s} collisions {s['collisions']:3d}/{args.trials}  timeouts {round(s['timeout_rate'] * args.trials):2d}  "
-              f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s  stationary {s['mean_time_stationary_s']:5.2f} s", flush=True)
+        knobs = {"growth": growth, "growth_max_m": cap, "velocity_weight": velocity, "clearance_look_ahead_s": look, "goal_distance_weight": goal}
+        candidates[name] = (variant(growth, cap, velocity, look, goal), knobs)
+    rows = score_candidates(candidates, out, args.trials, args.jobs)
     qualified = [r for r in rows if r["failures"] <= 0.02 * args.trials]
     if qualified:
         best = min(qualified, key=lambda r: r["mean_arrival_time_s"] or 1e9)
