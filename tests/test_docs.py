@@ -43,7 +43,9 @@ DOCS = ROOT / "docs"
 EXAMPLES = DOCS / "examples"
 EXAMPLE_MODULE = EXAMPLES / "left_turn_plugin.py"
 EXAMPLE_COMPOSITION = EXAMPLES / "left_turn.toml"
-DOC_PAGES = ("architecture.md", "configuration.md", "formats.md", "hooks.md", "paper-notes.md", "plugin-guide.md", "scenarios.md")
+DOC_PAGES = (
+    "architecture.md", "configuration.md", "formats.md", "hooks.md", "paper-notes.md", "planners.md", "plugin-guide.md", "scenarios.md",
+)
 #: Kinds of component documented with the scenario file format rather than with compositions.
 SCENARIO_KINDS = ("sensor", "motion_model")
 

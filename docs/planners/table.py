@@ -42,9 +42,10 @@ def table(path: Path) -> str:
         path_length = np.mean([e["path_length_m"] for e in goal]) if goal else float("nan")
         smooth = np.mean([e["mean_abs_angular_acceleration"] for e in episodes])
         no_admissible = np.mean([e["time_no_admissible_s"] for e in episodes])
+        arrival, paired, path_length = (f"{x:.2f}" if np.isfinite(x) else "-" for x in (arrival, paired, path_length))
         lines.append(
             f"| `{name}` | {len(goal)}/{trials} ({100 * len(goal) / trials:.1f} %) | {collided} ({100 * collided / trials:.1f} %) | {timeouts} "
-            f"| {arrival:.2f} | {paired:.2f} | {path_length:.2f} | {smooth:.3f} | {no_admissible:.2f} |"
+            f"| {arrival} | {paired} | {path_length} | {smooth:.3f} | {no_admissible:.2f} |"
         )
     return "\n".join(lines)
 
