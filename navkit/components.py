@@ -108,16 +108,27 @@ class TrajectoryRequest:
     previous_time_s: float | None = None
 
     def shifted_previous(self) -> NDArray[np.float64] | None:
-        """(H, 2) the previous solution moved forward to now: shifted by the whole steps
-        elapsed since it was made (one step when the control period equals the rollout
-        step), its last row repeated to fill the horizon; None if there is none."""
+        """(H, 2) the previous solution moved forward to now, or None if there is none.
+
+        When the time elapsed since it was made is a whole number of rollout steps (one
+        step when the control period equals the step, as in every preset), its rows are
+        shifted by that many and the last row repeated to fill the horizon. Otherwise each
+        row is taken as the command at the middle of its step and the new steps' middles
+        are interpolated linearly between them (the last row held beyond the end)."""
         if self.previous_controls is None or self.previous_time_s is None:
             return None
-        h = self.time_axis.shape[0]
-        step = float(self.time_axis[0])
-        shift = min(h, max(0, round((self.now_s - self.previous_time_s) / step)))
         previous = np.asarray(self.previous_controls, dtype=float)
-        return np.concatenate([previous[shift:], np.repeat(previous[-1:], shift, axis=0)])
+        axis = np.asarray(self.time_axis, dtype=float)
+        h = axis.shape[0]
+        elapsed = self.now_s - self.previous_time_s
+        steps = elapsed / float(axis[0])
+        whole = round(steps)
+        if abs(steps - whole) <= 1e-9 * max(1.0, abs(steps)):
+            shift = min(h, max(0, whole))
+            return np.concatenate([previous[shift:], np.repeat(previous[-1:], shift, axis=0)])
+        middle = axis - 0.5 * np.diff(np.concatenate([[0.0], axis]))  # (H,) [s after a tick]
+        wanted = elapsed + middle
+        return np.column_stack([np.interp(wanted, middle, previous[:, c]) for c in range(2)])
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,8 +139,11 @@ class TrajectoryBatch:
         ``controls[:, 0]``; all inside ``window``.
     controls: (K, H, 2) each candidate's control sequence (row h held during step h).
     trajectories: (K, H, 3) the poses x [m], y [m], theta [rad] it reaches at each instant.
-    window: the dynamic window the first commands were drawn from (the braking fallback
-        brakes within it).
+    window: the dynamic window the first commands were drawn from, within the one the
+        robot can reach (the local planner's context, decision and braking fallback use
+        the reachable window itself, so a generator that samples less cannot narrow how
+        the robot brakes).
+    All arrays are float64.
     """
 
     commands: NDArray[np.float64]

@@ -143,9 +143,8 @@ def composition_from_table(
     rollout = build(
         RolloutSettings, {k: v for k, v in trajectories_table.items() if k in TIME_AXIS_KEYS}, source, "trajectories", "[trajectories]"
     )
-    trajectories = _component(
-        {k: v for k, v in trajectories_table.items() if k not in TIME_AXIS_KEYS}, "trajectory_generator", registry, source, "trajectories"
-    )
+    generator_table = {"name": DEFAULT_TRAJECTORY_GENERATOR, **{k: v for k, v in trajectories_table.items() if k not in TIME_AXIS_KEYS}}
+    trajectories = _component(generator_table, "trajectory_generator", registry, source, "trajectories")
     for required in ("predictor", "planner"):
         if required not in table:
             raise ConfigError(source, required, f"missing; expected a [{required}] table with at least a name")
@@ -163,19 +162,25 @@ def _refuse_old_layout(table: Mapping[str, Any], source: str) -> None:
     old = [key for key in ("window", "rollout") if key in table]
     if not old:
         return
+    tables = f"[{'] and ['.join(old)}] {'are' if len(old) > 1 else 'is'} no longer read"
+    if "trajectories" in table:
+        raise ConfigError(
+            source, old[0],
+            f"{tables}, and this file has a [trajectories] table too: write the time axis (horizon_s, step_s) and the "
+            f"generator's own parameters in [trajectories] and remove [{'] and ['.join(old)}] "
+            f"(docs/configuration.md, \"[trajectories]\")",
+        )
     merged: dict[str, Any] = {"name": DEFAULT_TRAJECTORY_GENERATOR}
     for key in ("rollout", "window"):
         value = table.get(key, {})
         if isinstance(value, Mapping):
             merged.update(value)
-    if isinstance(table.get("trajectories"), Mapping):
-        merged.update(table["trajectories"])
     lines = "; ".join(f"{k} = {json.dumps(v)}" for k, v in merged.items())
     raise ConfigError(
         source, old[0],
-        f"[{'] and ['.join(old)}] {'are' if len(old) > 1 else 'is'} no longer read: the candidates come from a trajectory "
+        f"{tables}: the candidates come from a trajectory "
         f"generator, chosen in one [trajectories] table that also holds the time axis. Write instead: "
-        f"[trajectories] {lines} (docs/configuration.md, \"Trajectories\")",
+        f"[trajectories] {lines} (docs/configuration.md, \"[trajectories]\")",
     )
 
 

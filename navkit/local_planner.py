@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from navkit.angles import wrap_angle
 from navkit.components import (
     MAX_CANDIDATES, Constraint, ConstraintResult, CostTerm, Planner, Predictor, TrajectoryBatch, TrajectoryGenerator,
     TrajectoryRequest,
@@ -254,9 +255,13 @@ class LocalPlanner:
         )
 
     def _check_batch(self, batch: Any, state: RobotState, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, DynamicWindow]:
-        """The generator's batch, checked: shapes, finite values, first commands in the window,
-        every command within the limits and, for an acceleration-bounded generator, the window
-        reachable from ``state`` and each step's change within the acceleration limits."""
+        """The generator's batch, checked: float64 shapes, finite values, first commands in its
+        window and that window within the one the robot can reach (from ``state`` within one
+        control period for an acceleration-bounded generator, else the limits' box), every
+        command within the limits, each trajectory step no further and no more turned than
+        the limits allow and, for an acceleration-bounded generator, each step's change of
+        command within the acceleration limits. Returns the reachable window, which the
+        context, the decision and the braking fallback use."""
         named = self._generator
         if not isinstance(batch, TrajectoryBatch):
             raise self._fail(named, now, f"generate returned {type(batch).__name__}, expected a navkit TrajectoryBatch")
@@ -267,9 +272,9 @@ class LocalPlanner:
         arrays = {}
         for name, tail in (("commands", (2,)), ("controls", (h, 2)), ("trajectories", (h, 3))):
             a = getattr(batch, name)
-            if not isinstance(a, np.ndarray) or a.dtype.kind != "f" or a.ndim != 1 + len(tail) or a.shape[1:] != tail:
+            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.ndim != 1 + len(tail) or a.shape[1:] != tail:
                 found = f"shape {a.shape} and dtype {a.dtype}" if isinstance(a, np.ndarray) else type(a).__name__
-                raise self._fail(named, now, f"{name} has {found}; expected floats of shape (K, {', '.join(map(str, tail))}) with H = {h}")
+                raise self._fail(named, now, f"{name} has {found}; expected float64 of shape (K, {', '.join(map(str, tail))}) with H = {h}")
             if not np.all(np.isfinite(a)):
                 raise self._fail(named, now, f"{name} holds non-finite values")
             arrays[name] = a
@@ -309,6 +314,20 @@ class LocalPlanner:
         if beyond.any():
             kk, hh = (int(i[0]) for i in np.nonzero(beyond))
             raise self._fail(named, now, f"command {tuple(float(c) for c in controls[kk, hh])} of candidate {kk} at step {hh} is beyond the robot's limits")
+        # Each step moves no further than the fastest command and turns no more than omega_max.
+        poses = np.concatenate([np.broadcast_to(state.pose, (k, 1, 3)), trajectories], axis=1)
+        dt = np.diff(np.concatenate([[0.0], self.time_axis]))
+        moved = np.hypot(np.diff(poses[..., 0], axis=1), np.diff(poses[..., 1], axis=1))
+        turned = np.abs(wrap_angle(np.diff(poses[..., 2], axis=1)))
+        fastest = max(abs(limits.v_min), limits.v_max)
+        far = (moved > fastest * dt + 1e-6) | (turned > limits.omega_max * dt + 1e-6)
+        if far.any():
+            kk, hh = (int(i[0]) for i in np.nonzero(far))
+            raise self._fail(
+                named, now,
+                f"trajectory {kk} moves {moved[kk, hh]:.4g} m and turns {turned[kk, hh]:.4g} rad in step {hh} "
+                f"({dt[hh]:.4g} s): more than the robot's limits allow from where it is",
+            )
         if named.component.acceleration_bounded and h > 1:
             step = np.abs(np.diff(controls, axis=1))  # (K, H - 1, 2)
             dt = np.diff(self.time_axis)[:, None]  # (H - 1, 1)
@@ -323,7 +342,7 @@ class LocalPlanner:
                 )
         for a in (commands, controls, trajectories):
             a.setflags(write=False)  # fresh arrays of this tick: the context shares rather than copies them
-        return commands, controls, trajectories, window
+        return commands, controls, trajectories, reachable
 
     def _solution(self, selection: Selection, controls: np.ndarray, command: tuple[float, float], now: float) -> np.ndarray:
         """(H, 2) the plan of this tick: the planner's control sequence, else the chosen

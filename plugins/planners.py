@@ -60,8 +60,9 @@ def normalised_costs(evaluation: CandidateEvaluation, normalisation: str, everyw
     candidates (0 for a term equal on all of them); ``"none"`` the raw costs.
 
     everywhere: False gives NaN for inadmissible candidates (``dwa``); True scores them
-    too, clipped to [0, 1] (a non-finite cost counts as 1; raw costs with ``"none"``,
-    non-finite as 0), for a planner that penalises rather than drops them (``mppi``).
+    too, clipped to [0, 1] (a non-finite cost counts as 1; with ``"none"`` raw, a
+    non-finite cost counting as the worst admissible one), for a planner that penalises
+    rather than drops them (``mppi``).
     """
     raw, admissible = evaluation.raw_costs, evaluation.admissible
     columns = slice(None) if everywhere else admissible
@@ -76,7 +77,8 @@ def normalised_costs(evaluation: CandidateEvaluation, normalisation: str, everyw
         if everywhere:
             costs = np.where(np.isfinite(costs), np.clip(costs, 0.0, 1.0), 1.0)
     elif everywhere:
-        costs = np.where(np.isfinite(costs), costs, 0.0)
+        worst = raw[:, admissible].max(axis=1, keepdims=True)  # a non-finite cost counts as the worst admissible one
+        costs = np.where(np.isfinite(costs), costs, worst)
     if everywhere:
         return costs
     normalised = np.full(raw.shape, np.nan)

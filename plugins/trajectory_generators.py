@@ -77,9 +77,11 @@ class DWAGrid(TrajectoryGenerator):
         _check_bounds(self.bounds)
         if self.linear_samples < 1 or self.angular_samples < 1:
             raise ValueError(f"samples per axis must be at least 1, found {self.linear_samples} and {self.angular_samples}")
-        if self.linear_samples * self.angular_samples > MAX_CANDIDATES:
+        worst = (self.linear_samples + 1) * (self.angular_samples + 2)  # the current v, omega and 0 added
+        if worst > MAX_CANDIDATES:
             raise ValueError(
-                f"{self.linear_samples} x {self.angular_samples} = {self.linear_samples * self.angular_samples} candidates; "
+                f"{self.linear_samples} x {self.angular_samples} samples give up to ({self.linear_samples} + 1) x "
+                f"({self.angular_samples} + 2) = {worst} candidates with the current velocity and omega = 0 added; "
                 f"at most {MAX_CANDIDATES} are allowed"
             )
 

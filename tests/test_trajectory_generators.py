@@ -54,23 +54,25 @@ GENERATORS = {
     v=st.floats(-1.5, 2.5), omega=st.floats(-2.5, 2.5),
     previous=st.none() | st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)), min_size=20, max_size=20),
     elapsed_steps=st.integers(0, 25),
+    period=st.sampled_from([0.05, 0.1, 0.25]),
 )
-def test_every_command_is_within_the_limits_and_the_acceleration_bounds(name, limits, v, omega, previous, elapsed_steps):
+def test_every_command_is_within_the_limits_and_the_acceleration_bounds(name, limits, v, omega, previous, elapsed_steps, period):
     generator = GENERATORS[name]()
     generator.reset(3)
     now = 5.0
     prev = None if previous is None else np.array(previous, dtype=float)
     batch = generator.generate(request(
-        navkit.RobotState(0.0, 0.0, 0.4, v, omega), limits, prev, None if prev is None else now - 0.1 * elapsed_steps, now,
+        navkit.RobotState(0.0, 0.0, 0.4, v, omega), limits, prev, None if prev is None else now - period * elapsed_steps, now,
+        period=period,
     ))
     controls = batch.controls
     tol = 1e-9
-    window = DynamicWindow.reachable(navkit.RobotState(0.0, 0.0, 0.4, v, omega), limits, 0.1)
+    # The first command is reachable within one control period; later steps of 0.1 s.
+    window = DynamicWindow.reachable(navkit.RobotState(0.0, 0.0, 0.4, v, omega), limits, period)
     assert np.all(np.isfinite(controls)) and np.all(np.isfinite(batch.trajectories))
     # Within the robot's limits at every step.
     assert np.all(controls[..., 0] >= limits.v_min - tol) and np.all(controls[..., 0] <= limits.v_max + tol)
     assert np.all(np.abs(controls[..., 1]) <= limits.omega_max + tol)
-    # The first command is reachable from the current velocity within one period.
     first = batch.commands
     assert np.array_equal(first, controls[:, 0])
     assert np.all(first[:, 0] >= window.v_low - tol) and np.all(first[:, 0] <= window.v_high + tol)
@@ -223,7 +225,17 @@ class _Faulty(TrajectoryGenerator):
             controls[0, 5:, 0] = 0.0 if window.v_high > 0.5 else 1.0
         elif self.fault == "shape":
             controls = controls[:, :-1]
+        elif self.fault == "float32":
+            commands, controls = commands.astype(np.float32), controls.astype(np.float32)
+        elif self.fault == "narrow":
+            window = DynamicWindow(window.v_high, window.v_high, 0.0, 0.0)  # "braking" would speed up
+            commands = np.array([[window.v_high, 0.0]])
+            controls = np.repeat(commands[:, None, :], h, axis=1).copy()
         trajectories = rollout_controls(request.state, controls if self.fault != "shape" else np.repeat(commands[:, None, :], h, axis=1), request.time_axis)
+        if self.fault == "float32":
+            trajectories = trajectories.astype(np.float32)
+        elif self.fault == "teleport":
+            trajectories = np.zeros_like(trajectories)  # the robot is at (0.5, 0): step 0 jumps 0.5 m
         return TrajectoryBatch(commands, controls, trajectories, window)
 
 
@@ -231,6 +243,8 @@ class _Faulty(TrajectoryGenerator):
     ("window", "outside its window"),
     ("acceleration", "more than the acceleration limits allow"),
     ("shape", r"controls has shape \(2, 19, 2\)"),
+    ("float32", r"commands has shape \(2, 2\) and dtype float32; expected float64"),
+    ("teleport", r"trajectory 0 moves 0.5 m and turns 0 rad in step 0 \(0.1 s\): more than the robot's limits allow"),
 ])
 def test_a_generator_that_breaks_the_bounds_is_named(fault, message):
     registry = navkit.ComponentRegistry()
@@ -240,7 +254,23 @@ def test_a_generator_that_breaks_the_bounds_is_named(fault, message):
     table = _table({"name": "faulty"})
     planner = navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
     with pytest.raises(PluginError, match=rf"trajectory generator 'faulty' \(plugin 'test-plugin'\) at t=0.000 s: .*{message}"):
-        planner.plan(navkit.RobotState(0.0, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
+        planner.plan(navkit.RobotState(0.5, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
+
+
+def test_braking_uses_the_reachable_window_whatever_window_a_generator_gives():
+    # A generator that offers only the window's top speed, as a one-point window: with an
+    # obstacle dead ahead nothing is admissible and the planner brakes. It must slow down
+    # (0.5 - 1.5 x 0.1 = 0.35 m/s), not keep to the generator's window (0.65 m/s).
+    registry = navkit.ComponentRegistry()
+    for info in navkit.load_plugins().registry:
+        registry.add(info.kind, info.target, info.plugin, info.distribution)
+    registry.add("trajectory_generator", type("Narrow", (_Faulty,), {"__init__": lambda self: _Faulty.__init__(self, "narrow")}), "test-plugin", None)
+    table = _table({"name": "faulty"}, constraints=[{"name": "collision"}])
+    table["planner"] = {"name": "dwa", "fallback": "brake"}
+    planner = navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
+    decision = planner.plan(navkit.RobotState(0.0, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations([[0.6, 0.0]], 0.3, 0.0))
+    assert decision.braking and decision.command == pytest.approx((0.35, 0.0))
+    assert (decision.window.v_low, decision.window.v_high) == pytest.approx((0.35, 0.65))
 
 
 # --- the [trajectories] table ---------------------------------------------------------------
@@ -314,3 +344,33 @@ def test_the_reference_dwa_sampling_never_commands_the_windows_top_speed_nor_exa
     grid = navkit.build_local_planner("conventional").plan(
         navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
     assert grid.command == pytest.approx((0.15, 0.0))
+
+
+def test_a_previous_solution_half_a_step_old_is_interpolated_between_step_middles():
+    # Rows 0, 1, 2, ... m/s held over 0.1 s steps, made 0.05 s ago: the new step h is centred
+    # 0.05 s after the old step h's centre, halfway to step h + 1's: h + 0.5 m/s, the last held.
+    previous = np.column_stack([np.arange(20.0), np.zeros(20)])
+    shifted = request(previous=previous, previous_time=0.95, now=1.0).shifted_previous()
+    np.testing.assert_allclose(shifted[:, 0], [*(np.arange(19.0) + 0.5), 19.0], rtol=0, atol=1e-9)
+    # A whole step old: the rows move up by exactly one, the last repeated.
+    one_step = request(previous=previous, previous_time=0.9, now=1.0).shifted_previous()
+    assert one_step[:, 0].tolist() == [*range(1, 20), 19]
+
+
+def test_a_grid_that_could_exceed_the_candidate_bound_is_refused_when_loaded():
+    # 100 x 198 = 19 800 samples, but with the current v and omega and omega = 0 added up to
+    # 101 x 200 = 20 200 candidates: more than 20 000, refused before any tick.
+    with pytest.raises(ConfigError, match=r"x.toml: trajectories: .*\(100 \+ 1\) x \(198 \+ 2\) = 20200"):
+        composition_from_table(_table({"name": "dwa_grid", "linear_samples": 100, "angular_samples": 198}),
+                               navkit.load_plugins().registry, source="x.toml")
+
+
+def test_a_trajectories_table_without_a_name_is_dwa_grid():
+    composition = composition_from_table(_table({"horizon_s": 3.0}), navkit.load_plugins().registry)
+    assert composition.trajectories.name == "dwa_grid" and composition.rollout.horizon_s == 3.0
+
+
+def test_old_tables_beside_a_trajectories_table_are_refused_without_guessing_a_merge():
+    table = _table({"name": "mppi_sampler", "horizon_s": 2.0}, window={"linear_samples": 7}, rollout={"horizon_s": 3.0})
+    with pytest.raises(ConfigError, match=r"this file has a \[trajectories\] table too: .* remove \[window\] and \[rollout\]"):
+        composition_from_table(table, navkit.load_plugins().registry, source="both.toml")

@@ -439,7 +439,8 @@ def check_planner_is_deterministic(component: Planner) -> None:
 def sample_requests() -> list[TrajectoryRequest]:
     """Ticks a generator must handle: at rest; at speed and turning; at the speed limit;
     beyond its limits (a robot placed moving too fast); a reversing robot (v_min < 0) at
-    rest; a longer horizon; with a previous solution (shifted by one step, and by three)."""
+    rest; a longer horizon; with a previous solution (shifted by one step, and by three);
+    a control period shorter (0.05 s) and longer (0.25 s) than the rollout step."""
     axis = rollout_time_axis(2.0, 0.1)
     default, reversing = RobotLimits(), RobotLimits(v_min=-0.5)
     previous = np.column_stack([np.linspace(0.8, 1.2, 20), np.linspace(0.3, -0.3, 20)])
@@ -450,6 +451,8 @@ def sample_requests() -> list[TrajectoryRequest]:
         TrajectoryRequest(1.0, RobotState(0.0, 0.0, 0.0, 2.5, 1.8), default, 0.1, axis),
         TrajectoryRequest(0.0, RobotState(2.0, 2.0, math.pi, 0.0, 0.0), reversing, 0.1, axis),
         TrajectoryRequest(5.0, RobotState(0.0, 0.0, 0.0, 0.4, 0.2), reversing, 0.1, rollout_time_axis(2.8, 0.1), np.tile([[0.3, 0.1]], (28, 1)), 4.7),
+        TrajectoryRequest(2.0, RobotState(0.0, 0.0, 0.0, 0.8, 0.5), default, 0.05, axis, previous, 1.95),
+        TrajectoryRequest(2.0, RobotState(0.0, 0.0, 0.0, 0.8, -0.5), default, 0.25, axis, previous, 1.75),
     ]
 
 
