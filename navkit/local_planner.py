@@ -83,6 +83,13 @@ class LocalPlanner:
         except Exception as exc:
             raise self._fail_build(self._generator, "check", exc) from exc
         self._previous: tuple[np.ndarray, float] | None = None
+        #: A clock (such as ``time.thread_time_ns``) to time each stage of :meth:`plan` with,
+        #: or None (default: no timing). With a clock, each ``plan`` call fills
+        #: :attr:`stage_times`: clock units per stage, ``"trajectory_generator"``,
+        #: ``"predictor"``, ``"constraint:<label>"``, ``"cost_term:<label>"``, ``"planner"``
+        #: and ``"checks"`` (everything else: the host's checks, the context, the explanation).
+        self.stage_clock: Any = None
+        self.stage_times: dict[str, int] = {}
         self._predictor = self._instantiate(composition.predictor, registry)
         self._planner = self._instantiate(composition.planner, registry)
         self._constraints = [self._instantiate(s, registry) for s in composition.constraints]
@@ -159,6 +166,15 @@ class LocalPlanner:
         Returns a :class:`~navkit.explanation.Decision`: the command (within the dynamic
         window and the robot's limits), whether the robot brakes, and the explanation.
         """
+        if self.stage_clock is not None:
+            self.stage_times = {}
+            started = self.stage_clock()
+            decision = self._plan(state, goal, obstacles, now_s)
+            self.stage_times["checks"] = self.stage_clock() - started - sum(self.stage_times.values())
+            return decision
+        return self._plan(state, goal, obstacles, now_s)
+
+    def _plan(self, state: RobotState, goal: ArrayLike, obstacles: ObstacleObservations, now_s: float | None) -> Decision:
         now, goal_xy = _check_inputs(state, goal, obstacles, now_s)
         previous, previous_time = self._previous if self._previous is not None else (None, None)
         request = TrajectoryRequest(now, state, self.limits, self.control_period_s, self.time_axis, previous, previous_time)
@@ -363,7 +379,15 @@ class LocalPlanner:
 
     def _guard(self, named: _Named, method: str, now: float | None, fn: Any, *args: Any) -> Any:
         try:
-            return fn(*args)
+            if self.stage_clock is None:
+                return fn(*args)
+            start = self.stage_clock()
+            try:
+                return fn(*args)
+            finally:
+                kind = named.component.kind
+                stage = f"{kind}:{named.label}" if kind in ("constraint", "cost_term") else kind
+                self.stage_times[stage] = self.stage_times.get(stage, 0) + self.stage_clock() - start
         except PluginError:
             raise
         except Exception as exc:

@@ -537,3 +537,28 @@ def test_a_rejection_without_a_violation_time_is_reported_with_component_plugin_
     message = str(error)
     assert "'untimed'" in message and "'untimed_plugin'" in message and "t=2.500 s" in message
     assert "candidate 0" in message and "violation_time_s nan" in message
+
+
+def test_stage_times_name_every_stage_and_add_up_to_the_tick():
+    import itertools
+
+    import navkit as nk
+
+    planner = nk.build_local_planner("enhanced")
+    # A clock that ticks once per reading: each guarded call spans exactly one unit.
+    planner.stage_clock = itertools.count().__next__
+    planner.plan(nk.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), nk.observations([[2.0, 0.5]], 0.15, time_s=0.0))
+    times = planner.stage_times
+    assert set(times) == {
+        "trajectory_generator", "predictor", "planner", "checks", "constraint:predicted_collision",
+        *(f"cost_term:{t}" for t in ("heading", "goal_distance", "clearance", "future_clearance", "risk", "count")),
+    }
+    # One unit per call: the predictor is called three times (observe, tracked, predict).
+    assert times["predictor"] == 3 and times["trajectory_generator"] == 1 and times["cost_term:risk"] == 1
+    # Readings: 1 at the start, 2 per guarded call (12 calls: generator, 3 predictor, 1
+    # constraint, 6 cost terms, planner), 1 at the end; 26 readings span 25 units, 12 of
+    # them inside the calls and 13 between them.
+    assert sum(times.values()) == 25 and times["checks"] == 13
+    planner.stage_clock = None
+    planner.plan(nk.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), nk.observations([[2.0, 0.5]], 0.15, time_s=0.1))
+    assert planner.stage_times == times  # untouched without a clock
