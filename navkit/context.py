@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import shapely
@@ -19,6 +19,9 @@ from navkit.window import DynamicWindow
 
 #: Sweep distances are computed exactly below this surface distance [m] (see TickContext).
 SWEEP_EXACT_BELOW_M = 1.0
+#: Elements of one block of candidate x step x obstacle temporaries in
+#: :meth:`TickContext.nearest_obstacle` (2^15 float64: 256 KiB, within a core's L2 cache).
+_BLOCK_ELEMENTS = 1 << 15
 
 
 def _frozen_throughout(a: object) -> bool:
@@ -49,11 +52,6 @@ def check_prediction_widening(inflation_sigmas: float, growth: float, growth_max
     for name, value in (("inflation_sigmas", inflation_sigmas), ("growth", growth), ("growth_max_m", growth_max_m)):
         if not (value >= 0 and math.isfinite(value)):
             raise ValueError(f"{name} must be a finite number >= 0, found {value!r}")
-
-
-def _min_over_obstacles(distance: NDArray) -> NDArray:
-    k, h, n = distance.shape
-    return distance.min(axis=2) if n else np.full((k, h), np.inf)
 
 
 def _centre_distance(trajectories: NDArray, obstacle_x: NDArray, obstacle_y: NDArray) -> NDArray:
@@ -228,19 +226,33 @@ class TickContext:
         k, h, n = sampled.shape
         if n == 0:
             return sampled
+        return _read_only(self._sweep_block(sampled, 0, obstacle_path, self._half_step(obstacle_path)))
+
+    def _half_step(self, obstacle_path: NDArray[np.float64]) -> float:
+        """Half the largest relative displacement [m] of robot and obstacle in one rollout step:
+        within a step every point lies within it of an end (over the whole batch)."""
+        dt = np.diff(np.concatenate([[0.0], self.time_axis])).max()
+        obstacle_steps = np.diff(np.concatenate([self.obstacles.positions[:, None, :], obstacle_path], axis=1), axis=1)
+        return 0.5 * (np.abs(self.controls[:, :, 0]).max() * dt + np.hypot(obstacle_steps[..., 0], obstacle_steps[..., 1]).max())
+
+    def _sweep_block(
+        self, sampled: NDArray[np.float64], first: int, obstacle_path: NDArray[np.float64], half_step: float
+    ) -> NDArray[np.float64]:
+        """The swept distances (b, H, N) of candidates ``first .. first + b`` from their sampled
+        distances ``sampled`` (b, H, N): the lesser of each step's two ends, replaced by the
+        exact closest approach wherever it is below :data:`SWEEP_EXACT_BELOW_M`."""
+        b, h, n = sampled.shape
         here = self.state.position
         start = np.hypot(here[0] - self.obstacles.positions[:, 0], here[1] - self.obstacles.positions[:, 1]) - self.contact_distance
-        before = np.concatenate([np.broadcast_to(start, (k, 1, n)), sampled[:, :-1, :]], axis=1)
+        before = np.concatenate([np.broadcast_to(start, (b, 1, n)), sampled[:, :-1, :]], axis=1)
         lesser = np.minimum(before, sampled)
         # Within a step every point lies within half the relative displacement of an end, so
         # steps whose ends are both far cannot come closer than SWEEP_EXACT_BELOW_M.
-        dt = np.diff(np.concatenate([[0.0], self.time_axis])).max()
-        obstacle_steps = np.diff(np.concatenate([self.obstacles.positions[:, None, :], obstacle_path], axis=1), axis=1)
-        half_step = 0.5 * (np.abs(self.controls[:, :, 0]).max() * dt + np.hypot(obstacle_steps[..., 0], obstacle_steps[..., 1]).max())
         kk, hh, nn = np.nonzero(lesser - half_step < SWEEP_EXACT_BELOW_M)
         if kk.size:
-            robot_end = self.trajectories[kk, hh, :2]
-            robot_start = np.where((hh > 0)[:, None], self.trajectories[kk, np.maximum(hh - 1, 0), :2], here)
+            trajectories = self.trajectories[first:first + b]
+            robot_end = trajectories[kk, hh, :2]
+            robot_start = np.where((hh > 0)[:, None], trajectories[kk, np.maximum(hh - 1, 0), :2], here)
             obstacle_end = obstacle_path[nn, hh]
             obstacle_start = np.where((hh > 0)[:, None], obstacle_path[nn, np.maximum(hh - 1, 0)], self.obstacles.positions[nn])
             a = robot_start - obstacle_start
@@ -249,7 +261,76 @@ class TickContext:
             s = np.clip(-np.einsum("ij,ij->i", a, d) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
             closest = a + s[:, None] * d
             lesser[kk, hh, nn] = np.hypot(closest[:, 0], closest[:, 1]) - self.contact_distance[nn]
-        return _read_only(lesser)
+        return lesser
+
+    def nearest_obstacle(
+        self,
+        positions: Literal["current", "predicted"],
+        *,
+        measure: Literal["surface", "centre"] = "surface",
+        between_steps: bool = False,
+        inflation_sigmas: float = 0.0,
+        growth: float = 0.0,
+        growth_max_m: float = 1.0,
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """The nearest obstacle at each rollout step, without building (K, H, N) arrays.
+
+        positions: the obstacles' ``"current"`` or (time-aligned) ``"predicted"`` positions.
+        measure: ``"surface"`` distance (centre distance less both radii) or ``"centre"``.
+        between_steps: the least distance during each step (as :attr:`sweep_distance_to_current`
+        and :attr:`sweep_distance_to_predicted`; surface only) rather than at its end.
+        inflation_sigmas, growth, growth_max_m: widen the prediction first, as
+        :meth:`widen_prediction` (predicted positions only).
+
+        Returns (distance, row): (K, H) the least distance [m] over obstacles (+inf without
+        any) and (K, H) the row of the obstacle it belongs to in :attr:`obstacles` (the
+        first on ties; 0 without any). Identical, bit for bit, to the minimum and argmin over
+        obstacles of the corresponding (K, H, N) arrays, which it computes a block of
+        candidates at a time (each block's temporaries small enough to stay in cache).
+        Results are cached per argument set, and read-only.
+        """
+        key = (positions, measure, between_steps, float(inflation_sigmas), float(growth), float(growth_max_m))
+        cache = self.__dict__.setdefault("_nearest_cache", {})
+        if key in cache:
+            return cache[key]
+        if positions not in ("current", "predicted") or measure not in ("surface", "centre"):
+            raise ValueError(f"nearest_obstacle: positions {positions!r} and measure {measure!r}; expected current|predicted and surface|centre")
+        widening = inflation_sigmas > 0 or growth > 0
+        if (between_steps and measure != "surface") or (widening and positions != "predicted"):
+            raise ValueError("nearest_obstacle: between_steps needs measure='surface'; widening needs positions='predicted'")
+        k, h = self.candidates.shape[0], self.time_axis.shape[0]
+        n = len(self.obstacles)
+        distance = np.full((k, h), np.inf)
+        row = np.zeros((k, h), dtype=np.int64)
+        if n:
+            if positions == "current":
+                obstacle_x, obstacle_y = self.obstacles.positions[:, 0, None, None], self.obstacles.positions[:, 1, None, None]
+                path = np.broadcast_to(self.obstacles.positions[:, None, :], (n, h, 2))
+            else:
+                predicted = self.prediction.positions
+                obstacle_x, obstacle_y = predicted[:, None, :, 0], predicted[:, None, :, 1]
+                path = predicted
+            terms = []
+            if inflation_sigmas > 0:
+                terms.append(inflation_sigmas * self.predicted_sigma)
+            if growth > 0:
+                terms.append(self.look_ahead_margin(growth, growth_max_m))
+            half_step = self._half_step(path) if between_steps else 0.0
+            block = max(1, _BLOCK_ELEMENTS // (h * n))
+            for first in range(0, k, block):
+                d = _centre_distance(self.trajectories[first:first + block], obstacle_x, obstacle_y)
+                if measure == "surface":
+                    d = d - self.contact_distance
+                if between_steps:
+                    d = self._sweep_block(d, first, path, half_step)
+                for term in terms:
+                    d = d - term
+                nearest = np.argmin(d, axis=2)
+                row[first:first + block] = nearest
+                distance[first:first + block] = np.take_along_axis(d, nearest[:, :, None], axis=2)[:, :, 0]
+        result = (_read_only(distance), _read_only(row))
+        cache[key] = result
+        return result
 
     @cached_property
     def predicted_sigma(self) -> NDArray[np.float64]:
@@ -295,17 +376,17 @@ class TickContext:
             distance = distance - self.look_ahead_margin(growth, growth_max_m)
         return distance
 
-    @cached_property
+    @property
     def nearest_current(self) -> NDArray[np.float64]:
         """(K, H) least surface distance [m] over obstacles at their current positions, per
-        rollout step; +inf where there is no obstacle."""
-        return _read_only(_min_over_obstacles(self.distance_to_current))
+        rollout step; +inf where there is no obstacle (:meth:`nearest_obstacle`)."""
+        return self.nearest_obstacle("current")[0]
 
-    @cached_property
+    @property
     def nearest_predicted(self) -> NDArray[np.float64]:
         """(K, H) least surface distance [m] over obstacles at their predicted positions
-        (time-aligned), per rollout step; +inf where there is no obstacle."""
-        return _read_only(_min_over_obstacles(self.distance_to_predicted))
+        (time-aligned), per rollout step; +inf where there is no obstacle (:meth:`nearest_obstacle`)."""
+        return self.nearest_obstacle("predicted")[0]
 
     @cached_property
     def final_offset_to_predicted(self) -> NDArray[np.float64]:

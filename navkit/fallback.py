@@ -63,8 +63,7 @@ def fallback_selection(
     time = evaluation.violation_time_s if evaluation.violation_time_s is not None else np.full(k, np.nan)
     # NaN: no time known (an evaluation built without violation times) ranks as never in contact.
     latest = np.where(np.isnan(time), np.inf, time)
-    sweep = context.sweep_distance_to_predicted  # (K, H, N) [m]
-    room = sweep.min(axis=(1, 2)) if sweep.shape[2] else np.full(k, np.inf)  # (K,) shallowest intrusion
+    room = context.nearest_obstacle("predicted", between_steps=True)[0].min(axis=1)  # (K,) shallowest intrusion [m]
     rows = np.flatnonzero(~static)
     best = choose(rows, context.candidates, -latest[rows], -room[rows])
     command = (float(context.candidates[best, 0]), float(context.candidates[best, 1]))

@@ -23,8 +23,19 @@ def first_contact(
     distance: (K, H, N) the surface distances it was taken from (read only for the
     rejected candidates, to name the obstacle).
     A candidate is admissible iff every step's distance exceeds ``margin_m`` (the paper:
-    centre distance > r_robot + r_obs, i.e. margin 0).
+    centre distance > r_robot + r_obs, i.e. margin 0). For a plugin that has the full
+    array; the built-ins use :func:`first_contact_of_nearest`.
     """
+    k, h = nearest.shape
+    rows = np.argmin(distance, axis=2) if distance.shape[2] else np.zeros((k, h), dtype=np.int64)
+    return first_contact_of_nearest(nearest, rows, margin_m, context)
+
+
+def first_contact_of_nearest(
+    nearest: NDArray[np.float64], rows: NDArray[np.int64], margin_m: float, context: TickContext
+) -> ConstraintResult:
+    """As :func:`first_contact`, from :meth:`TickContext.nearest_obstacle`'s (K, H) least
+    distances [m] and (K, H) rows of the nearest obstacle."""
     k = nearest.shape[0]
     touching = nearest <= margin_m  # (K, H)
     admissible = ~touching.any(axis=1)
@@ -33,14 +44,8 @@ def first_contact(
     obstacle_id = np.full(k, -1, dtype=np.int64)
     rejected = np.flatnonzero(~admissible)
     if rejected.size:
-        row = np.argmin(distance[rejected, first_step[rejected], :], axis=1)
-        obstacle_id[rejected] = context.obstacles.ids[row]
+        obstacle_id[rejected] = context.obstacles.ids[rows[rejected, first_step[rejected]]]
     return ConstraintResult(admissible, time_s, obstacle_id)
-
-
-def _min_over_obstacles(distance: NDArray[np.float64]) -> NDArray[np.float64]:
-    k, h, n = distance.shape
-    return distance.min(axis=2) if n else np.full((k, h), np.inf)
 
 
 def _check_margin(margin_m: float) -> None:
@@ -66,10 +71,8 @@ class CollisionConstraint(Constraint):
         _check_margin(self.margin_m)
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
-        if self.between_steps:
-            distance = context.sweep_distance_to_current
-            return first_contact(_min_over_obstacles(distance), distance, self.margin_m, context)
-        return first_contact(context.nearest_current, context.distance_to_current, self.margin_m, context)
+        nearest, rows = context.nearest_obstacle("current", between_steps=self.between_steps)
+        return first_contact_of_nearest(nearest, rows, self.margin_m, context)
 
 
 @dataclass(frozen=True)
@@ -105,9 +108,11 @@ class PredictedCollisionConstraint(Constraint):
         check_prediction_widening(self.inflation_sigmas, self.growth, self.growth_max_m)
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
-        distance = context.sweep_distance_to_predicted if self.between_steps else context.distance_to_predicted
-        distance = context.widen_prediction(distance, self.inflation_sigmas, self.growth, self.growth_max_m)
-        return first_contact(_min_over_obstacles(distance), distance, self.margin_m, context)
+        nearest, rows = context.nearest_obstacle(
+            "predicted", between_steps=self.between_steps, inflation_sigmas=self.inflation_sigmas,
+            growth=self.growth, growth_max_m=self.growth_max_m,
+        )
+        return first_contact_of_nearest(nearest, rows, self.margin_m, context)
 
 
 @navkit.hookimpl

@@ -102,11 +102,6 @@ def _least(distance: NDArray[np.float64], steps: str) -> NDArray[np.float64]:
     return distance[:, -1] if steps == "final" else distance.min(axis=1)
 
 
-def _min_over_obstacles(distance: NDArray[np.float64]) -> NDArray[np.float64]:
-    k, h, n = distance.shape
-    return distance.min(axis=2) if n else np.full((k, h), np.inf)
-
-
 @dataclass(frozen=True)
 class ClearanceCost(CostTerm):
     """exp(gain (d_safe - c)), c the least distance [m] between the rollout and the
@@ -136,10 +131,7 @@ class ClearanceCost(CostTerm):
             raise ValueError(f"look_ahead_s must be a positive number of seconds (inf: the whole rollout), found {self.look_ahead_s!r}")
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        if self.distance == "surface":
-            per_step = context.nearest_current
-        else:
-            per_step = _min_over_obstacles(context.centre_distance_to_current)
+        per_step = context.nearest_obstacle("current", measure=self.distance)[0]
         if math.isfinite(self.look_ahead_s):
             per_step = per_step[:, : max(1, int(np.searchsorted(context.time_axis, self.look_ahead_s + 1e-9)))]
         return exponential_proximity(_least(per_step, self.steps), context.d_safe, self.gain)
@@ -172,13 +164,9 @@ class FutureClearanceCost(CostTerm):
         check_prediction_widening(self.inflation_sigmas, self.growth, self.growth_max_m)
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        if self.inflation_sigmas > 0 or self.growth > 0:
-            base = context.distance_to_predicted if self.distance == "surface" else context.centre_distance_to_predicted
-            per_step = _min_over_obstacles(context.widen_prediction(base, self.inflation_sigmas, self.growth, self.growth_max_m))
-        elif self.distance == "surface":
-            per_step = context.nearest_predicted
-        else:
-            per_step = _min_over_obstacles(context.centre_distance_to_predicted)
+        per_step = context.nearest_obstacle(
+            "predicted", measure=self.distance, inflation_sigmas=self.inflation_sigmas, growth=self.growth, growth_max_m=self.growth_max_m,
+        )[0]
         return exponential_proximity(_least(per_step, self.steps), context.d_safe, self.gain)
 
 

@@ -1,0 +1,132 @@
+"""The blocked nearest-obstacle pass (TickContext.nearest_obstacle) gives, bit for bit,
+what the straightforward computation over full (K, H, N) arrays gives: the least distances
+and the nearest rows, and through them every built-in constraint's verdicts, violation
+times and obstacle ids and every cost term's raw costs, over random ticks whose candidate
+batches span several blocks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import navkit
+from navkit.components import ConstraintResult
+from navkit.testing import make_context
+from navkit_builtins.constraints import CollisionConstraint, PredictedCollisionConstraint
+from navkit_builtins.cost_terms import ClearanceCost, FutureClearanceCost, exponential_proximity
+
+
+def random_context(rng: np.random.Generator, n: int, covariance: bool) -> navkit.TickContext:
+    state = navkit.RobotState(*rng.uniform(-1, 1, 2), rng.uniform(-math.pi, math.pi), rng.uniform(0, 1.5), rng.uniform(-1, 1))
+    positions = state.position + rng.uniform(-4, 4, (n, 2))
+    velocities = rng.uniform(-1.0, 1.0, (n, 2))
+    cov = None
+    if covariance:
+        spread = rng.uniform(0.0, 0.05, (n, 20))[..., None, None] * np.arange(1, 21)[None, :, None, None]
+        cov = spread * np.array([[1.0, 0.3], [0.3, 0.7]])
+    return make_context(
+        state=state, obstacle_positions=positions, obstacle_velocities=velocities,
+        obstacle_radii=rng.uniform(0.1, 0.4, n), covariance=cov, goal=(6.0, 1.0),
+    )
+
+
+# The straightforward computation, as the built-ins did it before the blocked pass.
+
+def full(context, positions, measure="surface", between_steps=False, inflation_sigmas=0.0, growth=0.0, growth_max_m=1.0):
+    if between_steps:
+        d = context.sweep_distance_to_current if positions == "current" else context.sweep_distance_to_predicted
+    elif positions == "current":
+        d = context.distance_to_current if measure == "surface" else context.centre_distance_to_current
+    else:
+        d = context.distance_to_predicted if measure == "surface" else context.centre_distance_to_predicted
+    if positions == "predicted":
+        d = context.widen_prediction(d, inflation_sigmas, growth, growth_max_m)
+    k, h, n = d.shape
+    if not n:
+        return np.full((k, h), np.inf), d
+    return d.min(axis=2), d
+
+
+def reference_first_contact(nearest, distance, margin_m, context) -> ConstraintResult:
+    k = nearest.shape[0]
+    touching = nearest <= margin_m
+    admissible = ~touching.any(axis=1)
+    first_step = np.argmax(touching, axis=1)
+    time_s = np.where(admissible, np.nan, context.time_axis[first_step])
+    obstacle_id = np.full(k, -1, dtype=np.int64)
+    rejected = np.flatnonzero(~admissible)
+    if rejected.size:
+        obstacle_id[rejected] = context.obstacles.ids[np.argmin(distance[rejected, first_step[rejected], :], axis=1)]
+    return ConstraintResult(admissible, time_s, obstacle_id)
+
+
+SETTINGS = [
+    dict(positions="current"), dict(positions="current", measure="centre"), dict(positions="current", between_steps=True),
+    dict(positions="predicted"), dict(positions="predicted", measure="centre"), dict(positions="predicted", between_steps=True),
+    dict(positions="predicted", between_steps=True, growth=1.0, growth_max_m=1.0),
+    dict(positions="predicted", between_steps=True, inflation_sigmas=2.0, growth=0.5, growth_max_m=0.7),
+    dict(positions="predicted", measure="centre", inflation_sigmas=1.0),
+]
+
+
+@pytest.mark.parametrize("n", [0, 1, 12, 150])
+def test_the_blocked_minimum_and_nearest_row_equal_the_full_arrays(n):
+    rng = np.random.default_rng(100 + n)
+    for tick in range(12):
+        context = random_context(rng, n, covariance=tick % 2 == 1)
+        k, h = context.candidates.shape[0], context.time_axis.shape[0]
+        if n >= 12:
+            assert k * h * n > 2 ** 15  # the batch spans several blocks
+        for setting in SETTINGS:
+            nearest, rows = context.nearest_obstacle(**setting)
+            expected, d = full(context, **setting)
+            assert np.array_equal(nearest, expected), setting
+            if n:
+                assert np.array_equal(rows, np.argmin(d, axis=2)), setting
+
+
+@pytest.mark.parametrize("n", [1, 12, 150])
+def test_constraints_and_clearance_terms_decide_as_the_full_arrays_do(n):
+    rng = np.random.default_rng(7 + n)
+    margins = (0.0, 0.3)
+    for tick in range(10):
+        context = random_context(rng, n, covariance=tick % 3 == 0)
+        for margin in margins:
+            for between in (True, False):
+                got = CollisionConstraint(margin_m=margin, between_steps=between).evaluate(context)
+                nearest, d = full(context, "current", between_steps=between)
+                want = reference_first_contact(nearest, d, margin, context)
+                for field in ("admissible", "violation_time_s", "obstacle_id"):
+                    assert np.array_equal(getattr(got, field), getattr(want, field), equal_nan=field == "violation_time_s"), field
+            for kwargs in ({}, {"growth": 1.0}, {"inflation_sigmas": 2.0, "growth": 0.5, "growth_max_m": 0.7}):
+                got = PredictedCollisionConstraint(margin_m=margin, **kwargs).evaluate(context)
+                nearest, d = full(context, "predicted", between_steps=True, **kwargs)
+                want = reference_first_contact(nearest, d, margin, context)
+                for field in ("admissible", "violation_time_s", "obstacle_id"):
+                    assert np.array_equal(getattr(got, field), getattr(want, field), equal_nan=field == "violation_time_s"), field
+        for measure in ("surface", "centre"):
+            per_step = full(context, "current", measure=measure)[0]
+            assert np.array_equal(ClearanceCost(distance=measure).cost(context), exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0))
+            for kwargs in ({}, {"growth": 1.0}, {"inflation_sigmas": 1.0}):
+                per_step = full(context, "predicted", measure=measure, **kwargs)[0]
+                expected = exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0)
+                assert np.array_equal(FutureClearanceCost(distance=measure, **kwargs).cost(context), expected)
+
+
+def test_the_escape_fallback_ranks_by_the_same_room_as_the_full_sweep():
+    rng = np.random.default_rng(3)
+    context = random_context(rng, 30, covariance=False)
+    room = context.nearest_obstacle("predicted", between_steps=True)[0].min(axis=1)
+    assert np.array_equal(room, context.sweep_distance_to_predicted.min(axis=(1, 2)))
+
+
+def test_bad_arguments_are_refused():
+    context = make_context(obstacle_positions=[[1.0, 0.0]])
+    with pytest.raises(ValueError, match="between_steps needs measure='surface'"):
+        context.nearest_obstacle("current", measure="centre", between_steps=True)
+    with pytest.raises(ValueError, match="widening needs positions='predicted'"):
+        context.nearest_obstacle("current", growth=1.0)
+    with pytest.raises(ValueError, match="expected current\\|predicted"):
+        context.nearest_obstacle("future")
