@@ -20,8 +20,9 @@ from navkit.window import DynamicWindow
 #: Sweep distances are computed exactly below this surface distance [m] (see TickContext).
 SWEEP_EXACT_BELOW_M = 1.0
 #: Elements of one block of candidate x step x obstacle temporaries in
-#: :meth:`TickContext.nearest_obstacle` (2^15 float64: 256 KiB, within a core's L2 cache).
-_BLOCK_ELEMENTS = 1 << 15
+#: :meth:`TickContext.nearest_obstacle` (2^17 float64: 1 MiB, within a core's L2 cache;
+#: the default 231 candidates x 20 steps x 12 obstacles make one block).
+_BLOCK_ELEMENTS = 1 << 17
 
 
 def _frozen_throughout(a: object) -> bool:
@@ -272,7 +273,8 @@ class TickContext:
         inflation_sigmas: float = 0.0,
         growth: float = 0.0,
         growth_max_m: float = 1.0,
-    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        rows: bool = False,
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64] | None]:
         """The nearest obstacle at each rollout step, without building (K, H, N) arrays.
 
         positions: the obstacles' ``"current"`` or (time-aligned) ``"predicted"`` positions.
@@ -281,17 +283,19 @@ class TickContext:
         and :attr:`sweep_distance_to_predicted`; surface only) rather than at its end.
         inflation_sigmas, growth, growth_max_m: widen the prediction first, as
         :meth:`widen_prediction` (predicted positions only).
+        rows: also return which obstacle is nearest (costs one more pass).
 
         Returns (distance, row): (K, H) the least distance [m] over obstacles (+inf without
-        any) and (K, H) the row of the obstacle it belongs to in :attr:`obstacles` (the
-        first on ties; 0 without any). Identical, bit for bit, to the minimum and argmin over
-        obstacles of the corresponding (K, H, N) arrays, which it computes a block of
-        candidates at a time (each block's temporaries small enough to stay in cache).
-        Results are cached per argument set, and read-only.
+        any) and, with ``rows``, (K, H) the row of the obstacle it belongs to in
+        :attr:`obstacles` (the first on ties; 0 without any), else None. Identical, bit for
+        bit, to the minimum and argmin over obstacles of the corresponding (K, H, N) arrays,
+        which it computes a block of candidates at a time (each block's temporaries small
+        enough to stay in cache). Results are cached per argument set, and read-only; a
+        between-steps pass caches the sampled surface minimum of the same positions too.
         """
         key = (positions, measure, between_steps, float(inflation_sigmas), float(growth), float(growth_max_m))
         cache = self.__dict__.setdefault("_nearest_cache", {})
-        if key in cache:
+        if key in cache and (cache[key][1] is not None or not rows):
             return cache[key]
         if positions not in ("current", "predicted") or measure not in ("surface", "centre"):
             raise ValueError(f"nearest_obstacle: positions {positions!r} and measure {measure!r}; expected current|predicted and surface|centre")
@@ -301,7 +305,10 @@ class TickContext:
         k, h = self.candidates.shape[0], self.time_axis.shape[0]
         n = len(self.obstacles)
         distance = np.full((k, h), np.inf)
-        row = np.zeros((k, h), dtype=np.int64)
+        row = np.zeros((k, h), dtype=np.int64) if rows else None
+        sampled_key = (positions, "surface", False, 0.0, 0.0, 1.0)
+        keep_sampled = between_steps and sampled_key not in cache
+        sampled = np.full((k, h), np.inf) if keep_sampled else None
         if n:
             if positions == "current":
                 obstacle_x, obstacle_y = self.obstacles.positions[:, 0, None, None], self.obstacles.positions[:, 1, None, None]
@@ -321,15 +328,22 @@ class TickContext:
                 d = _centre_distance(self.trajectories[first:first + block], obstacle_x, obstacle_y)
                 if measure == "surface":
                     d = d - self.contact_distance
+                if keep_sampled:
+                    sampled[first:first + block] = d.min(axis=2)
                 if between_steps:
                     d = self._sweep_block(d, first, path, half_step)
                 for term in terms:
                     d = d - term
-                nearest = np.argmin(d, axis=2)
-                row[first:first + block] = nearest
-                distance[first:first + block] = np.take_along_axis(d, nearest[:, :, None], axis=2)[:, :, 0]
-        result = (_read_only(distance), _read_only(row))
+                if rows:
+                    nearest = np.argmin(d, axis=2)
+                    row[first:first + block] = nearest
+                    distance[first:first + block] = np.take_along_axis(d, nearest[:, :, None], axis=2)[:, :, 0]
+                else:
+                    distance[first:first + block] = d.min(axis=2)
+        result = (_read_only(distance), None if row is None else _read_only(row))
         cache[key] = result
+        if keep_sampled:
+            cache[sampled_key] = (_read_only(sampled), None)
         return result
 
     @cached_property

@@ -71,7 +71,7 @@ class CollisionConstraint(Constraint):
         _check_margin(self.margin_m)
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
-        nearest, rows = context.nearest_obstacle("current", between_steps=self.between_steps)
+        nearest, rows = context.nearest_obstacle("current", between_steps=self.between_steps, rows=True)
         return first_contact_of_nearest(nearest, rows, self.margin_m, context)
 
 
@@ -110,7 +110,7 @@ class PredictedCollisionConstraint(Constraint):
     def evaluate(self, context: TickContext) -> ConstraintResult:
         nearest, rows = context.nearest_obstacle(
             "predicted", between_steps=self.between_steps, inflation_sigmas=self.inflation_sigmas,
-            growth=self.growth, growth_max_m=self.growth_max_m,
+            growth=self.growth, growth_max_m=self.growth_max_m, rows=True,
         )
         return first_contact_of_nearest(nearest, rows, self.margin_m, context)
 

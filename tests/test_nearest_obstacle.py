@@ -71,6 +71,12 @@ SETTINGS = [
 ]
 
 
+@pytest.fixture(autouse=True)
+def small_blocks(monkeypatch):
+    # Blocks of 2^15 elements, so that 12 obstacles already span two blocks.
+    monkeypatch.setattr("navkit.context._BLOCK_ELEMENTS", 1 << 15)
+
+
 @pytest.mark.parametrize("n", [0, 1, 12, 150])
 def test_the_blocked_minimum_and_nearest_row_equal_the_full_arrays(n):
     rng = np.random.default_rng(100 + n)
@@ -78,9 +84,9 @@ def test_the_blocked_minimum_and_nearest_row_equal_the_full_arrays(n):
         context = random_context(rng, n, covariance=tick % 2 == 1)
         k, h = context.candidates.shape[0], context.time_axis.shape[0]
         if n >= 12:
-            assert k * h * n > 2 ** 15  # the batch spans several blocks
+            assert k * h * n > 2 ** 15  # spans several blocks of 2^15 (the test sets the block size)
         for setting in SETTINGS:
-            nearest, rows = context.nearest_obstacle(**setting)
+            nearest, rows = context.nearest_obstacle(**setting, rows=True)
             expected, d = full(context, **setting)
             assert np.array_equal(nearest, expected), setting
             if n:
@@ -113,6 +119,14 @@ def test_constraints_and_clearance_terms_decide_as_the_full_arrays_do(n):
                 per_step = full(context, "predicted", measure=measure, **kwargs)[0]
                 expected = exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0)
                 assert np.array_equal(FutureClearanceCost(distance=measure, **kwargs).cost(context), expected)
+
+
+def test_a_between_steps_pass_caches_the_sampled_minimum_it_passes_through():
+    context = random_context(np.random.default_rng(5), 40, covariance=False)
+    swept, rows = context.nearest_obstacle("predicted", between_steps=True, growth=1.0, rows=True)
+    sampled, none = context.nearest_obstacle("predicted")
+    assert none is None and np.array_equal(sampled, context.distance_to_predicted.min(axis=2))
+    assert np.array_equal(swept, context.widen_prediction(context.sweep_distance_to_predicted, 0.0, 1.0, 1.0).min(axis=2))
 
 
 def test_the_escape_fallback_ranks_by_the_same_room_as_the_full_sweep():
