@@ -1,9 +1,14 @@
-"""Built-in predictors: ``static``, ``linear`` (Hahn 2025, Eq. 1-3), ``kalman`` (filterpy;
-constant velocity or constant acceleration) and ``oracle`` (the true future: an upper bound).
+"""Built-in predictors: ``static``, ``linear`` (Hahn 2025, Eq. 1-3), ``kalman`` (filterpy's
+Kalman filter equations, batched over tracks; constant velocity or constant acceleration)
+and ``oracle`` (the true future: an upper bound).
 
 Every predictor but the oracle keeps a track per obstacle id. A track missing from an
 observation (a missed detection) is coasted, predicted from its last estimate, for up to
 ``forget_after_s`` seconds, then dropped. The oracle follows the observed ids only.
+
+The tracks are arrays indexed by row, not per-track objects: each tick's bookkeeping
+(matching ids, dropping stale tracks, the Kalman predict and update) is a few numpy
+operations over all tracks, with no Python loop over tracks or obstacles.
 """
 
 from __future__ import annotations
@@ -13,8 +18,6 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
 from numpy.typing import NDArray
 
 import navkit
@@ -48,6 +51,32 @@ def _require(latest: ObstacleObservations | None, name: str) -> ObstacleObservat
     return latest
 
 
+def _rows_of(keys: NDArray[np.int64], queries: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Each query id's row among the unique ids ``keys``, -1 where it has none.
+
+    A look-up table over the ids' range when that range is compact (ids 0..N), else a
+    binary search of the sorted keys; the two give the same rows."""
+    n, m = len(keys), len(queries)
+    if n == 0 or m == 0:
+        return np.full(m, -1, dtype=np.int64)
+    lo = min(int(keys.min()), int(queries.min()))
+    span = max(int(keys.max()), int(queries.max())) - lo + 1
+    if span <= 4 * (n + m) + 1024:
+        table = np.full(span, -1, dtype=np.int64)
+        table[keys - lo] = np.arange(n)
+        return table[queries - lo]
+    order = np.argsort(keys)
+    rows = order[np.minimum(np.searchsorted(keys[order], queries), n - 1)]
+    return np.where(keys[rows] == queries, rows, -1)
+
+
+def _unobserved(n: int, rows: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """(n,) True for the tracks no observation matched (``rows`` from :func:`_rows_of`)."""
+    mask = np.ones(n, dtype=bool)
+    mask[rows[rows >= 0]] = False
+    return mask
+
+
 @dataclass
 class _Tracks:
     """Each live track's last estimate: ids (M,), positions (M, 2) [m] at times (M,) [s],
@@ -59,29 +88,32 @@ class _Tracks:
     velocities: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
     radii: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
-    def previous(self, ids: NDArray[np.int64]) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
-        """For each id: whether a track exists, and its row."""
-        if not len(self.ids):
-            return np.zeros(len(ids), dtype=bool), np.zeros(len(ids), dtype=np.int64)
-        order = np.argsort(self.ids, kind="stable")
-        slot = np.clip(np.searchsorted(self.ids[order], ids), 0, len(self.ids) - 1)
-        rows = order[slot]
-        return self.ids[rows] == ids, rows
-
-    def merge(self, observations: ObstacleObservations, velocities: NDArray[np.float64], forget_after_s: float) -> None:
-        """Put the observed tracks first, then keep the unobserved ones seen within forget_after_s."""
+    def merge(
+        self, observations: ObstacleObservations, rows: NDArray[np.int64], velocities: NDArray[np.float64], forget_after_s: float
+    ) -> None:
+        """Put the observed tracks first, then keep the unobserved ones seen within
+        forget_after_s, in their previous order. rows: :func:`_rows_of` the observed ids."""
         now = observations.time_s
-        keep = ~np.isin(self.ids, observations.ids) & (now - self.times <= forget_after_s)
+        keep = _unobserved(len(self.ids), rows) & (now - self.times <= forget_after_s)
         self.ids = np.concatenate([observations.ids, self.ids[keep]])
         self.positions = np.concatenate([observations.positions, self.positions[keep]])
         self.times = np.concatenate([np.full(len(observations), now), self.times[keep]])
         self.velocities = np.concatenate([velocities, self.velocities[keep]])
         self.radii = np.concatenate([observations.radii, self.radii[keep]])
 
+    def now(self, now_s: float) -> NDArray[np.float64]:
+        """(M, 2) constant-velocity positions at ``now_s``."""
+        return self.positions + (now_s - self.times)[:, None] * self.velocities
+
     def at(self, times_s: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(M, T, 2) constant-velocity positions at ``times_s`` (T,)."""
+        """(M, T, 2) constant-velocity positions at ``times_s`` (T,): last position +
+        (t - last seen) x velocity, one axis at a time (a faster layout, the same sums)."""
         offsets = np.asarray(times_s, dtype=float)[None, :] - self.times[:, None]
-        return self.positions[:, None, :] + offsets[:, :, None] * self.velocities[:, None, :]
+        out = np.empty(offsets.shape + (2,))
+        for axis in range(2):  # x, y: the coordinates, not tracks
+            np.multiply(offsets, self.velocities[:, axis, None], out=out[:, :, axis])
+            out[:, :, axis] += self.positions[:, axis, None]
+        return out
 
 
 @dataclass
@@ -102,7 +134,7 @@ class _TrackingPredictor(Predictor):
     def tracked(self, now_s: float) -> ObstacleObservations:
         latest = _require(self._latest, self.name)
         _check_times(np.array([now_s]), latest.time_s)
-        return ObstacleObservations(self._tracks.ids, self._tracks.at(np.array([now_s]))[:, 0], self._tracks.radii, now_s)
+        return ObstacleObservations(self._tracks.ids, self._tracks.now(now_s), self._tracks.radii, now_s)
 
     def predict(self, times_s: NDArray[np.float64]) -> Prediction:
         latest = _require(self._latest, self.name)
@@ -122,7 +154,8 @@ class StaticPredictor(_TrackingPredictor):
 
     def observe(self, observations: ObstacleObservations) -> None:
         _check_time_order(self.name, self._latest, observations.time_s)
-        self._tracks.merge(observations, np.zeros((len(observations), 2)), self.forget_after_s)
+        rows = _rows_of(self._tracks.ids, observations.ids)
+        self._tracks.merge(observations, rows, np.zeros((len(observations), 2)), self.forget_after_s)
         self._latest = observations
 
 
@@ -143,15 +176,18 @@ class LinearPredictor(_TrackingPredictor):
         now = observations.time_s
         _check_time_order(self.name, self._latest, now)
         tracks = self._tracks
-        found, rows = tracks.previous(observations.ids)
-        gap = now - tracks.times[rows] if len(tracks.ids) else np.zeros(len(observations))
-        found &= gap <= self.forget_after_s
+        rows = _rows_of(tracks.ids, observations.ids)
         velocities = np.zeros((len(observations), 2))
-        moving = found & (gap > 0)
-        velocities[moving] = (observations.positions[moving] - tracks.positions[rows[moving]]) / gap[moving, None]
-        repeated = found & (gap <= 0)  # observed again at the same instant: keep the estimate
-        velocities[repeated] = tracks.velocities[rows[repeated]]
-        tracks.merge(observations, velocities, self.forget_after_s)
+        known = np.flatnonzero(rows >= 0)  # observations of a live or stale track
+        if len(known):
+            previous = rows[known]
+            gap = now - tracks.times[previous]
+            fresh = gap <= self.forget_after_s  # a stale track starts afresh, at rest
+            moving = fresh & (gap > 0)
+            velocities[known[moving]] = (observations.positions[known[moving]] - tracks.positions[previous[moving]]) / gap[moving, None]
+            repeated = fresh & (gap <= 0)  # observed again at the same instant: keep the estimate
+            velocities[known[repeated]] = tracks.velocities[previous[repeated]]
+        tracks.merge(observations, rows, velocities, self.forget_after_s)
         self._latest = observations
 
     @property
@@ -161,7 +197,7 @@ class LinearPredictor(_TrackingPredictor):
         return self._tracks.velocities[:n].copy()
 
 
-# --- Kalman filters (filterpy) ------------------------------------------------------------------
+# --- Kalman filters (filterpy's equations, batched over tracks) ----------------------------------
 
 
 def _block_transition(dts: NDArray[np.float64], order: int) -> NDArray[np.float64]:
@@ -200,10 +236,40 @@ def white_noise_batch(dts: NDArray[np.float64], var: float, order: int = 1) -> N
     return _two_axes(_block_white_noise(np.asarray(dts, dtype=float), order)) * var
 
 
+def _transposed(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.swapaxes(a, -1, -2)
+
+
+def _batch_predict(
+    x: NDArray[np.float64], p: NDArray[np.float64], f: NDArray[np.float64], q: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """filterpy's ``KalmanFilter.predict(F, Q)`` for a stack of filters at once: states x
+    (K, D), covariances p (K, D, D), transitions f and process noise q (K, D, D). Returns
+    x = F x and P = F P F' + Q."""
+    return (f @ x[..., None])[..., 0], f @ p @ _transposed(f) + q
+
+
+def _batch_update(
+    x: NDArray[np.float64], p: NDArray[np.float64], z: NDArray[np.float64], h: NDArray[np.float64], r: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """filterpy's ``KalmanFilter.update(z)`` for a stack of filters at once: states x (K, D),
+    covariances p (K, D, D), measurements z (K, m), one measurement matrix h (m, D) and
+    noise r (m, m). Gain K = P H' S^-1 with S = H P H' + R; x + K (z - H x); the covariance
+    in Joseph form (I - K H) P (I - K H)' + K R K', as filterpy computes it."""
+    y = z - x @ h.T
+    pht = p @ h.T  # (K, D, m)
+    s = h @ pht + r
+    gain = pht @ np.linalg.inv(s)
+    x = x + (gain @ y[..., None])[..., 0]
+    i_kh = np.eye(p.shape[-1]) - gain @ h
+    p = i_kh @ p @ _transposed(i_kh) + gain @ r @ _transposed(gain)
+    return x, p
+
+
 @dataclass
 class KalmanPredictor(Predictor):
-    """A Kalman filter per track (filterpy): constant velocity, state [x, vx, y, vy], or
-    constant acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
+    """A Kalman filter per track: constant velocity, state [x, vx, y, vy], or constant
+    acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
 
     Process noise is filterpy's discrete white-noise model of the highest derivative, with
     standard deviation ``acceleration_std`` [m/s^2] (constant velocity) or the jerk's
@@ -214,8 +280,10 @@ class KalmanPredictor(Predictor):
     coasted for up to ``forget_after_s`` [s]. The prediction carries the position covariance
     (N, H, 2, 2) along the horizon.
 
-    The measurement update runs one filterpy filter per observed track (filterpy filters are
-    per-track objects); extrapolation along the horizon is vectorised over tracks and steps
+    The filters are filterpy's ``KalmanFilter`` equations (predict, then update with the
+    covariance in Joseph form) run for every observed track at once on stacked states (N, D)
+    and covariances (N, D, D), D = 4 or 6; the test suite checks them against one filterpy
+    filter per track. Extrapolation along the horizon is vectorised over tracks and steps
     with the same model.
     """
 
@@ -225,94 +293,125 @@ class KalmanPredictor(Predictor):
     measurement_std: float = 0.05
     initial_velocity_std: float = 1.0
     forget_after_s: float = 1.0
-    _tracks: dict[int, tuple[KalmanFilter, float, float]] = field(default_factory=dict, init=False, repr=False)
     _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
-    _order: list[int] = field(default_factory=list, init=False, repr=False)
 
     def __post_init__(self) -> None:
         for key in ("acceleration_std", "measurement_std", "initial_velocity_std", "forget_after_s"):
             value = getattr(self, key)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{key} must be a finite positive number, found {value!r}")
+        self.reset()
 
     @property
     def _derivatives(self) -> int:
         return 1 if self.dynamics == "constant_velocity" else 2
 
     def reset(self) -> None:
-        self._tracks = {}
+        """Forget every track. Tracks are rows, observed ones first in observation order,
+        then coasted ones by id: ids (N,), states (N, D), covariances (N, D, D), each
+        track's last update time (N,) [s] and radius (N,) [m]."""
+        dim = 2 * (self._derivatives + 1)
+        self._ids = np.zeros(0, dtype=np.int64)
+        self._x = np.zeros((0, dim))
+        self._p = np.zeros((0, dim, dim))
+        self._t = np.zeros(0)
+        self._r = np.zeros(0)
         self._latest = None
-        self._order = []
 
-    def _new_filter(self, position: NDArray[np.float64]) -> KalmanFilter:
+    def _model(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """A new track's covariance (D, D), the measurement matrix H (2, D) and noise R (2, 2)."""
         d = self._derivatives + 1
-        kf = KalmanFilter(dim_x=2 * d, dim_z=2)
-        kf.x = np.zeros((2 * d, 1))
-        kf.x[0, 0], kf.x[d, 0] = position
         spread = [self.measurement_std**2, self.initial_velocity_std**2] + [self.acceleration_std**2] * (d - 2)
-        kf.P = np.diag(spread * 2)
-        kf.H = np.zeros((2, 2 * d))
-        kf.H[0, 0] = kf.H[1, d] = 1.0
-        kf.R = np.eye(2) * self.measurement_std**2
-        return kf
+        h = np.zeros((2, 2 * d))
+        h[0, 0] = h[1, d] = 1.0
+        return np.diag(spread * 2), h, np.eye(2) * self.measurement_std**2
 
     def observe(self, observations: ObstacleObservations) -> None:
         now = observations.time_s
         _check_time_order(self.name, self._latest, now)
         same_instant = self._latest is not None and now == self._latest.time_s
-        self._tracks = {i: t for i, t in self._tracks.items() if now - t[1] <= self.forget_after_s}
+        alive = now - self._t <= self.forget_after_s
+        ids, x, p, t, r = self._ids[alive], self._x[alive], self._p[alive], self._t[alive], self._r[alive]
         d = self._derivatives + 1
-        for track_id, position, radius in zip(observations.ids.tolist(), observations.positions, observations.radii.tolist()):
-            if track_id not in self._tracks:
-                self._tracks[track_id] = (self._new_filter(position), now, radius)
-                continue
-            kf, last, _ = self._tracks[track_id]
-            if same_instant or now == last:
-                continue  # the same instant again is not a new measurement
-            dt = now - last
-            kf.predict(F=_transition_one(dt, self._derivatives), Q=Q_discrete_white_noise(dim=d, dt=dt, var=self.acceleration_std**2, block_size=2))
-            kf.update(position.reshape(2, 1))
-            self._tracks[track_id] = (kf, now, radius)
-        observed = observations.ids.tolist()
-        coasting = sorted(set(self._tracks) - set(observed))
-        self._order = observed + coasting
+        initial, h, noise = self._model()
+        rows = _rows_of(ids, observations.ids)
+        known = rows >= 0
+        previous = rows[known]
+        n = len(observations)
+        # The observed tracks, in observation order: a new one at its position at rest ...
+        xo = np.zeros((n, 2 * d))
+        xo[:, [0, d]] = observations.positions
+        po = np.broadcast_to(initial, (n, 2 * d, 2 * d)).copy()
+        to = np.full(n, now)
+        ro = observations.radii.copy()
+        # ... a known one as it was, and stepped to now when this is a new instant for it
+        # (the same instant again is not a new measurement: kept, radius included).
+        xo[known], po[known], to[known], ro[known] = x[previous], p[previous], t[previous], r[previous]
+        step = np.flatnonzero(known)
+        if same_instant:
+            step = step[:0]
+        step = step[to[step] != now]
+        if len(step):
+            dt = now - to[step]
+            f = transition_batch(dt, self._derivatives)
+            q = white_noise_batch(dt, self.acceleration_std**2, self._derivatives)
+            xs, ps = _batch_predict(xo[step], po[step], f, q)
+            xo[step], po[step] = _batch_update(xs, ps, observations.positions[step], h, noise)
+            to[step], ro[step] = now, observations.radii[step]
+        # Coasted tracks follow, by id.
+        coast = np.flatnonzero(_unobserved(len(ids), rows))
+        coast = coast[np.argsort(ids[coast], kind="stable")]
+        self._ids = np.concatenate([observations.ids, ids[coast]])
+        self._x = np.concatenate([xo, x[coast]])
+        self._p = np.concatenate([po, p[coast]])
+        self._t = np.concatenate([to, t[coast]])
+        self._r = np.concatenate([ro, r[coast]])
         self._latest = observations
-        # Gather the tracks' states once per observation, for a vectorised predict.
-        entries = [self._tracks[i] for i in self._order]
-        self._x = np.array([kf.x.ravel() for kf, _, _ in entries]).reshape(-1, 2 * d)
-        self._p = np.array([kf.P for kf, _, _ in entries]).reshape(-1, 2 * d, 2 * d)
-        self._t = np.array([t for _, t, _ in entries], dtype=float)
-        self._r = np.array([r for _, _, r in entries], dtype=float)
 
     def state_of(self, track_id: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The filter's state (2d,) [x, vx(, ax), y, vy(, ay)] and covariance for one track."""
-        kf, _, _ = self._tracks[track_id]
-        return kf.x.ravel().copy(), kf.P.copy()
+        row = np.flatnonzero(self._ids == track_id)
+        if not len(row):
+            raise KeyError(track_id)
+        return self._x[row[0]].copy(), self._p[row[0]].copy()
 
     def _propagate(self, times: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Each track's position mean (N, H, 2) and covariance (N, H, 2, 2) at ``times``
+        (H,): the position rows of F x and F P F' + Q over the time since its last update.
+
+        F and Q are block-diagonal, one (d, d) block per axis, and only the position rows
+        are kept, so F enters through its position row per axis, g = [1, tau(, tau^2 / 2)]
+        (N, H, d): mean_a = g . x_a, cov_ab = g' P_ab g + Q_ab, Q_ab = var (tau^2 / 2)^2
+        on the diagonal; cov_yx = cov_xy (P is symmetric)."""
         offsets = times[None, :] - self._t[:, None]  # (N, H)
-        f = transition_batch(offsets, self._derivatives)  # (N, H, D, D)
-        q = white_noise_batch(offsets, self.acceleration_std**2, self._derivatives)
-        mean = np.einsum("nhij,nj->nhi", f, self._x)
-        cov = np.einsum("nhij,njk,nhlk->nhil", f, self._p, f) + q
         d = self._derivatives + 1
-        return mean[..., [0, d]], cov[..., [0, d], :][..., [0, d]]
+        g = np.stack([offsets**j / math.factorial(j) for j in range(d)], axis=-1)  # F's position row, (N, H, d)
+        x = self._x.reshape(-1, 2, d)  # [[x, vx(, ax)], [y, vy(, ay)]]
+        p = self._p.reshape(-1, 2, d, 2, d)  # (N, axis, d, axis, d) blocks
+        blocks = np.stack([p[:, 0, :, 0], p[:, 0, :, 1], p[:, 1, :, 1]], axis=1)  # P_xx, P_xy, P_yy: (N, 3, d, d)
+        mean = g @ _transposed(x)  # (N, H, 2)
+        gp = g[:, None] @ blocks  # (N, 3, H, d)
+        c = gp[..., 0] * g[:, None, :, 0]  # (N, 3, H): g' P_ab g
+        for j in range(1, d):  # the state's derivatives (d <= 3), not tracks or steps
+            c += gp[..., j] * g[:, None, :, j]
+        q = (offsets**2 / 2) ** 2 * self.acceleration_std**2  # var (tau^2 / 2)^2
+        cov = np.empty(offsets.shape + (2, 2))
+        cov[..., 0, 0] = c[:, 0] + q
+        cov[..., 0, 1] = cov[..., 1, 0] = c[:, 1]
+        cov[..., 1, 1] = c[:, 2] + q
+        return mean, cov
 
     def tracked(self, now_s: float) -> ObstacleObservations:
         latest = _require(self._latest, self.name)
         times = _check_times(np.array([now_s]), latest.time_s)
         positions, _ = self._propagate(times)
-        return ObstacleObservations(np.array(self._order, dtype=np.int64), positions[:, 0], self._r, now_s)
+        return ObstacleObservations(self._ids, positions[:, 0], self._r, now_s)
 
     def predict(self, times_s: NDArray[np.float64]) -> Prediction:
         latest = _require(self._latest, self.name)
         times = _check_times(times_s, latest.time_s)
         positions, cov = self._propagate(times)
-        return Prediction(np.array(self._order, dtype=np.int64), times, positions, cov)
-
-
-def _transition_one(dt: float, order: int) -> NDArray[np.float64]:
-    return transition_batch(np.array(dt), order)
+        return Prediction(self._ids, times, positions, cov)
 
 
 # --- the oracle -------------------------------------------------------------------------------
