@@ -19,9 +19,11 @@ whether the obstacle had just changed its course). docs/formats.md defines each 
 from __future__ import annotations
 
 import math
+import tempfile
 import time
+import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -237,11 +239,23 @@ def motion_changes(positions: NDArray[np.float64]) -> NDArray[np.int64]:
 def since_motion_change_s(motion: ObstacleMotion, obstacle: int, tick: int, time_s: float) -> float | None:
     """Time [s] from the last change of course (:func:`motion_changes`) of obstacle row
     ``obstacle`` at or before the start of tick ``tick`` until ``time_s`` (an instant within
-    that tick); None if its motion had not changed since t = 0."""
-    changes = motion_changes(motion.positions[obstacle, : tick + 2])
-    if not changes.size:
-        return None
-    return time_s - float(motion.times_s[changes[-1]])
+    that tick); None if its motion had not changed since t = 0.
+
+    Searches backwards in windows of samples that grow fourfold from 64, so that the work
+    and the temporary arrays of a contact late in a long episode scale with the time since
+    the last change, not with the tick: a change at sample k depends on samples k - 1..k + 1
+    only, so every change a window finds after its first sample is one of the whole motion's."""
+    positions = motion.positions[obstacle]
+    end = tick + 2  # samples 0..tick + 1: changes at samples 1..tick
+    window = 64
+    while True:
+        first = max(0, end - window)
+        changes = motion_changes(positions[first:end])
+        if changes.size:
+            return time_s - float(motion.times_s[first + changes[-1]])
+        if first == 0:
+            return None
+        window *= 4
 
 
 def trailing_run(flags: Sequence[bool]) -> int:
@@ -256,10 +270,12 @@ def trailing_run(flags: Sequence[bool]) -> int:
 
 def _contact_record(
     *, now: float, dt: float, tick: int, theta: float, v: float, start: NDArray[np.float64], end: NDArray[np.float64],
-    radius_m: float, motion: ObstacleMotion, obstacle: int | None, geometry: Any, decision: Any, no_admissible: Sequence[bool],
+    radius_m: float, motion: ObstacleMotion, obstacle: int | None, geometry: Any, decision: Any, ticks_without_admissible: int,
 ) -> dict[str, Any]:
     """The record of a contact that began during tick ``tick``: with obstacle row ``obstacle``,
-    or with the static geometry if None (see docs/formats.md, ``contacts``)."""
+    or with the static geometry if None (see docs/formats.md, ``contacts``).
+    ticks_without_admissible: the run of ticks with nothing admissible ending with this one
+    (:func:`trailing_run` of the episode's flags so far)."""
     if obstacle is not None:
         p0, p1 = motion.positions[obstacle, tick], motion.positions[obstacle, tick + 1]
         s = first_contact_fraction(start, end, p0, p1, radius_m + float(motion.radii[obstacle]))
@@ -288,7 +304,7 @@ def _contact_record(
         "robot_speed_m_s": round(float(v), 9),
         "braking": bool(decision.braking),
         "fallback": str(decision.fallback),
-        "ticks_without_admissible": trailing_run(no_admissible),
+        "ticks_without_admissible": int(ticks_without_admissible),
         "robot_closing_m_s": round(robot_closing, 9),
         "obstacle_closing_m_s": round(obstacle_closing, 9),
         "closed_by": "robot" if robot_closing > obstacle_closing else "obstacle",
@@ -297,7 +313,13 @@ def _contact_record(
     }
 
 
-@dataclass
+TRACE_FIELDS = (
+    "time_s", "robot", "command", "braking", "fallback", "admissible",
+    "true_positions", "observed_positions", "predicted_positions", "nearest_surface_m",
+)
+"""The per-tick arrays of an :class:`EpisodeTrace`, in the order of docs/formats.md."""
+
+
 class EpisodeTrace:
     """Per-tick record of an episode (see docs/formats.md). T ticks, M obstacles, H steps.
 
@@ -308,34 +330,151 @@ class EpisodeTrace:
     not observed; predicted_positions (T, M, H, 2) NaN where not predicted;
     nearest_surface_m (T,) least surface distance during the tick; final robot pose
     ``final_robot`` (5,); obstacle_ids (M,) and obstacle_radii (M,) [m].
+
+    The ticks are not kept in memory: each is one fixed-size row (:attr:`row_bytes`),
+    appended through a fixed write buffer to an anonymous temporary file
+    (``tempfile.TemporaryFile``, in ``TMPDIR``), which is deleted by :meth:`close` or when
+    the trace is garbage-collected. So an episode's memory stays flat however long it runs,
+    and the file grows by ``row_bytes`` per tick (docs/memory.md). :meth:`arrays` and the
+    per-tick attributes (``trace.robot``, ...) map the file back (``numpy.memmap``,
+    copy-on-write: writable, with changes private to that call's arrays).
     """
 
-    time_s: list[float] = field(default_factory=list)
-    robot: list[NDArray[np.float64]] = field(default_factory=list)
-    command: list[tuple[float, float]] = field(default_factory=list)
-    braking: list[bool] = field(default_factory=list)
-    fallback: list[str] = field(default_factory=list)
-    admissible: list[int] = field(default_factory=list)
-    true_positions: list[NDArray[np.float64]] = field(default_factory=list)
-    observed_positions: list[NDArray[np.float64]] = field(default_factory=list)
-    predicted_positions: list[NDArray[np.float64]] = field(default_factory=list)
-    nearest_surface_m: list[float] = field(default_factory=list)
-    final_robot: NDArray[np.float64] | None = None
-    obstacle_ids: NDArray[np.int64] | None = None
-    obstacle_radii: NDArray[np.float64] | None = None
+    def __init__(self, obstacle_ids: NDArray[np.int64], obstacle_radii: NDArray[np.float64], horizon: int) -> None:
+        m = len(obstacle_ids)
+        self.obstacle_ids = obstacle_ids
+        self.obstacle_radii = obstacle_radii
+        self.final_robot: NDArray[np.float64] | None = None
+        self.ticks = 0
+        # Floats first, the bool last and the row padded to 8 bytes, so every field of every row is aligned.
+        self._dtype = np.dtype([
+            ("time_s", "<f8"), ("robot", "<f8", (5,)), ("command", "<f8", (2,)), ("admissible", "<i8"),
+            ("nearest_surface_m", "<f8"), ("true_positions", "<f8", (m, 2)), ("observed_positions", "<f8", (m, 2)),
+            ("predicted_positions", "<f8", (m, horizon, 2)), ("fallback", "<U6"), ("braking", "?"),
+        ], align=True)
+        self._row = np.zeros((), self._dtype)
+        self._file: Any = tempfile.TemporaryFile(prefix="navkit-trace-")
+        self._closer = weakref.finalize(self, self._file.close)
+
+    @property
+    def row_bytes(self) -> int:
+        """Bytes one tick adds to the trace's file."""
+        return self._dtype.itemsize
+
+    def append(
+        self, *, time_s: float, robot: NDArray[np.float64], command: tuple[float, float], braking: bool, fallback: str,
+        admissible: int, true_positions: NDArray[np.float64], observed_ids: NDArray[np.int64], observed_positions: NDArray[np.float64],
+        predicted_ids: NDArray[np.int64], predicted_positions: NDArray[np.float64], nearest_surface_m: float,
+    ) -> None:
+        """Write one tick: observations and predictions by id into rows of ``obstacle_ids``, NaN elsewhere."""
+        row = self._row
+        row["time_s"] = time_s
+        row["robot"] = robot
+        row["command"] = command
+        row["braking"] = braking
+        row["fallback"] = fallback
+        row["admissible"] = admissible
+        row["true_positions"] = true_positions
+        observed, predicted = row["observed_positions"], row["predicted_positions"]
+        observed.fill(np.nan)
+        observed[np.searchsorted(self.obstacle_ids, observed_ids)] = observed_positions
+        predicted.fill(np.nan)
+        predicted[np.searchsorted(self.obstacle_ids, predicted_ids)] = predicted_positions
+        row["nearest_surface_m"] = nearest_surface_m
+        self._file.write(row.tobytes())
+        self.ticks += 1
+
+    def _rows(self) -> NDArray[Any]:
+        if not self.ticks:
+            return np.zeros(0, self._dtype)
+        self._file.flush()
+        return np.memmap(self._file, dtype=self._dtype, mode="c", shape=(self.ticks,))
 
     def arrays(self) -> dict[str, NDArray[Any]]:
-        """The trace as arrays, ready for ``numpy.savez_compressed``."""
+        """The trace as arrays, ready for ``numpy.savez_compressed`` (which writes them in chunks)."""
+        rows = self._rows()
         return {
-            "time_s": np.asarray(self.time_s), "robot": np.asarray(self.robot).reshape(-1, 5),
-            "command": np.asarray(self.command).reshape(-1, 2), "braking": np.asarray(self.braking, dtype=bool),
-            "fallback": np.asarray(self.fallback, dtype="<U6"),
-            "admissible": np.asarray(self.admissible, dtype=np.int64),
-            "true_positions": np.asarray(self.true_positions), "observed_positions": np.asarray(self.observed_positions),
-            "predicted_positions": np.asarray(self.predicted_positions), "nearest_surface_m": np.asarray(self.nearest_surface_m),
+            **{name: rows[name] for name in TRACE_FIELDS},
             "final_robot": np.asarray(self.final_robot),
             "obstacle_ids": np.asarray(self.obstacle_ids), "obstacle_radii": np.asarray(self.obstacle_radii),
         }
+
+    def close(self) -> None:
+        """Delete the trace's file now rather than when the trace is collected (arrays already
+        mapped stay readable; the trace's attributes and :meth:`arrays` no longer are)."""
+        self._closer()
+
+    def __getattr__(self, name: str) -> NDArray[Any]:
+        if name in TRACE_FIELDS:
+            return self._rows()[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+
+class _ExactSum:
+    """A running sum of floats, correctly rounded whatever their number and order: Shewchuk's
+    non-overlapping partials (those of ``math.fsum``), a handful of floats however many are
+    added. Non-finite terms are summed apart and dominate, as they would in any float sum."""
+
+    __slots__ = ("_partials", "_special")
+
+    def __init__(self) -> None:
+        self._partials: list[float] = []
+        self._special = 0.0
+
+    def add(self, x: float) -> None:
+        x = float(x)
+        if not math.isfinite(x):
+            self._special += x
+            return
+        i = 0
+        partials = self._partials
+        for y in partials:
+            if abs(x) < abs(y):
+                x, y = y, x
+            hi = x + y
+            lo = y - (hi - x)
+            if lo:
+                partials[i] = lo
+                i += 1
+            x = hi
+        partials[i:] = [x]
+
+    def value(self) -> float:
+        return self._special if self._special else math.fsum(self._partials)  # NaN is true
+
+
+class PlanningTimes:
+    """Median and 95th percentile of an episode's ``plan()`` times in fixed memory: a
+    histogram of logarithmic bins 1% wide from 0.1 us to 1000 s (2,315 counts, whatever the
+    episode's length; times outside go to the end bins). A quantile is that of
+    ``numpy.percentile`` (linear between order statistics) with each order statistic taken
+    as its bin's geometric centre: within 0.5% of the exact figure."""
+
+    LOW_S = 1e-7
+    HIGH_S = 1e3
+    RATIO = 1.01
+
+    def __init__(self) -> None:
+        self._log_ratio = math.log(self.RATIO)
+        self._bins = math.ceil(math.log(self.HIGH_S / self.LOW_S) / self._log_ratio)
+        self._counts = np.zeros(self._bins, dtype=np.int64)
+        self.count = 0
+
+    def add(self, seconds: float) -> None:
+        k = math.floor(math.log(seconds / self.LOW_S) / self._log_ratio) if seconds > self.LOW_S else 0
+        self._counts[min(max(k, 0), self._bins - 1)] += 1
+        self.count += 1
+
+    def quantile_s(self, q: float) -> float:
+        """The ``q``-th percentile (0..100) [s]; 0 without a time."""
+        if not self.count:
+            return 0.0
+        h = (self.count - 1) * q / 100.0
+        lo = math.floor(h)
+        occupied = np.flatnonzero(self._counts)  # a few hundred bins at most: no array of every bin's cumulative count
+        bins = occupied[np.searchsorted(np.cumsum(self._counts[occupied]), [lo, min(lo + 1, self.count - 1)], side="right")]
+        x_lo, x_hi = (self.LOW_S * self.RATIO ** (int(k) + 0.5) for k in bins)
+        return x_lo + (h - lo) * (x_hi - x_lo)
 
 
 @dataclass(frozen=True)
@@ -372,7 +511,13 @@ def run_episode(
 
     motion: the trial's obstacle motion (generated from ``seed`` if not given; pass the
     same object to every planner of a paired comparison). plugins: if given, its
-    observers receive the lifecycle hooks. record: keep the per-tick trace.
+    observers receive the lifecycle hooks. record: keep the per-tick trace (streamed to a
+    temporary file, see :class:`EpisodeTrace`).
+
+    Memory stays flat however many ticks run: every metric is a running count, sum or
+    extreme, the planning times go into a fixed histogram (:class:`PlanningTimes`), the
+    trace is written out tick by tick, and a tick's decision is dropped at the next. Only
+    ``contacts`` grows, by one record per contact begun (docs/memory.md).
     """
     motion = motion or generate_obstacle_motion(scenario, registry, seed)
     robot = scenario.robot
@@ -392,23 +537,28 @@ def run_episode(
         plugins.episode_start(scenario=scenario.name, planner=planner_name, seed=seed)
 
     state = RobotState(robot.start[0], robot.start[1], robot.heading_rad, 0.0, 0.0)
-    trace = EpisodeTrace() if record else None
-    tick_times: list[float] = []
+    horizon = len(planner.time_axis)
+    trace = EpisodeTrace(motion.ids, motion.radii, horizon) if record else None
+    plan_times = PlanningTimes()
     outcome, arrival = "timeout", None
     path_length = 0.0
     min_clearance = math.inf
     time_near = 0.0
     collisions = 0
     in_contact = False
-    omegas = [0.0]
+    ticks = 0
+    omega_before = 0.0  # the robot starts at rest
+    # The sum of |omega_k - omega_{k-1}| / dt, correctly rounded. (The mean of the whole list
+    # by numpy, as before, sums pairwise; the two can differ in the last bit, 1e-16 relative,
+    # far below the 9 decimals the metric keeps; see docs/memory.md.)
+    angular_acceleration = _ExactSum()
     braking_ticks = 0
     fallback_ticks = 0
-    no_admissible: list[bool] = []
+    no_admissible_ticks = 0
+    no_admissible_run = 0  # consecutive ticks with nothing admissible, ending with this one
     stationary_ticks = 0
     stationary_admissible_ticks = 0
     contacts: list[dict[str, Any]] = []
-    horizon = len(planner.time_axis)
-    m = len(motion.ids)
 
     for i in range(scenario.n_ticks):
         now = i * dt
@@ -422,14 +572,15 @@ def run_episode(
                 raise PluginError(f"sensor {label!r} raised at t={now:.3f} s: {type(exc).__name__}: {exc}") from exc
         t0 = time.perf_counter()
         decision = planner.plan(state, goal, observed, now_s=now)
-        tick_times.append(time.perf_counter() - t0)
+        plan_times.add(time.perf_counter() - t0)
         if plugins is not None:
             plugins.tick(now_s=now, state=state, decision=decision)
         v, omega = decision.command
         braking_ticks += decision.braking
         fallback_ticks += decision.fallback != ""
         n_admissible = int(decision.explanation.admissible.sum())
-        no_admissible.append(n_admissible == 0)
+        no_admissible_ticks += n_admissible == 0
+        no_admissible_run = no_admissible_run + 1 if n_admissible == 0 else 0
         stationary_ticks += abs(state.v) < STATIONARY_BELOW_M_S
         stationary_admissible_ticks += abs(state.v) < STATIONARY_BELOW_M_S and n_admissible > 0
 
@@ -460,29 +611,22 @@ def run_episode(
             contacts.append(_contact_record(
                 now=now, dt=dt, tick=i, theta=state.theta, v=v, start=start, end=end, radius_m=limits.radius_m, motion=motion,
                 obstacle=closest_row if nearest_obstacle <= nearest_static else None, geometry=geometry,
-                decision=decision, no_admissible=no_admissible,
+                decision=decision, ticks_without_admissible=no_admissible_run,
             ))
         in_contact = touching
 
         if trace is not None:
-            trace.time_s.append(now)
-            trace.robot.append(np.array([state.x, state.y, state.theta, state.v, state.omega]))
-            trace.command.append((v, omega))
-            trace.braking.append(decision.braking)
-            trace.fallback.append(decision.fallback)
-            trace.admissible.append(n_admissible)
-            trace.true_positions.append(motion.positions[:, i])
-            obs_full = np.full((m, 2), np.nan)
-            pred_full = np.full((m, horizon, 2), np.nan)
-            index = np.searchsorted(motion.ids, observed.ids)
-            obs_full[index] = observed.positions
-            pred_full[np.searchsorted(motion.ids, decision.prediction.ids)] = decision.prediction.positions
-            trace.observed_positions.append(obs_full)
-            trace.predicted_positions.append(pred_full)
-            trace.nearest_surface_m.append(nearest)
+            trace.append(
+                time_s=now, robot=np.array([state.x, state.y, state.theta, state.v, state.omega]), command=(v, omega),
+                braking=decision.braking, fallback=decision.fallback, admissible=n_admissible, true_positions=motion.positions[:, i],
+                observed_ids=observed.ids, observed_positions=observed.positions,
+                predicted_ids=decision.prediction.ids, predicted_positions=decision.prediction.positions, nearest_surface_m=nearest,
+            )
 
         path_length += abs(v) * dt
-        omegas.append(omega)
+        ticks += 1
+        angular_acceleration.add(abs(omega - omega_before) / dt)
+        omega_before = omega
         state = next_state
         if touching and scenario.stop_on_collision:
             outcome = "collision"
@@ -497,10 +641,6 @@ def run_episode(
 
     if trace is not None:
         trace.final_robot = np.array([state.x, state.y, state.theta, state.v, state.omega])
-        trace.obstacle_ids = motion.ids
-        trace.obstacle_radii = motion.radii
-    ticks = len(omegas) - 1
-    omega_arr = np.asarray(omegas)
     metrics = {
         "outcome": outcome,
         "arrival_time_s": arrival,
@@ -508,20 +648,16 @@ def run_episode(
         "min_clearance_m": None if math.isinf(min_clearance) else round(min_clearance, 9),
         "time_near_s": round(time_near, 9),
         "collisions": collisions,
-        "mean_abs_angular_acceleration": round(float(np.mean(np.abs(np.diff(omega_arr)) / dt)) if ticks else 0.0, 9),
+        "mean_abs_angular_acceleration": round(angular_acceleration.value() / ticks if ticks else 0.0, 9),
         "ticks": ticks,
         "braking_ticks": int(braking_ticks),
         "fallback_ticks": int(fallback_ticks),
-        "time_no_admissible_s": round(sum(no_admissible) * dt, 9),
+        "time_no_admissible_s": round(no_admissible_ticks * dt, 9),
         "time_stationary_s": round(int(stationary_ticks) * dt, 9),
         "time_stationary_admissible_s": round(int(stationary_admissible_ticks) * dt, 9),
         "contacts": contacts,
     }
-    times = np.asarray(tick_times) * 1e3
-    timing = {
-        "planning_median_ms": float(np.median(times)) if times.size else 0.0,
-        "planning_p95_ms": float(np.percentile(times, 95)) if times.size else 0.0,
-    }
+    timing = {"planning_median_ms": plan_times.quantile_s(50) * 1e3, "planning_p95_ms": plan_times.quantile_s(95) * 1e3}
     if plugins is not None:
         plugins.episode_end(scenario=scenario.name, planner=planner_name, seed=seed, outcome=outcome)
     return EpisodeResult(metrics, timing, trace, motion)
