@@ -1,14 +1,17 @@
-"""Built-in predictors: ``static``, ``linear`` (Hahn 2025, Eq. 1-3), ``kalman`` (filterpy's
-Kalman filter equations, batched over tracks; constant velocity or constant acceleration)
-and ``oracle`` (the true future: an upper bound).
+"""Built-in predictors: ``static``, ``linear`` (Hahn 2025, Eq. 1-3), ``kalman`` (a
+filterpy ``KalmanFilter`` per track; constant velocity or constant acceleration),
+``kalman_batched`` (the same filters' equations run for every track at once, equal to
+``kalman`` to 1e-12) and ``oracle`` (the true future: an upper bound).
 
 Every predictor but the oracle keeps a track per obstacle id. A track missing from an
 observation (a missed detection) is coasted, predicted from its last estimate, for up to
 ``forget_after_s`` seconds, then dropped. The oracle follows the observed ids only.
 
-The tracks are arrays indexed by row, not per-track objects: each tick's bookkeeping
-(matching ids, dropping stale tracks, the Kalman predict and update) is a few numpy
-operations over all tracks, with no Python loop over tracks or obstacles.
+``static``, ``linear`` and ``kalman_batched`` keep their tracks as arrays indexed by row:
+each tick's bookkeeping (matching ids, dropping stale tracks, the Kalman predict and
+update) is a few numpy operations over all tracks, with no Python loop over tracks.
+``kalman`` keeps filterpy's per-track filter objects and is the reference the test suite
+holds ``kalman_batched`` to.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
 from numpy.typing import NDArray
 
 import navkit
@@ -268,8 +273,124 @@ def _batch_update(
 
 @dataclass
 class KalmanPredictor(Predictor):
-    """A Kalman filter per track: constant velocity, state [x, vx, y, vy], or constant
-    acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
+    """A Kalman filter per track (filterpy): constant velocity, state [x, vx, y, vy], or
+    constant acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
+
+    Process noise is filterpy's discrete white-noise model of the highest derivative, with
+    standard deviation ``acceleration_std`` [m/s^2] (constant velocity) or the jerk's
+    ``acceleration_std`` [m/s^3] (constant acceleration; a new track's acceleration also
+    starts with that spread, read in m/s^2); measurements are positions with standard
+    deviation ``measurement_std`` [m]. A new track starts at its first position at rest,
+    velocity standard deviation ``initial_velocity_std`` [m/s]. A missing track is
+    coasted for up to ``forget_after_s`` [s]. The prediction carries the position covariance
+    (N, H, 2, 2) along the horizon.
+
+    The measurement update runs one filterpy filter per observed track (filterpy filters are
+    per-track objects); extrapolation along the horizon is vectorised over tracks and steps
+    with the same model.
+    """
+
+    name = "kalman"
+    dynamics: Literal["constant_velocity", "constant_acceleration"] = "constant_velocity"
+    acceleration_std: float = 0.5
+    measurement_std: float = 0.05
+    initial_velocity_std: float = 1.0
+    forget_after_s: float = 1.0
+    _tracks: dict[int, tuple[KalmanFilter, float, float]] = field(default_factory=dict, init=False, repr=False)
+    _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
+    _order: list[int] = field(default_factory=list, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for key in ("acceleration_std", "measurement_std", "initial_velocity_std", "forget_after_s"):
+            value = getattr(self, key)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
+
+    @property
+    def _derivatives(self) -> int:
+        return 1 if self.dynamics == "constant_velocity" else 2
+
+    def reset(self) -> None:
+        self._tracks = {}
+        self._latest = None
+        self._order = []
+
+    def _new_filter(self, position: NDArray[np.float64]) -> KalmanFilter:
+        d = self._derivatives + 1
+        kf = KalmanFilter(dim_x=2 * d, dim_z=2)
+        kf.x = np.zeros((2 * d, 1))
+        kf.x[0, 0], kf.x[d, 0] = position
+        spread = [self.measurement_std**2, self.initial_velocity_std**2] + [self.acceleration_std**2] * (d - 2)
+        kf.P = np.diag(spread * 2)
+        kf.H = np.zeros((2, 2 * d))
+        kf.H[0, 0] = kf.H[1, d] = 1.0
+        kf.R = np.eye(2) * self.measurement_std**2
+        return kf
+
+    def observe(self, observations: ObstacleObservations) -> None:
+        now = observations.time_s
+        _check_time_order(self.name, self._latest, now)
+        same_instant = self._latest is not None and now == self._latest.time_s
+        self._tracks = {i: t for i, t in self._tracks.items() if now - t[1] <= self.forget_after_s}
+        d = self._derivatives + 1
+        for track_id, position, radius in zip(observations.ids.tolist(), observations.positions, observations.radii.tolist()):
+            if track_id not in self._tracks:
+                self._tracks[track_id] = (self._new_filter(position), now, radius)
+                continue
+            kf, last, _ = self._tracks[track_id]
+            if same_instant or now == last:
+                continue  # the same instant again is not a new measurement
+            dt = now - last
+            kf.predict(F=_transition_one(dt, self._derivatives), Q=Q_discrete_white_noise(dim=d, dt=dt, var=self.acceleration_std**2, block_size=2))
+            kf.update(position.reshape(2, 1))
+            self._tracks[track_id] = (kf, now, radius)
+        observed = observations.ids.tolist()
+        coasting = sorted(set(self._tracks) - set(observed))
+        self._order = observed + coasting
+        self._latest = observations
+        # Gather the tracks' states once per observation, for a vectorised predict.
+        entries = [self._tracks[i] for i in self._order]
+        self._x = np.array([kf.x.ravel() for kf, _, _ in entries]).reshape(-1, 2 * d)
+        self._p = np.array([kf.P for kf, _, _ in entries]).reshape(-1, 2 * d, 2 * d)
+        self._t = np.array([t for _, t, _ in entries], dtype=float)
+        self._r = np.array([r for _, _, r in entries], dtype=float)
+
+    def state_of(self, track_id: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The filter's state (2d,) [x, vx(, ax), y, vy(, ay)] and covariance for one track."""
+        kf, _, _ = self._tracks[track_id]
+        return kf.x.ravel().copy(), kf.P.copy()
+
+    def _propagate(self, times: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        offsets = times[None, :] - self._t[:, None]  # (N, H)
+        f = transition_batch(offsets, self._derivatives)  # (N, H, D, D)
+        q = white_noise_batch(offsets, self.acceleration_std**2, self._derivatives)
+        mean = np.einsum("nhij,nj->nhi", f, self._x)
+        cov = np.einsum("nhij,njk,nhlk->nhil", f, self._p, f) + q
+        d = self._derivatives + 1
+        return mean[..., [0, d]], cov[..., [0, d], :][..., [0, d]]
+
+    def tracked(self, now_s: float) -> ObstacleObservations:
+        latest = _require(self._latest, self.name)
+        times = _check_times(np.array([now_s]), latest.time_s)
+        positions, _ = self._propagate(times)
+        return ObstacleObservations(np.array(self._order, dtype=np.int64), positions[:, 0], self._r, now_s)
+
+    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
+        latest = _require(self._latest, self.name)
+        times = _check_times(times_s, latest.time_s)
+        positions, cov = self._propagate(times)
+        return Prediction(np.array(self._order, dtype=np.int64), times, positions, cov)
+
+
+def _transition_one(dt: float, order: int) -> NDArray[np.float64]:
+    return transition_batch(np.array(dt), order)
+
+
+@dataclass
+class BatchedKalmanPredictor(Predictor):
+    """The ``kalman`` predictor's filters run for every track at once: the same results to
+    1e-12, several times faster with many tracks. Constant velocity, state [x, vx, y, vy],
+    or constant acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
 
     Process noise is filterpy's discrete white-noise model of the highest derivative, with
     standard deviation ``acceleration_std`` [m/s^2] (constant velocity) or the jerk's
@@ -287,7 +408,7 @@ class KalmanPredictor(Predictor):
     with the same model.
     """
 
-    name = "kalman"
+    name = "kalman_batched"
     dynamics: Literal["constant_velocity", "constant_acceleration"] = "constant_velocity"
     acceleration_std: float = 0.5
     measurement_std: float = 0.05
@@ -470,4 +591,4 @@ class OraclePredictor(Predictor):
 
 @navkit.hookimpl
 def register_predictors() -> list[type[Predictor]]:
-    return [StaticPredictor, LinearPredictor, KalmanPredictor, OraclePredictor]
+    return [StaticPredictor, LinearPredictor, KalmanPredictor, BatchedKalmanPredictor, OraclePredictor]

@@ -4,9 +4,10 @@
 keep a dict per track and loop over them, as the rules in docs/configuration.md read. The
 two must agree bit for bit (np.array_equal) on random observation sequences: ids
 appearing, vanishing, reappearing within and after forget_after_s, reordered, observed
-twice at one instant. ``kalman`` runs filterpy's equations batched over tracks; the
-reference runs one filterpy ``KalmanFilter`` per track (and filterpy's ``predict`` for the
-extrapolation), and the two must agree to 1e-12.
+twice at one instant. ``kalman_batched`` runs filterpy's equations batched over tracks;
+the reference runs one filterpy ``KalmanFilter`` per track (and filterpy's ``predict`` for
+the extrapolation), and the two must agree to 1e-12; so must ``kalman`` (filterpy's
+filters themselves) and ``kalman_batched``.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from filterpy.kalman import predict as filterpy_predict
 from scipy.linalg import block_diag
 
 from navkit.obstacles import ObstacleObservations
-from navkit_builtins.predictors import KalmanPredictor, LinearPredictor, StaticPredictor, _rows_of
+from navkit_builtins.predictors import BatchedKalmanPredictor, LinearPredictor, StaticPredictor, _rows_of
 
 AXIS = 0.1 * np.arange(1, 21)  # the shipped presets' time axis: 2 s in 0.1 s steps
 DENSE_IDS = np.arange(25)
@@ -242,7 +243,7 @@ def test_batched_kalman_equals_one_filterpy_filter_per_track(dynamics, seed):
         initial_velocity_std=[1.0, 0.4][seed % 2],
         forget_after_s=[0.25, 1.0, 3.0][seed % 3],
     )
-    p, ref = KalmanPredictor(dynamics=dynamics, **settings), ReferenceKalman(dynamics, **settings)
+    p, ref = BatchedKalmanPredictor(dynamics=dynamics, **settings), ReferenceKalman(dynamics, **settings)
     pool = SPARSE_IDS if seed % 4 == 0 else DENSE_IDS
     for obs in random_sequence(1000 + seed, ticks=40, pool=pool):
         p.observe(obs)
@@ -267,7 +268,7 @@ def test_batched_kalman_equals_one_filterpy_filter_per_track(dynamics, seed):
 
 def test_batched_kalman_stays_within_1e_12_over_a_long_track():
     # 300 updates of 40 tracks with missed detections: rounding does not accumulate.
-    p, ref = KalmanPredictor(dynamics="constant_acceleration"), ReferenceKalman("constant_acceleration")
+    p, ref = BatchedKalmanPredictor(dynamics="constant_acceleration"), ReferenceKalman("constant_acceleration")
     rng = np.random.default_rng(9)
     for k in range(300):
         t = 0.1 * k
@@ -286,7 +287,7 @@ def test_batched_kalman_stays_within_1e_12_over_a_long_track():
 
 
 def test_kalman_state_of_an_unknown_track_raises():
-    p = KalmanPredictor()
+    p = BatchedKalmanPredictor()
     p.observe(ObstacleObservations(np.array([3]), np.array([[0.0, 0.0]]), np.array([0.2]), 0.0))
     with pytest.raises(KeyError):
         p.state_of(4)
@@ -296,3 +297,24 @@ def test_the_reference_transition_is_the_kinematic_one():
     # The reference's F is filterpy's kinematic transition, per axis.
     f = ReferenceKalman("constant_acceleration")._transition(0.3)
     assert f.shape == (6, 6) and math.isclose(f[0, 2], 0.5 * 0.09) and f[3, 5] == pytest.approx(0.045) and f[0, 3] == 0.0
+
+
+@pytest.mark.parametrize("dynamics", ["constant_velocity", "constant_acceleration"])
+def test_kalman_and_kalman_batched_agree_to_1e_12(dynamics):
+    from navkit_builtins.predictors import KalmanPredictor
+
+    rng = np.random.default_rng(11)
+    filterpy_based, batched = KalmanPredictor(dynamics=dynamics), BatchedKalmanPredictor(dynamics=dynamics)
+    positions = rng.uniform(-3, 3, (8, 2))
+    velocities = rng.uniform(-1, 1, (8, 2))
+    for tick in range(40):
+        seen = np.flatnonzero(rng.random(8) > 0.15)  # missed detections: coasted tracks
+        obs = ObstacleObservations(seen, positions[seen] + 0.1 * tick * velocities[seen] + rng.normal(0, 0.03, (seen.size, 2)),
+                                   np.full(seen.size, 0.2), 0.1 * tick)
+        for p in (filterpy_based, batched):
+            p.observe(obs)
+        times = 0.1 * tick + 0.1 * np.arange(1, 21)
+        a, b = filterpy_based.predict(times), batched.predict(times)
+        assert np.array_equal(a.ids, b.ids)
+        np.testing.assert_allclose(a.positions, b.positions, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-12, atol=1e-12)
