@@ -1,13 +1,24 @@
 """Built-in static-map components: ``static_collision`` (a constraint) and
-``static_clearance`` (a cost term), both on shapely's vectorised distance from every
-rollout step's swept segment to the scenario's static geometry (walls, boxes)."""
+``static_clearance`` (a cost term), both on the distance from every rollout step's swept
+segment to the scenario's static geometry (walls, boxes).
+
+Both read :func:`static_sweep_distance`, which gives every value a verdict or a cost can
+depend on exactly as ``TickContext.static_sweep_distance`` does (the same shapely distance
+on the same segments) but computes it only for the segments that can matter: a lower
+bound from the geometry's boxes (:func:`static_index`, built once per geometry object)
+proves the others no nearer than their rollout's least distance (all ``static_clearance``
+reads) and farther than the constraint's margin (all ``static_collision`` compares).
+"""
 
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 import navkit
@@ -15,6 +26,246 @@ from navkit.components import Constraint, ConstraintResult, CostTerm
 from navkit.context import TickContext
 from navkit_builtins.cost_terms import exponential_proximity
 
+# --- the per-geometry structure ---------------------------------------------------------
+
+_MAX_BOXES = 8  # boxes tested per segment each tick: more are merged (k-d halving)
+_MIN_FILL = 0.5  # a polygonal part filling less of its bounding box than this is split
+_MAX_DEPTH = 3  # in quadrants, at most this many times (64 cells)
+_CACHE_SIZE = 32  # geometries whose structure is kept (each entry holds its geometry)
+_RELATIVE_SLACK = 1e-9  # the lower bound's slack per metre of coordinate magnitude
+
+
+@dataclass(frozen=True, eq=False)
+class StaticIndex:
+    """What a static geometry allows, computed once: axis-aligned boxes (B, 4) of minx,
+    miny, maxx, maxy [m] whose union covers the geometry (its parts' bounding boxes,
+    poorly filled polygonal parts split into quadrants, then merged to at most 8), and
+    ``scale`` [m], the largest coordinate magnitude of the geometry."""
+
+    geometry: Any
+    boxes: NDArray[np.float64]
+    scale: float
+
+
+_INDEX: dict[int, StaticIndex] = {}
+_INDEX_LOCK = threading.Lock()
+
+
+def _pieces(part: Any, cell: tuple[float, float, float, float], depth: int, pad: float) -> list[tuple[float, ...]]:
+    """Boxes covering ``part`` (which lies within ``cell``), each at most its cell."""
+    minx, miny, maxx, maxy = part.bounds
+    box = (max(minx - pad, cell[0]), max(miny - pad, cell[1]), min(maxx + pad, cell[2]), min(maxy + pad, cell[3]))
+    area = (maxx - minx) * (maxy - miny)
+    # Only a valid polygon is split: its closed quadrants' clips cover it (no spikes).
+    polygonal = part.geom_type in ("Polygon", "MultiPolygon") and part.is_valid
+    if depth >= _MAX_DEPTH or not polygonal or not area > 0 or part.area >= _MIN_FILL * area:
+        return [box]
+    midx, midy = (minx + maxx) / 2, (miny + maxy) / 2
+    out: list[tuple[float, ...]] = []
+    for q in ((minx, miny, midx, midy), (midx, miny, maxx, midy), (minx, midy, midx, maxy), (midx, midy, maxx, maxy)):
+        # Closed quadrants cover the part; the clip's rounding is within the pad.
+        q = (q[0] - pad, q[1] - pad, q[2] + pad, q[3] + pad)
+        piece = shapely.clip_by_rect(part, *q)
+        if not piece.is_empty:
+            out += _pieces(piece, q, depth + 1, pad)
+    return out or [box]
+
+
+def _merge(boxes: NDArray[np.float64], groups: int) -> list[NDArray[np.float64]]:
+    """At most ``groups`` boxes, each covering a set of ``boxes`` (halved along the wider
+    spread of their centres)."""
+    if groups <= 1 or len(boxes) <= 1:
+        return [np.concatenate([boxes[:, :2].min(axis=0), boxes[:, 2:].max(axis=0)])]
+    if len(boxes) <= groups:
+        return list(boxes)
+    centres = (boxes[:, :2] + boxes[:, 2:]) / 2
+    order = np.argsort(centres[:, int(np.argmax(np.ptp(centres, axis=0)))], kind="stable")
+    half = len(boxes) // 2
+    return _merge(boxes[order[:half]], groups // 2) + _merge(boxes[order[half:]], groups - groups // 2)
+
+
+def _build_index(geometry: Any) -> StaticIndex | None:
+    if shapely.is_empty(geometry):
+        return None
+    bounds = np.asarray(shapely.bounds(geometry), dtype=float)
+    if not np.isfinite(bounds).all():
+        return None
+    scale = float(np.abs(bounds).max())
+    pad = _RELATIVE_SLACK * (1.0 + scale)
+    boxes: list[tuple[float, ...]] = []
+    stack = [geometry]
+    while stack:  # down to the non-collection parts
+        g = stack.pop()
+        if shapely.is_empty(g):
+            continue
+        if g.geom_type in ("MultiPoint", "MultiLineString", "MultiPolygon", "GeometryCollection"):
+            stack.extend(shapely.get_parts(g))
+            continue
+        b = g.bounds
+        boxes += _pieces(g, (b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad), 0, pad)
+    if not boxes:
+        return None
+    merged = np.array(_merge(np.array(boxes, dtype=float), _MAX_BOXES), dtype=float).reshape(-1, 4)
+    merged.setflags(write=False)
+    return StaticIndex(geometry, merged, scale)
+
+
+def static_index(geometry: Any) -> StaticIndex | None:
+    """The structure of ``geometry`` for :func:`static_sweep_distance`, built on first use
+    and cached per geometry object (keyed by ``id`` and holding the geometry, so the key
+    stays its own; at most 32 are kept). None when the geometry is None or empty or
+    its bounds are not finite (then every distance is computed)."""
+    if geometry is None:
+        return None
+    entry = _INDEX.get(id(geometry))
+    if entry is None or entry.geometry is not geometry:
+        entry = _build_index(geometry) or StaticIndex(geometry, np.empty((0, 4)), math.nan)
+        with _INDEX_LOCK:
+            if len(_INDEX) >= _CACHE_SIZE:
+                _INDEX.pop(next(iter(_INDEX)))
+            _INDEX[id(geometry)] = entry
+    return entry if len(entry.boxes) else None
+
+
+# --- per tick ---------------------------------------------------------------------------
+
+_TICK_KEY = "_static_map_sweep"  # this module's per-tick state, in the context's __dict__
+
+
+@dataclass(eq=False)
+class _TickState:
+    # (H, K): step-major, so that the reductions over each rollout's steps are fast
+    bound: NDArray[np.float64]  # the lower bound
+    distance: NDArray[np.float64]  # exact where ``exact``, else ``bound``; read-only
+    exact: NDArray[np.bool_]
+    exact_at_most: float
+
+
+def _exact_steps(context: TickContext, steps: NDArray[np.intp]) -> NDArray[np.float64]:
+    """What ``TickContext.static_sweep_distance`` computes, for the flat step-major indices
+    (h K + k) given: the same shapely distance on the same line strings."""
+    k, h, _ = context.trajectories.shape
+    step, row = np.divmod(steps, k)
+    poses = context.trajectories[:, :, :2]
+    segments = np.empty((len(steps), 2, 2))
+    segments[:, 1] = poses[row, step]
+    segments[:, 0] = poses[row, step - 1]  # step 0 wraps round, then is replaced:
+    segments[step == 0, 0] = context.state.position
+    return _exact(context.static_geometry, segments.reshape(-1, 4), context.limits.radius_m)
+
+
+def _exact(geometry: Any, segments: NDArray[np.float64], radius_m: float) -> NDArray[np.float64]:
+    """shapely's distance from the (n, 4) segments (start x, y, end x, y) to ``geometry``,
+    less the radius. Repeated zero-length segments (the poses of a candidate standing
+    still) are measured once."""
+    n = len(segments)
+    still = np.flatnonzero((segments[:, 0] == segments[:, 2]) & (segments[:, 1] == segments[:, 3]))
+    if len(still) > 1:
+        points = segments[still, 0] + 1j * segments[still, 1]
+        _, first, inverse = np.unique(points, return_index=True, return_inverse=True)
+        keep = np.ones(n, dtype=bool)
+        keep[still] = False
+        keep[still[first]] = True
+        kept = np.flatnonzero(keep)
+        values = np.empty(n)
+        values[kept] = _exact(geometry, segments[kept], radius_m)
+        values[still] = values[still[first]][inverse.reshape(-1)]
+        return values
+    lines = shapely.linestrings(segments.reshape(n, 2, 2))
+    return shapely.distance(lines, geometry) - radius_m
+
+
+def _tick_state(context: TickContext, index: StaticIndex, exact_at_most: float) -> _TickState:
+    trajectories = context.trajectories
+    k, h, _ = trajectories.shape
+    ex, ey = trajectories[:, :, 0].T, trajectories[:, :, 1].T  # (H, K)
+    sx, sy = np.empty((h, k)), np.empty((h, k))
+    sx[0], sy[0] = context.state.position
+    sx[1:], sy[1:] = ex[:-1], ey[:-1]
+    lox, hix = np.minimum(sx, ex), np.maximum(sx, ex)
+    loy, hiy = np.minimum(sy, ey), np.maximum(sy, ey)
+    x0, x1, y0, y1 = float(lox.min()), float(hix.max()), float(loy.min()), float(hiy.max())
+    gap2 = None
+    for bx0, by0, bx1, by1 in index.boxes:  # squared distance between the step's and a box
+        d2 = None
+        for b0, b1, lo, hi, c0, c1 in ((bx0, bx1, lox, hix, x0, x1), (by0, by1, loy, hiy, y0, y1)):
+            if b0 <= c0 and c1 <= b1:  # the box spans every step along this axis: no gap
+                continue
+            d = np.maximum(b0 - hi, lo - b1)
+            np.maximum(d, 0.0, out=d)
+            d *= d
+            d2 = d if d2 is None else np.add(d2, d, out=d2)
+        if d2 is None:
+            d2 = np.zeros((h, k))
+        gap2 = d2 if gap2 is None else np.minimum(gap2, d2, out=gap2)
+    magnitude = max(index.scale, -x0, x1, -y0, y1)
+    slack = _RELATIVE_SLACK * (1.0 + magnitude)
+    bound = np.sqrt(gap2, out=gap2)
+    bound -= context.limits.radius_m + slack
+    # First the steps the bound puts within twice the slack of each rollout's least bound
+    # (its least exact value is among them when the bound is tight, as it is for boxes),
+    # and the steps it cannot prove farther than exact_at_most; then, should the bound
+    # have been loose, every step it cannot prove at least as far as the rollout's least
+    # exact value. A NaN bound (from a NaN pose) proves nothing: the step is measured (and
+    # shapely refuses it, as it does in the context's array).
+    cut = np.maximum(bound.min(axis=0) + 2 * slack, exact_at_most)
+    distance = bound.copy()
+    flat = distance.reshape(-1)
+    exact = ~(bound > cut)
+    need = np.flatnonzero(exact)
+    flat[need] = _exact_steps(context, need)
+    least = np.where(exact, distance, np.inf).min(axis=0)
+    loose = ~(least <= cut)
+    if loose.any():
+        more = np.flatnonzero(~exact & ~(bound >= least) & loose)
+        if len(more):
+            flat[more] = _exact_steps(context, more)
+            exact.reshape(-1)[more] = True
+    distance.setflags(write=False)
+    bound.setflags(write=False)
+    return _TickState(bound, distance, exact, exact_at_most)
+
+
+def static_sweep_distance(context: TickContext, exact_at_most: float = -math.inf) -> NDArray[np.float64]:
+    """(K, H) distance [m] from the robot's surface to the static geometry during each
+    rollout step, as ``TickContext.static_sweep_distance`` but exact only where it can
+    matter. The returned array D (read-only):
+
+    - is exactly ``context.static_sweep_distance`` wherever that is <= ``exact_at_most``
+      [m], and at every row's least value: ``D.min(axis=1)`` equals the context's;
+    - is elsewhere a lower bound of it, > ``exact_at_most`` and >= the row's least value
+      (the distance from the step's bounding box to the nearest box of
+      :func:`static_index`, less the radius and a slack of 1e-9 m per metre of coordinate
+      magnitude, which covers rounding).
+
+    So ``D <= m`` equals ``context.static_sweep_distance <= m`` element by element for any
+    m <= ``exact_at_most``, and any function of the row minima is unchanged. Computed once
+    per tick (and extended if a later call asks for a larger ``exact_at_most``); the
+    context's own array is returned when it has already been computed this tick, or when
+    there is no static geometry (+inf everywhere) or nothing to bound it with (empty).
+    """
+    if "static_sweep_distance" in vars(context):  # already computed, exactly, this tick
+        return context.static_sweep_distance
+    index = static_index(context.static_geometry)
+    if index is None or context.trajectories.size == 0:
+        return context.static_sweep_distance
+    state: _TickState | None = vars(context).get(_TICK_KEY)
+    if state is None:
+        state = _tick_state(context, index, exact_at_most)
+        object.__setattr__(context, _TICK_KEY, state)
+    elif exact_at_most > state.exact_at_most:
+        more = np.flatnonzero(~state.exact & ~(state.bound > exact_at_most))
+        if len(more):
+            distance, exact = state.distance.copy(), state.exact.copy()
+            distance.reshape(-1)[more] = _exact_steps(context, more)
+            exact.reshape(-1)[more] = True
+            distance.setflags(write=False)
+            state.distance, state.exact = distance, exact
+        state.exact_at_most = exact_at_most
+    return state.distance.T
+
+
+# --- components -------------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class StaticCollisionConstraint(Constraint):
@@ -31,7 +282,8 @@ class StaticCollisionConstraint(Constraint):
             raise ValueError(f"margin_m must be a finite number >= 0, found {self.margin_m!r}")
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
-        touching = context.static_sweep_distance <= self.margin_m  # (K, H)
+        # Exact wherever it is <= margin_m, so the verdict and the first step are the context's.
+        touching = static_sweep_distance(context, exact_at_most=self.margin_m) <= self.margin_m  # (K, H)
         admissible = ~touching.any(axis=1)
         first = np.argmax(touching, axis=1)
         time_s = np.where(admissible, np.nan, context.time_axis[first])
@@ -52,7 +304,8 @@ class StaticClearanceCost(CostTerm):
             raise ValueError(f"gain must be a finite positive number, found {self.gain!r}")
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        return exponential_proximity(context.static_sweep_distance.min(axis=1), context.d_safe, self.gain)
+        # Row minima are exact.
+        return exponential_proximity(static_sweep_distance(context).min(axis=1), context.d_safe, self.gain)
 
 
 @navkit.hookimpl
