@@ -272,7 +272,29 @@ def _batch_update(
 
 
 @dataclass
-class KalmanPredictor(Predictor):
+class _KalmanParameters(Predictor):
+    """The parameters both Kalman predictors share, checked (see ``kalman``)."""
+
+    name = "_kalman"
+    dynamics: Literal["constant_velocity", "constant_acceleration"] = "constant_velocity"
+    acceleration_std: float = 0.5
+    measurement_std: float = 0.05
+    initial_velocity_std: float = 1.0
+    forget_after_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for key in ("acceleration_std", "measurement_std", "initial_velocity_std", "forget_after_s"):
+            value = getattr(self, key)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
+
+    @property
+    def _derivatives(self) -> int:
+        return 1 if self.dynamics == "constant_velocity" else 2
+
+
+@dataclass
+class KalmanPredictor(_KalmanParameters):
     """A Kalman filter per track (filterpy): constant velocity, state [x, vx, y, vy], or
     constant acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
 
@@ -291,24 +313,11 @@ class KalmanPredictor(Predictor):
     """
 
     name = "kalman"
-    dynamics: Literal["constant_velocity", "constant_acceleration"] = "constant_velocity"
-    acceleration_std: float = 0.5
-    measurement_std: float = 0.05
-    initial_velocity_std: float = 1.0
-    forget_after_s: float = 1.0
     _tracks: dict[int, tuple[KalmanFilter, float, float]] = field(default_factory=dict, init=False, repr=False)
     _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
     _order: list[int] = field(default_factory=list, init=False, repr=False)
 
-    def __post_init__(self) -> None:
-        for key in ("acceleration_std", "measurement_std", "initial_velocity_std", "forget_after_s"):
-            value = getattr(self, key)
-            if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
 
-    @property
-    def _derivatives(self) -> int:
-        return 1 if self.dynamics == "constant_velocity" else 2
 
     def reset(self) -> None:
         self._tracks = {}
@@ -387,7 +396,7 @@ def _transition_one(dt: float, order: int) -> NDArray[np.float64]:
 
 
 @dataclass
-class BatchedKalmanPredictor(Predictor):
+class BatchedKalmanPredictor(_KalmanParameters):
     """The ``kalman`` predictor's filters run for every track at once: the same results to
     1e-12, several times faster with many tracks. Constant velocity, state [x, vx, y, vy],
     or constant acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
@@ -409,23 +418,12 @@ class BatchedKalmanPredictor(Predictor):
     """
 
     name = "kalman_batched"
-    dynamics: Literal["constant_velocity", "constant_acceleration"] = "constant_velocity"
-    acceleration_std: float = 0.5
-    measurement_std: float = 0.05
-    initial_velocity_std: float = 1.0
-    forget_after_s: float = 1.0
     _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        for key in ("acceleration_std", "measurement_std", "initial_velocity_std", "forget_after_s"):
-            value = getattr(self, key)
-            if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
+        super().__post_init__()
         self.reset()
 
-    @property
-    def _derivatives(self) -> int:
-        return 1 if self.dynamics == "constant_velocity" else 2
 
     def reset(self) -> None:
         """Forget every track. Tracks are rows, observed ones first in observation order,
