@@ -397,24 +397,13 @@ def _transition_one(dt: float, order: int) -> NDArray[np.float64]:
 
 @dataclass
 class BatchedKalmanPredictor(_KalmanParameters):
-    """The ``kalman`` predictor's filters run for every track at once: the same results to
-    1e-12, several times faster with many tracks. Constant velocity, state [x, vx, y, vy],
-    or constant acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
+    """The ``kalman`` predictor's filters run for every track at once: the same model,
+    parameters and results (to 1e-12), several times faster with many tracks.
 
-    Process noise is filterpy's discrete white-noise model of the highest derivative, with
-    standard deviation ``acceleration_std`` [m/s^2] (constant velocity) or the jerk's
-    ``acceleration_std`` [m/s^3] (constant acceleration; a new track's acceleration also
-    starts with that spread, read in m/s^2); measurements are positions with standard
-    deviation ``measurement_std`` [m]. A new track starts at its first position at rest,
-    velocity standard deviation ``initial_velocity_std`` [m/s]. A missing track is
-    coasted for up to ``forget_after_s`` [s]. The prediction carries the position covariance
-    (N, H, 2, 2) along the horizon.
-
-    The filters are filterpy's ``KalmanFilter`` equations (predict, then update with the
-    covariance in Joseph form) run for every observed track at once on stacked states (N, D)
-    and covariances (N, D, D), D = 4 or 6; the test suite checks them against one filterpy
-    filter per track. Extrapolation along the horizon is vectorised over tracks and steps
-    with the same model.
+    filterpy's ``KalmanFilter`` equations (predict, then update with the covariance in
+    Joseph form) on stacked states (N, D) and covariances (N, D, D), D = 4 or 6; the test
+    suite checks them against one filterpy filter per track and against ``kalman``.
+    Extrapolation along the horizon is vectorised over tracks and steps with the same model.
     """
 
     name = "kalman_batched"
