@@ -317,11 +317,7 @@ class TickContext:
                 predicted = self.prediction.positions
                 obstacle_x, obstacle_y = predicted[:, None, :, 0], predicted[:, None, :, 1]
                 path = predicted
-            terms = []
-            if inflation_sigmas > 0:
-                terms.append(inflation_sigmas * self.predicted_sigma)
-            if growth > 0:
-                terms.append(self.look_ahead_margin(growth, growth_max_m))
+            terms = self._widening(inflation_sigmas, growth, growth_max_m)
             half_step = self._half_step(path) if between_steps else 0.0
             block = max(1, _BLOCK_ELEMENTS // (h * n))
             for first in range(0, k, block):
@@ -384,11 +380,18 @@ class TickContext:
         may be off: ``inflation_sigmas`` standard deviations (:attr:`predicted_sigma`), then
         :meth:`look_ahead_margin` with ``growth`` and ``growth_max_m``. Zeros leave it as it is
         (the same array). Shared by ``predicted_collision`` and ``future_clearance``."""
-        if inflation_sigmas > 0:
-            distance = distance - inflation_sigmas * self.predicted_sigma
-        if growth > 0:
-            distance = distance - self.look_ahead_margin(growth, growth_max_m)
+        for term in self._widening(inflation_sigmas, growth, growth_max_m):
+            distance = distance - term
         return distance
+
+    def _widening(self, inflation_sigmas: float, growth: float, growth_max_m: float) -> list[NDArray[np.float64]]:
+        """The (1, H, N) amounts [m] :meth:`widen_prediction` subtracts, in the order it does."""
+        terms = []
+        if inflation_sigmas > 0:
+            terms.append(inflation_sigmas * self.predicted_sigma)
+        if growth > 0:
+            terms.append(self.look_ahead_margin(growth, growth_max_m))
+        return terms
 
     @property
     def nearest_current(self) -> NDArray[np.float64]:

@@ -328,7 +328,7 @@ class LocalPlanner:
         v, w = controls[..., 0], controls[..., 1]
         beyond = (v < limits.v_min - tol) | (v > limits.v_max + tol) | (np.abs(w) > limits.omega_max + tol)
         if beyond.any():
-            kk, hh = (int(i[0]) for i in np.nonzero(beyond))
+            kk, hh = _first(beyond)
             raise self._fail(named, now, f"command {tuple(float(c) for c in controls[kk, hh])} of candidate {kk} at step {hh} is beyond the robot's limits")
         # Each step moves no further than the fastest command and turns no more than omega_max.
         poses = np.concatenate([np.broadcast_to(state.pose, (k, 1, 3)), trajectories], axis=1)
@@ -338,7 +338,7 @@ class LocalPlanner:
         fastest = max(abs(limits.v_min), limits.v_max)
         far = (moved > fastest * dt + 1e-6) | (turned > limits.omega_max * dt + 1e-6)
         if far.any():
-            kk, hh = (int(i[0]) for i in np.nonzero(far))
+            kk, hh = _first(far)
             raise self._fail(
                 named, now,
                 f"trajectory {kk} moves {moved[kk, hh]:.4g} m and turns {turned[kk, hh]:.4g} rad in step {hh} "
@@ -350,7 +350,7 @@ class LocalPlanner:
             bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt
             too_fast = (step > bound + tol).any(axis=2)
             if too_fast.any():
-                kk, hh = (int(i[0]) for i in np.nonzero(too_fast))
+                kk, hh = _first(too_fast)
                 raise self._fail(
                     named, now,
                     f"candidate {kk} changes its command by {tuple(float(c) for c in step[kk, hh])} between steps {hh} and {hh + 1}, "
@@ -472,6 +472,11 @@ class LocalPlanner:
             first = int(np.flatnonzero(bad)[0])
             raise self._fail(named, now, f"cost is {a[first]!r} for admissible candidate {first}; expected finite values")
         return a  # converted to float by the assignment into the (T, K) cost array
+
+
+def _first(mask: np.ndarray) -> tuple[int, ...]:
+    """The index of the first True element of ``mask``, one int per axis."""
+    return tuple(int(i[0]) for i in np.nonzero(mask))
 
 
 def _check_inputs(state: Any, goal: Any, obstacles: Any, now_s: Any) -> tuple[float, np.ndarray]:
