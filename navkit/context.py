@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from collections.abc import Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -15,10 +16,10 @@ from navkit.obstacles import ObstacleObservations, Prediction
 from navkit.angles import wrap_angle
 from navkit.robot import RobotLimits, RobotState
 from navkit.window import DynamicWindow
+from navkit import kernels
+from navkit.kernels import SWEEP_EXACT_BELOW_M, _centre_distance, _sweep_block
 
 
-#: Sweep distances are computed exactly below this surface distance [m] (see TickContext).
-SWEEP_EXACT_BELOW_M = 1.0
 #: Elements of one block of candidate x step x obstacle temporaries in
 #: :meth:`TickContext.nearest_obstacle` (2^17 float64: 1 MiB, within a core's L2 cache;
 #: the default 231 candidates x 20 steps x 12 obstacles make one block).
@@ -42,6 +43,10 @@ def _read_only(a: NDArray) -> NDArray:
     owner = a
     while isinstance(owner.base, np.ndarray):
         owner = owner.base
+    if owner.base is not None:
+        # Memory held by another object (a compiled kernel's buffer): a view of it could
+        # be made writable again through that object, so the context keeps its own copy.
+        a = owner = np.array(a)
     owner.setflags(write=False)
     view = a.view()
     view.setflags(write=False)
@@ -55,20 +60,55 @@ def check_prediction_widening(inflation_sigmas: float, growth: float, growth_max
             raise ValueError(f"{name} must be a finite number >= 0, found {value!r}")
 
 
-def _centre_distance(trajectories: NDArray, obstacle_x: NDArray, obstacle_y: NDArray) -> NDArray:
-    """(K, H, N) distances from rollout positions (K, H, 3) to obstacle centres given as
-    (N, 1, 1) or (N, 1, H) coordinates.
+#: Rounding margin [m] of :meth:`TickContext.obstacles_that_may_be_nearest`: far above
+#: float64 rounding at any arena size, far below any distance that matters.
+PRUNE_SLACK_M = 1e-6
+#: Candidates per group, taken by final heading, in :meth:`TickContext.final_pairs`.
+FINAL_GROUP = 8
+#: From this many obstacles on, :meth:`TickContext.final_matches` prunes (candidate, obstacle)
+#: pairs; below it, it reads every pair (the same values, found faster that way).
+FINAL_PAIRS_FROM_OBSTACLES = 40
 
-    Computed obstacle-major, (N, K, H) in memory, and returned as a (K, H, N) view:
-    reductions over obstacles then run over contiguous slabs, several times faster than
-    over a short last axis.
-    """
-    dx = trajectories[None, :, :, 0] - obstacle_x
-    dy = trajectories[None, :, :, 1] - obstacle_y
-    dx *= dx
-    dy *= dy
-    dx += dy
-    return np.moveaxis(np.sqrt(dx, out=dx), 0, 2)
+
+def _dominated_nowhere(lower: NDArray[np.float64], upper: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(N,) whether obstacle n, with bounds lower <= distance <= upper (N, H) at each step, may
+    be the nearest at some step: its lower bound reaches the least upper bound there."""
+    return (lower - PRUNE_SLACK_M <= upper.min(axis=0) + PRUNE_SLACK_M).any(axis=1)
+
+
+def _may_match(
+    x: NDArray[np.float64], y: NDArray[np.float64], heading: NDArray[np.float64], tx: NDArray[np.float64], ty: NDArray[np.float64],
+    rules: Sequence[tuple[float, float, float]],
+) -> NDArray[np.bool_]:
+    """(G, N) whether obstacle n, at (tx, ty) [m] (N,), may match one of ``rules`` (bearing_rad,
+    min_m, max_m) seen from some pose of group g: x, y [m] and heading [rad] are (2, G, 1), the
+    least and greatest over the group's poses (see :meth:`TickContext.final_pairs`)."""
+    (x_low, x_high), (y_low, y_high), (heading_low, heading_high) = x, y, heading
+    gx = np.maximum(np.maximum(x_low - tx, tx - x_high), 0.0)  # to the box
+    gy = np.maximum(np.maximum(y_low - ty, ty - y_high), 0.0)
+    nearest = np.sqrt(gx * gx + gy * gy)
+    fx = np.maximum(np.abs(tx - x_low), np.abs(tx - x_high))  # to its farthest corner
+    fy = np.maximum(np.abs(ty - y_low), np.abs(ty - y_high))
+    farthest = np.sqrt(fx * fx + fy * fy)
+    radius = 0.5 * np.sqrt((x_high - x_low) ** 2 + (y_high - y_low) ** 2)  # (G, 1)
+    ox, oy = tx - 0.5 * (x_low + x_high), ty - 0.5 * (y_low + y_high)  # from the box's centre
+    apart = np.sqrt(ox * ox + oy * oy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        seen = np.arcsin(np.minimum(radius / apart, 1.0))
+    mid = np.arctan2(oy, ox) - 0.5 * (heading_low + heading_high)
+    mid -= 2.0 * math.pi * np.rint(mid / (2.0 * math.pi))  # within [-pi, pi] (a bound: no need of wrap_angle's bits)
+    # The least |bearing| any pose of the group can see the obstacle at; 0 when the obstacle
+    # is within the circle around the group's box.
+    least_bearing = np.where(
+        apart > radius + PRUNE_SLACK_M, np.maximum(np.abs(mid) - seen - 0.5 * (heading_high - heading_low), 0.0), 0.0,
+    )
+    may = np.zeros(nearest.shape, dtype=bool)
+    for bearing_rad, min_m, max_m in rules:
+        may |= (
+            (least_bearing <= bearing_rad + PRUNE_SLACK_M)
+            & (farthest + PRUNE_SLACK_M > min_m) & (nearest - PRUNE_SLACK_M <= max_m)
+        )
+    return may
 
 
 @dataclass(frozen=True, eq=False)
@@ -227,7 +267,11 @@ class TickContext:
         k, h, n = sampled.shape
         if n == 0:
             return sampled
-        return _read_only(self._sweep_block(sampled, 0, obstacle_path, self._half_step(obstacle_path)))
+        swept = _sweep_block(
+            sampled, self.trajectories, self.state.position, self.obstacles.positions, obstacle_path,
+            self.contact_distance, self._half_step(obstacle_path),
+        )
+        return _read_only(swept)
 
     def _half_step(self, obstacle_path: NDArray[np.float64]) -> float:
         """Half the largest relative displacement [m] of robot and obstacle in one rollout step:
@@ -235,34 +279,6 @@ class TickContext:
         dt = np.diff(np.concatenate([[0.0], self.time_axis])).max()
         obstacle_steps = np.diff(np.concatenate([self.obstacles.positions[:, None, :], obstacle_path], axis=1), axis=1)
         return 0.5 * (np.abs(self.controls[:, :, 0]).max() * dt + np.hypot(obstacle_steps[..., 0], obstacle_steps[..., 1]).max())
-
-    def _sweep_block(
-        self, sampled: NDArray[np.float64], first: int, obstacle_path: NDArray[np.float64], half_step: float
-    ) -> NDArray[np.float64]:
-        """The swept distances (b, H, N) of candidates ``first .. first + b`` from their sampled
-        distances ``sampled`` (b, H, N): the lesser of each step's two ends, replaced by the
-        exact closest approach wherever it is below :data:`SWEEP_EXACT_BELOW_M`."""
-        b, h, n = sampled.shape
-        here = self.state.position
-        start = np.hypot(here[0] - self.obstacles.positions[:, 0], here[1] - self.obstacles.positions[:, 1]) - self.contact_distance
-        before = np.concatenate([np.broadcast_to(start, (b, 1, n)), sampled[:, :-1, :]], axis=1)
-        lesser = np.minimum(before, sampled)
-        # Within a step every point lies within half the relative displacement of an end, so
-        # steps whose ends are both far cannot come closer than SWEEP_EXACT_BELOW_M.
-        kk, hh, nn = np.nonzero(lesser - half_step < SWEEP_EXACT_BELOW_M)
-        if kk.size:
-            trajectories = self.trajectories[first:first + b]
-            robot_end = trajectories[kk, hh, :2]
-            robot_start = np.where((hh > 0)[:, None], trajectories[kk, np.maximum(hh - 1, 0), :2], here)
-            obstacle_end = obstacle_path[nn, hh]
-            obstacle_start = np.where((hh > 0)[:, None], obstacle_path[nn, np.maximum(hh - 1, 0)], self.obstacles.positions[nn])
-            a = robot_start - obstacle_start
-            d = (robot_end - obstacle_end) - a
-            length2 = np.einsum("ij,ij->i", d, d)
-            s = np.clip(-np.einsum("ij,ij->i", a, d) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-            closest = a + s[:, None] * d
-            lesser[kk, hh, nn] = np.hypot(closest[:, 0], closest[:, 1]) - self.contact_distance[nn]
-        return lesser
 
     def nearest_obstacle(
         self,
@@ -283,15 +299,21 @@ class TickContext:
         and :attr:`sweep_distance_to_predicted`; surface only) rather than at its end.
         inflation_sigmas, growth, growth_max_m: widen the prediction first, as
         :meth:`widen_prediction` (predicted positions only).
-        rows: also return which obstacle is nearest (costs one more pass).
+        rows: also return which obstacle is nearest.
 
         Returns (distance, row): (K, H) the least distance [m] over obstacles (+inf without
         any) and, with ``rows``, (K, H) the row of the obstacle it belongs to in
         :attr:`obstacles` (the first on ties; 0 without any), else None. Identical, bit for
-        bit, to the minimum and argmin over obstacles of the corresponding (K, H, N) arrays,
-        which it computes a block of candidates at a time (each block's temporaries small
-        enough to stay in cache). Results are cached per argument set, and read-only; a
-        between-steps pass caches the sampled surface minimum of the same positions too.
+        bit, to the minimum and argmin over obstacles of the corresponding (K, H, N) arrays.
+
+        Two things make it cheaper than those arrays. Obstacles that cannot be the nearest
+        at any step are left out first (:meth:`obstacles_that_may_be_nearest`: bounds from
+        each step's box around every candidate's position). The rest are passed a block of
+        candidates at a time, each block's temporaries small enough to stay in cache, by
+        :func:`navkit.kernels.nearest_pass` (numpy, or the compiled kernel of
+        ``navkit[fast]`` where it is installed; both give the same bits). Results are cached
+        per argument set, and read-only; a between-steps pass caches the sampled surface
+        minimum of the same positions too.
         """
         key = (positions, measure, between_steps, float(inflation_sigmas), float(growth), float(growth_max_m))
         cache = self.__dict__.setdefault("_nearest_cache", {})
@@ -304,43 +326,101 @@ class TickContext:
             raise ValueError("nearest_obstacle: between_steps needs measure='surface'; widening needs positions='predicted'")
         k, h = self.candidates.shape[0], self.time_axis.shape[0]
         n = len(self.obstacles)
-        distance = np.full((k, h), np.inf)
-        row = np.zeros((k, h), dtype=np.int64) if rows else None
         sampled_key = (positions, "surface", False, 0.0, 0.0, 1.0)
         keep_sampled = between_steps and sampled_key not in cache
-        sampled = np.full((k, h), np.inf) if keep_sampled else None
-        if n:
-            if positions == "current":
-                obstacle_x, obstacle_y = self.obstacles.positions[:, 0, None, None], self.obstacles.positions[:, 1, None, None]
-                path = np.broadcast_to(self.obstacles.positions[:, None, :], (n, h, 2))
-            else:
-                predicted = self.prediction.positions
-                obstacle_x, obstacle_y = predicted[:, None, :, 0], predicted[:, None, :, 1]
-                path = predicted
+        if not n:
+            distance, row, sampled = np.full((k, h), np.inf), np.zeros((k, h), dtype=np.int64), np.full((k, h), np.inf)
+        else:
+            path = self._obstacle_path(positions)
             terms = self._widening(inflation_sigmas, growth, growth_max_m)
             half_step = self._half_step(path) if between_steps else 0.0
-            block = max(1, _BLOCK_ELEMENTS // (h * n))
-            for first in range(0, k, block):
-                d = _centre_distance(self.trajectories[first:first + block], obstacle_x, obstacle_y)
-                if measure == "surface":
-                    d = d - self.contact_distance
-                if keep_sampled:
-                    sampled[first:first + block] = d.min(axis=2)
-                if between_steps:
-                    d = self._sweep_block(d, first, path, half_step)
-                for term in terms:
-                    d = d - term
-                if rows:
-                    nearest = np.argmin(d, axis=2)
-                    row[first:first + block] = nearest
-                    distance[first:first + block] = np.take_along_axis(d, nearest[:, :, None], axis=2)[:, :, 0]
-                else:
-                    distance[first:first + block] = d.min(axis=2)
-        result = (_read_only(distance), None if row is None else _read_only(row))
+            kept = self.obstacles_that_may_be_nearest(
+                positions, measure=measure, between_steps=between_steps, inflation_sigmas=inflation_sigmas,
+                growth=growth, growth_max_m=growth_max_m, also_sampled=keep_sampled,
+            )
+            distance, row, sampled = kernels.nearest_pass(
+                self.trajectories, self.state.position, self.obstacles.positions[kept], path[kept],
+                self.contact_distance[kept], [term[0][:, kept] for term in terms],
+                surface=measure == "surface", between_steps=between_steps, half_step=half_step, rows=rows,
+                sampled=keep_sampled, block_elements=_BLOCK_ELEMENTS,
+            )
+            if rows:
+                row = kept[row]
+        result = (_read_only(distance), _read_only(row) if rows else None)
         cache[key] = result
         if keep_sampled:
             cache[sampled_key] = (_read_only(sampled), None)
         return result
+
+    def _obstacle_path(self, positions: Literal["current", "predicted"]) -> NDArray[np.float64]:
+        """(N, H, 2) where each obstacle is at each rollout instant: its current position
+        throughout (a broadcast view), or its prediction."""
+        if positions == "current":
+            return np.broadcast_to(self.obstacles.positions[:, None, :], (len(self.obstacles), self.time_axis.shape[0], 2))
+        return self.prediction.positions
+
+    @cached_property
+    def _step_boxes(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(H, 2) the least and (H, 2) the greatest x, y [m] over every candidate's position at
+        each rollout step: the box each step's positions lie in."""
+        xy = self.trajectories[:, :, :2]
+        return xy.min(axis=0), xy.max(axis=0)
+
+    def obstacles_that_may_be_nearest(
+        self,
+        positions: Literal["current", "predicted"],
+        *,
+        measure: Literal["surface", "centre"] = "surface",
+        between_steps: bool = False,
+        inflation_sigmas: float = 0.0,
+        growth: float = 0.0,
+        growth_max_m: float = 1.0,
+        also_sampled: bool = False,
+    ) -> NDArray[np.intp]:
+        """Rows (ascending) of the obstacles that may be the nearest, in the sense of
+        :meth:`nearest_obstacle` with the same arguments, for some candidate at some step.
+
+        Exact pruning: at step h every candidate's position lies in the box of
+        :attr:`_step_boxes`, so an obstacle's distance to it is at least its distance to
+        the box, lb(n, h), and at most its distance to the box's farthest corner, ub(n, h)
+        (less the radii for surface distance, less the prediction's widening; for
+        ``between_steps``, the least over the step's two ends, and lb less half the step's
+        largest relative displacement, the bound that :attr:`sweep_distance_to_predicted`
+        rests on). At every (k, h) the nearest obstacle is within min_n ub(n, h), so an
+        obstacle with lb(n, h) > min_m ub(m, h) at every h is never the nearest, nor tied
+        with it, and leaving it out changes neither the least distance nor which row it
+        belongs to. A margin of :data:`PRUNE_SLACK_M` on each side covers rounding.
+        also_sampled: keep too what the sampled surface distance (no sweep, no widening)
+        may need, for the pass that computes both.
+        """
+        path = self._obstacle_path(positions)
+        n = path.shape[0]
+        if n == 0:
+            return np.zeros(0, dtype=np.intp)
+        low, high = self._step_boxes  # (H, 2)
+        px, py = path[..., 0], path[..., 1]  # (N, H)
+        gx = np.maximum(np.maximum(low[:, 0] - px, px - high[:, 0]), 0.0)  # to the box
+        gy = np.maximum(np.maximum(low[:, 1] - py, py - high[:, 1]), 0.0)
+        fx = np.maximum(np.abs(px - low[:, 0]), np.abs(px - high[:, 0]))  # to its farthest corner
+        fy = np.maximum(np.abs(py - low[:, 1]), np.abs(py - high[:, 1]))
+        lower = np.sqrt(gx * gx + gy * gy)
+        upper = np.sqrt(fx * fx + fy * fy)
+        if measure == "surface":
+            lower = lower - self.contact_distance[:, None]
+            upper = upper - self.contact_distance[:, None]
+        keep = np.zeros(n, dtype=bool)
+        if also_sampled:
+            keep |= _dominated_nowhere(lower, upper)
+        if between_steps:
+            here = self.state.position
+            start = (np.hypot(here[0] - self.obstacles.positions[:, 0], here[1] - self.obstacles.positions[:, 1]) - self.contact_distance)[:, None]
+            lower = np.minimum(np.concatenate([start, lower[:, :-1]], axis=1), lower) - self._half_step(path)
+            upper = np.minimum(np.concatenate([start, upper[:, :-1]], axis=1), upper)
+        for term in self._widening(inflation_sigmas, growth, growth_max_m):
+            lower = lower - term[0].T
+            upper = upper - term[0].T
+        keep |= _dominated_nowhere(lower, upper)
+        return np.flatnonzero(keep)
 
     @cached_property
     def predicted_sigma(self) -> NDArray[np.float64]:
@@ -404,6 +484,74 @@ class TickContext:
         """(K, H) least surface distance [m] over obstacles at their predicted positions
         (time-aligned), per rollout step; +inf where there is no obstacle (:meth:`nearest_obstacle`)."""
         return self.nearest_obstacle("predicted")[0]
+
+    def final_pairs(self, rules: Sequence[tuple[float, float, float]]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """The (candidate, obstacle) pairs that may match one of ``rules`` at the rollout's
+        final instant: (P,) candidate rows and (P,) obstacle rows, each pair once, in no
+        particular order. Each rule (bearing_rad, min_m, max_m) is met by an obstacle whose predicted
+        position then lies within ``bearing_rad`` of the candidate's final heading
+        (|:attr:`final_bearing_to_predicted`| <= bearing_rad) at a centre distance d [m] with
+        min_m < d <= max_m (:attr:`final_centre_distance_to_predicted`).
+
+        Exact pruning, for terms that sum or count over the obstacles a candidate sees
+        (``risk``, ``count``): no pair left out can match a rule. The candidates are taken in
+        groups of :data:`FINAL_GROUP` by final heading; a group's final positions lie in a
+        box, so a distance lies between the obstacle's distance to the box and to its
+        farthest corner, and the direction to the obstacle within asin(R / c) of the direction
+        from the box's centre (R the box's half diagonal, c the obstacle's distance to that
+        centre), the heading within the group's range. :data:`PRUNE_SLACK_M` (in metres and
+        in radians) covers rounding.
+        """
+        k, n = self.candidates.shape[0], len(self.obstacles)
+        if n == 0 or not rules:
+            return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
+        final = self.final_poses
+        tx, ty = self.prediction.positions[:, -1, 0], self.prediction.positions[:, -1, 1]  # (N,)
+        # First all candidates as one group, then groups of FINAL_GROUP on what is left.
+        x, y, heading = final[:, 0], final[:, 1], final[:, 2]
+        whole = [np.array([a.min(), a.max()]).reshape(2, 1, 1) for a in (x, y, heading)]
+        left = np.flatnonzero(_may_match(*whole, tx, ty, rules)[0])
+        order = np.argsort(heading, kind="stable")
+        starts = np.arange(0, k, FINAL_GROUP)
+        sizes = np.diff(np.append(starts, k))
+        grouped = [
+            np.stack([np.minimum.reduceat(a[order], starts), np.maximum.reduceat(a[order], starts)])[:, :, None]
+            for a in (x, y, heading)
+        ]
+        groups, column = np.nonzero(_may_match(*grouped, tx[left], ty[left], rules))
+        # Every member of each flagged group, paired with the obstacle.
+        count = sizes[groups]
+        first_of_pair = np.repeat(np.cumsum(count) - count, count)
+        members = np.repeat(starts[groups], count) + (np.arange(int(count.sum())) - first_of_pair)
+        return order[members], np.repeat(left[column], count)
+
+    def final_matches(
+        self, rules: Sequence[tuple[float, float, float]]
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+        """The (candidate, obstacle) pairs that may match one of ``rules`` (as
+        :meth:`final_pairs`) with their final bearing [rad] and centre distance [m]: (P,)
+        candidate rows, (P,) obstacle rows, (P,) :attr:`final_bearing_to_predicted` and (P,)
+        :attr:`final_centre_distance_to_predicted` there. Below
+        :data:`FINAL_PAIRS_FROM_OBSTACLES` obstacles every pair is returned, from those two
+        (K, N) arrays (computed once and shared): pruning would cost more than it saves.
+        Either way the values are the same bits."""
+        k, n = self.candidates.shape[0], len(self.obstacles)
+        if n < FINAL_PAIRS_FROM_OBSTACLES:
+            kk, nn = np.divmod(np.arange(k * n), n) if n else (np.zeros(0, dtype=np.intp),) * 2
+            return kk, nn, self.final_bearing_to_predicted.ravel(), self.final_centre_distance_to_predicted.ravel()
+        kk, nn = self.final_pairs(rules)
+        return (kk, nn, *self.final_view(kk, nn))
+
+    def final_view(self, candidate_rows: NDArray[np.intp], obstacle_rows: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(P,) :attr:`final_bearing_to_predicted` [rad] and
+        :attr:`final_centre_distance_to_predicted` [m] at the (candidate, obstacle) pairs
+        given by ``candidate_rows`` and ``obstacle_rows`` (P,), computed for those pairs only:
+        the same values, bit for bit, by the same operations."""
+        final = self.final_poses[candidate_rows]
+        target = self.prediction.positions[obstacle_rows, -1, :]
+        offset = target - final[:, :2]  # (P, 2)
+        absolute = np.arctan2(offset[:, 1], offset[:, 0])
+        return wrap_angle(absolute - final[:, 2]), np.hypot(offset[:, 0], offset[:, 1])
 
     @cached_property
     def final_offset_to_predicted(self) -> NDArray[np.float64]:

@@ -254,13 +254,19 @@ class RiskCost(CostTerm):
         return self._rules  # type: ignore[attr-defined]
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        bearing = np.abs(context.final_bearing_to_predicted)  # (K, N)
-        distance = context.final_centre_distance_to_predicted / context.d_safe  # (K, N) in d_safe
+        # Only the (candidate, obstacle) pairs that some rule may match are evaluated (the
+        # others cost 0 exactly: context.final_matches); their penalties are put back in
+        # place, so the sum over obstacles adds the same numbers in the same order.
         rules = self.active_rules
-        max_b, min_d, max_d, beta = (rules[:, i, None, None] for i in range(4))  # (R, 1, 1)
-        matches = (bearing[None] <= max_b) & (distance[None] > min_d) & (distance[None] <= max_d)  # (R, K, N)
-        first = np.argmax(matches, axis=0)  # (K, N)
-        penalty = np.where(matches.any(axis=0), rules[first, 3], 0.0)
+        d_safe = context.d_safe
+        kk, nn, bearing, centre = context.final_matches([(b, lo * d_safe, hi * d_safe) for b, lo, hi, _ in rules])  # (P,)
+        bearing = np.abs(bearing)
+        distance = centre / d_safe  # in d_safe
+        max_b, min_d, max_d = (rules[:, i, None] for i in range(3))  # (R, 1)
+        matches = (bearing[None] <= max_b) & (distance[None] > min_d) & (distance[None] <= max_d)  # (R, P)
+        first = np.argmax(matches, axis=0)  # (P,)
+        penalty = np.zeros((context.candidates.shape[0], len(context.obstacles)))
+        penalty[kk, nn] = np.where(matches.any(axis=0), rules[first, 3], 0.0)
         return penalty.sum(axis=1)
 
 
@@ -283,10 +289,12 @@ class CountCost(CostTerm):
             raise ValueError(f"max_distance_m must be positive, found {self.max_distance_m!r}")
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        bearing = context.final_bearing_to_predicted  # (K, N)
-        near = context.final_centre_distance_to_predicted <= self.max_distance_m
-        left = ((bearing > 0) & (bearing < self.cone_rad) & near).sum(axis=1)
-        right = ((bearing < 0) & (bearing > -self.cone_rad) & near).sum(axis=1)
+        # Only the (candidate, obstacle) pairs that may count are evaluated (context.final_matches).
+        kk, nn, bearing, centre = context.final_matches([(self.cone_rad, -math.inf, self.max_distance_m)])  # (P,)
+        near = centre <= self.max_distance_m
+        k = context.candidates.shape[0]
+        left = np.bincount(kk[(bearing > 0) & (bearing < self.cone_rad) & near], minlength=k)
+        right = np.bincount(kk[(bearing < 0) & (bearing > -self.cone_rad) & near], minlength=k)
         return np.abs(left - right).astype(float)
 
 

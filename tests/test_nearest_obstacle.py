@@ -12,63 +12,11 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.components import ConstraintResult
 from navkit.testing import make_context
+from reference_tick import SETTINGS, full, random_context, reference_first_contact
 from navkit_builtins.constraints import CollisionConstraint, PredictedCollisionConstraint
 from navkit_builtins.cost_terms import ClearanceCost, FutureClearanceCost, exponential_proximity
 
-
-def random_context(rng: np.random.Generator, n: int, covariance: bool) -> navkit.TickContext:
-    state = navkit.RobotState(*rng.uniform(-1, 1, 2), rng.uniform(-math.pi, math.pi), rng.uniform(0, 1.5), rng.uniform(-1, 1))
-    positions = state.position + rng.uniform(-4, 4, (n, 2))
-    velocities = rng.uniform(-1.0, 1.0, (n, 2))
-    cov = None
-    if covariance:
-        spread = rng.uniform(0.0, 0.05, (n, 20))[..., None, None] * np.arange(1, 21)[None, :, None, None]
-        cov = spread * np.array([[1.0, 0.3], [0.3, 0.7]])
-    return make_context(
-        state=state, obstacle_positions=positions, obstacle_velocities=velocities,
-        obstacle_radii=rng.uniform(0.1, 0.4, n), covariance=cov, goal=(6.0, 1.0),
-    )
-
-
-# The straightforward computation, as the built-ins did it before the blocked pass.
-
-def full(context, positions, measure="surface", between_steps=False, inflation_sigmas=0.0, growth=0.0, growth_max_m=1.0):
-    if between_steps:
-        d = context.sweep_distance_to_current if positions == "current" else context.sweep_distance_to_predicted
-    elif positions == "current":
-        d = context.distance_to_current if measure == "surface" else context.centre_distance_to_current
-    else:
-        d = context.distance_to_predicted if measure == "surface" else context.centre_distance_to_predicted
-    if positions == "predicted":
-        d = context.widen_prediction(d, inflation_sigmas, growth, growth_max_m)
-    k, h, n = d.shape
-    if not n:
-        return np.full((k, h), np.inf), d
-    return d.min(axis=2), d
-
-
-def reference_first_contact(nearest, distance, margin_m, context) -> ConstraintResult:
-    k = nearest.shape[0]
-    touching = nearest <= margin_m
-    admissible = ~touching.any(axis=1)
-    first_step = np.argmax(touching, axis=1)
-    time_s = np.where(admissible, np.nan, context.time_axis[first_step])
-    obstacle_id = np.full(k, -1, dtype=np.int64)
-    rejected = np.flatnonzero(~admissible)
-    if rejected.size:
-        obstacle_id[rejected] = context.obstacles.ids[np.argmin(distance[rejected, first_step[rejected], :], axis=1)]
-    return ConstraintResult(admissible, time_s, obstacle_id)
-
-
-SETTINGS = [
-    dict(positions="current"), dict(positions="current", measure="centre"), dict(positions="current", between_steps=True),
-    dict(positions="predicted"), dict(positions="predicted", measure="centre"), dict(positions="predicted", between_steps=True),
-    dict(positions="predicted", between_steps=True, growth=1.0, growth_max_m=1.0),
-    dict(positions="predicted", between_steps=True, inflation_sigmas=2.0, growth=0.5, growth_max_m=0.7),
-    dict(positions="predicted", measure="centre", inflation_sigmas=1.0),
-]
 
 
 @pytest.fixture(autouse=True)

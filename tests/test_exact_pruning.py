@@ -1,0 +1,151 @@
+"""Exact pruning: obstacles that cannot be the nearest at any step, and (candidate,
+obstacle) pairs that no risk rule or count cone can match, are left out of a tick's
+computation without changing one bit of what it decides.
+
+Each test compares the pruned computation with the straightforward one over full arrays
+(tests/reference_tick.py) on random ticks: obstacles near and far, the presets' grid and
+wide random control sequences, with and without a covariance. Other tests check that the
+pruning does leave obstacles out, so that the equalities are not met by pruning nothing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import navkit
+import navkit.context
+from navkit.context import FINAL_PAIRS_FROM_OBSTACLES
+from navkit_builtins.constraints import CollisionConstraint, PredictedCollisionConstraint
+from navkit_builtins.cost_terms import ClearanceCost, CountCost, FutureClearanceCost, RiskCost, RiskRule, exponential_proximity
+from reference_tick import SETTINGS, full, random_context, wide_controls, reference_count, reference_first_contact, reference_risk
+
+
+def ticks(seed: int, n: int, count: int = 8):
+    """Random ticks of n obstacles, alternating spreads of 4, 15 and 40 m, the presets' grid
+    and wide control sequences, and covariance on every other tick."""
+    rng = np.random.default_rng(seed)
+    for i in range(count):
+        controls = wide_controls(rng) if i % 4 == 3 else None
+        yield random_context(rng, n, covariance=i % 2 == 1, spread_m=(4.0, 15.0, 40.0)[i % 3], controls=controls)
+
+
+@pytest.mark.parametrize("n", [1, 12, 60, 400])
+def test_the_nearest_distance_and_row_are_those_of_the_full_arrays(n):
+    for context in ticks(200 + n, n):
+        for setting in SETTINGS:
+            nearest, rows = context.nearest_obstacle(**setting, rows=True)
+            expected, d = full(context, **setting)
+            assert np.array_equal(nearest, expected), setting
+            assert np.array_equal(rows, np.argmin(d, axis=2)), setting
+
+
+@pytest.mark.parametrize("n", [12, 400])
+def test_verdicts_violation_times_obstacle_ids_and_clearance_costs_are_unchanged(n):
+    for context in ticks(300 + n, n):
+        for between in (True, False):
+            got = CollisionConstraint(margin_m=0.3, between_steps=between).evaluate(context)
+            nearest, d = full(context, "current", between_steps=between)
+            want = reference_first_contact(nearest, d, 0.3, context)
+            for field in ("admissible", "violation_time_s", "obstacle_id"):
+                assert np.array_equal(getattr(got, field), getattr(want, field), equal_nan=True), field
+        for kwargs in ({}, {"growth": 1.0}, {"inflation_sigmas": 2.0, "growth": 0.5, "growth_max_m": 0.7}):
+            got = PredictedCollisionConstraint(**kwargs).evaluate(context)
+            nearest, d = full(context, "predicted", between_steps=True, **kwargs)
+            want = reference_first_contact(nearest, d, 0.0, context)
+            for field in ("admissible", "violation_time_s", "obstacle_id"):
+                assert np.array_equal(getattr(got, field), getattr(want, field), equal_nan=True), field
+        per_step = full(context, "current")[0]
+        assert np.array_equal(ClearanceCost().cost(context), exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0))
+        per_step = full(context, "predicted", growth=1.0)[0]
+        assert np.array_equal(FutureClearanceCost(growth=1.0).cost(context), exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0))
+
+
+RISK_TERMS = [
+    RiskCost(),
+    RiskCost(table="paper_literal"),
+    # Bands on both sides, a rule that sees everything, and one that sees nothing but the
+    # far side of a narrow cone.
+    RiskCost(table="custom", rules=(
+        RiskRule(0.05, 2.0, max_distance_dsafe=40.0, min_distance_dsafe=5.0),
+        RiskRule(math.pi / 4, 0.7, max_distance_dsafe=2.0),
+        RiskRule(math.pi, 0.3, min_distance_dsafe=60.0),
+    )),
+]
+
+
+@pytest.mark.parametrize("n", [3, FINAL_PAIRS_FROM_OBSTACLES - 1, FINAL_PAIRS_FROM_OBSTACLES, 400])
+def test_risk_and_count_costs_are_those_of_the_full_arrays(n):
+    for context in ticks(400 + n, n):
+        for term in RISK_TERMS:
+            assert np.array_equal(term.cost(context), reference_risk(context, term.active_rules))
+        for cone, reach in ((math.pi / 9, math.inf), (math.pi / 3, 3.0), (0.02, 50.0)):
+            assert np.array_equal(CountCost(cone_rad=cone, max_distance_m=reach).cost(context), reference_count(context, cone, reach))
+
+
+def test_far_obstacles_are_left_out():
+    # 400 obstacles over [-40, 40]^2 m around a robot whose 2 s rollouts on the presets'
+    # grid stay within about 3 m of it: the nearest obstacle is about 2 m away (0.0625
+    # obstacles per square metre), so only obstacles within about 7 m of the rollouts can
+    # be the nearest, 150 of 6400 square metres or about 2 %; risk's cones (30 and 15
+    # degrees either side of the final headings) cover about a tenth of the bearings.
+    rng = np.random.default_rng(7)
+    kept, pairs = [], []
+    for _ in range(6):
+        context = random_context(rng, 400, covariance=False, spread_m=40.0)
+        kept.append(len(context.obstacles_that_may_be_nearest("predicted", between_steps=True)) / 400)
+        rules = [(b, lo * context.d_safe, hi * context.d_safe) for b, lo, hi, _ in RiskCost().active_rules]
+        pairs.append(len(context.final_pairs(rules)[0]) / (context.candidates.shape[0] * 400))
+    assert max(kept) < 0.1, kept
+    assert max(pairs) < 0.25, pairs
+
+
+def test_an_obstacle_that_is_nearest_somewhere_is_kept_however_far():
+    # One obstacle alone is the nearest everywhere, however far; two at the same distance
+    # are both kept (a tie is never broken by pruning).
+    rng = np.random.default_rng(0)
+    for far in (30.0, 300.0):
+        context = random_context(rng, 0, covariance=False)
+        context = navkit.testing.make_context(state=context.state, obstacle_positions=[[far, 0.0], [-far, 0.0]], goal=(6.0, 1.0))
+        assert context.obstacles_that_may_be_nearest("current").tolist() == [0, 1]
+        here = context.state.position
+        twin = navkit.testing.make_context(state=context.state, obstacle_positions=[here + (far, 0.0), here + (far, 0.0)])
+        _, rows = twin.nearest_obstacle("current", rows=True)
+        assert twin.obstacles_that_may_be_nearest("current").tolist() == [0, 1] and np.all(rows == 0)
+
+
+PRESETS = ["conventional", "enhanced", "enhanced_safe", "enhanced_mppi"]
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_whole_ticks_decide_as_without_pruning(preset, registry, monkeypatch):
+    """Commands, admissible sets, violation times, obstacle ids and raw costs of whole ticks
+    through LocalPlanner.plan, with pruning and with pruning switched off."""
+    def unpruned(self, positions, **kwargs):
+        return np.arange(len(self.obstacles))
+
+    def run(pruned: bool) -> list:
+        rng = np.random.default_rng(11)
+        planner = navkit.build_local_planner(preset, registry=registry)
+        out = []
+        with monkeypatch.context() as patch:
+            if not pruned:
+                patch.setattr(navkit.context.TickContext, "obstacles_that_may_be_nearest", unpruned)
+                patch.setattr(navkit.context, "FINAL_PAIRS_FROM_OBSTACLES", 10 ** 9)
+            for i in range(16):
+                n = (12, 150)[i % 2]
+                planner.reset(seed=i)
+                state = navkit.RobotState(*rng.uniform(-1, 1, 2), rng.uniform(-math.pi, math.pi), rng.uniform(0, 1.5), rng.uniform(-1, 1))
+                start = state.position + rng.uniform(-(4.0, 25.0)[i % 2], (4.0, 25.0)[i % 2], (n, 2))
+                velocity = rng.uniform(-0.74, 0.74, (n, 2))
+                planner.plan(state, (10.0, 10.0), navkit.observations(start, 0.15, time_s=0.0))
+                decision = planner.plan(state, (10.0, 10.0), navkit.observations(start + 0.1 * velocity, 0.15, time_s=0.1))
+                e = decision.explanation
+                out.append((decision.command, e.admissible.copy(), e.violation_time_s.copy(), e.obstacle_id.copy(), e.raw_costs.copy(), e.rejected_by.copy()))
+        return out
+
+    for got, want in zip(run(True), run(False), strict=True):
+        assert got[0] == want[0]
+        for a, b in zip(got[1:], want[1:]):
+            assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
