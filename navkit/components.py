@@ -160,13 +160,26 @@ class TrajectoryGenerator(Component):
     :attr:`acceleration_bounded` is True (the default), the window is the velocity box
     reachable within one control period and each later step changes the command by no
     more than the acceleration limits allow over that step. The local planner checks all
-    of this every tick and names the generator when something is off.
+    of this every tick and names the generator when something is off, unless the
+    generator declares :attr:`per_tick_checks` ``"light"``.
 
     A generator may keep state across the ticks of an episode (a random stream): ``reset``
     starts a new episode.
     """
 
     kind = "trajectory_generator"
+
+    #: How much of each batch the local planner checks every tick. ``"full"`` (default):
+    #: everything the class docstring lists. ``"light"``: the batch's types, shapes, dtype,
+    #: candidate count, finite commands and trajectories, commands equal to the controls'
+    #: first rows and the first commands within a window the robot can reach; the limits
+    #: of later controls, each trajectory step's length and turn and the acceleration
+    #: bounds are left to the conformance suite (``navkit.testing``:
+    #: ``check_trajectory_generator_stays_within_limits`` and ``..._moves_as_commanded``),
+    #: which a generator declaring "light" must pass in its own tests. navkit's built-in
+    #: generators declare "light" and pass it in ``tests/test_conformance.py``; it saves
+    #: about a third of a millisecond a tick at the presets' 242 candidates.
+    per_tick_checks: str = "full"
 
     @property
     def acceleration_bounded(self) -> bool:

@@ -82,6 +82,12 @@ class LocalPlanner:
             ) from None
         except Exception as exc:
             raise self._fail_build(self._generator, "check", exc) from exc
+        checks = getattr(self._generator.component, "per_tick_checks", "full")
+        if checks not in ("full", "light"):
+            raise PluginError(
+                f"trajectory generator {self._generator.label!r} (plugin {self._generator.plugin!r}) declares "
+                f"per_tick_checks = {checks!r}; expected 'full' or 'light'"
+            )
         self._previous: tuple[np.ndarray, float] | None = None
         #: A clock (such as ``time.thread_time_ns``) to time each stage of :meth:`plan` with,
         #: or None (default: no timing). With a clock, each ``plan`` call fills
@@ -285,13 +291,14 @@ class LocalPlanner:
         if not isinstance(window, DynamicWindow):
             raise self._fail(named, now, f"its batch's window is {type(window).__name__}, expected a navkit DynamicWindow")
         h = self.time_axis.shape[0]
+        light = named.component.per_tick_checks == "light"
         arrays = {}
         for name, tail in (("commands", (2,)), ("controls", (h, 2)), ("trajectories", (h, 3))):
             a = getattr(batch, name)
             if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.ndim != 1 + len(tail) or a.shape[1:] != tail:
                 found = f"shape {a.shape} and dtype {a.dtype}" if isinstance(a, np.ndarray) else type(a).__name__
                 raise self._fail(named, now, f"{name} has {found}; expected float64 of shape (K, {', '.join(map(str, tail))}) with H = {h}")
-            if not np.all(np.isfinite(a)):
+            if (name != "controls" or not light) and not np.all(np.isfinite(a)):
                 raise self._fail(named, now, f"{name} holds non-finite values")
             arrays[name] = a
         commands, controls, trajectories = arrays["commands"], arrays["controls"], arrays["trajectories"]
@@ -325,6 +332,10 @@ class LocalPlanner:
         if outside.any():
             first = int(np.flatnonzero(outside)[0])
             raise self._fail(named, now, f"first command {tuple(float(c) for c in commands[first])} of candidate {first} is outside its window")
+        if light:
+            for a in (commands, controls, trajectories):
+                a.setflags(write=False)
+            return commands, controls, trajectories, reachable
         v, w = controls[..., 0], controls[..., 1]
         beyond = (v < limits.v_min - tol) | (v > limits.v_max + tol) | (np.abs(w) > limits.omega_max + tol)
         if beyond.any():

@@ -68,6 +68,7 @@ class DWAGrid(TrajectoryGenerator):
     """
 
     name = "dwa_grid"
+    per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
     linear_samples: int = 11
     angular_samples: int = 21
     bounds: Bounds = "acceleration"
@@ -132,6 +133,7 @@ class DWAResolution(TrajectoryGenerator):
     """
 
     name = "dwa_resolution"
+    per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
     linear_resolution: float = 0.05
     angular_resolution: float = 0.05
     endpoint: bool = True
@@ -217,6 +219,7 @@ class MPPISampler(TrajectoryGenerator):
     """
 
     name = "mppi_sampler"
+    per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
     samples: int = 1000
     sigma_v: float = 0.2
     sigma_omega: float = 0.3

@@ -257,6 +257,48 @@ def test_a_generator_that_breaks_the_bounds_is_named(fault, message):
         planner.plan(navkit.RobotState(0.5, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
 
 
+def _faulty_planner(fault: str, checks: str):
+    registry = navkit.ComponentRegistry()
+    for info in navkit.load_plugins().registry:
+        registry.add(info.kind, info.target, info.plugin, info.distribution)
+    attrs = {"__init__": lambda self: _Faulty.__init__(self, fault), "per_tick_checks": checks}
+    registry.add("trajectory_generator", type("Faulty", (_Faulty,), attrs), "test-plugin", None)
+    return navkit.LocalPlanner(composition_from_table(_table({"name": "faulty"}), registry), registry, navkit.RobotLimits(), 0.1)
+
+
+def test_a_light_generator_is_still_checked_for_shapes_finiteness_and_its_window():
+    # per_tick_checks = "light" leaves the step geometry and the acceleration bounds to the
+    # conformance suite, but never what the rest of the tick relies on.
+    state, goal, none = navkit.RobotState(0.5, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0)
+    for fault, message in (("window", "outside its window"), ("shape", r"controls has shape \(2, 19, 2\)"),
+                           ("float32", "dtype float32"), ("narrow", None)):
+        planner = _faulty_planner(fault, "light")
+        if message is None:
+            planner.plan(state, goal, none)  # a narrowed window within the reachable one is allowed
+            continue
+        with pytest.raises(PluginError, match=message):
+            planner.plan(state, goal, none)
+    # What "light" does not check, "full" does, on the same batches.
+    for fault in ("acceleration", "teleport"):
+        _faulty_planner(fault, "light").plan(state, goal, none)
+        with pytest.raises(PluginError):
+            _faulty_planner(fault, "full").plan(state, goal, none)
+
+
+def test_an_unknown_per_tick_checks_is_refused_naming_the_generator():
+    with pytest.raises(PluginError, match=r"trajectory generator 'faulty' \(plugin 'test-plugin'\) declares per_tick_checks = 'none'; expected 'full' or 'light'"):
+        _faulty_planner("window", "none")
+
+
+def test_the_built_in_generators_declare_light_checks_and_pass_the_suite_that_allows_it():
+    from navkit.testing.conformance import check_trajectory_generator_moves_as_commanded, check_trajectory_generator_stays_within_limits
+
+    for generator in (DWAGrid(), DWAResolution(), MPPISampler(samples=50)):
+        assert generator.per_tick_checks == "light"
+        check_trajectory_generator_stays_within_limits(generator)
+        check_trajectory_generator_moves_as_commanded(generator)
+
+
 def test_braking_uses_the_reachable_window_whatever_window_a_generator_gives():
     # A generator that offers only the window's top speed, as a one-point window: with an
     # obstacle dead ahead nothing is admissible and the planner brakes. It must slow down
