@@ -30,6 +30,7 @@ from typing import Any, TextIO
 import numpy as np
 
 import navkit
+from navkit import kernels
 from navkit.composition import PlannerComposition, composition_from_table, resolve_composition_source
 from navkit.config import read_toml
 from navkit.errors import ConfigError, NavkitError
@@ -203,14 +204,24 @@ def time_case(
         "floor_ms": floor_ms,
         "floor_ms_p95": float(np.percentile(np.array(floor_ns) / 1e6, 95)),
         "ratio_to_floor": median_ms / floor_ms if floor_ms > 0 else math.inf,
+        "ns_per_element": median_ms * 1e6 / (np.median(counts) * len(planner.time_axis) * n_obstacles) if n_obstacles else None,
         "fallback_ticks": fallbacks,
     }
 
 
 def machine_info() -> dict[str, Any]:
-    """What the numbers depend on besides the code: versions, platform, processors."""
+    """What the numbers depend on besides the code: versions, platform, processors, and the
+    nearest-obstacle kernel in use (:mod:`navkit.kernels`) with numba's version (or null)."""
+    try:
+        import numba
+
+        numba_version: str | None = numba.__version__
+    except ImportError:
+        numba_version = None
     return {
         "navkit": navkit.__version__,
+        "kernel": kernels.selected_kernel(),
+        "numba": numba_version,
         "python": platform.python_version(),
         "python_implementation": platform.python_implementation(),
         "numpy": np.__version__,
@@ -229,11 +240,12 @@ def _load() -> list[float] | None:
 
 def run_benchmark(
     presets: Sequence[str], obstacles: Sequence[int], ticks: int, seed: int, registry: ComponentRegistry, stream: TextIO,
-    arena_m: float = DEFAULT_ARENA_M, candidates: Sequence[int] | None = None,
+    arena_m: float | Sequence[float] = DEFAULT_ARENA_M, candidates: Sequence[int] | None = None,
 ) -> dict[str, Any]:
     """Time every composition (see :func:`benchmark_compositions`) at every obstacle count,
     print one line per case to ``stream`` and return the report: ``{"cases": [...]}`` with
     the machine, the settings and the load average before and after."""
+    arenas = [arena_m] if isinstance(arena_m, (int, float)) else list(arena_m)
     entries = benchmark_compositions(presets, candidates, registry)
     for entry in entries:  # components refuse bad parameters when built: before any timing
         build_local_planner(entry.composition, registry=registry)
@@ -243,7 +255,7 @@ def run_benchmark(
         "ticks": int(ticks),
         "warmup_ticks": WARMUP_TICKS,
         "seed": int(seed),
-        "arena_m": float(arena_m),
+        "arena_m": [float(m) for m in arenas],
         "obstacle_counts": [int(n) for n in obstacles],
         "requested_candidates": None if not candidates else [int(k) for k in candidates],
         "started_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
@@ -251,19 +263,19 @@ def run_benchmark(
         "cases": [],
     }
     print(f"navkit tick benchmark: {ticks} ticks each, Python {platform.python_version()}, numpy {np.__version__}, "
-          f"{platform.machine()}; thread CPU time, obstacles in [-{arena_m:g}, {arena_m:g}]^2 m", file=stream)
+          f"{platform.machine()}, {report['kernel']} kernel; thread CPU time", file=stream)
     for entry in entries:
         spec = entry.composition.trajectories
         params = ", ".join(f"{k} = {v!r}" for k, v in spec.params.items())
         steps = len(rollout_time_axis(entry.composition.rollout.horizon_s, entry.composition.rollout.step_s))
         print(f"{entry.name}: trajectories {spec.name}{f' ({params})' if params else ''}, "
               f"horizon {entry.composition.rollout.horizon_s} s in {steps} steps", file=stream)
-        for n in obstacles:
-            case = time_case(entry, n, ticks, seed, registry, arena_m)
+        for arena, n in ((arena, n) for arena in arenas for n in obstacles):
+            case = time_case(entry, n, ticks, seed, registry, arena)
             report["cases"].append(case)
-            print(f"  {n:4d} obstacles: median {case['tick_ms_median']:.3f} ms, p95 {case['tick_ms_p95']:.3f} ms, "
-                  f"K {case['candidates']}, floor {case['floor_ms']:.3f} ms (x{case['ratio_to_floor']:.1f})",
-                  file=stream, flush=True)
+            print(f"  {n:4d} obstacles in [-{arena:g}, {arena:g}]^2 m: median {case['tick_ms_median']:.3f} ms, "
+                  f"p95 {case['tick_ms_p95']:.3f} ms, K {case['candidates']}, floor {case['floor_ms']:.3f} ms "
+                  f"(x{case['ratio_to_floor']:.1f})", file=stream, flush=True)
     report["load_average_end"] = _load()
     return report
 

@@ -52,8 +52,14 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     """Time planning ticks."""
     from navkit.benchmark import run_benchmark, write_report
 
+    from navkit import kernels
+
     if args.json is not None and not Path(args.json).resolve().parent.is_dir():
         raise NavkitError(f"--json {args.json}: cannot write: no such directory {str(Path(args.json).parent)!r}")
+    try:
+        kernels.use_kernel(args.kernel)
+    except (ValueError, ImportError) as exc:
+        raise NavkitError(f"--kernel: {exc}") from None
     report = run_benchmark(
         presets=args.presets, obstacles=args.obstacles, ticks=args.ticks, seed=args.seed,
         registry=_plugins_from(args).registry, stream=sys.stdout, arena_m=args.arena_m, candidates=args.candidates,
@@ -254,11 +260,13 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--obstacles", type=_count, nargs="+", default=[12], metavar="N", help="obstacle counts (default: 12)")
     b.add_argument("--ticks", type=_positive_int, default=500, help="timed ticks per configuration (default: 500)")
     b.add_argument("--seed", type=int, default=0, help="seed of the random tick states (default: 0)")
-    b.add_argument("--arena-m", type=_positive_float, default=8.0, metavar="M",
-                   help="obstacles are placed uniformly in [-M, M]^2 m (default: 8)")
+    b.add_argument("--arena-m", type=_positive_float, nargs="+", default=[8.0], metavar="M",
+                   help="obstacles are placed uniformly in [-M, M]^2 m, each case once per M (default: 8)")
     b.add_argument("--candidates", type=_positive_int, nargs="+", default=None, metavar="K",
                    help="run each composition with about K candidates: dwa_grid resized (11:21 aspect), mppi_sampler samples = K")
     b.add_argument("--json", default=None, metavar="FILE", help="also write the report as JSON to FILE (docs/benchmarks.md)")
+    b.add_argument("--kernel", choices=["numpy", "numba"], default=None,
+                   help="nearest-obstacle kernel (default: NAVKIT_KERNEL, else numba where navkit[fast] is installed, else numpy)")
     b.set_defaults(func=cmd_benchmark)
     return parser
 

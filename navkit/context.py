@@ -63,6 +63,10 @@ def check_prediction_widening(inflation_sigmas: float, growth: float, growth_max
 #: Rounding margin [m] of :meth:`TickContext.obstacles_that_may_be_nearest`: far above
 #: float64 rounding at any arena size, far below any distance that matters.
 PRUNE_SLACK_M = 1e-6
+#: :meth:`TickContext.nearest_obstacle` prunes obstacles from this many candidate x step x
+#: obstacle elements on, per kernel (:mod:`navkit.kernels`): below it, the bounds cost more
+#: than the distances they would save (the results are the same either way).
+PRUNE_FROM_ELEMENTS = {"numpy": 20_000, "numba": 80_000}
 #: Candidates per group, taken by final heading, in :meth:`TickContext.final_pairs`.
 FINAL_GROUP = 8
 #: From this many obstacles on, :meth:`TickContext.final_matches` prunes (candidate, obstacle)
@@ -213,7 +217,9 @@ class TickContext:
     @cached_property
     def goal_distance_along_rollout(self) -> NDArray[np.float64]:
         """(K, H) distance [m] from each rollout pose to the goal."""
-        return _read_only(np.hypot(self.trajectories[:, :, 0] - self.goal[0], self.trajectories[:, :, 1] - self.goal[1]))
+        dx = self.trajectories[:, :, 0] - self.goal[0]
+        dy = self.trajectories[:, :, 1] - self.goal[1]
+        return _read_only(np.sqrt(dx * dx + dy * dy))  # not np.hypot: several times slower here
 
     @cached_property
     def contact_distance(self) -> NDArray[np.float64]:
@@ -334,10 +340,13 @@ class TickContext:
             path = self._obstacle_path(positions)
             terms = self._widening(inflation_sigmas, growth, growth_max_m)
             half_step = self._half_step(path) if between_steps else 0.0
-            kept = self.obstacles_that_may_be_nearest(
-                positions, measure=measure, between_steps=between_steps, inflation_sigmas=inflation_sigmas,
-                growth=growth, growth_max_m=growth_max_m, also_sampled=keep_sampled,
-            )
+            if k * h * n >= PRUNE_FROM_ELEMENTS[kernels.selected_kernel()]:
+                kept = self.obstacles_that_may_be_nearest(
+                    positions, measure=measure, between_steps=between_steps, inflation_sigmas=inflation_sigmas,
+                    growth=growth, growth_max_m=growth_max_m, also_sampled=keep_sampled,
+                )
+            else:
+                kept = np.arange(n)
             distance, row, sampled = kernels.nearest_pass(
                 self.trajectories, self.state.position, self.obstacles.positions[kept], path[kept],
                 self.contact_distance[kept], [term[0][:, kept] for term in terms],
@@ -551,7 +560,8 @@ class TickContext:
         target = self.prediction.positions[obstacle_rows, -1, :]
         offset = target - final[:, :2]  # (P, 2)
         absolute = np.arctan2(offset[:, 1], offset[:, 0])
-        return wrap_angle(absolute - final[:, 2]), np.hypot(offset[:, 0], offset[:, 1])
+        dx, dy = offset[:, 0], offset[:, 1]
+        return wrap_angle(absolute - final[:, 2]), np.sqrt(dx * dx + dy * dy)
 
     @cached_property
     def final_offset_to_predicted(self) -> NDArray[np.float64]:
@@ -572,4 +582,5 @@ class TickContext:
         """(K, N) centre distance [m] between each rollout's final position and each
         obstacle's predicted position at that instant."""
         offset = self.final_offset_to_predicted
-        return _read_only(np.hypot(offset[..., 0], offset[..., 1]))
+        dx, dy = offset[..., 0], offset[..., 1]
+        return _read_only(np.sqrt(dx * dx + dy * dy))  # as final_view computes it

@@ -8,6 +8,7 @@ current velocity and omega = 0 added where reachable (see DynamicWindow.sample).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,14 +64,14 @@ class DynamicWindow:
         them, the current velocity ``current`` = (v, omega) and omega = 0, so that keeping
         the present command and driving straight are always candidates whatever the
         sample counts. Returns (K, 2) [v m/s, omega rad/s], rows ordered by v then omega,
-        no duplicates.
+        no duplicates; read-only, and shared by the calls with the same window, counts and
+        current velocity (the last few grids are cached: a window that stays put, such as
+        the whole box of the limits, is sampled once).
         """
         if linear_samples < 1 or angular_samples < 1:
             raise ValueError(f"samples per axis must be at least 1, found {linear_samples} x {angular_samples}")
-        v = _axis(self.v_low, self.v_high, linear_samples, [] if current is None else [current[0]])
-        w = _axis(self.omega_low, self.omega_high, angular_samples, [0.0] + ([] if current is None else [current[1]]))
-        vv, ww = np.meshgrid(v, w, indexing="ij")
-        return np.column_stack([vv.ravel(), ww.ravel()])
+        now = (None, None) if current is None else (float(current[0]), float(current[1]))
+        return _grid(self.v_low, self.v_high, self.omega_low, self.omega_high, linear_samples, angular_samples, *now)
 
     def brake(self) -> tuple[float, float]:
         """The emergency command: slow towards standstill and stop turning as fast as the
@@ -83,6 +84,19 @@ class DynamicWindow:
         return (self.v_low - tolerance <= v <= self.v_high + tolerance) and (
             self.omega_low - tolerance <= omega <= self.omega_high + tolerance
         )
+
+
+@functools.lru_cache(maxsize=8)
+def _grid(
+    v_low: float, v_high: float, w_low: float, w_high: float, linear_samples: int, angular_samples: int,
+    v_now: float | None, w_now: float | None,
+) -> NDArray[np.float64]:
+    v = _axis(v_low, v_high, linear_samples, [] if v_now is None else [v_now])
+    w = _axis(w_low, w_high, angular_samples, [0.0] + ([] if w_now is None else [w_now]))
+    vv, ww = np.meshgrid(v, w, indexing="ij")
+    grid = np.column_stack([vv.ravel(), ww.ravel()])
+    grid.setflags(write=False)
+    return grid
 
 
 def _axis(low: float, high: float, samples: int, extra: list[float]) -> NDArray[np.float64]:

@@ -21,7 +21,7 @@ PRESETS = Path(navkit.__file__).parent / "presets"
 
 TOP_LEVEL = {
     "python": str, "numpy": str, "platform": str, "machine": str, "cpu_count": int, "ticks": int, "warmup_ticks": int,
-    "seed": int, "arena_m": float, "clock": str, "cases": list,
+    "seed": int, "arena_m": list, "clock": str, "cases": list,
 }
 CASE = {
     "composition": str, "source": str, "generator": str, "generator_params": dict, "obstacles": int, "arena_m": float,
@@ -41,7 +41,7 @@ def test_the_json_report_has_every_key_with_its_type(tmp_path: Path, capsys: pyt
     report = run_json(tmp_path, "--presets", "enhanced", "--obstacles", "0", "3", "--seed", "4")
     for key, kind in TOP_LEVEL.items():
         assert isinstance(report[key], kind), (key, report[key])
-    assert (report["ticks"], report["seed"], report["warmup_ticks"], report["arena_m"]) == (2, 4, 20, 8.0)
+    assert (report["ticks"], report["seed"], report["warmup_ticks"], report["arena_m"]) == (2, 4, 20, [8.0])
     assert [c["obstacles"] for c in report["cases"]] == [0, 3]
     for case in report["cases"]:
         for key, kind in CASE.items():
@@ -88,7 +88,13 @@ def test_the_presets_grid_is_what_231_candidates_ask_for() -> None:
 
 def test_arena_is_recorded(tmp_path: Path) -> None:
     report = run_json(tmp_path, "--presets", "conventional", "--obstacles", "5", "--arena-m", "40")
-    assert report["arena_m"] == 40.0 and report["cases"][0]["arena_m"] == 40.0
+    assert report["arena_m"] == [40.0] and report["cases"][0]["arena_m"] == 40.0
+
+
+def test_several_arenas_run_every_count_in_each(tmp_path: Path) -> None:
+    report = run_json(tmp_path, "--presets", "conventional", "--obstacles", "2", "5", "--arena-m", "8", "40")
+    assert report["arena_m"] == [8.0, 40.0]
+    assert [(c["arena_m"], c["obstacles"]) for c in report["cases"]] == [(8.0, 2), (8.0, 5), (40.0, 2), (40.0, 5)]
 
 
 def test_stages_name_every_constraint_and_cost_term(tmp_path: Path) -> None:
@@ -145,3 +151,28 @@ def test_an_unwritable_json_path_is_a_one_line_error(capsys: pytest.CaptureFixtu
 def test_a_grid_too_large_for_the_generator_is_refused_before_timing(capsys: pytest.CaptureFixture[str]) -> None:
     err = one_line_error(capsys, ["benchmark", "--ticks", "1", "--presets", "enhanced", "--candidates", "100", "30000"])
     assert "--candidates 30000" in err
+
+
+def test_the_kernel_is_chosen_and_recorded(tmp_path: Path) -> None:
+    import navkit.kernels
+
+    before = navkit.kernels.selected_kernel()
+    try:
+        for kernel in ("numpy", "numba"):
+            if kernel == "numba" and not navkit.kernels.numba_available():
+                pytest.fail('this test needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"')
+            report = run_json(tmp_path, "--presets", "enhanced", "--obstacles", "3", "--kernel", kernel)
+            assert report["kernel"] == kernel
+            (case,) = report["cases"]
+            k, h = case["candidates"], case["horizon_steps"]
+            assert case["ns_per_element"] == pytest.approx(case["tick_ms_median"] * 1e6 / (k * h * 3), rel=0.05)
+    finally:
+        navkit.kernels.use_kernel(before)
+
+
+def test_the_numba_kernel_without_numba_is_a_one_line_error(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    import navkit.kernels
+
+    monkeypatch.setattr(navkit.kernels, "numba_available", lambda: False)
+    message = one_line_error(capsys, ["benchmark", "--kernel", "numba", "--ticks", "1"])
+    assert 'needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"' in message

@@ -16,10 +16,24 @@ import pytest
 
 import navkit
 import navkit.context
+import navkit.kernels
 from navkit.context import FINAL_PAIRS_FROM_OBSTACLES
 from navkit_builtins.constraints import CollisionConstraint, PredictedCollisionConstraint
 from navkit_builtins.cost_terms import ClearanceCost, CountCost, FutureClearanceCost, RiskCost, RiskRule, exponential_proximity
 from reference_tick import SETTINGS, full, random_context, wide_controls, reference_count, reference_first_contact, reference_risk
+
+
+@pytest.fixture(autouse=True, params=["numpy", "numba"])
+def always_prune(request, monkeypatch):
+    """Prune whatever the tick's size (the planner skips it on small ticks, where it costs
+    more than it saves), with each kernel."""
+    if request.param == "numba" and not navkit.kernels.numba_available():
+        pytest.fail('this test needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"')
+    before = navkit.kernels.selected_kernel()
+    navkit.kernels.use_kernel(request.param)
+    monkeypatch.setattr(navkit.context, "PRUNE_FROM_ELEMENTS", {"numpy": 0, "numba": 0})
+    yield
+    navkit.kernels.use_kernel(before)
 
 
 def ticks(seed: int, n: int, count: int = 8):

@@ -324,3 +324,14 @@ def test_a_planner_on_the_whole_box_reaches_full_speed_at_once(registry):
     assert planner.plan(at_rest, (10.0, 0.0), navkit.observations([], 0.15, time_s=0.0)).command == (1.5, 0.0)
     stepwise = navkit.build_local_planner("conventional", registry=registry)
     assert stepwise.plan(at_rest, (10.0, 0.0), navkit.observations([], 0.15, time_s=0.0)).command == pytest.approx((0.15, 0.0))
+
+
+def test_a_window_that_stays_put_is_sampled_once_and_shared_read_only():
+    window = DynamicWindow(0.0, 1.0, -1.0, 1.0)
+    first = window.sample(3, 3, (0.5, 0.25))
+    again = DynamicWindow(0.0, 1.0, -1.0, 1.0).sample(3, 3, (0.5, 0.25))
+    assert again is first and not first.flags.writeable
+    # v: 0, 0.5, 1; omega: -1, 0, 0.25, 1 (the current 0.25 added)
+    assert first.tolist() == [[v, w] for v in (0.0, 0.5, 1.0) for w in (-1.0, 0.0, 0.25, 1.0)]
+    moved = window.sample(3, 3, (0.5, 0.5))
+    assert moved is not first and [0.0, 0.5] in moved.tolist()
