@@ -20,10 +20,11 @@ from navkit import kernels
 from navkit.kernels import SWEEP_EXACT_BELOW_M, _centre_distance, _sweep_block
 
 
-#: Elements of one block of candidate x step x obstacle temporaries in
-#: :meth:`TickContext.nearest_obstacle` (2^17 float64: 1 MiB, within a core's L2 cache;
-#: the default 231 candidates x 20 steps x 12 obstacles make one block).
-_BLOCK_ELEMENTS = 1 << 17
+#: Elements of one block of candidate x step x obstacle temporaries in the numpy pass of
+#: :meth:`TickContext.nearest_obstacle` (2^15 float64: 256 KiB, within a core's L2 cache;
+#: the default 242 candidates x 20 steps x 12 obstacles make two blocks). On the machine of
+#: docs/benchmarks.md, 1 MiB blocks made the pass at 1000 obstacles about 25 % slower.
+_BLOCK_ELEMENTS = 1 << 15
 
 
 def _frozen_throughout(a: object) -> bool:
@@ -68,7 +69,9 @@ PRUNE_SLACK_M = 1e-6
 #: than the distances they would save (the results are the same either way).
 PRUNE_FROM_ELEMENTS = {"numpy": 20_000, "numba": 80_000}
 #: Candidates per group, taken by final heading, in :meth:`TickContext.final_pairs`.
-FINAL_GROUP = 8
+FINAL_GROUP = 16
+#: Elements of one block of (group, obstacle) temporaries in :attr:`TickContext._final_groups`.
+_FINAL_BLOCK_ELEMENTS = 1 << 13
 #: From this many obstacles on, :meth:`TickContext.final_matches` prunes (candidate, obstacle)
 #: pairs; below it, it reads every pair (the same values, found faster that way).
 FINAL_PAIRS_FROM_OBSTACLES = 40
@@ -80,13 +83,13 @@ def _dominated_nowhere(lower: NDArray[np.float64], upper: NDArray[np.float64]) -
     return (lower - PRUNE_SLACK_M <= upper.min(axis=0) + PRUNE_SLACK_M).any(axis=1)
 
 
-def _may_match(
+def _final_bounds(
     x: NDArray[np.float64], y: NDArray[np.float64], heading: NDArray[np.float64], tx: NDArray[np.float64], ty: NDArray[np.float64],
-    rules: Sequence[tuple[float, float, float]],
-) -> NDArray[np.bool_]:
-    """(G, N) whether obstacle n, at (tx, ty) [m] (N,), may match one of ``rules`` (bearing_rad,
-    min_m, max_m) seen from some pose of group g: x, y [m] and heading [rad] are (2, G, 1), the
-    least and greatest over the group's poses (see :meth:`TickContext.final_pairs`)."""
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Bounds on how obstacles at (tx, ty) [m] (N,) are seen from a group's poses: x, y [m]
+    and heading [rad] are (2, G, 1), the least and greatest over each group's poses (see
+    :meth:`TickContext.final_pairs`). Returns (G, N) the least and the greatest centre
+    distance [m] and the least |bearing| [rad] any pose of the group can see the obstacle at."""
     (x_low, x_high), (y_low, y_high), (heading_low, heading_high) = x, y, heading
     gx = np.maximum(np.maximum(x_low - tx, tx - x_high), 0.0)  # to the box
     gy = np.maximum(np.maximum(y_low - ty, ty - y_high), 0.0)
@@ -101,11 +104,19 @@ def _may_match(
         seen = np.arcsin(np.minimum(radius / apart, 1.0))
     mid = np.arctan2(oy, ox) - 0.5 * (heading_low + heading_high)
     mid -= 2.0 * math.pi * np.rint(mid / (2.0 * math.pi))  # within [-pi, pi] (a bound: no need of wrap_angle's bits)
-    # The least |bearing| any pose of the group can see the obstacle at; 0 when the obstacle
-    # is within the circle around the group's box.
+    # 0 when the obstacle is within the circle around the group's box.
     least_bearing = np.where(
         apart > radius + PRUNE_SLACK_M, np.maximum(np.abs(mid) - seen - 0.5 * (heading_high - heading_low), 0.0), 0.0,
     )
+    return nearest, farthest, least_bearing
+
+
+def _may_match(
+    bounds: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]], rules: Sequence[tuple[float, float, float]],
+) -> NDArray[np.bool_]:
+    """(G, N) whether some pose of group g may see obstacle n as one of ``rules`` (bearing_rad,
+    min_m, max_m) asks, given :func:`_final_bounds`."""
+    nearest, farthest, least_bearing = bounds
     may = np.zeros(nearest.shape, dtype=bool)
     for bearing_rad, min_m, max_m in rules:
         may |= (
@@ -504,22 +515,30 @@ class TickContext:
 
         Exact pruning, for terms that sum or count over the obstacles a candidate sees
         (``risk``, ``count``): no pair left out can match a rule. The candidates are taken in
-        groups of :data:`FINAL_GROUP` by final heading; a group's final positions lie in a
-        box, so a distance lies between the obstacle's distance to the box and to its
-        farthest corner, and the direction to the obstacle within asin(R / c) of the direction
+        groups of :data:`FINAL_GROUP` by final heading (the groups' bounds are computed once
+        per tick and shared); a group's final positions lie in a box, so a distance lies
+        between the obstacle's distance to the box and to its farthest corner, and the direction to the obstacle within asin(R / c) of the direction
         from the box's centre (R the box's half diagonal, c the obstacle's distance to that
         centre), the heading within the group's range. :data:`PRUNE_SLACK_M` (in metres and
         in radians) covers rounding.
         """
-        k, n = self.candidates.shape[0], len(self.obstacles)
-        if n == 0 or not rules:
+        if len(self.obstacles) == 0 or not rules:
             return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp)
-        final = self.final_poses
-        tx, ty = self.prediction.positions[:, -1, 0], self.prediction.positions[:, -1, 1]  # (N,)
-        # First all candidates as one group, then groups of FINAL_GROUP on what is left.
-        x, y, heading = final[:, 0], final[:, 1], final[:, 2]
-        whole = [np.array([a.min(), a.max()]).reshape(2, 1, 1) for a in (x, y, heading)]
-        left = np.flatnonzero(_may_match(*whole, tx, ty, rules)[0])
+        order, starts, sizes, bounds = self._final_groups
+        groups, obstacle_rows = np.nonzero(_may_match(bounds, rules))
+        # Every member of each flagged group, paired with the obstacle.
+        count = sizes[groups]
+        first_of_pair = np.repeat(np.cumsum(count) - count, count)
+        members = np.repeat(starts[groups], count) + (np.arange(int(count.sum())) - first_of_pair)
+        return order[members], np.repeat(obstacle_rows, count)
+
+    @cached_property
+    def _final_groups(self) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], tuple[NDArray[np.float64], ...]]:
+        """The candidates grouped by final heading for :meth:`final_pairs`: their order, each
+        group's first position in it and size, and the (G, N) bounds of :func:`_final_bounds`
+        (shared by every term that asks for pairs)."""
+        k = self.candidates.shape[0]
+        (x, y, heading), (tx, ty) = self._final_columns
         order = np.argsort(heading, kind="stable")
         starts = np.arange(0, k, FINAL_GROUP)
         sizes = np.diff(np.append(starts, k))
@@ -527,27 +546,29 @@ class TickContext:
             np.stack([np.minimum.reduceat(a[order], starts), np.maximum.reduceat(a[order], starts)])[:, :, None]
             for a in (x, y, heading)
         ]
-        groups, column = np.nonzero(_may_match(*grouped, tx[left], ty[left], rules))
-        # Every member of each flagged group, paired with the obstacle.
-        count = sizes[groups]
-        first_of_pair = np.repeat(np.cumsum(count) - count, count)
-        members = np.repeat(starts[groups], count) + (np.arange(int(count.sum())) - first_of_pair)
-        return order[members], np.repeat(left[column], count)
+        # In blocks of obstacles whose (G, b) temporaries stay small (64 KiB): fresh large
+        # temporaries cost more in page faults than the arithmetic on them.
+        g, n = starts.shape[0], tx.shape[0]
+        bounds = tuple(np.empty((g, n)) for _ in range(3))
+        block = max(1, _FINAL_BLOCK_ELEMENTS // g)
+        for first in range(0, n, block):
+            for out, part in zip(bounds, _final_bounds(*grouped, tx[first:first + block], ty[first:first + block])):
+                out[:, first:first + block] = part
+        return order, starts, sizes, bounds
 
     def final_matches(
         self, rules: Sequence[tuple[float, float, float]]
-    ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+    ) -> tuple[NDArray[np.intp] | None, NDArray[np.intp] | None, NDArray[np.float64], NDArray[np.float64]]:
         """The (candidate, obstacle) pairs that may match one of ``rules`` (as
         :meth:`final_pairs`) with their final bearing [rad] and centre distance [m]: (P,)
         candidate rows, (P,) obstacle rows, (P,) :attr:`final_bearing_to_predicted` and (P,)
         :attr:`final_centre_distance_to_predicted` there. Below
         :data:`FINAL_PAIRS_FROM_OBSTACLES` obstacles every pair is returned, from those two
-        (K, N) arrays (computed once and shared): pruning would cost more than it saves.
-        Either way the values are the same bits."""
-        k, n = self.candidates.shape[0], len(self.obstacles)
-        if n < FINAL_PAIRS_FROM_OBSTACLES:
-            kk, nn = np.divmod(np.arange(k * n), n) if n else (np.zeros(0, dtype=np.intp),) * 2
-            return kk, nn, self.final_bearing_to_predicted.ravel(), self.final_centre_distance_to_predicted.ravel()
+        (K, N) arrays (computed once and shared; pruning would cost more than it saves),
+        raveled in row-major order, with None for both row arrays. Either way the values
+        are the same bits."""
+        if len(self.obstacles) < FINAL_PAIRS_FROM_OBSTACLES:
+            return None, None, self.final_bearing_to_predicted.ravel(), self.final_centre_distance_to_predicted.ravel()
         kk, nn = self.final_pairs(rules)
         return (kk, nn, *self.final_view(kk, nn))
 
@@ -556,12 +577,19 @@ class TickContext:
         :attr:`final_centre_distance_to_predicted` [m] at the (candidate, obstacle) pairs
         given by ``candidate_rows`` and ``obstacle_rows`` (P,), computed for those pairs only:
         the same values, bit for bit, by the same operations."""
-        final = self.final_poses[candidate_rows]
-        target = self.prediction.positions[obstacle_rows, -1, :]
-        offset = target - final[:, :2]  # (P, 2)
-        absolute = np.arctan2(offset[:, 1], offset[:, 0])
-        dx, dy = offset[:, 0], offset[:, 1]
-        return wrap_angle(absolute - final[:, 2]), np.sqrt(dx * dx + dy * dy)
+        (x, y, heading), (tx, ty) = self._final_columns
+        dx = tx.take(obstacle_rows) - x.take(candidate_rows)
+        dy = ty.take(obstacle_rows) - y.take(candidate_rows)
+        absolute = np.arctan2(dy, dx)
+        return wrap_angle(absolute - heading.take(candidate_rows)), np.sqrt(dx * dx + dy * dy)
+
+    @cached_property
+    def _final_columns(self) -> tuple[tuple[NDArray[np.float64], ...], tuple[NDArray[np.float64], ...]]:
+        """Contiguous (K,) final x, y [m] and heading [rad] of the rollouts and (N,) x, y [m]
+        of the obstacles' predictions at the final instant, for :meth:`final_view`'s gathers."""
+        final = self.final_poses
+        target = self.prediction.positions[:, -1, :]
+        return tuple(np.ascontiguousarray(final[:, i]) for i in range(3)), tuple(np.ascontiguousarray(target[:, i]) for i in range(2))
 
     @cached_property
     def final_offset_to_predicted(self) -> NDArray[np.float64]:

@@ -175,7 +175,7 @@ def selected_kernel() -> str:
 def nearest_pass(
     trajectories: NDArray[np.float64], here: NDArray[np.float64], obstacle_now: NDArray[np.float64],
     path: NDArray[np.float64], contact: NDArray[np.float64], terms: list[NDArray[np.float64]], *,
-    surface: bool, between_steps: bool, half_step: float, rows: bool, sampled: bool, block_elements: int = 1 << 17,
+    surface: bool, between_steps: bool, half_step: float, rows: bool, sampled: bool, block_elements: int = 1 << 15,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
     """The least distance over obstacles at each rollout step, and where it comes from.
 

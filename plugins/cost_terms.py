@@ -262,11 +262,15 @@ class RiskCost(CostTerm):
         kk, nn, bearing, centre = context.final_matches([(b, lo * d_safe, hi * d_safe) for b, lo, hi, _ in rules])  # (P,)
         bearing = np.abs(bearing)
         distance = centre / d_safe  # in d_safe
-        max_b, min_d, max_d = (rules[:, i, None] for i in range(3))  # (R, 1)
-        matches = (bearing[None] <= max_b) & (distance[None] > min_d) & (distance[None] <= max_d)  # (R, P)
-        first = np.argmax(matches, axis=0)  # (P,)
-        penalty = np.zeros((context.candidates.shape[0], len(context.obstacles)))
-        penalty[kk, nn] = np.where(matches.any(axis=0), rules[first, 3], 0.0)
+        matched = np.zeros(bearing.shape)
+        for max_b, min_d, max_d, beta in rules[::-1]:  # the last rule first, so the first match wins
+            matched = np.where((bearing <= max_b) & (distance > min_d) & (distance <= max_d), beta, matched)
+        shape = (context.candidates.shape[0], len(context.obstacles))
+        if kk is None:  # every pair, row-major
+            penalty = matched.reshape(shape)
+        else:
+            penalty = np.zeros(shape)
+            penalty[kk, nn] = matched
         return penalty.sum(axis=1)
 
 
@@ -293,9 +297,13 @@ class CountCost(CostTerm):
         kk, nn, bearing, centre = context.final_matches([(self.cone_rad, -math.inf, self.max_distance_m)])  # (P,)
         near = centre <= self.max_distance_m
         k = context.candidates.shape[0]
-        left = np.bincount(kk[(bearing > 0) & (bearing < self.cone_rad) & near], minlength=k)
-        right = np.bincount(kk[(bearing < 0) & (bearing > -self.cone_rad) & near], minlength=k)
-        return np.abs(left - right).astype(float)
+        left = (bearing > 0) & (bearing < self.cone_rad) & near
+        right = (bearing < 0) & (bearing > -self.cone_rad) & near
+        if kk is None:  # every pair, row-major
+            imbalance = left.reshape(k, -1).sum(axis=1) - right.reshape(k, -1).sum(axis=1)
+        else:
+            imbalance = np.bincount(kk[left], minlength=k) - np.bincount(kk[right], minlength=k)
+        return np.abs(imbalance).astype(float)
 
 
 @navkit.hookimpl

@@ -21,8 +21,8 @@ from navkit_builtins.cost_terms import ClearanceCost, FutureClearanceCost, expon
 
 @pytest.fixture(autouse=True)
 def small_blocks(monkeypatch):
-    # Blocks of 2^15 elements, so that 12 obstacles already span two blocks.
-    monkeypatch.setattr("navkit.context._BLOCK_ELEMENTS", 1 << 15)
+    # Blocks of 2^13 elements, so that 12 obstacles already span several blocks.
+    monkeypatch.setattr("navkit.context._BLOCK_ELEMENTS", 1 << 13)
 
 
 @pytest.mark.parametrize("n", [0, 1, 12, 150])
@@ -32,7 +32,7 @@ def test_the_blocked_minimum_and_nearest_row_equal_the_full_arrays(n):
         context = random_context(rng, n, covariance=tick % 2 == 1)
         k, h = context.candidates.shape[0], context.time_axis.shape[0]
         if n >= 12:
-            assert k * h * n > 2 ** 15  # spans several blocks of 2^15 (the test sets the block size)
+            assert k * h * n > 2 ** 13  # spans several blocks of 2^13 (the test sets the block size)
         for setting in SETTINGS:
             nearest, rows = context.nearest_obstacle(**setting, rows=True)
             expected, d = full(context, **setting)
