@@ -292,10 +292,21 @@ class TickContext:
 
     def _half_step(self, obstacle_path: NDArray[np.float64]) -> float:
         """Half the largest relative displacement [m] of robot and obstacle in one rollout step:
-        within a step every point lies within it of an end (over the whole batch)."""
+        within a step every point lies within it of an end (over the whole batch). Cached per
+        obstacle path (the current positions' or the prediction's)."""
+        cache = self.__dict__.setdefault("_half_step_cache", {})
+        key = "predicted" if obstacle_path is self.prediction.positions else "current"
+        if key not in cache:
+            obstacle_steps = np.diff(np.concatenate([self.obstacles.positions[:, None, :], obstacle_path], axis=1), axis=1)
+            cache[key] = 0.5 * (self._robot_step_m + np.hypot(obstacle_steps[..., 0], obstacle_steps[..., 1]).max())
+        return cache[key]
+
+    @cached_property
+    def _robot_step_m(self) -> float:
+        """The longest distance [m] any candidate can cover in one rollout step: its fastest
+        commanded speed times the longest step."""
         dt = np.diff(np.concatenate([[0.0], self.time_axis])).max()
-        obstacle_steps = np.diff(np.concatenate([self.obstacles.positions[:, None, :], obstacle_path], axis=1), axis=1)
-        return 0.5 * (np.abs(self.controls[:, :, 0]).max() * dt + np.hypot(obstacle_steps[..., 0], obstacle_steps[..., 1]).max())
+        return float(np.abs(self.controls[:, :, 0]).max() * dt)
 
     def nearest_obstacle(
         self,
@@ -383,8 +394,10 @@ class TickContext:
     def _step_boxes(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(H, 2) the least and (H, 2) the greatest x, y [m] over every candidate's position at
         each rollout step: the box each step's positions lie in."""
-        xy = self.trajectories[:, :, :2]
-        return xy.min(axis=0), xy.max(axis=0)
+        # Over contiguous (H, K) copies: reducing the strided (K, H, 2) view over its first
+        # axis is several times slower.
+        x, y = np.ascontiguousarray(self.trajectories[:, :, 0].T), np.ascontiguousarray(self.trajectories[:, :, 1].T)
+        return np.stack([x.min(axis=1), y.min(axis=1)], axis=1), np.stack([x.max(axis=1), y.max(axis=1)], axis=1)
 
     def obstacles_that_may_be_nearest(
         self,

@@ -63,14 +63,24 @@ def rollout(
     dt = np.diff(np.concatenate([[0.0], time_axis]))  # (H,)
     v = candidates[:, 0:1]  # (K, 1)
     omega = candidates[:, 1:2]
-    # Heading at the start of each step, then the heading after each step.
-    elapsed_before = np.concatenate([[0.0], np.cumsum(dt)[:-1]])  # (H,)
-    theta_start = state.theta + omega * elapsed_before  # (K, H)
-    theta_end = state.theta + omega * time_axis  # (K, H)
-    theta_move = theta_start if integration == "move_then_turn" else theta_end
-    x = state.x + np.cumsum(v * np.cos(theta_move) * dt, axis=1)
-    y = state.y + np.cumsum(v * np.sin(theta_move) * dt, axis=1)
-    return np.stack([x, y, theta_end], axis=-1)
+    poses = np.empty((candidates.shape[0], time_axis.shape[0], 3))
+    # The heading after each step, then the heading the step moves along; every value is
+    # computed as theta + omega t, v cos(theta) dt, ... in that order, written in place.
+    theta_end = poses[:, :, 2]
+    np.multiply(omega, time_axis, out=theta_end)
+    theta_end += state.theta
+    if integration == "move_then_turn":
+        elapsed_before = np.concatenate([[0.0], np.cumsum(dt)[:-1]])  # (H,)
+        theta_move = state.theta + omega * elapsed_before  # (K, H)
+    else:
+        theta_move = theta_end
+    for axis, start, trig in ((0, state.x, np.cos), (1, state.y, np.sin)):
+        step = trig(theta_move)
+        step *= v
+        step *= dt
+        np.cumsum(step, axis=1, out=poses[:, :, axis])
+        poses[:, :, axis] += start
+    return poses
 
 
 def rollout_controls(

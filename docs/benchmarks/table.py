@@ -99,8 +99,12 @@ def goals() -> None:
         print(f"| at {size}: 20x faster than the reference Python DWA ({REFERENCE_PYTHON_NS:g} ns) | {kernel} | "
               f"{ns:.1f} ns per element: {REFERENCE_PYTHON_NS / ns:.0f}x | {'yes' if REFERENCE_PYTHON_NS / ns >= 20 else 'no'} |")
         if kernel == "numba":
-            print(f"| at {size}: faster than the C-extension DWA ({REFERENCE_C_NS:g} ns) | {kernel} | "
+            print(f"| at {size}: faster than the C-extension DWA ({REFERENCE_C_NS:g} ns), whole tick | {kernel} | "
                   f"{ns:.1f} ns per element | {'yes' if ns < REFERENCE_C_NS else 'no'} |")
+            elements = ref["candidates"] * ref["horizon_steps"] * ref["obstacles"]
+            stage = ref["stages_ms"]["constraint:predicted_collision"] * 1e6 / elements
+            print(f"| at {size}: the same, the `predicted_collision` stage alone (pruning and swept pass) | {kernel} | "
+                  f"{stage:.1f} ns per element | {'yes' if stage < REFERENCE_C_NS else 'no'} |")
 
 
 if __name__ == "__main__":
