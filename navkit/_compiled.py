@@ -24,7 +24,7 @@ def nearest_pass_compiled(trajectories, here, obstacle_now, path, contact, widen
     for j in range(n):
         dx = here[0] - obstacle_now[j, 0]
         dy = here[1] - obstacle_now[j, 1]
-        start[j] = math.sqrt(dx * dx + dy * dy) - contact[j]
+        start[j] = math.hypot(dx, dy) - contact[j]
     previous = np.empty(n)  # this candidate's sampled surface distance at the step before
     for c in range(k):
         for s in range(h):
@@ -60,9 +60,7 @@ def nearest_pass_compiled(trajectories, here, obstacle_now, path, contact, widen
                         q = -(a0 * d0 + a1 * d1) / (length2 if length2 > 0 else 1.0)
                         q = q if q > 0.0 else 0.0
                         q = q if q < 1.0 else 1.0
-                        c0 = a0 + q * d0
-                        c1 = a1 + q * d1
-                        lesser = math.sqrt(c0 * c0 + c1 * c1) - contact[j]
+                        lesser = math.hypot(a0 + q * d0, a1 + q * d1) - contact[j]
                     d = lesser
                 for i in range(t):
                     d = d - widen[i, s, j]

@@ -228,9 +228,7 @@ class TickContext:
     @cached_property
     def goal_distance_along_rollout(self) -> NDArray[np.float64]:
         """(K, H) distance [m] from each rollout pose to the goal."""
-        dx = self.trajectories[:, :, 0] - self.goal[0]
-        dy = self.trajectories[:, :, 1] - self.goal[1]
-        return _read_only(np.sqrt(dx * dx + dy * dy))  # not np.hypot: several times slower here
+        return _read_only(np.hypot(self.trajectories[:, :, 0] - self.goal[0], self.trajectories[:, :, 1] - self.goal[1]))
 
     @cached_property
     def contact_distance(self) -> NDArray[np.float64]:
@@ -594,7 +592,7 @@ class TickContext:
         dx = tx.take(obstacle_rows) - x.take(candidate_rows)
         dy = ty.take(obstacle_rows) - y.take(candidate_rows)
         absolute = np.arctan2(dy, dx)
-        return wrap_angle(absolute - heading.take(candidate_rows)), np.sqrt(dx * dx + dy * dy)
+        return wrap_angle(absolute - heading.take(candidate_rows)), np.hypot(dx, dy)
 
     @cached_property
     def _final_columns(self) -> tuple[tuple[NDArray[np.float64], ...], tuple[NDArray[np.float64], ...]]:
@@ -623,5 +621,4 @@ class TickContext:
         """(K, N) centre distance [m] between each rollout's final position and each
         obstacle's predicted position at that instant."""
         offset = self.final_offset_to_predicted
-        dx, dy = offset[..., 0], offset[..., 1]
-        return _read_only(np.sqrt(dx * dx + dy * dy))  # as final_view computes it
+        return _read_only(np.hypot(offset[..., 0], offset[..., 1]))

@@ -12,11 +12,13 @@ is not ``numpy``; :func:`use_kernel` switches at run time. ``NAVKIT_KERNEL=numba
 numba installed is an error naming the extra, never a silent fall-back.
 
 Every value is computed by the same float64 operations in the same order in both: the
-squared offsets added and square-rooted (never ``hypot``), less the contact distance, the
-exact closest approach of a step where its ends are close, less each widening term in
-turn. The compiled kernel is built without fast-math, so that no operations are fused or
-reordered; ``tests/test_kernels.py`` checks the two against each other and against the
-full arrays, bit for bit.
+sampled centre distance as the square root of the summed squared offsets, the start and
+the exact closest approach of a step (where its ends are close) with ``hypot`` (numpy's
+and numba's both call the C library's), less the contact distance, less each widening
+term in turn. The compiled kernel is built without fast-math, so that no operations are
+fused or reordered; ``tests/test_kernels.py`` checks the two against each other and
+against the full arrays, bit for bit. These are the operations of navkit before the
+kernels existed, so results did not change with them.
 """
 
 from __future__ import annotations
@@ -52,9 +54,7 @@ def _centre_distance(trajectories: NDArray, obstacle_x: NDArray, obstacle_y: NDA
 
 def _start_distance(here: NDArray, obstacle_now: NDArray, contact: NDArray) -> NDArray:
     """(N,) surface distance [m] from the robot's position now (2,) to each obstacle now (N, 2)."""
-    dx = here[0] - obstacle_now[:, 0]
-    dy = here[1] - obstacle_now[:, 1]
-    return np.sqrt(dx * dx + dy * dy) - contact
+    return np.hypot(here[0] - obstacle_now[:, 0], here[1] - obstacle_now[:, 1]) - contact
 
 
 def _sweep_block(
@@ -86,9 +86,7 @@ def _sweep_block(
         a0, a1, d0, d1 = a[:, 0], a[:, 1], d[:, 0], d[:, 1]
         length2 = d0 * d0 + d1 * d1
         s = np.clip(-(a0 * d0 + a1 * d1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-        c0 = a0 + s * d0
-        c1 = a1 + s * d1
-        lesser[kk, hh, nn] = np.sqrt(c0 * c0 + c1 * c1) - contact[nn]
+        lesser[kk, hh, nn] = np.hypot(a0 + s * d0, a1 + s * d1) - contact[nn]
     return lesser
 
 
