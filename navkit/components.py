@@ -171,8 +171,8 @@ class TrajectoryGenerator(Component):
 
     #: How much of each batch the local planner checks every tick. ``"full"`` (default):
     #: everything the class docstring lists. ``"light"``: the batch's types, shapes, dtype,
-    #: candidate count, finite commands and trajectories, commands equal to the controls'
-    #: first rows and the first commands within a window the robot can reach; the limits
+    #: candidate count, finite commands, controls and trajectories, commands equal to the
+    #: controls' first rows and the first commands within a window the robot can reach; the limits
     #: of later controls, each trajectory step's length and turn and the acceleration
     #: bounds are left to the conformance suite (``navkit.testing``:
     #: ``check_trajectory_generator_stays_within_limits`` and ``..._moves_as_commanded``),

@@ -365,6 +365,8 @@ class TickContext:
                     positions, measure=measure, between_steps=between_steps, inflation_sigmas=inflation_sigmas,
                     growth=growth, growth_max_m=growth_max_m, also_sampled=keep_sampled,
                 )
+                if kept.size == 0:  # bounds that prove nothing (not finite): keep every obstacle
+                    kept = np.arange(n)
             else:
                 kept = np.arange(n)
             distance, row, sampled = kernels.nearest_pass(

@@ -279,11 +279,12 @@ class LocalPlanner:
     def _check_batch(self, batch: Any, state: RobotState, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, DynamicWindow]:
         """The generator's batch, checked: float64 shapes, finite values, first commands in its
         window and that window within the one the robot can reach (from ``state`` within one
-        control period for an acceleration-bounded generator, else the limits' box), every
-        command within the limits, each trajectory step no further and no more turned than
-        the limits allow and, for an acceleration-bounded generator, each step's change of
-        command within the acceleration limits. Returns the reachable window, which the
-        context, the decision and the braking fallback use."""
+        control period for an acceleration-bounded generator, else the limits' box) and,
+        unless the generator declares ``per_tick_checks = "light"``, every command within the
+        limits, each trajectory step no further and no more turned than the limits allow and,
+        for an acceleration-bounded generator, each step's change of command within the
+        acceleration limits. Returns the reachable window, which the context, the decision
+        and the braking fallback use."""
         named = self._generator
         if not isinstance(batch, TrajectoryBatch):
             raise self._fail(named, now, f"generate returned {type(batch).__name__}, expected a navkit TrajectoryBatch")
@@ -298,7 +299,7 @@ class LocalPlanner:
             if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.ndim != 1 + len(tail) or a.shape[1:] != tail:
                 found = f"shape {a.shape} and dtype {a.dtype}" if isinstance(a, np.ndarray) else type(a).__name__
                 raise self._fail(named, now, f"{name} has {found}; expected float64 of shape (K, {', '.join(map(str, tail))}) with H = {h}")
-            if (name != "controls" or not light) and not np.all(np.isfinite(a)):
+            if not np.all(np.isfinite(a)):
                 raise self._fail(named, now, f"{name} holds non-finite values")
             arrays[name] = a
         commands, controls, trajectories = arrays["commands"], arrays["controls"], arrays["trajectories"]

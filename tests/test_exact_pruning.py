@@ -163,3 +163,22 @@ def test_whole_ticks_decide_as_without_pruning(preset, registry, monkeypatch):
         assert got[0] == want[0]
         for a, b in zip(got[1:], want[1:]):
             assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+
+
+def test_bounds_that_prove_nothing_keep_every_obstacle():
+    # Non-finite controls (which the local planner refuses, but a context built by hand can
+    # hold) make the half-step bound NaN: pruning must then keep everything, and the pass
+    # still equals the full arrays.
+    rng = np.random.default_rng(2)
+    controls = wide_controls(rng)
+    controls[:, 5:, 0] = np.nan
+    base = random_context(rng, 60, covariance=False, controls=wide_controls(rng))
+    context = navkit.TickContext(**{**{f: getattr(base, f) for f in (
+        "now_s", "state", "limits", "goal", "candidates", "time_axis", "trajectories", "obstacles", "prediction", "window",
+    )}, "controls": controls})
+    assert context.obstacles_that_may_be_nearest("predicted", between_steps=True).size == 0
+    context.nearest_obstacle("predicted")  # the sampled pass first, so the swept one prunes alone
+    nearest, rows = context.nearest_obstacle("predicted", between_steps=True, rows=True)
+    expected, d = full(context, "predicted", between_steps=True)
+    assert np.isfinite(nearest).all() and np.array_equal(nearest, expected) and np.array_equal(rows, np.argmin(d, axis=2))
+

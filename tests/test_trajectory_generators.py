@@ -225,6 +225,8 @@ class _Faulty(TrajectoryGenerator):
             controls[0, 5:, 0] = 0.0 if window.v_high > 0.5 else 1.0
         elif self.fault == "shape":
             controls = controls[:, :-1]
+        elif self.fault == "nan_later":
+            controls[0, 5:, 0] = np.nan  # the first row stays equal to the commands
         elif self.fault == "float32":
             commands, controls = commands.astype(np.float32), controls.astype(np.float32)
         elif self.fault == "narrow":
@@ -271,7 +273,7 @@ def test_a_light_generator_is_still_checked_for_shapes_finiteness_and_its_window
     # conformance suite, but never what the rest of the tick relies on.
     state, goal, none = navkit.RobotState(0.5, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0)
     for fault, message in (("window", "outside its window"), ("shape", r"controls has shape \(2, 19, 2\)"),
-                           ("float32", "dtype float32"), ("narrow", None)):
+                           ("float32", "dtype float32"), ("nan_later", "controls holds non-finite values"), ("narrow", None)):
         planner = _faulty_planner(fault, "light")
         if message is None:
             planner.plan(state, goal, none)  # a narrowed window within the reachable one is allowed
