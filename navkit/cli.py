@@ -80,23 +80,28 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     from navkit.experiments import with_sensors
 
+    from navkit.runstore import atomic_write, atomic_write_text, check_output_folder, remove_outputs
+
+    out = Path(args.out)
+    check_output_folder(out)  # before any work
     plugins = _plugins_from(args)
     scenario = with_sensors(load_scenario(args.scenario, plugins.registry), args.sensor, plugins.registry)
     planner = build_planner(args.planner, scenario, plugins.registry)
     label = planner_label(args.planner)
     seed = scenario.seed if args.seed is None else args.seed
     result = run_episode(scenario, planner, plugins.registry, seed=seed, plugins=plugins, planner_name=label)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     document = episode_document(scenario, args.scenario, label, args.planner, seed, result)
-    (out / "episode.json").write_text(json.dumps(document, indent=2) + "\n")
-    (out / "timing.json").write_text(json.dumps(result.timing, indent=2) + "\n")
+    remove_outputs(out, ["trajectory.gif"])  # a GIF of an earlier episode never stays beside this one
+    atomic_write_text(out / "episode.json", json.dumps(document, indent=2) + "\n")
+    atomic_write_text(out / "timing.json", json.dumps(result.timing, indent=2) + "\n")
     trace = result.trace.arrays()
-    np.savez_compressed(out / "trace.npz", **trace)
-    figure = save_trajectory(out / "trajectory.png", scenario, [(f"{label} (seed {seed}): {document['outcome']}", trace, document["outcome"])])
+    atomic_write(out / "trace.npz", lambda p: np.savez_compressed(p, **trace))
+    title = f"{label} (seed {seed}): {document['outcome']}"
+    figure = atomic_write(out / "trajectory.png", lambda p: save_trajectory(p, scenario, [(title, trace, document["outcome"])]))
     written = [out / "episode.json", out / "timing.json", out / "trace.npz", figure]
     if args.gif:
-        written.append(save_animation(out / "trajectory.gif", scenario, trace, f"{scenario.name}, {label}, seed {seed}"))
+        gif_title = f"{scenario.name}, {label}, seed {seed}"
+        written.append(atomic_write(out / "trajectory.gif", lambda p: save_animation(p, scenario, trace, gif_title)))
     arrival = "" if document["arrival_time_s"] is None else f" at {document['arrival_time_s']:.1f} s"
     clearance = "no obstacle" if document["min_clearance_m"] is None else f"{document['min_clearance_m']:.3f} m"
     print(f"{scenario.name} / {label} / seed {seed}: {document['outcome']}{arrival}; path {document['path_length_m']:.2f} m, "
@@ -115,19 +120,41 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from navkit.scenario import load_scenario
     from navkit.simulation import generate_obstacle_motion, run_episode, trial_seed
 
+    import navkit
+    from navkit.experiments import COMPARE_OUTPUTS
+    from navkit.runstore import RunInterrupted, RunStore, atomic_write, file_digest
+
+    out = Path(args.out)
+    identity = {
+        "command": "compare", "navkit": navkit.__version__,
+        "scenario": args.scenario, "scenario_sha256": file_digest(args.scenario),
+        "planners": list(args.planners), "planners_sha256": [file_digest(p) for p in args.planners],
+        "trials": args.trials, "seed": args.seed, "sensors": list(args.sensor or []), "plot_trial": args.plot_trial,
+        "external_plugins": not args.no_external_plugins,
+    }
+    store = RunStore(out, identity, COMPARE_OUTPUTS, overwrite=args.overwrite)  # checked before any work
+    if store.resumed and store.finished:
+        print(f"resuming in {out}: {len(store.finished)} of {args.trials} trials already saved", file=sys.stderr)
     started = time.perf_counter()
-    comparison = compare(
-        args.scenario, args.planners, trials=args.trials, seed=args.seed, jobs=args.jobs,
-        load_external=False if args.no_external_plugins else None,
-        progress=None if args.quiet else progress_bar(sys.stderr), sensors=args.sensor,
-    )
+    try:
+        with _signals_as_interrupts():
+            comparison = compare(
+                args.scenario, args.planners, trials=args.trials, seed=args.seed, jobs=args.jobs,
+                load_external=False if args.no_external_plugins else None,
+                progress=None if args.quiet else progress_bar(sys.stderr), sensors=args.sensor, store=store,
+            )
+    except _Interrupt as stop:
+        saved = len(store.finished)
+        raise RunInterrupted(
+            f"interrupted by {stop.name}: {saved} of {args.trials} trials saved in {out}; "
+            "run the same command again to resume", stop.status,
+        ) from None
     wall = time.perf_counter() - started
     comparison.timing["wall_time_s"] = wall
     comparison.timing["jobs"] = args.jobs
     print(trial_table(comparison))
-    out = Path(args.out)
     written = write_comparison(comparison, out)
-    written.append(save_trial_chart(out / "trials.png", comparison.results, comparison.labels))
+    written.append(atomic_write(out / "trials.png", lambda p: save_trial_chart(p, comparison.results, comparison.labels)))
     # Trajectories of one trial, every planner on the same obstacle motion.
     from navkit.experiments import with_sensors
 
@@ -140,11 +167,40 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for source, label in zip(args.planners, comparison.labels):
         result = run_episode(scenario, build_planner(source, scenario, registry), registry, seed=seed, motion=motion)
         panels.append((f"{label}, trial {trial}: {result.metrics['outcome']}", result.trace.arrays(), result.metrics["outcome"]))
-    written.append(save_trajectory(out / f"trajectories_trial{trial}.png", scenario, panels))
+    written.append(atomic_write(out / f"trajectories_trial{trial}.png", lambda p: save_trajectory(p, scenario, panels)))
+    store.complete()
     print(f"\nwall time {wall:.1f} s with --jobs {args.jobs}")
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+class _Interrupt(BaseException):
+    """SIGINT or SIGTERM, raised in the main thread to stop a run cleanly."""
+
+    def __init__(self, name: str, status: int) -> None:
+        super().__init__(name)
+        self.name, self.status = name, status
+
+
+class _signals_as_interrupts:
+    """Within the block, SIGINT and SIGTERM raise :class:`_Interrupt` (exit 130 and 143);
+    the previous handlers come back afterwards."""
+
+    def __enter__(self) -> None:
+        import signal
+
+        def handler(signum: int, frame: object) -> None:
+            name = signal.Signals(signum).name
+            raise _Interrupt(name, 128 + signum)
+
+        self._previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        for s, previous in self._previous.items():
+            signal.signal(s, previous)
 
 
 def cmd_predict_eval(args: argparse.Namespace) -> int:
@@ -240,6 +296,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--plot-trial", type=_positive_int, default=1, metavar="N", help="trial whose trajectories are plotted (default: 1)")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,...")
+    c.add_argument("--overwrite", action="store_true",
+                   help="replace what --out holds from another command (default: refuse; the same command resumes)")
     c.set_defaults(func=cmd_compare)
 
     e = sub.add_parser("predict-eval", parents=[common], help="ADE/FDE of predictors against the true future")
@@ -277,6 +335,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except NavkitError as exc:
+        from navkit.runstore import RunInterrupted
+
+        if isinstance(exc, RunInterrupted):
+            print(f"navkit: {exc}", file=sys.stderr)
+            return exc.status
         print(f"navkit: error: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:

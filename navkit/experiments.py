@@ -98,9 +98,32 @@ def with_sensors(scenario: Scenario, sensors: Sequence[str] | None, registry: Co
     return dataclasses.replace(scenario, sensors=chain)
 
 
+def _exit_when_orphaned(parent: int, period_s: float = 0.5) -> None:
+    """In a worker process: exit at once when the process that started it has gone (a
+    parent killed with SIGKILL cannot tell its workers), so no worker waits forever for
+    work that will never come."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while True:
+            time.sleep(period_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="navkit-orphan-watch", daemon=True).start()
+
+
 def _worker_init(
-    scenario_source: str, planner_sources: Sequence[str], load_external: bool | None, sensors: Sequence[str] | None = None
+    scenario_source: str, planner_sources: Sequence[str], load_external: bool | None, sensors: Sequence[str] | None = None,
+    parent: int | None = None,
 ) -> None:
+    if parent is not None:  # a worker process
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent stops the workers
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited through fork: just end
+        _exit_when_orphaned(parent)
     registry = load_plugins(load_external=load_external).registry
     scenario = with_sensors(load_scenario(scenario_source, registry), sensors, registry)
     _WORKER.update(
@@ -143,12 +166,20 @@ def compare(
     load_external: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
     sensors: Sequence[str] | None = None,
+    store: Any = None,
 ) -> Comparison:
     """Run ``trials`` paired trials of every planner on the scenario.
 
     seed: base seed (default: the scenario's). jobs: worker processes (1 runs in this
     process). progress: called with (done, total) after each trial. sensors: a sensor
-    chain (``name:key=value,...`` specs) replacing the scenario's.
+    chain (``name:key=value,...`` specs) replacing the scenario's. store: a
+    :class:`navkit.runstore.RunStore`: trials it holds already are not run again, and
+    each trial is recorded in it as soon as it finishes (in any order), so an interrupted
+    comparison loses at most the trials running when it stopped. The result is the same
+    whichever trials came from the store.
+
+    On KeyboardInterrupt (or any exception) the worker processes are stopped at once, not
+    waited for; what finished is in the store.
     """
     if trials < 1:
         raise NavkitError(f"trials must be at least 1, found {trials}")
@@ -160,20 +191,25 @@ def compare(
     _worker_init(scenario_source, planner_sources, load_external, sensors)  # validates everything up front
     scenario: Scenario = _WORKER["scenario"]
     base = scenario.seed if seed is None else seed
-    tasks = [(t, trial_seed(base, t)) for t in range(1, trials + 1)]
     by_trial: dict[int, list[dict[str, Any]]] = {}
-    if jobs == 1:
+    if store is not None:
+        by_trial.update({t: rows for t, rows in store.finished.items() if 1 <= t <= trials})
+    tasks = [(t, trial_seed(base, t)) for t in range(1, trials + 1) if t not in by_trial]
+
+    def finished(trial: int, rows: list[dict[str, Any]]) -> None:
+        by_trial[trial] = rows
+        if store is not None:
+            store.record(trial, rows)
+        if progress:
+            progress(len(by_trial), trials)
+
+    if by_trial and progress:
+        progress(len(by_trial), trials)
+    if jobs == 1 or len(tasks) <= 1:
         for task in tasks:
-            trial, rows = _run_trial(task)
-            by_trial[trial] = rows
-            if progress:
-                progress(len(by_trial), trials)
-    else:
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(scenario_source, list(planner_sources), load_external, list(sensors or []))) as pool:
-            for trial, rows in pool.map(_run_trial, tasks, chunksize=1):
-                by_trial[trial] = rows
-                if progress:
-                    progress(len(by_trial), trials)
+            finished(*_run_trial(task))
+    elif tasks:
+        _run_in_pool(tasks, jobs, (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid()), finished)
 
     planners: dict[str, Any] = {}
     timing: dict[str, Any] = {"planners": {}}
@@ -199,6 +235,32 @@ def compare(
         "planners": planners, "paired": paired,
     }
     return Comparison(results, timing, labels)
+
+
+def _run_in_pool(tasks: Sequence[tuple[int, int]], jobs: int, initargs: tuple, finished: Callable[[int, list], None]) -> None:
+    """Run ``tasks`` in ``jobs`` worker processes, handing each trial to ``finished`` as it
+    completes. On any exception, KeyboardInterrupt included, the workers are terminated
+    rather than waited for, and the exception goes on."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=initargs)
+    try:
+        pending = {pool.submit(_run_trial, task) for task in tasks}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(done, key=lambda f: f.result()[0]):
+                finished(*future.result())
+    except BaseException:
+        # Terminate the workers first: shutting the pool down under them would make them
+        # fail reading their queue, each with a traceback.
+        workers = list(getattr(pool, "_processes", {}).values())
+        for process in workers:
+            process.terminate()
+        for process in workers:
+            process.join(timeout=5)
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _ci95(values: Sequence[float]) -> list[float] | None:
@@ -320,22 +382,31 @@ def trial_table(comparison: Comparison) -> str:
 
 
 def write_comparison(comparison: Comparison, out: Path) -> list[Path]:
-    """Write results.json, timing.json and trials.csv into ``out``; return their paths."""
+    """Write results.json, timing.json and trials.csv into ``out``, each atomically (a
+    temporary file renamed into place: :func:`navkit.runstore.atomic_write`); return their
+    paths."""
+    from navkit.runstore import atomic_write, atomic_write_text
+
     out.mkdir(parents=True, exist_ok=True)
-    results = out / "results.json"
-    results.write_text(json.dumps(comparison.results, indent=2, sort_keys=False) + "\n")
-    timing = out / "timing.json"
-    timing.write_text(json.dumps(comparison.timing, indent=2) + "\n")
-    table = out / "trials.csv"
-    with open(table, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["trial", "seed", "planner", *EPISODE_FIELDS, *contact_csv_columns()])
-        for label in comparison.labels:
-            for e in comparison.results["planners"][label]["episodes"]:
-                writer.writerow([
-                    e["trial"], e["seed"], label, *("" if e[k] is None else e[k] for k in EPISODE_FIELDS), *_contact_csv_cells(e["contacts"]),
-                ])
-    return [results, timing, table]
+    results = atomic_write_text(out / "results.json", json.dumps(comparison.results, indent=2, sort_keys=False) + "\n")
+    timing = atomic_write_text(out / "timing.json", json.dumps(comparison.timing, indent=2) + "\n")
+
+    def table(path: Path) -> None:
+        with open(path, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(["trial", "seed", "planner", *EPISODE_FIELDS, *contact_csv_columns()])
+            for label in comparison.labels:
+                for e in comparison.results["planners"][label]["episodes"]:
+                    writer.writerow([
+                        e["trial"], e["seed"], label, *("" if e[k] is None else e[k] for k in EPISODE_FIELDS), *_contact_csv_cells(e["contacts"]),
+                    ])
+
+    return [results, timing, atomic_write(out / "trials.csv", table)]
+
+
+#: Every file ``navkit compare`` writes into its folder besides run.json and trials.jsonl
+#: (glob patterns): what a clean start removes.
+COMPARE_OUTPUTS = ("results.json", "timing.json", "trials.csv", "trials.png", "trajectories_trial*.png")
 
 
 def progress_bar(stream: Any = sys.stderr) -> Callable[[int, int], None]:

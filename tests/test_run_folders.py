@@ -1,0 +1,221 @@
+"""Finished work survives (navkit.runstore, ``navkit compare --out``): the folder is checked
+before any work, another command into it is refused or replaced with ``--overwrite``, the
+same command resumes without rerunning or duplicating a trial, SIGINT and SIGTERM stop it
+with one line and exit 130 or 143, and a parent killed outright leaves no worker behind."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import navkit.experiments as experiments
+from navkit.cli import main
+from navkit.runstore import TRIALS, OutputError, check_output_folder
+
+SCENARIO = "case_ii"
+PLANNERS = ["conventional", "enhanced"]
+
+
+def command(out: Path, *extra: str, trials: int = 4, seed: int = 5) -> list[str]:
+    return ["compare", SCENARIO, "--planners", *PLANNERS, "--trials", str(trials), "--seed", str(seed),
+            "--out", str(out), "--quiet", "--no-external-plugins", *extra]
+
+
+def results(out: Path) -> dict:
+    return json.loads((out / "results.json").read_text())
+
+
+def state(out: Path) -> str:
+    return json.loads((out / "run.json").read_text())["state"]
+
+
+def one_line_error(capsys, argv) -> str:
+    status = main(argv)
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+# --- the folder is checked before any work ---------------------------------------------------
+
+
+def test_a_file_in_the_way_is_refused_before_any_trial(tmp_path, capsys, monkeypatch):
+    ran = []
+    monkeypatch.setattr(experiments, "_run_trial", lambda task: ran.append(task))
+    blocker = tmp_path / "results"
+    blocker.write_text("not a folder")
+    err = one_line_error(capsys, command(blocker))
+    assert f"--out {blocker}: {blocker} is a file, not a folder" in err
+    err = one_line_error(capsys, command(blocker / "inside"))
+    assert f"{blocker} is a file, not a folder" in err
+    assert ran == []
+
+
+def test_a_folder_that_cannot_be_written_is_refused(tmp_path, monkeypatch):
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr("navkit.runstore.tempfile.mkstemp", refuse)
+    with pytest.raises(OutputError, match=r"--out .*: cannot write in the folder: Permission denied"):
+        check_output_folder(tmp_path / "out")
+
+
+# --- another command, the same command -----------------------------------------------------
+
+
+def test_another_command_is_refused_naming_what_differs_and_overwrite_starts_clean(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(command(out, "--plot-trial", "2", trials=2, seed=5)) == 0
+    assert (out / "trajectories_trial2.png").is_file() and state(out) == "complete"
+    capsys.readouterr()
+    err = one_line_error(capsys, command(out, trials=2, seed=6))
+    assert "holds a complete run of another command" in err and "seed: 5 there, 6 now" in err and "--overwrite" in err
+    assert results(out)["seed"] == 5  # untouched
+    assert main(command(out, "--overwrite", trials=2, seed=6)) == 0
+    assert results(out)["seed"] == 6 and state(out) == "complete"
+    assert not (out / "trajectories_trial2.png").exists()  # the old run's figure went with it
+    assert (out / "trajectories_trial1.png").is_file()
+
+
+def test_a_folder_with_outputs_but_no_run_record_is_not_mixed_into(tmp_path, capsys):
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "results.json").write_text("{}")
+    (out / "notes.txt").write_text("mine")
+    err = one_line_error(capsys, command(out, trials=1))
+    assert "holds the output of another run" in err
+    assert main(command(out, "--overwrite", trials=1)) == 0
+    assert (out / "notes.txt").read_text() == "mine"  # only files a run writes are removed
+
+
+def test_the_same_command_resumes_without_rerunning_or_duplicating(tmp_path, capsys, monkeypatch):
+    out, fresh = tmp_path / "interrupted", tmp_path / "fresh"
+    assert main(command(fresh, trials=4)) == 0
+
+    calls = []
+    real = experiments._run_trial
+
+    def stop_after_two(task):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append(task[0])
+        return real(task)
+
+    monkeypatch.setattr(experiments, "_run_trial", stop_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        main(command(out, trials=4))
+    assert state(out) == "running" and not (out / "results.json").exists()
+    assert len((out / TRIALS).read_text().splitlines()) == 2
+
+    calls.clear()
+    monkeypatch.setattr(experiments, "_run_trial", lambda task: (calls.append(task[0]), real(task))[1])
+    assert main(command(out, trials=4)) == 0
+    assert calls == [3, 4]  # trials 1 and 2 came from the folder
+    assert "resuming" in capsys.readouterr().err
+    assert results(out) == results(fresh) and state(out) == "complete"
+    assert sorted(json.loads(line)["trial"] for line in (out / TRIALS).read_text().splitlines()) == [1, 2, 3, 4]
+
+    calls.clear()
+    assert main(command(out, trials=4)) == 0  # a complete run: nothing runs again
+    assert calls == [] and results(out) == results(fresh)
+
+
+def test_a_trial_cut_short_while_being_written_runs_again(tmp_path, monkeypatch):
+    out, fresh = tmp_path / "cut", tmp_path / "fresh"
+    assert main(command(fresh, trials=3)) == 0
+    assert main(command(out, trials=3)) == 0
+    log = (out / TRIALS).read_text().splitlines()
+    (out / "run.json").write_text((out / "run.json").read_text().replace('"complete"', '"running"'))
+    (out / TRIALS).write_text("\n".join(log[:2]) + "\n" + log[2][: len(log[2]) // 2])  # the third line half written
+    calls = []
+    real = experiments._run_trial
+    monkeypatch.setattr(experiments, "_run_trial", lambda task: (calls.append(task[0]), real(task))[1])
+    assert main(command(out, trials=3)) == 0
+    assert calls == [3] and results(out) == results(fresh)
+    assert len((out / TRIALS).read_text().splitlines()) == 3
+
+
+# --- signals and orphans (real processes) ----------------------------------------------------
+
+
+def _start(out: Path, trials: int, jobs: int) -> subprocess.Popen:
+    argv = [sys.executable, "-m", "navkit", *command(out, "--jobs", str(jobs), trials=trials)]
+    return subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_trials(out: Path, at_least: int, process: subprocess.Popen, timeout_s: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        path = out / TRIALS
+        if path.is_file() and len(path.read_text().splitlines()) >= at_least:
+            return
+        assert process.poll() is None, process.stderr.read()
+        time.sleep(0.05)
+    raise AssertionError(f"no {at_least} trials within {timeout_s} s")
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                status = Path(f"/proc/{entry}/status").read_text()
+            except OSError:
+                continue
+            ppid = next(int(line.split()[1]) for line in status.splitlines() if line.startswith("PPid:"))
+            if ppid == pid:
+                found.append(int(entry))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    return "State:\tZ" not in status
+
+
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_stops_the_run_with_one_line_and_the_rerun_finishes_it(tmp_path, signum, status):
+    out, fresh = tmp_path / "stopped", tmp_path / "fresh"
+    assert main(command(fresh, trials=8)) == 0
+    process = _start(out, trials=8, jobs=2)
+    _wait_for_trials(out, 2, process)
+    workers = _children(process.pid)
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == status, err
+    saved = len((out / TRIALS).read_text().splitlines())
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"{saved} of 8 trials saved in {out}; run the same command again to resume" in err
+    assert 2 <= saved < 8 and state(out) == "running"
+    deadline = time.monotonic() + 10
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(w) for w in workers)
+    rerun = _start(out, trials=8, jobs=2)
+    _, err = rerun.communicate(timeout=300)
+    assert rerun.returncode == 0, err
+    assert f"{saved} of 8 trials already saved" in err
+    assert results(out) == results(fresh)  # identical to the uninterrupted run
+
+
+def test_killing_the_parent_leaves_no_worker_behind(tmp_path):
+    process = _start(tmp_path / "killed", trials=200, jobs=2)
+    _wait_for_trials(tmp_path / "killed", 1, process)
+    workers = _children(process.pid)
+    assert len(workers) >= 2, workers
+    process.kill()  # SIGKILL: the parent can tell nobody
+    process.wait(timeout=10)
+    deadline = time.monotonic() + 15
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert [w for w in workers if _alive(w)] == []
