@@ -39,8 +39,9 @@ limits and a seed. Layout (TOML; every section is checked key by key)::
     [[sensors]]                 # the chain from truth to observations (default: perfect)
     name = "perfect"
 
-Scenario files never execute code. Explicit starts that overlap the robot or each other
-are an error; random starts are drawn without overlap from the trial's seed.
+Scenario files never execute code. Explicit starts that overlap the robot (at its start or
+its goal) or each other are an error; random starts are drawn without overlap from the
+trial's seed.
 """
 
 from __future__ import annotations
@@ -83,6 +84,11 @@ class Range:
     def polygon(self) -> Polygon:
         return box(self.x[0], self.y[0], self.x[1], self.y[1])
 
+
+MAX_ABS_HEADING_RAD = 1e6
+"""The largest |heading_rad| [rad] a scenario may give. The simulator integrates the heading
+as given and never wraps it, so a larger one is refused rather than wrapped: no start pose
+needs it, and a slip of the pen (a lost decimal point, a wrong exponent) gives it."""
 
 _LIMITS = RobotLimits()  # the defaults of the limit fields below: one source of truth
 
@@ -251,6 +257,8 @@ def scenario_from_table(
         raise ConfigError(source, "seed", f"expected an integer >= 0, found {seed}")
     period = _number(table, "control_period_s", source, 0.1)
     time_limit = _number(table, "time_limit_s", source, None)
+    if time_limit < period:
+        raise ConfigError(source, "time_limit_s", f"expected at least one control period (control_period_s = {period} s), found {time_limit} s")
     tolerance = _number(table, "goal_tolerance_m", source, 0.2)
     stop = table.get("stop_on_collision", True)
     if not isinstance(stop, bool):
@@ -261,6 +269,7 @@ def scenario_from_table(
     if "robot" not in table:
         raise ConfigError(source, "robot", "missing; expected a table with at least start and goal")
     robot = build(RobotSpec, table["robot"], source, "robot", "[robot]")
+    _check_heading(robot.heading_rad, source)
     static = tuple(build(StaticObject, item, source, f"static[{i}]", "a static object") for i, item in enumerate(_array(table, "static", source)))
     groups = tuple(_group(item, registry, source, f"obstacles[{i}]") for i, item in enumerate(_array(table, "obstacles", source)))
     sensor_tables = _array(table, "sensors", source) or [{"name": "perfect"}]
@@ -271,6 +280,16 @@ def scenario_from_table(
     )
     _check_geometry(scenario, source)
     return scenario
+
+
+def _check_heading(heading_rad: float, source: str) -> None:
+    if not math.isfinite(heading_rad):
+        raise ConfigError(source, "robot.heading_rad", f"expected a finite heading in radians, found {heading_rad!r}")
+    if abs(heading_rad) > MAX_ABS_HEADING_RAD:
+        raise ConfigError(
+            source, "robot.heading_rad",
+            f"expected a heading of at most {MAX_ABS_HEADING_RAD:.0f} rad in magnitude (write it in [-pi, pi)), found {heading_rad!r}",
+        )
 
 
 def _array(table: Mapping[str, Any], key: str, source: str) -> list[Any]:
@@ -287,8 +306,10 @@ def _group(item: Any, registry: ComponentRegistry, source: str, key_path: str) -
     if "motion" not in item:
         raise ConfigError(source, f"{key_path}.motion", f"missing; expected a table naming a motion model: {', '.join(registry.names('motion_model'))}")
     motion = _component(item["motion"], "motion_model", registry, source, f"{key_path}.motion")
-    rest = {k: v for k, v in item.items() if k != "motion"}
+    rest = {k: v for k, v in item.items() if k not in ("motion", "spawn")}
     group = build(_GroupFields, rest, source, key_path, "an obstacle group")
+    # Built on its own, as [arena] is, so that its message says what is wrong with it.
+    spawn = build(Range, item["spawn"], source, f"{key_path}.spawn", "spawn") if "spawn" in item else None
     model = registry.get("motion_model", motion.name).target
     supplies_starts = getattr(model, "supplies_starts", False)
     if group.positions and group.count:
@@ -297,7 +318,7 @@ def _group(item: Any, registry: ComponentRegistry, source: str, key_path: str) -
         raise ConfigError(source, key_path, f"expected positions = [[x, y], ...] or count = N; motion model {motion.name!r} needs starts")
     if supplies_starts and (group.positions or group.count):
         raise ConfigError(source, key_path, f"motion model {motion.name!r} supplies its own starts: remove positions and count")
-    return ObstacleGroup(motion, group.radius_m, group.positions, group.count, group.spawn, group.min_start_gap_m)
+    return ObstacleGroup(motion, group.radius_m, group.positions, group.count, spawn, group.min_start_gap_m)
 
 
 @dataclass(frozen=True)
@@ -305,7 +326,6 @@ class _GroupFields:
     radius_m: float = 0.15
     positions: tuple[tuple[float, float], ...] = ()
     count: int = 0
-    spawn: Range | None = None
     min_start_gap_m: float = 1.0
 
     def __post_init__(self) -> None:
@@ -337,9 +357,14 @@ def _check_geometry(scenario: Scenario, source: str) -> None:
         for j, position in enumerate(group.positions):
             where = f"obstacles[{g}].positions[{j}]"
             p = np.asarray(position)
+            if not np.all(np.isfinite(p)):
+                raise ConfigError(source, where, f"expected a finite position [x, y] in metres, found {list(position)}")
             gap = float(np.hypot(*(p - np.asarray(robot.start)))) - robot.radius_m - group.radius_m
             if gap <= 0:
                 raise ConfigError(source, where, f"obstacle at {list(position)} overlaps the robot's start {list(robot.start)} (surface gap {gap:.3f} m)")
+            gap = float(np.hypot(*(p - np.asarray(robot.goal)))) - robot.radius_m - group.radius_m
+            if gap <= 0:
+                raise ConfigError(source, where, f"obstacle at {list(position)} overlaps the robot's goal {list(robot.goal)} (surface gap {gap:.3f} m)")
             for other_where, q, radius in starts:
                 gap = float(np.hypot(*(p - q))) - radius - group.radius_m
                 if gap <= 0:
