@@ -537,8 +537,27 @@ def build_local_planner(
 def observations(
     positions: ArrayLike, radii: float | ArrayLike, time_s: float, ids: Sequence[int] | None = None
 ) -> ObstacleObservations:
-    """Shorthand for :class:`ObstacleObservations`: ids default to 0..N-1, a scalar radius is shared."""
-    pos = np.asarray(positions, dtype=float).reshape(-1, 2)
+    """Shorthand for :class:`ObstacleObservations`: ids default to 0..N-1, a scalar radius is shared.
+
+    positions: (N, 2) x, y [m], or an empty sequence for no obstacle; any other shape is an
+    error, never reshaped (a flat [x0, y0, x1, y1] is not read as two obstacles).
+    radii: one radius [m] for every obstacle, or (N,), one each.
+    """
+    try:
+        pos = np.asarray(positions, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"observations: positions: expected (N, 2) numbers, x, y [m] per obstacle, found {positions!r}") from None
+    if pos.shape == (0,):
+        pos = pos.reshape(0, 2)
+    if pos.ndim != 2 or pos.shape[1] != 2:
+        raise ValueError(f"observations: positions: expected shape (N, 2), x, y [m] per obstacle, found shape {pos.shape}")
     n = pos.shape[0]
-    r = np.broadcast_to(np.asarray(radii, dtype=float), (n,))
+    try:
+        r = np.asarray(radii, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"observations: radii: expected one radius [m] or N = {n} radii, found {radii!r}") from None
+    if r.ndim == 0:
+        r = np.full(n, r)
+    elif r.shape != (n,):
+        raise ValueError(f"observations: radii: expected one radius [m] or shape ({n},), one per position (positions {pos.shape}), found shape {r.shape}")
     return ObstacleObservations(np.arange(n) if ids is None else np.asarray(ids), pos, r, time_s)

@@ -50,8 +50,15 @@ class ObstacleObservations:
             )
         if len(np.unique(ids)) != n:
             raise ValueError(f"ObstacleObservations.ids: expected unique track ids, found {ids.tolist()}")
-        if not (np.all(np.isfinite(positions)) and np.all(np.isfinite(radii)) and np.all(radii > 0)):
-            raise ValueError("ObstacleObservations: positions must be finite and radii finite and positive")
+        bad = np.flatnonzero(~np.all(np.isfinite(positions), axis=1))
+        if bad.size:
+            raise ValueError(
+                f"ObstacleObservations.positions: expected finite x, y [m], found {positions[bad[0]].tolist()} "
+                f"for id {ids[bad[0]]} (row {bad[0]})"
+            )
+        bad = np.flatnonzero(~(np.isfinite(radii) & (radii > 0)))
+        if bad.size:
+            raise ValueError(f"ObstacleObservations.radii: expected finite positive radii [m], found {radii[bad[0]]!r} for id {ids[bad[0]]} (row {bad[0]})")
         object.__setattr__(self, "ids", ids)
         object.__setattr__(self, "positions", positions)
         object.__setattr__(self, "radii", radii)
