@@ -63,17 +63,33 @@ def normalised_costs(evaluation: CandidateEvaluation, normalisation: str, everyw
     too, clipped to [0, 1] (a non-finite cost counts as 1; with ``"none"`` raw, a
     non-finite cost counting as the worst admissible one), for a planner that penalises
     rather than drops them (``mppi``).
+
+    A term whose admissible costs lie more than the largest float apart (1e308 and -1e308:
+    max - min overflows to inf) is normalised with every operand halved, the same ratio
+    without overflow, so that no admissible candidate gets a NaN; every other term is
+    computed as before, to the bit.
     """
     raw, admissible = evaluation.raw_costs, evaluation.admissible
     columns = slice(None) if everywhere else admissible
     costs = raw[:, columns]
     if normalisation == "minmax":
         low = raw[:, admissible].min(axis=1, keepdims=True)
-        span = raw[:, admissible].max(axis=1, keepdims=True) - low
-        if evaluation.span_floors is not None:
-            span = np.maximum(span, np.asarray(evaluation.span_floors, dtype=float)[:, None])
-        with np.errstate(invalid="ignore"):
+        high = raw[:, admissible].max(axis=1, keepdims=True)
+        with np.errstate(over="ignore"):
+            span = high - low  # inf for finite costs more than the largest float apart (handled below)
+        floors = None if evaluation.span_floors is None else np.asarray(evaluation.span_floors, dtype=float)[:, None]
+        if floors is not None:
+            span = np.maximum(span, floors)
+        wide = ~np.isfinite(span[:, 0])
+        with np.errstate(invalid="ignore", over="ignore"):
             costs = np.divide(costs - low, span, out=np.zeros_like(costs), where=span > 0)
+            if wide.any():
+                # The same ratio with every operand halved (exactly), which cannot overflow; other terms keep their bits.
+                half_low = low[wide] / 2
+                half_span = high[wide] / 2 - half_low
+                if floors is not None:
+                    half_span = np.maximum(half_span, floors[wide] / 2)
+                costs[wide] = (raw[wide][:, columns] / 2 - half_low) / half_span
         if everywhere:
             costs = np.where(np.isfinite(costs), np.clip(costs, 0.0, 1.0), 1.0)
     elif everywhere:
