@@ -195,6 +195,22 @@ def first_contact_fraction(
     return min(1.0, c / (-b + math.sqrt(disc)))
 
 
+def arena_exit_fraction(
+    start: NDArray[np.float64], end: NDArray[np.float64], low: NDArray[np.float64], high: NDArray[np.float64]
+) -> float | None:
+    """The first fraction of a tick in [0, 1] at which the robot's centre, moving straight
+    from ``start`` (2,) inside the rectangle [low, high] (each (2,) x, y [m]) to ``end`` (2,),
+    reaches the side it leaves by; None if ``end`` lies inside too (a rectangle is convex,
+    so the segment stays inside)."""
+    below, above = end < low, end > high
+    if not (below.any() or above.any()):
+        return None
+    step = end - start
+    # Per axis, the fraction at which the centre crosses the side it is heading out of.
+    fractions = np.concatenate([(low - start)[below] / step[below], (high - start)[above] / step[above]])
+    return float(np.clip(fractions.min(), 0.0, 1.0))
+
+
 def _static_contact_fraction(start: NDArray[np.float64], end: NDArray[np.float64], radius_m: float, geometry: Any) -> float:
     """The first fraction of a tick at which the robot, moving start -> end, comes within
     ``radius_m`` of the static geometry: the first of 65 evenly spaced fractions (and the swept
@@ -559,6 +575,9 @@ def run_episode(
     stationary_ticks = 0
     stationary_admissible_ticks = 0
     contacts: list[dict[str, Any]] = []
+    left_arena: float | None = None
+    arena_low = np.array([scenario.arena.x[0], scenario.arena.y[0]])
+    arena_high = np.array([scenario.arena.x[1], scenario.arena.y[1]])
 
     for i in range(scenario.n_ticks):
         now = i * dt
@@ -587,6 +606,10 @@ def run_episode(
         start = np.array([state.x, state.y])
         end = start + v * dt * np.array([math.cos(state.theta), math.sin(state.theta)])
         next_state = RobotState(end[0], end[1], state.theta + omega * dt, v, omega)
+        if left_arena is None:
+            s_out = arena_exit_fraction(start, end, arena_low, arena_high)
+            if s_out is not None:
+                left_arena = round(now + s_out * dt, 9)
 
         # Continuous collision test over the tick.
         nearest = nearest_obstacle = nearest_static = math.inf
@@ -656,6 +679,7 @@ def run_episode(
         "time_stationary_s": round(int(stationary_ticks) * dt, 9),
         "time_stationary_admissible_s": round(int(stationary_admissible_ticks) * dt, 9),
         "contacts": contacts,
+        "left_arena_s": left_arena,
     }
     timing = {"planning_median_ms": plan_times.quantile_s(50) * 1e3, "planning_p95_ms": plan_times.quantile_s(95) * 1e3}
     if plugins is not None:
