@@ -59,6 +59,10 @@ def evaluate_predictors(
 
     step_s: spacing of the horizon's instants (default: the control period); both it and
     horizon_s must be whole multiples of the control period.
+
+    Raises :class:`NavkitError` if a predictor has no (tick, obstacle) pair to score (a
+    horizon longer than the episode, no obstacle, a warm-up longer than the episode):
+    there is no ADE or FDE to give, and NaN would be mistaken for one.
     """
     dt = scenario.control_period_s
     step = dt if step_s is None else step_s
@@ -74,9 +78,11 @@ def evaluate_predictors(
         raise NavkitError(f"a predictor is named twice: {', '.join(labels)}")
     base = scenario.seed if seed is None else seed
     totals = {spec.label: [0.0, 0.0, 0] for spec in predictors}
+    obstacles = 0  # in the last trial's motion, for the message when nothing is scored
     for trial in range(1, trials + 1):
         s = trial_seed(base, trial)
         motion = generate_obstacle_motion(scenario, registry, s)
+        obstacles = len(motion.ids)
         sensors: list[Sensor] = []
         for i, spec in enumerate(scenario.sensors):
             sensor = build(registry.get("sensor", spec.name).target, spec.params, scenario.source, spec.key_path)
@@ -112,7 +118,12 @@ def evaluate_predictors(
                 totals[label][0] += float(error[valid].mean(axis=1).sum())
                 totals[label][1] += float(error[valid, -1].sum())
                 totals[label][2] += int(valid.sum())
-    return [
-        PredictionScore(label, ade / n if n else float("nan"), fde / n if n else float("nan"), n)
-        for label, (ade, fde, n) in totals.items()
-    ]
+    unscored = [label for label, (_, _, n) in totals.items() if n == 0]
+    if unscored:
+        raise NavkitError(
+            f"prediction accuracy of {', '.join(unscored)} on {scenario.source}: expected at least one (tick, obstacle) pair to score, "
+            f"found none in {trials} trial{'s' if trials != 1 else ''} (ticks whose whole {horizon_s:g} s horizon lies within the motion: "
+            f"{max(0, scenario.n_ticks + 1 - int(offsets[-1]))} of {scenario.n_ticks + 1}; obstacles: {obstacles}; "
+            f"warm-up: {warmup_ticks} ticks): shorten the horizon or the warm-up, or give the scenario obstacles"
+        )
+    return [PredictionScore(label, ade / n, fde / n, n) for label, (ade, fde, n) in totals.items()]
