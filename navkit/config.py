@@ -11,6 +11,8 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import os
+import stat
 import tomllib
 import types
 import typing
@@ -108,11 +110,27 @@ def check_keys(table: Mapping[str, Any], valid: Sequence[str], source: str, key_
             raise ConfigError(source, path, f"unknown {what}{did_you_mean(key, valid)}; valid {what}s: {', '.join(valid)}")
 
 
+#: The largest TOML file navkit reads [bytes]: far above any scenario or composition,
+#: far below what would exhaust memory.
+MAX_TOML_BYTES = 16 * 1024 * 1024
+
+
 def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file; a missing or malformed file is a :class:`ConfigError`."""
+    """Parse a TOML file; a missing, malformed, non-regular (a FIFO, a device), oversized
+    or too deeply nested file is a :class:`ConfigError`."""
     try:
+        info = os.stat(path)
+        if stat.S_ISDIR(info.st_mode):
+            raise IsADirectoryError(str(path))
+        if not stat.S_ISREG(info.st_mode):
+            # Opening a FIFO would wait for a writer; a device could be read forever.
+            raise ConfigError(str(path), "", "expected a regular TOML file, found a FIFO, socket or device")
+        if info.st_size > MAX_TOML_BYTES:
+            raise ConfigError(str(path), "", f"expected a TOML file of at most {MAX_TOML_BYTES} bytes, found {info.st_size}")
         with open(path, "rb") as fh:
             return tomllib.load(fh)
+    except RecursionError:
+        raise ConfigError(str(path), "", "nested too deeply to read (arrays or tables within each other hundreds of levels deep)") from None
     except FileNotFoundError:
         raise ConfigError(str(path), "", "no such file") from None
     except IsADirectoryError:
