@@ -132,13 +132,25 @@ def _worker_init(
     )
 
 
+class TrialError(NavkitError):
+    """An error inside one trial of a comparison; the message names the trial, its seed and
+    the planner (or the obstacle motion) before the error's own message."""
+
+
 def _run_trial(args: tuple[int, int]) -> tuple[int, list[dict[str, Any]]]:
     trial, seed = args
     scenario, registry = _WORKER["scenario"], _WORKER["registry"]
-    motion = generate_obstacle_motion(scenario, registry, seed)
+    try:
+        motion = generate_obstacle_motion(scenario, registry, seed)
+    except NavkitError as exc:
+        raise TrialError(f"trial {trial} (seed {seed}), generating the obstacle motion: {exc}") from None
     rows = []
     for label, planner in _WORKER["planners"]:
-        result = run_episode(scenario, planner, registry, seed=seed, motion=motion, planner_name=label, record=False)
+        try:
+            result = run_episode(scenario, planner, registry, seed=seed, motion=motion, planner_name=label, record=False)
+        except NavkitError as exc:
+            # A plain message, so that it crosses from a worker process intact.
+            raise TrialError(f"trial {trial} (seed {seed}), planner {label!r}: {exc}") from None
         rows.append({"planner": label, "trial": trial, "seed": seed, **result.metrics, "_timing": result.timing})
     return trial, rows
 

@@ -219,3 +219,22 @@ def test_killing_the_parent_leaves_no_worker_behind(tmp_path):
     while any(_alive(w) for w in workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert [w for w in workers if _alive(w)] == []
+
+
+# --- errors name the trial ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_an_error_inside_a_trial_names_the_trial_the_seed_and_the_planner(tmp_path, capsys, monkeypatch, jobs):
+    from navkit.errors import PluginError
+
+    real = experiments.run_episode
+
+    def failing(scenario, planner, registry, *, seed, planner_name="", **kwargs):
+        if seed == 7 and planner_name == "enhanced":
+            raise PluginError("cost term 'risk' (plugin 'x') raised in cost at t=1.200 s: ValueError: boom")
+        return real(scenario, planner, registry, seed=seed, planner_name=planner_name, **kwargs)
+
+    monkeypatch.setattr(experiments, "run_episode", failing)  # forked workers inherit it
+    err = one_line_error(capsys, command(tmp_path / "out", "--jobs", str(jobs), trials=3, seed=5))
+    assert "trial 3 (seed 7), planner 'enhanced': cost term 'risk' (plugin 'x') raised in cost at t=1.200 s: ValueError: boom" in err
