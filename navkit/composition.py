@@ -32,6 +32,7 @@ import importlib.resources
 import json
 import re
 import tomllib
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,7 +40,7 @@ from typing import Any
 
 from navkit.components import MAX_CANDIDATES  # noqa: F401  (the bound on candidates per tick, re-exported)
 from navkit.config import build, check_keys, read_toml
-from navkit.errors import ConfigError, UnknownComponentError, did_you_mean
+from navkit.errors import ConfigError, NavkitWarning, UnknownComponentError, did_you_mean
 from navkit.registry import ComponentRegistry
 
 _PRESET_PACKAGE = "navkit.presets"
@@ -154,6 +155,12 @@ def composition_from_table(
     cost_terms = _component_list(table.get("cost_terms", []), "cost_term", registry, source, "cost_terms")
     if not cost_terms:
         raise ConfigError(source, "cost_terms", "expected at least one [[cost_terms]] table; a planner with no cost cannot choose")
+    if all(spec.weight == 0 for spec in cost_terms):
+        warnings.warn(
+            f"{source}: cost_terms: every weight is 0 ({', '.join(spec.label for spec in cost_terms)}): every candidate "
+            "costs the same, so only the planner's tie rule chooses (for dwa: the fastest, then the one turning least)",
+            NavkitWarning, stacklevel=2,
+        )
     return PlannerComposition(name, source, description, trajectories, rollout, predictor, planner, constraints, cost_terms)
 
 

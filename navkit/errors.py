@@ -15,6 +15,11 @@ class NavkitError(Exception):
     """Base class of every error navkit raises on purpose."""
 
 
+class NavkitWarning(UserWarning):
+    """Something navkit accepts but that is probably not what was meant (a composition
+    whose every cost weight is 0, say). The command line prints it on standard error."""
+
+
 class ConfigError(NavkitError):
     """A composition or scenario file (or a dict standing for one) is malformed.
 

@@ -34,7 +34,7 @@ from navkit.simulation import STATIONARY_BELOW_M_S, EpisodeResult, generate_obst
 EPISODE_FIELDS = (
     "outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "collisions", "time_near_s",
     "mean_abs_angular_acceleration", "ticks", "braking_ticks", "fallback_ticks", "time_no_admissible_s", "time_stationary_s",
-    "time_stationary_admissible_s",
+    "time_stationary_admissible_s", "left_arena_s",
 )
 """The scalar fields of an episode, in the order of results.json and trials.csv; an episode
 also carries ``contacts``, one record per contact (:data:`CONTACT_FIELDS`)."""

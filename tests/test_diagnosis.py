@@ -396,7 +396,7 @@ def _contact(speed=0.0, braking=False, fallback="", run=0, closed_by="obstacle",
 def _ep(outcome, contacts, no_admissible=0.0, stationary=0.0):
     return {"outcome": outcome, "arrival_time_s": 10.0 if outcome == "goal" else None, "min_clearance_m": 0.1,
             "time_no_admissible_s": no_admissible, "time_stationary_s": stationary,
-            "time_stationary_admissible_s": stationary, "contacts": contacts}
+            "time_stationary_admissible_s": stationary, "left_arena_s": None, "contacts": contacts}
 
 
 # Four contacts in three episodes (the third ran on after a contact and reached its goal).

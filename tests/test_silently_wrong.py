@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import navkit
+import navkit.errors
 from navkit.cli import main
 from navkit.components import CostTerm
 from navkit.composition import composition_from_table, parse_component_spec
@@ -188,13 +189,16 @@ def test_observations_with_radii_of_the_wrong_length_name_every_shape():
 # --- 7. every cost weight zero --------------------------------------------------------------------
 
 
-def test_with_every_weight_zero_dwa_chooses_by_its_tie_rule_alone(registry):
-    # Not refused (a composition whose only weight is 0 loads: tests/test_composition.py).
-    # Every admissible total is 0, so the fastest candidate turning least wins: from 1 m/s,
-    # omega 0, the window's top speed 1.15 m/s and omega 0, though the goal lies to the left.
+def test_with_every_weight_zero_a_warning_names_the_file_and_dwa_chooses_by_its_tie_rule(registry):
+    # Warned at load, not refused (a composition whose only weight is 0 loads on purpose:
+    # tests/test_composition.py). Every admissible total is 0, so the fastest candidate
+    # turning least wins: from 1 m/s, omega 0, the window's top speed 1.15 m/s and omega 0,
+    # though the goal lies to the left.
     table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "constraints": [{"name": "collision"}],
              "cost_terms": [{"name": "heading", "weight": 0.0}, {"name": "goal_distance", "weight": 0}]}
-    planner = navkit.LocalPlanner(composition_from_table(table, registry, source="zero.toml"), registry, navkit.RobotLimits(), 0.1)
+    with pytest.warns(navkit.errors.NavkitWarning, match=r"zero.toml: cost_terms: every weight is 0 \(heading, goal_distance\)"):
+        composition = composition_from_table(table, registry, source="zero.toml")
+    planner = navkit.LocalPlanner(composition, registry, navkit.RobotLimits(), 0.1)
     decision = planner.plan(navkit.RobotState(0.0, 0.0, 0.0, v=1.0), (0.0, 5.0), navkit.observations([], 0.15, time_s=0.0))
     why = decision.explanation
     assert np.all(why.total_cost[why.admissible] == 0.0)
