@@ -144,7 +144,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 progress=None if args.quiet else progress_bar(sys.stderr), sensors=args.sensor, store=store,
             )
     except _Interrupt as stop:
-        saved = len(store.finished)
+        saved = store.saved()
         raise RunInterrupted(
             f"interrupted by {stop.name}: {saved} of {args.trials} trials saved in {out}; "
             "run the same command again to resume", stop.status,

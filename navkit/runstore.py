@@ -191,6 +191,20 @@ class RunStore:
             os.fsync(fh.fileno())
         self.finished[trial] = rows
 
+    def saved(self) -> int:
+        """How many trials trials.jsonl holds whole (what a rerun will not run again); read
+        from the file, so that a trial written just before an interruption counts."""
+        path = self.out / TRIALS
+        if not path.is_file():
+            return 0
+        count = set()
+        for line in path.read_bytes().split(b"\n"):
+            try:
+                count.add(int(json.loads(line)["trial"]))
+            except (ValueError, KeyError, TypeError):
+                continue
+        return len(count)
+
     def complete(self) -> None:
         """Mark the run complete: every output has been written."""
         self._write_manifest("complete")

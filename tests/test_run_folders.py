@@ -193,7 +193,13 @@ def test_a_signal_stops_the_run_with_one_line_and_the_rerun_finishes_it(tmp_path
     process.send_signal(signum)
     _, err = process.communicate(timeout=60)
     assert process.returncode == status, err
-    saved = len((out / TRIALS).read_text().splitlines())
+    saved = 0
+    for line in (out / TRIALS).read_text().splitlines():  # whole lines only: one may be cut short
+        try:
+            json.loads(line)
+            saved += 1
+        except ValueError:
+            pass
     assert err.count("\n") == 1 and "Traceback" not in err, err
     assert f"{saved} of 8 trials saved in {out}; run the same command again to resume" in err
     assert 2 <= saved < 8 and state(out) == "running"
