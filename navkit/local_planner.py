@@ -89,6 +89,7 @@ class LocalPlanner:
                 f"per_tick_checks = {checks!r}; expected 'full' or 'light'"
             )
         self._previous: tuple[np.ndarray, float] | None = None
+        self._last_now: float | None = None  # the latest tick's instant [s] this episode
         #: A clock (such as ``time.thread_time_ns``) to time each stage of :meth:`plan` with,
         #: or None (default: no timing). With a clock, each ``plan`` call fills
         #: :attr:`stage_times`: clock units per stage, ``"trajectory_generator"``,
@@ -152,6 +153,7 @@ class LocalPlanner:
         self._guard(self._predictor, "reset", None, self.predictor.reset)
         self._guard(self._generator, "reset", None, self.trajectory_generator.reset, seed)
         self._previous = None
+        self._last_now = None
 
     def plan(
         self,
@@ -182,6 +184,13 @@ class LocalPlanner:
 
     def _plan(self, state: RobotState, goal: ArrayLike, obstacles: ObstacleObservations, now_s: float | None) -> Decision:
         now, goal_xy = _check_inputs(state, goal, obstacles, now_s)
+        if self._last_now is not None and now < self._last_now:
+            # The caller's mistake, named as such before any component sees it.
+            raise NavkitError(
+                f"plan: now_s = {now} s is before the previous tick's {self._last_now} s: ticks must come in time "
+                "order within an episode (call reset() to start a new one)"
+            )
+        self._last_now = now
         previous, previous_time = self._previous if self._previous is not None else (None, None)
         request = TrajectoryRequest(now, state, self.limits, self.control_period_s, self.time_axis, previous, previous_time)
         batch = self._guard(self._generator, "generate", now, self.trajectory_generator.generate, request)
@@ -402,6 +411,12 @@ class LocalPlanner:
                 self.stage_times[stage] = self.stage_times.get(stage, 0) + self.stage_clock() - start
         except PluginError:
             raise
+        except SystemExit as exc:
+            at = f" at t={now:.3f} s" if now is not None else ""
+            raise PluginError(
+                f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r}) called sys.exit({exc.code!r}) "
+                f"in {method}{at}; a component must return or raise, never end the process"
+            ) from None
         except Exception as exc:
             at = f" at t={now:.3f} s" if now is not None else ""
             raise PluginError(
