@@ -279,7 +279,29 @@ def scenario_from_table(
         name, source, description, seed, period, time_limit, tolerance, arena, robot, static, groups, sensors, stop, dict(table)
     )
     _check_geometry(scenario, source)
+    check_motion_size(scenario)
     return scenario
+
+
+#: The most memory [bytes] a trial's pre-generated obstacle positions may take (positions
+#: at every instant of the episode, 16 bytes per obstacle and instant).
+MAX_MOTION_BYTES = 4 * 1024**3
+
+
+def check_motion_size(scenario: Scenario) -> None:
+    """Refuse, before allocating, a scenario whose obstacle positions over the episode would
+    exceed :data:`MAX_MOTION_BYTES`: a ConfigError giving the size and the limit. Groups
+    whose motion model supplies its own starts (a recording) are counted when generated."""
+    count = sum(len(group.positions) or group.count for group in scenario.obstacles)
+    instants = scenario.n_ticks + 1
+    size = count * instants * 16
+    if size > MAX_MOTION_BYTES:
+        raise ConfigError(
+            scenario.source, "obstacles",
+            f"{count} obstacles over {instants} instants (time_limit_s = {scenario.time_limit_s:g} s at "
+            f"{scenario.control_period_s:g} s) need {size / 1024**3:.1f} GiB of positions per trial; the limit is "
+            f"{MAX_MOTION_BYTES / 1024**3:.0f} GiB: fewer obstacles or a shorter time limit",
+        )
 
 
 def _check_heading(heading_rad: float, source: str) -> None:

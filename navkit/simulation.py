@@ -136,6 +136,14 @@ def _spawn(scenario, group, placed, rng, geometry, where) -> NDArray[np.float64]
     region = group.spawn or scenario.arena
     robot = scenario.robot
     keep_clear = [(np.asarray(robot.start), robot.radius_m), (np.asarray(robot.goal), robot.radius_m)] + list(placed)
+    # Everything a new start must keep clear of, as arrays that grow with each start placed:
+    # one vectorised test per attempt instead of a Python loop over every disc placed so far
+    # (the same values, the same draws, so the same starts as that loop gave).
+    centres = np.empty((len(keep_clear) + group.count, 2))
+    radii = np.empty(len(keep_clear) + group.count)
+    for i, (q, r) in enumerate(keep_clear):
+        centres[i], radii[i] = q, r
+    n = len(keep_clear)
     starts: list[NDArray[np.float64]] = []
     lo = np.array([region.x[0] + group.radius_m, region.y[0] + group.radius_m])
     hi = np.array([region.x[1] - group.radius_m, region.y[1] - group.radius_m])
@@ -149,12 +157,14 @@ def _spawn(scenario, group, placed, rng, geometry, where) -> NDArray[np.float64]
                 f"placed {len(starts)}: enlarge the region or lower the count or the gap",
             )
         p = rng.uniform(lo, hi)
-        others = keep_clear + [(s, group.radius_m) for s in starts]
-        if any(np.hypot(*(p - q)) - r - group.radius_m < group.min_start_gap_m for q, r in others):
+        gap = np.hypot(p[0] - centres[:n, 0], p[1] - centres[:n, 1]) - radii[:n] - group.radius_m
+        if np.any(gap < group.min_start_gap_m):
             continue
         if geometry is not None and shapely.distance(shapely.Point(p), geometry) < group.radius_m + group.min_start_gap_m:
             continue
         starts.append(p)
+        centres[n], radii[n] = p, group.radius_m
+        n += 1
     return np.array(starts).reshape(-1, 2)
 
 

@@ -41,6 +41,45 @@ class ConstantVelocity(MotionModel):
         return start_positions[:, None, :] + elapsed[None, :, None] * np.asarray(self.velocity_m_s)[None, None, :]
 
 
+#: Up to this many obstacles, :func:`_overlaps` compares every pair; beyond, it asks a k-d
+#: tree (scipy's) for the pairs close enough to overlap. Both give the same bits.
+_DENSE_UP_TO = 64
+
+
+def _overlaps(points: NDArray[np.float64], radii: NDArray[np.float64], contact: NDArray[np.float64] | None) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """For each of the (M, 2) discs of ``radii`` (M,) at ``points``: the least surface gap [m]
+    to another disc when that gap is negative (they overlap), else +inf or a non-negative
+    gap, and the disc it belongs to (the first on ties; only meaningful where the gap is
+    negative). The gap is ``sqrt(dx^2 + dy^2) - (r_i + r_j)``, as ``np.linalg.norm`` of the
+    (M, M, 2) differences computes it. ``contact`` (M, M) = r_i + r_j for the dense pass
+    (M <= :data:`_DENSE_UP_TO`), None for the k-d tree: only pairs nearer than twice the
+    largest radius can overlap, so the others are never formed."""
+    m = points.shape[0]
+    if m < 2:
+        return np.full(m, np.inf), np.zeros(m, dtype=np.intp)
+    if contact is not None:
+        gap = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2) - contact
+        np.fill_diagonal(gap, np.inf)
+        return gap.min(axis=1), np.argmin(gap, axis=1)
+    from scipy.spatial import cKDTree
+
+    reach = 2.0 * float(radii.max())
+    pairs = cKDTree(points).query_pairs(reach * (1 + 1e-9) + 1e-12, output_type="ndarray")
+    least, nearest = np.full(m, np.inf), np.zeros(m, dtype=np.intp)
+    if len(pairs) == 0:
+        return least, nearest
+    a = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    b = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    d = points[a] - points[b]
+    s = d * d
+    gap = np.sqrt(s[:, 0] + s[:, 1]) - (radii[a] + radii[b])
+    order = np.lexsort((b, gap, a))  # by disc, then gap, then the other disc's index
+    a, b, gap = a[order], b[order], gap[order]
+    first = np.flatnonzero(np.r_[True, a[1:] != a[:-1]])
+    least[a[first]], nearest[a[first]] = gap[first], b[first]
+    return least, nearest
+
+
 @dataclass(frozen=True)
 class RandomHeading(MotionModel):
     """Constant speed, a new random heading every ``heading_period_s`` (Hahn 2025,
@@ -86,7 +125,7 @@ class RandomHeading(MotionModel):
         out[:, 0] = position
         heading = rng.uniform(-math.pi, math.pi, m)
         period_index = 0
-        contact = radii[:, None] + radii[None, :]
+        contact = radii[:, None] + radii[None, :] if m <= _DENSE_UP_TO else None
         for i in range(1, len(times)):
             dt = times[i] - times[i - 1]
             current_period = int(math.floor((times[i - 1] - times[0]) / self.heading_period_s + 1e-9))
@@ -100,11 +139,9 @@ class RandomHeading(MotionModel):
             step = self.speed_m_s * dt * np.column_stack([np.cos(heading), np.sin(heading)])
             nxt = position + step
             # Pairs that would overlap turn away from each other.
-            gap = np.linalg.norm(nxt[:, None, :] - nxt[None, :, :], axis=2) - contact
-            np.fill_diagonal(gap, np.inf)
-            conflicted = np.isfinite(gap).any(axis=1) & (gap.min(axis=1) < 0) if m > 1 else np.zeros(m, bool)
+            least, nearest = _overlaps(nxt, radii, contact)
+            conflicted = least < 0
             if conflicted.any():
-                nearest = np.argmin(gap, axis=1)
                 away = position - position[nearest]
                 heading = np.where(conflicted, np.arctan2(away[:, 1], away[:, 0]), heading)
             if bounds is not None:
@@ -121,9 +158,7 @@ class RandomHeading(MotionModel):
             if m > 1:
                 stuck = np.zeros(m, dtype=bool)
                 for _ in range(m):
-                    gap = np.linalg.norm(nxt[:, None, :] - nxt[None, :, :], axis=2) - contact
-                    np.fill_diagonal(gap, np.inf)
-                    newly = (gap.min(axis=1) < 0) & ~stuck
+                    newly = (_overlaps(nxt, radii, contact)[0] < 0) & ~stuck
                     if not newly.any():
                         break
                     stuck |= newly
