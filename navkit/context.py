@@ -12,6 +12,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from navkit.errors import NavkitError
 from navkit.obstacles import ObstacleObservations, Prediction
 from navkit.angles import wrap_angle
 from navkit.robot import RobotLimits, RobotState
@@ -61,6 +62,9 @@ def check_prediction_widening(inflation_sigmas: float, growth: float, growth_max
             raise ValueError(f"{name} must be a finite number >= 0, found {value!r}")
 
 
+#: The largest (K, H, N) array [bytes] a context builds (the full distance arrays, for
+#: plugins that read them): beyond it, reading one is an error that gives the size.
+MAX_FULL_ARRAY_BYTES = 2 * 1024**3
 #: Rounding margin [m] of :meth:`TickContext.obstacles_that_may_be_nearest`: far above
 #: float64 rounding at any arena size, far below any distance that matters.
 PRUNE_SLACK_M = 1e-6
@@ -235,9 +239,21 @@ class TickContext:
         """(N,) centre distance [m] at which the robot touches each obstacle."""
         return _read_only(self.limits.radius_m + self.obstacles.radii)
 
+    def _check_full_size(self, name: str) -> None:
+        """Refuse, before allocating, a (K, H, N) array larger than :data:`MAX_FULL_ARRAY_BYTES`."""
+        k, h, n = self.candidates.shape[0], self.time_axis.shape[0], len(self.obstacles)
+        size = 8 * k * h * n
+        if size > MAX_FULL_ARRAY_BYTES:
+            raise NavkitError(
+                f"TickContext.{name}: {k} candidates x {h} steps x {n} obstacles would take {size / 1024**2:.1f} MiB; "
+                f"the limit is {MAX_FULL_ARRAY_BYTES / 1024**2:.0f} MiB: read nearest_obstacle() (per-step minima, no "
+                "such array) or plan with fewer candidates or obstacles"
+            )
+
     @cached_property
     def centre_distance_to_current(self) -> NDArray[np.float64]:
         """(K, H, N) centre distance [m] from each rollout pose to each obstacle's current position."""
+        self._check_full_size("centre_distance_to_current")
         positions = self.obstacles.positions
         return _read_only(_centre_distance(self.trajectories, positions[:, 0, None, None], positions[:, 1, None, None]))
 
@@ -245,6 +261,7 @@ class TickContext:
     def centre_distance_to_predicted(self) -> NDArray[np.float64]:
         """(K, H, N) centre distance [m] from each rollout pose to each obstacle's predicted
         position at the same instant (time-aligned)."""
+        self._check_full_size("centre_distance_to_predicted")
         predicted = self.prediction.positions  # (N, H, 2)
         return _read_only(_centre_distance(self.trajectories, predicted[:, None, :, 0], predicted[:, None, :, 1]))
 

@@ -77,3 +77,15 @@ motion = { name = "random_heading" }
 """)
     with pytest.raises(navkit.ConfigError, match=r"huge.toml: obstacles: 100000 obstacles over 36001 instants .* need 53.6 GiB of positions per trial; the limit is 4 GiB"):
         load_scenario(str(path), registry)
+
+
+def test_a_full_distance_array_too_large_is_refused_before_it_is_built(monkeypatch):
+    import navkit.context
+    from navkit.testing import make_context
+
+    context = make_context(obstacle_positions=np.zeros((40, 2)) + [3.0, 0.0])  # 242 x 20 x 40 x 8 B = 1.5 MiB
+    monkeypatch.setattr(navkit.context, "MAX_FULL_ARRAY_BYTES", 1024**2)
+    k = context.candidates.shape[0]
+    with pytest.raises(navkit.NavkitError, match=rf"TickContext.centre_distance_to_predicted: {k} candidates x 20 steps x 40 obstacles would take {8 * k * 20 * 40 / 1024**2:.1f} MiB; the limit is 1 MiB"):
+        context.distance_to_predicted
+    assert context.nearest_obstacle("predicted")[0].shape == (k, 20)  # the per-step minima need no such array
