@@ -292,7 +292,9 @@ def write_report(report: dict[str, Any], path: str | Path) -> None:
             return [clean(v) for v in value]
         return value
 
+    from navkit.runstore import atomic_write_text
+
     try:
-        Path(path).write_text(json.dumps(clean(report), indent=2) + "\n")
+        atomic_write_text(Path(path), json.dumps(clean(report), indent=2) + "\n")
     except OSError as exc:
         raise NavkitError(f"--json {path}: cannot write: {exc.strerror or exc}") from None
