@@ -41,7 +41,6 @@ import json
 import math
 import os
 import re
-import shutil
 import signal
 import tempfile
 import warnings
@@ -212,8 +211,8 @@ def obstacle_groups(draw: st.DrawFn, arena_x, arena_y, period: float) -> list[di
     return groups
 
 
-def _replay_group(draw: st.DrawFn, arena_x, arena_y, directory: Path) -> dict[str, Any]:
-    """A ``replay`` group and its obsmat recording (written into ``directory``)."""
+def _replay_group(draw: st.DrawFn, arena_x, arena_y, files: dict[str, str]) -> dict[str, Any]:
+    """A ``replay`` group and its obsmat recording (added to ``files``, written beside the scenario)."""
     rate = draw(st.sampled_from([2.5, 10.0, 15.0, 25.0]))
     rows = []
     ids = draw(st.lists(st.integers(0, 50), min_size=1, max_size=4, unique=True))
@@ -224,8 +223,7 @@ def _replay_group(draw: st.DrawFn, arena_x, arena_y, directory: Path) -> dict[st
             rows.append(f"{frame:.7e} {pid:.7e} {x:.7e} 0.0000000e+00 {y:.7e} 0 0 0")
             frame += draw(st.integers(1, 12))
     name = "recording.txt"
-    (directory / name).write_text("\n".join(rows) + "\n")
-    _note(f"{name}:\n" + "\n".join(rows))
+    files[name] = "\n".join(rows) + "\n"
     motion: dict[str, Any] = {"name": "replay", "file": name, "frame_rate_hz": rate}
     if draw(st.booleans()):
         motion["pedestrians"] = draw(st.lists(st.sampled_from(ids), max_size=len(ids), unique=True))
@@ -308,7 +306,7 @@ def robots(draw: st.DrawFn, arena_x, arena_y) -> dict[str, Any]:
 
 
 @st.composite
-def scenarios(draw: st.DrawFn, directory: Path) -> dict[str, Any]:
+def scenarios(draw: st.DrawFn, files: dict[str, str]) -> dict[str, Any]:
     far = draw(st.sampled_from([0.0, 0.0, 0.0, 1e3, -1e5]))  # sometimes far from the origin
     x0, y0 = far + _between(draw, -20.0, 20.0), far + _between(draw, -20.0, 20.0)
     arena_x = [x0, x0 + _between(draw, 1.0, 25.0)]
@@ -331,7 +329,7 @@ def scenarios(draw: st.DrawFn, directory: Path) -> dict[str, Any]:
         scenario["static"] = static
     groups = draw(obstacle_groups(arena_x, arena_y, period))
     if draw(st.integers(0, 5)) == 0:
-        groups.append(_replay_group(draw, arena_x, arena_y, directory))
+        groups.append(_replay_group(draw, arena_x, arena_y, files))
     if groups:
         scenario["obstacles"] = groups
     sensors = draw(sensor_chains())
@@ -581,11 +579,12 @@ def check_episode(scenario, composition: dict[str, Any], result) -> np.ndarray:
 
 
 @st.composite
-def cases(draw: st.DrawFn) -> tuple[dict[str, Any], dict[str, Any], Path]:
-    directory = Path(tempfile.mkdtemp(prefix="navkit-fuzz-"))
-    scenario = draw(scenarios(directory))
+def cases(draw: st.DrawFn) -> tuple[dict[str, Any], dict[str, Any], dict[str, str]]:
+    """(scenario, composition, files): files are the recordings the scenario reads, by name."""
+    files: dict[str, str] = {}
+    scenario = draw(scenarios(files))
     composition = draw(compositions(scenario["robot"]))
-    return scenario, composition, directory
+    return scenario, composition, files
 
 
 @pytest.fixture(scope="module")
@@ -603,7 +602,13 @@ def _event(text: str) -> None:
         event(text)
 
 
-def run_case(registry: navkit.ComponentRegistry, scenario_table: dict[str, Any], composition_table: dict[str, Any], directory: Path) -> None:
+def run_case(
+    registry: navkit.ComponentRegistry, scenario_table: dict[str, Any], composition_table: dict[str, Any], directory: Path,
+    files: dict[str, str] | None = None,
+) -> None:
+    for name, text in (files or {}).items():
+        (directory / name).write_text(text)
+        _note(f"{name}:\n{text}")
     scenario_path = directory / "scenario.toml"
     composition_path = directory / "composition.toml"
     scenario_path.write_text(toml_text(scenario_table))
@@ -637,11 +642,9 @@ def run_case(registry: navkit.ComponentRegistry, scenario_table: dict[str, Any],
 def test_a_generated_scenario_and_composition_run_an_episode_within_the_limits_and_replay_exactly(
     fuzz_registry: navkit.ComponentRegistry, case
 ) -> None:
-    scenario_table, composition_table, directory = case
-    try:
-        run_case(fuzz_registry, scenario_table, composition_table, directory)
-    finally:
-        shutil.rmtree(directory, ignore_errors=True)
+    scenario_table, composition_table, files = case
+    with tempfile.TemporaryDirectory(prefix="navkit-fuzz-") as directory:
+        run_case(fuzz_registry, scenario_table, composition_table, Path(directory), files)
 
 
 # --- the checks themselves can fail ------------------------------------------------------------
