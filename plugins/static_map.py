@@ -65,7 +65,12 @@ def _pieces(part: Any, cell: tuple[float, float, float, float], depth: int, pad:
     for q in ((minx, miny, midx, midy), (midx, miny, maxx, midy), (minx, midy, midx, maxy), (midx, midy, maxx, maxy)):
         # Closed quadrants cover the part; the clip's rounding is within the pad.
         q = (q[0] - pad, q[1] - pad, q[2] + pad, q[3] + pad)
-        piece = shapely.clip_by_rect(part, *q)
+        try:
+            piece = shapely.clip_by_rect(part, *q)
+        except shapely.errors.GEOSException:
+            # GEOS cannot clip some degenerate parts (a sliver with vertices 1e-30 m apart):
+            # the part's own box still covers it, which is all a lower bound needs.
+            return [box]
         if not piece.is_empty:
             out += _pieces(piece, q, depth + 1, pad)
     return out or [box]
@@ -168,10 +173,15 @@ def _exact(geometry: Any, segments: NDArray[np.float64], radius_m: float) -> NDA
         keep[still[first]] = True
         kept = np.flatnonzero(keep)
         values = np.empty(n)
-        values[kept] = _exact(geometry, segments[kept], radius_m)
+        values[kept] = _measure(geometry, segments[kept], radius_m)  # not _exact again: distinct still points stay distinct
         values[still] = values[still[first]][inverse.reshape(-1)]
         return values
-    lines = shapely.linestrings(segments.reshape(n, 2, 2))
+    return _measure(geometry, segments, radius_m)
+
+
+def _measure(geometry: Any, segments: NDArray[np.float64], radius_m: float) -> NDArray[np.float64]:
+    """shapely's distance from every one of the (n, 4) segments to ``geometry``, less the radius."""
+    lines = shapely.linestrings(segments.reshape(len(segments), 2, 2))
     return shapely.distance(lines, geometry) - radius_m
 
 

@@ -696,8 +696,8 @@ def test_the_episode_checks_catch_commands_outside_the_limits_jumps_and_nan_metr
 
 # --- failures found by the fuzzer --------------------------------------------------------------
 # Each is the minimal example hypothesis shrank a failure to, run through the same checks.
-# They are navkit bugs, not yet fixed: strict xfail, so a fix makes them fail until the
-# mark is removed.
+# Both were navkit bugs in plugins/static_map.py, fixed since: these tests now run them as
+# ordinary episodes, with every check of the fuzz test.
 
 STATIC_SCENARIO_STILL = {
     "name": "fuzz", "seed": 0, "control_period_s": 0.05, "time_limit_s": 1.0,
@@ -718,13 +718,7 @@ MPPI_SAMPLER_STATIC_CLEARANCE = {
 }
 
 
-@pytest.mark.xfail(
-    strict=True, raises=PluginError,
-    reason="navkit bug (found by fuzzing): navkit_builtins.static_map._exact recurses without end when the segments it "
-    "measures hold two or more distinct zero-length segments (candidates standing still at different places, as "
-    "mppi_sampler's clipped sequences do): PluginError from RecursionError in static_clearance / static_collision",
-)
-def test_known_bug_static_map_recursion_with_two_distinct_still_points(fuzz_registry, tmp_path: Path) -> None:
+def test_found_by_fuzzing_static_map_with_two_distinct_still_points(fuzz_registry, tmp_path: Path) -> None:
     run_case(fuzz_registry, STATIC_SCENARIO_STILL, MPPI_SAMPLER_STATIC_CLEARANCE, tmp_path)
 
 
@@ -746,11 +740,5 @@ STATIC_COLLISION = {
 }
 
 
-@pytest.mark.xfail(
-    strict=True, raises=PluginError,
-    reason="navkit bug (found by fuzzing): a valid sliver triangle (two vertices 1e-30 m or less apart) is accepted at "
-    "load, but building the static map's box index (static_map._pieces, shapely.clip_by_rect) raises a GEOSException "
-    "('Invalid number of points in LinearRing found 3') at the first tick: PluginError from static_collision",
-)
-def test_known_bug_a_sliver_polygon_breaks_the_static_map_index(fuzz_registry, tmp_path: Path) -> None:
+def test_found_by_fuzzing_a_sliver_polygon_in_the_static_map(fuzz_registry, tmp_path: Path) -> None:
     run_case(fuzz_registry, SLIVER_SCENARIO, STATIC_COLLISION, tmp_path)

@@ -255,3 +255,23 @@ def test_non_finite_and_far_poses():
         for compute in (lambda c: static_map.static_sweep_distance(c, 0.0), lambda c: c.static_sweep_distance):
             with pytest.raises(shapely.errors.GEOSException, match="NaN"):
                 compute(_fresh(broken))
+
+
+def test_distinct_standing_still_points_are_each_measured_once():
+    # Found by fuzzing: two or more zero-length segments at different points made _exact
+    # call itself without end. Each distinct point is measured once, repeats share it.
+    box = shapely.box(0.0, 0.0, 1.0, 0.25)
+    segments = np.array([[0.2, 0.5, 0.2, 0.5], [0.3, 0.6, 0.3, 0.6], [0.2, 0.5, 0.2, 0.5], [0.1, 0.9, 0.4, 0.9]])
+    got = static_map._exact(box, segments, 0.1)
+    one_by_one = np.array([static_map._measure(box, s[None], 0.1)[0] for s in segments])
+    assert np.array_equal(got, one_by_one) and got[0] == got[2]
+    assert got[0] == pytest.approx(0.25 - 0.1) and got[1] == pytest.approx(0.35 - 0.1)
+
+
+def test_a_sliver_polygon_gets_its_own_box_in_the_index():
+    # Found by fuzzing: GEOS cannot clip this valid sliver; its bounding box covers it.
+    sliver = shapely.Polygon([[0.0, 0.0], [0.0, 4.1e-130], [1.0, 1.0]])
+    index = static_index(sliver)
+    assert index is not None and index.boxes.shape[1] == 4
+    lo, hi = index.boxes[:, :2].min(axis=0), index.boxes[:, 2:].max(axis=0)
+    assert np.all(lo <= [0.0, 0.0]) and np.all(hi >= [1.0, 1.0])
