@@ -12,6 +12,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from navkit.errors import NavkitError
 from navkit.plugin_manager import DISABLE_EXTERNAL_ENV, Plugins, load_plugins
@@ -115,21 +116,21 @@ def cmd_compare(args: argparse.Namespace) -> int:
     """Paired trials: the table, results.json, timing.json, trials.csv and figures."""
     import time
 
-    from navkit.experiments import build_planner, compare, progress_bar, trial_table, write_comparison
-    from navkit.figures import save_trajectory, save_trial_chart
-    from navkit.scenario import load_scenario
-    from navkit.simulation import generate_obstacle_motion, run_episode, trial_seed
-
     import navkit
+    from navkit.composition import resolve_composition_source
     from navkit.experiments import COMPARE_OUTPUTS
-    from navkit.runstore import RunInterrupted, RunStore, atomic_write, file_digest
+    from navkit.runstore import RunInterrupted, RunStore, file_digest
+    from navkit.scenario import resolve_scenario_source
 
     out = Path(args.out)
+    registry = _plugins_from(args).registry
+    # What makes two runs the same: the arguments that change results and the content of
+    # every file they name (presets and shipped scenarios resolved to theirs).
     identity = {
         "command": "compare", "navkit": navkit.__version__,
-        "scenario": args.scenario, "scenario_sha256": file_digest(args.scenario),
-        "planners": list(args.planners), "planners_sha256": [file_digest(p) for p in args.planners],
-        "trials": args.trials, "seed": args.seed, "sensors": list(args.sensor or []), "plot_trial": args.plot_trial,
+        "scenario": args.scenario, "scenario_sha256": file_digest(resolve_scenario_source(args.scenario, registry)),
+        "planners": list(args.planners), "planners_sha256": [file_digest(resolve_composition_source(p)) for p in args.planners],
+        "trials": args.trials, "seed": args.seed, "sensors": list(args.sensor or []),
         "external_plugins": not args.no_external_plugins,
     }
     store = RunStore(out, identity, COMPARE_OUTPUTS, overwrite=args.overwrite)  # checked before any work
@@ -138,17 +139,30 @@ def cmd_compare(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     try:
         with _signals_as_interrupts():
-            comparison = compare(
-                args.scenario, args.planners, trials=args.trials, seed=args.seed, jobs=args.jobs,
-                load_external=False if args.no_external_plugins else None,
-                progress=None if args.quiet else progress_bar(sys.stderr), sensors=args.sensor, store=store,
-            )
-    except _Interrupt as stop:
-        saved = store.saved()
+            return _compare_and_write(args, store, out, started)
+    except (_Interrupt, KeyboardInterrupt) as stop:
+        name, status = (stop.name, stop.status) if isinstance(stop, _Interrupt) else ("SIGINT", 130)
         raise RunInterrupted(
-            f"interrupted by {stop.name}: {saved} of {args.trials} trials saved in {out}; "
-            "run the same command again to resume", stop.status,
+            f"interrupted by {name}: {store.saved()} of {args.trials} trials saved in {out}; "
+            "run the same command again to resume", status,
         ) from None
+
+
+def _compare_and_write(args: argparse.Namespace, store: Any, out: Path, started: float) -> int:
+    """The comparison, its outputs and figures, and the run marked complete."""
+    import time
+
+    from navkit.experiments import build_planner, compare, progress_bar, trial_table, write_comparison, with_sensors
+    from navkit.figures import save_trajectory, save_trial_chart
+    from navkit.runstore import atomic_write, remove_outputs
+    from navkit.scenario import load_scenario
+    from navkit.simulation import generate_obstacle_motion, run_episode, trial_seed
+
+    comparison = compare(
+        args.scenario, args.planners, trials=args.trials, seed=args.seed, jobs=args.jobs,
+        load_external=False if args.no_external_plugins else None,
+        progress=None if args.quiet else progress_bar(sys.stderr), sensors=args.sensor, store=store,
+    )
     wall = time.perf_counter() - started
     comparison.timing["wall_time_s"] = wall
     comparison.timing["jobs"] = args.jobs
@@ -156,8 +170,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
     written = write_comparison(comparison, out)
     written.append(atomic_write(out / "trials.png", lambda p: save_trial_chart(p, comparison.results, comparison.labels)))
     # Trajectories of one trial, every planner on the same obstacle motion.
-    from navkit.experiments import with_sensors
-
     registry = _plugins_from(args).registry
     scenario = with_sensors(load_scenario(args.scenario, registry), args.sensor, registry)
     trial = min(args.plot_trial, args.trials)
@@ -167,6 +179,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for source, label in zip(args.planners, comparison.labels):
         result = run_episode(scenario, build_planner(source, scenario, registry), registry, seed=seed, motion=motion)
         panels.append((f"{label}, trial {trial}: {result.metrics['outcome']}", result.trace.arrays(), result.metrics["outcome"]))
+    remove_outputs(out, ["trajectories_trial*.png"])  # another --plot-trial's figure never stays
     written.append(atomic_write(out / f"trajectories_trial{trial}.png", lambda p: save_trajectory(p, scenario, panels)))
     store.complete()
     print(f"\nwall time {wall:.1f} s with --jobs {args.jobs}")
@@ -342,6 +355,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return exc.status
         print(f"navkit: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # outside the parts that turn signals into a clean stop
+        print("navkit: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:
         # The reader went away (navkit plugins | head): stop quietly, as Unix tools do.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

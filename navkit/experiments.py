@@ -123,7 +123,9 @@ def _worker_init(
 
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent stops the workers
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited through fork: just end
-        _exit_when_orphaned(parent)
+        # The process that started this worker: the comparison itself when forked, a fork
+        # server otherwise (which ends with the comparison). Either way, gone means stop.
+        _exit_when_orphaned(os.getppid())
     registry = load_plugins(load_external=load_external).registry
     scenario = with_sensors(load_scenario(scenario_source, registry), sensors, registry)
     _WORKER.update(
@@ -260,8 +262,12 @@ def _run_in_pool(tasks: Sequence[tuple[int, int]], jobs: int, initargs: tuple, f
         pending = {pool.submit(_run_trial, task) for task in tasks}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in sorted(done, key=lambda f: f.result()[0]):
+            # Record every trial that finished before raising any error among them.
+            failed = [f for f in done if f.exception() is not None]
+            for future in sorted((f for f in done if f.exception() is None), key=lambda f: f.result()[0]):
                 finished(*future.result())
+            if failed:
+                raise failed[0].exception()
     except BaseException:
         # Terminate the workers first: shutting the pool down under them would make them
         # fail reading their queue, each with a traceback.

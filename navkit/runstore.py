@@ -91,11 +91,10 @@ def atomic_write_text(path: Path, text: str) -> Path:
     return atomic_write(path, lambda p: p.write_text(text))
 
 
-def file_digest(source: str) -> str | None:
-    """sha256 of the file ``source`` names, or None if it is not a file (a preset or a
-    shipped scenario's name)."""
-    path = Path(source)
-    if not (source.endswith(".toml") and path.is_file()):
+def file_digest(path: Path | str) -> str | None:
+    """sha256 of the file at ``path``, or None if there is none."""
+    path = Path(path)
+    if not path.is_file():
         return None
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
@@ -173,9 +172,10 @@ class RunStore:
         for line in lines:
             try:
                 record = json.loads(line)
-            except ValueError:
-                continue  # the line being written when the run stopped
-            finished[int(record["trial"])] = record["rows"]
+                trial, rows = int(record["trial"]), record["rows"]
+            except (ValueError, KeyError, TypeError):
+                continue  # the line being written when the run stopped (or not a trial's)
+            finished[trial] = rows
             keep.append(line)
         # Rewrite the log without the broken line, so that appends start on a clean line.
         atomic_write(path, lambda p: p.write_bytes(b"".join(k + b"\n" for k in keep)))

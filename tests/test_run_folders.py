@@ -109,8 +109,8 @@ def test_the_same_command_resumes_without_rerunning_or_duplicating(tmp_path, cap
         return real(task)
 
     monkeypatch.setattr(experiments, "_run_trial", stop_after_two)
-    with pytest.raises(KeyboardInterrupt):
-        main(command(out, trials=4))
+    assert main(command(out, trials=4)) == 130
+    assert "interrupted by SIGINT: 2 of 4 trials saved" in capsys.readouterr().err
     assert state(out) == "running" and not (out / "results.json").exists()
     assert len((out / TRIALS).read_text().splitlines()) == 2
 
@@ -244,3 +244,46 @@ def test_an_error_inside_a_trial_names_the_trial_the_seed_and_the_planner(tmp_pa
     monkeypatch.setattr(experiments, "run_episode", failing)  # forked workers inherit it
     err = one_line_error(capsys, command(tmp_path / "out", "--jobs", str(jobs), trials=3, seed=5))
     assert "trial 3 (seed 7), planner 'enhanced': cost term 'risk' (plugin 'x') raised in cost at t=1.200 s: ValueError: boom" in err
+
+
+def test_a_line_that_is_not_a_trial_is_dropped_not_fatal(tmp_path):
+    out, fresh = tmp_path / "odd", tmp_path / "fresh"
+    assert main(command(fresh, trials=2)) == 0
+    assert main(command(out, trials=2)) == 0
+    log = (out / TRIALS).read_text().splitlines()
+    (out / "run.json").write_text((out / "run.json").read_text().replace('"complete"', '"running"'))
+    (out / TRIALS).write_text(log[0] + "\n{}\n[]\n")  # trial 1, then two lines that are no trial's
+    assert main(command(out, trials=2)) == 0
+    assert results(out) == results(fresh)
+
+
+def test_trials_finished_beside_a_failing_one_are_kept(tmp_path, monkeypatch):
+    from concurrent.futures import Future
+
+    recorded = []
+    ok, bad = Future(), Future()
+    ok.set_result((1, ["rows"]))
+    bad.set_exception(RuntimeError("boom"))
+
+    class Pool:
+        def __init__(self, *args, **kwargs):
+            self.futures = iter([bad, ok])
+
+        def submit(self, fn, task):
+            return next(self.futures)
+
+        def shutdown(self, wait=True, cancel_futures=False):
+            pass
+
+    monkeypatch.setattr(experiments, "ProcessPoolExecutor", Pool)
+    with pytest.raises(RuntimeError, match="boom"):
+        experiments._run_in_pool([(2, 2), (1, 1)], 2, (), lambda trial, rows: recorded.append(trial))
+    assert recorded == [1]
+
+
+def test_another_plot_trial_is_the_same_run_and_replaces_the_figure(tmp_path):
+    out = tmp_path / "plots"
+    assert main(command(out, "--plot-trial", "2", trials=2)) == 0
+    assert main(command(out, "--plot-trial", "1", trials=2)) == 0  # resumed: no refusal
+    assert (out / "trajectories_trial1.png").is_file() and not (out / "trajectories_trial2.png").exists()
+
