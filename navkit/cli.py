@@ -139,7 +139,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     try:
         with _signals_as_interrupts():
-            return _compare_and_write(args, store, out, started)
+            return _compare_and_write(args, registry, store, out, started)
     except (_Interrupt, KeyboardInterrupt) as stop:
         name, status = (stop.name, stop.status) if isinstance(stop, _Interrupt) else ("SIGINT", 130)
         raise RunInterrupted(
@@ -148,7 +148,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         ) from None
 
 
-def _compare_and_write(args: argparse.Namespace, store: Any, out: Path, started: float) -> int:
+def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out: Path, started: float) -> int:
     """The comparison, its outputs and figures, and the run marked complete."""
     import time
 
@@ -170,7 +170,6 @@ def _compare_and_write(args: argparse.Namespace, store: Any, out: Path, started:
     written = write_comparison(comparison, out)
     written.append(atomic_write(out / "trials.png", lambda p: save_trial_chart(p, comparison.results, comparison.labels)))
     # Trajectories of one trial, every planner on the same obstacle motion.
-    registry = _plugins_from(args).registry
     scenario = with_sensors(load_scenario(args.scenario, registry), args.sensor, registry)
     trial = min(args.plot_trial, args.trials)
     seed = trial_seed(comparison.results["seed"], trial)

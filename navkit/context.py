@@ -18,7 +18,7 @@ from navkit.angles import wrap_angle
 from navkit.robot import RobotLimits, RobotState
 from navkit.window import DynamicWindow
 from navkit import kernels
-from navkit.kernels import SWEEP_EXACT_BELOW_M, _centre_distance, _sweep_block
+from navkit.kernels import SWEEP_EXACT_BELOW_M, _centre_distance, _start_distance, _sweep_block
 
 
 #: Elements of one block of candidate x step x obstacle temporaries in the numpy pass of
@@ -462,8 +462,7 @@ class TickContext:
         if also_sampled:
             keep |= _dominated_nowhere(lower, upper)
         if between_steps:
-            here = self.state.position
-            start = (np.hypot(here[0] - self.obstacles.positions[:, 0], here[1] - self.obstacles.positions[:, 1]) - self.contact_distance)[:, None]
+            start = _start_distance(self.state.position, self.obstacles.positions, self.contact_distance)[:, None]
             lower = np.minimum(np.concatenate([start, lower[:, :-1]], axis=1), lower) - self._half_step(path)
             upper = np.minimum(np.concatenate([start, upper[:, :-1]], axis=1), upper)
         for term in self._widening(inflation_sigmas, growth, growth_max_m):

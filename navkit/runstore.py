@@ -209,10 +209,6 @@ class RunStore:
         """Mark the run complete: every output has been written."""
         self._write_manifest("complete")
 
-    @property
-    def path(self) -> Path:
-        return self.out
-
 
 def remove_outputs(out: Path, patterns: Iterable[str]) -> None:
     """Remove the files matching ``patterns`` in ``out`` (outputs a new run replaces)."""
