@@ -239,15 +239,17 @@ class TickContext:
         """(N,) centre distance [m] at which the robot touches each obstacle."""
         return _read_only(self.limits.radius_m + self.obstacles.radii)
 
-    def _check_full_size(self, name: str) -> None:
-        """Refuse, before allocating, a (K, H, N) array larger than :data:`MAX_FULL_ARRAY_BYTES`."""
+    def _check_full_size(self, name: str, steps: bool = True) -> None:
+        """Refuse, before allocating, a (K, H, N) array (``steps``) or a (K, N) one larger than
+        :data:`MAX_FULL_ARRAY_BYTES`."""
         k, h, n = self.candidates.shape[0], self.time_axis.shape[0], len(self.obstacles)
-        size = 8 * k * h * n
+        size = 8 * k * (h if steps else 1) * n
         if size > MAX_FULL_ARRAY_BYTES:
+            dims = f"{k} candidates x {h} steps x {n} obstacles" if steps else f"{k} candidates x {n} obstacles"
+            way = "read nearest_obstacle() (per-step minima, no such array) or plan" if steps else "plan"
             raise NavkitError(
-                f"TickContext.{name}: {k} candidates x {h} steps x {n} obstacles would take {size / 1024**2:.1f} MiB; "
-                f"the limit is {MAX_FULL_ARRAY_BYTES / 1024**2:.0f} MiB: read nearest_obstacle() (per-step minima, no "
-                "such array) or plan with fewer candidates or obstacles"
+                f"TickContext.{name}: {dims} would take {size / 1024**2:.1f} MiB; "
+                f"the limit is {MAX_FULL_ARRAY_BYTES / 1024**2:.0f} MiB: {way} with fewer candidates or obstacles"
             )
 
     @cached_property
@@ -596,6 +598,7 @@ class TickContext:
         (K, N) arrays (computed once and shared; pruning would cost more than it saves),
         raveled in row-major order, with None for both row arrays. Either way the values
         are the same bits."""
+        self._check_full_size("final_matches", steps=False)  # the terms' (K, N) arrays
         if len(self.obstacles) < FINAL_PAIRS_FROM_OBSTACLES:
             return None, None, self.final_bearing_to_predicted.ravel(), self.final_centre_distance_to_predicted.ravel()
         kk, nn = self.final_pairs(rules)

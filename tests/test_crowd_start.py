@@ -89,3 +89,15 @@ def test_a_full_distance_array_too_large_is_refused_before_it_is_built(monkeypat
     with pytest.raises(navkit.NavkitError, match=rf"TickContext.centre_distance_to_predicted: {k} candidates x 20 steps x 40 obstacles would take {8 * k * 20 * 40 / 1024**2:.1f} MiB; the limit is 1 MiB"):
         context.distance_to_predicted
     assert context.nearest_obstacle("predicted")[0].shape == (k, 20)  # the per-step minima need no such array
+
+
+def test_a_candidate_by_obstacle_array_too_large_is_refused_before_risk_builds_it(monkeypatch):
+    import navkit.context
+    from navkit.testing import make_context
+    from navkit_builtins.cost_terms import RiskCost
+
+    context = make_context(obstacle_positions=np.zeros((60, 2)) + [3.0, 0.0])
+    k = context.candidates.shape[0]
+    monkeypatch.setattr(navkit.context, "MAX_FULL_ARRAY_BYTES", 8 * k * 60 - 1)
+    with pytest.raises(navkit.NavkitError, match=rf"TickContext.final_matches: {k} candidates x 60 obstacles would take"):
+        RiskCost().cost(context)
