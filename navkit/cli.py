@@ -215,6 +215,71 @@ class _signals_as_interrupts:
             signal.signal(s, previous)
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """A parameter sweep into a run folder (streamed, resumable), then its report; or, with
+    --report, the report of a folder."""
+    from navkit.sweep import load_sweep_spec, write_report
+
+    if args.report is not None:
+        if args.spec is not None:
+            raise NavkitError("give either SPEC.toml (run a sweep) or --report DIR (report a sweep's folder), not both")
+        for path in write_report(Path(args.report)):
+            print(f"wrote {path}")
+        print((Path(args.report) / "summary.md").read_text(), end="")
+        return 0
+    if args.spec is None:
+        raise NavkitError("expected SPEC.toml (a sweep spec, docs/sweeps.md), or --report DIR")
+    if args.scheduler not in (None, "local") and args.jobs is not None:
+        raise NavkitError(f"--jobs sets the local pool or the LocalCluster's workers; the cluster at {args.scheduler} has its own")
+    from navkit.experiments import default_jobs
+    from navkit.progress import Progress
+    from navkit.runstore import RunInterrupted
+
+    registry = _plugins_from(args).registry
+    spec = load_sweep_spec(args.spec, registry)  # every point built: a refused value stops here
+    out = Path(args.out) if args.out is not None else Path("out") / "sweep" / Path(args.spec).stem
+    jobs = args.jobs if args.jobs is not None else default_jobs()
+    where = f"the Dask scheduler at {args.scheduler}" if args.scheduler not in (None, "local") else (
+        f"a Dask LocalCluster of {jobs} workers" if args.scheduler == "local" else f"{jobs} local process{'es' if jobs > 1 else ''}")
+    announce = (f"{spec.source}: {len(spec.points())} points x {spec.trials} trials x {len(spec.planners)} "
+                f"planner{'s' if len(spec.planners) > 1 else ''} = {spec.episode_count()} episodes, on {where}, into {out}")
+    from navkit.sweep import run_sweep
+
+    try:
+        with _signals_as_interrupts():
+            run = run_sweep(
+                spec, out, registry, jobs=jobs, scheduler=args.scheduler, load_external=False if args.no_external_plugins else None,
+                overwrite=args.overwrite, progress=None if args.quiet else Progress("episodes", sys.stderr), announce=announce,
+            )
+    except (_Interrupt, KeyboardInterrupt) as stop:
+        name, status = (stop.name, stop.status) if isinstance(stop, _Interrupt) else ("SIGINT", 130)
+        raise RunInterrupted(
+            f"interrupted by {name}: {_saved_episodes(out)} of {spec.episode_count()} episodes saved in {out}; "
+            "run the same command again to resume", status,
+        ) from None
+    rate = f", {run.ran / run.wall_time_s:.2f} episodes/s" if run.ran and run.wall_time_s > 0 else ""
+    print((out / "summary.md").read_text(), end="")
+    print(f"\n{run.episodes} episodes ({run.resumed} resumed, {run.ran} run in {run.wall_time_s:.1f} s{rate}); "
+          f"{run.errors} ended in an error (the 'error' column)")
+    for path in run.written:
+        print(f"wrote {path}")
+    return 0
+
+
+def _saved_episodes(out: Path) -> int:
+    """How many episodes a sweep folder's log holds whole (what a rerun will not run again)."""
+    path = out / "episodes.jsonl"
+    if not path.is_file():
+        return 0
+    saved = set()
+    for line in path.read_bytes().split(b"\n"):
+        try:
+            saved.add(int(json.loads(line)["episode"]))
+        except (ValueError, KeyError, TypeError):
+            continue
+    return len(saved)
+
+
 def cmd_predict_eval(args: argparse.Namespace) -> int:
     """ADE/FDE of predictors against the true future."""
     from navkit.composition import parse_component_spec
@@ -323,6 +388,19 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--warmup-ticks", type=_count, default=2, help="ticks an obstacle must have been observed on, the current one included, before it is scored (default: 2)")
     e.add_argument("--json", action="store_true", help="print JSON for machines")
     e.set_defaults(func=cmd_predict_eval)
+
+    w = sub.add_parser("sweep", parents=[common], help="episodes over axes of parameter values, locally or on Dask (resumable)")
+    w.add_argument("spec", nargs="?", metavar="SPEC.toml", help="a sweep spec (docs/sweeps.md)")
+    w.add_argument("--jobs", type=_positive_int, default=None,
+                   help="local worker processes, or the LocalCluster's workers with --scheduler local (default: every core)")
+    w.add_argument("--scheduler", default=None, metavar="ADDRESS|local",
+                   help="run on Dask (navkit[dask]): 'local' starts a LocalCluster on loopback, an address (tcp://host:8786) uses a running one")
+    w.add_argument("--out", default=None, metavar="DIR", help="run folder (default: out/sweep/<the spec's name>)")
+    w.add_argument("--overwrite", action="store_true",
+                   help="replace what --out holds from another sweep (default: refuse; the same sweep resumes)")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.add_argument("--report", default=None, metavar="DIR", help="write and print the report of the sweep folder DIR, and run nothing")
+    w.set_defaults(func=cmd_sweep)
 
     b = sub.add_parser("benchmark", parents=[common], help="median and p95 time of one planning tick")
     b.add_argument("--presets", nargs="+", default=["conventional", "enhanced"], metavar="PLANNER",

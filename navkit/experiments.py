@@ -114,18 +114,25 @@ def _exit_when_orphaned(parent: int, period_s: float = 0.5) -> None:
     threading.Thread(target=watch, name="navkit-orphan-watch", daemon=True).start()
 
 
+def worker_process_setup() -> None:
+    """In a worker process of a local pool: leave SIGINT to the parent (Ctrl-C reaches the
+    whole process group; the parent stops the workers), end at once on SIGTERM, and exit
+    when the parent has gone."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited through fork: just end
+    # The process that started this worker: the run itself when forked, a fork server
+    # otherwise (which ends with the run). Either way, gone means stop.
+    _exit_when_orphaned(os.getppid())
+
+
 def _worker_init(
     scenario_source: str, planner_sources: Sequence[str], load_external: bool | None, sensors: Sequence[str] | None = None,
     parent: int | None = None,
 ) -> None:
     if parent is not None:  # a worker process
-        import signal
-
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the parent stops the workers
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited through fork: just end
-        # The process that started this worker: the comparison itself when forked, a fork
-        # server otherwise (which ends with the comparison). Either way, gone means stop.
-        _exit_when_orphaned(os.getppid())
+        worker_process_setup()
     registry = load_plugins(load_external=load_external).registry
     scenario = with_sensors(load_scenario(scenario_source, registry), sensors, registry)
     _WORKER.update(
@@ -251,15 +258,23 @@ def compare(
     return Comparison(results, timing, labels)
 
 
-def _run_in_pool(tasks: Sequence[tuple[int, int]], jobs: int, initargs: tuple, finished: Callable[[int, list], None]) -> None:
-    """Run ``tasks`` in ``jobs`` worker processes, handing each trial to ``finished`` as it
-    completes. On any exception, KeyboardInterrupt included, the workers are terminated
-    rather than waited for, and the exception goes on."""
+def _run_in_pool(
+    tasks: Sequence[Any], jobs: int, initargs: tuple, finished: Callable[[int, list], None], *,
+    initializer: Callable[..., None] | None = None, run: Callable[[Any], tuple[int, list]] | None = None,
+) -> None:
+    """Run ``tasks`` in ``jobs`` worker processes, handing each result to ``finished`` as it
+    completes. ``run(task)`` returns (key, rows); ``initializer(*initargs)`` prepares each
+    worker (default: a comparison's trials, :func:`_run_trial` after :func:`_worker_init`).
+    On any exception, KeyboardInterrupt included, the workers are terminated rather than
+    waited for, and the exception goes on, after every result that finished beside it has
+    been handed on."""
     from concurrent.futures import FIRST_COMPLETED, wait
 
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=initargs)
+    initializer = _worker_init if initializer is None else initializer
+    run = _run_trial if run is None else run
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=initializer, initargs=initargs)
     try:
-        pending = {pool.submit(_run_trial, task) for task in tasks}
+        pending = {pool.submit(run, task) for task in tasks}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             # Record every trial that finished before raising any error among them.
@@ -427,22 +442,12 @@ def write_comparison(comparison: Comparison, out: Path) -> list[Path]:
 COMPARE_OUTPUTS = ("results.json", "timing.json", "trials.csv", "trials.png", "trajectories_trial*.png")
 
 
-def progress_bar(stream: Any = sys.stderr) -> Callable[[int, int], None]:
-    """A progress callback: a redrawn bar on a terminal, a line per tenth otherwise."""
-    interactive = hasattr(stream, "isatty") and stream.isatty()
+def progress_bar(stream: Any = sys.stderr, unit: str = "trials") -> Callable[[int, int], None]:
+    """A progress callback (:class:`navkit.progress.Progress`): a redrawn bar with the rate
+    and the time left on a terminal, a line every few seconds otherwise."""
+    from navkit.progress import Progress
 
-    def show(done: int, total: int) -> None:
-        if interactive:
-            filled = int(30 * done / total)
-            stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {done}/{total} trials")
-            if done == total:
-                stream.write("\n")
-            stream.flush()
-        elif total >= 10 and (done * 10 // total) != ((done - 1) * 10 // total) or done == total:
-            stream.write(f"{done}/{total} trials\n")
-            stream.flush()
-
-    return show
+    return Progress(unit, stream)
 
 
 def default_jobs() -> int:

@@ -157,3 +157,72 @@ def save_animation(path: Path, scenario: Scenario, trace: Mapping[str, NDArray[A
     animation.save(str(path), writer=PillowWriter(fps=fps))
     return path
 
+
+
+def save_sensitivity(path: Path, document: Mapping[str, Any], summary: Sequence[Mapping[str, Any]]) -> Path:
+    """A one-at-a-time sweep in the layout of Hahn 2025's Fig. 5: one panel per axis, the
+    mean arrival time [s] (left scale, 95% CI bars) and the collision rate [%] (right
+    scale, exact 95% CI band) against the axis's value; the base point as dashed lines.
+    Every panel shares both scales. Values that are not numbers are spaced evenly."""
+    axes_names = [a["name"] for a in document["axes"]]
+    planners = [p["label"] for p in document["planners"]]
+    n = len(axes_names)
+    cols = min(n, 5)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(3.2 * cols + 0.6, 2.9 * rows + 0.5), layout="constrained")
+    panels = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
+    arrival_colour, collision_colour = "tab:blue", "tab:red"
+    styles = ["-o", "--s", ":^", "-.D"]
+    scored = [e for e in summary if "collision_rate" in e]
+    arrivals = [v for e in scored for v in ([e["mean_arrival_time_s"]] + list(e["ci95_arrival_time_s"] or [])) if v is not None]
+    collisions = [100 * v for e in scored for v in e["ci95_collision_rate"]]
+    arrival_limits = (max(0.0, min(arrivals) * 0.95), max(arrivals) * 1.05) if arrivals else (0.0, 1.0)
+    collision_top = max(collisions + [5.0]) * 1.08
+    twins = []
+    for ax, name in zip(panels, axes_names):
+        twin = ax.twinx()
+        twins.append(twin)
+        for j, planner in enumerate(planners):
+            entries = [e for e in scored if e["planner"] == planner and e["axis"] == name]
+            values = [e["value"] for e in entries]
+            numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+            x = np.array(values, dtype=float) if numeric else np.arange(len(values), dtype=float)
+            style = styles[j % len(styles)]
+            mean = np.array([np.nan if e["mean_arrival_time_s"] is None else e["mean_arrival_time_s"] for e in entries])
+            ci = np.array([e["ci95_arrival_time_s"] or [np.nan, np.nan] for e in entries], dtype=float).reshape(-1, 2)
+            suffix = f" ({planner})" if len(planners) > 1 else ""
+            ax.errorbar(x, mean, yerr=np.abs(ci.T - mean), fmt=style, color=arrival_colour, ms=4, lw=1.2, capsize=2,
+                        label=f"arrival time{suffix}")
+            rate = np.array([100 * e["collision_rate"] for e in entries])
+            band = 100 * np.array([e["ci95_collision_rate"] for e in entries], dtype=float).reshape(-1, 2)
+            twin.plot(x, rate, style, color=collision_colour, ms=4, lw=1.2, label=f"collision rate{suffix}")
+            twin.fill_between(x, band[:, 0], band[:, 1], color=collision_colour, alpha=0.12, lw=0)
+            base = next((e for e in scored if e["planner"] == planner and e["axis"] == "base"), None)
+            if base is not None:
+                if base["mean_arrival_time_s"] is not None:
+                    ax.axhline(base["mean_arrival_time_s"], color=arrival_colour, ls=(0, (4, 3)), lw=0.8, alpha=0.7)
+                twin.axhline(100 * base["collision_rate"], color=collision_colour, ls=(0, (4, 3)), lw=0.8, alpha=0.7)
+            if not numeric:
+                ax.set_xticks(x, [str(v) for v in values], rotation=30, fontsize=7)
+        ax.set_ylim(*arrival_limits)
+        twin.set_ylim(0.0, collision_top)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("value", fontsize=8)
+        ax.set_ylabel("mean arrival time [s]", color=arrival_colour, fontsize=8)
+        twin.set_ylabel("collision rate [%]", color=collision_colour, fontsize=8)
+        ax.tick_params(labelsize=7)
+        twin.tick_params(labelsize=7)
+    for ax in panels[n:]:
+        ax.set_visible(False)
+    handles, labels = [], []
+    for ax in (panels[0], twins[0]):
+        h, l = ax.get_legend_handles_labels()
+        handles += h
+        labels += l
+    seeds = f"seeds {document['seed']}-{document['seed'] + document['trials'] - 1}"
+    base_note = "; dashed: the base" if document.get("include_base") else ""
+    fig.suptitle(f"{document['scenario']}: one axis at a time, {document['trials']} trials per value ({seeds}){base_note}", fontsize=10)
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
+    fig.savefig(path, dpi=130)
+    return path

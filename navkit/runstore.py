@@ -104,13 +104,19 @@ class RunStore:
 
     out: the folder. identity: what makes two runs the same (JSON-ready: arguments, file
     hashes); a stored run with another identity is refused unless ``overwrite``.
-    outputs: glob patterns of every file the run writes besides run.json and trials.jsonl,
-    removed when the run starts clean. Raises :class:`OutputError` on an unusable folder
+    outputs: glob patterns of every file the run writes besides run.json and the log,
+    removed when the run starts clean. log: the name of the log of finished units of work
+    (``trials.jsonl`` for a comparison, ``episodes.jsonl`` for a sweep); unit: the key
+    that numbers them in each line (``"trial"``, ``"episode"``). Raises :class:`OutputError` on an unusable folder
     or a different run.
     """
 
-    def __init__(self, out: Path, identity: dict[str, Any], outputs: Sequence[str], *, overwrite: bool = False) -> None:
+    def __init__(
+        self, out: Path, identity: dict[str, Any], outputs: Sequence[str], *, overwrite: bool = False,
+        log: str = TRIALS, unit: str = "trial",
+    ) -> None:
         self.out = Path(out)
+        self.log, self.unit = log, unit
         self.identity = json.loads(json.dumps(identity))  # as it reads back from JSON
         self.outputs = tuple(outputs)
         check_output_folder(self.out)
@@ -130,7 +136,7 @@ class RunStore:
     # --- state ----------------------------------------------------------------------
 
     def _our_files(self) -> list[Path]:
-        found = {self.out / MANIFEST, self.out / TRIALS}
+        found = {self.out / MANIFEST, self.out / self.log}
         for pattern in self.outputs:
             found.update(self.out.glob(pattern))
         return sorted(p for p in found if p.is_file())
@@ -163,7 +169,7 @@ class RunStore:
     def _read_trials(self) -> dict[int, Any]:
         """The finished trials of an earlier run of this command: a last line cut short by
         an interruption is dropped (that trial runs again); a line twice, once."""
-        path = self.out / TRIALS
+        path = self.out / self.log
         finished: dict[int, Any] = {}
         if not path.is_file():
             return finished
@@ -172,7 +178,7 @@ class RunStore:
         for line in lines:
             try:
                 record = json.loads(line)
-                trial, rows = int(record["trial"]), record["rows"]
+                trial, rows = int(record[self.unit]), record["rows"]
             except (ValueError, KeyError, TypeError):
                 continue  # the line being written when the run stopped (or not a trial's)
             finished[trial] = rows
@@ -184,9 +190,9 @@ class RunStore:
     # --- during the run -------------------------------------------------------------
 
     def record(self, trial: int, rows: Any) -> None:
-        """Append one finished trial's rows, flushed and synced before returning."""
-        with open(self.out / TRIALS, "a") as fh:
-            fh.write(json.dumps({"trial": trial, "rows": rows}) + "\n")
+        """Append one finished unit's rows, flushed and synced before returning."""
+        with open(self.out / self.log, "a") as fh:
+            fh.write(json.dumps({self.unit: trial, "rows": rows}) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
         self.finished[trial] = rows
@@ -194,13 +200,13 @@ class RunStore:
     def saved(self) -> int:
         """How many trials trials.jsonl holds whole (what a rerun will not run again); read
         from the file, so that a trial written just before an interruption counts."""
-        path = self.out / TRIALS
+        path = self.out / self.log
         if not path.is_file():
             return 0
         count = set()
         for line in path.read_bytes().split(b"\n"):
             try:
-                count.add(int(json.loads(line)["trial"]))
+                count.add(int(json.loads(line)[self.unit]))
             except (ValueError, KeyError, TypeError):
                 continue
         return len(count)

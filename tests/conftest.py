@@ -20,3 +20,14 @@ def plugins() -> navkit.Plugins:
 @pytest.fixture
 def registry(plugins: navkit.Plugins) -> navkit.ComponentRegistry:
     return plugins.registry
+
+
+def require_extra(module: str, extra: str):
+    """Import ``module`` for a test of an optional extra; a missing one fails the test with a
+    message naming the extra (CI installs every extra, so nothing goes untested)."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        pytest.fail(f'this test needs {module}, the optional extra navkit[{extra}]: pip install "navkit[{extra}]"')

@@ -1,0 +1,1105 @@
+"""Parameter sweeps: many episodes over axes of parameter values, on every core of one
+machine or on a Dask cluster, streamed to a run folder and resumed after any interruption.
+
+A sweep spec (TOML, docs/sweeps.md) names a scenario, one or more base compositions, the
+trials and the axes::
+
+    description = "Fig. 5 of Hahn 2025: each weight from 0.1 to 0.9 around enhanced"
+    scenario = "case_ii"                 # a scenario's name or file
+    planners = ["enhanced"]              # preset names, files, or tables (below)
+    design = "one_at_a_time"             # or "grid"
+    [trials]
+    seed = 500                           # trial i has seed seed + i - 1
+    count = 40
+    [axes]
+    "cost_terms.heading.weight" = [0.1, 0.2, 0.3]
+    "obstacles[0].count" = [6, 12, 24]
+    [axes.clearance_weights]             # a named axis setting several paths to one value
+    paths = ["cost_terms.clearance.weight", "cost_terms.future_clearance.weight"]
+    values = [0.5, 1.0, 2.0]
+
+An axis path starts at a composition's top-level key (``trajectories``, ``predictor``,
+``planner``, ``constraints``, ``cost_terms``) or a scenario's (``robot``, ``obstacles``,
+``sensors``, ``time_limit_s``, ...). An array of tables is entered by index
+(``obstacles[0]``) or by an item's label, its name when it has none (``cost_terms.heading``,
+``sensors.gaussian``).
+
+The unit of work is one episode: (point, trial, planner). Every episode of one point and
+trial regenerates the same obstacle motion from the trial's seed, wherever it runs; each
+row carries the motion's digest (``motion_sha256``), so pairing can be checked. Trials use
+the same seeds at every point (common random numbers), so the motion differs between
+points only where a scenario axis changes it.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import itertools
+import json
+import math
+import re
+import sys
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from navkit.config import check_keys, parameters_of, read_toml
+from navkit.errors import ConfigError, NavkitError, did_you_mean
+
+#: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
+SWEEP_OUTPUTS = ("sweep.json", "timing.json", "episodes.parquet", "episodes.csv", "summary.json", "summary.md", "summary.png")
+EPISODE_LOG = "episodes.jsonl"
+DESIGNS = ("one_at_a_time", "grid")
+_SPEC_KEYS = ("description", "scenario", "planners", "design", "include_base", "trials", "axes")
+_PLANNER_KEYS = ("label", "base", "set")
+#: The columns of a row before the axis columns (docs/formats.md, "Sweep folders").
+ROW_META = ("episode", "point", "axis", "value", "planner", "trial", "seed")
+#: Seconds between two rewrites of episodes.parquet and episodes.csv while a sweep runs.
+TABLE_EVERY_S = 5.0
+
+# The top-level keys of the two kinds of tables an axis may reach into.
+_COMPOSITION_TOP = ("trajectories", "predictor", "planner", "constraints", "cost_terms")
+_SCENARIO_TOP = (
+    "seed", "control_period_s", "time_limit_s", "goal_tolerance_m", "stop_on_collision",
+    "arena", "robot", "static", "obstacles", "sensors",
+)
+
+
+class SweepError(NavkitError):
+    """A sweep that cannot run as written, or a run folder that cannot be reported."""
+
+
+# --- axis paths --------------------------------------------------------------------------------
+
+_STEP = re.compile(r"^([A-Za-z_][A-Za-z0-9_\-]*)(?:\[(\d+)\])?$")
+
+
+def parse_path(path: str) -> list[str | int]:
+    """``"obstacles[0].motion.speed_m_s"`` -> ``["obstacles", 0, "motion", "speed_m_s"]``.
+    Raises ValueError on anything else."""
+    if not isinstance(path, str) or not path:
+        raise ValueError(f"expected a dotted path such as cost_terms.heading.weight, found {path!r}")
+    steps: list[str | int] = []
+    for piece in path.split("."):
+        m = _STEP.match(piece)
+        if not m:
+            raise ValueError(f"{path!r}: {piece!r} is not a key, key[index] or label")
+        steps.append(m.group(1))
+        if m.group(2) is not None:
+            steps.append(int(m.group(2)))
+    return steps
+
+
+def path_target(path: str) -> str:
+    """``"composition"`` or ``"scenario"``: which table the path's first key belongs to."""
+    first = parse_path(path)[0]
+    if first in _COMPOSITION_TOP:
+        return "composition"
+    if first in _SCENARIO_TOP:
+        return "scenario"
+    raise ValueError(
+        f"{path!r}: {first!r} is neither a composition's key ({', '.join(_COMPOSITION_TOP)}) "
+        f"nor a scenario's ({', '.join(_SCENARIO_TOP)}){did_you_mean(str(first), _COMPOSITION_TOP + _SCENARIO_TOP)}"
+    )
+
+
+def _component_keys(kind: str, node: Mapping[str, Any], registry: Any, extra: Sequence[str]) -> list[str]:
+    keys = ["name", *extra]
+    name = node.get("name", "dwa_grid" if kind == "trajectory_generator" else None)
+    try:
+        info = registry.get(kind, name)
+    except Exception:  # an unknown name is reported when the table is validated
+        return keys
+    return keys + list(parameters_of(info.target))
+
+
+def _valid_keys(target: str, shape: tuple[str, ...], node: Mapping[str, Any], registry: Any) -> list[str]:
+    """The keys a table at ``shape`` (keys from the top, ``"[]"`` for an array's item) may hold:
+    those written plus those its schema declares."""
+    from navkit.composition import TIME_AXIS_KEYS
+    from navkit.scenario import _GROUP_KEYS, RobotSpec, StaticObject
+
+    schema: list[str] = []
+    if target == "composition":
+        kinds = {"trajectories": "trajectory_generator", "predictor": "predictor", "planner": "planner"}
+        if shape == ():
+            schema = list(_COMPOSITION_TOP)
+        elif len(shape) == 1 and shape[0] in kinds:
+            extra = list(TIME_AXIS_KEYS) if shape[0] == "trajectories" else []
+            schema = _component_keys(kinds[shape[0]], node, registry, extra)
+        elif shape == ("constraints", "[]"):
+            schema = _component_keys("constraint", node, registry, ["label"])
+        elif shape == ("cost_terms", "[]"):
+            schema = _component_keys("cost_term", node, registry, ["label", "weight", "span_floor"])
+    else:
+        if shape == ():
+            schema = list(_SCENARIO_TOP)
+        elif shape == ("robot",):
+            schema = list(parameters_of(RobotSpec))
+        elif shape in (("arena",), ("obstacles", "[]", "spawn")):
+            schema = ["x", "y"]
+        elif shape == ("obstacles", "[]"):
+            schema = list(_GROUP_KEYS)
+        elif shape == ("obstacles", "[]", "motion"):
+            schema = _component_keys("motion_model", node, registry, [])
+        elif shape == ("sensors", "[]"):
+            schema = _component_keys("sensor", node, registry, ["label"])
+        elif shape == ("static", "[]"):
+            schema = list(parameters_of(StaticObject))
+    return sorted(set(node) | set(schema))
+
+
+def _item_label(item: Any) -> str | None:
+    return item.get("label", item.get("name")) if isinstance(item, Mapping) else None
+
+
+def _walk(table: dict[str, Any], path: str, registry: Any, where: str, create: bool) -> tuple[Any, str | int, Callable[[], Any]]:
+    """Find the parent of ``path``'s last step in ``table``: (parent, last key, a function
+    giving the value in effect there). ``create``: the last key may be one the schema
+    declares but the table leaves out. Raises ValueError naming the path, the step and the
+    valid keys (or labels, or the index range) at that level."""
+    target = path_target(path)
+    steps = parse_path(path)
+    node: Any = table
+    shape: tuple[str, ...] = ()
+    done: list[str] = []
+    for i, step in enumerate(steps):
+        last = i == len(steps) - 1
+        at = ".".join(done) or "the top level"
+        if isinstance(node, list):
+            if isinstance(step, int):
+                if not 0 <= step < len(node):
+                    raise ValueError(f"{path!r}: index {step} out of range at {at} in {where} (it has {len(node)} items)")
+                index = step
+            else:
+                labels = [_item_label(item) for item in node]
+                if step not in labels:
+                    raise ValueError(
+                        f"{path!r}: no item labelled {step!r} in {at} of {where}{did_you_mean(step, [l for l in labels if l])}; "
+                        f"items: {', '.join(str(l) for l in labels) or '(none)'}, or an index such as {at}[0]"
+                    )
+                if labels.count(step) > 1:
+                    raise ValueError(f"{path!r}: {labels.count(step)} items of {at} in {where} are labelled {step!r}; use an index")
+                index = labels.index(step)
+            done[-1] = f"{done[-1]}[{index}]" if isinstance(step, int) else done[-1]
+            if not isinstance(step, int):
+                done.append(step)
+            shape = shape + ("[]",)
+            if last:
+                return node, index, lambda n=node, k=index: n[k]
+            node = node[index]
+            continue
+        if not isinstance(node, Mapping):
+            raise ValueError(f"{path!r}: {at} in {where} is a value ({node!r}), not a table; it has no key {step!r}")
+        if isinstance(step, int):
+            raise ValueError(f"{path!r}: {at} in {where} is a table, not an array; it takes no index")
+        valid = _valid_keys(target, shape, node, registry)
+        if step not in node:
+            if step in valid and last and create:
+                return node, step, lambda: _declared_default(target, shape, node, step, registry)
+            if step in valid:
+                raise ValueError(f"{path!r}: {at}.{step} is not written in {where}; an axis can only go into tables the file has")
+            raise ValueError(
+                f"{path!r}: unknown key {step!r} at {at} in {where}{did_you_mean(step, valid)}; valid keys there: {', '.join(valid)}"
+            )
+        done.append(step)
+        shape = shape + (step,)
+        if last:
+            return node, step, lambda n=node, k=step: n[k]
+        node = node[step]
+    raise AssertionError("unreachable")
+
+
+def _declared_default(target: str, shape: tuple[str, ...], node: Mapping[str, Any], key: str, registry: Any) -> Any:
+    """The default of a key the table leaves out, or None where none is declared."""
+    from navkit.config import _MISSING
+    from navkit.scenario import RobotSpec
+
+    candidates: list[type] = []
+    if target == "scenario" and shape == ("robot",):
+        candidates = [RobotSpec]
+    else:
+        kind = {
+            ("trajectories",): "trajectory_generator", ("predictor",): "predictor", ("planner",): "planner",
+            ("constraints", "[]"): "constraint", ("cost_terms", "[]"): "cost_term",
+            ("obstacles", "[]", "motion"): "motion_model", ("sensors", "[]"): "sensor",
+        }.get(shape)
+        if kind is not None:
+            try:
+                candidates = [registry.get(kind, node.get("name", "dwa_grid")).target]
+            except Exception:
+                candidates = []
+    for cls in candidates:
+        parameter = parameters_of(cls).get(key)
+        if parameter is not None and parameter.default is not _MISSING:
+            default = parameter.default
+            return list(default) if isinstance(default, tuple) else default
+    return None
+
+
+def get_path(table: dict[str, Any], path: str, registry: Any, where: str) -> Any:
+    """The value ``path`` has in ``table`` (a declared default where the table leaves it out)."""
+    parent, key, value = _walk(table, path, registry, where, create=True)
+    return value()
+
+
+def set_path(table: dict[str, Any], path: str, value: Any, registry: Any, where: str) -> dict[str, Any]:
+    """A deep copy of ``table`` with ``path`` set to ``value``."""
+    result = copy.deepcopy(table)
+    parent, key, _ = _walk(result, path, registry, where, create=True)
+    parent[key] = copy.deepcopy(value)
+    return result
+
+
+# --- the spec ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One axis: its name (the path, or the name of a named axis), the paths it sets (each
+    to the same value), their targets ("composition" or "scenario") and its values."""
+
+    name: str
+    paths: tuple[str, ...]
+    targets: tuple[str, ...]
+    values: tuple[Any, ...]
+
+
+@dataclass(frozen=True)
+class BasePlanner:
+    """A base composition: its label in rows, the file it comes from, and the settings
+    (path -> value) the spec applies to it before any axis."""
+
+    label: str
+    source: str
+    settings: tuple[tuple[str, Any], ...] = ()
+
+
+@dataclass(frozen=True)
+class Point:
+    """One point of the design: its index, the axis varied (``"base"`` for the base itself,
+    ``"grid"`` in a grid) with the value (None for the base and a grid), and the value of
+    every axis changed there."""
+
+    index: int
+    axis: str
+    value: Any
+    settings: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep spec (see the module docstring)."""
+
+    source: str
+    description: str
+    scenario: str
+    planners: tuple[BasePlanner, ...]
+    design: str
+    include_base: bool
+    seed: int
+    trials: int
+    axes: tuple[Axis, ...]
+    table: Mapping[str, Any] = field(repr=False, default_factory=dict)
+
+    def points(self) -> list[Point]:
+        """The design's points, in order."""
+        points: list[Point] = []
+        if self.design == "grid":
+            for values in itertools.product(*(axis.values for axis in self.axes)):
+                points.append(Point(len(points), "grid", None, {a.name: v for a, v in zip(self.axes, values)}))
+            return points
+        if self.include_base:
+            points.append(Point(0, "base", None, {}))
+        for axis in self.axes:
+            for value in axis.values:
+                points.append(Point(len(points), axis.name, value, {axis.name: value}))
+        return points
+
+    def episode_count(self) -> int:
+        return len(self.points()) * self.trials * len(self.planners)
+
+
+def _relative_to(spec_path: Path, text: str) -> str:
+    """A file named in the spec, relative to the spec's folder; names (no ``/``, no
+    ``.toml``) are left as they are."""
+    if text.endswith(".toml") or "/" in text or "\\" in text:
+        path = Path(text)
+        return str(path if path.is_absolute() else spec_path.parent / path)
+    return text
+
+
+def _flatten_axes(table: Mapping[str, Any], source: str, prefix: str = "") -> list[tuple[str, Any]]:
+    """The [axes] table as (name, definition) pairs: dotted keys written unquoted make nested
+    tables in TOML, which are joined back into paths."""
+    found: list[tuple[str, Any]] = []
+    for key, value in table.items():
+        name = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, Mapping) and set(value) <= {"paths", "values"} and "values" in value:
+            found.append((name, value))
+        elif isinstance(value, Mapping):
+            found.extend(_flatten_axes(value, source, name))
+        else:
+            found.append((name, value))
+    return found
+
+
+def load_sweep_spec(path: str | Path, registry: Any) -> SweepSpec:
+    """Read and validate a sweep spec. Every path is checked against the base tables, and
+    every point is built (scenario, compositions, local planners) before anything runs, so
+    a value a component refuses is an error here. Raises ConfigError naming the file and key."""
+    spec_path = Path(path)
+    table = read_toml(spec_path)
+    return sweep_spec_from_table(table, registry, source=str(spec_path))
+
+
+def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: str = "<dict>") -> SweepSpec:
+    """Validate a sweep spec given as a (TOML-shaped) mapping; see :func:`load_sweep_spec`."""
+    spec_path = Path(source)
+    check_keys(table, _SPEC_KEYS, source, what="key")
+    description = table.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(source, "description", f"expected a string, found {description!r}")
+    scenario = table.get("scenario")
+    if not isinstance(scenario, str) or not scenario:
+        raise ConfigError(source, "scenario", f"expected a scenario's name or file, found {scenario!r}" if "scenario" in table else "missing; expected a scenario's name or file")
+    scenario = _relative_to(spec_path, scenario)
+
+    planners = _planners(table, source, spec_path)
+    design = table.get("design", "one_at_a_time")
+    if design not in DESIGNS:
+        raise ConfigError(source, "design", f"expected one of {', '.join(DESIGNS)}, found {design!r}{did_you_mean(str(design), DESIGNS)}")
+    include_base = table.get("include_base", True)
+    if not isinstance(include_base, bool):
+        raise ConfigError(source, "include_base", f"expected true or false, found {include_base!r}")
+    if "include_base" in table and design == "grid":
+        raise ConfigError(source, "include_base", "only a one_at_a_time design has a base point; a grid's points are its axes' products")
+
+    trials = table.get("trials")
+    if not isinstance(trials, Mapping):
+        raise ConfigError(source, "trials", "missing; expected a table: [trials] seed = S, count = N" if trials is None else f"expected a table (seed, count), found {trials!r}")
+    check_keys(trials, ("seed", "count"), source, "trials")
+    for key, least in (("seed", 0), ("count", 1)):
+        value = trials.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise ConfigError(source, f"trials.{key}", f"expected a whole number >= {least}, found {value!r}" if key in trials else f"missing; expected a whole number >= {least}")
+
+    axes_table = table.get("axes")
+    if not isinstance(axes_table, Mapping) or not axes_table:
+        raise ConfigError(source, "axes", "missing or empty; expected a table of axes, each a path = [values]" if not isinstance(axes_table, Mapping) or "axes" not in table else "empty; expected at least one axis, path = [values]")
+    axes = []
+    for name, definition in _flatten_axes(axes_table, source):
+        key = f"axes.{json.dumps(name) if '.' in name or '[' in name else name}"
+        if isinstance(definition, Mapping):
+            paths, values = definition.get("paths", [name]), definition["values"]
+            if not isinstance(paths, list) or not paths or not all(isinstance(p, str) for p in paths):
+                raise ConfigError(source, f"{key}.paths", f"expected a non-empty array of paths, found {paths!r}")
+        else:
+            paths, values = [name], definition
+        if not isinstance(values, list) or not values:
+            raise ConfigError(source, key, f"expected a non-empty array of values, found {values!r}")
+        if len({json.dumps(v, sort_keys=True) for v in values}) != len(values):
+            raise ConfigError(source, key, f"a value appears twice in {values!r}")
+        targets = []
+        for p in paths:
+            try:
+                targets.append(path_target(p))
+            except ValueError as exc:
+                raise ConfigError(source, key, str(exc)) from None
+        axes.append(Axis(name, tuple(paths), tuple(targets), tuple(values)))
+    spec = SweepSpec(
+        source, description, scenario, planners, design, include_base, trials["seed"], trials["count"], tuple(axes),
+        json.loads(json.dumps(table)),
+    )
+    check_points(spec, registry)
+    return spec
+
+
+def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[BasePlanner, ...]:
+    from navkit.experiments import planner_label
+
+    value = table.get("planners")
+    if not isinstance(value, list) or not value:
+        raise ConfigError(source, "planners", "missing; expected an array of preset names, composition files or tables {label, base, set}" if value is None else f"expected a non-empty array, found {value!r}")
+    planners = []
+    for i, item in enumerate(value):
+        key = f"planners[{i}]"
+        if isinstance(item, str):
+            planners.append(BasePlanner(planner_label(item), _relative_to(spec_path, item)))
+            continue
+        if not isinstance(item, Mapping):
+            raise ConfigError(source, key, f"expected a preset name, a file or a table {{label, base, set}}, found {item!r}")
+        check_keys(item, _PLANNER_KEYS, source, key)
+        base = item.get("base")
+        if not isinstance(base, str):
+            raise ConfigError(source, f"{key}.base", f"expected the preset name or file it extends, found {base!r}" if "base" in item else "missing; expected the preset name or file it extends")
+        label = item.get("label", planner_label(base))
+        if not isinstance(label, str) or not re.match(r"^[A-Za-z][A-Za-z0-9_\-]*$", label):
+            raise ConfigError(source, f"{key}.label", f"expected letters, digits, '_' or '-', starting with a letter; found {label!r}")
+        settings = item.get("set", {})
+        if not isinstance(settings, Mapping):
+            raise ConfigError(source, f"{key}.set", f"expected a table of path = value, found {settings!r}")
+        flat = _flatten_settings(settings)
+        for p, _ in flat:
+            try:
+                if path_target(p) != "composition":
+                    raise ValueError(f"{p!r} is a scenario's key; a planner's settings go into its composition")
+            except ValueError as exc:
+                raise ConfigError(source, f"{key}.set", str(exc)) from None
+        planners.append(BasePlanner(label, _relative_to(spec_path, base), tuple(flat)))
+    labels = [p.label for p in planners]
+    for label in labels:
+        if labels.count(label) > 1:
+            raise ConfigError(source, "planners", f"two planners are labelled {label!r}; give one a distinct label ({{label = ..., base = ...}})")
+    return tuple(planners)
+
+
+def _flatten_settings(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    found = []
+    for key, value in table.items():
+        name = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, Mapping):
+            found.extend(_flatten_settings(value, name))
+        else:
+            found.append((name, value))
+    return found
+
+
+# --- resolving points -----------------------------------------------------------------------
+
+
+def _file_table(source: str, kind: str, registry: Any) -> tuple[Path, dict[str, Any]]:
+    from navkit.composition import resolve_composition_source
+    from navkit.scenario import resolve_scenario_source
+
+    path = resolve_scenario_source(source, registry) if kind == "scenario" else resolve_composition_source(source)
+    return path, read_toml(path)
+
+
+@dataclass(frozen=True)
+class ResolvedPoint:
+    """A point's tables: the scenario's (with its file) and each planner's composition."""
+
+    point: Point
+    scenario_path: str
+    scenario_table: Mapping[str, Any]
+    compositions: tuple[tuple[BasePlanner, str, Mapping[str, Any]], ...]
+    axis_values: Mapping[str, Mapping[str, Any]]  # planner label -> axis name -> value in effect
+
+
+def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
+    """Every point's tables, the spec's settings and the point's axis values applied.
+    Raises ConfigError naming the spec, the axis (or planner setting) and what is wrong."""
+    scenario_path, scenario_base = _file_table(spec.scenario, "scenario", registry)
+    bases = []
+    for planner in spec.planners:
+        path, table = _file_table(planner.source, "composition", registry)
+        for i, (p, value) in enumerate(planner.settings):
+            try:
+                table = set_path(table, p, value, registry, f"planner {planner.label!r} ({path})")
+            except ValueError as exc:
+                raise ConfigError(spec.source, f"planners[{spec.planners.index(planner)}].set", str(exc)) from None
+        bases.append((planner, str(path), table))
+    resolved = []
+    for point in spec.points():
+        scenario_table = scenario_base
+        compositions = []
+        values: dict[str, dict[str, Any]] = {p.label: {} for p in spec.planners}
+        for axis in spec.axes:
+            key = f"axes.{axis.name}"
+            for p, target in zip(axis.paths, axis.targets):
+                if target == "scenario":
+                    try:
+                        if axis.name in point.settings:
+                            scenario_table = set_path(scenario_table, p, point.settings[axis.name], registry, f"scenario {scenario_path}")
+                        current = get_path(scenario_table, p, registry, f"scenario {scenario_path}")
+                    except ValueError as exc:
+                        raise ConfigError(spec.source, key, str(exc)) from None
+                    for label in values:
+                        values[label].setdefault(axis.name, current)
+        for planner, path, table in bases:
+            for axis in spec.axes:
+                key = f"axes.{axis.name}"
+                for p, target in zip(axis.paths, axis.targets):
+                    if target != "composition":
+                        continue
+                    where = f"planner {planner.label!r} ({path})"
+                    try:
+                        if axis.name in point.settings:
+                            table = set_path(table, p, point.settings[axis.name], registry, where)
+                        current = get_path(table, p, registry, where)
+                    except ValueError as exc:
+                        raise ConfigError(spec.source, key, str(exc)) from None
+                    values[planner.label].setdefault(axis.name, current)
+            compositions.append((planner, path, table))
+        resolved.append(ResolvedPoint(point, str(scenario_path), scenario_table, tuple(compositions), values))
+    return resolved
+
+
+def _describe_point(point: Point) -> str:
+    if point.axis == "base":
+        return "the base point"
+    return ", ".join(f"{name} = {json.dumps(value)}" for name, value in point.settings.items())
+
+
+def check_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
+    """Build every point's scenario, compositions and local planners, so that any value a
+    component refuses is an error before an episode runs. Returns the resolved points."""
+    from navkit.composition import composition_from_table
+    from navkit.local_planner import LocalPlanner
+    from navkit.scenario import scenario_from_table
+
+    resolved = resolve_points(spec, registry)
+    built_scenarios: dict[str, Any] = {}
+    built_planners: set[str] = set()
+    for rp in resolved:
+        point = rp.point
+        key = f"axes.{point.axis}" if point.axis not in ("base", "grid") else "axes"
+        try:
+            skey = _digest(rp.scenario_table)
+            if skey not in built_scenarios:
+                built_scenarios[skey] = scenario_from_table(rp.scenario_table, registry, source=rp.scenario_path, default_name=Path(rp.scenario_path).stem)
+            scenario = built_scenarios[skey]
+            for planner, path, table in rp.compositions:
+                pkey = skey + _digest(table)
+                if pkey in built_planners:
+                    continue
+                composition = composition_from_table(table, registry, source=path, name=planner.label)
+                LocalPlanner(composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
+                built_planners.add(pkey)
+        except NavkitError as exc:
+            raise ConfigError(spec.source, key, f"at {_describe_point(point)}: {exc}") from None
+    return resolved
+
+
+def _digest(table: Any) -> str:
+    return hashlib.sha256(json.dumps(table, sort_keys=True).encode()).hexdigest()
+
+
+# --- episodes ---------------------------------------------------------------------------------
+
+
+def episode_tasks(spec: SweepSpec, resolved: Sequence[ResolvedPoint], load_external: bool | None) -> list[dict[str, Any]]:
+    """One task per episode, numbered point by point, trial by trial, planner by planner.
+    A task holds everything a worker needs (the tables, not their files), so it runs the
+    same in a local process and on a cluster's worker."""
+    from navkit.simulation import trial_seed
+
+    tasks = []
+    for rp in resolved:
+        for trial in range(1, spec.trials + 1):
+            for planner, path, table in rp.compositions:
+                tasks.append({
+                    "episode": len(tasks), "point": rp.point.index, "trial": trial, "seed": trial_seed(spec.seed, trial),
+                    "planner": planner.label, "composition_source": path, "composition": table,
+                    "scenario_source": rp.scenario_path, "scenario": rp.scenario_table, "load_external": load_external,
+                })
+    return tasks
+
+
+_CACHE_SIZE = 32
+_WORKER: dict[str, Any] = {"registry": None, "load_external": "unset", "scenarios": OrderedDict(), "planners": OrderedDict(), "motion": OrderedDict()}
+
+
+def _cached(cache: OrderedDict, key: str, make: Callable[[], Any]) -> Any:
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    value = cache[key] = make()
+    while len(cache) > _CACHE_SIZE:
+        cache.popitem(last=False)
+    return value
+
+
+def _worker_registry(load_external: bool | None) -> Any:
+    from navkit.plugin_manager import load_plugins
+
+    if _WORKER["registry"] is None or _WORKER["load_external"] != load_external:  # "given" never equals
+        _WORKER["registry"] = load_plugins(load_external=load_external).registry
+        _WORKER["load_external"] = load_external
+        for name in ("scenarios", "planners", "motion"):
+            _WORKER[name].clear()
+    return _WORKER["registry"]
+
+
+def motion_digest(motion: Any) -> str:
+    """sha256 of a trial's obstacle motion (ids, radii, instants, positions): equal digests,
+    the same motion to the bit."""
+    import numpy as np
+
+    h = hashlib.sha256()
+    for array in (motion.ids, motion.radii, motion.times_s, motion.positions):
+        a = np.ascontiguousarray(array)
+        h.update(str((a.dtype.str, a.shape)).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _use_registry(registry: Any) -> None:
+    """Run this process's episodes against ``registry`` (the caller's, when they run in the
+    caller's process); what was cached for another registry is dropped."""
+    if _WORKER["registry"] is not registry:
+        _WORKER["registry"] = registry
+        _WORKER["load_external"] = "given"
+        for name in ("scenarios", "planners", "motion"):
+            _WORKER[name].clear()
+
+
+def run_episode_task(task: Mapping[str, Any], registry: Any = None) -> tuple[int, list[dict[str, Any]]]:
+    """Run one episode (a task of :func:`episode_tasks`) in this process. Returns (episode,
+    [result]) where result holds the metrics, the motion's digest and ``error`` (""; or, if
+    any part of the episode raised, the message, with every metric null). Wall-clock
+    timings go under ``_timing``. registry: the one to use (default: this process's own,
+    loaded once with the task's ``load_external``)."""
+    from navkit.composition import composition_from_table
+    from navkit.local_planner import LocalPlanner
+    from navkit.scenario import scenario_from_table
+    from navkit.simulation import generate_obstacle_motion, run_episode
+
+    result: dict[str, Any] = {"motion_sha256": "", "error": ""}
+    try:
+        if registry is not None:
+            _use_registry(registry)
+        else:
+            registry = _worker_registry(task["load_external"])
+        source = task["scenario_source"]
+        skey = _digest(task["scenario"])
+        scenario = _cached(_WORKER["scenarios"], skey, lambda: scenario_from_table(task["scenario"], registry, source=source, default_name=Path(source).stem))
+        pkey = skey + _digest(task["composition"])
+
+        def make_planner() -> Any:
+            composition = composition_from_table(task["composition"], registry, source=task["composition_source"], name=task["planner"])
+            return LocalPlanner(composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
+
+        planner = _cached(_WORKER["planners"], pkey, make_planner)
+        motion = _cached(_WORKER["motion"], f"{skey}:{task['seed']}", lambda: generate_obstacle_motion(scenario, registry, task["seed"]))
+        result["motion_sha256"] = motion_digest(motion)
+        episode = run_episode(scenario, planner, registry, seed=task["seed"], motion=motion, planner_name=task["planner"], record=False)
+        result.update(episode.metrics)
+        result["_timing"] = episode.timing
+    except Exception as exc:  # an episode that fails is a row saying why; the sweep goes on
+        result["error"] = str(exc) if isinstance(exc, NavkitError) else f"{type(exc).__name__}: {exc}"
+        _WORKER["planners"].clear()  # a planner that raised mid-episode is not reused
+    return task["episode"], [result]
+
+
+def _sweep_worker_init(load_external: bool | None) -> None:
+    from navkit.experiments import worker_process_setup
+
+    worker_process_setup()
+    _worker_registry(load_external)
+
+
+# --- rows and tables --------------------------------------------------------------------------
+
+
+def episode_row(task: Mapping[str, Any], point: Point, axis_values: Mapping[str, Any], result: Mapping[str, Any]) -> dict[str, Any]:
+    """The row of one episode (docs/formats.md, "Sweep folders"): what it was, every axis's
+    value in effect, the metrics (null where it failed) and ``error``."""
+    from navkit.experiments import EPISODE_FIELDS
+
+    row: dict[str, Any] = {
+        "episode": task["episode"], "point": point.index, "axis": point.axis,
+        "value": None if point.value is None else json.dumps(point.value), "planner": task["planner"],
+        "trial": task["trial"], "seed": task["seed"],
+    }
+    row.update({f"axis:{name}": value for name, value in axis_values.items()})
+    row["motion_sha256"] = result.get("motion_sha256", "")
+    if result.get("error"):
+        row.update({k: None for k in EPISODE_FIELDS})
+        row["outcome"] = "error"
+        row["contacts"] = []
+    else:
+        row.update({k: result[k] for k in EPISODE_FIELDS})
+        row["contacts"] = result["contacts"]
+    row["error"] = result.get("error", "")
+    if "_timing" in result:
+        row["_timing"] = result["_timing"]
+    return row
+
+
+def table_columns(axis_names: Sequence[str]) -> list[str]:
+    """The columns of episodes.parquet and episodes.csv, in order."""
+    from navkit.experiments import EPISODE_FIELDS, contact_csv_columns
+
+    return [*ROW_META, *axis_names, "motion_sha256", *EPISODE_FIELDS, "contacts", *contact_csv_columns(), "error"]
+
+
+def flat_row(row: Mapping[str, Any], axis_names: Sequence[str]) -> dict[str, Any]:
+    """A row as a table holds it: axis columns under their names, the contact count and
+    the first contact's fields in place of the contact list."""
+    from navkit.experiments import EPISODE_FIELDS, CONTACT_FIELDS, contact_csv_columns
+
+    flat = {k: row[k] for k in ROW_META}
+    flat.update({name: row.get(f"axis:{name}") for name in axis_names})
+    flat["motion_sha256"] = row["motion_sha256"]
+    flat.update({k: row[k] for k in EPISODE_FIELDS})
+    contacts = row["contacts"] or []
+    flat["contacts"] = len(contacts)
+    first = contacts[0] if contacts else None
+    for key, column in zip(CONTACT_FIELDS, contact_csv_columns()):
+        value = None if first is None else first[key]
+        if key == "bearing_rad" and value is not None:
+            value = round(math.degrees(value), 6)
+        flat[column] = value
+    flat["error"] = row["error"]
+    return flat
+
+
+def parquet_available() -> bool:
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def write_tables(out: Path, rows: Sequence[Mapping[str, Any]], axis_names: Sequence[str]) -> list[Path]:
+    """episodes.csv and (with pyarrow, ``navkit[parquet]``) episodes.parquet, rows in episode
+    order, each written atomically. Returns the paths written."""
+    from navkit.runstore import atomic_write
+
+    ordered = sorted(rows, key=lambda r: r["episode"])
+    flat = [flat_row(r, axis_names) for r in ordered]
+    columns = table_columns(axis_names)
+
+    def write_csv(path: Path) -> None:
+        with open(path, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(columns)
+            for r in flat:
+                writer.writerow(["" if r[c] is None else r[c] for c in columns])
+
+    written = [atomic_write(out / "episodes.csv", write_csv)]
+    if parquet_available():
+        written.append(atomic_write(out / "episodes.parquet", lambda p: _write_parquet(p, flat, columns)))
+    return written
+
+
+def _write_parquet(path: Path, flat: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = []
+    for c in columns:
+        values = [r[c] for r in flat]
+        try:
+            arrays.append(pa.array(values))
+        except (pa.ArrowInvalid, pa.ArrowTypeError):  # an axis mixing kinds of values: as JSON text
+            arrays.append(pa.array([None if v is None else json.dumps(v) for v in values], type=pa.string()))
+    pq.write_table(pa.Table.from_arrays(arrays, names=list(columns)), path)
+
+
+def read_parquet_rows(path: Path) -> list[dict[str, Any]]:
+    """episodes.parquet as a list of dicts (needs ``navkit[parquet]``)."""
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise SweepError(f"{path}: reading Parquet needs pyarrow: pip install 'navkit[parquet]'") from None
+    return pq.read_table(path).to_pylist()
+
+
+# --- running ----------------------------------------------------------------------------------
+
+
+def sweep_identity(spec: SweepSpec, resolved: Sequence[ResolvedPoint], external_plugins: bool) -> dict[str, Any]:
+    """What makes two sweeps the same run: the spec as parsed, and the content of the
+    scenario and composition files it names. The executor is not part of it: a sweep begun
+    on one machine may be resumed on a cluster."""
+    import navkit
+    from navkit.runstore import file_digest
+
+    first = resolved[0]
+    return {
+        "command": "sweep", "navkit": navkit.__version__,
+        # Key by key, so that a refusal names the part of the spec that changed.
+        **{f"spec.{key}": spec.table.get(key) for key in _SPEC_KEYS},
+        "scenario_sha256": file_digest(first.scenario_path),
+        "planners_sha256": {planner.label: file_digest(path) for planner, path, _ in first.compositions},
+        "external_plugins": external_plugins,
+    }
+
+
+def sweep_document(spec: SweepSpec, resolved: Sequence[ResolvedPoint]) -> dict[str, Any]:
+    """sweep.json: what the folder's rows mean, for reports made from the folder alone."""
+    return {
+        "source": spec.source, "description": spec.description, "scenario": spec.scenario,
+        "planners": [{"label": p.label, "source": p.source, "set": dict(p.settings)} for p in spec.planners],
+        "design": spec.design, "include_base": spec.include_base, "seed": spec.seed, "trials": spec.trials,
+        "axes": [{"name": a.name, "paths": list(a.paths), "values": list(a.values)} for a in spec.axes],
+        "base_values": resolved[0].axis_values if spec.design == "one_at_a_time" and spec.include_base else None,
+        "points": len(resolved), "episodes": len(resolved) * spec.trials * len(spec.planners),
+    }
+
+
+class WorkerLost(NavkitError):
+    """A worker process of the local pool ended without a result."""
+
+
+def _execute(
+    tasks: Sequence[Mapping[str, Any]], finished: Callable[[int, list], None], *, jobs: int, scheduler: str | None,
+    load_external: bool | None, identity_key: str, say: Callable[[str], None], registry: Any = None, restarts: int = 2,
+) -> None:
+    """Run every task on the chosen executor, handing each result to ``finished``."""
+    if scheduler is not None:
+        _run_on_dask(tasks, finished, scheduler=scheduler, jobs=jobs, identity_key=identity_key)
+        return
+    if jobs == 1 or len(tasks) <= 1:
+        for task in tasks:
+            finished(*run_episode_task(task, registry))
+        return
+    from concurrent.futures.process import BrokenProcessPool
+
+    from navkit.experiments import _run_in_pool
+
+    done: set[int] = set()
+
+    def record(key: int, rows: list) -> None:
+        done.add(key)
+        finished(key, rows)
+
+    remaining = list(tasks)
+    for attempt in range(restarts + 1):
+        try:
+            _run_in_pool(remaining, jobs, (load_external,), record, initializer=_sweep_worker_init, run=run_episode_task)
+            return
+        except BrokenProcessPool:
+            remaining = [t for t in remaining if t["episode"] not in done]
+            if attempt == restarts:
+                raise WorkerLost(
+                    f"a worker process ended without a result {restarts + 1} times (killed, or out of memory?)"
+                ) from None
+            say(f"a worker process ended without a result (killed, or out of memory?); restarting the pool for the "
+                f"{len(remaining)} episodes left ({attempt + 1} of {restarts} restarts)")
+
+
+def _run_on_dask(
+    tasks: Sequence[Mapping[str, Any]], finished: Callable[[int, list], None], *, scheduler: str, jobs: int, identity_key: str,
+) -> None:
+    """Run the tasks on Dask: a LocalCluster of ``jobs`` single-threaded worker processes
+    on loopback for ``"local"``, else the scheduler at ``scheduler``. A lost worker's
+    episodes are run again elsewhere by Dask's scheduler."""
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise SweepError("--scheduler needs Dask: pip install 'navkit[dask]'") from None
+    import logging
+
+    cluster = None
+    try:
+        if scheduler == "local":
+            cluster = LocalCluster(
+                n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout="20s")
+            except OSError as exc:
+                raise SweepError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there: {exc}") from None
+    except BaseException:
+        if cluster is not None:
+            cluster.close()
+        raise
+    try:
+        keys = [f"navkit-episode-{identity_key}-{t['episode']}" for t in tasks]
+        futures = client.map(run_episode_task, list(tasks), key=keys, pure=False)
+        for future in as_completed(futures):
+            finished(*future.result())
+    finally:
+        try:
+            client.cancel(futures) if "futures" in locals() else None
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+@dataclass
+class SweepRun:
+    """What :func:`run_sweep` did: episodes in all, already saved before it started, run now,
+    failed (error rows), the wall time [s] and the files written."""
+
+    episodes: int
+    resumed: int
+    ran: int
+    errors: int
+    wall_time_s: float
+    written: list[Path]
+
+
+def run_sweep(
+    spec: SweepSpec, out: Path, registry: Any, *, jobs: int = 1, scheduler: str | None = None, load_external: bool | None = None,
+    overwrite: bool = False, progress: Callable[[int, int], None] | None = None, say: Callable[[str], None] | None = None,
+    announce: str | None = None,
+) -> SweepRun:
+    """Run the sweep into the run folder ``out`` (resuming what it holds of the same sweep),
+    then write the tables and the report. See the module docstring. progress: called with
+    (saved, total) as episodes finish. say: where notes go (default: stderr); announce: a
+    note said once the folder has been accepted."""
+    from navkit.runstore import RunStore, atomic_write_text
+
+    say = say or (lambda text: print(text, file=sys.stderr))
+    resolved = check_points(spec, registry)
+    identity = sweep_identity(spec, resolved, load_external is not False)
+    store = RunStore(out, identity, SWEEP_OUTPUTS, overwrite=overwrite, log=EPISODE_LOG, unit="episode")
+    if announce is not None:
+        say(announce)
+    atomic_write_text(out / "sweep.json", json.dumps(sweep_document(spec, resolved), indent=2) + "\n")
+    tasks = episode_tasks(spec, resolved, load_external)
+    points = {rp.point.index: rp for rp in resolved}
+    axis_names = [a.name for a in spec.axes]
+    saved = {k for k in store.finished if 0 <= k < len(tasks)}
+    todo = [t for t in tasks if t["episode"] not in saved]
+    if saved:
+        say(f"resuming in {out}: {len(saved)} of {len(tasks)} episodes already saved")
+    started = time.perf_counter()
+    last_tables = [time.monotonic()]
+    errors = [0]
+
+    def finished(key: int, results: list) -> None:
+        task = tasks[key]
+        rp = points[task["point"]]
+        row = episode_row(task, rp.point, rp.axis_values[task["planner"]], results[0])
+        errors[0] += bool(row["error"])
+        store.record(key, [row])
+        if progress:
+            progress(len(store.finished), len(tasks))
+        if time.monotonic() - last_tables[0] >= TABLE_EVERY_S:
+            write_tables(out, [r[0] for r in store.finished.values()], axis_names)
+            last_tables[0] = time.monotonic()
+
+    if progress:
+        progress(len(saved), len(tasks))
+    _execute(
+        todo, finished, jobs=jobs, scheduler=scheduler, load_external=load_external, identity_key=_digest(identity)[:12], say=say,
+        registry=registry,
+    )
+    wall = time.perf_counter() - started
+    rows = [store.finished[k][0] for k in range(len(tasks))]
+    written = write_tables(out, rows, axis_names)
+    timing = {
+        "wall_time_s": wall, "episodes_run": len(todo), "episodes_per_s": len(todo) / wall if wall > 0 and todo else None,
+        "jobs": jobs, "scheduler": scheduler,
+    }
+    written.append(atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n"))
+    store.complete()
+    written.extend(write_report(out))
+    return SweepRun(len(tasks), len(saved), len(todo), sum(bool(r["error"]) for r in rows), wall, written)
+
+
+# --- reports ----------------------------------------------------------------------------------
+
+
+def read_sweep_folder(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]], str]:
+    """(sweep.json, the rows saved in episodes.jsonl in episode order, the run's state)."""
+    from navkit.runstore import MANIFEST
+
+    folder = Path(folder)
+    document_path = folder / "sweep.json"
+    if not document_path.is_file():
+        raise SweepError(f"--report {folder}: no sweep.json there; expected the --out folder of a navkit sweep")
+    try:
+        document = json.loads(document_path.read_text())
+        state = json.loads((folder / MANIFEST).read_text()).get("state", "unknown")
+    except (OSError, ValueError) as exc:
+        raise SweepError(f"--report {folder}: cannot read the run's files: {exc}") from None
+    rows: dict[int, dict[str, Any]] = {}
+    log = folder / EPISODE_LOG
+    if log.is_file():
+        for line in log.read_bytes().split(b"\n"):
+            try:
+                record = json.loads(line)
+                rows[int(record["episode"])] = record["rows"][0]
+            except (ValueError, KeyError, TypeError, IndexError):
+                continue
+    return document, [rows[k] for k in sorted(rows)], state
+
+
+def aggregate(document: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per planner and point: episodes, errors, the outcome rates with the collision rate's
+    exact 95% interval, and the mean arrival time over successes with its 95% interval
+    (:func:`navkit.experiments.summarise`). Error rows are counted, not scored."""
+    from navkit.experiments import summarise
+
+    groups: dict[tuple[str, int], list[Mapping[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault((row["planner"], row["point"]), []).append(row)
+    axis_names = [a["name"] for a in document["axes"]]
+    summary = []
+    for (planner, point), members in sorted(groups.items(), key=lambda kv: ([p["label"] for p in document["planners"]].index(kv[0][0]), kv[0][1])):
+        scored = [r for r in members if not r["error"]]
+        first = members[0]
+        entry: dict[str, Any] = {
+            "planner": planner, "point": point, "axis": first["axis"],
+            "value": None if first["value"] is None else json.loads(first["value"]),
+            "axis_values": {name: first.get(f"axis:{name}") for name in axis_names},
+            "episodes": len(members), "errors": len(members) - len(scored),
+        }
+        if scored:
+            s = summarise(scored)
+            entry.update({k: s[k] for k in (
+                "success_rate", "collision_rate", "ci95_collision_rate", "timeout_rate", "collisions", "successes",
+                "mean_arrival_time_s", "ci95_arrival_time_s", "mean_min_clearance_m",
+            )})
+        summary.append(entry)
+    return summary
+
+
+def _cell_value(value: Any) -> str:
+    return "-" if value is None else (f"{value:g}" if isinstance(value, float) else json.dumps(value) if not isinstance(value, str) else value)
+
+
+def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str, Any]], state: str, saved: int) -> str:
+    """The summary as a Markdown table: one row per planner and point."""
+    lines = [
+        f"Sweep {document['source']}: scenario {document['scenario']}, {document['design']}, trials {document['trials']} "
+        f"(seeds {document['seed']}-{document['seed'] + document['trials'] - 1}); {saved} of {document['episodes']} episodes"
+        + ("" if state == "complete" else f" (run {state})"),
+        "",
+        "| planner | axis | value | episodes | errors | collisions | collision rate (95% CI) | successes | mean arrival [s] (95% CI) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for e in summary:
+        if e["axis"] == "grid":
+            axis, value = "grid", ", ".join(f"{k} = {_cell_value(v)}" for k, v in e["axis_values"].items())
+        else:
+            axis, value = e["axis"], _cell_value(e["value"])
+        if "collision_rate" not in e:
+            lines.append(f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} | - | - | - | - |")
+            continue
+        ci = e["ci95_collision_rate"]
+        arrival = "-" if e["mean_arrival_time_s"] is None else f"{e['mean_arrival_time_s']:.2f}"
+        if e["ci95_arrival_time_s"]:
+            arrival += f" ({e['ci95_arrival_time_s'][0]:.2f}-{e['ci95_arrival_time_s'][1]:.2f})"
+        scored = e["episodes"] - e["errors"]
+        lines.append(
+            f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} | {e['collisions']}/{scored} | "
+            f"{100 * e['collision_rate']:.1f} % ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}) | {e['successes']}/{scored} | {arrival} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_report(folder: Path) -> list[Path]:
+    """summary.json, summary.md and, for a one-at-a-time design, summary.png (the layout of
+    the paper's Fig. 5) into the run folder. Returns the paths written."""
+    from navkit.runstore import atomic_write, atomic_write_text
+
+    folder = Path(folder)
+    document, rows, state = read_sweep_folder(folder)
+    summary = aggregate(document, rows)
+    written = [
+        atomic_write_text(folder / "summary.json", json.dumps({"state": state, "episodes_saved": len(rows), "groups": summary}, indent=2) + "\n"),
+        atomic_write_text(folder / "summary.md", summary_markdown(document, summary, state, len(rows))),
+    ]
+    if document["design"] == "one_at_a_time" and summary:
+        from navkit.figures import save_sensitivity
+
+        written.append(atomic_write(folder / "summary.png", lambda p: save_sensitivity(p, document, summary)))
+    return written

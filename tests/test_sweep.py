@@ -1,0 +1,367 @@
+"""navkit sweep: specs and their errors, the design's points, rows that are the episodes'
+metrics, pairing by obstacle motion, identical rows on every executor, error rows."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+
+import navkit
+from navkit.cli import main
+from navkit.composition import composition_from_table
+from navkit.errors import ConfigError
+from navkit.experiments import EPISODE_FIELDS
+from navkit.local_planner import LocalPlanner
+from navkit.scenario import load_scenario
+from navkit.simulation import generate_obstacle_motion, run_episode
+from navkit.sweep import (
+    get_path, load_sweep_spec, motion_digest, parse_path, read_parquet_rows, read_sweep_folder, run_sweep, set_path,
+    sweep_spec_from_table,
+)
+
+from conftest import require_extra
+
+PRESETS = Path(navkit.__file__).parent / "presets"
+
+#: A small, quick world: 4 obstacles turning every second in an 8 m room; about 0.1 s a run.
+SMALL_SCENARIO = """
+name = "small_crossing"
+seed = 0
+control_period_s = 0.1
+time_limit_s = 12.0
+[arena]
+x = [0.0, 8.0]
+y = [0.0, 8.0]
+[robot]
+start = [1.0, 1.0]
+heading_rad = 0.785
+goal = [7.0, 7.0]
+v_max = 1.0
+[[obstacles]]
+count = 4
+radius_m = 0.15
+spawn = { x = [2.0, 6.0], y = [2.0, 6.0] }
+min_start_gap_m = 0.5
+motion = { name = "random_heading", speed_m_s = 0.6, heading_period_s = 1.0 }
+"""
+
+
+def write_spec(folder: Path, axes: str, *, planners: str = '["conventional", "enhanced"]', trials: int = 3, extra: str = "", name: str = "spec") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "small.toml").write_text(SMALL_SCENARIO)
+    path = folder / f"{name}.toml"
+    path.write_text(f'scenario = "small.toml"\nplanners = {planners}\n{extra}\n[trials]\nseed = 40\ncount = {trials}\n[axes]\n{axes}\n')
+    return path
+
+
+def rows_without_timing(folder: Path) -> list[dict]:
+    _, rows, state = read_sweep_folder(folder)
+    assert state == "complete"
+    return [{k: v for k, v in r.items() if k != "_timing"} for r in rows]
+
+
+# --- paths and specs ---------------------------------------------------------------------------
+
+
+def test_a_path_is_keys_indices_and_labels():
+    assert parse_path("obstacles[0].motion.speed_m_s") == ["obstacles", 0, "motion", "speed_m_s"]
+    assert parse_path("cost_terms.heading.weight") == ["cost_terms", "heading", "weight"]
+    for bad in ("", "cost_terms..weight", "obstacles[x].count", "a b"):
+        with pytest.raises(ValueError):
+            parse_path(bad)
+
+
+def test_set_path_reaches_items_by_label_and_index_and_leaves_the_base_alone(registry):
+    base = tomllib.loads((PRESETS / "enhanced.toml").read_text())
+    changed = set_path(base, "cost_terms.risk.weight", 0.8, registry, "enhanced")
+    risk = [t for t in changed["cost_terms"] if t["name"] == "risk"][0]
+    assert risk["weight"] == 0.8
+    assert [t for t in base["cost_terms"] if t["name"] == "risk"][0]["weight"] == 0.5  # a copy
+    by_index = set_path(base, "cost_terms[4].weight", 0.8, registry, "enhanced")
+    assert by_index == changed  # item 4 of enhanced's terms is risk
+    scenario = tomllib.loads(SMALL_SCENARIO)
+    assert set_path(scenario, "obstacles[0].motion.speed_m_s", 0.9, registry, "s")["obstacles"][0]["motion"]["speed_m_s"] == 0.9
+
+
+def test_a_key_the_file_leaves_out_reads_as_the_declared_default(registry):
+    scenario = tomllib.loads(SMALL_SCENARIO)
+    assert "v_min" not in scenario["robot"]
+    assert get_path(scenario, "robot.v_min", registry, "s") == navkit.RobotLimits().v_min
+    assert set_path(scenario, "robot.v_min", -0.2, registry, "s")["robot"]["v_min"] == -0.2
+
+
+@pytest.mark.parametrize(("axes", "expected"), [
+    ('"cost_terms.heading.wieght" = [0.1]', "unknown key 'wieght' at cost_terms.heading"),
+    ('"cost_terms.heading.wieght" = [0.1]', "valid keys there: arrival_radius_m, label, name, span_floor, weight"),
+    ('"cost_terms.headng.weight" = [0.1]', "no item labelled 'headng'"),
+    ('"cost_terms.headng.weight" = [0.1]', "items: heading, goal_distance, clearance, future_clearance, risk, count"),
+    ('"obstacles[3].count" = [2]', "index 3 out of range at obstacles in scenario"),
+    ('"robots.v_max" = [1.0]', "'robots' is neither a composition's key"),
+    ('"robot.vmax" = [1.0]', "did you mean 'v_max'"),
+    ('"cost_terms.heading.weight" = []', "expected a non-empty array of values"),
+    ('"cost_terms.heading.weight" = [0.2, 0.2]', "a value appears twice"),
+    ('"cost_terms.heading.weight" = [-0.1]', "at cost_terms.heading.weight = -0.1"),
+    ('"cost_terms.heading.weight" = [-0.1]', "expected a finite number >= 0, found -0.1"),
+    ('"obstacles[0].motion.speed_m_s" = ["fast"]', 'obstacles[0].motion.speed_m_s = "fast"'),
+    ('"trajectories.step_s" = [0.3]', "trajectories.step_s = 0.3"),
+])
+def test_a_malformed_axis_is_one_clear_error_before_any_episode(tmp_path, axes, expected, capsys):
+    spec = write_spec(tmp_path, axes, planners='["enhanced"]')
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--jobs", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert expected in err, err
+    assert err.startswith("navkit: error:") and "Traceback" not in err
+    assert not out.exists()  # refused before the run folder was made
+
+
+@pytest.mark.parametrize(("text", "key", "expected"), [
+    ('planners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "scenario", "missing"),
+    ('scenario = "case_ii"\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "planners", "missing"),
+    ('scenario = "case_ii"\nplanners = ["enhanced"]\n[axes]\n"robot.v_max" = [1.0]', "trials", "missing"),
+    ('scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 0\n[axes]\n"robot.v_max" = [1.0]', "trials.count", ">= 1, found 0"),
+    ('scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2', "axes", "missing"),
+    ('scenario = "case_ii"\nplanners = ["enhanced"]\ndesign = "random"\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "design", "one_at_a_time, grid"),
+    ('scenario = "case_ii"\nplanners = ["enhanced", "enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "planners", "two planners are labelled 'enhanced'"),
+    ('scenario = "case_ii"\nplanners = ["enhanced"]\ntrails = 3\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "trails", "unknown"),
+    ('scenario = "case_iii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "", "unknown scenario"),
+    ('scenario = "case_ii"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"cost_terms.risk.weight" = [1.0]', "axes", "no item labelled 'risk'"),
+    ('scenario = "case_ii"\nplanners = [{ base = "enhanced", set = { "robot.v_max" = 1.0 } }]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "planners[0].set", "a scenario's key"),
+])
+def test_a_malformed_spec_names_the_file_and_key(tmp_path, registry, text, key, expected):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_sweep_spec(path, registry)
+    message = str(info.value)
+    assert expected in message, message
+    if key:
+        assert f"{path}: {key}" in message or f"{path}: {key}:" in message or key in message, message
+
+
+def test_one_at_a_time_and_grid_points(tmp_path, registry):
+    axes = '"cost_terms.heading.weight" = [0.2, 0.4, 0.8]\n"obstacles[0].count" = [2, 6]'
+    one = load_sweep_spec(write_spec(tmp_path, axes), registry)
+    points = one.points()
+    assert len(points) == 1 + 3 + 2  # the base, then each axis's values with the others at the base
+    assert points[0].axis == "base" and points[0].settings == {}
+    assert [p.settings for p in points[1:4]] == [{"cost_terms.heading.weight": v} for v in (0.2, 0.4, 0.8)]
+    assert one.episode_count() == 6 * 3 * 2
+    grid = load_sweep_spec(write_spec(tmp_path, axes, extra='design = "grid"', name="grid"), registry)
+    assert len(grid.points()) == 3 * 2
+    assert {(p.settings["cost_terms.heading.weight"], p.settings["obstacles[0].count"]) for p in grid.points()} == {
+        (h, n) for h in (0.2, 0.4, 0.8) for n in (2, 6)
+    }
+
+
+def test_unquoted_dotted_keys_and_named_axes(tmp_path, registry):
+    text = (
+        'scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 1\n[axes]\n'
+        "cost_terms.heading.weight = [0.3]\n"
+        '[axes.clearance_weights]\npaths = ["cost_terms.clearance.weight", "cost_terms.future_clearance.weight"]\nvalues = [1.0]\n'
+    )
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    spec = load_sweep_spec(path, registry)
+    assert [a.name for a in spec.axes] == ["cost_terms.heading.weight", "clearance_weights"]
+    assert spec.axes[1].paths == ("cost_terms.clearance.weight", "cost_terms.future_clearance.weight")
+
+
+# --- running --------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_rows_are_the_episodes_metrics_and_trials_are_paired_by_motion(tmp_path, registry):
+    spec_path = write_spec(tmp_path, '"cost_terms.heading.weight" = [0.2, 0.8]\n"obstacles[0].count" = [2]', trials=2)
+    spec = load_sweep_spec(spec_path, registry)
+    out = tmp_path / "out"
+    run = run_sweep(spec, out, registry, jobs=1)
+    assert run.episodes == run.ran == (1 + 2 + 1) * 2 * 2 and run.errors == 0
+    _, rows, _ = read_sweep_folder(out)
+    assert [r["episode"] for r in rows] == list(range(run.episodes))
+
+    # Every planner of a (point, trial) replays one motion: the digest of the motion the
+    # scenario generates for the seed, computed here without the sweep.
+    scenario = load_scenario(tmp_path / "small.toml", registry)
+    by_seed = {seed: motion_digest(generate_obstacle_motion(scenario, registry, seed)) for seed in (40, 41)}
+    for r in rows:
+        if r["axis"] != "obstacles[0].count":
+            assert r["motion_sha256"] == by_seed[r["seed"]]
+        else:  # 2 obstacles instead of 4: another motion, shared by both planners
+            assert r["motion_sha256"] != by_seed[r["seed"]]
+    pairs = {}
+    for r in rows:
+        pairs.setdefault((r["point"], r["trial"]), set()).add(r["motion_sha256"])
+    assert all(len(d) == 1 for d in pairs.values())
+
+    # A row holds what run_episode gives for its composition, edited here by hand.
+    table = tomllib.loads((PRESETS / "enhanced.toml").read_text())
+    next(t for t in table["cost_terms"] if t["name"] == "heading")["weight"] = 0.8
+    planner = LocalPlanner(composition_from_table(table, registry), registry, scenario.robot.limits, scenario.control_period_s, None)
+    expected = run_episode(scenario, planner, registry, seed=41, record=False).metrics
+    row = next(r for r in rows if r["axis"] == "cost_terms.heading.weight" and r["value"] == "0.8" and r["planner"] == "enhanced" and r["seed"] == 41)
+    assert {k: row[k] for k in EPISODE_FIELDS} == {k: expected[k] for k in EPISODE_FIELDS}
+    assert row["contacts"] == expected["contacts"]
+    # The axes not varied at a point carry the base's values: enhanced's heading weight
+    # as its preset file gives it, the scenario's obstacle count.
+    base_heading = next(t for t in tomllib.loads((PRESETS / "enhanced.toml").read_text())["cost_terms"] if t["name"] == "heading")["weight"]
+    count_row = next(r for r in rows if r["axis"] == "obstacles[0].count" and r["planner"] == "enhanced")
+    assert count_row["axis:cost_terms.heading.weight"] == base_heading
+    assert count_row["axis:obstacles[0].count"] == 2
+    base_row = next(r for r in rows if r["axis"] == "base")
+    assert base_row["axis:obstacles[0].count"] == 4
+
+
+@pytest.mark.slow
+def test_the_local_pool_and_a_dask_local_cluster_give_the_rows_of_one_process(tmp_path, registry):
+    require_extra("distributed", "dask")
+    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.2, 0.8]', trials=3), registry)
+    inline = run_sweep(spec, tmp_path / "inline", registry, jobs=1)
+    pool = run_sweep(spec, tmp_path / "pool", registry, jobs=2)
+    dask = run_sweep(spec, tmp_path / "dask", registry, jobs=2, scheduler="local")
+    assert inline.ran == pool.ran == dask.ran == 3 * 3 * 2
+    reference = rows_without_timing(tmp_path / "inline")
+    assert rows_without_timing(tmp_path / "pool") == reference
+    assert rows_without_timing(tmp_path / "dask") == reference
+    # And the tables written from them, byte for byte.
+    for name in ("episodes.csv", "episodes.parquet"):
+        assert (tmp_path / "pool" / name).read_bytes() == (tmp_path / "inline" / name).read_bytes()
+        assert (tmp_path / "dask" / name).read_bytes() == (tmp_path / "inline" / name).read_bytes()
+
+
+@pytest.mark.slow
+def test_parquet_and_csv_hold_the_same_rows(tmp_path, registry):
+    require_extra("pyarrow", "parquet")
+    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', trials=2), registry)
+    run_sweep(spec, tmp_path / "out", registry, jobs=1)
+    table = read_parquet_rows(tmp_path / "out" / "episodes.parquet")
+    with open(tmp_path / "out" / "episodes.csv", newline="") as fh:
+        text_rows = list(csv.DictReader(fh))
+    assert len(table) == len(text_rows) == 2 * 2 * 2
+    for parquet_row, csv_row in zip(table, text_rows):
+        assert list(parquet_row) == list(csv_row)
+        for key, value in parquet_row.items():
+            cell = csv_row[key]
+            if value is None:
+                assert cell == ""
+            elif isinstance(value, float):
+                assert math.isclose(float(cell), value, rel_tol=0, abs_tol=0)
+            else:
+                assert cell == str(value)
+    assert {r["outcome"] for r in table} <= {"goal", "collision", "timeout"}
+
+
+def test_without_pyarrow_the_csv_is_written_and_reading_parquet_names_the_extra(tmp_path, registry, monkeypatch):
+    from navkit import sweep
+
+    monkeypatch.setattr(sweep, "parquet_available", lambda: False)
+    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1, extra="include_base = false"), registry)
+    run = run_sweep(spec, tmp_path / "out", registry, jobs=1)
+    assert (tmp_path / "out" / "episodes.csv").is_file() and not (tmp_path / "out" / "episodes.parquet").exists()
+    assert run.episodes == 1
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_pyarrow(name, *args, **kwargs):
+        if name.startswith("pyarrow"):
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_pyarrow)
+    with pytest.raises(navkit.NavkitError, match=r"navkit\[parquet\]"):
+        read_parquet_rows(tmp_path / "out" / "episodes.parquet")
+
+
+def test_dask_missing_is_a_message_naming_the_extra(tmp_path, registry, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_dask(name, *args, **kwargs):
+        if name.split(".")[0] in ("distributed", "dask"):
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1), registry)
+    with pytest.raises(navkit.NavkitError, match=r"pip install 'navkit\[dask\]'"):
+        run_sweep(spec, tmp_path / "out", registry, jobs=1, scheduler="local")
+
+
+FLAKY_SOURCE = '''
+"""A cost term that raises when told to: for the sweep's error rows."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+import navkit
+from navkit.components import CostTerm
+
+
+@dataclass(frozen=True)
+class FlakyCost(CostTerm):
+    """Zero everywhere, or a RuntimeError when ``fail`` [bool]."""
+
+    name = "flaky"
+    unit = "1"
+    fail: bool = False
+
+    def cost(self, context):
+        if self.fail:
+            raise RuntimeError("flaky cost term failed on purpose")
+        return np.zeros(len(context.candidates))
+
+
+@navkit.hookimpl
+def register_cost_terms():
+    return [FlakyCost]
+'''
+
+
+@pytest.fixture
+def flaky_plugin(tmp_path, monkeypatch):
+    import sys
+
+    from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
+    from navkit.testing import install_distribution
+
+    site = tmp_path / "site"
+    site.mkdir()
+    install_distribution(site, "navkit-flaky", "0.1.0", {"flaky": "navkit_flaky_plugin"}, {"navkit_flaky_plugin.py": FLAKY_SOURCE})
+    monkeypatch.syspath_prepend(str(site))
+    monkeypatch.delenv(DISABLE_EXTERNAL_ENV, raising=False)
+    yield site
+    sys.modules.pop("navkit_flaky_plugin", None)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_failing_episode_is_an_error_row_and_the_sweep_goes_on(tmp_path, flaky_plugin, jobs):
+    plugins = navkit.load_plugins()
+    composition = tmp_path / "with_flaky.toml"
+    composition.write_text((PRESETS / "enhanced.toml").read_text() + '\n[[cost_terms]]\nname = "flaky"\nweight = 0.1\n')
+    spec_path = write_spec(tmp_path, '"cost_terms.flaky.fail" = [false, true]', planners='["with_flaky.toml"]', trials=2, extra="include_base = false")
+    spec = load_sweep_spec(spec_path, plugins.registry)
+    run = run_sweep(spec, tmp_path / "out", plugins.registry, jobs=jobs)
+    assert run.episodes == 4 and run.errors == 2
+    _, rows, state = read_sweep_folder(tmp_path / "out")
+    assert state == "complete"
+    for r in rows:
+        if r["axis:cost_terms.flaky.fail"]:
+            assert r["outcome"] == "error"
+            # The plugin named (its entry point), then what it raised.
+            assert r["error"].startswith("cost term 'flaky' (plugin 'flaky') raised"), r["error"]
+            assert r["error"].endswith("RuntimeError: flaky cost term failed on purpose"), r["error"]
+            assert all(r[k] is None for k in EPISODE_FIELDS if k != "outcome")
+        else:
+            assert r["error"] == "" and r["outcome"] in ("goal", "collision", "timeout")
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())["groups"]
+    failing = next(g for g in summary if g["value"] is True)
+    assert failing["errors"] == 2 and "collision_rate" not in failing
