@@ -200,3 +200,17 @@ def nearest_pass(
             surface, between_steps, float(half_step), rows, sampled, SWEEP_EXACT_BELOW_M,
         )
     return _numpy_pass(trajectories, here, obstacle_now, path, contact, terms, surface, between_steps, half_step, rows, sampled, block_elements)
+
+
+def warm_up() -> str:
+    """Load the selected kernel now (numba: import it and load its compiled code, about
+    half a second): done before a pool of worker processes is forked, each worker inherits
+    it instead of loading it again. Returns the kernel's name."""
+    kernel = selected_kernel()
+    trajectories = np.zeros((1, 2, 3))
+    path = np.ones((1, 2, 2))
+    nearest_pass(
+        trajectories, np.zeros(2), np.ones((1, 2)), path, np.zeros(1), [], surface=True, between_steps=True,
+        half_step=0.1, rows=True, sampled=True,
+    )
+    return kernel

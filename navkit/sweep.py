@@ -688,6 +688,23 @@ def run_episode_task(task: Mapping[str, Any], registry: Any = None) -> tuple[int
     return task["episode"], [result]
 
 
+def _prepare_for_fork(registry: Any, load_external: bool | None) -> None:
+    """Before a local pool is forked: load the plugins (or take the caller's registry) and
+    the kernel in this process, so that each forked worker inherits them rather than
+    spending a second and a half loading them again. Workers started another way (spawn,
+    forkserver) load their own."""
+    from navkit import kernels
+    from navkit.plugin_manager import load_plugins
+
+    if registry is None:
+        registry = load_plugins(load_external=load_external).registry
+    if _WORKER["registry"] is not registry or _WORKER["load_external"] != load_external:
+        _WORKER["registry"], _WORKER["load_external"] = registry, load_external
+        for name in ("scenarios", "planners", "motion"):
+            _WORKER[name].clear()
+    kernels.warm_up()
+
+
 def _sweep_worker_init(load_external: bool | None) -> None:
     from navkit.experiments import worker_process_setup
 
@@ -863,6 +880,7 @@ def _execute(
         done.add(key)
         finished(key, rows)
 
+    _prepare_for_fork(registry, load_external)
     remaining = list(tasks)
     for attempt in range(restarts + 1):
         try:
@@ -890,13 +908,24 @@ def _run_on_dask(
         raise SweepError("--scheduler needs Dask: pip install 'navkit[dask]'") from None
     import logging
 
+    import warnings
+
+    import dask
+
     cluster = None
     try:
         if scheduler == "local":
-            cluster = LocalCluster(
-                n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+            # A Dask worker runs its tasks in a thread, and glibc gives each thread its own
+            # malloc arena, which made episodes about 20 % slower than in a main thread; one
+            # arena removes that (docs/sensitivity.md, "Scaling"). Set for the workers this
+            # cluster starts, and for those its nannies restart.
+            dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_ARENA_MAX": 1})
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "Port 8787 is already in use": another cluster's
+                cluster = LocalCluster(
+                    n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
             client = Client(cluster)
         else:
             try:
@@ -1048,8 +1077,27 @@ def aggregate(document: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) ->
                 "success_rate", "collision_rate", "ci95_collision_rate", "timeout_rate", "collisions", "successes",
                 "mean_arrival_time_s", "ci95_arrival_time_s", "mean_min_clearance_m",
             )})
+        base = groups.get((planner, 0)) if document["design"] == "one_at_a_time" and document.get("include_base") else None
+        if base is not None and point != 0:
+            entry["paired_with_base"] = _paired_with_base(base, members)
         summary.append(entry)
     return summary
+
+
+def _paired_with_base(base: Sequence[Mapping[str, Any]], members: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The point against the base on the same trials (the same obstacle motion wherever
+    only the composition changes): :func:`navkit.experiments.pair` of (base, point) over
+    the trials neither ended in an error. ``arrival_time_ratio`` is point / base."""
+    from navkit.experiments import pair
+
+    by_trial = {r["trial"]: r for r in base if not r["error"]}
+    both = [(by_trial[r["trial"]], r) for r in members if not r["error"] and r["trial"] in by_trial]
+    p = pair([b for b, _ in both], [m for _, m in both])
+    return {
+        "trials": len(both), "both_succeeded": p["both_succeeded"], "arrival_time_ratio": p["arrival_time_ratio"],
+        "ci95_arrival_time_ratio": p["ci95_arrival_time_ratio"], "only_point_collided": p["only_second_collided"],
+        "only_base_collided": p["only_first_collided"],
+    }
 
 
 def _cell_value(value: Any) -> str:
@@ -1063,8 +1111,8 @@ def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str,
         f"(seeds {document['seed']}-{document['seed'] + document['trials'] - 1}); {saved} of {document['episodes']} episodes"
         + ("" if state == "complete" else f" (run {state})"),
         "",
-        "| planner | axis | value | episodes | errors | collisions | collision rate (95% CI) | successes | mean arrival [s] (95% CI) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| planner | axis | value | episodes | errors | collisions | collision rate (95% CI) | successes | mean arrival [s] (95% CI) | against the base: time ratio (95% CI); collided only here / only there |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for e in summary:
         if e["axis"] == "grid":
@@ -1072,16 +1120,23 @@ def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str,
         else:
             axis, value = e["axis"], _cell_value(e["value"])
         if "collision_rate" not in e:
-            lines.append(f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} | - | - | - | - |")
+            lines.append(f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} | - | - | - | - | - |")
             continue
         ci = e["ci95_collision_rate"]
         arrival = "-" if e["mean_arrival_time_s"] is None else f"{e['mean_arrival_time_s']:.2f}"
         if e["ci95_arrival_time_s"]:
             arrival += f" ({e['ci95_arrival_time_s'][0]:.2f}-{e['ci95_arrival_time_s'][1]:.2f})"
         scored = e["episodes"] - e["errors"]
+        paired = "-"
+        if "paired_with_base" in e:
+            p = e["paired_with_base"]
+            ratio = "-" if p["arrival_time_ratio"] is None else f"{p['arrival_time_ratio']:.3f}"
+            if p["ci95_arrival_time_ratio"]:
+                ratio += f" ({p['ci95_arrival_time_ratio'][0]:.3f}-{p['ci95_arrival_time_ratio'][1]:.3f})"
+            paired = f"{ratio}; {p['only_point_collided']} / {p['only_base_collided']}"
         lines.append(
             f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} | {e['collisions']}/{scored} | "
-            f"{100 * e['collision_rate']:.1f} % ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}) | {e['successes']}/{scored} | {arrival} |"
+            f"{100 * e['collision_rate']:.1f} % ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}) | {e['successes']}/{scored} | {arrival} | {paired} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -365,3 +365,24 @@ def test_a_failing_episode_is_an_error_row_and_the_sweep_goes_on(tmp_path, flaky
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())["groups"]
     failing = next(g for g in summary if g["value"] is True)
     assert failing["errors"] == 2 and "collision_rate" not in failing
+
+
+@pytest.mark.slow
+def test_a_point_equal_to_the_base_repeats_its_episodes_and_pairs_at_ratio_one(tmp_path, registry):
+    base_heading = next(t for t in tomllib.loads((PRESETS / "enhanced.toml").read_text())["cost_terms"] if t["name"] == "heading")["weight"]
+    spec = load_sweep_spec(write_spec(tmp_path, f'"cost_terms.heading.weight" = [{base_heading}, 0.05]', planners='["enhanced"]', trials=3), registry)
+    run_sweep(spec, tmp_path / "out", registry, jobs=1)
+    _, rows, _ = read_sweep_folder(tmp_path / "out")
+    base = [r for r in rows if r["axis"] == "base"]
+    same = [r for r in rows if r["value"] == json.dumps(base_heading)]
+    assert len(base) == len(same) == 3
+    for a, b in zip(base, same):  # the same configuration and seed: the same episode
+        assert {k: a[k] for k in EPISODE_FIELDS} == {k: b[k] for k in EPISODE_FIELDS}
+    groups = json.loads((tmp_path / "out" / "summary.json").read_text())["groups"]
+    paired = next(g for g in groups if g["value"] == base_heading)["paired_with_base"]
+    successes = sum(r["outcome"] == "goal" for r in base)
+    assert paired["trials"] == 3 and paired["both_succeeded"] == successes
+    assert paired["only_point_collided"] == paired["only_base_collided"] == 0
+    if successes:
+        assert paired["arrival_time_ratio"] == 1.0
+    assert "paired_with_base" not in next(g for g in groups if g["axis"] == "base")

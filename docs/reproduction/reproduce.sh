@@ -9,7 +9,7 @@ R=docs/reproduction
 # 1. Tuning, on seeds below 1000 only: the conventional and enhanced presets on seeds
 #    1-30, enhanced_safe on seeds 1-100 in two rounds (about 25 minutes in all).
 if [ "${NAVKIT_SKIP_TUNING:-0}" != 1 ]; then
-  python docs/reproduction/tune_case_ii.py --trials 30 --jobs 2 --out out/tuning
+  python docs/reproduction/tune_case_ii.py --jobs 2 --out out/tuning
   python docs/reproduction/tune_enhanced_safe.py --round 1 --trials 100 --jobs 2 --out out/tuning_safe
   python docs/reproduction/tune_enhanced_safe.py --round 2 --trials 100 --jobs 2 --out out/tuning_safe
 fi

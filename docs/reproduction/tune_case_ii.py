@@ -1,23 +1,29 @@
 """Tune the conventional and enhanced planners on Case II, on tuning seeds only.
 
-Every configuration runs the same paired trials on seeds 1..TRIALS (the report uses
-seeds from 1000 up, which tuning never sees). Prints a table per planner, writes each
-candidate composition and tuning.json to the output folder, and says which configuration
-it picks: the fewest collisions, then the shortest mean arrival time.
+The grid of each planner is a sweep spec beside this script (tune_case_ii_conventional.toml,
+tune_case_ii_enhanced.toml): the constraint margin x the clearance weight, every
+configuration on the same trials, seeds 1-30 (the report uses seeds from 1000 up, which
+tuning never sees). This script runs the two sweeps (``navkit sweep``, resumable), prints
+a table per planner, writes tuning.json and says which configuration it picks: the fewest
+failures (collisions and timeouts), then the shortest mean arrival time.
 
-    python docs/reproduction/tune_case_ii.py --trials 30 --jobs 2 --out out/tuning
+    python docs/reproduction/tune_case_ii.py --jobs 2 --out out/tuning
+
+The helpers below (``score_candidates``, ``tuning_arguments``) serve the other tuning
+scripts, which compare hand-built candidates.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
-import tomllib
 from pathlib import Path
 
 import navkit
 from navkit.experiments import compare
+from navkit.plugin_manager import load_plugins
+from navkit.progress import Progress
+from navkit.sweep import load_sweep_spec, run_sweep
 
 PRESETS = Path(navkit.__file__).parent / "presets"
 
@@ -77,38 +83,35 @@ def score_candidates(candidates: dict[str, tuple[dict, dict]], out: Path, trials
     return rows
 
 
-def variant(preset: str, constraint_margin: float, clearance_weight: float) -> dict:
-    table = tomllib.loads((PRESETS / f"{preset}.toml").read_text())
-    table["constraints"][0]["margin_m"] = constraint_margin
-    for term in table["cost_terms"]:
-        if term["name"] in ("clearance", "future_clearance"):
-            term["weight"] = clearance_weight
-    table["description"] = f"{preset}, tuned candidate: constraint margin {constraint_margin} m, clearance weights {clearance_weight}"
-    return table
+#: The two tuning sweeps (grids of the constraint margin and the clearance weight), beside this script.
+SPECS = {preset: Path(__file__).parent / f"tune_case_ii_{preset}.toml" for preset in ("conventional", "enhanced")}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=30)
-    parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--out", default="out/tuning")
+    parser.add_argument("--jobs", type=int, default=2, help="local worker processes (default: 2)")
+    parser.add_argument("--scheduler", default=None, help="run on Dask: 'local' or a scheduler's address")
+    parser.add_argument("--out", default="out/tuning", help="folder of the two sweeps' run folders and tuning.json")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    margins = (0.0, 0.15, 0.3)
-    weights = (0.5, 1.0, 2.0)
-    record = {"trials": args.trials, "tuning_seeds": [1, args.trials], "planners": {}}
-    for preset in ("conventional", "enhanced"):
+    registry = load_plugins().registry
+    record: dict = {"planners": {}}
+    for preset, spec_path in SPECS.items():
+        spec = load_sweep_spec(spec_path, registry)
+        record.update(trials=spec.trials, tuning_seeds=[spec.seed, spec.seed + spec.trials - 1])
+        folder = out / preset
+        run_sweep(spec, folder, registry, jobs=args.jobs, scheduler=args.scheduler, progress=Progress("episodes"))
+        margin_axis = next(a.name for a in spec.axes if a.name.endswith(".margin_m"))
         rows = []
-        for margin, weight in itertools.product(margins, weights):
+        for group in json.loads((folder / "summary.json").read_text())["groups"]:
+            margin, weight = group["axis_values"][margin_axis], group["axis_values"]["clearance_weight"]
             name = f"{preset}_m{margin:g}_c{weight:g}".replace(".", "p")
-            path = write_composition(variant(preset, margin, weight), out / f"{name}.toml")
-            result = compare("case_ii", [str(path)], trials=args.trials, seed=1, jobs=args.jobs).results
-            summary = result["planners"][name]["summary"]
-            rows.append({"name": name, "file": str(path), "constraint_margin_m": margin, "clearance_weight": weight, **summary})
-            print(f"{name:28s} collisions {summary['collisions']:2d}/{args.trials}  timeouts {round(summary['timeout_rate'] * args.trials):2d}  "
-                  f"mean arrival {summary['mean_arrival_time_s'] or float('nan'):6.2f} s", flush=True)
-        best = min(rows, key=lambda r: (r["collisions"] + round(r["timeout_rate"] * args.trials), r["mean_arrival_time_s"] or 1e9))
+            summary = {k: group[k] for k in group if k not in ("planner", "point", "axis", "value", "axis_values", "episodes", "errors")}
+            rows.append({"name": name, "sweep": str(folder), "constraint_margin_m": margin, "clearance_weight": weight, **summary})
+            print(f"{name:28s} collisions {group['collisions']:2d}/{spec.trials}  timeouts {round(group['timeout_rate'] * spec.trials):2d}  "
+                  f"mean arrival {group['mean_arrival_time_s'] or float('nan'):6.2f} s", flush=True)
+        best = min(rows, key=lambda r: (r["collisions"] + round(r["timeout_rate"] * spec.trials), r["mean_arrival_time_s"] or 1e9))
         print(f"chosen for {preset}: {best['name']}\n", flush=True)
         record["planners"][preset] = {"candidates": rows, "chosen": best["name"]}
     (out / "tuning.json").write_text(json.dumps(record, indent=2) + "\n")
