@@ -287,3 +287,17 @@ def test_another_plot_trial_is_the_same_run_and_replaces_the_figure(tmp_path):
     assert main(command(out, "--plot-trial", "1", trials=2)) == 0  # resumed: no refusal
     assert (out / "trajectories_trial1.png").is_file() and not (out / "trajectories_trial2.png").exists()
 
+
+
+def test_outputs_get_the_mode_of_a_new_file_not_a_private_one(tmp_path):
+    import os
+
+    from navkit.runstore import atomic_write_text
+
+    previous = os.umask(0o022)
+    try:
+        written = atomic_write_text(tmp_path / "results.json", "{}\n")
+        (tmp_path / "plain.txt").write_text("x")  # what open() gives under the same umask
+    finally:
+        os.umask(previous)
+    assert oct(written.stat().st_mode & 0o777) == oct((tmp_path / "plain.txt").stat().st_mode & 0o777) == oct(0o644)
