@@ -386,3 +386,65 @@ def test_a_point_equal_to_the_base_repeats_its_episodes_and_pairs_at_ratio_one(t
     if successes:
         assert paired["arrival_time_ratio"] == 1.0
     assert "paired_with_base" not in next(g for g in groups if g["axis"] == "base")
+
+
+@pytest.mark.slow
+def test_a_planner_table_extends_its_base_with_settings(tmp_path, registry):
+    """{label, base, set} is its base with the settings applied: its episodes are those of
+    the base with the same setting made by an axis."""
+    extended = load_sweep_spec(write_spec(
+        tmp_path, '"obstacles[0].count" = [4]',
+        planners='[{ label = "heading09", base = "enhanced", set = { "cost_terms.heading.weight" = 0.9 } }]', trials=2,
+        extra="include_base = false", name="extended",
+    ), registry)
+    by_axis = load_sweep_spec(write_spec(
+        tmp_path, '"cost_terms.heading.weight" = [0.9]', planners='["enhanced"]', trials=2, extra="include_base = false", name="by_axis",
+    ), registry)
+    run_sweep(extended, tmp_path / "extended", registry, jobs=1)
+    run_sweep(by_axis, tmp_path / "by_axis", registry, jobs=1)
+    _, a, _ = read_sweep_folder(tmp_path / "extended")
+    _, b, _ = read_sweep_folder(tmp_path / "by_axis")
+    assert [r["planner"] for r in a] == ["heading09"] * 2
+    for x, y in zip(a, b):  # the scenario file's count is 4: the axis leaves the world as it is
+        assert x["motion_sha256"] == y["motion_sha256"]
+        assert {k: x[k] for k in EPISODE_FIELDS} == {k: y[k] for k in EPISODE_FIELDS}
+
+
+@pytest.mark.slow
+def test_report_rewrites_a_folders_summary_and_refuses_a_folder_without_a_sweep(tmp_path, registry, capsys):
+    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3, 0.7]', planners='["enhanced"]', trials=2), registry)
+    out = tmp_path / "out"
+    run_sweep(spec, out, registry, jobs=1)
+    first = (out / "summary.json").read_text()
+    for name in ("summary.json", "summary.md", "summary.png"):
+        (out / name).unlink()
+    assert main(["sweep", "--report", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert (out / "summary.json").read_text() == first  # the same rows, the same report
+    assert (out / "summary.png").stat().st_size > 0
+    assert "| enhanced | cost_terms.heading.weight | 0.3 | 2 | 0 |" in printed
+    assert main(["sweep", "--report", str(tmp_path)]) == 2
+    assert "no sweep.json there; expected the --out folder of a navkit sweep" in capsys.readouterr().err
+    assert main(["sweep", str(tmp_path / "spec.toml"), "--report", str(out)]) == 2
+    assert "not both" in capsys.readouterr().err
+
+
+def test_progress_shows_the_rate_and_time_left_of_this_runs_work_only():
+    import io
+
+    from navkit.progress import Progress
+
+    now = [100.0]
+    stream = io.StringIO()
+    progress = Progress("episodes", stream, clock=lambda: now[0])
+    progress(40, 100)  # 40 resumed from the folder: no rate yet
+    assert stream.getvalue() == "40/100 episodes\n"
+    now[0] += 2.0
+    progress(41, 100)  # within LINE_EVERY_S of the last line: nothing written
+    assert stream.getvalue().count("\n") == 1
+    now[0] += 8.0
+    progress(60, 100)  # 20 episodes in 10 s: 2/s, 40 left: 20 s
+    assert stream.getvalue().splitlines()[-1] == "60/100 episodes  2.00/s  ETA 20 s"
+    now[0] += 0.5
+    progress(100, 100)  # the last one is always written
+    assert stream.getvalue().splitlines()[-1] == "100/100 episodes  5.71/s  in 10 s"
