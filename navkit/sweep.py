@@ -59,7 +59,8 @@ _SPEC_KEYS = ("description", "scenario", "planners", "design", "include_base", "
 _PLANNER_KEYS = ("label", "base", "set")
 #: The columns of a row before the axis columns (docs/formats.md, "Sweep folders").
 ROW_META = ("episode", "point", "axis", "value", "planner", "trial", "seed")
-#: Seconds between two rewrites of episodes.parquet and episodes.csv while a sweep runs.
+#: Seconds between two rewrites of episodes.parquet and episodes.csv while a sweep runs (at
+#: least; longer once a rewrite takes more than a twentieth of it).
 TABLE_EVERY_S = 5.0
 
 # The top-level keys of the two kinds of tables an axis may reach into.
@@ -390,8 +391,12 @@ def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: st
             raise ConfigError(source, f"trials.{key}", f"expected a whole number >= {least}, found {value!r}" if key in trials else f"missing; expected a whole number >= {least}")
 
     axes_table = table.get("axes")
-    if not isinstance(axes_table, Mapping) or not axes_table:
-        raise ConfigError(source, "axes", "missing or empty; expected a table of axes, each a path = [values]" if not isinstance(axes_table, Mapping) or "axes" not in table else "empty; expected at least one axis, path = [values]")
+    if "axes" not in table:
+        raise ConfigError(source, "axes", "missing; expected a table of axes, each a path = [values]")
+    if not isinstance(axes_table, Mapping):
+        raise ConfigError(source, "axes", f"expected a table of axes, each a path = [values], found {axes_table!r}")
+    if not axes_table:
+        raise ConfigError(source, "axes", "empty; expected at least one axis, a path = [values]")
     axes = []
     for name, definition in _flatten_axes(axes_table, source):
         key = f"axes.{json.dumps(name) if '.' in name or '[' in name else name}"
@@ -989,7 +994,7 @@ def run_sweep(
     if saved:
         say(f"resuming in {out}: {len(saved)} of {len(tasks)} episodes already saved")
     started = time.perf_counter()
-    last_tables = [time.monotonic()]
+    next_tables = [time.monotonic() + TABLE_EVERY_S]
     errors = [0]
 
     def finished(key: int, results: list) -> None:
@@ -1000,9 +1005,13 @@ def run_sweep(
         store.record(key, [row])
         if progress:
             progress(len(store.finished), len(tasks))
-        if time.monotonic() - last_tables[0] >= TABLE_EVERY_S:
+        if time.monotonic() >= next_tables[0]:
+            began = time.monotonic()
             write_tables(out, [r[0] for r in store.finished.values()], axis_names)
-            last_tables[0] = time.monotonic()
+            # Every TABLE_EVERY_S, or less often once the tables take long to write (at
+            # most 5 % of the time on them however large the sweep grows).
+            took = time.monotonic() - began
+            next_tables[0] = time.monotonic() + max(TABLE_EVERY_S, 20 * took)
 
     if progress:
         progress(len(saved), len(tasks))
