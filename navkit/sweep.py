@@ -922,9 +922,14 @@ def _run_on_dask(
         if scheduler == "local":
             # A Dask worker runs its tasks in a thread, and glibc gives each thread its own
             # malloc arena, which made episodes about 20 % slower than in a main thread; one
-            # arena removes that (docs/sensitivity.md, "Scaling"). Set for the workers this
-            # cluster starts, and for those its nannies restart.
-            dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_ARENA_MAX": 1})
+            # arena removes most of that. Dask's own MALLOC_TRIM_THRESHOLD_ (64 KiB: memory
+            # handed back to the system at once) cost another 7 % on episodes, which
+            # allocate and free many small arrays every tick (docs/sensitivity.md,
+            # "Scaling"). Set for the workers this cluster starts and those its nannies restart.
+            dask.config.set({
+                "distributed.nanny.pre-spawn-environ.MALLOC_ARENA_MAX": 1,
+                "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+            })
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # "Port 8787 is already in use": another cluster's
                 cluster = LocalCluster(

@@ -3,6 +3,10 @@ planner, seeds 600-624) with --jobs 1, --jobs 2 and a 2-worker Dask LocalCluster
 REPEATS times in turn. Writes scaling.json beside this script and prints the table of
 docs/sensitivity.md, "Scaling".
 
+It also runs two independent --jobs 1 sweeps side by side: how much the two cores slow
+each other when both are busy, which bounds any 2-worker speed-up on this machine (the
+"ceiling": 2 x the lone time / the time side by side).
+
     python docs/sensitivity/scaling.py --repeats 3
 
 The time is the sweep's own (timing.json's wall_time_s: from the first episode submitted
@@ -46,6 +50,18 @@ def main() -> None:
                 runs[name].append({"sweep_s": timing["wall_time_s"], "command_s": command_s, "episodes": timing["episodes_run"],
                                    "ticks": sum(r["ticks"] for r in rows), "planning_s_estimate": planning_s})
                 print(f"repeat {repeat + 1}: {name:28s} {timing['wall_time_s']:6.1f} s ({command_s:.1f} s with the command's start)", flush=True)
+    side_by_side = []
+    with tempfile.TemporaryDirectory() as scratch:
+        for repeat in range(args.repeats):
+            outs = [Path(scratch) / f"pair-{repeat}-{i}" for i in range(2)]
+            processes = [subprocess.Popen([sys.executable, "-m", "navkit", "sweep", str(SPEC), "--out", str(o), "--quiet", "--jobs", "1"],
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for o in outs]
+            for p in processes:
+                if p.wait() != 0:
+                    raise SystemExit("a side-by-side sweep failed")
+            times = [json.loads((o / "timing.json").read_text())["wall_time_s"] for o in outs]
+            side_by_side.append(times)
+            print(f"repeat {repeat + 1}: two --jobs 1 side by side   {times[0]:6.1f} s and {times[1]:6.1f} s", flush=True)
     one = statistics.median(r["sweep_s"] for r in runs["--jobs 1"])
     report = {"spec": str(SPEC.relative_to(HERE.parent.parent)), "repeats": args.repeats, "configurations": {}}
     for name, records in runs.items():
@@ -59,12 +75,15 @@ def main() -> None:
         "episodes_per_s": first["episodes"] / one, "ticks_per_episode": first["ticks"] / first["episodes"],
         "planning_share": statistics.median(r["planning_s_estimate"] / r["sweep_s"] for r in runs["--jobs 1"]),
     }
+    together = statistics.median(t for pair in side_by_side for t in pair)
+    report["side_by_side"] = {"runs": side_by_side, "median_sweep_s": together, "ceiling_speed_up": 2 * one / together}
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
     print("\n| configuration | sweep time [s], median of %d | speed-up | episodes/s |" % args.repeats)
     print("| --- | --- | --- | --- |")
     for name, entry in report["configurations"].items():
         times = ", ".join(f"{r['sweep_s']:.1f}" for r in entry["runs"])
         print(f"| `{name}` | {entry['median_sweep_s']:.1f} ({times}) | {entry['speed_up']:.2f} | {entry['episodes_per_s']:.2f} |")
+    print(f"| two `--jobs 1` side by side | {together:.1f} each | ceiling {report['side_by_side']['ceiling_speed_up']:.2f} | - |")
     core = report["one_core"]
     print(f"\none core: {core['episodes_per_s']:.2f} episodes/s, {core['ticks_per_episode']:.0f} ticks per episode, "
           f"planning ticks about {100 * core['planning_share']:.0f} % of the time")

@@ -31,7 +31,7 @@ def main(folder: str) -> None:
         row = [cell(next(g for g in groups if g["axis"] == a and g["value"] == v)) for a in axes]
         print(f"| {v:g} | " + " | ".join(row) + " |")
     if base is not None:
-        print(f"| base | {cell(base)} (every axis at the preset's value) |" + " |" * (len(axes) - 1))
+        print("| base (the preset) | " + " | ".join(cell(base) for _ in axes) + " |")
         print("\nAgainst the base on the same trials: arrival time ratio (point / base, 95% CI) over the trials both "
               "finished; trials that collided only at the point / only at the base:\n")
         print("| value | " + " | ".join(axes) + " |")
