@@ -11,7 +11,10 @@ test_* functions it defines included) and every TOML block parses (compositions 
 scenarios are validated); the shipped presets are shown verbatim; docs/formats.md has a
 row for every key `navkit predict-eval --json` prints, for every episode field, contact
 key and summary key, and names every key of results.json; relative links between the docs
-resolve.
+resolve. Sweeps: every TOML block of docs/sweeps.md with an [axes] table is a sweep spec that
+validates (every point built); docs/sweeps.md names every key of a spec; docs/formats.md,
+"Sweep folders", has a row for every column of the sweep tables, every key of a summary
+group and every key of sweep.json.
 """
 
 import dataclasses
@@ -45,6 +48,7 @@ EXAMPLE_MODULE = EXAMPLES / "left_turn_plugin.py"
 EXAMPLE_COMPOSITION = EXAMPLES / "left_turn.toml"
 DOC_PAGES = (
     "architecture.md", "configuration.md", "formats.md", "hooks.md", "paper-notes.md", "planners.md", "plugin-guide.md", "scenarios.md",
+    "sweeps.md",
 )
 #: Kinds of component documented with the scenario file format rather than with compositions.
 SCENARIO_KINDS = ("sensor", "motion_model")
@@ -494,6 +498,10 @@ def test_every_toml_block_parses_and_every_composition_validates(page, example_m
             composition_from_table(table, registry, source=f"docs/{page}:{block.line}")
         if "arena" in table:
             scenario_from_table(table, registry, source=f"docs/{page}:{block.line}")
+        if "axes" in table:  # a sweep spec: neither a composition nor a scenario has [axes]
+            from navkit.sweep import sweep_spec_from_table
+
+            sweep_spec_from_table(table, registry, source=f"docs/{page}:{block.line}")
 
 
 def _parametrized_calls(fn: Any) -> list[dict[str, Any]]:
@@ -548,3 +556,79 @@ def test_relative_links_resolve(page):
         if anchor:
             anchors = {slug(s.heading) for s in sections(linked)}
             assert anchor in anchors, f"docs/{page} links to {linked}#{anchor}, which has no such heading"
+
+
+# --- sweeps.md and the sweep folders of formats.md -------------------------------------------
+
+
+def _documented_cells(section: str, header: str) -> set[str]:
+    """Every name a table row of ``section`` of formats.md gives in its ``header`` column
+    (rows may name several, comma-separated)."""
+    rows = table_rows(section_headed("formats.md", section).body)
+    return {name.strip().strip("`") for row in rows for name in row.get(header, "").split(",") if name.strip()}
+
+
+def test_formats_md_has_a_row_for_every_sweep_table_column():
+    from navkit.sweep import table_columns
+
+    documented = _documented_cells("Sweep folders", "column")
+    columns = table_columns([])
+    assert set(columns) - documented == set(), f"docs/formats.md, Sweep folders: no row for the columns {sorted(set(columns) - documented)}"
+    assert "<axis name>" in documented, "docs/formats.md, Sweep folders: no row for the axis columns"
+
+
+def test_formats_md_lists_the_sweep_table_columns_in_order():
+    from navkit.sweep import ROW_META, table_columns
+
+    rows = table_rows(section_headed("formats.md", "Sweep folders").body)
+    listed = [name.strip().strip("`") for row in rows for name in row.get("column", "").split(",") if name.strip()]
+    axis_at = listed.index("<axis name>")
+    assert axis_at == len(ROW_META), "docs/formats.md, Sweep folders: the axis columns come right after the row's meta columns"
+    assert [c for c in listed if c != "<axis name>"] == table_columns([]), "docs/formats.md, Sweep folders: columns not in table_columns' order"
+
+
+def test_sweeps_md_names_every_key_of_a_spec():
+    from navkit.sweep import _PLANNER_KEYS, _SPEC_KEYS
+
+    text = (DOCS / "sweeps.md").read_text()
+    for key in (*_SPEC_KEYS, *_PLANNER_KEYS, "seed", "count", "paths", "values"):
+        assert f"`{key}`" in text, f"docs/sweeps.md does not name the spec key `{key}`"
+
+
+def _sweep_rows(registry: Any) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """sweep.json of a one-axis, one-at-a-time sweep on head_on (the base point and one
+    value), and the rows of its episodes, made without running them (goals, no contact)."""
+    from navkit.experiments import EPISODE_FIELDS
+    from navkit.sweep import episode_row, episode_tasks, resolve_points, sweep_document, sweep_spec_from_table
+
+    table = {"scenario": "head_on", "planners": ["conventional"], "trials": {"seed": 1, "count": 2}, "axes": {"robot.v_max": [1.0]}}
+    spec = sweep_spec_from_table(table, registry)
+    resolved = resolve_points(spec, registry)
+    rows = []
+    for task in episode_tasks(spec, resolved, load_external=False):
+        metrics = {key: 0 for key in EPISODE_FIELDS} | {"outcome": "goal", "arrival_time_s": 9.0 + task["trial"], "min_clearance_m": 0.4, "contacts": []}
+        point = resolved[task["point"]]
+        rows.append(episode_row(task, point.point, point.axis_values[task["planner"]], {"motion_sha256": "0" * 64, "error": "", **metrics}))
+    return sweep_document(spec, resolved), rows
+
+
+def test_formats_md_has_a_row_for_every_key_of_a_sweep_summary_group():
+    from navkit.sweep import aggregate
+
+    document, rows = _sweep_rows(navkit.load_plugins(load_external=False).registry)
+    groups = aggregate(document, rows)
+    assert len(groups) == 2 and all("collision_rate" in g for g in groups)  # scored groups have every key
+    keys = set()
+    for group in groups:
+        keys |= set(group)
+        # Nested objects' keys too, but for axis_values, whose keys are the axes' names.
+        keys |= {f"{key}.{inner}" for key, value in group.items() if isinstance(value, dict) and key != "axis_values" for inner in value}
+    assert "paired_with_base" in keys  # the point against the base: the case with most keys
+    documented = _documented_cells("`summary.json`", "key")
+    assert keys - documented == set(), f"docs/formats.md, summary.json: no row for {sorted(keys - documented)}"
+
+
+def test_formats_md_has_a_row_for_every_key_of_sweep_json():
+    document, _ = _sweep_rows(navkit.load_plugins(load_external=False).registry)
+    documented = _documented_cells("`sweep.json`", "key")
+    assert set(document) - documented == set(), f"docs/formats.md, sweep.json: no row for {sorted(set(document) - documented)}"
