@@ -71,6 +71,12 @@ _SCENARIO_TOP = (
 )
 
 
+def _axis_key(name: str) -> str:
+    """How an error names an axis: ``axes.a_h``, or ``axes."cost_terms.heading.weight"``
+    (a path as TOML quotes it)."""
+    return f"axes.{json.dumps(name) if '.' in name or '[' in name else name}"
+
+
 class SweepError(NavkitError):
     """A sweep that cannot run as written, or a run folder that cannot be reported."""
 
@@ -217,14 +223,20 @@ def _walk(table: dict[str, Any], path: str, registry: Any, where: str, create: b
 
 
 def _declared_default(target: str, shape: tuple[str, ...], node: Mapping[str, Any], key: str, registry: Any) -> Any:
-    """The default of a key the table leaves out, or None where none is declared."""
+    """The default of a key the table leaves out, or None where none is declared (the
+    scenario's top-level keys, a cost term's weight and span_floor)."""
+    from navkit.composition import RolloutSettings
     from navkit.config import _MISSING
-    from navkit.scenario import RobotSpec
+    from navkit.scenario import ObstacleGroup, RobotSpec, StaticObject
 
     candidates: list[type] = []
     if target == "scenario" and shape == ("robot",):
         candidates = [RobotSpec]
+    elif target == "scenario" and shape in (("obstacles", "[]"), ("static", "[]")):
+        candidates = [ObstacleGroup if shape[0] == "obstacles" else StaticObject]
     else:
+        if shape == ("trajectories",):
+            candidates.append(RolloutSettings)
         kind = {
             ("trajectories",): "trajectory_generator", ("predictor",): "predictor", ("planner",): "planner",
             ("constraints", "[]"): "constraint", ("cost_terms", "[]"): "cost_term",
@@ -232,9 +244,9 @@ def _declared_default(target: str, shape: tuple[str, ...], node: Mapping[str, An
         }.get(shape)
         if kind is not None:
             try:
-                candidates = [registry.get(kind, node.get("name", "dwa_grid")).target]
+                candidates.append(registry.get(kind, node.get("name", "dwa_grid")).target)
             except Exception:
-                candidates = []
+                pass
     for cls in candidates:
         parameter = parameters_of(cls).get(key)
         if parameter is not None and parameter.default is not _MISSING:
@@ -399,7 +411,7 @@ def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: st
         raise ConfigError(source, "axes", "empty; expected at least one axis, a path = [values]")
     axes = []
     for name, definition in _flatten_axes(axes_table, source):
-        key = f"axes.{json.dumps(name) if '.' in name or '[' in name else name}"
+        key = _axis_key(name)
         if isinstance(definition, Mapping):
             paths, values = definition.get("paths", [name]), definition["values"]
             if not isinstance(paths, list) or not paths or not all(isinstance(p, str) for p in paths):
@@ -416,6 +428,8 @@ def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: st
                 targets.append(path_target(p))
             except ValueError as exc:
                 raise ConfigError(source, key, str(exc)) from None
+        if any(a.name == name for a in axes):
+            raise ConfigError(source, key, "this axis is written twice (a quoted path and the same path as dotted keys?)")
         axes.append(Axis(name, tuple(paths), tuple(targets), tuple(values)))
     spec = SweepSpec(
         source, description, scenario, planners, design, include_base, trials["seed"], trials["count"], tuple(axes),
@@ -458,6 +472,13 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[B
                 raise ConfigError(source, f"{key}.set", str(exc)) from None
         planners.append(BasePlanner(label, _relative_to(spec_path, base), tuple(flat)))
     labels = [p.label for p in planners]
+    for i, label in enumerate(labels):
+        if not re.match(r"^[A-Za-z][A-Za-z0-9_\-]*$", label):
+            raise ConfigError(
+                source, f"planners[{i}]",
+                f"its label {label!r} (from the file's name) is not letters, digits, '_' or '-' starting with a letter; "
+                f"write {{ label = \"...\", base = {json.dumps(value[i] if isinstance(value[i], str) else value[i].get('base'))} }}",
+            )
     for label in labels:
         if labels.count(label) > 1:
             raise ConfigError(source, "planners", f"two planners are labelled {label!r}; give one a distinct label ({{label = ..., base = ...}})")
@@ -516,7 +537,7 @@ def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
         compositions = []
         values: dict[str, dict[str, Any]] = {p.label: {} for p in spec.planners}
         for axis in spec.axes:
-            key = f"axes.{axis.name}"
+            key = _axis_key(axis.name)
             for p, target in zip(axis.paths, axis.targets):
                 if target == "scenario":
                     try:
@@ -529,7 +550,7 @@ def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
                         values[label].setdefault(axis.name, current)
         for planner, path, table in bases:
             for axis in spec.axes:
-                key = f"axes.{axis.name}"
+                key = _axis_key(axis.name)
                 for p, target in zip(axis.paths, axis.targets):
                     if target != "composition":
                         continue
@@ -564,7 +585,7 @@ def check_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
     built_planners: set[str] = set()
     for rp in resolved:
         point = rp.point
-        key = f"axes.{point.axis}" if point.axis not in ("base", "grid") else "axes"
+        key = _axis_key(point.axis) if point.axis not in ("base", "grid") else "axes"
         try:
             skey = _digest(rp.scenario_table)
             if skey not in built_scenarios:
@@ -800,6 +821,8 @@ def write_tables(out: Path, rows: Sequence[Mapping[str, Any]], axis_names: Seque
     written = [atomic_write(out / "episodes.csv", write_csv)]
     if parquet_available():
         written.append(atomic_write(out / "episodes.parquet", lambda p: _write_parquet(p, flat, columns)))
+    else:  # a Parquet file of an earlier run with pyarrow would be out of date
+        (out / "episodes.parquet").unlink(missing_ok=True)
     return written
 
 
@@ -830,8 +853,8 @@ def read_parquet_rows(path: Path) -> list[dict[str, Any]]:
 
 
 def sweep_identity(spec: SweepSpec, resolved: Sequence[ResolvedPoint], external_plugins: bool) -> dict[str, Any]:
-    """What makes two sweeps the same run: the spec as parsed, and the content of the
-    scenario and composition files it names. The executor is not part of it: a sweep begun
+    """What makes two sweeps the same run: the spec as parsed (all but its description), and
+    the content of the scenario and composition files it names. The executor is not part of it: a sweep begun
     on one machine may be resumed on a cluster."""
     import navkit
     from navkit.runstore import file_digest
@@ -839,8 +862,14 @@ def sweep_identity(spec: SweepSpec, resolved: Sequence[ResolvedPoint], external_
     first = resolved[0]
     return {
         "command": "sweep", "navkit": navkit.__version__,
-        # Key by key, so that a refusal names the part of the spec that changed.
-        **{f"spec.{key}": spec.table.get(key) for key in _SPEC_KEYS},
+        # Part by part, so that a refusal names what changed; as parsed, so that a default
+        # written out is the same sweep; the axes in order, which numbers the episodes.
+        # The description changes no episode and is left out.
+        "spec.scenario": spec.table.get("scenario"),
+        "spec.planners": [{"label": p.label, "base": p.source, "set": [list(kv) for kv in p.settings]} for p in spec.planners],
+        "spec.design": spec.design, "spec.include_base": spec.include_base if spec.design == "one_at_a_time" else None,
+        "spec.trials": {"seed": spec.seed, "count": spec.trials},
+        "spec.axes": [{"name": a.name, "paths": list(a.paths), "values": list(a.values)} for a in spec.axes],
         "scenario_sha256": file_digest(first.scenario_path),
         "planners_sha256": {planner.label: file_digest(path) for planner, path, _ in first.compositions},
         "external_plugins": external_plugins,
@@ -852,7 +881,8 @@ def sweep_document(spec: SweepSpec, resolved: Sequence[ResolvedPoint]) -> dict[s
     return {
         "source": spec.source, "description": spec.description, "scenario": spec.scenario,
         "planners": [{"label": p.label, "source": p.source, "set": dict(p.settings)} for p in spec.planners],
-        "design": spec.design, "include_base": spec.include_base, "seed": spec.seed, "trials": spec.trials,
+        "design": spec.design, "include_base": spec.include_base if spec.design == "one_at_a_time" else None,
+        "seed": spec.seed, "trials": spec.trials,
         "axes": [{"name": a.name, "paths": list(a.paths), "values": list(a.values)} for a in spec.axes],
         "base_values": resolved[0].axis_values if spec.design == "one_at_a_time" and spec.include_base else None,
         "points": len(resolved), "episodes": len(resolved) * spec.trials * len(spec.planners),
@@ -950,7 +980,16 @@ def _run_on_dask(
         keys = [f"navkit-episode-{identity_key}-{t['episode']}" for t in tasks]
         futures = client.map(run_episode_task, list(tasks), key=keys, pure=False)
         for future in as_completed(futures):
-            finished(*future.result())
+            try:
+                result = future.result()
+            except Exception as exc:  # the task catches an episode's errors: this is the cluster's
+                episode = keys.index(future.key) if future.key in keys else "?"
+                raise SweepError(
+                    f"the Dask cluster could not run episode {episode}: {type(exc).__name__}: {exc} (do its workers have "
+                    "navkit and the same plugins installed?); the episodes that finished are saved: run the same "
+                    "command again to resume"
+                ) from None
+            finished(*result)
     finally:
         try:
             client.cancel(futures) if "futures" in locals() else None
@@ -985,6 +1024,11 @@ def run_sweep(
     from navkit.runstore import RunStore, atomic_write_text
 
     say = say or (lambda text: print(text, file=sys.stderr))
+    if scheduler is not None:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise SweepError("--scheduler needs Dask: pip install 'navkit[dask]'") from None
     resolved = check_points(spec, registry)
     identity = sweep_identity(spec, resolved, load_external is not False)
     store = RunStore(out, identity, SWEEP_OUTPUTS, overwrite=overwrite, log=EPISODE_LOG, unit="episode")
@@ -1020,20 +1064,23 @@ def run_sweep(
 
     if progress:
         progress(len(saved), len(tasks))
-    _execute(
-        todo, finished, jobs=jobs, scheduler=scheduler, load_external=load_external, identity_key=_digest(identity)[:12], say=say,
-        registry=registry,
-    )
+    if todo:
+        _execute(
+            todo, finished, jobs=jobs, scheduler=scheduler, load_external=load_external, identity_key=_digest(identity)[:12], say=say,
+            registry=registry,
+        )
     wall = time.perf_counter() - started
     rows = [store.finished[k][0] for k in range(len(tasks))]
     written = write_tables(out, rows, axis_names)
-    timing = {
-        "wall_time_s": wall, "episodes_run": len(todo), "episodes_per_s": len(todo) / wall if wall > 0 and todo else None,
-        "jobs": jobs, "scheduler": scheduler,
-    }
-    written.append(atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n"))
+    if todo or not (out / "timing.json").is_file():  # a rerun with nothing left keeps the timing of the run that worked
+        timing = {
+            "wall_time_s": wall, "episodes_run": len(todo), "episodes_per_s": len(todo) / wall if wall > 0 and todo else None,
+            # The local workers; an existing cluster's are its own.
+            "jobs": jobs if scheduler in (None, "local") else None, "scheduler": scheduler,
+        }
+        written.append(atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n"))
+    written.extend(write_report(out, state="complete"))  # what run.json says next, once every output is there
     store.complete()
-    written.extend(write_report(out))
     return SweepRun(len(tasks), len(saved), len(todo), sum(bool(r["error"]) for r in rows), wall, written)
 
 
@@ -1155,13 +1202,15 @@ def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str,
     return "\n".join(lines) + "\n"
 
 
-def write_report(folder: Path) -> list[Path]:
+def write_report(folder: Path, state: str | None = None) -> list[Path]:
     """summary.json, summary.md and, for a one-at-a-time design, summary.png (the layout of
-    the paper's Fig. 5) into the run folder. Returns the paths written."""
+    the paper's Fig. 5) into the run folder. state: the run's state to report (default:
+    what run.json says). Returns the paths written."""
     from navkit.runstore import atomic_write, atomic_write_text
 
     folder = Path(folder)
-    document, rows, state = read_sweep_folder(folder)
+    document, rows, stored_state = read_sweep_folder(folder)
+    state = stored_state if state is None else state
     summary = aggregate(document, rows)
     written = [
         atomic_write_text(folder / "summary.json", json.dumps({"state": state, "episodes_saved": len(rows), "groups": summary}, indent=2) + "\n"),

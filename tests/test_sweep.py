@@ -448,3 +448,40 @@ def test_progress_shows_the_rate_and_time_left_of_this_runs_work_only():
     now[0] += 0.5
     progress(100, 100)  # the last one is always written
     assert stream.getvalue().splitlines()[-1] == "100/100 episodes  5.71/s  in 10 s"
+
+
+def test_reordered_axes_are_another_sweep_and_a_new_description_the_same(tmp_path, registry):
+    from navkit.runstore import OutputError
+
+    axes = '"cost_terms.heading.weight" = [0.3]\n"cost_terms.risk.weight" = [0.7]'
+    spec = load_sweep_spec(write_spec(tmp_path, axes, planners='["enhanced"]', trials=1, extra="include_base = false"), registry)
+    out = tmp_path / "out"
+    first = run_sweep(spec, out, registry, jobs=1)
+    timing = (out / "timing.json").read_text()
+    described = load_sweep_spec(write_spec(tmp_path, axes, planners='["enhanced"]', trials=1, name="described",
+                                           extra='include_base = false\ndesign = "one_at_a_time"\ndescription = "now with words"'), registry)
+    again = run_sweep(described, out, registry, jobs=1)  # the default written out, a description: the same sweep
+    assert again.resumed == first.episodes and again.ran == 0
+    assert (out / "timing.json").read_text() == timing  # the timing of the run that did the work
+    swapped = load_sweep_spec(write_spec(tmp_path, '"cost_terms.risk.weight" = [0.7]\n"cost_terms.heading.weight" = [0.3]',
+                                         planners='["enhanced"]', trials=1, extra="include_base = false", name="swapped"), registry)
+    with pytest.raises(OutputError, match="spec.axes: "):
+        run_sweep(swapped, out, registry, jobs=1)  # the order numbers the episodes
+
+
+def test_an_axis_written_twice_and_a_file_name_that_is_no_label_are_refused(tmp_path, registry):
+    with pytest.raises(ConfigError, match="this axis is written twice"):
+        sweep_spec_from_table(tomllib.loads(
+            'scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 1\n[axes]\n'
+            '"robot.v_max" = [1.0]\nrobot.v_max = [1.2]'), registry, source="s.toml")
+    (tmp_path / "my planner.toml").write_text((PRESETS / "enhanced.toml").read_text())
+    spec = write_spec(tmp_path, '"robot.v_max" = [1.0]', planners='["my planner.toml"]')
+    with pytest.raises(ConfigError, match=r"its label 'my planner' \(from the file's name\)"):
+        load_sweep_spec(spec, registry)
+
+
+def test_a_grid_has_no_base_point_in_sweep_json(tmp_path, registry):
+    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1, extra='design = "grid"'), registry)
+    run_sweep(spec, tmp_path / "out", registry, jobs=1)
+    document = json.loads((tmp_path / "out" / "sweep.json").read_text())
+    assert document["design"] == "grid" and document["include_base"] is None and document["points"] == 1
