@@ -48,7 +48,7 @@ EXAMPLE_MODULE = EXAMPLES / "left_turn_plugin.py"
 EXAMPLE_COMPOSITION = EXAMPLES / "left_turn.toml"
 DOC_PAGES = (
     "architecture.md", "configuration.md", "formats.md", "hooks.md", "paper-notes.md", "planners.md", "plugin-guide.md", "scenarios.md",
-    "sweeps.md",
+    "sweeps.md", "sensitivity.md",
 )
 #: Kinds of component documented with the scenario file format rather than with compositions.
 SCENARIO_KINDS = ("sensor", "motion_model")

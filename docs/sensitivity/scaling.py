@@ -9,9 +9,12 @@ each other when both are busy, which bounds any 2-worker speed-up on this machin
 
     python docs/sensitivity/scaling.py --repeats 3
 
-The time is the sweep's own (timing.json's wall_time_s: from the first episode submitted
-to the report written, the cluster's start included); the command's wall time, with
-Python's start and the spec's checks, is recorded too. Run it on an otherwise idle machine.
+The time is the sweep's own (timing.json's wall_time_s: from the folder set up to the last
+episode saved, the cluster's start included, the final tables and summary not); the
+command's wall time, with Python's start and the spec's checks, is recorded too. On a
+shared machine other work only ever adds time, so the fastest of the repeats is the
+estimate that noise disturbs least; the median is given beside it. Run it on an
+otherwise idle machine.
 """
 
 from __future__ import annotations
@@ -63,27 +66,38 @@ def main() -> None:
             side_by_side.append(times)
             print(f"repeat {repeat + 1}: two --jobs 1 side by side   {times[0]:6.1f} s and {times[1]:6.1f} s", flush=True)
     one = statistics.median(r["sweep_s"] for r in runs["--jobs 1"])
+    one_min = min(r["sweep_s"] for r in runs["--jobs 1"])
     report = {"spec": str(SPEC.relative_to(HERE.parent.parent)), "repeats": args.repeats, "configurations": {}}
     for name, records in runs.items():
         median = statistics.median(r["sweep_s"] for r in records)
+        fastest = min(r["sweep_s"] for r in records)
         report["configurations"][name] = {
             "runs": records, "median_sweep_s": median, "speed_up": one / median,
-            "episodes_per_s": records[0]["episodes"] / median,
+            "fastest_sweep_s": fastest, "speed_up_fastest": one_min / fastest,
+            "episodes_per_s": records[0]["episodes"] / fastest,
         }
     first = runs["--jobs 1"][0]
     report["one_core"] = {
-        "episodes_per_s": first["episodes"] / one, "ticks_per_episode": first["ticks"] / first["episodes"],
+        "episodes_per_s": first["episodes"] / one_min, "ticks_per_episode": first["ticks"] / first["episodes"],
         "planning_share": statistics.median(r["planning_s_estimate"] / r["sweep_s"] for r in runs["--jobs 1"]),
     }
     together = statistics.median(t for pair in side_by_side for t in pair)
-    report["side_by_side"] = {"runs": side_by_side, "median_sweep_s": together, "ceiling_speed_up": 2 * one / together}
+    together_min = min(max(pair) for pair in side_by_side)  # a pair is done when its slower half is
+    report["side_by_side"] = {
+        "runs": side_by_side, "median_sweep_s": together, "ceiling_speed_up": 2 * one / together,
+        "fastest_pair_s": together_min, "ceiling_speed_up_fastest": 2 * one_min / together_min,
+    }
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
-    print("\n| configuration | sweep time [s], median of %d | speed-up | episodes/s |" % args.repeats)
-    print("| --- | --- | --- | --- |")
+    print(f"\n| configuration | sweep time [s], each of {args.repeats} runs | fastest | speed-up, fastest | median | speed-up, median | episodes/s, fastest |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, entry in report["configurations"].items():
         times = ", ".join(f"{r['sweep_s']:.1f}" for r in entry["runs"])
-        print(f"| `{name}` | {entry['median_sweep_s']:.1f} ({times}) | {entry['speed_up']:.2f} | {entry['episodes_per_s']:.2f} |")
-    print(f"| two `--jobs 1` side by side | {together:.1f} each | ceiling {report['side_by_side']['ceiling_speed_up']:.2f} | - |")
+        print(f"| `{name}` | {times} | {entry['fastest_sweep_s']:.1f} | {entry['speed_up_fastest']:.2f} | "
+              f"{entry['median_sweep_s']:.1f} | {entry['speed_up']:.2f} | {entry['episodes_per_s']:.2f} |")
+    pairs = ", ".join(f"{a:.1f} and {b:.1f}" for a, b in side_by_side)
+    sb = report["side_by_side"]
+    print(f"| two `--jobs 1` side by side | {pairs} | {sb['fastest_pair_s']:.1f} | ceiling {sb['ceiling_speed_up_fastest']:.2f} | "
+          f"{together:.1f} | ceiling {sb['ceiling_speed_up']:.2f} | - |")
     core = report["one_core"]
     print(f"\none core: {core['episodes_per_s']:.2f} episodes/s, {core['ticks_per_episode']:.0f} ticks per episode, "
           f"planning ticks about {100 * core['planning_share']:.0f} % of the time")
