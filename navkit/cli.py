@@ -119,7 +119,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     import navkit
     from navkit.composition import resolve_composition_source
     from navkit.experiments import COMPARE_OUTPUTS
-    from navkit.runstore import RunInterrupted, RunStore, file_digest
+    from navkit.runstore import RunStore, file_digest
     from navkit.scenario import resolve_scenario_source
 
     out = Path(args.out)
@@ -141,11 +141,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         with _signals_as_interrupts():
             return _compare_and_write(args, registry, store, out, started)
     except (_Interrupt, KeyboardInterrupt) as stop:
-        name, status = (stop.name, stop.status) if isinstance(stop, _Interrupt) else ("SIGINT", 130)
-        raise RunInterrupted(
-            f"interrupted by {name}: {store.saved()} of {args.trials} trials saved in {out}; "
-            "run the same command again to resume", status,
-        ) from None
+        raise _interrupted(stop, f"{store.saved()} of {args.trials} trials", out) from None
 
 
 def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out: Path, started: float) -> int:
@@ -185,6 +181,15 @@ def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out:
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def _interrupted(stop: BaseException, saved: str, out: Path) -> Exception:
+    """The one-line error of a run stopped by a signal: what was saved where, how to
+    resume, and the exit status (130 for SIGINT, 143 for SIGTERM)."""
+    from navkit.runstore import RunInterrupted
+
+    name, status = (stop.name, stop.status) if isinstance(stop, _Interrupt) else ("SIGINT", 130)
+    return RunInterrupted(f"interrupted by {name}: {saved} saved in {out}; run the same command again to resume", status)
 
 
 class _Interrupt(BaseException):
@@ -233,7 +238,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise NavkitError(f"--jobs sets the local pool or the LocalCluster's workers; the cluster at {args.scheduler} has its own")
     from navkit.experiments import default_jobs
     from navkit.progress import Progress
-    from navkit.runstore import RunInterrupted
 
     registry = _plugins_from(args).registry
     spec = load_sweep_spec(args.spec, registry)  # every point built: a refused value stops here
@@ -252,11 +256,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 overwrite=args.overwrite, progress=None if args.quiet else Progress("episodes", sys.stderr), announce=announce,
             )
     except (_Interrupt, KeyboardInterrupt) as stop:
-        name, status = (stop.name, stop.status) if isinstance(stop, _Interrupt) else ("SIGINT", 130)
-        raise RunInterrupted(
-            f"interrupted by {name}: {_saved_episodes(out)} of {spec.episode_count()} episodes saved in {out}; "
-            "run the same command again to resume", status,
-        ) from None
+        from navkit.runstore import saved_units
+        from navkit.sweep import EPISODE_LOG
+
+        saved = saved_units(out / EPISODE_LOG, "episode")
+        raise _interrupted(stop, f"{saved} of {spec.episode_count()} episodes", out) from None
     rate = f", {run.ran / run.wall_time_s:.2f} episodes/s" if run.ran and run.wall_time_s > 0 else ""
     print((out / "summary.md").read_text(), end="")
     print(f"\n{run.episodes} episodes ({run.resumed} resumed, {run.ran} run in {run.wall_time_s:.1f} s{rate}); "
@@ -264,20 +268,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     for path in run.written:
         print(f"wrote {path}")
     return 0
-
-
-def _saved_episodes(out: Path) -> int:
-    """How many episodes a sweep folder's log holds whole (what a rerun will not run again)."""
-    path = out / "episodes.jsonl"
-    if not path.is_file():
-        return 0
-    saved = set()
-    for line in path.read_bytes().split(b"\n"):
-        try:
-            saved.add(int(json.loads(line)["episode"]))
-        except (ValueError, KeyError, TypeError):
-            continue
-    return len(saved)
 
 
 def cmd_predict_eval(args: argparse.Namespace) -> int:

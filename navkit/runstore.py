@@ -207,22 +207,27 @@ class RunStore:
         self.finished[trial] = rows
 
     def saved(self) -> int:
-        """How many trials trials.jsonl holds whole (what a rerun will not run again); read
-        from the file, so that a trial written just before an interruption counts."""
-        path = self.out / self.log
-        if not path.is_file():
-            return 0
-        count = set()
-        for line in path.read_bytes().split(b"\n"):
-            try:
-                count.add(int(json.loads(line)[self.unit]))
-            except (ValueError, KeyError, TypeError):
-                continue
-        return len(count)
+        """How many units the log holds whole (what a rerun will not run again); read from
+        the file, so that a unit written just before an interruption counts."""
+        return saved_units(self.out / self.log, self.unit)
 
     def complete(self) -> None:
         """Mark the run complete: every output has been written."""
         self._write_manifest("complete")
+
+
+def saved_units(log: Path, unit: str) -> int:
+    """How many distinct units (``unit`` numbers) the log file holds in whole lines; 0 if
+    there is no log. A line cut short, or not a unit's, is not counted."""
+    if not log.is_file():
+        return 0
+    count = set()
+    for line in log.read_bytes().split(b"\n"):
+        try:
+            count.add(int(json.loads(line)[unit]))
+        except (ValueError, KeyError, TypeError):
+            continue
+    return len(count)
 
 
 def remove_outputs(out: Path, patterns: Iterable[str]) -> None:
