@@ -411,18 +411,14 @@ class LocalPlanner:
                 self.stage_times[stage] = self.stage_times.get(stage, 0) + self.stage_clock() - start
         except PluginError:
             raise
-        except SystemExit as exc:
+        except (Exception, SystemExit) as exc:
+            who = f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r})"
             at = f" at t={now:.3f} s" if now is not None else ""
-            raise PluginError(
-                f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r}) called sys.exit({exc.code!r}) "
-                f"in {method}{at}; a component must return or raise, never end the process"
-            ) from None
-        except Exception as exc:
-            at = f" at t={now:.3f} s" if now is not None else ""
-            raise PluginError(
-                f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r}) raised in {method}{at}: "
-                f"{type(exc).__name__}: {exc}"
-            ) from exc
+            if isinstance(exc, SystemExit):
+                raise PluginError(
+                    f"{who} called sys.exit({exc.code!r}) in {method}{at}; a component must return or raise, never end the process"
+                ) from None
+            raise PluginError(f"{who} raised in {method}{at}: {type(exc).__name__}: {exc}") from exc
 
     def _fail(self, named: _Named, now: float, problem: str) -> PluginError:
         return PluginError(
