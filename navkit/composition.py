@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from navkit.components import MAX_CANDIDATES  # noqa: F401  (the bound on candidates per tick, re-exported)
-from navkit.config import build, check_keys, read_toml
+from navkit.config import build, check_keys, looks_like_path, read_toml
 from navkit.errors import ConfigError, NavkitWarning, UnknownComponentError, did_you_mean
 from navkit.registry import ComponentRegistry
 
@@ -111,7 +111,7 @@ def preset_names() -> list[str]:
 def resolve_composition_source(name_or_path: str | Path) -> Path:
     """The file behind a preset name or a path; unknown names list the presets."""
     text = str(name_or_path)
-    if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
+    if isinstance(name_or_path, Path) or looks_like_path(text):
         return Path(text)
     presets = preset_names()
     if text not in presets:

@@ -110,6 +110,12 @@ def check_keys(table: Mapping[str, Any], valid: Sequence[str], source: str, key_
             raise ConfigError(source, path, f"unknown {what}{did_you_mean(key, valid)}; valid {what}s: {', '.join(valid)}")
 
 
+def looks_like_path(text: str) -> bool:
+    """Whether a name given for a preset or a scenario is a file's path instead: it ends in
+    ``.toml`` or holds a path separator."""
+    return text.endswith(".toml") or "/" in text or "\\" in text
+
+
 #: The largest TOML file navkit reads [bytes]: far above any scenario or composition,
 #: far below what would exhaust memory.
 MAX_TOML_BYTES = 16 * 1024 * 1024

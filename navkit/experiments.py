@@ -55,17 +55,21 @@ def contact_csv_columns() -> tuple[str, ...]:
     return tuple("contact_bearing_deg" if k == "bearing_rad" else f"contact_{k}" for k in CONTACT_FIELDS)
 
 
-def _contact_csv_cells(contacts: Sequence[dict[str, Any]]) -> list[Any]:
-    if not contacts:
-        return [""] * len(CONTACT_FIELDS)
-    first = contacts[0]
-    cells = []
-    for k in CONTACT_FIELDS:
-        value = first[k]
-        if k == "bearing_rad":
+def first_contact_columns(contacts: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The first contact's fields under their table columns (:func:`contact_csv_columns`),
+    the bearing in degrees rounded to 6 decimals; every value None without a contact."""
+    first = contacts[0] if contacts else None
+    columns = {}
+    for k, column in zip(CONTACT_FIELDS, contact_csv_columns()):
+        value = None if first is None else first[k]
+        if k == "bearing_rad" and value is not None:
             value = round(math.degrees(value), 6)
-        cells.append("" if value is None else value)
-    return cells
+        columns[column] = value
+    return columns
+
+
+def _contact_csv_cells(contacts: Sequence[dict[str, Any]]) -> list[Any]:
+    return ["" if value is None else value for value in first_contact_columns(contacts).values()]
 
 
 def bearing_sector(bearing_rad: float) -> str:

@@ -176,24 +176,12 @@ class RunStore:
         atomic_write_text(self.out / MANIFEST, json.dumps(document, indent=2) + "\n")
 
     def _read_trials(self) -> dict[int, Any]:
-        """The finished trials of an earlier run of this command: a last line cut short by
-        an interruption is dropped (that trial runs again); a line twice, once."""
-        path = self.out / self.log
-        finished: dict[int, Any] = {}
-        if not path.is_file():
-            return finished
-        lines = path.read_bytes().split(b"\n")
-        keep = []
-        for line in lines:
-            try:
-                record = json.loads(line)
-                trial, rows = int(record[self.unit]), record["rows"]
-            except (ValueError, KeyError, TypeError):
-                continue  # the line being written when the run stopped (or not a trial's)
-            finished[trial] = rows
-            keep.append(line)
-        # Rewrite the log without the broken line, so that appends start on a clean line.
-        atomic_write(path, lambda p: p.write_bytes(b"".join(k + b"\n" for k in keep)))
+        """The finished units of an earlier run of this command: a last line cut short by
+        an interruption is dropped (that unit runs again); a line twice, once."""
+        finished, keep = read_log(self.out / self.log, self.unit)
+        if (self.out / self.log).is_file():
+            # Rewrite the log without the broken line, so that appends start on a clean line.
+            atomic_write(self.out / self.log, lambda p: p.write_bytes(b"".join(k + b"\n" for k in keep)))
         return finished
 
     # --- during the run -------------------------------------------------------------
@@ -216,18 +204,28 @@ class RunStore:
         self._write_manifest("complete")
 
 
-def saved_units(log: Path, unit: str) -> int:
-    """How many distinct units (``unit`` numbers) the log file holds in whole lines; 0 if
-    there is no log. A line cut short, or not a unit's, is not counted."""
+def read_log(log: Path, unit: str) -> tuple[dict[int, Any], list[bytes]]:
+    """A run folder's log: {unit number: rows} of its whole lines (a line twice counts
+    once, the later one), and those lines. A line cut short by an interruption, or not a
+    unit's, is left out of both. Nothing for a missing log."""
+    finished: dict[int, Any] = {}
+    keep: list[bytes] = []
     if not log.is_file():
-        return 0
-    count = set()
+        return finished, keep
     for line in log.read_bytes().split(b"\n"):
         try:
-            count.add(int(json.loads(line)[unit]))
+            record = json.loads(line)
+            key, rows = int(record[unit]), record["rows"]
         except (ValueError, KeyError, TypeError):
-            continue
-    return len(count)
+            continue  # the line being written when the run stopped (or not a unit's)
+        finished[key] = rows
+        keep.append(line)
+    return finished, keep
+
+
+def saved_units(log: Path, unit: str) -> int:
+    """How many distinct units the log holds in whole lines; 0 if there is no log."""
+    return len(read_log(log, unit)[0])
 
 
 def remove_outputs(out: Path, patterns: Iterable[str]) -> None:

@@ -59,7 +59,7 @@ import shapely
 from shapely.geometry import LineString, Polygon, box
 
 from navkit.composition import ComponentSpec, _component
-from navkit.config import build, check_keys, read_toml
+from navkit.config import build, check_keys, looks_like_path, read_toml
 from navkit.errors import ConfigError, did_you_mean
 from navkit.registry import ComponentRegistry
 from navkit.robot import RobotLimits
@@ -215,7 +215,7 @@ def scenario_names(registry: ComponentRegistry | None = None) -> list[str]:
 def resolve_scenario_source(name_or_path: str | Path, registry: ComponentRegistry) -> Path:
     """The file behind a registered scenario name or a path."""
     text = str(name_or_path)
-    if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
+    if isinstance(name_or_path, Path) or looks_like_path(text):
         return Path(text)
     names = registry.names("scenario")
     if text not in names:

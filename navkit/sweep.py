@@ -35,10 +35,10 @@ from __future__ import annotations
 
 import copy
 import csv
+import dataclasses
 import hashlib
 import itertools
 import json
-import math
 import re
 import sys
 import time
@@ -48,7 +48,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from navkit.config import check_keys, parameters_of, read_toml
+from navkit.composition import _LABEL
+from navkit.config import check_keys, looks_like_path, parameters_of, read_toml
 from navkit.errors import ConfigError, NavkitError, did_you_mean
 
 #: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
@@ -115,50 +116,50 @@ def path_target(path: str) -> str:
     )
 
 
-def _component_keys(kind: str, node: Mapping[str, Any], registry: Any, extra: Sequence[str]) -> list[str]:
-    keys = ["name", *extra]
-    name = node.get("name", "dwa_grid" if kind == "trajectory_generator" else None)
-    try:
-        info = registry.get(kind, name)
-    except Exception:  # an unknown name is reported when the table is validated
-        return keys
-    return keys + list(parameters_of(info.target))
+#: Tables that name a component: (target, shape) -> (component kind, the keys a
+#: composition or scenario adds to the component's own parameters).
+_COMPONENT_TABLES = {
+    ("composition", ("trajectories",)): ("trajectory_generator", ("name",)),
+    ("composition", ("predictor",)): ("predictor", ("name",)),
+    ("composition", ("planner",)): ("planner", ("name",)),
+    ("composition", ("constraints", "[]")): ("constraint", ("name", "label")),
+    ("composition", ("cost_terms", "[]")): ("cost_term", ("name", "label", "weight", "span_floor")),
+    ("scenario", ("obstacles", "[]", "motion")): ("motion_model", ("name",)),
+    ("scenario", ("sensors", "[]")): ("sensor", ("name", "label")),
+}
+
+
+def _schema(target: str, shape: tuple[str, ...], node: Mapping[str, Any], registry: Any) -> tuple[list[str], list[type]]:
+    """What a table at ``shape`` (keys from the top, ``"[]"`` for an array's item) may hold
+    besides what it writes: (keys with no declared default, the classes whose parameters
+    it takes, in the order their defaults apply)."""
+    from navkit.composition import RolloutSettings
+    from navkit.scenario import ObstacleGroup, Range, RobotSpec, StaticObject
+
+    if shape == ():
+        return list(_COMPOSITION_TOP if target == "composition" else _SCENARIO_TOP), []
+    classes: list[type] = []
+    if target == "composition" and shape == ("trajectories",):
+        classes.append(RolloutSettings)  # the time axis, horizon_s and step_s
+    if target == "scenario":
+        dataclass = {("robot",): RobotSpec, ("arena",): Range, ("obstacles", "[]", "spawn"): Range,
+                     ("obstacles", "[]"): ObstacleGroup, ("static", "[]"): StaticObject}.get(shape)
+        if dataclass is not None:
+            return [], [dataclass]
+    kind, keys = _COMPONENT_TABLES.get((target, shape), (None, ()))
+    if kind is not None:
+        name = node.get("name", "dwa_grid" if kind == "trajectory_generator" else None)
+        try:
+            classes.append(registry.get(kind, name).target)
+        except Exception:  # an unknown name is reported when the table is validated
+            pass
+    return list(keys), classes
 
 
 def _valid_keys(target: str, shape: tuple[str, ...], node: Mapping[str, Any], registry: Any) -> list[str]:
-    """The keys a table at ``shape`` (keys from the top, ``"[]"`` for an array's item) may hold:
-    those written plus those its schema declares."""
-    from navkit.composition import TIME_AXIS_KEYS
-    from navkit.scenario import _GROUP_KEYS, RobotSpec, StaticObject
-
-    schema: list[str] = []
-    if target == "composition":
-        kinds = {"trajectories": "trajectory_generator", "predictor": "predictor", "planner": "planner"}
-        if shape == ():
-            schema = list(_COMPOSITION_TOP)
-        elif len(shape) == 1 and shape[0] in kinds:
-            extra = list(TIME_AXIS_KEYS) if shape[0] == "trajectories" else []
-            schema = _component_keys(kinds[shape[0]], node, registry, extra)
-        elif shape == ("constraints", "[]"):
-            schema = _component_keys("constraint", node, registry, ["label"])
-        elif shape == ("cost_terms", "[]"):
-            schema = _component_keys("cost_term", node, registry, ["label", "weight", "span_floor"])
-    else:
-        if shape == ():
-            schema = list(_SCENARIO_TOP)
-        elif shape == ("robot",):
-            schema = list(parameters_of(RobotSpec))
-        elif shape in (("arena",), ("obstacles", "[]", "spawn")):
-            schema = ["x", "y"]
-        elif shape == ("obstacles", "[]"):
-            schema = list(_GROUP_KEYS)
-        elif shape == ("obstacles", "[]", "motion"):
-            schema = _component_keys("motion_model", node, registry, [])
-        elif shape == ("sensors", "[]"):
-            schema = _component_keys("sensor", node, registry, ["label"])
-        elif shape == ("static", "[]"):
-            schema = list(parameters_of(StaticObject))
-    return sorted(set(node) | set(schema))
+    """The keys a table at ``shape`` may hold: those written plus those its schema declares."""
+    keys, classes = _schema(target, shape, node, registry)
+    return sorted(set(node) | set(keys) | {k for cls in classes for k in parameters_of(cls)})
 
 
 def _item_label(item: Any) -> str | None:
@@ -225,29 +226,9 @@ def _walk(table: dict[str, Any], path: str, registry: Any, where: str, create: b
 def _declared_default(target: str, shape: tuple[str, ...], node: Mapping[str, Any], key: str, registry: Any) -> Any:
     """The default of a key the table leaves out, or None where none is declared (the
     scenario's top-level keys, a cost term's weight and span_floor)."""
-    from navkit.composition import RolloutSettings
     from navkit.config import _MISSING
-    from navkit.scenario import ObstacleGroup, RobotSpec, StaticObject
 
-    candidates: list[type] = []
-    if target == "scenario" and shape == ("robot",):
-        candidates = [RobotSpec]
-    elif target == "scenario" and shape in (("obstacles", "[]"), ("static", "[]")):
-        candidates = [ObstacleGroup if shape[0] == "obstacles" else StaticObject]
-    else:
-        if shape == ("trajectories",):
-            candidates.append(RolloutSettings)
-        kind = {
-            ("trajectories",): "trajectory_generator", ("predictor",): "predictor", ("planner",): "planner",
-            ("constraints", "[]"): "constraint", ("cost_terms", "[]"): "cost_term",
-            ("obstacles", "[]", "motion"): "motion_model", ("sensors", "[]"): "sensor",
-        }.get(shape)
-        if kind is not None:
-            try:
-                candidates.append(registry.get(kind, node.get("name", "dwa_grid")).target)
-            except Exception:
-                pass
-    for cls in candidates:
+    for cls in _schema(target, shape, node, registry)[1]:
         parameter = parameters_of(cls).get(key)
         if parameter is not None and parameter.default is not _MISSING:
             default = parameter.default
@@ -319,6 +300,8 @@ class SweepSpec:
     trials: int
     axes: tuple[Axis, ...]
     table: Mapping[str, Any] = field(repr=False, default_factory=dict)
+    #: Every point's tables, resolved and built once by :func:`sweep_spec_from_table`.
+    resolved: tuple["ResolvedPoint", ...] = field(repr=False, default=(), compare=False)
 
     def points(self) -> list[Point]:
         """The design's points, in order."""
@@ -341,25 +324,28 @@ class SweepSpec:
 def _relative_to(spec_path: Path, text: str) -> str:
     """A file named in the spec, relative to the spec's folder; names (no ``/``, no
     ``.toml``) are left as they are."""
-    if text.endswith(".toml") or "/" in text or "\\" in text:
+    if looks_like_path(text):
         path = Path(text)
         return str(path if path.is_absolute() else spec_path.parent / path)
     return text
 
 
-def _flatten_axes(table: Mapping[str, Any], source: str, prefix: str = "") -> list[tuple[str, Any]]:
-    """The [axes] table as (name, definition) pairs: dotted keys written unquoted make nested
-    tables in TOML, which are joined back into paths."""
+def _flatten(table: Mapping[str, Any], is_leaf: Callable[[Any], bool], prefix: str = "") -> list[tuple[str, Any]]:
+    """A table as (dotted path, value) pairs: dotted keys written unquoted make nested tables
+    in TOML, which are joined back into paths, down to the values ``is_leaf`` accepts."""
     found: list[tuple[str, Any]] = []
     for key, value in table.items():
         name = f"{prefix}.{key}" if prefix else key
-        if isinstance(value, Mapping) and set(value) <= {"paths", "values"} and "values" in value:
-            found.append((name, value))
-        elif isinstance(value, Mapping):
-            found.extend(_flatten_axes(value, source, name))
+        if isinstance(value, Mapping) and not is_leaf(value):
+            found.extend(_flatten(value, is_leaf, name))
         else:
             found.append((name, value))
     return found
+
+
+def _is_named_axis(value: Any) -> bool:
+    """A table {paths, values} (or {values}) is one axis, not a level of a path."""
+    return isinstance(value, Mapping) and set(value) <= {"paths", "values"} and "values" in value
 
 
 def load_sweep_spec(path: str | Path, registry: Any) -> SweepSpec:
@@ -410,7 +396,7 @@ def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: st
     if not axes_table:
         raise ConfigError(source, "axes", "empty; expected at least one axis, a path = [values]")
     axes = []
-    for name, definition in _flatten_axes(axes_table, source):
+    for name, definition in _flatten(axes_table, _is_named_axis):
         key = _axis_key(name)
         if isinstance(definition, Mapping):
             paths, values = definition.get("paths", [name]), definition["values"]
@@ -435,8 +421,7 @@ def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: st
         source, description, scenario, planners, design, include_base, trials["seed"], trials["count"], tuple(axes),
         json.loads(json.dumps(table)),
     )
-    check_points(spec, registry)
-    return spec
+    return dataclasses.replace(spec, resolved=tuple(check_points(spec, registry)))
 
 
 def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[BasePlanner, ...]:
@@ -458,12 +443,12 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[B
         if not isinstance(base, str):
             raise ConfigError(source, f"{key}.base", f"expected the preset name or file it extends, found {base!r}" if "base" in item else "missing; expected the preset name or file it extends")
         label = item.get("label", planner_label(base))
-        if not isinstance(label, str) or not re.match(r"^[A-Za-z][A-Za-z0-9_\-]*$", label):
+        if not isinstance(label, str) or not _LABEL.match(label):
             raise ConfigError(source, f"{key}.label", f"expected letters, digits, '_' or '-', starting with a letter; found {label!r}")
         settings = item.get("set", {})
         if not isinstance(settings, Mapping):
             raise ConfigError(source, f"{key}.set", f"expected a table of path = value, found {settings!r}")
-        flat = _flatten_settings(settings)
+        flat = _flatten(settings, lambda value: False)
         for p, _ in flat:
             try:
                 if path_target(p) != "composition":
@@ -473,7 +458,7 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[B
         planners.append(BasePlanner(label, _relative_to(spec_path, base), tuple(flat)))
     labels = [p.label for p in planners]
     for i, label in enumerate(labels):
-        if not re.match(r"^[A-Za-z][A-Za-z0-9_\-]*$", label):
+        if not _LABEL.match(label):
             raise ConfigError(
                 source, f"planners[{i}]",
                 f"its label {label!r} (from the file's name) is not letters, digits, '_' or '-' starting with a letter; "
@@ -483,17 +468,6 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[B
         if labels.count(label) > 1:
             raise ConfigError(source, "planners", f"two planners are labelled {label!r}; give one a distinct label ({{label = ..., base = ...}})")
     return tuple(planners)
-
-
-def _flatten_settings(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    found = []
-    for key, value in table.items():
-        name = f"{prefix}.{key}" if prefix else key
-        if isinstance(value, Mapping):
-            found.extend(_flatten_settings(value, name))
-        else:
-            found.append((name, value))
-    return found
 
 
 # --- resolving points -----------------------------------------------------------------------
@@ -618,12 +592,15 @@ def episode_tasks(spec: SweepSpec, resolved: Sequence[ResolvedPoint], load_exter
 
     tasks = []
     for rp in resolved:
+        scenario_key = _digest(rp.scenario_table)
+        planner_keys = [scenario_key + _digest(table) for _, _, table in rp.compositions]
         for trial in range(1, spec.trials + 1):
-            for planner, path, table in rp.compositions:
+            for (planner, path, table), planner_key in zip(rp.compositions, planner_keys):
                 tasks.append({
                     "episode": len(tasks), "point": rp.point.index, "trial": trial, "seed": trial_seed(spec.seed, trial),
                     "planner": planner.label, "composition_source": path, "composition": table,
                     "scenario_source": rp.scenario_path, "scenario": rp.scenario_table, "load_external": load_external,
+                    "scenario_key": scenario_key, "planner_key": planner_key,  # what a worker caches them under
                 })
     return tasks
 
@@ -642,14 +619,21 @@ def _cached(cache: OrderedDict, key: str, make: Callable[[], Any]) -> Any:
     return value
 
 
-def _worker_registry(load_external: bool | None) -> Any:
-    from navkit.plugin_manager import load_plugins
-
-    if _WORKER["registry"] is None or _WORKER["load_external"] != load_external:  # "given" never equals
-        _WORKER["registry"] = load_plugins(load_external=load_external).registry
-        _WORKER["load_external"] = load_external
+def _adopt_registry(registry: Any, load_external: bool | None) -> None:
+    """Run this process's episodes against ``registry`` (loaded with ``load_external``);
+    what was cached for another registry is dropped."""
+    if _WORKER["registry"] is not registry or _WORKER["load_external"] != load_external:
+        _WORKER["registry"], _WORKER["load_external"] = registry, load_external
         for name in ("scenarios", "planners", "motion"):
             _WORKER[name].clear()
+
+
+def _worker_registry(load_external: bool | None) -> Any:
+    """This process's registry, loaded once (or inherited through fork)."""
+    from navkit.plugin_manager import load_plugins
+
+    if _WORKER["registry"] is None or _WORKER["load_external"] != load_external:
+        _adopt_registry(load_plugins(load_external=load_external).registry, load_external)
     return _WORKER["registry"]
 
 
@@ -666,16 +650,6 @@ def motion_digest(motion: Any) -> str:
     return h.hexdigest()
 
 
-def _use_registry(registry: Any) -> None:
-    """Run this process's episodes against ``registry`` (the caller's, when they run in the
-    caller's process); what was cached for another registry is dropped."""
-    if _WORKER["registry"] is not registry:
-        _WORKER["registry"] = registry
-        _WORKER["load_external"] = "given"
-        for name in ("scenarios", "planners", "motion"):
-            _WORKER[name].clear()
-
-
 def run_episode_task(task: Mapping[str, Any], registry: Any = None) -> tuple[int, list[dict[str, Any]]]:
     """Run one episode (a task of :func:`episode_tasks`) in this process. Returns (episode,
     [result]) where result holds the metrics, the motion's digest and ``error`` (""; or, if
@@ -690,21 +664,23 @@ def run_episode_task(task: Mapping[str, Any], registry: Any = None) -> tuple[int
     result: dict[str, Any] = {"motion_sha256": "", "error": ""}
     try:
         if registry is not None:
-            _use_registry(registry)
+            _adopt_registry(registry, task["load_external"])
         else:
             registry = _worker_registry(task["load_external"])
-        source = task["scenario_source"]
-        skey = _digest(task["scenario"])
+        source, skey = task["scenario_source"], task["scenario_key"]
         scenario = _cached(_WORKER["scenarios"], skey, lambda: scenario_from_table(task["scenario"], registry, source=source, default_name=Path(source).stem))
-        pkey = skey + _digest(task["composition"])
 
         def make_planner() -> Any:
             composition = composition_from_table(task["composition"], registry, source=task["composition_source"], name=task["planner"])
             return LocalPlanner(composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
 
-        planner = _cached(_WORKER["planners"], pkey, make_planner)
-        motion = _cached(_WORKER["motion"], f"{skey}:{task['seed']}", lambda: generate_obstacle_motion(scenario, registry, task["seed"]))
-        result["motion_sha256"] = motion_digest(motion)
+        planner = _cached(_WORKER["planners"], task["planner_key"], make_planner)
+
+        def make_motion() -> tuple[Any, str]:
+            motion = generate_obstacle_motion(scenario, registry, task["seed"])
+            return motion, motion_digest(motion)
+
+        motion, result["motion_sha256"] = _cached(_WORKER["motion"], f"{skey}:{task['seed']}", make_motion)
         episode = run_episode(scenario, planner, registry, seed=task["seed"], motion=motion, planner_name=task["planner"], record=False)
         result.update(episode.metrics)
         result["_timing"] = episode.timing
@@ -720,14 +696,11 @@ def _prepare_for_fork(registry: Any, load_external: bool | None) -> None:
     spending a second and a half loading them again. Workers started another way (spawn,
     forkserver) load their own."""
     from navkit import kernels
-    from navkit.plugin_manager import load_plugins
 
     if registry is None:
-        registry = load_plugins(load_external=load_external).registry
-    if _WORKER["registry"] is not registry or _WORKER["load_external"] != load_external:
-        _WORKER["registry"], _WORKER["load_external"] = registry, load_external
-        for name in ("scenarios", "planners", "motion"):
-            _WORKER[name].clear()
+        _worker_registry(load_external)
+    else:
+        _adopt_registry(registry, load_external)
     kernels.warm_up()
 
 
@@ -776,7 +749,7 @@ def table_columns(axis_names: Sequence[str]) -> list[str]:
 def flat_row(row: Mapping[str, Any], axis_names: Sequence[str]) -> dict[str, Any]:
     """A row as a table holds it: axis columns under their names, the contact count and
     the first contact's fields in place of the contact list."""
-    from navkit.experiments import EPISODE_FIELDS, CONTACT_FIELDS, contact_csv_columns
+    from navkit.experiments import EPISODE_FIELDS, first_contact_columns
 
     flat = {k: row[k] for k in ROW_META}
     flat.update({name: row.get(f"axis:{name}") for name in axis_names})
@@ -784,12 +757,7 @@ def flat_row(row: Mapping[str, Any], axis_names: Sequence[str]) -> dict[str, Any
     flat.update({k: row[k] for k in EPISODE_FIELDS})
     contacts = row["contacts"] or []
     flat["contacts"] = len(contacts)
-    first = contacts[0] if contacts else None
-    for key, column in zip(CONTACT_FIELDS, contact_csv_columns()):
-        value = None if first is None else first[key]
-        if key == "bearing_rad" and value is not None:
-            value = round(math.degrees(value), 6)
-        flat[column] = value
+    flat.update(first_contact_columns(contacts))  # as trials.csv has them
     flat["error"] = row["error"]
     return flat
 
@@ -931,16 +899,21 @@ def _execute(
                 f"{len(remaining)} episodes left ({attempt + 1} of {restarts} restarts)")
 
 
+def _require_dask() -> None:
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise SweepError("--scheduler needs Dask: pip install 'navkit[dask]'") from None
+
+
 def _run_on_dask(
     tasks: Sequence[Mapping[str, Any]], finished: Callable[[int, list], None], *, scheduler: str, jobs: int, identity_key: str,
 ) -> None:
     """Run the tasks on Dask: a LocalCluster of ``jobs`` single-threaded worker processes
     on loopback for ``"local"``, else the scheduler at ``scheduler``. A lost worker's
     episodes are run again elsewhere by Dask's scheduler."""
-    try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise SweepError("--scheduler needs Dask: pip install 'navkit[dask]'") from None
+    _require_dask()
+    from distributed import Client, LocalCluster, as_completed
     import logging
 
     import warnings
@@ -976,6 +949,7 @@ def _run_on_dask(
         if cluster is not None:
             cluster.close()
         raise
+    futures: list[Any] = []
     try:
         keys = [f"navkit-episode-{identity_key}-{t['episode']}" for t in tasks]
         futures = client.map(run_episode_task, list(tasks), key=keys, pure=False)
@@ -992,7 +966,7 @@ def _run_on_dask(
             finished(*result)
     finally:
         try:
-            client.cancel(futures) if "futures" in locals() else None
+            client.cancel(futures)
         finally:
             client.close()
             if cluster is not None:
@@ -1025,11 +999,8 @@ def run_sweep(
 
     say = say or (lambda text: print(text, file=sys.stderr))
     if scheduler is not None:
-        try:
-            import distributed  # noqa: F401
-        except ImportError:
-            raise SweepError("--scheduler needs Dask: pip install 'navkit[dask]'") from None
-    resolved = check_points(spec, registry)
+        _require_dask()  # before the run folder is made
+    resolved = list(spec.resolved) or check_points(spec, registry)  # built when the spec was loaded
     identity = sweep_identity(spec, resolved, load_external is not False)
     store = RunStore(out, identity, SWEEP_OUTPUTS, overwrite=overwrite, log=EPISODE_LOG, unit="episode")
     if announce is not None:
@@ -1044,13 +1015,11 @@ def run_sweep(
         say(f"resuming in {out}: {len(saved)} of {len(tasks)} episodes already saved")
     started = time.perf_counter()
     next_tables = [time.monotonic() + TABLE_EVERY_S]
-    errors = [0]
 
     def finished(key: int, results: list) -> None:
         task = tasks[key]
         rp = points[task["point"]]
         row = episode_row(task, rp.point, rp.axis_values[task["planner"]], results[0])
-        errors[0] += bool(row["error"])
         store.record(key, [row])
         if progress:
             progress(len(store.finished), len(tasks))
@@ -1089,7 +1058,7 @@ def run_sweep(
 
 def read_sweep_folder(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]], str]:
     """(sweep.json, the rows saved in episodes.jsonl in episode order, the run's state)."""
-    from navkit.runstore import MANIFEST
+    from navkit.runstore import MANIFEST, read_log
 
     folder = Path(folder)
     document_path = folder / "sweep.json"
@@ -1100,16 +1069,8 @@ def read_sweep_folder(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]
         state = json.loads((folder / MANIFEST).read_text()).get("state", "unknown")
     except (OSError, ValueError) as exc:
         raise SweepError(f"--report {folder}: cannot read the run's files: {exc}") from None
-    rows: dict[int, dict[str, Any]] = {}
-    log = folder / EPISODE_LOG
-    if log.is_file():
-        for line in log.read_bytes().split(b"\n"):
-            try:
-                record = json.loads(line)
-                rows[int(record["episode"])] = record["rows"][0]
-            except (ValueError, KeyError, TypeError, IndexError):
-                continue
-    return document, [rows[k] for k in sorted(rows)], state
+    saved = read_log(folder / EPISODE_LOG, "episode")[0]
+    return document, [saved[k][0] for k in sorted(saved) if saved[k]], state
 
 
 def aggregate(document: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
