@@ -29,17 +29,7 @@ from navkit.scenario import load_scenario
 from navkit.simulation import arena_exit_fraction, run_episode
 from navkit_builtins.planners import normalised_costs
 
-BASE = """\
-time_limit_s = 5.0
-
-[arena]
-x = [0.0, 10.0]
-y = [0.0, 10.0]
-
-[robot]
-start = [1.0, 5.0]
-goal = [9.0, 5.0]
-"""
+from test_scenario import BASE  # the same small world as the scenario tests
 
 
 def _write(tmp_path: Path, text: str) -> Path:
