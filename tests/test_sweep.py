@@ -485,3 +485,18 @@ def test_a_grid_has_no_base_point_in_sweep_json(tmp_path, registry):
     run_sweep(spec, tmp_path / "out", registry, jobs=1)
     document = json.loads((tmp_path / "out" / "sweep.json").read_text())
     assert document["design"] == "grid" and document["include_base"] is None and document["points"] == 1
+
+
+@pytest.mark.slow
+def test_a_running_cluster_at_an_address_gives_the_rows_of_one_process(tmp_path, registry):
+    distributed = require_extra("distributed", "dask")
+    import logging
+
+    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.2]', planners='["enhanced"]', trials=2), registry)
+    run_sweep(spec, tmp_path / "inline", registry, jobs=1)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                                  silence_logs=logging.ERROR) as cluster:
+        remote = run_sweep(spec, tmp_path / "remote", registry, scheduler=cluster.scheduler_address)
+    assert remote.ran == 2 * 2
+    assert rows_without_timing(tmp_path / "remote") == rows_without_timing(tmp_path / "inline")
+    assert json.loads((tmp_path / "remote" / "timing.json").read_text())["jobs"] is None  # the cluster's own workers
