@@ -295,7 +295,10 @@ def _run_in_pool(
             process.terminate()
         for process in workers:
             process.join(timeout=5)
-        pool.shutdown(wait=False, cancel_futures=True)
+        # Then wait for the pool's manager thread, which ends once it sees its workers gone:
+        # left running, it raced the interpreter's exit and could print "OSError: [Errno 9]
+        # Bad file descriptor" after the run's last line.
+        pool.shutdown(wait=not any(p.is_alive() for p in workers), cancel_futures=True)
         raise
     pool.shutdown(wait=True)
 
