@@ -57,15 +57,19 @@ def _check_margin(margin_m: float) -> None:
 class CollisionConstraint(Constraint):
     """Rejects rollouts that touch an obstacle at its *current* position (conventional DWA).
 
-    margin_m: extra clearance [m] required beyond contact (0 = the paper's test).
-    between_steps: test each rollout step's whole segment (closest approach), not only
-        the sampled poses, so a contact between two samples is not missed.
+    A candidate is admissible iff every rollout step keeps more than ``margin_m`` between
+    the robot's surface and every obstacle's (:func:`first_contact`).
     """
 
     name = "collision"
     rejection = "rollout touches obstacle {obstacle_id} (at its current position) by t+{time_s:.2f} s"
     margin_m: float = 0.0
+    """[m] The extra clearance required beyond contact: a rollout step whose surface distance to an
+    obstacle is at most this is rejected. 0 is the paper's test (centre distance > r_robot + r_obs); a
+    finite number >= 0."""
     between_steps: bool = True
+    """Whether to test the whole segment of each rollout step (its closest approach), so that a contact
+    between two sampled poses is not missed (True), or only the sampled poses (False)."""
 
     def __post_init__(self) -> None:
         _check_margin(self.margin_m)
@@ -80,28 +84,34 @@ class PredictedCollisionConstraint(Constraint):
     """Rejects rollouts that touch an obstacle's *predicted* position at the same instant
     (Hahn 2025, Eq. 5, evaluated at every rollout step).
 
-    margin_m: extra clearance [m] required beyond contact (0 = the paper's test).
-    between_steps: test the closest approach during each rollout step, robot and obstacle
-        both moving straight between consecutive instants, not only the sampled instants
-        (at 1.5 m/s against 1.05 m/s the two close 0.25 m per 0.1 s step: as much as the
-        contact distance).
-    inflation_sigmas: grow each obstacle's radius by this many standard deviations of its
-        predicted position (the covariance's worst direction, at the step's end) for
-        predictors that give a covariance; 0 (default) uses the prediction as certain.
-    growth: grow each obstacle's radius with look-ahead time by this fraction of its
-        predicted speed, ``min(growth * speed * t, growth_max_m)`` [m]
-        (:meth:`TickContext.look_ahead_margin`): a prediction 1.5 s ahead of a walker at
-        1 m/s is further off than one 0.1 s ahead. 0 (default): no growth.
-    growth_max_m: the most [m] that ``growth`` adds.
+    The surface distance of each rollout step to each predicted position, less how far the
+    prediction may be off (``inflation_sigmas``, ``growth``:
+    :meth:`TickContext.widen_prediction`), must exceed ``margin_m``.
     """
 
     name = "predicted_collision"
     rejection = "rollout touches the predicted position of obstacle {obstacle_id} by t+{time_s:.2f} s"
     margin_m: float = 0.0
+    """[m] The extra clearance required beyond contact: a rollout step whose surface distance to an
+    obstacle's predicted position is at most this is rejected. 0 is the paper's test (centre distance >
+    r_robot + r_obs); a finite number >= 0."""
     between_steps: bool = True
+    """Whether to test the closest approach during each rollout step, robot and obstacle both moving
+    straight between consecutive instants (True), or only the sampled instants (False). It matters: at 1.5
+    m/s against 1.05 m/s the two close 0.25 m per 0.1 s step, as much as the contact distance."""
     inflation_sigmas: float = 0.0
+    """Grow each obstacle's radius by this many standard deviations of its predicted position
+    (``TickContext.predicted_sigma``: the covariance's worst direction, at the step's end instant). 0
+    takes the prediction as certain; it has no effect with a predictor that gives no covariance (all but
+    ``kalman`` and ``kalman_batched``). A finite number >= 0."""
     growth: float = 0.0
+    """Grow each obstacle's radius with look-ahead time t by this fraction of its predicted speed,
+    ``min(growth * speed * t, growth_max_m)`` [m] (:meth:`TickContext.look_ahead_margin`): a prediction
+    1.5 s ahead of a walker at 1 m/s is further off than one 0.1 s ahead. An obstacle that turns by phi at
+    once is 2 speed t sin(phi / 2) from its linear prediction, so 1 covers turns up to 60 degrees and 2
+    any turn. 0 grows nothing; a finite number >= 0."""
     growth_max_m: float = 1.0
+    """[m] The most that ``growth`` adds to an obstacle's radius; a finite number >= 0."""
 
     def __post_init__(self) -> None:
         _check_margin(self.margin_m)

@@ -38,16 +38,13 @@ def _check_positive(name: str, value: float) -> None:
 @dataclass(frozen=True)
 class HeadingCost(CostTerm):
     """|angle| [rad] between the rollout's final heading and the bearing from its final
-    position to the goal, in [0, pi] (Eq. 7).
-
-    arrival_radius_m [m]: a rollout that passes within this distance of the goal has
-    arrived and costs 0 (its heading beyond the goal is irrelevant); 0 turns this off,
-    the paper's literal reading.
-    """
+    position to the goal, in [0, pi] (Eq. 7)."""
 
     name = "heading"
     unit = "rad"
     arrival_radius_m: float = 0.0
+    """[m] A rollout that passes within this distance of the goal has arrived and costs 0 (its heading
+    beyond the goal is irrelevant); 0 turns this off, the paper's literal reading. A finite number >= 0."""
 
     def __post_init__(self) -> None:
         if not (self.arrival_radius_m >= 0 and math.isfinite(self.arrival_radius_m)):
@@ -78,17 +75,15 @@ class VelocityCost(CostTerm):
 
 @dataclass(frozen=True)
 class GoalDistanceCost(CostTerm):
-    """Distance [m] from the rollout to the goal (Eq. 8: the enhanced DWA's replacement
-    of the velocity term).
-
-    measure: ``"closest"`` (default) takes the rollout's closest approach to the goal, so a
-    rollout that passes through the goal is not penalised for carrying on beyond it;
-    ``"final"`` takes its final position, the paper's literal reading.
-    """
+    """Distance [m] from the rollout to the goal (Eq. 8: the enhanced DWA's replacement of
+    the velocity term)."""
 
     name = "goal_distance"
     unit = "m"
     measure: Literal["closest", "final"] = "closest"
+    """Which distance is the cost: ``"closest"`` takes the rollout's closest approach to the goal, so that
+    a rollout that passes through the goal is not penalised for carrying on beyond it; ``"final"`` takes
+    the distance from its final position, the paper's literal reading."""
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
         if self.measure == "final":
@@ -105,25 +100,25 @@ def _least(distance: NDArray[np.float64], steps: str) -> NDArray[np.float64]:
 @dataclass(frozen=True)
 class ClearanceCost(CostTerm):
     """exp(gain (d_safe - c)), c the least distance [m] between the rollout and the
-    obstacles' *current* positions (Eq. 9).
-
-    gain [1/m]: the paper's alpha_c inside the exponent. distance: ``"surface"``
-    (centre distance minus both radii) or ``"centre"``. steps: ``"all"`` takes the least
-    distance over the whole rollout, ``"final"`` only its last pose.
-
-    look_ahead_s [s]: read only the rollout instants at most this far ahead (at least the
-    first). Where a moving obstacle is now says little about where it will be seconds
-    later: over a 2 s rollout, a robot that moves at all comes closer to some obstacle's
-    present position and pays for it, so among moving obstacles the term rewards standing
-    still. inf (default): the whole rollout, the paper's reading.
-    """
+    obstacles' *current* positions (Eq. 9)."""
 
     name = "clearance"
     span_floor = 1.0  # the cost at d = d_safe
     gain: float = 5.0
+    """[1/m] The paper's alpha_c, inside the exponent: the cost is about 1 at d_safe and multiplies by e
+    for every 1 / gain metres nearer. A finite positive number."""
     distance: Literal["surface", "centre"] = "surface"
+    """How a distance to an obstacle is measured: ``"surface"`` is the centre distance minus both radii
+    (the robot's and the obstacle's), ``"centre"`` the distance between centres."""
     steps: Literal["all", "final"] = "all"
+    """Which rollout poses count: ``"all"`` takes the least distance over the whole rollout (within
+    ``look_ahead_s``), ``"final"`` only its last pose (the last within ``look_ahead_s``)."""
     look_ahead_s: float = math.inf
+    """[s] Read only the rollout instants at most this far ahead (at least the first). Where a moving
+    obstacle is now says little about where it will be seconds later: over a 2 s rollout, a robot that
+    moves at all comes closer to some obstacle's present position and pays for it, so among moving
+    obstacles the term rewards standing still. inf, the default, reads the whole rollout, the paper's
+    reading; a positive number."""
 
     def __post_init__(self) -> None:
         _check_positive("gain", self.gain)
@@ -142,22 +137,31 @@ class FutureClearanceCost(CostTerm):
     """exp(gain (d_safe - f)), f the least distance [m] between the rollout and the
     obstacles' *predicted* positions at the same instants (Eq. 10, time-aligned).
 
-    Parameters as for ``clearance``; ``steps = "final"`` takes only the rollout's last
-    instant (the paper's t+1 when the horizon is one step). inflation_sigmas: subtract this
-    many standard deviations of each predicted position (covariance's worst direction)
-    from the distance, for predictors that give a covariance; 0 (default) ignores it.
-    growth, growth_max_m: subtract ``min(growth * speed * t, growth_max_m)`` [m], how far
-    a prediction t seconds ahead may be off (as for ``predicted_collision``); 0: none.
+    Each distance is taken less how far the prediction may be off (``inflation_sigmas``,
+    ``growth``: :meth:`TickContext.widen_prediction`, as for ``predicted_collision``).
     """
 
     name = "future_clearance"
     span_floor = 1.0  # the cost at d = d_safe
     gain: float = 5.0
+    """[1/m] The paper's alpha_f, inside the exponent: the cost is about 1 at d_safe and multiplies by e
+    for every 1 / gain metres nearer. A finite positive number."""
     distance: Literal["surface", "centre"] = "surface"
+    """How a distance to an obstacle is measured: ``"surface"`` is the centre distance minus both radii
+    (the robot's and the obstacle's), ``"centre"`` the distance between centres."""
     steps: Literal["all", "final"] = "all"
+    """Which rollout instants count: ``"all"`` takes the least distance over the whole horizon,
+    ``"final"`` only the rollout's last instant (the paper's t+1 when the horizon is one step)."""
     inflation_sigmas: float = 0.0
+    """Subtract this many standard deviations of each predicted position (``TickContext.predicted_sigma``:
+    the covariance's worst direction) from each distance. 0 ignores the covariance; it has no effect with
+    a predictor that gives none (all but ``kalman`` and ``kalman_batched``). A finite number >= 0."""
     growth: float = 0.0
+    """Subtract ``min(growth * speed * t, growth_max_m)`` [m] from each distance at look-ahead time t,
+    speed the obstacle's predicted speed: how far a prediction t seconds ahead may be off, as for
+    ``predicted_collision``. 0 subtracts nothing; a finite number >= 0."""
     growth_max_m: float = 1.0
+    """[m] The most that ``growth`` subtracts; a finite number >= 0."""
 
     def __post_init__(self) -> None:
         _check_positive("gain", self.gain)
@@ -177,9 +181,13 @@ class RiskRule:
     costs ``beta``."""
 
     max_bearing_rad: float
+    """[rad] The largest |bearing| from the rollout's final heading that matches, inclusive; in [0, pi]."""
     beta: float
+    """The penalty a matching obstacle adds; a finite number >= 0."""
     max_distance_dsafe: float = math.inf
+    """The largest centre distance that matches, inclusive, in units of d_safe."""
     min_distance_dsafe: float = -math.inf
+    """The distance, in units of d_safe, that a match must exceed; below ``max_distance_dsafe``."""
 
     def __post_init__(self) -> None:
         if not (0 <= self.max_bearing_rad <= math.pi):
@@ -224,15 +232,22 @@ class RiskCost(CostTerm):
     """Sum over obstacles of a penalty by bearing and distance (Eq. 11).
 
     Bearing and centre distance are taken from the rollout's final pose to each obstacle's
-    predicted position at that instant. table: ``"default"``, ``"paper_literal"`` (both
-    with ``betas`` = beta1..beta5), or ``"custom"`` with ``rules`` (first match wins).
+    predicted position at that instant. The rules of the table are read in order, the
+    first match wins, and an obstacle no rule matches costs 0.
     """
 
     name = "risk"
     span_floor = 1.0  # about one close obstacle straight ahead (beta4..beta5)
     table: Literal["default", "paper_literal", "custom"] = "default"
+    """Which rule table: ``"default"`` is navkit's reading of Eq. 11, the penalty rising as the obstacle
+    nears the heading and the robot; ``"paper_literal"`` has the rows exactly as printed; both take their
+    penalties from ``betas``. ``"custom"`` takes its rows from ``rules``."""
     betas: tuple[float, ...] = (0.1, 0.2, 0.4, 0.8, 1.6)
+    """The paper's beta1 to beta5, the penalties of the ``"default"`` and ``"paper_literal"`` tables: five
+    finite numbers >= 0 (not read with ``"custom"``)."""
     rules: tuple[RiskRule, ...] = ()
+    """The rows of a ``"custom"`` table, each a :class:`RiskRule`, first match wins; at least one with
+    ``table = "custom"``, and only accepted with it."""
 
     def __post_init__(self) -> None:
         if self.table == "custom":
@@ -277,14 +292,20 @@ class RiskCost(CostTerm):
 @dataclass(frozen=True)
 class CountCost(CostTerm):
     """|left - right|: the imbalance of obstacles within ``cone_rad`` either side of the
-    rollout's final heading (Eq. 12; pi/9, 20 degrees, by default). Obstacles are taken
-    at their predicted positions at the rollout's final instant; only those within
-    ``max_distance_m`` [m] (centre distance) count."""
+    rollout's final heading (Eq. 12).
+
+    Obstacles are taken at their predicted positions at the rollout's final instant; one
+    straight ahead (bearing 0) counts on neither side."""
 
     name = "count"
     span_floor = 1.0  # one obstacle of imbalance
     cone_rad: float = math.pi / 9
+    """[rad] The half-width of the counting cone either side of the rollout's final heading: an obstacle
+    counts when its bearing lies strictly between 0 and this (left) or 0 and minus this (right). The
+    paper's pi/9 (20 degrees) by default; in (0, pi]."""
     max_distance_m: float = math.inf
+    """[m] Only obstacles within this centre distance of the rollout's final position count; inf, the
+    default, counts every one (the paper's reading). A positive number."""
 
     def __post_init__(self) -> None:
         if not (0 < self.cone_rad <= math.pi):

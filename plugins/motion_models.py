@@ -27,10 +27,11 @@ def _arena_bounds(world: dict[str, Any]) -> tuple[float, float, float, float] | 
 
 @dataclass(frozen=True)
 class ConstantVelocity(MotionModel):
-    """Every obstacle of the group moves at ``velocity_m_s`` [vx, vy] (m/s) for ever."""
+    """Every obstacle of the group moves at the one velocity ``velocity_m_s`` for ever."""
 
     name = "constant_velocity"
     velocity_m_s: tuple[float, float] = (0.0, 0.0)
+    """[m/s] The velocity [vx, vy] of every obstacle of the group; (0, 0) keeps them still. Both finite."""
 
     def __post_init__(self) -> None:
         if not all(math.isfinite(v) for v in self.velocity_m_s):
@@ -82,25 +83,28 @@ def _overlaps(points: NDArray[np.float64], radii: NDArray[np.float64], contact: 
 
 @dataclass(frozen=True)
 class RandomHeading(MotionModel):
-    """Constant speed, a new random heading every ``heading_period_s`` (Hahn 2025,
-    Case II: 0.5 s).
+    """Every obstacle moves at a constant speed and takes a new random heading every
+    ``heading_period_s`` (Hahn 2025, Case II).
 
     Two obstacles whose next step would overlap turn to opposite directions: each heads
     straight away from the other. An obstacle whose next step would leave the arena has
-    the offending velocity component reflected. ``speed_m_s`` [m/s]; the first heading is
-    drawn uniformly in [-pi, pi) at the first instant.
-
-    ``max_turn_rad`` [rad] says how a renewed heading is drawn. None (the default): a
-    uniformly random absolute heading in [-pi, pi), independent of the old one (a mean
-    turn of 90 degrees). A number b in (0, pi]: the old heading (as the obstacle last
-    moved, after any turn away from another obstacle or reflection at a wall) plus a
-    turn drawn uniformly in [-b, +b]; pi/4 turns by at most 45 degrees per renewal.
+    the offending velocity component reflected; one still hemmed in after turning stays
+    put for that step. The first heading is drawn uniformly in [-pi, pi) at the first
+    instant.
     """
 
     name = "random_heading"
     speed_m_s: float = 1.05
+    """[m/s] The speed of every obstacle of the group; a finite number >= 0."""
     heading_period_s: float = 0.5
+    """[s] How often each obstacle's heading is renewed (Hahn 2025, Case II: 0.5 s); a finite positive
+    number."""
     max_turn_rad: float | None = None
+    """[rad] How a renewed heading is drawn. None, the default (leave the key out), draws a uniformly
+    random absolute heading in [-pi, pi), independent of the old one (a mean turn of 90 degrees). A number
+    b in (0, pi] draws the old heading (as the obstacle last moved, after any turn away from another
+    obstacle or reflection at a wall) plus a turn uniform in [-b, +b]: pi/4 turns by at most 45 degrees
+    per renewal."""
 
     def __post_init__(self) -> None:
         if not (self.speed_m_s >= 0 and math.isfinite(self.speed_m_s)):
@@ -170,14 +174,18 @@ class RandomHeading(MotionModel):
 
 @dataclass(frozen=True)
 class Waypoints(MotionModel):
-    """Each obstacle walks from its start through ``points`` ([[x, y], ...], m) at
-    ``speed_m_s``; at the last point it stops, or with ``loop`` returns to its start and
-    goes round again."""
+    """Each obstacle walks from its start through ``points`` at ``speed_m_s``; at the last
+    point it stops, or with ``loop`` returns to its start and goes round again."""
 
     name = "waypoints"
     points: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
+    """[m] The waypoints [[x, y], ...] every obstacle of the group walks through in order, after its own
+    start position; at least one."""
     speed_m_s: float = 1.0
+    """[m/s] The walking speed along the path; a finite positive number."""
     loop: bool = False
+    """Whether an obstacle that reaches the last point returns to its start and goes round again (True) or
+    stops there (False)."""
 
     def __post_init__(self) -> None:
         if not self.points:
@@ -202,23 +210,26 @@ class Waypoints(MotionModel):
 class Replay(MotionModel):
     """Obstacles replay recorded trajectories from an ETH/UCY ``obsmat`` file.
 
-    file: path of the recording, relative to the scenario file's folder.
-    pedestrians: ids to replay (empty: every pedestrian present in the window).
-    start_s: the recording's time [s] (frame / frame rate) that becomes the episode's t = 0.
-    frame_rate_hz: video frames per second of the recording (ETH, hotel: 15 after the
-        files' 6-frame annotation step of 0.4 s; UCY: 25).
-    offset_m: [dx, dy] added to every position, to place the recording in the arena.
-    Positions between annotations are interpolated linearly; before a pedestrian's first
-    and after its last annotation it is absent (NaN).
+    The recording supplies the obstacles and their start positions. Positions between
+    annotations are interpolated linearly; before a pedestrian's first and after its last
+    annotation it is absent (NaN), and a pedestrian absent over the whole episode is left out.
     """
 
     name = "replay"
     supplies_starts = True
     file: str
+    """The path of the ``obsmat`` recording, relative to the scenario file's folder unless absolute;
+    required."""
     pedestrians: tuple[int, ...] = ()
+    """The ids of the pedestrians to replay, each of which must be in the recording; empty replays every
+    pedestrian present during the episode."""
     start_s: float = 0.0
+    """[s] The recording's time (frame / frame rate) that becomes the episode's t = 0."""
     frame_rate_hz: float = 25.0
+    """[Hz] The video frames per second of the recording, which turn its frame numbers into times: ETH and
+    hotel 15 (after the files' 6-frame annotation step of 0.4 s), UCY 25. A positive number."""
     offset_m: tuple[float, float] = (0.0, 0.0)
+    """[m] The shift [dx, dy] added to every position, to place the recording in the arena."""
 
     def __post_init__(self) -> None:
         if not self.file:

@@ -23,23 +23,21 @@ from navkit.fallback import Fallback, choose, fallback_selection
 class DWAPlanner(Planner):
     """Weighted-sum selection of the Dynamic Window Approach (Fox et al. 1997; Hahn 2025).
 
-    normalisation: ``"minmax"`` rescales each term over the admissible candidates as
-    (c - min) / max(max - min, span_floor), so weights compare terms of different units
-    (a term equal on all of them becomes 0; a spread below the term's span floor is not
-    stretched to the full [0, 1]); ``"none"`` sums raw costs (the paper's literal Eq. 6).
-    Ties on the total cost go to the faster candidate, then the one turning least,
-    then the first in candidate order.
-
-    fallback: what to do when no candidate is admissible. ``"escape"`` (default) drives
-    the least-bad candidate: never into static geometry, the latest first predicted
-    contact, then the most room (rules in :mod:`navkit.fallback`); ``"brake"`` slows at
-    the deceleration limit, which suits static surroundings but lets a moving obstacle
-    run the robot over.
+    The admissible candidate of least total cost is commanded. Ties on the total cost go
+    to the faster candidate, then the one turning least, then the first in candidate order.
     """
 
     name = "dwa"
     normalisation: Literal["minmax", "none"] = "minmax"
+    """How each cost term is scaled before the weighted sum: ``"minmax"`` rescales it over the admissible
+    candidates as (c - min) / max(max - min, span_floor), so that weights compare terms of different units
+    (a term equal on all of them becomes 0; a spread below the term's span floor is not stretched to the
+    full [0, 1]); ``"none"`` sums the raw costs, the paper's literal Eq. 6."""
     fallback: Fallback = "escape"
+    """What to do when no candidate is admissible: ``"escape"`` drives the least-bad candidate (never into
+    static geometry, then the latest first predicted contact, then the most room; the rules are in
+    :mod:`navkit.fallback`); ``"brake"`` slows at the deceleration limit, which suits static surroundings
+    but lets a moving obstacle run the robot over."""
 
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         admissible = evaluation.admissible
@@ -121,14 +119,9 @@ class MPPIPlanner(Planner):
     every sampled control sequence, weight each by exp(-cost / temperature) and command the
     first step of the weighted average sequence.
 
-    The score of a sample is the composition's weighted, normalised cost terms (as
-    ``dwa``'s ``normalisation``: each term over the admissible samples, so weights compare
-    terms of different units; a rejected sample's terms are clipped to [0, 1]) plus
-    ``effort_weight`` times its control effort (:func:`control_effort`: squared changes of
-    command in units of the acceleration limits) plus ``violation_cost`` if a constraint
+    The score of a sample is the composition's weighted, normalised cost terms plus
+    ``effort_weight`` times its control effort plus ``violation_cost`` if a constraint
     rejects it: a large finite cost, as Nav2's MPPI does, rather than a dropped sample.
-    temperature: lambda, in units of the score: lower follows the best samples more
-    closely (0.02 is close to taking the best one); higher averages more of them.
 
     The planner's solution is the whole weighted-average sequence
     (``Selection.control_sequence``); the local planner hands it to the trajectory
@@ -143,10 +136,26 @@ class MPPIPlanner(Planner):
 
     name = "mppi"
     temperature: float = 0.1
+    """MPPI's lambda (Williams et al. 2017), in units of the score: lower follows the best samples more
+    closely (0.02 is close to taking the best one), higher averages more of them. A finite positive
+    number."""
     effort_weight: float = 0.1
+    """The weight of a sample's control effort in its score (:func:`control_effort`: the mean squared
+    change of command per step, in units of what the acceleration limits allow); 0 ignores effort. A
+    finite number >= 0."""
     violation_cost: float = 1000.0
+    """What a constraint's rejection adds to a sample's score, in units of the score: a large finite cost
+    instead of a dropped sample. A finite positive number."""
     normalisation: Literal["minmax", "none"] = "minmax"
+    """How each cost term is scaled before the weighted sum, as ``dwa``'s: ``"minmax"`` rescales it over
+    the admissible samples as (c - min) / max(max - min, span_floor), so that weights compare terms of
+    different units, a rejected sample's terms clipped to [0, 1]; ``"none"`` sums the raw costs, a
+    non-finite cost counting as the worst admissible one."""
     fallback: Fallback = "escape"
+    """What to do when every sample violates a constraint, as ``dwa``'s: ``"escape"`` drives the least-bad
+    candidate (never into static geometry, then the latest first predicted contact, then the most room;
+    :mod:`navkit.fallback`); ``"brake"`` slows at the deceleration limit. The explanation says which was
+    done."""
 
     def __post_init__(self) -> None:
         for key in ("temperature", "violation_cost"):

@@ -127,6 +127,8 @@ class _TrackingPredictor(Predictor):
 
     name = "_tracking"
     forget_after_s: float = 1.0
+    """[s] A track missing from the observations (a missed detection) is coasted, predicted from its last
+    estimate, for up to this long after it was last seen, then dropped. A finite positive number."""
 
     def __post_init__(self) -> None:
         _check_forget(self.forget_after_s)
@@ -151,8 +153,7 @@ class _TrackingPredictor(Predictor):
 class StaticPredictor(_TrackingPredictor):
     """Obstacles stay where they were last seen: the conventional DWA's assumption.
 
-    forget_after_s [s]: a track missing from the observations stays where it was last
-    seen for this long, then is dropped.
+    A track missing from the observations stays where it was last seen until it is dropped.
     """
 
     name = "static"
@@ -170,9 +171,9 @@ class LinearPredictor(_TrackingPredictor):
 
     V = |P(t) - P(t-1)| / dt along theta = atan2 of the same difference, so
     P(t + tau) = P(t) + tau * (P(t) - P(t-1)) / dt. A track seen for the first time is
-    predicted to stay put. forget_after_s [s]: a track missing from the observations is
-    coasted at its last velocity for this long, then dropped; one that reappears sooner
-    gets its velocity over the true time gap, one that reappears later starts afresh.
+    predicted to stay put. A track missing from the observations is coasted at its last
+    velocity; one that reappears within ``forget_after_s`` gets its velocity over the true
+    time gap, one that reappears later starts afresh.
     """
 
     name = "linear"
@@ -277,10 +278,23 @@ class _KalmanParameters(Predictor):
 
     name = "_kalman"
     dynamics: Literal["constant_velocity", "constant_acceleration"] = "constant_velocity"
+    """The motion model of each track's filter: ``"constant_velocity"`` has the state [x, vx, y, vy];
+    ``"constant_acceleration"`` the state [x, vx, ax, y, vy, ay]."""
     acceleration_std: float = 0.5
+    """[m/s^2] The process noise: the standard deviation of filterpy's discrete white-noise model of the
+    state's highest derivative (``Q_discrete_white_noise``), which is the acceleration, held constant over
+    each interval the filter is propagated, with ``"constant_velocity"``, and the acceleration's random
+    change over each such interval with ``"constant_acceleration"`` (where a new track's acceleration also
+    starts with this spread). A finite positive number."""
     measurement_std: float = 0.05
+    """[m] The standard deviation of a position measurement, on each axis; a new track's position starts
+    with this spread too. A finite positive number."""
     initial_velocity_std: float = 1.0
+    """[m/s] The velocity standard deviation of a new track, which starts at its first observed position
+    at rest. A finite positive number."""
     forget_after_s: float = 1.0
+    """[s] A track missing from the observations (a missed detection) is coasted on the filter's model for
+    up to this long after its last update, then dropped. A finite positive number."""
 
     def __post_init__(self) -> None:
         for key in ("acceleration_std", "measurement_std", "initial_velocity_std", "forget_after_s"):
@@ -295,17 +309,12 @@ class _KalmanParameters(Predictor):
 
 @dataclass
 class KalmanPredictor(_KalmanParameters):
-    """A Kalman filter per track (filterpy): constant velocity, state [x, vx, y, vy], or
-    constant acceleration, state [x, vx, ax, y, vy, ay] (``dynamics``).
+    """A Kalman filter per track (filterpy), of constant velocity or constant acceleration
+    (``dynamics``).
 
-    Process noise is filterpy's discrete white-noise model of the highest derivative, with
-    standard deviation ``acceleration_std`` [m/s^2] (constant velocity) or the jerk's
-    ``acceleration_std`` [m/s^3] (constant acceleration; a new track's acceleration also
-    starts with that spread, read in m/s^2); measurements are positions with standard
-    deviation ``measurement_std`` [m]. A new track starts at its first position at rest,
-    velocity standard deviation ``initial_velocity_std`` [m/s]. A missing track is
-    coasted for up to ``forget_after_s`` [s]. The prediction carries the position covariance
-    (N, H, 2, 2) along the horizon.
+    Process noise is filterpy's discrete white-noise model of the highest derivative;
+    measurements are positions. A new track starts at its first position at rest. The
+    prediction carries the position covariance (N, H, 2, 2) along the horizon.
 
     The measurement update runs one filterpy filter per observed track (filterpy filters are
     per-track objects); extrapolation along the horizon is vectorised over tracks and steps

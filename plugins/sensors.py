@@ -42,15 +42,16 @@ def _require_rng(rng: np.random.Generator | None, name: str) -> np.random.Genera
 
 @dataclass
 class GaussianSensor(Sensor):
-    """Adds zero-mean Gaussian noise of standard deviation ``sigma_m`` [m] to each position.
+    """Adds zero-mean Gaussian noise of standard deviation ``sigma_m`` to each position.
 
     Each coordinate (x and y) of each obstacle's position gets its own independent draw on
-    every tick; ids, radii and time_s pass through unchanged. ``sigma_m`` = 0 returns the
-    input unchanged (and draws nothing).
+    every tick; ids, radii and time_s pass through unchanged.
     """
 
     name = "gaussian"
     sigma_m: float = 0.05
+    """[m] The standard deviation of the noise added to each coordinate of each position; 0 returns the
+    input unchanged (and draws nothing). A finite number >= 0."""
     _rng: np.random.Generator | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -70,7 +71,7 @@ class GaussianSensor(Sensor):
 
 @dataclass
 class DropoutSensor(Sensor):
-    """Misses each detection independently with probability ``probability`` (0 to 1).
+    """Misses each detection independently with probability ``probability``.
 
     On every tick each obstacle of the input is dropped from the output with that
     probability, independently of the other obstacles and of earlier ticks (one uniform
@@ -79,6 +80,8 @@ class DropoutSensor(Sensor):
 
     name = "dropout"
     probability: float = 0.1
+    """The probability that a detection is missed, on each tick for each obstacle, from 0 (every detection
+    kept) to 1 (every one dropped)."""
     _rng: np.random.Generator | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -104,11 +107,13 @@ class LatencySensor(Sensor):
     The delayed observations keep their original ``time_s`` (the instant they describe),
     so a predictor can see how old they are. Until ``ticks`` ticks of the episode have
     passed, the sensor reports the oldest observations it has, those of the episode's first
-    tick. ``ticks`` = 0 reports the input unchanged. ``reset`` forgets the history.
+    tick. ``reset`` forgets the history.
     """
 
     name = "latency"
     ticks: int = 1
+    """The delay, in ticks (control periods): the observations reported are those of this many ticks ago;
+    0 reports the input unchanged. A whole number >= 0."""
     _history: deque[ObstacleObservations] = field(default_factory=deque, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

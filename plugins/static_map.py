@@ -279,13 +279,18 @@ def static_sweep_distance(context: TickContext, exact_at_most: float = -math.inf
 
 @dataclass(frozen=True)
 class StaticCollisionConstraint(Constraint):
-    """Rejects rollouts whose swept path comes within ``margin_m`` [m] of static geometry
-    (the robot's surface touching a wall at 0). Admits everything when there is none."""
+    """Rejects rollouts whose swept path comes within ``margin_m`` of static geometry (the
+    robot's surface touching a wall at 0).
+
+    Admits everything when the scenario has no static geometry."""
 
     name = "static_collision"
     static = True
     rejection = "rollout touches static geometry by t+{time_s:.2f} s"
     margin_m: float = 0.0
+    """[m] The clearance required between the robot's surface and the static geometry along each rollout
+    step's swept segment: a step at most this far from it is rejected, so 0 rejects touching. A finite
+    number >= 0."""
 
     def __post_init__(self) -> None:
         if not (self.margin_m >= 0 and math.isfinite(self.margin_m)):
@@ -303,11 +308,13 @@ class StaticCollisionConstraint(Constraint):
 @dataclass(frozen=True)
 class StaticClearanceCost(CostTerm):
     """exp(gain (d_safe - s)), s the least distance [m] between the robot's surface and the
-    static geometry along the rollout; 0 without static geometry. gain [1/m]."""
+    static geometry along the rollout; 0 without static geometry."""
 
     name = "static_clearance"
     span_floor = 1.0  # the cost at s = d_safe
     gain: float = 5.0
+    """[1/m] The gain inside the exponent, as ``clearance``'s: the cost is about 1 at d_safe and
+    multiplies by e for every 1 / gain metres nearer. A finite positive number."""
 
     def __post_init__(self) -> None:
         if not (self.gain > 0 and math.isfinite(self.gain)):

@@ -55,24 +55,32 @@ def _check_bounds(bounds: str) -> None:
 
 @dataclass(frozen=True)
 class DWAGrid(TrajectoryGenerator):
-    """An evenly spaced grid over the dynamic window, each candidate one (v, omega) held.
+    """An evenly spaced grid over the dynamic window, each candidate one (v, omega) held
+    over the horizon.
 
-    linear_samples, angular_samples: values per axis, endpoints included (one sample: the
-    window's middle); the current velocity and omega = 0 are added where the window holds
-    them, so that keeping the present command and driving straight are always candidates
-    (:meth:`navkit.window.DynamicWindow.sample`). K is at most (linear + 1) x (angular + 2).
-    bounds: ``"acceleration"`` (default) samples what the acceleration limits reach within
-    one control period; ``"limits"`` the robot's whole speed and turn-rate box, Hahn 2025's
-    Eq. 4 as printed (an ideal actuator). integration: ``"move_then_turn"`` (Eq. 14) or
-    ``"turn_then_move"``.
+    The current velocity and omega = 0 are added to the grid where the window holds them,
+    so that keeping the present command and driving straight are always candidates
+    (:meth:`navkit.window.DynamicWindow.sample`); K is at most (linear_samples + 1) x
+    (angular_samples + 2).
     """
 
     name = "dwa_grid"
     per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
     linear_samples: int = 11
+    """Evenly spaced values of the speed v across the window, both edges included; a single sample is the
+    window's middle. At least 1."""
     angular_samples: int = 21
+    """Evenly spaced values of the turn rate omega across the window, both edges included; a single sample
+    is the window's middle. At least 1."""
     bounds: Bounds = "acceleration"
+    """Which window is sampled: ``"acceleration"`` samples what the acceleration limits reach within one
+    control period from the current velocity (Fox et al. 1997); ``"limits"`` samples the robot's whole
+    speed and turn-rate box [v_min, v_max] x [-omega_max, omega_max], Hahn 2025's Eq. 4 as printed, as for
+    an ideal actuator (the command may jump anywhere in the box from one tick to the next)."""
     integration: Integration = "move_then_turn"
+    """How each rollout step is integrated: ``"move_then_turn"`` moves along the heading at the start of
+    the step, then turns (Hahn 2025's Eq. 14); ``"turn_then_move"`` turns first, then moves along the new
+    heading."""
 
     def __post_init__(self) -> None:
         _check_bounds(self.bounds)
@@ -121,24 +129,33 @@ def resolution_axis(low: float, high: float, step: float, endpoint: bool) -> NDA
 @dataclass(frozen=True)
 class DWAResolution(TrajectoryGenerator):
     """The dynamic window sampled at a fixed step per axis, each candidate one (v, omega)
-    held over the horizon: the sampling of the common Python DWA
+    held over the horizon, as the common Python DWA samples it
     (``numpy.arange(v_low, v_high, resolution)``).
 
-    linear_resolution [m/s], angular_resolution [rad/s]: the steps, from the window's lower
-    edge. endpoint: whether the window's upper edge is a sample too (True, default), or
-    only values below it, as ``numpy.arange`` gives (False: the reference DWA's sampling,
-    which never commands the window's top speed). The lower edge is always a sample.
-    bounds, integration: as for ``dwa_grid``. Nothing is added to the grid: with
-    ``endpoint = False`` omega = 0 is a candidate only when the grid falls on it.
+    Each axis starts at the window's lower edge, which is always a sample. Nothing is
+    added to the grid: with ``endpoint = False`` omega = 0 is a candidate only when the
+    grid falls on it.
     """
 
     name = "dwa_resolution"
     per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
     linear_resolution: float = 0.05
+    """[m/s] The step between sampled speeds, from the window's lower edge; a finite positive number."""
     angular_resolution: float = 0.05
+    """[rad/s] The step between sampled turn rates, from the window's lower edge; a finite positive number."""
     endpoint: bool = True
+    """Whether the window's upper edge is a sample too (True), or only the values below it, as
+    ``numpy.arange`` gives (False: the reference DWA's sampling, which never commands the window's top
+    speed). Values within a billionth of a step of the upper edge count as it."""
     bounds: Bounds = "acceleration"
+    """Which window is sampled: ``"acceleration"`` samples what the acceleration limits reach within one
+    control period from the current velocity (Fox et al. 1997); ``"limits"`` samples the robot's whole
+    speed and turn-rate box [v_min, v_max] x [-omega_max, omega_max], Hahn 2025's Eq. 4 as printed, as for
+    an ideal actuator (the command may jump anywhere in the box from one tick to the next)."""
     integration: Integration = "move_then_turn"
+    """How each rollout step is integrated: ``"move_then_turn"`` moves along the heading at the start of
+    the step, then turns (Hahn 2025's Eq. 14); ``"turn_then_move"`` turns first, then moves along the new
+    heading."""
 
     def __post_init__(self) -> None:
         _check_bounds(self.bounds)
@@ -207,25 +224,31 @@ class MPPISampler(TrajectoryGenerator):
 
     Each tick: the planner's previous solution shifted forward by the time elapsed (the
     current velocity held, at an episode's first tick), plus Gaussian noise on (v, omega)
-    at every step, with standard deviations ``sigma_v`` [m/s] and ``sigma_omega`` [rad/s],
-    made feasible (:func:`feasible_controls`: acceleration limits at every step, then the
-    speed and turn-rate limits) and rolled out.
-
-    samples: K, the number of sequences. keep_previous: make the first sample the
-    shifted previous solution itself, without noise, so a good plan is never lost to
-    noise alone. seed: the random stream's seed; :meth:`reset` restarts it, mixed with
-    the trial's seed when given, so the same seed gives the same samples.
-    integration: as for ``dwa_grid``.
+    at every step, made feasible (:func:`feasible_controls`: acceleration limits at every
+    step, then the speed and turn-rate limits) and rolled out. The window is always the
+    one the acceleration limits reach.
     """
 
     name = "mppi_sampler"
     per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
     samples: int = 1000
+    """K, the number of control sequences sampled per tick; from 1 to navkit's candidate limit,
+    ``MAX_CANDIDATES`` (20000)."""
     sigma_v: float = 0.2
+    """[m/s] The standard deviation of the Gaussian noise added to the speed v at every step; 0 adds none."""
     sigma_omega: float = 0.3
+    """[rad/s] The standard deviation of the Gaussian noise added to the turn rate omega at every step; 0
+    adds none."""
     keep_previous: bool = True
+    """Whether the first sample is the shifted previous solution itself, without noise, so that a good
+    plan is never lost to noise alone."""
     seed: int = 0
+    """The random stream's seed, a whole number >= 0; :meth:`reset` restarts the stream, mixed with the
+    trial's seed when one is given, so the same seeds give the same samples."""
     integration: Integration = "move_then_turn"
+    """How each rollout step is integrated: ``"move_then_turn"`` moves along the heading at the start of
+    the step, then turns (Hahn 2025's Eq. 14); ``"turn_then_move"`` turns first, then moves along the new
+    heading."""
     _rng: np.random.Generator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
