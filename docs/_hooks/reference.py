@@ -1,0 +1,50 @@
+"""The site's build hooks (mkdocs.yml, ``hooks:``).
+
+- The reference pages are generated from the code (:mod:`navkit.reference`).
+- The home page is the project's README, its ``docs/...`` links made links within the site.
+- Files ``exclude_docs`` leaves out (the data and run folders) are dropped from the site's
+  files altogether, so that a page linking one fails the strict build ("not found among
+  documentation files") instead of shipping a dead link.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from mkdocs.config.defaults import MkDocsConfig
+from mkdocs.structure.files import File, Files
+
+from navkit import reference
+
+ROOT = Path(__file__).resolve().parents[2]
+README = ROOT / "README.md"
+
+
+def home_page(readme: str) -> str:
+    """The README as the site's home page: ``](docs/page.md)`` links become ``](page.md)``,
+    and a table's ``\\|`` inside a code span (which GitHub needs) a plain ``|`` (which
+    Python-Markdown's tables need)."""
+    text = re.sub(r"\]\(docs/", "](", readme)
+    lines = [
+        re.sub(r"`[^`]*`", lambda m: m.group(0).replace("\\|", "|"), line) if line.startswith("|") else line
+        for line in text.splitlines()
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def on_files(files: Files, config: MkDocsConfig) -> Files:
+    for file in list(files):
+        if file.inclusion.is_excluded():
+            files.remove(file)
+    files.append(File.generated(config, "index.md", content=home_page(README.read_text(encoding="utf-8"))))
+    for path, text in reference.pages().items():
+        files.append(File.generated(config, path, content=text))
+    return files
+
+
+def on_serve(server, config: MkDocsConfig, builder):
+    # The generated pages change with the code and the home page with the README.
+    server.watch(str(ROOT / "navkit"))
+    server.watch(str(README))
+    return server

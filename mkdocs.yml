@@ -1,0 +1,71 @@
+# The documentation site: mkdocs build --strict (into out/site/), or mkdocs serve to preview.
+# Needs the docs extra: pip install -e ".[docs]".
+site_name: navkit
+site_description: Local robot navigation among moving obstacles
+docs_dir: docs
+site_dir: out/site
+theme:
+  name: readthedocs
+
+# The reference pages (reference/*.md) and the home page (the README) are generated when
+# the site builds; docs/_hooks/reference.py says how.
+hooks:
+  - docs/_hooks/reference.py
+
+# The data and run folders behind the results pages stay in the repository, not the site;
+# the figures the pages show and the sweep specs they link are kept.
+exclude_docs: |
+  /_hooks/
+  /benchmarks/**
+  /examples/**
+  /noise/**
+  /planners/**
+  /reliability/**
+  /reproduction/**
+  /sensitivity/**
+  !*.png
+  !/sensitivity/*.toml
+
+# Every problem with a link is a warning, which --strict makes an error.
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+    absolute_links: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
+
+markdown_extensions:
+  - toc:
+      permalink: true
+      # Anchors as GitHub makes them, so that a link between pages works there and here.
+      slugify: !!python/name:navkit.reference.slug
+  - tables
+  - fenced_code
+
+nav:
+  - Getting started: index.md
+  - Guides:
+      - Architecture: architecture.md
+      - Composition files: configuration.md
+      - Scenario files and the simulator: scenarios.md
+      - Writing a plugin: plugin-guide.md
+      - Parameter sweeps: sweeps.md
+  - Reference:
+      - Command line: reference/cli.md
+      - Hooks: hooks.md
+      - Hook specifications: reference/hooks.md
+      - Component kinds: reference/components.md
+      - Output formats: formats.md
+  - Reproduction and results:
+      - Reproducing Hahn 2025: reproduction.md
+      - Paper notes: paper-notes.md
+      - DWA and MPPI: planners.md
+      - Sensitivity to the weights: sensitivity.md
+      - Tracker noise: noise.md
+      - Benchmarks: benchmarks.md
+      - Memory: memory.md
+      - Reliability: reliability.md
