@@ -31,8 +31,7 @@ import numpy as np
 
 import navkit
 from navkit import kernels
-from navkit.composition import PlannerComposition, composition_from_table, resolve_composition_source
-from navkit.config import read_toml
+from navkit.composition import PlannerComposition, composition_from_table, read_composition
 from navkit.errors import ConfigError, NavkitError
 from navkit.local_planner import build_local_planner, observations
 from navkit.registry import ComponentRegistry
@@ -118,10 +117,9 @@ def benchmark_compositions(
     composition with another generator is a :class:`~navkit.errors.ConfigError`."""
     out = []
     for preset in presets:
-        path = resolve_composition_source(preset)
-        table = read_toml(path)
-        name = path.stem
-        composition = composition_from_table(table, registry, source=str(path), name=name)
+        resolved = read_composition(preset)  # an extension's chain applied
+        path, table, name = resolved.path, resolved.table, resolved.path.stem
+        composition = composition_from_table(table, registry, source=str(path), name=name, origins=resolved.origins)
         if not candidates:
             out.append(BenchmarkComposition(name, str(preset), composition))
             continue

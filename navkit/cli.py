@@ -23,29 +23,127 @@ def _plugins_from(args: argparse.Namespace) -> Plugins:
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
-    """List every registered component."""
+    """List every registered component; with --json, every parameter of each too."""
+    from navkit.registry import describe_parameters
+
     plugins = _plugins_from(args)
-    rows = [
-        {
-            "kind": info.kind,
-            "name": info.name,
-            "plugin": info.plugin,
-            "module": info.module,
-            "distribution": info.distribution or "(in-process)",
-            "summary": info.summary,
-        }
-        for info in plugins.registry
-    ]
     if args.json:
-        json.dump({"components": rows}, sys.stdout, indent=2)
+        rows = [
+            {
+                "kind": info.kind, "name": info.name, "plugin": info.plugin, "module": info.module,
+                "distribution": info.distribution or "(in-process)", "summary": info.summary,
+                "unit": getattr(info.target, "unit", None) if info.kind == "cost_term" else None,
+                "parameters": describe_parameters(info),
+            }
+            for info in plugins.registry
+        ]
+        # JSON has no infinity: a non-finite default is written as TOML spells it ("inf").
+        json.dump(_finite_json({"navkit": _version(), "components": rows}), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
         return 0
-    columns = ("kind", "name", "module", "distribution")
-    widths = {c: max(len(c), *(len(r[c]) for r in rows)) if rows else len(c) for c in columns}
-    print("  ".join(c.upper().ljust(widths[c]) for c in columns).rstrip())
-    for r in rows:
-        print("  ".join(r[c].ljust(widths[c]) for c in columns).rstrip())
-    print(f"\n{len(rows)} components from {len(plugins.sources)} plugins")
+    width = _terminal_width()
+    kind = None
+    for info in plugins.registry:
+        if info.kind != kind:
+            print(f"{'' if kind is None else chr(10)}{info.kind.replace('_', ' ')}s:")
+            kind = info.kind
+        where = _short_module(info)
+        origin = info.distribution or "in-process"
+        print(f"  {info.name}  ({where}, {origin})")
+        if info.summary:
+            print(_wrapped(info.summary, width, "      "))
+    print(f"\n{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json")
+    return 0
+
+
+def _finite_json(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by its TOML spelling: "inf", "-inf", "nan"."""
+    import math
+
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, dict):
+        return {k: _finite_json(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite_json(v) for v in value]
+    return value
+
+
+def _version() -> str:
+    import navkit
+
+    return navkit.__version__
+
+
+def _terminal_width() -> int:
+    import shutil
+
+    return max(40, min(100, shutil.get_terminal_size((80, 24)).columns))
+
+
+def _wrapped(text: str, width: int, indent: str) -> str:
+    """``text`` wrapped to ``width`` at word boundaries (never cut mid-word), indented."""
+    import textwrap
+
+    return textwrap.fill(text, width, initial_indent=indent, subsequent_indent=indent, break_long_words=False, break_on_hyphens=False)
+
+
+def _short_module(info: Any) -> str:
+    """Where a component is defined, briefly: its module, or for a scenario file its folder
+    and name (``scenarios/case_ii.toml``), never a whole site-packages path."""
+    if info.kind != "scenario":
+        return info.module
+    path = Path(info.module)
+    return f"{path.parent.name}/{path.name}"
+
+
+def cmd_presets(args: argparse.Namespace) -> int:
+    """The planner presets with their descriptions."""
+    from navkit.composition import preset_names, read_composition
+
+    width = _terminal_width()
+    names = preset_names()
+    for name in names:
+        print(name)
+        description = read_composition(name).table.get("description", "")
+        if description:
+            print(_wrapped(description, width, "    "))
+    print(f"\n{len(names)} presets; the whole of one: navkit show preset NAME")
+    return 0
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    """The registered scenarios with their descriptions."""
+    registry = _plugins_from(args).registry
+    width = _terminal_width()
+    infos = [info for info in registry if info.kind == "scenario"]
+    for info in infos:
+        print(f"{info.name}  ({_short_module(info)}, {info.distribution or 'in-process'})")
+        print(_wrapped(info.summary, width, "    "))
+    print(f"\n{len(infos)} scenarios; the whole of one: navkit show scenario NAME")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    """A preset or scenario, fully resolved, as TOML that loads back to the same thing."""
+    import tomlkit
+
+    registry = _plugins_from(args).registry
+    if args.what == "preset":
+        from navkit.composition import composition_table, read_composition, load_composition
+
+        resolved = read_composition(args.name)
+        table = composition_table(load_composition(args.name, registry), registry)
+        chain = " extends ".join(str(p) for p in resolved.chain)
+        header = f"# {chain}\n" if len(resolved.chain) > 1 else f"# {resolved.path}\n"
+    else:
+        from navkit.scenario import load_scenario, scenario_table
+
+        scenario = load_scenario(args.name, registry)
+        table = scenario_table(scenario, registry)
+        header = f"# {scenario.source}\n"
+    note = "# fully resolved by navkit show: every default written out\n"
+    sys.stdout.write(header + note + tomlkit.dumps(table))
     return 0
 
 
@@ -117,7 +215,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     import time
 
     import navkit
-    from navkit.composition import resolve_composition_source
+    from navkit.composition import composition_digest
     from navkit.experiments import COMPARE_OUTPUTS
     from navkit.runstore import RunStore, file_digest
     from navkit.scenario import resolve_scenario_source
@@ -129,7 +227,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     identity = {
         "command": "compare", "navkit": navkit.__version__,
         "scenario": args.scenario, "scenario_sha256": file_digest(resolve_scenario_source(args.scenario, registry)),
-        "planners": list(args.planners), "planners_sha256": [file_digest(resolve_composition_source(p)) for p in args.planners],
+        "planners": list(args.planners), "planners_sha256": [composition_digest(p) for p in args.planners],
         "trials": args.trials, "seed": args.seed, "sensors": list(args.sensor or []),
         "external_plugins": not args.no_external_plugins,
     }
@@ -338,11 +436,23 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"load only navkit's built-in plugins (same as {DISABLE_EXTERNAL_ENV}=1)",
     )
     parser = argparse.ArgumentParser(prog="navkit", description="Local robot navigation among moving obstacles.")
+    parser.add_argument("--version", action="version", version=f"navkit {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("plugins", parents=[common], help="list every registered component and where it came from")
-    p.add_argument("--json", action="store_true", help="print JSON for machines")
+    p.add_argument("--json", action="store_true", help="print JSON for machines, with every component's parameters")
     p.set_defaults(func=cmd_plugins)
+
+    ps = sub.add_parser("presets", help="list the planner presets with their descriptions")
+    ps.set_defaults(func=cmd_presets)
+
+    sc = sub.add_parser("scenarios", parents=[common], help="list the scenarios with their descriptions")
+    sc.set_defaults(func=cmd_scenarios)
+
+    sh = sub.add_parser("show", parents=[common], help="print a preset or scenario fully resolved, as TOML")
+    sh.add_argument("what", choices=["preset", "scenario"], help="preset (a composition) or scenario")
+    sh.add_argument("name", metavar="NAME|FILE", help="a shipped name or a file")
+    sh.set_defaults(func=cmd_show)
 
     r = sub.add_parser("run", parents=[common], help="run one episode and write its metrics, trace and figure")
     r.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")

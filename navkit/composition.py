@@ -122,17 +122,198 @@ def resolve_composition_source(name_or_path: str | Path) -> Path:
 
 
 def load_composition(name_or_path: str | Path, registry: ComponentRegistry) -> PlannerComposition:
-    """Read and validate a composition (preset name or TOML path) against ``registry``."""
+    """Read and validate a composition (preset name or TOML path) against ``registry``,
+    its ``extends`` chain resolved (:func:`read_composition`)."""
+    resolved = read_composition(name_or_path)
+    return composition_from_table(resolved.table, registry, source=str(resolved.path), name=resolved.path.stem, origins=resolved.origins)
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where a component of a resolved composition was written: the file and the key path
+    in it (``cost_terms.left_turn`` in an extension, ``cost_terms[2]`` in a plain file), and
+    a hint for an unknown name (an extension's new item whose label is no base item's)."""
+
+    source: str
+    key_path: str
+    hint: str = ""
+
+
+@dataclass(frozen=True)
+class ResolvedComposition:
+    """A composition file with its ``extends`` chain applied.
+
+    path: the file asked for. table: the composition as one plain table (no ``extends``).
+    chain: the files read, the asked-for one first and the last base at the end.
+    origins: the resolved key path of each component (``predictor``, ``cost_terms[3]``) ->
+    where it was last written, for messages."""
+
+    path: Path
+    table: dict[str, Any]
+    chain: tuple[Path, ...]
+    origins: Mapping[str, Origin]
+
+
+#: The list sections an extension may edit by label.
+LIST_SECTIONS = ("constraints", "cost_terms")
+#: The component tables an extension edits key by key.
+TABLE_SECTIONS = ("trajectories", "predictor", "planner")
+
+
+def read_composition(name_or_path: str | Path) -> ResolvedComposition:
+    """Read a composition file and apply its ``extends`` chain (docs/configuration.md,
+    "Extending a composition"): a base named by preset or by a path relative to the file
+    that names it, which may extend another in turn. A loop or an unknown base is a
+    :class:`ConfigError`."""
     path = resolve_composition_source(name_or_path)
+    return _resolve(path, ())
+
+
+def composition_digest(name_or_path: str | Path) -> str | None:
+    """sha256 of what a composition reads: its file's, or, for an extension, one over every
+    file of its chain (so that an edited base makes a different run). None if the file is
+    missing."""
+    import hashlib
+
+    from navkit.runstore import file_digest
+
+    path = resolve_composition_source(name_or_path)
+    digest = file_digest(path)
+    if digest is None or "extends" not in read_toml(path):
+        return digest
+    chain = read_composition(name_or_path).chain
+    return hashlib.sha256(" ".join(str(file_digest(p)) for p in chain).encode()).hexdigest()
+
+
+def _resolve(path: Path, below: tuple[Path, ...]) -> ResolvedComposition:
     table = read_toml(path)
-    name = path.stem
-    return composition_from_table(table, registry, source=str(path), name=name)
+    source = str(path)
+    if "extends" not in table:
+        origins = {key: Origin(source, key) for key in TABLE_SECTIONS if key in table}
+        for key in LIST_SECTIONS:
+            items = table.get(key)
+            if isinstance(items, list):
+                origins.update({f"{key}[{i}]": Origin(source, f"{key}[{i}]") for i in range(len(items))})
+        return ResolvedComposition(path, dict(table), (path,), origins)
+    check_keys(table, ("extends", *_TOP_KEYS), source, what="section")
+    reference = table["extends"]
+    if not isinstance(reference, str) or not reference:
+        raise ConfigError(source, "extends", f"expected a preset name or the path of a composition file, found {reference!r}")
+    if looks_like_path(reference):
+        base_path = path.parent / reference
+    else:
+        try:
+            base_path = resolve_composition_source(reference)
+        except ConfigError as exc:
+            raise ConfigError(source, "extends", exc.problem) from None
+    if not base_path.is_file():
+        raise ConfigError(source, "extends", f"no composition file {str(base_path)!r} ({reference!r}, relative to this file's folder)")
+    visited = (*below, path)
+    if any(base_path.resolve() == p.resolve() for p in visited):
+        loop = " extends ".join(str(p) for p in (*visited, base_path))
+        raise ConfigError(source, "extends", f"a loop of extensions: {loop}")
+    base = _resolve(base_path, visited)
+    merged, origins = _extend(base, {k: v for k, v in table.items() if k != "extends"}, source)
+    return ResolvedComposition(path, merged, (path, *base.chain), origins)
+
+
+def _extend(base: ResolvedComposition, edits: Mapping[str, Any], source: str) -> tuple[dict[str, Any], dict[str, Origin]]:
+    """The base's table with an extension's sections applied, and the origins after."""
+    table = dict(base.table)
+    origins = dict(base.origins)
+    for key, value in edits.items():
+        if key == "description":
+            table[key] = value
+        elif key in TABLE_SECTIONS:
+            if not isinstance(value, Mapping):
+                raise ConfigError(source, key, f"expected a table ([{key}]) of keys to change, found {value!r}")
+            table[key] = _edit_component(table.get(key, {"name": DEFAULT_TRAJECTORY_GENERATOR} if key == "trajectories" else {}), value, key)
+            origins[key] = Origin(source, key)
+        elif isinstance(value, list):  # an array replaces the base's list
+            table[key] = value
+            origins = {k: o for k, o in origins.items() if not k.startswith(f"{key}[")}
+            origins.update({f"{key}[{i}]": Origin(source, f"{key}[{i}]") for i in range(len(value))})
+        elif isinstance(value, Mapping):
+            table[key], origins = _edit_list(table.get(key, []), value, key, base, source, origins)
+        else:
+            raise ConfigError(
+                source, key,
+                f"expected [{key}.LABEL] tables (edit, add or remove items by label) or [[{key}]] (replace the list), found {value!r}",
+            )
+    return table, origins
+
+
+def _edit_component(old: Mapping[str, Any], edit: Mapping[str, Any], key: str) -> dict[str, Any]:
+    """A component table with an edit applied: keys merged, or, when the edit names
+    another component, the edit alone (the old one's parameters belong to the old one).
+    [trajectories] keeps the composition's time axis either way."""
+    if "name" in edit and edit["name"] != old.get("name"):
+        kept = {k: old[k] for k in TIME_AXIS_KEYS if k in old} if key == "trajectories" else {}
+        return {**kept, **edit}
+    return {**old, **edit}
+
+
+def _edit_list(
+    items: Any, edits: Mapping[str, Any], key: str, base: ResolvedComposition, source: str, origins: dict[str, Origin]
+) -> tuple[list[dict[str, Any]], dict[str, Origin]]:
+    """A list section with ``[key.LABEL]`` edits applied, in the order written: an item of
+    the base with that label is changed (``remove = true`` drops it); a new label is
+    appended, as the component the table names (its label when it names none)."""
+    if not isinstance(items, list):
+        items = []
+    entries = [(dict(item), origins.get(f"{key}[{i}]", Origin(str(base.path), f"{key}[{i}]"))) for i, item in enumerate(items)]
+
+    def label_of(item: Mapping[str, Any]) -> Any:
+        return item.get("label", item.get("name"))
+
+    for label, edit in edits.items():
+        where = f"{key}.{label}"
+        if not isinstance(edit, Mapping):
+            raise ConfigError(source, where, f"expected a table of keys to change (or remove = true), found {edit!r}")
+        if "label" in edit:
+            raise ConfigError(
+                source, f"{where}.label",
+                "in an extension an item's label is its table's key; to rename one, remove it and add it under the new label",
+            )
+        labels = [label_of(item) for item, _ in entries]
+        if "remove" in edit:
+            if edit["remove"] is not True or len(edit) > 1:
+                raise ConfigError(source, where, f"remove = true drops the item and takes no other key; found {dict(edit)!r}")
+            if label not in labels:
+                raise ConfigError(
+                    source, where,
+                    f"no item labelled {label!r} to remove in {base.path.stem}{did_you_mean(label, labels)}; items: {', '.join(map(str, labels)) or 'none'}",
+                )
+            del entries[labels.index(label)]
+        elif label in labels:
+            index = labels.index(label)
+            old = entries[index][0]
+            new = _edit_component(old, edit, key)
+            if label != new.get("name"):
+                new["label"] = label
+            entries[index] = (new, Origin(source, where))
+        else:
+            hint = (f" (no item of {base.path.stem} is labelled {label!r}{did_you_mean(label, labels)}; its items: "
+                    f"{', '.join(map(str, labels)) or 'none'})") if "name" not in edit else ""
+            new = {"name": label, **edit}
+            if new["name"] != label:
+                new["label"] = label
+            entries.append((new, Origin(source, where, hint)))
+    others = {k: o for k, o in origins.items() if not k.startswith(f"{key}[")}
+    others.update({f"{key}[{i}]": origin for i, (_, origin) in enumerate(entries)})
+    return [item for item, _ in entries], others
 
 
 def composition_from_table(
-    table: Mapping[str, Any], registry: ComponentRegistry, *, source: str = "<dict>", name: str = "custom"
+    table: Mapping[str, Any], registry: ComponentRegistry, *, source: str = "<dict>", name: str = "custom",
+    origins: Mapping[str, Origin] | None = None,
 ) -> PlannerComposition:
-    """Validate a composition given as a (TOML-shaped) mapping."""
+    """Validate a composition given as a (TOML-shaped) mapping, without ``extends`` (see
+    :func:`read_composition`). origins: where each component was written, for messages
+    (default: ``source`` at its key path)."""
+    origins = origins or {}
+    if "extends" in table:
+        raise ConfigError(source, "extends", "a composition given as a table cannot extend another: resolve it with read_composition")
     _refuse_old_layout(table, source)
     check_keys(table, _TOP_KEYS, source, what="section")
     description = table.get("description", "")
@@ -142,17 +323,18 @@ def composition_from_table(
     if not isinstance(trajectories_table, Mapping):
         raise ConfigError(source, "trajectories", f"expected a table ([trajectories]) with a generator's name, found {trajectories_table!r}")
     rollout = build(
-        RolloutSettings, {k: v for k, v in trajectories_table.items() if k in TIME_AXIS_KEYS}, source, "trajectories", "[trajectories]"
+        RolloutSettings, {k: v for k, v in trajectories_table.items() if k in TIME_AXIS_KEYS}, *_where(origins, "trajectories", source)[:2],
+        "[trajectories]",
     )
     generator_table = {"name": DEFAULT_TRAJECTORY_GENERATOR, **{k: v for k, v in trajectories_table.items() if k not in TIME_AXIS_KEYS}}
-    trajectories = _component(generator_table, "trajectory_generator", registry, source, "trajectories")
+    trajectories = _component(generator_table, "trajectory_generator", registry, *_where(origins, "trajectories", source))
     for required in ("predictor", "planner"):
         if required not in table:
             raise ConfigError(source, required, f"missing; expected a [{required}] table with at least a name")
-    predictor = _component(table["predictor"], "predictor", registry, source, "predictor")
-    planner = _component(table["planner"], "planner", registry, source, "planner")
-    constraints = _component_list(table.get("constraints", []), "constraint", registry, source, "constraints")
-    cost_terms = _component_list(table.get("cost_terms", []), "cost_term", registry, source, "cost_terms")
+    predictor = _component(table["predictor"], "predictor", registry, *_where(origins, "predictor", source))
+    planner = _component(table["planner"], "planner", registry, *_where(origins, "planner", source))
+    constraints = _component_list(table.get("constraints", []), "constraint", registry, source, "constraints", origins)
+    cost_terms = _component_list(table.get("cost_terms", []), "cost_term", registry, source, "cost_terms", origins)
     if not cost_terms:
         raise ConfigError(source, "cost_terms", "expected at least one [[cost_terms]] table; a planner with no cost cannot choose")
     if all(spec.weight == 0 for spec in cost_terms):
@@ -212,22 +394,31 @@ def parse_component_spec(text: str, kind: str, registry: ComponentRegistry, sour
     return dataclasses.replace(spec, label=text)
 
 
-def _component_list(value: Any, kind: str, registry: ComponentRegistry, source: str, key: str) -> tuple[ComponentSpec, ...]:
+def _where(origins: Mapping[str, Origin], key_path: str, source: str) -> tuple[str, str, str]:
+    """(source, key path, hint) of a component for messages."""
+    origin = origins.get(key_path)
+    return (origin.source, origin.key_path, origin.hint) if origin else (source, key_path, "")
+
+
+def _component_list(
+    value: Any, kind: str, registry: ComponentRegistry, source: str, key: str, origins: Mapping[str, Origin] | None = None
+) -> tuple[ComponentSpec, ...]:
     if not isinstance(value, list):
         raise ConfigError(source, key, f"expected an array of tables ([[{key}]]), found {value!r}")
-    specs = tuple(_component(item, kind, registry, source, f"{key}[{i}]") for i, item in enumerate(value))
+    where = [_where(origins or {}, f"{key}[{i}]", source) for i in range(len(value))]
+    specs = tuple(_component(item, kind, registry, *w) for item, w in zip(value, where))
     seen: dict[str, str] = {}
-    for spec in specs:
+    for spec, (item_source, _, _) in zip(specs, where):
         if spec.label in seen:
             raise ConfigError(
-                source, f"{spec.key_path}.name",
+                item_source, f"{spec.key_path}.name",
                 f"{spec.label!r} appears twice (also at {seen[spec.label]}); give one of them a distinct 'label'",
             )
         seen[spec.label] = spec.key_path
     return specs
 
 
-def _component(value: Any, kind: str, registry: ComponentRegistry, source: str, key_path: str) -> ComponentSpec:
+def _component(value: Any, kind: str, registry: ComponentRegistry, source: str, key_path: str, hint: str = "") -> ComponentSpec:
     if not isinstance(value, Mapping):
         raise ConfigError(source, key_path, f"expected a table with a 'name', found {value!r}")
     if "name" not in value:
@@ -238,7 +429,7 @@ def _component(value: Any, kind: str, registry: ComponentRegistry, source: str, 
     try:
         info = registry.get(kind, name)
     except UnknownComponentError as exc:
-        raise ConfigError(source, f"{key_path}.name", str(exc)) from None
+        raise ConfigError(source, f"{key_path}.name", f"{exc}{hint}") from None
     params = {k: v for k, v in value.items() if k not in ("name", "label", "weight", "span_floor")}
     label = value.get("label", name)
     if not isinstance(label, str) or not _LABEL.match(label):
@@ -264,3 +455,40 @@ def _component(value: Any, kind: str, registry: ComponentRegistry, source: str, 
     component = build(info.target, params, source, key_path, f"{kind.replace('_', ' ')} {name!r}")
     del component
     return ComponentSpec(kind, name, label, dict(params), key_path, weight, None if span_floor is None else float(span_floor))
+
+
+def component_table(spec: ComponentSpec, registry: ComponentRegistry) -> dict[str, Any]:
+    """A component as a composition or scenario file writes it, every parameter spelled out
+    (defaults included; a parameter whose default is None is left out, as TOML has no null):
+    ``name``, ``label`` if it differs, ``weight`` and ``span_floor`` of a cost term, then the
+    parameters in field order."""
+    from navkit.config import parameters_of
+    from navkit.registry import plain_value
+
+    table: dict[str, Any] = {"name": spec.name}
+    if spec.label != spec.name:
+        table["label"] = spec.label
+    if spec.weight is not None:
+        table["weight"] = spec.weight
+    if spec.span_floor is not None:
+        table["span_floor"] = spec.span_floor
+    for name, parameter in parameters_of(registry.get(spec.kind, spec.name).target).items():
+        value = spec.params[name] if name in spec.params else (None if parameter.required else parameter.default)
+        if value is not None:
+            table[name] = plain_value(value)
+    return table
+
+
+def composition_table(composition: PlannerComposition, registry: ComponentRegistry) -> dict[str, Any]:
+    """The composition as one plain table, every default written out: what ``navkit show
+    preset`` prints as TOML, and loads back to the same planner."""
+    generator = component_table(composition.trajectories, registry)
+    trajectories = {"name": generator.pop("name"), "horizon_s": composition.rollout.horizon_s, "step_s": composition.rollout.step_s, **generator}
+    return {
+        "description": composition.description,
+        "trajectories": trajectories,
+        "predictor": component_table(composition.predictor, registry),
+        "planner": component_table(composition.planner, registry),
+        "constraints": [component_table(spec, registry) for spec in composition.constraints],
+        "cost_terms": [component_table(spec, registry) for spec in composition.cost_terms],
+    }

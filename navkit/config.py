@@ -8,11 +8,14 @@ expected and what was found. Nothing is silently replaced by a default.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import inspect
 import math
 import os
+import re
 import stat
+import textwrap
 import tomllib
 import types
 import typing
@@ -65,6 +68,45 @@ def parameters_of(cls: type) -> dict[str, Parameter]:
         default = _MISSING if p.default is inspect.Parameter.empty else p.default
         result[p.name] = Parameter(p.name, hints.get(p.name, Any), default)
     return result
+
+
+@dataclasses.dataclass(frozen=True)
+class ParameterDoc:
+    """What a parameter's attribute docstring says: ``unit`` (the leading ``[...]``, e.g.
+    ``"m"``, ``"1/m"``; ``""`` for none) and ``text`` (the rest, whitespace folded)."""
+
+    unit: str
+    text: str
+
+
+_UNIT = re.compile(r"^\[([^\]]*)\]\s*")
+
+
+def parameter_docs(cls: type) -> dict[str, ParameterDoc]:
+    """The attribute docstrings of ``cls``'s fields (and its bases'): the string literal
+    written on the line after a field, as Sphinx reads it::
+
+        margin_m: float = 0.0
+        '''[m] Extra clearance required beyond contact.'''
+
+    Fields without one are absent; so is everything when the source cannot be read (a
+    class defined in ``exec``). A subclass's docstring of a field replaces its base's."""
+    docs: dict[str, ParameterDoc] = {}
+    for klass in reversed(cls.__mro__):
+        if klass is object:
+            continue
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = next((node.body for node in tree.body if isinstance(node, ast.ClassDef)), [])
+        for node, following in zip(body, body[1:]):
+            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(following, ast.Expr)
+                    and isinstance(following.value, ast.Constant) and isinstance(following.value.value, str)):
+                text = " ".join(inspect.cleandoc(following.value.value).split())
+                match = _UNIT.match(text)
+                docs[node.target.id] = ParameterDoc(match.group(1) if match else "", text[match.end():] if match else text)
+    return docs
 
 
 def check_readable(cls: type) -> None:

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import re
-from collections.abc import Iterator
+import tomllib
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from navkit.components import KINDS, Component
-from navkit.config import check_readable
+from navkit.config import ParameterDoc, check_readable, describe_type, parameter_docs, parameters_of
 from navkit.errors import PluginError, UnknownComponentError
 
 #: Every kind of component, in the order ``navkit plugins`` lists them.
@@ -29,7 +32,7 @@ class ComponentInfo:
     module: the module that defines it (for a scenario, the path of its file).
     distribution: ``"name version"`` of the installed distribution that provides the
         plugin, or None for a plugin registered in-process.
-    summary: the first line of its docstring.
+    summary: the first sentence of its docstring (:func:`first_sentence`).
     """
 
     kind: str
@@ -89,7 +92,7 @@ def _describe(kind: str, target: object, plugin: str, distribution: str | None) 
         path = Path(str(target))
         if path.suffix != ".toml" or not path.is_file():
             raise PluginError(f"{what}, but expected the path of an existing .toml file")
-        return ComponentInfo(kind, path.stem, path, plugin, str(path), distribution, f"scenario file {path.name}")
+        return ComponentInfo(kind, path.stem, path, plugin, str(path), distribution, _scenario_summary(path))
     base = KINDS[kind]
     if not (isinstance(target, type) and issubclass(target, base)):
         raise PluginError(f"{what}, but expected a subclass of navkit.components.{base.__name__}")
@@ -103,5 +106,63 @@ def _describe(kind: str, target: object, plugin: str, distribution: str | None) 
     name = getattr(target, "name", None)
     if not isinstance(name, str) or not _NAME.match(name):
         raise PluginError(f"{what}, but its 'name' is {name!r}; expected letters, digits, '_' or '-', starting with a letter")
-    summary = (inspect.getdoc(target) or "").strip().splitlines()
-    return ComponentInfo(kind, name, target, plugin, target.__module__, distribution, summary[0] if summary else "")
+    return ComponentInfo(kind, name, target, plugin, target.__module__, distribution, first_sentence(inspect.getdoc(target) or ""))
+
+
+_SENTENCE_END = re.compile(r"[.!?](?=\s+\S)")
+#: Words ending in a full stop that do not end a sentence.
+_ABBREVIATIONS = ("e.g.", "i.e.", "al.", "Eq.", "Eqs.", "Fig.", "Sec.", "cf.", "vs.", "approx.")
+
+
+def first_sentence(doc: str) -> str:
+    """The first sentence of a docstring's first paragraph, on one line: a whole sentence,
+    never cut mid-word (the whole paragraph if it has no sentence end)."""
+    paragraph = " ".join(doc.strip().split("\n\n", 1)[0].split())
+    for end in _SENTENCE_END.finditer(paragraph):
+        words = paragraph[: end.end()].rsplit(" ", 1)
+        if not words[-1].endswith(_ABBREVIATIONS) and not re.fullmatch(r"[A-Z]\.", words[-1]):
+            return paragraph[: end.end()]
+    return paragraph
+
+
+def _scenario_summary(path: Path) -> str:
+    """A scenario's ``description``; the file's name when it has none or does not parse
+    (loading the scenario reports why)."""
+    try:
+        description = tomllib.loads(path.read_text(encoding="utf-8")).get("description")
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        description = None
+    return " ".join(description.split()) if isinstance(description, str) and description.strip() else f"scenario file {path.name}"
+
+
+def describe_parameters(info: ComponentInfo) -> list[dict[str, Any]]:
+    """Every parameter of a registered component, in field order, as plain data (the rows of
+    ``navkit plugins --json``): ``name``; ``type``, a phrase (``a number``, ``one of 'a',
+    'b'``); ``required``; ``default``, as a TOML file would write it (None if required);
+    ``unit`` (``""`` if none) and ``doc``, from the field's attribute docstring. A scenario
+    has none."""
+    if info.kind == "scenario":
+        return []
+    docs = parameter_docs(info.target)
+    rows = []
+    for name, parameter in parameters_of(info.target).items():
+        doc = docs.get(name, ParameterDoc("", ""))
+        rows.append({
+            "name": name, "type": describe_type(parameter.annotation), "required": parameter.required,
+            "default": None if parameter.required else plain_value(parameter.default), "unit": doc.unit, "doc": doc.text,
+        })
+    return rows
+
+
+def plain_value(value: Any) -> Any:
+    """``value`` as TOML and JSON hold it: tuples as lists, dataclasses as tables, paths as
+    strings, None as None (a key left out)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: plain_value(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init}
+    if isinstance(value, Mapping):
+        return {str(k): plain_value(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain_value(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value

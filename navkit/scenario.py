@@ -283,6 +283,47 @@ def scenario_from_table(
     return scenario
 
 
+def scenario_table(scenario: Scenario, registry: ComponentRegistry) -> dict[str, Any]:
+    """The scenario as one plain table, every default written out (a value whose default is
+    None is left out, as TOML has no null): what ``navkit show scenario`` prints as TOML,
+    and loads back to the same scenario. Paths inside (a replay's ``file``) stay as written,
+    relative to the original file's folder."""
+    from navkit.composition import component_table
+    from navkit.registry import plain_value
+
+    def fields(value: Any, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+        return {f.name: plain_value(getattr(value, f.name)) for f in dataclasses.fields(value)
+                if f.name not in skip and getattr(value, f.name) is not None}
+
+    def static(item: StaticObject) -> dict[str, Any]:
+        shape = next(k for k in ("box", "polygon", "wall") if getattr(item, k))
+        return {shape: plain_value(getattr(item, shape)), **({"thickness_m": item.thickness_m} if shape == "wall" else {})}
+
+    def group(item: ObstacleGroup) -> dict[str, Any]:
+        table: dict[str, Any] = {"radius_m": item.radius_m}
+        if item.positions:
+            table["positions"] = plain_value(item.positions)
+        if item.count:
+            table["count"] = item.count
+        if item.spawn is not None:
+            table["spawn"] = fields(item.spawn)
+        table["min_start_gap_m"] = item.min_start_gap_m
+        table["motion"] = component_table(item.motion, registry)
+        return table
+
+    table: dict[str, Any] = {
+        "name": scenario.name, "description": scenario.description, "seed": scenario.seed,
+        "control_period_s": scenario.control_period_s, "time_limit_s": scenario.time_limit_s,
+        "goal_tolerance_m": scenario.goal_tolerance_m, "stop_on_collision": scenario.stop_on_collision,
+        "arena": fields(scenario.arena), "robot": fields(scenario.robot),
+    }
+    if scenario.static:
+        table["static"] = [static(item) for item in scenario.static]
+    table["obstacles"] = [group(item) for item in scenario.obstacles]
+    table["sensors"] = [component_table(spec, registry) for spec in scenario.sensors]
+    return table
+
+
 #: The most memory [bytes] a trial's pre-generated obstacle positions may take (positions
 #: at every instant of the episode, 16 bytes per obstacle and instant).
 MAX_MOTION_BYTES = 4 * 1024**3

@@ -474,11 +474,14 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[B
 
 
 def _file_table(source: str, kind: str, registry: Any) -> tuple[Path, dict[str, Any]]:
-    from navkit.composition import resolve_composition_source
+    from navkit.composition import read_composition
     from navkit.scenario import resolve_scenario_source
 
-    path = resolve_scenario_source(source, registry) if kind == "scenario" else resolve_composition_source(source)
-    return path, read_toml(path)
+    if kind == "scenario":
+        path = resolve_scenario_source(source, registry)
+        return path, read_toml(path)
+    resolved = read_composition(source)  # an extension's chain applied: sweep axes edit the whole composition
+    return resolved.path, resolved.table
 
 
 @dataclass(frozen=True)
@@ -825,6 +828,7 @@ def sweep_identity(spec: SweepSpec, resolved: Sequence[ResolvedPoint], external_
     the content of the scenario and composition files it names. The executor is not part of it: a sweep begun
     on one machine may be resumed on a cluster."""
     import navkit
+    from navkit.composition import composition_digest
     from navkit.runstore import file_digest
 
     first = resolved[0]
@@ -839,7 +843,7 @@ def sweep_identity(spec: SweepSpec, resolved: Sequence[ResolvedPoint], external_
         "spec.trials": {"seed": spec.seed, "count": spec.trials},
         "spec.axes": [{"name": a.name, "paths": list(a.paths), "values": list(a.values)} for a in spec.axes],
         "scenario_sha256": file_digest(first.scenario_path),
-        "planners_sha256": {planner.label: file_digest(path) for planner, path, _ in first.compositions},
+        "planners_sha256": {planner.label: composition_digest(path) for planner, path, _ in first.compositions},
         "external_plugins": external_plugins,
     }
 

@@ -72,16 +72,25 @@ def external_distribution(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> st
 
 
 def table_rows(output: str) -> set[tuple[str, str, str, str]]:
-    """(kind, name, module, distribution) of every row of the ``navkit plugins`` table."""
-    lines = output.splitlines()
-    assert lines[0].split() == ["KIND", "NAME", "MODULE", "DISTRIBUTION"]
+    """(kind, name, module, distribution) of every component ``navkit plugins`` lists: a
+    heading per kind ("cost terms:"), then per component a line ``  name  (module,
+    distribution)`` and its summary, indented further."""
     rows = set()
-    for line in lines[1:]:
-        if not line.strip():
-            break  # the blank line before the summary
-        kind, name, module, distribution = line.split(None, 3)
-        rows.add((kind, name, module, distribution.strip()))
+    kind = None
+    for line in output.splitlines()[:-1]:  # the last line is the count
+        if line and not line.startswith(" "):
+            assert line.endswith("s:"), line
+            kind = line[:-2].replace(" ", "_")
+        elif line.startswith("  ") and not line.startswith("   "):
+            name, _, where = line.strip().partition("  ")
+            module, _, distribution = where.strip("()").partition(", ")
+            rows.add((kind, name, module, distribution))
     return rows
+
+
+def shown_module(info: navkit.ComponentInfo) -> str:
+    """The module as the listing shows it: a scenario file by its folder and name."""
+    return f"{Path(info.module).parent.name}/{Path(info.module).name}" if info.kind == "scenario" else info.module
 
 
 def run_plugins(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str]:
@@ -104,14 +113,14 @@ def test_plugins_table_lists_every_builtin_with_module_and_distribution(capsys: 
 
 def test_plugins_table_lists_every_registered_component(capsys: pytest.CaptureFixture[str]) -> None:
     registry = navkit.load_plugins().registry
-    expected = {(i.kind, i.name, i.module, i.distribution) for i in registry}
+    expected = {(i.kind, i.name, shown_module(i), i.distribution) for i in registry}
     assert table_rows(run_plugins(capsys)[1]) == expected
 
 
 def test_plugins_table_ends_with_the_component_and_plugin_counts(capsys: pytest.CaptureFixture[str]) -> None:
     plugins = navkit.load_plugins()
     last = run_plugins(capsys)[1].splitlines()[-1]
-    assert last == f"{len(plugins.registry)} components from {len(plugins.sources)} plugins"
+    assert last == f"{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json"
 
 
 def test_plugins_table_shows_a_third_party_component_with_its_distribution(
@@ -124,16 +133,21 @@ def test_plugins_table_shows_a_third_party_component_with_its_distribution(
 def test_plugins_json_parses_and_lists_the_same_components_as_the_table(capsys: pytest.CaptureFixture[str]) -> None:
     table = table_rows(run_plugins(capsys)[1])
     document = json.loads(run_plugins(capsys, "--json")[1])
-    listed = {(c["kind"], c["name"], c["module"], c["distribution"]) for c in document["components"]}
+    registry = navkit.load_plugins().registry
+    listed = {(c["kind"], c["name"], shown_module(registry.get(c["kind"], c["name"])), c["distribution"]) for c in document["components"]}
     assert listed == table
 
 
 def test_plugins_json_includes_plugin_and_summary(capsys: pytest.CaptureFixture[str]) -> None:
     document = json.loads(run_plugins(capsys, "--json")[1])
     heading = next(c for c in document["components"] if (c["kind"], c["name"]) == ("cost_term", "heading"))
-    # pyproject.toml names the entry point "navkit.cost_terms"; the summary is the class docstring's first line.
-    first_line = inspect.getdoc(navkit.load_plugins().registry.get("cost_term", "heading").target).splitlines()[0]
-    assert (heading["plugin"], heading["summary"]) == ("navkit.cost_terms", first_line)
+    # pyproject.toml names the entry point "navkit.cost_terms"; the summary is the class
+    # docstring's first sentence, whole, however many lines it spans: it ends at "(Eq. 7).",
+    # the stop after "Eq" not ending it.
+    doc = " ".join(inspect.getdoc(navkit.load_plugins().registry.get("cost_term", "heading").target).split())
+    first_sentence = doc[: doc.index("(Eq. 7).") + len("(Eq. 7).")]
+    assert "\n" in inspect.getdoc(navkit.load_plugins().registry.get("cost_term", "heading").target).split(".")[0]  # it spans lines
+    assert (heading["plugin"], heading["summary"]) == ("navkit.cost_terms", first_sentence)
 
 
 def test_no_external_plugins_flag_leaves_out_third_party_components(
