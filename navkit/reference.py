@@ -23,24 +23,11 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from navkit.config import describe_type, parameters_of
-from navkit.registry import ComponentInfo, ComponentRegistry
-
-
-def _parameters_from_signature(info: ComponentInfo) -> list[dict[str, Any]]:
-    """The parameters of a component as its constructor declares them (no unit, no doc)."""
-    if info.kind == "scenario":
-        return []
-    return [
-        {"name": p.name, "type": describe_type(p.annotation), "required": p.required,
-         "default": None if p.required else p.default, "unit": "", "doc": ""}
-        for p in parameters_of(info.target).values()
-    ]
-
+from navkit.registry import ComponentInfo, ComponentRegistry, describe_parameters
 
 #: The rows of a component's parameter table: dicts with ``name``, ``type``, ``required``,
-#: ``default``, ``unit`` and ``doc``.
-parameter_rows: Callable[[ComponentInfo], list[dict[str, Any]]] = _parameters_from_signature
+#: ``default``, ``unit`` and ``doc`` (the rows of ``navkit plugins --json``).
+parameter_rows: Callable[[ComponentInfo], list[dict[str, Any]]] = describe_parameters
 
 #: Width of the usage lines on the command-line page (the terminal's width would vary).
 USAGE_WIDTH = 88
@@ -559,6 +546,8 @@ def components_page(registry: ComponentRegistry | None = None) -> str:
     for kind, base in KINDS.items():
         lines += [f"## `{kind}`", "", f"Base class `{base.__module__}.{base.__name__}`.", "", docstring_markdown(base.__doc__), ""]
         attributes = _class_attributes(base)
+        # The attributes each component of the kind has a value of (name and kind are in its heading).
+        shared = [row[0].strip("`") for row in attributes if row[0].strip("`") not in ("name", "kind")]
         if attributes:
             lines += ["Class attributes:", ""] + _table(["attribute", "type", "value", "what it is"], attributes) + [""]
         abstract, optional = _methods(base)
@@ -577,6 +566,9 @@ def components_page(registry: ComponentRegistry | None = None) -> str:
         for info in infos:
             lines += [f"#### {info.name} ({kind})", "", f"`{info.module}.{info.target.__name__}`, from the plugin `{info.plugin}`.", ""]
             lines += [docstring_markdown(inspect.getdoc(info.target)), ""]
+            own = [f"`{name} = {getattr(info.target, name)!r}`" for name in shared if hasattr(info.target, name)]
+            if own:
+                lines += [f"Class attributes: {', '.join(own)}.", ""]
             table = parameters_table(info)
             lines += (table if table else ["No parameters."]) + [""]
     scenarios = [registry.get("scenario", n) for n in registry.names("scenario")]

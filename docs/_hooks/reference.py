@@ -44,7 +44,7 @@ def on_files(files: Files, config: MkDocsConfig) -> Files:
 
 
 def on_serve(server, config: MkDocsConfig, builder):
-    # The generated pages change with the code and the home page with the README.
-    server.watch(str(ROOT / "navkit"))
+    # The home page follows the README. The generated pages follow the code only when
+    # mkdocs serve is restarted: the navkit it imported stays loaded.
     server.watch(str(README))
     return server
