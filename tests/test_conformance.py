@@ -79,3 +79,67 @@ def test_constant_acceleration_kalman_conforms():
 
     failures = [o for o in run_checks(KalmanPredictor(dynamics="constant_acceleration")) if not o.passed]
     assert failures == []
+
+
+@dataclasses.dataclass(frozen=True)
+class _NanCost(navkit.CostTerm):
+    """NaN for every candidate."""
+
+    name = "always_nan"
+
+    def cost(self, context):
+        return np.full(len(context.candidates), np.nan)
+
+
+def test_a_non_finite_cost_is_reported_as_non_finite_only():
+    # NaN is not NaN, but two calls giving NaN in the same places agree: determinism holds.
+    failed = {o.check: o.error for o in run_checks(_NanCost()) if not o.passed}
+    assert list(failed) == ["check_cost_term_returns_one_finite_cost_per_candidate"]
+    assert "tick 0: non-finite cost [nan nan nan]" in failed["check_cost_term_returns_one_finite_cost_per_candidate"]
+
+
+@dataclasses.dataclass(frozen=True)
+class _DeclaredNanCost(_NanCost):
+    """NaN for every candidate, and says so."""
+
+    name = "declared_nan"
+    expected_failures = {"check_cost_term_returns_one_finite_cost_per_candidate": "NaN until the map is loaded"}
+
+
+def test_a_component_declares_its_expected_failures_in_its_class():
+    outcomes = {o.check: o for o in run_checks(_DeclaredNanCost())}
+    finite = outcomes["check_cost_term_returns_one_finite_cost_per_candidate"]
+    assert (finite.result, finite.expected_failure, finite.ok) == ("xfail", "NaN until the map is loaded", True)
+    assert all(o.result == "passed" for name, o in outcomes.items() if name != finite.check)
+
+
+def test_an_expected_failure_that_passes_is_a_failure():
+    # Declared to fail a rule it keeps: the declaration is out of date (pytest's strict xfail).
+    outcome = {o.check: o for o in run_checks(_DeclaredNanCost(), {"check_name_is_valid": "renamed soon"})}["check_name_is_valid"]
+    assert (outcome.passed, outcome.result, outcome.ok) == (True, "xpass", False)
+
+
+def test_a_declaration_naming_no_check_of_the_kind_is_refused():
+    @dataclasses.dataclass(frozen=True)
+    class Misspelt(_NanCost):
+        """Declares a check that does not exist."""
+
+        name = "misspelt"
+        expected_failures = {"check_cost_is_finite": "NaN"}
+
+    with pytest.raises(ValueError, match="names check_cost_is_finite, which is not a check of its kind; valid checks: check_name_is_valid"):
+        run_checks(Misspelt())
+
+
+@parametrize_with_checks([_DeclaredNanCost()])
+def test_declared_expected_failures_become_strict_xfails(component, check):
+    check(component)
+
+
+def test_parametrize_with_checks_marks_declared_failures_strict_xfail():
+    params = test_declared_expected_failures_become_strict_xfails.pytestmark[0].args[1]
+    marked = {p.id: [(m.name, m.kwargs) for m in p.marks] for p in params if p.marks}
+    assert marked == {
+        "cost_term-declared_nan-check_cost_term_returns_one_finite_cost_per_candidate":
+            [("xfail", {"reason": "NaN until the map is loaded", "strict": True})],
+    }

@@ -16,8 +16,10 @@ a failure names what was broken. Two entry points run the same checks:
 * :func:`run_checks`, which works without pytest and returns the outcomes.
 
 Checks are chosen by the component's kind. A component that knowingly breaks a rule
-declares it as ``{check_name: reason}`` in ``expected_failures``; such checks are
-reported as expected failures (pytest ``xfail``), never silently skipped. Each check
+declares it as ``{check_name: reason}``: in its class attribute ``expected_failures``
+(read wherever the component is checked, ``navkit check-plugin`` included), or in the
+``expected_failures`` argument of the two entry points. Such checks are reported as
+expected failures (pytest ``xfail``, strict), never silently skipped. Each check
 receives a fresh deep copy of the component, so stateful components are not shared.
 """
 
@@ -63,6 +65,13 @@ class ConformanceError(AssertionError):
 
 def _fail(component: Component, rule: str, problem: str) -> ConformanceError:
     return ConformanceError(f"{component.kind} {component.name!r} breaks {rule}: {problem}")
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Bit-identical arrays, NaN equal to NaN: a non-finite value is the finiteness
+    checks' to report, not a determinism check's."""
+    a, b = np.asarray(a), np.asarray(b)
+    return np.array_equal(a, b, equal_nan=a.dtype.kind in "fc" and b.dtype.kind in "fc")
 
 
 # --- situations the checks use ------------------------------------------------------------
@@ -191,7 +200,7 @@ def check_cost_term_returns_one_finite_cost_per_candidate(component: CostTerm) -
 def check_cost_term_is_deterministic(component: CostTerm) -> None:
     """The same tick gives bit-identical costs."""
     for context in sample_contexts():
-        if not np.array_equal(component.cost(context), component.cost(context)):
+        if not _same(component.cost(context), component.cost(context)):
             raise _fail(component, "check_cost_term_is_deterministic", "two calls on one tick differ")
 
 
@@ -342,7 +351,7 @@ def check_predictor_reset_forgets_tracks(component: Predictor) -> None:
     fresh = copy.deepcopy(component)
     _predictions(component, _AHEAD)
     for a, b in zip(_predictions(component, _AHEAD), _predictions(fresh, _AHEAD)):
-        if not np.array_equal(a.positions, b.positions):
+        if not _same(a.positions, b.positions):
             raise _fail(component, "check_predictor_reset_forgets_tracks", "predictions after reset depend on earlier episodes")
 
 
@@ -350,7 +359,7 @@ def check_predictor_is_deterministic(component: Predictor) -> None:
     """Two copies fed the same observations predict bit-identically."""
     twin = copy.deepcopy(component)
     for a, b in zip(_predictions(component, _AHEAD), _predictions(twin, _AHEAD)):
-        if not np.array_equal(a.positions, b.positions):
+        if not _same(a.positions, b.positions):
             raise _fail(component, "check_predictor_is_deterministic", "two copies disagree")
 
 
@@ -429,7 +438,7 @@ def check_planner_is_deterministic(component: Planner) -> None:
     for context in sample_contexts():
         ev = _evaluation(context, np.ones(context.candidates.shape[0], dtype=bool))
         first, second = component.select(context, ev), component.select(context, ev)
-        if first.index != second.index or tuple(first.command) != tuple(second.command):
+        if first.index != second.index or not _same(first.command, second.command):
             raise _fail(component, "check_planner_is_deterministic", "two calls differ")
 
 
@@ -527,7 +536,7 @@ def check_trajectory_generator_is_reproducible_from_its_seed(component: Trajecto
         runs.append([generator.generate(r) for r in sample_requests()])
     for run in runs[1:]:
         for i, (a, b) in enumerate(zip(runs[0], run)):
-            if not (np.array_equal(a.controls, b.controls) and np.array_equal(a.trajectories, b.trajectories)):
+            if not (_same(a.controls, b.controls) and _same(a.trajectories, b.trajectories)):
                 raise _fail(component, rule, f"request {i}: batches differ after reset(11)")
 
 
@@ -552,7 +561,7 @@ def check_sensor_is_reproducible_from_its_seed(component: Sensor) -> None:
         component.reset(np.random.default_rng(42))
         runs.append([component.sense(obs) for obs in _observation_sequence()])
     for a, b in zip(*runs):
-        if not (np.array_equal(a.ids, b.ids) and np.array_equal(a.positions, b.positions) and a.time_s == b.time_s):
+        if not (np.array_equal(a.ids, b.ids) and _same(a.positions, b.positions) and a.time_s == b.time_s):
             raise _fail(component, "check_sensor_is_reproducible_from_its_seed", "same seed, different observations")
 
 
@@ -636,6 +645,26 @@ def checks_for(component: Component) -> tuple[Check, ...]:
     return _COMMON + CHECKS[kind]
 
 
+def declared_expected_failures(component: Component) -> dict[str, str]:
+    """The checks ``component`` declares it knowingly fails, ``{check name: reason}``: its
+    class attribute ``expected_failures`` (none when it has no such attribute).
+
+    Raises ValueError if the declaration is not a mapping of check names to non-empty
+    reasons, or names a check that does not apply to the component's kind.
+    """
+    declared = getattr(type(component), "expected_failures", None)
+    if declared is None:
+        return {}
+    what = f"{component.kind} {component.name!r}: expected_failures"
+    if not isinstance(declared, Mapping) or not all(isinstance(k, str) and isinstance(v, str) and v.strip() for k, v in declared.items()):
+        raise ValueError(f"{what} must map check names to reasons (non-empty strings), found {declared!r}")
+    valid = [c.__name__ for c in checks_for(component)]
+    unknown = sorted(set(declared) - set(valid))
+    if unknown:
+        raise ValueError(f"{what} names {', '.join(unknown)}, which is not a check of its kind; valid checks: {', '.join(valid)}")
+    return dict(declared)
+
+
 @dataclasses.dataclass(frozen=True)
 class CheckOutcome:
     """One check's result: ``passed``, or the error; ``expected_failure`` gives the declared reason."""
@@ -646,10 +675,28 @@ class CheckOutcome:
     error: str = ""
     expected_failure: str = ""
 
+    @property
+    def result(self) -> str:
+        """``"passed"``; ``"failed"``; ``"xfail"``, failed as declared; or ``"xpass"``,
+        declared to fail but passed, which counts as a failure (pytest's strict xfail):
+        the declaration is out of date."""
+        if self.expected_failure:
+            return "xpass" if self.passed else "xfail"
+        return "passed" if self.passed else "failed"
+
+    @property
+    def ok(self) -> bool:
+        """True for ``passed`` and ``xfail``."""
+        return self.result in ("passed", "xfail")
+
 
 def run_checks(component: Component, expected_failures: Mapping[str, str] | None = None) -> list[CheckOutcome]:
-    """Run every applicable check on ``component`` without pytest."""
-    expected_failures = dict(expected_failures or {})
+    """Run every applicable check on ``component`` without pytest.
+
+    expected_failures: ``{check name: reason}``, added to (and overriding) what the
+    component declares (:func:`declared_expected_failures`).
+    """
+    expected_failures = {**declared_expected_failures(component), **(expected_failures or {})}
     outcomes = []
     for check in checks_for(component):
         label = f"{component.kind}:{component.name}"
@@ -667,15 +714,16 @@ def parametrize_with_checks(
 ) -> Any:
     """A pytest ``parametrize`` mark over (component, check) pairs, with ids ``<name>-<check>``.
 
-    expected_failures: ``{component name: {check name: reason}}``; those pairs are
-    marked ``xfail(strict=True)`` with the reason, so a fixed component is noticed.
+    expected_failures: ``{component name: {check name: reason}}``, added to what each
+    component declares (:func:`declared_expected_failures`); those pairs are marked
+    ``xfail(strict=True)`` with the reason, so a fixed component is noticed.
     """
     import pytest
 
     expected_failures = expected_failures or {}
     params: list[Any] = []
     for component in components:
-        declared = expected_failures.get(component.name, {})
+        declared = {**declared_expected_failures(component), **expected_failures.get(component.name, {})}
         for check in checks_for(component):
             marks = [pytest.mark.xfail(reason=declared[check.__name__], strict=True)] if check.__name__ in declared else []
             params.append(pytest.param(copy.deepcopy(component), check, id=f"{component.kind}-{component.name}-{check.__name__}", marks=marks))
@@ -697,6 +745,7 @@ def default_instances(infos: Sequence[Any]) -> list[Component]:
 
 
 __all__ = [
-    "CHECKS", "CheckOutcome", "ConformanceError", "checks_for", "default_instances", "parametrize_with_checks", "run_checks",
+    "CHECKS", "CheckOutcome", "ConformanceError", "checks_for", "declared_expected_failures", "default_instances",
+    "parametrize_with_checks", "run_checks",
     "sample_contexts", "sample_requests",
 ]

@@ -1,0 +1,271 @@
+"""``navkit check-plugin`` and the opt-in pytest plugin, on plugins installed in tmp_path
+the way pip would leave them (found through the real importlib.metadata discovery)."""
+
+from __future__ import annotations
+
+import io
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+from navkit.cli import main
+from navkit.plugin_check import check_plugin, planned_checks, survey_plugin
+from navkit.testing import install_distribution
+
+pytest_plugins = ["pytester"]
+
+GOOD_SOURCE = '''
+"""A plugin with one conforming cost term."""
+
+from dataclasses import dataclass
+
+import navkit
+
+
+@dataclass(frozen=True)
+class Straightness(navkit.CostTerm):
+    """Turn rate [rad/s]: |omega| of each candidate's first command."""
+
+    name = "straightness"
+    unit = "rad/s"
+
+    def cost(self, context):
+        return abs(context.candidates[:, 1])
+
+
+@navkit.hookimpl
+def register_cost_terms():
+    return [Straightness]
+'''
+
+BROKEN_COSTS_SOURCE = '''
+"""Cost terms that break rules, knowingly or not."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+import navkit
+
+
+@dataclass(frozen=True)
+class AlwaysNan(navkit.CostTerm):
+    """NaN for every candidate."""
+
+    name = "always_nan"
+
+    def cost(self, context):
+        return np.full(len(context.candidates), np.nan)
+
+
+@dataclass(frozen=True)
+class KnownNan(AlwaysNan):
+    """NaN for every candidate, as it declares."""
+
+    name = "known_nan"
+    expected_failures = {"check_cost_term_returns_one_finite_cost_per_candidate": "NaN until the map is loaded"}
+
+
+@dataclass(frozen=True)
+class StaleDeclaration(navkit.CostTerm):
+    """Zero everywhere, yet declares it is not deterministic."""
+
+    name = "stale_declaration"
+    expected_failures = {"check_cost_term_is_deterministic": "random tie-breaking"}
+
+    def cost(self, context):
+        return np.zeros(len(context.candidates))
+
+
+@dataclass(frozen=True)
+class NeedsMap(navkit.CostTerm):
+    """Distance to a map file's walls [m]: needs the file."""
+
+    name = "needs_map"
+    map_file: str
+
+    def cost(self, context):
+        return np.zeros(len(context.candidates))
+
+
+@navkit.hookimpl
+def register_cost_terms():
+    return [AlwaysNan, KnownNan, StaleDeclaration, NeedsMap]
+'''
+
+
+@pytest.fixture
+def installed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """Install a distribution in tmp_path/site (on sys.path); its modules are forgotten afterwards."""
+    site = tmp_path / "site"
+    site.mkdir()
+    monkeypatch.syspath_prepend(str(site))
+    modules: list[str] = []
+
+    def install(dist_name: str, entry_points: dict[str, str], files: dict[str, str]) -> None:
+        install_distribution(site, dist_name, "1.0", entry_points, files)
+        modules.extend(Path(f).stem for f in files)
+
+    yield install
+    for module in modules:
+        sys.modules.pop(module, None)
+
+
+@pytest.fixture
+def broken(installed) -> str:
+    """navkit-broken: cost terms that break rules, a module that fails to import, one
+    with no hooks."""
+    installed(
+        "navkit-broken",
+        {"costs": "navkit_broken_costs", "needs_libfoo": "navkit_broken_import", "idle": "navkit_broken_idle"},
+        {
+            "navkit_broken_costs.py": BROKEN_COSTS_SOURCE,
+            "navkit_broken_import.py": 'raise ImportError("needs libfoo, which is not installed")\n',
+            "navkit_broken_idle.py": '"""Forgot its hooks."""\n',
+        },
+    )
+    return "navkit-broken"
+
+
+def run(target: str) -> tuple[int, str]:
+    out = io.StringIO()
+    status = check_plugin(target, out)
+    return status, out.getvalue()
+
+
+def row(output: str, component: str, check: str) -> str:
+    """The RESULT cell of one row of the table."""
+    found = [line for line in output.splitlines() if re.match(rf"^{re.escape(component)}\s+{re.escape(check)}\s", line)]
+    assert len(found) == 1, f"no single row for {component} / {check} in:\n{output}"
+    return re.split(r"\s{2,}", found[0], maxsplit=2)[2]
+
+
+# --- check-plugin ---------------------------------------------------------------------------
+
+
+def test_a_conforming_plugin_passes_every_check_and_exits_0(installed):
+    installed("navkit-straight", {"straight": "navkit_straight"}, {"navkit_straight.py": GOOD_SOURCE})
+    status, output = run("navkit-straight")
+    assert status == 0
+    assert output.splitlines()[:2] == [
+        "distribution navkit-straight 1.0: 1 plugin",
+        "  straight = navkit_straight: cost_term straightness",
+    ]
+    # The three checks of every component and the three of a cost term.
+    assert row(output, "cost_term straightness", "check_cost_term_is_deterministic") == "passed"
+    assert output.rstrip().endswith("6 passed, 0 failed, 0 expected failures")
+
+
+def test_a_module_is_checked_through_the_entry_point_naming_it(installed):
+    installed("navkit-straight", {"straight": "straight_costs"}, {"straight_costs.py": GOOD_SOURCE})
+    status, output = run("straight_costs")
+    assert status == 0 and output.startswith("module straight_costs: 1 plugin\n  straight = straight_costs: cost_term straightness")
+
+
+def test_a_module_no_entry_point_names_is_checked_as_a_plugin_itself(installed):
+    installed("navkit-unlisted", {}, {"navkit_unlisted.py": GOOD_SOURCE})
+    status, output = run("navkit_unlisted")
+    assert status == 0
+    assert output.splitlines()[1] == "  navkit_unlisted = navkit_unlisted: cost_term straightness"
+
+
+def test_a_non_finite_cost_fails_the_finite_check_only(broken):
+    status, output = run(broken)
+    assert status == 1
+    assert row(output, "cost_term always_nan", "check_cost_term_returns_one_finite_cost_per_candidate") == (
+        "FAILED: cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: non-finite cost [nan nan nan]"
+    )
+    assert row(output, "cost_term always_nan", "check_cost_term_is_deterministic") == "passed"
+    assert row(output, "cost_term always_nan", "check_cost_term_scores_each_candidate_on_its_own") == "passed"
+
+
+def test_a_declared_failure_is_an_xfail_with_its_reason(broken):
+    _, output = run(broken)
+    assert row(output, "cost_term known_nan", "check_cost_term_returns_one_finite_cost_per_candidate") == "xfail: NaN until the map is loaded"
+
+
+def test_a_declared_failure_that_passes_fails(broken):
+    _, output = run(broken)
+    assert row(output, "cost_term stale_declaration", "check_cost_term_is_deterministic") == (
+        "FAILED: expected to fail (random tie-breaking) but passed"
+    )
+
+
+def test_a_component_needing_parameters_is_reported_not_checked(broken):
+    _, output = run(broken)
+    assert row(output, "cost_term needs_map", "builds_with_default_parameters") == (
+        "not checked: needs parameters without defaults (map_file): give it some in a test of its own"
+    )
+
+
+def test_a_plugin_that_does_not_import_is_named_with_its_error(broken):
+    _, output = run(broken)
+    assert "  needs_libfoo = navkit_broken_import: does not import" in output.splitlines()
+    assert row(output, "plugin needs_libfoo", "loads") == (
+        'FAILED: Error importing plugin "needs_libfoo" (navkit_broken_import, from distribution navkit-broken 1.0): '
+        "ImportError: needs libfoo, which is not installed"
+    )
+
+
+def test_a_plugin_that_registers_nothing_fails(broken):
+    _, output = run(broken)
+    assert "  idle = navkit_broken_idle: registers no component" in output.splitlines()
+    assert row(output, "plugin idle", "registers_a_component") == (
+        'FAILED: plugin "idle" (navkit_broken_idle) registers no component: no register_* hook returned anything'
+    )
+
+
+def test_the_summary_counts_every_row(broken):
+    # always_nan 1 failure; known_nan 1 xfail; stale_declaration 1 xpass; the two plugins;
+    # 5 + 5 + 5 passes of the three cost terms that build; needs_map not checked.
+    _, output = run(broken)
+    assert output.rstrip().splitlines()[-1] == "15 passed, 4 failed, 1 expected failure, 1 not checked"
+
+
+def test_the_plugins_are_surveyed_in_entry_point_order(broken):
+    survey = survey_plugin(broken)
+    assert [(p.name, p.summary) for p in survey.plugins] == [
+        ("costs", "cost_term always_nan, cost_term known_nan, cost_term needs_map, cost_term stale_declaration"),
+        ("idle", "registers no component"),
+        ("needs_libfoo", "does not import"),
+    ]
+
+
+def test_the_command_line_exits_1_on_a_failure(broken, capsys):
+    assert main(["check-plugin", broken]) == 1
+    assert "FAILED" in capsys.readouterr().out
+
+
+def test_the_command_line_checks_navkits_own_plugins():
+    # Every built-in but replay, which needs a recording, builds with its defaults.
+    status, output = run("navkit")
+    assert status == 0
+    assert row(output, "motion_model replay", "builds_with_default_parameters").startswith("not checked: needs parameters")
+
+
+def test_an_unknown_name_is_one_line_listing_the_distributions_that_declare_plugins(installed, capsys):
+    installed("navkit-straight", {"straight": "navkit_straight"}, {"navkit_straight.py": GOOD_SOURCE})
+    assert main(["check-plugin", "navkit-straigth"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == (
+        "navkit: error: check-plugin 'navkit-straigth': no installed distribution or importable module has this name; "
+        "did you mean 'navkit-straight'?; distributions declaring navkit entry points: navkit, navkit-straight\n"
+    )
+
+
+def test_a_distribution_declaring_no_navkit_entry_point_is_bad_input(installed, capsys):
+    installed("navkit-docs-only", {}, {})
+    assert main(["check-plugin", "navkit-docs-only"]) == 2
+    assert capsys.readouterr().err == (
+        "navkit: error: check-plugin 'navkit-docs-only': distribution navkit-docs-only 1.0 declares no entry point in the "
+        "'navkit' group; distributions declaring navkit entry points: navkit\n"
+    )
+
+
+def test_check_plugin_and_the_pytest_plugin_share_one_list_of_checks(broken):
+    ids = [p.test_id for p in planned_checks(survey_plugin(broken))]
+    assert ids[:2] == ["cost_term-always_nan-check_name_is_valid", "cost_term-always_nan-check_has_docstring"]
+    assert ids[-2:] == ["plugin-idle-registers_a_component", "plugin-needs_libfoo-loads"]
