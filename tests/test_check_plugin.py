@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+import navkit
 from navkit.cli import main
 from navkit.plugin_check import check_plugin, planned_checks, survey_plugin
 from navkit.testing import install_distribution
@@ -269,3 +270,87 @@ def test_check_plugin_and_the_pytest_plugin_share_one_list_of_checks(broken):
     ids = [p.test_id for p in planned_checks(survey_plugin(broken))]
     assert ids[:2] == ["cost_term-always_nan-check_name_is_valid", "cost_term-always_nan-check_has_docstring"]
     assert ids[-2:] == ["plugin-idle-registers_a_component", "plugin-needs_libfoo-loads"]
+
+
+# --- the opt-in pytest plugin -----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def builtins_imported() -> None:
+    """navkit's built-ins imported before pytester takes its snapshot of sys.modules: it
+    drops what a test imported, and some extension modules the built-ins import load
+    only once per process."""
+    navkit.load_plugins(load_external=False)
+
+
+@pytest.fixture
+def plugin_project(builtins_imported: None, pytester: pytest.Pytester) -> pytest.Pytester:
+    """An inner project with one plain test, the navkit-broken and navkit-straight
+    distributions installed in it, and its ini naming navkit-broken for the plugin."""
+    site = pytester.mkdir("site")
+    install_distribution(site, "navkit-straight", "1.0", {"straight": "inner_straight"}, {"inner_straight.py": GOOD_SOURCE})
+    install_distribution(
+        site, "navkit-broken", "1.0",
+        {"costs": "inner_broken_costs", "needs_libfoo": "inner_broken_import", "idle": "inner_broken_idle"},
+        {
+            "inner_broken_costs.py": BROKEN_COSTS_SOURCE,
+            "inner_broken_import.py": 'raise ImportError("needs libfoo, which is not installed")\n',
+            "inner_broken_idle.py": '"""Forgot its hooks."""\n',
+        },
+    )
+    pytester.syspathinsert(site)
+    pytester.makeini("[pytest]\nnavkit_check_plugin = navkit-broken\n")
+    pytester.mkpydir("tests")
+    (pytester.path / "tests" / "test_plain.py").write_text("def test_plain():\n    pass\n")
+    return pytester
+
+
+def test_the_plugin_adds_one_test_per_component_and_check(plugin_project):
+    result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "-v", "-rxs")
+    result.stdout.fnmatch_lines_random([
+        "navkit-broken::test_navkit_conformance[[]cost_term-always_nan-check_cost_term_is_deterministic[]] PASSED*",
+        "navkit-broken::test_navkit_conformance[[]cost_term-always_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] FAILED*",
+        "navkit-broken::test_navkit_conformance[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] XFAIL*",
+        "navkit-broken::test_navkit_conformance[[]plugin-needs_libfoo-loads[]] FAILED*",
+        "navkit-broken::test_navkit_conformance[[]plugin-idle-registers_a_component[]] FAILED*",
+        "navkit-broken::test_navkit_conformance[[]cost_term-needs_map-builds_with_default_parameters[]] SKIPPED*",
+    ])
+    # As check-plugin counts: 15 checks pass (and the plain test); always_nan's finite
+    # check, stale_declaration's strict xpass and the two plugins fail.
+    result.assert_outcomes(passed=16, failed=4, xfailed=1, skipped=1)
+
+
+def test_a_declared_failure_is_a_strict_xfail_with_its_reason(plugin_project):
+    result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "-rxX", "-k", "known_nan or stale_declaration")
+    result.stdout.fnmatch_lines_random([
+        "XFAIL navkit-broken::test_navkit_conformance[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] - NaN until the map is loaded",
+        "*[[]XPASS(strict)[]] random tie-breaking",
+    ])
+
+
+def test_a_failure_reads_as_the_broken_rule(plugin_project):
+    result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "-k", "always_nan and finite")
+    result.assert_outcomes(failed=1, deselected=21)
+    result.stdout.fnmatch_lines(["cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: non-finite cost [[]nan nan nan[]]"])
+
+
+def test_without_the_plugin_nothing_is_added(plugin_project):
+    result = plugin_project.runpytest("-W", "ignore::pytest.PytestConfigWarning")
+    result.assert_outcomes(passed=1)
+
+
+def test_ini_targets_stay_out_of_a_run_that_names_a_file(plugin_project):
+    result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "tests/test_plain.py")
+    result.assert_outcomes(passed=1)
+
+
+def test_a_target_on_the_command_line_joins_every_run(plugin_project):
+    result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "--navkit-check", "navkit-straight", "tests/test_plain.py", "-v")
+    result.stdout.fnmatch_lines(["navkit-straight::test_navkit_conformance[[]cost_term-straightness-check_name_is_valid[]] PASSED*"])
+    result.assert_outcomes(passed=7)
+
+
+def test_an_unknown_target_is_a_usage_error_of_one_line(plugin_project):
+    result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "--navkit-check", "navkit-nope")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["ERROR: check-plugin 'navkit-nope': no installed distribution or importable module has this name*"])

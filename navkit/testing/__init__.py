@@ -3,7 +3,9 @@
 ``make_context`` builds a :class:`~navkit.context.TickContext` from plain numbers, so a
 cost term or constraint can be tested on a situation worked out by hand. The
 conformance suite (:mod:`navkit.testing.conformance`) runs the rules every component of
-a kind must follow; run it on your own plugin with pytest.
+a kind must follow; run it on your own plugin with pytest, or let the opt-in pytest
+plugin :mod:`navkit.testing.pytest_plugin` (``-p navkit.testing.pytest_plugin``) run it
+on every component an installed distribution registers, as ``navkit check-plugin`` does.
 """
 
 from __future__ import annotations
