@@ -1,0 +1,276 @@
+"""Figures (navkit.figures): what a reader of a trajectory plot or an episode GIF is told.
+
+The hand-built episode EPISODE, in case_i1 (control period 0.1 s, robot radius 0.1 m, goal
+tolerance 0.2 m): four ticks at t = 0, 0.1, 0.2, 0.3 s, the robot driving along y = 2 at
+1 m/s from x = 2.0 (so x = 2 + t, and 2.4 after the last tick); three obstacles with ids
+4, 7, 9 (not their row numbers, so a label must come from ``obstacle_ids``):
+- #4 standing at (5, 5);
+- #7 descending at 1 m/s along x = 2.25 from y = 2.5 (y = 2.5 - t), radius 0.15;
+- #9 absent at t = 0, then standing at (8, 8), radius 0.2.
+A contact with #7 at t = 0.26 s falls in the tick from 0.2 to 0.3 s, 0.6 of the way: the
+robot at (2.2 + 0.6 * 0.1, 2) = (2.26, 2.0), #7 at (2.25, 2.3 - 0.6 * 0.1) = (2.25, 2.24).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+from matplotlib.text import Annotation
+
+from navkit.figures import (
+    OBSTACLE_PALETTE, contact_positions, draw_contact_zoom, draw_trajectory, episode_frames, obstacle_colours,
+    outcome_text, save_animation, save_trajectory,
+)
+from navkit.scenario import load_scenario
+
+T = 4
+PERIOD_S = 0.1
+CONTACT = {"time_s": 0.26, "obstacle_id": 7, "bearing_rad": math.pi / 2}
+
+
+@pytest.fixture
+def scenario(registry):
+    scenario = load_scenario("case_i1", registry)
+    assert (scenario.control_period_s, scenario.robot.radius_m, scenario.goal_tolerance_m) == (0.1, 0.1, 0.2)
+    return scenario
+
+
+def _episode(command=(1.0, 0.0)):
+    time_s = PERIOD_S * np.arange(T)
+    robot = np.zeros((T, 5))
+    robot[:, 0] = 2.0 + time_s
+    robot[:, 1] = 2.0
+    robot[:, 3] = 1.0
+    truth = np.full((T, 3, 2), np.nan)
+    truth[:, 0] = (5.0, 5.0)
+    truth[:, 1, 0] = 2.25
+    truth[:, 1, 1] = 2.5 - time_s
+    truth[1:, 2] = (8.0, 8.0)
+    predicted = np.repeat(truth[:, :, None, :], 2, axis=2)  # (T, M, H = 2, 2)
+    predicted[:, :, 1, 1] -= 0.5  # each track ends 0.5 m below its obstacle
+    return {
+        "time_s": time_s, "robot": robot, "command": np.tile(command, (T, 1)), "true_positions": truth,
+        "predicted_positions": predicted, "nearest_surface_m": np.full(T, 5.0),
+        "final_robot": np.array([2.4, 2.0, 0.0, 1.0, 0.0]),
+        "obstacle_ids": np.array([4, 7, 9]), "obstacle_radii": np.array([0.15, 0.15, 0.2]),
+    }
+
+
+def _by_gid(ax, gid):
+    return [a for a in ax.get_children() if a.get_gid() == gid]
+
+
+def _visible_texts(ax):
+    return [t.get_text() for t in ax.texts if t.get_visible()] + [ax.get_title()]
+
+
+# Where a contact happened
+
+
+def test_a_contact_is_placed_at_the_trace_interpolated_at_its_instant():
+    robot, obstacle, row = contact_positions(_episode(), [CONTACT], PERIOD_S, 0.1)
+    np.testing.assert_allclose(robot, [[2.26, 2.0]])
+    np.testing.assert_allclose(obstacle, [[2.25, 2.24]])
+    assert row.tolist() == [1]  # id 7 is the trace's second obstacle
+
+
+def test_a_contact_in_the_last_tick_puts_the_obstacle_at_its_bearing_the_two_radii_away():
+    # At 0.35 s the robot is at (2.35, 2); heading 0, bearing +90 deg: #7 straight to its left, 0.1 + 0.15 m.
+    robot, obstacle, _ = contact_positions(_episode(), [{"time_s": 0.35, "obstacle_id": 7, "bearing_rad": math.pi / 2}], PERIOD_S, 0.1)
+    np.testing.assert_allclose(robot, [[2.35, 2.0]])
+    np.testing.assert_allclose(obstacle, [[2.35, 2.25]], atol=1e-12)
+
+
+def test_a_last_tick_contact_without_bearing_holds_the_obstacle_at_its_previous_velocity():
+    # #7 moved (0, -0.1) over the tick before; half a tick on from (2.25, 2.2): (2.25, 2.15).
+    _, obstacle, _ = contact_positions(_episode(), [{"time_s": 0.35, "obstacle_id": 7}], PERIOD_S, 0.1)
+    np.testing.assert_allclose(obstacle, [[2.25, 2.15]])
+
+
+def test_a_contact_with_static_geometry_has_no_obstacle_position():
+    robot, obstacle, row = contact_positions(_episode(), [{"time_s": 0.1, "obstacle_id": None}], PERIOD_S, 0.1)
+    np.testing.assert_allclose(robot, [[2.1, 2.0]])
+    assert np.isnan(obstacle).all() and row.tolist() == [-1]
+
+
+# The trajectory plot
+
+
+def test_the_plot_marks_the_collision_where_it_happened_naming_the_obstacle(scenario):
+    ax = Figure().subplots()
+    draw_trajectory(ax, scenario, _episode(), "t", 5.0, "collision", contacts=[CONTACT])
+    (robot_disc,) = _by_gid(ax, "collision-robot")
+    (obstacle_disc,) = _by_gid(ax, "collision-obstacle")
+    np.testing.assert_allclose(robot_disc.center, (2.26, 2.0))
+    np.testing.assert_allclose(obstacle_disc.center, (2.25, 2.24))
+    assert (robot_disc.radius, obstacle_disc.radius) == (0.1, 0.15)
+    (text,) = _by_gid(ax, "collision-text")
+    assert text.get_text() == "collision with #7 at 0.3 s"
+    np.testing.assert_allclose(text.xy, (2.26, 2.0))
+    assert "collision: where robot and obstacle touched" in ax.get_legend_handles_labels()[1]
+
+
+def test_a_collision_with_static_geometry_says_so(scenario):
+    ax = Figure().subplots()
+    draw_trajectory(ax, scenario, _episode(), contacts=[{"time_s": 0.1, "obstacle_id": None}])
+    assert [t.get_text() for t in _by_gid(ax, "collision-text")] == ["collision with static geometry at 0.1 s"]
+    assert _by_gid(ax, "collision-obstacle") == []
+
+
+def test_every_contact_of_an_episode_that_went_on_is_marked(scenario):
+    ax = Figure().subplots()
+    contacts = [{"time_s": 0.05, "obstacle_id": 4}, {"time_s": 0.26, "obstacle_id": 7}]
+    draw_trajectory(ax, scenario, _episode(), contacts=contacts)
+    assert [t.get_text() for t in _by_gid(ax, "collision-text")] == ["collision with #4 at 0.1 s", "collision with #7 at 0.3 s"]
+
+
+def test_each_obstacle_has_its_own_colour_and_its_id_at_its_first_position(scenario):
+    ax = Figure().subplots()
+    draw_trajectory(ax, scenario, _episode())
+    colours = [line.get_color() for line in _by_gid(ax, "obstacle-path")]
+    assert len(colours) == 3 and len(set(map(tuple, colours))) == 3
+    labels = {t.get_text(): t.xy for t in ax.texts if t.get_text().startswith("#")}
+    assert set(labels) == {"#4", "#7", "#9"}
+    np.testing.assert_allclose(labels["#7"], (2.25, 2.5))
+    np.testing.assert_allclose(labels["#9"], (8.0, 8.0))  # absent at t = 0: labelled where first seen
+
+
+def test_sixteen_obstacles_get_sixteen_distinct_colours_and_the_seventeenth_repeats_the_first():
+    colours = obstacle_colours(17)
+    assert len(set(colours[:16])) == 16 and colours[16] == colours[0] and len(OBSTACLE_PALETTE) == 16
+
+
+def test_the_robot_footprint_is_drawn_to_scale_at_start_markers_and_end(scenario):
+    ax = Figure().subplots()
+    draw_trajectory(ax, scenario, _episode(), marker_interval_s=0.2)  # markers at ticks 0 and 2
+    footprints = _by_gid(ax, "robot-footprint")
+    assert {f.radius for f in footprints} == {scenario.robot.radius_m}
+    centres = sorted(tuple(np.round(f.center, 9)) for f in footprints)
+    assert centres == [(2.0, 2.0), (2.0, 2.0), (2.2, 2.0), (2.4, 2.0)]
+
+
+def test_the_numbered_markers_say_what_they_mean_and_stand_where_they_say(scenario):
+    ax = Figure().subplots()
+    episode = _episode()
+    draw_trajectory(ax, scenario, episode, marker_interval_s=0.2)
+    assert "n: where each was at t = (n-1)·0.2 s" in ax.get_legend_handles_labels()[1]
+    robot_numbers = {t.get_text(): t.xy for t in ax.texts if t.get_text().isdigit() and t.get_fontweight() == "bold"}
+    # Marker 2 at t = (2 - 1) * 0.2 s: the robot was at x = 2 + 0.2.
+    np.testing.assert_allclose(robot_numbers["2"], (2.2, 2.0))
+    assert set(robot_numbers) == {"1", "2"}
+
+
+def test_the_goal_tolerance_circle_is_drawn_bold_and_named_in_the_legend(scenario):
+    ax = Figure().subplots()
+    draw_trajectory(ax, scenario, _episode())
+    (circle,) = _by_gid(ax, "goal-tolerance")
+    assert circle.radius == scenario.goal_tolerance_m and tuple(circle.center) == scenario.robot.goal
+    assert circle.get_linewidth() >= 1.5 and circle.get_linestyle() == "solid"
+    assert "goal and its tolerance circle (0.2 m)" in ax.get_legend_handles_labels()[1]
+
+
+def test_the_zoom_is_centred_on_the_robot_at_the_contact(scenario):
+    fig = Figure()
+    ax, zoom = fig.subplots(1, 2)
+    draw_trajectory(ax, scenario, _episode(), contacts=[CONTACT], zoom_ax=zoom)
+    np.testing.assert_allclose(zoom.get_xlim(), (1.26, 3.26))
+    np.testing.assert_allclose(zoom.get_ylim(), (1.0, 3.0))
+    assert "collision with #7 at 0.3 s" in zoom.get_title()
+
+
+def test_draw_contact_zoom_alone_draws_both_discs(scenario):
+    zoom = Figure().subplots()
+    draw_contact_zoom(zoom, scenario, _episode(), CONTACT)
+    assert len(_by_gid(zoom, "collision-robot")) == len(_by_gid(zoom, "collision-obstacle")) == 1
+
+
+def test_save_trajectory_takes_panels_with_and_without_contacts(scenario, tmp_path):
+    path = save_trajectory(tmp_path / "t.png", scenario, [("a", _episode(), "collision", [CONTACT]), ("b", _episode(), "goal")])
+    assert path.stat().st_size > 0
+
+
+# The animation
+
+
+def test_the_last_frame_states_the_collision_and_earlier_frames_do_not(scenario):
+    ax = Figure().subplots()
+    draw = episode_frames(ax, scenario, _episode(), title="g", contacts=[CONTACT], outcome="collision")
+    draw(0)
+    assert not any("collision with" in t for t in _visible_texts(ax))
+    assert not any(a.get_visible() for a in _by_gid(ax, "collision-robot"))  # the contact has not begun at t = 0
+    draw(T - 1)
+    assert "collision with #7 at 0.3 s" in _visible_texts(ax)
+    (disc,) = _by_gid(ax, "collision-robot")
+    assert disc.get_visible()
+    np.testing.assert_allclose(disc.center, (2.26, 2.0))
+
+
+@pytest.mark.parametrize(("outcome", "text"), [("goal", "goal reached (episode ends at 0.4 s)"), ("timeout", "timeout at 0.4 s")])
+def test_the_last_frame_states_goal_or_timeout_with_the_episode_end(scenario, outcome, text):
+    assert outcome_text(outcome, _episode(), PERIOD_S) == text
+    ax = Figure().subplots()
+    episode_frames(ax, scenario, _episode(), outcome=outcome)(T - 1)
+    assert text in _visible_texts(ax)
+
+
+def test_the_chosen_rollout_holds_the_last_command_over_the_time_axis(scenario):
+    # From (2.3, 2) heading 0 with v = 1, omega = 1 over steps of 0.1 s: move 0.1 m along
+    # heading 0 to (2.4, 2), turn to 0.1 rad, move 0.1 m along it.
+    ax = Figure().subplots()
+    draw = episode_frames(ax, scenario, _episode(command=(1.0, 1.0)), time_axis=np.array([0.1, 0.2]))
+    draw(T - 1)
+    (line,) = [ln for ln in ax.get_lines() if ln.get_label().startswith("chosen rollout")]
+    np.testing.assert_allclose(np.column_stack(line.get_data()),
+                               [[2.3, 2.0], [2.4, 2.0], [2.4 + 0.1 * math.cos(0.1), 2.0 + 0.1 * math.sin(0.1)]], atol=1e-12)
+    assert line.get_label() == "chosen rollout: the command held 0.2 s"
+
+
+def test_the_last_frame_labels_each_predicted_track_end_with_its_id(scenario):
+    ax = Figure().subplots()
+    draw = episode_frames(ax, scenario, _episode())  # H = 2 steps of the control period: the horizon is 0.2 s
+    draw(0)
+    assert not any(t.get_visible() and "+0.2 s" in t.get_text() for t in ax.texts)
+    draw(T - 1)
+    ends = {t.get_text(): t.xy for t in ax.texts if isinstance(t, Annotation) and t.get_visible() and "+0.2 s" in t.get_text()}
+    assert set(ends) == {"#4 +0.2 s", "#7 +0.2 s", "#9 +0.2 s"}
+    np.testing.assert_allclose(ends["#7 +0.2 s"], (2.25, 2.2 - 0.5))
+
+
+def test_obstacle_discs_carry_their_radius_and_their_id_moves_with_them(scenario):
+    ax = Figure().subplots()
+    draw = episode_frames(ax, scenario, _episode())
+    draw(0)
+    discs = _by_gid(ax, "obstacle")
+    assert [d.radius for d in discs] == [0.15, 0.15, 0.2]
+    assert [d.get_visible() for d in discs] == [True, True, False]  # #9 absent at t = 0
+    (robot,) = _by_gid(ax, "robot-footprint")
+    assert robot.radius == scenario.robot.radius_m
+    draw(2)
+    (label,) = [t for t in ax.texts if t.get_text() == "#7"]
+    np.testing.assert_allclose(label.xy, (2.25, 2.3))  # #7 at t = 0.2 s
+    np.testing.assert_allclose(discs[1].center, (2.25, 2.3))
+
+
+def test_a_time_axis_of_another_length_than_the_predictions_is_refused(scenario):
+    with pytest.raises(ValueError, match="time_axis has 3 steps, the trace's predictions 2"):
+        episode_frames(Figure().subplots(), scenario, _episode(), time_axis=np.array([0.1, 0.2, 0.3]))
+
+
+def test_save_animation_reports_progress_up_to_the_total(scenario, tmp_path):
+    calls = []
+    path = save_animation(tmp_path / "e.gif", scenario, _episode(), "g", frame_every=2, fps=2, contacts=[CONTACT],
+                          outcome="collision", progress=lambda done, total: calls.append((done, total)))
+    # Ticks 0 and 2, then the last tick, 3, held for 2 s at 2 frames per second: 1 + 4 more.
+    assert calls == [(k, 7) for k in range(1, 8)]
+    assert path.read_bytes()[:6] == b"GIF89a"
+
+
+def test_a_collision_without_its_contacts_states_only_when_the_episode_ended():
+    assert outcome_text("collision", _episode(), PERIOD_S) == "collision (episode ends at 0.4 s)"
+
+
+def test_contacts_of_an_episode_that_went_on_follow_its_outcome():
+    assert outcome_text("goal", _episode(), PERIOD_S, [CONTACT]) == "goal reached (episode ends at 0.4 s); collision with #7 at 0.3 s"
