@@ -46,6 +46,12 @@ DOCS = ROOT / "docs"
 EXAMPLES = DOCS / "examples"
 EXAMPLE_MODULE = EXAMPLES / "left_turn_plugin.py"
 EXAMPLE_COMPOSITION = EXAMPLES / "left_turn.toml"
+#: The example plugin package docs/plugin-guide.md walks through (built and tested by test_example_package.py).
+EXAMPLE_PACKAGE = EXAMPLES / "navkit-example-plugin"
+EXAMPLE_PACKAGE_FILES = (
+    "pyproject.toml", "src/navkit_example_plugin/cost_terms.py", "src/navkit_example_plugin/predictors.py",
+    "tests/test_smooth_turning.py", "tests/test_damped_velocity.py", "enhanced_smooth.toml",
+)
 DOC_PAGES = (
     "architecture.md", "configuration.md", "formats.md", "hooks.md", "paper-notes.md", "planners.md", "plugin-guide.md", "scenarios.md",
     "sweeps.md", "sensitivity.md",
@@ -469,24 +475,50 @@ def test_example_composition_is_the_enhanced_preset_plus_left_turn():
     assert example == preset
 
 
-def test_plugin_guide_shows_the_example_module_verbatim():
-    shown = [b.text for b in code_blocks("plugin-guide.md") if b.language == "python"]
-    assert EXAMPLE_MODULE.read_text() in shown, "docs/plugin-guide.md must show docs/examples/left_turn_plugin.py verbatim"
+@pytest.fixture
+def example_package(monkeypatch) -> Iterator[list[types.ModuleType]]:
+    """The example package's plugin modules, imported from its src folder (not installed)."""
+    monkeypatch.syspath_prepend(str(EXAMPLE_PACKAGE / "src"))
+    try:
+        yield [importlib.import_module("navkit_example_plugin.cost_terms"), importlib.import_module("navkit_example_plugin.predictors")]
+    finally:
+        for name in [m for m in sys.modules if m == "navkit_example_plugin" or m.startswith("navkit_example_plugin.")]:
+            sys.modules.pop(name)
 
 
-def test_plugin_guide_shows_the_left_turn_table_of_the_example_composition():
-    composition = tomllib.loads(EXAMPLE_COMPOSITION.read_text())
-    shown = [tomllib.loads(b.text) for b in code_blocks("plugin-guide.md") if b.language == "toml"]
-    fragments = [t["cost_terms"][0] for t in shown if list(t) == ["cost_terms"]]
-    assert fragments and all(f in composition["cost_terms"] for f in fragments)
+@pytest.mark.parametrize("name", EXAMPLE_PACKAGE_FILES)
+def test_plugin_guide_shows_the_example_package_file_verbatim(name):
+    language = "toml" if name.endswith(".toml") else "python"
+    shown = [b.text for b in code_blocks("plugin-guide.md") if b.language == language]
+    assert (EXAMPLE_PACKAGE / name).read_text() in shown, f"docs/plugin-guide.md must show {EXAMPLE_PACKAGE.relative_to(ROOT) / name} verbatim"
+
+
+def test_plugin_guide_shows_every_file_of_the_example_package_that_holds_code():
+    built = ("build", "dist", "__pycache__")  # what a build in place would leave
+    files = {
+        str(p.relative_to(EXAMPLE_PACKAGE)) for p in EXAMPLE_PACKAGE.rglob("*")
+        if p.suffix in (".py", ".toml") and not any(part in built or part.endswith(".egg-info") for part in p.parts)
+    }
+    assert files - set(EXAMPLE_PACKAGE_FILES) == {"src/navkit_example_plugin/__init__.py"}
+
+
+def test_example_package_composition_plans_with_its_components(example_package):
+    registry = navkit.load_plugins(load_external=False, plugins=example_package).registry
+    planner = navkit.build_local_planner(EXAMPLE_PACKAGE / "enhanced_smooth.toml", registry=registry)
+    assert planner.term_names[-1] == "smooth_turning"
+    state = navkit.RobotState(0.0, 0.0, 0.0, v=0.8)
+    decision = planner.plan(state, goal=(6.0, 0.0), obstacles=navkit.observations([[2.0, 0.1]], 0.15, time_s=0.0))
+    # Not turning now (omega = 0): each held candidate pays |omega| beyond the 0.05 rad/s dead band.
+    omega = decision.explanation.candidates[:, 1]
+    assert np.allclose(decision.explanation.raw("smooth_turning"), np.maximum(0.0, np.abs(omega) - 0.05))
 
 
 # --- every example in the docs runs --------------------------------------------------------
 
 
 @pytest.mark.parametrize("page", DOC_PAGES)
-def test_every_toml_block_parses_and_every_composition_validates(page, example_module):
-    registry = navkit.load_plugins(load_external=False, plugins=[example_module]).registry
+def test_every_toml_block_parses_and_every_composition_validates(page, example_module, example_package):
+    registry = navkit.load_plugins(load_external=False, plugins=[example_module, *example_package]).registry
     for block in code_blocks(page):
         if block.language != "toml":
             continue
@@ -528,6 +560,7 @@ def test_every_python_block_runs(page, monkeypatch):
         pytest.skip(f"docs/{page} has no Python blocks")
     monkeypatch.chdir(ROOT)
     monkeypatch.syspath_prepend(str(EXAMPLES))
+    monkeypatch.syspath_prepend(str(EXAMPLE_PACKAGE / "src"))  # plugin-guide.md imports the example package
     module = types.ModuleType(f"navkit_docs_{page.replace('-', '_').removesuffix('.md')}")
     monkeypatch.setitem(sys.modules, module.__name__, module)
     monkeypatch.delitem(sys.modules, "left_turn_plugin", raising=False)
@@ -541,6 +574,8 @@ def test_every_python_block_runs(page, monkeypatch):
                     fn(**kwargs)
     finally:
         sys.modules.pop("left_turn_plugin", None)  # imported by the blocks from docs/examples
+        for name in [m for m in sys.modules if m == "navkit_example_plugin" or m.startswith("navkit_example_plugin.")]:
+            sys.modules.pop(name)
 
 
 # --- links between pages ----------------------------------------------------------------
