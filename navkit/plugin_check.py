@@ -125,10 +125,16 @@ def _unknown(target: str, problem: str) -> NavkitError:
 
 
 def _module_exists(name: str) -> bool:
+    """Whether ``name`` is a module to try importing: one that imports, or whose parent
+    package exists but fails to import (loading it then reports the error)."""
     try:
         return importlib.util.find_spec(name) is not None
-    except (ImportError, ValueError):  # a missing parent package, an empty or relative name
+    except ModuleNotFoundError as exc:  # a missing parent package, or one missing a dependency
+        return exc.name is None or not (name == exc.name or name.startswith(exc.name + "."))
+    except ValueError:  # an empty or relative name
         return False
+    except Exception:  # the parent package fails to import: that is the plugin's error to report
+        return True
 
 
 def _entry_points_of(target: str) -> tuple[str, list[importlib.metadata.EntryPoint]] | None:

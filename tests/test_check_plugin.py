@@ -172,6 +172,15 @@ def test_a_module_no_entry_point_names_is_checked_as_a_plugin_itself(installed):
     assert output.splitlines()[1] == "  navkit_unlisted = navkit_unlisted: cost_term straightness"
 
 
+def test_a_module_that_fails_to_import_is_a_failure_not_an_unknown_name(installed):
+    installed("navkit-unlisted", {}, {"navkit_unlisted_boom.py": 'raise RuntimeError("no GPU found")\n'})
+    status, output = run("navkit_unlisted_boom")
+    assert status == 1
+    assert row(output, "plugin navkit_unlisted_boom", "loads") == (
+        'FAILED: Error importing plugin "navkit_unlisted_boom" (navkit_unlisted_boom, in-process): RuntimeError: no GPU found'
+    )
+
+
 def test_a_non_finite_cost_fails_the_finite_check_only(broken):
     status, output = run(broken)
     assert status == 1
