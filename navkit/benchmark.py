@@ -22,7 +22,7 @@ import math
 import os
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -148,10 +148,11 @@ def _median(values: Sequence[float]) -> float:
 
 def time_case(
     entry: BenchmarkComposition, n_obstacles: int, ticks: int, seed: int, registry: ComponentRegistry,
-    arena_m: float = DEFAULT_ARENA_M,
+    arena_m: float = DEFAULT_ARENA_M, progress: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
     """Time ``ticks`` planning ticks (after :data:`WARMUP_TICKS`) among ``n_obstacles``,
-    each followed by :func:`distance_floor` on that tick's arrays; one case of the report."""
+    each followed by :func:`distance_floor` on that tick's arrays; one case of the report.
+    progress: called with the ticks done so far (warm-up included), outside the timed spans."""
     planner = build_local_planner(entry.composition, registry=registry)
     planner.stage_clock = _CLOCK
     rng = np.random.default_rng(seed)
@@ -177,6 +178,8 @@ def time_case(
             counts.append(trajectories.shape[0])
             stages.append(dict(planner.stage_times))
             fallbacks += bool(decision.explanation.fallback)
+        if progress is not None:
+            progress(i + 1)
     tick_ms = np.array(tick_ns) / 1e6
     floor_ms = _median(np.array(floor_ns) / 1e6)
     names = list(stages[0])
@@ -239,10 +242,13 @@ def _load() -> list[float] | None:
 def run_benchmark(
     presets: Sequence[str], obstacles: Sequence[int], ticks: int, seed: int, registry: ComponentRegistry, stream: TextIO,
     arena_m: float | Sequence[float] = DEFAULT_ARENA_M, candidates: Sequence[int] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Time every composition (see :func:`benchmark_compositions`) at every obstacle count,
     print one line per case to ``stream`` and return the report: ``{"cases": [...]}`` with
-    the machine, the settings and the load average before and after."""
+    the machine, the settings and the load average before and after. progress: called with
+    (ticks done, ticks in all) over every case, warm-up ticks included
+    (:class:`navkit.progress.Progress`)."""
     arenas = [arena_m] if isinstance(arena_m, (int, float)) else list(arena_m)
     entries = benchmark_compositions(presets, candidates, registry)
     for entry in entries:  # components refuse bad parameters when built: before any timing
@@ -262,6 +268,9 @@ def run_benchmark(
     }
     print(f"navkit tick benchmark: {ticks} ticks each, Python {platform.python_version()}, numpy {np.__version__}, "
           f"{platform.machine()}, {report['kernel']} kernel; thread CPU time", file=stream)
+    per_case = ticks + WARMUP_TICKS
+    total = per_case * len(entries) * len(arenas) * len(obstacles)
+    done = 0
     for entry in entries:
         spec = entry.composition.trajectories
         params = ", ".join(f"{k} = {v!r}" for k, v in spec.params.items())
@@ -269,7 +278,9 @@ def run_benchmark(
         print(f"{entry.name}: trajectories {spec.name}{f' ({params})' if params else ''}, "
               f"horizon {entry.composition.rollout.horizon_s} s in {steps} steps", file=stream)
         for arena, n in ((arena, n) for arena in arenas for n in obstacles):
-            case = time_case(entry, n, ticks, seed, registry, arena)
+            offset = done
+            case = time_case(entry, n, ticks, seed, registry, arena, None if progress is None else lambda k: progress(offset + k, total))
+            done += per_case
             report["cases"].append(case)
             print(f"  {n:4d} obstacles in [-{arena:g}, {arena:g}]^2 m: median {case['tick_ms_median']:.3f} ms, "
                   f"p95 {case['tick_ms_p95']:.3f} ms, K {case['candidates']}, floor {case['floor_ms']:.3f} ms "

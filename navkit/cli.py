@@ -147,6 +147,13 @@ def cmd_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_check_plugin(args: argparse.Namespace) -> int:
+    """Run the conformance suite on every component a plugin registers."""
+    from navkit.plugin_check import check_plugin
+
+    return check_plugin(args.target, sys.stdout)
+
+
 def cmd_benchmark(args: argparse.Namespace) -> int:
     """Time planning ticks."""
     from navkit.benchmark import run_benchmark, write_report
@@ -159,12 +166,18 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         kernels.use_kernel(args.kernel)
     except (ValueError, ImportError) as exc:
         raise NavkitError(f"--kernel: {exc}") from None
+    from navkit.progress import Progress
+
     report = run_benchmark(
         presets=args.presets, obstacles=args.obstacles, ticks=args.ticks, seed=args.seed,
         registry=_plugins_from(args).registry, stream=sys.stdout, arena_m=args.arena_m, candidates=args.candidates,
+        progress=None if args.quiet else Progress("ticks", sys.stderr),
     )
     if args.json is not None:
         write_report(report, args.json)
+        print(f"wrote {args.json}")
+    else:
+        print("wrote nothing: give --json FILE to keep the report")
     return 0
 
 
@@ -172,14 +185,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     """One episode: episode.json, timing.json, trace.npz, trajectory.png (and a GIF)."""
     import numpy as np
 
-    from navkit.experiments import build_planner, episode_document, planner_label
+    from navkit.experiments import build_planner, contact_sentence, episode_document, planner_label, with_sensors
     from navkit.figures import save_animation, save_trajectory
+    from navkit.progress import Progress
+    from navkit.runstore import atomic_write, atomic_write_text, check_output_folder, remove_outputs
     from navkit.scenario import load_scenario
     from navkit.simulation import run_episode
-
-    from navkit.experiments import with_sensors
-
-    from navkit.runstore import atomic_write, atomic_write_text, check_output_folder, remove_outputs
 
     out = Path(args.out)
     check_output_folder(out)  # before any work
@@ -188,7 +199,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     planner = build_planner(args.planner, scenario, plugins.registry)
     label = planner_label(args.planner)
     seed = scenario.seed if args.seed is None else args.seed
-    result = run_episode(scenario, planner, plugins.registry, seed=seed, plugins=plugins, planner_name=label)
+    result = run_episode(scenario, planner, plugins.registry, seed=seed, plugins=plugins, planner_name=label,
+                         progress=None if args.quiet else Progress("ticks", sys.stderr))
     document = episode_document(scenario, args.scenario, label, args.planner, seed, result)
     remove_outputs(out, ["trajectory.gif"])  # a GIF of an earlier episode never stays beside this one
     atomic_write_text(out / "episode.json", json.dumps(document, indent=2) + "\n")
@@ -196,15 +208,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     trace = result.trace.arrays()
     atomic_write(out / "trace.npz", lambda p: np.savez_compressed(p, **trace))
     title = f"{label} (seed {seed}): {document['outcome']}"
-    figure = atomic_write(out / "trajectory.png", lambda p: save_trajectory(p, scenario, [(title, trace, document["outcome"])]))
+    contacts = document["contacts"]
+    figure = atomic_write(out / "trajectory.png", lambda p: save_trajectory(p, scenario, [(title, trace, document["outcome"], contacts)]))
     written = [out / "episode.json", out / "timing.json", out / "trace.npz", figure]
     if args.gif:
         gif_title = f"{scenario.name}, {label}, seed {seed}"
-        written.append(atomic_write(out / "trajectory.gif", lambda p: save_animation(p, scenario, trace, gif_title)))
+        frames = None if args.quiet else Progress("GIF frames", sys.stderr)
+        written.append(atomic_write(out / "trajectory.gif", lambda p: save_animation(
+            p, scenario, trace, gif_title, contacts=contacts, outcome=document["outcome"], time_axis=planner.time_axis, progress=frames)))
     arrival = "" if document["arrival_time_s"] is None else f" at {document['arrival_time_s']:.1f} s"
     clearance = "no obstacle" if document["min_clearance_m"] is None else f"{document['min_clearance_m']:.3f} m"
     print(f"{scenario.name} / {label} / seed {seed}: {document['outcome']}{arrival}; path {document['path_length_m']:.2f} m, "
           f"min clearance {clearance}, planning median {result.timing['planning_median_ms']:.2f} ms")
+    for contact in document["contacts"]:
+        print(contact_sentence(contact))
     for path in written:
         print(f"wrote {path}")
     return 0
@@ -271,7 +288,8 @@ def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out:
     panels = []
     for source, label in zip(args.planners, comparison.labels):
         result = run_episode(scenario, build_planner(source, scenario, registry), registry, seed=seed, motion=motion)
-        panels.append((f"{label}, trial {trial}: {result.metrics['outcome']}", result.trace.arrays(), result.metrics["outcome"]))
+        panels.append((f"{label}, trial {trial}: {result.metrics['outcome']}", result.trace.arrays(), result.metrics["outcome"],
+                       result.metrics["contacts"]))
     remove_outputs(out, ["trajectories_trial*.png"])  # another --plot-trial's figure never stays
     written.append(atomic_write(out / f"trajectories_trial{trial}.png", lambda p: save_trajectory(p, scenario, panels)))
     store.complete()
@@ -378,25 +396,38 @@ def cmd_predict_eval(args: argparse.Namespace) -> int:
     registry = _plugins_from(args).registry
     scenario = with_sensors(load_scenario(args.scenario, registry), args.sensor, registry)
     specs = [parse_component_spec(text, "predictor", registry, "--predictors") for text in args.predictors]
+    from navkit.progress import Progress
+
+    if args.out is not None and not Path(args.out).resolve().parent.is_dir():
+        raise NavkitError(f"--out {args.out}: cannot write: no such directory {str(Path(args.out).parent)!r}")
     scores = evaluate_predictors(
         scenario, registry, specs, trials=args.trials, seed=args.seed, horizon_s=args.horizon_s, step_s=args.step_s,
-        warmup_ticks=args.warmup_ticks,
+        warmup_ticks=args.warmup_ticks, progress=None if args.quiet else Progress("ticks", sys.stderr),
     )
-    if args.json:
+    if args.json or args.out is not None:
         document = {
             "scenario": scenario.name, "scenario_source": args.scenario, "trials": args.trials,
             "seed": scenario.seed if args.seed is None else args.seed, "horizon_s": args.horizon_s,
             "step_s": args.step_s or scenario.control_period_s, "sensors": [s.label for s in scenario.sensors],
             "predictors": [s.as_dict() for s in scores],
         }
-        print(json.dumps(document, indent=2))
-        return 0
+        if args.out is not None:
+            from navkit.runstore import atomic_write_text
+
+            atomic_write_text(Path(args.out), json.dumps(document, indent=2) + "\n")
+        if args.json:
+            print(json.dumps(document, indent=2))
+            if args.out is not None:
+                print(f"wrote {args.out}", file=sys.stderr)
+            return 0
     sensors = " -> ".join(s.label for s in scenario.sensors)
     print(f"{scenario.name}: {args.trials} trials, horizon {args.horizon_s:g} s, sensors {sensors}")
     width = max(9, *(len(s.predictor) for s in scores))
     print(f"{'predictor'.ljust(width)}  {'ADE [m]':>8}  {'FDE [m]':>8}  {'samples':>8}")
     for s in scores:
         print(f"{s.predictor.ljust(width)}  {s.ade_m:8.3f}  {s.fde_m:8.3f}  {s.samples:8d}")
+    if args.out is not None:
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -443,6 +474,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON for machines, with every component's parameters")
     p.set_defaults(func=cmd_plugins)
 
+    k = sub.add_parser("check-plugin", parents=[common], help="run the conformance suite on every component a plugin registers")
+    k.add_argument("target", metavar="DIST_OR_MODULE", help="an installed distribution (navkit-example-plugin) or a module (navkit_example_plugin.cost_terms)")
+    k.set_defaults(func=cmd_check_plugin)
+
     ps = sub.add_parser("presets", help="list the planner presets with their descriptions")
     ps.set_defaults(func=cmd_presets)
 
@@ -461,6 +496,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="out/run", metavar="DIR", help="output folder (default: out/run)")
     r.add_argument("--gif", action="store_true", help="also write trajectory.gif")
     r.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,...")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
 
     c = sub.add_parser("compare", parents=[common], help="paired trials of several planners on one scenario")
@@ -487,6 +523,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--step-s", type=_positive_float, default=None, help="spacing of the horizon's instants [s] (default: the control period)")
     e.add_argument("--warmup-ticks", type=_count, default=2, help="ticks an obstacle must have been observed on, the current one included, before it is scored (default: 2)")
     e.add_argument("--json", action="store_true", help="print JSON for machines")
+    e.add_argument("--out", default=None, metavar="FILE", help="also write the JSON document to FILE")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_predict_eval)
 
     w = sub.add_parser("sweep", parents=[common], help="episodes over axes of parameter values, locally or on Dask (resumable)")
@@ -515,6 +553,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", default=None, metavar="FILE", help="also write the report as JSON to FILE (docs/benchmarks.md)")
     b.add_argument("--kernel", choices=["numpy", "numba"], default=None,
                    help="nearest-obstacle kernel (default: NAVKIT_KERNEL, else numba where navkit[fast] is installed, else numpy)")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(func=cmd_benchmark)
     return parser
 

@@ -14,7 +14,7 @@ import json
 import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -459,6 +459,18 @@ def progress_bar(stream: Any = sys.stderr, unit: str = "trials") -> Callable[[in
 
 def default_jobs() -> int:
     return max(1, (os.cpu_count() or 1))
+
+
+def contact_sentence(contact: Mapping[str, Any]) -> str:
+    """One contact record (docs/formats.md, ``contacts``) in words: when, with what, and how
+    fast: ``"collision with obstacle 3 at 12.43 s (robot at 0.80 m/s, obstacle closing at
+    1.02 m/s)"``."""
+    def speed(value: float) -> str:
+        return f"{0.0 if abs(value) < 0.005 else value:.2f} m/s"  # never "-0.00"
+
+    what = "static geometry" if contact.get("obstacle_id") is None else f"obstacle {contact['obstacle_id']}"
+    closing = "" if contact.get("obstacle_id") is None else f", obstacle closing at {speed(contact['obstacle_closing_m_s'])}"
+    return f"collision with {what} at {contact['time_s']:.2f} s (robot at {speed(contact['robot_speed_m_s'])}{closing})"
 
 
 def episode_document(scenario: Scenario, scenario_source: str, label: str, source: str, seed: int, result: EpisodeResult) -> dict[str, Any]:

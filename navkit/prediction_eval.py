@@ -11,7 +11,7 @@ The robot plays no part: obstacles move as the scenario's motion models say.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,11 +54,13 @@ def evaluate_predictors(
     horizon_s: float = 2.0,
     step_s: float | None = None,
     warmup_ticks: int = 2,
+    progress: Callable[[int, int], None] | None = None,
 ) -> list[PredictionScore]:
     """ADE/FDE of each predictor on ``trials`` trials of the scenario (seeds as in comparisons).
 
     step_s: spacing of the horizon's instants (default: the control period); both it and
-    horizon_s must be whole multiples of the control period.
+    horizon_s must be whole multiples of the control period. progress: called after every
+    scored tick with (ticks done, ticks in all trials) (:class:`navkit.progress.Progress`).
 
     Raises :class:`NavkitError` if a predictor has no (tick, obstacle) pair to score (a
     horizon longer than the episode, no obstacle, a warm-up longer than the episode):
@@ -79,6 +81,8 @@ def evaluate_predictors(
     base = scenario.seed if seed is None else seed
     totals = {spec.label: [0.0, 0.0, 0] for spec in predictors}
     obstacles = 0  # in the last trial's motion, for the message when nothing is scored
+    per_trial = max(0, scenario.n_ticks + 1 - int(offsets[-1]))  # ticks whose whole horizon lies in the episode
+    done = 0
     for trial in range(1, trials + 1):
         s = trial_seed(base, trial)
         motion = generate_obstacle_motion(scenario, registry, s)
@@ -118,6 +122,9 @@ def evaluate_predictors(
                 totals[label][0] += float(error[valid].mean(axis=1).sum())
                 totals[label][1] += float(error[valid, -1].sum())
                 totals[label][2] += int(valid.sum())
+            done += 1
+            if progress is not None:
+                progress(done, trials * per_trial)
     unscored = [label for label, (_, _, n) in totals.items() if n == 0]
     if unscored:
         raise NavkitError(

@@ -13,6 +13,8 @@ from typing import Any, Callable, TextIO
 
 #: Seconds between two lines when the stream is not a terminal.
 LINE_EVERY_S = 5.0
+#: Seconds between two redraws of the bar on a terminal.
+REDRAW_EVERY_S = 0.1
 
 
 def format_duration(seconds: float) -> str:
@@ -29,8 +31,9 @@ class Progress:
     """A progress display for ``total`` units (``unit``: "trials", "episodes").
 
     Call it with ``(done, total)`` as units finish. ``clock`` [s] is injectable for tests.
-    On a terminal the bar is redrawn in place; otherwise a line is written at most every
-    :data:`LINE_EVERY_S` seconds, and always for the last unit.
+    On a terminal the bar is redrawn in place, at most every :data:`REDRAW_EVERY_S`
+    seconds; otherwise a line is written at most every :data:`LINE_EVERY_S` seconds. The
+    last unit is always shown. Calling it for every tick of a long loop costs little.
     """
 
     def __init__(self, unit: str = "trials", stream: TextIO | Any = None, clock: Callable[[], float] = time.monotonic) -> None:
@@ -59,6 +62,12 @@ class Progress:
         return "  ".join(parts)
 
     def __call__(self, done: int, total: int) -> None:
+        now = self.clock()
+        if self._start_done is None:
+            self.text(done, total)  # the first call: remember what was done before this run
+        if done < total and now - self._last_line < (REDRAW_EVERY_S if self.interactive else LINE_EVERY_S):
+            return
+        self._last_line = now
         status = self.text(done, total)
         if self.interactive:
             filled = int(30 * done / total) if total else 30
@@ -67,8 +76,5 @@ class Progress:
                 self.stream.write("\n")
             self.stream.flush()
             return
-        now = self.clock()
-        if done >= total or now - self._last_line >= LINE_EVERY_S:
-            self._last_line = now
-            self.stream.write(status + "\n")
-            self.stream.flush()
+        self.stream.write(status + "\n")
+        self.stream.flush()

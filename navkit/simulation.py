@@ -22,7 +22,7 @@ import math
 import tempfile
 import time
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -532,13 +532,16 @@ def run_episode(
     plugins: Plugins | None = None,
     planner_name: str = "",
     record: bool = True,
+    progress: Callable[[int, int], None] | None = None,
 ) -> EpisodeResult:
     """Run one episode of ``planner`` in ``scenario`` with the trial's ``seed``.
 
     motion: the trial's obstacle motion (generated from ``seed`` if not given; pass the
     same object to every planner of a paired comparison). plugins: if given, its
     observers receive the lifecycle hooks. record: keep the per-tick trace (streamed to a
-    temporary file, see :class:`EpisodeTrace`).
+    temporary file, see :class:`EpisodeTrace`). progress: called after every tick with
+    (ticks run, the time limit's ticks), and once more with (ticks run, ticks run) when
+    the episode ends before its time limit (:class:`navkit.progress.Progress`).
 
     Memory stays flat however many ticks run: every metric is a running count, sum or
     extreme, the planning times go into a fixed histogram (:class:`PlanningTimes`), the
@@ -658,6 +661,8 @@ def run_episode(
 
         path_length += abs(v) * dt
         ticks += 1
+        if progress is not None:
+            progress(ticks, scenario.n_ticks)
         angular_acceleration.add(abs(omega - omega_before) / dt)
         omega_before = omega
         state = next_state
@@ -672,6 +677,8 @@ def run_episode(
             outcome, arrival = "goal", round(now + s * dt, 9)
             break
 
+    if progress is not None and ticks < scenario.n_ticks:
+        progress(ticks, ticks)
     if trace is not None:
         trace.final_robot = np.array([state.x, state.y, state.theta, state.v, state.omega])
     metrics = {

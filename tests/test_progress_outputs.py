@@ -1,0 +1,138 @@
+"""Long commands show progress with an ETA, end by saying what they wrote where, and
+``navkit run`` says when and with which obstacle a collision happened."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from navkit.cli import main
+from navkit.progress import LINE_EVERY_S, REDRAW_EVERY_S, Progress
+
+# A robot driving straight at a still obstacle: nothing stops it (no constraint), and its
+# terms want speed and the goal straight ahead.
+STILL_AHEAD = """
+name = "still_ahead"
+seed = 1
+control_period_s = 0.1
+time_limit_s = 10.0
+[arena]
+x = [-1.0, 12.0]
+y = [-3.0, 3.0]
+[robot]
+start = [0.0, 0.0]
+goal = [10.0, 0.0]
+[[obstacles]]
+positions = [[3.0, 0.0]]
+radius_m = 0.15
+motion = { name = "constant_velocity", velocity_m_s = [0.0, 0.0] }
+"""
+HEADLONG = """
+[predictor]
+name = "static"
+[planner]
+name = "dwa"
+[[cost_terms]]
+name = "velocity"
+weight = 1.0
+[[cost_terms]]
+name = "heading"
+weight = 1.0
+"""
+
+
+@pytest.fixture
+def headlong(tmp_path: Path) -> tuple[str, str]:
+    (tmp_path / "still_ahead.toml").write_text(STILL_AHEAD)
+    (tmp_path / "headlong.toml").write_text(HEADLONG)
+    return str(tmp_path / "still_ahead.toml"), str(tmp_path / "headlong.toml")
+
+
+def expected_contact_s() -> float:
+    """By hand: from rest the robot gains a * dt = 0.15 m/s a tick up to v_max = 1.5 m/s
+    (tick 10) and drives each tick's speed throughout the tick. After 10 ticks it has gone
+    0.01 * 0.15 * (1 + ... + 10) = 0.825 m, then 0.15 m a tick. Surfaces meet when the
+    centre reaches 3.0 - 0.15 - 0.1 = 2.75 m: after 22 ticks it is at 2.625 m, so during
+    tick 23, (2.75 - 2.625) / 0.15 of the way through."""
+    x, v, ticks = 0.0, 0.0, 0
+    while x + min(v + 0.15, 1.5) * 0.1 < 2.75:
+        v = min(v + 0.15, 1.5)
+        x += v * 0.1
+        ticks += 1
+    v = min(v + 0.15, 1.5)
+    return (ticks + (2.75 - x) / (v * 0.1)) * 0.1
+
+
+def test_run_says_when_and_with_which_obstacle_it_collided(headlong, tmp_path, capsys):
+    scenario, planner = headlong
+    assert abs(expected_contact_s() - 2.2833) < 1e-3
+    assert main(["run", scenario, "--planner", planner, "--out", str(tmp_path / "out"), "--quiet", "--no-external-plugins"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("still_ahead / headlong / seed 1: collision")
+    assert out[1] == f"collision with obstacle 0 at {expected_contact_s():.2f} s (robot at 1.50 m/s, obstacle closing at 0.00 m/s)"
+    assert [line for line in out if line.startswith("wrote ")] == [
+        f"wrote {tmp_path / 'out' / name}" for name in ("episode.json", "timing.json", "trace.npz", "trajectory.png")]
+
+
+def test_run_shows_ticks_and_gif_frames_and_quiet_shows_nothing(headlong, tmp_path, capsys):
+    scenario, planner = headlong
+    assert main(["run", scenario, "--planner", planner, "--out", str(tmp_path / "a"), "--gif", "--no-external-plugins"]) == 0
+    captured = capsys.readouterr()
+    err = captured.err.splitlines()
+    ticks = json.loads((tmp_path / "a" / "episode.json").read_text())["ticks"]
+    # not a terminal: the first and the last state of each display
+    assert err[0] == "1/100 ticks" and err[1].startswith(f"{ticks}/{ticks} ticks") and " in " in err[1]
+    assert "GIF frames" in err[-1] and " in " in err[-1]
+    assert f"wrote {tmp_path / 'a' / 'trajectory.gif'}" in captured.out
+    assert main(["run", scenario, "--planner", planner, "--out", str(tmp_path / "b"), "--quiet", "--no-external-plugins"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_predict_eval_shows_progress_and_writes_its_document(tmp_path, capsys):
+    out = tmp_path / "scores.json"
+    argv = ["predict-eval", "head_on", "--predictors", "linear", "--trials", "2", "--horizon-s", "0.5", "--out", str(out),
+            "--no-external-plugins"]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    last = captured.err.splitlines()[-1]
+    done, total = last.split()[0].split("/")
+    assert done == total and last.split()[1] == "ticks"
+    assert captured.out.splitlines()[-1] == f"wrote {out}"
+    assert json.loads(out.read_text())["predictors"][0]["predictor"] == "linear"
+
+
+def test_benchmark_shows_progress_and_says_what_it_wrote(tmp_path, capsys):
+    report = tmp_path / "bench.json"
+    argv = ["benchmark", "--presets", "conventional", "--obstacles", "2", "--ticks", "3", "--json", str(report), "--no-external-plugins"]
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert captured.out.splitlines()[-1] == f"wrote {report}" and report.is_file()
+    assert "ticks" in captured.err.splitlines()[-1] and " in " in captured.err.splitlines()[-1]
+    assert main(["benchmark", "--presets", "conventional", "--obstacles", "2", "--ticks", "3", "--quiet", "--no-external-plugins"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and captured.out.splitlines()[-1] == "wrote nothing: give --json FILE to keep the report"
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize("stream, every", [(io.StringIO, LINE_EVERY_S), (Terminal, REDRAW_EVERY_S)])
+def test_progress_called_every_tick_writes_at_most_once_per_interval(stream, every):
+    clock = [0.0]
+    out = stream()
+    progress = Progress("ticks", out, clock=lambda: clock[0])
+    total = 2000
+    for done in range(1, total + 1):
+        clock[0] = done * 0.01  # 100 ticks a second: 20 s in all
+        progress(done, total)
+    writes = out.getvalue().count("\n") if stream is io.StringIO else out.getvalue().count("\r")
+    # the first call, then one per interval over 20 s (an interval ends at the first call at
+    # least `every` after the last write: within one 0.01 s step of it), then the last
+    assert writes <= 2 + int(20.0 / every)
+    assert writes >= int(20.0 / (every + 0.01)) - 1
+    assert out.getvalue().replace("\x1b[K", "").rstrip().endswith("2000/2000 ticks  100/s  in 20 s")
