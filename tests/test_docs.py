@@ -36,7 +36,7 @@ import pytest
 
 import navkit
 from navkit import hookspecs
-from navkit.composition import RolloutSettings, composition_from_table, preset_names
+from navkit.composition import RolloutSettings, composition_from_table, load_composition, preset_names
 from navkit.config import parameters_of
 from navkit.markers import PROJECT_NAME
 from navkit.scenario import ObstacleGroup, Range, RobotSpec, StaticObject, scenario_from_table
@@ -517,7 +517,7 @@ def test_example_package_composition_plans_with_its_components(example_package):
 
 
 @pytest.mark.parametrize("page", DOC_PAGES)
-def test_every_toml_block_parses_and_every_composition_validates(page, example_module, example_package):
+def test_every_toml_block_parses_and_every_composition_validates(page, example_module, example_package, tmp_path):
     registry = navkit.load_plugins(load_external=False, plugins=[example_module, *example_package]).registry
     for block in code_blocks(page):
         if block.language != "toml":
@@ -526,7 +526,11 @@ def test_every_toml_block_parses_and_every_composition_validates(page, example_m
             table = tomllib.loads(block.text)
         except tomllib.TOMLDecodeError as exc:
             pytest.fail(f"docs/{page}, block at line {block.line}: not valid TOML: {exc}")
-        if "predictor" in table:
+        if "extends" in table:  # an extension: resolved from a file, as navkit reads it
+            path = tmp_path / f"{page.replace('/', '_')}_{block.line}.toml"
+            path.write_text(block.text)
+            load_composition(path, registry)
+        elif "predictor" in table:
             composition_from_table(table, registry, source=f"docs/{page}:{block.line}")
         if "arena" in table:
             scenario_from_table(table, registry, source=f"docs/{page}:{block.line}")
