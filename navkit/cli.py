@@ -47,12 +47,12 @@ def cmd_plugins(args: argparse.Namespace) -> int:
         if info.kind != kind:
             print(f"{'' if kind is None else chr(10)}{info.kind.replace('_', ' ')}s:")
             kind = info.kind
-        where = _short_module(info)
-        origin = info.distribution or "in-process"
-        print(f"  {info.name}  ({where}, {origin})")
+        where = f"({_short_module(info)}, {info.distribution or 'in-process'})"
+        line = f"  {info.name}  {where}"
+        print(line if len(line) <= width else f"  {info.name}\n    {where}")  # too long: where goes below
         if info.summary:
             print(_wrapped(info.summary, width, "      "))
-    print(f"\n{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json")
+    print("\n" + _wrapped(f"{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json", width, ""))
     return 0
 
 
@@ -108,7 +108,7 @@ def cmd_presets(args: argparse.Namespace) -> int:
         description = read_composition(name).table.get("description", "")
         if description:
             print(_wrapped(description, width, "    "))
-    print(f"\n{len(names)} presets; the whole of one: navkit show preset NAME")
+    print("\n" + _wrapped(f"{len(names)} presets; the whole of one: navkit show preset NAME", width, ""))
     return 0
 
 
@@ -118,9 +118,9 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     width = _terminal_width()
     infos = [info for info in registry if info.kind == "scenario"]
     for info in infos:
-        print(f"{info.name}  ({_short_module(info)}, {info.distribution or 'in-process'})")
+        print(info.name)
         print(_wrapped(info.summary, width, "    "))
-    print(f"\n{len(infos)} scenarios; the whole of one: navkit show scenario NAME")
+    print("\n" + _wrapped(f"{len(infos)} scenarios; the whole of one: navkit show scenario NAME; where each is: navkit plugins", width, ""))
     return 0
 
 

@@ -59,6 +59,7 @@ def register_cost_terms():
 @pytest.fixture(autouse=True)
 def clean_env(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv(DISABLE_EXTERNAL_ENV, raising=False)
+    monkeypatch.setenv("COLUMNS", "80")  # the listing wraps to the terminal: the same width wherever the tests run
 
 
 @pytest.fixture
@@ -74,16 +75,21 @@ def external_distribution(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> st
 def table_rows(output: str) -> set[tuple[str, str, str, str]]:
     """(kind, name, module, distribution) of every component ``navkit plugins`` lists: a
     heading per kind ("cost terms:"), then per component a line ``  name  (module,
-    distribution)`` and its summary, indented further."""
+    distribution)`` and its summary, indented further (a name line too long for the
+    terminal has its "(module, distribution)" on the next line, indented by four)."""
     rows = set()
-    kind = None
+    kind = name = None
     for line in output.splitlines()[:-1]:  # the last line is the count
         if line and not line.startswith(" "):
             assert line.endswith("s:"), line
             kind = line[:-2].replace(" ", "_")
         elif line.startswith("  ") and not line.startswith("   "):
             name, _, where = line.strip().partition("  ")
-            module, _, distribution = where.strip("()").partition(", ")
+            if where:
+                module, _, distribution = where.strip("()").partition(", ")
+                rows.add((kind, name, module, distribution))
+        elif line.startswith("    (") and not line.startswith("     "):
+            module, _, distribution = line.strip().strip("()").partition(", ")
             rows.add((kind, name, module, distribution))
     return rows
 

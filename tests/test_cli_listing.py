@@ -38,14 +38,23 @@ def entries(text: str) -> dict[str, str]:
     return out
 
 
-def test_presets_lists_each_preset_with_its_whole_description(capsys):
+@pytest.mark.parametrize("command", ["presets", "scenarios"])
+def test_preset_and_scenario_listings_fit_a_narrow_terminal(capsys, monkeypatch, command):
+    monkeypatch.setenv("COLUMNS", "50")
+    text = run(capsys, *([command] if command == "presets" else [command, "--no-external-plugins"]))
+    assert max(len(line) for line in text.splitlines()) <= 50
+
+
+def test_presets_lists_each_preset_with_its_whole_description(capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "80")
     listed = entries(run(capsys, "presets"))
     assert set(listed) >= set(preset_names())
     for name in preset_names():
         assert listed[name] == " ".join(read_composition(name).table["description"].split())
 
 
-def test_scenarios_lists_each_scenario_with_its_whole_description(capsys, registry):
+def test_scenarios_lists_each_scenario_with_its_whole_description(capsys, monkeypatch, registry):
+    monkeypatch.setenv("COLUMNS", "80")
     listed = entries(run(capsys, "scenarios", "--no-external-plugins"))
     for name in registry.names("scenario"):
         description = load_scenario(name, registry).description
@@ -59,10 +68,11 @@ def test_version_is_the_installed_distributions(capsys):
     assert capsys.readouterr().out.strip() == f"navkit {importlib.metadata.version('navkit')}" == f"navkit {navkit.__version__}"
 
 
-def test_plugins_text_fits_a_terminal_and_never_cuts_a_summary(capsys, monkeypatch, registry):
-    monkeypatch.setenv("COLUMNS", "80")
+@pytest.mark.parametrize("columns", [80, 60])
+def test_plugins_text_fits_a_terminal_and_never_cuts_a_summary(capsys, monkeypatch, registry, columns):
+    monkeypatch.setenv("COLUMNS", str(columns))
     text = run(capsys, "plugins", "--no-external-plugins")
-    assert max(len(line) for line in text.splitlines()) <= 80
+    assert max(len(line) for line in text.splitlines()) <= columns
     assert "site-packages" not in text and "/work/" not in text
     # each summary, its wrapped lines joined, is the component's summary whole
     summaries: dict[str, str] = {}
