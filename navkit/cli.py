@@ -49,7 +49,7 @@ def cmd_plugins(args: argparse.Namespace) -> int:
             kind = info.kind
         where = f"({_short_module(info)}, {info.distribution or 'in-process'})"
         line = f"  {info.name}  {where}"
-        print(line if len(line) <= width else f"  {info.name}\n    {where}")  # too long: where goes below
+        print(line if len(line) <= width else f"  {info.name}\n{_wrapped(where, width, '    ')}")  # too long: where goes below
         if info.summary:
             print(_wrapped(info.summary, width, "      "))
     print("\n" + _wrapped(f"{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json", width, ""))

@@ -117,6 +117,12 @@ class RobotSpec:
         self.limits  # noqa: B018  (validates the limits)
 
 
+MIN_STATIC_AREA_M2 = 1e-6
+"""The least area [m^2] of a static object: 1 mm^2. A smaller one is a slip of the pen (a lost
+exponent, two vertices written alike) or a degenerate sliver; GEOS computes distances to
+slivers of 1e-100 m^2 and less with floating-point division by zero."""
+
+
 @dataclass(frozen=True)
 class StaticObject:
     """A fixed obstacle: exactly one of ``box`` [x_min, y_min, x_max, y_max], ``polygon``
@@ -142,6 +148,11 @@ class StaticObject:
         geometry = self.geometry
         if not geometry.is_valid or geometry.is_empty:
             raise ValueError(f"the shape is not a valid polygon: {shapely.is_valid_reason(geometry)}")
+        if not geometry.area >= MIN_STATIC_AREA_M2:
+            raise ValueError(
+                f"expected a shape of at least {MIN_STATIC_AREA_M2:g} m^2, found a sliver of {geometry.area:.3g} m^2: no obstacle a "
+                "robot meets, and GEOS cannot measure distances to it reliably (for a thin wall give `wall` a thickness_m)"
+            )
 
     @property
     def geometry(self) -> Polygon:

@@ -76,9 +76,10 @@ def table_rows(output: str) -> set[tuple[str, str, str, str]]:
     """(kind, name, module, distribution) of every component ``navkit plugins`` lists: a
     heading per kind ("cost terms:"), then per component a line ``  name  (module,
     distribution)`` and its summary, indented further (a name line too long for the
-    terminal has its "(module, distribution)" on the next line, indented by four)."""
+    terminal has its "(module, distribution)" on the lines below, indented by four)."""
     rows = set()
     kind = name = None
+    below = ""  # "(module, distribution)" on the lines under a name, wrapped
     for line in output.splitlines()[:-1]:  # the last line is the count
         if line and not line.startswith(" "):
             assert line.endswith("s:"), line
@@ -88,9 +89,12 @@ def table_rows(output: str) -> set[tuple[str, str, str, str]]:
             if where:
                 module, _, distribution = where.strip("()").partition(", ")
                 rows.add((kind, name, module, distribution))
-        elif line.startswith("    (") and not line.startswith("     "):
-            module, _, distribution = line.strip().strip("()").partition(", ")
-            rows.add((kind, name, module, distribution))
+        elif line.startswith("    ") and not line.startswith("     ") and (below or line.startswith("    (")):
+            below = f"{below} {line.strip()}".strip()
+            if below.endswith(")"):
+                module, _, distribution = below.strip("()").partition(", ")
+                rows.add((kind, name, module, distribution))
+                below = ""
     return rows
 
 

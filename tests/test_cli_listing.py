@@ -68,11 +68,12 @@ def test_version_is_the_installed_distributions(capsys):
     assert capsys.readouterr().out.strip() == f"navkit {importlib.metadata.version('navkit')}" == f"navkit {navkit.__version__}"
 
 
-@pytest.mark.parametrize("columns", [80, 60])
+@pytest.mark.parametrize("columns", [80, 60, 45])
 def test_plugins_text_fits_a_terminal_and_never_cuts_a_summary(capsys, monkeypatch, registry, columns):
     monkeypatch.setenv("COLUMNS", str(columns))
     text = run(capsys, "plugins", "--no-external-plugins")
-    assert max(len(line) for line in text.splitlines()) <= columns
+    # a line wider than the terminal is one word too long to break, after its indent
+    assert all(len(line) <= columns or " " not in line.strip() for line in text.splitlines())
     assert "site-packages" not in text and "/work/" not in text
     # each summary, its wrapped lines joined, is the component's summary whole
     summaries: dict[str, str] = {}
@@ -142,3 +143,12 @@ def test_a_parameter_doc_gives_its_unit_apart_from_its_text():
 
     docs = parameter_docs(Example)
     assert docs == {"gap_m": ParameterDoc("m", "The least gap kept."), "samples": ParameterDoc("", "How many.")}
+
+
+@pytest.mark.parametrize("columns", [45, 100])
+def test_a_narrow_or_wide_listing_names_the_same_components_with_their_modules(capsys, monkeypatch, registry, columns):
+    from test_cli import shown_module, table_rows  # the listing's parser, as test_cli reads it at 80 columns
+
+    monkeypatch.setenv("COLUMNS", str(columns))
+    rows = table_rows(run(capsys, "plugins", "--no-external-plugins"))
+    assert rows == {(i.kind, i.name, shown_module(i), i.distribution) for i in registry}

@@ -53,7 +53,7 @@ from hypothesis import HealthCheck, Phase, currently_in_test_context, event, giv
 from hypothesis import strategies as st
 
 import navkit
-from navkit.errors import NavkitError, NavkitWarning, PluginError
+from navkit.errors import ConfigError, NavkitError, NavkitWarning, PluginError
 from navkit.experiments import build_planner
 from navkit.scenario import load_scenario
 from navkit.simulation import OUTCOMES, generate_obstacle_motion, run_episode
@@ -741,4 +741,27 @@ STATIC_COLLISION = {
 
 
 def test_found_by_fuzzing_a_sliver_polygon_in_the_static_map(fuzz_registry, tmp_path: Path) -> None:
-    run_case(fuzz_registry, SLIVER_SCENARIO, STATIC_COLLISION, tmp_path)
+    """First handled in the static map (a part GEOS cannot clip keeps its own bounding
+    box); a sliver of 2e-130 m^2 is now refused where it enters, as the next one is."""
+    (tmp_path / "scenario.toml").write_text(toml_text(SLIVER_SCENARIO))
+    with pytest.raises(ConfigError, match=r"static\[0\]: .*expected a shape of at least 1e-06 m\^2, found a sliver of 2.07e-130 m\^2"):
+        load_scenario(tmp_path / "scenario.toml", fuzz_registry)
+
+
+# GEOS's distance from the robot's start to this sliver (1e-181 m^2) raised a floating-point
+# division by zero (the distance itself was right), a RuntimeWarning at load.
+SLIVER_NEAR_THE_ROBOT = {
+    "name": "fuzz", "seed": 0, "control_period_s": 0.05, "time_limit_s": 1.8,
+    "arena": {"x": [-2.225073858507e-311, 1.9], "y": [-0.7283267401512425, 7.54613679259549]},
+    "robot": {"start": [0.5394146732535455, 1.6730436667848907], "goal": [0.055044158684251485, 1.443732686126856]},
+    "static": [{"polygon": [[1.4488122654815685, -2.225073858507203e-309], [1.4488122654815685, 1.9935719578040867e-181],
+                            [2.466820171992989, 4.244729980181926e-170]]}],
+}
+
+
+def test_found_by_fuzzing_a_sliver_polygon_near_the_robot(fuzz_registry, tmp_path: Path) -> None:
+    (tmp_path / "scenario.toml").write_text(toml_text(SLIVER_NEAR_THE_ROBOT))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ConfigError, match=r"static\[0\]: .*found a sliver of 1.01e-181 m\^2"):
+            load_scenario(tmp_path / "scenario.toml", fuzz_registry)

@@ -310,3 +310,19 @@ def test_predict_eval_with_no_scored_pair_exits_2_with_one_line(tmp_path, capsys
     out, err = capsys.readouterr()
     assert status == 2 and out == ""
     assert err.count("\n") == 1 and err.startswith(f"navkit: error: prediction accuracy of linear on {path}: expected at least one")
+
+
+# --- 12. a static shape of (almost) no area -----------------------------------------------------
+
+
+def test_a_static_sliver_is_refused_at_load_and_a_thin_real_shape_is_not(tmp_path, registry):
+    # A triangle whose third vertex sits 1e-10 m off the line of the other two (a lost
+    # exponent): area 0.5 * 4 m * 1e-10 m = 2e-10 m^2, far below 1 mm^2.
+    sliver = BASE + "\n[[static]]\npolygon = [[3.0, 3.0], [7.0, 3.0], [5.0, 3.0000000001]]\n"
+    message = _message(tmp_path, registry, sliver)
+    assert message == ("<file>: static[0]: a static object rejected its parameters: expected a shape of at least 1e-06 m^2, "
+                       "found a sliver of 2e-10 m^2: no obstacle a robot meets, and GEOS cannot measure distances to it "
+                       "reliably (for a thin wall give `wall` a thickness_m)")
+    # 4 m long and 1 mm wide: 4e-3 m^2, a real (thin) obstacle
+    thin = BASE + "\n[[static]]\nbox = [3.0, 3.0, 7.0, 3.001]\n"
+    assert load_scenario(_write(tmp_path, thin), registry).static[0].geometry.area == pytest.approx(4e-3)
