@@ -1,4 +1,5 @@
-"""Shared fixtures. Plots use a non-interactive backend; plugins load fresh per test."""
+"""Shared fixtures. Plots use a non-interactive backend; plugins load fresh per test;
+property tests are derandomized (see below)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,15 @@ import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+from hypothesis import settings  # noqa: E402
+
 import navkit  # noqa: E402
+
+# Property tests draw the same examples on every run (a result depends on the change, not
+# on the draw); NAVKIT_HYPOTHESIS_PROFILE=explore draws new ones each run, to search.
+settings.register_profile("deterministic", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("NAVKIT_HYPOTHESIS_PROFILE", "deterministic"))
 
 
 @pytest.fixture

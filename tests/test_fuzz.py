@@ -68,8 +68,13 @@ SHRINK = os.environ.get("NAVKIT_FUZZ_SHRINK", "1" if "NAVKIT_FUZZ_EXAMPLES" in o
 """Shrink a failure to a minimal example: on in a campaign (NAVKIT_FUZZ_EXAMPLES set), off in
 CI, where shrinking one failure can take minutes (NAVKIT_FUZZ_SHRINK=1 or 0 overrides)."""
 
+CAMPAIGN = "NAVKIT_FUZZ_EXAMPLES" in os.environ
+"""A campaign explores new draws on every run; CI (no NAVKIT_FUZZ_EXAMPLES) draws the same
+examples every run, so that a CI result depends on the change, not on the luck of the draw."""
+
 FUZZ_SETTINGS = settings(
     max_examples=FUZZ_EXAMPLES,
+    derandomize=not CAMPAIGN,
     deadline=None,
     phases=tuple(Phase) if SHRINK else (Phase.explicit, Phase.reuse, Phase.generate, Phase.target),
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much],
