@@ -311,6 +311,9 @@ class MotionModel(Component):
 
     kind = "motion_model"
     supplies_starts: ClassVar[bool] = False
+    #: A reactive model (:class:`ReactiveMotionModel`) is stepped every tick inside the
+    #: episode instead of generating its trajectories beforehand.
+    reactive: ClassVar[bool] = False
 
     @abstractmethod
     def generate(
@@ -324,6 +327,87 @@ class MotionModel(Component):
         ``radii`` (M,) [m], and ``scenario_dir`` (the scenario file's folder, for data
         files named relative to it).
         """
+
+
+@dataclass(frozen=True)
+class CrowdView:
+    """What a reactive crowd sees at one tick, to move on to the next.
+
+    now_s: the tick's instant [s]; period_s: the control period [s], the step to take.
+    positions, velocities: (M, 2) this group's positions [m] now and velocities [m/s] over
+    the last period (zero at the start); NaN rows are absent obstacles.
+    robot: the robot's state now, or None when the crowd runs without a robot (open loop:
+    :meth:`ReactiveMotionModel.generate`); robot_radius_m [m].
+    others_positions, others_velocities: (N, 2) every obstacle of the other groups now
+    [m], [m/s], NaN rows absent; others_radii: (N,) [m].
+    static_geometry: the scenario's static geometry (a shapely geometry) or None; arena:
+    the arena (a shapely Polygon).
+    """
+
+    now_s: float
+    period_s: float
+    positions: NDArray[np.float64]
+    velocities: NDArray[np.float64]
+    robot: RobotState | None
+    robot_radius_m: float
+    others_positions: NDArray[np.float64]
+    others_velocities: NDArray[np.float64]
+    others_radii: NDArray[np.float64]
+    static_geometry: Any
+    arena: Any
+
+
+class Crowd(ABC):
+    """The running state of one reactive group in one episode (:meth:`ReactiveMotionModel.start`)."""
+
+    @abstractmethod
+    def step(self, view: CrowdView) -> NDArray[np.float64]:
+        """The group's positions (M, 2) [m] one period after ``view.now_s``; NaN for an
+        obstacle absent then. Called once per tick, in time order."""
+
+
+class ReactiveMotionModel(MotionModel):
+    """A motion model stepped every tick inside the episode: its obstacles react to the
+    robot, to the other groups and to the static geometry.
+
+    :meth:`start` builds the group's :class:`Crowd` for one episode from the trial's start
+    positions and random stream; every planner of a paired trial gets the same starts and
+    the same stream, so the same crowd until the robots differ. :meth:`generate` runs the
+    crowd without a robot (open loop), for work that needs the whole motion beforehand
+    (``navkit predict-eval``, the conformance checks).
+    """
+
+    reactive: ClassVar[bool] = True
+
+    @abstractmethod
+    def start(
+        self, start_positions: NDArray[np.float64], rng: np.random.Generator, *, radii: NDArray[np.float64], period_s: float,
+        arena: Any, static_geometry: Any = None, scenario_dir: str = ".",
+    ) -> Crowd:
+        """The group's crowd at t = 0: start_positions (M, 2) [m], radii (M,) [m], rng its
+        random stream for the episode (new goals and the like)."""
+
+    def generate(
+        self, start_positions: NDArray[np.float64], times_s: NDArray[np.float64], rng: np.random.Generator, **world: Any
+    ) -> NDArray[np.float64]:
+        """Positions (M, T, 2) [m] of the crowd run without a robot and without other
+        groups, one step per interval of ``times_s``."""
+        times = np.asarray(times_s, dtype=float)
+        starts = np.asarray(start_positions, dtype=float).reshape(-1, 2)
+        period = float(times[1] - times[0]) if len(times) > 1 else 0.1
+        radii = np.asarray(world.get("radii", np.full(len(starts), 0.15)), dtype=float)
+        crowd = self.start(starts, rng, radii=radii, period_s=period, arena=world.get("arena"),
+                           static_geometry=world.get("static_geometry"), scenario_dir=world.get("scenario_dir", "."))
+        out = np.full((len(starts), len(times), 2), np.nan)
+        out[:, 0] = starts
+        velocities = np.zeros_like(starts)
+        empty = np.zeros((0, 2))
+        for k in range(1, len(times)):  # a crowd steps in time order; each step needs the last
+            view = CrowdView(float(times[k - 1]), period, out[:, k - 1], velocities, None, 0.0, empty, empty, np.zeros(0),
+                             world.get("static_geometry"), world.get("arena"))
+            out[:, k] = crowd.step(view)
+            velocities = (out[:, k] - out[:, k - 1]) / period
+        return out
 
 
 KINDS: dict[str, type[Component]] = {

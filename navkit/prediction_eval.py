@@ -25,7 +25,7 @@ from navkit.obstacles import ObstacleObservations
 from navkit.registry import ComponentRegistry
 from navkit.rollout import rollout_time_axis
 from navkit.scenario import Scenario
-from navkit.simulation import _rng, generate_obstacle_motion, trial_seed
+from navkit.simulation import _rng, generate_obstacle_motion, open_loop, trial_seed
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ def evaluate_predictors(
     done = 0
     for trial in range(1, trials + 1):
         s = trial_seed(base, trial)
-        motion = generate_obstacle_motion(scenario, registry, s)
+        motion = open_loop(scenario, generate_obstacle_motion(scenario, registry, s))  # a reactive crowd without the robot
         obstacles = len(motion.ids)
         sensors: list[Sensor] = []
         for i, spec in enumerate(scenario.sensors):

@@ -18,6 +18,7 @@ whether the obstacle had just changed its course). docs/formats.md defines each 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tempfile
 import time
@@ -32,9 +33,9 @@ import shapely
 from numpy.typing import NDArray
 
 from navkit.angles import wrap_angle
-from navkit.components import MotionModel, Sensor
+from navkit.components import CrowdView, MotionModel, Sensor
 from navkit.config import build
-from navkit.errors import ConfigError, PluginError
+from navkit.errors import ConfigError, NavkitError, PluginError
 from navkit.local_planner import LocalPlanner
 from navkit.obstacles import ObstacleObservations
 from navkit.plugin_manager import Plugins
@@ -69,6 +70,25 @@ class ObstacleMotion:
     radii: NDArray[np.float64]
     times_s: NDArray[np.float64]
     positions: NDArray[np.float64]
+    reactive: tuple[ReactiveGroup, ...] = ()
+    """The groups stepped inside each episode (:class:`ReactiveGroup`): their rows of
+    ``positions`` hold the start (column 0) and NaN after, filled by each episode in a
+    copy of its own (:func:`run_episode`), or without a robot by :func:`open_loop`."""
+
+
+@dataclass(frozen=True, eq=False)
+class ReactiveGroup:
+    """A reactive group of one trial: the rows ``rows`` of the motion, its model (a
+    :class:`navkit.components.ReactiveMotionModel`, built), its starts (M, 2) [m] and radii
+    (M,) [m], and ``stream``, the seed key of its random stream, the same for every planner."""
+
+    group: int
+    label: str
+    rows: slice
+    model: Any
+    starts: NDArray[np.float64]
+    radii: NDArray[np.float64]
+    stream: tuple[int, ...]
 
 
 def trial_seed(base_seed: int, trial: int) -> int:
@@ -95,6 +115,8 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
         (np.asarray(p, dtype=float), g.radius_m) for g in scenario.obstacles for p in g.positions
     ]
     all_positions, all_radii = [], []
+    reactive: list[ReactiveGroup] = []
+    offset = 0  # the first row of the next group
     for g, group in enumerate(scenario.obstacles):
         where = f"obstacles[{g}]"
         info = registry.get("motion_model", group.motion.name)
@@ -108,7 +130,22 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
         m_hint = 0 if starts is None else len(starts)
         world = {
             "arena": arena, "radii": np.full(m_hint, group.radius_m), "scenario_dir": str(Path(scenario.source).parent),
+            "robot_start": scenario.robot.start,
         }
+        if info.target.reactive:  # stepped inside each episode: the start now, the rest then
+            if starts is None:
+                raise PluginError(f"motion model {group.motion.name!r} (plugin {info.plugin!r}) is reactive and supplies its own starts: "
+                                  "not supported (a reactive group starts from positions or count)")
+            positions = np.full((len(starts), len(times), 2), np.nan)
+            positions[:, 0] = starts
+            if not group.positions:
+                placed.extend((p, group.radius_m) for p in starts)
+            reactive.append(ReactiveGroup(g, f"{where}.motion", slice(offset, offset + len(starts)), model, starts,
+                                          np.full(len(starts), group.radius_m), (seed, g, 1)))
+            all_positions.append(positions)
+            all_radii.append(np.full(len(starts), group.radius_m))
+            offset += len(starts)
+            continue
         try:
             positions = np.asarray(model.generate(starts, times, _rng(seed, g, 1), **world), dtype=float)
         except ConfigError:
@@ -122,6 +159,7 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
             placed.extend((p, group.radius_m) for p in starts)
         all_positions.append(positions)
         all_radii.append(np.full(m, group.radius_m))
+        offset += m
     if all_positions:
         positions = np.concatenate(all_positions)
         radii = np.concatenate(all_radii)
@@ -129,7 +167,66 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
         positions, radii = np.zeros((0, len(times), 2)), np.zeros(0)
     for a in (positions, radii):
         a.setflags(write=False)
-    return ObstacleMotion(np.arange(len(radii)), radii, times, positions)
+    return ObstacleMotion(np.arange(len(radii)), radii, times, positions, tuple(reactive))
+
+
+class Crowds:
+    """The reactive groups of one episode, stepped tick by tick into ``positions`` (an
+    episode's own copy of the motion's): every group sees the robot, the other groups
+    (scripted and reactive) and the static geometry as they are at the tick, and all move
+    at once."""
+
+    def __init__(self, scenario: Scenario, motion: ObstacleMotion, positions: NDArray[np.float64], geometry: Any) -> None:
+        self.scenario, self.motion, self.positions, self.geometry = scenario, motion, positions, geometry
+        self.period = scenario.control_period_s
+        self.crowds = []
+        for group in motion.reactive:
+            try:
+                crowd = group.model.start(
+                    group.starts.copy(), _rng(*group.stream), radii=group.radii, period_s=self.period, arena=scenario.arena.polygon,
+                    static_geometry=geometry, scenario_dir=str(Path(scenario.source).parent),
+                )
+            except ConfigError:
+                raise
+            except Exception as exc:
+                raise PluginError(f"motion model {group.model.name!r} at {scenario.source}: {group.label}: start raised: {type(exc).__name__}: {exc}") from exc
+            self.crowds.append((group, crowd))
+
+    def step(self, tick: int, robot: RobotState | None) -> None:
+        """Fill column ``tick + 1`` of every reactive group's rows from the state at ``tick``."""
+        now = tick * self.period
+        here = self.positions[:, tick]
+        before = self.positions[:, tick - 1] if tick > 0 else here
+        velocities = np.where(np.isfinite(before), (here - before) / self.period, 0.0)
+        everyone = np.arange(len(here))
+        for group, crowd in self.crowds:
+            others = np.setdiff1d(everyone, everyone[group.rows])
+            view = CrowdView(
+                now, self.period, here[group.rows], velocities[group.rows], robot, self.scenario.robot.radius_m,
+                here[others], velocities[others], self.motion.radii[others], self.geometry, self.scenario.arena.polygon,
+            )
+            try:
+                moved = np.asarray(crowd.step(view), dtype=float)
+            except Exception as exc:
+                raise PluginError(f"motion model {group.model.name!r} at {self.scenario.source}: {group.label}: step at t={now:.3f} s "
+                                  f"raised: {type(exc).__name__}: {exc}") from exc
+            if moved.shape != (group.rows.stop - group.rows.start, 2):
+                raise PluginError(f"motion model {group.model.name!r}: step returned shape {moved.shape}, expected "
+                                  f"({group.rows.stop - group.rows.start}, 2)")
+            self.positions[group.rows, tick + 1] = moved
+
+
+def open_loop(scenario: Scenario, motion: ObstacleMotion) -> ObstacleMotion:
+    """The motion with its reactive groups run without a robot, every tick (for work that
+    needs the whole motion beforehand: prediction accuracy); the motion itself if none."""
+    if not motion.reactive:
+        return motion
+    positions = np.array(motion.positions)
+    crowds = Crowds(scenario, motion, positions, scenario.static_geometry)
+    for tick in range(len(motion.times_s) - 1):  # each step needs the one before
+        crowds.step(tick, None)
+    positions.setflags(write=False)
+    return dataclasses.replace(motion, positions=positions, reactive=())
 
 
 def _spawn(scenario, group, placed, rng, geometry, where) -> NDArray[np.float64]:
@@ -560,7 +657,15 @@ def run_episode(
     for s, (_, sensor) in enumerate(sensors):
         sensor.reset(_rng(seed, 1000 + s))
     planner.reset(seed)
+    crowds = None
+    if motion.reactive:  # this episode's own copy, filled tick by tick
+        motion = dataclasses.replace(motion, positions=np.array(motion.positions))
+        crowds = Crowds(scenario, motion, motion.positions, geometry)
     if planner.predictor.needs_truth:
+        if crowds is not None:
+            labels = ", ".join(f"{g.label} ({g.model.name})" for g in motion.reactive)
+            raise NavkitError(f"predictor {planner.predictor.name!r} reads the true future, which {scenario.source} does not have "
+                              f"before the episode: {labels} react to the robot as it drives")
         planner.predictor.use_truth(motion)
     if plugins is not None:
         plugins.episode_start(scenario=scenario.name, planner=planner_name, seed=seed)
@@ -623,6 +728,9 @@ def run_episode(
             s_out = arena_exit_fraction(start, end, arena_low, arena_high)
             if s_out is not None:
                 left_arena = round(now + s_out * dt, 9)
+
+        if crowds is not None:  # the reactive groups move on, seeing the robot as it is now
+            crowds.step(i, state)
 
         # Continuous collision test over the tick.
         nearest = nearest_obstacle = nearest_static = math.inf
