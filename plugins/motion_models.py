@@ -17,7 +17,8 @@ from numpy.typing import NDArray
 
 import navkit
 from navkit.components import MotionModel
-from navkit.pedestrians import read_obsmat
+from navkit.errors import ConfigError
+from navkit.pedestrians import BusyRegion, busy_instants, describe_busiest, read_obsmat
 
 
 def _arena_bounds(world: dict[str, Any]) -> tuple[float, float, float, float] | None:
@@ -213,6 +214,14 @@ class Replay(MotionModel):
     The recording supplies the obstacles and their start positions. Positions between
     annotations are interpolated linearly; before a pedestrian's first and after its last
     annotation it is absent (NaN), and a pedestrian absent over the whole episode is left out.
+
+    The recording's time that becomes t = 0 is ``start_s``, or, with ``busy_region``, one
+    drawn for each trial from its random stream: an annotated instant at which at least
+    ``min_people`` replayed pedestrians are in the region and nobody is within
+    ``clear_radius_m`` of the robot's start, with the whole episode inside the recording;
+    the qualifying instants, in time order and kept at least ``min_gap_s`` apart, are the
+    candidates, and the trial picks one uniformly. :meth:`start_time_s` gives it, and
+    :func:`replay_start_times` a trial's for every replay group of a scenario.
     """
 
     name = "replay"
@@ -223,32 +232,133 @@ class Replay(MotionModel):
     pedestrians: tuple[int, ...] = ()
     """The ids of the pedestrians to replay, each of which must be in the recording; empty replays every
     pedestrian present during the episode."""
-    start_s: float = 0.0
-    """[s] The recording's time (frame / frame rate) that becomes the episode's t = 0."""
-    frame_rate_hz: float = 25.0
-    """[Hz] The video frames per second of the recording, which turn its frame numbers into times: ETH and
-    hotel 15 (after the files' 6-frame annotation step of 0.4 s), UCY 25. A positive number."""
+    start_s: float | None = None
+    """[s] The recording's time (frame / frame rate) that becomes the episode's t = 0, the same in every
+    trial. None (left out): 0, or drawn for each trial when ``busy_region`` is given (not both)."""
+    frame_rate_hz: float | None = None
+    """[Hz] The video frames per second that turn the recording's frame numbers into times: ETH (eth) 15,
+    hotel and UCY (univ, zara01, zara02) 25. A finite positive number; give it, or ``annotation_step_s``,
+    or both (then checked against each other)."""
+    annotation_step_s: float | None = None
+    """[s] The interval between consecutive annotations of one pedestrian (ETH/UCY: 0.4). With it, the
+    frame rate is the file's most common frame step between consecutive annotations of one pedestrian
+    divided by this (ETH 6 / 0.4 = 15 Hz, the others 10 / 0.4 = 25 Hz); with ``frame_rate_hz`` too, the
+    two must agree within 1 %, else the recording is refused. A finite positive number."""
     offset_m: tuple[float, float] = (0.0, 0.0)
     """[m] The shift [dx, dy] added to every position, to place the recording in the arena."""
+    busy_region: tuple[float, float, float, float] | None = None
+    """[m] The region [x_min, y_min, x_max, y_max], in the arena's coordinates (recording + ``offset_m``),
+    that must hold at least ``min_people`` pedestrians at the start instant; given, each trial draws its
+    start instead of using ``start_s``. None (left out): the start is ``start_s``."""
+    min_people: int = 1
+    """[people] The fewest replayed pedestrians inside ``busy_region`` (edges included) at a drawn start
+    instant; an int >= 1. Only with ``busy_region``."""
+    min_gap_s: float = 0.0
+    """[s] The least time between two candidate start instants, so trials overlap less: the qualifying
+    instants are taken in time order, each kept if at least this long after the last kept; 0 keeps every
+    one. A finite number >= 0. Only with ``busy_region``."""
+    clear_radius_m: float = 0.0
+    """[m] At a drawn start instant, no replayed pedestrian's centre is nearer than this to the robot's
+    start; 0 does not check. A finite number >= 0. Only with ``busy_region``."""
 
     def __post_init__(self) -> None:
         if not self.file:
             raise ValueError("file: expected the path of an obsmat recording, found an empty string")
-        if not self.frame_rate_hz > 0:
-            raise ValueError(f"frame_rate_hz must be positive, found {self.frame_rate_hz!r}")
+        if self.frame_rate_hz is None and self.annotation_step_s is None:
+            raise ValueError("expected frame_rate_hz [Hz] or annotation_step_s [s] (ETH/UCY: annotation_step_s = 0.4), found neither")
+        for key in ("frame_rate_hz", "annotation_step_s"):
+            value = getattr(self, key)
+            if value is not None and not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
+        if self.start_s is not None and not math.isfinite(self.start_s):
+            raise ValueError(f"start_s must be finite, found {self.start_s!r}")
+        if self.busy_region is None:
+            drawn = [k for k, default in (("min_people", 1), ("min_gap_s", 0.0), ("clear_radius_m", 0.0)) if getattr(self, k) != default]
+            if drawn:
+                raise ValueError(f"{', '.join(drawn)}: used only to draw start times, expected busy_region too, found none")
+            return
+        if self.start_s is not None:
+            raise ValueError(f"expected start_s (a fixed start) or busy_region (drawn starts), found both (start_s = {self.start_s!r})")
+        x_min, y_min, x_max, y_max = self.busy_region
+        if not all(math.isfinite(v) for v in self.busy_region) or not (x_min < x_max and y_min < y_max):
+            raise ValueError(f"busy_region must be [x_min, y_min, x_max, y_max], finite, min < max, found {list(self.busy_region)!r}")
+        if isinstance(self.min_people, bool) or not isinstance(self.min_people, int) or self.min_people < 1:
+            raise ValueError(f"min_people must be an int >= 1, found {self.min_people!r}")
+        for key in ("min_gap_s", "clear_radius_m"):
+            value = getattr(self, key)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{key} must be a finite number >= 0, found {value!r}")
 
     def _recording(self, world: dict[str, Any]):
         path = Path(self.file)
         if not path.is_absolute():
             path = Path(world.get("scenario_dir", ".")) / path
-        return read_obsmat(path, frame_rate_hz=self.frame_rate_hz, pedestrians=self.pedestrians or None)
+        return path, read_obsmat(path, frame_rate_hz=self.frame_rate_hz, annotation_step_s=self.annotation_step_s,
+                                 pedestrians=self.pedestrians or None)
+
+    def start_time_s(self, times_s, rng, **world) -> float:
+        """[s] The recording's time that becomes t = 0 in the trial whose motion is generated at
+        ``times_s`` (T,) [s] from ``rng`` (``world`` as for :meth:`generate`, with ``robot_start`` for
+        ``clear_radius_m``): ``start_s``, or a drawn candidate (one draw from ``rng``)."""
+        if self.busy_region is None:
+            return 0.0 if self.start_s is None else float(self.start_s)
+        return self._draw_start(self._recording(world), times_s, rng, world)
+
+    def _draw_start(self, read, times_s, rng, world: dict[str, Any]) -> float:
+        path, recording = read
+        dx, dy = self.offset_m
+        x_min, y_min, x_max, y_max = self.busy_region  # type: ignore[misc]
+        robot = world.get("robot_start")
+        if self.clear_radius_m > 0 and robot is None:
+            raise ConfigError(str(path), "clear_radius_m", "expected the robot's start from the simulator (world['robot_start']), found none")
+        region = BusyRegion(
+            (x_min - dx, y_min - dy, x_max - dx, y_max - dy), self.min_people,
+            None if robot is None else (float(robot[0]) - dx, float(robot[1]) - dy), self.clear_radius_m,
+        )
+        times = np.asarray(times_s, dtype=float)
+        duration = float(times[-1] - times[0])
+        candidates = busy_instants(recording, region, duration_s=duration, min_gap_s=self.min_gap_s)
+        if candidates.size == 0:
+            wanted = f"busy_region = {list(self.busy_region)} (after offset_m), min_people = {self.min_people}"  # type: ignore[arg-type]
+            if self.clear_radius_m > 0:
+                wanted += f", clear_radius_m = {self.clear_radius_m:g}"
+            raise ConfigError(
+                str(path), "busy_region",
+                f"expected an annotated instant with {wanted} and {duration:g} s of recording after it, found none: "
+                f"{describe_busiest(recording, region, duration_s=duration)}",
+            )
+        return float(candidates[rng.integers(candidates.size)])
 
     def generate(self, start_positions, times_s, rng, **world):
-        recording = self._recording(world)
-        times = np.asarray(times_s, dtype=float) + self.start_s
-        positions = recording.positions_at(times)  # (P, T, 2), NaN where absent
+        read = self._recording(world)
+        if self.busy_region is None:
+            start = 0.0 if self.start_s is None else float(self.start_s)
+        else:
+            start = self._draw_start(read, times_s, rng, world)
+        times = np.asarray(times_s, dtype=float) + start
+        positions = read[1].positions_at(times)  # (P, T, 2), NaN where absent
         keep = np.isfinite(positions[:, :, 0]).any(axis=1)
         return positions[keep] + np.asarray(self.offset_m)
+
+
+def replay_start_times(scenario, registry, seed: int) -> dict[int, float]:
+    """[s] The recording time that became t = 0 in the trial with ``seed``, for each ``replay``
+    group of ``scenario`` (by its index in ``scenario.obstacles``): what
+    :func:`navkit.simulation.generate_obstacle_motion` used, from group g's motion stream
+    (``numpy.random.SeedSequence([seed, g, 1])``)."""
+    from navkit.config import build
+
+    out = {}
+    times = scenario.control_period_s * np.arange(scenario.n_ticks + 1)
+    world = {"scenario_dir": str(Path(scenario.source).parent), "robot_start": scenario.robot.start}
+    for g, group in enumerate(scenario.obstacles):
+        target = registry.get("motion_model", group.motion.name).target
+        if not issubclass(target, Replay):
+            continue
+        model = build(target, group.motion.params, scenario.source, f"obstacles[{g}].motion", f"motion model {group.motion.name!r}")
+        rng = np.random.default_rng(np.random.SeedSequence([seed, g, 1]))
+        out[g] = model.start_time_s(times, rng, **world)
+    return out
 
 
 @navkit.hookimpl

@@ -39,7 +39,7 @@ def test_replay_conforms_on_a_recording(tmp_path):
     # Two pedestrians annotated every 0.4 s (frames 10 apart at 25 Hz) over the first 5 s.
     rows = [f"{10 * k} {p} {p + 0.1 * k} 0 {0.05 * k} 0.25 0 0.125" for k in range(13) for p in (1, 2)]
     (tmp_path / "two.txt").write_text("\n".join(rows))
-    failures = [o for o in run_checks(Replay(file=str(tmp_path / "two.txt"))) if not o.passed]
+    failures = [o for o in run_checks(Replay(file=str(tmp_path / "two.txt"), annotation_step_s=0.4)) if not o.passed]
     assert failures == []
 
 

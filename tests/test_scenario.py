@@ -321,7 +321,7 @@ def test_a_group_with_neither_positions_nor_count_is_refused(tmp_path, registry)
 
 
 def test_a_replay_group_given_positions_is_refused(tmp_path, registry):
-    error = _error(tmp_path, registry, BASE + _group("[[5.0, 5.0]]", motion="{ name = 'replay', file = 'walk.txt' }"))
+    error = _error(tmp_path, registry, BASE + _group("[[5.0, 5.0]]", motion="{ name = 'replay', file = 'walk.txt', annotation_step_s = 0.4 }"))
     assert error.key_path == "obstacles[0]" and "'replay' supplies its own starts" in str(error)
 
 
