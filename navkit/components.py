@@ -324,8 +324,8 @@ class MotionModel(Component):
         obstacle is absent (not yet arrived, or gone).
 
         ``world`` holds ``arena`` (a shapely Polygon the obstacles should stay in),
-        ``radii`` (M,) [m], and ``scenario_dir`` (the scenario file's folder, for data
-        files named relative to it).
+        ``radii`` (M,) [m], ``scenario_dir`` (the scenario file's folder, for data
+        files named relative to it) and ``robot_start`` ((x, y) [m], the robot's start).
         """
 
 
