@@ -1,17 +1,21 @@
 """Built-in predictors: ``static``, ``linear`` (Hahn 2025, Eq. 1-3), ``kalman`` (a
 filterpy ``KalmanFilter`` per track; constant velocity or constant acceleration),
 ``kalman_batched`` (the same filters' equations run for every track at once, equal to
-``kalman`` to 1e-12) and ``oracle`` (the true future: an upper bound).
+``kalman`` to 1e-12), ``smoothed`` (constant velocity from a weighted line fit over
+each track's last positions, shrunk towards rest where the fit is uncertain), ``imm``
+(filterpy's ``IMMEstimator`` per track, mixing constant velocity with a coordinated turn)
+and ``oracle`` (the true future: an upper bound).
 
 Every predictor but the oracle keeps a track per obstacle id. A track missing from an
 observation (a missed detection) is coasted, predicted from its last estimate, for up to
 ``forget_after_s`` seconds, then dropped. The oracle follows the observed ids only.
 
-``static``, ``linear`` and ``kalman_batched`` keep their tracks as arrays indexed by row:
+``static``, ``linear``, ``smoothed`` and ``kalman_batched`` keep their tracks as arrays indexed by row:
 each tick's bookkeeping (matching ids, dropping stale tracks, the Kalman predict and
 update) is a few numpy operations over all tracks, with no Python loop over tracks.
 ``kalman`` keeps filterpy's per-track filter objects and is the reference the test suite
-holds ``kalman_batched`` to.
+holds ``kalman_batched`` to; ``imm`` keeps filterpy's per-track IMM estimators too, and
+predicts for all tracks at once.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from typing import Any, Literal
 
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
+from filterpy.kalman import ExtendedKalmanFilter, IMMEstimator, KalmanFilter
 from numpy.typing import NDArray
 
 import navkit
@@ -531,6 +535,339 @@ class BatchedKalmanPredictor(_KalmanParameters):
         return Prediction(self._ids, times, positions, cov)
 
 
+# --- smoothed velocity ------------------------------------------------------------------------
+
+
+def weighted_line_fit(
+    times: NDArray[np.float64], positions: NDArray[np.float64], half_life_s: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each track's velocity from a weighted least-squares line through its recent positions.
+
+    times: (N, K) [s] the instants of each track's last K positions, NaN where it has fewer;
+    the last column is the latest. positions: (N, K, 2) [m]. An observation's weight is
+    0.5 ** (age / half_life_s), its age measured from the track's latest instant. Returns
+    the velocity (N, 2) [m/s], zero for a track with a single instant, and the variance of
+    each of its components (N,) [m^2/s^2] as weighted least squares estimates it from the
+    fit's residuals: s^2 sum w^2 (t - t_mean)^2 / (sum w (t - t_mean)^2)^2, s^2 the weighted
+    mean squared residual per axis (zero on a straight line at constant speed)."""
+    valid = np.isfinite(times)
+    age = np.where(valid, times[:, -1:] - times, 0.0)
+    w = np.where(valid, 0.5 ** (age / half_life_s), 0.0)  # (N, K)
+    total = w.sum(axis=1)
+    t_mean = (w * -age).sum(axis=1) / total
+    dt = np.where(valid, -age - t_mean[:, None], 0.0)  # (N, K) time from the weighted mean instant
+    p = np.where(valid[..., None], positions, 0.0)
+    p_mean = (w[..., None] * p).sum(axis=1) / total[:, None]
+    sxx = (w * dt**2).sum(axis=1)
+    spread = sxx > 1e-12 * np.maximum(total, 1e-300)  # at least two distinct instants
+    safe = np.where(spread, sxx, 1.0)
+    velocity = np.where(spread[:, None], (w[..., None] * dt[..., None] * (p - p_mean[:, None])).sum(axis=1) / safe[:, None], 0.0)
+    residual = np.where(valid[..., None], p - p_mean[:, None] - dt[..., None] * velocity[:, None], 0.0)
+    s2 = (w[..., None] * residual**2).sum(axis=(1, 2)) / (2 * total)
+    variance = np.where(spread, s2 * (w**2 * dt**2).sum(axis=1) / safe**2, 0.0)
+    return velocity, variance
+
+
+def shrunk(velocity: NDArray[np.float64], variance: NDArray[np.float64], shrinkage: float) -> NDArray[np.float64]:
+    """(N, 2) [m/s] each velocity times |v|^2 / (|v|^2 + shrinkage x 2 variance): the
+    signal-to-noise gain of a Wiener filter, 1 for an exact estimate, towards 0 as the
+    estimate's noise (variance (N,) [m^2/s^2] per component) outgrows the velocity."""
+    speed2 = (velocity**2).sum(axis=1)
+    noise = shrinkage * 2 * variance
+    gain = np.divide(speed2, speed2 + noise, out=np.zeros_like(speed2), where=speed2 + noise > 0)
+    return velocity * gain[:, None]
+
+
+@dataclass
+class SmoothedPredictor(_TrackingPredictor):
+    """Constant velocity from a weighted least-squares line through each track's recent
+    positions, shrunk towards rest where the line fits them poorly.
+
+    Each track keeps its last ``history`` observed positions. Its velocity is the slope of
+    a line fitted to them by least squares, an observation's weight halving with every
+    ``half_life_s`` of its age (:func:`weighted_line_fit`); the fit's residuals give the
+    variance of that slope, and the velocity is multiplied by the Wiener gain
+    |v|^2 / (|v|^2 + ``shrinkage`` tr Var v) (:func:`shrunk`): a track on a straight line at
+    constant speed keeps its velocity exactly, a jittering or turning one is slowed in
+    proportion to how little its line explains. The prediction starts from the last observed
+    position: P(t + tau) = P(t) + tau v. With ``history = 2`` it is the ``linear``
+    predictor. A track seen once is predicted to stay put; a missing one is coasted at its
+    last velocity, and its history continues if it reappears within ``forget_after_s``.
+    """
+
+    name = "smoothed"
+    history: int = 8
+    """[observations] How many of each track's latest observed positions the line is fitted to.
+    An integer of at least 2."""
+    half_life_s: float = 0.25
+    """[s] An observation's weight in the fit halves for every this much of its age, measured from the
+    track's latest observation; a large value weighs the whole history equally. A finite positive
+    number."""
+    shrinkage: float = 30.0
+    """[1] How strongly an uncertain velocity is shrunk towards rest: the weight of the fit's slope
+    variance against the squared speed in the Wiener gain. 0 keeps the fitted velocity as it is. A
+    finite number of at least 0."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.history, int) and self.history >= 2):
+            raise ValueError(f"history must be an integer of at least 2, found {self.history!r}")
+        if not (self.half_life_s > 0 and math.isfinite(self.half_life_s)):
+            raise ValueError(f"half_life_s must be a finite positive number, found {self.half_life_s!r}")
+        if not (self.shrinkage >= 0 and math.isfinite(self.shrinkage)):
+            raise ValueError(f"shrinkage must be a finite number of at least 0, found {self.shrinkage!r}")
+        super().__post_init__()
+
+    def reset(self) -> None:
+        """Forget every track: the tracks' rows, and each row's last ``history`` instants
+        (M, K) [s] (NaN where unfilled, latest last) and positions (M, K, 2) [m]."""
+        super().reset()
+        self._times = np.zeros((0, self.history))
+        self._positions = np.zeros((0, self.history, 2))
+
+    def observe(self, observations: ObstacleObservations) -> None:
+        now = observations.time_s
+        _check_time_order(self.name, self._latest, now)
+        tracks = self._tracks
+        rows = _rows_of(tracks.ids, observations.ids)
+        n = len(observations)
+        times = np.full((n, self.history), np.nan)
+        positions = np.zeros((n, self.history, 2))
+        known = np.flatnonzero(rows >= 0)
+        previous = known[now - tracks.times[rows[known]] <= self.forget_after_s]  # live tracks seen again
+        again = now == tracks.times[rows[previous]]  # the same instant again replaces its entry
+        shift = np.where(again, 0, 1)[:, None]
+        columns = np.arange(self.history)[None, :] + shift  # keep columns shift.. of the old history
+        source = np.minimum(columns, self.history - 1)
+        old_times, old_positions = self._times[rows[previous]], self._positions[rows[previous]]
+        times[previous] = np.where(columns < self.history, np.take_along_axis(old_times, source, axis=1), np.nan)
+        positions[previous] = np.take_along_axis(old_positions, source[..., None], axis=1)
+        times[:, -1] = now
+        positions[:, -1] = observations.positions
+        velocity, variance = weighted_line_fit(times, positions, self.half_life_s)
+        keep = _unobserved(len(tracks.ids), rows) & (now - tracks.times <= self.forget_after_s)
+        self._times = np.concatenate([times, self._times[keep]])
+        self._positions = np.concatenate([positions, self._positions[keep]])
+        tracks.merge(observations, rows, shrunk(velocity, variance, self.shrinkage), self.forget_after_s)
+        self._latest = observations
+
+    @property
+    def velocities(self) -> NDArray[np.float64]:
+        """(N, 2) [m/s] the (shrunk) velocity of each track of the latest observation (a copy)."""
+        n = 0 if self._latest is None else len(self._latest)
+        return self._tracks.velocities[:n].copy()
+
+
+# --- interacting multiple models (filterpy) ---------------------------------------------------
+
+
+def turn_offsets(
+    velocity: NDArray[np.float64], turn_rate: NDArray[np.float64], tau: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """(..., 2) [m] the displacement after tau [s] of a body turning at a constant rate
+    (coordinated turn): velocity (..., 2) [m/s] turned through turn_rate (...) [rad/s] x tau,
+    integrated. With s = sin(w tau) / w and c = (1 - cos(w tau)) / w (tau and w tau^2 / 2 as
+    w -> 0): dx = s vx - c vy, dy = c vx + s vy."""
+    wt = turn_rate * tau
+    small = np.abs(turn_rate) < 1e-6
+    w = np.where(small, 1.0, turn_rate)
+    s = np.where(small, tau - turn_rate**2 * tau**3 / 6, np.sin(wt) / w)
+    c = np.where(small, turn_rate * tau**2 / 2, (1 - np.cos(wt)) / w)
+    vx, vy = velocity[..., 0], velocity[..., 1]
+    return np.stack([s * vx - c * vy, c * vx + s * vy], axis=-1)
+
+
+def _turn_step(x: NDArray[np.float64], dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The coordinated-turn transition of one state [x, vx, y, vy, w] (5,) over dt [s] and its
+    Jacobian (5, 5)."""
+    px, vx, py, vy, w = x
+    wt = w * dt
+    sin, cos = math.sin(wt), math.cos(wt)
+    if abs(w) < 1e-6:
+        s, c = dt - w**2 * dt**3 / 6, w * dt**2 / 2
+        ds, dc = -w * dt**3 / 3, dt**2 / 2 - w**2 * dt**4 / 8  # d/dw of s and c
+    else:
+        s, c = sin / w, (1 - cos) / w
+        ds, dc = (dt * cos - s) / w, (dt * sin - c) / w
+    out = np.array([px + s * vx - c * vy, cos * vx - sin * vy, py + c * vx + s * vy, sin * vx + cos * vy, w])
+    jacobian = np.array([
+        [1.0, s, 0.0, -c, ds * vx - dc * vy],
+        [0.0, cos, 0.0, -sin, -dt * (sin * vx + cos * vy)],
+        [0.0, c, 1.0, s, dc * vx + ds * vy],
+        [0.0, sin, 0.0, cos, dt * (cos * vx - sin * vy)],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+    ])
+    return out, jacobian
+
+
+_POSITION = np.array([[1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0, 0.0]])
+
+
+def _position(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return _POSITION @ x
+
+
+def _position_jacobian(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return _POSITION
+
+
+class _CoordinatedTurnFilter(ExtendedKalmanFilter):
+    """filterpy's ExtendedKalmanFilter on the state [x, vx, y, vy, w] with the coordinated-turn
+    transition (linearised at the state it predicts from) and a position measurement, so
+    that ``IMMEstimator`` can call its ``predict()`` and ``update(z)`` like a KalmanFilter's.
+    Set ``dt`` [s] and ``Q`` before each predict."""
+
+    def __init__(self) -> None:
+        super().__init__(dim_x=5, dim_z=2)
+        self.dt = 0.0
+
+    def predict(self, u: Any = 0) -> None:
+        _, self.F = _turn_step(self.x[:, 0], self.dt)
+        super().predict(u)
+
+    def predict_x(self, u: Any = 0) -> None:
+        self.x = _turn_step(self.x[:, 0], self.dt)[0][:, None]
+
+    def update(self, z: Any, HJacobian: Any = _position_jacobian, Hx: Any = _position, **kwargs: Any) -> None:  # noqa: N803 (filterpy's names)
+        super().update(z, HJacobian, Hx, **kwargs)
+
+
+def _velocity_noise(dt: float, var: float) -> NDArray[np.float64]:
+    """(5, 5) filterpy's white-noise acceleration Q on [x, vx, y, vy] over dt [s], variance
+    var [m^2/s^4], nothing on the turn rate."""
+    q = np.zeros((5, 5))
+    q[:4, :4] = Q_discrete_white_noise(dim=2, dt=dt, var=var, block_size=2)
+    return q
+
+
+@dataclass
+class IMMPredictor(Predictor):
+    """An interacting multiple model filter per track (filterpy's ``IMMEstimator``) mixing
+    constant velocity with a coordinated turn.
+
+    Each track's state is [x, vx, y, vy, w], w the turn rate [rad/s]. One mode is a
+    filterpy ``KalmanFilter`` of constant velocity (w carried along, unused), the other a
+    filterpy ``ExtendedKalmanFilter`` of a coordinated turn (the velocity turning at w,
+    w a random walk); both measure positions. A new track starts at its first position at
+    rest, not turning, in either mode with probability 1/2. The prediction mixes the two
+    modes' extrapolations (constant velocity; a turn at the estimated constant rate) by the
+    modes' probabilities after the latest update, vectorised over tracks and instants.
+    The update runs filterpy's filters one track at a time (they are per-track objects).
+    No covariance. A missing track is coasted for up to ``forget_after_s``, then dropped.
+    """
+
+    name = "imm"
+    acceleration_std: float = 0.5
+    """[m/s^2] The process noise of both modes: the standard deviation of filterpy's discrete
+    white-noise acceleration (``Q_discrete_white_noise``) on each axis. A finite positive number."""
+    turn_rate_std: float = 0.5
+    """[rad/s^2] The coordinated-turn mode's process noise on the turn rate: the standard deviation of
+    its change per second, held over each interval. A finite positive number."""
+    measurement_std: float = 0.05
+    """[m] The standard deviation of a position measurement, on each axis; a new track's position
+    starts with this spread too. A finite positive number."""
+    initial_velocity_std: float = 1.0
+    """[m/s] The velocity standard deviation of a new track, which starts at rest. A finite positive
+    number."""
+    initial_turn_rate_std: float = 0.5
+    """[rad/s] The turn-rate standard deviation of a new track, which starts with no turn. A finite
+    positive number."""
+    switch_probability: float = 0.05
+    """[1] The probability of switching from either mode to the other between two updates (the
+    Markov chain's off-diagonal entry). A number in (0, 1)."""
+    forget_after_s: float = 1.0
+    """[s] A track missing from the observations is coasted on the mixed extrapolation for up to this
+    long after its last update, then dropped. A finite positive number."""
+    _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for key in ("acceleration_std", "turn_rate_std", "measurement_std", "initial_velocity_std", "initial_turn_rate_std", "forget_after_s"):
+            value = getattr(self, key)
+            if not (value > 0 and math.isfinite(value)):
+                raise ValueError(f"{key} must be a finite positive number, found {value!r}")
+        if not 0 < self.switch_probability < 1:
+            raise ValueError(f"switch_probability must be in (0, 1), found {self.switch_probability!r}")
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every track: ``_filters`` maps an id to (its IMMEstimator, its last update
+        [s], its radius [m]); the rest are the arrays :meth:`predict` reads, in track order."""
+        self._filters: dict[int, tuple[IMMEstimator, float, float]] = {}
+        self._latest = None
+        self._gather([])
+
+    def _new_filter(self, position: NDArray[np.float64]) -> IMMEstimator:
+        x = np.zeros((5, 1))
+        x[0, 0], x[2, 0] = position
+        p = np.diag([self.measurement_std**2, self.initial_velocity_std**2] * 2 + [self.initial_turn_rate_std**2])
+        straight = KalmanFilter(dim_x=5, dim_z=2)
+        turning = _CoordinatedTurnFilter()
+        for f in (straight, turning):
+            f.x, f.P, f.R = x.copy(), p.copy(), np.eye(2) * self.measurement_std**2
+        straight.H = _POSITION.copy()
+        m = self.switch_probability
+        return IMMEstimator([straight, turning], np.array([0.5, 0.5]), np.array([[1 - m, m], [m, 1 - m]]))
+
+    def _step(self, imm: IMMEstimator, dt: float, position: NDArray[np.float64]) -> None:
+        straight, turning = imm.filters
+        straight.F = np.eye(5)
+        straight.F[0, 1] = straight.F[2, 3] = dt
+        straight.Q = _velocity_noise(dt, self.acceleration_std**2)
+        turning.dt = dt
+        turning.Q = _velocity_noise(dt, self.acceleration_std**2)
+        turning.Q[4, 4] = (self.turn_rate_std * dt) ** 2
+        imm.predict()
+        imm.update(position.reshape(2, 1))
+
+    def observe(self, observations: ObstacleObservations) -> None:
+        now = observations.time_s
+        _check_time_order(self.name, self._latest, now)
+        self._filters = {i: t for i, t in self._filters.items() if now - t[1] <= self.forget_after_s}
+        for track_id, position, radius in zip(observations.ids.tolist(), observations.positions, observations.radii.tolist()):
+            entry = self._filters.get(track_id)
+            if entry is None:
+                self._filters[track_id] = (self._new_filter(position), now, radius)
+            elif now > entry[1]:  # the same instant again is not a new measurement
+                self._step(entry[0], now - entry[1], position)
+                self._filters[track_id] = (entry[0], now, radius)
+        observed = observations.ids.tolist()
+        self._gather(observed + sorted(set(self._filters) - set(observed)))
+        self._latest = observations
+
+    def _gather(self, order: list[int]) -> None:
+        """Collect the tracks' modes once per observation, for a vectorised predict: ids (N,),
+        each mode's state (N, 2, 5), the mode probabilities (N, 2), last update (N,) [s], radius (N,) [m]."""
+        entries = [self._filters[i] for i in order]
+        self._ids = np.array(order, dtype=np.int64)
+        self._modes = np.array([[f.x[:, 0] for f in imm.filters] for imm, _, _ in entries]).reshape(-1, 2, 5)
+        self._mu = np.array([imm.mu for imm, _, _ in entries]).reshape(-1, 2)
+        self._t = np.array([t for _, t, _ in entries], dtype=float)
+        self._r = np.array([r for _, _, r in entries], dtype=float)
+
+    def state_of(self, track_id: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The IMM's mixed state (5,) [x, vx, y, vy, w] and its mode probabilities (2,)
+        (constant velocity, coordinated turn) for one track."""
+        imm, _, _ = self._filters[track_id]
+        return imm.x[:, 0].copy(), np.asarray(imm.mu, dtype=float).copy()
+
+    def _positions(self, times: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(N, H, 2) [m] the mode-weighted mean of the two modes' extrapolations to ``times`` (H,)."""
+        tau = times[None, :] - self._t[:, None]  # (N, H)
+        straight, turning = self._modes[:, 0], self._modes[:, 1]
+        along = straight[:, None, [0, 2]] + tau[..., None] * straight[:, None, [1, 3]]
+        turned = turning[:, None, [0, 2]] + turn_offsets(turning[:, None, [1, 3]], turning[:, None, 4], tau)
+        return self._mu[:, 0, None, None] * along + self._mu[:, 1, None, None] * turned
+
+    def tracked(self, now_s: float) -> ObstacleObservations:
+        latest = _require(self._latest, self.name)
+        times = _check_times(np.array([now_s]), latest.time_s)
+        return ObstacleObservations(self._ids, self._positions(times)[:, 0], self._r, now_s)
+
+    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
+        latest = _require(self._latest, self.name)
+        times = _check_times(times_s, latest.time_s)
+        return Prediction(self._ids, times, self._positions(times))
+
+
 # --- the oracle -------------------------------------------------------------------------------
 
 
@@ -587,4 +924,4 @@ class OraclePredictor(Predictor):
 
 @navkit.hookimpl
 def register_predictors() -> list[type[Predictor]]:
-    return [StaticPredictor, LinearPredictor, KalmanPredictor, BatchedKalmanPredictor, OraclePredictor]
+    return [StaticPredictor, LinearPredictor, SmoothedPredictor, KalmanPredictor, BatchedKalmanPredictor, IMMPredictor, OraclePredictor]
