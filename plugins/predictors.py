@@ -20,6 +20,7 @@ predicts for all tracks at once.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -731,11 +732,13 @@ class _CoordinatedTurnFilter(ExtendedKalmanFilter):
         super().update(z, HJacobian, Hx, **kwargs)
 
 
+@functools.lru_cache(maxsize=256)
 def _velocity_noise(dt: float, var: float) -> NDArray[np.float64]:
     """(5, 5) filterpy's white-noise acceleration Q on [x, vx, y, vy] over dt [s], variance
-    var [m^2/s^4], nothing on the turn rate."""
+    var [m^2/s^4], nothing on the turn rate. Cached (read-only): ticks repeat a few dt."""
     q = np.zeros((5, 5))
     q[:4, :4] = Q_discrete_white_noise(dim=2, dt=dt, var=var, block_size=2)
+    q.setflags(write=False)
     return q
 
 
@@ -813,7 +816,7 @@ class IMMPredictor(Predictor):
         straight.F[0, 1] = straight.F[2, 3] = dt
         straight.Q = _velocity_noise(dt, self.acceleration_std**2)
         turning.dt = dt
-        turning.Q = _velocity_noise(dt, self.acceleration_std**2)
+        turning.Q = _velocity_noise(dt, self.acceleration_std**2).copy()
         turning.Q[4, 4] = (self.turn_rate_std * dt) ** 2
         imm.predict()
         imm.update(position.reshape(2, 1))
