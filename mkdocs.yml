@@ -20,6 +20,7 @@ exclude_docs: |
   /examples/**
   /noise/**
   /planners/**
+  /prediction/**
   /reliability/**
   /reproduction/**
   /sensitivity/**
@@ -66,6 +67,7 @@ nav:
       - DWA and MPPI: planners.md
       - Sensitivity to the weights: sensitivity.md
       - Tracker noise: noise.md
+      - Pedestrian prediction: prediction.md
       - Benchmarks: benchmarks.md
       - Memory: memory.md
       - Reliability: reliability.md

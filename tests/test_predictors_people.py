@@ -4,13 +4,19 @@ windowing of docs/prediction/evaluate.py on a small recording written here."""
 from __future__ import annotations
 
 import copy
+import importlib.util
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import navkit
+from navkit.pedestrians import read_obsmat
 from navkit_builtins.predictors import IMMPredictor, LinearPredictor, SmoothedPredictor, shrunk, turn_offsets, weighted_line_fit
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _observe(predictor, positions, dt=0.4, track_id=1):
@@ -187,3 +193,58 @@ def test_reset_forgets_every_track(make):
 def test_an_out_of_range_parameter_is_refused_by_name(make, key, value):
     with pytest.raises(ValueError, match=key):
         make(**{key: value})
+
+
+# --- the evaluation's windows (docs/prediction/evaluate.py) ---------------------------------------
+
+
+@pytest.fixture(scope="module")
+def evaluate():
+    spec = importlib.util.spec_from_file_location("prediction_evaluate", ROOT / "docs" / "prediction" / "evaluate.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses resolve the module's annotations through it
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture()
+def recording(tmp_path):
+    """Frames 10 apart (0.4 s at 25 fps). Pedestrian 1: 21 annotations, at rest at x = 0 for
+    the first 8 (k = 0..7), then 1 m/s along x (x = 0.4 (k - 7) m): two windows. Pedestrian 2:
+    20 annotations with one missing after the tenth: none. Pedestrian 3: 19 annotations: none."""
+    rows = [(10 * k, 1, max(0.0, 0.4 * (k - 7)), 1.0) for k in range(21)]
+    rows += [(10 * k, 2, 0.3 * k, -2.0) for k in range(21) if k != 10]
+    rows += [(10 * k, 3, 5.0, 0.1 * k) for k in range(19)]
+    path = tmp_path / "tiny.obsmat.txt"
+    path.write_text("\n".join(f"{f} {p} {x} 0 {y} 0 0 0" for f, p, x, y in sorted(rows)) + "\n")
+    return read_obsmat(path, annotation_step_s=0.4)
+
+
+def test_windows_are_twenty_consecutive_annotations_of_one_pedestrian(evaluate, recording):
+    windows = evaluate.windows_of(recording)
+    assert windows.ids.tolist() == [1, 1]  # pedestrian 2's gap and pedestrian 3's 19 make none
+    assert np.allclose(windows.observed_at, [7 * 0.4, 8 * 0.4])
+    assert windows.observed.shape == (2, 8, 2) and windows.truth.shape == (2, 12, 2)
+    assert np.allclose(windows.truth[0, :, 0], 0.4 * np.arange(1, 13))
+
+
+def test_constant_velocity_scores_the_hand_worked_ade_and_fde(evaluate, recording):
+    # Window 1 sees pedestrian 1 at rest: predicted to stay at x = 0 while it walks off at
+    # 1 m/s, so its error at the j-th predicted annotation is 0.4 j m: ADE 0.4 x 6.5 = 2.6 m,
+    # FDE 4.8 m. Window 2 sees the first step (0 -> 0.4 m in 0.4 s): exact, 0 and 0.
+    # Means over the two windows: ADE 1.3 m, FDE 2.4 m.
+    windows = evaluate.windows_of(recording)
+    errors = evaluate.displacement_errors(LinearPredictor(), evaluate.observations_of(recording), windows)
+    assert np.allclose(errors[0], 0.4 * np.arange(1, 13)) and np.allclose(errors[1], 0.0, atol=1e-12)
+    assert evaluate.ade_fde(errors) == pytest.approx((1.3, 2.4))
+
+
+def test_a_predictor_keeping_eight_positions_scores_the_same_on_whole_tracks_as_on_windows_alone(evaluate, recording):
+    # The pedestrians' whole tracks (what a planner sees) and each window on its own (only
+    # its 8 observations) give `linear` and `smoothed` (history 8) the same errors.
+    windows = evaluate.windows_of(recording)
+    own = evaluate.window_observations(windows)
+    for predictor in (LinearPredictor(), SmoothedPredictor(history=8)):
+        whole = evaluate.displacement_errors(predictor, evaluate.observations_of(recording), windows)
+        alone = evaluate.displacement_errors(predictor, own, windows, np.arange(len(windows.ids)))
+        assert np.allclose(whole, alone, atol=1e-12)
