@@ -20,6 +20,7 @@ exclude_docs: |
   /examples/**
   /noise/**
   /planners/**
+  /people/**
   /prediction/**
   /reliability/**
   /reproduction/**

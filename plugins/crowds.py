@@ -176,28 +176,41 @@ class _SampledWalls:
 
 
 @dataclass(frozen=True)
-class SocialForce(ReactiveMotionModel):
-    """Pedestrians of the social force model (Helbing and Molnar 1995; pysocialforce 1.1, whose
-    agents interact as in Moussaid et al. 2009):
-    each walks to a goal, takes a new one on arrival, and is pushed by the others, by the
-    robot and by the walls, every tick. Needs navkit[crowd]."""
+class _GoalSeekers(ReactiveMotionModel):
+    """What the goal-seeking crowds share: pedestrians walking to goals drawn in a region,
+    seeing (or not) the robot and the other groups."""
 
-    name = "social_force"
     preferred_speed_m_s: float = 1.0
     """[m/s] The speed each pedestrian walks at towards its goal, and its top speed; finite, > 0."""
-    goal_radius_m: float = 0.5
-    """[m] A pedestrian within this distance of its goal takes a new one; >= 0.5 (pysocialforce halts a pedestrian
-    within 0.5 m of its goal)."""
     goals_region: tuple[float, float, float, float] | None = None
     """[m] [x_min, x_max, y_min, y_max] the goals are drawn in, uniformly; left out, the arena's bounds. A region
     of zero width and height is a fixed goal."""
     wall_clearance_m: float = 0.5
     """[m] Goals are at least this far inside the arena's edge and from the static geometry; >= 0."""
     sees_robot: bool = True
-    """Whether the pedestrians react to the robot (an agent of the model where the robot is, moving as it moves);
-    false: they walk through it."""
+    """Whether the pedestrians react to (avoid) the robot, an agent of the model where the robot is, moving as it
+    moves; false: they walk through it."""
     sees_others: bool = True
-    """Whether they react to the other groups' obstacles, as agents where those are, moving as they move."""
+    """Whether they react to (avoid) the other groups' obstacles, as agents where those are, moving as they move."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "preferred_speed_m_s")
+        if not (math.isfinite(self.wall_clearance_m) and self.wall_clearance_m >= 0):
+            raise ValueError(f"wall_clearance_m must be a finite number >= 0, found {self.wall_clearance_m!r}")
+        _check_region(self.goals_region)
+
+
+@dataclass(frozen=True)
+class SocialForce(_GoalSeekers):
+    """Pedestrians of the social force model (Helbing and Molnar 1995; pysocialforce 1.1, whose
+    agents interact as in Moussaid et al. 2009):
+    each walks to a goal, takes a new one on arrival, and is pushed by the others, by the
+    robot and by the walls, every tick. Needs navkit[crowd]."""
+
+    name = "social_force"
+    goal_radius_m: float = 0.5
+    """[m] A pedestrian within this distance of its goal takes a new one; >= 0.5 (pysocialforce halts a pedestrian
+    within 0.5 m of its goal)."""
     social_factor: float = 5.1
     """The strength of the push between agents (pysocialforce's social_force.factor); finite, > 0."""
     wall_factor: float = 10.0
@@ -209,14 +222,12 @@ class SocialForce(ReactiveMotionModel):
     longer than this; finite, > 0."""
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         # pysocialforce reads a zero setting as "use my default": zeros are refused, not changed.
-        for key in ("preferred_speed_m_s", "social_factor", "wall_factor", "relaxation_time_s", "max_step_s"):
+        for key in ("social_factor", "wall_factor", "relaxation_time_s", "max_step_s"):
             _positive(self, key)
         if not (math.isfinite(self.goal_radius_m) and self.goal_radius_m >= 0.5):
             raise ValueError(f"goal_radius_m must be >= 0.5 (pysocialforce halts a pedestrian within 0.5 m of its goal), found {self.goal_radius_m!r}")
-        if not (math.isfinite(self.wall_clearance_m) and self.wall_clearance_m >= 0):
-            raise ValueError(f"wall_clearance_m must be a finite number >= 0, found {self.wall_clearance_m!r}")
-        _check_region(self.goals_region)
 
     def start(self, start_positions, rng, *, radii, period_s, arena, static_geometry=None, scenario_dir="."):
         psf = _import_pysocialforce(self.name)
@@ -289,27 +300,15 @@ class _SocialForceCrowd(Crowd):
 
 
 @dataclass(frozen=True)
-class Orca(ReactiveMotionModel):
+class Orca(_GoalSeekers):
     """Pedestrians of optimal reciprocal collision avoidance (van den Berg et al. 2011, RVO2
     through pyrvo): each walks to a goal, takes a new one on arrival, and chooses each tick
     the velocity nearest its preferred one that avoids the others, the robot and the walls
     for ``time_horizon_s``. Needs navkit[crowd]."""
 
     name = "orca"
-    preferred_speed_m_s: float = 1.0
-    """[m/s] The speed each pedestrian walks at towards its goal, and its top speed; finite, > 0."""
     goal_radius_m: float = 0.3
     """[m] A pedestrian within this distance of its goal takes a new one; finite, > 0."""
-    goals_region: tuple[float, float, float, float] | None = None
-    """[m] [x_min, x_max, y_min, y_max] the goals are drawn in, uniformly; left out, the arena's bounds. A region
-    of zero width and height is a fixed goal."""
-    wall_clearance_m: float = 0.5
-    """[m] Goals are at least this far inside the arena's edge and from the static geometry; >= 0."""
-    sees_robot: bool = True
-    """Whether the pedestrians avoid the robot (an agent of the model where the robot is, moving as it moves);
-    false: they walk through it."""
-    sees_others: bool = True
-    """Whether they avoid the other groups' obstacles, as agents where those are, moving as they move."""
     time_horizon_s: float = 2.0
     """[s] How far ahead a pedestrian keeps clear of the others and the robot; finite, > 0."""
     time_horizon_obstacles_s: float = 1.0
@@ -323,15 +322,13 @@ class Orca(ReactiveMotionModel):
     agent is its disc grown by half the gap (ORCA keeps agents' discs from overlapping, no more); finite, >= 0."""
 
     def __post_init__(self) -> None:
-        for key in ("preferred_speed_m_s", "goal_radius_m", "time_horizon_s", "time_horizon_obstacles_s", "neighbor_distance_m"):
+        super().__post_init__()
+        for key in ("goal_radius_m", "time_horizon_s", "time_horizon_obstacles_s", "neighbor_distance_m"):
             _positive(self, key)
         if isinstance(self.max_neighbors, bool) or not (isinstance(self.max_neighbors, int) and self.max_neighbors >= 1):
             raise ValueError(f"max_neighbors must be an integer >= 1, found {self.max_neighbors!r}")
-        for key in ("wall_clearance_m", "gap_m"):
-            value = getattr(self, key)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{key} must be a finite number >= 0, found {value!r}")
-        _check_region(self.goals_region)
+        if not (math.isfinite(self.gap_m) and self.gap_m >= 0):
+            raise ValueError(f"gap_m must be a finite number >= 0, found {self.gap_m!r}")
 
     def start(self, start_positions, rng, *, radii, period_s, arena, static_geometry=None, scenario_dir="."):
         pyrvo = _import_extra("pyrvo", self.name)
