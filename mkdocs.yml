@@ -69,6 +69,7 @@ nav:
       - Sensitivity to the weights: sensitivity.md
       - Tracker noise: noise.md
       - Pedestrian prediction: prediction.md
+      - Among people: people.md
       - Benchmarks: benchmarks.md
       - Memory: memory.md
       - Reliability: reliability.md
