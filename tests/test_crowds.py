@@ -20,7 +20,7 @@ from navkit.experiments import build_planner
 from navkit.robot import RobotState
 from navkit.scenario import load_scenario
 from navkit.simulation import generate_obstacle_motion, run_episode
-from tests.conftest import require_extra
+from conftest import require_extra
 
 MODELS = {"social_force": ("pysocialforce", "SocialForce"), "orca": ("pyrvo", "Orca")}
 
