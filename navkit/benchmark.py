@@ -119,7 +119,7 @@ def benchmark_compositions(
     for preset in presets:
         resolved = read_composition(preset)  # an extension's chain applied
         path, table, name = resolved.path, resolved.table, resolved.path.stem
-        composition = composition_from_table(table, registry, source=str(path), name=name, origins=resolved.origins)
+        composition = resolved.build(registry)
         if not candidates:
             out.append(BenchmarkComposition(name, str(preset), composition))
             continue
@@ -291,19 +291,9 @@ def run_benchmark(
 
 def write_report(report: dict[str, Any], path: str | Path) -> None:
     """Write the report as indented JSON (a non-finite ratio as null)."""
-
-    def clean(value: Any) -> Any:
-        if isinstance(value, float) and not math.isfinite(value):
-            return None
-        if isinstance(value, dict):
-            return {k: clean(v) for k, v in value.items()}
-        if isinstance(value, list):
-            return [clean(v) for v in value]
-        return value
-
-    from navkit.runstore import atomic_write_text
+    from navkit.runstore import atomic_write_text, finite_json
 
     try:
-        atomic_write_text(Path(path), json.dumps(clean(report), indent=2) + "\n")
+        atomic_write_text(Path(path), json.dumps(finite_json(report), indent=2) + "\n")
     except OSError as exc:
         raise NavkitError(f"--json {path}: cannot write: {exc.strerror or exc}") from None

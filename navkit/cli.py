@@ -37,8 +37,11 @@ def cmd_plugins(args: argparse.Namespace) -> int:
             }
             for info in plugins.registry
         ]
+        from navkit.runstore import finite_json
+
         # JSON has no infinity: a non-finite default is written as TOML spells it ("inf").
-        json.dump(_finite_json({"navkit": _version(), "components": rows}), sys.stdout, indent=2, allow_nan=False)
+        document = finite_json({"navkit": _version(), "components": rows}, _toml_spelling)
+        json.dump(document, sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
         return 0
     width = _terminal_width()
@@ -56,17 +59,9 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     return 0
 
 
-def _finite_json(value: Any) -> Any:
-    """``value`` with every non-finite float replaced by its TOML spelling: "inf", "-inf", "nan"."""
-    import math
-
-    if isinstance(value, float) and not math.isfinite(value):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, dict):
-        return {k: _finite_json(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_finite_json(v) for v in value]
-    return value
+def _toml_spelling(value: float) -> str:
+    """A non-finite float as TOML writes it: "inf", "-inf", "nan"."""
+    return "nan" if value != value else ("inf" if value > 0 else "-inf")
 
 
 def _version() -> str:
@@ -130,10 +125,10 @@ def cmd_show(args: argparse.Namespace) -> int:
 
     registry = _plugins_from(args).registry
     if args.what == "preset":
-        from navkit.composition import composition_table, read_composition, load_composition
+        from navkit.composition import composition_table, read_composition
 
         resolved = read_composition(args.name)
-        table = composition_table(load_composition(args.name, registry), registry)
+        table = composition_table(resolved.build(registry), registry)
         chain = " extends ".join(str(p) for p in resolved.chain)
         header = f"# {chain}\n" if len(resolved.chain) > 1 else f"# {resolved.path}\n"
     else:

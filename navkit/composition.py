@@ -124,8 +124,7 @@ def resolve_composition_source(name_or_path: str | Path) -> Path:
 def load_composition(name_or_path: str | Path, registry: ComponentRegistry) -> PlannerComposition:
     """Read and validate a composition (preset name or TOML path) against ``registry``,
     its ``extends`` chain resolved (:func:`read_composition`)."""
-    resolved = read_composition(name_or_path)
-    return composition_from_table(resolved.table, registry, source=str(resolved.path), name=resolved.path.stem, origins=resolved.origins)
+    return read_composition(name_or_path).build(registry)
 
 
 @dataclass(frozen=True)
@@ -153,6 +152,11 @@ class ResolvedComposition:
     chain: tuple[Path, ...]
     origins: Mapping[str, Origin]
 
+    def build(self, registry: ComponentRegistry) -> PlannerComposition:
+        """The composition validated against ``registry``, named for its file, each message
+        blaming the file and key where the offending value was written."""
+        return composition_from_table(self.table, registry, source=str(self.path), name=self.path.stem, origins=self.origins)
+
 
 #: The list sections an extension may edit by label.
 LIST_SECTIONS = ("constraints", "cost_terms")
@@ -178,10 +182,11 @@ def composition_digest(name_or_path: str | Path) -> str | None:
     from navkit.runstore import file_digest
 
     path = resolve_composition_source(name_or_path)
-    digest = file_digest(path)
-    if digest is None or "extends" not in read_toml(path):
-        return digest
-    chain = read_composition(name_or_path).chain
+    if not path.is_file():
+        return None
+    chain = read_composition(path).chain
+    if len(chain) == 1:
+        return file_digest(path)
     return hashlib.sha256(" ".join(str(file_digest(p)) for p in chain).encode()).hexdigest()
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 import datetime
 import hashlib
 import json
+import math
 import os
 import tempfile
 from collections.abc import Callable, Iterable, Sequence
@@ -93,6 +94,18 @@ def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+def finite_json(value: Any, non_finite: Callable[[float], Any] = lambda x: None) -> Any:
+    """``value`` (nested dicts and lists) with every non-finite float replaced by
+    ``non_finite(it)`` (default None, JSON's null), for JSON, which has no infinity or NaN."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return non_finite(value)
+    if isinstance(value, dict):
+        return {k: finite_json(v, non_finite) for k, v in value.items()}
+    if isinstance(value, list):
+        return [finite_json(v, non_finite) for v in value]
+    return value
 
 
 def atomic_write_text(path: Path, text: str) -> Path:

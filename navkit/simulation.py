@@ -179,18 +179,21 @@ class Crowds:
     def __init__(self, scenario: Scenario, motion: ObstacleMotion, positions: NDArray[np.float64], geometry: Any) -> None:
         self.scenario, self.motion, self.positions, self.geometry = scenario, motion, positions, geometry
         self.period = scenario.control_period_s
+        self.arena = scenario.arena.polygon  # built once: the property makes a new polygon each call
+        everyone = np.arange(positions.shape[0])
         self.crowds = []
         for group in motion.reactive:
             try:
                 crowd = group.model.start(
-                    group.starts.copy(), _rng(*group.stream), radii=group.radii, period_s=self.period, arena=scenario.arena.polygon,
+                    group.starts.copy(), _rng(*group.stream), radii=group.radii, period_s=self.period, arena=self.arena,
                     static_geometry=geometry, scenario_dir=str(Path(scenario.source).parent),
                 )
             except ConfigError:
                 raise
             except Exception as exc:
                 raise PluginError(f"motion model {group.model.name!r} at {scenario.source}: {group.label}: start raised: {type(exc).__name__}: {exc}") from exc
-            self.crowds.append((group, crowd))
+            others = np.setdiff1d(everyone, everyone[group.rows])  # the rows of every other group, fixed for the episode
+            self.crowds.append((group, crowd, others, self.motion.radii[others]))
 
     def step(self, tick: int, robot: RobotState | None) -> None:
         """Fill column ``tick + 1`` of every reactive group's rows from the state at ``tick``."""
@@ -198,12 +201,10 @@ class Crowds:
         here = self.positions[:, tick]
         before = self.positions[:, tick - 1] if tick > 0 else here
         velocities = np.where(np.isfinite(before), (here - before) / self.period, 0.0)
-        everyone = np.arange(len(here))
-        for group, crowd in self.crowds:
-            others = np.setdiff1d(everyone, everyone[group.rows])
+        for group, crowd, others, others_radii in self.crowds:
             view = CrowdView(
                 now, self.period, here[group.rows], velocities[group.rows], robot, self.scenario.robot.radius_m,
-                here[others], velocities[others], self.motion.radii[others], self.geometry, self.scenario.arena.polygon,
+                here[others], velocities[others], others_radii, self.geometry, self.arena,
             )
             try:
                 moved = np.asarray(crowd.step(view), dtype=float)
