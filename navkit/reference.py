@@ -12,18 +12,16 @@ down, and a docstring is the one place its documentation lives.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import inspect
-import json
-import math
 import re
 import textwrap
 import types
 from collections.abc import Callable, Iterator
-from pathlib import Path
 from typing import Any
 
-from navkit.registry import ComponentInfo, ComponentRegistry, describe_parameters
+import tomlkit
+
+from navkit.registry import ComponentInfo, ComponentRegistry, describe_parameters, plain_value
 
 #: The rows of a component's parameter table: dicts with ``name``, ``type``, ``required``,
 #: ``default``, ``unit`` and ``doc`` (the rows of ``navkit plugins --json``).
@@ -464,27 +462,22 @@ def _method_section(name: str, value: Any) -> list[str]:
     return ["```python", text, "```", "", docstring_markdown(doc), ""]
 
 
-def _toml_value(value: Any) -> str:
-    """A default as a TOML file would write it."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        if math.isnan(value):
-            return "nan"
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, Path):
-        return json.dumps(str(value))
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        value = {f.name: getattr(value, f.name) for f in dataclasses.fields(value) if f.init}
+def _inline_toml(value: Any) -> Any:
+    """Plain data with its tables and arrays made inline tomlkit items."""
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    return repr(value)
+        table = tomlkit.inline_table()
+        table.update({k: _inline_toml(v) for k, v in value.items()})
+        return table
+    if isinstance(value, list):
+        array = tomlkit.array()
+        array.extend(_inline_toml(v) for v in value)
+        return array
+    return value
+
+
+def _toml_value(value: Any) -> str:
+    """A default as a TOML file would write it, on one line (tomlkit)."""
+    return tomlkit.item(_inline_toml(plain_value(value))).as_string()
 
 
 def _default_cell(row: dict[str, Any]) -> str:
