@@ -412,8 +412,8 @@ def cmd_predict_eval(args: argparse.Namespace) -> int:
             atomic_write_text(Path(args.out), json.dumps(document, indent=2) + "\n")
         if args.json:
             print(json.dumps(document, indent=2))
-            if args.out is not None:
-                print(f"wrote {args.out}", file=sys.stderr)
+            # standard output is the document: the outcome line goes to standard error
+            print(f"wrote {args.out}" if args.out is not None else "wrote nothing: give --out FILE to keep the scores", file=sys.stderr)
             return 0
     sensors = " -> ".join(s.label for s in scenario.sensors)
     print(f"{scenario.name}: {args.trials} trials, horizon {args.horizon_s:g} s, sensors {sensors}")
@@ -421,8 +421,7 @@ def cmd_predict_eval(args: argparse.Namespace) -> int:
     print(f"{'predictor'.ljust(width)}  {'ADE [m]':>8}  {'FDE [m]':>8}  {'samples':>8}")
     for s in scores:
         print(f"{s.predictor.ljust(width)}  {s.ade_m:8.3f}  {s.fde_m:8.3f}  {s.samples:8d}")
-    if args.out is not None:
-        print(f"wrote {args.out}")
+    print(f"wrote {args.out}" if args.out is not None else "wrote nothing: give --out FILE to keep the scores")
     return 0
 
 

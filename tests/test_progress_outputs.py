@@ -104,6 +104,16 @@ def test_predict_eval_shows_progress_and_writes_its_document(tmp_path, capsys):
     assert json.loads(out.read_text())["predictors"][0]["predictor"] == "linear"
 
 
+def test_predict_eval_without_out_says_it_wrote_nothing_and_keeps_its_json_clean(capsys):
+    base = ["predict-eval", "head_on", "--predictors", "linear", "--trials", "1", "--horizon-s", "0.5", "--quiet", "--no-external-plugins"]
+    assert main(base) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "wrote nothing: give --out FILE to keep the scores"
+    assert main([*base, "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["predictors"][0]["predictor"] == "linear"  # nothing but the document
+    assert captured.err == "wrote nothing: give --out FILE to keep the scores\n"
+
+
 def test_benchmark_shows_progress_and_says_what_it_wrote(tmp_path, capsys):
     report = tmp_path / "bench.json"
     argv = ["benchmark", "--presets", "conventional", "--obstacles", "2", "--ticks", "3", "--json", str(report), "--no-external-plugins"]
