@@ -28,12 +28,12 @@ from navkit.errors import NavkitError
 from navkit.local_planner import LocalPlanner
 from navkit.plugin_manager import load_plugins
 from navkit.registry import ComponentRegistry
-from navkit.scenario import Scenario, load_scenario
-from navkit.simulation import STATIONARY_BELOW_M_S, EpisodeResult, generate_obstacle_motion, run_episode, trial_seed
+from navkit.scenario import Scenario, load_scenario, obstacle_free_time_s
+from navkit.simulation import STATIONARY_BELOW_M_S, EpisodeResult, contact_fault, generate_obstacle_motion, run_episode, trial_seed
 
 EPISODE_FIELDS = (
-    "outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "collisions", "time_near_s",
-    "mean_abs_angular_acceleration", "ticks", "braking_ticks", "fallback_ticks", "time_no_admissible_s", "time_stationary_s",
+    "outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "collisions", "collisions_at_fault", "collisions_at_rest",
+    "time_near_s", "mean_abs_angular_acceleration", "ticks", "braking_ticks", "fallback_ticks", "time_no_admissible_s", "time_stationary_s",
     "time_stationary_admissible_s", "left_arena_s",
 )
 """The scalar fields of an episode, in the order of results.json and trials.csv; an episode
@@ -41,9 +41,9 @@ also carries ``contacts``, one record per contact (:data:`CONTACT_FIELDS`)."""
 
 CONTACT_FIELDS = (
     "time_s", "obstacle_id", "robot_speed_m_s", "braking", "fallback", "ticks_without_admissible",
-    "robot_closing_m_s", "obstacle_closing_m_s", "closed_by", "bearing_rad", "since_heading_change_s",
+    "robot_closing_m_s", "obstacle_closing_m_s", "closed_by", "bearing_rad", "since_heading_change_s", "fault",
 )
-"""The keys of a contact record (docs/formats.md)."""
+"""The keys of a contact record (docs/formats.md); ``fault`` is one of :data:`navkit.simulation.FAULTS`."""
 
 RECENT_HEADING_CHANGE_S = 0.5
 """A contact follows a recent change of the obstacle's course if ``since_heading_change_s`` is at most this [s]."""
@@ -215,6 +215,7 @@ def compare(
         raise NavkitError(f"two planners share a name: {', '.join(labels)}; give each composition file its own name")
     _worker_init(scenario_source, planner_sources, load_external, sensors)  # validates everything up front
     scenario: Scenario = _WORKER["scenario"]
+    t_star_s = obstacle_free_time_s(scenario)
     base = scenario.seed if seed is None else seed
     by_trial: dict[int, list[dict[str, Any]]] = {}
     if store is not None:
@@ -246,7 +247,7 @@ def compare(
             episodes.append({"trial": row["trial"], "seed": row["seed"], **{k: row[k] for k in EPISODE_FIELDS}, "contacts": row["contacts"]})
             medians.append(row["_timing"]["planning_median_ms"])
             p95s.append(row["_timing"]["planning_p95_ms"])
-        planners[label] = {"composition": source, "episodes": episodes, "summary": summarise(episodes)}
+        planners[label] = {"composition": source, "episodes": episodes, "summary": summarise(episodes, t_star_s=t_star_s)}
         timing["planners"][label] = {
             "planning_median_ms": float(np.median(medians)), "planning_p95_ms": float(np.median(p95s)),
         }
@@ -256,7 +257,7 @@ def compare(
             paired[f"{a}/{b}"] = pair(planners[a]["episodes"], planners[b]["episodes"])
     results = {
         "scenario": scenario.name, "scenario_source": str(scenario_source), "seed": base, "trials": trials,
-        "sensors": [spec.label for spec in scenario.sensors],
+        "sensors": [spec.label for spec in scenario.sensors], "t_star_s": round(t_star_s, 6),
         "planners": planners, "paired": paired,
     }
     return Comparison(results, timing, labels)
@@ -322,6 +323,28 @@ def clopper_pearson(k: int, n: int) -> list[float]:
     return [round(low, 6), round(high, 6)]
 
 
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> list[float]:
+    """Wilson score interval [low, high] of a rate of k events in n trials (n >= 1), 95% with
+    the default z (the normal distribution's 97.5th percentile): with p = k / n,
+    (p + z^2 / (2 n) -+ z sqrt(p (1 - p) / n + z^2 / (4 n^2))) / (1 + z^2 / n), rounded to 6
+    decimals as :func:`clopper_pearson`."""
+    if n < 1 or not 0 <= k <= n:
+        raise ValueError(f"wilson_interval: expected 0 <= k <= n and n >= 1, found k = {k}, n = {n}")
+    p = k / n
+    scale = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / scale
+    half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / scale
+    # Within [0, 1] exactly, but for the last bit at k = 0 or k = n (never a "-0.0").
+    return [round(max(0.0, centre - half), 6), round(min(1.0, centre + half), 6)]
+
+
+def fault_of(contact: Mapping[str, Any]) -> str:
+    """A contact record's fault class: its ``fault``, or, for a record saved before navkit
+    recorded one, :func:`navkit.simulation.contact_fault` of its recorded speeds (the same rule)."""
+    fault = contact.get("fault")
+    return fault if fault is not None else contact_fault(contact["robot_speed_m_s"], contact["robot_closing_m_s"])
+
+
 def summarise_contacts(contacts: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """How a set of contacts came about (the ``contacts`` block of a summary, docs/formats.md)."""
     runs = [c["ticks_without_admissible"] for c in contacts]
@@ -340,23 +363,41 @@ def summarise_contacts(contacts: Sequence[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def summarise(episodes: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Rates of each outcome (the collision rate with its exact 95% interval), and the mean
-    arrival time over successful trials with its 95% confidence interval (Student's t;
-    null with fewer than two successes); the mean times with nothing admissible and
-    stationary, and how every contact of the episodes came about."""
+def summarise(episodes: Sequence[dict[str, Any]], *, t_star_s: float | None = None) -> dict[str, Any]:
+    """Rates of each outcome (the collision rate with its exact and its Wilson 95% interval),
+    the rates of trials with a contact at fault and at rest (each contact's ``fault``) with
+    their Wilson intervals, and the mean arrival time over successful trials with its 95%
+    confidence interval (Student's t; null with fewer than two successes); with ``t_star_s``,
+    the scenario's obstacle-free time T* [s] (:func:`navkit.scenario.obstacle_free_time_s`),
+    the mean over successful trials of arrival_time_s / T* with its Student's t interval
+    (all three null without ``t_star_s``, the ratios null without a success or with T* = 0);
+    the mean times with nothing admissible and stationary, and how every contact of the
+    episodes came about. docs/formats.md defines each key."""
     n = len(episodes)
     arrivals = [e["arrival_time_s"] for e in episodes if e["outcome"] == "goal"]
     collided = sum(e["outcome"] == "collision" for e in episodes)
+    at_fault = sum(any(fault_of(c) == "at_fault" for c in e["contacts"]) for e in episodes)
+    at_rest = sum(any(fault_of(c) == "at_rest" for c in e["contacts"]) for e in episodes)
+    over_t_star = [a / t_star_s for a in arrivals] if t_star_s else []
     return {
         "success_rate": round(sum(e["outcome"] == "goal" for e in episodes) / n, 6),
         "collision_rate": round(collided / n, 6),
         "ci95_collision_rate": clopper_pearson(collided, n),
+        "ci95_collision_rate_wilson": wilson_interval(collided, n),
+        "at_fault_rate": round(at_fault / n, 6),
+        "ci95_at_fault_rate_wilson": wilson_interval(at_fault, n),
+        "at_rest_rate": round(at_rest / n, 6),
+        "ci95_at_rest_rate_wilson": wilson_interval(at_rest, n),
         "timeout_rate": round(sum(e["outcome"] == "timeout" for e in episodes) / n, 6),
         "collisions": sum(e["outcome"] == "collision" for e in episodes),
+        "collisions_at_fault": at_fault,
+        "collisions_at_rest": at_rest,
         "successes": len(arrivals),
         "mean_arrival_time_s": round(float(np.mean(arrivals)), 6) if arrivals else None,
         "ci95_arrival_time_s": _ci95(arrivals),
+        "t_star_s": None if t_star_s is None else round(t_star_s, 6),
+        "mean_arrival_over_t_star": _mean_or_none(over_t_star),
+        "ci95_arrival_over_t_star": _ci95(over_t_star),
         "mean_min_clearance_m": _mean_or_none([e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None]),
         "mean_time_no_admissible_s": _mean_or_none([e["time_no_admissible_s"] for e in episodes]),
         "mean_time_stationary_s": _mean_or_none([e["time_stationary_s"] for e in episodes]),
@@ -385,7 +426,9 @@ def pair(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> dict[str, 
 
 def trial_table(comparison: Comparison) -> str:
     """Per-trial arrival time or outcome per planner, in the layout of the paper's Table 2,
-    then the summary rows."""
+    then the summary rows (trials with a contact at fault and at rest under the collisions,
+    the mean arrival time over T* under the mean arrival time), the scenario's T* and the
+    paired statistics."""
     labels = comparison.labels
     planners = comparison.results["planners"]
     width = max(12, *(len(label) for label in labels))
@@ -401,12 +444,17 @@ def trial_table(comparison: Comparison) -> str:
         "success": lambda s: f"{s['successes']}/{comparison.results['trials']}",
         "collisions": lambda s: f"{s['collisions']}/{comparison.results['trials']}",
         "  95% CI [%]": lambda s: f"{100 * s['ci95_collision_rate'][0]:.0f}-{100 * s['ci95_collision_rate'][1]:.0f}",
+        "  at fault": lambda s: f"{s['collisions_at_fault']}/{comparison.results['trials']}",
+        "  at rest": lambda s: f"{s['collisions_at_rest']}/{comparison.results['trials']}",
         "timeouts": lambda s: f"{round(s['timeout_rate'] * comparison.results['trials'])}/{comparison.results['trials']}",
         "mean arrival [s]": lambda s: "-" if s["mean_arrival_time_s"] is None else f"{s['mean_arrival_time_s']:.1f}",
         "  95% CI [s]": lambda s: "-" if s["ci95_arrival_time_s"] is None else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}",
+        "mean arrival / T*": lambda s: "-" if s["mean_arrival_over_t_star"] is None else f"{s['mean_arrival_over_t_star']:.3f}",
     }
+    name_width = max(len(name) for name in rows)
     for name, fmt in rows.items():
-        lines.append(f"{name:<13}" + "  ".join(fmt(planners[label]["summary"]).rjust(width) for label in labels))
+        lines.append(f"{name:<{name_width}}" + "  ".join(fmt(planners[label]["summary"]).rjust(width) for label in labels))
+    lines.append(f"T* = {comparison.results['t_star_s']:.2f} s: the obstacle-free time (navkit.scenario.obstacle_free_time_s)")
     for key, p in comparison.results["paired"].items():
         a, b = key.split("/")
         if p["arrival_time_ratio"] is None:

@@ -58,6 +58,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Polygon, box
 
+from navkit.angles import wrap_angle
 from navkit.composition import ComponentSpec, _component
 from navkit.config import build, check_keys, looks_like_path, read_toml
 from navkit.errors import ConfigError, did_you_mean
@@ -209,6 +210,54 @@ class Scenario:
     @property
     def n_ticks(self) -> int:
         return int(round(self.time_limit_s / self.control_period_s))
+
+
+def obstacle_free_time_s(scenario: Scenario) -> float:
+    """T* [s]: the least time for the robot, starting at rest at its start pose
+    (``robot.start`` [m], ``robot.heading_rad`` [rad], 0 when the file leaves it out), to come
+    within ``goal_tolerance_m`` [m] of ``robot.goal`` [m] with no obstacle, under its limits
+    (``scenario.robot.limits``).
+
+    First it turns in place to face the goal, bang-bang under ``angular_acceleration``
+    alpha [rad/s^2] and ``omega_max`` w [rad/s]: accelerate, cruise at w if the turn is long
+    enough, decelerate to rest exactly facing the goal. A turn of theta = |heading to the goal
+    - heading_rad| (wrapped to [0, pi]) [rad] takes 2 sqrt(theta / alpha) if theta <= w^2 /
+    alpha (w never reached), else theta / w + w / alpha; 0 when the robot already faces the
+    goal. Then it drives the straight line from rest, at ``linear_acceleration`` a [m/s^2] up
+    to ``v_max`` v [m/s], then cruising, over d = max(0, |goal - start| - goal_tolerance_m) [m]
+    (arrival counts when the robot passes within the tolerance, so it does not slow down at
+    the end): sqrt(2 d / a) if d <= v^2 / (2 a), else v / a + (d - v^2 / (2 a)) / v. T* is the
+    sum; 0 when the start lies within the tolerance already.
+
+    Exact for a robot that starts facing its goal (every shipped scenario does); otherwise an
+    upper bound (a unicycle may turn while it drives). Static geometry is ignored: where it
+    meets the straight line, T* is still that of the straight line, a lower bound on the time
+    of any path around it (for a robot facing its goal). T* is of the continuous motion: the
+    simulator holds each tick's command (up to v + a dt at once) through the tick, which puts
+    it v dt / 2 ahead once at full speed, so an episode may arrive up to half a control period
+    sooner than T* (arrival / T* just below 1). Case II (start (2, 2) facing the goal
+    (18, 18), tolerance 0.2 m, 1.5 m/s, 1.5 m/s^2): 1 + (sqrt(512) - 0.2 - 0.75) / 1.5 =
+    15.4516 s."""
+    robot = scenario.robot
+    limits = robot.limits
+    dx, dy = robot.goal[0] - robot.start[0], robot.goal[1] - robot.start[1]
+    distance_m = math.hypot(dx, dy)
+    if distance_m <= scenario.goal_tolerance_m:
+        return 0.0
+    turn_rad = abs(float(wrap_angle(math.atan2(dy, dx) - robot.heading_rad)))
+    omega, alpha = limits.omega_max, limits.angular_acceleration
+    if turn_rad <= omega**2 / alpha:  # accelerate and decelerate, never reaching omega_max
+        turn_s = 2.0 * math.sqrt(turn_rad / alpha)
+    else:
+        turn_s = turn_rad / omega + omega / alpha
+    drive_m = distance_m - scenario.goal_tolerance_m
+    v, a = limits.v_max, limits.linear_acceleration
+    speeding_up_m = v**2 / (2.0 * a)  # the distance from rest to v_max
+    if drive_m <= speeding_up_m:
+        drive_s = math.sqrt(2.0 * drive_m / a)
+    else:
+        drive_s = v / a + (drive_m - speeding_up_m) / v
+    return turn_s + drive_s
 
 
 _TOP = (

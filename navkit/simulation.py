@@ -392,6 +392,34 @@ def trailing_run(flags: Sequence[bool]) -> int:
     return run
 
 
+FAULT_CLOSING_ABOVE_M_S = 0.1
+"""A moving robot drove into what it touched when its closing speed at contact,
+``robot_closing_m_s`` [m/s], exceeds this (:func:`contact_fault`). 0.1 m/s separates a robot
+that drives into an obstacle from one that is merely not moving away from it (a closing
+speed near 0: side-on or from behind)."""
+
+FAULTS = ("at_rest", "at_fault", "not_closing")
+"""The fault classes of a contact (:func:`contact_fault`), in the order its rule tries them."""
+
+
+def contact_fault(robot_speed_m_s: float, robot_closing_m_s: float) -> str:
+    """The fault class of a contact (one of :data:`FAULTS`), from the commanded speed of the
+    contact tick ``robot_speed_m_s`` [m/s] and the robot's velocity towards what it touched at
+    the contact ``robot_closing_m_s`` [m/s] (the contact record's fields, docs/formats.md):
+
+    - ``"at_rest"`` if |robot_speed_m_s| < :data:`STATIONARY_BELOW_M_S`: the robot stood and
+      was hit (rammed at rest; passive safety holds);
+    - else ``"at_fault"`` if robot_closing_m_s > :data:`FAULT_CLOSING_ABOVE_M_S`: the robot drove
+      into the obstacle (or into static geometry);
+    - else ``"not_closing"``: the robot was moving, but not into the obstacle (hit side-on or
+      from behind)."""
+    if abs(robot_speed_m_s) < STATIONARY_BELOW_M_S:
+        return "at_rest"
+    if robot_closing_m_s > FAULT_CLOSING_ABOVE_M_S:
+        return "at_fault"
+    return "not_closing"
+
+
 def _contact_record(
     *, now: float, dt: float, tick: int, theta: float, v: float, start: NDArray[np.float64], end: NDArray[np.float64],
     radius_m: float, motion: ObstacleMotion, obstacle: int | None, geometry: Any, decision: Any, ticks_without_admissible: int,
@@ -399,7 +427,8 @@ def _contact_record(
     """The record of a contact that began during tick ``tick``: with obstacle row ``obstacle``,
     or with the static geometry if None (see docs/formats.md, ``contacts``).
     ticks_without_admissible: the run of ticks with nothing admissible ending with this one
-    (:func:`trailing_run` of the episode's flags so far)."""
+    (:func:`trailing_run` of the episode's flags so far). Its ``fault`` is :func:`contact_fault`
+    of the record's own (rounded) speed and closing speed, so the record reclassifies to itself."""
     if obstacle is not None:
         p0, p1 = motion.positions[obstacle, tick], motion.positions[obstacle, tick + 1]
         s = first_contact_fraction(start, end, p0, p1, radius_m + float(motion.radii[obstacle]))
@@ -422,7 +451,7 @@ def _contact_record(
     robot_closing = float(v * heading @ unit)
     obstacle_closing = float(-(velocity @ unit))
     bearing = float(wrap_angle(math.atan2(unit[1], unit[0]) - theta))
-    return {
+    record = {
         "time_s": round(time_s, 9),
         "obstacle_id": obstacle_id,
         "robot_speed_m_s": round(float(v), 9),
@@ -435,6 +464,8 @@ def _contact_record(
         "bearing_rad": round(bearing, 9),
         "since_heading_change_s": None if since is None else round(since, 9),
     }
+    record["fault"] = contact_fault(record["robot_speed_m_s"], record["robot_closing_m_s"])
+    return record
 
 
 TRACE_FIELDS = (
@@ -797,6 +828,8 @@ def run_episode(
         "min_clearance_m": None if math.isinf(min_clearance) else round(min_clearance, 9),
         "time_near_s": round(time_near, 9),
         "collisions": collisions,
+        "collisions_at_fault": sum(contact["fault"] == "at_fault" for contact in contacts),
+        "collisions_at_rest": sum(contact["fault"] == "at_rest" for contact in contacts),
         "mean_abs_angular_acceleration": round(angular_acceleration.value() / ticks if ticks else 0.0, 9),
         "ticks": ticks,
         "braking_ticks": int(braking_ticks),

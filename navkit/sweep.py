@@ -486,13 +486,16 @@ def _file_table(source: str, kind: str, registry: Any) -> tuple[Path, dict[str, 
 
 @dataclass(frozen=True)
 class ResolvedPoint:
-    """A point's tables: the scenario's (with its file) and each planner's composition."""
+    """A point's tables: the scenario's (with its file) and each planner's composition; and,
+    once :func:`check_points` has built the point's scenario, its T* [s]
+    (:func:`navkit.scenario.obstacle_free_time_s`; None before)."""
 
     point: Point
     scenario_path: str
     scenario_table: Mapping[str, Any]
     compositions: tuple[tuple[BasePlanner, str, Mapping[str, Any]], ...]
     axis_values: Mapping[str, Mapping[str, Any]]  # planner label -> axis name -> value in effect
+    t_star_s: float | None = None
 
 
 def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
@@ -552,14 +555,16 @@ def _describe_point(point: Point) -> str:
 
 def check_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
     """Build every point's scenario, compositions and local planners, so that any value a
-    component refuses is an error before an episode runs. Returns the resolved points."""
+    component refuses is an error before an episode runs. Returns the resolved points, each
+    with its scenario's T* (``t_star_s``: an axis may move the goal or change the robot's limits)."""
     from navkit.composition import composition_from_table
     from navkit.local_planner import LocalPlanner
-    from navkit.scenario import scenario_from_table
+    from navkit.scenario import obstacle_free_time_s, scenario_from_table
 
     resolved = resolve_points(spec, registry)
     built_scenarios: dict[str, Any] = {}
     built_planners: set[str] = set()
+    checked = []
     for rp in resolved:
         point = rp.point
         key = _axis_key(point.axis) if point.axis not in ("base", "grid") else "axes"
@@ -577,7 +582,8 @@ def check_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
                 built_planners.add(pkey)
         except NavkitError as exc:
             raise ConfigError(spec.source, key, f"at {_describe_point(point)}: {exc}") from None
-    return resolved
+        checked.append(dataclasses.replace(rp, t_star_s=obstacle_free_time_s(scenario)))
+    return checked
 
 
 def _digest(table: Any) -> str:
@@ -858,6 +864,8 @@ def sweep_document(spec: SweepSpec, resolved: Sequence[ResolvedPoint]) -> dict[s
         "axes": [{"name": a.name, "paths": list(a.paths), "values": list(a.values)} for a in spec.axes],
         "base_values": resolved[0].axis_values if spec.design == "one_at_a_time" and spec.include_base else None,
         "points": len(resolved), "episodes": len(resolved) * spec.trials * len(spec.planners),
+        # Each point's own (a scenario axis may change it), for aggregate(); null for a point not built.
+        "t_star_s": [None if rp.t_star_s is None else round(rp.t_star_s, 9) for rp in resolved],
     }
 
 
@@ -1079,14 +1087,19 @@ def read_sweep_folder(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]
 
 def aggregate(document: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Per planner and point: episodes, errors, the outcome rates with the collision rate's
-    exact 95% interval, and the mean arrival time over successes with its 95% interval
-    (:func:`navkit.experiments.summarise`). Error rows are counted, not scored."""
+    exact and Wilson 95% intervals, the trials with a contact at fault and at rest with their
+    rates' Wilson intervals, the mean arrival time over successes with its 95% interval, and
+    the point's T* with the mean arrival time over T* (:func:`navkit.experiments.summarise`;
+    T* from sweep.json's ``t_star_s``, null in a folder written without it; a contact saved
+    without its ``fault`` is classed from its recorded speeds by the same rule). Error rows are
+    counted, not scored."""
     from navkit.experiments import summarise
 
     groups: dict[tuple[str, int], list[Mapping[str, Any]]] = {}
     for row in rows:
         groups.setdefault((row["planner"], row["point"]), []).append(row)
     axis_names = [a["name"] for a in document["axes"]]
+    t_star_by_point = document.get("t_star_s") or []
     summary = []
     for (planner, point), members in sorted(groups.items(), key=lambda kv: ([p["label"] for p in document["planners"]].index(kv[0][0]), kv[0][1])):
         scored = [r for r in members if not r["error"]]
@@ -1098,10 +1111,12 @@ def aggregate(document: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) ->
             "episodes": len(members), "errors": len(members) - len(scored),
         }
         if scored:
-            s = summarise(scored)
+            s = summarise(scored, t_star_s=t_star_by_point[point] if point < len(t_star_by_point) else None)
             entry.update({k: s[k] for k in (
-                "success_rate", "collision_rate", "ci95_collision_rate", "timeout_rate", "collisions", "successes",
-                "mean_arrival_time_s", "ci95_arrival_time_s", "mean_min_clearance_m",
+                "success_rate", "collision_rate", "ci95_collision_rate", "ci95_collision_rate_wilson", "at_fault_rate",
+                "ci95_at_fault_rate_wilson", "at_rest_rate", "ci95_at_rest_rate_wilson", "timeout_rate", "collisions",
+                "collisions_at_fault", "collisions_at_rest", "successes", "mean_arrival_time_s", "ci95_arrival_time_s",
+                "t_star_s", "mean_arrival_over_t_star", "ci95_arrival_over_t_star", "mean_min_clearance_m",
             )})
         base = groups.get((planner, 0)) if document["design"] == "one_at_a_time" and document.get("include_base") else None
         if base is not None and point != 0:
@@ -1137,8 +1152,9 @@ def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str,
         f"(seeds {document['seed']}-{document['seed'] + document['trials'] - 1}); {saved} of {document['episodes']} episodes"
         + ("" if state == "complete" else f" (run {state})"),
         "",
-        "| planner | axis | value | episodes | errors | collisions | collision rate (95% CI) | successes | mean arrival [s] (95% CI) | against the base: time ratio (95% CI); collided only here / only there |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| planner | axis | value | episodes | errors | collisions | at fault | at rest | collision rate (95% CI) | successes "
+        "| mean arrival [s] (95% CI) | arrival / T* (95% CI) | against the base: time ratio (95% CI); collided only here / only there |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for e in summary:
         if e["axis"] == "grid":
@@ -1146,12 +1162,15 @@ def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str,
         else:
             axis, value = e["axis"], _cell_value(e["value"])
         if "collision_rate" not in e:
-            lines.append(f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} | - | - | - | - | - |")
+            lines.append(f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} |" + " - |" * 8)
             continue
         ci = e["ci95_collision_rate"]
         arrival = "-" if e["mean_arrival_time_s"] is None else f"{e['mean_arrival_time_s']:.2f}"
         if e["ci95_arrival_time_s"]:
             arrival += f" ({e['ci95_arrival_time_s'][0]:.2f}-{e['ci95_arrival_time_s'][1]:.2f})"
+        over_t_star = "-" if e["mean_arrival_over_t_star"] is None else f"{e['mean_arrival_over_t_star']:.3f}"
+        if e["ci95_arrival_over_t_star"]:
+            over_t_star += f" ({e['ci95_arrival_over_t_star'][0]:.3f}-{e['ci95_arrival_over_t_star'][1]:.3f})"
         scored = e["episodes"] - e["errors"]
         paired = "-"
         if "paired_with_base" in e:
@@ -1162,7 +1181,9 @@ def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str,
             paired = f"{ratio}; {p['only_point_collided']} / {p['only_base_collided']}"
         lines.append(
             f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} | {e['collisions']}/{scored} | "
-            f"{100 * e['collision_rate']:.1f} % ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}) | {e['successes']}/{scored} | {arrival} | {paired} |"
+            f"{e['collisions_at_fault']}/{scored} | {e['collisions_at_rest']}/{scored} | "
+            f"{100 * e['collision_rate']:.1f} % ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}) | {e['successes']}/{scored} | {arrival} | "
+            f"{over_t_star} | {paired} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -390,6 +390,8 @@ def _contact(speed=0.0, braking=False, fallback="", run=0, closed_by="obstacle",
         "time_s": 1.0, "obstacle_id": 0, "robot_speed_m_s": speed, "braking": braking, "fallback": fallback,
         "ticks_without_admissible": run, "robot_closing_m_s": 0.0, "obstacle_closing_m_s": 1.0, "closed_by": closed_by,
         "bearing_rad": math.radians(bearing_deg), "since_heading_change_s": since,
+        # Closing at 0.0 m/s: at rest below 0.05 m/s, else moving but not closing (docs/formats.md, fault).
+        "fault": "at_rest" if abs(speed) < 0.05 else "not_closing",
     }
 
 
@@ -432,11 +434,11 @@ def test_summary_without_contacts_has_no_median():
 
 
 def test_trials_csv_flattens_the_first_contact(tmp_path):
-    base = {"trial": 1, "seed": 1, "path_length_m": 1.0, "collisions": 2, "time_near_s": 0.0, "mean_abs_angular_acceleration": 0.0,
-            "ticks": 10, "braking_ticks": 1, "fallback_ticks": 2}
+    base = {"trial": 1, "seed": 1, "path_length_m": 1.0, "collisions": 2, "collisions_at_fault": 0, "collisions_at_rest": 2,
+            "time_near_s": 0.0, "mean_abs_angular_acceleration": 0.0, "ticks": 10, "braking_ticks": 1, "fallback_ticks": 2}
     episodes = [
         {**base, **_ep("goal", [_contact(speed=0.01, braking=True, fallback="brake", run=4, bearing_deg=90.0, since=0.3), _contact(bearing_deg=10.0)])},
-        {**base, **_ep("goal", []), "trial": 2, "seed": 2, "collisions": 0},
+        {**base, **_ep("goal", []), "trial": 2, "seed": 2, "collisions": 0, "collisions_at_rest": 0},
     ]
     results = {"planners": {"p": {"composition": "p", "episodes": episodes, "summary": summarise(episodes)}}, "paired": {}}
     write_comparison(Comparison(results, {"planners": {}}, ("p",)), tmp_path)

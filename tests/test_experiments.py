@@ -189,6 +189,18 @@ def test_a_compared_trial_replays_alone_with_its_seed(small, comparison, registr
     assert {k: inside[k] for k in alone} == alone
 
 
+def test_compare_results_carry_the_scenarios_t_star(comparison):
+    # SMALL: (1, 1) facing (9, 9), sqrt(128) = 11.313708 m, tolerance 0.2 m, 1.5 m/s, 1.5 m/s^2:
+    # 1 s and 0.75 m to full speed, then (11.313708 - 0.95) / 1.5 = 6.909139 s: T* = 7.909139 s.
+    assert comparison.results["t_star_s"] == pytest.approx(7.909139, abs=1e-6)
+    for p in PLANNERS:
+        summary = comparison.results["planners"][p]["summary"]
+        goals = [e["arrival_time_s"] for e in comparison.results["planners"][p]["episodes"] if e["outcome"] == "goal"]
+        assert summary["t_star_s"] == pytest.approx(7.909139, abs=1e-6)
+        expected = pytest.approx(sum(goals) / len(goals) / 7.909139, abs=1e-5) if goals else None
+        assert summary["mean_arrival_over_t_star"] == expected
+
+
 def test_compare_summary_counts_its_own_episodes(comparison):
     for p in PLANNERS:
         episodes = comparison.results["planners"][p]["episodes"]
@@ -243,7 +255,7 @@ def written(comparison, tmp_path_factory) -> Path:
 
 def test_results_json_has_the_documented_layout(written):
     results = json.loads((written / "results.json").read_text())
-    assert {"scenario", "seed", "trials", "planners", "paired"} <= set(results)
+    assert {"scenario", "seed", "trials", "t_star_s", "planners", "paired"} <= set(results)
     assert (results["scenario"], results["seed"], results["trials"]) == ("small", 7, 3)
     for p in PLANNERS:
         assert all(EPISODE_KEYS <= set(e) for e in results["planners"][p]["episodes"])
@@ -371,6 +383,19 @@ def compared(small, tmp_path_factory):
 
 def test_compare_command_exits_with_status_zero(compared):
     assert compared[0] == 0
+
+
+def test_compare_command_prints_the_fault_rows_and_t_star(compared, comparison):
+    _, _, text = compared
+    lines = text.splitlines()
+    # Under collisions: trials with a contact at fault and at rest, of 3; SMALL's T* is 7.909139 s
+    # (test_compare_results_carry_the_scenarios_t_star).
+    for name, key in (("  at fault", "collisions_at_fault"), ("  at rest", "collisions_at_rest")):
+        row = next(line for line in lines if line.startswith(name + " "))
+        assert row.split()[-2:] == [f"{comparison.results['planners'][p]['summary'][key]}/3" for p in PLANNERS]
+    names = [line[:13].rstrip() for line in lines]
+    assert names.index("collisions") < names.index("  at fault") < names.index("  at rest") < names.index("timeouts")
+    assert "T* = 7.91 s: the obstacle-free time (navkit.scenario.obstacle_free_time_s)" in lines
 
 
 def test_compare_command_prints_one_table_row_per_trial(compared):

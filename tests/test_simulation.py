@@ -180,6 +180,14 @@ def test_without_stop_on_collision_a_passing_contact_counts_once_and_the_episode
     result = run_episode(scenario, _blind(tmp_path, scenario, registry), registry, seed=0)
     # One contact during tick 0; afterwards the obstacle is gone upwards at 8 m/s. 5 s / 0.1 s = 50 ticks.
     assert (result.metrics["collisions"], result.metrics["ticks"]) == (1, 50)
+    # BLIND drives off flat out: 0.15 m/s in tick 0, above the 0.05 m/s of standing. At the
+    # contact the centres are 0.25 m apart, the robot at most 0.015 m along +x, the obstacle on
+    # x = 2: it lies within asin(0.015 / 0.25) = 3.4 deg of straight below, side-on, so the robot
+    # closes on it at most 0.15 sin(3.4 deg) = 0.009 m/s, not above 0.1: moving but not closing.
+    contact = result.metrics["contacts"][0]
+    assert contact["robot_speed_m_s"] == pytest.approx(0.15, abs=1e-9) and abs(contact["robot_closing_m_s"]) <= 0.009
+    assert contact["fault"] == "not_closing"
+    assert (result.metrics["collisions_at_fault"], result.metrics["collisions_at_rest"]) == (0, 0)
 
 
 def test_driving_into_a_wall_is_a_collision_where_the_robot_reaches_it(tmp_path, registry):
@@ -259,10 +267,11 @@ def test_the_metrics_have_their_documented_fields_and_types(tmp_path, registry):
     # DESIGN.md: outcome; arrival time, path length, minimum clearance, time in close
     # proximity, collisions, smoothness; the planning time per tick is in `timing`.
     assert set(m) >= {"outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "time_near_s", "collisions",
-                      "mean_abs_angular_acceleration", "ticks", "braking_ticks"}
+                      "collisions_at_fault", "collisions_at_rest", "mean_abs_angular_acceleration", "ticks", "braking_ticks"}
     assert {"planning_median_ms", "planning_p95_ms"} <= set(result.timing)
     assert m["outcome"] in OUTCOMES
-    assert all(type(m[k]) is int for k in ("collisions", "ticks", "braking_ticks"))
+    assert all(type(m[k]) is int for k in ("collisions", "collisions_at_fault", "collisions_at_rest", "ticks", "braking_ticks"))
+    assert m["collisions_at_fault"] + m["collisions_at_rest"] <= m["collisions"]
     assert all(isinstance(m[k], float) for k in ("path_length_m", "min_clearance_m", "time_near_s", "mean_abs_angular_acceleration"))
     assert m["arrival_time_s"] is None or isinstance(m["arrival_time_s"], float)
     json.dumps(m, allow_nan=False)  # plain JSON, for episode.json
