@@ -151,6 +151,9 @@ class TickContext:
     prediction: the predictor's output on ``now_s + time_axis``: positions (N, H, 2).
     window: the dynamic window the candidates were sampled from.
     static_geometry: a shapely geometry of walls and fixed objects, or None.
+    control_period_s: the time between ticks [s] (the first command is executed this long
+        before the next tick re-plans), or None where the caller does not say (then one
+        rollout step).
 
     Derived arrays (computed on first use, then shared by every component) are read-only:
     ``distance_to_current`` and ``distance_to_predicted``, both (K, H, N) surface-to-surface
@@ -175,6 +178,7 @@ class TickContext:
     window: DynamicWindow
     static_geometry: Any = None
     controls: Any = None
+    control_period_s: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("goal", "candidates", "time_axis", "trajectories", "controls"):
@@ -195,6 +199,8 @@ class TickContext:
                 f"TickContext.prediction: expected positions of shape {(len(self.obstacles), h, 2)}, "
                 f"found {self.prediction.positions.shape}"
             )
+        if self.control_period_s is not None and not (self.control_period_s > 0 and math.isfinite(self.control_period_s)):
+            raise ValueError(f"TickContext.control_period_s: expected a finite positive number of seconds or None, found {self.control_period_s!r}")
 
     @property
     def d_safe(self) -> float:
@@ -493,15 +499,36 @@ class TickContext:
         end = self.prediction.positions[:, -1, :] - self.obstacles.positions
         return _read_only(np.hypot(end[:, 0], end[:, 1]) / self.time_axis[-1])
 
+    @cached_property
+    def steady_s(self) -> NDArray[np.float64]:
+        """(N,) how long [s after now] each obstacle is expected to hold its predicted course
+        (``Prediction.holds_course_until_s``), at least 0; zeros where the predictor does not say."""
+        until = self.prediction.holds_course_until_s
+        if until is None:
+            return _read_only(np.zeros(len(self.prediction)))
+        return _read_only(np.maximum(until - self.now_s, 0.0))
+
+    @cached_property
+    def speed_bound_m_s(self) -> NDArray[np.float64] | None:
+        """(N,) the fastest [m/s] each obstacle can move (``Prediction.max_speed_m_s``; inf
+        where unbounded), or None where the predictor gives no bound."""
+        bound = self.prediction.max_speed_m_s
+        return None if bound is None else _read_only(np.array(bound))
+
     def look_ahead_margin(self, growth: float, max_m: float) -> NDArray[np.float64]:
         """(1, H, N) how far [m] each obstacle may be from its prediction at each rollout
-        instant: ``min(growth * speed * t, max_m)``, with ``speed`` its predicted speed
-        (:attr:`predicted_speed`) and t the look-ahead time [s]. growth is a fraction of
-        the obstacle's speed. An obstacle at speed s that turns by an angle phi at once is
-        2 s t sin(phi / 2) from its linear prediction t seconds later: growth 1 covers turns
-        up to 60 degrees, 2 any turn, a full reversal; 0: the prediction is taken as exact.
-        A still obstacle gets no margin."""
-        margin = growth * self.time_axis[None, :, None] * self.predicted_speed[None, None, :]
+        instant: ``min(growth * speed * (t - t0), max_m)`` once t passes t0, 0 before, with
+        ``speed`` its predicted speed (:attr:`predicted_speed`), t the look-ahead time [s]
+        and t0 how long it holds its course (:attr:`steady_s`: 0 unless the predictor says).
+        growth is a fraction of the obstacle's speed. An obstacle at speed s that turns by
+        an angle phi at once is 2 s t sin(phi / 2) from its linear prediction t seconds
+        later: growth 1 covers turns up to 60 degrees, 2 any turn, a full reversal; 0: the
+        prediction is taken as exact. A still obstacle gets no margin."""
+        if self.prediction.holds_course_until_s is None:
+            elapsed = self.time_axis[None, :, None]
+        else:
+            elapsed = np.maximum(self.time_axis[None, :, None] - self.steady_s[None, None, :], 0.0)
+        margin = growth * elapsed * self.predicted_speed[None, None, :]
         return _read_only(np.minimum(margin, max_m))
 
     def widen_prediction(

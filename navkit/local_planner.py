@@ -204,6 +204,7 @@ class LocalPlanner:
             now_s=now, state=state, limits=self.limits, goal=goal_xy, candidates=candidates,
             time_axis=self.time_axis, trajectories=trajectories, obstacles=tracked,
             prediction=prediction, window=window, static_geometry=self.static_geometry, controls=controls,
+            control_period_s=self.control_period_s,
         )
         candidates, controls, trajectories = context.candidates, context.controls, context.trajectories
         k = candidates.shape[0]

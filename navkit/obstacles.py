@@ -87,12 +87,22 @@ class Prediction:
     positions: (N, H, 2) predicted centres x, y [m].
     covariance: (N, H, 2, 2) [m^2] position covariance, or None for predictors without
         uncertainty.
+    holds_course_until_s: (N,) the instant [s] until which the predictor expects each
+        obstacle to hold the course it predicts, so that its positions are exact until then
+        (a motion that renews its course at known intervals: Case II's 0.5 s); -inf or a
+        time before the prediction where it does not know, +inf where it is never off (the
+        oracle). None: not known for any.
+    max_speed_m_s: (N,) the fastest [m/s] each obstacle can move, where the predictor knows
+        a bound (+inf where it does not); with ``holds_course_until_s`` it bounds where an
+        obstacle can be (its reachable set, :mod:`navkit.contingency`). None: no bound.
     """
 
     ids: NDArray[np.int64]
     times_s: NDArray[np.float64]
     positions: NDArray[np.float64]
     covariance: NDArray[np.float64] | None = None
+    holds_course_until_s: NDArray[np.float64] | None = None
+    max_speed_m_s: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         ids = _frozen(self.ids, np.int64, "ids", 1)
@@ -113,6 +123,18 @@ class Prediction:
             if not np.all(np.isfinite(cov)):
                 raise ValueError("Prediction.covariance: expected finite values, found NaN or infinity")
             object.__setattr__(self, "covariance", cov)
+        if self.holds_course_until_s is not None:
+            until = _frozen(self.holds_course_until_s, float, "holds_course_until_s", 1)
+            if until.shape != (n,) or np.any(np.isnan(until)):
+                raise ValueError(f"Prediction.holds_course_until_s: expected shape {(n,)} without NaN, found {until.shape}")
+            object.__setattr__(self, "holds_course_until_s", until)
+        if self.max_speed_m_s is not None:
+            speed = _frozen(self.max_speed_m_s, float, "max_speed_m_s", 1)
+            if speed.shape != (n,) or not np.all(speed >= 0):
+                raise ValueError(
+                    f"Prediction.max_speed_m_s: expected shape {(n,)} of speeds >= 0 (inf: no bound), found {speed.shape} {speed.tolist()[:4]}"
+                )
+            object.__setattr__(self, "max_speed_m_s", speed)
 
     def __len__(self) -> int:
         return int(self.ids.shape[0])

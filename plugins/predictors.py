@@ -100,9 +100,10 @@ class _Tracks:
 
     def merge(
         self, observations: ObstacleObservations, rows: NDArray[np.int64], velocities: NDArray[np.float64], forget_after_s: float
-    ) -> None:
+    ) -> NDArray[np.bool_]:
         """Put the observed tracks first, then keep the unobserved ones seen within
-        forget_after_s, in their previous order. rows: :func:`_rows_of` the observed ids."""
+        forget_after_s, in their previous order. rows: :func:`_rows_of` the observed ids.
+        Returns which of the previous tracks were kept as unobserved ones (M_before,)."""
         now = observations.time_s
         keep = _unobserved(len(self.ids), rows) & (now - self.times <= forget_after_s)
         self.ids = np.concatenate([observations.ids, self.ids[keep]])
@@ -110,6 +111,7 @@ class _Tracks:
         self.times = np.concatenate([np.full(len(observations), now), self.times[keep]])
         self.velocities = np.concatenate([velocities, self.velocities[keep]])
         self.radii = np.concatenate([observations.radii, self.radii[keep]])
+        return keep
 
     def now(self, now_s: float) -> NDArray[np.float64]:
         """(M, 2) constant-velocity positions at ``now_s``."""
@@ -170,6 +172,31 @@ class StaticPredictor(_TrackingPredictor):
         self._latest = observations
 
 
+#: A track's velocity changes course between two observations when the two velocity
+#: estimates differ by more than this fraction of the faster (plus 1e-9 m/s).
+COURSE_CHANGE_ABOVE = 1e-3
+#: Two instants are a whole number of course intervals apart within this many intervals.
+_PHASE_TOLERANCE = 1e-6
+
+
+@dataclass
+class _CourseClocks:
+    """Per track (aligned with :class:`_Tracks`' rows): whether its velocity is estimated
+    (two observations), when it last changed course [s] and a confirmed instant of its
+    course clock [s] (NaN: none), and how many changes in a row came off that clock."""
+
+    known: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    changed_at: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    phase_at: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    off_phase: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+
+def _whole_intervals(elapsed: NDArray[np.float64], interval: float) -> NDArray[np.bool_]:
+    """Whether each ``elapsed`` [s] is a whole, positive number of ``interval`` [s]."""
+    k = elapsed / interval
+    return (np.abs(k - np.rint(k)) <= _PHASE_TOLERANCE) & (np.rint(k) >= 1)
+
+
 @dataclass
 class LinearPredictor(_TrackingPredictor):
     """Constant velocity from each track's last two observed positions (Hahn 2025, Eq. 1-3).
@@ -179,16 +206,52 @@ class LinearPredictor(_TrackingPredictor):
     predicted to stay put. A track missing from the observations is coasted at its last
     velocity; one that reappears within ``forget_after_s`` gets its velocity over the true
     time gap, one that reappears later starts afresh.
+
+    Two optional facts about the obstacles change no predicted position, only what the
+    prediction says of its own reliability (``Prediction.holds_course_until_s`` and
+    ``max_speed_m_s``, read by the ``contingency`` constraint and the ``manoeuvre``
+    fallback). With ``turn_interval_s``, a track's course clock is estimated from its
+    observed course changes (its velocity estimate changing by more than
+    :data:`COURSE_CHANGE_ABOVE` of its speed; the change dated at the earlier of the two
+    observations that show it): two changes a whole number of intervals apart confirm an
+    instant of the clock, later changes on it move it on, a change off it is an event of
+    its own (a wall, another obstacle), and two such in a row discard the clock (a change
+    between two observations shows twice, in the displacement that blends both courses and
+    in the next, and is taken for two: it cannot be told from two changes one observation
+    apart, and keeping a clock that may be wrong would vouch for a course that is not). A track
+    with a confirmed clock holds its course until its next tick, at or after the latest
+    observation; the others' course is not vouched for beyond now.
     """
 
     name = "linear"
+    turn_interval_s: float = 0.0
+    """[s] How often the obstacles renew their course, if known (Case II: every 0.5 s): each track's clock
+    is then estimated from its course changes, and the prediction says until when each holds its course
+    (``Prediction.holds_course_until_s``). 0 (default): not known, not said. A finite number >= 0."""
+    max_speed_m_s: float = math.inf
+    """[m/s] The fastest any obstacle moves, if known (Hahn 2025, Table 1: 1.05 m/s): each track's bound is
+    the greater of this and its estimated speed (``Prediction.max_speed_m_s``), so a bound never claims
+    less than what is seen. inf (default): no bound, none said. A number >= 0."""
+
+    def __post_init__(self) -> None:
+        if not (self.turn_interval_s >= 0 and math.isfinite(self.turn_interval_s)):
+            raise ValueError(f"turn_interval_s must be a finite number of seconds >= 0 (0: not known), found {self.turn_interval_s!r}")
+        if not self.max_speed_m_s >= 0:
+            raise ValueError(f"max_speed_m_s must be a number >= 0 (inf: no bound), found {self.max_speed_m_s!r}")
+        super().__post_init__()
+
+    def reset(self) -> None:
+        super().reset()
+        self._clocks = _CourseClocks()
 
     def observe(self, observations: ObstacleObservations) -> None:
         now = observations.time_s
         _check_time_order(self.name, self._latest, now)
         tracks = self._tracks
         rows = _rows_of(tracks.ids, observations.ids)
-        velocities = np.zeros((len(observations), 2))
+        n = len(observations)
+        velocities = np.zeros((n, 2))
+        clocks = _CourseClocks(np.zeros(n, dtype=bool), np.full(n, np.nan), np.full(n, np.nan), np.zeros(n, dtype=np.int64))
         known = np.flatnonzero(rows >= 0)  # observations of a live or stale track
         if len(known):
             previous = rows[known]
@@ -198,8 +261,60 @@ class LinearPredictor(_TrackingPredictor):
             velocities[known[moving]] = (observations.positions[known[moving]] - tracks.positions[previous[moving]]) / gap[moving, None]
             repeated = fresh & (gap <= 0)  # observed again at the same instant: keep the estimate
             velocities[known[repeated]] = tracks.velocities[previous[repeated]]
-        tracks.merge(observations, rows, velocities, self.forget_after_s)
+            if self.turn_interval_s > 0:
+                self._follow_clocks(clocks, known, previous, fresh, moving, velocities)
+        kept = tracks.merge(observations, rows, velocities, self.forget_after_s)
+        if self.turn_interval_s > 0:  # the clocks follow the tracks' rows: observed first, then the kept ones
+            old = self._clocks
+            self._clocks = _CourseClocks(*(np.concatenate([new, before[kept]]) for new, before in zip(
+                (clocks.known, clocks.changed_at, clocks.phase_at, clocks.off_phase),
+                (old.known, old.changed_at, old.phase_at, old.off_phase),
+            )))
         self._latest = observations
+
+    def _follow_clocks(
+        self, clocks: _CourseClocks, known: NDArray[np.intp], previous: NDArray[np.int64], fresh: NDArray[np.bool_],
+        moving: NDArray[np.bool_], velocities: NDArray[np.float64],
+    ) -> None:
+        """Fill ``clocks``' rows ``known`` (observations of tracks at old rows ``previous``)
+        from the old clocks and this observation's velocity estimates."""
+        interval = self.turn_interval_s
+        old, tracks = self._clocks, self._tracks
+        carried = fresh  # a stale track starts its clock afresh
+        for name in ("known", "changed_at", "phase_at", "off_phase"):
+            getattr(clocks, name)[known[carried]] = getattr(old, name)[previous[carried]]
+        rows, before = known[moving], previous[moving]
+        v_new, v_old = velocities[rows], tracks.velocities[before]
+        speed = np.maximum(np.hypot(v_new[:, 0], v_new[:, 1]), np.hypot(v_old[:, 0], v_old[:, 1]))
+        at = tracks.times[before]  # the change shows in the displacement that began then
+        turned = old.known[before] & (np.hypot(*(v_new - v_old).T) > COURSE_CHANGE_ABOVE * speed + 1e-9)
+        phase, changed, off = clocks.phase_at[rows], clocks.changed_at[rows], clocks.off_phase[rows]
+        has_phase = np.isfinite(phase)
+        on = turned & has_phase & _whole_intervals(at - np.where(has_phase, phase, at), interval)
+        stray = turned & has_phase & ~on
+        lost = stray & (off + 1 >= 2)
+        confirms = turned & ~has_phase & np.isfinite(changed) & _whole_intervals(at - np.where(np.isfinite(changed), changed, at), interval)
+        phase = np.where(on | confirms, at, np.where(lost, np.nan, phase))
+        off = np.where(on | confirms | lost, 0, np.where(stray, off + 1, off))
+        changed = np.where(turned, at, changed)
+        clocks.phase_at[rows], clocks.off_phase[rows], clocks.changed_at[rows] = phase, off, changed
+        clocks.known[rows] = True
+
+    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
+        latest = _require(self._latest, self.name)
+        times = _check_times(times_s, latest.time_s)
+        tracks = self._tracks
+        until = None
+        if self.turn_interval_s > 0:
+            interval = self.turn_interval_s
+            phase = self._clocks.phase_at
+            observed = tracks.times == latest.time_s  # coasted tracks: their course is not vouched for
+            ticks = np.ceil((tracks.times - np.where(np.isfinite(phase), phase, 0.0)) / interval - _PHASE_TOLERANCE)
+            until = np.where(np.isfinite(phase) & observed, phase + ticks * interval, -np.inf)
+        bound = None
+        if math.isfinite(self.max_speed_m_s):
+            bound = np.maximum(self.max_speed_m_s, np.hypot(tracks.velocities[:, 0], tracks.velocities[:, 1]))
+        return Prediction(tracks.ids, times, tracks.at(times), holds_course_until_s=until, max_speed_m_s=bound)
 
     @property
     def velocities(self) -> NDArray[np.float64]:
@@ -922,7 +1037,8 @@ class OraclePredictor(Predictor):
         latest = _require(self._latest, self.name)
         times = _check_times(times_s, latest.time_s)
         ids, truth, _ = self._truth(times)
-        return Prediction(ids, times, truth)
+        # The truth is never off: every obstacle "holds its course" throughout.
+        return Prediction(ids, times, truth, holds_course_until_s=np.full(len(ids), np.inf))
 
 
 @navkit.hookimpl

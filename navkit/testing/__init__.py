@@ -37,6 +37,8 @@ def make_context(
     obstacle_velocities: ArrayLike | None = None,
     predicted_positions: ArrayLike | None = None,
     covariance: ArrayLike | None = None,
+    holds_course_until_s: ArrayLike | None = None,
+    max_speed_m_s: ArrayLike | float | None = None,
     limits: RobotLimits | None = None,
     horizon_s: float = 2.0,
     step_s: float = 0.1,
@@ -53,6 +55,10 @@ def make_context(
     obstacle_positions: (N, 2) current centres [m]. The prediction is, in order of
     precedence: ``predicted_positions`` (N, H, 2) as given; constant velocity from
     ``obstacle_velocities`` (N, 2) [m/s]; otherwise obstacles stay put.
+    holds_course_until_s: (N,) instants [s] until which each obstacle holds its predicted
+    course, and max_speed_m_s: (N,) or one speed bound [m/s] for all, go into the
+    prediction as given (``Prediction``'s fields of those names; default None: not known).
+    control_period_s [s] sets the dynamic window and ``TickContext.control_period_s``.
     """
     state = state or RobotState(0.0, 0.0, 0.0)
     limits = limits or RobotLimits()
@@ -78,11 +84,17 @@ def make_context(
         predicted = positions[:, None, :] + time_axis[None, :, None] * velocities[:, None, :]
     else:
         predicted = np.broadcast_to(positions[:, None, :], (n, len(time_axis), 2))
-    prediction = Prediction(ids, now_s + time_axis, predicted, None if covariance is None else np.asarray(covariance))
+    until = None if holds_course_until_s is None else np.broadcast_to(np.asarray(holds_course_until_s, dtype=float), (n,))
+    bound = None if max_speed_m_s is None else np.broadcast_to(np.asarray(max_speed_m_s, dtype=float), (n,))
+    prediction = Prediction(
+        ids, now_s + time_axis, predicted, None if covariance is None else np.asarray(covariance),
+        holds_course_until_s=until, max_speed_m_s=bound,
+    )
     return TickContext(
         now_s=now_s, state=state, limits=limits, goal=np.asarray(goal, dtype=float), candidates=cands,
         time_axis=time_axis, trajectories=trajectories, obstacles=observed,
         prediction=prediction, window=window, static_geometry=static_geometry, controls=sequences,
+        control_period_s=control_period_s,
     )
 
 
