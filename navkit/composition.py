@@ -467,7 +467,7 @@ def component_table(spec: ComponentSpec, registry: ComponentRegistry) -> dict[st
     (defaults included; a parameter whose default is None is left out, as TOML has no null):
     ``name``, ``label`` if it differs, ``weight`` and ``span_floor`` of a cost term, then the
     parameters in field order."""
-    from navkit.config import parameters_of
+    from navkit.config import convert, parameters_of
     from navkit.registry import plain_value
 
     table: dict[str, Any] = {"name": spec.name}
@@ -479,6 +479,8 @@ def component_table(spec: ComponentSpec, registry: ComponentRegistry) -> dict[st
         table["span_floor"] = spec.span_floor
     for name, parameter in parameters_of(registry.get(spec.kind, spec.name).target).items():
         value = spec.params[name] if name in spec.params else (None if parameter.required else parameter.default)
+        if isinstance(value, Mapping) and dataclasses.is_dataclass(parameter.annotation):
+            value = convert(value, parameter.annotation, "", name)  # a table of a dataclass: its defaults written out too
         if value is not None:
             table[name] = plain_value(value)
     return table

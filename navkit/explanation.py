@@ -57,7 +57,8 @@ class Selection:
     normalised_costs: (T, K) each term after normalisation (NaN where inadmissible).
     total_cost: (K,) weighted sum (NaN where inadmissible).
     fallback: ``""`` when an admissible candidate was chosen; otherwise the fallback
-        that chose the command when nothing was admissible (``"escape"`` or ``"brake"``).
+        that chose the command when nothing was admissible (``"escape"``, ``"brake"`` or
+        ``"manoeuvre"``).
     fallback_reason: a sentence saying why the fallback chose what it did (``""`` if none).
     control_sequence: (H, 2) the planner's whole plan, v [m/s], omega [rad/s] per rollout
         step, whose first row is ``command``; None: the chosen candidate's sequence (the
@@ -90,7 +91,8 @@ class TickExplanation:
     violation_time_s: (K,) that constraint's first violation instant [s after now], NaN if none.
     obstacle_id: (K,) the obstacle involved, -1 if none.
     fallback: ``""`` when an admissible candidate was chosen, else the fallback used when
-        nothing was admissible (``"escape"``: the least-bad candidate; ``"brake"``).
+        nothing was admissible (``"escape"``: the least-bad candidate; ``"brake"``;
+        ``"manoeuvre"``: a contingency manoeuvre, its sequence in ``solution``).
     fallback_reason: why the fallback chose what it did, ``""`` if no fallback ran.
     controls: (K, H, 2) each candidate's control sequence (None: each holds its command).
     solution: (H, 2) the plan the planner chose, first row the command.
@@ -175,5 +177,5 @@ class Decision:
 
     @property
     def fallback(self) -> str:
-        """``""`` when an admissible candidate was chosen, else ``"escape"`` or ``"brake"``."""
+        """``""`` when an admissible candidate was chosen, else ``"escape"``, ``"brake"`` or ``"manoeuvre"``."""
         return self.explanation.fallback

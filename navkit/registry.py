@@ -156,9 +156,9 @@ def describe_parameters(info: ComponentInfo) -> list[dict[str, Any]]:
 
 def plain_value(value: Any) -> Any:
     """``value`` as TOML and JSON hold it: tuples as lists, dataclasses as tables, paths as
-    strings, None as None (a key left out)."""
+    strings, None as None (a key left out; a dataclass's field left at None is left out of its table)."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: plain_value(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init}
+        return {f.name: plain_value(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init and getattr(value, f.name) is not None}
     if isinstance(value, Mapping):
         return {str(k): plain_value(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

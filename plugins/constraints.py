@@ -1,5 +1,7 @@
-"""Built-in constraints: ``collision`` (current positions) and ``predicted_collision``
-(predicted positions, time-aligned: the modified dynamic window of Hahn 2025, Eq. 5)."""
+"""Built-in constraints: ``collision`` (current positions), ``predicted_collision``
+(predicted positions, time-aligned: the modified dynamic window of Hahn 2025, Eq. 5) and
+``contingency`` (after one control period of a candidate, some contingency manoeuvre
+must still keep the robot clear or bring it to rest before any contact)."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from numpy.typing import NDArray
 import navkit
 from navkit.components import Constraint, ConstraintResult
 from navkit.context import TickContext, check_prediction_widening
+from navkit.contingency import ManoeuvrePolicy, branch_step, branched_controls, judge
 
 
 def first_contact(
@@ -125,6 +128,60 @@ class PredictedCollisionConstraint(Constraint):
         return first_contact_of_nearest(nearest, rows, self.margin_m, context)
 
 
+@dataclass(frozen=True)
+class ContingencyConstraint(ManoeuvrePolicy, Constraint):
+    """Admits a candidate only if, after executing it for one control period, at least one
+    contingency manoeuvre (:mod:`navkit.contingency`: brake, brake then turn, accelerate
+    away, hard turn then go, or carry on) still keeps the robot safe: it never comes within
+    ``margin_m`` of where an obstacle can possibly be before the robot is at rest. So it
+    either keeps clear over the whole horizon, or brings the robot to rest first, and a
+    contact, if one follows, finds the robot at rest (passive safety, Bouraine et al. 2012).
+
+    Where an obstacle can possibly be, and the rest of the policy (the fields, shared with
+    the ``manoeuvre`` fallback): :class:`navkit.contingency.ManoeuvrePolicy`. With
+    ``stand_in_reach = False``, coming to rest inside a guarded reachable disc is no way out:
+    a robot at rest where an obstacle can arrive cannot get out of its way.
+
+    So an admitted candidate never commits the robot to a state from which every way out
+    meets an obstacle. Manoeuvres are judged against moving obstacles only: static
+    geometry is the ``static_collision`` constraint's. Vectorised over candidates x steps
+    x obstacles, one manoeuvre of the library at a time (a handful), each judged only for
+    the candidates that the ones before it failed. A rejected candidate's violation time
+    is that of its best manoeuvre: the latest instant at which its test fails.
+    """
+
+    name = "contingency"
+    rejection = "after one period every contingency manoeuvre meets obstacle {obstacle_id} by t+{time_s:.2f} s"
+
+    def evaluate(self, context: TickContext) -> ConstraintResult:
+        k, h = context.candidates.shape[0], context.time_axis.shape[0]
+        admissible = np.ones(k, dtype=bool)
+        time_s = np.full(k, np.nan)
+        obstacle_id = np.full(k, -1, dtype=np.int64)
+        if not len(context.obstacles):
+            return ConstraintResult(admissible, time_s, obstacle_id)
+        sets = self.obstacle_sets(context)
+        branch = branch_step(context.time_axis, context.control_period_s)
+        pending = np.arange(k)  # the candidates no manoeuvre has passed yet
+        latest = np.full(k, -1, dtype=np.intp)  # their best manoeuvre's failing step so far
+        latest_row = np.full(k, -1, dtype=np.intp)
+        for name in self.manoeuvres:  # the library, one manoeuvre at a time, for the candidates still pending
+            if not pending.size:
+                break
+            controls = branched_controls(context.controls[pending], context.time_axis, branch, (name,), context.limits, self.turn_s)
+            outcome = judge(sets, context.state, controls[:, 0], context.time_axis, self.margin_m)
+            safe, fails_at, row = self.verdict(outcome)
+            later = fails_at > latest[pending]
+            latest[pending[later]] = fails_at[later]
+            latest_row[pending[later]] = row[later]
+            pending = pending[~safe]
+        admissible[pending] = False
+        step = np.minimum(latest[pending], h - 1)
+        time_s[pending] = context.time_axis[step]
+        obstacle_id[pending] = np.where(latest_row[pending] >= 0, context.obstacles.ids[np.maximum(latest_row[pending], 0)], -1)
+        return ConstraintResult(admissible, time_s, obstacle_id)
+
+
 @navkit.hookimpl
 def register_constraints() -> list[type[Constraint]]:
-    return [CollisionConstraint, PredictedCollisionConstraint]
+    return [CollisionConstraint, PredictedCollisionConstraint, ContingencyConstraint]

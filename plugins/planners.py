@@ -1,8 +1,8 @@
 """Built-in planners. ``dwa``: normalise each term over the admissible candidates, weight,
 sum, and take the least. ``mppi``: weight every sampled control sequence by
 exp(-cost / temperature) and command the weighted average. When nothing is admissible
-both escape (the least-bad candidate) or brake, as their ``fallback`` says
-(:mod:`navkit.fallback`)."""
+both escape (the least-bad candidate), brake, or search the contingency manoeuvres, as
+their ``fallback`` says (:mod:`navkit.fallback`)."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ import navkit
 from navkit.components import Planner
 from navkit.context import TickContext
 from navkit.explanation import CandidateEvaluation, Selection
+from navkit.contingency import ManoeuvrePolicy
 from navkit.fallback import Fallback, choose, fallback_selection
 
 
@@ -37,13 +38,21 @@ class DWAPlanner(Planner):
     """What to do when no candidate is admissible: ``"escape"`` drives the least-bad candidate (never into
     static geometry, then the latest first predicted contact, then the most room; the rules are in
     :mod:`navkit.fallback`); ``"brake"`` slows at the deceleration limit, which suits static surroundings
-    but lets a moving obstacle run the robot over."""
+    but lets a moving obstacle run the robot over; ``"manoeuvre"`` searches the manoeuvres of
+    :data:`navkit.contingency.MANOEUVRES`, begun now or after one period of a candidate, for the one
+    that meets the obstacles least badly under ``manoeuvre``'s policy (:mod:`navkit.fallback`)."""
+    manoeuvre: ManoeuvrePolicy = ManoeuvrePolicy()
+    """The ``"manoeuvre"`` fallback's policy: what counts as a safe way out and where obstacles may be
+    (``navkit.contingency.ManoeuvrePolicy``: the parameters of the ``contingency`` constraint, as a table
+    ``{reachable_for_s = 1.0, ...}``); read only with ``fallback = "manoeuvre"``."""
 
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         admissible = evaluation.admissible
         total = np.full(admissible.shape[0], np.nan)
         if not admissible.any():
-            return fallback_selection(self.fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), total)
+            return fallback_selection(
+                self.fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), total, self.manoeuvre,
+            )
         normalised = normalised_costs(evaluation, self.normalisation)
         total[admissible] = evaluation.weights @ normalised[:, admissible]
         rows = np.flatnonzero(admissible)
@@ -154,8 +163,11 @@ class MPPIPlanner(Planner):
     fallback: Fallback = "escape"
     """What to do when every sample violates a constraint, as ``dwa``'s: ``"escape"`` drives the least-bad
     candidate (never into static geometry, then the latest first predicted contact, then the most room;
-    :mod:`navkit.fallback`); ``"brake"`` slows at the deceleration limit. The explanation says which was
-    done."""
+    :mod:`navkit.fallback`); ``"brake"`` slows at the deceleration limit; ``"manoeuvre"`` searches the
+    manoeuvres of the contingency library under ``manoeuvre``'s policy, as ``dwa``'s. The explanation says
+    which was done."""
+    manoeuvre: ManoeuvrePolicy = ManoeuvrePolicy()
+    """The ``"manoeuvre"`` fallback's policy, as ``dwa``'s; read only with ``fallback = "manoeuvre"``."""
 
     def __post_init__(self) -> None:
         for key in ("temperature", "violation_cost"):
@@ -169,7 +181,9 @@ class MPPIPlanner(Planner):
         admissible = evaluation.admissible
         if not admissible.any():
             nothing = np.full(admissible.shape, np.nan)
-            return fallback_selection(self.fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), nothing)
+            return fallback_selection(
+                self.fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), nothing, self.manoeuvre,
+            )
         normalised = normalised_costs(evaluation, self.normalisation, everywhere=True)
         total = evaluation.weights @ normalised + self.effort_weight * control_effort(context) + np.where(admissible, 0.0, self.violation_cost)
         weights = np.exp(-(total - total.min()) / self.temperature)

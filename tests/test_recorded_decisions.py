@@ -1,6 +1,12 @@
 """The shipped compositions decide exactly as they did before trajectory generators
 became plugins: 420 random ticks replayed against decisions recorded from the code at
-commit 96e266d (tests/recorded/record_decisions.py says how they were drawn)."""
+commit 96e266d (tests/recorded/record_decisions.py says how they were drawn), but for 11
+escape decisions (conventional ticks 18 and 25, conventional_map 67, 85 and 104,
+enhanced_safe 240, 247, 251, 266, 272 and 287), re-recorded when the escape fallback began
+to rank candidates by their first contact with the unwidened prediction before the
+constraints' violation times (docs/paper-notes.md, "When nothing is admissible"): every
+other decision, those 11 ticks' fallbacks and every decision of enhanced, enhanced_map and
+the two files are as first recorded."""
 
 from __future__ import annotations
 

@@ -161,7 +161,8 @@ def _as_toml(value: Any) -> Any:
     if isinstance(value, tuple):
         return [_as_toml(v) for v in value]
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _as_toml(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init}
+        # TOML has no null: a field left at None is left out, as a table that does not set it.
+        return {f.name: _as_toml(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init and getattr(value, f.name) is not None}
     return value
 
 

@@ -2,7 +2,9 @@
 
 Run once, on the code before trajectory generators became plugins (commit 96e266d), to
 write ``decisions.json``; ``tests/test_recorded_decisions.py`` replays the same ticks on
-today's code and requires every decision to be identical. The ticks are drawn from
+today's code and requires every decision to be identical. 11 escape decisions were
+re-recorded since, when the escape fallback's ranking changed (the test's docstring names
+them). The ticks are drawn from
 ``numpy.random.default_rng(2026)``: robot anywhere in a 10 m square at any heading, speed
 and turn rate; a goal 2-10 m away; 0-14 obstacles within 5 m moving at up to 1.3 m/s,
 observed twice, 0.1 s apart (so the linear predictor has a velocity); and, for the
