@@ -217,6 +217,8 @@ def toml_value(value: Any) -> str:
         return f'"{value}"'
     if isinstance(value, tuple):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if dataclasses.is_dataclass(value) and not isinstance(value, type) and value == type(value)():
+        return "{}"  # a table of a settings dataclass, every key at its default (its rows follow)
     raise TypeError(f"no TOML rendering for default {value!r}")
 
 

@@ -1,11 +1,13 @@
-"""Properties of the planner over random ticks, for the paper's two presets and their MPPI
-counterparts: commands stay in the
+"""Properties of the planner over random ticks, for the paper's two presets, their MPPI
+counterparts and enhanced_contingency (as shipped, and guarding every obstacle's reachable
+disc: tests/enhanced_contingency_guard_all.toml): commands stay in the
 dynamic window and the robot's limits, are never NaN, are deterministic; costs stay in
 their ranges; a fallback runs exactly when nothing is admissible."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +16,10 @@ from hypothesis import strategies as st
 
 import navkit
 
-PRESETS = ("conventional", "enhanced", "conventional_mppi", "enhanced_mppi")
+PRESETS = (
+    "conventional", "enhanced", "conventional_mppi", "enhanced_mppi", "enhanced_contingency",
+    str(Path(__file__).with_name("enhanced_contingency_guard_all.toml")),
+)
 LIMITS = navkit.RobotLimits()  # Table 1 of Hahn 2025: v in [0, 1.5] m/s, |omega| <= 1 rad/s
 PERIOD = 0.1
 
@@ -53,7 +58,7 @@ def decide(preset: str, registry: navkit.ComponentRegistry, tick: dict) -> navki
     return planner.plan(tick["state"], tick["goal"], navkit.observations(tick["now"], tick["radius"], time_s=PERIOD))
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
 def test_command_lies_in_the_dynamic_window(shared_registry, preset: str, tick: dict) -> None:
@@ -61,7 +66,7 @@ def test_command_lies_in_the_dynamic_window(shared_registry, preset: str, tick: 
     assert decision.window.contains(*decision.command)
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
 def test_command_respects_the_robots_limits_even_from_a_state_outside_them(shared_registry, preset: str, tick: dict) -> None:
@@ -69,14 +74,14 @@ def test_command_respects_the_robots_limits_even_from_a_state_outside_them(share
     assert LIMITS.v_min <= v <= LIMITS.v_max and abs(omega) <= LIMITS.omega_max
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
 def test_command_is_never_nan(shared_registry, preset: str, tick: dict) -> None:
     assert np.isfinite(decide(preset, shared_registry, tick).command).all()
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
 def test_same_observations_give_an_identical_command(shared_registry, preset: str, tick: dict) -> None:
@@ -84,7 +89,7 @@ def test_same_observations_give_an_identical_command(shared_registry, preset: st
     assert decide(preset, shared_registry, tick).command == decide(preset, shared_registry, tick).command
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
 def test_heading_cost_lies_between_zero_and_pi(shared_registry, preset: str, tick: dict) -> None:
@@ -93,7 +98,7 @@ def test_heading_cost_lies_between_zero_and_pi(shared_registry, preset: str, tic
     assert ((heading >= 0.0) & (heading <= math.pi)).all()
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
 def test_planner_falls_back_exactly_when_no_candidate_is_admissible(shared_registry, preset: str, tick: dict) -> None:
@@ -104,7 +109,7 @@ def test_planner_falls_back_exactly_when_no_candidate_is_admissible(shared_regis
     assert not decision.braking
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
 def test_chosen_candidate_is_admissible_unless_falling_back(shared_registry, preset: str, tick: dict) -> None:
@@ -120,7 +125,7 @@ def test_chosen_candidate_is_admissible_unless_falling_back(shared_registry, pre
         assert np.all(np.asarray(decision.command) <= chosen_from.max(axis=0) + 1e-9)
 
 
-@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
 def test_normalised_costs_lie_in_the_unit_interval_on_admissible_candidates(shared_registry, preset: str, tick: dict) -> None:
