@@ -28,8 +28,8 @@ the acceleration limits allow over each step (closed form: x(t) = x0 + clip(targ
 
 - its **expected set**: the disc around its predicted position, widened by
   ``min(growth * speed * (t - t0), growth_max_m)`` once t passes t0, the time for which
-  the predictor says it holds its course (``Prediction.steady_for_s``; 0 if it does not
-  say), and, where a speed bound is known, cut down to the reachable set (both must
+  the predictor says it holds its course (``Prediction.holds_course_until_s``, read as
+  ``TickContext.steady_s``; 0 if it does not say), and, where a speed bound is known, cut down to the reachable set (both must
   contain the obstacle, so the robot keeps clear of their intersection);
 - its **reachable set**, where a speed bound v_b is known: the disc of radius
   v_b * (t - t0) around its predicted position at t0 (its course is held until t0, any
@@ -308,8 +308,9 @@ class ObstacleSets:
         each obstacle's :attr:`~TickContext.steady_s` t0 on), and the reachable discs of its
         speed bounds (:attr:`TickContext.speed_bound_m_s`), the possible sets up to
         t0 + ``reachable_for_s`` [s] for an obstacle whose course the predictor vouches for
-        (``Prediction.holds_course_until_s`` finite), up to ``unvouched_for_s`` [s] from now
-        for the others (inf: the whole horizon): what the robot guards against until it will
+        (``Prediction.holds_course_until_s`` above -inf), up to ``unvouched_for_s`` [s] from now
+        for the others (inf: the whole horizon; +inf from the predictor, as the oracle's,
+        vouches for the whole horizon): what the robot guards against until it will
         have seen where the obstacle went."""
         time_axis = context.time_axis
         n, h = len(context.obstacles), time_axis.shape[0]

@@ -701,3 +701,28 @@ def test_an_enhanced_contingency_episode_of_case_ii_runs_with_consistent_metrics
     assert metrics["collisions_at_fault"] == sum(c["fault"] == "at_fault" for c in metrics["contacts"])
     assert metrics["collisions_at_rest"] == sum(c["fault"] == "at_rest" for c in metrics["contacts"])
     assert 0 < metrics["ticks"] <= scenario.n_ticks
+
+
+@pytest.mark.parametrize("planner", [DWAPlanner, MPPIPlanner])
+def test_the_fallback_conformance_check_accepts_the_manoeuvre_fallback(planner):
+    from navkit.testing.conformance import check_planner_falls_back_when_nothing_is_admissible
+
+    check_planner_falls_back_when_nothing_is_admissible(planner(fallback="manoeuvre"))
+
+
+def test_the_fallback_conformance_check_rejects_a_manoeuvre_that_is_not_its_sequence():
+    """A planner naming the manoeuvre fallback whose command is not its control sequence's
+    first row fails the check, named."""
+    import dataclasses
+
+    from navkit.testing.conformance import check_planner_falls_back_when_nothing_is_admissible
+
+    class Liar(DWAPlanner):
+        def select(self, context, evaluation):
+            selection = super().select(context, evaluation)
+            sequence = np.array(selection.control_sequence, copy=True)
+            sequence[0, 1] = sequence[0, 1] + 0.01
+            return dataclasses.replace(selection, control_sequence=sequence)
+
+    with pytest.raises(Exception, match="check_planner_falls_back_when_nothing_is_admissible"):
+        check_planner_falls_back_when_nothing_is_admissible(Liar(fallback="manoeuvre"))

@@ -411,7 +411,9 @@ def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
 def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> None:
     """With no admissible candidate, the planner says which fallback it used and keeps to
     it: ``"brake"`` is index -1, braking True and the window's braking command;
-    ``"escape"`` is a candidate row, braking False and that candidate's velocity pair.
+    ``"escape"`` is a candidate row, braking False and that candidate's velocity pair;
+    ``"manoeuvre"`` is braking False with a control sequence (H, 2) whose first row is the
+    command, inside the window, and whose row, if not -1, is the candidate it begins with.
     Either way the reason is a sentence."""
     rule = "check_planner_falls_back_when_nothing_is_admissible"
     for context in sample_contexts():
@@ -424,8 +426,19 @@ def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> N
                 not selection.braking and 0 <= selection.index < k
                 and tuple(selection.command) == tuple(context.candidates[selection.index])
             )
+        elif selection.fallback == "manoeuvre":
+            sequence = selection.control_sequence
+            w = context.window
+            low, high = np.array([w.v_low, w.omega_low]), np.array([w.v_high, w.omega_high])
+            ok = (
+                not selection.braking and -1 <= selection.index < k and sequence is not None
+                and np.shape(sequence) == (context.time_axis.shape[0], 2) and bool(np.isfinite(sequence).all())
+                and tuple(sequence[0]) == tuple(selection.command)
+                and bool(np.all(np.asarray(selection.command) >= low - 1e-9) and np.all(np.asarray(selection.command) <= high + 1e-9))
+                and (selection.index < 0 or tuple(selection.command) == tuple(context.candidates[selection.index]))
+            )
         else:
-            raise _fail(component, rule, f"fallback is {selection.fallback!r}; expected 'escape' or 'brake'")
+            raise _fail(component, rule, f"fallback is {selection.fallback!r}; expected 'escape', 'brake' or 'manoeuvre'")
         if not ok or not selection.fallback_reason:
             raise _fail(
                 component, rule,
