@@ -726,3 +726,32 @@ def test_the_fallback_conformance_check_rejects_a_manoeuvre_that_is_not_its_sequ
 
     with pytest.raises(Exception, match="check_planner_falls_back_when_nothing_is_admissible"):
         check_planner_falls_back_when_nothing_is_admissible(Liar(fallback="manoeuvre"))
+
+
+def test_the_mppi_contingency_preset_is_enhanced_mppi_with_enhanced_contingencys_additions():
+    """enhanced_mppi_contingency = enhanced_mppi + the predictor facts, the contingency
+    constraint, the manoeuvre fallback policy and the velocity term of enhanced_contingency,
+    each exactly as there; everything else exactly as enhanced_mppi."""
+    def table(name):
+        return tomllib.loads(subprocess_show(name))
+
+    mppi, dwa, new = table("enhanced_mppi"), table("enhanced_contingency"), table("enhanced_mppi_contingency")
+    assert new["trajectories"] == mppi["trajectories"]
+    assert new["predictor"] == dwa["predictor"]
+    assert new["planner"]["manoeuvre"] == dwa["planner"]["manoeuvre"]
+    assert new["planner"]["fallback"] == "manoeuvre"
+    assert {k: v for k, v in new["planner"].items() if k not in ("fallback", "manoeuvre")} == {
+        k: v for k, v in mppi["planner"].items() if k not in ("fallback", "manoeuvre")
+    }
+    assert new["constraints"] == mppi["constraints"] + [c for c in dwa["constraints"] if c["name"] == "contingency"]
+    velocity = [t for t in dwa["cost_terms"] if t["name"] == "velocity"]
+    assert len(velocity) == 1 and new["cost_terms"] == mppi["cost_terms"] + velocity
+
+
+def subprocess_show(name):
+    """The fully resolved composition of a preset, as ``navkit show preset`` prints it."""
+    import subprocess
+    import sys
+
+    shown = subprocess.run([sys.executable, "-m", "navkit", "show", "preset", name], capture_output=True, text=True, check=True)
+    return shown.stdout
