@@ -17,6 +17,7 @@ hooks:
 exclude_docs: |
   /_hooks/
   /benchmarks/**
+  /contingency/**
   /examples/**
   /noise/**
   /planners/**
@@ -27,6 +28,7 @@ exclude_docs: |
   /sensitivity/**
   !*.png
   !/sensitivity/*.toml
+  !/contingency/*.toml
 
 # Every problem with a link is a warning, which --strict makes an error.
 validation:
@@ -68,6 +70,7 @@ nav:
       - DWA and MPPI: planners.md
       - Sensitivity to the weights: sensitivity.md
       - Tracker noise: noise.md
+      - Never at fault, never frozen: contingency.md
       - Pedestrian prediction: prediction.md
       - Among people: people.md
       - Benchmarks: benchmarks.md
