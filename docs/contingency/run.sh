@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Every run behind docs/contingency.md, in order. Run from the project root with navkit
-# installed (every extra: the crowds need navkit[crowd]); about three hours on a 2-core
-# machine, NAVKIT_SKIP_TUNING=1 skips step 1 (about 45 minutes for the sweep, 30 for the
-# presets on the tuning seeds). Results other than the timing files are identical on every
+# installed (every extra: the crowds need navkit[crowd]); about two hours on a 2-core
+# machine; NAVKIT_SKIP_TUNING=1 skips step 1 (about 70 minutes: 45 for the sweep, 25 for the
+# comparisons on tuning seeds). Results other than the timing files are identical on every
 # run.
 #
 # Seeds. Tuning and every choice: seeds below 1000 only (Case II 300-699, the crowds 0-59).
@@ -17,6 +17,9 @@ ORACLES="$C/enhanced_oracle.toml $C/enhanced_safe_oracle.toml $C/enhanced_contin
 #    trials per point) and the presets on the same seeds (the frontier's left panel).
 if [ "${NAVKIT_SKIP_TUNING:-0}" != 1 ]; then
   navkit sweep "$C/tune_case_ii.toml" --out out/contingency/tune_case_ii --jobs 2 --quiet --overwrite
+  mkdir -p "$C/tune_case_ii"  # the sweep's report is kept; its episodes stay in out/
+  cp out/contingency/tune_case_ii/summary.json out/contingency/tune_case_ii/summary.md \
+    out/contingency/tune_case_ii/sweep.json "$C/tune_case_ii/"
   navkit compare case_ii --planners $PRESETS enhanced_contingency --trials 400 --seed 300 --jobs 2 \
     --out "$C/case_ii_tuning" --quiet --overwrite
   # Whether the same additions help MPPI: enhanced_mppi with them, untuned (the composition

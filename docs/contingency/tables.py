@@ -3,7 +3,7 @@
     python docs/contingency/tables.py [--runs DIR] [--tuning DIR]
 
 reads each comparison's results.json under DIR (default docs/contingency) and the tuning
-sweep's summary.json (default out/contingency/tune_case_ii), prints the page's tables in
+sweep's summary.json (default docs/contingency/tune_case_ii, where run.sh copies it), prints the page's tables in
 Markdown, and writes docs/contingency/frontier.png: collisions against mean arrival / T*,
 every preset a point, on the tuning seeds (with the tuning sweep's points, and the sweep's
 corner again, labelled) and on the report seeds. Every figure is derived from the stored episodes: a collision is an episode
@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent.parent
 NEW = "enhanced_contingency"
 CHOSEN = "h 0.5, r 1"  # the sweep point the preset ships (docs/contingency.md, "Tuning")
 
@@ -256,7 +255,7 @@ def merged(report: dict, name: str, *others: str) -> dict | None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=Path, default=HERE)
-    parser.add_argument("--tuning", type=Path, default=ROOT / "out" / "contingency" / "tune_case_ii")
+    parser.add_argument("--tuning", type=Path, default=HERE / "tune_case_ii")
     args = parser.parse_args()
     report = {}
     for folder in sorted(p.parent for p in args.runs.glob("*/results.json")):
@@ -276,7 +275,7 @@ def main() -> None:
     summary = args.tuning / "summary.json"
     if summary.exists():
         sweep = json.loads(summary.read_text())
-        print(f"\n### tuning sweep: {args.tuning}, Case II seeds 300-699\n")
+        print("\n### tuning sweep: Case II seeds 300-699\n")
         print(tuning_table(sweep))
     frontier(merged(report, "case_ii", "case_ii_mppi"), merged(report, "case_ii_tuning", "case_ii_mppi_tuning"), sweep,
              HERE / "frontier.png")
