@@ -11,7 +11,7 @@ distance of 0.25 m; arena 20 m x 10 m; robot at (2, 5) facing +x, goal (12, 5), 
 
 FROZEN robots have linear and angular accelerations of 1e-6 (m/s^2, rad/s^2): on tick k they
 command at most k * 1e-7 m/s, so for them a contact is an obstacle walking into a robot at
-rest. BLIND (as in tests/test_simulation.py): no constraints, heading and speed costs only:
+rest. BLIND (tests/blind.py): no constraints, heading and speed costs only:
 with the goal straight ahead it drives straight flat out, whatever is in the way.
 """
 
@@ -33,6 +33,8 @@ from navkit.sweep import (
     aggregate, episode_row, episode_tasks, flat_row, read_parquet_rows, summary_markdown, sweep_document, sweep_spec_from_table,
     table_columns, write_tables,
 )
+
+from blind import BLIND
 
 # z = 1.959963984540054, the normal distribution's 97.5th percentile; z^2 = 3.841459.
 Z = 1.959963984540054
@@ -76,29 +78,6 @@ DRIVES_IN = road(obstacle=walker((6.0, 5.0), (0.0, 0.0)))
 # 1.5 m/s driving away from it (closing -1.5 m/s): moving, but not into it.
 FROM_BEHIND = road(x0=5.0, goal=15.0, obstacle=walker((1.75, 5.0), (3.0, 0.0)))
 
-BLIND = """\
-[trajectories]
-name = "dwa_grid"
-horizon_s = 2.0
-step_s = 0.1
-linear_samples = 11
-angular_samples = 21
-
-[predictor]
-name = "static"
-
-[planner]
-name = "dwa"
-normalisation = "minmax"
-
-[[cost_terms]]
-name = "heading"
-weight = 0.5
-
-[[cost_terms]]
-name = "velocity"
-weight = 0.5
-"""
 
 
 @pytest.fixture

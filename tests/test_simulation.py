@@ -28,6 +28,8 @@ from navkit.simulation import OUTCOMES, closest_approach, generate_obstacle_moti
 from navkit.testing import LifecycleRecorder
 from navkit_builtins.motion_models import ConstantVelocity, RandomHeading, Replay, Waypoints
 
+from blind import BLIND
+
 ROAD = """\
 time_limit_s = {limit}
 goal_tolerance_m = 0.2
@@ -43,29 +45,6 @@ heading_rad = 0.0
 goal = [12.0, 5.0]
 """
 
-BLIND = """\
-[trajectories]
-name = "dwa_grid"
-horizon_s = 2.0
-step_s = 0.1
-linear_samples = 11
-angular_samples = 21
-
-[predictor]
-name = "static"
-
-[planner]
-name = "dwa"
-normalisation = "minmax"
-
-[[cost_terms]]
-name = "heading"
-weight = 0.5
-
-[[cost_terms]]
-name = "velocity"
-weight = 0.5
-"""
 
 # Three obstacles turning at random, for the seeded-motion tests.
 CROWD = ROAD.format(limit=6.0) + """

@@ -19,18 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from navkit.experiments import wilson_interval
+
 HERE = Path(__file__).resolve().parent
 NEW = "enhanced_contingency"
 CHOSEN = "h 0.5, r 1"  # the sweep point the preset ships (docs/contingency.md, "Tuning")
-
-
-def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """Wilson's 95 % interval of k events in n trials."""
-    p = k / n
-    scale = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / scale
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / scale
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def mean_ci(values: list[float]) -> tuple[float, float, float] | None:
@@ -76,7 +69,7 @@ def planner_rows(results: dict, base: str = "conventional") -> list[dict]:
             ratio = mean_ci(pairs)
         rows.append({
             "planner": label, "trials": n, "collisions": len(collided),
-            "ci": wilson(len(collided), n), "at_fault": first.count("at_fault"), "at_rest": first.count("at_rest"),
+            "ci": tuple(wilson_interval(len(collided), n)), "at_fault": first.count("at_fault"), "at_rest": first.count("at_rest"),
             "not_closing": first.count("not_closing"),
             "under_fallback": sum(bool(e["contacts"][0].get("fallback")) for e in collided), "timeouts": sum(e["outcome"] == "timeout" for e in episodes),
             "arrival_over_t_star": mean_ci([e["arrival_time_s"] / t_star for e in arrived]),

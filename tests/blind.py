@@ -1,0 +1,30 @@
+"""BLIND, the composition of the tests that must not depend on what a planner chooses: no
+constraints, heading and speed costs only, the static predictor. With the goal straight
+ahead it drives straight at the largest speed the window allows, every candidate
+admissible: from rest 0.15 (k + 1) m/s on tick k, 1.5 m/s from tick 9 on (with the default
+limits and a 0.1 s period). Used by tests/test_simulation.py and tests/test_fault_metrics.py.
+"""
+
+BLIND = """\
+[trajectories]
+name = "dwa_grid"
+horizon_s = 2.0
+step_s = 0.1
+linear_samples = 11
+angular_samples = 21
+
+[predictor]
+name = "static"
+
+[planner]
+name = "dwa"
+normalisation = "minmax"
+
+[[cost_terms]]
+name = "heading"
+weight = 0.5
+
+[[cost_terms]]
+name = "velocity"
+weight = 0.5
+"""
