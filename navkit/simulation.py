@@ -480,7 +480,7 @@ class EpisodeTrace:
 
     time_s (T,); robot (T, 5) x, y, theta, v, omega at the start of each tick;
     command (T, 2); braking (T,) bool; fallback (T,) str, "" or the fallback that ran
-    ("escape", "brake"); admissible (T,) candidates admissible;
+    ("escape", "brake", "manoeuvre"); admissible (T,) candidates admissible;
     true_positions (T, M, 2) NaN where absent; observed_positions (T, M, 2) NaN where
     not observed; predicted_positions (T, M, H, 2) NaN where not predicted;
     nearest_surface_m (T,) least surface distance during the tick; final robot pose
