@@ -35,6 +35,10 @@ fi
 navkit compare case_ii --planners $PRESETS enhanced_contingency $ORACLES --trials 300 --seed 2000 --jobs 2 \
   --out "$C/case_ii" --quiet --overwrite
 
+# 2a. The _map presets, for completeness (Case II has no map: their episodes are their bases').
+navkit compare case_ii --planners conventional conventional_map enhanced_map --trials 300 --seed 2000 --jobs 2 \
+  --out "$C/case_ii_map" --quiet --overwrite
+
 # 2b. enhanced_mppi_contingency (shipped after the MPPI comparison on tuning seeds), report seeds.
 navkit compare case_ii --planners conventional enhanced_mppi_contingency --trials 300 --seed 2000 --jobs 2 \
   --out "$C/case_ii_mppi" --quiet --overwrite
