@@ -178,17 +178,34 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """One episode: episode.json, timing.json, trace.npz, trajectory.png (and a GIF)."""
+    from navkit.runstore import MANIFEST, FolderLock, OutputError, check_output_folder, took_over_text
+
+    out = Path(args.out)
+    check_output_folder(out)  # before any work
+    if (out / MANIFEST).is_file():
+        raise OutputError(f"--out {out} holds the run folder of another command ({MANIFEST}): navkit run would replace "
+                          "files of it (timing.json); give another --out")
+    lock = FolderLock(out)
+    took_over = lock.acquire()
+    try:
+        if took_over is not None:
+            print(took_over_text(out, took_over), file=sys.stderr)
+        return _run_and_write(args, out)
+    finally:
+        lock.release()
+
+
+def _run_and_write(args: argparse.Namespace, out: Path) -> int:
+    """The episode of ``navkit run`` and its files, into ``out`` (locked by the caller)."""
     import numpy as np
 
     from navkit.experiments import build_planner, contact_sentence, episode_document, planner_label, with_sensors
     from navkit.figures import save_animation, save_trajectory
     from navkit.progress import Progress
-    from navkit.runstore import atomic_write, atomic_write_text, check_output_folder, remove_outputs
+    from navkit.runstore import atomic_write, atomic_write_text, remove_outputs
     from navkit.scenario import load_scenario
     from navkit.simulation import run_episode
 
-    out = Path(args.out)
-    check_output_folder(out)  # before any work
     plugins = _plugins_from(args)
     scenario = with_sensors(load_scenario(args.scenario, plugins.registry), args.sensor, plugins.registry)
     planner = build_planner(args.planner, scenario, plugins.registry)
@@ -229,7 +246,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     import navkit
     from navkit.composition import composition_digest
     from navkit.experiments import COMPARE_OUTPUTS
-    from navkit.runstore import RunStore, file_digest
+    from navkit.runstore import RunStore, file_digest, task_digest, took_over_text
     from navkit.scenario import resolve_scenario_source
 
     out = Path(args.out)
@@ -243,15 +260,25 @@ def cmd_compare(args: argparse.Namespace) -> int:
         "trials": args.trials, "seed": args.seed, "sensors": list(args.sensor or []),
         "external_plugins": not args.no_external_plugins,
     }
-    store = RunStore(out, identity, COMPARE_OUTPUTS, overwrite=args.overwrite)  # checked before any work
-    if store.resumed and store.finished:
-        print(f"resuming in {out}: {len(store.finished)} of {args.trials} trials already saved", file=sys.stderr)
-    started = time.perf_counter()
-    try:
-        with _signals_as_interrupts():
-            return _compare_and_write(args, registry, store, out, started)
-    except (_Interrupt, KeyboardInterrupt) as stop:
-        raise _interrupted(stop, f"{store.saved()} of {args.trials} trials", out) from None
+    def proof(trial: int) -> str | None:
+        """Trial ``trial``'s proof of which it is, in its line of trials.jsonl."""
+        if not 1 <= trial <= args.trials:
+            return None
+        return task_digest({"trial": trial, "seed": args.seed, "scenario_sha256": identity["scenario_sha256"],
+                            "planners": identity["planners"], "planners_sha256": identity["planners_sha256"]})
+
+    store = RunStore(out, identity, COMPARE_OUTPUTS, overwrite=args.overwrite, tasks=proof)  # checked before any work
+    with store:  # the folder's lock, for as long as the command runs
+        if store.took_over is not None:
+            print(took_over_text(out, store.took_over), file=sys.stderr)
+        if store.resumed and store.finished:
+            print(f"resuming in {out}: {len(store.finished)} of {args.trials} trials already saved", file=sys.stderr)
+        started = time.perf_counter()
+        try:
+            with _signals_as_interrupts():
+                return _compare_and_write(args, registry, store, out, started)
+        except (_Interrupt, KeyboardInterrupt) as stop:
+            raise _interrupted(stop, f"{store.saved()} of {args.trials} trials", out) from None
 
 
 def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out: Path, started: float) -> int:

@@ -7,7 +7,10 @@ A run folder (``navkit compare --out DIR``) holds:
   version) and its ``state``, ``"running"`` until every output is written, then
   ``"complete"``. A folder whose ``run.json`` says ``"running"`` holds a partial run.
 - ``trials.jsonl``: one line per finished trial, appended, flushed and synced as each
-  finishes. Rerunning the same command reads it back and runs only the trials missing.
+  finishes, with the digest of what the trial is (:func:`task_digest`). Rerunning the same
+  command reads it back, refuses a line that does not prove itself one of this run's
+  trials (another run's, a number the run does not have, a trial twice), and runs only the
+  trials missing.
 - the outputs (``results.json``, ``timing.json``, ``trials.csv``, figures), each written
   to a temporary file in the folder and renamed into place, so that none is ever half
   written.
@@ -15,6 +18,12 @@ A run folder (``navkit compare --out DIR``) holds:
 A different command into a folder that holds a run is refused, naming what differs, or,
 with ``overwrite``, starts clean: every file a run writes is removed first (and nothing
 else). So results and figures of two runs never sit side by side.
+
+A folder has one writer at a time (:class:`FolderLock`): every command that writes a run
+folder holds an exclusive lock on it (``.navkit.lock``, py-filelock) for as long as it
+runs, and says who holds it in ``.navkit.lock.json`` (pid, command, start). A second
+writer is refused at once, naming the holder. The operating system releases the lock of a
+process that dies, so a lock left by a killed run is taken over by the next, which says so.
 """
 
 from __future__ import annotations
@@ -24,8 +33,9 @@ import hashlib
 import json
 import math
 import os
+import sys
 import tempfile
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +43,8 @@ from navkit.errors import NavkitError
 
 MANIFEST = "run.json"
 TRIALS = "trials.jsonl"
+LOCK = ".navkit.lock"
+HOLDER = ".navkit.lock.json"
 
 
 class OutputError(NavkitError):
@@ -121,6 +133,72 @@ def file_digest(path: Path | str) -> str | None:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+class FolderLock:
+    """The exclusive lock of one run folder for the life of one command (the module's
+    docstring). ``acquire()`` takes it at once or raises :class:`OutputError` naming the
+    holder (pid, command, start time); it returns the holder it took over, if a killed
+    process left its note behind (None otherwise). ``release()`` gives it back; a process
+    that ends releases it anyway. Usable as a context manager."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = Path(out)
+        self._lock: Any = None
+
+    def acquire(self) -> dict[str, Any] | None:
+        from filelock import FileLock, Timeout
+
+        lock = FileLock(str(self.out / LOCK), thread_local=False)
+        try:
+            lock.acquire(timeout=0)
+        except Timeout:
+            raise OutputError(
+                f"--out {self.out} is being written by another navkit command ({_holder_text(self._holder())}); "
+                "wait for it to finish, or give another --out"
+            ) from None
+        except OSError as exc:
+            raise OutputError(f"--out {self.out}: cannot lock the folder ({exc})") from None
+        self._lock = lock
+        stale = self._holder()
+        now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+        note = {"pid": os.getpid(), "command": " ".join(sys.argv) or "python", "started_utc": now}
+        atomic_write_text(self.out / HOLDER, json.dumps(note) + "\n")
+        return stale
+
+    def release(self) -> None:
+        if self._lock is None:
+            return
+        try:
+            (self.out / HOLDER).unlink(missing_ok=True)
+        finally:
+            self._lock.release()
+            self._lock = None
+
+    def _holder(self) -> dict[str, Any] | None:
+        try:
+            note = json.loads((self.out / HOLDER).read_text())
+        except (OSError, ValueError):
+            return None
+        return note if isinstance(note, dict) else None
+
+    def __enter__(self) -> "FolderLock":
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+def _holder_text(note: dict[str, Any] | None) -> str:
+    if note is None:
+        return "its note not yet written"
+    return f"pid {note.get('pid')}, `{note.get('command')}`, since {note.get('started_utc')}"
+
+
+def took_over_text(out: Path, note: dict[str, Any] | None) -> str | None:
+    """The line to say when a lock left by a process that no longer runs was taken over."""
+    return None if note is None else f"--out {out}: took over the lock of a run that no longer runs ({_holder_text(note)})"
+
+
 class RunStore:
     """A run folder for one command (see the module's docstring).
 
@@ -135,25 +213,47 @@ class RunStore:
 
     def __init__(
         self, out: Path, identity: dict[str, Any], outputs: Sequence[str], *, overwrite: bool = False,
-        log: str = TRIALS, unit: str = "trial",
+        log: str = TRIALS, unit: str = "trial", tasks: Callable[[int], str | None] | None = None,
     ) -> None:
         self.out = Path(out)
         self.log, self.unit = log, unit
+        #: unit number -> the digest of what that unit is (:func:`task_digest`), None for a
+        #: number the run does not have: each line of the log carries its unit's, and a resume
+        #: refuses a line whose digest is not this run's for its number, a number this run
+        #: does not have, or a number twice.
+        self.tasks = tasks
         self.identity = json.loads(json.dumps(identity))  # as it reads back from JSON
         self.outputs = tuple(outputs)
         check_output_folder(self.out)
-        stored = self._read_manifest()
-        leftovers = self._our_files()
-        if stored is not None and stored.get("identity") == self.identity and not overwrite:
-            self.resumed = True
-        elif (stored is not None or leftovers) and not overwrite:
-            raise OutputError(self._refusal(stored))
-        else:
-            self.resumed = False
-            for path in leftovers:
-                path.unlink()
-        self._write_manifest("running")
-        self.finished: dict[int, Any] = self._read_trials() if self.resumed else {}
+        self.lock = FolderLock(self.out)
+        #: The holder of a lock left by a killed run, taken over (None if there was none).
+        self.took_over = self.lock.acquire()
+        try:
+            stored = self._read_manifest()
+            leftovers = self._our_files()
+            if stored is not None and stored.get("identity") == self.identity and not overwrite:
+                self.resumed = True
+            elif (stored is not None or leftovers) and not overwrite:
+                raise OutputError(self._refusal(stored))
+            else:
+                self.resumed = False
+                for path in leftovers:
+                    path.unlink()
+            self._write_manifest("running")
+            self.finished: dict[int, Any] = self._read_trials() if self.resumed else {}
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def close(self) -> None:
+        """Give the folder's lock back (the command is done with it, finished or not)."""
+        self.lock.release()
+
+    def __enter__(self) -> "RunStore":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     # --- state ----------------------------------------------------------------------
 
@@ -190,19 +290,48 @@ class RunStore:
 
     def _read_trials(self) -> dict[int, Any]:
         """The finished units of an earlier run of this command: a last line cut short by
-        an interruption is dropped (that unit runs again); a line twice, once."""
+        an interruption is dropped (that unit runs again). With ``tasks``, every whole line
+        must prove its unit: a foreign or repeated one is refused, naming it."""
         finished, keep = read_log(self.out / self.log, self.unit)
+        if self.tasks is not None:
+            self._check_rows(keep)
         if (self.out / self.log).is_file():
             # Rewrite the log without the broken line, so that appends start on a clean line.
             atomic_write(self.out / self.log, lambda p: p.write_bytes(b"".join(k + b"\n" for k in keep)))
         return finished
 
+    def _check_rows(self, lines: Sequence[bytes]) -> None:
+        seen: set[int] = set()
+        for number, line in enumerate(lines, start=1):
+            record = json.loads(line)
+            key = int(record[self.unit])
+            expected = self.tasks(key)
+            if key in seen:
+                problem = f"{self.unit} {key} a second time"
+            elif expected is None:
+                problem = f"{self.unit} {key}, which this run does not have"
+            elif record.get("task") != expected:
+                problem = (f"{self.unit} {key} of another run (task {str(record.get('task'))[:12]}, "
+                           f"this run's {expected[:12]})" if record.get("task") else
+                           f"{self.unit} {key} without the task digest that proves which it is")
+            else:
+                seen.add(key)
+                continue
+            raise OutputError(
+                f"--out {self.out}: {self.log} line {number} holds {problem}: the folder mixes runs; "
+                "give --overwrite to start clean, or another --out"
+            )
+
     # --- during the run -------------------------------------------------------------
 
     def record(self, trial: int, rows: Any) -> None:
-        """Append one finished unit's rows, flushed and synced before returning."""
+        """Append one finished unit's rows (with its task digest, given ``tasks``), flushed
+        and synced before returning."""
+        line = {self.unit: trial, "rows": rows}
+        if self.tasks is not None:
+            line["task"] = self.tasks(trial)
         with open(self.out / self.log, "a") as fh:
-            fh.write(json.dumps({self.unit: trial, "rows": rows}) + "\n")
+            fh.write(json.dumps(line) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
         self.finished[trial] = rows
@@ -215,6 +344,14 @@ class RunStore:
     def complete(self) -> None:
         """Mark the run complete: every output has been written."""
         self._write_manifest("complete")
+
+
+def task_digest(task: Mapping[str, Any]) -> str:
+    """The sha256 of what one unit of work is (a JSON-ready mapping: its number, point,
+    trial, seed, planner and the digests of its composition and scenario): the proof a log
+    line carries of which unit its rows are."""
+    text = json.dumps(task, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def read_log(log: Path, unit: str) -> tuple[dict[int, Any], list[bytes]]:

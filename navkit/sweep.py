@@ -53,6 +53,9 @@ from navkit.config import check_keys, looks_like_path, parameters_of, read_toml
 from navkit.errors import ConfigError, NavkitError, did_you_mean
 
 #: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
+#: What a task's digest covers: the proof each line of episodes.jsonl carries of its episode
+#: (its number, point, trial, seed, planner, and the digests of its scenario and composition).
+TASK_PROOF = ("episode", "point", "trial", "seed", "planner", "planner_key")
 SWEEP_OUTPUTS = ("sweep.json", "timing.json", "episodes.parquet", "episodes.csv", "summary.json", "summary.md", "summary.png")
 EPISODE_LOG = "episodes.jsonl"
 DESIGNS = ("one_at_a_time", "grid")
@@ -1007,18 +1010,34 @@ def run_sweep(
     then write the tables and the report. See the module docstring. progress: called with
     (saved, total) as episodes finish. say: where notes go (default: stderr); announce: a
     note said once the folder has been accepted."""
-    from navkit.runstore import RunStore, atomic_write_text
+    from navkit.runstore import RunStore, task_digest, took_over_text
 
     say = say or (lambda text: print(text, file=sys.stderr))
     if scheduler is not None:
         _require_dask()  # before the run folder is made
     resolved = list(spec.resolved) or check_points(spec, registry)  # built when the spec was loaded
     identity = sweep_identity(spec, resolved, load_external is not False)
-    store = RunStore(out, identity, SWEEP_OUTPUTS, overwrite=overwrite, log=EPISODE_LOG, unit="episode")
+    tasks = episode_tasks(spec, resolved, load_external)
+    proofs = {t["episode"]: task_digest({k: t[k] for k in TASK_PROOF}) for t in tasks}
+    store = RunStore(out, identity, SWEEP_OUTPUTS, overwrite=overwrite, log=EPISODE_LOG, unit="episode", tasks=proofs.get)
+    with store:  # the folder's lock, for as long as the sweep runs
+        if store.took_over is not None:
+            say(took_over_text(out, store.took_over))
+        return _sweep_into(spec, out, registry, store, resolved, identity, tasks, jobs=jobs, scheduler=scheduler,
+                           load_external=load_external, progress=progress, say=say, announce=announce)
+
+
+def _sweep_into(
+    spec: SweepSpec, out: Path, registry: Any, store: Any, resolved: list, identity: dict, tasks: list, *, jobs: int,
+    scheduler: str | None,
+    load_external: bool | None, progress: Callable[[int, int], None] | None, say: Callable[[str], None], announce: str | None,
+) -> SweepRun:
+    """:func:`run_sweep` once its folder is locked and accepted (``store``)."""
+    from navkit.runstore import atomic_write_text
+
     if announce is not None:
         say(announce)
     atomic_write_text(out / "sweep.json", json.dumps(sweep_document(spec, resolved), indent=2) + "\n")
-    tasks = episode_tasks(spec, resolved, load_external)
     points = {rp.point.index: rp for rp in resolved}
     axis_names = [a.name for a in spec.axes]
     saved = {k for k in store.finished if 0 <= k < len(tasks)}
