@@ -7,10 +7,11 @@ as one message, without a traceback, and exit with status 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +23,26 @@ def _plugins_from(args: argparse.Namespace) -> Plugins:
     return load_plugins(load_external=False if args.no_external_plugins else None)
 
 
+@contextlib.contextmanager
+def _document_stdout(json_mode: bool) -> Iterator[Any]:
+    """Under ``--json`` standard output carries only the document: whatever else is
+    printed meanwhile (a plugin's ``print``, at import or at run time) goes to standard
+    error. Yields the stream to write the document to (standard output either way)."""
+    document = sys.stdout
+    if not json_mode:
+        yield document
+        return
+    with contextlib.redirect_stdout(sys.stderr):
+        yield document
+
+
 def cmd_plugins(args: argparse.Namespace) -> int:
     """List every registered component; with --json, every parameter of each too."""
+    with _document_stdout(args.json) as document_out:
+        return _list_plugins(args, document_out)
+
+
+def _list_plugins(args: argparse.Namespace, document_out: Any) -> int:
     from navkit.registry import describe_parameters
 
     plugins = _plugins_from(args)
@@ -41,8 +60,8 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
         # JSON has no infinity: a non-finite default is written as TOML spells it ("inf").
         document = finite_json({"navkit": _version(), "components": rows}, _toml_spelling)
-        json.dump(document, sys.stdout, indent=2, allow_nan=False)
-        sys.stdout.write("\n")
+        json.dump(document, document_out, indent=2, allow_nan=False)
+        document_out.write("\n")
         return 0
     width = _terminal_width()
     kind = None
@@ -157,6 +176,10 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
 
     if args.json is not None and not Path(args.json).resolve().parent.is_dir():
         raise NavkitError(f"--json {args.json}: cannot write: no such directory {str(Path(args.json).parent)!r}")
+    if args.json is not None:
+        from navkit.runstore import check_file_outside_run_folders
+
+        check_file_outside_run_folders(Path(args.json), "--json")
     try:
         kernels.use_kernel(args.kernel)
     except (ValueError, ImportError) as exc:
@@ -410,6 +433,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_predict_eval(args: argparse.Namespace) -> int:
     """ADE/FDE of predictors against the true future."""
+    with _document_stdout(args.json) as document_out:
+        return _predict_eval(args, document_out)
+
+
+def _predict_eval(args: argparse.Namespace, document_out: Any) -> int:
     from navkit.composition import parse_component_spec
     from navkit.experiments import with_sensors
     from navkit.prediction_eval import evaluate_predictors
@@ -422,6 +450,10 @@ def cmd_predict_eval(args: argparse.Namespace) -> int:
 
     if args.out is not None and not Path(args.out).resolve().parent.is_dir():
         raise NavkitError(f"--out {args.out}: cannot write: no such directory {str(Path(args.out).parent)!r}")
+    if args.out is not None:
+        from navkit.runstore import check_file_outside_run_folders
+
+        check_file_outside_run_folders(Path(args.out), "--out")
     scores = evaluate_predictors(
         scenario, registry, specs, trials=args.trials, seed=args.seed, horizon_s=args.horizon_s, step_s=args.step_s,
         warmup_ticks=args.warmup_ticks, progress=None if args.quiet else Progress("ticks", sys.stderr),
@@ -438,7 +470,7 @@ def cmd_predict_eval(args: argparse.Namespace) -> int:
 
             atomic_write_text(Path(args.out), json.dumps(document, indent=2) + "\n")
         if args.json:
-            print(json.dumps(document, indent=2))
+            print(json.dumps(document, indent=2), file=document_out)
             # standard output is the document: the outcome line goes to standard error
             print(f"wrote {args.out}" if args.out is not None else "wrote nothing: give --out FILE to keep the scores", file=sys.stderr)
             return 0

@@ -81,6 +81,16 @@ def check_output_folder(out: Path) -> None:
         raise OutputError(f"--out {out}: cannot write in the folder: {exc.strerror or exc}") from None
 
 
+def check_file_outside_run_folders(path: Path, option: str) -> None:
+    """Refuse, before any work, an output file (``option``: the flag that named it) that
+    would land in the run folder of a ``compare`` or ``sweep`` (a folder holding
+    ``run.json``), whose files it could replace. Raises :class:`OutputError`."""
+    folder = Path(path).resolve().parent
+    if (folder / MANIFEST).is_file():
+        raise OutputError(f"{option} {path}: {folder} is the run folder of another command ({MANIFEST}), whose files "
+                          "this could replace; give a path outside it")
+
+
 def atomic_write(path: Path, write: Callable[[Path], Any]) -> Path:
     """Write ``path`` through a temporary file in the same folder, renamed into place once
     ``write(temporary_path)`` has returned: readers see the old file or the new one,

@@ -184,3 +184,31 @@ def test_a_compare_whose_log_holds_another_runs_trial_is_refused_with_status_2(t
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "holds trial 2 of another run" in err and "Traceback" not in err
+
+
+# --- no command writes into another command's run folder -------------------------------------
+
+
+def a_sweep_folder(folder: Path) -> Path:
+    folder.mkdir()
+    (folder / MANIFEST).write_text(json.dumps({"state": "running", "identity": {"command": "sweep"}}))
+    log = folder / "episodes.jsonl"
+    log.write_text('{"episode": 0, "rows": []}\n')
+    return log
+
+
+def test_predict_eval_does_not_write_over_a_sweeps_log(tmp_path, capsys):
+    log = a_sweep_folder(tmp_path / "s1")
+    status = main(["predict-eval", "case_i1", "--predictors", "linear", "--trials", "1", "--out", str(log), "--quiet",
+                   "--no-external-plugins"])
+    err = capsys.readouterr().err
+    assert status == 2 and "is the run folder of another command" in err and str(log) in err
+    assert log.read_text() == '{"episode": 0, "rows": []}\n'
+
+
+def test_benchmark_does_not_write_its_report_into_a_run_folder(tmp_path, capsys):
+    a_sweep_folder(tmp_path / "s1")
+    report = tmp_path / "s1" / "timing.json"
+    status = main(["benchmark", "--presets", "enhanced", "--ticks", "2", "--json", str(report), "--quiet", "--no-external-plugins"])
+    assert status == 2 and "is the run folder of another command" in capsys.readouterr().err
+    assert not report.exists()
