@@ -494,8 +494,8 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _whole_number(least: int):
-    """An argparse type: a whole number >= ``least``."""
+def _whole_number(least: int, most: int | None = None, why: str = ""):
+    """An argparse type: a whole number >= ``least`` (and <= ``most``, ``why`` saying why)."""
 
     def read(text: str) -> int:
         try:
@@ -504,13 +504,20 @@ def _whole_number(least: int):
             raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
         if value < least:
             raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, found {value}")
+        if most is not None and value > most:
+            raise argparse.ArgumentTypeError(f"expected a whole number of at most {most}{why}, found {value}")
         return value
 
     return read
 
 
+#: The most trials one compare or predict-eval runs: every trial's episodes are kept in
+#: memory for results.json (a few kB each per planner).
+MAX_TRIALS = 100_000
+
 _positive_int = _whole_number(1)
 _count = _whole_number(0)
+_trials = _whole_number(1, MAX_TRIALS, " (every trial's episodes are held in memory; split a larger run over seeds)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -555,7 +562,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", parents=[common], help="paired trials of several planners on one scenario")
     c.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     c.add_argument("--planners", nargs="+", required=True, metavar="NAME|FILE", help="preset names or composition files")
-    c.add_argument("--trials", type=_positive_int, default=20, help="paired trials (default: 20, as the paper)")
+    c.add_argument("--trials", type=_trials, default=20, help=f"paired trials (default: 20, as the paper; at most {MAX_TRIALS})")
     c.add_argument("--seed", type=_count, default=None, help="base seed: trial i uses seed + i - 1 (default: the scenario's)")
     c.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (default: 1)")
     c.add_argument("--out", default="out/compare", metavar="DIR", help="output folder (default: out/compare)")
@@ -570,7 +577,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     e.add_argument("--predictors", nargs="+", required=True, metavar="SPEC", help="predictors: name or name:key=value,...")
     e.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's")
-    e.add_argument("--trials", type=_positive_int, default=5, help="trials (default: 5)")
+    e.add_argument("--trials", type=_trials, default=5, help=f"trials (default: 5; at most {MAX_TRIALS})")
     e.add_argument("--seed", type=_count, default=None, help="base seed (default: the scenario's)")
     e.add_argument("--horizon-s", type=_positive_float, default=2.0, help="prediction horizon [s] (default: 2.0)")
     e.add_argument("--step-s", type=_positive_float, default=None, help="spacing of the horizon's instants [s] (default: the control period)")

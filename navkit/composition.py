@@ -164,6 +164,11 @@ LIST_SECTIONS = ("constraints", "cost_terms")
 TABLE_SECTIONS = ("trajectories", "predictor", "planner")
 
 
+#: The longest ``extends`` chain a composition may have, in files, the base included (a
+#: longer one is refused at once, naming the file where it begins, not after a deep recursion).
+MAX_EXTENDS_DEPTH = 32
+
+
 def read_composition(name_or_path: str | Path) -> ResolvedComposition:
     """Read a composition file and apply its ``extends`` chain (docs/configuration.md,
     "Extending a composition"): a base named by preset or by a path relative to the file
@@ -214,6 +219,9 @@ def _resolve(path: Path, below: tuple[Path, ...]) -> ResolvedComposition:
     if not base_path.is_file():
         raise ConfigError(source, "extends", f"no composition file {str(base_path)!r} ({reference!r}, relative to this file's folder)")
     visited = (*below, path)
+    if len(visited) >= MAX_EXTENDS_DEPTH:
+        raise ConfigError(source, "extends", f"a chain of more than {MAX_EXTENDS_DEPTH} files (from {visited[0]}); "
+                          f"expected at most {MAX_EXTENDS_DEPTH}, each extending the next")
     if any(base_path.resolve() == p.resolve() for p in visited):
         loop = " extends ".join(str(p) for p in (*visited, base_path))
         raise ConfigError(source, "extends", f"a loop of extensions: {loop}")

@@ -75,6 +75,20 @@ _SCENARIO_TOP = (
 )
 
 
+def _same_number(value: Any) -> Any:
+    """``value`` with every number as a float (True and False kept as they are), so that
+    1 and 1.0 compare as the one value they set."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, list):
+        return [_same_number(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: _same_number(v) for k, v in value.items()}
+    return value
+
+
 def _axis_key(name: str) -> str:
     """How an error names an axis: ``axes.a_h``, or ``axes."cost_terms.heading.weight"``
     (a path as TOML quotes it)."""
@@ -409,14 +423,17 @@ def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: st
             paths, values = [name], definition
         if not isinstance(values, list) or not values:
             raise ConfigError(source, key, f"expected a non-empty array of values, found {values!r}")
-        if len({json.dumps(v, sort_keys=True) for v in values}) != len(values):
-            raise ConfigError(source, key, f"a value appears twice in {values!r}")
+        if len({json.dumps(_same_number(v), sort_keys=True) for v in values}) != len(values):
+            raise ConfigError(source, key, f"a value appears twice in {values!r} (1 and 1.0 are one value)")
         targets = []
         for p in paths:
             try:
                 targets.append(path_target(p))
             except ValueError as exc:
                 raise ConfigError(source, key, str(exc)) from None
+            if parse_path(p) == ["seed"]:
+                raise ConfigError(source, key, f"{p!r}: the scenario's seed is replaced by each trial's, so this axis would "
+                                  "change nothing; seeds belong to [trials] (seed, count)")
         if any(a.name == name for a in axes):
             raise ConfigError(source, key, "this axis is written twice (a quoted path and the same path as dotted keys?)")
         axes.append(Axis(name, tuple(paths), tuple(targets), tuple(values)))

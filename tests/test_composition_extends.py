@@ -146,6 +146,29 @@ def test_a_loop_is_an_error_naming_the_files(tmp_path, registry):
     assert "a loop of extensions" in error(itself, registry).problem
 
 
+def test_a_chain_deeper_than_the_limit_is_refused_at_once_and_one_at_the_limit_loads(tmp_path, registry):
+    from navkit.composition import MAX_EXTENDS_DEPTH
+
+    def chain(folder, files):
+        """files.toml: c0 extends c1 ... the last extends enhanced, each adding nothing."""
+        folder.mkdir()
+        for i in range(files - 1):
+            write(folder, f"c{i}.toml", f'extends = "c{i + 1}.toml"\n')
+        write(folder, f"c{files - 1}.toml", 'extends = "enhanced"\n')
+        return folder / "c0.toml"
+
+    # MAX_EXTENDS_DEPTH - 1 files, then the preset: the longest chain allowed.
+    at_limit = chain(tmp_path / "ok", MAX_EXTENDS_DEPTH - 1)
+    assert len(read_composition(at_limit).chain) == MAX_EXTENDS_DEPTH
+    assert load_composition(at_limit, registry).name == "c0"
+    too_deep = chain(tmp_path / "deep", 1000)  # was a RecursionError after about 45 s
+    exc = error(too_deep, registry)
+    assert exc.key_path == "extends" and f"more than {MAX_EXTENDS_DEPTH} files" in exc.problem
+    one_more = chain(tmp_path / "one_more", MAX_EXTENDS_DEPTH)
+    assert f"more than {MAX_EXTENDS_DEPTH} files" in error(one_more, registry).problem
+    assert str(too_deep) in exc.problem
+
+
 def test_an_unknown_base_lists_the_presets(tmp_path, registry):
     exc = error(write(tmp_path, "x.toml", 'extends = "enhancd"\n'), registry)
     assert exc.key_path == "extends" and "did you mean 'enhanced'" in exc.problem

@@ -212,3 +212,4 @@ def test_benchmark_does_not_write_its_report_into_a_run_folder(tmp_path, capsys)
     status = main(["benchmark", "--presets", "enhanced", "--ticks", "2", "--json", str(report), "--quiet", "--no-external-plugins"])
     assert status == 2 and "is the run folder of another command" in capsys.readouterr().err
     assert not report.exists()
+
