@@ -320,6 +320,8 @@ class RunStore:
                 problem = f"{self.unit} {key} a second time"
             elif expected is None:
                 problem = f"{self.unit} {key}, which this run does not have"
+            elif not (isinstance(record["rows"], list) and record["rows"] and all(isinstance(r, dict) for r in record["rows"])):
+                problem = f"{self.unit} {key} with rows of the wrong shape (expected a non-empty list of rows, found {str(record['rows'])[:60]})"
             elif record.get("task") != expected:
                 problem = (f"{self.unit} {key} of another run (task {str(record.get('task'))[:12]}, "
                            f"this run's {expected[:12]})" if record.get("task") else

@@ -938,6 +938,23 @@ def _require_dask() -> None:
         raise SweepError("--scheduler needs Dask: pip install 'navkit[dask]'") from None
 
 
+def check_scheduler_address(scheduler: str) -> None:
+    """Refuse, before any work, a ``--scheduler`` that is neither ``"local"`` nor an
+    address Dask can connect to (``tcp://host:port``, ``host:port``, ``tls://host:port``);
+    raises :class:`SweepError` with Dask's reason."""
+    if scheduler == "local":
+        return
+    from distributed.comm.addressing import get_address_host_port
+
+    try:
+        get_address_host_port(scheduler)
+    except ValueError as exc:
+        raise SweepError(
+            f"--scheduler {scheduler}: not a Dask scheduler address ({exc}); expected 'local' or host:port, "
+            "for example tcp://127.0.0.1:8786"
+        ) from None
+
+
 def _run_on_dask(
     tasks: Sequence[Mapping[str, Any]], finished: Callable[[int, list], None], *, scheduler: str, jobs: int, identity_key: str,
 ) -> None:
@@ -1032,6 +1049,7 @@ def run_sweep(
     say = say or (lambda text: print(text, file=sys.stderr))
     if scheduler is not None:
         _require_dask()  # before the run folder is made
+        check_scheduler_address(scheduler)
     resolved = list(spec.resolved) or check_points(spec, registry)  # built when the spec was loaded
     identity = sweep_identity(spec, resolved, load_external is not False)
     tasks = episode_tasks(spec, resolved, load_external)

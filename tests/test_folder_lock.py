@@ -155,6 +155,8 @@ def test_each_line_carries_its_units_digest_and_the_same_run_resumes(tmp_path):
     (lambda lines: lines + [dict(lines[0], trial=74)], "line 3 holds trial 74, which this run does not have"),
     (lambda lines: [lines[0], dict(lines[1], task=proofs(3)(1))], "line 2 holds trial 2 of another run"),
     (lambda lines: [lines[0], {k: v for k, v in lines[1].items() if k != "task"}], "without the task digest"),
+    (lambda lines: [lines[0], dict(lines[1], rows=[])], "line 2 holds trial 2 with rows of the wrong shape"),
+    (lambda lines: [lines[0], dict(lines[1], rows={"planner": "p"})], "with rows of the wrong shape"),
 ])
 def test_a_resume_refuses_a_foreign_or_repeated_line_naming_it(tmp_path, tamper, says):
     write_lines(tmp_path, tamper(started(tmp_path)))

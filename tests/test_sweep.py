@@ -504,3 +504,15 @@ def test_a_running_cluster_at_an_address_gives_the_rows_of_one_process(tmp_path,
     assert remote.ran == 2 * 2
     assert rows_without_timing(tmp_path / "remote") == rows_without_timing(tmp_path / "inline")
     assert json.loads((tmp_path / "remote" / "timing.json").read_text())["jobs"] is None  # the cluster's own workers
+
+
+@pytest.mark.parametrize("address", ["garbage", "tcp://host-without-port", "[::1"])
+def test_a_scheduler_that_is_no_address_is_one_line_before_the_run_folder(tmp_path, address, capsys):
+    require_extra("distributed", "dask")
+    spec = write_spec(tmp_path, '"cost_terms.heading.weight" = [0.5]', planners='["enhanced"]')
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--scheduler", address, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"navkit: error: --scheduler {address}: not a Dask scheduler address") and "Traceback" not in err
+    assert "tcp://127.0.0.1:8786" in err
+    assert not out.exists()  # refused before the run folder was made
