@@ -23,7 +23,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, Union
 
-from navkit.errors import ConfigError, did_you_mean
+from navkit.errors import ConfigError, did_you_mean, raised_text
 
 _MISSING = object()
 
@@ -215,8 +215,11 @@ def build(cls: type, table: Mapping[str, Any], source: str, key_path: str, what:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
         raise ConfigError(source, key_path, f"{what} rejected its parameters: {exc}") from None
-    except Exception as exc:  # a plugin's constructor may raise anything; name it
-        raise ConfigError(source, key_path, f"{what} failed to build: {type(exc).__name__}: {exc}") from exc
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a plugin's constructor may raise anything, sys.exit included; name it
+        raise ConfigError(source, key_path, f"{what} failed to build: {raised_text(exc)}") from (
+            exc if isinstance(exc, Exception) else None)
 
 
 def convert(value: Any, annotation: Any, source: str, path: str) -> Any:

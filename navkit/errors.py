@@ -60,6 +60,19 @@ class PluginError(NavkitError):
     two plugins claimed one name, or a component raised or returned a bad value."""
 
 
+def raised_text(exc: BaseException) -> str:
+    """What a plugin's exception says, for a message that names the plugin: ``ValueError:
+    bad`` for an ordinary exception; for one that would end the process or bypass every
+    ``except Exception`` (``SystemExit``, ``GeneratorExit``, a ``BaseException`` of its
+    own), what it is and that a component must return or raise an ordinary error."""
+    if isinstance(exc, SystemExit):
+        return f"called sys.exit({exc.code!r}); a plugin must return or raise, never end the process"
+    if not isinstance(exc, Exception):
+        return (f"raised {type(exc).__name__}: {exc} (a BaseException, not an Exception: a plugin must raise an "
+                "ordinary error)")
+    return f"{type(exc).__name__}: {exc}"
+
+
 def did_you_mean(name: str, valid: Iterable[str]) -> str:
     """``"; did you mean 'x'?"`` for the closest valid name, or ``""`` if none is close."""
     close = difflib.get_close_matches(name, list(valid), n=1, cutoff=0.6)

@@ -30,7 +30,7 @@ from navkit.components import (
 from navkit.composition import ComponentSpec, PlannerComposition, load_composition
 from navkit.config import build
 from navkit.context import TickContext
-from navkit.errors import ConfigError, NavkitError, PluginError
+from navkit.errors import ConfigError, NavkitError, PluginError, raised_text
 from navkit.explanation import CandidateEvaluation, Decision, Selection, TickExplanation
 from navkit.fallback import FALLBACKS
 from navkit.obstacles import ObstacleObservations, Prediction
@@ -410,15 +410,17 @@ class LocalPlanner:
                 kind = named.component.kind
                 stage = f"{kind}:{named.label}" if kind in ("constraint", "cost_term") else kind
                 self.stage_times[stage] = self.stage_times.get(stage, 0) + self.stage_clock() - start
-        except PluginError:
+        except (PluginError, KeyboardInterrupt):
             raise
-        except (Exception, SystemExit) as exc:
+        except BaseException as exc:
             who = f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r})"
             at = f" at t={now:.3f} s" if now is not None else ""
             if isinstance(exc, SystemExit):
                 raise PluginError(
                     f"{who} called sys.exit({exc.code!r}) in {method}{at}; a component must return or raise, never end the process"
                 ) from None
+            if not isinstance(exc, Exception):
+                raise PluginError(f"{who} in {method}{at}: {raised_text(exc)}") from None
             raise PluginError(f"{who} raised in {method}{at}: {type(exc).__name__}: {exc}") from exc
 
     def _fail(self, named: _Named, now: float, problem: str) -> PluginError:

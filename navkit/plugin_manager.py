@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import pluggy
 
 from navkit import hookspecs
-from navkit.errors import NavkitError, PluginError
+from navkit.errors import NavkitError, PluginError, raised_text
 from navkit.markers import PROJECT_NAME
 from navkit.registry import ComponentRegistry
 
@@ -85,11 +85,13 @@ def get_plugin_manager(
         label = f"{dist_name} {dist.version}" if dist is not None else None
         try:
             plugin = ep.load()
-        except Exception as exc:  # a plugin's own import error, whatever its type
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # a plugin's own import error, whatever its type, sys.exit included
             raise PluginError(
                 f'Error importing plugin "{ep.name}" ({ep.value}, from distribution {label or "unknown"}): '
-                f"{type(exc).__name__}: {exc}"
-            ) from exc
+                f"{raised_text(exc)}"
+            ) from (exc if isinstance(exc, Exception) else None)
         _register(pm, plugin, ep.name, sources, PluginSource(ep.name, ep.value, label))
 
     for plugin in plugins:
@@ -133,8 +135,11 @@ def collect_components(pm: pluggy.PluginManager, sources: dict[str, PluginSource
             source = sources[impl.plugin_name]
             try:
                 returned = impl.function()
-            except Exception as exc:
-                raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {type(exc).__name__}: {exc}") from exc
+            except KeyboardInterrupt:
+                raise
+            except BaseException as exc:
+                raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (
+                    exc if isinstance(exc, Exception) else None)
             if returned is None:
                 continue
             if isinstance(returned, (str, bytes)) or not isinstance(returned, Iterable):
@@ -173,8 +178,11 @@ class Plugins:
             accepted = {k: v for k, v in kwargs.items() if k in impl.argnames}
             try:
                 impl.function(**accepted)
-            except Exception as exc:
-                raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {type(exc).__name__}: {exc}") from exc
+            except KeyboardInterrupt:
+                raise
+            except BaseException as exc:
+                raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (
+                    exc if isinstance(exc, Exception) else None)
 
 
 def load_plugins(*, load_external: bool | None = None, plugins: Iterable[object] = ()) -> Plugins:

@@ -45,3 +45,109 @@ def test_a_component_that_calls_sys_exit_is_named(registry):
     planner = navkit.LocalPlanner(composition_from_table(table, local), local, navkit.RobotLimits(), 0.1)
     with pytest.raises(PluginError, match=r"cost term 'exiting' \(plugin 'rogue-plugin'\) called sys.exit\(3\) in cost at t=0.000 s"):
         planner.plan(navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.0))
+
+
+class OwnBaseException(BaseException):
+    """A plugin's exception that bypasses every ``except Exception``."""
+
+
+@dataclass(frozen=True)
+class GeneratorExiting(CostTerm):
+    name = "generator_exiting"
+
+    def cost(self, context):
+        raise GeneratorExit("closed")
+
+
+@dataclass(frozen=True)
+class BaseRaising(CostTerm):
+    name = "base_raising"
+
+    def cost(self, context):
+        raise OwnBaseException("mine")
+
+
+@dataclass(frozen=True)
+class ExitingAtBuild(CostTerm):
+    name = "exiting_at_build"
+
+    def __post_init__(self):
+        sys.exit(4)
+
+    def cost(self, context):
+        return np.zeros(context.candidates.shape[0])
+
+
+def local_registry(registry, *terms):
+    local = navkit.ComponentRegistry()
+    for info in registry:
+        local.add(info.kind, info.target, info.plugin, info.distribution)
+    for term in terms:
+        local.add("cost_term", term, "rogue-plugin", None)
+    return local
+
+
+@pytest.mark.parametrize(("term", "says"), [
+    (GeneratorExiting, "raised GeneratorExit: closed (a BaseException, not an Exception"),
+    (BaseRaising, "raised OwnBaseException: mine (a BaseException, not an Exception"),
+])
+def test_a_component_that_raises_a_base_exception_is_named(registry, term, says):
+    local = local_registry(registry, term)
+    table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "cost_terms": [{"name": term.name, "weight": 1.0}]}
+    planner = navkit.LocalPlanner(composition_from_table(table, local), local, navkit.RobotLimits(), 0.1)
+    with pytest.raises(PluginError) as info:
+        planner.plan(navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.0))
+    assert f"cost term '{term.name}' (plugin 'rogue-plugin') in cost at t=0.000 s" in str(info.value)
+    assert says in str(info.value)
+
+
+def test_a_component_whose_constructor_calls_sys_exit_is_a_config_error_naming_it(registry):
+    from navkit.errors import ConfigError
+
+    local = local_registry(registry, ExitingAtBuild)
+    table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "cost_terms": [{"name": "exiting_at_build", "weight": 1.0}]}
+    with pytest.raises(ConfigError) as info:
+        composition_from_table(table, local)
+    assert info.value.key_path == "cost_terms[0]" and "called sys.exit(4)" in str(info.value)
+
+
+def test_a_registration_hook_that_calls_sys_exit_is_named_with_its_plugin():
+    class Rogue:
+        @navkit.hookimpl
+        def register_cost_terms(self):
+            sys.exit(3)
+
+    with pytest.raises(PluginError) as info:
+        navkit.load_plugins(load_external=False, plugins=[Rogue()])
+    assert "raised in register_cost_terms: called sys.exit(3)" in str(info.value) and "Rogue" in str(info.value)
+
+
+def test_a_plugin_that_calls_sys_exit_at_import_is_named(monkeypatch):
+    """An entry point whose import ends in sys.exit(3) (it used to end navkit with status 3 and
+    no message): a PluginError naming the entry point."""
+    import importlib.metadata
+
+    import navkit.plugin_manager as plugin_manager
+
+    class Distribution:
+        metadata = {"Name": "rogue-dist"}
+        version = "0.1"
+
+    class ExitingEntryPoint:
+        name, value, dist = "rogue", "rogue_plugin:plugin", Distribution()
+
+        def load(self):
+            sys.exit(3)
+
+    real = importlib.metadata.entry_points
+
+    def entry_points(group=None, **kwargs):
+        found = list(real(group=group, **kwargs))
+        return found + [ExitingEntryPoint()] if group == plugin_manager.ENTRY_POINT_GROUP else found
+
+    monkeypatch.setattr(plugin_manager.importlib.metadata, "entry_points", entry_points)
+    with pytest.raises(PluginError) as info:
+        plugin_manager.load_plugins(load_external=True)
+    message = str(info.value)
+    assert 'Error importing plugin "rogue" (rogue_plugin:plugin, from distribution rogue-dist 0.1)' in message
+    assert "called sys.exit(3)" in message
