@@ -49,7 +49,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from navkit.kernels import SWEEP_EXACT_BELOW_M
+from navkit.kernels import SWEEP_EXACT_BELOW_M, _sweep_block
 from navkit.robot import RobotLimits, RobotState
 from navkit.rollout import rollout_controls
 from navkit.window import DynamicWindow
@@ -232,31 +232,16 @@ def swept_surface_distance(
     wherever it is below ``exact_below_m`` [m]; above, the lesser of the step's two ends
     (within a step every point lies within half the largest relative displacement of an
     end, so a step whose ends are both farther than that cannot come nearer)."""
-    m, h, _ = positions.shape
-    n = centres.shape[0]
-    # Sampled centre distances at the step ends, obstacle-major (N, M, H) for fast reductions.
-    ex = positions[None, :, :, 0] - centres[:, None, :, 0]
-    ey = positions[None, :, :, 1] - centres[:, None, :, 1]
-    end = np.hypot(ex, ey)
-    start0 = np.hypot(here[0] - centres_now[:, 0], here[1] - centres_now[:, 1])  # (N,)
-    before = np.concatenate([np.broadcast_to(start0[:, None, None], (n, m, 1)), end[:, :, :-1]], axis=2)
-    lesser = np.minimum(before, end)
+    m = positions.shape[0]
+    # Sampled surface distances at the step ends, computed obstacle-major (N, M, H) for fast
+    # reductions and used as an (M, H, N) view.
+    sampled = np.hypot(positions[None, :, :, 0] - centres[:, None, :, 0], positions[None, :, :, 1] - centres[:, None, :, 1])
+    sampled -= contact[:, None, None]
     robot_step = np.diff(np.concatenate([np.broadcast_to(here, (m, 1, 2)), positions], axis=1), axis=1)
     centre_step = np.diff(np.concatenate([centres_now[:, None, :], centres], axis=1), axis=1)
     half = 0.5 * (float(np.hypot(robot_step[..., 0], robot_step[..., 1]).max(initial=0.0))
                   + float(np.hypot(centre_step[..., 0], centre_step[..., 1]).max(initial=0.0)))
-    nn, mm, hh = np.nonzero(lesser - contact[:, None, None] - half < exact_below_m)
-    if nn.size:
-        first = hh == 0
-        rb = np.where(first[:, None], here, positions[mm, np.maximum(hh - 1, 0)])
-        cb = np.where(first[:, None], centres_now[nn], centres[nn, np.maximum(hh - 1, 0)])
-        a = rb - cb
-        d = (positions[mm, hh] - centres[nn, hh]) - a
-        length2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
-        t = np.clip(-(a[:, 0] * d[:, 0] + a[:, 1] * d[:, 1]) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-        lesser[nn, mm, hh] = np.hypot(a[:, 0] + t * d[:, 0], a[:, 1] + t * d[:, 1])
-    lesser -= contact[:, None, None]
-    return np.moveaxis(lesser, 0, 2)
+    return _sweep_block(np.moveaxis(sampled, 0, 2), positions, here, centres_now, centres, contact, half, exact_below_m)
 
 
 def _interpolate_path(now: NDArray[np.float64], path: NDArray[np.float64], time_axis: NDArray[np.float64],
@@ -396,9 +381,7 @@ class ManoeuvreOutcomes:
     (of the tick's obstacles) of that first step, -1 if none. room: (M,) least surface
     distance [m] to the expected sets over the horizon (+inf without obstacles). steps: H.
     possible_room: (M,) least surface distance [m] to the possible sets over the horizon,
-    negative for the deepest intrusion into one (+inf without obstacles). closing_m_s: (M,)
-    the robot's speed [m/s] towards the centre of the possible set it first meets, at that
-    step (0 where it meets none).
+    negative for the deepest intrusion into one (+inf without obstacles).
     """
 
     first_expected: NDArray[np.intp]
@@ -410,7 +393,6 @@ class ManoeuvreOutcomes:
     room: NDArray[np.float64]
     steps: int
     possible_room: NDArray[np.float64]
-    closing_m_s: NDArray[np.float64]
 
     @property
     def clear_of_expected(self) -> NDArray[np.bool_]:
@@ -435,10 +417,6 @@ class ManoeuvreOutcomes:
         rest or not: nowhere an obstacle can reach before the robot has seen where it went."""
         return self.first_reachable == self.steps
 
-    @property
-    def rests_before_expected(self) -> NDArray[np.bool_]:
-        """(M,) at rest before first coming within the margin of an expected set (or never within it)."""
-        return self.first_expected >= self.rest
 
 
 @dataclass(frozen=True)
@@ -544,14 +522,13 @@ def judge(
     where none is left), and distances are exact below that (plus 5 cm)."""
     m, h = controls.shape[:2]
     here = state.position
-    poses = rollout_controls(state, controls, time_axis)
-    positions, theta = poses[..., :2], poses[..., 2]
+    positions = rollout_controls(state, controls, time_axis)[..., :2]
     rest = rest_index(controls)
     near = sets.nearby(positions, here, max(margin_m, room_within_m))
     if not len(near):
         none = np.full(m, h, dtype=np.intp)
         return ManoeuvreOutcomes(none, none.copy(), none.copy(), rest, np.full(m, -1), np.full(m, -1), np.full(m, np.inf), h,
-                                 np.full(m, np.inf), np.zeros(m))
+                                 np.full(m, np.inf))
     expected, possible = near.distances(positions, here, max(margin_m, room_within_m) + 0.05)  # (M, H, N) each
     e_rows, p_rows = np.argmin(expected, axis=2), np.argmin(possible, axis=2)
     e_near = np.take_along_axis(expected, e_rows[..., None], axis=2)[..., 0]
@@ -560,22 +537,11 @@ def judge(
     first_p, row_p = _first(p_near <= margin_m, p_rows)
     first_r = _first(near.guarded_distance(possible).min(axis=2) <= margin_m, p_rows)[0]
     room = e_near.min(axis=1)
-    # How fast the robot closes on the possible set it first meets, at that step: towards the
-    # set's centre (the reachable disc's, else the prediction's), along its heading then.
-    step = np.minimum(first_p, h - 1)
-    at = np.arange(m)
-    kept_row = np.maximum(p_rows[at, step], 0)
-    centre = np.where(near.guarded[step, kept_row][:, None], near.reach_centres[kept_row, step], near.predicted[kept_row, step])
-    offset = centre - positions[at, step]
-    heading = theta[at, step]
-    v = controls[at, step, 0]
-    closing = v * (np.cos(heading) * offset[:, 0] + np.sin(heading) * offset[:, 1]) / np.maximum(np.hypot(offset[:, 0], offset[:, 1]), 1e-12)
-    closing = np.where(first_p < h, closing, 0.0)
     # Rows of the kept obstacles, as rows of every obstacle of the tick.
     rows_of = np.flatnonzero(np.isin(sets.ids, near.ids))
     row_e = np.where(row_e >= 0, rows_of[np.maximum(row_e, 0)], -1)
     row_p = np.where(row_p >= 0, rows_of[np.maximum(row_p, 0)], -1)
-    return ManoeuvreOutcomes(first_e, first_p, first_r, rest, row_e, row_p, room, h, p_near.min(axis=1), closing)
+    return ManoeuvreOutcomes(first_e, first_p, first_r, rest, row_e, row_p, room, h, p_near.min(axis=1))
 
 
 def contact_risk(

@@ -60,22 +60,23 @@ def _start_distance(here: NDArray, obstacle_now: NDArray, contact: NDArray) -> N
 def _sweep_block(
     sampled: NDArray[np.float64], trajectories: NDArray[np.float64], here: NDArray[np.float64],
     obstacle_now: NDArray[np.float64], obstacle_path: NDArray[np.float64], contact: NDArray[np.float64],
-    half_step: float,
+    half_step: float, exact_below_m: float = SWEEP_EXACT_BELOW_M,
 ) -> NDArray[np.float64]:
     """The swept surface distances (b, H, N) [m] of the candidates whose rollouts are
-    ``trajectories`` (b, H, 3), from their sampled surface distances ``sampled`` (b, H, N):
-    the lesser of each step's two ends, replaced by the exact closest approach wherever it is
-    below :data:`SWEEP_EXACT_BELOW_M`. here: (2,) the robot's position now; obstacle_now
-    (N, 2), obstacle_path (N, H, 2) and contact (N,) the obstacles' positions now, at each
-    rollout instant and their contact distances [m]. half_step: half the largest relative
-    displacement of robot and obstacle in one step [m]."""
+    ``trajectories`` (b, H, 2 or 3: x, y first), from their sampled surface distances
+    ``sampled`` (b, H, N): the lesser of each step's two ends, replaced by the exact closest
+    approach wherever it is below ``exact_below_m`` [m] (default :data:`SWEEP_EXACT_BELOW_M`).
+    here: (2,) the robot's position now; obstacle_now (N, 2), obstacle_path (N, H, 2) and
+    contact (N,) the obstacles' positions now, at each rollout instant and their contact
+    distances [m]. half_step: half the largest relative displacement of robot and obstacle
+    in one step [m]."""
     b, h, n = sampled.shape
     start = _start_distance(here, obstacle_now, contact)
     before = np.concatenate([np.broadcast_to(start, (b, 1, n)), sampled[:, :-1, :]], axis=1)
     lesser = np.minimum(before, sampled)
     # Within a step every point lies within half the relative displacement of an end, so
-    # steps whose ends are both far cannot come closer than SWEEP_EXACT_BELOW_M.
-    kk, hh, nn = np.nonzero(lesser - half_step < SWEEP_EXACT_BELOW_M)
+    # steps whose ends are both far cannot come closer than exact_below_m.
+    kk, hh, nn = np.nonzero(lesser - half_step < exact_below_m)
     if kk.size:
         robot_end = trajectories[kk, hh, :2]
         robot_start = np.where((hh > 0)[:, None], trajectories[kk, np.maximum(hh - 1, 0), :2], here)
