@@ -10,7 +10,7 @@ they command at most k * 1e-7 m/s and never turn noticeably, so in 4 s they move
 than sum_k 1e-7 k * 0.1 s < 1e-5 m. For them a contact is an obstacle walking into a robot
 standing still, at the obstacle's speed.
 
-BLIND (as in tests/test_simulation.py): no constraints, heading and speed costs only: with
+BLIND (tests/blind.py): no constraints, heading and speed costs only: with
 the goal straight ahead it drives straight at the largest speed the window allows, every
 candidate admissible. Flat out from rest, it commands 0.15 (k + 1) m/s on tick k up to
 1.5 m/s from tick 9 on: 0.1 * 0.15 * (1 + ... + 10) = 0.825 m in the first second, then
@@ -44,6 +44,8 @@ from navkit.simulation import (
     STATIONARY_BELOW_M_S, ObstacleMotion, first_contact_fraction, motion_changes, run_episode, since_motion_change_s,
     trailing_run,
 )
+
+from blind import blind
 
 ROOT = Path(__file__).resolve().parent.parent
 CLASSIFY = ROOT / "docs" / "reproduction" / "classify.py"
@@ -107,30 +109,6 @@ LATE_TURN = road(frozen=True, obstacle=walker((2.5, 7.0), '{ name = "waypoints",
 # 0.125 / 0.15 = 5/6 of the way: t = 2.3 + 0.1 * 5 / 6 s.
 WALL = road(extra="\n[[static]]\nbox = [5.0, 3.0, 6.0, 7.0]\n")
 
-BLIND = """\
-[trajectories]
-name = "dwa_grid"
-horizon_s = 2.0
-step_s = 0.1
-linear_samples = 11
-angular_samples = 21
-
-[predictor]
-name = "static"
-
-[planner]
-name = "dwa"
-normalisation = "minmax"
-{fallback}
-{constraints}
-[[cost_terms]]
-name = "heading"
-weight = 0.5
-
-[[cost_terms]]
-name = "velocity"
-weight = 0.5
-"""
 WARY_CONSTRAINT = '[[constraints]]\nname = "collision"\nmargin_m = 0.3\n'
 
 
@@ -141,9 +119,9 @@ def files(tmp_path):
         path.write_text(text)
         return path
 
-    write("blind.toml", BLIND.format(fallback="", constraints=""))
-    write("wary.toml", BLIND.format(fallback='fallback = "escape"', constraints=WARY_CONSTRAINT))
-    write("wary_brake.toml", BLIND.format(fallback='fallback = "brake"', constraints=WARY_CONSTRAINT))
+    write("blind.toml", blind())
+    write("wary.toml", blind(fallback='fallback = "escape"', constraints=WARY_CONSTRAINT))
+    write("wary_brake.toml", blind(fallback='fallback = "brake"', constraints=WARY_CONSTRAINT))
     write.dir = tmp_path
     return write
 
