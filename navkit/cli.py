@@ -401,7 +401,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from navkit.progress import Progress
 
     registry = _plugins_from(args).registry
-    spec = load_sweep_spec(args.spec, registry)  # every point built: a refused value stops here
+    # Every point built: a refused value stops here. A large design says how far it is.
+    spec = load_sweep_spec(args.spec, registry, progress=None if args.quiet else Progress("points checked", sys.stderr, silent_for_s=2.0))
     out = Path(args.out) if args.out is not None else Path("out") / "sweep" / Path(args.spec).stem
     jobs = args.jobs if args.jobs is not None else default_jobs()
     where = f"the Dask scheduler at {args.scheduler}" if args.scheduler not in (None, "local") else (
@@ -519,6 +520,12 @@ _positive_int = _whole_number(1)
 _count = _whole_number(0)
 _trials = _whole_number(1, MAX_TRIALS, " (every trial's episodes are held in memory; split a larger run over seeds)")
 
+def _seed(text: str) -> int:
+    """An argparse type: a seed in [0, navkit.scenario.MAX_SEED]."""
+    from navkit.scenario import MAX_SEED
+
+    return _whole_number(0, MAX_SEED, " (2**53 - 1, the largest whole number every output stores exactly)")(text)
+
 
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
@@ -552,7 +559,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", parents=[common], help="run one episode and write its metrics, trace and figure")
     r.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     r.add_argument("--planner", required=True, metavar="NAME|FILE", help="a preset name or a composition file")
-    r.add_argument("--seed", type=_count, default=None, help="the episode's seed (default: the scenario's)")
+    r.add_argument("--seed", type=_seed, default=None, help="the episode's seed (default: the scenario's)")
     r.add_argument("--out", default="out/run", metavar="DIR", help="output folder (default: out/run)")
     r.add_argument("--gif", action="store_true", help="also write trajectory.gif")
     r.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,...")
@@ -563,7 +570,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     c.add_argument("--planners", nargs="+", required=True, metavar="NAME|FILE", help="preset names or composition files")
     c.add_argument("--trials", type=_trials, default=20, help=f"paired trials (default: 20, as the paper); at most {MAX_TRIALS}")
-    c.add_argument("--seed", type=_count, default=None, help="base seed: trial i uses seed + i - 1 (default: the scenario's)")
+    c.add_argument("--seed", type=_seed, default=None, help="base seed: trial i uses seed + i - 1 (default: the scenario's)")
     c.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (default: 1)")
     c.add_argument("--out", default="out/compare", metavar="DIR", help="output folder (default: out/compare)")
     c.add_argument("--plot-trial", type=_positive_int, default=1, metavar="N", help="trial whose trajectories are plotted (default: 1)")
@@ -578,7 +585,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--predictors", nargs="+", required=True, metavar="SPEC", help="predictors: name or name:key=value,...")
     e.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's")
     e.add_argument("--trials", type=_trials, default=5, help=f"trials (default: 5); at most {MAX_TRIALS}")
-    e.add_argument("--seed", type=_count, default=None, help="base seed (default: the scenario's)")
+    e.add_argument("--seed", type=_seed, default=None, help="base seed (default: the scenario's)")
     e.add_argument("--horizon-s", type=_positive_float, default=2.0, help="prediction horizon [s] (default: 2.0)")
     e.add_argument("--step-s", type=_positive_float, default=None, help="spacing of the horizon's instants [s] (default: the control period)")
     e.add_argument("--warmup-ticks", type=_count, default=2, help="ticks an obstacle must have been observed on, the current one included, before it is scored (default: 2)")
@@ -605,7 +612,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="preset names or composition files (default: conventional enhanced)")
     b.add_argument("--obstacles", type=_count, nargs="+", default=[12], metavar="N", help="obstacle counts (default: 12)")
     b.add_argument("--ticks", type=_positive_int, default=500, help="timed ticks per configuration (default: 500)")
-    b.add_argument("--seed", type=int, default=0, help="seed of the random tick states (default: 0)")
+    b.add_argument("--seed", type=_seed, default=0, help="seed of the random tick states (default: 0)")
     b.add_argument("--arena-m", type=_positive_float, nargs="+", default=[8.0], metavar="M",
                    help="obstacles are placed uniformly in [-M, M]^2 m, each case once per M (default: 8)")
     b.add_argument("--candidates", type=_positive_int, nargs="+", default=None, metavar="K",

@@ -29,7 +29,7 @@ from navkit.local_planner import LocalPlanner
 from navkit.plugin_manager import load_plugins
 from navkit.registry import ComponentRegistry
 from navkit.scenario import Scenario, load_scenario, obstacle_free_time_s
-from navkit.simulation import STATIONARY_BELOW_M_S, EpisodeResult, contact_fault, generate_obstacle_motion, run_episode, trial_seed
+from navkit.simulation import STATIONARY_BELOW_M_S, EpisodeResult, base_seed, contact_fault, generate_obstacle_motion, run_episode, trial_seed
 
 EPISODE_FIELDS = (
     "outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "collisions", "collisions_at_fault", "collisions_at_rest",
@@ -216,7 +216,7 @@ def compare(
     _worker_init(scenario_source, planner_sources, load_external, sensors)  # validates everything up front
     scenario: Scenario = _WORKER["scenario"]
     t_star_s = obstacle_free_time_s(scenario)
-    base = scenario.seed if seed is None else seed
+    base = base_seed(scenario, seed, trials)
     by_trial: dict[int, list[dict[str, Any]]] = {}
     if store is not None:
         by_trial.update({t: rows for t, rows in store.finished.items() if 1 <= t <= trials})

@@ -25,7 +25,7 @@ from navkit.obstacles import ObstacleObservations
 from navkit.registry import ComponentRegistry
 from navkit.rollout import rollout_time_axis
 from navkit.scenario import Scenario
-from navkit.simulation import _rng, generate_obstacle_motion, open_loop, trial_seed
+from navkit.simulation import _rng, base_seed, generate_obstacle_motion, open_loop, trial_seed
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ def evaluate_predictors(
     labels = [spec.label for spec in predictors]
     if len(set(labels)) != len(labels):
         raise NavkitError(f"a predictor is named twice: {', '.join(labels)}")
-    base = scenario.seed if seed is None else seed
+    base = base_seed(scenario, seed, trials)
     totals = {spec.label: [0.0, 0.0, 0] for spec in predictors}
     obstacles = 0  # in the last trial's motion, for the message when nothing is scored
     per_trial = max(0, scenario.n_ticks + 1 - int(offsets[-1]))  # ticks whose whole horizon lies in the episode

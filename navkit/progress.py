@@ -33,11 +33,17 @@ class Progress:
     Call it with ``(done, total)`` as units finish. ``clock`` [s] is injectable for tests.
     On a terminal the bar is redrawn in place, at most every :data:`REDRAW_EVERY_S`
     seconds; otherwise a line is written at most every :data:`LINE_EVERY_S` seconds. The
-    last unit is always shown. Calling it for every tick of a long loop costs little.
+    last unit is always shown, unless the whole took less than ``silent_for_s`` [s]:
+    nothing is shown before then, so quick work says nothing. Calling it for every tick of
+    a long loop costs little.
     """
 
-    def __init__(self, unit: str = "trials", stream: TextIO | Any = None, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self, unit: str = "trials", stream: TextIO | Any = None, clock: Callable[[], float] = time.monotonic,
+        silent_for_s: float = 0.0,
+    ) -> None:
         self.unit = unit
+        self.silent_for_s = silent_for_s
         self.stream = sys.stderr if stream is None else stream
         self.clock = clock
         self.interactive = hasattr(self.stream, "isatty") and self.stream.isatty()
@@ -65,6 +71,8 @@ class Progress:
         now = self.clock()
         if self._start_done is None:
             self.text(done, total)  # the first call: remember what was done before this run
+        if now - self._start_time < self.silent_for_s:
+            return
         if done < total and now - self._last_line < (REDRAW_EVERY_S if self.interactive else LINE_EVERY_S):
             return
         self._last_line = now

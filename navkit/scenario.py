@@ -87,6 +87,28 @@ class Range:
 
 
 MAX_ABS_HEADING_RAD = 1e6
+
+#: The largest seed navkit runs, 2**53 - 1: the largest whole number that every output
+#: stores exactly (JSON read by tools that hold numbers as doubles, Parquet's int64, CSV).
+#: A comparison's or sweep's last trial, seed + trials - 1, must not pass it either.
+MAX_SEED = 2**53 - 1
+
+#: The most control periods one episode may last (time_limit_s / control_period_s): the
+#: trace keeps every tick, and a limit past this (27.8 h at 0.1 s) is a typing slip.
+MAX_EPISODE_TICKS = 1_000_000
+
+
+def seed_range_problem(base_seed: int, trials: int = 1) -> str | None:
+    """What is wrong with seeds ``base_seed`` .. ``base_seed + trials - 1`` (trial i has
+    seed base + i - 1), or None when every one lies in [0, :data:`MAX_SEED`]."""
+    if base_seed < 0:
+        return f"expected a whole number >= 0, found {base_seed}"
+    last = base_seed + trials - 1
+    if last > MAX_SEED:
+        which = f"seed {base_seed}" if trials == 1 else f"the last trial's seed {base_seed} + {trials} - 1 = {last}"
+        return (f"expected seeds of at most {MAX_SEED} (2**53 - 1, the largest whole number every output stores "
+                f"exactly), found {which}")
+    return None
 """The largest |heading_rad| [rad] a scenario may give. The simulator integrates the heading
 as given and never wraps it, so a larger one is refused rather than wrapped: no start pose
 needs it, and a slip of the pen (a lost decimal point, a wrong exponent) gives it."""
@@ -313,12 +335,19 @@ def scenario_from_table(
         if not isinstance(value, str):
             raise ConfigError(source, key, f"expected a string, found {value!r}")
     seed = _number(table, "seed", source, 0, kind=int, positive=False)
-    if seed < 0:
-        raise ConfigError(source, "seed", f"expected an integer >= 0, found {seed}")
+    problem = seed_range_problem(seed)
+    if problem is not None:
+        raise ConfigError(source, "seed", problem)
     period = _number(table, "control_period_s", source, 0.1)
     time_limit = _number(table, "time_limit_s", source, None)
     if time_limit < period:
         raise ConfigError(source, "time_limit_s", f"expected at least one control period (control_period_s = {period} s), found {time_limit} s")
+    if time_limit / period > MAX_EPISODE_TICKS:
+        raise ConfigError(
+            source, "time_limit_s",
+            f"expected at most {MAX_EPISODE_TICKS} control periods of {period} s ({MAX_EPISODE_TICKS * period:g} s), "
+            f"found {time_limit:g} s (an episode's trace keeps every tick)",
+        )
     tolerance = _number(table, "goal_tolerance_m", source, 0.2)
     stop = table.get("stop_on_collision", True)
     if not isinstance(stop, bool):

@@ -41,7 +41,7 @@ from navkit.obstacles import ObstacleObservations
 from navkit.plugin_manager import Plugins
 from navkit.registry import ComponentRegistry
 from navkit.robot import RobotState
-from navkit.scenario import Scenario
+from navkit.scenario import Scenario, seed_range_problem
 
 OUTCOMES = ("goal", "collision", "timeout")
 
@@ -94,6 +94,18 @@ class ReactiveGroup:
 def trial_seed(base_seed: int, trial: int) -> int:
     """The seed of trial ``trial`` (1-based) of a comparison with base seed ``base_seed``."""
     return base_seed + trial - 1
+
+
+def base_seed(scenario: Scenario, seed: int | None, trials: int) -> int:
+    """The base seed of ``trials`` trials: ``seed``, or the scenario's when None. Raises
+    NavkitError, before any trial, when a trial's seed would fall outside [0, MAX_SEED]
+    (:func:`navkit.scenario.seed_range_problem`)."""
+    base = scenario.seed if seed is None else seed
+    problem = seed_range_problem(base, trials)
+    if problem is not None:
+        where = "--seed" if seed is not None else f"{scenario.source}: seed"
+        raise NavkitError(f"{where}: {problem}")
+    return base
 
 
 def _rng(seed: int, *stream: int) -> np.random.Generator:

@@ -39,6 +39,7 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
 import re
 import sys
 import time
@@ -51,6 +52,7 @@ from typing import Any
 from navkit.composition import _LABEL
 from navkit.config import check_keys, looks_like_path, parameters_of, read_toml
 from navkit.errors import ConfigError, NavkitError, did_you_mean
+from navkit.scenario import seed_range_problem
 
 #: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
 #: What a task's digest covers: the proof each line of episodes.jsonl carries of its episode
@@ -87,6 +89,45 @@ def _same_number(value: Any) -> Any:
     if isinstance(value, Mapping):
         return {k: _same_number(v) for k, v in value.items()}
     return value
+
+
+#: The largest magnitude of a number in an axis value: past 1e15 a float no longer holds
+#: every whole number (2**53 is about 9.0e15), and the summary figure cannot lay out an
+#: axis that spans 1e308. No parameter navkit takes comes near it.
+MAX_AXIS_MAGNITUDE = 1e15
+#: The most points a sweep may have (each is built and checked before any episode, about
+#: 2 ms a point) and the most episodes (every row is read back for the report).
+MAX_POINTS = 10_000
+MAX_EPISODES = 1_000_000
+
+
+def _writable(value: Any) -> bool:
+    """Whether every number in an axis value (a number, or an array or table of them) is
+    finite and at most :data:`MAX_AXIS_MAGNITUDE` in magnitude."""
+    if isinstance(value, bool) or isinstance(value, str):
+        return True
+    if isinstance(value, (int, float)):
+        return math.isfinite(value) and abs(value) <= MAX_AXIS_MAGNITUDE
+    if isinstance(value, Mapping):
+        return all(_writable(v) for v in value.values())
+    if isinstance(value, list):
+        return all(_writable(v) for v in value)
+    return True
+
+
+def _check_size(spec: "SweepSpec") -> None:
+    """Refuse, before a point is expanded, a design of more than :data:`MAX_POINTS` points
+    or :data:`MAX_EPISODES` episodes, counted from the axes' lengths."""
+    lengths = [len(axis.values) for axis in spec.axes]
+    points = math.prod(lengths) if spec.design == "grid" else sum(lengths) + int(spec.include_base)
+    episodes = points * spec.trials * len(spec.planners)
+    shape = " x ".join(map(str, lengths)) if spec.design == "grid" else " + ".join(map(str, lengths))
+    if points > MAX_POINTS:
+        raise ConfigError(spec.source, "axes", f"expected at most {MAX_POINTS} points (each is built and checked before "
+                          f"any episode), found {points} ({spec.design}: {shape}); split the sweep, or sample fewer values")
+    if episodes > MAX_EPISODES:
+        raise ConfigError(spec.source, "axes", f"expected at most {MAX_EPISODES} episodes, found {episodes} ({points} points "
+                          f"x {spec.trials} trials x {len(spec.planners)} planners); split the sweep over seeds or axes")
 
 
 def _axis_key(name: str) -> str:
@@ -365,16 +406,19 @@ def _is_named_axis(value: Any) -> bool:
     return isinstance(value, Mapping) and set(value) <= {"paths", "values"} and "values" in value
 
 
-def load_sweep_spec(path: str | Path, registry: Any) -> SweepSpec:
+def load_sweep_spec(path: str | Path, registry: Any, *, progress: Callable[[int, int], None] | None = None) -> SweepSpec:
     """Read and validate a sweep spec. Every path is checked against the base tables, and
     every point is built (scenario, compositions, local planners) before anything runs, so
-    a value a component refuses is an error here. Raises ConfigError naming the file and key."""
+    a value a component refuses is an error here. Raises ConfigError naming the file and key.
+    progress: called with (points checked, points) while the points are built."""
     spec_path = Path(path)
     table = read_toml(spec_path)
-    return sweep_spec_from_table(table, registry, source=str(spec_path))
+    return sweep_spec_from_table(table, registry, source=str(spec_path), progress=progress)
 
 
-def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: str = "<dict>") -> SweepSpec:
+def sweep_spec_from_table(
+    table: Mapping[str, Any], registry: Any, *, source: str = "<dict>", progress: Callable[[int, int], None] | None = None,
+) -> SweepSpec:
     """Validate a sweep spec given as a (TOML-shaped) mapping; see :func:`load_sweep_spec`."""
     spec_path = Path(source)
     check_keys(table, _SPEC_KEYS, source, what="key")
@@ -404,6 +448,9 @@ def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: st
         value = trials.get(key)
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
             raise ConfigError(source, f"trials.{key}", f"expected a whole number >= {least}, found {value!r}" if key in trials else f"missing; expected a whole number >= {least}")
+    problem = seed_range_problem(trials["seed"], trials["count"])
+    if problem is not None:
+        raise ConfigError(source, "trials.seed", problem)
 
     axes_table = table.get("axes")
     if "axes" not in table:
@@ -423,6 +470,10 @@ def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: st
             paths, values = [name], definition
         if not isinstance(values, list) or not values:
             raise ConfigError(source, key, f"expected a non-empty array of values, found {values!r}")
+        unwritable = next((v for v in values if not _writable(v)), None)
+        if unwritable is not None:
+            raise ConfigError(source, key, f"expected values whose numbers are finite and at most {MAX_AXIS_MAGNITUDE:g} in "
+                              f"magnitude (every output, JSON and the summary figure, must hold them), found {unwritable!r}")
         if len({json.dumps(_same_number(v), sort_keys=True) for v in values}) != len(values):
             raise ConfigError(source, key, f"a value appears twice in {values!r} (1 and 1.0 are one value)")
         targets = []
@@ -441,7 +492,8 @@ def sweep_spec_from_table(table: Mapping[str, Any], registry: Any, *, source: st
         source, description, scenario, planners, design, include_base, trials["seed"], trials["count"], tuple(axes),
         json.loads(json.dumps(table)),
     )
-    return dataclasses.replace(spec, resolved=tuple(check_points(spec, registry)))
+    _check_size(spec)
+    return dataclasses.replace(spec, resolved=tuple(check_points(spec, registry, progress=progress)))
 
 
 def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[BasePlanner, ...]:
@@ -573,10 +625,11 @@ def _describe_point(point: Point) -> str:
     return ", ".join(f"{name} = {json.dumps(value)}" for name, value in point.settings.items())
 
 
-def check_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
+def check_points(spec: SweepSpec, registry: Any, *, progress: Callable[[int, int], None] | None = None) -> list[ResolvedPoint]:
     """Build every point's scenario, compositions and local planners, so that any value a
     component refuses is an error before an episode runs. Returns the resolved points, each
-    with its scenario's T* (``t_star_s``: an axis may move the goal or change the robot's limits)."""
+    with its scenario's T* (``t_star_s``: an axis may move the goal or change the robot's limits).
+    progress: called with (points checked, points) after each point."""
     from navkit.composition import composition_from_table
     from navkit.local_planner import LocalPlanner
     from navkit.scenario import obstacle_free_time_s, scenario_from_table
@@ -603,6 +656,8 @@ def check_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
         except NavkitError as exc:
             raise ConfigError(spec.source, key, f"at {_describe_point(point)}: {exc}") from None
         checked.append(dataclasses.replace(rp, t_star_s=obstacle_free_time_s(scenario)))
+        if progress is not None:
+            progress(len(checked), len(resolved))
     return checked
 
 
