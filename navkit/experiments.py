@@ -192,6 +192,7 @@ def compare(
     progress: Callable[[int, int], None] | None = None,
     sensors: Sequence[str] | None = None,
     store: Any = None,
+    say: Callable[[str], None] = lambda line: print(line, file=sys.stderr),
 ) -> Comparison:
     """Run ``trials`` paired trials of every planner on the scenario.
 
@@ -201,7 +202,8 @@ def compare(
     :class:`navkit.runstore.RunStore`: trials it holds already are not run again, and
     each trial is recorded in it as soon as it finishes (in any order), so an interrupted
     comparison loses at most the trials running when it stopped. The result is the same
-    whichever trials came from the store.
+    whichever trials came from the store. say: where a lost worker's restart of the pool
+    is told (default: standard error).
 
     On KeyboardInterrupt (or any exception) the worker processes are stopped at once, not
     waited for; what finished is in the store.
@@ -235,7 +237,8 @@ def compare(
         for task in tasks:
             finished(*_run_trial(task))
     elif tasks:
-        _run_in_pool(tasks, jobs, (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid()), finished)
+        run_in_workers(tasks, jobs, (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid()),
+                       finished, key=lambda task: task[0], say=say, unit="trials")
 
     planners: dict[str, Any] = {}
     timing: dict[str, Any] = {"planners": {}}
@@ -261,6 +264,49 @@ def compare(
         "planners": planners, "paired": paired,
     }
     return Comparison(results, timing, labels)
+
+
+class WorkerLost(NavkitError):
+    """A worker process of the local pool ended without a result, more times than the pool
+    is restarted."""
+
+
+#: How many times a local pool whose worker process ended without a result (killed, out
+#: of memory) is started again for the units left, before the run stops.
+POOL_RESTARTS = 2
+
+
+def run_in_workers(
+    tasks: Sequence[Any], jobs: int, initargs: tuple, finished: Callable[[int, list], None], *,
+    key: Callable[[Any], int], say: Callable[[str], None], unit: str,
+    initializer: Callable[..., None] | None = None, run: Callable[[Any], tuple[int, list]] | None = None,
+    restarts: int = POOL_RESTARTS,
+) -> None:
+    """:func:`_run_in_pool`, started again for the tasks left (``key(task)``: the unit
+    number ``run`` returns for it) when a worker process ends without a result, at most
+    ``restarts`` times, each said through ``say`` (``unit``: "trials", "episodes").
+    Raises :class:`WorkerLost` after that; what finished has been handed on."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    done: set[int] = set()
+
+    def record(number: int, rows: list) -> None:
+        done.add(number)
+        finished(number, rows)
+
+    remaining = list(tasks)
+    for attempt in range(restarts + 1):
+        try:
+            _run_in_pool(remaining, jobs, initargs, record, initializer=initializer, run=run)
+            return
+        except BrokenProcessPool:
+            remaining = [t for t in remaining if key(t) not in done]
+            if attempt == restarts:
+                raise WorkerLost(
+                    f"a worker process ended without a result {restarts + 1} times (killed, or out of memory?)"
+                ) from None
+            say(f"a worker process ended without a result (killed, or out of memory?); restarting the pool for the "
+                f"{len(remaining)} {unit} left ({attempt + 1} of {restarts} restarts)")
 
 
 def _run_in_pool(

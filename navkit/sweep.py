@@ -52,6 +52,7 @@ from typing import Any
 from navkit.composition import _LABEL
 from navkit.config import check_keys, looks_like_path, parameters_of, read_toml
 from navkit.errors import ConfigError, NavkitError, did_you_mean
+from navkit.experiments import POOL_RESTARTS
 from navkit.scenario import seed_range_problem
 
 #: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
@@ -944,13 +945,9 @@ def sweep_document(spec: SweepSpec, resolved: Sequence[ResolvedPoint]) -> dict[s
     }
 
 
-class WorkerLost(NavkitError):
-    """A worker process of the local pool ended without a result."""
-
-
 def _execute(
     tasks: Sequence[Mapping[str, Any]], finished: Callable[[int, list], None], *, jobs: int, scheduler: str | None,
-    load_external: bool | None, identity_key: str, say: Callable[[str], None], registry: Any = None, restarts: int = 2,
+    load_external: bool | None, identity_key: str, say: Callable[[str], None], registry: Any = None, restarts: int = POOL_RESTARTS,
 ) -> None:
     """Run every task on the chosen executor, handing each result to ``finished``."""
     if scheduler is not None:
@@ -960,30 +957,11 @@ def _execute(
         for task in tasks:
             finished(*run_episode_task(task, registry))
         return
-    from concurrent.futures.process import BrokenProcessPool
-
-    from navkit.experiments import _run_in_pool
-
-    done: set[int] = set()
-
-    def record(key: int, rows: list) -> None:
-        done.add(key)
-        finished(key, rows)
+    from navkit.experiments import run_in_workers
 
     _prepare_for_fork(registry, load_external)
-    remaining = list(tasks)
-    for attempt in range(restarts + 1):
-        try:
-            _run_in_pool(remaining, jobs, (load_external,), record, initializer=_sweep_worker_init, run=run_episode_task)
-            return
-        except BrokenProcessPool:
-            remaining = [t for t in remaining if t["episode"] not in done]
-            if attempt == restarts:
-                raise WorkerLost(
-                    f"a worker process ended without a result {restarts + 1} times (killed, or out of memory?)"
-                ) from None
-            say(f"a worker process ended without a result (killed, or out of memory?); restarting the pool for the "
-                f"{len(remaining)} episodes left ({attempt + 1} of {restarts} restarts)")
+    run_in_workers(tasks, jobs, (load_external,), finished, key=lambda task: task["episode"], say=say, unit="episodes",
+                   initializer=_sweep_worker_init, run=run_episode_task, restarts=restarts)
 
 
 def _require_dask() -> None:

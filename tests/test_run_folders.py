@@ -183,6 +183,25 @@ def _alive(pid: int) -> bool:
     return "State:\tZ" not in status
 
 
+@pytest.mark.slow
+def test_a_killed_worker_of_a_comparison_is_replaced_and_the_comparison_completes(tmp_path):
+    # Before: the comparison ended with a BrokenProcessPool traceback, as a sweep did before
+    # its pool was restarted; now both restart it through the same rule.
+    out, fresh = tmp_path / "killed", tmp_path / "fresh"
+    assert main(command(fresh, trials=8)) == 0
+    process = _start(out, trials=8, jobs=2)
+    _wait_for_trials(out, 1, process)
+    workers = [w for w in _children(process.pid) if b"resource_tracker" not in Path(f"/proc/{w}/cmdline").read_bytes()]
+    assert workers, "no worker process found"
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = process.communicate(timeout=300)
+    assert process.returncode == 0, err
+    assert "a worker process ended without a result (killed, or out of memory?); restarting the pool for the" in err
+    assert "trials left (1 of 2 restarts)" in err and "Traceback" not in err
+    assert results(out) == results(fresh)  # no trial lost, none twice
+    assert len((out / TRIALS).read_text().splitlines()) == 8
+
+
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_stops_the_run_with_one_line_and_the_rerun_finishes_it(tmp_path, signum, status):
     out, fresh = tmp_path / "stopped", tmp_path / "fresh"
