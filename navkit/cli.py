@@ -269,7 +269,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     import navkit
     from navkit.composition import composition_digest
     from navkit.experiments import COMPARE_OUTPUTS
-    from navkit.runstore import RunStore, file_digest, task_digest, took_over_text
+    from navkit.runstore import RunStore, WriteFailed, file_digest, task_digest, took_over_text
     from navkit.scenario import resolve_scenario_source
 
     out = Path(args.out)
@@ -302,6 +302,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 return _compare_and_write(args, registry, store, out, started)
         except (_Interrupt, KeyboardInterrupt) as stop:
             raise _interrupted(stop, f"{store.saved()} of {args.trials} trials", out) from None
+        except WriteFailed as exc:
+            raise _write_failed(exc, f"{store.saved()} of {args.trials} trials", out) from None
 
 
 def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out: Path, started: float) -> int:
@@ -353,6 +355,14 @@ def _interrupted(stop: BaseException, saved: str, out: Path) -> Exception:
     return RunInterrupted(f"interrupted by {name}: {saved} saved in {out}; run the same command again to resume", status)
 
 
+def _write_failed(exc: Exception, saved: str, out: Path) -> Exception:
+    """The one-line error of a run that could not write a file (a full disk): which file and
+    why, what is saved where, and that the same command resumes once it can write."""
+    from navkit.runstore import WriteFailed
+
+    return WriteFailed(f"{exc}; {saved} saved in {out}: make room and run the same command again to resume")
+
+
 class _Interrupt(BaseException):
     """SIGINT or SIGTERM, raised in the main thread to stop a run cleanly."""
 
@@ -399,6 +409,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise NavkitError(f"--jobs sets the local pool or the LocalCluster's workers; the cluster at {args.scheduler} has its own")
     from navkit.experiments import default_jobs
     from navkit.progress import Progress
+    from navkit.runstore import WriteFailed
 
     registry = _plugins_from(args).registry
     # Every point built: a refused value stops here. A large design says how far it is.
@@ -423,6 +434,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
         saved = saved_units(out / EPISODE_LOG, "episode")
         raise _interrupted(stop, f"{saved} of {spec.episode_count()} episodes", out) from None
+    except WriteFailed as exc:
+        from navkit.runstore import saved_units
+        from navkit.sweep import EPISODE_LOG
+
+        saved = saved_units(out / EPISODE_LOG, "episode")
+        raise _write_failed(exc, f"{saved} of {spec.episode_count()} episodes", out) from None
     rate = f", {run.ran / run.wall_time_s:.2f} episodes/s" if run.ran and run.wall_time_s > 0 else ""
     print((out / "summary.md").read_text(), end="")
     print(f"\n{run.episodes} episodes ({run.resumed} resumed, {run.ran} run in {run.wall_time_s:.1f} s{rate}); "
@@ -645,6 +662,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The reader went away (navkit plugins | head): stop quietly, as Unix tools do.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
+    except OSError as exc:  # the machine's, not navkit's: a file navkit could not read or write
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"navkit: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

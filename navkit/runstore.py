@@ -52,6 +52,15 @@ class OutputError(NavkitError):
     another run."""
 
 
+class WriteFailed(OutputError):
+    """A file of the run could not be written (a full disk, a quota, an I/O error): what
+    the run had saved before is kept whole, so the same command resumes once it can write."""
+
+
+def _write_failed(path: Path, exc: OSError) -> WriteFailed:
+    return WriteFailed(f"cannot write {path}: {exc.strerror or exc}")
+
+
 class RunInterrupted(NavkitError):
     """The run was stopped by a signal; ``status`` is the exit status (130 for SIGINT,
     143 for SIGTERM) and the message says what was saved and how to resume."""
@@ -105,6 +114,9 @@ def atomic_write(path: Path, write: Callable[[Path], Any]) -> Path:
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:  # the old file, if any, is untouched
+        Path(tmp).unlink(missing_ok=True)
+        raise _write_failed(path, exc) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -338,14 +350,25 @@ class RunStore:
 
     def record(self, trial: int, rows: Any) -> None:
         """Append one finished unit's rows (with its task digest, given ``tasks``), flushed
-        and synced before returning."""
+        and synced before returning. If the line cannot be written whole (a full disk), the
+        log is cut back to the lines before it and :class:`WriteFailed` is raised: the log
+        never holds part of a line that later lines would follow."""
         line = {self.unit: trial, "rows": rows}
         if self.tasks is not None:
             line["task"] = self.tasks(trial)
-        with open(self.out / self.log, "a") as fh:
-            fh.write(json.dumps(line) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
+        path = self.out / self.log
+        with open(path, "a") as fh:
+            before = fh.tell()
+            try:
+                fh.write(json.dumps(line) + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+            except OSError as exc:
+                try:
+                    os.ftruncate(fh.fileno(), before)  # needs no space
+                except OSError:
+                    pass  # a line cut short at the end is dropped when the log is read
+                raise _write_failed(path, exc) from None
         self.finished[trial] = rows
 
     def saved(self) -> int:

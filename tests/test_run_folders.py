@@ -320,3 +320,59 @@ def test_outputs_get_the_mode_of_a_new_file_not_a_private_one(tmp_path):
     finally:
         os.umask(previous)
     assert oct(written.stat().st_mode & 0o777) == oct((tmp_path / "plain.txt").stat().st_mode & 0o777) == oct(0o644)
+
+
+# --- a full disk -------------------------------------------------------------------------------
+
+
+def _disk_full_at(monkeypatch, name: str, succeeding: int = 0) -> None:
+    """Make navkit's writes of the file called ``name`` (or of its temporary, written
+    through and renamed into place) fail as a full disk does (ENOSPC, reported by fsync,
+    as ext4 and NFS report delayed allocation), after ``succeeding`` syncs of it that work."""
+    import errno
+
+    import navkit.runstore
+
+    real, count = os.fsync, [0]
+    stem, suffix = Path(name).stem, Path(name).suffix
+
+    def fsync(fd: int) -> None:
+        written = Path(os.readlink(f"/proc/self/fd/{fd}")).name
+        if written == name or (written.startswith(f".{stem}-") and written.endswith(suffix)):
+            count[0] += 1
+            if count[0] > succeeding:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(fd)
+
+    monkeypatch.setattr(navkit.runstore.os, "fsync", fsync)
+
+
+def test_a_full_disk_while_saving_a_trial_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeypatch):
+    out, fresh = tmp_path / "full", tmp_path / "fresh"
+    assert main(command(fresh, trials=3)) == 0
+    capsys.readouterr()
+    _disk_full_at(monkeypatch, TRIALS, succeeding=1)  # trial 1's line is saved, trial 2's is not
+    err = one_line_error(capsys, command(out, trials=3))
+    assert f"cannot write {out / TRIALS}: No space left on device; 1 of 3 trials saved in {out}" in err
+    assert "run the same command again to resume" in err
+    lines = (out / TRIALS).read_text().splitlines()
+    assert len(lines) == 1 and json.loads(lines[0])["trial"] == 1  # trial 2's line cut back, not left half
+    monkeypatch.undo()
+    assert main(command(out, trials=3)) == 0
+    assert "1 of 3 trials already saved" in capsys.readouterr().err
+    assert results(out) == results(fresh)
+
+
+def test_a_full_disk_while_writing_the_results_keeps_every_trial(tmp_path, capsys, monkeypatch):
+    out, fresh = tmp_path / "full", tmp_path / "fresh"
+    assert main(command(fresh, trials=2)) == 0
+    capsys.readouterr()
+    _disk_full_at(monkeypatch, "results.json")  # after both trials are saved
+    err = one_line_error(capsys, command(out, trials=2))
+    assert f"cannot write {out / 'results.json'}: No space left on device; 2 of 2 trials saved" in err
+    assert not (out / "results.json").exists() and not list(out.glob(".results-*"))  # no half file, no temporary
+    assert state(out) == "running"
+    monkeypatch.undo()
+    assert main(command(out, trials=2)) == 0
+    assert "2 of 2 trials already saved" in capsys.readouterr().err
+    assert results(out) == results(fresh)
