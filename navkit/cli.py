@@ -15,7 +15,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from navkit.errors import NavkitError
+from navkit.errors import NavkitError, SignalStop, stop_on_signal
 from navkit.plugin_manager import DISABLE_EXTERNAL_ENV, Plugins, load_plugins
 
 
@@ -300,7 +300,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         try:
             with _signals_as_interrupts():
                 return _compare_and_write(args, registry, store, out, started)
-        except (_Interrupt, KeyboardInterrupt) as stop:
+        except KeyboardInterrupt as stop:
             raise _interrupted(stop, f"{store.saved()} of {args.trials} trials", out) from None
         except WriteFailed as exc:
             raise _write_failed(exc, f"{store.saved()} of {args.trials} trials", out) from None
@@ -351,8 +351,11 @@ def _interrupted(stop: BaseException, saved: str, out: Path) -> Exception:
     resume, and the exit status (130 for SIGINT, 143 for SIGTERM)."""
     from navkit.runstore import RunInterrupted
 
-    name, status = (stop.name, stop.status) if isinstance(stop, _Interrupt) else ("SIGINT", 130)
-    return RunInterrupted(f"interrupted by {name}: {saved} saved in {out}; run the same command again to resume", status)
+    if not isinstance(stop, SignalStop):  # raised by code while navkit's handler held SIGINT, not by Ctrl-C
+        return RunInterrupted(f"stopped by a KeyboardInterrupt that no signal raised (a plugin's code?): {saved} saved in "
+                              f"{out}; run the same command again to resume", 2)
+    return RunInterrupted(f"interrupted by {stop.name}: {saved} saved in {out}; run the same command again to resume",
+                          stop.status)
 
 
 def _write_failed(exc: Exception, saved: str, out: Path) -> Exception:
@@ -363,26 +366,14 @@ def _write_failed(exc: Exception, saved: str, out: Path) -> Exception:
     return WriteFailed(f"{exc}; {saved} saved in {out}: make room and run the same command again to resume")
 
 
-class _Interrupt(BaseException):
-    """SIGINT or SIGTERM, raised in the main thread to stop a run cleanly."""
-
-    def __init__(self, name: str, status: int) -> None:
-        super().__init__(name)
-        self.name, self.status = name, status
-
-
 class _signals_as_interrupts:
-    """Within the block, SIGINT and SIGTERM raise :class:`_Interrupt` (exit 130 and 143);
-    the previous handlers come back afterwards."""
+    """Within the block, SIGINT and SIGTERM raise :class:`navkit.errors.SignalStop` (exit
+    130 and 143); the previous handlers come back afterwards."""
 
     def __enter__(self) -> None:
         import signal
 
-        def handler(signum: int, frame: object) -> None:
-            name = signal.Signals(signum).name
-            raise _Interrupt(name, 128 + signum)
-
-        self._previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        self._previous = {s: signal.signal(s, stop_on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def __exit__(self, *exc: object) -> None:
         import signal
@@ -428,7 +419,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 spec, out, registry, jobs=jobs, scheduler=args.scheduler, load_external=False if args.no_external_plugins else None,
                 overwrite=args.overwrite, progress=None if args.quiet else Progress("episodes", sys.stderr), announce=announce,
             )
-    except (_Interrupt, KeyboardInterrupt) as stop:
+    except KeyboardInterrupt as stop:
         from navkit.runstore import saved_units
         from navkit.sweep import EPISODE_LOG
 
@@ -643,6 +634,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    import signal
+    import threading
+
+    # navkit's own SIGINT handler for the whole command: Ctrl-C raises SignalStop, so a bare
+    # KeyboardInterrupt is known to be a plugin's raise (navkit.errors.is_users_interrupt).
+    ours = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    previous = signal.signal(signal.SIGINT, stop_on_signal) if ours else None
+    try:
+        return _main(argv)
+    finally:
+        if ours:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -655,9 +661,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return exc.status
         print(f"navkit: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # outside the parts that turn signals into a clean stop
+    except SignalStop as stop:  # outside the parts that turn signals into a clean stop
         print("navkit: interrupted", file=sys.stderr)
-        return 130
+        return stop.status
+    except KeyboardInterrupt:  # no signal raised it: code did, a plugin's most likely
+        print("navkit: error: a KeyboardInterrupt was raised, and no signal did (no Ctrl-C reached navkit): "
+              "a plugin's code, most likely", file=sys.stderr)
+        return 2
     except BrokenPipeError:
         # The reader went away (navkit plugins | head): stop quietly, as Unix tools do.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

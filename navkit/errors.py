@@ -8,6 +8,8 @@ The command line prints the message alone, without a traceback.
 from __future__ import annotations
 
 import difflib
+import signal
+import threading
 from collections.abc import Iterable
 
 
@@ -60,6 +62,39 @@ class PluginError(NavkitError):
     two plugins claimed one name, or a component raised or returned a bad value."""
 
 
+class SignalStop(KeyboardInterrupt):
+    """A SIGINT or SIGTERM that reached navkit's handler (:func:`stop_on_signal`): the
+    user's stop, never a plugin's. ``name`` is the signal's, ``status`` the exit status
+    (128 + its number: 130 for SIGINT, 143 for SIGTERM)."""
+
+    def __init__(self, name: str, status: int) -> None:
+        super().__init__(name)
+        self.name, self.status = name, status
+
+
+def stop_on_signal(signum: int, frame: object) -> None:
+    """navkit's signal handler: raise :class:`SignalStop`. While it holds SIGINT, a bare
+    KeyboardInterrupt can only have been raised by code (see :func:`is_users_interrupt`)."""
+    raise SignalStop(signal.Signals(signum).name, 128 + signum)
+
+
+def is_users_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is the user's interrupt (a signal), to be let through, rather than a
+    KeyboardInterrupt raised by a plugin's code, to be named as the plugin's. A
+    :class:`SignalStop` is the user's. A bare KeyboardInterrupt is code's where no signal
+    can have raised it: outside the main thread (a Dask worker's task), where SIGINT is
+    ignored (a pool's worker process), or while :func:`stop_on_signal` holds SIGINT (the
+    command line). Elsewhere (navkit used as a library, Python's own handler) it cannot be
+    told apart from Ctrl-C, and is taken as the user's."""
+    if isinstance(exc, SignalStop):
+        return True
+    if not isinstance(exc, KeyboardInterrupt):
+        return False
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    return signal.getsignal(signal.SIGINT) not in (signal.SIG_IGN, stop_on_signal)
+
+
 def raised_text(exc: BaseException) -> str:
     """What a plugin's exception says, for a message that names the plugin: ``ValueError:
     bad`` for an ordinary exception; for one that would end the process or bypass every
@@ -67,6 +102,9 @@ def raised_text(exc: BaseException) -> str:
     own), what it is and that a component must return or raise an ordinary error."""
     if isinstance(exc, SystemExit):
         return f"called sys.exit({exc.code!r}); a plugin must return or raise, never end the process"
+    if isinstance(exc, KeyboardInterrupt):
+        return ("raised KeyboardInterrupt, and no signal did (no Ctrl-C reached navkit); a plugin must raise an "
+                "ordinary error")
     if not isinstance(exc, Exception):
         return (f"raised {type(exc).__name__}: {exc} (a BaseException, not an Exception: a plugin must raise an "
                 "ordinary error)")

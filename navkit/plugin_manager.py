@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import pluggy
 
 from navkit import hookspecs
-from navkit.errors import NavkitError, PluginError, raised_text
+from navkit.errors import NavkitError, PluginError, is_users_interrupt, raised_text
 from navkit.markers import PROJECT_NAME
 from navkit.registry import ComponentRegistry
 
@@ -85,9 +85,9 @@ def get_plugin_manager(
         label = f"{dist_name} {dist.version}" if dist is not None else None
         try:
             plugin = ep.load()
-        except KeyboardInterrupt:
-            raise
         except BaseException as exc:  # a plugin's own import error, whatever its type, sys.exit included
+            if is_users_interrupt(exc):
+                raise
             raise PluginError(
                 f'Error importing plugin "{ep.name}" ({ep.value}, from distribution {label or "unknown"}): '
                 f"{raised_text(exc)}"
@@ -135,9 +135,9 @@ def collect_components(pm: pluggy.PluginManager, sources: dict[str, PluginSource
             source = sources[impl.plugin_name]
             try:
                 returned = impl.function()
-            except KeyboardInterrupt:
-                raise
             except BaseException as exc:
+                if is_users_interrupt(exc):
+                    raise
                 raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (
                     exc if isinstance(exc, Exception) else None)
             if returned is None:
@@ -178,9 +178,9 @@ class Plugins:
             accepted = {k: v for k, v in kwargs.items() if k in impl.argnames}
             try:
                 impl.function(**accepted)
-            except KeyboardInterrupt:
-                raise
             except BaseException as exc:
+                if is_users_interrupt(exc):
+                    raise
                 raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (
                     exc if isinstance(exc, Exception) else None)
 

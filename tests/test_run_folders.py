@@ -104,7 +104,9 @@ def test_the_same_command_resumes_without_rerunning_or_duplicating(tmp_path, cap
 
     def stop_after_two(task):
         if len(calls) == 2:
-            raise KeyboardInterrupt
+            from navkit.errors import SignalStop
+
+            raise SignalStop("SIGINT", 130)  # what navkit's handler raises on Ctrl-C
         calls.append(task[0])
         return real(task)
 
