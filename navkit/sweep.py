@@ -574,10 +574,16 @@ class ResolvedPoint:
 def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
     """Every point's tables, the spec's settings and the point's axis values applied.
     Raises ConfigError naming the spec, the axis (or planner setting) and what is wrong."""
-    scenario_path, scenario_base = _file_table(spec.scenario, "scenario", registry)
+    try:
+        scenario_path, scenario_base = _file_table(spec.scenario, "scenario", registry)
+    except ConfigError as exc:  # the spec named it: its key leads the message
+        raise ConfigError(spec.source, "scenario", str(exc)) from None
     bases = []
-    for planner in spec.planners:
-        path, table = _file_table(planner.source, "composition", registry)
+    for i, planner in enumerate(spec.planners):
+        try:
+            path, table = _file_table(planner.source, "composition", registry)
+        except ConfigError as exc:
+            raise ConfigError(spec.source, f"planners[{i}]", str(exc)) from None
         for i, (p, value) in enumerate(planner.settings):
             try:
                 table = set_path(table, p, value, registry, f"planner {planner.label!r} ({path})")
