@@ -163,32 +163,42 @@ def looks_like_path(text: str) -> bool:
 MAX_TOML_BYTES = 16 * 1024 * 1024
 
 
-def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file; a missing, malformed, non-regular (a FIFO, a device), oversized
-    or too deeply nested file is a :class:`ConfigError`."""
+def read_regular_file(path: Path, kind: str, max_bytes: int) -> bytes:
+    """The bytes of ``path``, a regular file of at most ``max_bytes`` bytes. A missing
+    file, a directory, a FIFO, socket or device, a larger file or one that cannot be read
+    is a :class:`ConfigError` naming it; ``kind`` names the file in messages ("TOML")."""
     try:
         info = os.stat(path)
         if stat.S_ISDIR(info.st_mode):
-            raise IsADirectoryError(str(path))
+            raise ConfigError(str(path), "", f"expected a {kind} file, found a directory")
         if not stat.S_ISREG(info.st_mode):
             # Opening a FIFO would wait for a writer; a device could be read forever.
-            raise ConfigError(str(path), "", "expected a regular TOML file, found a FIFO, socket or device")
-        if info.st_size > MAX_TOML_BYTES:
-            raise ConfigError(str(path), "", f"expected a TOML file of at most {MAX_TOML_BYTES} bytes, found {info.st_size}")
+            raise ConfigError(str(path), "", f"expected a regular {kind} file, found a FIFO, socket or device")
+        if info.st_size > max_bytes:
+            raise ConfigError(str(path), "", f"expected a {kind} file of at most {max_bytes} bytes, found {info.st_size}")
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except RecursionError:
-        raise ConfigError(str(path), "", "nested too deeply to read (arrays or tables within each other hundreds of levels deep)") from None
+            data = fh.read(max_bytes + 1)  # a file that grew since os.stat is still read no further
     except FileNotFoundError:
         raise ConfigError(str(path), "", "no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(str(path), "", "expected a TOML file, found a directory") from None
+    except OSError as exc:
+        raise ConfigError(str(path), "", f"cannot be read: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:
+        raise ConfigError(str(path), "", f"expected a {kind} file of at most {max_bytes} bytes, found more (it grew while read)")
+    return data
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file; a missing, malformed, non-regular (a FIFO, a device), oversized
+    or too deeply nested file is a :class:`ConfigError`."""
+    data = read_regular_file(path, "TOML", MAX_TOML_BYTES)
+    try:
+        return tomllib.loads(data.decode())
+    except RecursionError:
+        raise ConfigError(str(path), "", "nested too deeply to read (arrays or tables within each other hundreds of levels deep)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(str(path), "", f"not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
         raise ConfigError(str(path), "", f"expected a UTF-8 text file: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(str(path), "", f"cannot be read: {exc.strerror or exc}") from None
 
 
 def build(cls: type, table: Mapping[str, Any], source: str, key_path: str, what: str | None = None) -> Any:
