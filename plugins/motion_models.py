@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 import navkit
 from navkit.components import MotionModel
 from navkit.errors import ConfigError
-from navkit.pedestrians import BusyRegion, busy_instants, describe_busiest, read_obsmat
+from navkit.pedestrians import TIME_SLACK_S, BusyRegion, busy_instants, describe_busiest, read_obsmat
 
 
 def _arena_bounds(world: dict[str, Any]) -> tuple[float, float, float, float] | None:
@@ -234,7 +234,9 @@ class Replay(MotionModel):
     pedestrian present during the episode."""
     start_s: float | None = None
     """[s] The recording's time (frame / frame rate) that becomes the episode's t = 0, the same in every
-    trial. None (left out): 0, or drawn for each trial when ``busy_region`` is given (not both)."""
+    trial. None (left out): 0, or drawn for each trial when ``busy_region`` is given (not both). The start
+    (0 when left out) must lie within the replayed pedestrians' annotations, from the first to the last
+    annotated instant, else the recording is refused when the trial's motion is generated."""
     frame_rate_hz: float | None = None
     """[Hz] The video frames per second that turn the recording's frame numbers into times: ETH (eth) 15,
     hotel and UCY (univ, zara01, zara02) 25. A finite positive number; give it, or ``annotation_step_s``,
@@ -304,6 +306,22 @@ class Replay(MotionModel):
             return 0.0 if self.start_s is None else float(self.start_s)
         return self._draw_start(self._recording(world), times_s, rng, world)
 
+    def _check_start(self, read, start: float) -> None:
+        """Refuse a fixed start [s] outside the replayed pedestrians' annotated span, which
+        would replay nobody (after the last annotation) or a recording not yet begun."""
+        path, recording = read
+        first, last = recording.span_s()
+        if first - TIME_SLACK_S <= start <= last + TIME_SLACK_S:
+            return
+        given = f"{start:g} s" if self.start_s is not None else "left out, so the start is 0 s, which"
+        where = "after the last annotation" if start > last else "before the first annotation"
+        whose = "the replayed pedestrians'" if self.pedestrians else "the recording's"
+        raise ConfigError(
+            str(path), "start_s",
+            f"{given} is {where}: expected a start inside {whose} annotated span, t = {first:g} to {last:g} s "
+            f"(frames {first * recording.frame_rate_hz:.0f} to {last * recording.frame_rate_hz:.0f} at {recording.frame_rate_hz:g} Hz)",
+        )
+
     def _draw_start(self, read, times_s, rng, world: dict[str, Any]) -> float:
         path, recording = read
         dx, dy = self.offset_m
@@ -333,6 +351,7 @@ class Replay(MotionModel):
         read = self._recording(world)
         if self.busy_region is None:
             start = 0.0 if self.start_s is None else float(self.start_s)
+            self._check_start(read, start)
         else:
             start = self._draw_start(read, times_s, rng, world)
         times = np.asarray(times_s, dtype=float) + start
