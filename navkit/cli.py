@@ -268,32 +268,42 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     import navkit
     from navkit.composition import composition_digest
-    from navkit.experiments import COMPARE_OUTPUTS
-    from navkit.runstore import RunStore, file_digest, task_digest, took_over_text
+    from navkit.experiments import COMPARE_OUTPUTS, check_comparison
+    from navkit.provenance import run_inputs
+    from navkit.runstore import RunStore, file_digest, run_digest, task_digest, took_over_text
     from navkit.scenario import resolve_scenario_source
 
     out = Path(args.out)
     registry = _plugins_from(args).registry
-    # What makes two runs the same: the arguments that change results and the content of
-    # every file they name (presets and shipped scenarios resolved to theirs).
+    # Everything checked before run.json is written: a run refused for a bad scenario leaves
+    # no record that would make the fixed command "another command's".
+    scenario, planners = check_comparison(args.scenario, args.planners, registry, args.sensor)
+    # What makes two runs the same: the arguments that change results, the content of
+    # every file they name (presets and shipped scenarios resolved to theirs), of every
+    # file their components read (recordings) and the code of the plugins that provide them.
     identity = {
         "command": "compare", "navkit": navkit.__version__,
         "scenario": args.scenario, "scenario_sha256": file_digest(resolve_scenario_source(args.scenario, registry)),
         "planners": list(args.planners), "planners_sha256": [composition_digest(p) for p in args.planners],
         "trials": args.trials, "seed": args.seed, "sensors": list(args.sensor or []),
         "external_plugins": not args.no_external_plugins,
+        **run_inputs([scenario], [p.composition for p in planners], registry),
     }
+    run = run_digest(identity)
+
     def proof(trial: int) -> str | None:
-        """Trial ``trial``'s proof of which it is, in its line of trials.jsonl."""
+        """Trial ``trial``'s proof of which it is, in its line of trials.jsonl: its number
+        and the digest of the run's whole identity."""
         if not 1 <= trial <= args.trials:
             return None
-        return task_digest({"trial": trial, "seed": args.seed, "scenario_sha256": identity["scenario_sha256"],
-                            "planners": identity["planners"], "planners_sha256": identity["planners_sha256"]})
+        return task_digest({"trial": trial, "run": run})
 
     store = RunStore(out, identity, COMPARE_OUTPUTS, overwrite=args.overwrite, tasks=proof)  # checked before any work
     with store:  # the folder's lock, for as long as the command runs
         if store.took_over is not None:
             print(took_over_text(out, store.took_over), file=sys.stderr)
+        if store.rebuilt is not None:
+            print(store.rebuilt, file=sys.stderr)
         if store.resumed and store.finished:
             print(f"resuming in {out}: {len(store.finished)} of {args.trials} trials already saved", file=sys.stderr)
         started = time.perf_counter()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -35,6 +36,14 @@ class Component(ABC):
 
     name: ClassVar[str]
     kind: ClassVar[str]
+
+    def input_files(self, folder: str) -> tuple[Path, ...]:
+        """The data files this component reads (a recording, a map), relative paths taken
+        under ``folder`` (the folder of the scenario or composition file that names the
+        component). A run's identity holds the sha256 of each file's bytes
+        (:mod:`navkit.provenance`), so that a resume after one changed is refused; a
+        component that reads files returns them here. The default: none."""
+        return ()
 
 
 # --- prediction -----------------------------------------------------------------------

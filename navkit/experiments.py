@@ -83,6 +83,25 @@ def planner_label(source: str) -> str:
     return Path(source).stem if source.endswith(".toml") else source
 
 
+def planner_labels(planner_sources: Sequence[str]) -> tuple[str, ...]:
+    """The planners' labels (:func:`planner_label`), in order; a NavkitError if two share one."""
+    labels = tuple(planner_label(p) for p in planner_sources)
+    if len(set(labels)) != len(labels):
+        raise NavkitError(f"two planners share a name: {', '.join(labels)}; give each composition file its own name")
+    return labels
+
+
+def check_comparison(
+    scenario_source: str, planner_sources: Sequence[str], registry: ComponentRegistry, sensors: Sequence[str] | None = None,
+) -> tuple[Scenario, list[LocalPlanner]]:
+    """Everything a comparison needs, built once before any of its files is written: the
+    scenario (with ``sensors`` in place of its own, if given) and each planner; a
+    NavkitError (a ConfigError naming the file and key) for any part that is wrong."""
+    planner_labels(planner_sources)
+    scenario = with_sensors(load_scenario(scenario_source, registry), sensors, registry)
+    return scenario, [build_planner(p, scenario, registry) for p in planner_sources]
+
+
 def build_planner(source: str, scenario: Scenario, registry: ComponentRegistry) -> LocalPlanner:
     """The local planner ``source`` (preset name or TOML path) for ``scenario``'s robot."""
     composition = load_composition(source, registry)
@@ -138,11 +157,8 @@ def _worker_init(
     if parent is not None:  # a worker process
         worker_process_setup()
     registry = load_plugins(load_external=load_external).registry
-    scenario = with_sensors(load_scenario(scenario_source, registry), sensors, registry)
-    _WORKER.update(
-        registry=registry, scenario=scenario,
-        planners=[(planner_label(p), build_planner(p, scenario, registry)) for p in planner_sources],
-    )
+    scenario, planners = check_comparison(scenario_source, planner_sources, registry, sensors)
+    _WORKER.update(registry=registry, scenario=scenario, planners=list(zip(planner_labels(planner_sources), planners)))
 
 
 class TrialError(NavkitError):
@@ -210,9 +226,7 @@ def compare(
         raise NavkitError(f"trials must be at least 1, found {trials}")
     if jobs < 1:
         raise NavkitError(f"jobs must be at least 1, found {jobs}")
-    labels = tuple(planner_label(p) for p in planner_sources)
-    if len(set(labels)) != len(labels):
-        raise NavkitError(f"two planners share a name: {', '.join(labels)}; give each composition file its own name")
+    labels = planner_labels(planner_sources)
     _worker_init(scenario_source, planner_sources, load_external, sensors)  # validates everything up front
     scenario: Scenario = _WORKER["scenario"]
     t_star_s = obstacle_free_time_s(scenario)

@@ -45,6 +45,11 @@ MANIFEST = "run.json"
 TRIALS = "trials.jsonl"
 LOCK = ".navkit.lock"
 HOLDER = ".navkit.lock.json"
+#: The identity keys of what a run reads besides its named files (:mod:`navkit.provenance`).
+INPUT_KEYS = ("recordings", "code")
+#: Why a run folder written before its identity held :data:`INPUT_KEYS` cannot be resumed or reported.
+EARLIER_NAVKIT = (f"its {MANIFEST} was written by an earlier navkit and does not record the recordings and plugin code "
+                  "the run read, so its saved work cannot be proved this command's")
 
 
 class OutputError(NavkitError):
@@ -238,19 +243,22 @@ class RunStore:
         self.lock = FolderLock(self.out)
         #: The holder of a lock left by a killed run, taken over (None if there was none).
         self.took_over = self.lock.acquire()
+        #: The line to say when a damaged run.json was written anew (None otherwise).
+        self.rebuilt: str | None = None
         try:
-            stored = self._read_manifest()
+            stored, damage = self._read_manifest()
             leftovers = self._our_files()
-            if stored is not None and stored.get("identity") == self.identity and not overwrite:
-                self.resumed = True
-            elif (stored is not None or leftovers) and not overwrite:
-                raise OutputError(self._refusal(stored))
-            else:
-                self.resumed = False
+            self.resumed = not overwrite and (damage is not None or (stored is not None and stored.get("identity") == self.identity))
+            if overwrite:
                 for path in leftovers:
                     path.unlink()
+            elif not self.resumed and (stored is not None or leftovers):
+                raise OutputError(self._refusal(stored))
+            if damage is not None and self.resumed:
+                self.finished: dict[int, Any] = self._rebuild(damage)  # refused unless the log proves itself
+            else:
+                self.finished = self._read_trials() if self.resumed else {}
             self._write_manifest("running")
-            self.finished: dict[int, Any] = self._read_trials() if self.resumed else {}
         except BaseException:
             self.lock.release()
             raise
@@ -273,24 +281,38 @@ class RunStore:
             found.update(self.out.glob(pattern))
         return sorted(p for p in found if p.is_file())
 
-    def _read_manifest(self) -> dict[str, Any] | None:
-        path = self.out / MANIFEST
-        if not path.is_file():
-            return None
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
-            raise OutputError(f"--out {self.out}: {path.name} cannot be read ({exc}); give --overwrite to start clean") from None
-        return data if isinstance(data, dict) else None
+    def _read_manifest(self) -> tuple[dict[str, Any] | None, str | None]:
+        return read_manifest(self.out)
+
+    def _rebuild(self, damage: str) -> dict[int, Any]:
+        """A run.json that is ``damage``d: if the log holds at least one unit and every unit
+        proves itself one of this command's (:func:`check_log_lines`; each digest covers the
+        run's whole identity), the saved units are kept, run.json is written anew and the
+        run resumes (said in :attr:`rebuilt`); otherwise refused, naming the foreign line."""
+        finished, keep = read_log(self.out / self.log, self.unit)
+        if self.tasks is None or not keep:
+            raise OutputError(
+                f"--out {self.out}: {MANIFEST} is damaged ({damage}), and {self.log} holds no saved {self.unit} that "
+                f"proves itself this command's; give --overwrite to start clean, or another --out"
+            )
+        check_log_lines(self.out, self.log, self.unit, keep, self.tasks, preface=f"{MANIFEST} is damaged ({damage}), and ")
+        finished = self._read_trials()  # the check again, and a last line cut short dropped
+        self.rebuilt = (f"--out {self.out}: {MANIFEST} was damaged ({damage}); all {len(finished)} {self.unit}s saved in "
+                        f"{self.log} prove themselves this command's, so {MANIFEST} was written anew and the run resumes")
+        return finished
 
     def _refusal(self, stored: dict[str, Any] | None) -> str:
-        if stored is None or not isinstance(stored.get("identity"), dict):
+        if stored is None:
             return (f"--out {self.out} holds the output of another run (no {MANIFEST} says which); "
                     "give --overwrite to replace it, or another --out")
         old = stored["identity"]
-        keys = sorted(k for k in set(old) | set(self.identity) if old.get(k) != self.identity.get(k))
-        differs = "; ".join(f"{k}: {old.get(k)!r} there, {self.identity.get(k)!r} now" for k in keys)
-        return (f"--out {self.out} holds a {stored.get('state', 'partial')} run of another command ({differs}); "
+        if old.get("command") == self.identity.get("command") and any(k in self.identity and k not in old for k in INPUT_KEYS):
+            return f"--out {self.out} holds a {stored['state']} run: {EARLIER_NAVKIT}; give --overwrite to start clean, or another --out"
+        from navkit.provenance import input_changes
+
+        keys = sorted(k for k in set(old) | set(self.identity) if k not in INPUT_KEYS and old.get(k) != self.identity.get(k))
+        differs = [f"{k}: {old.get(k)!r} there, {self.identity.get(k)!r} now" for k in keys] + input_changes(old, self.identity)
+        return (f"--out {self.out} holds a {stored.get('state', 'partial')} run of another command ({'; '.join(differs)}); "
                 "give --overwrite to replace it, or another --out")
 
     def _write_manifest(self, state: str) -> None:
@@ -304,35 +326,11 @@ class RunStore:
         must prove its unit: a foreign or repeated one is refused, naming it."""
         finished, keep = read_log(self.out / self.log, self.unit)
         if self.tasks is not None:
-            self._check_rows(keep)
+            check_log_lines(self.out, self.log, self.unit, keep, self.tasks)
         if (self.out / self.log).is_file():
             # Rewrite the log without the broken line, so that appends start on a clean line.
             atomic_write(self.out / self.log, lambda p: p.write_bytes(b"".join(k + b"\n" for k in keep)))
         return finished
-
-    def _check_rows(self, lines: Sequence[bytes]) -> None:
-        seen: set[int] = set()
-        for number, line in enumerate(lines, start=1):
-            record = json.loads(line)
-            key = int(record[self.unit])
-            expected = self.tasks(key)
-            if key in seen:
-                problem = f"{self.unit} {key} a second time"
-            elif expected is None:
-                problem = f"{self.unit} {key}, which this run does not have"
-            elif not (isinstance(record["rows"], list) and record["rows"] and all(isinstance(r, dict) for r in record["rows"])):
-                problem = f"{self.unit} {key} with rows of the wrong shape (expected a non-empty list of rows, found {str(record['rows'])[:60]})"
-            elif record.get("task") != expected:
-                problem = (f"{self.unit} {key} of another run (task {str(record.get('task'))[:12]}, "
-                           f"this run's {expected[:12]})" if record.get("task") else
-                           f"{self.unit} {key} without the task digest that proves which it is")
-            else:
-                seen.add(key)
-                continue
-            raise OutputError(
-                f"--out {self.out}: {self.log} line {number} holds {problem}: the folder mixes runs; "
-                "give --overwrite to start clean, or another --out"
-            )
 
     # --- during the run -------------------------------------------------------------
 
@@ -356,6 +354,65 @@ class RunStore:
     def complete(self) -> None:
         """Mark the run complete: every output has been written."""
         self._write_manifest("complete")
+
+
+def read_manifest(folder: Path) -> tuple[dict[str, Any] | None, str | None]:
+    """A run folder's run.json: (its document, None); (None, None) without one; or (None,
+    what is wrong with it) for one that cannot be read, is not JSON, or is not a run's
+    record (an object with a ``state`` string and an ``identity`` object)."""
+    path = Path(folder) / MANIFEST
+    if not path.is_file():
+        return None, None
+    try:
+        data = json.loads(path.read_bytes())
+    except OSError as exc:
+        return None, f"cannot be read: {exc.strerror or exc}"
+    except ValueError as exc:
+        return None, f"not JSON: {exc}"
+    if not isinstance(data, dict):
+        return None, f"expected a JSON object, found {type(data).__name__}"
+    missing = [k for k, kind in (("state", str), ("identity", dict)) if not isinstance(data.get(k), kind)]
+    if missing:
+        return None, f"expected the keys state and identity, found no valid {' or '.join(missing)}"
+    return data, None
+
+
+def check_log_lines(
+    folder: Path, log: str, unit: str, lines: Sequence[bytes], tasks: Callable[[int], str | None], *, option: str = "--out",
+    preface: str = "", remedy: str = "give --overwrite to start clean, or another --out",
+) -> None:
+    """Refuse a run folder's log (``log``, its whole ``lines``) unless every line proves
+    itself one of the run's units: ``tasks(number)`` is the digest the line of unit
+    ``number`` must carry (:func:`task_digest`), None for a number the run does not have.
+    A unit twice, a number the run does not have, rows of the wrong shape, a digest of
+    another run or none: :class:`OutputError` naming the line. The one check of a resume
+    and of a report (``option``: how the message names the folder; ``preface``: what to
+    say first; ``remedy``: what to do)."""
+    seen: set[int] = set()
+    for number, line in enumerate(lines, start=1):
+        record = json.loads(line)
+        key = int(record[unit])
+        expected = tasks(key)
+        if key in seen:
+            problem = f"{unit} {key} a second time"
+        elif expected is None:
+            problem = f"{unit} {key}, which this run does not have"
+        elif not (isinstance(record["rows"], list) and record["rows"] and all(isinstance(r, dict) for r in record["rows"])):
+            problem = f"{unit} {key} with rows of the wrong shape (expected a non-empty list of rows, found {str(record['rows'])[:60]})"
+        elif record.get("task") != expected:
+            problem = (f"{unit} {key} of another run (task {str(record.get('task'))[:12]}, "
+                       f"this run's {expected[:12]})" if record.get("task") else
+                       f"{unit} {key} without the task digest that proves which it is")
+        else:
+            seen.add(key)
+            continue
+        raise OutputError(f"{option} {folder}: {preface}{log} line {number} holds {problem}: the folder mixes runs; {remedy}")
+
+
+def run_digest(identity: Mapping[str, Any]) -> str:
+    """The sha256 of a run's whole identity (as it reads back from JSON): what each unit's
+    :func:`task_digest` includes, so that a log line proves every input of its run."""
+    return task_digest(json.loads(json.dumps(identity)))
 
 
 def task_digest(task: Mapping[str, Any]) -> str:

@@ -54,8 +54,9 @@ from navkit.errors import ConfigError, NavkitError, did_you_mean
 
 #: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
 #: What a task's digest covers: the proof each line of episodes.jsonl carries of its episode
-#: (its number, point, trial, seed, planner, and the digests of its scenario and composition).
-TASK_PROOF = ("episode", "point", "trial", "seed", "planner", "planner_key")
+#: (its number, point, trial, seed and planner, with the digest of the run's whole identity,
+#: which holds the spec and the digests of every file and plugin it reads: :func:`episode_proofs`).
+TASK_PROOF = ("episode", "point", "trial", "seed", "planner")
 SWEEP_OUTPUTS = ("sweep.json", "timing.json", "episodes.parquet", "episodes.csv", "summary.json", "summary.md", "summary.png")
 EPISODE_LOG = "episodes.jsonl"
 DESIGNS = ("one_at_a_time", "grid")
@@ -613,24 +614,47 @@ def _digest(table: Any) -> str:
 # --- episodes ---------------------------------------------------------------------------------
 
 
-def episode_tasks(spec: SweepSpec, resolved: Sequence[ResolvedPoint], load_external: bool | None) -> list[dict[str, Any]]:
-    """One task per episode, numbered point by point, trial by trial, planner by planner.
-    A task holds everything a worker needs (the tables, not their files), so it runs the
-    same in a local process and on a cluster's worker."""
+def episode_keys(points: int, trials: int, seed: int, planners: Sequence[str]) -> list[dict[str, Any]]:
+    """What numbers a sweep's episodes: point by point (0 to ``points`` - 1), trial by trial
+    (1 to ``trials``, trial t with seed :func:`navkit.simulation.trial_seed` (seed, t)),
+    planner by planner (their labels, in the spec's order): one dict of :data:`TASK_PROOF`
+    per episode, in episode order."""
     from navkit.simulation import trial_seed
 
+    combos = itertools.product(range(points), range(1, trials + 1), planners)
+    return [{"episode": e, "point": p, "trial": t, "seed": trial_seed(seed, t), "planner": label} for e, (p, t, label) in enumerate(combos)]
+
+
+def episode_proofs(keys: Sequence[Mapping[str, Any]], run: str) -> dict[int, str]:
+    """{episode: the task digest its line of episodes.jsonl carries}: its
+    :data:`TASK_PROOF` (:func:`episode_keys`) and ``run``, the digest of the run's whole
+    identity (:func:`navkit.runstore.run_digest`)."""
+    from navkit.runstore import task_digest
+
+    return {k["episode"]: task_digest({**{name: k[name] for name in TASK_PROOF}, "run": run}) for k in keys}
+
+
+def episode_tasks(spec: SweepSpec, resolved: Sequence[ResolvedPoint], load_external: bool | None) -> list[dict[str, Any]]:
+    """One task per episode, numbered point by point, trial by trial, planner by planner
+    (:func:`episode_keys`). A task holds everything a worker needs (the tables, not their
+    files), so it runs the same in a local process and on a cluster's worker."""
     tasks = []
-    for rp in resolved:
-        scenario_key = _digest(rp.scenario_table)
-        planner_keys = [scenario_key + _digest(table) for _, _, table in rp.compositions]
-        for trial in range(1, spec.trials + 1):
-            for (planner, path, table), planner_key in zip(rp.compositions, planner_keys):
-                tasks.append({
-                    "episode": len(tasks), "point": rp.point.index, "trial": trial, "seed": trial_seed(spec.seed, trial),
-                    "planner": planner.label, "composition_source": path, "composition": table,
-                    "scenario_source": rp.scenario_path, "scenario": rp.scenario_table, "load_external": load_external,
-                    "scenario_key": scenario_key, "planner_key": planner_key,  # what a worker caches them under
-                })
+    labels = [p.label for p in spec.planners]
+    keyed: dict[int, tuple[str, dict[str, tuple[str, str, Mapping[str, Any]]]]] = {}
+    for key in episode_keys(len(resolved), spec.trials, spec.seed, labels):
+        rp = resolved[key["point"]]
+        if key["point"] not in keyed:
+            scenario_key = _digest(rp.scenario_table)
+            keyed[key["point"]] = scenario_key, {
+                planner.label: (scenario_key + _digest(table), path, table) for planner, path, table in rp.compositions
+            }
+        scenario_key, by_label = keyed[key["point"]]
+        planner_key, path, table = by_label[key["planner"]]
+        tasks.append({
+            **key, "composition_source": path, "composition": table,
+            "scenario_source": rp.scenario_path, "scenario": rp.scenario_table, "load_external": load_external,
+            "scenario_key": scenario_key, "planner_key": planner_key,  # what a worker caches them under
+        })
     return tasks
 
 
@@ -874,6 +898,27 @@ def sweep_identity(spec: SweepSpec, resolved: Sequence[ResolvedPoint], external_
     }
 
 
+def sweep_inputs(resolved: Sequence[ResolvedPoint], registry: Any) -> dict[str, Any]:
+    """The identity keys of what the sweep reads besides its named files: the recordings of
+    every point's scenario and the code of every plugin any point uses
+    (:func:`navkit.provenance.run_inputs`), each distinct table built once."""
+    from navkit.composition import composition_from_table
+    from navkit.provenance import run_inputs
+    from navkit.scenario import scenario_from_table
+
+    scenarios: dict[str, Any] = {}
+    compositions: dict[str, Any] = {}
+    for rp in resolved:
+        skey = _digest([rp.scenario_path, rp.scenario_table])
+        if skey not in scenarios:
+            scenarios[skey] = scenario_from_table(rp.scenario_table, registry, source=rp.scenario_path, default_name=Path(rp.scenario_path).stem)
+        for planner, path, table in rp.compositions:
+            ckey = _digest([path, planner.label, table])
+            if ckey not in compositions:
+                compositions[ckey] = composition_from_table(table, registry, source=path, name=planner.label)
+    return run_inputs(scenarios.values(), compositions.values(), registry)
+
+
 def sweep_document(spec: SweepSpec, resolved: Sequence[ResolvedPoint]) -> dict[str, Any]:
     """sweep.json: what the folder's rows mean, for reports made from the folder alone."""
     return {
@@ -1044,20 +1089,22 @@ def run_sweep(
     then write the tables and the report. See the module docstring. progress: called with
     (saved, total) as episodes finish. say: where notes go (default: stderr); announce: a
     note said once the folder has been accepted."""
-    from navkit.runstore import RunStore, task_digest, took_over_text
+    from navkit.runstore import RunStore, run_digest, took_over_text
 
     say = say or (lambda text: print(text, file=sys.stderr))
     if scheduler is not None:
         _require_dask()  # before the run folder is made
         check_scheduler_address(scheduler)
     resolved = list(spec.resolved) or check_points(spec, registry)  # built when the spec was loaded
-    identity = sweep_identity(spec, resolved, load_external is not False)
+    identity = {**sweep_identity(spec, resolved, load_external is not False), **sweep_inputs(resolved, registry)}
     tasks = episode_tasks(spec, resolved, load_external)
-    proofs = {t["episode"]: task_digest({k: t[k] for k in TASK_PROOF}) for t in tasks}
+    proofs = episode_proofs(tasks, run_digest(identity))
     store = RunStore(out, identity, SWEEP_OUTPUTS, overwrite=overwrite, log=EPISODE_LOG, unit="episode", tasks=proofs.get)
     with store:  # the folder's lock, for as long as the sweep runs
         if store.took_over is not None:
             say(took_over_text(out, store.took_over))
+        if store.rebuilt is not None:
+            say(store.rebuilt)
         return _sweep_into(spec, out, registry, store, resolved, identity, tasks, jobs=jobs, scheduler=scheduler,
                            load_external=load_external, progress=progress, say=say, announce=announce)
 
@@ -1123,8 +1170,13 @@ def _sweep_into(
 
 
 def read_sweep_folder(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]], str]:
-    """(sweep.json, the rows saved in episodes.jsonl in episode order, the run's state)."""
-    from navkit.runstore import MANIFEST, read_log
+    """(sweep.json, the rows saved in episodes.jsonl in episode order, the run's state).
+    Every line of the log must prove itself one of this run's episodes, as on a resume
+    (:func:`navkit.runstore.check_log_lines`, the digests recomputed from sweep.json and
+    run.json's identity: :func:`episode_proofs`): a foreign, repeated or out-of-range line
+    is refused by name, and so is a folder whose run.json is damaged or was written by an
+    earlier navkit (no proof to check against)."""
+    from navkit.runstore import EARLIER_NAVKIT, INPUT_KEYS, check_log_lines, read_log, read_manifest, run_digest
 
     folder = Path(folder)
     document_path = folder / "sweep.json"
@@ -1132,11 +1184,27 @@ def read_sweep_folder(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]
         raise SweepError(f"--report {folder}: no sweep.json there; expected the --out folder of a navkit sweep")
     try:
         document = json.loads(document_path.read_text())
-        state = json.loads((folder / MANIFEST).read_text()).get("state", "unknown")
     except (OSError, ValueError) as exc:
         raise SweepError(f"--report {folder}: cannot read the run's files: {exc}") from None
-    saved = read_log(folder / EPISODE_LOG, "episode")[0]
-    return document, [saved[k][0] for k in sorted(saved) if saved[k]], state
+    manifest, damage = read_manifest(folder)
+    if manifest is None:
+        raise SweepError(
+            f"--report {folder}: run.json is {'missing' if damage is None else f'damaged ({damage})'}, so the saved episodes "
+            "cannot be proved this sweep's; run the sweep's command again (it writes run.json anew when every saved "
+            "episode proves itself its own), or --overwrite"
+        )
+    identity = manifest["identity"]
+    if not all(k in identity for k in INPUT_KEYS):
+        raise SweepError(f"--report {folder}: {EARLIER_NAVKIT}; run the sweep's command again with --overwrite")
+    try:
+        labels = [p["label"] for p in document["planners"]]
+        keys = episode_keys(int(document["points"]), int(document["trials"]), int(document["seed"]), labels)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise SweepError(f"--report {folder}: sweep.json is not a sweep's document ({type(exc).__name__}: {exc})") from None
+    saved, lines = read_log(folder / EPISODE_LOG, "episode")
+    check_log_lines(folder, EPISODE_LOG, "episode", lines, episode_proofs(keys, run_digest(identity)).get, option="--report",
+                    remedy="run the sweep's command again with --overwrite to start clean")
+    return document, [saved[k][0] for k in sorted(saved) if saved[k]], manifest["state"]
 
 
 def aggregate(document: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:

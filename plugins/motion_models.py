@@ -289,10 +289,13 @@ class Replay(MotionModel):
             if not (value >= 0 and math.isfinite(value)):
                 raise ValueError(f"{key} must be a finite number >= 0, found {value!r}")
 
-    def _recording(self, world: dict[str, Any]):
+    def input_files(self, folder: str) -> tuple[Path, ...]:
+        """The recording: ``file``, under ``folder`` (the scenario file's) unless absolute."""
         path = Path(self.file)
-        if not path.is_absolute():
-            path = Path(world.get("scenario_dir", ".")) / path
+        return (path if path.is_absolute() else Path(folder) / path,)
+
+    def _recording(self, world: dict[str, Any]):
+        (path,) = self.input_files(world.get("scenario_dir", "."))
         return path, read_obsmat(path, frame_rate_hz=self.frame_rate_hz, annotation_step_s=self.annotation_step_s,
                                  pedestrians=self.pedestrians or None)
 
