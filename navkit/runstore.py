@@ -3,21 +3,25 @@ streamed trial by trial, resumed by running the same command again.
 
 A run folder (``navkit compare --out DIR``) holds:
 
-- ``run.json``: what the run is (its arguments, the hashes of the files it reads, navkit's
-  version) and its ``state``, ``"running"`` until every output is written, then
-  ``"complete"``. A folder whose ``run.json`` says ``"running"`` holds a partial run.
+- ``run.json``: what the run is (its arguments, the hashes of the files it names, of the
+  recordings its components read and of the code of the plugins it uses:
+  :mod:`navkit.provenance`; navkit's version) and its ``state``, ``"running"`` until every
+  output is written, then ``"complete"``. A folder whose ``run.json`` says ``"running"``
+  holds a partial run.
 - ``trials.jsonl``: one line per finished trial, appended, flushed and synced as each
-  finishes, with the digest of what the trial is (:func:`task_digest`). Rerunning the same
-  command reads it back, refuses a line that does not prove itself one of this run's
-  trials (another run's, a number the run does not have, a trial twice), and runs only the
-  trials missing.
+  finishes, with the digest of what the trial is (:func:`task_digest`, over its number and
+  the run's whole identity). Rerunning the same command reads it back, refuses a line that
+  does not prove itself one of this run's trials (another run's, a number the run does not
+  have, a trial twice: :func:`check_log_lines`), and runs only the trials missing.
 - the outputs (``results.json``, ``timing.json``, ``trials.csv``, figures), each written
   to a temporary file in the folder and renamed into place, so that none is ever half
   written.
 
 A different command into a folder that holds a run is refused, naming what differs, or,
 with ``overwrite``, starts clean: every file a run writes is removed first (and nothing
-else). So results and figures of two runs never sit side by side.
+else). So results and figures of two runs never sit side by side. A damaged ``run.json``
+is written anew, and the run resumes, when the log holds saved units and every one proves
+itself this command's; otherwise the folder is refused, naming the foreign line.
 
 A folder has one writer at a time (:class:`FolderLock`): every command that writes a run
 folder holds an exclusive lock on it (``.navkit.lock``, py-filelock) for as long as it
