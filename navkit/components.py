@@ -25,6 +25,42 @@ from navkit.window import DynamicWindow
 #: Upper bound on the candidates of one tick (each costs H x N distances per tick).
 MAX_CANDIDATES = 20_000
 
+#: [bytes] What one planning tick allocates per candidate and rollout step, at its peak
+#: (tracemalloc, the shipped presets without a contingency constraint, 1 to 48 obstacles, H
+#: from 20 to 2000): 72-78 for ``enhanced``, 89-97 for ``enhanced_mppi``, 112-113 for
+#: ``conventional_mppi``; rounded up. Controls (K, H, 2), trajectories (K, H, 3), the
+#: sampler's noise and the terms' (K, H) arrays make it; the obstacles add little, the
+#: kernels working through them in blocks. docs/memory.md has the measurement.
+BYTES_PER_CANDIDATE_STEP = 120
+
+#: [bytes] The most one planning tick may be estimated to allocate (K x H x
+#: :data:`BYTES_PER_CANDIDATE_STEP`): 256 MiB, about 2.2 million candidate-steps, a hundred
+#: times the shipped MPPI presets' 1000 x 20 and room for a 20,000-candidate grid over 110
+#: steps; a composition above it is refused when its planner is built, before any tick.
+MAX_TICK_BYTES = 256 * 1024**2
+
+
+def check_candidate_steps(candidates: int, what: str, time_axis: NDArray[np.float64]) -> None:
+    """Raise ``ValueError`` if ``candidates`` (K, at most, per tick; ``what`` names the keys
+    that make it, as ``"samples = 1000"``) over ``time_axis`` (H,) [s after now] would take
+    a planning tick above :data:`MAX_TICK_BYTES`: K x H x :data:`BYTES_PER_CANDIDATE_STEP`.
+    For a trajectory generator's :meth:`TrajectoryGenerator.check`, before any tick."""
+    h = int(np.asarray(time_axis).shape[0])
+    estimate = candidates * h * BYTES_PER_CANDIDATE_STEP
+    if estimate > MAX_TICK_BYTES:
+        step = float(time_axis[0])
+        raise ValueError(
+            f"{what} candidates x {h} steps (horizon_s = {h * step:g} s / step_s = {step:g} s) = {candidates * h:,} "
+            f"candidate-steps would take about {_size(estimate)} per planning tick ({BYTES_PER_CANDIDATE_STEP} bytes each); "
+            f"the limit is {_size(MAX_TICK_BYTES)} ({MAX_TICK_BYTES // BYTES_PER_CANDIDATE_STEP:,} candidate-steps): "
+            "fewer candidates, a shorter horizon_s or a longer step_s"
+        )
+
+
+def _size(n_bytes: float) -> str:
+    """``"1.1 GiB"`` or ``"256 MiB"``."""
+    return f"{n_bytes / 1024**3:.1f} GiB" if n_bytes >= 1024**3 else f"{n_bytes / 1024**2:.0f} MiB"
+
 if TYPE_CHECKING:
     from navkit.context import TickContext
     from navkit.explanation import CandidateEvaluation, Selection

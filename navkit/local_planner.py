@@ -78,7 +78,7 @@ class LocalPlanner:
         except ValueError as exc:
             raise ConfigError(
                 composition.source, composition.trajectories.key_path,
-                f"trajectory generator {composition.trajectories.name!r} refuses these limits and time axis: {exc}",
+                f"trajectory generator {composition.trajectories.name!r}: {exc}",
             ) from None
         except Exception as exc:
             raise self._fail_build(self._generator, "check", exc) from exc

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import navkit
-from navkit.components import MAX_CANDIDATES, TrajectoryBatch, TrajectoryGenerator, TrajectoryRequest
+from navkit.components import MAX_CANDIDATES, TrajectoryBatch, check_candidate_steps, TrajectoryGenerator, TrajectoryRequest
 from navkit.robot import RobotLimits
 from navkit.rollout import Integration, rollout, rollout_controls
 from navkit.window import DynamicWindow
@@ -98,6 +98,14 @@ class DWAGrid(TrajectoryGenerator):
     def acceleration_bounded(self) -> bool:
         return self.bounds == "acceleration"
 
+    def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
+        """The grid's most candidates over the time axis must stay within
+        :data:`navkit.components.MAX_TICK_BYTES` (:func:`navkit.components.check_candidate_steps`)."""
+        worst = (self.linear_samples + 1) * (self.angular_samples + 2)
+        check_candidate_steps(
+            worst, f"linear_samples = {self.linear_samples} and angular_samples = {self.angular_samples} give up to {worst}", time_axis,
+        )
+
     def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:
         window = dynamic_window(request, self.bounds)
         commands = window.sample(self.linear_samples, self.angular_samples, (request.state.v, request.state.omega))
@@ -169,7 +177,8 @@ class DWAResolution(TrajectoryGenerator):
         return self.bounds == "acceleration"
 
     def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
-        """The largest window these limits allow must stay within :data:`MAX_CANDIDATES`."""
+        """The largest window these limits allow must stay within :data:`MAX_CANDIDATES`, and
+        its candidates over the time axis within :data:`navkit.components.MAX_TICK_BYTES`."""
         v_span, w_span = limits.v_max - limits.v_min, 2 * limits.omega_max
         if self.bounds == "acceleration":
             v_span = min(v_span, 2 * limits.linear_acceleration * control_period_s)
@@ -180,6 +189,10 @@ class DWAResolution(TrajectoryGenerator):
                 f"linear_resolution {self.linear_resolution} m/s and angular_resolution {self.angular_resolution} rad/s give up to "
                 f"{worst} candidates over a window of {v_span:.4g} m/s x {w_span:.4g} rad/s; at most {MAX_CANDIDATES} are allowed"
             )
+        check_candidate_steps(
+            worst, f"linear_resolution = {self.linear_resolution} m/s and angular_resolution = {self.angular_resolution} rad/s "
+            f"give up to {worst}", time_axis,
+        )
 
     def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:
         window = dynamic_window(request, self.bounds)
@@ -233,9 +246,11 @@ class MPPISampler(TrajectoryGenerator):
     per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
     samples: int = 1000
     """K, the number of control sequences sampled per tick; from 1 to navkit's candidate limit,
-    ``MAX_CANDIDATES`` (20000)."""
+    ``MAX_CANDIDATES`` (20000), and samples x H steps at most ``MAX_TICK_BYTES`` / ``BYTES_PER_CANDIDATE_STEP``
+    (2,236,962: about 256 MiB a tick). 1 with ``keep_previous`` is refused: that one sample never moves the robot."""
     sigma_v: float = 0.2
-    """[m/s] The standard deviation of the Gaussian noise added to the speed v at every step; 0 adds none."""
+    """[m/s] The standard deviation of the Gaussian noise added to the speed v at every step; > 0 wherever the
+    robot may stand (v_min <= 0): without it no sample ever leaves the speed the robot starts every episode at, 0."""
     sigma_omega: float = 0.3
     """[rad/s] The standard deviation of the Gaussian noise added to the turn rate omega at every step; 0
     adds none."""
@@ -261,6 +276,29 @@ class MPPISampler(TrajectoryGenerator):
         if self.seed < 0:
             raise ValueError(f"seed must be a whole number >= 0, found {self.seed!r}")
         self.reset()
+
+    def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
+        """Refuse a sampler that can never move the robot, and one whose samples over the time
+        axis exceed :data:`navkit.components.MAX_TICK_BYTES`.
+
+        Every episode starts at rest, and a sample's speed changes only by its noise on v:
+        with ``sigma_v = 0``, or with one sample that is the noiseless previous solution
+        (``samples = 1``, ``keep_previous = true``), every sample, their weighted average and
+        so the next tick's previous solution keep speed 0 for ever, wherever ``v_min <= 0``
+        lets speed 0 stand. (With ``v_min > 0`` the limits lift it to ``v_min``: the robot
+        moves.)"""
+        if limits.v_min <= 0:
+            if self.sigma_v == 0:
+                raise ValueError(
+                    "sigma_v = 0: every sample keeps the previous solution's speed, and the robot starts at rest, so it would "
+                    "never move (at most turn in place); expected sigma_v > 0 [m/s] (the presets: 0.5)"
+                )
+            if self.samples == 1 and self.keep_previous:
+                raise ValueError(
+                    "samples = 1 with keep_previous = true: the only sample is the previous solution without noise, and the robot "
+                    "starts at rest, so it would never move; expected samples >= 2 (the presets: 1000), or keep_previous = false"
+                )
+        check_candidate_steps(self.samples, f"samples = {self.samples}", time_axis)
 
     def reset(self, seed: int | None = None) -> None:
         entropy = [self.seed] if seed is None else [self.seed, int(seed) % 2**63]
