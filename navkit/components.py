@@ -336,6 +336,24 @@ class Sensor(Component):
         """The observations this sensor reports, given its input for this tick."""
 
 
+#: [m/s] The fastest an obstacle of a built-in motion model may be set to move: 10 m/s. People
+#: run slower but for a sprinter's top seconds (about 12 m/s), and the social force model's
+#: sub-steps let pedestrians through the walls above it (measured in ``crowd_sfm_12``'s
+#: 12 m room over 20 s: at 10 m/s none left it, at 15 m/s one went 2.4 m out, at 1e6 m/s 4.5 km).
+MAX_OBSTACLE_SPEED_M_S = 10.0
+
+
+def check_obstacle_speed(key: str, speed_m_s: float) -> None:
+    """Raise ``ValueError`` naming ``key`` if ``speed_m_s`` [m/s] is above
+    :data:`MAX_OBSTACLE_SPEED_M_S` (for a motion model's ``__post_init__``; the model checks
+    its own lower bound and finiteness)."""
+    if speed_m_s > MAX_OBSTACLE_SPEED_M_S:
+        raise ValueError(
+            f"{key} must be at most {MAX_OBSTACLE_SPEED_M_S:g} m/s (navkit.components.MAX_OBSTACLE_SPEED_M_S, faster than "
+            f"people run), found {speed_m_s!r}"
+        )
+
+
 class MotionModel(Component):
     """Generates the motion of a group of obstacles for one trial.
 

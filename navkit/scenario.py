@@ -169,7 +169,9 @@ class ObstacleGroup:
     """A group of obstacles sharing a radius and a motion model.
 
     Starts: ``positions`` (explicit), or ``count`` random starts in ``spawn`` (default the
-    arena), or none for a motion model that supplies its own (``replay``).
+    arena), or none for a motion model that supplies its own (``replay``). A group with
+    neither whose model needs starts is empty (``count = 0`` in its file): it adds no
+    obstacle, and its index still names its random streams.
     ``min_start_gap_m`` [m]: least surface gap between random starts and to the robot.
     """
 
@@ -338,6 +340,7 @@ def scenario_from_table(
     scenario = Scenario(
         name, source, description, seed, period, time_limit, tolerance, arena, robot, static, groups, sensors, stop, dict(table)
     )
+    check_obstacle_count(scenario)
     _check_geometry(scenario, source)
     check_motion_size(scenario)
     return scenario
@@ -363,8 +366,8 @@ def scenario_table(scenario: Scenario, registry: ComponentRegistry) -> dict[str,
         table: dict[str, Any] = {"radius_m": item.radius_m}
         if item.positions:
             table["positions"] = plain_value(item.positions)
-        if item.count:
-            table["count"] = item.count
+        if item.count or (not item.positions and not registry.get("motion_model", item.motion.name).target.supplies_starts):
+            table["count"] = item.count  # 0 for an empty group
         if item.spawn is not None:
             table["spawn"] = fields(item.spawn)
         table["min_start_gap_m"] = item.min_start_gap_m
@@ -382,6 +385,26 @@ def scenario_table(scenario: Scenario, registry: ComponentRegistry) -> dict[str,
     table["obstacles"] = [group(item) for item in scenario.obstacles]
     table["sensors"] = [component_table(spec, registry) for spec in scenario.sensors]
     return table
+
+
+#: The most obstacles a scenario may start with (explicit positions and random starts, over
+#: every group): 10,000. One ``enhanced`` tick among 10,000 obstacles took 0.77 s on a shared
+#: 2-core machine (52 ms among 1,000), so a 60 s episode about 8 minutes; ten times as many
+#: would take over an hour an episode. Groups whose motion model supplies its own starts (a
+#: recording) are not counted here.
+MAX_OBSTACLES = 10_000
+
+
+def check_obstacle_count(scenario: Scenario) -> None:
+    """Refuse, before any work, a scenario with more than :data:`MAX_OBSTACLES` obstacles at
+    its start: a ConfigError giving each group's count."""
+    counts = [len(group.positions) or group.count for group in scenario.obstacles]
+    if sum(counts) > MAX_OBSTACLES:
+        groups = ", ".join(f"obstacles[{g}]: {n}" for g, n in enumerate(counts) if n)
+        raise ConfigError(
+            scenario.source, "obstacles",
+            f"expected at most {MAX_OBSTACLES:,} obstacles (navkit.scenario.MAX_OBSTACLES), found {sum(counts):,} ({groups})",
+        )
 
 
 #: The most memory [bytes] a trial's pre-generated obstacle positions may take (positions
@@ -437,9 +460,10 @@ def _group(item: Any, registry: ComponentRegistry, source: str, key_path: str) -
     supplies_starts = getattr(model, "supplies_starts", False)
     if group.positions and group.count:
         raise ConfigError(source, key_path, "give either positions (explicit starts) or count (random starts), not both")
-    if not supplies_starts and not group.positions and not group.count:
+    # count = 0, written, is an empty group (a sweep over crowd sizes may include none); left out, nothing says where.
+    if not supplies_starts and not group.positions and "count" not in item:
         raise ConfigError(source, key_path, f"expected positions = [[x, y], ...] or count = N; motion model {motion.name!r} needs starts")
-    if supplies_starts and (group.positions or group.count):
+    if supplies_starts and (group.positions or "count" in item):
         raise ConfigError(source, key_path, f"motion model {motion.name!r} supplies its own starts: remove positions and count")
     return ObstacleGroup(motion, group.radius_m, group.positions, group.count, spawn, group.min_start_gap_m)
 

@@ -127,6 +127,8 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
             starts = np.asarray(group.positions, dtype=float)
         else:
             starts = _spawn(scenario, group, placed, _rng(seed, g, 0), geometry, where)
+        if starts is not None and len(starts) == 0:
+            continue  # an empty group (count = 0): no obstacle; the later groups keep their indices g and streams
         m_hint = 0 if starts is None else len(starts)
         world = {
             "arena": arena, "radii": np.full(m_hint, group.radius_m), "scenario_dir": str(Path(scenario.source).parent),

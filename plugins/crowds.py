@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from shapely.geometry.polygon import orient
 
 import navkit
-from navkit.components import Crowd, CrowdView, ReactiveMotionModel
+from navkit.components import Crowd, CrowdView, ReactiveMotionModel, check_obstacle_speed
 from navkit.errors import ConfigError
 
 _EXTRA = "crowd"
@@ -181,7 +181,8 @@ class _GoalSeekers(ReactiveMotionModel):
     seeing (or not) the robot and the other groups."""
 
     preferred_speed_m_s: float = 1.0
-    """[m/s] The speed each pedestrian walks at towards its goal, and its top speed; finite, > 0."""
+    """[m/s] The speed each pedestrian walks at towards its goal, and its top speed; finite, > 0, at most
+    ``MAX_OBSTACLE_SPEED_M_S`` (10 m/s)."""
     goals_region: tuple[float, float, float, float] | None = None
     """[m] [x_min, x_max, y_min, y_max] the goals are drawn in, uniformly; left out, the arena's bounds. A region
     of zero width and height is a fixed goal."""
@@ -195,6 +196,7 @@ class _GoalSeekers(ReactiveMotionModel):
 
     def __post_init__(self) -> None:
         _positive(self, "preferred_speed_m_s")
+        check_obstacle_speed("preferred_speed_m_s", self.preferred_speed_m_s)
         if not (math.isfinite(self.wall_clearance_m) and self.wall_clearance_m >= 0):
             raise ValueError(f"wall_clearance_m must be a finite number >= 0, found {self.wall_clearance_m!r}")
         _check_region(self.goals_region)

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import navkit
-from navkit.components import MotionModel
+from navkit.components import MotionModel, check_obstacle_speed
 from navkit.errors import ConfigError
 from navkit.pedestrians import BusyRegion, busy_instants, describe_busiest, read_obsmat
 
@@ -32,11 +32,13 @@ class ConstantVelocity(MotionModel):
 
     name = "constant_velocity"
     velocity_m_s: tuple[float, float] = (0.0, 0.0)
-    """[m/s] The velocity [vx, vy] of every obstacle of the group; (0, 0) keeps them still. Both finite."""
+    """[m/s] The velocity [vx, vy] of every obstacle of the group; (0, 0) keeps them still. Both finite, its
+    magnitude at most ``MAX_OBSTACLE_SPEED_M_S`` (10 m/s)."""
 
     def __post_init__(self) -> None:
         if not all(math.isfinite(v) for v in self.velocity_m_s):
             raise ValueError(f"velocity_m_s must be finite, found {self.velocity_m_s!r}")
+        check_obstacle_speed("velocity_m_s's magnitude", math.hypot(*self.velocity_m_s))
 
     def generate(self, start_positions, times_s, rng, **world):
         elapsed = np.asarray(times_s, dtype=float) - times_s[0]
@@ -96,7 +98,8 @@ class RandomHeading(MotionModel):
 
     name = "random_heading"
     speed_m_s: float = 1.05
-    """[m/s] The speed of every obstacle of the group; a finite number >= 0."""
+    """[m/s] The speed of every obstacle of the group; a finite number >= 0, at most ``MAX_OBSTACLE_SPEED_M_S``
+    (10 m/s)."""
     heading_period_s: float = 0.5
     """[s] How often each obstacle's heading is renewed (Hahn 2025, Case II: 0.5 s); a finite positive
     number."""
@@ -110,6 +113,7 @@ class RandomHeading(MotionModel):
     def __post_init__(self) -> None:
         if not (self.speed_m_s >= 0 and math.isfinite(self.speed_m_s)):
             raise ValueError(f"speed_m_s must be a finite number >= 0, found {self.speed_m_s!r}")
+        check_obstacle_speed("speed_m_s", self.speed_m_s)
         if not (self.heading_period_s > 0 and math.isfinite(self.heading_period_s)):
             raise ValueError(f"heading_period_s must be a finite positive number, found {self.heading_period_s!r}")
         turn = self.max_turn_rad
@@ -183,7 +187,7 @@ class Waypoints(MotionModel):
     """[m] The waypoints [[x, y], ...] every obstacle of the group walks through in order, after its own
     start position; at least one."""
     speed_m_s: float = 1.0
-    """[m/s] The walking speed along the path; a finite positive number."""
+    """[m/s] The walking speed along the path; a finite positive number, at most ``MAX_OBSTACLE_SPEED_M_S`` (10 m/s)."""
     loop: bool = False
     """Whether an obstacle that reaches the last point returns to its start and goes round again (True) or
     stops there (False)."""
@@ -193,6 +197,7 @@ class Waypoints(MotionModel):
             raise ValueError("points needs at least one [x, y]")
         if not (self.speed_m_s > 0 and math.isfinite(self.speed_m_s)):
             raise ValueError(f"speed_m_s must be a finite positive number, found {self.speed_m_s!r}")
+        check_obstacle_speed("speed_m_s", self.speed_m_s)
 
     def generate(self, start_positions, times_s, rng, **world):
         times = np.asarray(times_s, dtype=float)

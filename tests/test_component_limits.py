@@ -5,6 +5,8 @@ line naming the file, the key, what was expected and what was found, or given a 
   and refused above MAX_TICK_BYTES (256 MiB = 268,435,456 bytes), that is above
   268,435,456 / 120 = 2,236,962 candidate-steps.
 - MPPI parameter sets that cannot move the robot (it starts every episode at rest).
+- Obstacle speeds above MAX_OBSTACLE_SPEED_M_S (10 m/s) and more than MAX_OBSTACLES (10,000)
+  obstacles; count = 0 as an empty group.
 """
 
 from __future__ import annotations
@@ -134,6 +136,7 @@ def test_mppi_sets_that_cannot_move_the_robot_are_refused_with_the_reason(tmp_pa
     assert str(refused.value).startswith(f"{source}: trajectories: trajectory generator 'mppi_sampler': {reason}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("trajectories", [{"sigma_omega": 0.0}, {"samples": 1, "keep_previous": False}, {"samples": 2}],
                          ids=["sigma_omega=0", "one noisy sample", "two samples"])
 def test_mppi_sets_that_can_move_the_robot_are_accepted_and_move_it(tmp_path, room, registry, trajectories):
@@ -142,6 +145,7 @@ def test_mppi_sets_that_can_move_the_robot_are_accepted_and_move_it(tmp_path, ro
     assert result.metrics["path_length_m"] > 0.1
 
 
+@pytest.mark.slow
 def test_sigma_v_0_is_accepted_for_a_robot_whose_limits_keep_it_moving(tmp_path, registry):
     # v_min = 0.2 m/s > 0: the limits lift every sample's speed to at least 0.2 m/s.
     path = tmp_path / "room.toml"
@@ -159,3 +163,178 @@ def test_an_mppi_set_that_cannot_move_the_robot_is_one_line_and_exit_2_on_the_co
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert f"{source}: trajectories: trajectory generator 'mppi_sampler': sigma_v = 0" in err
     assert not (tmp_path / "out" / "episode.json").exists()
+
+
+# --- obstacle speeds -------------------------------------------------------------------------
+
+
+def _room_with(group: str) -> str:
+    return EMPTY_ROOM + "[[obstacles]]\n" + group + "\n"
+
+
+def _load(tmp_path, registry, text: str, file_name: str = "s.toml"):
+    path = tmp_path / file_name
+    path.write_text(text)
+    return load_scenario(str(path), registry)
+
+
+def test_the_speed_cap_is_the_documented_figure():
+    from navkit.components import MAX_OBSTACLE_SPEED_M_S
+
+    assert MAX_OBSTACLE_SPEED_M_S == 10.0
+
+
+@pytest.mark.parametrize("group, key", [
+    ('count = 3\nmotion = { name = "social_force", preferred_speed_m_s = 1e6 }', "preferred_speed_m_s"),
+    ('count = 3\nmotion = { name = "orca", preferred_speed_m_s = 10.5 }', "preferred_speed_m_s"),
+    ('count = 3\nmotion = { name = "random_heading", speed_m_s = 10.01 }', "speed_m_s"),
+    ('count = 3\nmotion = { name = "waypoints", points = [[5.0, 5.0]], speed_m_s = 11.0 }', "speed_m_s"),
+    # |(6, 8.1)| = sqrt(36 + 65.61) = 10.08 m/s
+    ('count = 3\nmotion = { name = "constant_velocity", velocity_m_s = [6.0, 8.1] }', "velocity_m_s's magnitude"),
+], ids=["social_force", "orca", "random_heading", "waypoints", "constant_velocity"])
+def test_an_obstacle_faster_than_the_cap_is_refused_at_load(tmp_path, registry, group, key):
+    with pytest.raises(navkit.ConfigError, match=rf"s.toml: obstacles\[0\].motion: .*{key} must be at most 10 m/s"):
+        _load(tmp_path, registry, _room_with(group))
+
+
+@pytest.mark.parametrize("group", [
+    'count = 3\nmotion = { name = "social_force", preferred_speed_m_s = 10.0 }',
+    'count = 3\nmotion = { name = "random_heading", speed_m_s = 10.0 }',
+    'count = 3\nmotion = { name = "constant_velocity", velocity_m_s = [6.0, 8.0] }',  # |(6, 8)| = 10 m/s exactly
+], ids=["social_force", "random_heading", "constant_velocity"])
+def test_an_obstacle_at_the_cap_is_accepted(tmp_path, registry, group):
+    from navkit.simulation import generate_obstacle_motion
+
+    scenario = _load(tmp_path, registry, _room_with(group))
+    assert generate_obstacle_motion(scenario, registry, 0).positions.shape[0] == 3
+
+
+def test_social_force_at_a_million_metres_a_second_is_one_line_and_exit_2_on_the_command_line(tmp_path, capsys):
+    path = tmp_path / "fast.toml"
+    path.write_text(_room_with('count = 3\nmotion = { name = "social_force", preferred_speed_m_s = 1e6 }'))
+    assert main(["run", str(path), "--planner", "enhanced", "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith(f"navkit: error: {path}: obstacles[0].motion: ")
+    assert "preferred_speed_m_s must be at most 10 m/s" in err and "found 1000000.0" in err
+    assert not (tmp_path / "out" / "episode.json").exists()
+
+
+# --- crowd sizes ------------------------------------------------------------------------------
+
+
+def test_more_obstacles_than_the_cap_are_refused_at_load_with_each_groups_count(tmp_path, registry):
+    from navkit.scenario import MAX_OBSTACLES
+
+    assert MAX_OBSTACLES == 10_000
+    big = EMPTY_ROOM.replace("[0.0, 10.0]", "[0.0, 1000.0]")
+    text = big + ('[[obstacles]]\ncount = 5000\nmotion = { name = "random_heading" }\n'
+                  '[[obstacles]]\ncount = 5001\nmotion = { name = "orca" }\n')
+    with pytest.raises(navkit.ConfigError) as refused:
+        _load(tmp_path, registry, text)
+    assert str(refused.value) == (f"{tmp_path / 's.toml'}: obstacles: expected at most 10,000 obstacles (navkit.scenario.MAX_OBSTACLES), "
+                                  "found 10,001 (obstacles[0]: 5000, obstacles[1]: 5001)")
+    # 10,000 exactly loads (placing them is the trial's work, not the load's).
+    assert sum(g.count for g in _load(tmp_path, registry, text.replace("5001", "5000"), "ok.toml").obstacles) == 10_000
+
+
+def test_explicit_positions_count_towards_the_cap(tmp_path, registry):
+    # 9,999 random starts and 2 explicit ones: 10,001.
+    big = EMPTY_ROOM.replace("[0.0, 10.0]", "[0.0, 1000.0]")
+    text = big + ('[[obstacles]]\ncount = 9999\nmotion = { name = "random_heading" }\n'
+                  '[[obstacles]]\npositions = [[500.0, 500.0], [600.0, 600.0]]\nmotion = { name = "random_heading" }\n')
+    with pytest.raises(navkit.ConfigError, match=r"found 10,001 \(obstacles\[0\]: 9999, obstacles\[1\]: 2\)"):
+        _load(tmp_path, registry, text)
+
+
+# --- count = 0: an empty group --------------------------------------------------------------
+
+# Three walkers in the room's middle, and (where a test adds it) an empty group before or after them.
+WALKERS = 'count = 3\nradius_m = 0.2\nmin_start_gap_m = 0.3\nspawn = { x = [3.0, 7.0], y = [3.0, 7.0] }\nmotion = { name = "random_heading" }\n'
+EMPTY_GROUPS = {
+    "constant_velocity": '{ name = "constant_velocity", velocity_m_s = [0.5, 0.0] }',
+    "random_heading": '{ name = "random_heading" }',
+    "waypoints": '{ name = "waypoints", points = [[5.0, 5.0]] }',
+    "social_force": '{ name = "social_force" }',
+    "orca": '{ name = "orca" }',
+}
+
+
+def _scenario(tmp_path, registry, groups: list[str], file_name: str):
+    return _load(tmp_path, registry, EMPTY_ROOM + "".join(f"[[obstacles]]\n{g}\n" for g in groups), file_name)
+
+
+def _empty(model: str) -> str:
+    return f"count = 0\nmotion = {EMPTY_GROUPS[model]}\n"
+
+
+def _episode(scenario, registry, seed=7):
+    planner = build_planner("conventional", scenario, registry)
+    result = navkit.simulation.run_episode(scenario, planner, registry, seed=seed)
+    return {k: v for k, v in result.metrics.items() if not k.endswith("_ms")}, result.trace.arrays()
+
+
+def _same_episode(a, b) -> bool:
+    (metrics_a, trace_a), (metrics_b, trace_b) = a, b
+    return metrics_a == metrics_b and trace_a.keys() == trace_b.keys() and all(
+        np.array_equal(trace_a[k], trace_b[k], equal_nan=trace_a[k].dtype.kind == "f") for k in trace_a)
+
+
+@pytest.mark.parametrize("model", sorted(EMPTY_GROUPS))
+def test_count_0_is_an_empty_group_for_every_motion_model_that_takes_starts(tmp_path, registry, model):
+    scenario = _scenario(tmp_path, registry, [_empty(model)], "empty.toml")
+    assert scenario.obstacles[0].count == 0
+    motion = navkit.simulation.generate_obstacle_motion(scenario, registry, 0)
+    assert motion.positions.shape == (0, scenario.n_ticks + 1, 2) and motion.reactive == ()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", sorted(EMPTY_GROUPS))
+def test_an_empty_group_after_the_others_leaves_the_episode_as_without_it(tmp_path, registry, model):
+    without = _episode(_scenario(tmp_path, registry, [WALKERS], "without.toml"), registry)
+    with_empty = _episode(_scenario(tmp_path, registry, [WALKERS, _empty(model)], "with.toml"), registry)
+    assert without[1]["true_positions"].shape[1] == 3
+    assert _same_episode(with_empty, without)
+
+
+@pytest.mark.slow
+def test_an_empty_group_before_the_others_keeps_its_index_so_the_later_groups_draw_other_streams(tmp_path, registry):
+    # Group g's random streams are SeedSequence([seed, g, 0]) (starts) and [seed, g, 1] (motion): an empty
+    # group first moves the walkers to g = 1, so they start and walk elsewhere than as group 0 ...
+    without = _episode(_scenario(tmp_path, registry, [WALKERS], "without.toml"), registry)
+    first = _episode(_scenario(tmp_path, registry, [_empty("orca"), WALKERS], "first.toml"), registry)
+    assert not np.array_equal(first[1]["true_positions"][0], without[1]["true_positions"][0])
+    # ... and only the index counts, not the empty group's model: any empty group first gives the same episode.
+    other = _episode(_scenario(tmp_path, registry, [_empty("waypoints"), WALKERS], "other.toml"), registry)
+    assert _same_episode(first, other)
+
+
+def test_a_sweep_over_crowd_sizes_may_start_at_zero(tmp_path, registry):
+    # What the sweep does to each point: the scenario table with obstacles[0].count replaced, loaded.
+    for n in (0, 1, 3):
+        scenario = _scenario(tmp_path, registry, [WALKERS.replace("count = 3", f"count = {n}")], f"n{n}.toml")
+        assert navkit.simulation.generate_obstacle_motion(scenario, registry, 1).positions.shape[0] == n
+
+
+def test_a_group_without_count_or_positions_is_still_refused(tmp_path, registry):
+    with pytest.raises(navkit.ConfigError, match=r"obstacles\[0\]: expected positions = \[\[x, y\], \.\.\.\] or count = N"):
+        _scenario(tmp_path, registry, ['motion = { name = "random_heading" }'], "none.toml")
+
+
+def test_count_0_for_a_recording_which_supplies_its_own_starts_is_refused(tmp_path, registry):
+    # count = 0 would otherwise be read as "not given", and the whole recording replayed.
+    (tmp_path / "rec.txt").write_text("0 1 1.0 0.0 1.0 0.0 0.0 0.0\n10 1 1.5 0.0 1.5 0.0 0.0 0.0\n")
+    group = 'count = 0\nmotion = { name = "replay", file = "rec.txt", frame_rate_hz = 25.0 }'
+    with pytest.raises(navkit.ConfigError, match=r"obstacles\[0\]: motion model 'replay' supplies its own starts: remove positions and count"):
+        _scenario(tmp_path, registry, [group], "replay.toml")
+
+
+def test_navkit_show_writes_an_empty_group_back_as_count_0(tmp_path, registry, capsys):
+    path = tmp_path / "empty.toml"
+    path.write_text(EMPTY_ROOM + "[[obstacles]]\n" + _empty("social_force") + "[[obstacles]]\n" + WALKERS)
+    assert main(["show", "scenario", str(path)]) == 0
+    shown = tmp_path / "shown.toml"
+    shown.write_text(capsys.readouterr().out)
+    again = load_scenario(str(shown), registry)
+    assert [(g.motion.name, g.count) for g in again.obstacles] == [("social_force", 0), ("random_heading", 3)]
+

@@ -63,7 +63,7 @@ def test_a_crowd_too_large_to_hold_is_refused_at_load_with_its_size(tmp_path, re
     path = tmp_path / "huge.toml"
     path.write_text("""
 control_period_s = 0.1
-time_limit_s = 3600.0
+time_limit_s = 36000.0
 [arena]
 x = [0.0, 2000.0]
 y = [0.0, 2000.0]
@@ -71,11 +71,12 @@ y = [0.0, 2000.0]
 start = [0.5, 0.5]
 goal = [1.5, 1.5]
 [[obstacles]]
-count = 100000
+count = 10000
 radius_m = 0.1
 motion = { name = "random_heading" }
 """)
-    with pytest.raises(navkit.ConfigError, match=r"huge.toml: obstacles: 100000 obstacles over 36001 instants .* need 53.6 GiB of positions per trial; the limit is 4 GiB"):
+    # 10,000 obstacles (the most a scenario may start with) x 360,001 instants x 16 B = 5.76e10 B = 53.6 GiB
+    with pytest.raises(navkit.ConfigError, match=r"huge.toml: obstacles: 10000 obstacles over 360001 instants .* need 53.6 GiB of positions per trial; the limit is 4 GiB"):
         load_scenario(str(path), registry)
 
 

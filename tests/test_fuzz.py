@@ -199,7 +199,7 @@ def obstacle_groups(draw: st.DrawFn, arena_x, arena_y, period: float) -> list[di
             n = draw(st.integers(1, min(4, remaining)))
             group["positions"] = [_point_in(draw, arena_x, arena_y, margin=2.0) for _ in range(n)]
         else:
-            # count = 0 (an empty group) is refused at load: "expected positions ... or count = N".
+            # count = 0 is an empty group (no obstacle), now and then.
             n = 0 if draw(st.integers(0, 19)) == 0 else draw(st.integers(1, remaining))
             group["count"] = n
             if draw(st.booleans()):
