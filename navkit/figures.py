@@ -116,6 +116,28 @@ def marker_legend_text(trace: Mapping[str, NDArray[Any]], period_s: float, marke
     return f"n: where each was at t = {offset}(n-1)·{spacing:g} s"
 
 
+#: The most obstacles a trajectory plot draws in full: path, ``#id`` label, and discs at the
+#: numbered markers. Beyond it (a crowd of thousands, whose labels and discs would cover
+#: the arena and take minutes to draw) those that came nearest the robot are drawn in
+#: full and the others' paths only, thinner, as one collection, and the legend says so.
+MAX_OBSTACLES_IN_FULL = 64
+
+
+def obstacles_in_full(trace: Mapping[str, NDArray[Any]], limit: int = MAX_OBSTACLES_IN_FULL) -> NDArray[np.intp]:
+    """The trace rows (ascending) of the obstacles a trajectory plot draws in full: every one
+    when there are at most ``limit``; else the ``limit`` whose surface came nearest the
+    robot's centre at any tick (centre distance minus radius [m]; ties to the earlier row;
+    an obstacle never present counts as infinitely far)."""
+    truth = np.asarray(trace["true_positions"], dtype=float)  # (T, M, 2)
+    m = truth.shape[1]
+    if m <= limit:
+        return np.arange(m)
+    robot = np.asarray(trace["robot"], dtype=float)[:, None, :2]  # (T, 1, 2)
+    gap = np.hypot(*(truth - robot).transpose(2, 0, 1)) - np.asarray(trace["obstacle_radii"], dtype=float)  # (T, M)
+    nearest = np.min(np.where(np.isfinite(gap), gap, np.inf), axis=0)
+    return np.sort(np.argsort(nearest, kind="stable")[:limit])
+
+
 def _legend_disc(ax: Any, label: str, **style: Any) -> None:
     """A legend entry drawn as a disc (patches would show as rectangles); nothing on the axes."""
     ax.plot([], [], ls="none", marker="o", label=label, **style)
@@ -152,7 +174,9 @@ def draw_trajectory(
 ) -> None:
     """One episode on ``ax``: the robot's path (black) and each obstacle's (a colour of its
     own, :func:`obstacle_colours`, labelled ``#id`` at its first position), start, goal and
-    goal tolerance circle.
+    goal tolerance circle. Of more than :data:`MAX_OBSTACLES_IN_FULL` obstacles, only those
+    of :func:`obstacles_in_full` get their label and discs; the others' paths are drawn
+    thinner, without them, and the legend says how many.
 
     Numbered markers every ``marker_interval_s`` [s] (rounded to whole control periods):
     marker n is where the robot and every obstacle were at t = (n - 1) * interval, marker 1
@@ -180,13 +204,14 @@ def draw_trajectory(
     ids = np.asarray(trace["obstacle_ids"])
     r_robot = scenario.robot.radius_m
     colours = obstacle_colours(truth.shape[1])
+    full = obstacles_in_full(trace)
     path = np.vstack([robot[:, :2], trace["final_robot"][None, :2]])
-    _draw_paths(ax, path, truth, colours)
-    for m, colour in enumerate(colours):
+    _draw_paths(ax, path, truth, colours, full)
+    for m in full:
         seen = np.flatnonzero(np.isfinite(truth[:, m, 0]))
         if seen.size:
             ax.annotate(f"#{ids[m]}", truth[seen[0], m], xytext=(0, -5), textcoords="offset points", ha="center", va="top",
-                        fontsize=7, fontweight="bold", color=colour, zorder=9,
+                        fontsize=7, fontweight="bold", color=colours[m], zorder=9,
                         bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.9})
     d_safe = scenario.robot.limits.d_safe
     near = trace["nearest_surface_m"]
@@ -201,9 +226,9 @@ def draw_trajectory(
     for number, i in enumerate(ticks, start=1):
         ax.annotate(str(number), robot[i, :2], xytext=(4, 4), textcoords="offset points", fontsize=7, fontweight="bold",
                     color=ROBOT_COLOUR, zorder=8)
-        for m, colour in enumerate(colours):
+        for m in full:
             if np.isfinite(truth[i, m, 0]):
-                ax.add_patch(Circle(truth[i, m], radii[m], fc=colour, ec="none", alpha=0.7, zorder=6))
+                ax.add_patch(Circle(truth[i, m], radii[m], fc=colours[m], ec="none", alpha=0.7, zorder=6))
                 ax.annotate(str(number), truth[i, m], xytext=(4, 4), textcoords="offset points", fontsize=6, color="0.25", zorder=8)
     ax.plot([], [], ls="none", marker="$n$", color=ROBOT_COLOUR, ms=6, label=marker_legend_text(trace, dt, marker_interval_s))
     _draw_contacts(ax, scenario, trace, contacts, colours)
@@ -215,11 +240,21 @@ def draw_trajectory(
     ax.set_title(title, fontsize=10)
 
 
-def _draw_paths(ax: Any, path: NDArray[np.float64], truth: NDArray[np.float64], colours: Sequence[Any], lw: float = 1.0) -> None:
-    """The robot's path (T + 1, 2) [m] and each obstacle's (T, M, 2) [m] in its colour."""
-    for m, colour in enumerate(colours):
-        ax.plot(truth[:, m, 0], truth[:, m, 1], color=colour, lw=lw, zorder=2, gid="obstacle-path",
-                label="obstacle paths, #id at the start" if m == 0 else None)
+def _draw_paths(ax: Any, path: NDArray[np.float64], truth: NDArray[np.float64], colours: Sequence[Any], full: NDArray[np.intp],
+                lw: float = 1.0) -> None:
+    """The robot's path (T + 1, 2) [m] and each obstacle's (T, M, 2) [m] in its colour: the
+    rows ``full`` (:func:`obstacles_in_full`) one line each, the others (if any) thinner,
+    in one collection whose legend entry says how many and why."""
+    for k, m in enumerate(full):
+        ax.plot(truth[:, m, 0], truth[:, m, 1], color=colours[m], lw=lw, zorder=2, gid="obstacle-path",
+                label="obstacle paths, #id at the start" if k == 0 else None)
+    rest = np.setdiff1d(np.arange(truth.shape[1]), full)
+    if rest.size:
+        ax.add_collection(LineCollection(
+            list(truth[:, rest].transpose(1, 0, 2)), colors=[colours[m] for m in rest], lw=0.4 * lw, alpha=0.6, zorder=2,
+            gid="obstacle-path-rest",
+            label=f"paths of the other {rest.size:,} obstacles, thin\n(#id and discs only for the {len(full)} nearest the robot)",
+        ))
     ax.plot(path[:, 0], path[:, 1], color=ROBOT_COLOUR, lw=1.5 * lw, zorder=3, label="robot path")
 
 
@@ -261,7 +296,7 @@ def draw_contact_zoom(ax: Any, scenario: Scenario, trace: Mapping[str, NDArray[A
     colours = obstacle_colours(truth.shape[1])
     robot, _, _ = contact_positions(trace, [contact], scenario.control_period_s, scenario.robot.radius_m)
     path = np.vstack([trace["robot"][:, :2], trace["final_robot"][None, :2]])
-    _draw_paths(ax, path, truth, colours, lw=0.8)
+    _draw_paths(ax, path, truth, colours, obstacles_in_full(trace), lw=0.8)
     _draw_contacts(ax, scenario, trace, [contact], colours, ring=False, text=False)
     half = ZOOM_SPAN_M / 2
     ax.set_xlim(robot[0, 0] - half, robot[0, 0] + half)

@@ -7,6 +7,8 @@ line naming the file, the key, what was expected and what was found, or given a 
 - MPPI parameter sets that cannot move the robot (it starts every episode at rest).
 - Obstacle speeds above MAX_OBSTACLE_SPEED_M_S (10 m/s) and more than MAX_OBSTACLES (10,000)
   obstacles; count = 0 as an empty group.
+- The trajectory plot of a crowd larger than MAX_OBSTACLES_IN_FULL (64): the nearest in full,
+  the others' paths in one collection.
 """
 
 from __future__ import annotations
@@ -338,3 +340,63 @@ def test_navkit_show_writes_an_empty_group_back_as_count_0(tmp_path, registry, c
     again = load_scenario(str(shown), registry)
     assert [(g.motion.name, g.count) for g in again.obstacles] == [("social_force", 0), ("random_heading", 3)]
 
+
+# --- the trajectory plot of a large crowd ----------------------------------------------------
+
+
+def _standing_robot_trace(positions, radii):
+    """A trace of len(positions) ticks, the robot standing at (0, 0); positions (T, M, 2)."""
+    truth = np.asarray(positions, dtype=float)
+    t = truth.shape[0]
+    return {
+        "time_s": 0.1 * np.arange(t), "robot": np.zeros((t, 5)), "true_positions": truth,
+        "nearest_surface_m": np.full(t, 5.0), "final_robot": np.zeros(5),
+        "obstacle_ids": np.arange(truth.shape[1]), "obstacle_radii": np.asarray(radii, dtype=float),
+    }
+
+
+def test_the_obstacles_drawn_in_full_are_those_that_came_nearest_the_robot():
+    from navkit.figures import obstacles_in_full
+
+    nan = np.nan
+    # Two ticks, the robot at (0, 0). Surface gaps: row 0 at (3, 0), r 0.5: 2.5 m; row 1 at (1, 0) then
+    # (5, 0), r 0.2: 0.8 m at its nearest; row 2 never present: infinitely far; row 3 at (0, 1), r 0.2: 0.8 m.
+    trace = _standing_robot_trace([[[3, 0], [1, 0], [nan, nan], [0, 1]],
+                                   [[3, 0], [5, 0], [nan, nan], [0, 1]]], [0.5, 0.2, 0.2, 0.2])
+    assert obstacles_in_full(trace, 2).tolist() == [1, 3]  # the 0.8 m tie goes to the earlier row, kept in row order
+    assert obstacles_in_full(trace, 3).tolist() == [0, 1, 3]
+    assert obstacles_in_full(trace, 4).tolist() == [0, 1, 2, 3]  # at most the limit: every one
+
+
+def test_a_crowd_above_the_limit_draws_the_nearest_in_full_and_the_rest_as_one_collection_named_in_the_legend(room):
+    from matplotlib.figure import Figure
+
+    from navkit.figures import MAX_OBSTACLES_IN_FULL, draw_trajectory
+
+    assert MAX_OBSTACLES_IN_FULL == 64
+    # 70 obstacles standing at x = 1, 2, ..., 70 on the robot's axis, radius 0.1: rows 0-63 are the 64 nearest.
+    m = 70
+    row = np.column_stack([1.0 + np.arange(m), np.zeros(m)])
+    ax = Figure().subplots()
+    draw_trajectory(ax, room, _standing_robot_trace(np.stack([row] * 4), np.full(m, 0.1)))
+    paths = [a for a in ax.get_children() if a.get_gid() == "obstacle-path"]
+    (rest,) = [a for a in ax.get_children() if a.get_gid() == "obstacle-path-rest"]
+    assert len(paths) == 64 and len(rest.get_segments()) == 6
+    np.testing.assert_array_equal([p.get_xdata()[0] for p in paths], 1.0 + np.arange(64))
+    np.testing.assert_array_equal([seg[0, 0] for seg in rest.get_segments()], [65.0, 66.0, 67.0, 68.0, 69.0, 70.0])
+    assert sorted(t.get_text() for t in ax.texts if t.get_text().startswith("#")) == sorted(f"#{i}" for i in range(64))
+    labels = ax.get_legend_handles_labels()[1]
+    assert "paths of the other 6 obstacles, thin\n(#id and discs only for the 64 nearest the robot)" in labels
+
+
+def test_a_crowd_within_the_limit_is_drawn_as_before_one_line_each(room):
+    from matplotlib.figure import Figure
+
+    from navkit.figures import draw_trajectory
+
+    m = 64
+    row = np.column_stack([1.0 + np.arange(m), np.zeros(m)])
+    ax = Figure().subplots()
+    draw_trajectory(ax, room, _standing_robot_trace(np.stack([row] * 4), np.full(m, 0.1)))
+    assert len([a for a in ax.get_children() if a.get_gid() == "obstacle-path"]) == 64
+    assert [a for a in ax.get_children() if a.get_gid() == "obstacle-path-rest"] == []
