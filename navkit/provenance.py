@@ -91,12 +91,13 @@ def recording_digests(scenarios: Iterable[Any], compositions: Iterable[Any], reg
 
 
 def _data_file_digest(path: Path, source: str, key_path: str, what: str) -> str:
+    from navkit.config import check_regular_file
+
     try:
-        if not path.exists():
-            raise ConfigError(source, key_path, f"{what} reads {path}: no such file")
-        if not path.is_file():
-            raise ConfigError(source, key_path, f"{what} reads {path}: expected a regular file, found a folder, FIFO or device")
+        check_regular_file(path, "data")
         return file_sha256(path)
+    except ConfigError as exc:
+        raise ConfigError(source, key_path, f"{what} reads {exc}") from None
     except OSError as exc:
         raise ConfigError(source, key_path, f"{what} reads {path}: cannot read it ({exc.strerror or exc})") from None
 

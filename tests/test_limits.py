@@ -58,7 +58,7 @@ def test_a_comparison_whose_last_trial_would_pass_the_bound_is_refused_before_an
     assert status == 2
     err = capsys.readouterr().err
     assert f"= {LARGEST_EXACT_WHOLE_NUMBER + 1}" in err and "Traceback" not in err
-    assert not (tmp_path / "over" / "trials.jsonl").exists()
+    assert not (tmp_path / "over" / "run.json").exists()  # refused before the run folder is written
 
 
 def test_a_scenario_seed_past_the_bound_is_refused_at_load(tmp_path):

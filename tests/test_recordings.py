@@ -350,7 +350,9 @@ def test_navkit_compare_refuses_a_fifo_recording_in_one_line_without_hanging(tmp
     done = _navkit(tmp_path, "compare", str(_scenario(tmp_path, "annotation_step_s = 0.4")), "--planners", "enhanced",
                    "--trials", "2", "--out", str(tmp_path / "out"), "--quiet")
     assert done.returncode == 2 and done.stderr.count("\n") == 1
-    assert f"{tmp_path / 'walk.txt'}: expected a regular recording file, found a FIFO, socket or device" in done.stderr
+    # Refused where the run's identity digests the files its components read, before run.json.
+    assert f"{tmp_path / 'walk.txt'}: expected a regular data file, found a FIFO, socket or device" in done.stderr
+    assert not (tmp_path / "out" / "run.json").exists()
 
 
 # --- the real recordings -------------------------------------------------------------------

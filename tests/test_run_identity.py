@@ -128,7 +128,7 @@ def test_a_recording_that_is_a_fifo_is_refused_without_reading_it(tmp_path, caps
     scenario.write_text(REPLAY_SCENARIO)
     os.mkfifo(tmp_path / "walk.txt")  # opening it for reading would block until a writer comes
     err = refused(capsys, compare(scenario, tmp_path / "out", "--no-external-plugins"))
-    assert "reads" in err and "expected a regular file, found a folder, FIFO or device" in err
+    assert "reads" in err and "expected a regular data file, found a FIFO, socket or device" in err
     assert not (tmp_path / "out" / "run.json").exists()
 
 
