@@ -15,7 +15,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from navkit.errors import NavkitError
+from navkit.errors import NavkitError, RunStop
 from navkit.plugin_manager import DISABLE_EXTERNAL_ENV, Plugins, load_plugins
 
 
@@ -353,8 +353,9 @@ def _interrupted(stop: BaseException, saved: str, out: Path) -> Exception:
     return RunInterrupted(f"interrupted by {name}: {saved} saved in {out}; run the same command again to resume", status)
 
 
-class _Interrupt(BaseException):
-    """SIGINT or SIGTERM, raised in the main thread to stop a run cleanly."""
+class _Interrupt(RunStop):
+    """SIGINT or SIGTERM, raised in the main thread to stop a run cleanly (wherever it is:
+    a guard around plugin code lets it pass, :class:`navkit.errors.RunStop`)."""
 
     def __init__(self, name: str, status: int) -> None:
         super().__init__(name)

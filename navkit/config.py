@@ -23,7 +23,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, Union
 
-from navkit.errors import ConfigError, did_you_mean, raised_text
+from navkit.errors import ConfigError, RunStop, did_you_mean, raised_text
 
 _MISSING = object()
 
@@ -215,7 +215,7 @@ def build(cls: type, table: Mapping[str, Any], source: str, key_path: str, what:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
         raise ConfigError(source, key_path, f"{what} rejected its parameters: {exc}") from None
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, RunStop):
         raise
     except BaseException as exc:  # a plugin's constructor may raise anything, sys.exit included; name it
         raise ConfigError(source, key_path, f"{what} failed to build: {raised_text(exc)}") from (

@@ -55,6 +55,13 @@ class UnknownComponentError(NavkitError, LookupError):
         )
 
 
+class RunStop(BaseException):
+    """Raised by navkit itself, from a signal handler, to stop a run wherever it is, inside a
+    plugin's code too: SIGINT or SIGTERM, or a wall-clock budget that ran out
+    (:mod:`navkit.budget`). Never a plugin's fault: every guard around plugin code lets it
+    pass unchanged. A BaseException, so that a plugin's ``except Exception`` cannot swallow it."""
+
+
 class PluginError(NavkitError):
     """A plugin failed: it could not be imported, it registered something invalid,
     two plugins claimed one name, or a component raised or returned a bad value."""

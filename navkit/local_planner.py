@@ -30,7 +30,7 @@ from navkit.components import (
 from navkit.composition import ComponentSpec, PlannerComposition, load_composition
 from navkit.config import build
 from navkit.context import TickContext
-from navkit.errors import ConfigError, NavkitError, PluginError, raised_text
+from navkit.errors import ConfigError, NavkitError, PluginError, RunStop, raised_text
 from navkit.explanation import CandidateEvaluation, Decision, Selection, TickExplanation
 from navkit.fallback import FALLBACKS
 from navkit.obstacles import ObstacleObservations, Prediction
@@ -410,7 +410,7 @@ class LocalPlanner:
                 kind = named.component.kind
                 stage = f"{kind}:{named.label}" if kind in ("constraint", "cost_term") else kind
                 self.stage_times[stage] = self.stage_times.get(stage, 0) + self.stage_clock() - start
-        except (PluginError, KeyboardInterrupt):
+        except (PluginError, KeyboardInterrupt, RunStop):
             raise
         except BaseException as exc:
             who = f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r})"

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import pluggy
 
 from navkit import hookspecs
-from navkit.errors import NavkitError, PluginError, raised_text
+from navkit.errors import NavkitError, PluginError, RunStop, raised_text
 from navkit.markers import PROJECT_NAME
 from navkit.registry import ComponentRegistry
 
@@ -85,7 +85,7 @@ def get_plugin_manager(
         label = f"{dist_name} {dist.version}" if dist is not None else None
         try:
             plugin = ep.load()
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, RunStop):
             raise
         except BaseException as exc:  # a plugin's own import error, whatever its type, sys.exit included
             raise PluginError(
@@ -135,7 +135,7 @@ def collect_components(pm: pluggy.PluginManager, sources: dict[str, PluginSource
             source = sources[impl.plugin_name]
             try:
                 returned = impl.function()
-            except KeyboardInterrupt:
+            except (KeyboardInterrupt, RunStop):
                 raise
             except BaseException as exc:
                 raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (
@@ -178,7 +178,7 @@ class Plugins:
             accepted = {k: v for k, v in kwargs.items() if k in impl.argnames}
             try:
                 impl.function(**accepted)
-            except KeyboardInterrupt:
+            except (KeyboardInterrupt, RunStop):
                 raise
             except BaseException as exc:
                 raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (

@@ -151,3 +151,46 @@ def test_a_plugin_that_calls_sys_exit_at_import_is_named(monkeypatch):
     message = str(info.value)
     assert 'Error importing plugin "rogue" (rogue_plugin:plugin, from distribution rogue-dist 0.1)' in message
     assert "called sys.exit(3)" in message
+
+
+@dataclass(frozen=True)
+class Terminated(CostTerm):
+    """A cost term during which the process receives SIGTERM."""
+
+    name = "terminated"
+
+    def cost(self, context):
+        import signal
+
+        signal.raise_signal(signal.SIGTERM)
+        return np.zeros(context.candidates.shape[0])
+
+
+@pytest.mark.parametrize("where", ["cost", "observer"])
+def test_a_signal_that_lands_inside_plugin_code_stops_the_run_and_is_not_blamed_on_the_plugin(registry, where):
+    """SIGTERM (or SIGINT) while a component or an observer runs, where a serial run spends
+    most of its time, used to be reported as the plugin raising a BaseException (exit 2); it
+    is the user's stop (exit 143), navkit.errors.RunStop."""
+    import signal
+
+    from navkit.cli import _Interrupt, _signals_as_interrupts
+    from navkit.scenario import load_scenario
+    from navkit.simulation import run_episode
+
+    class TerminatedObserver:
+        @navkit.hookimpl
+        def tick(self, now_s, state, decision):
+            signal.raise_signal(signal.SIGTERM)
+
+    local = navkit.ComponentRegistry()
+    for info in registry:
+        local.add(info.kind, info.target, info.plugin, info.distribution)
+    local.add("cost_term", Terminated, "rogue-plugin", None)
+    terms = [{"name": "terminated", "weight": 1.0}] if where == "cost" else [{"name": "heading", "weight": 1.0}]
+    table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "cost_terms": terms}
+    planner = navkit.LocalPlanner(composition_from_table(table, local), local, navkit.RobotLimits(), 0.1)
+    plugins = navkit.load_plugins(load_external=False, plugins=[TerminatedObserver()]) if where == "observer" else None
+    with pytest.raises(_Interrupt) as info:
+        with _signals_as_interrupts():
+            run_episode(load_scenario("case_ii", local), planner, local, seed=1, record=False, plugins=plugins)
+    assert info.value.name == "SIGTERM" and info.value.status == 143
