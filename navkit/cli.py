@@ -234,8 +234,13 @@ def _run_and_write(args: argparse.Namespace, out: Path) -> int:
     planner = build_planner(args.planner, scenario, plugins.registry)
     label = planner_label(args.planner)
     seed = scenario.seed if args.seed is None else args.seed
-    result = run_episode(scenario, planner, plugins.registry, seed=seed, plugins=plugins, planner_name=label,
-                         progress=None if args.quiet else Progress("ticks", sys.stderr))
+    from navkit.budget import BudgetExceeded
+
+    try:
+        result = run_episode(scenario, planner, plugins.registry, seed=seed, plugins=plugins, planner_name=label,
+                             progress=None if args.quiet else Progress("ticks", sys.stderr), budget=_budget(args))
+    except BudgetExceeded as exc:
+        raise BudgetExceeded(f"{exc}; nothing written to {out}") from None
     document = episode_document(scenario, args.scenario, label, args.planner, seed, result)
     remove_outputs(out, ["trajectory.gif"])  # a GIF of an earlier episode never stays beside this one
     atomic_write_text(out / "episode.json", json.dumps(document, indent=2) + "\n")
@@ -267,6 +272,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     import time
 
     import navkit
+    from navkit.budget import BudgetExceeded
     from navkit.composition import composition_digest
     from navkit.experiments import COMPARE_OUTPUTS
     from navkit.runstore import RunStore, file_digest, task_digest, took_over_text
@@ -302,6 +308,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 return _compare_and_write(args, registry, store, out, started)
         except (_Interrupt, KeyboardInterrupt) as stop:
             raise _interrupted(stop, f"{store.saved()} of {args.trials} trials", out) from None
+        except BudgetExceeded as exc:
+            raise _over_budget(exc, f"{store.saved()} of {args.trials} trials", out) from None
 
 
 def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out: Path, started: float) -> int:
@@ -314,10 +322,11 @@ def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out:
     from navkit.scenario import load_scenario
     from navkit.simulation import generate_obstacle_motion, run_episode, trial_seed
 
+    bar = None if args.quiet else progress_bar(sys.stderr)
     comparison = compare(
         args.scenario, args.planners, trials=args.trials, seed=args.seed, jobs=args.jobs,
         load_external=False if args.no_external_plugins else None,
-        progress=None if args.quiet else progress_bar(sys.stderr), sensors=args.sensor, store=store,
+        progress=bar, sensors=args.sensor, store=store, budget=_budget(args), episode_progress=None if bar is None else bar.episode,
     )
     wall = time.perf_counter() - started
     comparison.timing["wall_time_s"] = wall
@@ -332,7 +341,8 @@ def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out:
     motion = generate_obstacle_motion(scenario, registry, seed)
     panels = []
     for source, label in zip(args.planners, comparison.labels):
-        result = run_episode(scenario, build_planner(source, scenario, registry), registry, seed=seed, motion=motion)
+        result = run_episode(scenario, build_planner(source, scenario, registry), registry, seed=seed, motion=motion,
+                             planner_name=label, budget=_budget(args))
         panels.append((f"{label}, trial {trial}: {result.metrics['outcome']}", result.trace.arrays(), result.metrics["outcome"],
                        result.metrics["contacts"]))
     remove_outputs(out, ["trajectories_trial*.png"])  # another --plot-trial's figure never stays
@@ -342,6 +352,24 @@ def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out:
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def _budget(args: argparse.Namespace) -> Any:
+    """The episodes' wall-clock budgets of --tick-timeout and --episode-timeout (None for neither)."""
+    from navkit.budget import Budget
+
+    if args.tick_timeout is None and args.episode_timeout is None:
+        return None
+    return Budget(tick_s=args.tick_timeout, episode_s=args.episode_timeout)
+
+
+def _over_budget(exc: Exception, saved: str, out: Path) -> Exception:
+    """The one-line error of a run stopped by a wall-clock budget: the budget's message, what
+    was saved where, and how to resume."""
+    from navkit.budget import BudgetExceeded
+
+    return BudgetExceeded(f"{exc}; {saved} saved in {out}; to resume, run the same command again "
+                          "(a budget is not part of the run: raise it, or leave it out)")
 
 
 def _interrupted(stop: BaseException, saved: str, out: Path) -> Exception:
@@ -411,18 +439,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 f"planner{'s' if len(spec.planners) > 1 else ''} = {spec.episode_count()} episodes, on {where}, into {out}")
     from navkit.sweep import run_sweep
 
+    from navkit.budget import BudgetExceeded
+    from navkit.runstore import saved_units
+    from navkit.sweep import EPISODE_LOG
+
+    bar = None if args.quiet else Progress("episodes", sys.stderr)
     try:
         with _signals_as_interrupts():
             run = run_sweep(
                 spec, out, registry, jobs=jobs, scheduler=args.scheduler, load_external=False if args.no_external_plugins else None,
-                overwrite=args.overwrite, progress=None if args.quiet else Progress("episodes", sys.stderr), announce=announce,
+                overwrite=args.overwrite, progress=bar, announce=announce, budget=_budget(args),
+                episode_progress=None if bar is None else bar.episode,
             )
     except (_Interrupt, KeyboardInterrupt) as stop:
-        from navkit.runstore import saved_units
-        from navkit.sweep import EPISODE_LOG
-
-        saved = saved_units(out / EPISODE_LOG, "episode")
-        raise _interrupted(stop, f"{saved} of {spec.episode_count()} episodes", out) from None
+        raise _interrupted(stop, f"{saved_units(out / EPISODE_LOG, 'episode')} of {spec.episode_count()} episodes", out) from None
+    except BudgetExceeded as exc:
+        raise _over_budget(exc, f"{saved_units(out / EPISODE_LOG, 'episode')} of {spec.episode_count()} episodes", out) from None
     rate = f", {run.ran / run.wall_time_s:.2f} episodes/s" if run.ran and run.wall_time_s > 0 else ""
     print((out / "summary.md").read_text(), end="")
     print(f"\n{run.episodes} episodes ({run.resumed} resumed, {run.ran} run in {run.wall_time_s:.1f} s{rate}); "
@@ -521,6 +553,21 @@ _count = _whole_number(0)
 _trials = _whole_number(1, MAX_TRIALS, " (every trial's episodes are held in memory; split a larger run over seeds)")
 
 
+def _budget_arguments(parser: argparse.ArgumentParser) -> None:
+    """--tick-timeout and --episode-timeout (navkit.budget; docs/sweeps.md, "Time budgets")."""
+    parser.add_argument(
+        "--tick-timeout", type=_positive_float, default=None, metavar="SECONDS",
+        help="stop the run when one tick of an episode takes longer than SECONDS of wall-clock time, naming the slowest "
+             "component (default: no limit; never changes a result; a component that never returns is stopped too, "
+             "except on Dask, where the check comes when the tick ends)",
+    )
+    parser.add_argument(
+        "--episode-timeout", type=_positive_float, default=None, metavar="SECONDS",
+        help="stop the run when one episode takes longer than SECONDS of wall-clock time, naming the component that "
+             "took the most of it (default: no limit; as --tick-timeout)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
@@ -558,6 +605,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--gif", action="store_true", help="also write trajectory.gif")
     r.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,...")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    _budget_arguments(r)
     r.set_defaults(func=cmd_run)
 
     c = sub.add_parser("compare", parents=[common], help="paired trials of several planners on one scenario")
@@ -572,6 +620,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,...")
     c.add_argument("--overwrite", action="store_true",
                    help="replace what --out holds from another command (default: refuse; the same command resumes)")
+    _budget_arguments(c)
     c.set_defaults(func=cmd_compare)
 
     e = sub.add_parser("predict-eval", parents=[common], help="ADE/FDE of predictors against the true future")
@@ -599,6 +648,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replace what --out holds from another sweep (default: refuse; the same sweep resumes)")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.add_argument("--report", default=None, metavar="DIR", help="write and print the report of the sweep folder DIR, and run nothing")
+    _budget_arguments(w)
     w.set_defaults(func=cmd_sweep)
 
     b = sub.add_parser("benchmark", parents=[common], help="median and p95 time of one planning tick")

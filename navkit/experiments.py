@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from navkit.budget import Budget, BudgetExceeded
 from navkit.composition import load_composition, parse_component_spec
 from navkit.errors import NavkitError
 from navkit.local_planner import LocalPlanner
@@ -133,7 +134,7 @@ def worker_process_setup() -> None:
 
 def _worker_init(
     scenario_source: str, planner_sources: Sequence[str], load_external: bool | None, sensors: Sequence[str] | None = None,
-    parent: int | None = None,
+    parent: int | None = None, budget: Budget | None = None,
 ) -> None:
     if parent is not None:  # a worker process
         worker_process_setup()
@@ -142,6 +143,7 @@ def _worker_init(
     _WORKER.update(
         registry=registry, scenario=scenario,
         planners=[(planner_label(p), build_planner(p, scenario, registry)) for p in planner_sources],
+        budget=budget, episode_progress=None,
     )
 
 
@@ -159,8 +161,13 @@ def _run_trial(args: tuple[int, int]) -> tuple[int, list[dict[str, Any]]]:
         raise TrialError(f"trial {trial} (seed {seed}), generating the obstacle motion: {exc}") from None
     rows = []
     for label, planner in _WORKER["planners"]:
+        shown = _WORKER.get("episode_progress")  # in this process only: (what runs, ticks, the time limit's)
+        ticks = None if shown is None else (lambda done, total, what=f"trial {trial}, {label}": shown(what, done, total))
         try:
-            result = run_episode(scenario, planner, registry, seed=seed, motion=motion, planner_name=label, record=False)
+            result = run_episode(scenario, planner, registry, seed=seed, motion=motion, planner_name=label, record=False,
+                                 progress=ticks, budget=_WORKER.get("budget"))
+        except BudgetExceeded as exc:  # stops the comparison: the caller says what was saved
+            raise BudgetExceeded(f"trial {trial}: {exc}") from None
         except NavkitError as exc:
             # A plain message, so that it crosses from a worker process intact.
             raise TrialError(f"trial {trial} (seed {seed}), planner {label!r}: {exc}") from None
@@ -192,6 +199,8 @@ def compare(
     progress: Callable[[int, int], None] | None = None,
     sensors: Sequence[str] | None = None,
     store: Any = None,
+    budget: Budget | None = None,
+    episode_progress: Callable[[str, int, int], None] | None = None,
 ) -> Comparison:
     """Run ``trials`` paired trials of every planner on the scenario.
 
@@ -201,7 +210,13 @@ def compare(
     :class:`navkit.runstore.RunStore`: trials it holds already are not run again, and
     each trial is recorded in it as soon as it finishes (in any order), so an interrupted
     comparison loses at most the trials running when it stopped. The result is the same
-    whichever trials came from the store.
+    whichever trials came from the store. budget: wall-clock budgets of each episode's
+    ticks and of each episode (:class:`navkit.budget.Budget`): one exceeded raises
+    :class:`navkit.budget.BudgetExceeded` (after the trials finished beside it are
+    recorded), naming the trial; it never changes a result. episode_progress: called
+    after every tick of the episode running in this process with (which trial and
+    planner, ticks run, the time limit's ticks), with ``jobs`` = 1 only
+    (:meth:`navkit.progress.Progress.episode`).
 
     On KeyboardInterrupt (or any exception) the worker processes are stopped at once, not
     waited for; what finished is in the store.
@@ -213,7 +228,7 @@ def compare(
     labels = tuple(planner_label(p) for p in planner_sources)
     if len(set(labels)) != len(labels):
         raise NavkitError(f"two planners share a name: {', '.join(labels)}; give each composition file its own name")
-    _worker_init(scenario_source, planner_sources, load_external, sensors)  # validates everything up front
+    _worker_init(scenario_source, planner_sources, load_external, sensors, budget=budget)  # validates everything up front
     scenario: Scenario = _WORKER["scenario"]
     t_star_s = obstacle_free_time_s(scenario)
     base = scenario.seed if seed is None else seed
@@ -232,10 +247,15 @@ def compare(
     if by_trial and progress:
         progress(len(by_trial), trials)
     if jobs == 1 or len(tasks) <= 1:
-        for task in tasks:
-            finished(*_run_trial(task))
+        _WORKER["episode_progress"] = episode_progress
+        try:
+            for task in tasks:
+                finished(*_run_trial(task))
+        finally:
+            _WORKER["episode_progress"] = None
     elif tasks:
-        _run_in_pool(tasks, jobs, (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid()), finished)
+        _run_in_pool(tasks, jobs, (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid(), budget),
+                     finished)
 
     planners: dict[str, Any] = {}
     timing: dict[str, Any] = {"planners": {}}

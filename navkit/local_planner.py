@@ -47,6 +47,18 @@ class _Named:
     plugin: str
     component: Any
 
+    @property
+    def who(self) -> str:
+        """How errors name the component: ``"cost term 'risk' (plugin 'navkit')"``."""
+        return f"{self.component.kind.replace('_', ' ')} {self.label!r} (plugin {self.plugin!r})"
+
+    @property
+    def stage(self) -> str:
+        """Its key in :attr:`LocalPlanner.stage_times`: ``"constraint:<label>"``,
+        ``"cost_term:<label>"``, or the kind for the others."""
+        kind = self.component.kind
+        return f"{kind}:{self.label}" if kind in ("constraint", "cost_term") else kind
+
 
 class LocalPlanner:
     """A planner assembled from components: call :meth:`plan` once per control tick.
@@ -85,7 +97,7 @@ class LocalPlanner:
         checks = getattr(self._generator.component, "per_tick_checks", "full")
         if checks not in ("full", "light"):
             raise PluginError(
-                f"trajectory generator {self._generator.label!r} (plugin {self._generator.plugin!r}) declares "
+                f"{self._generator.who} declares "
                 f"per_tick_checks = {checks!r}; expected 'full' or 'light'"
             )
         self._previous: tuple[np.ndarray, float] | None = None
@@ -109,6 +121,9 @@ class LocalPlanner:
         )
         self._span_floors.setflags(write=False)
         self._templates = MappingProxyType({c.label: c.component.rejection for c in self._constraints})
+        every = (self._generator, self._predictor, self._planner, *self._constraints, *self._cost_terms)
+        self._stage_names = {named.stage: named.who for named in every}
+        self._stage_names["checks"] = "navkit's checks of the planner's components"
 
     @classmethod
     def from_composition(cls, composition: PlannerComposition, registry: ComponentRegistry, **kwargs: Any) -> "LocalPlanner":
@@ -120,6 +135,12 @@ class LocalPlanner:
         what = f"{spec.kind.replace('_', ' ')} {spec.name!r}"
         component = build(info.target, spec.params, self.composition.source, spec.key_path, what)
         return _Named(spec.label, info.plugin, component)
+
+    def stage_component(self, stage: str) -> str:
+        """Who a key of :attr:`stage_times` is, as errors name it: ``"cost term 'risk'
+        (plugin 'navkit')"``; ``"checks"`` is navkit's own work. Raises KeyError for a key
+        that is no stage of this planner."""
+        return self._stage_names[stage]
 
     @property
     def predictor(self) -> Predictor:
@@ -258,7 +279,7 @@ class LocalPlanner:
         v, omega = (float(c) for c in selection.command)
         if not (np.isfinite(v) and np.isfinite(omega) and window.contains(v, omega)):
             raise PluginError(
-                f"planner {self._planner.label!r} (plugin {self._planner.plugin!r}) at t={now:.3f} s chose "
+                f"{self._planner.who} at t={now:.3f} s chose "
                 f"({v!r}, {omega!r}), outside the dynamic window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x "
                 f"[{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s"
             )
@@ -282,7 +303,7 @@ class LocalPlanner:
 
     def _fail_build(self, named: _Named, method: str, exc: Exception) -> PluginError:
         return PluginError(
-            f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r}) raised in {method}: "
+            f"{named.who} raised in {method}: "
             f"{type(exc).__name__}: {exc}"
         )
 
@@ -407,13 +428,12 @@ class LocalPlanner:
             try:
                 return fn(*args)
             finally:
-                kind = named.component.kind
-                stage = f"{kind}:{named.label}" if kind in ("constraint", "cost_term") else kind
+                stage = named.stage
                 self.stage_times[stage] = self.stage_times.get(stage, 0) + self.stage_clock() - start
         except (PluginError, KeyboardInterrupt, RunStop):
             raise
         except BaseException as exc:
-            who = f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r})"
+            who = named.who
             at = f" at t={now:.3f} s" if now is not None else ""
             if isinstance(exc, SystemExit):
                 raise PluginError(
@@ -425,7 +445,7 @@ class LocalPlanner:
 
     def _fail(self, named: _Named, now: float, problem: str) -> PluginError:
         return PluginError(
-            f"{named.component.kind.replace('_', ' ')} {named.label!r} (plugin {named.plugin!r}) at t={now:.3f} s: {problem}"
+            f"{named.who} at t={now:.3f} s: {problem}"
         )
 
     def _check_prediction(self, prediction: Any, tracked: Any, obstacles: ObstacleObservations, now: float) -> None:

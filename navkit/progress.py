@@ -2,7 +2,10 @@
 few seconds otherwise (a log file, a CI job).
 
 The estimate counts only the work done by this run: units resumed from a run folder are
-shown as done but do not make the rate look faster than it is.
+shown as done but do not make the rate look faster than it is. Inside a unit, an episode
+that runs long shows how far into it it is (:meth:`Progress.episode`): where the episodes
+run in this process (one job), not in worker processes or on Dask, whose ticks do not
+reach this process.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ from typing import Any, Callable, TextIO
 LINE_EVERY_S = 5.0
 #: Seconds between two redraws of the bar on a terminal.
 REDRAW_EVERY_S = 0.1
+#: Seconds an episode runs before the status says how far into it it is.
+EPISODE_SHOWN_AFTER_S = 2.0
 
 
 def format_duration(seconds: float) -> str:
@@ -34,6 +39,8 @@ class Progress:
     On a terminal the bar is redrawn in place, at most every :data:`REDRAW_EVERY_S`
     seconds; otherwise a line is written at most every :data:`LINE_EVERY_S` seconds. The
     last unit is always shown. Calling it for every tick of a long loop costs little.
+    :meth:`episode`, called after every tick of the episode running now, adds how far into
+    it it is once it has run for :data:`EPISODE_SHOWN_AFTER_S`.
     """
 
     def __init__(self, unit: str = "trials", stream: TextIO | Any = None, clock: Callable[[], float] = time.monotonic) -> None:
@@ -44,6 +51,9 @@ class Progress:
         self._start_time = clock()
         self._start_done: int | None = None
         self._last_line = -float("inf")
+        self._units: tuple[int, int] | None = None  # the latest (done, total)
+        self._episode: tuple[str, float] | None = None  # what runs now, and since when [s of clock]
+        self._episode_ticks = (0, 0)
 
     def text(self, done: int, total: int) -> str:
         """The status: ``done/total unit``, the rate and the time left once both are known."""
@@ -59,20 +69,51 @@ class Progress:
                 parts.append(f"ETA {format_duration((total - done) / rate)}")
             else:
                 parts.append(f"in {format_duration(elapsed)}")
-        return "  ".join(parts)
+        return "  ".join(parts + self._episode_part())
+
+    def _episode_part(self) -> list[str]:
+        """``["trial 3, enhanced: tick 120/1200"]`` once the episode running now has run for
+        :data:`EPISODE_SHOWN_AFTER_S`, else nothing."""
+        if self._episode is None or self.clock() - self._episode[1] < EPISODE_SHOWN_AFTER_S:
+            return []
+        ticks, total = self._episode_ticks
+        return [f"{self._episode[0]}: tick {ticks}/{total}"]
+
+    def episode(self, what: str, ticks: int, total: int) -> None:
+        """After each tick of the episode running now: ``what`` names it (``"trial 3,
+        enhanced"``), ``ticks`` of ``total`` (its time limit's) have run. A new ``what``, or
+        fewer ticks than before, is a new episode. Shown with the units' status, as often."""
+        now = self.clock()
+        if self._episode is None or self._episode[0] != what or ticks < self._episode_ticks[0]:
+            self._episode = (what, now)
+        self._episode_ticks = (ticks, total)
+        if now - self._episode[1] < EPISODE_SHOWN_AFTER_S or now - self._last_line < self._interval():
+            return
+        self._last_line = now
+        if self._units is None:  # no unit reported yet: the episode alone
+            self._write(0, 0, "  ".join(self._episode_part()), last=False)
+        else:
+            self._write(*self._units, self.text(*self._units), last=False)
+
+    def _interval(self) -> float:
+        return REDRAW_EVERY_S if self.interactive else LINE_EVERY_S
 
     def __call__(self, done: int, total: int) -> None:
         now = self.clock()
         if self._start_done is None:
             self.text(done, total)  # the first call: remember what was done before this run
-        if done < total and now - self._last_line < (REDRAW_EVERY_S if self.interactive else LINE_EVERY_S):
+        self._units = (done, total)
+        self._episode = None  # a unit ended: so did the episode in it
+        if done < total and now - self._last_line < self._interval():
             return
         self._last_line = now
-        status = self.text(done, total)
+        self._write(done, total, self.text(done, total), last=done >= total)
+
+    def _write(self, done: int, total: int, status: str, last: bool) -> None:
         if self.interactive:
-            filled = int(30 * done / total) if total else 30
+            filled = int(30 * done / total) if total else (30 if last else 0)
             self.stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {status}\033[K")
-            if done >= total:
+            if last:
                 self.stream.write("\n")
             self.stream.flush()
             return

@@ -33,6 +33,7 @@ import shapely
 from numpy.typing import NDArray
 
 from navkit.angles import wrap_angle
+from navkit.budget import Budget, BudgetAlarm, EpisodeWatch
 from navkit.components import CrowdView, MotionModel, Sensor
 from navkit.config import build
 from navkit.errors import ConfigError, NavkitError, PluginError
@@ -195,8 +196,9 @@ class Crowds:
             others = np.setdiff1d(everyone, everyone[group.rows])  # the rows of every other group, fixed for the episode
             self.crowds.append((group, crowd, others, self.motion.radii[others]))
 
-    def step(self, tick: int, robot: RobotState | None) -> None:
-        """Fill column ``tick + 1`` of every reactive group's rows from the state at ``tick``."""
+    def step(self, tick: int, robot: RobotState | None, watch: EpisodeWatch | None = None) -> None:
+        """Fill column ``tick + 1`` of every reactive group's rows from the state at ``tick``
+        (each group's step timed by ``watch``, if given)."""
         now = tick * self.period
         here = self.positions[:, tick]
         before = self.positions[:, tick - 1] if tick > 0 else here
@@ -207,7 +209,8 @@ class Crowds:
                 here[others], velocities[others], others_radii, self.geometry, self.arena,
             )
             try:
-                moved = np.asarray(crowd.step(view), dtype=float)
+                moved = np.asarray(crowd.step(view) if watch is None else
+                                   watch.call(f"motion model {group.model.name!r} at {group.label}", crowd.step, view), dtype=float)
             except Exception as exc:
                 raise PluginError(f"motion model {group.model.name!r} at {self.scenario.source}: {group.label}: step at t={now:.3f} s "
                                   f"raised: {type(exc).__name__}: {exc}") from exc
@@ -662,6 +665,7 @@ def run_episode(
     planner_name: str = "",
     record: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    budget: Budget | None = None,
 ) -> EpisodeResult:
     """Run one episode of ``planner`` in ``scenario`` with the trial's ``seed``.
 
@@ -671,13 +675,47 @@ def run_episode(
     temporary file, see :class:`EpisodeTrace`). progress: called after every tick with
     (ticks run, the time limit's ticks), and once more with (ticks run, ticks run) when
     the episode ends before its time limit (:class:`navkit.progress.Progress`).
+    budget: wall-clock budgets of each tick and of the episode (:class:`navkit.budget.Budget`;
+    default: none). One exceeded raises :class:`navkit.budget.BudgetExceeded` naming the
+    part that took the time; a budget never changes a result. While the episode runs,
+    ``planner.stage_clock`` is ``time.perf_counter`` (the planner's own is put back after).
 
     Memory stays flat however many ticks run: every metric is a running count, sum or
     extreme, the planning times go into a fixed histogram (:class:`PlanningTimes`), the
     trace is written out tick by tick, and a tick's decision is dropped at the next. Only
     ``contacts`` grows, by one record per contact begun (docs/memory.md).
     """
-    motion = motion or generate_obstacle_motion(scenario, registry, seed)
+    arguments = dict(seed=seed, motion=motion, plugins=plugins, planner_name=planner_name, record=record, progress=progress)
+    if budget is None or not budget.active:
+        return _run_episode(scenario, planner, registry, watch=None, **arguments)
+    from navkit import kernels
+
+    kernels.warm_up()  # loading the compiled kernel (about half a second, once a process) is no tick's time
+    watch = EpisodeWatch(budget, f"{scenario.name}, planner {planner_name or '(unnamed)'!r}, seed {seed}")
+    own_clock = planner.stage_clock
+    planner.stage_clock = time.perf_counter
+    try:
+        try:
+            watch.start()
+            return _run_episode(scenario, planner, registry, watch=watch, **arguments)
+        finally:
+            watch.stop()  # first thing: an alarm that comes later is ignored
+            planner.stage_clock = own_clock
+    except BudgetAlarm as alarm:  # the timer signal, wherever it struck (the stop above included)
+        watch.stop()
+        planner.stage_clock = own_clock
+        raise watch.overrun(alarm) from None
+
+
+def _run_episode(
+    scenario: Scenario, planner: LocalPlanner, registry: ComponentRegistry, *, seed: int, motion: ObstacleMotion | None,
+    plugins: Plugins | None, planner_name: str, record: bool, progress: Callable[[int, int], None] | None,
+    watch: EpisodeWatch | None,
+) -> EpisodeResult:
+    """:func:`run_episode`, its parts timed by ``watch`` if there is one."""
+    if motion is None:
+        motion = (generate_obstacle_motion(scenario, registry, seed) if watch is None else
+                  watch.call("the motion models generating the obstacle motion", generate_obstacle_motion, scenario, registry, seed))
     robot = scenario.robot
     limits = robot.limits
     dt = scenario.control_period_s
@@ -729,21 +767,36 @@ def run_episode(
     arena_low = np.array([scenario.arena.x[0], scenario.arena.y[0]])
     arena_high = np.array([scenario.arena.x[1], scenario.arena.y[1]])
 
+    if watch is not None:  # how each part outside the planner is named
+        sensor_names = [f"sensor {spec.label!r} (plugin {registry.get('sensor', spec.name).plugin!r})" for spec in scenario.sensors]
+        if plugins is not None:
+            observers = sorted({impl.plugin_name for impl in plugins.manager.hook.tick.get_hookimpls()})
+            observer_name = f"the observers' tick hook (plugin{'s' if len(observers) > 1 else ''} {', '.join(map(repr, observers))})"
+
     for i in range(scenario.n_ticks):
         now = i * dt
+        if watch is not None:
+            watch.begin_tick(now)
         present = np.isfinite(motion.positions[:, i, 0])
         truth = ObstacleObservations(motion.ids[present], motion.positions[present, i], motion.radii[present], now)
         observed = truth
-        for label, sensor in sensors:
+        for s, (label, sensor) in enumerate(sensors):
             try:
-                observed = sensor.sense(observed)
+                observed = sensor.sense(observed) if watch is None else watch.call(sensor_names[s], sensor.sense, observed)
             except Exception as exc:
                 raise PluginError(f"sensor {label!r} raised at t={now:.3f} s: {type(exc).__name__}: {exc}") from exc
+        if watch is not None:
+            watch.planning(planner)
         t0 = time.perf_counter()
         decision = planner.plan(state, goal, observed, now_s=now)
         plan_times.add(time.perf_counter() - t0)
+        if watch is not None:
+            watch.planned(planner)
         if plugins is not None:
-            plugins.tick(now_s=now, state=state, decision=decision)
+            if watch is None:
+                plugins.tick(now_s=now, state=state, decision=decision)
+            else:
+                watch.call(observer_name, lambda: plugins.tick(now_s=now, state=state, decision=decision))
         v, omega = decision.command
         braking_ticks += decision.braking
         fallback_ticks += decision.fallback != ""
@@ -762,7 +815,7 @@ def run_episode(
                 left_arena = round(now + s_out * dt, 9)
 
         if crowds is not None:  # the reactive groups move on, seeing the robot as it is now
-            crowds.step(i, state)
+            crowds.step(i, state, watch)
 
         # Continuous collision test over the tick.
         nearest = nearest_obstacle = nearest_static = math.inf
@@ -801,6 +854,8 @@ def run_episode(
 
         path_length += abs(v) * dt
         ticks += 1
+        if watch is not None:
+            watch.end_tick()
         if progress is not None:
             progress(ticks, scenario.n_ticks)
         angular_acceleration.add(abs(omega - omega_before) / dt)

@@ -679,12 +679,19 @@ def motion_digest(motion: Any) -> str:
     return h.hexdigest()
 
 
-def run_episode_task(task: Mapping[str, Any], registry: Any = None) -> tuple[int, list[dict[str, Any]]]:
+def run_episode_task(
+    task: Mapping[str, Any], registry: Any = None, *, budget: Any = None, progress: Callable[[str, int, int], None] | None = None,
+) -> tuple[int, list[dict[str, Any]]]:
     """Run one episode (a task of :func:`episode_tasks`) in this process. Returns (episode,
     [result]) where result holds the metrics, the motion's digest and ``error`` (""; or, if
     any part of the episode raised, the message, with every metric null). Wall-clock
     timings go under ``_timing``. registry: the one to use (default: this process's own,
-    loaded once with the task's ``load_external``)."""
+    loaded once with the task's ``load_external``). budget: the episode's wall-clock
+    budgets (:class:`navkit.budget.Budget`): one exceeded is no error row but raises
+    :class:`navkit.budget.BudgetExceeded` naming the episode, which stops the sweep (how
+    long an episode takes is the machine's, not the episode's). progress: called after
+    every tick with (which episode, ticks run, the time limit's ticks)."""
+    from navkit.budget import BudgetExceeded
     from navkit.composition import composition_from_table
     from navkit.local_planner import LocalPlanner
     from navkit.scenario import scenario_from_table
@@ -710,9 +717,18 @@ def run_episode_task(task: Mapping[str, Any], registry: Any = None) -> tuple[int
             return motion, motion_digest(motion)
 
         motion, result["motion_sha256"] = _cached(_WORKER["motion"], f"{skey}:{task['seed']}", make_motion)
-        episode = run_episode(scenario, planner, registry, seed=task["seed"], motion=motion, planner_name=task["planner"], record=False)
+        what = f"episode {task['episode']} (point {task['point']}, trial {task['trial']}, seed {task['seed']}, {task['planner']})"
+        ticks = None if progress is None else (lambda done, total: progress(what, done, total))
+        try:
+            episode = run_episode(scenario, planner, registry, seed=task["seed"], motion=motion, planner_name=task["planner"],
+                                  record=False, progress=ticks, budget=budget)
+        except BudgetExceeded as exc:
+            _WORKER["planners"].clear()  # a planner stopped mid-episode is not reused
+            raise BudgetExceeded(f"episode {task['episode']} (point {task['point']}, trial {task['trial']}): {exc}") from None
         result.update(episode.metrics)
         result["_timing"] = episode.timing
+    except BudgetExceeded:
+        raise
     except Exception as exc:  # an episode that fails is a row saying why; the sweep goes on
         result["error"] = str(exc) if isinstance(exc, NavkitError) else f"{type(exc).__name__}: {exc}"
         _WORKER["planners"].clear()  # a planner that raised mid-episode is not reused
@@ -896,14 +912,20 @@ class WorkerLost(NavkitError):
 def _execute(
     tasks: Sequence[Mapping[str, Any]], finished: Callable[[int, list], None], *, jobs: int, scheduler: str | None,
     load_external: bool | None, identity_key: str, say: Callable[[str], None], registry: Any = None, restarts: int = 2,
+    budget: Any = None, episode_progress: Callable[[str, int, int], None] | None = None,
 ) -> None:
-    """Run every task on the chosen executor, handing each result to ``finished``."""
+    """Run every task on the chosen executor, handing each result to ``finished``. budget:
+    each episode's (:func:`run_episode_task`); episode_progress: the ticks of the episode
+    running in this process, for one job only (a worker's cannot reach this process's line)."""
+    import functools
+
+    run = run_episode_task if budget is None else functools.partial(run_episode_task, budget=budget)
     if scheduler is not None:
-        _run_on_dask(tasks, finished, scheduler=scheduler, jobs=jobs, identity_key=identity_key)
+        _run_on_dask(tasks, finished, scheduler=scheduler, jobs=jobs, identity_key=identity_key, run=run)
         return
     if jobs == 1 or len(tasks) <= 1:
         for task in tasks:
-            finished(*run_episode_task(task, registry))
+            finished(*run_episode_task(task, registry, budget=budget, progress=episode_progress))
         return
     from concurrent.futures.process import BrokenProcessPool
 
@@ -919,7 +941,7 @@ def _execute(
     remaining = list(tasks)
     for attempt in range(restarts + 1):
         try:
-            _run_in_pool(remaining, jobs, (load_external,), record, initializer=_sweep_worker_init, run=run_episode_task)
+            _run_in_pool(remaining, jobs, (load_external,), record, initializer=_sweep_worker_init, run=run)
             return
         except BrokenProcessPool:
             remaining = [t for t in remaining if t["episode"] not in done]
@@ -957,12 +979,15 @@ def check_scheduler_address(scheduler: str) -> None:
 
 def _run_on_dask(
     tasks: Sequence[Mapping[str, Any]], finished: Callable[[int, list], None], *, scheduler: str, jobs: int, identity_key: str,
+    run: Callable[..., tuple[int, list]] = run_episode_task,
 ) -> None:
     """Run the tasks on Dask: a LocalCluster of ``jobs`` single-threaded worker processes
     on loopback for ``"local"``, else the scheduler at ``scheduler``. A lost worker's
     episodes are run again elsewhere by Dask's scheduler."""
     _require_dask()
     from distributed import Client, LocalCluster, as_completed
+
+    from navkit.budget import BudgetExceeded
     import logging
 
     import warnings
@@ -1001,10 +1026,12 @@ def _run_on_dask(
     futures: list[Any] = []
     try:
         keys = [f"navkit-episode-{identity_key}-{t['episode']}" for t in tasks]
-        futures = client.map(run_episode_task, list(tasks), key=keys, pure=False)
+        futures = client.map(run, list(tasks), key=keys, pure=False)
         for future in as_completed(futures):
             try:
                 result = future.result()
+            except BudgetExceeded:  # the episode's, not the cluster's: it stops the sweep as it would locally
+                raise
             except Exception as exc:  # the task catches an episode's errors: this is the cluster's
                 episode = keys.index(future.key) if future.key in keys else "?"
                 raise SweepError(
@@ -1038,12 +1065,17 @@ class SweepRun:
 def run_sweep(
     spec: SweepSpec, out: Path, registry: Any, *, jobs: int = 1, scheduler: str | None = None, load_external: bool | None = None,
     overwrite: bool = False, progress: Callable[[int, int], None] | None = None, say: Callable[[str], None] | None = None,
-    announce: str | None = None,
+    announce: str | None = None, budget: Any = None, episode_progress: Callable[[str, int, int], None] | None = None,
 ) -> SweepRun:
     """Run the sweep into the run folder ``out`` (resuming what it holds of the same sweep),
     then write the tables and the report. See the module docstring. progress: called with
     (saved, total) as episodes finish. say: where notes go (default: stderr); announce: a
-    note said once the folder has been accepted."""
+    note said once the folder has been accepted. budget: each episode's wall-clock budgets
+    (:class:`navkit.budget.Budget`; not part of the run's identity, since it changes no
+    result): one exceeded stops the sweep with :class:`navkit.budget.BudgetExceeded`, the
+    episodes finished so far saved. episode_progress: called after every tick of the
+    episode running in this process with (which episode, ticks run, the time limit's
+    ticks), with one local job only (:meth:`navkit.progress.Progress.episode`)."""
     from navkit.runstore import RunStore, task_digest, took_over_text
 
     say = say or (lambda text: print(text, file=sys.stderr))
@@ -1059,13 +1091,15 @@ def run_sweep(
         if store.took_over is not None:
             say(took_over_text(out, store.took_over))
         return _sweep_into(spec, out, registry, store, resolved, identity, tasks, jobs=jobs, scheduler=scheduler,
-                           load_external=load_external, progress=progress, say=say, announce=announce)
+                           load_external=load_external, progress=progress, say=say, announce=announce, budget=budget,
+                           episode_progress=episode_progress)
 
 
 def _sweep_into(
     spec: SweepSpec, out: Path, registry: Any, store: Any, resolved: list, identity: dict, tasks: list, *, jobs: int,
     scheduler: str | None,
     load_external: bool | None, progress: Callable[[int, int], None] | None, say: Callable[[str], None], announce: str | None,
+    budget: Any = None, episode_progress: Callable[[str, int, int], None] | None = None,
 ) -> SweepRun:
     """:func:`run_sweep` once its folder is locked and accepted (``store``)."""
     from navkit.runstore import atomic_write_text
@@ -1102,7 +1136,7 @@ def _sweep_into(
     if todo:
         _execute(
             todo, finished, jobs=jobs, scheduler=scheduler, load_external=load_external, identity_key=_digest(identity)[:12], say=say,
-            registry=registry,
+            registry=registry, budget=budget, episode_progress=episode_progress,
         )
     wall = time.perf_counter() - started
     rows = [store.finished[k][0] for k in range(len(tasks))]
