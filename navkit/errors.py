@@ -57,15 +57,23 @@ class UnknownComponentError(NavkitError, LookupError):
         )
 
 
+class RunStop(BaseException):
+    """Raised by navkit itself, from a signal handler, to stop a run wherever it is, inside a
+    plugin's code too: SIGINT or SIGTERM, or a wall-clock budget that ran out
+    (:mod:`navkit.budget`). Never a plugin's fault: every guard around plugin code lets it
+    pass unchanged. A BaseException, so that a plugin's ``except Exception`` cannot swallow it."""
+
+
 class PluginError(NavkitError):
     """A plugin failed: it could not be imported, it registered something invalid,
     two plugins claimed one name, or a component raised or returned a bad value."""
 
 
-class SignalStop(KeyboardInterrupt):
+class SignalStop(RunStop, KeyboardInterrupt):
     """A SIGINT or SIGTERM that reached navkit's handler (:func:`stop_on_signal`): the
     user's stop, never a plugin's. ``name`` is the signal's, ``status`` the exit status
-    (128 + its number: 130 for SIGINT, 143 for SIGTERM)."""
+    (128 + its number: 130 for SIGINT, 143 for SIGTERM). A KeyboardInterrupt too, so that
+    code that stops on Ctrl-C stops on it."""
 
     def __init__(self, name: str, status: int) -> None:
         super().__init__(name)
@@ -74,19 +82,19 @@ class SignalStop(KeyboardInterrupt):
 
 def stop_on_signal(signum: int, frame: object) -> None:
     """navkit's signal handler: raise :class:`SignalStop`. While it holds SIGINT, a bare
-    KeyboardInterrupt can only have been raised by code (see :func:`is_users_interrupt`)."""
+    KeyboardInterrupt can only have been raised by code (see :func:`is_stop`)."""
     raise SignalStop(signal.Signals(signum).name, 128 + signum)
 
 
-def is_users_interrupt(exc: BaseException) -> bool:
-    """Whether ``exc`` is the user's interrupt (a signal), to be let through, rather than a
-    KeyboardInterrupt raised by a plugin's code, to be named as the plugin's. A
-    :class:`SignalStop` is the user's. A bare KeyboardInterrupt is code's where no signal
+def is_stop(exc: BaseException) -> bool:
+    """Whether ``exc``, caught around a plugin's code, is a stop to let through rather than
+    the plugin's to name: navkit's own (:class:`RunStop`: a signal, a budget run out) or a
+    KeyboardInterrupt that may be the user's. A bare KeyboardInterrupt is code's where no signal
     can have raised it: outside the main thread (a Dask worker's task), where SIGINT is
     ignored (a pool's worker process), or while :func:`stop_on_signal` holds SIGINT (the
     command line). Elsewhere (navkit used as a library, Python's own handler) it cannot be
     told apart from Ctrl-C, and is taken as the user's."""
-    if isinstance(exc, SignalStop):
+    if isinstance(exc, RunStop):
         return True
     if not isinstance(exc, KeyboardInterrupt):
         return False

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from navkit.budget import Budget, BudgetExceeded
 from navkit.composition import load_composition, parse_component_spec
 from navkit.errors import NavkitError
 from navkit.local_planner import LocalPlanner
@@ -152,13 +153,14 @@ def worker_process_setup() -> None:
 
 def _worker_init(
     scenario_source: str, planner_sources: Sequence[str], load_external: bool | None, sensors: Sequence[str] | None = None,
-    parent: int | None = None,
+    parent: int | None = None, budget: Budget | None = None,
 ) -> None:
     if parent is not None:  # a worker process
         worker_process_setup()
     registry = load_plugins(load_external=load_external).registry
     scenario, planners = check_comparison(scenario_source, planner_sources, registry, sensors)
-    _WORKER.update(registry=registry, scenario=scenario, planners=list(zip(planner_labels(planner_sources), planners)))
+    _WORKER.update(registry=registry, scenario=scenario, planners=list(zip(planner_labels(planner_sources), planners)),
+                   budget=budget, episode_progress=None)
 
 
 class TrialError(NavkitError):
@@ -175,8 +177,13 @@ def _run_trial(args: tuple[int, int]) -> tuple[int, list[dict[str, Any]]]:
         raise TrialError(f"trial {trial} (seed {seed}), generating the obstacle motion: {exc}") from None
     rows = []
     for label, planner in _WORKER["planners"]:
+        shown = _WORKER.get("episode_progress")  # in this process only: (what runs, ticks, the time limit's)
+        ticks = None if shown is None else (lambda done, total, what=f"trial {trial}, {label}": shown(what, done, total))
         try:
-            result = run_episode(scenario, planner, registry, seed=seed, motion=motion, planner_name=label, record=False)
+            result = run_episode(scenario, planner, registry, seed=seed, motion=motion, planner_name=label, record=False,
+                                 progress=ticks, budget=_WORKER.get("budget"))
+        except BudgetExceeded as exc:  # stops the comparison: the caller says what was saved
+            raise BudgetExceeded(f"trial {trial}: {exc}") from None
         except NavkitError as exc:
             # A plain message, so that it crosses from a worker process intact.
             raise TrialError(f"trial {trial} (seed {seed}), planner {label!r}: {exc}") from None
@@ -209,6 +216,8 @@ def compare(
     sensors: Sequence[str] | None = None,
     store: Any = None,
     say: Callable[[str], None] = lambda line: print(line, file=sys.stderr),
+    budget: Budget | None = None,
+    episode_progress: Callable[[str, int, int], None] | None = None,
 ) -> Comparison:
     """Run ``trials`` paired trials of every planner on the scenario.
 
@@ -219,7 +228,13 @@ def compare(
     each trial is recorded in it as soon as it finishes (in any order), so an interrupted
     comparison loses at most the trials running when it stopped. The result is the same
     whichever trials came from the store. say: where a lost worker's restart of the pool
-    is told (default: standard error).
+    is told (default: standard error). budget: wall-clock budgets of each episode's
+    ticks and of each episode (:class:`navkit.budget.Budget`): one exceeded raises
+    :class:`navkit.budget.BudgetExceeded` (after the trials finished beside it are
+    recorded), naming the trial; it never changes a result. episode_progress: called
+    after every tick of the episode running in this process with (which trial and
+    planner, ticks run, the time limit's ticks), with ``jobs`` = 1 only
+    (:meth:`navkit.progress.Progress.episode`).
 
     On KeyboardInterrupt (or any exception) the worker processes are stopped at once, not
     waited for; what finished is in the store.
@@ -229,7 +244,7 @@ def compare(
     if jobs < 1:
         raise NavkitError(f"jobs must be at least 1, found {jobs}")
     labels = planner_labels(planner_sources)
-    _worker_init(scenario_source, planner_sources, load_external, sensors)  # validates everything up front
+    _worker_init(scenario_source, planner_sources, load_external, sensors, budget=budget)  # validates everything up front
     scenario: Scenario = _WORKER["scenario"]
     t_star_s = obstacle_free_time_s(scenario)
     base = base_seed(scenario, seed, trials)
@@ -248,10 +263,14 @@ def compare(
     if by_trial and progress:
         progress(len(by_trial), trials)
     if jobs == 1 or len(tasks) <= 1:
-        for task in tasks:
-            finished(*_run_trial(task))
+        _WORKER["episode_progress"] = episode_progress
+        try:
+            for task in tasks:
+                finished(*_run_trial(task))
+        finally:
+            _WORKER["episode_progress"] = None
     elif tasks:
-        run_in_workers(tasks, jobs, (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid()),
+        run_in_workers(tasks, jobs, (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid(), budget),
                        finished, key=lambda task: task[0], say=say, unit="trials")
 
     planners: dict[str, Any] = {}

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import pluggy
 
 from navkit import hookspecs
-from navkit.errors import NavkitError, PluginError, is_users_interrupt, raised_text
+from navkit.errors import NavkitError, PluginError, is_stop, raised_text
 from navkit.markers import PROJECT_NAME
 from navkit.registry import ComponentRegistry
 
@@ -86,7 +86,7 @@ def get_plugin_manager(
         try:
             plugin = ep.load()
         except BaseException as exc:  # a plugin's own import error, whatever its type, sys.exit included
-            if is_users_interrupt(exc):
+            if is_stop(exc):
                 raise
             raise PluginError(
                 f'Error importing plugin "{ep.name}" ({ep.value}, from distribution {label or "unknown"}): '
@@ -136,7 +136,7 @@ def collect_components(pm: pluggy.PluginManager, sources: dict[str, PluginSource
             try:
                 returned = impl.function()
             except BaseException as exc:
-                if is_users_interrupt(exc):
+                if is_stop(exc):
                     raise
                 raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (
                     exc if isinstance(exc, Exception) else None)
@@ -179,7 +179,7 @@ class Plugins:
             try:
                 impl.function(**accepted)
             except BaseException as exc:
-                if is_users_interrupt(exc):
+                if is_stop(exc):
                     raise
                 raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (
                     exc if isinstance(exc, Exception) else None)

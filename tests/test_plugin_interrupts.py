@@ -1,7 +1,7 @@
 """A KeyboardInterrupt that a plugin's code raises is the plugin's, named as such; a Ctrl-C is
 still the user's (issue 21).
 
-The rule (navkit.errors.is_users_interrupt): a SIGINT reaching navkit's command line raises
+The rule (navkit.errors.is_stop): a SIGINT reaching navkit's command line raises
 SignalStop, so a bare KeyboardInterrupt there can only be code's; so is one in a pool's
 worker (SIGINT ignored) or in a Dask worker's task thread (no signal lands outside the main
 thread). Before, a plugin's KeyboardInterrupt was reported as "interrupted by SIGINT", with
@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.errors import PluginError, SignalStop, is_users_interrupt, stop_on_signal
+from navkit.errors import PluginError, SignalStop, is_stop, stop_on_signal
 from navkit.testing import install_distribution
 
 from conftest import require_extra
@@ -124,26 +124,26 @@ def navkit_command(*argv: str, **kwargs) -> subprocess.CompletedProcess:
 
 def test_only_navkits_handler_tells_a_signal_from_code():
     raised = KeyboardInterrupt("by code")
-    assert is_users_interrupt(SignalStop("SIGINT", 130))  # a signal, wherever it is seen
-    assert is_users_interrupt(raised)  # Python's own handler holds SIGINT: it cannot be told, the user's
+    assert is_stop(SignalStop("SIGINT", 130))  # a signal, wherever it is seen
+    assert is_stop(raised)  # Python's own handler holds SIGINT: it cannot be told, the user's
     previous = signal.signal(signal.SIGINT, stop_on_signal)
     try:
-        assert not is_users_interrupt(raised)  # navkit's handler would have raised SignalStop
+        assert not is_stop(raised)  # navkit's handler would have raised SignalStop
     finally:
         signal.signal(signal.SIGINT, previous)
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        assert not is_users_interrupt(raised)  # a pool's worker: no SIGINT reaches it
+        assert not is_stop(raised)  # a pool's worker: no SIGINT reaches it
     finally:
         signal.signal(signal.SIGINT, previous)
     import threading
 
     seen = []
-    thread = threading.Thread(target=lambda: seen.append(is_users_interrupt(raised)))
+    thread = threading.Thread(target=lambda: seen.append(is_stop(raised)))
     thread.start()
     thread.join()
     assert seen == [False]  # no signal lands outside the main thread (a Dask task)
-    assert not is_users_interrupt(ValueError("no interrupt at all"))
+    assert not is_stop(ValueError("no interrupt at all"))
 
 
 def test_a_signal_stop_is_a_keyboard_interrupt_with_the_signals_exit_status():
