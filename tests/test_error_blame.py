@@ -173,7 +173,8 @@ def test_a_signal_that_lands_inside_plugin_code_stops_the_run_and_is_not_blamed_
     is the user's stop (exit 143), navkit.errors.RunStop."""
     import signal
 
-    from navkit.cli import _Interrupt, _signals_as_interrupts
+    from navkit.cli import _signals_as_interrupts
+    from navkit.errors import SignalStop
     from navkit.scenario import load_scenario
     from navkit.simulation import run_episode
 
@@ -190,7 +191,7 @@ def test_a_signal_that_lands_inside_plugin_code_stops_the_run_and_is_not_blamed_
     table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "cost_terms": terms}
     planner = navkit.LocalPlanner(composition_from_table(table, local), local, navkit.RobotLimits(), 0.1)
     plugins = navkit.load_plugins(load_external=False, plugins=[TerminatedObserver()]) if where == "observer" else None
-    with pytest.raises(_Interrupt) as info:
+    with pytest.raises(SignalStop) as info:
         with _signals_as_interrupts():
             run_episode(load_scenario("case_ii", local), planner, local, seed=1, record=False, plugins=plugins)
     assert info.value.name == "SIGTERM" and info.value.status == 143
