@@ -81,6 +81,13 @@ class Component(ABC):
         component that reads files returns them here. The default: none."""
         return ()
 
+    def check_input_files(self, folder: str) -> None:
+        """Read and check the files of :meth:`input_files` as a run would, raising
+        :class:`navkit.errors.ConfigError` for one a run would refuse (a recording with a NaN
+        cell, a start past its end), so that ``compare`` and ``sweep`` refuse it before they
+        write ``run.json`` rather than in their first trial. Called once per run, after each
+        file was found to be a regular file. The default: nothing to check."""
+
 
 # --- prediction -----------------------------------------------------------------------
 

@@ -73,7 +73,9 @@ def recording_digests(scenarios: Iterable[Any], compositions: Iterable[Any], reg
     compositions read (:meth:`navkit.components.Component.input_files`: a ``replay``
     group's recording), relative paths resolved against the folder of the file that
     names the component. Raises :class:`ConfigError` at the component's key for a file
-    that is missing or is not a regular file (a FIFO or a device would block or never end)."""
+    that is missing or is not a regular file (a FIFO or a device would block or never end),
+    or that the component refuses when it reads it
+    (:meth:`navkit.components.Component.check_input_files`)."""
     from navkit.config import build
 
     named = [(scenario.source, spec) for scenario in scenarios for spec in scenario_specs(scenario)]
@@ -85,8 +87,13 @@ def recording_digests(scenarios: Iterable[Any], compositions: Iterable[Any], reg
             continue  # reads no file: not built again
         what = f"{spec.kind.replace('_', ' ')} {spec.name!r}"
         component = build(target, spec.params, source, spec.key_path, what)
-        for path in component.input_files(str(Path(source).parent)):
+        folder = str(Path(source).parent)
+        for path in component.input_files(folder):
             found[str(path)] = _data_file_digest(Path(path), source, spec.key_path, what)
+        try:
+            component.check_input_files(folder)  # read as a run reads them: refused now, not in trial 1
+        except ConfigError as exc:
+            raise ConfigError(source, spec.key_path, f"{what} reads {exc}") from None
     return dict(sorted(found.items()))
 
 

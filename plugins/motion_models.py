@@ -301,6 +301,13 @@ class Replay(MotionModel):
         path = Path(self.file)
         return (path if path.is_absolute() else Path(folder) / path,)
 
+    def check_input_files(self, folder: str) -> None:
+        """The recording read and checked (:func:`navkit.pedestrians.read_obsmat`), and a
+        fixed start inside its span, as :meth:`generate` would check them."""
+        read = self._recording({"scenario_dir": folder})
+        if self.busy_region is None:
+            self._check_start(read, 0.0 if self.start_s is None else float(self.start_s))
+
     def _recording(self, world: dict[str, Any]):
         (path,) = self.input_files(world.get("scenario_dir", "."))
         return path, read_obsmat(path, frame_rate_hz=self.frame_rate_hz, annotation_step_s=self.annotation_step_s,

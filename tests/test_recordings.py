@@ -472,3 +472,27 @@ def test_the_reader_reads_a_recording_that_keeps_every_rule_or_raises_navkits_er
         except NavkitError:
             return
     _check(recording, data, recording.frame_rate_hz)
+
+
+@pytest.mark.parametrize(
+    "recording, motion, message",
+    [
+        (_with(3, "20 1 nan 0 1.0 0 0 0"), "annotation_step_s = 0.4", "line 3, pos_x: expected a finite number, found nan"),
+        (WALK, "annotation_step_s = 0.4, start_s = 100.0", "start_s: 100 s is after the last annotation"),
+    ],
+    ids=["nan", "start_past_the_end"],
+)
+def test_compare_refuses_a_bad_recording_before_run_json_and_runs_once_it_is_mended(tmp_path, recording, motion, message):
+    """Before, compare wrote run.json, then trial 1 refused the recording; the mended recording
+    then had another digest, so the rerun was refused as another run's."""
+    path = _write(tmp_path, recording)
+    scenario = _scenario(tmp_path, motion)
+    argv = ("compare", str(scenario), "--planners", "enhanced", "--trials", "1", "--out", str(tmp_path / "out"), "--quiet")
+    done = _navkit(tmp_path, *argv)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert f"{scenario}: obstacles[0].motion: motion model 'replay' reads {path}: {message}" in done.stderr
+    assert not (tmp_path / "out" / "run.json").exists()
+    _write(tmp_path, WALK)
+    scenario.write_text(scenario.read_text().replace(", start_s = 100.0", ""))
+    mended = _navkit(tmp_path, *argv)
+    assert mended.returncode == 0, mended.stderr
