@@ -673,3 +673,34 @@ def test_formats_md_has_a_row_for_every_key_of_sweep_json():
     document, _ = _sweep_rows(navkit.load_plugins(load_external=False).registry)
     documented = _documented_cells("`sweep.json`", "key")
     assert set(document) - documented == set(), f"docs/formats.md, sweep.json: no row for {sorted(set(document) - documented)}"
+
+
+def test_every_test_that_docs_reliability_names_exists_in_the_file_it_names():
+    """docs/reliability.md holds navkit to its rows by naming tests (``file.py::test_x``, or a
+    bare ``test_x`` after a file named earlier in the cell); a renamed or deleted test would
+    leave a row that nothing holds."""
+    import re
+
+    tests = Path(__file__).parent
+    defined = {path.name: set(re.findall(r"^def (test_\w+)", path.read_text(), flags=re.M)) for path in tests.glob("test_*.py")}
+    everywhere = set().union(*defined.values())
+    text = (Path(__file__).parent.parent / "docs" / "reliability.md").read_text()
+    missing = []
+    named = 0
+    for line in text.splitlines():
+        if not line.startswith("| "):
+            continue
+        current = None
+        for ref in re.findall(r"`([^`]+)`", line.rsplit(" | ", 1)[-1]):
+            file, _, name = ref.rpartition("::")
+            if file:
+                current = file.removeprefix("tests/")
+            if not re.fullmatch(r"test_\w+", name):
+                continue
+            named += 1
+            if current is not None and name not in defined.get(current, set()):
+                missing.append(f"{current}::{name}")
+            elif current is None and name not in everywhere:
+                missing.append(name)
+    assert named > 100, named  # the page's rows were read
+    assert not missing, missing

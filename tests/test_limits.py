@@ -182,3 +182,12 @@ def test_checking_a_large_design_says_how_far_it_is_and_quick_work_says_nothing(
         long(i, 4)
     lines = slow.getvalue().splitlines()
     assert [line.split("  ")[0] for line in lines] == ["2/4 points checked", "4/4 points checked"]
+
+
+def test_a_negative_benchmark_seed_is_refused_by_the_argument_parser(capsys):
+    # Before: numpy's "expected non-negative integer" as a traceback, after the presets were built.
+    with pytest.raises(SystemExit) as stopped:
+        main(["benchmark", "--seed", "-1"])
+    assert stopped.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --seed: expected a whole number >= 0, found -1" in err and "Traceback" not in err
