@@ -11,7 +11,7 @@ import contextlib
 import json
 import os
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -272,11 +272,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     import time
 
     import navkit
-    from navkit.budget import BudgetExceeded
     from navkit.composition import composition_digest
     from navkit.experiments import COMPARE_OUTPUTS, check_comparison
     from navkit.provenance import run_inputs
-    from navkit.runstore import RunStore, WriteFailed, file_digest, run_digest, task_digest, took_over_text
+    from navkit.runstore import RunStore, file_digest, run_digest, task_digest, took_over_text
     from navkit.simulation import base_seed
     from navkit.scenario import resolve_scenario_source
 
@@ -315,15 +314,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         if store.resumed and store.finished:
             print(f"resuming in {out}: {len(store.finished)} of {args.trials} trials already saved", file=sys.stderr)
         started = time.perf_counter()
-        try:
-            with _signals_as_interrupts():
-                return _compare_and_write(args, registry, store, out, started)
-        except KeyboardInterrupt as stop:
-            raise _interrupted(stop, f"{store.saved()} of {args.trials} trials", out) from None
-        except WriteFailed as exc:
-            raise _write_failed(exc, f"{store.saved()} of {args.trials} trials", out) from None
-        except BudgetExceeded as exc:
-            raise _over_budget(exc, f"{store.saved()} of {args.trials} trials", out) from None
+        with _stops_as_errors(lambda: f"{store.saved()} of {args.trials} trials", out):
+            return _compare_and_write(args, registry, store, out, started)
 
 
 def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out: Path, started: float) -> int:
@@ -406,6 +398,26 @@ def _write_failed(exc: Exception, saved: str, out: Path) -> Exception:
     return WriteFailed(f"{exc}; {saved} saved in {out}: make room and run the same command again to resume")
 
 
+@contextlib.contextmanager
+def _stops_as_errors(saved: Callable[[], str], out: Path) -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM stop the run cleanly (:class:`_signals_as_interrupts`),
+    and whatever stops a run into ``out`` becomes its one-line error, saying what is saved
+    (``saved()``: "3 of 8 trials") and how to resume: a signal (or a KeyboardInterrupt no
+    signal raised), a file that could not be written, a wall-clock budget run out."""
+    from navkit.budget import BudgetExceeded
+    from navkit.runstore import WriteFailed
+
+    try:
+        with _signals_as_interrupts():
+            yield
+    except KeyboardInterrupt as stop:
+        raise _interrupted(stop, saved(), out) from None
+    except WriteFailed as exc:
+        raise _write_failed(exc, saved(), out) from None
+    except BudgetExceeded as exc:
+        raise _over_budget(exc, saved(), out) from None
+
+
 class _signals_as_interrupts:
     """Within the block, SIGINT and SIGTERM raise :class:`navkit.errors.SignalStop` (exit
     130 and 143); the previous handlers come back afterwards."""
@@ -440,7 +452,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise NavkitError(f"--jobs sets the local pool or the LocalCluster's workers; the cluster at {args.scheduler} has its own")
     from navkit.experiments import default_jobs
     from navkit.progress import Progress
-    from navkit.runstore import WriteFailed
 
     registry = _plugins_from(args).registry
     # Every point built: a refused value stops here. A large design says how far it is.
@@ -453,24 +464,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 f"planner{'s' if len(spec.planners) > 1 else ''} = {spec.episode_count()} episodes, on {where}, into {out}")
     from navkit.sweep import run_sweep
 
-    from navkit.budget import BudgetExceeded
     from navkit.runstore import saved_units
     from navkit.sweep import EPISODE_LOG
 
     bar = None if args.quiet else Progress("episodes", sys.stderr)
-    try:
-        with _signals_as_interrupts():
-            run = run_sweep(
-                spec, out, registry, jobs=jobs, scheduler=args.scheduler, load_external=False if args.no_external_plugins else None,
-                overwrite=args.overwrite, progress=bar, announce=announce, budget=_budget(args),
-                episode_progress=None if bar is None else bar.episode,
-            )
-    except KeyboardInterrupt as stop:
-        raise _interrupted(stop, f"{saved_units(out / EPISODE_LOG, 'episode')} of {spec.episode_count()} episodes", out) from None
-    except WriteFailed as exc:
-        raise _write_failed(exc, f"{saved_units(out / EPISODE_LOG, 'episode')} of {spec.episode_count()} episodes", out) from None
-    except BudgetExceeded as exc:
-        raise _over_budget(exc, f"{saved_units(out / EPISODE_LOG, 'episode')} of {spec.episode_count()} episodes", out) from None
+    with _stops_as_errors(lambda: f"{saved_units(out / EPISODE_LOG, 'episode')} of {spec.episode_count()} episodes", out):
+        run = run_sweep(
+            spec, out, registry, jobs=jobs, scheduler=args.scheduler, load_external=False if args.no_external_plugins else None,
+            overwrite=args.overwrite, progress=bar, announce=announce, budget=_budget(args),
+            episode_progress=None if bar is None else bar.episode,
+        )
     rate = f", {run.ran / run.wall_time_s:.2f} episodes/s" if run.ran and run.wall_time_s > 0 else ""
     print((out / "summary.md").read_text(), end="")
     print(f"\n{run.episodes} episodes ({run.resumed} resumed, {run.ran} run in {run.wall_time_s:.1f} s{rate}); "
