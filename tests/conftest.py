@@ -20,6 +20,29 @@ settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("NAVKIT_HYPOTHESIS_PROFILE", "deterministic"))
 
 
+#: A small, quick world for tests that run whole commands: a 6 m room, the robot from (1, 1)
+#: to (5, 5), two obstacles walking at 0.4 m/s and turning every second, 5 s at 0.1 s.
+SHORT_ROOM = """
+name = "short_room"
+seed = 0
+control_period_s = 0.1
+time_limit_s = 5.0
+[arena]
+x = [0.0, 6.0]
+y = [0.0, 6.0]
+[robot]
+start = [1.0, 1.0]
+goal = [5.0, 5.0]
+v_max = 1.0
+[[obstacles]]
+count = 2
+radius_m = 0.15
+spawn = { x = [2.0, 4.0], y = [2.0, 4.0] }
+min_start_gap_m = 0.5
+motion = { name = "random_heading", speed_m_s = 0.4, heading_period_s = 1.0 }
+"""
+
+
 @pytest.fixture
 def plugins() -> navkit.Plugins:
     """Every installed plugin, loaded into a fresh manager."""

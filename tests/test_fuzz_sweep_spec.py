@@ -40,27 +40,10 @@ from navkit.errors import ConfigError, NavkitWarning
 from navkit.scenario import MAX_SEED
 from navkit.sweep import MAX_AXIS_MAGNITUDE, MAX_EPISODES, MAX_POINTS, resolve_points, sweep_document, sweep_spec_from_table
 
+from conftest import SHORT_ROOM
+
 EXAMPLES = int(os.environ.get("NAVKIT_FUZZ_EXAMPLES", "150"))
 
-SCENARIO = """
-name = "small"
-seed = 0
-control_period_s = 0.1
-time_limit_s = 5.0
-[arena]
-x = [0.0, 6.0]
-y = [0.0, 6.0]
-[robot]
-start = [1.0, 1.0]
-goal = [5.0, 5.0]
-v_max = 1.0
-[[obstacles]]
-count = 2
-radius_m = 0.15
-spawn = { x = [2.0, 4.0], y = [2.0, 4.0] }
-min_start_gap_m = 0.5
-motion = { name = "random_heading", speed_m_s = 0.4, heading_period_s = 1.0 }
-"""
 
 #: Paths a sweep takes, each with values its component accepts.
 SOUND_AXES = {
@@ -165,7 +148,7 @@ def _numbers_in(value: Any) -> list[float]:
 @pytest.fixture(scope="module")
 def world(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, navkit.ComponentRegistry]:
     folder = tmp_path_factory.mktemp("sweep_fuzz")
-    (folder / "small.toml").write_text(SCENARIO)
+    (folder / "small.toml").write_text(SHORT_ROOM)
     return folder, navkit.load_plugins(load_external=False).registry
 
 

@@ -10,6 +10,8 @@ import pytest
 
 from navkit.cli import main
 
+from conftest import SHORT_ROOM
+
 
 def test_more_trials_than_memory_can_hold_are_refused_before_any_work(tmp_path, capsys):
     from navkit.cli import MAX_TRIALS
@@ -67,7 +69,7 @@ def test_a_scenario_seed_past_the_bound_is_refused_at_load(tmp_path):
     from navkit.scenario import load_scenario
 
     text = (tmp_path / "s.toml")
-    text.write_text(SMALL.replace("seed = 0", f"seed = {2**63 - 1}"))
+    text.write_text(SHORT_ROOM.replace("seed = 0", f"seed = {2**63 - 1}"))
     with pytest.raises(ConfigError, match=r"s\.toml: seed: expected seeds of at most 9007199254740991"):
         load_scenario(str(text), load_plugins(load_external=False).registry)
 
@@ -83,23 +85,10 @@ def test_a_sweep_whose_last_trial_would_pass_the_bound_is_refused_before_the_run
 
 # --- sweep axes and sizes --------------------------------------------------------------------
 
-SMALL = """
-name = "small"
-seed = 0
-control_period_s = 0.1
-time_limit_s = 6.0
-[arena]
-x = [0.0, 6.0]
-y = [0.0, 6.0]
-[robot]
-start = [1.0, 1.0]
-goal = [5.0, 5.0]
-v_max = 1.0
-"""
 
 
 def _sweep(folder, axes: str, *, seed: int = 40, count: int = 1, extra: str = "") -> "Path":
-    (folder / "small.toml").write_text(SMALL)
+    (folder / "small.toml").write_text(SHORT_ROOM)
     path = folder / "spec.toml"
     path.write_text(f'scenario = "small.toml"\nplanners = ["enhanced"]\n{extra}\n[trials]\nseed = {seed}\n'
                     f'count = {count}\n[axes]\n{axes}\n')
@@ -133,11 +122,11 @@ def test_a_time_limit_of_more_ticks_than_a_trace_may_hold_is_refused(tmp_path):
     registry = load_plugins(load_external=False).registry
     path = tmp_path / "s.toml"
     # 1e308 s at 0.1 s is 1e309 ticks: once an OverflowError traceback counting them.
-    path.write_text(SMALL.replace("time_limit_s = 6.0", "time_limit_s = 1e308"))
+    path.write_text(SHORT_ROOM.replace("time_limit_s = 5.0", "time_limit_s = 1e308"))
     with pytest.raises(ConfigError, match=r"time_limit_s: expected at most 1000000 control periods of 0.1 s \(100000 s\)"):
         load_scenario(str(path), registry)
-    # Exactly 10**6 ticks of 0.1 s is allowed (the motion of no obstacle costs nothing).
-    path.write_text(SMALL.replace("time_limit_s = 6.0", "time_limit_s = 100000.0"))
+    # Exactly 10**6 ticks of 0.1 s is allowed (loading generates no motion).
+    path.write_text(SHORT_ROOM.replace("time_limit_s = 5.0", "time_limit_s = 100000.0"))
     assert load_scenario(str(path), registry).n_ticks == MAX_EPISODE_TICKS
 
 

@@ -26,7 +26,7 @@ import navkit
 from navkit.errors import PluginError, SignalStop, is_stop, stop_on_signal
 from navkit.testing import install_distribution
 
-from conftest import require_extra
+from conftest import SHORT_ROOM, require_extra
 
 DIST = "navkit-rogue"
 MODULE = "navkit_rogue_plugin"
@@ -74,25 +74,6 @@ def register_cost_terms():
     return [Interrupting, Sleepy]
 '''
 
-SCENARIO = """
-name = "short"
-seed = 0
-control_period_s = 0.1
-time_limit_s = 4.0
-[arena]
-x = [0.0, 6.0]
-y = [0.0, 6.0]
-[robot]
-start = [1.0, 1.0]
-goal = [5.0, 5.0]
-v_max = 1.0
-[[obstacles]]
-count = 2
-radius_m = 0.15
-spawn = { x = [2.0, 4.0], y = [2.0, 4.0] }
-min_start_gap_m = 0.5
-motion = { name = "random_heading", speed_m_s = 0.4, heading_period_s = 1.0 }
-"""
 
 
 @pytest.fixture
@@ -105,7 +86,7 @@ def world(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
     monkeypatch.syspath_prepend(str(site))
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]))
     monkeypatch.delenv("NAVKIT_DISABLE_EXTERNAL_PLUGINS", raising=False)
-    (tmp_path / "short.toml").write_text(SCENARIO)
+    (tmp_path / "short.toml").write_text(SHORT_ROOM)
     files = {"site": site, "scenario": tmp_path / "short.toml"}
     for term in ("interrupting", "sleepy"):
         path = tmp_path / f"{term}.toml"
