@@ -28,6 +28,7 @@ from navkit.composition import load_composition, parse_component_spec
 from navkit.errors import NavkitError
 from navkit.local_planner import LocalPlanner
 from navkit.plugin_manager import load_plugins
+from navkit.progress import worker_ticks
 from navkit.registry import ComponentRegistry
 from navkit.scenario import Scenario, load_scenario, obstacle_free_time_s
 from navkit.simulation import STATIONARY_BELOW_M_S, EpisodeResult, base_seed, contact_fault, generate_obstacle_motion, run_episode, trial_seed
@@ -176,8 +177,9 @@ def _run_trial(args: tuple[int, int]) -> tuple[int, list[dict[str, Any]]]:
     except NavkitError as exc:
         raise TrialError(f"trial {trial} (seed {seed}), generating the obstacle motion: {exc}") from None
     rows = []
+    poster = worker_ticks()  # a pool's worker: its slot on the pool's tick board
     for label, planner in _WORKER["planners"]:
-        shown = _WORKER.get("episode_progress")  # in this process only: (what runs, ticks, the time limit's)
+        shown = _WORKER.get("episode_progress") or poster  # (what runs, ticks, the time limit's)
         ticks = None if shown is None else (lambda done, total, what=f"trial {trial}, {label}": shown(what, done, total))
         try:
             result = run_episode(scenario, planner, registry, seed=seed, motion=motion, planner_name=label, record=False,
@@ -187,6 +189,9 @@ def _run_trial(args: tuple[int, int]) -> tuple[int, list[dict[str, Any]]]:
         except NavkitError as exc:
             # A plain message, so that it crosses from a worker process intact.
             raise TrialError(f"trial {trial} (seed {seed}), planner {label!r}: {exc}") from None
+        finally:
+            if poster is not None:
+                poster.clear()
         rows.append({"planner": label, "trial": trial, "seed": seed, **result.metrics, "_timing": result.timing})
     return trial, rows
 
@@ -233,8 +238,8 @@ def compare(
     :class:`navkit.budget.BudgetExceeded` (after the trials finished beside it are
     recorded), naming the trial; it never changes a result. episode_progress: called
     after every tick of the episode running in this process with (which trial and
-    planner, ticks run, the time limit's ticks), with ``jobs`` = 1 only
-    (:meth:`navkit.progress.Progress.episode`).
+    planner, ticks run, the time limit's ticks), in this process or, with ``jobs`` > 1, for
+    the episode that has run longest in the pool's workers (:meth:`navkit.progress.Progress.episode`).
 
     On KeyboardInterrupt (or any exception) the worker processes are stopped at once, not
     waited for; what finished is in the store.
@@ -260,7 +265,7 @@ def compare(
         if progress:
             progress(len(by_trial), trials)
 
-    if by_trial and progress:
+    if progress:  # from the start: the first trial counts in the rate, and an episode's ticks show beside "0/N"
         progress(len(by_trial), trials)
     if jobs == 1 or len(tasks) <= 1:
         _WORKER["episode_progress"] = episode_progress
@@ -271,7 +276,7 @@ def compare(
             _WORKER["episode_progress"] = None
     elif tasks:
         run_in_workers(tasks, jobs, (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid(), budget),
-                       finished, key=lambda task: task[0], say=say, unit="trials")
+                       finished, key=lambda task: task[0], say=say, unit="trials", on_ticks=episode_progress)
 
     planners: dict[str, Any] = {}
     timing: dict[str, Any] = {"planners": {}}
@@ -313,13 +318,20 @@ def run_in_workers(
     tasks: Sequence[Any], jobs: int, initargs: tuple, finished: Callable[[int, list], None], *,
     key: Callable[[Any], int], say: Callable[[str], None], unit: str,
     initializer: Callable[..., None] | None = None, run: Callable[[Any], tuple[int, list]] | None = None,
-    restarts: int = POOL_RESTARTS,
+    restarts: int = POOL_RESTARTS, on_ticks: Callable[[str, int, int], None] | None = None,
 ) -> None:
     """:func:`_run_in_pool`, started again for the tasks left (``key(task)``: the unit
     number ``run`` returns for it) when a worker process ends without a result, at most
     ``restarts`` times, each said through ``say`` (``unit``: "trials", "episodes").
-    Raises :class:`WorkerLost` after that; what finished has been handed on."""
+    Raises :class:`WorkerLost` after that; what finished has been handed on. on_ticks:
+    called while the pool runs with (what, ticks run, the time limit's ticks) of the
+    episode that has run longest in a worker (:class:`navkit.progress.TickBoard`), as
+    :meth:`navkit.progress.Progress.episode` is."""
     from concurrent.futures.process import BrokenProcessPool
+
+    from navkit.progress import TickBoard
+
+    board = None if on_ticks is None else TickBoard(jobs)
 
     done: set[int] = set()
 
@@ -330,7 +342,7 @@ def run_in_workers(
     remaining = list(tasks)
     for attempt in range(restarts + 1):
         try:
-            _run_in_pool(remaining, jobs, initargs, record, initializer=initializer, run=run)
+            _run_in_pool(remaining, jobs, initargs, record, initializer=initializer, run=run, board=board, on_ticks=on_ticks)
             return
         except BrokenProcessPool:
             remaining = [t for t in remaining if key(t) not in done]
@@ -342,25 +354,44 @@ def run_in_workers(
                 f"{len(remaining)} {unit} left ({attempt + 1} of {restarts} restarts)")
 
 
+def board_worker_init(board: Any, initializer: Callable[..., None], *initargs: Any) -> None:
+    """A pool's worker starting: claim a slot of the pool's tick board
+    (:func:`navkit.progress.set_worker_board`), then ``initializer(*initargs)``."""
+    from navkit.progress import set_worker_board
+
+    set_worker_board(board)
+    initializer(*initargs)
+
+
+#: Seconds between two looks at the tick board while a pool runs.
+BOARD_EVERY_S = 0.5
+
+
 def _run_in_pool(
     tasks: Sequence[Any], jobs: int, initargs: tuple, finished: Callable[[int, list], None], *,
     initializer: Callable[..., None] | None = None, run: Callable[[Any], tuple[int, list]] | None = None,
+    board: Any = None, on_ticks: Callable[[str, int, int], None] | None = None,
 ) -> None:
     """Run ``tasks`` in ``jobs`` worker processes, handing each result to ``finished`` as it
     completes. ``run(task)`` returns (key, rows); ``initializer(*initargs)`` prepares each
     worker (default: a comparison's trials, :func:`_run_trial` after :func:`_worker_init`).
-    On any exception, KeyboardInterrupt included, the workers are terminated rather than
-    waited for, and the exception goes on, after every result that finished beside it has
-    been handed on."""
+    board: a :class:`navkit.progress.TickBoard` the workers post their ticks on, read
+    every :data:`BOARD_EVERY_S` seconds into ``on_ticks``. On any exception,
+    KeyboardInterrupt included, the workers are terminated rather than waited for, and the
+    exception goes on, after every result that finished beside it has been handed on."""
     from concurrent.futures import FIRST_COMPLETED, wait
 
     initializer = _worker_init if initializer is None else initializer
     run = _run_trial if run is None else run
+    if board is not None:
+        initializer, initargs = board_worker_init, (board, initializer, *initargs)
     pool = ProcessPoolExecutor(max_workers=jobs, initializer=initializer, initargs=initargs)
     try:
         pending = {pool.submit(run, task) for task in tasks}
         while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            done, pending = wait(pending, timeout=None if board is None else BOARD_EVERY_S, return_when=FIRST_COMPLETED)
+            if board is not None and on_ticks is not None and (running := board.longest()) is not None:
+                on_ticks(*running)
             # Record every trial that finished before raising any error among them.
             failed = [f for f in done if f.exception() is not None]
             for future in sorted((f for f in done if f.exception() is None), key=lambda f: f.result()[0]):

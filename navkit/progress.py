@@ -4,7 +4,8 @@ few seconds otherwise (a log file, a CI job).
 The estimate counts only the work done by this run: units resumed from a run folder are
 shown as done but do not make the rate look faster than it is. Inside a unit, an episode
 that runs long shows how far into it it is (:meth:`Progress.episode`): where the episodes
-run in this process (one job), not in worker processes or on Dask, whose ticks do not
+run in this process (one job), and in the worker processes of a local pool, which post
+their ticks on a :class:`TickBoard` in shared memory; not on Dask, whose ticks do not
 reach this process.
 """
 
@@ -126,3 +127,89 @@ class Progress:
             return
         self.stream.write(status + "\n")
         self.stream.flush()
+
+
+#: Bytes of an episode's description (``"trial 3, enhanced"``) a worker posts on a board.
+BOARD_TEXT_BYTES = 160
+
+
+class TickBoard:
+    """How far into its episode each worker process of a local pool is, for the parent's
+    progress line: one slot per worker in shared memory (``multiprocessing`` arrays under
+    one lock), posted after every tick with (what runs, ticks run, the time limit's ticks)
+    and cleared when the episode ends. Made in the parent before the pool; each worker
+    claims a slot as it starts (:func:`board_worker_init` in ``navkit.experiments``)."""
+
+    def __init__(self, slots: int) -> None:
+        import multiprocessing
+
+        self.slots = slots
+        self._lock = multiprocessing.Lock()
+        self._text = multiprocessing.Array("c", slots * BOARD_TEXT_BYTES, lock=self._lock)
+        # Per slot: ticks run (-1: no episode), the time limit's ticks, when it began [s, monotonic].
+        self._numbers = multiprocessing.Array("d", [-1.0, 0.0, 0.0] * slots, lock=self._lock)
+        self._claimed = multiprocessing.Value("i", 0, lock=self._lock)
+
+    def claim(self) -> int:
+        """A slot for the calling worker (taken in turn; a restarted pool's workers reuse them)."""
+        with self._lock:
+            slot = self._claimed.get_obj().value % self.slots
+            self._claimed.get_obj().value += 1
+        return slot
+
+    def post(self, slot: int, what: str, ticks: int, total: int) -> None:
+        """``ticks`` of ``total`` have run of the episode ``what`` in the worker of ``slot``."""
+        text = what.encode()[:BOARD_TEXT_BYTES].ljust(BOARD_TEXT_BYTES, b"\0")
+        start = slot * BOARD_TEXT_BYTES
+        with self._lock:
+            numbers, chars = self._numbers.get_obj(), self._text.get_obj()
+            if numbers[3 * slot] < 0 or ticks < numbers[3 * slot] or chars[start:start + BOARD_TEXT_BYTES] != text:
+                numbers[3 * slot + 2] = time.monotonic()  # a new episode
+            chars[start:start + BOARD_TEXT_BYTES] = text
+            numbers[3 * slot], numbers[3 * slot + 1] = ticks, total
+
+    def clear(self, slot: int) -> None:
+        """The episode in the worker of ``slot`` has ended."""
+        with self._lock:
+            self._numbers.get_obj()[3 * slot] = -1.0
+
+    def longest(self) -> tuple[str, int, int] | None:
+        """(what, ticks, total) of the episode that has run longest of those running now, or
+        None when no worker is inside one."""
+        with self._lock:
+            numbers, chars = list(self._numbers.get_obj()), self._text.get_obj()
+            running = [s for s in range(self.slots) if numbers[3 * s] >= 0]
+            if not running:
+                return None
+            slot = min(running, key=lambda s: numbers[3 * s + 2])
+            text = bytes(chars[slot * BOARD_TEXT_BYTES:(slot + 1) * BOARD_TEXT_BYTES]).rstrip(b"\0")
+        return text.decode(errors="replace"), int(numbers[3 * slot]), int(numbers[3 * slot + 1])
+
+
+class TickPoster:
+    """A worker's slot on its pool's :class:`TickBoard`: call it as
+    :meth:`Progress.episode` is called, and :meth:`clear` it when the episode ends."""
+
+    def __init__(self, board: TickBoard, slot: int) -> None:
+        self.board, self.slot = board, slot
+
+    def __call__(self, what: str, ticks: int, total: int) -> None:
+        self.board.post(self.slot, what, ticks, total)
+
+    def clear(self) -> None:
+        self.board.clear(self.slot)
+
+
+_POSTER: TickPoster | None = None
+
+
+def set_worker_board(board: TickBoard) -> None:
+    """In a pool's worker process as it starts: claim a slot of ``board``."""
+    global _POSTER
+    _POSTER = TickPoster(board, board.claim())
+
+
+def worker_ticks() -> TickPoster | None:
+    """This worker process's slot on its pool's board, or None (not a pool's worker, or a
+    pool without a board)."""
+    return _POSTER

@@ -53,6 +53,7 @@ from navkit.composition import _LABEL
 from navkit.config import check_keys, looks_like_path, parameters_of, read_toml
 from navkit.errors import ConfigError, NavkitError, did_you_mean
 from navkit.experiments import POOL_RESTARTS
+from navkit.progress import worker_ticks
 from navkit.scenario import seed_range_problem
 
 #: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
@@ -804,13 +805,18 @@ def run_episode_task(
 
         motion, result["motion_sha256"] = _cached(_WORKER["motion"], f"{skey}:{task['seed']}", make_motion)
         what = f"episode {task['episode']} (point {task['point']}, trial {task['trial']}, seed {task['seed']}, {task['planner']})"
-        ticks = None if progress is None else (lambda done, total: progress(what, done, total))
+        poster = worker_ticks() if progress is None else None  # a pool's worker: its slot on the pool's tick board
+        shown = progress or poster
+        ticks = None if shown is None else (lambda done, total: shown(what, done, total))
         try:
             episode = run_episode(scenario, planner, registry, seed=task["seed"], motion=motion, planner_name=task["planner"],
                                   record=False, progress=ticks, budget=budget)
         except BudgetExceeded as exc:
             _WORKER["planners"].clear()  # a planner stopped mid-episode is not reused
             raise BudgetExceeded(f"episode {task['episode']} (point {task['point']}, trial {task['trial']}): {exc}") from None
+        finally:
+            if poster is not None:
+                poster.clear()
         result.update(episode.metrics)
         result["_timing"] = episode.timing
     except BudgetExceeded:
@@ -1019,7 +1025,8 @@ def _execute(
 ) -> None:
     """Run every task on the chosen executor, handing each result to ``finished``. budget:
     each episode's (:func:`run_episode_task`); episode_progress: the ticks of the episode
-    running in this process, for one job only (a worker's cannot reach this process's line)."""
+    running in this process, or of the one running longest in a local pool's workers (not
+    on Dask, whose ticks do not reach this process)."""
     import functools
 
     run = run_episode_task if budget is None else functools.partial(run_episode_task, budget=budget)
@@ -1034,7 +1041,7 @@ def _execute(
 
     _prepare_for_fork(registry, load_external)
     run_in_workers(tasks, jobs, (load_external,), finished, key=lambda task: task["episode"], say=say, unit="episodes",
-                   initializer=_sweep_worker_init, run=run, restarts=restarts)
+                   initializer=_sweep_worker_init, run=run, restarts=restarts, on_ticks=episode_progress)
 
 
 def _require_dask() -> None:
@@ -1159,7 +1166,8 @@ def run_sweep(
     result): one exceeded stops the sweep with :class:`navkit.budget.BudgetExceeded`, the
     episodes finished so far saved. episode_progress: called after every tick of the
     episode running in this process with (which episode, ticks run, the time limit's
-    ticks), with one local job only (:meth:`navkit.progress.Progress.episode`)."""
+    ticks), locally: in this process or a pool's workers, not on Dask
+    (:meth:`navkit.progress.Progress.episode`)."""
     from navkit.runstore import RunStore, run_digest, took_over_text
 
     say = say or (lambda text: print(text, file=sys.stderr))

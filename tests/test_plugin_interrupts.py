@@ -213,3 +213,25 @@ def test_a_plugins_keyboard_interrupt_on_dask_is_an_error_row_not_a_flood(world,
     # is an error row naming the plugin; none is reported as an interrupt.
     errors = [row["error"] for row in rows if row.get("error")]
     assert errors and all("cost term 'interrupting' (plugin 'rogue')" in e and "no signal did" in e for e in errors)
+
+
+# --- the ticks of a pool's workers on the progress line (the sleepy cost term makes long episodes)
+
+
+@pytest.mark.slow
+def test_compare_with_worker_processes_shows_the_ticks_of_their_episodes(world, tmp_path, monkeypatch, capsys):
+    """Before, with --jobs 2 the line stayed at "0/2 trials" while the workers ran."""
+    import navkit.progress as progress_module
+    from navkit.cli import main
+
+    monkeypatch.setattr(progress_module, "EPISODE_SHOWN_AFTER_S", 0.0)  # every episode counts as long
+    monkeypatch.setattr(progress_module, "LINE_EVERY_S", 0.0)  # a line at every call
+    scenario = tmp_path / "brief.toml"
+    scenario.write_text(SHORT_ROOM.replace("time_limit_s = 5.0", "time_limit_s = 1.5"))  # 15 ticks of 0.2 s or more
+    status = main(["compare", str(scenario), "--planners", str(world["sleepy"]), "--trials", "2", "--jobs", "2",
+                   "--out", str(tmp_path / "out")])
+    assert status == 0
+    captured = capsys.readouterr()
+    shown = [line for line in captured.err.splitlines() if ": tick " in line]
+    assert any(line.startswith("0/2 trials") and "sleepy: tick " in line and "/15" in line for line in shown), captured.err
+    assert "tick" not in captured.out

@@ -146,3 +146,30 @@ def test_progress_called_every_tick_writes_at_most_once_per_interval(stream, eve
     assert writes <= 2 + int(20.0 / every)
     assert writes >= int(20.0 / (every + 0.01)) - 1
     assert out.getvalue().replace("\x1b[K", "").rstrip().endswith("2000/2000 ticks  100/s  in 20 s")
+
+
+# --- a local pool's ticks ----------------------------------------------------------------------
+
+
+def test_the_tick_board_shows_the_episode_that_has_run_longest_and_forgets_one_that_ended():
+    from navkit.progress import TickBoard
+
+    board = TickBoard(2)
+    first, second = board.claim(), board.claim()
+    assert (first, second) == (0, 1) and board.claim() == 0  # a restarted pool's third worker reuses slot 0
+    assert board.longest() is None  # no worker inside an episode
+    board.post(first, "trial 1, enhanced", 3, 50)
+    board.post(second, "trial 2, enhanced", 40, 50)
+    assert board.longest() == ("trial 1, enhanced", 3, 50)  # began first, though the other is further on
+    board.post(first, "trial 1, enhanced", 4, 50)  # the same episode goes on: still the oldest
+    assert board.longest() == ("trial 1, enhanced", 4, 50)
+    board.clear(first)
+    assert board.longest() == ("trial 2, enhanced", 40, 50)
+    board.post(first, "trial 3, enhanced", 1, 50)  # a new episode in slot 0 began after trial 2's
+    assert board.longest() == ("trial 2, enhanced", 40, 50)
+    board.clear(second)
+    assert board.longest() == ("trial 3, enhanced", 1, 50)
+    long_name = "episode 7 (" + "x" * 500 + ")"
+    board.post(second, long_name, 2, 9)  # a description longer than the slot is cut, not spilled over
+    board.clear(first)
+    assert board.longest() == (long_name.encode()[:160].decode(), 2, 9)
