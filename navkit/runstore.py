@@ -359,18 +359,23 @@ class RunStore:
         if self.tasks is not None:
             line["task"] = self.tasks(trial)
         path = self.out / self.log
-        with open(path, "a") as fh:
-            before = fh.tell()
+        data = memoryview((json.dumps(line) + "\n").encode())
+        # Unbuffered, so that nothing of the line is left to be written after it is cut back.
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            before = os.lseek(fd, 0, os.SEEK_END)
             try:
-                fh.write(json.dumps(line) + "\n")
-                fh.flush()
-                os.fsync(fh.fileno())
+                while data:
+                    data = data[os.write(fd, data):]
+                os.fsync(fd)
             except OSError as exc:
                 try:
-                    os.ftruncate(fh.fileno(), before)  # needs no space
+                    os.ftruncate(fd, before)  # needs no space
                 except OSError:
                     pass  # a line cut short at the end is dropped when the log is read
                 raise _write_failed(path, exc) from None
+        finally:
+            os.close(fd)
         self.finished[trial] = rows
 
     def saved(self) -> int:

@@ -378,3 +378,30 @@ def test_a_full_disk_while_writing_the_results_keeps_every_trial(tmp_path, capsy
     assert main(command(out, trials=2)) == 0
     assert "2 of 2 trials already saved" in capsys.readouterr().err
     assert results(out) == results(fresh)
+
+
+@pytest.mark.slow
+def test_a_file_size_limit_hit_mid_line_leaves_whole_lines_only(tmp_path):
+    """The kernel refuses the write itself (RLIMIT_FSIZE: EFBIG after part of the line, as a
+    full disk refuses it with ENOSPC): the part written is cut back, and nothing of the line
+    is flushed after the cut. The limit lets trial 1's line through and stops trial 2's
+    halfway (the lines' lengths are taken from an unlimited run of the same command)."""
+    import resource
+
+    fresh, out = tmp_path / "fresh", tmp_path / "limited"
+    assert main(command(fresh, trials=3)) == 0
+    first, second = (len(line) for line in (fresh / TRIALS).read_bytes().splitlines(keepends=True)[:2])
+    size = first + second // 2
+    assert (fresh / "run.json").stat().st_size < size  # run.json itself fits
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+    argv = [sys.executable, "-m", "navkit", *command(out, trials=3)]
+    done = subprocess.run(argv, capture_output=True, text=True, preexec_fn=limit, timeout=300)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
+    assert f"cannot write {out / TRIALS}: File too large; 1 of 3 trials saved in {out}" in done.stderr
+    text = (out / TRIALS).read_bytes()
+    assert len(text) == first and [json.loads(line)["trial"] for line in text.splitlines()] == [1]
+    assert main(command(out, trials=3)) == 0
+    assert results(out) == results(fresh)
