@@ -341,6 +341,8 @@ def run_in_workers(
 
     remaining = list(tasks)
     for attempt in range(restarts + 1):
+        if board is not None:
+            board.clear()  # no slot of a worker that has gone is shown
         try:
             _run_in_pool(remaining, jobs, initargs, record, initializer=initializer, run=run, board=board, on_ticks=on_ticks)
             return

@@ -135,55 +135,77 @@ BOARD_TEXT_BYTES = 160
 
 class TickBoard:
     """How far into its episode each worker process of a local pool is, for the parent's
-    progress line: one slot per worker in shared memory (``multiprocessing`` arrays under
-    one lock), posted after every tick with (what runs, ticks run, the time limit's ticks)
-    and cleared when the episode ends. Made in the parent before the pool; each worker
-    claims a slot as it starts (:func:`board_worker_init` in ``navkit.experiments``)."""
+    progress line: one slot per worker in shared memory, posted after every tick with
+    (what runs, ticks run, the time limit's ticks) and cleared when the episode ends. Made
+    in the parent before the pool; each worker claims a slot as it starts
+    (:func:`board_worker_init` in ``navkit.experiments``).
+
+    No lock is shared: a worker killed while it posts (SIGTERM, SIGKILL, the OOM killer)
+    must never leave one taken, which would stop the parent. Each slot has one writer,
+    which makes a slot's sequence number odd while it writes and even when done; a reader
+    skips a slot being written or written to while it read (a seqlock)."""
 
     def __init__(self, slots: int) -> None:
         import multiprocessing
 
         self.slots = slots
-        self._lock = multiprocessing.Lock()
-        self._text = multiprocessing.Array("c", slots * BOARD_TEXT_BYTES, lock=self._lock)
+        self._text = multiprocessing.Array("c", slots * BOARD_TEXT_BYTES, lock=False)
         # Per slot: ticks run (-1: no episode), the time limit's ticks, when it began [s, monotonic].
-        self._numbers = multiprocessing.Array("d", [-1.0, 0.0, 0.0] * slots, lock=self._lock)
-        self._claimed = multiprocessing.Value("i", 0, lock=self._lock)
+        self._numbers = multiprocessing.Array("d", [-1.0, 0.0, 0.0] * slots, lock=False)
+        self._sequence = multiprocessing.Array("q", slots, lock=False)
+        self._claimed = multiprocessing.Value("i", 0)  # its own lock, held only while a worker starts
 
-    def claim(self) -> int:
-        """A slot for the calling worker (taken in turn; a restarted pool's workers reuse them)."""
-        with self._lock:
-            slot = self._claimed.get_obj().value % self.slots
-            self._claimed.get_obj().value += 1
+    def claim(self) -> int | None:
+        """A slot for the calling worker, taken in turn (a restarted pool's workers reuse
+        them); None if the claim cannot be made within a second (the worker then posts nothing)."""
+        lock = self._claimed.get_lock()
+        if not lock.acquire(timeout=1.0):
+            return None
+        try:
+            slot = self._claimed.value % self.slots
+            self._claimed.value += 1
+        finally:
+            lock.release()
         return slot
 
     def post(self, slot: int, what: str, ticks: int, total: int) -> None:
         """``ticks`` of ``total`` have run of the episode ``what`` in the worker of ``slot``."""
         text = what.encode()[:BOARD_TEXT_BYTES].ljust(BOARD_TEXT_BYTES, b"\0")
         start = slot * BOARD_TEXT_BYTES
-        with self._lock:
-            numbers, chars = self._numbers.get_obj(), self._text.get_obj()
-            if numbers[3 * slot] < 0 or ticks < numbers[3 * slot] or chars[start:start + BOARD_TEXT_BYTES] != text:
-                numbers[3 * slot + 2] = time.monotonic()  # a new episode
-            chars[start:start + BOARD_TEXT_BYTES] = text
-            numbers[3 * slot], numbers[3 * slot + 1] = ticks, total
+        numbers = self._numbers
+        new = numbers[3 * slot] < 0 or ticks < numbers[3 * slot] or self._text[start:start + BOARD_TEXT_BYTES] != text
+        self._sequence[slot] += 1  # odd: being written
+        if new:
+            numbers[3 * slot + 2] = time.monotonic()
+        self._text[start:start + BOARD_TEXT_BYTES] = text
+        numbers[3 * slot], numbers[3 * slot + 1] = ticks, total
+        self._sequence[slot] += 1  # even: whole
 
-    def clear(self, slot: int) -> None:
-        """The episode in the worker of ``slot`` has ended."""
-        with self._lock:
-            self._numbers.get_obj()[3 * slot] = -1.0
+    def clear(self, slot: int | None = None) -> None:
+        """The episode in the worker of ``slot`` has ended (None: every slot, before a pool
+        starts, so that no worker that has gone is shown)."""
+        for s in range(self.slots) if slot is None else (slot,):
+            self._sequence[s] += 1
+            self._numbers[3 * s] = -1.0
+            self._sequence[s] += 1
+            if slot is None and self._sequence[s] % 2:
+                self._sequence[s] += 1  # a worker killed while it wrote left it odd
 
     def longest(self) -> tuple[str, int, int] | None:
         """(what, ticks, total) of the episode that has run longest of those running now, or
-        None when no worker is inside one."""
-        with self._lock:
-            numbers, chars = list(self._numbers.get_obj()), self._text.get_obj()
-            running = [s for s in range(self.slots) if numbers[3 * s] >= 0]
-            if not running:
-                return None
-            slot = min(running, key=lambda s: numbers[3 * s + 2])
-            text = bytes(chars[slot * BOARD_TEXT_BYTES:(slot + 1) * BOARD_TEXT_BYTES]).rstrip(b"\0")
-        return text.decode(errors="replace"), int(numbers[3 * slot]), int(numbers[3 * slot + 1])
+        None when no worker is inside one (a slot being written is passed over)."""
+        best = None
+        for slot in range(self.slots):
+            before = self._sequence[slot]
+            if before % 2:
+                continue
+            ticks, total, began = self._numbers[3 * slot:3 * slot + 3]
+            text = bytes(self._text[slot * BOARD_TEXT_BYTES:(slot + 1) * BOARD_TEXT_BYTES])
+            if self._sequence[slot] != before or ticks < 0:
+                continue
+            if best is None or began < best[0]:
+                best = (began, text.rstrip(b"\0").decode(errors="replace"), int(ticks), int(total))
+        return None if best is None else best[1:]
 
 
 class TickPoster:
@@ -204,9 +226,10 @@ _POSTER: TickPoster | None = None
 
 
 def set_worker_board(board: TickBoard) -> None:
-    """In a pool's worker process as it starts: claim a slot of ``board``."""
+    """In a pool's worker process as it starts: claim a slot of ``board`` (none, if it cannot)."""
     global _POSTER
-    _POSTER = TickPoster(board, board.claim())
+    slot = board.claim()
+    _POSTER = None if slot is None else TickPoster(board, slot)
 
 
 def worker_ticks() -> TickPoster | None:

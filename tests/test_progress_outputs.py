@@ -173,3 +173,39 @@ def test_the_tick_board_shows_the_episode_that_has_run_longest_and_forgets_one_t
     board.post(second, long_name, 2, 9)  # a description longer than the slot is cut, not spilled over
     board.clear(first)
     assert board.longest() == (long_name.encode()[:160].decode(), 2, 9)
+
+
+def _post_for_ever(board) -> None:
+    ticks = 0
+    while True:
+        ticks += 1
+        board.post(0, f"trial {ticks % 7}, enhanced", ticks, 10**9)
+
+
+def test_a_worker_killed_while_it_posts_never_stops_the_parent():
+    """A worker is killed wherever it is, mid-post too; the board holds no lock it could
+    leave taken, so the parent's look at it returns, and a cleared board shows nothing of
+    the worker that has gone. (A shared lock left taken once stopped the parent for good.)"""
+    import multiprocessing
+    import os
+    import signal
+    import time
+
+    from navkit.progress import TickBoard
+
+    for _ in range(10):
+        board = TickBoard(1)
+        assert board.claim() == 0
+        worker = multiprocessing.get_context("fork").Process(target=_post_for_ever, args=(board,))
+        worker.start()
+        deadline = time.monotonic() + 30
+        while board.longest() is None and time.monotonic() < deadline:
+            time.sleep(0.001)
+        os.kill(worker.pid, signal.SIGKILL)
+        worker.join()
+        seen = board.longest()  # returns, whatever state the slot was left in
+        assert seen is None or (seen[0].startswith("trial ") and seen[2] == 10**9)
+        board.clear()
+        assert board.longest() is None
+        board.post(0, "trial 1, enhanced", 1, 50)  # the slot works again for the next worker
+        assert board.longest() == ("trial 1, enhanced", 1, 50)
