@@ -161,6 +161,9 @@ class EpisodeWatch:
 
     def begin_tick(self, now_s: float) -> None:
         """A tick at ``now_s`` [s, simulated] starts."""
+        if self.ticks == 0:  # parts timed before the first tick (the obstacle motion, generated) count too
+            for name, seconds in self.tick_times.items():
+                self.episode_times[name] = self.episode_times.get(name, 0.0) + seconds
         self.tick_now_s = now_s
         self.tick_times = {}
         self._tick_started = self.clock()

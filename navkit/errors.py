@@ -103,6 +103,22 @@ def is_stop(exc: BaseException) -> bool:
     return signal.getsignal(signal.SIGINT) not in (signal.SIG_IGN, stop_on_signal)
 
 
+def plugin_failure(who: str, method: str, exc: BaseException, at: str = "") -> PluginError:
+    """The PluginError for ``exc``, raised by a plugin's code in ``method`` (``who`` names
+    the component: ``"cost term 'risk' (plugin 'navkit')"``; ``at``: ``" at t=1.200 s"``):
+    a ``sys.exit``, a BaseException of the plugin's own, or an ordinary exception (kept as
+    the cause). The caller lets a stop through first (:func:`is_stop`)."""
+    if isinstance(exc, SystemExit):
+        error = PluginError(f"{who} called sys.exit({exc.code!r}) in {method}{at}; a component must return or raise, never end the process")
+    elif not isinstance(exc, Exception):
+        error = PluginError(f"{who} in {method}{at}: {raised_text(exc)}")
+    else:
+        error = PluginError(f"{who} raised in {method}{at}: {type(exc).__name__}: {exc}")
+    error.__cause__ = exc if isinstance(exc, Exception) else None
+    error.__suppress_context__ = True
+    return error
+
+
 def raised_text(exc: BaseException) -> str:
     """What a plugin's exception says, for a message that names the plugin: ``ValueError:
     bad`` for an ordinary exception; for one that would end the process or bypass every

@@ -30,7 +30,7 @@ from navkit.components import (
 from navkit.composition import ComponentSpec, PlannerComposition, load_composition
 from navkit.config import build
 from navkit.context import TickContext
-from navkit.errors import ConfigError, NavkitError, PluginError, is_stop, raised_text
+from navkit.errors import ConfigError, NavkitError, PluginError, is_stop, plugin_failure
 from navkit.explanation import CandidateEvaluation, Decision, Selection, TickExplanation
 from navkit.fallback import FALLBACKS
 from navkit.obstacles import ObstacleObservations, Prediction
@@ -435,15 +435,7 @@ class LocalPlanner:
         except BaseException as exc:
             if is_stop(exc):
                 raise
-            who = named.who
-            at = f" at t={now:.3f} s" if now is not None else ""
-            if isinstance(exc, SystemExit):
-                raise PluginError(
-                    f"{who} called sys.exit({exc.code!r}) in {method}{at}; a component must return or raise, never end the process"
-                ) from None
-            if not isinstance(exc, Exception):
-                raise PluginError(f"{who} in {method}{at}: {raised_text(exc)}") from None
-            raise PluginError(f"{who} raised in {method}{at}: {type(exc).__name__}: {exc}") from exc
+            raise plugin_failure(named.who, method, exc, f" at t={now:.3f} s" if now is not None else "")
 
     def _fail(self, named: _Named, now: float, problem: str) -> PluginError:
         return PluginError(

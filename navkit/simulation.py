@@ -36,7 +36,7 @@ from navkit.angles import wrap_angle
 from navkit.budget import Budget, BudgetAlarm, EpisodeWatch
 from navkit.components import CrowdView, MotionModel, Sensor
 from navkit.config import build
-from navkit.errors import ConfigError, NavkitError, PluginError
+from navkit.errors import ConfigError, NavkitError, PluginError, is_stop, plugin_failure
 from navkit.local_planner import LocalPlanner
 from navkit.obstacles import ObstacleObservations
 from navkit.plugin_manager import Plugins
@@ -90,6 +90,12 @@ class ReactiveGroup:
     starts: NDArray[np.float64]
     radii: NDArray[np.float64]
     stream: tuple[int, ...]
+    plugin: str
+
+    @property
+    def who(self) -> str:
+        """How errors name its model: ``"motion model 'orca' (plugin 'navkit')"``."""
+        return f"motion model {self.model.name!r} (plugin {self.plugin!r})"
 
 
 def trial_seed(base_seed: int, trial: int) -> int:
@@ -156,17 +162,19 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
             if not group.positions:
                 placed.extend((p, group.radius_m) for p in starts)
             reactive.append(ReactiveGroup(g, f"{where}.motion", slice(offset, offset + len(starts)), model, starts,
-                                          np.full(len(starts), group.radius_m), (seed, g, 1)))
+                                          np.full(len(starts), group.radius_m), (seed, g, 1), info.plugin))
             all_positions.append(positions)
             all_radii.append(np.full(len(starts), group.radius_m))
             offset += len(starts)
             continue
         try:
             positions = np.asarray(model.generate(starts, times, _rng(seed, g, 1), **world), dtype=float)
-        except ConfigError:
+        except (ConfigError, PluginError):
             raise
-        except Exception as exc:
-            raise PluginError(f"motion model {group.motion.name!r} (plugin {info.plugin!r}) at {scenario.source}: {where} raised: {type(exc).__name__}: {exc}") from exc
+        except BaseException as exc:
+            if is_stop(exc):
+                raise
+            raise plugin_failure(f"motion model {group.motion.name!r} (plugin {info.plugin!r}) at {scenario.source}: {where}", "generate", exc)
         m = positions.shape[0] if positions.ndim == 3 else -1
         if positions.shape != (m, len(times), 2) or (starts is not None and m != len(starts)):
             raise PluginError(f"motion model {group.motion.name!r} (plugin {info.plugin!r}) returned shape {positions.shape}, expected ({m_hint or 'M'}, {len(times)}, 2)")
@@ -203,10 +211,12 @@ class Crowds:
                     group.starts.copy(), _rng(*group.stream), radii=group.radii, period_s=self.period, arena=self.arena,
                     static_geometry=geometry, scenario_dir=str(Path(scenario.source).parent),
                 )
-            except ConfigError:
+            except (ConfigError, PluginError):
                 raise
-            except Exception as exc:
-                raise PluginError(f"motion model {group.model.name!r} at {scenario.source}: {group.label}: start raised: {type(exc).__name__}: {exc}") from exc
+            except BaseException as exc:
+                if is_stop(exc):
+                    raise
+                raise plugin_failure(f"{group.who} at {scenario.source}: {group.label}", "start", exc)
             others = np.setdiff1d(everyone, everyone[group.rows])  # the rows of every other group, fixed for the episode
             self.crowds.append((group, crowd, others, self.motion.radii[others]))
 
@@ -224,12 +234,15 @@ class Crowds:
             )
             try:
                 moved = np.asarray(crowd.step(view) if watch is None else
-                                   watch.call(f"motion model {group.model.name!r} at {group.label}", crowd.step, view), dtype=float)
-            except Exception as exc:
-                raise PluginError(f"motion model {group.model.name!r} at {self.scenario.source}: {group.label}: step at t={now:.3f} s "
-                                  f"raised: {type(exc).__name__}: {exc}") from exc
+                                   watch.call(f"{group.who} at {group.label}", crowd.step, view), dtype=float)
+            except PluginError:
+                raise
+            except BaseException as exc:
+                if is_stop(exc):
+                    raise
+                raise plugin_failure(f"{group.who} at {self.scenario.source}: {group.label}", "step", exc, f" at t={now:.3f} s")
             if moved.shape != (group.rows.stop - group.rows.start, 2):
-                raise PluginError(f"motion model {group.model.name!r}: step returned shape {moved.shape}, expected "
+                raise PluginError(f"{group.who}: step returned shape {moved.shape}, expected "
                                   f"({group.rows.stop - group.rows.start}, 2)")
             self.positions[group.rows, tick + 1] = moved
 
@@ -781,8 +794,9 @@ def _run_episode(
     arena_low = np.array([scenario.arena.x[0], scenario.arena.y[0]])
     arena_high = np.array([scenario.arena.x[1], scenario.arena.y[1]])
 
-    if watch is not None:  # how each part outside the planner is named
-        sensor_names = [f"sensor {spec.label!r} (plugin {registry.get('sensor', spec.name).plugin!r})" for spec in scenario.sensors]
+    # How each sensor is named, in an error and in a budget's message.
+    sensor_names = [f"sensor {spec.label!r} (plugin {registry.get('sensor', spec.name).plugin!r})" for spec in scenario.sensors]
+    if watch is not None:  # how the other parts outside the planner are named
         if plugins is not None:
             observers = sorted({impl.plugin_name for impl in plugins.manager.hook.tick.get_hookimpls()})
             observer_name = f"the observers' tick hook (plugin{'s' if len(observers) > 1 else ''} {', '.join(map(repr, observers))})"
@@ -797,8 +811,12 @@ def _run_episode(
         for s, (label, sensor) in enumerate(sensors):
             try:
                 observed = sensor.sense(observed) if watch is None else watch.call(sensor_names[s], sensor.sense, observed)
-            except Exception as exc:
-                raise PluginError(f"sensor {label!r} raised at t={now:.3f} s: {type(exc).__name__}: {exc}") from exc
+            except PluginError:
+                raise
+            except BaseException as exc:
+                if is_stop(exc):
+                    raise
+                raise plugin_failure(sensor_names[s], "sense", exc, f" at t={now:.3f} s")
         if watch is not None:
             watch.planning(planner)
         t0 = time.perf_counter()

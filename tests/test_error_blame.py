@@ -195,3 +195,115 @@ def test_a_signal_that_lands_inside_plugin_code_stops_the_run_and_is_not_blamed_
         with _signals_as_interrupts():
             run_episode(load_scenario("case_ii", local), planner, local, seed=1, record=False, plugins=plugins)
     assert info.value.name == "SIGTERM" and info.value.status == 143
+
+
+# --- the simulator's components: sensors and motion models ---------------------------------
+
+
+class _Ending(BaseException):
+    """A BaseException of a plugin's own."""
+
+
+def _end(how: str) -> None:
+    if how == "exit":
+        sys.exit(3)
+    if how == "interrupt":
+        raise KeyboardInterrupt("from the plugin")
+    if how == "generator":
+        raise GeneratorExit("closed")
+    raise _Ending("mine")
+
+
+WAYS = [("exit", "called sys.exit(3) in {method}"), ("generator", "raised GeneratorExit: closed (a BaseException"),
+        ("own", "raised _Ending: mine (a BaseException"), ("interrupt", "raised KeyboardInterrupt, and no signal did")]
+
+
+@dataclass(frozen=True)
+class EndingSensor(navkit.components.Sensor):
+    """Ends as ``how`` says on its first observations."""
+
+    name = "ending"
+    how: str = "exit"
+
+    def sense(self, observations):
+        _end(self.how)
+
+
+@dataclass(frozen=True)
+class EndingMotion(navkit.components.MotionModel):
+    """Ends as ``how`` says when asked for the motion."""
+
+    name = "ending_motion"
+    how: str = "exit"
+
+    def generate(self, start_positions, times_s, rng, **world):
+        _end(self.how)
+
+
+ROOM = """
+name = "room"
+time_limit_s = 2.0
+[arena]
+x = [0.0, 6.0]
+y = [0.0, 6.0]
+[robot]
+start = [1.0, 1.0]
+goal = [5.0, 5.0]
+[[obstacles]]
+radius_m = 0.15
+positions = [[3.0, 3.0]]
+motion = {{ name = "{motion}", {params} }}
+{sensors}
+"""
+
+
+@pytest.mark.parametrize(("how", "says"), WAYS, ids=[w[0] for w in WAYS])
+def test_a_sensor_that_ends_the_process_or_raises_a_base_exception_is_named(registry, tmp_path, how, says):
+    """Before, a sensor's sys.exit ended navkit with status 3 and no message, its
+    GeneratorExit was a traceback, and its KeyboardInterrupt was taken for a Ctrl-C."""
+    import signal
+
+    from navkit.errors import stop_on_signal
+    from navkit.scenario import load_scenario
+    from navkit.simulation import run_episode
+
+    local = local_registry(registry)
+    local.add("sensor", EndingSensor, "rogue-plugin", None)
+    path = tmp_path / "room.toml"
+    path.write_text(ROOM.format(motion="constant_velocity", params="velocity_m_s = [0.0, 0.0]",
+                                sensors=f'[[sensors]]\nname = "ending"\nhow = "{how}"'))
+    scenario = load_scenario(str(path), local)
+    planner = navkit.LocalPlanner(composition_from_table({"predictor": {"name": "static"}, "planner": {"name": "dwa"},
+                                                          "cost_terms": [{"name": "heading", "weight": 1.0}]}, local),
+                                  local, scenario.robot.limits, scenario.control_period_s)
+    previous = signal.signal(signal.SIGINT, stop_on_signal)  # as on navkit's command line
+    try:
+        with pytest.raises(PluginError) as info:
+            run_episode(scenario, planner, local, seed=1, record=False)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert "sensor 'ending' (plugin 'rogue-plugin')" in str(info.value)
+    assert says.format(method="sense") in str(info.value) and "in sense at t=0.000 s" in str(info.value)
+
+
+@pytest.mark.parametrize(("how", "says"), WAYS, ids=[w[0] for w in WAYS])
+def test_a_motion_model_that_ends_the_process_or_raises_a_base_exception_is_named(registry, tmp_path, how, says):
+    import signal
+
+    from navkit.errors import stop_on_signal
+    from navkit.scenario import load_scenario
+    from navkit.simulation import generate_obstacle_motion
+
+    local = local_registry(registry)
+    local.add("motion_model", EndingMotion, "rogue-plugin", None)
+    path = tmp_path / "room.toml"
+    path.write_text(ROOM.format(motion="ending_motion", params=f'how = "{how}"', sensors=""))
+    scenario = load_scenario(str(path), local)
+    previous = signal.signal(signal.SIGINT, stop_on_signal)
+    try:
+        with pytest.raises(PluginError) as info:
+            generate_obstacle_motion(scenario, local, 1)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert f"motion model 'ending_motion' (plugin 'rogue-plugin') at {path}: obstacles[0]" in str(info.value)
+    assert says.format(method="generate") in str(info.value) and "in generate" in str(info.value)

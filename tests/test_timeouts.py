@@ -499,3 +499,26 @@ def test_serial_compare_shows_the_ticks_of_the_episode_on_standard_error(stallin
     captured = capsys.readouterr()
     assert "trial 1, conventional: tick 1/30" in captured.err and "trial 3, stalling: tick 30/30" in captured.err
     assert "tick" not in captured.out
+
+
+def test_the_time_spent_generating_the_motion_before_the_first_tick_counts_for_the_episode():
+    """With a clock of our own (no wall clock): the obstacle motion takes 1.5 s before the
+    first tick, the tick 0.01 s; the episode's budget of 1.2 s is exceeded at the end of the
+    tick, and the part that took most of the 1.51 s is the motion's 1.5 s, not navkit's own
+    work. (Before, the first tick forgot what came before it and blamed navkit's own work.)"""
+    from navkit.budget import Budget, BudgetExceeded, EpisodeWatch
+
+    now = [0.0]
+
+    def taking(seconds: float):
+        def part() -> None:
+            now[0] += seconds
+        return part
+
+    watch = EpisodeWatch(Budget(episode_s=1.2), "short, planner 'p', seed 1", clock=lambda: now[0])
+    watch.call("the motion models generating the obstacle motion", taking(1.5))
+    watch.begin_tick(0.0)
+    now[0] += 0.01
+    with pytest.raises(BudgetExceeded) as info:
+        watch.end_tick()
+    assert "the most of it: the motion models generating the obstacle motion, 1.500 s" in str(info.value)
