@@ -17,6 +17,7 @@ import hashlib
 import importlib.metadata
 import importlib.util
 import os
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -153,9 +154,16 @@ def _code_sha256(tops: Sequence[str]) -> str:
 
 
 def _files_of(top: str) -> list[tuple[str, Path]]:
-    spec = importlib.util.find_spec(top)
+    """(label, path) of every file of the top-level package or module ``top``; a module
+    already imported without a spec (``__main__`` of a script run as ``python x.py``, a
+    notebook's) by the file it was loaded from, if any."""
+    try:
+        spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError):  # ValueError: the module's __spec__ is None
+        spec = None
     if spec is None:
-        return []
+        origin = getattr(sys.modules.get(top), "__file__", None)
+        return [(Path(origin).name, Path(origin))] if origin and Path(origin).is_file() else []
     if spec.submodule_search_locations:
         files = []
         for location in sorted(spec.submodule_search_locations):

@@ -425,3 +425,57 @@ def test_a_sweeps_episode_proof_covers_its_inputs(tmp_path, capsys):
     assert "episodes.jsonl line 1 holds episode 0 of another run" in err
     err = refused(capsys, argv)  # and the resume names what changed
     assert f"code of navkit: version {navkit.__version__}, sha256 000000000000... there" in err
+
+
+SCRIPT_WITH_ITS_OWN_COST_TERM = '''
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import navkit
+from navkit.components import CostTerm
+from navkit.sweep import load_sweep_spec, run_sweep
+
+
+@dataclass(frozen=True)
+class Mine(CostTerm):
+    name = "mine"
+    unit = "1"
+
+    def cost(self, context):
+        return context.candidates[:, 0] * 0.0
+
+
+class Plugin:
+    @navkit.hookimpl
+    def register_cost_terms(self):
+        return [Mine]
+
+
+folder = Path(sys.argv[1])
+plugins = navkit.load_plugins(load_external=False, plugins=[Plugin()])
+run = run_sweep(load_sweep_spec(folder / "spec.toml", plugins.registry), folder / "out", plugins.registry, jobs=1)
+print(run.episodes)
+'''
+
+
+@pytest.mark.slow
+def test_a_sweep_of_a_component_defined_in_the_users_script_digests_the_script(tmp_path):
+    """``python script.py`` leaves __main__ without a spec; its code is the script's file.
+    (Before: ValueError: __main__.__spec__ is None, a traceback.)"""
+    import subprocess
+
+    from conftest import SHORT_ROOM
+
+    (tmp_path / "s.toml").write_text(SHORT_ROOM)
+    (tmp_path / "c.toml").write_text('extends = "enhanced"\n[[cost_terms]]\nname = "mine"\nweight = 1.0\n')
+    (tmp_path / "spec.toml").write_text('scenario = "s.toml"\nplanners = ["c.toml"]\n[trials]\nseed = 1\ncount = 1\n'
+                                        '[axes]\n"cost_terms.mine.weight" = [0.5, 1.0]\n')
+    script = tmp_path / "mine.py"
+    script.write_text(SCRIPT_WITH_ITS_OWN_COST_TERM)
+    done = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and done.stdout.strip() == "3", done.stderr  # the base and two values
+    code = json.loads((tmp_path / "out" / "run.json").read_text())["identity"]["code"]
+    # One file, the script: the digest is over the line "<name> <sha256 of its bytes>".
+    line = f"mine.py {hashlib.sha256(script.read_bytes()).hexdigest()}\n"
+    assert code["(in-process) __main__"]["sha256"] == hashlib.sha256(line.encode()).hexdigest()
