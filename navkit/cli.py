@@ -403,8 +403,10 @@ def _stops_as_errors(saved: Callable[[], str], out: Path) -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM stop the run cleanly (:class:`_signals_as_interrupts`),
     and whatever stops a run into ``out`` becomes its one-line error, saying what is saved
     (``saved()``: "3 of 8 trials") and how to resume: a signal (or a KeyboardInterrupt no
-    signal raised), a file that could not be written, a wall-clock budget run out."""
+    signal raised), a worker process lost more often than the pool restarts, a file that
+    could not be written, a wall-clock budget run out."""
     from navkit.budget import BudgetExceeded
+    from navkit.experiments import WorkerLost
     from navkit.runstore import WriteFailed
 
     try:
@@ -412,6 +414,8 @@ def _stops_as_errors(saved: Callable[[], str], out: Path) -> Iterator[None]:
             yield
     except KeyboardInterrupt as stop:
         raise _interrupted(stop, saved(), out) from None
+    except WorkerLost as exc:
+        raise WorkerLost(f"{exc}; {saved()} saved in {out}; run the same command again to resume") from None
     except WriteFailed as exc:
         raise _write_failed(exc, saved(), out) from None
     except BudgetExceeded as exc:

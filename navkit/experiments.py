@@ -352,8 +352,9 @@ def run_in_workers(
                 raise WorkerLost(
                     f"a worker process ended without a result {restarts + 1} times (killed, or out of memory?)"
                 ) from None
+            left = f"{len(remaining)} {unit if len(remaining) != 1 else unit.removesuffix('s')}"
             say(f"a worker process ended without a result (killed, or out of memory?); restarting the pool for the "
-                f"{len(remaining)} {unit} left ({attempt + 1} of {restarts} restarts)")
+                f"{left} left ({attempt + 1} of {restarts} restarts)")
 
 
 def board_worker_init(board: Any, initializer: Callable[..., None], *initargs: Any) -> None:

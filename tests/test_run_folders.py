@@ -405,3 +405,36 @@ def test_a_file_size_limit_hit_mid_line_leaves_whole_lines_only(tmp_path):
     assert len(text) == first and [json.loads(line)["trial"] for line in text.splitlines()] == [1]
     assert main(command(out, trials=3)) == 0
     assert results(out) == results(fresh)
+
+
+def _end_this_worker(task) -> None:
+    os._exit(1)  # a worker process killed in the middle of its trial
+
+
+def _nothing_to_prepare() -> None:
+    pass
+
+
+def test_a_pool_whose_worker_is_lost_each_time_gives_up_after_its_restarts_saying_so():
+    from navkit.experiments import POOL_RESTARTS, WorkerLost, run_in_workers
+
+    said = []
+    with pytest.raises(WorkerLost) as info:
+        run_in_workers([(1, 5)], 1, (), lambda key, rows: None, key=lambda task: task[0], say=said.append, unit="trials",
+                       initializer=_nothing_to_prepare, run=_end_this_worker)
+    assert POOL_RESTARTS == 2 and len(said) == 2  # the pool started three times in all
+    assert said[0].endswith("restarting the pool for the 1 trial left (1 of 2 restarts)")
+    assert said[1].endswith("(2 of 2 restarts)")
+    assert str(info.value) == "a worker process ended without a result 3 times (killed, or out of memory?)"
+
+
+def test_a_comparison_whose_pool_gives_up_says_what_is_saved_and_how_to_resume(tmp_path, capsys, monkeypatch):
+    from navkit.experiments import WorkerLost
+
+    def lost(*args, **kwargs):
+        raise WorkerLost("a worker process ended without a result 3 times (killed, or out of memory?)")
+
+    monkeypatch.setattr(experiments, "run_in_workers", lost)
+    out = tmp_path / "lost"
+    err = one_line_error(capsys, command(out, "--jobs", "2", trials=2))
+    assert f"3 times (killed, or out of memory?); 0 of 2 trials saved in {out}; run the same command again to resume" in err
