@@ -576,10 +576,17 @@ _count = _whole_number(0)
 _trials = _whole_number(1, MAX_TRIALS, " (every trial's episodes are held in memory; split a larger run over seeds)")
 
 def _seed(text: str) -> int:
-    """An argparse type: a seed in [0, navkit.scenario.MAX_SEED]."""
-    from navkit.scenario import MAX_SEED
+    """An argparse type: a seed in [0, navkit.scenario.MAX_SEED] (navkit.scenario.seed_range_problem)."""
+    from navkit.scenario import seed_range_problem
 
-    return _whole_number(0, MAX_SEED, " (2**53 - 1, the largest whole number every output stores exactly)")(text)
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    problem = seed_range_problem(value)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return value
 
 
 def _budget_arguments(parser: argparse.ArgumentParser) -> None:

@@ -86,7 +86,7 @@ class DWAGrid(TrajectoryGenerator):
         _check_bounds(self.bounds)
         if self.linear_samples < 1 or self.angular_samples < 1:
             raise ValueError(f"samples per axis must be at least 1, found {self.linear_samples} and {self.angular_samples}")
-        worst = (self.linear_samples + 1) * (self.angular_samples + 2)  # the current v, omega and 0 added
+        worst = self.most_candidates
         if worst > MAX_CANDIDATES:
             raise ValueError(
                 f"{self.linear_samples} x {self.angular_samples} samples give up to ({self.linear_samples} + 1) x "
@@ -95,13 +95,19 @@ class DWAGrid(TrajectoryGenerator):
             )
 
     @property
+    def most_candidates(self) -> int:
+        """The most candidates a tick's grid holds: (linear_samples + 1) x (angular_samples + 2),
+        the current v, the current omega and omega = 0 added to the samples."""
+        return (self.linear_samples + 1) * (self.angular_samples + 2)
+
+    @property
     def acceleration_bounded(self) -> bool:
         return self.bounds == "acceleration"
 
     def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
         """The grid's most candidates over the time axis must stay within
         :data:`navkit.components.MAX_TICK_BYTES` (:func:`navkit.components.check_candidate_steps`)."""
-        worst = (self.linear_samples + 1) * (self.angular_samples + 2)
+        worst = self.most_candidates
         check_candidate_steps(
             worst, f"linear_samples = {self.linear_samples} and angular_samples = {self.angular_samples} give up to {worst}", time_axis,
         )

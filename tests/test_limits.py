@@ -45,7 +45,7 @@ def test_a_seed_past_the_bound_is_refused_by_the_argument_parser(command, tmp_pa
         main([*command, "--seed", str(LARGEST_EXACT_WHOLE_NUMBER + 1)])
     assert stopped.value.code == 2
     err = capsys.readouterr().err
-    assert f"at most {LARGEST_EXACT_WHOLE_NUMBER}" in err and "Traceback" not in err
+    assert f"expected seeds of at most {LARGEST_EXACT_WHOLE_NUMBER}" in err and "Traceback" not in err
 
 
 def test_a_comparison_whose_last_trial_would_pass_the_bound_is_refused_before_any_trial(tmp_path, capsys):
