@@ -29,14 +29,15 @@ MAX_CANDIDATES = 20_000
 #: [bytes] What one planning tick allocates per candidate and rollout step, at its peak
 #: (tracemalloc, the shipped presets without a contingency constraint, 1 to 48 obstacles, H
 #: from 20 to 2000): 72-78 for ``enhanced``, 89-97 for ``enhanced_mppi``, 112-113 for
-#: ``conventional_mppi``; rounded up. Controls (K, H, 2), trajectories (K, H, 3), the
-#: sampler's noise and the terms' (K, H) arrays make it; the obstacles add little, the
-#: kernels working through them in blocks. docs/memory.md has the measurement.
-BYTES_PER_CANDIDATE_STEP = 120
+#: ``conventional_mppi`` among obstacles 1-6 m ahead; in Case II's crossing, up to 128 for
+#: ``enhanced_mppi`` (4000 x 80); rounded up with a margin. Controls (K, H, 2), trajectories
+#: (K, H, 3), the sampler's noise and the terms' (K, H) arrays make it; the obstacles add
+#: little, the kernels working through them in blocks. docs/memory.md has the measurement.
+BYTES_PER_CANDIDATE_STEP = 160
 
 #: [bytes] The most one planning tick may be estimated to allocate (K x H x
-#: :data:`BYTES_PER_CANDIDATE_STEP`): 256 MiB, about 2.2 million candidate-steps, a hundred
-#: times the shipped MPPI presets' 1000 x 20 and room for a 20,000-candidate grid over 110
+#: :data:`BYTES_PER_CANDIDATE_STEP`): 256 MiB, about 1.7 million candidate-steps, 84
+#: times the shipped MPPI presets' 1000 x 20 and room for a 20,000-candidate grid over 83
 #: steps; a composition above it is refused when its planner is built, before any tick.
 MAX_TICK_BYTES = 256 * 1024**2
 

@@ -253,7 +253,7 @@ class MPPISampler(TrajectoryGenerator):
     samples: int = 1000
     """K, the number of control sequences sampled per tick; from 1 to navkit's candidate limit,
     ``MAX_CANDIDATES`` (20000), and samples x H steps at most ``MAX_TICK_BYTES`` / ``BYTES_PER_CANDIDATE_STEP``
-    (2,236,962: about 256 MiB a tick). 1 with ``keep_previous`` is refused: that one sample never moves the robot."""
+    (1,677,721: about 256 MiB a tick). 1 with ``keep_previous`` is refused: that one sample never moves the robot."""
     sigma_v: float = 0.2
     """[m/s] The standard deviation of the Gaussian noise added to the speed v at every step; > 0 wherever the
     robot may stand (v_min <= 0): without it no sample ever leaves the speed the robot starts every episode at, 0."""

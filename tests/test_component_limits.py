@@ -1,9 +1,9 @@
 """Limits and nonsense in components (issue 21): each refused before any episode with one
 line naming the file, the key, what was expected and what was found, or given a meaning.
 
-- MPPI and DWA memory: a tick is estimated at K x H x BYTES_PER_CANDIDATE_STEP (120) bytes
+- MPPI and DWA memory: a tick is estimated at K x H x BYTES_PER_CANDIDATE_STEP (160) bytes
   and refused above MAX_TICK_BYTES (256 MiB = 268,435,456 bytes), that is above
-  268,435,456 / 120 = 2,236,962 candidate-steps.
+  268,435,456 / 160 = 1,677,721 candidate-steps.
 - MPPI parameter sets that cannot move the robot (it starts every episode at rest).
 - Obstacle speeds above MAX_OBSTACLE_SPEED_M_S (10 m/s) and more than MAX_OBSTACLES (10,000)
   obstacles; count = 0 as an empty group.
@@ -57,32 +57,63 @@ def room(tmp_path, registry):
 # --- memory of one tick: K x H ---------------------------------------------------------------
 
 
-def test_the_cap_is_the_documented_figure():
-    assert (BYTES_PER_CANDIDATE_STEP, MAX_TICK_BYTES) == (120, 256 * 1024**2)
+@pytest.mark.slow
+@pytest.mark.parametrize(("preset", "trajectories"), [
+    ("enhanced_mppi", "samples = 4000\nhorizon_s = 8.0"), ("conventional_mppi", "samples = 4000\nhorizon_s = 8.0"),
+    ("enhanced", "horizon_s = 120.0"),
+])
+def test_a_ticks_measured_memory_stays_within_the_estimate(tmp_path, registry, preset, trajectories):
+    """The estimate bounds what a tick allocates: the peak (tracemalloc) of the second tick of
+    Case II (12 obstacles) over its K x H candidate-steps, K x H from 277,200 to 320,000,
+    where the fixed part of a tick no longer counts, stays within BYTES_PER_CANDIDATE_STEP."""
+    import tracemalloc
+
+    from navkit.simulation import generate_obstacle_motion
+
+    scenario = load_scenario("case_ii", registry)
+    motion = generate_obstacle_motion(scenario, registry, 1)
+    path = tmp_path / "big.toml"
+    path.write_text(f'extends = "{preset}"\n[trajectories]\n{trajectories}\n')
+    planner = build_planner(str(path), scenario, registry)
+    state = navkit.RobotState(*scenario.robot.start, scenario.robot.heading_rad)
+
+    def seen(tick: int) -> navkit.ObstacleObservations:
+        return navkit.ObstacleObservations(motion.ids, motion.positions[:, tick], motion.radii, 0.1 * tick)
+
+    planner.plan(state, scenario.robot.goal, seen(0), now_s=0.0)
+    tracemalloc.start()
+    try:
+        decision = planner.plan(state, scenario.robot.goal, seen(1), now_s=0.1)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    steps = decision.explanation.candidates.shape[0] * len(planner.time_axis)
+    assert steps >= 250_000
+    assert peak <= steps * BYTES_PER_CANDIDATE_STEP, peak / steps
 
 
 def test_an_mppi_horizon_of_1000_s_is_refused_with_the_keys_and_the_estimate(tmp_path, room, registry):
-    # 1000 samples x 10,000 steps = 10,000,000 candidate-steps; x 120 B = 1.2e9 B = 1.1 GiB.
+    # 1000 samples x 10,000 steps = 10,000,000 candidate-steps; x 160 B = 1.6e9 B = 1.5 GiB.
     source = _composition(tmp_path, "enhanced_mppi", horizon_s=1000.0)
     with pytest.raises(navkit.ConfigError) as refused:
         build_planner(source, room, registry)
     message = str(refused.value)
     assert message.startswith(f"{source}: trajectories: trajectory generator 'mppi_sampler': samples = 1000 candidates x 10000 steps")
-    assert "(horizon_s = 1000 s / step_s = 0.1 s) = 10,000,000 candidate-steps would take about 1.1 GiB" in message
-    assert "the limit is 256 MiB (2,236,962 candidate-steps)" in message
+    assert "(horizon_s = 1000 s / step_s = 0.1 s) = 10,000,000 candidate-steps would take about 1.5 GiB" in message
+    assert "the limit is 256 MiB (1,677,721 candidate-steps)" in message
 
 
-def test_the_mppi_bound_falls_between_2236_and_2237_steps_of_1000_samples(tmp_path, room, registry):
-    # 1000 x 2236 x 120 = 268,320,000 <= 268,435,456 < 1000 x 2237 x 120 = 268,440,000.
-    build_planner(_composition(tmp_path, "enhanced_mppi", "fits.toml", horizon_s=223.6), room, registry)
-    with pytest.raises(navkit.ConfigError, match="samples = 1000 candidates x 2237 steps"):
-        build_planner(_composition(tmp_path, "enhanced_mppi", "over.toml", horizon_s=223.7), room, registry)
+def test_the_mppi_bound_falls_between_1677_and_1678_steps_of_1000_samples(tmp_path, room, registry):
+    # 1000 x 1677 x 160 = 268,320,000 <= 268,435,456 < 1000 x 1678 x 160 = 268,480,000.
+    build_planner(_composition(tmp_path, "enhanced_mppi", "fits.toml", horizon_s=167.7), room, registry)
+    with pytest.raises(navkit.ConfigError, match="samples = 1000 candidates x 1678 steps"):
+        build_planner(_composition(tmp_path, "enhanced_mppi", "over.toml", horizon_s=167.8), room, registry)
 
 
 def test_the_dwa_grid_over_a_long_horizon_is_refused_likewise(tmp_path, room, registry):
-    # 11 x 21 samples: at most (11 + 1) x (21 + 2) = 276 candidates. 276 x 8000 x 120 = 264,960,000 fits;
-    # 276 x 10,000 x 120 = 331,200,000 does not.
-    build_planner(_composition(tmp_path, "enhanced", "fits.toml", horizon_s=800.0), room, registry)
+    # 11 x 21 samples: at most (11 + 1) x (21 + 2) = 276 candidates. 276 x 6000 x 160 = 264,960,000 fits;
+    # 276 x 10,000 x 160 = 441,600,000 does not.
+    build_planner(_composition(tmp_path, "enhanced", "fits.toml", horizon_s=600.0), room, registry)
     with pytest.raises(navkit.ConfigError, match=r"trajectories: trajectory generator 'dwa_grid': linear_samples = 11 and "
                                                  r"angular_samples = 21 give up to 276 candidates x 10000 steps"):
         build_planner(_composition(tmp_path, "enhanced", "over.toml", horizon_s=1000.0), room, registry)
@@ -91,14 +122,14 @@ def test_the_dwa_grid_over_a_long_horizon_is_refused_likewise(tmp_path, room, re
 def test_dwa_resolution_over_a_long_horizon_is_refused_likewise(tmp_path, room, registry):
     # The default robot (v in [0, 1.5] m/s, omega_max 1.0 rad/s, accelerations 1.5 m/s^2 and 3.0 rad/s^2)
     # under a 0.1 s period: a window of 2 x 1.5 x 0.1 = 0.3 m/s by 2 x 3.0 x 0.1 = 0.6 rad/s; at 0.01 per
-    # step, (30 + 2) x (60 + 2) = 1984 candidates. 1984 x 1127 x 120 = 268,312,320 fits the cap;
-    # 1984 x 1128 x 120 = 268,550,400 does not.
+    # step, (30 + 2) x (60 + 2) = 1984 candidates. 1984 x 845 x 160 = 268,236,800 fits the cap;
+    # 1984 x 846 x 160 = 268,554,240 does not.
     limits = room.robot.limits
     assert (limits.v_min, limits.v_max, limits.omega_max, limits.linear_acceleration, limits.angular_acceleration) == (0.0, 1.5, 1.0, 1.5, 3.0)
     table = {"name": '"dwa_resolution"', "linear_resolution": 0.01, "angular_resolution": 0.01}
-    build_planner(_composition(tmp_path, "enhanced", "fits.toml", **table, horizon_s=112.7), room, registry)
-    with pytest.raises(navkit.ConfigError, match="give up to 1984 candidates x 1128 steps"):
-        build_planner(_composition(tmp_path, "enhanced", "over.toml", **table, horizon_s=112.8), room, registry)
+    build_planner(_composition(tmp_path, "enhanced", "fits.toml", **table, horizon_s=84.5), room, registry)
+    with pytest.raises(navkit.ConfigError, match="give up to 1984 candidates x 846 steps"):
+        build_planner(_composition(tmp_path, "enhanced", "over.toml", **table, horizon_s=84.6), room, registry)
 
 
 def test_a_too_long_horizon_on_the_command_line_is_one_line_and_exit_2_before_any_output(tmp_path, capsys):
