@@ -29,7 +29,7 @@ import math
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from navkit.errors import NavkitError, RunStop
@@ -49,6 +49,10 @@ class Budget:
 
     tick_s: float | None = None
     episode_s: float | None = None
+    #: The clock [s] the parts are timed with: ``time.perf_counter``, the wall clock. Any
+    #: other (a test's own) turns the timer signal off, which runs on the wall clock: a
+    #: budget is then checked when each tick ends, and only from this clock.
+    clock: Callable[[], float] = field(default=time.perf_counter, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         for name, flag in (("tick_s", "--tick-timeout"), ("episode_s", "--episode-timeout")):
@@ -98,17 +102,17 @@ class EpisodeWatch:
     :meth:`planned` after each :meth:`~navkit.local_planner.LocalPlanner.plan`.
     """
 
-    def __init__(self, budget: Budget, episode: str, clock: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(self, budget: Budget, episode: str, clock: Callable[[], float] | None = None) -> None:
         self.budget = budget
         self.episode = episode
-        self.clock = clock
+        self.clock = budget.clock if clock is None else clock
         #: Seconds each part took in this tick, and in the episode before this tick, by name.
         self.tick_times: dict[str, float] = {}
         self.episode_times: dict[str, float] = {}
         self.ticks = 0
         self.tick_now_s: float | None = None
         self._tick_started = 0.0
-        self._started = clock()
+        self._started = self.clock()
         self._planner: Any = None  # the planner while its plan() runs, for its stage times so far
         self._signal = False  # whether the timer signal is in use
         self._live = False
@@ -122,7 +126,7 @@ class EpisodeWatch:
         import signal
 
         self._started = self.clock()
-        self._signal = _can_use_timer_signal()
+        self._signal = self.clock is time.perf_counter and _can_use_timer_signal()
         if self._signal:
             self._previous_handler = signal.signal(signal.SIGALRM, self._on_alarm)
         self._live = True

@@ -720,7 +720,7 @@ def run_episode(
     kernels.warm_up()  # loading the compiled kernel (about half a second, once a process) is no tick's time
     watch = EpisodeWatch(budget, f"{scenario.name}, planner {planner_name or '(unnamed)'!r}, seed {seed}")
     own_clock = planner.stage_clock
-    planner.stage_clock = time.perf_counter
+    planner.stage_clock = watch.clock
     try:
         try:
             watch.start()

@@ -42,6 +42,39 @@ SCENARIOS = Path(navkit.__file__).resolve().parents[1] / "scenarios"
 # --- components that take their time ---------------------------------------------------------
 
 
+class FakeClock:
+    """A budget's clock [s] in a test: time passes only where a component below says it
+    takes some, so that what a tick took is known exactly, whatever the machine's load."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+_CLOCK: FakeClock | None = None
+
+
+def take(seconds: float) -> None:
+    """A component taking ``seconds``: on the test's clock if there is one, else asleep."""
+    if _CLOCK is not None:
+        _CLOCK.now += seconds
+    else:
+        time.sleep(seconds)
+
+
+@pytest.fixture
+def test_clock():
+    """A :class:`FakeClock` the components below take their time on, for one test."""
+    global _CLOCK
+    _CLOCK = FakeClock()
+    try:
+        yield _CLOCK
+    finally:
+        _CLOCK = None
+
+
 @dataclass(frozen=True)
 class StallingGrid(DWAGrid):
     """dwa_grid, but in the episode of a seed in ``stall_seeds`` its tick at ``stall_at_s``
@@ -57,7 +90,7 @@ class StallingGrid(DWAGrid):
 
     def generate(self, request):
         if getattr(self, "_seed", None) in self.stall_seeds and abs(request.now_s - self.stall_at_s) < 1e-9:
-            time.sleep(self.stall_s)
+            take(self.stall_s)
         return super().generate(request)
 
 
@@ -69,7 +102,7 @@ class Sleepy(CostTerm):
     sleep_s: float = 0.05
 
     def cost(self, context):
-        time.sleep(self.sleep_s)
+        take(self.sleep_s)
         return np.zeros(context.candidates.shape[0])
 
 
@@ -81,7 +114,7 @@ class SlowSensor(Sensor):
     sleep_s: float = 0.3
 
     def sense(self, observations):
-        time.sleep(self.sleep_s)
+        take(self.sleep_s)
         return observations
 
 
@@ -90,7 +123,7 @@ class SlowObserver:
 
     @navkit.hookimpl
     def tick(self, now_s, state, decision):
-        time.sleep(0.3)
+        take(0.3)
 
 
 @pytest.fixture
@@ -161,13 +194,14 @@ def test_a_generous_budget_changes_no_result_and_gives_the_planner_its_clock_bac
 
 def test_a_component_that_does_not_return_is_stopped_at_the_tick_budget_and_named(local):
     scenario = load_scenario("case_ii", local)
-    # 5 s asleep at t = 1.0 s: the timer signal stops it after 0.1 s (were the signal not to
-    # work, the check at the end of the tick would say "took 5.0 s" instead).
-    planner = planner_of(local, scenario, {"name": "stalling_grid", "stall_seeds": [6], "stall_at_s": 1.0, "stall_s": 5.0})
+    # 60 s asleep at t = 1.0 s: the timer signal stops it after 1 s (were the signal not to
+    # work, the check at the end of the tick would say "took 60.0 s" instead). The wall clock:
+    # the other ticks (a few ms each) stay far below the budget, however loaded the machine.
+    planner = planner_of(local, scenario, {"name": "stalling_grid", "stall_seeds": [6], "stall_at_s": 1.0, "stall_s": 60.0})
     with pytest.raises(BudgetExceeded) as info:
-        run_episode(scenario, planner, local, seed=6, planner_name="stalling", record=False, budget=Budget(tick_s=0.1))
+        run_episode(scenario, planner, local, seed=6, planner_name="stalling", record=False, budget=Budget(tick_s=1.0))
     message = str(info.value)
-    assert message.startswith("case_ii, planner 'stalling', seed 6: the tick at t=1.000 s ran past its budget of 0.1 s "
+    assert message.startswith("case_ii, planner 'stalling', seed 6: the tick at t=1.000 s ran past its budget of 1 s "
                               "(--tick-timeout) and was stopped after ")
     assert "; the most of it: trajectory generator 'stalling_grid' (plugin 'slowpoke'), " in message
     assert no_timer_left()
@@ -176,14 +210,16 @@ def test_a_component_that_does_not_return_is_stopped_at_the_tick_budget_and_name
     assert other.metrics == run_episode(scenario, planner_of(local, scenario), local, seed=5, record=False).metrics
 
 
-def test_off_the_main_thread_the_tick_is_checked_when_it_ends(local):
+def test_off_the_main_thread_the_tick_is_checked_when_it_ends(local, test_clock):
+    # On the test's clock only the stall takes time: the tick at 0.5 s took 0.3 s exactly.
     scenario = load_scenario("case_ii", local)
     planner = planner_of(local, scenario, {"name": "stalling_grid", "stall_seeds": [6], "stall_at_s": 0.5, "stall_s": 0.3})
     caught = []
 
     def episode():
         try:
-            run_episode(scenario, planner, local, seed=6, planner_name="stalling", record=False, budget=Budget(tick_s=0.1))
+            run_episode(scenario, planner, local, seed=6, planner_name="stalling", record=False,
+                        budget=Budget(tick_s=0.1, clock=test_clock))
         except BaseException as exc:  # noqa: BLE001 - handed to the test's thread
             caught.append(exc)
 
@@ -192,47 +228,56 @@ def test_off_the_main_thread_the_tick_is_checked_when_it_ends(local):
     worker.join()
     assert len(caught) == 1 and isinstance(caught[0], BudgetExceeded), caught
     message = str(caught[0])
-    assert "the tick at t=0.500 s took " in message and ", more than its budget of 0.1 s (--tick-timeout)" in message
-    assert "; the most of it: trajectory generator 'stalling_grid' (plugin 'slowpoke'), " in message
+    assert "the tick at t=0.500 s took 0.300 s, more than its budget of 0.1 s (--tick-timeout)" in message
+    assert "; the most of it: trajectory generator 'stalling_grid' (plugin 'slowpoke'), 0.300 s" in message
 
 
-@pytest.mark.parametrize("thread", [False, True])
-def test_an_episode_over_its_budget_names_the_component_that_took_most_of_it(local, thread):
+def test_an_episode_over_its_budget_is_stopped_by_the_timer_naming_the_component_that_took_most_of_it(local):
     # 0.05 s asleep every tick: 1 s of budget lasts about 20 ticks of the 1200 the time limit allows.
     scenario = load_scenario("case_ii", local)
     planner = planner_of(local, scenario, cost_terms=[{"name": "sleepy", "weight": 1.0, "sleep_s": 0.05}])
-    caught = []
-
-    def episode():
-        try:
-            run_episode(scenario, planner, local, seed=6, planner_name="sleepy", record=False, budget=Budget(episode_s=1.0))
-        except BaseException as exc:  # noqa: BLE001
-            caught.append(exc)
-
-    if thread:
-        worker = threading.Thread(target=episode)
-        worker.start()
-        worker.join()
-    else:
-        episode()
-    assert len(caught) == 1 and isinstance(caught[0], BudgetExceeded), caught
-    message = str(caught[0])
-    if thread:
-        assert "the episode took " in message and ", more than its budget of 1 s (--episode-timeout)" in message
-    else:
-        assert "the episode ran past its budget of 1 s (--episode-timeout) and was stopped in the tick at t=" in message
+    with pytest.raises(BudgetExceeded) as info:
+        run_episode(scenario, planner, local, seed=6, planner_name="sleepy", record=False, budget=Budget(episode_s=1.0))
+    message = str(info.value)
+    assert "the episode ran past its budget of 1 s (--episode-timeout) and was stopped in the tick at t=" in message
     assert "; the most of it: cost term 'sleepy' (plugin 'slowpoke'), " in message
     assert no_timer_left()
 
 
-def test_a_slow_sensor_and_a_slow_observer_are_named(local):
+def test_off_the_main_thread_an_episode_over_its_budget_is_checked_when_its_tick_ends(local, test_clock):
+    # On the test's clock 0.25 s a tick: after 4 ticks exactly 1 s, within the budget; the
+    # 5th (t = 0.4 s) ends at 1.25 s, over it.
+    scenario = load_scenario("case_ii", local)
+    planner = planner_of(local, scenario, cost_terms=[{"name": "sleepy", "weight": 1.0, "sleep_s": 0.25}])
+    caught = []
+
+    def episode():
+        try:
+            run_episode(scenario, planner, local, seed=6, planner_name="sleepy", record=False,
+                        budget=Budget(episode_s=1.0, clock=test_clock))
+        except BaseException as exc:  # noqa: BLE001
+            caught.append(exc)
+
+    worker = threading.Thread(target=episode)
+    worker.start()
+    worker.join()
+    assert len(caught) == 1 and isinstance(caught[0], BudgetExceeded), caught
+    message = str(caught[0])
+    assert "the episode took 1.250 s by the end of the tick at t=0.400 s (5 whole ticks), more than its budget of 1 s" in message
+    assert "; the most of it: cost term 'sleepy' (plugin 'slowpoke'), 1.250 s" in message
+
+
+def test_a_slow_sensor_and_a_slow_observer_are_named(local, test_clock):
+    # On the test's clock each takes 0.3 s of the first tick, over its budget of 0.1 s.
     scenario = with_sensors(load_scenario("case_ii", local), ["slow_sensor"], local)
-    with pytest.raises(BudgetExceeded, match=r"the most of it: sensor 'slow_sensor' \(plugin 'slowpoke'\), "):
-        run_episode(scenario, planner_of(local, scenario), local, seed=1, record=False, budget=Budget(tick_s=0.1))
+    budget = Budget(tick_s=0.1, clock=test_clock)
+    with pytest.raises(BudgetExceeded, match=r"the tick at t=0.000 s took 0.300 s, .* the most of it: sensor 'slow_sensor' "
+                                             r"\(plugin 'slowpoke'\), 0.300 s"):
+        run_episode(scenario, planner_of(local, scenario), local, seed=1, record=False, budget=budget)
     plugins = navkit.load_plugins(load_external=False, plugins=[SlowObserver()])
     scenario = load_scenario("case_ii", local)
-    with pytest.raises(BudgetExceeded, match=r"the most of it: the observers' tick hook \(plugin 'SlowObserver'\), "):
-        run_episode(scenario, planner_of(local, scenario), local, seed=1, record=False, plugins=plugins, budget=Budget(tick_s=0.1))
+    with pytest.raises(BudgetExceeded, match=r"the most of it: the observers' tick hook \(plugin 'SlowObserver'\), 0.300 s"):
+        run_episode(scenario, planner_of(local, scenario), local, seed=1, record=False, plugins=plugins, budget=budget)
     assert no_timer_left()
 
 
