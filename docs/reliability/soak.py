@@ -17,8 +17,9 @@ from the first sample after warm-up to the last, and the largest number of open 
 (:func:`navkit.sweep.load_sweep_spec`, :func:`navkit.sweep.run_sweep`), each from its own
 spec into its own run folder under a temporary directory: the 8 m room of tests/test_sweep.py
 (4 obstacles), ``enhanced`` at two heading weights, ``--trials`` trials (2: 4 episodes a
-sweep), each sweep with its own seeds, so the motion of every sweep is new. Every second
-sweep is interrupted and resumed by running it again, in turn one of two ways:
+sweep), each sweep with its own seeds (sweep n from seed 1 + (n - 1) x trials: 200 sweeps
+of 2 trials use seeds 1-400), so the motion of every sweep is new. Every second sweep is
+interrupted and resumed by running it again, in turn one of two ways:
 
 - stopped mid-run: the progress callback raises what navkit's SIGINT handler raises
   (:class:`navkit.errors.SignalStop`) once half its episodes are saved, so ``run.json``
@@ -279,7 +280,7 @@ def soak_sweeps(args: argparse.Namespace) -> int:
         print("  sweeps  rss_mib  peak_mib  open_fds  threads  children  episodes")
         for number in range(1, args.sweeps + 1):
             spec_path = base / f"sweep_{number:04d}.toml"
-            spec_path.write_text(SWEEP_SPEC.format(number=number, seed=1000 + number * args.trials, trials=args.trials))
+            spec_path.write_text(SWEEP_SPEC.format(number=number, seed=1 + (number - 1) * args.trials, trials=args.trials))
             out = base / "runs" / f"sweep_{number:04d}"
             folders.append(out)
             how = None if number % 2 else ("stop" if number % 4 == 2 else "cut")
