@@ -7,6 +7,7 @@ into a long episode the run is."""
 
 from __future__ import annotations
 
+import inspect
 import io
 import json
 import os
@@ -319,36 +320,15 @@ def test_progress_shows_an_episode_before_any_unit_has_finished():
 
 # --- the command line --------------------------------------------------------------------------------
 
-STALLING_SOURCE = '''
-import time
-from dataclasses import dataclass
-
-import navkit
-from navkit_builtins.trajectory_generators import DWAGrid
-
-
-@dataclass(frozen=True)
-class StallingGrid(DWAGrid):
-    """dwa_grid that sleeps stall_s [s] at its tick at stall_at_s [s] in episodes of stall_seeds."""
-
-    name = "stalling_grid"
-    stall_seeds: tuple[int, ...] = ()
-    stall_at_s: float = 1.0
-    stall_s: float = 0.3
-
-    def reset(self, seed=None):
-        object.__setattr__(self, "_seed", seed)
-
-    def generate(self, request):
-        if getattr(self, "_seed", None) in self.stall_seeds and abs(request.now_s - self.stall_at_s) < 1e-9:
-            time.sleep(self.stall_s)
-        return super().generate(request)
-
-
-@navkit.hookimpl
-def register_trajectory_generators():
-    return [StallingGrid]
-'''
+# The same StallingGrid as above, as the module of an installed plugin (for the command line's
+# own processes, which take their time on the wall clock).
+STALLING_SOURCE = (
+    "import time\nfrom dataclasses import dataclass\n\nimport navkit\n"
+    "from navkit_builtins.trajectory_generators import DWAGrid\n\n\n"
+    "def take(seconds):\n    time.sleep(seconds)\n\n\n"
+    + inspect.getsource(StallingGrid)
+    + "\n\n@navkit.hookimpl\ndef register_trajectory_generators():\n    return [StallingGrid]\n"
+)
 
 
 def composition_text(stall_s: float) -> str:
