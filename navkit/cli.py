@@ -579,10 +579,7 @@ def _seed(text: str) -> int:
     """An argparse type: a seed in [0, navkit.scenario.MAX_SEED] (navkit.scenario.seed_range_problem)."""
     from navkit.scenario import seed_range_problem
 
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    value = _count(text)
     problem = seed_range_problem(value)
     if problem is not None:
         raise argparse.ArgumentTypeError(problem)

@@ -424,10 +424,16 @@ def scenario_table(scenario: Scenario, registry: ComponentRegistry) -> dict[str,
 MAX_OBSTACLES = 10_000
 
 
+def starting_obstacles(scenario: Scenario) -> list[int]:
+    """How many obstacles each group of ``scenario`` starts with: its explicit positions, or
+    its count (0 for a group whose motion model supplies its own starts, a recording)."""
+    return [len(group.positions) or group.count for group in scenario.obstacles]
+
+
 def check_obstacle_count(scenario: Scenario) -> None:
     """Refuse, before any work, a scenario with more than :data:`MAX_OBSTACLES` obstacles at
     its start: a ConfigError giving each group's count."""
-    counts = [len(group.positions) or group.count for group in scenario.obstacles]
+    counts = starting_obstacles(scenario)
     if sum(counts) > MAX_OBSTACLES:
         groups = ", ".join(f"obstacles[{g}]: {n}" for g, n in enumerate(counts) if n)
         raise ConfigError(
@@ -445,7 +451,7 @@ def check_motion_size(scenario: Scenario) -> None:
     """Refuse, before allocating, a scenario whose obstacle positions over the episode would
     exceed :data:`MAX_MOTION_BYTES`: a ConfigError giving the size and the limit. Groups
     whose motion model supplies its own starts (a recording) are counted when generated."""
-    count = sum(len(group.positions) or group.count for group in scenario.obstacles)
+    count = sum(starting_obstacles(scenario))
     instants = scenario.n_ticks + 1
     size = count * instants * 16
     if size > MAX_MOTION_BYTES:
