@@ -82,6 +82,24 @@ def _seconds(value: float) -> str:
     return f"{value:.3f} s"
 
 
+def _add(into: dict[str, float], times: Mapping[str, float]) -> dict[str, float]:
+    """``into`` with each part's seconds of ``times`` added to its own (returned)."""
+    for name, seconds in times.items():
+        into[name] = into.get(name, 0.0) + seconds
+    return into
+
+
+def _planner_parts(planner: Any) -> dict[str, float]:
+    """The seconds of ``planner``'s stage times so far, each under its component's name
+    (:meth:`~navkit.local_planner.LocalPlanner.stage_component`); its ``checks`` are navkit's
+    own work, part of what no component took."""
+    parts: dict[str, float] = {}
+    for stage, seconds in planner.stage_times.items():
+        if stage != "checks":
+            _add(parts, {planner.stage_component(stage): seconds})
+    return parts
+
+
 def _can_use_timer_signal() -> bool:
     """Whether a SIGALRM timer can interrupt this episode: the main thread, a system with
     setitimer, and no real-time timer armed already (someone else's)."""
@@ -166,8 +184,7 @@ class EpisodeWatch:
     def begin_tick(self, now_s: float) -> None:
         """A tick at ``now_s`` [s, simulated] starts."""
         if self.ticks == 0:  # parts timed before the first tick (the obstacle motion, generated) count too
-            for name, seconds in self.tick_times.items():
-                self.episode_times[name] = self.episode_times.get(name, 0.0) + seconds
+            _add(self.episode_times, self.tick_times)
         self.tick_now_s = now_s
         self.tick_times = {}
         self._tick_started = self.clock()
@@ -193,18 +210,14 @@ class EpisodeWatch:
     def planned(self, planner: Any) -> None:
         """``planner.plan`` returned: its stage times, each under its component's name."""
         self._planner = None
-        for stage, seconds in planner.stage_times.items():
-            if stage != "checks":  # navkit's own: part of what no component took
-                name = planner.stage_component(stage)
-                self.tick_times[name] = self.tick_times.get(name, 0.0) + seconds
+        _add(self.tick_times, _planner_parts(planner))
 
     def end_tick(self) -> None:
         """The tick ended: raise :class:`BudgetExceeded` if it, or the episode so far, took
         longer than its budget."""
         took = self.clock() - self._tick_started
         self.ticks += 1
-        for name, seconds in self.tick_times.items():
-            self.episode_times[name] = self.episode_times.get(name, 0.0) + seconds
+        _add(self.episode_times, self.tick_times)
         tick_times, self.tick_times = self.tick_times, {}
         if self.budget.tick_s is not None and took > self.budget.tick_s:
             raise BudgetExceeded(self._tick_text(took, tick_times, stopped=False))
@@ -228,15 +241,10 @@ class EpisodeWatch:
         now = self.clock()
         tick_times = dict(self.tick_times)
         if self._planner is not None:  # stopped inside plan(): what its components took so far
-            for stage, seconds in self._planner.stage_times.items():
-                if stage != "checks":
-                    name = self._planner.stage_component(stage)
-                    tick_times[name] = tick_times.get(name, 0.0) + seconds
+            _add(tick_times, _planner_parts(self._planner))
         if str(alarm) == "tick":
             return BudgetExceeded(self._tick_text(now - self._tick_started, tick_times, stopped=True))
-        episode_times = dict(self.episode_times)
-        for name, seconds in tick_times.items():
-            episode_times[name] = episode_times.get(name, 0.0) + seconds
+        episode_times = _add(dict(self.episode_times), tick_times)
         return BudgetExceeded(self._episode_text(now - self._started, episode_times, stopped=True))
 
     # --- messages ---------------------------------------------------------------------
