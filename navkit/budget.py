@@ -110,6 +110,30 @@ def _can_use_timer_signal() -> bool:
     return signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
 
 
+class Untimed:
+    """The watch of an episode without a budget (:data:`UNTIMED`): each part runs as it is,
+    untimed; the methods of :class:`EpisodeWatch` that an episode calls, doing nothing."""
+
+    def call(self, name: str, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(*args)``."""
+        return fn(*args)
+
+    def begin_tick(self, now_s: float) -> None:
+        pass
+
+    def planning(self, planner: Any) -> None:
+        pass
+
+    def planned(self, planner: Any) -> None:
+        pass
+
+    def end_tick(self) -> None:
+        pass
+
+
+UNTIMED = Untimed()
+
+
 class EpisodeWatch:
     """The clock of one episode under a :class:`Budget` (see the module's docstring).
 

@@ -33,7 +33,7 @@ import shapely
 from numpy.typing import NDArray
 
 from navkit.angles import wrap_angle
-from navkit.budget import Budget, BudgetAlarm, EpisodeWatch
+from navkit.budget import UNTIMED, Budget, BudgetAlarm, EpisodeWatch, Untimed
 from navkit.components import CrowdView, MotionModel, Sensor
 from navkit.config import build
 from navkit.errors import ConfigError, NavkitError, PluginError, is_stop, plugin_failure
@@ -115,6 +115,23 @@ def base_seed(scenario: Scenario, seed: int | None, trials: int) -> int:
     return base
 
 
+def _plugin_call(who: str, method: str, now: float | None, fn: Callable[..., Any], *args: Any,
+                 passes: tuple[type[BaseException], ...] = (PluginError,)) -> Any:
+    """``fn(*args)``: a plugin's code, named ``who`` in errors (``"sensor 'noisy' (plugin
+    'navkit')"``), in ``method`` at ``now`` [s] (None: before the episode's ticks). A stop
+    goes on (:func:`navkit.errors.is_stop`), and so do the errors of ``passes``; anything
+    else it raises, ``sys.exit`` and BaseExceptions included, is a PluginError naming it
+    (:func:`navkit.errors.plugin_failure`)."""
+    try:
+        return fn(*args)
+    except passes:
+        raise
+    except BaseException as exc:
+        if is_stop(exc):
+            raise
+        raise plugin_failure(who, method, exc, "" if now is None else f" at t={now:.3f} s")
+
+
 def _rng(seed: int, *stream: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, *stream]))
 
@@ -167,14 +184,11 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
             all_radii.append(np.full(len(starts), group.radius_m))
             offset += len(starts)
             continue
-        try:
-            positions = np.asarray(model.generate(starts, times, _rng(seed, g, 1), **world), dtype=float)
-        except (ConfigError, PluginError):
-            raise
-        except BaseException as exc:
-            if is_stop(exc):
-                raise
-            raise plugin_failure(f"motion model {group.motion.name!r} (plugin {info.plugin!r}) at {scenario.source}: {where}", "generate", exc)
+        rng = _rng(seed, g, 1)
+        positions = np.asarray(_plugin_call(
+            f"motion model {group.motion.name!r} (plugin {info.plugin!r}) at {scenario.source}: {where}", "generate", None,
+            lambda: model.generate(starts, times, rng, **world), passes=(ConfigError, PluginError),
+        ), dtype=float)
         m = positions.shape[0] if positions.ndim == 3 else -1
         if positions.shape != (m, len(times), 2) or (starts is not None and m != len(starts)):
             raise PluginError(f"motion model {group.motion.name!r} (plugin {info.plugin!r}) returned shape {positions.shape}, expected ({m_hint or 'M'}, {len(times)}, 2)")
@@ -206,41 +220,27 @@ class Crowds:
         everyone = np.arange(positions.shape[0])
         self.crowds = []
         for group in motion.reactive:
-            try:
-                crowd = group.model.start(
-                    group.starts.copy(), _rng(*group.stream), radii=group.radii, period_s=self.period, arena=self.arena,
-                    static_geometry=geometry, scenario_dir=str(Path(scenario.source).parent),
-                )
-            except (ConfigError, PluginError):
-                raise
-            except BaseException as exc:
-                if is_stop(exc):
-                    raise
-                raise plugin_failure(f"{group.who} at {scenario.source}: {group.label}", "start", exc)
+            who = f"{group.who} at {scenario.source}: {group.label}"  # in errors
+            crowd = _plugin_call(who, "start", None, lambda: group.model.start(
+                group.starts.copy(), _rng(*group.stream), radii=group.radii, period_s=self.period, arena=self.arena,
+                static_geometry=geometry, scenario_dir=str(Path(scenario.source).parent),
+            ), passes=(ConfigError, PluginError))
             others = np.setdiff1d(everyone, everyone[group.rows])  # the rows of every other group, fixed for the episode
-            self.crowds.append((group, crowd, others, self.motion.radii[others]))
+            self.crowds.append((group, crowd, others, self.motion.radii[others], who, f"{group.who} at {group.label}"))
 
-    def step(self, tick: int, robot: RobotState | None, watch: EpisodeWatch | None = None) -> None:
+    def step(self, tick: int, robot: RobotState | None, watch: EpisodeWatch | Untimed = UNTIMED) -> None:
         """Fill column ``tick + 1`` of every reactive group's rows from the state at ``tick``
         (each group's step timed by ``watch``, if given)."""
         now = tick * self.period
         here = self.positions[:, tick]
         before = self.positions[:, tick - 1] if tick > 0 else here
         velocities = np.where(np.isfinite(before), (here - before) / self.period, 0.0)
-        for group, crowd, others, others_radii in self.crowds:
+        for group, crowd, others, others_radii, who, part in self.crowds:
             view = CrowdView(
                 now, self.period, here[group.rows], velocities[group.rows], robot, self.scenario.robot.radius_m,
                 here[others], velocities[others], others_radii, self.geometry, self.arena,
             )
-            try:
-                moved = np.asarray(crowd.step(view) if watch is None else
-                                   watch.call(f"{group.who} at {group.label}", crowd.step, view), dtype=float)
-            except PluginError:
-                raise
-            except BaseException as exc:
-                if is_stop(exc):
-                    raise
-                raise plugin_failure(f"{group.who} at {self.scenario.source}: {group.label}", "step", exc, f" at t={now:.3f} s")
+            moved = np.asarray(_plugin_call(who, "step", now, watch.call, part, crowd.step, view), dtype=float)
             if moved.shape != (group.rows.stop - group.rows.start, 2):
                 raise PluginError(f"{group.who}: step returned shape {moved.shape}, expected "
                                   f"({group.rows.stop - group.rows.start}, 2)")
@@ -714,7 +714,7 @@ def run_episode(
     """
     arguments = dict(seed=seed, motion=motion, plugins=plugins, planner_name=planner_name, record=record, progress=progress)
     if budget is None or not budget.active:
-        return _run_episode(scenario, planner, registry, watch=None, **arguments)
+        return _run_episode(scenario, planner, registry, watch=UNTIMED, **arguments)
     from navkit import kernels
 
     kernels.warm_up()  # loading the compiled kernel (about half a second, once a process) is no tick's time
@@ -737,12 +737,11 @@ def run_episode(
 def _run_episode(
     scenario: Scenario, planner: LocalPlanner, registry: ComponentRegistry, *, seed: int, motion: ObstacleMotion | None,
     plugins: Plugins | None, planner_name: str, record: bool, progress: Callable[[int, int], None] | None,
-    watch: EpisodeWatch | None,
+    watch: EpisodeWatch | Untimed,
 ) -> EpisodeResult:
-    """:func:`run_episode`, its parts timed by ``watch`` if there is one."""
+    """:func:`run_episode`, its parts timed by ``watch`` (:data:`navkit.budget.UNTIMED`: not timed)."""
     if motion is None:
-        motion = (generate_obstacle_motion(scenario, registry, seed) if watch is None else
-                  watch.call("the motion models generating the obstacle motion", generate_obstacle_motion, scenario, registry, seed))
+        motion = watch.call("the motion models generating the obstacle motion", generate_obstacle_motion, scenario, registry, seed)
     robot = scenario.robot
     limits = robot.limits
     dt = scenario.control_period_s
@@ -796,39 +795,25 @@ def _run_episode(
 
     # How each sensor is named, in an error and in a budget's message.
     sensor_names = [f"sensor {spec.label!r} (plugin {registry.get('sensor', spec.name).plugin!r})" for spec in scenario.sensors]
-    if watch is not None:  # how the other parts outside the planner are named
-        if plugins is not None:
-            observers = sorted({impl.plugin_name for impl in plugins.manager.hook.tick.get_hookimpls()})
-            observer_name = f"the observers' tick hook (plugin{'s' if len(observers) > 1 else ''} {', '.join(map(repr, observers))})"
+    if plugins is not None:  # how the observers are named in a budget's message
+        observers = sorted({impl.plugin_name for impl in plugins.manager.hook.tick.get_hookimpls()})
+        observer_name = f"the observers' tick hook (plugin{'s' if len(observers) > 1 else ''} {', '.join(map(repr, observers))})"
 
     for i in range(scenario.n_ticks):
         now = i * dt
-        if watch is not None:
-            watch.begin_tick(now)
+        watch.begin_tick(now)
         present = np.isfinite(motion.positions[:, i, 0])
         truth = ObstacleObservations(motion.ids[present], motion.positions[present, i], motion.radii[present], now)
         observed = truth
-        for s, (label, sensor) in enumerate(sensors):
-            try:
-                observed = sensor.sense(observed) if watch is None else watch.call(sensor_names[s], sensor.sense, observed)
-            except PluginError:
-                raise
-            except BaseException as exc:
-                if is_stop(exc):
-                    raise
-                raise plugin_failure(sensor_names[s], "sense", exc, f" at t={now:.3f} s")
-        if watch is not None:
-            watch.planning(planner)
+        for (label, sensor), name in zip(sensors, sensor_names):
+            observed = _plugin_call(name, "sense", now, watch.call, name, sensor.sense, observed)
+        watch.planning(planner)
         t0 = time.perf_counter()
         decision = planner.plan(state, goal, observed, now_s=now)
         plan_times.add(time.perf_counter() - t0)
-        if watch is not None:
-            watch.planned(planner)
+        watch.planned(planner)
         if plugins is not None:
-            if watch is None:
-                plugins.tick(now_s=now, state=state, decision=decision)
-            else:
-                watch.call(observer_name, lambda: plugins.tick(now_s=now, state=state, decision=decision))
+            watch.call(observer_name, lambda: plugins.tick(now_s=now, state=state, decision=decision))
         v, omega = decision.command
         braking_ticks += decision.braking
         fallback_ticks += decision.fallback != ""
@@ -886,8 +871,7 @@ def _run_episode(
 
         path_length += abs(v) * dt
         ticks += 1
-        if watch is not None:
-            watch.end_tick()
+        watch.end_tick()
         if progress is not None:
             progress(ticks, scenario.n_ticks)
         angular_acceleration.add(abs(omega - omega_before) / dt)
