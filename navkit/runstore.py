@@ -262,7 +262,7 @@ class RunStore:
         #: The line to say when a damaged run.json was written anew (None otherwise).
         self.rebuilt: str | None = None
         try:
-            stored, damage = self._read_manifest()
+            stored, damage = read_manifest(self.out)
             leftovers = self._our_files()
             self.resumed = not overwrite and (damage is not None or (stored is not None and stored.get("identity") == self.identity))
             if overwrite:
@@ -270,10 +270,8 @@ class RunStore:
                     path.unlink()
             elif not self.resumed and (stored is not None or leftovers):
                 raise OutputError(self._refusal(stored))
-            if damage is not None and self.resumed:
-                self.finished: dict[int, Any] = self._rebuild(damage)  # refused unless the log proves itself
-            else:
-                self.finished = self._read_trials() if self.resumed else {}
+            # With a damaged run.json, refused unless the log proves itself this command's.
+            self.finished: dict[int, Any] = self._read_trials(damage) if self.resumed else {}
             self._write_manifest("running")
         except BaseException:
             self.lock.release()
@@ -297,26 +295,6 @@ class RunStore:
             found.update(self.out.glob(pattern))
         return sorted(p for p in found if p.is_file())
 
-    def _read_manifest(self) -> tuple[dict[str, Any] | None, str | None]:
-        return read_manifest(self.out)
-
-    def _rebuild(self, damage: str) -> dict[int, Any]:
-        """A run.json that is ``damage``d: if the log holds at least one unit and every unit
-        proves itself one of this command's (:func:`check_log_lines`; each digest covers the
-        run's whole identity), the saved units are kept, run.json is written anew and the
-        run resumes (said in :attr:`rebuilt`); otherwise refused, naming the foreign line."""
-        finished, keep = read_log(self.out / self.log, self.unit)
-        if self.tasks is None or not keep:
-            raise OutputError(
-                f"--out {self.out}: {MANIFEST} is damaged ({damage}), and {self.log} holds no saved {self.unit} that "
-                f"proves itself this command's; give --overwrite to start clean, or another --out"
-            )
-        check_log_lines(self.out, self.log, self.unit, keep, self.tasks, preface=f"{MANIFEST} is damaged ({damage}), and ")
-        finished = self._read_trials()  # the check again, and a last line cut short dropped
-        self.rebuilt = (f"--out {self.out}: {MANIFEST} was damaged ({damage}); all {len(finished)} {self.unit}s saved in "
-                        f"{self.log} prove themselves this command's, so {MANIFEST} was written anew and the run resumes")
-        return finished
-
     def _refusal(self, stored: dict[str, Any] | None) -> str:
         if stored is None:
             return (f"--out {self.out} holds the output of another run (no {MANIFEST} says which); "
@@ -336,16 +314,32 @@ class RunStore:
         document = {"state": state, "identity": self.identity, "updated_utc": now}
         atomic_write_text(self.out / MANIFEST, json.dumps(document, indent=2) + "\n")
 
-    def _read_trials(self) -> dict[int, Any]:
+    def _read_trials(self, damage: str | None = None) -> dict[int, Any]:
         """The finished units of an earlier run of this command: a last line cut short by
         an interruption is dropped (that unit runs again). With ``tasks``, every whole line
-        must prove its unit: a foreign or repeated one is refused, naming it."""
+        must prove its unit: a foreign or repeated one is refused, naming it.
+
+        damage: what is wrong with run.json, if it is damaged. Then the log must hold at
+        least one unit and every unit prove itself one of this command's (each digest covers
+        the run's whole identity): the saved units are kept and the run resumes, run.json
+        written anew (said in :attr:`rebuilt`); otherwise refused, naming the foreign line."""
         finished, keep = read_log(self.out / self.log, self.unit)
+        preface = ""
+        if damage is not None:
+            if self.tasks is None or not keep:
+                raise OutputError(
+                    f"--out {self.out}: {MANIFEST} is damaged ({damage}), and {self.log} holds no saved {self.unit} that "
+                    f"proves itself this command's; give --overwrite to start clean, or another --out"
+                )
+            preface = f"{MANIFEST} is damaged ({damage}), and "
         if self.tasks is not None:
-            check_log_lines(self.out, self.log, self.unit, keep, self.tasks)
+            check_log_lines(self.out, self.log, self.unit, keep, self.tasks, preface=preface)
         if (self.out / self.log).is_file():
             # Rewrite the log without the broken line, so that appends start on a clean line.
             atomic_write(self.out / self.log, lambda p: p.write_bytes(b"".join(k + b"\n" for k in keep)))
+        if damage is not None:
+            self.rebuilt = (f"--out {self.out}: {MANIFEST} was damaged ({damage}); all {len(finished)} {self.unit}s saved in "
+                            f"{self.log} prove themselves this command's, so {MANIFEST} was written anew and the run resumes")
         return finished
 
     # --- during the run -------------------------------------------------------------
