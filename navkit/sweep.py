@@ -56,11 +56,11 @@ from navkit.experiments import POOL_RESTARTS
 from navkit.progress import worker_ticks
 from navkit.scenario import seed_range_problem
 
-#: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
 #: What a task's digest covers: the proof each line of episodes.jsonl carries of its episode
 #: (its number, point, trial, seed and planner, with the digest of the run's whole identity,
 #: which holds the spec and the digests of every file and plugin it reads: :func:`episode_proofs`).
 TASK_PROOF = ("episode", "point", "trial", "seed", "planner")
+#: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
 SWEEP_OUTPUTS = ("sweep.json", "timing.json", "episodes.parquet", "episodes.csv", "summary.json", "summary.md", "summary.png")
 EPISODE_LOG = "episodes.jsonl"
 DESIGNS = ("one_at_a_time", "grid")
@@ -571,6 +571,9 @@ class ResolvedPoint:
     compositions: tuple[tuple[BasePlanner, str, Mapping[str, Any]], ...]
     axis_values: Mapping[str, Mapping[str, Any]]  # planner label -> axis name -> value in effect
     t_star_s: float | None = None
+    #: The point's scenario and its compositions (one per planner, in order), as
+    #: :func:`check_points` built them (shared between points with the same tables); None before.
+    built: tuple[Any, tuple[Any, ...]] | None = field(default=None, compare=False, repr=False)
 
 
 def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
@@ -645,6 +648,7 @@ def check_points(spec: SweepSpec, registry: Any, *, progress: Callable[[int, int
 
     resolved = resolve_points(spec, registry)
     built_scenarios: dict[str, Any] = {}
+    built_compositions: dict[str, Any] = {}
     built_planners: set[str] = set()
     checked = []
     for rp in resolved:
@@ -655,16 +659,20 @@ def check_points(spec: SweepSpec, registry: Any, *, progress: Callable[[int, int
             if skey not in built_scenarios:
                 built_scenarios[skey] = scenario_from_table(rp.scenario_table, registry, source=rp.scenario_path, default_name=Path(rp.scenario_path).stem)
             scenario = built_scenarios[skey]
+            compositions = []
             for planner, path, table in rp.compositions:
+                ckey = _digest([path, planner.label, table])
+                if ckey not in built_compositions:
+                    built_compositions[ckey] = composition_from_table(table, registry, source=path, name=planner.label)
+                compositions.append(built_compositions[ckey])
                 pkey = skey + _digest(table)
                 if pkey in built_planners:
                     continue
-                composition = composition_from_table(table, registry, source=path, name=planner.label)
-                LocalPlanner(composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
+                LocalPlanner(compositions[-1], registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
                 built_planners.add(pkey)
         except NavkitError as exc:
             raise ConfigError(spec.source, key, f"at {_describe_point(point)}: {exc}") from None
-        checked.append(dataclasses.replace(rp, t_star_s=obstacle_free_time_s(scenario)))
+        checked.append(dataclasses.replace(rp, t_star_s=obstacle_free_time_s(scenario), built=(scenario, tuple(compositions))))
         if progress is not None:
             progress(len(checked), len(resolved))
     return checked
@@ -985,21 +993,12 @@ def sweep_identity(spec: SweepSpec, resolved: Sequence[ResolvedPoint], external_
 def sweep_inputs(resolved: Sequence[ResolvedPoint], registry: Any) -> dict[str, Any]:
     """The identity keys of what the sweep reads besides its named files: the recordings of
     every point's scenario and the code of every plugin any point uses
-    (:func:`navkit.provenance.run_inputs`), each distinct table built once."""
-    from navkit.composition import composition_from_table
+    (:func:`navkit.provenance.run_inputs`), from the scenarios and compositions
+    :func:`check_points` built (each distinct one once)."""
     from navkit.provenance import run_inputs
-    from navkit.scenario import scenario_from_table
 
-    scenarios: dict[str, Any] = {}
-    compositions: dict[str, Any] = {}
-    for rp in resolved:
-        skey = _digest([rp.scenario_path, rp.scenario_table])
-        if skey not in scenarios:
-            scenarios[skey] = scenario_from_table(rp.scenario_table, registry, source=rp.scenario_path, default_name=Path(rp.scenario_path).stem)
-        for planner, path, table in rp.compositions:
-            ckey = _digest([path, planner.label, table])
-            if ckey not in compositions:
-                compositions[ckey] = composition_from_table(table, registry, source=path, name=planner.label)
+    scenarios = {id(rp.built[0]): rp.built[0] for rp in resolved}
+    compositions = {id(c): c for rp in resolved for c in rp.built[1]}
     return run_inputs(scenarios.values(), compositions.values(), registry)
 
 
