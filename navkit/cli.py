@@ -315,10 +315,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
             print(f"resuming in {out}: {len(store.finished)} of {args.trials} trials already saved", file=sys.stderr)
         started = time.perf_counter()
         with _stops_as_errors(lambda: f"{store.saved()} of {args.trials} trials", out):
-            return _compare_and_write(args, registry, store, out, started)
+            return _compare_and_write(args, (registry, scenario, planners), store, out, started)
 
 
-def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out: Path, started: float) -> int:
+def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: Path, started: float) -> int:
     """The comparison, its outputs and figures, and the run marked complete."""
     import time
 
@@ -333,7 +333,9 @@ def _compare_and_write(args: argparse.Namespace, registry: Any, store: Any, out:
         args.scenario, args.planners, trials=args.trials, seed=args.seed, jobs=args.jobs,
         load_external=False if args.no_external_plugins else None,
         progress=bar, sensors=args.sensor, store=store, budget=_budget(args), episode_progress=None if bar is None else bar.episode,
+        checked=checked,
     )
+    registry = checked[0]
     wall = time.perf_counter() - started
     comparison.timing["wall_time_s"] = wall
     comparison.timing["jobs"] = args.jobs

@@ -155,11 +155,15 @@ def worker_process_setup() -> None:
 def _worker_init(
     scenario_source: str, planner_sources: Sequence[str], load_external: bool | None, sensors: Sequence[str] | None = None,
     parent: int | None = None, budget: Budget | None = None,
+    checked: tuple[ComponentRegistry, Scenario, Sequence[LocalPlanner]] | None = None,
 ) -> None:
     if parent is not None:  # a worker process
         worker_process_setup()
-    registry = load_plugins(load_external=load_external).registry
-    scenario, planners = check_comparison(scenario_source, planner_sources, registry, sensors)
+    if checked is None:
+        registry = load_plugins(load_external=load_external).registry
+        scenario, planners = check_comparison(scenario_source, planner_sources, registry, sensors)
+    else:
+        registry, scenario, planners = checked
     _WORKER.update(registry=registry, scenario=scenario, planners=list(zip(planner_labels(planner_sources), planners)),
                    budget=budget, episode_progress=None)
 
@@ -223,6 +227,7 @@ def compare(
     say: Callable[[str], None] = lambda line: print(line, file=sys.stderr),
     budget: Budget | None = None,
     episode_progress: Callable[[str, int, int], None] | None = None,
+    checked: tuple[ComponentRegistry, Scenario, Sequence[LocalPlanner]] | None = None,
 ) -> Comparison:
     """Run ``trials`` paired trials of every planner on the scenario.
 
@@ -240,6 +245,9 @@ def compare(
     after every tick of the episode running in this process with (which trial and
     planner, ticks run, the time limit's ticks), in this process or, with ``jobs`` > 1, for
     the episode that has run longest in the pool's workers (:meth:`navkit.progress.Progress.episode`).
+    checked: the registry (loaded with ``load_external``) and what :func:`check_comparison`
+    built with it for these sources, when the caller built them already (the command line
+    does, before its run folder is written); None: built here.
 
     On KeyboardInterrupt (or any exception) the worker processes are stopped at once, not
     waited for; what finished is in the store.
@@ -249,7 +257,7 @@ def compare(
     if jobs < 1:
         raise NavkitError(f"jobs must be at least 1, found {jobs}")
     labels = planner_labels(planner_sources)
-    _worker_init(scenario_source, planner_sources, load_external, sensors, budget=budget)  # validates everything up front
+    _worker_init(scenario_source, planner_sources, load_external, sensors, budget=budget, checked=checked)  # validates everything up front
     scenario: Scenario = _WORKER["scenario"]
     t_star_s = obstacle_free_time_s(scenario)
     base = base_seed(scenario, seed, trials)
