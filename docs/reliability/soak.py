@@ -105,49 +105,30 @@ count = {trials}
 [axes]
 "cost_terms.heading.weight" = [0.2, 0.4]
 """
-#: The two crossings of recorded pedestrians of docs/people.md (docs/people/run.py).
-REPLAYS = {
-    "zara01": """name = "zara01_crossing"
-control_period_s = 0.1
-time_limit_s = 30.0
-[arena]
-x = [0.0, 12.0]
-y = [0.0, 17.0]
-[robot]
-start = [1.5, 8.0]
-goal = [10.5, 8.0]
-[[obstacles]]
-radius_m = 0.25
-motion = {{ name = "replay", file = "{file}", annotation_step_s = 0.4, offset_m = [8.0, -4.0], busy_region = [4.0, 6.0, 8.0, 10.0], min_people = 4, min_gap_s = 10.0, clear_radius_m = 1.5 }}
-""",
-    "univ": """name = "univ_crossing"
-control_period_s = 0.1
-time_limit_s = 40.0
-[arena]
-x = [0.0, 16.0]
-y = [0.0, 16.0]
-[robot]
-start = [1.5, 8.0]
-goal = [14.5, 8.0]
-[[obstacles]]
-radius_m = 0.25
-motion = {{ name = "replay", file = "{file}", annotation_step_s = 0.4, offset_m = [8.0, 6.0], busy_region = [5.0, 5.0, 11.0, 11.0], min_people = 8, min_gap_s = 10.0, clear_radius_m = 1.5 }}
-""",
-}
+def people_crossings() -> dict[str, tuple[str, str]]:
+    """The crossings of recorded pedestrians of docs/people.md, as docs/people/run.py writes
+    them: {"zara01_crossing": (recording file, scenario text with {file} to fill), ...}."""
+    import importlib.util
 
-
-def status_mib(key: str) -> float:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith(key + ":"):
-            return int(line.split()[1]) / 1024
-    return float("nan")
+    run_py = Path(__file__).resolve().parents[1] / "people" / "run.py"
+    spec = importlib.util.spec_from_file_location("navkit_docs_people_run", run_py)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.REPLAYS
 
 
 def status_count(key: str) -> int:
+    """The number on line ``key`` of /proc/self/status (VmRSS, VmHWM in kB; Threads), -1 if none."""
     for line in Path("/proc/self/status").read_text().splitlines():
         if line.startswith(key + ":"):
             return int(line.split()[1])
     return -1
+
+
+def status_mib(key: str) -> float:
+    """:func:`status_count` of a size in kB, in MiB (NaN if none)."""
+    count = status_count(key)
+    return float("nan") if count < 0 else count / 1024
 
 
 def children() -> int:
@@ -435,7 +416,8 @@ def soak_replay(args: argparse.Namespace) -> int:
     outcomes: dict[str, int] = {}
     with tempfile.TemporaryDirectory(prefix="navkit-soak-") as tmp:
         scenario_path = Path(tmp) / f"{args.recording}_crossing.toml"
-        scenario_path.write_text(REPLAYS[args.recording].format(file=folder / f"{args.recording}.obsmat.txt"))
+        recording, text = people_crossings()[f"{args.recording}_crossing"]
+        scenario_path.write_text(text.format(file=folder / recording))
         scenario = load_scenario(scenario_path, registry)
         planner = build_planner(args.planner, scenario, registry)
         started = time.perf_counter()
@@ -482,7 +464,7 @@ def main() -> int:
     parser.add_argument("--warmup", type=int, default=30, help="--mode sweeps: sweeps of warm-up before RSS growth is counted")
     parser.add_argument("--reads", type=int, default=2000, help="--mode replay: reads of the recordings")
     parser.add_argument("--pedestrians", default=None, help="--mode replay: folder of the ETH/UCY obsmat files (not shipped)")
-    parser.add_argument("--recording", choices=tuple(REPLAYS), default="zara01", help="--mode replay: the crossing replayed")
+    parser.add_argument("--recording", choices=("zara01", "univ"), default="zara01", help="--mode replay: the crossing replayed")
     parser.add_argument("--replay-every", type=int, default=5, help="--mode replay: sample every N replay episodes")
     args = parser.parse_args()
     if args.mode == "sweeps" and args.trials < 1:
