@@ -795,7 +795,8 @@ def _run_episode(
 
     # How each sensor is named, in an error and in a budget's message.
     sensor_names = [f"sensor {spec.label!r} (plugin {registry.get('sensor', spec.name).plugin!r})" for spec in scenario.sensors]
-    if plugins is not None:  # how the observers are named in a budget's message
+    observer_name = "the observers' tick hook"
+    if plugins is not None and watch is not UNTIMED:  # named with their plugins in a budget's message
         observers = sorted({impl.plugin_name for impl in plugins.manager.hook.tick.get_hookimpls()})
         observer_name = f"the observers' tick hook (plugin{'s' if len(observers) > 1 else ''} {', '.join(map(repr, observers))})"
 
