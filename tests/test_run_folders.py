@@ -402,7 +402,8 @@ def test_a_file_size_limit_hit_mid_line_leaves_whole_lines_only(tmp_path):
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
     assert f"cannot write {out / TRIALS}: File too large; 1 of 3 trials saved in {out}" in done.stderr
     text = (out / TRIALS).read_bytes()
-    assert len(text) == first and [json.loads(line)["trial"] for line in text.splitlines()] == [1]
+    # One whole line (its length varies by a few bytes with the timings it holds), trial 1's.
+    assert text.endswith(b"\n") and [json.loads(line)["trial"] for line in text.splitlines()] == [1]
     assert main(command(out, trials=3)) == 0
     assert results(out) == results(fresh)
 
