@@ -46,7 +46,7 @@ markdown_extensions:
   - toc:
       permalink: true
       # Anchors as GitHub makes them, so that a link between pages works there and here.
-      slugify: !!python/name:navkit.reference.slug
+      slugify: !!python/name:navkit.cli.reference.slug
   - tables
   - fenced_code
 

@@ -10,7 +10,16 @@ compositions of the same machinery::
     v, omega = decision.command
 """
 
-from navkit.components import (
+from navkit.assembly.composition import (
+    PlannerComposition,
+    load_composition,
+    preset_names,
+)
+from navkit.assembly.loading import Plugins, get_plugin_manager, load_plugins
+from navkit.assembly.registry import ComponentInfo, ComponentRegistry
+from navkit.errors import ConfigError, NavkitError, PluginError, UnknownComponentError
+from navkit.local_planner import LocalPlanner, build_local_planner, observations
+from navkit.plugin.components import (
     Component,
     Constraint,
     ConstraintResult,
@@ -23,18 +32,18 @@ from navkit.components import (
     TrajectoryGenerator,
     TrajectoryRequest,
 )
-from navkit.composition import PlannerComposition, load_composition, preset_names
-from navkit.context import TickContext
-from navkit.errors import ConfigError, NavkitError, PluginError, UnknownComponentError
-from navkit.explanation import CandidateEvaluation, Decision, Selection, TickExplanation
-from navkit.local_planner import LocalPlanner, build_local_planner, observations
-from navkit.markers import hookimpl
-from navkit.obstacles import ObstacleObservations, Prediction
-from navkit.plugin_manager import Plugins, get_plugin_manager, load_plugins
-from navkit.registry import ComponentInfo, ComponentRegistry
-from navkit.robot import RobotLimits, RobotState
-from navkit.rollout import rollout, rollout_controls, rollout_time_axis
-from navkit.window import DynamicWindow
+from navkit.plugin.context import TickContext
+from navkit.plugin.explanation import (
+    CandidateEvaluation,
+    Decision,
+    Selection,
+    TickExplanation,
+)
+from navkit.plugin.markers import hookimpl
+from navkit.plugin.obstacles import ObstacleObservations, Prediction
+from navkit.plugin.robot import RobotLimits, RobotState
+from navkit.plugin.rollout import rollout, rollout_controls, rollout_time_axis
+from navkit.plugin.window import DynamicWindow
 
 __version__ = "0.1.0"
 

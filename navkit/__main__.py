@@ -1,5 +1,5 @@
 import sys
 
-from navkit.cli import main
+from navkit.cli.main import main
 
 sys.exit(main())

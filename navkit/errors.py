@@ -10,7 +10,8 @@ from __future__ import annotations
 import difflib
 import signal
 import threading
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from typing import Any
 
 
 class NavkitError(Exception):
@@ -60,7 +61,7 @@ class UnknownComponentError(NavkitError, LookupError):
 class RunStop(BaseException):
     """Raised by navkit itself, from a signal handler, to stop a run wherever it is, inside a
     plugin's code too: SIGINT or SIGTERM, or a wall-clock budget that ran out
-    (:mod:`navkit.budget`). Never a plugin's fault: every guard around plugin code lets it
+    (:mod:`navkit.sim.budget`). Never a plugin's fault: every guard around plugin code lets it
     pass unchanged. A BaseException, so that a plugin's ``except Exception`` cannot swallow it."""
 
 
@@ -139,3 +140,29 @@ def did_you_mean(name: str, valid: Iterable[str]) -> str:
     """``"; did you mean 'x'?"`` for the closest valid name, or ``""`` if none is close."""
     close = difflib.get_close_matches(name, list(valid), n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def plugin_call(who: str, method: str, now: float | None, fn: Callable[..., Any], *args: Any,
+                 passes: tuple[type[BaseException], ...] = (PluginError,)) -> Any:
+    """``fn(*args)``: a plugin's code, named ``who`` in errors (``"sensor 'noisy' (plugin
+    'navkit')"``), in ``method`` at ``now`` [s] (None: before the episode's ticks). A stop
+    goes on (:func:`is_stop`), and so do the errors of ``passes``; anything
+    else it raises, ``sys.exit`` and BaseExceptions included, is a PluginError naming it
+    (:func:`plugin_failure`)."""
+    try:
+        return fn(*args)
+    except passes:
+        raise
+    except BaseException as exc:
+        if is_stop(exc):
+            raise
+        raise plugin_failure(who, method, exc, "" if now is None else f" at t={now:.3f} s")
+
+
+class RunInterrupted(NavkitError):
+    """The run was stopped by a signal; ``status`` is the exit status (130 for SIGINT,
+    143 for SIGTERM) and the message says what was saved and how to resume."""
+
+    def __init__(self, message: str, status: int) -> None:
+        super().__init__(message)
+        self.status = status

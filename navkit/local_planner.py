@@ -22,23 +22,36 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from navkit.angles import wrap_angle
-from navkit.components import (
-    MAX_CANDIDATES, Constraint, ConstraintResult, CostTerm, Planner, Predictor, TrajectoryBatch, TrajectoryGenerator,
-    TrajectoryRequest,
+from navkit.assembly.composition import (
+    ComponentSpec,
+    PlannerComposition,
+    load_composition,
 )
-from navkit.composition import ComponentSpec, PlannerComposition, load_composition
-from navkit.config import build
-from navkit.context import TickContext
+from navkit.assembly.loading import load_plugins
+from navkit.assembly.parameters import build
+from navkit.assembly.registry import ComponentRegistry
 from navkit.errors import ConfigError, NavkitError, PluginError, is_stop, plugin_failure
-from navkit.explanation import CandidateEvaluation, Decision, Selection, TickExplanation
-from navkit.fallback import FALLBACKS
-from navkit.obstacles import ObstacleObservations, Prediction
-from navkit.plugin_manager import load_plugins
-from navkit.registry import ComponentRegistry
-from navkit.robot import RobotLimits, RobotState
-from navkit.rollout import rollout_time_axis
-from navkit.window import DynamicWindow
+from navkit.plugin.components import Predictor, TrajectoryGenerator, TrajectoryRequest
+from navkit.plugin.context import TickContext
+from navkit.plugin.contracts import (
+    batch_problem,
+    constraint_problem,
+    control_sequence_problem,
+    cost_problem,
+    prediction_problem,
+    reachable_window,
+    selection_problem,
+)
+from navkit.plugin.explanation import (
+    CandidateEvaluation,
+    Decision,
+    Selection,
+    TickExplanation,
+)
+from navkit.plugin.obstacles import ObstacleObservations
+from navkit.plugin.robot import RobotLimits, RobotState
+from navkit.plugin.rollout import rollout_time_axis
+from navkit.plugin.window import DynamicWindow
 
 
 @dataclass(frozen=True)
@@ -192,7 +205,7 @@ class LocalPlanner:
         obstacles: this tick's observations (fed to the predictor).
         now_s: the tick's instant [s]; defaults to ``obstacles.time_s``.
 
-        Returns a :class:`~navkit.explanation.Decision`: the command (within the dynamic
+        Returns a :class:`~navkit.plugin.explanation.Decision`: the command (within the dynamic
         window and the robot's limits), whether the robot brakes, and the explanation.
         """
         if self.stage_clock is not None:
@@ -308,100 +321,21 @@ class LocalPlanner:
         )
 
     def _check_batch(self, batch: Any, state: RobotState, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, DynamicWindow]:
-        """The generator's batch, checked: float64 shapes, finite values, first commands in its
-        window and that window within the one the robot can reach (from ``state`` within one
-        control period for an acceleration-bounded generator, else the limits' box) and,
-        unless the generator declares ``per_tick_checks = "light"``, every command within the
-        limits, each trajectory step no further and no more turned than the limits allow and,
-        for an acceleration-bounded generator, each step's change of command within the
-        acceleration limits. Returns the reachable window, which the context, the decision
-        and the braking fallback use."""
+        """The generator's batch, checked against its contract
+        (:func:`navkit.plugin.contracts.batch_problem`; only the shape, dtype, finiteness
+        and window rules for a generator that declares ``per_tick_checks = "light"``), its
+        arrays made read-only. Returns them with the reachable window, which the context,
+        the decision and the braking fallback use."""
         named = self._generator
-        if not isinstance(batch, TrajectoryBatch):
-            raise self._fail(named, now, f"generate returned {type(batch).__name__}, expected a navkit TrajectoryBatch")
-        window = batch.window
-        if not isinstance(window, DynamicWindow):
-            raise self._fail(named, now, f"its batch's window is {type(window).__name__}, expected a navkit DynamicWindow")
-        h = self.time_axis.shape[0]
-        light = named.component.per_tick_checks == "light"
-        arrays = {}
-        for name, tail in (("commands", (2,)), ("controls", (h, 2)), ("trajectories", (h, 3))):
-            a = getattr(batch, name)
-            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.ndim != 1 + len(tail) or a.shape[1:] != tail:
-                found = f"shape {a.shape} and dtype {a.dtype}" if isinstance(a, np.ndarray) else type(a).__name__
-                raise self._fail(named, now, f"{name} has {found}; expected float64 of shape (K, {', '.join(map(str, tail))}) with H = {h}")
-            if not np.all(np.isfinite(a)):
-                raise self._fail(named, now, f"{name} holds non-finite values")
-            arrays[name] = a
-        commands, controls, trajectories = arrays["commands"], arrays["controls"], arrays["trajectories"]
-        k = commands.shape[0]
-        if not 1 <= k <= MAX_CANDIDATES or controls.shape[0] != k or trajectories.shape[0] != k:
-            raise self._fail(
-                named, now,
-                f"{k} commands, {controls.shape[0]} control sequences and {trajectories.shape[0]} trajectories; "
-                f"expected the same K, between 1 and {MAX_CANDIDATES}",
-            )
-        if not np.array_equal(commands, controls[:, 0, :]):
-            raise self._fail(named, now, "commands differ from the control sequences' first rows")
-        tol = 1e-9
-        limits = self.limits
-        if named.component.acceleration_bounded:
-            reachable = DynamicWindow.reachable(state, limits, self.control_period_s)
-        else:
-            reachable = DynamicWindow.whole_box(limits)
-        if not (reachable.v_low - tol <= window.v_low and window.v_high <= reachable.v_high + tol
-                and reachable.omega_low - tol <= window.omega_low and window.omega_high <= reachable.omega_high + tol):
-            what = "reachable within one control period" if named.component.acceleration_bounded else "within the robot's limits"
-            raise self._fail(
-                named, now,
-                f"window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x [{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s "
-                f"is not {what}: [{reachable.v_low:.4g}, {reachable.v_high:.4g}] x [{reachable.omega_low:.4g}, {reachable.omega_high:.4g}]",
-            )
-        outside = (
-            (commands[:, 0] < window.v_low - tol) | (commands[:, 0] > window.v_high + tol)
-            | (commands[:, 1] < window.omega_low - tol) | (commands[:, 1] > window.omega_high + tol)
-        )
-        if outside.any():
-            first = int(np.flatnonzero(outside)[0])
-            raise self._fail(named, now, f"first command {tuple(float(c) for c in commands[first])} of candidate {first} is outside its window")
-        if light:
-            for a in (commands, controls, trajectories):
-                a.setflags(write=False)
-            return commands, controls, trajectories, reachable
-        v, w = controls[..., 0], controls[..., 1]
-        beyond = (v < limits.v_min - tol) | (v > limits.v_max + tol) | (np.abs(w) > limits.omega_max + tol)
-        if beyond.any():
-            kk, hh = _first(beyond)
-            raise self._fail(named, now, f"command {tuple(float(c) for c in controls[kk, hh])} of candidate {kk} at step {hh} is beyond the robot's limits")
-        # Each step moves no further than the fastest command and turns no more than omega_max.
-        poses = np.concatenate([np.broadcast_to(state.pose, (k, 1, 3)), trajectories], axis=1)
-        dt = np.diff(np.concatenate([[0.0], self.time_axis]))
-        moved = np.hypot(np.diff(poses[..., 0], axis=1), np.diff(poses[..., 1], axis=1))
-        turned = np.abs(wrap_angle(np.diff(poses[..., 2], axis=1)))
-        fastest = max(abs(limits.v_min), limits.v_max)
-        far = (moved > fastest * dt + 1e-6) | (turned > limits.omega_max * dt + 1e-6)
-        if far.any():
-            kk, hh = _first(far)
-            raise self._fail(
-                named, now,
-                f"trajectory {kk} moves {moved[kk, hh]:.4g} m and turns {turned[kk, hh]:.4g} rad in step {hh} "
-                f"({dt[hh]:.4g} s): more than the robot's limits allow from where it is",
-            )
-        if named.component.acceleration_bounded and h > 1:
-            step = np.abs(np.diff(controls, axis=1))  # (K, H - 1, 2)
-            dt = np.diff(self.time_axis)[:, None]  # (H - 1, 1)
-            bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt
-            too_fast = (step > bound + tol).any(axis=2)
-            if too_fast.any():
-                kk, hh = _first(too_fast)
-                raise self._fail(
-                    named, now,
-                    f"candidate {kk} changes its command by {tuple(float(c) for c in step[kk, hh])} between steps {hh} and {hh + 1}, "
-                    f"more than the acceleration limits allow ({tuple(float(c) for c in bound[hh])})",
-                )
-        for a in (commands, controls, trajectories):
+        bounded = named.component.acceleration_bounded
+        problem = batch_problem(batch, state, self.limits, self.control_period_s, self.time_axis, bounded,
+                                light=named.component.per_tick_checks == "light")
+        if problem is not None:
+            raise self._fail(named, now, problem)
+        for a in (batch.commands, batch.controls, batch.trajectories):
             a.setflags(write=False)  # fresh arrays of this tick: the context shares rather than copies them
-        return commands, controls, trajectories, reachable
+        reachable = reachable_window(state, self.limits, self.control_period_s, bounded)
+        return batch.commands, batch.controls, batch.trajectories, reachable
 
     def _solution(self, selection: Selection, controls: np.ndarray, command: tuple[float, float], now: float) -> np.ndarray:
         """(H, 2) the plan of this tick: the planner's control sequence, else the chosen
@@ -409,10 +343,9 @@ class LocalPlanner:
         h = self.time_axis.shape[0]
         if selection.control_sequence is not None:
             sequence = np.array(selection.control_sequence, dtype=float)
-            if sequence.shape != (h, 2) or not np.all(np.isfinite(sequence)):
-                raise self._fail(self._planner, now, f"control_sequence has shape {sequence.shape}; expected ({h}, 2) finite values")
-            if not (sequence[0, 0] == command[0] and sequence[0, 1] == command[1]):
-                raise self._fail(self._planner, now, f"control_sequence begins with {tuple(sequence[0])}, not the command {command}")
+            problem = control_sequence_problem(sequence, h, command)
+            if problem is not None:
+                raise self._fail(self._planner, now, problem)
         elif selection.index >= 0:
             sequence = np.array(controls[selection.index])
         else:
@@ -443,80 +376,26 @@ class LocalPlanner:
         )
 
     def _check_prediction(self, prediction: Any, tracked: Any, obstacles: ObstacleObservations, now: float) -> None:
-        if not isinstance(tracked, ObstacleObservations):
-            raise self._fail(self._predictor, now, f"tracked returned {type(tracked).__name__}, expected navkit ObstacleObservations")
-        if not isinstance(prediction, Prediction):
-            raise self._fail(self._predictor, now, f"predict returned {type(prediction).__name__}, expected a navkit Prediction")
-        n = len(obstacles)
-        if not np.array_equal(tracked.ids[:n], obstacles.ids):
-            raise self._fail(
-                self._predictor, now,
-                f"tracks {tracked.ids.tolist()} do not begin with the observed ids {obstacles.ids.tolist()} in their order",
-            )
-        if not np.array_equal(prediction.ids, tracked.ids) or prediction.positions.shape[1] != self.time_axis.shape[0]:
-            raise self._fail(
-                self._predictor, now,
-                f"predicted ids {prediction.ids.tolist()} over {prediction.positions.shape[1]} steps; expected the "
-                f"tracked ids {tracked.ids.tolist()} over {self.time_axis.shape[0]} steps",
-            )
+        problem = prediction_problem(prediction, tracked, obstacles.ids, self.time_axis.shape[0])
+        if problem is not None:
+            raise self._fail(self._predictor, now, problem)
 
     def _check_selection(self, selection: Any, candidates: np.ndarray, t: int, now: float) -> None:
-        k = candidates.shape[0]
-        if not isinstance(selection, Selection):
-            raise self._fail(self._planner, now, f"select returned {type(selection).__name__}, expected a navkit Selection")
-        problems = []
-        index = selection.index
-        if not isinstance(index, (int, np.integer)) or not -1 <= index < k:
-            problems.append(f"index {index!r} is not a candidate row or -1 (K = {k})")
-        elif selection.braking and index != -1:
-            problems.append(f"braking={selection.braking} but index={index}")
-        elif index == -1 and not selection.braking and selection.control_sequence is None:
-            problems.append("index -1 without braking (a command of the planner's own) needs its control_sequence")
-        if selection.fallback not in ("", *FALLBACKS):
-            problems.append(f"fallback {selection.fallback!r} is not one of '', {', '.join(repr(f) for f in FALLBACKS)}")
-        elif bool(selection.braking) != (selection.fallback == "brake"):
-            problems.append(f"braking={selection.braking} with fallback {selection.fallback!r}: a planner brakes exactly when its fallback is 'brake'")
-        for name, shape in (("normalised_costs", (t, k)), ("total_cost", (k,))):
-            if np.shape(getattr(selection, name)) != shape:
-                problems.append(f"{name} has shape {np.shape(getattr(selection, name))}, expected {shape}")
-        if problems:
-            raise self._fail(self._planner, now, "; ".join(problems))
+        problem = selection_problem(selection, candidates.shape[0], t)
+        if problem is not None:
+            raise self._fail(self._planner, now, problem)
 
     def _check_constraint(self, named: _Named, result: Any, k: int, now: float) -> None:
-        if not isinstance(result, ConstraintResult):
-            raise self._fail(named, now, f"evaluate returned {type(result).__name__}, expected a ConstraintResult")
-        for field_name, dtype_ok in (
-            ("admissible", lambda a: a.dtype == bool),
-            ("violation_time_s", lambda a: a.dtype.kind == "f"),
-            ("obstacle_id", lambda a: a.dtype.kind in "iu"),
-        ):
-            a = np.asarray(getattr(result, field_name))
-            if a.shape != (k,) or not dtype_ok(a):
-                raise self._fail(named, now, f"{field_name} has shape {a.shape} and dtype {a.dtype}; expected shape ({k},)")
-            object.__setattr__(result, field_name, a)
-        untimed = ~result.admissible & ~np.isfinite(result.violation_time_s)
-        if untimed.any():
-            first = int(np.flatnonzero(untimed)[0])
-            raise self._fail(
-                named, now,
-                f"rejects candidate {first} with violation_time_s {float(result.violation_time_s[first])}; "
-                "a rejected candidate needs the finite instant [s after now] of its first violation",
-            )
+        problem = constraint_problem(result, k)
+        if problem is not None:
+            raise self._fail(named, now, problem)
 
     def _check_cost(self, named: _Named, cost: Any, k: int, admissible: np.ndarray, now: float) -> np.ndarray:
-        a = np.asarray(cost)
-        if a.shape != (k,) or a.dtype.kind not in "fiu":
-            raise self._fail(named, now, f"cost has shape {a.shape} and dtype {a.dtype}; expected ({k},) floats")
-        bad = admissible & ~np.isfinite(a)
-        if np.any(bad):
-            first = int(np.flatnonzero(bad)[0])
-            raise self._fail(named, now, f"cost is {a[first]!r} for admissible candidate {first}; expected finite values")
-        return a  # converted to float by the assignment into the (T, K) cost array
+        problem = cost_problem(cost, k, admissible)
+        if problem is not None:
+            raise self._fail(named, now, problem)
+        return np.asarray(cost)  # converted to float by the assignment into the (T, K) cost array
 
-
-def _first(mask: np.ndarray) -> tuple[int, ...]:
-    """The index of the first True element of ``mask``, one int per axis."""
-    return tuple(int(i[0]) for i in np.nonzero(mask))
 
 
 def _check_inputs(state: Any, goal: Any, obstacles: Any, now_s: Any) -> tuple[float, np.ndarray]:

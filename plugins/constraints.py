@@ -11,10 +11,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-import navkit
-from navkit.components import Constraint, ConstraintResult
-from navkit.context import TickContext, check_prediction_widening
-from navkit.contingency import ManoeuvrePolicy, branch_step, branched_controls, judge
+from navkit.plugin import (
+    Constraint,
+    ConstraintResult,
+    ManoeuvrePolicy,
+    TickContext,
+    branch_step,
+    branched_controls,
+    check_prediction_widening,
+    hookimpl,
+    judge,
+)
 
 
 def first_contact(
@@ -131,14 +138,14 @@ class PredictedCollisionConstraint(Constraint):
 @dataclass(frozen=True)
 class ContingencyConstraint(ManoeuvrePolicy, Constraint):
     """Admits a candidate only if, after executing it for one control period, at least one
-    contingency manoeuvre (:mod:`navkit.contingency`: brake, brake then turn, accelerate
+    contingency manoeuvre (:mod:`navkit.plugin.contingency`: brake, brake then turn, accelerate
     away, hard turn then go, or carry on) still keeps the robot safe: it never comes within
     ``margin_m`` of where an obstacle can possibly be before the robot is at rest. So it
     either keeps clear over the whole horizon, or brings the robot to rest first, and a
     contact, if one follows, finds the robot at rest (passive safety, Bouraine et al. 2012).
 
     Where an obstacle can possibly be, and the rest of the policy (the fields, shared with
-    the ``manoeuvre`` fallback): :class:`navkit.contingency.ManoeuvrePolicy`. With
+    the ``manoeuvre`` fallback): :class:`navkit.plugin.contingency.ManoeuvrePolicy`. With
     ``stand_in_reach = False``, coming to rest inside a guarded reachable disc is no way out:
     a robot at rest where an obstacle can arrive cannot get out of its way.
 
@@ -182,6 +189,6 @@ class ContingencyConstraint(ManoeuvrePolicy, Constraint):
         return ConstraintResult(admissible, time_s, obstacle_id)
 
 
-@navkit.hookimpl
+@hookimpl
 def register_constraints() -> list[type[Constraint]]:
     return [CollisionConstraint, PredictedCollisionConstraint, ContingencyConstraint]

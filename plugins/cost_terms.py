@@ -13,10 +13,13 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-import navkit
-from navkit.angles import wrap_angle
-from navkit.components import CostTerm
-from navkit.context import TickContext, check_prediction_widening
+from navkit.plugin import (
+    CostTerm,
+    TickContext,
+    check_prediction_widening,
+    hookimpl,
+    wrap_angle,
+)
 
 # exp() of anything above this overflows float64; clearance costs saturate there.
 _MAX_EXPONENT = 700.0
@@ -98,21 +101,32 @@ def _least(distance: NDArray[np.float64], steps: str) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True)
-class ClearanceCost(CostTerm):
-    """exp(gain (d_safe - c)), c the least distance [m] between the rollout and the
-    obstacles' *current* positions (Eq. 9)."""
+class _ProximityCost(CostTerm):
+    """exp(gain (d_safe - d)), d the least distance [m] between the rollout and the obstacles:
+    the fields and rule that ``clearance`` (Eq. 9) and ``future_clearance`` (Eq. 10) share."""
 
-    name = "clearance"
     span_floor = 1.0  # the cost at d = d_safe
     gain: float = 5.0
-    """[1/m] The paper's alpha_c, inside the exponent: the cost is about 1 at d_safe and multiplies by e
-    for every 1 / gain metres nearer. A finite positive number."""
+    """[1/m] The paper's alpha_c (``clearance``) or alpha_f (``future_clearance``), inside the exponent: the
+    cost is about 1 at d_safe and multiplies by e for every 1 / gain metres nearer. A finite positive number."""
     distance: Literal["surface", "centre"] = "surface"
     """How a distance to an obstacle is measured: ``"surface"`` is the centre distance minus both radii
     (the robot's and the obstacle's), ``"centre"`` the distance between centres."""
     steps: Literal["all", "final"] = "all"
-    """Which rollout poses count: ``"all"`` takes the least distance over the whole rollout (within
-    ``look_ahead_s``), ``"final"`` only its last pose (the last within ``look_ahead_s``)."""
+    """Which rollout instants count: ``"all"`` takes the least distance over the whole rollout (within
+    ``look_ahead_s`` for ``clearance``), ``"final"`` only its last instant (the last within ``look_ahead_s``;
+    the paper's t+1 when the horizon is one step)."""
+
+    def __post_init__(self) -> None:
+        _check_positive("gain", self.gain)
+
+
+@dataclass(frozen=True)
+class ClearanceCost(_ProximityCost):
+    """exp(gain (d_safe - c)), c the least distance [m] between the rollout and the
+    obstacles' *current* positions (Eq. 9)."""
+
+    name = "clearance"
     look_ahead_s: float = math.inf
     """[s] Read only the rollout instants at most this far ahead (at least the first). Where a moving
     obstacle is now says little about where it will be seconds later: over a 2 s rollout, a robot that
@@ -121,7 +135,7 @@ class ClearanceCost(CostTerm):
     reading; a positive number."""
 
     def __post_init__(self) -> None:
-        _check_positive("gain", self.gain)
+        super().__post_init__()
         if not self.look_ahead_s > 0:
             raise ValueError(f"look_ahead_s must be a positive number of seconds (inf: the whole rollout), found {self.look_ahead_s!r}")
 
@@ -133,7 +147,7 @@ class ClearanceCost(CostTerm):
 
 
 @dataclass(frozen=True)
-class FutureClearanceCost(CostTerm):
+class FutureClearanceCost(_ProximityCost):
     """exp(gain (d_safe - f)), f the least distance [m] between the rollout and the
     obstacles' *predicted* positions at the same instants (Eq. 10, time-aligned).
 
@@ -142,16 +156,6 @@ class FutureClearanceCost(CostTerm):
     """
 
     name = "future_clearance"
-    span_floor = 1.0  # the cost at d = d_safe
-    gain: float = 5.0
-    """[1/m] The paper's alpha_f, inside the exponent: the cost is about 1 at d_safe and multiplies by e
-    for every 1 / gain metres nearer. A finite positive number."""
-    distance: Literal["surface", "centre"] = "surface"
-    """How a distance to an obstacle is measured: ``"surface"`` is the centre distance minus both radii
-    (the robot's and the obstacle's), ``"centre"`` the distance between centres."""
-    steps: Literal["all", "final"] = "all"
-    """Which rollout instants count: ``"all"`` takes the least distance over the whole horizon,
-    ``"final"`` only the rollout's last instant (the paper's t+1 when the horizon is one step)."""
     inflation_sigmas: float = 0.0
     """Subtract this many standard deviations of each predicted position (``TickContext.predicted_sigma``:
     the covariance's worst direction) from each distance. 0 ignores the covariance; it has no effect with
@@ -164,7 +168,7 @@ class FutureClearanceCost(CostTerm):
     """[m] The most that ``growth`` subtracts; a finite number >= 0."""
 
     def __post_init__(self) -> None:
-        _check_positive("gain", self.gain)
+        super().__post_init__()
         check_prediction_widening(self.inflation_sigmas, self.growth, self.growth_max_m)
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
@@ -327,6 +331,6 @@ class CountCost(CostTerm):
         return np.abs(imbalance).astype(float)
 
 
-@navkit.hookimpl
+@hookimpl
 def register_cost_terms() -> list[type[CostTerm]]:
     return [HeadingCost, VelocityCost, GoalDistanceCost, ClearanceCost, FutureClearanceCost, RiskCost, CountCost]

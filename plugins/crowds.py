@@ -20,12 +20,18 @@ from typing import Any
 
 import numpy as np
 import shapely
+import toml
 from numpy.typing import NDArray
 from shapely.geometry.polygon import orient
 
-import navkit
-from navkit.components import Crowd, CrowdView, ReactiveMotionModel, check_obstacle_speed
 from navkit.errors import ConfigError
+from navkit.plugin import (
+    Crowd,
+    CrowdView,
+    ReactiveMotionModel,
+    check_obstacle_speed,
+    hookimpl,
+)
 
 _EXTRA = "crowd"
 
@@ -245,7 +251,6 @@ class _SocialForceCrowd(Crowd):
     _FAR_M = 1e6
 
     def __init__(self, model: SocialForce, psf: Any, starts, rng, radii, period_s, arena, static_geometry) -> None:
-        import toml  # pysocialforce's own dependency, for its configuration
 
         self.model, self.rng, self.m = model, rng, len(starts)
         self.goals_of = _Goals(model.name, model.goals_region, arena, static_geometry, model.wall_clearance_m)
@@ -403,6 +408,6 @@ class _OrcaCrowd(Crowd):
         return moved
 
 
-@navkit.hookimpl
+@hookimpl
 def register_motion_models() -> list[type[ReactiveMotionModel]]:
     return [SocialForce, Orca]

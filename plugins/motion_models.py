@@ -14,11 +14,17 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
-import navkit
-from navkit.components import MotionModel, check_obstacle_speed
 from navkit.errors import ConfigError
-from navkit.pedestrians import TIME_SLACK_S, BusyRegion, busy_instants, describe_busiest, read_obsmat
+from navkit.io.pedestrians import (
+    TIME_SLACK_S,
+    BusyRegion,
+    busy_instants,
+    describe_busiest,
+    read_obsmat,
+)
+from navkit.plugin import MotionModel, check_obstacle_speed, hookimpl
 
 
 def _arena_bounds(world: dict[str, Any]) -> tuple[float, float, float, float] | None:
@@ -65,7 +71,6 @@ def _overlaps(points: NDArray[np.float64], radii: NDArray[np.float64], contact: 
         gap = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2) - contact
         np.fill_diagonal(gap, np.inf)
         return gap.min(axis=1), np.argmin(gap, axis=1)
-    from scipy.spatial import cKDTree
 
     reach = 2.0 * float(radii.max())
     pairs = cKDTree(points).query_pairs(reach * (1 + 1e-9) + 1e-12, output_type="ndarray")
@@ -226,7 +231,7 @@ class Replay(MotionModel):
     ``clear_radius_m`` of the robot's start, with the whole episode inside the recording;
     the qualifying instants, in time order and kept at least ``min_gap_s`` apart, are the
     candidates, and the trial picks one uniformly. :meth:`start_time_s` gives it, and
-    :func:`replay_start_times` a trial's for every replay group of a scenario.
+    :func:`navkit.sim.motion.replay_start_times` a trial's for every replay group of a scenario.
     """
 
     name = "replay"
@@ -302,7 +307,7 @@ class Replay(MotionModel):
         return (path if path.is_absolute() else Path(folder) / path,)
 
     def check_input_files(self, folder: str) -> None:
-        """The recording read and checked (:func:`navkit.pedestrians.read_obsmat`), and a
+        """The recording read and checked (:func:`navkit.io.pedestrians.read_obsmat`), and a
         fixed start inside its span, as :meth:`generate` would check them."""
         read = self._recording({"scenario_dir": folder})
         if self.busy_region is None:
@@ -375,26 +380,7 @@ class Replay(MotionModel):
         return positions[keep] + np.asarray(self.offset_m)
 
 
-def replay_start_times(scenario, registry, seed: int) -> dict[int, float]:
-    """[s] The recording time that became t = 0 in the trial with ``seed``, for each ``replay``
-    group of ``scenario`` (by its index in ``scenario.obstacles``): what
-    :func:`navkit.simulation.generate_obstacle_motion` used, from group g's motion stream
-    (``numpy.random.SeedSequence([seed, g, 1])``)."""
-    from navkit.config import build
 
-    out = {}
-    times = scenario.control_period_s * np.arange(scenario.n_ticks + 1)
-    world = {"scenario_dir": str(Path(scenario.source).parent), "robot_start": scenario.robot.start}
-    for g, group in enumerate(scenario.obstacles):
-        target = registry.get("motion_model", group.motion.name).target
-        if not issubclass(target, Replay):
-            continue
-        model = build(target, group.motion.params, scenario.source, f"obstacles[{g}].motion", f"motion model {group.motion.name!r}")
-        rng = np.random.default_rng(np.random.SeedSequence([seed, g, 1]))
-        out[g] = model.start_time_s(times, rng, **world)
-    return out
-
-
-@navkit.hookimpl
+@hookimpl
 def register_motion_models() -> list[type[MotionModel]]:
     return [ConstantVelocity, RandomHeading, Waypoints, Replay]

@@ -2,7 +2,7 @@
 sum, and take the least. ``mppi``: weight every sampled control sequence by
 exp(-cost / temperature) and command the weighted average. When nothing is admissible
 both escape (the least-bad candidate), brake, or search the contingency manoeuvres, as
-their ``fallback`` says (:mod:`navkit.fallback`)."""
+their ``fallback`` says (:mod:`navkit.plugin.fallback`)."""
 
 from __future__ import annotations
 
@@ -12,12 +12,17 @@ from typing import Literal
 
 import numpy as np
 
-import navkit
-from navkit.components import Planner
-from navkit.context import TickContext
-from navkit.explanation import CandidateEvaluation, Selection
-from navkit.contingency import ManoeuvrePolicy
-from navkit.fallback import Fallback, choose, fallback_selection
+from navkit.plugin import (
+    CandidateEvaluation,
+    Fallback,
+    ManoeuvrePolicy,
+    Planner,
+    Selection,
+    TickContext,
+    choose,
+    fallback_selection,
+    hookimpl,
+)
 
 
 @dataclass(frozen=True)
@@ -37,13 +42,13 @@ class DWAPlanner(Planner):
     fallback: Fallback = "escape"
     """What to do when no candidate is admissible: ``"escape"`` drives the least-bad candidate (never into
     static geometry, then the latest first predicted contact, then the most room; the rules are in
-    :mod:`navkit.fallback`); ``"brake"`` slows at the deceleration limit, which suits static surroundings
+    :mod:`navkit.plugin.fallback`); ``"brake"`` slows at the deceleration limit, which suits static surroundings
     but lets a moving obstacle run the robot over; ``"manoeuvre"`` searches the manoeuvres of
-    :data:`navkit.contingency.MANOEUVRES`, begun now or after one period of a candidate, for the one
-    that meets the obstacles least badly under ``manoeuvre``'s policy (:mod:`navkit.fallback`)."""
+    :data:`navkit.plugin.contingency.MANOEUVRES`, begun now or after one period of a candidate, for the one
+    that meets the obstacles least badly under ``manoeuvre``'s policy (:mod:`navkit.plugin.fallback`)."""
     manoeuvre: ManoeuvrePolicy = ManoeuvrePolicy()
     """The ``"manoeuvre"`` fallback's policy: what counts as a safe way out and where obstacles may be
-    (``navkit.contingency.ManoeuvrePolicy``: the parameters of the ``contingency`` constraint, as a table
+    (``navkit.plugin.contingency.ManoeuvrePolicy``: the parameters of the ``contingency`` constraint, as a table
     ``{reachable_for_s = 1.0, ...}``); read only with ``fallback = "manoeuvre"``."""
 
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
@@ -136,7 +141,7 @@ class MPPIPlanner(Planner):
     (``Selection.control_sequence``); the local planner hands it to the trajectory
     generator at the next tick (``mppi_sampler`` samples around it, shifted by one step)
     and forgets it at each episode's start. When every sample violates a constraint, the
-    ``fallback`` is ``dwa``'s (:mod:`navkit.fallback`) and the explanation says so.
+    ``fallback`` is ``dwa``'s (:mod:`navkit.plugin.fallback`) and the explanation says so.
 
     The average of admissible sequences need not be admissible itself (two samples
     passing an obstacle on either side average to one through it); a low temperature makes
@@ -163,7 +168,7 @@ class MPPIPlanner(Planner):
     fallback: Fallback = "escape"
     """What to do when every sample violates a constraint, as ``dwa``'s: ``"escape"`` drives the least-bad
     candidate (never into static geometry, then the latest first predicted contact, then the most room;
-    :mod:`navkit.fallback`); ``"brake"`` slows at the deceleration limit; ``"manoeuvre"`` searches the
+    :mod:`navkit.plugin.fallback`); ``"brake"`` slows at the deceleration limit; ``"manoeuvre"`` searches the
     manoeuvres of the contingency library under ``manoeuvre``'s policy, as ``dwa``'s. The explanation says
     which was done."""
     manoeuvre: ManoeuvrePolicy = ManoeuvrePolicy()
@@ -196,6 +201,6 @@ class MPPIPlanner(Planner):
         return Selection(-1, command, False, normalised, total, control_sequence=sequence)
 
 
-@navkit.hookimpl
+@hookimpl
 def register_planners() -> list[type[Planner]]:
     return [DWAPlanner, MPPIPlanner]

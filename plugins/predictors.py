@@ -30,9 +30,7 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import ExtendedKalmanFilter, IMMEstimator, KalmanFilter
 from numpy.typing import NDArray
 
-import navkit
-from navkit.components import Predictor
-from navkit.obstacles import ObstacleObservations, Prediction
+from navkit.plugin import ObstacleObservations, Prediction, Predictor, hookimpl
 
 
 def _check_times(times_s: NDArray[np.float64], observed_at: float) -> NDArray[np.float64]:
@@ -1041,6 +1039,6 @@ class OraclePredictor(Predictor):
         return Prediction(ids, times, truth, holds_course_until_s=np.full(len(ids), np.inf))
 
 
-@navkit.hookimpl
+@hookimpl
 def register_predictors() -> list[type[Predictor]]:
     return [StaticPredictor, LinearPredictor, SmoothedPredictor, KalmanPredictor, BatchedKalmanPredictor, IMMPredictor, OraclePredictor]

@@ -6,10 +6,10 @@ from __future__ import annotations
 import importlib.resources
 from pathlib import Path
 
-import navkit
+from navkit.plugin import hookimpl
 
 
-@navkit.hookimpl
+@hookimpl
 def register_scenarios() -> list[Path]:
     folder = Path(str(importlib.resources.files("navkit_scenarios")))
     return sorted(folder.glob("*.toml"))

@@ -15,9 +15,7 @@ from numbers import Integral, Real
 
 import numpy as np
 
-import navkit
-from navkit.components import Sensor
-from navkit.obstacles import ObstacleObservations
+from navkit.plugin import ObstacleObservations, Sensor, hookimpl
 
 
 @dataclass(frozen=True)
@@ -131,6 +129,6 @@ class LatencySensor(Sensor):
         return self._history[0]
 
 
-@navkit.hookimpl
+@hookimpl
 def register_sensors() -> list[type[Sensor]]:
     return [PerfectSensor, GaussianSensor, DropoutSensor, LatencySensor]

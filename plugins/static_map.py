@@ -19,12 +19,10 @@ from typing import Any
 
 import numpy as np
 import shapely
+from navkit_builtins.cost_terms import exponential_proximity
 from numpy.typing import NDArray
 
-import navkit
-from navkit.components import Constraint, ConstraintResult, CostTerm
-from navkit.context import TickContext
-from navkit_builtins.cost_terms import exponential_proximity
+from navkit.plugin import Constraint, ConstraintResult, CostTerm, TickContext, hookimpl
 
 # --- the per-geometry structure ---------------------------------------------------------
 
@@ -325,11 +323,11 @@ class StaticClearanceCost(CostTerm):
         return exponential_proximity(static_sweep_distance(context).min(axis=1), context.d_safe, self.gain)
 
 
-@navkit.hookimpl
+@hookimpl
 def register_constraints() -> list[type[Constraint]]:
     return [StaticCollisionConstraint]
 
 
-@navkit.hookimpl
+@hookimpl
 def register_cost_terms() -> list[type[CostTerm]]:
     return [StaticClearanceCost]

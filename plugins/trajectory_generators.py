@@ -21,11 +21,19 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-import navkit
-from navkit.components import MAX_CANDIDATES, TrajectoryBatch, check_candidate_steps, TrajectoryGenerator, TrajectoryRequest
-from navkit.robot import RobotLimits
-from navkit.rollout import Integration, rollout, rollout_controls
-from navkit.window import DynamicWindow
+from navkit.plugin import (
+    MAX_CANDIDATES,
+    DynamicWindow,
+    Integration,
+    RobotLimits,
+    TrajectoryBatch,
+    TrajectoryGenerator,
+    TrajectoryRequest,
+    check_candidate_steps,
+    hookimpl,
+    rollout,
+    rollout_controls,
+)
 
 Bounds = Literal["acceleration", "limits"]
 
@@ -54,24 +62,11 @@ def _check_bounds(bounds: str) -> None:
 
 
 @dataclass(frozen=True)
-class DWAGrid(TrajectoryGenerator):
-    """An evenly spaced grid over the dynamic window, each candidate one (v, omega) held
-    over the horizon.
+class _HeldCommandWindow(TrajectoryGenerator):
+    """The fields and rules of the generators that sample the dynamic window, each candidate
+    one (v, omega) held over the horizon (``dwa_grid``, ``dwa_resolution``)."""
 
-    The current velocity and omega = 0 are added to the grid where the window holds them,
-    so that keeping the present command and driving straight are always candidates
-    (:meth:`navkit.window.DynamicWindow.sample`); K is at most (linear_samples + 1) x
-    (angular_samples + 2).
-    """
-
-    name = "dwa_grid"
     per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
-    linear_samples: int = 11
-    """Evenly spaced values of the speed v across the window, both edges included; a single sample is the
-    window's middle. At least 1."""
-    angular_samples: int = 21
-    """Evenly spaced values of the turn rate omega across the window, both edges included; a single sample
-    is the window's middle. At least 1."""
     bounds: Bounds = "acceleration"
     """Which window is sampled: ``"acceleration"`` samples what the acceleration limits reach within one
     control period from the current velocity (Fox et al. 1997); ``"limits"`` samples the robot's whole
@@ -84,6 +79,33 @@ class DWAGrid(TrajectoryGenerator):
 
     def __post_init__(self) -> None:
         _check_bounds(self.bounds)
+
+    @property
+    def acceleration_bounded(self) -> bool:
+        return self.bounds == "acceleration"
+
+
+@dataclass(frozen=True)
+class DWAGrid(_HeldCommandWindow):
+    """An evenly spaced grid over the dynamic window, each candidate one (v, omega) held
+    over the horizon.
+
+    The current velocity and omega = 0 are added to the grid where the window holds them,
+    so that keeping the present command and driving straight are always candidates
+    (:meth:`navkit.plugin.window.DynamicWindow.sample`); K is at most (linear_samples + 1) x
+    (angular_samples + 2).
+    """
+
+    name = "dwa_grid"
+    linear_samples: int = 11
+    """Evenly spaced values of the speed v across the window, both edges included; a single sample is the
+    window's middle. At least 1."""
+    angular_samples: int = 21
+    """Evenly spaced values of the turn rate omega across the window, both edges included; a single sample
+    is the window's middle. At least 1."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
         if self.linear_samples < 1 or self.angular_samples < 1:
             raise ValueError(f"samples per axis must be at least 1, found {self.linear_samples} and {self.angular_samples}")
         worst = self.most_candidates
@@ -100,13 +122,9 @@ class DWAGrid(TrajectoryGenerator):
         the current v, the current omega and omega = 0 added to the samples."""
         return (self.linear_samples + 1) * (self.angular_samples + 2)
 
-    @property
-    def acceleration_bounded(self) -> bool:
-        return self.bounds == "acceleration"
-
     def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
         """The grid's most candidates over the time axis must stay within
-        :data:`navkit.components.MAX_TICK_BYTES` (:func:`navkit.components.check_candidate_steps`)."""
+        :data:`navkit.plugin.components.MAX_TICK_BYTES` (:func:`navkit.plugin.components.check_candidate_steps`)."""
         worst = self.most_candidates
         check_candidate_steps(
             worst, f"linear_samples = {self.linear_samples} and angular_samples = {self.angular_samples} give up to {worst}", time_axis,
@@ -141,7 +159,7 @@ def resolution_axis(low: float, high: float, step: float, endpoint: bool) -> NDA
 
 
 @dataclass(frozen=True)
-class DWAResolution(TrajectoryGenerator):
+class DWAResolution(_HeldCommandWindow):
     """The dynamic window sampled at a fixed step per axis, each candidate one (v, omega)
     held over the horizon, as the common Python DWA samples it
     (``numpy.arange(v_low, v_high, resolution)``).
@@ -152,7 +170,6 @@ class DWAResolution(TrajectoryGenerator):
     """
 
     name = "dwa_resolution"
-    per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
     linear_resolution: float = 0.05
     """[m/s] The step between sampled speeds, from the window's lower edge; a finite positive number."""
     angular_resolution: float = 0.05
@@ -161,30 +178,17 @@ class DWAResolution(TrajectoryGenerator):
     """Whether the window's upper edge is a sample too (True), or only the values below it, as
     ``numpy.arange`` gives (False: the reference DWA's sampling, which never commands the window's top
     speed). Values within a billionth of a step of the upper edge count as it."""
-    bounds: Bounds = "acceleration"
-    """Which window is sampled: ``"acceleration"`` samples what the acceleration limits reach within one
-    control period from the current velocity (Fox et al. 1997); ``"limits"`` samples the robot's whole
-    speed and turn-rate box [v_min, v_max] x [-omega_max, omega_max], Hahn 2025's Eq. 4 as printed, as for
-    an ideal actuator (the command may jump anywhere in the box from one tick to the next)."""
-    integration: Integration = "move_then_turn"
-    """How each rollout step is integrated: ``"move_then_turn"`` moves along the heading at the start of
-    the step, then turns (Hahn 2025's Eq. 14); ``"turn_then_move"`` turns first, then moves along the new
-    heading."""
 
     def __post_init__(self) -> None:
-        _check_bounds(self.bounds)
+        super().__post_init__()
         for key in ("linear_resolution", "angular_resolution"):
             value = getattr(self, key)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{key} must be a finite positive number, found {value!r}")
 
-    @property
-    def acceleration_bounded(self) -> bool:
-        return self.bounds == "acceleration"
-
     def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
         """The largest window these limits allow must stay within :data:`MAX_CANDIDATES`, and
-        its candidates over the time axis within :data:`navkit.components.MAX_TICK_BYTES`."""
+        its candidates over the time axis within :data:`navkit.plugin.components.MAX_TICK_BYTES`."""
         v_span, w_span = limits.v_max - limits.v_min, 2 * limits.omega_max
         if self.bounds == "acceleration":
             v_span = min(v_span, 2 * limits.linear_acceleration * control_period_s)
@@ -285,7 +289,7 @@ class MPPISampler(TrajectoryGenerator):
 
     def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
         """Refuse a sampler that can never move the robot, and one whose samples over the time
-        axis exceed :data:`navkit.components.MAX_TICK_BYTES`.
+        axis exceed :data:`navkit.plugin.components.MAX_TICK_BYTES`.
 
         Every episode starts at rest, and a sample's speed changes only by its noise on v:
         with ``sigma_v = 0``, or with one sample that is the noiseless previous solution
@@ -324,6 +328,6 @@ class MPPISampler(TrajectoryGenerator):
         return TrajectoryBatch(controls[:, 0, :].copy(), controls, trajectories, window)
 
 
-@navkit.hookimpl
+@hookimpl
 def register_trajectory_generators() -> list[type[TrajectoryGenerator]]:
     return [DWAGrid, DWAResolution, MPPISampler]

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 import navkit
-from navkit.components import ConstraintResult
+from navkit.plugin.components import ConstraintResult
 from navkit.testing import make_context
 
 

@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.cli import main
+from navkit.cli.main import main
 from navkit.testing import make_context
 from navkit_builtins.predictors import KalmanPredictor, LinearPredictor
 
 if TYPE_CHECKING:
     from collections import OrderedDict  # noqa: F401  (only for the unresolvable annotation below)
 
-ENHANCED = (Path(navkit.__file__).parent / "presets" / "enhanced.toml").read_text()
+ENHANCED = (Path(navkit.__file__).parent / "assembly" / "presets" / "enhanced.toml").read_text()
 
 
 def _error_for(tmp_path: Path, registry, text: str | bytes) -> str:

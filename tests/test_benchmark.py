@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.benchmark import distance_floor, grid_for_candidates
-from navkit.cli import main
+from navkit.experiments.benchmark import distance_floor, grid_for_candidates
+from navkit.cli.main import main
 from navkit.local_planner import build_local_planner
 
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "benchmarks.md"
-PRESETS = Path(navkit.__file__).parent / "presets"
+PRESETS = Path(navkit.__file__).parent / "assembly" / "presets"
 
 TOP_LEVEL = {
     "python": str, "numpy": str, "platform": str, "machine": str, "cpu_count": int, "ticks": int, "warmup_ticks": int,

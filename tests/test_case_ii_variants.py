@@ -17,9 +17,10 @@ import pytest
 import shapely
 
 import navkit
-from navkit.experiments import build_planner
-from navkit.scenario import load_scenario, scenario_from_table, shipped_scenario_dir
-from navkit.simulation import generate_obstacle_motion, run_episode
+from navkit.experiments.compare import local_planner_for
+from navkit.sim.scenario import load_scenario, scenario_from_table, shipped_scenario_dir
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.episode import run_episode
 from navkit_builtins.motion_models import RandomHeading
 
 PERIOD_S, DT, SPEED = 0.5, 0.1, 1.05
@@ -275,7 +276,7 @@ def _without_obstacles(name: str, registry):
 @pytest.mark.parametrize("name", ["case_ii_bounded_turn", "case_ii_paper_scale"])
 def test_a_planner_in_the_empty_arena_arrives_at_the_fastest_crossing(registry, name):
     scenario = _without_obstacles(name, registry)
-    result = run_episode(scenario, build_planner("conventional", scenario, registry), registry, seed=0, record=False)
+    result = run_episode(scenario, local_planner_for("conventional", scenario, registry), registry, seed=0, record=False)
     assert result.metrics["outcome"] == "goal"
     assert result.metrics["arrival_time_s"] == pytest.approx(_fastest_crossing_s(scenario), abs=1e-6)
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.cli import main
-from navkit.plugin_check import check_plugin, planned_checks, survey_plugin
+from navkit.cli.main import main
+from navkit.testing.check_plugin import check_plugin, planned_checks, survey_plugin
 from navkit.testing import install_distribution
 
 pytest_plugins = ["pytester"]
@@ -185,7 +185,7 @@ def test_a_non_finite_cost_fails_the_finite_check_only(broken):
     status, output = run(broken)
     assert status == 1
     assert row(output, "cost_term always_nan", "check_cost_term_returns_one_finite_cost_per_candidate") == (
-        "FAILED: cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: non-finite cost [nan nan nan]"
+        "FAILED: cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: cost is nan for admissible candidate 0; expected finite values"
     )
     assert row(output, "cost_term always_nan", "check_cost_term_is_deterministic") == "passed"
     assert row(output, "cost_term always_nan", "check_cost_term_scores_each_candidate_on_its_own") == "passed"
@@ -340,7 +340,7 @@ def test_a_declared_failure_is_a_strict_xfail_with_its_reason(plugin_project):
 def test_a_failure_reads_as_the_broken_rule(plugin_project):
     result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "-k", "always_nan and finite")
     result.assert_outcomes(failed=1, deselected=21)
-    result.stdout.fnmatch_lines(["cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: non-finite cost [[]nan nan nan[]]"])
+    result.stdout.fnmatch_lines(["cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: cost is nan for admissible candidate 0; expected finite values"])
 
 
 def test_without_the_plugin_nothing_is_added(plugin_project):

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.cli import main
-from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
+from navkit.cli.main import main
+from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
 from navkit.testing import install_distribution
 
 # pyproject.toml's entry points: "navkit.<x>" = "navkit_builtins.<x>", one module per kind.
@@ -37,7 +37,7 @@ NAVKIT_DIST = f"navkit {navkit.__version__}"
 EXTERNAL_SOURCE = '''
 from dataclasses import dataclass
 import navkit
-from navkit.components import CostTerm
+from navkit.plugin.components import CostTerm
 
 
 @dataclass(frozen=True)
@@ -248,6 +248,6 @@ def test_benchmark_accepts_a_composition_file_in_place_of_a_preset(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:
     path = tmp_path / "mine.toml"
-    path.write_text((Path(navkit.__file__).parent / "presets" / "conventional.toml").read_text())
+    path.write_text((Path(navkit.__file__).parent / "assembly" / "presets" / "conventional.toml").read_text())
     status = main(["benchmark", "--ticks", "1", "--presets", str(path), "--obstacles", "2"])
     assert status == 0 and any("median" in line for line in capsys.readouterr().out.splitlines())

@@ -10,11 +10,11 @@ import re
 import pytest
 
 import navkit
-from navkit.cli import main
-from navkit.composition import preset_names, read_composition
-from navkit.config import parameters_of
-from navkit.registry import plain_value
-from navkit.scenario import load_scenario
+from navkit.cli.main import main
+from navkit.assembly.composition import preset_names, read_composition
+from navkit.assembly.parameters import parameters_of
+from navkit.assembly.registry import plain_value
+from navkit.sim.scenario import load_scenario
 
 
 def run(capsys, *args: str) -> str:
@@ -130,7 +130,7 @@ def test_plugins_json_lists_every_parameter_with_type_default_unit_and_doc(capsy
 def test_a_parameter_doc_gives_its_unit_apart_from_its_text():
     from dataclasses import dataclass
 
-    from navkit.config import ParameterDoc, parameter_docs
+    from navkit.assembly.parameters import ParameterDoc, parameter_docs
 
     @dataclass(frozen=True)
     class Example:

@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.cli import main
-from navkit.components import BYTES_PER_CANDIDATE_STEP, MAX_TICK_BYTES, TrajectoryRequest
-from navkit.experiments import build_planner
-from navkit.scenario import load_scenario
+from navkit.cli.main import main
+from navkit.plugin.components import BYTES_PER_CANDIDATE_STEP, MAX_TICK_BYTES, TrajectoryRequest
+from navkit.experiments.compare import local_planner_for
+from navkit.sim.scenario import load_scenario
 from navkit_builtins.trajectory_generators import MPPISampler
 
 # An empty 10 m room, the robot crossing it: nothing in the way, so a robot that can move does.
@@ -68,13 +68,13 @@ def test_a_ticks_measured_memory_stays_within_the_estimate(tmp_path, registry, p
     where the fixed part of a tick no longer counts, stays within BYTES_PER_CANDIDATE_STEP."""
     import tracemalloc
 
-    from navkit.simulation import generate_obstacle_motion
+    from navkit.sim.motion import generate_obstacle_motion
 
     scenario = load_scenario("case_ii", registry)
     motion = generate_obstacle_motion(scenario, registry, 1)
     path = tmp_path / "big.toml"
     path.write_text(f'extends = "{preset}"\n[trajectories]\n{trajectories}\n')
-    planner = build_planner(str(path), scenario, registry)
+    planner = local_planner_for(str(path), scenario, registry)
     state = navkit.RobotState(*scenario.robot.start, scenario.robot.heading_rad)
 
     def seen(tick: int) -> navkit.ObstacleObservations:
@@ -96,7 +96,7 @@ def test_an_mppi_horizon_of_1000_s_is_refused_with_the_keys_and_the_estimate(tmp
     # 1000 samples x 10,000 steps = 10,000,000 candidate-steps; x 160 B = 1.6e9 B = 1.5 GiB.
     source = _composition(tmp_path, "enhanced_mppi", horizon_s=1000.0)
     with pytest.raises(navkit.ConfigError) as refused:
-        build_planner(source, room, registry)
+        local_planner_for(source, room, registry)
     message = str(refused.value)
     assert message.startswith(f"{source}: trajectories: trajectory generator 'mppi_sampler': samples = 1000 candidates x 10000 steps")
     assert "(horizon_s = 1000 s / step_s = 0.1 s) = 10,000,000 candidate-steps would take about 1.5 GiB" in message
@@ -105,18 +105,18 @@ def test_an_mppi_horizon_of_1000_s_is_refused_with_the_keys_and_the_estimate(tmp
 
 def test_the_mppi_bound_falls_between_1677_and_1678_steps_of_1000_samples(tmp_path, room, registry):
     # 1000 x 1677 x 160 = 268,320,000 <= 268,435,456 < 1000 x 1678 x 160 = 268,480,000.
-    build_planner(_composition(tmp_path, "enhanced_mppi", "fits.toml", horizon_s=167.7), room, registry)
+    local_planner_for(_composition(tmp_path, "enhanced_mppi", "fits.toml", horizon_s=167.7), room, registry)
     with pytest.raises(navkit.ConfigError, match="samples = 1000 candidates x 1678 steps"):
-        build_planner(_composition(tmp_path, "enhanced_mppi", "over.toml", horizon_s=167.8), room, registry)
+        local_planner_for(_composition(tmp_path, "enhanced_mppi", "over.toml", horizon_s=167.8), room, registry)
 
 
 def test_the_dwa_grid_over_a_long_horizon_is_refused_likewise(tmp_path, room, registry):
     # 11 x 21 samples: at most (11 + 1) x (21 + 2) = 276 candidates. 276 x 6000 x 160 = 264,960,000 fits;
     # 276 x 10,000 x 160 = 441,600,000 does not.
-    build_planner(_composition(tmp_path, "enhanced", "fits.toml", horizon_s=600.0), room, registry)
+    local_planner_for(_composition(tmp_path, "enhanced", "fits.toml", horizon_s=600.0), room, registry)
     with pytest.raises(navkit.ConfigError, match=r"trajectories: trajectory generator 'dwa_grid': linear_samples = 11 and "
                                                  r"angular_samples = 21 give up to 276 candidates x 10000 steps"):
-        build_planner(_composition(tmp_path, "enhanced", "over.toml", horizon_s=1000.0), room, registry)
+        local_planner_for(_composition(tmp_path, "enhanced", "over.toml", horizon_s=1000.0), room, registry)
 
 
 def test_dwa_resolution_over_a_long_horizon_is_refused_likewise(tmp_path, room, registry):
@@ -127,9 +127,9 @@ def test_dwa_resolution_over_a_long_horizon_is_refused_likewise(tmp_path, room, 
     limits = room.robot.limits
     assert (limits.v_min, limits.v_max, limits.omega_max, limits.linear_acceleration, limits.angular_acceleration) == (0.0, 1.5, 1.0, 1.5, 3.0)
     table = {"name": '"dwa_resolution"', "linear_resolution": 0.01, "angular_resolution": 0.01}
-    build_planner(_composition(tmp_path, "enhanced", "fits.toml", **table, horizon_s=84.5), room, registry)
+    local_planner_for(_composition(tmp_path, "enhanced", "fits.toml", **table, horizon_s=84.5), room, registry)
     with pytest.raises(navkit.ConfigError, match="give up to 1984 candidates x 846 steps"):
-        build_planner(_composition(tmp_path, "enhanced", "over.toml", **table, horizon_s=84.6), room, registry)
+        local_planner_for(_composition(tmp_path, "enhanced", "over.toml", **table, horizon_s=84.6), room, registry)
 
 
 def test_a_too_long_horizon_on_the_command_line_is_one_line_and_exit_2_before_any_output(tmp_path, capsys):
@@ -165,7 +165,7 @@ def test_why_such_a_sampler_never_moves_a_robot_at_rest(sampler):
 def test_mppi_sets_that_cannot_move_the_robot_are_refused_with_the_reason(tmp_path, room, registry, trajectories, reason):
     source = _composition(tmp_path, "enhanced_mppi", **trajectories)
     with pytest.raises(navkit.ConfigError) as refused:
-        build_planner(source, room, registry)
+        local_planner_for(source, room, registry)
     assert str(refused.value).startswith(f"{source}: trajectories: trajectory generator 'mppi_sampler': {reason}")
 
 
@@ -173,8 +173,8 @@ def test_mppi_sets_that_cannot_move_the_robot_are_refused_with_the_reason(tmp_pa
 @pytest.mark.parametrize("trajectories", [{"sigma_omega": 0.0}, {"samples": 1, "keep_previous": False}, {"samples": 2}],
                          ids=["sigma_omega=0", "one noisy sample", "two samples"])
 def test_mppi_sets_that_can_move_the_robot_are_accepted_and_move_it(tmp_path, room, registry, trajectories):
-    planner = build_planner(_composition(tmp_path, "enhanced_mppi", **trajectories), room, registry)
-    result = navkit.simulation.run_episode(room, planner, registry, seed=1)
+    planner = local_planner_for(_composition(tmp_path, "enhanced_mppi", **trajectories), room, registry)
+    result = navkit.sim.episode.run_episode(room, planner, registry, seed=1)
     assert result.metrics["path_length_m"] > 0.1
 
 
@@ -184,8 +184,8 @@ def test_sigma_v_0_is_accepted_for_a_robot_whose_limits_keep_it_moving(tmp_path,
     path = tmp_path / "room.toml"
     path.write_text(EMPTY_ROOM.replace('goal = [9.0, 5.0]', 'goal = [9.0, 5.0]\nv_min = 0.2'))
     room = load_scenario(str(path), registry)
-    planner = build_planner(_composition(tmp_path, "enhanced_mppi", sigma_v=0.0), room, registry)
-    result = navkit.simulation.run_episode(room, planner, registry, seed=1)
+    planner = local_planner_for(_composition(tmp_path, "enhanced_mppi", sigma_v=0.0), room, registry)
+    result = navkit.sim.episode.run_episode(room, planner, registry, seed=1)
     assert result.metrics["path_length_m"] > 0.1
 
 
@@ -212,7 +212,7 @@ def _load(tmp_path, registry, text: str, file_name: str = "s.toml"):
 
 
 def test_the_speed_cap_is_the_documented_figure():
-    from navkit.components import MAX_OBSTACLE_SPEED_M_S
+    from navkit.plugin.components import MAX_OBSTACLE_SPEED_M_S
 
     assert MAX_OBSTACLE_SPEED_M_S == 10.0
 
@@ -236,7 +236,7 @@ def test_an_obstacle_faster_than_the_cap_is_refused_at_load(tmp_path, registry, 
     'count = 3\nmotion = { name = "constant_velocity", velocity_m_s = [6.0, 8.0] }',  # |(6, 8)| = 10 m/s exactly
 ], ids=["social_force", "random_heading", "constant_velocity"])
 def test_an_obstacle_at_the_cap_is_accepted(tmp_path, registry, group):
-    from navkit.simulation import generate_obstacle_motion
+    from navkit.sim.motion import generate_obstacle_motion
 
     scenario = _load(tmp_path, registry, _room_with(group))
     assert generate_obstacle_motion(scenario, registry, 0).positions.shape[0] == 3
@@ -257,7 +257,7 @@ def test_social_force_at_a_million_metres_a_second_is_one_line_and_exit_2_on_the
 
 
 def test_more_obstacles_than_the_cap_are_refused_at_load_with_each_groups_count(tmp_path, registry):
-    from navkit.scenario import MAX_OBSTACLES
+    from navkit.sim.scenario import MAX_OBSTACLES
 
     assert MAX_OBSTACLES == 10_000
     big = EMPTY_ROOM.replace("[0.0, 10.0]", "[0.0, 1000.0]")
@@ -265,7 +265,7 @@ def test_more_obstacles_than_the_cap_are_refused_at_load_with_each_groups_count(
                   '[[obstacles]]\ncount = 5001\nmotion = { name = "orca" }\n')
     with pytest.raises(navkit.ConfigError) as refused:
         _load(tmp_path, registry, text)
-    assert str(refused.value) == (f"{tmp_path / 's.toml'}: obstacles: expected at most 10,000 obstacles (navkit.scenario.MAX_OBSTACLES), "
+    assert str(refused.value) == (f"{tmp_path / 's.toml'}: obstacles: expected at most 10,000 obstacles (navkit.sim.scenario.MAX_OBSTACLES), "
                                   "found 10,001 (obstacles[0]: 5000, obstacles[1]: 5001)")
     # 10,000 exactly loads (placing them is the trial's work, not the load's).
     assert sum(g.count for g in _load(tmp_path, registry, text.replace("5001", "5000"), "ok.toml").obstacles) == 10_000
@@ -302,8 +302,8 @@ def _empty(model: str) -> str:
 
 
 def _episode(scenario, registry, seed=7):
-    planner = build_planner("conventional", scenario, registry)
-    result = navkit.simulation.run_episode(scenario, planner, registry, seed=seed)
+    planner = local_planner_for("conventional", scenario, registry)
+    result = navkit.sim.episode.run_episode(scenario, planner, registry, seed=seed)
     return {k: v for k, v in result.metrics.items() if not k.endswith("_ms")}, result.trace.arrays()
 
 
@@ -317,7 +317,7 @@ def _same_episode(a, b) -> bool:
 def test_count_0_is_an_empty_group_for_every_motion_model_that_takes_starts(tmp_path, registry, model):
     scenario = _scenario(tmp_path, registry, [_empty(model)], "empty.toml")
     assert scenario.obstacles[0].count == 0
-    motion = navkit.simulation.generate_obstacle_motion(scenario, registry, 0)
+    motion = navkit.sim.motion.generate_obstacle_motion(scenario, registry, 0)
     assert motion.positions.shape == (0, scenario.n_ticks + 1, 2) and motion.reactive == ()
 
 
@@ -346,7 +346,7 @@ def test_a_sweep_over_crowd_sizes_may_start_at_zero(tmp_path, registry):
     # What the sweep does to each point: the scenario table with obstacles[0].count replaced, loaded.
     for n in (0, 1, 3):
         scenario = _scenario(tmp_path, registry, [WALKERS.replace("count = 3", f"count = {n}")], f"n{n}.toml")
-        assert navkit.simulation.generate_obstacle_motion(scenario, registry, 1).positions.shape[0] == n
+        assert navkit.sim.motion.generate_obstacle_motion(scenario, registry, 1).positions.shape[0] == n
 
 
 def test_a_group_without_count_or_positions_is_still_refused(tmp_path, registry):
@@ -387,7 +387,7 @@ def _standing_robot_trace(positions, radii):
 
 
 def test_the_obstacles_drawn_in_full_are_those_that_came_nearest_the_robot():
-    from navkit.figures import obstacles_in_full
+    from navkit.experiments.figures import obstacles_in_full
 
     nan = np.nan
     # Two ticks, the robot at (0, 0). Surface gaps: row 0 at (3, 0), r 0.5: 2.5 m; row 1 at (1, 0) then
@@ -402,7 +402,7 @@ def test_the_obstacles_drawn_in_full_are_those_that_came_nearest_the_robot():
 def test_a_crowd_above_the_limit_draws_the_nearest_in_full_and_the_rest_as_one_collection_named_in_the_legend(room):
     from matplotlib.figure import Figure
 
-    from navkit.figures import MAX_OBSTACLES_IN_FULL, draw_trajectory
+    from navkit.experiments.figures import MAX_OBSTACLES_IN_FULL, draw_trajectory
 
     assert MAX_OBSTACLES_IN_FULL == 64
     # 70 obstacles standing at x = 1, 2, ..., 70 on the robot's axis, radius 0.1: rows 0-63 are the 64 nearest.
@@ -423,7 +423,7 @@ def test_a_crowd_above_the_limit_draws_the_nearest_in_full_and_the_rest_as_one_c
 def test_a_crowd_within_the_limit_is_drawn_as_before_one_line_each(room):
     from matplotlib.figure import Figure
 
-    from navkit.figures import draw_trajectory
+    from navkit.experiments.figures import draw_trajectory
 
     m = 64
     row = np.column_stack([1.0 + np.arange(m), np.zeros(m)])

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.composition import composition_from_table
+from navkit.assembly.composition import composition_from_table
 
 BUILTIN_COST_TERMS = ("clearance", "count", "future_clearance", "goal_distance", "heading", "risk", "velocity")
 
 
 def preset_text(name: str) -> str:
-    return (importlib.resources.files("navkit.presets") / f"{name}.toml").read_text()
+    return (importlib.resources.files("navkit.assembly.presets") / f"{name}.toml").read_text()
 
 
 def write(tmp_path: Path, text: str, name: str = "planner.toml") -> Path:

@@ -10,12 +10,12 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.cli import main
-from navkit.composition import composition_from_table, composition_table, load_composition, preset_names, read_composition
+from navkit.cli.main import main
+from navkit.assembly.composition import composition_from_table, composition_table, load_composition, preset_names, read_composition
 from navkit.errors import ConfigError
 from navkit.local_planner import LocalPlanner
-from navkit.scenario import load_scenario, scenario_from_table, scenario_names, scenario_table
-from navkit.simulation import run_episode
+from navkit.sim.scenario import load_scenario, scenario_from_table, scenario_names, scenario_table
+from navkit.sim.episode import run_episode
 
 
 def write(folder: Path, name: str, text: str) -> Path:
@@ -147,7 +147,7 @@ def test_a_loop_is_an_error_naming_the_files(tmp_path, registry):
 
 
 def test_a_chain_deeper_than_the_limit_is_refused_at_once_and_one_at_the_limit_loads(tmp_path, registry):
-    from navkit.composition import MAX_EXTENDS_DEPTH
+    from navkit.assembly.composition import MAX_EXTENDS_DEPTH
 
     def chain(folder, files):
         """files.toml: c0 extends c1 ... the last extends enhanced, each adding nothing."""
@@ -214,7 +214,7 @@ def test_a_table_with_extends_is_refused_where_no_file_can_resolve_it(registry):
 def built(spec, registry):
     """The component a spec builds (as navkit builds it, values converted to their declared
     types): what decides behaviour, whatever defaults were written out."""
-    return navkit.config.build(registry.get(spec.kind, spec.name).target, spec.params, "test", spec.key_path)
+    return navkit.assembly.parameters.build(registry.get(spec.kind, spec.name).target, spec.params, "test", spec.key_path)
 
 
 def same_planner(a: navkit.PlannerComposition, b: navkit.PlannerComposition, registry) -> None:
@@ -237,7 +237,7 @@ def test_show_preset_prints_toml_that_loads_back_to_the_same_planner(preset, cap
     same_planner(back, load_composition(preset, registry), registry)
     # every parameter is written out: each table has every field of its component
     table = tomllib.loads(text)
-    assert set(table["predictor"]) == {"name", *navkit.config.parameters_of(registry.get("predictor", back.predictor.name).target)}
+    assert set(table["predictor"]) == {"name", *navkit.assembly.parameters.parameters_of(registry.get("predictor", back.predictor.name).target)}
 
 
 def test_show_preset_of_an_extension_is_the_resolved_whole(capsys, tmp_path, registry):

@@ -8,8 +8,9 @@ import threading
 
 import pytest
 
-import navkit.config as config
-from navkit.cli import main
+import navkit.io.files as config
+from navkit.io.files import read_toml
+from navkit.cli.main import main
 from navkit.errors import ConfigError
 
 
@@ -29,7 +30,7 @@ def test_a_deeply_nested_file_is_a_config_error(tmp_path):
     path = tmp_path / "deep.toml"
     path.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
     with pytest.raises(ConfigError, match=r"deep.toml: nested too deeply to read"):
-        config.read_toml(path)
+        read_toml(path)
 
 
 def test_an_oversized_file_is_refused_before_it_is_read(tmp_path, monkeypatch):
@@ -38,11 +39,11 @@ def test_an_oversized_file_is_refused_before_it_is_read(tmp_path, monkeypatch):
     text = "# " + "x" * 200 + "\n"  # 203 bytes
     path.write_text(text)
     with pytest.raises(ConfigError, match=rf"big.toml: expected a TOML file of at most 100 bytes, found {len(text.encode())}"):
-        config.read_toml(path)
+        read_toml(path)
 
 
 def test_a_directory_and_a_missing_file_keep_their_messages(tmp_path):
     with pytest.raises(ConfigError, match="expected a TOML file, found a directory"):
-        config.read_toml(tmp_path)
+        read_toml(tmp_path)
     with pytest.raises(ConfigError, match="no such file"):
-        config.read_toml(tmp_path / "absent.toml")
+        read_toml(tmp_path / "absent.toml")

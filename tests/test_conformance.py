@@ -95,7 +95,7 @@ def test_a_non_finite_cost_is_reported_as_non_finite_only():
     # NaN is not NaN, but two calls giving NaN in the same places agree: determinism holds.
     failed = {o.check: o.error for o in run_checks(_NanCost()) if not o.passed}
     assert list(failed) == ["check_cost_term_returns_one_finite_cost_per_candidate"]
-    assert "tick 0: non-finite cost [nan nan nan]" in failed["check_cost_term_returns_one_finite_cost_per_candidate"]
+    assert "tick 0: cost is nan for admissible candidate 0; expected finite values" in failed["check_cost_term_returns_one_finite_cost_per_candidate"]
 
 
 @dataclasses.dataclass(frozen=True)

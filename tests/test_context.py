@@ -6,8 +6,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navkit.context import SWEEP_EXACT_BELOW_M
-from navkit.robot import RobotState
+from navkit.kernels import SWEEP_EXACT_BELOW_M
+from navkit.plugin.robot import RobotState
 from navkit.testing import make_context
 
 

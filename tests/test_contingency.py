@@ -1,4 +1,4 @@
-"""Contingency manoeuvres and where moving obstacles may be (navkit.contingency): the
+"""Contingency manoeuvres and where moving obstacles may be (navkit.plugin.contingency): the
 manoeuvre library's control rows, branching a candidate into a manoeuvre, the closest
 approach during a rollout step, the expected and reachable sets of ObstacleSets, and the
 verdicts of judge / ManoeuvrePolicy and contact_risk on situations worked out by hand."""
@@ -12,24 +12,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from navkit.contingency import (
-    MANOEUVRES,
-    REST_BELOW_M_S,
-    ManoeuvrePolicy,
-    ObstacleSets,
-    branch_step,
-    branched_controls,
-    contact_risk,
-    judge,
-    manoeuvre_controls,
-    manoeuvres_from,
-    rest_index,
-    swept_surface_distance,
-)
-from navkit.robot import RobotLimits, RobotState
-from navkit.rollout import rollout_time_axis
+from navkit.plugin.contingency import MANOEUVRES, REST_BELOW_M_S, ManoeuvrePolicy, ObstacleSets, branch_step, branched_controls, contact_risk, judge, manoeuvre_controls, manoeuvres_from, rest_index, swept_surface_distance
+from navkit.plugin.robot import RobotLimits, RobotState
+from navkit.plugin.rollout import rollout_time_axis
 from navkit.testing import make_context
-from navkit.window import DynamicWindow
+from navkit.plugin.window import DynamicWindow
 
 LIMITS = RobotLimits()  # v in [0, 1.5] m/s, |omega| <= 1 rad/s, 1.5 m/s^2, 3 rad/s^2, radius 0.1 m
 AXIS = rollout_time_axis(2.0, 0.1)  # 0.1, 0.2, ..., 2.0 s: H = 20

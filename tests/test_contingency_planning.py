@@ -24,16 +24,18 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import navkit
-from navkit.config import build
-from navkit.contingency import MANOEUVRES, ManoeuvrePolicy
+from navkit.assembly.parameters import build
+from navkit.plugin.contingency import MANOEUVRES, ManoeuvrePolicy
 from navkit.errors import ConfigError
-from navkit.explanation import CandidateEvaluation
-from navkit.fallback import fallback_selection
-from navkit.obstacles import ObstacleObservations, Prediction
-from navkit.scenario import load_scenario
-from navkit.simulation import FAULTS, OUTCOMES, ObstacleMotion, run_episode
+from navkit.plugin.explanation import CandidateEvaluation
+from navkit.plugin.fallback import fallback_selection
+from navkit.plugin.obstacles import ObstacleObservations, Prediction
+from navkit.sim.scenario import load_scenario
+from navkit.sim.contact import FAULTS
+from navkit.sim.episode import OUTCOMES, run_episode
+from navkit.sim.motion import ObstacleMotion
 from navkit.testing import make_context
-from navkit.window import DynamicWindow
+from navkit.plugin.window import DynamicWindow
 from navkit_builtins.constraints import ContingencyConstraint
 from navkit_builtins.planners import DWAPlanner, MPPIPlanner
 from navkit_builtins.predictors import LinearPredictor, OraclePredictor
@@ -651,7 +653,7 @@ def test_an_unknown_key_in_the_manoeuvre_table_is_named_with_the_valid_ones(plan
 
 
 def test_an_unknown_key_in_a_composition_files_manoeuvre_table_is_named(tmp_path, registry):
-    from navkit.composition import load_composition
+    from navkit.assembly.composition import load_composition
 
     path = tmp_path / "contingent.toml"
     path.write_text(
@@ -690,10 +692,10 @@ def test_the_enhanced_contingency_preset_plans_a_tick_inside_the_window(registry
 
 
 def test_an_enhanced_contingency_episode_of_case_ii_runs_with_consistent_metrics(registry):
-    from navkit.experiments import build_planner
+    from navkit.experiments.compare import local_planner_for
 
     scenario = load_scenario("case_ii", registry)
-    planner = build_planner("enhanced_contingency", scenario, registry)
+    planner = local_planner_for("enhanced_contingency", scenario, registry)
     metrics = run_episode(scenario, planner, registry, seed=7, record=False).metrics
     assert metrics["outcome"] in OUTCOMES and metrics["outcome"] in ("goal", "collision", "timeout")
     assert metrics["collisions"] == len(metrics["contacts"])

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navkit.robot import RobotLimits, RobotState
+from navkit.plugin.robot import RobotLimits, RobotState
 from navkit.testing import make_context
 from navkit_builtins.cost_terms import (
     ClearanceCost,

@@ -10,8 +10,8 @@ import pytest
 
 import navkit
 import navkit_builtins.motion_models as motion_models
-from navkit.scenario import load_scenario
-from navkit.simulation import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario
+from navkit.sim.motion import generate_obstacle_motion
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -81,11 +81,11 @@ motion = { name = "random_heading" }
 
 
 def test_a_full_distance_array_too_large_is_refused_before_it_is_built(monkeypatch):
-    import navkit.context
+    import navkit.plugin.context
     from navkit.testing import make_context
 
     context = make_context(obstacle_positions=np.zeros((40, 2)) + [3.0, 0.0])  # 242 x 20 x 40 x 8 B = 1.5 MiB
-    monkeypatch.setattr(navkit.context, "MAX_FULL_ARRAY_BYTES", 1024**2)
+    monkeypatch.setattr(navkit.plugin.context, "MAX_FULL_ARRAY_BYTES", 1024**2)
     k = context.candidates.shape[0]
     with pytest.raises(navkit.NavkitError, match=rf"TickContext.centre_distance_to_predicted: {k} candidates x 20 steps x 40 obstacles would take {8 * k * 20 * 40 / 1024**2:.1f} MiB; the limit is 1 MiB"):
         context.distance_to_predicted
@@ -93,12 +93,12 @@ def test_a_full_distance_array_too_large_is_refused_before_it_is_built(monkeypat
 
 
 def test_a_candidate_by_obstacle_array_too_large_is_refused_before_risk_builds_it(monkeypatch):
-    import navkit.context
+    import navkit.plugin.context
     from navkit.testing import make_context
     from navkit_builtins.cost_terms import RiskCost
 
     context = make_context(obstacle_positions=np.zeros((60, 2)) + [3.0, 0.0])
     k = context.candidates.shape[0]
-    monkeypatch.setattr(navkit.context, "MAX_FULL_ARRAY_BYTES", 8 * k * 60 - 1)
+    monkeypatch.setattr(navkit.plugin.context, "MAX_FULL_ARRAY_BYTES", 8 * k * 60 - 1)
     with pytest.raises(navkit.NavkitError, match=rf"TickContext.final_matches: {k} candidates x 60 obstacles would take"):
         RiskCost().cost(context)

@@ -14,12 +14,13 @@ import shapely
 from shapely.geometry import LineString, Point
 
 import navkit
-from navkit.components import CrowdView
+from navkit.plugin.components import CrowdView
 from navkit.errors import ConfigError
-from navkit.experiments import build_planner
-from navkit.robot import RobotState
-from navkit.scenario import load_scenario
-from navkit.simulation import generate_obstacle_motion, run_episode
+from navkit.experiments.compare import local_planner_for
+from navkit.plugin.robot import RobotState
+from navkit.sim.scenario import load_scenario
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.episode import run_episode
 from conftest import require_extra
 
 MODELS = {"social_force": ("pysocialforce", "SocialForce"), "orca": ("pyrvo", "Orca")}
@@ -133,7 +134,7 @@ def test_in_an_episode_a_pedestrian_that_sees_the_robot_misses_it_and_one_that_d
         path = tmp_path / f"{sees}.toml"
         path.write_text(SCENARIO.format(name=name, sees=str(sees).lower()))
         sc = load_scenario(path, registry)
-        result = run_episode(sc, build_planner("conventional", sc, registry), registry, seed=1)
+        result = run_episode(sc, local_planner_for("conventional", sc, registry), registry, seed=1)
         assert np.abs(result.trace.arrays()["robot"][:, :2]).max() < 0.01
         outcomes[sees] = (result.metrics["outcome"], result.metrics["min_clearance_m"])
     assert outcomes[True][0] == "timeout" and outcomes[True][1] > 0.0
@@ -150,7 +151,7 @@ def test_the_same_seed_gives_the_same_crowd_and_another_seed_another(registry):
     sc = dataclasses.replace(load_scenario(shipped("crowd_sfm_12"), registry), time_limit_s=3.0)
 
     def true_positions(seed: int) -> np.ndarray:
-        result = run_episode(sc, build_planner("enhanced", sc, registry), registry, seed=seed,
+        result = run_episode(sc, local_planner_for("enhanced", sc, registry), registry, seed=seed,
                              motion=generate_obstacle_motion(sc, registry, seed))
         return result.trace.arrays()["true_positions"]
 

@@ -1,5 +1,5 @@
-"""The contact diagnosis of an episode (navkit.simulation) and of a comparison
-(navkit.experiments, docs/reproduction/classify.py), against hand-derived figures.
+"""The contact diagnosis of an episode (navkit.sim.episode) and of a comparison
+(navkit.experiments.compare, docs/reproduction/classify.py), against hand-derived figures.
 
 Unless stated otherwise: control period dt = 0.1 s; robot radius 0.1 m, obstacle radius
 0.15 m, so the two touch at a centre distance of 0.25 m; arena 20 m x 10 m; the robot at
@@ -35,15 +35,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from navkit.experiments import (
-    CONTACT_FIELDS, EPISODE_FIELDS, Comparison, bearing_sector, build_planner, compare, contact_csv_columns, summarise,
-    write_comparison,
-)
-from navkit.scenario import load_scenario
-from navkit.simulation import (
-    STATIONARY_BELOW_M_S, ObstacleMotion, first_contact_fraction, motion_changes, run_episode, since_motion_change_s,
-    trailing_run,
-)
+from navkit.experiments.records import CONTACT_FIELDS, EPISODE_FIELDS, bearing_sector, contact_csv_columns
+from navkit.experiments.compare import Comparison, local_planner_for, compare, write_comparison
+from navkit.experiments.statistics import summarise
+from navkit.sim.scenario import load_scenario
+from navkit.sim.contact import STATIONARY_BELOW_M_S, first_contact_fraction, trailing_run
+from navkit.sim.motion import ObstacleMotion, motion_changes, since_motion_change_s
+from navkit.sim.episode import run_episode
 
 from blind import blind
 
@@ -128,7 +126,7 @@ def files(tmp_path):
 
 def episode(files, registry, scenario_text, planner, seed=0):
     scenario = load_scenario(files("scenario.toml", scenario_text), registry)
-    return run_episode(scenario, build_planner(str(files.dir / f"{planner}.toml"), scenario, registry), registry, seed=seed).metrics
+    return run_episode(scenario, local_planner_for(str(files.dir / f"{planner}.toml"), scenario, registry), registry, seed=seed).metrics
 
 
 # --- contacts in crafted scenarios ---------------------------------------------------------------

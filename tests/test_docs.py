@@ -35,11 +35,11 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit import hookspecs
-from navkit.composition import RolloutSettings, composition_from_table, load_composition, preset_names
-from navkit.config import parameters_of
-from navkit.markers import PROJECT_NAME
-from navkit.scenario import ObstacleGroup, Range, RobotSpec, StaticObject, scenario_from_table
+from navkit.plugin import hookspecs
+from navkit.assembly.composition import RolloutSettings, composition_from_table, load_composition, preset_names
+from navkit.assembly.parameters import parameters_of
+from navkit.plugin.markers import PROJECT_NAME
+from navkit.sim.scenario import ObstacleGroup, Range, RobotSpec, StaticObject, scenario_from_table
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -145,7 +145,7 @@ def slug(heading: str) -> str:
 
 
 def hook_specs() -> list[types.FunctionType]:
-    """Every hook specification function defined in navkit.hookspecs."""
+    """Every hook specification function defined in navkit.plugin.hookspecs."""
     return [
         fn
         for _, fn in inspect.getmembers(hookspecs, inspect.isfunction)
@@ -192,7 +192,7 @@ def test_every_signature_heading_in_hooks_md_is_a_hook():
     for section in sections("hooks.md"):
         m = re.fullmatch(r"`([a-z_]+\(.*\).*)`", section.heading)
         if m:
-            assert m.group(1) in signatures, f"docs/hooks.md documents {m.group(1)!r}, which is not a hook in navkit.hookspecs"
+            assert m.group(1) in signatures, f"docs/hooks.md documents {m.group(1)!r}, which is not a hook in navkit.plugin.hookspecs"
 
 
 # --- configuration.md --------------------------------------------------------------------
@@ -290,7 +290,7 @@ def test_composition_settings_and_robot_limits_are_in_configuration_md(heading, 
 def code_defaults() -> dict[str, set[str]]:
     """Every default a built-in parameter, composition setting, robot limit, obstacle group
     key or cost term span floor has, by key name, written as TOML."""
-    from navkit.scenario import ObstacleGroup
+    from navkit.sim.scenario import ObstacleGroup
 
     classes = [info.target for info in builtin_components()] + [RolloutSettings, navkit.RobotLimits, ObstacleGroup]
     defaults: dict[str, set[str]] = {}
@@ -315,15 +315,15 @@ def test_every_default_paper_notes_states_is_the_codes():
 
 @pytest.mark.parametrize("preset", preset_names())
 def test_configuration_md_shows_each_shipped_preset_verbatim(preset):
-    shipped = (ROOT / "navkit" / "presets" / f"{preset}.toml").read_text().strip()
+    shipped = (ROOT / "navkit" / "assembly" / "presets" / f"{preset}.toml").read_text().strip()
     shown = [b.text.strip() for b in code_blocks("configuration.md") if b.language == "toml"]
-    assert shipped in shown, f"docs/configuration.md does not show navkit/presets/{preset}.toml as it ships"
+    assert shipped in shown, f"docs/configuration.md does not show navkit/assembly/presets/{preset}.toml as it ships"
 
 
 @pytest.mark.parametrize("base", ["conventional", "enhanced"])
 def test_each_map_preset_is_its_base_plus_the_static_map(base):
     # docs/configuration.md says so.
-    plain, with_map = (tomllib.loads((ROOT / "navkit" / "presets" / f"{name}.toml").read_text()) for name in (base, f"{base}_map"))
+    plain, with_map = (tomllib.loads((ROOT / "navkit" / "assembly" / "presets" / f"{name}.toml").read_text()) for name in (base, f"{base}_map"))
     assert with_map.pop("constraints") == plain.pop("constraints") + [{"name": "static_collision"}]
     assert with_map.pop("cost_terms") == plain.pop("cost_terms") + [{"name": "static_clearance", "weight": 0.5}]
     for table in (plain, with_map):
@@ -335,10 +335,10 @@ def test_each_map_preset_is_its_base_plus_the_static_map(base):
 
 
 def test_scenarios_md_has_a_row_for_every_top_level_key():
-    from navkit.scenario import _TOP
+    from navkit.sim.scenario import SCENARIO_KEYS
 
     rows = {row.get("key", "") for row in table_rows(section_headed("scenarios.md", "Top-level keys").body)}
-    for key in _TOP:
+    for key in SCENARIO_KEYS:
         forms = {f"`{key}`", f"`[{key}]`", f"`[[{key}]]`"}
         assert forms & rows, f"docs/scenarios.md, section 'Top-level keys': no row for `{key}`"
 
@@ -371,7 +371,7 @@ def test_scenarios_md_lists_every_shipped_scenario():
 
 
 def test_formats_md_has_a_row_for_every_predict_eval_json_key(capsys):
-    from navkit.cli import main
+    from navkit.cli.main import main
 
     argv = ["predict-eval", "head_on", "--predictors", "linear", "--trials", "1", "--horizon-s", "0.5", "--json", "--no-external-plugins"]
     assert main(argv) == 0
@@ -382,7 +382,7 @@ def test_formats_md_has_a_row_for_every_predict_eval_json_key(capsys):
 
 
 def test_formats_md_names_every_key_of_results_json():
-    from navkit.experiments import compare
+    from navkit.experiments.compare import compare
 
     results = compare("head_on", ["conventional"], trials=1, load_external=False).results
     shown = next(b.text for b in code_blocks("formats.md") if b.language == "json")
@@ -405,7 +405,7 @@ def _leaf_keys(document: dict, prefix: str = "") -> set[str]:
 
 
 def test_formats_md_has_a_row_for_every_episode_field_and_contact_key():
-    from navkit.experiments import CONTACT_FIELDS, EPISODE_FIELDS
+    from navkit.experiments.records import CONTACT_FIELDS, EPISODE_FIELDS
 
     documented = _documented_keys("`navkit compare`: `results.json`")
     expected = {"trial", "seed", *EPISODE_FIELDS, "contacts", *(f"contacts[].{key}" for key in CONTACT_FIELDS)}
@@ -413,7 +413,7 @@ def test_formats_md_has_a_row_for_every_episode_field_and_contact_key():
 
 
 def test_formats_md_has_a_row_for_every_summary_key():
-    from navkit.experiments import summarise
+    from navkit.experiments.statistics import summarise
 
     episode = {"outcome": "goal", "arrival_time_s": 1.0, "min_clearance_m": 0.5, "time_no_admissible_s": 0.0, "time_stationary_s": 0.1,
                "time_stationary_admissible_s": 0.1, "contacts": []}
@@ -469,7 +469,7 @@ def test_example_composition_builds_a_planner_that_plans_a_tick(example_module):
 def test_example_composition_is_the_enhanced_preset_plus_left_turn():
     # The plugin guide says so; keep it true when the preset changes.
     example = tomllib.loads(EXAMPLE_COMPOSITION.read_text())
-    preset = tomllib.loads((ROOT / "navkit" / "presets" / "enhanced.toml").read_text())
+    preset = tomllib.loads((ROOT / "navkit" / "assembly" / "presets" / "enhanced.toml").read_text())
     assert example["cost_terms"][-1]["name"] == "left_turn"
     example["cost_terms"] = example["cost_terms"][:-1]
     for table in (example, preset):
@@ -537,7 +537,7 @@ def test_every_toml_block_parses_and_every_composition_validates(page, example_m
         if "arena" in table:
             scenario_from_table(table, registry, source=f"docs/{page}:{block.line}")
         if "axes" in table:  # a sweep spec: neither a composition nor a scenario has [axes]
-            from navkit.sweep import sweep_spec_from_table
+            from navkit.experiments.sweep.spec import sweep_spec_from_table
 
             sweep_spec_from_table(table, registry, source=f"docs/{page}:{block.line}")
 
@@ -610,7 +610,7 @@ def _documented_cells(section: str, header: str) -> set[str]:
 
 
 def test_formats_md_has_a_row_for_every_sweep_table_column():
-    from navkit.sweep import table_columns
+    from navkit.experiments.sweep.report import table_columns
 
     documented = _documented_cells("Sweep folders", "column")
     columns = table_columns([])
@@ -619,7 +619,7 @@ def test_formats_md_has_a_row_for_every_sweep_table_column():
 
 
 def test_formats_md_lists_the_sweep_table_columns_in_order():
-    from navkit.sweep import ROW_META, table_columns
+    from navkit.experiments.sweep.report import ROW_META, table_columns
 
     rows = table_rows(section_headed("formats.md", "Sweep folders").body)
     listed = [name.strip().strip("`") for row in rows for name in row.get("column", "").split(",") if name.strip()]
@@ -629,18 +629,20 @@ def test_formats_md_lists_the_sweep_table_columns_in_order():
 
 
 def test_sweeps_md_names_every_key_of_a_spec():
-    from navkit.sweep import _PLANNER_KEYS, _SPEC_KEYS
+    from navkit.experiments.sweep.spec import PLANNER_KEYS, SPEC_KEYS
 
     text = (DOCS / "sweeps.md").read_text()
-    for key in (*_SPEC_KEYS, *_PLANNER_KEYS, "seed", "count", "paths", "values"):
+    for key in (*SPEC_KEYS, *PLANNER_KEYS, "seed", "count", "paths", "values"):
         assert f"`{key}`" in text, f"docs/sweeps.md does not name the spec key `{key}`"
 
 
 def _sweep_rows(registry: Any) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """sweep.json of a one-axis, one-at-a-time sweep on head_on (the base point and one
     value), and the rows of its episodes, made without running them (goals, no contact)."""
-    from navkit.experiments import EPISODE_FIELDS
-    from navkit.sweep import episode_row, episode_tasks, resolve_points, sweep_document, sweep_spec_from_table
+    from navkit.experiments.records import EPISODE_FIELDS
+    from navkit.experiments.sweep.tasks import episode_row, episode_tasks
+    from navkit.experiments.sweep.spec import resolve_points, sweep_spec_from_table
+    from navkit.experiments.sweep.run import sweep_document
 
     table = {"scenario": "head_on", "planners": ["conventional"], "trials": {"seed": 1, "count": 2}, "axes": {"robot.v_max": [1.0]}}
     spec = sweep_spec_from_table(table, registry)
@@ -654,7 +656,7 @@ def _sweep_rows(registry: Any) -> tuple[dict[str, Any], list[dict[str, Any]]]:
 
 
 def test_formats_md_has_a_row_for_every_key_of_a_sweep_summary_group():
-    from navkit.sweep import aggregate
+    from navkit.experiments.sweep.report import aggregate
 
     document, rows = _sweep_rows(navkit.load_plugins(load_external=False).registry)
     groups = aggregate(document, rows)

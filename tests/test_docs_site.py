@@ -12,10 +12,11 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit import hookspecs, reference
-from navkit.cli import build_parser
-from navkit.components import KINDS
-from navkit.markers import PROJECT_NAME
+from navkit.plugin import hookspecs
+from navkit.cli import reference
+from navkit.cli.main import build_parser
+from navkit.plugin.components import KINDS
+from navkit.plugin.markers import PROJECT_NAME
 
 from conftest import require_extra
 
@@ -121,7 +122,7 @@ def test_components_reference_gives_each_parameter_with_its_default():
 def test_docstring_fields_become_a_parameter_list_and_roles_code_spans():
     doc = """Something happened.
 
-    :param now_s: the instant [s], see :class:`~navkit.robot.RobotState`.
+    :param now_s: the instant [s], see :class:`~navkit.plugin.robot.RobotState`.
     :return: nothing.
     """
     assert reference.docstring_markdown(doc) == (

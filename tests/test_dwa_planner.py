@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navkit.explanation import CandidateEvaluation
-from navkit.robot import RobotState
+from navkit.plugin.explanation import CandidateEvaluation
+from navkit.plugin.robot import RobotState
 from navkit.testing import make_context
 from navkit_builtins.planners import DWAPlanner
 

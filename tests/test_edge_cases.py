@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.experiments import build_planner
-from navkit.scenario import load_scenario
-from navkit.simulation import ObstacleMotion, run_episode
+from navkit.experiments.compare import local_planner_for
+from navkit.sim.scenario import load_scenario
+from navkit.sim.motion import ObstacleMotion
+from navkit.sim.episode import run_episode
 from navkit_builtins.predictors import OraclePredictor
 
 BASE = """
@@ -68,7 +69,7 @@ def test_path_length_counts_reversing_as_distance(tmp_path, registry):
     # counts, backwards or forwards, so the path is at least the 2.8 m to the tolerance circle.
     text = BASE.replace("GOAL", "4.0, 1.0").replace("start = [1.0, 1.0]", "start = [1.0, 1.0]\nheading_rad = 3.141592653589793\nv_min = -0.5")
     scenario = load_scenario(_write(tmp_path, text), registry)
-    result = run_episode(scenario, build_planner("enhanced", scenario, registry), registry, seed=0)
+    result = run_episode(scenario, local_planner_for("enhanced", scenario, registry), registry, seed=0)
     trace = result.trace.arrays()
     driven = float(np.sum(np.abs(trace["command"][:, 0])) * scenario.control_period_s)
     assert result.metrics["path_length_m"] == pytest.approx(driven, rel=1e-9)
@@ -76,7 +77,7 @@ def test_path_length_counts_reversing_as_distance(tmp_path, registry):
 
 
 def test_a_recordings_last_annotation_survives_float_rounding(tmp_path):
-    from navkit.pedestrians import read_obsmat
+    from navkit.io.pedestrians import read_obsmat
 
     # Annotated at frames 0..28 step 4 at 10 Hz: the last at exactly 2.8 s, which the
     # sample instant 0.1 * 28 = 2.8000000000000003 must still see.

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.components import CostTerm
-from navkit.composition import composition_from_table
+from navkit.plugin.components import CostTerm
+from navkit.assembly.composition import composition_from_table
 from navkit.errors import NavkitError, PluginError
 
 
@@ -127,7 +127,7 @@ def test_a_plugin_that_calls_sys_exit_at_import_is_named(monkeypatch):
     no message): a PluginError naming the entry point."""
     import importlib.metadata
 
-    import navkit.plugin_manager as plugin_manager
+    import navkit.assembly.loading as plugin_manager
 
     class Distribution:
         metadata = {"Name": "rogue-dist"}
@@ -173,10 +173,10 @@ def test_a_signal_that_lands_inside_plugin_code_stops_the_run_and_is_not_blamed_
     is the user's stop (exit 143), navkit.errors.RunStop."""
     import signal
 
-    from navkit.cli import _signals_as_interrupts
+    from navkit.cli.commands import _signals_as_interrupts
     from navkit.errors import SignalStop
-    from navkit.scenario import load_scenario
-    from navkit.simulation import run_episode
+    from navkit.sim.scenario import load_scenario
+    from navkit.sim.episode import run_episode
 
     class TerminatedObserver:
         @navkit.hookimpl
@@ -219,7 +219,7 @@ WAYS = [("exit", "called sys.exit(3) in {method}"), ("generator", "raised Genera
 
 
 @dataclass(frozen=True)
-class EndingSensor(navkit.components.Sensor):
+class EndingSensor(navkit.plugin.components.Sensor):
     """Ends as ``how`` says on its first observations."""
 
     name = "ending"
@@ -230,7 +230,7 @@ class EndingSensor(navkit.components.Sensor):
 
 
 @dataclass(frozen=True)
-class EndingMotion(navkit.components.MotionModel):
+class EndingMotion(navkit.plugin.components.MotionModel):
     """Ends as ``how`` says when asked for the motion."""
 
     name = "ending_motion"
@@ -264,8 +264,8 @@ def test_a_sensor_that_ends_the_process_or_raises_a_base_exception_is_named(regi
     import signal
 
     from navkit.errors import stop_on_signal
-    from navkit.scenario import load_scenario
-    from navkit.simulation import run_episode
+    from navkit.sim.scenario import load_scenario
+    from navkit.sim.episode import run_episode
 
     local = local_registry(registry)
     local.add("sensor", EndingSensor, "rogue-plugin", None)
@@ -291,8 +291,8 @@ def test_a_motion_model_that_ends_the_process_or_raises_a_base_exception_is_name
     import signal
 
     from navkit.errors import stop_on_signal
-    from navkit.scenario import load_scenario
-    from navkit.simulation import generate_obstacle_motion
+    from navkit.sim.scenario import load_scenario
+    from navkit.sim.motion import generate_obstacle_motion
 
     local = local_registry(registry)
     local.add("motion_model", EndingMotion, "rogue-plugin", None)

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import navkit
-import navkit.context
+import navkit.plugin.context
 import navkit.kernels
-from navkit.context import FINAL_PAIRS_FROM_OBSTACLES
+from navkit.plugin.context import FINAL_PAIRS_FROM_OBSTACLES
 from navkit_builtins.constraints import CollisionConstraint, PredictedCollisionConstraint
 from navkit_builtins.cost_terms import ClearanceCost, CountCost, FutureClearanceCost, RiskCost, RiskRule, exponential_proximity
 from reference_tick import SETTINGS, full, random_context, wide_controls, reference_count, reference_first_contact, reference_risk
@@ -31,7 +31,7 @@ def always_prune(request, monkeypatch):
         pytest.fail('this test needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"')
     before = navkit.kernels.selected_kernel()
     navkit.kernels.use_kernel(request.param)
-    monkeypatch.setattr(navkit.context, "PRUNE_FROM_ELEMENTS", {"numpy": 0, "numba": 0})
+    monkeypatch.setattr(navkit.plugin.context, "PRUNE_FROM_ELEMENTS", {"numpy": 0, "numba": 0})
     yield
     navkit.kernels.use_kernel(before)
 
@@ -145,8 +145,8 @@ def test_whole_ticks_decide_as_without_pruning(preset, registry, monkeypatch):
         out = []
         with monkeypatch.context() as patch:
             if not pruned:
-                patch.setattr(navkit.context.TickContext, "obstacles_that_may_be_nearest", unpruned)
-                patch.setattr(navkit.context, "FINAL_PAIRS_FROM_OBSTACLES", 10 ** 9)
+                patch.setattr(navkit.plugin.context.TickContext, "obstacles_that_may_be_nearest", unpruned)
+                patch.setattr(navkit.plugin.context, "FINAL_PAIRS_FROM_OBSTACLES", 10 ** 9)
             for i in range(16):
                 n = (12, 150)[i % 2]
                 planner.reset(seed=i)

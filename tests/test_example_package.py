@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
+from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "docs" / "examples" / "navkit-example-plugin"

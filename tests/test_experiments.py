@@ -1,4 +1,4 @@
-"""Paired comparisons (navkit.experiments): summary statistics against hand-computed figures,
+"""Paired comparisons (navkit.experiments.compare): summary statistics against hand-computed figures,
 seeded reproducible trials, the files a comparison writes, and the `run` and `compare`
 commands.
 
@@ -19,10 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from navkit.cli import main
-from navkit.experiments import build_planner, compare, pair, summarise, trial_table, write_comparison
-from navkit.scenario import load_scenario
-from navkit.simulation import run_episode
+from navkit.cli.main import main
+from navkit.experiments.compare import local_planner_for, compare, trial_table, write_comparison
+from navkit.experiments.statistics import pair, summarise
+from navkit.sim.scenario import load_scenario
+from navkit.sim.episode import run_episode
 
 # Student's t quantiles from a printed table (two-sided 95 %): t(0.975, 1) and t(0.975, 4).
 T_975_1 = 12.7062
@@ -184,7 +185,7 @@ def test_compare_takes_a_base_seed_in_place_of_the_scenarios(small):
 def test_a_compared_trial_replays_alone_with_its_seed(small, comparison, registry):
     # Trial 2 (seed 8) run on its own gives the same metrics as inside the comparison.
     scenario = load_scenario(small, registry)
-    alone = run_episode(scenario, build_planner("enhanced", scenario, registry), registry, seed=8).metrics
+    alone = run_episode(scenario, local_planner_for("enhanced", scenario, registry), registry, seed=8).metrics
     inside = comparison.results["planners"]["enhanced"]["episodes"][1]
     assert {k: inside[k] for k in alone} == alone
 
@@ -350,7 +351,7 @@ def test_run_episode_json_holds_the_episodes_metrics(ran, small, registry):
     _, out = ran
     document = json.loads((out / "episode.json").read_text())
     scenario = load_scenario(small, registry)
-    metrics = run_episode(scenario, build_planner("enhanced", scenario, registry), registry, seed=8).metrics
+    metrics = run_episode(scenario, local_planner_for("enhanced", scenario, registry), registry, seed=8).metrics
     assert (document["seed"], document["planner"]) == (8, "enhanced") and {k: document[k] for k in metrics} == metrics
 
 
@@ -395,7 +396,7 @@ def test_compare_command_prints_the_fault_rows_and_t_star(compared, comparison):
         assert row.split()[-2:] == [f"{comparison.results['planners'][p]['summary'][key]}/3" for p in PLANNERS]
     names = [line[:13].rstrip() for line in lines]
     assert names.index("collisions") < names.index("  at fault") < names.index("  at rest") < names.index("timeouts")
-    assert "T* = 7.91 s: the obstacle-free time (navkit.scenario.obstacle_free_time_s)" in lines
+    assert "T* = 7.91 s: the obstacle-free time (navkit.sim.scenario.obstacle_free_time_s)" in lines
 
 
 def test_compare_command_prints_one_table_row_per_trial(compared):

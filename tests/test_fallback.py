@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import navkit
-from navkit.explanation import CandidateEvaluation
-from navkit.fallback import fallback_selection
+from navkit.plugin.explanation import CandidateEvaluation
+from navkit.plugin.fallback import fallback_selection
 from navkit.testing import make_context
 
 LIMITS = navkit.RobotLimits()
@@ -91,7 +91,7 @@ def test_a_robot_boxed_in_by_walls_still_brakes(registry):
 
 @pytest.mark.slow
 def test_a_walker_that_does_not_yield_is_evaded(registry):
-    from navkit.experiments import compare
+    from navkit.experiments.compare import compare
 
     # The shipped head_on scenario: a walker at 1 m/s straight down the robot's path. The
     # enhanced planner as it was (braking when nothing is admissible) slows to a stop in

@@ -1,6 +1,6 @@
 """Collisions split by fault, Wilson's interval and arrival as a multiple of the obstacle-free
-time T* (navkit.simulation.contact_fault, navkit.experiments.wilson_interval and summarise,
-navkit.scenario.obstacle_free_time_s, navkit.sweep's sweep.json, aggregate and tables),
+time T* (navkit.sim.contact.contact_fault, navkit.experiments.statistics.wilson_interval and summarise,
+navkit.sim.scenario.obstacle_free_time_s, navkit.experiments.sweep.run's sweep.json, aggregate and tables),
 against hand-derived figures.
 
 Unless stated otherwise: control period dt = 0.1 s; robot radius 0.1 m, v_max 1.5 m/s,
@@ -23,16 +23,16 @@ import math
 
 import pytest
 
-from navkit.experiments import (
-    CONTACT_FIELDS, EPISODE_FIELDS, build_planner, clopper_pearson, compare, contact_csv_columns, summarise, trial_table,
-    wilson_interval, write_comparison,
-)
-from navkit.scenario import load_scenario, obstacle_free_time_s, scenario_from_table
-from navkit.simulation import FAULT_CLOSING_ABOVE_M_S, FAULTS, STATIONARY_BELOW_M_S, contact_fault, run_episode
-from navkit.sweep import (
-    aggregate, episode_row, episode_tasks, flat_row, read_parquet_rows, summary_markdown, sweep_document, sweep_spec_from_table,
-    table_columns, write_tables,
-)
+from navkit.experiments.records import CONTACT_FIELDS, EPISODE_FIELDS, contact_csv_columns
+from navkit.experiments.compare import local_planner_for, compare, trial_table, write_comparison
+from navkit.experiments.statistics import clopper_pearson, summarise, wilson_interval
+from navkit.sim.scenario import load_scenario, obstacle_free_time_s, scenario_from_table
+from navkit.sim.contact import FAULT_CLOSING_ABOVE_M_S, FAULTS, STATIONARY_BELOW_M_S, contact_fault
+from navkit.sim.episode import run_episode
+from navkit.experiments.sweep.report import aggregate, flat_row, read_parquet_rows, summary_markdown, table_columns, write_tables
+from navkit.experiments.sweep.tasks import episode_row, episode_tasks
+from navkit.experiments.sweep.run import sweep_document
+from navkit.experiments.sweep.spec import sweep_spec_from_table
 
 from blind import BLIND
 
@@ -94,7 +94,7 @@ def files(tmp_path):
 
 def episode(files, registry, scenario_text):
     scenario = load_scenario(files("scenario.toml", scenario_text), registry)
-    return run_episode(scenario, build_planner(str(files.dir / "blind.toml"), scenario, registry), registry, seed=0).metrics
+    return run_episode(scenario, local_planner_for(str(files.dir / "blind.toml"), scenario, registry), registry, seed=0).metrics
 
 
 # --- the fault rule -------------------------------------------------------------------------------
@@ -344,7 +344,7 @@ def test_the_trial_table_gives_arrival_over_t_star_and_t_star(files):
     assert ratio == f"{arrival / DRIVE_10_M_S:.3f}"
     # At most half a tick sooner than T* (the simulator's commands lead the continuous profile by v dt / 2).
     assert arrival >= DRIVE_10_M_S - 0.05 - 1e-9
-    assert "T* = 7.03 s: the obstacle-free time (navkit.scenario.obstacle_free_time_s)" in lines
+    assert "T* = 7.03 s: the obstacle-free time (navkit.sim.scenario.obstacle_free_time_s)" in lines
 
 
 # --- sweeps -----------------------------------------------------------------------------------------

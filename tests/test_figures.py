@@ -1,4 +1,4 @@
-"""Figures (navkit.figures): what a reader of a trajectory plot or an episode GIF is told.
+"""Figures (navkit.experiments.figures): what a reader of a trajectory plot or an episode GIF is told.
 
 The hand-built episode EPISODE, in case_i1 (control period 0.1 s, robot radius 0.1 m, goal
 tolerance 0.2 m): four ticks at t = 0, 0.1, 0.2, 0.3 s, the robot driving along y = 2 at
@@ -20,11 +20,8 @@ import pytest
 from matplotlib.figure import Figure
 from matplotlib.text import Annotation
 
-from navkit.figures import (
-    OBSTACLE_PALETTE, contact_positions, draw_contact_zoom, draw_trajectory, episode_frames, obstacle_colours,
-    outcome_text, save_animation, save_trajectory,
-)
-from navkit.scenario import load_scenario
+from navkit.experiments.figures import OBSTACLE_PALETTE, contact_positions, draw_contact_zoom, draw_trajectory, episode_frames, obstacle_colours, outcome_text, save_animation, save_trajectory
+from navkit.sim.scenario import load_scenario
 
 T = 4
 PERIOD_S = 0.1

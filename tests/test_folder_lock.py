@@ -1,4 +1,4 @@
-"""A run folder has one writer (navkit.runstore.FolderLock): a second writer is refused at
+"""A run folder has one writer (navkit.experiments.runstore.FolderLock): a second writer is refused at
 once with a line naming the holder, a lock left by a process that no longer runs is taken
 over and said, the lock is given back when the command ends, and ``navkit run`` does not
 write into another command's run folder."""
@@ -13,8 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from navkit.cli import main
-from navkit.runstore import HOLDER, MANIFEST, FolderLock, OutputError, RunStore
+from navkit.cli.main import main
+from navkit.experiments.runstore import HOLDER, MANIFEST, FolderLock, RunStore
+from navkit.io.atomic import OutputError
 
 IDENTITY = {"command": "test", "value": 1}
 
@@ -25,7 +26,7 @@ def hold_in_another_process(folder: Path) -> subprocess.Popen:
     code = textwrap.dedent(f"""
         import sys
         from pathlib import Path
-        from navkit.runstore import FolderLock
+        from navkit.experiments.runstore import FolderLock
         lock = FolderLock(Path({str(folder)!r}))
         lock.acquire()
         print("held", flush=True)
@@ -125,7 +126,7 @@ def test_navkit_run_into_a_folder_being_written_is_refused(tmp_path, capsys):
 
 def proofs(count):
     """A run of ``count`` units 1..count, each with its own digest."""
-    from navkit.runstore import task_digest
+    from navkit.experiments.runstore import task_digest
 
     return lambda unit: task_digest({"unit": unit, "run": "a"}) if 1 <= unit <= count else None
 

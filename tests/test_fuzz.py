@@ -8,7 +8,7 @@ seconds) and a composition (any built-in trajectory generator with few samples, 
 built-in predictor, constraints, cost terms with weights and span floors, planner ``dwa``
 or ``mppi``), all within the parameter ranges of docs/scenarios.md and
 docs/configuration.md. Both are written as TOML files and loaded as a user's would be
-(``load_scenario``, ``build_planner``). Then:
+(``load_scenario``, ``local_planner_for``). Then:
 
 - loading may refuse the pair with a ``NavkitError`` (a ``ConfigError``: an explicit
   start overlapping the robot, a start inside a box, too many random starts for the
@@ -54,9 +54,10 @@ from hypothesis import strategies as st
 
 import navkit
 from navkit.errors import ConfigError, NavkitError, NavkitWarning, PluginError
-from navkit.experiments import build_planner
-from navkit.scenario import load_scenario
-from navkit.simulation import OUTCOMES, generate_obstacle_motion, run_episode
+from navkit.experiments.compare import local_planner_for
+from navkit.sim.scenario import load_scenario
+from navkit.sim.episode import OUTCOMES, run_episode
+from navkit.sim.motion import generate_obstacle_motion
 
 FUZZ_EXAMPLES = int(os.environ.get("NAVKIT_FUZZ_EXAMPLES", "200"))
 """Examples per run: 200 in CI; set NAVKIT_FUZZ_EXAMPLES for a longer campaign."""
@@ -624,7 +625,7 @@ def run_case(
         warnings.simplefilter("ignore", NavkitWarning)  # every weight 0: accepted with a warning
         try:
             scenario = load_scenario(scenario_path, registry)
-            planner = build_planner(str(composition_path), scenario, registry)
+            planner = local_planner_for(str(composition_path), scenario, registry)
             # Random starts are placed (and a recording read) when the trial's motion is
             # generated: a placement that fails is a ConfigError then, as documented.
             generate_obstacle_motion(scenario, registry, scenario.seed)
@@ -676,7 +677,7 @@ def test_the_episode_checks_catch_commands_outside_the_limits_jumps_and_nan_metr
     (tmp_path / "s.toml").write_text(toml_text(scenario_table))
     (tmp_path / "c.toml").write_text(toml_text(composition_table))
     scenario = load_scenario(tmp_path / "s.toml", fuzz_registry)
-    result = run_episode(scenario, build_planner(str(tmp_path / "c.toml"), scenario, fuzz_registry), fuzz_registry, seed=1)
+    result = run_episode(scenario, local_planner_for(str(tmp_path / "c.toml"), scenario, fuzz_registry), fuzz_registry, seed=1)
     check_episode(scenario, composition_table, result)  # the real episode passes
     command = np.array(result.trace.arrays()["command"])
     robot = np.array(result.trace.arrays()["robot"])

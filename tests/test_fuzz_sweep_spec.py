@@ -37,8 +37,9 @@ from hypothesis import strategies as st
 
 import navkit
 from navkit.errors import ConfigError, NavkitWarning
-from navkit.scenario import MAX_SEED
-from navkit.sweep import MAX_AXIS_MAGNITUDE, MAX_EPISODES, MAX_POINTS, resolve_points, sweep_document, sweep_spec_from_table
+from navkit.sim.scenario import MAX_SEED
+from navkit.experiments.sweep.spec import MAX_AXIS_MAGNITUDE, MAX_EPISODES, MAX_POINTS, resolve_points, sweep_spec_from_table
+from navkit.experiments.sweep.run import sweep_document
 
 from conftest import SHORT_ROOM
 

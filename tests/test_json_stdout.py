@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import json
 
-import navkit.cli as cli
-import navkit.prediction_eval as prediction_eval
-from navkit.cli import main
+import navkit.cli.commands as cli
+import navkit.experiments.prediction_eval as prediction_eval
+from navkit.cli.main import main
 
 STRAIGHT_LINE = """\
 time_limit_s = 3.0
@@ -44,7 +44,7 @@ def test_plugins_json_is_only_the_document_when_a_plugin_prints_while_loading(mo
 def test_predict_eval_json_is_only_the_document_when_a_predictor_prints_while_running(monkeypatch, capsys, tmp_path):
     path = tmp_path / "straight_line.toml"
     path.write_text(STRAIGHT_LINE)
-    monkeypatch.setattr(prediction_eval, "evaluate_predictors", chatty(prediction_eval.evaluate_predictors, "tick!"))
+    monkeypatch.setattr(cli, "evaluate_predictors", chatty(prediction_eval.evaluate_predictors, "tick!"))
     assert main(["predict-eval", str(path), "--predictors", "linear", "--trials", "1", "--horizon-s", "1.0", "--json",
                  "--quiet", "--no-external-plugins"]) == 0
     captured = capsys.readouterr()

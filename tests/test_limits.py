@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import pytest
 
-from navkit.cli import main
+from navkit.cli.main import main
 
 from conftest import SHORT_ROOM
 
 
 def test_more_trials_than_memory_can_hold_are_refused_before_any_work(tmp_path, capsys):
-    from navkit.cli import MAX_TRIALS
+    from navkit.cli.parser import MAX_TRIALS
 
     with pytest.raises(SystemExit) as stopped:
         main(["compare", "case_ii", "--planners", "enhanced", "--trials", str(10 * MAX_TRIALS), "--out", str(tmp_path / "o")])
@@ -32,7 +32,7 @@ LARGEST_EXACT_WHOLE_NUMBER = 9_007_199_254_740_991
 
 
 def test_the_seed_bound_is_the_largest_whole_number_a_double_holds_exactly():
-    from navkit.scenario import MAX_SEED
+    from navkit.sim.scenario import MAX_SEED
 
     assert MAX_SEED == LARGEST_EXACT_WHOLE_NUMBER
     assert float(MAX_SEED) == MAX_SEED and float(MAX_SEED + 2) != MAX_SEED + 2
@@ -65,8 +65,8 @@ def test_a_comparison_whose_last_trial_would_pass_the_bound_is_refused_before_an
 
 def test_a_scenario_seed_past_the_bound_is_refused_at_load(tmp_path):
     from navkit.errors import ConfigError
-    from navkit.plugin_manager import load_plugins
-    from navkit.scenario import load_scenario
+    from navkit.assembly.loading import load_plugins
+    from navkit.sim.scenario import load_scenario
 
     text = (tmp_path / "s.toml")
     text.write_text(SHORT_ROOM.replace("seed = 0", f"seed = {2**63 - 1}"))
@@ -106,8 +106,8 @@ def test_an_axis_value_no_output_can_hold_is_refused_before_the_run_folder(value
 
 
 def test_an_axis_value_at_the_bound_is_accepted(tmp_path):
-    from navkit.plugin_manager import load_plugins
-    from navkit.sweep import MAX_AXIS_MAGNITUDE, load_sweep_spec
+    from navkit.assembly.loading import load_plugins
+    from navkit.experiments.sweep.spec import MAX_AXIS_MAGNITUDE, load_sweep_spec
 
     assert MAX_AXIS_MAGNITUDE == 1e15
     spec = load_sweep_spec(_sweep(tmp_path, "cost_terms.heading.weight = [1.0, 1e15]"), load_plugins(load_external=False).registry)
@@ -116,8 +116,8 @@ def test_an_axis_value_at_the_bound_is_accepted(tmp_path):
 
 def test_a_time_limit_of_more_ticks_than_a_trace_may_hold_is_refused(tmp_path):
     from navkit.errors import ConfigError
-    from navkit.plugin_manager import load_plugins
-    from navkit.scenario import MAX_EPISODE_TICKS, load_scenario
+    from navkit.assembly.loading import load_plugins
+    from navkit.sim.scenario import MAX_EPISODE_TICKS, load_scenario
 
     registry = load_plugins(load_external=False).registry
     path = tmp_path / "s.toml"
@@ -155,7 +155,7 @@ def test_a_sweep_of_more_episodes_than_the_bound_is_refused(tmp_path, capsys):
 def test_checking_a_large_design_says_how_far_it_is_and_quick_work_says_nothing():
     import io
 
-    from navkit.progress import Progress
+    from navkit.experiments.progress import Progress
 
     now = [0.0]
     quiet, slow = io.StringIO(), io.StringIO()

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.components import Constraint, ConstraintResult, CostTerm, Planner, Predictor
-from navkit.composition import composition_from_table
-from navkit.explanation import Selection
-from navkit.obstacles import ObstacleObservations, Prediction
+from navkit.plugin.components import Constraint, ConstraintResult, CostTerm, Planner, Predictor
+from navkit.assembly.composition import composition_from_table
+from navkit.plugin.explanation import Selection
+from navkit.plugin.obstacles import ObstacleObservations, Prediction
 
 GOAL = (5.0, 0.0)
 # Both presets sample an 11 x 21 grid; from v = 1 m/s, omega = 0 the window is
@@ -236,7 +236,7 @@ def test_observer_writing_to_a_decision_does_not_change_the_planners_weights(enh
 def with_fallback(registry: navkit.ComponentRegistry, preset: str, fallback: str) -> navkit.LocalPlanner:
     """``preset`` with its planner's fallback set to ``fallback``."""
     import tomllib
-    from navkit.composition import resolve_composition_source
+    from navkit.assembly.composition import resolve_composition_source
 
     table = tomllib.loads(resolve_composition_source(preset).read_text())
     table["planner"]["fallback"] = fallback

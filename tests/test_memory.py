@@ -40,9 +40,11 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.experiments import build_planner
-from navkit.scenario import scenario_from_table
-from navkit.simulation import EpisodeTrace, PlanningTimes, _ExactSum, generate_obstacle_motion, run_episode
+from navkit.experiments.compare import local_planner_for
+from navkit.sim.scenario import scenario_from_table
+from navkit.sim.trace import EpisodeTrace, PlanningTimes, ExactSum
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.episode import run_episode
 
 pytestmark = pytest.mark.slow
 
@@ -190,7 +192,7 @@ def test_a_10000_tick_episode_peaks_as_high_as_a_1000_tick_one(stub_runs, record
 def test_a_real_planner_keeps_nothing_per_tick(registry, tmp_path):
     composition = tmp_path / "cheap.toml"
     composition.write_text(CHEAP)
-    halves, _ = traced_episode(registry, lambda s: build_planner(str(composition), s, registry), 500, record=True)
+    halves, _ = traced_episode(registry, lambda s: local_planner_for(str(composition), s, registry), 500, record=True)
     assert halves.second <= halves.first + MARGIN_BYTES, f"first half peak {halves.first} B, second {halves.second} B"
 
 
@@ -220,7 +222,7 @@ def test_the_trace_grows_on_disk_by_one_row_per_tick():
 def test_the_running_sum_is_correctly_rounded():
     rng = np.random.default_rng(3)
     values = np.concatenate([rng.normal(0, 1, 5000), rng.normal(0, 1e12, 10), [1e-300, -1e-300]])
-    total = _ExactSum()
+    total = ExactSum()
     for x in values:
         total.add(x)
     assert total.value() == math.fsum(values)

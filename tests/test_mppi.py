@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.composition import composition_from_table
-from navkit.explanation import CandidateEvaluation
+from navkit.assembly.composition import composition_from_table
+from navkit.plugin.explanation import CandidateEvaluation
 from navkit.testing import make_context
 from navkit_builtins.planners import MPPIPlanner, control_effort
 

@@ -22,7 +22,7 @@ from navkit_builtins.cost_terms import ClearanceCost, FutureClearanceCost, expon
 @pytest.fixture(autouse=True)
 def small_blocks(monkeypatch):
     # Blocks of 2^13 elements, so that 12 obstacles already span several blocks.
-    monkeypatch.setattr("navkit.context._BLOCK_ELEMENTS", 1 << 13)
+    monkeypatch.setattr("navkit.plugin.context._BLOCK_ELEMENTS", 1 << 13)
 
 
 @pytest.mark.parametrize("n", [0, 1, 12, 150])

@@ -11,7 +11,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANNERS = ROOT / "docs" / "planners"
-PRESETS = ROOT / "navkit" / "presets"
+PRESETS = ROOT / "navkit" / "assembly" / "presets"
 
 BENCHMARKS = {
     # file stem: (preset, changes to its [trajectories] table)

@@ -38,7 +38,7 @@ import time
 from dataclasses import dataclass
 
 import navkit
-from navkit.components import CostTerm
+from navkit.plugin.components import CostTerm
 
 CALLS = [0]
 
@@ -137,7 +137,7 @@ def test_a_signal_stop_is_a_keyboard_interrupt_with_the_signals_exit_status():
 def test_in_a_script_of_the_users_a_keyboard_interrupt_stays_the_users(world):
     """navkit used as a library, Python's own handler on SIGINT: the interrupt goes on."""
     registry = navkit.load_plugins().registry
-    from navkit.composition import load_composition
+    from navkit.assembly.composition import load_composition
 
     planner = navkit.LocalPlanner(load_composition(str(world["interrupting"]), registry), registry, navkit.RobotLimits(), 0.1)
     state, obstacles = navkit.RobotState(0.0, 0.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.0)
@@ -221,8 +221,8 @@ def test_a_plugins_keyboard_interrupt_on_dask_is_an_error_row_not_a_flood(world,
 @pytest.mark.slow
 def test_compare_with_worker_processes_shows_the_ticks_of_their_episodes(world, tmp_path, monkeypatch, capsys):
     """Before, with --jobs 2 the line stayed at "0/2 trials" while the workers ran."""
-    import navkit.progress as progress_module
-    from navkit.cli import main
+    import navkit.experiments.progress as progress_module
+    from navkit.cli.main import main
 
     monkeypatch.setattr(progress_module, "EPISODE_SHOWN_AFTER_S", 0.0)  # every episode counts as long
     monkeypatch.setattr(progress_module, "LINE_EVERY_S", 0.0)  # a line at every call

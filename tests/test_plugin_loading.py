@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.components import CostTerm
-from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
+from navkit.plugin.components import CostTerm
+from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
 from navkit.testing import LifecycleRecorder, install_distribution
 
 # What DESIGN.md says ships built in (the kinds this release implements).
@@ -59,7 +59,7 @@ def registering(*classes: type) -> object:
 EXTERNAL_SOURCE = '''
 from dataclasses import dataclass
 import navkit
-from navkit.components import CostTerm
+from navkit.plugin.components import CostTerm
 
 
 @dataclass(frozen=True)

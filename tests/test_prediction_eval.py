@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.cli import main
-from navkit.composition import parse_component_spec
-from navkit.experiments import build_planner, compare, with_sensors
-from navkit.prediction_eval import evaluate_predictors
-from navkit.scenario import load_scenario
-from navkit.simulation import generate_obstacle_motion, run_episode
+from navkit.cli.main import main
+from navkit.assembly.composition import parse_component_spec
+from navkit.experiments.compare import local_planner_for, compare, with_sensors
+from navkit.experiments.prediction_eval import evaluate_predictors
+from navkit.sim.scenario import load_scenario
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.episode import run_episode
 
 STRAIGHT_LINE = """
 name = "straight_line"
@@ -34,7 +35,7 @@ motion = { name = "constant_velocity", velocity_m_s = [0.5, -0.25] }
 
 
 @pytest.fixture
-def straight_line(tmp_path: Path, registry) -> navkit.scenario.Scenario:
+def straight_line(tmp_path: Path, registry) -> navkit.sim.scenario.Scenario:
     path = tmp_path / "straight_line.toml"
     path.write_text(STRAIGHT_LINE)
     return load_scenario(path, registry)
@@ -70,7 +71,7 @@ def test_the_oracles_error_is_zero_under_any_noise(registry):
 def test_the_oracle_drives_on_the_true_future_in_an_episode(registry):
     scenario = load_scenario("case_ii", registry)
     motion = generate_obstacle_motion(scenario, registry, 1000)
-    planner = build_planner("docs/noise/enhanced_oracle.toml", scenario, registry)
+    planner = local_planner_for("docs/noise/enhanced_oracle.toml", scenario, registry)
     result = run_episode(scenario, planner, registry, seed=1000, motion=motion)
     trace = result.trace.arrays()
     # The predictions recorded at tick 10 are the true positions 0.1..2.0 s later.

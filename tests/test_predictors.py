@@ -10,7 +10,7 @@ from filterpy.common import Q_discrete_white_noise
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navkit.obstacles import ObstacleObservations
+from navkit.plugin.obstacles import ObstacleObservations
 from navkit_builtins.predictors import (
     KalmanPredictor,
     LinearPredictor,

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.pedestrians import read_obsmat
+from navkit.io.pedestrians import read_obsmat
 from navkit_builtins.predictors import IMMPredictor, LinearPredictor, SmoothedPredictor, shrunk, turn_offsets, weighted_line_fit
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -23,7 +23,7 @@ from filterpy.kalman import KalmanFilter
 from filterpy.kalman import predict as filterpy_predict
 from scipy.linalg import block_diag
 
-from navkit.obstacles import ObstacleObservations
+from navkit.plugin.obstacles import ObstacleObservations
 from navkit_builtins.predictors import BatchedKalmanPredictor, LinearPredictor, StaticPredictor, _rows_of
 
 AXIS = 0.1 * np.arange(1, 21)  # the shipped presets' time axis: 2 s in 0.1 s steps

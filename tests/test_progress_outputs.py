@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from navkit.cli import main
-from navkit.progress import LINE_EVERY_S, REDRAW_EVERY_S, Progress
+from navkit.cli.main import main
+from navkit.experiments.progress import LINE_EVERY_S, REDRAW_EVERY_S, Progress
 
 # A robot driving straight at a still obstacle: nothing stops it (no constraint), and its
 # terms want speed and the goal straight ahead.
@@ -152,7 +152,7 @@ def test_progress_called_every_tick_writes_at_most_once_per_interval(stream, eve
 
 
 def test_the_tick_board_shows_the_episode_that_has_run_longest_and_forgets_one_that_ended():
-    from navkit.progress import TickBoard
+    from navkit.experiments.progress import TickBoard
 
     board = TickBoard(2)
     first, second = board.claim(), board.claim()
@@ -191,7 +191,7 @@ def test_a_worker_killed_while_it_posts_never_stops_the_parent():
     import signal
     import time
 
-    from navkit.progress import TickBoard
+    from navkit.experiments.progress import TickBoard
 
     for _ in range(10):
         board = TickBoard(1)

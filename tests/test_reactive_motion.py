@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.components import Crowd, CrowdView, ReactiveMotionModel
-from navkit.experiments import build_planner
-from navkit.scenario import load_scenario
-from navkit.simulation import generate_obstacle_motion, open_loop, run_episode
+from navkit.plugin.components import Crowd, CrowdView, ReactiveMotionModel
+from navkit.experiments.compare import local_planner_for
+from navkit.sim.scenario import load_scenario
+from navkit.sim.motion import generate_obstacle_motion, open_loop
+from navkit.sim.episode import run_episode
 
 SEEN: list[CrowdView] = []  # every view a Walker received, for the tests to read
 
@@ -89,7 +90,7 @@ def test_an_episode_steps_the_crowd_each_tick_with_the_robot_and_the_other_group
     sc = scenario(tmp_path, walker_registry)
     motion = generate_obstacle_motion(sc, walker_registry, 1)
     SEEN.clear()
-    result = run_episode(sc, build_planner("enhanced", sc, walker_registry), walker_registry, seed=1, motion=motion)
+    result = run_episode(sc, local_planner_for("enhanced", sc, walker_registry), walker_registry, seed=1, motion=motion)
     ticks = result.metrics["ticks"]
     assert len(SEEN) == ticks
     trace = result.trace.arrays()
@@ -114,11 +115,11 @@ def test_a_pedestrian_that_waits_for_the_robot_is_where_the_robot_let_it_be(tmp_
     # stays; beside one that drives along +x, until it is past x = 2 + sqrt(3.7^2 - 3^2) = 4.17 m.
     sc = scenario(tmp_path, walker_registry, wait=3.7, limit=8.0)
     motion = generate_obstacle_motion(sc, walker_registry, 1)
-    driving = run_episode(sc, build_planner("enhanced", sc, walker_registry), walker_registry, seed=1, motion=motion)
+    driving = run_episode(sc, local_planner_for("enhanced", sc, walker_registry), walker_registry, seed=1, motion=motion)
     still = tmp_path / "still.toml"
     still.write_text('[predictor]\nname = "static"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "velocity"\nweight = 0.0\n'
                      '[[cost_terms]]\nname = "heading"\nweight = 1.0\n[trajectories]\nname = "dwa_grid"\nlinear_samples = 1\n')
-    staying = run_episode(sc, build_planner(str(still), sc, walker_registry), walker_registry, seed=1, motion=motion, record=True)
+    staying = run_episode(sc, local_planner_for(str(still), sc, walker_registry), walker_registry, seed=1, motion=motion, record=True)
     a, b = driving.trace.arrays(), staying.trace.arrays()
     assert np.array_equal(a["true_positions"][0], b["true_positions"][0])  # the same crowd at the start
     assert np.allclose(b["true_positions"][:, 0], [2.0, -3.0])  # beside the robot that stays: waits throughout
@@ -132,10 +133,10 @@ def test_a_pedestrian_that_waits_for_the_robot_is_where_the_robot_let_it_be(tmp_
 def test_every_planner_of_a_trial_gets_the_same_random_stream(tmp_path, walker_registry):
     sc = scenario(tmp_path, walker_registry, speed=0.0, jitter=0.05)
     motion = generate_obstacle_motion(sc, walker_registry, 7)
-    runs = [run_episode(sc, build_planner("enhanced", sc, walker_registry), walker_registry, seed=7, motion=motion) for _ in range(2)]
+    runs = [run_episode(sc, local_planner_for("enhanced", sc, walker_registry), walker_registry, seed=7, motion=motion) for _ in range(2)]
     first, second = (r.trace.arrays()["true_positions"] for r in runs)
     assert np.array_equal(first, second)
-    other = run_episode(sc, build_planner("enhanced", sc, walker_registry), walker_registry, seed=8,
+    other = run_episode(sc, local_planner_for("enhanced", sc, walker_registry), walker_registry, seed=8,
                         motion=generate_obstacle_motion(sc, walker_registry, 8))
     assert not np.array_equal(other.trace.arrays()["true_positions"][:5, :2], first[:5, :2])
 
@@ -146,7 +147,7 @@ def test_the_oracle_predictor_is_refused_among_reactive_obstacles(tmp_path, walk
     oracle.write_text('[predictor]\nname = "oracle"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "heading"\nweight = 1.0\n')
     with pytest.raises(navkit.NavkitError, match=r"predictor 'oracle' reads the true future, which .* does not have before the episode: "
                                                  r"obstacles\[0\]\.motion \(walker\) react to the robot"):
-        run_episode(sc, build_planner(str(oracle), sc, walker_registry), walker_registry, seed=1)
+        run_episode(sc, local_planner_for(str(oracle), sc, walker_registry), walker_registry, seed=1)
 
 
 def test_open_loop_runs_the_crowd_without_a_robot(tmp_path, walker_registry):

@@ -25,9 +25,9 @@ from hypothesis import strategies as st
 
 import navkit
 from navkit.errors import ConfigError, NavkitError
-from navkit.pedestrians import MAX_ABS_POSITION_M, Recording, read_obsmat
-from navkit.scenario import load_scenario
-from navkit.simulation import generate_obstacle_motion
+from navkit.io.pedestrians import MAX_ABS_POSITION_M, Recording, read_obsmat
+from navkit.sim.scenario import load_scenario
+from navkit.sim.motion import generate_obstacle_motion
 from navkit_builtins.motion_models import Replay
 
 ROOT = Path(__file__).resolve().parents[1]

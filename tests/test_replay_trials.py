@@ -12,10 +12,11 @@ import pytest
 
 import navkit
 from navkit.errors import ConfigError
-from navkit.pedestrians import BusyRegion, busy_instants, read_obsmat
-from navkit.scenario import load_scenario
-from navkit.simulation import generate_obstacle_motion
-from navkit_builtins.motion_models import Replay, replay_start_times
+from navkit.io.pedestrians import BusyRegion, busy_instants, read_obsmat
+from navkit.sim.scenario import load_scenario
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.motion import replay_start_times
+from navkit_builtins.motion_models import Replay
 
 
 @pytest.fixture(scope="module")

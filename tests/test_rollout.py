@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navkit.robot import RobotState
-from navkit.rollout import rollout, rollout_time_axis
+from navkit.plugin.robot import RobotState
+from navkit.plugin.rollout import rollout, rollout_time_axis
 
 ORIGIN = RobotState(0.0, 0.0, 0.0)
 

@@ -1,4 +1,4 @@
-"""Finished work survives (navkit.runstore, ``navkit compare --out``): the folder is checked
+"""Finished work survives (navkit.experiments.runstore, ``navkit compare --out``): the folder is checked
 before any work, another command into it is refused or replaced with ``--overwrite``, the
 same command resumes without rerunning or duplicating a trial, SIGINT and SIGTERM stop it
 with one line and exit 130 or 143, and a parent killed outright leaves no worker behind."""
@@ -15,9 +15,11 @@ from pathlib import Path
 
 import pytest
 
-import navkit.experiments as experiments
-from navkit.cli import main
-from navkit.runstore import TRIALS, OutputError, check_output_folder
+import navkit.experiments.compare as experiments
+from navkit.experiments import pool
+from navkit.cli.main import main
+from navkit.experiments.runstore import TRIALS, check_output_folder
+from navkit.io.atomic import OutputError
 
 SCENARIO = "case_ii"
 PLANNERS = ["conventional", "enhanced"]
@@ -48,7 +50,7 @@ def one_line_error(capsys, argv) -> str:
 
 def test_a_file_in_the_way_is_refused_before_any_trial(tmp_path, capsys, monkeypatch):
     ran = []
-    monkeypatch.setattr(experiments, "_run_trial", lambda task: ran.append(task))
+    monkeypatch.setattr(experiments, "run_trial", lambda task: ran.append(task))
     blocker = tmp_path / "results"
     blocker.write_text("not a folder")
     err = one_line_error(capsys, command(blocker))
@@ -62,7 +64,7 @@ def test_a_folder_that_cannot_be_written_is_refused(tmp_path, monkeypatch):
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr("navkit.runstore.tempfile.mkstemp", refuse)
+    monkeypatch.setattr("navkit.experiments.runstore.tempfile.mkstemp", refuse)
     with pytest.raises(OutputError, match=r"--out .*: cannot write in the folder: Permission denied"):
         check_output_folder(tmp_path / "out")
 
@@ -100,7 +102,7 @@ def test_the_same_command_resumes_without_rerunning_or_duplicating(tmp_path, cap
     assert main(command(fresh, trials=4)) == 0
 
     calls = []
-    real = experiments._run_trial
+    real = experiments.run_trial
 
     def stop_after_two(task):
         if len(calls) == 2:
@@ -110,14 +112,14 @@ def test_the_same_command_resumes_without_rerunning_or_duplicating(tmp_path, cap
         calls.append(task[0])
         return real(task)
 
-    monkeypatch.setattr(experiments, "_run_trial", stop_after_two)
+    monkeypatch.setattr(experiments, "run_trial", stop_after_two)
     assert main(command(out, trials=4)) == 130
     assert "interrupted by SIGINT: 2 of 4 trials saved" in capsys.readouterr().err
     assert state(out) == "running" and not (out / "results.json").exists()
     assert len((out / TRIALS).read_text().splitlines()) == 2
 
     calls.clear()
-    monkeypatch.setattr(experiments, "_run_trial", lambda task: (calls.append(task[0]), real(task))[1])
+    monkeypatch.setattr(experiments, "run_trial", lambda task: (calls.append(task[0]), real(task))[1])
     assert main(command(out, trials=4)) == 0
     assert calls == [3, 4]  # trials 1 and 2 came from the folder
     assert "resuming" in capsys.readouterr().err
@@ -137,8 +139,8 @@ def test_a_trial_cut_short_while_being_written_runs_again(tmp_path, monkeypatch)
     (out / "run.json").write_text((out / "run.json").read_text().replace('"complete"', '"running"'))
     (out / TRIALS).write_text("\n".join(log[:2]) + "\n" + log[2][: len(log[2]) // 2])  # the third line half written
     calls = []
-    real = experiments._run_trial
-    monkeypatch.setattr(experiments, "_run_trial", lambda task: (calls.append(task[0]), real(task))[1])
+    real = experiments.run_trial
+    monkeypatch.setattr(experiments, "run_trial", lambda task: (calls.append(task[0]), real(task))[1])
     assert main(command(out, trials=3)) == 0
     assert calls == [3] and results(out) == results(fresh)
     assert len((out / TRIALS).read_text().splitlines()) == 3
@@ -296,9 +298,9 @@ def test_trials_finished_beside_a_failing_one_are_kept(tmp_path, monkeypatch):
         def shutdown(self, wait=True, cancel_futures=False):
             pass
 
-    monkeypatch.setattr(experiments, "ProcessPoolExecutor", Pool)
+    monkeypatch.setattr(pool, "ProcessPoolExecutor", Pool)
     with pytest.raises(RuntimeError, match="boom"):
-        experiments._run_in_pool([(2, 2), (1, 1)], 2, (), lambda trial, rows: recorded.append(trial))
+        pool.run_pool_once([(2, 2), (1, 1)], 2, (), lambda trial, rows: recorded.append(trial), initializer=print, run=print)
     assert recorded == [1]
 
 
@@ -313,7 +315,7 @@ def test_another_plot_trial_is_the_same_run_and_replaces_the_figure(tmp_path):
 def test_outputs_get_the_mode_of_a_new_file_not_a_private_one(tmp_path):
     import os
 
-    from navkit.runstore import atomic_write_text
+    from navkit.io.atomic import atomic_write_text
 
     previous = os.umask(0o022)
     try:
@@ -333,7 +335,7 @@ def _disk_full_at(monkeypatch, name: str, succeeding: int = 0) -> None:
     as ext4 and NFS report delayed allocation), after ``succeeding`` syncs of it that work."""
     import errno
 
-    import navkit.runstore
+    import navkit.experiments.runstore
 
     real, count = os.fsync, [0]
     stem, suffix = Path(name).stem, Path(name).suffix
@@ -346,7 +348,7 @@ def _disk_full_at(monkeypatch, name: str, succeeding: int = 0) -> None:
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         real(fd)
 
-    monkeypatch.setattr(navkit.runstore.os, "fsync", fsync)
+    monkeypatch.setattr(navkit.experiments.runstore.os, "fsync", fsync)
 
 
 def test_a_full_disk_while_saving_a_trial_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeypatch):
@@ -417,7 +419,7 @@ def _nothing_to_prepare() -> None:
 
 
 def test_a_pool_whose_worker_is_lost_each_time_gives_up_after_its_restarts_saying_so():
-    from navkit.experiments import POOL_RESTARTS, WorkerLost, run_in_workers
+    from navkit.experiments.pool import POOL_RESTARTS, WorkerLost, run_in_workers
 
     said = []
     with pytest.raises(WorkerLost) as info:
@@ -430,7 +432,7 @@ def test_a_pool_whose_worker_is_lost_each_time_gives_up_after_its_restarts_sayin
 
 
 def test_a_comparison_whose_pool_gives_up_says_what_is_saved_and_how_to_resume(tmp_path, capsys, monkeypatch):
-    from navkit.experiments import WorkerLost
+    from navkit.experiments.pool import WorkerLost
 
     def lost(*args, **kwargs):
         raise WorkerLost("a worker process ended without a result 3 times (killed, or out of memory?)")

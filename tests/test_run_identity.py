@@ -1,4 +1,4 @@
-"""A run's identity covers every input (navkit.provenance): the recordings a scenario
+"""A run's identity covers every input (navkit.experiments.provenance): the recordings a scenario
 reads and the code of every plugin used, so a resume after one changed is refused naming
 it; ``sweep --report`` checks every saved row as a resume does; nothing is written to a
 run folder before the command has been validated; and a damaged run.json is written anew
@@ -15,10 +15,10 @@ from pathlib import Path
 import pytest
 
 import navkit
-import navkit.experiments as experiments
-from navkit.cli import main
-from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
-from navkit.provenance import code_digests, composition_specs, run_inputs, scenario_specs
+import navkit.experiments.compare as experiments
+from navkit.cli.main import main
+from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
+from navkit.experiments.provenance import code_digests, composition_specs, run_inputs, scenario_specs
 from navkit.testing import install_distribution
 
 # --- helpers ----------------------------------------------------------------------------------
@@ -114,7 +114,7 @@ def test_a_changed_recording_is_refused_on_resume_with_both_digests(tmp_path, ca
 
 def test_a_missing_recording_is_refused_before_run_json_and_the_fixed_command_runs(tmp_path, capsys, monkeypatch):
     ran = []
-    monkeypatch.setattr(experiments, "_run_trial", lambda task: ran.append(task) or (task[0], []))
+    monkeypatch.setattr(experiments, "run_trial", lambda task: ran.append(task) or (task[0], []))
     scenario = tmp_path / "replayed_walk.toml"
     scenario.write_text(REPLAY_SCENARIO)
     out = tmp_path / "out"
@@ -133,7 +133,8 @@ def test_a_recording_that_is_a_fifo_is_refused_without_reading_it(tmp_path, caps
 
 
 def test_every_points_recording_is_part_of_a_sweeps_identity(tmp_path, registry):
-    from navkit.sweep import load_sweep_spec, sweep_inputs
+    from navkit.experiments.sweep.spec import load_sweep_spec
+    from navkit.experiments.sweep.run import sweep_inputs
 
     scenario, first = replay_world(tmp_path)
     second = walk(tmp_path / "walk_b.txt", y=3.0)
@@ -152,7 +153,7 @@ PLUGIN_SOURCE = '''
 from dataclasses import dataclass
 
 import navkit
-from navkit.components import CostTerm
+from navkit.plugin.components import CostTerm
 
 
 @dataclass(frozen=True)
@@ -228,7 +229,7 @@ def test_the_code_digest_covers_the_plugins_in_use_follows_an_edit_and_is_the_sa
 
 
 def test_a_scenarios_motion_models_and_sensors_are_the_components_it_uses(registry):
-    from navkit.scenario import load_scenario
+    from navkit.sim.scenario import load_scenario
 
     scenario = load_scenario("case_i1", registry)
     assert [(s.kind, s.name) for s in scenario_specs(scenario)] == [("motion_model", "constant_velocity"), ("sensor", "perfect")]
@@ -276,8 +277,8 @@ def test_a_damaged_run_json_is_written_anew_and_the_saved_trials_are_kept(tmp_pa
     results = (out / "results.json").read_bytes()
     (out / "run.json").write_text(DAMAGES[damage]((out / "run.json").read_text()))
     ran = []
-    real = experiments._run_trial
-    monkeypatch.setattr(experiments, "_run_trial", lambda task: ran.append(task) or real(task))
+    real = experiments.run_trial
+    monkeypatch.setattr(experiments, "run_trial", lambda task: ran.append(task) or real(task))
     capsys.readouterr()
     assert main(argv) == 0
     err = capsys.readouterr().err
@@ -433,8 +434,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import navkit
-from navkit.components import CostTerm
-from navkit.sweep import load_sweep_spec, run_sweep
+from navkit.plugin.components import CostTerm
+from navkit.experiments.sweep.run import load_sweep_spec, run_sweep
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Scenario files (navkit.scenario): every shipped scenario loads, the paper's cases say what
+"""Scenario files (navkit.sim.scenario): every shipped scenario loads, the paper's cases say what
 SPEC section 7 says, and a malformed file gets one clear message naming the file, the key
 path, what was expected and what was found.
 
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.scenario import load_scenario, shipped_scenario_dir
-from navkit.simulation import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario, shipped_scenario_dir
+from navkit.sim.motion import generate_obstacle_motion
 
 SHIPPED = sorted(p.stem for p in shipped_scenario_dir().glob("*.toml"))
 

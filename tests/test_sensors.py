@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from navkit.experiments import build_planner
-from navkit.obstacles import ObstacleObservations
-from navkit.scenario import load_scenario
-from navkit.simulation import run_episode
+from navkit.experiments.compare import local_planner_for
+from navkit.plugin.obstacles import ObstacleObservations
+from navkit.sim.scenario import load_scenario
+from navkit.sim.episode import run_episode
 from navkit.testing.conformance import run_checks
 from navkit_builtins.sensors import DropoutSensor, GaussianSensor, LatencySensor, PerfectSensor
 
@@ -300,7 +300,7 @@ def episode_trace(tmp_path: Path, registry, sensors: str) -> dict[str, np.ndarra
     path = tmp_path / "noisy.toml"
     path.write_text(SCENARIO.format(sensors=sensors))
     scenario = load_scenario(path, registry)
-    planner = build_planner("enhanced", scenario, registry)
+    planner = local_planner_for("enhanced", scenario, registry)
     return run_episode(scenario, planner, registry, seed=scenario.seed).trace.arrays()
 
 

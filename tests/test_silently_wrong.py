@@ -19,14 +19,15 @@ import pytest
 
 import navkit
 import navkit.errors
-from navkit.cli import main
-from navkit.components import CostTerm
-from navkit.composition import composition_from_table, parse_component_spec
-from navkit.experiments import build_planner
-from navkit.explanation import CandidateEvaluation
-from navkit.prediction_eval import evaluate_predictors
-from navkit.scenario import load_scenario
-from navkit.simulation import arena_exit_fraction, run_episode
+from navkit.cli.main import main
+from navkit.plugin.components import CostTerm
+from navkit.assembly.composition import composition_from_table, parse_component_spec
+from navkit.experiments.compare import local_planner_for
+from navkit.plugin.explanation import CandidateEvaluation
+from navkit.experiments.prediction_eval import evaluate_predictors
+from navkit.sim.scenario import load_scenario
+from navkit.sim.contact import arena_exit_fraction
+from navkit.sim.episode import run_episode
 from navkit_builtins.planners import normalised_costs
 
 from test_scenario import BASE  # the same small world as the scenario tests
@@ -101,7 +102,7 @@ def test_a_heading_beyond_a_million_radians_is_refused_not_wrapped(tmp_path, reg
 def test_a_heading_outside_minus_pi_pi_is_used_as_given_not_wrapped(tmp_path, registry):
     # The simulator never wraps the heading, so 7 rad stays 7 rad in the trace (wrapped: 7 - 2 pi).
     scenario = load_scenario(_write(tmp_path, BASE + "heading_rad = 7.0\n"), registry)
-    result = run_episode(scenario, build_planner("conventional", scenario, registry), registry, seed=0)
+    result = run_episode(scenario, local_planner_for("conventional", scenario, registry), registry, seed=0)
     assert scenario.robot.heading_rad == 7.0 and result.trace.robot[0, 2] == 7.0
 
 
@@ -128,7 +129,7 @@ def test_a_robot_that_leaves_the_arena_records_when_and_keeps_its_outcome(tmp_pa
     # crosses x = 0, the tick's start plus the fraction x_k / (x_k - x_{k+1}) of the period.
     text = BASE.replace("time_limit_s = 5.0", "time_limit_s = 10.0").replace("start = [1.0, 5.0]", "start = [0.3, 5.0]\nheading_rad = 3.141592653589793")
     scenario = load_scenario(_write(tmp_path, text), registry)
-    result = run_episode(scenario, build_planner("conventional", scenario, registry), registry, seed=0)
+    result = run_episode(scenario, local_planner_for("conventional", scenario, registry), registry, seed=0)
     x = np.append(result.trace.robot[:, 0], result.trace.final_robot[0])
     k = int(np.flatnonzero(x < 0)[0]) - 1
     expected = result.trace.time_s[k] + x[k] / (x[k] - x[k + 1]) * scenario.control_period_s
@@ -138,7 +139,7 @@ def test_a_robot_that_leaves_the_arena_records_when_and_keeps_its_outcome(tmp_pa
 
 def test_a_robot_that_stays_in_the_arena_has_a_null_left_arena_s(tmp_path, registry):
     scenario = load_scenario(_write(tmp_path, BASE.replace("time_limit_s = 5.0", "time_limit_s = 10.0")), registry)
-    result = run_episode(scenario, build_planner("conventional", scenario, registry), registry, seed=0, record=False)
+    result = run_episode(scenario, local_planner_for("conventional", scenario, registry), registry, seed=0, record=False)
     assert result.metrics["outcome"] == "goal" and result.metrics["left_arena_s"] is None
 
 

@@ -1,4 +1,4 @@
-"""The simulator (navkit.simulation) and the obstacle motion models, against hand-derived figures.
+"""The simulator (navkit.sim.episode) and the obstacle motion models, against hand-derived figures.
 
 Unless stated otherwise: control period dt = 0.1 s; robot radius 0.1 m, v_max 1.5 m/s,
 linear acceleration 1.5 m/s^2 (the RobotSpec defaults); obstacle radius 0.15 m, so robot
@@ -21,10 +21,12 @@ import pytest
 import shapely
 
 import navkit
-from navkit.experiments import build_planner
-from navkit.pedestrians import read_obsmat
-from navkit.scenario import load_scenario
-from navkit.simulation import OUTCOMES, closest_approach, generate_obstacle_motion, run_episode, trial_seed
+from navkit.experiments.compare import local_planner_for
+from navkit.io.pedestrians import read_obsmat
+from navkit.sim.scenario import load_scenario
+from navkit.sim.episode import OUTCOMES, run_episode
+from navkit.sim.contact import closest_approach
+from navkit.sim.motion import generate_obstacle_motion, trial_seed
 from navkit.testing import LifecycleRecorder
 from navkit_builtins.motion_models import ConstantVelocity, RandomHeading, Replay, Waypoints
 
@@ -66,11 +68,11 @@ def _scenario(tmp_path: Path, registry, text: str, name: str = "scenario.toml"):
 def _blind(tmp_path: Path, scenario, registry):
     path = tmp_path / "blind.toml"
     path.write_text(BLIND)
-    return build_planner(str(path), scenario, registry)
+    return local_planner_for(str(path), scenario, registry)
 
 
 def _run(scenario, planner, registry, seed=0, **kwargs):
-    return run_episode(scenario, build_planner(planner, scenario, registry) if isinstance(planner, str) else planner, registry, seed=seed, **kwargs)
+    return run_episode(scenario, local_planner_for(planner, scenario, registry) if isinstance(planner, str) else planner, registry, seed=seed, **kwargs)
 
 
 # --- closest approach -------------------------------------------------------------------------

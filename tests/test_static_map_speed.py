@@ -15,9 +15,9 @@ import shapely
 
 import navkit
 import navkit_builtins.static_map as static_map
-from navkit.experiments import build_planner
-from navkit.scenario import load_scenario
-from navkit.simulation import run_episode
+from navkit.experiments.compare import local_planner_for
+from navkit.sim.scenario import load_scenario
+from navkit.sim.episode import run_episode
 from navkit_builtins.cost_terms import exponential_proximity
 from navkit_builtins.static_map import StaticClearanceCost, StaticCollisionConstraint, static_index
 
@@ -80,7 +80,7 @@ def _episode(registry, scenario, preset, monkeypatch, *, reference):
         return d
 
     monkeypatch.setattr(static_map, "static_sweep_distance", spy)
-    planner = build_planner(preset, scenario, registry)
+    planner = local_planner_for(preset, scenario, registry)
     decisions = []
     plan = planner.plan
 

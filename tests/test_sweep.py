@@ -12,21 +12,22 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.cli import main
-from navkit.composition import composition_from_table
+from navkit.cli.main import main
+from navkit.assembly.composition import composition_from_table
 from navkit.errors import ConfigError
-from navkit.experiments import EPISODE_FIELDS
+from navkit.experiments.records import EPISODE_FIELDS
 from navkit.local_planner import LocalPlanner
-from navkit.scenario import load_scenario
-from navkit.simulation import generate_obstacle_motion, run_episode
-from navkit.sweep import (
-    get_path, load_sweep_spec, motion_digest, parse_path, read_parquet_rows, read_sweep_folder, run_sweep, set_path,
-    sweep_spec_from_table,
-)
+from navkit.sim.scenario import load_scenario
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.episode import run_episode
+from navkit.experiments.sweep.spec import get_path, load_sweep_spec, parse_path, set_path, sweep_spec_from_table
+from navkit.experiments.sweep.tasks import motion_digest
+from navkit.experiments.sweep.report import read_parquet_rows, read_sweep_folder
+from navkit.experiments.sweep.run import run_sweep
 
 from conftest import require_extra
 
-PRESETS = Path(navkit.__file__).parent / "presets"
+PRESETS = Path(navkit.__file__).parent / "assembly" / "presets"
 
 #: A small, quick world: 4 obstacles turning every second in an 8 m room; about 0.1 s a run.
 SMALL_SCENARIO = """
@@ -261,9 +262,9 @@ def test_parquet_and_csv_hold_the_same_rows(tmp_path, registry):
 
 
 def test_without_pyarrow_the_csv_is_written_and_reading_parquet_names_the_extra(tmp_path, registry, monkeypatch):
-    from navkit import sweep
+    from navkit.experiments.sweep import report
 
-    monkeypatch.setattr(sweep, "parquet_available", lambda: False)
+    monkeypatch.setattr(report, "parquet_available", lambda: False)
     spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1, extra="include_base = false"), registry)
     run = run_sweep(spec, tmp_path / "out", registry, jobs=1)
     assert (tmp_path / "out" / "episodes.csv").is_file() and not (tmp_path / "out" / "episodes.parquet").exists()
@@ -306,7 +307,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import navkit
-from navkit.components import CostTerm
+from navkit.plugin.components import CostTerm
 
 
 @dataclass(frozen=True)
@@ -333,7 +334,7 @@ def register_cost_terms():
 def flaky_plugin(tmp_path, monkeypatch):
     import sys
 
-    from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
+    from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
     from navkit.testing import install_distribution
 
     site = tmp_path / "site"
@@ -436,7 +437,7 @@ def test_report_rewrites_a_folders_summary_and_refuses_a_folder_without_a_sweep(
 def test_progress_shows_the_rate_and_time_left_of_this_runs_work_only():
     import io
 
-    from navkit.progress import Progress
+    from navkit.experiments.progress import Progress
 
     now = [100.0]
     stream = io.StringIO()
@@ -455,7 +456,7 @@ def test_progress_shows_the_rate_and_time_left_of_this_runs_work_only():
 
 
 def test_reordered_axes_are_another_sweep_and_a_new_description_the_same(tmp_path, registry):
-    from navkit.runstore import OutputError
+    from navkit.io.atomic import OutputError
 
     axes = '"cost_terms.heading.weight" = [0.3]\n"cost_terms.risk.weight" = [0.7]'
     spec = load_sweep_spec(write_spec(tmp_path, axes, planners='["enhanced"]', trials=1, extra="include_base = false"), registry)

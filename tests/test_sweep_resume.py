@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from navkit.sweep import read_sweep_folder
+from navkit.experiments.sweep.report import read_sweep_folder
 
 from conftest import require_extra
 from test_sweep import write_spec

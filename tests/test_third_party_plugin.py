@@ -11,7 +11,7 @@ import pytest
 
 import navkit
 from navkit.testing import install_distribution
-from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
+from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
 
 DIST_NAME = "navkit-leftturn"
 DIST_VERSION = "0.3.0"
@@ -24,7 +24,7 @@ LEFT_TURN_SOURCE = '''
 from dataclasses import dataclass
 
 import navkit
-from navkit.components import CostTerm
+from navkit.plugin.components import CostTerm
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ def left_turn_plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 @pytest.fixture
 def left_turn_composition(tmp_path: Path) -> Path:
     """The enhanced preset plus the left-turn term, as a TOML file in tmp_path."""
-    enhanced = (importlib.resources.files("navkit.presets") / "enhanced.toml").read_text()
+    enhanced = (importlib.resources.files("navkit.assembly.presets") / "enhanced.toml").read_text()
     path = tmp_path / "enhanced_left.toml"
     path.write_text(enhanced + '\n[[cost_terms]]\nname = "left_turn"\nweight = 2.0\n')
     return path

@@ -1,4 +1,4 @@
-"""Wall-clock budgets (navkit.budget; --tick-timeout, --episode-timeout): a tick or an episode
+"""Wall-clock budgets (navkit.sim.budget; --tick-timeout, --episode-timeout): a tick or an episode
 that takes longer than its budget stops the run with one line naming the part that took the
 time, the tick, the episode and the budget; a component that never returns is stopped too
 where the timer signal reaches (the main thread: serial runs and local worker processes);
@@ -23,18 +23,18 @@ import numpy as np
 import pytest
 
 import navkit
-import navkit.progress as progress_module
-from navkit.budget import Budget, BudgetExceeded
-from navkit.cli import main
-from navkit.components import CostTerm, Sensor
-from navkit.composition import composition_from_table
+import navkit.experiments.progress as progress_module
+from navkit.sim.budget import Budget, BudgetExceeded
+from navkit.cli.main import main
+from navkit.plugin.components import CostTerm, Sensor
+from navkit.assembly.composition import composition_from_table
 from navkit.errors import NavkitError
-from navkit.experiments import with_sensors
-from navkit.plugin_manager import DISABLE_EXTERNAL_ENV
-from navkit.progress import Progress
-from navkit.runstore import TRIALS
-from navkit.scenario import load_scenario
-from navkit.simulation import run_episode
+from navkit.experiments.compare import with_sensors
+from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
+from navkit.experiments.progress import Progress
+from navkit.experiments.runstore import TRIALS
+from navkit.sim.scenario import load_scenario
+from navkit.sim.episode import run_episode
 from navkit.testing import install_distribution
 from navkit_builtins.trajectory_generators import DWAGrid
 
@@ -462,7 +462,7 @@ count = 2
 
 @pytest.mark.slow
 def test_sweep_stopped_by_the_tick_budget_names_the_episode_and_resumes(stalling, tmp_path, capsys):
-    from navkit.sweep import EPISODE_LOG
+    from navkit.experiments.sweep.report import EPISODE_LOG
 
     out, fresh = tmp_path / "stopped", tmp_path / "fresh"
     spec = sweep_spec(stalling)
@@ -531,7 +531,7 @@ def test_the_time_spent_generating_the_motion_before_the_first_tick_counts_for_t
     first tick, the tick 0.01 s; the episode's budget of 1.2 s is exceeded at the end of the
     tick, and the part that took most of the 1.51 s is the motion's 1.5 s, not navkit's own
     work. (Before, the first tick forgot what came before it and blamed navkit's own work.)"""
-    from navkit.budget import Budget, BudgetExceeded, EpisodeWatch
+    from navkit.sim.budget import Budget, BudgetExceeded, EpisodeWatch
 
     now = [0.0]
 

@@ -13,11 +13,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import navkit
-from navkit.components import TrajectoryBatch, TrajectoryGenerator, TrajectoryRequest
-from navkit.composition import composition_from_table
+from navkit.plugin.components import TrajectoryBatch, TrajectoryGenerator, TrajectoryRequest
+from navkit.assembly.composition import composition_from_table
 from navkit.errors import ConfigError, PluginError
-from navkit.rollout import rollout, rollout_controls, rollout_time_axis
-from navkit.window import DynamicWindow
+from navkit.plugin.rollout import rollout, rollout_controls, rollout_time_axis
+from navkit.plugin.window import DynamicWindow
 from navkit_builtins.trajectory_generators import DWAGrid, DWAResolution, MPPISampler, resolution_axis
 
 AXIS = rollout_time_axis(2.0, 0.1)

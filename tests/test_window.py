@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navkit.robot import RobotLimits, RobotState
-from navkit.window import DynamicWindow
+from navkit.plugin.robot import RobotLimits, RobotState
+from navkit.plugin.window import DynamicWindow
 
 # Defaults: v in [0, 1.5] m/s, |omega| <= 1 rad/s, 1.5 m/s^2, 3 rad/s^2.
 LIMITS = RobotLimits()
@@ -297,8 +297,8 @@ def test_brake_at_rest_with_reverse_allowed_stays_at_rest():
 
 
 def test_whole_box_is_the_limits_whatever_the_state():
-    from navkit.robot import RobotLimits, RobotState
-    from navkit.window import DynamicWindow
+    from navkit.plugin.robot import RobotLimits, RobotState
+    from navkit.plugin.window import DynamicWindow
 
     limits = RobotLimits()
     box = DynamicWindow.whole_box(limits)
@@ -312,7 +312,7 @@ def test_a_planner_on_the_whole_box_reaches_full_speed_at_once(registry):
     import tomllib
 
     import navkit
-    from navkit.composition import composition_from_table, resolve_composition_source
+    from navkit.assembly.composition import composition_from_table, resolve_composition_source
 
     # Conventional (heading + velocity + clearance), no obstacle, goal straight ahead: the
     # best command is full speed straight on. With bounds = "limits" it is available from

@@ -1,6 +1,6 @@
 """The site's build hooks (mkdocs.yml, ``hooks:``).
 
-- The reference pages are generated from the code (:mod:`navkit.reference`).
+- The reference pages are generated from the code (:mod:`navkit.cli.reference`).
 - The home page is the project's README, its ``docs/...`` links made links within the site.
 - Files ``exclude_docs`` leaves out (the data and run folders) are dropped from the site's
   files altogether, so that a page linking one fails the strict build ("not found among
@@ -15,7 +15,7 @@ from pathlib import Path
 from mkdocs.config.defaults import MkDocsConfig
 from mkdocs.structure.files import File, Files
 
-from navkit import reference
+from navkit.cli import reference
 
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"

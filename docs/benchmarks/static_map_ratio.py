@@ -19,13 +19,13 @@ import time
 import numpy as np
 
 import navkit
-from navkit.experiments import build_planner
-from navkit.scenario import load_scenario
-from navkit.simulation import run_episode
+from navkit.experiments.compare import local_planner_for
+from navkit.sim.scenario import load_scenario
+from navkit.sim.episode import run_episode
 
 
 def recorded_ticks(scenario, registry, seed: int) -> list[tuple]:
-    planner = build_planner("enhanced_map", scenario, registry)
+    planner = local_planner_for("enhanced_map", scenario, registry)
     ticks = []
     plan = planner.plan
 
@@ -47,7 +47,7 @@ def main() -> None:
     times: dict[str, list[int]] = {"enhanced_map": [], "enhanced": []}
     for seed in args.seeds:
         ticks = recorded_ticks(scenario, registry, seed)
-        planners = {name: build_planner(name, scenario, registry) for name in times}
+        planners = {name: local_planner_for(name, scenario, registry) for name in times}
         for planner in planners.values():
             planner.reset(seed)
         for tick in ticks:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navkit.experiments import wilson_interval
+from navkit.experiments.statistics import wilson_interval
 
 HERE = Path(__file__).resolve().parent
 NEW = "enhanced_contingency"
@@ -42,7 +42,7 @@ def mean_ci(values: list[float]) -> tuple[float, float, float] | None:
 def straight_line_m(results: dict) -> float:
     """The start-to-goal distance [m] of the comparison's scenario."""
     import navkit
-    from navkit.scenario import load_scenario
+    from navkit.sim.scenario import load_scenario
 
     scenario = load_scenario(results["scenario_source"], navkit.load_plugins().registry)
     (x0, y0), (x1, y1) = scenario.robot.start, scenario.robot.goal

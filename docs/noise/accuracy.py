@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 
 import navkit
-from navkit.composition import parse_component_spec
+from navkit.assembly.composition import parse_component_spec
 from navkit.errors import NavkitError
-from navkit.experiments import with_sensors
-from navkit.pedestrians import read_obsmat
-from navkit.prediction_eval import evaluate_predictors
-from navkit.scenario import load_scenario
+from navkit.experiments.compare import with_sensors
+from navkit.io.pedestrians import read_obsmat
+from navkit.experiments.prediction_eval import evaluate_predictors
+from navkit.sim.scenario import load_scenario
 
 SIGMAS = (0.0, 0.02, 0.05, 0.1, 0.2)
 PREDICTORS = ("static", "linear", "kalman", 'kalman:dynamics="constant_acceleration"', "oracle")

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from navkit.experiments import compare, write_comparison
+from navkit.experiments.compare import compare, write_comparison
 
 HERE = Path(__file__).resolve().parent
 

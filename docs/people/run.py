@@ -89,7 +89,7 @@ def main() -> int:
         planner.write_text(composition(SMOOTHED[name]))
         out = args.out / name
         started = time.perf_counter()
-        command = [sys.executable, "-m", "navkit.cli", "compare", str(scenario), "--planners", "enhanced", str(planner),
+        command = [sys.executable, "-m", "navkit.cli.main", "compare", str(scenario), "--planners", "enhanced", str(planner),
                    "--trials", str(TRIALS), "--seed", str(SEED), "--jobs", str(args.jobs), "--out", str(out), "--quiet"]
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
         results = json.loads((out / "results.json").read_text())

@@ -29,9 +29,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 import navkit
-from navkit.components import Predictor
-from navkit.obstacles import ObstacleObservations
-from navkit.pedestrians import Recording, read_obsmat
+from navkit.plugin.components import Predictor
+from navkit.plugin.obstacles import ObstacleObservations
+from navkit.io.pedestrians import Recording, read_obsmat
 
 SETS = ("eth", "hotel", "univ", "zara01", "zara02")
 STEP_S = 0.4  # [s] between annotations

@@ -14,7 +14,7 @@ size (VmRSS) and the peak (VmHWM) [MiB] from /proc/self/status, the open file de
 from the first sample after warm-up to the last, and the largest number of open files seen.
 
 ``--mode sweeps`` runs ``--sweeps`` small sweeps one after another through the Python API
-(:func:`navkit.sweep.load_sweep_spec`, :func:`navkit.sweep.run_sweep`), each from its own
+(:func:`navkit.experiments.sweep.spec.load_sweep_spec`, :func:`navkit.experiments.sweep.run.run_sweep`), each from its own
 spec into its own run folder under a temporary directory: the 8 m room of tests/test_sweep.py
 (4 obstacles), ``enhanced`` at two heading weights, ``--trials`` trials (2: 4 episodes a
 sweep), each sweep with its own seeds (sweep n from seed 1 + (n - 1) x trials: 200 sweeps
@@ -42,7 +42,7 @@ run.
 
 ``--mode replay`` reads the ETH/UCY recordings (``--pedestrians``, else
 NAVKIT_PEDESTRIANS_DIR, else ../shared/data/pedestrians beside the checkout; navkit does not
-ship them) with :func:`navkit.pedestrians.read_obsmat` ``--reads`` times, going round the
+ship them) with :func:`navkit.io.pedestrians.read_obsmat` ``--reads`` times, going round the
 files (each read checked to give the same arrays as the file's first), sampled every
 ``--every`` reads; then runs ``--episodes`` episodes (seeds 1, 2, ...) of the zara01 crossing
 of docs/people.md (``--recording univ``: its univ crossing), whose ``replay`` motion model
@@ -66,9 +66,9 @@ import time
 from pathlib import Path
 
 import navkit
-from navkit.experiments import build_planner
-from navkit.scenario import load_scenario
-from navkit.simulation import run_episode
+from navkit.experiments.compare import local_planner_for
+from navkit.sim.scenario import load_scenario
+from navkit.sim.episode import run_episode
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORDINGS = ("eth", "hotel", "univ", "zara01", "zara02")
@@ -188,7 +188,7 @@ def soak_episodes(args: argparse.Namespace) -> int:
     args.every = 50 if args.every is None else args.every
     registry = navkit.load_plugins().registry
     scenario = load_scenario(args.scenario, registry)
-    planner = build_planner(args.planner, scenario, registry)
+    planner = local_planner_for(args.planner, scenario, registry)
     samples = []
     started = time.perf_counter()
     print("episodes  rss_mib  peak_mib  open_fds  ticks")
@@ -229,7 +229,8 @@ def whole_lines(path: Path) -> int:
 
 def lock_free(folder: Path) -> bool:
     """Whether a new lock on ``folder`` can be taken (then given back)."""
-    from navkit.runstore import FolderLock, OutputError
+    from navkit.experiments.runstore import FolderLock
+    from navkit.io.atomic import OutputError
 
     lock = FolderLock(folder)
     try:
@@ -242,8 +243,11 @@ def lock_free(folder: Path) -> bool:
 
 def soak_sweeps(args: argparse.Namespace) -> int:
     from navkit.errors import SignalStop
-    from navkit.runstore import HOLDER, OutputError, read_manifest
-    from navkit.sweep import EPISODE_LOG, SWEEP_OUTPUTS, load_sweep_spec, parquet_available, read_sweep_folder, run_sweep
+    from navkit.experiments.runstore import HOLDER, read_manifest
+    from navkit.io.atomic import OutputError
+    from navkit.experiments.sweep.report import EPISODE_LOG, SWEEP_OUTPUTS, parquet_available, read_sweep_folder
+    from navkit.experiments.sweep.spec import load_sweep_spec
+    from navkit.experiments.sweep.run import run_sweep
 
     args.every = 10 if args.every is None else args.every
     registry = navkit.load_plugins().registry
@@ -381,7 +385,7 @@ def fingerprint(recording) -> str:
 
 
 def soak_replay(args: argparse.Namespace) -> int:
-    from navkit.pedestrians import read_obsmat
+    from navkit.io.pedestrians import read_obsmat
 
     args.every = 100 if args.every is None else args.every
     args.episodes = 50 if args.episodes is None else args.episodes
@@ -419,7 +423,7 @@ def soak_replay(args: argparse.Namespace) -> int:
         recording, text = people_crossings()[f"{args.recording}_crossing"]
         scenario_path.write_text(text.format(file=folder / recording))
         scenario = load_scenario(scenario_path, registry)
-        planner = build_planner(args.planner, scenario, registry)
+        planner = local_planner_for(args.planner, scenario, registry)
         started = time.perf_counter()
         print(f"replay episodes of {scenario.name} with {args.planner}")
         print("episodes  rss_mib  peak_mib  open_fds  threads  children     ticks")

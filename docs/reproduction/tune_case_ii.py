@@ -20,12 +20,13 @@ import json
 from pathlib import Path
 
 import navkit
-from navkit.experiments import compare
-from navkit.plugin_manager import load_plugins
-from navkit.progress import Progress
-from navkit.sweep import load_sweep_spec, run_sweep
+from navkit.experiments.compare import compare
+from navkit.assembly.loading import load_plugins
+from navkit.experiments.progress import Progress
+from navkit.experiments.sweep.spec import load_sweep_spec
+from navkit.experiments.sweep.run import run_sweep
 
-PRESETS = Path(navkit.__file__).parent / "presets"
+PRESETS = Path(navkit.__file__).parent / "assembly" / "presets"
 
 
 def toml_value(value):

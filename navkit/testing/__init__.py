@@ -1,6 +1,6 @@
 """Helpers for testing components: hand-built tick contexts and the conformance checks.
 
-``make_context`` builds a :class:`~navkit.context.TickContext` from plain numbers, so a
+``make_context`` builds a :class:`~navkit.plugin.context.TickContext` from plain numbers, so a
 cost term or constraint can be tested on a situation worked out by hand. The
 conformance suite (:mod:`navkit.testing.conformance`) runs the rules every component of
 a kind must follow; run it on your own plugin with pytest, or let the opt-in pytest
@@ -17,12 +17,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from navkit.context import TickContext
-from navkit.markers import hookimpl
-from navkit.obstacles import ObstacleObservations, Prediction
-from navkit.robot import RobotLimits, RobotState
-from navkit.rollout import rollout, rollout_controls, rollout_time_axis
-from navkit.window import DynamicWindow
+from navkit.plugin.context import TickContext
+from navkit.plugin.markers import hookimpl
+from navkit.plugin.obstacles import ObstacleObservations, Prediction
+from navkit.plugin.robot import RobotLimits, RobotState
+from navkit.plugin.rollout import rollout, rollout_controls, rollout_time_axis
+from navkit.plugin.window import DynamicWindow
 
 
 def make_context(
@@ -51,7 +51,7 @@ def make_context(
     state: default at the origin facing +x, at rest. candidates: (K, 2) [v, omega];
     default the 11 x 21 grid of the dynamic window reachable from ``state``, each held
     over the horizon. controls: (K, H, 2) control sequences instead (candidates are then
-    their first rows), rolled out step by step (:func:`navkit.rollout.rollout_controls`).
+    their first rows), rolled out step by step (:func:`navkit.plugin.rollout.rollout_controls`).
     obstacle_positions: (N, 2) current centres [m]. The prediction is, in order of
     precedence: ``predicted_positions`` (N, H, 2) as given; constant velocity from
     ``obstacle_velocities`` (N, 2) [m/s]; otherwise obstacles stay put.

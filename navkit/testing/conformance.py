@@ -32,12 +32,13 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from shapely.geometry import box
 
-from navkit.components import (
+from navkit.assembly.parameters import convert, parameters_of
+from navkit.plugin.components import (
     KINDS,
     Component,
     Constraint,
-    ConstraintResult,
     CostTerm,
     MotionModel,
     Planner,
@@ -47,14 +48,21 @@ from navkit.components import (
     TrajectoryGenerator,
     TrajectoryRequest,
 )
-from navkit.config import convert, parameters_of
-from navkit.context import TickContext
-from navkit.explanation import CandidateEvaluation, Selection
-from navkit.obstacles import ObstacleObservations, Prediction
-from navkit.robot import RobotLimits, RobotState
-from navkit.rollout import rollout_time_axis
+from navkit.plugin.context import TickContext
+from navkit.plugin.contracts import (
+    acceleration_problem,
+    batch_problem,
+    constraint_problem,
+    cost_problem,
+    limits_problem,
+    motion_problem,
+)
+from navkit.plugin.explanation import CandidateEvaluation, Selection
+from navkit.plugin.obstacles import ObstacleObservations, Prediction
+from navkit.plugin.robot import RobotLimits, RobotState
+from navkit.plugin.rollout import rollout_time_axis
+from navkit.sim.motion import ObstacleMotion
 from navkit.testing import make_context
-from navkit.window import DynamicWindow
 
 Check = Callable[[Component], None]
 
@@ -188,14 +196,13 @@ def check_parameters_read_from_toml(component: Component) -> None:
 
 
 def check_cost_term_returns_one_finite_cost_per_candidate(component: CostTerm) -> None:
-    """``cost`` returns a (K,) array of finite floats on every sample tick."""
+    """``cost`` keeps the cost term's contract (:func:`navkit.plugin.contracts.cost_problem`)
+    on every sample tick, with every candidate admissible: a (K,) array of finite numbers."""
     for i, context in enumerate(sample_contexts()):
-        cost = np.asarray(component.cost(context))
         k = context.candidates.shape[0]
-        if cost.shape != (k,) or cost.dtype.kind not in "fiu":
-            raise _fail(component, "check_cost_term_returns_one_finite_cost_per_candidate", f"tick {i}: shape {cost.shape}, dtype {cost.dtype}; expected ({k},) floats")
-        if not np.all(np.isfinite(cost)):
-            raise _fail(component, "check_cost_term_returns_one_finite_cost_per_candidate", f"tick {i}: non-finite cost {cost[~np.isfinite(cost)][:3]}")
+        problem = cost_problem(component.cost(context), k, np.ones(k, dtype=bool))
+        if problem is not None:
+            raise _fail(component, "check_cost_term_returns_one_finite_cost_per_candidate", f"tick {i}: {problem}")
 
 
 def check_cost_term_is_deterministic(component: CostTerm) -> None:
@@ -221,19 +228,16 @@ def check_cost_term_scores_each_candidate_on_its_own(component: CostTerm) -> Non
 
 
 def check_constraint_result_shapes(component: Constraint) -> None:
-    """``evaluate`` returns a ConstraintResult of (K,) arrays: bool, float seconds, int ids;
-    NaN time and id -1 where admissible; a violation time on the rollout's time axis where not."""
+    """``evaluate`` keeps the constraint's contract (:func:`navkit.plugin.contracts.constraint_problem`:
+    a ConstraintResult of (K,) arrays, bool, float seconds, int ids) and more: NaN time and id -1 where admissible; a violation time on the rollout's time axis where not."""
     for i, context in enumerate(sample_contexts()):
         result = component.evaluate(context)
         k = context.candidates.shape[0]
         rule = "check_constraint_result_shapes"
-        if not isinstance(result, ConstraintResult):
-            raise _fail(component, rule, f"tick {i}: returned {type(result).__name__}")
-        ok = np.asarray(result.admissible)
-        time_s = np.asarray(result.violation_time_s)
-        ids = np.asarray(result.obstacle_id)
-        if ok.shape != (k,) or ok.dtype != bool or time_s.shape != (k,) or ids.shape != (k,) or ids.dtype.kind not in "iu":
-            raise _fail(component, rule, f"tick {i}: shapes {ok.shape}, {time_s.shape}, {ids.shape}; dtypes {ok.dtype}, {ids.dtype}")
+        problem = constraint_problem(result, k)  # the contract the local planner checks each tick
+        if problem is not None:
+            raise _fail(component, rule, f"tick {i}: {problem}")
+        ok, time_s, ids = result.admissible, result.violation_time_s, result.obstacle_id
         if not (np.all(np.isnan(time_s[ok])) and np.all(ids[ok] == -1)):
             raise _fail(component, rule, f"tick {i}: admissible candidates carry a violation time or obstacle id")
         if np.any(~ok) and not np.all(np.isin(np.round(time_s[~ok], 9), np.round(context.time_axis, 9))):
@@ -278,7 +282,6 @@ def check_constraint_rejection_sentence_formats(component: Constraint) -> None:
 def _truth_of(sequence: list[ObstacleObservations]) -> Any:
     """The true motion behind a sequence of observations 0.1 s apart, held still after its
     end, for predictors that read the truth (an oracle)."""
-    from navkit.simulation import ObstacleMotion
 
     ids = np.unique(np.concatenate([o.ids for o in sequence]))
     times = 0.1 * np.arange(len(sequence) + 30)
@@ -487,56 +490,35 @@ def _batch(component: TrajectoryGenerator, request: TrajectoryRequest, rule: str
 
 
 def check_trajectory_generator_stays_within_limits(component: TrajectoryGenerator) -> None:
-    """Shapes (K, 2), (K, H, 2) and (K, H, 3), finite; the commands are the sequences' first
-    rows and lie in the window; every command is within the robot's limits; and for an
-    acceleration-bounded generator the window is the one reachable within a control period
-    and no step changes the command by more than the acceleration limits allow."""
+    """On every sample request, the batch's shapes, window and limits
+    (:func:`navkit.plugin.contracts.batch_problem` without the motion rule): shapes (K, 2),
+    (K, H, 2) and (K, H, 3), float64 and finite; the commands are the sequences' first rows
+    and lie in the window, and the window in the one the robot can reach; every command is
+    within the robot's limits; and for an acceleration-bounded generator no step changes
+    the command by more than the acceleration limits allow."""
     rule = "check_trajectory_generator_stays_within_limits"
-    tol = 1e-9
     for i, request in enumerate(sample_requests()):
         component.reset(0)
         batch = _batch(component, request, rule)
-        h = request.time_axis.shape[0]
-        commands, controls, trajectories = (np.asarray(a) for a in (batch.commands, batch.controls, batch.trajectories))
-        k = commands.shape[0]
-        if commands.shape != (k, 2) or controls.shape != (k, h, 2) or trajectories.shape != (k, h, 3) or k < 1:
-            raise _fail(component, rule, f"request {i}: shapes {commands.shape}, {controls.shape}, {trajectories.shape} (H = {h})")
-        if not all(np.all(np.isfinite(a)) for a in (commands, controls, trajectories)):
-            raise _fail(component, rule, f"request {i}: non-finite values")
-        if not np.array_equal(commands, controls[:, 0]):
-            raise _fail(component, rule, f"request {i}: commands are not the sequences' first rows")
-        w, limits = batch.window, request.limits
-        if not (np.all(commands[:, 0] >= w.v_low - tol) and np.all(commands[:, 0] <= w.v_high + tol)
-                and np.all(commands[:, 1] >= w.omega_low - tol) and np.all(commands[:, 1] <= w.omega_high + tol)):
-            raise _fail(component, rule, f"request {i}: a first command lies outside the window")
-        v, omega = controls[..., 0], controls[..., 1]
-        if np.any(v < limits.v_min - tol) or np.any(v > limits.v_max + tol) or np.any(np.abs(omega) > limits.omega_max + tol):
-            raise _fail(component, rule, f"request {i}: a command lies beyond the robot's limits")
-        if component.acceleration_bounded:
-            reachable = DynamicWindow.reachable(request.state, limits, request.control_period_s)
-            if (w.v_low < reachable.v_low - tol or w.v_high > reachable.v_high + tol
-                    or w.omega_low < reachable.omega_low - tol or w.omega_high > reachable.omega_high + tol):
-                raise _fail(component, rule, f"request {i}: window {w} is not within the reachable {reachable}")
-            bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * np.diff(request.time_axis)[:, None]
-            if np.any(np.abs(np.diff(controls, axis=1)) > bound + tol):
-                raise _fail(component, rule, f"request {i}: a step changes the command beyond the acceleration limits")
+        problem = (batch_problem(batch, request.state, request.limits, request.control_period_s, request.time_axis,
+                                 component.acceleration_bounded, light=True)
+                   or limits_problem(batch.controls, request.limits)
+                   or (acceleration_problem(batch.controls, request.limits, request.time_axis) if component.acceleration_bounded else None))
+        if problem is not None:
+            raise _fail(component, rule, f"request {i}: {problem}")
 
 
 def check_trajectory_generator_moves_as_commanded(component: TrajectoryGenerator) -> None:
     """Each rollout step moves no further than the fastest command allows and turns no more
-    than the turn-rate limit allows: trajectories are where the robot can get to."""
+    than the turn-rate limit allows (:func:`navkit.plugin.contracts.motion_problem`):
+    trajectories are where the robot can get to."""
     rule = "check_trajectory_generator_moves_as_commanded"
     for i, request in enumerate(sample_requests()):
         component.reset(0)
         batch = _batch(component, request, rule)
-        poses = np.concatenate([np.broadcast_to(request.state.pose, (batch.trajectories.shape[0], 1, 3)), batch.trajectories], axis=1)
-        dt = np.diff(np.concatenate([[0.0], request.time_axis]))
-        step = np.hypot(*np.diff(poses[..., :2], axis=1).transpose(2, 0, 1))  # (K, H)
-        speed = max(abs(request.limits.v_min), request.limits.v_max)
-        if np.any(step > speed * dt + 1e-9):
-            raise _fail(component, rule, f"request {i}: a step moves {step.max():.4g} m, more than {speed} m/s allows")
-        if np.any(np.abs(np.diff(poses[..., 2], axis=1)) > request.limits.omega_max * dt + 1e-9):
-            raise _fail(component, rule, f"request {i}: a step turns faster than omega_max")
+        problem = motion_problem(np.asarray(batch.trajectories, dtype=float), request.state, request.limits, request.time_axis)
+        if problem is not None:
+            raise _fail(component, rule, f"request {i}: {problem}")
 
 
 def check_trajectory_generator_is_reproducible_from_its_seed(component: TrajectoryGenerator) -> None:
@@ -583,7 +565,6 @@ def check_sensor_is_reproducible_from_its_seed(component: Sensor) -> None:
 
 
 def _generate(component: MotionModel, seed: int) -> np.ndarray:
-    from shapely.geometry import box
 
     starts = None if component.supplies_starts else np.array([[0.0, 0.0], [2.0, 1.0], [-2.0, -1.0]])
     times = 0.1 * np.arange(50)
@@ -732,7 +713,7 @@ def parametrize_with_checks(
     component declares (:func:`declared_expected_failures`); those pairs are marked
     ``xfail(strict=True)`` with the reason, so a fixed component is noticed.
     """
-    import pytest
+    import pytest  # noqa: PLC0415 (optional: pytest, navkit[test])
 
     expected_failures = expected_failures or {}
     params: list[Any] = []

@@ -18,7 +18,7 @@ selects a rule; a check the component declares it fails (its ``expected_failures
 its defaults is skipped with the reason; a plugin that does not import or registers
 nothing is a failing ``plugin-<name>-loads`` or ``plugin-<name>-registers_a_component``.
 
-The tests come from :func:`navkit.plugin_check.planned_checks`, the list
+The tests come from :func:`navkit.testing.check_plugin.planned_checks`, the list
 ``navkit check-plugin`` runs. Targets named in the ini file join a run that collects a
 directory (``pytest``, ``pytest tests``), not one that names files or tests
 (``pytest tests/test_x.py``); targets given with ``--navkit-check`` join every run.
@@ -32,6 +32,8 @@ from typing import Any
 import pytest
 
 from navkit.errors import NavkitError
+from navkit.testing.check_plugin import planned_checks, survey_plugin
+from navkit.testing.conformance import ConformanceError
 
 INI_OPTION = "navkit_check_plugin"
 TEST_NAME = "test_navkit_conformance"
@@ -72,7 +74,7 @@ class NavkitPluginChecks(pytest.Collector):
 
 
 class NavkitCheckItem(pytest.Item):
-    """One planned check (:class:`navkit.plugin_check.PlannedCheck`) as a test."""
+    """One planned check (:class:`navkit.testing.check_plugin.PlannedCheck`) as a test."""
 
     def __init__(self, *, planned: Any, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -86,7 +88,6 @@ class NavkitCheckItem(pytest.Item):
         self.planned.run()
 
     def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException], style: Any = None) -> Any:
-        from navkit.testing.conformance import ConformanceError
 
         if isinstance(excinfo.value, (ConformanceError, NavkitError)):
             return str(excinfo.value)  # the broken rule or the refused plugin, by name: the traceback adds nothing
@@ -98,7 +99,6 @@ class NavkitCheckItem(pytest.Item):
 
 @pytest.hookimpl(tryfirst=True)  # before -k, -m and --lf look at the items
 def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config, items: list[pytest.Item]) -> None:
-    from navkit.plugin_check import planned_checks, survey_plugin
 
     for target in _targets(config):
         try:

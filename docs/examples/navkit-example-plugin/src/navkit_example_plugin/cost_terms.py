@@ -14,11 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-import navkit
+from navkit.plugin import CostTerm, TickContext, hookimpl
 
 
 @dataclass(frozen=True)
-class SmoothTurningCost(navkit.CostTerm):
+class SmoothTurningCost(CostTerm):
     """Turn-rate change [rad/s]: how far each candidate's commanded turn rate moves over
     the horizon, from the robot's turn rate now, beyond a dead band.
 
@@ -40,13 +40,13 @@ class SmoothTurningCost(navkit.CostTerm):
         if not (self.deadband_rad_s >= 0 and math.isfinite(self.deadband_rad_s)):
             raise ValueError(f"deadband_rad_s must be a finite number >= 0, found {self.deadband_rad_s!r}")
 
-    def cost(self, context: navkit.TickContext) -> NDArray[np.float64]:
+    def cost(self, context: TickContext) -> NDArray[np.float64]:
         turn = context.controls[:, :, 1]  # (K, H) [rad/s], row h held during step h
         now = np.full((turn.shape[0], 1), context.state.omega)  # (K, 1) [rad/s]
         change = np.abs(np.diff(turn, axis=1, prepend=now)).sum(axis=1)  # (K,) [rad/s]
         return np.maximum(0.0, change - self.deadband_rad_s)
 
 
-@navkit.hookimpl
-def register_cost_terms() -> list[type[navkit.CostTerm]]:
+@hookimpl
+def register_cost_terms() -> list[type[CostTerm]]:
     return [SmoothTurningCost]

@@ -13,11 +13,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-import navkit
+from navkit.plugin import ObstacleObservations, Prediction, Predictor, hookimpl
 
 
 @dataclass
-class DampedVelocityPredictor(navkit.Predictor):
+class DampedVelocityPredictor(Predictor):
     """Constant velocity decaying with time constant ``tau_s``: an obstacle moving at v
     [m/s] travels tau_s (1 - exp(-t / tau_s)) v in the time t [s] after its latest
     observation, never more than tau_s v.
@@ -35,7 +35,7 @@ class DampedVelocityPredictor(navkit.Predictor):
     name = "damped_velocity"
     tau_s: float = 1.0
     max_speed_m_s: float = 3.0
-    _latest: navkit.ObstacleObservations | None = field(default=None, init=False, repr=False)
+    _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
     _velocities: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)), init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -47,7 +47,7 @@ class DampedVelocityPredictor(navkit.Predictor):
     def reset(self) -> None:
         self._latest, self._velocities = None, np.zeros((0, 2))
 
-    def observe(self, observations: navkit.ObstacleObservations) -> None:
+    def observe(self, observations: ObstacleObservations) -> None:
         previous = self._latest
         if previous is not None and observations.time_s < previous.time_s:
             raise ValueError(f"observations at t={observations.time_s} s are older than the previous ones at t={previous.time_s} s")
@@ -66,19 +66,19 @@ class DampedVelocityPredictor(navkit.Predictor):
         travelled = -self.tau_s * np.expm1(-ahead / self.tau_s)  # (H,) [s]: tau_s (1 - exp(-t / tau_s))
         return latest.positions[:, None, :] + travelled[None, :, None] * self._velocities[:, None, :]  # (N, H, 2) [m]
 
-    def _require(self) -> navkit.ObstacleObservations:
+    def _require(self) -> ObstacleObservations:
         if self._latest is None:
             raise RuntimeError(f"predictor {self.name!r}: asked to predict before any observation")
         return self._latest
 
-    def tracked(self, now_s: float) -> navkit.ObstacleObservations:
+    def tracked(self, now_s: float) -> ObstacleObservations:
         latest = self._require()
-        return navkit.ObstacleObservations(latest.ids, self._positions_at(np.array([now_s]))[:, 0], latest.radii, now_s)
+        return ObstacleObservations(latest.ids, self._positions_at(np.array([now_s]))[:, 0], latest.radii, now_s)
 
-    def predict(self, times_s: NDArray[np.float64]) -> navkit.Prediction:
-        return navkit.Prediction(self._require().ids, np.asarray(times_s, dtype=float), self._positions_at(times_s))
+    def predict(self, times_s: NDArray[np.float64]) -> Prediction:
+        return Prediction(self._require().ids, np.asarray(times_s, dtype=float), self._positions_at(times_s))
 
 
-@navkit.hookimpl
-def register_predictors() -> list[type[navkit.Predictor]]:
+@hookimpl
+def register_predictors() -> list[type[Predictor]]:
     return [DampedVelocityPredictor]

@@ -1,0 +1,217 @@
+"""The nearest-obstacle pass of a planning tick: candidate x step x obstacle distances and
+their minimum over obstacles, without (K, H, N) arrays.
+
+Two implementations give the same float64 bits:
+
+- ``numpy``: blocks of candidates whose (b, H, N) temporaries stay within a core's cache;
+- ``numba``: one compiled loop over candidates, steps and obstacles, with no temporaries
+  at all (the optional extra ``navkit[fast]``, ``pip install "navkit[fast]"``).
+
+:func:`nearest_pass` uses the compiled kernel when numba is installed and ``NAVKIT_KERNEL``
+is not ``numpy``; :func:`use_kernel` switches at run time. ``NAVKIT_KERNEL=numba`` without
+numba installed is an error naming the extra, never a silent fall-back.
+
+Every value is computed by the same float64 operations in the same order in both: the
+sampled centre distance as the square root of the summed squared offsets, the start and
+the exact closest approach of a step (where its ends are close) with ``hypot`` (numpy's
+and numba's both call the C library's), less the contact distance, less each widening
+term in turn. The compiled kernel is built without fast-math, so that no operations are
+fused or reordered; ``tests/test_kernels.py`` checks the two against each other and
+against the full arrays, bit for bit. These are the operations of navkit before the
+kernels existed, so results did not change with them.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: Sweep distances are computed exactly below this surface distance [m] (see TickContext).
+SWEEP_EXACT_BELOW_M = 1.0
+
+#: The implementations of :func:`nearest_pass`.
+KERNELS = ("numpy", "numba")
+
+
+def centre_distance(trajectories: NDArray, obstacle_x: NDArray, obstacle_y: NDArray) -> NDArray:
+    """(K, H, N) distances from rollout positions (K, H, 3) to obstacle centres given as
+    (N, 1, 1) or (N, 1, H) coordinates.
+
+    Computed obstacle-major, (N, K, H) in memory, and returned as a (K, H, N) view:
+    reductions over obstacles then run over contiguous slabs, several times faster than
+    over a short last axis.
+    """
+    dx = trajectories[None, :, :, 0] - obstacle_x
+    dy = trajectories[None, :, :, 1] - obstacle_y
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return np.moveaxis(np.sqrt(dx, out=dx), 0, 2)
+
+
+def start_distance(here: NDArray, obstacle_now: NDArray, contact: NDArray) -> NDArray:
+    """(N,) surface distance [m] from the robot's position now (2,) to each obstacle now (N, 2)."""
+    return np.hypot(here[0] - obstacle_now[:, 0], here[1] - obstacle_now[:, 1]) - contact
+
+
+def sweep_block(
+    sampled: NDArray[np.float64], trajectories: NDArray[np.float64], here: NDArray[np.float64],
+    obstacle_now: NDArray[np.float64], obstacle_path: NDArray[np.float64], contact: NDArray[np.float64],
+    half_step: float, exact_below_m: float = SWEEP_EXACT_BELOW_M,
+) -> NDArray[np.float64]:
+    """The swept surface distances (b, H, N) [m] of the candidates whose rollouts are
+    ``trajectories`` (b, H, 2 or 3: x, y first), from their sampled surface distances
+    ``sampled`` (b, H, N): the lesser of each step's two ends, replaced by the exact closest
+    approach wherever it is below ``exact_below_m`` [m] (default :data:`SWEEP_EXACT_BELOW_M`).
+    here: (2,) the robot's position now; obstacle_now (N, 2), obstacle_path (N, H, 2) and
+    contact (N,) the obstacles' positions now, at each rollout instant and their contact
+    distances [m]. half_step: half the largest relative displacement of robot and obstacle
+    in one step [m]."""
+    b, h, n = sampled.shape
+    start = start_distance(here, obstacle_now, contact)
+    before = np.concatenate([np.broadcast_to(start, (b, 1, n)), sampled[:, :-1, :]], axis=1)
+    lesser = np.minimum(before, sampled)
+    # Within a step every point lies within half the relative displacement of an end, so
+    # steps whose ends are both far cannot come closer than exact_below_m.
+    kk, hh, nn = np.nonzero(lesser - half_step < exact_below_m)
+    if kk.size:
+        robot_end = trajectories[kk, hh, :2]
+        robot_start = np.where((hh > 0)[:, None], trajectories[kk, np.maximum(hh - 1, 0), :2], here)
+        obstacle_end = obstacle_path[nn, hh]
+        obstacle_start = np.where((hh > 0)[:, None], obstacle_path[nn, np.maximum(hh - 1, 0)], obstacle_now[nn])
+        a = robot_start - obstacle_start
+        d = (robot_end - obstacle_end) - a
+        a0, a1, d0, d1 = a[:, 0], a[:, 1], d[:, 0], d[:, 1]
+        length2 = d0 * d0 + d1 * d1
+        s = np.clip(-(a0 * d0 + a1 * d1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+        lesser[kk, hh, nn] = np.hypot(a0 + s * d0, a1 + s * d1) - contact[nn]
+    return lesser
+
+
+def _numpy_pass(
+    trajectories: NDArray, here: NDArray, obstacle_now: NDArray, path: NDArray, contact: NDArray,
+    terms: list[NDArray], surface: bool, between_steps: bool, half_step: float, rows: bool, sampled: bool,
+    block_elements: int,
+) -> tuple[NDArray, NDArray, NDArray]:
+    k, h = trajectories.shape[:2]
+    n = path.shape[0]
+    distance = np.empty((k, h))
+    row = np.zeros((k, h), dtype=np.int64)
+    least_sampled = np.empty((k, h)) if sampled else np.empty((0, 0))
+    obstacle_x, obstacle_y = path[:, None, :, 0], path[:, None, :, 1]
+    block = max(1, block_elements // (h * n))
+    for first in range(0, k, block):
+        rollouts = trajectories[first:first + block]
+        d = centre_distance(rollouts, obstacle_x, obstacle_y)
+        if surface:
+            d = d - contact
+        if sampled:
+            least_sampled[first:first + block] = d.min(axis=2)
+        if between_steps:
+            d = sweep_block(d, rollouts, here, obstacle_now, path, contact, half_step)
+        for term in terms:
+            d = d - term
+        if rows:
+            nearest = np.argmin(d, axis=2)
+            row[first:first + block] = nearest
+            distance[first:first + block] = np.take_along_axis(d, nearest[:, :, None], axis=2)[:, :, 0]
+        else:
+            distance[first:first + block] = d.min(axis=2)
+    return distance, row, least_sampled
+
+
+_numba_pass: Any = None
+_selected: str | None = None
+
+
+def _load_numba() -> Any:
+    global _numba_pass
+    if _numba_pass is None:
+        from navkit.kernels.compiled import nearest_pass_compiled  # noqa: PLC0415 (optional: navkit[fast], numba)
+
+        _numba_pass = nearest_pass_compiled
+    return _numba_pass
+
+
+def numba_available() -> bool:
+    """Whether numba, the optional extra ``navkit[fast]``, is installed."""
+    try:
+        import numba  # noqa: F401, PLC0415 (optional: navkit[fast])
+    except ImportError:
+        return False
+    return True
+
+
+def use_kernel(name: str | None) -> str:
+    """Select the implementation of :func:`nearest_pass`: ``"numpy"``, ``"numba"``, or None
+    for the default (``NAVKIT_KERNEL`` if set, else numba where installed, else numpy).
+    Returns the name selected. ``"numba"`` without numba installed raises ImportError
+    naming the extra."""
+    global _selected
+    if name is None:
+        name = os.environ.get("NAVKIT_KERNEL") or ("numba" if numba_available() else "numpy")
+        source = f"NAVKIT_KERNEL={name!r}" if os.environ.get("NAVKIT_KERNEL") else name
+    else:
+        source = repr(name)
+    if name not in KERNELS:
+        raise ValueError(f"kernel {source} is unknown; valid kernels: {', '.join(KERNELS)}")
+    if name == "numba":
+        if not numba_available():
+            raise ImportError(f"kernel {source} needs numba, the optional extra navkit[fast]: pip install \"navkit[fast]\"")
+        _load_numba()
+    _selected = name
+    return name
+
+
+def selected_kernel() -> str:
+    """The implementation :func:`nearest_pass` uses (selecting the default on first call)."""
+    return _selected if _selected is not None else use_kernel(None)
+
+
+def nearest_pass(
+    trajectories: NDArray[np.float64], here: NDArray[np.float64], obstacle_now: NDArray[np.float64],
+    path: NDArray[np.float64], contact: NDArray[np.float64], terms: list[NDArray[np.float64]], *,
+    surface: bool, between_steps: bool, half_step: float, rows: bool, sampled: bool, block_elements: int = 1 << 15,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+    """The least distance over obstacles at each rollout step, and where it comes from.
+
+    trajectories: (K, H, 3) rollout poses. here: (2,) the robot's position now [m].
+    obstacle_now: (N, 2), path: (N, H, 2) the obstacles' positions now and at each rollout
+    instant [m], N >= 1. contact: (N,) contact distances [m]. terms: widening amounts (H, N)
+    [m], subtracted in order. surface: subtract ``contact`` (else centre distance).
+    between_steps: the closest approach during each step (surface only), exact below
+    :data:`SWEEP_EXACT_BELOW_M` given ``half_step`` [m]. rows: find the nearest obstacle's
+    row (the first on ties). sampled: also the least sampled surface distance.
+
+    Returns (distance (K, H) [m], row (K, H), zeros unless ``rows``, sampled (K, H) [m],
+    empty unless ``sampled``).
+    """
+    kernel = selected_kernel()
+    if kernel == "numba":
+        h, n = trajectories.shape[1], path.shape[0]
+        widen = np.zeros((len(terms), h, n))
+        for i, term in enumerate(terms):
+            widen[i] = term
+        return _numba_pass(
+            np.ascontiguousarray(trajectories), np.ascontiguousarray(here, dtype=float), np.ascontiguousarray(obstacle_now),
+            np.ascontiguousarray(path.transpose(1, 0, 2)), np.ascontiguousarray(contact), widen,
+            surface, between_steps, float(half_step), rows, sampled, SWEEP_EXACT_BELOW_M,
+        )
+    return _numpy_pass(trajectories, here, obstacle_now, path, contact, terms, surface, between_steps, half_step, rows, sampled, block_elements)
+
+
+def warm_up() -> str:
+    """Load the selected kernel now (numba: import it and load its compiled code, about
+    half a second): done before a pool of worker processes is forked, each worker inherits
+    it instead of loading it again. Returns the kernel's name."""
+    kernel = selected_kernel()
+    trajectories = np.zeros((1, 2, 3))
+    path = np.ones((1, 2, 2))
+    nearest_pass(
+        trajectories, np.zeros(2), np.ones((1, 2)), path, np.zeros(1), [], surface=True, between_steps=True,
+        half_step=0.1, rows=True, sampled=True,
+    )
+    return kernel
