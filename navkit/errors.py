@@ -110,7 +110,9 @@ def plugin_failure(who: str, method: str, exc: BaseException, at: str = "") -> P
     a ``sys.exit``, a BaseException of the plugin's own, or an ordinary exception (kept as
     the cause). The caller lets a stop through first (:func:`is_stop`)."""
     if isinstance(exc, SystemExit):
-        error = PluginError(f"{who} called sys.exit({exc.code!r}) in {method}{at}; a component must return or raise, never end the process")
+        error = PluginError(
+            f"{who} called sys.exit({exc.code!r}) in {method}{at}; a component must return or raise, never end the process"
+        )
     elif not isinstance(exc, Exception):
         error = PluginError(f"{who} in {method}{at}: {raised_text(exc)}")
     else:
@@ -128,11 +130,15 @@ def raised_text(exc: BaseException) -> str:
     if isinstance(exc, SystemExit):
         return f"called sys.exit({exc.code!r}); a plugin must return or raise, never end the process"
     if isinstance(exc, KeyboardInterrupt):
-        return ("raised KeyboardInterrupt, and no signal did (no Ctrl-C reached navkit); a plugin must raise an "
-                "ordinary error")
+        return (
+            "raised KeyboardInterrupt, and no signal did (no Ctrl-C reached navkit); a plugin must raise an "
+            "ordinary error"
+        )
     if not isinstance(exc, Exception):
-        return (f"raised {type(exc).__name__}: {exc} (a BaseException, not an Exception: a plugin must raise an "
-                "ordinary error)")
+        return (
+            f"raised {type(exc).__name__}: {exc} (a BaseException, not an Exception: a plugin must raise an "
+            "ordinary error)"
+        )
     return f"{type(exc).__name__}: {exc}"
 
 
@@ -142,8 +148,14 @@ def did_you_mean(name: str, valid: Iterable[str]) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
-def plugin_call(who: str, method: str, now: float | None, fn: Callable[..., Any], *args: Any,
-                 passes: tuple[type[BaseException], ...] = (PluginError,)) -> Any:
+def plugin_call(
+    who: str,
+    method: str,
+    now: float | None,
+    fn: Callable[..., Any],
+    *args: Any,
+    passes: tuple[type[BaseException], ...] = (PluginError,),
+) -> Any:
     """``fn(*args)``: a plugin's code, named ``who`` in errors (``"sensor 'noisy' (plugin
     'navkit')"``), in ``method`` at ``now`` [s] (None: before the episode's ticks). A stop
     goes on (:func:`is_stop`), and so do the errors of ``passes``; anything

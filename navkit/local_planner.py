@@ -102,7 +102,8 @@ class LocalPlanner:
             self._generator.component.check(limits, self.control_period_s, self.time_axis)
         except ValueError as exc:
             raise ConfigError(
-                composition.source, composition.trajectories.key_path,
+                composition.source,
+                composition.trajectories.key_path,
                 f"trajectory generator {composition.trajectories.name!r}: {exc}",
             ) from None
         except Exception as exc:
@@ -110,8 +111,7 @@ class LocalPlanner:
         checks = getattr(self._generator.component, "per_tick_checks", "full")
         if checks not in ("full", "light"):
             raise PluginError(
-                f"{self._generator.who} declares "
-                f"per_tick_checks = {checks!r}; expected 'full' or 'light'"
+                f"{self._generator.who} declares per_tick_checks = {checks!r}; expected 'full' or 'light'"
             )
         self._previous: tuple[np.ndarray, float] | None = None
         self._last_now: float | None = None  # the latest tick's instant [s] this episode
@@ -129,7 +129,10 @@ class LocalPlanner:
         self._weights = np.array([s.weight for s in composition.cost_terms], dtype=float)
         self._weights.setflags(write=False)
         self._span_floors = np.array(
-            [s.span_floor if s.span_floor is not None else t.component.span_floor for s, t in zip(composition.cost_terms, self._cost_terms)],
+            [
+                s.span_floor if s.span_floor is not None else t.component.span_floor
+                for s, t in zip(composition.cost_terms, self._cost_terms)
+            ],
             dtype=float,
         )
         self._span_floors.setflags(write=False)
@@ -139,7 +142,9 @@ class LocalPlanner:
         self._stage_names["checks"] = "navkit's checks of the planner's components"
 
     @classmethod
-    def from_composition(cls, composition: PlannerComposition, registry: ComponentRegistry, **kwargs: Any) -> "LocalPlanner":
+    def from_composition(
+        cls, composition: PlannerComposition, registry: ComponentRegistry, **kwargs: Any
+    ) -> LocalPlanner:
         """Same as the constructor; for symmetry with :func:`build_local_planner`."""
         return cls(composition, registry, **kwargs)
 
@@ -216,7 +221,9 @@ class LocalPlanner:
             return decision
         return self._plan(state, goal, obstacles, now_s)
 
-    def _plan(self, state: RobotState, goal: ArrayLike, obstacles: ObstacleObservations, now_s: float | None) -> Decision:
+    def _plan(
+        self, state: RobotState, goal: ArrayLike, obstacles: ObstacleObservations, now_s: float | None
+    ) -> Decision:
         now, goal_xy = _check_inputs(state, goal, obstacles, now_s)
         if self._last_now is not None and now < self._last_now:
             # The caller's mistake, named as such before any component sees it.
@@ -226,7 +233,9 @@ class LocalPlanner:
             )
         self._last_now = now
         previous, previous_time = self._previous if self._previous is not None else (None, None)
-        request = TrajectoryRequest(now, state, self.limits, self.control_period_s, self.time_axis, previous, previous_time)
+        request = TrajectoryRequest(
+            now, state, self.limits, self.control_period_s, self.time_axis, previous, previous_time
+        )
         batch = self._guard(self._generator, "generate", now, self.trajectory_generator.generate, request)
         candidates, controls, trajectories, window = self._check_batch(batch, state, now)
 
@@ -235,9 +244,18 @@ class LocalPlanner:
         prediction = self._guard(self._predictor, "predict", now, self.predictor.predict, now + self.time_axis)
         self._check_prediction(prediction, tracked, obstacles, now)
         context = TickContext(
-            now_s=now, state=state, limits=self.limits, goal=goal_xy, candidates=candidates,
-            time_axis=self.time_axis, trajectories=trajectories, obstacles=tracked,
-            prediction=prediction, window=window, static_geometry=self.static_geometry, controls=controls,
+            now_s=now,
+            state=state,
+            limits=self.limits,
+            goal=goal_xy,
+            candidates=candidates,
+            time_axis=self.time_axis,
+            trajectories=trajectories,
+            obstacles=tracked,
+            prediction=prediction,
+            window=window,
+            static_geometry=self.static_geometry,
+            controls=controls,
             control_period_s=self.control_period_s,
         )
         candidates, controls, trajectories = context.candidates, context.controls, context.trajectories
@@ -278,17 +296,28 @@ class LocalPlanner:
         for a in (earliest_time, earliest_obstacle, static_violation):
             a.setflags(write=False)
         evaluation = CandidateEvaluation(
-            self.term_names, self._weights, raw, admissible, self._span_floors,
-            violation_time_s=earliest_time, obstacle_id=earliest_obstacle, static_violation=static_violation,
+            self.term_names,
+            self._weights,
+            raw,
+            admissible,
+            self._span_floors,
+            violation_time_s=earliest_time,
+            obstacle_id=earliest_obstacle,
+            static_violation=static_violation,
         )
         selection = self._guard(self._planner, "select", now, self._planner.component.select, context, evaluation)
         self._check_selection(selection, candidates, len(self._cost_terms), now)
         if admissible.any() == bool(selection.fallback):
-            problem = (f"fallback {selection.fallback!r} although {int(admissible.sum())} candidates are admissible"
-                       if selection.fallback else "no fallback named although no candidate is admissible")
+            problem = (
+                f"fallback {selection.fallback!r} although {int(admissible.sum())} candidates are admissible"
+                if selection.fallback
+                else "no fallback named although no candidate is admissible"
+            )
             raise self._fail(self._planner, now, problem)
         if not selection.fallback and selection.index >= 0 and not admissible[selection.index]:
-            raise self._fail(self._planner, now, f"chose candidate {selection.index}, which is not admissible, without a fallback")
+            raise self._fail(
+                self._planner, now, f"chose candidate {selection.index}, which is not admissible, without a fallback"
+            )
         v, omega = (float(c) for c in selection.command)
         if not (np.isfinite(v) and np.isfinite(omega) and window.contains(v, omega)):
             raise PluginError(
@@ -296,31 +325,46 @@ class LocalPlanner:
                 f"({v!r}, {omega!r}), outside the dynamic window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x "
                 f"[{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s"
             )
-        if selection.index >= 0 and not (v == candidates[selection.index, 0] and omega == candidates[selection.index, 1]):
+        if selection.index >= 0 and not (
+            v == candidates[selection.index, 0] and omega == candidates[selection.index, 1]
+        ):
             chosen = tuple(float(c) for c in candidates[selection.index])
-            raise self._fail(self._planner, now, f"command ({v!r}, {omega!r}) is not candidate {selection.index} {chosen}")
+            raise self._fail(
+                self._planner, now, f"command ({v!r}, {omega!r}) is not candidate {selection.index} {chosen}"
+            )
         solution = self._solution(selection, controls, (v, omega), now)
         self._previous = (solution, now)
         weighted = self._weights[:, None] * selection.normalised_costs
         explanation = TickExplanation(
-            candidates=candidates, trajectories=trajectories, term_names=self.term_names, weights=self._weights.copy(),
-            raw_costs=raw, normalised_costs=selection.normalised_costs, weighted_costs=weighted,
-            total_cost=selection.total_cost, admissible=admissible, rejected_by=rejected_by,
-            violation_time_s=violation_time, obstacle_id=obstacle_id, rejection_templates=self._templates,
-            fallback=str(selection.fallback), fallback_reason=str(selection.fallback_reason),
-            controls=controls, solution=solution, generator=self._generator.label,
+            candidates=candidates,
+            trajectories=trajectories,
+            term_names=self.term_names,
+            weights=self._weights.copy(),
+            raw_costs=raw,
+            normalised_costs=selection.normalised_costs,
+            weighted_costs=weighted,
+            total_cost=selection.total_cost,
+            admissible=admissible,
+            rejected_by=rejected_by,
+            violation_time_s=violation_time,
+            obstacle_id=obstacle_id,
+            rejection_templates=self._templates,
+            fallback=str(selection.fallback),
+            fallback_reason=str(selection.fallback_reason),
+            controls=controls,
+            solution=solution,
+            generator=self._generator.label,
         )
         return Decision((v, omega), bool(selection.braking), int(selection.index), window, explanation, prediction)
 
     # --- checks on what components return ---------------------------------------------
 
     def _fail_build(self, named: _Named, method: str, exc: Exception) -> PluginError:
-        return PluginError(
-            f"{named.who} raised in {method}: "
-            f"{type(exc).__name__}: {exc}"
-        )
+        return PluginError(f"{named.who} raised in {method}: {type(exc).__name__}: {exc}")
 
-    def _check_batch(self, batch: Any, state: RobotState, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, DynamicWindow]:
+    def _check_batch(
+        self, batch: Any, state: RobotState, now: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, DynamicWindow]:
         """The generator's batch, checked against its contract
         (:func:`navkit.plugin.contracts.batch_problem`; only the shape, dtype, finiteness
         and window rules for a generator that declares ``per_tick_checks = "light"``), its
@@ -328,8 +372,15 @@ class LocalPlanner:
         the decision and the braking fallback use."""
         named = self._generator
         bounded = named.component.acceleration_bounded
-        problem = batch_problem(batch, state, self.limits, self.control_period_s, self.time_axis, bounded,
-                                light=named.component.per_tick_checks == "light")
+        problem = batch_problem(
+            batch,
+            state,
+            self.limits,
+            self.control_period_s,
+            self.time_axis,
+            bounded,
+            light=named.component.per_tick_checks == "light",
+        )
         if problem is not None:
             raise self._fail(named, now, problem)
         for a in (batch.commands, batch.controls, batch.trajectories):
@@ -337,7 +388,9 @@ class LocalPlanner:
         reachable = reachable_window(state, self.limits, self.control_period_s, bounded)
         return batch.commands, batch.controls, batch.trajectories, reachable
 
-    def _solution(self, selection: Selection, controls: np.ndarray, command: tuple[float, float], now: float) -> np.ndarray:
+    def _solution(
+        self, selection: Selection, controls: np.ndarray, command: tuple[float, float], now: float
+    ) -> np.ndarray:
         """(H, 2) the plan of this tick: the planner's control sequence, else the chosen
         candidate's, else (braking) the command held."""
         h = self.time_axis.shape[0]
@@ -371,9 +424,7 @@ class LocalPlanner:
             raise plugin_failure(named.who, method, exc, f" at t={now:.3f} s" if now is not None else "")
 
     def _fail(self, named: _Named, now: float, problem: str) -> PluginError:
-        return PluginError(
-            f"{named.who} at t={now:.3f} s: {problem}"
-        )
+        return PluginError(f"{named.who} at t={now:.3f} s: {problem}")
 
     def _check_prediction(self, prediction: Any, tracked: Any, obstacles: ObstacleObservations, now: float) -> None:
         problem = prediction_problem(prediction, tracked, obstacles.ids, self.time_axis.shape[0])
@@ -395,7 +446,6 @@ class LocalPlanner:
         if problem is not None:
             raise self._fail(named, now, problem)
         return np.asarray(cost)  # converted to float by the assignment into the (T, K) cost array
-
 
 
 def _check_inputs(state: Any, goal: Any, obstacles: Any, now_s: Any) -> tuple[float, np.ndarray]:
@@ -453,11 +503,15 @@ def observations(
     try:
         pos = np.asarray(positions, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"observations: positions: expected (N, 2) numbers, x, y [m] per obstacle, found {positions!r}") from None
+        raise ValueError(
+            f"observations: positions: expected (N, 2) numbers, x, y [m] per obstacle, found {positions!r}"
+        ) from None
     if pos.shape == (0,):
         pos = pos.reshape(0, 2)
     if pos.ndim != 2 or pos.shape[1] != 2:
-        raise ValueError(f"observations: positions: expected shape (N, 2), x, y [m] per obstacle, found shape {pos.shape}")
+        raise ValueError(
+            f"observations: positions: expected shape (N, 2), x, y [m] per obstacle, found shape {pos.shape}"
+        )
     n = pos.shape[0]
     try:
         r = np.asarray(radii, dtype=float)
@@ -466,5 +520,7 @@ def observations(
     if r.ndim == 0:
         r = np.full(n, r)
     elif r.shape != (n,):
-        raise ValueError(f"observations: radii: expected one radius [m] or shape ({n},), one per position (positions {pos.shape}), found shape {r.shape}")
+        raise ValueError(
+            f"observations: radii: expected one radius [m] or shape ({n},), one per position (positions {pos.shape}), found shape {r.shape}"
+        )
     return ObstacleObservations(np.arange(n) if ids is None else np.asarray(ids), pos, r, time_s)

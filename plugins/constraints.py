@@ -129,8 +129,12 @@ class PredictedCollisionConstraint(Constraint):
 
     def evaluate(self, context: TickContext) -> ConstraintResult:
         nearest, rows = context.nearest_obstacle(
-            "predicted", between_steps=self.between_steps, inflation_sigmas=self.inflation_sigmas,
-            growth=self.growth, growth_max_m=self.growth_max_m, rows=True,
+            "predicted",
+            between_steps=self.between_steps,
+            inflation_sigmas=self.inflation_sigmas,
+            growth=self.growth,
+            growth_max_m=self.growth_max_m,
+            rows=True,
         )
         return first_contact_of_nearest(nearest, rows, self.margin_m, context)
 
@@ -175,7 +179,9 @@ class ContingencyConstraint(ManoeuvrePolicy, Constraint):
         for name in self.manoeuvres:  # the library, one manoeuvre at a time, for the candidates still pending
             if not pending.size:
                 break
-            controls = branched_controls(context.controls[pending], context.time_axis, branch, (name,), context.limits, self.turn_s)
+            controls = branched_controls(
+                context.controls[pending], context.time_axis, branch, (name,), context.limits, self.turn_s
+            )
             outcome = judge(sets, context.state, controls[:, 0], context.time_axis, self.margin_m)
             safe, fails_at, row = self.verdict(outcome)
             later = fails_at > latest[pending]
@@ -185,7 +191,9 @@ class ContingencyConstraint(ManoeuvrePolicy, Constraint):
         admissible[pending] = False
         step = np.minimum(latest[pending], h - 1)
         time_s[pending] = context.time_axis[step]
-        obstacle_id[pending] = np.where(latest_row[pending] >= 0, context.obstacles.ids[np.maximum(latest_row[pending], 0)], -1)
+        obstacle_id[pending] = np.where(
+            latest_row[pending] >= 0, context.obstacles.ids[np.maximum(latest_row[pending], 0)], -1
+        )
         return ConstraintResult(admissible, time_s, obstacle_id)
 
 

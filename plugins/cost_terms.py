@@ -137,7 +137,9 @@ class ClearanceCost(_ProximityCost):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not self.look_ahead_s > 0:
-            raise ValueError(f"look_ahead_s must be a positive number of seconds (inf: the whole rollout), found {self.look_ahead_s!r}")
+            raise ValueError(
+                f"look_ahead_s must be a positive number of seconds (inf: the whole rollout), found {self.look_ahead_s!r}"
+            )
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
         per_step = context.nearest_obstacle("current", measure=self.distance)[0]
@@ -173,7 +175,11 @@ class FutureClearanceCost(_ProximityCost):
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
         per_step = context.nearest_obstacle(
-            "predicted", measure=self.distance, inflation_sigmas=self.inflation_sigmas, growth=self.growth, growth_max_m=self.growth_max_m,
+            "predicted",
+            measure=self.distance,
+            inflation_sigmas=self.inflation_sigmas,
+            growth=self.growth,
+            growth_max_m=self.growth_max_m,
         )[0]
         return exponential_proximity(_least(per_step, self.steps), context.d_safe, self.gain)
 
@@ -199,7 +205,9 @@ class RiskRule:
         if not (self.beta >= 0 and math.isfinite(self.beta)):
             raise ValueError(f"beta must be a finite number >= 0, found {self.beta!r}")
         if not self.min_distance_dsafe < self.max_distance_dsafe:
-            raise ValueError(f"min_distance_dsafe ({self.min_distance_dsafe}) must be below max_distance_dsafe ({self.max_distance_dsafe})")
+            raise ValueError(
+                f"min_distance_dsafe ({self.min_distance_dsafe}) must be below max_distance_dsafe ({self.max_distance_dsafe})"
+            )
 
 
 _PI12, _PI6 = math.pi / 12, math.pi / 6
@@ -263,9 +271,13 @@ class RiskCost(CostTerm):
             if len(self.betas) != 5 or any(not (b >= 0 and math.isfinite(b)) for b in self.betas):
                 raise ValueError(f"betas must be five finite numbers >= 0, found {self.betas!r}")
         rules = self.rules if self.table == "custom" else risk_table(self.table, self.betas)
-        object.__setattr__(self, "_rules", np.array(
-            [(r.max_bearing_rad, r.min_distance_dsafe, r.max_distance_dsafe, r.beta) for r in rules], dtype=float
-        ))
+        object.__setattr__(
+            self,
+            "_rules",
+            np.array(
+                [(r.max_bearing_rad, r.min_distance_dsafe, r.max_distance_dsafe, r.beta) for r in rules], dtype=float
+            ),
+        )
 
     @property
     def active_rules(self) -> NDArray[np.float64]:
@@ -278,7 +290,9 @@ class RiskCost(CostTerm):
         # place, so the sum over obstacles adds the same numbers in the same order.
         rules = self.active_rules
         d_safe = context.d_safe
-        kk, nn, bearing, centre = context.final_matches([(b, lo * d_safe, hi * d_safe) for b, lo, hi, _ in rules])  # (P,)
+        kk, nn, bearing, centre = context.final_matches(
+            [(b, lo * d_safe, hi * d_safe) for b, lo, hi, _ in rules]
+        )  # (P,)
         bearing = np.abs(bearing)
         distance = centre / d_safe  # in d_safe
         matched = np.zeros(bearing.shape)

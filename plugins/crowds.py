@@ -41,8 +41,11 @@ def _import_extra(module: str, model: str) -> Any:
     try:
         return importlib.import_module(module)
     except ImportError as exc:
-        raise ConfigError(f"motion model {model!r}", "", f'needs {module}, the optional extra navkit[{_EXTRA}]: '
-                          f'pip install "navkit[{_EXTRA}]"') from exc
+        raise ConfigError(
+            f"motion model {model!r}",
+            "",
+            f'needs {module}, the optional extra navkit[{_EXTRA}]: pip install "navkit[{_EXTRA}]"',
+        ) from exc
 
 
 def _import_pysocialforce(model: str) -> Any:
@@ -74,7 +77,9 @@ def _check_region(region: tuple[float, float, float, float] | None) -> None:
     if region is None:
         return
     if len(region) != 4 or not all(math.isfinite(v) for v in region) or region[0] > region[1] or region[2] > region[3]:
-        raise ValueError(f"goals_region must be [x_min, x_max, y_min, y_max], finite, min <= max, found {list(region)!r}")
+        raise ValueError(
+            f"goals_region must be [x_min, x_max, y_min, y_max], finite, min <= max, found {list(region)!r}"
+        )
 
 
 class _Goals:
@@ -82,12 +87,20 @@ class _Goals:
     bounds), inside the arena and ``clearance_m`` clear of its edge and of the static
     geometry, from the episode's random stream only."""
 
-    def __init__(self, model: str, region: tuple[float, float, float, float] | None, arena: Any, static_geometry: Any,
-                 clearance_m: float) -> None:
+    def __init__(
+        self,
+        model: str,
+        region: tuple[float, float, float, float] | None,
+        arena: Any,
+        static_geometry: Any,
+        clearance_m: float,
+    ) -> None:
         self.model = model
         if region is None:
             if arena is None:
-                raise ConfigError(f"motion model {model!r}", "goals_region", "needed when the crowd has no arena to draw goals in")
+                raise ConfigError(
+                    f"motion model {model!r}", "goals_region", "needed when the crowd has no arena to draw goals in"
+                )
             x0, y0, x1, y1 = arena.bounds
             region = (x0, x1, y0, y1)
         self.low, self.high = np.array([region[0], region[2]]), np.array([region[1], region[3]])
@@ -95,13 +108,21 @@ class _Goals:
         self.walls = None if static_geometry is None else static_geometry.buffer(clearance_m)
         # a region of zero width or height is a line or a point, where shapely's box would be empty
         spans = self.high > self.low
-        where = (shapely.box(*self.low, *self.high) if spans.all() else
-                 shapely.linestrings([self.low, self.high]) if spans.any() else shapely.points(self.low))
+        where = (
+            shapely.box(*self.low, *self.high)
+            if spans.all()
+            else shapely.linestrings([self.low, self.high])
+            if spans.any()
+            else shapely.points(self.low)
+        )
         free = where if self.inside is None else where.intersection(self.inside)
         free = free if self.walls is None else free.difference(self.walls)
         if free.is_empty:
-            raise ConfigError(f"motion model {model!r}", "goals_region",
-                              f"{list(region)!r} has no point inside the arena {clearance_m} m clear of its edge and the static geometry")
+            raise ConfigError(
+                f"motion model {model!r}",
+                "goals_region",
+                f"{list(region)!r} has no point inside the arena {clearance_m} m clear of its edge and the static geometry",
+            )
         for g in (self.inside, self.walls):
             if g is not None:
                 shapely.prepare(g)
@@ -123,8 +144,11 @@ class _Goals:
             batch = rng.uniform(self.low, self.high, (max(2 * n, 8), 2))
             out = np.concatenate([out, batch[self._allowed(batch)]])
         if len(out) < n:
-            raise ConfigError(f"motion model {self.model!r}", "goals_region",
-                              "too little of it is inside the arena and clear of the static geometry to draw goals in")
+            raise ConfigError(
+                f"motion model {self.model!r}",
+                "goals_region",
+                "too little of it is inside the arena and clear of the static geometry to draw goals in",
+            )
         return out[:n]
 
 
@@ -134,8 +158,9 @@ def _robot_velocity(view: CrowdView) -> NDArray[np.float64]:
     return np.array([r.v * math.cos(r.theta), r.v * math.sin(r.theta)])
 
 
-def _movers(view: CrowdView, sees_robot: bool, sees_others: bool, far_m: float
-            ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+def _movers(
+    view: CrowdView, sees_robot: bool, sees_others: bool, far_m: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """What the crowd reacts to besides itself, one row each: positions (N, 2) [m],
     velocities (N, 2) [m/s], radii (N,) [m]: the robot first (when seen), then every other
     group's obstacle (when seen). One absent (NaN, or no robot: open loop) is parked still,
@@ -235,12 +260,22 @@ class SocialForce(_GoalSeekers):
         for key in ("social_factor", "wall_factor", "relaxation_time_s", "max_step_s"):
             _positive(self, key)
         if not (math.isfinite(self.goal_radius_m) and self.goal_radius_m >= 0.5):
-            raise ValueError(f"goal_radius_m must be >= 0.5 (pysocialforce halts a pedestrian within 0.5 m of its goal), found {self.goal_radius_m!r}")
+            raise ValueError(
+                f"goal_radius_m must be >= 0.5 (pysocialforce halts a pedestrian within 0.5 m of its goal), found {self.goal_radius_m!r}"
+            )
 
     def start(self, start_positions, rng, *, radii, period_s, arena, static_geometry=None, scenario_dir="."):
         psf = _import_pysocialforce(self.name)
-        return _SocialForceCrowd(self, psf, np.asarray(start_positions, dtype=float), rng, np.asarray(radii, dtype=float),
-                                 float(period_s), arena, static_geometry)
+        return _SocialForceCrowd(
+            self,
+            psf,
+            np.asarray(start_positions, dtype=float),
+            rng,
+            np.asarray(radii, dtype=float),
+            float(period_s),
+            arena,
+            static_geometry,
+        )
 
 
 class _SocialForceCrowd(Crowd):
@@ -262,27 +297,44 @@ class _SocialForceCrowd(Crowd):
         # (step_width, agent_radius, ...) from the top level, where its own defaults lack them
         config = {
             "scene": {"enable_group": False},
-            "step_width": dt, "agent_radius": float(radii.max()) if len(radii) else 0.2, "max_speed_multiplier": 1.0,
+            "step_width": dt,
+            "agent_radius": float(radii.max()) if len(radii) else 0.2,
+            "max_speed_multiplier": 1.0,
             "tau": model.relaxation_time_s,
             "desired_force": {"factor": 1.0, "relaxation_time": model.relaxation_time_s, "goal_threshold": 0.2},
-            "social_force": {"factor": model.social_factor, "lambda_importance": 2.0, "gamma": 0.35, "n": 2, "n_prime": 3},
+            "social_force": {
+                "factor": model.social_factor,
+                "lambda_importance": 2.0,
+                "gamma": 0.35,
+                "n": 2,
+                "n_prime": 3,
+            },
             "obstacle_force": {"factor": model.wall_factor, "sigma": 0.2, "threshold": 3.0},
         }
         self.dt = dt
-        self.sim = psf.Simulator(self._state(starts, np.zeros((0, 2)), np.zeros((0, 2))), groups=None, obstacles=None,
-                                 config_file=io.StringIO(toml.dumps(config)))
+        self.sim = psf.Simulator(
+            self._state(starts, np.zeros((0, 2)), np.zeros((0, 2))),
+            groups=None,
+            obstacles=None,
+            config_file=io.StringIO(toml.dumps(config)),
+        )
         self.sim.env = _SampledWalls(_wall_points(arena, static_geometry, 0.1))
         if (self.sim.peds.step_width, self.sim.peds.max_speed_multiplier) != (dt, 1.0):
-            raise RuntimeError(f"pysocialforce {getattr(psf, '__version__', '?')} did not take navkit's step "
-                               f"({self.sim.peds.step_width} s, not {dt} s): navkit[{_EXTRA}] is tested with pysocialforce 1.1")
+            raise RuntimeError(
+                f"pysocialforce {getattr(psf, '__version__', '?')} did not take navkit's step "
+                f"({self.sim.peds.step_width} s, not {dt} s): navkit[{_EXTRA}] is tested with pysocialforce 1.1"
+            )
 
     def _state(self, positions, mover_positions, mover_velocities) -> NDArray[np.float64]:
         """(M + N, 6) rows [x, y, vx, vy, gx, gy]; a mover's goal is 1 m ahead of it."""
         ahead = mover_positions + np.where(np.hypot(*mover_velocities.T)[:, None] > 0, mover_velocities, [1.0, 0.0])
-        return np.column_stack([
-            np.concatenate([positions, mover_positions]), np.concatenate([self.velocities, mover_velocities]),
-            np.concatenate([self.goals, ahead]),
-        ])
+        return np.column_stack(
+            [
+                np.concatenate([positions, mover_positions]),
+                np.concatenate([self.velocities, mover_velocities]),
+                np.concatenate([self.goals, ahead]),
+            ]
+        )
 
     def step(self, view: CrowdView) -> NDArray[np.float64]:
         movers, mover_v, _ = _movers(view, self.model.sees_robot, self.model.sees_others, self._FAR_M)
@@ -290,11 +342,15 @@ class _SocialForceCrowd(Crowd):
         peds = self.sim.peds
         for k in range(self.substeps):  # each sub-step starts where the last ended
             state = self._state(positions, movers + mover_v * (k * self.dt), mover_v)
-            peds.initial_speeds = np.concatenate([np.full(self.m, self.model.preferred_speed_m_s), np.hypot(*mover_v.T)])
+            peds.initial_speeds = np.concatenate(
+                [np.full(self.m, self.model.preferred_speed_m_s), np.hypot(*mover_v.T)]
+            )
             peds.update(state, [])
             peds.ped_states.clear()  # its history, kept for its plots: navkit keeps its own
             peds.group_states.clear()
-            with np.errstate(divide="ignore", invalid="ignore"):  # its speed cap divides by a zero speed, then zeroes it
+            with np.errstate(
+                divide="ignore", invalid="ignore"
+            ):  # its speed cap divides by a zero speed, then zeroes it
                 self.sim.step_once()
             positions = np.array(peds.state[: self.m, 0:2])
             self.velocities = np.array(peds.state[: self.m, 2:4])
@@ -302,7 +358,9 @@ class _SocialForceCrowd(Crowd):
             if arrived.any():
                 self.goals[arrived] = self.goals_of.draw(self.rng, int(arrived.sum()))
         if not np.isfinite(positions).all():
-            raise FloatingPointError(f"pysocialforce moved {int((~np.isfinite(positions)).any(axis=1).sum())} pedestrians to NaN")
+            raise FloatingPointError(
+                f"pysocialforce moved {int((~np.isfinite(positions)).any(axis=1).sum())} pedestrians to NaN"
+            )
         return positions
 
 
@@ -332,15 +390,25 @@ class Orca(_GoalSeekers):
         super().__post_init__()
         for key in ("goal_radius_m", "time_horizon_s", "time_horizon_obstacles_s", "neighbor_distance_m"):
             _positive(self, key)
-        if isinstance(self.max_neighbors, bool) or not (isinstance(self.max_neighbors, int) and self.max_neighbors >= 1):
+        if isinstance(self.max_neighbors, bool) or not (
+            isinstance(self.max_neighbors, int) and self.max_neighbors >= 1
+        ):
             raise ValueError(f"max_neighbors must be an integer >= 1, found {self.max_neighbors!r}")
         if not (math.isfinite(self.gap_m) and self.gap_m >= 0):
             raise ValueError(f"gap_m must be a finite number >= 0, found {self.gap_m!r}")
 
     def start(self, start_positions, rng, *, radii, period_s, arena, static_geometry=None, scenario_dir="."):
         pyrvo = _import_extra("pyrvo", self.name)
-        return _OrcaCrowd(self, pyrvo, np.asarray(start_positions, dtype=float), rng, np.asarray(radii, dtype=float),
-                          float(period_s), arena, static_geometry)
+        return _OrcaCrowd(
+            self,
+            pyrvo,
+            np.asarray(start_positions, dtype=float),
+            rng,
+            np.asarray(radii, dtype=float),
+            float(period_s),
+            arena,
+            static_geometry,
+        )
 
 
 def _orca_outlines(arena: Any, static_geometry: Any) -> list[NDArray[np.float64]]:
@@ -370,7 +438,12 @@ class _OrcaCrowd(Crowd):
         self.goals = self.goals_of.draw(rng, self.m)
         sim = pyrvo.RVOSimulator()
         sim.set_time_step(period_s)
-        self.params = (model.neighbor_distance_m, model.max_neighbors, model.time_horizon_s, model.time_horizon_obstacles_s)
+        self.params = (
+            model.neighbor_distance_m,
+            model.max_neighbors,
+            model.time_horizon_s,
+            model.time_horizon_obstacles_s,
+        )
         for p, r in zip(starts, radii):
             sim.add_agent(tuple(p), *self.params, float(r) + model.gap_m / 2, model.preferred_speed_m_s)
         for outline in _orca_outlines(arena, static_geometry):
@@ -396,7 +469,9 @@ class _OrcaCrowd(Crowd):
         distance = np.hypot(*to_goal.T)
         # at the preferred speed towards the goal, slower for the last step so as to stop on it
         speed = np.minimum(self.model.preferred_speed_m_s, distance / self.period)
-        preferred = np.where(distance[:, None] > 0, to_goal / np.maximum(distance, 1e-12)[:, None] * speed[:, None], 0.0)
+        preferred = np.where(
+            distance[:, None] > 0, to_goal / np.maximum(distance, 1e-12)[:, None] * speed[:, None], 0.0
+        )
         for i in range(m):
             sim.set_agent_position(i, tuple(positions[i]))
             sim.set_agent_pref_velocity(i, tuple(preferred[i]))

@@ -56,7 +56,9 @@ class ConstantVelocity(MotionModel):
 _DENSE_UP_TO = 64
 
 
-def _overlaps(points: NDArray[np.float64], radii: NDArray[np.float64], contact: NDArray[np.float64] | None) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+def _overlaps(
+    points: NDArray[np.float64], radii: NDArray[np.float64], contact: NDArray[np.float64] | None
+) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
     """For each of the (M, 2) discs of ``radii`` (M,) at ``points``: the least surface gap [m]
     to another disc when that gap is negative (they overlap), else +inf or a non-negative
     gap, and the disc it belongs to (the first on ties; only meaningful where the gap is
@@ -123,7 +125,9 @@ class RandomHeading(MotionModel):
             raise ValueError(f"heading_period_s must be a finite positive number, found {self.heading_period_s!r}")
         turn = self.max_turn_rad
         if turn is not None and (
-            isinstance(turn, bool) or not isinstance(turn, (int, float)) or not (math.isfinite(turn) and 0 < turn <= math.pi)
+            isinstance(turn, bool)
+            or not isinstance(turn, (int, float))
+            or not (math.isfinite(turn) and 0 < turn <= math.pi)
         ):
             raise ValueError(
                 f"max_turn_rad must be a finite number of radians in (0, pi], or None for a uniform heading, found {turn!r}"
@@ -277,7 +281,9 @@ class Replay(MotionModel):
         if not self.file:
             raise ValueError("file: expected the path of an obsmat recording, found an empty string")
         if self.frame_rate_hz is None and self.annotation_step_s is None:
-            raise ValueError("expected frame_rate_hz [Hz] or annotation_step_s [s] (ETH/UCY: annotation_step_s = 0.4), found neither")
+            raise ValueError(
+                "expected frame_rate_hz [Hz] or annotation_step_s [s] (ETH/UCY: annotation_step_s = 0.4), found neither"
+            )
         for key in ("frame_rate_hz", "annotation_step_s"):
             value = getattr(self, key)
             if value is not None and not (value > 0 and math.isfinite(value)):
@@ -285,15 +291,25 @@ class Replay(MotionModel):
         if self.start_s is not None and not math.isfinite(self.start_s):
             raise ValueError(f"start_s must be finite, found {self.start_s!r}")
         if self.busy_region is None:
-            drawn = [k for k, default in (("min_people", 1), ("min_gap_s", 0.0), ("clear_radius_m", 0.0)) if getattr(self, k) != default]
+            drawn = [
+                k
+                for k, default in (("min_people", 1), ("min_gap_s", 0.0), ("clear_radius_m", 0.0))
+                if getattr(self, k) != default
+            ]
             if drawn:
-                raise ValueError(f"{', '.join(drawn)}: used only to draw start times, expected busy_region too, found none")
+                raise ValueError(
+                    f"{', '.join(drawn)}: used only to draw start times, expected busy_region too, found none"
+                )
             return
         if self.start_s is not None:
-            raise ValueError(f"expected start_s (a fixed start) or busy_region (drawn starts), found both (start_s = {self.start_s!r})")
+            raise ValueError(
+                f"expected start_s (a fixed start) or busy_region (drawn starts), found both (start_s = {self.start_s!r})"
+            )
         x_min, y_min, x_max, y_max = self.busy_region
         if not all(math.isfinite(v) for v in self.busy_region) or not (x_min < x_max and y_min < y_max):
-            raise ValueError(f"busy_region must be [x_min, y_min, x_max, y_max], finite, min < max, found {list(self.busy_region)!r}")
+            raise ValueError(
+                f"busy_region must be [x_min, y_min, x_max, y_max], finite, min < max, found {list(self.busy_region)!r}"
+            )
         if isinstance(self.min_people, bool) or not isinstance(self.min_people, int) or self.min_people < 1:
             raise ValueError(f"min_people must be an int >= 1, found {self.min_people!r}")
         for key in ("min_gap_s", "clear_radius_m"):
@@ -315,8 +331,12 @@ class Replay(MotionModel):
 
     def _recording(self, world: dict[str, Any]):
         (path,) = self.input_files(world.get("scenario_dir", "."))
-        return path, read_obsmat(path, frame_rate_hz=self.frame_rate_hz, annotation_step_s=self.annotation_step_s,
-                                 pedestrians=self.pedestrians or None)
+        return path, read_obsmat(
+            path,
+            frame_rate_hz=self.frame_rate_hz,
+            annotation_step_s=self.annotation_step_s,
+            pedestrians=self.pedestrians or None,
+        )
 
     def start_time_s(self, times_s, rng, **world) -> float:
         """[s] The recording's time that becomes t = 0 in the trial whose motion is generated at
@@ -337,7 +357,8 @@ class Replay(MotionModel):
         where = "after the last annotation" if start > last else "before the first annotation"
         whose = "the replayed pedestrians'" if self.pedestrians else "the recording's"
         raise ConfigError(
-            str(path), "start_s",
+            str(path),
+            "start_s",
             f"{given} is {where}: expected a start inside {whose} annotated span, t = {first:g} to {last:g} s "
             f"(frames {first * recording.frame_rate_hz:.0f} to {last * recording.frame_rate_hz:.0f} at {recording.frame_rate_hz:g} Hz)",
         )
@@ -348,10 +369,16 @@ class Replay(MotionModel):
         x_min, y_min, x_max, y_max = self.busy_region  # type: ignore[misc]
         robot = world.get("robot_start")
         if self.clear_radius_m > 0 and robot is None:
-            raise ConfigError(str(path), "clear_radius_m", "expected the robot's start from the simulator (world['robot_start']), found none")
+            raise ConfigError(
+                str(path),
+                "clear_radius_m",
+                "expected the robot's start from the simulator (world['robot_start']), found none",
+            )
         region = BusyRegion(
-            (x_min - dx, y_min - dy, x_max - dx, y_max - dy), self.min_people,
-            None if robot is None else (float(robot[0]) - dx, float(robot[1]) - dy), self.clear_radius_m,
+            (x_min - dx, y_min - dy, x_max - dx, y_max - dy),
+            self.min_people,
+            None if robot is None else (float(robot[0]) - dx, float(robot[1]) - dy),
+            self.clear_radius_m,
         )
         times = np.asarray(times_s, dtype=float)
         duration = float(times[-1] - times[0])
@@ -361,7 +388,8 @@ class Replay(MotionModel):
             if self.clear_radius_m > 0:
                 wanted += f", clear_radius_m = {self.clear_radius_m:g}"
             raise ConfigError(
-                str(path), "busy_region",
+                str(path),
+                "busy_region",
                 f"expected an annotated instant with {wanted} and {duration:g} s of recording after it, found none: "
                 f"{describe_busiest(recording, region, duration_s=duration)}",
             )
@@ -378,7 +406,6 @@ class Replay(MotionModel):
         positions = read[1].positions_at(times)  # (P, T, 2), NaN where absent
         keep = np.isfinite(positions[:, :, 0]).any(axis=1)
         return positions[keep] + np.asarray(self.offset_m)
-
 
 
 @hookimpl

@@ -56,7 +56,12 @@ class DWAPlanner(Planner):
         total = np.full(admissible.shape[0], np.nan)
         if not admissible.any():
             return fallback_selection(
-                self.fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), total, self.manoeuvre,
+                self.fallback,
+                context,
+                evaluation,
+                np.full(evaluation.raw_costs.shape, np.nan),
+                total,
+                self.manoeuvre,
             )
         normalised = normalised_costs(evaluation, self.normalisation)
         total[admissible] = evaluation.weights @ normalised[:, admissible]
@@ -121,7 +126,9 @@ def control_effort(context: TickContext) -> np.ndarray:
     at most 2 for one that changes both v and omega as fast as the robot can at every step."""
     limits = context.limits
     current = np.array([context.state.v, context.state.omega])
-    steps = np.diff(np.concatenate([np.broadcast_to(current, (context.controls.shape[0], 1, 2)), context.controls], axis=1), axis=1)
+    steps = np.diff(
+        np.concatenate([np.broadcast_to(current, (context.controls.shape[0], 1, 2)), context.controls], axis=1), axis=1
+    )
     dt = np.diff(np.concatenate([[0.0], context.time_axis]))[:, None]
     bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt  # (H, 2)
     return ((steps / bound) ** 2).sum(axis=2).mean(axis=1)
@@ -187,10 +194,19 @@ class MPPIPlanner(Planner):
         if not admissible.any():
             nothing = np.full(admissible.shape, np.nan)
             return fallback_selection(
-                self.fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), nothing, self.manoeuvre,
+                self.fallback,
+                context,
+                evaluation,
+                np.full(evaluation.raw_costs.shape, np.nan),
+                nothing,
+                self.manoeuvre,
             )
         normalised = normalised_costs(evaluation, self.normalisation, everywhere=True)
-        total = evaluation.weights @ normalised + self.effort_weight * control_effort(context) + np.where(admissible, 0.0, self.violation_cost)
+        total = (
+            evaluation.weights @ normalised
+            + self.effort_weight * control_effort(context)
+            + np.where(admissible, 0.0, self.violation_cost)
+        )
         weights = np.exp(-(total - total.min()) / self.temperature)
         weights /= weights.sum()
         # A weighted average lies within the range of the samples at each step, and so within

@@ -97,7 +97,11 @@ class _Tracks:
     radii: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def merge(
-        self, observations: ObstacleObservations, rows: NDArray[np.int64], velocities: NDArray[np.float64], forget_after_s: float
+        self,
+        observations: ObstacleObservations,
+        rows: NDArray[np.int64],
+        velocities: NDArray[np.float64],
+        forget_after_s: float,
     ) -> NDArray[np.bool_]:
         """Put the observed tracks first, then keep the unobserved ones seen within
         forget_after_s, in their previous order. rows: :func:`_rows_of` the observed ids.
@@ -233,7 +237,9 @@ class LinearPredictor(_TrackingPredictor):
 
     def __post_init__(self) -> None:
         if not (self.turn_interval_s >= 0 and math.isfinite(self.turn_interval_s)):
-            raise ValueError(f"turn_interval_s must be a finite number of seconds >= 0 (0: not known), found {self.turn_interval_s!r}")
+            raise ValueError(
+                f"turn_interval_s must be a finite number of seconds >= 0 (0: not known), found {self.turn_interval_s!r}"
+            )
         if not self.max_speed_m_s >= 0:
             raise ValueError(f"max_speed_m_s must be a number >= 0 (inf: no bound), found {self.max_speed_m_s!r}")
         super().__post_init__()
@@ -249,14 +255,18 @@ class LinearPredictor(_TrackingPredictor):
         rows = _rows_of(tracks.ids, observations.ids)
         n = len(observations)
         velocities = np.zeros((n, 2))
-        clocks = _CourseClocks(np.zeros(n, dtype=bool), np.full(n, np.nan), np.full(n, np.nan), np.zeros(n, dtype=np.int64))
+        clocks = _CourseClocks(
+            np.zeros(n, dtype=bool), np.full(n, np.nan), np.full(n, np.nan), np.zeros(n, dtype=np.int64)
+        )
         known = np.flatnonzero(rows >= 0)  # observations of a live or stale track
         if len(known):
             previous = rows[known]
             gap = now - tracks.times[previous]
             fresh = gap <= self.forget_after_s  # a stale track starts afresh, at rest
             moving = fresh & (gap > 0)
-            velocities[known[moving]] = (observations.positions[known[moving]] - tracks.positions[previous[moving]]) / gap[moving, None]
+            velocities[known[moving]] = (
+                observations.positions[known[moving]] - tracks.positions[previous[moving]]
+            ) / gap[moving, None]
             repeated = fresh & (gap <= 0)  # observed again at the same instant: keep the estimate
             velocities[known[repeated]] = tracks.velocities[previous[repeated]]
             if self.turn_interval_s > 0:
@@ -264,15 +274,25 @@ class LinearPredictor(_TrackingPredictor):
         kept = tracks.merge(observations, rows, velocities, self.forget_after_s)
         if self.turn_interval_s > 0:  # the clocks follow the tracks' rows: observed first, then the kept ones
             old = self._clocks
-            self._clocks = _CourseClocks(*(np.concatenate([new, before[kept]]) for new, before in zip(
-                (clocks.known, clocks.changed_at, clocks.phase_at, clocks.off_phase),
-                (old.known, old.changed_at, old.phase_at, old.off_phase),
-            )))
+            self._clocks = _CourseClocks(
+                *(
+                    np.concatenate([new, before[kept]])
+                    for new, before in zip(
+                        (clocks.known, clocks.changed_at, clocks.phase_at, clocks.off_phase),
+                        (old.known, old.changed_at, old.phase_at, old.off_phase),
+                    )
+                )
+            )
         self._latest = observations
 
     def _follow_clocks(
-        self, clocks: _CourseClocks, known: NDArray[np.intp], previous: NDArray[np.int64], fresh: NDArray[np.bool_],
-        moving: NDArray[np.bool_], velocities: NDArray[np.float64],
+        self,
+        clocks: _CourseClocks,
+        known: NDArray[np.intp],
+        previous: NDArray[np.int64],
+        fresh: NDArray[np.bool_],
+        moving: NDArray[np.bool_],
+        velocities: NDArray[np.float64],
     ) -> None:
         """Fill ``clocks``' rows ``known`` (observations of tracks at old rows ``previous``)
         from the old clocks and this observation's velocity estimates."""
@@ -291,7 +311,12 @@ class LinearPredictor(_TrackingPredictor):
         on = turned & has_phase & _whole_intervals(at - np.where(has_phase, phase, at), interval)
         stray = turned & has_phase & ~on
         lost = stray & (off + 1 >= 2)
-        confirms = turned & ~has_phase & np.isfinite(changed) & _whole_intervals(at - np.where(np.isfinite(changed), changed, at), interval)
+        confirms = (
+            turned
+            & ~has_phase
+            & np.isfinite(changed)
+            & _whole_intervals(at - np.where(np.isfinite(changed), changed, at), interval)
+        )
         phase = np.where(on | confirms, at, np.where(lost, np.nan, phase))
         off = np.where(on | confirms | lost, 0, np.where(stray, off + 1, off))
         changed = np.where(turned, at, changed)
@@ -374,7 +399,11 @@ def _batch_predict(
 
 
 def _batch_update(
-    x: NDArray[np.float64], p: NDArray[np.float64], z: NDArray[np.float64], h: NDArray[np.float64], r: NDArray[np.float64]
+    x: NDArray[np.float64],
+    p: NDArray[np.float64],
+    z: NDArray[np.float64],
+    h: NDArray[np.float64],
+    r: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """filterpy's ``KalmanFilter.update(z)`` for a stack of filters at once: states x (K, D),
     covariances p (K, D, D), measurements z (K, m), one measurement matrix h (m, D) and
@@ -444,8 +473,6 @@ class KalmanPredictor(_KalmanParameters):
     _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
     _order: list[int] = field(default_factory=list, init=False, repr=False)
 
-
-
     def reset(self) -> None:
         self._tracks = {}
         self._latest = None
@@ -469,7 +496,9 @@ class KalmanPredictor(_KalmanParameters):
         same_instant = self._latest is not None and now == self._latest.time_s
         self._tracks = {i: t for i, t in self._tracks.items() if now - t[1] <= self.forget_after_s}
         d = self._derivatives + 1
-        for track_id, position, radius in zip(observations.ids.tolist(), observations.positions, observations.radii.tolist()):
+        for track_id, position, radius in zip(
+            observations.ids.tolist(), observations.positions, observations.radii.tolist()
+        ):
             if track_id not in self._tracks:
                 self._tracks[track_id] = (self._new_filter(position), now, radius)
                 continue
@@ -477,7 +506,10 @@ class KalmanPredictor(_KalmanParameters):
             if same_instant or now == last:
                 continue  # the same instant again is not a new measurement
             dt = now - last
-            kf.predict(F=_transition_one(dt, self._derivatives), Q=Q_discrete_white_noise(dim=d, dt=dt, var=self.acceleration_std**2, block_size=2))
+            kf.predict(
+                F=_transition_one(dt, self._derivatives),
+                Q=Q_discrete_white_noise(dim=d, dt=dt, var=self.acceleration_std**2, block_size=2),
+            )
             kf.update(position.reshape(2, 1))
             self._tracks[track_id] = (kf, now, radius)
         observed = observations.ids.tolist()
@@ -539,7 +571,6 @@ class BatchedKalmanPredictor(_KalmanParameters):
     def __post_init__(self) -> None:
         super().__post_init__()
         self.reset()
-
 
     def reset(self) -> None:
         """Forget every track. Tracks are rows, observed ones first in observation order,
@@ -675,7 +706,9 @@ def weighted_line_fit(
     sxx = (w * dt**2).sum(axis=1)
     spread = sxx > 1e-12 * np.maximum(total, 1e-300)  # at least two distinct instants
     safe = np.where(spread, sxx, 1.0)
-    velocity = np.where(spread[:, None], (w[..., None] * dt[..., None] * (p - p_mean[:, None])).sum(axis=1) / safe[:, None], 0.0)
+    velocity = np.where(
+        spread[:, None], (w[..., None] * dt[..., None] * (p - p_mean[:, None])).sum(axis=1) / safe[:, None], 0.0
+    )
     residual = np.where(valid[..., None], p - p_mean[:, None] - dt[..., None] * velocity[:, None], 0.0)
     s2 = (w[..., None] * residual**2).sum(axis=(1, 2)) / (2 * total)
     variance = np.where(spread, s2 * (w**2 * dt**2).sum(axis=1) / safe**2, 0.0)
@@ -803,13 +836,15 @@ def _turn_step(x: NDArray[np.float64], dt: float) -> tuple[NDArray[np.float64], 
         s, c = sin / w, (1 - cos) / w
         ds, dc = (dt * cos - s) / w, (dt * sin - c) / w
     out = np.array([px + s * vx - c * vy, cos * vx - sin * vy, py + c * vx + s * vy, sin * vx + cos * vy, w])
-    jacobian = np.array([
-        [1.0, s, 0.0, -c, ds * vx - dc * vy],
-        [0.0, cos, 0.0, -sin, -dt * (sin * vx + cos * vy)],
-        [0.0, c, 1.0, s, dc * vx + ds * vy],
-        [0.0, sin, 0.0, cos, dt * (cos * vx - sin * vy)],
-        [0.0, 0.0, 0.0, 0.0, 1.0],
-    ])
+    jacobian = np.array(
+        [
+            [1.0, s, 0.0, -c, ds * vx - dc * vy],
+            [0.0, cos, 0.0, -sin, -dt * (sin * vx + cos * vy)],
+            [0.0, c, 1.0, s, dc * vx + ds * vy],
+            [0.0, sin, 0.0, cos, dt * (cos * vx - sin * vy)],
+            [0.0, 0.0, 0.0, 0.0, 1.0],
+        ]
+    )
     return out, jacobian
 
 
@@ -896,7 +931,14 @@ class IMMPredictor(Predictor):
     _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        for key in ("acceleration_std", "turn_rate_std", "measurement_std", "initial_velocity_std", "initial_turn_rate_std", "forget_after_s"):
+        for key in (
+            "acceleration_std",
+            "turn_rate_std",
+            "measurement_std",
+            "initial_velocity_std",
+            "initial_turn_rate_std",
+            "forget_after_s",
+        ):
             value = getattr(self, key)
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"{key} must be a finite positive number, found {value!r}")
@@ -938,7 +980,9 @@ class IMMPredictor(Predictor):
         now = observations.time_s
         _check_time_order(self.name, self._latest, now)
         self._filters = {i: t for i, t in self._filters.items() if now - t[1] <= self.forget_after_s}
-        for track_id, position, radius in zip(observations.ids.tolist(), observations.positions, observations.radii.tolist()):
+        for track_id, position, radius in zip(
+            observations.ids.tolist(), observations.positions, observations.radii.tolist()
+        ):
             entry = self._filters.get(track_id)
             if entry is None:
                 self._filters[track_id] = (self._new_filter(position), now, radius)
@@ -1041,4 +1085,12 @@ class OraclePredictor(Predictor):
 
 @hookimpl
 def register_predictors() -> list[type[Predictor]]:
-    return [StaticPredictor, LinearPredictor, SmoothedPredictor, KalmanPredictor, BatchedKalmanPredictor, IMMPredictor, OraclePredictor]
+    return [
+        StaticPredictor,
+        LinearPredictor,
+        SmoothedPredictor,
+        KalmanPredictor,
+        BatchedKalmanPredictor,
+        IMMPredictor,
+        OraclePredictor,
+    ]

@@ -34,7 +34,9 @@ def _is_number(value: object) -> bool:
 
 def _require_rng(rng: np.random.Generator | None, name: str) -> np.random.Generator:
     if rng is None:
-        raise RuntimeError(f"sensor {name!r}: sense() was called before reset(rng); the simulator resets every sensor before an episode")
+        raise RuntimeError(
+            f"sensor {name!r}: sense() was called before reset(rng); the simulator resets every sensor before an episode"
+        )
     return rng
 
 
@@ -64,7 +66,9 @@ class GaussianSensor(Sensor):
         if self.sigma_m == 0:
             return observations
         noise = rng.normal(0.0, self.sigma_m, size=observations.positions.shape)
-        return ObstacleObservations(observations.ids, observations.positions + noise, observations.radii, observations.time_s)
+        return ObstacleObservations(
+            observations.ids, observations.positions + noise, observations.radii, observations.time_s
+        )
 
 
 @dataclass
@@ -95,7 +99,9 @@ class DropoutSensor(Sensor):
         keep = rng.random(len(observations)) >= self.probability
         if keep.all():
             return observations
-        return ObstacleObservations(observations.ids[keep], observations.positions[keep], observations.radii[keep], observations.time_s)
+        return ObstacleObservations(
+            observations.ids[keep], observations.positions[keep], observations.radii[keep], observations.time_s
+        )
 
 
 @dataclass

@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 import shapely
-from navkit_builtins.cost_terms import exponential_proximity
 from numpy.typing import NDArray
 
 from navkit.plugin import Constraint, ConstraintResult, CostTerm, TickContext, hookimpl
+from navkit_builtins.cost_terms import exponential_proximity
 
 # --- the per-geometry structure ---------------------------------------------------------
 
@@ -171,7 +171,9 @@ def _exact(geometry: Any, segments: NDArray[np.float64], radius_m: float) -> NDA
         keep[still[first]] = True
         kept = np.flatnonzero(keep)
         values = np.empty(n)
-        values[kept] = _measure(geometry, segments[kept], radius_m)  # not _exact again: distinct still points stay distinct
+        values[kept] = _measure(
+            geometry, segments[kept], radius_m
+        )  # not _exact again: distinct still points stay distinct
         values[still] = values[still[first]][inverse.reshape(-1)]
         return values
     return _measure(geometry, segments, radius_m)
@@ -274,6 +276,7 @@ def static_sweep_distance(context: TickContext, exact_at_most: float = -math.inf
 
 
 # --- components -------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class StaticCollisionConstraint(Constraint):

@@ -47,7 +47,9 @@ def dynamic_window(request: TrajectoryRequest, bounds: Bounds) -> DynamicWindow:
     return DynamicWindow.reachable(request.state, request.limits, request.control_period_s)
 
 
-def constant_batch(request: TrajectoryRequest, commands: NDArray[np.float64], window: DynamicWindow, integration: Integration) -> TrajectoryBatch:
+def constant_batch(
+    request: TrajectoryRequest, commands: NDArray[np.float64], window: DynamicWindow, integration: Integration
+) -> TrajectoryBatch:
     """Candidates that hold each of ``commands`` (K, 2) over the whole horizon."""
     commands.setflags(write=False)
     h = request.time_axis.shape[0]
@@ -107,7 +109,9 @@ class DWAGrid(_HeldCommandWindow):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.linear_samples < 1 or self.angular_samples < 1:
-            raise ValueError(f"samples per axis must be at least 1, found {self.linear_samples} and {self.angular_samples}")
+            raise ValueError(
+                f"samples per axis must be at least 1, found {self.linear_samples} and {self.angular_samples}"
+            )
         worst = self.most_candidates
         if worst > MAX_CANDIDATES:
             raise ValueError(
@@ -127,7 +131,9 @@ class DWAGrid(_HeldCommandWindow):
         :data:`navkit.plugin.components.MAX_TICK_BYTES` (:func:`navkit.plugin.components.check_candidate_steps`)."""
         worst = self.most_candidates
         check_candidate_steps(
-            worst, f"linear_samples = {self.linear_samples} and angular_samples = {self.angular_samples} give up to {worst}", time_axis,
+            worst,
+            f"linear_samples = {self.linear_samples} and angular_samples = {self.angular_samples} give up to {worst}",
+            time_axis,
         )
 
     def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:
@@ -193,15 +199,19 @@ class DWAResolution(_HeldCommandWindow):
         if self.bounds == "acceleration":
             v_span = min(v_span, 2 * limits.linear_acceleration * control_period_s)
             w_span = min(w_span, 2 * limits.angular_acceleration * control_period_s)
-        worst = (math.floor(v_span / self.linear_resolution + 1e-9) + 2) * (math.floor(w_span / self.angular_resolution + 1e-9) + 2)
+        worst = (math.floor(v_span / self.linear_resolution + 1e-9) + 2) * (
+            math.floor(w_span / self.angular_resolution + 1e-9) + 2
+        )
         if worst > MAX_CANDIDATES:
             raise ValueError(
                 f"linear_resolution {self.linear_resolution} m/s and angular_resolution {self.angular_resolution} rad/s give up to "
                 f"{worst} candidates over a window of {v_span:.4g} m/s x {w_span:.4g} rad/s; at most {MAX_CANDIDATES} are allowed"
             )
         check_candidate_steps(
-            worst, f"linear_resolution = {self.linear_resolution} m/s and angular_resolution = {self.angular_resolution} rad/s "
-            f"give up to {worst}", time_axis,
+            worst,
+            f"linear_resolution = {self.linear_resolution} m/s and angular_resolution = {self.angular_resolution} rad/s "
+            f"give up to {worst}",
+            time_axis,
         )
 
     def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:

@@ -14,12 +14,18 @@ from navkit.testing import make_context
 
 
 def random_context(
-    rng: np.random.Generator, n: int, covariance: bool, spread_m: float = 4.0, controls: np.ndarray | None = None,
+    rng: np.random.Generator,
+    n: int,
+    covariance: bool,
+    spread_m: float = 4.0,
+    controls: np.ndarray | None = None,
 ) -> navkit.TickContext:
     """A random tick: the robot in [-1, 1]^2 m at any heading, n obstacles within
     ``spread_m`` of it on each axis with velocities in [-1, 1] m/s, radii 0.1-0.4 m, a
     growing covariance if asked; the presets' 11 x 21 grid unless ``controls`` (K, H, 2)."""
-    state = navkit.RobotState(*rng.uniform(-1, 1, 2), rng.uniform(-math.pi, math.pi), rng.uniform(0, 1.5), rng.uniform(-1, 1))
+    state = navkit.RobotState(
+        *rng.uniform(-1, 1, 2), rng.uniform(-math.pi, math.pi), rng.uniform(0, 1.5), rng.uniform(-1, 1)
+    )
     positions = state.position + rng.uniform(-spread_m, spread_m, (n, 2))
     velocities = rng.uniform(-1.0, 1.0, (n, 2))
     cov = None
@@ -27,8 +33,13 @@ def random_context(
         spread = rng.uniform(0.0, 0.05, (n, 20))[..., None, None] * np.arange(1, 21)[None, :, None, None]
         cov = spread * np.array([[1.0, 0.3], [0.3, 0.7]])
     return make_context(
-        state=state, obstacle_positions=positions, obstacle_velocities=velocities,
-        obstacle_radii=rng.uniform(0.1, 0.4, n), covariance=cov, goal=(6.0, 1.0), controls=controls,
+        state=state,
+        obstacle_positions=positions,
+        obstacle_velocities=velocities,
+        obstacle_radii=rng.uniform(0.1, 0.4, n),
+        covariance=cov,
+        goal=(6.0, 1.0),
+        controls=controls,
     )
 
 
@@ -42,8 +53,12 @@ def wide_controls(rng: np.random.Generator, k: int = 120, h: int = 20) -> np.nda
 
 
 SETTINGS = [
-    dict(positions="current"), dict(positions="current", measure="centre"), dict(positions="current", between_steps=True),
-    dict(positions="predicted"), dict(positions="predicted", measure="centre"), dict(positions="predicted", between_steps=True),
+    dict(positions="current"),
+    dict(positions="current", measure="centre"),
+    dict(positions="current", between_steps=True),
+    dict(positions="predicted"),
+    dict(positions="predicted", measure="centre"),
+    dict(positions="predicted", between_steps=True),
     dict(positions="predicted", between_steps=True, growth=1.0, growth_max_m=1.0),
     dict(positions="predicted", between_steps=True, inflation_sigmas=2.0, growth=0.5, growth_max_m=0.7),
     dict(positions="predicted", measure="centre", inflation_sigmas=1.0),
@@ -51,7 +66,9 @@ SETTINGS = [
 """Every argument set of TickContext.nearest_obstacle the built-ins use, and more."""
 
 
-def full(context, positions, measure="surface", between_steps=False, inflation_sigmas=0.0, growth=0.0, growth_max_m=1.0):
+def full(
+    context, positions, measure="surface", between_steps=False, inflation_sigmas=0.0, growth=0.0, growth_max_m=1.0
+):
     if between_steps:
         d = context.sweep_distance_to_current if positions == "current" else context.sweep_distance_to_predicted
     elif positions == "current":

@@ -49,7 +49,9 @@ def test_a_candidate_grid_too_large_to_plan_is_refused_at_load(tmp_path, registr
 
 
 def test_an_empty_label_is_refused(tmp_path, registry):
-    message = _error_for(tmp_path, registry, ENHANCED.replace('name = "predicted_collision"', 'name = "predicted_collision"\nlabel = ""'))
+    message = _error_for(
+        tmp_path, registry, ENHANCED.replace('name = "predicted_collision"', 'name = "predicted_collision"\nlabel = ""')
+    )
     assert "constraints[0].label" in message
 
 
@@ -98,13 +100,15 @@ class _UnresolvableAnnotation(navkit.CostTerm):
     """A term annotated with a name that exists only for type checkers."""
 
     name = "unresolvable"
-    table: "OrderedDict" = None  # type: ignore[assignment]
+    table: OrderedDict = None  # type: ignore[assignment]
 
     def cost(self, context):
         return np.zeros(len(context.candidates))
 
 
-@pytest.mark.parametrize("component, words", [(_ListParameter, "cannot give"), (_UnresolvableAnnotation, "cannot be resolved")])
+@pytest.mark.parametrize(
+    "component, words", [(_ListParameter, "cannot give"), (_UnresolvableAnnotation, "cannot be resolved")]
+)
 def test_a_component_with_unreadable_parameters_is_refused_at_registration(component, words):
     with pytest.raises(navkit.PluginError) as info:
         navkit.load_plugins(plugins=[_plugin(component)])
@@ -137,11 +141,15 @@ class _FarIndexPlanner(navkit.Planner):
         return navkit.Selection(10**6, tuple(context.candidates[0]), False, np.zeros((1, 3)), np.zeros(k))
 
 
-@pytest.mark.parametrize("planner, words", [(_TuplePlanner, "expected a navkit Selection"), (_FarIndexPlanner, "not a candidate row")])
+@pytest.mark.parametrize(
+    "planner, words", [(_TuplePlanner, "expected a navkit Selection"), (_FarIndexPlanner, "not a candidate row")]
+)
 def test_a_malformed_selection_names_the_planner(planner, words):
     registry = navkit.load_plugins(plugins=[_plugin(planner, hook="register_planners")]).registry
     table = navkit.load_composition("enhanced", registry)
-    composition = dataclasses.replace(table, planner=dataclasses.replace(table.planner, name=planner.name, label=planner.name, params={}))
+    composition = dataclasses.replace(
+        table, planner=dataclasses.replace(table.planner, name=planner.name, label=planner.name, params={})
+    )
     local = navkit.LocalPlanner(composition, registry, navkit.RobotLimits(), 0.1)
     with pytest.raises(navkit.PluginError) as info:
         local.plan(navkit.RobotState(0, 0, 0), (5, 0), navkit.ObstacleObservations.empty(0.0))
@@ -167,7 +175,12 @@ def enhanced(registry):
     ],
 )
 def test_bad_plan_inputs_are_the_callers_error_not_a_plugins(enhanced, kwargs, words):
-    call = {"state": navkit.RobotState(0, 0, 0), "goal": (5.0, 0.0), "obstacles": navkit.ObstacleObservations.empty(0.0), **kwargs}
+    call = {
+        "state": navkit.RobotState(0, 0, 0),
+        "goal": (5.0, 0.0),
+        "obstacles": navkit.ObstacleObservations.empty(0.0),
+        **kwargs,
+    }
     with pytest.raises(navkit.NavkitError) as info:
         enhanced.plan(**call)
     assert not isinstance(info.value, navkit.PluginError)
@@ -239,6 +252,10 @@ def test_a_far_obstacle_does_not_change_the_command(registry):
     # the span floor keeps that from being stretched to the term's full weight.
     for preset in ("conventional", "enhanced"):
         state, goal = navkit.RobotState(0, 0, 0, 0.8, 0.0), (5.0, 3.0)
-        free = navkit.build_local_planner(preset, registry=registry).plan(state, goal, navkit.ObstacleObservations.empty(0.0))
-        far = navkit.build_local_planner(preset, registry=registry).plan(state, goal, navkit.observations([[0.0, 30.0]], 0.15, time_s=0.0))
+        free = navkit.build_local_planner(preset, registry=registry).plan(
+            state, goal, navkit.ObstacleObservations.empty(0.0)
+        )
+        far = navkit.build_local_planner(preset, registry=registry).plan(
+            state, goal, navkit.observations([[0.0, 30.0]], 0.15, time_s=0.0)
+        )
         assert far.command == free.command, preset

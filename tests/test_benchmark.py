@@ -12,22 +12,46 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.experiments.benchmark import distance_floor, grid_for_candidates
 from navkit.cli.main import main
+from navkit.experiments.benchmark import distance_floor, grid_for_candidates
 from navkit.local_planner import build_local_planner
 
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "benchmarks.md"
 PRESETS = Path(navkit.__file__).parent / "assembly" / "presets"
 
 TOP_LEVEL = {
-    "python": str, "numpy": str, "platform": str, "machine": str, "cpu_count": int, "ticks": int, "warmup_ticks": int,
-    "seed": int, "arena_m": list, "clock": str, "cases": list,
+    "python": str,
+    "numpy": str,
+    "platform": str,
+    "machine": str,
+    "cpu_count": int,
+    "ticks": int,
+    "warmup_ticks": int,
+    "seed": int,
+    "arena_m": list,
+    "clock": str,
+    "cases": list,
 }
 CASE = {
-    "composition": str, "source": str, "generator": str, "generator_params": dict, "obstacles": int, "arena_m": float,
-    "candidates": int, "candidates_min": int, "candidates_max": int, "horizon_steps": int, "horizon_s": float,
-    "repetitions": int, "tick_ms_median": float, "tick_ms_p95": float, "stages_ms": dict, "floor_ms": float,
-    "floor_ms_p95": float, "ratio_to_floor": float, "fallback_ticks": int,
+    "composition": str,
+    "source": str,
+    "generator": str,
+    "generator_params": dict,
+    "obstacles": int,
+    "arena_m": float,
+    "candidates": int,
+    "candidates_min": int,
+    "candidates_max": int,
+    "horizon_steps": int,
+    "horizon_s": float,
+    "repetitions": int,
+    "tick_ms_median": float,
+    "tick_ms_p95": float,
+    "stages_ms": dict,
+    "floor_ms": float,
+    "floor_ms_p95": float,
+    "ratio_to_floor": float,
+    "fallback_ticks": int,
 }
 
 
@@ -48,7 +72,12 @@ def test_the_json_report_has_every_key_with_its_type(tmp_path: Path, capsys: pyt
             assert isinstance(case[key], kind) and not isinstance(case[key], bool), (key, case[key])
         assert case["composition"] == "enhanced" and case["requested_candidates"] is None
         assert case["repetitions"] == 2 and case["horizon_steps"] == 20 and case["candidates"] > 0
-        assert case["tick_ms_median"] > 0 and case["tick_ms_p95"] > 0 and case["floor_ms"] > 0 and case["ratio_to_floor"] > 0
+        assert (
+            case["tick_ms_median"] > 0
+            and case["tick_ms_p95"] > 0
+            and case["floor_ms"] > 0
+            and case["ratio_to_floor"] > 0
+        )
         assert all(isinstance(v, float) and v >= 0 for v in case["stages_ms"].values())
     # The text output is still printed: one median line per case, with the floor.
     lines = [line for line in capsys.readouterr().out.splitlines() if "median" in line]
@@ -69,7 +98,13 @@ def test_candidates_resizes_the_dwa_grid(tmp_path: Path) -> None:
         linear, angular = grid_for_candidates(k)
         assert case["generator_params"] == {"linear_samples": linear, "angular_samples": angular}
         # The grid's axes gain the current velocity and omega = 0 when the window holds them.
-        assert linear * angular <= case["candidates_min"] <= case["candidates"] <= case["candidates_max"] <= (linear + 1) * (angular + 2)
+        assert (
+            linear * angular
+            <= case["candidates_min"]
+            <= case["candidates"]
+            <= case["candidates_max"]
+            <= (linear + 1) * (angular + 2)
+        )
 
 
 def test_candidates_sets_the_mppi_samples(tmp_path: Path) -> None:
@@ -105,7 +140,9 @@ def test_stages_name_every_constraint_and_cost_term(tmp_path: Path) -> None:
     for case, source in zip(report["cases"], ("enhanced", str(path))):
         planner = build_local_planner(source)
         expected = {"trajectory_generator", "predictor", "planner", "checks"}
-        expected |= {f"constraint:{c}" for c in planner.constraint_names} | {f"cost_term:{t}" for t in planner.term_names}
+        expected |= {f"constraint:{c}" for c in planner.constraint_names} | {
+            f"cost_term:{t}" for t in planner.term_names
+        }
         assert set(case["stages_ms"]) == expected
     assert "cost_term:near" in report["cases"][1]["stages_ms"] and report["cases"][1]["composition"] == "two_clearances"
 
@@ -116,7 +153,9 @@ def test_the_floor_is_the_least_centre_distance_per_step() -> None:
         trajectories, positions = rng.uniform(-5, 5, (k, h, 3)), rng.uniform(-8, 8, (n, h, 2))
         brute = np.full((k, h), np.inf)
         for i in range(n):
-            brute = np.minimum(brute, np.hypot(trajectories[:, :, 0] - positions[i, :, 0], trajectories[:, :, 1] - positions[i, :, 1]))
+            brute = np.minimum(
+                brute, np.hypot(trajectories[:, :, 0] - positions[i, :, 0], trajectories[:, :, 1] - positions[i, :, 1])
+            )
         np.testing.assert_allclose(distance_floor(trajectories, positions), brute, rtol=1e-12)
 
 
@@ -129,22 +168,30 @@ def one_line_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
 
 
 def test_an_unknown_composition_is_a_one_line_error(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    err = one_line_error(capsys, ["benchmark", "--ticks", "1", "--presets", "enhanced", "enhancd", "--json", str(tmp_path / "b.json")])
+    err = one_line_error(
+        capsys, ["benchmark", "--ticks", "1", "--presets", "enhanced", "enhancd", "--json", str(tmp_path / "b.json")]
+    )
     assert "did you mean 'enhanced'?" in err and not (tmp_path / "b.json").exists()
 
 
-def test_candidates_with_another_generator_is_a_one_line_error(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+def test_candidates_with_another_generator_is_a_one_line_error(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     path = tmp_path / "by_resolution.toml"
     text = (PRESETS / "enhanced.toml").read_text()
     grid = 'name = "dwa_grid"\nhorizon_s = 2.0\nstep_s = 0.1\nlinear_samples = 11\nangular_samples = 21\n'
     assert grid in text
     path.write_text(text.replace(grid, 'name = "dwa_resolution"\nhorizon_s = 2.0\nstep_s = 0.1\n'))
-    err = one_line_error(capsys, ["benchmark", "--ticks", "1", "--presets", "enhanced", str(path), "--candidates", "100"])
+    err = one_line_error(
+        capsys, ["benchmark", "--ticks", "1", "--presets", "enhanced", str(path), "--candidates", "100"]
+    )
     assert "by_resolution" in err and "dwa_resolution" in err and "--candidates" in err
 
 
 def test_an_unwritable_json_path_is_a_one_line_error(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    err = one_line_error(capsys, ["benchmark", "--ticks", "1", "--presets", "enhanced", "--json", str(tmp_path / "no" / "b.json")])
+    err = one_line_error(
+        capsys, ["benchmark", "--ticks", "1", "--presets", "enhanced", "--json", str(tmp_path / "no" / "b.json")]
+    )
     assert "--json" in err
 
 
@@ -170,7 +217,9 @@ def test_the_kernel_is_chosen_and_recorded(tmp_path: Path) -> None:
         navkit.kernels.use_kernel(before)
 
 
-def test_the_numba_kernel_without_numba_is_a_one_line_error(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_numba_kernel_without_numba_is_a_one_line_error(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     import navkit.kernels
 
     monkeypatch.setattr(navkit.kernels, "numba_available", lambda: False)

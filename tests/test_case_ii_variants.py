@@ -18,9 +18,9 @@ import shapely
 
 import navkit
 from navkit.experiments.compare import local_planner_for
-from navkit.sim.scenario import load_scenario, scenario_from_table, shipped_scenario_dir
-from navkit.sim.motion import generate_obstacle_motion
 from navkit.sim.episode import run_episode
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario, scenario_from_table, shipped_scenario_dir
 from navkit_builtins.motion_models import RandomHeading
 
 PERIOD_S, DT, SPEED = 0.5, 0.1, 1.05
@@ -33,7 +33,9 @@ def _walk(model: RandomHeading, seconds: float, seed: int, start=(0.0, 0.0)) -> 
     """One obstacle alone in a huge arena: positions (T, 2). Alone, it never turns away
     from another obstacle; 1e6 m from every wall, it never reflects."""
     times = DT * np.arange(int(round(seconds / DT)) + 1)
-    positions = model.generate(np.array([start]), times, np.random.default_rng(seed), arena=HUGE, radii=np.array([0.15]))
+    positions = model.generate(
+        np.array([start]), times, np.random.default_rng(seed), arena=HUGE, radii=np.array([0.15])
+    )
     return positions[0]
 
 
@@ -136,7 +138,9 @@ def test_a_bounded_turn_starts_from_the_heading_after_a_reflection():
     model = RandomHeading(speed_m_s=SPEED, heading_period_s=PERIOD_S, max_turn_rad=BOUND)
     rng = _Scripted([math.pi])
     times = DT * np.arange(51)
-    x = model.generate(np.array([[0.5, 5.0]]), times, rng, arena=shapely.box(0, 0, 10, 10), radii=np.array([0.15]))[0, :, 0]
+    x = model.generate(np.array([[0.5, 5.0]]), times, rng, arena=shapely.box(0, 0, 10, 10), radii=np.array([0.15]))[
+        0, :, 0
+    ]
     np.testing.assert_allclose(x[:4], [0.5, 0.395, 0.29, 0.185], atol=1e-12)
     assert np.all(np.diff(x[4:]) > 0)
     # The draws: the first heading over the whole circle, then one turn in [-b, b] per
@@ -146,7 +150,13 @@ def test_a_bounded_turn_starts_from_the_heading_after_a_reflection():
 
 def test_without_a_bound_every_renewal_draws_over_the_whole_circle():
     rng = _Scripted([0.0, 1.0])
-    RandomHeading().generate(np.array([[2.0, 2.0], [6.0, 6.0]]), DT * np.arange(51), rng, arena=shapely.box(0, 0, 10, 10), radii=np.full(2, 0.15))
+    RandomHeading().generate(
+        np.array([[2.0, 2.0], [6.0, 6.0]]),
+        DT * np.arange(51),
+        rng,
+        arena=shapely.box(0, 0, 10, 10),
+        radii=np.full(2, 0.15),
+    )
     # The draw order of the model before max_turn_rad existed: one U(-pi, pi) per obstacle
     # at t = 0 and at each of the 9 renewals.
     assert rng.calls == [(-math.pi, math.pi, 2)] * 10
@@ -172,8 +182,13 @@ def _old_lone_walk(seed: int, samples: int, start=(50.0, 50.0)) -> np.ndarray:
 @pytest.mark.parametrize("model", [RandomHeading(), RandomHeading(max_turn_rad=None)], ids=["default", "None"])
 @pytest.mark.parametrize("seed", [0, 7, 123])
 def test_the_default_walks_as_the_old_draw_order_does(model, seed):
-    positions = model.generate(np.array([[50.0, 50.0]]), DT * np.arange(101), np.random.default_rng(seed),
-                               arena=shapely.box(0, 0, 100, 100), radii=np.array([0.15]))
+    positions = model.generate(
+        np.array([[50.0, 50.0]]),
+        DT * np.arange(101),
+        np.random.default_rng(seed),
+        arena=shapely.box(0, 0, 100, 100),
+        radii=np.array([0.15]),
+    )
     np.testing.assert_allclose(positions[0], _old_lone_walk(seed, 101), atol=1e-12, rtol=0)
 
 
@@ -183,15 +198,29 @@ def test_the_default_walks_as_the_old_draw_order_does(model, seed):
 # and 40. In those 4 s the obstacles also turn 10 times between renewals, at the walls and
 # away from each other, so the fixture covers those branches too.
 RECORDED_CROWD = [
-    [[0.5922096950768158, 0.17819732613952766], [0.6859730817108505, 0.7668772749304354], [1.6263306374773723, 1.8477486547344606]],
-    [[1.2909033966511834, 1.0769410741796868], [1.2879318523625063, 0.3097688952244455], [1.6219689376989619, 1.4146487540030757]],
-    [[0.44931834433707796, 1.5837126591292336], [0.87345983206385, 1.788721439106453], [0.25397113903220103, 1.4083645476366191]],
+    [
+        [0.5922096950768158, 0.17819732613952766],
+        [0.6859730817108505, 0.7668772749304354],
+        [1.6263306374773723, 1.8477486547344606],
+    ],
+    [
+        [1.2909033966511834, 1.0769410741796868],
+        [1.2879318523625063, 0.3097688952244455],
+        [1.6219689376989619, 1.4146487540030757],
+    ],
+    [
+        [0.44931834433707796, 1.5837126591292336],
+        [0.87345983206385, 1.788721439106453],
+        [0.25397113903220103, 1.4083645476366191],
+    ],
 ]
 
 
 def test_the_default_reproduces_a_crowd_recorded_before_the_parameter():
     starts = np.array([[0.5, 0.5], [1.5, 1.5], [0.5, 1.5]])
-    positions = RandomHeading().generate(starts, DT * np.arange(41), np.random.default_rng(11), arena=shapely.box(0, 0, 2, 2), radii=np.full(3, 0.15))
+    positions = RandomHeading().generate(
+        starts, DT * np.arange(41), np.random.default_rng(11), arena=shapely.box(0, 0, 2, 2), radii=np.full(3, 0.15)
+    )
     np.testing.assert_allclose(positions[:, [10, 20, 40]], RECORDED_CROWD, atol=1e-12, rtol=0)
 
 
@@ -276,18 +305,39 @@ def _without_obstacles(name: str, registry):
 @pytest.mark.parametrize("name", ["case_ii_bounded_turn", "case_ii_paper_scale"])
 def test_a_planner_in_the_empty_arena_arrives_at_the_fastest_crossing(registry, name):
     scenario = _without_obstacles(name, registry)
-    result = run_episode(scenario, local_planner_for("conventional", scenario, registry), registry, seed=0, record=False)
+    result = run_episode(
+        scenario, local_planner_for("conventional", scenario, registry), registry, seed=0, record=False
+    )
     assert result.metrics["outcome"] == "goal"
     assert result.metrics["arrival_time_s"] == pytest.approx(_fastest_crossing_s(scenario), abs=1e-6)
 
 
 def test_case_ii_bounded_turn_is_case_ii_but_for_the_turn(registry):
     base, variant = load_scenario("case_ii", registry), load_scenario("case_ii_bounded_turn", registry)
-    assert (variant.robot, variant.static, variant.sensors, variant.n_ticks, variant.seed, variant.control_period_s, variant.goal_tolerance_m) == (
-        base.robot, base.static, base.sensors, base.n_ticks, base.seed, base.control_period_s, base.goal_tolerance_m,
+    assert (
+        variant.robot,
+        variant.static,
+        variant.sensors,
+        variant.n_ticks,
+        variant.seed,
+        variant.control_period_s,
+        variant.goal_tolerance_m,
+    ) == (
+        base.robot,
+        base.static,
+        base.sensors,
+        base.n_ticks,
+        base.seed,
+        base.control_period_s,
+        base.goal_tolerance_m,
     )
     (group,), (base_group,) = variant.obstacles, base.obstacles
-    assert (group.count, group.radius_m, group.spawn, group.min_start_gap_m) == (base_group.count, base_group.radius_m, base_group.spawn, base_group.min_start_gap_m)
+    assert (group.count, group.radius_m, group.spawn, group.min_start_gap_m) == (
+        base_group.count,
+        base_group.radius_m,
+        base_group.spawn,
+        base_group.min_start_gap_m,
+    )
     params = dict(group.motion.params)
     assert params.pop("max_turn_rad") == pytest.approx(math.pi / 4, abs=1e-15)
     assert (group.motion.name, params) == (base_group.motion.name, dict(base_group.motion.params))
@@ -304,10 +354,19 @@ def test_case_ii_bounded_turn_starts_as_case_ii_and_then_walks_differently(regis
 
 def test_case_ii_paper_scale_keeps_case_ii_robot_and_obstacles(registry):
     base, variant = load_scenario("case_ii", registry), load_scenario("case_ii_paper_scale", registry)
-    assert (variant.robot.limits, variant.sensors, variant.seed, variant.control_period_s) == (base.robot.limits, base.sensors, base.seed, base.control_period_s)
+    assert (variant.robot.limits, variant.sensors, variant.seed, variant.control_period_s) == (
+        base.robot.limits,
+        base.sensors,
+        base.seed,
+        base.control_period_s,
+    )
     assert sum(g.count for g in variant.obstacles) == 12
     for group in variant.obstacles:
-        assert (group.radius_m, group.motion.name, dict(group.motion.params)) == (0.15, "random_heading", dict(base.obstacles[0].motion.params))
+        assert (group.radius_m, group.motion.name, dict(group.motion.params)) == (
+            0.15,
+            "random_heading",
+            dict(base.obstacles[0].motion.params),
+        )
     # Generous: well over the paper's slowest trial, 108.2 s.
     assert variant.n_ticks * variant.control_period_s >= 1.5 * 108.2
 
@@ -349,9 +408,12 @@ def test_case_ii_paper_scale_obstacles_stay_along_the_path_while_the_robot_cross
     # sqrt(1.84 + 3.27) = 2.26 m; 8 seeds x 12 obstacles, allow +-0.5 m.
     scenario = load_scenario("case_ii_paper_scale", registry)
     samples = int(round(23.7 / DT)) + 1
-    offsets = np.concatenate([
-        generate_obstacle_motion(scenario, registry, seed).positions[:, :samples, 1].ravel() - scenario.robot.start[1]
-        for seed in PAPER_SCALE_SEEDS
-    ])
+    offsets = np.concatenate(
+        [
+            generate_obstacle_motion(scenario, registry, seed).positions[:, :samples, 1].ravel()
+            - scenario.robot.start[1]
+            for seed in PAPER_SCALE_SEEDS
+        ]
+    )
     rms = math.sqrt(np.mean(offsets**2))
     assert abs(rms - math.sqrt(2.35**2 / 3 + 0.525**2 / 2 / PERIOD_S * 23.7 / 2)) < 0.5

@@ -12,8 +12,8 @@ import pytest
 
 import navkit
 from navkit.cli.main import main
-from navkit.testing.check_plugin import check_plugin, planned_checks, survey_plugin
 from navkit.testing import install_distribution
+from navkit.testing.check_plugin import check_plugin, planned_checks, survey_plugin
 
 pytest_plugins = ["pytester"]
 
@@ -162,7 +162,9 @@ def test_a_conforming_plugin_passes_every_check_and_exits_0(installed):
 def test_a_module_is_checked_through_the_entry_point_naming_it(installed):
     installed("navkit-straight", {"straight": "straight_costs"}, {"straight_costs.py": GOOD_SOURCE})
     status, output = run("straight_costs")
-    assert status == 0 and output.startswith("module straight_costs: 1 plugin\n  straight = straight_costs: cost_term straightness")
+    assert status == 0 and output.startswith(
+        "module straight_costs: 1 plugin\n  straight = straight_costs: cost_term straightness"
+    )
 
 
 def test_a_module_no_entry_point_names_is_checked_as_a_plugin_itself(installed):
@@ -193,7 +195,10 @@ def test_a_non_finite_cost_fails_the_finite_check_only(broken):
 
 def test_a_declared_failure_is_an_xfail_with_its_reason(broken):
     _, output = run(broken)
-    assert row(output, "cost_term known_nan", "check_cost_term_returns_one_finite_cost_per_candidate") == "xfail: NaN until the map is loaded"
+    assert (
+        row(output, "cost_term known_nan", "check_cost_term_returns_one_finite_cost_per_candidate")
+        == "xfail: NaN until the map is loaded"
+    )
 
 
 def test_a_declared_failure_that_passes_fails(broken):
@@ -252,7 +257,9 @@ def test_the_command_line_checks_navkits_own_plugins():
     # Every built-in but replay, which needs a recording, builds with its defaults.
     status, output = run("navkit")
     assert status == 0
-    assert row(output, "motion_model replay", "builds_with_default_parameters").startswith("not checked: needs parameters")
+    assert row(output, "motion_model replay", "builds_with_default_parameters").startswith(
+        "not checked: needs parameters"
+    )
 
 
 def test_an_unknown_name_is_one_line_listing_the_distributions_that_declare_plugins(installed, capsys):
@@ -297,9 +304,13 @@ def plugin_project(builtins_imported: None, pytester: pytest.Pytester) -> pytest
     """An inner project with one plain test, the navkit-broken and navkit-straight
     distributions installed in it, and its ini naming navkit-broken for the plugin."""
     site = pytester.mkdir("site")
-    install_distribution(site, "navkit-straight", "1.0", {"straight": "inner_straight"}, {"inner_straight.py": GOOD_SOURCE})
     install_distribution(
-        site, "navkit-broken", "1.0",
+        site, "navkit-straight", "1.0", {"straight": "inner_straight"}, {"inner_straight.py": GOOD_SOURCE}
+    )
+    install_distribution(
+        site,
+        "navkit-broken",
+        "1.0",
         {"costs": "inner_broken_costs", "needs_libfoo": "inner_broken_import", "idle": "inner_broken_idle"},
         {
             "inner_broken_costs.py": BROKEN_COSTS_SOURCE,
@@ -316,31 +327,41 @@ def plugin_project(builtins_imported: None, pytester: pytest.Pytester) -> pytest
 
 def test_the_plugin_adds_one_test_per_component_and_check(plugin_project):
     result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "-v", "-rxs")
-    result.stdout.fnmatch_lines_random([
-        "navkit-broken::test_navkit_conformance[[]cost_term-always_nan-check_cost_term_is_deterministic[]] PASSED*",
-        "navkit-broken::test_navkit_conformance[[]cost_term-always_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] FAILED*",
-        "navkit-broken::test_navkit_conformance[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] XFAIL*",
-        "navkit-broken::test_navkit_conformance[[]plugin-needs_libfoo-loads[]] FAILED*",
-        "navkit-broken::test_navkit_conformance[[]plugin-idle-registers_a_component[]] FAILED*",
-        "navkit-broken::test_navkit_conformance[[]cost_term-needs_map-builds_with_default_parameters[]] SKIPPED*",
-    ])
+    result.stdout.fnmatch_lines_random(
+        [
+            "navkit-broken::test_navkit_conformance[[]cost_term-always_nan-check_cost_term_is_deterministic[]] PASSED*",
+            "navkit-broken::test_navkit_conformance[[]cost_term-always_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] FAILED*",
+            "navkit-broken::test_navkit_conformance[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] XFAIL*",
+            "navkit-broken::test_navkit_conformance[[]plugin-needs_libfoo-loads[]] FAILED*",
+            "navkit-broken::test_navkit_conformance[[]plugin-idle-registers_a_component[]] FAILED*",
+            "navkit-broken::test_navkit_conformance[[]cost_term-needs_map-builds_with_default_parameters[]] SKIPPED*",
+        ]
+    )
     # As check-plugin counts: 15 checks pass (and the plain test); always_nan's finite
     # check, stale_declaration's strict xpass and the two plugins fail.
     result.assert_outcomes(passed=16, failed=4, xfailed=1, skipped=1)
 
 
 def test_a_declared_failure_is_a_strict_xfail_with_its_reason(plugin_project):
-    result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "-rxX", "-k", "known_nan or stale_declaration")
-    result.stdout.fnmatch_lines_random([
-        "XFAIL navkit-broken::test_navkit_conformance[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] - NaN until the map is loaded",
-        "*[[]XPASS(strict)[]] random tie-breaking",
-    ])
+    result = plugin_project.runpytest(
+        "-p", "navkit.testing.pytest_plugin", "-rxX", "-k", "known_nan or stale_declaration"
+    )
+    result.stdout.fnmatch_lines_random(
+        [
+            "XFAIL navkit-broken::test_navkit_conformance[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] - NaN until the map is loaded",
+            "*[[]XPASS(strict)[]] random tie-breaking",
+        ]
+    )
 
 
 def test_a_failure_reads_as_the_broken_rule(plugin_project):
     result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "-k", "always_nan and finite")
     result.assert_outcomes(failed=1, deselected=21)
-    result.stdout.fnmatch_lines(["cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: cost is nan for admissible candidate 0; expected finite values"])
+    result.stdout.fnmatch_lines(
+        [
+            "cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: cost is nan for admissible candidate 0; expected finite values"
+        ]
+    )
 
 
 def test_without_the_plugin_nothing_is_added(plugin_project):
@@ -354,12 +375,18 @@ def test_ini_targets_stay_out_of_a_run_that_names_a_file(plugin_project):
 
 
 def test_a_target_on_the_command_line_joins_every_run(plugin_project):
-    result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "--navkit-check", "navkit-straight", "tests/test_plain.py", "-v")
-    result.stdout.fnmatch_lines(["navkit-straight::test_navkit_conformance[[]cost_term-straightness-check_name_is_valid[]] PASSED*"])
+    result = plugin_project.runpytest(
+        "-p", "navkit.testing.pytest_plugin", "--navkit-check", "navkit-straight", "tests/test_plain.py", "-v"
+    )
+    result.stdout.fnmatch_lines(
+        ["navkit-straight::test_navkit_conformance[[]cost_term-straightness-check_name_is_valid[]] PASSED*"]
+    )
     result.assert_outcomes(passed=7)
 
 
 def test_an_unknown_target_is_a_usage_error_of_one_line(plugin_project):
     result = plugin_project.runpytest("-p", "navkit.testing.pytest_plugin", "--navkit-check", "navkit-nope")
     assert result.ret == pytest.ExitCode.USAGE_ERROR
-    result.stderr.fnmatch_lines(["ERROR: check-plugin 'navkit-nope': no installed distribution or importable module has this name*"])
+    result.stderr.fnmatch_lines(
+        ["ERROR: check-plugin 'navkit-nope': no installed distribution or importable module has this name*"]
+    )

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.cli.main import main
 from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
+from navkit.cli.main import main
 from navkit.testing import install_distribution
 
 # pyproject.toml's entry points: "navkit.<x>" = "navkit_builtins.<x>", one module per kind.
@@ -26,11 +26,20 @@ BUILTIN_MODULES = {
     "sensor": "navkit_builtins.sensors",
 }
 BUILTINS = {
-    ("predictor", "static"), ("predictor", "linear"), ("predictor", "kalman"),
-    ("constraint", "collision"), ("constraint", "predicted_collision"),
-    ("cost_term", "heading"), ("cost_term", "velocity"), ("cost_term", "goal_distance"), ("cost_term", "clearance"),
-    ("cost_term", "future_clearance"), ("cost_term", "risk"), ("cost_term", "count"),
-    ("planner", "dwa"), ("sensor", "perfect"),
+    ("predictor", "static"),
+    ("predictor", "linear"),
+    ("predictor", "kalman"),
+    ("constraint", "collision"),
+    ("constraint", "predicted_collision"),
+    ("cost_term", "heading"),
+    ("cost_term", "velocity"),
+    ("cost_term", "goal_distance"),
+    ("cost_term", "clearance"),
+    ("cost_term", "future_clearance"),
+    ("cost_term", "risk"),
+    ("cost_term", "count"),
+    ("planner", "dwa"),
+    ("sensor", "perfect"),
 }
 NAVKIT_DIST = f"navkit {navkit.__version__}"
 
@@ -130,7 +139,10 @@ def test_plugins_table_lists_every_registered_component(capsys: pytest.CaptureFi
 def test_plugins_table_ends_with_the_component_and_plugin_counts(capsys: pytest.CaptureFixture[str]) -> None:
     plugins = navkit.load_plugins()
     last = run_plugins(capsys)[1].splitlines()[-1]
-    assert last == f"{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json"
+    assert (
+        last
+        == f"{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json"
+    )
 
 
 def test_plugins_table_shows_a_third_party_component_with_its_distribution(
@@ -144,7 +156,10 @@ def test_plugins_json_parses_and_lists_the_same_components_as_the_table(capsys: 
     table = table_rows(run_plugins(capsys)[1])
     document = json.loads(run_plugins(capsys, "--json")[1])
     registry = navkit.load_plugins().registry
-    listed = {(c["kind"], c["name"], shown_module(registry.get(c["kind"], c["name"])), c["distribution"]) for c in document["components"]}
+    listed = {
+        (c["kind"], c["name"], shown_module(registry.get(c["kind"], c["name"])), c["distribution"])
+        for c in document["components"]
+    }
     assert listed == table
 
 
@@ -156,7 +171,9 @@ def test_plugins_json_includes_plugin_and_summary(capsys: pytest.CaptureFixture[
     # the stop after "Eq" not ending it.
     doc = " ".join(inspect.getdoc(navkit.load_plugins().registry.get("cost_term", "heading").target).split())
     first_sentence = doc[: doc.index("(Eq. 7).") + len("(Eq. 7).")]
-    assert "\n" in inspect.getdoc(navkit.load_plugins().registry.get("cost_term", "heading").target).split(".")[0]  # it spans lines
+    assert (
+        "\n" in inspect.getdoc(navkit.load_plugins().registry.get("cost_term", "heading").target).split(".")[0]
+    )  # it spans lines
     assert (heading["plugin"], heading["summary"]) == ("navkit.cost_terms", first_sentence)
 
 
@@ -183,7 +200,9 @@ def test_disable_env_var_leaves_out_third_party_components(
     assert "cli_zero" not in names
 
 
-def test_bad_env_var_value_exits_with_status_two(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+def test_bad_env_var_value_exits_with_status_two(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setenv(DISABLE_EXTERNAL_ENV, "perhaps")
     assert main(["plugins"]) == 2
 

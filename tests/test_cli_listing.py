@@ -10,10 +10,10 @@ import re
 import pytest
 
 import navkit
-from navkit.cli.main import main
 from navkit.assembly.composition import preset_names, read_composition
 from navkit.assembly.parameters import parameters_of
 from navkit.assembly.registry import plain_value
+from navkit.cli.main import main
 from navkit.sim.scenario import load_scenario
 
 
@@ -65,7 +65,11 @@ def test_version_is_the_installed_distributions(capsys):
     with pytest.raises(SystemExit) as stop:
         main(["--version"])
     assert stop.value.code == 0
-    assert capsys.readouterr().out.strip() == f"navkit {importlib.metadata.version('navkit')}" == f"navkit {navkit.__version__}"
+    assert (
+        capsys.readouterr().out.strip()
+        == f"navkit {importlib.metadata.version('navkit')}"
+        == f"navkit {navkit.__version__}"
+    )
 
 
 @pytest.mark.parametrize("columns", [80, 60, 45])
@@ -120,7 +124,8 @@ def test_plugins_json_lists_every_parameter_with_type_default_unit_and_doc(capsy
     heading = {p["name"]: p for p in by_key[("cost_term", "heading")]["parameters"]}
     assert heading["arrival_radius_m"]["unit"] == "m" and heading["arrival_radius_m"]["type"] == "a number"
     assert heading["arrival_radius_m"]["default"] == plain_value(
-        parameters_of(registry.get("cost_term", "heading").target)["arrival_radius_m"].default)
+        parameters_of(registry.get("cost_term", "heading").target)["arrival_radius_m"].default
+    )
     count = {p["name"]: p for p in by_key[("cost_term", "count")]["parameters"]}
     assert count["max_distance_m"]["default"] == "inf"  # JSON has no infinity: TOML's spelling
     goal = {p["name"]: p for p in by_key[("cost_term", "goal_distance")]["parameters"]}

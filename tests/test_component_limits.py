@@ -20,8 +20,8 @@ import pytest
 
 import navkit
 from navkit.cli.main import main
-from navkit.plugin.components import BYTES_PER_CANDIDATE_STEP, MAX_TICK_BYTES, TrajectoryRequest
 from navkit.experiments.compare import local_planner_for
+from navkit.plugin.components import BYTES_PER_CANDIDATE_STEP, TrajectoryRequest
 from navkit.sim.scenario import load_scenario
 from navkit_builtins.trajectory_generators import MPPISampler
 
@@ -40,8 +40,9 @@ goal = [9.0, 5.0]
 
 
 def _composition(tmp_path: Path, base: str, file_name: str = "c.toml", **trajectories) -> str:
-    lines = [f'extends = "{base}"', "[trajectories]"] + [f"{k} = {str(v).lower() if isinstance(v, bool) else v}"
-                                                          for k, v in trajectories.items()]
+    lines = [f'extends = "{base}"', "[trajectories]"] + [
+        f"{k} = {str(v).lower() if isinstance(v, bool) else v}" for k, v in trajectories.items()
+    ]
     path = tmp_path / file_name
     path.write_text("\n".join(lines) + "\n")
     return str(path)
@@ -58,10 +59,14 @@ def room(tmp_path, registry):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("preset", "trajectories"), [
-    ("enhanced_mppi", "samples = 4000\nhorizon_s = 8.0"), ("conventional_mppi", "samples = 4000\nhorizon_s = 8.0"),
-    ("enhanced", "horizon_s = 120.0"),
-])
+@pytest.mark.parametrize(
+    ("preset", "trajectories"),
+    [
+        ("enhanced_mppi", "samples = 4000\nhorizon_s = 8.0"),
+        ("conventional_mppi", "samples = 4000\nhorizon_s = 8.0"),
+        ("enhanced", "horizon_s = 120.0"),
+    ],
+)
 def test_a_ticks_measured_memory_stays_within_the_estimate(tmp_path, registry, preset, trajectories):
     """The estimate bounds what a tick allocates: the peak (tracemalloc) of the second tick of
     Case II (12 obstacles) over its K x H candidate-steps, K x H from 277,200 to 320,000,
@@ -98,7 +103,9 @@ def test_an_mppi_horizon_of_1000_s_is_refused_with_the_keys_and_the_estimate(tmp
     with pytest.raises(navkit.ConfigError) as refused:
         local_planner_for(source, room, registry)
     message = str(refused.value)
-    assert message.startswith(f"{source}: trajectories: trajectory generator 'mppi_sampler': samples = 1000 candidates x 10000 steps")
+    assert message.startswith(
+        f"{source}: trajectories: trajectory generator 'mppi_sampler': samples = 1000 candidates x 10000 steps"
+    )
     assert "(horizon_s = 1000 s / step_s = 0.1 s) = 10,000,000 candidate-steps would take about 1.5 GiB" in message
     assert "the limit is 256 MiB (1,677,721 candidate-steps)" in message
 
@@ -114,8 +121,11 @@ def test_the_dwa_grid_over_a_long_horizon_is_refused_likewise(tmp_path, room, re
     # 11 x 21 samples: at most (11 + 1) x (21 + 2) = 276 candidates. 276 x 6000 x 160 = 264,960,000 fits;
     # 276 x 10,000 x 160 = 441,600,000 does not.
     local_planner_for(_composition(tmp_path, "enhanced", "fits.toml", horizon_s=600.0), room, registry)
-    with pytest.raises(navkit.ConfigError, match=r"trajectories: trajectory generator 'dwa_grid': linear_samples = 11 and "
-                                                 r"angular_samples = 21 give up to 276 candidates x 10000 steps"):
+    with pytest.raises(
+        navkit.ConfigError,
+        match=r"trajectories: trajectory generator 'dwa_grid': linear_samples = 11 and "
+        r"angular_samples = 21 give up to 276 candidates x 10000 steps",
+    ):
         local_planner_for(_composition(tmp_path, "enhanced", "over.toml", horizon_s=1000.0), room, registry)
 
 
@@ -125,7 +135,13 @@ def test_dwa_resolution_over_a_long_horizon_is_refused_likewise(tmp_path, room, 
     # step, (30 + 2) x (60 + 2) = 1984 candidates. 1984 x 845 x 160 = 268,236,800 fits the cap;
     # 1984 x 846 x 160 = 268,554,240 does not.
     limits = room.robot.limits
-    assert (limits.v_min, limits.v_max, limits.omega_max, limits.linear_acceleration, limits.angular_acceleration) == (0.0, 1.5, 1.0, 1.5, 3.0)
+    assert (limits.v_min, limits.v_max, limits.omega_max, limits.linear_acceleration, limits.angular_acceleration) == (
+        0.0,
+        1.5,
+        1.0,
+        1.5,
+        3.0,
+    )
     table = {"name": '"dwa_resolution"', "linear_resolution": 0.01, "angular_resolution": 0.01}
     local_planner_for(_composition(tmp_path, "enhanced", "fits.toml", **table, horizon_s=84.5), room, registry)
     with pytest.raises(navkit.ConfigError, match="give up to 1984 candidates x 846 steps"):
@@ -148,8 +164,11 @@ AXIS = 0.1 * np.arange(1, 21)
 AT_REST = TrajectoryRequest(0.0, navkit.RobotState(0.0, 0.0, 0.0), navkit.RobotLimits(), 0.1, AXIS)
 
 
-@pytest.mark.parametrize("sampler", [MPPISampler(sigma_v=0.0), MPPISampler(sigma_v=0.0, sigma_omega=0.0),
-                                     MPPISampler(samples=1, keep_previous=True)], ids=["sigma_v=0", "both sigma 0", "one kept sample"])
+@pytest.mark.parametrize(
+    "sampler",
+    [MPPISampler(sigma_v=0.0), MPPISampler(sigma_v=0.0, sigma_omega=0.0), MPPISampler(samples=1, keep_previous=True)],
+    ids=["sigma_v=0", "both sigma 0", "one kept sample"],
+)
 def test_why_such_a_sampler_never_moves_a_robot_at_rest(sampler):
     # At rest the base sequence is (0, 0) at every step; without noise on v every sample's speed is 0,
     # and so is their weighted average, which is the next tick's base: speed 0 for ever.
@@ -157,12 +176,23 @@ def test_why_such_a_sampler_never_moves_a_robot_at_rest(sampler):
     assert np.all(batch.controls[..., 0] == 0.0)
 
 
-@pytest.mark.parametrize("trajectories, reason", [
-    ({"sigma_v": 0.0}, "sigma_v = 0: every sample keeps the previous solution's speed, and the robot starts at rest, so it would never move"),
-    ({"sigma_v": 0.0, "sigma_omega": 0.0}, "sigma_v = 0: every sample keeps"),
-    ({"samples": 1}, "samples = 1 with keep_previous = true: the only sample is the previous solution without noise"),
-])
-def test_mppi_sets_that_cannot_move_the_robot_are_refused_with_the_reason(tmp_path, room, registry, trajectories, reason):
+@pytest.mark.parametrize(
+    "trajectories, reason",
+    [
+        (
+            {"sigma_v": 0.0},
+            "sigma_v = 0: every sample keeps the previous solution's speed, and the robot starts at rest, so it would never move",
+        ),
+        ({"sigma_v": 0.0, "sigma_omega": 0.0}, "sigma_v = 0: every sample keeps"),
+        (
+            {"samples": 1},
+            "samples = 1 with keep_previous = true: the only sample is the previous solution without noise",
+        ),
+    ],
+)
+def test_mppi_sets_that_cannot_move_the_robot_are_refused_with_the_reason(
+    tmp_path, room, registry, trajectories, reason
+):
     source = _composition(tmp_path, "enhanced_mppi", **trajectories)
     with pytest.raises(navkit.ConfigError) as refused:
         local_planner_for(source, room, registry)
@@ -170,8 +200,11 @@ def test_mppi_sets_that_cannot_move_the_robot_are_refused_with_the_reason(tmp_pa
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("trajectories", [{"sigma_omega": 0.0}, {"samples": 1, "keep_previous": False}, {"samples": 2}],
-                         ids=["sigma_omega=0", "one noisy sample", "two samples"])
+@pytest.mark.parametrize(
+    "trajectories",
+    [{"sigma_omega": 0.0}, {"samples": 1, "keep_previous": False}, {"samples": 2}],
+    ids=["sigma_omega=0", "one noisy sample", "two samples"],
+)
 def test_mppi_sets_that_can_move_the_robot_are_accepted_and_move_it(tmp_path, room, registry, trajectories):
     planner = local_planner_for(_composition(tmp_path, "enhanced_mppi", **trajectories), room, registry)
     result = navkit.sim.episode.run_episode(room, planner, registry, seed=1)
@@ -182,7 +215,7 @@ def test_mppi_sets_that_can_move_the_robot_are_accepted_and_move_it(tmp_path, ro
 def test_sigma_v_0_is_accepted_for_a_robot_whose_limits_keep_it_moving(tmp_path, registry):
     # v_min = 0.2 m/s > 0: the limits lift every sample's speed to at least 0.2 m/s.
     path = tmp_path / "room.toml"
-    path.write_text(EMPTY_ROOM.replace('goal = [9.0, 5.0]', 'goal = [9.0, 5.0]\nv_min = 0.2'))
+    path.write_text(EMPTY_ROOM.replace("goal = [9.0, 5.0]", "goal = [9.0, 5.0]\nv_min = 0.2"))
     room = load_scenario(str(path), registry)
     planner = local_planner_for(_composition(tmp_path, "enhanced_mppi", sigma_v=0.0), room, registry)
     result = navkit.sim.episode.run_episode(room, planner, registry, seed=1)
@@ -217,24 +250,32 @@ def test_the_speed_cap_is_the_documented_figure():
     assert MAX_OBSTACLE_SPEED_M_S == 10.0
 
 
-@pytest.mark.parametrize("group, key", [
-    ('count = 3\nmotion = { name = "social_force", preferred_speed_m_s = 1e6 }', "preferred_speed_m_s"),
-    ('count = 3\nmotion = { name = "orca", preferred_speed_m_s = 10.5 }', "preferred_speed_m_s"),
-    ('count = 3\nmotion = { name = "random_heading", speed_m_s = 10.01 }', "speed_m_s"),
-    ('count = 3\nmotion = { name = "waypoints", points = [[5.0, 5.0]], speed_m_s = 11.0 }', "speed_m_s"),
-    # |(6, 8.1)| = sqrt(36 + 65.61) = 10.08 m/s
-    ('count = 3\nmotion = { name = "constant_velocity", velocity_m_s = [6.0, 8.1] }', "velocity_m_s's magnitude"),
-], ids=["social_force", "orca", "random_heading", "waypoints", "constant_velocity"])
+@pytest.mark.parametrize(
+    "group, key",
+    [
+        ('count = 3\nmotion = { name = "social_force", preferred_speed_m_s = 1e6 }', "preferred_speed_m_s"),
+        ('count = 3\nmotion = { name = "orca", preferred_speed_m_s = 10.5 }', "preferred_speed_m_s"),
+        ('count = 3\nmotion = { name = "random_heading", speed_m_s = 10.01 }', "speed_m_s"),
+        ('count = 3\nmotion = { name = "waypoints", points = [[5.0, 5.0]], speed_m_s = 11.0 }', "speed_m_s"),
+        # |(6, 8.1)| = sqrt(36 + 65.61) = 10.08 m/s
+        ('count = 3\nmotion = { name = "constant_velocity", velocity_m_s = [6.0, 8.1] }', "velocity_m_s's magnitude"),
+    ],
+    ids=["social_force", "orca", "random_heading", "waypoints", "constant_velocity"],
+)
 def test_an_obstacle_faster_than_the_cap_is_refused_at_load(tmp_path, registry, group, key):
     with pytest.raises(navkit.ConfigError, match=rf"s.toml: obstacles\[0\].motion: .*{key} must be at most 10 m/s"):
         _load(tmp_path, registry, _room_with(group))
 
 
-@pytest.mark.parametrize("group", [
-    'count = 3\nmotion = { name = "social_force", preferred_speed_m_s = 10.0 }',
-    'count = 3\nmotion = { name = "random_heading", speed_m_s = 10.0 }',
-    'count = 3\nmotion = { name = "constant_velocity", velocity_m_s = [6.0, 8.0] }',  # |(6, 8)| = 10 m/s exactly
-], ids=["social_force", "random_heading", "constant_velocity"])
+@pytest.mark.parametrize(
+    "group",
+    [
+        'count = 3\nmotion = { name = "social_force", preferred_speed_m_s = 10.0 }',
+        'count = 3\nmotion = { name = "random_heading", speed_m_s = 10.0 }',
+        'count = 3\nmotion = { name = "constant_velocity", velocity_m_s = [6.0, 8.0] }',  # |(6, 8)| = 10 m/s exactly
+    ],
+    ids=["social_force", "random_heading", "constant_velocity"],
+)
 def test_an_obstacle_at_the_cap_is_accepted(tmp_path, registry, group):
     from navkit.sim.motion import generate_obstacle_motion
 
@@ -261,12 +302,16 @@ def test_more_obstacles_than_the_cap_are_refused_at_load_with_each_groups_count(
 
     assert MAX_OBSTACLES == 10_000
     big = EMPTY_ROOM.replace("[0.0, 10.0]", "[0.0, 1000.0]")
-    text = big + ('[[obstacles]]\ncount = 5000\nmotion = { name = "random_heading" }\n'
-                  '[[obstacles]]\ncount = 5001\nmotion = { name = "orca" }\n')
+    text = big + (
+        '[[obstacles]]\ncount = 5000\nmotion = { name = "random_heading" }\n'
+        '[[obstacles]]\ncount = 5001\nmotion = { name = "orca" }\n'
+    )
     with pytest.raises(navkit.ConfigError) as refused:
         _load(tmp_path, registry, text)
-    assert str(refused.value) == (f"{tmp_path / 's.toml'}: obstacles: expected at most 10,000 obstacles (navkit.sim.scenario.MAX_OBSTACLES), "
-                                  "found 10,001 (obstacles[0]: 5000, obstacles[1]: 5001)")
+    assert str(refused.value) == (
+        f"{tmp_path / 's.toml'}: obstacles: expected at most 10,000 obstacles (navkit.sim.scenario.MAX_OBSTACLES), "
+        "found 10,001 (obstacles[0]: 5000, obstacles[1]: 5001)"
+    )
     # 10,000 exactly loads (placing them is the trial's work, not the load's).
     assert sum(g.count for g in _load(tmp_path, registry, text.replace("5001", "5000"), "ok.toml").obstacles) == 10_000
 
@@ -274,8 +319,10 @@ def test_more_obstacles_than_the_cap_are_refused_at_load_with_each_groups_count(
 def test_explicit_positions_count_towards_the_cap(tmp_path, registry):
     # 9,999 random starts and 2 explicit ones: 10,001.
     big = EMPTY_ROOM.replace("[0.0, 10.0]", "[0.0, 1000.0]")
-    text = big + ('[[obstacles]]\ncount = 9999\nmotion = { name = "random_heading" }\n'
-                  '[[obstacles]]\npositions = [[500.0, 500.0], [600.0, 600.0]]\nmotion = { name = "random_heading" }\n')
+    text = big + (
+        '[[obstacles]]\ncount = 9999\nmotion = { name = "random_heading" }\n'
+        '[[obstacles]]\npositions = [[500.0, 500.0], [600.0, 600.0]]\nmotion = { name = "random_heading" }\n'
+    )
     with pytest.raises(navkit.ConfigError, match=r"found 10,001 \(obstacles\[0\]: 9999, obstacles\[1\]: 2\)"):
         _load(tmp_path, registry, text)
 
@@ -309,8 +356,11 @@ def _episode(scenario, registry, seed=7):
 
 def _same_episode(a, b) -> bool:
     (metrics_a, trace_a), (metrics_b, trace_b) = a, b
-    return metrics_a == metrics_b and trace_a.keys() == trace_b.keys() and all(
-        np.array_equal(trace_a[k], trace_b[k], equal_nan=trace_a[k].dtype.kind == "f") for k in trace_a)
+    return (
+        metrics_a == metrics_b
+        and trace_a.keys() == trace_b.keys()
+        and all(np.array_equal(trace_a[k], trace_b[k], equal_nan=trace_a[k].dtype.kind == "f") for k in trace_a)
+    )
 
 
 @pytest.mark.parametrize("model", sorted(EMPTY_GROUPS))
@@ -350,7 +400,9 @@ def test_a_sweep_over_crowd_sizes_may_start_at_zero(tmp_path, registry):
 
 
 def test_a_group_without_count_or_positions_is_still_refused(tmp_path, registry):
-    with pytest.raises(navkit.ConfigError, match=r"obstacles\[0\]: expected positions = \[\[x, y\], \.\.\.\] or count = N"):
+    with pytest.raises(
+        navkit.ConfigError, match=r"obstacles\[0\]: expected positions = \[\[x, y\], \.\.\.\] or count = N"
+    ):
         _scenario(tmp_path, registry, ['motion = { name = "random_heading" }'], "none.toml")
 
 
@@ -358,7 +410,10 @@ def test_count_0_for_a_recording_which_supplies_its_own_starts_is_refused(tmp_pa
     # count = 0 would otherwise be read as "not given", and the whole recording replayed.
     (tmp_path / "rec.txt").write_text("0 1 1.0 0.0 1.0 0.0 0.0 0.0\n10 1 1.5 0.0 1.5 0.0 0.0 0.0\n")
     group = 'count = 0\nmotion = { name = "replay", file = "rec.txt", frame_rate_hz = 25.0 }'
-    with pytest.raises(navkit.ConfigError, match=r"obstacles\[0\]: motion model 'replay' supplies its own starts: remove positions and count"):
+    with pytest.raises(
+        navkit.ConfigError,
+        match=r"obstacles\[0\]: motion model 'replay' supplies its own starts: remove positions and count",
+    ):
         _scenario(tmp_path, registry, [group], "replay.toml")
 
 
@@ -380,9 +435,13 @@ def _standing_robot_trace(positions, radii):
     truth = np.asarray(positions, dtype=float)
     t = truth.shape[0]
     return {
-        "time_s": 0.1 * np.arange(t), "robot": np.zeros((t, 5)), "true_positions": truth,
-        "nearest_surface_m": np.full(t, 5.0), "final_robot": np.zeros(5),
-        "obstacle_ids": np.arange(truth.shape[1]), "obstacle_radii": np.asarray(radii, dtype=float),
+        "time_s": 0.1 * np.arange(t),
+        "robot": np.zeros((t, 5)),
+        "true_positions": truth,
+        "nearest_surface_m": np.full(t, 5.0),
+        "final_robot": np.zeros(5),
+        "obstacle_ids": np.arange(truth.shape[1]),
+        "obstacle_radii": np.asarray(radii, dtype=float),
     }
 
 
@@ -392,8 +451,9 @@ def test_the_obstacles_drawn_in_full_are_those_that_came_nearest_the_robot():
     nan = np.nan
     # Two ticks, the robot at (0, 0). Surface gaps: row 0 at (3, 0), r 0.5: 2.5 m; row 1 at (1, 0) then
     # (5, 0), r 0.2: 0.8 m at its nearest; row 2 never present: infinitely far; row 3 at (0, 1), r 0.2: 0.8 m.
-    trace = _standing_robot_trace([[[3, 0], [1, 0], [nan, nan], [0, 1]],
-                                   [[3, 0], [5, 0], [nan, nan], [0, 1]]], [0.5, 0.2, 0.2, 0.2])
+    trace = _standing_robot_trace(
+        [[[3, 0], [1, 0], [nan, nan], [0, 1]], [[3, 0], [5, 0], [nan, nan], [0, 1]]], [0.5, 0.2, 0.2, 0.2]
+    )
     assert obstacles_in_full(trace, 2).tolist() == [1, 3]  # the 0.8 m tie goes to the earlier row, kept in row order
     assert obstacles_in_full(trace, 3).tolist() == [0, 1, 3]
     assert obstacles_in_full(trace, 4).tolist() == [0, 1, 2, 3]  # at most the limit: every one

@@ -10,12 +10,17 @@ from pathlib import Path
 import pytest
 
 import navkit
+from navkit.assembly.composition import (
+    composition_from_table,
+    load_composition,
+    preset_names,
+    read_composition,
+)
 from navkit.cli.main import main
-from navkit.assembly.composition import composition_from_table, composition_table, load_composition, preset_names, read_composition
 from navkit.errors import ConfigError
 from navkit.local_planner import LocalPlanner
-from navkit.sim.scenario import load_scenario, scenario_from_table, scenario_names, scenario_table
 from navkit.sim.episode import run_episode
+from navkit.sim.scenario import load_scenario, scenario_from_table, scenario_names, scenario_table
 
 
 def write(folder: Path, name: str, text: str) -> Path:
@@ -45,15 +50,29 @@ def test_three_lines_append_a_term_and_keep_everything_else(tmp_path, registry, 
 
 
 def test_an_item_named_by_its_label_is_edited_in_place(tmp_path, registry, enhanced):
-    path = write(tmp_path, "x.toml", 'extends = "enhanced"\n[cost_terms.heading]\nweight = 0.3\n[cost_terms.clearance]\ngain = 2.0\n')
+    path = write(
+        tmp_path,
+        "x.toml",
+        'extends = "enhanced"\n[cost_terms.heading]\nweight = 0.3\n[cost_terms.clearance]\ngain = 2.0\n',
+    )
     extended = load_composition(path, registry)
-    expected = [(label, name, 0.3 if label == "heading" else weight, {**params, "gain": 2.0} if label == "clearance" else params)
-                for label, name, weight, params in terms(enhanced)]
+    expected = [
+        (
+            label,
+            name,
+            0.3 if label == "heading" else weight,
+            {**params, "gain": 2.0} if label == "clearance" else params,
+        )
+        for label, name, weight, params in terms(enhanced)
+    ]
     assert terms(extended) == expected
 
 
 def test_a_labelled_item_of_a_base_file_is_found_by_its_label(tmp_path, registry):
-    write(tmp_path, "base.toml", """
+    write(
+        tmp_path,
+        "base.toml",
+        """
 [predictor]
 name = "static"
 [planner]
@@ -68,25 +87,41 @@ name = "clearance"
 label = "far"
 weight = 1.0
 gain = 1.0
-""")
+""",
+    )
     path = write(tmp_path, "x.toml", 'extends = "base.toml"\n[cost_terms.far]\nweight = 0.25\n')
-    assert terms(load_composition(path, registry)) == [("near", "clearance", 1.0, {"gain": 3.0}), ("far", "clearance", 0.25, {"gain": 1.0})]
+    assert terms(load_composition(path, registry)) == [
+        ("near", "clearance", 1.0, {"gain": 3.0}),
+        ("far", "clearance", 0.25, {"gain": 1.0}),
+    ]
 
 
 def test_remove_drops_an_item_and_an_array_replaces_the_list(tmp_path, registry, enhanced):
-    dropped = load_composition(write(tmp_path, "a.toml", 'extends = "enhanced"\n[cost_terms.count]\nremove = true\n'), registry)
+    dropped = load_composition(
+        write(tmp_path, "a.toml", 'extends = "enhanced"\n[cost_terms.count]\nremove = true\n'), registry
+    )
     assert [t[0] for t in terms(dropped)] == [t[0] for t in terms(enhanced) if t[0] != "count"]
-    replaced = load_composition(write(tmp_path, "b.toml", """extends = "enhanced"
+    replaced = load_composition(
+        write(
+            tmp_path,
+            "b.toml",
+            """extends = "enhanced"
 [[cost_terms]]
 name = "heading"
 weight = 1.0
-"""), registry)
+""",
+        ),
+        registry,
+    )
     assert terms(replaced) == [("heading", "heading", 1.0, {})]
     assert replaced.constraints == enhanced.constraints
 
 
 def test_naming_another_component_replaces_the_table_but_keeps_the_time_axis(tmp_path, registry):
-    write(tmp_path, "base.toml", """
+    write(
+        tmp_path,
+        "base.toml",
+        """
 [trajectories]
 name = "dwa_grid"
 horizon_s = 3.0
@@ -100,13 +135,18 @@ name = "dwa"
 [[cost_terms]]
 name = "heading"
 weight = 1.0
-""")
-    path = write(tmp_path, "x.toml", """extends = "base.toml"
+""",
+    )
+    path = write(
+        tmp_path,
+        "x.toml",
+        """extends = "base.toml"
 [predictor]
 name = "linear"
 [trajectories]
 name = "dwa_resolution"
-""")
+""",
+    )
     extended = load_composition(path, registry)
     # 'dynamics' and 'linear_samples' belonged to the old components; merged, they would be unknown keys.
     assert (extended.predictor.name, dict(extended.predictor.params)) == ("linear", {})
@@ -117,7 +157,9 @@ name = "dwa_resolution"
 def test_a_chain_resolves_base_paths_from_each_files_folder(tmp_path, registry, enhanced):
     (tmp_path / "lib").mkdir()
     write(tmp_path / "lib", "slow.toml", 'extends = "enhanced"\n[cost_terms.goal_distance]\nweight = 0.1\n')
-    write(tmp_path / "lib", "careful.toml", 'extends = "slow.toml"\n[constraints.predicted_collision]\nmargin_m = 0.1\n')
+    write(
+        tmp_path / "lib", "careful.toml", 'extends = "slow.toml"\n[constraints.predicted_collision]\nmargin_m = 0.1\n'
+    )
     top = write(tmp_path, "top.toml", 'extends = "lib/careful.toml"\ndescription = "top"\n')
     resolved = read_composition(top)
     assert [p.name for p in resolved.chain] == ["top.toml", "careful.toml", "slow.toml", "enhanced.toml"]
@@ -190,14 +232,29 @@ def test_a_bad_value_in_an_extension_is_blamed_on_the_extension(tmp_path, regist
     assert (exc.source, exc.key_path) == (str(path), "cost_terms.heading.weight")
 
 
-@pytest.mark.parametrize("text, key_path, words", [
-    ('extends = "enhanced"\n[cost_terms.count]\nremove = true\nweight = 1.0\n', "cost_terms.count", "takes no other key"),
-    ('extends = "enhanced"\n[cost_terms.nothing]\nremove = true\n', "cost_terms.nothing", "no item labelled 'nothing' to remove"),
-    ('extends = "enhanced"\n[cost_terms.heading]\nlabel = "h"\n', "cost_terms.heading.label", "remove it and add it under the new label"),
-    ('extends = "enhanced"\ncost_terms = 3\n', "cost_terms", "expected [cost_terms.LABEL] tables"),
-    ('extends = 3\n', "extends", "expected a preset name or the path"),
-    ('extends = "enhanced"\n[windw]\n', "windw", "unknown section"),
-])
+@pytest.mark.parametrize(
+    "text, key_path, words",
+    [
+        (
+            'extends = "enhanced"\n[cost_terms.count]\nremove = true\nweight = 1.0\n',
+            "cost_terms.count",
+            "takes no other key",
+        ),
+        (
+            'extends = "enhanced"\n[cost_terms.nothing]\nremove = true\n',
+            "cost_terms.nothing",
+            "no item labelled 'nothing' to remove",
+        ),
+        (
+            'extends = "enhanced"\n[cost_terms.heading]\nlabel = "h"\n',
+            "cost_terms.heading.label",
+            "remove it and add it under the new label",
+        ),
+        ('extends = "enhanced"\ncost_terms = 3\n', "cost_terms", "expected [cost_terms.LABEL] tables"),
+        ("extends = 3\n", "extends", "expected a preset name or the path"),
+        ('extends = "enhanced"\n[windw]\n', "windw", "unknown section"),
+    ],
+)
 def test_malformed_extensions_are_clear_errors(tmp_path, registry, text, key_path, words):
     exc = error(write(tmp_path, "x.toml", text), registry)
     assert exc.key_path == key_path and words in exc.problem, str(exc)
@@ -214,7 +271,9 @@ def test_a_table_with_extends_is_refused_where_no_file_can_resolve_it(registry):
 def built(spec, registry):
     """The component a spec builds (as navkit builds it, values converted to their declared
     types): what decides behaviour, whatever defaults were written out."""
-    return navkit.assembly.parameters.build(registry.get(spec.kind, spec.name).target, spec.params, "test", spec.key_path)
+    return navkit.assembly.parameters.build(
+        registry.get(spec.kind, spec.name).target, spec.params, "test", spec.key_path
+    )
 
 
 def same_planner(a: navkit.PlannerComposition, b: navkit.PlannerComposition, registry) -> None:
@@ -222,7 +281,13 @@ def same_planner(a: navkit.PlannerComposition, b: navkit.PlannerComposition, reg
     for part in ("trajectories", "predictor", "planner"):
         assert built(getattr(a, part), registry) == built(getattr(b, part), registry), part
     for x, y in zip(a.constraints + a.cost_terms, b.constraints + b.cost_terms, strict=True):
-        assert (x.kind, x.label, x.weight, x.span_floor, built(x, registry)) == (y.kind, y.label, y.weight, y.span_floor, built(y, registry))
+        assert (x.kind, x.label, x.weight, x.span_floor, built(x, registry)) == (
+            y.kind,
+            y.label,
+            y.weight,
+            y.span_floor,
+            built(y, registry),
+        )
 
 
 def shown(capsys, *args: str) -> str:
@@ -237,7 +302,10 @@ def test_show_preset_prints_toml_that_loads_back_to_the_same_planner(preset, cap
     same_planner(back, load_composition(preset, registry), registry)
     # every parameter is written out: each table has every field of its component
     table = tomllib.loads(text)
-    assert set(table["predictor"]) == {"name", *navkit.assembly.parameters.parameters_of(registry.get("predictor", back.predictor.name).target)}
+    assert set(table["predictor"]) == {
+        "name",
+        *navkit.assembly.parameters.parameters_of(registry.get("predictor", back.predictor.name).target),
+    }
 
 
 def test_show_preset_of_an_extension_is_the_resolved_whole(capsys, tmp_path, registry):
@@ -247,8 +315,10 @@ def test_show_preset_of_an_extension_is_the_resolved_whole(capsys, tmp_path, reg
     back = load_composition(write(tmp_path, "shown.toml", text), registry)
     same_planner(back, load_composition(path, registry), registry)
     scenario = load_scenario("head_on", registry)
-    planners = [LocalPlanner(c, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
-                for c in (back, load_composition(path, registry))]
+    planners = [
+        LocalPlanner(c, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
+        for c in (back, load_composition(path, registry))
+    ]
     runs = [run_episode(scenario, planner, registry, seed=3, record=False) for planner in planners]
     assert runs[0].metrics == runs[1].metrics
 
@@ -262,7 +332,9 @@ def test_show_an_unknown_preset_is_one_line_listing_the_presets(capsys):
 def canonical(scenario: navkit.Scenario, registry) -> navkit.Scenario:
     """The scenario with each component spec replaced by the component it builds."""
     groups = tuple(dataclasses.replace(g, motion=built(g.motion, registry)) for g in scenario.obstacles)
-    return dataclasses.replace(scenario, source="", obstacles=groups, sensors=tuple(built(s, registry) for s in scenario.sensors))
+    return dataclasses.replace(
+        scenario, source="", obstacles=groups, sensors=tuple(built(s, registry) for s in scenario.sensors)
+    )
 
 
 @pytest.mark.parametrize("name", scenario_names(navkit.load_plugins(load_external=False).registry))
@@ -276,4 +348,6 @@ def test_show_scenario_prints_toml_that_loads_back_to_the_same_scenario(name, ca
 
 def test_the_shown_scenario_writes_every_robot_limit(capsys, registry):
     table = tomllib.loads(shown(capsys, "scenario", "case_i1"))
-    assert set(table["robot"]) >= {f.name for f in dataclasses.fields(navkit.RobotLimits) if f.name != "safety_distance_m"}
+    assert set(table["robot"]) >= {
+        f.name for f in dataclasses.fields(navkit.RobotLimits) if f.name != "safety_distance_m"
+    }

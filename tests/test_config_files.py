@@ -9,16 +9,21 @@ import threading
 import pytest
 
 import navkit.io.files as config
-from navkit.io.files import read_toml
 from navkit.cli.main import main
 from navkit.errors import ConfigError
+from navkit.io.files import read_toml
 
 
 def test_a_fifo_is_refused_without_waiting_for_a_writer(tmp_path, capsys):
     fifo = tmp_path / "scenario.toml"
     os.mkfifo(fifo)
     result = {}
-    worker = threading.Thread(target=lambda: result.setdefault("status", main(["run", str(fifo), "--planner", "enhanced", "--out", str(tmp_path / "out")])), daemon=True)
+    worker = threading.Thread(
+        target=lambda: result.setdefault(
+            "status", main(["run", str(fifo), "--planner", "enhanced", "--out", str(tmp_path / "out")])
+        ),
+        daemon=True,
+    )
     worker.start()
     worker.join(timeout=20)
     assert not worker.is_alive(), "reading a FIFO hung"
@@ -38,7 +43,9 @@ def test_an_oversized_file_is_refused_before_it_is_read(tmp_path, monkeypatch):
     path = tmp_path / "big.toml"
     text = "# " + "x" * 200 + "\n"  # 203 bytes
     path.write_text(text)
-    with pytest.raises(ConfigError, match=rf"big.toml: expected a TOML file of at most 100 bytes, found {len(text.encode())}"):
+    with pytest.raises(
+        ConfigError, match=rf"big.toml: expected a TOML file of at most 100 bytes, found {len(text.encode())}"
+    ):
         read_toml(path)
 
 

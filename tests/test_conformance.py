@@ -60,7 +60,10 @@ def test_suite_catches_a_cost_term_that_depends_on_candidate_order():
 
 
 def test_run_checks_reports_failures_without_pytest():
-    outcomes = {o.check: o for o in run_checks(_NormalisingCost(), {"check_cost_term_scores_each_candidate_on_its_own": "known"})}
+    outcomes = {
+        o.check: o
+        for o in run_checks(_NormalisingCost(), {"check_cost_term_scores_each_candidate_on_its_own": "known"})
+    }
     broken = outcomes["check_cost_term_scores_each_candidate_on_its_own"]
     assert not broken.passed and broken.expected_failure == "known"
     assert outcomes["check_name_is_valid"].passed
@@ -95,7 +98,10 @@ def test_a_non_finite_cost_is_reported_as_non_finite_only():
     # NaN is not NaN, but two calls giving NaN in the same places agree: determinism holds.
     failed = {o.check: o.error for o in run_checks(_NanCost()) if not o.passed}
     assert list(failed) == ["check_cost_term_returns_one_finite_cost_per_candidate"]
-    assert "tick 0: cost is nan for admissible candidate 0; expected finite values" in failed["check_cost_term_returns_one_finite_cost_per_candidate"]
+    assert (
+        "tick 0: cost is nan for admissible candidate 0; expected finite values"
+        in failed["check_cost_term_returns_one_finite_cost_per_candidate"]
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,7 +121,9 @@ def test_a_component_declares_its_expected_failures_in_its_class():
 
 def test_an_expected_failure_that_passes_is_a_failure():
     # Declared to fail a rule it keeps: the declaration is out of date (pytest's strict xfail).
-    outcome = {o.check: o for o in run_checks(_DeclaredNanCost(), {"check_name_is_valid": "renamed soon"})}["check_name_is_valid"]
+    outcome = {o.check: o for o in run_checks(_DeclaredNanCost(), {"check_name_is_valid": "renamed soon"})}[
+        "check_name_is_valid"
+    ]
     assert (outcome.passed, outcome.result, outcome.ok) == (True, "xpass", False)
 
 
@@ -127,7 +135,10 @@ def test_a_declaration_naming_no_check_of_the_kind_is_refused():
         name = "misspelt"
         expected_failures = {"check_cost_is_finite": "NaN"}
 
-    with pytest.raises(ValueError, match="names check_cost_is_finite, which is not a check of its kind; valid checks: check_name_is_valid"):
+    with pytest.raises(
+        ValueError,
+        match="names check_cost_is_finite, which is not a check of its kind; valid checks: check_name_is_valid",
+    ):
         run_checks(Misspelt())
 
 
@@ -140,6 +151,7 @@ def test_parametrize_with_checks_marks_declared_failures_strict_xfail():
     params = test_declared_expected_failures_become_strict_xfails.pytestmark[0].args[1]
     marked = {p.id: [(m.name, m.kwargs) for m in p.marks] for p in params if p.marks}
     assert marked == {
-        "cost_term-declared_nan-check_cost_term_returns_one_finite_cost_per_candidate":
-            [("xfail", {"reason": "NaN until the map is loaded", "strict": True})],
+        "cost_term-declared_nan-check_cost_term_returns_one_finite_cost_per_candidate": [
+            ("xfail", {"reason": "NaN until the map is loaded", "strict": True})
+        ],
     }

@@ -95,7 +95,9 @@ def test_passing_obstacle_just_inside_the_swept_path_is_rejected():
 @settings(max_examples=60, deadline=None)
 @given(distance=st.floats(0.01, 3.0), bearing=st.floats(-math.pi, math.pi))
 def test_a_still_robot_is_admissible_exactly_when_the_centre_distance_exceeds_contact(distance, bearing):
-    ctx = make_context(candidates=STILL, obstacle_positions=[[distance * math.cos(bearing), distance * math.sin(bearing)]])
+    ctx = make_context(
+        candidates=STILL, obstacle_positions=[[distance * math.cos(bearing), distance * math.sin(bearing)]]
+    )
     centre = math.hypot(distance * math.cos(bearing), distance * math.sin(bearing))
     if abs(centre - CONTACT) < 1e-9:
         return  # too close to call in floating point
@@ -139,8 +141,9 @@ def test_predicted_violation_time_is_when_the_paths_meet():
     # Obstacle at (2, 2 - t) of radius 0.15, robot at (t, 0): the centre distance at t is
     # sqrt((2 - t)^2 + (2 - t)^2) = sqrt(2) (2 - t) <= 0.25 once t >= 2 - 0.25 / sqrt(2) = 1.823,
     # i.e. first at the step t = 1.9 s.
-    ctx = make_context(candidates=STRAIGHT, obstacle_positions=[[2.0, 2.0]], obstacle_velocities=[[0.0, -1.0]],
-                       obstacle_ids=[42])
+    ctx = make_context(
+        candidates=STRAIGHT, obstacle_positions=[[2.0, 2.0]], obstacle_velocities=[[0.0, -1.0]], obstacle_ids=[42]
+    )
     result = PredictedCollisionConstraint().evaluate(ctx)
     assert result.violation_time_s[0] == pytest.approx(1.9, abs=1e-12)
     assert result.obstacle_id[0] == 42
@@ -237,7 +240,11 @@ def test_inflation_by_two_sigmas_rejects_a_pass_inside_the_uncertainty():
 
 def test_inflation_by_one_sigma_admits_a_pass_outside_it():
     # 0.15 m of surface gap exceeds 1 x 0.1 m.
-    assert PredictedCollisionConstraint(inflation_sigmas=1.0).evaluate(uncertain_obstacle_beside_the_path(0.1)).admissible[0]
+    assert (
+        PredictedCollisionConstraint(inflation_sigmas=1.0)
+        .evaluate(uncertain_obstacle_beside_the_path(0.1))
+        .admissible[0]
+    )
 
 
 def test_inflation_uses_the_covariances_worst_direction():
@@ -271,7 +278,9 @@ def test_growth_rejects_sooner_by_the_widened_radius():
 def test_growth_is_capped_by_growth_max_m():
     # Margin min(0.5 t, 0.2): 0.2 from t = 0.4 s, so 1.75 - t - 0.2 <= 0 from t = 1.55 s.
     ctx = approaching_walker()
-    assert PredictedCollisionConstraint(growth=0.5, growth_max_m=0.2).evaluate(ctx).violation_time_s[0] == pytest.approx(1.6)
+    assert PredictedCollisionConstraint(growth=0.5, growth_max_m=0.2).evaluate(ctx).violation_time_s[
+        0
+    ] == pytest.approx(1.6)
 
 
 def test_growth_gives_a_still_obstacle_no_margin():
@@ -282,7 +291,9 @@ def test_growth_gives_a_still_obstacle_no_margin():
     assert PredictedCollisionConstraint(growth=1.0).evaluate(ctx).admissible[0]
 
 
-@pytest.mark.parametrize(("key", "value"), [("growth", -0.1), ("growth", math.inf), ("growth_max_m", -1.0), ("growth_max_m", math.nan)])
+@pytest.mark.parametrize(
+    ("key", "value"), [("growth", -0.1), ("growth", math.inf), ("growth_max_m", -1.0), ("growth_max_m", math.nan)]
+)
 def test_invalid_growth_raises(key, value):
     with pytest.raises(ValueError, match=key):
         PredictedCollisionConstraint(**{key: value})

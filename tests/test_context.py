@@ -27,15 +27,19 @@ def brute_force_sweep(ctx, path):
 
 @settings(max_examples=15, deadline=None)
 @given(
-    v=st.floats(0.0, 1.5), omega=st.floats(-1.0, 1.0),
+    v=st.floats(0.0, 1.5),
+    omega=st.floats(-1.0, 1.0),
     positions=st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)), min_size=1, max_size=4),
-    speed=st.floats(0.0, 1.05), heading=st.floats(-3.14, 3.14),
+    speed=st.floats(0.0, 1.05),
+    heading=st.floats(-3.14, 3.14),
 )
 def test_sweep_distance_is_the_closest_approach_wherever_it_is_near(v, omega, positions, speed, heading):
     velocity = speed * np.array([np.cos(heading), np.sin(heading)])
     ctx = make_context(
-        state=RobotState(0.0, 0.0, 0.3, v, omega), candidates=None,
-        obstacle_positions=positions, obstacle_velocities=[velocity] * len(positions),
+        state=RobotState(0.0, 0.0, 0.3, v, omega),
+        candidates=None,
+        obstacle_positions=positions,
+        obstacle_velocities=[velocity] * len(positions),
     )
     exact = brute_force_sweep(ctx, ctx.prediction.positions)
     got = ctx.sweep_distance_to_predicted

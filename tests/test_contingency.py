@@ -12,11 +12,24 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from navkit.plugin.contingency import MANOEUVRES, REST_BELOW_M_S, ManoeuvrePolicy, ObstacleSets, branch_step, branched_controls, contact_risk, judge, manoeuvre_controls, manoeuvres_from, rest_index, swept_surface_distance
+from navkit.plugin.contingency import (
+    MANOEUVRES,
+    REST_BELOW_M_S,
+    ManoeuvrePolicy,
+    ObstacleSets,
+    branch_step,
+    branched_controls,
+    contact_risk,
+    judge,
+    manoeuvre_controls,
+    manoeuvres_from,
+    rest_index,
+    swept_surface_distance,
+)
 from navkit.plugin.robot import RobotLimits, RobotState
 from navkit.plugin.rollout import rollout_time_axis
-from navkit.testing import make_context
 from navkit.plugin.window import DynamicWindow
+from navkit.testing import make_context
 
 LIMITS = RobotLimits()  # v in [0, 1.5] m/s, |omega| <= 1 rad/s, 1.5 m/s^2, 3 rad/s^2, radius 0.1 m
 AXIS = rollout_time_axis(2.0, 0.1)  # 0.1, 0.2, ..., 2.0 s: H = 20
@@ -29,7 +42,11 @@ SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[Healt
 
 
 def rows_of(
-    name: str, start: tuple[float, float], elapsed: np.ndarray, limits: RobotLimits = LIMITS, turn_s: float = 0.5,
+    name: str,
+    start: tuple[float, float],
+    elapsed: np.ndarray,
+    limits: RobotLimits = LIMITS,
+    turn_s: float = 0.5,
 ) -> np.ndarray:
     """(H', 2) the rows of one manoeuvre from one start velocity."""
     return manoeuvre_controls((name,), np.array([start], dtype=float), elapsed, limits, turn_s)[0, 0]
@@ -131,8 +148,13 @@ def manoeuvre_cases(draw: st.DrawFn) -> tuple[RobotLimits, tuple[float, float], 
     v_max = draw(st.floats(0.2, 3.0))
     v_min = draw(st.floats(-v_max, v_max))
     omega_max = draw(st.floats(0.2, 3.0))
-    limits = RobotLimits(v_min=v_min, v_max=v_max, omega_max=omega_max,
-                         linear_acceleration=draw(st.floats(0.2, 5.0)), angular_acceleration=draw(st.floats(0.2, 8.0)))
+    limits = RobotLimits(
+        v_min=v_min,
+        v_max=v_max,
+        omega_max=omega_max,
+        linear_acceleration=draw(st.floats(0.2, 5.0)),
+        angular_acceleration=draw(st.floats(0.2, 8.0)),
+    )
     start = (draw(st.floats(v_min, v_max)), draw(st.floats(-omega_max, omega_max)))
     steps = draw(st.lists(st.floats(0.01, 0.4), min_size=1, max_size=30))
     return limits, start, np.cumsum(steps), draw(st.floats(0.02, 2.0))
@@ -212,9 +234,9 @@ def test_branched_manoeuvres_change_within_the_acceleration_limits_from_the_bran
     rng = np.random.default_rng(seed)
     controls = np.stack([rng.uniform(0.0, 1.5, (4, H)), rng.uniform(-1.0, 1.0, (4, H))], axis=-1)
     out = branched_controls(controls, AXIS, branch, DRIVEN, LIMITS, 0.5)  # (4, C, H, 2)
-    after = out[:, :, branch - 1:]  # the candidate's last row, then the manoeuvre's
+    after = out[:, :, branch - 1 :]  # the candidate's last row, then the manoeuvre's
     change = np.abs(np.diff(after, axis=2))
-    dt = np.diff(AXIS[branch - 1:])
+    dt = np.diff(AXIS[branch - 1 :])
     assert np.all(change[..., 0] <= 1.5 * dt + 1e-9)
     assert np.all(change[..., 1] <= 3.0 * dt + 1e-9)
 
@@ -241,7 +263,9 @@ def test_manoeuvres_from_hold_keeps_the_current_velocity():
 
 @SETTINGS
 @given(
-    v=st.floats(0.0, 1.5), omega=st.floats(-1.0, 1.0), period=st.floats(0.01, 0.5),
+    v=st.floats(0.0, 1.5),
+    omega=st.floats(-1.0, 1.0),
+    period=st.floats(0.01, 0.5),
     step=st.sampled_from([0.05, 0.1, 0.2]),
 )
 def test_manoeuvres_from_first_row_lies_in_the_dynamic_window(v, omega, period, step):
@@ -384,8 +408,14 @@ def brute_swept(positions, here, centres_now, centres, contact, samples=1000):
 def test_swept_distance_finds_a_pass_between_samples():
     # The robot crosses from (-1, 0) to (1, 0) in one step past a still obstacle at (0, 0.5):
     # both ends are sqrt(1 + 0.25) = 1.118 m from its centre, the pass 0.5 m: surface 0.5 - 0.25.
-    got = swept_surface_distance(np.array([[[1.0, 0.0]]]), np.array([-1.0, 0.0]), np.array([[0.0, 0.5]]),
-                                 np.array([[[0.0, 0.5]]]), np.array([0.25]), exact_below_m=1.0)
+    got = swept_surface_distance(
+        np.array([[[1.0, 0.0]]]),
+        np.array([-1.0, 0.0]),
+        np.array([[0.0, 0.5]]),
+        np.array([[[0.0, 0.5]]]),
+        np.array([0.25]),
+        exact_below_m=1.0,
+    )
     assert got.shape == (1, 1, 1)
     assert got[0, 0, 0] == pytest.approx(0.25, abs=1e-12)
 
@@ -393,22 +423,38 @@ def test_swept_distance_finds_a_pass_between_samples():
 def test_swept_distance_is_exact_for_a_pass_between_samples_whose_ends_are_far():
     # Robot (-1, 0) -> (1, 0) past a still obstacle at (0, 0.3): the ends are sqrt(1 + 0.09) - 0.25 = 0.794 m
     # of surface distance, above exact_below_m = 0.5, but the pass is 0.3 - 0.25 = 0.05 m, below it: exact.
-    got = swept_surface_distance(np.array([[[1.0, 0.0]]]), np.array([-1.0, 0.0]), np.array([[0.0, 0.3]]),
-                                 np.array([[[0.0, 0.3]]]), np.array([0.25]), exact_below_m=0.5)
+    got = swept_surface_distance(
+        np.array([[[1.0, 0.0]]]),
+        np.array([-1.0, 0.0]),
+        np.array([[0.0, 0.3]]),
+        np.array([[[0.0, 0.3]]]),
+        np.array([0.25]),
+        exact_below_m=0.5,
+    )
     assert got[0, 0, 0] == pytest.approx(0.05, abs=1e-12)
 
 
 def test_swept_distance_of_two_bodies_moving_together_is_their_constant_gap():
     # Robot from (0, 0) to (0.3, 0), obstacle from (1, 0) to (1.3, 0): 1 m apart throughout, less 0.25.
-    got = swept_surface_distance(np.array([[[0.3, 0.0]]]), np.array([0.0, 0.0]), np.array([[1.0, 0.0]]),
-                                 np.array([[[1.3, 0.0]]]), np.array([0.25]))
+    got = swept_surface_distance(
+        np.array([[[0.3, 0.0]]]),
+        np.array([0.0, 0.0]),
+        np.array([[1.0, 0.0]]),
+        np.array([[[1.3, 0.0]]]),
+        np.array([0.25]),
+    )
     assert got[0, 0, 0] == pytest.approx(0.75, abs=1e-12)
 
 
 def test_swept_distance_of_a_crossing_head_on_is_minus_the_contact():
     # Robot (0, 0) -> (1, 0), obstacle (1, 0) -> (0, 0): they meet at (0.5, 0) halfway, centre distance 0.
-    got = swept_surface_distance(np.array([[[1.0, 0.0]]]), np.array([0.0, 0.0]), np.array([[1.0, 0.0]]),
-                                 np.array([[[0.0, 0.0]]]), np.array([0.25]))
+    got = swept_surface_distance(
+        np.array([[[1.0, 0.0]]]),
+        np.array([0.0, 0.0]),
+        np.array([[1.0, 0.0]]),
+        np.array([[[0.0, 0.0]]]),
+        np.array([0.25]),
+    )
     assert got[0, 0, 0] == pytest.approx(-0.25, abs=1e-12)
 
 
@@ -450,7 +496,9 @@ def test_swept_distance_never_reports_less_than_the_least_distance_nor_more_than
     for i in range(m):
         for k in range(h):
             for j in range(n):
-                start_gap = math.dist(here if k == 0 else positions[i, k - 1], centres_now[j] if k == 0 else centres[j, k - 1])
+                start_gap = math.dist(
+                    here if k == 0 else positions[i, k - 1], centres_now[j] if k == 0 else centres[j, k - 1]
+                )
                 end_gap = math.dist(positions[i, k], centres[j, k])
                 ends[i, k, j] = min(start_gap, end_gap) - contact[j]
     assert np.all(got >= truth - 1e-9)
@@ -466,9 +514,12 @@ def _context_for_sets(**extra):
     (0, 0.4), course not vouched for (-inf: t0 = 0), bound 0.5 m/s; obstacle 2 at (-1, -1) still,
     holding until 9 s (before now: t0 = 0), bound 0.8 m/s."""
     return make_context(
-        now_s=10.0, obstacle_positions=[[1.0, 2.0], [3.0, 0.0], [-1.0, -1.0]],
+        now_s=10.0,
+        obstacle_positions=[[1.0, 2.0], [3.0, 0.0], [-1.0, -1.0]],
         obstacle_velocities=[[0.5, -0.2], [0.0, 0.4], [0.0, 0.0]],
-        holds_course_until_s=[10.25, -np.inf, 9.0], max_speed_m_s=[1.0, 0.5, 0.8], **extra,
+        holds_course_until_s=[10.25, -np.inf, 9.0],
+        max_speed_m_s=[1.0, 0.5, 0.8],
+        **extra,
     )
 
 
@@ -522,16 +573,20 @@ def test_guarded_throughout_by_default():
 
 
 def test_no_speed_bound_is_never_guarded():
-    context = make_context(obstacle_positions=[[1.0, 0.0], [2.0, 0.0]], obstacle_velocities=[[0.3, 0.0], [0.0, 0.0]],
-                           holds_course_until_s=[0.5, -np.inf])
+    context = make_context(
+        obstacle_positions=[[1.0, 0.0], [2.0, 0.0]],
+        obstacle_velocities=[[0.3, 0.0], [0.0, 0.0]],
+        holds_course_until_s=[0.5, -np.inf],
+    )
     sets = ObstacleSets.of(context, reachable_for_s=1.0, unvouched_for_s=1.0)
     assert not sets.guarded.any()
     assert np.all(sets.reach_radius == 0.0)
 
 
 def test_an_infinite_speed_bound_is_never_guarded():
-    context = make_context(obstacle_positions=[[1.0, 0.0], [2.0, 0.0]], holds_course_until_s=[0.5, 0.5],
-                           max_speed_m_s=[np.inf, 1.0])
+    context = make_context(
+        obstacle_positions=[[1.0, 0.0], [2.0, 0.0]], holds_course_until_s=[0.5, 0.5], max_speed_m_s=[np.inf, 1.0]
+    )
     sets = ObstacleSets.of(context)
     assert not sets.guarded[:, 0].any()
     assert sets.guarded[:, 1].all()
@@ -541,7 +596,9 @@ def test_margin_grows_with_growth_after_the_steady_time_up_to_its_cap():
     sets = ObstacleSets.of(_context_for_sets(), growth=2.0, growth_max_m=0.6)
     # Obstacle 0's predicted speed: hypot(0.5, 0.2) = 0.53852 m/s; margin min(2 * 0.53852 * (t - 0.25), 0.6).
     speed = math.hypot(0.5, 0.2)
-    np.testing.assert_allclose(sets.margin[:, 0], np.minimum(2.0 * speed * np.maximum(AXIS - 0.25, 0.0), 0.6), atol=1e-12)
+    np.testing.assert_allclose(
+        sets.margin[:, 0], np.minimum(2.0 * speed * np.maximum(AXIS - 0.25, 0.0), 0.6), atol=1e-12
+    )
     assert sets.margin[2, 0] == pytest.approx(2.0 * speed * 0.05, abs=1e-12)  # t = 0.3 s: 0.0539
     # Obstacle 1 (0.4 m/s, t0 = 0): min(0.8 t, 0.6), capped from t = 0.75 s; obstacle 2 is still: 0.
     np.testing.assert_allclose(sets.margin[:, 1], np.minimum(0.8 * AXIS, 0.6), atol=1e-12)
@@ -562,12 +619,21 @@ def _random_sets(rng: np.random.Generator):
     until = rng.choice([-np.inf, 0.0, 0.15, 0.35, 0.8, np.inf], n)
     bound = rng.choice([0.0, 0.5, 1.2, np.inf], n)
     context = make_context(
-        horizon_s=1.0, obstacle_positions=rng.uniform(-3.5, 3.5, (n, 2)), obstacle_velocities=rng.uniform(-1.0, 1.0, (n, 2)),
-        obstacle_radii=rng.uniform(0.05, 0.4, n), holds_course_until_s=until, max_speed_m_s=bound,
+        horizon_s=1.0,
+        obstacle_positions=rng.uniform(-3.5, 3.5, (n, 2)),
+        obstacle_velocities=rng.uniform(-1.0, 1.0, (n, 2)),
+        obstacle_radii=rng.uniform(0.05, 0.4, n),
+        holds_course_until_s=until,
+        max_speed_m_s=bound,
     )
     growth = float(rng.choice([0.0, 0.5, 2.0]))
-    sets = ObstacleSets.of(context, growth, float(rng.choice([0.3, np.inf])), float(rng.choice([0.2, 0.5, np.inf])),
-                           float(rng.choice([0.0, 0.3, np.inf])))
+    sets = ObstacleSets.of(
+        context,
+        growth,
+        float(rng.choice([0.3, np.inf])),
+        float(rng.choice([0.2, 0.5, np.inf])),
+        float(rng.choice([0.0, 0.3, np.inf])),
+    )
     return context, sets
 
 
@@ -618,8 +684,13 @@ def test_nearby_keeps_nothing_when_everything_is_far():
 def _receding(growth: float):
     """A robot standing at the origin; one obstacle at (2, 0) moving away along +x at 0.5 m/s,
     holding its course until 0.2 s, bound 0.5 m/s, guarded until 0.2 + 0.5 = 0.7 s, on a 1 s horizon."""
-    context = make_context(horizon_s=1.0, obstacle_positions=[[2.0, 0.0]], obstacle_velocities=[[0.5, 0.0]],
-                           holds_course_until_s=[0.2], max_speed_m_s=[0.5])
+    context = make_context(
+        horizon_s=1.0,
+        obstacle_positions=[[2.0, 0.0]],
+        obstacle_velocities=[[0.5, 0.0]],
+        holds_course_until_s=[0.2],
+        max_speed_m_s=[0.5],
+    )
     sets = ObstacleSets.of(context, growth=growth, reachable_for_s=0.5)
     t = context.time_axis
     positions = np.zeros((1, t.shape[0], 2))
@@ -663,8 +734,9 @@ def test_unguarded_distances_are_the_widened_prediction():
 
 
 def test_distances_without_a_speed_bound_are_the_widened_prediction_twice():
-    context = make_context(horizon_s=1.0, obstacle_positions=[[2.0, 0.0]], obstacle_velocities=[[0.5, 0.0]],
-                           holds_course_until_s=[0.2])
+    context = make_context(
+        horizon_s=1.0, obstacle_positions=[[2.0, 0.0]], obstacle_velocities=[[0.5, 0.0]], holds_course_until_s=[0.2]
+    )
     sets = ObstacleSets.of(context, growth=2.0)
     t = context.time_axis
     expected, possible = sets.distances(np.zeros((1, t.shape[0], 2)), np.array([0.0, 0.0]))
@@ -678,8 +750,9 @@ def test_distances_without_a_speed_bound_are_the_widened_prediction_twice():
 
 def _still_obstacle_ahead(state: RobotState, centre_x: float, max_speed: float):
     """A context with one obstacle at (centre_x, 0) standing still, holding its course from now (t0 = 0)."""
-    context = make_context(state=state, obstacle_positions=[[centre_x, 0.0]], holds_course_until_s=[0.0],
-                           max_speed_m_s=[max_speed])
+    context = make_context(
+        state=state, obstacle_positions=[[centre_x, 0.0]], holds_course_until_s=[0.0], max_speed_m_s=[max_speed]
+    )
     return context, ObstacleSets.of(context)
 
 
@@ -699,7 +772,9 @@ BRAKE_TRAVEL_M = 1.5 * 0.1 + 0.1 * sum(0.15 * k for k in range(1, 10))
 def test_brake_after_one_period_drives_the_hand_summed_distance():
     assert BRAKE_TRAVEL_M == pytest.approx(0.825, abs=1e-12)
     controls = _brake_after_one_period_at_full_speed()
-    np.testing.assert_allclose(controls[0, :, 0], [1.5] + [1.5 - 0.15 * k for k in range(1, 10)] + [0.0] * 10, atol=1e-12)
+    np.testing.assert_allclose(
+        controls[0, :, 0], [1.5] + [1.5 - 0.15 * k for k in range(1, 10)] + [0.0] * 10, atol=1e-12
+    )
     assert rest_index(controls)[0] == 10
 
 
@@ -708,7 +783,12 @@ def test_robot_at_rest_facing_a_still_obstacle_is_safe_and_clear_of_everything()
     _, sets = _still_obstacle_ahead(state, 1.0, 0.0)
     brake = manoeuvres_from(state, ("brake",), AXIS, 0.1, LIMITS, 0.5)  # all rows (0, 0)
     outcome = judge(sets, state, brake, AXIS, 0.0, room_within_m=1.0)
-    assert outcome.safe[0] and outcome.clear_of_expected[0] and outcome.clear_of_possible[0] and outcome.clear_of_reachable[0]
+    assert (
+        outcome.safe[0]
+        and outcome.clear_of_expected[0]
+        and outcome.clear_of_possible[0]
+        and outcome.clear_of_reachable[0]
+    )
     assert outcome.rest[0] == 0
     assert outcome.room[0] == pytest.approx(1.0 - CONTACT, abs=1e-12)  # 0.75 m throughout
     safe, fails_at, row = ManoeuvrePolicy().verdict(outcome)
@@ -786,14 +866,21 @@ def test_judge_without_any_nearby_obstacle_is_clear_with_infinite_room():
 # --- contact_risk --------------------------------------------------------------------------
 
 
-def _risk_at_bearing(bearing: float, centre_distance: float, controls: np.ndarray | None = None, bound=1.0,
-                     reachable_for_s: float = math.inf):
+def _risk_at_bearing(
+    bearing: float,
+    centre_distance: float,
+    controls: np.ndarray | None = None,
+    bound=1.0,
+    reachable_for_s: float = math.inf,
+):
     """contact_risk over 16 headings for a robot at the origin standing still, and one still obstacle
     ``centre_distance`` from it, seen from which the robot lies at ``bearing``; t0 = 0, bound 1 m/s."""
     state = RobotState(0.0, 0.0, 0.0)
     context = make_context(
-        state=state, obstacle_positions=[[-centre_distance * math.cos(bearing), -centre_distance * math.sin(bearing)]],
-        holds_course_until_s=[0.0], max_speed_m_s=None if bound is None else [bound],
+        state=state,
+        obstacle_positions=[[-centre_distance * math.cos(bearing), -centre_distance * math.sin(bearing)]],
+        holds_course_until_s=[0.0],
+        max_speed_m_s=None if bound is None else [bound],
     )
     controls = np.zeros((1, H, 2)) if controls is None else controls
     return contact_risk(ObstacleSets.of(context, reachable_for_s=reachable_for_s), state, controls, AXIS, 0.0, 16)
@@ -840,7 +927,9 @@ def test_contact_risk_leaves_out_headings_arriving_after_the_guarded_instants():
     # guarded up to 0.3 s. Sequence 1 drives at it (so the obstacle is near); sequence 0 stands still:
     # heading 0 (towards the robot) is 0.3 m out by 0.3 s, 0.2 m short of contact: no risk for sequence 0.
     state = RobotState(0.0, 0.0, math.pi)
-    context = make_context(state=state, obstacle_positions=[[-0.75, 0.0]], holds_course_until_s=[0.0], max_speed_m_s=[1.0])
+    context = make_context(
+        state=state, obstacle_positions=[[-0.75, 0.0]], holds_course_until_s=[0.0], max_speed_m_s=[1.0]
+    )
     sets = ObstacleSets.of(context, reachable_for_s=0.3)
     controls = np.zeros((2, H, 2))
     controls[1, :, 0] = 1.0

@@ -15,27 +15,27 @@ from __future__ import annotations
 
 import math
 import re
+import tomllib
 
 import numpy as np
 import pytest
 import shapely
-import tomllib
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import navkit
 from navkit.assembly.parameters import build
-from navkit.plugin.contingency import MANOEUVRES, ManoeuvrePolicy
 from navkit.errors import ConfigError
+from navkit.plugin.contingency import MANOEUVRES, ManoeuvrePolicy
 from navkit.plugin.explanation import CandidateEvaluation
 from navkit.plugin.fallback import fallback_selection
 from navkit.plugin.obstacles import ObstacleObservations, Prediction
-from navkit.sim.scenario import load_scenario
+from navkit.plugin.window import DynamicWindow
 from navkit.sim.contact import FAULTS
 from navkit.sim.episode import OUTCOMES, run_episode
 from navkit.sim.motion import ObstacleMotion
+from navkit.sim.scenario import load_scenario
 from navkit.testing import make_context
-from navkit.plugin.window import DynamicWindow
 from navkit_builtins.constraints import ContingencyConstraint
 from navkit_builtins.planners import DWAPlanner, MPPIPlanner
 from navkit_builtins.predictors import LinearPredictor, OraclePredictor
@@ -48,7 +48,10 @@ def nothing_admissible(context, violation_time_s=None, static_violation=None, ob
     """An evaluation of ``context`` in which no candidate is admissible (as tests/test_fallback.py)."""
     k = context.candidates.shape[0]
     return CandidateEvaluation(
-        ("t",), np.array([1.0]), np.zeros((1, k)), np.zeros(k, dtype=bool),
+        ("t",),
+        np.array([1.0]),
+        np.zeros((1, k)),
+        np.zeros(k, dtype=bool),
         violation_time_s=np.full(k, 1.0) if violation_time_s is None else np.asarray(violation_time_s, dtype=float),
         obstacle_id=np.full(k, 4) if obstacle_id is None else np.asarray(obstacle_id),
         static_violation=np.zeros(k, dtype=bool) if static_violation is None else np.asarray(static_violation),
@@ -110,7 +113,9 @@ def test_prediction_refuses_a_bad_speed_bound_naming_the_field(value):
 
 def test_steady_s_is_the_time_left_on_each_course_and_never_negative():
     # now = 3 s: until 3.25 s -> 0.25 s; 2.5 s (past) -> 0; -inf -> 0; +inf -> inf.
-    ctx = make_context(now_s=3.0, obstacle_positions=[[1.0, 0.0]] * 4, holds_course_until_s=[3.25, 2.5, -np.inf, np.inf])
+    ctx = make_context(
+        now_s=3.0, obstacle_positions=[[1.0, 0.0]] * 4, holds_course_until_s=[3.25, 2.5, -np.inf, np.inf]
+    )
     assert ctx.steady_s.tolist() == [0.25, 0.0, 0.0, np.inf]
 
 
@@ -128,13 +133,16 @@ def test_predicted_speed_of_the_hand_built_obstacle_is_one_metre_per_second():
     assert moving_at_one_metre_per_second().predicted_speed[0] == pytest.approx(1.0, abs=1e-12)
 
 
-@pytest.mark.parametrize("t, expected", [
-    (0.4, 0.0),  # before the course may change: 1 x 1 x max(0.4 - 0.45, 0) = 0
-    (0.6, 0.15),  # 1 x 1 x (0.6 - 0.45)
-    (1.2, 0.75),  # 1 x 1 x (1.2 - 0.45), below the 1 m cap
-    (1.5, 1.0),  # 1 x 1 x (1.5 - 0.45) = 1.05, capped at 1 m
-    (2.0, 1.0),  # 1.55, capped
-])
+@pytest.mark.parametrize(
+    "t, expected",
+    [
+        (0.4, 0.0),  # before the course may change: 1 x 1 x max(0.4 - 0.45, 0) = 0
+        (0.6, 0.15),  # 1 x 1 x (0.6 - 0.45)
+        (1.2, 0.75),  # 1 x 1 x (1.2 - 0.45), below the 1 m cap
+        (1.5, 1.0),  # 1 x 1 x (1.5 - 0.45) = 1.05, capped at 1 m
+        (2.0, 1.0),  # 1.55, capped
+    ],
+)
 def test_look_ahead_margin_grows_only_once_the_course_may_change(t, expected):
     ctx = moving_at_one_metre_per_second(holds_course_until_s=0.45)
     step = int(round(t / 0.1)) - 1
@@ -160,8 +168,11 @@ def test_look_ahead_margin_with_unvouched_courses_is_the_old_growth_to_the_bit()
 
 @settings(max_examples=40, deadline=None)
 @given(
-    growth=st.floats(0.0, 3.0), cap=st.floats(0.0, 2.0), until=st.floats(-1.0, 3.0),
-    vx=st.floats(-1.5, 1.5), vy=st.floats(-1.5, 1.5),
+    growth=st.floats(0.0, 3.0),
+    cap=st.floats(0.0, 2.0),
+    until=st.floats(-1.0, 3.0),
+    vx=st.floats(-1.5, 1.5),
+    vy=st.floats(-1.5, 1.5),
 )
 def test_look_ahead_margin_is_zero_until_the_course_ends_then_grows_up_to_its_cap(growth, cap, until, vx, vy):
     ctx = make_context(obstacle_positions=[[1.0, 1.0]], obstacle_velocities=[[vx, vy]], holds_course_until_s=until)
@@ -184,6 +195,7 @@ CLOCK = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 def turning_path(turns, speed=1.0):
     """Position [m] at t [s] of an obstacle from the origin, heading HEADINGS[k] after the
     k-th of ``turns`` (sorted instants [s])."""
+
     def at(t):
         position, last = np.zeros(2), 0.0
         for k, turn in enumerate([*turns, math.inf]):
@@ -192,6 +204,7 @@ def turning_path(turns, speed=1.0):
             if t <= turn:
                 return position
             last = turn
+
     return at
 
 
@@ -215,14 +228,17 @@ def test_one_course_change_does_not_confirm_a_clock():
     assert said == [-np.inf] * 11
 
 
-@pytest.mark.parametrize("last, expected", [
-    (11, 1.5),  # the turn at 1.0 shows at 1.1: 1.0 - 0.5 is one interval; next tick after 1.1: 1.5
-    (12, 1.5),  # observed up to 1.2 -> 1.5
-    (14, 1.5),
-    (15, 1.5),  # up to 1.5, the turn at 1.5 not shown yet: the clock's tick at 1.5 itself
-    (16, 2.0),  # the turn at 1.5 shows at 1.6, on the clock: next tick 2.0
-    (23, 2.5),
-])
+@pytest.mark.parametrize(
+    "last, expected",
+    [
+        (11, 1.5),  # the turn at 1.0 shows at 1.1: 1.0 - 0.5 is one interval; next tick after 1.1: 1.5
+        (12, 1.5),  # observed up to 1.2 -> 1.5
+        (14, 1.5),
+        (15, 1.5),  # up to 1.5, the turn at 1.5 not shown yet: the clock's tick at 1.5 itself
+        (16, 2.0),  # the turn at 1.5 shows at 1.6, on the clock: next tick 2.0
+        (23, 2.5),
+    ],
+)
 @pytest.mark.parametrize("instant", [lambda i: i / 10, lambda i: i * 0.1], ids=["i/10", "i*0.1 (as the simulator)"])
 def test_two_changes_one_interval_apart_give_the_next_tick_of_the_clock(last, expected, instant):
     said = observe_until(LinearPredictor(turn_interval_s=0.5), turning_path(CLOCK), last, instant=instant)
@@ -271,7 +287,9 @@ def test_noisy_observations_never_confirm_a_clock():
     # 1 cm of noise on each coordinate moves each velocity estimate by some 0.1 m/s
     # (0.01 sqrt(2) / 0.1 per axis) every tick, far above 1e-3 of the 1 m/s speed: a change
     # every 0.1 s, never two a whole 0.5 s apart with none between.
-    said = observe_until(LinearPredictor(turn_interval_s=0.5), turning_path(CLOCK), 59, noise=np.random.default_rng(20250))
+    said = observe_until(
+        LinearPredictor(turn_interval_s=0.5), turning_path(CLOCK), 59, noise=np.random.default_rng(20250)
+    )
     assert len(said) == 60 and said == [-np.inf] * 60
 
 
@@ -327,10 +345,12 @@ def test_the_linear_predictor_refuses_bad_facts(kwargs):
 def test_the_oracle_vouches_for_every_course_forever():
     # Two obstacles on straight lines, sampled every 0.1 s for 3 s.
     times = np.arange(31) / 10
-    positions = np.stack([
-        np.stack([times, np.zeros_like(times)], axis=1),  # 1 m/s along +x
-        np.stack([np.full_like(times, 5.0), 2.0 - 0.5 * times], axis=1),  # 0.5 m/s along -y
-    ])
+    positions = np.stack(
+        [
+            np.stack([times, np.zeros_like(times)], axis=1),  # 1 m/s along +x
+            np.stack([np.full_like(times, 5.0), 2.0 - 0.5 * times], axis=1),  # 0.5 m/s along -y
+        ]
+    )
     motion = ObstacleMotion(np.arange(2), np.array([0.15, 0.2]), times, positions)
     oracle = OraclePredictor()
     oracle.use_truth(motion)
@@ -372,8 +392,11 @@ STOPPING = [[1.5, 0.0], [1.44, 0.0], [1.38, 0.0], [1.35, 0.0]]
 
 def facing_a_still_obstacle():
     return make_context(
-        state=navkit.RobotState(0.0, 0.0, 0.0, v=1.5), candidates=STOPPING, obstacle_positions=[[1.0, 0.0]],
-        obstacle_ids=[9], max_speed_m_s=0.0,
+        state=navkit.RobotState(0.0, 0.0, 0.0, v=1.5),
+        candidates=STOPPING,
+        obstacle_positions=[[1.0, 0.0]],
+        obstacle_ids=[9],
+        max_speed_m_s=0.0,
     )
 
 
@@ -388,7 +411,11 @@ def test_contingency_braking_rejects_exactly_the_candidates_that_cannot_stop_sho
     assert [brake_after_one_period(v)[-1] for v, _ in STOPPING] == pytest.approx([0.825, 0.765, 0.705, 0.675])
     result = ContingencyConstraint(manoeuvres=("brake",)).evaluate(facing_a_still_obstacle())
     # Admissible iff the stop is short of 0.75 m.
-    assert result.admissible.tolist() == [brake_after_one_period(v)[-1] < 0.75 - 1e-9 for v, _ in STOPPING] == [False, False, True, True]
+    assert (
+        result.admissible.tolist()
+        == [brake_after_one_period(v)[-1] < 0.75 - 1e-9 for v, _ in STOPPING]
+        == [False, False, True, True]
+    )
     assert result.obstacle_id.tolist() == [9, 9, -1, -1]
 
 
@@ -420,8 +447,13 @@ STANDING = [[0.0, 0.0]]
 
 
 def standing_in_reach():
-    return make_context(candidates=STANDING, obstacle_positions=[[0.55, 0.0]], obstacle_ids=[5], max_speed_m_s=1.0,
-                        holds_course_until_s=0.0)
+    return make_context(
+        candidates=STANDING,
+        obstacle_positions=[[0.55, 0.0]],
+        obstacle_ids=[5],
+        max_speed_m_s=1.0,
+        holds_course_until_s=0.0,
+    )
 
 
 def test_standing_in_reach_is_safe_when_the_policy_allows_it():
@@ -460,21 +492,36 @@ def test_contingency_is_a_registered_constraint(registry):
 
 @settings(max_examples=25, deadline=None)
 @given(
-    v=st.floats(0.0, 1.5), omega=st.floats(-1.0, 1.0), x=st.floats(-2.0, 2.0), y=st.floats(-2.0, 2.0),
-    vx=st.floats(-1.0, 1.0), vy=st.floats(-1.0, 1.0), bound=st.sampled_from([None, 0.0, 1.05]),
-    until=st.sampled_from([None, -np.inf, 0.0, 0.3]), stand=st.booleans(),
+    v=st.floats(0.0, 1.5),
+    omega=st.floats(-1.0, 1.0),
+    x=st.floats(-2.0, 2.0),
+    y=st.floats(-2.0, 2.0),
+    vx=st.floats(-1.0, 1.0),
+    vy=st.floats(-1.0, 1.0),
+    bound=st.sampled_from([None, 0.0, 1.05]),
+    until=st.sampled_from([None, -np.inf, 0.0, 0.3]),
+    stand=st.booleans(),
 )
 def test_a_larger_library_never_admits_less_and_rejections_say_when(v, omega, x, y, vx, vy, bound, until, stand):
     state = navkit.RobotState(0.0, 0.0, 0.0, v=v, omega=omega)
     candidates = DynamicWindow.reachable(state, LIMITS, 0.1).sample(4, 5)
-    ctx = make_context(state=state, candidates=candidates, obstacle_positions=[[x, y]], obstacle_velocities=[[vx, vy]],
-                       obstacle_ids=[3], max_speed_m_s=bound, holds_course_until_s=until)
+    ctx = make_context(
+        state=state,
+        candidates=candidates,
+        obstacle_positions=[[x, y]],
+        obstacle_velocities=[[vx, vy]],
+        obstacle_ids=[3],
+        max_speed_m_s=bound,
+        holds_course_until_s=until,
+    )
     brake = ContingencyConstraint(manoeuvres=("brake",), stand_in_reach=stand).evaluate(ctx)
     whole = ContingencyConstraint(stand_in_reach=stand).evaluate(ctx)
     assert np.all(whole.admissible >= brake.admissible)
     for result in (brake, whole):
         assert np.array_equal(np.isnan(result.violation_time_s), result.admissible)
-        assert np.all(result.obstacle_id[~result.admissible] == 3) and np.all(result.obstacle_id[result.admissible] == -1)
+        assert np.all(result.obstacle_id[~result.admissible] == 3) and np.all(
+            result.obstacle_id[result.admissible] == -1
+        )
         rejected = result.violation_time_s[~result.admissible]
         assert np.all((rejected > 0) & (rejected <= ctx.time_axis[-1]))
 
@@ -485,8 +532,13 @@ def test_a_larger_library_never_admits_less_and_rejections_say_when(v, omega, x,
 def closing_from_behind():
     # A robot at rest facing +x; an obstacle 0.75 m behind (surface gap 0.75 - 0.25 = 0.5 m)
     # coming straight at it at 1 m/s, at most 1 m/s.
-    return make_context(obstacle_positions=[[-0.75, 0.0]], obstacle_velocities=[[1.0, 0.0]], max_speed_m_s=1.0,
-                        holds_course_until_s=0.0, obstacle_ids=[7])
+    return make_context(
+        obstacle_positions=[[-0.75, 0.0]],
+        obstacle_velocities=[[1.0, 0.0]],
+        max_speed_m_s=1.0,
+        holds_course_until_s=0.0,
+        obstacle_ids=[7],
+    )
 
 
 def test_the_manoeuvre_fallback_commands_the_first_row_of_its_sequence():
@@ -525,11 +577,20 @@ def test_the_manoeuvre_fallback_brakes_when_static_geometry_boxes_the_robot_in()
     # is at least 0.85, 0.70, 0.55, 0.40 m/s (braking at 1.5 m/s^2): 0.25 m of path, while
     # its heading turns by at most 0.1 (0.3 + 0.6 + 0.9) = 0.18 rad (3 rad/s^2 from 0), so it
     # advances at least 0.25 cos(0.18) = 0.246 m > 0.2 m into the front wall.
-    walls = shapely.MultiLineString([
-        [(0.3, -1.0), (0.3, 1.0)], [(-0.3, -1.0), (-0.3, 1.0)], [(-1.0, 0.3), (1.0, 0.3)], [(-1.0, -0.3), (1.0, -0.3)],
-    ])
-    ctx = make_context(state=navkit.RobotState(0.0, 0.0, 0.0, v=1.0), obstacle_positions=[[-2.0, 0.0]],
-                       obstacle_velocities=[[1.0, 0.0]], static_geometry=walls)
+    walls = shapely.MultiLineString(
+        [
+            [(0.3, -1.0), (0.3, 1.0)],
+            [(-0.3, -1.0), (-0.3, 1.0)],
+            [(-1.0, 0.3), (1.0, 0.3)],
+            [(-1.0, -0.3), (1.0, -0.3)],
+        ]
+    )
+    ctx = make_context(
+        state=navkit.RobotState(0.0, 0.0, 0.0, v=1.0),
+        obstacle_positions=[[-2.0, 0.0]],
+        obstacle_velocities=[[1.0, 0.0]],
+        static_geometry=walls,
+    )
     sel = fallback("manoeuvre", ctx)
     assert (sel.fallback, sel.braking, sel.index) == ("brake", True, -1)
     assert sel.command == pytest.approx((1.0 - 1.5 * 0.1, 0.0))
@@ -562,15 +623,27 @@ coordinate = st.floats(-1.5, 1.5, allow_nan=False)
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    v=st.floats(0.0, 1.5), omega=st.floats(-1.0, 1.0), x=coordinate, y=coordinate, vx=st.floats(-1.05, 1.05),
-    vy=st.floats(-1.05, 1.05), bound=st.sampled_from([None, 1.05, np.inf]), until=st.sampled_from([None, -np.inf, 0.0, 0.4]),
+    v=st.floats(0.0, 1.5),
+    omega=st.floats(-1.0, 1.0),
+    x=coordinate,
+    y=coordinate,
+    vx=st.floats(-1.05, 1.05),
+    vy=st.floats(-1.05, 1.05),
+    bound=st.sampled_from([None, 1.05, np.inf]),
+    until=st.sampled_from([None, -np.inf, 0.0, 0.4]),
     stand=st.booleans(),
 )
 def test_the_manoeuvre_fallback_stays_in_the_window_and_the_limits(v, omega, x, y, vx, vy, bound, until, stand):
     state = navkit.RobotState(0.0, 0.0, 0.0, v=v, omega=omega)
     candidates = DynamicWindow.reachable(state, LIMITS, 0.1).sample(3, 3)
-    ctx = make_context(state=state, candidates=candidates, obstacle_positions=[[x, y], [x + 1.0, -y]],
-                       obstacle_velocities=[[vx, vy], [-vy, vx]], max_speed_m_s=bound, holds_course_until_s=until)
+    ctx = make_context(
+        state=state,
+        candidates=candidates,
+        obstacle_positions=[[x, y], [x + 1.0, -y]],
+        obstacle_velocities=[[vx, vy], [-vy, vx]],
+        max_speed_m_s=bound,
+        holds_course_until_s=until,
+    )
     sel = fallback("manoeuvre", ctx, policy=ManoeuvrePolicy(stand_in_reach=stand, reachable_for_s=1.0))
     sequence = sel.control_sequence
     assert sel.fallback == "manoeuvre" and not sel.braking
@@ -594,7 +667,9 @@ ESCAPES = [[0.65, 0.0], [0.5, 0.0]]
 
 
 def test_escape_prefers_the_later_predicted_contact_over_the_later_violation():
-    ctx = make_context(state=navkit.RobotState(0.0, 0.0, 0.0, v=0.5), candidates=ESCAPES, obstacle_positions=[[1.06, 0.0]])
+    ctx = make_context(
+        state=navkit.RobotState(0.0, 0.0, 0.0, v=0.5), candidates=ESCAPES, obstacle_positions=[[1.06, 0.0]]
+    )
     # The widened constraints said 1.5 s for the faster one, 1.0 s for the slower: the
     # faster touches the prediction itself first (1.3 s against 1.7 s), so the slower wins.
     sel = fallback("escape", ctx, nothing_admissible(ctx, [1.5, 1.0]))
@@ -605,7 +680,9 @@ def test_escape_prefers_the_later_predicted_contact_over_the_later_violation():
 
 def test_escape_falls_back_on_the_violation_times_when_nothing_touches_the_prediction():
     # The obstacle 3 m to the side, far from both straight rollouts: the latest violation wins.
-    ctx = make_context(state=navkit.RobotState(0.0, 0.0, 0.0, v=0.5), candidates=ESCAPES, obstacle_positions=[[1.0, 3.0]])
+    ctx = make_context(
+        state=navkit.RobotState(0.0, 0.0, 0.0, v=0.5), candidates=ESCAPES, obstacle_positions=[[1.0, 3.0]]
+    )
     sel = fallback("escape", ctx, nothing_admissible(ctx, [1.5, 1.0]))
     assert sel.index == 0
     assert "no predicted contact" in sel.fallback_reason and "t+1.50 s" in sel.fallback_reason
@@ -614,7 +691,9 @@ def test_escape_falls_back_on_the_violation_times_when_nothing_touches_the_predi
 def test_escape_falls_back_on_the_violation_times_when_both_touch_the_prediction_together():
     # Both candidates start inside the obstacle's disc (centre distance 0.2 m < 0.25 m): both
     # touch the prediction in the first step, 0.1 s; the later violation (1.0 s) wins.
-    ctx = make_context(state=navkit.RobotState(0.0, 0.0, 0.0, v=0.5), candidates=ESCAPES, obstacle_positions=[[0.0, 0.2]])
+    ctx = make_context(
+        state=navkit.RobotState(0.0, 0.0, 0.0, v=0.5), candidates=ESCAPES, obstacle_positions=[[0.0, 0.2]]
+    )
     sel = fallback("escape", ctx, nothing_admissible(ctx, [0.4, 1.0]))
     assert sel.index == 1
 
@@ -648,7 +727,16 @@ def test_an_unknown_key_in_the_manoeuvre_table_is_named_with_the_valid_ones(plan
     assert caught.value.key_path == "planner.manoeuvre.reachable_for"
     message = str(caught.value)
     assert "did you mean 'reachable_for_s'" in message
-    for key in ("growth", "growth_max_m", "manoeuvres", "margin_m", "reachable_for_s", "stand_in_reach", "turn_s", "unvouched_for_s"):
+    for key in (
+        "growth",
+        "growth_max_m",
+        "manoeuvres",
+        "margin_m",
+        "reachable_for_s",
+        "stand_in_reach",
+        "turn_s",
+        "unvouched_for_s",
+    ):
         assert key in message
 
 
@@ -734,6 +822,7 @@ def test_the_mppi_contingency_preset_is_enhanced_mppi_with_enhanced_contingencys
     """enhanced_mppi_contingency = enhanced_mppi + the predictor facts, the contingency
     constraint, the manoeuvre fallback policy and the velocity term of enhanced_contingency,
     each exactly as there; everything else exactly as enhanced_mppi."""
+
     def table(name):
         return tomllib.loads(subprocess_show(name))
 
@@ -755,5 +844,7 @@ def subprocess_show(name):
     import subprocess
     import sys
 
-    shown = subprocess.run([sys.executable, "-m", "navkit", "show", "preset", name], capture_output=True, text=True, check=True)
+    shown = subprocess.run(
+        [sys.executable, "-m", "navkit", "show", "preset", name], capture_output=True, text=True, check=True
+    )
     return shown.stdout

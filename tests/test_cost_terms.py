@@ -80,8 +80,10 @@ def test_heading_cost_uses_the_bearing_from_the_final_position():
 @settings(max_examples=80, deadline=None)
 @given(
     theta=st.floats(-10.0, 10.0),
-    gx=st.floats(-20.0, 20.0), gy=st.floats(-20.0, 20.0),
-    v=st.floats(0.0, 1.5), omega=st.floats(-1.0, 1.0),
+    gx=st.floats(-20.0, 20.0),
+    gy=st.floats(-20.0, 20.0),
+    v=st.floats(0.0, 1.5),
+    omega=st.floats(-1.0, 1.0),
 )
 def test_heading_cost_always_lies_in_zero_to_pi(theta, gx, gy, v, omega):
     ctx = make_context(state=RobotState(0.0, 0.0, theta), candidates=[[v, omega]], goal=(gx, gy))

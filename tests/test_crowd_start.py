@@ -10,8 +10,8 @@ import pytest
 
 import navkit
 import navkit_builtins.motion_models as motion_models
-from navkit.sim.scenario import load_scenario
 from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -19,7 +19,7 @@ def test_the_k_d_tree_finds_the_same_overlaps_as_every_pair(seed):
     rng = np.random.default_rng(seed)
     m = 300
     points = rng.uniform(0, 12, (m, 2))
-    points[: m // 3] = points[m // 3: 2 * (m // 3)] + rng.normal(0, 0.05, (m // 3, 2))  # many overlaps
+    points[: m // 3] = points[m // 3 : 2 * (m // 3)] + rng.normal(0, 0.05, (m // 3, 2))  # many overlaps
     points[5] = points[7]  # an exact tie
     radii = rng.uniform(0.1, 0.3, m)
     contact = radii[:, None] + radii[None, :]
@@ -54,7 +54,7 @@ motion = { name = "random_heading", speed_m_s = 1.0, heading_period_s = 0.5 }
 """)
     scenario = load_scenario(str(path), registry)
     tree = generate_obstacle_motion(scenario, registry, 3).positions
-    monkeypatch.setattr(motion_models, "_DENSE_UP_TO", 10 ** 6)
+    monkeypatch.setattr(motion_models, "_DENSE_UP_TO", 10**6)
     dense = generate_obstacle_motion(scenario, registry, 3).positions
     assert np.array_equal(tree, dense)
 
@@ -76,7 +76,10 @@ radius_m = 0.1
 motion = { name = "random_heading" }
 """)
     # 10,000 obstacles (the most a scenario may start with) x 360,001 instants x 16 B = 5.76e10 B = 53.6 GiB
-    with pytest.raises(navkit.ConfigError, match=r"huge.toml: obstacles: 10000 obstacles over 360001 instants .* need 53.6 GiB of positions per trial; the limit is 4 GiB"):
+    with pytest.raises(
+        navkit.ConfigError,
+        match=r"huge.toml: obstacles: 10000 obstacles over 360001 instants .* need 53.6 GiB of positions per trial; the limit is 4 GiB",
+    ):
         load_scenario(str(path), registry)
 
 
@@ -87,7 +90,10 @@ def test_a_full_distance_array_too_large_is_refused_before_it_is_built(monkeypat
     context = make_context(obstacle_positions=np.zeros((40, 2)) + [3.0, 0.0])  # 242 x 20 x 40 x 8 B = 1.5 MiB
     monkeypatch.setattr(navkit.plugin.context, "MAX_FULL_ARRAY_BYTES", 1024**2)
     k = context.candidates.shape[0]
-    with pytest.raises(navkit.NavkitError, match=rf"TickContext.centre_distance_to_predicted: {k} candidates x 20 steps x 40 obstacles would take {8 * k * 20 * 40 / 1024**2:.1f} MiB; the limit is 1 MiB"):
+    with pytest.raises(
+        navkit.NavkitError,
+        match=rf"TickContext.centre_distance_to_predicted: {k} candidates x 20 steps x 40 obstacles would take {8 * k * 20 * 40 / 1024**2:.1f} MiB; the limit is 1 MiB",
+    ):
         context.distance_to_predicted
     assert context.nearest_obstacle("predicted")[0].shape == (k, 20)  # the per-step minima need no such array
 
@@ -100,5 +106,7 @@ def test_a_candidate_by_obstacle_array_too_large_is_refused_before_risk_builds_i
     context = make_context(obstacle_positions=np.zeros((60, 2)) + [3.0, 0.0])
     k = context.candidates.shape[0]
     monkeypatch.setattr(navkit.plugin.context, "MAX_FULL_ARRAY_BYTES", 8 * k * 60 - 1)
-    with pytest.raises(navkit.NavkitError, match=rf"TickContext.final_matches: {k} candidates x 60 obstacles would take"):
+    with pytest.raises(
+        navkit.NavkitError, match=rf"TickContext.final_matches: {k} candidates x 60 obstacles would take"
+    ):
         RiskCost().cost(context)

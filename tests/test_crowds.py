@@ -14,14 +14,14 @@ import shapely
 from shapely.geometry import LineString, Point
 
 import navkit
-from navkit.plugin.components import CrowdView
+from conftest import require_extra
 from navkit.errors import ConfigError
 from navkit.experiments.compare import local_planner_for
+from navkit.plugin.components import CrowdView
 from navkit.plugin.robot import RobotState
-from navkit.sim.scenario import load_scenario
-from navkit.sim.motion import generate_obstacle_motion
 from navkit.sim.episode import run_episode
-from conftest import require_extra
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario
 
 MODELS = {"social_force": ("pysocialforce", "SocialForce"), "orca": ("pyrvo", "Orca")}
 
@@ -52,13 +52,30 @@ STANDING = RobotState(0.0, 0.0, np.pi)
 def walk(model, robot=None, other=None, static=None, ticks=100, start=START) -> np.ndarray:
     """The pedestrian's path (ticks + 1, 2) [m], every 0.1 s, stepped with CrowdView directly;
     ``other``: one still obstacle (radius 0.1 m) of another group there."""
-    crowd = model.start(start, np.random.default_rng(0), radii=np.full(len(start), 0.2), period_s=0.1, arena=ARENA,
-                        static_geometry=static)
+    crowd = model.start(
+        start,
+        np.random.default_rng(0),
+        radii=np.full(len(start), 0.2),
+        period_s=0.1,
+        arena=ARENA,
+        static_geometry=static,
+    )
     others = np.zeros((0, 2)) if other is None else np.array([other], dtype=float)
     position, velocity, path = start, np.zeros_like(start), [start[0]]
     for k in range(ticks):
-        view = CrowdView(0.1 * k, 0.1, position, velocity, robot, 0.1, others, np.zeros_like(others),
-                         np.full(len(others), 0.1), static, ARENA)
+        view = CrowdView(
+            0.1 * k,
+            0.1,
+            position,
+            velocity,
+            robot,
+            0.1,
+            others,
+            np.zeros_like(others),
+            np.full(len(others), 0.1),
+            static,
+            ARENA,
+        )
         moved = crowd.step(view)
         velocity, position = (moved - position) / 0.1, moved
         path.append(position[0])
@@ -124,9 +141,12 @@ radius_m = 0.2
 motion = {{ name = "{name}", goals_region = [4.0, 4.0, 0.05, 0.05], sees_robot = {sees} }}
 """
 
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", MODELS)
-def test_in_an_episode_a_pedestrian_that_sees_the_robot_misses_it_and_one_that_does_not_runs_into_it(name, tmp_path, registry):
+def test_in_an_episode_a_pedestrian_that_sees_the_robot_misses_it_and_one_that_does_not_runs_into_it(
+    name, tmp_path, registry
+):
     # The robot of SCENARIO stands (v_max 1 mm/s: under 1 cm in the 8 s) on the pedestrian's way.
     model_class(name)
     outcomes = {}
@@ -151,8 +171,13 @@ def test_the_same_seed_gives_the_same_crowd_and_another_seed_another(registry):
     sc = dataclasses.replace(load_scenario(shipped("crowd_sfm_12"), registry), time_limit_s=3.0)
 
     def true_positions(seed: int) -> np.ndarray:
-        result = run_episode(sc, local_planner_for("enhanced", sc, registry), registry, seed=seed,
-                             motion=generate_obstacle_motion(sc, registry, seed))
+        result = run_episode(
+            sc,
+            local_planner_for("enhanced", sc, registry),
+            registry,
+            seed=seed,
+            motion=generate_obstacle_motion(sc, registry, seed),
+        )
         return result.trace.arrays()["true_positions"]
 
     first, again, other = true_positions(5), true_positions(5), true_positions(6)
@@ -166,7 +191,9 @@ def test_goals_come_from_the_episodes_random_stream_only(name):
     starts = np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 1.0]])
 
     def goals(seed: int) -> np.ndarray:
-        crowd = model.start(starts, np.random.default_rng(seed), radii=np.full(3, 0.2), period_s=0.1, arena=shapely.box(0, 0, 12, 12))
+        crowd = model.start(
+            starts, np.random.default_rng(seed), radii=np.full(3, 0.2), period_s=0.1, arena=shapely.box(0, 0, 12, 12)
+        )
         return crowd.goals
 
     assert np.array_equal(goals(1), goals(1))
@@ -181,7 +208,10 @@ def test_a_missing_extra_is_named_in_one_line(name, module, monkeypatch):
     monkeypatch.setitem(sys.modules, module, None)  # import now fails
     with pytest.raises(ConfigError) as raised:
         model.start(START, np.random.default_rng(0), radii=np.full(1, 0.2), period_s=0.1, arena=ARENA)
-    assert str(raised.value) == f'motion model {name!r}: needs {module}, the optional extra navkit[crowd]: pip install "navkit[crowd]"'
+    assert (
+        str(raised.value)
+        == f'motion model {name!r}: needs {module}, the optional extra navkit[crowd]: pip install "navkit[crowd]"'
+    )
 
 
 def test_importing_pysocialforce_leaves_the_folder_and_the_root_logger_alone(tmp_path, monkeypatch):
@@ -203,19 +233,41 @@ def test_importing_pysocialforce_leaves_the_folder_and_the_root_logger_alone(tmp
 @pytest.mark.parametrize("name", MODELS)
 def test_a_goals_region_with_no_room_is_refused_in_one_line(name):
     model = model_class(name)(goals_region=(0.0, 0.0, 0.0, 0.0))  # inside a wall
-    with pytest.raises(ConfigError, match=rf"motion model '{name}': goals_region: \[0.0, 0.0, 0.0, 0.0\] has no point inside the arena "
-                                          r"0.5 m clear of its edge and the static geometry"):
-        model.start(START, np.random.default_rng(0), radii=np.full(1, 0.2), period_s=0.1, arena=ARENA,
-                    static_geometry=shapely.box(-1, -1, 1, 1))
+    with pytest.raises(
+        ConfigError,
+        match=rf"motion model '{name}': goals_region: \[0.0, 0.0, 0.0, 0.0\] has no point inside the arena "
+        r"0.5 m clear of its edge and the static geometry",
+    ):
+        model.start(
+            START,
+            np.random.default_rng(0),
+            radii=np.full(1, 0.2),
+            period_s=0.1,
+            arena=ARENA,
+            static_geometry=shapely.box(-1, -1, 1, 1),
+        )
 
 
-@pytest.mark.parametrize("key, value, message", [
-    ("goal_radius_m", 0.3, r"goal_radius_m must be >= 0.5 \(pysocialforce halts a pedestrian within 0.5 m of its goal\), found 0.3"),
-    ("social_factor", 0.0, r"social_factor must be a finite positive number, found 0.0"),
-    ("goals_region", [5.0, 4.0, 0.0, 1.0], r"goals_region must be \[x_min, x_max, y_min, y_max\], finite, min <= max"),
-])
+@pytest.mark.parametrize(
+    "key, value, message",
+    [
+        (
+            "goal_radius_m",
+            0.3,
+            r"goal_radius_m must be >= 0.5 \(pysocialforce halts a pedestrian within 0.5 m of its goal\), found 0.3",
+        ),
+        ("social_factor", 0.0, r"social_factor must be a finite positive number, found 0.0"),
+        (
+            "goals_region",
+            [5.0, 4.0, 0.0, 1.0],
+            r"goals_region must be \[x_min, x_max, y_min, y_max\], finite, min <= max",
+        ),
+    ],
+)
 def test_bad_social_force_parameters_are_refused_at_the_scenarios_key(key, value, message, tmp_path, registry):
-    text = SCENARIO.format(name="social_force", sees="true").replace("sees_robot = true", f"sees_robot = true, {key} = {value}")
+    text = SCENARIO.format(name="social_force", sees="true").replace(
+        "sees_robot = true", f"sees_robot = true, {key} = {value}"
+    )
     text = text.replace("goals_region = [4.0, 4.0, 0.05, 0.05], ", "") if key == "goals_region" else text
     (tmp_path / "bad.toml").write_text(text)
     with pytest.raises(navkit.NavkitError, match=message):

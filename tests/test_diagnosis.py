@@ -34,16 +34,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from navkit.experiments.records import CONTACT_FIELDS, EPISODE_FIELDS, bearing_sector, contact_csv_columns
-from navkit.experiments.compare import Comparison, local_planner_for, compare, write_comparison
-from navkit.experiments.statistics import summarise
-from navkit.sim.scenario import load_scenario
-from navkit.sim.contact import STATIONARY_BELOW_M_S, first_contact_fraction, trailing_run
-from navkit.sim.motion import ObstacleMotion, motion_changes, since_motion_change_s
-from navkit.sim.episode import run_episode
-
 from blind import blind
+
+from navkit.experiments.compare import Comparison, compare, local_planner_for, write_comparison
+from navkit.experiments.records import CONTACT_FIELDS, EPISODE_FIELDS, bearing_sector, contact_csv_columns
+from navkit.experiments.statistics import summarise
+from navkit.sim.contact import STATIONARY_BELOW_M_S, first_contact_fraction, trailing_run
+from navkit.sim.episode import run_episode
+from navkit.sim.motion import ObstacleMotion, motion_changes, since_motion_change_s
+from navkit.sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 CLASSIFY = ROOT / "docs" / "reproduction" / "classify.py"
@@ -82,7 +81,9 @@ HEAD_ON = road(frozen=True, obstacle=walker((5.0, 5.0), '{ name = "constant_velo
 # 5.825 (1.5 m/s from now on) and the obstacle at 1.75 + 3 = 4.75, 1.075 m behind; the gap
 # closes at 1.5 m/s to 0.25 m at t = 1 + 0.825 / 1.5 = 1.55 s (before t = 1 the gap is
 # larger: it starts at 3.25 m and shrinks by less than 3 m/s * 1 s).
-BEHIND = road(x0=5.0, goal=15.0, obstacle=walker((1.75, 5.0), '{ name = "constant_velocity", velocity_m_s = [3.0, 0.0] }'))
+BEHIND = road(
+    x0=5.0, goal=15.0, obstacle=walker((1.75, 5.0), '{ name = "constant_velocity", velocity_m_s = [3.0, 0.0] }')
+)
 
 # BLIND flat out into a still obstacle at (6, 5): contact with the robot's centre at 5.75,
 # 5.75 - 2.825 = 2.925 m after t = 1 s at 1.5 m/s: t = 2.95 s, halfway through tick 29
@@ -92,7 +93,10 @@ STILL_AHEAD = road(obstacle=walker((6.0, 5.0), '{ name = "constant_velocity", ve
 # The obstacle walks down from (4, 7) to (4, 5) at 1 m/s (2 s; never nearer the robot than
 # 2 m), turns there at t = 2.0 s (sample 20) and walks at the frozen robot along y = 5: 1.75 m
 # to x = 2.25, contact at t = 3.75 s, 1.75 s after the turn.
-TURN = road(frozen=True, obstacle=walker((4.0, 7.0), '{ name = "waypoints", points = [[4.0, 5.0], [0.0, 5.0]], speed_m_s = 1.0 }'))
+TURN = road(
+    frozen=True,
+    obstacle=walker((4.0, 7.0), '{ name = "waypoints", points = [[4.0, 5.0], [0.0, 5.0]], speed_m_s = 1.0 }'),
+)
 
 # The obstacle walks down from (2, 7) at 1 m/s onto the frozen robot's left side: contact at
 # y = 5.25, after 1.75 m: t = 1.75 s, bearing +pi/2 (counter-clockwise from the heading +x).
@@ -101,7 +105,10 @@ FROM_LEFT = road(frozen=True, obstacle=walker((2.0, 7.0), '{ name = "constant_ve
 # The same with a late turn: down from (2.5, 7) to (2.5, 5) (2 s; 0.5 m from the robot's centre
 # at the end, 0.25 m of surface gap), then 0.25 m along y = 5 to x = 2.25: contact at
 # t = 2.25 s, 0.25 s after the turn.
-LATE_TURN = road(frozen=True, obstacle=walker((2.5, 7.0), '{ name = "waypoints", points = [[2.5, 5.0], [0.0, 5.0]], speed_m_s = 1.0 }'))
+LATE_TURN = road(
+    frozen=True,
+    obstacle=walker((2.5, 7.0), '{ name = "waypoints", points = [[2.5, 5.0], [0.0, 5.0]], speed_m_s = 1.0 }'),
+)
 
 # BLIND into the face x = 5 of a box: the centre reaches 4.9 on tick 23 (4.775 -> 4.925),
 # 0.125 / 0.15 = 5/6 of the way: t = 2.3 + 0.1 * 5 / 6 s.
@@ -126,7 +133,9 @@ def files(tmp_path):
 
 def episode(files, registry, scenario_text, planner, seed=0):
     scenario = load_scenario(files("scenario.toml", scenario_text), registry)
-    return run_episode(scenario, local_planner_for(str(files.dir / f"{planner}.toml"), scenario, registry), registry, seed=seed).metrics
+    return run_episode(
+        scenario, local_planner_for(str(files.dir / f"{planner}.toml"), scenario, registry), registry, seed=seed
+    ).metrics
 
 
 # --- contacts in crafted scenarios ---------------------------------------------------------------
@@ -146,7 +155,12 @@ def test_an_obstacle_walking_into_a_standing_robot_is_a_contact_it_closed_from_t
     assert abs(c["robot_closing_m_s"]) < 1e-5 and abs(c["robot_speed_m_s"]) < 1e-5
     assert c["closed_by"] == "obstacle"
     # BLIND always has admissible candidates; constant velocity from t = 0 never changes course.
-    assert (c["braking"], c["fallback"], c["ticks_without_admissible"], c["since_heading_change_s"]) == (False, "", 0, None)
+    assert (c["braking"], c["fallback"], c["ticks_without_admissible"], c["since_heading_change_s"]) == (
+        False,
+        "",
+        0,
+        None,
+    )
 
 
 def test_an_obstacle_overtaking_from_behind_is_a_rear_contact_the_obstacle_closed(files, registry):
@@ -181,7 +195,10 @@ def test_the_contact_instant_is_when_the_surfaces_meet_not_the_closest_approach(
     assert c["time_s"] == pytest.approx(2.95, abs=1e-9)
     # The robot drives into a still obstacle dead ahead: it closed the gap, at 1.5 m/s.
     assert c["closed_by"] == "robot"
-    assert (c["robot_closing_m_s"], c["obstacle_closing_m_s"]) == (pytest.approx(1.5, abs=1e-9), pytest.approx(0.0, abs=1e-12))
+    assert (c["robot_closing_m_s"], c["obstacle_closing_m_s"]) == (
+        pytest.approx(1.5, abs=1e-9),
+        pytest.approx(0.0, abs=1e-12),
+    )
     assert c["bearing_rad"] == pytest.approx(0.0, abs=1e-9)
     # It never moved: no change of course.
     assert c["since_heading_change_s"] is None
@@ -202,7 +219,11 @@ def test_a_contact_with_static_geometry_has_no_obstacle_and_is_closed_by_the_rob
     assert c["time_s"] == pytest.approx(2.3 + 0.1 * 5 / 6, abs=1e-8)
     assert c["obstacle_id"] is None and c["since_heading_change_s"] is None
     assert c["bearing_rad"] == pytest.approx(0.0, abs=1e-6)
-    assert (c["robot_closing_m_s"], c["obstacle_closing_m_s"], c["closed_by"]) == (pytest.approx(1.5, abs=1e-6), 0.0, "robot")
+    assert (c["robot_closing_m_s"], c["obstacle_closing_m_s"], c["closed_by"]) == (
+        pytest.approx(1.5, abs=1e-6),
+        0.0,
+        "robot",
+    )
 
 
 def test_a_run_of_ticks_with_nothing_admissible_ends_in_the_contact(files, registry):
@@ -237,7 +258,12 @@ def test_a_robot_driving_off_from_rest_is_stationary_for_its_first_tick_only(fil
     # min(0.15 k, 1.5) m/s (BLIND's profile), below 0.05 m/s only for k = 0: 0.1 s of the
     # 3 s / 0.1 s = 30 ticks (3 s is too short to reach the goal 10 m ahead).
     assert (m["outcome"], m["ticks"]) == ("timeout", 30)
-    assert (m["time_stationary_s"], m["time_no_admissible_s"], m["fallback_ticks"], m["contacts"]) == (pytest.approx(0.1, abs=1e-12), 0.0, 0, [])
+    assert (m["time_stationary_s"], m["time_no_admissible_s"], m["fallback_ticks"], m["contacts"]) == (
+        pytest.approx(0.1, abs=1e-12),
+        0.0,
+        0,
+        [],
+    )
     # That one tick at rest had admissible candidates: it counts as standing still while
     # the robot could have moved.
     assert m["time_stationary_admissible_s"] == pytest.approx(0.1, abs=1e-12)
@@ -259,19 +285,25 @@ def test_the_new_metrics_are_plain_json_of_their_documented_types(files, registr
     assert all(type(m[k]) is float for k in ("time_no_admissible_s", "time_stationary_s"))
     c = m["contacts"][0]
     assert type(c["ticks_without_admissible"]) is int and type(c["obstacle_id"]) is int and type(c["braking"]) is bool
-    assert all(type(c[k]) is float for k in ("time_s", "robot_speed_m_s", "robot_closing_m_s", "obstacle_closing_m_s", "bearing_rad"))
+    assert all(
+        type(c[k]) is float
+        for k in ("time_s", "robot_speed_m_s", "robot_closing_m_s", "obstacle_closing_m_s", "bearing_rad")
+    )
     assert json.loads(json.dumps(m, allow_nan=False)) == m
 
 
 # --- the helpers ------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("flags", "run"), [
-    ([False, True, True, False, True, True, True], 3),  # the last three
-    ([True, True, False], 0),  # the last one is false
-    ([True, True, True, True], 4),  # every one
-    ([], 0),
-])
+@pytest.mark.parametrize(
+    ("flags", "run"),
+    [
+        ([False, True, True, False, True, True, True], 3),  # the last three
+        ([True, True, False], 0),  # the last one is false
+        ([True, True, True, True], 4),  # every one
+        ([], 0),
+    ],
+)
 def test_trailing_run_counts_the_true_flags_at_the_end(flags, run):
     assert trailing_run(flags) == run
 
@@ -284,7 +316,9 @@ TURNING = np.array([[0, 0], [0, 0], [0, 0], [0, 0], [0.1, 0], [0.2, 0], [0.3, 0]
 
 def _motion(*paths):
     positions = np.stack(paths)
-    return ObstacleMotion(np.arange(len(paths)), np.full(len(paths), 0.15), 0.1 * np.arange(positions.shape[1]), positions)
+    return ObstacleMotion(
+        np.arange(len(paths)), np.full(len(paths), 0.15), 0.1 * np.arange(positions.shape[1]), positions
+    )
 
 
 def test_motion_changes_at_a_start_and_at_a_turn():
@@ -337,7 +371,9 @@ def test_first_contact_is_the_earlier_root_of_the_contact_distance():
 
 # --- determinism ---------------------------------------------------------------------------------
 
-CROWD = road(limit=8.0).replace("seed = 3", "seed = 3\nstop_on_collision = false") + """
+CROWD = (
+    road(limit=8.0).replace("seed = 3", "seed = 3\nstop_on_collision = false")
+    + """
 [[obstacles]]
 count = 4
 radius_m = 0.15
@@ -345,6 +381,7 @@ spawn = { x = [4.0, 10.0], y = [3.5, 6.5] }
 min_start_gap_m = 0.5
 motion = { name = "random_heading", speed_m_s = 1.05, heading_period_s = 0.5 }
 """
+)
 
 
 def test_one_seed_gives_identical_contacts(files, registry):
@@ -363,36 +400,62 @@ def test_one_seed_gives_identical_contacts(files, registry):
 
 def _contact(speed=0.0, braking=False, fallback="", run=0, closed_by="obstacle", bearing_deg=0.0, since=None):
     return {
-        "time_s": 1.0, "obstacle_id": 0, "robot_speed_m_s": speed, "braking": braking, "fallback": fallback,
-        "ticks_without_admissible": run, "robot_closing_m_s": 0.0, "obstacle_closing_m_s": 1.0, "closed_by": closed_by,
-        "bearing_rad": math.radians(bearing_deg), "since_heading_change_s": since,
+        "time_s": 1.0,
+        "obstacle_id": 0,
+        "robot_speed_m_s": speed,
+        "braking": braking,
+        "fallback": fallback,
+        "ticks_without_admissible": run,
+        "robot_closing_m_s": 0.0,
+        "obstacle_closing_m_s": 1.0,
+        "closed_by": closed_by,
+        "bearing_rad": math.radians(bearing_deg),
+        "since_heading_change_s": since,
         # Closing at 0.0 m/s: at rest below 0.05 m/s, else moving but not closing (docs/formats.md, fault).
         "fault": "at_rest" if abs(speed) < 0.05 else "not_closing",
     }
 
 
 def _ep(outcome, contacts, no_admissible=0.0, stationary=0.0):
-    return {"outcome": outcome, "arrival_time_s": 10.0 if outcome == "goal" else None, "min_clearance_m": 0.1,
-            "time_no_admissible_s": no_admissible, "time_stationary_s": stationary,
-            "time_stationary_admissible_s": stationary, "left_arena_s": None, "contacts": contacts}
+    return {
+        "outcome": outcome,
+        "arrival_time_s": 10.0 if outcome == "goal" else None,
+        "min_clearance_m": 0.1,
+        "time_no_admissible_s": no_admissible,
+        "time_stationary_s": stationary,
+        "time_stationary_admissible_s": stationary,
+        "left_arena_s": None,
+        "contacts": contacts,
+    }
 
 
 # Four contacts in three episodes (the third ran on after a contact and reached its goal).
 CONTACTS = [
-    _contact(speed=0.0, braking=True, fallback="brake", run=5, bearing_deg=45.0, since=0.5),  # front (45 is front), recent
+    _contact(
+        speed=0.0, braking=True, fallback="brake", run=5, bearing_deg=45.0, since=0.5
+    ),  # front (45 is front), recent
     _contact(speed=0.04, fallback="escape", run=2, bearing_deg=-100.0, since=0.51),  # standstill (< 0.05), side
     _contact(speed=0.05, run=0, closed_by="robot", bearing_deg=135.0),  # 0.05 is not below 0.05; side (135 is side)
     _contact(speed=1.2, fallback="escape", run=1, bearing_deg=-170.0, since=0.2),  # rear, recent
 ]
-EPISODES = [_ep("collision", CONTACTS[:1], 0.5, 2.0), _ep("collision", CONTACTS[1:2], 0.3, 1.0), _ep("goal", CONTACTS[2:], 0.1, 0.0)]
+EPISODES = [
+    _ep("collision", CONTACTS[:1], 0.5, 2.0),
+    _ep("collision", CONTACTS[1:2], 0.3, 1.0),
+    _ep("goal", CONTACTS[2:], 0.1, 0.0),
+]
 
 
 def test_summary_classifies_every_contact_of_the_episodes():
     c = summarise(EPISODES)["contacts"]
     # Runs 5, 2, 0, 1: median (1 + 2) / 2 = 1.5.
     assert c == {
-        "count": 4, "at_standstill": 2, "braking": 1, "under_fallback": 3, "median_ticks_without_admissible": 1.5,
-        "closed_by": {"obstacle": 3, "robot": 1}, "bearing_sector": {"front": 1, "side": 2, "rear": 1},
+        "count": 4,
+        "at_standstill": 2,
+        "braking": 1,
+        "under_fallback": 3,
+        "median_ticks_without_admissible": 1.5,
+        "closed_by": {"obstacle": 3, "robot": 1},
+        "bearing_sector": {"front": 1, "side": 2, "rear": 1},
         "heading_change_within_0_5_s": 2,
     }
 
@@ -406,25 +469,60 @@ def test_summary_means_the_diagnostic_times_over_the_trials():
 
 def test_summary_without_contacts_has_no_median():
     c = summarise([_ep("goal", [])])["contacts"]
-    assert (c["count"], c["median_ticks_without_admissible"], c["bearing_sector"]) == (0, None, {"front": 0, "side": 0, "rear": 0})
+    assert (c["count"], c["median_ticks_without_admissible"], c["bearing_sector"]) == (
+        0,
+        None,
+        {"front": 0, "side": 0, "rear": 0},
+    )
 
 
 def test_trials_csv_flattens_the_first_contact(tmp_path):
-    base = {"trial": 1, "seed": 1, "path_length_m": 1.0, "collisions": 2, "collisions_at_fault": 0, "collisions_at_rest": 2,
-            "time_near_s": 0.0, "mean_abs_angular_acceleration": 0.0, "ticks": 10, "braking_ticks": 1, "fallback_ticks": 2}
+    base = {
+        "trial": 1,
+        "seed": 1,
+        "path_length_m": 1.0,
+        "collisions": 2,
+        "collisions_at_fault": 0,
+        "collisions_at_rest": 2,
+        "time_near_s": 0.0,
+        "mean_abs_angular_acceleration": 0.0,
+        "ticks": 10,
+        "braking_ticks": 1,
+        "fallback_ticks": 2,
+    }
     episodes = [
-        {**base, **_ep("goal", [_contact(speed=0.01, braking=True, fallback="brake", run=4, bearing_deg=90.0, since=0.3), _contact(bearing_deg=10.0)])},
+        {
+            **base,
+            **_ep(
+                "goal",
+                [
+                    _contact(speed=0.01, braking=True, fallback="brake", run=4, bearing_deg=90.0, since=0.3),
+                    _contact(bearing_deg=10.0),
+                ],
+            ),
+        },
         {**base, **_ep("goal", []), "trial": 2, "seed": 2, "collisions": 0, "collisions_at_rest": 0},
     ]
-    results = {"planners": {"p": {"composition": "p", "episodes": episodes, "summary": summarise(episodes)}}, "paired": {}}
+    results = {
+        "planners": {"p": {"composition": "p", "episodes": episodes, "summary": summarise(episodes)}},
+        "paired": {},
+    }
     write_comparison(Comparison(results, {"planners": {}}, ("p",)), tmp_path)
     with open(tmp_path / "trials.csv", newline="") as fh:
         reader = csv.DictReader(fh)
         assert reader.fieldnames == ["trial", "seed", "planner", *EPISODE_FIELDS, *contact_csv_columns()]
         first, second = list(reader)
     # The first of the two contacts; its bearing pi/2 rad in degrees is 90.
-    assert (first["contact_bearing_deg"], first["contact_fallback"], first["contact_braking"]) == ("90.0", "brake", "True")
-    assert (first["contact_ticks_without_admissible"], first["contact_since_heading_change_s"], first["contact_robot_speed_m_s"]) == ("4", "0.3", "0.01")
+    assert (first["contact_bearing_deg"], first["contact_fallback"], first["contact_braking"]) == (
+        "90.0",
+        "brake",
+        "True",
+    )
+    assert (
+        first["contact_ticks_without_admissible"],
+        first["contact_since_heading_change_s"],
+        first["contact_robot_speed_m_s"],
+    ) == ("4", "0.3", "0.01")
     assert all(second[k] == "" for k in contact_csv_columns())
 
 
@@ -437,10 +535,14 @@ def compared(files):
     head_on (WARY, WARY_BRAKE), behind (BLIND), late_turn (BLIND)."""
     out = {}
     for name, text, planners in (
-        ("head_on", HEAD_ON, ["wary", "wary_brake"]), ("behind", BEHIND, ["blind"]), ("late_turn", LATE_TURN, ["blind"]),
+        ("head_on", HEAD_ON, ["wary", "wary_brake"]),
+        ("behind", BEHIND, ["blind"]),
+        ("late_turn", LATE_TURN, ["blind"]),
     ):
         scenario = files(f"{name}.toml", text)
-        comparison = compare(str(scenario), [str(files.dir / f"{p}.toml") for p in planners], trials=2, seed=5, load_external=False)
+        comparison = compare(
+            str(scenario), [str(files.dir / f"{p}.toml") for p in planners], trials=2, seed=5, load_external=False
+        )
         write_comparison(comparison, files.dir / name)
         out[name] = files.dir / name / "results.json"
     return out
@@ -462,7 +564,11 @@ def test_results_json_episodes_carry_the_new_fields(compared):
         for e in results["planners"][planner]["episodes"]:
             assert {"fallback_ticks", "time_no_admissible_s", "time_stationary_s", "contacts"} <= set(e)
             # The run of 3 ticks with nothing admissible of test_a_run_of_ticks_with_nothing_admissible_ends_in_the_contact.
-            assert (e["time_no_admissible_s"], e["fallback_ticks"], len(e["contacts"])) == (pytest.approx(0.3, abs=1e-12), 3, 1)
+            assert (e["time_no_admissible_s"], e["fallback_ticks"], len(e["contacts"])) == (
+                pytest.approx(0.3, abs=1e-12),
+                3,
+                1,
+            )
             assert e["contacts"][0]["ticks_without_admissible"] == 3
 
 
@@ -474,7 +580,11 @@ def test_trials_csv_carries_the_first_contact(compared):
     for row in rows:
         assert float(row["contact_time_s"]) == pytest.approx(1.55, abs=1e-9)
         assert abs(float(row["contact_bearing_deg"])) == pytest.approx(180.0, abs=1e-4)
-        assert (row["contact_closed_by"], row["contact_fallback"], row["contact_since_heading_change_s"]) == ("obstacle", "", "")
+        assert (row["contact_closed_by"], row["contact_fallback"], row["contact_since_heading_change_s"]) == (
+            "obstacle",
+            "",
+            "",
+        )
         assert float(row["time_stationary_s"]) == pytest.approx(0.1, abs=1e-12)
 
 
@@ -483,22 +593,50 @@ def test_classify_prints_one_row_per_planner_and_file_matching_the_contacts(comp
     assert done.returncode == 0, done.stderr
     rows = _table(done.stdout)
     assert [(r["planner"], Path(r["file"]).parent.name) for r in rows] == [
-        ("wary", "head_on"), ("wary_brake", "head_on"), ("blind", "behind"), ("blind", "late_turn"),
+        ("wary", "head_on"),
+        ("wary_brake", "head_on"),
+        ("blind", "behind"),
+        ("blind", "late_turn"),
     ]
     wary, brake, behind, late = rows
     # head_on: two trials, each a contact at standstill, from the front, closed by the obstacle,
     # after 3 ticks with nothing admissible (under the fallback: escape, or brake which brakes);
     # 0.3 s with nothing admissible, 2.8 s stationary per trial.
     for row, braking in ((wary, "0"), (brake, "2")):
-        assert (row["trials"], row["collisions"], row["at standstill"], row["braking"], row["under a fallback"]) == ("2", "2", "2", braking, "2")
-        assert (row["median ticks nothing admissible"], row["closed by obstacle"], row["closed by robot"]) == ("3.0", "2", "0")
+        assert (row["trials"], row["collisions"], row["at standstill"], row["braking"], row["under a fallback"]) == (
+            "2",
+            "2",
+            "2",
+            braking,
+            "2",
+        )
+        assert (row["median ticks nothing admissible"], row["closed by obstacle"], row["closed by robot"]) == (
+            "3.0",
+            "2",
+            "0",
+        )
         assert (row["front"], row["side"], row["rear"], row["heading change <= 0.5 s"]) == ("2", "0", "0", "0")
         assert (row["mean time nothing admissible [s]"], row["mean time stationary [s]"]) == ("0.30", "2.80")
     # behind: at 1.5 m/s (not standstill), from the rear, always admissible; stationary 0.1 s.
-    assert (behind["collisions"], behind["at standstill"], behind["under a fallback"], behind["median ticks nothing admissible"]) == ("2", "0", "0", "0.0")
-    assert (behind["front"], behind["rear"], behind["closed by obstacle"], behind["mean time stationary [s]"]) == ("0", "2", "2", "0.10")
+    assert (
+        behind["collisions"],
+        behind["at standstill"],
+        behind["under a fallback"],
+        behind["median ticks nothing admissible"],
+    ) == ("2", "0", "0", "0.0")
+    assert (behind["front"], behind["rear"], behind["closed by obstacle"], behind["mean time stationary [s]"]) == (
+        "0",
+        "2",
+        "2",
+        "0.10",
+    )
     # late_turn: the obstacle turned 0.25 s before walking into the frozen robot from the front.
-    assert (late["collisions"], late["at standstill"], late["front"], late["heading change <= 0.5 s"]) == ("2", "2", "2", "2")
+    assert (late["collisions"], late["at standstill"], late["front"], late["heading change <= 0.5 s"]) == (
+        "2",
+        "2",
+        "2",
+        "2",
+    )
 
 
 def test_classify_refuses_a_missing_file_on_one_line(tmp_path):

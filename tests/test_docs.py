@@ -35,9 +35,9 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.plugin import hookspecs
 from navkit.assembly.composition import RolloutSettings, composition_from_table, load_composition, preset_names
 from navkit.assembly.parameters import parameters_of
+from navkit.plugin import hookspecs
 from navkit.plugin.markers import PROJECT_NAME
 from navkit.sim.scenario import ObstacleGroup, Range, RobotSpec, StaticObject, scenario_from_table
 
@@ -49,12 +49,24 @@ EXAMPLE_COMPOSITION = EXAMPLES / "left_turn.toml"
 #: The example plugin package docs/plugin-guide.md walks through (built and tested by test_example_package.py).
 EXAMPLE_PACKAGE = EXAMPLES / "navkit-example-plugin"
 EXAMPLE_PACKAGE_FILES = (
-    "pyproject.toml", "src/navkit_example_plugin/cost_terms.py", "src/navkit_example_plugin/predictors.py",
-    "tests/test_smooth_turning.py", "tests/test_damped_velocity.py", "enhanced_smooth.toml",
+    "pyproject.toml",
+    "src/navkit_example_plugin/cost_terms.py",
+    "src/navkit_example_plugin/predictors.py",
+    "tests/test_smooth_turning.py",
+    "tests/test_damped_velocity.py",
+    "enhanced_smooth.toml",
 )
 DOC_PAGES = (
-    "architecture.md", "configuration.md", "formats.md", "hooks.md", "paper-notes.md", "planners.md", "plugin-guide.md", "scenarios.md",
-    "sweeps.md", "sensitivity.md",
+    "architecture.md",
+    "configuration.md",
+    "formats.md",
+    "hooks.md",
+    "paper-notes.md",
+    "planners.md",
+    "plugin-guide.md",
+    "scenarios.md",
+    "sweeps.md",
+    "sensitivity.md",
 )
 #: Kinds of component documented with the scenario file format rather than with compositions.
 SCENARIO_KINDS = ("sensor", "motion_model")
@@ -97,8 +109,8 @@ def sections(page: str) -> list[Section]:
     ]
     result = []
     for n, (i, level, heading) in enumerate(heads):
-        end = next((j for j, lv, _ in heads[n + 1:] if lv <= level), len(lines))
-        result.append(Section(level, heading, lines[i + 1:end]))
+        end = next((j for j, lv, _ in heads[n + 1 :] if lv <= level), len(lines))
+        result.append(Section(level, heading, lines[i + 1 : end]))
     return result
 
 
@@ -184,7 +196,9 @@ def test_every_hook_has_a_section_headed_by_its_signature(hook):
     matching = [s for s in sections("hooks.md") if signature in s.heading]
     assert matching, f"docs/hooks.md has no heading containing `{signature}`"
     summary = inspect.getdoc(hook).splitlines()[0]
-    assert summary in "\n".join(matching[0].body), f"the section for {hook.__name__} lacks its docstring summary {summary!r}"
+    assert summary in "\n".join(matching[0].body), (
+        f"the section for {hook.__name__} lacks its docstring summary {summary!r}"
+    )
 
 
 def test_every_signature_heading_in_hooks_md_is_a_hook():
@@ -192,7 +206,9 @@ def test_every_signature_heading_in_hooks_md_is_a_hook():
     for section in sections("hooks.md"):
         m = re.fullmatch(r"`([a-z_]+\(.*\).*)`", section.heading)
         if m:
-            assert m.group(1) in signatures, f"docs/hooks.md documents {m.group(1)!r}, which is not a hook in navkit.plugin.hookspecs"
+            assert m.group(1) in signatures, (
+                f"docs/hooks.md documents {m.group(1)!r}, which is not a hook in navkit.plugin.hookspecs"
+            )
 
 
 # --- configuration.md --------------------------------------------------------------------
@@ -245,7 +261,9 @@ def assert_documented(section: Section, cls: type, page: str = "configuration.md
     for qualified, param in parameters_with_nesting(cls, nested):
         row = rows.get(f"`{param.name}`")
         assert row is not None, f"docs/{page}, section {section.heading!r}: no row for `{param.name}` ({qualified})"
-        expected = "required" if param.required else ("none" if param.default is None else f"`{toml_value(param.default)}`")
+        expected = (
+            "required" if param.required else ("none" if param.default is None else f"`{toml_value(param.default)}`")
+        )
         assert row.get("default", "").startswith(expected), (
             f"docs/{page}, section {section.heading!r}: `{param.name}` ({qualified}) defaults to "
             f"{expected} in the code, but the page says {row.get('default')!r}"
@@ -266,9 +284,7 @@ def test_every_builtin_component_parameter_is_documented(info):
     assert_documented(section, info.target, page)
 
 
-@pytest.mark.parametrize(
-    "info", [i for i in builtin_components() if i.kind == "cost_term"], ids=lambda info: info.name
-)
+@pytest.mark.parametrize("info", [i for i in builtin_components() if i.kind == "cost_term"], ids=lambda info: info.name)
 def test_every_builtin_cost_term_span_floor_is_in_configuration_md(info):
     section = section_headed("configuration.md", f"cost term `{info.name}`")
     rows = {row.get("key", ""): row for row in table_rows(section.body)}
@@ -280,9 +296,7 @@ def test_every_builtin_cost_term_span_floor_is_in_configuration_md(info):
     )
 
 
-@pytest.mark.parametrize(
-    ("heading", "cls"), [("`[trajectories]`", RolloutSettings), ("the robot", navkit.RobotLimits)]
-)
+@pytest.mark.parametrize(("heading", "cls"), [("`[trajectories]`", RolloutSettings), ("the robot", navkit.RobotLimits)])
 def test_composition_settings_and_robot_limits_are_in_configuration_md(heading, cls):
     assert_documented(section_headed("configuration.md", heading), cls)
 
@@ -310,7 +324,9 @@ def test_every_default_paper_notes_states_is_the_codes():
     defaults = code_defaults()
     for key, value in stated:
         assert key in defaults, f"docs/paper-notes.md states a default for `{key}`, which is no parameter of a built-in"
-        assert value in defaults[key], f"docs/paper-notes.md says `{key}` defaults to {value}; the code has {sorted(defaults[key])}"
+        assert value in defaults[key], (
+            f"docs/paper-notes.md says `{key}` defaults to {value}; the code has {sorted(defaults[key])}"
+        )
 
 
 @pytest.mark.parametrize("preset", preset_names())
@@ -323,7 +339,10 @@ def test_configuration_md_shows_each_shipped_preset_verbatim(preset):
 @pytest.mark.parametrize("base", ["conventional", "enhanced"])
 def test_each_map_preset_is_its_base_plus_the_static_map(base):
     # docs/configuration.md says so.
-    plain, with_map = (tomllib.loads((ROOT / "navkit" / "assembly" / "presets" / f"{name}.toml").read_text()) for name in (base, f"{base}_map"))
+    plain, with_map = (
+        tomllib.loads((ROOT / "navkit" / "assembly" / "presets" / f"{name}.toml").read_text())
+        for name in (base, f"{base}_map")
+    )
     assert with_map.pop("constraints") == plain.pop("constraints") + [{"name": "static_collision"}]
     assert with_map.pop("cost_terms") == plain.pop("cost_terms") + [{"name": "static_clearance", "weight": 0.5}]
     for table in (plain, with_map):
@@ -345,7 +364,12 @@ def test_scenarios_md_has_a_row_for_every_top_level_key():
 
 @pytest.mark.parametrize(
     ("heading", "cls"),
-    [("`[arena]`", Range), ("`[robot]`", RobotSpec), ("`[[static]]`", StaticObject), ("`[[obstacles]]`", ObstacleGroup)],
+    [
+        ("`[arena]`", Range),
+        ("`[robot]`", RobotSpec),
+        ("`[[static]]`", StaticObject),
+        ("`[[obstacles]]`", ObstacleGroup),
+    ],
 )
 def test_every_scenario_table_key_is_in_scenarios_md(heading, cls):
     # motion is a component table (its parameters are the motion model's), spawn a range.
@@ -356,14 +380,18 @@ def test_robot_table_takes_every_robot_limit_with_its_default():
     # docs/scenarios.md and docs/configuration.md say so.
     spec = parameters_of(RobotSpec)
     for name, param in parameters_of(navkit.RobotLimits).items():
-        assert name in spec and spec[name].default == param.default, f"[robot] {name}: not a RobotLimits field with its default"
+        assert name in spec and spec[name].default == param.default, (
+            f"[robot] {name}: not a RobotLimits field with its default"
+        )
 
 
 def test_scenarios_md_lists_every_shipped_scenario():
     registry = navkit.load_plugins(load_external=False).registry
     listed = {row.get("scenario", "") for row in table_rows(section_headed("scenarios.md", "Shipped scenarios").body)}
     shipped = {f"`{name}`" for name in registry.names("scenario")}
-    assert shipped - listed == set(), f"docs/scenarios.md does not list the shipped scenarios {sorted(shipped - listed)}"
+    assert shipped - listed == set(), (
+        f"docs/scenarios.md does not list the shipped scenarios {sorted(shipped - listed)}"
+    )
     assert listed - shipped == set(), f"docs/scenarios.md lists {sorted(listed - shipped)}, which navkit does not ship"
 
 
@@ -373,12 +401,27 @@ def test_scenarios_md_lists_every_shipped_scenario():
 def test_formats_md_has_a_row_for_every_predict_eval_json_key(capsys):
     from navkit.cli.main import main
 
-    argv = ["predict-eval", "head_on", "--predictors", "linear", "--trials", "1", "--horizon-s", "0.5", "--json", "--no-external-plugins"]
+    argv = [
+        "predict-eval",
+        "head_on",
+        "--predictors",
+        "linear",
+        "--trials",
+        "1",
+        "--horizon-s",
+        "0.5",
+        "--json",
+        "--no-external-plugins",
+    ]
     assert main(argv) == 0
     document = json.loads(capsys.readouterr().out)
     printed = set(document) | {f"predictors[].{key}" for key in document["predictors"][0]}
-    rows = {row.get("key", "").strip("`") for row in table_rows(section_headed("formats.md", "`navkit predict-eval`").body)}
-    assert printed == rows, f"docs/formats.md, `navkit predict-eval`: undocumented {sorted(printed - rows)}, not printed {sorted(rows - printed)}"
+    rows = {
+        row.get("key", "").strip("`") for row in table_rows(section_headed("formats.md", "`navkit predict-eval`").body)
+    }
+    assert printed == rows, (
+        f"docs/formats.md, `navkit predict-eval`: undocumented {sorted(printed - rows)}, not printed {sorted(rows - printed)}"
+    )
 
 
 def test_formats_md_names_every_key_of_results_json():
@@ -415,8 +458,15 @@ def test_formats_md_has_a_row_for_every_episode_field_and_contact_key():
 def test_formats_md_has_a_row_for_every_summary_key():
     from navkit.experiments.statistics import summarise
 
-    episode = {"outcome": "goal", "arrival_time_s": 1.0, "min_clearance_m": 0.5, "time_no_admissible_s": 0.0, "time_stationary_s": 0.1,
-               "time_stationary_admissible_s": 0.1, "contacts": []}
+    episode = {
+        "outcome": "goal",
+        "arrival_time_s": 1.0,
+        "min_clearance_m": 0.5,
+        "time_no_admissible_s": 0.0,
+        "time_stationary_s": 0.1,
+        "time_stationary_admissible_s": 0.1,
+        "contacts": [],
+    }
     keys = _leaf_keys(summarise([episode]))
     documented = _documented_keys("`navkit compare`: `results.json`")
     assert keys <= documented, f"docs/formats.md, summary: no row for {sorted(keys - documented)}"
@@ -482,7 +532,10 @@ def example_package(monkeypatch) -> Iterator[list[types.ModuleType]]:
     """The example package's plugin modules, imported from its src folder (not installed)."""
     monkeypatch.syspath_prepend(str(EXAMPLE_PACKAGE / "src"))
     try:
-        yield [importlib.import_module("navkit_example_plugin.cost_terms"), importlib.import_module("navkit_example_plugin.predictors")]
+        yield [
+            importlib.import_module("navkit_example_plugin.cost_terms"),
+            importlib.import_module("navkit_example_plugin.predictors"),
+        ]
     finally:
         for name in [m for m in sys.modules if m == "navkit_example_plugin" or m.startswith("navkit_example_plugin.")]:
             sys.modules.pop(name)
@@ -492,13 +545,16 @@ def example_package(monkeypatch) -> Iterator[list[types.ModuleType]]:
 def test_plugin_guide_shows_the_example_package_file_verbatim(name):
     language = "toml" if name.endswith(".toml") else "python"
     shown = [b.text for b in code_blocks("plugin-guide.md") if b.language == language]
-    assert (EXAMPLE_PACKAGE / name).read_text() in shown, f"docs/plugin-guide.md must show {EXAMPLE_PACKAGE.relative_to(ROOT) / name} verbatim"
+    assert (EXAMPLE_PACKAGE / name).read_text() in shown, (
+        f"docs/plugin-guide.md must show {EXAMPLE_PACKAGE.relative_to(ROOT) / name} verbatim"
+    )
 
 
 def test_plugin_guide_shows_every_file_of_the_example_package_that_holds_code():
     built = ("build", "dist", "__pycache__")  # what a build in place would leave
     files = {
-        str(p.relative_to(EXAMPLE_PACKAGE)) for p in EXAMPLE_PACKAGE.rglob("*")
+        str(p.relative_to(EXAMPLE_PACKAGE))
+        for p in EXAMPLE_PACKAGE.rglob("*")
         if p.suffix in (".py", ".toml") and not any(part in built or part.endswith(".egg-info") for part in p.parts)
     }
     assert files - set(EXAMPLE_PACKAGE_FILES) == {"src/navkit_example_plugin/__init__.py"}
@@ -614,7 +670,9 @@ def test_formats_md_has_a_row_for_every_sweep_table_column():
 
     documented = _documented_cells("Sweep folders", "column")
     columns = table_columns([])
-    assert set(columns) - documented == set(), f"docs/formats.md, Sweep folders: no row for the columns {sorted(set(columns) - documented)}"
+    assert set(columns) - documented == set(), (
+        f"docs/formats.md, Sweep folders: no row for the columns {sorted(set(columns) - documented)}"
+    )
     assert "<axis name>" in documented, "docs/formats.md, Sweep folders: no row for the axis columns"
 
 
@@ -624,8 +682,12 @@ def test_formats_md_lists_the_sweep_table_columns_in_order():
     rows = table_rows(section_headed("formats.md", "Sweep folders").body)
     listed = [name.strip().strip("`") for row in rows for name in row.get("column", "").split(",") if name.strip()]
     axis_at = listed.index("<axis name>")
-    assert axis_at == len(ROW_META), "docs/formats.md, Sweep folders: the axis columns come right after the row's meta columns"
-    assert [c for c in listed if c != "<axis name>"] == table_columns([]), "docs/formats.md, Sweep folders: columns not in table_columns' order"
+    assert axis_at == len(ROW_META), (
+        "docs/formats.md, Sweep folders: the axis columns come right after the row's meta columns"
+    )
+    assert [c for c in listed if c != "<axis name>"] == table_columns([]), (
+        "docs/formats.md, Sweep folders: columns not in table_columns' order"
+    )
 
 
 def test_sweeps_md_names_every_key_of_a_spec():
@@ -640,18 +702,35 @@ def _sweep_rows(registry: Any) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """sweep.json of a one-axis, one-at-a-time sweep on head_on (the base point and one
     value), and the rows of its episodes, made without running them (goals, no contact)."""
     from navkit.experiments.records import EPISODE_FIELDS
-    from navkit.experiments.sweep.tasks import episode_row, episode_tasks
-    from navkit.experiments.sweep.spec import resolve_points, sweep_spec_from_table
     from navkit.experiments.sweep.run import sweep_document
+    from navkit.experiments.sweep.spec import resolve_points, sweep_spec_from_table
+    from navkit.experiments.sweep.tasks import episode_row, episode_tasks
 
-    table = {"scenario": "head_on", "planners": ["conventional"], "trials": {"seed": 1, "count": 2}, "axes": {"robot.v_max": [1.0]}}
+    table = {
+        "scenario": "head_on",
+        "planners": ["conventional"],
+        "trials": {"seed": 1, "count": 2},
+        "axes": {"robot.v_max": [1.0]},
+    }
     spec = sweep_spec_from_table(table, registry)
     resolved = resolve_points(spec, registry)
     rows = []
     for task in episode_tasks(spec, resolved, load_external=False):
-        metrics = {key: 0 for key in EPISODE_FIELDS} | {"outcome": "goal", "arrival_time_s": 9.0 + task["trial"], "min_clearance_m": 0.4, "contacts": []}
+        metrics = {key: 0 for key in EPISODE_FIELDS} | {
+            "outcome": "goal",
+            "arrival_time_s": 9.0 + task["trial"],
+            "min_clearance_m": 0.4,
+            "contacts": [],
+        }
         point = resolved[task["point"]]
-        rows.append(episode_row(task, point.point, point.axis_values[task["planner"]], {"motion_sha256": "0" * 64, "error": "", **metrics}))
+        rows.append(
+            episode_row(
+                task,
+                point.point,
+                point.axis_values[task["planner"]],
+                {"motion_sha256": "0" * 64, "error": "", **metrics},
+            )
+        )
     return sweep_document(spec, resolved), rows
 
 
@@ -665,7 +744,12 @@ def test_formats_md_has_a_row_for_every_key_of_a_sweep_summary_group():
     for group in groups:
         keys |= set(group)
         # Nested objects' keys too, but for axis_values, whose keys are the axes' names.
-        keys |= {f"{key}.{inner}" for key, value in group.items() if isinstance(value, dict) and key != "axis_values" for inner in value}
+        keys |= {
+            f"{key}.{inner}"
+            for key, value in group.items()
+            if isinstance(value, dict) and key != "axis_values"
+            for inner in value
+        }
     assert "paired_with_base" in keys  # the point against the base: the case with most keys
     documented = _documented_cells("`summary.json`", "key")
     assert keys - documented == set(), f"docs/formats.md, summary.json: no row for {sorted(keys - documented)}"
@@ -674,7 +758,9 @@ def test_formats_md_has_a_row_for_every_key_of_a_sweep_summary_group():
 def test_formats_md_has_a_row_for_every_key_of_sweep_json():
     document, _ = _sweep_rows(navkit.load_plugins(load_external=False).registry)
     documented = _documented_cells("`sweep.json`", "key")
-    assert set(document) - documented == set(), f"docs/formats.md, sweep.json: no row for {sorted(set(document) - documented)}"
+    assert set(document) - documented == set(), (
+        f"docs/formats.md, sweep.json: no row for {sorted(set(document) - documented)}"
+    )
 
 
 def test_every_test_that_docs_reliability_names_exists_in_the_file_it_names():
@@ -684,7 +770,9 @@ def test_every_test_that_docs_reliability_names_exists_in_the_file_it_names():
     import re
 
     tests = Path(__file__).parent
-    defined = {path.name: set(re.findall(r"^def (test_\w+)", path.read_text(), flags=re.M)) for path in tests.glob("test_*.py")}
+    defined = {
+        path.name: set(re.findall(r"^def (test_\w+)", path.read_text(), flags=re.M)) for path in tests.glob("test_*.py")
+    }
     everywhere = set().union(*defined.values())
     text = (Path(__file__).parent.parent / "docs" / "reliability.md").read_text()
     missing = []

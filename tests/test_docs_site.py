@@ -12,13 +12,12 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.plugin import hookspecs
+from conftest import require_extra
 from navkit.cli import reference
 from navkit.cli.main import build_parser
+from navkit.plugin import hookspecs
 from navkit.plugin.components import KINDS
 from navkit.plugin.markers import PROJECT_NAME
-
-from conftest import require_extra
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -96,7 +95,9 @@ def test_cli_reference_gives_every_argument_with_its_help():
 
 def test_hooks_reference_names_every_hookspec(site):
     text = _page(site, "reference/hooks.md")
-    specs = [name for name, fn in inspect.getmembers(hookspecs, inspect.isfunction) if hasattr(fn, f"{PROJECT_NAME}_spec")]
+    specs = [
+        name for name, fn in inspect.getmembers(hookspecs, inspect.isfunction) if hasattr(fn, f"{PROJECT_NAME}_spec")
+    ]
     assert {"register_cost_terms", "tick"} <= set(specs)
     for name in specs:
         assert f'<h3 id="{name}">' in text, f"reference/hooks.md has no section for the hook {name}"
@@ -110,7 +111,9 @@ def test_components_reference_names_every_kind_and_every_builtin_component(site)
     registry = navkit.load_plugins(load_external=False).registry
     for kind in KINDS:
         for name in registry.names(kind):
-            assert f'id="{reference.slug(f"{name} ({kind})")}"' in text, f"reference/components.md has no entry for the {kind} {name}"
+            assert f'id="{reference.slug(f"{name} ({kind})")}"' in text, (
+                f"reference/components.md has no entry for the {kind} {name}"
+            )
 
 
 def test_components_reference_gives_each_parameter_with_its_default():

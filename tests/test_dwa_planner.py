@@ -25,7 +25,9 @@ def evaluation(raw, weights, admissible=None, names=None):
     return CandidateEvaluation(tuple(names), np.asarray(weights, dtype=float), raw, admissible)
 
 
-def select(raw, weights, admissible=None, candidates=CANDIDATES, normalisation="minmax", fallback="escape", **context_kwargs):
+def select(
+    raw, weights, admissible=None, candidates=CANDIDATES, normalisation="minmax", fallback="escape", **context_kwargs
+):
     ctx = make_context(candidates=candidates, **context_kwargs)
     return DWAPlanner(normalisation=normalisation, fallback=fallback).select(ctx, evaluation(raw, weights, admissible))
 
@@ -151,8 +153,9 @@ def test_tie_break_only_applies_among_candidates_of_equal_total():
 
 
 def test_tie_break_ignores_faster_inadmissible_candidates():
-    sel = select([[1.0, 1.0, 1.0]], [1.0], admissible=[True, False, True],
-                 candidates=[[1.0, 0.0], [1.5, 0.0], [0.5, 0.0]])
+    sel = select(
+        [[1.0, 1.0, 1.0]], [1.0], admissible=[True, False, True], candidates=[[1.0, 0.0], [1.5, 0.0], [0.5, 0.0]]
+    )
     # 1.5 m/s is inadmissible; of the rest, 1.0 m/s is faster.
     assert sel.index == 0
 
@@ -191,7 +194,9 @@ def test_span_floor_keeps_a_negligible_spread_from_being_stretched_to_full_weigh
     # Term 0 spreads by 1e-9 (two far-away clearance costs); with floor 1 its normalised
     # values are (c - min) / 1, i.e. 0 and 1e-9, not 0 and 1.
     raw = np.array([[1e-9, 0.0, 0.5e-9], [0.0, 1.0, 0.5]])
-    ev = CandidateEvaluation(("clearance", "heading"), np.array([1.0, 1.0]), raw, np.ones(3, bool), np.array([1.0, 0.0]))
+    ev = CandidateEvaluation(
+        ("clearance", "heading"), np.array([1.0, 1.0]), raw, np.ones(3, bool), np.array([1.0, 0.0])
+    )
     sel = DWAPlanner().select(make_context(candidates=CANDIDATES[:3]), ev)
     np.testing.assert_allclose(sel.normalised_costs[0], [1e-9, 0.0, 0.5e-9], rtol=1e-12)
     # Heading decides: candidate 0 has heading 0 and only a negligible clearance penalty.

@@ -9,9 +9,9 @@ import pytest
 
 import navkit
 from navkit.experiments.compare import local_planner_for
-from navkit.sim.scenario import load_scenario
-from navkit.sim.motion import ObstacleMotion
 from navkit.sim.episode import run_episode
+from navkit.sim.motion import ObstacleMotion
+from navkit.sim.scenario import load_scenario
 from navkit_builtins.predictors import OraclePredictor
 
 BASE = """
@@ -41,13 +41,16 @@ def test_a_goal_within_the_tolerance_of_the_start_is_refused(tmp_path, registry)
 
 def test_a_spawn_region_narrower_than_an_obstacle_is_refused(tmp_path, registry):
     # x = [4.0, 4.4] is 0.4 m wide; obstacles of radius 0.5 m need more than 1.0 m.
-    text = BASE.replace("GOAL", "9.0, 9.0") + """
+    text = (
+        BASE.replace("GOAL", "9.0, 9.0")
+        + """
 [[obstacles]]
 count = 1
 radius_m = 0.5
 spawn = { x = [4.0, 4.4], y = [2.0, 8.0] }
 motion = { name = "constant_velocity" }
 """
+    )
     with pytest.raises(navkit.ConfigError, match=r"obstacles\[0\].spawn.*wider than an obstacle"):
         load_scenario(_write(tmp_path, text), registry)
 
@@ -67,7 +70,9 @@ def test_the_oracle_is_exact_on_the_last_sample_before_an_obstacle_leaves():
 def test_path_length_counts_reversing_as_distance(tmp_path, registry):
     # A robot that may reverse, facing away from a goal 3 m behind it: every metre driven
     # counts, backwards or forwards, so the path is at least the 2.8 m to the tolerance circle.
-    text = BASE.replace("GOAL", "4.0, 1.0").replace("start = [1.0, 1.0]", "start = [1.0, 1.0]\nheading_rad = 3.141592653589793\nv_min = -0.5")
+    text = BASE.replace("GOAL", "4.0, 1.0").replace(
+        "start = [1.0, 1.0]", "start = [1.0, 1.0]\nheading_rad = 3.141592653589793\nv_min = -0.5"
+    )
     scenario = load_scenario(_write(tmp_path, text), registry)
     result = run_episode(scenario, local_planner_for("enhanced", scenario, registry), registry, seed=0)
     trace = result.trace.arrays()

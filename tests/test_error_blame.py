@@ -11,21 +11,25 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.plugin.components import CostTerm
 from navkit.assembly.composition import composition_from_table
 from navkit.errors import NavkitError, PluginError
+from navkit.plugin.components import CostTerm
 
 
 def test_a_tick_before_the_previous_one_blames_the_caller(registry):
     planner = navkit.build_local_planner("enhanced", registry=registry)
     state = navkit.RobotState(0.0, 0.0, 0.0, 0.5, 0.0)
     planner.plan(state, (5.0, 0.0), navkit.observations([[2.0, 0.5]], 0.15, time_s=1.0))
-    with pytest.raises(NavkitError, match=r"plan: now_s = 0.5 s is before the previous tick's 1.0 s: .*call reset\(\)") as info:
+    with pytest.raises(
+        NavkitError, match=r"plan: now_s = 0.5 s is before the previous tick's 1.0 s: .*call reset\(\)"
+    ) as info:
         planner.plan(state, (5.0, 0.0), navkit.observations([[2.0, 0.5]], 0.15, time_s=0.5))
     assert not isinstance(info.value, PluginError)
     planner.reset()  # a new episode may start at any time
     planner.plan(state, (5.0, 0.0), navkit.observations([[2.0, 0.5]], 0.15, time_s=0.5))
-    planner.plan(state, (5.0, 0.0), navkit.observations([[2.0, 0.5]], 0.15, time_s=0.5))  # the same instant again is allowed
+    planner.plan(
+        state, (5.0, 0.0), navkit.observations([[2.0, 0.5]], 0.15, time_s=0.5)
+    )  # the same instant again is allowed
 
 
 @dataclass(frozen=True)
@@ -41,10 +45,18 @@ def test_a_component_that_calls_sys_exit_is_named(registry):
     for info in registry:
         local.add(info.kind, info.target, info.plugin, info.distribution)
     local.add("cost_term", Exiting, "rogue-plugin", None)
-    table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "cost_terms": [{"name": "exiting", "weight": 1.0}]}
+    table = {
+        "predictor": {"name": "static"},
+        "planner": {"name": "dwa"},
+        "cost_terms": [{"name": "exiting", "weight": 1.0}],
+    }
     planner = navkit.LocalPlanner(composition_from_table(table, local), local, navkit.RobotLimits(), 0.1)
-    with pytest.raises(PluginError, match=r"cost term 'exiting' \(plugin 'rogue-plugin'\) called sys.exit\(3\) in cost at t=0.000 s"):
-        planner.plan(navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.0))
+    with pytest.raises(
+        PluginError, match=r"cost term 'exiting' \(plugin 'rogue-plugin'\) called sys.exit\(3\) in cost at t=0.000 s"
+    ):
+        planner.plan(
+            navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.0)
+        )
 
 
 class OwnBaseException(BaseException):
@@ -87,16 +99,25 @@ def local_registry(registry, *terms):
     return local
 
 
-@pytest.mark.parametrize(("term", "says"), [
-    (GeneratorExiting, "raised GeneratorExit: closed (a BaseException, not an Exception"),
-    (BaseRaising, "raised OwnBaseException: mine (a BaseException, not an Exception"),
-])
+@pytest.mark.parametrize(
+    ("term", "says"),
+    [
+        (GeneratorExiting, "raised GeneratorExit: closed (a BaseException, not an Exception"),
+        (BaseRaising, "raised OwnBaseException: mine (a BaseException, not an Exception"),
+    ],
+)
 def test_a_component_that_raises_a_base_exception_is_named(registry, term, says):
     local = local_registry(registry, term)
-    table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "cost_terms": [{"name": term.name, "weight": 1.0}]}
+    table = {
+        "predictor": {"name": "static"},
+        "planner": {"name": "dwa"},
+        "cost_terms": [{"name": term.name, "weight": 1.0}],
+    }
     planner = navkit.LocalPlanner(composition_from_table(table, local), local, navkit.RobotLimits(), 0.1)
     with pytest.raises(PluginError) as info:
-        planner.plan(navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.0))
+        planner.plan(
+            navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.0)
+        )
     assert f"cost term '{term.name}' (plugin 'rogue-plugin') in cost at t=0.000 s" in str(info.value)
     assert says in str(info.value)
 
@@ -105,7 +126,11 @@ def test_a_component_whose_constructor_calls_sys_exit_is_a_config_error_naming_i
     from navkit.errors import ConfigError
 
     local = local_registry(registry, ExitingAtBuild)
-    table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "cost_terms": [{"name": "exiting_at_build", "weight": 1.0}]}
+    table = {
+        "predictor": {"name": "static"},
+        "planner": {"name": "dwa"},
+        "cost_terms": [{"name": "exiting_at_build", "weight": 1.0}],
+    }
     with pytest.raises(ConfigError) as info:
         composition_from_table(table, local)
     assert info.value.key_path == "cost_terms[0]" and "called sys.exit(4)" in str(info.value)
@@ -175,8 +200,8 @@ def test_a_signal_that_lands_inside_plugin_code_stops_the_run_and_is_not_blamed_
 
     from navkit.cli.commands import _signals_as_interrupts
     from navkit.errors import SignalStop
-    from navkit.sim.scenario import load_scenario
     from navkit.sim.episode import run_episode
+    from navkit.sim.scenario import load_scenario
 
     class TerminatedObserver:
         @navkit.hookimpl
@@ -214,8 +239,12 @@ def _end(how: str) -> None:
     raise _Ending("mine")
 
 
-WAYS = [("exit", "called sys.exit(3) in {method}"), ("generator", "raised GeneratorExit: closed (a BaseException"),
-        ("own", "raised _Ending: mine (a BaseException"), ("interrupt", "raised KeyboardInterrupt, and no signal did")]
+WAYS = [
+    ("exit", "called sys.exit(3) in {method}"),
+    ("generator", "raised GeneratorExit: closed (a BaseException"),
+    ("own", "raised _Ending: mine (a BaseException"),
+    ("interrupt", "raised KeyboardInterrupt, and no signal did"),
+]
 
 
 @dataclass(frozen=True)
@@ -264,18 +293,33 @@ def test_a_sensor_that_ends_the_process_or_raises_a_base_exception_is_named(regi
     import signal
 
     from navkit.errors import stop_on_signal
-    from navkit.sim.scenario import load_scenario
     from navkit.sim.episode import run_episode
+    from navkit.sim.scenario import load_scenario
 
     local = local_registry(registry)
     local.add("sensor", EndingSensor, "rogue-plugin", None)
     path = tmp_path / "room.toml"
-    path.write_text(ROOM.format(motion="constant_velocity", params="velocity_m_s = [0.0, 0.0]",
-                                sensors=f'[[sensors]]\nname = "ending"\nhow = "{how}"'))
+    path.write_text(
+        ROOM.format(
+            motion="constant_velocity",
+            params="velocity_m_s = [0.0, 0.0]",
+            sensors=f'[[sensors]]\nname = "ending"\nhow = "{how}"',
+        )
+    )
     scenario = load_scenario(str(path), local)
-    planner = navkit.LocalPlanner(composition_from_table({"predictor": {"name": "static"}, "planner": {"name": "dwa"},
-                                                          "cost_terms": [{"name": "heading", "weight": 1.0}]}, local),
-                                  local, scenario.robot.limits, scenario.control_period_s)
+    planner = navkit.LocalPlanner(
+        composition_from_table(
+            {
+                "predictor": {"name": "static"},
+                "planner": {"name": "dwa"},
+                "cost_terms": [{"name": "heading", "weight": 1.0}],
+            },
+            local,
+        ),
+        local,
+        scenario.robot.limits,
+        scenario.control_period_s,
+    )
     previous = signal.signal(signal.SIGINT, stop_on_signal)  # as on navkit's command line
     try:
         with pytest.raises(PluginError) as info:
@@ -291,8 +335,8 @@ def test_a_motion_model_that_ends_the_process_or_raises_a_base_exception_is_name
     import signal
 
     from navkit.errors import stop_on_signal
-    from navkit.sim.scenario import load_scenario
     from navkit.sim.motion import generate_obstacle_motion
+    from navkit.sim.scenario import load_scenario
 
     local = local_registry(registry)
     local.add("motion_model", EndingMotion, "rogue-plugin", None)

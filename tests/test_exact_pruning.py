@@ -13,14 +13,29 @@ import math
 
 import numpy as np
 import pytest
+from reference_tick import (
+    SETTINGS,
+    full,
+    random_context,
+    reference_count,
+    reference_first_contact,
+    reference_risk,
+    wide_controls,
+)
 
 import navkit
-import navkit.plugin.context
 import navkit.kernels
+import navkit.plugin.context
 from navkit.plugin.context import FINAL_PAIRS_FROM_OBSTACLES
 from navkit_builtins.constraints import CollisionConstraint, PredictedCollisionConstraint
-from navkit_builtins.cost_terms import ClearanceCost, CountCost, FutureClearanceCost, RiskCost, RiskRule, exponential_proximity
-from reference_tick import SETTINGS, full, random_context, wide_controls, reference_count, reference_first_contact, reference_risk
+from navkit_builtins.cost_terms import (
+    ClearanceCost,
+    CountCost,
+    FutureClearanceCost,
+    RiskCost,
+    RiskRule,
+    exponential_proximity,
+)
 
 
 @pytest.fixture(autouse=True, params=["numpy", "numba"])
@@ -71,9 +86,14 @@ def test_verdicts_violation_times_obstacle_ids_and_clearance_costs_are_unchanged
             for field in ("admissible", "violation_time_s", "obstacle_id"):
                 assert np.array_equal(getattr(got, field), getattr(want, field), equal_nan=True), field
         per_step = full(context, "current")[0]
-        assert np.array_equal(ClearanceCost().cost(context), exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0))
+        assert np.array_equal(
+            ClearanceCost().cost(context), exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0)
+        )
         per_step = full(context, "predicted", growth=1.0)[0]
-        assert np.array_equal(FutureClearanceCost(growth=1.0).cost(context), exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0))
+        assert np.array_equal(
+            FutureClearanceCost(growth=1.0).cost(context),
+            exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0),
+        )
 
 
 RISK_TERMS = [
@@ -81,11 +101,14 @@ RISK_TERMS = [
     RiskCost(table="paper_literal"),
     # Bands on both sides, a rule that sees everything, and one that sees nothing but the
     # far side of a narrow cone.
-    RiskCost(table="custom", rules=(
-        RiskRule(0.05, 2.0, max_distance_dsafe=40.0, min_distance_dsafe=5.0),
-        RiskRule(math.pi / 4, 0.7, max_distance_dsafe=2.0),
-        RiskRule(math.pi, 0.3, min_distance_dsafe=60.0),
-    )),
+    RiskCost(
+        table="custom",
+        rules=(
+            RiskRule(0.05, 2.0, max_distance_dsafe=40.0, min_distance_dsafe=5.0),
+            RiskRule(math.pi / 4, 0.7, max_distance_dsafe=2.0),
+            RiskRule(math.pi, 0.3, min_distance_dsafe=60.0),
+        ),
+    ),
 ]
 
 
@@ -95,7 +118,9 @@ def test_risk_and_count_costs_are_those_of_the_full_arrays(n):
         for term in RISK_TERMS:
             assert np.array_equal(term.cost(context), reference_risk(context, term.active_rules))
         for cone, reach in ((math.pi / 9, math.inf), (math.pi / 3, 3.0), (0.02, 50.0)):
-            assert np.array_equal(CountCost(cone_rad=cone, max_distance_m=reach).cost(context), reference_count(context, cone, reach))
+            assert np.array_equal(
+                CountCost(cone_rad=cone, max_distance_m=reach).cost(context), reference_count(context, cone, reach)
+            )
 
 
 def test_far_obstacles_are_left_out():
@@ -121,10 +146,14 @@ def test_an_obstacle_that_is_nearest_somewhere_is_kept_however_far():
     rng = np.random.default_rng(0)
     for far in (30.0, 300.0):
         context = random_context(rng, 0, covariance=False)
-        context = navkit.testing.make_context(state=context.state, obstacle_positions=[[far, 0.0], [-far, 0.0]], goal=(6.0, 1.0))
+        context = navkit.testing.make_context(
+            state=context.state, obstacle_positions=[[far, 0.0], [-far, 0.0]], goal=(6.0, 1.0)
+        )
         assert context.obstacles_that_may_be_nearest("current").tolist() == [0, 1]
         here = context.state.position
-        twin = navkit.testing.make_context(state=context.state, obstacle_positions=[here + (far, 0.0), here + (far, 0.0)])
+        twin = navkit.testing.make_context(
+            state=context.state, obstacle_positions=[here + (far, 0.0), here + (far, 0.0)]
+        )
         _, rows = twin.nearest_obstacle("current", rows=True)
         assert twin.obstacles_that_may_be_nearest("current").tolist() == [0, 1] and np.all(rows == 0)
 
@@ -136,6 +165,7 @@ PRESETS = ["conventional", "enhanced", "enhanced_safe", "enhanced_mppi"]
 def test_whole_ticks_decide_as_without_pruning(preset, registry, monkeypatch):
     """Commands, admissible sets, violation times, obstacle ids and raw costs of whole ticks
     through LocalPlanner.plan, with pruning and with pruning switched off."""
+
     def unpruned(self, positions, **kwargs):
         return np.arange(len(self.obstacles))
 
@@ -146,17 +176,30 @@ def test_whole_ticks_decide_as_without_pruning(preset, registry, monkeypatch):
         with monkeypatch.context() as patch:
             if not pruned:
                 patch.setattr(navkit.plugin.context.TickContext, "obstacles_that_may_be_nearest", unpruned)
-                patch.setattr(navkit.plugin.context, "FINAL_PAIRS_FROM_OBSTACLES", 10 ** 9)
+                patch.setattr(navkit.plugin.context, "FINAL_PAIRS_FROM_OBSTACLES", 10**9)
             for i in range(16):
                 n = (12, 150)[i % 2]
                 planner.reset(seed=i)
-                state = navkit.RobotState(*rng.uniform(-1, 1, 2), rng.uniform(-math.pi, math.pi), rng.uniform(0, 1.5), rng.uniform(-1, 1))
+                state = navkit.RobotState(
+                    *rng.uniform(-1, 1, 2), rng.uniform(-math.pi, math.pi), rng.uniform(0, 1.5), rng.uniform(-1, 1)
+                )
                 start = state.position + rng.uniform(-(4.0, 25.0)[i % 2], (4.0, 25.0)[i % 2], (n, 2))
                 velocity = rng.uniform(-0.74, 0.74, (n, 2))
                 planner.plan(state, (10.0, 10.0), navkit.observations(start, 0.15, time_s=0.0))
-                decision = planner.plan(state, (10.0, 10.0), navkit.observations(start + 0.1 * velocity, 0.15, time_s=0.1))
+                decision = planner.plan(
+                    state, (10.0, 10.0), navkit.observations(start + 0.1 * velocity, 0.15, time_s=0.1)
+                )
                 e = decision.explanation
-                out.append((decision.command, e.admissible.copy(), e.violation_time_s.copy(), e.obstacle_id.copy(), e.raw_costs.copy(), e.rejected_by.copy()))
+                out.append(
+                    (
+                        decision.command,
+                        e.admissible.copy(),
+                        e.violation_time_s.copy(),
+                        e.obstacle_id.copy(),
+                        e.raw_costs.copy(),
+                        e.rejected_by.copy(),
+                    )
+                )
         return out
 
     for got, want in zip(run(True), run(False), strict=True):
@@ -173,12 +216,30 @@ def test_bounds_that_prove_nothing_keep_every_obstacle():
     controls = wide_controls(rng)
     controls[:, 5:, 0] = np.nan
     base = random_context(rng, 60, covariance=False, controls=wide_controls(rng))
-    context = navkit.TickContext(**{**{f: getattr(base, f) for f in (
-        "now_s", "state", "limits", "goal", "candidates", "time_axis", "trajectories", "obstacles", "prediction", "window",
-    )}, "controls": controls})
+    context = navkit.TickContext(
+        **{
+            **{
+                f: getattr(base, f)
+                for f in (
+                    "now_s",
+                    "state",
+                    "limits",
+                    "goal",
+                    "candidates",
+                    "time_axis",
+                    "trajectories",
+                    "obstacles",
+                    "prediction",
+                    "window",
+                )
+            },
+            "controls": controls,
+        }
+    )
     assert context.obstacles_that_may_be_nearest("predicted", between_steps=True).size == 0
     context.nearest_obstacle("predicted")  # the sampled pass first, so the swept one prunes alone
     nearest, rows = context.nearest_obstacle("predicted", between_steps=True, rows=True)
     expected, d = full(context, "predicted", between_steps=True)
-    assert np.isfinite(nearest).all() and np.array_equal(nearest, expected) and np.array_equal(rows, np.argmin(d, axis=2))
-
+    assert (
+        np.isfinite(nearest).all() and np.array_equal(nearest, expected) and np.array_equal(rows, np.argmin(d, axis=2))
+    )

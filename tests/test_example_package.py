@@ -45,7 +45,9 @@ def _run(*command: object, cwd: Path) -> subprocess.CompletedProcess[str]:
 def installed(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """(scratch interpreter, the package's copy) with the package installed."""
     if importlib.util.find_spec("setuptools") is None or not _can_build_wheels():
-        pytest.fail("building the example package needs setuptools >= 70.1, or setuptools and wheel, in navkit's environment: pip install wheel")
+        pytest.fail(
+            "building the example package needs setuptools >= 70.1, or setuptools and wheel, in navkit's environment: pip install wheel"
+        )
     root = tmp_path_factory.mktemp("example-package")
     package = root / PACKAGE.name  # the build writes build/ and *.egg-info beside the sources: never in docs/
     shutil.copytree(PACKAGE, package, ignore=shutil.ignore_patterns("__pycache__", "build", "*.egg-info"))
@@ -75,11 +77,19 @@ def test_the_example_package_passes_its_own_tests(installed):
 
 def test_the_pytest_plugin_names_its_tests_after_the_component_and_check(installed):
     python, package = installed
-    result = _run(python, "-m", "pytest", package / "tests", "-p", "no:cacheprovider", "-q", "--collect-only", cwd=package.parent)
+    result = _run(
+        python, "-m", "pytest", package / "tests", "-p", "no:cacheprovider", "-q", "--collect-only", cwd=package.parent
+    )
     ids = [line for line in result.stdout.splitlines() if line.startswith("navkit-example-plugin::")]
     assert len(ids) == 13
-    assert "navkit-example-plugin::test_navkit_conformance[cost_term-smooth_turning-check_cost_term_is_deterministic]" in ids
-    assert "navkit-example-plugin::test_navkit_conformance[predictor-damped_velocity-check_predictor_reset_forgets_tracks]" in ids
+    assert (
+        "navkit-example-plugin::test_navkit_conformance[cost_term-smooth_turning-check_cost_term_is_deterministic]"
+        in ids
+    )
+    assert (
+        "navkit-example-plugin::test_navkit_conformance[predictor-damped_velocity-check_predictor_reset_forgets_tracks]"
+        in ids
+    )
 
 
 def test_check_plugin_passes_the_installed_example_and_lists_both_components(installed):

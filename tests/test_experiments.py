@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 from navkit.cli.main import main
-from navkit.experiments.compare import local_planner_for, compare, trial_table, write_comparison
+from navkit.experiments.compare import compare, local_planner_for, trial_table, write_comparison
 from navkit.experiments.statistics import pair, summarise
-from navkit.sim.scenario import load_scenario
 from navkit.sim.episode import run_episode
+from navkit.sim.scenario import load_scenario
 
 # Student's t quantiles from a printed table (two-sided 95 %): t(0.975, 1) and t(0.975, 4).
 T_975_1 = 12.7062
@@ -55,15 +55,23 @@ SUMMARY_KEYS = {"success_rate", "collision_rate", "timeout_rate", "mean_arrival_
 
 
 def _episode(outcome, arrival=None, clearance=0.5):
-    return {"outcome": outcome, "arrival_time_s": arrival, "min_clearance_m": clearance, "time_no_admissible_s": 0.0, "time_stationary_s": 0.0,
-            "time_stationary_admissible_s": 0.0, "contacts": []}
+    return {
+        "outcome": outcome,
+        "arrival_time_s": arrival,
+        "min_clearance_m": clearance,
+        "time_no_admissible_s": 0.0,
+        "time_stationary_s": 0.0,
+        "time_stationary_admissible_s": 0.0,
+        "contacts": [],
+    }
 
 
 # --- summary statistics -----------------------------------------------------------------------
 
 # Five successes at 10, 12, 14, 16, 18 s, one collision, one timeout.
 SEVEN = [_episode("goal", t, c) for t, c in zip((10.0, 12.0, 14.0, 16.0, 18.0), (0.5, 0.4, 0.3, 0.2, 0.1))] + [
-    _episode("collision", None, -0.05), _episode("timeout", None, 0.6),
+    _episode("collision", None, -0.05),
+    _episode("timeout", None, 0.6),
 ]
 
 
@@ -111,8 +119,20 @@ def test_summary_of_episodes_without_any_clearance_has_no_mean_clearance():
 
 # Trials 1 and 2 both succeed: ratios 5 / 10 = 0.5 and 30 / 20 = 1.5. Trial 3: only the first
 # collides; trial 5: only the second.
-FIRST = [_episode("goal", 10.0), _episode("goal", 20.0), _episode("collision"), _episode("goal", 40.0), _episode("timeout")]
-SECOND = [_episode("goal", 5.0), _episode("goal", 30.0), _episode("goal", 12.0), _episode("timeout"), _episode("collision")]
+FIRST = [
+    _episode("goal", 10.0),
+    _episode("goal", 20.0),
+    _episode("collision"),
+    _episode("goal", 40.0),
+    _episode("timeout"),
+]
+SECOND = [
+    _episode("goal", 5.0),
+    _episode("goal", 30.0),
+    _episode("goal", 12.0),
+    _episode("timeout"),
+    _episode("collision"),
+]
 
 
 def test_pair_counts_the_trials_both_finished():
@@ -174,7 +194,11 @@ def test_compare_episodes_have_the_documented_fields(comparison):
 def test_compare_trials_use_the_base_seed_then_one_more_each(comparison):
     # The scenario's seed is 7: trials 1, 2, 3 have seeds 7, 8, 9.
     for p in PLANNERS:
-        assert [(e["trial"], e["seed"]) for e in comparison.results["planners"][p]["episodes"]] == [(1, 7), (2, 8), (3, 9)]
+        assert [(e["trial"], e["seed"]) for e in comparison.results["planners"][p]["episodes"]] == [
+            (1, 7),
+            (2, 8),
+            (3, 9),
+        ]
 
 
 def test_compare_takes_a_base_seed_in_place_of_the_scenarios(small):
@@ -217,7 +241,9 @@ def test_compare_pairs_the_planners_on_the_trials_both_finished(comparison):
     both = [(x["arrival_time_s"], y["arrival_time_s"]) for x, y in zip(a, b) if x["outcome"] == y["outcome"] == "goal"]
     paired = comparison.results["paired"]["conventional/enhanced"]
     assert paired["both_succeeded"] == len(both)
-    assert paired["arrival_time_ratio"] == (pytest.approx(np.mean([y / x for x, y in both]), abs=1e-6) if both else None)
+    assert paired["arrival_time_ratio"] == (
+        pytest.approx(np.mean([y / x for x, y in both]), abs=1e-6) if both else None
+    )
 
 
 def test_compare_results_do_not_depend_on_the_number_of_workers(small, comparison):
@@ -235,7 +261,8 @@ def test_the_trial_table_has_one_row_per_trial(comparison):
     rows = [line.split() for line in lines if line.split() and line.split()[0].isdigit()]
     # trial, seed, then one cell per planner: an arrival time to 0.1 s or the outcome.
     expected = [
-        [str(t), str(6 + t)] + [
+        [str(t), str(6 + t)]
+        + [
             f"{e['arrival_time_s']:.1f}" if e["outcome"] == "goal" else e["outcome"]
             for e in (comparison.results["planners"][p]["episodes"][t - 1] for p in PLANNERS)
         ]
@@ -286,7 +313,9 @@ def test_trials_csv_has_one_row_per_planner_and_trial(written):
     with open(written / "trials.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     # 2 planners x 3 trials.
-    assert sorted((r["planner"], r["trial"], r["seed"]) for r in rows) == sorted((p, str(t), str(6 + t)) for p in PLANNERS for t in (1, 2, 3))
+    assert sorted((r["planner"], r["trial"], r["seed"]) for r in rows) == sorted(
+        (p, str(t), str(6 + t)) for p in PLANNERS for t in (1, 2, 3)
+    )
 
 
 def test_trials_csv_rows_match_the_episodes(written, comparison):
@@ -302,13 +331,24 @@ def test_trials_csv_rows_match_the_episodes(written, comparison):
 
 # --- the command line ----------------------------------------------------------------------------
 
+
 # (T,) per tick, (T, 5) robot x y theta v omega, (T, M, 2) positions, (T, M, H, 2) predictions
 # with H = 2 s / 0.1 s = 20 for the presets, (5,) final pose, (M,) per obstacle.
 def _trace_shapes(t, m):
     return {
-        "time_s": (t,), "robot": (t, 5), "command": (t, 2), "braking": (t,), "fallback": (t,), "admissible": (t,),
-        "true_positions": (t, m, 2), "observed_positions": (t, m, 2), "predicted_positions": (t, m, 20, 2),
-        "nearest_surface_m": (t,), "final_robot": (5,), "obstacle_ids": (m,), "obstacle_radii": (m,),
+        "time_s": (t,),
+        "robot": (t, 5),
+        "command": (t, 2),
+        "braking": (t,),
+        "fallback": (t,),
+        "admissible": (t,),
+        "true_positions": (t, m, 2),
+        "observed_positions": (t, m, 2),
+        "predicted_positions": (t, m, 20, 2),
+        "nearest_surface_m": (t,),
+        "final_robot": (5,),
+        "obstacle_ids": (m,),
+        "obstacle_radii": (m,),
     }
 
 
@@ -342,7 +382,10 @@ def test_run_trajectory_is_a_png(ran):
 def test_run_with_gif_also_writes_an_animation(tmp_path):
     short = tmp_path / "short.toml"
     short.write_text(SMALL.replace("time_limit_s = 12.0", "time_limit_s = 2.0"))
-    assert main(["run", str(short), "--planner", "enhanced", "--out", str(tmp_path), "--gif", "--no-external-plugins"]) == 0
+    assert (
+        main(["run", str(short), "--planner", "enhanced", "--out", str(tmp_path), "--gif", "--no-external-plugins"])
+        == 0
+    )
     # The GIF magic number.
     assert (tmp_path / "trajectory.gif").read_bytes()[:4] == b"GIF8"
 
@@ -367,7 +410,9 @@ def test_run_trace_has_the_documented_arrays_and_shapes(ran):
 def test_run_on_a_scenario_without_obstacles_writes_its_files(tmp_path):
     # Nothing to be near, so min_clearance_m is null; the run must still finish.
     scenario = tmp_path / "empty.toml"
-    scenario.write_text("time_limit_s = 8.0\n[arena]\nx = [0.0, 10.0]\ny = [0.0, 10.0]\n[robot]\nstart = [1.0, 5.0]\ngoal = [6.0, 5.0]\n")
+    scenario.write_text(
+        "time_limit_s = 8.0\n[arena]\nx = [0.0, 10.0]\ny = [0.0, 10.0]\n[robot]\nstart = [1.0, 5.0]\ngoal = [6.0, 5.0]\n"
+    )
     out = tmp_path / "out"
     assert main(["run", str(scenario), "--planner", "enhanced", "--out", str(out), "--no-external-plugins"]) == 0
     assert json.loads((out / "episode.json").read_text())["min_clearance_m"] is None
@@ -378,7 +423,20 @@ def compared(small, tmp_path_factory):
     out = tmp_path_factory.mktemp("cli_compare")
     stdout = io.StringIO()
     with contextlib.redirect_stdout(stdout):
-        code = main(["compare", str(small), "--planners", *PLANNERS, "--trials", "3", "--out", str(out), "--quiet", "--no-external-plugins"])
+        code = main(
+            [
+                "compare",
+                str(small),
+                "--planners",
+                *PLANNERS,
+                "--trials",
+                "3",
+                "--out",
+                str(out),
+                "--quiet",
+                "--no-external-plugins",
+            ]
+        )
     return code, out, stdout.getvalue()
 
 
@@ -408,7 +466,10 @@ def test_compare_command_prints_one_table_row_per_trial(compared):
 
 def test_compare_command_writes_results_csv_and_figures(compared):
     _, out, _ = compared
-    assert all((out / name).is_file() for name in ("results.json", "timing.json", "trials.csv", "trials.png", "trajectories_trial1.png"))
+    assert all(
+        (out / name).is_file()
+        for name in ("results.json", "timing.json", "trials.csv", "trials.png", "trajectories_trial1.png")
+    )
 
 
 def test_compare_command_results_match_compare(compared, comparison):
@@ -422,11 +483,17 @@ def _cli_error(capsys, argv):
     return code, err
 
 
-@pytest.mark.parametrize("command", [["run", "--planner", "enhanced"], ["compare", "--planners", "enhanced", "--trials", "1"]])
+@pytest.mark.parametrize(
+    "command", [["run", "--planner", "enhanced"], ["compare", "--planners", "enhanced", "--trials", "1"]]
+)
 def test_a_bad_scenario_file_is_status_two_and_one_line(tmp_path, capsys, command):
     bad = tmp_path / "bad.toml"
-    bad.write_text("time_limit_s = 5.0\n[arena]\nx = [0.0, 1.0]\ny = [0.0, 1.0]\n[robot]\nstart = [2.0, 0.5]\ngoal = [0.5, 0.5]\n")
-    code, err = _cli_error(capsys, [command[0], str(bad), *command[1:], "--out", str(tmp_path / "out"), "--no-external-plugins"])
+    bad.write_text(
+        "time_limit_s = 5.0\n[arena]\nx = [0.0, 1.0]\ny = [0.0, 1.0]\n[robot]\nstart = [2.0, 0.5]\ngoal = [0.5, 0.5]\n"
+    )
+    code, err = _cli_error(
+        capsys, [command[0], str(bad), *command[1:], "--out", str(tmp_path / "out"), "--no-external-plugins"]
+    )
     # One line naming the file and the key, no traceback.
     assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert str(bad) in err and "robot.start" in err
@@ -435,6 +502,8 @@ def test_a_bad_scenario_file_is_status_two_and_one_line(tmp_path, capsys, comman
 def test_random_starts_that_cannot_be_placed_are_status_two_and_one_line(tmp_path, capsys):
     crowded = tmp_path / "crowded.toml"
     crowded.write_text(SMALL.replace("count = 3", "count = 40"))
-    code, err = _cli_error(capsys, ["run", str(crowded), "--planner", "enhanced", "--out", str(tmp_path / "out"), "--no-external-plugins"])
+    code, err = _cli_error(
+        capsys, ["run", str(crowded), "--planner", "enhanced", "--out", str(tmp_path / "out"), "--no-external-plugins"]
+    )
     # A 4 m square cannot hold 40 discs 1.3 m apart (at most a 3 x 3 grid fits in 3.7 m).
     assert code == 2 and len(err.strip().splitlines()) == 1 and "could not place 40 obstacles" in err

@@ -23,7 +23,10 @@ LIMITS = navkit.RobotLimits()
 def nothing_admissible(context, violation_time_s, static_violation=None, obstacle_id=None):
     k = context.candidates.shape[0]
     return CandidateEvaluation(
-        ("t",), np.array([1.0]), np.zeros((1, k)), np.zeros(k, dtype=bool),
+        ("t",),
+        np.array([1.0]),
+        np.zeros((1, k)),
+        np.zeros(k, dtype=bool),
         violation_time_s=np.asarray(violation_time_s, dtype=float),
         obstacle_id=np.full(k, 4) if obstacle_id is None else np.asarray(obstacle_id),
         static_violation=np.zeros(k, dtype=bool) if static_violation is None else np.asarray(static_violation),
@@ -108,10 +111,17 @@ def test_a_walker_that_does_not_yield_is_evaded(registry):
 coordinate = st.floats(-1.0, 1.0, allow_nan=False)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 @given(
-    x=coordinate, y=coordinate, v=st.floats(0.0, 1.5), omega=st.floats(-1.0, 1.0),
-    vx=st.floats(-1.0, 1.0), vy=st.floats(-1.0, 1.0), radius=st.floats(0.1, 0.6),
+    x=coordinate,
+    y=coordinate,
+    v=st.floats(0.0, 1.5),
+    omega=st.floats(-1.0, 1.0),
+    vx=st.floats(-1.0, 1.0),
+    vy=st.floats(-1.0, 1.0),
+    radius=st.floats(0.1, 0.6),
 )
 def test_escape_commands_stay_in_the_window_and_limits(registry, x, y, v, omega, vx, vy, radius):
     # An obstacle within a metre of the robot, moving anyhow: whether or not anything is

@@ -22,19 +22,25 @@ import json
 import math
 
 import pytest
+from blind import BLIND
 
+from navkit.experiments.compare import compare, local_planner_for, trial_table, write_comparison
 from navkit.experiments.records import CONTACT_FIELDS, EPISODE_FIELDS, contact_csv_columns
-from navkit.experiments.compare import local_planner_for, compare, trial_table, write_comparison
 from navkit.experiments.statistics import clopper_pearson, summarise, wilson_interval
-from navkit.sim.scenario import load_scenario, obstacle_free_time_s, scenario_from_table
-from navkit.sim.contact import FAULT_CLOSING_ABOVE_M_S, FAULTS, STATIONARY_BELOW_M_S, contact_fault
-from navkit.sim.episode import run_episode
-from navkit.experiments.sweep.report import aggregate, flat_row, read_parquet_rows, summary_markdown, table_columns, write_tables
-from navkit.experiments.sweep.tasks import episode_row, episode_tasks
+from navkit.experiments.sweep.report import (
+    aggregate,
+    flat_row,
+    read_parquet_rows,
+    summary_markdown,
+    table_columns,
+    write_tables,
+)
 from navkit.experiments.sweep.run import sweep_document
 from navkit.experiments.sweep.spec import sweep_spec_from_table
-
-from blind import BLIND
+from navkit.experiments.sweep.tasks import episode_row, episode_tasks
+from navkit.sim.contact import FAULT_CLOSING_ABOVE_M_S, FAULTS, STATIONARY_BELOW_M_S, contact_fault
+from navkit.sim.episode import run_episode
+from navkit.sim.scenario import load_scenario, obstacle_free_time_s, scenario_from_table
 
 # z = 1.959963984540054, the normal distribution's 97.5th percentile; z^2 = 3.841459.
 Z = 1.959963984540054
@@ -64,8 +70,10 @@ def road(limit=10.0, x0=2.0, goal=12.0, frozen=False, obstacle="", extra_top="")
 
 
 def walker(position, velocity):
-    return (f"\n[[obstacles]]\npositions = [{list(position)}]\nradius_m = 0.15\n"
-            f"motion = {{ name = \"constant_velocity\", velocity_m_s = {list(velocity)} }}\n")
+    return (
+        f"\n[[obstacles]]\npositions = [{list(position)}]\nradius_m = 0.15\n"
+        f'motion = {{ name = "constant_velocity", velocity_m_s = {list(velocity)} }}\n'
+    )
 
 
 # The obstacle walks from (5, 5) at 1 m/s straight at the frozen robot: contact at t = 2.75 s,
@@ -77,7 +85,6 @@ DRIVES_IN = road(obstacle=walker((6.0, 5.0), (0.0, 0.0)))
 # BLIND flat out from x = 5, an obstacle from behind at 3 m/s: contact at 1.55 s, the robot at
 # 1.5 m/s driving away from it (closing -1.5 m/s): moving, but not into it.
 FROM_BEHIND = road(x0=5.0, goal=15.0, obstacle=walker((1.75, 5.0), (3.0, 0.0)))
-
 
 
 @pytest.fixture
@@ -94,7 +101,9 @@ def files(tmp_path):
 
 def episode(files, registry, scenario_text):
     scenario = load_scenario(files("scenario.toml", scenario_text), registry)
-    return run_episode(scenario, local_planner_for(str(files.dir / "blind.toml"), scenario, registry), registry, seed=0).metrics
+    return run_episode(
+        scenario, local_planner_for(str(files.dir / "blind.toml"), scenario, registry), registry, seed=0
+    ).metrics
 
 
 # --- the fault rule -------------------------------------------------------------------------------
@@ -105,17 +114,20 @@ def test_the_thresholds_are_the_documented_ones():
     assert set(FAULTS) == {"at_rest", "at_fault", "not_closing"}
 
 
-@pytest.mark.parametrize(("speed", "closing", "fault"), [
-    (0.9, 0.9, "at_fault"),        # moving, and into it
-    (0.04, 0.9, "at_rest"),        # 0.04 < 0.05: standing, whatever the closing speed
-    (-0.04, -0.04, "at_rest"),     # |v|: reversing slowly is standing too
-    (0.05, 0.9, "at_fault"),       # 0.05 is not below 0.05: moving
-    (1.0, -0.5, "not_closing"),    # moving away from it: hit from behind
-    (1.0, 0.0, "not_closing"),     # moving across it: hit side-on
-    (1.0, 0.1, "not_closing"),     # exactly 0.1 m/s of closing is not above 0.1: not at fault
-    (1.0, 0.100001, "at_fault"),   # just above
-    (-1.0, 0.5, "at_fault"),       # reversing into it
-])
+@pytest.mark.parametrize(
+    ("speed", "closing", "fault"),
+    [
+        (0.9, 0.9, "at_fault"),  # moving, and into it
+        (0.04, 0.9, "at_rest"),  # 0.04 < 0.05: standing, whatever the closing speed
+        (-0.04, -0.04, "at_rest"),  # |v|: reversing slowly is standing too
+        (0.05, 0.9, "at_fault"),  # 0.05 is not below 0.05: moving
+        (1.0, -0.5, "not_closing"),  # moving away from it: hit from behind
+        (1.0, 0.0, "not_closing"),  # moving across it: hit side-on
+        (1.0, 0.1, "not_closing"),  # exactly 0.1 m/s of closing is not above 0.1: not at fault
+        (1.0, 0.100001, "at_fault"),  # just above
+        (-1.0, 0.5, "at_fault"),  # reversing into it
+    ],
+)
 def test_contact_fault_follows_the_documented_rule(speed, closing, fault):
     assert contact_fault(speed, closing) == fault
 
@@ -138,7 +150,10 @@ def test_a_robot_driving_into_a_still_obstacle_has_one_collision_at_fault(files,
     c = m["contacts"][0]
     # Derivation at DRIVES_IN: 2.95 s, at 1.5 m/s straight into it.
     assert c["time_s"] == pytest.approx(2.95, abs=1e-9)
-    assert (c["robot_speed_m_s"], c["robot_closing_m_s"]) == (pytest.approx(1.5, abs=1e-9), pytest.approx(1.5, abs=1e-9))
+    assert (c["robot_speed_m_s"], c["robot_closing_m_s"]) == (
+        pytest.approx(1.5, abs=1e-9),
+        pytest.approx(1.5, abs=1e-9),
+    )
     assert c["fault"] == "at_fault"
     assert (m["collisions"], m["collisions_at_fault"], m["collisions_at_rest"]) == (1, 1, 0)
 
@@ -161,7 +176,7 @@ def test_driving_into_a_wall_is_at_fault(files, registry):
 
 def test_the_episode_fields_follow_collisions():
     at = EPISODE_FIELDS.index("collisions")
-    assert EPISODE_FIELDS[at:at + 3] == ("collisions", "collisions_at_fault", "collisions_at_rest")
+    assert EPISODE_FIELDS[at : at + 3] == ("collisions", "collisions_at_fault", "collisions_at_rest")
     assert CONTACT_FIELDS[-1] == "fault" and contact_csv_columns()[-1] == "contact_fault"
 
 
@@ -192,21 +207,42 @@ def test_wilson_interval_at_the_ends():
 
 
 def _contact(fault):
-    return {"time_s": 1.0, "obstacle_id": 0, "robot_speed_m_s": 1.0, "braking": False, "fallback": "", "ticks_without_admissible": 0,
-            "robot_closing_m_s": 1.0, "obstacle_closing_m_s": 0.0, "closed_by": "robot", "bearing_rad": 0.0,
-            "since_heading_change_s": None, "fault": fault}
+    return {
+        "time_s": 1.0,
+        "obstacle_id": 0,
+        "robot_speed_m_s": 1.0,
+        "braking": False,
+        "fallback": "",
+        "ticks_without_admissible": 0,
+        "robot_closing_m_s": 1.0,
+        "obstacle_closing_m_s": 0.0,
+        "closed_by": "robot",
+        "bearing_rad": 0.0,
+        "since_heading_change_s": None,
+        "fault": fault,
+    }
 
 
 def _ep(outcome, contacts=(), arrival=None):
-    return {"outcome": outcome, "arrival_time_s": arrival, "min_clearance_m": 0.1, "time_no_admissible_s": 0.0, "time_stationary_s": 0.0,
-            "time_stationary_admissible_s": 0.0, "contacts": list(contacts)}
+    return {
+        "outcome": outcome,
+        "arrival_time_s": arrival,
+        "min_clearance_m": 0.1,
+        "time_no_admissible_s": 0.0,
+        "time_stationary_s": 0.0,
+        "time_stationary_admissible_s": 0.0,
+        "contacts": list(contacts),
+    }
 
 
 # Five trials: two at-fault contacts in one (it ran on to the goal: stop_on_collision off), one
 # collision at fault, one at rest, one not closing; successes at 10 and 12 s (and 14 s).
 FIVE = [
-    _ep("goal", [_contact("at_fault"), _contact("at_fault")], 10.0), _ep("collision", [_contact("at_fault")]),
-    _ep("collision", [_contact("at_rest")]), _ep("collision", [_contact("not_closing")]), _ep("goal", [], 14.0),
+    _ep("goal", [_contact("at_fault"), _contact("at_fault")], 10.0),
+    _ep("collision", [_contact("at_fault")]),
+    _ep("collision", [_contact("at_rest")]),
+    _ep("collision", [_contact("not_closing")]),
+    _ep("goal", [], 14.0),
 ]
 
 
@@ -215,7 +251,9 @@ def test_summary_counts_the_trials_with_a_contact_of_each_class():
     # Trials 1 and 2 have an at-fault contact (trial 1 twice: one trial), trial 3 one at rest.
     assert (s["collisions_at_fault"], s["collisions_at_rest"], s["collisions"]) == (2, 1, 3)
     assert (s["at_fault_rate"], s["at_rest_rate"]) == (pytest.approx(0.4), pytest.approx(0.2))
-    assert s["ci95_at_fault_rate_wilson"] == wilson_interval(2, 5) and s["ci95_at_rest_rate_wilson"] == wilson_interval(1, 5)
+    assert s["ci95_at_fault_rate_wilson"] == wilson_interval(2, 5) and s["ci95_at_rest_rate_wilson"] == wilson_interval(
+        1, 5
+    )
     assert s["ci95_collision_rate_wilson"] == wilson_interval(3, 5)
     assert s["ci95_collision_rate"] == clopper_pearson(3, 5)  # unchanged, for compatibility
 
@@ -240,8 +278,15 @@ def test_summary_without_t_star_or_successes_has_no_ratio():
 
 def _scenario(registry, heading_rad=0.0, goal=(12.0, 5.0), static=None, **robot):
     table = {
-        "time_limit_s": 20.0, "goal_tolerance_m": 0.2, "arena": {"x": [0.0, 20.0], "y": [0.0, 20.0]},
-        "robot": {"start": [2.0, 5.0], "goal": list(goal), **({} if heading_rad is None else {"heading_rad": heading_rad}), **robot},
+        "time_limit_s": 20.0,
+        "goal_tolerance_m": 0.2,
+        "arena": {"x": [0.0, 20.0], "y": [0.0, 20.0]},
+        "robot": {
+            "start": [2.0, 5.0],
+            "goal": list(goal),
+            **({} if heading_rad is None else {"heading_rad": heading_rad}),
+            **robot,
+        },
     }
     if static is not None:
         table["static"] = [{"box": static}]
@@ -276,12 +321,16 @@ def test_t_star_of_a_short_turn_never_reaches_the_turn_rate_limit(registry):
     # 0.12 rad < 1/3 rad: accelerate for half of it, 0.06 = 3 t^2 / 2, t = 0.2 s, and brake as
     # long: 0.4 s; then the drive: 7.433333 s. Either side, and a whole turn more, alike.
     for heading in (0.12, -0.12, 2 * math.pi + 0.12):
-        assert obstacle_free_time_s(_scenario(registry, heading_rad=heading)) == pytest.approx(0.4 + DRIVE_10_M_S, abs=1e-9)
+        assert obstacle_free_time_s(_scenario(registry, heading_rad=heading)) == pytest.approx(
+            0.4 + DRIVE_10_M_S, abs=1e-9
+        )
 
 
 def test_t_star_facing_straight_away_turns_half_a_circle(registry):
     # pi rad: pi / 1 + 1 / 3 = 3.474926 s, then the drive.
-    assert obstacle_free_time_s(_scenario(registry, heading_rad=math.pi)) == pytest.approx(3.474926 + DRIVE_10_M_S, abs=1e-6)
+    assert obstacle_free_time_s(_scenario(registry, heading_rad=math.pi)) == pytest.approx(
+        3.474926 + DRIVE_10_M_S, abs=1e-6
+    )
 
 
 def test_t_star_without_a_heading_starts_facing_plus_x(registry):
@@ -289,7 +338,8 @@ def test_t_star_without_a_heading_starts_facing_plus_x(registry):
     # pi/2 turn away (1.904130 s), then 10 m as above.
     assert _scenario(registry, heading_rad=None).robot.heading_rad == 0.0
     assert obstacle_free_time_s(_scenario(registry, heading_rad=None, goal=(2.0, 15.0))) == pytest.approx(
-        1.904130 + DRIVE_10_M_S, abs=1e-6)
+        1.904130 + DRIVE_10_M_S, abs=1e-6
+    )
 
 
 def test_t_star_of_a_short_drive_never_reaches_full_speed(registry):
@@ -305,14 +355,18 @@ def test_t_star_follows_the_limits(registry):
 
 def test_t_star_ignores_static_geometry_on_the_straight_line(registry):
     # A box across the line: T* is still the straight line's.
-    assert obstacle_free_time_s(_scenario(registry, static=[5.0, 3.0, 6.0, 7.0])) == pytest.approx(DRIVE_10_M_S, abs=1e-9)
+    assert obstacle_free_time_s(_scenario(registry, static=[5.0, 3.0, 6.0, 7.0])) == pytest.approx(
+        DRIVE_10_M_S, abs=1e-9
+    )
 
 
 # --- a comparison's files and table -----------------------------------------------------------------
 
 
 def test_compare_reports_the_rammed_robot_at_rest_in_every_output(files, tmp_path):
-    comparison = compare(str(files("rammed.toml", RAMMED)), [str(files.dir / "blind.toml")], trials=1, load_external=False)
+    comparison = compare(
+        str(files("rammed.toml", RAMMED)), [str(files.dir / "blind.toml")], trials=1, load_external=False
+    )
     results = comparison.results
     s = results["planners"]["blind"]["summary"]
     assert (s["collisions"], s["collisions_at_rest"], s["collisions_at_fault"]) == (1, 1, 0)
@@ -328,7 +382,10 @@ def test_compare_reports_the_rammed_robot_at_rest_in_every_output(files, tmp_pat
     with open(out / "trials.csv", newline="") as fh:
         (row,) = list(csv.DictReader(fh))
     assert (row["collisions_at_rest"], row["collisions_at_fault"], row["contact_fault"]) == ("1", "0", "at_rest")
-    assert json.loads((out / "results.json").read_text())["planners"]["blind"]["episodes"][0]["contacts"][0]["fault"] == "at_rest"
+    assert (
+        json.loads((out / "results.json").read_text())["planners"]["blind"]["episodes"][0]["contacts"][0]["fault"]
+        == "at_rest"
+    )
     rows = {line[:13].strip(): line[13:].split() for line in trial_table(comparison).splitlines()}
     assert (rows["at rest"], rows["at fault"]) == (["1/1"], ["0/1"])
 
@@ -354,8 +411,12 @@ def _sweep(files, registry):
     """sweep.json of a one-at-a-time sweep on the clear road, v_max 1.5 (the base) and 1.0 m/s,
     two trials, and rows made without running them: trial t arrives at (1 + t / 10) T*, and
     trial 1 at the base point has a contact at fault."""
-    table = {"scenario": str(files("clear.toml", road())), "planners": [str(files.dir / "blind.toml")],
-             "trials": {"seed": 1, "count": 2}, "axes": {"robot.v_max": [1.0]}}
+    table = {
+        "scenario": str(files("clear.toml", road())),
+        "planners": [str(files.dir / "blind.toml")],
+        "trials": {"seed": 1, "count": 2},
+        "axes": {"robot.v_max": [1.0]},
+    }
     spec = sweep_spec_from_table(table, registry)
     resolved = list(spec.resolved)
     document = sweep_document(spec, resolved)
@@ -364,11 +425,21 @@ def _sweep(files, registry):
     for task in episode_tasks(spec, resolved, load_external=False):
         contacts = [_contact("at_fault")] if task["point"] == 0 and task["trial"] == 1 else []
         metrics = {key: 0 for key in EPISODE_FIELDS} | {
-            "outcome": "goal", "arrival_time_s": hand_t_star[task["point"]] * (1 + task["trial"] / 10), "min_clearance_m": 0.4,
-            "collisions_at_fault": len(contacts), "contacts": contacts,
+            "outcome": "goal",
+            "arrival_time_s": hand_t_star[task["point"]] * (1 + task["trial"] / 10),
+            "min_clearance_m": 0.4,
+            "collisions_at_fault": len(contacts),
+            "contacts": contacts,
         }
         point = resolved[task["point"]]
-        rows.append(episode_row(task, point.point, point.axis_values[task["planner"]], {"motion_sha256": "0" * 64, "error": "", **metrics}))
+        rows.append(
+            episode_row(
+                task,
+                point.point,
+                point.axis_values[task["planner"]],
+                {"motion_sha256": "0" * 64, "error": "", **metrics},
+            )
+        )
     return document, rows
 
 
@@ -432,12 +503,21 @@ def test_the_sweep_tables_carry_the_fault_columns(files, registry, tmp_path):
         first = next(csv.DictReader(fh))
     assert (first["collisions_at_fault"], first["contact_fault"]) == ("1", "at_fault")
     parquet = read_parquet_rows(out / "episodes.parquet")
-    assert [(r["collisions_at_fault"], r["contact_fault"]) for r in parquet] == [(1, "at_fault"), (0, None), (0, None), (0, None)]
+    assert [(r["collisions_at_fault"], r["contact_fault"]) for r in parquet] == [
+        (1, "at_fault"),
+        (0, None),
+        (0, None),
+        (0, None),
+    ]
 
 
 def test_an_error_row_has_null_fault_counts(files, registry):
-    table = {"scenario": str(files("clear.toml", road())), "planners": [str(files.dir / "blind.toml")],
-             "trials": {"seed": 1, "count": 1}, "axes": {"robot.v_max": [1.0]}}
+    table = {
+        "scenario": str(files("clear.toml", road())),
+        "planners": [str(files.dir / "blind.toml")],
+        "trials": {"seed": 1, "count": 1},
+        "axes": {"robot.v_max": [1.0]},
+    }
     spec = sweep_spec_from_table(table, registry)
     task = episode_tasks(spec, spec.resolved, load_external=False)[0]
     point = spec.resolved[0]

@@ -20,7 +20,17 @@ import pytest
 from matplotlib.figure import Figure
 from matplotlib.text import Annotation
 
-from navkit.experiments.figures import OBSTACLE_PALETTE, contact_positions, draw_contact_zoom, draw_trajectory, episode_frames, obstacle_colours, outcome_text, save_animation, save_trajectory
+from navkit.experiments.figures import (
+    OBSTACLE_PALETTE,
+    contact_positions,
+    draw_contact_zoom,
+    draw_trajectory,
+    episode_frames,
+    obstacle_colours,
+    outcome_text,
+    save_animation,
+    save_trajectory,
+)
 from navkit.sim.scenario import load_scenario
 
 T = 4
@@ -49,10 +59,15 @@ def _episode(command=(1.0, 0.0)):
     predicted = np.repeat(truth[:, :, None, :], 2, axis=2)  # (T, M, H = 2, 2)
     predicted[:, :, 1, 1] -= 0.5  # each track ends 0.5 m below its obstacle
     return {
-        "time_s": time_s, "robot": robot, "command": np.tile(command, (T, 1)), "true_positions": truth,
-        "predicted_positions": predicted, "nearest_surface_m": np.full(T, 5.0),
+        "time_s": time_s,
+        "robot": robot,
+        "command": np.tile(command, (T, 1)),
+        "true_positions": truth,
+        "predicted_positions": predicted,
+        "nearest_surface_m": np.full(T, 5.0),
         "final_robot": np.array([2.4, 2.0, 0.0, 1.0, 0.0]),
-        "obstacle_ids": np.array([4, 7, 9]), "obstacle_radii": np.array([0.15, 0.15, 0.2]),
+        "obstacle_ids": np.array([4, 7, 9]),
+        "obstacle_radii": np.array([0.15, 0.15, 0.2]),
     }
 
 
@@ -76,7 +91,9 @@ def test_a_contact_is_placed_at_the_trace_interpolated_at_its_instant():
 
 def test_a_contact_in_the_last_tick_puts_the_obstacle_at_its_bearing_the_two_radii_away():
     # At 0.35 s the robot is at (2.35, 2); heading 0, bearing +90 deg: #7 straight to its left, 0.1 + 0.15 m.
-    robot, obstacle, _ = contact_positions(_episode(), [{"time_s": 0.35, "obstacle_id": 7, "bearing_rad": math.pi / 2}], PERIOD_S, 0.1)
+    robot, obstacle, _ = contact_positions(
+        _episode(), [{"time_s": 0.35, "obstacle_id": 7, "bearing_rad": math.pi / 2}], PERIOD_S, 0.1
+    )
     np.testing.assert_allclose(robot, [[2.35, 2.0]])
     np.testing.assert_allclose(obstacle, [[2.35, 2.25]], atol=1e-12)
 
@@ -121,7 +138,10 @@ def test_every_contact_of_an_episode_that_went_on_is_marked(scenario):
     ax = Figure().subplots()
     contacts = [{"time_s": 0.05, "obstacle_id": 4}, {"time_s": 0.26, "obstacle_id": 7}]
     draw_trajectory(ax, scenario, _episode(), contacts=contacts)
-    assert [t.get_text() for t in _by_gid(ax, "collision-text")] == ["collision with #4 at 0.1 s", "collision with #7 at 0.3 s"]
+    assert [t.get_text() for t in _by_gid(ax, "collision-text")] == [
+        "collision with #4 at 0.1 s",
+        "collision with #7 at 0.3 s",
+    ]
 
 
 def test_each_obstacle_has_its_own_colour_and_its_id_at_its_first_position(scenario):
@@ -185,7 +205,9 @@ def test_draw_contact_zoom_alone_draws_both_discs(scenario):
 
 
 def test_save_trajectory_takes_panels_with_and_without_contacts(scenario, tmp_path):
-    path = save_trajectory(tmp_path / "t.png", scenario, [("a", _episode(), "collision", [CONTACT]), ("b", _episode(), "goal")])
+    path = save_trajectory(
+        tmp_path / "t.png", scenario, [("a", _episode(), "collision", [CONTACT]), ("b", _episode(), "goal")]
+    )
     assert path.stat().st_size > 0
 
 
@@ -205,7 +227,9 @@ def test_the_last_frame_states_the_collision_and_earlier_frames_do_not(scenario)
     np.testing.assert_allclose(disc.center, (2.26, 2.0))
 
 
-@pytest.mark.parametrize(("outcome", "text"), [("goal", "goal reached (episode ends at 0.4 s)"), ("timeout", "timeout at 0.4 s")])
+@pytest.mark.parametrize(
+    ("outcome", "text"), [("goal", "goal reached (episode ends at 0.4 s)"), ("timeout", "timeout at 0.4 s")]
+)
 def test_the_last_frame_states_goal_or_timeout_with_the_episode_end(scenario, outcome, text):
     assert outcome_text(outcome, _episode(), PERIOD_S) == text
     ax = Figure().subplots()
@@ -220,8 +244,11 @@ def test_the_chosen_rollout_holds_the_last_command_over_the_time_axis(scenario):
     draw = episode_frames(ax, scenario, _episode(command=(1.0, 1.0)), time_axis=np.array([0.1, 0.2]))
     draw(T - 1)
     (line,) = [ln for ln in ax.get_lines() if ln.get_label().startswith("chosen rollout")]
-    np.testing.assert_allclose(np.column_stack(line.get_data()),
-                               [[2.3, 2.0], [2.4, 2.0], [2.4 + 0.1 * math.cos(0.1), 2.0 + 0.1 * math.sin(0.1)]], atol=1e-12)
+    np.testing.assert_allclose(
+        np.column_stack(line.get_data()),
+        [[2.3, 2.0], [2.4, 2.0], [2.4 + 0.1 * math.cos(0.1), 2.0 + 0.1 * math.sin(0.1)]],
+        atol=1e-12,
+    )
     assert line.get_label() == "chosen rollout: the command held 0.2 s"
 
 
@@ -231,7 +258,11 @@ def test_the_last_frame_labels_each_predicted_track_end_with_its_id(scenario):
     draw(0)
     assert not any(t.get_visible() and "+0.2 s" in t.get_text() for t in ax.texts)
     draw(T - 1)
-    ends = {t.get_text(): t.xy for t in ax.texts if isinstance(t, Annotation) and t.get_visible() and "+0.2 s" in t.get_text()}
+    ends = {
+        t.get_text(): t.xy
+        for t in ax.texts
+        if isinstance(t, Annotation) and t.get_visible() and "+0.2 s" in t.get_text()
+    }
     assert set(ends) == {"#4 +0.2 s", "#7 +0.2 s", "#9 +0.2 s"}
     np.testing.assert_allclose(ends["#7 +0.2 s"], (2.25, 2.2 - 0.5))
 
@@ -258,8 +289,17 @@ def test_a_time_axis_of_another_length_than_the_predictions_is_refused(scenario)
 
 def test_save_animation_reports_progress_up_to_the_total(scenario, tmp_path):
     calls = []
-    path = save_animation(tmp_path / "e.gif", scenario, _episode(), "g", frame_every=2, fps=2, contacts=[CONTACT],
-                          outcome="collision", progress=lambda done, total: calls.append((done, total)))
+    path = save_animation(
+        tmp_path / "e.gif",
+        scenario,
+        _episode(),
+        "g",
+        frame_every=2,
+        fps=2,
+        contacts=[CONTACT],
+        outcome="collision",
+        progress=lambda done, total: calls.append((done, total)),
+    )
     # Ticks 0 and 2, then the last tick, 3, held for 2 s at 2 frames per second: 1 + 4 more.
     assert calls == [(k, 7) for k in range(1, 8)]
     assert path.read_bytes()[:6] == b"GIF89a"
@@ -270,4 +310,7 @@ def test_a_collision_without_its_contacts_states_only_when_the_episode_ended():
 
 
 def test_contacts_of_an_episode_that_went_on_follow_its_outcome():
-    assert outcome_text("goal", _episode(), PERIOD_S, [CONTACT]) == "goal reached (episode ends at 0.4 s); collision with #7 at 0.3 s"
+    assert (
+        outcome_text("goal", _episode(), PERIOD_S, [CONTACT])
+        == "goal reached (episode ends at 0.4 s); collision with #7 at 0.3 s"
+    )

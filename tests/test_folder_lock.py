@@ -71,8 +71,14 @@ def test_two_stores_of_one_process_on_one_folder_are_one_writer_too(tmp_path):
 
 def test_a_lock_left_by_a_process_that_no_longer_runs_is_taken_over_and_said(tmp_path):
     # A killed run leaves its note; the operating system has released its lock.
-    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True, check=True)
-    note = {"pid": int(gone.stdout), "command": "navkit compare case_ii --out run", "started_utc": "2026-01-01T00:00:00+00:00"}
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True, check=True
+    )
+    note = {
+        "pid": int(gone.stdout),
+        "command": "navkit compare case_ii --out run",
+        "started_utc": "2026-01-01T00:00:00+00:00",
+    }
     (tmp_path / HOLDER).write_text(json.dumps(note))
     with RunStore(tmp_path, IDENTITY, ["results.json"]) as store:
         assert store.took_over == note
@@ -103,7 +109,9 @@ def test_a_folder_lock_is_a_context_manager_and_says_nothing_was_taken_over(tmp_
 def test_navkit_run_refuses_another_commands_run_folder(tmp_path, capsys):
     (tmp_path / MANIFEST).write_text(json.dumps({"state": "complete", "identity": {"command": "sweep"}}))
     (tmp_path / "timing.json").write_text('{"wall_time_s": 12.0}\n')
-    status = main(["run", "case_i1", "--planner", "enhanced", "--out", str(tmp_path), "--quiet", "--no-external-plugins"])
+    status = main(
+        ["run", "case_i1", "--planner", "enhanced", "--out", str(tmp_path), "--quiet", "--no-external-plugins"]
+    )
     err = capsys.readouterr().err
     assert status != 0
     assert "holds the run folder of another command" in err and str(tmp_path) in err
@@ -113,7 +121,9 @@ def test_navkit_run_refuses_another_commands_run_folder(tmp_path, capsys):
 def test_navkit_run_into_a_folder_being_written_is_refused(tmp_path, capsys):
     holder = hold_in_another_process(tmp_path)
     try:
-        status = main(["run", "case_i1", "--planner", "enhanced", "--out", str(tmp_path), "--quiet", "--no-external-plugins"])
+        status = main(
+            ["run", "case_i1", "--planner", "enhanced", "--out", str(tmp_path), "--quiet", "--no-external-plugins"]
+        )
     finally:
         holder.communicate("")
     err = capsys.readouterr().err
@@ -151,14 +161,17 @@ def test_each_line_carries_its_units_digest_and_the_same_run_resumes(tmp_path):
         assert sorted(store.finished) == [1, 2]
 
 
-@pytest.mark.parametrize(("tamper", "says"), [
-    (lambda lines: lines + [lines[0]], "line 3 holds trial 1 a second time"),
-    (lambda lines: lines + [dict(lines[0], trial=74)], "line 3 holds trial 74, which this run does not have"),
-    (lambda lines: [lines[0], dict(lines[1], task=proofs(3)(1))], "line 2 holds trial 2 of another run"),
-    (lambda lines: [lines[0], {k: v for k, v in lines[1].items() if k != "task"}], "without the task digest"),
-    (lambda lines: [lines[0], dict(lines[1], rows=[])], "line 2 holds trial 2 with rows of the wrong shape"),
-    (lambda lines: [lines[0], dict(lines[1], rows={"planner": "p"})], "with rows of the wrong shape"),
-])
+@pytest.mark.parametrize(
+    ("tamper", "says"),
+    [
+        (lambda lines: lines + [lines[0]], "line 3 holds trial 1 a second time"),
+        (lambda lines: lines + [dict(lines[0], trial=74)], "line 3 holds trial 74, which this run does not have"),
+        (lambda lines: [lines[0], dict(lines[1], task=proofs(3)(1))], "line 2 holds trial 2 of another run"),
+        (lambda lines: [lines[0], {k: v for k, v in lines[1].items() if k != "task"}], "without the task digest"),
+        (lambda lines: [lines[0], dict(lines[1], rows=[])], "line 2 holds trial 2 with rows of the wrong shape"),
+        (lambda lines: [lines[0], dict(lines[1], rows={"planner": "p"})], "with rows of the wrong shape"),
+    ],
+)
 def test_a_resume_refuses_a_foreign_or_repeated_line_naming_it(tmp_path, tamper, says):
     write_lines(tmp_path, tamper(started(tmp_path)))
     before = (tmp_path / "trials.jsonl").read_bytes()
@@ -172,13 +185,37 @@ def test_a_resume_refuses_a_foreign_or_repeated_line_naming_it(tmp_path, tamper,
 
 
 def test_a_compare_whose_log_holds_another_runs_trial_is_refused_with_status_2(tmp_path, capsys):
-    args = ["compare", "case_i1", "--planners", "conventional", "--trials", "2", "--seed", "5", "--out", str(tmp_path),
-            "--quiet", "--no-external-plugins"]
+    args = [
+        "compare",
+        "case_i1",
+        "--planners",
+        "conventional",
+        "--trials",
+        "2",
+        "--seed",
+        "5",
+        "--out",
+        str(tmp_path),
+        "--quiet",
+        "--no-external-plugins",
+    ]
     assert main(args) == 0
     lines = [json.loads(line) for line in (tmp_path / "trials.jsonl").read_text().splitlines()]
     # The row of trial 2 of a run with another seed, under trial 2's number.
-    other = ["compare", "case_i1", "--planners", "conventional", "--trials", "2", "--seed", "6", "--out", str(tmp_path / "b"),
-             "--quiet", "--no-external-plugins"]
+    other = [
+        "compare",
+        "case_i1",
+        "--planners",
+        "conventional",
+        "--trials",
+        "2",
+        "--seed",
+        "6",
+        "--out",
+        str(tmp_path / "b"),
+        "--quiet",
+        "--no-external-plugins",
+    ]
     assert main(other) == 0
     foreign = [json.loads(line) for line in (tmp_path / "b" / "trials.jsonl").read_text().splitlines()]
     by_trial = {line["trial"]: line for line in foreign}
@@ -202,8 +239,20 @@ def a_sweep_folder(folder: Path) -> Path:
 
 def test_predict_eval_does_not_write_over_a_sweeps_log(tmp_path, capsys):
     log = a_sweep_folder(tmp_path / "s1")
-    status = main(["predict-eval", "case_i1", "--predictors", "linear", "--trials", "1", "--out", str(log), "--quiet",
-                   "--no-external-plugins"])
+    status = main(
+        [
+            "predict-eval",
+            "case_i1",
+            "--predictors",
+            "linear",
+            "--trials",
+            "1",
+            "--out",
+            str(log),
+            "--quiet",
+            "--no-external-plugins",
+        ]
+    )
     err = capsys.readouterr().err
     assert status == 2 and "is the run folder of another command" in err and str(log) in err
     assert log.read_text() == '{"episode": 0, "rows": []}\n'
@@ -212,7 +261,18 @@ def test_predict_eval_does_not_write_over_a_sweeps_log(tmp_path, capsys):
 def test_benchmark_does_not_write_its_report_into_a_run_folder(tmp_path, capsys):
     a_sweep_folder(tmp_path / "s1")
     report = tmp_path / "s1" / "timing.json"
-    status = main(["benchmark", "--presets", "enhanced", "--ticks", "2", "--json", str(report), "--quiet", "--no-external-plugins"])
+    status = main(
+        [
+            "benchmark",
+            "--presets",
+            "enhanced",
+            "--ticks",
+            "2",
+            "--json",
+            str(report),
+            "--quiet",
+            "--no-external-plugins",
+        ]
+    )
     assert status == 2 and "is the run folder of another command" in capsys.readouterr().err
     assert not report.exists()
-

@@ -53,11 +53,11 @@ from hypothesis import HealthCheck, Phase, currently_in_test_context, event, giv
 from hypothesis import strategies as st
 
 import navkit
-from navkit.errors import ConfigError, NavkitError, NavkitWarning, PluginError
+from navkit.errors import ConfigError, NavkitError, NavkitWarning
 from navkit.experiments.compare import local_planner_for
-from navkit.sim.scenario import load_scenario
 from navkit.sim.episode import OUTCOMES, run_episode
 from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario
 
 FUZZ_EXAMPLES = int(os.environ.get("NAVKIT_FUZZ_EXAMPLES", "200"))
 """Examples per run: 200 in CI; set NAVKIT_FUZZ_EXAMPLES for a longer campaign."""
@@ -132,10 +132,16 @@ def test_the_toml_writer_round_trips_what_the_strategies_produce() -> None:
     import tomllib
 
     table = {
-        "name": "x", "seed": 3, "time_limit_s": 1.5, "flag": False, "big": 1e-05,
+        "name": "x",
+        "seed": 3,
+        "time_limit_s": 1.5,
+        "flag": False,
+        "big": 1e-05,
         "arena": {"x": [0.0, 10.0], "y": [-1, 2.5]},
-        "obstacles": [{"count": 2, "motion": {"name": "waypoints", "points": [[1.0, 2.0]], "loop": True}},
-                      {"positions": [[3.0, 4.0]], "motion": {"name": "constant_velocity"}}],
+        "obstacles": [
+            {"count": 2, "motion": {"name": "waypoints", "points": [[1.0, 2.0]], "loop": True}},
+            {"positions": [[3.0, 4.0]], "motion": {"name": "constant_velocity"}},
+        ],
         "cost_terms": [{"name": "clearance", "weight": 0.5, "look_ahead_s": math.inf}],
     }
     assert tomllib.loads(toml_text(table)) == table
@@ -258,13 +264,21 @@ def static_objects(draw: st.DrawFn, arena_x, arena_y, robot: dict[str, Any]) -> 
         if kind == "box":
             objects.append({"box": [a[0], a[1], a[0] + _between(draw, 0.05, 2.0), a[1] + _between(draw, 0.05, 2.0)]})
         elif kind == "wall":
-            points = [a] + [[a[0] + _between(draw, -3.0, 3.0), a[1] + _between(draw, -3.0, 3.0)] for _ in range(draw(st.integers(1, 2)))]
+            points = [a] + [
+                [a[0] + _between(draw, -3.0, 3.0), a[1] + _between(draw, -3.0, 3.0)]
+                for _ in range(draw(st.integers(1, 2)))
+            ]
             wall: dict[str, Any] = {"wall": points}
             if draw(st.booleans()):
                 wall["thickness_m"] = _between(draw, 0.02, 0.5)
             objects.append(wall)
         else:  # a triangle: always simple unless degenerate (refused at load)
-            objects.append({"polygon": [a] + [[a[0] + _between(draw, -2.0, 2.0), a[1] + _between(draw, -2.0, 2.0)] for _ in range(2)]})
+            objects.append(
+                {
+                    "polygon": [a]
+                    + [[a[0] + _between(draw, -2.0, 2.0), a[1] + _between(draw, -2.0, 2.0)] for _ in range(2)]
+                }
+            )
     return objects
 
 
@@ -303,7 +317,11 @@ def robots(draw: st.DrawFn, arena_x, arena_y) -> dict[str, Any]:
         robot["v_min"] = _between(draw, 0.0, v_max)
     elif choice == 3:
         robot["v_min"] = draw(st.sampled_from([-v_max, v_max]))
-    for key, low, high in (("omega_max", 0.05, 4.0), ("linear_acceleration", 0.05, 6.0), ("angular_acceleration", 0.05, 12.0)):
+    for key, low, high in (
+        ("omega_max", 0.05, 4.0),
+        ("linear_acceleration", 0.05, 6.0),
+        ("angular_acceleration", 0.05, 12.0),
+    ):
         if draw(st.booleans()):
             robot[key] = _between(draw, low, high)
     if draw(st.booleans()):
@@ -362,7 +380,9 @@ def trajectories(draw: st.DrawFn, robot: dict[str, Any]) -> dict[str, Any]:
         # A resolution of a fraction of the limits, so candidates stay few.
         v_span = robot["v_max"] - robot.get("v_min", 0.0)
         table["linear_resolution"] = max(v_span, 0.05) / draw(st.integers(1, 8)) * _between(draw, 0.5, 1.5)
-        table["angular_resolution"] = 2 * robot.get("omega_max", 1.0) / draw(st.integers(1, 10)) * _between(draw, 0.5, 1.5)
+        table["angular_resolution"] = (
+            2 * robot.get("omega_max", 1.0) / draw(st.integers(1, 10)) * _between(draw, 0.5, 1.5)
+        )
         if draw(st.booleans()):
             table["endpoint"] = draw(st.booleans())
     else:
@@ -391,7 +411,11 @@ def predictors(draw: st.DrawFn) -> dict[str, Any]:
     if name.startswith("kalman"):
         if draw(st.booleans()):
             table["dynamics"] = draw(st.sampled_from(["constant_velocity", "constant_acceleration"]))
-        for key, low, high in (("acceleration_std", 0.01, 5.0), ("measurement_std", 0.001, 1.0), ("initial_velocity_std", 0.01, 5.0)):
+        for key, low, high in (
+            ("acceleration_std", 0.01, 5.0),
+            ("measurement_std", 0.001, 1.0),
+            ("initial_velocity_std", 0.01, 5.0),
+        ):
             if draw(st.booleans()):
                 table[key] = _between(draw, low, high)
     return table
@@ -418,7 +442,9 @@ def planners(draw: st.DrawFn) -> dict[str, Any]:
 @st.composite
 def constraints(draw: st.DrawFn) -> list[dict[str, Any]]:
     out = []
-    for name in draw(st.lists(st.sampled_from(["collision", "predicted_collision", "static_collision"]), unique=True, max_size=3)):
+    for name in draw(
+        st.lists(st.sampled_from(["collision", "predicted_collision", "static_collision"]), unique=True, max_size=3)
+    ):
         table: dict[str, Any] = {"name": name}
         if draw(st.booleans()):
             table["margin_m"] = draw(st.one_of(st.just(0.0), st.floats(0.0, 0.6, **finite)))
@@ -432,14 +458,26 @@ def constraints(draw: st.DrawFn) -> list[dict[str, Any]]:
     return out
 
 
-_COST_TERMS = ["heading", "velocity", "goal_distance", "clearance", "future_clearance", "risk", "count", "static_clearance"]
+_COST_TERMS = [
+    "heading",
+    "velocity",
+    "goal_distance",
+    "clearance",
+    "future_clearance",
+    "risk",
+    "count",
+    "static_clearance",
+]
 
 
 @st.composite
 def risk_rules(draw: st.DrawFn) -> list[dict[str, Any]]:
     rules = []
     for _ in range(draw(st.integers(1, 4))):
-        rule: dict[str, Any] = {"max_bearing_rad": draw(st.floats(0.0, math.pi, **finite)), "beta": draw(st.floats(0.0, 3.0, **finite))}
+        rule: dict[str, Any] = {
+            "max_bearing_rad": draw(st.floats(0.0, math.pi, **finite)),
+            "beta": draw(st.floats(0.0, 3.0, **finite)),
+        }
         high = math.inf
         if draw(st.booleans()):
             high = rule["max_distance_dsafe"] = draw(st.floats(0.1, 6.0, **finite))
@@ -489,8 +527,14 @@ def cost_terms(draw: st.DrawFn) -> list[dict[str, Any]]:
                 table["max_distance_m"] = draw(st.floats(0.05, 10.0, **finite))
         out.append(table)
     if draw(st.integers(0, 4)) == 0:  # the same component twice, under its own label
-        out.append({"name": "clearance", "label": "clearance_near", "weight": draw(st.floats(0.0, 3.0, **finite)),
-                    "look_ahead_s": draw(st.floats(0.01, 1.0, **finite))})
+        out.append(
+            {
+                "name": "clearance",
+                "label": "clearance_near",
+                "weight": draw(st.floats(0.0, 3.0, **finite)),
+                "look_ahead_s": draw(st.floats(0.01, 1.0, **finite)),
+            }
+        )
     return out
 
 
@@ -555,7 +599,9 @@ def check_episode(scenario, composition: dict[str, Any], result) -> np.ndarray:
     commands = np.array(trace["command"], dtype=float)
     robot = np.array(trace["robot"], dtype=float)
     assert commands.shape == (metrics["ticks"], 2)
-    assert np.isfinite(commands).all(), f"non-finite command at ticks {np.flatnonzero(~np.isfinite(commands).all(axis=1)).tolist()}"
+    assert np.isfinite(commands).all(), (
+        f"non-finite command at ticks {np.flatnonzero(~np.isfinite(commands).all(axis=1)).tolist()}"
+    )
     assert np.isfinite(robot).all() and np.isfinite(trace["final_robot"]).all()
     v, omega = commands[:, 0], commands[:, 1]
     below, above = v < limits.v_min - TOLERANCE, v > limits.v_max + TOLERANCE
@@ -563,7 +609,9 @@ def check_episode(scenario, composition: dict[str, Any], result) -> np.ndarray:
         f"v outside [{limits.v_min}, {limits.v_max}] at ticks {np.flatnonzero(below | above).tolist()}: {v[below | above].tolist()}"
     )
     turning = np.abs(omega) > limits.omega_max + TOLERANCE
-    assert not turning.any(), f"|omega| > {limits.omega_max} at ticks {np.flatnonzero(turning).tolist()}: {omega[turning].tolist()}"
+    assert not turning.any(), (
+        f"|omega| > {limits.omega_max} at ticks {np.flatnonzero(turning).tolist()}: {omega[turning].tolist()}"
+    )
     # The robot follows the command: the next tick starts at the commanded velocity.
     np.testing.assert_array_equal(robot[1:, 3:5], commands[:-1])
     np.testing.assert_array_equal(robot[0, 3:5], [0.0, 0.0])
@@ -579,8 +627,12 @@ def check_episode(scenario, composition: dict[str, Any], result) -> np.ndarray:
         dw = np.abs(commands[:, 1] - previous[:, 1])
         jump_v = inside & (dv > limits.linear_acceleration * dt * (1 + 1e-9) + TOLERANCE)
         jump_w = dw > limits.angular_acceleration * dt * (1 + 1e-9) + TOLERANCE
-        assert not jump_v.any(), f"|dv| above {limits.linear_acceleration * dt} at ticks {np.flatnonzero(jump_v).tolist()}: {dv[jump_v].tolist()}"
-        assert not jump_w.any(), f"|d omega| above {limits.angular_acceleration * dt} at ticks {np.flatnonzero(jump_w).tolist()}: {dw[jump_w].tolist()}"
+        assert not jump_v.any(), (
+            f"|dv| above {limits.linear_acceleration * dt} at ticks {np.flatnonzero(jump_v).tolist()}: {dv[jump_v].tolist()}"
+        )
+        assert not jump_w.any(), (
+            f"|d omega| above {limits.angular_acceleration * dt} at ticks {np.flatnonzero(jump_w).tolist()}: {dw[jump_w].tolist()}"
+        )
     return commands
 
 
@@ -609,7 +661,10 @@ def _event(text: str) -> None:
 
 
 def run_case(
-    registry: navkit.ComponentRegistry, scenario_table: dict[str, Any], composition_table: dict[str, Any], directory: Path,
+    registry: navkit.ComponentRegistry,
+    scenario_table: dict[str, Any],
+    composition_table: dict[str, Any],
+    directory: Path,
     files: dict[str, str] | None = None,
 ) -> None:
     for name, text in (files or {}).items():
@@ -668,16 +723,28 @@ class _Edited:
         return self._arrays
 
 
-def test_the_episode_checks_catch_commands_outside_the_limits_jumps_and_nan_metrics(fuzz_registry, tmp_path: Path) -> None:
+def test_the_episode_checks_catch_commands_outside_the_limits_jumps_and_nan_metrics(
+    fuzz_registry, tmp_path: Path
+) -> None:
     scenario_table = {
-        "name": "fuzz", "seed": 1, "control_period_s": 0.1, "time_limit_s": 1.0,
-        "arena": {"x": [0.0, 10.0], "y": [0.0, 10.0]}, "robot": {"start": [1.0, 5.0], "goal": [9.0, 5.0]},
+        "name": "fuzz",
+        "seed": 1,
+        "control_period_s": 0.1,
+        "time_limit_s": 1.0,
+        "arena": {"x": [0.0, 10.0], "y": [0.0, 10.0]},
+        "robot": {"start": [1.0, 5.0], "goal": [9.0, 5.0]},
     }
-    composition_table = {"predictor": {"name": "linear"}, "planner": {"name": "dwa"}, "cost_terms": [{"name": "heading", "weight": 1.0}]}
+    composition_table = {
+        "predictor": {"name": "linear"},
+        "planner": {"name": "dwa"},
+        "cost_terms": [{"name": "heading", "weight": 1.0}],
+    }
     (tmp_path / "s.toml").write_text(toml_text(scenario_table))
     (tmp_path / "c.toml").write_text(toml_text(composition_table))
     scenario = load_scenario(tmp_path / "s.toml", fuzz_registry)
-    result = run_episode(scenario, local_planner_for(str(tmp_path / "c.toml"), scenario, fuzz_registry), fuzz_registry, seed=1)
+    result = run_episode(
+        scenario, local_planner_for(str(tmp_path / "c.toml"), scenario, fuzz_registry), fuzz_registry, seed=1
+    )
     check_episode(scenario, composition_table, result)  # the real episode passes
     command = np.array(result.trace.arrays()["command"])
     robot = np.array(result.trace.arrays()["robot"])
@@ -692,8 +759,11 @@ def test_the_episode_checks_catch_commands_outside_the_limits_jumps_and_nan_metr
     not_finite = command.copy()
     not_finite[3, 1] = np.nan
     for edited in (
-        _Edited(result, command=too_fast), _Edited(result, command=turning), _Edited(result, command=not_finite),
-        _Edited(result, command=jump, robot=jumped_robot), _Edited(result, metrics={**result.metrics, "min_clearance_m": math.nan}),
+        _Edited(result, command=too_fast),
+        _Edited(result, command=turning),
+        _Edited(result, command=not_finite),
+        _Edited(result, command=jump, robot=jumped_robot),
+        _Edited(result, metrics={**result.metrics, "min_clearance_m": math.nan}),
         _Edited(result, metrics={**result.metrics, "contacts": [{"time_s": math.nan}]}),
     ):
         with pytest.raises(AssertionError):
@@ -706,7 +776,10 @@ def test_the_episode_checks_catch_commands_outside_the_limits_jumps_and_nan_metr
 # ordinary episodes, with every check of the fuzz test.
 
 STATIC_SCENARIO_STILL = {
-    "name": "fuzz", "seed": 0, "control_period_s": 0.05, "time_limit_s": 1.0,
+    "name": "fuzz",
+    "seed": 0,
+    "control_period_s": 0.05,
+    "time_limit_s": 1.0,
     "arena": {"x": [0.0, 1.0], "y": [0.0, 1.0]},
     "robot": {"start": [0.25, 0.5], "goal": [0.5, 0.5], "v_max": 1.0},
     "static": [{"box": [0.0, 0.0, 1.0, 0.25]}],
@@ -729,7 +802,10 @@ def test_found_by_fuzzing_static_map_with_two_distinct_still_points(fuzz_registr
 
 
 SLIVER_SCENARIO = {
-    "name": "fuzz", "seed": 0, "control_period_s": 0.05, "time_limit_s": 1.0,
+    "name": "fuzz",
+    "seed": 0,
+    "control_period_s": 0.05,
+    "time_limit_s": 1.0,
     "arena": {"x": [0.0, 1.0], "y": [-1.0, 0.0]},
     "robot": {"start": [0.5, -0.5], "goal": [0.5, -0.75], "v_max": 1.0},
     "static": [{"polygon": [[0.0, 0.0], [0.0, 4.146050511445084e-130], [1.0, 1.0]]}],
@@ -750,18 +826,30 @@ def test_found_by_fuzzing_a_sliver_polygon_in_the_static_map(fuzz_registry, tmp_
     """First handled in the static map (a part GEOS cannot clip keeps its own bounding
     box); a sliver of 2e-130 m^2 is now refused where it enters, as the next one is."""
     (tmp_path / "scenario.toml").write_text(toml_text(SLIVER_SCENARIO))
-    with pytest.raises(ConfigError, match=r"static\[0\]: .*expected a shape of at least 1e-06 m\^2, found a sliver of 2.07e-130 m\^2"):
+    with pytest.raises(
+        ConfigError, match=r"static\[0\]: .*expected a shape of at least 1e-06 m\^2, found a sliver of 2.07e-130 m\^2"
+    ):
         load_scenario(tmp_path / "scenario.toml", fuzz_registry)
 
 
 # GEOS's distance from the robot's start to this sliver (1e-181 m^2) raised a floating-point
 # division by zero (the distance itself was right), a RuntimeWarning at load.
 SLIVER_NEAR_THE_ROBOT = {
-    "name": "fuzz", "seed": 0, "control_period_s": 0.05, "time_limit_s": 1.8,
+    "name": "fuzz",
+    "seed": 0,
+    "control_period_s": 0.05,
+    "time_limit_s": 1.8,
     "arena": {"x": [-2.225073858507e-311, 1.9], "y": [-0.7283267401512425, 7.54613679259549]},
     "robot": {"start": [0.5394146732535455, 1.6730436667848907], "goal": [0.055044158684251485, 1.443732686126856]},
-    "static": [{"polygon": [[1.4488122654815685, -2.225073858507203e-309], [1.4488122654815685, 1.9935719578040867e-181],
-                            [2.466820171992989, 4.244729980181926e-170]]}],
+    "static": [
+        {
+            "polygon": [
+                [1.4488122654815685, -2.225073858507203e-309],
+                [1.4488122654815685, 1.9935719578040867e-181],
+                [2.466820171992989, 4.244729980181926e-170],
+            ]
+        }
+    ],
 }
 
 

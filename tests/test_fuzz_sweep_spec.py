@@ -36,12 +36,17 @@ from hypothesis import HealthCheck, event, given, note, settings
 from hypothesis import strategies as st
 
 import navkit
-from navkit.errors import ConfigError, NavkitWarning
-from navkit.sim.scenario import MAX_SEED
-from navkit.experiments.sweep.spec import MAX_AXIS_MAGNITUDE, MAX_EPISODES, MAX_POINTS, resolve_points, sweep_spec_from_table
-from navkit.experiments.sweep.run import sweep_document
-
 from conftest import SHORT_ROOM
+from navkit.errors import ConfigError, NavkitWarning
+from navkit.experiments.sweep.run import sweep_document
+from navkit.experiments.sweep.spec import (
+    MAX_AXIS_MAGNITUDE,
+    MAX_EPISODES,
+    MAX_POINTS,
+    resolve_points,
+    sweep_spec_from_table,
+)
+from navkit.sim.scenario import MAX_SEED
 
 EXAMPLES = int(os.environ.get("NAVKIT_FUZZ_EXAMPLES", "150"))
 
@@ -58,12 +63,24 @@ SOUND_AXES = {
     "predictor.name": st.sampled_from(["linear", "kalman", "static"]),
 }
 #: Paths a sweep must refuse.
-BROKEN_PATHS = ["seed", "", "cost_terms..weight", "obstacles[x].count", "a b", "no_such_key", "cost_terms.nothing.weight",
-                "obstacles[7].count", "robot", "arena.x"]
+BROKEN_PATHS = [
+    "seed",
+    "",
+    "cost_terms..weight",
+    "obstacles[x].count",
+    "a b",
+    "no_such_key",
+    "cost_terms.nothing.weight",
+    "obstacles[7].count",
+    "robot",
+    "arena.x",
+]
 #: Values no output can hold, or that are no value at all.
 NONSENSE = st.one_of(
     st.sampled_from([math.nan, math.inf, -math.inf, 1.7976931348623157e308, -1e300, 1e15 * (1 + 2**-52)]),
-    st.sampled_from([1e308, -1e308, 1e16, -5.0, 0.0, True, "", "nope", [], {}, [1.0, float("nan")], {"x": float("inf")}]),
+    st.sampled_from(
+        [1e308, -1e308, 1e16, -5.0, 0.0, True, "", "nope", [], {}, [1.0, float("nan")], {"x": float("inf")}]
+    ),
     st.integers(-(2**70), 2**70),
 )
 
@@ -90,10 +107,25 @@ def sound_spec(draw: Any) -> dict[str, Any]:
 def _mutations(draw: Any, table: dict[str, Any]) -> None:
     """Break ``table`` in up to three places, each a way a user gets a spec wrong."""
     for _ in range(draw(st.integers(0, 3))):
-        what = draw(st.sampled_from([
-            "value", "duplicate", "empty", "bare", "path", "named", "seed", "count", "scenario", "planners", "design",
-            "include_base", "axes",
-        ]))
+        what = draw(
+            st.sampled_from(
+                [
+                    "value",
+                    "duplicate",
+                    "empty",
+                    "bare",
+                    "path",
+                    "named",
+                    "seed",
+                    "count",
+                    "scenario",
+                    "planners",
+                    "design",
+                    "include_base",
+                    "axes",
+                ]
+            )
+        )
         axes = table["axes"] if isinstance(table.get("axes"), dict) else None
         name = draw(st.sampled_from(sorted(axes))) if axes else None
         if what == "value" and name and isinstance(axes[name], list) and axes[name]:
@@ -108,8 +140,10 @@ def _mutations(draw: Any, table: dict[str, Any]) -> None:
         elif what == "path" and axes is not None:
             axes[draw(st.sampled_from(BROKEN_PATHS))] = [1.0, 2.0]
         elif what == "named" and axes is not None:
-            axes["both"] = {"paths": draw(st.lists(st.sampled_from([*SOUND_AXES, *BROKEN_PATHS]), max_size=3)),
-                            "values": draw(st.lists(st.floats(0.0, 2.0), max_size=3))}
+            axes["both"] = {
+                "paths": draw(st.lists(st.sampled_from([*SOUND_AXES, *BROKEN_PATHS]), max_size=3)),
+                "values": draw(st.lists(st.floats(0.0, 2.0), max_size=3)),
+            }
         elif what == "seed":
             table["trials"]["seed"] = draw(st.sampled_from([-1, MAX_SEED, MAX_SEED - 1, 2**63 - 1, 2**64, 1.5, "1"]))
         elif what == "count":
@@ -117,8 +151,19 @@ def _mutations(draw: Any, table: dict[str, Any]) -> None:
         elif what == "scenario":
             table["scenario"] = draw(st.sampled_from(["nope.toml", "", "case_i1", 3]))
         elif what == "planners":
-            table["planners"] = draw(st.sampled_from([[], ["nope"], "enhanced", [3], [{"base": "enhanced", "label": ""}],
-                                                      [{"base": "enhanced", "set": {"cost_terms.heading.weight": 1e308}}], [{"base": "nope"}]]))
+            table["planners"] = draw(
+                st.sampled_from(
+                    [
+                        [],
+                        ["nope"],
+                        "enhanced",
+                        [3],
+                        [{"base": "enhanced", "label": ""}],
+                        [{"base": "enhanced", "set": {"cost_terms.heading.weight": 1e308}}],
+                        [{"base": "nope"}],
+                    ]
+                )
+            )
         elif what == "design":
             table["design"] = draw(st.sampled_from(["latin", "", 1]))
         elif what == "include_base":
@@ -153,7 +198,11 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, navkit.Compon
     return folder, navkit.load_plugins(load_external=False).registry
 
 
-@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(table=specs())
 def test_a_generated_spec_is_refused_with_a_config_error_or_keeps_every_bound(world, table):
     folder, registry = world

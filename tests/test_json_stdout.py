@@ -26,9 +26,11 @@ motion = { name = "constant_velocity", velocity_m_s = [0.5, 0.0] }
 
 def chatty(original, words):
     """``original``, printing ``words`` on standard output first, as a plugin might."""
+
     def wrapper(*args, **kwargs):
         print(words)
         return original(*args, **kwargs)
+
     return wrapper
 
 
@@ -45,8 +47,24 @@ def test_predict_eval_json_is_only_the_document_when_a_predictor_prints_while_ru
     path = tmp_path / "straight_line.toml"
     path.write_text(STRAIGHT_LINE)
     monkeypatch.setattr(cli, "evaluate_predictors", chatty(prediction_eval.evaluate_predictors, "tick!"))
-    assert main(["predict-eval", str(path), "--predictors", "linear", "--trials", "1", "--horizon-s", "1.0", "--json",
-                 "--quiet", "--no-external-plugins"]) == 0
+    assert (
+        main(
+            [
+                "predict-eval",
+                str(path),
+                "--predictors",
+                "linear",
+                "--trials",
+                "1",
+                "--horizon-s",
+                "1.0",
+                "--json",
+                "--quiet",
+                "--no-external-plugins",
+            ]
+        )
+        == 0
+    )
     captured = capsys.readouterr()
     document = json.loads(captured.out)
     assert [p["predictor"] for p in document["predictors"]] == ["linear"]

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference_tick import SETTINGS, random_context, wide_controls
 
 import navkit.kernels as kernels
-from reference_tick import SETTINGS, random_context, wide_controls
 
 
 @pytest.fixture(autouse=True)
@@ -28,10 +28,12 @@ def contexts(seed: int, n: int):
     """Makers of six random ticks (each call builds the tick afresh, with empty caches):
     the presets' grid or wide control sequences, with and without covariance."""
     for i in range(6):
+
         def make(i=i):
             rng = np.random.default_rng([seed, i])
             controls = wide_controls(rng) if i % 3 == 2 else None
             return random_context(rng, n, covariance=i % 2 == 1, spread_m=6.0, controls=controls)
+
         yield make
 
 
@@ -53,7 +55,14 @@ def test_the_kernels_agree_on_the_sampled_minimum_they_keep_on_the_way():
     needs_numba()
     context = random_context(np.random.default_rng(3), 40, covariance=False)
     path = context.prediction.positions
-    args = (context.trajectories, context.state.position, context.obstacles.positions, path, context.contact_distance, [])
+    args = (
+        context.trajectories,
+        context.state.position,
+        context.obstacles.positions,
+        path,
+        context.contact_distance,
+        [],
+    )
     kwargs = dict(surface=True, between_steps=True, half_step=0.1, rows=True, sampled=True)
     kernels.use_kernel("numpy")
     expected = kernels.nearest_pass(*args, **kwargs)
@@ -85,7 +94,9 @@ def test_an_unknown_kernel_is_refused_with_the_valid_names(monkeypatch):
 
 def test_asking_for_numba_without_it_names_the_extra(monkeypatch):
     monkeypatch.setattr(kernels, "numba_available", lambda: False)
-    with pytest.raises(ImportError, match=r'needs numba, the optional extra navkit\[fast\]: pip install "navkit\[fast\]"'):
+    with pytest.raises(
+        ImportError, match=r'needs numba, the optional extra navkit\[fast\]: pip install "navkit\[fast\]"'
+    ):
         kernels.use_kernel("numba")
     monkeypatch.setenv("NAVKIT_KERNEL", "numba")
     with pytest.raises(ImportError, match=r"NAVKIT_KERNEL='numba' needs numba"):

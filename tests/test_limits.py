@@ -8,16 +8,26 @@ from __future__ import annotations
 
 import pytest
 
-from navkit.cli.main import main
-
 from conftest import SHORT_ROOM
+from navkit.cli.main import main
 
 
 def test_more_trials_than_memory_can_hold_are_refused_before_any_work(tmp_path, capsys):
     from navkit.cli.parser import MAX_TRIALS
 
     with pytest.raises(SystemExit) as stopped:
-        main(["compare", "case_ii", "--planners", "enhanced", "--trials", str(10 * MAX_TRIALS), "--out", str(tmp_path / "o")])
+        main(
+            [
+                "compare",
+                "case_ii",
+                "--planners",
+                "enhanced",
+                "--trials",
+                str(10 * MAX_TRIALS),
+                "--out",
+                str(tmp_path / "o"),
+            ]
+        )
     assert stopped.value.code == 2
     err = capsys.readouterr().err
     assert f"at most {MAX_TRIALS}" in err and "Traceback" not in err
@@ -38,8 +48,10 @@ def test_the_seed_bound_is_the_largest_whole_number_a_double_holds_exactly():
     assert float(MAX_SEED) == MAX_SEED and float(MAX_SEED + 2) != MAX_SEED + 2
 
 
-@pytest.mark.parametrize("command", [["run", "case_i1"], ["compare", "case_i1", "--planners", "enhanced"],
-                                     ["predict-eval", "case_i1"], ["benchmark"]])
+@pytest.mark.parametrize(
+    "command",
+    [["run", "case_i1"], ["compare", "case_i1", "--planners", "enhanced"], ["predict-eval", "case_i1"], ["benchmark"]],
+)
 def test_a_seed_past_the_bound_is_refused_by_the_argument_parser(command, tmp_path, capsys):
     with pytest.raises(SystemExit) as stopped:
         main([*command, "--seed", str(LARGEST_EXACT_WHOLE_NUMBER + 1)])
@@ -50,13 +62,39 @@ def test_a_seed_past_the_bound_is_refused_by_the_argument_parser(command, tmp_pa
 
 def test_a_comparison_whose_last_trial_would_pass_the_bound_is_refused_before_any_trial(tmp_path, capsys):
     # Base 2**53 - 3 with 3 trials: seeds 2**53 - 3, - 2, - 1, the last one exactly at the bound.
-    at_bound = main(["compare", "case_i1", "--planners", "enhanced", "--trials", "3", "--quiet",
-                     "--seed", str(LARGEST_EXACT_WHOLE_NUMBER - 2), "--out", str(tmp_path / "ok")])
+    at_bound = main(
+        [
+            "compare",
+            "case_i1",
+            "--planners",
+            "enhanced",
+            "--trials",
+            "3",
+            "--quiet",
+            "--seed",
+            str(LARGEST_EXACT_WHOLE_NUMBER - 2),
+            "--out",
+            str(tmp_path / "ok"),
+        ]
+    )
     assert at_bound == 0
     capsys.readouterr()
     # Base 2**53 - 2 with 3 trials: the last trial's seed would be 2**53.
-    status = main(["compare", "case_i1", "--planners", "enhanced", "--trials", "3", "--quiet",
-                   "--seed", str(LARGEST_EXACT_WHOLE_NUMBER - 1), "--out", str(tmp_path / "over")])
+    status = main(
+        [
+            "compare",
+            "case_i1",
+            "--planners",
+            "enhanced",
+            "--trials",
+            "3",
+            "--quiet",
+            "--seed",
+            str(LARGEST_EXACT_WHOLE_NUMBER - 1),
+            "--out",
+            str(tmp_path / "over"),
+        ]
+    )
     assert status == 2
     err = capsys.readouterr().err
     assert f"= {LARGEST_EXACT_WHOLE_NUMBER + 1}" in err and "Traceback" not in err
@@ -64,11 +102,11 @@ def test_a_comparison_whose_last_trial_would_pass_the_bound_is_refused_before_an
 
 
 def test_a_scenario_seed_past_the_bound_is_refused_at_load(tmp_path):
-    from navkit.errors import ConfigError
     from navkit.assembly.loading import load_plugins
+    from navkit.errors import ConfigError
     from navkit.sim.scenario import load_scenario
 
-    text = (tmp_path / "s.toml")
+    text = tmp_path / "s.toml"
     text.write_text(SHORT_ROOM.replace("seed = 0", f"seed = {2**63 - 1}"))
     with pytest.raises(ConfigError, match=r"s\.toml: seed: expected seeds of at most 9007199254740991"):
         load_scenario(str(text), load_plugins(load_external=False).registry)
@@ -86,12 +124,13 @@ def test_a_sweep_whose_last_trial_would_pass_the_bound_is_refused_before_the_run
 # --- sweep axes and sizes --------------------------------------------------------------------
 
 
-
-def _sweep(folder, axes: str, *, seed: int = 40, count: int = 1, extra: str = "") -> "Path":
+def _sweep(folder, axes: str, *, seed: int = 40, count: int = 1, extra: str = "") -> Path:
     (folder / "small.toml").write_text(SHORT_ROOM)
     path = folder / "spec.toml"
-    path.write_text(f'scenario = "small.toml"\nplanners = ["enhanced"]\n{extra}\n[trials]\nseed = {seed}\n'
-                    f'count = {count}\n[axes]\n{axes}\n')
+    path.write_text(
+        f'scenario = "small.toml"\nplanners = ["enhanced"]\n{extra}\n[trials]\nseed = {seed}\n'
+        f"count = {count}\n[axes]\n{axes}\n"
+    )
     return path
 
 
@@ -110,20 +149,27 @@ def test_an_axis_value_at_the_bound_is_accepted(tmp_path):
     from navkit.experiments.sweep.spec import MAX_AXIS_MAGNITUDE, load_sweep_spec
 
     assert MAX_AXIS_MAGNITUDE == 1e15
-    spec = load_sweep_spec(_sweep(tmp_path, "cost_terms.heading.weight = [1.0, 1e15]"), load_plugins(load_external=False).registry)
-    assert [p.settings for p in spec.points()][1:] == [{"cost_terms.heading.weight": 1.0}, {"cost_terms.heading.weight": 1e15}]
+    spec = load_sweep_spec(
+        _sweep(tmp_path, "cost_terms.heading.weight = [1.0, 1e15]"), load_plugins(load_external=False).registry
+    )
+    assert [p.settings for p in spec.points()][1:] == [
+        {"cost_terms.heading.weight": 1.0},
+        {"cost_terms.heading.weight": 1e15},
+    ]
 
 
 def test_a_time_limit_of_more_ticks_than_a_trace_may_hold_is_refused(tmp_path):
-    from navkit.errors import ConfigError
     from navkit.assembly.loading import load_plugins
+    from navkit.errors import ConfigError
     from navkit.sim.scenario import MAX_EPISODE_TICKS, load_scenario
 
     registry = load_plugins(load_external=False).registry
     path = tmp_path / "s.toml"
     # 1e308 s at 0.1 s is 1e309 ticks: once an OverflowError traceback counting them.
     path.write_text(SHORT_ROOM.replace("time_limit_s = 5.0", "time_limit_s = 1e308"))
-    with pytest.raises(ConfigError, match=r"time_limit_s: expected at most 1000000 control periods of 0.1 s \(100000 s\)"):
+    with pytest.raises(
+        ConfigError, match=r"time_limit_s: expected at most 1000000 control periods of 0.1 s \(100000 s\)"
+    ):
         load_scenario(str(path), registry)
     # Exactly 10**6 ticks of 0.1 s is allowed (loading generates no motion).
     path.write_text(SHORT_ROOM.replace("time_limit_s = 5.0", "time_limit_s = 100000.0"))

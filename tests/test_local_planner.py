@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.plugin.components import Constraint, ConstraintResult, CostTerm, Planner, Predictor
 from navkit.assembly.composition import composition_from_table
+from navkit.plugin.components import Constraint, ConstraintResult, CostTerm, Planner, Predictor
 from navkit.plugin.explanation import Selection
 from navkit.plugin.obstacles import ObstacleObservations, Prediction
 
@@ -28,7 +28,9 @@ def moving_robot() -> navkit.RobotState:
     return navkit.RobotState(0.0, 0.0, 0.0, v=1.0, omega=0.0)
 
 
-def two_ticks(planner: navkit.LocalPlanner, before: tuple[float, float], now: tuple[float, float], obstacle_id: int) -> navkit.Decision:
+def two_ticks(
+    planner: navkit.LocalPlanner, before: tuple[float, float], now: tuple[float, float], obstacle_id: int
+) -> navkit.Decision:
     """Observe one obstacle (radius 0.15 m) at t = -0.1 s and t = 0 s; return the decision at t = 0."""
     planner.plan(moving_robot(), GOAL, navkit.observations([before], 0.15, time_s=-0.1, ids=[obstacle_id]))
     return planner.plan(moving_robot(), GOAL, navkit.observations([now], 0.15, time_s=0.0, ids=[obstacle_id]))
@@ -75,7 +77,9 @@ def test_enhanced_planner_rejects_straight_ahead_before_a_crossing_obstacle(enha
     assert (bool(explanation.admissible[k]), str(explanation.rejected_by[k])) == (False, "predicted_collision")
 
 
-def test_enhanced_rejection_names_the_constraint_the_obstacle_and_the_first_contact(enhanced: navkit.LocalPlanner) -> None:
+def test_enhanced_rejection_names_the_constraint_the_obstacle_and_the_first_contact(
+    enhanced: navkit.LocalPlanner,
+) -> None:
     explanation = two_ticks(enhanced, **CROSSING).explanation
     reason = explanation.reason(explanation.find(1.0, 0.0))
     # First rollout step within contact distance: t = 0.9 s (see CROSSING).
@@ -88,7 +92,9 @@ def test_enhanced_rejection_records_time_and_obstacle_of_first_contact(enhanced:
     assert (explanation.violation_time_s[k], explanation.obstacle_id[k]) == (pytest.approx(0.9), 7)
 
 
-def test_conventional_planner_accepts_straight_ahead_before_a_crossing_obstacle(conventional: navkit.LocalPlanner) -> None:
+def test_conventional_planner_accepts_straight_ahead_before_a_crossing_obstacle(
+    conventional: navkit.LocalPlanner,
+) -> None:
     explanation = two_ticks(conventional, **CROSSING).explanation
     k = explanation.find(1.0, 0.0)
     assert (bool(explanation.admissible[k]), explanation.reason(k)) == (True, "")
@@ -219,7 +225,9 @@ def test_unknown_term_name_in_explanation_lists_the_terms(head_on: navkit.Decisi
 def test_explanation_arrays_are_read_only(head_on: navkit.Decision) -> None:
     # hookspecs.tick: observers receive the decision; "its arrays are read-only".
     e = head_on.explanation
-    writable = [f.name for f in fields(e) if isinstance(getattr(e, f.name), np.ndarray) and getattr(e, f.name).flags.writeable]
+    writable = [
+        f.name for f in fields(e) if isinstance(getattr(e, f.name), np.ndarray) and getattr(e, f.name).flags.writeable
+    ]
     assert writable == []
 
 
@@ -236,6 +244,7 @@ def test_observer_writing_to_a_decision_does_not_change_the_planners_weights(enh
 def with_fallback(registry: navkit.ComponentRegistry, preset: str, fallback: str) -> navkit.LocalPlanner:
     """``preset`` with its planner's fallback set to ``fallback``."""
     import tomllib
+
     from navkit.assembly.composition import resolve_composition_source
 
     table = tomllib.loads(resolve_composition_source(preset).read_text())
@@ -289,15 +298,18 @@ def plugin_of(name: str, **registrations: list[type]) -> types.ModuleType:
     """An in-process plugin module registering the given components per hook."""
     module = types.ModuleType(name)
     for hook_name, classes in registrations.items():
+
         def hook(classes=classes):
             return list(classes)
+
         hook.__name__ = hook_name
         setattr(module, hook_name, navkit.hookimpl(hook))
     return module
 
 
-def planner_with(plugin: types.ModuleType, *, cost_terms=(), constraints=({"name": "collision"},),
-                 planner="dwa", predictor="static") -> navkit.LocalPlanner:
+def planner_with(
+    plugin: types.ModuleType, *, cost_terms=(), constraints=({"name": "collision"},), planner="dwa", predictor="static"
+) -> navkit.LocalPlanner:
     registry = navkit.load_plugins(plugins=[plugin]).registry
     table = {
         "predictor": {"name": predictor},
@@ -305,7 +317,9 @@ def planner_with(plugin: types.ModuleType, *, cost_terms=(), constraints=({"name
         "constraints": list(constraints),
         "cost_terms": [{"name": "heading", "weight": 1.0}, *cost_terms],
     }
-    return navkit.LocalPlanner(composition_from_table(table, registry, source="test"), registry, navkit.RobotLimits(), 0.1)
+    return navkit.LocalPlanner(
+        composition_from_table(table, registry, source="test"), registry, navkit.RobotLimits(), 0.1
+    )
 
 
 def plan_once(planner: navkit.LocalPlanner) -> navkit.Decision:
@@ -409,50 +423,73 @@ class ForgetfulPredictor(Predictor):
 
 
 def test_cost_of_wrong_shape_is_reported_with_component_plugin_and_tick() -> None:
-    error = plugin_error(planner_with(plugin_of("shape_plugin", register_cost_terms=[WrongShapeCost]),
-                                      cost_terms=[{"name": "wrong_shape", "weight": 1.0}]))
+    error = plugin_error(
+        planner_with(
+            plugin_of("shape_plugin", register_cost_terms=[WrongShapeCost]),
+            cost_terms=[{"name": "wrong_shape", "weight": 1.0}],
+        )
+    )
     message = str(error)
     assert "'wrong_shape'" in message and "'shape_plugin'" in message and "t=2.500 s" in message
     assert "(3,)" in message and f"({K},)" in message  # found and expected shapes
 
 
 def test_nan_cost_on_an_admissible_candidate_is_reported_with_component_plugin_and_tick() -> None:
-    error = plugin_error(planner_with(plugin_of("nan_plugin", register_cost_terms=[NaNCost]),
-                                      cost_terms=[{"name": "nan_cost", "weight": 1.0}]))
+    error = plugin_error(
+        planner_with(
+            plugin_of("nan_plugin", register_cost_terms=[NaNCost]), cost_terms=[{"name": "nan_cost", "weight": 1.0}]
+        )
+    )
     message = str(error)
     assert "'nan_cost'" in message and "'nan_plugin'" in message and "t=2.500 s" in message and "nan" in message
 
 
 def test_nan_cost_only_on_rejected_candidates_is_accepted() -> None:
     # Costs need only be finite where the candidate is admissible (hookspecs.register_cost_terms).
-    planner = planner_with(plugin_of("lenient_plugin", register_cost_terms=[NaNWhereRejectedCost]),
-                           cost_terms=[{"name": "nan_where_rejected", "weight": 1.0}])
+    planner = planner_with(
+        plugin_of("lenient_plugin", register_cost_terms=[NaNWhereRejectedCost]),
+        cost_terms=[{"name": "nan_where_rejected", "weight": 1.0}],
+    )
     decision = planner.plan(moving_robot(), GOAL, navkit.observations([(1.5, 0.0)], 0.15, time_s=NOW))
     assert not decision.braking and np.isfinite(decision.command).all()
 
 
 def test_cost_term_that_raises_is_reported_with_component_plugin_and_tick() -> None:
-    error = plugin_error(planner_with(plugin_of("raising_plugin", register_cost_terms=[RaisingCost]),
-                                      cost_terms=[{"name": "raising", "weight": 1.0}]))
+    error = plugin_error(
+        planner_with(
+            plugin_of("raising_plugin", register_cost_terms=[RaisingCost]),
+            cost_terms=[{"name": "raising", "weight": 1.0}],
+        )
+    )
     message = str(error)
     assert "'raising'" in message and "'raising_plugin'" in message and "t=2.500 s" in message
     assert "ZeroDivisionError" in message and "cannot score today" in message
 
 
 def test_cost_term_that_raises_chains_the_original_exception() -> None:
-    error = plugin_error(planner_with(plugin_of("raising_plugin", register_cost_terms=[RaisingCost]),
-                                      cost_terms=[{"name": "raising", "weight": 1.0}]))
+    error = plugin_error(
+        planner_with(
+            plugin_of("raising_plugin", register_cost_terms=[RaisingCost]),
+            cost_terms=[{"name": "raising", "weight": 1.0}],
+        )
+    )
     assert isinstance(error.__cause__, ZeroDivisionError)
 
 
 def test_labelled_cost_term_is_reported_by_its_label() -> None:
-    error = plugin_error(planner_with(plugin_of("raising_plugin", register_cost_terms=[RaisingCost]),
-                                      cost_terms=[{"name": "raising", "label": "my_raiser", "weight": 1.0}]))
+    error = plugin_error(
+        planner_with(
+            plugin_of("raising_plugin", register_cost_terms=[RaisingCost]),
+            cost_terms=[{"name": "raising", "label": "my_raiser", "weight": 1.0}],
+        )
+    )
     assert "'my_raiser'" in str(error)
 
 
 def test_planner_choosing_outside_the_window_is_reported_with_component_plugin_and_tick() -> None:
-    error = plugin_error(planner_with(plugin_of("reckless_plugin", register_planners=[RecklessPlanner]), planner="reckless"))
+    error = plugin_error(
+        planner_with(plugin_of("reckless_plugin", register_planners=[RecklessPlanner]), planner="reckless")
+    )
     message = str(error)
     assert "'reckless'" in message and "'reckless_plugin'" in message and "t=2.500 s" in message
     # The window from 1 m/s: [0.85, 1.15] m/s; 10 m/s is outside it.
@@ -460,21 +497,25 @@ def test_planner_choosing_outside_the_window_is_reported_with_component_plugin_a
 
 
 def test_planner_choosing_nan_is_reported_with_component_plugin_and_tick() -> None:
-    error = plugin_error(planner_with(plugin_of("nan_planner_plugin", register_planners=[NaNPlanner]), planner="nan_planner"))
+    error = plugin_error(
+        planner_with(plugin_of("nan_planner_plugin", register_planners=[NaNPlanner]), planner="nan_planner")
+    )
     message = str(error)
     assert "'nan_planner'" in message and "'nan_planner_plugin'" in message and "t=2.500 s" in message
 
 
 def test_constraint_of_wrong_shape_is_reported_with_component_plugin_and_tick() -> None:
-    error = plugin_error(planner_with(plugin_of("short_plugin", register_constraints=[ShortConstraint]),
-                                      constraints=[{"name": "short"}]))
+    error = plugin_error(
+        planner_with(plugin_of("short_plugin", register_constraints=[ShortConstraint]), constraints=[{"name": "short"}])
+    )
     message = str(error)
     assert "'short'" in message and "'short_plugin'" in message and "t=2.500 s" in message and "admissible" in message
 
 
 def test_predictor_losing_observed_obstacles_is_reported_with_component_plugin_and_tick() -> None:
-    error = plugin_error(planner_with(plugin_of("forgetful_plugin", register_predictors=[ForgetfulPredictor]),
-                                      predictor="forgetful"))
+    error = plugin_error(
+        planner_with(plugin_of("forgetful_plugin", register_predictors=[ForgetfulPredictor]), predictor="forgetful")
+    )
     message = str(error)
     assert "'forgetful'" in message and "'forgetful_plugin'" in message and "t=2.500 s" in message
 
@@ -492,8 +533,15 @@ def labelling_planner(index: int, braking: bool, fallback: str) -> type[Planner]
         def select(self, context, evaluation):
             k = context.candidates.shape[0]
             command = context.window.brake() if braking else tuple(context.candidates[index])
-            return Selection(index, command, braking, np.full(evaluation.raw_costs.shape, np.nan), np.full(k, np.nan),
-                             fallback=fallback, fallback_reason="test")
+            return Selection(
+                index,
+                command,
+                braking,
+                np.full(evaluation.raw_costs.shape, np.nan),
+                np.full(k, np.nan),
+                fallback=fallback,
+                fallback_reason="test",
+            )
 
     return Labelling
 
@@ -510,9 +558,13 @@ def labelling_planner(index: int, braking: bool, fallback: str) -> type[Planner]
         (0, False, "swerve", (0.05, 0.0), "fallback 'swerve' is not one of ''"),
     ],
 )
-def test_a_fallback_label_that_contradicts_admissibility_is_refused(index, braking, fallback, obstacle, expected) -> None:
-    planner = planner_with(plugin_of("labelling_plugin", register_planners=[labelling_planner(index, braking, fallback)]),
-                           planner="labelling")
+def test_a_fallback_label_that_contradicts_admissibility_is_refused(
+    index, braking, fallback, obstacle, expected
+) -> None:
+    planner = planner_with(
+        plugin_of("labelling_plugin", register_planners=[labelling_planner(index, braking, fallback)]),
+        planner="labelling",
+    )
     with pytest.raises(navkit.PluginError) as info:
         planner.plan(moving_robot(), GOAL, navkit.observations([obstacle], 0.15, time_s=NOW))
     assert expected in str(info.value) and "'labelling_plugin'" in str(info.value)
@@ -532,8 +584,11 @@ class UntimedConstraint(Constraint):
 def test_a_rejection_without_a_violation_time_is_reported_with_component_plugin_and_tick() -> None:
     # The escape fallback ranks rejected candidates by their violation time: a NaN there
     # would read as "never violates". Candidate 0 is the first rejected.
-    error = plugin_error(planner_with(plugin_of("untimed_plugin", register_constraints=[UntimedConstraint]),
-                                      constraints=[{"name": "untimed"}]))
+    error = plugin_error(
+        planner_with(
+            plugin_of("untimed_plugin", register_constraints=[UntimedConstraint]), constraints=[{"name": "untimed"}]
+        )
+    )
     message = str(error)
     assert "'untimed'" in message and "'untimed_plugin'" in message and "t=2.500 s" in message
     assert "candidate 0" in message and "violation_time_s nan" in message
@@ -550,7 +605,11 @@ def test_stage_times_name_every_stage_and_add_up_to_the_tick():
     planner.plan(nk.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), nk.observations([[2.0, 0.5]], 0.15, time_s=0.0))
     times = planner.stage_times
     assert set(times) == {
-        "trajectory_generator", "predictor", "planner", "checks", "constraint:predicted_collision",
+        "trajectory_generator",
+        "predictor",
+        "planner",
+        "checks",
+        "constraint:predicted_collision",
         *(f"cost_term:{t}" for t in ("heading", "goal_distance", "clearance", "future_clearance", "risk", "count")),
     }
     # One unit per call: the predictor is called three times (observe, tracked, predict).

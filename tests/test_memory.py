@@ -41,10 +41,10 @@ import pytest
 
 import navkit
 from navkit.experiments.compare import local_planner_for
-from navkit.sim.scenario import scenario_from_table
-from navkit.sim.trace import EpisodeTrace, PlanningTimes, ExactSum
-from navkit.sim.motion import generate_obstacle_motion
 from navkit.sim.episode import run_episode
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.scenario import scenario_from_table
+from navkit.sim.trace import EpisodeTrace, ExactSum, PlanningTimes
 
 pytestmark = pytest.mark.slow
 
@@ -92,15 +92,19 @@ def far_goal(registry, ticks: int):
     obstacles driving alongside 10 to 20 m off its path: every episode times out after ``ticks``."""
     return scenario_from_table(
         {
-            "time_limit_s": ticks * 0.1, "seed": 7,
+            "time_limit_s": ticks * 0.1,
+            "seed": 7,
             "arena": {"x": [0.0, 2000.0], "y": [0.0, 30.0]},
             "robot": {"start": [2.0, 5.0], "goal": [1990.0, 5.0]},
-            "obstacles": [{
-                "positions": [[1.0, 15.0], [3.0, 20.0], [5.0, 25.0]],
-                "motion": {"name": "constant_velocity", "velocity_m_s": [1.0, 0.0]},
-            }],
+            "obstacles": [
+                {
+                    "positions": [[1.0, 15.0], [3.0, 20.0], [5.0, 25.0]],
+                    "motion": {"name": "constant_velocity", "velocity_m_s": [1.0, 0.0]},
+                }
+            ],
         },
-        registry, source="test_memory",
+        registry,
+        source="test_memory",
     )
 
 
@@ -122,10 +126,18 @@ class Stub:
         blocked = self._tick % 10 == 9
         self._tick += 1
         admissible = np.full(9, not blocked)
-        prediction = SimpleNamespace(ids=observed.ids, positions=np.repeat(observed.positions[:, None, :], HORIZON, axis=1))
+        prediction = SimpleNamespace(
+            ids=observed.ids, positions=np.repeat(observed.positions[:, None, :], HORIZON, axis=1)
+        )
         explanation = SimpleNamespace(admissible=admissible, fallback="brake" if blocked else "")
         command = (0.0, 0.0) if blocked else (1.0, 0.2 * math.sin(self._tick / 7))
-        return SimpleNamespace(command=command, braking=blocked, fallback=explanation.fallback, explanation=explanation, prediction=prediction)
+        return SimpleNamespace(
+            command=command,
+            braking=blocked,
+            fallback=explanation.fallback,
+            explanation=explanation,
+            prediction=prediction,
+        )
 
 
 class Halves:
@@ -158,20 +170,31 @@ def traced_episode(registry, planner_factory, ticks: int, record: bool) -> tuple
     halves = Halves(ticks)
     tracemalloc.start()
     try:
-        result = run_episode(scenario, planner, registry, seed=scenario.seed, motion=motion, record=record, plugins=halves)
+        result = run_episode(
+            scenario, planner, registry, seed=scenario.seed, motion=motion, record=record, plugins=halves
+        )
         halves.second = tracemalloc.get_traced_memory()[1] - halves.start
     finally:
         tracemalloc.stop()
     assert result.metrics["outcome"] == "timeout" and result.metrics["ticks"] == ticks
     if record:
-        assert result.trace.ticks == ticks and result.trace.arrays()["predicted_positions"].shape == (ticks, 3, len(planner.time_axis), 2)
+        assert result.trace.ticks == ticks and result.trace.arrays()["predicted_positions"].shape == (
+            ticks,
+            3,
+            len(planner.time_axis),
+            2,
+        )
     return halves, result.metrics
 
 
 @pytest.fixture(scope="module")
 def stub_runs(registry):
     """(halves, metrics) of STUB's episodes of LONG and SHORT ticks, without and with the trace."""
-    return {(ticks, record): traced_episode(registry, lambda s: Stub(), ticks, record) for record in (False, True) for ticks in (SHORT, LONG)}
+    return {
+        (ticks, record): traced_episode(registry, lambda s: Stub(), ticks, record)
+        for record in (False, True)
+        for ticks in (SHORT, LONG)
+    }
 
 
 @pytest.mark.parametrize("record", [False, True], ids=["record=False", "record=True"])
@@ -203,16 +226,27 @@ def test_the_trace_grows_on_disk_by_one_row_per_tick():
     assert trace.row_bytes == 8 * (1 + 5 + 2 + 1 + 1 + 12 + 120) + 24 + 8
     for i in range(5):
         trace.append(
-            time_s=0.1 * i, robot=np.arange(5.0), command=(1.0, 0.0), braking=False, fallback="", admissible=9,
-            true_positions=np.zeros((3, 2)), observed_ids=np.array([2]), observed_positions=np.ones((1, 2)),
-            predicted_ids=np.array([0, 2]), predicted_positions=np.ones((2, HORIZON, 2)), nearest_surface_m=math.inf,
+            time_s=0.1 * i,
+            robot=np.arange(5.0),
+            command=(1.0, 0.0),
+            braking=False,
+            fallback="",
+            admissible=9,
+            true_positions=np.zeros((3, 2)),
+            observed_ids=np.array([2]),
+            observed_positions=np.ones((1, 2)),
+            predicted_ids=np.array([0, 2]),
+            predicted_positions=np.ones((2, HORIZON, 2)),
+            nearest_surface_m=math.inf,
         )
     trace._file.flush()
     assert os.fstat(trace._file.fileno()).st_size == 5 * trace.row_bytes
     arrays = trace.arrays()
     assert arrays["observed_positions"].shape == (5, 3, 2) and np.isnan(arrays["observed_positions"][:, :2]).all()
     assert (arrays["observed_positions"][:, 2] == 1.0).all()
-    assert np.isnan(arrays["predicted_positions"][:, 1]).all() and (arrays["predicted_positions"][:, [0, 2]] == 1.0).all()
+    assert (
+        np.isnan(arrays["predicted_positions"][:, 1]).all() and (arrays["predicted_positions"][:, [0, 2]] == 1.0).all()
+    )
     arrays["robot"][0] = -1.0  # copy-on-write: private to this call
     assert (trace.arrays()["robot"][0] == np.arange(5.0)).all()
     trace.close()

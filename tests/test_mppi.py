@@ -28,7 +28,11 @@ def drive(planner: navkit.LocalPlanner, ticks: int, obstacles=NOTHING, radius=0.
         decision = planner.plan(state, goal, navkit.observations(obstacles, radius, time_s=0.1 * i))
         v, omega = decision.command
         state = navkit.RobotState(
-            state.x + v * 0.1 * math.cos(state.theta), state.y + v * 0.1 * math.sin(state.theta), state.theta + omega * 0.1, v, omega
+            state.x + v * 0.1 * math.cos(state.theta),
+            state.y + v * 0.1 * math.sin(state.theta),
+            state.theta + omega * 0.1,
+            v,
+            omega,
         )
         states.append(state)
         decisions.append(decision)
@@ -39,7 +43,8 @@ STRAIGHT_IS_BEST = {
     # Heading and speed alone: driving straight at full speed would be the best sample, so
     # only the collision constraint's violation cost can make the planner turn.
     "trajectories": {"name": "mppi_sampler", "samples": 500},
-    "predictor": {"name": "static"}, "planner": {"name": "mppi"},
+    "predictor": {"name": "static"},
+    "planner": {"name": "mppi"},
     "constraints": [{"name": "collision"}],
     "cost_terms": [{"name": "heading", "weight": 1.0}, {"name": "velocity", "weight": 1.0}],
 }
@@ -52,7 +57,9 @@ def test_an_obstacle_dead_ahead_is_steered_round(seed):
     # (1.5 - 0.4) / 0.8 = 1.4 s. Contact is a centre distance of 0.4 m.
     obstacle = np.array([[1.5, 0.0]])
     registry = navkit.load_plugins().registry
-    planner = navkit.LocalPlanner(composition_from_table(STRAIGHT_IS_BEST, registry), registry, navkit.RobotLimits(), 0.1)
+    planner = navkit.LocalPlanner(
+        composition_from_table(STRAIGHT_IS_BEST, registry), registry, navkit.RobotLimits(), 0.1
+    )
     planner.reset(seed=seed)
     states, decisions = drive(planner, 60, obstacle)
     centre = np.array([[s.x, s.y] for s in states])
@@ -117,7 +124,9 @@ def test_a_rejected_sample_costs_the_violation_cost_and_still_has_a_finite_score
 
 def test_a_low_temperature_follows_the_best_sample():
     context = make_context(candidates=[[0.1, 0.0], [0.15, 0.3], [0.05, -0.3]])
-    selection = MPPIPlanner(temperature=1e-3, effort_weight=0.0).select(context, _evaluation(context, [0.5, 0.2, 0.9], [True] * 3))
+    selection = MPPIPlanner(temperature=1e-3, effort_weight=0.0).select(
+        context, _evaluation(context, [0.5, 0.2, 0.9], [True] * 3)
+    )
     assert selection.command == pytest.approx((0.15, 0.3))
 
 
@@ -134,8 +143,13 @@ def test_when_every_sample_is_rejected_it_escapes_as_dwa_does_and_says_so():
     context = make_context(obstacle_positions=[[0.3, 0.0]], obstacle_radii=0.3)
     k = context.candidates.shape[0]
     evaluation = CandidateEvaluation(
-        ("a",), np.array([1.0]), np.zeros((1, k)), np.zeros(k, dtype=bool),
-        violation_time_s=np.linspace(0.1, 1.0, k), obstacle_id=np.zeros(k, dtype=np.int64), static_violation=np.zeros(k, dtype=bool),
+        ("a",),
+        np.array([1.0]),
+        np.zeros((1, k)),
+        np.zeros(k, dtype=bool),
+        violation_time_s=np.linspace(0.1, 1.0, k),
+        obstacle_id=np.zeros(k, dtype=np.int64),
+        static_violation=np.zeros(k, dtype=bool),
     )
     selection = MPPIPlanner().select(context, evaluation)
     # The latest first violation is the last candidate's.

@@ -6,17 +6,13 @@ batches span several blocks."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
-
-import navkit
-from navkit.testing import make_context
 from reference_tick import SETTINGS, full, random_context, reference_first_contact
+
+from navkit.testing import make_context
 from navkit_builtins.constraints import CollisionConstraint, PredictedCollisionConstraint
 from navkit_builtins.cost_terms import ClearanceCost, FutureClearanceCost, exponential_proximity
-
 
 
 @pytest.fixture(autouse=True)
@@ -32,7 +28,7 @@ def test_the_blocked_minimum_and_nearest_row_equal_the_full_arrays(n):
         context = random_context(rng, n, covariance=tick % 2 == 1)
         k, h = context.candidates.shape[0], context.time_axis.shape[0]
         if n >= 12:
-            assert k * h * n > 2 ** 13  # spans several blocks of 2^13 (the test sets the block size)
+            assert k * h * n > 2**13  # spans several blocks of 2^13 (the test sets the block size)
         for setting in SETTINGS:
             nearest, rows = context.nearest_obstacle(**setting, rows=True)
             expected, d = full(context, **setting)
@@ -53,16 +49,23 @@ def test_constraints_and_clearance_terms_decide_as_the_full_arrays_do(n):
                 nearest, d = full(context, "current", between_steps=between)
                 want = reference_first_contact(nearest, d, margin, context)
                 for field in ("admissible", "violation_time_s", "obstacle_id"):
-                    assert np.array_equal(getattr(got, field), getattr(want, field), equal_nan=field == "violation_time_s"), field
+                    assert np.array_equal(
+                        getattr(got, field), getattr(want, field), equal_nan=field == "violation_time_s"
+                    ), field
             for kwargs in ({}, {"growth": 1.0}, {"inflation_sigmas": 2.0, "growth": 0.5, "growth_max_m": 0.7}):
                 got = PredictedCollisionConstraint(margin_m=margin, **kwargs).evaluate(context)
                 nearest, d = full(context, "predicted", between_steps=True, **kwargs)
                 want = reference_first_contact(nearest, d, margin, context)
                 for field in ("admissible", "violation_time_s", "obstacle_id"):
-                    assert np.array_equal(getattr(got, field), getattr(want, field), equal_nan=field == "violation_time_s"), field
+                    assert np.array_equal(
+                        getattr(got, field), getattr(want, field), equal_nan=field == "violation_time_s"
+                    ), field
         for measure in ("surface", "centre"):
             per_step = full(context, "current", measure=measure)[0]
-            assert np.array_equal(ClearanceCost(distance=measure).cost(context), exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0))
+            assert np.array_equal(
+                ClearanceCost(distance=measure).cost(context),
+                exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0),
+            )
             for kwargs in ({}, {"growth": 1.0}, {"inflation_sigmas": 1.0}):
                 per_step = full(context, "predicted", measure=measure, **kwargs)[0]
                 expected = exponential_proximity(per_step.min(axis=1), context.d_safe, 5.0)
@@ -74,7 +77,9 @@ def test_a_between_steps_pass_caches_the_sampled_minimum_it_passes_through():
     swept, rows = context.nearest_obstacle("predicted", between_steps=True, growth=1.0, rows=True)
     sampled, none = context.nearest_obstacle("predicted")
     assert none is None and np.array_equal(sampled, context.distance_to_predicted.min(axis=2))
-    assert np.array_equal(swept, context.widen_prediction(context.sweep_distance_to_predicted, 0.0, 1.0, 1.0).min(axis=2))
+    assert np.array_equal(
+        swept, context.widen_prediction(context.sweep_distance_to_predicted, 0.0, 1.0, 1.0).min(axis=2)
+    )
 
 
 def test_the_escape_fallback_ranks_by_the_same_room_as_the_full_sweep():

@@ -23,10 +23,9 @@ import numpy as np
 import pytest
 
 import navkit
+from conftest import SHORT_ROOM, require_extra
 from navkit.errors import PluginError, SignalStop, is_stop, stop_on_signal
 from navkit.testing import install_distribution
-
-from conftest import SHORT_ROOM, require_extra
 
 DIST = "navkit-rogue"
 MODULE = "navkit_rogue_plugin"
@@ -75,7 +74,6 @@ def register_cost_terms():
 '''
 
 
-
 @pytest.fixture
 def world(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
     """The rogue plugin installed in tmp_path/site (on sys.path and PYTHONPATH), a short
@@ -97,7 +95,9 @@ def world(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
 
 
 def navkit_command(*argv: str, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "navkit", *argv], capture_output=True, text=True, timeout=300, **kwargs)
+    return subprocess.run(
+        [sys.executable, "-m", "navkit", *argv], capture_output=True, text=True, timeout=300, **kwargs
+    )
 
 
 # --- the rule --------------------------------------------------------------------------------
@@ -139,7 +139,9 @@ def test_in_a_script_of_the_users_a_keyboard_interrupt_stays_the_users(world):
     registry = navkit.load_plugins().registry
     from navkit.assembly.composition import load_composition
 
-    planner = navkit.LocalPlanner(load_composition(str(world["interrupting"]), registry), registry, navkit.RobotLimits(), 0.1)
+    planner = navkit.LocalPlanner(
+        load_composition(str(world["interrupting"]), registry), registry, navkit.RobotLimits(), 0.1
+    )
     state, obstacles = navkit.RobotState(0.0, 0.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.0)
     with pytest.raises(KeyboardInterrupt) as info:
         for tick in range(3):
@@ -151,8 +153,17 @@ def test_in_a_script_of_the_users_a_keyboard_interrupt_stays_the_users(world):
 
 
 def test_a_plugins_keyboard_interrupt_in_a_serial_comparison_is_named(world):
-    done = navkit_command("compare", str(world["scenario"]), "--planners", str(world["interrupting"]), "--trials", "2",
-                          "--out", str(world["site"].parent / "out"), "--quiet")
+    done = navkit_command(
+        "compare",
+        str(world["scenario"]),
+        "--planners",
+        str(world["interrupting"]),
+        "--trials",
+        "2",
+        "--out",
+        str(world["site"].parent / "out"),
+        "--quiet",
+    )
     assert done.returncode == 2, done.stderr
     err = done.stderr
     assert err.count("\n") == 1 and "Traceback" not in err, err
@@ -162,8 +173,19 @@ def test_a_plugins_keyboard_interrupt_in_a_serial_comparison_is_named(world):
 
 @pytest.mark.slow
 def test_a_plugins_keyboard_interrupt_in_a_pools_worker_is_named(world):
-    done = navkit_command("compare", str(world["scenario"]), "--planners", str(world["interrupting"]), "--trials", "2",
-                          "--jobs", "2", "--out", str(world["site"].parent / "out"), "--quiet")
+    done = navkit_command(
+        "compare",
+        str(world["scenario"]),
+        "--planners",
+        str(world["interrupting"]),
+        "--trials",
+        "2",
+        "--jobs",
+        "2",
+        "--out",
+        str(world["site"].parent / "out"),
+        "--quiet",
+    )
     assert done.returncode == 2, done.stderr
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
     assert "cost term 'interrupting' (plugin 'rogue')" in done.stderr and "no signal did" in done.stderr
@@ -184,8 +206,24 @@ def test_ctrl_c_while_a_component_runs_in_a_serial_comparison_is_the_users(world
     status 130, not an error blamed on the cost term."""
     out = world["site"].parent / "out"
     process = subprocess.Popen(
-        [sys.executable, "-m", "navkit", "compare", str(world["scenario"]), "--planners", str(world["sleepy"]), "--trials", "3",
-         "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        [
+            sys.executable,
+            "-m",
+            "navkit",
+            "compare",
+            str(world["scenario"]),
+            "--planners",
+            str(world["sleepy"]),
+            "--trials",
+            "3",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while not (out / "run.json").is_file() and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -201,8 +239,10 @@ def test_ctrl_c_while_a_component_runs_in_a_serial_comparison_is_the_users(world
 def test_a_plugins_keyboard_interrupt_on_dask_is_an_error_row_not_a_flood(world, tmp_path):
     require_extra("distributed", "dask")
     spec = tmp_path / "spec.toml"
-    spec.write_text(f'scenario = "{world["scenario"]}"\nplanners = ["{world["interrupting"]}"]\n[trials]\nseed = 1\n'
-                    'count = 2\n[axes]\n"cost_terms.interrupting.weight" = [0.5, 2.0]\n')
+    spec.write_text(
+        f'scenario = "{world["scenario"]}"\nplanners = ["{world["interrupting"]}"]\n[trials]\nseed = 1\n'
+        'count = 2\n[axes]\n"cost_terms.interrupting.weight" = [0.5, 2.0]\n'
+    )
     out = tmp_path / "out"
     done = navkit_command("sweep", str(spec), "--out", str(out), "--scheduler", "local", "--jobs", "2", "--quiet")
     assert done.returncode == 0, done.stderr
@@ -228,10 +268,24 @@ def test_compare_with_worker_processes_shows_the_ticks_of_their_episodes(world, 
     monkeypatch.setattr(progress_module, "LINE_EVERY_S", 0.0)  # a line at every call
     scenario = tmp_path / "brief.toml"
     scenario.write_text(SHORT_ROOM.replace("time_limit_s = 5.0", "time_limit_s = 1.5"))  # 15 ticks of 0.2 s or more
-    status = main(["compare", str(scenario), "--planners", str(world["sleepy"]), "--trials", "2", "--jobs", "2",
-                   "--out", str(tmp_path / "out")])
+    status = main(
+        [
+            "compare",
+            str(scenario),
+            "--planners",
+            str(world["sleepy"]),
+            "--trials",
+            "2",
+            "--jobs",
+            "2",
+            "--out",
+            str(tmp_path / "out"),
+        ]
+    )
     assert status == 0
     captured = capsys.readouterr()
     shown = [line for line in captured.err.splitlines() if ": tick " in line]
-    assert any(line.startswith("0/2 trials") and "sleepy: tick " in line and "/15" in line for line in shown), captured.err
+    assert any(line.startswith("0/2 trials") and "sleepy: tick " in line and "/15" in line for line in shown), (
+        captured.err
+    )
     assert "tick" not in captured.out

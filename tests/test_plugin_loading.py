@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.plugin.components import CostTerm
 from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
+from navkit.plugin.components import CostTerm
 from navkit.testing import LifecycleRecorder, install_distribution
 
 # What DESIGN.md says ships built in (the kinds this release implements).
@@ -83,7 +83,11 @@ def external_distribution(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> st
     """Installs (on sys.path) distribution 'navkit-external-zero' with one `navkit` entry point."""
     module_name = "navkit_external_zero_plugin"
     install_distribution(
-        tmp_path, "navkit-external-zero", "1.2.3", {"external_zero": module_name}, {f"{module_name}.py": EXTERNAL_SOURCE}
+        tmp_path,
+        "navkit-external-zero",
+        "1.2.3",
+        {"external_zero": module_name},
+        {f"{module_name}.py": EXTERNAL_SOURCE},
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delenv(DISABLE_EXTERNAL_ENV, raising=False)

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.cli.main import main
 from navkit.assembly.composition import parse_component_spec
-from navkit.experiments.compare import local_planner_for, compare, with_sensors
+from navkit.cli.main import main
+from navkit.experiments.compare import compare, local_planner_for, with_sensors
 from navkit.experiments.prediction_eval import evaluate_predictors
-from navkit.sim.scenario import load_scenario
-from navkit.sim.motion import generate_obstacle_motion
 from navkit.sim.episode import run_episode
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario
 
 STRAIGHT_LINE = """
 name = "straight_line"
@@ -98,7 +98,9 @@ def test_horizon_steps_must_be_whole_control_periods(straight_line, registry):
 
 
 def test_a_spec_with_parameters_is_read_as_toml_values(registry):
-    spec = parse_component_spec('kalman:measurement_std=0.2,dynamics="constant_acceleration"', "predictor", registry, "--predictors")
+    spec = parse_component_spec(
+        'kalman:measurement_std=0.2,dynamics="constant_acceleration"', "predictor", registry, "--predictors"
+    )
     assert spec.name == "kalman" and spec.params == {"measurement_std": 0.2, "dynamics": "constant_acceleration"}
     assert spec.label == 'kalman:measurement_std=0.2,dynamics="constant_acceleration"'
 
@@ -127,7 +129,23 @@ def test_compare_with_a_sensor_chain_records_it_and_differs_from_perfect_sensing
 def test_predict_eval_command_prints_json(capsys, tmp_path):
     path = tmp_path / "straight_line.toml"
     path.write_text(STRAIGHT_LINE)
-    assert main(["predict-eval", str(path), "--predictors", "static", "linear", "--trials", "1", "--horizon-s", "1.0", "--json"]) == 0
+    assert (
+        main(
+            [
+                "predict-eval",
+                str(path),
+                "--predictors",
+                "static",
+                "linear",
+                "--trials",
+                "1",
+                "--horizon-s",
+                "1.0",
+                "--json",
+            ]
+        )
+        == 0
+    )
     document = json.loads(capsys.readouterr().out)
     names = [p["predictor"] for p in document["predictors"]]
     assert names == ["static", "linear"] and document["predictors"][1]["ade_m"] < 1e-9

@@ -178,8 +178,10 @@ def test_linear_predictor_forget_after_must_be_positive():
 
 @settings(max_examples=50, deadline=None)
 @given(
-    x0=st.floats(-5, 5), y0=st.floats(-5, 5),
-    vx=st.floats(-1.05, 1.05), vy=st.floats(-1.05, 1.05),
+    x0=st.floats(-5, 5),
+    y0=st.floats(-5, 5),
+    vx=st.floats(-1.05, 1.05),
+    vy=st.floats(-1.05, 1.05),
     dt=st.floats(0.05, 0.5),
 )
 def test_linear_predictor_is_exact_on_constant_velocity_motion(x0, y0, vx, vy, dt):
@@ -350,7 +352,12 @@ def test_white_noise_batch_evaluates_each_dt_separately():
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"acceleration_std": 0.0}, {"measurement_std": -1.0}, {"initial_velocity_std": float("inf")}, {"forget_after_s": 0.0}],
+    [
+        {"acceleration_std": 0.0},
+        {"measurement_std": -1.0},
+        {"initial_velocity_std": float("inf")},
+        {"forget_after_s": 0.0},
+    ],
 )
 def test_kalman_invalid_parameters_raise(kwargs):
     with pytest.raises(ValueError):

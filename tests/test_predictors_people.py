@@ -14,7 +14,14 @@ import pytest
 
 import navkit
 from navkit.io.pedestrians import read_obsmat
-from navkit_builtins.predictors import IMMPredictor, LinearPredictor, SmoothedPredictor, shrunk, turn_offsets, weighted_line_fit
+from navkit_builtins.predictors import (
+    IMMPredictor,
+    LinearPredictor,
+    SmoothedPredictor,
+    shrunk,
+    turn_offsets,
+    weighted_line_fit,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,7 +35,11 @@ def _observe(predictor, positions, dt=0.4, track_id=1):
 # --- a straight line at constant speed --------------------------------------------------------
 
 
-@pytest.mark.parametrize("predictor", [SmoothedPredictor(), SmoothedPredictor(history=3, shrinkage=100.0), LinearPredictor()], ids=lambda p: f"{p.name}")
+@pytest.mark.parametrize(
+    "predictor",
+    [SmoothedPredictor(), SmoothedPredictor(history=3, shrinkage=100.0), LinearPredictor()],
+    ids=lambda p: f"{p.name}",
+)
 def test_a_straight_track_at_constant_speed_is_predicted_exactly(predictor):
     # (1.0, 0.5) m/s from the origin: every line fit passes through every position, the
     # residuals are 0, so the Wiener gain is 1 and 4.8 s ahead the track is at (7.6, 3.8) m.
@@ -74,7 +85,9 @@ def test_the_fit_weighs_older_observations_by_their_half_life():
     # 0.5 s: t_mean = (0 + 2 + 8) / 7 = 10/7, x_mean = (0 + 0.8 + 4) / 7, sum w (t - t_mean)^2
     # = 18 - 100/7 = 26/7 and sum w (t - t_mean)(x - x_mean) = 8.8 - 48/7 = 13.6/7, so the slope
     # is 13.6 / 26 m per 0.5 s = 68/65 m/s (equal weights would give 1.0 m/s).
-    velocity, _ = weighted_line_fit(np.array([[0.0, 0.5, 1.0]]), np.array([[[0.0, 0.0], [0.4, 0.0], [1.0, 0.0]]]), half_life_s=0.5)
+    velocity, _ = weighted_line_fit(
+        np.array([[0.0, 0.5, 1.0]]), np.array([[[0.0, 0.0], [0.4, 0.0], [1.0, 0.0]]]), half_life_s=0.5
+    )
     assert np.allclose(velocity, [[68 / 65, 0.0]], rtol=1e-12)
 
 
@@ -158,7 +171,10 @@ def test_the_imm_predicts_a_circle_far_better_than_constant_velocity():
 def _noisy_tracks(seed=0, ticks=12, tracks=6):
     rng = np.random.default_rng(seed)
     start, velocity = rng.uniform(-3, 3, (tracks, 2)), rng.normal(0, 1, (tracks, 2))
-    return [navkit.observations(start + 0.4 * k * velocity + rng.normal(0, 0.05, (tracks, 2)), 0.2, time_s=0.4 * k) for k in range(ticks)]
+    return [
+        navkit.observations(start + 0.4 * k * velocity + rng.normal(0, 0.05, (tracks, 2)), 0.2, time_s=0.4 * k)
+        for k in range(ticks)
+    ]
 
 
 @pytest.mark.parametrize("make", [SmoothedPredictor, IMMPredictor], ids=["smoothed", "imm"])
@@ -187,8 +203,13 @@ def test_reset_forgets_every_track(make):
 
 @pytest.mark.parametrize(
     ("make", "key", "value"),
-    [(SmoothedPredictor, "history", 1), (SmoothedPredictor, "half_life_s", 0.0), (SmoothedPredictor, "shrinkage", -1.0),
-     (IMMPredictor, "switch_probability", 1.0), (IMMPredictor, "turn_rate_std", 0.0)],
+    [
+        (SmoothedPredictor, "history", 1),
+        (SmoothedPredictor, "half_life_s", 0.0),
+        (SmoothedPredictor, "shrinkage", -1.0),
+        (IMMPredictor, "switch_probability", 1.0),
+        (IMMPredictor, "turn_rate_std", 0.0),
+    ],
 )
 def test_an_out_of_range_parameter_is_refused_by_name(make, key, value):
     with pytest.raises(ValueError, match=key):

@@ -88,7 +88,9 @@ class ReferenceTracker:
 
     def tracked(self, now_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ids = np.array(list(self.tracks), dtype=np.int64)
-        positions = np.array([tr.position + (now_s - tr.time) * tr.velocity for tr in self.tracks.values()]).reshape(-1, 2)
+        positions = np.array([tr.position + (now_s - tr.time) * tr.velocity for tr in self.tracks.values()]).reshape(
+            -1, 2
+        )
         radii = np.array([tr.radius for tr in self.tracks.values()])
         return ids, positions, radii
 
@@ -121,7 +123,9 @@ def test_tracking_predictors_equal_the_reference_bit_for_bit(kind, seed):
         assert np.array_equal(pred.positions, ref.predict(times))
         assert pred.covariance is None
         if kind == "linear":
-            assert np.array_equal(p.velocities, np.array([ref.tracks[i].velocity for i in obs.ids.tolist()]).reshape(-1, 2))
+            assert np.array_equal(
+                p.velocities, np.array([ref.tracks[i].velocity for i in obs.ids.tolist()]).reshape(-1, 2)
+            )
 
 
 def test_the_sequences_exercise_every_rule():
@@ -174,7 +178,9 @@ class ReferenceKalman:
     is dropped (and restarts when seen again); the same instant again is not a new
     measurement. Tracks: the observed ones in observation order, then coasted ones by id."""
 
-    def __init__(self, dynamics: str, acceleration_std=0.5, measurement_std=0.05, initial_velocity_std=1.0, forget_after_s=1.0):
+    def __init__(
+        self, dynamics: str, acceleration_std=0.5, measurement_std=0.05, initial_velocity_std=1.0, forget_after_s=1.0
+    ):
         self.order = 1 if dynamics == "constant_velocity" else 2
         self.q, self.sz, self.sv, self.forget = acceleration_std, measurement_std, initial_velocity_std, forget_after_s
         self.tracks: dict[int, list] = {}
@@ -192,7 +198,9 @@ class ReferenceKalman:
         kf = KalmanFilter(dim_x=2 * d, dim_z=2)
         kf.x = np.zeros((2 * d, 1))
         kf.x[0, 0], kf.x[d, 0] = z
-        kf.P = np.diag([self.sz**2, self.sv**2] + [self.q**2] * (d - 2) + [self.sz**2, self.sv**2] + [self.q**2] * (d - 2))
+        kf.P = np.diag(
+            [self.sz**2, self.sv**2] + [self.q**2] * (d - 2) + [self.sz**2, self.sv**2] + [self.q**2] * (d - 2)
+        )
         kf.H = np.zeros((2, 2 * d))
         kf.H[0, 0] = kf.H[1, d] = 1.0
         kf.R = np.eye(2) * self.sz**2
@@ -296,7 +304,9 @@ def test_kalman_state_of_an_unknown_track_raises():
 def test_the_reference_transition_is_the_kinematic_one():
     # The reference's F is filterpy's kinematic transition, per axis.
     f = ReferenceKalman("constant_acceleration")._transition(0.3)
-    assert f.shape == (6, 6) and math.isclose(f[0, 2], 0.5 * 0.09) and f[3, 5] == pytest.approx(0.045) and f[0, 3] == 0.0
+    assert (
+        f.shape == (6, 6) and math.isclose(f[0, 2], 0.5 * 0.09) and f[3, 5] == pytest.approx(0.045) and f[0, 3] == 0.0
+    )
 
 
 @pytest.mark.parametrize("dynamics", ["constant_velocity", "constant_acceleration"])
@@ -309,8 +319,12 @@ def test_kalman_and_kalman_batched_agree_to_1e_12(dynamics):
     velocities = rng.uniform(-1, 1, (8, 2))
     for tick in range(40):
         seen = np.flatnonzero(rng.random(8) > 0.15)  # missed detections: coasted tracks
-        obs = ObstacleObservations(seen, positions[seen] + 0.1 * tick * velocities[seen] + rng.normal(0, 0.03, (seen.size, 2)),
-                                   np.full(seen.size, 0.2), 0.1 * tick)
+        obs = ObstacleObservations(
+            seen,
+            positions[seen] + 0.1 * tick * velocities[seen] + rng.normal(0, 0.03, (seen.size, 2)),
+            np.full(seen.size, 0.2),
+            0.1 * tick,
+        )
         for p in (filterpy_based, batched):
             p.observe(obs)
         times = 0.1 * tick + 0.1 * np.arange(1, 21)

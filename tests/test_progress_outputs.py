@@ -69,17 +69,29 @@ def expected_contact_s() -> float:
 def test_run_says_when_and_with_which_obstacle_it_collided(headlong, tmp_path, capsys):
     scenario, planner = headlong
     assert abs(expected_contact_s() - 2.2833) < 1e-3
-    assert main(["run", scenario, "--planner", planner, "--out", str(tmp_path / "out"), "--quiet", "--no-external-plugins"]) == 0
+    assert (
+        main(
+            ["run", scenario, "--planner", planner, "--out", str(tmp_path / "out"), "--quiet", "--no-external-plugins"]
+        )
+        == 0
+    )
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("still_ahead / headlong / seed 1: collision")
-    assert out[1] == f"collision with obstacle 0 at {expected_contact_s():.2f} s (robot at 1.50 m/s, obstacle closing at 0.00 m/s)"
+    assert (
+        out[1]
+        == f"collision with obstacle 0 at {expected_contact_s():.2f} s (robot at 1.50 m/s, obstacle closing at 0.00 m/s)"
+    )
     assert [line for line in out if line.startswith("wrote ")] == [
-        f"wrote {tmp_path / 'out' / name}" for name in ("episode.json", "timing.json", "trace.npz", "trajectory.png")]
+        f"wrote {tmp_path / 'out' / name}" for name in ("episode.json", "timing.json", "trace.npz", "trajectory.png")
+    ]
 
 
 def test_run_shows_ticks_and_gif_frames_and_quiet_shows_nothing(headlong, tmp_path, capsys):
     scenario, planner = headlong
-    assert main(["run", scenario, "--planner", planner, "--out", str(tmp_path / "a"), "--gif", "--no-external-plugins"]) == 0
+    assert (
+        main(["run", scenario, "--planner", planner, "--out", str(tmp_path / "a"), "--gif", "--no-external-plugins"])
+        == 0
+    )
     captured = capsys.readouterr()
     err = captured.err.splitlines()
     ticks = json.loads((tmp_path / "a" / "episode.json").read_text())["ticks"]
@@ -87,14 +99,28 @@ def test_run_shows_ticks_and_gif_frames_and_quiet_shows_nothing(headlong, tmp_pa
     assert err[0] == "1/100 ticks" and err[1].startswith(f"{ticks}/{ticks} ticks") and " in " in err[1]
     assert "GIF frames" in err[-1] and " in " in err[-1]
     assert f"wrote {tmp_path / 'a' / 'trajectory.gif'}" in captured.out
-    assert main(["run", scenario, "--planner", planner, "--out", str(tmp_path / "b"), "--quiet", "--no-external-plugins"]) == 0
+    assert (
+        main(["run", scenario, "--planner", planner, "--out", str(tmp_path / "b"), "--quiet", "--no-external-plugins"])
+        == 0
+    )
     assert capsys.readouterr().err == ""
 
 
 def test_predict_eval_shows_progress_and_writes_its_document(tmp_path, capsys):
     out = tmp_path / "scores.json"
-    argv = ["predict-eval", "head_on", "--predictors", "linear", "--trials", "2", "--horizon-s", "0.5", "--out", str(out),
-            "--no-external-plugins"]
+    argv = [
+        "predict-eval",
+        "head_on",
+        "--predictors",
+        "linear",
+        "--trials",
+        "2",
+        "--horizon-s",
+        "0.5",
+        "--out",
+        str(out),
+        "--no-external-plugins",
+    ]
     assert main(argv) == 0
     captured = capsys.readouterr()
     last = captured.err.splitlines()[-1]
@@ -105,7 +131,18 @@ def test_predict_eval_shows_progress_and_writes_its_document(tmp_path, capsys):
 
 
 def test_predict_eval_without_out_says_it_wrote_nothing_and_keeps_its_json_clean(capsys):
-    base = ["predict-eval", "head_on", "--predictors", "linear", "--trials", "1", "--horizon-s", "0.5", "--quiet", "--no-external-plugins"]
+    base = [
+        "predict-eval",
+        "head_on",
+        "--predictors",
+        "linear",
+        "--trials",
+        "1",
+        "--horizon-s",
+        "0.5",
+        "--quiet",
+        "--no-external-plugins",
+    ]
     assert main(base) == 0
     assert capsys.readouterr().out.splitlines()[-1] == "wrote nothing: give --out FILE to keep the scores"
     assert main([*base, "--json"]) == 0
@@ -116,12 +153,38 @@ def test_predict_eval_without_out_says_it_wrote_nothing_and_keeps_its_json_clean
 
 def test_benchmark_shows_progress_and_says_what_it_wrote(tmp_path, capsys):
     report = tmp_path / "bench.json"
-    argv = ["benchmark", "--presets", "conventional", "--obstacles", "2", "--ticks", "3", "--json", str(report), "--no-external-plugins"]
+    argv = [
+        "benchmark",
+        "--presets",
+        "conventional",
+        "--obstacles",
+        "2",
+        "--ticks",
+        "3",
+        "--json",
+        str(report),
+        "--no-external-plugins",
+    ]
     assert main(argv) == 0
     captured = capsys.readouterr()
     assert captured.out.splitlines()[-1] == f"wrote {report}" and report.is_file()
     assert "ticks" in captured.err.splitlines()[-1] and " in " in captured.err.splitlines()[-1]
-    assert main(["benchmark", "--presets", "conventional", "--obstacles", "2", "--ticks", "3", "--quiet", "--no-external-plugins"]) == 0
+    assert (
+        main(
+            [
+                "benchmark",
+                "--presets",
+                "conventional",
+                "--obstacles",
+                "2",
+                "--ticks",
+                "3",
+                "--quiet",
+                "--no-external-plugins",
+            ]
+        )
+        == 0
+    )
     captured = capsys.readouterr()
     assert captured.err == "" and captured.out.splitlines()[-1] == "wrote nothing: give --json FILE to keep the report"
 

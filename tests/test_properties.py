@@ -17,7 +17,11 @@ from hypothesis import strategies as st
 import navkit
 
 PRESETS = (
-    "conventional", "enhanced", "conventional_mppi", "enhanced_mppi", "enhanced_contingency",
+    "conventional",
+    "enhanced",
+    "conventional_mppi",
+    "enhanced_mppi",
+    "enhanced_contingency",
     str(Path(__file__).with_name("enhanced_contingency_guard_all.toml")),
 )
 LIMITS = navkit.RobotLimits()  # Table 1 of Hahn 2025: v in [0, 1.5] m/s, |omega| <= 1 rad/s
@@ -34,13 +38,17 @@ def ticks(draw: st.DrawFn) -> dict:
     """A robot state (within the limits or up to 0.5 outside them), a goal, and 0-15
     obstacles seen at two instants one control period apart (so velocities are known)."""
     state = navkit.RobotState(
-        draw(coordinate), draw(coordinate), draw(st.floats(-math.pi, math.pi)),
+        draw(coordinate),
+        draw(coordinate),
+        draw(st.floats(-math.pi, math.pi)),
         v=draw(st.floats(LIMITS.v_min - 0.5, LIMITS.v_max + 0.5)),
         omega=draw(st.floats(-LIMITS.omega_max - 0.5, LIMITS.omega_max + 0.5)),
     )
     goal = (draw(coordinate), draw(coordinate))
     n = draw(st.integers(0, 15))
-    positions = np.array(draw(st.lists(st.tuples(coordinate, coordinate), min_size=n, max_size=n)), dtype=float).reshape(n, 2)
+    positions = np.array(
+        draw(st.lists(st.tuples(coordinate, coordinate), min_size=n, max_size=n)), dtype=float
+    ).reshape(n, 2)
     velocities = np.array(draw(st.lists(st.tuples(speed, speed), min_size=n, max_size=n)), dtype=float).reshape(n, 2)
     radius = draw(st.floats(0.05, 0.4))
     return {"state": state, "goal": goal, "before": positions - PERIOD * velocities, "now": positions, "radius": radius}
@@ -69,7 +77,9 @@ def test_command_lies_in_the_dynamic_window(shared_registry, preset: str, tick: 
 @pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
-def test_command_respects_the_robots_limits_even_from_a_state_outside_them(shared_registry, preset: str, tick: dict) -> None:
+def test_command_respects_the_robots_limits_even_from_a_state_outside_them(
+    shared_registry, preset: str, tick: dict
+) -> None:
     v, omega = decide(preset, shared_registry, tick).command
     assert LIMITS.v_min <= v <= LIMITS.v_max and abs(omega) <= LIMITS.omega_max
 
@@ -128,7 +138,9 @@ def test_chosen_candidate_is_admissible_unless_falling_back(shared_registry, pre
 @pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
-def test_normalised_costs_lie_in_the_unit_interval_on_admissible_candidates(shared_registry, preset: str, tick: dict) -> None:
+def test_normalised_costs_lie_in_the_unit_interval_on_admissible_candidates(
+    shared_registry, preset: str, tick: dict
+) -> None:
     # min-max normalisation (both presets) maps each term onto [0, 1].
     e = decide(preset, shared_registry, tick).explanation
     normalised = e.normalised_costs[:, e.admissible]

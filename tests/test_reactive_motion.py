@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.plugin.components import Crowd, CrowdView, ReactiveMotionModel
 from navkit.experiments.compare import local_planner_for
-from navkit.sim.scenario import load_scenario
-from navkit.sim.motion import generate_obstacle_motion, open_loop
+from navkit.plugin.components import Crowd, CrowdView, ReactiveMotionModel
 from navkit.sim.episode import run_episode
+from navkit.sim.motion import generate_obstacle_motion, open_loop
+from navkit.sim.scenario import load_scenario
 
 SEEN: list[CrowdView] = []  # every view a Walker received, for the tests to read
 
@@ -82,7 +82,9 @@ def test_the_trials_motion_holds_only_the_start_of_a_reactive_group(tmp_path, wa
     sc = scenario(tmp_path, walker_registry)
     motion = generate_obstacle_motion(sc, walker_registry, 1)
     assert len(motion.reactive) == 1 and motion.reactive[0].rows == slice(0, 2)
-    assert np.array_equal(motion.positions[:2, 0], [[2.0, -3.0], [4.0, 3.0]]) and np.isnan(motion.positions[:2, 1:]).all()
+    assert (
+        np.array_equal(motion.positions[:2, 0], [[2.0, -3.0], [4.0, 3.0]]) and np.isnan(motion.positions[:2, 1:]).all()
+    )
     assert np.isfinite(motion.positions[2]).all()  # the scripted group is generated as before
 
 
@@ -115,11 +117,17 @@ def test_a_pedestrian_that_waits_for_the_robot_is_where_the_robot_let_it_be(tmp_
     # stays; beside one that drives along +x, until it is past x = 2 + sqrt(3.7^2 - 3^2) = 4.17 m.
     sc = scenario(tmp_path, walker_registry, wait=3.7, limit=8.0)
     motion = generate_obstacle_motion(sc, walker_registry, 1)
-    driving = run_episode(sc, local_planner_for("enhanced", sc, walker_registry), walker_registry, seed=1, motion=motion)
+    driving = run_episode(
+        sc, local_planner_for("enhanced", sc, walker_registry), walker_registry, seed=1, motion=motion
+    )
     still = tmp_path / "still.toml"
-    still.write_text('[predictor]\nname = "static"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "velocity"\nweight = 0.0\n'
-                     '[[cost_terms]]\nname = "heading"\nweight = 1.0\n[trajectories]\nname = "dwa_grid"\nlinear_samples = 1\n')
-    staying = run_episode(sc, local_planner_for(str(still), sc, walker_registry), walker_registry, seed=1, motion=motion, record=True)
+    still.write_text(
+        '[predictor]\nname = "static"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "velocity"\nweight = 0.0\n'
+        '[[cost_terms]]\nname = "heading"\nweight = 1.0\n[trajectories]\nname = "dwa_grid"\nlinear_samples = 1\n'
+    )
+    staying = run_episode(
+        sc, local_planner_for(str(still), sc, walker_registry), walker_registry, seed=1, motion=motion, record=True
+    )
     a, b = driving.trace.arrays(), staying.trace.arrays()
     assert np.array_equal(a["true_positions"][0], b["true_positions"][0])  # the same crowd at the start
     assert np.allclose(b["true_positions"][:, 0], [2.0, -3.0])  # beside the robot that stays: waits throughout
@@ -133,20 +141,33 @@ def test_a_pedestrian_that_waits_for_the_robot_is_where_the_robot_let_it_be(tmp_
 def test_every_planner_of_a_trial_gets_the_same_random_stream(tmp_path, walker_registry):
     sc = scenario(tmp_path, walker_registry, speed=0.0, jitter=0.05)
     motion = generate_obstacle_motion(sc, walker_registry, 7)
-    runs = [run_episode(sc, local_planner_for("enhanced", sc, walker_registry), walker_registry, seed=7, motion=motion) for _ in range(2)]
+    runs = [
+        run_episode(sc, local_planner_for("enhanced", sc, walker_registry), walker_registry, seed=7, motion=motion)
+        for _ in range(2)
+    ]
     first, second = (r.trace.arrays()["true_positions"] for r in runs)
     assert np.array_equal(first, second)
-    other = run_episode(sc, local_planner_for("enhanced", sc, walker_registry), walker_registry, seed=8,
-                        motion=generate_obstacle_motion(sc, walker_registry, 8))
+    other = run_episode(
+        sc,
+        local_planner_for("enhanced", sc, walker_registry),
+        walker_registry,
+        seed=8,
+        motion=generate_obstacle_motion(sc, walker_registry, 8),
+    )
     assert not np.array_equal(other.trace.arrays()["true_positions"][:5, :2], first[:5, :2])
 
 
 def test_the_oracle_predictor_is_refused_among_reactive_obstacles(tmp_path, walker_registry):
     sc = scenario(tmp_path, walker_registry)
     oracle = tmp_path / "oracle.toml"
-    oracle.write_text('[predictor]\nname = "oracle"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "heading"\nweight = 1.0\n')
-    with pytest.raises(navkit.NavkitError, match=r"predictor 'oracle' reads the true future, which .* does not have before the episode: "
-                                                 r"obstacles\[0\]\.motion \(walker\) react to the robot"):
+    oracle.write_text(
+        '[predictor]\nname = "oracle"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "heading"\nweight = 1.0\n'
+    )
+    with pytest.raises(
+        navkit.NavkitError,
+        match=r"predictor 'oracle' reads the true future, which .* does not have before the episode: "
+        r"obstacles\[0\]\.motion \(walker\) react to the robot",
+    ):
         run_episode(sc, local_planner_for(str(oracle), sc, walker_registry), walker_registry, seed=1)
 
 

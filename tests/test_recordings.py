@@ -26,8 +26,8 @@ from hypothesis import strategies as st
 import navkit
 from navkit.errors import ConfigError, NavkitError
 from navkit.io.pedestrians import MAX_ABS_POSITION_M, Recording, read_obsmat
-from navkit.sim.scenario import load_scenario
 from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario
 from navkit_builtins.motion_models import Replay
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +48,9 @@ def _rows(*rows: tuple[float, int, float, float]) -> str:
 
 # Pedestrian 1 walks along x over frames 0..100 (t = 0 .. 4 s), pedestrian 2 along y over
 # frames 0..50 (t = 0 .. 2 s). Line k + 1 of the file is WALK[k].
-WALK = [f"{f} 1 {f / 100} 0 1.0 0 0 0" for f in range(0, 110, 10)] + [f"{f} 2 5.0 0 {f / 100} 0 0 0" for f in range(0, 60, 10)]
+WALK = [f"{f} 1 {f / 100} 0 1.0 0 0 0" for f in range(0, 110, 10)] + [
+    f"{f} 2 5.0 0 {f / 100} 0 0 0" for f in range(0, 60, 10)
+]
 
 
 def _write(tmp_path: Path, lines: list[str] | str, name: str = "walk.txt") -> Path:
@@ -100,8 +102,12 @@ def test_a_velocity_beyond_1000_m_s_is_refused_though_it_is_not_replayed(tmp_pat
 
 @pytest.mark.parametrize(
     "line, column, found, bound",
-    [("2.5 1 0.0 0 1.0 0 0 0", "frame", "2.5", 10**9), ("-10 1 0.0 0 1.0 0 0 0", "frame", "-10", 10**9),
-     ("0 1.5 0.0 0 1.0 0 0 0", "pedestrian_id", "1.5", 10**9), ("0 2e9 0.0 0 1.0 0 0 0", "pedestrian_id", "2e9", 10**9)],
+    [
+        ("2.5 1 0.0 0 1.0 0 0 0", "frame", "2.5", 10**9),
+        ("-10 1 0.0 0 1.0 0 0 0", "frame", "-10", 10**9),
+        ("0 1.5 0.0 0 1.0 0 0 0", "pedestrian_id", "1.5", 10**9),
+        ("0 2e9 0.0 0 1.0 0 0 0", "pedestrian_id", "2e9", 10**9),
+    ],
 )
 def test_a_frame_or_id_that_is_no_whole_number_in_range_is_refused(tmp_path, line, column, found, bound):
     # An id of 1.5 used to be read as 1: a second position of pedestrian 1 at frame 0.
@@ -130,13 +136,18 @@ def test_a_recording_without_a_row_is_refused_without_numpys_warning(tmp_path, t
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # numpy's "input contained no data" used to come first
         message = _refusal(path)
-    assert message == f"{path}: expected rows of 8 numbers (frame pedestrian_id pos_x pos_z pos_y v_x v_z v_y), found none"
+    assert (
+        message == f"{path}: expected rows of 8 numbers (frame pedestrian_id pos_x pos_z pos_y v_x v_z v_y), found none"
+    )
 
 
 def test_a_recording_that_is_not_utf8_text_is_refused_naming_the_byte(tmp_path):
     path = tmp_path / "binary.txt"
     path.write_bytes(b"0 1 0 0 0 0 0 0\n\xff\xfe")  # 16 bytes of text, then 0xff at offset 16
-    assert _refusal(path) == f"{path}: expected a text file of numbers, found byte 0xff at offset 16, which is not UTF-8 text"
+    assert (
+        _refusal(path)
+        == f"{path}: expected a text file of numbers, found byte 0xff at offset 16, which is not UTF-8 text"
+    )
 
 
 def test_comments_blank_lines_and_crlf_line_ends_are_read_and_lines_count_them(tmp_path):
@@ -176,7 +187,9 @@ def test_two_pedestrians_at_one_frame_are_no_repeat(tmp_path):
 def test_rows_in_any_order_are_read_with_each_pedestrians_frames_strictly_increasing(tmp_path):
     # zara01 and zara02 list their rows by pedestrian, not by frame; here pedestrian 1's
     # rows come at frames 20, 0, 10 and pedestrian 2's in between.
-    path = _write(tmp_path, _rows((20, 1, 2.0, 0.0), (10, 2, 7.0, 7.0), (0, 1, 0.0, 0.0), (0, 2, 5.0, 5.0), (10, 1, 1.0, 0.0)))
+    path = _write(
+        tmp_path, _rows((20, 1, 2.0, 0.0), (10, 2, 7.0, 7.0), (0, 1, 0.0, 0.0), (0, 2, 5.0, 5.0), (10, 1, 1.0, 0.0))
+    )
     recording = read_obsmat(path, frame_rate_hz=25.0)
     (t1, xy1), (t2, xy2) = recording.tracks
     np.testing.assert_array_equal(t1, [0.0, 0.4, 0.8])  # frames 0, 10, 20 at 25 Hz
@@ -209,14 +222,20 @@ def test_a_fifo_is_refused_without_waiting_for_a_writer(tmp_path):
     os.mkfifo(fifo)
     error = _read_in_a_thread(fifo)
     assert error is not None, "reading a FIFO hung"
-    assert isinstance(error, ConfigError) and str(error) == f"{fifo}: expected a regular recording file, found a FIFO, socket or device"
+    assert (
+        isinstance(error, ConfigError)
+        and str(error) == f"{fifo}: expected a regular recording file, found a FIFO, socket or device"
+    )
 
 
 @pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero")
 def test_dev_zero_is_refused_without_reading_it():
     error = _read_in_a_thread(Path("/dev/zero"))
     assert error is not None, "reading /dev/zero did not stop"
-    assert isinstance(error, ConfigError) and str(error) == "/dev/zero: expected a regular recording file, found a FIFO, socket or device"
+    assert (
+        isinstance(error, ConfigError)
+        and str(error) == "/dev/zero: expected a regular recording file, found a FIFO, socket or device"
+    )
 
 
 def test_a_recording_over_256_mib_is_refused_before_it_is_read(tmp_path):
@@ -233,20 +252,28 @@ def test_a_directory_and_a_missing_file_are_refused_by_name(tmp_path):
 
 def test_an_id_asked_for_beyond_any_integer_is_not_in_the_recording_not_an_overflow(tmp_path):
     path = _write(tmp_path, WALK)
-    assert _refusal(path, pedestrians=[1, 2**70]) == f"{path}: pedestrian {2**70} is not in the recording (its 2 ids run from 1 to 2)"
+    assert (
+        _refusal(path, pedestrians=[1, 2**70])
+        == f"{path}: pedestrian {2**70} is not in the recording (its 2 ids run from 1 to 2)"
+    )
 
 
 def test_a_frame_rate_that_makes_a_frame_an_infinite_time_is_refused(tmp_path):
     # 100 / 1e-310 overflows: frame 100 would be at t = inf.
     path = _write(tmp_path, WALK)
-    assert _refusal(path, frame_rate_hz=1e-310) == f"{path}: frame_rate_hz: a frame rate of 1e-310 Hz makes frame 100 an infinite time: expected a video's frame rate"
+    assert (
+        _refusal(path, frame_rate_hz=1e-310)
+        == f"{path}: frame_rate_hz: a frame rate of 1e-310 Hz makes frame 100 an infinite time: expected a video's frame rate"
+    )
 
 
 # --- the replay's start --------------------------------------------------------------------
 
 
 def _replay(tmp_path: Path, times_s, **params) -> np.ndarray:
-    return Replay(file="walk.txt", frame_rate_hz=25.0, **params).generate(None, np.asarray(times_s, dtype=float), None, scenario_dir=str(tmp_path))
+    return Replay(file="walk.txt", frame_rate_hz=25.0, **params).generate(
+        None, np.asarray(times_s, dtype=float), None, scenario_dir=str(tmp_path)
+    )
 
 
 def test_a_start_after_the_recordings_end_is_refused_naming_the_span(tmp_path):
@@ -263,19 +290,31 @@ def test_a_start_after_the_recordings_end_is_refused_naming_the_span(tmp_path):
 def test_a_start_before_the_recordings_first_annotation_is_refused_given_or_left_out(tmp_path):
     # Frames 50..150 at 25 Hz: t = 2 to 6 s.
     path = _write(tmp_path, [f"{f} 1 0.0 0 0.0 0 0 0" for f in range(50, 160, 10)])
-    with pytest.raises(ConfigError, match=re.escape("start_s: 1 s is before the first annotation: expected a start inside "
-                                                    "the recording's annotated span, t = 2 to 6 s (frames 50 to 150 at 25 Hz)")):
+    with pytest.raises(
+        ConfigError,
+        match=re.escape(
+            "start_s: 1 s is before the first annotation: expected a start inside "
+            "the recording's annotated span, t = 2 to 6 s (frames 50 to 150 at 25 Hz)"
+        ),
+    ):
         _replay(tmp_path, [0.0, 0.1], start_s=1.0)
     with pytest.raises(ConfigError) as caught:
         _replay(tmp_path, [0.0, 0.1])
-    assert str(caught.value).startswith(f"{path}: start_s: left out, so the start is 0 s, which is before the first annotation")
+    assert str(caught.value).startswith(
+        f"{path}: start_s: left out, so the start is 0 s, which is before the first annotation"
+    )
 
 
 def test_the_span_is_that_of_the_replayed_pedestrians(tmp_path):
     # Pedestrian 2 alone ends at frame 50, t = 2 s: a start at 3 s, inside pedestrian 1's, is refused.
     _write(tmp_path, WALK)
-    with pytest.raises(ConfigError, match=re.escape("3 s is after the last annotation: expected a start inside the replayed "
-                                                    "pedestrians' annotated span, t = 0 to 2 s")):
+    with pytest.raises(
+        ConfigError,
+        match=re.escape(
+            "3 s is after the last annotation: expected a start inside the replayed "
+            "pedestrians' annotated span, t = 0 to 2 s"
+        ),
+    ):
         _replay(tmp_path, [0.0, 0.1], start_s=3.0, pedestrians=(2,))
 
 
@@ -325,30 +364,60 @@ def test_a_scenarios_start_past_the_end_is_refused_when_the_first_trials_motion_
 
 
 def _navkit(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "navkit", *args], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "navkit", *args], capture_output=True, text=True, cwd=tmp_path, timeout=120
+    )
 
 
 @pytest.mark.parametrize(
     "recording, motion, message",
     [
-        (WALK + ["20 2 99.0 0 99.0 0 0 0"], "annotation_step_s = 0.4",
-         "lines 14 and 18: both annotate pedestrian 2 at frame 20: expected at most one row per (frame, pedestrian_id)"),
-        (_with(3, "20 1 nan 0 1.0 0 0 0"), "annotation_step_s = 0.4", "line 3, pos_x: expected a finite number, found nan"),
+        (
+            WALK + ["20 2 99.0 0 99.0 0 0 0"],
+            "annotation_step_s = 0.4",
+            "lines 14 and 18: both annotate pedestrian 2 at frame 20: expected at most one row per (frame, pedestrian_id)",
+        ),
+        (
+            _with(3, "20 1 nan 0 1.0 0 0 0"),
+            "annotation_step_s = 0.4",
+            "line 3, pos_x: expected a finite number, found nan",
+        ),
         (WALK, "annotation_step_s = 0.4, start_s = 100.0", "start_s: 100 s is after the last annotation"),
     ],
     ids=["repeated_row", "nan", "start_past_the_end"],
 )
 def test_navkit_run_refuses_a_bad_recording_in_one_line_with_status_2(tmp_path, recording, motion, message):
     path = _write(tmp_path, recording)
-    done = _navkit(tmp_path, "run", str(_scenario(tmp_path, motion)), "--planner", "enhanced", "--out", str(tmp_path / "out"), "--quiet")
+    done = _navkit(
+        tmp_path,
+        "run",
+        str(_scenario(tmp_path, motion)),
+        "--planner",
+        "enhanced",
+        "--out",
+        str(tmp_path / "out"),
+        "--quiet",
+    )
     assert (done.returncode, done.stdout) == (2, "")
-    assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"navkit: error: {path}: ") and message in done.stderr
+    assert (
+        done.stderr.count("\n") == 1 and done.stderr.startswith(f"navkit: error: {path}: ") and message in done.stderr
+    )
 
 
 def test_navkit_compare_refuses_a_fifo_recording_in_one_line_without_hanging(tmp_path):
     os.mkfifo(tmp_path / "walk.txt")
-    done = _navkit(tmp_path, "compare", str(_scenario(tmp_path, "annotation_step_s = 0.4")), "--planners", "enhanced",
-                   "--trials", "2", "--out", str(tmp_path / "out"), "--quiet")
+    done = _navkit(
+        tmp_path,
+        "compare",
+        str(_scenario(tmp_path, "annotation_step_s = 0.4")),
+        "--planners",
+        "enhanced",
+        "--trials",
+        "2",
+        "--out",
+        str(tmp_path / "out"),
+        "--quiet",
+    )
     assert done.returncode == 2 and done.stderr.count("\n") == 1
     # Refused where the run's identity digests the files its components read, before run.json.
     assert f"{tmp_path / 'walk.txt'}: expected a regular data file, found a FIFO, socket or device" in done.stderr
@@ -370,7 +439,9 @@ def _reading_before_the_checks(path: Path, rate: float) -> list[tuple[np.ndarray
     return tracks
 
 
-@pytest.mark.parametrize("name, rate", [("eth", 15.0), ("hotel", 25.0), ("univ", 25.0), ("zara01", 25.0), ("zara02", 25.0)])
+@pytest.mark.parametrize(
+    "name, rate", [("eth", 15.0), ("hotel", 25.0), ("univ", 25.0), ("zara01", 25.0), ("zara02", 25.0)]
+)
 def test_the_eth_and_ucy_recordings_read_to_the_same_arrays_as_before(name, rate):
     path = PEDESTRIANS_DIR / f"{name}.obsmat.txt"
     if not path.is_file():
@@ -385,7 +456,25 @@ def test_the_eth_and_ucy_recordings_read_to_the_same_arrays_as_before(name, rate
 # --- fuzz ----------------------------------------------------------------------------------
 
 
-_BAD_CELLS = ["nan", "inf", "-inf", "1e300", "-1e400", "100000.5", "2.5", "-1", "abc", "1_0", "0x1", "", "#", "\x00", "1e", "..", "\u0661"]
+_BAD_CELLS = [
+    "nan",
+    "inf",
+    "-inf",
+    "1e300",
+    "-1e400",
+    "100000.5",
+    "2.5",
+    "-1",
+    "abc",
+    "1_0",
+    "0x1",
+    "",
+    "#",
+    "\x00",
+    "1e",
+    "..",
+    "\u0661",
+]
 
 
 @st.composite
@@ -448,19 +537,31 @@ def _reference(data: bytes) -> list[tuple[int, float, float, float]] | None:
 def _check(recording: Recording, data: bytes, rate: float) -> None:
     """The invariants of a recording read: sorted unique ids, each track finite, within the
     bound, its times strictly increasing; and, where the oracle has a say, every row."""
-    assert recording.ids.dtype == np.int64 and np.all(np.diff(recording.ids) > 0) and len(recording.tracks) == len(recording.ids)
+    assert (
+        recording.ids.dtype == np.int64
+        and np.all(np.diff(recording.ids) > 0)
+        and len(recording.tracks) == len(recording.ids)
+    )
     for times, xy in recording.tracks:
         assert times.ndim == 1 and xy.shape == (times.size, 2) and times.size >= 1
         assert np.isfinite(times).all() and np.isfinite(xy).all() and np.all(np.abs(xy) <= MAX_ABS_POSITION_M)
         assert np.all(np.diff(times) > 0)
     reference = _reference(data)
     if reference is not None:
-        read = sorted((int(i), float(t), float(x), float(y)) for i, (times, xy) in zip(recording.ids, recording.tracks)
-                      for t, (x, y) in zip(times, xy))
+        read = sorted(
+            (int(i), float(t), float(x), float(y))
+            for i, (times, xy) in zip(recording.ids, recording.tracks)
+            for t, (x, y) in zip(times, xy)
+        )
         assert read == sorted((p, f / rate, x, y) for p, f, x, y in reference)
 
 
-@settings(max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=300,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(data=_recordings() | st.binary(max_size=200), by_step=st.booleans())
 def test_the_reader_reads_a_recording_that_keeps_every_rule_or_raises_navkits_error(tmp_path, data, by_step):
     path = tmp_path / "fuzz.txt"
@@ -477,17 +578,33 @@ def test_the_reader_reads_a_recording_that_keeps_every_rule_or_raises_navkits_er
 @pytest.mark.parametrize(
     "recording, motion, message",
     [
-        (_with(3, "20 1 nan 0 1.0 0 0 0"), "annotation_step_s = 0.4", "line 3, pos_x: expected a finite number, found nan"),
+        (
+            _with(3, "20 1 nan 0 1.0 0 0 0"),
+            "annotation_step_s = 0.4",
+            "line 3, pos_x: expected a finite number, found nan",
+        ),
         (WALK, "annotation_step_s = 0.4, start_s = 100.0", "start_s: 100 s is after the last annotation"),
     ],
     ids=["nan", "start_past_the_end"],
 )
-def test_compare_refuses_a_bad_recording_before_run_json_and_runs_once_it_is_mended(tmp_path, recording, motion, message):
+def test_compare_refuses_a_bad_recording_before_run_json_and_runs_once_it_is_mended(
+    tmp_path, recording, motion, message
+):
     """Before, compare wrote run.json, then trial 1 refused the recording; the mended recording
     then had another digest, so the rerun was refused as another run's."""
     path = _write(tmp_path, recording)
     scenario = _scenario(tmp_path, motion)
-    argv = ("compare", str(scenario), "--planners", "enhanced", "--trials", "1", "--out", str(tmp_path / "out"), "--quiet")
+    argv = (
+        "compare",
+        str(scenario),
+        "--planners",
+        "enhanced",
+        "--trials",
+        "1",
+        "--out",
+        str(tmp_path / "out"),
+        "--quiet",
+    )
     done = _navkit(tmp_path, *argv)
     assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
     assert f"{scenario}: obstacles[0].motion: motion model 'replay' reads {path}: {message}" in done.stderr

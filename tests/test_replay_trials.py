@@ -13,9 +13,8 @@ import pytest
 import navkit
 from navkit.errors import ConfigError
 from navkit.io.pedestrians import BusyRegion, busy_instants, read_obsmat
+from navkit.sim.motion import generate_obstacle_motion, replay_start_times
 from navkit.sim.scenario import load_scenario
-from navkit.sim.motion import generate_obstacle_motion
-from navkit.sim.motion import replay_start_times
 from navkit_builtins.motion_models import Replay
 
 
@@ -158,11 +157,15 @@ def _walk(tmp_path, step):
     return _write(tmp_path / "walk.txt", [(step * k, 1, 0.1 * k * k, 0.05 * k) for k in range(9)])
 
 
-@pytest.mark.parametrize("step, rate", [(6, 15.0), (10, 25.0)], ids=["eth_6_frames_at_15_fps", "ucy_10_frames_at_25_fps"])
+@pytest.mark.parametrize(
+    "step, rate", [(6, 15.0), (10, 25.0)], ids=["eth_6_frames_at_15_fps", "ucy_10_frames_at_25_fps"]
+)
 def test_replayed_positions_and_speeds_match_the_recordings_finite_differences(tmp_path, step, rate):
     _walk(tmp_path, step)
     times = 0.1 * np.arange(33)  # 3.2 s of 0.1 s ticks: every fourth tick an annotation (0.4 s)
-    positions = Replay(file="walk.txt", annotation_step_s=0.4).generate(None, times, None, scenario_dir=str(tmp_path))[0]
+    positions = Replay(file="walk.txt", annotation_step_s=0.4).generate(None, times, None, scenario_dir=str(tmp_path))[
+        0
+    ]
     k = np.arange(9)
     recorded = np.column_stack([0.1 * k * k, 0.05 * k])
     assert np.allclose(positions[::4], recorded, atol=1e-12)

@@ -150,8 +150,11 @@ def test_each_candidate_is_rolled_out_independently():
 
 @settings(max_examples=60, deadline=None)
 @given(
-    x=st.floats(-10, 10), y=st.floats(-10, 10), theta=st.floats(-math.pi, math.pi),
-    v=st.floats(0.0, 1.5), omega=st.floats(-1.0, 1.0),
+    x=st.floats(-10, 10),
+    y=st.floats(-10, 10),
+    theta=st.floats(-math.pi, math.pi),
+    v=st.floats(0.0, 1.5),
+    omega=st.floats(-1.0, 1.0),
 )
 def test_every_euler_step_moves_v_dt_along_the_heading_at_its_start(x, y, theta, v, omega):
     dt = 0.1

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 import navkit.experiments.compare as experiments
-from navkit.experiments import pool
 from navkit.cli.main import main
+from navkit.experiments import pool
 from navkit.experiments.runstore import TRIALS, check_output_folder
 from navkit.io.atomic import OutputError
 
@@ -26,8 +26,21 @@ PLANNERS = ["conventional", "enhanced"]
 
 
 def command(out: Path, *extra: str, trials: int = 4, seed: int = 5) -> list[str]:
-    return ["compare", SCENARIO, "--planners", *PLANNERS, "--trials", str(trials), "--seed", str(seed),
-            "--out", str(out), "--quiet", "--no-external-plugins", *extra]
+    return [
+        "compare",
+        SCENARIO,
+        "--planners",
+        *PLANNERS,
+        "--trials",
+        str(trials),
+        "--seed",
+        str(seed),
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-external-plugins",
+        *extra,
+    ]
 
 
 def results(out: Path) -> dict:
@@ -266,7 +279,10 @@ def test_an_error_inside_a_trial_names_the_trial_the_seed_and_the_planner(tmp_pa
 
     monkeypatch.setattr(experiments, "run_episode", failing)  # forked workers inherit it
     err = one_line_error(capsys, command(tmp_path / "out", "--jobs", str(jobs), trials=3, seed=5))
-    assert "trial 3 (seed 7), planner 'enhanced': cost term 'risk' (plugin 'x') raised in cost at t=1.200 s: ValueError: boom" in err
+    assert (
+        "trial 3 (seed 7), planner 'enhanced': cost term 'risk' (plugin 'x') raised in cost at t=1.200 s: ValueError: boom"
+        in err
+    )
 
 
 def test_a_line_that_is_not_a_trial_is_dropped_not_fatal(tmp_path):
@@ -300,7 +316,9 @@ def test_trials_finished_beside_a_failing_one_are_kept(tmp_path, monkeypatch):
 
     monkeypatch.setattr(pool, "ProcessPoolExecutor", Pool)
     with pytest.raises(RuntimeError, match="boom"):
-        pool.run_pool_once([(2, 2), (1, 1)], 2, (), lambda trial, rows: recorded.append(trial), initializer=print, run=print)
+        pool.run_pool_once(
+            [(2, 2), (1, 1)], 2, (), lambda trial, rows: recorded.append(trial), initializer=print, run=print
+        )
     assert recorded == [1]
 
 
@@ -309,7 +327,6 @@ def test_another_plot_trial_is_the_same_run_and_replaces_the_figure(tmp_path):
     assert main(command(out, "--plot-trial", "2", trials=2)) == 0
     assert main(command(out, "--plot-trial", "1", trials=2)) == 0  # resumed: no refusal
     assert (out / "trajectories_trial1.png").is_file() and not (out / "trajectories_trial2.png").exists()
-
 
 
 def test_outputs_get_the_mode_of_a_new_file_not_a_private_one(tmp_path):
@@ -423,8 +440,17 @@ def test_a_pool_whose_worker_is_lost_each_time_gives_up_after_its_restarts_sayin
 
     said = []
     with pytest.raises(WorkerLost) as info:
-        run_in_workers([(1, 5)], 1, (), lambda key, rows: None, key=lambda task: task[0], say=said.append, unit="trials",
-                       initializer=_nothing_to_prepare, run=_end_this_worker)
+        run_in_workers(
+            [(1, 5)],
+            1,
+            (),
+            lambda key, rows: None,
+            key=lambda task: task[0],
+            say=said.append,
+            unit="trials",
+            initializer=_nothing_to_prepare,
+            run=_end_this_worker,
+        )
     assert POOL_RESTARTS == 2 and len(said) == 2  # the pool started three times in all
     assert said[0].endswith("restarting the pool for the 1 trial left (1 of 2 restarts)")
     assert said[1].endswith("(2 of 2 restarts)")
@@ -440,4 +466,7 @@ def test_a_comparison_whose_pool_gives_up_says_what_is_saved_and_how_to_resume(t
     monkeypatch.setattr(experiments, "run_in_workers", lost)
     out = tmp_path / "lost"
     err = one_line_error(capsys, command(out, "--jobs", "2", trials=2))
-    assert f"3 times (killed, or out of memory?); 0 of 2 trials saved in {out}; run the same command again to resume" in err
+    assert (
+        f"3 times (killed, or out of memory?); 0 of 2 trials saved in {out}; run the same command again to resume"
+        in err
+    )

@@ -16,8 +16,8 @@ import pytest
 
 import navkit
 import navkit.experiments.compare as experiments
-from navkit.cli.main import main
 from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
+from navkit.cli.main import main
 from navkit.experiments.provenance import code_digests, composition_specs, run_inputs, scenario_specs
 from navkit.testing import install_distribution
 
@@ -68,9 +68,23 @@ def replay_world(tmp_path: Path) -> tuple[Path, Path]:
     return scenario, tmp_path / "walk.txt"
 
 
-def compare(scenario: Path | str, out: Path, *extra: str, planners=("conventional",), trials: int = 1, seed: int = 3) -> list[str]:
-    return ["compare", str(scenario), "--planners", *planners, "--trials", str(trials), "--seed", str(seed),
-            "--out", str(out), "--quiet", *extra]
+def compare(
+    scenario: Path | str, out: Path, *extra: str, planners=("conventional",), trials: int = 1, seed: int = 3
+) -> list[str]:
+    return [
+        "compare",
+        str(scenario),
+        "--planners",
+        *planners,
+        "--trials",
+        str(trials),
+        "--seed",
+        str(seed),
+        "--out",
+        str(out),
+        "--quiet",
+        *extra,
+    ]
 
 
 def refused(capsys, argv) -> str:
@@ -133,14 +147,16 @@ def test_a_recording_that_is_a_fifo_is_refused_without_reading_it(tmp_path, caps
 
 
 def test_every_points_recording_is_part_of_a_sweeps_identity(tmp_path, registry):
-    from navkit.experiments.sweep.spec import load_sweep_spec
     from navkit.experiments.sweep.run import sweep_inputs
+    from navkit.experiments.sweep.spec import load_sweep_spec
 
     scenario, first = replay_world(tmp_path)
     second = walk(tmp_path / "walk_b.txt", y=3.0)
     spec = tmp_path / "spec.toml"
-    spec.write_text('scenario = "replayed_walk.toml"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = 1\n'
-                    '[axes]\n"obstacles[0].motion.file" = ["walk.txt", "walk_b.txt"]\n')
+    spec.write_text(
+        'scenario = "replayed_walk.toml"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = 1\n'
+        '[axes]\n"obstacles[0].motion.file" = ["walk.txt", "walk_b.txt"]\n'
+    )
     inputs = sweep_inputs(load_sweep_spec(spec, registry).resolved, registry)
     # The base point and the first value read walk.txt, the second walk_b.txt.
     assert inputs["recordings"] == {str(first): sha256(first), str(second): sha256(second)}
@@ -193,8 +209,10 @@ def code_sha256(module_file: Path) -> str:
 
 def steady_composition(tmp_path: Path) -> Path:
     path = tmp_path / "steady.toml"
-    path.write_text('[predictor]\nname = "linear"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "heading"\nweight = 1.0\n'
-                    '[[cost_terms]]\nname = "idprobe_steady"\nweight = 0.5\n')
+    path.write_text(
+        '[predictor]\nname = "linear"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "heading"\nweight = 1.0\n'
+        '[[cost_terms]]\nname = "idprobe_steady"\nweight = 0.5\n'
+    )
     return path
 
 
@@ -207,10 +225,15 @@ def test_changed_plugin_code_is_refused_on_resume_naming_the_distribution(tmp_pa
     assert main(argv) == 0
     before = code_sha256(probe_plugin)
     assert identity(out)["code"][DIST] == {"version": VERSION, "sha256": before}
-    probe_plugin.write_text(PLUGIN_SOURCE.replace("abs(context.candidates[:, 1])", "2.0 * abs(context.candidates[:, 1])"))
+    probe_plugin.write_text(
+        PLUGIN_SOURCE.replace("abs(context.candidates[:, 1])", "2.0 * abs(context.candidates[:, 1])")
+    )
     after = code_sha256(probe_plugin)
     err = refused(capsys, argv)
-    assert f"code of {DIST}: version {VERSION}, sha256 {before[:12]}... there, version {VERSION}, sha256 {after[:12]}... now" in err
+    assert (
+        f"code of {DIST}: version {VERSION}, sha256 {before[:12]}... there, version {VERSION}, sha256 {after[:12]}... now"
+        in err
+    )
 
 
 def test_the_code_digest_covers_the_plugins_in_use_follows_an_edit_and_is_the_same_twice(tmp_path, probe_plugin):
@@ -232,7 +255,10 @@ def test_a_scenarios_motion_models_and_sensors_are_the_components_it_uses(regist
     from navkit.sim.scenario import load_scenario
 
     scenario = load_scenario("case_i1", registry)
-    assert [(s.kind, s.name) for s in scenario_specs(scenario)] == [("motion_model", "constant_velocity"), ("sensor", "perfect")]
+    assert [(s.kind, s.name) for s in scenario_specs(scenario)] == [
+        ("motion_model", "constant_velocity"),
+        ("sensor", "perfect"),
+    ]
     inputs = run_inputs([scenario], [navkit.load_composition("conventional", registry)], registry)
     assert inputs["recordings"] == {} and sorted(inputs["code"]) == ["navkit"]
 
@@ -303,7 +329,11 @@ def test_a_damaged_run_json_beside_another_runs_trial_is_still_refused(tmp_path,
     (out / "run.json").write_text("{")
     before = {name: (out / name).read_bytes() for name in ("run.json", "trials.jsonl")}
     err = refused(capsys, argv)
-    assert "run.json is damaged" in err and "trials.jsonl line 2 holds trial 2 of another run" in err and "--overwrite" in err
+    assert (
+        "run.json is damaged" in err
+        and "trials.jsonl line 2 holds trial 2 of another run" in err
+        and "--overwrite" in err
+    )
     assert {name: (out / name).read_bytes() for name in before} == before
 
 
@@ -339,7 +369,9 @@ def test_a_bad_composition_leaves_no_record(tmp_path, capsys):
     room = tmp_path / "empty_room.toml"
     room.write_text(EMPTY_SCENARIO)
     bad = tmp_path / "bad.toml"
-    bad.write_text('[predictor]\nname = "linear"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "heading"\nweight = -1.0\n')
+    bad.write_text(
+        '[predictor]\nname = "linear"\n[planner]\nname = "dwa"\n[[cost_terms]]\nname = "heading"\nweight = -1.0\n'
+    )
     out = tmp_path / "out"
     err = refused(capsys, compare(room, out, "--no-external-plugins", planners=(str(bad),)))
     assert f"{bad}: cost_terms[0].weight: expected a finite number >= 0, found -1.0" in err
@@ -350,8 +382,10 @@ def test_a_bad_composition_leaves_no_record(tmp_path, capsys):
 def test_a_bad_sweep_spec_leaves_no_record_and_the_fixed_spec_runs_without_overwrite(tmp_path, capsys):
     (tmp_path / "empty_room.toml").write_text(EMPTY_SCENARIO)
     spec = tmp_path / "spec.toml"
-    text = ('scenario = "empty_room.toml"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = 1\n'
-            '[axes]\n"cost_terms.heading.weight" = [{}]\n')
+    text = (
+        'scenario = "empty_room.toml"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = 1\n'
+        '[axes]\n"cost_terms.heading.weight" = [{}]\n'
+    )
     spec.write_text(text.format("-0.5"))
     out = tmp_path / "out"
     argv = ["sweep", str(spec), "--out", str(out), "--jobs", "1", "--quiet", "--no-external-plugins"]
@@ -367,8 +401,10 @@ def test_a_bad_sweep_spec_leaves_no_record_and_the_fixed_spec_runs_without_overw
 def small_sweep(tmp_path: Path, trials: int = 2) -> tuple[list[str], Path]:
     (tmp_path / "empty_room.toml").write_text(EMPTY_SCENARIO)
     spec = tmp_path / "spec.toml"
-    spec.write_text(f'scenario = "empty_room.toml"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = {trials}\n'
-                    '[axes]\n"cost_terms.heading.weight" = [0.5]\n')
+    spec.write_text(
+        f'scenario = "empty_room.toml"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = {trials}\n'
+        '[axes]\n"cost_terms.heading.weight" = [0.5]\n'
+    )
     out = tmp_path / "out"
     return ["sweep", str(spec), "--out", str(out), "--jobs", "1", "--quiet", "--no-external-plugins"], out
 
@@ -382,12 +418,21 @@ def write_log(out: Path, lines: list[dict]) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("tamper", "says"), [
-    (lambda lines: lines + [lines[0]], "episodes.jsonl line 5 holds episode 0 a second time"),
-    (lambda lines: lines + [dict(lines[0], episode=74)], "line 5 holds episode 74, which this run does not have"),
-    (lambda lines: [lines[0], dict(lines[1], task=lines[0]["task"]), *lines[2:]], "line 2 holds episode 1 of another run"),
-    (lambda lines: [lines[0], {k: v for k, v in lines[1].items() if k != "task"}, *lines[2:]], "episode 1 without the task digest"),
-])
+@pytest.mark.parametrize(
+    ("tamper", "says"),
+    [
+        (lambda lines: lines + [lines[0]], "episodes.jsonl line 5 holds episode 0 a second time"),
+        (lambda lines: lines + [dict(lines[0], episode=74)], "line 5 holds episode 74, which this run does not have"),
+        (
+            lambda lines: [lines[0], dict(lines[1], task=lines[0]["task"]), *lines[2:]],
+            "line 2 holds episode 1 of another run",
+        ),
+        (
+            lambda lines: [lines[0], {k: v for k, v in lines[1].items() if k != "task"}, *lines[2:]],
+            "episode 1 without the task digest",
+        ),
+    ],
+)
 def test_report_refuses_a_foreign_repeated_or_out_of_range_row_by_name(tmp_path, capsys, tamper, says):
     argv, out = small_sweep(tmp_path)
     assert main(argv) == 0
@@ -428,7 +473,7 @@ def test_a_sweeps_episode_proof_covers_its_inputs(tmp_path, capsys):
     assert f"code of navkit: version {navkit.__version__}, sha256 000000000000... there" in err
 
 
-SCRIPT_WITH_ITS_OWN_COST_TERM = '''
+SCRIPT_WITH_ITS_OWN_COST_TERM = """
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -457,7 +502,7 @@ folder = Path(sys.argv[1])
 plugins = navkit.load_plugins(load_external=False, plugins=[Plugin()])
 run = run_sweep(load_sweep_spec(folder / "spec.toml", plugins.registry), folder / "out", plugins.registry, jobs=1)
 print(run.episodes)
-'''
+"""
 
 
 @pytest.mark.slow
@@ -470,8 +515,10 @@ def test_a_sweep_of_a_component_defined_in_the_users_script_digests_the_script(t
 
     (tmp_path / "s.toml").write_text(SHORT_ROOM)
     (tmp_path / "c.toml").write_text('extends = "enhanced"\n[[cost_terms]]\nname = "mine"\nweight = 1.0\n')
-    (tmp_path / "spec.toml").write_text('scenario = "s.toml"\nplanners = ["c.toml"]\n[trials]\nseed = 1\ncount = 1\n'
-                                        '[axes]\n"cost_terms.mine.weight" = [0.5, 1.0]\n')
+    (tmp_path / "spec.toml").write_text(
+        'scenario = "s.toml"\nplanners = ["c.toml"]\n[trials]\nseed = 1\ncount = 1\n'
+        '[axes]\n"cost_terms.mine.weight" = [0.5, 1.0]\n'
+    )
     script = tmp_path / "mine.py"
     script.write_text(SCRIPT_WITH_ITS_OWN_COST_TERM)
     done = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=300)

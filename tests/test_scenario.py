@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import navkit
-from navkit.sim.scenario import load_scenario, shipped_scenario_dir
 from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario, shipped_scenario_dir
 
 SHIPPED = sorted(p.stem for p in shipped_scenario_dir().glob("*.toml"))
 
@@ -74,7 +74,12 @@ def test_a_shipped_scenario_loads_by_path_the_same_as_by_name(registry, name):
     by_path = load_scenario(shipped_scenario_dir() / f"{name}.toml", registry)
     # Same file, so the same world: robot, obstacles, sensors, limits and seed.
     assert (by_path.robot, by_path.obstacles, by_path.sensors, by_path.static, by_path.n_ticks, by_path.seed) == (
-        by_name.robot, by_name.obstacles, by_name.sensors, by_name.static, by_name.n_ticks, by_name.seed,
+        by_name.robot,
+        by_name.obstacles,
+        by_name.sensors,
+        by_name.static,
+        by_name.n_ticks,
+        by_name.seed,
     )
 
 
@@ -92,7 +97,11 @@ def test_a_shipped_scenario_starts_every_obstacle_clear_of_the_robot(registry, n
     motion = generate_obstacle_motion(scenario, registry, scenario.seed)
     start = motion.positions[:, 0]
     present = np.isfinite(start[:, 0])
-    gap = np.hypot(*(start[present] - np.asarray(scenario.robot.start)).T) - scenario.robot.radius_m - motion.radii[present]
+    gap = (
+        np.hypot(*(start[present] - np.asarray(scenario.robot.start)).T)
+        - scenario.robot.radius_m
+        - motion.radii[present]
+    )
     assert np.all(gap > 0)
 
 
@@ -195,11 +204,19 @@ def test_an_unknown_robot_key_is_named_with_its_path_and_a_suggestion(tmp_path, 
     angular_acceleration, goal, heading_rad, linear_acceleration, omega_max, radius_m, safety_distance_m, start, v_max, v_min
     """
     error = _error(tmp_path, registry, BASE + "v_maxx = 2.0\n")
-    assert error.key_path == "robot.v_maxx" and "did you mean 'v_max'?" in str(error) and "linear_acceleration" in str(error)
+    assert (
+        error.key_path == "robot.v_maxx"
+        and "did you mean 'v_max'?" in str(error)
+        and "linear_acceleration" in str(error)
+    )
 
 
 def test_an_unknown_obstacle_group_key_is_named_with_a_suggestion(tmp_path, registry):
-    error = _error(tmp_path, registry, BASE + "\n[[obstacles]]\npositions = [[5.0, 5.0]]\nradiusm = 0.2\nmotion = { name = 'constant_velocity' }\n")
+    error = _error(
+        tmp_path,
+        registry,
+        BASE + "\n[[obstacles]]\npositions = [[5.0, 5.0]]\nradiusm = 0.2\nmotion = { name = 'constant_velocity' }\n",
+    )
     assert error.key_path == "obstacles[0].radiusm" and "did you mean 'radius_m'?" in str(error)
 
 
@@ -215,7 +232,9 @@ def test_an_unknown_motion_model_lists_the_valid_names(tmp_path, registry):
 
 
 def test_an_unknown_motion_model_parameter_lists_the_valid_parameters(tmp_path, registry):
-    error = _error(tmp_path, registry, BASE + _group("[[5.0, 5.0]]", motion="{ name = 'random_heading', sped_m_s = 1.0 }"))
+    error = _error(
+        tmp_path, registry, BASE + _group("[[5.0, 5.0]]", motion="{ name = 'random_heading', sped_m_s = 1.0 }")
+    )
     assert error.key_path == "obstacles[0].motion.sped_m_s" and "did you mean 'speed_m_s'?" in str(error)
     assert "heading_period_s" in str(error)
 
@@ -232,7 +251,11 @@ def test_an_unknown_sensor_lists_the_valid_names(tmp_path, registry):
 
 def test_a_wrongly_typed_value_says_what_was_expected_and_found(tmp_path, registry):
     error = _error(tmp_path, registry, BASE.replace("time_limit_s = 5.0", "time_limit_s = 'long'"))
-    assert error.key_path == "time_limit_s" and "expected a positive finite number" in str(error) and "'long'" in str(error)
+    assert (
+        error.key_path == "time_limit_s"
+        and "expected a positive finite number" in str(error)
+        and "'long'" in str(error)
+    )
 
 
 def test_a_file_that_is_not_toml_is_named(tmp_path, registry):
@@ -273,7 +296,11 @@ def test_obstacle_starts_overlapping_each_other_name_both(tmp_path, registry):
 def test_two_starts_of_one_group_overlapping_name_both(tmp_path, registry):
     # Centres 0.2 m apart; radii 0.15 + 0.15 = 0.3 m, so the surface gap is -0.1 m.
     error = _error(tmp_path, registry, BASE + _group("[[5.0, 5.0], [5.2, 5.0]]"))
-    assert error.key_path == "obstacles[0].positions[1]" and "obstacles[0].positions[0]" in str(error) and "-0.100 m" in str(error)
+    assert (
+        error.key_path == "obstacles[0].positions[1]"
+        and "obstacles[0].positions[0]" in str(error)
+        and "-0.100 m" in str(error)
+    )
 
 
 @pytest.mark.parametrize("key, point", [("goal", "[12.0, 5.0]"), ("start", "[1.0, -0.5]")])
@@ -281,7 +308,11 @@ def test_a_robot_start_or_goal_outside_the_arena_is_refused(tmp_path, registry, 
     """Expected message (goal):
     <tmp>/scenario.toml: robot.goal: expected a point inside the arena x=[0.0, 10.0], y=[0.0, 10.0], found [12.0, 5.0]
     """
-    text = BASE.replace("start = [1.0, 5.0]", f"start = {point}") if key == "start" else BASE.replace("goal = [9.0, 5.0]", f"goal = {point}")
+    text = (
+        BASE.replace("start = [1.0, 5.0]", f"start = {point}")
+        if key == "start"
+        else BASE.replace("goal = [9.0, 5.0]", f"goal = {point}")
+    )
     error = _error(tmp_path, registry, text)
     assert error.key_path == f"robot.{key}" and "inside the arena" in str(error) and f"found {point}" in str(error)
 
@@ -299,7 +330,10 @@ def test_a_robot_start_closer_to_a_wall_than_its_radius_is_refused(tmp_path, reg
 
 @pytest.mark.parametrize(
     "body, found",
-    [("thickness_m = 0.2", "found none"), ("box = [4.0, 4.0, 5.0, 5.0]\nwall = [[6.0, 0.0], [6.0, 3.0]]", "found box, wall")],
+    [
+        ("thickness_m = 0.2", "found none"),
+        ("box = [4.0, 4.0, 5.0, 5.0]\nwall = [[6.0, 0.0], [6.0, 3.0]]", "found box, wall"),
+    ],
 )
 def test_a_static_object_needs_exactly_one_of_box_polygon_wall(tmp_path, registry, body, found):
     """Expected message (none):
@@ -311,8 +345,17 @@ def test_a_static_object_needs_exactly_one_of_box_polygon_wall(tmp_path, registr
 
 
 def test_positions_and_count_together_are_refused(tmp_path, registry):
-    error = _error(tmp_path, registry, BASE + "\n[[obstacles]]\npositions = [[5.0, 5.0]]\ncount = 3\nmotion = { name = 'constant_velocity' }\n")
-    assert error.key_path == "obstacles[0]" and "positions" in str(error) and "count" in str(error) and "not both" in str(error)
+    error = _error(
+        tmp_path,
+        registry,
+        BASE + "\n[[obstacles]]\npositions = [[5.0, 5.0]]\ncount = 3\nmotion = { name = 'constant_velocity' }\n",
+    )
+    assert (
+        error.key_path == "obstacles[0]"
+        and "positions" in str(error)
+        and "count" in str(error)
+        and "not both" in str(error)
+    )
 
 
 def test_a_group_with_neither_positions_nor_count_is_refused(tmp_path, registry):
@@ -321,7 +364,11 @@ def test_a_group_with_neither_positions_nor_count_is_refused(tmp_path, registry)
 
 
 def test_a_replay_group_given_positions_is_refused(tmp_path, registry):
-    error = _error(tmp_path, registry, BASE + _group("[[5.0, 5.0]]", motion="{ name = 'replay', file = 'walk.txt', annotation_step_s = 0.4 }"))
+    error = _error(
+        tmp_path,
+        registry,
+        BASE + _group("[[5.0, 5.0]]", motion="{ name = 'replay', file = 'walk.txt', annotation_step_s = 0.4 }"),
+    )
     assert error.key_path == "obstacles[0]" and "'replay' supplies its own starts" in str(error)
 
 
@@ -334,14 +381,22 @@ def test_a_missing_time_limit_is_refused(tmp_path, registry):
 
 
 def test_a_spawn_region_outside_the_arena_is_refused(tmp_path, registry):
-    error = _error(tmp_path, registry, BASE + "\n[[obstacles]]\ncount = 2\nspawn = { x = [8.0, 12.0], y = [1.0, 2.0] }\nmotion = { name = 'constant_velocity' }\n")
+    error = _error(
+        tmp_path,
+        registry,
+        BASE
+        + "\n[[obstacles]]\ncount = 2\nspawn = { x = [8.0, 12.0], y = [1.0, 2.0] }\nmotion = { name = 'constant_velocity' }\n",
+    )
     assert error.key_path == "obstacles[0].spawn" and "inside the arena" in str(error)
 
 
 # --- random starts -----------------------------------------------------------------------------
 
 
-CROWD = BASE + "\n[[obstacles]]\ncount = {count}\nradius_m = 0.15\nmin_start_gap_m = 1.0\nspawn = {{ x = [4.0, 7.0], y = [4.0, 7.0] }}\nmotion = {{ name = 'constant_velocity' }}\n"
+CROWD = (
+    BASE
+    + "\n[[obstacles]]\ncount = {count}\nradius_m = 0.15\nmin_start_gap_m = 1.0\nspawn = {{ x = [4.0, 7.0], y = [4.0, 7.0] }}\nmotion = {{ name = 'constant_velocity' }}\n"
+)
 
 
 def test_random_starts_that_cannot_be_placed_are_a_clear_error(tmp_path, registry):
@@ -380,6 +435,8 @@ def test_the_scenario_seed_defaults_to_zero(tmp_path, registry):
 
 
 def test_the_tick_count_is_the_time_limit_over_the_control_period(tmp_path, registry):
-    scenario = load_scenario(_write(tmp_path, BASE.replace("time_limit_s = 5.0", "time_limit_s = 5.0\ncontrol_period_s = 0.25")), registry)
+    scenario = load_scenario(
+        _write(tmp_path, BASE.replace("time_limit_s = 5.0", "time_limit_s = 5.0\ncontrol_period_s = 0.25")), registry
+    )
     # 5 s / 0.25 s = 20 ticks.
     assert scenario.n_ticks == 20 and math.isclose(scenario.control_period_s, 0.25)

@@ -16,8 +16,8 @@ import pytest
 
 from navkit.experiments.compare import local_planner_for
 from navkit.plugin.obstacles import ObstacleObservations
-from navkit.sim.scenario import load_scenario
 from navkit.sim.episode import run_episode
+from navkit.sim.scenario import load_scenario
 from navkit.testing.conformance import run_checks
 from navkit_builtins.sensors import DropoutSensor, GaussianSensor, LatencySensor, PerfectSensor
 
@@ -67,7 +67,12 @@ def dropout_kept(p: float, seed: int = 0) -> np.ndarray:
 
 
 def same(a: ObstacleObservations, b: ObstacleObservations) -> bool:
-    return np.array_equal(a.ids, b.ids) and np.array_equal(a.positions, b.positions) and np.array_equal(a.radii, b.radii) and a.time_s == b.time_s
+    return (
+        np.array_equal(a.ids, b.ids)
+        and np.array_equal(a.positions, b.positions)
+        and np.array_equal(a.radii, b.radii)
+        and a.time_s == b.time_s
+    )
 
 
 # --- gaussian --------------------------------------------------------------------------------
@@ -259,7 +264,15 @@ def test_a_random_sensor_used_before_reset_says_so():
 
 @pytest.mark.parametrize(
     "sensor",
-    [GaussianSensor(), GaussianSensor(sigma_m=0.0), DropoutSensor(), DropoutSensor(probability=1.0), LatencySensor(), LatencySensor(ticks=0), LatencySensor(ticks=4)],
+    [
+        GaussianSensor(),
+        GaussianSensor(sigma_m=0.0),
+        DropoutSensor(),
+        DropoutSensor(probability=1.0),
+        LatencySensor(),
+        LatencySensor(ticks=0),
+        LatencySensor(ticks=4),
+    ],
     ids=repr,
 )
 def test_sensor_passes_the_conformance_suite(sensor):
@@ -267,7 +280,10 @@ def test_sensor_passes_the_conformance_suite(sensor):
     assert failures == []
 
 
-@pytest.mark.parametrize("name, cls", [("perfect", PerfectSensor), ("gaussian", GaussianSensor), ("dropout", DropoutSensor), ("latency", LatencySensor)])
+@pytest.mark.parametrize(
+    "name, cls",
+    [("perfect", PerfectSensor), ("gaussian", GaussianSensor), ("dropout", DropoutSensor), ("latency", LatencySensor)],
+)
 def test_sensor_is_registered_under_its_name(registry, name, cls):
     assert registry.get("sensor", name).target is cls
 

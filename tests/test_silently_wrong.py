@@ -16,21 +16,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_scenario import BASE  # the same small world as the scenario tests
 
 import navkit
 import navkit.errors
-from navkit.cli.main import main
-from navkit.plugin.components import CostTerm
 from navkit.assembly.composition import composition_from_table, parse_component_spec
+from navkit.cli.main import main
 from navkit.experiments.compare import local_planner_for
-from navkit.plugin.explanation import CandidateEvaluation
 from navkit.experiments.prediction_eval import evaluate_predictors
-from navkit.sim.scenario import load_scenario
+from navkit.plugin.components import CostTerm
+from navkit.plugin.explanation import CandidateEvaluation
 from navkit.sim.contact import arena_exit_fraction
 from navkit.sim.episode import run_episode
+from navkit.sim.scenario import load_scenario
 from navkit_builtins.planners import normalised_costs
-
-from test_scenario import BASE  # the same small world as the scenario tests
 
 
 def _write(tmp_path: Path, text: str) -> Path:
@@ -59,14 +58,20 @@ def test_a_non_finite_obstacle_position_in_a_scenario_is_refused_naming_the_posi
     # TOML writes NaN and infinity as nan and inf; once loaded, every distance to such an
     # obstacle is NaN, and NaN <= 0 is false: it overlapped nothing and was never touched.
     message = _message(tmp_path, registry, BASE + _group(f"[[5.0, 5.0], [{value}, 2.0]]"))
-    assert message == f"<file>: obstacles[0].positions[1]: expected a finite position [x, y] in metres, found [{float(value)}, 2.0]"
+    assert (
+        message
+        == f"<file>: obstacles[0].positions[1]: expected a finite position [x, y] in metres, found [{float(value)}, 2.0]"
+    )
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf])
 def test_non_finite_observed_positions_are_refused_naming_the_track(value):
     with pytest.raises(ValueError) as info:
         navkit.observations([[1.0, 2.0], [3.0, value]], 0.15, time_s=0.0, ids=[4, 7])
-    assert str(info.value) == f"ObstacleObservations.positions: expected finite x, y [m], found [3.0, {value}] for id 7 (row 1)"
+    assert (
+        str(info.value)
+        == f"ObstacleObservations.positions: expected finite x, y [m], found [3.0, {value}] for id 7 (row 1)"
+    )
 
 
 # --- 2. an obstacle on the goal -------------------------------------------------------------------
@@ -75,7 +80,10 @@ def test_non_finite_observed_positions_are_refused_naming_the_track(value):
 def test_an_explicit_start_overlapping_the_goal_is_refused_as_one_overlapping_the_start_is(tmp_path, registry):
     # Centre 0.1 m from the goal: surface gap 0.1 - 0.1 - 0.15 = -0.15 m.
     message = _message(tmp_path, registry, BASE + _group("[[9.1, 5.0]]"))
-    assert message == "<file>: obstacles[0].positions[0]: obstacle at [9.1, 5.0] overlaps the robot's goal [9.0, 5.0] (surface gap -0.150 m)"
+    assert (
+        message
+        == "<file>: obstacles[0].positions[0]: obstacle at [9.1, 5.0] overlaps the robot's goal [9.0, 5.0] (surface gap -0.150 m)"
+    )
 
 
 def test_an_explicit_start_just_clear_of_the_goal_loads(tmp_path, registry):
@@ -96,7 +104,10 @@ def test_a_non_finite_heading_is_refused_at_load(tmp_path, registry, value):
 
 def test_a_heading_beyond_a_million_radians_is_refused_not_wrapped(tmp_path, registry):
     message = _message(tmp_path, registry, BASE + "heading_rad = -1.0e7\n")
-    assert message == "<file>: robot.heading_rad: expected a heading of at most 1000000 rad in magnitude (write it in [-pi, pi)), found -10000000.0"
+    assert (
+        message
+        == "<file>: robot.heading_rad: expected a heading of at most 1000000 rad in magnitude (write it in [-pi, pi)), found -10000000.0"
+    )
 
 
 def test_a_heading_outside_minus_pi_pi_is_used_as_given_not_wrapped(tmp_path, registry):
@@ -116,7 +127,9 @@ def test_a_centre_leaving_by_one_side_leaves_at_the_fraction_it_crosses_that_sid
 
 def test_a_centre_leaving_by_a_corner_leaves_by_the_side_it_crosses_first():
     # From (1, 1) to (3, 4): x = 2 at s = 1/2, y = 2 at s = 1/3, so the top side first.
-    assert arena_exit_fraction(np.array([1.0, 1.0]), np.array([3.0, 4.0]), np.zeros(2), np.full(2, 2.0)) == pytest.approx(1 / 3, abs=1e-15)
+    assert arena_exit_fraction(
+        np.array([1.0, 1.0]), np.array([3.0, 4.0]), np.zeros(2), np.full(2, 2.0)
+    ) == pytest.approx(1 / 3, abs=1e-15)
 
 
 def test_a_centre_that_stays_inside_never_leaves():
@@ -127,19 +140,26 @@ def test_a_robot_that_leaves_the_arena_records_when_and_keeps_its_outcome(tmp_pa
     # 0.3 m from the side x = 0, facing it: the conventional DWA drives out while it turns
     # round, then reaches the goal. left_arena_s is where the trace's straight tick segment
     # crosses x = 0, the tick's start plus the fraction x_k / (x_k - x_{k+1}) of the period.
-    text = BASE.replace("time_limit_s = 5.0", "time_limit_s = 10.0").replace("start = [1.0, 5.0]", "start = [0.3, 5.0]\nheading_rad = 3.141592653589793")
+    text = BASE.replace("time_limit_s = 5.0", "time_limit_s = 10.0").replace(
+        "start = [1.0, 5.0]", "start = [0.3, 5.0]\nheading_rad = 3.141592653589793"
+    )
     scenario = load_scenario(_write(tmp_path, text), registry)
     result = run_episode(scenario, local_planner_for("conventional", scenario, registry), registry, seed=0)
     x = np.append(result.trace.robot[:, 0], result.trace.final_robot[0])
     k = int(np.flatnonzero(x < 0)[0]) - 1
     expected = result.trace.time_s[k] + x[k] / (x[k] - x[k + 1]) * scenario.control_period_s
     assert result.metrics["outcome"] == "goal"
-    assert result.metrics["left_arena_s"] == pytest.approx(expected, abs=1e-9) and 0.5 < result.metrics["left_arena_s"] < 0.6
+    assert (
+        result.metrics["left_arena_s"] == pytest.approx(expected, abs=1e-9)
+        and 0.5 < result.metrics["left_arena_s"] < 0.6
+    )
 
 
 def test_a_robot_that_stays_in_the_arena_has_a_null_left_arena_s(tmp_path, registry):
     scenario = load_scenario(_write(tmp_path, BASE.replace("time_limit_s = 5.0", "time_limit_s = 10.0")), registry)
-    result = run_episode(scenario, local_planner_for("conventional", scenario, registry), registry, seed=0, record=False)
+    result = run_episode(
+        scenario, local_planner_for("conventional", scenario, registry), registry, seed=0, record=False
+    )
     assert result.metrics["outcome"] == "goal" and result.metrics["left_arena_s"] is None
 
 
@@ -148,13 +168,20 @@ def test_a_robot_that_stays_in_the_arena_has_a_null_left_arena_s(tmp_path, regis
 
 @pytest.mark.parametrize(
     ("positions", "shape"),
-    [([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]], (2, 3)), ([1.0, 2.0, 3.0, 4.0], (4,)), ([1.0, 2.0], (2,)), ([[[1.0, 2.0]]], (1, 1, 2))],
+    [
+        ([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]], (2, 3)),
+        ([1.0, 2.0, 3.0, 4.0], (4,)),
+        ([1.0, 2.0], (2,)),
+        ([[[1.0, 2.0]]], (1, 1, 2)),
+    ],
 )
 def test_positions_not_n_by_2_are_an_error_never_reshaped(positions, shape):
     # (2, 3) used to be read as three obstacles at (1, 2), (3, 4), (5, 6).
     with pytest.raises(ValueError) as info:
         navkit.observations(positions, 0.15, time_s=0.0)
-    assert str(info.value) == f"observations: positions: expected shape (N, 2), x, y [m] per obstacle, found shape {shape}"
+    assert (
+        str(info.value) == f"observations: positions: expected shape (N, 2), x, y [m] per obstacle, found shape {shape}"
+    )
 
 
 def test_an_empty_positions_list_is_no_obstacle():
@@ -168,13 +195,19 @@ def test_radii_of_the_wrong_length_name_both_shapes():
     # Not numpy's "operands could not be broadcast together with remapped shapes".
     with pytest.raises(ValueError) as info:
         navkit.observations([[1.0, 2.0], [3.0, 4.0]], [0.1, 0.2, 0.3], time_s=0.0)
-    assert str(info.value) == "observations: radii: expected one radius [m] or shape (2,), one per position (positions (2, 2)), found shape (3,)"
+    assert (
+        str(info.value)
+        == "observations: radii: expected one radius [m] or shape (2,), one per position (positions (2, 2)), found shape (3,)"
+    )
 
 
 def test_observations_with_radii_of_the_wrong_length_name_every_shape():
     with pytest.raises(ValueError) as info:
         navkit.ObstacleObservations([0, 1], [[1.0, 2.0], [3.0, 4.0]], [0.1, 0.2, 0.3], 0.0)
-    assert str(info.value) == "ObstacleObservations: expected ids (N,), positions (N, 2), radii (N,) with one N, found (2,), (2, 2), (3,)"
+    assert (
+        str(info.value)
+        == "ObstacleObservations: expected ids (N,), positions (N, 2), radii (N,) with one N, found (2,), (2, 2), (3,)"
+    )
 
 
 # --- 7. every cost weight zero --------------------------------------------------------------------
@@ -185,12 +218,20 @@ def test_with_every_weight_zero_a_warning_names_the_file_and_dwa_chooses_by_its_
     # tests/test_composition.py). Every admissible total is 0, so the fastest candidate
     # turning least wins: from 1 m/s, omega 0, the window's top speed 1.15 m/s and omega 0,
     # though the goal lies to the left.
-    table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "constraints": [{"name": "collision"}],
-             "cost_terms": [{"name": "heading", "weight": 0.0}, {"name": "goal_distance", "weight": 0}]}
-    with pytest.warns(navkit.errors.NavkitWarning, match=r"zero.toml: cost_terms: every weight is 0 \(heading, goal_distance\)"):
+    table = {
+        "predictor": {"name": "static"},
+        "planner": {"name": "dwa"},
+        "constraints": [{"name": "collision"}],
+        "cost_terms": [{"name": "heading", "weight": 0.0}, {"name": "goal_distance", "weight": 0}],
+    }
+    with pytest.warns(
+        navkit.errors.NavkitWarning, match=r"zero.toml: cost_terms: every weight is 0 \(heading, goal_distance\)"
+    ):
         composition = composition_from_table(table, registry, source="zero.toml")
     planner = navkit.LocalPlanner(composition, registry, navkit.RobotLimits(), 0.1)
-    decision = planner.plan(navkit.RobotState(0.0, 0.0, 0.0, v=1.0), (0.0, 5.0), navkit.observations([], 0.15, time_s=0.0))
+    decision = planner.plan(
+        navkit.RobotState(0.0, 0.0, 0.0, v=1.0), (0.0, 5.0), navkit.observations([], 0.15, time_s=0.0)
+    )
     why = decision.explanation
     assert np.all(why.total_cost[why.admissible] == 0.0)
     assert decision.command == pytest.approx((1.15, 0.0), abs=1e-12)
@@ -222,9 +263,15 @@ class SignOfTurn(CostTerm):
 
 
 def _sign_planner(registry, scale: float, planner: str = "dwa") -> navkit.LocalPlanner:
-    table = {"predictor": {"name": "static"}, "planner": {"name": planner}, "constraints": [{"name": "collision"}],
-             "cost_terms": [{"name": "heading", "weight": 1.0}, {"name": "sign_of_turn", "weight": 1.0, "scale": scale}]}
-    return navkit.LocalPlanner(composition_from_table(table, registry, source="huge.toml"), registry, navkit.RobotLimits(), 0.1)
+    table = {
+        "predictor": {"name": "static"},
+        "planner": {"name": planner},
+        "constraints": [{"name": "collision"}],
+        "cost_terms": [{"name": "heading", "weight": 1.0}, {"name": "sign_of_turn", "weight": 1.0, "scale": scale}],
+    }
+    return navkit.LocalPlanner(
+        composition_from_table(table, registry, source="huge.toml"), registry, navkit.RobotLimits(), 0.1
+    )
 
 
 @pytest.mark.parametrize("planner", ["dwa", "mppi"])
@@ -245,7 +292,9 @@ def test_costs_of_plus_and_minus_1e308_normalise_as_plus_and_minus_1_do(planner)
 def test_huge_costs_of_a_rejected_candidate_count_as_the_worst_admissible_one():
     # mppi scores rejected samples too (everywhere=True): 1.7e308 lies beyond the admissible
     # range [-1e308, 1e308] and is clipped to 1.
-    ev = CandidateEvaluation(("t",), np.array([1.0]), np.array([[1e308, -1e308, 0.0, 1.7e308]]), np.array([True, True, True, False]))
+    ev = CandidateEvaluation(
+        ("t",), np.array([1.0]), np.array([[1e308, -1e308, 0.0, 1.7e308]]), np.array([True, True, True, False])
+    )
     assert normalised_costs(ev, "minmax", everywhere=True).tolist() == [[1.0, 0.0, 0.5, 1.0]]
 
 
@@ -268,7 +317,9 @@ def test_ordinary_costs_normalise_to_the_same_bits_as_the_plain_formula():
 def test_a_time_limit_shorter_than_one_control_period_is_refused(tmp_path, registry):
     # round(0.04 / 0.1) = 0 ticks: the episode was a timeout before it began.
     message = _message(tmp_path, registry, BASE.replace("time_limit_s = 5.0", "time_limit_s = 0.04"))
-    assert message == "<file>: time_limit_s: expected at least one control period (control_period_s = 0.1 s), found 0.04 s"
+    assert (
+        message == "<file>: time_limit_s: expected at least one control period (control_period_s = 0.1 s), found 0.04 s"
+    )
 
 
 def test_a_time_limit_of_one_control_period_runs_one_tick(tmp_path, registry):
@@ -281,7 +332,10 @@ def test_a_time_limit_of_one_control_period_runs_one_tick(tmp_path, registry):
 
 def test_a_spawn_region_with_low_above_high_gets_the_message_arena_gets(tmp_path, registry):
     # It used to be "expected a table with keys x, y, found {...}", which did not say what was wrong.
-    spawn = BASE + "\n[[obstacles]]\ncount = 2\nspawn = { x = [8.0, 2.0], y = [1.0, 9.0] }\nmotion = { name = 'constant_velocity' }\n"
+    spawn = (
+        BASE
+        + "\n[[obstacles]]\ncount = 2\nspawn = { x = [8.0, 2.0], y = [1.0, 9.0] }\nmotion = { name = 'constant_velocity' }\n"
+    )
     arena = BASE.replace("x = [0.0, 10.0]", "x = [8.0, 2.0]")
     spawn_message, arena_message = _message(tmp_path, registry, spawn), _message(tmp_path, registry, arena)
     reason = "rejected its parameters: x must be [low, high] with low < high, found [8.0, 2.0]"
@@ -301,16 +355,32 @@ def test_predict_eval_with_no_scored_pair_is_an_error_in_python(tmp_path, regist
     specs = [parse_component_spec("linear", "predictor", registry, "--predictors")]
     with pytest.raises(navkit.NavkitError) as info:
         evaluate_predictors(load_scenario(path, registry), registry, specs, horizon_s=3.0)
-    assert str(info.value).startswith(f"prediction accuracy of linear on {path}: expected at least one (tick, obstacle) pair to score, found none in 1 trial")
+    assert str(info.value).startswith(
+        f"prediction accuracy of linear on {path}: expected at least one (tick, obstacle) pair to score, found none in 1 trial"
+    )
     assert "horizon lies within the motion: 0 of 21; obstacles: 1; warm-up: 2 ticks" in str(info.value)
 
 
 def test_predict_eval_with_no_scored_pair_exits_2_with_one_line(tmp_path, capsys):
     path = _write(tmp_path, SHORT)
-    status = main(["predict-eval", str(path), "--predictors", "linear", "--trials", "1", "--horizon-s", "3", "--no-external-plugins"])
+    status = main(
+        [
+            "predict-eval",
+            str(path),
+            "--predictors",
+            "linear",
+            "--trials",
+            "1",
+            "--horizon-s",
+            "3",
+            "--no-external-plugins",
+        ]
+    )
     out, err = capsys.readouterr()
     assert status == 2 and out == ""
-    assert err.count("\n") == 1 and err.startswith(f"navkit: error: prediction accuracy of linear on {path}: expected at least one")
+    assert err.count("\n") == 1 and err.startswith(
+        f"navkit: error: prediction accuracy of linear on {path}: expected at least one"
+    )
 
 
 # --- 12. a static shape of (almost) no area -----------------------------------------------------
@@ -321,9 +391,11 @@ def test_a_static_sliver_is_refused_at_load_and_a_thin_real_shape_is_not(tmp_pat
     # exponent): area 0.5 * 4 m * 1e-10 m = 2e-10 m^2, far below 1 mm^2.
     sliver = BASE + "\n[[static]]\npolygon = [[3.0, 3.0], [7.0, 3.0], [5.0, 3.0000000001]]\n"
     message = _message(tmp_path, registry, sliver)
-    assert message == ("<file>: static[0]: a static object rejected its parameters: expected a shape of at least 1e-06 m^2, "
-                       "found a sliver of 2e-10 m^2: no obstacle a robot meets, and GEOS cannot measure distances to it "
-                       "reliably (for a thin wall give `wall` a thickness_m)")
+    assert message == (
+        "<file>: static[0]: a static object rejected its parameters: expected a shape of at least 1e-06 m^2, "
+        "found a sliver of 2e-10 m^2: no obstacle a robot meets, and GEOS cannot measure distances to it "
+        "reliably (for a thin wall give `wall` a thickness_m)"
+    )
     # 4 m long and 1 mm wide: 4e-3 m^2, a real (thin) obstacle
     thin = BASE + "\n[[static]]\nbox = [3.0, 3.0, 7.0, 3.001]\n"
     assert load_scenario(_write(tmp_path, thin), registry).static[0].geometry.area == pytest.approx(4e-3)

@@ -19,18 +19,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
+from blind import BLIND
 
 import navkit
 from navkit.experiments.compare import local_planner_for
 from navkit.io.pedestrians import read_obsmat
-from navkit.sim.scenario import load_scenario
-from navkit.sim.episode import OUTCOMES, run_episode
 from navkit.sim.contact import closest_approach
+from navkit.sim.episode import OUTCOMES, run_episode
 from navkit.sim.motion import generate_obstacle_motion, trial_seed
+from navkit.sim.scenario import load_scenario
 from navkit.testing import LifecycleRecorder
 from navkit_builtins.motion_models import ConstantVelocity, RandomHeading, Replay, Waypoints
-
-from blind import BLIND
 
 ROAD = """\
 time_limit_s = {limit}
@@ -49,7 +48,9 @@ goal = [12.0, 5.0]
 
 
 # Three obstacles turning at random, for the seeded-motion tests.
-CROWD = ROAD.format(limit=6.0) + """
+CROWD = (
+    ROAD.format(limit=6.0)
+    + """
 [[obstacles]]
 count = 3
 radius_m = 0.15
@@ -57,6 +58,7 @@ spawn = { x = [5.0, 10.0], y = [3.0, 7.0] }
 min_start_gap_m = 0.5
 motion = { name = "random_heading", speed_m_s = 1.05, heading_period_s = 0.5 }
 """
+)
 
 
 def _scenario(tmp_path: Path, registry, text: str, name: str = "scenario.toml"):
@@ -72,7 +74,13 @@ def _blind(tmp_path: Path, scenario, registry):
 
 
 def _run(scenario, planner, registry, seed=0, **kwargs):
-    return run_episode(scenario, local_planner_for(planner, scenario, registry) if isinstance(planner, str) else planner, registry, seed=seed, **kwargs)
+    return run_episode(
+        scenario,
+        local_planner_for(planner, scenario, registry) if isinstance(planner, str) else planner,
+        registry,
+        seed=seed,
+        **kwargs,
+    )
 
 
 # --- closest approach -------------------------------------------------------------------------
@@ -80,45 +88,59 @@ def _run(scenario, planner, registry, seed=0, **kwargs):
 
 def test_points_crossing_at_the_midpoint_meet_at_half_the_tick():
     # Robot (-1, 0) -> (1, 0) and obstacle (0, -1) -> (0, 1): both at the origin at s = 0.5.
-    distance, s = closest_approach(np.array([-1.0, 0.0]), np.array([1.0, 0.0]), np.array([[0.0, -1.0]]), np.array([[0.0, 1.0]]))
+    distance, s = closest_approach(
+        np.array([-1.0, 0.0]), np.array([1.0, 0.0]), np.array([[0.0, -1.0]]), np.array([[0.0, 1.0]])
+    )
     assert distance[0] == pytest.approx(0.0, abs=1e-12) and s[0] == pytest.approx(0.5, abs=1e-12)
 
 
 def test_points_passing_head_on_meet_at_the_midpoint():
     # Robot (0, 0) -> (2, 0), obstacle (2, 0) -> (0, 0): relative position 2 - 4 s, zero at s = 0.5.
-    distance, s = closest_approach(np.array([0.0, 0.0]), np.array([2.0, 0.0]), np.array([[2.0, 0.0]]), np.array([[0.0, 0.0]]))
+    distance, s = closest_approach(
+        np.array([0.0, 0.0]), np.array([2.0, 0.0]), np.array([[2.0, 0.0]]), np.array([[0.0, 0.0]])
+    )
     assert distance[0] == pytest.approx(0.0, abs=1e-12) and s[0] == pytest.approx(0.5, abs=1e-12)
 
 
 def test_parallel_motion_keeps_a_constant_distance():
     # Both move (1, 0); the obstacle is 2 m to the side throughout.
-    distance, _ = closest_approach(np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([[0.0, 2.0]]), np.array([[1.0, 2.0]]))
+    distance, _ = closest_approach(
+        np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([[0.0, 2.0]]), np.array([[1.0, 2.0]])
+    )
     assert distance[0] == pytest.approx(2.0, abs=1e-12)
 
 
 def test_a_point_approaching_but_stopping_short_is_closest_at_the_tick_end():
     # Robot still at the origin; obstacle (3, 0) -> (1, 0): closest at the end, 1 m away.
-    distance, s = closest_approach(np.array([0.0, 0.0]), np.array([0.0, 0.0]), np.array([[3.0, 0.0]]), np.array([[1.0, 0.0]]))
+    distance, s = closest_approach(
+        np.array([0.0, 0.0]), np.array([0.0, 0.0]), np.array([[3.0, 0.0]]), np.array([[1.0, 0.0]])
+    )
     assert distance[0] == pytest.approx(1.0, abs=1e-12) and s[0] == pytest.approx(1.0, abs=1e-12)
 
 
 def test_a_point_moving_away_is_closest_at_the_tick_start():
     # Obstacle (1, 0) -> (3, 0) from a still robot at the origin: closest at s = 0, 1 m.
-    distance, s = closest_approach(np.array([0.0, 0.0]), np.array([0.0, 0.0]), np.array([[1.0, 0.0]]), np.array([[3.0, 0.0]]))
+    distance, s = closest_approach(
+        np.array([0.0, 0.0]), np.array([0.0, 0.0]), np.array([[1.0, 0.0]]), np.array([[3.0, 0.0]])
+    )
     assert distance[0] == pytest.approx(1.0, abs=1e-12) and s[0] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_the_robot_passing_a_still_obstacle_is_closest_abeam():
     # Robot (0, 0) -> (2, 0), obstacle still at (1, 1): abeam at s = 0.5, 1 m away.
-    distance, s = closest_approach(np.array([0.0, 0.0]), np.array([2.0, 0.0]), np.array([[1.0, 1.0]]), np.array([[1.0, 1.0]]))
+    distance, s = closest_approach(
+        np.array([0.0, 0.0]), np.array([2.0, 0.0]), np.array([[1.0, 1.0]]), np.array([[1.0, 1.0]])
+    )
     assert distance[0] == pytest.approx(1.0, abs=1e-12) and s[0] == pytest.approx(0.5, abs=1e-12)
 
 
 def test_closest_approach_treats_each_obstacle_on_its_own():
     # The three cases above in one call: distances 0, 2, 1 in order.
     distance, _ = closest_approach(
-        np.array([0.0, 0.0]), np.array([2.0, 0.0]),
-        np.array([[2.0, 0.0], [0.0, 2.0], [1.0, 1.0]]), np.array([[0.0, 0.0], [2.0, 2.0], [1.0, 1.0]]),
+        np.array([0.0, 0.0]),
+        np.array([2.0, 0.0]),
+        np.array([[2.0, 0.0], [0.0, 2.0], [1.0, 1.0]]),
+        np.array([[0.0, 0.0], [2.0, 2.0], [1.0, 1.0]]),
     )
     np.testing.assert_allclose(distance, [0.0, 2.0, 1.0], atol=1e-12)
 
@@ -126,12 +148,15 @@ def test_closest_approach_treats_each_obstacle_on_its_own():
 # --- collisions ---------------------------------------------------------------------------------
 
 
-FAST_CROSSING = ROAD.format(limit=5.0) + """
+FAST_CROSSING = (
+    ROAD.format(limit=5.0)
+    + """
 [[obstacles]]
 positions = [[2.0, 4.6]]
 radius_m = 0.15
 motion = { name = "constant_velocity", velocity_m_s = [0.0, 8.0] }
 """
+)
 # Derivation: in tick 0 the robot starts still and commands at most a dt = 0.15 m/s, so it
 # moves at most 0.015 m along +x. The obstacle, 0.4 m below the robot's centre at t = 0,
 # moves 8 m/s * 0.1 s = 0.8 m up: at t = 0.1 it is 0.4 m above. Centre distances at the
@@ -144,7 +169,10 @@ def test_a_fast_crossing_between_tick_ends_is_a_collision(tmp_path, registry):
     scenario = _scenario(tmp_path, registry, FAST_CROSSING)
     result = run_episode(scenario, _blind(tmp_path, scenario, registry), registry, seed=0)
     trace, motion = result.trace, result.motion
-    ends = [np.hypot(*(trace.robot[0][:2] - motion.positions[0, 0])), np.hypot(*(trace.final_robot[:2] - motion.positions[0, 1]))]
+    ends = [
+        np.hypot(*(trace.robot[0][:2] - motion.positions[0, 0])),
+        np.hypot(*(trace.final_robot[:2] - motion.positions[0, 1])),
+    ]
     assert min(ends) > 0.25, "set-up: clear of the robot at both tick ends"
     assert (result.metrics["outcome"], result.metrics["ticks"]) == ("collision", 1)
 
@@ -182,8 +210,12 @@ def test_driving_into_a_wall_is_a_collision_where_the_robot_reaches_it(tmp_path,
 
 
 def test_a_thin_wall_crossed_within_one_tick_is_a_collision(tmp_path, registry):
-    text = ROAD.format(limit=10.0).replace("goal = [12.0, 5.0]", "goal = [12.0, 5.0]\nv_max = 5.0\nlinear_acceleration = 50.0")
-    scenario = _scenario(tmp_path, registry, text + "\n[[static]]\nwall = [[2.75, 3.0], [2.75, 7.0]]\nthickness_m = 0.02\n")
+    text = ROAD.format(limit=10.0).replace(
+        "goal = [12.0, 5.0]", "goal = [12.0, 5.0]\nv_max = 5.0\nlinear_acceleration = 50.0"
+    )
+    scenario = _scenario(
+        tmp_path, registry, text + "\n[[static]]\nwall = [[2.75, 3.0], [2.75, 7.0]]\nthickness_m = 0.02\n"
+    )
     result = run_episode(scenario, _blind(tmp_path, scenario, registry), registry, seed=0)
     # 50 m/s^2 * 0.1 s = 5 m/s at once: x = 2.0, 2.5, 3.0 at the tick ends. The wall spans
     # x in [2.74, 2.76]: surface gaps at x = 2.5 and 3.0 are 0.24 - 0.1 = 0.14 m, but the
@@ -239,7 +271,11 @@ def test_driving_straight_has_no_angular_acceleration(tmp_path, registry):
 def test_a_time_limit_too_short_is_a_timeout(tmp_path, registry):
     result = _run(_scenario(tmp_path, registry, ROAD.format(limit=3.0)), "enhanced", registry)
     # 3 s < 6.98 s, the least time to the goal; 3 s / 0.1 s = 30 ticks, all of them run.
-    assert (result.metrics["outcome"], result.metrics["arrival_time_s"], result.metrics["ticks"]) == ("timeout", None, 30)
+    assert (result.metrics["outcome"], result.metrics["arrival_time_s"], result.metrics["ticks"]) == (
+        "timeout",
+        None,
+        30,
+    )
 
 
 def test_the_metrics_have_their_documented_fields_and_types(tmp_path, registry):
@@ -247,13 +283,29 @@ def test_the_metrics_have_their_documented_fields_and_types(tmp_path, registry):
     m = result.metrics
     # DESIGN.md: outcome; arrival time, path length, minimum clearance, time in close
     # proximity, collisions, smoothness; the planning time per tick is in `timing`.
-    assert set(m) >= {"outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "time_near_s", "collisions",
-                      "collisions_at_fault", "collisions_at_rest", "mean_abs_angular_acceleration", "ticks", "braking_ticks"}
+    assert set(m) >= {
+        "outcome",
+        "arrival_time_s",
+        "path_length_m",
+        "min_clearance_m",
+        "time_near_s",
+        "collisions",
+        "collisions_at_fault",
+        "collisions_at_rest",
+        "mean_abs_angular_acceleration",
+        "ticks",
+        "braking_ticks",
+    }
     assert {"planning_median_ms", "planning_p95_ms"} <= set(result.timing)
     assert m["outcome"] in OUTCOMES
-    assert all(type(m[k]) is int for k in ("collisions", "collisions_at_fault", "collisions_at_rest", "ticks", "braking_ticks"))
+    assert all(
+        type(m[k]) is int for k in ("collisions", "collisions_at_fault", "collisions_at_rest", "ticks", "braking_ticks")
+    )
     assert m["collisions_at_fault"] + m["collisions_at_rest"] <= m["collisions"]
-    assert all(isinstance(m[k], float) for k in ("path_length_m", "min_clearance_m", "time_near_s", "mean_abs_angular_acceleration"))
+    assert all(
+        isinstance(m[k], float)
+        for k in ("path_length_m", "min_clearance_m", "time_near_s", "mean_abs_angular_acceleration")
+    )
     assert m["arrival_time_s"] is None or isinstance(m["arrival_time_s"], float)
     json.dumps(m, allow_nan=False)  # plain JSON, for episode.json
 
@@ -344,7 +396,10 @@ def test_an_observer_hears_every_tick_in_order(tmp_path):
 
 def test_an_observer_hears_the_episode_end_last_with_the_outcome(tmp_path):
     calls, result = _observed_episode(tmp_path)
-    assert calls[-1] == ("episode_end", {"scenario": "observed", "planner": "enhanced", "seed": 9, "outcome": result.metrics["outcome"]})
+    assert calls[-1] == (
+        "episode_end",
+        {"scenario": "observed", "planner": "enhanced", "seed": 9, "outcome": result.metrics["outcome"]},
+    )
 
 
 def test_the_default_sensor_reports_the_truth(tmp_path, registry):
@@ -370,7 +425,13 @@ def test_constant_velocity_moves_v_times_t():
 def _lone_walker(seed=0):
     # One obstacle in the middle of a 100 m arena: 5 s at 1.05 m/s never reaches a wall.
     model = RandomHeading(speed_m_s=1.05, heading_period_s=0.5)
-    return model.generate(np.array([[50.0, 50.0]]), TIMES, np.random.default_rng(seed), arena=shapely.box(0, 0, 100, 100), radii=np.array([0.15]))
+    return model.generate(
+        np.array([[50.0, 50.0]]),
+        TIMES,
+        np.random.default_rng(seed),
+        arena=shapely.box(0, 0, 100, 100),
+        radii=np.array([0.15]),
+    )
 
 
 def test_random_heading_keeps_its_speed():
@@ -401,7 +462,9 @@ def test_random_heading_stays_inside_the_arena():
     model = RandomHeading(speed_m_s=1.05, heading_period_s=0.5)
     starts = np.array([[0.5, 0.5], [2.5, 2.5], [0.5, 2.5], [2.5, 0.5]])
     times = 0.1 * np.arange(301)
-    positions = model.generate(starts, times, np.random.default_rng(1), arena=shapely.box(0, 0, 3, 3), radii=np.full(4, 0.15))
+    positions = model.generate(
+        starts, times, np.random.default_rng(1), arena=shapely.box(0, 0, 3, 3), radii=np.full(4, 0.15)
+    )
     # Discs of radius 0.15 m wholly inside [0, 3] x [0, 3] for 30 s.
     assert np.all((positions >= 0.15 - 1e-9) & (positions <= 3.0 - 0.15 + 1e-9))
 
@@ -420,15 +483,25 @@ def test_random_heading_obstacles_heading_into_each_other_do_not_overlap():
     model = RandomHeading(speed_m_s=1.05, heading_period_s=0.5)
     # 1 m apart, facing each other, and every renewed heading faces them together again:
     # unchecked they would touch (centres 0.3 m apart) after (1 - 0.3) / 2.1 = 0.33 s.
-    positions = model.generate(np.array([[4.0, 5.0], [5.0, 5.0]]), TIMES, _SameHeadings([0.0, math.pi]),
-                               arena=shapely.box(0, 0, 10, 10), radii=np.full(2, 0.15))
+    positions = model.generate(
+        np.array([[4.0, 5.0], [5.0, 5.0]]),
+        TIMES,
+        _SameHeadings([0.0, math.pi]),
+        arena=shapely.box(0, 0, 10, 10),
+        radii=np.full(2, 0.15),
+    )
     assert np.min(np.hypot(*(positions[0] - positions[1]).T)) >= 0.3 - 1e-9
 
 
 def test_random_heading_obstacles_heading_into_each_other_turn_away():
     model = RandomHeading(speed_m_s=1.05, heading_period_s=0.5)
-    positions = model.generate(np.array([[4.0, 5.0], [5.0, 5.0]]), TIMES, _SameHeadings([0.0, math.pi]),
-                               arena=shapely.box(0, 0, 10, 10), radii=np.full(2, 0.15))
+    positions = model.generate(
+        np.array([[4.0, 5.0], [5.0, 5.0]]),
+        TIMES,
+        _SameHeadings([0.0, math.pi]),
+        arena=shapely.box(0, 0, 10, 10),
+        radii=np.full(2, 0.15),
+    )
     gap = np.hypot(*(positions[0] - positions[1]).T)
     # "turn to opposite directions": at some step the gap grows again instead of closing.
     assert np.any(np.diff(gap) > 0)
@@ -437,7 +510,9 @@ def test_random_heading_obstacles_heading_into_each_other_turn_away():
 def test_random_heading_steps_are_full_or_none_in_a_crowd():
     g = np.arange(0.5, 5.0, 0.8)
     starts = np.array([[x, y] for x in g for y in g])  # 36 obstacles 0.8 m apart
-    positions = RandomHeading().generate(starts, TIMES, np.random.default_rng(0), arena=shapely.box(0, 0, 5, 5), radii=np.full(36, 0.15))
+    positions = RandomHeading().generate(
+        starts, TIMES, np.random.default_rng(0), arena=shapely.box(0, 0, 5, 5), radii=np.full(36, 0.15)
+    )
     steps = np.linalg.norm(np.diff(positions, axis=1), axis=2)
     # Constant speed: each step is 0.105 m, or 0 for an obstacle hemmed in that had to stop.
     assert np.all(np.isclose(steps, 0.105, atol=1e-9) | np.isclose(steps, 0.0, atol=1e-12))
@@ -448,7 +523,9 @@ def test_random_heading_obstacles_never_overlap_in_a_crowd():
     starts = np.array([[x, y] for x in g for y in g])  # 36 obstacles 0.8 m apart in a 5 m square
     closest = math.inf
     for seed in range(5):
-        positions = RandomHeading().generate(starts, TIMES, np.random.default_rng(seed), arena=shapely.box(0, 0, 5, 5), radii=np.full(36, 0.15))
+        positions = RandomHeading().generate(
+            starts, TIMES, np.random.default_rng(seed), arena=shapely.box(0, 0, 5, 5), radii=np.full(36, 0.15)
+        )
         d = np.linalg.norm(positions[:, None] - positions[None, :], axis=3)
         d[np.arange(36), np.arange(36)] = np.inf
         closest = min(closest, float(d.min()))
@@ -478,14 +555,22 @@ def test_waypoints_moves_straight_between_points():
 
 def test_waypoints_stops_at_the_last_point():
     positions = WALK.generate(np.array([[0.0, 0.0]]), WALK_TIMES, None)
-    np.testing.assert_allclose(positions[0, WALK_TIMES >= 7.0], np.tile([3.0, 4.0], (int(np.sum(WALK_TIMES >= 7.0)), 1)), atol=1e-12)
+    np.testing.assert_allclose(
+        positions[0, WALK_TIMES >= 7.0], np.tile([3.0, 4.0], (int(np.sum(WALK_TIMES >= 7.0)), 1)), atol=1e-12
+    )
 
 
 def test_waypoints_with_loop_goes_back_to_its_start_and_round_again():
-    positions = Waypoints(points=((3.0, 0.0), (3.0, 4.0)), speed_m_s=1.0, loop=True).generate(np.array([[0.0, 0.0]]), WALK_TIMES, None)
+    positions = Waypoints(points=((3.0, 0.0), (3.0, 4.0)), speed_m_s=1.0, loop=True).generate(
+        np.array([[0.0, 0.0]]), WALK_TIMES, None
+    )
     # Loop length 3 + 4 + 5 = 12 m: at 9.5 s, 2.5 m down the 5 m leg from (3, 4) to (0, 0)
     # is (1.5, 2); at 12 s back at the start; at 15 s at (3, 0) again.
-    np.testing.assert_allclose([_at(positions, 9.5), _at(positions, 12.0), _at(positions, 15.0)], [[1.5, 2.0], [0.0, 0.0], [3.0, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(
+        [_at(positions, 9.5), _at(positions, 12.0), _at(positions, 15.0)],
+        [[1.5, 2.0], [0.0, 0.0], [3.0, 0.0]],
+        atol=1e-12,
+    )
 
 
 # --- replay ----------------------------------------------------------------------------------------
@@ -543,7 +628,9 @@ def test_replay_shifts_the_recording_in_time_and_space(tmp_path):
 
 def test_replay_leaves_out_pedestrians_absent_from_the_whole_episode(tmp_path):
     _recording(tmp_path)
-    positions = Replay(file="walk.txt", frame_rate_hz=10.0, start_s=1.1).generate(None, np.array([0.0, 0.2]), None, scenario_dir=str(tmp_path))
+    positions = Replay(file="walk.txt", frame_rate_hz=10.0, start_s=1.1).generate(
+        None, np.array([0.0, 0.2]), None, scenario_dir=str(tmp_path)
+    )
     # Recording t = 1.1 .. 1.3 s: pedestrian 1 ended at 1 s, pedestrian 2 walks until 1.5 s.
     np.testing.assert_allclose(positions, [[[5.6, 5.0], [5.8, 5.0]]], atol=1e-12)
 
@@ -560,11 +647,14 @@ REPLAY_EPISODE_OBSMAT = """\
 0 2 9.0 0 8.0 0 0 0
 20 2 9.0 0 5.0 0 0 0
 """
-REPLAY_SCENARIO = ROAD.format(limit=7.0).replace("goal = [12.0, 5.0]", "goal = [18.0, 5.0]") + """
+REPLAY_SCENARIO = (
+    ROAD.format(limit=7.0).replace("goal = [12.0, 5.0]", "goal = [18.0, 5.0]")
+    + """
 [[obstacles]]
 radius_m = 0.15
 motion = { name = "replay", file = "people.txt", frame_rate_hz = 10.0 }
 """
+)
 
 
 def _replay_episode(tmp_path, registry):

@@ -16,8 +16,8 @@ import shapely
 import navkit
 import navkit_builtins.static_map as static_map
 from navkit.experiments.compare import local_planner_for
-from navkit.sim.scenario import load_scenario
 from navkit.sim.episode import run_episode
+from navkit.sim.scenario import load_scenario
 from navkit_builtins.cost_terms import exponential_proximity
 from navkit_builtins.static_map import StaticClearanceCost, StaticCollisionConstraint, static_index
 
@@ -87,8 +87,20 @@ def _episode(registry, scenario, preset, monkeypatch, *, reference):
     def recording_plan(*args, **kwargs):
         decision = plan(*args, **kwargs)
         e = decision.explanation
-        decisions.append((decision.command, decision.braking, decision.index, e.fallback, e.admissible,
-                          e.rejected_by, e.violation_time_s, e.raw_costs, e.normalised_costs, e.total_cost))
+        decisions.append(
+            (
+                decision.command,
+                decision.braking,
+                decision.index,
+                e.fallback,
+                e.admissible,
+                e.rejected_by,
+                e.violation_time_s,
+                e.raw_costs,
+                e.normalised_costs,
+                e.total_cost,
+            )
+        )
         return decision
 
     planner.plan = recording_plan
@@ -141,11 +153,19 @@ def _random_ticks(geometry, n, rng, *, region, margin_m=0.0, preset="enhanced_ma
     try:
         for i in range(n):
             x0, x1, y0, y1 = region
-            state = navkit.RobotState(rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-math.pi, math.pi),
-                                      v=rng.uniform(0, limits.v_max) if i % 10 else 0.0,
-                                      omega=rng.uniform(-limits.omega_max, limits.omega_max))
-            planner.plan(state, goal=(rng.uniform(x0, x1), rng.uniform(y0, y1)),
-                         obstacles=navkit.observations([], 0.25, time_s=0.1 * i), now_s=0.1 * i)
+            state = navkit.RobotState(
+                rng.uniform(x0, x1),
+                rng.uniform(y0, y1),
+                rng.uniform(-math.pi, math.pi),
+                v=rng.uniform(0, limits.v_max) if i % 10 else 0.0,
+                omega=rng.uniform(-limits.omega_max, limits.omega_max),
+            )
+            planner.plan(
+                state,
+                goal=(rng.uniform(x0, x1), rng.uniform(y0, y1)),
+                obstacles=navkit.observations([], 0.25, time_s=0.1 * i),
+                now_s=0.1 * i,
+            )
     finally:
         static_map.static_sweep_distance = real
     assert len(contexts) == n
@@ -160,8 +180,13 @@ def test_random_ticks_near_the_corridor_walls(corridor):
     contexts = []
     # Along the lower and the upper wall, at the open ends (where the bound is loose: the
     # nearest point is a wall's corner) and a few with the robot against or in a wall.
-    for region, n in (((0.0, 24.0, 1.0, 1.7), 100), ((0.0, 24.0, 3.3, 4.0), 100),
-                      ((22.5, 26.0, 0.5, 4.5), 30), ((-2.0, 1.5, 0.5, 4.5), 30), ((0.0, 24.0, 0.85, 1.15), 30)):
+    for region, n in (
+        ((0.0, 24.0, 1.0, 1.7), 100),
+        ((0.0, 24.0, 3.3, 4.0), 100),
+        ((22.5, 26.0, 0.5, 4.5), 30),
+        ((-2.0, 1.5, 0.5, 4.5), 30),
+        ((0.0, 24.0, 0.85, 1.15), 30),
+    ):
         contexts += _random_ticks(scenario.static_geometry, n, rng, region=region)
     touching = 0
     for context in contexts:
@@ -188,10 +213,13 @@ def test_random_ticks_other_geometries(name):
         "many_boxes": shapely.union_all(
             [shapely.box(x, y, x + 0.3, y + 0.3) for x in range(0, 10, 2) for y in range(0, 6, 2)]
         ),
-        "mixed": shapely.GeometryCollection([
-            shapely.Point(3, 3), shapely.LineString([(5, 0), (7, 5), (9, 1)]),
-            shapely.MultiPolygon([shapely.box(1, 4, 2, 5), shapely.Polygon([(6, 5), (9, 6), (6, 6)])]),
-        ]),
+        "mixed": shapely.GeometryCollection(
+            [
+                shapely.Point(3, 3),
+                shapely.LineString([(5, 0), (7, 5), (9, 1)]),
+                shapely.MultiPolygon([shapely.box(1, 4, 2, 5), shapely.Polygon([(6, 5), (9, 6), (6, 6)])]),
+            ]
+        ),
     }[name]
     index = static_index(geometry)
     assert index is not None and 1 <= len(index.boxes) <= 8

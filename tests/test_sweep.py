@@ -12,20 +12,19 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.cli.main import main
+from conftest import require_extra
 from navkit.assembly.composition import composition_from_table
+from navkit.cli.main import main
 from navkit.errors import ConfigError
 from navkit.experiments.records import EPISODE_FIELDS
-from navkit.local_planner import LocalPlanner
-from navkit.sim.scenario import load_scenario
-from navkit.sim.motion import generate_obstacle_motion
-from navkit.sim.episode import run_episode
-from navkit.experiments.sweep.spec import get_path, load_sweep_spec, parse_path, set_path, sweep_spec_from_table
-from navkit.experiments.sweep.tasks import motion_digest
 from navkit.experiments.sweep.report import read_parquet_rows, read_sweep_folder
 from navkit.experiments.sweep.run import run_sweep
-
-from conftest import require_extra
+from navkit.experiments.sweep.spec import get_path, load_sweep_spec, parse_path, set_path, sweep_spec_from_table
+from navkit.experiments.sweep.tasks import motion_digest
+from navkit.local_planner import LocalPlanner
+from navkit.sim.episode import run_episode
+from navkit.sim.motion import generate_obstacle_motion
+from navkit.sim.scenario import load_scenario
 
 PRESETS = Path(navkit.__file__).parent / "assembly" / "presets"
 
@@ -52,11 +51,21 @@ motion = { name = "random_heading", speed_m_s = 0.6, heading_period_s = 1.0 }
 """
 
 
-def write_spec(folder: Path, axes: str, *, planners: str = '["conventional", "enhanced"]', trials: int = 3, extra: str = "", name: str = "spec") -> Path:
+def write_spec(
+    folder: Path,
+    axes: str,
+    *,
+    planners: str = '["conventional", "enhanced"]',
+    trials: int = 3,
+    extra: str = "",
+    name: str = "spec",
+) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "small.toml").write_text(SMALL_SCENARIO)
     path = folder / f"{name}.toml"
-    path.write_text(f'scenario = "small.toml"\nplanners = {planners}\n{extra}\n[trials]\nseed = 40\ncount = {trials}\n[axes]\n{axes}\n')
+    path.write_text(
+        f'scenario = "small.toml"\nplanners = {planners}\n{extra}\n[trials]\nseed = 40\ncount = {trials}\n[axes]\n{axes}\n'
+    )
     return path
 
 
@@ -86,7 +95,10 @@ def test_set_path_reaches_items_by_label_and_index_and_leaves_the_base_alone(reg
     by_index = set_path(base, "cost_terms[4].weight", 0.8, registry, "enhanced")
     assert by_index == changed  # item 4 of enhanced's terms is risk
     scenario = tomllib.loads(SMALL_SCENARIO)
-    assert set_path(scenario, "obstacles[0].motion.speed_m_s", 0.9, registry, "s")["obstacles"][0]["motion"]["speed_m_s"] == 0.9
+    assert (
+        set_path(scenario, "obstacles[0].motion.speed_m_s", 0.9, registry, "s")["obstacles"][0]["motion"]["speed_m_s"]
+        == 0.9
+    )
 
 
 def test_a_key_the_file_leaves_out_reads_as_the_declared_default(registry):
@@ -96,25 +108,31 @@ def test_a_key_the_file_leaves_out_reads_as_the_declared_default(registry):
     assert set_path(scenario, "robot.v_min", -0.2, registry, "s")["robot"]["v_min"] == -0.2
 
 
-@pytest.mark.parametrize(("axes", "expected"), [
-    ('"cost_terms.heading.wieght" = [0.1]', "unknown key 'wieght' at cost_terms.heading"),
-    ('"cost_terms.heading.wieght" = [0.1]', "valid keys there: arrival_radius_m, label, name, span_floor, weight"),
-    ('"cost_terms.headng.weight" = [0.1]', "no item labelled 'headng'"),
-    ('"cost_terms.headng.weight" = [0.1]', "items: heading, goal_distance, clearance, future_clearance, risk, count"),
-    ('"obstacles[3].count" = [2]', "index 3 out of range at obstacles in scenario"),
-    ('"robots.v_max" = [1.0]', "'robots' is neither a composition's key"),
-    ('"robot.vmax" = [1.0]', "did you mean 'v_max'"),
-    ('"cost_terms.heading.weight" = []', "expected a non-empty array of values"),
-    ('"cost_terms.heading.weight" = [0.2, 0.2]', "a value appears twice"),
-    ('"cost_terms.heading.weight" = [1, 1.0]', "(1 and 1.0 are one value)"),
-    ('"robot.v_max" = [1.5, 1.50]', "a value appears twice"),
-    ('seed = [1, 2]', "the scenario's seed is replaced by each trial's"),
-    ('seed = [1, 2]', "seeds belong to [trials]"),
-    ('"cost_terms.heading.weight" = [-0.1]', "at cost_terms.heading.weight = -0.1"),
-    ('"cost_terms.heading.weight" = [-0.1]', "expected a finite number >= 0, found -0.1"),
-    ('"obstacles[0].motion.speed_m_s" = ["fast"]', 'obstacles[0].motion.speed_m_s = "fast"'),
-    ('"trajectories.step_s" = [0.3]', "trajectories.step_s = 0.3"),
-])
+@pytest.mark.parametrize(
+    ("axes", "expected"),
+    [
+        ('"cost_terms.heading.wieght" = [0.1]', "unknown key 'wieght' at cost_terms.heading"),
+        ('"cost_terms.heading.wieght" = [0.1]', "valid keys there: arrival_radius_m, label, name, span_floor, weight"),
+        ('"cost_terms.headng.weight" = [0.1]', "no item labelled 'headng'"),
+        (
+            '"cost_terms.headng.weight" = [0.1]',
+            "items: heading, goal_distance, clearance, future_clearance, risk, count",
+        ),
+        ('"obstacles[3].count" = [2]', "index 3 out of range at obstacles in scenario"),
+        ('"robots.v_max" = [1.0]', "'robots' is neither a composition's key"),
+        ('"robot.vmax" = [1.0]', "did you mean 'v_max'"),
+        ('"cost_terms.heading.weight" = []', "expected a non-empty array of values"),
+        ('"cost_terms.heading.weight" = [0.2, 0.2]', "a value appears twice"),
+        ('"cost_terms.heading.weight" = [1, 1.0]', "(1 and 1.0 are one value)"),
+        ('"robot.v_max" = [1.5, 1.50]', "a value appears twice"),
+        ("seed = [1, 2]", "the scenario's seed is replaced by each trial's"),
+        ("seed = [1, 2]", "seeds belong to [trials]"),
+        ('"cost_terms.heading.weight" = [-0.1]', "at cost_terms.heading.weight = -0.1"),
+        ('"cost_terms.heading.weight" = [-0.1]', "expected a finite number >= 0, found -0.1"),
+        ('"obstacles[0].motion.speed_m_s" = ["fast"]', 'obstacles[0].motion.speed_m_s = "fast"'),
+        ('"trajectories.step_s" = [0.3]', "trajectories.step_s = 0.3"),
+    ],
+)
 def test_a_malformed_axis_is_one_clear_error_before_any_episode(tmp_path, axes, expected, capsys):
     spec = write_spec(tmp_path, axes, planners='["enhanced"]')
     out = tmp_path / "out"
@@ -125,19 +143,54 @@ def test_a_malformed_axis_is_one_clear_error_before_any_episode(tmp_path, axes, 
     assert not out.exists()  # refused before the run folder was made
 
 
-@pytest.mark.parametrize(("text", "key", "expected"), [
-    ('planners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "scenario", "missing"),
-    ('scenario = "case_ii"\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "planners", "missing"),
-    ('scenario = "case_ii"\nplanners = ["enhanced"]\n[axes]\n"robot.v_max" = [1.0]', "trials", "missing"),
-    ('scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 0\n[axes]\n"robot.v_max" = [1.0]', "trials.count", ">= 1, found 0"),
-    ('scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2', "axes", "missing"),
-    ('scenario = "case_ii"\nplanners = ["enhanced"]\ndesign = "random"\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "design", "one_at_a_time, grid"),
-    ('scenario = "case_ii"\nplanners = ["enhanced", "enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "planners", "two planners are labelled 'enhanced'"),
-    ('scenario = "case_ii"\nplanners = ["enhanced"]\ntrails = 3\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "trails", "unknown"),
-    ('scenario = "case_iii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "", "unknown scenario"),
-    ('scenario = "case_ii"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"cost_terms.risk.weight" = [1.0]', "axes", "no item labelled 'risk'"),
-    ('scenario = "case_ii"\nplanners = [{ base = "enhanced", set = { "robot.v_max" = 1.0 } }]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "planners[0].set", "a scenario's key"),
-])
+@pytest.mark.parametrize(
+    ("text", "key", "expected"),
+    [
+        (
+            'planners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            "scenario",
+            "missing",
+        ),
+        ('scenario = "case_ii"\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "planners", "missing"),
+        ('scenario = "case_ii"\nplanners = ["enhanced"]\n[axes]\n"robot.v_max" = [1.0]', "trials", "missing"),
+        (
+            'scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 0\n[axes]\n"robot.v_max" = [1.0]',
+            "trials.count",
+            ">= 1, found 0",
+        ),
+        ('scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2', "axes", "missing"),
+        (
+            'scenario = "case_ii"\nplanners = ["enhanced"]\ndesign = "random"\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            "design",
+            "one_at_a_time, grid",
+        ),
+        (
+            'scenario = "case_ii"\nplanners = ["enhanced", "enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            "planners",
+            "two planners are labelled 'enhanced'",
+        ),
+        (
+            'scenario = "case_ii"\nplanners = ["enhanced"]\ntrails = 3\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            "trails",
+            "unknown",
+        ),
+        (
+            'scenario = "case_iii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            "",
+            "unknown scenario",
+        ),
+        (
+            'scenario = "case_ii"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"cost_terms.risk.weight" = [1.0]',
+            "axes",
+            "no item labelled 'risk'",
+        ),
+        (
+            'scenario = "case_ii"\nplanners = [{ base = "enhanced", set = { "robot.v_max" = 1.0 } }]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            "planners[0].set",
+            "a scenario's key",
+        ),
+    ],
+)
 def test_a_malformed_spec_names_the_file_and_key(tmp_path, registry, text, key, expected):
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -207,14 +260,25 @@ def test_rows_are_the_episodes_metrics_and_trials_are_paired_by_motion(tmp_path,
     # A row holds what run_episode gives for its composition, edited here by hand.
     table = tomllib.loads((PRESETS / "enhanced.toml").read_text())
     next(t for t in table["cost_terms"] if t["name"] == "heading")["weight"] = 0.8
-    planner = LocalPlanner(composition_from_table(table, registry), registry, scenario.robot.limits, scenario.control_period_s, None)
+    planner = LocalPlanner(
+        composition_from_table(table, registry), registry, scenario.robot.limits, scenario.control_period_s, None
+    )
     expected = run_episode(scenario, planner, registry, seed=41, record=False).metrics
-    row = next(r for r in rows if r["axis"] == "cost_terms.heading.weight" and r["value"] == "0.8" and r["planner"] == "enhanced" and r["seed"] == 41)
+    row = next(
+        r
+        for r in rows
+        if r["axis"] == "cost_terms.heading.weight"
+        and r["value"] == "0.8"
+        and r["planner"] == "enhanced"
+        and r["seed"] == 41
+    )
     assert {k: row[k] for k in EPISODE_FIELDS} == {k: expected[k] for k in EPISODE_FIELDS}
     assert row["contacts"] == expected["contacts"]
     # The axes not varied at a point carry the base's values: enhanced's heading weight
     # as its preset file gives it, the scenario's obstacle count.
-    base_heading = next(t for t in tomllib.loads((PRESETS / "enhanced.toml").read_text())["cost_terms"] if t["name"] == "heading")["weight"]
+    base_heading = next(
+        t for t in tomllib.loads((PRESETS / "enhanced.toml").read_text())["cost_terms"] if t["name"] == "heading"
+    )["weight"]
     count_row = next(r for r in rows if r["axis"] == "obstacles[0].count" and r["planner"] == "enhanced")
     assert count_row["axis:cost_terms.heading.weight"] == base_heading
     assert count_row["axis:obstacles[0].count"] == 2
@@ -265,7 +329,16 @@ def test_without_pyarrow_the_csv_is_written_and_reading_parquet_names_the_extra(
     from navkit.experiments.sweep import report
 
     monkeypatch.setattr(report, "parquet_available", lambda: False)
-    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1, extra="include_base = false"), registry)
+    spec = load_sweep_spec(
+        write_spec(
+            tmp_path,
+            '"cost_terms.heading.weight" = [0.3]',
+            planners='["enhanced"]',
+            trials=1,
+            extra="include_base = false",
+        ),
+        registry,
+    )
     run = run_sweep(spec, tmp_path / "out", registry, jobs=1)
     assert (tmp_path / "out" / "episodes.csv").is_file() and not (tmp_path / "out" / "episodes.parquet").exists()
     assert run.episodes == 1
@@ -294,7 +367,9 @@ def test_dask_missing_is_a_message_naming_the_extra(tmp_path, registry, monkeypa
         return real_import(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", no_dask)
-    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1), registry)
+    spec = load_sweep_spec(
+        write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1), registry
+    )
     with pytest.raises(navkit.NavkitError, match=r"pip install 'navkit\[dask\]'"):
         run_sweep(spec, tmp_path / "out", registry, jobs=1, scheduler="local")
 
@@ -339,7 +414,9 @@ def flaky_plugin(tmp_path, monkeypatch):
 
     site = tmp_path / "site"
     site.mkdir()
-    install_distribution(site, "navkit-flaky", "0.1.0", {"flaky": "navkit_flaky_plugin"}, {"navkit_flaky_plugin.py": FLAKY_SOURCE})
+    install_distribution(
+        site, "navkit-flaky", "0.1.0", {"flaky": "navkit_flaky_plugin"}, {"navkit_flaky_plugin.py": FLAKY_SOURCE}
+    )
     monkeypatch.syspath_prepend(str(site))
     monkeypatch.delenv(DISABLE_EXTERNAL_ENV, raising=False)
     yield site
@@ -352,7 +429,13 @@ def test_a_failing_episode_is_an_error_row_and_the_sweep_goes_on(tmp_path, flaky
     plugins = navkit.load_plugins()
     composition = tmp_path / "with_flaky.toml"
     composition.write_text((PRESETS / "enhanced.toml").read_text() + '\n[[cost_terms]]\nname = "flaky"\nweight = 0.1\n')
-    spec_path = write_spec(tmp_path, '"cost_terms.flaky.fail" = [false, true]', planners='["with_flaky.toml"]', trials=2, extra="include_base = false")
+    spec_path = write_spec(
+        tmp_path,
+        '"cost_terms.flaky.fail" = [false, true]',
+        planners='["with_flaky.toml"]',
+        trials=2,
+        extra="include_base = false",
+    )
     spec = load_sweep_spec(spec_path, plugins.registry)
     run = run_sweep(spec, tmp_path / "out", plugins.registry, jobs=jobs)
     assert run.episodes == 4 and run.errors == 2
@@ -374,8 +457,15 @@ def test_a_failing_episode_is_an_error_row_and_the_sweep_goes_on(tmp_path, flaky
 
 @pytest.mark.slow
 def test_a_point_equal_to_the_base_repeats_its_episodes_and_pairs_at_ratio_one(tmp_path, registry):
-    base_heading = next(t for t in tomllib.loads((PRESETS / "enhanced.toml").read_text())["cost_terms"] if t["name"] == "heading")["weight"]
-    spec = load_sweep_spec(write_spec(tmp_path, f'"cost_terms.heading.weight" = [{base_heading}, 0.05]', planners='["enhanced"]', trials=3), registry)
+    base_heading = next(
+        t for t in tomllib.loads((PRESETS / "enhanced.toml").read_text())["cost_terms"] if t["name"] == "heading"
+    )["weight"]
+    spec = load_sweep_spec(
+        write_spec(
+            tmp_path, f'"cost_terms.heading.weight" = [{base_heading}, 0.05]', planners='["enhanced"]', trials=3
+        ),
+        registry,
+    )
     run_sweep(spec, tmp_path / "out", registry, jobs=1)
     _, rows, _ = read_sweep_folder(tmp_path / "out")
     base = [r for r in rows if r["axis"] == "base"]
@@ -397,14 +487,28 @@ def test_a_point_equal_to_the_base_repeats_its_episodes_and_pairs_at_ratio_one(t
 def test_a_planner_table_extends_its_base_with_settings(tmp_path, registry):
     """{label, base, set} is its base with the settings applied: its episodes are those of
     the base with the same setting made by an axis."""
-    extended = load_sweep_spec(write_spec(
-        tmp_path, '"obstacles[0].count" = [4]',
-        planners='[{ label = "heading09", base = "enhanced", set = { "cost_terms.heading.weight" = 0.9 } }]', trials=2,
-        extra="include_base = false", name="extended",
-    ), registry)
-    by_axis = load_sweep_spec(write_spec(
-        tmp_path, '"cost_terms.heading.weight" = [0.9]', planners='["enhanced"]', trials=2, extra="include_base = false", name="by_axis",
-    ), registry)
+    extended = load_sweep_spec(
+        write_spec(
+            tmp_path,
+            '"obstacles[0].count" = [4]',
+            planners='[{ label = "heading09", base = "enhanced", set = { "cost_terms.heading.weight" = 0.9 } }]',
+            trials=2,
+            extra="include_base = false",
+            name="extended",
+        ),
+        registry,
+    )
+    by_axis = load_sweep_spec(
+        write_spec(
+            tmp_path,
+            '"cost_terms.heading.weight" = [0.9]',
+            planners='["enhanced"]',
+            trials=2,
+            extra="include_base = false",
+            name="by_axis",
+        ),
+        registry,
+    )
     run_sweep(extended, tmp_path / "extended", registry, jobs=1)
     run_sweep(by_axis, tmp_path / "by_axis", registry, jobs=1)
     _, a, _ = read_sweep_folder(tmp_path / "extended")
@@ -417,7 +521,9 @@ def test_a_planner_table_extends_its_base_with_settings(tmp_path, registry):
 
 @pytest.mark.slow
 def test_report_rewrites_a_folders_summary_and_refuses_a_folder_without_a_sweep(tmp_path, registry, capsys):
-    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3, 0.7]', planners='["enhanced"]', trials=2), registry)
+    spec = load_sweep_spec(
+        write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3, 0.7]', planners='["enhanced"]', trials=2), registry
+    )
     out = tmp_path / "out"
     run_sweep(spec, out, registry, jobs=1)
     first = (out / "summary.json").read_text()
@@ -459,26 +565,51 @@ def test_reordered_axes_are_another_sweep_and_a_new_description_the_same(tmp_pat
     from navkit.io.atomic import OutputError
 
     axes = '"cost_terms.heading.weight" = [0.3]\n"cost_terms.risk.weight" = [0.7]'
-    spec = load_sweep_spec(write_spec(tmp_path, axes, planners='["enhanced"]', trials=1, extra="include_base = false"), registry)
+    spec = load_sweep_spec(
+        write_spec(tmp_path, axes, planners='["enhanced"]', trials=1, extra="include_base = false"), registry
+    )
     out = tmp_path / "out"
     first = run_sweep(spec, out, registry, jobs=1)
     timing = (out / "timing.json").read_text()
-    described = load_sweep_spec(write_spec(tmp_path, axes, planners='["enhanced"]', trials=1, name="described",
-                                           extra='include_base = false\ndesign = "one_at_a_time"\ndescription = "now with words"'), registry)
+    described = load_sweep_spec(
+        write_spec(
+            tmp_path,
+            axes,
+            planners='["enhanced"]',
+            trials=1,
+            name="described",
+            extra='include_base = false\ndesign = "one_at_a_time"\ndescription = "now with words"',
+        ),
+        registry,
+    )
     again = run_sweep(described, out, registry, jobs=1)  # the default written out, a description: the same sweep
     assert again.resumed == first.episodes and again.ran == 0
     assert (out / "timing.json").read_text() == timing  # the timing of the run that did the work
-    swapped = load_sweep_spec(write_spec(tmp_path, '"cost_terms.risk.weight" = [0.7]\n"cost_terms.heading.weight" = [0.3]',
-                                         planners='["enhanced"]', trials=1, extra="include_base = false", name="swapped"), registry)
+    swapped = load_sweep_spec(
+        write_spec(
+            tmp_path,
+            '"cost_terms.risk.weight" = [0.7]\n"cost_terms.heading.weight" = [0.3]',
+            planners='["enhanced"]',
+            trials=1,
+            extra="include_base = false",
+            name="swapped",
+        ),
+        registry,
+    )
     with pytest.raises(OutputError, match="spec.axes: "):
         run_sweep(swapped, out, registry, jobs=1)  # the order numbers the episodes
 
 
 def test_an_axis_written_twice_and_a_file_name_that_is_no_label_are_refused(tmp_path, registry):
     with pytest.raises(ConfigError, match="this axis is written twice"):
-        sweep_spec_from_table(tomllib.loads(
-            'scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 1\n[axes]\n'
-            '"robot.v_max" = [1.0]\nrobot.v_max = [1.2]'), registry, source="s.toml")
+        sweep_spec_from_table(
+            tomllib.loads(
+                'scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 1\n[axes]\n'
+                '"robot.v_max" = [1.0]\nrobot.v_max = [1.2]'
+            ),
+            registry,
+            source="s.toml",
+        )
     (tmp_path / "my planner.toml").write_text((PRESETS / "enhanced.toml").read_text())
     spec = write_spec(tmp_path, '"robot.v_max" = [1.0]', planners='["my planner.toml"]')
     with pytest.raises(ConfigError, match=r"its label 'my planner' \(from the file's name\)"):
@@ -486,7 +617,12 @@ def test_an_axis_written_twice_and_a_file_name_that_is_no_label_are_refused(tmp_
 
 
 def test_a_grid_has_no_base_point_in_sweep_json(tmp_path, registry):
-    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1, extra='design = "grid"'), registry)
+    spec = load_sweep_spec(
+        write_spec(
+            tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1, extra='design = "grid"'
+        ),
+        registry,
+    )
     run_sweep(spec, tmp_path / "out", registry, jobs=1)
     document = json.loads((tmp_path / "out" / "sweep.json").read_text())
     assert document["design"] == "grid" and document["include_base"] is None and document["points"] == 1
@@ -497,10 +633,13 @@ def test_a_running_cluster_at_an_address_gives_the_rows_of_one_process(tmp_path,
     distributed = require_extra("distributed", "dask")
     import logging
 
-    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.2]', planners='["enhanced"]', trials=2), registry)
+    spec = load_sweep_spec(
+        write_spec(tmp_path, '"cost_terms.heading.weight" = [0.2]', planners='["enhanced"]', trials=2), registry
+    )
     run_sweep(spec, tmp_path / "inline", registry, jobs=1)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
-                                  silence_logs=logging.ERROR) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR
+    ) as cluster:
         remote = run_sweep(spec, tmp_path / "remote", registry, scheduler=cluster.scheduler_address)
     assert remote.ran == 2 * 2
     assert rows_without_timing(tmp_path / "remote") == rows_without_timing(tmp_path / "inline")
@@ -514,6 +653,8 @@ def test_a_scheduler_that_is_no_address_is_one_line_before_the_run_folder(tmp_pa
     out = tmp_path / "out"
     assert main(["sweep", str(spec), "--out", str(out), "--scheduler", address, "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"navkit: error: --scheduler {address}: not a Dask scheduler address") and "Traceback" not in err
+    assert (
+        err.startswith(f"navkit: error: --scheduler {address}: not a Dask scheduler address") and "Traceback" not in err
+    )
     assert "tcp://127.0.0.1:8786" in err
     assert not out.exists()  # refused before the run folder was made

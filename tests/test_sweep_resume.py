@@ -13,11 +13,10 @@ import time
 from pathlib import Path
 
 import pytest
-
-from navkit.experiments.sweep.report import read_sweep_folder
+from test_sweep import write_spec
 
 from conftest import require_extra
-from test_sweep import write_spec
+from navkit.experiments.sweep.report import read_sweep_folder
 
 pytestmark = pytest.mark.slow
 
@@ -90,7 +89,9 @@ def test_a_sweep_killed_outright_resumes_to_the_rows_of_an_uninterrupted_one(tmp
     timing = json.loads((out / "timing.json").read_text())
     assert timing["episodes_run"] == EPISODES - before  # only the missing ones ran
     after = final_rows(out)
-    print(f"\nSIGKILL after {before} of {EPISODES} episodes; the rerun ran {timing['episodes_run']}; rows after: {len(after)}")
+    print(
+        f"\nSIGKILL after {before} of {EPISODES} episodes; the rerun ran {timing['episodes_run']}; rows after: {len(after)}"
+    )
     assert saved_lines(out) == len(after) == EPISODES  # nothing twice, nothing lost
     assert after == reference
 

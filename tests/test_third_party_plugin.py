@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 import navkit
-from navkit.testing import install_distribution
 from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
+from navkit.testing import install_distribution
 
 DIST_NAME = "navkit-leftturn"
 DIST_VERSION = "0.3.0"
@@ -67,7 +67,9 @@ def left_turn_composition(tmp_path: Path) -> Path:
 
 def open_field_tick(planner: navkit.LocalPlanner) -> navkit.Decision:
     """At rest at the origin facing +x, goal straight ahead at (5, 0), no obstacles."""
-    return planner.plan(navkit.RobotState(0.0, 0.0, 0.0), goal=(5.0, 0.0), obstacles=navkit.ObstacleObservations.empty(0.0))
+    return planner.plan(
+        navkit.RobotState(0.0, 0.0, 0.0), goal=(5.0, 0.0), obstacles=navkit.ObstacleObservations.empty(0.0)
+    )
 
 
 def test_third_party_cost_term_is_discovered_through_its_entry_point(left_turn_plugin: Path) -> None:
@@ -94,7 +96,13 @@ def test_composition_file_using_the_third_party_term_loads(left_turn_plugin: Pat
     composition = navkit.load_composition(left_turn_composition, navkit.load_plugins().registry)
     # The enhanced preset's six terms, then the one appended.
     assert [t.name for t in composition.cost_terms] == [
-        "heading", "goal_distance", "clearance", "future_clearance", "risk", "count", "left_turn",
+        "heading",
+        "goal_distance",
+        "clearance",
+        "future_clearance",
+        "risk",
+        "count",
+        "left_turn",
     ]
 
 
@@ -105,7 +113,9 @@ def test_enhanced_preset_goes_straight_in_an_open_field(left_turn_plugin: Path) 
     assert decision.command[1] == pytest.approx(0.0, abs=1e-12)
 
 
-def test_third_party_left_turn_term_turns_the_decision_left(left_turn_plugin: Path, left_turn_composition: Path) -> None:
+def test_third_party_left_turn_term_turns_the_decision_left(
+    left_turn_plugin: Path, left_turn_composition: Path
+) -> None:
     # Its cost -omega is least for the largest omega: with weight 2.0 against the heading
     # term's 0.5, turning left (omega > 0) beats the straight-ahead choice of the preset.
     planner = navkit.build_local_planner(left_turn_composition, registry=navkit.load_plugins().registry)
@@ -142,7 +152,10 @@ def test_plugin_failing_to_import_is_reported_with_its_entry_point_name(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     install_distribution(
-        tmp_path, "navkit-broken", "0.0.1", {"broken_plugin": "navkit_broken_plugin"},
+        tmp_path,
+        "navkit-broken",
+        "0.0.1",
+        {"broken_plugin": "navkit_broken_plugin"},
         {"navkit_broken_plugin.py": 'raise ImportError("needs libfoo, which is not installed")\n'},
     )
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -155,7 +168,10 @@ def test_plugin_failing_to_import_is_reported_with_its_entry_point_name(
 
 def test_plugin_failing_to_import_chains_the_original_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     install_distribution(
-        tmp_path, "navkit-broken", "0.0.1", {"broken_plugin": "navkit_broken_plugin2"},
+        tmp_path,
+        "navkit-broken",
+        "0.0.1",
+        {"broken_plugin": "navkit_broken_plugin2"},
         {"navkit_broken_plugin2.py": 'raise ImportError("needs libfoo, which is not installed")\n'},
     )
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -171,7 +187,10 @@ def test_plugin_failing_to_import_is_skipped_when_external_plugins_are_disabled(
 ) -> None:
     # Disabled external plugins are never imported, so a broken one cannot break navkit.
     install_distribution(
-        tmp_path, "navkit-broken", "0.0.1", {"broken_plugin": "navkit_broken_plugin3"},
+        tmp_path,
+        "navkit-broken",
+        "0.0.1",
+        {"broken_plugin": "navkit_broken_plugin3"},
         {"navkit_broken_plugin3.py": 'raise ImportError("needs libfoo")\n'},
     )
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -189,4 +208,3 @@ def test_entry_point_naming_a_missing_module_is_reported_with_its_entry_point_na
         navkit.load_plugins()
     assert str(info.value).startswith('Error importing plugin "ghost"')
     assert isinstance(info.value.__cause__, ModuleNotFoundError)
-

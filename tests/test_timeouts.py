@@ -24,17 +24,17 @@ import pytest
 
 import navkit
 import navkit.experiments.progress as progress_module
-from navkit.sim.budget import Budget, BudgetExceeded
-from navkit.cli.main import main
-from navkit.plugin.components import CostTerm, Sensor
 from navkit.assembly.composition import composition_from_table
+from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
+from navkit.cli.main import main
 from navkit.errors import NavkitError
 from navkit.experiments.compare import with_sensors
-from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
 from navkit.experiments.progress import Progress
 from navkit.experiments.runstore import TRIALS
-from navkit.sim.scenario import load_scenario
+from navkit.plugin.components import CostTerm, Sensor
+from navkit.sim.budget import Budget, BudgetExceeded
 from navkit.sim.episode import run_episode
+from navkit.sim.scenario import load_scenario
 from navkit.testing import install_distribution
 from navkit_builtins.trajectory_generators import DWAGrid
 
@@ -140,16 +140,23 @@ def local(registry) -> navkit.ComponentRegistry:
 
 def planner_of(registry, scenario, trajectories=None, cost_terms=()):
     table = {
-        "trajectories": trajectories or {"name": "dwa_grid"}, "predictor": {"name": "static"}, "planner": {"name": "dwa"},
+        "trajectories": trajectories or {"name": "dwa_grid"},
+        "predictor": {"name": "static"},
+        "planner": {"name": "dwa"},
         "constraints": [{"name": "collision"}],
         "cost_terms": [{"name": "heading", "weight": 0.5}, {"name": "velocity", "weight": 0.5}, *cost_terms],
     }
     composition = composition_from_table(table, registry)
-    return navkit.LocalPlanner(composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
+    return navkit.LocalPlanner(
+        composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry
+    )
 
 
 def no_timer_left() -> bool:
-    return signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0) and signal.getsignal(signal.SIGALRM) in (signal.SIG_DFL, None)
+    return signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0) and signal.getsignal(signal.SIGALRM) in (
+        signal.SIG_DFL,
+        None,
+    )
 
 
 # --- the values ---------------------------------------------------------------------------------
@@ -157,7 +164,9 @@ def no_timer_left() -> bool:
 
 @pytest.mark.parametrize("value", [0, -1.0, float("nan"), float("inf"), True, "1"])
 def test_a_budget_that_is_no_finite_positive_number_of_seconds_is_refused(value):
-    with pytest.raises(NavkitError, match=r"Budget: tick_s \(--tick-timeout\): expected a finite number of seconds > 0"):
+    with pytest.raises(
+        NavkitError, match=r"Budget: tick_s \(--tick-timeout\): expected a finite number of seconds > 0"
+    ):
         Budget(tick_s=value)
     with pytest.raises(NavkitError, match=r"Budget: episode_s \(--episode-timeout\)"):
         Budget(episode_s=value)
@@ -165,8 +174,14 @@ def test_a_budget_that_is_no_finite_positive_number_of_seconds_is_refused(value)
 
 
 @pytest.mark.parametrize("flag", ["--tick-timeout", "--episode-timeout"])
-@pytest.mark.parametrize("command", [["run", "case_ii", "--planner", "enhanced"], ["compare", "case_ii", "--planners", "enhanced"],
-                                     ["sweep", "spec.toml"]])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", "case_ii", "--planner", "enhanced"],
+        ["compare", "case_ii", "--planners", "enhanced"],
+        ["sweep", "spec.toml"],
+    ],
+)
 @pytest.mark.parametrize("value", ["0", "-2", "nan", "inf", "soon"])
 def test_the_command_line_refuses_a_budget_that_is_no_finite_positive_number(tmp_path, capsys, command, flag, value):
     with pytest.raises(SystemExit) as stop:
@@ -185,7 +200,9 @@ def test_a_generous_budget_changes_no_result_and_gives_the_planner_its_clock_bac
     plain = run_episode(scenario, planner_of(registry, scenario), registry, seed=3, planner_name="p")
     planner = planner_of(registry, scenario)
     planner.stage_clock = own = iter(range(10**9)).__next__  # a clock of the caller's own, put back after
-    budgeted = run_episode(scenario, planner, registry, seed=3, planner_name="p", budget=Budget(tick_s=60.0, episode_s=3600.0))
+    budgeted = run_episode(
+        scenario, planner, registry, seed=3, planner_name="p", budget=Budget(tick_s=60.0, episode_s=3600.0)
+    )
     assert planner.stage_clock is own
     assert budgeted.metrics == plain.metrics
     for name, array in plain.trace.arrays().items():
@@ -198,29 +215,44 @@ def test_a_component_that_does_not_return_is_stopped_at_the_tick_budget_and_name
     # 60 s asleep at t = 1.0 s: the timer signal stops it after 1 s (were the signal not to
     # work, the check at the end of the tick would say "took 60.0 s" instead). The wall clock:
     # the other ticks (a few ms each) stay far below the budget, however loaded the machine.
-    planner = planner_of(local, scenario, {"name": "stalling_grid", "stall_seeds": [6], "stall_at_s": 1.0, "stall_s": 60.0})
+    planner = planner_of(
+        local, scenario, {"name": "stalling_grid", "stall_seeds": [6], "stall_at_s": 1.0, "stall_s": 60.0}
+    )
     with pytest.raises(BudgetExceeded) as info:
         run_episode(scenario, planner, local, seed=6, planner_name="stalling", record=False, budget=Budget(tick_s=1.0))
     message = str(info.value)
-    assert message.startswith("case_ii, planner 'stalling', seed 6: the tick at t=1.000 s ran past its budget of 1 s "
-                              "(--tick-timeout) and was stopped after ")
+    assert message.startswith(
+        "case_ii, planner 'stalling', seed 6: the tick at t=1.000 s ran past its budget of 1 s "
+        "(--tick-timeout) and was stopped after "
+    )
     assert "; the most of it: trajectory generator 'stalling_grid' (plugin 'slowpoke'), " in message
     assert no_timer_left()
     # The same planner runs the next episode in full: nothing of the stopped one is left.
-    other = run_episode(scenario, planner, local, seed=5, planner_name="stalling", record=False, budget=Budget(tick_s=60.0))
+    other = run_episode(
+        scenario, planner, local, seed=5, planner_name="stalling", record=False, budget=Budget(tick_s=60.0)
+    )
     assert other.metrics == run_episode(scenario, planner_of(local, scenario), local, seed=5, record=False).metrics
 
 
 def test_off_the_main_thread_the_tick_is_checked_when_it_ends(local, test_clock):
     # On the test's clock only the stall takes time: the tick at 0.5 s took 0.3 s exactly.
     scenario = load_scenario("case_ii", local)
-    planner = planner_of(local, scenario, {"name": "stalling_grid", "stall_seeds": [6], "stall_at_s": 0.5, "stall_s": 0.3})
+    planner = planner_of(
+        local, scenario, {"name": "stalling_grid", "stall_seeds": [6], "stall_at_s": 0.5, "stall_s": 0.3}
+    )
     caught = []
 
     def episode():
         try:
-            run_episode(scenario, planner, local, seed=6, planner_name="stalling", record=False,
-                        budget=Budget(tick_s=0.1, clock=test_clock))
+            run_episode(
+                scenario,
+                planner,
+                local,
+                seed=6,
+                planner_name="stalling",
+                record=False,
+                budget=Budget(tick_s=0.1, clock=test_clock),
+            )
         except BaseException as exc:  # noqa: BLE001 - handed to the test's thread
             caught.append(exc)
 
@@ -254,8 +286,15 @@ def test_off_the_main_thread_an_episode_over_its_budget_is_checked_when_its_tick
 
     def episode():
         try:
-            run_episode(scenario, planner, local, seed=6, planner_name="sleepy", record=False,
-                        budget=Budget(episode_s=1.0, clock=test_clock))
+            run_episode(
+                scenario,
+                planner,
+                local,
+                seed=6,
+                planner_name="sleepy",
+                record=False,
+                budget=Budget(episode_s=1.0, clock=test_clock),
+            )
         except BaseException as exc:  # noqa: BLE001
             caught.append(exc)
 
@@ -264,7 +303,10 @@ def test_off_the_main_thread_an_episode_over_its_budget_is_checked_when_its_tick
     worker.join()
     assert len(caught) == 1 and isinstance(caught[0], BudgetExceeded), caught
     message = str(caught[0])
-    assert "the episode took 1.250 s by the end of the tick at t=0.400 s (5 whole ticks), more than its budget of 1 s" in message
+    assert (
+        "the episode took 1.250 s by the end of the tick at t=0.400 s (5 whole ticks), more than its budget of 1 s"
+        in message
+    )
     assert "; the most of it: cost term 'sleepy' (plugin 'slowpoke'), 1.250 s" in message
 
 
@@ -272,12 +314,17 @@ def test_a_slow_sensor_and_a_slow_observer_are_named(local, test_clock):
     # On the test's clock each takes 0.3 s of the first tick, over its budget of 0.1 s.
     scenario = with_sensors(load_scenario("case_ii", local), ["slow_sensor"], local)
     budget = Budget(tick_s=0.1, clock=test_clock)
-    with pytest.raises(BudgetExceeded, match=r"the tick at t=0.000 s took 0.300 s, .* the most of it: sensor 'slow_sensor' "
-                                             r"\(plugin 'slowpoke'\), 0.300 s"):
+    with pytest.raises(
+        BudgetExceeded,
+        match=r"the tick at t=0.000 s took 0.300 s, .* the most of it: sensor 'slow_sensor' "
+        r"\(plugin 'slowpoke'\), 0.300 s",
+    ):
         run_episode(scenario, planner_of(local, scenario), local, seed=1, record=False, budget=budget)
     plugins = navkit.load_plugins(load_external=False, plugins=[SlowObserver()])
     scenario = load_scenario("case_ii", local)
-    with pytest.raises(BudgetExceeded, match=r"the most of it: the observers' tick hook \(plugin 'SlowObserver'\), 0.300 s"):
+    with pytest.raises(
+        BudgetExceeded, match=r"the most of it: the observers' tick hook \(plugin 'SlowObserver'\), 0.300 s"
+    ):
         run_episode(scenario, planner_of(local, scenario), local, seed=1, record=False, plugins=plugins, budget=budget)
     assert no_timer_left()
 
@@ -332,7 +379,7 @@ STALLING_SOURCE = (
 
 
 def composition_text(stall_s: float) -> str:
-    return f'''
+    return f"""
 [trajectories]
 name = "stalling_grid"
 stall_seeds = [6]
@@ -355,7 +402,7 @@ weight = 0.5
 [[cost_terms]]
 name = "velocity"
 weight = 0.5
-'''
+"""
 
 
 @pytest.fixture
@@ -365,7 +412,9 @@ def stalling(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     an hour there), and short.toml, Case II with a time limit of 3 s (30 ticks)."""
     site = tmp_path / "site"
     site.mkdir()
-    install_distribution(site, "navkit-stalling", "1.0", {"stalling": "navkit_stalling"}, {"navkit_stalling.py": STALLING_SOURCE})
+    install_distribution(
+        site, "navkit-stalling", "1.0", {"stalling": "navkit_stalling"}, {"navkit_stalling.py": STALLING_SOURCE}
+    )
     monkeypatch.syspath_prepend(str(site))
     monkeypatch.delenv(DISABLE_EXTERNAL_ENV, raising=False)
     folder = tmp_path / "inputs"
@@ -373,14 +422,29 @@ def stalling(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     (folder / "stalling.toml").write_text(composition_text(0.3))
     (folder / "stuck.toml").write_text(composition_text(3600.0))
     text = (SCENARIOS / "case_ii.toml").read_text()
-    (folder / "short.toml").write_text(text.replace('name = "case_ii"', 'name = "short"').replace("time_limit_s = 120.0", "time_limit_s = 3.0"))
+    (folder / "short.toml").write_text(
+        text.replace('name = "case_ii"', 'name = "short"').replace("time_limit_s = 120.0", "time_limit_s = 3.0")
+    )
     yield folder
     sys.modules.pop("navkit_stalling", None)
 
 
 def compare_command(inputs: Path, out: Path, *extra: str) -> list[str]:
-    return ["compare", str(inputs / "short.toml"), "--planners", "conventional", str(inputs / "stalling.toml"),
-            "--trials", "3", "--seed", "5", "--out", str(out), "--quiet", *extra]
+    return [
+        "compare",
+        str(inputs / "short.toml"),
+        "--planners",
+        "conventional",
+        str(inputs / "stalling.toml"),
+        "--trials",
+        "3",
+        "--seed",
+        "5",
+        "--out",
+        str(out),
+        "--quiet",
+        *extra,
+    ]
 
 
 def one_line_error(capsys, argv) -> str:
@@ -402,11 +466,15 @@ def test_compare_stopped_by_the_tick_budget_names_the_trial_and_resumes(stalling
     out, fresh = tmp_path / "stopped", tmp_path / "fresh"
     err = one_line_error(capsys, compare_command(stalling, out, "--tick-timeout", "0.1"))
     # Seeds 5, 6, 7: trial 1 is saved, trial 2's stalling planner (seed 6) is stopped at t = 1.0 s.
-    assert err.startswith("navkit: error: trial 2: short, planner 'stalling', seed 6: the tick at t=1.000 s ran past its "
-                          "budget of 0.1 s (--tick-timeout) and was stopped after "), err
+    assert err.startswith(
+        "navkit: error: trial 2: short, planner 'stalling', seed 6: the tick at t=1.000 s ran past its "
+        "budget of 0.1 s (--tick-timeout) and was stopped after "
+    ), err
     assert "; the most of it: trajectory generator 'stalling_grid' (plugin 'stalling'), " in err
-    assert err.rstrip().endswith(f"; 1 of 3 trials saved in {out}; to resume, run the same command again "
-                                 "(a budget is not part of the run: raise it, or leave it out)"), err
+    assert err.rstrip().endswith(
+        f"; 1 of 3 trials saved in {out}; to resume, run the same command again "
+        "(a budget is not part of the run: raise it, or leave it out)"
+    ), err
     assert len((out / TRIALS).read_text().splitlines()) == 1
     assert json.loads((out / "run.json").read_text())["state"] == "running"
     assert main(compare_command(stalling, out)) == 0  # no budget: the stall is 0.3 s
@@ -433,7 +501,10 @@ def test_compare_with_two_worker_processes_is_stopped_by_the_budget_in_the_worke
 def test_compare_stopped_by_the_episode_budget_names_the_component(stalling, tmp_path, capsys):
     err = one_line_error(capsys, compare_command(stalling, tmp_path / "out", "--episode-timeout", "0.2"))
     # Only seed 6's stalling episode has a 0.3 s stall; every other episode is 30 ticks of about 1 ms.
-    assert "trial 2: short, planner 'stalling', seed 6: the episode ran past its budget of 0.2 s (--episode-timeout)" in err, err
+    assert (
+        "trial 2: short, planner 'stalling', seed 6: the episode ran past its budget of 0.2 s (--episode-timeout)"
+        in err
+    ), err
     assert "the most of it: trajectory generator 'stalling_grid' (plugin 'stalling'), " in err
 
 
@@ -449,8 +520,8 @@ def sweep_error(capsys, argv) -> str:
 def sweep_spec(inputs: Path) -> Path:
     spec = inputs / "sweep.toml"
     spec.write_text(f'''
-scenario = "{inputs / 'short.toml'}"
-planners = ["{inputs / 'stalling.toml'}"]
+scenario = "{inputs / "short.toml"}"
+planners = ["{inputs / "stalling.toml"}"]
 [trials]
 seed = 5
 count = 2
@@ -466,18 +537,24 @@ def test_sweep_stopped_by_the_tick_budget_names_the_episode_and_resumes(stalling
 
     out, fresh = tmp_path / "stopped", tmp_path / "fresh"
     spec = sweep_spec(stalling)
-    err = sweep_error(capsys, ["sweep", str(spec), "--out", str(out), "--jobs", "1", "--quiet", "--tick-timeout", "0.1"])
+    err = sweep_error(
+        capsys, ["sweep", str(spec), "--out", str(out), "--jobs", "1", "--quiet", "--tick-timeout", "0.1"]
+    )
     # Points: the base and the two values; episodes in order: point 0 trial 1 (seed 5), point 0 trial 2 (seed 6, stopped).
-    assert err.startswith("navkit: error: episode 1 (point 0, trial 2): short, planner 'stalling', seed 6: the tick at "
-                          "t=1.000 s ran past its budget of 0.1 s (--tick-timeout)"), err
+    assert err.startswith(
+        "navkit: error: episode 1 (point 0, trial 2): short, planner 'stalling', seed 6: the tick at "
+        "t=1.000 s ran past its budget of 0.1 s (--tick-timeout)"
+    ), err
     assert f"; 1 of 6 episodes saved in {out}; to resume, run the same command again" in err
     assert len((out / EPISODE_LOG).read_text().splitlines()) == 1
     assert main(["sweep", str(spec), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
     assert main(["sweep", str(spec), "--out", str(fresh), "--jobs", "1", "--quiet"]) == 0
 
     def rows(folder):
-        return [{k: v for k, v in json.loads(line)["rows"][0].items() if k != "_timing"}
-                for line in sorted((folder / EPISODE_LOG).read_text().splitlines(), key=lambda l: json.loads(l)["episode"])]
+        return [
+            {k: v for k, v in json.loads(line)["rows"][0].items() if k != "_timing"}
+            for line in sorted((folder / EPISODE_LOG).read_text().splitlines(), key=lambda l: json.loads(l)["episode"])
+        ]
 
     assert rows(out) == rows(fresh)
 
@@ -491,8 +568,22 @@ def test_sweep_on_dask_checks_the_budget_when_the_tick_ends(stalling, tmp_path, 
     spec = sweep_spec(stalling)
     # The worker processes must find the plugin too.
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path / "site"), os.environ.get("PYTHONPATH", "")]))
-    err = sweep_error(capsys, ["sweep", str(spec), "--out", str(out), "--scheduler", "local", "--jobs", "1", "--quiet",
-                               "--tick-timeout", "0.1"])
+    err = sweep_error(
+        capsys,
+        [
+            "sweep",
+            str(spec),
+            "--out",
+            str(out),
+            "--scheduler",
+            "local",
+            "--jobs",
+            "1",
+            "--quiet",
+            "--tick-timeout",
+            "0.1",
+        ],
+    )
     # In a Dask worker's thread no signal reaches the episode: the tick is measured when it ends.
     assert "short, planner 'stalling', seed 6: the tick at t=1.000 s took " in err, err
     assert "more than its budget of 0.1 s (--tick-timeout)" in err and "trajectory generator 'stalling_grid'" in err
@@ -504,12 +595,31 @@ def test_a_component_that_never_returns_is_stopped_in_a_real_run(stalling, tmp_p
     out = tmp_path / "run"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path / "site"), os.environ.get("PYTHONPATH", "")]))
     env.pop(DISABLE_EXTERNAL_ENV, None)
-    argv = [sys.executable, "-m", "navkit", "run", str(stalling / "short.toml"), "--planner", str(stalling / "stuck.toml"),
-            "--seed", "6", "--out", str(out), "--quiet", "--tick-timeout", "0.2"]
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=env)  # asleep for an hour without the budget
+    argv = [
+        sys.executable,
+        "-m",
+        "navkit",
+        "run",
+        str(stalling / "short.toml"),
+        "--planner",
+        str(stalling / "stuck.toml"),
+        "--seed",
+        "6",
+        "--out",
+        str(out),
+        "--quiet",
+        "--tick-timeout",
+        "0.2",
+    ]
+    done = subprocess.run(
+        argv, capture_output=True, text=True, timeout=120, env=env
+    )  # asleep for an hour without the budget
     assert done.returncode == 2, done.stderr
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
-    assert "short, planner 'stuck', seed 6: the tick at t=1.000 s ran past its budget of 0.2 s (--tick-timeout)" in done.stderr
+    assert (
+        "short, planner 'stuck', seed 6: the tick at t=1.000 s ran past its budget of 0.2 s (--tick-timeout)"
+        in done.stderr
+    )
     assert "trajectory generator 'stalling_grid' (plugin 'stalling')" in done.stderr
     assert done.stderr.rstrip().endswith(f"; nothing written to {out}")
     assert not (out / "episode.json").exists()
@@ -538,6 +648,7 @@ def test_the_time_spent_generating_the_motion_before_the_first_tick_counts_for_t
     def taking(seconds: float):
         def part() -> None:
             now[0] += seconds
+
         return part
 
     watch = EpisodeWatch(Budget(episode_s=1.2), "short, planner 'p', seed 1", clock=lambda: now[0])

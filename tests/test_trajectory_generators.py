@@ -13,9 +13,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import navkit
-from navkit.plugin.components import TrajectoryBatch, TrajectoryGenerator, TrajectoryRequest
 from navkit.assembly.composition import composition_from_table
 from navkit.errors import ConfigError, PluginError
+from navkit.plugin.components import TrajectoryBatch, TrajectoryGenerator, TrajectoryRequest
 from navkit.plugin.rollout import rollout, rollout_controls, rollout_time_axis
 from navkit.plugin.window import DynamicWindow
 from navkit_builtins.trajectory_generators import DWAGrid, DWAResolution, MPPISampler, resolution_axis
@@ -24,7 +24,15 @@ AXIS = rollout_time_axis(2.0, 0.1)
 
 
 def request(state=None, limits=None, previous=None, previous_time=None, now=1.0, axis=AXIS, period=0.1):
-    return TrajectoryRequest(now, state or navkit.RobotState(0.0, 0.0, 0.0), limits or navkit.RobotLimits(), period, axis, previous, previous_time)
+    return TrajectoryRequest(
+        now,
+        state or navkit.RobotState(0.0, 0.0, 0.0),
+        limits or navkit.RobotLimits(),
+        period,
+        axis,
+        previous,
+        previous_time,
+    )
 
 
 # --- the bounds every generator keeps (hypothesis) ------------------------------------------
@@ -48,23 +56,34 @@ GENERATORS = {
 
 
 @pytest.mark.parametrize("name", sorted(GENERATORS))
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
 @given(
     limits=limits_strategy,
-    v=st.floats(-1.5, 2.5), omega=st.floats(-2.5, 2.5),
+    v=st.floats(-1.5, 2.5),
+    omega=st.floats(-2.5, 2.5),
     previous=st.none() | st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)), min_size=20, max_size=20),
     elapsed_steps=st.integers(0, 25),
     period=st.sampled_from([0.05, 0.1, 0.25]),
 )
-def test_every_command_is_within_the_limits_and_the_acceleration_bounds(name, limits, v, omega, previous, elapsed_steps, period):
+def test_every_command_is_within_the_limits_and_the_acceleration_bounds(
+    name, limits, v, omega, previous, elapsed_steps, period
+):
     generator = GENERATORS[name]()
     generator.reset(3)
     now = 5.0
     prev = None if previous is None else np.array(previous, dtype=float)
-    batch = generator.generate(request(
-        navkit.RobotState(0.0, 0.0, 0.4, v, omega), limits, prev, None if prev is None else now - period * elapsed_steps, now,
-        period=period,
-    ))
+    batch = generator.generate(
+        request(
+            navkit.RobotState(0.0, 0.0, 0.4, v, omega),
+            limits,
+            prev,
+            None if prev is None else now - period * elapsed_steps,
+            now,
+            period=period,
+        )
+    )
     controls = batch.controls
     tol = 1e-9
     # The first command is reachable within one control period; later steps of 0.1 s.
@@ -98,10 +117,13 @@ def test_resolution_axis_ends_included_and_excluded():
     assert resolution_axis(1.5, 1.5, 0.1, endpoint=True).tolist() == [1.5]
 
 
-@pytest.mark.parametrize(("endpoint", "v_axis", "w_axis"), [
-    (True, [0.2, 0.3, 0.4, 0.5], [-0.3, -0.05, 0.2, 0.3]),
-    (False, [0.2, 0.3, 0.4], [-0.3, -0.05, 0.2]),
-])
+@pytest.mark.parametrize(
+    ("endpoint", "v_axis", "w_axis"),
+    [
+        (True, [0.2, 0.3, 0.4, 0.5], [-0.3, -0.05, 0.2, 0.3]),
+        (False, [0.2, 0.3, 0.4], [-0.3, -0.05, 0.2]),
+    ],
+)
 def test_dwa_resolution_samples_the_window_by_hand(endpoint, v_axis, w_axis):
     # At v = 0.35 m/s, omega = 0 with 1.5 m/s^2 and 3 rad/s^2 over 0.1 s the window is
     # [0.2, 0.5] m/s x [-0.3, 0.3] rad/s.
@@ -126,10 +148,15 @@ def test_dwa_resolution_refuses_a_resolution_that_would_give_too_many_candidates
 QUARTER = math.pi / 2
 # Two steps of 0.5 s at 1 m/s turning at pi/2 rad/s, from the origin facing +x.
 MOVE_THEN_TURN = [(0.5, 0.0, math.pi / 4), (0.5 + 0.5 * math.cos(math.pi / 4), 0.5 * math.sin(math.pi / 4), QUARTER)]
-TURN_THEN_MOVE = [(0.5 * math.cos(math.pi / 4), 0.5 * math.sin(math.pi / 4), math.pi / 4), (0.5 * math.cos(math.pi / 4), 0.5 * math.sin(math.pi / 4) + 0.5, QUARTER)]
+TURN_THEN_MOVE = [
+    (0.5 * math.cos(math.pi / 4), 0.5 * math.sin(math.pi / 4), math.pi / 4),
+    (0.5 * math.cos(math.pi / 4), 0.5 * math.sin(math.pi / 4) + 0.5, QUARTER),
+]
 
 
-@pytest.mark.parametrize(("integration", "expected"), [("move_then_turn", MOVE_THEN_TURN), ("turn_then_move", TURN_THEN_MOVE)])
+@pytest.mark.parametrize(
+    ("integration", "expected"), [("move_then_turn", MOVE_THEN_TURN), ("turn_then_move", TURN_THEN_MOVE)]
+)
 def test_integrations_give_the_hand_derived_poses_of_an_arc(integration, expected):
     axis = rollout_time_axis(1.0, 0.5)
     state = navkit.RobotState(0.0, 0.0, 0.0)
@@ -143,7 +170,9 @@ def test_integrations_give_the_hand_derived_poses_of_an_arc(integration, expecte
 def test_changing_controls_follow_each_step(integration):
     # Step 1: 1 m/s at +pi/2 rad/s for 0.5 s; step 2: 0.5 m/s at -pi/2 rad/s for 0.5 s.
     axis = rollout_time_axis(1.0, 0.5)
-    poses = rollout_controls(navkit.RobotState(0.0, 0.0, 0.0), np.array([[[1.0, QUARTER], [0.5, -QUARTER]]]), axis, integration)[0]
+    poses = rollout_controls(
+        navkit.RobotState(0.0, 0.0, 0.0), np.array([[[1.0, QUARTER], [0.5, -QUARTER]]]), axis, integration
+    )[0]
     c = math.cos(math.pi / 4)
     if integration == "move_then_turn":
         # Move along 0, turn to pi/4; move 0.25 m along pi/4, turn back to 0.
@@ -183,16 +212,22 @@ def test_mppi_sampler_is_seeded_and_warm_started_from_the_shifted_previous_solut
     a.reset(9)
     b.reset(9)
     first = a.generate(request(state, previous=previous, previous_time=0.9, now=1.0))
-    assert np.array_equal(first.controls, b.generate(request(state, previous=previous, previous_time=0.9, now=1.0)).controls)
+    assert np.array_equal(
+        first.controls, b.generate(request(state, previous=previous, previous_time=0.9, now=1.0)).controls
+    )
     # Sample 0 is the previous solution moved one step on, its last row repeated, made
     # feasible: from 0.5 m/s the ramp 0.52, 0.54, ... is within 1.5 m/s^2.
     shifted = np.concatenate([previous[1:], previous[-1:]])
     np.testing.assert_allclose(first.controls[0], shifted.tolist(), rtol=0, atol=1e-12)
     # Another seed, other samples; the same seed after a reset, the same samples again.
     b.reset(10)
-    assert not np.array_equal(first.controls, b.generate(request(state, previous=previous, previous_time=0.9, now=1.0)).controls)
+    assert not np.array_equal(
+        first.controls, b.generate(request(state, previous=previous, previous_time=0.9, now=1.0)).controls
+    )
     a.reset(9)
-    assert np.array_equal(first.controls, a.generate(request(state, previous=previous, previous_time=0.9, now=1.0)).controls)
+    assert np.array_equal(
+        first.controls, a.generate(request(state, previous=previous, previous_time=0.9, now=1.0)).controls
+    )
 
 
 def test_mppi_sampler_holds_the_current_velocity_without_a_previous_solution():
@@ -233,7 +268,11 @@ class _Faulty(TrajectoryGenerator):
             window = DynamicWindow(window.v_high, window.v_high, 0.0, 0.0)  # "braking" would speed up
             commands = np.array([[window.v_high, 0.0]])
             controls = np.repeat(commands[:, None, :], h, axis=1).copy()
-        trajectories = rollout_controls(request.state, controls if self.fault != "shape" else np.repeat(commands[:, None, :], h, axis=1), request.time_axis)
+        trajectories = rollout_controls(
+            request.state,
+            controls if self.fault != "shape" else np.repeat(commands[:, None, :], h, axis=1),
+            request.time_axis,
+        )
         if self.fault == "float32":
             trajectories = trajectories.astype(np.float32)
         elif self.fault == "teleport":
@@ -241,22 +280,37 @@ class _Faulty(TrajectoryGenerator):
         return TrajectoryBatch(commands, controls, trajectories, window)
 
 
-@pytest.mark.parametrize(("fault", "message"), [
-    ("window", "outside its window"),
-    ("acceleration", "more than the acceleration limits allow"),
-    ("shape", r"controls has shape \(2, 19, 2\)"),
-    ("float32", r"commands has shape \(2, 2\) and dtype float32; expected float64"),
-    ("teleport", r"trajectory 0 moves 0.5 m and turns 0 rad in step 0 \(0.1 s\): more than the robot's limits allow"),
-])
+@pytest.mark.parametrize(
+    ("fault", "message"),
+    [
+        ("window", "outside its window"),
+        ("acceleration", "more than the acceleration limits allow"),
+        ("shape", r"controls has shape \(2, 19, 2\)"),
+        ("float32", r"commands has shape \(2, 2\) and dtype float32; expected float64"),
+        (
+            "teleport",
+            r"trajectory 0 moves 0.5 m and turns 0 rad in step 0 \(0.1 s\): more than the robot's limits allow",
+        ),
+    ],
+)
 def test_a_generator_that_breaks_the_bounds_is_named(fault, message):
     registry = navkit.ComponentRegistry()
     for info in navkit.load_plugins().registry:
         registry.add(info.kind, info.target, info.plugin, info.distribution)
-    registry.add("trajectory_generator", type("Faulty", (_Faulty,), {"__init__": lambda self: _Faulty.__init__(self, fault)}), "test-plugin", None)
+    registry.add(
+        "trajectory_generator",
+        type("Faulty", (_Faulty,), {"__init__": lambda self: _Faulty.__init__(self, fault)}),
+        "test-plugin",
+        None,
+    )
     table = _table({"name": "faulty"})
     planner = navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
-    with pytest.raises(PluginError, match=rf"trajectory generator 'faulty' \(plugin 'test-plugin'\) at t=0.000 s: .*{message}"):
-        planner.plan(navkit.RobotState(0.5, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
+    with pytest.raises(
+        PluginError, match=rf"trajectory generator 'faulty' \(plugin 'test-plugin'\) at t=0.000 s: .*{message}"
+    ):
+        planner.plan(
+            navkit.RobotState(0.5, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0)
+        )
 
 
 def _faulty_planner(fault: str, checks: str):
@@ -265,15 +319,26 @@ def _faulty_planner(fault: str, checks: str):
         registry.add(info.kind, info.target, info.plugin, info.distribution)
     attrs = {"__init__": lambda self: _Faulty.__init__(self, fault), "per_tick_checks": checks}
     registry.add("trajectory_generator", type("Faulty", (_Faulty,), attrs), "test-plugin", None)
-    return navkit.LocalPlanner(composition_from_table(_table({"name": "faulty"}), registry), registry, navkit.RobotLimits(), 0.1)
+    return navkit.LocalPlanner(
+        composition_from_table(_table({"name": "faulty"}), registry), registry, navkit.RobotLimits(), 0.1
+    )
 
 
 def test_a_light_generator_is_still_checked_for_shapes_finiteness_and_its_window():
     # per_tick_checks = "light" leaves the step geometry and the acceleration bounds to the
     # conformance suite, but never what the rest of the tick relies on.
-    state, goal, none = navkit.RobotState(0.5, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0)
-    for fault, message in (("window", "outside its window"), ("shape", r"controls has shape \(2, 19, 2\)"),
-                           ("float32", "dtype float32"), ("nan_later", "controls holds non-finite values"), ("narrow", None)):
+    state, goal, none = (
+        navkit.RobotState(0.5, 0.0, 0.0, 0.5, 0.0),
+        (5.0, 0.0),
+        navkit.observations(np.zeros((0, 2)), 0.1, 0.0),
+    )
+    for fault, message in (
+        ("window", "outside its window"),
+        ("shape", r"controls has shape \(2, 19, 2\)"),
+        ("float32", "dtype float32"),
+        ("nan_later", "controls holds non-finite values"),
+        ("narrow", None),
+    ):
         planner = _faulty_planner(fault, "light")
         if message is None:
             planner.plan(state, goal, none)  # a narrowed window within the reachable one is allowed
@@ -288,12 +353,18 @@ def test_a_light_generator_is_still_checked_for_shapes_finiteness_and_its_window
 
 
 def test_an_unknown_per_tick_checks_is_refused_naming_the_generator():
-    with pytest.raises(PluginError, match=r"trajectory generator 'faulty' \(plugin 'test-plugin'\) declares per_tick_checks = 'none'; expected 'full' or 'light'"):
+    with pytest.raises(
+        PluginError,
+        match=r"trajectory generator 'faulty' \(plugin 'test-plugin'\) declares per_tick_checks = 'none'; expected 'full' or 'light'",
+    ):
         _faulty_planner("window", "none")
 
 
 def test_the_built_in_generators_declare_light_checks_and_pass_the_suite_that_allows_it():
-    from navkit.testing.conformance import check_trajectory_generator_moves_as_commanded, check_trajectory_generator_stays_within_limits
+    from navkit.testing.conformance import (
+        check_trajectory_generator_moves_as_commanded,
+        check_trajectory_generator_stays_within_limits,
+    )
 
     for generator in (DWAGrid(), DWAResolution(), MPPISampler(samples=50)):
         assert generator.per_tick_checks == "light"
@@ -308,11 +379,18 @@ def test_braking_uses_the_reachable_window_whatever_window_a_generator_gives():
     registry = navkit.ComponentRegistry()
     for info in navkit.load_plugins().registry:
         registry.add(info.kind, info.target, info.plugin, info.distribution)
-    registry.add("trajectory_generator", type("Narrow", (_Faulty,), {"__init__": lambda self: _Faulty.__init__(self, "narrow")}), "test-plugin", None)
+    registry.add(
+        "trajectory_generator",
+        type("Narrow", (_Faulty,), {"__init__": lambda self: _Faulty.__init__(self, "narrow")}),
+        "test-plugin",
+        None,
+    )
     table = _table({"name": "faulty"}, constraints=[{"name": "collision"}])
     table["planner"] = {"name": "dwa", "fallback": "brake"}
     planner = navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
-    decision = planner.plan(navkit.RobotState(0.0, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations([[0.6, 0.0]], 0.3, 0.0))
+    decision = planner.plan(
+        navkit.RobotState(0.0, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations([[0.6, 0.0]], 0.3, 0.0)
+    )
     assert decision.braking and decision.command == pytest.approx((0.35, 0.0))
     assert (decision.window.v_low, decision.window.v_high) == pytest.approx((0.35, 0.65))
 
@@ -322,7 +400,8 @@ def test_braking_uses_the_reachable_window_whatever_window_a_generator_gives():
 
 def _table(trajectories: dict | None = None, **extra) -> dict:
     table = {
-        "predictor": {"name": "static"}, "planner": {"name": "dwa"},
+        "predictor": {"name": "static"},
+        "planner": {"name": "dwa"},
         "cost_terms": [{"name": "heading", "weight": 1.0}, {"name": "velocity", "weight": 1.0}],
         **extra,
     }
@@ -343,7 +422,9 @@ def test_the_time_axis_and_the_generators_parameters_share_the_table():
     assert composition.trajectories.params == {"samples": 64, "sigma_v": 0.1}
     planner = navkit.LocalPlanner(composition, navkit.load_plugins().registry, navkit.RobotLimits(), 0.1)
     assert planner.time_axis.shape == (28,)
-    decision = planner.plan(navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
+    decision = planner.plan(
+        navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0)
+    )
     assert decision.explanation.controls.shape == (64, 28, 2)
 
 
@@ -357,13 +438,18 @@ def test_an_old_window_and_rollout_table_is_refused_with_what_to_write():
 
 
 def test_an_unknown_generator_lists_the_valid_names():
-    with pytest.raises(ConfigError, match=r"trajectories.name: unknown trajectory generator 'dwa_gird'.*dwa_grid, dwa_resolution, mppi_sampler"):
+    with pytest.raises(
+        ConfigError,
+        match=r"trajectories.name: unknown trajectory generator 'dwa_gird'.*dwa_grid, dwa_resolution, mppi_sampler",
+    ):
         composition_from_table(_table({"name": "dwa_gird"}), navkit.load_plugins().registry, source="x.toml")
 
 
 def test_a_generator_parameter_error_names_the_key():
     with pytest.raises(ConfigError, match=r"x.toml: trajectories.integration: .*move_then_turn"):
-        composition_from_table(_table({"name": "dwa_grid", "integration": "sideways"}), navkit.load_plugins().registry, source="x.toml")
+        composition_from_table(
+            _table({"name": "dwa_grid", "integration": "sideways"}), navkit.load_plugins().registry, source="x.toml"
+        )
 
 
 # --- a composition that could not be written before ----------------------------------------
@@ -379,14 +465,17 @@ def test_the_reference_dwa_sampling_never_commands_the_windows_top_speed_nor_exa
     r = math.radians(0.1)
     n = math.ceil(0.3 / r)
     planner = navkit.build_local_planner(REFERENCE_DWA)
-    decision = planner.plan(navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
+    decision = planner.plan(
+        navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0)
+    )
     assert decision.explanation.candidates.shape[0] == 15 * 344
     # Fastest speed and least turning are both on the best candidate: heading and velocity agree.
     assert decision.command == pytest.approx((0.14, -0.3 + n * r), abs=1e-12)
     assert decision.command[1] != 0.0
     # The grid generator of the shipped presets reaches the window's edge and drives straight.
     grid = navkit.build_local_planner("conventional").plan(
-        navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0))
+        navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0)
+    )
     assert grid.command == pytest.approx((0.15, 0.0))
 
 
@@ -405,8 +494,11 @@ def test_a_grid_that_could_exceed_the_candidate_bound_is_refused_when_loaded():
     # 100 x 198 = 19 800 samples, but with the current v and omega and omega = 0 added up to
     # 101 x 200 = 20 200 candidates: more than 20 000, refused before any tick.
     with pytest.raises(ConfigError, match=r"x.toml: trajectories: .*\(100 \+ 1\) x \(198 \+ 2\) = 20200"):
-        composition_from_table(_table({"name": "dwa_grid", "linear_samples": 100, "angular_samples": 198}),
-                               navkit.load_plugins().registry, source="x.toml")
+        composition_from_table(
+            _table({"name": "dwa_grid", "linear_samples": 100, "angular_samples": 198}),
+            navkit.load_plugins().registry,
+            source="x.toml",
+        )
 
 
 def test_a_trajectories_table_without_a_name_is_dwa_grid():
@@ -416,5 +508,7 @@ def test_a_trajectories_table_without_a_name_is_dwa_grid():
 
 def test_old_tables_beside_a_trajectories_table_are_refused_without_guessing_a_merge():
     table = _table({"name": "mppi_sampler", "horizon_s": 2.0}, window={"linear_samples": 7}, rollout={"horizon_s": 3.0})
-    with pytest.raises(ConfigError, match=r"this file has a \[trajectories\] table too: .* remove \[window\] and \[rollout\]"):
+    with pytest.raises(
+        ConfigError, match=r"this file has a \[trajectories\] table too: .* remove \[window\] and \[rollout\]"
+    ):
         composition_from_table(table, navkit.load_plugins().registry, source="both.toml")

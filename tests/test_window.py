@@ -134,9 +134,17 @@ def test_sample_grid_has_every_combination_ordered_by_v_then_omega():
     grid = w.sample(3, 3)
     # Three speeds (ends and midpoint) times three turn rates, v-major.
     expected = np.array(
-        [[0.85, -0.3], [0.85, 0.0], [0.85, 0.3],
-         [1.0, -0.3], [1.0, 0.0], [1.0, 0.3],
-         [1.15, -0.3], [1.15, 0.0], [1.15, 0.3]]
+        [
+            [0.85, -0.3],
+            [0.85, 0.0],
+            [0.85, 0.3],
+            [1.0, -0.3],
+            [1.0, 0.0],
+            [1.0, 0.3],
+            [1.15, -0.3],
+            [1.15, 0.0],
+            [1.15, 0.3],
+        ]
     )
     np.testing.assert_allclose(grid, expected, atol=1e-12)
 
@@ -323,7 +331,9 @@ def test_a_planner_on_the_whole_box_reaches_full_speed_at_once(registry):
     at_rest = navkit.RobotState(0.0, 0.0, 0.0)
     assert planner.plan(at_rest, (10.0, 0.0), navkit.observations([], 0.15, time_s=0.0)).command == (1.5, 0.0)
     stepwise = navkit.build_local_planner("conventional", registry=registry)
-    assert stepwise.plan(at_rest, (10.0, 0.0), navkit.observations([], 0.15, time_s=0.0)).command == pytest.approx((0.15, 0.0))
+    assert stepwise.plan(at_rest, (10.0, 0.0), navkit.observations([], 0.15, time_s=0.0)).command == pytest.approx(
+        (0.15, 0.0)
+    )
 
 
 def test_a_window_that_stays_put_is_sampled_once_and_shared_read_only():

@@ -50,14 +50,28 @@ def main() -> None:
             n = [c["obstacles"] for c in numba[k]]
             ax.plot(n, [c["tick_ms_median"] for c in numba[k]], "o-", color=colour, label=f"K = {k}: numba")
             if k in numpy:
-                ax.plot([c["obstacles"] for c in numpy[k]], [c["tick_ms_median"] for c in numpy[k]], "s--", color=colour,
-                        label=f"K = {k}: numpy")
+                ax.plot(
+                    [c["obstacles"] for c in numpy[k]],
+                    [c["tick_ms_median"] for c in numpy[k]],
+                    "s--",
+                    color=colour,
+                    label=f"K = {k}: numpy",
+                )
             for name in baselines:
                 before = series(HERE / name, arena).get(k, [])
                 if before:
-                    ax.plot([c["obstacles"] for c in before], [c["tick_ms_median"] for c in before], "x:", color=colour,
-                            alpha=0.6, ms=8, label=f"K = {k}: baseline")
-            ax.plot(n, [c["floor_ms"] for c in numba[k]], "-.", color=colour, lw=0.8, alpha=0.7, label=f"K = {k}: floor")
+                    ax.plot(
+                        [c["obstacles"] for c in before],
+                        [c["tick_ms_median"] for c in before],
+                        "x:",
+                        color=colour,
+                        alpha=0.6,
+                        ms=8,
+                        label=f"K = {k}: baseline",
+                    )
+            ax.plot(
+                n, [c["floor_ms"] for c in numba[k]], "-.", color=colour, lw=0.8, alpha=0.7, label=f"K = {k}: floor"
+            )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("obstacles N")

@@ -20,8 +20,8 @@ import numpy as np
 
 import navkit
 from navkit.experiments.compare import local_planner_for
-from navkit.sim.scenario import load_scenario
 from navkit.sim.episode import run_episode
+from navkit.sim.scenario import load_scenario
 
 
 def recorded_ticks(scenario, registry, seed: int) -> list[tuple]:
@@ -56,9 +56,11 @@ def main() -> None:
                 planner.plan(*tick)
                 times[name].append(time.thread_time_ns() - start)
     medians = {name: float(np.median(t)) / 1e6 for name, t in times.items()}
-    print(f"{len(times['enhanced'])} ticks of the corridor (seeds {', '.join(map(str, args.seeds))}), "
-          f"kernel {navkit.kernels.selected_kernel()}: enhanced_map {medians['enhanced_map']:.3f} ms, "
-          f"enhanced {medians['enhanced']:.3f} ms, ratio {medians['enhanced_map'] / medians['enhanced']:.2f}")
+    print(
+        f"{len(times['enhanced'])} ticks of the corridor (seeds {', '.join(map(str, args.seeds))}), "
+        f"kernel {navkit.kernels.selected_kernel()}: enhanced_map {medians['enhanced_map']:.3f} ms, "
+        f"enhanced {medians['enhanced']:.3f} ms, ratio {medians['enhanced_map'] / medians['enhanced']:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -45,15 +45,19 @@ def baseline() -> None:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name in ("baseline.json", "arena40.json"):
         for c in load(name)["cases"]:
-            print(f"| `{c['composition']}` | {c['arena_m']:g} | {c['obstacles']} | {c['candidates']} | {c['horizon_steps']} | "
-                  f"{c['tick_ms_median']:.2f} | {c['tick_ms_p95']:.2f} | {c['floor_ms']:.3f} | {ratio(c)} | {c['fallback_ticks']} |")
+            print(
+                f"| `{c['composition']}` | {c['arena_m']:g} | {c['obstacles']} | {c['candidates']} | {c['horizon_steps']} | "
+                f"{c['tick_ms_median']:.2f} | {c['tick_ms_p95']:.2f} | {c['floor_ms']:.3f} | {ratio(c)} | {c['fallback_ticks']} |"
+            )
 
 
 def after() -> None:
     before = cases("baseline.json", "arena40.json")
     numpy, numba = cases("after_numpy.json"), cases("after_numba.json")
-    print("| arena M [m] | N | K | baseline [ms] | numpy [ms] | numba [ms] | speed-up numpy | speed-up numba | "
-          "floor [ms] | ratio numpy | ratio numba | numba ns per element |")
+    print(
+        "| arena M [m] | N | K | baseline [ms] | numpy [ms] | numba [ms] | speed-up numpy | speed-up numba | "
+        "floor [ms] | ratio numpy | ratio numba | numba ns per element |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for key in sorted(numba, key=lambda k: (k[0], k[2], k[1])):
         c, p, b = numba[key], numpy.get(key), before.get(key)
@@ -61,12 +65,18 @@ def after() -> None:
         up_p = f"{b['tick_ms_median'] / p['tick_ms_median']:.1f}" if b and p else "-"
         up_n = f"{b['tick_ms_median'] / c['tick_ms_median']:.1f}" if b else "-"
         ns = "-" if c["ns_per_element"] is None else f"{c['ns_per_element']:.1f}"
-        print(f"| {key[0]:g} | {key[1]} | {c['candidates']} | {base} | {p['tick_ms_median'] if p else float('nan'):.2f} | "
-              f"{c['tick_ms_median']:.2f} | {up_p} | {up_n} | {c['floor_ms']:.3f} | {ratio(p) if p else '-'} | {ratio(c)} | {ns} |")
+        print(
+            f"| {key[0]:g} | {key[1]} | {c['candidates']} | {base} | {p['tick_ms_median'] if p else float('nan'):.2f} | "
+            f"{c['tick_ms_median']:.2f} | {up_p} | {up_n} | {c['floor_ms']:.3f} | {ratio(p) if p else '-'} | {ratio(c)} | {ns} |"
+        )
 
 
 def stages() -> None:
-    runs = [("baseline", cases("baseline.json")), ("numpy", cases("after_numpy.json")), ("numba", cases("after_numba.json"))]
+    runs = [
+        ("baseline", cases("baseline.json")),
+        ("numpy", cases("after_numpy.json")),
+        ("numba", cases("after_numba.json")),
+    ]
     for n in (12, 1000):
         key = (8.0, n, 231)
         present = [(label, r[key]) for label, r in runs if key in r]
@@ -85,27 +95,39 @@ def goals() -> None:
     for kernel in ("numpy", "numba"):
         run = cases(f"after_{kernel}.json")
         default = run[(8.0, 12, 231)]
-        print(f"| default tick (K = {default['candidates']}, N = 12) within 2x of its floor | {kernel} | "
-              f"{default['tick_ms_median']:.2f} ms / {default['floor_ms']:.3f} ms = {default['ratio_to_floor']:.1f}x | "
-              f"{'yes' if default['ratio_to_floor'] <= 2 else 'no'} |")
+        print(
+            f"| default tick (K = {default['candidates']}, N = 12) within 2x of its floor | {kernel} | "
+            f"{default['tick_ms_median']:.2f} ms / {default['floor_ms']:.3f} ms = {default['ratio_to_floor']:.1f}x | "
+            f"{'yes' if default['ratio_to_floor'] <= 2 else 'no'} |"
+        )
         wide = run[(40.0, 1000, 231)]
         for label, twelve in (("12 in [-8, 8]^2 m", default), ("12 in [-40, 40]^2 m", run[(40.0, 12, 231)])):
             x = wide["tick_ms_median"] / twelve["tick_ms_median"]
-            print(f"| 1000 obstacles in [-40, 40]^2 m within 5x of {label} | {kernel} | "
-                  f"{wide['tick_ms_median']:.2f} ms / {twelve['tick_ms_median']:.2f} ms = {x:.1f}x | {'yes' if x <= 5 else 'no'} |")
+            print(
+                f"| 1000 obstacles in [-40, 40]^2 m within 5x of {label} | {kernel} | "
+                f"{wide['tick_ms_median']:.2f} ms / {twelve['tick_ms_median']:.2f} ms = {x:.1f}x | {'yes' if x <= 5 else 'no'} |"
+            )
         ref = load(f"reference_size_{kernel}.json")["cases"][0]
         ns = ref["ns_per_element"]
         size = f"K = {ref['candidates']}, H = {ref['horizon_steps']}, N = {ref['obstacles']}"
-        print(f"| at {size}: 20x faster than the reference Python DWA ({REFERENCE_PYTHON_NS:g} ns) | {kernel} | "
-              f"{ns:.1f} ns per element: {REFERENCE_PYTHON_NS / ns:.0f}x | {'yes' if REFERENCE_PYTHON_NS / ns >= 20 else 'no'} |")
+        print(
+            f"| at {size}: 20x faster than the reference Python DWA ({REFERENCE_PYTHON_NS:g} ns) | {kernel} | "
+            f"{ns:.1f} ns per element: {REFERENCE_PYTHON_NS / ns:.0f}x | {'yes' if REFERENCE_PYTHON_NS / ns >= 20 else 'no'} |"
+        )
         if kernel == "numba":
-            print(f"| at {size}: faster than the C-extension DWA ({REFERENCE_C_NS:g} ns), whole tick | {kernel} | "
-                  f"{ns:.1f} ns per element | {'yes' if ns < REFERENCE_C_NS else 'no'} |")
+            print(
+                f"| at {size}: faster than the C-extension DWA ({REFERENCE_C_NS:g} ns), whole tick | {kernel} | "
+                f"{ns:.1f} ns per element | {'yes' if ns < REFERENCE_C_NS else 'no'} |"
+            )
             elements = ref["candidates"] * ref["horizon_steps"] * ref["obstacles"]
             stage = ref["stages_ms"]["constraint:predicted_collision"] * 1e6 / elements
-            print(f"| at {size}: the same, the `predicted_collision` stage alone (pruning and swept pass) | {kernel} | "
-                  f"{stage:.1f} ns per element | {'yes' if stage < REFERENCE_C_NS else 'no'} |")
+            print(
+                f"| at {size}: the same, the `predicted_collision` stage alone (pruning and swept pass) | {kernel} | "
+                f"{stage:.1f} ns per element | {'yes' if stage < REFERENCE_C_NS else 'no'} |"
+            )
 
 
 if __name__ == "__main__":
-    {"baseline": baseline, "after": after, "stages": stages, "goals": goals}[sys.argv[1] if len(sys.argv) > 1 else "after"]()
+    {"baseline": baseline, "after": after, "stages": stages, "goals": goals}[
+        sys.argv[1] if len(sys.argv) > 1 else "after"
+    ]()

@@ -64,22 +64,32 @@ def planner_rows(results: dict, base: str = "conventional") -> list[dict]:
         arrived = [e for e in episodes if e["outcome"] == "goal"]
         ratio = None
         if base_episodes is not None and label != base:
-            pairs = [b["arrival_time_s"] / a["arrival_time_s"] for a, b in zip(base_episodes, episodes)
-                     if a["outcome"] == "goal" and b["outcome"] == "goal"]
+            pairs = [
+                b["arrival_time_s"] / a["arrival_time_s"]
+                for a, b in zip(base_episodes, episodes)
+                if a["outcome"] == "goal" and b["outcome"] == "goal"
+            ]
             ratio = mean_ci(pairs)
-        rows.append({
-            "planner": label, "trials": n, "collisions": len(collided),
-            "ci": tuple(wilson_interval(len(collided), n)), "at_fault": first.count("at_fault"), "at_rest": first.count("at_rest"),
-            "not_closing": first.count("not_closing"),
-            "under_fallback": sum(bool(e["contacts"][0].get("fallback")) for e in collided), "timeouts": sum(e["outcome"] == "timeout" for e in episodes),
-            "arrival_over_t_star": mean_ci([e["arrival_time_s"] / t_star for e in arrived]),
-            "path_over_straight": mean_ci([e["path_length_m"] / straight for e in arrived]),
-            "longest_path_over_straight": max((e["path_length_m"] / straight for e in arrived), default=None),
-            "paths_over_1_3": sum(e["path_length_m"] / straight > 1.3 for e in arrived),
-            "ratio": ratio,
-            "no_admissible_s": float(np.mean([e["time_no_admissible_s"] for e in episodes])),
-            "stationary_admissible_s": float(np.mean([e["time_stationary_admissible_s"] for e in episodes])),
-        })
+        rows.append(
+            {
+                "planner": label,
+                "trials": n,
+                "collisions": len(collided),
+                "ci": tuple(wilson_interval(len(collided), n)),
+                "at_fault": first.count("at_fault"),
+                "at_rest": first.count("at_rest"),
+                "not_closing": first.count("not_closing"),
+                "under_fallback": sum(bool(e["contacts"][0].get("fallback")) for e in collided),
+                "timeouts": sum(e["outcome"] == "timeout" for e in episodes),
+                "arrival_over_t_star": mean_ci([e["arrival_time_s"] / t_star for e in arrived]),
+                "path_over_straight": mean_ci([e["path_length_m"] / straight for e in arrived]),
+                "longest_path_over_straight": max((e["path_length_m"] / straight for e in arrived), default=None),
+                "paths_over_1_3": sum(e["path_length_m"] / straight > 1.3 for e in arrived),
+                "ratio": ratio,
+                "no_admissible_s": float(np.mean([e["time_no_admissible_s"] for e in episodes])),
+                "stationary_admissible_s": float(np.mean([e["time_stationary_admissible_s"] for e in episodes])),
+            }
+        )
     return rows
 
 
@@ -94,8 +104,17 @@ def _interval(ci: tuple[float, float, float] | None, digits: int = 3) -> str:
 
 def table(rows: list[dict], paths: bool = False) -> str:
     """A Markdown table of ``planner_rows``."""
-    head = ["planner", "collisions (95 % CI)", "at fault", "rammed at rest", "not closing", "under a fallback", "timeouts",
-            "mean arrival / T* (95 % CI)", "paired ratio to conventional (95 % CI)"]
+    head = [
+        "planner",
+        "collisions (95 % CI)",
+        "at fault",
+        "rammed at rest",
+        "not closing",
+        "under a fallback",
+        "timeouts",
+        "mean arrival / T* (95 % CI)",
+        "paired ratio to conventional (95 % CI)",
+    ]
     if paths:
         head += ["path / straight line (mean, longest)", "paths over 1.3 x"]
     head += ["nothing admissible [s]", "at rest by choice [s]"]
@@ -103,9 +122,15 @@ def table(rows: list[dict], paths: bool = False) -> str:
     for r in rows:
         low, high = r["ci"]
         cells = [
-            f"`{r['planner']}`", f"{r['collisions']}/{r['trials']} ({100 * low:.1f} to {100 * high:.1f} %)",
-            str(r["at_fault"]), str(r["at_rest"]), str(r["not_closing"]), str(r["under_fallback"]), str(r["timeouts"]),
-            _interval(r["arrival_over_t_star"]), _interval(r["ratio"]),
+            f"`{r['planner']}`",
+            f"{r['collisions']}/{r['trials']} ({100 * low:.1f} to {100 * high:.1f} %)",
+            str(r["at_fault"]),
+            str(r["at_rest"]),
+            str(r["not_closing"]),
+            str(r["under_fallback"]),
+            str(r["timeouts"]),
+            _interval(r["arrival_over_t_star"]),
+            _interval(r["ratio"]),
         ]
         if paths:
             longest = r["longest_path_over_straight"]
@@ -119,8 +144,10 @@ def table(rows: list[dict], paths: bool = False) -> str:
 def scripted_table(runs: dict) -> str:
     """One row per single-trial scenario: each planner's arrival / T*, or its collision's class."""
     planners = list(next(iter(runs.values()))["planners"])
-    lines = ["| scenario | T* [s] | " + " | ".join(f"`{p}`" for p in planners) + " |",
-             "| --- | --- | " + " | ".join("---" for _ in planners) + " |"]
+    lines = [
+        "| scenario | T* [s] | " + " | ".join(f"`{p}`" for p in planners) + " |",
+        "| --- | --- | " + " | ".join("---" for _ in planners) + " |",
+    ]
     for name, results in runs.items():
         cells = []
         for label in planners:
@@ -137,8 +164,14 @@ def scripted_table(runs: dict) -> str:
 
 def tuning_table(sweep: dict) -> str:
     """A Markdown table of the tuning sweep's points (its summary.json)."""
-    head = ["heading weight", "reachable_for_s [s]", "collisions (95 % CI)", "at fault", "rammed at rest",
-            "mean arrival / T* (95 % CI)"]
+    head = [
+        "heading weight",
+        "reachable_for_s [s]",
+        "collisions (95 % CI)",
+        "at fault",
+        "rammed at rest",
+        "mean arrival / T* (95 % CI)",
+    ]
     lines = ["| " + " | ".join(head) + " |", "| " + " | ".join("---" for _ in head) + " |"]
     for g in sweep["groups"]:
         heading, reach = g["axis_values"].values()
@@ -146,12 +179,20 @@ def tuning_table(sweep: dict) -> str:
         ratio = g["mean_arrival_over_t_star"]
         r_low, r_high = g["ci95_arrival_over_t_star"]
         mark = "**" if f"h {heading:g}, r {reach:g}" == CHOSEN else ""
-        lines.append("| " + " | ".join([
-            f"{mark}{heading:g}{mark}", f"{mark}{reach:g}{mark}",
-            f"{g['collisions']}/{g['episodes']} ({100 * low:.1f} to {100 * high:.1f} %)",
-            str(g["collisions_at_fault"]), str(g["collisions_at_rest"]),
-            f"{ratio:.3f} ({r_low:.3f} to {r_high:.3f})",
-        ]) + " |")
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    f"{mark}{heading:g}{mark}",
+                    f"{mark}{reach:g}{mark}",
+                    f"{g['collisions']}/{g['episodes']} ({100 * low:.1f} to {100 * high:.1f} %)",
+                    str(g["collisions_at_fault"]),
+                    str(g["collisions_at_rest"]),
+                    f"{ratio:.3f} ({r_low:.3f} to {r_high:.3f})",
+                ]
+            )
+            + " |"
+        )
     return "\n".join(lines)
 
 
@@ -166,13 +207,16 @@ def frontier(report: dict, tuning_presets: dict | None, sweep: dict | None, out:
     from matplotlib.patches import Rectangle
 
     fig, axes = plt.subplots(2, 2, figsize=(15, 11), constrained_layout=True)
-    panels = [(axes[0, 0], tuning_presets, sweep, "tuning seeds 300-699 (400 trials)", None),
-              (axes[0, 1], tuning_presets, sweep, "the same, the corner, the sweep labelled", ((1.14, 1.27), (0.0, 6.0))),
-              (axes[1, 0], report, None, "report seeds 2000-2299 (300 trials)", None),
-              (axes[1, 1], report, None, "the same, the corner", ((1.02, 1.27), (0.0, 9.0)))]
+    panels = [
+        (axes[0, 0], tuning_presets, sweep, "tuning seeds 300-699 (400 trials)", None),
+        (axes[0, 1], tuning_presets, sweep, "the same, the corner, the sweep labelled", ((1.14, 1.27), (0.0, 6.0))),
+        (axes[1, 0], report, None, "report seeds 2000-2299 (300 trials)", None),
+        (axes[1, 1], report, None, "the same, the corner", ((1.02, 1.27), (0.0, 9.0))),
+    ]
     for ax, results, points, title, zoom in panels:
-        ax.add_patch(Rectangle((1.0, 0.0), 0.25, 1.0, color="tab:green", alpha=0.15, lw=0,
-                               label="goal: at most 1 % and 1.25 T*"))
+        ax.add_patch(
+            Rectangle((1.0, 0.0), 0.25, 1.0, color="tab:green", alpha=0.15, lw=0, label="goal: at most 1 % and 1.25 T*")
+        )
         right, top = 1.25, 1.0
         if points is not None:
             xs, ys, labels = [], [], []
@@ -184,12 +228,27 @@ def frontier(report: dict, tuning_presets: dict | None, sweep: dict | None, out:
                 values = list(g["axis_values"].values())
                 labels.append(f"h {values[0]:g}, r {values[1]:g}")
             right = max(right, *xs)
-            ax.plot(xs, ys, "s", color="tab:orange", ms=6, alpha=0.85, zorder=2,
-                    label=f"{NEW} sweep: heading weight h, reachable_for_s r [s]")
+            ax.plot(
+                xs,
+                ys,
+                "s",
+                color="tab:orange",
+                ms=6,
+                alpha=0.85,
+                zorder=2,
+                label=f"{NEW} sweep: heading weight h, reachable_for_s r [s]",
+            )
             for i, (x, y, label) in enumerate(zip(xs, ys, labels) if zoom is not None else ()):
                 left = i % 2 == 1
-                ax.annotate(label, (x, y), textcoords="offset points", xytext=(-6, 5) if left else (6, -4),
-                            ha="right" if left else "left", fontsize=7, color="tab:orange")
+                ax.annotate(
+                    label,
+                    (x, y),
+                    textcoords="offset points",
+                    xytext=(-6, 5) if left else (6, -4),
+                    ha="right" if left else "left",
+                    fontsize=7,
+                    color="tab:orange",
+                )
             for x, y, label in zip(xs, ys, labels):
                 if label == CHOSEN:
                     ax.plot(x, y, "o", ms=14, mfc="none", mec="tab:red", zorder=3, label=f"chosen: {CHOSEN}")
@@ -207,12 +266,28 @@ def frontier(report: dict, tuning_presets: dict | None, sweep: dict | None, out:
                 y = 100 * r["collisions"] / r["trials"]
                 low, high = (100 * v for v in r["ci"])
                 new = any("contingency" in row["planner"] for row in rows)
-                colour = "tab:red" if any(row["planner"] == NEW for row in rows) else "tab:purple" if new else "tab:blue"
-                ax.errorbar(x, y, yerr=[[max(0.0, y - low)], [max(0.0, high - y)]], fmt="*" if new else "o",
-                            ms=14 if new else 7, color=colour, ecolor="0.75", capsize=3, zorder=3)
+                colour = (
+                    "tab:red" if any(row["planner"] == NEW for row in rows) else "tab:purple" if new else "tab:blue"
+                )
+                ax.errorbar(
+                    x,
+                    y,
+                    yerr=[[max(0.0, y - low)], [max(0.0, high - y)]],
+                    fmt="*" if new else "o",
+                    ms=14 if new else 7,
+                    color=colour,
+                    ecolor="0.75",
+                    capsize=3,
+                    zorder=3,
+                )
                 name = " = ".join(row["planner"] for row in rows)
-                ax.annotate(f"{name} ({r['at_fault']} at fault)", (x, y), textcoords="offset points",
-                            xytext=(8, 3) if i % 2 == 0 else (8, -11), fontsize=8)
+                ax.annotate(
+                    f"{name} ({r['at_fault']} at fault)",
+                    (x, y),
+                    textcoords="offset points",
+                    xytext=(8, 3) if i % 2 == 0 else (8, -11),
+                    fontsize=8,
+                )
         ax.set_xlabel("mean arrival / T* (trials that arrive)")
         ax.set_ylabel("collisions [% of trials], 95 % Wilson interval")
         ax.set_title(title)
@@ -224,8 +299,10 @@ def frontier(report: dict, tuning_presets: dict | None, sweep: dict | None, out:
         ax.grid(alpha=0.3)
         if zoom is None:
             ax.legend(loc="upper right", fontsize=8)
-    fig.suptitle("Case II: collisions against arrival time; every preset a point, the contingency-aware ones stars "
-                 "(enhanced_contingency red)")
+    fig.suptitle(
+        "Case II: collisions against arrival time; every preset a point, the contingency-aware ones stars "
+        "(enhanced_contingency red)"
+    )
     fig.savefig(out, dpi=110)
     plt.close(fig)
 
@@ -239,7 +316,10 @@ def merged(report: dict, name: str, *others: str) -> dict | None:
     for other in others:
         if other in report:
             assert (report[other]["scenario"], report[other]["seed"], report[other]["trials"]) == (
-                results["scenario"], results["seed"], results["trials"]), f"{other} is not {name}'s seeds"
+                results["scenario"],
+                results["seed"],
+                results["trials"],
+            ), f"{other} is not {name}'s seeds"
             for label, planner in report[other]["planners"].items():
                 results["planners"].setdefault(label, planner)
     return results
@@ -261,8 +341,10 @@ def main() -> None:
         if name in scripted:
             continue
         reactive = name.startswith("crowd_sfm")
-        print(f"\n### {name}: {results['scenario']}, seeds {results['seed']}-{results['seed'] + results['trials'] - 1}, "
-              f"T* = {results['t_star_s']:.2f} s\n")
+        print(
+            f"\n### {name}: {results['scenario']}, seeds {results['seed']}-{results['seed'] + results['trials'] - 1}, "
+            f"T* = {results['t_star_s']:.2f} s\n"
+        )
         print(table(planner_rows(results), paths=reactive))
     sweep = None
     summary = args.tuning / "summary.json"
@@ -270,8 +352,12 @@ def main() -> None:
         sweep = json.loads(summary.read_text())
         print("\n### tuning sweep: Case II seeds 300-699\n")
         print(tuning_table(sweep))
-    frontier(merged(report, "case_ii", "case_ii_mppi"), merged(report, "case_ii_tuning", "case_ii_mppi_tuning"), sweep,
-             HERE / "frontier.png")
+    frontier(
+        merged(report, "case_ii", "case_ii_mppi"),
+        merged(report, "case_ii_tuning", "case_ii_mppi_tuning"),
+        sweep,
+        HERE / "frontier.png",
+    )
     print(f"\nwrote {HERE / 'frontier.png'}")
 
 

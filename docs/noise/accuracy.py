@@ -17,8 +17,8 @@ import navkit
 from navkit.assembly.composition import parse_component_spec
 from navkit.errors import NavkitError
 from navkit.experiments.compare import with_sensors
-from navkit.io.pedestrians import read_obsmat
 from navkit.experiments.prediction_eval import evaluate_predictors
+from navkit.io.pedestrians import read_obsmat
 from navkit.sim.scenario import load_scenario
 
 SIGMAS = (0.0, 0.02, 0.05, 0.1, 0.2)
@@ -94,10 +94,21 @@ def main() -> None:
                 totals: dict[str, list[float]] = {}
                 for g, (start, span, ids) in enumerate(annotation_grids(file)):
                     path = Path(tmp) / f"{name}_{g}.toml"
-                    path.write_text(REPLAY.format(name=name, step=ANNOTATION_STEP_S, duration=round(span, 6), file=file, start=repr(start), pedestrians=ids))
+                    path.write_text(
+                        REPLAY.format(
+                            name=name,
+                            step=ANNOTATION_STEP_S,
+                            duration=round(span, 6),
+                            file=file,
+                            start=repr(start),
+                            pedestrians=ids,
+                        )
+                    )
                     scenario = load_scenario(path, registry)
                     try:
-                        scores = evaluate_predictors(scenario, registry, specs, trials=1, horizon_s=horizon, warmup_ticks=OBSERVED)
+                        scores = evaluate_predictors(
+                            scenario, registry, specs, trials=1, horizon_s=horizon, warmup_ticks=OBSERVED
+                        )
                     except NavkitError:  # a grid whose tracks are all shorter than 20 annotations
                         continue
                     for score in scores:
@@ -106,7 +117,13 @@ def main() -> None:
                         total[1] += score.fde_m * score.samples
                         total[2] += score.samples
                 for predictor, (ade, fde, n) in totals.items():
-                    row = {"recording": name, "predictor": predictor, "ade_m": round(ade / n, 6), "fde_m": round(fde / n, 6), "samples": n}
+                    row = {
+                        "recording": name,
+                        "predictor": predictor,
+                        "ade_m": round(ade / n, 6),
+                        "fde_m": round(fde / n, 6),
+                        "samples": n,
+                    }
                     record["pedestrians"].append(row)
                     print(f"{name:7s} {predictor:8s} ADE {row['ade_m']:.3f}  FDE {row['fde_m']:.3f}  ({n})", flush=True)
     (out / "accuracy.json").write_text(json.dumps(record, indent=2) + "\n")

@@ -47,14 +47,21 @@ def main() -> None:
     rows = []
     for sigma in SIGMAS:
         sensors = ["perfect"] if sigma == 0 else [f"gaussian:sigma_m={sigma}"]
-        comparison = compare("case_ii", list(PLANNERS.values()), trials=args.trials, seed=args.seed, jobs=args.jobs, sensors=sensors)
+        comparison = compare(
+            "case_ii", list(PLANNERS.values()), trials=args.trials, seed=args.seed, jobs=args.jobs, sensors=sensors
+        )
         write_comparison(comparison, out / f"sigma_{sigma:g}")
         for (label, _), key in zip(PLANNERS.items(), comparison.labels):
             s = comparison.results["planners"][key]["summary"]
             rows.append({"sigma_m": sigma, "planner": label, **s})
-            print(f"sigma {sigma:4.2f}  {label:18s} collisions {s['collisions']:3d}/{args.trials}  "
-                  f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s", flush=True)
-    (out / "robustness.json").write_text(json.dumps({"trials": args.trials, "seed": args.seed, "rows": rows}, indent=2) + "\n")
+            print(
+                f"sigma {sigma:4.2f}  {label:18s} collisions {s['collisions']:3d}/{args.trials}  "
+                f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s",
+                flush=True,
+            )
+    (out / "robustness.json").write_text(
+        json.dumps({"trials": args.trials, "seed": args.seed, "rows": rows}, indent=2) + "\n"
+    )
 
     fig = Figure(figsize=(10, 4), layout="constrained")
     collisions, arrival = fig.subplots(1, 2)
@@ -67,13 +74,22 @@ def main() -> None:
         collisions.errorbar(sig, rate, yerr=[rate - lo, hi - rate], marker="o", capsize=3, label=label)
         mean = np.array([np.nan if r["mean_arrival_time_s"] is None else r["mean_arrival_time_s"] for r in mine])
         ci = [r["ci95_arrival_time_s"] or [np.nan, np.nan] for r in mine]
-        arrival.errorbar(sig, mean, yerr=[mean - np.array([c[0] for c in ci]), np.array([c[1] for c in ci]) - mean], marker="o", capsize=3, label=label)
+        arrival.errorbar(
+            sig,
+            mean,
+            yerr=[mean - np.array([c[0] for c in ci]), np.array([c[1] for c in ci]) - mean],
+            marker="o",
+            capsize=3,
+            label=label,
+        )
     collisions.set_xlabel("position noise sigma [m]")
     collisions.set_ylabel("collision rate [%] (exact 95% CI)")
     arrival.set_xlabel("position noise sigma [m]")
     arrival.set_ylabel("mean arrival time, successful trials [s] (95% CI)")
     collisions.legend(fontsize=8)
-    fig.suptitle(f"Case II, {args.trials} paired trials per point (seeds {args.seed}-{args.seed + args.trials - 1})", fontsize=10)
+    fig.suptitle(
+        f"Case II, {args.trials} paired trials per point (seeds {args.seed}-{args.seed + args.trials - 1})", fontsize=10
+    )
     fig.savefig(out / "robustness.png", dpi=130)
 
 

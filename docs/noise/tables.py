@@ -23,7 +23,10 @@ def cell(r, what):
     return f"{r['mean_arrival_time_s']:.2f} ({lo:.2f}-{hi:.2f})"
 
 
-for what, title in (("collisions", f"collisions in {n} trials (exact 95% CI of the rate)"), ("arrival", "mean arrival time over successful trials [s] (95% CI)")):
+for what, title in (
+    ("collisions", f"collisions in {n} trials (exact 95% CI of the rate)"),
+    ("arrival", "mean arrival time over successful trials [s] (95% CI)"),
+):
     print(f"\n{title}\n")
     print("| sigma [m] | " + " | ".join(planners) + " |")
     print("| --- |" + " --- |" * len(planners))
@@ -47,7 +50,10 @@ print("| acceleration_std, measurement_std | " + " | ".join(f"sigma {s:g} m" for
 print("| --- |" + " --- |" * len(tsig))
 for c in configs:
     a, m = (part.split("=")[1] for part in c.split(":")[1].split(","))
-    cells = [next(f"{r['ade_m']:.3f} / {r['fde_m']:.3f}" for r in tuning if r["predictor"] == c and r["sigma_m"] == s) for s in tsig]
+    cells = [
+        next(f"{r['ade_m']:.3f} / {r['fde_m']:.3f}" for r in tuning if r["predictor"] == c and r["sigma_m"] == s)
+        for s in tsig
+    ]
     print(f"| {a}, {m} | " + " | ".join(cells) + " |")
 if accuracy["pedestrians"]:
     print("\nETH/UCY, ADE / FDE [m], 12 steps of 0.4 s (4.8 s) after at least 8 observations\n")
@@ -57,4 +63,8 @@ if accuracy["pedestrians"]:
     print("| --- |" + " --- |" * (len(preds) + 1))
     for rec in recs:
         row = {r["predictor"]: r for r in accuracy["pedestrians"] if r["recording"] == rec}
-        print(f"| {rec} | " + " | ".join(f"{row[p]['ade_m']:.3f} / {row[p]['fde_m']:.3f}" for p in preds) + f" | {row[preds[0]]['samples']} |")
+        print(
+            f"| {rec} | "
+            + " | ".join(f"{row[p]['ade_m']:.3f} / {row[p]['fde_m']:.3f}" for p in preds)
+            + f" | {row[preds[0]]['samples']} |"
+        )

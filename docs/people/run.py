@@ -29,7 +29,9 @@ SEED, TRIALS = 700, 40
 
 REPLAYS = {
     # name: (file, scenario body); positions in arena coordinates (recording + offset_m)
-    "zara01_crossing": ("zara01.obsmat.txt", """
+    "zara01_crossing": (
+        "zara01.obsmat.txt",
+        """
 description = "Cross the zara01 street when at least four people are in the crossing"
 control_period_s = 0.1
 time_limit_s = 30.0
@@ -42,8 +44,11 @@ goal = [10.5, 8.0]
 [[obstacles]]
 radius_m = 0.25
 motion = {{ name = "replay", file = "{file}", annotation_step_s = 0.4, offset_m = [8.0, -4.0], busy_region = [4.0, 6.0, 8.0, 10.0], min_people = 4, min_gap_s = 10.0, clear_radius_m = 1.5 }}
-"""),
-    "univ_crossing": ("univ.obsmat.txt", """
+""",
+    ),
+    "univ_crossing": (
+        "univ.obsmat.txt",
+        """
 description = "Cross the univ campus square when at least eight people are in the middle"
 control_period_s = 0.1
 time_limit_s = 40.0
@@ -56,13 +61,19 @@ goal = [14.5, 8.0]
 [[obstacles]]
 radius_m = 0.25
 motion = {{ name = "replay", file = "{file}", annotation_step_s = 0.4, offset_m = [8.0, 6.0], busy_region = [5.0, 5.0, 11.0, 11.0], min_people = 8, min_gap_s = 10.0, clear_radius_m = 1.5 }}
-"""),
+""",
+    ),
 }
 SMOOTHED = {"zara01_crossing": {"half_life_s": 0.3}, "univ_crossing": {}, "crowd_sfm_12": {}, "crowd_sfm_24": {}}
 
 
 def composition(params: dict[str, float]) -> str:
-    lines = ['extends = "enhanced"', 'description = "Enhanced DWA with the smoothed predictor"', "[predictor]", 'name = "smoothed"']
+    lines = [
+        'extends = "enhanced"',
+        'description = "Enhanced DWA with the smoothed predictor"',
+        "[predictor]",
+        'name = "smoothed"',
+    ]
     return "\n".join(lines + [f"{k} = {v!r}" for k, v in params.items()]) + "\n"
 
 
@@ -89,8 +100,25 @@ def main() -> int:
         planner.write_text(composition(SMOOTHED[name]))
         out = args.out / name
         started = time.perf_counter()
-        command = [sys.executable, "-m", "navkit.cli.main", "compare", str(scenario), "--planners", "enhanced", str(planner),
-                   "--trials", str(TRIALS), "--seed", str(SEED), "--jobs", str(args.jobs), "--out", str(out), "--quiet"]
+        command = [
+            sys.executable,
+            "-m",
+            "navkit.cli.main",
+            "compare",
+            str(scenario),
+            "--planners",
+            "enhanced",
+            str(planner),
+            "--trials",
+            str(TRIALS),
+            "--seed",
+            str(SEED),
+            "--jobs",
+            str(args.jobs),
+            "--out",
+            str(out),
+            "--quiet",
+        ]
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
         results = json.loads((out / "results.json").read_text())
         labels = list(results["planners"])
@@ -106,23 +134,36 @@ def main() -> int:
 
 
 def table(summary: dict) -> str:
-    rows = ["| scenario | predictor | collisions | 95% CI [%] | timeouts | mean arrival [s] | 95% CI [s] | paired time ratio smoothed / linear (95% CI) | collided only with |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    rows = [
+        "| scenario | predictor | collisions | 95% CI [%] | timeouts | mean arrival [s] | 95% CI [s] | paired time ratio smoothed / linear (95% CI) | collided only with |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for name, entry in summary["scenarios"].items():
         labels = list(entry["planners"])
         pair = next(iter(entry["paired"].values()))
-        ratio = "-" if pair["arrival_time_ratio"] is None else (
-            f"{pair['arrival_time_ratio']:.3f} ({pair['ci95_arrival_time_ratio'][0]:.3f}-{pair['ci95_arrival_time_ratio'][1]:.3f}), "
-            f"{pair['both_succeeded']} trials")
+        ratio = (
+            "-"
+            if pair["arrival_time_ratio"] is None
+            else (
+                f"{pair['arrival_time_ratio']:.3f} ({pair['ci95_arrival_time_ratio'][0]:.3f}-{pair['ci95_arrival_time_ratio'][1]:.3f}), "
+                f"{pair['both_succeeded']} trials"
+            )
+        )
         for label, predictor in zip(labels, ("linear", "smoothed")):
             s = entry["planners"][label]
             n = summary["trials"]
             ci = s["ci95_collision_rate"]
             arrival = "-" if s["mean_arrival_time_s"] is None else f"{s['mean_arrival_time_s']:.1f}"
-            arrival_ci = "-" if s["ci95_arrival_time_s"] is None else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}"
+            arrival_ci = (
+                "-"
+                if s["ci95_arrival_time_s"] is None
+                else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}"
+            )
             only = pair["only_first_collided"] if predictor == "linear" else pair["only_second_collided"]
-            rows.append(f"| {name if predictor == 'linear' else ''} | {predictor} | {s['collisions']}/{n} | {100 * ci[0]:.0f}-{100 * ci[1]:.0f} | "
-                        f"{round(s['timeout_rate'] * n)}/{n} | {arrival} | {arrival_ci} | {ratio if predictor == 'smoothed' else ''} | {only} |")
+            rows.append(
+                f"| {name if predictor == 'linear' else ''} | {predictor} | {s['collisions']}/{n} | {100 * ci[0]:.0f}-{100 * ci[1]:.0f} | "
+                f"{round(s['timeout_rate'] * n)}/{n} | {arrival} | {arrival_ci} | {ratio if predictor == 'smoothed' else ''} | {only} |"
+            )
     return "\n".join(rows)
 
 

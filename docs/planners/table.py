@@ -23,9 +23,7 @@ def table(path: Path) -> str:
     names = list(planners)
     trials = results["trials"]
     seeds = [e["seed"] for e in planners[names[0]]["episodes"]]
-    all_reached = [
-        i for i in range(trials) if all(planners[n]["episodes"][i]["outcome"] == "goal" for n in names)
-    ]
+    all_reached = [i for i in range(trials) if all(planners[n]["episodes"][i]["outcome"] == "goal" for n in names)]
     lines = [
         f"{results['scenario']}: {trials} paired trials, seeds {min(seeds)}-{max(seeds)}; every planner reached the goal in {len(all_reached)}",
         "",

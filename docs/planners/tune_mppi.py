@@ -50,7 +50,13 @@ def main() -> None:
     for base in ("conventional_mppi", "enhanced_mppi"):
         for temperature, sigma, effort in itertools.product(*ROUNDS[args.round]):
             name = f"{base}_t{temperature:g}_s{sigma[0]:g}_e{effort:g}".replace(".", "p")
-            knobs = {"base": base, "temperature": temperature, "sigma_v": sigma[0], "sigma_omega": sigma[1], "effort_weight": effort}
+            knobs = {
+                "base": base,
+                "temperature": temperature,
+                "sigma_v": sigma[0],
+                "sigma_omega": sigma[1],
+                "effort_weight": effort,
+            }
             candidates[name] = (variant(base, temperature, sigma, effort), knobs)
     rows = score_candidates(candidates, out, args.trials, args.jobs)
     chosen = {}
@@ -60,7 +66,13 @@ def main() -> None:
         best = min((r for r in mine if r["failures"] <= fewest + 1), key=lambda r: r["mean_arrival_time_s"] or 1e9)
         chosen[base] = best["name"]
         print(f"chosen for {base}: {best['name']}", flush=True)
-    record = {"round": args.round, "trials": args.trials, "tuning_seeds": [1, args.trials], "candidates": rows, "chosen": chosen}
+    record = {
+        "round": args.round,
+        "trials": args.trials,
+        "tuning_seeds": [1, args.trials],
+        "candidates": rows,
+        "chosen": chosen,
+    }
     (out / f"tuning_round{args.round}.json").write_text(json.dumps(record, indent=2) + "\n")
 
 

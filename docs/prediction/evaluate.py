@@ -29,16 +29,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 import navkit
+from navkit.io.pedestrians import Recording, read_obsmat
 from navkit.plugin.components import Predictor
 from navkit.plugin.obstacles import ObstacleObservations
-from navkit.io.pedestrians import Recording, read_obsmat
 
 SETS = ("eth", "hotel", "univ", "zara01", "zara02")
 STEP_S = 0.4  # [s] between annotations
 OBSERVED, PREDICTED = 8, 12
 RADIUS_M = 0.2  # every pedestrian's radius [m]; no predictor here reads it
 #: The data folder's constant-velocity reference figures (ADE, FDE) [m] for these windows.
-REFERENCE_CV = {"eth": (0.678, 1.344), "hotel": (0.344, 0.657), "univ": (0.682, 1.356), "zara01": (0.449, 0.999), "zara02": (0.336, 0.752)}
+REFERENCE_CV = {
+    "eth": (0.678, 1.344),
+    "hotel": (0.344, 0.657),
+    "univ": (0.682, 1.356),
+    "zara01": (0.449, 0.999),
+    "zara02": (0.336, 0.752),
+}
 #: The parameter grid of each predictor; ``linear`` (constant velocity) is the baseline.
 #: ``smoothed`` keeps at most the 8 observed positions, so it sees exactly a window's 8.
 GRIDS: dict[str, list[dict[str, Any]]] = {
@@ -92,8 +98,10 @@ def windows_of(recording: Recording) -> Windows:
                 observed.append(xy[s : s + OBSERVED])
                 truth.append(xy[s + OBSERVED : s + length])
     return Windows(
-        np.array(ids, dtype=np.int64), np.array(instants, dtype=float).reshape(-1, OBSERVED),
-        np.array(observed, dtype=float).reshape(-1, OBSERVED, 2), np.array(truth, dtype=float).reshape(-1, PREDICTED, 2),
+        np.array(ids, dtype=np.int64),
+        np.array(instants, dtype=float).reshape(-1, OBSERVED),
+        np.array(observed, dtype=float).reshape(-1, OBSERVED, 2),
+        np.array(truth, dtype=float).reshape(-1, PREDICTED, 2),
     )
 
 
@@ -117,14 +125,22 @@ def window_observations(windows: Windows) -> list[ObstacleObservations]:
     return _by_instant(times[order], ids[order], positions[order])
 
 
-def _by_instant(times: NDArray[np.float64], ids: NDArray[np.int64], positions: NDArray[np.float64]) -> list[ObstacleObservations]:
+def _by_instant(
+    times: NDArray[np.float64], ids: NDArray[np.int64], positions: NDArray[np.float64]
+) -> list[ObstacleObservations]:
     starts = np.flatnonzero(np.concatenate([[True], np.diff(times) > 0]))
     ends = np.append(starts[1:], len(times))
-    return [ObstacleObservations(ids[a:b], positions[a:b], np.full(b - a, RADIUS_M), float(times[a])) for a, b in zip(starts, ends)]
+    return [
+        ObstacleObservations(ids[a:b], positions[a:b], np.full(b - a, RADIUS_M), float(times[a]))
+        for a, b in zip(starts, ends)
+    ]
 
 
 def displacement_errors(
-    predictor: Predictor, sequence: list[ObstacleObservations], windows: Windows, tracks: NDArray[np.int64] | None = None
+    predictor: Predictor,
+    sequence: list[ObstacleObservations],
+    windows: Windows,
+    tracks: NDArray[np.int64] | None = None,
 ) -> NDArray[np.float64]:
     """(W, PREDICTED) [m] each window's displacement error at each predicted annotation:
     the predictor observes the whole sequence in order and, at each window's last observed
@@ -136,7 +152,9 @@ def displacement_errors(
     errors = np.full((len(windows.ids), PREDICTED), np.nan)
     order = np.argsort(windows.observed_at, kind="stable")
     instants, starts = np.unique(windows.observed_at[order], return_index=True)
-    due = dict(zip(instants.tolist(), np.split(order, starts[1:])))  # the windows whose last observation is at each instant
+    due = dict(
+        zip(instants.tolist(), np.split(order, starts[1:]))
+    )  # the windows whose last observation is at each instant
     ahead = STEP_S * np.arange(1, PREDICTED + 1)
     for obs in sequence:  # the annotated instants, in time order
         predictor.observe(obs)
@@ -145,7 +163,9 @@ def displacement_errors(
             continue
         prediction = predictor.predict(obs.time_s + ahead)
         observed = np.argsort(obs.ids)
-        track = observed[np.searchsorted(obs.ids, tracks[rows], sorter=observed)]  # tracked() starts with the observed ids, in order
+        track = observed[
+            np.searchsorted(obs.ids, tracks[rows], sorter=observed)
+        ]  # tracked() starts with the observed ids, in order
         assert np.array_equal(prediction.ids[track], tracks[rows])
         errors[rows] = np.linalg.norm(prediction.positions[track] - windows.truth[rows], axis=-1)
     return errors
@@ -194,9 +214,17 @@ def leave_one_set_out(scores: dict[str, list[dict[str, tuple[float, float]]]]) -
         for test in SETS:
             train = [s for s in SETS if s != test]
             best = min(range(len(grid)), key=lambda i: (np.mean([grid[i][s][0] for s in train]), i))
-            folds[test] = {"grid_index": best, "parameters": GRIDS[name][best], "train_ade_m": float(np.mean([grid[best][s][0] for s in train])),
-                           "ade_m": grid[best][test][0], "fde_m": grid[best][test][1]}
-        folds["mean"] = {"ade_m": float(np.mean([folds[s]["ade_m"] for s in SETS])), "fde_m": float(np.mean([folds[s]["fde_m"] for s in SETS]))}
+            folds[test] = {
+                "grid_index": best,
+                "parameters": GRIDS[name][best],
+                "train_ade_m": float(np.mean([grid[best][s][0] for s in train])),
+                "ade_m": grid[best][test][0],
+                "fde_m": grid[best][test][1],
+            }
+        folds["mean"] = {
+            "ade_m": float(np.mean([folds[s]["ade_m"] for s in SETS])),
+            "fde_m": float(np.mean([folds[s]["fde_m"] for s in SETS])),
+        }
         out[name] = folds
     return out
 
@@ -207,7 +235,12 @@ def tick_cost(names: list[str], tracks: int, ticks: int = 100) -> dict[str, dict
     rng = np.random.default_rng(0)
     start, velocity = rng.uniform(-5, 5, (tracks, 2)), rng.normal(0, 1, (tracks, 2))
     noise = rng.normal(0, 0.02, (ticks, tracks, 2))
-    sequence = [ObstacleObservations(np.arange(tracks), start + STEP_S * k * velocity + noise[k], np.full(tracks, RADIUS_M), STEP_S * k) for k in range(ticks)]
+    sequence = [
+        ObstacleObservations(
+            np.arange(tracks), start + STEP_S * k * velocity + noise[k], np.full(tracks, RADIUS_M), STEP_S * k
+        )
+        for k in range(ticks)
+    ]
     out = {}
     registry = navkit.load_plugins().registry
     for name in names:
@@ -234,7 +267,9 @@ def _table(rows: list[list[str]], header: list[str]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", required=True, help="folder of the ETH/UCY <name>.obsmat.txt files (not shipped with navkit)")
+    parser.add_argument(
+        "--data", required=True, help="folder of the ETH/UCY <name>.obsmat.txt files (not shipped with navkit)"
+    )
     parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results.json"))
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
@@ -257,18 +292,37 @@ def main() -> None:
             held_out[name][s]["windows_only"] = {"ade_m": ade, "fde_m": fde}
             seconds[name] += spent
     for name in GRIDS:
-        held_out[name]["mean"]["windows_only"] = {k: float(np.mean([held_out[name][s]["windows_only"][k] for s in SETS])) for k in ("ade_m", "fde_m")}
+        held_out[name]["mean"]["windows_only"] = {
+            k: float(np.mean([held_out[name][s]["windows_only"][k] for s in SETS])) for k in ("ade_m", "fde_m")
+        }
     cv = {s: scores["linear"][0][s] for s in SETS}
-    reproduced = {s: bool(round(cv[s][0], 3) == REFERENCE_CV[s][0] and round(cv[s][1], 3) == REFERENCE_CV[s][1]) for s in SETS}
+    reproduced = {
+        s: bool(round(cv[s][0], 3) == REFERENCE_CV[s][0] and round(cv[s][1], 3) == REFERENCE_CV[s][1]) for s in SETS
+    }
     cv_mean = float(np.mean([cv[s][0] for s in SETS]))
     improvement = {name: 1 - folds["mean"]["ade_m"] / cv_mean for name, folds in held_out.items()}
-    improvement_windows_only = {name: 1 - folds["mean"]["windows_only"]["ade_m"] / cv_mean for name, folds in held_out.items()}
+    improvement_windows_only = {
+        name: 1 - folds["mean"]["windows_only"]["ade_m"] / cv_mean for name, folds in held_out.items()
+    }
     costs = {n: tick_cost(list(GRIDS), n) for n in (12, 50)}
     record = {
-        "protocol": {"sets": SETS, "step_s": STEP_S, "observed": OBSERVED, "predicted": PREDICTED,
-                     "windows": windows, "cv_reproduces_reference": reproduced, "reference_cv": REFERENCE_CV},
+        "protocol": {
+            "sets": SETS,
+            "step_s": STEP_S,
+            "observed": OBSERVED,
+            "predicted": PREDICTED,
+            "windows": windows,
+            "cv_reproduces_reference": reproduced,
+            "reference_cv": REFERENCE_CV,
+        },
         "grids": GRIDS,
-        "in_sample": {name: [{"parameters": GRIDS[name][i], **{s: {"ade_m": g[s][0], "fde_m": g[s][1]} for s in SETS}} for i, g in enumerate(grid)] for name, grid in scores.items()},
+        "in_sample": {
+            name: [
+                {"parameters": GRIDS[name][i], **{s: {"ade_m": g[s][0], "fde_m": g[s][1]} for s in SETS}}
+                for i, g in enumerate(grid)
+            ]
+            for name, grid in scores.items()
+        },
         "held_out": held_out,
         "improvement_of_mean_ade_vs_linear": improvement,
         "improvement_of_mean_ade_vs_linear_windows_only": improvement_windows_only,
@@ -278,20 +332,48 @@ def main() -> None:
     }
     Path(args.out).write_text(json.dumps(record, indent=2) + "\n")
     names = list(GRIDS)
-    rows = [[s, str(windows[s])] + [f"{held_out[n][s]['ade_m']:.3f} / {held_out[n][s]['fde_m']:.3f}" for n in names] for s in SETS]
-    rows.append(["mean", str(sum(windows.values()))] + [f"**{held_out[n]['mean']['ade_m']:.3f} / {held_out[n]['mean']['fde_m']:.3f}**" for n in names])
-    rows.append(["mean ADE vs `linear`", ""] + ["baseline" if n == "linear" else f"{-100 * improvement[n]:+.1f} %" for n in names])
+    rows = [
+        [s, str(windows[s])] + [f"{held_out[n][s]['ade_m']:.3f} / {held_out[n][s]['fde_m']:.3f}" for n in names]
+        for s in SETS
+    ]
+    rows.append(
+        ["mean", str(sum(windows.values()))]
+        + [f"**{held_out[n]['mean']['ade_m']:.3f} / {held_out[n]['mean']['fde_m']:.3f}**" for n in names]
+    )
+    rows.append(
+        ["mean ADE vs `linear`", ""]
+        + ["baseline" if n == "linear" else f"{-100 * improvement[n]:+.1f} %" for n in names]
+    )
     print(_table(rows, ["held-out set", "windows"] + [f"`{n}`" for n in names]))
     print()
-    own = [[s] + [f"{held_out[n][s]['windows_only']['ade_m']:.3f} / {held_out[n][s]['windows_only']['fde_m']:.3f}" for n in names] for s in SETS + ("mean",)]
+    own = [
+        [s]
+        + [
+            f"{held_out[n][s]['windows_only']['ade_m']:.3f} / {held_out[n][s]['windows_only']['fde_m']:.3f}"
+            for n in names
+        ]
+        for s in SETS + ("mean",)
+    ]
     print(_table(own, ["held-out set, each window its own track"] + [f"`{n}`" for n in names]))
     print()
-    choice = [[f"`{n}`"] + [", ".join(f"{k}={v:g}" for k, v in held_out[n][s]["parameters"].items()) or "-" for s in SETS] for n in names]
+    choice = [
+        [f"`{n}`"] + [", ".join(f"{k}={v:g}" for k, v in held_out[n][s]["parameters"].items()) or "-" for s in SETS]
+        for n in names
+    ]
     print(_table(choice, ["predictor"] + [f"tuned without {s}" for s in SETS]))
     print()
-    print(_table([[f"`{n}`"] + [f"{costs[k][n]['observe_ms']:.2f} + {costs[k][n]['predict_ms']:.2f}" for k in (12, 50)] for n in names],
-                 ["predictor", "12 tracks: observe + predict [ms]", "50 tracks: observe + predict [ms]"]))
-    print(f"\nconstant velocity reproduces the reference figures: {reproduced}; {record['run_seconds']:.0f} s; wrote {args.out}")
+    print(
+        _table(
+            [
+                [f"`{n}`"] + [f"{costs[k][n]['observe_ms']:.2f} + {costs[k][n]['predict_ms']:.2f}" for k in (12, 50)]
+                for n in names
+            ],
+            ["predictor", "12 tracks: observe + predict [ms]", "50 tracks: observe + predict [ms]"],
+        )
+    )
+    print(
+        f"\nconstant velocity reproduces the reference figures: {reproduced}; {record['run_seconds']:.0f} s; wrote {args.out}"
+    )
 
 
 if __name__ == "__main__":

@@ -67,8 +67,8 @@ from pathlib import Path
 
 import navkit
 from navkit.experiments.compare import local_planner_for
-from navkit.sim.scenario import load_scenario
 from navkit.sim.episode import run_episode
+from navkit.sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 RECORDINGS = ("eth", "hotel", "univ", "zara01", "zara02")
@@ -105,6 +105,8 @@ count = {trials}
 [axes]
 "cost_terms.heading.weight" = [0.2, 0.4]
 """
+
+
 def people_crossings() -> dict[str, tuple[str, str]]:
     """The crossings of recorded pedestrians of docs/people.md, as docs/people/run.py writes
     them: {"zara01_crossing": (recording file, scenario text with {file} to fill), ...}."""
@@ -155,11 +157,23 @@ def open_files() -> dict[str, str]:
 
 def sample(count: int, *more: int) -> tuple:
     """(count, VmRSS, VmHWM, open fds, threads, children, *more)."""
-    return (count, status_mib("VmRSS"), status_mib("VmHWM"), len(os.listdir("/proc/self/fd")), status_count("Threads"), children(), *more)
+    return (
+        count,
+        status_mib("VmRSS"),
+        status_mib("VmHWM"),
+        len(os.listdir("/proc/self/fd")),
+        status_count("Threads"),
+        children(),
+        *more,
+    )
 
 
 def print_sample(row: tuple) -> None:
-    print(f"{row[0]:8d}  {row[1]:7.1f}  {row[2]:8.1f}  {row[3]:8d}  {row[4]:7d}  {row[5]:8d}" + "".join(f"  {v:8d}" for v in row[6:]), flush=True)
+    print(
+        f"{row[0]:8d}  {row[1]:7.1f}  {row[2]:8.1f}  {row[3]:8d}  {row[4]:7d}  {row[5]:8d}"
+        + "".join(f"  {v:8d}" for v in row[6:]),
+        flush=True,
+    )
 
 
 def warm_index(samples: list[tuple], warmup: int = 0) -> int:
@@ -171,13 +185,19 @@ def growth(samples: list[tuple], unit: str, warmup: int = 0) -> str:
     """RSS from the first sample after warm-up to the last, the peak, open files, threads, children."""
     warm = samples[warm_index(samples, warmup)]
     last = samples[-1]
-    return (f"RSS {warm[1]:.1f} MiB after {warm[0]} {unit}, {last[1]:.1f} MiB after {last[0]} ({last[1] - warm[1]:+.1f} MiB); "
-            f"peak {last[2]:.1f} MiB; open files {min(s[3] for s in samples)}-{max(s[3] for s in samples)}; "
-            f"threads {min(s[4] for s in samples)}-{max(s[4] for s in samples)}; children at most {max(s[5] for s in samples)}")
+    return (
+        f"RSS {warm[1]:.1f} MiB after {warm[0]} {unit}, {last[1]:.1f} MiB after {last[0]} ({last[1] - warm[1]:+.1f} MiB); "
+        f"peak {last[2]:.1f} MiB; open files {min(s[3] for s in samples)}-{max(s[3] for s in samples)}; "
+        f"threads {min(s[4] for s in samples)}-{max(s[4] for s in samples)}; children at most {max(s[5] for s in samples)}"
+    )
 
 
 def new_files(before: dict[str, str], after: dict[str, str]) -> list[str]:
-    return [f"fd {fd} -> {target}" for fd, target in sorted(after.items(), key=lambda kv: int(kv[0])) if before.get(fd) != target]
+    return [
+        f"fd {fd} -> {target}"
+        for fd, target in sorted(after.items(), key=lambda kv: int(kv[0]))
+        if before.get(fd) != target
+    ]
 
 
 # --- episodes ------------------------------------------------------------------------------
@@ -204,9 +224,11 @@ def soak_episodes(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - started
     warm = samples[1] if len(samples) > 1 else samples[0]
     last = samples[-1]
-    print(f"{args.episodes} episodes ({ticks} ticks) of {args.scenario} with {args.planner} in {elapsed:.0f} s; "
-          f"RSS {warm[1]:.1f} MiB after {warm[0]} episodes, {last[1]:.1f} MiB after {last[0]} "
-          f"({last[1] - warm[1]:+.1f} MiB); peak {last[2]:.1f} MiB; open files {min(s[3] for s in samples)}-{max(s[3] for s in samples)}")
+    print(
+        f"{args.episodes} episodes ({ticks} ticks) of {args.scenario} with {args.planner} in {elapsed:.0f} s; "
+        f"RSS {warm[1]:.1f} MiB after {warm[0]} episodes, {last[1]:.1f} MiB after {last[0]} "
+        f"({last[1] - warm[1]:+.1f} MiB); peak {last[2]:.1f} MiB; open files {min(s[3] for s in samples)}-{max(s[3] for s in samples)}"
+    )
     return 0
 
 
@@ -244,10 +266,10 @@ def lock_free(folder: Path) -> bool:
 def soak_sweeps(args: argparse.Namespace) -> int:
     from navkit.errors import SignalStop
     from navkit.experiments.runstore import HOLDER, read_manifest
-    from navkit.io.atomic import OutputError
     from navkit.experiments.sweep.report import EPISODE_LOG, SWEEP_OUTPUTS, parquet_available, read_sweep_folder
-    from navkit.experiments.sweep.spec import load_sweep_spec
     from navkit.experiments.sweep.run import run_sweep
+    from navkit.experiments.sweep.spec import load_sweep_spec
+    from navkit.io.atomic import OutputError
 
     args.every = 10 if args.every is None else args.every
     registry = navkit.load_plugins().registry
@@ -265,7 +287,9 @@ def soak_sweeps(args: argparse.Namespace) -> int:
         print("  sweeps  rss_mib  peak_mib  open_fds  threads  children  episodes")
         for number in range(1, args.sweeps + 1):
             spec_path = base / f"sweep_{number:04d}.toml"
-            spec_path.write_text(SWEEP_SPEC.format(number=number, seed=1 + (number - 1) * args.trials, trials=args.trials))
+            spec_path.write_text(
+                SWEEP_SPEC.format(number=number, seed=1 + (number - 1) * args.trials, trials=args.trials)
+            )
             out = base / "runs" / f"sweep_{number:04d}"
             folders.append(out)
             how = None if number % 2 else ("stop" if number % 4 == 2 else "cut")
@@ -294,21 +318,33 @@ def soak_sweeps(args: argparse.Namespace) -> int:
             else:
                 counts["ran"] += done.ran
                 if (done.resumed, done.ran) != (0, episodes):
-                    problems.append(f"sweep {number}: first run resumed {done.resumed} and ran {done.ran} of {episodes} episodes")
+                    problems.append(
+                        f"sweep {number}: first run resumed {done.resumed} and ran {done.ran} of {episodes} episodes"
+                    )
                 if how == "cut":
                     log = out / EPISODE_LOG
                     lines = log.read_bytes().split(b"\n")
-                    log.write_bytes(b"".join(line + b"\n" for line in lines[:half]) + lines[half][: len(lines[half]) // 2])
+                    log.write_bytes(
+                        b"".join(line + b"\n" for line in lines[:half]) + lines[half][: len(lines[half]) // 2]
+                    )
                     counts["cut"] += 1
             if how is not None:
                 if not lock_free(out):
-                    problems.append(f"sweep {number}: the lock was still held after the {'stopped' if how == 'stop' else 'first'} run")
+                    problems.append(
+                        f"sweep {number}: the lock was still held after the {'stopped' if how == 'stop' else 'first'} run"
+                    )
                 saved = whole_lines(out / EPISODE_LOG)
                 checked[0] = False
                 fresh = False
                 try:
-                    again = run_sweep(load_sweep_spec(spec_path, registry), out, registry, jobs=args.jobs, say=notes.append,
-                                      progress=lambda saved, total: progress(saved, total, stop=False))
+                    again = run_sweep(
+                        load_sweep_spec(spec_path, registry),
+                        out,
+                        registry,
+                        jobs=args.jobs,
+                        say=notes.append,
+                        progress=lambda saved, total: progress(saved, total, stop=False),
+                    )
                 except OutputError as exc:
                     if "code of " not in str(exc):
                         raise
@@ -317,12 +353,21 @@ def soak_sweeps(args: argparse.Namespace) -> int:
                     print(f"sweep {number}: {exc}", flush=True)
                     counts["code_changed"] += 1
                     checked[0], fresh, saved = False, True, 0
-                    again = run_sweep(load_sweep_spec(spec_path, registry), out, registry, jobs=args.jobs, say=notes.append,
-                                      overwrite=True, progress=lambda saved, total: progress(saved, total, stop=False))
+                    again = run_sweep(
+                        load_sweep_spec(spec_path, registry),
+                        out,
+                        registry,
+                        jobs=args.jobs,
+                        say=notes.append,
+                        overwrite=True,
+                        progress=lambda saved, total: progress(saved, total, stop=False),
+                    )
                 counts["ran"] += again.ran
                 counts["resumed"] += again.resumed
                 if (again.resumed, again.ran) != (saved, episodes - saved) or not (fresh or 0 < saved < episodes):
-                    problems.append(f"sweep {number}: {saved} episodes saved, the rerun resumed {again.resumed} and ran {again.ran}")
+                    problems.append(
+                        f"sweep {number}: {saved} episodes saved, the rerun resumed {again.resumed} and ran {again.ran}"
+                    )
                 if saved and not any(note.startswith(f"resuming in {out}: {saved} of {episodes}") for note in notes):
                     problems.append(f"sweep {number}: the rerun did not say it resumed ({notes})")
             if not lock_free(out):
@@ -349,11 +394,18 @@ def soak_sweeps(args: argparse.Namespace) -> int:
                 continue
             missing = [name for name in outputs if not (out / name).is_file()]
             errors = sum(bool(r.get("error")) for r in rows)
-            if state == "complete" and sorted(r["episode"] for r in rows) == list(range(episodes)) and not missing and not errors:
+            if (
+                state == "complete"
+                and sorted(r["episode"] for r in rows) == list(range(episodes))
+                and not missing
+                and not errors
+            ):
                 complete += 1
             else:
-                problems.append(f"{out.name}: state {state}, episodes {sorted(r['episode'] for r in rows)}, "
-                                f"missing {missing}, {errors} error rows")
+                problems.append(
+                    f"{out.name}: state {state}, episodes {sorted(r['episode'] for r in rows)}, "
+                    f"missing {missing}, {errors} error rows"
+                )
             if (out / HOLDER).exists():
                 problems.append(f"{out.name}: the holder's note {HOLDER} is still there")
             elif lock_free(out):
@@ -361,14 +413,22 @@ def soak_sweeps(args: argparse.Namespace) -> int:
             else:
                 problems.append(f"{out.name}: its lock is still held")
     interrupted = counts["stopped"] + counts["cut"]
-    print(f"{args.sweeps} sweeps of {episodes} episodes (small_crossing, enhanced at 2 heading weights, {args.trials} trials) "
-          f"with jobs={args.jobs} in {elapsed:.0f} s: {counts['ran']} episodes run, {interrupted} sweeps interrupted "
-          f"({counts['stopped']} stopped mid-run, {counts['cut']} cut back) and resumed ({counts['resumed']} episodes resumed); "
-          f"{growth(samples, 'sweeps', args.warmup)}")
-    print(f"run folders complete {complete}/{len(folders)}; locks free {free}/{len(folders)}; "
-          f"held while running {counts['held']}/{len(folders) + interrupted + counts['code_changed']} runs"
-          + (f"; {counts['code_changed']} reruns refused as another run, navkit's code having changed on disk, and run again "
-             "from the start" if counts["code_changed"] else ""))
+    print(
+        f"{args.sweeps} sweeps of {episodes} episodes (small_crossing, enhanced at 2 heading weights, {args.trials} trials) "
+        f"with jobs={args.jobs} in {elapsed:.0f} s: {counts['ran']} episodes run, {interrupted} sweeps interrupted "
+        f"({counts['stopped']} stopped mid-run, {counts['cut']} cut back) and resumed ({counts['resumed']} episodes resumed); "
+        f"{growth(samples, 'sweeps', args.warmup)}"
+    )
+    print(
+        f"run folders complete {complete}/{len(folders)}; locks free {free}/{len(folders)}; "
+        f"held while running {counts['held']}/{len(folders) + interrupted + counts['code_changed']} runs"
+        + (
+            f"; {counts['code_changed']} reruns refused as another run, navkit's code having changed on disk, and run again "
+            "from the start"
+            if counts["code_changed"]
+            else ""
+        )
+    )
     return report(problems, new_files(files_warm, files_end))
 
 
@@ -389,11 +449,16 @@ def soak_replay(args: argparse.Namespace) -> int:
 
     args.every = 100 if args.every is None else args.every
     args.episodes = 50 if args.episodes is None else args.episodes
-    folder = Path(args.pedestrians or os.environ.get("NAVKIT_PEDESTRIANS_DIR") or ROOT.parent / "shared" / "data" / "pedestrians").resolve()
+    folder = Path(
+        args.pedestrians or os.environ.get("NAVKIT_PEDESTRIANS_DIR") or ROOT.parent / "shared" / "data" / "pedestrians"
+    ).resolve()
     files = [folder / f"{name}.obsmat.txt" for name in RECORDINGS if (folder / f"{name}.obsmat.txt").is_file()]
     if not files or not (folder / f"{args.recording}.obsmat.txt").is_file():
-        print(f"soak.py: no ETH/UCY recordings ({args.recording} among them) in {folder}; give --pedestrians DIR "
-              "or set NAVKIT_PEDESTRIANS_DIR", file=sys.stderr)
+        print(
+            f"soak.py: no ETH/UCY recordings ({args.recording} among them) in {folder}; give --pedestrians DIR "
+            "or set NAVKIT_PEDESTRIANS_DIR",
+            file=sys.stderr,
+        )
         return 2
     problems: list[str] = []
     first: dict[Path, str] = {}
@@ -440,8 +505,10 @@ def soak_replay(args: argparse.Namespace) -> int:
         episode_s = time.perf_counter() - started
     files_end = open_files()
     print(f"{args.reads} reads of {len(files)} recordings in {read_s:.0f} s: {growth(reads, 'reads')}")
-    print(f"{args.episodes} replay episodes ({ticks} ticks) of {scenario.name} with {args.planner} in {episode_s:.0f} s "
-          f"({', '.join(f'{n} {k}' for k, n in sorted(outcomes.items()))}): {growth(episodes, 'episodes')}")
+    print(
+        f"{args.episodes} replay episodes ({ticks} ticks) of {scenario.name} with {args.planner} in {episode_s:.0f} s "
+        f"({', '.join(f'{n} {k}' for k, n in sorted(outcomes.items()))}): {growth(episodes, 'episodes')}"
+    )
     grew = new_files(files_warm if len(reads) > 1 else {}, files_reads)
     grew += new_files(files_episodes if len(episodes) > 1 else files_reads, files_end)
     return report(problems, grew)
@@ -458,17 +525,32 @@ def report(problems: list[str], grew: list[str]) -> int:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--mode", choices=("episodes", "sweeps", "replay"), default="episodes")
-    parser.add_argument("--episodes", type=int, default=None, help="episodes (default 1000); replay episodes in --mode replay (default 50)")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="episodes (default 1000); replay episodes in --mode replay (default 50)",
+    )
     parser.add_argument("--scenario", default="case_ii")
     parser.add_argument("--planner", default="enhanced")
-    parser.add_argument("--every", type=int, default=None, help="sample every N episodes (50), sweeps (10) or reads (100)")
+    parser.add_argument(
+        "--every", type=int, default=None, help="sample every N episodes (50), sweeps (10) or reads (100)"
+    )
     parser.add_argument("--sweeps", type=int, default=200, help="--mode sweeps: how many sweeps")
     parser.add_argument("--trials", type=int, default=2, help="--mode sweeps: trials a sweep (2 heading weights each)")
-    parser.add_argument("--jobs", type=int, default=1, help="--mode sweeps: 1 (in this process) or a local pool of N workers")
-    parser.add_argument("--warmup", type=int, default=30, help="--mode sweeps: sweeps of warm-up before RSS growth is counted")
+    parser.add_argument(
+        "--jobs", type=int, default=1, help="--mode sweeps: 1 (in this process) or a local pool of N workers"
+    )
+    parser.add_argument(
+        "--warmup", type=int, default=30, help="--mode sweeps: sweeps of warm-up before RSS growth is counted"
+    )
     parser.add_argument("--reads", type=int, default=2000, help="--mode replay: reads of the recordings")
-    parser.add_argument("--pedestrians", default=None, help="--mode replay: folder of the ETH/UCY obsmat files (not shipped)")
-    parser.add_argument("--recording", choices=("zara01", "univ"), default="zara01", help="--mode replay: the crossing replayed")
+    parser.add_argument(
+        "--pedestrians", default=None, help="--mode replay: folder of the ETH/UCY obsmat files (not shipped)"
+    )
+    parser.add_argument(
+        "--recording", choices=("zara01", "univ"), default="zara01", help="--mode replay: the crossing replayed"
+    )
     parser.add_argument("--replay-every", type=int, default=5, help="--mode replay: sample every N replay episodes")
     args = parser.parse_args()
     if args.mode == "sweeps" and args.trials < 1:

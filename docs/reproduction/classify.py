@@ -16,9 +16,22 @@ import sys
 from pathlib import Path
 
 COLUMNS = (
-    "planner", "file", "trials", "collisions", "at standstill", "braking", "under a fallback",
-    "median ticks nothing admissible", "closed by obstacle", "closed by robot", "front", "side", "rear",
-    "heading change <= 0.5 s", "mean time nothing admissible [s]", "mean time stationary [s]",
+    "planner",
+    "file",
+    "trials",
+    "collisions",
+    "at standstill",
+    "braking",
+    "under a fallback",
+    "median ticks nothing admissible",
+    "closed by obstacle",
+    "closed by robot",
+    "front",
+    "side",
+    "rear",
+    "heading change <= 0.5 s",
+    "mean time nothing admissible [s]",
+    "mean time stationary [s]",
 )
 SUMMARY_KEYS = ("mean_time_no_admissible_s", "mean_time_stationary_s", "contacts")
 
@@ -59,26 +72,43 @@ def rows(path: Path, results: dict) -> list[list[str]]:
     for label, planner in results["planners"].items():
         s = planner["summary"]
         c = s["contacts"]
-        out.append([
-            label, str(path), str(results["trials"]), str(c["count"]), str(c["at_standstill"]), str(c["braking"]),
-            str(c["under_fallback"]), _number(c["median_ticks_without_admissible"], 1),
-            str(c["closed_by"]["obstacle"]), str(c["closed_by"]["robot"]),
-            str(c["bearing_sector"]["front"]), str(c["bearing_sector"]["side"]), str(c["bearing_sector"]["rear"]),
-            str(c["heading_change_within_0_5_s"]),
-            _number(s["mean_time_no_admissible_s"], 2), _number(s["mean_time_stationary_s"], 2),
-        ])
+        out.append(
+            [
+                label,
+                str(path),
+                str(results["trials"]),
+                str(c["count"]),
+                str(c["at_standstill"]),
+                str(c["braking"]),
+                str(c["under_fallback"]),
+                _number(c["median_ticks_without_admissible"], 1),
+                str(c["closed_by"]["obstacle"]),
+                str(c["closed_by"]["robot"]),
+                str(c["bearing_sector"]["front"]),
+                str(c["bearing_sector"]["side"]),
+                str(c["bearing_sector"]["rear"]),
+                str(c["heading_change_within_0_5_s"]),
+                _number(s["mean_time_no_admissible_s"], 2),
+                _number(s["mean_time_stationary_s"], 2),
+            ]
+        )
     return out
 
 
 def table(body: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "|".join(" --- " if i < 2 else " ---: " for i in range(len(COLUMNS))) + "|"]
+    lines = [
+        "| " + " | ".join(COLUMNS) + " |",
+        "|" + "|".join(" --- " if i < 2 else " ---: " for i in range(len(COLUMNS))) + "|",
+    ]
     lines += ["| " + " | ".join(row) + " |" for row in body]
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Classify the collisions of navkit comparisons (a Markdown table).")
-    parser.add_argument("results", nargs="+", type=Path, metavar="RESULTS_JSON", help="results.json written by navkit compare")
+    parser.add_argument(
+        "results", nargs="+", type=Path, metavar="RESULTS_JSON", help="results.json written by navkit compare"
+    )
     args = parser.parse_args(argv)
     body = []
     try:
@@ -87,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 body += rows(path, results)
             except (KeyError, TypeError, ValueError) as exc:
-                raise ClassifyError(f"{path}: unexpected summary layout ({type(exc).__name__}: {exc}); rerun the comparison") from None
+                raise ClassifyError(
+                    f"{path}: unexpected summary layout ({type(exc).__name__}: {exc}); rerun the comparison"
+                ) from None
     except ClassifyError as exc:
         print(f"classify.py: error: {exc}", file=sys.stderr)
         return 2

@@ -27,7 +27,9 @@ def rows(path: Path) -> list[str]:
         paired = results["paired"].get(f"{first}/{label}")
         if paired and paired["arrival_time_ratio"] is not None:
             ci = paired["ci95_arrival_time_ratio"]
-            ratio = f"{paired['arrival_time_ratio']:.3f}" + (f" ({ci[0]:.3f}-{ci[1]:.3f}), {paired['both_succeeded']} trials" if ci else "")
+            ratio = f"{paired['arrival_time_ratio']:.3f}" + (
+                f" ({ci[0]:.3f}-{ci[1]:.3f}), {paired['both_succeeded']} trials" if ci else ""
+            )
         else:
             ratio = "-"
         timeouts = round(s["timeout_rate"] * n)
@@ -43,7 +45,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", nargs="+", type=Path)
     args = parser.parse_args()
-    print("| scenario | planner | collisions (exact 95 % CI) | timeouts | mean arrival [s] | paired arrival ratio to the first planner (95 % CI) | mean time stationary [s] | of which with an admissible candidate [s] | mean time nothing admissible [s] |")
+    print(
+        "| scenario | planner | collisions (exact 95 % CI) | timeouts | mean arrival [s] | paired arrival ratio to the first planner (95 % CI) | mean time stationary [s] | of which with an admissible candidate [s] | mean time nothing admissible [s] |"
+    )
     print("| --- | --- | --- | ---: | ---: | --- | ---: | ---: | ---: |")
     for path in args.results:
         try:

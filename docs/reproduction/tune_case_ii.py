@@ -20,11 +20,11 @@ import json
 from pathlib import Path
 
 import navkit
-from navkit.experiments.compare import compare
 from navkit.assembly.loading import load_plugins
+from navkit.experiments.compare import compare
 from navkit.experiments.progress import Progress
-from navkit.experiments.sweep.spec import load_sweep_spec
 from navkit.experiments.sweep.run import run_sweep
+from navkit.experiments.sweep.spec import load_sweep_spec
 
 PRESETS = Path(navkit.__file__).parent / "assembly" / "presets"
 
@@ -79,8 +79,11 @@ def score_candidates(candidates: dict[str, tuple[dict, dict]], out: Path, trials
         s = result["planners"][name]["summary"]
         failures = s["collisions"] + round(s["timeout_rate"] * trials)
         rows.append({"name": name, **knobs, "failures": failures, **s})
-        print(f"{name:45s} collisions {s['collisions']:3d}/{trials}  timeouts {round(s['timeout_rate'] * trials):2d}  "
-              f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s  stationary {s['mean_time_stationary_s']:5.2f} s", flush=True)
+        print(
+            f"{name:45s} collisions {s['collisions']:3d}/{trials}  timeouts {round(s['timeout_rate'] * trials):2d}  "
+            f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s  stationary {s['mean_time_stationary_s']:5.2f} s",
+            flush=True,
+        )
     return rows
 
 
@@ -108,11 +111,29 @@ def main() -> None:
         for group in json.loads((folder / "summary.json").read_text())["groups"]:
             margin, weight = group["axis_values"][margin_axis], group["axis_values"]["clearance_weight"]
             name = f"{preset}_m{margin:g}_c{weight:g}".replace(".", "p")
-            summary = {k: group[k] for k in group if k not in ("planner", "point", "axis", "value", "axis_values", "episodes", "errors")}
-            rows.append({"name": name, "sweep": str(folder), "constraint_margin_m": margin, "clearance_weight": weight, **summary})
-            print(f"{name:28s} collisions {group['collisions']:2d}/{spec.trials}  timeouts {round(group['timeout_rate'] * spec.trials):2d}  "
-                  f"mean arrival {group['mean_arrival_time_s'] or float('nan'):6.2f} s", flush=True)
-        best = min(rows, key=lambda r: (r["collisions"] + round(r["timeout_rate"] * spec.trials), r["mean_arrival_time_s"] or 1e9))
+            summary = {
+                k: group[k]
+                for k in group
+                if k not in ("planner", "point", "axis", "value", "axis_values", "episodes", "errors")
+            }
+            rows.append(
+                {
+                    "name": name,
+                    "sweep": str(folder),
+                    "constraint_margin_m": margin,
+                    "clearance_weight": weight,
+                    **summary,
+                }
+            )
+            print(
+                f"{name:28s} collisions {group['collisions']:2d}/{spec.trials}  timeouts {round(group['timeout_rate'] * spec.trials):2d}  "
+                f"mean arrival {group['mean_arrival_time_s'] or float('nan'):6.2f} s",
+                flush=True,
+            )
+        best = min(
+            rows,
+            key=lambda r: (r["collisions"] + round(r["timeout_rate"] * spec.trials), r["mean_arrival_time_s"] or 1e9),
+        )
         print(f"chosen for {preset}: {best['name']}\n", flush=True)
         record["planners"][preset] = {"candidates": rows, "chosen": best["name"]}
     (out / "tuning.json").write_text(json.dumps(record, indent=2) + "\n")

@@ -37,7 +37,9 @@ ROUNDS = {
 }
 
 
-def variant(growth: float, growth_max_m: float, velocity_weight: float, look_ahead_s: float, goal_weight: float) -> dict:
+def variant(
+    growth: float, growth_max_m: float, velocity_weight: float, look_ahead_s: float, goal_weight: float
+) -> dict:
     table = tomllib.loads((PRESETS / "enhanced.toml").read_text())
     table["planner"]["fallback"] = "escape"
     for item in table["constraints"] + table["cost_terms"]:
@@ -63,7 +65,13 @@ def main() -> None:
     candidates = {}
     for growth, cap, velocity, look, goal in itertools.product(*ROUNDS[args.round]):
         name = f"safe_g{growth:g}_cap{cap:g}_v{velocity:g}_la{look:g}_gd{goal:g}".replace(".", "p")
-        knobs = {"growth": growth, "growth_max_m": cap, "velocity_weight": velocity, "clearance_look_ahead_s": look, "goal_distance_weight": goal}
+        knobs = {
+            "growth": growth,
+            "growth_max_m": cap,
+            "velocity_weight": velocity,
+            "clearance_look_ahead_s": look,
+            "goal_distance_weight": goal,
+        }
         candidates[name] = (variant(growth, cap, velocity, look, goal), knobs)
     rows = score_candidates(candidates, out, args.trials, args.jobs)
     qualified = [r for r in rows if r["failures"] <= 0.02 * args.trials]
@@ -72,7 +80,13 @@ def main() -> None:
     else:
         best = min(rows, key=lambda r: (r["failures"], r["mean_arrival_time_s"] or 1e9))
     print(f"chosen: {best['name']}", flush=True)
-    record = {"round": args.round, "trials": args.trials, "tuning_seeds": [1, args.trials], "candidates": rows, "chosen": best["name"]}
+    record = {
+        "round": args.round,
+        "trials": args.trials,
+        "tuning_seeds": [1, args.trials],
+        "candidates": rows,
+        "chosen": best["name"],
+    }
     (out / f"tuning_round{args.round}.json").write_text(json.dumps(record, indent=2) + "\n")
 
 

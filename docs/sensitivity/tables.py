@@ -32,8 +32,10 @@ def main(folder: str) -> None:
         print(f"| {v:g} | " + " | ".join(row) + " |")
     if base is not None:
         print("| base (the preset) | " + " | ".join(cell(base) for _ in axes) + " |")
-        print("\nAgainst the base on the same trials: arrival time ratio (point / base, 95% CI) over the trials both "
-              "finished; trials that collided only at the point / only at the base:\n")
+        print(
+            "\nAgainst the base on the same trials: arrival time ratio (point / base, 95% CI) over the trials both "
+            "finished; trials that collided only at the point / only at the base:\n"
+        )
         print("| value | " + " | ".join(axes) + " |")
         print("| --- | " + " | ".join("---" for _ in axes) + " |")
         for v in values:

@@ -119,7 +119,11 @@ _TOP_KEYS = ("description", "trajectories", "predictor", "planner", "constraints
 
 def preset_names() -> list[str]:
     """Names of the compositions shipped with navkit."""
-    return sorted(p.name[: -len(".toml")] for p in importlib.resources.files(_PRESET_PACKAGE).iterdir() if p.name.endswith(".toml"))
+    return sorted(
+        p.name[: -len(".toml")]
+        for p in importlib.resources.files(_PRESET_PACKAGE).iterdir()
+        if p.name.endswith(".toml")
+    )
 
 
 def resolve_composition_source(name_or_path: str | Path) -> Path:
@@ -130,7 +134,9 @@ def resolve_composition_source(name_or_path: str | Path) -> Path:
     presets = preset_names()
     if text not in presets:
         raise ConfigError(
-            text, "", f"unknown planner preset{did_you_mean(text, presets)}; presets: {', '.join(presets)}; or give the path of a .toml file"
+            text,
+            "",
+            f"unknown planner preset{did_you_mean(text, presets)}; presets: {', '.join(presets)}; or give the path of a .toml file",
         )
     return Path(str(importlib.resources.files(_PRESET_PACKAGE) / f"{text}.toml"))
 
@@ -169,7 +175,9 @@ class ResolvedComposition:
     def build(self, registry: ComponentRegistry) -> PlannerComposition:
         """The composition validated against ``registry``, named for its file, each message
         blaming the file and key where the offending value was written."""
-        return composition_from_table(self.table, registry, source=str(self.path), name=self.path.stem, origins=self.origins)
+        return composition_from_table(
+            self.table, registry, source=str(self.path), name=self.path.stem, origins=self.origins
+        )
 
 
 #: The list sections an extension may edit by label.
@@ -197,7 +205,6 @@ def composition_digest(name_or_path: str | Path) -> str | None:
     file of its chain (so that an edited base makes a different run). None if the file is
     missing."""
 
-
     path = resolve_composition_source(name_or_path)
     if not path.is_file():
         return None
@@ -220,7 +227,9 @@ def _resolve(path: Path, below: tuple[Path, ...]) -> ResolvedComposition:
     check_keys(table, ("extends", *_TOP_KEYS), source, what="section")
     reference = table["extends"]
     if not isinstance(reference, str) or not reference:
-        raise ConfigError(source, "extends", f"expected a preset name or the path of a composition file, found {reference!r}")
+        raise ConfigError(
+            source, "extends", f"expected a preset name or the path of a composition file, found {reference!r}"
+        )
     if looks_like_path(reference):
         base_path = path.parent / reference
     else:
@@ -229,11 +238,17 @@ def _resolve(path: Path, below: tuple[Path, ...]) -> ResolvedComposition:
         except ConfigError as exc:
             raise ConfigError(source, "extends", exc.problem) from None
     if not base_path.is_file():
-        raise ConfigError(source, "extends", f"no composition file {str(base_path)!r} ({reference!r}, relative to this file's folder)")
+        raise ConfigError(
+            source, "extends", f"no composition file {str(base_path)!r} ({reference!r}, relative to this file's folder)"
+        )
     visited = (*below, path)
     if len(visited) >= MAX_EXTENDS_DEPTH:
-        raise ConfigError(source, "extends", f"a chain of more than {MAX_EXTENDS_DEPTH} files (from {visited[0]}); "
-                          f"expected at most {MAX_EXTENDS_DEPTH}, each extending the next")
+        raise ConfigError(
+            source,
+            "extends",
+            f"a chain of more than {MAX_EXTENDS_DEPTH} files (from {visited[0]}); "
+            f"expected at most {MAX_EXTENDS_DEPTH}, each extending the next",
+        )
     if any(base_path.resolve() == p.resolve() for p in visited):
         loop = " extends ".join(str(p) for p in (*visited, base_path))
         raise ConfigError(source, "extends", f"a loop of extensions: {loop}")
@@ -242,7 +257,9 @@ def _resolve(path: Path, below: tuple[Path, ...]) -> ResolvedComposition:
     return ResolvedComposition(path, merged, (path, *base.chain), origins)
 
 
-def _extend(base: ResolvedComposition, edits: Mapping[str, Any], source: str) -> tuple[dict[str, Any], dict[str, Origin]]:
+def _extend(
+    base: ResolvedComposition, edits: Mapping[str, Any], source: str
+) -> tuple[dict[str, Any], dict[str, Origin]]:
     """The base's table with an extension's sections applied, and the origins after."""
     table = dict(base.table)
     origins = dict(base.origins)
@@ -252,7 +269,9 @@ def _extend(base: ResolvedComposition, edits: Mapping[str, Any], source: str) ->
         elif key in TABLE_SECTIONS:
             if not isinstance(value, Mapping):
                 raise ConfigError(source, key, f"expected a table ([{key}]) of keys to change, found {value!r}")
-            table[key] = _edit_component(table.get(key, {"name": DEFAULT_TRAJECTORY_GENERATOR} if key == "trajectories" else {}), value, key)
+            table[key] = _edit_component(
+                table.get(key, {"name": DEFAULT_TRAJECTORY_GENERATOR} if key == "trajectories" else {}), value, key
+            )
             origins[key] = Origin(source, key)
         elif isinstance(value, list):  # an array replaces the base's list
             table[key] = value
@@ -262,7 +281,8 @@ def _extend(base: ResolvedComposition, edits: Mapping[str, Any], source: str) ->
             table[key], origins = _edit_list(table.get(key, []), value, key, base, source, origins)
         else:
             raise ConfigError(
-                source, key,
+                source,
+                key,
                 f"expected [{key}.LABEL] tables (edit, add or remove items by label) or [[{key}]] (replace the list), found {value!r}",
             )
     return table, origins
@@ -286,7 +306,9 @@ def _edit_list(
     appended, as the component the table names (its label when it names none)."""
     if not isinstance(items, list):
         items = []
-    entries = [(dict(item), origins.get(f"{key}[{i}]", Origin(str(base.path), f"{key}[{i}]"))) for i, item in enumerate(items)]
+    entries = [
+        (dict(item), origins.get(f"{key}[{i}]", Origin(str(base.path), f"{key}[{i}]"))) for i, item in enumerate(items)
+    ]
 
     def label_of(item: Mapping[str, Any]) -> Any:
         return item.get("label", item.get("name"))
@@ -297,16 +319,20 @@ def _edit_list(
             raise ConfigError(source, where, f"expected a table of keys to change (or remove = true), found {edit!r}")
         if "label" in edit:
             raise ConfigError(
-                source, f"{where}.label",
+                source,
+                f"{where}.label",
                 "in an extension an item's label is its table's key; to rename one, remove it and add it under the new label",
             )
         labels = [label_of(item) for item, _ in entries]
         if "remove" in edit:
             if edit["remove"] is not True or len(edit) > 1:
-                raise ConfigError(source, where, f"remove = true drops the item and takes no other key; found {dict(edit)!r}")
+                raise ConfigError(
+                    source, where, f"remove = true drops the item and takes no other key; found {dict(edit)!r}"
+                )
             if label not in labels:
                 raise ConfigError(
-                    source, where,
+                    source,
+                    where,
                     f"no item labelled {label!r} to remove in {base.path.stem}{did_you_mean(label, labels)}; items: {', '.join(map(str, labels)) or 'none'}",
                 )
             del entries[labels.index(label)]
@@ -318,8 +344,14 @@ def _edit_list(
                 new["label"] = label
             entries[index] = (new, Origin(source, where))
         else:
-            hint = (f" (no item of {base.path.stem} is labelled {label!r}{did_you_mean(label, labels)}; its items: "
-                    f"{', '.join(map(str, labels)) or 'none'})") if "name" not in edit else ""
+            hint = (
+                (
+                    f" (no item of {base.path.stem} is labelled {label!r}{did_you_mean(label, labels)}; its items: "
+                    f"{', '.join(map(str, labels)) or 'none'})"
+                )
+                if "name" not in edit
+                else ""
+            )
             new = {"name": label, **edit}
             if new["name"] != label:
                 new["label"] = label
@@ -330,7 +362,11 @@ def _edit_list(
 
 
 def composition_from_table(
-    table: Mapping[str, Any], registry: ComponentRegistry, *, source: str = "<dict>", name: str = "custom",
+    table: Mapping[str, Any],
+    registry: ComponentRegistry,
+    *,
+    source: str = "<dict>",
+    name: str = "custom",
     origins: Mapping[str, Origin] | None = None,
 ) -> PlannerComposition:
     """Validate a composition given as a (TOML-shaped) mapping, without ``extends`` (see
@@ -338,7 +374,9 @@ def composition_from_table(
     (default: ``source`` at its key path)."""
     origins = origins or {}
     if "extends" in table:
-        raise ConfigError(source, "extends", "a composition given as a table cannot extend another: resolve it with read_composition")
+        raise ConfigError(
+            source, "extends", "a composition given as a table cannot extend another: resolve it with read_composition"
+        )
     _refuse_old_layout(table, source)
     check_keys(table, _TOP_KEYS, source, what="section")
     description = table.get("description", "")
@@ -346,29 +384,47 @@ def composition_from_table(
         raise ConfigError(source, "description", f"expected a string, found {description!r}")
     trajectories_table = table.get("trajectories", {"name": DEFAULT_TRAJECTORY_GENERATOR})
     if not isinstance(trajectories_table, Mapping):
-        raise ConfigError(source, "trajectories", f"expected a table ([trajectories]) with a generator's name, found {trajectories_table!r}")
+        raise ConfigError(
+            source,
+            "trajectories",
+            f"expected a table ([trajectories]) with a generator's name, found {trajectories_table!r}",
+        )
     rollout = build(
-        RolloutSettings, {k: v for k, v in trajectories_table.items() if k in TIME_AXIS_KEYS}, *_where(origins, "trajectories", source)[:2],
+        RolloutSettings,
+        {k: v for k, v in trajectories_table.items() if k in TIME_AXIS_KEYS},
+        *_where(origins, "trajectories", source)[:2],
         "[trajectories]",
     )
-    generator_table = {"name": DEFAULT_TRAJECTORY_GENERATOR, **{k: v for k, v in trajectories_table.items() if k not in TIME_AXIS_KEYS}}
-    trajectories = component_spec_from_value(generator_table, "trajectory_generator", registry, *_where(origins, "trajectories", source))
+    generator_table = {
+        "name": DEFAULT_TRAJECTORY_GENERATOR,
+        **{k: v for k, v in trajectories_table.items() if k not in TIME_AXIS_KEYS},
+    }
+    trajectories = component_spec_from_value(
+        generator_table, "trajectory_generator", registry, *_where(origins, "trajectories", source)
+    )
     for required in ("predictor", "planner"):
         if required not in table:
             raise ConfigError(source, required, f"missing; expected a [{required}] table with at least a name")
-    predictor = component_spec_from_value(table["predictor"], "predictor", registry, *_where(origins, "predictor", source))
+    predictor = component_spec_from_value(
+        table["predictor"], "predictor", registry, *_where(origins, "predictor", source)
+    )
     planner = component_spec_from_value(table["planner"], "planner", registry, *_where(origins, "planner", source))
     constraints = _component_list(table.get("constraints", []), "constraint", registry, source, "constraints", origins)
     cost_terms = _component_list(table.get("cost_terms", []), "cost_term", registry, source, "cost_terms", origins)
     if not cost_terms:
-        raise ConfigError(source, "cost_terms", "expected at least one [[cost_terms]] table; a planner with no cost cannot choose")
+        raise ConfigError(
+            source, "cost_terms", "expected at least one [[cost_terms]] table; a planner with no cost cannot choose"
+        )
     if all(spec.weight == 0 for spec in cost_terms):
         warnings.warn(
             f"{source}: cost_terms: every weight is 0 ({', '.join(spec.label for spec in cost_terms)}): every candidate "
             "costs the same, so only the planner's tie rule chooses (for dwa: the fastest, then the one turning least)",
-            NavkitWarning, stacklevel=2,
+            NavkitWarning,
+            stacklevel=2,
         )
-    return PlannerComposition(name, source, description, trajectories, rollout, predictor, planner, constraints, cost_terms)
+    return PlannerComposition(
+        name, source, description, trajectories, rollout, predictor, planner, constraints, cost_terms
+    )
 
 
 def _refuse_old_layout(table: Mapping[str, Any], source: str) -> None:
@@ -379,10 +435,11 @@ def _refuse_old_layout(table: Mapping[str, Any], source: str) -> None:
     tables = f"[{'] and ['.join(old)}] {'are' if len(old) > 1 else 'is'} no longer read"
     if "trajectories" in table:
         raise ConfigError(
-            source, old[0],
+            source,
+            old[0],
             f"{tables}, and this file has a [trajectories] table too: write the time axis (horizon_s, step_s) and the "
             f"generator's own parameters in [trajectories] and remove [{'] and ['.join(old)}] "
-            f"(docs/configuration.md, \"[trajectories]\")",
+            f'(docs/configuration.md, "[trajectories]")',
         )
     merged: dict[str, Any] = {"name": DEFAULT_TRAJECTORY_GENERATOR}
     for key in ("rollout", "window"):
@@ -391,10 +448,11 @@ def _refuse_old_layout(table: Mapping[str, Any], source: str) -> None:
             merged.update(value)
     lines = "; ".join(f"{k} = {json.dumps(v)}" for k, v in merged.items())
     raise ConfigError(
-        source, old[0],
+        source,
+        old[0],
         f"{tables}: the candidates come from a trajectory "
         f"generator, chosen in one [trajectories] table that also holds the time axis. Write instead: "
-        f"[trajectories] {lines} (docs/configuration.md, \"[trajectories]\")",
+        f'[trajectories] {lines} (docs/configuration.md, "[trajectories]")',
     )
 
 
@@ -426,7 +484,12 @@ def _where(origins: Mapping[str, Origin], key_path: str, source: str) -> tuple[s
 
 
 def _component_list(
-    value: Any, kind: str, registry: ComponentRegistry, source: str, key: str, origins: Mapping[str, Origin] | None = None
+    value: Any,
+    kind: str,
+    registry: ComponentRegistry,
+    source: str,
+    key: str,
+    origins: Mapping[str, Origin] | None = None,
 ) -> tuple[ComponentSpec, ...]:
     if not isinstance(value, list):
         raise ConfigError(source, key, f"expected an array of tables ([[{key}]]), found {value!r}")
@@ -436,18 +499,25 @@ def _component_list(
     for spec, (item_source, _, _) in zip(specs, where):
         if spec.label in seen:
             raise ConfigError(
-                item_source, f"{spec.key_path}.name",
+                item_source,
+                f"{spec.key_path}.name",
                 f"{spec.label!r} appears twice (also at {seen[spec.label]}); give one of them a distinct 'label'",
             )
         seen[spec.label] = spec.key_path
     return specs
 
 
-def component_spec_from_value(value: Any, kind: str, registry: ComponentRegistry, source: str, key_path: str, hint: str = "") -> ComponentSpec:
+def component_spec_from_value(
+    value: Any, kind: str, registry: ComponentRegistry, source: str, key_path: str, hint: str = ""
+) -> ComponentSpec:
     if not isinstance(value, Mapping):
         raise ConfigError(source, key_path, f"expected a table with a 'name', found {value!r}")
     if "name" not in value:
-        raise ConfigError(source, f"{key_path}.name", f"missing; expected the name of a {kind.replace('_', ' ')}: {', '.join(registry.names(kind))}")
+        raise ConfigError(
+            source,
+            f"{key_path}.name",
+            f"missing; expected the name of a {kind.replace('_', ' ')}: {', '.join(registry.names(kind))}",
+        )
     name = value["name"]
     if not isinstance(name, str):
         raise ConfigError(source, f"{key_path}.name", f"expected a string, found {name!r}")
@@ -458,28 +528,45 @@ def component_spec_from_value(value: Any, kind: str, registry: ComponentRegistry
     params = {k: v for k, v in value.items() if k not in ("name", "label", "weight", "span_floor")}
     label = value.get("label", name)
     if not isinstance(label, str) or not LABEL_PATTERN.match(label):
-        raise ConfigError(source, f"{key_path}.label", f"expected letters, digits, '_' or '-', starting with a letter; found {label!r}")
+        raise ConfigError(
+            source,
+            f"{key_path}.label",
+            f"expected letters, digits, '_' or '-', starting with a letter; found {label!r}",
+        )
     weight = span_floor = None
     if kind == "cost_term":
         if "weight" not in value:
             raise ConfigError(source, f"{key_path}.weight", "missing; every cost term needs a weight (a number >= 0)")
         weight = value["weight"]
-        if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not weight >= 0 or weight == float("inf"):
+        if (
+            isinstance(weight, bool)
+            or not isinstance(weight, (int, float))
+            or not weight >= 0
+            or weight == float("inf")
+        ):
             raise ConfigError(source, f"{key_path}.weight", f"expected a finite number >= 0, found {weight!r}")
         weight = float(weight)
         span_floor = value.get("span_floor")
-        if span_floor is not None and (isinstance(span_floor, bool) or not isinstance(span_floor, (int, float)) or not 0 <= span_floor < float("inf")):
+        if span_floor is not None and (
+            isinstance(span_floor, bool)
+            or not isinstance(span_floor, (int, float))
+            or not 0 <= span_floor < float("inf")
+        ):
             raise ConfigError(source, f"{key_path}.span_floor", f"expected a finite number >= 0, found {span_floor!r}")
     elif "weight" in value or "span_floor" in value:
         key = "weight" if "weight" in value else "span_floor"
         raise ConfigError(
-            source, f"{key_path}.{key}",
-            f"a {kind.replace('_', ' ')} takes no {key}" + (" (a constraint is on or off: leave it out to turn it off)" if kind == "constraint" else ""),
+            source,
+            f"{key_path}.{key}",
+            f"a {kind.replace('_', ' ')} takes no {key}"
+            + (" (a constraint is on or off: leave it out to turn it off)" if kind == "constraint" else ""),
         )
     # Build once now so every parameter error surfaces while loading, with its key path.
     component = build(info.target, params, source, key_path, f"{kind.replace('_', ' ')} {name!r}")
     del component
-    return ComponentSpec(kind, name, label, dict(params), key_path, weight, None if span_floor is None else float(span_floor))
+    return ComponentSpec(
+        kind, name, label, dict(params), key_path, weight, None if span_floor is None else float(span_floor)
+    )
 
 
 def component_table(spec: ComponentSpec, registry: ComponentRegistry) -> dict[str, Any]:
@@ -498,7 +585,9 @@ def component_table(spec: ComponentSpec, registry: ComponentRegistry) -> dict[st
     for name, parameter in parameters_of(registry.get(spec.kind, spec.name).target).items():
         value = spec.params[name] if name in spec.params else (None if parameter.required else parameter.default)
         if isinstance(value, Mapping) and dataclasses.is_dataclass(parameter.annotation):
-            value = convert(value, parameter.annotation, "", name)  # a table of a dataclass: its defaults written out too
+            value = convert(
+                value, parameter.annotation, "", name
+            )  # a table of a dataclass: its defaults written out too
         if value is not None:
             table[name] = plain_value(value)
     return table
@@ -508,7 +597,12 @@ def composition_table(composition: PlannerComposition, registry: ComponentRegist
     """The composition as one plain table, every default written out: what ``navkit show
     preset`` prints as TOML, and loads back to the same planner."""
     generator = component_table(composition.trajectories, registry)
-    trajectories = {"name": generator.pop("name"), "horizon_s": composition.rollout.horizon_s, "step_s": composition.rollout.step_s, **generator}
+    trajectories = {
+        "name": generator.pop("name"),
+        "horizon_s": composition.rollout.horizon_s,
+        "step_s": composition.rollout.step_s,
+        **generator,
+    }
     return {
         "description": composition.description,
         "trajectories": trajectories,

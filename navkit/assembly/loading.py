@@ -139,7 +139,8 @@ def collect_components(pm: pluggy.PluginManager, sources: dict[str, PluginSource
                 if is_stop(exc):
                     raise
                 raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (
-                    exc if isinstance(exc, Exception) else None)
+                    exc if isinstance(exc, Exception) else None
+                )
             if returned is None:
                 continue
             if isinstance(returned, (str, bytes)) or not isinstance(returned, Iterable):
@@ -182,7 +183,8 @@ class Plugins:
                 if is_stop(exc):
                     raise
                 raise PluginError(f"plugin {impl.plugin_name!r} raised in {hook_name}: {raised_text(exc)}") from (
-                    exc if isinstance(exc, Exception) else None)
+                    exc if isinstance(exc, Exception) else None
+                )
 
 
 def load_plugins(*, load_external: bool | None = None, plugins: Iterable[object] = ()) -> Plugins:

@@ -97,11 +97,18 @@ def parameter_docs(cls: type) -> dict[str, ParameterDoc]:
             continue
         body = next((node.body for node in tree.body if isinstance(node, ast.ClassDef)), [])
         for node, following in zip(body, body[1:]):
-            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(following, ast.Expr)
-                    and isinstance(following.value, ast.Constant) and isinstance(following.value.value, str)):
+            if (
+                isinstance(node, ast.AnnAssign)
+                and isinstance(node.target, ast.Name)
+                and isinstance(following, ast.Expr)
+                and isinstance(following.value, ast.Constant)
+                and isinstance(following.value.value, str)
+            ):
                 text = " ".join(inspect.cleandoc(following.value.value).split())
                 match = _UNIT.match(text)
-                docs[node.target.id] = ParameterDoc(match.group(1) if match else "", text[match.end():] if match else text)
+                docs[node.target.id] = ParameterDoc(
+                    match.group(1) if match else "", text[match.end() :] if match else text
+                )
     return docs
 
 
@@ -139,13 +146,17 @@ def _check_annotation(annotation: Any, name: str) -> None:
     )
 
 
-def check_keys(table: Mapping[str, Any], valid: Sequence[str], source: str, key_path: str = "", what: str = "key") -> None:
+def check_keys(
+    table: Mapping[str, Any], valid: Sequence[str], source: str, key_path: str = "", what: str = "key"
+) -> None:
     """Raise :class:`ConfigError` at the first key of ``table`` not in ``valid``, with a
     "did you mean" and the valid ones (``what`` names them: "key", "section")."""
     for key in table:
         if key not in valid:
             path = f"{key_path}.{key}" if key_path else key
-            raise ConfigError(source, path, f"unknown {what}{did_you_mean(key, valid)}; valid {what}s: {', '.join(valid)}")
+            raise ConfigError(
+                source, path, f"unknown {what}{did_you_mean(key, valid)}; valid {what}s: {', '.join(valid)}"
+            )
 
 
 def looks_like_path(text: str) -> bool:
@@ -169,11 +180,15 @@ def build(cls: type, table: Mapping[str, Any], source: str, key_path: str, what:
         path = _join(key_path, key)
         if key not in params:
             valid = ", ".join(sorted(params)) or "(it takes none)"
-            raise ConfigError(source, path, f"unknown parameter of {what}{did_you_mean(key, params)}; valid parameters: {valid}")
+            raise ConfigError(
+                source, path, f"unknown parameter of {what}{did_you_mean(key, params)}; valid parameters: {valid}"
+            )
         kwargs[key] = convert(value, params[key].annotation, source, path)
     for p in params.values():
         if p.required and p.name not in kwargs:
-            raise ConfigError(source, _join(key_path, p.name), f"missing; {what} requires {describe_type(p.annotation)}")
+            raise ConfigError(
+                source, _join(key_path, p.name), f"missing; {what} requires {describe_type(p.annotation)}"
+            )
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
@@ -182,7 +197,8 @@ def build(cls: type, table: Mapping[str, Any], source: str, key_path: str, what:
         if is_stop(exc):
             raise
         raise ConfigError(source, key_path, f"{what} failed to build: {raised_text(exc)}") from (
-            exc if isinstance(exc, Exception) else None)
+            exc if isinstance(exc, Exception) else None
+        )
 
 
 def convert(value: Any, annotation: Any, source: str, path: str) -> Any:
@@ -251,15 +267,17 @@ def describe_type(annotation: Any) -> str:
     if dataclasses.is_dataclass(annotation):
         keys = ", ".join(f.name for f in dataclasses.fields(annotation) if f.init)
         return f"a table with keys {keys}"
-    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}.get(annotation, repr(annotation))
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}.get(
+        annotation, repr(annotation)
+    )
 
 
 def _plural(phrase: str) -> str:
     for article in ("a ", "an "):
         if phrase.startswith(article):
-            rest = phrase[len(article):]
+            rest = phrase[len(article) :]
             if rest.startswith("list of "):
-                return "lists of " + rest[len("list of "):]
+                return "lists of " + rest[len("list of ") :]
             head, sep, tail = rest.partition(" with ")
             return head + "s" + sep + tail
     return phrase

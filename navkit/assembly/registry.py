@@ -111,8 +111,12 @@ def _describe(kind: str, target: object, plugin: str, distribution: str | None) 
         raise PluginError(f"{what}, but {exc}") from exc
     name = getattr(target, "name", None)
     if not isinstance(name, str) or not _NAME.match(name):
-        raise PluginError(f"{what}, but its 'name' is {name!r}; expected letters, digits, '_' or '-', starting with a letter")
-    return ComponentInfo(kind, name, target, plugin, target.__module__, distribution, first_sentence(inspect.getdoc(target) or ""))
+        raise PluginError(
+            f"{what}, but its 'name' is {name!r}; expected letters, digits, '_' or '-', starting with a letter"
+        )
+    return ComponentInfo(
+        kind, name, target, plugin, target.__module__, distribution, first_sentence(inspect.getdoc(target) or "")
+    )
 
 
 _SENTENCE_END = re.compile(r"[.!?](?=\s+\S)")
@@ -138,7 +142,11 @@ def _scenario_summary(path: Path) -> str:
         description = tomllib.loads(path.read_text(encoding="utf-8")).get("description")
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         description = None
-    return " ".join(description.split()) if isinstance(description, str) and description.strip() else f"scenario file {path.name}"
+    return (
+        " ".join(description.split())
+        if isinstance(description, str) and description.strip()
+        else f"scenario file {path.name}"
+    )
 
 
 def describe_parameters(info: ComponentInfo) -> list[dict[str, Any]]:
@@ -153,10 +161,16 @@ def describe_parameters(info: ComponentInfo) -> list[dict[str, Any]]:
     rows = []
     for name, parameter in parameters_of(info.target).items():
         doc = docs.get(name, ParameterDoc("", ""))
-        rows.append({
-            "name": name, "type": describe_type(parameter.annotation), "required": parameter.required,
-            "default": None if parameter.required else plain_value(parameter.default), "unit": doc.unit, "doc": doc.text,
-        })
+        rows.append(
+            {
+                "name": name,
+                "type": describe_type(parameter.annotation),
+                "required": parameter.required,
+                "default": None if parameter.required else plain_value(parameter.default),
+                "unit": doc.unit,
+                "doc": doc.text,
+            }
+        )
     return rows
 
 
@@ -164,7 +178,11 @@ def plain_value(value: Any) -> Any:
     """``value`` as TOML and JSON hold it: tuples as lists, dataclasses as tables, paths as
     strings, None as None (a key left out; a dataclass's field left at None is left out of its table)."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: plain_value(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init and getattr(value, f.name) is not None}
+        return {
+            f.name: plain_value(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if f.init and getattr(value, f.name) is not None
+        }
     if isinstance(value, Mapping):
         return {str(k): plain_value(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -33,13 +33,13 @@ from navkit.assembly.composition import (
 from navkit.assembly.loading import Plugins, load_plugins
 from navkit.assembly.registry import describe_parameters
 from navkit.cli.parser import version_text
-from navkit.errors import NavkitError, SignalStop, stop_on_signal
+from navkit.errors import NavkitError, RunInterrupted, SignalStop, stop_on_signal
 from navkit.experiments.benchmark import run_benchmark, write_benchmark_report
 from navkit.experiments.compare import (
     COMPARE_OUTPUTS,
-    local_planner_for,
     check_comparison,
     compare,
+    local_planner_for,
     planner_label,
     progress_bar,
     trial_table,
@@ -55,7 +55,6 @@ from navkit.experiments.records import contact_sentence, episode_document
 from navkit.experiments.runstore import (
     MANIFEST,
     FolderLock,
-    RunInterrupted,
     RunStore,
     check_file_outside_run_folders,
     check_output_folder,
@@ -116,8 +115,12 @@ def _list_plugins(args: argparse.Namespace, document_out: Any) -> int:
     if args.json:
         rows = [
             {
-                "kind": info.kind, "name": info.name, "plugin": info.plugin, "module": info.module,
-                "distribution": info.distribution or "(in-process)", "summary": info.summary,
+                "kind": info.kind,
+                "name": info.name,
+                "plugin": info.plugin,
+                "module": info.module,
+                "distribution": info.distribution or "(in-process)",
+                "summary": info.summary,
                 "unit": getattr(info.target, "unit", None) if info.kind == "cost_term" else None,
                 "parameters": describe_parameters(info),
             }
@@ -137,10 +140,19 @@ def _list_plugins(args: argparse.Namespace, document_out: Any) -> int:
             kind = info.kind
         where = f"({_short_module(info)}, {info.distribution or 'in-process'})"
         line = f"  {info.name}  {where}"
-        print(line if len(line) <= width else f"  {info.name}\n{_wrapped(where, width, '    ')}")  # too long: where goes below
+        print(
+            line if len(line) <= width else f"  {info.name}\n{_wrapped(where, width, '    ')}"
+        )  # too long: where goes below
         if info.summary:
             print(_wrapped(info.summary, width, "      "))
-    print("\n" + _wrapped(f"{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json", width, ""))
+    print(
+        "\n"
+        + _wrapped(
+            f"{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json",
+            width,
+            "",
+        )
+    )
     return 0
 
 
@@ -157,7 +169,9 @@ def _terminal_width() -> int:
 def _wrapped(text: str, width: int, indent: str) -> str:
     """``text`` wrapped to ``width`` at word boundaries (never cut mid-word), indented."""
 
-    return textwrap.fill(text, width, initial_indent=indent, subsequent_indent=indent, break_long_words=False, break_on_hyphens=False)
+    return textwrap.fill(
+        text, width, initial_indent=indent, subsequent_indent=indent, break_long_words=False, break_on_hyphens=False
+    )
 
 
 def _short_module(info: Any) -> str:
@@ -191,7 +205,14 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     for info in infos:
         print(info.name)
         print(_wrapped(info.summary, width, "    "))
-    print("\n" + _wrapped(f"{len(infos)} scenarios; the whole of one: navkit show scenario NAME; where each is: navkit plugins", width, ""))
+    print(
+        "\n"
+        + _wrapped(
+            f"{len(infos)} scenarios; the whole of one: navkit show scenario NAME; where each is: navkit plugins",
+            width,
+            "",
+        )
+    )
     return 0
 
 
@@ -200,13 +221,11 @@ def cmd_show(args: argparse.Namespace) -> int:
 
     registry = _plugins_from(args).registry
     if args.what == "preset":
-
         resolved = read_composition(args.name)
         table = composition_table(resolved.build(registry), registry)
         chain = " extends ".join(str(p) for p in resolved.chain)
         header = f"# {chain}\n" if len(resolved.chain) > 1 else f"# {resolved.path}\n"
     else:
-
         scenario = load_scenario(args.name, registry)
         table = scenario_table(scenario, registry)
         header = f"# {scenario.source}\n"
@@ -224,11 +243,9 @@ def cmd_check_plugin(args: argparse.Namespace) -> int:
 def cmd_benchmark(args: argparse.Namespace) -> int:
     """Time planning ticks."""
 
-
     if args.json is not None and not Path(args.json).resolve().parent.is_dir():
         raise NavkitError(f"--json {args.json}: cannot write: no such directory {str(Path(args.json).parent)!r}")
     if args.json is not None:
-
         check_file_outside_run_folders(Path(args.json), "--json")
     try:
         kernels.use_kernel(args.kernel)
@@ -236,8 +253,14 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         raise NavkitError(f"--kernel: {exc}") from None
 
     report = run_benchmark(
-        presets=args.presets, obstacles=args.obstacles, ticks=args.ticks, seed=args.seed,
-        registry=_plugins_from(args).registry, stream=sys.stdout, arena_m=args.arena_m, candidates=args.candidates,
+        presets=args.presets,
+        obstacles=args.obstacles,
+        ticks=args.ticks,
+        seed=args.seed,
+        registry=_plugins_from(args).registry,
+        stream=sys.stdout,
+        arena_m=args.arena_m,
+        candidates=args.candidates,
         progress=None if args.quiet else Progress("ticks", sys.stderr),
     )
     if args.json is not None:
@@ -254,8 +277,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_folder(out)  # before any work
     if (out / MANIFEST).is_file():
-        raise OutputError(f"--out {out} holds the run folder of another command ({MANIFEST}): navkit run would replace "
-                          "files of it (timing.json); give another --out")
+        raise OutputError(
+            f"--out {out} holds the run folder of another command ({MANIFEST}): navkit run would replace "
+            "files of it (timing.json); give another --out"
+        )
     lock = FolderLock(out)
     took_over = lock.acquire()
     try:
@@ -269,7 +294,6 @@ def cmd_run(args: argparse.Namespace) -> int:
 def _run_and_write(args: argparse.Namespace, out: Path) -> int:
     """The episode of ``navkit run`` and its files, into ``out`` (locked by the caller)."""
 
-
     plugins = _plugins_from(args)
     scenario = with_sensors(load_scenario(args.scenario, plugins.registry), args.sensor, plugins.registry)
     planner = local_planner_for(args.planner, scenario, plugins.registry)
@@ -277,8 +301,16 @@ def _run_and_write(args: argparse.Namespace, out: Path) -> int:
     seed = scenario.seed if args.seed is None else args.seed
 
     try:
-        result = run_episode(scenario, planner, plugins.registry, seed=seed, plugins=plugins, planner_name=label,
-                             progress=None if args.quiet else Progress("ticks", sys.stderr), budget=_budget(args))
+        result = run_episode(
+            scenario,
+            planner,
+            plugins.registry,
+            seed=seed,
+            plugins=plugins,
+            planner_name=label,
+            progress=None if args.quiet else Progress("ticks", sys.stderr),
+            budget=_budget(args),
+        )
     except BudgetExceeded as exc:
         raise BudgetExceeded(f"{exc}; nothing written to {out}") from None
     document = episode_document(scenario, args.scenario, label, args.planner, seed, result)
@@ -289,17 +321,34 @@ def _run_and_write(args: argparse.Namespace, out: Path) -> int:
     atomic_write(out / "trace.npz", lambda p: np.savez_compressed(p, **trace))
     title = f"{label} (seed {seed}): {document['outcome']}"
     contacts = document["contacts"]
-    figure = atomic_write(out / "trajectory.png", lambda p: save_trajectory(p, scenario, [(title, trace, document["outcome"], contacts)]))
+    figure = atomic_write(
+        out / "trajectory.png", lambda p: save_trajectory(p, scenario, [(title, trace, document["outcome"], contacts)])
+    )
     written = [out / "episode.json", out / "timing.json", out / "trace.npz", figure]
     if args.gif:
         gif_title = f"{scenario.name}, {label}, seed {seed}"
         frames = None if args.quiet else Progress("GIF frames", sys.stderr)
-        written.append(atomic_write(out / "trajectory.gif", lambda p: save_animation(
-            p, scenario, trace, gif_title, contacts=contacts, outcome=document["outcome"], time_axis=planner.time_axis, progress=frames)))
+        written.append(
+            atomic_write(
+                out / "trajectory.gif",
+                lambda p: save_animation(
+                    p,
+                    scenario,
+                    trace,
+                    gif_title,
+                    contacts=contacts,
+                    outcome=document["outcome"],
+                    time_axis=planner.time_axis,
+                    progress=frames,
+                ),
+            )
+        )
     arrival = "" if document["arrival_time_s"] is None else f" at {document['arrival_time_s']:.1f} s"
     clearance = "no obstacle" if document["min_clearance_m"] is None else f"{document['min_clearance_m']:.3f} m"
-    print(f"{scenario.name} / {label} / seed {seed}: {document['outcome']}{arrival}; path {document['path_length_m']:.2f} m, "
-          f"min clearance {clearance}, planning median {result.timing['planning_median_ms']:.2f} ms")
+    print(
+        f"{scenario.name} / {label} / seed {seed}: {document['outcome']}{arrival}; path {document['path_length_m']:.2f} m, "
+        f"min clearance {clearance}, planning median {result.timing['planning_median_ms']:.2f} ms"
+    )
     for contact in document["contacts"]:
         print(contact_sentence(contact))
     for path in written:
@@ -309,7 +358,6 @@ def _run_and_write(args: argparse.Namespace, out: Path) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Paired trials: the table, results.json, timing.json, trials.csv and figures."""
-
 
     out = Path(args.out)
     registry = _plugins_from(args).registry
@@ -321,10 +369,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
     # every file they name (presets and shipped scenarios resolved to theirs), of every
     # file their components read (recordings) and the code of the plugins that provide them.
     identity = {
-        "command": "compare", "navkit": navkit.__version__,
-        "scenario": args.scenario, "scenario_sha256": file_digest(resolve_scenario_source(args.scenario, registry)),
-        "planners": list(args.planners), "planners_sha256": [composition_digest(p) for p in args.planners],
-        "trials": args.trials, "seed": args.seed, "sensors": list(args.sensor or []),
+        "command": "compare",
+        "navkit": navkit.__version__,
+        "scenario": args.scenario,
+        "scenario_sha256": file_digest(resolve_scenario_source(args.scenario, registry)),
+        "planners": list(args.planners),
+        "planners_sha256": [composition_digest(p) for p in args.planners],
+        "trials": args.trials,
+        "seed": args.seed,
+        "sensors": list(args.sensor or []),
         "external_plugins": not args.no_external_plugins,
         **run_inputs([scenario], [p.composition for p in planners], registry),
     }
@@ -353,12 +406,19 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: Path, started: float) -> int:
     """The comparison, its outputs and figures, and the run marked complete."""
 
-
     bar = None if args.quiet else progress_bar(sys.stderr)
     comparison = compare(
-        args.scenario, args.planners, trials=args.trials, seed=args.seed, jobs=args.jobs,
+        args.scenario,
+        args.planners,
+        trials=args.trials,
+        seed=args.seed,
+        jobs=args.jobs,
         load_external=False if args.no_external_plugins else None,
-        progress=bar, sensors=args.sensor, store=store, budget=_budget(args), episode_progress=None if bar is None else bar.episode,
+        progress=bar,
+        sensors=args.sensor,
+        store=store,
+        budget=_budget(args),
+        episode_progress=None if bar is None else bar.episode,
         checked=checked,
     )
     registry = checked[0]
@@ -367,7 +427,9 @@ def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: 
     comparison.timing["jobs"] = args.jobs
     print(trial_table(comparison))
     written = write_comparison(comparison, out)
-    written.append(atomic_write(out / "trials.png", lambda p: save_trial_chart(p, comparison.results, comparison.labels)))
+    written.append(
+        atomic_write(out / "trials.png", lambda p: save_trial_chart(p, comparison.results, comparison.labels))
+    )
     # Trajectories of one trial, every planner on the same obstacle motion.
     scenario = with_sensors(load_scenario(args.scenario, registry), args.sensor, registry)
     trial = min(args.plot_trial, args.trials)
@@ -375,10 +437,23 @@ def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: 
     motion = generate_obstacle_motion(scenario, registry, seed)
     panels = []
     for source, label in zip(args.planners, comparison.labels):
-        result = run_episode(scenario, local_planner_for(source, scenario, registry), registry, seed=seed, motion=motion,
-                             planner_name=label, budget=_budget(args))
-        panels.append((f"{label}, trial {trial}: {result.metrics['outcome']}", result.trace.arrays(), result.metrics["outcome"],
-                       result.metrics["contacts"]))
+        result = run_episode(
+            scenario,
+            local_planner_for(source, scenario, registry),
+            registry,
+            seed=seed,
+            motion=motion,
+            planner_name=label,
+            budget=_budget(args),
+        )
+        panels.append(
+            (
+                f"{label}, trial {trial}: {result.metrics['outcome']}",
+                result.trace.arrays(),
+                result.metrics["outcome"],
+                result.metrics["contacts"],
+            )
+        )
     remove_outputs(out, ["trajectories_trial*.png"])  # another --plot-trial's figure never stays
     written.append(atomic_write(out / f"trajectories_trial{trial}.png", lambda p: save_trajectory(p, scenario, panels)))
     store.complete()
@@ -400,8 +475,10 @@ def _over_budget(exc: Exception, saved: str, out: Path) -> Exception:
     """The one-line error of a run stopped by a wall-clock budget: the budget's message, what
     was saved where, and how to resume."""
 
-    return BudgetExceeded(f"{exc}; {saved} saved in {out}; to resume, run the same command again "
-                          "(a budget is not part of the run: raise it, or leave it out)")
+    return BudgetExceeded(
+        f"{exc}; {saved} saved in {out}; to resume, run the same command again "
+        "(a budget is not part of the run: raise it, or leave it out)"
+    )
 
 
 def _interrupted(stop: BaseException, saved: str, out: Path) -> Exception:
@@ -409,10 +486,14 @@ def _interrupted(stop: BaseException, saved: str, out: Path) -> Exception:
     resume, and the exit status (130 for SIGINT, 143 for SIGTERM)."""
 
     if not isinstance(stop, SignalStop):  # raised by code while navkit's handler held SIGINT, not by Ctrl-C
-        return RunInterrupted(f"stopped by a KeyboardInterrupt that no signal raised (a plugin's code?): {saved} saved in "
-                              f"{out}; run the same command again to resume", 2)
-    return RunInterrupted(f"interrupted by {stop.name}: {saved} saved in {out}; run the same command again to resume",
-                          stop.status)
+        return RunInterrupted(
+            f"stopped by a KeyboardInterrupt that no signal raised (a plugin's code?): {saved} saved in "
+            f"{out}; run the same command again to resume",
+            2,
+        )
+    return RunInterrupted(
+        f"interrupted by {stop.name}: {saved} saved in {out}; run the same command again to resume", stop.status
+    )
 
 
 def write_failed(exc: Exception, saved: str, out: Path) -> Exception:
@@ -471,30 +552,54 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.spec is None:
         raise NavkitError("expected SPEC.toml (a sweep spec, docs/sweeps.md), or --report DIR")
     if args.scheduler not in (None, "local") and args.jobs is not None:
-        raise NavkitError(f"--jobs sets the local pool or the LocalCluster's workers; the cluster at {args.scheduler} has its own")
+        raise NavkitError(
+            f"--jobs sets the local pool or the LocalCluster's workers; the cluster at {args.scheduler} has its own"
+        )
 
     registry = _plugins_from(args).registry
     # Every point built: a refused value stops here. A large design says how far it is.
-    spec = load_sweep_spec(args.spec, registry, progress=None if args.quiet else Progress("points checked", sys.stderr, silent_for_s=2.0))
+    spec = load_sweep_spec(
+        args.spec, registry, progress=None if args.quiet else Progress("points checked", sys.stderr, silent_for_s=2.0)
+    )
     out = Path(args.out) if args.out is not None else Path("out") / "sweep" / Path(args.spec).stem
     jobs = args.jobs if args.jobs is not None else default_jobs()
-    where = f"the Dask scheduler at {args.scheduler}" if args.scheduler not in (None, "local") else (
-        f"a Dask LocalCluster of {jobs} workers" if args.scheduler == "local" else f"{jobs} local process{'es' if jobs > 1 else ''}")
-    announce = (f"{spec.source}: {len(spec.points())} points x {spec.trials} trials x {len(spec.planners)} "
-                f"planner{'s' if len(spec.planners) > 1 else ''} = {spec.episode_count()} episodes, on {where}, into {out}")
-
+    where = (
+        f"the Dask scheduler at {args.scheduler}"
+        if args.scheduler not in (None, "local")
+        else (
+            f"a Dask LocalCluster of {jobs} workers"
+            if args.scheduler == "local"
+            else f"{jobs} local process{'es' if jobs > 1 else ''}"
+        )
+    )
+    announce = (
+        f"{spec.source}: {len(spec.points())} points x {spec.trials} trials x {len(spec.planners)} "
+        f"planner{'s' if len(spec.planners) > 1 else ''} = {spec.episode_count()} episodes, on {where}, into {out}"
+    )
 
     bar = None if args.quiet else Progress("episodes", sys.stderr)
-    with _stops_as_errors(lambda: f"{saved_units(out / EPISODE_LOG, 'episode')} of {spec.episode_count()} episodes", out):
+    with _stops_as_errors(
+        lambda: f"{saved_units(out / EPISODE_LOG, 'episode')} of {spec.episode_count()} episodes", out
+    ):
         run = run_sweep(
-            spec, out, registry, jobs=jobs, scheduler=args.scheduler, load_external=False if args.no_external_plugins else None,
-            overwrite=args.overwrite, progress=bar, announce=announce, budget=_budget(args),
+            spec,
+            out,
+            registry,
+            jobs=jobs,
+            scheduler=args.scheduler,
+            load_external=False if args.no_external_plugins else None,
+            overwrite=args.overwrite,
+            progress=bar,
+            announce=announce,
+            budget=_budget(args),
             episode_progress=None if bar is None else bar.episode,
         )
     rate = f", {run.ran / run.wall_time_s:.2f} episodes/s" if run.ran and run.wall_time_s > 0 else ""
     print((out / "summary.md").read_text(), end="")
-    print(f"\n{run.episodes} episodes ({run.resumed} resumed, {run.ran} run in {run.wall_time_s:.1f} s{rate}); "
-          f"{run.errors} ended in an error (the 'error' column)")
+    print(
+        f"\n{run.episodes} episodes ({run.resumed} resumed, {run.ran} run in {run.wall_time_s:.1f} s{rate}); "
+        f"{run.errors} ended in an error (the 'error' column)"
+    )
     for path in run.written:
         print(f"wrote {path}")
     return 0
@@ -515,26 +620,38 @@ def _predict_eval(args: argparse.Namespace, document_out: Any) -> int:
     if args.out is not None and not Path(args.out).resolve().parent.is_dir():
         raise NavkitError(f"--out {args.out}: cannot write: no such directory {str(Path(args.out).parent)!r}")
     if args.out is not None:
-
         check_file_outside_run_folders(Path(args.out), "--out")
     scores = evaluate_predictors(
-        scenario, registry, specs, trials=args.trials, seed=args.seed, horizon_s=args.horizon_s, step_s=args.step_s,
-        warmup_ticks=args.warmup_ticks, progress=None if args.quiet else Progress("ticks", sys.stderr),
+        scenario,
+        registry,
+        specs,
+        trials=args.trials,
+        seed=args.seed,
+        horizon_s=args.horizon_s,
+        step_s=args.step_s,
+        warmup_ticks=args.warmup_ticks,
+        progress=None if args.quiet else Progress("ticks", sys.stderr),
     )
     if args.json or args.out is not None:
         document = {
-            "scenario": scenario.name, "scenario_source": args.scenario, "trials": args.trials,
-            "seed": scenario.seed if args.seed is None else args.seed, "horizon_s": args.horizon_s,
-            "step_s": args.step_s or scenario.control_period_s, "sensors": [s.label for s in scenario.sensors],
+            "scenario": scenario.name,
+            "scenario_source": args.scenario,
+            "trials": args.trials,
+            "seed": scenario.seed if args.seed is None else args.seed,
+            "horizon_s": args.horizon_s,
+            "step_s": args.step_s or scenario.control_period_s,
+            "sensors": [s.label for s in scenario.sensors],
             "predictors": [s.as_dict() for s in scores],
         }
         if args.out is not None:
-
             atomic_write_text(Path(args.out), json.dumps(document, indent=2) + "\n")
         if args.json:
             print(json.dumps(document, indent=2), file=document_out)
             # standard output is the document: the outcome line goes to standard error
-            print(f"wrote {args.out}" if args.out is not None else "wrote nothing: give --out FILE to keep the scores", file=sys.stderr)
+            print(
+                f"wrote {args.out}" if args.out is not None else "wrote nothing: give --out FILE to keep the scores",
+                file=sys.stderr,
+            )
             return 0
     sensors = " -> ".join(s.label for s in scenario.sensors)
     print(f"{scenario.name}: {args.trials} trials, horizon {args.horizon_s:g} s, sensors {sensors}")

@@ -25,7 +25,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # navkit's own SIGINT handler for the whole command: Ctrl-C raises SignalStop, so a bare
     # KeyboardInterrupt is known to be a plugin's raise (navkit.errors.is_stop).
-    ours = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    ours = (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    )
     previous = signal.signal(signal.SIGINT, stop_on_signal) if ours else None
     try:
         return _main(argv)
@@ -50,8 +53,11 @@ def _main(argv: Sequence[str] | None) -> int:
         print("navkit: interrupted", file=sys.stderr)
         return stop.status
     except KeyboardInterrupt:  # no signal raised it: code did, a plugin's most likely
-        print("navkit: error: a KeyboardInterrupt was raised, and no signal did (no Ctrl-C reached navkit): "
-              "a plugin's code, most likely", file=sys.stderr)
+        print(
+            "navkit: error: a KeyboardInterrupt was raised, and no signal did (no Ctrl-C reached navkit): "
+            "a plugin's code, most likely",
+            file=sys.stderr,
+        )
         return 2
     except BrokenPipeError:
         # The reader went away (navkit plugins | head): stop quietly, as Unix tools do.

@@ -56,6 +56,7 @@ _positive_int = _whole_number(1)
 _count = _whole_number(0)
 _trials = _whole_number(1, MAX_TRIALS, " (every trial's episodes are held in memory; split a larger run over seeds)")
 
+
 def _seed(text: str) -> int:
     """An argparse type: a seed in [0, navkit.sim.scenario.MAX_SEED] (navkit.sim.scenario.seed_range_problem)."""
 
@@ -69,22 +70,29 @@ def _seed(text: str) -> int:
 def _budget_arguments(parser: argparse.ArgumentParser) -> None:
     """--tick-timeout and --episode-timeout (navkit.sim.budget; docs/sweeps.md, "Time budgets")."""
     parser.add_argument(
-        "--tick-timeout", type=_positive_float, default=None, metavar="SECONDS",
+        "--tick-timeout",
+        type=_positive_float,
+        default=None,
+        metavar="SECONDS",
         help="stop the run when one tick of an episode takes longer than SECONDS of wall-clock time, naming the slowest "
-             "component (default: no limit; never changes a result; a component that never returns is stopped too, "
-             "except on Dask, where the check comes when the tick ends)",
+        "component (default: no limit; never changes a result; a component that never returns is stopped too, "
+        "except on Dask, where the check comes when the tick ends)",
     )
     parser.add_argument(
-        "--episode-timeout", type=_positive_float, default=None, metavar="SECONDS",
+        "--episode-timeout",
+        type=_positive_float,
+        default=None,
+        metavar="SECONDS",
         help="stop the run when one episode takes longer than SECONDS of wall-clock time, naming the component that "
-             "took the most of it (default: no limit; as --tick-timeout)",
+        "took the most of it (default: no limit; as --tick-timeout)",
     )
 
 
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
-        "--no-external-plugins", action="store_true",
+        "--no-external-plugins",
+        action="store_true",
         help=f"load only navkit's built-in plugins (same as {DISABLE_EXTERNAL_ENV}=1)",
     )
     parser = argparse.ArgumentParser(prog="navkit", description="Local robot navigation among moving obstacles.")
@@ -95,8 +103,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON for machines, with every component's parameters")
     p.set_defaults(command_function="cmd_plugins")
 
-    k = sub.add_parser("check-plugin", parents=[common], help="run the conformance suite on every component a plugin registers")
-    k.add_argument("target", metavar="DIST_OR_MODULE", help="an installed distribution (navkit-example-plugin) or a module (navkit_example_plugin.cost_terms)")
+    k = sub.add_parser(
+        "check-plugin", parents=[common], help="run the conformance suite on every component a plugin registers"
+    )
+    k.add_argument(
+        "target",
+        metavar="DIST_OR_MODULE",
+        help="an installed distribution (navkit-example-plugin) or a module (navkit_example_plugin.cost_terms)",
+    )
     k.set_defaults(command_function="cmd_check_plugin")
 
     ps = sub.add_parser("presets", help="list the planner presets with their descriptions")
@@ -116,67 +130,141 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=_seed, default=None, help="the episode's seed (default: the scenario's)")
     r.add_argument("--out", default="out/run", metavar="DIR", help="output folder (default: out/run)")
     r.add_argument("--gif", action="store_true", help="also write trajectory.gif")
-    r.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,...")
+    r.add_argument(
+        "--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,..."
+    )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     _budget_arguments(r)
     r.set_defaults(command_function="cmd_run")
 
     c = sub.add_parser("compare", parents=[common], help="paired trials of several planners on one scenario")
     c.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
-    c.add_argument("--planners", nargs="+", required=True, metavar="NAME|FILE", help="preset names or composition files")
-    c.add_argument("--trials", type=_trials, default=20, help=f"paired trials (default: 20, as the paper); at most {MAX_TRIALS}")
-    c.add_argument("--seed", type=_seed, default=None, help="base seed: trial i uses seed + i - 1 (default: the scenario's)")
+    c.add_argument(
+        "--planners", nargs="+", required=True, metavar="NAME|FILE", help="preset names or composition files"
+    )
+    c.add_argument(
+        "--trials", type=_trials, default=20, help=f"paired trials (default: 20, as the paper); at most {MAX_TRIALS}"
+    )
+    c.add_argument(
+        "--seed", type=_seed, default=None, help="base seed: trial i uses seed + i - 1 (default: the scenario's)"
+    )
     c.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (default: 1)")
     c.add_argument("--out", default="out/compare", metavar="DIR", help="output folder (default: out/compare)")
-    c.add_argument("--plot-trial", type=_positive_int, default=1, metavar="N", help="trial whose trajectories are plotted (default: 1)")
+    c.add_argument(
+        "--plot-trial",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="trial whose trajectories are plotted (default: 1)",
+    )
     c.add_argument("--quiet", action="store_true", help="no progress bar")
-    c.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,...")
-    c.add_argument("--overwrite", action="store_true",
-                   help="replace what --out holds from another command (default: refuse; the same command resumes)")
+    c.add_argument(
+        "--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,..."
+    )
+    c.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace what --out holds from another command (default: refuse; the same command resumes)",
+    )
     _budget_arguments(c)
     c.set_defaults(command_function="cmd_compare")
 
     e = sub.add_parser("predict-eval", parents=[common], help="ADE/FDE of predictors against the true future")
     e.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
-    e.add_argument("--predictors", nargs="+", required=True, metavar="SPEC", help="predictors: name or name:key=value,...")
+    e.add_argument(
+        "--predictors", nargs="+", required=True, metavar="SPEC", help="predictors: name or name:key=value,..."
+    )
     e.add_argument("--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's")
     e.add_argument("--trials", type=_trials, default=5, help=f"trials (default: 5); at most {MAX_TRIALS}")
     e.add_argument("--seed", type=_seed, default=None, help="base seed (default: the scenario's)")
     e.add_argument("--horizon-s", type=_positive_float, default=2.0, help="prediction horizon [s] (default: 2.0)")
-    e.add_argument("--step-s", type=_positive_float, default=None, help="spacing of the horizon's instants [s] (default: the control period)")
-    e.add_argument("--warmup-ticks", type=_count, default=2, help="ticks an obstacle must have been observed on, the current one included, before it is scored (default: 2)")
+    e.add_argument(
+        "--step-s",
+        type=_positive_float,
+        default=None,
+        help="spacing of the horizon's instants [s] (default: the control period)",
+    )
+    e.add_argument(
+        "--warmup-ticks",
+        type=_count,
+        default=2,
+        help="ticks an obstacle must have been observed on, the current one included, before it is scored (default: 2)",
+    )
     e.add_argument("--json", action="store_true", help="print JSON for machines")
     e.add_argument("--out", default=None, metavar="FILE", help="also write the JSON document to FILE")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(command_function="cmd_predict_eval")
 
-    w = sub.add_parser("sweep", parents=[common], help="episodes over axes of parameter values, locally or on Dask (resumable)")
+    w = sub.add_parser(
+        "sweep", parents=[common], help="episodes over axes of parameter values, locally or on Dask (resumable)"
+    )
     w.add_argument("spec", nargs="?", metavar="SPEC.toml", help="a sweep spec (docs/sweeps.md)")
-    w.add_argument("--jobs", type=_positive_int, default=None,
-                   help="local worker processes, or the LocalCluster's workers with --scheduler local (default: every core)")
-    w.add_argument("--scheduler", default=None, metavar="ADDRESS|local",
-                   help="run on Dask (navkit[dask]): 'local' starts a LocalCluster on loopback, an address (tcp://host:8786) uses a running one")
+    w.add_argument(
+        "--jobs",
+        type=_positive_int,
+        default=None,
+        help="local worker processes, or the LocalCluster's workers with --scheduler local (default: every core)",
+    )
+    w.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS|local",
+        help="run on Dask (navkit[dask]): 'local' starts a LocalCluster on loopback, an address (tcp://host:8786) uses a running one",
+    )
     w.add_argument("--out", default=None, metavar="DIR", help="run folder (default: out/sweep/<the spec's name>)")
-    w.add_argument("--overwrite", action="store_true",
-                   help="replace what --out holds from another sweep (default: refuse; the same sweep resumes)")
+    w.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace what --out holds from another sweep (default: refuse; the same sweep resumes)",
+    )
     w.add_argument("--quiet", action="store_true", help="no progress bar")
-    w.add_argument("--report", default=None, metavar="DIR", help="write and print the report of the sweep folder DIR, and run nothing")
+    w.add_argument(
+        "--report",
+        default=None,
+        metavar="DIR",
+        help="write and print the report of the sweep folder DIR, and run nothing",
+    )
     _budget_arguments(w)
     w.set_defaults(command_function="cmd_sweep")
 
     b = sub.add_parser("benchmark", parents=[common], help="median and p95 time of one planning tick")
-    b.add_argument("--presets", nargs="+", default=["conventional", "enhanced"], metavar="PLANNER",
-                   help="preset names or composition files (default: conventional enhanced)")
-    b.add_argument("--obstacles", type=_count, nargs="+", default=[12], metavar="N", help="obstacle counts (default: 12)")
+    b.add_argument(
+        "--presets",
+        nargs="+",
+        default=["conventional", "enhanced"],
+        metavar="PLANNER",
+        help="preset names or composition files (default: conventional enhanced)",
+    )
+    b.add_argument(
+        "--obstacles", type=_count, nargs="+", default=[12], metavar="N", help="obstacle counts (default: 12)"
+    )
     b.add_argument("--ticks", type=_positive_int, default=500, help="timed ticks per configuration (default: 500)")
     b.add_argument("--seed", type=_seed, default=0, help="seed of the random tick states (default: 0)")
-    b.add_argument("--arena-m", type=_positive_float, nargs="+", default=[8.0], metavar="M",
-                   help="obstacles are placed uniformly in [-M, M]^2 m, each case once per M (default: 8)")
-    b.add_argument("--candidates", type=_positive_int, nargs="+", default=None, metavar="K",
-                   help="run each composition with about K candidates: dwa_grid resized (11:21 aspect), mppi_sampler samples = K")
-    b.add_argument("--json", default=None, metavar="FILE", help="also write the report as JSON to FILE (docs/benchmarks.md)")
-    b.add_argument("--kernel", choices=["numpy", "numba"], default=None,
-                   help="nearest-obstacle kernel (default: NAVKIT_KERNEL, else numba where navkit[fast] is installed, else numpy)")
+    b.add_argument(
+        "--arena-m",
+        type=_positive_float,
+        nargs="+",
+        default=[8.0],
+        metavar="M",
+        help="obstacles are placed uniformly in [-M, M]^2 m, each case once per M (default: 8)",
+    )
+    b.add_argument(
+        "--candidates",
+        type=_positive_int,
+        nargs="+",
+        default=None,
+        metavar="K",
+        help="run each composition with about K candidates: dwa_grid resized (11:21 aspect), mppi_sampler samples = K",
+    )
+    b.add_argument(
+        "--json", default=None, metavar="FILE", help="also write the report as JSON to FILE (docs/benchmarks.md)"
+    )
+    b.add_argument(
+        "--kernel",
+        choices=["numpy", "numba"],
+        default=None,
+        help="nearest-obstacle kernel (default: NAVKIT_KERNEL, else numba where navkit[fast] is installed, else numpy)",
+    )
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(command_function="cmd_benchmark")
     return parser

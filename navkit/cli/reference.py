@@ -61,7 +61,7 @@ def _escape_html(text: str) -> str:
     parts = []
     last = 0
     for m in _CODE_SPAN.finditer(text):
-        parts.append(text[last:m.start()].replace("<", "&lt;").replace(">", "&gt;"))
+        parts.append(text[last : m.start()].replace("<", "&lt;").replace(">", "&gt;"))
         parts.append(m.group(0))
         last = m.end()
     parts.append(text[last:].replace("<", "&lt;").replace(">", "&gt;"))
@@ -123,7 +123,11 @@ def docstring_markdown(doc: str | None) -> str:
 
 def _fields_markdown(fields: list[tuple[str, str, str]]) -> list[str]:
     """``:param x:`` fields as a list under "Parameters:", then the others, one line each."""
-    parameters = [f"- `{name}`: {_escape_html(_inline(text))}" for field, name, text in fields if field in ("param", "parameter", "arg")]
+    parameters = [
+        f"- `{name}`: {_escape_html(_inline(text))}"
+        for field, name, text in fields
+        if field in ("param", "parameter", "arg")
+    ]
     lines = ["Parameters:", "", *parameters, ""] if parameters else []
     for field, name, text in fields:
         text = _escape_html(_inline(text))
@@ -142,7 +146,7 @@ def _cell(text: Any) -> str:
     text = _escape_html(_inline(" ".join(str(text).split())))
     parts, last = [], 0
     for m in _CODE_SPAN.finditer(text):
-        parts += [text[last:m.start()].replace("|", "\\|"), m.group(0)]
+        parts += [text[last : m.start()].replace("|", "\\|"), m.group(0)]
         last = m.end()
     return "".join(parts) + text[last:].replace("|", "\\|")
 
@@ -238,7 +242,11 @@ def _argument(action: argparse.Action) -> str:
         return f"[{name}]" if action.nargs == "?" else f"{name} ..." if action.nargs in ("+", "*") else name
     if action.nargs == 0:
         return ", ".join(action.option_strings)
-    metavar = action.metavar if isinstance(action.metavar, str) else (action.dest.upper() if action.metavar is None else " ".join(action.metavar))
+    metavar = (
+        action.metavar
+        if isinstance(action.metavar, str)
+        else (action.dest.upper() if action.metavar is None else " ".join(action.metavar))
+    )
     if action.nargs in ("+", "*"):
         metavar = f"{metavar} ..."
     elif action.nargs == "?":
@@ -280,7 +288,9 @@ def _command_section(name: str, help_text: str, parser: argparse.ArgumentParser,
         lines += table + [""]
     subcommands = list(_subcommands(parser))
     if subcommands:
-        lines += _table(["subcommand", "what it does"], [[_code(f"{parser.prog} {n}"), h] for n, h, _ in subcommands]) + [""]
+        lines += _table(
+            ["subcommand", "what it does"], [[_code(f"{parser.prog} {n}"), h] for n, h, _ in subcommands]
+        ) + [""]
         for sub_name, sub_help, sub in subcommands:
             lines += _command_section(sub_name, sub_help, sub, level + 1)
     return lines
@@ -290,7 +300,6 @@ def cli_page(parser: argparse.ArgumentParser | None = None) -> str:
     """The command-line reference: ``navkit``'s own options, then every subcommand (and
     theirs, nested) with its usage and a row per argument with its help and default."""
     if parser is None:
-
         parser = build_parser()
     lines = [
         "# Command line",
@@ -306,7 +315,10 @@ def cli_page(parser: argparse.ArgumentParser | None = None) -> str:
     if table:
         lines += table + [""]
     commands = list(_subcommands(parser))
-    lines += _table(["command", "what it does"], [[f"[`{parser.prog} {n}`](#{slug(f'{parser.prog} {n}')})", h] for n, h, _ in commands])
+    lines += _table(
+        ["command", "what it does"],
+        [[f"[`{parser.prog} {n}`](#{slug(f'{parser.prog} {n}')})", h] for n, h, _ in commands],
+    )
     lines.append("")
     for name, help_text, sub in commands:
         lines += _command_section(name, help_text, sub, 2)
@@ -316,7 +328,6 @@ def cli_page(parser: argparse.ArgumentParser | None = None) -> str:
 def command_names(parser: argparse.ArgumentParser | None = None) -> list[str]:
     """Every command ``parser`` accepts, nested ones as ``"show preset"``."""
     if parser is None:
-
         parser = build_parser()
     names = []
     for name, _, sub in _subcommands(parser):
@@ -497,7 +508,13 @@ def _default_cell(row: dict[str, Any]) -> str:
 def parameters_table(info: ComponentInfo) -> list[str]:
     """The parameter table of one registered component (empty if it has none)."""
     rows = [
-        [_code(row["name"]), row["type"], _default_cell(row), _code(row["unit"]) if row.get("unit") else "", row.get("doc", "")]
+        [
+            _code(row["name"]),
+            row["type"],
+            _default_cell(row),
+            _code(row["unit"]) if row.get("unit") else "",
+            row.get("doc", ""),
+        ]
         for row in parameter_rows(info)
     ]
     return _table(["parameter", "type", "default", "unit", "what it is"], rows) if rows else []
@@ -535,11 +552,24 @@ def components_page(registry: ComponentRegistry | None = None) -> str:
     for kind, base in KINDS.items():
         hook = _registration_hook(kind)
         names = ", ".join(f"[`{n}`](#{slug(f'{n} ({kind})')})" for n in registry.names(kind)) or "none"
-        overview.append([f"[`{kind}`](#{slug(kind)})", _code(f"{base.__module__}.{base.__name__}"),
-                         f"[`{hook}`](hooks.md#{slug(hook)})" if hook else "", names])
+        overview.append(
+            [
+                f"[`{kind}`](#{slug(kind)})",
+                _code(f"{base.__module__}.{base.__name__}"),
+                f"[`{hook}`](hooks.md#{slug(hook)})" if hook else "",
+                names,
+            ]
+        )
     lines += _table(["kind", "base class", "registered through", "built-in"], overview) + [""]
     for kind, base in KINDS.items():
-        lines += [f"## `{kind}`", "", f"Base class `{base.__module__}.{base.__name__}`.", "", docstring_markdown(base.__doc__), ""]
+        lines += [
+            f"## `{kind}`",
+            "",
+            f"Base class `{base.__module__}.{base.__name__}`.",
+            "",
+            docstring_markdown(base.__doc__),
+            "",
+        ]
         attributes = _class_attributes(base)
         # The attributes each component of the kind has a value of (name and kind are in its heading).
         shared = [row[0].strip("`") for row in attributes if row[0].strip("`") not in ("name", "kind")]
@@ -559,7 +589,12 @@ def components_page(registry: ComponentRegistry | None = None) -> str:
         if not infos:
             lines += ["None.", ""]
         for info in infos:
-            lines += [f"#### {info.name} ({kind})", "", f"`{info.module}.{info.target.__name__}`, from the plugin `{info.plugin}`.", ""]
+            lines += [
+                f"#### {info.name} ({kind})",
+                "",
+                f"`{info.module}.{info.target.__name__}`, from the plugin `{info.plugin}`.",
+                "",
+            ]
             lines += [docstring_markdown(inspect.getdoc(info.target)), ""]
             own = [f"`{name} = {getattr(info.target, name)!r}`" for name in shared if hasattr(info.target, name)]
             if own:
@@ -568,9 +603,16 @@ def components_page(registry: ComponentRegistry | None = None) -> str:
             lines += (table if table else ["No parameters."]) + [""]
     scenarios = [registry.get("scenario", n) for n in registry.names("scenario")]
     if scenarios:
-        lines += ["## Shipped scenarios", "", "Scenario files the built-in plugins register through `register_scenarios`,",
-                  "reachable by name ([Scenario files](../scenarios.md)).", ""]
-        lines += _table(["scenario", "description", "plugin"], [[_code(i.name), i.summary, _code(i.plugin)] for i in scenarios]) + [""]
+        lines += [
+            "## Shipped scenarios",
+            "",
+            "Scenario files the built-in plugins register through `register_scenarios`,",
+            "reachable by name ([Scenario files](../scenarios.md)).",
+            "",
+        ]
+        lines += _table(
+            ["scenario", "description", "plugin"], [[_code(i.name), i.summary, _code(i.plugin)] for i in scenarios]
+        ) + [""]
     return "\n".join(lines).rstrip() + "\n"
 
 

@@ -131,7 +131,8 @@ def benchmark_compositions(
         generator = composition.trajectories.name
         if generator not in RESIZABLE_GENERATORS:
             raise ConfigError(
-                str(path), "trajectories.name",
+                str(path),
+                "trajectories.name",
                 f"--candidates resizes only {' and '.join(RESIZABLE_GENERATORS)}; composition {name!r} uses {generator!r}",
             )
         for k in candidates:
@@ -152,8 +153,13 @@ def _median(values: Sequence[float]) -> float:
 
 
 def time_case(
-    entry: BenchmarkComposition, n_obstacles: int, ticks: int, seed: int, registry: ComponentRegistry,
-    arena_m: float = DEFAULT_ARENA_M, progress: Callable[[int], None] | None = None,
+    entry: BenchmarkComposition,
+    n_obstacles: int,
+    ticks: int,
+    seed: int,
+    registry: ComponentRegistry,
+    arena_m: float = DEFAULT_ARENA_M,
+    progress: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
     """Time ``ticks`` planning ticks (after :data:`WARMUP_TICKS`) among ``n_obstacles``,
     each followed by :func:`distance_floor` on that tick's arrays; one case of the report.
@@ -210,7 +216,9 @@ def time_case(
         "floor_ms": floor_ms,
         "floor_ms_p95": float(np.percentile(np.array(floor_ns) / 1e6, 95)),
         "ratio_to_floor": median_ms / floor_ms if floor_ms > 0 else math.inf,
-        "ns_per_element": median_ms * 1e6 / (np.median(counts) * len(planner.time_axis) * n_obstacles) if n_obstacles else None,
+        "ns_per_element": median_ms * 1e6 / (np.median(counts) * len(planner.time_axis) * n_obstacles)
+        if n_obstacles
+        else None,
         "fallback_ticks": fallbacks,
     }
 
@@ -245,8 +253,14 @@ def _load() -> list[float] | None:
 
 
 def run_benchmark(
-    presets: Sequence[str], obstacles: Sequence[int], ticks: int, seed: int, registry: ComponentRegistry, stream: TextIO,
-    arena_m: float | Sequence[float] = DEFAULT_ARENA_M, candidates: Sequence[int] | None = None,
+    presets: Sequence[str],
+    obstacles: Sequence[int],
+    ticks: int,
+    seed: int,
+    registry: ComponentRegistry,
+    stream: TextIO,
+    arena_m: float | Sequence[float] = DEFAULT_ARENA_M,
+    candidates: Sequence[int] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Time every composition (see :func:`benchmark_compositions`) at every obstacle count,
@@ -267,12 +281,15 @@ def run_benchmark(
         "arena_m": [float(m) for m in arenas],
         "obstacle_counts": [int(n) for n in obstacles],
         "requested_candidates": None if not candidates else [int(k) for k in candidates],
-        "started_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "started_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "load_average_start": _load(),
         "cases": [],
     }
-    print(f"navkit tick benchmark: {ticks} ticks each, Python {platform.python_version()}, numpy {np.__version__}, "
-          f"{platform.machine()}, {report['kernel']} kernel; thread CPU time", file=stream)
+    print(
+        f"navkit tick benchmark: {ticks} ticks each, Python {platform.python_version()}, numpy {np.__version__}, "
+        f"{platform.machine()}, {report['kernel']} kernel; thread CPU time",
+        file=stream,
+    )
     per_case = ticks + WARMUP_TICKS
     total = per_case * len(entries) * len(arenas) * len(obstacles)
     done = 0
@@ -280,16 +297,31 @@ def run_benchmark(
         spec = entry.composition.trajectories
         params = ", ".join(f"{k} = {v!r}" for k, v in spec.params.items())
         steps = len(rollout_time_axis(entry.composition.rollout.horizon_s, entry.composition.rollout.step_s))
-        print(f"{entry.name}: trajectories {spec.name}{f' ({params})' if params else ''}, "
-              f"horizon {entry.composition.rollout.horizon_s} s in {steps} steps", file=stream)
+        print(
+            f"{entry.name}: trajectories {spec.name}{f' ({params})' if params else ''}, "
+            f"horizon {entry.composition.rollout.horizon_s} s in {steps} steps",
+            file=stream,
+        )
         for arena, n in ((arena, n) for arena in arenas for n in obstacles):
             offset = done
-            case = time_case(entry, n, ticks, seed, registry, arena, None if progress is None else lambda k: progress(offset + k, total))
+            case = time_case(
+                entry,
+                n,
+                ticks,
+                seed,
+                registry,
+                arena,
+                None if progress is None else lambda k: progress(offset + k, total),
+            )
             done += per_case
             report["cases"].append(case)
-            print(f"  {n:4d} obstacles in [-{arena:g}, {arena:g}]^2 m: median {case['tick_ms_median']:.3f} ms, "
-                  f"p95 {case['tick_ms_p95']:.3f} ms, K {case['candidates']}, floor {case['floor_ms']:.3f} ms "
-                  f"(x{case['ratio_to_floor']:.1f})", file=stream, flush=True)
+            print(
+                f"  {n:4d} obstacles in [-{arena:g}, {arena:g}]^2 m: median {case['tick_ms_median']:.3f} ms, "
+                f"p95 {case['tick_ms_p95']:.3f} ms, K {case['candidates']}, floor {case['floor_ms']:.3f} ms "
+                f"(x{case['ratio_to_floor']:.1f})",
+                file=stream,
+                flush=True,
+            )
     report["load_average_end"] = _load()
     return report
 

@@ -50,7 +50,10 @@ def planner_labels(planner_sources: Sequence[str]) -> tuple[str, ...]:
 
 
 def check_comparison(
-    scenario_source: str, planner_sources: Sequence[str], registry: ComponentRegistry, sensors: Sequence[str] | None = None,
+    scenario_source: str,
+    planner_sources: Sequence[str],
+    registry: ComponentRegistry,
+    sensors: Sequence[str] | None = None,
 ) -> tuple[Scenario, list[LocalPlanner]]:
     """Everything a comparison needs, built once before any of its files is written: the
     scenario (with ``sensors`` in place of its own, if given) and each planner; a
@@ -63,7 +66,9 @@ def check_comparison(
 def local_planner_for(source: str, scenario: Scenario, registry: ComponentRegistry) -> LocalPlanner:
     """The local planner ``source`` (preset name or TOML path) for ``scenario``'s robot."""
     composition = load_composition(source, registry)
-    return LocalPlanner(composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
+    return LocalPlanner(
+        composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry
+    )
 
 
 # --- workers ---------------------------------------------------------------------------------
@@ -80,8 +85,12 @@ def with_sensors(scenario: Scenario, sensors: Sequence[str] | None, registry: Co
 
 
 def init_trial_worker(
-    scenario_source: str, planner_sources: Sequence[str], load_external: bool | None, sensors: Sequence[str] | None = None,
-    parent: int | None = None, budget: Budget | None = None,
+    scenario_source: str,
+    planner_sources: Sequence[str],
+    load_external: bool | None,
+    sensors: Sequence[str] | None = None,
+    parent: int | None = None,
+    budget: Budget | None = None,
     checked: tuple[ComponentRegistry, Scenario, Sequence[LocalPlanner]] | None = None,
 ) -> None:
     if parent is not None:  # a worker process
@@ -91,8 +100,13 @@ def init_trial_worker(
         scenario, planners = check_comparison(scenario_source, planner_sources, registry, sensors)
     else:
         registry, scenario, planners = checked
-    _WORKER.update(registry=registry, scenario=scenario, planners=list(zip(planner_labels(planner_sources), planners)),
-                   budget=budget, episode_progress=None)
+    _WORKER.update(
+        registry=registry,
+        scenario=scenario,
+        planners=list(zip(planner_labels(planner_sources), planners)),
+        budget=budget,
+        episode_progress=None,
+    )
 
 
 class TrialError(NavkitError):
@@ -111,10 +125,21 @@ def run_trial(args: tuple[int, int]) -> tuple[int, list[dict[str, Any]]]:
     poster = worker_ticks()  # a pool's worker: its slot on the pool's tick board
     for label, planner in _WORKER["planners"]:
         shown = _WORKER.get("episode_progress") or poster  # (what runs, ticks, the time limit's)
-        ticks = None if shown is None else (lambda done, total, what=f"trial {trial}, {label}": shown(what, done, total))
+        ticks = (
+            None if shown is None else (lambda done, total, what=f"trial {trial}, {label}": shown(what, done, total))
+        )
         try:
-            result = run_episode(scenario, planner, registry, seed=seed, motion=motion, planner_name=label, record=False,
-                                 progress=ticks, budget=_WORKER.get("budget"))
+            result = run_episode(
+                scenario,
+                planner,
+                registry,
+                seed=seed,
+                motion=motion,
+                planner_name=label,
+                record=False,
+                progress=ticks,
+                budget=_WORKER.get("budget"),
+            )
         except BudgetExceeded as exc:  # stops the comparison: the caller says what was saved
             raise BudgetExceeded(f"trial {trial}: {exc}") from None
         except NavkitError as exc:
@@ -184,7 +209,9 @@ def compare(
     if jobs < 1:
         raise NavkitError(f"jobs must be at least 1, found {jobs}")
     labels = planner_labels(planner_sources)
-    init_trial_worker(scenario_source, planner_sources, load_external, sensors, budget=budget, checked=checked)  # validates everything up front
+    init_trial_worker(
+        scenario_source, planner_sources, load_external, sensors, budget=budget, checked=checked
+    )  # validates everything up front
     scenario: Scenario = _WORKER["scenario"]
     t_star_s = obstacle_free_time_s(scenario)
     base = base_seed(scenario, seed, trials)
@@ -210,9 +237,18 @@ def compare(
         finally:
             _WORKER["episode_progress"] = None
     elif tasks:
-        run_in_workers(tasks, jobs, (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid(), budget),
-                       finished, key=lambda task: task[0], say=say, unit="trials", initializer=init_trial_worker, run=run_trial,
-                       on_ticks=episode_progress)
+        run_in_workers(
+            tasks,
+            jobs,
+            (scenario_source, list(planner_sources), load_external, list(sensors or []), os.getpid(), budget),
+            finished,
+            key=lambda task: task[0],
+            say=say,
+            unit="trials",
+            initializer=init_trial_worker,
+            run=run_trial,
+            on_ticks=episode_progress,
+        )
 
     planners: dict[str, Any] = {}
     timing: dict[str, Any] = {"planners": {}}
@@ -221,21 +257,38 @@ def compare(
         medians, p95s = [], []
         for t in sorted(by_trial):
             row = next(r for r in by_trial[t] if r["planner"] == label)
-            episodes.append({"trial": row["trial"], "seed": row["seed"], **{k: row[k] for k in EPISODE_FIELDS}, "contacts": row["contacts"]})
+            episodes.append(
+                {
+                    "trial": row["trial"],
+                    "seed": row["seed"],
+                    **{k: row[k] for k in EPISODE_FIELDS},
+                    "contacts": row["contacts"],
+                }
+            )
             medians.append(row["_timing"]["planning_median_ms"])
             p95s.append(row["_timing"]["planning_p95_ms"])
-        planners[label] = {"composition": source, "episodes": episodes, "summary": summarise(episodes, t_star_s=t_star_s)}
+        planners[label] = {
+            "composition": source,
+            "episodes": episodes,
+            "summary": summarise(episodes, t_star_s=t_star_s),
+        }
         timing["planners"][label] = {
-            "planning_median_ms": float(np.median(medians)), "planning_p95_ms": float(np.median(p95s)),
+            "planning_median_ms": float(np.median(medians)),
+            "planning_p95_ms": float(np.median(p95s)),
         }
     paired = {}
     for i, a in enumerate(labels):
-        for b in labels[i + 1:]:
+        for b in labels[i + 1 :]:
             paired[f"{a}/{b}"] = pair(planners[a]["episodes"], planners[b]["episodes"])
     results = {
-        "scenario": scenario.name, "scenario_source": str(scenario_source), "seed": base, "trials": trials,
-        "sensors": [spec.label for spec in scenario.sensors], "t_star_s": round(t_star_s, 6),
-        "planners": planners, "paired": paired,
+        "scenario": scenario.name,
+        "scenario_source": str(scenario_source),
+        "seed": base,
+        "trials": trials,
+        "sensors": [spec.label for spec in scenario.sensors],
+        "t_star_s": round(t_star_s, 6),
+        "planners": planners,
+        "paired": paired,
     }
     return Comparison(results, timing, labels)
 
@@ -265,15 +318,27 @@ def trial_table(comparison: Comparison) -> str:
         "  95% CI [%]": lambda s: f"{100 * s['ci95_collision_rate'][0]:.0f}-{100 * s['ci95_collision_rate'][1]:.0f}",
         "  at fault": lambda s: f"{s['collisions_at_fault']}/{comparison.results['trials']}",
         "  at rest": lambda s: f"{s['collisions_at_rest']}/{comparison.results['trials']}",
-        "timeouts": lambda s: f"{round(s['timeout_rate'] * comparison.results['trials'])}/{comparison.results['trials']}",
+        "timeouts": lambda s: (
+            f"{round(s['timeout_rate'] * comparison.results['trials'])}/{comparison.results['trials']}"
+        ),
         "mean arrival [s]": lambda s: "-" if s["mean_arrival_time_s"] is None else f"{s['mean_arrival_time_s']:.1f}",
-        "  95% CI [s]": lambda s: "-" if s["ci95_arrival_time_s"] is None else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}",
-        "mean arrival / T*": lambda s: "-" if s["mean_arrival_over_t_star"] is None else f"{s['mean_arrival_over_t_star']:.3f}",
+        "  95% CI [s]": lambda s: (
+            "-"
+            if s["ci95_arrival_time_s"] is None
+            else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}"
+        ),
+        "mean arrival / T*": lambda s: (
+            "-" if s["mean_arrival_over_t_star"] is None else f"{s['mean_arrival_over_t_star']:.3f}"
+        ),
     }
     name_width = max(len(name) for name in rows)
     for name, fmt in rows.items():
-        lines.append(f"{name:<{name_width}}" + "  ".join(fmt(planners[label]["summary"]).rjust(width) for label in labels))
-    lines.append(f"T* = {comparison.results['t_star_s']:.2f} s: the obstacle-free time (navkit.sim.scenario.obstacle_free_time_s)")
+        lines.append(
+            f"{name:<{name_width}}" + "  ".join(fmt(planners[label]["summary"]).rjust(width) for label in labels)
+        )
+    lines.append(
+        f"T* = {comparison.results['t_star_s']:.2f} s: the obstacle-free time (navkit.sim.scenario.obstacle_free_time_s)"
+    )
     for key, p in comparison.results["paired"].items():
         a, b = key.split("/")
         if p["arrival_time_ratio"] is None:
@@ -303,9 +368,15 @@ def write_comparison(comparison: Comparison, out: Path) -> list[Path]:
             writer.writerow(["trial", "seed", "planner", *EPISODE_FIELDS, *contact_csv_columns()])
             for label in comparison.labels:
                 for e in comparison.results["planners"][label]["episodes"]:
-                    writer.writerow([
-                        e["trial"], e["seed"], label, *("" if e[k] is None else e[k] for k in EPISODE_FIELDS), *contact_csv_cells(e["contacts"]),
-                    ])
+                    writer.writerow(
+                        [
+                            e["trial"],
+                            e["seed"],
+                            label,
+                            *("" if e[k] is None else e[k] for k in EPISODE_FIELDS),
+                            *contact_csv_cells(e["contacts"]),
+                        ]
+                    )
 
     return [results, timing, atomic_write(out / "trials.csv", table)]
 

@@ -49,7 +49,9 @@ def describe_contact(contact: Mapping[str, Any]) -> str:
     return f"collision with {touched} at {float(contact['time_s']):.1f} s"
 
 
-def _tick_grid(trace: Mapping[str, NDArray[Any]], period_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+def _tick_grid(
+    trace: Mapping[str, NDArray[Any]], period_s: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The trace's instants with the end of the last tick appended, (T + 1,) [s]; the robot's
     centre at each, (T + 1, 2) [m] (``final_robot`` last); the obstacles' centres at each,
     (T + 1, M, 2) [m], NaN where absent, the last row the last tick held at its predecessor's
@@ -63,7 +65,10 @@ def _tick_grid(trace: Mapping[str, NDArray[Any]], period_s: float) -> tuple[NDAr
 
 
 def contact_positions(
-    trace: Mapping[str, NDArray[Any]], contacts: Sequence[Mapping[str, Any]], period_s: float, robot_radius_m: float,
+    trace: Mapping[str, NDArray[Any]],
+    contacts: Sequence[Mapping[str, Any]],
+    period_s: float,
+    robot_radius_m: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
     """Where the robot and the obstacle touched, at each contact's ``time_s``.
 
@@ -88,7 +93,9 @@ def contact_positions(
     fraction = ((when - times[tick]) / (times[tick + 1] - times[tick]))[:, None]
     robot = robot_xy[tick] + fraction * (robot_xy[tick + 1] - robot_xy[tick])
     ids = list(np.asarray(trace["obstacle_ids"]).tolist())
-    row = np.array([ids.index(c["obstacle_id"]) if c.get("obstacle_id") in ids else -1 for c in contacts], dtype=np.int64)
+    row = np.array(
+        [ids.index(c["obstacle_id"]) if c.get("obstacle_id") in ids else -1 for c in contacts], dtype=np.int64
+    )
     safe_row = np.maximum(row, 0)
     obstacle = truth[tick, safe_row] + fraction * (truth[tick + 1, safe_row] - truth[tick, safe_row])
     bearing = np.array([float(c.get("bearing_rad", np.nan)) for c in contacts])
@@ -101,7 +108,9 @@ def contact_positions(
     return robot, obstacle, row
 
 
-def _marker_ticks(trace: Mapping[str, NDArray[Any]], period_s: float, marker_interval_s: float) -> tuple[NDArray[np.int64], float]:
+def _marker_ticks(
+    trace: Mapping[str, NDArray[Any]], period_s: float, marker_interval_s: float
+) -> tuple[NDArray[np.int64], float]:
     """The ticks the numbered markers stand at, (N,), marker n at tick (n - 1) * every, and
     their spacing in time, ``every`` ticks [s] (``marker_interval_s`` rounded to whole ticks)."""
     every = max(1, int(round(marker_interval_s / period_s)))
@@ -157,8 +166,17 @@ def _draw_world(ax: Any, scenario: Scenario) -> None:
     ax.plot(sx, sy, marker="s", ls="none", mfc="white", mec=ROBOT_COLOUR, ms=7, zorder=5, label="start")
     # Filled, with a solid edge, the star inside: a 0.2 m circle is a few pixels across in a 20 m arena.
     tolerance = f"goal and its tolerance circle ({scenario.goal_tolerance_m:g} m)"
-    ax.add_patch(Circle((gx, gy), scenario.goal_tolerance_m, fc=(*to_rgb(GOAL_COLOUR), 0.3), ec=GOAL_COLOUR, lw=1.6,
-                        zorder=6, gid="goal-tolerance"))
+    ax.add_patch(
+        Circle(
+            (gx, gy),
+            scenario.goal_tolerance_m,
+            fc=(*to_rgb(GOAL_COLOUR), 0.3),
+            ec=GOAL_COLOUR,
+            lw=1.6,
+            zorder=6,
+            gid="goal-tolerance",
+        )
+    )
     ax.plot(gx, gy, marker="*", ls="none", color="#0b5d1e", ms=6, zorder=7)
     _legend_disc(ax, tolerance, mfc=(*to_rgb(GOAL_COLOUR), 0.3), mec=GOAL_COLOUR, mew=1.6, ms=8)
     ax.set_xlim(x0 - 0.5, x1 + 0.5)
@@ -169,8 +187,15 @@ def _draw_world(ax: Any, scenario: Scenario) -> None:
 
 
 def draw_trajectory(
-    ax: Any, scenario: Scenario, trace: Mapping[str, NDArray[Any]], title: str = "", marker_interval_s: float = 5.0,
-    outcome: str | None = None, *, contacts: Sequence[Mapping[str, Any]] = (), zoom_ax: Any = None,
+    ax: Any,
+    scenario: Scenario,
+    trace: Mapping[str, NDArray[Any]],
+    title: str = "",
+    marker_interval_s: float = 5.0,
+    outcome: str | None = None,
+    *,
+    contacts: Sequence[Mapping[str, Any]] = (),
+    zoom_ax: Any = None,
 ) -> None:
     """One episode on ``ax``: the robot's path (black) and each obstacle's (a colour of its
     own, :func:`obstacle_colours`, labelled ``#id`` at its first position), start, goal and
@@ -210,56 +235,129 @@ def draw_trajectory(
     for m in full:
         seen = np.flatnonzero(np.isfinite(truth[:, m, 0]))
         if seen.size:
-            ax.annotate(f"#{ids[m]}", truth[seen[0], m], xytext=(0, -5), textcoords="offset points", ha="center", va="top",
-                        fontsize=7, fontweight="bold", color=colours[m], zorder=9,
-                        bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.9})
+            ax.annotate(
+                f"#{ids[m]}",
+                truth[seen[0], m],
+                xytext=(0, -5),
+                textcoords="offset points",
+                ha="center",
+                va="top",
+                fontsize=7,
+                fontweight="bold",
+                color=colours[m],
+                zorder=9,
+                bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.9},
+            )
     d_safe = scenario.robot.limits.d_safe
     near = trace["nearest_surface_m"]
-    for level, colour, name in zip((d_safe, 2 * d_safe / 3, d_safe / 3), CLOSE_COLOURS[::-1], ("d_safe", "2/3 d_safe", "1/3 d_safe")):
+    for level, colour, name in zip(
+        (d_safe, 2 * d_safe / 3, d_safe / 3), CLOSE_COLOURS[::-1], ("d_safe", "2/3 d_safe", "1/3 d_safe")
+    ):
         hit = near < level
         if hit.any():
-            ax.scatter(robot[hit, 0], robot[hit, 1], s=14, color=colour, zorder=4, lw=0, label=f"closer than {name} ({level:.2g} m)")
+            ax.scatter(
+                robot[hit, 0],
+                robot[hit, 1],
+                s=14,
+                color=colour,
+                zorder=4,
+                lw=0,
+                label=f"closer than {name} ({level:.2g} m)",
+            )
     ticks, _ = _marker_ticks(trace, dt, marker_interval_s)
     for point in (path[0], *robot[ticks, :2], path[-1]):
         ax.add_patch(Circle(point, r_robot, fc="white", ec=ROBOT_COLOUR, lw=0.8, zorder=7, gid="robot-footprint"))
     _legend_disc(ax, f"robot footprint, r = {r_robot:g} m (to scale)", mfc="white", mec=ROBOT_COLOUR, ms=5)
     for number, i in enumerate(ticks, start=1):
-        ax.annotate(str(number), robot[i, :2], xytext=(4, 4), textcoords="offset points", fontsize=7, fontweight="bold",
-                    color=ROBOT_COLOUR, zorder=8)
+        ax.annotate(
+            str(number),
+            robot[i, :2],
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontsize=7,
+            fontweight="bold",
+            color=ROBOT_COLOUR,
+            zorder=8,
+        )
         for m in full:
             if np.isfinite(truth[i, m, 0]):
                 ax.add_patch(Circle(truth[i, m], radii[m], fc=colours[m], ec="none", alpha=0.7, zorder=6))
-                ax.annotate(str(number), truth[i, m], xytext=(4, 4), textcoords="offset points", fontsize=6, color="0.25", zorder=8)
-    ax.plot([], [], ls="none", marker="$n$", color=ROBOT_COLOUR, ms=6, label=marker_legend_text(trace, dt, marker_interval_s))
+                ax.annotate(
+                    str(number),
+                    truth[i, m],
+                    xytext=(4, 4),
+                    textcoords="offset points",
+                    fontsize=6,
+                    color="0.25",
+                    zorder=8,
+                )
+    ax.plot(
+        [],
+        [],
+        ls="none",
+        marker="$n$",
+        color=ROBOT_COLOUR,
+        ms=6,
+        label=marker_legend_text(trace, dt, marker_interval_s),
+    )
     _draw_contacts(ax, scenario, trace, contacts, colours)
     if contacts and zoom_ax is not None:
         draw_contact_zoom(zoom_ax, scenario, trace, contacts[0])
         ax.indicate_inset_zoom(zoom_ax, edgecolor="0.4")
     if outcome == "collision" and not contacts:
-        ax.plot(*path[-1], marker="X", ls="none", color=COLLISION_COLOUR, ms=10, zorder=9, label="collision (end of path)")
+        ax.plot(
+            *path[-1], marker="X", ls="none", color=COLLISION_COLOUR, ms=10, zorder=9, label="collision (end of path)"
+        )
     ax.set_title(title, fontsize=10)
 
 
-def _draw_paths(ax: Any, path: NDArray[np.float64], truth: NDArray[np.float64], colours: Sequence[Any], full: NDArray[np.intp],
-                lw: float = 1.0) -> None:
+def _draw_paths(
+    ax: Any,
+    path: NDArray[np.float64],
+    truth: NDArray[np.float64],
+    colours: Sequence[Any],
+    full: NDArray[np.intp],
+    lw: float = 1.0,
+) -> None:
     """The robot's path (T + 1, 2) [m] and each obstacle's (T, M, 2) [m] in its colour: the
     rows ``full`` (:func:`obstacles_in_full`) one line each, the others (if any) thinner,
     in one collection whose legend entry says how many and why."""
     for k, m in enumerate(full):
-        ax.plot(truth[:, m, 0], truth[:, m, 1], color=colours[m], lw=lw, zorder=2, gid="obstacle-path",
-                label="obstacle paths, #id at the start" if k == 0 else None)
+        ax.plot(
+            truth[:, m, 0],
+            truth[:, m, 1],
+            color=colours[m],
+            lw=lw,
+            zorder=2,
+            gid="obstacle-path",
+            label="obstacle paths, #id at the start" if k == 0 else None,
+        )
     rest = np.setdiff1d(np.arange(truth.shape[1]), full)
     if rest.size:
-        ax.add_collection(LineCollection(
-            list(truth[:, rest].transpose(1, 0, 2)), colors=[colours[m] for m in rest], lw=0.4 * lw, alpha=0.6, zorder=2,
-            gid="obstacle-path-rest",
-            label=f"paths of the other {rest.size:,} obstacles, thin\n(#id and discs only for the {len(full)} nearest the robot)",
-        ))
+        ax.add_collection(
+            LineCollection(
+                list(truth[:, rest].transpose(1, 0, 2)),
+                colors=[colours[m] for m in rest],
+                lw=0.4 * lw,
+                alpha=0.6,
+                zorder=2,
+                gid="obstacle-path-rest",
+                label=f"paths of the other {rest.size:,} obstacles, thin\n(#id and discs only for the {len(full)} nearest the robot)",
+            )
+        )
     ax.plot(path[:, 0], path[:, 1], color=ROBOT_COLOUR, lw=1.5 * lw, zorder=3, label="robot path")
 
 
-def _draw_contacts(ax: Any, scenario: Scenario, trace: Mapping[str, NDArray[Any]], contacts: Sequence[Mapping[str, Any]],
-                   colours: Sequence[Any], *, ring: bool = True, text: bool = True) -> list[Any]:
+def _draw_contacts(
+    ax: Any,
+    scenario: Scenario,
+    trace: Mapping[str, NDArray[Any]],
+    contacts: Sequence[Mapping[str, Any]],
+    colours: Sequence[Any],
+    *,
+    ring: bool = True,
+    text: bool = True,
+) -> list[Any]:
     """Each contact where it happened: robot and obstacle discs outlined in red, (with
     ``ring``) a ring around the robot, labelled for the legend, and (with ``text``) the
     contact's text beside it. Returns the artists drawn."""
@@ -269,27 +367,67 @@ def _draw_contacts(ax: Any, scenario: Scenario, trace: Mapping[str, NDArray[Any]
     drawn: list[Any] = []
     for k, contact in enumerate(contacts):
         if row[k] >= 0 and np.isfinite(obstacle[k, 0]):
-            drawn.append(ax.add_patch(Circle(obstacle[k], radii[row[k]], fc=colours[row[k]], ec=COLLISION_COLOUR, lw=1.2,
-                                             zorder=9, gid="collision-obstacle")))
-        drawn.append(ax.add_patch(Circle(robot[k], r_robot, fc="white", ec=COLLISION_COLOUR, lw=1.2, zorder=9, gid="collision-robot")))
+            drawn.append(
+                ax.add_patch(
+                    Circle(
+                        obstacle[k],
+                        radii[row[k]],
+                        fc=colours[row[k]],
+                        ec=COLLISION_COLOUR,
+                        lw=1.2,
+                        zorder=9,
+                        gid="collision-obstacle",
+                    )
+                )
+            )
+        drawn.append(
+            ax.add_patch(
+                Circle(robot[k], r_robot, fc="white", ec=COLLISION_COLOUR, lw=1.2, zorder=9, gid="collision-robot")
+            )
+        )
         if ring:
-            drawn += ax.plot(*robot[k], marker="o", ls="none", mfc="none", mec=COLLISION_COLOUR, mew=1.5, ms=16, zorder=10)
+            drawn += ax.plot(
+                *robot[k], marker="o", ls="none", mfc="none", mec=COLLISION_COLOUR, mew=1.5, ms=16, zorder=10
+            )
         if text:
-            drawn.append(ax.annotate(
-                describe_contact(contact), robot[k], xytext=(12, -14 - 14 * k), textcoords="offset points", ha="left", va="top",
-                fontsize=8, fontweight="bold", color=COLLISION_COLOUR, zorder=11, gid="collision-text",
-                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": COLLISION_COLOUR, "lw": 0.6, "alpha": 0.9},
-                arrowprops={"arrowstyle": "-", "color": COLLISION_COLOUR, "lw": 0.8, "shrinkB": 7}))
+            drawn.append(
+                ax.annotate(
+                    describe_contact(contact),
+                    robot[k],
+                    xytext=(12, -14 - 14 * k),
+                    textcoords="offset points",
+                    ha="left",
+                    va="top",
+                    fontsize=8,
+                    fontweight="bold",
+                    color=COLLISION_COLOUR,
+                    zorder=11,
+                    gid="collision-text",
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": COLLISION_COLOUR, "lw": 0.6, "alpha": 0.9},
+                    arrowprops={"arrowstyle": "-", "color": COLLISION_COLOUR, "lw": 0.8, "shrinkB": 7},
+                )
+            )
     if contacts and ring:
-        drawn += ax.plot([], [], ls="none", marker="o", mfc="none", mec=COLLISION_COLOUR, mew=1.2, ms=8,
-                         label="collision: where robot and obstacle touched")
+        drawn += ax.plot(
+            [],
+            [],
+            ls="none",
+            marker="o",
+            mfc="none",
+            mec=COLLISION_COLOUR,
+            mew=1.2,
+            ms=8,
+            label="collision: where robot and obstacle touched",
+        )
     return drawn
 
 
 ZOOM_SPAN_M = 2.0
 
 
-def draw_contact_zoom(ax: Any, scenario: Scenario, trace: Mapping[str, NDArray[Any]], contact: Mapping[str, Any]) -> None:
+def draw_contact_zoom(
+    ax: Any, scenario: Scenario, trace: Mapping[str, NDArray[Any]], contact: Mapping[str, Any]
+) -> None:
     """One contact magnified on ``ax``: ``ZOOM_SPAN_M`` [m] across around the robot's centre
     at the contact's ``time_s``, the paths and both discs at that instant to scale."""
     truth = trace["true_positions"]
@@ -319,7 +457,10 @@ def _legend_entries(axes: Sequence[Any]) -> tuple[list[Any], list[str]]:
     return handles, labels
 
 
-Panel = tuple[str, Mapping[str, NDArray[Any]], str] | tuple[str, Mapping[str, NDArray[Any]], str, Sequence[Mapping[str, Any]]]
+Panel = (
+    tuple[str, Mapping[str, NDArray[Any]], str]
+    | tuple[str, Mapping[str, NDArray[Any]], str, Sequence[Mapping[str, Any]]]
+)
 
 
 def save_trajectory(path: Path, scenario: Scenario, traces: Sequence[Panel], marker_interval_s: float = 5.0) -> Path:
@@ -338,7 +479,9 @@ def save_trajectory(path: Path, scenario: Scenario, traces: Sequence[Panel], mar
         axes.append(ax)
         column += 2 if contacts else 1
     handles, labels = _legend_entries(axes)
-    fig.legend(handles, labels, loc="outside lower center", ncol=2 if len(ratios) <= 2 else 4, fontsize=7, frameon=False)
+    fig.legend(
+        handles, labels, loc="outside lower center", ncol=2 if len(ratios) <= 2 else 4, fontsize=7, frameon=False
+    )
     fig.suptitle(scenario.name, fontsize=9)
     fig.savefig(path, dpi=130)
     return path
@@ -361,8 +504,16 @@ def save_trial_chart(path: Path, results: Mapping[str, Any], labels: Sequence[st
         colour = bars.patches[0].get_facecolor() if bars.patches else None
         failed = [i for i, e in enumerate(episodes) if e["outcome"] != "goal"]
         for i in failed:
-            ax.text(x[i], top * 0.03, "C" if episodes[i]["outcome"] == "collision" else "T", ha="center", va="bottom",
-                    fontsize=8, fontweight="bold", color=colour)
+            ax.text(
+                x[i],
+                top * 0.03,
+                "C" if episodes[i]["outcome"] == "collision" else "T",
+                ha="center",
+                va="bottom",
+                fontsize=8,
+                fontweight="bold",
+                color=colour,
+            )
     ax.set_xlabel("trial")
     ax.set_ylabel("arrival time [s]")
     ax.set_title(f"{results['scenario']}: arrival time per paired trial (C = collision, T = timeout)", fontsize=10)
@@ -374,7 +525,10 @@ def save_trial_chart(path: Path, results: Mapping[str, Any], labels: Sequence[st
 
 
 def outcome_text(
-    outcome: str | None, trace: Mapping[str, NDArray[Any]], period_s: float, contacts: Sequence[Mapping[str, Any]] = (),
+    outcome: str | None,
+    trace: Mapping[str, NDArray[Any]],
+    period_s: float,
+    contacts: Sequence[Mapping[str, Any]] = (),
 ) -> str:
     """The outcome as the animation's last frame states it: ``"collision with #3 at 12.4 s"``,
     ``"goal reached (episode ends at 23.1 s)"``, ``"timeout at 120.0 s"``; contacts of an
@@ -394,8 +548,14 @@ def outcome_text(
 
 
 def episode_frames(
-    ax: Any, scenario: Scenario, trace: Mapping[str, NDArray[Any]], *, title: str = "",
-    contacts: Sequence[Mapping[str, Any]] = (), outcome: str | None = None, time_axis: NDArray[np.float64] | None = None,
+    ax: Any,
+    scenario: Scenario,
+    trace: Mapping[str, NDArray[Any]],
+    *,
+    title: str = "",
+    contacts: Sequence[Mapping[str, Any]] = (),
+    outcome: str | None = None,
+    time_axis: NDArray[np.float64] | None = None,
 ) -> Callable[[int], list[Any]]:
     """Draw what stays put on ``ax`` and return ``draw(i)``, which shows tick i (0..T-1).
 
@@ -432,32 +592,86 @@ def episode_frames(
         raise ValueError(f"time_axis has {time_axis.shape[0]} steps, the trace's predictions {horizon}")
     colours = obstacle_colours(truth.shape[1])
 
-    trail, = ax.plot([], [], color=ROBOT_COLOUR, lw=1.2, zorder=3, label="robot path")
-    chosen, = ax.plot([], [], color="tab:blue", lw=1.6, ls="--", zorder=6,
-                      label=f"chosen rollout: the command held {time_axis[-1]:g} s" if time_axis.size else "chosen rollout")
-    robot_disc = ax.add_patch(Circle((0, 0), r_robot, fc="tab:blue", ec=ROBOT_COLOUR, lw=0.6, zorder=7, gid="robot-footprint"))
+    (trail,) = ax.plot([], [], color=ROBOT_COLOUR, lw=1.2, zorder=3, label="robot path")
+    (chosen,) = ax.plot(
+        [],
+        [],
+        color="tab:blue",
+        lw=1.6,
+        ls="--",
+        zorder=6,
+        label=f"chosen rollout: the command held {time_axis[-1]:g} s" if time_axis.size else "chosen rollout",
+    )
+    robot_disc = ax.add_patch(
+        Circle((0, 0), r_robot, fc="tab:blue", ec=ROBOT_COLOUR, lw=0.6, zorder=7, gid="robot-footprint")
+    )
     _legend_disc(ax, f"robot, r = {r_robot:g} m (to scale)", mfc="tab:blue", mec=ROBOT_COLOUR, ms=6)
     tracks = ax.add_collection(LineCollection([], colors=colours, lw=1.0, alpha=0.8, zorder=4))
     ends = ax.scatter(np.zeros(truth.shape[1]), np.zeros(truth.shape[1]), s=10, c=colours, zorder=4, lw=0)
-    ax.plot([], [], color=colours[0] if colours else "0.5", lw=1.0, marker="o", ms=3, markevery=[-1],
-            label=f"predicted obstacle track, dot at +{time_axis[-1]:g} s" if time_axis.size else "predicted obstacle track")
+    ax.plot(
+        [],
+        [],
+        color=colours[0] if colours else "0.5",
+        lw=1.0,
+        marker="o",
+        ms=3,
+        markevery=[-1],
+        label=f"predicted obstacle track, dot at +{time_axis[-1]:g} s"
+        if time_axis.size
+        else "predicted obstacle track",
+    )
     discs, names, end_names = [], [], []
     for m, colour in enumerate(colours):
         discs.append(ax.add_patch(Circle((0, 0), radii[m], fc=colour, ec="0.2", lw=0.5, zorder=5, gid="obstacle")))
-        names.append(ax.annotate(f"#{ids[m]}", (0, 0), xytext=(0, 5), textcoords="offset points", ha="center", va="bottom",
-                                 fontsize=7, fontweight="bold", color=colour, zorder=8,
-                                 bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7}))
-        end_names.append(ax.annotate(f"#{ids[m]} +{time_axis[-1]:g} s" if time_axis.size else f"#{ids[m]}", (0, 0),
-                                     xytext=(3, -3), textcoords="offset points", ha="left", va="top", fontsize=6,
-                                     fontstyle="italic", color=colour, zorder=8, visible=False))
+        names.append(
+            ax.annotate(
+                f"#{ids[m]}",
+                (0, 0),
+                xytext=(0, 5),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                fontweight="bold",
+                color=colour,
+                zorder=8,
+                bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7},
+            )
+        )
+        end_names.append(
+            ax.annotate(
+                f"#{ids[m]} +{time_axis[-1]:g} s" if time_axis.size else f"#{ids[m]}",
+                (0, 0),
+                xytext=(3, -3),
+                textcoords="offset points",
+                ha="left",
+                va="top",
+                fontsize=6,
+                fontstyle="italic",
+                color=colour,
+                zorder=8,
+                visible=False,
+            )
+        )
     _legend_disc(ax, "obstacles, a colour each, #id", mfc=colours[0] if colours else "0.5", mec="0.2", ms=6)
     # The text of a contact is the last frame's verdict, above the arena, where it hides nothing.
     contact_artists = [_draw_contacts(ax, scenario, trace, [c], colours, text=False) for c in contacts]
     contact_ticks = [int(np.searchsorted(trace["time_s"], float(c["time_s"]), side="right")) - 1 for c in contacts]
     # Between the title and the arena, in room the title's pad keeps free: it never hides the action.
-    verdict = ax.annotate(outcome_text(outcome, trace, dt, contacts), (0.5, 1.0), xycoords="axes fraction", xytext=(0, 4),
-                          textcoords="offset points", ha="center", va="bottom", fontsize=9, fontweight="bold", zorder=12,
-                          visible=False, color=COLLISION_COLOUR if contacts or outcome == "collision" else ROBOT_COLOUR)
+    verdict = ax.annotate(
+        outcome_text(outcome, trace, dt, contacts),
+        (0.5, 1.0),
+        xycoords="axes fraction",
+        xytext=(0, 4),
+        textcoords="offset points",
+        ha="center",
+        va="bottom",
+        fontsize=9,
+        fontweight="bold",
+        zorder=12,
+        visible=False,
+        color=COLLISION_COLOUR if contacts or outcome == "collision" else ROBOT_COLOUR,
+    )
     status = ax.set_title("", fontsize=10, pad=18)  # two lines, title and clock, in every frame: the layout holds still
 
     def draw(i: int) -> list[Any]:
@@ -486,15 +700,34 @@ def episode_frames(
                 artist.set_visible(i >= tick)
         status.set_text(f"{title}\nt = {trace['time_s'][i]:.1f} s   v = {robot[i, 3]:.2f} m/s")
         verdict.set_visible(final and bool(verdict.get_text()))
-        return [trail, chosen, robot_disc, tracks, ends, status, verdict, *discs, *names, *end_names,
-                *(a for artists in contact_artists for a in artists)]
+        return [
+            trail,
+            chosen,
+            robot_disc,
+            tracks,
+            ends,
+            status,
+            verdict,
+            *discs,
+            *names,
+            *end_names,
+            *(a for artists in contact_artists for a in artists),
+        ]
 
     return draw
 
 
 def save_animation(
-    path: Path, scenario: Scenario, trace: Mapping[str, NDArray[Any]], title: str = "", frame_every: int = 2, fps: int = 10,
-    *, contacts: Sequence[Mapping[str, Any]] = (), outcome: str | None = None, time_axis: NDArray[np.float64] | None = None,
+    path: Path,
+    scenario: Scenario,
+    trace: Mapping[str, NDArray[Any]],
+    title: str = "",
+    frame_every: int = 2,
+    fps: int = 10,
+    *,
+    contacts: Sequence[Mapping[str, Any]] = (),
+    outcome: str | None = None,
+    time_axis: NDArray[np.float64] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Path:
     """A GIF of the episode, one frame every ``frame_every`` ticks at ``fps`` frames per
@@ -535,7 +768,9 @@ def save_sensitivity(path: Path, document: Mapping[str, Any], summary: Sequence[
     arrival_colour, collision_colour = "tab:blue", "tab:red"
     styles = ["-o", "--s", ":^", "-.D"]
     scored = [e for e in summary if "collision_rate" in e]
-    arrivals = [v for e in scored for v in ([e["mean_arrival_time_s"]] + list(e["ci95_arrival_time_s"] or [])) if v is not None]
+    arrivals = [
+        v for e in scored for v in ([e["mean_arrival_time_s"]] + list(e["ci95_arrival_time_s"] or [])) if v is not None
+    ]
     collisions = [100 * v for e in scored for v in e["ci95_collision_rate"]]
     arrival_limits = (max(0.0, min(arrivals) * 0.95), max(arrivals) * 1.05) if arrivals else (0.0, 1.0)
     collision_top = max(collisions + [5.0]) * 1.08
@@ -552,8 +787,17 @@ def save_sensitivity(path: Path, document: Mapping[str, Any], summary: Sequence[
             mean = np.array([np.nan if e["mean_arrival_time_s"] is None else e["mean_arrival_time_s"] for e in entries])
             ci = np.array([e["ci95_arrival_time_s"] or [np.nan, np.nan] for e in entries], dtype=float).reshape(-1, 2)
             suffix = f" ({planner})" if len(planners) > 1 else ""
-            ax.errorbar(x, mean, yerr=np.abs(ci.T - mean), fmt=style, color=arrival_colour, ms=4, lw=1.2, capsize=2,
-                        label=f"arrival time{suffix}")
+            ax.errorbar(
+                x,
+                mean,
+                yerr=np.abs(ci.T - mean),
+                fmt=style,
+                color=arrival_colour,
+                ms=4,
+                lw=1.2,
+                capsize=2,
+                label=f"arrival time{suffix}",
+            )
             rate = np.array([100 * e["collision_rate"] for e in entries])
             band = 100 * np.array([e["ci95_collision_rate"] for e in entries], dtype=float).reshape(-1, 2)
             twin.plot(x, rate, style, color=collision_colour, ms=4, lw=1.2, label=f"collision rate{suffix}")
@@ -583,7 +827,10 @@ def save_sensitivity(path: Path, document: Mapping[str, Any], summary: Sequence[
         labels += l
     seeds = f"seeds {document['seed']}-{document['seed'] + document['trials'] - 1}"
     base_note = "; dashed: the base" if document.get("include_base") else ""
-    fig.suptitle(f"{document['scenario']}: one axis at a time, {document['trials']} trials per value ({seeds}){base_note}", fontsize=10)
+    fig.suptitle(
+        f"{document['scenario']}: one axis at a time, {document['trials']} trials per value ({seeds}){base_note}",
+        fontsize=10,
+    )
     if handles:
         fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
     fig.savefig(path, dpi=130)

@@ -55,10 +55,18 @@ POOL_RESTARTS = 2
 
 
 def run_in_workers(
-    tasks: Sequence[Any], jobs: int, initargs: tuple, finished: Callable[[int, list], None], *,
-    key: Callable[[Any], int], say: Callable[[str], None], unit: str,
-    initializer: Callable[..., None], run: Callable[[Any], tuple[int, list]],
-    restarts: int = POOL_RESTARTS, on_ticks: Callable[[str, int, int], None] | None = None,
+    tasks: Sequence[Any],
+    jobs: int,
+    initargs: tuple,
+    finished: Callable[[int, list], None],
+    *,
+    key: Callable[[Any], int],
+    say: Callable[[str], None],
+    unit: str,
+    initializer: Callable[..., None],
+    run: Callable[[Any], tuple[int, list]],
+    restarts: int = POOL_RESTARTS,
+    on_ticks: Callable[[str, int, int], None] | None = None,
 ) -> None:
     """:func:`run_pool_once`, started again for the tasks left (``key(task)``: the unit
     number ``run`` returns for it) when a worker process ends without a result, at most
@@ -67,7 +75,6 @@ def run_in_workers(
     called while the pool runs with (what, ticks run, the time limit's ticks) of the
     episode that has run longest in a worker (:class:`navkit.experiments.progress.TickBoard`), as
     :meth:`navkit.experiments.progress.Progress.episode` is."""
-
 
     board = None if on_ticks is None else TickBoard(jobs)
 
@@ -82,7 +89,9 @@ def run_in_workers(
         if board is not None:
             board.clear()  # no slot of a worker that has gone is shown
         try:
-            run_pool_once(remaining, jobs, initargs, record, initializer=initializer, run=run, board=board, on_ticks=on_ticks)
+            run_pool_once(
+                remaining, jobs, initargs, record, initializer=initializer, run=run, board=board, on_ticks=on_ticks
+            )
             return
         except BrokenProcessPool:
             remaining = [t for t in remaining if key(t) not in done]
@@ -91,8 +100,10 @@ def run_in_workers(
                     f"a worker process ended without a result {restarts + 1} times (killed, or out of memory?)"
                 ) from None
             left = f"{len(remaining)} {unit if len(remaining) != 1 else unit.removesuffix('s')}"
-            say(f"a worker process ended without a result (killed, or out of memory?); restarting the pool for the "
-                f"{left} left ({attempt + 1} of {restarts} restarts)")
+            say(
+                f"a worker process ended without a result (killed, or out of memory?); restarting the pool for the "
+                f"{left} left ({attempt + 1} of {restarts} restarts)"
+            )
 
 
 def board_worker_init(board: Any, initializer: Callable[..., None], *initargs: Any) -> None:
@@ -108,9 +119,15 @@ BOARD_EVERY_S = 0.5
 
 
 def run_pool_once(
-    tasks: Sequence[Any], jobs: int, initargs: tuple, finished: Callable[[int, list], None], *,
-    initializer: Callable[..., None], run: Callable[[Any], tuple[int, list]],
-    board: Any = None, on_ticks: Callable[[str, int, int], None] | None = None,
+    tasks: Sequence[Any],
+    jobs: int,
+    initargs: tuple,
+    finished: Callable[[int, list], None],
+    *,
+    initializer: Callable[..., None],
+    run: Callable[[Any], tuple[int, list]],
+    board: Any = None,
+    on_ticks: Callable[[str, int, int], None] | None = None,
 ) -> None:
     """Run ``tasks`` in ``jobs`` worker processes, handing each result to ``finished`` as it
     completes. ``run(task)`` returns (key, rows); ``initializer(*initargs)`` prepares each

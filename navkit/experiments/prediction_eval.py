@@ -86,7 +86,9 @@ def evaluate_predictors(
     done = 0
     for trial in range(1, trials + 1):
         s = trial_seed(base, trial)
-        motion = open_loop(scenario, generate_obstacle_motion(scenario, registry, s))  # a reactive crowd without the robot
+        motion = open_loop(
+            scenario, generate_obstacle_motion(scenario, registry, s)
+        )  # a reactive crowd without the robot
         obstacles = len(motion.ids)
         sensors: list[Sensor] = []
         for i, spec in enumerate(scenario.sensors):
@@ -105,7 +107,9 @@ def evaluate_predictors(
         for i in range(ticks - offsets[-1]):  # ticks whose whole horizon lies in the episode
             now = motion.times_s[i]
             present = np.isfinite(motion.positions[:, i, 0])
-            observed = ObstacleObservations(motion.ids[present], motion.positions[present, i], motion.radii[present], now)
+            observed = ObstacleObservations(
+                motion.ids[present], motion.positions[present, i], motion.radii[present], now
+            )
             for sensor in sensors:
                 observed = sensor.sense(observed)
             future = motion.positions[:, i + offsets]  # (M, H, 2)

@@ -14,7 +14,8 @@ from __future__ import annotations
 import multiprocessing
 import sys
 import time
-from typing import Any, Callable, TextIO
+from collections.abc import Callable
+from typing import Any, TextIO
 
 #: Seconds between two lines when the stream is not a terminal.
 LINE_EVERY_S = 5.0
@@ -47,7 +48,10 @@ class Progress:
     """
 
     def __init__(
-        self, unit: str = "trials", stream: TextIO | Any = None, clock: Callable[[], float] = time.monotonic,
+        self,
+        unit: str = "trials",
+        stream: TextIO | Any = None,
+        clock: Callable[[], float] = time.monotonic,
         silent_for_s: float = 0.0,
     ) -> None:
         self.unit = unit
@@ -173,11 +177,11 @@ class TickBoard:
         text = what.encode()[:BOARD_TEXT_BYTES].ljust(BOARD_TEXT_BYTES, b"\0")
         start = slot * BOARD_TEXT_BYTES
         numbers = self._numbers
-        new = numbers[3 * slot] < 0 or ticks < numbers[3 * slot] or self._text[start:start + BOARD_TEXT_BYTES] != text
+        new = numbers[3 * slot] < 0 or ticks < numbers[3 * slot] or self._text[start : start + BOARD_TEXT_BYTES] != text
         self._sequence[slot] += 1  # odd: being written
         if new:
             numbers[3 * slot + 2] = time.monotonic()
-        self._text[start:start + BOARD_TEXT_BYTES] = text
+        self._text[start : start + BOARD_TEXT_BYTES] = text
         numbers[3 * slot], numbers[3 * slot + 1] = ticks, total
         self._sequence[slot] += 1  # even: whole
 
@@ -199,8 +203,8 @@ class TickBoard:
             before = self._sequence[slot]
             if before % 2:
                 continue
-            ticks, total, began = self._numbers[3 * slot:3 * slot + 3]
-            text = bytes(self._text[slot * BOARD_TEXT_BYTES:(slot + 1) * BOARD_TEXT_BYTES])
+            ticks, total, began = self._numbers[3 * slot : 3 * slot + 3]
+            text = bytes(self._text[slot * BOARD_TEXT_BYTES : (slot + 1) * BOARD_TEXT_BYTES])
             if self._sequence[slot] != before or ticks < 0:
                 continue
             if best is None or began < best[0]:

@@ -69,7 +69,13 @@ def composition_specs(composition: Any) -> list[Any]:
     """The components (their ``ComponentSpec``) of ``composition`` (a
     :class:`navkit.assembly.composition.PlannerComposition`): its trajectory generator, predictor,
     planner, constraints and cost terms."""
-    return [composition.trajectories, composition.predictor, composition.planner, *composition.constraints, *composition.cost_terms]
+    return [
+        composition.trajectories,
+        composition.predictor,
+        composition.planner,
+        *composition.constraints,
+        *composition.cost_terms,
+    ]
 
 
 def recording_digests(scenarios: Iterable[Any], compositions: Iterable[Any], registry: Any) -> dict[str, str]:
@@ -137,7 +143,8 @@ def _entry_point_tops(distribution: str) -> list[str]:
 
     wanted = distribution.lower().replace("_", "-")
     return [
-        ep.value.split(":")[0].split(".")[0] for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)
+        ep.value.split(":")[0].split(".")[0]
+        for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)
         if ep.dist is not None and ep.dist.metadata["Name"].lower().replace("_", "-") == wanted
     ]
 
@@ -193,6 +200,7 @@ def input_changes(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
     """One phrase per input that differs between two identities' ``recordings`` and
     ``code``: ``recording <path>: sha256 ab12cd34ef56... there, 0f1e2d3c4b5a... now``,
     ``code of <distribution>: version 0.3.0, sha256 ... there, ... now``."""
+
     def short(digest: Any) -> str:
         return "none" if digest is None else f"sha256 {str(digest)[:12]}..."
 
@@ -200,8 +208,10 @@ def input_changes(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
     was, now = old.get(RECORDINGS) or {}, new.get(RECORDINGS) or {}
     for path in sorted(set(was) | set(now)):
         if was.get(path) != now.get(path):
-            phrases.append(f"recording {path}: {short(was.get(path)) if path in was else 'not read'} there, "
-                           f"{short(now.get(path)) if path in now else 'not read'} now")
+            phrases.append(
+                f"recording {path}: {short(was.get(path)) if path in was else 'not read'} there, "
+                f"{short(now.get(path)) if path in now else 'not read'} now"
+            )
     was, now = old.get(CODE) or {}, new.get(CODE) or {}
     for name in sorted(set(was) | set(now)):
         a, b = was.get(name), now.get(name)

@@ -12,16 +12,39 @@ from navkit.sim.episode import EpisodeResult
 from navkit.sim.scenario import Scenario
 
 EPISODE_FIELDS = (
-    "outcome", "arrival_time_s", "path_length_m", "min_clearance_m", "collisions", "collisions_at_fault", "collisions_at_rest",
-    "time_near_s", "mean_abs_angular_acceleration", "ticks", "braking_ticks", "fallback_ticks", "time_no_admissible_s", "time_stationary_s",
-    "time_stationary_admissible_s", "left_arena_s",
+    "outcome",
+    "arrival_time_s",
+    "path_length_m",
+    "min_clearance_m",
+    "collisions",
+    "collisions_at_fault",
+    "collisions_at_rest",
+    "time_near_s",
+    "mean_abs_angular_acceleration",
+    "ticks",
+    "braking_ticks",
+    "fallback_ticks",
+    "time_no_admissible_s",
+    "time_stationary_s",
+    "time_stationary_admissible_s",
+    "left_arena_s",
 )
 """The scalar fields of an episode, in the order of results.json and trials.csv; an episode
 also carries ``contacts``, one record per contact (:data:`CONTACT_FIELDS`)."""
 
 CONTACT_FIELDS = (
-    "time_s", "obstacle_id", "robot_speed_m_s", "braking", "fallback", "ticks_without_admissible",
-    "robot_closing_m_s", "obstacle_closing_m_s", "closed_by", "bearing_rad", "since_heading_change_s", "fault",
+    "time_s",
+    "obstacle_id",
+    "robot_speed_m_s",
+    "braking",
+    "fallback",
+    "ticks_without_admissible",
+    "robot_closing_m_s",
+    "obstacle_closing_m_s",
+    "closed_by",
+    "bearing_rad",
+    "since_heading_change_s",
+    "fault",
 )
 """The keys of a contact record (docs/formats.md); ``fault`` is one of :data:`navkit.sim.contact.FAULTS`."""
 
@@ -62,18 +85,28 @@ def contact_sentence(contact: Mapping[str, Any]) -> str:
     """One contact record (docs/formats.md, ``contacts``) in words: when, with what, and how
     fast: ``"collision with obstacle 3 at 12.43 s (robot at 0.80 m/s, obstacle closing at
     1.02 m/s)"``."""
+
     def speed(value: float) -> str:
         return f"{0.0 if abs(value) < 0.005 else value:.2f} m/s"  # never "-0.00"
 
     what = "static geometry" if contact.get("obstacle_id") is None else f"obstacle {contact['obstacle_id']}"
-    closing = "" if contact.get("obstacle_id") is None else f", obstacle closing at {speed(contact['obstacle_closing_m_s'])}"
+    closing = (
+        "" if contact.get("obstacle_id") is None else f", obstacle closing at {speed(contact['obstacle_closing_m_s'])}"
+    )
     return f"collision with {what} at {contact['time_s']:.2f} s (robot at {speed(contact['robot_speed_m_s'])}{closing})"
 
 
-def episode_document(scenario: Scenario, scenario_source: str, label: str, source: str, seed: int, result: EpisodeResult) -> dict[str, Any]:
+def episode_document(
+    scenario: Scenario, scenario_source: str, label: str, source: str, seed: int, result: EpisodeResult
+) -> dict[str, Any]:
     """The reproducible part of one episode, for episode.json (sources as the user gave them,
     so that the file does not depend on where the checkout lies)."""
     return {
-        "scenario": scenario.name, "scenario_source": str(scenario_source), "planner": label, "composition": source,
-        "seed": seed, "sensors": [spec.label for spec in scenario.sensors], **result.metrics,
+        "scenario": scenario.name,
+        "scenario_source": str(scenario_source),
+        "planner": label,
+        "composition": source,
+        "seed": seed,
+        "sensors": [spec.label for spec in scenario.sensors],
+        **result.metrics,
     }

@@ -44,7 +44,6 @@ from typing import Any
 
 from filelock import FileLock, Timeout
 
-from navkit.errors import RunInterrupted, NavkitError
 from navkit.experiments.provenance import input_changes
 from navkit.io.atomic import OutputError, atomic_write, atomic_write_text, write_failed
 
@@ -55,9 +54,10 @@ HOLDER = ".navkit.lock.json"
 #: The identity keys of what a run reads besides its named files (:mod:`navkit.experiments.provenance`).
 INPUT_KEYS = ("recordings", "code")
 #: Why a run folder written before its identity held :data:`INPUT_KEYS` cannot be resumed or reported.
-EARLIER_NAVKIT = (f"its {MANIFEST} was written by an earlier navkit and does not record the recordings and plugin code "
-                  "the run read, so its saved work cannot be proved this command's")
-
+EARLIER_NAVKIT = (
+    f"its {MANIFEST} was written by an earlier navkit and does not record the recordings and plugin code "
+    "the run read, so its saved work cannot be proved this command's"
+)
 
 
 def check_output_folder(out: Path) -> None:
@@ -86,8 +86,10 @@ def check_file_outside_run_folders(path: Path, option: str) -> None:
     ``run.json``), whose files it could replace. Raises :class:`OutputError`."""
     folder = Path(path).resolve().parent
     if (folder / MANIFEST).is_file():
-        raise OutputError(f"{option} {path}: {folder} is the run folder of another command ({MANIFEST}), whose files "
-                          "this could replace; give a path outside it")
+        raise OutputError(
+            f"{option} {path}: {folder} is the run folder of another command ({MANIFEST}), whose files "
+            "this could replace; give a path outside it"
+        )
 
 
 class FolderLock:
@@ -115,7 +117,7 @@ class FolderLock:
             raise OutputError(f"--out {self.out}: cannot lock the folder ({exc})") from None
         self._lock = lock
         stale = self._holder()
-        now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+        now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
         note = {"pid": os.getpid(), "command": " ".join(sys.argv) or "python", "started_utc": now}
         atomic_write_text(self.out / HOLDER, json.dumps(note) + "\n")
         return stale
@@ -136,7 +138,7 @@ class FolderLock:
             return None
         return note if isinstance(note, dict) else None
 
-    def __enter__(self) -> "FolderLock":
+    def __enter__(self) -> FolderLock:
         self.acquire()
         return self
 
@@ -152,7 +154,9 @@ def _holder_text(note: dict[str, Any] | None) -> str:
 
 def took_over_text(out: Path, note: dict[str, Any] | None) -> str | None:
     """The line to say when a lock left by a process that no longer runs was taken over."""
-    return None if note is None else f"--out {out}: took over the lock of a run that no longer runs ({_holder_text(note)})"
+    return (
+        None if note is None else f"--out {out}: took over the lock of a run that no longer runs ({_holder_text(note)})"
+    )
 
 
 class RunStore:
@@ -168,8 +172,15 @@ class RunStore:
     """
 
     def __init__(
-        self, out: Path, identity: dict[str, Any], outputs: Sequence[str], *, overwrite: bool = False,
-        log: str = TRIALS, unit: str = "trial", tasks: Callable[[int], str | None] | None = None,
+        self,
+        out: Path,
+        identity: dict[str, Any],
+        outputs: Sequence[str],
+        *,
+        overwrite: bool = False,
+        log: str = TRIALS,
+        unit: str = "trial",
+        tasks: Callable[[int], str | None] | None = None,
     ) -> None:
         self.out = Path(out)
         self.log, self.unit = log, unit
@@ -189,7 +200,9 @@ class RunStore:
         try:
             stored, damage = read_manifest(self.out)
             leftovers = self._our_files()
-            self.resumed = not overwrite and (damage is not None or (stored is not None and stored.get("identity") == self.identity))
+            self.resumed = not overwrite and (
+                damage is not None or (stored is not None and stored.get("identity") == self.identity)
+            )
             if overwrite:
                 for path in leftovers:
                     path.unlink()
@@ -206,7 +219,7 @@ class RunStore:
         """Give the folder's lock back (the command is done with it, finished or not)."""
         self.lock.release()
 
-    def __enter__(self) -> "RunStore":
+    def __enter__(self) -> RunStore:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -222,19 +235,29 @@ class RunStore:
 
     def _refusal(self, stored: dict[str, Any] | None) -> str:
         if stored is None:
-            return (f"--out {self.out} holds the output of another run (no {MANIFEST} says which); "
-                    "give --overwrite to replace it, or another --out")
+            return (
+                f"--out {self.out} holds the output of another run (no {MANIFEST} says which); "
+                "give --overwrite to replace it, or another --out"
+            )
         old = stored["identity"]
-        if old.get("command") == self.identity.get("command") and any(k in self.identity and k not in old for k in INPUT_KEYS):
+        if old.get("command") == self.identity.get("command") and any(
+            k in self.identity and k not in old for k in INPUT_KEYS
+        ):
             return f"--out {self.out} holds a {stored['state']} run: {EARLIER_NAVKIT}; give --overwrite to start clean, or another --out"
 
-        keys = sorted(k for k in set(old) | set(self.identity) if k not in INPUT_KEYS and old.get(k) != self.identity.get(k))
-        differs = [f"{k}: {old.get(k)!r} there, {self.identity.get(k)!r} now" for k in keys] + input_changes(old, self.identity)
-        return (f"--out {self.out} holds a {stored.get('state', 'partial')} run of another command ({'; '.join(differs)}); "
-                "give --overwrite to replace it, or another --out")
+        keys = sorted(
+            k for k in set(old) | set(self.identity) if k not in INPUT_KEYS and old.get(k) != self.identity.get(k)
+        )
+        differs = [f"{k}: {old.get(k)!r} there, {self.identity.get(k)!r} now" for k in keys] + input_changes(
+            old, self.identity
+        )
+        return (
+            f"--out {self.out} holds a {stored.get('state', 'partial')} run of another command ({'; '.join(differs)}); "
+            "give --overwrite to replace it, or another --out"
+        )
 
     def _write_manifest(self, state: str) -> None:
-        now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+        now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
         document = {"state": state, "identity": self.identity, "updated_utc": now}
         atomic_write_text(self.out / MANIFEST, json.dumps(document, indent=2) + "\n")
 
@@ -262,8 +285,10 @@ class RunStore:
             # Rewrite the log without the broken line, so that appends start on a clean line.
             atomic_write(self.out / self.log, lambda p: p.write_bytes(b"".join(k + b"\n" for k in keep)))
         if damage is not None:
-            self.rebuilt = (f"--out {self.out}: {MANIFEST} was damaged ({damage}); all {len(finished)} {self.unit}s saved in "
-                            f"{self.log} prove themselves this command's, so {MANIFEST} was written anew and the run resumes")
+            self.rebuilt = (
+                f"--out {self.out}: {MANIFEST} was damaged ({damage}); all {len(finished)} {self.unit}s saved in "
+                f"{self.log} prove themselves this command's, so {MANIFEST} was written anew and the run resumes"
+            )
         return finished
 
     # --- during the run -------------------------------------------------------------
@@ -284,7 +309,7 @@ class RunStore:
             before = os.lseek(fd, 0, os.SEEK_END)
             try:
                 while data:
-                    data = data[os.write(fd, data):]
+                    data = data[os.write(fd, data) :]
                 os.fsync(fd)
             except OSError as exc:
                 try:
@@ -328,8 +353,15 @@ def read_manifest(folder: Path) -> tuple[dict[str, Any] | None, str | None]:
 
 
 def check_log_lines(
-    folder: Path, log: str, unit: str, lines: Sequence[bytes], tasks: Callable[[int], str | None], *, option: str = "--out",
-    preface: str = "", remedy: str = "give --overwrite to start clean, or another --out",
+    folder: Path,
+    log: str,
+    unit: str,
+    lines: Sequence[bytes],
+    tasks: Callable[[int], str | None],
+    *,
+    option: str = "--out",
+    preface: str = "",
+    remedy: str = "give --overwrite to start clean, or another --out",
 ) -> None:
     """Refuse a run folder's log (``log``, its whole ``lines``) unless every line proves
     itself one of the run's units: ``tasks(number)`` is the digest the line of unit
@@ -347,16 +379,22 @@ def check_log_lines(
             problem = f"{unit} {key} a second time"
         elif expected is None:
             problem = f"{unit} {key}, which this run does not have"
-        elif not (isinstance(record["rows"], list) and record["rows"] and all(isinstance(r, dict) for r in record["rows"])):
+        elif not (
+            isinstance(record["rows"], list) and record["rows"] and all(isinstance(r, dict) for r in record["rows"])
+        ):
             problem = f"{unit} {key} with rows of the wrong shape (expected a non-empty list of rows, found {str(record['rows'])[:60]})"
         elif record.get("task") != expected:
-            problem = (f"{unit} {key} of another run (task {str(record.get('task'))[:12]}, "
-                       f"this run's {expected[:12]})" if record.get("task") else
-                       f"{unit} {key} without the task digest that proves which it is")
+            problem = (
+                f"{unit} {key} of another run (task {str(record.get('task'))[:12]}, this run's {expected[:12]})"
+                if record.get("task")
+                else f"{unit} {key} without the task digest that proves which it is"
+            )
         else:
             seen.add(key)
             continue
-        raise OutputError(f"{option} {folder}: {preface}{log} line {number} holds {problem}: the folder mixes runs; {remedy}")
+        raise OutputError(
+            f"{option} {folder}: {preface}{log} line {number} holds {problem}: the folder mixes runs; {remedy}"
+        )
 
 
 def run_digest(identity: Mapping[str, Any]) -> str:

@@ -69,7 +69,8 @@ def summarise_contacts(contacts: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "closed_by": {who: sum(c["closed_by"] == who for c in contacts) for who in ("obstacle", "robot")},
         "bearing_sector": {sector: sectors.count(sector) for sector in ("front", "side", "rear")},
         "heading_change_within_0_5_s": sum(
-            c["since_heading_change_s"] is not None and c["since_heading_change_s"] <= RECENT_HEADING_CHANGE_S for c in contacts
+            c["since_heading_change_s"] is not None and c["since_heading_change_s"] <= RECENT_HEADING_CHANGE_S
+            for c in contacts
         ),
     }
 
@@ -109,7 +110,9 @@ def summarise(episodes: Sequence[dict[str, Any]], *, t_star_s: float | None = No
         "t_star_s": None if t_star_s is None else round(t_star_s, 6),
         "mean_arrival_over_t_star": _mean_or_none(over_t_star),
         "ci95_arrival_over_t_star": _ci95(over_t_star),
-        "mean_min_clearance_m": _mean_or_none([e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None]),
+        "mean_min_clearance_m": _mean_or_none(
+            [e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None]
+        ),
         "mean_time_no_admissible_s": _mean_or_none([e["time_no_admissible_s"] for e in episodes]),
         "mean_time_stationary_s": _mean_or_none([e["time_stationary_s"] for e in episodes]),
         "mean_time_stationary_admissible_s": _mean_or_none([e["time_stationary_admissible_s"] for e in episodes]),
@@ -120,11 +123,20 @@ def summarise(episodes: Sequence[dict[str, Any]], *, t_star_s: float | None = No
 def pair(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Paired statistics over the trials both planners finished: how many, each one's mean
     arrival time there, and the mean of the per-trial ratios b / a with its 95% CI."""
-    both = [(x["arrival_time_s"], y["arrival_time_s"]) for x, y in zip(a, b) if x["outcome"] == "goal" and y["outcome"] == "goal"]
+    both = [
+        (x["arrival_time_s"], y["arrival_time_s"])
+        for x, y in zip(a, b)
+        if x["outcome"] == "goal" and y["outcome"] == "goal"
+    ]
     ratios = [y / x for x, y in both if x > 0]
     return {
         "both_succeeded": len(both),
-        "mean_arrival_time_s": [round(float(np.mean([x for x, _ in both])), 6), round(float(np.mean([y for _, y in both])), 6)] if both else None,
+        "mean_arrival_time_s": [
+            round(float(np.mean([x for x, _ in both])), 6),
+            round(float(np.mean([y for _, y in both])), 6),
+        ]
+        if both
+        else None,
         "arrival_time_ratio": round(float(np.mean(ratios)), 6) if ratios else None,
         "ci95_arrival_time_ratio": _ci95(ratios),
         "only_first_collided": sum(x["outcome"] == "collision" and y["outcome"] != "collision" for x, y in zip(a, b)),

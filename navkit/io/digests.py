@@ -1,5 +1,4 @@
-"""Digests of files: what the run folders record of every file they read.
-"""
+"""Digests of files: what the run folders record of every file they read."""
 
 from __future__ import annotations
 

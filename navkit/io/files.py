@@ -50,7 +50,9 @@ def read_regular_file(path: Path, kind: str, max_bytes: int) -> bytes:
     except OSError as exc:
         raise ConfigError(str(path), "", f"cannot be read: {exc.strerror or exc}") from None
     if len(data) > max_bytes:
-        raise ConfigError(str(path), "", f"expected a {kind} file of at most {max_bytes} bytes, found more (it grew while read)")
+        raise ConfigError(
+            str(path), "", f"expected a {kind} file of at most {max_bytes} bytes, found more (it grew while read)"
+        )
     return data
 
 
@@ -61,7 +63,9 @@ def read_toml(path: Path) -> dict[str, Any]:
     try:
         return tomllib.loads(data.decode())
     except RecursionError:
-        raise ConfigError(str(path), "", "nested too deeply to read (arrays or tables within each other hundreds of levels deep)") from None
+        raise ConfigError(
+            str(path), "", "nested too deeply to read (arrays or tables within each other hundreds of levels deep)"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(str(path), "", f"not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:

@@ -138,7 +138,11 @@ def read_obsmat(
     """
     path = Path(path)
     if frame_rate_hz is None and annotation_step_s is None:
-        raise ConfigError(str(path), "frame_rate_hz", "expected frame_rate_hz [Hz] or annotation_step_s [s] (ETH/UCY: annotation_step_s = 0.4), found neither")
+        raise ConfigError(
+            str(path),
+            "frame_rate_hz",
+            "expected frame_rate_hz [Hz] or annotation_step_s [s] (ETH/UCY: annotation_step_s = 0.4), found neither",
+        )
     for key, value in (("frame_rate_hz", frame_rate_hz), ("annotation_step_s", annotation_step_s)):
         if value is not None and not (value > 0 and math.isfinite(value)):
             raise ConfigError(str(path), key, f"expected a finite positive number, found {value!r}")
@@ -150,7 +154,11 @@ def read_obsmat(
         present = set(ids.tolist())
         missing = [i for i in wanted if i not in present]
         if missing:
-            raise ConfigError(str(path), "", f"pedestrian {missing[0]} is not in the recording (its {ids.size} ids run from {ids[0]} to {ids[-1]})")
+            raise ConfigError(
+                str(path),
+                "",
+                f"pedestrian {missing[0]} is not in the recording (its {ids.size} ids run from {ids[0]} to {ids[-1]})",
+            )
         ids = np.array(wanted, dtype=np.int64)
     orders = []
     for i in ids:  # per pedestrian, once per read
@@ -162,7 +170,11 @@ def read_obsmat(
         last_s = frame.max() / rate
     if not math.isfinite(last_s):
         key = "frame_rate_hz" if annotation_step_s is None else "annotation_step_s"
-        raise ConfigError(str(path), key, f"a frame rate of {rate:g} Hz makes frame {frame.max():.0f} an infinite time: expected a video's frame rate")
+        raise ConfigError(
+            str(path),
+            key,
+            f"a frame rate of {rate:g} Hz makes frame {frame.max():.0f} an infinite time: expected a video's frame rate",
+        )
     tracks = tuple((frame[order] / rate, np.column_stack([x[order], y[order]])) for order in orders)
     return Recording(ids, tracks, rate, step)
 
@@ -177,7 +189,11 @@ def read_obsmat_rows(path: str | Path) -> NDArray[np.float64]:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(str(path), "", f"expected a text file of numbers, found byte 0x{raw[exc.start]:02x} at offset {exc.start}, which is not UTF-8 text") from None
+        raise ConfigError(
+            str(path),
+            "",
+            f"expected a text file of numbers, found byte 0x{raw[exc.start]:02x} at offset {exc.start}, which is not UTF-8 text",
+        ) from None
     lines, numbers = [], []
     for number, line in enumerate(text.replace("\r\n", "\n").replace("\r", "\n").split("\n"), start=1):  # once per read
         cells = line.split("#", 1)[0].split()
@@ -190,7 +206,9 @@ def read_obsmat_rows(path: str | Path) -> NDArray[np.float64]:
         numbers.append(number)
     if not lines:
         raise ConfigError(str(path), "", f"expected rows of {len(COLUMNS)} numbers ({' '.join(COLUMNS)}), found none")
-    data = np.loadtxt(lines, dtype=np.float64, comments=None, ndmin=2)  # every row checked above: numpy's own reading of the numbers
+    data = np.loadtxt(
+        lines, dtype=np.float64, comments=None, ndmin=2
+    )  # every row checked above: numpy's own reading of the numbers
     line_of = np.asarray(numbers)
     with np.errstate(invalid="ignore"):
         counts = data[:, :2]
@@ -215,7 +233,8 @@ def read_obsmat_rows(path: str | Path) -> NDArray[np.float64]:
         k = np.argmin(later)  # the repeat that comes first in the file
         first, again = order[repeated[k]], later[k]
         raise ConfigError(
-            str(path), f"lines {line_of[first]} and {line_of[again]}",
+            str(path),
+            f"lines {line_of[first]} and {line_of[again]}",
             f"both annotate pedestrian {int(data[first, 1])} at frame {int(data[first, 0])}: expected at most one row per (frame, pedestrian_id)",
         )
     return data
@@ -224,7 +243,11 @@ def read_obsmat_rows(path: str | Path) -> NDArray[np.float64]:
 def _refuse_row(path: Path, number: int, cells: list[str]) -> None:
     """Raise the ConfigError for line ``number``, whose ``cells`` are not 8 numbers."""
     if len(cells) != len(COLUMNS):
-        raise ConfigError(str(path), f"line {number}", f"expected {len(COLUMNS)} numbers ({' '.join(COLUMNS)}), found {len(cells)} cells")
+        raise ConfigError(
+            str(path),
+            f"line {number}",
+            f"expected {len(COLUMNS)} numbers ({' '.join(COLUMNS)}), found {len(cells)} cells",
+        )
     c = next(c for c, cell in enumerate(cells) if not _CELL.fullmatch(cell))
     raise ConfigError(str(path), f"line {number}, {COLUMNS[c]}", f"expected a decimal number, found {cells[c][:40]!r}")
 
@@ -234,13 +257,18 @@ def _frame_rate(path: Path, step: float, frame_rate_hz: float | None, annotation
         assert frame_rate_hz is not None
         return float(frame_rate_hz)
     if step == 0:
-        raise ConfigError(str(path), "annotation_step_s", "cannot infer the frame rate from the frame step: no pedestrian is annotated twice; give frame_rate_hz")
+        raise ConfigError(
+            str(path),
+            "annotation_step_s",
+            "cannot infer the frame rate from the frame step: no pedestrian is annotated twice; give frame_rate_hz",
+        )
     if frame_rate_hz is None:
         return step / annotation_step_s
     implied = step / frame_rate_hz
     if abs(implied - annotation_step_s) > RATE_TOLERANCE * annotation_step_s:
         raise ConfigError(
-            str(path), "frame_rate_hz",
+            str(path),
+            "frame_rate_hz",
             f"frame_rate_hz = {frame_rate_hz:g} Hz makes the file's frame step of {step:g} frames an annotation interval of {implied:.4g} s, "
             f"expected annotation_step_s = {annotation_step_s:g} s (a frame rate of {step / annotation_step_s:g} Hz); give one of the two",
         )
@@ -259,7 +287,9 @@ class BusyRegion:
     clear_radius_m: float = 0.0
 
 
-def busy_instants(recording: Recording, region: BusyRegion, *, duration_s: float, min_gap_s: float = 0.0) -> NDArray[np.float64]:
+def busy_instants(
+    recording: Recording, region: BusyRegion, *, duration_s: float, min_gap_s: float = 0.0
+) -> NDArray[np.float64]:
     """(K,) [s] the annotated instants t at which ``region`` holds, from which the
     recording lasts ``duration_s`` more (t + duration_s <= its last annotation), taken in
     time order, each kept only if at least ``min_gap_s`` after the last one kept.
@@ -293,7 +323,9 @@ def describe_busiest(recording: Recording, region: BusyRegion, *, duration_s: fl
     return found
 
 
-def _census(recording: Recording, region: BusyRegion, duration_s: float) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
+def _census(
+    recording: Recording, region: BusyRegion, duration_s: float
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
     """The candidate instants (K,) [s], the people in the box at each (K,) and whether the
     robot's start is clear at each (K,)."""
     annotated = recording.annotated_times_s()

@@ -58,9 +58,14 @@ def start_distance(here: NDArray, obstacle_now: NDArray, contact: NDArray) -> ND
 
 
 def sweep_block(
-    sampled: NDArray[np.float64], trajectories: NDArray[np.float64], here: NDArray[np.float64],
-    obstacle_now: NDArray[np.float64], obstacle_path: NDArray[np.float64], contact: NDArray[np.float64],
-    half_step: float, exact_below_m: float = SWEEP_EXACT_BELOW_M,
+    sampled: NDArray[np.float64],
+    trajectories: NDArray[np.float64],
+    here: NDArray[np.float64],
+    obstacle_now: NDArray[np.float64],
+    obstacle_path: NDArray[np.float64],
+    contact: NDArray[np.float64],
+    half_step: float,
+    exact_below_m: float = SWEEP_EXACT_BELOW_M,
 ) -> NDArray[np.float64]:
     """The swept surface distances (b, H, N) [m] of the candidates whose rollouts are
     ``trajectories`` (b, H, 2 or 3: x, y first), from their sampled surface distances
@@ -92,8 +97,17 @@ def sweep_block(
 
 
 def _numpy_pass(
-    trajectories: NDArray, here: NDArray, obstacle_now: NDArray, path: NDArray, contact: NDArray,
-    terms: list[NDArray], surface: bool, between_steps: bool, half_step: float, rows: bool, sampled: bool,
+    trajectories: NDArray,
+    here: NDArray,
+    obstacle_now: NDArray,
+    path: NDArray,
+    contact: NDArray,
+    terms: list[NDArray],
+    surface: bool,
+    between_steps: bool,
+    half_step: float,
+    rows: bool,
+    sampled: bool,
     block_elements: int,
 ) -> tuple[NDArray, NDArray, NDArray]:
     k, h = trajectories.shape[:2]
@@ -104,22 +118,22 @@ def _numpy_pass(
     obstacle_x, obstacle_y = path[:, None, :, 0], path[:, None, :, 1]
     block = max(1, block_elements // (h * n))
     for first in range(0, k, block):
-        rollouts = trajectories[first:first + block]
+        rollouts = trajectories[first : first + block]
         d = centre_distance(rollouts, obstacle_x, obstacle_y)
         if surface:
             d = d - contact
         if sampled:
-            least_sampled[first:first + block] = d.min(axis=2)
+            least_sampled[first : first + block] = d.min(axis=2)
         if between_steps:
             d = sweep_block(d, rollouts, here, obstacle_now, path, contact, half_step)
         for term in terms:
             d = d - term
         if rows:
             nearest = np.argmin(d, axis=2)
-            row[first:first + block] = nearest
-            distance[first:first + block] = np.take_along_axis(d, nearest[:, :, None], axis=2)[:, :, 0]
+            row[first : first + block] = nearest
+            distance[first : first + block] = np.take_along_axis(d, nearest[:, :, None], axis=2)[:, :, 0]
         else:
-            distance[first:first + block] = d.min(axis=2)
+            distance[first : first + block] = d.min(axis=2)
     return distance, row, least_sampled
 
 
@@ -160,7 +174,9 @@ def use_kernel(name: str | None) -> str:
         raise ValueError(f"kernel {source} is unknown; valid kernels: {', '.join(KERNELS)}")
     if name == "numba":
         if not numba_available():
-            raise ImportError(f"kernel {source} needs numba, the optional extra navkit[fast]: pip install \"navkit[fast]\"")
+            raise ImportError(
+                f'kernel {source} needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"'
+            )
         _load_numba()
     _selected = name
     return name
@@ -172,9 +188,19 @@ def selected_kernel() -> str:
 
 
 def nearest_pass(
-    trajectories: NDArray[np.float64], here: NDArray[np.float64], obstacle_now: NDArray[np.float64],
-    path: NDArray[np.float64], contact: NDArray[np.float64], terms: list[NDArray[np.float64]], *,
-    surface: bool, between_steps: bool, half_step: float, rows: bool, sampled: bool, block_elements: int = 1 << 15,
+    trajectories: NDArray[np.float64],
+    here: NDArray[np.float64],
+    obstacle_now: NDArray[np.float64],
+    path: NDArray[np.float64],
+    contact: NDArray[np.float64],
+    terms: list[NDArray[np.float64]],
+    *,
+    surface: bool,
+    between_steps: bool,
+    half_step: float,
+    rows: bool,
+    sampled: bool,
+    block_elements: int = 1 << 15,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
     """The least distance over obstacles at each rollout step, and where it comes from.
 
@@ -196,11 +222,33 @@ def nearest_pass(
         for i, term in enumerate(terms):
             widen[i] = term
         return _numba_pass(
-            np.ascontiguousarray(trajectories), np.ascontiguousarray(here, dtype=float), np.ascontiguousarray(obstacle_now),
-            np.ascontiguousarray(path.transpose(1, 0, 2)), np.ascontiguousarray(contact), widen,
-            surface, between_steps, float(half_step), rows, sampled, SWEEP_EXACT_BELOW_M,
+            np.ascontiguousarray(trajectories),
+            np.ascontiguousarray(here, dtype=float),
+            np.ascontiguousarray(obstacle_now),
+            np.ascontiguousarray(path.transpose(1, 0, 2)),
+            np.ascontiguousarray(contact),
+            widen,
+            surface,
+            between_steps,
+            float(half_step),
+            rows,
+            sampled,
+            SWEEP_EXACT_BELOW_M,
         )
-    return _numpy_pass(trajectories, here, obstacle_now, path, contact, terms, surface, between_steps, half_step, rows, sampled, block_elements)
+    return _numpy_pass(
+        trajectories,
+        here,
+        obstacle_now,
+        path,
+        contact,
+        terms,
+        surface,
+        between_steps,
+        half_step,
+        rows,
+        sampled,
+        block_elements,
+    )
 
 
 def warm_up() -> str:
@@ -211,7 +259,16 @@ def warm_up() -> str:
     trajectories = np.zeros((1, 2, 3))
     path = np.ones((1, 2, 2))
     nearest_pass(
-        trajectories, np.zeros(2), np.ones((1, 2)), path, np.zeros(1), [], surface=True, between_steps=True,
-        half_step=0.1, rows=True, sampled=True,
+        trajectories,
+        np.zeros(2),
+        np.ones((1, 2)),
+        path,
+        np.zeros(1),
+        [],
+        surface=True,
+        between_steps=True,
+        half_step=0.1,
+        rows=True,
+        sampled=True,
     )
     return kernel

@@ -11,7 +11,20 @@ from numba import njit
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def nearest_pass_compiled(trajectories, here, obstacle_now, path, contact, widen, surface, between_steps, half_step, rows, sampled, exact_below):  # pragma: no cover - compiled
+def nearest_pass_compiled(
+    trajectories,
+    here,
+    obstacle_now,
+    path,
+    contact,
+    widen,
+    surface,
+    between_steps,
+    half_step,
+    rows,
+    sampled,
+    exact_below,
+):  # pragma: no cover - compiled
     """As :func:`navkit.kernels.nearest_pass`, with ``path`` (H, N, 2) step-major and the
     widening terms stacked (T, H, N)."""
     k, h = trajectories.shape[0], trajectories.shape[1]

@@ -63,6 +63,7 @@ def _size(n_bytes: float) -> str:
     """``"1.1 GiB"`` or ``"256 MiB"``."""
     return f"{n_bytes / 1024**3:.1f} GiB" if n_bytes >= 1024**3 else f"{n_bytes / 1024**2:.0f} MiB"
 
+
 if TYPE_CHECKING:
     from navkit.plugin.context import TickContext
     from navkit.plugin.explanation import CandidateEvaluation, Selection
@@ -291,7 +292,7 @@ class Constraint(Component):
     static: ClassVar[bool] = False
 
     @abstractmethod
-    def evaluate(self, context: "TickContext") -> ConstraintResult:
+    def evaluate(self, context: TickContext) -> ConstraintResult:
         """Judge every candidate of ``context``; arrays of shape (K,)."""
 
 
@@ -316,7 +317,7 @@ class CostTerm(Component):
     span_floor: ClassVar[float] = 0.0
 
     @abstractmethod
-    def cost(self, context: "TickContext") -> NDArray[np.float64]:
+    def cost(self, context: TickContext) -> NDArray[np.float64]:
         """(K,) raw cost of each candidate; finite wherever the candidate is admissible."""
 
 
@@ -329,7 +330,7 @@ class Planner(Component):
     kind = "planner"
 
     @abstractmethod
-    def select(self, context: "TickContext", evaluation: "CandidateEvaluation") -> "Selection":
+    def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         """Choose one candidate; when none is admissible, apply a fallback
         (:func:`navkit.plugin.fallback.fallback_selection`) and say so in the selection."""
 
@@ -452,8 +453,15 @@ class ReactiveMotionModel(MotionModel):
 
     @abstractmethod
     def start(
-        self, start_positions: NDArray[np.float64], rng: np.random.Generator, *, radii: NDArray[np.float64], period_s: float,
-        arena: Any, static_geometry: Any = None, scenario_dir: str = ".",
+        self,
+        start_positions: NDArray[np.float64],
+        rng: np.random.Generator,
+        *,
+        radii: NDArray[np.float64],
+        period_s: float,
+        arena: Any,
+        static_geometry: Any = None,
+        scenario_dir: str = ".",
     ) -> Crowd:
         """The group's crowd at t = 0: start_positions (M, 2) [m], radii (M,) [m], rng its
         random stream for the episode (new goals and the like)."""
@@ -467,15 +475,33 @@ class ReactiveMotionModel(MotionModel):
         starts = np.asarray(start_positions, dtype=float).reshape(-1, 2)
         period = float(times[1] - times[0]) if len(times) > 1 else 0.1
         radii = np.asarray(world.get("radii", np.full(len(starts), 0.15)), dtype=float)
-        crowd = self.start(starts, rng, radii=radii, period_s=period, arena=world.get("arena"),
-                           static_geometry=world.get("static_geometry"), scenario_dir=world.get("scenario_dir", "."))
+        crowd = self.start(
+            starts,
+            rng,
+            radii=radii,
+            period_s=period,
+            arena=world.get("arena"),
+            static_geometry=world.get("static_geometry"),
+            scenario_dir=world.get("scenario_dir", "."),
+        )
         out = np.full((len(starts), len(times), 2), np.nan)
         out[:, 0] = starts
         velocities = np.zeros_like(starts)
         empty = np.zeros((0, 2))
         for k in range(1, len(times)):  # a crowd steps in time order; each step needs the last
-            view = CrowdView(float(times[k - 1]), period, out[:, k - 1], velocities, None, 0.0, empty, empty, np.zeros(0),
-                             world.get("static_geometry"), world.get("arena"))
+            view = CrowdView(
+                float(times[k - 1]),
+                period,
+                out[:, k - 1],
+                velocities,
+                None,
+                0.0,
+                empty,
+                empty,
+                np.zeros(0),
+                world.get("static_geometry"),
+                world.get("arena"),
+            )
             out[:, k] = crowd.step(view)
             velocities = (out[:, k] - out[:, k - 1]) / period
         return out

@@ -143,8 +143,12 @@ class TickContext:
                 f"TickContext.prediction: expected positions of shape {(len(self.obstacles), h, 2)}, "
                 f"found {self.prediction.positions.shape}"
             )
-        if self.control_period_s is not None and not (self.control_period_s > 0 and math.isfinite(self.control_period_s)):
-            raise ValueError(f"TickContext.control_period_s: expected a finite positive number of seconds or None, found {self.control_period_s!r}")
+        if self.control_period_s is not None and not (
+            self.control_period_s > 0 and math.isfinite(self.control_period_s)
+        ):
+            raise ValueError(
+                f"TickContext.control_period_s: expected a finite positive number of seconds or None, found {self.control_period_s!r}"
+            )
 
     @property
     def d_safe(self) -> float:
@@ -182,7 +186,9 @@ class TickContext:
     @cached_property
     def goal_distance_along_rollout(self) -> NDArray[np.float64]:
         """(K, H) distance [m] from each rollout pose to the goal."""
-        return _read_only(np.hypot(self.trajectories[:, :, 0] - self.goal[0], self.trajectories[:, :, 1] - self.goal[1]))
+        return _read_only(
+            np.hypot(self.trajectories[:, :, 0] - self.goal[0], self.trajectories[:, :, 1] - self.goal[1])
+        )
 
     @cached_property
     def contact_distance(self) -> NDArray[np.float64]:
@@ -252,8 +258,13 @@ class TickContext:
         if n == 0:
             return sampled
         swept = sweep_block(
-            sampled, self.trajectories, self.state.position, self.obstacles.positions, obstacle_path,
-            self.contact_distance, self._half_step(obstacle_path),
+            sampled,
+            self.trajectories,
+            self.state.position,
+            self.obstacles.positions,
+            obstacle_path,
+            self.contact_distance,
+            self._half_step(obstacle_path),
         )
         return _read_only(swept)
 
@@ -264,7 +275,9 @@ class TickContext:
         cache = self.__dict__.setdefault("_half_step_cache", {})
         key = "predicted" if obstacle_path is self.prediction.positions else "current"
         if key not in cache:
-            obstacle_steps = np.diff(np.concatenate([self.obstacles.positions[:, None, :], obstacle_path], axis=1), axis=1)
+            obstacle_steps = np.diff(
+                np.concatenate([self.obstacles.positions[:, None, :], obstacle_path], axis=1), axis=1
+            )
             cache[key] = 0.5 * (self._robot_step_m + np.hypot(obstacle_steps[..., 0], obstacle_steps[..., 1]).max())
         return cache[key]
 
@@ -315,10 +328,14 @@ class TickContext:
         if key in cache and (cache[key][1] is not None or not rows):
             return cache[key]
         if positions not in ("current", "predicted") or measure not in ("surface", "centre"):
-            raise ValueError(f"nearest_obstacle: positions {positions!r} and measure {measure!r}; expected current|predicted and surface|centre")
+            raise ValueError(
+                f"nearest_obstacle: positions {positions!r} and measure {measure!r}; expected current|predicted and surface|centre"
+            )
         widening = inflation_sigmas > 0 or growth > 0
         if (between_steps and measure != "surface") or (widening and positions != "predicted"):
-            raise ValueError("nearest_obstacle: between_steps needs measure='surface'; widening needs positions='predicted'")
+            raise ValueError(
+                "nearest_obstacle: between_steps needs measure='surface'; widening needs positions='predicted'"
+            )
         k, h = self.candidates.shape[0], self.time_axis.shape[0]
         n = len(self.obstacles)
         sampled_key = (positions, "surface", False, 0.0, 0.0, 1.0)
@@ -331,18 +348,31 @@ class TickContext:
             half_step = self._half_step(path) if between_steps else 0.0
             if k * h * n >= PRUNE_FROM_ELEMENTS[kernels.selected_kernel()]:
                 kept = self.obstacles_that_may_be_nearest(
-                    positions, measure=measure, between_steps=between_steps, inflation_sigmas=inflation_sigmas,
-                    growth=growth, growth_max_m=growth_max_m, also_sampled=keep_sampled,
+                    positions,
+                    measure=measure,
+                    between_steps=between_steps,
+                    inflation_sigmas=inflation_sigmas,
+                    growth=growth,
+                    growth_max_m=growth_max_m,
+                    also_sampled=keep_sampled,
                 )
                 if kept.size == 0:  # bounds that prove nothing (not finite): keep every obstacle
                     kept = np.arange(n)
             else:
                 kept = np.arange(n)
             distance, row, sampled = kernels.nearest_pass(
-                self.trajectories, self.state.position, self.obstacles.positions[kept], path[kept],
-                self.contact_distance[kept], [term[0][:, kept] for term in terms],
-                surface=measure == "surface", between_steps=between_steps, half_step=half_step, rows=rows,
-                sampled=keep_sampled, block_elements=_BLOCK_ELEMENTS,
+                self.trajectories,
+                self.state.position,
+                self.obstacles.positions[kept],
+                path[kept],
+                self.contact_distance[kept],
+                [term[0][:, kept] for term in terms],
+                surface=measure == "surface",
+                between_steps=between_steps,
+                half_step=half_step,
+                rows=rows,
+                sampled=keep_sampled,
+                block_elements=_BLOCK_ELEMENTS,
             )
             if rows:
                 row = kept[row]
@@ -356,7 +386,9 @@ class TickContext:
         """(N, H, 2) where each obstacle is at each rollout instant: its current position
         throughout (a broadcast view), or its prediction."""
         if positions == "current":
-            return np.broadcast_to(self.obstacles.positions[:, None, :], (len(self.obstacles), self.time_axis.shape[0], 2))
+            return np.broadcast_to(
+                self.obstacles.positions[:, None, :], (len(self.obstacles), self.time_axis.shape[0], 2)
+            )
         return self.prediction.positions
 
     @cached_property
@@ -399,8 +431,13 @@ class TickContext:
             start = start_distance(self.state.position, self.obstacles.positions, self.contact_distance)
             half_step = self._half_step(path)
         return pruning.obstacles_that_may_be_nearest(
-            path, self._step_boxes, self.contact_distance if measure == "surface" else None, start=start, half_step=half_step,
-            widening=[term[0].T for term in self._widening(inflation_sigmas, growth, growth_max_m)], also_sampled=also_sampled,
+            path,
+            self._step_boxes,
+            self.contact_distance if measure == "surface" else None,
+            start=start,
+            half_step=half_step,
+            widening=[term[0].T for term in self._widening(inflation_sigmas, growth, growth_max_m)],
+            also_sampled=also_sampled,
         )
 
     @cached_property
@@ -510,7 +547,9 @@ class TickContext:
         return pruning.final_pairs(self._final_groups, rules)
 
     @cached_property
-    def _final_groups(self) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], tuple[NDArray[np.float64], ...]]:
+    def _final_groups(
+        self,
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], tuple[NDArray[np.float64], ...]]:
         """The candidates grouped by final heading for :meth:`final_pairs`
         (:func:`navkit.plugin.pruning.final_groups`), shared by every term that asks for pairs."""
         return pruning.final_groups(self._final_columns)
@@ -532,7 +571,9 @@ class TickContext:
         kk, nn = self.final_pairs(rules)
         return (kk, nn, *self.final_view(kk, nn))
 
-    def final_view(self, candidate_rows: NDArray[np.intp], obstacle_rows: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def final_view(
+        self, candidate_rows: NDArray[np.intp], obstacle_rows: NDArray[np.intp]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(P,) :attr:`final_bearing_to_predicted` [rad] and
         :attr:`final_centre_distance_to_predicted` [m] at the (candidate, obstacle) pairs
         given by ``candidate_rows`` and ``obstacle_rows`` (P,), computed for those pairs only:
@@ -549,7 +590,9 @@ class TickContext:
         of the obstacles' predictions at the final instant, for :meth:`final_view`'s gathers."""
         final = self.final_poses
         target = self.prediction.positions[:, -1, :]
-        return tuple(np.ascontiguousarray(final[:, i]) for i in range(3)), tuple(np.ascontiguousarray(target[:, i]) for i in range(2))
+        return tuple(np.ascontiguousarray(final[:, i]) for i in range(3)), tuple(
+            np.ascontiguousarray(target[:, i]) for i in range(2)
+        )
 
     @cached_property
     def final_offset_to_predicted(self) -> NDArray[np.float64]:

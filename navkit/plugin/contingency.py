@@ -59,8 +59,15 @@ if TYPE_CHECKING:
 
 #: The manoeuvre library, in the order a fallback breaks ties by.
 MANOEUVRES: tuple[str, ...] = (
-    "hold", "brake", "brake_left", "brake_right", "accelerate", "accelerate_left", "accelerate_right",
-    "turn_left_then_go", "turn_right_then_go",
+    "hold",
+    "brake",
+    "brake_left",
+    "brake_right",
+    "accelerate",
+    "accelerate_left",
+    "accelerate_right",
+    "turn_left_then_go",
+    "turn_right_then_go",
 )
 
 #: Each manoeuvre but ``hold`` as phases (duration key, speed target, turn target): the
@@ -87,19 +94,27 @@ def check_manoeuvres(names: tuple[str, ...]) -> None:
         raise ValueError(f"manoeuvres: expected at least one of {', '.join(MANOEUVRES)}")
     unknown = [n for n in names if n not in MANOEUVRES]
     if unknown:
-        raise ValueError(f"manoeuvres: unknown {', '.join(repr(n) for n in unknown)}; valid manoeuvres: {', '.join(MANOEUVRES)}")
+        raise ValueError(
+            f"manoeuvres: unknown {', '.join(repr(n) for n in unknown)}; valid manoeuvres: {', '.join(MANOEUVRES)}"
+        )
     if len(set(names)) != len(names):
         raise ValueError(f"manoeuvres: each name once, found {list(names)}")
 
 
-def _ramp(start: NDArray[np.float64], target: NDArray[np.float64], rate: float, elapsed: NDArray[np.float64]) -> NDArray[np.float64]:
+def _ramp(
+    start: NDArray[np.float64], target: NDArray[np.float64], rate: float, elapsed: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """start (M, 1) moved towards target (M, 1) at ``rate`` per second, after ``elapsed`` (H,) [s] >= 0: (M, H)."""
     reach = rate * elapsed
     return start + np.clip(target - start, -reach, reach)
 
 
 def manoeuvre_controls(
-    names: tuple[str, ...], start: NDArray[np.float64], elapsed: NDArray[np.float64], limits: RobotLimits, turn_s: float,
+    names: tuple[str, ...],
+    start: NDArray[np.float64],
+    elapsed: NDArray[np.float64],
+    limits: RobotLimits,
+    turn_s: float,
 ) -> NDArray[np.float64]:
     """The control rows of each manoeuvre from each starting velocity.
 
@@ -143,8 +158,12 @@ def manoeuvre_controls(
 
 
 def branched_controls(
-    controls: NDArray[np.float64], time_axis: NDArray[np.float64], branch: int, names: tuple[str, ...],
-    limits: RobotLimits, turn_s: float,
+    controls: NDArray[np.float64],
+    time_axis: NDArray[np.float64],
+    branch: int,
+    names: tuple[str, ...],
+    limits: RobotLimits,
+    turn_s: float,
 ) -> NDArray[np.float64]:
     """Each candidate's control sequence for its first ``branch`` steps, then each
     manoeuvre of ``names`` from the velocity it reached.
@@ -170,8 +189,13 @@ def branched_controls(
 
 
 def manoeuvres_from(
-    state: RobotState, names: tuple[str, ...], time_axis: NDArray[np.float64], control_period_s: float | None,
-    limits: RobotLimits, turn_s: float, window: DynamicWindow | None = None,
+    state: RobotState,
+    names: tuple[str, ...],
+    time_axis: NDArray[np.float64],
+    control_period_s: float | None,
+    limits: RobotLimits,
+    turn_s: float,
+    window: DynamicWindow | None = None,
 ) -> NDArray[np.float64]:
     """(C, H, 2) each manoeuvre of ``names`` begun now from the robot's velocity (``hold``
     holds it). The first row's change is bounded by what one control period allows (or
@@ -222,8 +246,12 @@ def rest_index(controls: NDArray[np.float64]) -> NDArray[np.intp]:
 
 
 def swept_surface_distance(
-    positions: NDArray[np.float64], here: NDArray[np.float64], centres_now: NDArray[np.float64], centres: NDArray[np.float64],
-    contact: NDArray[np.float64], exact_below_m: float = SWEEP_EXACT_BELOW_M,
+    positions: NDArray[np.float64],
+    here: NDArray[np.float64],
+    centres_now: NDArray[np.float64],
+    centres: NDArray[np.float64],
+    contact: NDArray[np.float64],
+    exact_below_m: float = SWEEP_EXACT_BELOW_M,
 ) -> NDArray[np.float64]:
     """(M, H, N) least surface distance [m] during each step between a robot moving straight
     from ``here`` (2,) through ``positions`` (M, H, 2) and each obstacle centre moving
@@ -235,17 +263,22 @@ def swept_surface_distance(
     m = positions.shape[0]
     # Sampled surface distances at the step ends, computed obstacle-major (N, M, H) for fast
     # reductions and used as an (M, H, N) view.
-    sampled = np.hypot(positions[None, :, :, 0] - centres[:, None, :, 0], positions[None, :, :, 1] - centres[:, None, :, 1])
+    sampled = np.hypot(
+        positions[None, :, :, 0] - centres[:, None, :, 0], positions[None, :, :, 1] - centres[:, None, :, 1]
+    )
     sampled -= contact[:, None, None]
     robot_step = np.diff(np.concatenate([np.broadcast_to(here, (m, 1, 2)), positions], axis=1), axis=1)
     centre_step = np.diff(np.concatenate([centres_now[:, None, :], centres], axis=1), axis=1)
-    half = 0.5 * (float(np.hypot(robot_step[..., 0], robot_step[..., 1]).max(initial=0.0))
-                  + float(np.hypot(centre_step[..., 0], centre_step[..., 1]).max(initial=0.0)))
+    half = 0.5 * (
+        float(np.hypot(robot_step[..., 0], robot_step[..., 1]).max(initial=0.0))
+        + float(np.hypot(centre_step[..., 0], centre_step[..., 1]).max(initial=0.0))
+    )
     return sweep_block(np.moveaxis(sampled, 0, 2), positions, here, centres_now, centres, contact, half, exact_below_m)
 
 
-def _interpolate_path(now: NDArray[np.float64], path: NDArray[np.float64], time_axis: NDArray[np.float64],
-                      at: NDArray[np.float64]) -> NDArray[np.float64]:
+def _interpolate_path(
+    now: NDArray[np.float64], path: NDArray[np.float64], time_axis: NDArray[np.float64], at: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """(N, H, 2) each obstacle's position at the look-ahead times ``at`` (N, H) [s], linear
     between its position ``now`` (N, 2) at 0 and its path (N, H, 2) at ``time_axis`` (H,),
     held at the last instant beyond it."""
@@ -285,9 +318,13 @@ class ObstacleSets:
 
     @classmethod
     def of(
-        cls, context: "TickContext", growth: float = 0.0, growth_max_m: float = math.inf, reachable_for_s: float = math.inf,
+        cls,
+        context: TickContext,
+        growth: float = 0.0,
+        growth_max_m: float = math.inf,
+        reachable_for_s: float = math.inf,
         unvouched_for_s: float = math.inf,
-    ) -> "ObstacleSets":
+    ) -> ObstacleSets:
         """The sets of ``context``'s obstacles: its prediction, widened by
         :meth:`TickContext.look_ahead_margin` with ``growth`` and ``growth_max_m`` (from
         each obstacle's :attr:`~TickContext.steady_s` t0 on), and the reachable discs of its
@@ -311,13 +348,22 @@ class ObstacleSets:
         centres = _interpolate_path(context.obstacles.positions, context.prediction.positions, time_axis, held)
         speed = np.zeros(n) if bound is None else np.where(bounded, bound, 0.0)
         radius = (speed[:, None] * np.maximum(time_axis[None, :] - steady[:, None], 0.0)).T  # (H, N)
-        return cls(time_axis, context.obstacles.ids, context.obstacles.positions, context.prediction.positions,
-                   context.contact_distance, margin, centres, radius, guarded)
+        return cls(
+            time_axis,
+            context.obstacles.ids,
+            context.obstacles.positions,
+            context.prediction.positions,
+            context.contact_distance,
+            margin,
+            centres,
+            radius,
+            guarded,
+        )
 
     def __len__(self) -> int:
         return int(self.ids.shape[0])
 
-    def nearby(self, positions: NDArray[np.float64], here: NDArray[np.float64], within_m: float) -> "ObstacleSets":
+    def nearby(self, positions: NDArray[np.float64], here: NDArray[np.float64], within_m: float) -> ObstacleSets:
         """The sets of the obstacles whose expected or reachable set may come within
         ``within_m`` [m] (surface distance) of the robot during some step of the paths
         through ``positions`` (M, H, 2) from ``here`` (2,); the others are farther than that
@@ -341,11 +387,23 @@ class ObstacleSets:
         keep = (lower <= within_m + 1e-9).any(axis=1)
         if keep.all():
             return self
-        return ObstacleSets(self.time_axis, self.ids[keep], self.now[keep], self.predicted[keep], self.contact[keep],
-                            self.margin[:, keep], self.reach_centres[keep], self.reach_radius[:, keep], self.guarded[:, keep])
+        return ObstacleSets(
+            self.time_axis,
+            self.ids[keep],
+            self.now[keep],
+            self.predicted[keep],
+            self.contact[keep],
+            self.margin[:, keep],
+            self.reach_centres[keep],
+            self.reach_radius[:, keep],
+            self.guarded[:, keep],
+        )
 
     def distances(
-        self, positions: NDArray[np.float64], here: NDArray[np.float64], exact_below_m: float = SWEEP_EXACT_BELOW_M,
+        self,
+        positions: NDArray[np.float64],
+        here: NDArray[np.float64],
+        exact_below_m: float = SWEEP_EXACT_BELOW_M,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(M, H, N) twice: the least surface distance [m] during each step of the robot's
         path (from ``here`` (2,) through ``positions`` (M, H, 2)) to each obstacle's
@@ -356,10 +414,15 @@ class ObstacleSets:
         either is outside both). Possible: the reachable set (its radius at the step's
         end) where it is guarded (:attr:`guarded`), else the expected set. Exact below
         ``exact_below_m`` [m] (:func:`swept_surface_distance`)."""
-        expected = swept_surface_distance(positions, here, self.now, self.predicted, self.contact, exact_below_m) - self.margin
+        expected = (
+            swept_surface_distance(positions, here, self.now, self.predicted, self.contact, exact_below_m) - self.margin
+        )
         if not self.guarded.any():
             return expected, expected
-        reachable = swept_surface_distance(positions, here, self.now, self.reach_centres, self.contact, exact_below_m) - self.reach_radius
+        reachable = (
+            swept_surface_distance(positions, here, self.now, self.reach_centres, self.contact, exact_below_m)
+            - self.reach_radius
+        )
         expected = np.where(self.guarded, np.maximum(expected, reachable), expected)
         return expected, np.where(self.guarded, reachable, expected)
 
@@ -416,7 +479,6 @@ class ManoeuvreOutcomes:
         """(M,) never within the margin of a reachable disc where it is the possible set, at
         rest or not: nowhere an obstacle can reach before the robot has seen where it went."""
         return self.first_reachable == self.steps
-
 
 
 @dataclass(frozen=True)
@@ -480,17 +542,21 @@ class ManoeuvrePolicy:
         if not (self.turn_s > 0 and math.isfinite(self.turn_s)):
             raise ValueError(f"turn_s must be a finite positive number of seconds, found {self.turn_s!r}")
         if not self.reachable_for_s > 0:
-            raise ValueError(f"reachable_for_s must be a positive number of seconds (inf: the whole horizon), found {self.reachable_for_s!r}")
+            raise ValueError(
+                f"reachable_for_s must be a positive number of seconds (inf: the whole horizon), found {self.reachable_for_s!r}"
+            )
         if not self.unvouched_for_s >= 0:
-            raise ValueError(f"unvouched_for_s must be a number of seconds >= 0 (inf: the whole horizon), found {self.unvouched_for_s!r}")
+            raise ValueError(
+                f"unvouched_for_s must be a number of seconds >= 0 (inf: the whole horizon), found {self.unvouched_for_s!r}"
+            )
         if not self.growth_max_m >= 0:
             raise ValueError(f"growth_max_m must be a number >= 0 (inf: no cap), found {self.growth_max_m!r}")
 
-    def obstacle_sets(self, context: "TickContext") -> "ObstacleSets":
+    def obstacle_sets(self, context: TickContext) -> ObstacleSets:
         """The tick's :class:`ObstacleSets` under this policy."""
         return ObstacleSets.of(context, self.growth, self.growth_max_m, self.reachable_for_s, self.unvouched_for_s)
 
-    def verdict(self, outcome: "ManoeuvreOutcomes") -> tuple[NDArray[np.bool_], NDArray[np.intp], NDArray[np.intp]]:
+    def verdict(self, outcome: ManoeuvreOutcomes) -> tuple[NDArray[np.bool_], NDArray[np.intp], NDArray[np.intp]]:
         """(M,) whether each judged sequence is safe, the step [index] at which its test fails
         (H where it does not) and the obstacle row there (-1 if none)."""
         safe, fails_at = outcome.safe, outcome.first_possible
@@ -511,7 +577,11 @@ def _first(hit: NDArray[np.bool_], distance_rows: NDArray[np.intp]) -> tuple[NDA
 
 
 def judge(
-    sets: ObstacleSets, state: RobotState, controls: NDArray[np.float64], time_axis: NDArray[np.float64], margin_m: float,
+    sets: ObstacleSets,
+    state: RobotState,
+    controls: NDArray[np.float64],
+    time_axis: NDArray[np.float64],
+    margin_m: float,
     room_within_m: float = 0.0,
 ) -> ManoeuvreOutcomes:
     """Roll out ``controls`` (M, H, 2) from ``state`` (the discrete unicycle of
@@ -527,8 +597,17 @@ def judge(
     near = sets.nearby(positions, here, max(margin_m, room_within_m))
     if not len(near):
         none = np.full(m, h, dtype=np.intp)
-        return ManoeuvreOutcomes(none, none.copy(), none.copy(), rest, np.full(m, -1), np.full(m, -1), np.full(m, np.inf), h,
-                                 np.full(m, np.inf))
+        return ManoeuvreOutcomes(
+            none,
+            none.copy(),
+            none.copy(),
+            rest,
+            np.full(m, -1),
+            np.full(m, -1),
+            np.full(m, np.inf),
+            h,
+            np.full(m, np.inf),
+        )
     expected, possible = near.distances(positions, here, max(margin_m, room_within_m) + 0.05)  # (M, H, N) each
     e_rows, p_rows = np.argmin(expected, axis=2), np.argmin(possible, axis=2)
     e_near = np.take_along_axis(expected, e_rows[..., None], axis=2)[..., 0]
@@ -545,7 +624,11 @@ def judge(
 
 
 def contact_risk(
-    sets: ObstacleSets, state: RobotState, controls: NDArray[np.float64], time_axis: NDArray[np.float64], margin_m: float,
+    sets: ObstacleSets,
+    state: RobotState,
+    controls: NDArray[np.float64],
+    time_axis: NDArray[np.float64],
+    margin_m: float,
     headings: int,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """How many contacts each sequence (M, H, 2) may expect, and how many of them while
@@ -571,8 +654,12 @@ def contact_risk(
     radius = near.reach_radius[:, guarded].T  # (N, H)
     paths = near.reach_centres[guarded][:, None] + radius[:, None, :, None] * unit[None, :, None, :]  # (N, U, H, 2)
     distance = swept_surface_distance(
-        positions, here, np.repeat(near.now[guarded], headings, axis=0), paths.reshape(n * headings, h, 2),
-        np.repeat(near.contact[guarded], headings), margin_m + 0.05,
+        positions,
+        here,
+        np.repeat(near.now[guarded], headings, axis=0),
+        paths.reshape(n * headings, h, 2),
+        np.repeat(near.contact[guarded], headings),
+        margin_m + 0.05,
     )  # (M, H, N U)
     hit = (distance <= margin_m) & np.repeat(near.guarded[:, guarded], headings, axis=1)[None]
     met = hit.any(axis=1)  # (M, N U)

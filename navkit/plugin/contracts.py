@@ -38,7 +38,9 @@ def first_index(mask: NDArray[np.bool_]) -> tuple[int, ...]:
     return tuple(int(i[0]) for i in np.nonzero(mask))
 
 
-def reachable_window(state: RobotState, limits: RobotLimits, control_period_s: float, acceleration_bounded: bool) -> DynamicWindow:
+def reachable_window(
+    state: RobotState, limits: RobotLimits, control_period_s: float, acceleration_bounded: bool
+) -> DynamicWindow:
     """The window a generator's batch must lie in: the one reachable from ``state`` within
     one control period [s] for an acceleration-bounded generator, else the limits' box."""
     if acceleration_bounded:
@@ -47,8 +49,14 @@ def reachable_window(state: RobotState, limits: RobotLimits, control_period_s: f
 
 
 def batch_problem(
-    batch: Any, state: RobotState, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64],
-    acceleration_bounded: bool, *, light: bool = False,
+    batch: Any,
+    state: RobotState,
+    limits: RobotLimits,
+    control_period_s: float,
+    time_axis: NDArray[np.float64],
+    acceleration_bounded: bool,
+    *,
+    light: bool = False,
 ) -> str | None:
     """The trajectory generator's contract, on ``batch`` for the robot at ``state``:
 
@@ -84,29 +92,41 @@ def batch_problem(
     commands, controls, trajectories = arrays["commands"], arrays["controls"], arrays["trajectories"]
     k = commands.shape[0]
     if not 1 <= k <= MAX_CANDIDATES or controls.shape[0] != k or trajectories.shape[0] != k:
-        return (f"{k} commands, {controls.shape[0]} control sequences and {trajectories.shape[0]} trajectories; "
-                f"expected the same K, between 1 and {MAX_CANDIDATES}")
+        return (
+            f"{k} commands, {controls.shape[0]} control sequences and {trajectories.shape[0]} trajectories; "
+            f"expected the same K, between 1 and {MAX_CANDIDATES}"
+        )
     if not np.array_equal(commands, controls[:, 0, :]):
         return "commands differ from the control sequences' first rows"
     tol = TOLERANCE
     reachable = reachable_window(state, limits, control_period_s, acceleration_bounded)
-    if not (reachable.v_low - tol <= window.v_low and window.v_high <= reachable.v_high + tol
-            and reachable.omega_low - tol <= window.omega_low and window.omega_high <= reachable.omega_high + tol):
+    if not (
+        reachable.v_low - tol <= window.v_low
+        and window.v_high <= reachable.v_high + tol
+        and reachable.omega_low - tol <= window.omega_low
+        and window.omega_high <= reachable.omega_high + tol
+    ):
         what = "reachable within one control period" if acceleration_bounded else "within the robot's limits"
-        return (f"window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x [{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s "
-                f"is not {what}: [{reachable.v_low:.4g}, {reachable.v_high:.4g}] x [{reachable.omega_low:.4g}, {reachable.omega_high:.4g}]")
+        return (
+            f"window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x [{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s "
+            f"is not {what}: [{reachable.v_low:.4g}, {reachable.v_high:.4g}] x [{reachable.omega_low:.4g}, {reachable.omega_high:.4g}]"
+        )
     outside = (
-        (commands[:, 0] < window.v_low - tol) | (commands[:, 0] > window.v_high + tol)
-        | (commands[:, 1] < window.omega_low - tol) | (commands[:, 1] > window.omega_high + tol)
+        (commands[:, 0] < window.v_low - tol)
+        | (commands[:, 0] > window.v_high + tol)
+        | (commands[:, 1] < window.omega_low - tol)
+        | (commands[:, 1] > window.omega_high + tol)
     )
     if outside.any():
         first = int(np.flatnonzero(outside)[0])
         return f"first command {tuple(float(c) for c in commands[first])} of candidate {first} is outside its window"
     if light:
         return None
-    return (limits_problem(controls, limits)
-            or motion_problem(trajectories, state, limits, time_axis)
-            or (acceleration_problem(controls, limits, time_axis) if acceleration_bounded else None))
+    return (
+        limits_problem(controls, limits)
+        or motion_problem(trajectories, state, limits, time_axis)
+        or (acceleration_problem(controls, limits, time_axis) if acceleration_bounded else None)
+    )
 
 
 def limits_problem(controls: NDArray[np.float64], limits: RobotLimits) -> str | None:
@@ -122,7 +142,10 @@ def limits_problem(controls: NDArray[np.float64], limits: RobotLimits) -> str | 
 
 
 def motion_problem(
-    trajectories: NDArray[np.float64], state: RobotState, limits: RobotLimits, time_axis: NDArray[np.float64],
+    trajectories: NDArray[np.float64],
+    state: RobotState,
+    limits: RobotLimits,
+    time_axis: NDArray[np.float64],
 ) -> str | None:
     """Each step of the rollouts (K, H, 3) from ``state`` moves no further than the fastest
     command and turns (wrapped) no more than ``omega_max`` allows over the step's time:
@@ -137,12 +160,16 @@ def motion_problem(
     far = (moved > fastest * dt + tol) | (turned > limits.omega_max * dt + tol)
     if far.any():
         kk, hh = first_index(far)
-        return (f"trajectory {kk} moves {moved[kk, hh]:.4g} m and turns {turned[kk, hh]:.4g} rad in step {hh} "
-                f"({dt[hh]:.4g} s): more than the robot's limits allow from where it is")
+        return (
+            f"trajectory {kk} moves {moved[kk, hh]:.4g} m and turns {turned[kk, hh]:.4g} rad in step {hh} "
+            f"({dt[hh]:.4g} s): more than the robot's limits allow from where it is"
+        )
     return None
 
 
-def acceleration_problem(controls: NDArray[np.float64], limits: RobotLimits, time_axis: NDArray[np.float64]) -> str | None:
+def acceleration_problem(
+    controls: NDArray[np.float64], limits: RobotLimits, time_axis: NDArray[np.float64]
+) -> str | None:
     """No step of the control sequences (K, H, 2) changes the command by more than the
     acceleration limits allow over the step's time."""
     if controls.shape[1] < 2:
@@ -152,8 +179,10 @@ def acceleration_problem(controls: NDArray[np.float64], limits: RobotLimits, tim
     too_fast = (step > bound + TOLERANCE).any(axis=2)
     if too_fast.any():
         kk, hh = first_index(too_fast)
-        return (f"candidate {kk} changes its command by {tuple(float(c) for c in step[kk, hh])} between steps {hh} and {hh + 1}, "
-                f"more than the acceleration limits allow ({tuple(float(c) for c in bound[hh])})")
+        return (
+            f"candidate {kk} changes its command by {tuple(float(c) for c in step[kk, hh])} between steps {hh} and {hh + 1}, "
+            f"more than the acceleration limits allow ({tuple(float(c) for c in bound[hh])})"
+        )
     return None
 
 
@@ -169,8 +198,10 @@ def prediction_problem(prediction: Any, tracked: Any, observed_ids: NDArray[np.i
     if not np.array_equal(tracked.ids[:n], observed_ids):
         return f"tracks {tracked.ids.tolist()} do not begin with the observed ids {np.asarray(observed_ids).tolist()} in their order"
     if not np.array_equal(prediction.ids, tracked.ids) or prediction.positions.shape[1] != steps:
-        return (f"predicted ids {prediction.ids.tolist()} over {prediction.positions.shape[1]} steps; expected the "
-                f"tracked ids {tracked.ids.tolist()} over {steps} steps")
+        return (
+            f"predicted ids {prediction.ids.tolist()} over {prediction.positions.shape[1]} steps; expected the "
+            f"tracked ids {tracked.ids.tolist()} over {steps} steps"
+        )
     return None
 
 
@@ -193,8 +224,10 @@ def constraint_problem(result: Any, k: int) -> str | None:
     untimed = ~result.admissible & ~np.isfinite(result.violation_time_s)
     if untimed.any():
         first = int(np.flatnonzero(untimed)[0])
-        return (f"rejects candidate {first} with violation_time_s {float(result.violation_time_s[first])}; "
-                "a rejected candidate needs the finite instant [s after now] of its first violation")
+        return (
+            f"rejects candidate {first} with violation_time_s {float(result.violation_time_s[first])}; "
+            "a rejected candidate needs the finite instant [s after now] of its first violation"
+        )
     return None
 
 
@@ -229,7 +262,9 @@ def selection_problem(selection: Any, k: int, t: int) -> str | None:
     if selection.fallback not in ("", *FALLBACKS):
         problems.append(f"fallback {selection.fallback!r} is not one of '', {', '.join(repr(f) for f in FALLBACKS)}")
     elif bool(selection.braking) != (selection.fallback == "brake"):
-        problems.append(f"braking={selection.braking} with fallback {selection.fallback!r}: a planner brakes exactly when its fallback is 'brake'")
+        problems.append(
+            f"braking={selection.braking} with fallback {selection.fallback!r}: a planner brakes exactly when its fallback is 'brake'"
+        )
     for name, shape in (("normalised_costs", (t, k)), ("total_cost", (k,))):
         if np.shape(getattr(selection, name)) != shape:
             problems.append(f"{name} has shape {np.shape(getattr(selection, name))}, expected {shape}")

@@ -90,7 +90,11 @@ def choose(rows: np.ndarray, candidates: np.ndarray, *keys: np.ndarray) -> int:
 
 
 def fallback_selection(
-    mode: Fallback, context: TickContext, evaluation: CandidateEvaluation, normalised: np.ndarray, total: np.ndarray,
+    mode: Fallback,
+    context: TickContext,
+    evaluation: CandidateEvaluation,
+    normalised: np.ndarray,
+    total: np.ndarray,
     policy: ManoeuvrePolicy | None = None,
 ) -> Selection:
     """The selection when nothing in ``evaluation`` is admissible.
@@ -109,7 +113,9 @@ def fallback_selection(
     k = context.candidates.shape[0]
     static = evaluation.static_violation if evaluation.static_violation is not None else np.zeros(k, dtype=bool)
     if static.all():
-        return _brake(context, normalised, total, "no admissible candidate and every one meets static geometry: braking")
+        return _brake(
+            context, normalised, total, "no admissible candidate and every one meets static geometry: braking"
+        )
     time = evaluation.violation_time_s if evaluation.violation_time_s is not None else np.full(k, np.nan)
     # NaN: no time known (an evaluation built without violation times) ranks as never in contact.
     latest = np.where(np.isnan(time), np.inf, time)
@@ -136,7 +142,9 @@ def _manoeuvre(context: TickContext, normalised: np.ndarray, total: np.ndarray, 
     """The ``manoeuvre`` rule of the module's docstring."""
     time_axis, limits = context.time_axis, context.limits
     k, h = context.candidates.shape[0], time_axis.shape[0]
-    now = manoeuvres_from(context.state, MANOEUVRES, time_axis, context.control_period_s, limits, policy.turn_s, context.window)  # (C, H, 2)
+    now = manoeuvres_from(
+        context.state, MANOEUVRES, time_axis, context.control_period_s, limits, policy.turn_s, context.window
+    )  # (C, H, 2)
     branch = branch_step(time_axis, context.control_period_s)
     after = branched_controls(context.controls, time_axis, branch, MANOEUVRES, limits, policy.turn_s)  # (K, C, H, 2)
     sequences = np.concatenate([now, after.reshape(-1, h, 2)])  # (C + K C, H, 2)
@@ -147,7 +155,9 @@ def _manoeuvre(context: TickContext, normalised: np.ndarray, total: np.ndarray, 
     if context.static_geometry is not None:
         usable = _clear_of_static(context, sequences)
         if not usable.any():
-            return _brake(context, normalised, total, "no admissible candidate and every manoeuvre meets static geometry: braking")
+            return _brake(
+                context, normalised, total, "no admissible candidate and every manoeuvre meets static geometry: braking"
+            )
     sets = policy.obstacle_sets(context)
     outcome = judge(sets, context.state, sequences, time_axis, policy.margin_m, room_within_m=MANOEUVRE_ROOM_WITHIN_M)
     safe = policy.verdict(outcome)[0]
@@ -159,19 +169,37 @@ def _manoeuvre(context: TickContext, normalised: np.ndarray, total: np.ndarray, 
     command = (float(sequence[0, 0]), float(sequence[0, 1]))
     name = MANOEUVRES[manoeuvre[best]]
     follows = int(candidate[best])
-    what = f"'{name}' now" if follows < 0 else f"candidate {follows} ({command[0]:.3f} m/s, {command[1]:.3f} rad/s), then '{name}'"
-    how = "safe under its policy" if safe[best] else f"{risk[best]:.3g} expected contacts ({moving[best]:.3g} while moving)"
+    what = (
+        f"'{name}' now"
+        if follows < 0
+        else f"candidate {follows} ({command[0]:.3f} m/s, {command[1]:.3f} rad/s), then '{name}'"
+    )
+    how = (
+        "safe under its policy"
+        if safe[best]
+        else f"{risk[best]:.3g} expected contacts ({moving[best]:.3g} while moving)"
+    )
     if outcome.first_possible[best] < h:
-        worst = (f"first possible contact at t+{time_axis[outcome.first_possible[best]]:.2f} s "
-                 f"(obstacle {int(context.obstacles.ids[outcome.possible_row[best]])})")
+        worst = (
+            f"first possible contact at t+{time_axis[outcome.first_possible[best]]:.2f} s "
+            f"(obstacle {int(context.obstacles.ids[outcome.possible_row[best]])})"
+        )
     else:
         worst = "no possible contact over the horizon"
     reason = (
         f"no admissible candidate: manoeuvre {what}: {how}, {worst}; the best of {rows.size} sequences: safe first, "
         "then the fewest expected contacts, the fewest while moving, the shallowest intrusion, the most room"
     )
-    return Selection(follows, command, False, normalised, total, fallback="manoeuvre", fallback_reason=reason,
-                     control_sequence=sequence)
+    return Selection(
+        follows,
+        command,
+        False,
+        normalised,
+        total,
+        fallback="manoeuvre",
+        fallback_reason=reason,
+        control_sequence=sequence,
+    )
 
 
 def _clear_of_static(context: TickContext, sequences: np.ndarray) -> np.ndarray:

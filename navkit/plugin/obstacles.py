@@ -40,7 +40,12 @@ class ObstacleObservations:
         if raw_ids.dtype.kind not in "iu" and raw_ids.size and not np.all(np.asarray(raw_ids, dtype=float) % 1 == 0):
             raise ValueError(f"ObstacleObservations.ids: expected whole numbers, found {raw_ids.tolist()}")
         ids = _frozen(self.ids, np.int64, "ids", 1)
-        positions = _frozen(np.reshape(self.positions, (-1, 2)) if np.size(self.positions) == 0 else self.positions, float, "positions", 2)
+        positions = _frozen(
+            np.reshape(self.positions, (-1, 2)) if np.size(self.positions) == 0 else self.positions,
+            float,
+            "positions",
+            2,
+        )
         radii = _frozen(self.radii, float, "radii", 1)
         n = ids.shape[0]
         if positions.shape != (n, 2) or radii.shape != (n,):
@@ -58,7 +63,9 @@ class ObstacleObservations:
             )
         bad = np.flatnonzero(~(np.isfinite(radii) & (radii > 0)))
         if bad.size:
-            raise ValueError(f"ObstacleObservations.radii: expected finite positive radii [m], found {radii[bad[0]]!r} for id {ids[bad[0]]} (row {bad[0]})")
+            raise ValueError(
+                f"ObstacleObservations.radii: expected finite positive radii [m], found {radii[bad[0]]!r} for id {ids[bad[0]]} (row {bad[0]})"
+            )
         object.__setattr__(self, "ids", ids)
         object.__setattr__(self, "positions", positions)
         object.__setattr__(self, "radii", radii)
@@ -67,7 +74,7 @@ class ObstacleObservations:
             raise ValueError(f"ObstacleObservations.time_s: expected a finite time, found {self.time_s!r}")
 
     @classmethod
-    def empty(cls, time_s: float) -> "ObstacleObservations":
+    def empty(cls, time_s: float) -> ObstacleObservations:
         """No obstacle in sight at ``time_s``."""
         return cls(np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0), time_s)
 
@@ -117,7 +124,9 @@ class Prediction:
         object.__setattr__(self, "times_s", times)
         object.__setattr__(self, "positions", positions)
         if self.covariance is not None:
-            cov = _frozen(np.reshape(self.covariance, (n, h, 2, 2)) if n == 0 else self.covariance, float, "covariance", 4)
+            cov = _frozen(
+                np.reshape(self.covariance, (n, h, 2, 2)) if n == 0 else self.covariance, float, "covariance", 4
+            )
             if cov.shape != (n, h, 2, 2):
                 raise ValueError(f"Prediction.covariance: expected shape {(n, h, 2, 2)}, found {cov.shape}")
             if not np.all(np.isfinite(cov)):
@@ -126,7 +135,9 @@ class Prediction:
         if self.holds_course_until_s is not None:
             until = _frozen(self.holds_course_until_s, float, "holds_course_until_s", 1)
             if until.shape != (n,) or np.any(np.isnan(until)):
-                raise ValueError(f"Prediction.holds_course_until_s: expected shape {(n,)} without NaN, found {until.shape}")
+                raise ValueError(
+                    f"Prediction.holds_course_until_s: expected shape {(n,)} without NaN, found {until.shape}"
+                )
             object.__setattr__(self, "holds_course_until_s", until)
         if self.max_speed_m_s is not None:
             speed = _frozen(self.max_speed_m_s, float, "max_speed_m_s", 1)

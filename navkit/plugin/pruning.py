@@ -33,7 +33,11 @@ def dominated_nowhere(lower: NDArray[np.float64], upper: NDArray[np.float64]) ->
 
 
 def final_bounds(
-    x: NDArray[np.float64], y: NDArray[np.float64], heading: NDArray[np.float64], tx: NDArray[np.float64], ty: NDArray[np.float64],
+    x: NDArray[np.float64],
+    y: NDArray[np.float64],
+    heading: NDArray[np.float64],
+    tx: NDArray[np.float64],
+    ty: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Bounds on how obstacles at (tx, ty) [m] (N,) are seen from a group's poses: x, y [m]
     and heading [rad] are (2, G, 1), the least and greatest over each group's poses (see
@@ -55,13 +59,16 @@ def final_bounds(
     mid -= 2.0 * math.pi * np.rint(mid / (2.0 * math.pi))  # within [-pi, pi] (a bound: no need of wrap_angle's bits)
     # 0 when the obstacle is within the circle around the group's box.
     least_bearing = np.where(
-        apart > radius + PRUNE_SLACK_M, np.maximum(np.abs(mid) - seen - 0.5 * (heading_high - heading_low), 0.0), 0.0,
+        apart > radius + PRUNE_SLACK_M,
+        np.maximum(np.abs(mid) - seen - 0.5 * (heading_high - heading_low), 0.0),
+        0.0,
     )
     return nearest, farthest, least_bearing
 
 
 def may_match(
-    bounds: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]], rules: Sequence[tuple[float, float, float]],
+    bounds: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    rules: Sequence[tuple[float, float, float]],
 ) -> NDArray[np.bool_]:
     """(G, N) whether some pose of group g may see obstacle n as one of ``rules`` (bearing_rad,
     min_m, max_m) asks, given :func:`final_bounds`."""
@@ -70,7 +77,8 @@ def may_match(
     for bearing_rad, min_m, max_m in rules:
         may |= (
             (least_bearing <= bearing_rad + PRUNE_SLACK_M)
-            & (farthest + PRUNE_SLACK_M > min_m) & (nearest - PRUNE_SLACK_M <= max_m)
+            & (farthest + PRUNE_SLACK_M > min_m)
+            & (nearest - PRUNE_SLACK_M <= max_m)
         )
     return may
 
@@ -156,8 +164,8 @@ def final_groups(
     bounds = tuple(np.empty((g, n)) for _ in range(3))
     block = max(1, FINAL_BLOCK_ELEMENTS // g)
     for first in range(0, n, block):
-        for out, part in zip(bounds, final_bounds(*grouped, tx[first:first + block], ty[first:first + block])):
-            out[:, first:first + block] = part
+        for out, part in zip(bounds, final_bounds(*grouped, tx[first : first + block], ty[first : first + block])):
+            out[:, first : first + block] = part
     return order, starts, sizes, bounds
 
 

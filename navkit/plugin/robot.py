@@ -41,9 +41,15 @@ class RobotLimits:
             if not (value > 0 and math.isfinite(value)):
                 raise ValueError(f"RobotLimits.{key}: expected a finite positive value, found {value!r}")
         if not (math.isfinite(self.v_min) and self.v_min <= self.v_max):
-            raise ValueError(f"RobotLimits.v_min: expected a finite value at most v_max ({self.v_max}), found {self.v_min!r}")
-        if self.safety_distance_m is not None and not (self.safety_distance_m > 0 and math.isfinite(self.safety_distance_m)):
-            raise ValueError(f"RobotLimits.safety_distance_m: expected a finite positive value or None, found {self.safety_distance_m!r}")
+            raise ValueError(
+                f"RobotLimits.v_min: expected a finite value at most v_max ({self.v_max}), found {self.v_min!r}"
+            )
+        if self.safety_distance_m is not None and not (
+            self.safety_distance_m > 0 and math.isfinite(self.safety_distance_m)
+        ):
+            raise ValueError(
+                f"RobotLimits.safety_distance_m: expected a finite positive value or None, found {self.safety_distance_m!r}"
+            )
 
     @property
     def d_safe(self) -> float:

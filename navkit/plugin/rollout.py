@@ -34,7 +34,9 @@ def _check_integration(integration: str) -> None:
 
 
 def rollout(
-    state: RobotState, candidates: NDArray[np.float64], time_axis: NDArray[np.float64],
+    state: RobotState,
+    candidates: NDArray[np.float64],
+    time_axis: NDArray[np.float64],
     integration: Integration = "move_then_turn",
 ) -> NDArray[np.float64]:
     """Poses reached by holding each candidate (v, omega) constant from ``state``.
@@ -84,7 +86,9 @@ def rollout(
 
 
 def rollout_controls(
-    state: RobotState, controls: NDArray[np.float64], time_axis: NDArray[np.float64],
+    state: RobotState,
+    controls: NDArray[np.float64],
+    time_axis: NDArray[np.float64],
     integration: Integration = "move_then_turn",
 ) -> NDArray[np.float64]:
     """Poses reached by applying each candidate's control sequence from ``state``.

@@ -31,7 +31,7 @@ class DynamicWindow:
     omega_high: float
 
     @classmethod
-    def reachable(cls, state: RobotState, limits: RobotLimits, control_period_s: float) -> "DynamicWindow":
+    def reachable(cls, state: RobotState, limits: RobotLimits, control_period_s: float) -> DynamicWindow:
         """The window reachable from ``state`` in ``control_period_s`` seconds.
 
         A state whose velocity lies further outside the limits than one period can
@@ -48,7 +48,7 @@ class DynamicWindow:
         return cls(v_low, v_high, w_low, w_high)
 
     @classmethod
-    def whole_box(cls, limits: RobotLimits) -> "DynamicWindow":
+    def whole_box(cls, limits: RobotLimits) -> DynamicWindow:
         """Every velocity the limits allow, [v_min, v_max] x [-omega_max, omega_max], with
         no acceleration bound: Hahn 2025's Eq. 4 as printed (an ideal actuator that reaches
         any command within one control period)."""
@@ -88,8 +88,14 @@ class DynamicWindow:
 
 @functools.lru_cache(maxsize=8)
 def _grid(
-    v_low: float, v_high: float, w_low: float, w_high: float, linear_samples: int, angular_samples: int,
-    v_now: float | None, w_now: float | None,
+    v_low: float,
+    v_high: float,
+    w_low: float,
+    w_high: float,
+    linear_samples: int,
+    angular_samples: int,
+    v_now: float | None,
+    w_now: float | None,
 ) -> NDArray[np.float64]:
     v = _axis(v_low, v_high, linear_samples, [] if v_now is None else [v_now])
     w = _axis(w_low, w_high, angular_samples, [0.0] + ([] if w_now is None else [w_now]))

@@ -61,7 +61,9 @@ class Budget:
             if value is None:
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise NavkitError(f"Budget: {name} ({flag}): expected a finite number of seconds > 0, or None, found {value!r}")
+                raise NavkitError(
+                    f"Budget: {name} ({flag}): expected a finite number of seconds > 0, or None, found {value!r}"
+                )
 
     @property
     def active(self) -> bool:
@@ -253,7 +255,6 @@ class EpisodeWatch:
 
     def _arm_off(self) -> None:
         if self._signal:
-
             signal.setitimer(signal.ITIMER_REAL, 0.0)
 
     def overrun(self, alarm: BudgetAlarm) -> BudgetExceeded:
@@ -280,15 +281,25 @@ class EpisodeWatch:
 
     def _tick_text(self, took: float, times: Mapping[str, float], stopped: bool) -> str:
         budget = f"{self.budget.tick_s:g} s (--tick-timeout)"
-        what = (f"ran past its budget of {budget} and was stopped after {_seconds(took)}" if stopped else
-                f"took {_seconds(took)}, more than its budget of {budget}")
+        what = (
+            f"ran past its budget of {budget} and was stopped after {_seconds(took)}"
+            if stopped
+            else f"took {_seconds(took)}, more than its budget of {budget}"
+        )
         return f"{self.episode}: the tick at t={self.tick_now_s:.3f} s {what}; the most of it: {self._slowest(times, took)}"
 
     def _episode_text(self, took: float, times: Mapping[str, float], stopped: bool) -> str:
         budget = f"{self.budget.episode_s:g} s (--episode-timeout)"
         ticks = f"{self.ticks} whole tick{'' if self.ticks == 1 else 's'}"
-        at = f"in the tick at t={self.tick_now_s:.3f} s, after {ticks}" if self.tick_now_s is not None else "before its first tick"
-        what = (f"ran past its budget of {budget} and was stopped {at}" if stopped else
-                f"took {_seconds(took)} by the end of the tick at t={self.tick_now_s:.3f} s ({ticks}), "
-                f"more than its budget of {budget}")
+        at = (
+            f"in the tick at t={self.tick_now_s:.3f} s, after {ticks}"
+            if self.tick_now_s is not None
+            else "before its first tick"
+        )
+        what = (
+            f"ran past its budget of {budget} and was stopped {at}"
+            if stopped
+            else f"took {_seconds(took)} by the end of the tick at t={self.tick_now_s:.3f} s ({ticks}), "
+            f"more than its budget of {budget}"
+        )
         return f"{self.episode}: the episode {what}; the most of it: {self._slowest(times, took)}"

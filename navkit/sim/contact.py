@@ -25,7 +25,10 @@ counts the ticks that start so, and a contact at a commanded speed below it is a
 
 
 def closest_approach(
-    robot_start: NDArray[np.float64], robot_end: NDArray[np.float64], obstacle_start: NDArray[np.float64], obstacle_end: NDArray[np.float64]
+    robot_start: NDArray[np.float64],
+    robot_end: NDArray[np.float64],
+    obstacle_start: NDArray[np.float64],
+    obstacle_end: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Least centre distance during one tick between the robot and each obstacle, both moving
     linearly: robot (2,) -> (2,), obstacles (M, 2) -> (M, 2). Returns the distances (M,) [m]
@@ -40,7 +43,10 @@ def closest_approach(
 
 
 def first_contact_fraction(
-    robot_start: NDArray[np.float64], robot_end: NDArray[np.float64], obstacle_start: NDArray[np.float64], obstacle_end: NDArray[np.float64],
+    robot_start: NDArray[np.float64],
+    robot_end: NDArray[np.float64],
+    obstacle_start: NDArray[np.float64],
+    obstacle_end: NDArray[np.float64],
     contact_m: float,
 ) -> float:
     """The first fraction of a tick in [0, 1] at which the centre distance of the robot and one
@@ -77,7 +83,9 @@ def arena_exit_fraction(
     return float(np.clip(fractions.min(), 0.0, 1.0))
 
 
-def _static_contact_fraction(start: NDArray[np.float64], end: NDArray[np.float64], radius_m: float, geometry: Any) -> float:
+def _static_contact_fraction(
+    start: NDArray[np.float64], end: NDArray[np.float64], radius_m: float, geometry: Any
+) -> float:
     """The first fraction of a tick at which the robot, moving start -> end, comes within
     ``radius_m`` of the static geometry: the first of 65 evenly spaced fractions (and the swept
     segment's closest point) inside, refined by bisection against the one before it."""
@@ -141,8 +149,20 @@ def contact_fault(robot_speed_m_s: float, robot_closing_m_s: float) -> str:
 
 
 def contact_record(
-    *, now: float, dt: float, tick: int, theta: float, v: float, start: NDArray[np.float64], end: NDArray[np.float64],
-    radius_m: float, motion: ObstacleMotion, obstacle: int | None, geometry: Any, decision: Any, ticks_without_admissible: int,
+    *,
+    now: float,
+    dt: float,
+    tick: int,
+    theta: float,
+    v: float,
+    start: NDArray[np.float64],
+    end: NDArray[np.float64],
+    radius_m: float,
+    motion: ObstacleMotion,
+    obstacle: int | None,
+    geometry: Any,
+    decision: Any,
+    ticks_without_admissible: int,
 ) -> dict[str, Any]:
     """The record of a contact that began during tick ``tick``: with obstacle row ``obstacle``,
     or with the static geometry if None (see docs/formats.md, ``contacts``).

@@ -47,8 +47,6 @@ from navkit.sim.trace import EpisodeTrace, PlanningTimes
 OUTCOMES = ("goal", "collision", "timeout")
 
 
-
-
 @dataclass(frozen=True)
 class EpisodeResult:
     """Metrics of one episode (``metrics``, reproducible to the bit for one seed and
@@ -64,7 +62,9 @@ def _sensor_chain(scenario: Scenario, registry: ComponentRegistry) -> list[tuple
     chain = []
     for spec in scenario.sensors:
         info = registry.get("sensor", spec.name)
-        chain.append((spec.label, build(info.target, spec.params, scenario.source, spec.key_path, f"sensor {spec.name!r}")))
+        chain.append(
+            (spec.label, build(info.target, spec.params, scenario.source, spec.key_path, f"sensor {spec.name!r}"))
+        )
     return chain
 
 
@@ -99,7 +99,9 @@ def run_episode(
     trace is written out tick by tick, and a tick's decision is dropped at the next. Only
     ``contacts`` grows, by one record per contact begun (docs/memory.md).
     """
-    arguments = dict(seed=seed, motion=motion, plugins=plugins, planner_name=planner_name, record=record, progress=progress)
+    arguments = dict(
+        seed=seed, motion=motion, plugins=plugins, planner_name=planner_name, record=record, progress=progress
+    )
     if budget is None or not budget.active:
         return _run_episode(scenario, planner, registry, watch=UNTIMED, **arguments)
 
@@ -121,13 +123,23 @@ def run_episode(
 
 
 def _run_episode(
-    scenario: Scenario, planner: LocalPlanner, registry: ComponentRegistry, *, seed: int, motion: ObstacleMotion | None,
-    plugins: Plugins | None, planner_name: str, record: bool, progress: Callable[[int, int], None] | None,
+    scenario: Scenario,
+    planner: LocalPlanner,
+    registry: ComponentRegistry,
+    *,
+    seed: int,
+    motion: ObstacleMotion | None,
+    plugins: Plugins | None,
+    planner_name: str,
+    record: bool,
+    progress: Callable[[int, int], None] | None,
     watch: EpisodeWatch | Untimed,
 ) -> EpisodeResult:
     """:func:`run_episode`, its parts timed by ``watch`` (:data:`navkit.sim.budget.UNTIMED`: not timed)."""
     if motion is None:
-        motion = watch.call("the motion models generating the obstacle motion", generate_obstacle_motion, scenario, registry, seed)
+        motion = watch.call(
+            "the motion models generating the obstacle motion", generate_obstacle_motion, scenario, registry, seed
+        )
     robot = scenario.robot
     limits = robot.limits
     dt = scenario.control_period_s
@@ -146,8 +158,10 @@ def _run_episode(
     if planner.predictor.needs_truth:
         if crowds is not None:
             labels = ", ".join(f"{g.label} ({g.model.name})" for g in motion.reactive)
-            raise NavkitError(f"predictor {planner.predictor.name!r} reads the true future, which {scenario.source} does not have "
-                              f"before the episode: {labels} react to the robot as it drives")
+            raise NavkitError(
+                f"predictor {planner.predictor.name!r} reads the true future, which {scenario.source} does not have "
+                f"before the episode: {labels} react to the robot as it drives"
+            )
         planner.predictor.use_truth(motion)
     if plugins is not None:
         plugins.episode_start(scenario=scenario.name, planner=planner_name, seed=seed)
@@ -161,11 +175,15 @@ def _run_episode(
     arena_high = np.array([scenario.arena.x[1], scenario.arena.y[1]])
 
     # How each sensor is named, in an error and in a budget's message.
-    sensor_names = [f"sensor {spec.label!r} (plugin {registry.get('sensor', spec.name).plugin!r})" for spec in scenario.sensors]
+    sensor_names = [
+        f"sensor {spec.label!r} (plugin {registry.get('sensor', spec.name).plugin!r})" for spec in scenario.sensors
+    ]
     observer_name = "the observers' tick hook"
     if plugins is not None and watch is not UNTIMED:  # named with their plugins in a budget's message
         observers = sorted({impl.plugin_name for impl in plugins.manager.hook.tick.get_hookimpls()})
-        observer_name = f"the observers' tick hook (plugin{'s' if len(observers) > 1 else ''} {', '.join(map(repr, observers))})"
+        observer_name = (
+            f"the observers' tick hook (plugin{'s' if len(observers) > 1 else ''} {', '.join(map(repr, observers))})"
+        )
 
     for i in range(scenario.n_ticks):
         now = i * dt
@@ -212,18 +230,38 @@ def _run_episode(
             nearest_static = float(shapely.distance(swept, geometry)) - limits.radius_m
         nearest = min(nearest_obstacle, nearest_static)
         if metrics.cleared(nearest, limits.d_safe):
-            metrics.touched(contact_record(
-                now=now, dt=dt, tick=i, theta=state.theta, v=v, start=start, end=end, radius_m=limits.radius_m, motion=motion,
-                obstacle=closest_row if nearest_obstacle <= nearest_static else None, geometry=geometry,
-                decision=decision, ticks_without_admissible=metrics.no_admissible_run,
-            ))
+            metrics.touched(
+                contact_record(
+                    now=now,
+                    dt=dt,
+                    tick=i,
+                    theta=state.theta,
+                    v=v,
+                    start=start,
+                    end=end,
+                    radius_m=limits.radius_m,
+                    motion=motion,
+                    obstacle=closest_row if nearest_obstacle <= nearest_static else None,
+                    geometry=geometry,
+                    decision=decision,
+                    ticks_without_admissible=metrics.no_admissible_run,
+                )
+            )
 
         if trace is not None:
             trace.append(
-                time_s=now, robot=np.array([state.x, state.y, state.theta, state.v, state.omega]), command=(v, omega),
-                braking=decision.braking, fallback=decision.fallback, admissible=n_admissible, true_positions=motion.positions[:, i],
-                observed_ids=observed.ids, observed_positions=observed.positions,
-                predicted_ids=decision.prediction.ids, predicted_positions=decision.prediction.positions, nearest_surface_m=nearest,
+                time_s=now,
+                robot=np.array([state.x, state.y, state.theta, state.v, state.omega]),
+                command=(v, omega),
+                braking=decision.braking,
+                fallback=decision.fallback,
+                admissible=n_admissible,
+                true_positions=motion.positions[:, i],
+                observed_ids=observed.ids,
+                observed_positions=observed.positions,
+                predicted_ids=decision.prediction.ids,
+                predicted_positions=decision.prediction.positions,
+                nearest_surface_m=nearest,
             )
 
         metrics.moved(v, omega)

@@ -108,7 +108,9 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
     for g, group in enumerate(scenario.obstacles):
         where = f"obstacles[{g}]"
         info = registry.get("motion_model", group.motion.name)
-        model: MotionModel = build(info.target, group.motion.params, scenario.source, f"{where}.motion", f"motion model {group.motion.name!r}")
+        model: MotionModel = build(
+            info.target, group.motion.params, scenario.source, f"{where}.motion", f"motion model {group.motion.name!r}"
+        )
         if info.target.supplies_starts:
             starts = None
         elif group.positions:
@@ -119,31 +121,53 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
             continue  # an empty group (count = 0): no obstacle; the later groups keep their indices g and streams
         m_hint = 0 if starts is None else len(starts)
         world = {
-            "arena": arena, "radii": np.full(m_hint, group.radius_m), "scenario_dir": str(Path(scenario.source).parent),
+            "arena": arena,
+            "radii": np.full(m_hint, group.radius_m),
+            "scenario_dir": str(Path(scenario.source).parent),
             "robot_start": scenario.robot.start,
         }
         if info.target.reactive:  # stepped inside each episode: the start now, the rest then
             if starts is None:
-                raise PluginError(f"motion model {group.motion.name!r} (plugin {info.plugin!r}) is reactive and supplies its own starts: "
-                                  "not supported (a reactive group starts from positions or count)")
+                raise PluginError(
+                    f"motion model {group.motion.name!r} (plugin {info.plugin!r}) is reactive and supplies its own starts: "
+                    "not supported (a reactive group starts from positions or count)"
+                )
             positions = np.full((len(starts), len(times), 2), np.nan)
             positions[:, 0] = starts
             if not group.positions:
                 placed.extend((p, group.radius_m) for p in starts)
-            reactive.append(ReactiveGroup(g, f"{where}.motion", slice(offset, offset + len(starts)), model, starts,
-                                          np.full(len(starts), group.radius_m), (seed, *motion_key(g)), info.plugin))
+            reactive.append(
+                ReactiveGroup(
+                    g,
+                    f"{where}.motion",
+                    slice(offset, offset + len(starts)),
+                    model,
+                    starts,
+                    np.full(len(starts), group.radius_m),
+                    (seed, *motion_key(g)),
+                    info.plugin,
+                )
+            )
             all_positions.append(positions)
             all_radii.append(np.full(len(starts), group.radius_m))
             offset += len(starts)
             continue
         rng = stream(seed, motion_key(g))
-        positions = np.asarray(plugin_call(
-            f"motion model {group.motion.name!r} (plugin {info.plugin!r}) at {scenario.source}: {where}", "generate", None,
-            lambda: model.generate(starts, times, rng, **world), passes=(ConfigError, PluginError),
-        ), dtype=float)
+        positions = np.asarray(
+            plugin_call(
+                f"motion model {group.motion.name!r} (plugin {info.plugin!r}) at {scenario.source}: {where}",
+                "generate",
+                None,
+                lambda: model.generate(starts, times, rng, **world),
+                passes=(ConfigError, PluginError),
+            ),
+            dtype=float,
+        )
         m = positions.shape[0] if positions.ndim == 3 else -1
         if positions.shape != (m, len(times), 2) or (starts is not None and m != len(starts)):
-            raise PluginError(f"motion model {group.motion.name!r} (plugin {info.plugin!r}) returned shape {positions.shape}, expected ({m_hint or 'M'}, {len(times)}, 2)")
+            raise PluginError(
+                f"motion model {group.motion.name!r} (plugin {info.plugin!r}) returned shape {positions.shape}, expected ({m_hint or 'M'}, {len(times)}, 2)"
+            )
         if starts is not None and not group.positions:
             placed.extend((p, group.radius_m) for p in starts)
         all_positions.append(positions)
@@ -165,7 +189,9 @@ class Crowds:
     (scripted and reactive) and the static geometry as they are at the tick, and all move
     at once."""
 
-    def __init__(self, scenario: Scenario, motion: ObstacleMotion, positions: NDArray[np.float64], geometry: Any) -> None:
+    def __init__(
+        self, scenario: Scenario, motion: ObstacleMotion, positions: NDArray[np.float64], geometry: Any
+    ) -> None:
         self.scenario, self.motion, self.positions, self.geometry = scenario, motion, positions, geometry
         self.period = scenario.control_period_s
         self.arena = scenario.arena.polygon  # built once: the property makes a new polygon each call
@@ -173,11 +199,24 @@ class Crowds:
         self.crowds = []
         for group in motion.reactive:
             who = f"{group.who} at {scenario.source}: {group.label}"  # in errors
-            crowd = plugin_call(who, "start", None, lambda: group.model.start(
-                group.starts.copy(), stream(group.stream[0], group.stream[1:]), radii=group.radii, period_s=self.period, arena=self.arena,
-                static_geometry=geometry, scenario_dir=str(Path(scenario.source).parent),
-            ), passes=(ConfigError, PluginError))
-            others = np.setdiff1d(everyone, everyone[group.rows])  # the rows of every other group, fixed for the episode
+            crowd = plugin_call(
+                who,
+                "start",
+                None,
+                lambda: group.model.start(
+                    group.starts.copy(),
+                    stream(group.stream[0], group.stream[1:]),
+                    radii=group.radii,
+                    period_s=self.period,
+                    arena=self.arena,
+                    static_geometry=geometry,
+                    scenario_dir=str(Path(scenario.source).parent),
+                ),
+                passes=(ConfigError, PluginError),
+            )
+            others = np.setdiff1d(
+                everyone, everyone[group.rows]
+            )  # the rows of every other group, fixed for the episode
             self.crowds.append((group, crowd, others, self.motion.radii[others], who, f"{group.who} at {group.label}"))
 
     def step(self, tick: int, robot: RobotState | None, watch: EpisodeWatch | Untimed = UNTIMED) -> None:
@@ -189,13 +228,24 @@ class Crowds:
         velocities = np.where(np.isfinite(before), (here - before) / self.period, 0.0)
         for group, crowd, others, others_radii, who, part in self.crowds:
             view = CrowdView(
-                now, self.period, here[group.rows], velocities[group.rows], robot, self.scenario.robot.radius_m,
-                here[others], velocities[others], others_radii, self.geometry, self.arena,
+                now,
+                self.period,
+                here[group.rows],
+                velocities[group.rows],
+                robot,
+                self.scenario.robot.radius_m,
+                here[others],
+                velocities[others],
+                others_radii,
+                self.geometry,
+                self.arena,
             )
             moved = np.asarray(plugin_call(who, "step", now, watch.call, part, crowd.step, view), dtype=float)
             if moved.shape != (group.rows.stop - group.rows.start, 2):
-                raise PluginError(f"{group.who}: step returned shape {moved.shape}, expected "
-                                  f"({group.rows.stop - group.rows.start}, 2)")
+                raise PluginError(
+                    f"{group.who}: step returned shape {moved.shape}, expected "
+                    f"({group.rows.stop - group.rows.start}, 2)"
+                )
             self.positions[group.rows, tick + 1] = moved
 
 
@@ -232,7 +282,8 @@ def _spawn(scenario, group, placed, rng, geometry, where) -> NDArray[np.float64]
         attempts += 1
         if attempts > 20000:
             raise ConfigError(
-                scenario.source, where,
+                scenario.source,
+                where,
                 f"could not place {group.count} obstacles of radius {group.radius_m} m with min_start_gap_m = {group.min_start_gap_m} in the spawn region; "
                 f"placed {len(starts)}: enlarge the region or lower the count or the gap",
             )
@@ -240,7 +291,10 @@ def _spawn(scenario, group, placed, rng, geometry, where) -> NDArray[np.float64]
         gap = np.hypot(p[0] - centres[:n, 0], p[1] - centres[:n, 1]) - radii[:n] - group.radius_m
         if np.any(gap < group.min_start_gap_m):
             continue
-        if geometry is not None and shapely.distance(shapely.Point(p), geometry) < group.radius_m + group.min_start_gap_m:
+        if (
+            geometry is not None
+            and shapely.distance(shapely.Point(p), geometry) < group.radius_m + group.min_start_gap_m
+        ):
             continue
         starts.append(p)
         centres[n], radii[n] = p, group.radius_m
@@ -299,6 +353,12 @@ def replay_start_times(scenario: Scenario, registry: ComponentRegistry, seed: in
         target = registry.get("motion_model", group.motion.name).target
         if not callable(getattr(target, "start_time_s", None)):
             continue
-        model = build(target, group.motion.params, scenario.source, f"obstacles[{g}].motion", f"motion model {group.motion.name!r}")
+        model = build(
+            target,
+            group.motion.params,
+            scenario.source,
+            f"obstacles[{g}].motion",
+            f"motion model {group.motion.name!r}",
+        )
         out[g] = model.start_time_s(times, stream(seed, motion_key(g)), **world)
     return out

@@ -111,9 +111,13 @@ def seed_range_problem(base_seed: int, trials: int = 1) -> str | None:
     last = base_seed + trials - 1
     if last > MAX_SEED:
         which = f"seed {base_seed}" if trials == 1 else f"the last trial's seed {base_seed} + {trials} - 1 = {last}"
-        return (f"expected seeds of at most {MAX_SEED} (2**53 - 1, the largest whole number every output stores "
-                f"exactly), found {which}")
+        return (
+            f"expected seeds of at most {MAX_SEED} (2**53 - 1, the largest whole number every output stores "
+            f"exactly), found {which}"
+        )
     return None
+
+
 """The largest |heading_rad| [rad] a scenario may give. The simulator integrates the heading
 as given and never wraps it, so a larger one is refused rather than wrapped: no start pose
 needs it, and a slip of the pen (a lost decimal point, a wrong exponent) gives it."""
@@ -290,8 +294,18 @@ def obstacle_free_time_s(scenario: Scenario) -> float:
 
 
 SCENARIO_KEYS = (
-    "name", "description", "seed", "control_period_s", "time_limit_s", "goal_tolerance_m", "stop_on_collision",
-    "arena", "robot", "static", "obstacles", "sensors",
+    "name",
+    "description",
+    "seed",
+    "control_period_s",
+    "time_limit_s",
+    "goal_tolerance_m",
+    "stop_on_collision",
+    "arena",
+    "robot",
+    "static",
+    "obstacles",
+    "sensors",
 )
 _GROUP_KEYS = ("motion", "radius_m", "positions", "count", "spawn", "min_start_gap_m")
 
@@ -308,7 +322,11 @@ def resolve_scenario_source(name_or_path: str | Path, registry: ComponentRegistr
         return Path(text)
     names = registry.names("scenario")
     if text not in names:
-        raise ConfigError(text, "", f"unknown scenario{did_you_mean(text, names)}; registered scenarios: {', '.join(names) or '(none)'}; or give the path of a .toml file")
+        raise ConfigError(
+            text,
+            "",
+            f"unknown scenario{did_you_mean(text, names)}; registered scenarios: {', '.join(names) or '(none)'}; or give the path of a .toml file",
+        )
     return Path(str(registry.get("scenario", text).target))
 
 
@@ -318,13 +336,19 @@ def load_scenario(name_or_path: str | Path, registry: ComponentRegistry) -> Scen
     return scenario_from_table(read_toml(path), registry, source=str(path), default_name=path.stem)
 
 
-def _number(table: Mapping[str, Any], key: str, source: str, default: Any, kind: type = float, positive: bool = True) -> Any:
+def _number(
+    table: Mapping[str, Any], key: str, source: str, default: Any, kind: type = float, positive: bool = True
+) -> Any:
     if key not in table:
         if default is None:
             raise ConfigError(source, key, f"missing; expected {'an integer' if kind is int else 'a number'}")
         return default
     value = table[key]
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) if kind is float else isinstance(value, int) and not isinstance(value, bool)
+    ok = (
+        isinstance(value, (int, float)) and not isinstance(value, bool)
+        if kind is float
+        else isinstance(value, int) and not isinstance(value, bool)
+    )
     if not ok or (kind is float and not math.isfinite(value)) or (positive and not value > 0):
         expected = ("a positive " if positive else "a ") + ("integer" if kind is int else "finite number")
         raise ConfigError(source, key, f"expected {expected}, found {value!r}")
@@ -348,10 +372,15 @@ def scenario_from_table(
     period = _number(table, "control_period_s", source, 0.1)
     time_limit = _number(table, "time_limit_s", source, None)
     if time_limit < period:
-        raise ConfigError(source, "time_limit_s", f"expected at least one control period (control_period_s = {period} s), found {time_limit} s")
+        raise ConfigError(
+            source,
+            "time_limit_s",
+            f"expected at least one control period (control_period_s = {period} s), found {time_limit} s",
+        )
     if time_limit / period > MAX_EPISODE_TICKS:
         raise ConfigError(
-            source, "time_limit_s",
+            source,
+            "time_limit_s",
             f"expected at most {MAX_EPISODE_TICKS} control periods of {period} s ({MAX_EPISODE_TICKS * period:g} s), "
             f"found {time_limit:g} s (an episode's trace keeps every tick)",
         )
@@ -360,19 +389,42 @@ def scenario_from_table(
     if not isinstance(stop, bool):
         raise ConfigError(source, "stop_on_collision", f"expected true or false, found {stop!r}")
     if "arena" not in table:
-        raise ConfigError(source, "arena", "missing; expected a table with x = [low, high] and y = [low, high] in metres")
+        raise ConfigError(
+            source, "arena", "missing; expected a table with x = [low, high] and y = [low, high] in metres"
+        )
     arena = build(Range, table["arena"], source, "arena", "[arena]")
     if "robot" not in table:
         raise ConfigError(source, "robot", "missing; expected a table with at least start and goal")
     robot = build(RobotSpec, table["robot"], source, "robot", "[robot]")
     _check_heading(robot.heading_rad, source)
-    static = tuple(build(StaticObject, item, source, f"static[{i}]", "a static object") for i, item in enumerate(_array(table, "static", source)))
-    groups = tuple(_group(item, registry, source, f"obstacles[{i}]") for i, item in enumerate(_array(table, "obstacles", source)))
+    static = tuple(
+        build(StaticObject, item, source, f"static[{i}]", "a static object")
+        for i, item in enumerate(_array(table, "static", source))
+    )
+    groups = tuple(
+        _group(item, registry, source, f"obstacles[{i}]") for i, item in enumerate(_array(table, "obstacles", source))
+    )
     sensor_tables = _array(table, "sensors", source) or [{"name": "perfect"}]
-    sensors = tuple(component_spec_from_value(item, "sensor", registry, source, f"sensors[{i}]") for i, item in enumerate(sensor_tables))
+    sensors = tuple(
+        component_spec_from_value(item, "sensor", registry, source, f"sensors[{i}]")
+        for i, item in enumerate(sensor_tables)
+    )
 
     scenario = Scenario(
-        name, source, description, seed, period, time_limit, tolerance, arena, robot, static, groups, sensors, stop, dict(table)
+        name,
+        source,
+        description,
+        seed,
+        period,
+        time_limit,
+        tolerance,
+        arena,
+        robot,
+        static,
+        groups,
+        sensors,
+        stop,
+        dict(table),
     )
     check_obstacle_count(scenario)
     _check_geometry(scenario, source)
@@ -387,18 +439,26 @@ def scenario_table(scenario: Scenario, registry: ComponentRegistry) -> dict[str,
     relative to the original file's folder."""
 
     def fields(value: Any, skip: tuple[str, ...] = ()) -> dict[str, Any]:
-        return {f.name: plain_value(getattr(value, f.name)) for f in dataclasses.fields(value)
-                if f.name not in skip and getattr(value, f.name) is not None}
+        return {
+            f.name: plain_value(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if f.name not in skip and getattr(value, f.name) is not None
+        }
 
     def static(item: StaticObject) -> dict[str, Any]:
         shape = next(k for k in ("box", "polygon", "wall") if getattr(item, k))
-        return {shape: plain_value(getattr(item, shape)), **({"thickness_m": item.thickness_m} if shape == "wall" else {})}
+        return {
+            shape: plain_value(getattr(item, shape)),
+            **({"thickness_m": item.thickness_m} if shape == "wall" else {}),
+        }
 
     def group(item: ObstacleGroup) -> dict[str, Any]:
         table: dict[str, Any] = {"radius_m": item.radius_m}
         if item.positions:
             table["positions"] = plain_value(item.positions)
-        if item.count or (not item.positions and not registry.get("motion_model", item.motion.name).target.supplies_starts):
+        if item.count or (
+            not item.positions and not registry.get("motion_model", item.motion.name).target.supplies_starts
+        ):
             table["count"] = item.count  # 0 for an empty group
         if item.spawn is not None:
             table["spawn"] = fields(item.spawn)
@@ -407,10 +467,15 @@ def scenario_table(scenario: Scenario, registry: ComponentRegistry) -> dict[str,
         return table
 
     table: dict[str, Any] = {
-        "name": scenario.name, "description": scenario.description, "seed": scenario.seed,
-        "control_period_s": scenario.control_period_s, "time_limit_s": scenario.time_limit_s,
-        "goal_tolerance_m": scenario.goal_tolerance_m, "stop_on_collision": scenario.stop_on_collision,
-        "arena": fields(scenario.arena), "robot": fields(scenario.robot),
+        "name": scenario.name,
+        "description": scenario.description,
+        "seed": scenario.seed,
+        "control_period_s": scenario.control_period_s,
+        "time_limit_s": scenario.time_limit_s,
+        "goal_tolerance_m": scenario.goal_tolerance_m,
+        "stop_on_collision": scenario.stop_on_collision,
+        "arena": fields(scenario.arena),
+        "robot": fields(scenario.robot),
     }
     if scenario.static:
         table["static"] = [static(item) for item in scenario.static]
@@ -440,7 +505,8 @@ def check_obstacle_count(scenario: Scenario) -> None:
     if sum(counts) > MAX_OBSTACLES:
         groups = ", ".join(f"obstacles[{g}]: {n}" for g, n in enumerate(counts) if n)
         raise ConfigError(
-            scenario.source, "obstacles",
+            scenario.source,
+            "obstacles",
             f"expected at most {MAX_OBSTACLES:,} obstacles (navkit.sim.scenario.MAX_OBSTACLES), found {sum(counts):,} ({groups})",
         )
 
@@ -459,7 +525,8 @@ def check_motion_size(scenario: Scenario) -> None:
     size = count * instants * 16
     if size > MAX_MOTION_BYTES:
         raise ConfigError(
-            scenario.source, "obstacles",
+            scenario.source,
+            "obstacles",
             f"{count} obstacles over {instants} instants (time_limit_s = {scenario.time_limit_s:g} s at "
             f"{scenario.control_period_s:g} s) need {size / 1024**3:.1f} GiB of positions per trial; the limit is "
             f"{MAX_MOTION_BYTES / 1024**3:.0f} GiB: fewer obstacles or a shorter time limit",
@@ -471,7 +538,8 @@ def _check_heading(heading_rad: float, source: str) -> None:
         raise ConfigError(source, "robot.heading_rad", f"expected a finite heading in radians, found {heading_rad!r}")
     if abs(heading_rad) > MAX_ABS_HEADING_RAD:
         raise ConfigError(
-            source, "robot.heading_rad",
+            source,
+            "robot.heading_rad",
             f"expected a heading of at most {MAX_ABS_HEADING_RAD:.0f} rad in magnitude (write it in [-pi, pi)), found {heading_rad!r}",
         )
 
@@ -488,7 +556,11 @@ def _group(item: Any, registry: ComponentRegistry, source: str, key_path: str) -
         raise ConfigError(source, key_path, f"expected a table, found {item!r}")
     check_keys(item, _GROUP_KEYS, source, key_path)
     if "motion" not in item:
-        raise ConfigError(source, f"{key_path}.motion", f"missing; expected a table naming a motion model: {', '.join(registry.names('motion_model'))}")
+        raise ConfigError(
+            source,
+            f"{key_path}.motion",
+            f"missing; expected a table naming a motion model: {', '.join(registry.names('motion_model'))}",
+        )
     motion = component_spec_from_value(item["motion"], "motion_model", registry, source, f"{key_path}.motion")
     rest = {k: v for k, v in item.items() if k not in ("motion", "spawn")}
     group = build(_GroupFields, rest, source, key_path, "an obstacle group")
@@ -497,12 +569,20 @@ def _group(item: Any, registry: ComponentRegistry, source: str, key_path: str) -
     model = registry.get("motion_model", motion.name).target
     supplies_starts = getattr(model, "supplies_starts", False)
     if group.positions and group.count:
-        raise ConfigError(source, key_path, "give either positions (explicit starts) or count (random starts), not both")
+        raise ConfigError(
+            source, key_path, "give either positions (explicit starts) or count (random starts), not both"
+        )
     # count = 0, written, is an empty group (a sweep over crowd sizes may include none); left out, nothing says where.
     if not supplies_starts and not group.positions and "count" not in item:
-        raise ConfigError(source, key_path, f"expected positions = [[x, y], ...] or count = N; motion model {motion.name!r} needs starts")
+        raise ConfigError(
+            source,
+            key_path,
+            f"expected positions = [[x, y], ...] or count = N; motion model {motion.name!r} needs starts",
+        )
     if supplies_starts and (group.positions or "count" in item):
-        raise ConfigError(source, key_path, f"motion model {motion.name!r} supplies its own starts: remove positions and count")
+        raise ConfigError(
+            source, key_path, f"motion model {motion.name!r} supplies its own starts: remove positions and count"
+        )
     return ObstacleGroup(motion, group.radius_m, group.positions, group.count, spawn, group.min_start_gap_m)
 
 
@@ -528,15 +608,25 @@ def _check_geometry(scenario: Scenario, source: str) -> None:
     for key in ("start", "goal"):
         point = shapely.Point(getattr(robot, key))
         if not arena.contains(point):
-            raise ConfigError(source, f"robot.{key}", f"expected a point inside the arena x={list(scenario.arena.x)}, y={list(scenario.arena.y)}, found {list(getattr(robot, key))}")
+            raise ConfigError(
+                source,
+                f"robot.{key}",
+                f"expected a point inside the arena x={list(scenario.arena.x)}, y={list(scenario.arena.y)}, found {list(getattr(robot, key))}",
+            )
     if np.hypot(*(np.asarray(robot.start) - np.asarray(robot.goal))) <= scenario.goal_tolerance_m:
-        raise ConfigError(source, "robot.goal", f"the goal {list(robot.goal)} lies within goal_tolerance_m = {scenario.goal_tolerance_m} m of the start {list(robot.start)}: nothing to drive")
+        raise ConfigError(
+            source,
+            "robot.goal",
+            f"the goal {list(robot.goal)} lies within goal_tolerance_m = {scenario.goal_tolerance_m} m of the start {list(robot.start)}: nothing to drive",
+        )
     geometry = scenario.static_geometry
     if geometry is not None:
         for key in ("start", "goal"):
             point = shapely.Point(getattr(robot, key))
             if shapely.distance(point, geometry) <= robot.radius_m:
-                raise ConfigError(source, f"robot.{key}", f"the robot at {list(getattr(robot, key))} overlaps static geometry")
+                raise ConfigError(
+                    source, f"robot.{key}", f"the robot at {list(getattr(robot, key))} overlaps static geometry"
+                )
     starts: list[tuple[str, np.ndarray, float]] = []
     for g, group in enumerate(scenario.obstacles):
         for j, position in enumerate(group.positions):
@@ -546,21 +636,37 @@ def _check_geometry(scenario: Scenario, source: str) -> None:
                 raise ConfigError(source, where, f"expected a finite position [x, y] in metres, found {list(position)}")
             gap = float(np.hypot(*(p - np.asarray(robot.start)))) - robot.radius_m - group.radius_m
             if gap <= 0:
-                raise ConfigError(source, where, f"obstacle at {list(position)} overlaps the robot's start {list(robot.start)} (surface gap {gap:.3f} m)")
+                raise ConfigError(
+                    source,
+                    where,
+                    f"obstacle at {list(position)} overlaps the robot's start {list(robot.start)} (surface gap {gap:.3f} m)",
+                )
             gap = float(np.hypot(*(p - np.asarray(robot.goal)))) - robot.radius_m - group.radius_m
             if gap <= 0:
-                raise ConfigError(source, where, f"obstacle at {list(position)} overlaps the robot's goal {list(robot.goal)} (surface gap {gap:.3f} m)")
+                raise ConfigError(
+                    source,
+                    where,
+                    f"obstacle at {list(position)} overlaps the robot's goal {list(robot.goal)} (surface gap {gap:.3f} m)",
+                )
             for other_where, q, radius in starts:
                 gap = float(np.hypot(*(p - q))) - radius - group.radius_m
                 if gap <= 0:
-                    raise ConfigError(source, where, f"obstacle at {list(position)} overlaps the one at {other_where} (surface gap {gap:.3f} m)")
+                    raise ConfigError(
+                        source,
+                        where,
+                        f"obstacle at {list(position)} overlaps the one at {other_where} (surface gap {gap:.3f} m)",
+                    )
             starts.append((where, p, group.radius_m))
         if group.spawn is not None and not arena.contains(group.spawn.polygon):
             raise ConfigError(source, f"obstacles[{g}].spawn", "expected a region inside the arena")
         region = group.spawn or scenario.arena
         if group.count and min(region.x[1] - region.x[0], region.y[1] - region.y[0]) <= 2 * group.radius_m:
             where = f"obstacles[{g}].spawn" if group.spawn is not None else "arena"
-            raise ConfigError(source, where, f"expected a region wider than an obstacle ({2 * group.radius_m} m) on both axes to place random starts in, found x = {list(region.x)}, y = {list(region.y)}")
+            raise ConfigError(
+                source,
+                where,
+                f"expected a region wider than an obstacle ({2 * group.radius_m} m) on both axes to place random starts in, found x = {list(region.x)}, y = {list(region.y)}",
+            )
 
 
 def shipped_scenario_dir() -> Path:

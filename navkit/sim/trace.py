@@ -13,8 +13,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 TRACE_FIELDS = (
-    "time_s", "robot", "command", "braking", "fallback", "admissible",
-    "true_positions", "observed_positions", "predicted_positions", "nearest_surface_m",
+    "time_s",
+    "robot",
+    "command",
+    "braking",
+    "fallback",
+    "admissible",
+    "true_positions",
+    "observed_positions",
+    "predicted_positions",
+    "nearest_surface_m",
 )
 """The per-tick arrays of an :class:`EpisodeTrace`, in the order of docs/formats.md."""
 
@@ -46,11 +54,21 @@ class EpisodeTrace:
         self.final_robot: NDArray[np.float64] | None = None
         self.ticks = 0
         # Floats first, the bool last and the row padded to 8 bytes, so every field of every row is aligned.
-        self._dtype = np.dtype([
-            ("time_s", "<f8"), ("robot", "<f8", (5,)), ("command", "<f8", (2,)), ("admissible", "<i8"),
-            ("nearest_surface_m", "<f8"), ("true_positions", "<f8", (m, 2)), ("observed_positions", "<f8", (m, 2)),
-            ("predicted_positions", "<f8", (m, horizon, 2)), ("fallback", "<U6"), ("braking", "?"),
-        ], align=True)
+        self._dtype = np.dtype(
+            [
+                ("time_s", "<f8"),
+                ("robot", "<f8", (5,)),
+                ("command", "<f8", (2,)),
+                ("admissible", "<i8"),
+                ("nearest_surface_m", "<f8"),
+                ("true_positions", "<f8", (m, 2)),
+                ("observed_positions", "<f8", (m, 2)),
+                ("predicted_positions", "<f8", (m, horizon, 2)),
+                ("fallback", "<U6"),
+                ("braking", "?"),
+            ],
+            align=True,
+        )
         self._row = np.zeros((), self._dtype)
         self._file: Any = tempfile.TemporaryFile(prefix="navkit-trace-")
         self._closer = weakref.finalize(self, self._file.close)
@@ -61,9 +79,20 @@ class EpisodeTrace:
         return self._dtype.itemsize
 
     def append(
-        self, *, time_s: float, robot: NDArray[np.float64], command: tuple[float, float], braking: bool, fallback: str,
-        admissible: int, true_positions: NDArray[np.float64], observed_ids: NDArray[np.int64], observed_positions: NDArray[np.float64],
-        predicted_ids: NDArray[np.int64], predicted_positions: NDArray[np.float64], nearest_surface_m: float,
+        self,
+        *,
+        time_s: float,
+        robot: NDArray[np.float64],
+        command: tuple[float, float],
+        braking: bool,
+        fallback: str,
+        admissible: int,
+        true_positions: NDArray[np.float64],
+        observed_ids: NDArray[np.int64],
+        observed_positions: NDArray[np.float64],
+        predicted_ids: NDArray[np.int64],
+        predicted_positions: NDArray[np.float64],
+        nearest_surface_m: float,
     ) -> None:
         """Write one tick: observations and predictions by id into rows of ``obstacle_ids``, NaN elsewhere."""
         row = self._row
@@ -95,7 +124,8 @@ class EpisodeTrace:
         return {
             **{name: rows[name] for name in TRACE_FIELDS},
             "final_robot": np.asarray(self.final_robot),
-            "obstacle_ids": np.asarray(self.obstacle_ids), "obstacle_radii": np.asarray(self.obstacle_radii),
+            "obstacle_ids": np.asarray(self.obstacle_ids),
+            "obstacle_radii": np.asarray(self.obstacle_radii),
         }
 
     def close(self) -> None:
@@ -171,6 +201,8 @@ class PlanningTimes:
         h = (self.count - 1) * q / 100.0
         lo = math.floor(h)
         occupied = np.flatnonzero(self._counts)  # a few hundred bins at most: no array of every bin's cumulative count
-        bins = occupied[np.searchsorted(np.cumsum(self._counts[occupied]), [lo, min(lo + 1, self.count - 1)], side="right")]
+        bins = occupied[
+            np.searchsorted(np.cumsum(self._counts[occupied]), [lo, min(lo + 1, self.count - 1)], side="right")
+        ]
         x_lo, x_hi = (self.LOW_S * self.RATIO ** (int(k) + 0.5) for k in bins)
         return x_lo + (h - lo) * (x_hi - x_lo)

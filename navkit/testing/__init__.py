@@ -84,16 +84,31 @@ def make_context(
         predicted = positions[:, None, :] + time_axis[None, :, None] * velocities[:, None, :]
     else:
         predicted = np.broadcast_to(positions[:, None, :], (n, len(time_axis), 2))
-    until = None if holds_course_until_s is None else np.broadcast_to(np.asarray(holds_course_until_s, dtype=float), (n,))
+    until = (
+        None if holds_course_until_s is None else np.broadcast_to(np.asarray(holds_course_until_s, dtype=float), (n,))
+    )
     bound = None if max_speed_m_s is None else np.broadcast_to(np.asarray(max_speed_m_s, dtype=float), (n,))
     prediction = Prediction(
-        ids, now_s + time_axis, predicted, None if covariance is None else np.asarray(covariance),
-        holds_course_until_s=until, max_speed_m_s=bound,
+        ids,
+        now_s + time_axis,
+        predicted,
+        None if covariance is None else np.asarray(covariance),
+        holds_course_until_s=until,
+        max_speed_m_s=bound,
     )
     return TickContext(
-        now_s=now_s, state=state, limits=limits, goal=np.asarray(goal, dtype=float), candidates=cands,
-        time_axis=time_axis, trajectories=trajectories, obstacles=observed,
-        prediction=prediction, window=window, static_geometry=static_geometry, controls=sequences,
+        now_s=now_s,
+        state=state,
+        limits=limits,
+        goal=np.asarray(goal, dtype=float),
+        candidates=cands,
+        time_axis=time_axis,
+        trajectories=trajectories,
+        obstacles=observed,
+        prediction=prediction,
+        window=window,
+        static_geometry=static_geometry,
+        controls=sequences,
         control_period_s=control_period_s,
     )
 

@@ -123,7 +123,11 @@ def _distribution_label(dist: importlib.metadata.Distribution | None) -> str | N
 
 def declaring_distributions() -> list[str]:
     """Names of the installed distributions that declare ``navkit`` entry points."""
-    names = {ep.dist.metadata["Name"] for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.dist is not None}
+    names = {
+        ep.dist.metadata["Name"]
+        for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)
+        if ep.dist is not None
+    }
     return sorted(names, key=str.lower)
 
 
@@ -155,14 +159,19 @@ def _entry_points_of(target: str) -> tuple[str, list[importlib.metadata.EntryPoi
         dist = importlib.metadata.distribution(target)
     except (importlib.metadata.PackageNotFoundError, ValueError):
         dist = None
-    declared = sorted(dist.entry_points.select(group=ENTRY_POINT_GROUP), key=lambda e: e.name) if dist is not None else []
+    declared = (
+        sorted(dist.entry_points.select(group=ENTRY_POINT_GROUP), key=lambda e: e.name) if dist is not None else []
+    )
     if declared:
         return f"distribution {_distribution_label(dist)}", declared
     pointing = [ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP) if ep.module == target]
     if pointing:
         return f"module {target}", sorted(pointing, key=lambda e: e.name)
     if dist is not None and not _module_exists(target):
-        raise _unknown(target, f"distribution {_distribution_label(dist)} declares no entry point in the {ENTRY_POINT_GROUP!r} group")
+        raise _unknown(
+            target,
+            f"distribution {_distribution_label(dist)} declares no entry point in the {ENTRY_POINT_GROUP!r} group",
+        )
     return None
 
 
@@ -266,7 +275,9 @@ def _component_checks(info: ComponentInfo, survey: PluginSurvey) -> list[Planned
     try:
         component = info.target()
     except Exception as exc:  # defaults its own __post_init__ refuses
-        error = PluginError(f"{info.kind} {info.name!r} cannot be built with its default parameters: {type(exc).__name__}: {exc}")
+        error = PluginError(
+            f"{info.kind} {info.name!r} cannot be built with its default parameters: {type(exc).__name__}: {exc}"
+        )
         return [PlannedCheck(info.kind, info.name, "builds_with_default_parameters", _raise(error))]
     try:
         declared = declared_expected_failures(component)
@@ -274,6 +285,7 @@ def _component_checks(info: ComponentInfo, survey: PluginSurvey) -> list[Planned
         return [PlannedCheck(info.kind, info.name, "declares_expected_failures", _raise(PluginError(str(exc))))]
     planned = []
     for check in checks_for(component):
+
         def run(check: Any = check) -> None:
             check(copy.deepcopy(component))
 
@@ -290,7 +302,9 @@ def planned_checks(survey: PluginSurvey) -> list[PlannedCheck]:
         if plugin.error:
             planned.append(PlannedCheck(PLUGIN_KIND, plugin.name, "loads", _raise(PluginError(plugin.error))))
         elif not plugin.components:
-            error = PluginError(f'plugin "{plugin.name}" ({plugin.value}) registers no component: no register_* hook returned anything')
+            error = PluginError(
+                f'plugin "{plugin.name}" ({plugin.value}) registers no component: no register_* hook returned anything'
+            )
             planned.append(PlannedCheck(PLUGIN_KIND, plugin.name, "registers_a_component", _raise(error)))
         for info in plugin.components:
             planned += _component_checks(info, survey)
@@ -331,7 +345,11 @@ def _first_line(exc: BaseException) -> str:
 
     lines = str(exc).strip().splitlines()
     first = lines[0] if lines else ""
-    return first if isinstance(exc, (ConformanceError, NavkitError)) and first else f"{type(exc).__name__}: {first}".rstrip(": ")
+    return (
+        first
+        if isinstance(exc, (ConformanceError, NavkitError)) and first
+        else f"{type(exc).__name__}: {first}".rstrip(": ")
+    )
 
 
 def run_planned(planned: PlannedCheck) -> CheckResult:
@@ -378,6 +396,13 @@ def check_plugin(target: str, stream: TextIO | None = None) -> int:
 
 
 __all__ = [
-    "CheckResult", "PlannedCheck", "PluginSurvey", "SurveyedPlugin", "check_plugin", "declaring_distributions",
-    "planned_checks", "run_planned", "survey_plugin",
+    "CheckResult",
+    "PlannedCheck",
+    "PluginSurvey",
+    "SurveyedPlugin",
+    "check_plugin",
+    "declaring_distributions",
+    "planned_checks",
+    "run_planned",
+    "survey_plugin",
 ]

@@ -99,13 +99,17 @@ def sample_contexts() -> list[TickContext]:
         make_context(candidates=[[0.5, 0.0]], obstacle_positions=[[1.0, 0.0]], obstacle_radii=0.3),
         make_context(
             state=RobotState(1.0, -2.0, math.pi / 2, 1.4, -0.9),
-            obstacle_positions=[[1.0, 0.0], [1.5, -1.0]], obstacle_velocities=[[0.0, -1.0], [-1.0, 0.0]],
-            obstacle_ids=[7, 3], goal=(1.0, 5.0),
+            obstacle_positions=[[1.0, 0.0], [1.5, -1.0]],
+            obstacle_velocities=[[0.0, -1.0], [-1.0, 0.0]],
+            obstacle_ids=[7, 3],
+            goal=(1.0, 5.0),
         ),
         make_context(
             state=RobotState(0.0, 0.0, 0.3, 0.6, 0.0),
-            controls=_varying_controls(0.6, 0.0), obstacle_positions=[[1.5, 0.5], [2.5, -0.5]],
-            obstacle_velocities=[[-0.4, 0.0], [0.0, 0.3]], goal=(5.0, 2.0),
+            controls=_varying_controls(0.6, 0.0),
+            obstacle_positions=[[1.5, 0.5], [2.5, -0.5]],
+            obstacle_velocities=[[-0.4, 0.0], [0.0, 0.3]],
+            goal=(5.0, 2.0),
         ),
     ]
 
@@ -170,7 +174,11 @@ def _as_toml(value: Any) -> Any:
         return [_as_toml(v) for v in value]
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         # TOML has no null: a field left at None is left out, as a table that does not set it.
-        return {f.name: _as_toml(getattr(value, f.name)) for f in dataclasses.fields(value) if f.init and getattr(value, f.name) is not None}
+        return {
+            f.name: _as_toml(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if f.init and getattr(value, f.name) is not None
+        }
     return value
 
 
@@ -189,7 +197,11 @@ def check_parameters_read_from_toml(component: Component) -> None:
         except TypeError as exc:
             raise _fail(component, "check_parameters_read_from_toml", str(exc)) from exc
         if back != p.default:
-            raise _fail(component, "check_parameters_read_from_toml", f"default of {p.name!r} reads back as {back!r}, not {p.default!r}")
+            raise _fail(
+                component,
+                "check_parameters_read_from_toml",
+                f"default of {p.name!r} reads back as {back!r}, not {p.default!r}",
+            )
 
 
 # --- cost terms -----------------------------------------------------------------------------
@@ -221,7 +233,9 @@ def check_cost_term_scores_each_candidate_on_its_own(component: CostTerm) -> Non
         expected = np.asarray(component.cost(context))[order]
         got = np.asarray(component.cost(_permuted(context, order)))
         if not np.allclose(got, expected, rtol=1e-12, atol=1e-12, equal_nan=True):
-            raise _fail(component, "check_cost_term_scores_each_candidate_on_its_own", "costs depend on the other candidates")
+            raise _fail(
+                component, "check_cost_term_scores_each_candidate_on_its_own", "costs depend on the other candidates"
+            )
 
 
 # --- constraints ------------------------------------------------------------------------------
@@ -244,7 +258,9 @@ def check_constraint_result_shapes(component: Constraint) -> None:
             raise _fail(component, rule, f"tick {i}: violation times are not instants of the rollout's time axis")
         known = np.concatenate([context.obstacles.ids, [-1]])
         if not np.all(np.isin(ids, known)):
-            raise _fail(component, rule, f"tick {i}: obstacle ids {set(ids.tolist()) - set(known.tolist())} were not observed")
+            raise _fail(
+                component, rule, f"tick {i}: obstacle ids {set(ids.tolist()) - set(known.tolist())} were not observed"
+            )
 
 
 def check_constraint_is_deterministic(component: Constraint) -> None:
@@ -263,7 +279,11 @@ def check_constraint_judges_each_candidate_on_its_own(component: Constraint) -> 
         expected = np.asarray(component.evaluate(context).admissible)[order]
         got = np.asarray(component.evaluate(_permuted(context, order)).admissible)
         if not np.array_equal(got, expected):
-            raise _fail(component, "check_constraint_judges_each_candidate_on_its_own", "verdicts depend on the other candidates")
+            raise _fail(
+                component,
+                "check_constraint_judges_each_candidate_on_its_own",
+                "verdicts depend on the other candidates",
+            )
 
 
 def check_constraint_rejection_sentence_formats(component: Constraint) -> None:
@@ -271,7 +291,9 @@ def check_constraint_rejection_sentence_formats(component: Constraint) -> None:
     try:
         text = type(component).rejection.format(obstacle_id=3, time_s=1.25)
     except (KeyError, IndexError, ValueError) as exc:
-        raise _fail(component, "check_constraint_rejection_sentence_formats", f"{type(component).rejection!r}: {exc}") from exc
+        raise _fail(
+            component, "check_constraint_rejection_sentence_formats", f"{type(component).rejection!r}: {exc}"
+        ) from exc
     if not text.strip():
         raise _fail(component, "check_constraint_rejection_sentence_formats", "the sentence is empty")
 
@@ -289,7 +311,7 @@ def _truth_of(sequence: list[ObstacleObservations]) -> Any:
     for i, obs in enumerate(sequence):  # builds a test fixture, once per check
         positions[np.searchsorted(ids, obs.ids), i] = obs.positions
     last = positions[:, len(sequence) - 1 : len(sequence)]
-    positions[:, len(sequence):] = last
+    positions[:, len(sequence) :] = last
     radii = np.full(len(ids), 0.15)
     return ObstacleMotion(ids, radii, times, positions)
 
@@ -326,7 +348,11 @@ def check_predictor_follows_the_observed_tracks(component: Predictor) -> None:
         if not isinstance(pred, Prediction) or not isinstance(tracked, ObstacleObservations):
             raise _fail(component, rule, f"predict returned {type(pred).__name__}, tracked {type(tracked).__name__}")
         if not np.array_equal(tracked.ids[: len(obs)], obs.ids) or not np.array_equal(pred.ids, tracked.ids):
-            raise _fail(component, rule, f"at t={obs.time_s:.1f} s tracks {tracked.ids.tolist()}, predicted {pred.ids.tolist()}, observed {obs.ids.tolist()}")
+            raise _fail(
+                component,
+                rule,
+                f"at t={obs.time_s:.1f} s tracks {tracked.ids.tolist()}, predicted {pred.ids.tolist()}, observed {obs.ids.tolist()}",
+            )
         if pred.positions.shape != (len(tracked), len(_AHEAD), 2):
             raise _fail(component, rule, f"positions shape {pred.positions.shape}")
         if np.any(np.hypot(*(tracked.positions[: len(obs)] - obs.positions).T) > 1.0):
@@ -356,7 +382,9 @@ def check_predictor_reset_forgets_tracks(component: Predictor) -> None:
     _predictions(component, _AHEAD)
     for a, b in zip(_predictions(component, _AHEAD), _predictions(fresh, _AHEAD)):
         if not _same(a.positions, b.positions):
-            raise _fail(component, "check_predictor_reset_forgets_tracks", "predictions after reset depend on earlier episodes")
+            raise _fail(
+                component, "check_predictor_reset_forgets_tracks", "predictions after reset depend on earlier episodes"
+            )
 
 
 def check_predictor_is_deterministic(component: Predictor) -> None:
@@ -374,7 +402,9 @@ def _evaluation(context: TickContext, admissible: np.ndarray) -> CandidateEvalua
     k = context.candidates.shape[0]
     heading = np.abs(context.candidates[:, 1])
     speed = context.limits.v_max - context.candidates[:, 0]
-    return CandidateEvaluation(("turning", "slowness"), np.array([0.5, 0.5]), np.stack([heading, speed]).reshape(2, k), admissible)
+    return CandidateEvaluation(
+        ("turning", "slowness"), np.array([0.5, 0.5]), np.stack([heading, speed]).reshape(2, k), admissible
+    )
 
 
 def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
@@ -393,22 +423,38 @@ def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
             if not isinstance(selection, Selection):
                 raise _fail(component, rule, f"select returned {type(selection).__name__}")
             if selection.braking or selection.fallback:
-                raise _fail(component, rule, f"braking={selection.braking}, fallback {selection.fallback!r} although candidates are admissible")
+                raise _fail(
+                    component,
+                    rule,
+                    f"braking={selection.braking}, fallback {selection.fallback!r} although candidates are admissible",
+                )
             command = tuple(float(c) for c in selection.command)
             if selection.index == -1:
                 sequence = selection.control_sequence
                 if sequence is None or np.shape(sequence) != (h, 2) or tuple(np.asarray(sequence)[0]) != command:
-                    raise _fail(component, rule, f"index -1 with command {command} needs a ({h}, 2) control_sequence beginning with it")
+                    raise _fail(
+                        component,
+                        rule,
+                        f"index -1 with command {command} needs a ({h}, 2) control_sequence beginning with it",
+                    )
                 chosen_from = context.candidates[admissible]
                 low, high = chosen_from.min(axis=0) - 1e-9, chosen_from.max(axis=0) + 1e-9
                 if not (np.all(np.asarray(command) >= low) and np.all(np.asarray(command) <= high)):
-                    raise _fail(component, rule, f"command {command} lies outside the range of the admissible candidates' commands")
+                    raise _fail(
+                        component,
+                        rule,
+                        f"command {command} lies outside the range of the admissible candidates' commands",
+                    )
             elif not (0 <= selection.index < k) or not admissible[selection.index]:
                 raise _fail(component, rule, f"chose index {selection.index}, not an admissible candidate")
             elif command != tuple(context.candidates[selection.index]):
                 raise _fail(component, rule, f"command {command} is not candidate {selection.index}")
             if admissible.sum() == 1 and command != tuple(context.candidates[k // 2]):
-                raise _fail(component, rule, f"with only candidate {k // 2} admissible the command is {command}, not its {tuple(context.candidates[k // 2])}")
+                raise _fail(
+                    component,
+                    rule,
+                    f"with only candidate {k // 2} admissible the command is {command}, not its {tuple(context.candidates[k // 2])}",
+                )
 
 
 def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> None:
@@ -426,7 +472,8 @@ def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> N
             ok = selection.braking and selection.index == -1 and tuple(selection.command) == context.window.brake()
         elif selection.fallback == "escape":
             ok = (
-                not selection.braking and 0 <= selection.index < k
+                not selection.braking
+                and 0 <= selection.index < k
                 and tuple(selection.command) == tuple(context.candidates[selection.index])
             )
         elif selection.fallback == "manoeuvre":
@@ -434,17 +481,26 @@ def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> N
             w = context.window
             low, high = np.array([w.v_low, w.omega_low]), np.array([w.v_high, w.omega_high])
             ok = (
-                not selection.braking and -1 <= selection.index < k and sequence is not None
-                and np.shape(sequence) == (context.time_axis.shape[0], 2) and bool(np.isfinite(sequence).all())
+                not selection.braking
+                and -1 <= selection.index < k
+                and sequence is not None
+                and np.shape(sequence) == (context.time_axis.shape[0], 2)
+                and bool(np.isfinite(sequence).all())
                 and tuple(sequence[0]) == tuple(selection.command)
-                and bool(np.all(np.asarray(selection.command) >= low - 1e-9) and np.all(np.asarray(selection.command) <= high + 1e-9))
+                and bool(
+                    np.all(np.asarray(selection.command) >= low - 1e-9)
+                    and np.all(np.asarray(selection.command) <= high + 1e-9)
+                )
                 and (selection.index < 0 or tuple(selection.command) == tuple(context.candidates[selection.index]))
             )
         else:
-            raise _fail(component, rule, f"fallback is {selection.fallback!r}; expected 'escape', 'brake' or 'manoeuvre'")
+            raise _fail(
+                component, rule, f"fallback is {selection.fallback!r}; expected 'escape', 'brake' or 'manoeuvre'"
+            )
         if not ok or not selection.fallback_reason:
             raise _fail(
-                component, rule,
+                component,
+                rule,
                 f"fallback {selection.fallback!r} returned {selection.command} at index {selection.index}, "
                 f"braking={selection.braking}, reason {selection.fallback_reason!r}",
             )
@@ -476,7 +532,15 @@ def sample_requests() -> list[TrajectoryRequest]:
         TrajectoryRequest(1.0, RobotState(0.0, 0.0, -1.0, 1.5, 1.0), default, 0.1, axis),
         TrajectoryRequest(1.0, RobotState(0.0, 0.0, 0.0, 2.5, 1.8), default, 0.1, axis),
         TrajectoryRequest(0.0, RobotState(2.0, 2.0, math.pi, 0.0, 0.0), reversing, 0.1, axis),
-        TrajectoryRequest(5.0, RobotState(0.0, 0.0, 0.0, 0.4, 0.2), reversing, 0.1, rollout_time_axis(2.8, 0.1), np.tile([[0.3, 0.1]], (28, 1)), 4.7),
+        TrajectoryRequest(
+            5.0,
+            RobotState(0.0, 0.0, 0.0, 0.4, 0.2),
+            reversing,
+            0.1,
+            rollout_time_axis(2.8, 0.1),
+            np.tile([[0.3, 0.1]], (28, 1)),
+            4.7,
+        ),
         TrajectoryRequest(2.0, RobotState(0.0, 0.0, 0.0, 0.8, 0.5), default, 0.05, axis, previous, 1.95),
         TrajectoryRequest(2.0, RobotState(0.0, 0.0, 0.0, 0.8, -0.5), default, 0.25, axis, previous, 1.75),
     ]
@@ -500,10 +564,23 @@ def check_trajectory_generator_stays_within_limits(component: TrajectoryGenerato
     for i, request in enumerate(sample_requests()):
         component.reset(0)
         batch = _batch(component, request, rule)
-        problem = (batch_problem(batch, request.state, request.limits, request.control_period_s, request.time_axis,
-                                 component.acceleration_bounded, light=True)
-                   or limits_problem(batch.controls, request.limits)
-                   or (acceleration_problem(batch.controls, request.limits, request.time_axis) if component.acceleration_bounded else None))
+        problem = (
+            batch_problem(
+                batch,
+                request.state,
+                request.limits,
+                request.control_period_s,
+                request.time_axis,
+                component.acceleration_bounded,
+                light=True,
+            )
+            or limits_problem(batch.controls, request.limits)
+            or (
+                acceleration_problem(batch.controls, request.limits, request.time_axis)
+                if component.acceleration_bounded
+                else None
+            )
+        )
         if problem is not None:
             raise _fail(component, rule, f"request {i}: {problem}")
 
@@ -516,7 +593,9 @@ def check_trajectory_generator_moves_as_commanded(component: TrajectoryGenerator
     for i, request in enumerate(sample_requests()):
         component.reset(0)
         batch = _batch(component, request, rule)
-        problem = motion_problem(np.asarray(batch.trajectories, dtype=float), request.state, request.limits, request.time_axis)
+        problem = motion_problem(
+            np.asarray(batch.trajectories, dtype=float), request.state, request.limits, request.time_axis
+        )
         if problem is not None:
             raise _fail(component, rule, f"request {i}: {problem}")
 
@@ -547,7 +626,9 @@ def check_sensor_reports_observations(component: Sensor) -> None:
         if not isinstance(out, ObstacleObservations):
             raise _fail(component, "check_sensor_reports_observations", f"returned {type(out).__name__}")
         if out.time_s > obs.time_s + 1e-12 or not np.all(np.isin(out.ids, [1, 2, 5])):
-            raise _fail(component, "check_sensor_reports_observations", f"reported time {out.time_s} or ids {out.ids.tolist()}")
+            raise _fail(
+                component, "check_sensor_reports_observations", f"reported time {out.time_s} or ids {out.ids.tolist()}"
+            )
 
 
 def check_sensor_is_reproducible_from_its_seed(component: Sensor) -> None:
@@ -568,7 +649,16 @@ def _generate(component: MotionModel, seed: int) -> np.ndarray:
 
     starts = None if component.supplies_starts else np.array([[0.0, 0.0], [2.0, 1.0], [-2.0, -1.0]])
     times = 0.1 * np.arange(50)
-    return np.asarray(component.generate(starts, times, np.random.default_rng(seed), arena=box(-5, -5, 5, 5), radii=np.full(3, 0.15), scenario_dir="."))
+    return np.asarray(
+        component.generate(
+            starts,
+            times,
+            np.random.default_rng(seed),
+            arena=box(-5, -5, 5, 5),
+            radii=np.full(3, 0.15),
+            scenario_dir=".",
+        )
+    )
 
 
 def check_motion_model_generates_finite_positions(component: MotionModel) -> None:
@@ -579,7 +669,11 @@ def check_motion_model_generates_finite_positions(component: MotionModel) -> Non
     positions = _generate(component, 0)
     if component.supplies_starts:
         present = np.isfinite(positions[..., 0])
-        if positions.ndim != 3 or positions.shape[1:] != (50, 2) or not np.array_equal(present, np.isfinite(positions[..., 1])):
+        if (
+            positions.ndim != 3
+            or positions.shape[1:] != (50, 2)
+            or not np.array_equal(present, np.isfinite(positions[..., 1]))
+        ):
             raise _fail(component, rule, f"shape {positions.shape} or NaN in one coordinate only")
         if not present.any(axis=1).all():
             raise _fail(component, rule, "an obstacle is never present")
@@ -651,12 +745,16 @@ def declared_expected_failures(component: Component) -> dict[str, str]:
     if declared is None:
         return {}
     what = f"{component.kind} {component.name!r}: expected_failures"
-    if not isinstance(declared, Mapping) or not all(isinstance(k, str) and isinstance(v, str) and v.strip() for k, v in declared.items()):
+    if not isinstance(declared, Mapping) or not all(
+        isinstance(k, str) and isinstance(v, str) and v.strip() for k, v in declared.items()
+    ):
         raise ValueError(f"{what} must map check names to reasons (non-empty strings), found {declared!r}")
     valid = [c.__name__ for c in checks_for(component)]
     unknown = sorted(set(declared) - set(valid))
     if unknown:
-        raise ValueError(f"{what} names {', '.join(unknown)}, which is not a check of its kind; valid checks: {', '.join(valid)}")
+        raise ValueError(
+            f"{what} names {', '.join(unknown)}, which is not a check of its kind; valid checks: {', '.join(valid)}"
+        )
     return dict(declared)
 
 
@@ -698,7 +796,15 @@ def run_checks(component: Component, expected_failures: Mapping[str, str] | None
         try:
             check(copy.deepcopy(component))
         except Exception as exc:  # a check fails by raising; a component may raise anything
-            outcomes.append(CheckOutcome(label, check.__name__, False, f"{type(exc).__name__}: {exc}", expected_failures.get(check.__name__, "")))
+            outcomes.append(
+                CheckOutcome(
+                    label,
+                    check.__name__,
+                    False,
+                    f"{type(exc).__name__}: {exc}",
+                    expected_failures.get(check.__name__, ""),
+                )
+            )
         else:
             outcomes.append(CheckOutcome(label, check.__name__, True, "", expected_failures.get(check.__name__, "")))
     return outcomes
@@ -720,8 +826,17 @@ def parametrize_with_checks(
     for component in components:
         declared = {**declared_expected_failures(component), **expected_failures.get(component.name, {})}
         for check in checks_for(component):
-            marks = [pytest.mark.xfail(reason=declared[check.__name__], strict=True)] if check.__name__ in declared else []
-            params.append(pytest.param(copy.deepcopy(component), check, id=f"{component.kind}-{component.name}-{check.__name__}", marks=marks))
+            marks = (
+                [pytest.mark.xfail(reason=declared[check.__name__], strict=True)] if check.__name__ in declared else []
+            )
+            params.append(
+                pytest.param(
+                    copy.deepcopy(component),
+                    check,
+                    id=f"{component.kind}-{component.name}-{check.__name__}",
+                    marks=marks,
+                )
+            )
     return pytest.mark.parametrize("component, check", params)
 
 
@@ -740,7 +855,14 @@ def default_instances(infos: Sequence[Any]) -> list[Component]:
 
 
 __all__ = [
-    "CHECKS", "CheckOutcome", "ConformanceError", "checks_for", "declared_expected_failures", "default_instances",
-    "parametrize_with_checks", "run_checks",
-    "sample_contexts", "sample_requests",
+    "CHECKS",
+    "CheckOutcome",
+    "ConformanceError",
+    "checks_for",
+    "declared_expected_failures",
+    "default_instances",
+    "parametrize_with_checks",
+    "run_checks",
+    "sample_contexts",
+    "sample_requests",
 ]

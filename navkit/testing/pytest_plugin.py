@@ -42,11 +42,17 @@ TEST_NAME = "test_navkit_conformance"
 def pytest_addoption(parser: pytest.Parser) -> None:
     group = parser.getgroup("navkit", "navkit conformance checks")
     group.addoption(
-        "--navkit-check", action="append", default=[], metavar="DIST_OR_MODULE", dest="navkit_check",
+        "--navkit-check",
+        action="append",
+        default=[],
+        metavar="DIST_OR_MODULE",
+        dest="navkit_check",
         help="run navkit's conformance checks on every component this distribution or module registers (repeatable)",
     )
     parser.addini(
-        INI_OPTION, type="linelist", default=[],
+        INI_OPTION,
+        type="linelist",
+        default=[],
         help="distributions or modules whose components get navkit's conformance checks when a directory is collected",
     )
 

@@ -24,7 +24,11 @@ import shapely
 HERE = Path(__file__).parent
 ROOT = HERE.parent.parent
 COMPOSITIONS = [
-    "conventional", "conventional_map", "enhanced", "enhanced_map", "enhanced_safe",
+    "conventional",
+    "conventional_map",
+    "enhanced",
+    "enhanced_map",
+    "enhanced_safe",
     str(ROOT / "docs/reproduction/conventional_full_box.toml"),
     str(ROOT / "docs/reproduction/enhanced_brake.toml"),
 ]
@@ -52,11 +56,16 @@ def random_ticks(count: int, seed: int = 2026) -> list[dict]:
             cx, cy = x + rng.uniform(-3, 3), y + rng.uniform(-3, 3)
             w, h = rng.uniform(0.2, 1.0, 2)
             boxes.append([cx - w, cy - h, cx + w, cy + h])
-        ticks.append({
-            "state": [x, y, theta, v, omega], "goal": goal,
-            "before": (positions - 0.1 * velocity).tolist(), "now": positions.tolist(),
-            "radii": radii.tolist(), "boxes": boxes,
-        })
+        ticks.append(
+            {
+                "state": [x, y, theta, v, omega],
+                "goal": goal,
+                "before": (positions - 0.1 * velocity).tolist(),
+                "now": positions.tolist(),
+                "radii": radii.tolist(),
+                "boxes": boxes,
+            }
+        )
     return ticks
 
 
@@ -68,10 +77,14 @@ def decide(composition: str, tick: dict) -> dict:
     state = navkit.RobotState(*tick["state"])
     ids = list(range(len(tick["radii"])))
     planner.plan(state, tick["goal"], navkit.observations(np.reshape(tick["before"], (-1, 2)), tick["radii"], 0.0, ids))
-    decision = planner.plan(state, tick["goal"], navkit.observations(np.reshape(tick["now"], (-1, 2)), tick["radii"], 0.1, ids))
+    decision = planner.plan(
+        state, tick["goal"], navkit.observations(np.reshape(tick["now"], (-1, 2)), tick["radii"], 0.1, ids)
+    )
     return {
-        "command": [float(c) for c in decision.command], "index": int(decision.index),
-        "braking": bool(decision.braking), "fallback": decision.explanation.fallback,
+        "command": [float(c) for c in decision.command],
+        "index": int(decision.index),
+        "braking": bool(decision.braking),
+        "fallback": decision.explanation.fallback,
         "candidates": int(decision.explanation.candidates.shape[0]),
     }
 

@@ -30,7 +30,15 @@ from navkit.experiments.sweep.tasks import episode_keys, episode_proofs
 from navkit.io.atomic import atomic_write, atomic_write_text
 
 #: Files a sweep writes into its folder besides run.json and episodes.jsonl (glob patterns).
-SWEEP_OUTPUTS = ("sweep.json", "timing.json", "episodes.parquet", "episodes.csv", "summary.json", "summary.md", "summary.png")
+SWEEP_OUTPUTS = (
+    "sweep.json",
+    "timing.json",
+    "episodes.parquet",
+    "episodes.csv",
+    "summary.json",
+    "summary.md",
+    "summary.png",
+)
 EPISODE_LOG = "episodes.jsonl"
 #: The columns of a row before the axis columns (docs/formats.md, "Sweep folders").
 ROW_META = ("episode", "point", "axis", "value", "planner", "trial", "seed")
@@ -144,10 +152,19 @@ def read_sweep_folder(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]
         labels = [p["label"] for p in document["planners"]]
         keys = episode_keys(int(document["points"]), int(document["trials"]), int(document["seed"]), labels)
     except (KeyError, TypeError, ValueError) as exc:
-        raise SweepError(f"--report {folder}: sweep.json is not a sweep's document ({type(exc).__name__}: {exc})") from None
+        raise SweepError(
+            f"--report {folder}: sweep.json is not a sweep's document ({type(exc).__name__}: {exc})"
+        ) from None
     saved, lines = read_log(folder / EPISODE_LOG, "episode")
-    check_log_lines(folder, EPISODE_LOG, "episode", lines, episode_proofs(keys, run_digest(identity)).get, option="--report",
-                    remedy="run the sweep's command again with --overwrite to start clean")
+    check_log_lines(
+        folder,
+        EPISODE_LOG,
+        "episode",
+        lines,
+        episode_proofs(keys, run_digest(identity)).get,
+        option="--report",
+        remedy="run the sweep's command again with --overwrite to start clean",
+    )
     return document, [saved[k][0] for k in sorted(saved) if saved[k]], manifest["state"]
 
 
@@ -166,24 +183,51 @@ def aggregate(document: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) ->
     axis_names = [a["name"] for a in document["axes"]]
     t_star_by_point = document.get("t_star_s") or []
     summary = []
-    for (planner, point), members in sorted(groups.items(), key=lambda kv: ([p["label"] for p in document["planners"]].index(kv[0][0]), kv[0][1])):
+    for (planner, point), members in sorted(
+        groups.items(), key=lambda kv: ([p["label"] for p in document["planners"]].index(kv[0][0]), kv[0][1])
+    ):
         scored = [r for r in members if not r["error"]]
         first = members[0]
         entry: dict[str, Any] = {
-            "planner": planner, "point": point, "axis": first["axis"],
+            "planner": planner,
+            "point": point,
+            "axis": first["axis"],
             "value": None if first["value"] is None else json.loads(first["value"]),
             "axis_values": {name: first.get(f"axis:{name}") for name in axis_names},
-            "episodes": len(members), "errors": len(members) - len(scored),
+            "episodes": len(members),
+            "errors": len(members) - len(scored),
         }
         if scored:
             s = summarise(scored, t_star_s=t_star_by_point[point] if point < len(t_star_by_point) else None)
-            entry.update({k: s[k] for k in (
-                "success_rate", "collision_rate", "ci95_collision_rate", "ci95_collision_rate_wilson", "at_fault_rate",
-                "ci95_at_fault_rate_wilson", "at_rest_rate", "ci95_at_rest_rate_wilson", "timeout_rate", "collisions",
-                "collisions_at_fault", "collisions_at_rest", "successes", "mean_arrival_time_s", "ci95_arrival_time_s",
-                "t_star_s", "mean_arrival_over_t_star", "ci95_arrival_over_t_star", "mean_min_clearance_m",
-            )})
-        base = groups.get((planner, 0)) if document["design"] == "one_at_a_time" and document.get("include_base") else None
+            entry.update(
+                {
+                    k: s[k]
+                    for k in (
+                        "success_rate",
+                        "collision_rate",
+                        "ci95_collision_rate",
+                        "ci95_collision_rate_wilson",
+                        "at_fault_rate",
+                        "ci95_at_fault_rate_wilson",
+                        "at_rest_rate",
+                        "ci95_at_rest_rate_wilson",
+                        "timeout_rate",
+                        "collisions",
+                        "collisions_at_fault",
+                        "collisions_at_rest",
+                        "successes",
+                        "mean_arrival_time_s",
+                        "ci95_arrival_time_s",
+                        "t_star_s",
+                        "mean_arrival_over_t_star",
+                        "ci95_arrival_over_t_star",
+                        "mean_min_clearance_m",
+                    )
+                }
+            )
+        base = (
+            groups.get((planner, 0)) if document["design"] == "one_at_a_time" and document.get("include_base") else None
+        )
         if base is not None and point != 0:
             entry["paired_with_base"] = _paired_with_base(base, members)
         summary.append(entry)
@@ -199,14 +243,21 @@ def _paired_with_base(base: Sequence[Mapping[str, Any]], members: Sequence[Mappi
     both = [(by_trial[r["trial"]], r) for r in members if not r["error"] and r["trial"] in by_trial]
     p = pair([b for b, _ in both], [m for _, m in both])
     return {
-        "trials": len(both), "both_succeeded": p["both_succeeded"], "arrival_time_ratio": p["arrival_time_ratio"],
-        "ci95_arrival_time_ratio": p["ci95_arrival_time_ratio"], "only_point_collided": p["only_second_collided"],
+        "trials": len(both),
+        "both_succeeded": p["both_succeeded"],
+        "arrival_time_ratio": p["arrival_time_ratio"],
+        "ci95_arrival_time_ratio": p["ci95_arrival_time_ratio"],
+        "only_point_collided": p["only_second_collided"],
         "only_base_collided": p["only_first_collided"],
     }
 
 
 def _cell_value(value: Any) -> str:
-    return "-" if value is None else (f"{value:g}" if isinstance(value, float) else json.dumps(value) if not isinstance(value, str) else value)
+    return (
+        "-"
+        if value is None
+        else (f"{value:g}" if isinstance(value, float) else json.dumps(value) if not isinstance(value, str) else value)
+    )
 
 
 def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str, Any]], state: str, saved: int) -> str:
@@ -262,10 +313,12 @@ def write_report(folder: Path, state: str | None = None) -> list[Path]:
     state = stored_state if state is None else state
     summary = aggregate(document, rows)
     written = [
-        atomic_write_text(folder / "summary.json", json.dumps({"state": state, "episodes_saved": len(rows), "groups": summary}, indent=2) + "\n"),
+        atomic_write_text(
+            folder / "summary.json",
+            json.dumps({"state": state, "episodes_saved": len(rows), "groups": summary}, indent=2) + "\n",
+        ),
         atomic_write_text(folder / "summary.md", summary_markdown(document, summary, state, len(rows))),
     ]
     if document["design"] == "one_at_a_time" and summary:
-
         written.append(atomic_write(folder / "summary.png", lambda p: save_sensitivity(p, document, summary)))
     return written

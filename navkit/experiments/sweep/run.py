@@ -60,13 +60,17 @@ def sweep_identity(spec: SweepSpec, resolved: Sequence[ResolvedPoint], external_
 
     first = resolved[0]
     return {
-        "command": "sweep", "navkit": navkit.__version__,
+        "command": "sweep",
+        "navkit": navkit.__version__,
         # Part by part, so that a refusal names what changed; as parsed, so that a default
         # written out is the same sweep; the axes in order, which numbers the episodes.
         # The description changes no episode and is left out.
         "spec.scenario": spec.table.get("scenario"),
-        "spec.planners": [{"label": p.label, "base": p.source, "set": [list(kv) for kv in p.settings]} for p in spec.planners],
-        "spec.design": spec.design, "spec.include_base": spec.include_base if spec.design == "one_at_a_time" else None,
+        "spec.planners": [
+            {"label": p.label, "base": p.source, "set": [list(kv) for kv in p.settings]} for p in spec.planners
+        ],
+        "spec.design": spec.design,
+        "spec.include_base": spec.include_base if spec.design == "one_at_a_time" else None,
         "spec.trials": {"seed": spec.seed, "count": spec.trials},
         "spec.axes": [{"name": a.name, "paths": list(a.paths), "values": list(a.values)} for a in spec.axes],
         "scenario_sha256": file_digest(first.scenario_path),
@@ -89,22 +93,36 @@ def sweep_inputs(resolved: Sequence[ResolvedPoint], registry: Any) -> dict[str, 
 def sweep_document(spec: SweepSpec, resolved: Sequence[ResolvedPoint]) -> dict[str, Any]:
     """sweep.json: what the folder's rows mean, for reports made from the folder alone."""
     return {
-        "source": spec.source, "description": spec.description, "scenario": spec.scenario,
+        "source": spec.source,
+        "description": spec.description,
+        "scenario": spec.scenario,
         "planners": [{"label": p.label, "source": p.source, "set": dict(p.settings)} for p in spec.planners],
-        "design": spec.design, "include_base": spec.include_base if spec.design == "one_at_a_time" else None,
-        "seed": spec.seed, "trials": spec.trials,
+        "design": spec.design,
+        "include_base": spec.include_base if spec.design == "one_at_a_time" else None,
+        "seed": spec.seed,
+        "trials": spec.trials,
         "axes": [{"name": a.name, "paths": list(a.paths), "values": list(a.values)} for a in spec.axes],
         "base_values": resolved[0].axis_values if spec.design == "one_at_a_time" and spec.include_base else None,
-        "points": len(resolved), "episodes": len(resolved) * spec.trials * len(spec.planners),
+        "points": len(resolved),
+        "episodes": len(resolved) * spec.trials * len(spec.planners),
         # Each point's own (a scenario axis may change it), for aggregate(); null for a point not built.
         "t_star_s": [None if rp.t_star_s is None else round(rp.t_star_s, 9) for rp in resolved],
     }
 
 
 def _execute(
-    tasks: Sequence[Mapping[str, Any]], finished: Callable[[int, list], None], *, jobs: int, scheduler: str | None,
-    load_external: bool | None, identity_key: str, say: Callable[[str], None], registry: Any = None, restarts: int = POOL_RESTARTS,
-    budget: Any = None, episode_progress: Callable[[str, int, int], None] | None = None,
+    tasks: Sequence[Mapping[str, Any]],
+    finished: Callable[[int, list], None],
+    *,
+    jobs: int,
+    scheduler: str | None,
+    load_external: bool | None,
+    identity_key: str,
+    say: Callable[[str], None],
+    registry: Any = None,
+    restarts: int = POOL_RESTARTS,
+    budget: Any = None,
+    episode_progress: Callable[[str, int, int], None] | None = None,
 ) -> None:
     """Run every task on the chosen executor, handing each result to ``finished``. budget:
     each episode's (:func:`run_episode_task`); episode_progress: the ticks of the episode
@@ -121,8 +139,19 @@ def _execute(
         return
 
     prepare_for_fork(registry, load_external)
-    run_in_workers(tasks, jobs, (load_external,), finished, key=lambda task: task["episode"], say=say, unit="episodes",
-                   initializer=sweep_worker_init, run=run, restarts=restarts, on_ticks=episode_progress)
+    run_in_workers(
+        tasks,
+        jobs,
+        (load_external,),
+        finished,
+        key=lambda task: task["episode"],
+        say=say,
+        unit="episodes",
+        initializer=sweep_worker_init,
+        run=run,
+        restarts=restarts,
+        on_ticks=episode_progress,
+    )
 
 
 def _require_dask() -> None:
@@ -150,7 +179,12 @@ def check_scheduler_address(scheduler: str) -> None:
 
 
 def _run_on_dask(
-    tasks: Sequence[Mapping[str, Any]], finished: Callable[[int, list], None], *, scheduler: str, jobs: int, identity_key: str,
+    tasks: Sequence[Mapping[str, Any]],
+    finished: Callable[[int, list], None],
+    *,
+    scheduler: str,
+    jobs: int,
+    identity_key: str,
     run: Callable[..., tuple[int, list]] = run_episode_task,
 ) -> None:
     """Run the tasks on Dask: a LocalCluster of ``jobs`` single-threaded worker processes
@@ -169,14 +203,20 @@ def _run_on_dask(
             # handed back to the system at once) cost another 7 % on episodes, which
             # allocate and free many small arrays every tick (docs/sensitivity.md,
             # "Scaling"). Set for the workers this cluster starts and those its nannies restart.
-            dask.config.set({
-                "distributed.nanny.pre-spawn-environ.MALLOC_ARENA_MAX": 1,
-                "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-            })
+            dask.config.set(
+                {
+                    "distributed.nanny.pre-spawn-environ.MALLOC_ARENA_MAX": 1,
+                    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                }
+            )
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # "Port 8787 is already in use": another cluster's
                 cluster = LocalCluster(
-                    n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                    n_workers=jobs,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
                     silence_logs=logging.ERROR,
                 )
             client = Client(cluster)
@@ -229,9 +269,19 @@ class SweepRun:
 
 
 def run_sweep(
-    spec: SweepSpec, out: Path, registry: Any, *, jobs: int = 1, scheduler: str | None = None, load_external: bool | None = None,
-    overwrite: bool = False, progress: Callable[[int, int], None] | None = None, say: Callable[[str], None] | None = None,
-    announce: str | None = None, budget: Any = None, episode_progress: Callable[[str, int, int], None] | None = None,
+    spec: SweepSpec,
+    out: Path,
+    registry: Any,
+    *,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    load_external: bool | None = None,
+    overwrite: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    say: Callable[[str], None] | None = None,
+    announce: str | None = None,
+    budget: Any = None,
+    episode_progress: Callable[[str, int, int], None] | None = None,
 ) -> SweepRun:
     """Run the sweep into the run folder ``out`` (resuming what it holds of the same sweep),
     then write the tables and the report. See the module docstring. progress: called with
@@ -252,22 +302,50 @@ def run_sweep(
     identity = {**sweep_identity(spec, resolved, load_external is not False), **sweep_inputs(resolved, registry)}
     tasks = episode_tasks(spec, resolved, load_external)
     proofs = episode_proofs(tasks, run_digest(identity))
-    store = RunStore(out, identity, SWEEP_OUTPUTS, overwrite=overwrite, log=EPISODE_LOG, unit="episode", tasks=proofs.get)
+    store = RunStore(
+        out, identity, SWEEP_OUTPUTS, overwrite=overwrite, log=EPISODE_LOG, unit="episode", tasks=proofs.get
+    )
     with store:  # the folder's lock, for as long as the sweep runs
         if store.took_over is not None:
             say(took_over_text(out, store.took_over))
         if store.rebuilt is not None:
             say(store.rebuilt)
-        return _sweep_into(spec, out, registry, store, resolved, identity, tasks, jobs=jobs, scheduler=scheduler,
-                           load_external=load_external, progress=progress, say=say, announce=announce, budget=budget,
-                           episode_progress=episode_progress)
+        return _sweep_into(
+            spec,
+            out,
+            registry,
+            store,
+            resolved,
+            identity,
+            tasks,
+            jobs=jobs,
+            scheduler=scheduler,
+            load_external=load_external,
+            progress=progress,
+            say=say,
+            announce=announce,
+            budget=budget,
+            episode_progress=episode_progress,
+        )
 
 
 def _sweep_into(
-    spec: SweepSpec, out: Path, registry: Any, store: Any, resolved: list, identity: dict, tasks: list, *, jobs: int,
+    spec: SweepSpec,
+    out: Path,
+    registry: Any,
+    store: Any,
+    resolved: list,
+    identity: dict,
+    tasks: list,
+    *,
+    jobs: int,
     scheduler: str | None,
-    load_external: bool | None, progress: Callable[[int, int], None] | None, say: Callable[[str], None], announce: str | None,
-    budget: Any = None, episode_progress: Callable[[str, int, int], None] | None = None,
+    load_external: bool | None,
+    progress: Callable[[int, int], None] | None,
+    say: Callable[[str], None],
+    announce: str | None,
+    budget: Any = None,
+    episode_progress: Callable[[str, int, int], None] | None = None,
 ) -> SweepRun:
     """:func:`run_sweep` once its folder is locked and accepted (``store``)."""
 
@@ -302,17 +380,28 @@ def _sweep_into(
         progress(len(saved), len(tasks))
     if todo:
         _execute(
-            todo, finished, jobs=jobs, scheduler=scheduler, load_external=load_external, identity_key=table_digest(identity)[:12], say=say,
-            registry=registry, budget=budget, episode_progress=episode_progress,
+            todo,
+            finished,
+            jobs=jobs,
+            scheduler=scheduler,
+            load_external=load_external,
+            identity_key=table_digest(identity)[:12],
+            say=say,
+            registry=registry,
+            budget=budget,
+            episode_progress=episode_progress,
         )
     wall = time.perf_counter() - started
     rows = [store.finished[k][0] for k in range(len(tasks))]
     written = write_tables(out, rows, axis_names)
     if todo or not (out / "timing.json").is_file():  # a rerun with nothing left keeps the timing of the run that worked
         timing = {
-            "wall_time_s": wall, "episodes_run": len(todo), "episodes_per_s": len(todo) / wall if wall > 0 and todo else None,
+            "wall_time_s": wall,
+            "episodes_run": len(todo),
+            "episodes_per_s": len(todo) / wall if wall > 0 and todo else None,
             # The local workers; an existing cluster's are its own.
-            "jobs": jobs if scheduler in (None, "local") else None, "scheduler": scheduler,
+            "jobs": jobs if scheduler in (None, "local") else None,
+            "scheduler": scheduler,
         }
         written.append(atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n"))
     written.extend(write_report(out, state="complete"))  # what run.json says next, once every output is there

@@ -50,8 +50,16 @@ PLANNER_KEYS = ("label", "base", "set")
 # The top-level keys of the two kinds of tables an axis may reach into.
 _COMPOSITION_TOP = ("trajectories", "predictor", "planner", "constraints", "cost_terms")
 _SCENARIO_TOP = (
-    "seed", "control_period_s", "time_limit_s", "goal_tolerance_m", "stop_on_collision",
-    "arena", "robot", "static", "obstacles", "sensors",
+    "seed",
+    "control_period_s",
+    "time_limit_s",
+    "goal_tolerance_m",
+    "stop_on_collision",
+    "arena",
+    "robot",
+    "static",
+    "obstacles",
+    "sensors",
 )
 
 
@@ -93,7 +101,7 @@ def _writable(value: Any) -> bool:
     return True
 
 
-def _check_size(spec: "SweepSpec") -> None:
+def _check_size(spec: SweepSpec) -> None:
     """Refuse, before a point is expanded, a design of more than :data:`MAX_POINTS` points
     or :data:`MAX_EPISODES` episodes, counted from the axes' lengths."""
     lengths = [len(axis.values) for axis in spec.axes]
@@ -101,11 +109,19 @@ def _check_size(spec: "SweepSpec") -> None:
     episodes = points * spec.trials * len(spec.planners)
     shape = " x ".join(map(str, lengths)) if spec.design == "grid" else " + ".join(map(str, lengths))
     if points > MAX_POINTS:
-        raise ConfigError(spec.source, "axes", f"expected at most {MAX_POINTS} points (each is built and checked before "
-                          f"any episode), found {points} ({spec.design}: {shape}); split the sweep, or sample fewer values")
+        raise ConfigError(
+            spec.source,
+            "axes",
+            f"expected at most {MAX_POINTS} points (each is built and checked before "
+            f"any episode), found {points} ({spec.design}: {shape}); split the sweep, or sample fewer values",
+        )
     if episodes > MAX_EPISODES:
-        raise ConfigError(spec.source, "axes", f"expected at most {MAX_EPISODES} episodes, found {episodes} ({points} points "
-                          f"x {spec.trials} trials x {len(spec.planners)} planners); split the sweep over seeds or axes")
+        raise ConfigError(
+            spec.source,
+            "axes",
+            f"expected at most {MAX_EPISODES} episodes, found {episodes} ({points} points "
+            f"x {spec.trials} trials x {len(spec.planners)} planners); split the sweep over seeds or axes",
+        )
 
 
 def _axis_key(name: str) -> str:
@@ -165,7 +181,9 @@ _COMPONENT_TABLES = {
 }
 
 
-def _schema(target: str, shape: tuple[str, ...], node: Mapping[str, Any], registry: Any) -> tuple[list[str], list[type]]:
+def _schema(
+    target: str, shape: tuple[str, ...], node: Mapping[str, Any], registry: Any
+) -> tuple[list[str], list[type]]:
     """What a table at ``shape`` (keys from the top, ``"[]"`` for an array's item) may hold
     besides what it writes: (keys with no declared default, the classes whose parameters
     it takes, in the order their defaults apply)."""
@@ -176,8 +194,13 @@ def _schema(target: str, shape: tuple[str, ...], node: Mapping[str, Any], regist
     if target == "composition" and shape == ("trajectories",):
         classes.append(RolloutSettings)  # the time axis, horizon_s and step_s
     if target == "scenario":
-        dataclass = {("robot",): RobotSpec, ("arena",): Range, ("obstacles", "[]", "spawn"): Range,
-                     ("obstacles", "[]"): ObstacleGroup, ("static", "[]"): StaticObject}.get(shape)
+        dataclass = {
+            ("robot",): RobotSpec,
+            ("arena",): Range,
+            ("obstacles", "[]", "spawn"): Range,
+            ("obstacles", "[]"): ObstacleGroup,
+            ("static", "[]"): StaticObject,
+        }.get(shape)
         if dataclass is not None:
             return [], [dataclass]
     kind, keys = _COMPONENT_TABLES.get((target, shape), (None, ()))
@@ -200,7 +223,9 @@ def _item_label(item: Any) -> str | None:
     return item.get("label", item.get("name")) if isinstance(item, Mapping) else None
 
 
-def _walk(table: dict[str, Any], path: str, registry: Any, where: str, create: bool) -> tuple[Any, str | int, Callable[[], Any]]:
+def _walk(
+    table: dict[str, Any], path: str, registry: Any, where: str, create: bool
+) -> tuple[Any, str | int, Callable[[], Any]]:
     """Find the parent of ``path``'s last step in ``table``: (parent, last key, a function
     giving the value in effect there). ``create``: the last key may be one the schema
     declares but the table leaves out. Raises ValueError naming the path, the step and the
@@ -216,7 +241,9 @@ def _walk(table: dict[str, Any], path: str, registry: Any, where: str, create: b
         if isinstance(node, list):
             if isinstance(step, int):
                 if not 0 <= step < len(node):
-                    raise ValueError(f"{path!r}: index {step} out of range at {at} in {where} (it has {len(node)} items)")
+                    raise ValueError(
+                        f"{path!r}: index {step} out of range at {at} in {where} (it has {len(node)} items)"
+                    )
                 index = step
             else:
                 labels = [_item_label(item) for item in node]
@@ -226,7 +253,9 @@ def _walk(table: dict[str, Any], path: str, registry: Any, where: str, create: b
                         f"items: {', '.join(str(l) for l in labels) or '(none)'}, or an index such as {at}[0]"
                     )
                 if labels.count(step) > 1:
-                    raise ValueError(f"{path!r}: {labels.count(step)} items of {at} in {where} are labelled {step!r}; use an index")
+                    raise ValueError(
+                        f"{path!r}: {labels.count(step)} items of {at} in {where} are labelled {step!r}; use an index"
+                    )
                 index = labels.index(step)
             done[-1] = f"{done[-1]}[{index}]" if isinstance(step, int) else done[-1]
             if not isinstance(step, int):
@@ -245,7 +274,9 @@ def _walk(table: dict[str, Any], path: str, registry: Any, where: str, create: b
             if step in valid and last and create:
                 return node, step, lambda: _declared_default(target, shape, node, step, registry)
             if step in valid:
-                raise ValueError(f"{path!r}: {at}.{step} is not written in {where}; an axis can only go into tables the file has")
+                raise ValueError(
+                    f"{path!r}: {at}.{step} is not written in {where}; an axis can only go into tables the file has"
+                )
             raise ValueError(
                 f"{path!r}: unknown key {step!r} at {at} in {where}{did_you_mean(step, valid)}; valid keys there: {', '.join(valid)}"
             )
@@ -334,7 +365,7 @@ class SweepSpec:
     axes: tuple[Axis, ...]
     table: Mapping[str, Any] = field(repr=False, default_factory=dict)
     #: Every point's tables, resolved and built once by :func:`sweep_spec_from_table`.
-    resolved: tuple["ResolvedPoint", ...] = field(repr=False, default=(), compare=False)
+    resolved: tuple[ResolvedPoint, ...] = field(repr=False, default=(), compare=False)
 
     def points(self) -> list[Point]:
         """The design's points, in order."""
@@ -381,7 +412,9 @@ def _is_named_axis(value: Any) -> bool:
     return isinstance(value, Mapping) and set(value) <= {"paths", "values"} and "values" in value
 
 
-def load_sweep_spec(path: str | Path, registry: Any, *, progress: Callable[[int, int], None] | None = None) -> SweepSpec:
+def load_sweep_spec(
+    path: str | Path, registry: Any, *, progress: Callable[[int, int], None] | None = None
+) -> SweepSpec:
     """Read and validate a sweep spec. Every path is checked against the base tables, and
     every point is built (scenario, compositions, local planners) before anything runs, so
     a value a component refuses is an error here. Raises ConfigError naming the file and key.
@@ -392,7 +425,11 @@ def load_sweep_spec(path: str | Path, registry: Any, *, progress: Callable[[int,
 
 
 def sweep_spec_from_table(
-    table: Mapping[str, Any], registry: Any, *, source: str = "<dict>", progress: Callable[[int, int], None] | None = None,
+    table: Mapping[str, Any],
+    registry: Any,
+    *,
+    source: str = "<dict>",
+    progress: Callable[[int, int], None] | None = None,
 ) -> SweepSpec:
     """Validate a sweep spec given as a (TOML-shaped) mapping; see :func:`load_sweep_spec`."""
     spec_path = Path(source)
@@ -402,27 +439,53 @@ def sweep_spec_from_table(
         raise ConfigError(source, "description", f"expected a string, found {description!r}")
     scenario = table.get("scenario")
     if not isinstance(scenario, str) or not scenario:
-        raise ConfigError(source, "scenario", f"expected a scenario's name or file, found {scenario!r}" if "scenario" in table else "missing; expected a scenario's name or file")
+        raise ConfigError(
+            source,
+            "scenario",
+            f"expected a scenario's name or file, found {scenario!r}"
+            if "scenario" in table
+            else "missing; expected a scenario's name or file",
+        )
     scenario = _relative_to(spec_path, scenario)
 
     planners = _planners(table, source, spec_path)
     design = table.get("design", "one_at_a_time")
     if design not in DESIGNS:
-        raise ConfigError(source, "design", f"expected one of {', '.join(DESIGNS)}, found {design!r}{did_you_mean(str(design), DESIGNS)}")
+        raise ConfigError(
+            source,
+            "design",
+            f"expected one of {', '.join(DESIGNS)}, found {design!r}{did_you_mean(str(design), DESIGNS)}",
+        )
     include_base = table.get("include_base", True)
     if not isinstance(include_base, bool):
         raise ConfigError(source, "include_base", f"expected true or false, found {include_base!r}")
     if "include_base" in table and design == "grid":
-        raise ConfigError(source, "include_base", "only a one_at_a_time design has a base point; a grid's points are its axes' products")
+        raise ConfigError(
+            source,
+            "include_base",
+            "only a one_at_a_time design has a base point; a grid's points are its axes' products",
+        )
 
     trials = table.get("trials")
     if not isinstance(trials, Mapping):
-        raise ConfigError(source, "trials", "missing; expected a table: [trials] seed = S, count = N" if trials is None else f"expected a table (seed, count), found {trials!r}")
+        raise ConfigError(
+            source,
+            "trials",
+            "missing; expected a table: [trials] seed = S, count = N"
+            if trials is None
+            else f"expected a table (seed, count), found {trials!r}",
+        )
     check_keys(trials, ("seed", "count"), source, "trials")
     for key, least in (("seed", 0), ("count", 1)):
         value = trials.get(key)
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
-            raise ConfigError(source, f"trials.{key}", f"expected a whole number >= {least}, found {value!r}" if key in trials else f"missing; expected a whole number >= {least}")
+            raise ConfigError(
+                source,
+                f"trials.{key}",
+                f"expected a whole number >= {least}, found {value!r}"
+                if key in trials
+                else f"missing; expected a whole number >= {least}",
+            )
     problem = seed_range_problem(trials["seed"], trials["count"])
     if problem is not None:
         raise ConfigError(source, "trials.seed", problem)
@@ -447,8 +510,12 @@ def sweep_spec_from_table(
             raise ConfigError(source, key, f"expected a non-empty array of values, found {values!r}")
         unwritable = next((v for v in values if not _writable(v)), None)
         if unwritable is not None:
-            raise ConfigError(source, key, f"expected values whose numbers are finite and at most {MAX_AXIS_MAGNITUDE:g} in "
-                              f"magnitude (every output, JSON and the summary figure, must hold them), found {unwritable!r}")
+            raise ConfigError(
+                source,
+                key,
+                f"expected values whose numbers are finite and at most {MAX_AXIS_MAGNITUDE:g} in "
+                f"magnitude (every output, JSON and the summary figure, must hold them), found {unwritable!r}",
+            )
         if len({json.dumps(_same_number(v), sort_keys=True) for v in values}) != len(values):
             raise ConfigError(source, key, f"a value appears twice in {values!r} (1 and 1.0 are one value)")
         targets = []
@@ -458,13 +525,27 @@ def sweep_spec_from_table(
             except ValueError as exc:
                 raise ConfigError(source, key, str(exc)) from None
             if parse_path(p) == ["seed"]:
-                raise ConfigError(source, key, f"{p!r}: the scenario's seed is replaced by each trial's, so this axis would "
-                                  "change nothing; seeds belong to [trials] (seed, count)")
+                raise ConfigError(
+                    source,
+                    key,
+                    f"{p!r}: the scenario's seed is replaced by each trial's, so this axis would "
+                    "change nothing; seeds belong to [trials] (seed, count)",
+                )
         if any(a.name == name for a in axes):
-            raise ConfigError(source, key, "this axis is written twice (a quoted path and the same path as dotted keys?)")
+            raise ConfigError(
+                source, key, "this axis is written twice (a quoted path and the same path as dotted keys?)"
+            )
         axes.append(Axis(name, tuple(paths), tuple(targets), tuple(values)))
     spec = SweepSpec(
-        source, description, scenario, planners, design, include_base, trials["seed"], trials["count"], tuple(axes),
+        source,
+        description,
+        scenario,
+        planners,
+        design,
+        include_base,
+        trials["seed"],
+        trials["count"],
+        tuple(axes),
         json.loads(json.dumps(table)),
     )
     _check_size(spec)
@@ -475,7 +556,13 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[C
 
     value = table.get("planners")
     if not isinstance(value, list) or not value:
-        raise ConfigError(source, "planners", "missing; expected an array of preset names, composition files or tables {label, base, set}" if value is None else f"expected a non-empty array, found {value!r}")
+        raise ConfigError(
+            source,
+            "planners",
+            "missing; expected an array of preset names, composition files or tables {label, base, set}"
+            if value is None
+            else f"expected a non-empty array, found {value!r}",
+        )
     planners = []
     for i, item in enumerate(value):
         key = f"planners[{i}]"
@@ -483,14 +570,24 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[C
             planners.append(CompositionVariant(planner_label(item), _relative_to(spec_path, item)))
             continue
         if not isinstance(item, Mapping):
-            raise ConfigError(source, key, f"expected a preset name, a file or a table {{label, base, set}}, found {item!r}")
+            raise ConfigError(
+                source, key, f"expected a preset name, a file or a table {{label, base, set}}, found {item!r}"
+            )
         check_keys(item, PLANNER_KEYS, source, key)
         base = item.get("base")
         if not isinstance(base, str):
-            raise ConfigError(source, f"{key}.base", f"expected the preset name or file it extends, found {base!r}" if "base" in item else "missing; expected the preset name or file it extends")
+            raise ConfigError(
+                source,
+                f"{key}.base",
+                f"expected the preset name or file it extends, found {base!r}"
+                if "base" in item
+                else "missing; expected the preset name or file it extends",
+            )
         label = item.get("label", planner_label(base))
         if not isinstance(label, str) or not LABEL_PATTERN.match(label):
-            raise ConfigError(source, f"{key}.label", f"expected letters, digits, '_' or '-', starting with a letter; found {label!r}")
+            raise ConfigError(
+                source, f"{key}.label", f"expected letters, digits, '_' or '-', starting with a letter; found {label!r}"
+            )
         settings = item.get("set", {})
         if not isinstance(settings, Mapping):
             raise ConfigError(source, f"{key}.set", f"expected a table of path = value, found {settings!r}")
@@ -506,13 +603,18 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[C
     for i, label in enumerate(labels):
         if not LABEL_PATTERN.match(label):
             raise ConfigError(
-                source, f"planners[{i}]",
+                source,
+                f"planners[{i}]",
                 f"its label {label!r} (from the file's name) is not letters, digits, '_' or '-' starting with a letter; "
-                f"write {{ label = \"...\", base = {json.dumps(value[i] if isinstance(value[i], str) else value[i].get('base'))} }}",
+                f'write {{ label = "...", base = {json.dumps(value[i] if isinstance(value[i], str) else value[i].get("base"))} }}',
             )
     for label in labels:
         if labels.count(label) > 1:
-            raise ConfigError(source, "planners", f"two planners are labelled {label!r}; give one a distinct label ({{label = ..., base = ...}})")
+            raise ConfigError(
+                source,
+                "planners",
+                f"two planners are labelled {label!r}; give one a distinct label ({{label = ..., base = ...}})",
+            )
     return tuple(planners)
 
 
@@ -575,7 +677,9 @@ def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
                 if target == "scenario":
                     try:
                         if axis.name in point.settings:
-                            scenario_table = set_path(scenario_table, p, point.settings[axis.name], registry, f"scenario {scenario_path}")
+                            scenario_table = set_path(
+                                scenario_table, p, point.settings[axis.name], registry, f"scenario {scenario_path}"
+                            )
                         current = get_path(scenario_table, p, registry, f"scenario {scenario_path}")
                     except ValueError as exc:
                         raise ConfigError(spec.source, key, str(exc)) from None
@@ -606,7 +710,9 @@ def _describe_point(point: Point) -> str:
     return ", ".join(f"{name} = {json.dumps(value)}" for name, value in point.settings.items())
 
 
-def check_points(spec: SweepSpec, registry: Any, *, progress: Callable[[int, int], None] | None = None) -> list[ResolvedPoint]:
+def check_points(
+    spec: SweepSpec, registry: Any, *, progress: Callable[[int, int], None] | None = None
+) -> list[ResolvedPoint]:
     """Build every point's scenario, compositions and local planners, so that any value a
     component refuses is an error before an episode runs. Returns the resolved points, each
     with its scenario's T* (``t_star_s``: an axis may move the goal or change the robot's limits).
@@ -623,7 +729,9 @@ def check_points(spec: SweepSpec, registry: Any, *, progress: Callable[[int, int
         try:
             skey = table_digest(rp.scenario_table)
             if skey not in built_scenarios:
-                built_scenarios[skey] = scenario_from_table(rp.scenario_table, registry, source=rp.scenario_path, default_name=Path(rp.scenario_path).stem)
+                built_scenarios[skey] = scenario_from_table(
+                    rp.scenario_table, registry, source=rp.scenario_path, default_name=Path(rp.scenario_path).stem
+                )
             scenario = built_scenarios[skey]
             compositions = []
             for planner, path, table in rp.compositions:
@@ -634,11 +742,19 @@ def check_points(spec: SweepSpec, registry: Any, *, progress: Callable[[int, int
                 pkey = skey + table_digest(table)
                 if pkey in built_planners:
                     continue
-                LocalPlanner(compositions[-1], registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
+                LocalPlanner(
+                    compositions[-1],
+                    registry,
+                    scenario.robot.limits,
+                    scenario.control_period_s,
+                    scenario.static_geometry,
+                )
                 built_planners.add(pkey)
         except NavkitError as exc:
             raise ConfigError(spec.source, key, f"at {_describe_point(point)}: {exc}") from None
-        checked.append(dataclasses.replace(rp, t_star_s=obstacle_free_time_s(scenario), built=(scenario, tuple(compositions))))
+        checked.append(
+            dataclasses.replace(rp, t_star_s=obstacle_free_time_s(scenario), built=(scenario, tuple(compositions)))
+        )
         if progress is not None:
             progress(len(checked), len(resolved))
     return checked

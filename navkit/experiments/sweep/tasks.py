@@ -45,7 +45,10 @@ def episode_keys(points: int, trials: int, seed: int, planners: Sequence[str]) -
     per episode, in episode order."""
 
     combos = itertools.product(range(points), range(1, trials + 1), planners)
-    return [{"episode": e, "point": p, "trial": t, "seed": trial_seed(seed, t), "planner": label} for e, (p, t, label) in enumerate(combos)]
+    return [
+        {"episode": e, "point": p, "trial": t, "seed": trial_seed(seed, t), "planner": label}
+        for e, (p, t, label) in enumerate(combos)
+    ]
 
 
 def episode_proofs(keys: Sequence[Mapping[str, Any]], run: str) -> dict[int, str]:
@@ -56,7 +59,9 @@ def episode_proofs(keys: Sequence[Mapping[str, Any]], run: str) -> dict[int, str
     return {k["episode"]: task_digest({**{name: k[name] for name in TASK_PROOF}, "run": run}) for k in keys}
 
 
-def episode_tasks(spec: SweepSpec, resolved: Sequence[ResolvedPoint], load_external: bool | None) -> list[dict[str, Any]]:
+def episode_tasks(
+    spec: SweepSpec, resolved: Sequence[ResolvedPoint], load_external: bool | None
+) -> list[dict[str, Any]]:
     """One task per episode, numbered point by point, trial by trial, planner by planner
     (:func:`episode_keys`). A task holds everything a worker needs (the tables, not their
     files), so it runs the same in a local process and on a cluster's worker."""
@@ -67,21 +72,38 @@ def episode_tasks(spec: SweepSpec, resolved: Sequence[ResolvedPoint], load_exter
         rp = resolved[key["point"]]
         if key["point"] not in keyed:
             scenario_key = table_digest(rp.scenario_table)
-            keyed[key["point"]] = scenario_key, {
-                planner.label: (scenario_key + table_digest(table), path, table) for planner, path, table in rp.compositions
-            }
+            keyed[key["point"]] = (
+                scenario_key,
+                {
+                    planner.label: (scenario_key + table_digest(table), path, table)
+                    for planner, path, table in rp.compositions
+                },
+            )
         scenario_key, by_label = keyed[key["point"]]
         planner_key, path, table = by_label[key["planner"]]
-        tasks.append({
-            **key, "composition_source": path, "composition": table,
-            "scenario_source": rp.scenario_path, "scenario": rp.scenario_table, "load_external": load_external,
-            "scenario_key": scenario_key, "planner_key": planner_key,  # what a worker caches them under
-        })
+        tasks.append(
+            {
+                **key,
+                "composition_source": path,
+                "composition": table,
+                "scenario_source": rp.scenario_path,
+                "scenario": rp.scenario_table,
+                "load_external": load_external,
+                "scenario_key": scenario_key,
+                "planner_key": planner_key,  # what a worker caches them under
+            }
+        )
     return tasks
 
 
 _CACHE_SIZE = 32
-_WORKER: dict[str, Any] = {"registry": None, "load_external": "unset", "scenarios": OrderedDict(), "planners": OrderedDict(), "motion": OrderedDict()}
+_WORKER: dict[str, Any] = {
+    "registry": None,
+    "load_external": "unset",
+    "scenarios": OrderedDict(),
+    "planners": OrderedDict(),
+    "motion": OrderedDict(),
+}
 
 
 def _cached(cache: OrderedDict, key: str, make: Callable[[], Any]) -> Any:
@@ -124,7 +146,11 @@ def motion_digest(motion: Any) -> str:
 
 
 def run_episode_task(
-    task: Mapping[str, Any], registry: Any = None, *, budget: Any = None, progress: Callable[[str, int, int], None] | None = None,
+    task: Mapping[str, Any],
+    registry: Any = None,
+    *,
+    budget: Any = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> tuple[int, list[dict[str, Any]]]:
     """Run one episode (a task of :func:`episode_tasks`) in this process. Returns (episode,
     [result]) where result holds the metrics, the motion's digest and ``error`` (""; or, if
@@ -143,11 +169,19 @@ def run_episode_task(
         else:
             registry = _worker_registry(task["load_external"])
         source, skey = task["scenario_source"], task["scenario_key"]
-        scenario = _cached(_WORKER["scenarios"], skey, lambda: scenario_from_table(task["scenario"], registry, source=source, default_name=Path(source).stem))
+        scenario = _cached(
+            _WORKER["scenarios"],
+            skey,
+            lambda: scenario_from_table(task["scenario"], registry, source=source, default_name=Path(source).stem),
+        )
 
         def make_planner() -> Any:
-            composition = composition_from_table(task["composition"], registry, source=task["composition_source"], name=task["planner"])
-            return LocalPlanner(composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry)
+            composition = composition_from_table(
+                task["composition"], registry, source=task["composition_source"], name=task["planner"]
+            )
+            return LocalPlanner(
+                composition, registry, scenario.robot.limits, scenario.control_period_s, scenario.static_geometry
+            )
 
         planner = _cached(_WORKER["planners"], task["planner_key"], make_planner)
 
@@ -161,11 +195,22 @@ def run_episode_task(
         shown = progress or poster
         ticks = None if shown is None else (lambda done, total: shown(what, done, total))
         try:
-            episode = run_episode(scenario, planner, registry, seed=task["seed"], motion=motion, planner_name=task["planner"],
-                                  record=False, progress=ticks, budget=budget)
+            episode = run_episode(
+                scenario,
+                planner,
+                registry,
+                seed=task["seed"],
+                motion=motion,
+                planner_name=task["planner"],
+                record=False,
+                progress=ticks,
+                budget=budget,
+            )
         except BudgetExceeded as exc:
             _WORKER["planners"].clear()  # a planner stopped mid-episode is not reused
-            raise BudgetExceeded(f"episode {task['episode']} (point {task['point']}, trial {task['trial']}): {exc}") from None
+            raise BudgetExceeded(
+                f"episode {task['episode']} (point {task['point']}, trial {task['trial']}): {exc}"
+            ) from None
         finally:
             if poster is not None:
                 poster.clear()
@@ -201,14 +246,20 @@ def sweep_worker_init(load_external: bool | None) -> None:
 # --- rows and tables --------------------------------------------------------------------------
 
 
-def episode_row(task: Mapping[str, Any], point: Point, axis_values: Mapping[str, Any], result: Mapping[str, Any]) -> dict[str, Any]:
+def episode_row(
+    task: Mapping[str, Any], point: Point, axis_values: Mapping[str, Any], result: Mapping[str, Any]
+) -> dict[str, Any]:
     """The row of one episode (docs/formats.md, "Sweep folders"): what it was, every axis's
     value in effect, the metrics (null where it failed) and ``error``."""
 
     row: dict[str, Any] = {
-        "episode": task["episode"], "point": point.index, "axis": point.axis,
-        "value": None if point.value is None else json.dumps(point.value), "planner": task["planner"],
-        "trial": task["trial"], "seed": task["seed"],
+        "episode": task["episode"],
+        "point": point.index,
+        "axis": point.axis,
+        "value": None if point.value is None else json.dumps(point.value),
+        "planner": task["planner"],
+        "trial": task["trial"],
+        "seed": task["seed"],
     }
     row.update({f"axis:{name}": value for name, value in axis_values.items()})
     row["motion_sha256"] = result.get("motion_sha256", "")

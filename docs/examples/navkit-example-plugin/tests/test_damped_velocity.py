@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from navkit_example_plugin.predictors import DampedVelocityPredictor
 
 import navkit
 from navkit.testing.conformance import parametrize_with_checks
-from navkit_example_plugin.predictors import DampedVelocityPredictor
 
 
 def seen_moving(predictor, step_m):

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from navkit_example_plugin.cost_terms import SmoothTurningCost
 
 import navkit
 from navkit.testing import make_context
 from navkit.testing.conformance import parametrize_with_checks
-from navkit_example_plugin.cost_terms import SmoothTurningCost
 
 TURNING_LEFT = navkit.RobotState(0.0, 0.0, 0.0, v=0.5, omega=0.2)  # 0.2 rad/s to the left now
 
@@ -21,8 +21,8 @@ def test_a_held_command_pays_its_distance_from_the_turn_rate_now():
 def test_a_sequence_swinging_left_then_right_pays_for_both_swings():
     # From straight ahead: 0.3 rad/s left for 1 s (a change of 0.3), then 0.3 rad/s
     # right for 1 s (0.6 more): 0.9 rad/s in all.
-    turn = np.where(np.arange(20) < 10, 0.3, -0.3)                 # (H,) [rad/s]
-    controls = np.stack([np.full(20, 0.5), turn], axis=-1)[None]   # (1, H, 2)
+    turn = np.where(np.arange(20) < 10, 0.3, -0.3)  # (H,) [rad/s]
+    controls = np.stack([np.full(20, 0.5), turn], axis=-1)[None]  # (1, H, 2)
     context = make_context(state=navkit.RobotState(0.0, 0.0, 0.0, v=0.5), controls=controls)
     assert np.allclose(SmoothTurningCost().cost(context), [0.9])
 

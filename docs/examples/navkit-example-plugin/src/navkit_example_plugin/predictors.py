@@ -50,7 +50,9 @@ class DampedVelocityPredictor(Predictor):
     def observe(self, observations: ObstacleObservations) -> None:
         previous = self._latest
         if previous is not None and observations.time_s < previous.time_s:
-            raise ValueError(f"observations at t={observations.time_s} s are older than the previous ones at t={previous.time_s} s")
+            raise ValueError(
+                f"observations at t={observations.time_s} s are older than the previous ones at t={previous.time_s} s"
+            )
         velocities = np.zeros((len(observations), 2))  # (N, 2) [m/s]
         if previous is not None and observations.time_s > previous.time_s:
             _, now_i, before_i = np.intersect1d(observations.ids, previous.ids, return_indices=True)
