@@ -111,7 +111,8 @@ def plugin_failure(who: str, method: str, exc: BaseException, at: str = "") -> P
     the cause). The caller lets a stop through first (:func:`is_stop`)."""
     if isinstance(exc, SystemExit):
         error = PluginError(
-            f"{who} called sys.exit({exc.code!r}) in {method}{at}; a component must return or raise, never end the process"
+            f"{who} called sys.exit({exc.code!r}) in {method}{at}; a component must return or raise, never end the "
+            "process"
         )
     elif not isinstance(exc, Exception):
         error = PluginError(f"{who} in {method}{at}: {raised_text(exc)}")
@@ -168,7 +169,7 @@ def plugin_call(
     except BaseException as exc:
         if is_stop(exc):
             raise
-        raise plugin_failure(who, method, exc, "" if now is None else f" at t={now:.3f} s")
+        raise plugin_failure(who, method, exc, "" if now is None else f" at t={now:.3f} s") from exc
 
 
 class RunInterrupted(NavkitError):

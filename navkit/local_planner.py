@@ -131,7 +131,7 @@ class LocalPlanner:
         self._span_floors = np.array(
             [
                 s.span_floor if s.span_floor is not None else t.component.span_floor
-                for s, t in zip(composition.cost_terms, self._cost_terms)
+                for s, t in zip(composition.cost_terms, self._cost_terms, strict=True)
             ],
             dtype=float,
         )
@@ -421,7 +421,7 @@ class LocalPlanner:
         except BaseException as exc:
             if is_stop(exc):
                 raise
-            raise plugin_failure(named.who, method, exc, f" at t={now:.3f} s" if now is not None else "")
+            raise plugin_failure(named.who, method, exc, f" at t={now:.3f} s" if now is not None else "") from exc
 
     def _fail(self, named: _Named, now: float, problem: str) -> PluginError:
         return PluginError(f"{named.who} at t={now:.3f} s: {problem}")
@@ -454,7 +454,8 @@ def _check_inputs(state: Any, goal: Any, obstacles: Any, now_s: Any) -> tuple[fl
         raise NavkitError(f"plan: state: expected a navkit.RobotState, found {type(state).__name__}")
     if not isinstance(obstacles, ObstacleObservations):
         raise NavkitError(
-            f"plan: obstacles: expected navkit.ObstacleObservations (see navkit.observations), found {type(obstacles).__name__}"
+            "plan: obstacles: expected navkit.ObstacleObservations (see navkit.observations), found "
+            f"{type(obstacles).__name__}"
         )
     try:
         goal_xy = np.asarray(goal, dtype=float)
@@ -521,6 +522,7 @@ def observations(
         r = np.full(n, r)
     elif r.shape != (n,):
         raise ValueError(
-            f"observations: radii: expected one radius [m] or shape ({n},), one per position (positions {pos.shape}), found shape {r.shape}"
+            f"observations: radii: expected one radius [m] or shape ({n},), one per position (positions {pos.shape}), "
+            f"found shape {r.shape}"
         )
     return ObstacleObservations(np.arange(n) if ids is None else np.asarray(ids), pos, r, time_s)

@@ -138,7 +138,8 @@ class ClearanceCost(_ProximityCost):
         super().__post_init__()
         if not self.look_ahead_s > 0:
             raise ValueError(
-                f"look_ahead_s must be a positive number of seconds (inf: the whole rollout), found {self.look_ahead_s!r}"
+                "look_ahead_s must be a positive number of seconds (inf: the whole rollout), "
+                f"found {self.look_ahead_s!r}"
             )
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
@@ -206,7 +207,8 @@ class RiskRule:
             raise ValueError(f"beta must be a finite number >= 0, found {self.beta!r}")
         if not self.min_distance_dsafe < self.max_distance_dsafe:
             raise ValueError(
-                f"min_distance_dsafe ({self.min_distance_dsafe}) must be below max_distance_dsafe ({self.max_distance_dsafe})"
+                f"min_distance_dsafe ({self.min_distance_dsafe}) must be below "
+                f"max_distance_dsafe ({self.max_distance_dsafe})"
             )
 
 

@@ -121,7 +121,8 @@ class _Goals:
             raise ConfigError(
                 f"motion model {model!r}",
                 "goals_region",
-                f"{list(region)!r} has no point inside the arena {clearance_m} m clear of its edge and the static geometry",
+                f"{list(region)!r} has no point inside the arena {clearance_m} m clear of its edge "
+                "and the static geometry",
             )
         for g in (self.inside, self.walls):
             if g is not None:
@@ -261,7 +262,8 @@ class SocialForce(_GoalSeekers):
             _positive(self, key)
         if not (math.isfinite(self.goal_radius_m) and self.goal_radius_m >= 0.5):
             raise ValueError(
-                f"goal_radius_m must be >= 0.5 (pysocialforce halts a pedestrian within 0.5 m of its goal), found {self.goal_radius_m!r}"
+                "goal_radius_m must be >= 0.5 (pysocialforce halts a pedestrian within 0.5 m of its goal), "
+                f"found {self.goal_radius_m!r}"
             )
 
     def start(self, start_positions, rng, *, radii, period_s, arena, static_geometry=None, scenario_dir="."):
@@ -444,7 +446,7 @@ class _OrcaCrowd(Crowd):
             model.time_horizon_s,
             model.time_horizon_obstacles_s,
         )
-        for p, r in zip(starts, radii):
+        for p, r in zip(starts, radii, strict=False):
             sim.add_agent(tuple(p), *self.params, float(r) + model.gap_m / 2, model.preferred_speed_m_s)
         for outline in _orca_outlines(arena, static_geometry):
             sim.add_obstacle([tuple(v) for v in outline])
@@ -456,11 +458,11 @@ class _OrcaCrowd(Crowd):
         movers, mover_v, mover_r = _movers(view, self.model.sees_robot, self.model.sees_others, self._FAR_M)
         if self.movers is None:
             self.movers = len(movers)
-            for p, r in zip(movers, mover_r):
+            for p, r in zip(movers, mover_r, strict=False):
                 sim.add_agent(tuple(p), *self.params, float(r) + self.model.gap_m / 2, 1e3)
         elif len(movers) != self.movers:
             raise ValueError(f"the other groups had {self.movers} obstacles at the first tick, now {len(movers)}")
-        for i, (p, v) in enumerate(zip(movers, mover_v)):
+        for i, (p, v) in enumerate(zip(movers, mover_v, strict=False)):
             sim.set_agent_position(m + i, tuple(p))
             sim.set_agent_velocity(m + i, tuple(v))
             sim.set_agent_pref_velocity(m + i, tuple(v))

@@ -130,7 +130,8 @@ class RandomHeading(MotionModel):
             or not (math.isfinite(turn) and 0 < turn <= math.pi)
         ):
             raise ValueError(
-                f"max_turn_rad must be a finite number of radians in (0, pi], or None for a uniform heading, found {turn!r}"
+                "max_turn_rad must be a finite number of radians in (0, pi], or None for a uniform heading, "
+                f"found {turn!r}"
             )
 
     def generate(self, start_positions, times_s, rng, **world):
@@ -303,7 +304,8 @@ class Replay(MotionModel):
             return
         if self.start_s is not None:
             raise ValueError(
-                f"expected start_s (a fixed start) or busy_region (drawn starts), found both (start_s = {self.start_s!r})"
+                "expected start_s (a fixed start) or busy_region (drawn starts), "
+                f"found both (start_s = {self.start_s!r})"
             )
         x_min, y_min, x_max, y_max = self.busy_region
         if not all(math.isfinite(v) for v in self.busy_region) or not (x_min < x_max and y_min < y_max):
@@ -360,7 +362,8 @@ class Replay(MotionModel):
             str(path),
             "start_s",
             f"{given} is {where}: expected a start inside {whose} annotated span, t = {first:g} to {last:g} s "
-            f"(frames {first * recording.frame_rate_hz:.0f} to {last * recording.frame_rate_hz:.0f} at {recording.frame_rate_hz:g} Hz)",
+            f"(frames {first * recording.frame_rate_hz:.0f} to {last * recording.frame_rate_hz:.0f} "
+            f"at {recording.frame_rate_hz:g} Hz)",
         )
 
     def _draw_start(self, read, times_s, rng, world: dict[str, Any]) -> float:

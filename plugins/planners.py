@@ -101,7 +101,8 @@ def normalised_costs(evaluation: CandidateEvaluation, normalisation: str, everyw
         with np.errstate(invalid="ignore", over="ignore"):
             costs = np.divide(costs - low, span, out=np.zeros_like(costs), where=span > 0)
             if wide.any():
-                # The same ratio with every operand halved (exactly), which cannot overflow; other terms keep their bits.
+                # The same ratio with every operand halved (exactly), which cannot overflow; other terms
+                # keep their bits.
                 half_low = low[wide] / 2
                 half_span = high[wide] / 2 - half_low
                 if floors is not None:

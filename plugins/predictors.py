@@ -238,7 +238,8 @@ class LinearPredictor(_TrackingPredictor):
     def __post_init__(self) -> None:
         if not (self.turn_interval_s >= 0 and math.isfinite(self.turn_interval_s)):
             raise ValueError(
-                f"turn_interval_s must be a finite number of seconds >= 0 (0: not known), found {self.turn_interval_s!r}"
+                "turn_interval_s must be a finite number of seconds >= 0 (0: not known), "
+                f"found {self.turn_interval_s!r}"
             )
         if not self.max_speed_m_s >= 0:
             raise ValueError(f"max_speed_m_s must be a number >= 0 (inf: no bound), found {self.max_speed_m_s!r}")
@@ -280,6 +281,7 @@ class LinearPredictor(_TrackingPredictor):
                     for new, before in zip(
                         (clocks.known, clocks.changed_at, clocks.phase_at, clocks.off_phase),
                         (old.known, old.changed_at, old.phase_at, old.off_phase),
+                        strict=True,
                     )
                 )
             )
@@ -497,7 +499,7 @@ class KalmanPredictor(_KalmanParameters):
         self._tracks = {i: t for i, t in self._tracks.items() if now - t[1] <= self.forget_after_s}
         d = self._derivatives + 1
         for track_id, position, radius in zip(
-            observations.ids.tolist(), observations.positions, observations.radii.tolist()
+            observations.ids.tolist(), observations.positions, observations.radii.tolist(), strict=True
         ):
             if track_id not in self._tracks:
                 self._tracks[track_id] = (self._new_filter(position), now, radius)
@@ -981,7 +983,7 @@ class IMMPredictor(Predictor):
         _check_time_order(self.name, self._latest, now)
         self._filters = {i: t for i, t in self._filters.items() if now - t[1] <= self.forget_after_s}
         for track_id, position, radius in zip(
-            observations.ids.tolist(), observations.positions, observations.radii.tolist()
+            observations.ids.tolist(), observations.positions, observations.radii.tolist(), strict=True
         ):
             entry = self._filters.get(track_id)
             if entry is None:

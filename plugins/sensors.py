@@ -35,7 +35,8 @@ def _is_number(value: object) -> bool:
 def _require_rng(rng: np.random.Generator | None, name: str) -> np.random.Generator:
     if rng is None:
         raise RuntimeError(
-            f"sensor {name!r}: sense() was called before reset(rng); the simulator resets every sensor before an episode"
+            f"sensor {name!r}: sense() was called before reset(rng); "
+            "the simulator resets every sensor before an episode"
         )
     return rng
 

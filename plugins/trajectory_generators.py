@@ -204,12 +204,14 @@ class DWAResolution(_HeldCommandWindow):
         )
         if worst > MAX_CANDIDATES:
             raise ValueError(
-                f"linear_resolution {self.linear_resolution} m/s and angular_resolution {self.angular_resolution} rad/s give up to "
-                f"{worst} candidates over a window of {v_span:.4g} m/s x {w_span:.4g} rad/s; at most {MAX_CANDIDATES} are allowed"
+                f"linear_resolution {self.linear_resolution} m/s and angular_resolution "
+                f"{self.angular_resolution} rad/s give up to {worst} candidates over a window of "
+                f"{v_span:.4g} m/s x {w_span:.4g} rad/s; at most {MAX_CANDIDATES} are allowed"
             )
         check_candidate_steps(
             worst,
-            f"linear_resolution = {self.linear_resolution} m/s and angular_resolution = {self.angular_resolution} rad/s "
+            f"linear_resolution = {self.linear_resolution} m/s and "
+            f"angular_resolution = {self.angular_resolution} rad/s "
             f"give up to {worst}",
             time_axis,
         )
@@ -310,13 +312,15 @@ class MPPISampler(TrajectoryGenerator):
         if limits.v_min <= 0:
             if self.sigma_v == 0:
                 raise ValueError(
-                    "sigma_v = 0: every sample keeps the previous solution's speed, and the robot starts at rest, so it would "
-                    "never move (at most turn in place); expected sigma_v > 0 [m/s] (the presets: 0.5)"
+                    "sigma_v = 0: every sample keeps the previous solution's speed, and the robot starts "
+                    "at rest, so it would never move (at most turn in place); expected sigma_v > 0 [m/s] "
+                    "(the presets: 0.5)"
                 )
             if self.samples == 1 and self.keep_previous:
                 raise ValueError(
-                    "samples = 1 with keep_previous = true: the only sample is the previous solution without noise, and the robot "
-                    "starts at rest, so it would never move; expected samples >= 2 (the presets: 1000), or keep_previous = false"
+                    "samples = 1 with keep_previous = true: the only sample is the previous solution "
+                    "without noise, and the robot starts at rest, so it would never move; expected "
+                    "samples >= 2 (the presets: 1000), or keep_previous = false"
                 )
         check_candidate_steps(self.samples, f"samples = {self.samples}", time_axis)
 

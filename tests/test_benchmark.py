@@ -94,7 +94,7 @@ def test_every_report_key_is_documented(tmp_path: Path) -> None:
 def test_candidates_resizes_the_dwa_grid(tmp_path: Path) -> None:
     report = run_json(tmp_path, "--presets", "enhanced", "--obstacles", "2", "--candidates", "40", "400")
     assert [c["requested_candidates"] for c in report["cases"]] == [40, 400]
-    for case, k in zip(report["cases"], (40, 400)):
+    for case, k in zip(report["cases"], (40, 400), strict=True):
         linear, angular = grid_for_candidates(k)
         assert case["generator_params"] == {"linear_samples": linear, "angular_samples": angular}
         # The grid's axes gain the current velocity and omega = 0 when the window holds them.
@@ -137,7 +137,7 @@ def test_stages_name_every_constraint_and_cost_term(tmp_path: Path) -> None:
     text = (PRESETS / "enhanced.toml").read_text()
     path.write_text(text + '\n[[cost_terms]]\nname = "clearance"\nlabel = "near"\nweight = 1.0\ngain = 9.0\n')
     report = run_json(tmp_path, "--presets", "enhanced", str(path), "--obstacles", "3")
-    for case, source in zip(report["cases"], ("enhanced", str(path))):
+    for case, source in zip(report["cases"], ("enhanced", str(path)), strict=True):
         planner = build_local_planner(source)
         expected = {"trajectory_generator", "predictor", "planner", "checks"}
         expected |= {f"constraint:{c}" for c in planner.constraint_names} | {

@@ -179,7 +179,8 @@ def test_a_module_that_fails_to_import_is_a_failure_not_an_unknown_name(installe
     status, output = run("navkit_unlisted_boom")
     assert status == 1
     assert row(output, "plugin navkit_unlisted_boom", "loads") == (
-        'FAILED: Error importing plugin "navkit_unlisted_boom" (navkit_unlisted_boom, in-process): RuntimeError: no GPU found'
+        'FAILED: Error importing plugin "navkit_unlisted_boom" (navkit_unlisted_boom, in-process): '
+        "RuntimeError: no GPU found"
     )
 
 
@@ -187,7 +188,8 @@ def test_a_non_finite_cost_fails_the_finite_check_only(broken):
     status, output = run(broken)
     assert status == 1
     assert row(output, "cost_term always_nan", "check_cost_term_returns_one_finite_cost_per_candidate") == (
-        "FAILED: cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: cost is nan for admissible candidate 0; expected finite values"
+        "FAILED: cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: "
+        "tick 0: cost is nan for admissible candidate 0; expected finite values"
     )
     assert row(output, "cost_term always_nan", "check_cost_term_is_deterministic") == "passed"
     assert row(output, "cost_term always_nan", "check_cost_term_scores_each_candidate_on_its_own") == "passed"
@@ -277,8 +279,8 @@ def test_a_distribution_declaring_no_navkit_entry_point_is_bad_input(installed, 
     installed("navkit-docs-only", {}, {})
     assert main(["check-plugin", "navkit-docs-only"]) == 2
     assert capsys.readouterr().err == (
-        "navkit: error: check-plugin 'navkit-docs-only': distribution navkit-docs-only 1.0 declares no entry point in the "
-        "'navkit' group; distributions declaring navkit entry points: navkit\n"
+        "navkit: error: check-plugin 'navkit-docs-only': distribution navkit-docs-only 1.0 declares no entry point "
+        "in the 'navkit' group; distributions declaring navkit entry points: navkit\n"
     )
 
 
@@ -330,8 +332,14 @@ def test_the_plugin_adds_one_test_per_component_and_check(plugin_project):
     result.stdout.fnmatch_lines_random(
         [
             "navkit-broken::test_navkit_conformance[[]cost_term-always_nan-check_cost_term_is_deterministic[]] PASSED*",
-            "navkit-broken::test_navkit_conformance[[]cost_term-always_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] FAILED*",
-            "navkit-broken::test_navkit_conformance[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] XFAIL*",
+            (
+                "navkit-broken::test_navkit_conformance"
+                "[[]cost_term-always_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] FAILED*"
+            ),
+            (
+                "navkit-broken::test_navkit_conformance"
+                "[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] XFAIL*"
+            ),
             "navkit-broken::test_navkit_conformance[[]plugin-needs_libfoo-loads[]] FAILED*",
             "navkit-broken::test_navkit_conformance[[]plugin-idle-registers_a_component[]] FAILED*",
             "navkit-broken::test_navkit_conformance[[]cost_term-needs_map-builds_with_default_parameters[]] SKIPPED*",
@@ -348,7 +356,11 @@ def test_a_declared_failure_is_a_strict_xfail_with_its_reason(plugin_project):
     )
     result.stdout.fnmatch_lines_random(
         [
-            "XFAIL navkit-broken::test_navkit_conformance[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] - NaN until the map is loaded",
+            (
+                "XFAIL navkit-broken::test_navkit_conformance"
+                "[[]cost_term-known_nan-check_cost_term_returns_one_finite_cost_per_candidate[]] "
+                "- NaN until the map is loaded"
+            ),
             "*[[]XPASS(strict)[]] random tie-breaking",
         ]
     )
@@ -359,7 +371,8 @@ def test_a_failure_reads_as_the_broken_rule(plugin_project):
     result.assert_outcomes(failed=1, deselected=21)
     result.stdout.fnmatch_lines(
         [
-            "cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: tick 0: cost is nan for admissible candidate 0; expected finite values"
+            "cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: "
+            "tick 0: cost is nan for admissible candidate 0; expected finite values"
         ]
     )
 

@@ -181,7 +181,8 @@ def test_why_such_a_sampler_never_moves_a_robot_at_rest(sampler):
     [
         (
             {"sigma_v": 0.0},
-            "sigma_v = 0: every sample keeps the previous solution's speed, and the robot starts at rest, so it would never move",
+            "sigma_v = 0: every sample keeps the previous solution's speed, "
+            "and the robot starts at rest, so it would never move",
         ),
         ({"sigma_v": 0.0, "sigma_omega": 0.0}, "sigma_v = 0: every sample keeps"),
         (
@@ -330,7 +331,10 @@ def test_explicit_positions_count_towards_the_cap(tmp_path, registry):
 # --- count = 0: an empty group --------------------------------------------------------------
 
 # Three walkers in the room's middle, and (where a test adds it) an empty group before or after them.
-WALKERS = 'count = 3\nradius_m = 0.2\nmin_start_gap_m = 0.3\nspawn = { x = [3.0, 7.0], y = [3.0, 7.0] }\nmotion = { name = "random_heading" }\n'
+WALKERS = (
+    "count = 3\nradius_m = 0.2\nmin_start_gap_m = 0.3\n"
+    'spawn = { x = [3.0, 7.0], y = [3.0, 7.0] }\nmotion = { name = "random_heading" }\n'
+)
 EMPTY_GROUPS = {
     "constant_velocity": '{ name = "constant_velocity", velocity_m_s = [0.5, 0.0] }',
     "random_heading": '{ name = "random_heading" }',

@@ -379,7 +379,7 @@ def test_invalid_parameters_raise_value_error(make):
 
 def count_with(bearings_deg, distances=None, **kwargs):
     distances = distances or [1.0] * len(bearings_deg)
-    positions = [polar(d, b) for d, b in zip(distances, bearings_deg)]
+    positions = [polar(d, b) for d, b in zip(distances, bearings_deg, strict=True)]
     ctx = make_context(candidates=STILL, obstacle_positions=positions)
     return CountCost(**kwargs).cost(ctx)[0]
 

@@ -78,7 +78,10 @@ motion = { name = "random_heading" }
     # 10,000 obstacles (the most a scenario may start with) x 360,001 instants x 16 B = 5.76e10 B = 53.6 GiB
     with pytest.raises(
         navkit.ConfigError,
-        match=r"huge.toml: obstacles: 10000 obstacles over 360001 instants .* need 53.6 GiB of positions per trial; the limit is 4 GiB",
+        match=(
+            r"huge.toml: obstacles: 10000 obstacles over 360001 instants .* "
+            r"need 53.6 GiB of positions per trial; the limit is 4 GiB"
+        ),
     ):
         load_scenario(str(path), registry)
 
@@ -92,9 +95,12 @@ def test_a_full_distance_array_too_large_is_refused_before_it_is_built(monkeypat
     k = context.candidates.shape[0]
     with pytest.raises(
         navkit.NavkitError,
-        match=rf"TickContext.centre_distance_to_predicted: {k} candidates x 20 steps x 40 obstacles would take {8 * k * 20 * 40 / 1024**2:.1f} MiB; the limit is 1 MiB",
+        match=(
+            rf"TickContext.centre_distance_to_predicted: {k} candidates x 20 steps x 40 obstacles "
+            rf"would take {8 * k * 20 * 40 / 1024**2:.1f} MiB; the limit is 1 MiB"
+        ),
     ):
-        context.distance_to_predicted
+        _ = context.distance_to_predicted
     assert context.nearest_obstacle("predicted")[0].shape == (k, 20)  # the per-step minima need no such array
 
 

@@ -555,7 +555,7 @@ def _classify(*args):
 def _table(text):
     lines = [line for line in text.splitlines() if line.startswith("|")]
     header = [c.strip() for c in lines[0].strip("|").split("|")]
-    return [dict(zip(header, (c.strip() for c in line.strip("|").split("|")))) for line in lines[2:]]
+    return [dict(zip(header, (c.strip() for c in line.strip("|").split("|")), strict=True)) for line in lines[2:]]
 
 
 def test_results_json_episodes_carry_the_new_fields(compared):
@@ -563,7 +563,8 @@ def test_results_json_episodes_carry_the_new_fields(compared):
     for planner in ("wary", "wary_brake"):
         for e in results["planners"][planner]["episodes"]:
             assert {"fallback_ticks", "time_no_admissible_s", "time_stationary_s", "contacts"} <= set(e)
-            # The run of 3 ticks with nothing admissible of test_a_run_of_ticks_with_nothing_admissible_ends_in_the_contact.
+            # The run of 3 ticks with nothing admissible of
+            # test_a_run_of_ticks_with_nothing_admissible_ends_in_the_contact.
             assert (e["time_no_admissible_s"], e["fallback_ticks"], len(e["contacts"])) == (
                 pytest.approx(0.3, abs=1e-12),
                 3,

@@ -133,7 +133,7 @@ def code_blocks(page: str) -> list[CodeBlock]:
 def table_rows(body: list[str]) -> Iterator[dict[str, str]]:
     """Each row of each table in ``body`` as {header: cell}, cells stripped."""
     header: list[str] | None = None
-    for n, line in enumerate(body):
+    for line in body:
         if not line.startswith("|"):
             header = None
             continue
@@ -143,7 +143,7 @@ def table_rows(body: list[str]) -> Iterator[dict[str, str]]:
         elif set(line.replace("|", "").strip()) <= {"-", " ", ":"}:
             continue
         else:
-            yield dict(zip(header, cells))
+            yield dict(zip(header, cells, strict=True))
 
 
 def slug(heading: str) -> str:
@@ -420,7 +420,8 @@ def test_formats_md_has_a_row_for_every_predict_eval_json_key(capsys):
         row.get("key", "").strip("`") for row in table_rows(section_headed("formats.md", "`navkit predict-eval`").body)
     }
     assert printed == rows, (
-        f"docs/formats.md, `navkit predict-eval`: undocumented {sorted(printed - rows)}, not printed {sorted(rows - printed)}"
+        f"docs/formats.md, `navkit predict-eval`: undocumented {sorted(printed - rows)}, "
+        f"not printed {sorted(rows - printed)}"
     )
 
 
@@ -609,7 +610,7 @@ def _parametrized_calls(fn: Any) -> list[dict[str, Any]]:
     calls = []
     for value in values:
         value = value.values if hasattr(value, "values") else (value if len(names) > 1 else (value,))
-        calls.append(dict(zip(names, value)))
+        calls.append(dict(zip(names, value, strict=True)))
     return calls
 
 

@@ -204,7 +204,7 @@ def test_whole_ticks_decide_as_without_pruning(preset, registry, monkeypatch):
 
     for got, want in zip(run(True), run(False), strict=True):
         assert got[0] == want[0]
-        for a, b in zip(got[1:], want[1:]):
+        for a, b in zip(got[1:], want[1:], strict=True):
             assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
 
 

@@ -46,7 +46,8 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """(scratch interpreter, the package's copy) with the package installed."""
     if importlib.util.find_spec("setuptools") is None or not _can_build_wheels():
         pytest.fail(
-            "building the example package needs setuptools >= 70.1, or setuptools and wheel, in navkit's environment: pip install wheel"
+            "building the example package needs setuptools >= 70.1, or setuptools and wheel, "
+            "in navkit's environment: pip install wheel"
         )
     root = tmp_path_factory.mktemp("example-package")
     package = root / PACKAGE.name  # the build writes build/ and *.egg-info beside the sources: never in docs/

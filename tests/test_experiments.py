@@ -69,7 +69,9 @@ def _episode(outcome, arrival=None, clearance=0.5):
 # --- summary statistics -----------------------------------------------------------------------
 
 # Five successes at 10, 12, 14, 16, 18 s, one collision, one timeout.
-SEVEN = [_episode("goal", t, c) for t, c in zip((10.0, 12.0, 14.0, 16.0, 18.0), (0.5, 0.4, 0.3, 0.2, 0.1))] + [
+SEVEN = [
+    _episode("goal", t, c) for t, c in zip((10.0, 12.0, 14.0, 16.0, 18.0), (0.5, 0.4, 0.3, 0.2, 0.1), strict=True)
+] + [
     _episode("collision", None, -0.05),
     _episode("timeout", None, 0.6),
 ]
@@ -238,7 +240,11 @@ def test_compare_summary_counts_its_own_episodes(comparison):
 
 def test_compare_pairs_the_planners_on_the_trials_both_finished(comparison):
     a, b = (comparison.results["planners"][p]["episodes"] for p in PLANNERS)
-    both = [(x["arrival_time_s"], y["arrival_time_s"]) for x, y in zip(a, b) if x["outcome"] == y["outcome"] == "goal"]
+    both = [
+        (x["arrival_time_s"], y["arrival_time_s"])
+        for x, y in zip(a, b, strict=True)
+        if x["outcome"] == y["outcome"] == "goal"
+    ]
     paired = comparison.results["paired"]["conventional/enhanced"]
     assert paired["both_succeeded"] == len(both)
     assert paired["arrival_time_ratio"] == (
@@ -411,7 +417,8 @@ def test_run_on_a_scenario_without_obstacles_writes_its_files(tmp_path):
     # Nothing to be near, so min_clearance_m is null; the run must still finish.
     scenario = tmp_path / "empty.toml"
     scenario.write_text(
-        "time_limit_s = 8.0\n[arena]\nx = [0.0, 10.0]\ny = [0.0, 10.0]\n[robot]\nstart = [1.0, 5.0]\ngoal = [6.0, 5.0]\n"
+        "time_limit_s = 8.0\n[arena]\nx = [0.0, 10.0]\ny = [0.0, 10.0]\n"
+        "[robot]\nstart = [1.0, 5.0]\ngoal = [6.0, 5.0]\n"
     )
     out = tmp_path / "out"
     assert main(["run", str(scenario), "--planner", "enhanced", "--out", str(out), "--no-external-plugins"]) == 0

@@ -485,7 +485,7 @@ def test_summary_markdown_has_columns_for_fault_and_arrival_over_t_star(files, r
     header = [cell.strip() for cell in table[0].strip("|").split("|")]
     assert header[:6] == ["planner", "axis", "value", "episodes", "errors", "collisions"]
     assert header[6:8] == ["at fault", "at rest"] and "arrival / T* (95% CI)" in header
-    base = dict(zip(header, (cell.strip() for cell in table[2].strip("|").split("|"))))
+    base = dict(zip(header, (cell.strip() for cell in table[2].strip("|").split("|")), strict=True))
     assert (base["collisions"], base["at fault"], base["at rest"]) == ("0/2", "1/2", "0/2")
     assert base["arrival / T* (95% CI)"] == "1.150 (0.515-1.785)"
 

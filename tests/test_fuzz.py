@@ -606,7 +606,8 @@ def check_episode(scenario, composition: dict[str, Any], result) -> np.ndarray:
     v, omega = commands[:, 0], commands[:, 1]
     below, above = v < limits.v_min - TOLERANCE, v > limits.v_max + TOLERANCE
     assert not below.any() and not above.any(), (
-        f"v outside [{limits.v_min}, {limits.v_max}] at ticks {np.flatnonzero(below | above).tolist()}: {v[below | above].tolist()}"
+        f"v outside [{limits.v_min}, {limits.v_max}] at ticks {np.flatnonzero(below | above).tolist()}: "
+        f"{v[below | above].tolist()}"
     )
     turning = np.abs(omega) > limits.omega_max + TOLERANCE
     assert not turning.any(), (
@@ -628,10 +629,12 @@ def check_episode(scenario, composition: dict[str, Any], result) -> np.ndarray:
         jump_v = inside & (dv > limits.linear_acceleration * dt * (1 + 1e-9) + TOLERANCE)
         jump_w = dw > limits.angular_acceleration * dt * (1 + 1e-9) + TOLERANCE
         assert not jump_v.any(), (
-            f"|dv| above {limits.linear_acceleration * dt} at ticks {np.flatnonzero(jump_v).tolist()}: {dv[jump_v].tolist()}"
+            f"|dv| above {limits.linear_acceleration * dt} at ticks {np.flatnonzero(jump_v).tolist()}: "
+            f"{dv[jump_v].tolist()}"
         )
         assert not jump_w.any(), (
-            f"|d omega| above {limits.angular_acceleration * dt} at ticks {np.flatnonzero(jump_w).tolist()}: {dw[jump_w].tolist()}"
+            f"|d omega| above {limits.angular_acceleration * dt} at ticks {np.flatnonzero(jump_w).tolist()}: "
+            f"{dw[jump_w].tolist()}"
         )
     return commands
 

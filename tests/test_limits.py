@@ -6,6 +6,8 @@ axis in tests/test_sweep.py.)"""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from conftest import SHORT_ROOM

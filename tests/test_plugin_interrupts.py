@@ -142,7 +142,7 @@ def test_in_a_script_of_the_users_a_keyboard_interrupt_stays_the_users(world):
     planner = navkit.LocalPlanner(
         load_composition(str(world["interrupting"]), registry), registry, navkit.RobotLimits(), 0.1
     )
-    state, obstacles = navkit.RobotState(0.0, 0.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.0)
+    state = navkit.RobotState(0.0, 0.0, 0.0)
     with pytest.raises(KeyboardInterrupt) as info:
         for tick in range(3):
             planner.plan(state, (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.15, time_s=0.1 * tick))

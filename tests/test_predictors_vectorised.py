@@ -74,7 +74,7 @@ class ReferenceTracker:
 
     def observe(self, obs: ObstacleObservations) -> None:
         now, tracks = obs.time_s, {}
-        for track_id, z, radius in zip(obs.ids.tolist(), obs.positions, obs.radii.tolist()):
+        for track_id, z, radius in zip(obs.ids.tolist(), obs.positions, obs.radii.tolist(), strict=True):
             velocity = np.zeros(2)
             old = self.tracks.get(track_id)
             if self.moving and old is not None and now - old.time <= self.forget_after_s:
@@ -210,7 +210,7 @@ class ReferenceKalman:
         now = obs.time_s
         same_instant = self.latest is not None and now == self.latest
         self.tracks = {i: tr for i, tr in self.tracks.items() if now - tr[1] <= self.forget}
-        for track_id, z, radius in zip(obs.ids.tolist(), obs.positions, obs.radii.tolist()):
+        for track_id, z, radius in zip(obs.ids.tolist(), obs.positions, obs.radii.tolist(), strict=True):
             if track_id not in self.tracks:
                 self.tracks[track_id] = [self._new_filter(z), now, radius]
                 continue

@@ -78,8 +78,8 @@ def test_run_says_when_and_with_which_obstacle_it_collided(headlong, tmp_path, c
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("still_ahead / headlong / seed 1: collision")
     assert (
-        out[1]
-        == f"collision with obstacle 0 at {expected_contact_s():.2f} s (robot at 1.50 m/s, obstacle closing at 0.00 m/s)"
+        out[1] == f"collision with obstacle 0 at {expected_contact_s():.2f} s "
+        "(robot at 1.50 m/s, obstacle closing at 0.00 m/s)"
     )
     assert [line for line in out if line.startswith("wrote ")] == [
         f"wrote {tmp_path / 'out' / name}" for name in ("episode.json", "timing.json", "trace.npz", "trajectory.png")

@@ -153,7 +153,10 @@ def test_a_recording_that_is_not_utf8_text_is_refused_naming_the_byte(tmp_path):
 def test_comments_blank_lines_and_crlf_line_ends_are_read_and_lines_count_them(tmp_path):
     # Line 1 a comment, line 2 blank, lines 3-4 rows (CRLF), line 5 a row with a comment,
     # line 6 a NaN: the message counts every line.
-    text = "# people\r\n\r\n0 1 0.0 0 1.0 0 0 0\r\n10 1 0.4 0 1.0 0 0 0\r\n20 1 0.8 0 1.0 0 0 0 # ok\r\n30 1 nan 0 1.0 0 0 0\r\n"
+    text = (
+        "# people\r\n\r\n0 1 0.0 0 1.0 0 0 0\r\n10 1 0.4 0 1.0 0 0 0\r\n"
+        "20 1 0.8 0 1.0 0 0 0 # ok\r\n30 1 nan 0 1.0 0 0 0\r\n"
+    )
     path = _write(tmp_path, text)
     assert "line 6, pos_x: expected a finite number, found nan" in _refusal(path)
     recording = read_obsmat(_write(tmp_path, text.rsplit("30 1", 1)[0], "fine.txt"), frame_rate_hz=25.0)
@@ -169,7 +172,8 @@ def test_two_rows_of_one_pedestrian_at_one_frame_are_refused_naming_both_lines(t
     # Pedestrian 2 at frame 20 is line 14; the copy that would jump it to (99, 99) is line 18.
     path = _write(tmp_path, WALK + ["20 2 99.0 0 99.0 0 0 0"])
     assert _refusal(path) == (
-        f"{path}: lines 14 and 18: both annotate pedestrian 2 at frame 20: expected at most one row per (frame, pedestrian_id)"
+        f"{path}: lines 14 and 18: both annotate pedestrian 2 at frame 20: "
+        "expected at most one row per (frame, pedestrian_id)"
     )
 
 
@@ -263,7 +267,8 @@ def test_a_frame_rate_that_makes_a_frame_an_infinite_time_is_refused(tmp_path):
     path = _write(tmp_path, WALK)
     assert (
         _refusal(path, frame_rate_hz=1e-310)
-        == f"{path}: frame_rate_hz: a frame rate of 1e-310 Hz makes frame 100 an infinite time: expected a video's frame rate"
+        == f"{path}: frame_rate_hz: a frame rate of 1e-310 Hz makes frame 100 an infinite time: "
+        "expected a video's frame rate"
     )
 
 
@@ -375,7 +380,8 @@ def _navkit(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
         (
             WALK + ["20 2 99.0 0 99.0 0 0 0"],
             "annotation_step_s = 0.4",
-            "lines 14 and 18: both annotate pedestrian 2 at frame 20: expected at most one row per (frame, pedestrian_id)",
+            "lines 14 and 18: both annotate pedestrian 2 at frame 20: "
+            "expected at most one row per (frame, pedestrian_id)",
         ),
         (
             _with(3, "20 1 nan 0 1.0 0 0 0"),
@@ -449,7 +455,7 @@ def test_the_eth_and_ucy_recordings_read_to_the_same_arrays_as_before(name, rate
     recording = read_obsmat(path, annotation_step_s=0.4)
     before = _reading_before_the_checks(path, rate)
     assert recording.frame_rate_hz == pytest.approx(rate) and len(recording.tracks) == len(before)
-    for (times, xy), (times_before, xy_before) in zip(recording.tracks, before):
+    for (times, xy), (times_before, xy_before) in zip(recording.tracks, before, strict=True):
         assert times.tobytes() == times_before.tobytes() and xy.tobytes() == xy_before.tobytes()
 
 
@@ -550,8 +556,8 @@ def _check(recording: Recording, data: bytes, rate: float) -> None:
     if reference is not None:
         read = sorted(
             (int(i), float(t), float(x), float(y))
-            for i, (times, xy) in zip(recording.ids, recording.tracks)
-            for t, (x, y) in zip(times, xy)
+            for i, (times, xy) in zip(recording.ids, recording.tracks, strict=True)
+            for t, (x, y) in zip(times, xy, strict=True)
         )
         assert read == sorted((p, f / rate, x, y) for p, f, x, y in reference)
 

@@ -280,8 +280,8 @@ def test_an_error_inside_a_trial_names_the_trial_the_seed_and_the_planner(tmp_pa
     monkeypatch.setattr(experiments, "run_episode", failing)  # forked workers inherit it
     err = one_line_error(capsys, command(tmp_path / "out", "--jobs", str(jobs), trials=3, seed=5))
     assert (
-        "trial 3 (seed 7), planner 'enhanced': cost term 'risk' (plugin 'x') raised in cost at t=1.200 s: ValueError: boom"
-        in err
+        "trial 3 (seed 7), planner 'enhanced': cost term 'risk' (plugin 'x') raised in cost at t=1.200 s: "
+        "ValueError: boom" in err
     )
 
 

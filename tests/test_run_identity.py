@@ -231,8 +231,8 @@ def test_changed_plugin_code_is_refused_on_resume_naming_the_distribution(tmp_pa
     after = code_sha256(probe_plugin)
     err = refused(capsys, argv)
     assert (
-        f"code of {DIST}: version {VERSION}, sha256 {before[:12]}... there, version {VERSION}, sha256 {after[:12]}... now"
-        in err
+        f"code of {DIST}: version {VERSION}, sha256 {before[:12]}... there, "
+        f"version {VERSION}, sha256 {after[:12]}... now" in err
     )
 
 
@@ -480,7 +480,8 @@ from pathlib import Path
 
 import navkit
 from navkit.plugin.components import CostTerm
-from navkit.experiments.sweep.run import load_sweep_spec, run_sweep
+from navkit.experiments.sweep.run import run_sweep
+from navkit.experiments.sweep.spec import load_sweep_spec
 
 
 @dataclass(frozen=True)

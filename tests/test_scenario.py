@@ -154,7 +154,9 @@ def test_case_i1_obstacles_reach_the_robot_line_when_a_full_speed_robot_does(reg
 def test_case_i1_obstacles_cross_one_after_another(registry):
     times = [t for t, _ in _meeting_times(load_scenario("case_i1", registry))]
     # "one after another": four distinct, increasing meeting times.
-    assert all(b > a for a, b in zip(sorted(times), sorted(times)[1:])) and len(set(np.round(times, 3))) == 4
+    assert (
+        all(b > a for a, b in zip(sorted(times), sorted(times)[1:], strict=False)) and len(set(np.round(times, 3))) == 4
+    )
 
 
 def test_case_i2_has_four_obstacles_crossing_left_to_right_while_the_robot_goes_up(registry):
@@ -201,7 +203,8 @@ def test_an_unknown_top_level_key_is_named_with_a_suggestion(tmp_path, registry)
 def test_an_unknown_robot_key_is_named_with_its_path_and_a_suggestion(tmp_path, registry):
     """Expected message:
     <tmp>/scenario.toml: robot.v_maxx: unknown parameter of [robot]; did you mean 'v_max'?; valid parameters:
-    angular_acceleration, goal, heading_rad, linear_acceleration, omega_max, radius_m, safety_distance_m, start, v_max, v_min
+    angular_acceleration, goal, heading_rad, linear_acceleration, omega_max, radius_m, safety_distance_m, start,
+    v_max, v_min
     """
     error = _error(tmp_path, registry, BASE + "v_maxx = 2.0\n")
     assert (
@@ -384,8 +387,8 @@ def test_a_spawn_region_outside_the_arena_is_refused(tmp_path, registry):
     error = _error(
         tmp_path,
         registry,
-        BASE
-        + "\n[[obstacles]]\ncount = 2\nspawn = { x = [8.0, 12.0], y = [1.0, 2.0] }\nmotion = { name = 'constant_velocity' }\n",
+        BASE + "\n[[obstacles]]\ncount = 2\nspawn = { x = [8.0, 12.0], y = [1.0, 2.0] }\n"
+        "motion = { name = 'constant_velocity' }\n",
     )
     assert error.key_path == "obstacles[0].spawn" and "inside the arena" in str(error)
 
@@ -394,8 +397,8 @@ def test_a_spawn_region_outside_the_arena_is_refused(tmp_path, registry):
 
 
 CROWD = (
-    BASE
-    + "\n[[obstacles]]\ncount = {count}\nradius_m = 0.15\nmin_start_gap_m = 1.0\nspawn = {{ x = [4.0, 7.0], y = [4.0, 7.0] }}\nmotion = {{ name = 'constant_velocity' }}\n"
+    BASE + "\n[[obstacles]]\ncount = {count}\nradius_m = 0.15\nmin_start_gap_m = 1.0\n"
+    "spawn = {{ x = [4.0, 7.0], y = [4.0, 7.0] }}\nmotion = {{ name = 'constant_velocity' }}\n"
 )
 
 

@@ -225,13 +225,13 @@ def run(sensor, seed: int) -> list[ObstacleObservations]:
 
 @pytest.mark.parametrize("sensor", RANDOM_SENSORS, ids=lambda s: s.name)
 def test_the_same_seed_gives_the_same_observations(sensor):
-    assert all(same(a, b) for a, b in zip(run(sensor, 7), run(sensor, 7)))
+    assert all(same(a, b) for a, b in zip(run(sensor, 7), run(sensor, 7), strict=True))
 
 
 @pytest.mark.parametrize("sensor", RANDOM_SENSORS, ids=lambda s: s.name)
 def test_different_seeds_give_different_observations(sensor):
     # 5 ticks of 40 obstacles: two streams agreeing on every draw is (all but) impossible.
-    assert not all(same(a, b) for a, b in zip(run(sensor, 7), run(sensor, 8)))
+    assert not all(same(a, b) for a, b in zip(run(sensor, 7), run(sensor, 8), strict=True))
 
 
 # --- parameters and conformance --------------------------------------------------------------

@@ -59,8 +59,8 @@ def test_a_non_finite_obstacle_position_in_a_scenario_is_refused_naming_the_posi
     # obstacle is NaN, and NaN <= 0 is false: it overlapped nothing and was never touched.
     message = _message(tmp_path, registry, BASE + _group(f"[[5.0, 5.0], [{value}, 2.0]]"))
     assert (
-        message
-        == f"<file>: obstacles[0].positions[1]: expected a finite position [x, y] in metres, found [{float(value)}, 2.0]"
+        message == f"<file>: obstacles[0].positions[1]: expected a finite position [x, y] in metres, "
+        f"found [{float(value)}, 2.0]"
     )
 
 
@@ -81,8 +81,8 @@ def test_an_explicit_start_overlapping_the_goal_is_refused_as_one_overlapping_th
     # Centre 0.1 m from the goal: surface gap 0.1 - 0.1 - 0.15 = -0.15 m.
     message = _message(tmp_path, registry, BASE + _group("[[9.1, 5.0]]"))
     assert (
-        message
-        == "<file>: obstacles[0].positions[0]: obstacle at [9.1, 5.0] overlaps the robot's goal [9.0, 5.0] (surface gap -0.150 m)"
+        message == "<file>: obstacles[0].positions[0]: obstacle at [9.1, 5.0] overlaps the robot's goal [9.0, 5.0] "
+        "(surface gap -0.150 m)"
     )
 
 
@@ -105,8 +105,8 @@ def test_a_non_finite_heading_is_refused_at_load(tmp_path, registry, value):
 def test_a_heading_beyond_a_million_radians_is_refused_not_wrapped(tmp_path, registry):
     message = _message(tmp_path, registry, BASE + "heading_rad = -1.0e7\n")
     assert (
-        message
-        == "<file>: robot.heading_rad: expected a heading of at most 1000000 rad in magnitude (write it in [-pi, pi)), found -10000000.0"
+        message == "<file>: robot.heading_rad: expected a heading of at most 1000000 rad in magnitude "
+        "(write it in [-pi, pi)), found -10000000.0"
     )
 
 
@@ -197,7 +197,8 @@ def test_radii_of_the_wrong_length_name_both_shapes():
         navkit.observations([[1.0, 2.0], [3.0, 4.0]], [0.1, 0.2, 0.3], time_s=0.0)
     assert (
         str(info.value)
-        == "observations: radii: expected one radius [m] or shape (2,), one per position (positions (2, 2)), found shape (3,)"
+        == "observations: radii: expected one radius [m] or shape (2,), one per position (positions (2, 2)), "
+        "found shape (3,)"
     )
 
 
@@ -333,8 +334,8 @@ def test_a_time_limit_of_one_control_period_runs_one_tick(tmp_path, registry):
 def test_a_spawn_region_with_low_above_high_gets_the_message_arena_gets(tmp_path, registry):
     # It used to be "expected a table with keys x, y, found {...}", which did not say what was wrong.
     spawn = (
-        BASE
-        + "\n[[obstacles]]\ncount = 2\nspawn = { x = [8.0, 2.0], y = [1.0, 9.0] }\nmotion = { name = 'constant_velocity' }\n"
+        BASE + "\n[[obstacles]]\ncount = 2\nspawn = { x = [8.0, 2.0], y = [1.0, 9.0] }\n"
+        "motion = { name = 'constant_velocity' }\n"
     )
     arena = BASE.replace("x = [0.0, 10.0]", "x = [8.0, 2.0]")
     spawn_message, arena_message = _message(tmp_path, registry, spawn), _message(tmp_path, registry, arena)
@@ -356,7 +357,8 @@ def test_predict_eval_with_no_scored_pair_is_an_error_in_python(tmp_path, regist
     with pytest.raises(navkit.NavkitError) as info:
         evaluate_predictors(load_scenario(path, registry), registry, specs, horizon_s=3.0)
     assert str(info.value).startswith(
-        f"prediction accuracy of linear on {path}: expected at least one (tick, obstacle) pair to score, found none in 1 trial"
+        f"prediction accuracy of linear on {path}: expected at least one (tick, obstacle) pair to score, "
+        "found none in 1 trial"
     )
     assert "horizon lies within the motion: 0 of 21; obstacles: 1; warm-up: 2 ticks" in str(info.value)
 

@@ -117,8 +117,8 @@ def test_corridor_episode_decisions_unchanged(corridor, preset, monkeypatch):
     ref_metrics, ref_decisions, _ = _episode(registry, scenario, preset, monkeypatch, reference=True)
     assert metrics == ref_metrics
     assert len(decisions) == len(ref_decisions) > 100
-    for tick, (new, ref) in enumerate(zip(decisions, ref_decisions)):
-        for a, b in zip(new, ref):
+    for tick, (new, ref) in enumerate(zip(decisions, ref_decisions, strict=True)):
+        for a, b in zip(new, ref, strict=True):
             if isinstance(a, np.ndarray) and a.dtype.kind == "f":
                 assert np.array_equal(a, b, equal_nan=True), tick
             elif isinstance(a, np.ndarray):

@@ -64,7 +64,8 @@ def write_spec(
     (folder / "small.toml").write_text(SMALL_SCENARIO)
     path = folder / f"{name}.toml"
     path.write_text(
-        f'scenario = "small.toml"\nplanners = {planners}\n{extra}\n[trials]\nseed = 40\ncount = {trials}\n[axes]\n{axes}\n'
+        f'scenario = "small.toml"\nplanners = {planners}\n{extra}\n'
+        f"[trials]\nseed = 40\ncount = {trials}\n[axes]\n{axes}\n"
     )
     return path
 
@@ -154,38 +155,45 @@ def test_a_malformed_axis_is_one_clear_error_before_any_episode(tmp_path, axes, 
         ('scenario = "case_ii"\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]', "planners", "missing"),
         ('scenario = "case_ii"\nplanners = ["enhanced"]\n[axes]\n"robot.v_max" = [1.0]', "trials", "missing"),
         (
-            'scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 0\n[axes]\n"robot.v_max" = [1.0]',
+            'scenario = "case_ii"\nplanners = ["enhanced"]\n'
+            '[trials]\nseed = 1\ncount = 0\n[axes]\n"robot.v_max" = [1.0]',
             "trials.count",
             ">= 1, found 0",
         ),
         ('scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2', "axes", "missing"),
         (
-            'scenario = "case_ii"\nplanners = ["enhanced"]\ndesign = "random"\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            'scenario = "case_ii"\nplanners = ["enhanced"]\ndesign = "random"\n'
+            '[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
             "design",
             "one_at_a_time, grid",
         ),
         (
-            'scenario = "case_ii"\nplanners = ["enhanced", "enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            'scenario = "case_ii"\nplanners = ["enhanced", "enhanced"]\n'
+            '[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
             "planners",
             "two planners are labelled 'enhanced'",
         ),
         (
-            'scenario = "case_ii"\nplanners = ["enhanced"]\ntrails = 3\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            'scenario = "case_ii"\nplanners = ["enhanced"]\ntrails = 3\n'
+            '[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
             "trails",
             "unknown",
         ),
         (
-            'scenario = "case_iii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            'scenario = "case_iii"\nplanners = ["enhanced"]\n'
+            '[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
             "",
             "unknown scenario",
         ),
         (
-            'scenario = "case_ii"\nplanners = ["conventional"]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"cost_terms.risk.weight" = [1.0]',
+            'scenario = "case_ii"\nplanners = ["conventional"]\n'
+            '[trials]\nseed = 1\ncount = 2\n[axes]\n"cost_terms.risk.weight" = [1.0]',
             "axes",
             "no item labelled 'risk'",
         ),
         (
-            'scenario = "case_ii"\nplanners = [{ base = "enhanced", set = { "robot.v_max" = 1.0 } }]\n[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
+            'scenario = "case_ii"\nplanners = [{ base = "enhanced", set = { "robot.v_max" = 1.0 } }]\n'
+            '[trials]\nseed = 1\ncount = 2\n[axes]\n"robot.v_max" = [1.0]',
             "planners[0].set",
             "a scenario's key",
         ),
@@ -221,7 +229,8 @@ def test_unquoted_dotted_keys_and_named_axes(tmp_path, registry):
     text = (
         'scenario = "case_ii"\nplanners = ["enhanced"]\n[trials]\nseed = 1\ncount = 1\n[axes]\n'
         "cost_terms.heading.weight = [0.3]\n"
-        '[axes.clearance_weights]\npaths = ["cost_terms.clearance.weight", "cost_terms.future_clearance.weight"]\nvalues = [1.0]\n'
+        '[axes.clearance_weights]\npaths = ["cost_terms.clearance.weight", "cost_terms.future_clearance.weight"]\n'
+        "values = [1.0]\n"
     )
     path = tmp_path / "s.toml"
     path.write_text(text)
@@ -312,7 +321,7 @@ def test_parquet_and_csv_hold_the_same_rows(tmp_path, registry):
     with open(tmp_path / "out" / "episodes.csv", newline="") as fh:
         text_rows = list(csv.DictReader(fh))
     assert len(table) == len(text_rows) == 2 * 2 * 2
-    for parquet_row, csv_row in zip(table, text_rows):
+    for parquet_row, csv_row in zip(table, text_rows, strict=True):
         assert list(parquet_row) == list(csv_row)
         for key, value in parquet_row.items():
             cell = csv_row[key]
@@ -471,7 +480,7 @@ def test_a_point_equal_to_the_base_repeats_its_episodes_and_pairs_at_ratio_one(t
     base = [r for r in rows if r["axis"] == "base"]
     same = [r for r in rows if r["value"] == json.dumps(base_heading)]
     assert len(base) == len(same) == 3
-    for a, b in zip(base, same):  # the same configuration and seed: the same episode
+    for a, b in zip(base, same, strict=True):  # the same configuration and seed: the same episode
         assert {k: a[k] for k in EPISODE_FIELDS} == {k: b[k] for k in EPISODE_FIELDS}
     groups = json.loads((tmp_path / "out" / "summary.json").read_text())["groups"]
     paired = next(g for g in groups if g["value"] == base_heading)["paired_with_base"]
@@ -514,7 +523,7 @@ def test_a_planner_table_extends_its_base_with_settings(tmp_path, registry):
     _, a, _ = read_sweep_folder(tmp_path / "extended")
     _, b, _ = read_sweep_folder(tmp_path / "by_axis")
     assert [r["planner"] for r in a] == ["heading09"] * 2
-    for x, y in zip(a, b):  # the scenario file's count is 4: the axis leaves the world as it is
+    for x, y in zip(a, b, strict=True):  # the scenario file's count is 4: the axis leaves the world as it is
         assert x["motion_sha256"] == y["motion_sha256"]
         assert {k: x[k] for k in EPISODE_FIELDS} == {k: y[k] for k in EPISODE_FIELDS}
 

@@ -90,7 +90,8 @@ def test_a_sweep_killed_outright_resumes_to_the_rows_of_an_uninterrupted_one(tmp
     assert timing["episodes_run"] == EPISODES - before  # only the missing ones ran
     after = final_rows(out)
     print(
-        f"\nSIGKILL after {before} of {EPISODES} episodes; the rerun ran {timing['episodes_run']}; rows after: {len(after)}"
+        f"\nSIGKILL after {before} of {EPISODES} episodes; the rerun ran {timing['episodes_run']}; "
+        f"rows after: {len(after)}"
     )
     assert saved_lines(out) == len(after) == EPISODES  # nothing twice, nothing lost
     assert after == reference
@@ -104,7 +105,8 @@ def test_ctrl_c_stops_with_one_line_and_the_rerun_resumes(tmp_path, reference):
     assert process.returncode == 130, err
     saved = saved_lines(out)
     assert err.strip().splitlines()[-1] == (
-        f"navkit: interrupted by SIGINT: {saved} of {EPISODES} episodes saved in {out}; run the same command again to resume"
+        f"navkit: interrupted by SIGINT: {saved} of {EPISODES} episodes saved in {out}; "
+        "run the same command again to resume"
     )
     assert "Traceback" not in err
     again = subprocess.run(sweep_command(spec, out, "--jobs", "2"), capture_output=True, text=True)

@@ -540,7 +540,8 @@ def test_sweep_stopped_by_the_tick_budget_names_the_episode_and_resumes(stalling
     err = sweep_error(
         capsys, ["sweep", str(spec), "--out", str(out), "--jobs", "1", "--quiet", "--tick-timeout", "0.1"]
     )
-    # Points: the base and the two values; episodes in order: point 0 trial 1 (seed 5), point 0 trial 2 (seed 6, stopped).
+    # Points: the base and the two values; episodes in order: point 0 trial 1 (seed 5),
+    # point 0 trial 2 (seed 6, stopped).
     assert err.startswith(
         "navkit: error: episode 1 (point 0, trial 2): short, planner 'stalling', seed 6: the tick at "
         "t=1.000 s ran past its budget of 0.1 s (--tick-timeout)"
@@ -553,7 +554,9 @@ def test_sweep_stopped_by_the_tick_budget_names_the_episode_and_resumes(stalling
     def rows(folder):
         return [
             {k: v for k, v in json.loads(line)["rows"][0].items() if k != "_timing"}
-            for line in sorted((folder / EPISODE_LOG).read_text().splitlines(), key=lambda l: json.loads(l)["episode"])
+            for line in sorted(
+                (folder / EPISODE_LOG).read_text().splitlines(), key=lambda text: json.loads(text)["episode"]
+            )
         ]
 
     assert rows(out) == rows(fresh)

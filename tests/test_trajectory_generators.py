@@ -355,7 +355,10 @@ def test_a_light_generator_is_still_checked_for_shapes_finiteness_and_its_window
 def test_an_unknown_per_tick_checks_is_refused_naming_the_generator():
     with pytest.raises(
         PluginError,
-        match=r"trajectory generator 'faulty' \(plugin 'test-plugin'\) declares per_tick_checks = 'none'; expected 'full' or 'light'",
+        match=(
+            r"trajectory generator 'faulty' \(plugin 'test-plugin'\) declares per_tick_checks = 'none'; "
+            r"expected 'full' or 'light'"
+        ),
     ):
         _faulty_planner("window", "none")
 

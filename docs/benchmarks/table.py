@@ -46,8 +46,9 @@ def baseline() -> None:
     for name in ("baseline.json", "arena40.json"):
         for c in load(name)["cases"]:
             print(
-                f"| `{c['composition']}` | {c['arena_m']:g} | {c['obstacles']} | {c['candidates']} | {c['horizon_steps']} | "
-                f"{c['tick_ms_median']:.2f} | {c['tick_ms_p95']:.2f} | {c['floor_ms']:.3f} | {ratio(c)} | {c['fallback_ticks']} |"
+                f"| `{c['composition']}` | {c['arena_m']:g} | {c['obstacles']} | {c['candidates']} | "
+                f"{c['horizon_steps']} | {c['tick_ms_median']:.2f} | {c['tick_ms_p95']:.2f} | {c['floor_ms']:.3f} | "
+                f"{ratio(c)} | {c['fallback_ticks']} |"
             )
 
 
@@ -66,8 +67,9 @@ def after() -> None:
         up_n = f"{b['tick_ms_median'] / c['tick_ms_median']:.1f}" if b else "-"
         ns = "-" if c["ns_per_element"] is None else f"{c['ns_per_element']:.1f}"
         print(
-            f"| {key[0]:g} | {key[1]} | {c['candidates']} | {base} | {p['tick_ms_median'] if p else float('nan'):.2f} | "
-            f"{c['tick_ms_median']:.2f} | {up_p} | {up_n} | {c['floor_ms']:.3f} | {ratio(p) if p else '-'} | {ratio(c)} | {ns} |"
+            f"| {key[0]:g} | {key[1]} | {c['candidates']} | {base} | "
+            f"{p['tick_ms_median'] if p else float('nan'):.2f} | {c['tick_ms_median']:.2f} | {up_p} | {up_n} | "
+            f"{c['floor_ms']:.3f} | {ratio(p) if p else '-'} | {ratio(c)} | {ns} |"
         )
 
 
@@ -105,14 +107,16 @@ def goals() -> None:
             x = wide["tick_ms_median"] / twelve["tick_ms_median"]
             print(
                 f"| 1000 obstacles in [-40, 40]^2 m within 5x of {label} | {kernel} | "
-                f"{wide['tick_ms_median']:.2f} ms / {twelve['tick_ms_median']:.2f} ms = {x:.1f}x | {'yes' if x <= 5 else 'no'} |"
+                f"{wide['tick_ms_median']:.2f} ms / {twelve['tick_ms_median']:.2f} ms = {x:.1f}x | "
+                f"{'yes' if x <= 5 else 'no'} |"
             )
         ref = load(f"reference_size_{kernel}.json")["cases"][0]
         ns = ref["ns_per_element"]
         size = f"K = {ref['candidates']}, H = {ref['horizon_steps']}, N = {ref['obstacles']}"
         print(
             f"| at {size}: 20x faster than the reference Python DWA ({REFERENCE_PYTHON_NS:g} ns) | {kernel} | "
-            f"{ns:.1f} ns per element: {REFERENCE_PYTHON_NS / ns:.0f}x | {'yes' if REFERENCE_PYTHON_NS / ns >= 20 else 'no'} |"
+            f"{ns:.1f} ns per element: {REFERENCE_PYTHON_NS / ns:.0f}x | "
+            f"{'yes' if REFERENCE_PYTHON_NS / ns >= 20 else 'no'} |"
         )
         if kernel == "numba":
             print(

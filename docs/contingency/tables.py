@@ -6,8 +6,8 @@ reads each comparison's results.json under DIR (default docs/contingency) and th
 sweep's summary.json (default docs/contingency/tune_case_ii, where run.sh copies it), prints the page's tables in
 Markdown, and writes docs/contingency/frontier.png: collisions against mean arrival / T*,
 every preset a point, on the tuning seeds (with the tuning sweep's points, and the sweep's
-corner again, labelled) and on the report seeds. Every figure is derived from the stored episodes: a collision is an episode
-that ended in one, its fault the class of its first contact (docs/formats.md).
+corner again, labelled) and on the report seeds. Every figure is derived from the stored episodes:
+a collision is an episode that ended in one, its fault the class of its first contact (docs/formats.md).
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def planner_rows(results: dict, base: str = "conventional") -> list[dict]:
         if base_episodes is not None and label != base:
             pairs = [
                 b["arrival_time_s"] / a["arrival_time_s"]
-                for a, b in zip(base_episodes, episodes)
+                for a, b in zip(base_episodes, episodes, strict=True)
                 if a["outcome"] == "goal" and b["outcome"] == "goal"
             ]
             ratio = mean_ci(pairs)
@@ -238,7 +238,7 @@ def frontier(report: dict, tuning_presets: dict | None, sweep: dict | None, out:
                 zorder=2,
                 label=f"{NEW} sweep: heading weight h, reachable_for_s r [s]",
             )
-            for i, (x, y, label) in enumerate(zip(xs, ys, labels) if zoom is not None else ()):
+            for i, (x, y, label) in enumerate(zip(xs, ys, labels, strict=True) if zoom is not None else ()):
                 left = i % 2 == 1
                 ax.annotate(
                     label,
@@ -249,7 +249,7 @@ def frontier(report: dict, tuning_presets: dict | None, sweep: dict | None, out:
                     fontsize=7,
                     color="tab:orange",
                 )
-            for x, y, label in zip(xs, ys, labels):
+            for x, y, label in zip(xs, ys, labels, strict=True):
                 if label == CHOSEN:
                     ax.plot(x, y, "o", ms=14, mfc="none", mec="tab:red", zorder=3, label=f"chosen: {CHOSEN}")
             top = max(ys)

@@ -29,7 +29,8 @@ KALMAN_TUNING = tuple(
 RECORDINGS = ("eth", "hotel", "univ", "zara01", "zara02")
 ANNOTATION_STEP_S = 0.4  # every ETH/UCY set: 6 frames at 15 fps (eth), 10 at 25 fps (the others)
 OBSERVED, PREDICTED = 8, 12  # annotations seen (the current one included), annotations predicted
-REPLAY = """name = "{name}_replay"
+REPLAY = (
+    """name = "{name}_replay"
 seed = 0
 control_period_s = {step}
 time_limit_s = {duration}
@@ -41,8 +42,10 @@ start = [-19.9, -19.9]
 goal = [-19.5, -19.9]
 [[obstacles]]
 radius_m = 0.2
-motion = {{ name = "replay", file = "{file}", annotation_step_s = {step}, start_s = {start}, pedestrians = {pedestrians} }}
 """
+    'motion = {{ name = "replay", file = "{file}", annotation_step_s = {step}, start_s = {start}, '
+    "pedestrians = {pedestrians} }}\n"
+)
 
 
 def annotation_grids(path: Path) -> list[tuple[float, float, list[int]]]:
@@ -55,11 +58,11 @@ def annotation_grids(path: Path) -> list[tuple[float, float, list[int]]]:
     step, rate = recording.frame_step, recording.frame_rate_hz
     frames = [np.rint(t * rate) for t, _ in recording.tracks]
     grids: dict[float, list[int]] = {}
-    for pid, f in zip(recording.ids, frames):
+    for pid, f in zip(recording.ids, frames, strict=True):
         grids.setdefault(float(f[0] % step), []).append(int(pid))
     out = []
     for ids in grids.values():
-        mine = [f for pid, f in zip(recording.ids, frames) if int(pid) in ids]
+        mine = [f for pid, f in zip(recording.ids, frames, strict=True) if int(pid) in ids]
         first, last = min(f[0] for f in mine), max(f[-1] for f in mine)
         out.append((float(first / rate), float((last - first) / rate), ids))
     return sorted(out)

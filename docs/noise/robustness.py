@@ -51,7 +51,7 @@ def main() -> None:
             "case_ii", list(PLANNERS.values()), trials=args.trials, seed=args.seed, jobs=args.jobs, sensors=sensors
         )
         write_comparison(comparison, out / f"sigma_{sigma:g}")
-        for (label, _), key in zip(PLANNERS.items(), comparison.labels):
+        for (label, _), key in zip(PLANNERS.items(), comparison.labels, strict=True):
             s = comparison.results["planners"][key]["summary"]
             rows.append({"sigma_m": sigma, "planner": label, **s})
             print(

@@ -43,8 +43,9 @@ start = [1.5, 8.0]
 goal = [10.5, 8.0]
 [[obstacles]]
 radius_m = 0.25
-motion = {{ name = "replay", file = "{file}", annotation_step_s = 0.4, offset_m = [8.0, -4.0], busy_region = [4.0, 6.0, 8.0, 10.0], min_people = 4, min_gap_s = 10.0, clear_radius_m = 1.5 }}
-""",
+"""
+        'motion = {{ name = "replay", file = "{file}", annotation_step_s = 0.4, offset_m = [8.0, -4.0], '
+        "busy_region = [4.0, 6.0, 8.0, 10.0], min_people = 4, min_gap_s = 10.0, clear_radius_m = 1.5 }}\n",
     ),
     "univ_crossing": (
         "univ.obsmat.txt",
@@ -60,8 +61,9 @@ start = [1.5, 8.0]
 goal = [14.5, 8.0]
 [[obstacles]]
 radius_m = 0.25
-motion = {{ name = "replay", file = "{file}", annotation_step_s = 0.4, offset_m = [8.0, 6.0], busy_region = [5.0, 5.0, 11.0, 11.0], min_people = 8, min_gap_s = 10.0, clear_radius_m = 1.5 }}
-""",
+"""
+        'motion = {{ name = "replay", file = "{file}", annotation_step_s = 0.4, offset_m = [8.0, 6.0], '
+        "busy_region = [5.0, 5.0, 11.0, 11.0], min_people = 8, min_gap_s = 10.0, clear_radius_m = 1.5 }}\n",
     ),
 }
 SMOOTHED = {"zara01_crossing": {"half_life_s": 0.3}, "univ_crossing": {}, "crowd_sfm_12": {}, "crowd_sfm_24": {}}
@@ -135,7 +137,8 @@ def main() -> int:
 
 def table(summary: dict) -> str:
     rows = [
-        "| scenario | predictor | collisions | 95% CI [%] | timeouts | mean arrival [s] | 95% CI [s] | paired time ratio smoothed / linear (95% CI) | collided only with |",
+        "| scenario | predictor | collisions | 95% CI [%] | timeouts | mean arrival [s] | 95% CI [s] | "
+        "paired time ratio smoothed / linear (95% CI) | collided only with |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, entry in summary["scenarios"].items():
@@ -145,11 +148,12 @@ def table(summary: dict) -> str:
             "-"
             if pair["arrival_time_ratio"] is None
             else (
-                f"{pair['arrival_time_ratio']:.3f} ({pair['ci95_arrival_time_ratio'][0]:.3f}-{pair['ci95_arrival_time_ratio'][1]:.3f}), "
+                f"{pair['arrival_time_ratio']:.3f} "
+                f"({pair['ci95_arrival_time_ratio'][0]:.3f}-{pair['ci95_arrival_time_ratio'][1]:.3f}), "
                 f"{pair['both_succeeded']} trials"
             )
         )
-        for label, predictor in zip(labels, ("linear", "smoothed")):
+        for label, predictor in zip(labels, ("linear", "smoothed"), strict=True):
             s = entry["planners"][label]
             n = summary["trials"]
             ci = s["ci95_collision_rate"]
@@ -161,8 +165,9 @@ def table(summary: dict) -> str:
             )
             only = pair["only_first_collided"] if predictor == "linear" else pair["only_second_collided"]
             rows.append(
-                f"| {name if predictor == 'linear' else ''} | {predictor} | {s['collisions']}/{n} | {100 * ci[0]:.0f}-{100 * ci[1]:.0f} | "
-                f"{round(s['timeout_rate'] * n)}/{n} | {arrival} | {arrival_ci} | {ratio if predictor == 'smoothed' else ''} | {only} |"
+                f"| {name if predictor == 'linear' else ''} | {predictor} | {s['collisions']}/{n} | "
+                f"{100 * ci[0]:.0f}-{100 * ci[1]:.0f} | {round(s['timeout_rate'] * n)}/{n} | {arrival} | "
+                f"{arrival_ci} | {ratio if predictor == 'smoothed' else ''} | {only} |"
             )
     return "\n".join(rows)
 

@@ -25,9 +25,11 @@ def table(path: Path) -> str:
     seeds = [e["seed"] for e in planners[names[0]]["episodes"]]
     all_reached = [i for i in range(trials) if all(planners[n]["episodes"][i]["outcome"] == "goal" for n in names)]
     lines = [
-        f"{results['scenario']}: {trials} paired trials, seeds {min(seeds)}-{max(seeds)}; every planner reached the goal in {len(all_reached)}",
+        f"{results['scenario']}: {trials} paired trials, seeds {min(seeds)}-{max(seeds)}; "
+        f"every planner reached the goal in {len(all_reached)}",
         "",
-        "| planner | success | collisions | timeouts | mean arrival [s] | paired arrival [s] | path length [m] | mean abs angular acceleration [rad/s^2] | time without admissible [s] |",
+        "| planner | success | collisions | timeouts | mean arrival [s] | paired arrival [s] | path length [m] | "
+        "mean abs angular acceleration [rad/s^2] | time without admissible [s] |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in names:
@@ -42,7 +44,8 @@ def table(path: Path) -> str:
         no_admissible = np.mean([e["time_no_admissible_s"] for e in episodes])
         arrival, paired, path_length = (f"{x:.2f}" if np.isfinite(x) else "-" for x in (arrival, paired, path_length))
         lines.append(
-            f"| `{name}` | {len(goal)}/{trials} ({100 * len(goal) / trials:.1f} %) | {collided} ({100 * collided / trials:.1f} %) | {timeouts} "
+            f"| `{name}` | {len(goal)}/{trials} ({100 * len(goal) / trials:.1f} %) | "
+            f"{collided} ({100 * collided / trials:.1f} %) | {timeouts} "
             f"| {arrival} | {paired} | {path_length} | {smooth:.3f} | {no_admissible:.2f} |"
         )
     return "\n".join(lines)

@@ -88,7 +88,7 @@ def windows_of(recording: Recording) -> Windows:
     length = OBSERVED + PREDICTED
     step_s = recording.frame_step / recording.frame_rate_hz
     ids, instants, observed, truth = [], [], [], []
-    for pid, (t, xy) in zip(recording.ids.tolist(), recording.tracks):  # per pedestrian, once
+    for pid, (t, xy) in zip(recording.ids.tolist(), recording.tracks, strict=True):  # per pedestrian, once
         steady = np.abs(np.diff(t) - step_s) < 1e-6 * step_s  # (n - 1,) one step to the next
         runs = np.concatenate([[0], np.cumsum(~steady)])  # a run of consecutive annotations shares a number
         for s in range(len(t) - length + 1):
@@ -109,7 +109,9 @@ def observations_of(recording: Recording) -> list[ObstacleObservations]:
     """The recording as a tracker would report it: at each annotated instant, in time order,
     every pedestrian annotated then (its id the track id)."""
     times = np.concatenate([t for t, _ in recording.tracks])
-    ids = np.concatenate([np.full(len(t), pid) for pid, (t, _) in zip(recording.ids.tolist(), recording.tracks)])
+    ids = np.concatenate(
+        [np.full(len(t), pid) for pid, (t, _) in zip(recording.ids.tolist(), recording.tracks, strict=True)]
+    )
     positions = np.concatenate([xy for _, xy in recording.tracks]).reshape(-1, 2)
     order = np.lexsort((ids, times))
     return _by_instant(times[order], ids[order], positions[order])
@@ -132,7 +134,7 @@ def _by_instant(
     ends = np.append(starts[1:], len(times))
     return [
         ObstacleObservations(ids[a:b], positions[a:b], np.full(b - a, RADIUS_M), float(times[a]))
-        for a, b in zip(starts, ends)
+        for a, b in zip(starts, ends, strict=True)
     ]
 
 
@@ -152,9 +154,9 @@ def displacement_errors(
     errors = np.full((len(windows.ids), PREDICTED), np.nan)
     order = np.argsort(windows.observed_at, kind="stable")
     instants, starts = np.unique(windows.observed_at[order], return_index=True)
-    due = dict(
-        zip(instants.tolist(), np.split(order, starts[1:]))
-    )  # the windows whose last observation is at each instant
+    # the windows whose last observation is at each instant (strict=False: with no window, np.split
+    # still gives one, empty, piece for no instant)
+    due = dict(zip(instants.tolist(), np.split(order, starts[1:]), strict=False))
     ahead = STEP_S * np.arange(1, PREDICTED + 1)
     for obs in sequence:  # the annotated instants, in time order
         predictor.observe(obs)
@@ -372,7 +374,8 @@ def main() -> None:
         )
     )
     print(
-        f"\nconstant velocity reproduces the reference figures: {reproduced}; {record['run_seconds']:.0f} s; wrote {args.out}"
+        f"\nconstant velocity reproduces the reference figures: {reproduced}; {record['run_seconds']:.0f} s; "
+        f"wrote {args.out}"
     )
 
 

@@ -14,8 +14,8 @@ size (VmRSS) and the peak (VmHWM) [MiB] from /proc/self/status, the open file de
 from the first sample after warm-up to the last, and the largest number of open files seen.
 
 ``--mode sweeps`` runs ``--sweeps`` small sweeps one after another through the Python API
-(:func:`navkit.experiments.sweep.spec.load_sweep_spec`, :func:`navkit.experiments.sweep.run.run_sweep`), each from its own
-spec into its own run folder under a temporary directory: the 8 m room of tests/test_sweep.py
+(:func:`navkit.experiments.sweep.spec.load_sweep_spec`, :func:`navkit.experiments.sweep.run.run_sweep`),
+each from its own spec into its own run folder under a temporary directory: the 8 m room of tests/test_sweep.py
 (4 obstacles), ``enhanced`` at two heading weights, ``--trials`` trials (2: 4 episodes a
 sweep), each sweep with its own seeds (sweep n from seed 1 + (n - 1) x trials: 200 sweeps
 of 2 trials use seeds 1-400), so the motion of every sweep is new. Every second sweep is
@@ -186,9 +186,11 @@ def growth(samples: list[tuple], unit: str, warmup: int = 0) -> str:
     warm = samples[warm_index(samples, warmup)]
     last = samples[-1]
     return (
-        f"RSS {warm[1]:.1f} MiB after {warm[0]} {unit}, {last[1]:.1f} MiB after {last[0]} ({last[1] - warm[1]:+.1f} MiB); "
+        f"RSS {warm[1]:.1f} MiB after {warm[0]} {unit}, {last[1]:.1f} MiB after {last[0]} "
+        f"({last[1] - warm[1]:+.1f} MiB); "
         f"peak {last[2]:.1f} MiB; open files {min(s[3] for s in samples)}-{max(s[3] for s in samples)}; "
-        f"threads {min(s[4] for s in samples)}-{max(s[4] for s in samples)}; children at most {max(s[5] for s in samples)}"
+        f"threads {min(s[4] for s in samples)}-{max(s[4] for s in samples)}; "
+        f"children at most {max(s[5] for s in samples)}"
     )
 
 
@@ -227,7 +229,8 @@ def soak_episodes(args: argparse.Namespace) -> int:
     print(
         f"{args.episodes} episodes ({ticks} ticks) of {args.scenario} with {args.planner} in {elapsed:.0f} s; "
         f"RSS {warm[1]:.1f} MiB after {warm[0]} episodes, {last[1]:.1f} MiB after {last[0]} "
-        f"({last[1] - warm[1]:+.1f} MiB); peak {last[2]:.1f} MiB; open files {min(s[3] for s in samples)}-{max(s[3] for s in samples)}"
+        f"({last[1] - warm[1]:+.1f} MiB); peak {last[2]:.1f} MiB; "
+        f"open files {min(s[3] for s in samples)}-{max(s[3] for s in samples)}"
     )
     return 0
 
@@ -296,7 +299,14 @@ def soak_sweeps(args: argparse.Namespace) -> int:
             notes: list[str] = []
             checked = [False]
 
-            def progress(saved: int, total: int, stop: bool = how == "stop") -> None:
+            def progress(
+                saved: int,
+                total: int,
+                stop: bool = how == "stop",
+                checked: list[bool] = checked,
+                out: Path = out,
+                number: int = number,
+            ) -> None:
                 if not checked[0]:  # the run holds its folder: a second lock is refused
                     checked[0] = True
                     if lock_free(out):
@@ -331,7 +341,8 @@ def soak_sweeps(args: argparse.Namespace) -> int:
             if how is not None:
                 if not lock_free(out):
                     problems.append(
-                        f"sweep {number}: the lock was still held after the {'stopped' if how == 'stop' else 'first'} run"
+                        f"sweep {number}: the lock was still held after the "
+                        f"{'stopped' if how == 'stop' else 'first'} run"
                     )
                 saved = whole_lines(out / EPISODE_LOG)
                 checked[0] = False
@@ -414,17 +425,19 @@ def soak_sweeps(args: argparse.Namespace) -> int:
                 problems.append(f"{out.name}: its lock is still held")
     interrupted = counts["stopped"] + counts["cut"]
     print(
-        f"{args.sweeps} sweeps of {episodes} episodes (small_crossing, enhanced at 2 heading weights, {args.trials} trials) "
+        f"{args.sweeps} sweeps of {episodes} episodes (small_crossing, enhanced at 2 heading weights, "
+        f"{args.trials} trials) "
         f"with jobs={args.jobs} in {elapsed:.0f} s: {counts['ran']} episodes run, {interrupted} sweeps interrupted "
-        f"({counts['stopped']} stopped mid-run, {counts['cut']} cut back) and resumed ({counts['resumed']} episodes resumed); "
+        f"({counts['stopped']} stopped mid-run, {counts['cut']} cut back) and resumed "
+        f"({counts['resumed']} episodes resumed); "
         f"{growth(samples, 'sweeps', args.warmup)}"
     )
     print(
         f"run folders complete {complete}/{len(folders)}; locks free {free}/{len(folders)}; "
         f"held while running {counts['held']}/{len(folders) + interrupted + counts['code_changed']} runs"
         + (
-            f"; {counts['code_changed']} reruns refused as another run, navkit's code having changed on disk, and run again "
-            "from the start"
+            f"; {counts['code_changed']} reruns refused as another run, navkit's code having changed on disk, "
+            "and run again from the start"
             if counts["code_changed"]
             else ""
         )

@@ -34,8 +34,10 @@ def rows(path: Path) -> list[str]:
             ratio = "-"
         timeouts = round(s["timeout_rate"] * n)
         out.append(
-            f"| {results['scenario']} | {label} | {s['collisions']} / {n} = {100 * s['collisions'] / n:.1f} % ({100 * lo:.1f}-{100 * hi:.1f} %) "
-            f"| {timeouts} | {arrival} | {ratio} | {s['mean_time_stationary_s']:.2f} | {s['mean_time_stationary_admissible_s']:.2f} "
+            f"| {results['scenario']} | {label} | {s['collisions']} / {n} = {100 * s['collisions'] / n:.1f} % "
+            f"({100 * lo:.1f}-{100 * hi:.1f} %) "
+            f"| {timeouts} | {arrival} | {ratio} | {s['mean_time_stationary_s']:.2f} | "
+            f"{s['mean_time_stationary_admissible_s']:.2f} "
             f"| {s['mean_time_no_admissible_s']:.2f} |"
         )
     return out
@@ -46,7 +48,9 @@ def main() -> None:
     parser.add_argument("results", nargs="+", type=Path)
     args = parser.parse_args()
     print(
-        "| scenario | planner | collisions (exact 95 % CI) | timeouts | mean arrival [s] | paired arrival ratio to the first planner (95 % CI) | mean time stationary [s] | of which with an admissible candidate [s] | mean time nothing admissible [s] |"
+        "| scenario | planner | collisions (exact 95 % CI) | timeouts | mean arrival [s] | "
+        "paired arrival ratio to the first planner (95 % CI) | mean time stationary [s] | "
+        "of which with an admissible candidate [s] | mean time nothing admissible [s] |"
     )
     print("| --- | --- | --- | ---: | ---: | --- | ---: | ---: | ---: |")
     for path in args.results:

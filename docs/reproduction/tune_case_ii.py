@@ -81,7 +81,8 @@ def score_candidates(candidates: dict[str, tuple[dict, dict]], out: Path, trials
         rows.append({"name": name, **knobs, "failures": failures, **s})
         print(
             f"{name:45s} collisions {s['collisions']:3d}/{trials}  timeouts {round(s['timeout_rate'] * trials):2d}  "
-            f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s  stationary {s['mean_time_stationary_s']:5.2f} s",
+            f"mean arrival {s['mean_arrival_time_s'] or float('nan'):6.2f} s  "
+            f"stationary {s['mean_time_stationary_s']:5.2f} s",
             flush=True,
         )
     return rows
@@ -126,7 +127,8 @@ def main() -> None:
                 }
             )
             print(
-                f"{name:28s} collisions {group['collisions']:2d}/{spec.trials}  timeouts {round(group['timeout_rate'] * spec.trials):2d}  "
+                f"{name:28s} collisions {group['collisions']:2d}/{spec.trials}  "
+                f"timeouts {round(group['timeout_rate'] * spec.trials):2d}  "
                 f"mean arrival {group['mean_arrival_time_s'] or float('nan'):6.2f} s",
                 flush=True,
             )

@@ -67,7 +67,8 @@ def main() -> None:
                     }
                 )
                 print(
-                    f"repeat {repeat + 1}: {name:28s} {timing['wall_time_s']:6.1f} s ({command_s:.1f} s with the command's start)",
+                    f"repeat {repeat + 1}: {name:28s} {timing['wall_time_s']:6.1f} s "
+                    f"({command_s:.1f} s with the command's start)",
                     flush=True,
                 )
     side_by_side = []
@@ -121,7 +122,8 @@ def main() -> None:
     }
     Path(args.out).write_text(json.dumps(report, indent=2) + "\n")
     print(
-        f"\n| configuration | sweep time [s], each of {args.repeats} runs | fastest | speed-up, fastest | median | speed-up, median | episodes/s, fastest |"
+        f"\n| configuration | sweep time [s], each of {args.repeats} runs | fastest | speed-up, fastest | median | "
+        "speed-up, median | episodes/s, fastest |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, entry in report["configurations"].items():
@@ -133,7 +135,8 @@ def main() -> None:
     pairs = ", ".join(f"{a:.1f} and {b:.1f}" for a, b in side_by_side)
     sb = report["side_by_side"]
     print(
-        f"| two `--jobs 1` side by side | {pairs} | {sb['fastest_pair_s']:.1f} | ceiling {sb['ceiling_speed_up_fastest']:.2f} | "
+        f"| two `--jobs 1` side by side | {pairs} | {sb['fastest_pair_s']:.1f} | "
+        f"ceiling {sb['ceiling_speed_up_fastest']:.2f} | "
         f"{together:.1f} | ceiling {sb['ceiling_speed_up']:.2f} | - |"
     )
     core = report["one_core"]

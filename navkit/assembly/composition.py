@@ -136,7 +136,8 @@ def resolve_composition_source(name_or_path: str | Path) -> Path:
         raise ConfigError(
             text,
             "",
-            f"unknown planner preset{did_you_mean(text, presets)}; presets: {', '.join(presets)}; or give the path of a .toml file",
+            f"unknown planner preset{did_you_mean(text, presets)}; presets: {', '.join(presets)}; or give the path of "
+            "a .toml file",
         )
     return Path(str(importlib.resources.files(_PRESET_PACKAGE) / f"{text}.toml"))
 
@@ -283,7 +284,8 @@ def _extend(
             raise ConfigError(
                 source,
                 key,
-                f"expected [{key}.LABEL] tables (edit, add or remove items by label) or [[{key}]] (replace the list), found {value!r}",
+                f"expected [{key}.LABEL] tables (edit, add or remove items by label) or [[{key}]] (replace the list), "
+                f"found {value!r}",
             )
     return table, origins
 
@@ -321,7 +323,8 @@ def _edit_list(
             raise ConfigError(
                 source,
                 f"{where}.label",
-                "in an extension an item's label is its table's key; to rename one, remove it and add it under the new label",
+                "in an extension an item's label is its table's key; to rename one, remove it and add it under the new "
+                "label",
             )
         labels = [label_of(item) for item, _ in entries]
         if "remove" in edit:
@@ -333,7 +336,8 @@ def _edit_list(
                 raise ConfigError(
                     source,
                     where,
-                    f"no item labelled {label!r} to remove in {base.path.stem}{did_you_mean(label, labels)}; items: {', '.join(map(str, labels)) or 'none'}",
+                    f"no item labelled {label!r} to remove in {base.path.stem}{did_you_mean(label, labels)}; items: "
+                    f"{', '.join(map(str, labels)) or 'none'}",
                 )
             del entries[labels.index(label)]
         elif label in labels:
@@ -417,8 +421,9 @@ def composition_from_table(
         )
     if all(spec.weight == 0 for spec in cost_terms):
         warnings.warn(
-            f"{source}: cost_terms: every weight is 0 ({', '.join(spec.label for spec in cost_terms)}): every candidate "
-            "costs the same, so only the planner's tie rule chooses (for dwa: the fastest, then the one turning least)",
+            f"{source}: cost_terms: every weight is 0 ({', '.join(spec.label for spec in cost_terms)}): every "
+            "candidate costs the same, so only the planner's tie rule chooses (for dwa: the fastest, then the one "
+            "turning least)",
             NavkitWarning,
             stacklevel=2,
         )
@@ -462,7 +467,7 @@ def parse_component_spec(text: str, kind: str, registry: ComponentRegistry, sour
     Its label in tables is the text itself."""
     name, _, rest = text.partition(":")
     table: dict[str, Any] = {"name": name}
-    for i, item in enumerate(filter(None, rest.split(","))):
+    for item in filter(None, rest.split(",")):
         key, eq, value = item.partition("=")
         if not eq or not key.strip():
             raise ConfigError(source, text, f"expected name:key=value,key=value; found {item!r}")
@@ -494,9 +499,9 @@ def _component_list(
     if not isinstance(value, list):
         raise ConfigError(source, key, f"expected an array of tables ([[{key}]]), found {value!r}")
     where = [_where(origins or {}, f"{key}[{i}]", source) for i in range(len(value))]
-    specs = tuple(component_spec_from_value(item, kind, registry, *w) for item, w in zip(value, where))
+    specs = tuple(component_spec_from_value(item, kind, registry, *w) for item, w in zip(value, where, strict=True))
     seen: dict[str, str] = {}
-    for spec, (item_source, _, _) in zip(specs, where):
+    for spec, (item_source, _, _) in zip(specs, where, strict=True):
         if spec.label in seen:
             raise ConfigError(
                 item_source,

@@ -50,7 +50,8 @@ def external_plugins_disabled() -> bool:
     if value in _FALSE:
         return False
     raise NavkitError(
-        f"environment variable {DISABLE_EXTERNAL_ENV}: expected one of 1, true, yes, on, 0, false, no, off; found {raw!r}"
+        f"environment variable {DISABLE_EXTERNAL_ENV}: expected one of 1, true, yes, on, 0, false, no, off; found "
+        f"{raw!r}"
     )
 
 

@@ -96,7 +96,7 @@ def parameter_docs(cls: type) -> dict[str, ParameterDoc]:
         except (OSError, TypeError, SyntaxError):
             continue
         body = next((node.body for node in tree.body if isinstance(node, ast.ClassDef)), [])
-        for node, following in zip(body, body[1:]):
+        for node, following in zip(body, body[1:], strict=False):
             if (
                 isinstance(node, ast.AnnAssign)
                 and isinstance(node.target, ast.Name)
@@ -241,7 +241,9 @@ def convert(value: Any, annotation: Any, source: str, path: str) -> Any:
             if len(args) == 2 and args[1] is Ellipsis:
                 return tuple(convert(v, args[0], source, f"{path}[{i}]") for i, v in enumerate(value))
             if len(value) == len(args):
-                return tuple(convert(v, a, source, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+                return tuple(
+                    convert(v, a, source, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True))
+                )
     elif dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
         if isinstance(value, Mapping):
             return build(annotation, value, source, path)

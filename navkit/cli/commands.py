@@ -148,7 +148,8 @@ def _list_plugins(args: argparse.Namespace, document_out: Any) -> int:
     print(
         "\n"
         + _wrapped(
-            f"{len(plugins.registry)} components from {len(plugins.sources)} plugins; parameters: navkit plugins --json",
+            f"{len(plugins.registry)} components from {len(plugins.sources)} plugins; "
+            "parameters: navkit plugins --json",
             width,
             "",
         )
@@ -346,7 +347,8 @@ def _run_and_write(args: argparse.Namespace, out: Path) -> int:
     arrival = "" if document["arrival_time_s"] is None else f" at {document['arrival_time_s']:.1f} s"
     clearance = "no obstacle" if document["min_clearance_m"] is None else f"{document['min_clearance_m']:.3f} m"
     print(
-        f"{scenario.name} / {label} / seed {seed}: {document['outcome']}{arrival}; path {document['path_length_m']:.2f} m, "
+        f"{scenario.name} / {label} / seed {seed}: {document['outcome']}{arrival}; path "
+        f"{document['path_length_m']:.2f} m, "
         f"min clearance {clearance}, planning median {result.timing['planning_median_ms']:.2f} ms"
     )
     for contact in document["contacts"]:
@@ -436,7 +438,7 @@ def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: 
     seed = trial_seed(comparison.results["seed"], trial)
     motion = generate_obstacle_motion(scenario, registry, seed)
     panels = []
-    for source, label in zip(args.planners, comparison.labels):
+    for source, label in zip(args.planners, comparison.labels, strict=True):
         result = run_episode(
             scenario,
             local_planner_for(source, scenario, registry),

@@ -74,7 +74,8 @@ def _budget_arguments(parser: argparse.ArgumentParser) -> None:
         type=_positive_float,
         default=None,
         metavar="SECONDS",
-        help="stop the run when one tick of an episode takes longer than SECONDS of wall-clock time, naming the slowest "
+        help="stop the run when one tick of an episode takes longer than SECONDS of wall-clock time, "
+        "naming the slowest "
         "component (default: no limit; never changes a result; a component that never returns is stopped too, "
         "except on Dask, where the check comes when the tick ends)",
     )
@@ -209,7 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--scheduler",
         default=None,
         metavar="ADDRESS|local",
-        help="run on Dask (navkit[dask]): 'local' starts a LocalCluster on loopback, an address (tcp://host:8786) uses a running one",
+        help="run on Dask (navkit[dask]): 'local' starts a LocalCluster on loopback, an address (tcp://host:8786) "
+        "uses a running one",
     )
     w.add_argument("--out", default=None, metavar="DIR", help="run folder (default: out/sweep/<the spec's name>)")
     w.add_argument(

@@ -133,7 +133,8 @@ def benchmark_compositions(
             raise ConfigError(
                 str(path),
                 "trajectories.name",
-                f"--candidates resizes only {' and '.join(RESIZABLE_GENERATORS)}; composition {name!r} uses {generator!r}",
+                f"--candidates resizes only {' and '.join(RESIZABLE_GENERATORS)}; composition {name!r} uses "
+                f"{generator!r}",
             )
         for k in candidates:
             variant = copy.deepcopy(table)
@@ -311,7 +312,7 @@ def run_benchmark(
                 seed,
                 registry,
                 arena,
-                None if progress is None else lambda k: progress(offset + k, total),
+                None if progress is None else lambda k, offset=offset: progress(offset + k, total),
             )
             done += per_case
             report["cases"].append(case)

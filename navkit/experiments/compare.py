@@ -103,7 +103,7 @@ def init_trial_worker(
     _WORKER.update(
         registry=registry,
         scenario=scenario,
-        planners=list(zip(planner_labels(planner_sources), planners)),
+        planners=list(zip(planner_labels(planner_sources), planners, strict=True)),
         budget=budget,
         episode_progress=None,
     )
@@ -126,7 +126,9 @@ def run_trial(args: tuple[int, int]) -> tuple[int, list[dict[str, Any]]]:
     for label, planner in _WORKER["planners"]:
         shown = _WORKER.get("episode_progress") or poster  # (what runs, ticks, the time limit's)
         ticks = (
-            None if shown is None else (lambda done, total, what=f"trial {trial}, {label}": shown(what, done, total))
+            None
+            if shown is None
+            else (lambda done, total, what=f"trial {trial}, {label}", shown=shown: shown(what, done, total))
         )
         try:
             result = run_episode(
@@ -252,7 +254,7 @@ def compare(
 
     planners: dict[str, Any] = {}
     timing: dict[str, Any] = {"planners": {}}
-    for label, source in zip(labels, planner_sources):
+    for label, source in zip(labels, planner_sources, strict=True):
         episodes = []
         medians, p95s = [], []
         for t in sorted(by_trial):
@@ -337,7 +339,8 @@ def trial_table(comparison: Comparison) -> str:
             f"{name:<{name_width}}" + "  ".join(fmt(planners[label]["summary"]).rjust(width) for label in labels)
         )
     lines.append(
-        f"T* = {comparison.results['t_star_s']:.2f} s: the obstacle-free time (navkit.sim.scenario.obstacle_free_time_s)"
+        f"T* = {comparison.results['t_star_s']:.2f} s: the obstacle-free time "
+        "(navkit.sim.scenario.obstacle_free_time_s)"
     )
     for key, p in comparison.results["paired"].items():
         a, b = key.split("/")
@@ -348,7 +351,8 @@ def trial_table(comparison: Comparison) -> str:
         ci_text = f" (95% CI {ci[0]:.3f}-{ci[1]:.3f})" if ci else ""
         lines.append(
             f"paired {key}: both reached the goal in {p['both_succeeded']} trials; mean arrival there "
-            f"{p['mean_arrival_time_s'][0]:.1f} s vs {p['mean_arrival_time_s'][1]:.1f} s; {b}/{a} time ratio {p['arrival_time_ratio']:.3f}{ci_text}"
+            f"{p['mean_arrival_time_s'][0]:.1f} s vs {p['mean_arrival_time_s'][1]:.1f} s; {b}/{a} time ratio "
+            f"{p['arrival_time_ratio']:.3f}{ci_text}"
         )
     return "\n".join(lines)
 

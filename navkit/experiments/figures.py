@@ -251,7 +251,7 @@ def draw_trajectory(
     d_safe = scenario.robot.limits.d_safe
     near = trace["nearest_surface_m"]
     for level, colour, name in zip(
-        (d_safe, 2 * d_safe / 3, d_safe / 3), CLOSE_COLOURS[::-1], ("d_safe", "2/3 d_safe", "1/3 d_safe")
+        (d_safe, 2 * d_safe / 3, d_safe / 3), CLOSE_COLOURS[::-1], ("d_safe", "2/3 d_safe", "1/3 d_safe"), strict=True
     ):
         hit = near < level
         if hit.any():
@@ -342,7 +342,8 @@ def _draw_paths(
                 alpha=0.6,
                 zorder=2,
                 gid="obstacle-path-rest",
-                label=f"paths of the other {rest.size:,} obstacles, thin\n(#id and discs only for the {len(full)} nearest the robot)",
+                label=f"paths of the other {rest.size:,} obstacles, thin\n(#id and discs only for the {len(full)} "
+                "nearest the robot)",
             )
         )
     ax.plot(path[:, 0], path[:, 1], color=ROBOT_COLOUR, lw=1.5 * lw, zorder=3, label="robot path")
@@ -450,7 +451,7 @@ def _legend_entries(axes: Sequence[Any]) -> tuple[list[Any], list[str]]:
     """The labelled artists of every panel, each label once, in order of appearance."""
     handles, labels = [], []
     for ax in axes:
-        for handle, label in zip(*ax.get_legend_handles_labels()):
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
             if label not in labels:
                 handles.append(handle)
                 labels.append(label)
@@ -683,7 +684,7 @@ def episode_frames(
         tracks.set_segments(list(predicted[i]))
         ends.set_offsets(predicted[i, :, -1, :] if horizon else np.full((truth.shape[1], 2), np.nan))
         final = i == last
-        for m, (disc, name, end_name) in enumerate(zip(discs, names, end_names)):
+        for m, (disc, name, end_name) in enumerate(zip(discs, names, end_names, strict=True)):
             present = bool(np.isfinite(truth[i, m, 0]))
             disc.set_visible(present)
             name.set_visible(present)
@@ -695,7 +696,7 @@ def episode_frames(
             apart = np.hypot(*(predicted_end - truth[i, m])) > 2 * radii[m] if present else True
             end_name.set_visible(final and bool(np.isfinite(predicted_end[0])) and bool(apart))
             end_name.xy = tuple(predicted_end)
-        for artists, tick in zip(contact_artists, contact_ticks):
+        for artists, tick in zip(contact_artists, contact_ticks, strict=True):
             for artist in artists:
                 artist.set_visible(i >= tick)
         status.set_text(f"{title}\nt = {trace['time_s'][i]:.1f} s   v = {robot[i, 3]:.2f} m/s")
@@ -775,7 +776,7 @@ def save_sensitivity(path: Path, document: Mapping[str, Any], summary: Sequence[
     arrival_limits = (max(0.0, min(arrivals) * 0.95), max(arrivals) * 1.05) if arrivals else (0.0, 1.0)
     collision_top = max(collisions + [5.0]) * 1.08
     twins = []
-    for ax, name in zip(panels, axes_names):
+    for ax, name in zip(panels, axes_names, strict=False):
         twin = ax.twinx()
         twins.append(twin)
         for j, planner in enumerate(planners):
@@ -822,9 +823,9 @@ def save_sensitivity(path: Path, document: Mapping[str, Any], summary: Sequence[
         ax.set_visible(False)
     handles, labels = [], []
     for ax in (panels[0], twins[0]):
-        h, l = ax.get_legend_handles_labels()
-        handles += h
-        labels += l
+        shown_handles, shown_labels = ax.get_legend_handles_labels()
+        handles += shown_handles
+        labels += shown_labels
     seeds = f"seeds {document['seed']}-{document['seed'] + document['trials'] - 1}"
     base_note = "; dashed: the base" if document.get("include_base") else ""
     fig.suptitle(

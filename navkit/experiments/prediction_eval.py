@@ -133,8 +133,10 @@ def evaluate_predictors(
     unscored = [label for label, (_, _, n) in totals.items() if n == 0]
     if unscored:
         raise NavkitError(
-            f"prediction accuracy of {', '.join(unscored)} on {scenario.source}: expected at least one (tick, obstacle) pair to score, "
-            f"found none in {trials} trial{'s' if trials != 1 else ''} (ticks whose whole {horizon_s:g} s horizon lies within the motion: "
+            f"prediction accuracy of {', '.join(unscored)} on {scenario.source}: expected at least one (tick, "
+            "obstacle) pair to score, "
+            f"found none in {trials} trial{'s' if trials != 1 else ''} (ticks whose whole {horizon_s:g} s horizon "
+            "lies within the motion: "
             f"{max(0, scenario.n_ticks + 1 - int(offsets[-1]))} of {scenario.n_ticks + 1}; obstacles: {obstacles}; "
             f"warm-up: {warmup_ticks} ticks): shorten the horizon or the warm-up, or give the scenario obstacles"
         )

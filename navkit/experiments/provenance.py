@@ -24,6 +24,7 @@ from typing import Any
 
 from navkit.assembly.loading import ENTRY_POINT_GROUP
 from navkit.assembly.parameters import build
+from navkit.assembly.registry import ComponentRegistry
 from navkit.errors import ConfigError
 from navkit.io.files import check_regular_file
 from navkit.plugin.components import Component
@@ -78,7 +79,9 @@ def composition_specs(composition: Any) -> list[Any]:
     ]
 
 
-def recording_digests(scenarios: Iterable[Any], compositions: Iterable[Any], registry: Any) -> dict[str, str]:
+def recording_digests(
+    scenarios: Iterable[Any], compositions: Iterable[Any], registry: ComponentRegistry
+) -> dict[str, str]:
     """{path: sha256 of its bytes} of every data file the components of the scenarios and
     compositions read (:meth:`navkit.plugin.components.Component.input_files`: a ``replay``
     group's recording), relative paths resolved against the folder of the file that
@@ -117,7 +120,7 @@ def _data_file_digest(path: Path, source: str, key_path: str, what: str) -> str:
         raise ConfigError(source, key_path, f"{what} reads {path}: cannot read it ({exc.strerror or exc})") from None
 
 
-def code_digests(specs: Iterable[Any], registry: Any) -> dict[str, dict[str, Any]]:
+def code_digests(specs: Iterable[Any], registry: ComponentRegistry) -> dict[str, dict[str, Any]]:
     """{distribution name: {"version", "sha256"}} of the code of navkit and of every
     distribution that provides one of the components ``specs`` (see the module's docstring
     for which files). A component registered in-process (no distribution) is listed
@@ -185,7 +188,7 @@ def _files_of(top: str) -> list[tuple[str, Path]]:
     return [(Path(spec.origin).name, Path(spec.origin))] if spec.origin and Path(spec.origin).is_file() else []
 
 
-def run_inputs(scenarios: Iterable[Any], compositions: Iterable[Any], registry: Any) -> dict[str, Any]:
+def run_inputs(scenarios: Iterable[Any], compositions: Iterable[Any], registry: ComponentRegistry) -> dict[str, Any]:
     """The identity keys of what a run reads besides its named files:
     ``{"recordings": {path: sha256}, "code": {distribution: {"version", "sha256"}}}``
     (:func:`recording_digests`, :func:`code_digests`) for runs of each of ``scenarios``

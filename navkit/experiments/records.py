@@ -63,7 +63,7 @@ def first_contact_columns(contacts: Sequence[dict[str, Any]]) -> dict[str, Any]:
     the bearing in degrees rounded to 6 decimals; every value None without a contact."""
     first = contacts[0] if contacts else None
     columns = {}
-    for k, column in zip(CONTACT_FIELDS, contact_csv_columns()):
+    for k, column in zip(CONTACT_FIELDS, contact_csv_columns(), strict=True):
         value = None if first is None else first[k]
         if k == "bearing_rad" and value is not None:
             value = round(math.degrees(value), 6)

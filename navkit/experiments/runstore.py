@@ -243,7 +243,10 @@ class RunStore:
         if old.get("command") == self.identity.get("command") and any(
             k in self.identity and k not in old for k in INPUT_KEYS
         ):
-            return f"--out {self.out} holds a {stored['state']} run: {EARLIER_NAVKIT}; give --overwrite to start clean, or another --out"
+            return (
+                f"--out {self.out} holds a {stored['state']} run: {EARLIER_NAVKIT}; give --overwrite to start "
+                "clean, or another --out"
+            )
 
         keys = sorted(
             k for k in set(old) | set(self.identity) if k not in INPUT_KEYS and old.get(k) != self.identity.get(k)
@@ -275,7 +278,8 @@ class RunStore:
         if damage is not None:
             if self.tasks is None or not keep:
                 raise OutputError(
-                    f"--out {self.out}: {MANIFEST} is damaged ({damage}), and {self.log} holds no saved {self.unit} that "
+                    f"--out {self.out}: {MANIFEST} is damaged ({damage}), and {self.log} holds no saved {self.unit} "
+                    "that "
                     f"proves itself this command's; give --overwrite to start clean, or another --out"
                 )
             preface = f"{MANIFEST} is damaged ({damage}), and "
@@ -382,7 +386,10 @@ def check_log_lines(
         elif not (
             isinstance(record["rows"], list) and record["rows"] and all(isinstance(r, dict) for r in record["rows"])
         ):
-            problem = f"{unit} {key} with rows of the wrong shape (expected a non-empty list of rows, found {str(record['rows'])[:60]})"
+            problem = (
+                f"{unit} {key} with rows of the wrong shape (expected a non-empty list of rows, found "
+                f"{str(record['rows'])[:60]})"
+            )
         elif record.get("task") != expected:
             problem = (
                 f"{unit} {key} of another run (task {str(record.get('task'))[:12]}, this run's {expected[:12]})"

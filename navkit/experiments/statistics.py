@@ -125,7 +125,7 @@ def pair(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> dict[str, 
     arrival time there, and the mean of the per-trial ratios b / a with its 95% CI."""
     both = [
         (x["arrival_time_s"], y["arrival_time_s"])
-        for x, y in zip(a, b)
+        for x, y in zip(a, b, strict=True)
         if x["outcome"] == "goal" and y["outcome"] == "goal"
     ]
     ratios = [y / x for x, y in both if x > 0]
@@ -139,6 +139,10 @@ def pair(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> dict[str, 
         else None,
         "arrival_time_ratio": round(float(np.mean(ratios)), 6) if ratios else None,
         "ci95_arrival_time_ratio": _ci95(ratios),
-        "only_first_collided": sum(x["outcome"] == "collision" and y["outcome"] != "collision" for x, y in zip(a, b)),
-        "only_second_collided": sum(y["outcome"] == "collision" and x["outcome"] != "collision" for x, y in zip(a, b)),
+        "only_first_collided": sum(
+            x["outcome"] == "collision" and y["outcome"] != "collision" for x, y in zip(a, b, strict=True)
+        ),
+        "only_second_collided": sum(
+            y["outcome"] == "collision" and x["outcome"] != "collision" for x, y in zip(a, b, strict=True)
+        ),
     }

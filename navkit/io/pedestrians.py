@@ -173,7 +173,8 @@ def read_obsmat(
         raise ConfigError(
             str(path),
             key,
-            f"a frame rate of {rate:g} Hz makes frame {frame.max():.0f} an infinite time: expected a video's frame rate",
+            f"a frame rate of {rate:g} Hz makes frame {frame.max():.0f} an infinite time: "
+            "expected a video's frame rate",
         )
     tracks = tuple((frame[order] / rate, np.column_stack([x[order], y[order]])) for order in orders)
     return Recording(ids, tracks, rate, step)
@@ -192,7 +193,8 @@ def read_obsmat_rows(path: str | Path) -> NDArray[np.float64]:
         raise ConfigError(
             str(path),
             "",
-            f"expected a text file of numbers, found byte 0x{raw[exc.start]:02x} at offset {exc.start}, which is not UTF-8 text",
+            f"expected a text file of numbers, found byte 0x{raw[exc.start]:02x} at offset {exc.start}, "
+            "which is not UTF-8 text",
         ) from None
     lines, numbers = [], []
     for number, line in enumerate(text.replace("\r\n", "\n").replace("\r", "\n").split("\n"), start=1):  # once per read
@@ -224,7 +226,10 @@ def read_obsmat_rows(path: str | Path) -> NDArray[np.float64]:
         elif c < 2:
             expected = f"a whole number from 0 to {(MAX_FRAME, MAX_PEDESTRIAN_ID)[c]}"
         else:
-            expected = f"a {'position' if c < 5 else 'velocity'} of at most {bounds[c - 2]:g} {'m' if c < 5 else 'm/s'} in magnitude"
+            expected = (
+                f"a {'position' if c < 5 else 'velocity'} of at most {bounds[c - 2]:g} "
+                f"{'m' if c < 5 else 'm/s'} in magnitude"
+            )
         raise ConfigError(str(path), f"line {line_of[r]}, {COLUMNS[c]}", f"expected {expected}, found {found}")
     order = np.lexsort((np.arange(len(data)), data[:, 0], data[:, 1]))  # by pedestrian, frame, then file order
     repeated = np.flatnonzero((np.diff(data[order, 0]) == 0) & (np.diff(data[order, 1]) == 0))
@@ -235,7 +240,8 @@ def read_obsmat_rows(path: str | Path) -> NDArray[np.float64]:
         raise ConfigError(
             str(path),
             f"lines {line_of[first]} and {line_of[again]}",
-            f"both annotate pedestrian {int(data[first, 1])} at frame {int(data[first, 0])}: expected at most one row per (frame, pedestrian_id)",
+            f"both annotate pedestrian {int(data[first, 1])} at frame {int(data[first, 0])}: "
+            "expected at most one row per (frame, pedestrian_id)",
         )
     return data
 
@@ -269,8 +275,10 @@ def _frame_rate(path: Path, step: float, frame_rate_hz: float | None, annotation
         raise ConfigError(
             str(path),
             "frame_rate_hz",
-            f"frame_rate_hz = {frame_rate_hz:g} Hz makes the file's frame step of {step:g} frames an annotation interval of {implied:.4g} s, "
-            f"expected annotation_step_s = {annotation_step_s:g} s (a frame rate of {step / annotation_step_s:g} Hz); give one of the two",
+            f"frame_rate_hz = {frame_rate_hz:g} Hz makes the file's frame step of {step:g} frames "
+            f"an annotation interval of {implied:.4g} s, "
+            f"expected annotation_step_s = {annotation_step_s:g} s "
+            f"(a frame rate of {step / annotation_step_s:g} Hz); give one of the two",
         )
     return float(frame_rate_hz)
 
@@ -313,11 +321,17 @@ def describe_busiest(recording: Recording, region: BusyRegion, *, duration_s: fl
     if times.size == 0:
         span = 0.0 if annotated.size == 0 else float(annotated[-1] - annotated[0])
         return f"the recording spans {span:.1f} s, shorter than the episode's {duration_s:g} s"
-    found = f"of the {times.size} annotated instants from t = {times[0]:.2f} to {times[-1]:.2f} s, the busiest had {int(count.max())} people in the region (at t = {times[np.argmax(count)]:.2f} s)"
+    found = (
+        f"of the {times.size} annotated instants from t = {times[0]:.2f} to {times[-1]:.2f} s, "
+        f"the busiest had {int(count.max())} people in the region (at t = {times[np.argmax(count)]:.2f} s)"
+    )
     if region.clear_of is not None and region.clear_radius_m > 0:
         if clear.any():
             best = np.flatnonzero(clear)[np.argmax(count[clear])]
-            found += f", the busiest with nobody within {region.clear_radius_m:g} m of the robot's start {int(count[best])} (at t = {times[best]:.2f} s)"
+            found += (
+                f", the busiest with nobody within {region.clear_radius_m:g} m of the robot's start "
+                f"{int(count[best])} (at t = {times[best]:.2f} s)"
+            )
         else:
             found += f"; at every one someone was within {region.clear_radius_m:g} m of the robot's start"
     return found

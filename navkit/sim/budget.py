@@ -286,7 +286,10 @@ class EpisodeWatch:
             if stopped
             else f"took {_seconds(took)}, more than its budget of {budget}"
         )
-        return f"{self.episode}: the tick at t={self.tick_now_s:.3f} s {what}; the most of it: {self._slowest(times, took)}"
+        return (
+            f"{self.episode}: the tick at t={self.tick_now_s:.3f} s {what}; "
+            f"the most of it: {self._slowest(times, took)}"
+        )
 
     def _episode_text(self, took: float, times: Mapping[str, float], stopped: bool) -> str:
         budget = f"{self.budget.episode_s:g} s (--episode-timeout)"

@@ -191,7 +191,7 @@ def _run_episode(
         present = np.isfinite(motion.positions[:, i, 0])
         truth = ObstacleObservations(motion.ids[present], motion.positions[present, i], motion.radii[present], now)
         observed = truth
-        for (label, sensor), name in zip(sensors, sensor_names):
+        for (_label, sensor), name in zip(sensors, sensor_names, strict=True):
             observed = plugin_call(name, "sense", now, watch.call, name, sensor.sense, observed)
         watch.planning(planner)
         t0 = time.perf_counter()
@@ -199,7 +199,10 @@ def _run_episode(
         plan_times.add(time.perf_counter() - t0)
         watch.planned(planner)
         if plugins is not None:
-            watch.call(observer_name, lambda: plugins.tick(now_s=now, state=state, decision=decision))
+            watch.call(
+                observer_name,
+                lambda now=now, state=state, decision=decision: plugins.tick(now_s=now, state=state, decision=decision),
+            )
         v, omega = decision.command
         n_admissible = int(decision.explanation.admissible.sum())
         metrics.decided(decision.braking, decision.fallback, n_admissible, state.v)

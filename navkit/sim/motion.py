@@ -129,7 +129,8 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
         if info.target.reactive:  # stepped inside each episode: the start now, the rest then
             if starts is None:
                 raise PluginError(
-                    f"motion model {group.motion.name!r} (plugin {info.plugin!r}) is reactive and supplies its own starts: "
+                    f"motion model {group.motion.name!r} (plugin {info.plugin!r}) is reactive "
+                    "and supplies its own starts: "
                     "not supported (a reactive group starts from positions or count)"
                 )
             positions = np.full((len(starts), len(times), 2), np.nan)
@@ -158,7 +159,7 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
                 f"motion model {group.motion.name!r} (plugin {info.plugin!r}) at {scenario.source}: {where}",
                 "generate",
                 None,
-                lambda: model.generate(starts, times, rng, **world),
+                lambda model=model, starts=starts, rng=rng, world=world: model.generate(starts, times, rng, **world),
                 passes=(ConfigError, PluginError),
             ),
             dtype=float,
@@ -166,7 +167,8 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
         m = positions.shape[0] if positions.ndim == 3 else -1
         if positions.shape != (m, len(times), 2) or (starts is not None and m != len(starts)):
             raise PluginError(
-                f"motion model {group.motion.name!r} (plugin {info.plugin!r}) returned shape {positions.shape}, expected ({m_hint or 'M'}, {len(times)}, 2)"
+                f"motion model {group.motion.name!r} (plugin {info.plugin!r}) returned shape {positions.shape}, "
+                f"expected ({m_hint or 'M'}, {len(times)}, 2)"
             )
         if starts is not None and not group.positions:
             placed.extend((p, group.radius_m) for p in starts)
@@ -203,7 +205,7 @@ class Crowds:
                 who,
                 "start",
                 None,
-                lambda: group.model.start(
+                lambda group=group: group.model.start(
                     group.starts.copy(),
                     stream(group.stream[0], group.stream[1:]),
                     radii=group.radii,
@@ -284,7 +286,8 @@ def _spawn(scenario, group, placed, rng, geometry, where) -> NDArray[np.float64]
             raise ConfigError(
                 scenario.source,
                 where,
-                f"could not place {group.count} obstacles of radius {group.radius_m} m with min_start_gap_m = {group.min_start_gap_m} in the spawn region; "
+                f"could not place {group.count} obstacles of radius {group.radius_m} m "
+                f"with min_start_gap_m = {group.min_start_gap_m} in the spawn region; "
                 f"placed {len(starts)}: enlarge the region or lower the count or the gap",
             )
         p = rng.uniform(lo, hi)

@@ -182,8 +182,9 @@ class StaticObject:
             raise ValueError(f"the shape is not a valid polygon: {shapely.is_valid_reason(geometry)}")
         if not geometry.area >= MIN_STATIC_AREA_M2:
             raise ValueError(
-                f"expected a shape of at least {MIN_STATIC_AREA_M2:g} m^2, found a sliver of {geometry.area:.3g} m^2: no obstacle a "
-                "robot meets, and GEOS cannot measure distances to it reliably (for a thin wall give `wall` a thickness_m)"
+                f"expected a shape of at least {MIN_STATIC_AREA_M2:g} m^2, found a sliver of {geometry.area:.3g} m^2: "
+                "no obstacle a robot meets, and GEOS cannot measure distances to it reliably "
+                "(for a thin wall give `wall` a thickness_m)"
             )
 
     @property
@@ -325,7 +326,8 @@ def resolve_scenario_source(name_or_path: str | Path, registry: ComponentRegistr
         raise ConfigError(
             text,
             "",
-            f"unknown scenario{did_you_mean(text, names)}; registered scenarios: {', '.join(names) or '(none)'}; or give the path of a .toml file",
+            f"unknown scenario{did_you_mean(text, names)}; registered scenarios: {', '.join(names) or '(none)'}; "
+            "or give the path of a .toml file",
         )
     return Path(str(registry.get("scenario", text).target))
 
@@ -507,7 +509,8 @@ def check_obstacle_count(scenario: Scenario) -> None:
         raise ConfigError(
             scenario.source,
             "obstacles",
-            f"expected at most {MAX_OBSTACLES:,} obstacles (navkit.sim.scenario.MAX_OBSTACLES), found {sum(counts):,} ({groups})",
+            f"expected at most {MAX_OBSTACLES:,} obstacles (navkit.sim.scenario.MAX_OBSTACLES), "
+            f"found {sum(counts):,} ({groups})",
         )
 
 
@@ -540,7 +543,8 @@ def _check_heading(heading_rad: float, source: str) -> None:
         raise ConfigError(
             source,
             "robot.heading_rad",
-            f"expected a heading of at most {MAX_ABS_HEADING_RAD:.0f} rad in magnitude (write it in [-pi, pi)), found {heading_rad!r}",
+            f"expected a heading of at most {MAX_ABS_HEADING_RAD:.0f} rad in magnitude (write it in [-pi, pi)), "
+            f"found {heading_rad!r}",
         )
 
 
@@ -611,13 +615,15 @@ def _check_geometry(scenario: Scenario, source: str) -> None:
             raise ConfigError(
                 source,
                 f"robot.{key}",
-                f"expected a point inside the arena x={list(scenario.arena.x)}, y={list(scenario.arena.y)}, found {list(getattr(robot, key))}",
+                f"expected a point inside the arena x={list(scenario.arena.x)}, y={list(scenario.arena.y)}, "
+                f"found {list(getattr(robot, key))}",
             )
     if np.hypot(*(np.asarray(robot.start) - np.asarray(robot.goal))) <= scenario.goal_tolerance_m:
         raise ConfigError(
             source,
             "robot.goal",
-            f"the goal {list(robot.goal)} lies within goal_tolerance_m = {scenario.goal_tolerance_m} m of the start {list(robot.start)}: nothing to drive",
+            f"the goal {list(robot.goal)} lies within goal_tolerance_m = {scenario.goal_tolerance_m} m "
+            f"of the start {list(robot.start)}: nothing to drive",
         )
     geometry = scenario.static_geometry
     if geometry is not None:
@@ -639,14 +645,16 @@ def _check_geometry(scenario: Scenario, source: str) -> None:
                 raise ConfigError(
                     source,
                     where,
-                    f"obstacle at {list(position)} overlaps the robot's start {list(robot.start)} (surface gap {gap:.3f} m)",
+                    f"obstacle at {list(position)} overlaps the robot's start {list(robot.start)} "
+                    f"(surface gap {gap:.3f} m)",
                 )
             gap = float(np.hypot(*(p - np.asarray(robot.goal)))) - robot.radius_m - group.radius_m
             if gap <= 0:
                 raise ConfigError(
                     source,
                     where,
-                    f"obstacle at {list(position)} overlaps the robot's goal {list(robot.goal)} (surface gap {gap:.3f} m)",
+                    f"obstacle at {list(position)} overlaps the robot's goal {list(robot.goal)} "
+                    f"(surface gap {gap:.3f} m)",
                 )
             for other_where, q, radius in starts:
                 gap = float(np.hypot(*(p - q))) - radius - group.radius_m
@@ -665,7 +673,8 @@ def _check_geometry(scenario: Scenario, source: str) -> None:
             raise ConfigError(
                 source,
                 where,
-                f"expected a region wider than an obstacle ({2 * group.radius_m} m) on both axes to place random starts in, found x = {list(region.x)}, y = {list(region.y)}",
+                f"expected a region wider than an obstacle ({2 * group.radius_m} m) on both axes "
+                f"to place random starts in, found x = {list(region.x)}, y = {list(region.y)}",
             )
 
 

@@ -24,6 +24,8 @@ from navkit.plugin.robot import RobotLimits, RobotState
 from navkit.plugin.rollout import rollout, rollout_controls, rollout_time_axis
 from navkit.plugin.window import DynamicWindow
 
+__all__ = ["LifecycleRecorder", "install_distribution", "make_context"]
+
 
 def make_context(
     *,

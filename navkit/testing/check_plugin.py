@@ -181,7 +181,8 @@ def _load_entry_point(ep: importlib.metadata.EntryPoint) -> object:
         return ep.load()
     except (Exception, SystemExit) as exc:  # a plugin's own import error, whatever its type
         raise PluginError(
-            f'Error importing plugin "{ep.name}" ({ep.value}, from distribution {label or "unknown"}): {type(exc).__name__}: {exc}'
+            f'Error importing plugin "{ep.name}" ({ep.value}, from distribution {label or "unknown"}): '
+            f"{type(exc).__name__}: {exc}"
         ) from exc
 
 

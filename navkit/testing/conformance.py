@@ -243,7 +243,8 @@ def check_cost_term_scores_each_candidate_on_its_own(component: CostTerm) -> Non
 
 def check_constraint_result_shapes(component: Constraint) -> None:
     """``evaluate`` keeps the constraint's contract (:func:`navkit.plugin.contracts.constraint_problem`:
-    a ConstraintResult of (K,) arrays, bool, float seconds, int ids) and more: NaN time and id -1 where admissible; a violation time on the rollout's time axis where not."""
+    a ConstraintResult of (K,) arrays, bool, float seconds, int ids) and more: NaN time and id -1
+    where admissible; a violation time on the rollout's time axis where not."""
     for i, context in enumerate(sample_contexts()):
         result = component.evaluate(context)
         k = context.candidates.shape[0]
@@ -351,7 +352,8 @@ def check_predictor_follows_the_observed_tracks(component: Predictor) -> None:
             raise _fail(
                 component,
                 rule,
-                f"at t={obs.time_s:.1f} s tracks {tracked.ids.tolist()}, predicted {pred.ids.tolist()}, observed {obs.ids.tolist()}",
+                f"at t={obs.time_s:.1f} s tracks {tracked.ids.tolist()}, predicted {pred.ids.tolist()}, "
+                f"observed {obs.ids.tolist()}",
             )
         if pred.positions.shape != (len(tracked), len(_AHEAD), 2):
             raise _fail(component, rule, f"positions shape {pred.positions.shape}")
@@ -380,7 +382,7 @@ def check_predictor_reset_forgets_tracks(component: Predictor) -> None:
     """After ``reset``, the same observations give the same predictions as a fresh copy."""
     fresh = copy.deepcopy(component)
     _predictions(component, _AHEAD)
-    for a, b in zip(_predictions(component, _AHEAD), _predictions(fresh, _AHEAD)):
+    for a, b in zip(_predictions(component, _AHEAD), _predictions(fresh, _AHEAD), strict=True):
         if not _same(a.positions, b.positions):
             raise _fail(
                 component, "check_predictor_reset_forgets_tracks", "predictions after reset depend on earlier episodes"
@@ -390,7 +392,7 @@ def check_predictor_reset_forgets_tracks(component: Predictor) -> None:
 def check_predictor_is_deterministic(component: Predictor) -> None:
     """Two copies fed the same observations predict bit-identically."""
     twin = copy.deepcopy(component)
-    for a, b in zip(_predictions(component, _AHEAD), _predictions(twin, _AHEAD)):
+    for a, b in zip(_predictions(component, _AHEAD), _predictions(twin, _AHEAD), strict=True):
         if not _same(a.positions, b.positions):
             raise _fail(component, "check_predictor_is_deterministic", "two copies disagree")
 
@@ -453,7 +455,8 @@ def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
                 raise _fail(
                     component,
                     rule,
-                    f"with only candidate {k // 2} admissible the command is {command}, not its {tuple(context.candidates[k // 2])}",
+                    f"with only candidate {k // 2} admissible the command is {command}, "
+                    f"not its {tuple(context.candidates[k // 2])}",
                 )
 
 
@@ -610,7 +613,7 @@ def check_trajectory_generator_is_reproducible_from_its_seed(component: Trajecto
         generator.reset(11)
         runs.append([generator.generate(r) for r in sample_requests()])
     for run in runs[1:]:
-        for i, (a, b) in enumerate(zip(runs[0], run)):
+        for i, (a, b) in enumerate(zip(runs[0], run, strict=True)):
             if not (_same(a.controls, b.controls) and _same(a.trajectories, b.trajectories)):
                 raise _fail(component, rule, f"request {i}: batches differ after reset(11)")
 
@@ -637,7 +640,7 @@ def check_sensor_is_reproducible_from_its_seed(component: Sensor) -> None:
     for _ in range(2):
         component.reset(np.random.default_rng(42))
         runs.append([component.sense(obs) for obs in _observation_sequence()])
-    for a, b in zip(*runs):
+    for a, b in zip(*runs, strict=True):
         if not (np.array_equal(a.ids, b.ids) and _same(a.positions, b.positions) and a.time_s == b.time_s):
             raise _fail(component, "check_sensor_is_reproducible_from_its_seed", "same seed, different observations")
 

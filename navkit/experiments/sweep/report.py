@@ -141,7 +141,8 @@ def read_sweep_folder(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]
     manifest, damage = read_manifest(folder)
     if manifest is None:
         raise SweepError(
-            f"--report {folder}: run.json is {'missing' if damage is None else f'damaged ({damage})'}, so the saved episodes "
+            f"--report {folder}: run.json is {'missing' if damage is None else f'damaged ({damage})'}, so the saved "
+            "episodes "
             "cannot be proved this sweep's; run the sweep's command again (it writes run.json anew when every saved "
             "episode proves itself its own), or --overwrite"
         )
@@ -263,12 +264,15 @@ def _cell_value(value: Any) -> str:
 def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str, Any]], state: str, saved: int) -> str:
     """The summary as a Markdown table: one row per planner and point."""
     lines = [
-        f"Sweep {document['source']}: scenario {document['scenario']}, {document['design']}, trials {document['trials']} "
-        f"(seeds {document['seed']}-{document['seed'] + document['trials'] - 1}); {saved} of {document['episodes']} episodes"
-        + ("" if state == "complete" else f" (run {state})"),
+        f"Sweep {document['source']}: scenario {document['scenario']}, {document['design']}, trials "
+        f"{document['trials']} "
+        f"(seeds {document['seed']}-{document['seed'] + document['trials'] - 1}); {saved} of {document['episodes']} "
+        "episodes" + ("" if state == "complete" else f" (run {state})"),
         "",
-        "| planner | axis | value | episodes | errors | collisions | at fault | at rest | collision rate (95% CI) | successes "
-        "| mean arrival [s] (95% CI) | arrival / T* (95% CI) | against the base: time ratio (95% CI); collided only here / only there |",
+        "| planner | axis | value | episodes | errors | collisions | at fault | at rest | collision rate (95% CI) "
+        "| successes "
+        "| mean arrival [s] (95% CI) | arrival / T* (95% CI) "
+        "| against the base: time ratio (95% CI); collided only here / only there |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for e in summary:
@@ -297,7 +301,8 @@ def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str,
         lines.append(
             f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} | {e['collisions']}/{scored} | "
             f"{e['collisions_at_fault']}/{scored} | {e['collisions_at_rest']}/{scored} | "
-            f"{100 * e['collision_rate']:.1f} % ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}) | {e['successes']}/{scored} | {arrival} | "
+            f"{100 * e['collision_rate']:.1f} % ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}) | {e['successes']}/{scored} | "
+            f"{arrival} | "
             f"{over_t_star} | {paired} |"
         )
     return "\n".join(lines) + "\n"

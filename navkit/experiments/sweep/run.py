@@ -17,6 +17,7 @@ from typing import Any
 
 import navkit
 from navkit.assembly.composition import composition_digest
+from navkit.assembly.registry import ComponentRegistry
 from navkit.experiments.pool import POOL_RESTARTS, run_in_workers
 from navkit.experiments.provenance import run_inputs
 from navkit.experiments.runstore import RunStore, run_digest, took_over_text
@@ -79,7 +80,7 @@ def sweep_identity(spec: SweepSpec, resolved: Sequence[ResolvedPoint], external_
     }
 
 
-def sweep_inputs(resolved: Sequence[ResolvedPoint], registry: Any) -> dict[str, Any]:
+def sweep_inputs(resolved: Sequence[ResolvedPoint], registry: ComponentRegistry) -> dict[str, Any]:
     """The identity keys of what the sweep reads besides its named files: the recordings of
     every point's scenario and the code of every plugin any point uses
     (:func:`navkit.experiments.provenance.run_inputs`), from the scenarios and compositions
@@ -119,7 +120,7 @@ def _execute(
     load_external: bool | None,
     identity_key: str,
     say: Callable[[str], None],
-    registry: Any = None,
+    registry: ComponentRegistry | None = None,
     restarts: int = POOL_RESTARTS,
     budget: Any = None,
     episode_progress: Callable[[str, int, int], None] | None = None,
@@ -241,7 +242,8 @@ def _run_on_dask(
             except Exception as exc:  # the task catches an episode's errors: this is the cluster's
                 episode = keys.index(future.key) if future.key in keys else "?"
                 raise SweepError(
-                    f"the Dask cluster could not run episode {episode}: {type(exc).__name__}: {exc} (do its workers have "
+                    f"the Dask cluster could not run episode {episode}: {type(exc).__name__}: {exc} (do its workers "
+                    "have "
                     "navkit and the same plugins installed?); the episodes that finished are saved: run the same "
                     "command again to resume"
                 ) from None
@@ -271,7 +273,7 @@ class SweepRun:
 def run_sweep(
     spec: SweepSpec,
     out: Path,
-    registry: Any,
+    registry: ComponentRegistry,
     *,
     jobs: int = 1,
     scheduler: str | None = None,
@@ -332,7 +334,7 @@ def run_sweep(
 def _sweep_into(
     spec: SweepSpec,
     out: Path,
-    registry: Any,
+    registry: ComponentRegistry,
     store: Any,
     resolved: list,
     identity: dict,

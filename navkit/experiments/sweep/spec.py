@@ -28,6 +28,7 @@ from navkit.assembly.parameters import (
     looks_like_path,
     parameters_of,
 )
+from navkit.assembly.registry import ComponentRegistry
 from navkit.errors import ConfigError, NavkitError, did_you_mean
 from navkit.experiments.compare import planner_label
 from navkit.io.files import read_toml
@@ -182,7 +183,7 @@ _COMPONENT_TABLES = {
 
 
 def _schema(
-    target: str, shape: tuple[str, ...], node: Mapping[str, Any], registry: Any
+    target: str, shape: tuple[str, ...], node: Mapping[str, Any], registry: ComponentRegistry
 ) -> tuple[list[str], list[type]]:
     """What a table at ``shape`` (keys from the top, ``"[]"`` for an array's item) may hold
     besides what it writes: (keys with no declared default, the classes whose parameters
@@ -213,7 +214,7 @@ def _schema(
     return list(keys), classes
 
 
-def _valid_keys(target: str, shape: tuple[str, ...], node: Mapping[str, Any], registry: Any) -> list[str]:
+def _valid_keys(target: str, shape: tuple[str, ...], node: Mapping[str, Any], registry: ComponentRegistry) -> list[str]:
     """The keys a table at ``shape`` may hold: those written plus those its schema declares."""
     keys, classes = _schema(target, shape, node, registry)
     return sorted(set(node) | set(keys) | {k for cls in classes for k in parameters_of(cls)})
@@ -224,7 +225,7 @@ def _item_label(item: Any) -> str | None:
 
 
 def _walk(
-    table: dict[str, Any], path: str, registry: Any, where: str, create: bool
+    table: dict[str, Any], path: str, registry: ComponentRegistry, where: str, create: bool
 ) -> tuple[Any, str | int, Callable[[], Any]]:
     """Find the parent of ``path``'s last step in ``table``: (parent, last key, a function
     giving the value in effect there). ``create``: the last key may be one the schema
@@ -249,8 +250,9 @@ def _walk(
                 labels = [_item_label(item) for item in node]
                 if step not in labels:
                     raise ValueError(
-                        f"{path!r}: no item labelled {step!r} in {at} of {where}{did_you_mean(step, [l for l in labels if l])}; "
-                        f"items: {', '.join(str(l) for l in labels) or '(none)'}, or an index such as {at}[0]"
+                        f"{path!r}: no item labelled {step!r} in {at} of "
+                        f"{where}{did_you_mean(step, [name for name in labels if name])}; "
+                        f"items: {', '.join(str(name) for name in labels) or '(none)'}, or an index such as {at}[0]"
                     )
                 if labels.count(step) > 1:
                     raise ValueError(
@@ -272,13 +274,18 @@ def _walk(
         valid = _valid_keys(target, shape, node, registry)
         if step not in node:
             if step in valid and last and create:
-                return node, step, lambda: _declared_default(target, shape, node, step, registry)
+                return (
+                    node,
+                    step,
+                    lambda shape=shape, node=node, step=step: _declared_default(target, shape, node, step, registry),
+                )
             if step in valid:
                 raise ValueError(
                     f"{path!r}: {at}.{step} is not written in {where}; an axis can only go into tables the file has"
                 )
             raise ValueError(
-                f"{path!r}: unknown key {step!r} at {at} in {where}{did_you_mean(step, valid)}; valid keys there: {', '.join(valid)}"
+                f"{path!r}: unknown key {step!r} at {at} in {where}{did_you_mean(step, valid)}; valid keys there: "
+                f"{', '.join(valid)}"
             )
         done.append(step)
         shape = shape + (step,)
@@ -288,7 +295,9 @@ def _walk(
     raise AssertionError("unreachable")
 
 
-def _declared_default(target: str, shape: tuple[str, ...], node: Mapping[str, Any], key: str, registry: Any) -> Any:
+def _declared_default(
+    target: str, shape: tuple[str, ...], node: Mapping[str, Any], key: str, registry: ComponentRegistry
+) -> Any:
     """The default of a key the table leaves out, or None where none is declared (the
     scenario's top-level keys, a cost term's weight and span_floor)."""
 
@@ -300,13 +309,13 @@ def _declared_default(target: str, shape: tuple[str, ...], node: Mapping[str, An
     return None
 
 
-def get_path(table: dict[str, Any], path: str, registry: Any, where: str) -> Any:
+def get_path(table: dict[str, Any], path: str, registry: ComponentRegistry, where: str) -> Any:
     """The value ``path`` has in ``table`` (a declared default where the table leaves it out)."""
     parent, key, value = _walk(table, path, registry, where, create=True)
     return value()
 
 
-def set_path(table: dict[str, Any], path: str, value: Any, registry: Any, where: str) -> dict[str, Any]:
+def set_path(table: dict[str, Any], path: str, value: Any, registry: ComponentRegistry, where: str) -> dict[str, Any]:
     """A deep copy of ``table`` with ``path`` set to ``value``."""
     result = copy.deepcopy(table)
     parent, key, _ = _walk(result, path, registry, where, create=True)
@@ -372,7 +381,9 @@ class SweepSpec:
         points: list[Point] = []
         if self.design == "grid":
             for values in itertools.product(*(axis.values for axis in self.axes)):
-                points.append(Point(len(points), "grid", None, {a.name: v for a, v in zip(self.axes, values)}))
+                points.append(
+                    Point(len(points), "grid", None, {a.name: v for a, v in zip(self.axes, values, strict=True)})
+                )
             return points
         if self.include_base:
             points.append(Point(0, "base", None, {}))
@@ -413,7 +424,7 @@ def _is_named_axis(value: Any) -> bool:
 
 
 def load_sweep_spec(
-    path: str | Path, registry: Any, *, progress: Callable[[int, int], None] | None = None
+    path: str | Path, registry: ComponentRegistry, *, progress: Callable[[int, int], None] | None = None
 ) -> SweepSpec:
     """Read and validate a sweep spec. Every path is checked against the base tables, and
     every point is built (scenario, compositions, local planners) before anything runs, so
@@ -426,7 +437,7 @@ def load_sweep_spec(
 
 def sweep_spec_from_table(
     table: Mapping[str, Any],
-    registry: Any,
+    registry: ComponentRegistry,
     *,
     source: str = "<dict>",
     progress: Callable[[int, int], None] | None = None,
@@ -602,11 +613,12 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[C
     labels = [p.label for p in planners]
     for i, label in enumerate(labels):
         if not LABEL_PATTERN.match(label):
+            base = json.dumps(value[i] if isinstance(value[i], str) else value[i].get("base"))
             raise ConfigError(
                 source,
                 f"planners[{i}]",
-                f"its label {label!r} (from the file's name) is not letters, digits, '_' or '-' starting with a letter; "
-                f'write {{ label = "...", base = {json.dumps(value[i] if isinstance(value[i], str) else value[i].get("base"))} }}',
+                f"its label {label!r} (from the file's name) is not letters, digits, '_' or '-' starting with a "
+                f'letter; write {{ label = "...", base = {base} }}',
             )
     for label in labels:
         if labels.count(label) > 1:
@@ -621,7 +633,7 @@ def _planners(table: Mapping[str, Any], source: str, spec_path: Path) -> tuple[C
 # --- resolving points -----------------------------------------------------------------------
 
 
-def _file_table(source: str, kind: str, registry: Any) -> tuple[Path, dict[str, Any]]:
+def _file_table(source: str, kind: str, registry: ComponentRegistry) -> tuple[Path, dict[str, Any]]:
 
     if kind == "scenario":
         path = resolve_scenario_source(source, registry)
@@ -647,7 +659,7 @@ class ResolvedPoint:
     built: tuple[Any, tuple[Any, ...]] | None = field(default=None, compare=False, repr=False)
 
 
-def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
+def resolve_points(spec: SweepSpec, registry: ComponentRegistry) -> list[ResolvedPoint]:
     """Every point's tables, the spec's settings and the point's axis values applied.
     Raises ConfigError naming the spec, the axis (or planner setting) and what is wrong."""
     try:
@@ -660,7 +672,7 @@ def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
             path, table = _file_table(planner.source, "composition", registry)
         except ConfigError as exc:
             raise ConfigError(spec.source, f"planners[{i}]", str(exc)) from None
-        for i, (p, value) in enumerate(planner.settings):
+        for p, value in planner.settings:
             try:
                 table = set_path(table, p, value, registry, f"planner {planner.label!r} ({path})")
             except ValueError as exc:
@@ -673,7 +685,7 @@ def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
         values: dict[str, dict[str, Any]] = {p.label: {} for p in spec.planners}
         for axis in spec.axes:
             key = _axis_key(axis.name)
-            for p, target in zip(axis.paths, axis.targets):
+            for p, target in zip(axis.paths, axis.targets, strict=True):
                 if target == "scenario":
                     try:
                         if axis.name in point.settings:
@@ -688,7 +700,7 @@ def resolve_points(spec: SweepSpec, registry: Any) -> list[ResolvedPoint]:
         for planner, path, table in bases:
             for axis in spec.axes:
                 key = _axis_key(axis.name)
-                for p, target in zip(axis.paths, axis.targets):
+                for p, target in zip(axis.paths, axis.targets, strict=True):
                     if target != "composition":
                         continue
                     where = f"planner {planner.label!r} ({path})"
@@ -711,7 +723,7 @@ def _describe_point(point: Point) -> str:
 
 
 def check_points(
-    spec: SweepSpec, registry: Any, *, progress: Callable[[int, int], None] | None = None
+    spec: SweepSpec, registry: ComponentRegistry, *, progress: Callable[[int, int], None] | None = None
 ) -> list[ResolvedPoint]:
     """Build every point's scenario, compositions and local planners, so that any value a
     component refuses is an error before an episode runs. Returns the resolved points, each

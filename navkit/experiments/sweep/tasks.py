@@ -17,6 +17,7 @@ import numpy as np
 from navkit import kernels
 from navkit.assembly.composition import composition_from_table
 from navkit.assembly.loading import load_plugins
+from navkit.assembly.registry import ComponentRegistry
 from navkit.errors import NavkitError
 from navkit.experiments.pool import worker_process_setup
 from navkit.experiments.progress import worker_ticks
@@ -116,7 +117,7 @@ def _cached(cache: OrderedDict, key: str, make: Callable[[], Any]) -> Any:
     return value
 
 
-def _adopt_registry(registry: Any, load_external: bool | None) -> None:
+def _adopt_registry(registry: ComponentRegistry, load_external: bool | None) -> None:
     """Run this process's episodes against ``registry`` (loaded with ``load_external``);
     what was cached for another registry is dropped."""
     if _WORKER["registry"] is not registry or _WORKER["load_external"] != load_external:
@@ -147,7 +148,7 @@ def motion_digest(motion: Any) -> str:
 
 def run_episode_task(
     task: Mapping[str, Any],
-    registry: Any = None,
+    registry: ComponentRegistry | None = None,
     *,
     budget: Any = None,
     progress: Callable[[str, int, int], None] | None = None,
@@ -190,7 +191,10 @@ def run_episode_task(
             return motion, motion_digest(motion)
 
         motion, result["motion_sha256"] = _cached(_WORKER["motion"], f"{skey}:{task['seed']}", make_motion)
-        what = f"episode {task['episode']} (point {task['point']}, trial {task['trial']}, seed {task['seed']}, {task['planner']})"
+        what = (
+            f"episode {task['episode']} (point {task['point']}, trial {task['trial']}, seed {task['seed']}, "
+            f"{task['planner']})"
+        )
         poster = worker_ticks() if progress is None else None  # a pool's worker: its slot on the pool's tick board
         shown = progress or poster
         ticks = None if shown is None else (lambda done, total: shown(what, done, total))
@@ -224,7 +228,7 @@ def run_episode_task(
     return task["episode"], [result]
 
 
-def prepare_for_fork(registry: Any, load_external: bool | None) -> None:
+def prepare_for_fork(registry: ComponentRegistry, load_external: bool | None) -> None:
     """Before a local pool is forked: load the plugins (or take the caller's registry) and
     the kernel in this process, so that each forked worker inherits them rather than
     spending a second and a half loading them again. Workers started another way (spawn,
