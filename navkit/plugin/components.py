@@ -53,7 +53,8 @@ def check_candidate_steps(candidates: int, what: str, time_axis: NDArray[np.floa
         step = float(time_axis[0])
         raise ValueError(
             f"{what} candidates x {h} steps (horizon_s = {h * step:g} s / step_s = {step:g} s) = {candidates * h:,} "
-            f"candidate-steps would take about {_size(estimate)} per planning tick ({BYTES_PER_CANDIDATE_STEP} bytes each); "
+            f"candidate-steps would take about {_size(estimate)} per planning tick "
+            f"({BYTES_PER_CANDIDATE_STEP} bytes each); "
             f"the limit is {_size(MAX_TICK_BYTES)} ({MAX_TICK_BYTES // BYTES_PER_CANDIDATE_STEP:,} candidate-steps): "
             "fewer candidates, a shorter horizon_s or a longer step_s"
         )
@@ -83,7 +84,7 @@ class Component(ABC):
         component that reads files returns them here. The default: none."""
         return ()
 
-    def check_input_files(self, folder: str) -> None:
+    def check_input_files(self, folder: str) -> None:  # noqa: B027  (a concrete default: nothing to check)
         """Read and check the files of :meth:`input_files` as a run would, raising
         :class:`navkit.errors.ConfigError` for one a run would refuse (a recording with a NaN
         cell, a start past its end), so that ``compare`` and ``sweep`` refuse it before they
@@ -367,7 +368,8 @@ def check_obstacle_speed(key: str, speed_m_s: float) -> None:
     its own lower bound and finiteness)."""
     if speed_m_s > MAX_OBSTACLE_SPEED_M_S:
         raise ValueError(
-            f"{key} must be at most {MAX_OBSTACLE_SPEED_M_S:g} m/s (navkit.plugin.components.MAX_OBSTACLE_SPEED_M_S, faster than "
+            f"{key} must be at most {MAX_OBSTACLE_SPEED_M_S:g} m/s "
+            "(navkit.plugin.components.MAX_OBSTACLE_SPEED_M_S, faster than "
             f"people run), found {speed_m_s!r}"
         )
 

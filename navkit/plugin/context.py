@@ -6,7 +6,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 import shapely
@@ -27,6 +27,8 @@ from navkit.plugin.window import DynamicWindow
 #: docs/benchmarks.md, 1 MiB blocks made the pass at 1000 obstacles about 25 % slower.
 _BLOCK_ELEMENTS = 1 << 15
 
+_ScalarT = TypeVar("_ScalarT", bound=np.generic)
+
 
 def _frozen_throughout(a: object) -> bool:
     """Whether ``a`` is a float array that neither it nor any array it views can write to."""
@@ -39,7 +41,7 @@ def _frozen_throughout(a: object) -> bool:
     return True
 
 
-def _read_only(a: NDArray) -> NDArray:
+def _read_only(a: NDArray[_ScalarT]) -> NDArray[_ScalarT]:
     """A read-only view of ``a`` whose owner is read-only too, so that the flag cannot be
     turned back on through the view."""
     owner = a
@@ -147,7 +149,8 @@ class TickContext:
             self.control_period_s > 0 and math.isfinite(self.control_period_s)
         ):
             raise ValueError(
-                f"TickContext.control_period_s: expected a finite positive number of seconds or None, found {self.control_period_s!r}"
+                "TickContext.control_period_s: expected a finite positive number of seconds or None, "
+                f"found {self.control_period_s!r}"
             )
 
     @property
@@ -272,7 +275,7 @@ class TickContext:
         """Half the largest relative displacement [m] of robot and obstacle in one rollout step:
         within a step every point lies within it of an end (over the whole batch). Cached per
         obstacle path (the current positions' or the prediction's)."""
-        cache = self.__dict__.setdefault("_half_step_cache", {})
+        cache: dict[str, float] = self.__dict__.setdefault("_half_step_cache", {})
         key = "predicted" if obstacle_path is self.prediction.positions else "current"
         if key not in cache:
             obstacle_steps = np.diff(
@@ -324,12 +327,15 @@ class TickContext:
         minimum of the same positions too.
         """
         key = (positions, measure, between_steps, float(inflation_sigmas), float(growth), float(growth_max_m))
-        cache = self.__dict__.setdefault("_nearest_cache", {})
+        cache: dict[
+            tuple[str, str, bool, float, float, float], tuple[NDArray[np.float64], NDArray[np.int64] | None]
+        ] = self.__dict__.setdefault("_nearest_cache", {})
         if key in cache and (cache[key][1] is not None or not rows):
             return cache[key]
         if positions not in ("current", "predicted") or measure not in ("surface", "centre"):
             raise ValueError(
-                f"nearest_obstacle: positions {positions!r} and measure {measure!r}; expected current|predicted and surface|centre"
+                f"nearest_obstacle: positions {positions!r} and measure {measure!r}; "
+                "expected current|predicted and surface|centre"
             )
         widening = inflation_sigmas > 0 or growth > 0
         if (between_steps and measure != "surface") or (widening and positions != "predicted"):
@@ -549,7 +555,7 @@ class TickContext:
     @cached_property
     def _final_groups(
         self,
-    ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], tuple[NDArray[np.float64], ...]]:
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], pruning.FinalBounds]:
         """The candidates grouped by final heading for :meth:`final_pairs`
         (:func:`navkit.plugin.pruning.final_groups`), shared by every term that asks for pairs."""
         return pruning.final_groups(self._final_columns)

@@ -29,8 +29,9 @@ the acceleration limits allow over each step (closed form: x(t) = x0 + clip(targ
 - its **expected set**: the disc around its predicted position, widened by
   ``min(growth * speed * (t - t0), growth_max_m)`` once t passes t0, the time for which
   the predictor says it holds its course (``Prediction.holds_course_until_s``, read as
-  ``TickContext.steady_s``; 0 if it does not say), and, where a speed bound is known, cut down to the reachable set (both must
-  contain the obstacle, so the robot keeps clear of their intersection);
+  ``TickContext.steady_s``; 0 if it does not say), and, where a speed bound is known, cut
+  down to the reachable set (both must contain the obstacle, so the robot keeps clear of
+  their intersection);
 - its **reachable set**, where a speed bound v_b is known: the disc of radius
   v_b * (t - t0) around its predicted position at t0 (its course is held until t0, any
   course after): the only places an obstacle no faster than v_b can be.
@@ -289,7 +290,8 @@ def _interpolate_path(
     lower = upper - 1
     w = ((at - times[lower]) / (times[upper] - times[lower]))[..., None]
     rows = np.arange(now.shape[0])[:, None]
-    return (1.0 - w) * points[rows, lower] + w * points[rows, upper]
+    position: NDArray[np.float64] = (1.0 - w) * points[rows, lower] + w * points[rows, upper]
+    return position
 
 
 @dataclass(frozen=True, eq=False)
@@ -460,12 +462,14 @@ class ManoeuvreOutcomes:
     @property
     def clear_of_expected(self) -> NDArray[np.bool_]:
         """(M,) never within the margin of an expected set over the whole horizon."""
-        return self.first_expected == self.steps
+        clear: NDArray[np.bool_] = self.first_expected == self.steps
+        return clear
 
     @property
     def clear_of_possible(self) -> NDArray[np.bool_]:
         """(M,) never within the margin of a possible set over the whole horizon."""
-        return self.first_possible == self.steps
+        clear: NDArray[np.bool_] = self.first_possible == self.steps
+        return clear
 
     @property
     def safe(self) -> NDArray[np.bool_]:
@@ -478,7 +482,8 @@ class ManoeuvreOutcomes:
     def clear_of_reachable(self) -> NDArray[np.bool_]:
         """(M,) never within the margin of a reachable disc where it is the possible set, at
         rest or not: nowhere an obstacle can reach before the robot has seen where it went."""
-        return self.first_reachable == self.steps
+        clear: NDArray[np.bool_] = self.first_reachable == self.steps
+        return clear
 
 
 @dataclass(frozen=True)
@@ -543,11 +548,13 @@ class ManoeuvrePolicy:
             raise ValueError(f"turn_s must be a finite positive number of seconds, found {self.turn_s!r}")
         if not self.reachable_for_s > 0:
             raise ValueError(
-                f"reachable_for_s must be a positive number of seconds (inf: the whole horizon), found {self.reachable_for_s!r}"
+                "reachable_for_s must be a positive number of seconds (inf: the whole horizon), "
+                f"found {self.reachable_for_s!r}"
             )
         if not self.unvouched_for_s >= 0:
             raise ValueError(
-                f"unvouched_for_s must be a number of seconds >= 0 (inf: the whole horizon), found {self.unvouched_for_s!r}"
+                "unvouched_for_s must be a number of seconds >= 0 (inf: the whole horizon), "
+                f"found {self.unvouched_for_s!r}"
             )
         if not self.growth_max_m >= 0:
             raise ValueError(f"growth_max_m must be a number >= 0 (inf: no cap), found {self.growth_max_m!r}")

@@ -108,8 +108,10 @@ def batch_problem(
     ):
         what = "reachable within one control period" if acceleration_bounded else "within the robot's limits"
         return (
-            f"window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x [{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s "
-            f"is not {what}: [{reachable.v_low:.4g}, {reachable.v_high:.4g}] x [{reachable.omega_low:.4g}, {reachable.omega_high:.4g}]"
+            f"window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x "
+            f"[{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s "
+            f"is not {what}: [{reachable.v_low:.4g}, {reachable.v_high:.4g}] x "
+            f"[{reachable.omega_low:.4g}, {reachable.omega_high:.4g}]"
         )
     outside = (
         (commands[:, 0] < window.v_low - tol)
@@ -137,7 +139,10 @@ def limits_problem(controls: NDArray[np.float64], limits: RobotLimits) -> str | 
     beyond = (v < limits.v_min - tol) | (v > limits.v_max + tol) | (np.abs(w) > limits.omega_max + tol)
     if beyond.any():
         kk, hh = first_index(beyond)
-        return f"command {tuple(float(c) for c in controls[kk, hh])} of candidate {kk} at step {hh} is beyond the robot's limits"
+        return (
+            f"command {tuple(float(c) for c in controls[kk, hh])} of candidate {kk} at step {hh} "
+            "is beyond the robot's limits"
+        )
     return None
 
 
@@ -180,7 +185,8 @@ def acceleration_problem(
     if too_fast.any():
         kk, hh = first_index(too_fast)
         return (
-            f"candidate {kk} changes its command by {tuple(float(c) for c in step[kk, hh])} between steps {hh} and {hh + 1}, "
+            f"candidate {kk} changes its command by {tuple(float(c) for c in step[kk, hh])} "
+            f"between steps {hh} and {hh + 1}, "
             f"more than the acceleration limits allow ({tuple(float(c) for c in bound[hh])})"
         )
     return None
@@ -196,7 +202,10 @@ def prediction_problem(prediction: Any, tracked: Any, observed_ids: NDArray[np.i
         return f"predict returned {type(prediction).__name__}, expected a navkit Prediction"
     n = len(observed_ids)
     if not np.array_equal(tracked.ids[:n], observed_ids):
-        return f"tracks {tracked.ids.tolist()} do not begin with the observed ids {np.asarray(observed_ids).tolist()} in their order"
+        return (
+            f"tracks {tracked.ids.tolist()} do not begin with the observed ids "
+            f"{np.asarray(observed_ids).tolist()} in their order"
+        )
     if not np.array_equal(prediction.ids, tracked.ids) or prediction.positions.shape[1] != steps:
         return (
             f"predicted ids {prediction.ids.tolist()} over {prediction.positions.shape[1]} steps; expected the "
@@ -263,7 +272,8 @@ def selection_problem(selection: Any, k: int, t: int) -> str | None:
         problems.append(f"fallback {selection.fallback!r} is not one of '', {', '.join(repr(f) for f in FALLBACKS)}")
     elif bool(selection.braking) != (selection.fallback == "brake"):
         problems.append(
-            f"braking={selection.braking} with fallback {selection.fallback!r}: a planner brakes exactly when its fallback is 'brake'"
+            f"braking={selection.braking} with fallback {selection.fallback!r}: "
+            "a planner brakes exactly when its fallback is 'brake'"
         )
     for name, shape in (("normalised_costs", (t, k)), ("total_cost", (k,))):
         if np.shape(getattr(selection, name)) != shape:

@@ -120,17 +120,19 @@ class TickExplanation:
 
     def __post_init__(self) -> None:
         # Observers (the tick hook, recorders) share these arrays: nobody may write to them.
-        for name, value in vars(self).items():
+        for _name, value in vars(self).items():
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
 
     def raw(self, term: str) -> NDArray[np.float64]:
         """(K,) raw cost of the named term."""
-        return self.raw_costs[self._term_index(term)]
+        raw: NDArray[np.float64] = self.raw_costs[self._term_index(term)]
+        return raw
 
     def weighted(self, term: str) -> NDArray[np.float64]:
         """(K,) weighted, normalised cost of the named term."""
-        return self.weighted_costs[self._term_index(term)]
+        weighted: NDArray[np.float64] = self.weighted_costs[self._term_index(term)]
+        return weighted
 
     def reason(self, k: int) -> str:
         """A sentence saying why candidate ``k`` was rejected, or ``""`` if it was admissible."""

@@ -55,6 +55,7 @@ from typing import Literal
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 
 from navkit.plugin.context import TickContext
 from navkit.plugin.contingency import (
@@ -76,7 +77,8 @@ Fallback = Literal["escape", "brake", "manoeuvre"]
 MANOEUVRE_TURN_S = 0.5
 #: [m] The ``manoeuvre`` fallback measures room to the obstacles within this distance.
 MANOEUVRE_ROOM_WITHIN_M = 5.0
-#: Headings of each guarded obstacle the ``manoeuvre`` fallback counts contacts over (:func:`navkit.plugin.contingency.contact_risk`).
+#: Headings of each guarded obstacle the ``manoeuvre`` fallback counts contacts over
+#: (:func:`navkit.plugin.contingency.contact_risk`).
 MANOEUVRE_HEADINGS = 16
 
 
@@ -210,7 +212,8 @@ def _clear_of_static(context: TickContext, sequences: np.ndarray) -> np.ndarray:
     starts = np.concatenate([np.broadcast_to(context.state.position, (m, 1, 2)), ends[:, :-1]], axis=1)
     segments = shapely.linestrings(np.stack([starts, ends], axis=2).reshape(m * h, 2, 2))
     distance = shapely.distance(segments, context.static_geometry).reshape(m, h)
-    return (distance > context.limits.radius_m).all(axis=1)
+    clear: NDArray[np.bool_] = (distance > context.limits.radius_m).all(axis=1)
+    return clear
 
 
 def _brake(context: TickContext, normalised: np.ndarray, total: np.ndarray, reason: str) -> Selection:

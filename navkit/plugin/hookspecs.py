@@ -51,7 +51,7 @@ _hookspec = pluggy.HookspecMarker(PROJECT_NAME)
 
 
 @_hookspec
-def register_trajectory_generators() -> list[type[TrajectoryGenerator]]:
+def register_trajectory_generators() -> list[type[TrajectoryGenerator]]:  # type: ignore[empty-body]
     """Trajectory generators (the tick's candidates: commands, control sequences and
     trajectories) this plugin provides.
 
@@ -64,7 +64,7 @@ def register_trajectory_generators() -> list[type[TrajectoryGenerator]]:
 
 
 @_hookspec
-def register_predictors() -> list[type[Predictor]]:
+def register_predictors() -> list[type[Predictor]]:  # type: ignore[empty-body]
     """Predictors this plugin provides.
 
     :return: a list of :class:`navkit.plugin.components.Predictor` subclasses, each with a
@@ -76,7 +76,7 @@ def register_predictors() -> list[type[Predictor]]:
 
 
 @_hookspec
-def register_constraints() -> list[type[Constraint]]:
+def register_constraints() -> list[type[Constraint]]:  # type: ignore[empty-body]
     """Constraints (hard admissibility tests) this plugin provides.
 
     :return: a list of :class:`navkit.plugin.components.Constraint` subclasses. ``evaluate``
@@ -88,7 +88,7 @@ def register_constraints() -> list[type[Constraint]]:
 
 
 @_hookspec
-def register_cost_terms() -> list[type[CostTerm]]:
+def register_cost_terms() -> list[type[CostTerm]]:  # type: ignore[empty-body]
     """Cost terms (objective terms, lower is better) this plugin provides.
 
     :return: a list of :class:`navkit.plugin.components.CostTerm` subclasses. ``cost`` receives
@@ -100,7 +100,7 @@ def register_cost_terms() -> list[type[CostTerm]]:
 
 
 @_hookspec
-def register_planners() -> list[type[Planner]]:
+def register_planners() -> list[type[Planner]]:  # type: ignore[empty-body]
     """Planners (the selection step: normalise, weight, choose) this plugin provides.
 
     :return: a list of :class:`navkit.plugin.components.Planner` subclasses.
@@ -110,7 +110,7 @@ def register_planners() -> list[type[Planner]]:
 
 
 @_hookspec
-def register_sensors() -> list[type[Sensor]]:
+def register_sensors() -> list[type[Sensor]]:  # type: ignore[empty-body]
     """Sensors (tracker models: noise, missed detections, delay) this plugin provides.
 
     :return: a list of :class:`navkit.plugin.components.Sensor` subclasses; they chain, each
@@ -121,7 +121,7 @@ def register_sensors() -> list[type[Sensor]]:
 
 
 @_hookspec
-def register_motion_models() -> list[type[MotionModel]]:
+def register_motion_models() -> list[type[MotionModel]]:  # type: ignore[empty-body]
     """Obstacle motion models this plugin provides.
 
     :return: a list of :class:`navkit.plugin.components.MotionModel` subclasses; ``generate``
@@ -132,7 +132,7 @@ def register_motion_models() -> list[type[MotionModel]]:
 
 
 @_hookspec
-def register_scenarios() -> list[Path]:
+def register_scenarios() -> list[Path]:  # type: ignore[empty-body]
     """Scenario files this plugin ships.
 
     :return: a list of paths to TOML scenario files; each is reachable by its file

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 
-def _frozen(array: ArrayLike, dtype: type, shape_name: str, ndim: int) -> NDArray:
-    a = np.array(array, dtype=dtype, copy=True)
+def _frozen(array: ArrayLike, dtype: type, shape_name: str, ndim: int) -> NDArray[Any]:
+    a: NDArray[Any] = np.array(array, dtype=dtype, copy=True)
     if a.ndim != ndim:
         raise ValueError(f"{shape_name}: expected {ndim} dimensions, found shape {a.shape}")
     a.setflags(write=False)
@@ -64,7 +65,8 @@ class ObstacleObservations:
         bad = np.flatnonzero(~(np.isfinite(radii) & (radii > 0)))
         if bad.size:
             raise ValueError(
-                f"ObstacleObservations.radii: expected finite positive radii [m], found {radii[bad[0]]!r} for id {ids[bad[0]]} (row {bad[0]})"
+                f"ObstacleObservations.radii: expected finite positive radii [m], found {radii[bad[0]]!r} "
+                f"for id {ids[bad[0]]} (row {bad[0]})"
             )
         object.__setattr__(self, "ids", ids)
         object.__setattr__(self, "positions", positions)
@@ -143,7 +145,8 @@ class Prediction:
             speed = _frozen(self.max_speed_m_s, float, "max_speed_m_s", 1)
             if speed.shape != (n,) or not np.all(speed >= 0):
                 raise ValueError(
-                    f"Prediction.max_speed_m_s: expected shape {(n,)} of speeds >= 0 (inf: no bound), found {speed.shape} {speed.tolist()[:4]}"
+                    f"Prediction.max_speed_m_s: expected shape {(n,)} of speeds >= 0 (inf: no bound), "
+                    f"found {speed.shape} {speed.tolist()[:4]}"
                 )
             object.__setattr__(self, "max_speed_m_s", speed)
 

@@ -24,12 +24,16 @@ PRUNE_SLACK_M = 1e-6
 FINAL_GROUP = 16
 #: Elements of one block of (group, obstacle) temporaries in :func:`final_groups`.
 FINAL_BLOCK_ELEMENTS = 1 << 13
+#: (G, N) the least and the greatest centre distance [m] and the least |bearing| [rad] of
+#: :func:`final_bounds`.
+FinalBounds = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 
 
 def dominated_nowhere(lower: NDArray[np.float64], upper: NDArray[np.float64]) -> NDArray[np.bool_]:
     """(N,) whether obstacle n, with bounds lower <= distance <= upper (N, H) at each step, may
     be the nearest at some step: its lower bound reaches the least upper bound there."""
-    return (lower - PRUNE_SLACK_M <= upper.min(axis=0) + PRUNE_SLACK_M).any(axis=1)
+    may_be_nearest: NDArray[np.bool_] = (lower - PRUNE_SLACK_M <= upper.min(axis=0) + PRUNE_SLACK_M).any(axis=1)
+    return may_be_nearest
 
 
 def final_bounds(
@@ -38,7 +42,7 @@ def final_bounds(
     heading: NDArray[np.float64],
     tx: NDArray[np.float64],
     ty: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+) -> FinalBounds:
     """Bounds on how obstacles at (tx, ty) [m] (N,) are seen from a group's poses: x, y [m]
     and heading [rad] are (2, G, 1), the least and greatest over each group's poses (see
     :func:`final_groups`). Returns (G, N) the least and the greatest centre
@@ -56,7 +60,8 @@ def final_bounds(
     with np.errstate(invalid="ignore", divide="ignore"):
         seen = np.arcsin(np.minimum(radius / apart, 1.0))
     mid = np.arctan2(oy, ox) - 0.5 * (heading_low + heading_high)
-    mid -= 2.0 * math.pi * np.rint(mid / (2.0 * math.pi))  # within [-pi, pi] (a bound: no need of wrap_angle's bits)
+    # within [-pi, pi] (a bound: no need of wrap_angle's bits)
+    mid -= 2.0 * math.pi * np.rint(mid / (2.0 * math.pi))
     # 0 when the obstacle is within the circle around the group's box.
     least_bearing = np.where(
         apart > radius + PRUNE_SLACK_M,
@@ -67,7 +72,7 @@ def final_bounds(
 
 
 def may_match(
-    bounds: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+    bounds: FinalBounds,
     rules: Sequence[tuple[float, float, float]],
 ) -> NDArray[np.bool_]:
     """(G, N) whether some pose of group g may see obstacle n as one of ``rules`` (bearing_rad,
@@ -144,7 +149,7 @@ def obstacles_that_may_be_nearest(
 
 def final_groups(
     columns: tuple[tuple[NDArray[np.float64], ...], tuple[NDArray[np.float64], ...]],
-) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], tuple[NDArray[np.float64], ...]]:
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], FinalBounds]:
     """The candidates grouped by final heading, :data:`FINAL_GROUP` a group: their order,
     each group's first position in it and size, and the (G, N) bounds of :func:`final_bounds`.
     columns: (K,) final x, y [m] and heading [rad] of the rollouts, and (N,) x, y [m] of the
@@ -153,24 +158,28 @@ def final_groups(
     k = x.shape[0]
     order = np.argsort(heading, kind="stable")
     starts = np.arange(0, k, FINAL_GROUP)
-    sizes = np.diff(np.append(starts, k))
-    grouped = [
+    ends: NDArray[np.intp] = np.append(starts, k)
+    sizes = np.diff(ends)
+    grouped_x, grouped_y, grouped_heading = [
         np.stack([np.minimum.reduceat(a[order], starts), np.maximum.reduceat(a[order], starts)])[:, :, None]
         for a in (x, y, heading)
     ]
     # In blocks of obstacles whose (G, b) temporaries stay small (64 KiB): fresh large
     # temporaries cost more in page faults than the arithmetic on them.
     g, n = starts.shape[0], tx.shape[0]
-    bounds = tuple(np.empty((g, n)) for _ in range(3))
+    bounds: FinalBounds = (np.empty((g, n)), np.empty((g, n)), np.empty((g, n)))
     block = max(1, FINAL_BLOCK_ELEMENTS // g)
     for first in range(0, n, block):
-        for out, part in zip(bounds, final_bounds(*grouped, tx[first : first + block], ty[first : first + block])):
+        parts = final_bounds(
+            grouped_x, grouped_y, grouped_heading, tx[first : first + block], ty[first : first + block]
+        )
+        for out, part in zip(bounds, parts, strict=True):
             out[:, first : first + block] = part
     return order, starts, sizes, bounds
 
 
 def final_pairs(
-    groups: tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], tuple[NDArray[np.float64], ...]],
+    groups: tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], FinalBounds],
     rules: Sequence[tuple[float, float, float]],
 ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """(P,) candidate rows and (P,) obstacle rows of the pairs that may match one of

@@ -48,7 +48,8 @@ class RobotLimits:
             self.safety_distance_m > 0 and math.isfinite(self.safety_distance_m)
         ):
             raise ValueError(
-                f"RobotLimits.safety_distance_m: expected a finite positive value or None, found {self.safety_distance_m!r}"
+                "RobotLimits.safety_distance_m: expected a finite positive value or None, "
+                f"found {self.safety_distance_m!r}"
             )
 
     @property
