@@ -8,6 +8,7 @@ loads only then.
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 import navkit
 from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
@@ -99,7 +100,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="navkit", description="Local robot navigation among moving obstacles.")
     parser.add_argument("--version", action="version", version=f"navkit {version_text()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_listings(sub, common)
+    _add_run(sub, common)
+    _add_compare(sub, common)
+    _add_predict_eval(sub, common)
+    _add_sweep(sub, common)
+    _add_benchmark(sub, common)
+    return parser
 
+
+def _add_listings(sub: Any, common: argparse.ArgumentParser) -> None:
+    """The commands that list and show: plugins, check-plugin, presets, scenarios, show."""
     p = sub.add_parser("plugins", parents=[common], help="list every registered component and where it came from")
     p.add_argument("--json", action="store_true", help="print JSON for machines, with every component's parameters")
     p.set_defaults(command_function="cmd_plugins")
@@ -125,6 +136,9 @@ def build_parser() -> argparse.ArgumentParser:
     sh.add_argument("name", metavar="NAME|FILE", help="a shipped name or a file")
     sh.set_defaults(command_function="cmd_show")
 
+
+def _add_run(sub: Any, common: argparse.ArgumentParser) -> None:
+    """``navkit run``: one episode."""
     r = sub.add_parser("run", parents=[common], help="run one episode and write its metrics, trace and figure")
     r.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     r.add_argument("--planner", required=True, metavar="NAME|FILE", help="a preset name or a composition file")
@@ -138,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     _budget_arguments(r)
     r.set_defaults(command_function="cmd_run")
 
+
+def _add_compare(sub: Any, common: argparse.ArgumentParser) -> None:
+    """``navkit compare``: paired trials of several planners."""
     c = sub.add_parser("compare", parents=[common], help="paired trials of several planners on one scenario")
     c.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     c.add_argument(
@@ -170,6 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
     _budget_arguments(c)
     c.set_defaults(command_function="cmd_compare")
 
+
+def _add_predict_eval(sub: Any, common: argparse.ArgumentParser) -> None:
+    """``navkit predict-eval``: ADE/FDE of predictors."""
     e = sub.add_parser("predict-eval", parents=[common], help="ADE/FDE of predictors against the true future")
     e.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     e.add_argument(
@@ -196,6 +216,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(command_function="cmd_predict_eval")
 
+
+def _add_sweep(sub: Any, common: argparse.ArgumentParser) -> None:
+    """``navkit sweep``: episodes over axes of parameter values."""
     w = sub.add_parser(
         "sweep", parents=[common], help="episodes over axes of parameter values, locally or on Dask (resumable)"
     )
@@ -229,6 +252,9 @@ def build_parser() -> argparse.ArgumentParser:
     _budget_arguments(w)
     w.set_defaults(command_function="cmd_sweep")
 
+
+def _add_benchmark(sub: Any, common: argparse.ArgumentParser) -> None:
+    """``navkit benchmark``: the time of one planning tick."""
     b = sub.add_parser("benchmark", parents=[common], help="median and p95 time of one planning tick")
     b.add_argument(
         "--presets",
@@ -269,4 +295,3 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(command_function="cmd_benchmark")
-    return parser

@@ -206,3 +206,50 @@ def contact_record(
     }
     record["fault"] = contact_fault(record["robot_speed_m_s"], record["robot_closing_m_s"])
     return record
+
+
+def tick_clearance(
+    start: NDArray[np.float64],
+    end: NDArray[np.float64],
+    obstacles_now: NDArray[np.float64],
+    obstacles_next: NDArray[np.float64],
+    obstacle_radii: NDArray[np.float64],
+    radius_m: float,
+    geometry: Any,
+    moving: bool,
+) -> tuple[float, int, float]:
+    """How near the robot, a disc of ``radius_m`` [m] moving from ``start`` to ``end`` (2,)
+    [m] over a tick, comes to anything, continuously over the tick: (nearest_obstacle_m,
+    closest_row, nearest_static_m), the least surface distance [m] to the obstacles moving
+    from ``obstacles_now`` to ``obstacles_next`` (M, 2) [m] (NaN rows, absent at either
+    end, left out), the row of the one it belongs to (-1 with none), and the least surface
+    distance [m] to the static ``geometry`` (shapely, prepared; None: none). +inf where
+    there is nothing to measure. moving: whether the robot moves at all this tick (a robot
+    at rest is measured as a point, not as a segment of no length)."""
+    nearest_obstacle = nearest_static = math.inf
+    closest_row = -1
+    both = np.isfinite(obstacles_now[:, 0]) & np.isfinite(obstacles_next[:, 0])
+    if both.any():
+        distance, _ = closest_approach(start, end, obstacles_now[both], obstacles_next[both])
+        surface = distance - radius_m - obstacle_radii[both]
+        closest = int(np.argmin(surface))
+        nearest_obstacle = float(surface[closest])
+        closest_row = int(np.flatnonzero(both)[closest])
+    if geometry is not None:
+        swept = shapely.LineString([start, end]) if moving else shapely.Point(start)
+        nearest_static = float(shapely.distance(swept, geometry)) - radius_m
+    return nearest_obstacle, closest_row, nearest_static
+
+
+def goal_fraction(
+    start: NDArray[np.float64], end: NDArray[np.float64], goal: NDArray[np.float64], tolerance_m: float
+) -> float | None:
+    """The fraction s in [0, 1] of the segment from ``start`` to ``end`` (2,) [m] at which
+    it passes nearest to ``goal`` (2,) [m], if that is within ``tolerance_m`` [m]; None if
+    the segment never comes that near."""
+    seg = end - start
+    length2 = float(np.dot(seg, seg))
+    s = float(np.clip(np.dot(goal - start, seg) / length2, 0.0, 1.0)) if length2 > 0 else 0.0
+    if np.hypot(*(start + s * seg - goal)) <= tolerance_m:
+        return s
+    return None

@@ -35,8 +35,9 @@ from navkit.plugin.robot import RobotState
 from navkit.sim.budget import UNTIMED, Budget, BudgetAlarm, EpisodeWatch, Untimed
 from navkit.sim.contact import (
     arena_exit_fraction,
-    closest_approach,
     contact_record,
+    goal_fraction,
+    tick_clearance,
 )
 from navkit.sim.metrics import EpisodeMetrics
 from navkit.sim.motion import Crowds, ObstacleMotion, generate_obstacle_motion
@@ -219,18 +220,10 @@ def _run_episode(
             crowds.step(i, state, watch)
 
         # Continuous collision test over the tick.
-        nearest = nearest_obstacle = nearest_static = math.inf
-        closest_row = -1
-        both = present & np.isfinite(motion.positions[:, i + 1, 0])
-        if both.any():
-            distance, _ = closest_approach(start, end, motion.positions[both, i], motion.positions[both, i + 1])
-            surface = distance - limits.radius_m - motion.radii[both]
-            closest = int(np.argmin(surface))
-            nearest_obstacle = float(surface[closest])
-            closest_row = int(np.flatnonzero(both)[closest])
-        if geometry is not None:
-            swept = shapely.LineString([start, end]) if v != 0 else shapely.Point(start)
-            nearest_static = float(shapely.distance(swept, geometry)) - limits.radius_m
+        now_at, next_at = motion.positions[:, i], motion.positions[:, i + 1]
+        nearest_obstacle, closest_row, nearest_static = tick_clearance(
+            start, end, now_at, next_at, motion.radii, limits.radius_m, geometry, v != 0
+        )
         nearest = min(nearest_obstacle, nearest_static)
         if metrics.cleared(nearest, limits.d_safe):
             metrics.touched(
@@ -275,12 +268,9 @@ def _run_episode(
         if metrics.in_contact and scenario.stop_on_collision:
             metrics.outcome = "collision"
             break
-        # Goal reached if the segment passes within the tolerance.
-        seg = end - start
-        length2 = float(np.dot(seg, seg))
-        s = float(np.clip(np.dot(goal - start, seg) / length2, 0.0, 1.0)) if length2 > 0 else 0.0
-        if np.hypot(*(start + s * seg - goal)) <= scenario.goal_tolerance_m:
-            metrics.outcome, metrics.arrival_time_s = "goal", round(now + s * dt, 9)
+        reached = goal_fraction(start, end, goal, scenario.goal_tolerance_m)
+        if reached is not None:
+            metrics.outcome, metrics.arrival_time_s = "goal", round(now + reached * dt, 9)
             break
 
     if progress is not None and metrics.ticks < scenario.n_ticks:
