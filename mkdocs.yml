@@ -16,6 +16,7 @@ hooks:
 # the figures the pages show and the sweep specs they link are kept.
 exclude_docs: |
   /_hooks/
+  /architecture/**
   /benchmarks/**
   /contingency/**
   /examples/**
