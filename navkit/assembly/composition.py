@@ -114,7 +114,7 @@ class PlannerComposition:
 
 
 LABEL_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
-_TOP_KEYS = ("description", "trajectories", "predictor", "planner", "constraints", "cost_terms")
+COMPOSITION_KEYS = ("description", "trajectories", "predictor", "planner", "constraints", "cost_terms")
 
 
 def preset_names() -> list[str]:
@@ -225,7 +225,7 @@ def _resolve(path: Path, below: tuple[Path, ...]) -> ResolvedComposition:
             if isinstance(items, list):
                 origins.update({f"{key}[{i}]": Origin(source, f"{key}[{i}]") for i in range(len(items))})
         return ResolvedComposition(path, dict(table), (path,), origins)
-    check_keys(table, ("extends", *_TOP_KEYS), source, what="section")
+    check_keys(table, ("extends", *COMPOSITION_KEYS), source, what="section")
     reference = table["extends"]
     if not isinstance(reference, str) or not reference:
         raise ConfigError(
@@ -382,7 +382,7 @@ def composition_from_table(
             source, "extends", "a composition given as a table cannot extend another: resolve it with read_composition"
         )
     _refuse_old_layout(table, source)
-    check_keys(table, _TOP_KEYS, source, what="section")
+    check_keys(table, COMPOSITION_KEYS, source, what="section")
     description = table.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(source, "description", f"expected a string, found {description!r}")

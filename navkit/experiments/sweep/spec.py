@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from navkit.assembly.composition import (
+    COMPOSITION_KEYS,
     LABEL_PATTERN,
     RolloutSettings,
     composition_from_table,
@@ -34,6 +35,7 @@ from navkit.experiments.compare import planner_label
 from navkit.io.files import read_toml
 from navkit.local_planner import LocalPlanner
 from navkit.sim.scenario import (
+    SCENARIO_KEYS,
     ObstacleGroup,
     Range,
     RobotSpec,
@@ -48,20 +50,10 @@ DESIGNS = ("one_at_a_time", "grid")
 SPEC_KEYS = ("description", "scenario", "planners", "design", "include_base", "trials", "axes")
 PLANNER_KEYS = ("label", "base", "set")
 
-# The top-level keys of the two kinds of tables an axis may reach into.
-_COMPOSITION_TOP = ("trajectories", "predictor", "planner", "constraints", "cost_terms")
-_SCENARIO_TOP = (
-    "seed",
-    "control_period_s",
-    "time_limit_s",
-    "goal_tolerance_m",
-    "stop_on_collision",
-    "arena",
-    "robot",
-    "static",
-    "obstacles",
-    "sensors",
-)
+# The top-level keys of the two kinds of tables an axis may reach into: a composition's
+# and a scenario's sections, less their names and descriptions.
+_COMPOSITION_TOP = tuple(key for key in COMPOSITION_KEYS if key != "description")
+_SCENARIO_TOP = tuple(key for key in SCENARIO_KEYS if key not in ("name", "description"))
 
 
 def _same_number(value: Any) -> Any:
