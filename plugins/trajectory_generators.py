@@ -145,22 +145,25 @@ class DWAGrid(_HeldCommandWindow):
 def resolution_axis(low: float, high: float, step: float, endpoint: bool) -> NDArray[np.float64]:
     """``low, low + step, low + 2 step, ...`` up to ``high`` [the axis' unit].
 
-    endpoint: True adds ``high`` itself when the steps fall short of it; False keeps only
-    values below ``high``, as ``numpy.arange`` does (a window of one point keeps that point).
-    Values within a billionth of a step of ``high`` count as ``high``.
+    endpoint: False gives exactly ``numpy.arange(low, high, step)``, bit for bit, as the
+    common Python DWA samples its window: its values are below ``high`` mathematically,
+    and where rounding makes the last one land on ``high`` (``arange(0.1, 0.4, 0.1)``
+    ends at 0.4000000000000001) it is kept, as arange keeps it. The one difference: a
+    window of one point (``low == high``), where arange gives nothing, keeps that point,
+    so that a tick always has a candidate. True: the values ``low + k step`` below
+    ``high``, then ``high`` itself; values within a billionth of a step of ``high`` count
+    as ``high``.
     """
+    if not endpoint:
+        values = np.arange(low, high, step, dtype=float)
+        return values if values.size else np.array([low])
     tolerance = 1e-9 * step
     n = int(math.floor((high - low) / step + 1e-9))
     values = low + step * np.arange(n + 1, dtype=float)
     if high - values[-1] <= tolerance:
         values[-1] = high
-    if endpoint:
-        if high - values[-1] > tolerance:
-            values = np.append(values, high)
-    elif values.size > 1 or high > low:
-        values = values[values < high - tolerance]
-        if values.size == 0:
-            values = np.array([low])
+    if high - values[-1] > tolerance:
+        values = np.append(values, high)
     return values
 
 
@@ -181,9 +184,10 @@ class DWAResolution(_HeldCommandWindow):
     angular_resolution: float = 0.05
     """[rad/s] The step between sampled turn rates, from the window's lower edge; a finite positive number."""
     endpoint: bool = True
-    """Whether the window's upper edge is a sample too (True), or only the values below it, as
-    ``numpy.arange`` gives (False: the reference DWA's sampling, which never commands the window's top
-    speed). Values within a billionth of a step of the upper edge count as it."""
+    """Whether the window's upper edge is a sample too (True; values within a billionth of a step of it
+    count as it), or the samples are exactly ``numpy.arange(low, high, resolution)`` (False: the reference
+    DWA's sampling, which never commands the window's top speed but where rounding lands on it; a window
+    of one point keeps that point)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -121,7 +121,11 @@ def test_resolution_axis_ends_included_and_excluded():
     ("endpoint", "v_axis", "w_axis"),
     [
         (True, [0.2, 0.3, 0.4, 0.5], [-0.3, -0.05, 0.2, 0.3]),
-        (False, [0.2, 0.3, 0.4], [-0.3, -0.05, 0.2]),
+        # numpy.arange's own set: the window's lower edge is 0.35 - 1.5 x 0.1 =
+        # 0.19999999999999996 in floating point, so arange takes ceil((0.5 - 0.19999999999999996)
+        # / 0.1) = ceil(3.0000000000000004) = 4 speeds, the last 0.49999999999999994, a hair
+        # below the upper edge; the turn rates, ceil(0.6000000000000001 / 0.25) = 3.
+        (False, [0.2, 0.3, 0.4, 0.5], [-0.3, -0.05, 0.2]),
     ],
 )
 def test_dwa_resolution_samples_the_window_by_hand(endpoint, v_axis, w_axis):
@@ -460,26 +464,69 @@ def test_a_generator_parameter_error_names_the_key():
 REFERENCE_DWA = Path(__file__).resolve().parent.parent / "docs" / "planners" / "reference_dwa.toml"
 
 
-def test_the_reference_dwa_sampling_never_commands_the_windows_top_speed_nor_exactly_straight():
+def test_the_reference_dwa_sampling_is_numpy_arange_and_never_drives_exactly_straight():
     # At rest, goal straight ahead, nothing around: the window is [0, 0.15] m/s x
-    # [-0.3, 0.3] rad/s (1.5 m/s^2 and 3 rad/s^2 over 0.1 s). Sampled by arange every
-    # 0.01 m/s the speeds are 0, 0.01, ..., 0.14; every 0.1 deg/s from -0.3 rad/s the
-    # turn rates are -0.3 + n r, and none is 0: the nearest is n = ceil(0.3 / r) = 172.
+    # [-0.3, 0.3] rad/s (1.5 m/s^2 and 3 rad/s^2 over 0.1 s), in floating point
+    # [0, 0.15000000000000002] x [-0.30000000000000004, 0.30000000000000004]. arange every
+    # 0.01 m/s takes ceil(15.000000000000002) = 16 speeds, 0 to 0.15: the top speed is a
+    # candidate, as in the common Python DWA, because the upper edge lies a hair above it.
+    # Every 0.1 deg/s from the lower edge, ceil(0.6000000000000001 / r) = 344 turn rates,
+    # and none is 0: the nearest is n = ceil(0.3 / r) = 172 steps up.
     r = math.radians(0.1)
     n = math.ceil(0.3 / r)
     planner = navkit.build_local_planner(REFERENCE_DWA)
     decision = planner.plan(
         navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0)
     )
-    assert decision.explanation.candidates.shape[0] == 15 * 344
+    assert decision.explanation.candidates.shape[0] == 16 * 344
     # Fastest speed and least turning are both on the best candidate: heading and velocity agree.
-    assert decision.command == pytest.approx((0.14, -0.3 + n * r), abs=1e-12)
+    assert decision.command == pytest.approx((0.15, -0.3 + n * r), abs=1e-12)
     assert decision.command[1] != 0.0
-    # The grid generator of the shipped presets reaches the window's edge and drives straight.
+    # The grid generator of the shipped presets adds omega = 0 and drives straight.
     grid = navkit.build_local_planner("conventional").plan(
         navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), navkit.observations(np.zeros((0, 2)), 0.1, 0.0)
     )
     assert grid.command == pytest.approx((0.15, 0.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    low=st.floats(-3.0, 3.0),
+    width=st.floats(0.0, 4.0),
+    step=st.floats(1e-3, 1.0),
+)
+def test_without_the_endpoint_an_axis_is_numpy_arange_bit_for_bit(low, width, step):
+    high = low + width
+    expected = np.arange(low, high, step)
+    got = resolution_axis(low, high, step, endpoint=False)
+    if expected.size:
+        assert got.tobytes() == expected.tobytes()
+    else:  # a window narrower than rounding, or of one point: that point, so a tick has a candidate
+        assert got.tolist() == [low]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    v=st.floats(-0.5, 1.5),
+    omega=st.floats(-2.0, 2.0),
+    linear_resolution=st.floats(0.005, 0.2),
+    angular_resolution=st.floats(0.005, 0.5),
+)
+def test_without_the_endpoint_the_candidates_are_the_product_of_the_windows_aranges(
+    v, omega, linear_resolution, angular_resolution
+):
+    state = navkit.RobotState(0.0, 0.0, 0.0, v, omega)
+    generator = DWAResolution(
+        linear_resolution=linear_resolution, angular_resolution=angular_resolution, endpoint=False
+    )
+    batch = generator.generate(request(state))
+    w = batch.window
+    speeds = np.arange(w.v_low, w.v_high, linear_resolution)
+    turns = np.arange(w.omega_low, w.omega_high, angular_resolution)
+    speeds = speeds if speeds.size else np.array([w.v_low])
+    turns = turns if turns.size else np.array([w.omega_low])
+    expected = np.stack(np.meshgrid(speeds, turns, indexing="ij"), axis=-1).reshape(-1, 2)  # rows by v, then omega
+    assert batch.commands.tobytes() == expected.tobytes()
 
 
 def test_a_previous_solution_half_a_step_old_is_interpolated_between_step_middles():
