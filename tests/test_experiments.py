@@ -18,16 +18,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from navkit.cli.main import main
 from navkit.experiments.compare import compare, local_planner_for, trial_table, write_comparison
-from navkit.experiments.statistics import pair, summarise
+from navkit.experiments.statistics import bootstrap_interval, pair, summarise
 from navkit.sim.episode import run_episode
 from navkit.sim.scenario import load_scenario
 
 # Student's t quantiles from a printed table (two-sided 95 %): t(0.975, 1) and t(0.975, 4).
-T_975_1 = 12.7062
-T_975_4 = 2.7764
 
 SMALL = """\
 name = "small"
@@ -88,12 +88,22 @@ def test_summary_mean_arrival_is_over_the_successes_only():
     assert summarise(SEVEN)["mean_arrival_time_s"] == pytest.approx(14.0, abs=1e-9)
 
 
-def test_summary_ci95_uses_students_t_on_the_successes():
-    low, high = summarise(SEVEN)["ci95_arrival_time_s"]
-    # Sample s.d. sqrt(((-4)^2 + (-2)^2 + 0 + 2^2 + 4^2) / 4) = sqrt(10); half width
-    # t(0.975, 4) sqrt(10) / sqrt(5) = 2.7764 * sqrt(2) = 3.9264.
-    half = T_975_4 * math.sqrt(10.0) / math.sqrt(5.0)
-    assert (low, high) == pytest.approx((14.0 - half, 14.0 + half), abs=2e-4)
+def test_the_arrival_interval_is_a_percentile_bootstrap_of_the_mean():
+    # Ten successes, five at 10 s and five at 30 s. A resample's mean is 10 + 2 K, K the
+    # number of 30 s draws of ten, K ~ Binomial(10, 1/2): P(K <= 1) = 11/1024 = 1.1 % and
+    # P(K <= 2) = 56/1024 = 5.5 %, so the 2.5th percentile is K = 2, 14 s; by symmetry the
+    # 97.5th is K = 8, 26 s. (A t interval: 20 +- 2.262 x 10.54 / sqrt(10) = [12.5, 27.5].)
+    ten = [_episode("goal", 10.0)] * 5 + [_episode("goal", 30.0)] * 5
+    assert summarise(ten)["ci95_arrival_time_s"] == [14.0, 26.0]
+    # The same values, the same interval: the bootstrap's draws are seeded.
+    assert summarise(ten)["ci95_arrival_time_s"] == summarise(list(reversed(ten)))["ci95_arrival_time_s"]
+
+
+def test_fewer_than_ten_successes_give_no_arrival_interval():
+    # Of SEVEN's five successes a percentile bootstrap would be about their range; where a
+    # t interval at n = 2 reaches 12.7 standard errors either side, below 0 s.
+    assert summarise(SEVEN)["mean_arrival_time_s"] == pytest.approx(14.0)
+    assert summarise(SEVEN)["ci95_arrival_time_s"] is None
 
 
 def test_summary_mean_clearance_is_over_every_trial():
@@ -107,7 +117,7 @@ def test_summary_without_successes_has_no_mean_or_interval():
 
 
 def test_summary_with_one_success_has_a_mean_but_no_interval():
-    # A t interval needs at least two values (n - 1 >= 1 degrees of freedom).
+    # One success: a mean, no interval.
     s = summarise([_episode("goal", 9.0), _episode("collision")])
     assert (s["mean_arrival_time_s"], s["ci95_arrival_time_s"]) == (9.0, None)
 
@@ -146,15 +156,26 @@ def test_pair_means_arrival_over_the_trials_both_finished():
     assert pair(FIRST, SECOND)["mean_arrival_time_s"] == pytest.approx([15.0, 17.5], abs=1e-9)
 
 
-def test_pair_ratio_is_the_mean_of_per_trial_ratios_second_over_first():
-    # (0.5 + 1.5) / 2, not 17.5 / 15.
-    assert pair(FIRST, SECOND)["arrival_time_ratio"] == pytest.approx(1.0, abs=1e-9)
+def test_pair_ratio_is_the_geometric_mean_of_per_trial_ratios_second_over_first():
+    # sqrt(0.5 x 1.5) = sqrt(0.75), not the mean of the ratios (1.0) nor 17.5 / 15.
+    assert pair(FIRST, SECOND)["arrival_time_ratio"] == pytest.approx(math.sqrt(0.75), abs=1e-6)
 
 
-def test_pair_ratio_interval_uses_students_t():
-    low, high = pair(FIRST, SECOND)["ci95_arrival_time_ratio"]
-    # s.d. of (0.5, 1.5) is sqrt(0.5); half width t(0.975, 1) sqrt(0.5) / sqrt(2) = 12.7062 / 2.
-    assert (low, high) == pytest.approx((1.0 - T_975_1 / 2, 1.0 + T_975_1 / 2), abs=2e-4)
+def test_a_geometric_mean_ratio_treats_twice_as_fast_and_twice_as_slow_alike():
+    first = [_episode("goal", 10.0), _episode("goal", 10.0)]
+    second = [_episode("goal", 20.0), _episode("goal", 5.0)]  # ratios 2 and 1/2
+    assert pair(first, second)["arrival_time_ratio"] == pytest.approx(1.0, abs=1e-9)  # a mean of ratios: 1.25
+
+
+def test_pair_ratio_interval_is_a_percentile_bootstrap_of_the_geometric_mean():
+    # Two ratios: too few for an interval (a t interval on them reached 1 -+ 6.35).
+    assert pair(FIRST, SECOND)["ci95_arrival_time_ratio"] is None
+    # Ten trials, ratios 2 on five and 1/2 on five: a resample's geometric mean is
+    # 2^((K - (10 - K)) / 10) = 2^(K / 5 - 1), K ~ Binomial(10, 1/2) as in the arrival
+    # test above, so the interval is 2^(2/5 - 1) to 2^(8/5 - 1), [0.659754, 1.515717].
+    first = [_episode("goal", 10.0)] * 10
+    second = [_episode("goal", 20.0)] * 5 + [_episode("goal", 5.0)] * 5
+    assert pair(first, second)["ci95_arrival_time_ratio"] == pytest.approx([2**-0.6, 2**0.6], abs=1e-6)
 
 
 def test_pair_counts_collisions_of_one_planner_only():
@@ -248,7 +269,7 @@ def test_compare_pairs_the_planners_on_the_trials_both_finished(comparison):
     paired = comparison.results["paired"]["conventional/enhanced"]
     assert paired["both_succeeded"] == len(both)
     assert paired["arrival_time_ratio"] == (
-        pytest.approx(np.mean([y / x for x, y in both]), abs=1e-6) if both else None
+        pytest.approx(math.exp(np.mean([math.log(y / x) for x, y in both])), abs=1e-6) if both else None
     )
 
 
@@ -514,3 +535,12 @@ def test_random_starts_that_cannot_be_placed_are_status_two_and_one_line(tmp_pat
     )
     # A 4 m square cannot hold 40 discs 1.3 m apart (at most a 3 x 3 grid fits in 3.7 m).
     assert code == 2 and len(err.strip().splitlines()) == 1 and "could not place 40 obstacles" in err
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.floats(0.1, 100.0), min_size=10, max_size=40))
+def test_an_arrival_interval_lies_within_the_arrivals_and_so_never_below_zero(arrivals):
+    low, high = bootstrap_interval(arrivals)
+    # rounded to 6 decimals, as every interval of the summaries
+    assert min(arrivals) - 1e-6 <= low <= high <= max(arrivals) + 1e-6
+    assert bootstrap_interval(arrivals) == [low, high]  # seeded: the same values, the same interval

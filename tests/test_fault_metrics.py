@@ -260,10 +260,15 @@ def test_summary_counts_the_trials_with_a_contact_of_each_class():
 
 def test_summary_arrival_over_t_star_is_over_the_successes():
     s = summarise(FIVE, t_star_s=8.0)
-    # 10 / 8 = 1.25 and 14 / 8 = 1.75: mean 1.5; s.d. sqrt(2 * 0.25^2) = 0.353553, half width
-    # t(0.975, 1) * 0.353553 / sqrt(2) = 12.7062 * 0.25 = 3.17655.
+    # 10 / 8 = 1.25 and 14 / 8 = 1.75: mean 1.5. Two successes are too few for an interval
+    # (a t interval on them was 1.5 -+ 3.18, below 0).
     assert (s["t_star_s"], s["mean_arrival_over_t_star"]) == (8.0, 1.5)
-    assert s["ci95_arrival_over_t_star"] == pytest.approx([1.5 - 3.17655, 1.5 + 3.17655], abs=1e-4)
+    assert s["ci95_arrival_over_t_star"] is None
+    # Ten successes, five at 10 s and five at 14 s over T* = 8 s: a resample's mean is
+    # 1.25 + 0.05 K, K ~ Binomial(10, 1/2), whose 2.5th and 97.5th percentiles are K = 2
+    # and 8 (P(K <= 1) = 1.1 %, P(K <= 2) = 5.5 %): [1.35, 1.65].
+    ten = [_ep("goal", [], 10.0)] * 5 + [_ep("goal", [], 14.0)] * 5
+    assert summarise(ten, t_star_s=8.0)["ci95_arrival_over_t_star"] == pytest.approx([1.35, 1.65], abs=1e-9)
 
 
 def test_summary_without_t_star_or_successes_has_no_ratio():
@@ -452,12 +457,11 @@ def test_sweep_json_holds_each_points_t_star(files, registry):
 def test_aggregate_scores_each_point_against_its_own_t_star(files, registry):
     document, rows = _sweep(files, registry)
     base, slower = aggregate(document, rows)
-    # Ratios 1.1 and 1.2 at both points: mean 1.15; s.d. 0.070711, half width
-    # t(0.975, 1) * 0.070711 / sqrt(2) = 12.7062 * 0.05 = 0.63531.
+    # Ratios 1.1 and 1.2 at both points: mean 1.15; two trials, too few for an interval.
     for group, t_star in ((base, 7.033333), (slower, 10.133333)):
         assert group["t_star_s"] == pytest.approx(t_star, abs=1e-6)
         assert group["mean_arrival_over_t_star"] == pytest.approx(1.15, abs=1e-6)
-        assert group["ci95_arrival_over_t_star"] == pytest.approx([1.15 - 0.63531, 1.15 + 0.63531], abs=1e-4)
+        assert group["ci95_arrival_over_t_star"] is None
     assert (base["collisions_at_fault"], base["at_fault_rate"], base["collisions_at_rest"]) == (1, 0.5, 0)
     assert base["ci95_at_fault_rate_wilson"] == wilson_interval(1, 2) and slower["collisions_at_fault"] == 0
 
@@ -487,7 +491,7 @@ def test_summary_markdown_has_columns_for_fault_and_arrival_over_t_star(files, r
     assert header[6:8] == ["at fault", "at rest"] and "arrival / T* (95% CI)" in header
     base = dict(zip(header, (cell.strip() for cell in table[2].strip("|").split("|")), strict=True))
     assert (base["collisions"], base["at fault"], base["at rest"]) == ("0/2", "1/2", "0/2")
-    assert base["arrival / T* (95% CI)"] == "1.150 (0.515-1.785)"
+    assert base["arrival / T* (95% CI)"] == "1.150 n < 10"  # two trials: no interval
 
 
 def test_the_sweep_tables_carry_the_fault_columns(files, registry, tmp_path):

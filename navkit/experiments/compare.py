@@ -27,7 +27,7 @@ from navkit.experiments.records import (
     contact_csv_cells,
     contact_csv_columns,
 )
-from navkit.experiments.statistics import pair, summarise
+from navkit.experiments.statistics import INTERVALS, interval_text, pair, summarise
 from navkit.io.atomic import atomic_write, atomic_write_text
 from navkit.local_planner import LocalPlanner
 from navkit.sim.budget import Budget, BudgetExceeded
@@ -291,6 +291,7 @@ def compare(
         "t_star_s": round(t_star_s, 6),
         "planners": planners,
         "paired": paired,
+        "intervals": INTERVALS,
     }
     return Comparison(results, timing, labels)
 
@@ -317,18 +318,14 @@ def trial_table(comparison: Comparison) -> str:
     rows = {
         "success": lambda s: f"{s['successes']}/{comparison.results['trials']}",
         "collisions": lambda s: f"{s['collisions']}/{comparison.results['trials']}",
-        "  95% CI [%]": lambda s: f"{100 * s['ci95_collision_rate'][0]:.0f}-{100 * s['ci95_collision_rate'][1]:.0f}",
+        "  95% CI [%]": lambda s: f"[{100 * s['ci95_collision_rate'][0]:.0f}, {100 * s['ci95_collision_rate'][1]:.0f}]",
         "  at fault": lambda s: f"{s['collisions_at_fault']}/{comparison.results['trials']}",
         "  at rest": lambda s: f"{s['collisions_at_rest']}/{comparison.results['trials']}",
         "timeouts": lambda s: (
             f"{round(s['timeout_rate'] * comparison.results['trials'])}/{comparison.results['trials']}"
         ),
         "mean arrival [s]": lambda s: "-" if s["mean_arrival_time_s"] is None else f"{s['mean_arrival_time_s']:.1f}",
-        "  95% CI [s]": lambda s: (
-            "-"
-            if s["ci95_arrival_time_s"] is None
-            else f"{s['ci95_arrival_time_s'][0]:.1f}-{s['ci95_arrival_time_s'][1]:.1f}"
-        ),
+        "  95% CI [s]": lambda s: interval_text(s["ci95_arrival_time_s"], "{:.1f}") if s["successes"] else "-",
         "mean arrival / T*": lambda s: (
             "-" if s["mean_arrival_over_t_star"] is None else f"{s['mean_arrival_over_t_star']:.3f}"
         ),
@@ -347,12 +344,11 @@ def trial_table(comparison: Comparison) -> str:
         if p["arrival_time_ratio"] is None:
             lines.append(f"paired {key}: no trial finished by both")
             continue
-        ci = p["ci95_arrival_time_ratio"]
-        ci_text = f" (95% CI {ci[0]:.3f}-{ci[1]:.3f})" if ci else ""
+        ci_text = interval_text(p["ci95_arrival_time_ratio"], "{:.3f}")
         lines.append(
             f"paired {key}: both reached the goal in {p['both_succeeded']} trials; mean arrival there "
             f"{p['mean_arrival_time_s'][0]:.1f} s vs {p['mean_arrival_time_s'][1]:.1f} s; {b}/{a} time ratio "
-            f"{p['arrival_time_ratio']:.3f}{ci_text}"
+            f"(geometric mean) {p['arrival_time_ratio']:.3f}, 95% CI {ci_text}"
         )
     return "\n".join(lines)
 

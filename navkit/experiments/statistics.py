@@ -1,26 +1,83 @@
-"""Summaries of trials and their intervals: means, t intervals, Clopper-Pearson and
-Wilson intervals, contact classes, and paired differences between two planners.
+"""Summaries of trials and their intervals: means with percentile-bootstrap intervals,
+Clopper-Pearson and Wilson intervals of rates, contact classes, and paired ratios between
+two planners.
+
+Which interval where (docs/formats.md, "Intervals"): a mean of positive quantities
+(arrival times, arrival / T*) gets a 95% percentile bootstrap (:func:`bootstrap_interval`),
+which lies within the values observed and so never below zero, where a t interval at n = 2
+spans +-12.7 standard errors; a paired ratio is the geometric mean of the per-trial ratios,
+with the same bootstrap; a rate keeps its exact intervals (:func:`clopper_pearson`,
+:func:`wilson_interval`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import stats
 
 from navkit.experiments.records import RECENT_HEADING_CHANGE_S, bearing_sector
 from navkit.sim.contact import STATIONARY_BELOW_M_S, contact_fault
 
+#: Resamples of every bootstrap interval, and the seed of their draws: the same values
+#: always give the same interval.
+BOOTSTRAP_RESAMPLES = 9999
+BOOTSTRAP_SEED = 0
+#: The fewest values a bootstrap interval is given for. A percentile bootstrap of fewer
+#: covers well short of 95% (of two values, it is their range); fewer give null, which the
+#: tables print as "n < 10".
+BOOTSTRAP_MIN_VALUES = 10
 
-def _ci95(values: Sequence[float]) -> list[float] | None:
-    if len(values) < 2:
+#: What results.json and a sweep's summary.json say of their intervals.
+INTERVALS = {
+    "arrival": "95% percentile bootstrap of the mean (scipy.stats.bootstrap, 9999 resamples, seed 0); "
+    "null with fewer than 10 values",
+    "arrival_time_ratio": "geometric mean of the per-trial ratios; 95% percentile bootstrap of it (as arrival)",
+    "rates": "ci95_collision_rate: exact (Clopper-Pearson); *_wilson: Wilson score",
+}
+
+
+def _geometric_mean(values: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
+    return np.exp(np.mean(np.log(values), axis=axis))
+
+
+def bootstrap_interval(values: Sequence[float], statistic: Callable[..., Any] = np.mean) -> list[float] | None:
+    """[low, high], the 95% percentile-bootstrap interval of ``statistic`` (vectorised over
+    ``axis``) of ``values``, rounded to 6 decimals; None with fewer than
+    :data:`BOOTSTRAP_MIN_VALUES` values.
+
+    The percentile interval is made of values the statistic takes on resamples of the
+    data, so for a mean or a geometric mean it lies within [min, max] of the values:
+    never below zero for positive quantities. Deterministic: :data:`BOOTSTRAP_SEED`."""
+    if len(values) < BOOTSTRAP_MIN_VALUES:
         return None
     a = np.asarray(values, dtype=float)
-    half = float(stats.t.ppf(0.975, len(a) - 1) * a.std(ddof=1) / math.sqrt(len(a)))
-    return [round(float(a.mean()) - half, 6), round(float(a.mean()) + half, 6)]
+    if np.all(a == a[0]):  # every resample is the data itself
+        point = round(float(statistic(a, axis=-1)), 6)
+        return [point, point]
+    result = stats.bootstrap(
+        (a,),
+        statistic,
+        n_resamples=BOOTSTRAP_RESAMPLES,
+        confidence_level=0.95,
+        method="percentile",
+        vectorized=True,
+        rng=np.random.default_rng(BOOTSTRAP_SEED),
+    )
+    low, high = result.confidence_interval
+    return [round(float(low), 6), round(float(high), 6)]
+
+
+def interval_text(interval: Sequence[float] | None, number: str = "{:.3f}") -> str:
+    """An interval as printed: ``[low, high]`` with each end formatted by ``number``, or
+    ``n < 10`` where there were too few values for one (:data:`BOOTSTRAP_MIN_VALUES`)."""
+    if interval is None:
+        return f"n < {BOOTSTRAP_MIN_VALUES}"
+    return "[" + ", ".join(number.format(x) for x in interval) + "]"
 
 
 def _mean_or_none(values: Sequence[float]) -> float | None:
@@ -106,10 +163,10 @@ def summarise(episodes: Sequence[dict[str, Any]], *, t_star_s: float | None = No
         "collisions_at_rest": at_rest,
         "successes": len(arrivals),
         "mean_arrival_time_s": round(float(np.mean(arrivals)), 6) if arrivals else None,
-        "ci95_arrival_time_s": _ci95(arrivals),
+        "ci95_arrival_time_s": bootstrap_interval(arrivals),
         "t_star_s": None if t_star_s is None else round(t_star_s, 6),
         "mean_arrival_over_t_star": _mean_or_none(over_t_star),
-        "ci95_arrival_over_t_star": _ci95(over_t_star),
+        "ci95_arrival_over_t_star": bootstrap_interval(over_t_star),
         "mean_min_clearance_m": _mean_or_none(
             [e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None]
         ),
@@ -122,7 +179,9 @@ def summarise(episodes: Sequence[dict[str, Any]], *, t_star_s: float | None = No
 
 def pair(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Paired statistics over the trials both planners finished: how many, each one's mean
-    arrival time there, and the mean of the per-trial ratios b / a with its 95% CI."""
+    arrival time there, and the geometric mean of the per-trial ratios b / a with its 95%
+    percentile-bootstrap interval (:func:`bootstrap_interval`). A geometric mean treats a
+    trial twice as fast and one twice as slow alike, and its interval never goes below 0."""
     both = [
         (x["arrival_time_s"], y["arrival_time_s"])
         for x, y in zip(a, b, strict=True)
@@ -137,8 +196,8 @@ def pair(a: Sequence[dict[str, Any]], b: Sequence[dict[str, Any]]) -> dict[str, 
         ]
         if both
         else None,
-        "arrival_time_ratio": round(float(np.mean(ratios)), 6) if ratios else None,
-        "ci95_arrival_time_ratio": _ci95(ratios),
+        "arrival_time_ratio": round(float(_geometric_mean(np.asarray(ratios))), 6) if ratios else None,
+        "ci95_arrival_time_ratio": bootstrap_interval(ratios, _geometric_mean),
         "only_first_collided": sum(
             x["outcome"] == "collision" and y["outcome"] != "collision" for x, y in zip(a, b, strict=True)
         ),

@@ -24,7 +24,7 @@ from navkit.experiments.runstore import (
     read_manifest,
     run_digest,
 )
-from navkit.experiments.statistics import pair, summarise
+from navkit.experiments.statistics import INTERVALS, interval_text, pair, summarise
 from navkit.experiments.sweep.spec import SweepError
 from navkit.experiments.sweep.tasks import episode_keys, episode_proofs
 from navkit.io.atomic import atomic_write, atomic_write_text
@@ -269,10 +269,10 @@ def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str,
         f"(seeds {document['seed']}-{document['seed'] + document['trials'] - 1}); {saved} of {document['episodes']} "
         "episodes" + ("" if state == "complete" else f" (run {state})"),
         "",
-        "| planner | axis | value | episodes | errors | collisions | at fault | at rest | collision rate (95% CI) "
+        "| planner | axis | value | episodes | errors | collisions | at fault | at rest | collision rate [%] (95% CI) "
         "| successes "
         "| mean arrival [s] (95% CI) | arrival / T* (95% CI) "
-        "| against the base: time ratio (95% CI); collided only here / only there |",
+        "| against the base: time ratio, geometric mean (95% CI); collided only here / only there |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for e in summary:
@@ -284,24 +284,24 @@ def summary_markdown(document: Mapping[str, Any], summary: Sequence[Mapping[str,
             lines.append(f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} |" + " - |" * 8)
             continue
         ci = e["ci95_collision_rate"]
-        arrival = "-" if e["mean_arrival_time_s"] is None else f"{e['mean_arrival_time_s']:.2f}"
-        if e["ci95_arrival_time_s"]:
-            arrival += f" ({e['ci95_arrival_time_s'][0]:.2f}-{e['ci95_arrival_time_s'][1]:.2f})"
-        over_t_star = "-" if e["mean_arrival_over_t_star"] is None else f"{e['mean_arrival_over_t_star']:.3f}"
-        if e["ci95_arrival_over_t_star"]:
-            over_t_star += f" ({e['ci95_arrival_over_t_star'][0]:.3f}-{e['ci95_arrival_over_t_star'][1]:.3f})"
+        arrival = "-"
+        if e["mean_arrival_time_s"] is not None:
+            arrival = f"{e['mean_arrival_time_s']:.2f} {interval_text(e['ci95_arrival_time_s'], '{:.2f}')}"
+        over_t_star = "-"
+        if e["mean_arrival_over_t_star"] is not None:
+            over_t_star = f"{e['mean_arrival_over_t_star']:.3f} {interval_text(e['ci95_arrival_over_t_star'])}"
         scored = e["episodes"] - e["errors"]
         paired = "-"
         if "paired_with_base" in e:
             p = e["paired_with_base"]
-            ratio = "-" if p["arrival_time_ratio"] is None else f"{p['arrival_time_ratio']:.3f}"
-            if p["ci95_arrival_time_ratio"]:
-                ratio += f" ({p['ci95_arrival_time_ratio'][0]:.3f}-{p['ci95_arrival_time_ratio'][1]:.3f})"
+            ratio = "-"
+            if p["arrival_time_ratio"] is not None:
+                ratio = f"{p['arrival_time_ratio']:.3f} {interval_text(p['ci95_arrival_time_ratio'])}"
             paired = f"{ratio}; {p['only_point_collided']} / {p['only_base_collided']}"
         lines.append(
             f"| {e['planner']} | {axis} | {value} | {e['episodes']} | {e['errors']} | {e['collisions']}/{scored} | "
             f"{e['collisions_at_fault']}/{scored} | {e['collisions_at_rest']}/{scored} | "
-            f"{100 * e['collision_rate']:.1f} % ({100 * ci[0]:.1f}-{100 * ci[1]:.1f}) | {e['successes']}/{scored} | "
+            f"{100 * e['collision_rate']:.1f} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}] | {e['successes']}/{scored} | "
             f"{arrival} | "
             f"{over_t_star} | {paired} |"
         )
@@ -320,7 +320,10 @@ def write_report(folder: Path, state: str | None = None) -> list[Path]:
     written = [
         atomic_write_text(
             folder / "summary.json",
-            json.dumps({"state": state, "episodes_saved": len(rows), "groups": summary}, indent=2) + "\n",
+            json.dumps(
+                {"state": state, "episodes_saved": len(rows), "groups": summary, "intervals": INTERVALS}, indent=2
+            )
+            + "\n",
         ),
         atomic_write_text(folder / "summary.md", summary_markdown(document, summary, state, len(rows))),
     ]
