@@ -95,8 +95,7 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
     between surfaces (to the robot's start and goal, to every other obstacle) and clear
     of static geometry.
     """
-    times = scenario.control_period_s * np.arange(scenario.n_ticks + 1)
-    arena = scenario.arena.polygon
+    times = sample_times_s(scenario)
     geometry = scenario.static_geometry
     # Random starts keep clear of every explicit start, whichever group comes first.
     placed: list[tuple[NDArray[np.float64], float]] = [
@@ -107,10 +106,7 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
     offset = 0  # the first row of the next group
     for g, group in enumerate(scenario.obstacles):
         where = f"obstacles[{g}]"
-        info = registry.get("motion_model", group.motion.name)
-        model: MotionModel = build(
-            info.target, group.motion.params, scenario.source, f"{where}.motion", f"motion model {group.motion.name!r}"
-        )
+        info, model = _motion_model(scenario, registry, g)
         if info.target.supplies_starts:
             starts = None
         elif group.positions:
@@ -120,12 +116,7 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
         if starts is not None and len(starts) == 0:
             continue  # an empty group (count = 0): no obstacle; the later groups keep their indices g and streams
         m_hint = 0 if starts is None else len(starts)
-        world = {
-            "arena": arena,
-            "radii": np.full(m_hint, group.radius_m),
-            "scenario_dir": str(Path(scenario.source).parent),
-            "robot_start": scenario.robot.start,
-        }
+        world = _world(scenario, g, m_hint)
         if info.target.reactive:  # stepped inside each episode: the start now, the rest then
             if starts is None:
                 raise PluginError(
@@ -348,20 +339,45 @@ def replay_start_times(scenario: Scenario, registry: ComponentRegistry, seed: in
     of ``scenario`` whose motion model replays a recording (one with a ``start_time_s``
     method, as ``replay``), by its index in ``scenario.obstacles``: what
     :func:`generate_obstacle_motion` used, from group g's motion stream
-    (:func:`navkit.sim.streams.motion_key`)."""
+    (:func:`navkit.sim.streams.motion_key`) and the same world."""
     out = {}
-    times = scenario.control_period_s * np.arange(scenario.n_ticks + 1)
-    world = {"scenario_dir": str(Path(scenario.source).parent), "robot_start": scenario.robot.start}
+    times = sample_times_s(scenario)
     for g, group in enumerate(scenario.obstacles):
-        target = registry.get("motion_model", group.motion.name).target
-        if not callable(getattr(target, "start_time_s", None)):
+        if not callable(getattr(registry.get("motion_model", group.motion.name).target, "start_time_s", None)):
             continue
-        model = build(
-            target,
-            group.motion.params,
-            scenario.source,
-            f"obstacles[{g}].motion",
-            f"motion model {group.motion.name!r}",
-        )
-        out[g] = model.start_time_s(times, stream(seed, motion_key(g)), **world)
+        _, model = _motion_model(scenario, registry, g)
+        # A replay supplies its own starts: the world of generate_obstacle_motion, no start given.
+        out[g] = model.start_time_s(times, stream(seed, motion_key(g)), **_world(scenario, g, 0))
     return out
+
+
+def sample_times_s(scenario: Scenario) -> NDArray[np.float64]:
+    """(T,) [s] the instants of a trial's obstacle motion: one per control period from 0,
+    the episode's last tick's end included."""
+    return scenario.control_period_s * np.arange(scenario.n_ticks + 1)
+
+
+def _motion_model(scenario: Scenario, registry: ComponentRegistry, g: int) -> tuple[Any, MotionModel]:
+    """The registry's entry of obstacle group ``g``'s motion model, and the model built from
+    the group's table (a ConfigError naming the scenario file and ``obstacles[g].motion``)."""
+    group = scenario.obstacles[g]
+    info = registry.get("motion_model", group.motion.name)
+    model: MotionModel = build(
+        info.target,
+        group.motion.params,
+        scenario.source,
+        f"obstacles[{g}].motion",
+        f"motion model {group.motion.name!r}",
+    )
+    return info, model
+
+
+def _world(scenario: Scenario, g: int, m: int) -> dict[str, Any]:
+    """What a motion model of group ``g`` is told of the world (MotionModel.generate's
+    ``world``), for ``m`` obstacles started by the scenario (0 where the model supplies them)."""
+    return {
+        "arena": scenario.arena.polygon,
+        "radii": np.full(m, scenario.obstacles[g].radius_m),
+        "scenario_dir": str(Path(scenario.source).parent),
+        "robot_start": scenario.robot.start,
+    }
