@@ -372,11 +372,12 @@ class LocalPlanner:
         the decision and the braking fallback use."""
         named = self._generator
         bounded = named.component.acceleration_bounded
+        reachable = reachable_window(state, self.limits, self.control_period_s, bounded)
         problem = batch_problem(
             batch,
             state,
             self.limits,
-            self.control_period_s,
+            reachable,
             self.time_axis,
             bounded,
             light=named.component.per_tick_checks == "light",
@@ -385,7 +386,6 @@ class LocalPlanner:
             raise self._fail(named, now, problem)
         for a in (batch.commands, batch.controls, batch.trajectories):
             a.setflags(write=False)  # fresh arrays of this tick: the context shares rather than copies them
-        reachable = reachable_window(state, self.limits, self.control_period_s, bounded)
         return batch.commands, batch.controls, batch.trajectories, reachable
 
     def _solution(

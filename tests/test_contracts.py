@@ -19,7 +19,7 @@ import navkit
 from navkit.assembly.composition import composition_from_table
 from navkit.errors import PluginError
 from navkit.plugin import DynamicWindow, RobotLimits, RobotState, TrajectoryBatch, TrajectoryGenerator
-from navkit.plugin.contracts import TOLERANCE, batch_problem, motion_problem
+from navkit.plugin.contracts import TOLERANCE, batch_problem, motion_problem, reachable_window
 from navkit.plugin.rollout import rollout_time_axis
 from navkit.testing.conformance import ConformanceError, check_trajectory_generator_moves_as_commanded
 
@@ -104,5 +104,6 @@ def test_the_light_checks_are_the_first_part_of_the_whole_contract():
     # A batch that breaks only the motion rule passes the light checks and fails the whole.
     state = RobotState(0.0, 0.0, 0.0, 1.5, 0.0)
     batch = straight_batch(state, 1e-3)
-    assert batch_problem(batch, state, LIMITS, 0.1, AXIS, False, light=True) is None
-    assert "more than the robot's limits allow" in batch_problem(batch, state, LIMITS, 0.1, AXIS, False)
+    reachable = reachable_window(state, LIMITS, 0.1, False)
+    assert batch_problem(batch, state, LIMITS, reachable, AXIS, False, light=True) is None
+    assert "more than the robot's limits allow" in batch_problem(batch, state, LIMITS, reachable, AXIS, False)

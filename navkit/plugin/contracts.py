@@ -52,19 +52,20 @@ def batch_problem(
     batch: Any,
     state: RobotState,
     limits: RobotLimits,
-    control_period_s: float,
+    reachable: DynamicWindow,
     time_axis: NDArray[np.float64],
     acceleration_bounded: bool,
     *,
     light: bool = False,
 ) -> str | None:
-    """The trajectory generator's contract, on ``batch`` for the robot at ``state``:
+    """The trajectory generator's contract, on ``batch`` for the robot at ``state``, whose
+    reachable window is ``reachable`` (:func:`reachable_window`):
 
     - a :class:`TrajectoryBatch` with a :class:`DynamicWindow`;
     - ``commands`` (K, 2), ``controls`` (K, H, 2) and ``trajectories`` (K, H, 3), float64,
       finite, with H = ``len(time_axis)`` and 1 <= K <= :data:`MAX_CANDIDATES`;
     - the commands are the control sequences' first rows and lie in the batch's window,
-      and that window lies in the one the robot can reach (:func:`reachable_window`).
+      and that window lies in ``reachable``.
 
     Unless ``light`` (a generator that declares ``per_tick_checks = "light"``), also:
 
@@ -99,7 +100,6 @@ def batch_problem(
     if not np.array_equal(commands, controls[:, 0, :]):
         return "commands differ from the control sequences' first rows"
     tol = TOLERANCE
-    reachable = reachable_window(state, limits, control_period_s, acceleration_bounded)
     if not (
         reachable.v_low - tol <= window.v_low
         and window.v_high <= reachable.v_high + tol

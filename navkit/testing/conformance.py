@@ -56,6 +56,7 @@ from navkit.plugin.contracts import (
     cost_problem,
     limits_problem,
     motion_problem,
+    reachable_window,
 )
 from navkit.plugin.explanation import CandidateEvaluation, Selection
 from navkit.plugin.obstacles import ObstacleObservations, Prediction
@@ -572,7 +573,9 @@ def check_trajectory_generator_stays_within_limits(component: TrajectoryGenerato
                 batch,
                 request.state,
                 request.limits,
-                request.control_period_s,
+                reachable_window(
+                    request.state, request.limits, request.control_period_s, component.acceleration_bounded
+                ),
                 request.time_axis,
                 component.acceleration_bounded,
                 light=True,
