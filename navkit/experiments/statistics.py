@@ -53,12 +53,22 @@ def bootstrap_interval(values: Sequence[float], statistic: Callable[..., Any] = 
     The percentile interval is made of values the statistic takes on resamples of the
     data, so for a mean or a geometric mean it lies within [min, max] of the values:
     never below zero for positive quantities. Deterministic: :data:`BOOTSTRAP_SEED`."""
+    return _rounded(_bootstrap_bounds(values, statistic))
+
+
+def _rounded(bounds: tuple[float, float] | None, scale: float = 1.0) -> list[float] | None:
+    """``bounds`` times ``scale``, rounded to 6 decimals as every interval of a summary."""
+    return None if bounds is None else [round(bounds[0] * scale, 6), round(bounds[1] * scale, 6)]
+
+
+def _bootstrap_bounds(values: Sequence[float], statistic: Callable[..., Any] = np.mean) -> tuple[float, float] | None:
+    """The unrounded ends of :func:`bootstrap_interval`."""
     if len(values) < BOOTSTRAP_MIN_VALUES:
         return None
     a = np.asarray(values, dtype=float)
     if np.all(a == a[0]):  # every resample is the data itself
-        point = round(float(statistic(a, axis=-1)), 6)
-        return [point, point]
+        point = float(statistic(a, axis=-1))
+        return point, point
     result = stats.bootstrap(
         (a,),
         statistic,
@@ -69,7 +79,7 @@ def bootstrap_interval(values: Sequence[float], statistic: Callable[..., Any] = 
         rng=np.random.default_rng(BOOTSTRAP_SEED),
     )
     low, high = result.confidence_interval
-    return [round(float(low), 6), round(float(high), 6)]
+    return float(low), float(high)
 
 
 def interval_text(interval: Sequence[float] | None, number: str = "{:.3f}") -> str:
@@ -148,6 +158,7 @@ def summarise(episodes: Sequence[dict[str, Any]], *, t_star_s: float | None = No
     at_fault = sum(any(fault_of(c) == "at_fault" for c in e["contacts"]) for e in episodes)
     at_rest = sum(any(fault_of(c) == "at_rest" for c in e["contacts"]) for e in episodes)
     over_t_star = [a / t_star_s for a in arrivals] if t_star_s else []
+    arrival_bounds = _bootstrap_bounds(arrivals)
     return {
         "success_rate": round(sum(e["outcome"] == "goal" for e in episodes) / n, 6),
         "collision_rate": round(collided / n, 6),
@@ -163,10 +174,11 @@ def summarise(episodes: Sequence[dict[str, Any]], *, t_star_s: float | None = No
         "collisions_at_rest": at_rest,
         "successes": len(arrivals),
         "mean_arrival_time_s": round(float(np.mean(arrivals)), 6) if arrivals else None,
-        "ci95_arrival_time_s": bootstrap_interval(arrivals),
+        "ci95_arrival_time_s": _rounded(arrival_bounds),
         "t_star_s": None if t_star_s is None else round(t_star_s, 6),
         "mean_arrival_over_t_star": _mean_or_none(over_t_star),
-        "ci95_arrival_over_t_star": bootstrap_interval(over_t_star),
+        # The mean of arrival / T* is the mean arrival / T*, resample by resample: one bootstrap.
+        "ci95_arrival_over_t_star": _rounded(arrival_bounds, 1.0 / t_star_s) if t_star_s else None,
         "mean_min_clearance_m": _mean_or_none(
             [e["min_clearance_m"] for e in episodes if e["min_clearance_m"] is not None]
         ),
