@@ -29,26 +29,7 @@ from navkit.sim.scenario import load_scenario
 PRESETS = Path(navkit.__file__).parent / "assembly" / "presets"
 
 #: A small, quick world: 4 obstacles turning every second in an 8 m room; about 0.1 s a run.
-SMALL_SCENARIO = """
-name = "small_crossing"
-seed = 0
-control_period_s = 0.1
-time_limit_s = 12.0
-[arena]
-x = [0.0, 8.0]
-y = [0.0, 8.0]
-[robot]
-start = [1.0, 1.0]
-heading_rad = 0.785
-goal = [7.0, 7.0]
-v_max = 1.0
-[[obstacles]]
-count = 4
-radius_m = 0.15
-spawn = { x = [2.0, 6.0], y = [2.0, 6.0] }
-min_start_gap_m = 0.5
-motion = { name = "random_heading", speed_m_s = 0.6, heading_period_s = 1.0 }
-"""
+SMALL_SCENARIO = (Path(__file__).parent / "small_crossing.toml").read_text()
 
 
 def write_spec(

@@ -75,26 +75,7 @@ RECORDINGS = ("eth", "hotel", "univ", "zara01", "zara02")
 ANNOTATION_STEP_S = 0.4  # every ETH/UCY set (docs/noise/accuracy.py)
 
 #: The room of tests/test_sweep.py: 4 obstacles turning every second in an 8 m room.
-SMALL_SCENARIO = """
-name = "small_crossing"
-seed = 0
-control_period_s = 0.1
-time_limit_s = 12.0
-[arena]
-x = [0.0, 8.0]
-y = [0.0, 8.0]
-[robot]
-start = [1.0, 1.0]
-heading_rad = 0.785
-goal = [7.0, 7.0]
-v_max = 1.0
-[[obstacles]]
-count = 4
-radius_m = 0.15
-spawn = { x = [2.0, 6.0], y = [2.0, 6.0] }
-min_start_gap_m = 0.5
-motion = { name = "random_heading", speed_m_s = 0.6, heading_period_s = 1.0 }
-"""
+SMALL_SCENARIO = (ROOT / "tests" / "small_crossing.toml").read_text()
 SWEEP_SPEC = """description = "soak sweep {number}"
 scenario = "small.toml"
 planners = ["enhanced"]
