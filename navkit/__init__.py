@@ -19,31 +19,35 @@ from navkit.assembly.loading import Plugins, get_plugin_manager, load_plugins
 from navkit.assembly.registry import ComponentInfo, ComponentRegistry
 from navkit.errors import ConfigError, NavkitError, PluginError, UnknownComponentError
 from navkit.local_planner import LocalPlanner, build_local_planner, observations
-from navkit.plugin.components import (
+
+# What a component may import, exported here too: the same objects as navkit.plugin's.
+from navkit.plugin import (
+    CandidateEvaluation,
     Component,
     Constraint,
     ConstraintResult,
     CostTerm,
+    Decision,
+    DynamicWindow,
     MotionModel,
+    ObstacleObservations,
     Planner,
+    Prediction,
     Predictor,
+    RobotLimits,
+    RobotState,
+    Selection,
     Sensor,
+    TickContext,
+    TickExplanation,
     TrajectoryBatch,
     TrajectoryGenerator,
     TrajectoryRequest,
+    hookimpl,
+    rollout,
+    rollout_controls,
+    rollout_time_axis,
 )
-from navkit.plugin.context import TickContext
-from navkit.plugin.explanation import (
-    CandidateEvaluation,
-    Decision,
-    Selection,
-    TickExplanation,
-)
-from navkit.plugin.markers import hookimpl
-from navkit.plugin.obstacles import ObstacleObservations, Prediction
-from navkit.plugin.robot import RobotLimits, RobotState
-from navkit.plugin.rollout import rollout, rollout_controls, rollout_time_axis
-from navkit.plugin.window import DynamicWindow
 
 __version__ = "0.1.0"
 
