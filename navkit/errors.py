@@ -169,7 +169,8 @@ def plugin_call(
     except BaseException as exc:
         if is_stop(exc):
             raise
-        raise plugin_failure(who, method, exc, "" if now is None else f" at t={now:.3f} s") from exc
+        error = plugin_failure(who, method, exc, "" if now is None else f" at t={now:.3f} s")
+        raise error from error.__cause__  # the cause plugin_failure chose (none for a BaseException of a plugin's own)
 
 
 class RunInterrupted(NavkitError):
