@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -30,7 +31,7 @@ from navkit.assembly.composition import (
 from navkit.assembly.loading import load_plugins
 from navkit.assembly.parameters import build
 from navkit.assembly.registry import ComponentRegistry
-from navkit.errors import ConfigError, NavkitError, PluginError, is_stop, plugin_failure
+from navkit.errors import ConfigError, NavkitError, PluginError, plugin_call, plugin_failure
 from navkit.plugin.components import Predictor, TrajectoryGenerator, TrajectoryRequest
 from navkit.plugin.context import TickContext
 from navkit.plugin.contracts import (
@@ -60,12 +61,12 @@ class _Named:
     plugin: str
     component: Any
 
-    @property
+    @cached_property
     def who(self) -> str:
         """How errors name the component: ``"cost term 'risk' (plugin 'navkit')"``."""
         return f"{self.component.kind.replace('_', ' ')} {self.label!r} (plugin {self.plugin!r})"
 
-    @property
+    @cached_property
     def stage(self) -> str:
         """Its key in :attr:`LocalPlanner.stage_times`: ``"constraint:<label>"``,
         ``"cost_term:<label>"``, or the kind for the others."""
@@ -107,7 +108,7 @@ class LocalPlanner:
                 f"trajectory generator {composition.trajectories.name!r}: {exc}",
             ) from None
         except Exception as exc:
-            raise self._fail_build(self._generator, "check", exc) from exc
+            raise plugin_failure(self._generator.who, "check", exc) from exc
         checks = getattr(self._generator.component, "per_tick_checks", "full")
         if checks not in ("full", "light"):
             raise PluginError(
@@ -359,9 +360,6 @@ class LocalPlanner:
 
     # --- checks on what components return ---------------------------------------------
 
-    def _fail_build(self, named: _Named, method: str, exc: Exception) -> PluginError:
-        return PluginError(f"{named.who} raised in {method}: {type(exc).__name__}: {exc}")
-
     def _check_batch(
         self, batch: Any, state: RobotState, now: float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, DynamicWindow]:
@@ -407,21 +405,16 @@ class LocalPlanner:
         return sequence
 
     def _guard(self, named: _Named, method: str, now: float | None, fn: Any, *args: Any) -> Any:
+        """``fn(*args)``, a component's code, through :func:`navkit.errors.plugin_call`, timed
+        into :attr:`stage_times` when a stage clock is set."""
+        if self.stage_clock is None:
+            return plugin_call(named.who, method, now, fn, *args)
+        start = self.stage_clock()
         try:
-            if self.stage_clock is None:
-                return fn(*args)
-            start = self.stage_clock()
-            try:
-                return fn(*args)
-            finally:
-                stage = named.stage
-                self.stage_times[stage] = self.stage_times.get(stage, 0) + self.stage_clock() - start
-        except PluginError:
-            raise
-        except BaseException as exc:
-            if is_stop(exc):
-                raise
-            raise plugin_failure(named.who, method, exc, f" at t={now:.3f} s" if now is not None else "") from exc
+            return plugin_call(named.who, method, now, fn, *args)
+        finally:
+            stage = named.stage
+            self.stage_times[stage] = self.stage_times.get(stage, 0) + self.stage_clock() - start
 
     def _fail(self, named: _Named, now: float, problem: str) -> PluginError:
         return PluginError(f"{named.who} at t={now:.3f} s: {problem}")
