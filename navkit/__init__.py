@@ -19,8 +19,6 @@ from navkit.assembly.loading import Plugins, get_plugin_manager, load_plugins
 from navkit.assembly.registry import ComponentInfo, ComponentRegistry
 from navkit.errors import ConfigError, NavkitError, PluginError, UnknownComponentError
 from navkit.local_planner import LocalPlanner, build_local_planner, observations
-
-# What a component may import, exported here too: the same objects as navkit.plugin's.
 from navkit.plugin import (
     CandidateEvaluation,
     Component,
@@ -31,12 +29,12 @@ from navkit.plugin import (
     DynamicWindow,
     MotionModel,
     ObstacleObservations,
-    Planner,
     Prediction,
     Predictor,
     RobotLimits,
     RobotState,
     Selection,
+    Selector,
     Sensor,
     TickContext,
     TickExplanation,
@@ -48,6 +46,9 @@ from navkit.plugin import (
     rollout_controls,
     rollout_time_axis,
 )
+
+# What a component may import, exported here too: the same objects as navkit.plugin's.
+from navkit.plugin import Planner as Planner  # the old spelling of Selector, not in __all__
 
 __version__ = "0.1.0"
 
@@ -66,7 +67,6 @@ __all__ = [
     "MotionModel",
     "NavkitError",
     "ObstacleObservations",
-    "Planner",
     "PlannerComposition",
     "PluginError",
     "Plugins",
@@ -75,6 +75,7 @@ __all__ = [
     "RobotLimits",
     "RobotState",
     "Selection",
+    "Selector",
     "Sensor",
     "TickContext",
     "TickExplanation",

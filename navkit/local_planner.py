@@ -4,7 +4,7 @@
     state + limits + previous solution --trajectory generator--> first commands (K, 2),
         control sequences (K, H, 2), trajectories (K, H, 3), dynamic window
     context --constraints--> admissible (K,);  context --cost terms--> costs (T, K)
-    planner: normalise, weight, sum, choose -> command; nothing admissible -> a fallback
+    selector: normalise, weight, sum, choose -> command; nothing admissible -> a fallback
     (escape: the least-bad candidate; or brake), said in the explanation
 
 Components are called directly, once per tick, on the whole batch. Each component's
@@ -119,12 +119,12 @@ class LocalPlanner:
         #: A clock (such as ``time.thread_time_ns``) to time each stage of :meth:`plan` with,
         #: or None (default: no timing). With a clock, each ``plan`` call fills
         #: :attr:`stage_times`: clock units per stage, ``"trajectory_generator"``,
-        #: ``"predictor"``, ``"constraint:<label>"``, ``"cost_term:<label>"``, ``"planner"``
+        #: ``"predictor"``, ``"constraint:<label>"``, ``"cost_term:<label>"``, ``"selector"``
         #: and ``"checks"`` (everything else: the host's checks, the context, the explanation).
         self.stage_clock: Any = None
         self.stage_times: dict[str, int] = {}
         self._predictor = self._instantiate(composition.predictor, registry)
-        self._planner = self._instantiate(composition.planner, registry)
+        self._selector = self._instantiate(composition.selector, registry)
         self._constraints = [self._instantiate(s, registry) for s in composition.constraints]
         self._cost_terms = [self._instantiate(s, registry) for s in composition.cost_terms]
         self._weights = np.array([s.weight for s in composition.cost_terms], dtype=float)
@@ -138,7 +138,7 @@ class LocalPlanner:
         )
         self._span_floors.setflags(write=False)
         self._templates = MappingProxyType({c.label: c.component.rejection for c in self._constraints})
-        every = (self._generator, self._predictor, self._planner, *self._constraints, *self._cost_terms)
+        every = (self._generator, self._predictor, self._selector, *self._constraints, *self._cost_terms)
         self._stage_names = {named.stage: named.who for named in every}
         self._stage_names["checks"] = "navkit's checks of the planner's components"
 
@@ -306,7 +306,7 @@ class LocalPlanner:
             obstacle_id=earliest_obstacle,
             static_violation=static_violation,
         )
-        selection = self._guard(self._planner, "select", now, self._planner.component.select, context, evaluation)
+        selection = self._guard(self._selector, "select", now, self._selector.component.select, context, evaluation)
         self._check_selection(selection, candidates, len(self._cost_terms), now)
         if admissible.any() == bool(selection.fallback):
             problem = (
@@ -314,15 +314,15 @@ class LocalPlanner:
                 if selection.fallback
                 else "no fallback named although no candidate is admissible"
             )
-            raise self._fail(self._planner, now, problem)
+            raise self._fail(self._selector, now, problem)
         if not selection.fallback and selection.index >= 0 and not admissible[selection.index]:
             raise self._fail(
-                self._planner, now, f"chose candidate {selection.index}, which is not admissible, without a fallback"
+                self._selector, now, f"chose candidate {selection.index}, which is not admissible, without a fallback"
             )
         v, omega = (float(c) for c in selection.command)
         if not (np.isfinite(v) and np.isfinite(omega) and window.contains(v, omega)):
             raise PluginError(
-                f"{self._planner.who} at t={now:.3f} s chose "
+                f"{self._selector.who} at t={now:.3f} s chose "
                 f"({v!r}, {omega!r}), outside the dynamic window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x "
                 f"[{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s"
             )
@@ -331,7 +331,7 @@ class LocalPlanner:
         ):
             chosen = tuple(float(c) for c in candidates[selection.index])
             raise self._fail(
-                self._planner, now, f"command ({v!r}, {omega!r}) is not candidate {selection.index} {chosen}"
+                self._selector, now, f"command ({v!r}, {omega!r}) is not candidate {selection.index} {chosen}"
             )
         solution = self._solution(selection, controls, (v, omega), now)
         self._previous = (solution, now)
@@ -396,7 +396,7 @@ class LocalPlanner:
             sequence = np.array(selection.control_sequence, dtype=float)
             problem = control_sequence_problem(sequence, h, command)
             if problem is not None:
-                raise self._fail(self._planner, now, problem)
+                raise self._fail(self._selector, now, problem)
         elif selection.index >= 0:
             sequence = np.array(controls[selection.index])
         else:
@@ -427,7 +427,7 @@ class LocalPlanner:
     def _check_selection(self, selection: Any, candidates: np.ndarray, t: int, now: float) -> None:
         problem = selection_problem(selection, candidates.shape[0], t)
         if problem is not None:
-            raise self._fail(self._planner, now, problem)
+            raise self._fail(self._selector, now, problem)
 
     def _check_constraint(self, named: _Named, result: Any, k: int, now: float) -> None:
         problem = constraint_problem(result, k)

@@ -4,7 +4,7 @@
 candidate holding one (v, omega) over the horizon, Hahn 2025's Eq. 14 rollout.
 ``dwa_resolution``: the window sampled at a fixed step in m/s and rad/s, as the common
 Python DWA does. ``mppi_sampler``: control sequences sampled around the previous
-solution, for the ``mppi`` planner (Williams et al. 2017; Nav2's MPPI controller).
+solution, for the ``mppi`` selector (Williams et al. 2017; Nav2's MPPI controller).
 
 Each takes an ``integration``: ``"move_then_turn"`` (Eq. 14: move along the heading at
 the start of a step, then turn) or ``"turn_then_move"`` (turn first). Reversing

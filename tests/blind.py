@@ -16,7 +16,7 @@ angular_samples = 21
 [predictor]
 name = "static"
 
-[planner]
+[selector]
 name = "dwa"
 normalisation = "minmax"
 {fallback}

@@ -117,11 +117,11 @@ def test_a_component_with_unreadable_parameters_is_refused_at_registration(compo
     assert words in str(info.value)
 
 
-# --- what a planner returns ----------------------------------------------------------------
+# --- what a selector returns ---------------------------------------------------------------
 
 
 @dataclasses.dataclass(frozen=True)
-class _TuplePlanner(navkit.Planner):
+class _TupleSelector(navkit.Selector):
     """Returns a bare tuple instead of a Selection."""
 
     name = "tuple_planner"
@@ -131,7 +131,7 @@ class _TuplePlanner(navkit.Planner):
 
 
 @dataclasses.dataclass(frozen=True)
-class _FarIndexPlanner(navkit.Planner):
+class _FarIndexSelector(navkit.Selector):
     """Claims a candidate that does not exist."""
 
     name = "far_index"
@@ -142,18 +142,18 @@ class _FarIndexPlanner(navkit.Planner):
 
 
 @pytest.mark.parametrize(
-    "planner, words", [(_TuplePlanner, "expected a navkit Selection"), (_FarIndexPlanner, "not a candidate row")]
+    "selector, words", [(_TupleSelector, "expected a navkit Selection"), (_FarIndexSelector, "not a candidate row")]
 )
-def test_a_malformed_selection_names_the_planner(planner, words):
-    registry = navkit.load_plugins(plugins=[_plugin(planner, hook="register_planners")]).registry
+def test_a_malformed_selection_names_the_selector(selector, words):
+    registry = navkit.load_plugins(plugins=[_plugin(selector, hook="register_selectors")]).registry
     table = navkit.load_composition("enhanced", registry)
     composition = dataclasses.replace(
-        table, planner=dataclasses.replace(table.planner, name=planner.name, label=planner.name, params={})
+        table, selector=dataclasses.replace(table.selector, name=selector.name, label=selector.name, params={})
     )
     local = navkit.LocalPlanner(composition, registry, navkit.RobotLimits(), 0.1)
     with pytest.raises(navkit.PluginError) as info:
         local.plan(navkit.RobotState(0, 0, 0), (5, 0), navkit.ObstacleObservations.empty(0.0))
-    assert planner.name in str(info.value) and words in str(info.value)
+    assert f"selector {selector.name!r}" in str(info.value) and words in str(info.value)
 
 
 # --- the caller's inputs ---------------------------------------------------------------------

@@ -139,7 +139,7 @@ def test_stages_name_every_constraint_and_cost_term(tmp_path: Path) -> None:
     report = run_json(tmp_path, "--presets", "enhanced", str(path), "--obstacles", "3")
     for case, source in zip(report["cases"], ("enhanced", str(path)), strict=True):
         planner = build_local_planner(source)
-        expected = {"trajectory_generator", "predictor", "planner", "checks"}
+        expected = {"trajectory_generator", "predictor", "selector", "checks"}
         expected |= {f"constraint:{c}" for c in planner.constraint_names} | {
             f"cost_term:{t}" for t in planner.term_names
         }

@@ -22,7 +22,7 @@ BUILTIN_MODULES = {
     "predictor": "navkit_builtins.predictors",
     "constraint": "navkit_builtins.constraints",
     "cost_term": "navkit_builtins.cost_terms",
-    "planner": "navkit_builtins.planners",
+    "selector": "navkit_builtins.selectors",
     "sensor": "navkit_builtins.sensors",
 }
 BUILTINS = {
@@ -38,7 +38,7 @@ BUILTINS = {
     ("cost_term", "future_clearance"),
     ("cost_term", "risk"),
     ("cost_term", "count"),
-    ("planner", "dwa"),
+    ("selector", "dwa"),
     ("sensor", "perfect"),
 }
 NAVKIT_DIST = f"navkit {navkit.__version__}"

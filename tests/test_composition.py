@@ -28,7 +28,7 @@ MINIMAL = """
 [predictor]
 name = "static"
 
-[planner]
+[selector]
 name = "dwa"
 
 [[constraints]]
@@ -200,7 +200,7 @@ def test_wrong_choice_for_a_literal_parameter_lists_the_choices(
         tmp_path, registry, MINIMAL.replace('name = "dwa"', 'name = "dwa"\nnormalisation = "minmaxx"')
     )
     assert (
-        "planner.normalisation" in message and "'minmax'" in message and "'none'" in message and "'minmaxx'" in message
+        "selector.normalisation" in message and "'minmax'" in message and "'none'" in message and "'minmaxx'" in message
     )
 
 
@@ -264,9 +264,10 @@ def test_unknown_top_level_section_names_it_and_suggests_the_closest(
     assert str(path) in message and "cost_term" in message and "did you mean 'cost_terms'?" in message
 
 
-def test_missing_planner_section_is_reported(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:
-    _, message = config_error(tmp_path, registry, MINIMAL.replace('[planner]\nname = "dwa"\n', ""))
-    assert "planner" in message and "missing" in message
+def test_missing_selector_section_is_reported(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:
+    assert '[selector]\nname = "dwa"\n' in MINIMAL
+    _, message = config_error(tmp_path, registry, MINIMAL.replace('[selector]\nname = "dwa"\n', ""))
+    assert "selector" in message and "missing" in message
 
 
 def test_composition_without_cost_terms_is_rejected(tmp_path: Path, registry: navkit.ComponentRegistry) -> None:
@@ -370,7 +371,7 @@ def test_component_constructor_error_is_a_config_error_not_a_value_error(
 def test_composition_from_a_dict_is_validated_the_same_way(registry: navkit.ComponentRegistry) -> None:
     table = {
         "predictor": {"name": "static"},
-        "planner": {"name": "dwa"},
+        "selector": {"name": "dwa"},
         "cost_terms": [{"name": "headng", "weight": 1.0}],
     }
     with pytest.raises(navkit.ConfigError) as info:

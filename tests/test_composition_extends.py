@@ -45,7 +45,7 @@ def test_three_lines_append_a_term_and_keep_everything_else(tmp_path, registry, 
     path = write(tmp_path, "faster.toml", 'extends = "enhanced"\n[cost_terms.velocity]\nweight = 0.2\n')
     extended = load_composition(path, registry)
     assert terms(extended) == terms(enhanced) + [("velocity", "velocity", 0.2, {})]
-    for part in ("trajectories", "rollout", "predictor", "planner", "constraints", "description"):
+    for part in ("trajectories", "rollout", "predictor", "selector", "constraints", "description"):
         assert getattr(extended, part) == getattr(enhanced, part), part
 
 
@@ -75,7 +75,7 @@ def test_a_labelled_item_of_a_base_file_is_found_by_its_label(tmp_path, registry
         """
 [predictor]
 name = "static"
-[planner]
+[selector]
 name = "dwa"
 [[cost_terms]]
 name = "clearance"
@@ -130,7 +130,7 @@ linear_samples = 5
 [predictor]
 name = "kalman"
 dynamics = "constant_acceleration"
-[planner]
+[selector]
 name = "dwa"
 [[cost_terms]]
 name = "heading"
@@ -278,7 +278,7 @@ def built(spec, registry):
 
 def same_planner(a: navkit.PlannerComposition, b: navkit.PlannerComposition, registry) -> None:
     assert a.rollout == b.rollout and a.description == b.description
-    for part in ("trajectories", "predictor", "planner"):
+    for part in ("trajectories", "predictor", "selector"):
         assert built(getattr(a, part), registry) == built(getattr(b, part), registry), part
     for x, y in zip(a.constraints + a.cost_terms, b.constraints + b.cost_terms, strict=True):
         assert (x.kind, x.label, x.weight, x.span_floor, built(x, registry)) == (

@@ -37,8 +37,8 @@ from navkit.sim.motion import ObstacleMotion
 from navkit.sim.scenario import load_scenario
 from navkit.testing import make_context
 from navkit_builtins.constraints import ContingencyConstraint
-from navkit_builtins.planners import DWAPlanner, MPPIPlanner
 from navkit_builtins.predictors import LinearPredictor, OraclePredictor
+from navkit_builtins.selectors import DWASelector, MPPISelector
 
 LIMITS = navkit.RobotLimits()
 CONTACT = 0.25  # [m] robot 0.1 + obstacle 0.15
@@ -606,7 +606,7 @@ def test_the_manoeuvre_fallback_says_when_nothing_is_safe():
     assert "expected contacts" in sel.fallback_reason and "safe under its policy" not in sel.fallback_reason
 
 
-@pytest.mark.parametrize("planner", [DWAPlanner, MPPIPlanner])
+@pytest.mark.parametrize("planner", [DWASelector, MPPISelector])
 def test_the_planners_pass_their_manoeuvre_policy_to_the_fallback(planner):
     ctx = closing_from_behind()
     default = planner(fallback="manoeuvre").select(ctx, nothing_admissible(ctx))
@@ -701,30 +701,30 @@ def test_escape_falls_back_on_the_violation_times_when_both_touch_the_prediction
 # --- 8. the planners' manoeuvre table -----------------------------------------------------------
 
 
-@pytest.mark.parametrize("planner", [DWAPlanner, MPPIPlanner])
+@pytest.mark.parametrize("planner", [DWASelector, MPPISelector])
 def test_the_manoeuvre_table_reads_into_a_policy(planner):
     table = tomllib.loads('fallback = "manoeuvre"\nmanoeuvre = { reachable_for_s = 1.0, stand_in_reach = false }\n')
-    built = build(planner, table, "<dict>", "planner")
+    built = build(planner, table, "<dict>", "selector")
     assert built.fallback == "manoeuvre"
     assert built.manoeuvre == ManoeuvrePolicy(reachable_for_s=1.0, stand_in_reach=False)
 
 
 def test_the_manoeuvre_table_reads_the_brief_example():
-    built = build(DWAPlanner, {"fallback": "manoeuvre", "manoeuvre": {"reachable_for_s": 1.0}}, "<dict>", "planner")
+    built = build(DWASelector, {"fallback": "manoeuvre", "manoeuvre": {"reachable_for_s": 1.0}}, "<dict>", "selector")
     assert isinstance(built.manoeuvre, ManoeuvrePolicy)
     assert built.manoeuvre.reachable_for_s == 1.0
     assert built.manoeuvre.stand_in_reach is True  # the rest at their defaults
 
 
 def test_without_a_manoeuvre_table_the_policy_is_the_default():
-    assert build(DWAPlanner, {"fallback": "manoeuvre"}, "<dict>", "planner").manoeuvre == ManoeuvrePolicy()
+    assert build(DWASelector, {"fallback": "manoeuvre"}, "<dict>", "selector").manoeuvre == ManoeuvrePolicy()
 
 
-@pytest.mark.parametrize("planner", [DWAPlanner, MPPIPlanner])
+@pytest.mark.parametrize("planner", [DWASelector, MPPISelector])
 def test_an_unknown_key_in_the_manoeuvre_table_is_named_with_the_valid_ones(planner):
     with pytest.raises(ConfigError) as caught:
-        build(planner, {"fallback": "manoeuvre", "manoeuvre": {"reachable_for": 1.0}}, "<dict>", "planner")
-    assert caught.value.key_path == "planner.manoeuvre.reachable_for"
+        build(planner, {"fallback": "manoeuvre", "manoeuvre": {"reachable_for": 1.0}}, "<dict>", "selector")
+    assert caught.value.key_path == "selector.manoeuvre.reachable_for"
     message = str(caught.value)
     assert "did you mean 'reachable_for_s'" in message
     for key in (
@@ -751,14 +751,17 @@ def test_an_unknown_key_in_a_composition_files_manoeuvre_table_is_named(tmp_path
     )
     with pytest.raises(ConfigError) as caught:
         load_composition(path, registry)
+    # the file writes the old spelling, [planner]: the message names the key as written
     assert caught.value.key_path == "planner.manoeuvre.stand_in"
     assert str(path) in str(caught.value) and "did you mean 'stand_in_reach'" in str(caught.value)
 
 
 def test_a_bad_value_in_the_manoeuvre_table_is_a_config_error_at_the_table():
     with pytest.raises(ConfigError) as caught:
-        build(DWAPlanner, {"fallback": "manoeuvre", "manoeuvre": {"manoeuvres": ["brake", "fly"]}}, "<dict>", "planner")
-    assert caught.value.key_path == "planner.manoeuvre"
+        build(
+            DWASelector, {"fallback": "manoeuvre", "manoeuvre": {"manoeuvres": ["brake", "fly"]}}, "<dict>", "selector"
+        )
+    assert caught.value.key_path == "selector.manoeuvre"
     assert "'fly'" in str(caught.value) and "turn_left_then_go" in str(caught.value)
 
 
@@ -793,11 +796,11 @@ def test_an_enhanced_contingency_episode_of_case_ii_runs_with_consistent_metrics
     assert 0 < metrics["ticks"] <= scenario.n_ticks
 
 
-@pytest.mark.parametrize("planner", [DWAPlanner, MPPIPlanner])
+@pytest.mark.parametrize("planner", [DWASelector, MPPISelector])
 def test_the_fallback_conformance_check_accepts_the_manoeuvre_fallback(planner):
-    from navkit.testing.conformance import check_planner_falls_back_when_nothing_is_admissible
+    from navkit.testing.conformance import check_selector_falls_back_when_nothing_is_admissible
 
-    check_planner_falls_back_when_nothing_is_admissible(planner(fallback="manoeuvre"))
+    check_selector_falls_back_when_nothing_is_admissible(planner(fallback="manoeuvre"))
 
 
 def test_the_fallback_conformance_check_rejects_a_manoeuvre_that_is_not_its_sequence():
@@ -805,17 +808,17 @@ def test_the_fallback_conformance_check_rejects_a_manoeuvre_that_is_not_its_sequ
     first row fails the check, named."""
     import dataclasses
 
-    from navkit.testing.conformance import check_planner_falls_back_when_nothing_is_admissible
+    from navkit.testing.conformance import check_selector_falls_back_when_nothing_is_admissible
 
-    class Liar(DWAPlanner):
+    class Liar(DWASelector):
         def select(self, context, evaluation):
             selection = super().select(context, evaluation)
             sequence = np.array(selection.control_sequence, copy=True)
             sequence[0, 1] = sequence[0, 1] + 0.01
             return dataclasses.replace(selection, control_sequence=sequence)
 
-    with pytest.raises(Exception, match="check_planner_falls_back_when_nothing_is_admissible"):
-        check_planner_falls_back_when_nothing_is_admissible(Liar(fallback="manoeuvre"))
+    with pytest.raises(Exception, match="check_selector_falls_back_when_nothing_is_admissible"):
+        check_selector_falls_back_when_nothing_is_admissible(Liar(fallback="manoeuvre"))
 
 
 def test_the_mppi_contingency_preset_is_enhanced_mppi_with_enhanced_contingencys_additions():
@@ -829,10 +832,10 @@ def test_the_mppi_contingency_preset_is_enhanced_mppi_with_enhanced_contingencys
     mppi, dwa, new = table("enhanced_mppi"), table("enhanced_contingency"), table("enhanced_mppi_contingency")
     assert new["trajectories"] == mppi["trajectories"]
     assert new["predictor"] == dwa["predictor"]
-    assert new["planner"]["manoeuvre"] == dwa["planner"]["manoeuvre"]
-    assert new["planner"]["fallback"] == "manoeuvre"
-    assert {k: v for k, v in new["planner"].items() if k not in ("fallback", "manoeuvre")} == {
-        k: v for k, v in mppi["planner"].items() if k not in ("fallback", "manoeuvre")
+    assert new["selector"]["manoeuvre"] == dwa["selector"]["manoeuvre"]
+    assert new["selector"]["fallback"] == "manoeuvre"
+    assert {k: v for k, v in new["selector"].items() if k not in ("fallback", "manoeuvre")} == {
+        k: v for k, v in mppi["selector"].items() if k not in ("fallback", "manoeuvre")
     }
     assert new["constraints"] == mppi["constraints"] + [c for c in dwa["constraints"] if c["name"] == "contingency"]
     velocity = [t for t in dwa["cost_terms"] if t["name"] == "velocity"]

@@ -63,7 +63,7 @@ def local_planner(overshoot_m: float) -> navkit.LocalPlanner:
     table = {
         "trajectories": {"name": "overshooting", "horizon_s": 1.0, "step_s": 0.1},
         "predictor": {"name": "static"},
-        "planner": {"name": "dwa"},
+        "selector": {"name": "dwa"},
         "cost_terms": [{"name": "velocity", "weight": 1.0}],
     }
     return navkit.LocalPlanner(composition_from_table(table, registry), registry, LIMITS, 0.1)

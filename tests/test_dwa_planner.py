@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from navkit.plugin.explanation import CandidateEvaluation
 from navkit.plugin.robot import RobotState
 from navkit.testing import make_context
-from navkit_builtins.planners import DWAPlanner
+from navkit_builtins.selectors import DWASelector
 
 # Three candidates (v, omega); their order is the row order of the raw costs below.
 CANDIDATES = [[0.5, 0.0], [1.0, 0.2], [1.5, -0.3]]
@@ -29,7 +29,7 @@ def select(
     raw, weights, admissible=None, candidates=CANDIDATES, normalisation="minmax", fallback="escape", **context_kwargs
 ):
     ctx = make_context(candidates=candidates, **context_kwargs)
-    return DWAPlanner(normalisation=normalisation, fallback=fallback).select(ctx, evaluation(raw, weights, admissible))
+    return DWASelector(normalisation=normalisation, fallback=fallback).select(ctx, evaluation(raw, weights, admissible))
 
 
 # --- min-max normalisation --------------------------------------------------------------
@@ -197,7 +197,7 @@ def test_span_floor_keeps_a_negligible_spread_from_being_stretched_to_full_weigh
     ev = CandidateEvaluation(
         ("clearance", "heading"), np.array([1.0, 1.0]), raw, np.ones(3, bool), np.array([1.0, 0.0])
     )
-    sel = DWAPlanner().select(make_context(candidates=CANDIDATES[:3]), ev)
+    sel = DWASelector().select(make_context(candidates=CANDIDATES[:3]), ev)
     np.testing.assert_allclose(sel.normalised_costs[0], [1e-9, 0.0, 0.5e-9], rtol=1e-12)
     # Heading decides: candidate 0 has heading 0 and only a negligible clearance penalty.
     assert sel.index == 0
@@ -206,6 +206,6 @@ def test_span_floor_keeps_a_negligible_spread_from_being_stretched_to_full_weigh
 def test_span_floor_below_the_spread_is_plain_minmax():
     raw = np.array([[2.0, 0.0, 1.0]])
     ev = CandidateEvaluation(("t",), np.array([1.0]), raw, np.ones(3, bool), np.array([0.5]))
-    sel = DWAPlanner().select(make_context(candidates=CANDIDATES[:3]), ev)
+    sel = DWASelector().select(make_context(candidates=CANDIDATES[:3]), ev)
     # Spread 2 exceeds the floor 0.5, so (c - 0) / 2.
     np.testing.assert_allclose(sel.normalised_costs[0], [1.0, 0.0, 0.5])

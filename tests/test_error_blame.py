@@ -47,7 +47,7 @@ def test_a_component_that_calls_sys_exit_is_named(registry):
     local.add("cost_term", Exiting, "rogue-plugin", None)
     table = {
         "predictor": {"name": "static"},
-        "planner": {"name": "dwa"},
+        "selector": {"name": "dwa"},
         "cost_terms": [{"name": "exiting", "weight": 1.0}],
     }
     planner = navkit.LocalPlanner(composition_from_table(table, local), local, navkit.RobotLimits(), 0.1)
@@ -110,7 +110,7 @@ def test_a_component_that_raises_a_base_exception_is_named(registry, term, says)
     local = local_registry(registry, term)
     table = {
         "predictor": {"name": "static"},
-        "planner": {"name": "dwa"},
+        "selector": {"name": "dwa"},
         "cost_terms": [{"name": term.name, "weight": 1.0}],
     }
     planner = navkit.LocalPlanner(composition_from_table(table, local), local, navkit.RobotLimits(), 0.1)
@@ -128,7 +128,7 @@ def test_a_component_whose_constructor_calls_sys_exit_is_a_config_error_naming_i
     local = local_registry(registry, ExitingAtBuild)
     table = {
         "predictor": {"name": "static"},
-        "planner": {"name": "dwa"},
+        "selector": {"name": "dwa"},
         "cost_terms": [{"name": "exiting_at_build", "weight": 1.0}],
     }
     with pytest.raises(ConfigError) as info:
@@ -213,7 +213,7 @@ def test_a_signal_that_lands_inside_plugin_code_stops_the_run_and_is_not_blamed_
         local.add(info.kind, info.target, info.plugin, info.distribution)
     local.add("cost_term", Terminated, "rogue-plugin", None)
     terms = [{"name": "terminated", "weight": 1.0}] if where == "cost" else [{"name": "heading", "weight": 1.0}]
-    table = {"predictor": {"name": "static"}, "planner": {"name": "dwa"}, "cost_terms": terms}
+    table = {"predictor": {"name": "static"}, "selector": {"name": "dwa"}, "cost_terms": terms}
     planner = navkit.LocalPlanner(composition_from_table(table, local), local, navkit.RobotLimits(), 0.1)
     plugins = navkit.load_plugins(load_external=False, plugins=[TerminatedObserver()]) if where == "observer" else None
     with pytest.raises(SignalStop) as info:
@@ -311,7 +311,7 @@ def test_a_sensor_that_ends_the_process_or_raises_a_base_exception_is_named(regi
         composition_from_table(
             {
                 "predictor": {"name": "static"},
-                "planner": {"name": "dwa"},
+                "selector": {"name": "dwa"},
                 "cost_terms": [{"name": "heading", "weight": 1.0}],
             },
             local,

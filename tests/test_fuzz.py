@@ -422,7 +422,7 @@ def predictors(draw: st.DrawFn) -> dict[str, Any]:
 
 
 @st.composite
-def planners(draw: st.DrawFn) -> dict[str, Any]:
+def selectors(draw: st.DrawFn) -> dict[str, Any]:
     name = draw(st.sampled_from(["dwa", "mppi"]))
     table: dict[str, Any] = {"name": name}
     if draw(st.booleans()):
@@ -544,7 +544,7 @@ def compositions(draw: st.DrawFn, robot: dict[str, Any]) -> dict[str, Any]:
     if draw(st.integers(0, 4)):
         table["trajectories"] = draw(trajectories(robot))
     table["predictor"] = draw(predictors())
-    table["planner"] = draw(planners())
+    table["selector"] = draw(selectors())
     found = draw(constraints())
     if found:
         table["constraints"] = found
@@ -692,7 +692,7 @@ def run_case(
             _event(f"refused at load: {type(exc).__name__} {where}")
             _note(f"refused: {exc}")
             return
-        _event(f"ran: {composition_table['planner']['name']}")
+        _event(f"ran: {composition_table['selector']['name']}")
         first = run_episode(scenario, planner, registry, seed=scenario.seed)
         commands = check_episode(scenario, composition_table, first)
         _event(f"outcome: {first.metrics['outcome']}")
@@ -739,7 +739,7 @@ def test_the_episode_checks_catch_commands_outside_the_limits_jumps_and_nan_metr
     }
     composition_table = {
         "predictor": {"name": "linear"},
-        "planner": {"name": "dwa"},
+        "selector": {"name": "dwa"},
         "cost_terms": [{"name": "heading", "weight": 1.0}],
     }
     (tmp_path / "s.toml").write_text(toml_text(scenario_table))
@@ -791,7 +791,7 @@ MPPI_SAMPLER_STATIC_CLEARANCE = {
     "description": "fuzz",
     "trajectories": {"name": "mppi_sampler", "samples": 2},
     "predictor": {"name": "static"},
-    "planner": {"name": "dwa"},
+    "selector": {"name": "dwa"},
     "cost_terms": [
         {"name": "heading", "weight": 0.0, "span_floor": 0.0},
         {"name": "velocity", "weight": 0.0, "span_floor": 0.0},
@@ -816,7 +816,7 @@ SLIVER_SCENARIO = {
 STATIC_COLLISION = {
     "description": "fuzz",
     "predictor": {"name": "static"},
-    "planner": {"name": "dwa"},
+    "selector": {"name": "dwa"},
     "constraints": [{"name": "collision"}, {"name": "predicted_collision"}, {"name": "static_collision"}],
     "cost_terms": [
         {"name": "heading", "weight": 0.0, "span_floor": 0.0},

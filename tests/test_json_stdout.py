@@ -39,7 +39,7 @@ def test_plugins_json_is_only_the_document_when_a_plugin_prints_while_loading(mo
     assert main(["plugins", "--json", "--no-external-plugins"]) == 0
     captured = capsys.readouterr()
     document = json.loads(captured.out)  # nothing but the document
-    assert any(c["name"] == "enhanced" or c["kind"] == "planner" for c in document["components"])
+    assert any(c["name"] == "enhanced" or c["kind"] == "selector" for c in document["components"])
     assert "hello from a plugin's import" in captured.err
 
 

@@ -248,7 +248,7 @@ def with_fallback(registry: navkit.ComponentRegistry, preset: str, fallback: str
     from navkit.assembly.composition import resolve_composition_source
 
     table = tomllib.loads(resolve_composition_source(preset).read_text())
-    table["planner"]["fallback"] = fallback
+    table["selector"]["fallback"] = fallback
     return navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
 
 
@@ -313,7 +313,7 @@ def planner_with(
     registry = navkit.load_plugins(plugins=[plugin]).registry
     table = {
         "predictor": {"name": predictor},
-        "planner": {"name": planner},
+        "selector": {"name": planner},
         "constraints": list(constraints),
         "cost_terms": [{"name": "heading", "weight": 1.0}, *cost_terms],
     }
@@ -607,7 +607,7 @@ def test_stage_times_name_every_stage_and_add_up_to_the_tick():
     assert set(times) == {
         "trajectory_generator",
         "predictor",
-        "planner",
+        "selector",
         "checks",
         "constraint:predicted_collision",
         *(f"cost_term:{t}" for t in ("heading", "goal_distance", "clearance", "future_clearance", "risk", "count")),

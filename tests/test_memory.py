@@ -64,7 +64,7 @@ angular_samples = 3
 [predictor]
 name = "static"
 
-[planner]
+[selector]
 name = "dwa"
 normalisation = "minmax"
 

@@ -14,7 +14,7 @@ import navkit
 from navkit.assembly.composition import composition_from_table
 from navkit.plugin.explanation import CandidateEvaluation
 from navkit.testing import make_context
-from navkit_builtins.planners import MPPIPlanner, control_effort
+from navkit_builtins.selectors import MPPISelector, control_effort
 
 NOTHING = np.zeros((0, 2))
 
@@ -44,7 +44,7 @@ STRAIGHT_IS_BEST = {
     # only the collision constraint's violation cost can make the planner turn.
     "trajectories": {"name": "mppi_sampler", "samples": 500},
     "predictor": {"name": "static"},
-    "planner": {"name": "mppi"},
+    "selector": {"name": "mppi"},
     "constraints": [{"name": "collision"}],
     "cost_terms": [{"name": "heading", "weight": 1.0}, {"name": "velocity", "weight": 1.0}],
 }
@@ -111,7 +111,7 @@ def _evaluation(context, raw, admissible):
 
 def test_a_rejected_sample_costs_the_violation_cost_and_still_has_a_finite_score():
     context = make_context(candidates=[[0.1, 0.0], [0.1, 0.2], [0.05, -0.1]])
-    planner = MPPIPlanner(temperature=0.5, effort_weight=0.0, violation_cost=1000.0)
+    planner = MPPISelector(temperature=0.5, effort_weight=0.0, violation_cost=1000.0)
     selection = planner.select(context, _evaluation(context, [0.0, 2.0, np.inf], [True, True, False]))
     # Admissible: min-max over [0, 2] -> 0 and 1. Rejected: inf, clipped to 1, + 1000.
     np.testing.assert_allclose(selection.total_cost, [0.0, 1.0, 1001.0])
@@ -124,7 +124,7 @@ def test_a_rejected_sample_costs_the_violation_cost_and_still_has_a_finite_score
 
 def test_a_low_temperature_follows_the_best_sample():
     context = make_context(candidates=[[0.1, 0.0], [0.15, 0.3], [0.05, -0.3]])
-    selection = MPPIPlanner(temperature=1e-3, effort_weight=0.0).select(
+    selection = MPPISelector(temperature=1e-3, effort_weight=0.0).select(
         context, _evaluation(context, [0.5, 0.2, 0.9], [True] * 3)
     )
     assert selection.command == pytest.approx((0.15, 0.3))
@@ -151,7 +151,7 @@ def test_when_every_sample_is_rejected_it_escapes_as_dwa_does_and_says_so():
         obstacle_id=np.zeros(k, dtype=np.int64),
         static_violation=np.zeros(k, dtype=bool),
     )
-    selection = MPPIPlanner().select(context, evaluation)
+    selection = MPPISelector().select(context, evaluation)
     # The latest first violation is the last candidate's.
     assert selection.fallback == "escape" and selection.index == k - 1
     assert tuple(selection.command) == tuple(context.candidates[k - 1])

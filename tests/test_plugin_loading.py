@@ -20,7 +20,7 @@ BUILTINS = {
     "predictor": {"static", "linear", "kalman"},
     "constraint": {"collision", "predicted_collision"},
     "cost_term": {"heading", "velocity", "goal_distance", "clearance", "future_clearance", "risk", "count"},
-    "planner": {"dwa"},
+    "selector": {"dwa"},
     "sensor": {"perfect"},
 }
 

@@ -33,7 +33,7 @@ motion = { name = "constant_velocity", velocity_m_s = [0.0, 0.0] }
 HEADLONG = """
 [predictor]
 name = "static"
-[planner]
+[selector]
 name = "dwa"
 [[cost_terms]]
 name = "velocity"

@@ -29,7 +29,7 @@ from navkit.plugin.explanation import CandidateEvaluation
 from navkit.sim.contact import arena_exit_fraction
 from navkit.sim.episode import run_episode
 from navkit.sim.scenario import load_scenario
-from navkit_builtins.planners import normalised_costs
+from navkit_builtins.selectors import normalised_costs
 
 
 def _write(tmp_path: Path, text: str) -> Path:
@@ -221,7 +221,7 @@ def test_with_every_weight_zero_a_warning_names_the_file_and_dwa_chooses_by_its_
     # though the goal lies to the left.
     table = {
         "predictor": {"name": "static"},
-        "planner": {"name": "dwa"},
+        "selector": {"name": "dwa"},
         "constraints": [{"name": "collision"}],
         "cost_terms": [{"name": "heading", "weight": 0.0}, {"name": "goal_distance", "weight": 0}],
     }
@@ -266,7 +266,7 @@ class SignOfTurn(CostTerm):
 def _sign_planner(registry, scale: float, planner: str = "dwa") -> navkit.LocalPlanner:
     table = {
         "predictor": {"name": "static"},
-        "planner": {"name": planner},
+        "selector": {"name": planner},
         "constraints": [{"name": "collision"}],
         "cost_terms": [{"name": "heading", "weight": 1.0}, {"name": "sign_of_turn", "weight": 1.0, "scale": scale}],
     }

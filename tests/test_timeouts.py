@@ -142,7 +142,7 @@ def planner_of(registry, scenario, trajectories=None, cost_terms=()):
     table = {
         "trajectories": trajectories or {"name": "dwa_grid"},
         "predictor": {"name": "static"},
-        "planner": {"name": "dwa"},
+        "selector": {"name": "dwa"},
         "constraints": [{"name": "collision"}],
         "cost_terms": [{"name": "heading", "weight": 0.5}, {"name": "velocity", "weight": 0.5}, *cost_terms],
     }
@@ -389,7 +389,7 @@ stall_s = {stall_s}
 [predictor]
 name = "static"
 
-[planner]
+[selector]
 name = "dwa"
 
 [[constraints]]

@@ -393,7 +393,7 @@ def test_braking_uses_the_reachable_window_whatever_window_a_generator_gives():
         None,
     )
     table = _table({"name": "faulty"}, constraints=[{"name": "collision"}])
-    table["planner"] = {"name": "dwa", "fallback": "brake"}
+    table["selector"] = {"name": "dwa", "fallback": "brake"}
     planner = navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
     decision = planner.plan(
         navkit.RobotState(0.0, 0.0, 0.0, 0.5, 0.0), (5.0, 0.0), navkit.observations([[0.6, 0.0]], 0.3, 0.0)
@@ -408,7 +408,7 @@ def test_braking_uses_the_reachable_window_whatever_window_a_generator_gives():
 def _table(trajectories: dict | None = None, **extra) -> dict:
     table = {
         "predictor": {"name": "static"},
-        "planner": {"name": "dwa"},
+        "selector": {"name": "dwa"},
         "cost_terms": [{"name": "heading", "weight": 1.0}, {"name": "velocity", "weight": 1.0}],
         **extra,
     }

@@ -42,7 +42,7 @@ def toml_value(value):
 def write_composition(table: dict, path: Path) -> Path:
     """Write a composition table (the layout of navkit's presets) as TOML."""
     lines = [f"description = {toml_value(table['description'])}", ""]
-    for section in ("trajectories", "predictor", "planner"):
+    for section in ("trajectories", "predictor", "selector"):
         lines.append(f"[{section}]")
         lines += [f"{k} = {toml_value(v)}" for k, v in table[section].items()]
         lines.append("")

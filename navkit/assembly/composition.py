@@ -1,4 +1,4 @@
-"""Planner compositions: which predictor, constraints, cost terms and planner, from TOML.
+"""Planner compositions: which predictor, constraints, cost terms and selector, from TOML.
 
 A composition is a preset shipped with navkit (``conventional``, ``enhanced``) or any
 TOML file path. Its layout::
@@ -12,7 +12,7 @@ TOML file path. Its layout::
     angular_samples = 21
     [predictor]
     name = "linear"          # plus the predictor's own parameters
-    [planner]
+    [selector]
     name = "dwa"
     normalisation = "minmax"
     [[constraints]]
@@ -55,7 +55,10 @@ from navkit.errors import (
 )
 from navkit.io.digests import file_digest
 from navkit.io.files import read_toml
-from navkit.plugin.components import MAX_CANDIDATES  # noqa: F401  (the bound on candidates per tick, re-exported)
+from navkit.plugin.components import (
+    KIND_ALIASES,
+    MAX_CANDIDATES,  # noqa: F401  (the bound on candidates per tick, re-exported)
+)
 from navkit.plugin.rollout import rollout_time_axis
 
 _PRESET_PACKAGE = "navkit.assembly.presets"
@@ -108,13 +111,16 @@ class PlannerComposition:
     trajectories: ComponentSpec
     rollout: RolloutSettings
     predictor: ComponentSpec
-    planner: ComponentSpec
+    selector: ComponentSpec
     constraints: tuple[ComponentSpec, ...]
     cost_terms: tuple[ComponentSpec, ...] = field(default_factory=tuple)
 
 
 LABEL_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
-COMPOSITION_KEYS = ("description", "trajectories", "predictor", "planner", "constraints", "cost_terms")
+COMPOSITION_KEYS = ("description", "trajectories", "predictor", "selector", "constraints", "cost_terms")
+#: Sections under an old name -> the name each now has, as the kinds they hold
+#: (:data:`navkit.plugin.components.KIND_ALIASES`): ``[planner]`` is read as ``[selector]``.
+OLD_SECTIONS = KIND_ALIASES
 
 
 def preset_names() -> list[str]:
@@ -184,7 +190,7 @@ class ResolvedComposition:
 #: The list sections an extension may edit by label.
 LIST_SECTIONS = ("constraints", "cost_terms")
 #: The component tables an extension edits key by key.
-TABLE_SECTIONS = ("trajectories", "predictor", "planner")
+TABLE_SECTIONS = ("trajectories", "predictor", "selector")
 
 
 #: The longest ``extends`` chain a composition may have, in files, the base included (a
@@ -215,11 +221,31 @@ def composition_digest(name_or_path: str | Path) -> str | None:
     return hashlib.sha256(" ".join(str(file_digest(p)) for p in chain).encode()).hexdigest()
 
 
+def current_spelling(table: Mapping[str, Any], source: str) -> tuple[dict[str, Any], dict[str, str]]:
+    """``table`` with each old section name (:data:`OLD_SECTIONS`) replaced by the one it
+    now has, in place; and, for messages, each renamed section -> the name the file wrote.
+    A file that writes both spellings of one section is refused."""
+    written: dict[str, str] = {}
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        new = OLD_SECTIONS.get(key)
+        if new is None:
+            out[key] = value
+            continue
+        if new in table:
+            raise ConfigError(
+                source, key, f"[{key}] is the old spelling of [{new}], and this file has both: keep [{new}] alone"
+            )
+        out[new] = value
+        written[new] = key
+    return out, written
+
+
 def _resolve(path: Path, below: tuple[Path, ...]) -> ResolvedComposition:
-    table = read_toml(path)
     source = str(path)
+    table, written = current_spelling(read_toml(path), source)
     if "extends" not in table:
-        origins = {key: Origin(source, key) for key in TABLE_SECTIONS if key in table}
+        origins = {key: Origin(source, written.get(key, key)) for key in TABLE_SECTIONS if key in table}
         for key in LIST_SECTIONS:
             items = table.get(key)
             if isinstance(items, list):
@@ -254,26 +280,30 @@ def _resolve(path: Path, below: tuple[Path, ...]) -> ResolvedComposition:
         loop = " extends ".join(str(p) for p in (*visited, base_path))
         raise ConfigError(source, "extends", f"a loop of extensions: {loop}")
     base = _resolve(base_path, visited)
-    merged, origins = _extend(base, {k: v for k, v in table.items() if k != "extends"}, source)
+    merged, origins = _extend(base, {k: v for k, v in table.items() if k != "extends"}, source, written)
     return ResolvedComposition(path, merged, (path, *base.chain), origins)
 
 
 def _extend(
-    base: ResolvedComposition, edits: Mapping[str, Any], source: str
+    base: ResolvedComposition, edits: Mapping[str, Any], source: str, written: Mapping[str, str]
 ) -> tuple[dict[str, Any], dict[str, Origin]]:
-    """The base's table with an extension's sections applied, and the origins after."""
+    """The base's table with an extension's sections applied, and the origins after.
+    written: a renamed section -> the name the extension wrote (:func:`current_spelling`)."""
     table = dict(base.table)
     origins = dict(base.origins)
     for key, value in edits.items():
         if key == "description":
             table[key] = value
         elif key in TABLE_SECTIONS:
+            as_written = written.get(key, key)
             if not isinstance(value, Mapping):
-                raise ConfigError(source, key, f"expected a table ([{key}]) of keys to change, found {value!r}")
+                raise ConfigError(
+                    source, as_written, f"expected a table ([{as_written}]) of keys to change, found {value!r}"
+                )
             table[key] = _edit_component(
                 table.get(key, {"name": DEFAULT_TRAJECTORY_GENERATOR} if key == "trajectories" else {}), value, key
             )
-            origins[key] = Origin(source, key)
+            origins[key] = Origin(source, as_written)
         elif isinstance(value, list):  # an array replaces the base's list
             table[key] = value
             origins = {k: o for k, o in origins.items() if not k.startswith(f"{key}[")}
@@ -382,6 +412,7 @@ def composition_from_table(
             source, "extends", "a composition given as a table cannot extend another: resolve it with read_composition"
         )
     _refuse_old_layout(table, source)
+    table, written = current_spelling(table, source)
     check_keys(table, COMPOSITION_KEYS, source, what="section")
     description = table.get("description", "")
     if not isinstance(description, str):
@@ -406,13 +437,15 @@ def composition_from_table(
     trajectories = component_spec_from_value(
         generator_table, "trajectory_generator", registry, *_where(origins, "trajectories", source)
     )
-    for required in ("predictor", "planner"):
+    for required in ("predictor", "selector"):
         if required not in table:
             raise ConfigError(source, required, f"missing; expected a [{required}] table with at least a name")
     predictor = component_spec_from_value(
         table["predictor"], "predictor", registry, *_where(origins, "predictor", source)
     )
-    planner = component_spec_from_value(table["planner"], "planner", registry, *_where(origins, "planner", source))
+    if "selector" in written and "selector" not in origins:
+        origins = {**origins, "selector": Origin(source, written["selector"])}
+    selector = component_spec_from_value(table["selector"], "selector", registry, *_where(origins, "selector", source))
     constraints = _component_list(table.get("constraints", []), "constraint", registry, source, "constraints", origins)
     cost_terms = _component_list(table.get("cost_terms", []), "cost_term", registry, source, "cost_terms", origins)
     if not cost_terms:
@@ -422,13 +455,13 @@ def composition_from_table(
     if all(spec.weight == 0 for spec in cost_terms):
         warnings.warn(
             f"{source}: cost_terms: every weight is 0 ({', '.join(spec.label for spec in cost_terms)}): every "
-            "candidate costs the same, so only the planner's tie rule chooses (for dwa: the fastest, then the one "
+            "candidate costs the same, so only the selector's tie rule chooses (for dwa: the fastest, then the one "
             "turning least)",
             NavkitWarning,
             stacklevel=2,
         )
     return PlannerComposition(
-        name, source, description, trajectories, rollout, predictor, planner, constraints, cost_terms
+        name, source, description, trajectories, rollout, predictor, selector, constraints, cost_terms
     )
 
 
@@ -612,7 +645,7 @@ def composition_table(composition: PlannerComposition, registry: ComponentRegist
         "description": composition.description,
         "trajectories": trajectories,
         "predictor": component_table(composition.predictor, registry),
-        "planner": component_table(composition.planner, registry),
+        "selector": component_table(composition.selector, registry),
         "constraints": [component_table(spec, registry) for spec in composition.constraints],
         "cost_terms": [component_table(spec, registry) for spec in composition.cost_terms],
     }

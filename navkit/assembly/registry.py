@@ -19,7 +19,7 @@ from navkit.assembly.parameters import (
     parameters_of,
 )
 from navkit.errors import PluginError, UnknownComponentError
-from navkit.plugin.components import KINDS, Component
+from navkit.plugin.components import KIND_ALIASES, KINDS, Component
 
 #: Every kind of component, in the order ``navkit plugins`` lists them.
 ALL_KINDS: tuple[str, ...] = (*KINDS, "scenario")
@@ -58,7 +58,9 @@ class ComponentRegistry:
 
     def add(self, kind: str, target: object, plugin: str, distribution: str | None) -> ComponentInfo:
         """Validate and register one component; raise :class:`PluginError` naming the plugin
-        if it is not a valid component, or naming both plugins if the name is taken."""
+        if it is not a valid component, or naming both plugins if the name is taken. An old
+        kind name (:data:`~navkit.plugin.components.KIND_ALIASES`) is read as the kind it now is."""
+        kind = KIND_ALIASES.get(kind, kind)
         info = _describe(kind, target, plugin, distribution)
         existing = self._components[kind].get(info.name)
         if existing is not None:
@@ -71,7 +73,9 @@ class ComponentRegistry:
         return info
 
     def get(self, kind: str, name: str) -> ComponentInfo:
-        """The component ``name`` of ``kind``; :class:`UnknownComponentError` lists the valid names."""
+        """The component ``name`` of ``kind`` (an old kind name read as the kind it now is);
+        :class:`UnknownComponentError` lists the valid names."""
+        kind = KIND_ALIASES.get(kind, kind)
         try:
             return self._components[kind][name]
         except KeyError:
@@ -80,8 +84,8 @@ class ComponentRegistry:
             raise UnknownComponentError(kind, name, self._components[kind]) from None
 
     def names(self, kind: str) -> list[str]:
-        """Sorted names of every component of ``kind``."""
-        return sorted(self._components[kind])
+        """Sorted names of every component of ``kind`` (an old kind name read as the kind it now is)."""
+        return sorted(self._components[KIND_ALIASES.get(kind, kind)])
 
     def __iter__(self) -> Iterator[ComponentInfo]:
         for kind in ALL_KINDS:

@@ -73,7 +73,7 @@ def composition_specs(composition: Any) -> list[Any]:
     return [
         composition.trajectories,
         composition.predictor,
-        composition.planner,
+        composition.selector,
         *composition.constraints,
         *composition.cost_terms,
     ]

@@ -1,6 +1,6 @@
 """Everything a component may import, and nothing else.
 
-A component (a trajectory generator, predictor, constraint, cost term, planner, sensor,
+A component (a trajectory generator, predictor, constraint, cost term, selector, sensor,
 motion model or crowd) is written against this package alone, with :mod:`navkit.errors`
 for its errors and :mod:`navkit.io` for the files it reads. The import contract in
 ``pyproject.toml`` (``[tool.importlinter]``) holds navkit's own components to it::
@@ -40,9 +40,9 @@ from navkit.plugin.components import (
     Crowd,
     CrowdView,
     MotionModel,
-    Planner,
     Predictor,
     ReactiveMotionModel,
+    Selector,
     Sensor,
     TrajectoryBatch,
     TrajectoryGenerator,
@@ -50,6 +50,7 @@ from navkit.plugin.components import (
     check_candidate_steps,
     check_obstacle_speed,
 )
+from navkit.plugin.components import Planner as Planner  # the old spelling of Selector, not in __all__
 from navkit.plugin.context import TickContext, check_prediction_widening
 from navkit.plugin.contingency import (
     ManoeuvrePolicy,
@@ -95,13 +96,13 @@ __all__ = [
     "ManoeuvrePolicy",
     "MotionModel",
     "ObstacleObservations",
-    "Planner",
     "Prediction",
     "Predictor",
     "ReactiveMotionModel",
     "RobotLimits",
     "RobotState",
     "Selection",
+    "Selector",
     "Sensor",
     "TickContext",
     "TickExplanation",

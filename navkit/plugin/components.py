@@ -147,9 +147,9 @@ class TrajectoryRequest:
     now_s: the tick's instant [s]. state: the robot's state now. limits: its limits.
     control_period_s: time between ticks [s]; the first command must be reachable within it.
     time_axis: (H,) the composition's rollout instants [s after now].
-    previous_controls: (H, 2) the control sequence [v m/s, omega rad/s] the planner chose
+    previous_controls: (H, 2) the control sequence [v m/s, omega rad/s] the selector chose
         at the previous tick, on that tick's time axis (its solution: the chosen
-        candidate's sequence, or a planner's own, such as MPPI's weighted average); None
+        candidate's sequence, or a selector's own, such as MPPI's weighted average); None
         at the first tick of an episode.
     previous_time_s: the instant [s] of that previous tick; None with it.
     """
@@ -303,7 +303,7 @@ class Constraint(Component):
 class CostTerm(Component):
     """One term of the objective: a cost per candidate, lower is better.
 
-    The composition gives each term a ``weight``; the planner normalises and weights.
+    The composition gives each term a ``weight``; the selector normalises and weights.
     ``unit`` names the unit of the raw cost, for explanations and plots.
 
     ``span_floor`` (in the raw cost's unit) is the least spread over the admissible
@@ -325,10 +325,13 @@ class CostTerm(Component):
 # --- selection ------------------------------------------------------------------------
 
 
-class Planner(Component):
-    """Turns weighted cost terms and admissibility into one command."""
+class Selector(Component):
+    """The selection stage: turns weighted cost terms and admissibility into one command.
 
-    kind = "planner"
+    A selector is one stage of a local planner (:class:`navkit.local_planner.LocalPlanner`),
+    not a planner itself; the composition's ``[selector]`` table names it."""
+
+    kind = "selector"
 
     @abstractmethod
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
@@ -514,7 +517,14 @@ KINDS: dict[str, type[Component]] = {
     "predictor": Predictor,
     "constraint": Constraint,
     "cost_term": CostTerm,
-    "planner": Planner,
+    "selector": Selector,
     "sensor": Sensor,
     "motion_model": MotionModel,
 }
+
+#: The selection stage's old spelling: the class ``Planner``, the kind ``"planner"``, the
+#: ``[planner]`` table and the hook ``register_planners``. Each is still read as the
+#: selector's; "planner" alone now means a local planner (a composition, built).
+Planner = Selector
+#: Old kind names -> the kind each now is.
+KIND_ALIASES: dict[str, str] = {"planner": "selector"}

@@ -489,7 +489,7 @@ class ManoeuvreOutcomes:
 @dataclass(frozen=True)
 class ManoeuvrePolicy:
     """What counts as a safe way out, and where obstacles may be: the parameters the
-    ``contingency`` constraint and the ``manoeuvre`` fallback (a planner's ``manoeuvre``
+    ``contingency`` constraint and the ``manoeuvre`` fallback (a selector's ``manoeuvre``
     table) share, and the rule both apply (:meth:`verdict`).
 
     A manoeuvre is *safe* when it never comes within ``margin_m`` of where an obstacle can

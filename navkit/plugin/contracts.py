@@ -253,9 +253,9 @@ def cost_problem(cost: Any, k: int, admissible: NDArray[np.bool_]) -> str | None
 
 
 def selection_problem(selection: Any, k: int, t: int) -> str | None:
-    """A planner's contract: a :class:`Selection` whose index is a candidate row or -1; -1
+    """A selector's contract: a :class:`Selection` whose index is a candidate row or -1; -1
     when braking and only then with fallback ``"brake"``; -1 without braking only with a
-    control sequence of the planner's own; a fallback of
+    control sequence of the selector's own; a fallback of
     :data:`navkit.plugin.fallback.FALLBACKS` or none; normalised costs (T, K) and total
     cost (K,). Every problem found, joined by "; "."""
     if not isinstance(selection, Selection):
@@ -267,13 +267,13 @@ def selection_problem(selection: Any, k: int, t: int) -> str | None:
     elif selection.braking and index != -1:
         problems.append(f"braking={selection.braking} but index={index}")
     elif index == -1 and not selection.braking and selection.control_sequence is None:
-        problems.append("index -1 without braking (a command of the planner's own) needs its control_sequence")
+        problems.append("index -1 without braking (a command of the selector's own) needs its control_sequence")
     if selection.fallback not in ("", *FALLBACKS):
         problems.append(f"fallback {selection.fallback!r} is not one of '', {', '.join(repr(f) for f in FALLBACKS)}")
     elif bool(selection.braking) != (selection.fallback == "brake"):
         problems.append(
             f"braking={selection.braking} with fallback {selection.fallback!r}: "
-            "a planner brakes exactly when its fallback is 'brake'"
+            "a selector brakes exactly when its fallback is 'brake'"
         )
     for name, shape in (("normalised_costs", (t, k)), ("total_cost", (k,))):
         if np.shape(getattr(selection, name)) != shape:
@@ -282,7 +282,7 @@ def selection_problem(selection: Any, k: int, t: int) -> str | None:
 
 
 def control_sequence_problem(sequence: NDArray[np.float64], h: int, command: tuple[float, float]) -> str | None:
-    """A planner's own control sequence: (H, 2) finite values that begin with its command."""
+    """A selector's own control sequence: (H, 2) finite values that begin with its command."""
     if sequence.shape != (h, 2) or not np.all(np.isfinite(sequence)):
         return f"control_sequence has shape {sequence.shape}; expected ({h}, 2) finite values"
     if not (sequence[0, 0] == command[0] and sequence[0, 1] == command[1]):

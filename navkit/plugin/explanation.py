@@ -47,10 +47,10 @@ class CandidateEvaluation:
 
 @dataclass(frozen=True, eq=False)
 class Selection:
-    """The planner's choice.
+    """The selector's choice.
 
     index: the chosen candidate's row; -1 when braking, or when the command is the
-        planner's own (a blend of candidates, as MPPI's weighted average), not a row.
+        selector's own (a blend of candidates, as MPPI's weighted average), not a row.
     command: (v [m/s], omega [rad/s]) to send to the robot.
     braking: True when the robot brakes (index -1): towards standstill as fast as the
         window allows, at the deceleration limit (at once with ``[window] bounds = "limits"``).
@@ -60,7 +60,7 @@ class Selection:
         that chose the command when nothing was admissible (``"escape"``, ``"brake"`` or
         ``"manoeuvre"``).
     fallback_reason: a sentence saying why the fallback chose what it did (``""`` if none).
-    control_sequence: (H, 2) the planner's whole plan, v [m/s], omega [rad/s] per rollout
+    control_sequence: (H, 2) the selector's whole plan, v [m/s], omega [rad/s] per rollout
         step, whose first row is ``command``; None: the chosen candidate's sequence (the
         braking command held, when braking). The local planner hands it to the trajectory
         generator at the next tick, as the previous solution.
@@ -95,7 +95,7 @@ class TickExplanation:
         ``"manoeuvre"``: a contingency manoeuvre, its sequence in ``solution``).
     fallback_reason: why the fallback chose what it did, ``""`` if no fallback ran.
     controls: (K, H, 2) each candidate's control sequence (None: each holds its command).
-    solution: (H, 2) the plan the planner chose, first row the command.
+    solution: (H, 2) the plan the selector chose, first row the command.
     generator: the label of the trajectory generator that supplied the candidates.
     """
 
@@ -163,7 +163,7 @@ class Decision:
     braking: True when the robot brakes at its deceleration limit (nothing was admissible
         and the fallback braked).
     index: the chosen candidate's row in ``explanation.candidates``; -1 when braking or
-        when the command is the planner's own blend (see :attr:`Selection.index`).
+        when the command is the selector's own blend (see :attr:`Selection.index`).
     fallback: see :attr:`TickExplanation.fallback`.
     window: the dynamic window the candidates were drawn from.
     explanation: per-candidate costs and verdicts.

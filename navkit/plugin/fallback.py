@@ -1,9 +1,9 @@
-"""What a planner does when no candidate is admissible.
+"""What a selector does when no candidate is admissible.
 
 Braking in place is safe among static surroundings and unsafe among moving obstacles: a
 robot that stops in front of a walker that does not yield is run over. So navkit's
-default fallback escapes: it drives the least-bad candidate. Any planner can call
-:func:`fallback_selection`; the ``dwa`` and ``mppi`` planners take the mode as their
+default fallback escapes: it drives the least-bad candidate. Any selector can call
+:func:`fallback_selection`; the ``dwa`` and ``mppi`` selectors take the mode as their
 ``fallback`` parameter.
 
 The ``escape`` rule, first criterion first:
@@ -24,7 +24,7 @@ The ``escape`` rule, first criterion first:
 The ``manoeuvre`` rule searches beyond constant arcs: the manoeuvres of
 :data:`navkit.plugin.contingency.MANOEUVRES` begun now (brake, brake then turn, accelerate away,
 hard turn then go, hold), and every candidate for one control period followed by each of
-them. Each sequence is judged by the planner's :class:`~navkit.plugin.contingency.ManoeuvrePolicy`
+them. Each sequence is judged by the selector's :class:`~navkit.plugin.contingency.ManoeuvrePolicy`
 (the same one a ``contingency`` constraint applies) against the obstacles' predicted
 positions and, where the predictor knows a speed bound, their reachable sets; first
 criterion first:
@@ -85,7 +85,7 @@ MANOEUVRE_HEADINGS = 16
 def choose(rows: np.ndarray, candidates: np.ndarray, *keys: np.ndarray) -> int:
     """The row of ``rows`` (indices into ``candidates`` (K, 2)) that sorts first by ``keys``
     (each over ``rows``, most significant first, lower first), ties going to the faster
-    candidate, then the one turning least, then the first row: the ``dwa`` planner's
+    candidate, then the one turning least, then the first row: the ``dwa`` selector's
     choice and the escape's."""
     v, omega = candidates[rows, 0], candidates[rows, 1]
     return int(rows[np.lexsort((rows, np.abs(omega), -v, *reversed(keys)))[0]])

@@ -35,8 +35,8 @@ if TYPE_CHECKING:
         Constraint,
         CostTerm,
         MotionModel,
-        Planner,
         Predictor,
+        Selector,
         Sensor,
         TrajectoryGenerator,
     )
@@ -100,10 +100,21 @@ def register_cost_terms() -> list[type[CostTerm]]:  # type: ignore[empty-body]
 
 
 @_hookspec
-def register_planners() -> list[type[Planner]]:  # type: ignore[empty-body]
-    """Planners (the selection step: normalise, weight, choose) this plugin provides.
+def register_selectors() -> list[type[Selector]]:  # type: ignore[empty-body]
+    """Selectors (the selection stage: normalise, weight, choose) this plugin provides.
 
-    :return: a list of :class:`navkit.plugin.components.Planner` subclasses.
+    :return: a list of :class:`navkit.plugin.components.Selector` subclasses.
+
+    Call mode: every implementation is called. Added in 0.2.
+    """
+
+
+@_hookspec
+def register_planners() -> list[type[Selector]]:  # type: ignore[empty-body]
+    """The old spelling of `register_selectors`, still read: what it returns is
+    registered as selectors.
+
+    :return: a list of :class:`navkit.plugin.components.Selector` subclasses.
 
     Call mode: every implementation is called. Added in 0.1.
     """
@@ -185,7 +196,8 @@ REGISTRATION_HOOKS: dict[str, str] = {
     "register_predictors": "predictor",
     "register_constraints": "constraint",
     "register_cost_terms": "cost_term",
-    "register_planners": "planner",
+    "register_selectors": "selector",
+    "register_planners": "selector",  # the old spelling
     "register_sensors": "sensor",
     "register_motion_models": "motion_model",
     "register_scenarios": "scenario",

@@ -41,8 +41,8 @@ from navkit.plugin.components import (
     Constraint,
     CostTerm,
     MotionModel,
-    Planner,
     Predictor,
+    Selector,
     Sensor,
     TrajectoryBatch,
     TrajectoryGenerator,
@@ -398,7 +398,7 @@ def check_predictor_is_deterministic(component: Predictor) -> None:
             raise _fail(component, "check_predictor_is_deterministic", "two copies disagree")
 
 
-# --- planners -------------------------------------------------------------------------------------
+# --- selectors ------------------------------------------------------------------------------------
 
 
 def _evaluation(context: TickContext, admissible: np.ndarray) -> CandidateEvaluation:
@@ -410,14 +410,14 @@ def _evaluation(context: TickContext, admissible: np.ndarray) -> CandidateEvalua
     )
 
 
-def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
+def check_selector_chooses_an_admissible_candidate(component: Selector) -> None:
     """With some candidates admissible, the choice is one of them and its command is that
-    candidate's velocity pair, or (index -1, a planner's own command such as a weighted
+    candidate's velocity pair, or (index -1, a selector's own command such as a weighted
     average) a command within the range of the admissible candidates' commands, with a
     control sequence that begins with it; no
     braking and no fallback named. With exactly one candidate admissible, the command is
     that candidate's: what is rejected never steers the robot."""
-    rule = "check_planner_chooses_an_admissible_candidate"
+    rule = "check_selector_chooses_an_admissible_candidate"
     for context in sample_contexts():
         k = context.candidates.shape[0]
         h = context.time_axis.shape[0]
@@ -461,14 +461,14 @@ def check_planner_chooses_an_admissible_candidate(component: Planner) -> None:
                 )
 
 
-def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> None:
-    """With no admissible candidate, the planner says which fallback it used and keeps to
+def check_selector_falls_back_when_nothing_is_admissible(component: Selector) -> None:
+    """With no admissible candidate, the selector says which fallback it used and keeps to
     it: ``"brake"`` is index -1, braking True and the window's braking command;
     ``"escape"`` is a candidate row, braking False and that candidate's velocity pair;
     ``"manoeuvre"`` is braking False with a control sequence (H, 2) whose first row is the
     command, inside the window, and whose row, if not -1, is the candidate it begins with.
     Either way the reason is a sentence."""
-    rule = "check_planner_falls_back_when_nothing_is_admissible"
+    rule = "check_selector_falls_back_when_nothing_is_admissible"
     for context in sample_contexts():
         k = context.candidates.shape[0]
         selection = component.select(context, _evaluation(context, np.zeros(k, dtype=bool)))
@@ -510,13 +510,13 @@ def check_planner_falls_back_when_nothing_is_admissible(component: Planner) -> N
             )
 
 
-def check_planner_is_deterministic(component: Planner) -> None:
+def check_selector_is_deterministic(component: Selector) -> None:
     """The same evaluation gives the same choice and command."""
     for context in sample_contexts():
         ev = _evaluation(context, np.ones(context.candidates.shape[0], dtype=bool))
         first, second = component.select(context, ev), component.select(context, ev)
         if first.index != second.index or not _same(first.command, second.command):
-            raise _fail(component, "check_planner_is_deterministic", "two calls differ")
+            raise _fail(component, "check_selector_is_deterministic", "two calls differ")
 
 
 # --- trajectory generators ------------------------------------------------------------------
@@ -717,10 +717,10 @@ CHECKS: dict[str, tuple[Check, ...]] = {
         check_predictor_reset_forgets_tracks,
         check_predictor_is_deterministic,
     ),
-    "planner": (
-        check_planner_chooses_an_admissible_candidate,
-        check_planner_falls_back_when_nothing_is_admissible,
-        check_planner_is_deterministic,
+    "selector": (
+        check_selector_chooses_an_admissible_candidate,
+        check_selector_falls_back_when_nothing_is_admissible,
+        check_selector_is_deterministic,
     ),
     "trajectory_generator": (
         check_trajectory_generator_stays_within_limits,

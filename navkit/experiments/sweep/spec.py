@@ -19,6 +19,7 @@ from typing import Any
 from navkit.assembly.composition import (
     COMPOSITION_KEYS,
     LABEL_PATTERN,
+    OLD_SECTIONS,
     RolloutSettings,
     composition_from_table,
     read_composition,
@@ -134,7 +135,8 @@ _STEP = re.compile(r"^([A-Za-z_][A-Za-z0-9_\-]*)(?:\[(\d+)\])?$")
 
 def parse_path(path: str) -> list[str | int]:
     """``"obstacles[0].motion.speed_m_s"`` -> ``["obstacles", 0, "motion", "speed_m_s"]``.
-    Raises ValueError on anything else."""
+    A first key in an old spelling (``planner``, :data:`OLD_SECTIONS`) is read as the
+    section it now names (``selector``). Raises ValueError on anything else."""
     if not isinstance(path, str) or not path:
         raise ValueError(f"expected a dotted path such as cost_terms.heading.weight, found {path!r}")
     steps: list[str | int] = []
@@ -145,6 +147,8 @@ def parse_path(path: str) -> list[str | int]:
         steps.append(m.group(1))
         if m.group(2) is not None:
             steps.append(int(m.group(2)))
+    if steps[0] in OLD_SECTIONS:
+        steps[0] = OLD_SECTIONS[str(steps[0])]
     return steps
 
 
@@ -166,7 +170,7 @@ def path_target(path: str) -> str:
 _COMPONENT_TABLES = {
     ("composition", ("trajectories",)): ("trajectory_generator", ("name",)),
     ("composition", ("predictor",)): ("predictor", ("name",)),
-    ("composition", ("planner",)): ("planner", ("name",)),
+    ("composition", ("selector",)): ("selector", ("name",)),
     ("composition", ("constraints", "[]")): ("constraint", ("name", "label")),
     ("composition", ("cost_terms", "[]")): ("cost_term", ("name", "label", "weight", "span_floor")),
     ("scenario", ("obstacles", "[]", "motion")): ("motion_model", ("name",)),

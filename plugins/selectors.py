@@ -1,6 +1,7 @@
-"""Built-in planners. ``dwa``: normalise each term over the admissible candidates, weight,
-sum, and take the least. ``mppi``: weight every sampled control sequence by
-exp(-cost / temperature) and command the weighted average. When nothing is admissible
+"""Built-in selectors, the selection stage of a local planner. ``dwa``: normalise each
+term over the admissible candidates, weight, sum, and take the least. ``mppi``: weight
+every sampled control sequence by exp(-cost / temperature) and command the weighted
+average. When nothing is admissible
 both escape (the least-bad candidate), brake, or search the contingency manoeuvres, as
 their ``fallback`` says (:mod:`navkit.plugin.fallback`)."""
 
@@ -16,8 +17,8 @@ from navkit.plugin import (
     CandidateEvaluation,
     Fallback,
     ManoeuvrePolicy,
-    Planner,
     Selection,
+    Selector,
     TickContext,
     choose,
     fallback_selection,
@@ -26,7 +27,7 @@ from navkit.plugin import (
 
 
 @dataclass(frozen=True)
-class DWAPlanner(Planner):
+class DWASelector(Selector):
     """Weighted-sum selection of the Dynamic Window Approach (Fox et al. 1997; Hahn 2025).
 
     The admissible candidate of least total cost is commanded. Ties on the total cost go
@@ -78,7 +79,7 @@ def normalised_costs(evaluation: CandidateEvaluation, normalisation: str, everyw
 
     everywhere: False gives NaN for inadmissible candidates (``dwa``); True scores them
     too, clipped to [0, 1] (a non-finite cost counts as 1; with ``"none"`` raw, a
-    non-finite cost counting as the worst admissible one), for a planner that penalises
+    non-finite cost counting as the worst admissible one), for a selector that penalises
     rather than drops them (``mppi``).
 
     A term whose admissible costs lie more than the largest float apart (1e308 and -1e308:
@@ -136,7 +137,7 @@ def control_effort(context: TickContext) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class MPPIPlanner(Planner):
+class MPPISelector(Selector):
     """Model-predictive path integral control (Williams et al. 2017; Nav2's MPPI): score
     every sampled control sequence, weight each by exp(-cost / temperature) and command the
     first step of the weighted average sequence.
@@ -145,7 +146,7 @@ class MPPIPlanner(Planner):
     ``effort_weight`` times its control effort plus ``violation_cost`` if a constraint
     rejects it: a large finite cost, as Nav2's MPPI does, rather than a dropped sample.
 
-    The planner's solution is the whole weighted-average sequence
+    The selector's solution is the whole weighted-average sequence
     (``Selection.control_sequence``); the local planner hands it to the trajectory
     generator at the next tick (``mppi_sampler`` samples around it, shifted by one step)
     and forgets it at each episode's start. When every sample violates a constraint, the
@@ -219,5 +220,5 @@ class MPPIPlanner(Planner):
 
 
 @hookimpl
-def register_planners() -> list[type[Planner]]:
-    return [DWAPlanner, MPPIPlanner]
+def register_selectors() -> list[type[Selector]]:
+    return [DWASelector, MPPISelector]
