@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 import shapely
-import toml
 from numpy.typing import NDArray
 from shapely.geometry.polygon import orient
 
@@ -318,7 +317,7 @@ class _SocialForceCrowd(Crowd):
             self._state(starts, np.zeros((0, 2)), np.zeros((0, 2))),
             groups=None,
             obstacles=None,
-            config_file=io.StringIO(toml.dumps(config)),
+            config_file=io.StringIO(_import_extra("toml", model.name).dumps(config)),  # pysocialforce's own dependency
         )
         self.sim.env = _SampledWalls(_wall_points(arena, static_geometry, 0.1))
         if (self.sim.peds.step_width, self.sim.peds.max_speed_multiplier) != (dt, 1.0):

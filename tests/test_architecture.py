@@ -7,6 +7,8 @@
 - ruff (``[tool.ruff]``) passes on every Python file of the checkout.
 - mypy, strict, passes on ``navkit/plugin/``, everything a component may import.
 - docs/architecture.md draws every subpackage there is.
+- The core install runs without any optional extra: no module an extra brings is imported
+  at the top of a module that every command loads.
 """
 
 from __future__ import annotations
@@ -150,3 +152,65 @@ def test_mypy_strict_passes_on_everything_a_component_may_import(tmp_path):
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "Success: no issues found" in result.stdout
+
+
+# --- the core install stays light ----------------------------------------------------------------
+
+#: What each optional extra brings that navkit could import: its packages' import names,
+#: and the packages they depend on that the core install lacks (toml, pysocialforce's).
+EXTRA_MODULES = {
+    "fast": ("numba", "llvmlite"),
+    "dask": ("dask", "distributed"),
+    "parquet": ("pyarrow",),
+    "crowd": ("pysocialforce", "toml", "pyrvo", "rvo2", "irsim"),
+}
+#: Extras for working on navkit itself, never imported by its commands.
+TOOL_EXTRAS = ("test", "docs")
+
+CORE_ONLY = """
+import importlib.abc, sys
+BLOCKED = set(sys.argv[1].split(","))
+
+class WithoutTheExtras(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split(".")[0] in BLOCKED:
+            raise ModuleNotFoundError(f"No module named {name!r} (blocked: an optional extra's)", name=name)
+        return None
+
+sys.meta_path.insert(0, WithoutTheExtras())
+from navkit.cli.main import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def test_every_extra_of_pyproject_is_listed_with_what_it_brings():
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert set(extras) == set(EXTRA_MODULES) | set(TOOL_EXTRAS)
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["plugins"],
+        ["compare", "case_ii", "--planners", "conventional", "enhanced", "--trials", "1", "--quiet"],
+    ],
+    ids=["plugins", "compare"],
+)
+def test_the_core_install_runs_without_any_optional_extra(tmp_path, command):
+    """The README's main job and the plugin listing, with every module an optional extra
+    brings made unimportable: a module-level import of one (say ``toml``, which only
+    pysocialforce brings) would break a plain ``pip install .`` here."""
+    blocked = ",".join(sorted({module for modules in EXTRA_MODULES.values() for module in modules}))
+    out = ["--out", str(tmp_path / "out")] if command[0] == "compare" else []
+    done = subprocess.run(
+        [sys.executable, "-c", CORE_ONLY, blocked, *command, *out],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    if command[0] == "compare":
+        assert (tmp_path / "out" / "results.json").is_file()
+    else:
+        assert "selectors:" in done.stdout and "dwa" in done.stdout
