@@ -35,7 +35,7 @@ from navkit.plugin import (
 _EXTRA = "crowd"
 
 
-def _import_extra(module: str, model: str) -> Any:
+def import_extra(module: str, model: str) -> Any:
     """``module`` of the extra navkit[crowd], or a one-line ConfigError naming the extra."""
     try:
         return importlib.import_module(module)
@@ -47,7 +47,45 @@ def _import_extra(module: str, model: str) -> Any:
         ) from exc
 
 
-def _import_pysocialforce(model: str) -> Any:
+def social_force_simulator(
+    psf: Any,
+    state: NDArray[np.float64],
+    dt: float,
+    agent_radius_m: float,
+    relaxation_time_s: float,
+    social_factor: float,
+    wall_factor: float,
+    model: str,
+) -> Any:
+    """A pysocialforce Simulator of the pedestrians ``state`` (P, 6) rows [x, y, vx, vy, gx,
+    gy] that steps ``dt`` [s] with navkit's forces: no groups, the desired force taken up in
+    ``relaxation_time_s``, the others' repulsion ``social_factor`` and the walls'
+    ``wall_factor``, every speed capped at the speed a pedestrian is given
+    (``peds.initial_speeds``). Used by the ``social_force`` crowd and the ``social_force``
+    selector."""
+    # pysocialforce 1.1 reads enable_group from [scene] but its pedestrians' settings
+    # (step_width, agent_radius, ...) from the top level, where its own defaults lack them
+    config = {
+        "scene": {"enable_group": False},
+        "step_width": dt,
+        "agent_radius": agent_radius_m,
+        "max_speed_multiplier": 1.0,
+        "tau": relaxation_time_s,
+        "desired_force": {"factor": 1.0, "relaxation_time": relaxation_time_s, "goal_threshold": 0.2},
+        "social_force": {"factor": social_factor, "lambda_importance": 2.0, "gamma": 0.35, "n": 2, "n_prime": 3},
+        "obstacle_force": {"factor": wall_factor, "sigma": 0.2, "threshold": 3.0},
+    }
+    toml = import_extra("toml", model)  # pysocialforce's own dependency
+    sim = psf.Simulator(state, groups=None, obstacles=None, config_file=io.StringIO(toml.dumps(config)))
+    if (sim.peds.step_width, sim.peds.max_speed_multiplier) != (dt, 1.0):
+        raise RuntimeError(
+            f"pysocialforce {getattr(psf, '__version__', '?')} did not take navkit's step "
+            f"({sim.peds.step_width} s, not {dt} s): navkit[{_EXTRA}] is tested with pysocialforce 1.1"
+        )
+    return sim
+
+
+def import_pysocialforce(model: str) -> Any:
     # pysocialforce's own logging module, run on import, opens ./file.log (failing in a
     # read-only folder) and sets the root logger to DEBUG with a handler on stderr; this
     # quiet stand-in keeps the user's directory and logging untouched.
@@ -59,7 +97,7 @@ def _import_pysocialforce(model: str) -> Any:
         quiet.timeit = lambda f: f  # type: ignore[attr-defined]
         sys.modules[name] = quiet
     try:
-        return _import_extra("pysocialforce", model)
+        return import_extra("pysocialforce", model)
     except ConfigError:
         if stand_in:
             del sys.modules[name]
@@ -184,7 +222,7 @@ def _movers(
     return np.concatenate(positions), np.concatenate(velocities), np.concatenate(radii)
 
 
-def _wall_points(arena: Any, static_geometry: Any, spacing_m: float) -> NDArray[np.float64]:
+def wall_points(arena: Any, static_geometry: Any, spacing_m: float) -> NDArray[np.float64]:
     """(P, 2) points [m] along the arena's edge and the static geometry's boundaries, at most
     ``spacing_m`` apart."""
     parts = [p for g in (arena, static_geometry) if g is not None for p in shapely.get_parts(g)]
@@ -196,7 +234,7 @@ def _wall_points(arena: Any, static_geometry: Any, spacing_m: float) -> NDArray[
     return np.unique(shapely.get_coordinates(shapely.segmentize(lines, spacing_m)), axis=0)
 
 
-class _SampledWalls:
+class SampledWalls:
     """pysocialforce's environment (``Simulator.env``) as points along the walls. Its own
     ``EnvState`` samples each given segment at int(length x 10 per m) points, so a segment
     under 0.1 m (any curved outline) gets none and an empty one breaks its obstacle force;
@@ -266,7 +304,7 @@ class SocialForce(_GoalSeekers):
             )
 
     def start(self, start_positions, rng, *, radii, period_s, arena, static_geometry=None, scenario_dir="."):
-        psf = _import_pysocialforce(self.name)
+        psf = import_pysocialforce(self.name)
         return _SocialForceCrowd(
             self,
             psf,
@@ -294,37 +332,18 @@ class _SocialForceCrowd(Crowd):
         self.velocities = np.zeros((self.m, 2))
         self.substeps = max(1, math.ceil(period_s / model.max_step_s - 1e-9))
         dt = period_s / self.substeps
-        # pysocialforce 1.1 reads enable_group from [scene] but its pedestrians' settings
-        # (step_width, agent_radius, ...) from the top level, where its own defaults lack them
-        config = {
-            "scene": {"enable_group": False},
-            "step_width": dt,
-            "agent_radius": float(radii.max()) if len(radii) else 0.2,
-            "max_speed_multiplier": 1.0,
-            "tau": model.relaxation_time_s,
-            "desired_force": {"factor": 1.0, "relaxation_time": model.relaxation_time_s, "goal_threshold": 0.2},
-            "social_force": {
-                "factor": model.social_factor,
-                "lambda_importance": 2.0,
-                "gamma": 0.35,
-                "n": 2,
-                "n_prime": 3,
-            },
-            "obstacle_force": {"factor": model.wall_factor, "sigma": 0.2, "threshold": 3.0},
-        }
         self.dt = dt
-        self.sim = psf.Simulator(
+        self.sim = social_force_simulator(
+            psf,
             self._state(starts, np.zeros((0, 2)), np.zeros((0, 2))),
-            groups=None,
-            obstacles=None,
-            config_file=io.StringIO(_import_extra("toml", model.name).dumps(config)),  # pysocialforce's own dependency
+            dt,
+            float(radii.max()) if len(radii) else 0.2,
+            model.relaxation_time_s,
+            model.social_factor,
+            model.wall_factor,
+            model.name,
         )
-        self.sim.env = _SampledWalls(_wall_points(arena, static_geometry, 0.1))
-        if (self.sim.peds.step_width, self.sim.peds.max_speed_multiplier) != (dt, 1.0):
-            raise RuntimeError(
-                f"pysocialforce {getattr(psf, '__version__', '?')} did not take navkit's step "
-                f"({self.sim.peds.step_width} s, not {dt} s): navkit[{_EXTRA}] is tested with pysocialforce 1.1"
-            )
+        self.sim.env = SampledWalls(wall_points(arena, static_geometry, 0.1))
 
     def _state(self, positions, mover_positions, mover_velocities) -> NDArray[np.float64]:
         """(M + N, 6) rows [x, y, vx, vy, gx, gy]; a mover's goal is 1 m ahead of it."""
@@ -399,7 +418,7 @@ class Orca(_GoalSeekers):
             raise ValueError(f"gap_m must be a finite number >= 0, found {self.gap_m!r}")
 
     def start(self, start_positions, rng, *, radii, period_s, arena, static_geometry=None, scenario_dir="."):
-        pyrvo = _import_extra("pyrvo", self.name)
+        pyrvo = import_extra("pyrvo", self.name)
         return _OrcaCrowd(
             self,
             pyrvo,

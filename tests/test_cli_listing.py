@@ -79,17 +79,20 @@ def test_plugins_text_fits_a_terminal_and_never_cuts_a_summary(capsys, monkeypat
     # a line wider than the terminal is one word too long to break, after its indent
     assert all(len(line) <= columns or " " not in line.strip() for line in text.splitlines())
     assert "site-packages" not in text and "/work/" not in text
-    # each summary, its wrapped lines joined, is the component's summary whole
-    summaries: dict[str, str] = {}
-    name = None
+    # each summary, its wrapped lines joined, is the component's summary whole; a name is
+    # unique within its kind (the motion model orca and the selector orca are two)
+    summaries: dict[tuple[str, str], str] = {}
+    kind, key = None, None
     for line in text.splitlines():
-        if line.startswith("  ") and not line.startswith("   "):
-            name = line.split()[0]
-            summaries[name] = ""
-        elif line.startswith("      ") and name:
-            summaries[name] = f"{summaries[name]} {line.strip()}".strip()
+        if line.endswith("s:") and not line.startswith(" "):
+            kind = line[: -len("s:")].replace(" ", "_")
+        elif line.startswith("  ") and not line.startswith("   "):
+            key = (kind, line.split()[0])
+            summaries[key] = ""
+        elif line.startswith("      ") and key:
+            summaries[key] = f"{summaries[key]} {line.strip()}".strip()
     for info in registry:
-        assert summaries[info.name] == info.summary
+        assert summaries[(info.kind, info.name)] == info.summary
 
 
 def test_summaries_are_whole_sentences(registry):

@@ -31,7 +31,7 @@ def model_class(name: str) -> type:
 
     if name == "social_force":  # through navkit's import, which keeps pysocialforce's logging quiet
         try:
-            crowds._import_pysocialforce(name)
+            crowds.import_pysocialforce(name)
         except ConfigError:
             pass
     require_extra(MODELS[name][0], "crowd")
@@ -223,9 +223,9 @@ def test_importing_pysocialforce_leaves_the_folder_and_the_root_logger_alone(tmp
         monkeypatch.delitem(sys.modules, module)
     monkeypatch.chdir(tmp_path)
     level, handlers = logging.getLogger().level, list(logging.getLogger().handlers)
-    from navkit_builtins.crowds import _import_pysocialforce
+    from navkit_builtins.crowds import import_pysocialforce
 
-    _import_pysocialforce("social_force")
+    import_pysocialforce("social_force")
     assert list(tmp_path.iterdir()) == []
     assert (logging.getLogger().level, logging.getLogger().handlers) == (level, handlers)
 
