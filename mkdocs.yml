@@ -59,6 +59,7 @@ nav:
       - Scenario files and the simulator: scenarios.md
       - Writing a plugin: plugin-guide.md
       - Parameter sweeps: sweeps.md
+      - Gymnasium environment: gym.md
   - Reference:
       - Command line: reference/cli.md
       - Hooks: hooks.md

@@ -163,6 +163,7 @@ EXTRA_MODULES = {
     "dask": ("dask", "distributed"),
     "parquet": ("pyarrow",),
     "crowd": ("pysocialforce", "toml", "pyrvo", "rvo2", "irsim"),
+    "gym": ("gymnasium",),
 }
 #: Extras for working on navkit itself, never imported by its commands.
 TOOL_EXTRAS = ("test", "docs")

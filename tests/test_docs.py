@@ -62,6 +62,7 @@ DOC_PAGES = (
     "formats.md",
     "hooks.md",
     "paper-notes.md",
+    "gym.md",
     "planners.md",
     "plugin-guide.md",
     "scenarios.md",
