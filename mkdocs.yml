@@ -20,6 +20,7 @@ exclude_docs: |
   /benchmarks/**
   /contingency/**
   /examples/**
+  /navground/**
   /noise/**
   /planners/**
   /people/**
@@ -60,6 +61,7 @@ nav:
       - Writing a plugin: plugin-guide.md
       - Parameter sweeps: sweeps.md
       - Gymnasium environment: gym.md
+      - navground, both ways: navground.md
   - Reference:
       - Command line: reference/cli.md
       - Hooks: hooks.md

@@ -67,29 +67,35 @@ def preferred_velocity(context: TickContext, speed_m_s: float) -> NDArray[np.flo
     return offset / distance * speed_m_s
 
 
-def unicycle_command(
-    context: TickContext, velocity: NDArray[np.float64], admissible: NDArray[np.bool_]
+def clip_to_admissible(
+    context: TickContext, v: float, omega: float, admissible: NDArray[np.bool_]
 ) -> tuple[float, float]:
-    """The unicycle command (v [m/s], omega [rad/s]) for a holonomic ``velocity`` (2,):
-    omega turns the robot toward the velocity's direction within one control period, v
-    is the velocity's component along the robot's heading (never negative), and each is
-    clipped to the range the admissible candidates' first commands span (the dynamic
-    window, when every candidate is admissible). A velocity of zero keeps the heading."""
-    speed = float(np.hypot(*velocity))
-    theta = context.state.theta
-    error = wrap_angle(math.atan2(float(velocity[1]), float(velocity[0])) - theta) if speed > 0 else 0.0
-    period = context.control_period_s or float(context.time_axis[0])
-    v = speed * max(math.cos(error), 0.0)
-    omega = error / period
+    """(v [m/s], omega [rad/s]) each clipped to the range the admissible candidates' first
+    commands span (the dynamic window, when every candidate is admissible)."""
     commands = context.candidates[admissible]
     low, high = commands.min(axis=0), commands.max(axis=0)
     return float(np.clip(v, low[0], high[0])), float(np.clip(omega, low[1], high[1]))
 
 
+def unicycle_command(
+    context: TickContext, velocity: NDArray[np.float64], admissible: NDArray[np.bool_]
+) -> tuple[float, float]:
+    """The unicycle command (v [m/s], omega [rad/s]) for a holonomic ``velocity`` (2,):
+    omega turns the robot toward the velocity's direction within one control period, v
+    is the velocity's component along the robot's heading (never negative), each clipped
+    by :func:`clip_to_admissible`. A velocity of zero keeps the heading."""
+    speed = float(np.hypot(*velocity))
+    theta = context.state.theta
+    error = wrap_angle(math.atan2(float(velocity[1]), float(velocity[0])) - theta) if speed > 0 else 0.0
+    period = context.control_period_s or float(context.time_axis[0])
+    return clip_to_admissible(context, speed * max(math.cos(error), 0.0), error / period, admissible)
+
+
 @dataclass(frozen=True)
-class _AgentSelector(Selector):
-    """What both baselines share: the preferred speed, the fallback, and how a holonomic
-    velocity becomes the tick's selection."""
+class AgentSelector(Selector):
+    """What the agent selectors share (``orca``, ``social_force``, and ``navground`` in
+    :mod:`navkit_builtins.navground_selectors`): the preferred speed, the fallback, and how
+    the model's command becomes the tick's selection."""
 
     preferred_speed_m_s: float | None = None
     """[m/s] The speed the robot would like to walk at, toward the goal; None: the robot's ``v_max``. Finite,
@@ -110,8 +116,17 @@ class _AgentSelector(Selector):
         return self.preferred_speed_m_s if self.preferred_speed_m_s is not None else context.limits.v_max
 
     def agent_velocity(self, context: TickContext) -> NDArray[np.float64]:
-        """(2,) [m/s] the velocity the model gives the robot this tick."""
+        """(2,) [m/s] the holonomic velocity the model gives the robot this tick."""
         raise NotImplementedError
+
+    def agent_command(self, context: TickContext, admissible: NDArray[np.bool_]) -> tuple[float, float]:
+        """(v [m/s], omega [rad/s]) of this tick: :meth:`agent_velocity` as a unicycle
+        command (:func:`unicycle_command`); a model that gives a unicycle command itself
+        overrides this instead."""
+        velocity = self.agent_velocity(context)
+        if not np.isfinite(velocity).all():
+            raise FloatingPointError(f"{self.name}: the model gave the robot the velocity {velocity.tolist()}")
+        return unicycle_command(context, velocity, admissible)
 
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         admissible = evaluation.admissible
@@ -123,16 +138,13 @@ class _AgentSelector(Selector):
         normalised = normalised_costs(evaluation, "minmax")
         total = np.full(admissible.shape, np.nan)
         total[admissible] = evaluation.weights @ normalised[:, admissible]
-        velocity = self.agent_velocity(context)
-        if not np.isfinite(velocity).all():
-            raise FloatingPointError(f"{self.name}: the model gave the robot the velocity {velocity.tolist()}")
-        command = unicycle_command(context, velocity, admissible)
+        command = self.agent_command(context, admissible)
         sequence = np.tile(np.array(command, dtype=float), (len(context.time_axis), 1))
         return Selection(-1, command, False, normalised, total, control_sequence=sequence)
 
 
 @dataclass(frozen=True)
-class OrcaSelector(_AgentSelector):
+class OrcaSelector(AgentSelector):
     """The robot as an ORCA agent (van den Berg et al. 2011; RVO2 through pyrvo), as
     CrowdNav's ORCA baseline: each tick one RVO2 step of the robot and every tracked
     obstacle, the robot preferring the goal's direction at its preferred speed, each
@@ -165,7 +177,7 @@ class OrcaSelector(_AgentSelector):
             raise ValueError(f"safety_space_m must be a finite number >= 0, found {self.safety_space_m!r}")
 
     def agent_velocity(self, context: TickContext) -> NDArray[np.float64]:
-        pyrvo = import_extra("pyrvo", self.name)
+        pyrvo = import_extra("pyrvo", f"selector {self.name!r}")
         sim = pyrvo.RVOSimulator()
         sim.set_time_step(context.control_period_s or float(context.time_axis[0]))
         params = (self.neighbor_distance_m, self.max_neighbors, self.time_horizon_s, self.time_horizon_s)
@@ -190,7 +202,7 @@ class OrcaSelector(_AgentSelector):
 
 
 @dataclass(frozen=True)
-class SocialForceSelector(_AgentSelector):
+class SocialForceSelector(AgentSelector):
     """The robot as a pedestrian of the social force model (Helbing and Molnar 1995,
     through pysocialforce), with the forces of navkit's ``social_force`` crowd: each tick
     one step of the model, the robot walking to the goal at its preferred speed, each
@@ -216,7 +228,7 @@ class SocialForceSelector(_AgentSelector):
                 raise ValueError(f"{key} must be a finite number >= 0, found {value!r}")
 
     def agent_velocity(self, context: TickContext) -> NDArray[np.float64]:
-        psf = import_pysocialforce(self.name)
+        psf = import_pysocialforce(f"selector {self.name!r}")
         dt = context.control_period_s or float(context.time_axis[0])
         state, speed = context.state, self.speed(context)
         positions = np.vstack([[state.x, state.y], context.obstacles.positions])
@@ -239,7 +251,7 @@ class SocialForceSelector(_AgentSelector):
             self.relaxation_time_s,
             self.social_factor,
             self.wall_factor,
-            self.name,
+            f"selector {self.name!r}",
         )
         if context.static_geometry is not None:
             sim.env = SampledWalls(wall_points(None, context.static_geometry, 0.1))

@@ -35,15 +35,14 @@ from navkit.plugin import (
 _EXTRA = "crowd"
 
 
-def import_extra(module: str, model: str) -> Any:
-    """``module`` of the extra navkit[crowd], or a one-line ConfigError naming the extra."""
+def import_extra(module: str, who: str, extra: str = _EXTRA) -> Any:
+    """``module`` of the optional extra ``extra`` (default navkit[crowd]), or a one-line
+    ConfigError naming ``who`` needs it (``"motion model 'orca'"``) and the extra."""
     try:
         return importlib.import_module(module)
     except ImportError as exc:
         raise ConfigError(
-            f"motion model {model!r}",
-            "",
-            f'needs {module}, the optional extra navkit[{_EXTRA}]: pip install "navkit[{_EXTRA}]"',
+            who, "", f'needs {module}, the optional extra navkit[{extra}]: pip install "navkit[{extra}]"'
         ) from exc
 
 
@@ -55,14 +54,14 @@ def social_force_simulator(
     relaxation_time_s: float,
     social_factor: float,
     wall_factor: float,
-    model: str,
+    who: str,
 ) -> Any:
     """A pysocialforce Simulator of the pedestrians ``state`` (P, 6) rows [x, y, vx, vy, gx,
     gy] that steps ``dt`` [s] with navkit's forces: no groups, the desired force taken up in
     ``relaxation_time_s``, the others' repulsion ``social_factor`` and the walls'
     ``wall_factor``, every speed capped at the speed a pedestrian is given
     (``peds.initial_speeds``). Used by the ``social_force`` crowd and the ``social_force``
-    selector."""
+    selector; ``who`` names the component in a missing extra's message."""
     # pysocialforce 1.1 reads enable_group from [scene] but its pedestrians' settings
     # (step_width, agent_radius, ...) from the top level, where its own defaults lack them
     config = {
@@ -75,7 +74,7 @@ def social_force_simulator(
         "social_force": {"factor": social_factor, "lambda_importance": 2.0, "gamma": 0.35, "n": 2, "n_prime": 3},
         "obstacle_force": {"factor": wall_factor, "sigma": 0.2, "threshold": 3.0},
     }
-    toml = import_extra("toml", model)  # pysocialforce's own dependency
+    toml = import_extra("toml", who)  # pysocialforce's own dependency
     sim = psf.Simulator(state, groups=None, obstacles=None, config_file=io.StringIO(toml.dumps(config)))
     if (sim.peds.step_width, sim.peds.max_speed_multiplier) != (dt, 1.0):
         raise RuntimeError(
@@ -85,7 +84,8 @@ def social_force_simulator(
     return sim
 
 
-def import_pysocialforce(model: str) -> Any:
+def import_pysocialforce(who: str) -> Any:
+    """pysocialforce, imported quietly; ``who`` names the component in a missing extra's message."""
     # pysocialforce's own logging module, run on import, opens ./file.log (failing in a
     # read-only folder) and sets the root logger to DEBUG with a handler on stderr; this
     # quiet stand-in keeps the user's directory and logging untouched.
@@ -97,7 +97,7 @@ def import_pysocialforce(model: str) -> Any:
         quiet.timeit = lambda f: f  # type: ignore[attr-defined]
         sys.modules[name] = quiet
     try:
-        return import_extra("pysocialforce", model)
+        return import_extra("pysocialforce", who)
     except ConfigError:
         if stand_in:
             del sys.modules[name]
@@ -304,7 +304,7 @@ class SocialForce(_GoalSeekers):
             )
 
     def start(self, start_positions, rng, *, radii, period_s, arena, static_geometry=None, scenario_dir="."):
-        psf = import_pysocialforce(self.name)
+        psf = import_pysocialforce(f"motion model {self.name!r}")
         return _SocialForceCrowd(
             self,
             psf,
@@ -341,7 +341,7 @@ class _SocialForceCrowd(Crowd):
             model.relaxation_time_s,
             model.social_factor,
             model.wall_factor,
-            model.name,
+            f"motion model {model.name!r}",
         )
         self.sim.env = SampledWalls(wall_points(arena, static_geometry, 0.1))
 
@@ -418,7 +418,7 @@ class Orca(_GoalSeekers):
             raise ValueError(f"gap_m must be a finite number >= 0, found {self.gap_m!r}")
 
     def start(self, start_positions, rng, *, radii, period_s, arena, static_geometry=None, scenario_dir="."):
-        pyrvo = import_extra("pyrvo", self.name)
+        pyrvo = import_extra("pyrvo", f"motion model {self.name!r}")
         return _OrcaCrowd(
             self,
             pyrvo,

@@ -164,6 +164,7 @@ EXTRA_MODULES = {
     "parquet": ("pyarrow",),
     "crowd": ("pysocialforce", "toml", "pyrvo", "rvo2", "irsim"),
     "gym": ("gymnasium",),
+    "navground": ("navground", "yaml"),
 }
 #: Extras for working on navkit itself, never imported by its commands.
 TOOL_EXTRAS = ("test", "docs")
