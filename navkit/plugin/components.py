@@ -452,6 +452,11 @@ class ReactiveMotionModel(MotionModel):
     the same stream, so the same crowd until the robots differ. :meth:`generate` runs the
     crowd without a robot (open loop), for work that needs the whole motion beforehand
     (``navkit predict-eval``, the conformance checks).
+
+    A reactive model that sets ``supplies_starts = True`` draws its group's starts itself:
+    the simulator calls its ``draw_starts(rng, *, radius_m, robot_start, robot_goal,
+    robot_radius_m)`` -> (M, 2) [m] with the group's spawn stream, and passes the result to
+    :meth:`start` (``crowdnav_circle_crossing`` does).
     """
 
     reactive: ClassVar[bool] = True

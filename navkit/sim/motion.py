@@ -119,11 +119,7 @@ def generate_obstacle_motion(scenario: Scenario, registry: ComponentRegistry, se
         world = _world(scenario, g, m_hint)
         if info.target.reactive:  # stepped inside each episode: the start now, the rest then
             if starts is None:
-                raise PluginError(
-                    f"motion model {group.motion.name!r} (plugin {info.plugin!r}) is reactive "
-                    "and supplies its own starts: "
-                    "not supported (a reactive group starts from positions or count)"
-                )
+                starts = _drawn_starts(scenario, group, model, info, stream(seed, spawn_key(g)), where)
             positions = np.full((len(starts), len(times), 2), np.nan)
             positions[:, 0] = starts
             if not group.positions:
@@ -370,6 +366,39 @@ def _motion_model(scenario: Scenario, registry: ComponentRegistry, g: int) -> tu
         f"motion model {group.motion.name!r}",
     )
     return info, model
+
+
+def _drawn_starts(scenario: Scenario, group: Any, model: Any, info: Any, rng: np.random.Generator, where: str):
+    """(M, 2) [m] the starts a reactive model that supplies them draws (its ``draw_starts``)
+    from the group's spawn stream, told the group's radius and the robot's start, goal and
+    radius."""
+    who = f"motion model {group.motion.name!r} (plugin {info.plugin!r}) at {scenario.source}: {where}"
+    draw = getattr(model, "draw_starts", None)
+    if draw is None:
+        raise PluginError(
+            f"{who} is reactive and supplies its own starts, but has no draw_starts(rng, radius_m=..., "
+            "robot_start=..., robot_goal=..., robot_radius_m=...) to draw them"
+        )
+    robot = scenario.robot
+    starts = np.asarray(
+        plugin_call(
+            who,
+            "draw_starts",
+            None,
+            lambda: draw(
+                rng,
+                radius_m=group.radius_m,
+                robot_start=robot.start,
+                robot_goal=robot.goal,
+                robot_radius_m=robot.limits.radius_m,
+            ),
+            passes=(ConfigError, PluginError),
+        ),
+        dtype=float,
+    )
+    if starts.ndim != 2 or starts.shape[1:] != (2,) or not np.isfinite(starts).all():
+        raise PluginError(f"{who}: draw_starts returned {starts.shape} values; expected (M, 2) finite positions [m]")
+    return starts
 
 
 def _world(scenario: Scenario, g: int, m: int) -> dict[str, Any]:
