@@ -10,17 +10,21 @@ from navkit.sim.metrics import EpisodeMetrics
 
 def test_a_hand_made_run_of_ticks_gives_the_metrics_worked_out_by_hand():
     m = EpisodeMetrics(0.1)
-    # Tick 1: at rest, nothing admissible, braking; 0.2 m from an obstacle (within d_safe 0.375 m).
+    # Tick 1: at rest, nothing admissible, braking; 0.2 m from an obstacle (within d_safe 0.375 m),
+    # its centre 0.6 m from the robot's (the personal zone, 0.45-1.2 m).
     m.decided(True, "brake", 0, 0.0)
+    m.near_people(0.2, 0.6)
     assert not m.cleared(0.2, 0.375)
     m.moved(1.0, 0.5)  # |0.5 - 0| / 0.1 = 5 rad/s^2
     # Tick 2: moving, three admissible; touching (-0.01 m): a new contact.
     m.decided(False, "", 3, 1.0)
+    m.near_people(-0.01, 0.3)  # discomfort (below 0.2 m), the intimate zone (below 0.45 m)
     assert m.cleared(-0.01, 0.375)
-    m.touched({"fault": "at_fault"})
+    m.touched({"fault": "at_fault", "closed_by": "robot"})
     m.moved(1.0, -0.5)  # |-0.5 - 0.5| / 0.1 = 10 rad/s^2
     # Tick 3: still touching (-0.02 m): the same contact, not a new one.
     m.decided(False, "escape", 0, 1.0)
+    m.near_people(-0.02, 0.29)
     assert not m.cleared(-0.02, 0.375)
     m.moved(0.5, -0.5)  # 0 rad/s^2
     metrics = m.as_dict()
@@ -36,6 +40,10 @@ def test_a_hand_made_run_of_ticks_gives_the_metrics_worked_out_by_hand():
     assert metrics["time_stationary_admissible_s"] == 0.0
     assert m.no_admissible_run == 1  # tick 3, after tick 2 had candidates
     assert (metrics["outcome"], metrics["arrival_time_s"], metrics["left_arena_s"]) == ("timeout", None, None)
+    # ticks 2 and 3 within 0.2 m of an obstacle's surface: 2 of 3 ticks
+    assert metrics["discomfort_frequency"] == pytest.approx(2 / 3)
+    assert metrics["time_intimate_s"] == pytest.approx(0.2) and metrics["time_personal_s"] == pytest.approx(0.1)
+    assert (metrics["collisions_robot_on_person"], metrics["collisions_person_on_robot"]) == (1, 0)
 
 
 def test_an_episode_that_never_came_near_anything_has_no_clearance():

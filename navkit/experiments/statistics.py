@@ -185,6 +185,12 @@ def summarise(episodes: Sequence[dict[str, Any]], *, t_star_s: float | None = No
         "mean_time_no_admissible_s": _mean_or_none([e["time_no_admissible_s"] for e in episodes]),
         "mean_time_stationary_s": _mean_or_none([e["time_stationary_s"] for e in episodes]),
         "mean_time_stationary_admissible_s": _mean_or_none([e["time_stationary_admissible_s"] for e in episodes]),
+        # episodes recorded before navkit counted these have none: they are left out
+        "mean_discomfort_frequency": _mean_or_none(
+            [e["discomfort_frequency"] for e in episodes if e.get("discomfort_frequency") is not None]
+        ),
+        "mean_time_intimate_s": _mean_or_none([e["time_intimate_s"] for e in episodes if "time_intimate_s" in e]),
+        "mean_time_personal_s": _mean_or_none([e["time_personal_s"] for e in episodes if "time_personal_s" in e]),
         "contacts": summarise_contacts([c for e in episodes for c in e["contacts"]]),
     }
 

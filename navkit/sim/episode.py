@@ -239,6 +239,9 @@ class Episode:
             start, end, now_at, next_at, motion.radii, radius_m, self.geometry, v != 0
         )
         nearest = min(nearest_obstacle, nearest_static)
+        present = np.isfinite(now_at[:, 0])
+        centres = np.hypot(now_at[present, 0] - start[0], now_at[present, 1] - start[1])
+        metrics.near_people(nearest_obstacle, float(centres.min()) if centres.size else math.inf)
         if metrics.cleared(nearest, self.limits.d_safe):
             metrics.touched(
                 contact_record(

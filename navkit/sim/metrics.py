@@ -9,6 +9,14 @@ from typing import Any
 from navkit.sim.contact import STATIONARY_BELOW_M_S
 from navkit.sim.trace import ExactSum
 
+#: [m] A tick whose least surface distance to a moving obstacle is below this is a tick of
+#: discomfort: CrowdNav's ``discomfort_dist`` (Chen et al. 2019, env.config).
+DISCOMFORT_M = 0.2
+#: [m] Hall's proxemic zones, as SEAN 2.0 and HuNavSim count intrusions: a person whose centre
+#: is nearer the robot's centre than INTIMATE_M is in its intimate zone, nearer than
+#: PERSONAL_M (and not nearer than INTIMATE_M) in its personal zone.
+INTIMATE_M, PERSONAL_M = 0.45, 1.2
+
 
 @dataclass
 class EpisodeMetrics:
@@ -35,6 +43,9 @@ class EpisodeMetrics:
     """Consecutive ticks with nothing admissible, ending with the latest."""
     stationary_ticks: int = 0
     stationary_admissible_ticks: int = 0
+    discomfort_ticks: int = 0
+    intimate_ticks: int = 0
+    personal_ticks: int = 0
     contacts: list[dict[str, Any]] = field(default_factory=list)
     left_arena_s: float | None = None
     in_contact: bool = False
@@ -66,6 +77,15 @@ class EpisodeMetrics:
         self.in_contact = touching
         return new
 
+    def near_people(self, nearest_surface_m: float, nearest_centre_m: float) -> None:
+        """The tick's least surface distance to a moving obstacle over the tick [m], and the
+        least distance between the robot's centre and an obstacle's at the tick's start [m]
+        (inf when there is none): a tick of discomfort (:data:`DISCOMFORT_M`), and of an
+        obstacle in the intimate or the personal zone (:data:`INTIMATE_M`, :data:`PERSONAL_M`)."""
+        self.discomfort_ticks += nearest_surface_m < DISCOMFORT_M
+        self.intimate_ticks += nearest_centre_m < INTIMATE_M
+        self.personal_ticks += INTIMATE_M <= nearest_centre_m < PERSONAL_M
+
     def touched(self, contact: dict[str, Any]) -> None:
         """A new contact and its record (:func:`navkit.sim.contact.contact_record`)."""
         self.collisions += 1
@@ -87,9 +107,14 @@ class EpisodeMetrics:
             "path_length_m": round(self.path_length_m, 9),
             "min_clearance_m": None if math.isinf(self.min_clearance_m) else round(self.min_clearance_m, 9),
             "time_near_s": round(self.time_near_s, 9),
+            "discomfort_frequency": round(int(self.discomfort_ticks) / ticks if ticks else 0.0, 9),
+            "time_intimate_s": round(int(self.intimate_ticks) * dt, 9),
+            "time_personal_s": round(int(self.personal_ticks) * dt, 9),
             "collisions": self.collisions,
             "collisions_at_fault": sum(contact["fault"] == "at_fault" for contact in self.contacts),
             "collisions_at_rest": sum(contact["fault"] == "at_rest" for contact in self.contacts),
+            "collisions_robot_on_person": sum(contact["closed_by"] == "robot" for contact in self.contacts),
+            "collisions_person_on_robot": sum(contact["closed_by"] == "obstacle" for contact in self.contacts),
             "mean_abs_angular_acceleration": round(self.angular_acceleration.value() / ticks if ticks else 0.0, 9),
             "ticks": ticks,
             "braking_ticks": int(self.braking_ticks),
