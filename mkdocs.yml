@@ -61,7 +61,7 @@ nav:
       - Writing a plugin: plugin-guide.md
       - Parameter sweeps: sweeps.md
       - Gymnasium environment: gym.md
-      - navground, both ways: navground.md
+      - navground and ir-sim: navground.md
   - Reference:
       - Command line: reference/cli.md
       - Hooks: hooks.md

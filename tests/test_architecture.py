@@ -165,6 +165,7 @@ EXTRA_MODULES = {
     "crowd": ("pysocialforce", "toml", "pyrvo", "rvo2", "irsim"),
     "gym": ("gymnasium",),
     "navground": ("navground", "yaml"),
+    "irsim": ("irsim",),
 }
 #: Extras for working on navkit itself, never imported by its commands.
 TOOL_EXTRAS = ("test", "docs")

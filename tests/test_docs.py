@@ -63,6 +63,7 @@ DOC_PAGES = (
     "hooks.md",
     "paper-notes.md",
     "gym.md",
+    "navground.md",
     "planners.md",
     "plugin-guide.md",
     "scenarios.md",
