@@ -11,7 +11,7 @@ from navkit.sim.metrics import EpisodeMetrics
 def test_a_hand_made_run_of_ticks_gives_the_metrics_worked_out_by_hand():
     m = EpisodeMetrics(0.1)
     # Tick 1: at rest, nothing admissible, braking; 0.2 m from an obstacle (within d_safe 0.375 m),
-    # its centre 0.6 m from the robot's (the personal zone, 0.45-1.2 m).
+    # 0.6 m from it at the tick's start (the personal zone, 0.45-1.2 m, surface to surface).
     m.decided(True, "brake", 0, 0.0)
     m.near_people(0.2, 0.6)
     assert not m.cleared(0.2, 0.375)

@@ -240,8 +240,10 @@ class Episode:
         )
         nearest = min(nearest_obstacle, nearest_static)
         present = np.isfinite(now_at[:, 0])
-        centres = np.hypot(now_at[present, 0] - start[0], now_at[present, 1] - start[1])
-        metrics.near_people(nearest_obstacle, float(centres.min()) if centres.size else math.inf)
+        surfaces = (
+            np.hypot(now_at[present, 0] - start[0], now_at[present, 1] - start[1]) - motion.radii[present] - radius_m
+        )
+        metrics.near_people(nearest_obstacle, float(surfaces.min()) if surfaces.size else math.inf)
         if metrics.cleared(nearest, self.limits.d_safe):
             metrics.touched(
                 contact_record(

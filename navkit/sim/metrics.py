@@ -12,9 +12,11 @@ from navkit.sim.trace import ExactSum
 #: [m] A tick whose least surface distance to a moving obstacle is below this is a tick of
 #: discomfort: CrowdNav's ``discomfort_dist`` (Chen et al. 2019, env.config).
 DISCOMFORT_M = 0.2
-#: [m] Hall's proxemic zones, as SEAN 2.0 and HuNavSim count intrusions: a person whose centre
-#: is nearer the robot's centre than INTIMATE_M is in its intimate zone, nearer than
-#: PERSONAL_M (and not nearer than INTIMATE_M) in its personal zone.
+#: [m] Hall's proxemic zones, as SEAN 2.0 and HuNavSim name them: a person whose disc is
+#: nearer the robot's than INTIMATE_M (surface to surface) is in its intimate zone, nearer
+#: than PERSONAL_M (and not nearer than INTIMATE_M) in its personal zone. Surface distances,
+#: not centre distances: with people of 0.3 m and a robot of 0.3 m, a centre distance below
+#: 0.45 m is already a collision, and the intimate zone would never be entered.
 INTIMATE_M, PERSONAL_M = 0.45, 1.2
 
 
@@ -77,14 +79,14 @@ class EpisodeMetrics:
         self.in_contact = touching
         return new
 
-    def near_people(self, nearest_surface_m: float, nearest_centre_m: float) -> None:
+    def near_people(self, nearest_surface_m: float, nearest_at_start_m: float) -> None:
         """The tick's least surface distance to a moving obstacle over the tick [m], and the
-        least distance between the robot's centre and an obstacle's at the tick's start [m]
-        (inf when there is none): a tick of discomfort (:data:`DISCOMFORT_M`), and of an
-        obstacle in the intimate or the personal zone (:data:`INTIMATE_M`, :data:`PERSONAL_M`)."""
+        least surface distance to one at the tick's start [m] (inf when there is none): a
+        tick of discomfort (:data:`DISCOMFORT_M`), and of an obstacle in the intimate or the
+        personal zone (:data:`INTIMATE_M`, :data:`PERSONAL_M`)."""
         self.discomfort_ticks += nearest_surface_m < DISCOMFORT_M
-        self.intimate_ticks += nearest_centre_m < INTIMATE_M
-        self.personal_ticks += INTIMATE_M <= nearest_centre_m < PERSONAL_M
+        self.intimate_ticks += nearest_at_start_m < INTIMATE_M
+        self.personal_ticks += INTIMATE_M <= nearest_at_start_m < PERSONAL_M
 
     def touched(self, contact: dict[str, Any]) -> None:
         """A new contact and its record (:func:`navkit.sim.contact.contact_record`)."""
