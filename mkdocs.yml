@@ -29,6 +29,7 @@ exclude_docs: |
   /reproduction/**
   /sensitivity/**
   !*.png
+  !/benchmarks/crowdnav.md
   !/sensitivity/*.toml
   !/contingency/*.toml
 
@@ -78,5 +79,6 @@ nav:
       - Pedestrian prediction: prediction.md
       - Among people: people.md
       - Benchmarks: benchmarks.md
+      - CrowdNav's circle crossing: benchmarks/crowdnav.md
       - Memory: memory.md
       - Reliability: reliability.md
