@@ -32,7 +32,6 @@ from navkit.plugin import (
     Selection,
     Selector,
     TickContext,
-    fallback_selection,
     hookimpl,
     wrap_angle,
 )
@@ -44,7 +43,7 @@ from navkit_builtins.crowds import (
     social_force_simulator,
     wall_points,
 )
-from navkit_builtins.selectors import normalised_costs
+from navkit_builtins.selectors import nothing_admissible, weighted_total
 
 
 def obstacle_velocities(context: TickContext) -> NDArray[np.float64]:
@@ -131,13 +130,8 @@ class AgentSelector(Selector):
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         admissible = evaluation.admissible
         if not admissible.any():
-            nothing = np.full(admissible.shape, np.nan)
-            return fallback_selection(
-                self.fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), nothing, self.manoeuvre
-            )
-        normalised = normalised_costs(evaluation, "minmax")
-        total = np.full(admissible.shape, np.nan)
-        total[admissible] = evaluation.weights @ normalised[:, admissible]
+            return nothing_admissible(self.fallback, self.manoeuvre, context, evaluation)
+        normalised, total = weighted_total(evaluation, "minmax")
         command = self.agent_command(context, admissible)
         sequence = np.tile(np.array(command, dtype=float), (len(context.time_axis), 1))
         return Selection(-1, command, False, normalised, total, control_sequence=sequence)

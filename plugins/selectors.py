@@ -54,22 +54,33 @@ class DWASelector(Selector):
 
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         admissible = evaluation.admissible
-        total = np.full(admissible.shape[0], np.nan)
         if not admissible.any():
-            return fallback_selection(
-                self.fallback,
-                context,
-                evaluation,
-                np.full(evaluation.raw_costs.shape, np.nan),
-                total,
-                self.manoeuvre,
-            )
-        normalised = normalised_costs(evaluation, self.normalisation)
-        total[admissible] = evaluation.weights @ normalised[:, admissible]
+            return nothing_admissible(self.fallback, self.manoeuvre, context, evaluation)
+        normalised, total = weighted_total(evaluation, self.normalisation)
         rows = np.flatnonzero(admissible)
         best = choose(rows, context.candidates, total[rows])
         command = (float(context.candidates[best, 0]), float(context.candidates[best, 1]))
         return Selection(int(best), command, False, normalised, total)
+
+
+def nothing_admissible(
+    fallback: Fallback, manoeuvre: ManoeuvrePolicy, context: TickContext, evaluation: CandidateEvaluation
+) -> Selection:
+    """The selection of a tick with no admissible candidate: ``fallback`` (with
+    ``manoeuvre``'s policy) applied, every normalised and total cost NaN."""
+    nothing = np.full(evaluation.admissible.shape, np.nan)
+    return fallback_selection(
+        fallback, context, evaluation, np.full(evaluation.raw_costs.shape, np.nan), nothing, manoeuvre
+    )
+
+
+def weighted_total(evaluation: CandidateEvaluation, normalisation: str) -> tuple[np.ndarray, np.ndarray]:
+    """(T, K) the terms normalised on the admissible candidates (:func:`normalised_costs`)
+    and (K,) their weighted sum, NaN where a candidate is inadmissible."""
+    normalised = normalised_costs(evaluation, normalisation)
+    total = np.full(evaluation.admissible.shape[0], np.nan)
+    total[evaluation.admissible] = evaluation.weights @ normalised[:, evaluation.admissible]
+    return normalised, total
 
 
 def normalised_costs(evaluation: CandidateEvaluation, normalisation: str, everywhere: bool = False) -> np.ndarray:
@@ -194,15 +205,7 @@ class MPPISelector(Selector):
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         admissible = evaluation.admissible
         if not admissible.any():
-            nothing = np.full(admissible.shape, np.nan)
-            return fallback_selection(
-                self.fallback,
-                context,
-                evaluation,
-                np.full(evaluation.raw_costs.shape, np.nan),
-                nothing,
-                self.manoeuvre,
-            )
+            return nothing_admissible(self.fallback, self.manoeuvre, context, evaluation)
         normalised = normalised_costs(evaluation, self.normalisation, everywhere=True)
         total = (
             evaluation.weights @ normalised
