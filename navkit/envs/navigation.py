@@ -203,11 +203,10 @@ class NavigationEnv(gymnasium.Env):  # type: ignore[misc]
         velocities = np.zeros_like(observed.positions)
         previous = self._previous
         if previous is not None and len(previous) and observed.time_s > previous.time_s:
-            rows = {int(i): k for k, i in enumerate(previous.ids)}
-            seen = np.array([int(i) in rows for i in observed.ids])
-            if seen.any():
-                earlier = previous.positions[[rows[int(i)] for i in observed.ids[seen]]]
-                velocities[seen] = (observed.positions[seen] - earlier) / (observed.time_s - previous.time_s)
+            # ids are unique per tick: match them without a loop over obstacles
+            _, now_rows, then_rows = np.intersect1d(observed.ids, previous.ids, return_indices=True)
+            step = observed.positions[now_rows] - previous.positions[then_rows]
+            velocities[now_rows] = step / (observed.time_s - previous.time_s)
         slots = np.column_stack([offsets[order], velocities[order], observed.radii[order], np.ones(len(order))])
         start = len(ROBOT_FIELDS)
         out[start : start + slots.size] = slots.ravel()
