@@ -8,7 +8,10 @@
     (escape: the least-bad candidate; or brake), said in the explanation
 
 Components are called directly, once per tick, on the whole batch. Each component's
-output is checked (shape, dtype, NaN) and a misbehaving component is named in the error.
+output is checked against its contract (:mod:`navkit.plugin.contracts`): every rule, or
+only types, shapes, dtypes and finiteness for a component that declares
+``per_tick_checks = "light"`` (it passes the conformance suite; ``NAVKIT_CHECKS=full``
+checks everything). A misbehaving component is named in the error.
 """
 
 from __future__ import annotations
@@ -36,6 +39,8 @@ from navkit.plugin.components import Predictor, TrajectoryGenerator, TrajectoryR
 from navkit.plugin.context import TickContext
 from navkit.plugin.contracts import (
     batch_problem,
+    checked_lightly,
+    checks_mode,
     constraint_problem,
     control_sequence_problem,
     cost_problem,
@@ -60,6 +65,8 @@ class _Named:
     label: str
     plugin: str
     component: Any
+    #: Whether its output is checked lightly every tick (:func:`checked_lightly`).
+    light: bool = False
 
     @cached_property
     def who(self) -> str:
@@ -89,9 +96,15 @@ class LocalPlanner:
         limits: RobotLimits,
         control_period_s: float,
         static_geometry: Any = None,
+        checks: str | None = None,
     ) -> None:
         if not control_period_s > 0:
             raise ValueError(f"control_period_s: expected a positive number of seconds, found {control_period_s!r}")
+        try:
+            #: ``"declared"`` or ``"full"`` (:func:`navkit.plugin.contracts.checks_mode`).
+            self.checks = checks_mode(checks)
+        except ValueError as exc:
+            raise NavkitError(str(exc)) from None
         self.composition = composition
         self.limits = limits
         self.control_period_s = float(control_period_s)
@@ -109,11 +122,6 @@ class LocalPlanner:
             ) from None
         except Exception as exc:
             raise plugin_failure(self._generator.who, "check", exc) from exc
-        checks = getattr(self._generator.component, "per_tick_checks", "full")
-        if checks not in ("full", "light"):
-            raise PluginError(
-                f"{self._generator.who} declares per_tick_checks = {checks!r}; expected 'full' or 'light'"
-            )
         self._previous: tuple[np.ndarray, float] | None = None
         self._last_now: float | None = None  # the latest tick's instant [s] this episode
         #: A clock (such as ``time.thread_time_ns``) to time each stage of :meth:`plan` with,
@@ -153,7 +161,12 @@ class LocalPlanner:
         info = registry.get(spec.kind, spec.name)
         what = f"{spec.kind.replace('_', ' ')} {spec.name!r}"
         component = build(info.target, spec.params, self.composition.source, spec.key_path, what)
-        return _Named(spec.label, info.plugin, component)
+        named = _Named(spec.label, info.plugin, component)
+        try:
+            light = checked_lightly(component, self.checks)
+        except ValueError as exc:
+            raise PluginError(f"{named.who} {exc}") from None
+        return _Named(spec.label, info.plugin, component, light)
 
     def stage_component(self, stage: str) -> str:
         """Who a key of :attr:`stage_times` is, as errors name it: ``"cost term 'risk'
@@ -308,17 +321,6 @@ class LocalPlanner:
         )
         selection = self._guard(self._selector, "select", now, self._selector.component.select, context, evaluation)
         self._check_selection(selection, candidates, len(self._cost_terms), now)
-        if admissible.any() == bool(selection.fallback):
-            problem = (
-                f"fallback {selection.fallback!r} although {int(admissible.sum())} candidates are admissible"
-                if selection.fallback
-                else "no fallback named although no candidate is admissible"
-            )
-            raise self._fail(self._selector, now, problem)
-        if not selection.fallback and selection.index >= 0 and not admissible[selection.index]:
-            raise self._fail(
-                self._selector, now, f"chose candidate {selection.index}, which is not admissible, without a fallback"
-            )
         v, omega = (float(c) for c in selection.command)
         if not (np.isfinite(v) and np.isfinite(omega) and window.contains(v, omega)):
             raise PluginError(
@@ -326,13 +328,8 @@ class LocalPlanner:
                 f"({v!r}, {omega!r}), outside the dynamic window [{window.v_low:.4g}, {window.v_high:.4g}] m/s x "
                 f"[{window.omega_low:.4g}, {window.omega_high:.4g}] rad/s"
             )
-        if selection.index >= 0 and not (
-            v == candidates[selection.index, 0] and omega == candidates[selection.index, 1]
-        ):
-            chosen = tuple(float(c) for c in candidates[selection.index])
-            raise self._fail(
-                self._selector, now, f"command ({v!r}, {omega!r}) is not candidate {selection.index} {chosen}"
-            )
+        if not self._selector.light:
+            self._check_choice(selection, (v, omega), candidates, admissible, now)
         solution = self._solution(selection, controls, (v, omega), now)
         self._previous = (solution, now)
         weighted = self._weights[:, None] * selection.normalised_costs
@@ -364,8 +361,8 @@ class LocalPlanner:
         self, batch: Any, state: RobotState, now: float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, DynamicWindow]:
         """The generator's batch, checked against its contract
-        (:func:`navkit.plugin.contracts.batch_problem`; only the shape, dtype, finiteness
-        and window rules for a generator that declares ``per_tick_checks = "light"``), its
+        (:func:`navkit.plugin.contracts.batch_problem`; only the shape, dtype and
+        finiteness rules for a generator checked lightly), its
         arrays made read-only. Returns them with the reachable window, which the context,
         the decision and the braking fallback use."""
         named = self._generator
@@ -378,7 +375,7 @@ class LocalPlanner:
             reachable,
             self.time_axis,
             bounded,
-            light=named.component.per_tick_checks == "light",
+            light=named.light,
         )
         if problem is not None:
             raise self._fail(named, now, problem)
@@ -420,14 +417,46 @@ class LocalPlanner:
         return PluginError(f"{named.who} at t={now:.3f} s: {problem}")
 
     def _check_prediction(self, prediction: Any, tracked: Any, obstacles: ObstacleObservations, now: float) -> None:
-        problem = prediction_problem(prediction, tracked, obstacles.ids, self.time_axis.shape[0])
+        problem = prediction_problem(
+            prediction, tracked, obstacles.ids, self.time_axis.shape[0], light=self._predictor.light
+        )
         if problem is not None:
             raise self._fail(self._predictor, now, problem)
 
     def _check_selection(self, selection: Any, candidates: np.ndarray, t: int, now: float) -> None:
-        problem = selection_problem(selection, candidates.shape[0], t)
+        problem = selection_problem(selection, candidates.shape[0], t, light=self._selector.light)
         if problem is not None:
             raise self._fail(self._selector, now, problem)
+
+    def _check_choice(
+        self,
+        selection: Selection,
+        command: tuple[float, float],
+        candidates: np.ndarray,
+        admissible: np.ndarray,
+        now: float,
+    ) -> None:
+        """The selector's choice against the tick: a fallback exactly when nothing is
+        admissible, an admissible candidate without one, and the command of the chosen row."""
+        if admissible.any() == bool(selection.fallback):
+            problem = (
+                f"fallback {selection.fallback!r} although {int(admissible.sum())} candidates are admissible"
+                if selection.fallback
+                else "no fallback named although no candidate is admissible"
+            )
+            raise self._fail(self._selector, now, problem)
+        if not selection.fallback and selection.index >= 0 and not admissible[selection.index]:
+            raise self._fail(
+                self._selector, now, f"chose candidate {selection.index}, which is not admissible, without a fallback"
+            )
+        v, omega = command
+        if selection.index >= 0 and not (
+            v == candidates[selection.index, 0] and omega == candidates[selection.index, 1]
+        ):
+            chosen = tuple(float(c) for c in candidates[selection.index])
+            raise self._fail(
+                self._selector, now, f"command ({v!r}, {omega!r}) is not candidate {selection.index} {chosen}"
+            )
 
     def _check_constraint(self, named: _Named, result: Any, k: int, now: float) -> None:
         problem = constraint_problem(result, k)
@@ -471,18 +500,21 @@ def build_local_planner(
     control_period_s: float = 0.1,
     registry: ComponentRegistry | None = None,
     static_geometry: Any = None,
+    checks: str | None = None,
 ) -> LocalPlanner:
     """A local planner from a preset name (``"enhanced"``), a TOML path or a composition.
 
     limits: the robot's limits (default: Table 1 of Hahn 2025, see :class:`RobotLimits`).
     control_period_s: time between ticks [s]; the dynamic window spans one period.
     registry: components to build from; default: a fresh load of every installed plugin.
+    checks: ``"declared"`` or ``"full"`` (:func:`navkit.plugin.contracts.checks_mode`;
+    default: ``NAVKIT_CHECKS``, else ``"declared"``).
     """
     if registry is None:
         registry = load_plugins().registry
     if not isinstance(composition, PlannerComposition):
         composition = load_composition(composition, registry)
-    return LocalPlanner(composition, registry, limits or RobotLimits(), control_period_s, static_geometry)
+    return LocalPlanner(composition, registry, limits or RobotLimits(), control_period_s, static_geometry, checks)
 
 
 def observations(

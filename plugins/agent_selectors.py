@@ -147,6 +147,7 @@ class OrcaSelector(AgentSelector):
     Needs navkit[crowd]."""
 
     name = "orca"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     time_horizon_s: float = 5.0
     """[s] How far ahead the robot's velocity keeps clear of the obstacles (CrowdNav: 5); finite, > 0."""
     neighbor_distance_m: float = 10.0
@@ -205,6 +206,7 @@ class SocialForceSelector(AgentSelector):
     Needs navkit[crowd]."""
 
     name = "social_force"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     relaxation_time_s: float = SocialForce.relaxation_time_s
     """[s] How fast the robot takes up its preferred velocity (the crowd's default); finite, > 0."""
     social_factor: float = SocialForce.social_factor

@@ -72,6 +72,7 @@ class CollisionConstraint(Constraint):
     """
 
     name = "collision"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     rejection = "rollout touches obstacle {obstacle_id} (at its current position) by t+{time_s:.2f} s"
     margin_m: float = 0.0
     """[m] The extra clearance required beyond contact: a rollout step whose surface distance to an
@@ -100,6 +101,7 @@ class PredictedCollisionConstraint(Constraint):
     """
 
     name = "predicted_collision"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     rejection = "rollout touches the predicted position of obstacle {obstacle_id} by t+{time_s:.2f} s"
     margin_m: float = 0.0
     """[m] The extra clearance required beyond contact: a rollout step whose surface distance to an
@@ -162,6 +164,7 @@ class ContingencyConstraint(ManoeuvrePolicy, Constraint):
     """
 
     name = "contingency"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     rejection = "after one period every contingency manoeuvre meets obstacle {obstacle_id} by t+{time_s:.2f} s"
 
     def evaluate(self, context: TickContext) -> ConstraintResult:

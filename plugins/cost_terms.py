@@ -44,6 +44,7 @@ class HeadingCost(CostTerm):
     position to the goal, in [0, pi] (Eq. 7)."""
 
     name = "heading"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     unit = "rad"
     arrival_radius_m: float = 0.0
     """[m] A rollout that passes within this distance of the goal has arrived and costs 0 (its heading
@@ -70,6 +71,7 @@ class VelocityCost(CostTerm):
     candidate that holds one command."""
 
     name = "velocity"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     unit = "m/s"
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
@@ -82,6 +84,7 @@ class GoalDistanceCost(CostTerm):
     the velocity term)."""
 
     name = "goal_distance"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     unit = "m"
     measure: Literal["closest", "final"] = "closest"
     """Which distance is the cost: ``"closest"`` takes the rollout's closest approach to the goal, so that
@@ -127,6 +130,7 @@ class ClearanceCost(_ProximityCost):
     obstacles' *current* positions (Eq. 9)."""
 
     name = "clearance"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     look_ahead_s: float = math.inf
     """[s] Read only the rollout instants at most this far ahead (at least the first). Where a moving
     obstacle is now says little about where it will be seconds later: over a 2 s rollout, a robot that
@@ -159,6 +163,7 @@ class FutureClearanceCost(_ProximityCost):
     """
 
     name = "future_clearance"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     inflation_sigmas: float = 0.0
     """Subtract this many standard deviations of each predicted position (``TickContext.predicted_sigma``:
     the covariance's worst direction) from each distance. 0 ignores the covariance; it has no effect with
@@ -251,6 +256,7 @@ class RiskCost(CostTerm):
     """
 
     name = "risk"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     span_floor = 1.0  # about one close obstacle straight ahead (beta4..beta5)
     table: Literal["default", "paper_literal", "custom"] = "default"
     """Which rule table: ``"default"`` is navkit's reading of Eq. 11, the penalty rising as the obstacle
@@ -318,6 +324,7 @@ class CountCost(CostTerm):
     straight ahead (bearing 0) counts on neither side."""
 
     name = "count"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     span_floor = 1.0  # one obstacle of imbalance
     cone_rad: float = math.pi / 9
     """[rad] The half-width of the counting cone either side of the rollout's final heading: an obstacle

@@ -36,6 +36,7 @@ class NavgroundSelector(AgentSelector):
     span. Needs navkit[navground]."""
 
     name = "navground"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     behavior: Literal["HL", "ORCA", "HRVO", "SocialForce"] = "HL"
     """navground's behaviour: ``"HL"`` (Guzzi et al. 2013), ``"ORCA"``, ``"HRVO"`` or ``"SocialForce"``, each
     with navground's defaults."""

@@ -166,6 +166,7 @@ class StaticPredictor(_TrackingPredictor):
     """
 
     name = "static"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
 
     def observe(self, observations: ObstacleObservations) -> None:
         _check_time_order(self.name, self._latest, observations.time_s)
@@ -226,6 +227,7 @@ class LinearPredictor(_TrackingPredictor):
     """
 
     name = "linear"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     turn_interval_s: float = 0.0
     """[s] How often the obstacles renew their course, if known (Case II: every 0.5 s): each track's clock
     is then estimated from its course changes, and the prediction says until when each holds its course
@@ -471,6 +473,7 @@ class KalmanPredictor(_KalmanParameters):
     """
 
     name = "kalman"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     _tracks: dict[int, tuple[KalmanFilter, float, float]] = field(default_factory=dict, init=False, repr=False)
     _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
     _order: list[int] = field(default_factory=list, init=False, repr=False)
@@ -568,6 +571,7 @@ class BatchedKalmanPredictor(_KalmanParameters):
     """
 
     name = "kalman_batched"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -745,6 +749,7 @@ class SmoothedPredictor(_TrackingPredictor):
     """
 
     name = "smoothed"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     history: int = 8
     """[observations] How many of each track's latest observed positions the line is fitted to.
     An integer of at least 2."""
@@ -909,6 +914,7 @@ class IMMPredictor(Predictor):
     """
 
     name = "imm"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     acceleration_std: float = 0.5
     """[m/s^2] The process noise of both modes: the standard deviation of filterpy's discrete
     white-noise acceleration (``Q_discrete_white_noise``) on each axis. A finite positive number."""
@@ -1040,6 +1046,7 @@ class OraclePredictor(Predictor):
     prediction is worth. Runs only inside the simulator (``needs_truth``)."""
 
     name = "oracle"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     needs_truth = True
     _motion: Any = field(default=None, init=False, repr=False)
     _latest: ObstacleObservations | None = field(default=None, init=False, repr=False)

@@ -35,6 +35,7 @@ class DWASelector(Selector):
     """
 
     name = "dwa"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     normalisation: Literal["minmax", "none"] = "minmax"
     """How each cost term is scaled before the weighted sum: ``"minmax"`` rescales it over the admissible
     candidates as (c - min) / max(max - min, span_floor), so that weights compare terms of different units
@@ -169,6 +170,7 @@ class MPPISelector(Selector):
     """
 
     name = "mppi"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     temperature: float = 0.1
     """MPPI's lambda (Williams et al. 2017), in units of the score: lower follows the best samples more
     closely (0.02 is close to taking the best one), higher averages more of them. A finite positive

@@ -286,6 +286,7 @@ class StaticCollisionConstraint(Constraint):
     Admits everything when the scenario has no static geometry."""
 
     name = "static_collision"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     static = True
     rejection = "rollout touches static geometry by t+{time_s:.2f} s"
     margin_m: float = 0.0
@@ -312,6 +313,7 @@ class StaticClearanceCost(CostTerm):
     static geometry along the rollout; 0 without static geometry."""
 
     name = "static_clearance"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     span_floor = 1.0  # the cost at s = d_safe
     gain: float = 5.0
     """[1/m] The gain inside the exponent, as ``clearance``'s: the cost is about 1 at d_safe and

@@ -68,7 +68,6 @@ class _HeldCommandWindow(TrajectoryGenerator):
     """The fields and rules of the generators that sample the dynamic window, each candidate
     one (v, omega) held over the horizon (``dwa_grid``, ``dwa_resolution``)."""
 
-    per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
     bounds: Bounds = "acceleration"
     """Which window is sampled: ``"acceleration"`` samples what the acceleration limits reach within one
     control period from the current velocity (Fox et al. 1997); ``"limits"`` samples the robot's whole
@@ -99,6 +98,7 @@ class DWAGrid(_HeldCommandWindow):
     """
 
     name = "dwa_grid"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     linear_samples: int = 11
     """Evenly spaced values of the speed v across the window, both edges included; a single sample is the
     window's middle. At least 1."""
@@ -179,6 +179,7 @@ class DWAResolution(_HeldCommandWindow):
     """
 
     name = "dwa_resolution"
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     linear_resolution: float = 0.05
     """[m/s] The step between sampled speeds, from the window's lower edge; a finite positive number."""
     angular_resolution: float = 0.05
@@ -269,7 +270,7 @@ class MPPISampler(TrajectoryGenerator):
     """
 
     name = "mppi_sampler"
-    per_tick_checks = "light"  # checked by navkit's conformance suite (tests/test_conformance.py)
+    per_tick_checks = "light"  # passes navkit's conformance suite (tests/test_conformance.py)
     samples: int = 1000
     """K, the number of control sequences sampled per tick; from 1 to navkit's candidate limit,
     ``MAX_CANDIDATES`` (20000), and samples x H steps at most ``MAX_TICK_BYTES`` / ``BYTES_PER_CANDIDATE_STEP``

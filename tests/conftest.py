@@ -8,6 +8,10 @@ import os
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# The suite checks every rule of every component on every tick, built-ins included (the
+# default for users, "declared", checks a built-in's output only for types, shapes and
+# finiteness); tests of the "declared" mode say so (tests/test_checks.py).
+os.environ.setdefault("NAVKIT_CHECKS", "full")
 
 from hypothesis import settings  # noqa: E402
 

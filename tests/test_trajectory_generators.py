@@ -323,8 +323,13 @@ def _faulty_planner(fault: str, checks: str):
         registry.add(info.kind, info.target, info.plugin, info.distribution)
     attrs = {"__init__": lambda self: _Faulty.__init__(self, fault), "per_tick_checks": checks}
     registry.add("trajectory_generator", type("Faulty", (_Faulty,), attrs), "test-plugin", None)
+    # The mode that honours the declaration (the suite itself runs with NAVKIT_CHECKS=full).
     return navkit.LocalPlanner(
-        composition_from_table(_table({"name": "faulty"}), registry), registry, navkit.RobotLimits(), 0.1
+        composition_from_table(_table({"name": "faulty"}), registry),
+        registry,
+        navkit.RobotLimits(),
+        0.1,
+        checks="declared",
     )
 
 

@@ -10,6 +10,7 @@ printed as one message, without a traceback, and exit with status 2.
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import os
 import signal
@@ -19,6 +20,7 @@ from collections.abc import Sequence
 
 from navkit.cli.parser import build_parser
 from navkit.errors import NavkitError, RunInterrupted, SignalStop, stop_on_signal
+from navkit.plugin.contracts import CHECKS_ENV
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -40,6 +42,24 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    checks = getattr(args, "checks", None)
+    if checks is None:
+        return _run_command(args)
+    # An environment variable, so that the pool's and a local Dask cluster's worker
+    # processes, started from this one, check as this command does; put back afterwards
+    # for a caller that runs several commands in one process.
+    before = os.environ.get(CHECKS_ENV)
+    os.environ[CHECKS_ENV] = checks
+    try:
+        return _run_command(args)
+    finally:
+        if before is None:
+            del os.environ[CHECKS_ENV]
+        else:
+            os.environ[CHECKS_ENV] = before
+
+
+def _run_command(args: argparse.Namespace) -> int:
     try:
         command = getattr(importlib.import_module("navkit.cli.commands"), args.command_function)
         return command(args)

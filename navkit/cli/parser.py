@@ -12,6 +12,7 @@ from typing import Any
 
 import navkit
 from navkit.assembly.loading import DISABLE_EXTERNAL_ENV
+from navkit.plugin.contracts import CHECK_MODES, CHECKS_ENV
 from navkit.sim.scenario import (
     seed_range_problem,
 )
@@ -109,6 +110,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _checks_argument(parser: argparse.ArgumentParser) -> None:
+    """``--checks``: how every planner the command builds checks its components each tick."""
+    parser.add_argument(
+        "--checks",
+        choices=CHECK_MODES,
+        default=None,
+        help=(
+            "per-tick checks of the planners' components: 'declared' checks a component that declares it passes "
+            "the conformance suite (every built-in) for types, shapes and finiteness only, 'full' checks every "
+            f"rule of every component (default: {CHECKS_ENV}, else declared)"
+        ),
+    )
+
+
 def _add_listings(sub: Any, common: argparse.ArgumentParser) -> None:
     """The commands that list and show: plugins, check-plugin, presets, scenarios, show."""
     p = sub.add_parser("plugins", parents=[common], help="list every registered component and where it came from")
@@ -150,6 +165,7 @@ def _add_run(sub: Any, common: argparse.ArgumentParser) -> None:
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     _budget_arguments(r)
+    _checks_argument(r)
     r.set_defaults(command_function="cmd_run")
 
 
@@ -185,6 +201,7 @@ def _add_compare(sub: Any, common: argparse.ArgumentParser) -> None:
         help="replace what --out holds from another command (default: refuse; the same command resumes)",
     )
     _budget_arguments(c)
+    _checks_argument(c)
     c.set_defaults(command_function="cmd_compare")
 
 
@@ -250,6 +267,7 @@ def _add_sweep(sub: Any, common: argparse.ArgumentParser) -> None:
         help="write and print the report of the sweep folder DIR, and run nothing",
     )
     _budget_arguments(w)
+    _checks_argument(w)
     w.set_defaults(command_function="cmd_sweep")
 
 
@@ -294,4 +312,5 @@ def _add_benchmark(sub: Any, common: argparse.ArgumentParser) -> None:
         help="nearest-obstacle kernel (default: NAVKIT_KERNEL, else numba where navkit[fast] is installed, else numpy)",
     )
     b.add_argument("--quiet", action="store_true", help="no progress bar")
+    _checks_argument(b)
     b.set_defaults(command_function="cmd_benchmark")

@@ -40,6 +40,7 @@ from navkit.assembly.registry import ComponentRegistry
 from navkit.errors import ConfigError, NavkitError
 from navkit.io.atomic import atomic_write_text, finite_json
 from navkit.local_planner import build_local_planner, observations
+from navkit.plugin.contracts import checks_mode
 from navkit.plugin.robot import RobotState
 from navkit.plugin.rollout import rollout_time_axis
 
@@ -226,7 +227,8 @@ def time_case(
 
 def machine_info() -> dict[str, Any]:
     """What the numbers depend on besides the code: versions, platform, processors, and the
-    nearest-obstacle kernel in use (:mod:`navkit.kernels`) with numba's version (or null)."""
+    nearest-obstacle kernel in use (:mod:`navkit.kernels`) with numba's version (or null),
+    and the check mode of the planners' components (:func:`navkit.plugin.contracts.checks_mode`)."""
     try:
         import numba  # noqa: PLC0415 (optional: navkit[fast])
 
@@ -236,6 +238,7 @@ def machine_info() -> dict[str, Any]:
     return {
         "navkit": navkit.__version__,
         "kernel": kernels.selected_kernel(),
+        "checks": checks_mode(),
         "numba": numba_version,
         "python": platform.python_version(),
         "python_implementation": platform.python_implementation(),
@@ -288,7 +291,7 @@ def run_benchmark(
     }
     print(
         f"navkit tick benchmark: {ticks} ticks each, Python {platform.python_version()}, numpy {np.__version__}, "
-        f"{platform.machine()}, {report['kernel']} kernel; thread CPU time",
+        f"{platform.machine()}, {report['kernel']} kernel, {report['checks']} checks; thread CPU time",
         file=stream,
     )
     per_case = ticks + WARMUP_TICKS

@@ -76,6 +76,22 @@ class Component(ABC):
     name: ClassVar[str]
     kind: ClassVar[str]
 
+    #: How much of this component's output the local planner checks every tick (the rules
+    #: of :mod:`navkit.plugin.contracts`). ``"full"`` (the default): every rule.
+    #: ``"light"``: only the output's types, shapes, dtypes and finiteness (and a
+    #: generator's first commands against its window, which the tick relies on); the rules
+    #: about values (a generator's limits, step lengths, turns and acceleration bounds; a
+    #: predictor's track order; a selector's fallback, braking and chosen candidate against
+    #: the admissible set) are left to the conformance suite. A class declares ``"light"``
+    #: to say that it passes ``navkit check-plugin`` (:mod:`navkit.testing.conformance`) in
+    #: its own tests, as every navkit built-in does in ``tests/test_conformance.py``. The
+    #: declaration counts only on the class that makes it (a subclass is checked fully
+    #: until it declares it too). ``NAVKIT_CHECKS=full`` (or ``--checks full``) checks
+    #: every component fully whatever it declares (:func:`navkit.plugin.contracts.checks_mode`).
+    #: Whatever is declared, the command a tick returns is finite and within its dynamic
+    #: window.
+    per_tick_checks: ClassVar[str] = "full"
+
     def input_files(self, folder: str) -> tuple[Path, ...]:
         """The data files this component reads (a recording, a map), relative paths taken
         under ``folder`` (the folder of the scenario or composition file that names the
@@ -216,25 +232,15 @@ class TrajectoryGenerator(Component):
     reachable within one control period and each later step changes the command by no
     more than the acceleration limits allow over that step. The local planner checks all
     of this every tick and names the generator when something is off, unless the
-    generator declares :attr:`per_tick_checks` ``"light"``.
+    generator declares :attr:`Component.per_tick_checks` ``"light"`` (then the
+    conformance suite's ``check_trajectory_generator_stays_within_limits`` and
+    ``..._moves_as_commanded`` check it, in the generator's own tests).
 
     A generator may keep state across the ticks of an episode (a random stream): ``reset``
     starts a new episode.
     """
 
     kind = "trajectory_generator"
-
-    #: How much of each batch the local planner checks every tick. ``"full"`` (default):
-    #: everything the class docstring lists. ``"light"``: the batch's types, shapes, dtype,
-    #: candidate count, finite commands, controls and trajectories, commands equal to the
-    #: controls' first rows and the first commands within a window the robot can reach; the limits
-    #: of later controls, each trajectory step's length and turn and the acceleration
-    #: bounds are left to the conformance suite (``navkit.testing``:
-    #: ``check_trajectory_generator_stays_within_limits`` and ``..._moves_as_commanded``),
-    #: which a generator declaring "light" must pass in its own tests. navkit's built-in
-    #: generators declare "light" and pass it in ``tests/test_conformance.py``; it saves
-    #: about a third of a millisecond a tick at the presets' 242 candidates.
-    per_tick_checks: str = "full"
 
     @property
     def acceleration_bounded(self) -> bool:

@@ -15,6 +15,7 @@ heading that crosses pi is not a full turn.
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numpy as np
@@ -31,6 +32,40 @@ from navkit.plugin.window import DynamicWindow
 #: How far [m/s, rad/s, m, rad] an output may lie beyond a bound and still keep it:
 #: rounding, not motion.
 TOLERANCE = 1e-9
+
+#: The environment variable that chooses how components are checked every tick.
+CHECKS_ENV = "NAVKIT_CHECKS"
+#: Its values: ``"declared"`` (the default): each component as its class declares
+#: (:attr:`navkit.plugin.components.Component.per_tick_checks`); ``"full"``: every
+#: component fully, whatever it declares.
+CHECK_MODES = ("declared", "full")
+#: The values a component may declare as its ``per_tick_checks``.
+PER_TICK_CHECKS = ("full", "light")
+
+
+def checks_mode(mode: str | None = None) -> str:
+    """The check mode: ``mode`` if given, else :data:`CHECKS_ENV` if set, else
+    ``"declared"``. Raises ValueError naming the source and the valid values for anything
+    but :data:`CHECK_MODES`."""
+    source = repr(mode)
+    if mode is None:
+        mode = os.environ.get(CHECKS_ENV) or "declared"
+        source = f"{CHECKS_ENV}={mode!r}"
+    if mode not in CHECK_MODES:
+        raise ValueError(f"checks {source} is unknown; valid modes: {', '.join(CHECK_MODES)}")
+    return mode
+
+
+def checked_lightly(component: Any, mode: str) -> bool:
+    """Whether the local planner checks ``component`` lightly in check mode ``mode``: its
+    own class declares ``per_tick_checks = "light"`` and the mode is ``"declared"``. The
+    declaration is not inherited: a subclass of a built-in is another component, checked
+    fully until it declares that it passes the conformance suite itself. Raises ValueError
+    for a declaration other than :data:`PER_TICK_CHECKS`."""
+    declared = vars(type(component)).get("per_tick_checks", "full")
+    if declared not in PER_TICK_CHECKS:
+        raise ValueError(f"declares per_tick_checks = {declared!r}; expected 'full' or 'light'")
+    return mode == "declared" and declared == "light"
 
 
 def first_index(mask: NDArray[np.bool_]) -> tuple[int, ...]:
@@ -65,9 +100,10 @@ def batch_problem(
     - ``commands`` (K, 2), ``controls`` (K, H, 2) and ``trajectories`` (K, H, 3), float64,
       finite, with H = ``len(time_axis)`` and 1 <= K <= :data:`MAX_CANDIDATES`;
     - the commands are the control sequences' first rows and lie in the batch's window,
-      and that window lies in ``reachable``.
+      and that window lies in ``reachable`` (what the rest of the tick relies on: checked
+      for every generator, a few microseconds).
 
-    Unless ``light`` (a generator that declares ``per_tick_checks = "light"``), also:
+    Unless ``light`` (:func:`checked_lightly`), also:
 
     - every command of every sequence is within the robot's limits;
     - each rollout step moves no further than the fastest command and turns no more than
@@ -192,14 +228,25 @@ def acceleration_problem(
     return None
 
 
-def prediction_problem(prediction: Any, tracked: Any, observed_ids: NDArray[np.int64], steps: int) -> str | None:
+def prediction_problem(
+    prediction: Any, tracked: Any, observed_ids: NDArray[np.int64], steps: int, *, light: bool = False
+) -> str | None:
     """The predictor's contract: ``tracked`` is an :class:`ObstacleObservations` whose ids
     begin with ``observed_ids`` in their order (coasted tracks follow), and ``prediction``
-    a :class:`Prediction` of exactly the tracked ids over ``steps`` rollout steps."""
+    a :class:`Prediction` of exactly the tracked ids over ``steps`` rollout steps (both
+    classes check their own shapes and finiteness). ``light``: only the types, and as many
+    predicted tracks as tracked ones over ``steps`` steps."""
     if not isinstance(tracked, ObstacleObservations):
         return f"tracked returned {type(tracked).__name__}, expected navkit ObstacleObservations"
     if not isinstance(prediction, Prediction):
         return f"predict returned {type(prediction).__name__}, expected a navkit Prediction"
+    if light:
+        if prediction.positions.shape[:2] != (tracked.ids.shape[0], steps):
+            return (
+                f"predicted {prediction.positions.shape[0]} tracks over {prediction.positions.shape[1]} steps; "
+                f"expected the {tracked.ids.shape[0]} tracked over {steps} steps"
+            )
+        return None
     n = len(observed_ids)
     if not np.array_equal(tracked.ids[:n], observed_ids):
         return (
@@ -252,18 +299,34 @@ def cost_problem(cost: Any, k: int, admissible: NDArray[np.bool_]) -> str | None
     return None
 
 
-def selection_problem(selection: Any, k: int, t: int) -> str | None:
+def selection_problem(selection: Any, k: int, t: int, *, light: bool = False) -> str | None:
     """A selector's contract: a :class:`Selection` whose index is a candidate row or -1; -1
     when braking and only then with fallback ``"brake"``; -1 without braking only with a
     control sequence of the selector's own; a fallback of
     :data:`navkit.plugin.fallback.FALLBACKS` or none; normalised costs (T, K) and total
-    cost (K,). Every problem found, joined by "; "."""
+    cost (K,). ``light``: only the type, the index's range and the shapes. Every problem
+    found, joined by "; "."""
     if not isinstance(selection, Selection):
         return f"select returned {type(selection).__name__}, expected a navkit Selection"
     problems = []
     index = selection.index
-    if not isinstance(index, (int, np.integer)) or not -1 <= index < k:
+    row_or_none = isinstance(index, (int, np.integer)) and -1 <= index < k
+    if not row_or_none:
         problems.append(f"index {index!r} is not a candidate row or -1 (K = {k})")
+    if not light:
+        problems += _selection_value_problems(selection, index if row_or_none else None)
+    for name, shape in (("normalised_costs", (t, k)), ("total_cost", (k,))):
+        if np.shape(getattr(selection, name)) != shape:
+            problems.append(f"{name} has shape {np.shape(getattr(selection, name))}, expected {shape}")
+    return "; ".join(problems) or None
+
+
+def _selection_value_problems(selection: Selection, index: int | None) -> list[str]:
+    """The rules of :func:`selection_problem` about values: braking, fallback, index -1
+    (``index`` None: not a candidate row or -1, reported already)."""
+    problems = []
+    if index is None:
+        pass
     elif selection.braking and index != -1:
         problems.append(f"braking={selection.braking} but index={index}")
     elif index == -1 and not selection.braking and selection.control_sequence is None:
@@ -275,10 +338,7 @@ def selection_problem(selection: Any, k: int, t: int) -> str | None:
             f"braking={selection.braking} with fallback {selection.fallback!r}: "
             "a selector brakes exactly when its fallback is 'brake'"
         )
-    for name, shape in (("normalised_costs", (t, k)), ("total_cost", (k,))):
-        if np.shape(getattr(selection, name)) != shape:
-            problems.append(f"{name} has shape {np.shape(getattr(selection, name))}, expected {shape}")
-    return "; ".join(problems) or None
+    return problems
 
 
 def control_sequence_problem(sequence: NDArray[np.float64], h: int, command: tuple[float, float]) -> str | None:
