@@ -7,14 +7,17 @@ depend on exactly as ``TickContext.static_sweep_distance`` does (the same shapel
 on the same segments) but computes it only for the segments that can matter: a lower
 bound from the geometry's boxes (:func:`static_index`, built once per geometry object)
 proves the others no nearer than their rollout's least distance (all ``static_clearance``
-reads) and farther than the constraint's margin (all ``static_collision`` compares).
+reads) and farther than the constraint's margin (all ``static_collision`` compares). A
+segment whose nearest box is proved nearer than the others is measured against the parts
+of the geometry that box covers only, which gives the same bits (see
+:func:`_steps_by_box`).
 """
 
 from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -37,12 +40,17 @@ _RELATIVE_SLACK = 1e-9  # the lower bound's slack per metre of coordinate magnit
 class StaticIndex:
     """What a static geometry allows, computed once: axis-aligned boxes (B, 4) of minx,
     miny, maxx, maxy [m] whose union covers the geometry (its parts' bounding boxes,
-    poorly filled polygonal parts split into quadrants, then merged to at most 8), and
-    ``scale`` [m], the largest coordinate magnitude of the geometry."""
+    poorly filled polygonal parts split into quadrants, then merged to at most 8),
+    ``scale`` [m], the largest coordinate magnitude of the geometry, ``nearby`` (B,), for
+    each box the geometry of the parts it covers, in the geometry's order (a part, a
+    collection of them, or the geometry itself), and ``partial`` (B,), whether that is
+    only some of the parts."""
 
     geometry: Any
     boxes: NDArray[np.float64]
     scale: float
+    nearby: NDArray[np.object_] = field(default_factory=lambda: np.empty(0, dtype=object))
+    partial: NDArray[np.bool_] = field(default_factory=lambda: np.empty(0, dtype=bool))
 
 
 _INDEX: dict[int, StaticIndex] = {}
@@ -74,17 +82,20 @@ def _pieces(part: Any, cell: tuple[float, float, float, float], depth: int, pad:
     return out or [box]
 
 
-def _merge(boxes: NDArray[np.float64], groups: int) -> list[NDArray[np.float64]]:
-    """At most ``groups`` boxes, each covering a set of ``boxes`` (halved along the wider
-    spread of their centres)."""
-    if groups <= 1 or len(boxes) <= 1:
-        return [np.concatenate([boxes[:, :2].min(axis=0), boxes[:, 2:].max(axis=0)])]
-    if len(boxes) <= groups:
-        return list(boxes)
-    centres = (boxes[:, :2] + boxes[:, 2:]) / 2
+def _merge(boxes: NDArray[np.float64], groups: int, members: NDArray[np.intp] | None = None) -> list[NDArray[np.intp]]:
+    """At most ``groups`` sets of the (n, 4) ``boxes`` (their indices among ``members``, all
+    of them unless given), halved along the wider spread of their centres."""
+    if members is None:
+        members = np.arange(len(boxes))
+    if groups <= 1 or len(members) <= 1:
+        return [members]
+    if len(members) <= groups:
+        return [members[i : i + 1] for i in range(len(members))]
+    own = boxes[members]
+    centres = (own[:, :2] + own[:, 2:]) / 2
     order = np.argsort(centres[:, int(np.argmax(np.ptp(centres, axis=0)))], kind="stable")
-    half = len(boxes) // 2
-    return _merge(boxes[order[:half]], groups // 2) + _merge(boxes[order[half:]], groups - groups // 2)
+    low, high = members[order[: len(members) // 2]], members[order[len(members) // 2 :]]
+    return _merge(boxes, groups // 2, low) + _merge(boxes, groups - groups // 2, high)
 
 
 def _build_index(geometry: Any) -> StaticIndex | None:
@@ -96,21 +107,37 @@ def _build_index(geometry: Any) -> StaticIndex | None:
     scale = float(np.abs(bounds).max())
     pad = _RELATIVE_SLACK * (1.0 + scale)
     boxes: list[tuple[float, ...]] = []
-    stack = [geometry]
+    parts: list[tuple[tuple[int, ...], Any]] = []  # the non-collection parts and where they are
+    part_of: list[int] = []  # each box's part, in ``parts``
+    stack: list[tuple[tuple[int, ...], Any]] = [((), geometry)]
     while stack:  # down to the non-collection parts
-        g = stack.pop()
+        place, g = stack.pop()
         if shapely.is_empty(g):
             continue
         if g.geom_type in ("MultiPoint", "MultiLineString", "MultiPolygon", "GeometryCollection"):
-            stack.extend(shapely.get_parts(g))
+            stack.extend(((*place, i), part) for i, part in enumerate(shapely.get_parts(g)))
             continue
         b = g.bounds
-        boxes += _pieces(g, (b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad), 0, pad)
+        pieces = _pieces(g, (b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad), 0, pad)
+        boxes += pieces
+        part_of += [len(parts)] * len(pieces)
+        parts.append((place, g))
     if not boxes:
         return None
-    merged = np.array(_merge(np.array(boxes, dtype=float), _MAX_BOXES), dtype=float).reshape(-1, 4)
+    each = np.array(boxes, dtype=float)
+    groups = _merge(each, _MAX_BOXES)
+    merged = np.array([np.concatenate([each[g, :2].min(axis=0), each[g, 2:].max(axis=0)]) for g in groups])
     merged.setflags(write=False)
-    return StaticIndex(geometry, merged, scale)
+    nearby = np.full(len(groups), geometry, dtype=object)
+    partial = np.zeros(len(groups), dtype=bool)
+    for i, g in enumerate(groups):
+        covered = sorted((parts[j] for j in set(np.asarray(part_of)[g].tolist())), key=lambda part: part[0])
+        if len(covered) < len(parts):  # in the geometry's own order, as GEOS reads the whole
+            nearby[i] = covered[0][1] if len(covered) == 1 else shapely.GeometryCollection([c[1] for c in covered])
+            partial[i] = True
+    nearby.setflags(write=False)
+    partial.setflags(write=False)
+    return StaticIndex(geometry, merged, scale, nearby, partial)
 
 
 def static_index(geometry: Any) -> StaticIndex | None:
@@ -144,17 +171,66 @@ class _TickState:
     exact_at_most: float
 
 
+def _segments(context: TickContext, step: NDArray[np.intp], row: NDArray[np.intp]) -> NDArray[np.float64]:
+    """(n, 2, 2) the swept segments (start, end; x, y [m]) of the given steps of the given
+    rollouts: from the previous pose (the robot's position for step 0) to the step's pose."""
+    k, h, n = context.trajectories.shape
+    poses = context.trajectories.reshape(k * h, n)
+    pose = row * h + step
+    segments = np.empty((len(step), 2, 2))
+    segments[:, 1] = np.take(poses, pose, axis=0)[:, :2]
+    segments[:, 0] = np.take(poses, pose - 1, axis=0)[:, :2]  # step 0: another rollout's pose, replaced:
+    segments[step == 0, 0] = context.state.position
+    return segments
+
+
 def _exact_steps(context: TickContext, steps: NDArray[np.intp]) -> NDArray[np.float64]:
     """What ``TickContext.static_sweep_distance`` computes, for the flat step-major indices
     (h K + k) given: the same shapely distance on the same line strings."""
-    k, h, _ = context.trajectories.shape
-    step, row = np.divmod(steps, k)
-    poses = context.trajectories[:, :, :2]
-    segments = np.empty((len(steps), 2, 2))
-    segments[:, 1] = poses[row, step]
-    segments[:, 0] = poses[row, step - 1]  # step 0 wraps round, then is replaced:
-    segments[step == 0, 0] = context.state.position
-    return _exact(context.static_geometry, segments.reshape(-1, 4), context.limits.radius_m)
+    step, row = np.divmod(steps, context.trajectories.shape[0])
+    return _exact(context.static_geometry, _segments(context, step, row).reshape(-1, 4), context.limits.radius_m)
+
+
+def _steps_by_box(
+    context: TickContext,
+    index: StaticIndex,
+    steps: NDArray[np.intp],
+    whole: NDArray[np.bool_],
+    per_box: list[NDArray[np.float64]],
+    slack: float,
+) -> NDArray[np.float64]:
+    """What :func:`_exact_steps` computes for the flat step-major indices (h K + k) given, the
+    same bits, with most moving steps measured against the ``nearby`` geometry of their
+    nearest box. ``whole`` (n,): the steps measured against the whole geometry regardless
+    (those a verdict can depend on); ``per_box``: each box's (H, K) squared gap to the
+    steps; ``slack`` [m] the bound's.
+
+    A step's value against its box's parts is kept only if the other boxes' bound is at
+    least as far: then every other part is more than the slack farther than the nearest
+    point found, and GEOS, which takes the least over the parts' segment pairs and skips a
+    pair only when its envelope is already farther than the least so far, finds the same
+    least pair and computes it the same way, whichever part it reads first. Elsewhere the
+    step is measured against the whole geometry."""
+    geometry, radius_m = context.static_geometry, context.limits.radius_m
+    step, row = np.divmod(steps, context.trajectories.shape[0])
+    segments = _segments(context, step, row).reshape(-1, 4)
+    moving = (segments[:, 0] != segments[:, 2]) | (segments[:, 1] != segments[:, 3])
+    apart = np.flatnonzero(moving & ~whole)  # standing still: measured once per point, below
+    values = np.empty(len(steps))
+    if len(apart):
+        gaps = np.array([d2.reshape(-1)[steps[apart]] for d2 in per_box])  # (B, n)
+        box = np.argmin(gaps, axis=0)
+        gaps[box, np.arange(len(apart))] = np.inf
+        other = np.sqrt(gaps.min(axis=0)) - (radius_m + slack)  # the other boxes' bound
+        other[~index.partial[box]] = np.inf  # measured against the whole geometry anyway
+        lines = shapely.linestrings(segments[apart].reshape(-1, 2, 2))
+        values[apart] = shapely.distance(lines, index.nearby[box]) - radius_m
+        whole = whole | ~moving
+        whole[apart[~(values[apart] <= other)]] = True
+    else:
+        whole = np.ones(len(steps), dtype=bool)
+    values[whole] = _exact(geometry, segments[whole], radius_m)
+    return values
 
 
 def _exact(geometry: Any, segments: NDArray[np.float64], radius_m: float) -> NDArray[np.float64]:
@@ -188,14 +264,16 @@ def _measure(geometry: Any, segments: NDArray[np.float64], radius_m: float) -> N
 def _tick_state(context: TickContext, index: StaticIndex, exact_at_most: float) -> _TickState:
     trajectories = context.trajectories
     k, h, _ = trajectories.shape
-    ex, ey = trajectories[:, :, 0].T, trajectories[:, :, 1].T  # (H, K)
-    sx, sy = np.empty((h, k)), np.empty((h, k))
-    sx[0], sy[0] = context.state.position
-    sx[1:], sy[1:] = ex[:-1], ey[:-1]
-    lox, hix = np.minimum(sx, ex), np.maximum(sx, ex)
-    loy, hiy = np.minimum(sy, ey), np.maximum(sy, ey)
-    x0, x1, y0, y1 = float(lox.min()), float(hix.max()), float(loy.min()), float(hiy.max())
+    end = np.empty((2, h, k))  # x, y of every step's end, (H, K) each
+    end[0], end[1] = trajectories[:, :, 0].T, trajectories[:, :, 1].T
+    start = np.empty((2, h, k))
+    start[:, 0] = np.reshape(context.state.position, (2, 1))
+    start[:, 1:] = end[:, :-1]
+    low, high = np.minimum(start, end), np.maximum(start, end)
+    (x0, y0), (x1, y1) = low.min(axis=(1, 2)).tolist(), high.max(axis=(1, 2)).tolist()
+    lox, loy, hix, hiy = low[0], low[1], high[0], high[1]
     gap2 = None
+    per_box: list[NDArray[np.float64]] = []  # each box's squared gap to the steps, (H, K)
     for bx0, by0, bx1, by1 in index.boxes:  # squared distance between the step's and a box
         d2 = None
         for b0, b1, lo, hi, c0, c1 in ((bx0, bx1, lox, hix, x0, x1), (by0, by1, loy, hiy, y0, y1)):
@@ -207,7 +285,8 @@ def _tick_state(context: TickContext, index: StaticIndex, exact_at_most: float) 
             d2 = d if d2 is None else np.add(d2, d, out=d2)
         if d2 is None:
             d2 = np.zeros((h, k))
-        gap2 = d2 if gap2 is None else np.minimum(gap2, d2, out=gap2)
+        per_box.append(d2)
+        gap2 = d2 if gap2 is None else np.minimum(gap2, d2, out=None if gap2 is per_box[0] else gap2)
     magnitude = max(index.scale, -x0, x1, -y0, y1)
     slack = _RELATIVE_SLACK * (1.0 + magnitude)
     bound = np.sqrt(gap2, out=gap2)
@@ -223,8 +302,12 @@ def _tick_state(context: TickContext, index: StaticIndex, exact_at_most: float) 
     flat = distance.reshape(-1)
     exact = ~(bound > cut)
     need = np.flatnonzero(exact)
-    flat[need] = _exact_steps(context, need)
-    least = np.where(exact, distance, np.inf).min(axis=0)
+    if index.partial.any():
+        flat[need] = _steps_by_box(context, index, need, ~(bound.reshape(-1)[need] > exact_at_most), per_box, slack)
+    else:
+        flat[need] = _exact_steps(context, need)
+    least = np.full(k, np.inf)
+    np.minimum.at(least, need % k, flat[need])
     loose = ~(least <= cut)
     if loose.any():
         more = np.flatnonzero(~exact & ~(bound >= least) & loose)
