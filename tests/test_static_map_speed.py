@@ -1,7 +1,8 @@
 """The static-map components' prefiltered sweep distance (plugins/static_map.py,
 ``static_sweep_distance``) against ``TickContext.static_sweep_distance``: the same row
 minima, the same values wherever a verdict can depend on them, a lower bound elsewhere;
-so the same verdicts, costs and decisions as computing every step exactly."""
+so the same verdicts, costs and decisions as computing every step exactly. Steps nearest
+one box are measured against that box's parts only: the same bits."""
 
 from __future__ import annotations
 
@@ -12,6 +13,8 @@ import warnings
 import numpy as np
 import pytest
 import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import navkit
 import navkit_builtins.static_map as static_map
@@ -303,3 +306,141 @@ def test_a_sliver_polygon_gets_its_own_box_in_the_index():
     assert index is not None and index.boxes.shape[1] == 4
     lo, hi = index.boxes[:, :2].min(axis=0), index.boxes[:, 2:].max(axis=0)
     assert np.all(lo <= [0.0, 0.0]) and np.all(hi >= [1.0, 1.0])
+
+
+# --- measured against the nearest box's parts -------------------------------------------
+
+
+def _part(kind, x, y, size, angle, aspect):
+    """One part of a random map, about ``size`` m across, near (x, y)."""
+    if kind == "box":
+        return shapely.box(x, y, x + size, y + size * aspect)
+    if kind == "wall":  # a thin rotated rectangle
+        return shapely.affinity.rotate(shapely.box(x, y, x + size, y + 0.1), angle, origin=(x, y))
+    if kind == "triangle":
+        return shapely.Polygon([(x, y), (x + size, y + size * aspect), (x, y + size)])
+    if kind == "line":
+        return shapely.LineString([(x, y), (x + size, y + size * aspect), (x + 2 * size, y)])
+    return shapely.Point(x, y)
+
+
+_PARTS = st.lists(
+    st.tuples(
+        st.sampled_from(["box", "wall", "triangle", "line", "point"]),
+        st.floats(0.0, 9.0),
+        st.floats(0.0, 5.0),
+        st.floats(0.1, 3.0),
+        st.floats(0.0, 180.0),
+        st.floats(0.2, 1.0),
+    ),
+    min_size=2,
+    max_size=7,
+)
+
+
+def _random_map(parts, offset, polygons_only):
+    """A map of the given parts, moved by ``offset`` [m] (large coordinates round more): a
+    MultiPolygon when asked and possible, else a GeometryCollection."""
+    geometries = [shapely.affinity.translate(_part(*p), offset, offset) for p in parts]
+    if polygons_only:
+        geometries = [g for g in geometries if g.geom_type == "Polygon"] or [shapely.box(0, 0, 1, 1)]
+        return shapely.MultiPolygon(geometries)
+    return shapely.GeometryCollection(geometries)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    parts=_PARTS,
+    offset=st.sampled_from([0.0, 137.0, 25_000.0]),
+    polygons_only=st.booleans(),
+    seed=st.integers(0, 999),
+)
+def test_a_segment_measured_against_the_nearest_parts_has_the_same_bits(parts, offset, polygons_only, seed):
+    """GEOS's distance from a segment to some of a geometry's parts (in the geometry's
+    order) is its distance to the whole geometry, bit for bit, when every other part is
+    more than the slack (1e-9 m per metre of coordinate magnitude) farther: the claim
+    ``_steps_by_box`` rests on, tested on GEOS itself, near walls and corners (where the
+    segment pairs' distances tie) as well as anywhere."""
+    geometry = _random_map(parts, offset, polygons_only)
+    members = shapely.get_parts(geometry)
+    rng = np.random.default_rng(seed)
+    # Segments near the parts' vertices, short and long, some parallel to an edge.
+    vertices = shapely.get_coordinates(geometry)
+    start = vertices[rng.integers(len(vertices), size=400)] + rng.normal(0.0, 0.6, (400, 2))
+    step = rng.normal(0.0, 0.3, (400, 2))
+    edge = vertices[rng.integers(len(vertices), size=400)] - vertices[rng.integers(len(vertices), size=400)]
+    parallel = rng.random(400) < 0.3
+    step[parallel] = 0.05 * edge[parallel]
+    segments = shapely.linestrings(np.stack([start, start + step], axis=1))
+    each = shapely.distance(segments[:, None], members[None, :])  # (n, parts)
+    whole = shapely.distance(segments, geometry)
+    slack = 1e-9 * (1.0 + float(np.abs(shapely.bounds(geometry)).max()) + float(np.abs(start).max()) + 1.0)
+    for i in range(len(segments)):
+        nearest = each[i].min()
+        # Some of the parts, the nearest among them, the rest more than the slack farther.
+        far = each[i] > nearest + slack
+        if far.all() or not far.any():
+            continue
+        chosen = ~far | (rng.random(len(members)) < 0.3)  # and some of the far ones
+        if chosen.all():
+            continue
+        subset = [members[j] for j in np.flatnonzero(chosen)]
+        target = subset[0] if len(subset) == 1 else shapely.GeometryCollection(subset)
+        assert shapely.distance(segments[i], target) == whole[i], (i, target.wkt, geometry.wkt)
+
+
+@settings(max_examples=25, deadline=None)
+@given(parts=_PARTS, polygons_only=st.booleans(), seed=st.integers(0, 999))
+def test_random_maps_keep_every_promise(parts, polygons_only, seed):
+    """On random maps of separate parts, planning ticks anywhere: the row minima, the
+    values a verdict can depend on, the verdicts and the costs are the exact computation's."""
+    geometry = _random_map(parts, 0.0, polygons_only)
+    index = static_index(geometry)
+    assert index is not None
+    rng = np.random.default_rng(seed)
+    for context in _random_ticks(geometry, 3, rng, region=(-0.5, 10.5, -0.5, 7.5)):
+        exact = context.static_sweep_distance
+        for t in (-math.inf, 0.0, 0.3):
+            _check_bounded(static_map.static_sweep_distance(_fresh(context), t), exact, t)
+        _check_components(context, exact, 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(parts=_PARTS, polygons_only=st.booleans())
+def test_each_box_names_the_parts_it_covers(parts, polygons_only):
+    """Every part a box's ``nearby`` geometry leaves out lies inside the other boxes (so
+    their bound bounds its distance), and ``nearby`` keeps the geometry's order."""
+    geometry = _random_map(parts, 0.0, polygons_only)
+    index = static_index(geometry)
+    members = list(shapely.get_parts(geometry))
+    for b, (nearby, partial) in enumerate(zip(index.nearby, index.partial, strict=True)):
+        if not partial:
+            assert nearby is geometry
+            continue
+        own = [nearby] if nearby.geom_type != "GeometryCollection" else list(shapely.get_parts(nearby))
+        assert 0 < len(own) < len(members)
+        place = -1  # own is a subsequence of the members (maps may repeat a part)
+        for g in own:
+            place = next(j for j in range(place + 1, len(members)) if members[j].equals_exact(g, 0.0))
+        others = shapely.union_all([shapely.box(*box) for i, box in enumerate(index.boxes) if i != b])
+        for j, m in enumerate(members):
+            if not any(m.equals_exact(g, 0.0) for g in own):
+                assert others.buffer(1e-9 * (1 + index.scale)).covers(m), (b, j)
+
+
+def test_the_corridor_measures_most_steps_against_one_wall(corridor, monkeypatch):
+    """The corridor's walls are 3.1 m apart: a measured step a verdict cannot depend on is,
+    unless it stands still, nearest one wall by far and measured against that wall only."""
+    registry, scenario = corridor
+    whole = []
+    measure = static_map._measure
+
+    def counting(geometry, segments, radius_m):  # against the whole geometry, repeats measured once
+        whole.append(len(segments))
+        return measure(geometry, segments, radius_m)
+
+    monkeypatch.setattr(static_map, "_measure", counting)
+    _, _, captured = _episode(registry, scenario, "enhanced_map", monkeypatch, reference=False)
+    ticks = {id(context): context for context, _, _ in captured}
+    measured = sum(int(vars(c)[static_map._TICK_KEY].exact.sum()) for c in ticks.values())
+    assert 0 < sum(whole) < 0.25 * measured  # the rest against one wall
