@@ -13,6 +13,7 @@ from typing import Literal
 
 import numpy as np
 
+from navkit import kernels
 from navkit.plugin import (
     CandidateEvaluation,
     Fallback,
@@ -139,11 +140,18 @@ def control_effort(context: TickContext) -> np.ndarray:
     at most 2 for one that changes both v and omega as fast as the robot can at every step."""
     limits = context.limits
     current = np.array([context.state.v, context.state.omega])
+    dt = np.diff(np.concatenate([[0.0], context.time_axis]))[:, None]
+    bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt  # (H, 2)
+    if kernels.selected_kernel() == "numba":
+        from navkit.kernels.mppi import squared_change_per_step  # noqa: PLC0415 (optional: navkit[fast], numba)
+
+        # The same (K, H) squared changes, to the bit, without the (K, H, 2) temporaries; numpy's mean.
+        return squared_change_per_step(np.ascontiguousarray(context.controls, dtype=float), current, bound).mean(
+            axis=1
+        )
     steps = np.diff(
         np.concatenate([np.broadcast_to(current, (context.controls.shape[0], 1, 2)), context.controls], axis=1), axis=1
     )
-    dt = np.diff(np.concatenate([[0.0], context.time_axis]))[:, None]
-    bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt  # (H, 2)
     return ((steps / bound) ** 2).sum(axis=2).mean(axis=1)
 
 

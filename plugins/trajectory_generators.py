@@ -21,6 +21,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from navkit import kernels
 from navkit.plugin import (
     MAX_CANDIDATES,
     DynamicWindow,
@@ -228,6 +229,16 @@ class DWAResolution(_HeldCommandWindow):
         return constant_batch(request, np.column_stack([vv.ravel(), ww.ravel()]), window, self.integration)
 
 
+def acceleration_bounds(request: TrajectoryRequest) -> NDArray[np.float64]:
+    """(H, 2) the most v [m/s] and omega [rad/s] may change at each step of a control
+    sequence under the acceleration limits: over one control period for the first command,
+    from the current velocity; over the rollout step after that."""
+    limits = request.limits
+    dt = np.diff(np.concatenate([[0.0], request.time_axis]))
+    dt[0] = request.control_period_s
+    return np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt[:, None]
+
+
 def feasible_controls(
     wanted: NDArray[np.float64], request: TrajectoryRequest, window: DynamicWindow
 ) -> NDArray[np.float64]:
@@ -242,9 +253,7 @@ def feasible_controls(
     already lies in, unless the robot started outside its limits).
     """
     limits, state = request.limits, request.state
-    dt = np.diff(np.concatenate([[0.0], request.time_axis]))
-    dt[0] = request.control_period_s
-    bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt[:, None]  # (H, 2)
+    bound = acceleration_bounds(request)
     current = np.array([state.v, state.omega])
     steps = np.diff(np.concatenate([np.broadcast_to(current, (wanted.shape[0], 1, 2)), wanted], axis=1), axis=1)
     np.clip(steps, -bound, bound, out=steps)
@@ -291,6 +300,7 @@ class MPPISampler(TrajectoryGenerator):
     the step, then turns (Hahn 2025's Eq. 14); ``"turn_then_move"`` turns first, then moves along the new
     heading."""
     _rng: np.random.Generator = field(init=False, repr=False, compare=False)
+    _unit_noise: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not 1 <= self.samples <= MAX_CANDIDATES:
@@ -331,6 +341,7 @@ class MPPISampler(TrajectoryGenerator):
     def reset(self, seed: int | None = None) -> None:
         entropy = [self.seed] if seed is None else [self.seed, int(seed) % 2**63]
         object.__setattr__(self, "_rng", np.random.default_rng(np.random.SeedSequence(entropy)))
+        object.__setattr__(self, "_unit_noise", np.empty((0, 0, 2)))
 
     def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:
         window = dynamic_window(request, "acceleration")
@@ -338,12 +349,46 @@ class MPPISampler(TrajectoryGenerator):
         base = request.shifted_previous()
         if base is None:
             base = np.broadcast_to(np.array([request.state.v, request.state.omega]), (h, 2))
-        noise = self._rng.standard_normal((self.samples, h, 2)) * np.array([self.sigma_v, self.sigma_omega])
-        if self.keep_previous:
-            noise[0] = 0.0
-        controls = feasible_controls(base + noise, request, window)
-        trajectories = rollout_controls(request.state, controls, request.time_axis, self.integration)
+        sigma = np.array([self.sigma_v, self.sigma_omega])
+        if kernels.selected_kernel() == "numba":
+            controls, trajectories = self._compiled_rollouts(request, window, base, sigma)
+        else:
+            noise = self._rng.standard_normal((self.samples, h, 2)) * sigma
+            if self.keep_previous:
+                noise[0] = 0.0
+            controls = feasible_controls(base + noise, request, window)
+            trajectories = rollout_controls(request.state, controls, request.time_axis, self.integration)
         return TrajectoryBatch(controls[:, 0, :].copy(), controls, trajectories, window)
+
+    def _compiled_rollouts(
+        self, request: TrajectoryRequest, window: DynamicWindow, base: NDArray[np.float64], sigma: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The numpy path's controls (K, H, 2) and trajectories (K, H, 3), to the bit, from
+        the same draws of the stream, in one compiled pass (:mod:`navkit.kernels.mppi`)."""
+        from navkit.kernels.mppi import sampled_rollouts  # noqa: PLC0415 (optional: navkit[fast], numba)
+
+        h = request.time_axis.shape[0]
+        unit_noise = self._unit_noise
+        if unit_noise.shape != (self.samples, h, 2):
+            unit_noise = np.empty((self.samples, h, 2))
+            object.__setattr__(self, "_unit_noise", unit_noise)
+        self._rng.standard_normal(out=unit_noise)  # the draws of standard_normal((K, H, 2)), into a kept buffer
+        limits, state = request.limits, request.state
+        return sampled_rollouts(
+            unit_noise,
+            sigma,
+            self.keep_previous,
+            np.ascontiguousarray(base, dtype=float),
+            np.array([state.v, state.omega]),
+            acceleration_bounds(request),
+            float(limits.v_min),
+            float(limits.v_max),
+            float(limits.omega_max),
+            np.array([window.v_low, window.v_high, window.omega_low, window.omega_high], dtype=float),
+            np.array([state.x, state.y, state.theta], dtype=float),
+            np.diff(np.concatenate([[0.0], request.time_axis])),
+            self.integration == "move_then_turn",
+        )
 
 
 @hookimpl

@@ -156,3 +156,19 @@ def test_when_every_sample_is_rejected_it_escapes_as_dwa_does_and_says_so():
     assert selection.fallback == "escape" and selection.index == k - 1
     assert tuple(selection.command) == tuple(context.candidates[k - 1])
     assert "escaping" in selection.fallback_reason
+
+
+def test_the_nav2_sized_preset_is_enhanced_mppi_on_nav2s_time_axis():
+    # Nav2's MPPI defaults: batch_size 1000, time_steps 56, model_dt 0.05 s. Everything else
+    # (noise, selector, prediction, constraint, terms and weights) is enhanced_mppi's.
+    from navkit.assembly.composition import read_composition
+
+    mppi, nav2 = (read_composition(name).table for name in ("enhanced_mppi", "enhanced_mppi_nav2"))
+    assert nav2.pop("trajectories") == {**mppi.pop("trajectories"), "horizon_s": 2.8, "step_s": 0.05}
+    assert nav2.pop("description") != mppi.pop("description")
+    assert nav2 == mppi
+    planner = navkit.build_local_planner("enhanced_mppi_nav2")
+    assert planner.time_axis.shape == (56,)
+    np.testing.assert_allclose(planner.time_axis, 0.05 * np.arange(1, 57), rtol=0, atol=1e-12)
+    _, (decision,) = drive(planner, 1)
+    assert decision.explanation.controls.shape == (1000, 56, 2)

@@ -1,5 +1,5 @@
 """Properties of the planner over random ticks, for the paper's two presets, their MPPI
-counterparts and enhanced_contingency (as shipped, and guarding every obstacle's reachable
+counterparts (enhanced_mppi also at Nav2's size) and enhanced_contingency (as shipped, and guarding every obstacle's reachable
 disc: tests/enhanced_contingency_guard_all.toml): commands stay in the
 dynamic window and the robot's limits, are never NaN, are deterministic; costs stay in
 their ranges; a fallback runs exactly when nothing is admissible."""
@@ -21,6 +21,7 @@ PRESETS = (
     "enhanced",
     "conventional_mppi",
     "enhanced_mppi",
+    pytest.param("enhanced_mppi_nav2", marks=pytest.mark.slow),  # 56 steps: about 2 s a test
     "enhanced_contingency",
     str(Path(__file__).with_name("enhanced_contingency_guard_all.toml")),
 )
