@@ -13,7 +13,6 @@ from typing import Literal
 
 import numpy as np
 
-from navkit import kernels
 from navkit.plugin import (
     CandidateEvaluation,
     Fallback,
@@ -22,6 +21,7 @@ from navkit.plugin import (
     Selector,
     TickContext,
     choose,
+    compiled_mppi,
     fallback_selection,
     hookimpl,
 )
@@ -142,13 +142,11 @@ def control_effort(context: TickContext) -> np.ndarray:
     current = np.array([context.state.v, context.state.omega])
     dt = np.diff(np.concatenate([[0.0], context.time_axis]))[:, None]
     bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt  # (H, 2)
-    if kernels.selected_kernel() == "numba":
-        from navkit.kernels.mppi import squared_change_per_step  # noqa: PLC0415 (optional: navkit[fast], numba)
-
+    compiled = compiled_mppi()
+    if compiled is not None:
         # The same (K, H) squared changes, to the bit, without the (K, H, 2) temporaries; numpy's mean.
-        return squared_change_per_step(np.ascontiguousarray(context.controls, dtype=float), current, bound).mean(
-            axis=1
-        )
+        controls = np.ascontiguousarray(context.controls, dtype=float)
+        return compiled.squared_change_per_step(controls, current, bound).mean(axis=1)
     steps = np.diff(
         np.concatenate([np.broadcast_to(current, (context.controls.shape[0], 1, 2)), context.controls], axis=1), axis=1
     )

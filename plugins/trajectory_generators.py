@@ -15,13 +15,13 @@ holds is sampled.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from navkit import kernels
 from navkit.plugin import (
     MAX_CANDIDATES,
     DynamicWindow,
@@ -31,6 +31,7 @@ from navkit.plugin import (
     TrajectoryGenerator,
     TrajectoryRequest,
     check_candidate_steps,
+    compiled_mppi,
     hookimpl,
     rollout,
     rollout_controls,
@@ -255,9 +256,12 @@ def feasible_controls(
     limits, state = request.limits, request.state
     bound = acceleration_bounds(request)
     current = np.array([state.v, state.omega])
-    steps = np.diff(np.concatenate([np.broadcast_to(current, (wanted.shape[0], 1, 2)), wanted], axis=1), axis=1)
-    np.clip(steps, -bound, bound, out=steps)
-    controls = current + np.cumsum(steps, axis=1)
+    controls = np.empty_like(wanted, dtype=float)  # each step's change, then their sum: the sequences
+    np.subtract(wanted[:, :1], current, out=controls[:, :1])
+    np.subtract(wanted[:, 1:], wanted[:, :-1], out=controls[:, 1:])
+    np.clip(controls, -bound, bound, out=controls)
+    np.cumsum(controls, axis=1, out=controls)
+    controls += current
     np.clip(controls[..., 0], limits.v_min, limits.v_max, out=controls[..., 0])
     np.clip(controls[..., 1], -limits.omega_max, limits.omega_max, out=controls[..., 1])
     np.clip(controls[:, 0, 0], window.v_low, window.v_high, out=controls[:, 0, 0])
@@ -350,32 +354,41 @@ class MPPISampler(TrajectoryGenerator):
         if base is None:
             base = np.broadcast_to(np.array([request.state.v, request.state.omega]), (h, 2))
         sigma = np.array([self.sigma_v, self.sigma_omega])
-        if kernels.selected_kernel() == "numba":
-            controls, trajectories = self._compiled_rollouts(request, window, base, sigma)
+        compiled = compiled_mppi()
+        if compiled is not None:
+            controls, trajectories = self._compiled_rollouts(compiled.sampled_rollouts, request, window, base, sigma)
         else:
-            noise = self._rng.standard_normal((self.samples, h, 2)) * sigma
+            wanted = self._draws(h)
+            wanted *= sigma
             if self.keep_previous:
-                noise[0] = 0.0
-            controls = feasible_controls(base + noise, request, window)
+                wanted[0] = 0.0
+            wanted += base
+            controls = feasible_controls(wanted, request, window)
             trajectories = rollout_controls(request.state, controls, request.time_axis, self.integration)
         return TrajectoryBatch(controls[:, 0, :].copy(), controls, trajectories, window)
 
+    def _draws(self, h: int) -> NDArray[np.float64]:
+        """(K, H, 2) the tick's standard normal draws, those of ``standard_normal((K, H, 2))``,
+        in a buffer the sampler keeps from tick to tick (overwritten by the next call)."""
+        if self._unit_noise.shape != (self.samples, h, 2):
+            object.__setattr__(self, "_unit_noise", np.empty((self.samples, h, 2)))
+        self._rng.standard_normal(out=self._unit_noise)
+        return self._unit_noise
+
     def _compiled_rollouts(
-        self, request: TrajectoryRequest, window: DynamicWindow, base: NDArray[np.float64], sigma: NDArray[np.float64]
+        self,
+        sampled_rollouts: Callable[..., tuple[NDArray[np.float64], NDArray[np.float64]]],
+        request: TrajectoryRequest,
+        window: DynamicWindow,
+        base: NDArray[np.float64],
+        sigma: NDArray[np.float64],
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The numpy path's controls (K, H, 2) and trajectories (K, H, 3), to the bit, from
-        the same draws of the stream, in one compiled pass (:mod:`navkit.kernels.mppi`)."""
-        from navkit.kernels.mppi import sampled_rollouts  # noqa: PLC0415 (optional: navkit[fast], numba)
-
-        h = request.time_axis.shape[0]
-        unit_noise = self._unit_noise
-        if unit_noise.shape != (self.samples, h, 2):
-            unit_noise = np.empty((self.samples, h, 2))
-            object.__setattr__(self, "_unit_noise", unit_noise)
-        self._rng.standard_normal(out=unit_noise)  # the draws of standard_normal((K, H, 2)), into a kept buffer
+        the same draws of the stream, in one compiled pass (``sampled_rollouts`` of
+        :mod:`navkit.kernels.mppi`)."""
         limits, state = request.limits, request.state
         return sampled_rollouts(
-            unit_noise,
+            self._draws(request.time_axis.shape[0]),
             sigma,
             self.keep_previous,
             np.ascontiguousarray(base, dtype=float),

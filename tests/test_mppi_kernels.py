@@ -69,7 +69,9 @@ states = st.builds(
     integration=st.sampled_from(["move_then_turn", "turn_then_move"]),
     previous=st.sampled_from([None, "shifted", "interpolated"]),
 )
-def test_the_compiled_sampler_gives_the_numpy_bits(state, horizon, samples, sigma, keep_previous, integration, previous):
+def test_the_compiled_sampler_gives_the_numpy_bits(
+    state, horizon, samples, sigma, keep_previous, integration, previous
+):
     needs_numba()
     axis = rollout_time_axis(*horizon)
     h = axis.shape[0]
@@ -173,7 +175,8 @@ def test_the_compiled_kernels_are_loaded_only_where_used():
 import sys, numpy as np, navkit, navkit.kernels as kernels
 def tick(preset):
     planner = navkit.build_local_planner(preset)
-    planner.plan(navkit.RobotState(0, 0, 0, 0.3, 0), (5.0, 0.0), navkit.observations(np.array([[2.0, 0.5]]), 0.3, time_s=0.0))
+    seen = navkit.observations(np.array([[2.0, 0.5]]), 0.3, time_s=0.0)
+    planner.plan(navkit.RobotState(0, 0, 0, 0.3, 0), (5.0, 0.0), seen)
 kernels.use_kernel("numba"); tick("enhanced"); print("mppi" if "navkit.kernels.mppi" in sys.modules else "-")
 kernels.use_kernel("numpy"); tick("enhanced_mppi"); print("mppi" if "navkit.kernels.mppi" in sys.modules else "-")
 kernels.use_kernel("numba"); tick("enhanced_mppi"); print("mppi" if "navkit.kernels.mppi" in sys.modules else "-")

@@ -1,8 +1,9 @@
 """Properties of the planner over random ticks, for the paper's two presets, their MPPI
-counterparts (enhanced_mppi also at Nav2's size) and enhanced_contingency (as shipped, and guarding every obstacle's reachable
-disc: tests/enhanced_contingency_guard_all.toml): commands stay in the
-dynamic window and the robot's limits, are never NaN, are deterministic; costs stay in
-their ranges; a fallback runs exactly when nothing is admissible."""
+counterparts (enhanced_mppi also at Nav2's size) and enhanced_contingency (as shipped,
+and guarding every obstacle's reachable disc: tests/enhanced_contingency_guard_all.toml):
+commands stay in the dynamic window and the robot's limits, are never NaN, are
+deterministic; costs stay in their ranges; a fallback runs exactly when nothing is
+admissible."""
 
 from __future__ import annotations
 

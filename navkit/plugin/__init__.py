@@ -22,7 +22,8 @@ The modules: :mod:`~navkit.plugin.components` (the base classes and their size l
 :mod:`~navkit.plugin.explanation`, :mod:`~navkit.plugin.fallback`,
 :mod:`~navkit.plugin.contingency`, :mod:`~navkit.plugin.robot`,
 :mod:`~navkit.plugin.obstacles`, :mod:`~navkit.plugin.angles`,
-:mod:`~navkit.plugin.window`, :mod:`~navkit.plugin.rollout`, and
+:mod:`~navkit.plugin.window`, :mod:`~navkit.plugin.rollout`,
+:mod:`~navkit.plugin.mppi_kernels` (the compiled kernels of the built-in MPPI), and
 :mod:`~navkit.plugin.contracts`, the rules every component's output must keep, which the
 local planner checks each tick and the conformance suite checks once.
 """
@@ -66,6 +67,7 @@ from navkit.plugin.explanation import (
 )
 from navkit.plugin.fallback import Fallback, choose, fallback_selection
 from navkit.plugin.markers import PROJECT_NAME, hookimpl
+from navkit.plugin.mppi_kernels import compiled_mppi
 from navkit.plugin.obstacles import ObstacleObservations, Prediction
 from navkit.plugin.robot import RobotLimits, RobotState
 from navkit.plugin.rollout import (
@@ -115,6 +117,7 @@ __all__ = [
     "check_obstacle_speed",
     "check_prediction_widening",
     "choose",
+    "compiled_mppi",
     "fallback_selection",
     "hookimpl",
     "judge",
