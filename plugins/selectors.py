@@ -146,7 +146,9 @@ def control_effort(context: TickContext) -> np.ndarray:
     if compiled is not None:
         # The same (K, H) squared changes, to the bit, without the (K, H, 2) temporaries; numpy's mean.
         controls = np.ascontiguousarray(context.controls, dtype=float)
-        return compiled.squared_change_per_step(controls, current, bound).mean(axis=1)
+        squared = np.empty(controls.shape[:2])
+        compiled.squared_change_per_step(controls, current, bound, squared)
+        return squared.mean(axis=1)
     steps = np.diff(
         np.concatenate([np.broadcast_to(current, (context.controls.shape[0], 1, 2)), context.controls], axis=1), axis=1
     )

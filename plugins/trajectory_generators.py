@@ -315,6 +315,7 @@ class MPPISampler(TrajectoryGenerator):
                 raise ValueError(f"{key} must be a finite number >= 0, found {value!r}")
         if self.seed < 0:
             raise ValueError(f"seed must be a whole number >= 0, found {self.seed!r}")
+        object.__setattr__(self, "_unit_noise", np.empty((0, 0, 2)))  # scratch for the draws (_draws)
         self.reset()
 
     def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
@@ -345,7 +346,6 @@ class MPPISampler(TrajectoryGenerator):
     def reset(self, seed: int | None = None) -> None:
         entropy = [self.seed] if seed is None else [self.seed, int(seed) % 2**63]
         object.__setattr__(self, "_rng", np.random.default_rng(np.random.SeedSequence(entropy)))
-        object.__setattr__(self, "_unit_noise", np.empty((0, 0, 2)))
 
     def generate(self, request: TrajectoryRequest) -> TrajectoryBatch:
         window = dynamic_window(request, "acceleration")
@@ -377,7 +377,7 @@ class MPPISampler(TrajectoryGenerator):
 
     def _compiled_rollouts(
         self,
-        sampled_rollouts: Callable[..., tuple[NDArray[np.float64], NDArray[np.float64]]],
+        sampled_rollouts: Callable[..., None],
         request: TrajectoryRequest,
         window: DynamicWindow,
         base: NDArray[np.float64],
@@ -387,8 +387,10 @@ class MPPISampler(TrajectoryGenerator):
         the same draws of the stream, in one compiled pass (``sampled_rollouts`` of
         :mod:`navkit.kernels.mppi`)."""
         limits, state = request.limits, request.state
-        return sampled_rollouts(
-            self._draws(request.time_axis.shape[0]),
+        h = request.time_axis.shape[0]
+        controls, trajectories = np.empty((self.samples, h, 2)), np.empty((self.samples, h, 3))
+        sampled_rollouts(
+            self._draws(h),
             sigma,
             self.keep_previous,
             np.ascontiguousarray(base, dtype=float),
@@ -401,7 +403,10 @@ class MPPISampler(TrajectoryGenerator):
             np.array([state.x, state.y, state.theta], dtype=float),
             np.diff(np.concatenate([[0.0], request.time_axis])),
             self.integration == "move_then_turn",
+            controls,
+            trajectories,
         )
+        return controls, trajectories
 
 
 @hookimpl

@@ -52,10 +52,14 @@ def sampled_rollouts(
     start,
     step_s,
     move_then_turn,
+    controls,
+    trajectories,
 ):  # pragma: no cover - compiled
-    """Control sequences (K, H, 2) [v m/s, omega rad/s] and their rollouts (K, H, 3)
-    [x m, y m, theta rad] of ``mppi_sampler``, as ``feasible_controls`` then
-    ``rollout_controls`` give them.
+    """Fill ``controls`` (K, H, 2) [v m/s, omega rad/s] with the control sequences of
+    ``mppi_sampler`` and ``trajectories`` (K, H, 3) [x m, y m, theta rad] with their
+    rollouts, as ``feasible_controls`` then ``rollout_controls`` give them. (The caller
+    allocates both: arrays numpy allocated are read faster by the stages after the
+    generator than arrays allocated here.)
 
     unit_noise: (K, H, 2) standard normal draws, scaled by ``sigma`` (2,) [m/s, rad/s];
     sample 0 gets none when ``keep_previous``. base: (H, 2) the sequence sampled around.
@@ -66,8 +70,6 @@ def sampled_rollouts(
     each rollout step's duration [s]. move_then_turn: Hahn 2025's Eq. 14 (else turn first).
     """
     k, h = unit_noise.shape[0], unit_noise.shape[1]
-    controls = np.empty((k, h, 2))
-    trajectories = np.empty((k, h, 3))
     limit_low = np.array([v_min, -omega_max])
     limit_high = np.array([v_max, omega_max])
     wanted_before = np.empty(2)
@@ -103,17 +105,15 @@ def sampled_rollouts(
             trajectories[c, s, 1] = start[1] + moved_y
             trajectories[c, s, 2] = theta_end
             theta_before = theta_end
-    return controls, trajectories
 
 
 @njit(cache=True, fastmath=False, nogil=True)
-def squared_change_per_step(controls, current, bound):  # pragma: no cover - compiled
-    """(K, H) each step's squared change of command, summed over v and omega, each in
-    units of ``bound`` (H, 2), the most the acceleration limits allow over that step, from
-    ``current`` (2,) the velocity now before the first: ``control_effort``'s sum over its
-    last axis, before the mean over steps."""
+def squared_change_per_step(controls, current, bound, out):  # pragma: no cover - compiled
+    """Fill ``out`` (K, H) with each step's squared change of command, summed over v and
+    omega, each in units of ``bound`` (H, 2), the most the acceleration limits allow over
+    that step, from ``current`` (2,) the velocity now before the first:
+    ``control_effort``'s sum over its last axis, before the mean over steps."""
     k, h = controls.shape[0], controls.shape[1]
-    out = np.empty((k, h))
     for c in range(k):
         for s in range(h):
             total = 0.0
@@ -123,4 +123,3 @@ def squared_change_per_step(controls, current, bound):  # pragma: no cover - com
                 square = ratio * ratio
                 total = square if a == 0 else total + square
             out[c, s] = total
-    return out
