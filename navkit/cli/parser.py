@@ -291,7 +291,8 @@ def _add_benchmark(sub: Any, common: argparse.ArgumentParser) -> None:
         "--kernel",
         choices=["numpy", "numba"],
         default=None,
-        help="nearest-obstacle kernel (default: NAVKIT_KERNEL, else numba where navkit[fast] is installed, else numpy)",
+        help="nearest-obstacle and MPPI kernels "
+        "(default: NAVKIT_KERNEL, else numba where navkit[fast] is installed, else numpy)",
     )
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(command_function="cmd_benchmark")
