@@ -278,7 +278,9 @@ class MPPISampler(TrajectoryGenerator):
     current velocity held, at an episode's first tick), plus Gaussian noise on (v, omega)
     at every step, made feasible (:func:`feasible_controls`: acceleration limits at every
     step, then the speed and turn-rate limits) and rolled out. The window is always the
-    one the acceleration limits reach.
+    one the acceleration limits reach. Under the compiled kernel the last two are one
+    compiled loop (:mod:`navkit.kernels.mppi`, through :func:`navkit.plugin.compiled_mppi`)
+    that gives the same bits.
     """
 
     name = "mppi_sampler"

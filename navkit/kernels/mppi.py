@@ -7,10 +7,9 @@ replace (``feasible_controls`` and ``rollout_controls``, ``control_effort``).
 Every value is computed by the same float64 operations in the same order as the numpy
 path, so the two give the same bits: clips as ``np.clip`` (a NaN kept; a value equal to a
 bound replaced by an array's bound, kept against a scalar one, which decides the sign of a
-zero), sums over steps in step
-order as ``np.cumsum``, ``cos`` and ``sin`` from the C library as numpy's. Built without
-fast-math, so nothing is fused or reordered; ``tests/test_mppi_kernels.py`` checks both
-against the numpy path, bit for bit.
+zero), sums over steps in step order as ``np.cumsum``, ``cos`` and ``sin`` from the C
+library as numpy's. Built without fast-math, so nothing is fused or reordered;
+``tests/test_mppi_kernels.py`` checks both against the numpy path, bit for bit.
 """
 
 from __future__ import annotations
@@ -57,9 +56,8 @@ def sampled_rollouts(
 ):  # pragma: no cover - compiled
     """Fill ``controls`` (K, H, 2) [v m/s, omega rad/s] with the control sequences of
     ``mppi_sampler`` and ``trajectories`` (K, H, 3) [x m, y m, theta rad] with their
-    rollouts, as ``feasible_controls`` then ``rollout_controls`` give them. (The caller
-    allocates both: arrays numpy allocated are read faster by the stages after the
-    generator than arrays allocated here.)
+    rollouts, as ``feasible_controls`` then ``rollout_controls`` give them. The caller
+    allocates both, as numpy arrays that own their memory, like every other stage's.
 
     unit_noise: (K, H, 2) standard normal draws, scaled by ``sigma`` (2,) [m/s, rad/s];
     sample 0 gets none when ``keep_previous``. base: (H, 2) the sequence sampled around.
