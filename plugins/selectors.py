@@ -21,6 +21,7 @@ from navkit.plugin import (
     Selector,
     TickContext,
     choose,
+    compiled_mppi,
     fallback_selection,
     hookimpl,
 )
@@ -140,11 +141,18 @@ def control_effort(context: TickContext) -> np.ndarray:
     at most 2 for one that changes both v and omega as fast as the robot can at every step."""
     limits = context.limits
     current = np.array([context.state.v, context.state.omega])
+    dt = np.diff(np.concatenate([[0.0], context.time_axis]))[:, None]
+    bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt  # (H, 2)
+    compiled = compiled_mppi()
+    if compiled is not None:
+        # The same (K, H) squared changes, to the bit, without the (K, H, 2) temporaries; numpy's mean.
+        controls = np.ascontiguousarray(context.controls, dtype=float)
+        squared = np.empty(controls.shape[:2])
+        compiled.squared_change_per_step(controls, current, bound, squared)
+        return squared.mean(axis=1)
     steps = np.diff(
         np.concatenate([np.broadcast_to(current, (context.controls.shape[0], 1, 2)), context.controls], axis=1), axis=1
     )
-    dt = np.diff(np.concatenate([[0.0], context.time_axis]))[:, None]
-    bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt  # (H, 2)
     return ((steps / bound) ** 2).sum(axis=2).mean(axis=1)
 
 

@@ -15,6 +15,7 @@ holds is sampled.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -30,6 +31,7 @@ from navkit.plugin import (
     TrajectoryGenerator,
     TrajectoryRequest,
     check_candidate_steps,
+    compiled_mppi,
     hookimpl,
     rollout,
     rollout_controls,
@@ -229,6 +231,16 @@ class DWAResolution(_HeldCommandWindow):
         return constant_batch(request, np.column_stack([vv.ravel(), ww.ravel()]), window, self.integration)
 
 
+def acceleration_bounds(request: TrajectoryRequest) -> NDArray[np.float64]:
+    """(H, 2) the most v [m/s] and omega [rad/s] may change at each step of a control
+    sequence under the acceleration limits: over one control period for the first command,
+    from the current velocity; over the rollout step after that."""
+    limits = request.limits
+    dt = np.diff(np.concatenate([[0.0], request.time_axis]))
+    dt[0] = request.control_period_s
+    return np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt[:, None]
+
+
 def feasible_controls(
     wanted: NDArray[np.float64], request: TrajectoryRequest, window: DynamicWindow
 ) -> NDArray[np.float64]:
@@ -243,13 +255,14 @@ def feasible_controls(
     already lies in, unless the robot started outside its limits).
     """
     limits, state = request.limits, request.state
-    dt = np.diff(np.concatenate([[0.0], request.time_axis]))
-    dt[0] = request.control_period_s
-    bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt[:, None]  # (H, 2)
+    bound = acceleration_bounds(request)
     current = np.array([state.v, state.omega])
-    steps = np.diff(np.concatenate([np.broadcast_to(current, (wanted.shape[0], 1, 2)), wanted], axis=1), axis=1)
-    np.clip(steps, -bound, bound, out=steps)
-    controls = current + np.cumsum(steps, axis=1)
+    controls = np.empty_like(wanted, dtype=float)  # each step's change, then their sum: the sequences
+    np.subtract(wanted[:, :1], current, out=controls[:, :1])
+    np.subtract(wanted[:, 1:], wanted[:, :-1], out=controls[:, 1:])
+    np.clip(controls, -bound, bound, out=controls)
+    np.cumsum(controls, axis=1, out=controls)
+    controls += current
     np.clip(controls[..., 0], limits.v_min, limits.v_max, out=controls[..., 0])
     np.clip(controls[..., 1], -limits.omega_max, limits.omega_max, out=controls[..., 1])
     np.clip(controls[:, 0, 0], window.v_low, window.v_high, out=controls[:, 0, 0])
@@ -266,7 +279,9 @@ class MPPISampler(TrajectoryGenerator):
     current velocity held, at an episode's first tick), plus Gaussian noise on (v, omega)
     at every step, made feasible (:func:`feasible_controls`: acceleration limits at every
     step, then the speed and turn-rate limits) and rolled out. The window is always the
-    one the acceleration limits reach.
+    one the acceleration limits reach. Under the compiled kernel the last two are one
+    compiled loop (:mod:`navkit.kernels.mppi`, through :func:`navkit.plugin.compiled_mppi`)
+    that gives the same bits.
     """
 
     name = "mppi_sampler"
@@ -292,6 +307,7 @@ class MPPISampler(TrajectoryGenerator):
     the step, then turns (Hahn 2025's Eq. 14); ``"turn_then_move"`` turns first, then moves along the new
     heading."""
     _rng: np.random.Generator = field(init=False, repr=False, compare=False)
+    _unit_noise: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not 1 <= self.samples <= MAX_CANDIDATES:
@@ -302,6 +318,7 @@ class MPPISampler(TrajectoryGenerator):
                 raise ValueError(f"{key} must be a finite number >= 0, found {value!r}")
         if self.seed < 0:
             raise ValueError(f"seed must be a whole number >= 0, found {self.seed!r}")
+        object.__setattr__(self, "_unit_noise", np.empty((0, 0, 2)))  # scratch for the draws (_draws)
         self.reset()
 
     def check(self, limits: RobotLimits, control_period_s: float, time_axis: NDArray[np.float64]) -> None:
@@ -339,12 +356,60 @@ class MPPISampler(TrajectoryGenerator):
         base = request.shifted_previous()
         if base is None:
             base = np.broadcast_to(np.array([request.state.v, request.state.omega]), (h, 2))
-        noise = self._rng.standard_normal((self.samples, h, 2)) * np.array([self.sigma_v, self.sigma_omega])
-        if self.keep_previous:
-            noise[0] = 0.0
-        controls = feasible_controls(base + noise, request, window)
-        trajectories = rollout_controls(request.state, controls, request.time_axis, self.integration)
+        sigma = np.array([self.sigma_v, self.sigma_omega])
+        compiled = compiled_mppi()
+        if compiled is not None:
+            controls, trajectories = self._compiled_rollouts(compiled.sampled_rollouts, request, window, base, sigma)
+        else:
+            wanted = self._draws(h)
+            wanted *= sigma
+            if self.keep_previous:
+                wanted[0] = 0.0
+            wanted += base
+            controls = feasible_controls(wanted, request, window)
+            trajectories = rollout_controls(request.state, controls, request.time_axis, self.integration)
         return TrajectoryBatch(controls[:, 0, :].copy(), controls, trajectories, window)
+
+    def _draws(self, h: int) -> NDArray[np.float64]:
+        """(K, H, 2) the tick's standard normal draws, those of ``standard_normal((K, H, 2))``,
+        in a buffer the sampler keeps from tick to tick (overwritten by the next call)."""
+        if self._unit_noise.shape != (self.samples, h, 2):
+            object.__setattr__(self, "_unit_noise", np.empty((self.samples, h, 2)))
+        self._rng.standard_normal(out=self._unit_noise)
+        return self._unit_noise
+
+    def _compiled_rollouts(
+        self,
+        sampled_rollouts: Callable[..., None],
+        request: TrajectoryRequest,
+        window: DynamicWindow,
+        base: NDArray[np.float64],
+        sigma: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The numpy path's controls (K, H, 2) and trajectories (K, H, 3), to the bit, from
+        the same draws of the stream, in one compiled pass (``sampled_rollouts`` of
+        :mod:`navkit.kernels.mppi`)."""
+        limits, state = request.limits, request.state
+        h = request.time_axis.shape[0]
+        controls, trajectories = np.empty((self.samples, h, 2)), np.empty((self.samples, h, 3))
+        sampled_rollouts(
+            self._draws(h),
+            sigma,
+            self.keep_previous,
+            np.ascontiguousarray(base, dtype=float),
+            np.array([state.v, state.omega]),
+            acceleration_bounds(request),
+            float(limits.v_min),
+            float(limits.v_max),
+            float(limits.omega_max),
+            np.array([window.v_low, window.v_high, window.omega_low, window.omega_high], dtype=float),
+            np.array([state.x, state.y, state.theta], dtype=float),
+            np.diff(np.concatenate([[0.0], request.time_axis])),
+            self.integration == "move_then_turn",
+            controls,
+            trajectories,
+        )
+        return controls, trajectories
 
 
 @hookimpl
