@@ -2,6 +2,10 @@
 obstacle) pairs that no risk rule or count cone can match, are left out of a tick's
 computation without changing one bit of what it decides.
 
+The exact closest approach of a step is computed only where it may be the least over
+obstacles, and predicted positions that are the current ones (a static predictor's) are
+measured once: neither changes a bit either.
+
 Each test compares the pruned computation with the straightforward one over full arrays
 (tests/reference_tick.py) on random ticks: obstacles near and far, the presets' grid and
 wide random control sequences, with and without a covariance. Other tests check that the
@@ -13,6 +17,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from reference_tick import (
     SETTINGS,
     full,
@@ -26,6 +32,7 @@ from reference_tick import (
 import navkit
 import navkit.kernels
 import navkit.plugin.context
+from navkit.kernels import centre_distance, sweep_block
 from navkit.plugin.context import FINAL_PAIRS_FROM_OBSTACLES
 from navkit_builtins.constraints import CollisionConstraint, PredictedCollisionConstraint
 from navkit_builtins.cost_terms import (
@@ -158,7 +165,119 @@ def test_an_obstacle_that_is_nearest_somewhere_is_kept_however_far():
         assert twin.obstacles_that_may_be_nearest("current").tolist() == [0, 1] and np.all(rows == 0)
 
 
-PRESETS = ["conventional", "enhanced", "enhanced_safe", "enhanced_mppi"]
+def still_context(rng: np.random.Generator, n: int, spread_m: float) -> navkit.TickContext:
+    """A random tick whose prediction holds every obstacle where it is now, as the
+    ``static`` predictor's does."""
+    base = random_context(rng, n, covariance=False, spread_m=spread_m)
+    return navkit.testing.make_context(
+        state=base.state, obstacle_positions=base.obstacles.positions, obstacle_radii=base.obstacles.radii
+    )
+
+
+UNWIDENED = [s for s in SETTINGS if s["positions"] == "predicted" and not {"inflation_sigmas", "growth"} & s.keys()]
+
+
+@pytest.mark.parametrize("n", [12, 400])
+def test_a_prediction_that_holds_still_is_measured_once_as_the_current_positions(n):
+    rng = np.random.default_rng(500 + n)
+    for spread in (4.0, 15.0):
+        context = still_context(rng, n, spread)
+        for setting in UNWIDENED:
+            nearest, rows = context.nearest_obstacle(**setting, rows=True)
+            expected, d = full(context, **setting)  # the predicted positions' own (K, H, N) arrays
+            assert np.array_equal(nearest, expected) and np.array_equal(rows, np.argmin(d, axis=2)), setting
+            current = context.nearest_obstacle(**{**setting, "positions": "current"}, rows=True)
+            assert nearest is current[0] and rows is current[1], setting  # one pass, not two
+
+
+def test_a_prediction_that_moves_by_one_ulp_is_measured_on_its_own():
+    rng = np.random.default_rng(3)
+    base = still_context(rng, 40, 4.0)
+    predicted = np.array(base.prediction.positions)
+    predicted[7, -1, 0] = np.nextafter(predicted[7, -1, 0], np.inf)
+    context = navkit.testing.make_context(
+        state=base.state,
+        obstacle_positions=base.obstacles.positions,
+        obstacle_radii=base.obstacles.radii,
+        predicted_positions=predicted,
+    )
+    for setting in UNWIDENED:
+        nearest, rows = context.nearest_obstacle(**setting, rows=True)
+        expected, d = full(context, **setting)
+        assert np.array_equal(nearest, expected) and np.array_equal(rows, np.argmin(d, axis=2)), setting
+        assert nearest is not context.nearest_obstacle(**{**setting, "positions": "current"})[0], setting
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    seed=st.integers(0, 999),
+    k=st.integers(1, 8),
+    h=st.integers(1, 8),
+    n=st.integers(1, 40),
+    spread=st.sampled_from([0.5, 1.5, 4.0]),
+    robot_step=st.sampled_from([0.1, 0.3, 1.0]),
+    obstacle_step=st.sampled_from([0.0, 0.2, 1.0]),
+    twins=st.booleans(),
+    widening=st.integers(0, 2),
+)
+def test_the_least_swept_distance_and_its_row_do_not_depend_on_which_approaches_are_exact(
+    seed, k, h, n, spread, robot_step, obstacle_step, twins, widening
+):
+    # Random rollouts and obstacle paths that take random steps (up to robot_step and
+    # obstacle_step metres: long steps cross, and come nearer between their ends than at
+    # either), twin obstacles for ties, 0-2 widening terms: the least over obstacles of the
+    # swept distances less the widening, and its first row, are the same bits whether
+    # every approach below SWEEP_EXACT_BELOW_M is exact or only those that may be the least.
+    rng = np.random.default_rng(seed)
+    here = rng.uniform(-1, 1, 2)
+    robot = here + np.cumsum(rng.uniform(-robot_step, robot_step, (k, h, 2)) / np.sqrt(2), axis=1)
+    trajectories = np.concatenate([robot, np.zeros((k, h, 1))], axis=2)
+    now = here + rng.uniform(-spread, spread, (n, 2))
+    path = now[:, None, :] + np.cumsum(rng.uniform(-obstacle_step, obstacle_step, (n, h, 2)) / np.sqrt(2), axis=1)
+    contact = rng.uniform(0.2, 0.6, n)
+    if twins and n > 1:
+        now[1], path[1], contact[1] = now[0], path[0], contact[0]
+    steps = np.diff(np.concatenate([here[None, None, :].repeat(k, 0), robot], axis=1), axis=1)
+    obstacle_steps = np.diff(np.concatenate([now[:, None, :], path], axis=1), axis=1)
+    half_step = 0.5 * (np.hypot(*np.moveaxis(steps, -1, 0)).max() + np.hypot(*np.moveaxis(obstacle_steps, -1, 0)).max())
+    terms = [rng.uniform(0.0, 0.5, (h, n)) for _ in range(widening)]
+    sampled = centre_distance(trajectories, path[:, None, :, 0], path[:, None, :, 1]) - contact
+    every = sweep_block(sampled, trajectories, here, now, path, contact, half_step)
+    least = sweep_block(sampled, trajectories, here, now, path, contact, half_step, least_only=terms)
+    for term in terms:
+        every, least = every - term, least - term
+    assert np.array_equal(least.min(axis=2), every.min(axis=2))
+    assert np.array_equal(np.argmin(least, axis=2), np.argmin(every, axis=2))
+
+
+def test_approaches_that_cannot_be_the_least_are_not_computed():
+    # 400 obstacles within 4 m of the robot (6 a square metre): at each step tens of them
+    # pass within a metre, where every approach is computed exactly, and several come
+    # nearer between the step's ends than at either; but only the nearest few can be the
+    # least, and the others keep the lesser of the two ends.
+    context = random_context(np.random.default_rng(5), 400, covariance=False, spread_m=4.0)
+    path = context.prediction.positions
+    sampled = context.distance_to_predicted
+    here, now, contact = context.state.position, context.obstacles.positions, context.contact_distance
+    args = (sampled, context.trajectories, here, now, path, contact, context._half_step(path))
+    every, least = sweep_block(*args), sweep_block(*args, least_only=[])
+    start = np.hypot(*(here - now).T) - contact
+    ends = np.minimum(np.concatenate([np.broadcast_to(start, (sampled.shape[0], 1, 400)), sampled[:, :-1]], 1), sampled)
+    closer = every != ends  # where an exact approach comes out nearer than either end
+    assert closer.sum() > 5 * context.candidates.shape[0] * 20  # more than 5 a step
+    assert np.count_nonzero(least != ends) < 0.1 * closer.sum()
+    assert np.array_equal(least[least != ends], every[least != ends])
+
+
+PRESETS = [
+    "conventional",
+    "conventional_map",
+    "conventional_mppi",
+    "enhanced",
+    "enhanced_map",
+    "enhanced_mppi",
+    "enhanced_safe",
+]
 
 
 @pytest.mark.parametrize("preset", PRESETS)
@@ -169,6 +288,9 @@ def test_whole_ticks_decide_as_without_pruning(preset, registry, monkeypatch):
     def unpruned(self, positions, **kwargs):
         return np.arange(len(self.obstacles))
 
+    def every_approach(*args, least_only=None, **kwargs):
+        return sweep_block(*args, **kwargs)
+
     def run(pruned: bool) -> list:
         rng = np.random.default_rng(11)
         planner = navkit.build_local_planner(preset, registry=registry)
@@ -177,6 +299,10 @@ def test_whole_ticks_decide_as_without_pruning(preset, registry, monkeypatch):
             if not pruned:
                 patch.setattr(navkit.plugin.context.TickContext, "obstacles_that_may_be_nearest", unpruned)
                 patch.setattr(navkit.plugin.context, "FINAL_PAIRS_FROM_OBSTACLES", 10**9)
+                patch.setattr(navkit.kernels, "sweep_block", every_approach)
+                patch.setattr(
+                    navkit.plugin.context.TickContext, "_prediction_holds_still", property(lambda self: False)
+                )
             for i in range(16):
                 n = (12, 150)[i % 2]
                 planner.reset(seed=i)

@@ -24,6 +24,7 @@ kernels existed, so results did not change with them.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,20 @@ SWEEP_EXACT_BELOW_M = 1.0
 
 #: The implementations of :func:`nearest_pass`.
 KERNELS = ("numpy", "numba")
+
+#: Rounding margin [m] of exact pruning (:func:`may_be_least`): far above float64
+#: rounding at any arena size, far below any distance that matters.
+PRUNE_SLACK_M = 1e-6
+
+
+def may_be_least(lower: NDArray[np.float64], least_upper: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Whether a distance known to be at least ``lower`` [m] may be the least of its set, or
+    tied with it, when some member of the set is at most ``least_upper`` [m] (broadcast
+    against each other): the rule of every exact pruning (here and in
+    :mod:`navkit.plugin.pruning`), with :data:`PRUNE_SLACK_M` on each side for rounding.
+    A distance for which it is False is greater than the set's least, whatever its value."""
+    may: NDArray[np.bool_] = lower - PRUNE_SLACK_M <= least_upper + PRUNE_SLACK_M
+    return may
 
 
 def centre_distance(trajectories: NDArray, obstacle_x: NDArray, obstacle_y: NDArray) -> NDArray:
@@ -66,6 +81,7 @@ def sweep_block(
     contact: NDArray[np.float64],
     half_step: float,
     exact_below_m: float = SWEEP_EXACT_BELOW_M,
+    least_only: Sequence[NDArray[np.float64]] | None = None,
 ) -> NDArray[np.float64]:
     """The swept surface distances (b, H, N) [m] of the candidates whose rollouts are
     ``trajectories`` (b, H, 2 or 3: x, y first), from their sampled surface distances
@@ -74,14 +90,29 @@ def sweep_block(
     here: (2,) the robot's position now; obstacle_now (N, 2), obstacle_path (N, H, 2) and
     contact (N,) the obstacles' positions now, at each rollout instant and their contact
     distances [m]. half_step: half the largest relative displacement of robot and obstacle
-    in one step [m]."""
+    in one step [m].
+
+    least_only: for a caller that reads only the least over obstacles, less the widening
+    terms given (each (H, N) [m], possibly none), and which obstacle it belongs to. Then
+    the exact approach is computed only where it may be that least (:func:`may_be_least`:
+    at least the lesser end less ``half_step`` less the widening, against the least over
+    obstacles of the lesser end less the widening); elsewhere the lesser end stays, larger
+    than the least either way, so the least and its first row are the same bits."""
     b, h, n = sampled.shape
     start = start_distance(here, obstacle_now, contact)
     before = np.concatenate([np.broadcast_to(start, (b, 1, n)), sampled[:, :-1, :]], axis=1)
     lesser = np.minimum(before, sampled)
     # Within a step every point lies within half the relative displacement of an end, so
     # steps whose ends are both far cannot come closer than exact_below_m.
-    kk, hh, nn = np.nonzero(lesser - half_step < exact_below_m)
+    lower = lesser - half_step
+    exact = lower < exact_below_m
+    if least_only is not None:
+        upper = lesser
+        for term in least_only:
+            upper = upper - term
+            lower = lower - term
+        exact &= may_be_least(lower, upper.min(axis=2, keepdims=True))
+    kk, hh, nn = np.nonzero(exact)
     if kk.size:
         robot_end = trajectories[kk, hh, :2]
         robot_start = np.where((hh > 0)[:, None], trajectories[kk, np.maximum(hh - 1, 0), :2], here)
@@ -125,7 +156,7 @@ def _numpy_pass(
         if sampled:
             least_sampled[first : first + block] = d.min(axis=2)
         if between_steps:
-            d = sweep_block(d, rollouts, here, obstacle_now, path, contact, half_step)
+            d = sweep_block(d, rollouts, here, obstacle_now, path, contact, half_step, least_only=terms)
         for term in terms:
             d = d - term
         if rows:

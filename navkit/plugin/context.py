@@ -324,7 +324,8 @@ class TickContext:
         :func:`navkit.kernels.nearest_pass` (numpy, or the compiled kernel of
         ``navkit[fast]`` where it is installed; both give the same bits). Results are cached
         per argument set, and read-only; a between-steps pass caches the sampled surface
-        minimum of the same positions too.
+        minimum of the same positions too, and predicted positions that are the current
+        ones bit for bit (a ``static`` predictor's) are measured once, as the current ones.
         """
         key = (positions, measure, between_steps, float(inflation_sigmas), float(growth), float(growth_max_m))
         cache: dict[
@@ -342,6 +343,9 @@ class TickContext:
             raise ValueError(
                 "nearest_obstacle: between_steps needs measure='surface'; widening needs positions='predicted'"
             )
+        if positions == "predicted" and not widening and self._prediction_holds_still:
+            # The same positions, so the same bits: one pass serves both.
+            return self.nearest_obstacle("current", measure=measure, between_steps=between_steps, rows=rows)
         k, h = self.candidates.shape[0], self.time_axis.shape[0]
         n = len(self.obstacles)
         sampled_key = (positions, "surface", False, 0.0, 0.0, 1.0)
@@ -387,6 +391,15 @@ class TickContext:
         if keep_sampled:
             cache[sampled_key] = (_read_only(sampled), None)
         return result
+
+    @cached_property
+    def _prediction_holds_still(self) -> bool:
+        """Whether every predicted position is its obstacle's current position, bit for bit
+        (a ``static`` predictor's): then distances to the predicted positions are those to
+        the current ones, and :meth:`nearest_obstacle` measures them once."""
+        predicted = np.ascontiguousarray(self.prediction.positions, dtype=float)
+        held = np.ascontiguousarray(np.broadcast_to(self.obstacles.positions[:, None, :], predicted.shape), dtype=float)
+        return bool(np.array_equal(predicted.view(np.uint64), held.view(np.uint64)))
 
     def _obstacle_path(self, positions: Literal["current", "predicted"]) -> NDArray[np.float64]:
         """(N, H, 2) where each obstacle is at each rollout instant: its current position

@@ -17,9 +17,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-#: Rounding margin [m] of :meth:`TickContext.obstacles_that_may_be_nearest`: far above
-#: float64 rounding at any arena size, far below any distance that matters.
-PRUNE_SLACK_M = 1e-6
+from navkit.kernels import PRUNE_SLACK_M, may_be_least
+
 #: Candidates per group, taken by final heading, in :meth:`TickContext.final_pairs`.
 FINAL_GROUP = 16
 #: Elements of one block of (group, obstacle) temporaries in :func:`final_groups`.
@@ -32,7 +31,7 @@ FinalBounds = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64
 def dominated_nowhere(lower: NDArray[np.float64], upper: NDArray[np.float64]) -> NDArray[np.bool_]:
     """(N,) whether obstacle n, with bounds lower <= distance <= upper (N, H) at each step, may
     be the nearest at some step: its lower bound reaches the least upper bound there."""
-    may_be_nearest: NDArray[np.bool_] = (lower - PRUNE_SLACK_M <= upper.min(axis=0) + PRUNE_SLACK_M).any(axis=1)
+    may_be_nearest: NDArray[np.bool_] = np.asarray(may_be_least(lower, upper.min(axis=0)).any(axis=1))
     return may_be_nearest
 
 
