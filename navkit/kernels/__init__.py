@@ -47,7 +47,7 @@ def may_be_least(lower: NDArray[np.float64], least_upper: NDArray[np.float64]) -
     against each other): the rule of every exact pruning (here and in
     :mod:`navkit.plugin.pruning`), with :data:`PRUNE_SLACK_M` on each side for rounding.
     A distance for which it is False is greater than the set's least, whatever its value."""
-    may: NDArray[np.bool_] = lower - PRUNE_SLACK_M <= least_upper + PRUNE_SLACK_M
+    may: NDArray[np.bool_] = lower <= least_upper + 2 * PRUNE_SLACK_M  # one pass over ``lower``
     return may
 
 
@@ -70,6 +70,17 @@ def centre_distance(trajectories: NDArray, obstacle_x: NDArray, obstacle_y: NDAr
 def start_distance(here: NDArray, obstacle_now: NDArray, contact: NDArray) -> NDArray:
     """(N,) surface distance [m] from the robot's position now (2,) to each obstacle now (N, 2)."""
     return np.hypot(here[0] - obstacle_now[:, 0], here[1] - obstacle_now[:, 1]) - contact
+
+
+def _nonzero(mask: NDArray[np.bool_]) -> tuple[NDArray[np.intp], ...]:
+    """The indices of ``mask``'s (b, H, N) True elements, as np.nonzero's but in no
+    particular order: found over its memory in the order it is laid out, obstacle-major
+    (N, b, H) where it is (several times faster than np.nonzero over the strided view)."""
+    major = np.moveaxis(mask, 2, 0)
+    if not major.flags.c_contiguous:
+        return np.nonzero(mask)
+    nn, kk, hh = np.unravel_index(np.flatnonzero(major), major.shape)
+    return kk, hh, nn
 
 
 def sweep_block(
@@ -100,8 +111,11 @@ def sweep_block(
     than the least either way, so the least and its first row are the same bits."""
     b, h, n = sampled.shape
     start = start_distance(here, obstacle_now, contact)
-    before = np.concatenate([np.broadcast_to(start, (b, 1, n)), sampled[:, :-1, :]], axis=1)
-    lesser = np.minimum(before, sampled)
+    # The lesser of each step's ends (the start, or the step before, and its own), in
+    # sampled's memory layout (obstacle-major from centre_distance).
+    lesser = np.empty_like(sampled)
+    np.minimum(np.broadcast_to(start, (b, n)), sampled[:, 0], out=lesser[:, 0])
+    np.minimum(sampled[:, :-1], sampled[:, 1:], out=lesser[:, 1:])
     # Within a step every point lies within half the relative displacement of an end, so
     # steps whose ends are both far cannot come closer than exact_below_m.
     lower = lesser - half_step
@@ -112,7 +126,7 @@ def sweep_block(
             upper = upper - term
             lower = lower - term
         exact &= may_be_least(lower, upper.min(axis=2, keepdims=True))
-    kk, hh, nn = np.nonzero(exact)
+    kk, hh, nn = _nonzero(exact)
     if kk.size:
         robot_end = trajectories[kk, hh, :2]
         robot_start = np.where((hh > 0)[:, None], trajectories[kk, np.maximum(hh - 1, 0), :2], here)
