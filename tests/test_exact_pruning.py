@@ -221,13 +221,15 @@ def test_a_prediction_that_moves_by_one_ulp_is_measured_on_its_own():
     widening=st.integers(0, 2),
 )
 def test_the_least_swept_distance_and_its_row_do_not_depend_on_which_approaches_are_exact(
-    seed, k, h, n, spread, robot_step, obstacle_step, twins, widening
+    seed, k, h, n, spread, robot_step, obstacle_step, twins, widening, monkeypatch
 ):
     # Random rollouts and obstacle paths that take random steps (up to robot_step and
     # obstacle_step metres: long steps cross, and come nearer between their ends than at
     # either), twin obstacles for ties, 0-2 widening terms: the least over obstacles of the
     # swept distances less the widening, and its first row, are the same bits whether
-    # every approach below SWEEP_EXACT_BELOW_M is exact or only those that may be the least.
+    # every approach below SWEEP_EXACT_BELOW_M is exact or only those that may be the least
+    # (bounded however few there are).
+    monkeypatch.setattr(navkit.kernels, "LEAST_ONLY_FROM_APPROACHES_PER_STEP", -1)
     rng = np.random.default_rng(seed)
     here = rng.uniform(-1, 1, 2)
     robot = here + np.cumsum(rng.uniform(-robot_step, robot_step, (k, h, 2)) / np.sqrt(2), axis=1)

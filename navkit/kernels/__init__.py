@@ -36,6 +36,11 @@ SWEEP_EXACT_BELOW_M = 1.0
 #: The implementations of :func:`nearest_pass`.
 KERNELS = ("numpy", "numba")
 
+#: :func:`sweep_block` with ``least_only`` bounds which exact approaches may be the least
+#: only where a block has more than this many to compute per candidate and step (below,
+#: the bound costs more than it saves; the results are the same either way).
+LEAST_ONLY_FROM_APPROACHES_PER_STEP = 1
+
 #: Rounding margin [m] of exact pruning (:func:`may_be_least`): far above float64
 #: rounding at any arena size, far below any distance that matters.
 PRUNE_SLACK_M = 1e-6
@@ -105,7 +110,8 @@ def sweep_block(
 
     least_only: for a caller that reads only the least over obstacles, less the widening
     terms given (each (H, N) [m], possibly none), and which obstacle it belongs to. Then
-    the exact approach is computed only where it may be that least (:func:`may_be_least`:
+    (where there are more than :data:`LEAST_ONLY_FROM_APPROACHES_PER_STEP` to compute per
+    candidate and step) the exact approach is computed only where it may be that least (:func:`may_be_least`:
     at least the lesser end less ``half_step`` less the widening, against the least over
     obstacles of the lesser end less the widening); elsewhere the lesser end stays, larger
     than the least either way, so the least and its first row are the same bits."""
@@ -120,7 +126,9 @@ def sweep_block(
     # steps whose ends are both far cannot come closer than exact_below_m.
     lower = lesser - half_step
     exact = lower < exact_below_m
-    if least_only is not None:
+    # The bound costs three passes over the block: worth it only where there are more
+    # approaches to skip than LEAST_ONLY_FROM_APPROACHES_PER_STEP a candidate and step.
+    if least_only is not None and np.count_nonzero(exact) > LEAST_ONLY_FROM_APPROACHES_PER_STEP * b * h:
         upper = lesser
         for term in least_only:
             upper = upper - term
