@@ -24,6 +24,7 @@ kernels existed, so results did not change with them.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,25 @@ SWEEP_EXACT_BELOW_M = 1.0
 
 #: The implementations of :func:`nearest_pass`.
 KERNELS = ("numpy", "numba")
+
+#: :func:`sweep_block` with ``least_only`` bounds which exact approaches may be the least
+#: only where a block has more than this many to compute per candidate and step (below,
+#: the bound costs more than it saves; the results are the same either way).
+LEAST_ONLY_FROM_APPROACHES_PER_STEP = 1
+
+#: Rounding margin [m] of exact pruning (:func:`may_be_least`): far above float64
+#: rounding at any arena size, far below any distance that matters.
+PRUNE_SLACK_M = 1e-6
+
+
+def may_be_least(lower: NDArray[np.float64], least_upper: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Whether a distance known to be at least ``lower`` [m] may be the least of its set, or
+    tied with it, when some member of the set is at most ``least_upper`` [m] (broadcast
+    against each other): the rule of every exact pruning (here and in
+    :mod:`navkit.plugin.pruning`), with :data:`PRUNE_SLACK_M` on each side for rounding.
+    A distance for which it is False is greater than the set's least, whatever its value."""
+    may: NDArray[np.bool_] = lower <= least_upper + 2 * PRUNE_SLACK_M  # one pass over ``lower``
+    return may
 
 
 def centre_distance(trajectories: NDArray, obstacle_x: NDArray, obstacle_y: NDArray) -> NDArray:
@@ -57,6 +77,17 @@ def start_distance(here: NDArray, obstacle_now: NDArray, contact: NDArray) -> ND
     return np.hypot(here[0] - obstacle_now[:, 0], here[1] - obstacle_now[:, 1]) - contact
 
 
+def _nonzero(mask: NDArray[np.bool_]) -> tuple[NDArray[np.intp], ...]:
+    """The indices of ``mask``'s (b, H, N) True elements, as np.nonzero's but in no
+    particular order: found over its memory in the order it is laid out, obstacle-major
+    (N, b, H) where it is (several times faster than np.nonzero over the strided view)."""
+    major = np.moveaxis(mask, 2, 0)
+    if not major.flags.c_contiguous:
+        return np.nonzero(mask)
+    nn, kk, hh = np.unravel_index(np.flatnonzero(major), major.shape)
+    return kk, hh, nn
+
+
 def sweep_block(
     sampled: NDArray[np.float64],
     trajectories: NDArray[np.float64],
@@ -66,6 +97,7 @@ def sweep_block(
     contact: NDArray[np.float64],
     half_step: float,
     exact_below_m: float = SWEEP_EXACT_BELOW_M,
+    least_only: Sequence[NDArray[np.float64]] | None = None,
 ) -> NDArray[np.float64]:
     """The swept surface distances (b, H, N) [m] of the candidates whose rollouts are
     ``trajectories`` (b, H, 2 or 3: x, y first), from their sampled surface distances
@@ -74,14 +106,35 @@ def sweep_block(
     here: (2,) the robot's position now; obstacle_now (N, 2), obstacle_path (N, H, 2) and
     contact (N,) the obstacles' positions now, at each rollout instant and their contact
     distances [m]. half_step: half the largest relative displacement of robot and obstacle
-    in one step [m]."""
+    in one step [m].
+
+    least_only: for a caller that reads only the least over obstacles, less the widening
+    terms given (each (H, N) [m], possibly none), and which obstacle it belongs to. Then
+    (where there are more than :data:`LEAST_ONLY_FROM_APPROACHES_PER_STEP` to compute per
+    candidate and step) the exact approach is computed only where it may be that least (:func:`may_be_least`:
+    at least the lesser end less ``half_step`` less the widening, against the least over
+    obstacles of the lesser end less the widening); elsewhere the lesser end stays, larger
+    than the least either way, so the least and its first row are the same bits."""
     b, h, n = sampled.shape
     start = start_distance(here, obstacle_now, contact)
-    before = np.concatenate([np.broadcast_to(start, (b, 1, n)), sampled[:, :-1, :]], axis=1)
-    lesser = np.minimum(before, sampled)
+    # The lesser of each step's ends (the start, or the step before, and its own), in
+    # sampled's memory layout (obstacle-major from centre_distance).
+    lesser = np.empty_like(sampled)
+    np.minimum(np.broadcast_to(start, (b, n)), sampled[:, 0], out=lesser[:, 0])
+    np.minimum(sampled[:, :-1], sampled[:, 1:], out=lesser[:, 1:])
     # Within a step every point lies within half the relative displacement of an end, so
     # steps whose ends are both far cannot come closer than exact_below_m.
-    kk, hh, nn = np.nonzero(lesser - half_step < exact_below_m)
+    lower = lesser - half_step
+    exact = lower < exact_below_m
+    # The bound costs three passes over the block: worth it only where there are more
+    # approaches to skip than LEAST_ONLY_FROM_APPROACHES_PER_STEP a candidate and step.
+    if least_only is not None and np.count_nonzero(exact) > LEAST_ONLY_FROM_APPROACHES_PER_STEP * b * h:
+        upper = lesser
+        for term in least_only:
+            upper = upper - term
+            lower = lower - term
+        exact &= may_be_least(lower, upper.min(axis=2, keepdims=True))
+    kk, hh, nn = _nonzero(exact)
     if kk.size:
         robot_end = trajectories[kk, hh, :2]
         robot_start = np.where((hh > 0)[:, None], trajectories[kk, np.maximum(hh - 1, 0), :2], here)
@@ -125,7 +178,7 @@ def _numpy_pass(
         if sampled:
             least_sampled[first : first + block] = d.min(axis=2)
         if between_steps:
-            d = sweep_block(d, rollouts, here, obstacle_now, path, contact, half_step)
+            d = sweep_block(d, rollouts, here, obstacle_now, path, contact, half_step, least_only=terms)
         for term in terms:
             d = d - term
         if rows:
