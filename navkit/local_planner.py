@@ -417,9 +417,7 @@ class LocalPlanner:
         return PluginError(f"{named.who} at t={now:.3f} s: {problem}")
 
     def _check_prediction(self, prediction: Any, tracked: Any, obstacles: ObstacleObservations, now: float) -> None:
-        problem = prediction_problem(
-            prediction, tracked, obstacles.ids, self.time_axis.shape[0], light=self._predictor.light
-        )
+        problem = prediction_problem(prediction, tracked, obstacles.ids, self.time_axis.shape[0])
         if problem is not None:
             raise self._fail(self._predictor, now, problem)
 

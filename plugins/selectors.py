@@ -20,6 +20,7 @@ from navkit.plugin import (
     Selection,
     Selector,
     TickContext,
+    acceleration_bounds,
     choose,
     compiled_mppi,
     fallback_selection,
@@ -136,13 +137,12 @@ def normalised_costs(evaluation: CandidateEvaluation, normalisation: str, everyw
 
 def control_effort(context: TickContext) -> np.ndarray:
     """(K,) mean squared change of command per step, each axis in units of the most the
-    acceleration limits allow over that step (the first step from the robot's current
-    velocity, over the rollout step): 0 for a candidate that holds the current velocity,
-    at most 2 for one that changes both v and omega as fast as the robot can at every step."""
-    limits = context.limits
+    acceleration limits allow over that step (:func:`navkit.plugin.acceleration_bounds`:
+    the first step from the robot's current velocity, over one control period): 0 for a
+    candidate that holds the current velocity, at most 2 for one that changes both v and
+    omega as fast as the robot can at every step."""
     current = np.array([context.state.v, context.state.omega])
-    dt = np.diff(np.concatenate([[0.0], context.time_axis]))[:, None]
-    bound = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt  # (H, 2)
+    bound = acceleration_bounds(context.limits, context.time_axis, context.control_period_s)  # (H, 2)
     compiled = compiled_mppi()
     if compiled is not None:
         # The same (K, H) squared changes, to the bit, without the (K, H, 2) temporaries; numpy's mean.

@@ -30,6 +30,7 @@ from navkit.plugin import (
     TrajectoryBatch,
     TrajectoryGenerator,
     TrajectoryRequest,
+    acceleration_bounds,
     check_candidate_steps,
     compiled_mppi,
     hookimpl,
@@ -231,16 +232,6 @@ class DWAResolution(_HeldCommandWindow):
         return constant_batch(request, np.column_stack([vv.ravel(), ww.ravel()]), window, self.integration)
 
 
-def acceleration_bounds(request: TrajectoryRequest) -> NDArray[np.float64]:
-    """(H, 2) the most v [m/s] and omega [rad/s] may change at each step of a control
-    sequence under the acceleration limits: over one control period for the first command,
-    from the current velocity; over the rollout step after that."""
-    limits = request.limits
-    dt = np.diff(np.concatenate([[0.0], request.time_axis]))
-    dt[0] = request.control_period_s
-    return np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt[:, None]
-
-
 def feasible_controls(
     wanted: NDArray[np.float64], request: TrajectoryRequest, window: DynamicWindow
 ) -> NDArray[np.float64]:
@@ -255,7 +246,7 @@ def feasible_controls(
     already lies in, unless the robot started outside its limits).
     """
     limits, state = request.limits, request.state
-    bound = acceleration_bounds(request)
+    bound = acceleration_bounds(request.limits, request.time_axis, request.control_period_s)
     current = np.array([state.v, state.omega])
     controls = np.empty_like(wanted, dtype=float)  # each step's change, then their sum: the sequences
     np.subtract(wanted[:, :1], current, out=controls[:, :1])
@@ -398,7 +389,7 @@ class MPPISampler(TrajectoryGenerator):
             self.keep_previous,
             np.ascontiguousarray(base, dtype=float),
             np.array([state.v, state.omega]),
-            acceleration_bounds(request),
+            acceleration_bounds(request.limits, request.time_axis, request.control_period_s),
             float(limits.v_min),
             float(limits.v_max),
             float(limits.omega_max),

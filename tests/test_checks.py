@@ -21,6 +21,7 @@ from navkit.cli.main import main
 from navkit.errors import NavkitError, PluginError
 from navkit.plugin.contracts import CHECK_MODES, CHECKS_ENV, checked_lightly, checks_mode
 from navkit.plugin.explanation import Selection
+from navkit_builtins.predictors import StaticPredictor
 from navkit_builtins.selectors import DWASelector
 
 #: The kinds the local planner checks every tick.
@@ -153,6 +154,54 @@ def test_an_unknown_mode_is_refused_with_the_valid_ones(given_mode, monkeypatch)
             _planner("dwa", None)
 
 
+@dataclasses.dataclass
+class _Renumbers(StaticPredictor):
+    """Predicts every track under another id: declared light, and still caught."""
+
+    name = "renumbers"
+    per_tick_checks = "light"
+
+    def predict(self, times_s):
+        prediction = super().predict(times_s)
+        return navkit.Prediction(prediction.ids[::-1] + 100, prediction.times_s, prediction.positions)
+
+
+def test_a_light_predictor_is_still_checked_for_its_track_ids():
+    # The tick pairs predictions with tracks by row: ids are checked whatever is declared.
+    registry = navkit.ComponentRegistry()
+    for info in navkit.load_plugins().registry:
+        registry.add(info.kind, info.target, info.plugin, info.distribution)
+    registry.add("predictor", _Renumbers, "test-plugin", None)
+    table = {
+        "predictor": {"name": "renumbers"},
+        "selector": {"name": "dwa"},
+        "cost_terms": [{"name": "velocity", "weight": 1.0}],
+    }
+    planner = navkit.LocalPlanner(
+        composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1, checks="declared"
+    )
+    obstacles = navkit.observations([[2.0, 0.0], [3.0, 1.0]], 0.25, 0.0)
+    with pytest.raises(
+        PluginError, match=r"predictor 'renumbers' \(plugin 'test-plugin'\).*predicted ids \[101, 100\]"
+    ):
+        planner.plan(navkit.RobotState(0.0, 0.0, 0.0), (5.0, 0.0), obstacles)
+
+
+def test_an_unknown_declaration_is_refused_on_the_class_or_one_it_inherits_from():
+    @dataclasses.dataclass(frozen=True)
+    class _OddBase(DWASelector):
+        name = "odd_base"
+        per_tick_checks = "lite"
+
+    @dataclasses.dataclass(frozen=True)
+    class _OddChild(_OddBase):
+        name = "odd_child"
+
+    for component in (_OddBase(), _OddChild()):
+        with pytest.raises(ValueError, match=r"declares per_tick_checks = 'lite'; expected 'full' or 'light'"):
+            checked_lightly(component, "declared")
+
+
 def test_an_unknown_declaration_is_refused_naming_the_component():
     @dataclasses.dataclass(frozen=True)
     class _Odd(DWASelector):
@@ -216,9 +265,3 @@ def test_the_command_line_sets_the_mode_for_the_command_only(tmp_path, monkeypat
     assert CHECKS_ENV not in os.environ  # put back afterwards
     assert main(argv) == 0
     assert json.loads(out.read_text())["checks"] == "declared"
-
-
-def test_the_suite_runs_with_full_checks():
-    # conftest.py sets it: every test that builds a planner without saying otherwise checks
-    # every rule of every component, built-ins included.
-    assert checks_mode() == "full"

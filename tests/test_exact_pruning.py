@@ -276,10 +276,20 @@ PRESETS = [
     "conventional_map",
     "conventional_mppi",
     "enhanced",
+    "enhanced_contingency",
     "enhanced_map",
     "enhanced_mppi",
+    "enhanced_mppi_contingency",
+    pytest.param("enhanced_mppi_nav2", marks=pytest.mark.slow),
     "enhanced_safe",
 ]
+
+
+def test_the_whole_tick_test_covers_every_preset_that_measures_distances():
+    from navkit.assembly.composition import preset_names
+
+    listed = {p if isinstance(p, str) else p.values[0] for p in PRESETS}
+    assert listed == set(preset_names()) - {"orca", "social_force"}
 
 
 @pytest.mark.parametrize("preset", PRESETS)

@@ -139,6 +139,25 @@ def test_control_effort_is_zero_for_holding_and_two_at_full_change_every_step():
     np.testing.assert_allclose(control_effort(context), [0.0, 2.0])
 
 
+def test_control_effort_counts_the_first_change_over_one_control_period_as_the_sampler_allows_it():
+    # Nav2's axis: 56 steps of 0.05 s, re-planned every 0.1 s. The sampler lets the first
+    # command change by the acceleration over one control period (1.5 m/s^2 x 0.1 s), the
+    # later ones over one step (x 0.05 s): a sequence at those bounds every step is the
+    # most effort there is, 2.
+    h, period, step = 56, 0.1, 0.05
+    change_v = np.r_[1.5 * period, np.full(h - 1, 1.5 * step)]
+    change_w = np.r_[3.0 * period, np.full(h - 1, 3.0 * step)] * np.where(np.arange(h) % 2 == 0, 1.0, -1.0)
+    controls = np.column_stack([np.cumsum(change_v), np.cumsum(change_w)])[None]
+    context = make_context(
+        controls=controls,
+        limits=navkit.RobotLimits(v_max=5.0, omega_max=1.0),
+        horizon_s=h * step,
+        step_s=step,
+        control_period_s=period,
+    )
+    np.testing.assert_allclose(control_effort(context), [2.0])
+
+
 def test_when_every_sample_is_rejected_it_escapes_as_dwa_does_and_says_so():
     context = make_context(obstacle_positions=[[0.3, 0.0]], obstacle_radii=0.3)
     k = context.candidates.shape[0]

@@ -379,7 +379,7 @@ def test_the_built_in_generators_declare_light_checks_and_pass_the_suite_that_al
     )
 
     for generator in (DWAGrid(), DWAResolution(), MPPISampler(samples=50)):
-        assert generator.per_tick_checks == "light"
+        assert vars(type(generator)).get("per_tick_checks") == "light"  # declared on its own class
         check_trajectory_generator_stays_within_limits(generator)
         check_trajectory_generator_moves_as_commanded(generator)
 

@@ -72,9 +72,11 @@ from navkit.plugin.obstacles import ObstacleObservations, Prediction
 from navkit.plugin.robot import RobotLimits, RobotState
 from navkit.plugin.rollout import (
     Integration,
+    acceleration_bounds,
     rollout,
     rollout_controls,
     rollout_time_axis,
+    step_durations,
 )
 from navkit.plugin.window import DynamicWindow
 
@@ -111,6 +113,7 @@ __all__ = [
     "TrajectoryBatch",
     "TrajectoryGenerator",
     "TrajectoryRequest",
+    "acceleration_bounds",
     "branch_step",
     "branched_controls",
     "check_candidate_steps",
@@ -124,5 +127,6 @@ __all__ = [
     "rollout",
     "rollout_controls",
     "rollout_time_axis",
+    "step_durations",
     "wrap_angle",
 ]

@@ -81,8 +81,9 @@ class Component(ABC):
     #: ``"light"``: only the output's types, shapes, dtypes and finiteness (and a
     #: generator's first commands against its window, which the tick relies on); the rules
     #: about values (a generator's limits, step lengths, turns and acceleration bounds; a
-    #: predictor's track order; a selector's fallback, braking and chosen candidate against
-    #: the admissible set) are left to the conformance suite. A class declares ``"light"``
+    #: selector's fallback, braking and chosen candidate against the admissible set) are
+    #: left to the conformance suite. (A predictor's track ids, which the tick pairs
+    #: predictions and tracks by, are checked in full whatever it declares.) A class declares ``"light"``
     #: to say that it passes ``navkit check-plugin`` (:mod:`navkit.testing.conformance`) in
     #: its own tests, as every navkit built-in does in ``tests/test_conformance.py``. The
     #: declaration counts only on the class that makes it (a subclass is checked fully

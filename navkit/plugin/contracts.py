@@ -61,11 +61,11 @@ def checked_lightly(component: Any, mode: str) -> bool:
     own class declares ``per_tick_checks = "light"`` and the mode is ``"declared"``. The
     declaration is not inherited: a subclass of a built-in is another component, checked
     fully until it declares that it passes the conformance suite itself. Raises ValueError
-    for a declaration other than :data:`PER_TICK_CHECKS`."""
-    declared = vars(type(component)).get("per_tick_checks", "full")
-    if declared not in PER_TICK_CHECKS:
-        raise ValueError(f"declares per_tick_checks = {declared!r}; expected 'full' or 'light'")
-    return mode == "declared" and declared == "light"
+    for a declaration other than :data:`PER_TICK_CHECKS`, on the class or one it inherits."""
+    for declared in (getattr(type(component), "per_tick_checks", "full"), vars(type(component)).get("per_tick_checks")):
+        if declared is not None and declared not in PER_TICK_CHECKS:
+            raise ValueError(f"declares per_tick_checks = {declared!r}; expected 'full' or 'light'")
+    return mode == "declared" and vars(type(component)).get("per_tick_checks") == "light"
 
 
 def first_index(mask: NDArray[np.bool_]) -> tuple[int, ...]:
@@ -228,25 +228,17 @@ def acceleration_problem(
     return None
 
 
-def prediction_problem(
-    prediction: Any, tracked: Any, observed_ids: NDArray[np.int64], steps: int, *, light: bool = False
-) -> str | None:
+def prediction_problem(prediction: Any, tracked: Any, observed_ids: NDArray[np.int64], steps: int) -> str | None:
     """The predictor's contract: ``tracked`` is an :class:`ObstacleObservations` whose ids
     begin with ``observed_ids`` in their order (coasted tracks follow), and ``prediction``
     a :class:`Prediction` of exactly the tracked ids over ``steps`` rollout steps (both
-    classes check their own shapes and finiteness). ``light``: only the types, and as many
-    predicted tracks as tracked ones over ``steps`` steps."""
+    classes check their own shapes and finiteness). Checked in full for every predictor,
+    light or not: the tick pairs predictions with tracks by their rows, and these few
+    comparisons over N ids are what makes that pairing right."""
     if not isinstance(tracked, ObstacleObservations):
         return f"tracked returned {type(tracked).__name__}, expected navkit ObstacleObservations"
     if not isinstance(prediction, Prediction):
         return f"predict returned {type(prediction).__name__}, expected a navkit Prediction"
-    if light:
-        if prediction.positions.shape[:2] != (tracked.ids.shape[0], steps):
-            return (
-                f"predicted {prediction.positions.shape[0]} tracks over {prediction.positions.shape[1]} steps; "
-                f"expected the {tracked.ids.shape[0]} tracked over {steps} steps"
-            )
-        return None
     n = len(observed_ids)
     if not np.array_equal(tracked.ids[:n], observed_ids):
         return (

@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from navkit.plugin.robot import RobotState
+from navkit.plugin.robot import RobotLimits, RobotState
 
 #: How one step of the discrete unicycle is integrated (see :func:`rollout_controls`).
 Integration = Literal["move_then_turn", "turn_then_move"]
@@ -26,6 +26,26 @@ def rollout_time_axis(horizon_s: float, step_s: float) -> NDArray[np.float64]:
     if steps < 1 or abs(steps * step_s - horizon_s) > 1e-9 * max(1.0, horizon_s):
         raise ValueError(f"horizon_s ({horizon_s}) must be a whole number of steps of {step_s} s")
     return step_s * np.arange(1, steps + 1, dtype=float)
+
+
+def step_durations(time_axis: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(H,) the duration [s] of each rollout step: from the previous instant of ``time_axis``
+    (0 for the first) to its own."""
+    return np.diff(np.concatenate([[0.0], time_axis]))
+
+
+def acceleration_bounds(
+    limits: RobotLimits, time_axis: NDArray[np.float64], control_period_s: float | None
+) -> NDArray[np.float64]:
+    """(H, 2) the most v [m/s] and omega [rad/s] a control sequence may change at each step
+    under the acceleration limits: over one control period [s] for the first command, from
+    the robot's current velocity (the first step's duration where ``control_period_s`` is
+    None), and over the rollout step after that."""
+    dt = step_durations(time_axis)
+    if control_period_s is not None:
+        dt[0] = control_period_s
+    bounds: NDArray[np.float64] = np.array([limits.linear_acceleration, limits.angular_acceleration]) * dt[:, None]
+    return bounds
 
 
 def _check_integration(integration: str) -> None:
