@@ -161,6 +161,7 @@ def test_mypy_strict_passes_on_everything_a_component_may_import(tmp_path):
 EXTRA_MODULES = {
     "fast": ("numba", "llvmlite"),
     "dask": ("dask", "distributed"),
+    "cluster": ("dask", "distributed", "dask_jobqueue"),
     "parquet": ("pyarrow",),
     "crowd": ("pysocialforce", "toml", "pyrvo", "rvo2", "irsim"),
     "gym": ("gymnasium",),

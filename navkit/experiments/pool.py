@@ -5,6 +5,7 @@ shared board.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import threading
@@ -167,6 +168,61 @@ def run_pool_once(
         pool.shutdown(wait=not any(p.is_alive() for p in workers), cancel_futures=True)
         raise
     pool.shutdown(wait=True)
+
+
+#: Seconds of work a task of several units (a sweep's episodes) aims at on a Dask cluster:
+#: long enough that what a task costs besides its episodes (sending it, its result back,
+#: the scheduler's bookkeeping, which on a LocalCluster runs on the workers' own cores) is
+#: small beside it; short enough that an interruption loses little (a task's episodes are
+#: saved when the whole task returns) and that the tasks spread evenly over the workers.
+TASK_TARGET_S = 2.0
+
+
+def task_sizes(unit_s: float, units: int, workers: int, *, target_s: float = TASK_TARGET_S) -> list[int]:
+    """How many units each task runs, in the order the tasks are handed out, for ``units``
+    units of about ``unit_s`` seconds each on ``workers`` workers (threads in all): each
+    task takes ``floor(target_s / unit_s)`` units (at least 1; all of them when
+    ``unit_s`` is 0), but never more than ``ceil(left / (2 * workers))`` of the ``left``
+    units not yet in a task, so the tasks shrink toward the end and the last ones, a unit
+    each, leave no worker idle for long while another finishes. The sizes sum to
+    ``units``; none for 0 units. Raises ValueError for a ``unit_s`` that is not a finite
+    number >= 0, ``units`` < 0, ``workers`` < 1 or ``target_s`` <= 0."""
+
+    if not (isinstance(unit_s, (int, float)) and math.isfinite(unit_s) and unit_s >= 0):
+        raise ValueError(f"unit_s: expected a finite number of seconds >= 0, found {unit_s!r}")
+    if units < 0:
+        raise ValueError(f"units: expected a whole number >= 0, found {units!r}")
+    if workers < 1:
+        raise ValueError(f"workers: expected a whole number >= 1, found {workers!r}")
+    if not target_s > 0:
+        raise ValueError(f"target_s: expected seconds > 0, found {target_s!r}")
+    by_time = units if unit_s == 0 else max(1, math.floor(target_s / unit_s))
+    sizes: list[int] = []
+    left = units
+    while left > 0:
+        size = max(1, min(by_time, math.ceil(left / (2 * workers))))
+        sizes.append(size)
+        left -= size
+    return sizes
+
+
+def run_group(
+    run: Callable[[Any], tuple[int, list]], group: Sequence[Any]
+) -> tuple[list[tuple[int, list, float]], Exception | None]:
+    """Run the tasks of ``group`` one after another in this process (``run(task)``: (key,
+    rows), as :func:`run_pool_once` takes). Returns ([(key, rows, seconds the task took)]
+    of every task that finished, in order, and the exception that stopped the group, or
+    None), so that what finished before an error is handed on before the error is raised."""
+
+    done: list[tuple[int, list, float]] = []
+    for task in group:
+        began = time.perf_counter()
+        try:
+            key, rows = run(task)
+        except Exception as exc:  # handed back with what finished; the caller raises it
+            return done, exc
+        done.append((key, rows, time.perf_counter() - began))
+    return done, None
 
 
 def default_jobs() -> int:

@@ -5,8 +5,10 @@ Dask cluster, resumable.
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 import logging
+import shlex
 import sys
 import time
 import warnings
@@ -18,7 +20,7 @@ from typing import Any
 import navkit
 from navkit.assembly.composition import composition_digest
 from navkit.assembly.registry import ComponentRegistry
-from navkit.experiments.pool import POOL_RESTARTS, run_in_workers
+from navkit.experiments.pool import POOL_RESTARTS, run_group, run_in_workers, task_sizes
 from navkit.experiments.provenance import run_inputs
 from navkit.experiments.runstore import RunStore, run_digest, took_over_text
 from navkit.experiments.sweep.report import (
@@ -124,15 +126,17 @@ def _execute(
     restarts: int = POOL_RESTARTS,
     budget: Any = None,
     episode_progress: Callable[[str, int, int], None] | None = None,
+    client: Any = None,
 ) -> None:
     """Run every task on the chosen executor, handing each result to ``finished``. budget:
     each episode's (:func:`run_episode_task`); episode_progress: the ticks of the episode
     running in this process, or of the one running longest in a local pool's workers (not
-    on Dask, whose ticks do not reach this process)."""
+    on Dask, whose ticks do not reach this process). client: a ``distributed.Client`` to
+    run on instead of ``scheduler``."""
 
     run = run_episode_task if budget is None else functools.partial(run_episode_task, budget=budget)
-    if scheduler is not None:
-        _run_on_dask(tasks, finished, scheduler=scheduler, jobs=jobs, identity_key=identity_key, run=run)
+    if scheduler is not None or client is not None:
+        _run_on_dask(tasks, finished, scheduler=scheduler, jobs=jobs, identity_key=identity_key, run=run, client=client)
         return
     if jobs == 1 or len(tasks) <= 1:
         for task in tasks:
@@ -179,47 +183,102 @@ def check_scheduler_address(scheduler: str) -> None:
         ) from None
 
 
+#: What a Dask worker process that runs episodes is started with (its nanny's
+#: ``pre-spawn-environ``): one malloc arena, and not Dask's own MALLOC_TRIM_THRESHOLD_.
+#: A Dask worker runs its tasks in a thread, and glibc gives each thread its own malloc
+#: arena, which made episodes about 20 % slower than in a main thread; one arena removes
+#: most of that. Dask's MALLOC_TRIM_THRESHOLD_ (64 KiB: memory handed back to the system at
+#: once) cost another 7 % on episodes, which allocate and free many small arrays every tick
+#: (docs/sensitivity.md, "Scaling"). None: the variable is not set.
+WORKER_PRE_SPAWN_ENVIRON: dict[str, int | None] = {"MALLOC_ARENA_MAX": 1, "MALLOC_TRIM_THRESHOLD_": None}
+
+
+def worker_dask_config() -> dict[str, Any]:
+    """The Dask configuration (dotted keys, for ``dask.config.set``) of the workers navkit's
+    LocalCluster starts: :data:`WORKER_PRE_SPAWN_ENVIRON` and the worker's statistical
+    profiler off (it samples the task's thread every 10 ms, under the GIL the episode needs)."""
+
+    config: dict[str, Any] = {
+        f"distributed.nanny.pre-spawn-environ.{name}": value for name, value in WORKER_PRE_SPAWN_ENVIRON.items()
+    }
+    config["distributed.worker.profile.enabled"] = False
+    return config
+
+
+def worker_environment() -> dict[str, str]:
+    """:func:`worker_dask_config` as the environment variables Dask reads when a process
+    starts (``DASK_...``), for the job script of a cluster's workers (dask-jobqueue's
+    ``job_script_prologue``, docs/sweeps.md, "On a SLURM or PBS cluster"). The nanny's
+    variables go as one table, since Dask lowercases the names of variables it reads."""
+
+    return {
+        # A Python literal, as Dask reads it: {"MALLOC_ARENA_MAX": 1, "MALLOC_TRIM_THRESHOLD_": None}.
+        "DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON": "{"
+        + ", ".join(f'"{name}": {value!r}' for name, value in WORKER_PRE_SPAWN_ENVIRON.items())
+        + "}",
+        "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False",
+    }
+
+
+def worker_job_script_prologue() -> list[str]:
+    """:func:`worker_environment` as the shell lines of a batch job's script that starts
+    Dask workers (``export NAME=VALUE``, the value quoted for the shell): dask-jobqueue's
+    ``job_script_prologue``."""
+
+    return [f"export {name}={shlex.quote(value)}" for name, value in worker_environment().items()]
+
+
+def local_cluster(workers: int) -> Any:
+    """The ``distributed.LocalCluster`` of ``--scheduler local``: ``workers`` worker
+    processes of one thread each, on loopback, no dashboard, started with
+    :func:`worker_dask_config`."""
+
+    import dask  # noqa: PLC0415 (optional: navkit[dask])
+    from distributed import LocalCluster  # noqa: PLC0415 (optional: navkit[dask])
+
+    # Set for the workers this cluster starts and those its nannies restart (the nannies
+    # read the environment and pass the configuration on when they are made).
+    with dask.config.set(worker_dask_config()), warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "Port 8787 is already in use": another cluster's
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+
+
+def _episodes_text(group: Sequence[Mapping[str, Any]]) -> str:
+    numbers = [t["episode"] for t in group]
+    return f"episode {numbers[0]}" if len(numbers) == 1 else f"episodes {', '.join(map(str, numbers))}"
+
+
 def _run_on_dask(
     tasks: Sequence[Mapping[str, Any]],
     finished: Callable[[int, list], None],
     *,
-    scheduler: str,
+    scheduler: str | None,
     jobs: int,
     identity_key: str,
     run: Callable[..., tuple[int, list]] = run_episode_task,
+    client: Any = None,
 ) -> None:
-    """Run the tasks on Dask: a LocalCluster of ``jobs`` single-threaded worker processes
-    on loopback for ``"local"``, else the scheduler at ``scheduler``. A lost worker's
-    episodes are run again elsewhere by Dask's scheduler."""
+    """Run the tasks on Dask: on ``client`` when given (it is neither started nor closed
+    here), else on a :func:`local_cluster` of ``jobs`` workers for ``"local"``, else on the
+    scheduler at ``scheduler``. The episodes go in groups (:func:`_run_grouped`). A lost
+    worker's groups are run again elsewhere by Dask's scheduler."""
     _require_dask()
-    import dask  # noqa: PLC0415 (optional: navkit[dask])
-    from distributed import Client, LocalCluster, as_completed  # noqa: PLC0415 (optional: navkit[dask])
+    from distributed import Client  # noqa: PLC0415 (optional: navkit[dask])
 
     cluster = None
+    own = client is None
     try:
-        if scheduler == "local":
-            # A Dask worker runs its tasks in a thread, and glibc gives each thread its own
-            # malloc arena, which made episodes about 20 % slower than in a main thread; one
-            # arena removes most of that. Dask's own MALLOC_TRIM_THRESHOLD_ (64 KiB: memory
-            # handed back to the system at once) cost another 7 % on episodes, which
-            # allocate and free many small arrays every tick (docs/sensitivity.md,
-            # "Scaling"). Set for the workers this cluster starts and those its nannies restart.
-            dask.config.set(
-                {
-                    "distributed.nanny.pre-spawn-environ.MALLOC_ARENA_MAX": 1,
-                    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-                }
-            )
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)  # "Port 8787 is already in use": another cluster's
-                cluster = LocalCluster(
-                    n_workers=jobs,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
+        if client is not None:
+            pass
+        elif scheduler == "local":
+            cluster = local_cluster(jobs)
             client = Client(cluster)
         else:
             try:
@@ -230,31 +289,82 @@ def _run_on_dask(
         if cluster is not None:
             cluster.close()
         raise
-    futures: list[Any] = []
+    futures: dict[Any, Sequence[Mapping[str, Any]]] = {}
     try:
-        keys = [f"navkit-episode-{identity_key}-{t['episode']}" for t in tasks]
-        futures = client.map(run, list(tasks), key=keys, pure=False)
-        for future in as_completed(futures):
-            try:
-                result = future.result()
-            except BudgetExceeded:  # the episode's, not the cluster's: it stops the sweep as it would locally
-                raise
-            except Exception as exc:  # the task catches an episode's errors: this is the cluster's
-                episode = keys.index(future.key) if future.key in keys else "?"
-                raise SweepError(
-                    f"the Dask cluster could not run episode {episode}: {type(exc).__name__}: {exc} (do its workers "
-                    "have "
-                    "navkit and the same plugins installed?); the episodes that finished are saved: run the same "
-                    "command again to resume"
-                ) from None
-            finished(*result)
+        _run_grouped(client, tasks, finished, identity_key=identity_key, run=run, futures=futures)
     finally:
         try:
-            client.cancel(futures)
+            client.cancel(list(futures))
         finally:
-            client.close()
+            if own:
+                client.close()
             if cluster is not None:
                 cluster.close()
+
+
+#: Episodes of each of a Dask sweep's first tasks, one for each thread of the cluster's
+#: workers: the time of the last of them, on a worker warmed up by the first, sizes the rest.
+CALIBRATION_EPISODES = 2
+
+
+def _cluster_threads(client: Any) -> int:
+    """The threads of the cluster's workers now (at least 1: workers may be still to come)."""
+    return max(1, sum(client.nthreads().values()))
+
+
+def _run_grouped(
+    client: Any,
+    tasks: Sequence[Mapping[str, Any]],
+    finished: Callable[[int, list], None],
+    *,
+    identity_key: str,
+    run: Callable[..., tuple[int, list]],
+    futures: dict[Any, Sequence[Mapping[str, Any]]],
+) -> None:
+    """Run the episode tasks on ``client`` several to a Dask task
+    (:func:`navkit.experiments.pool.run_group`): first :data:`CALIBRATION_EPISODES`
+    episodes for each thread of the cluster's workers, then, once the first of those groups
+    returns, the rest in groups sized by :func:`navkit.experiments.pool.task_sizes` from the
+    time its last episode took on its worker (the first of a worker also loads the plugins
+    and the kernel, and builds the scenario and planner). Each group's episodes are handed
+    to ``finished`` one by one when the group returns, so an interruption loses the groups
+    running then (their episodes run again on resume) and saves no episode twice.
+    ``futures``: {future: its episode tasks} of every group not yet handed on."""
+    from distributed import as_completed  # noqa: PLC0415 (optional: navkit[dask])
+
+    def submit(group: Sequence[Mapping[str, Any]]) -> Any:
+        key = f"navkit-episodes-{identity_key}-{group[0]['episode']}-{len(group)}"
+        future = client.submit(run_group, run, list(group), key=key, pure=False)
+        futures[future] = group
+        return future
+
+    workers = _cluster_threads(client)
+    first, rest = list(tasks[: CALIBRATION_EPISODES * workers]), list(tasks[CALIBRATION_EPISODES * workers :])
+    running = as_completed(
+        [submit(first[i : i + CALIBRATION_EPISODES]) for i in range(0, len(first), CALIBRATION_EPISODES)]
+    )
+    for future in running:
+        group = futures.pop(future)  # its result released on the cluster once handed on
+        try:
+            done, error = future.result()
+        except Exception as exc:  # the group catches an episode's errors: this is the cluster's
+            done, error = [], exc
+        for key, rows, _seconds in done:
+            finished(key, rows)
+        if isinstance(error, BudgetExceeded):  # the episode's, not the cluster's: it stops the sweep, as locally
+            raise error from None
+        if error is not None:
+            raise SweepError(
+                f"the Dask cluster could not run {_episodes_text(group[len(done) :])}: {type(error).__name__}: "
+                f"{error} (do its workers have navkit and the same plugins installed?); the episodes that finished "
+                "are saved: run the same command again to resume"
+            ) from None
+        if rest:
+            sizes = task_sizes(done[-1][2], len(rest), max(workers, _cluster_threads(client)))
+            starts = list(itertools.accumulate(sizes, initial=0))
+            for begin, end in itertools.pairwise(starts):
+                running.add(submit(rest[begin:end]))
+            rest = []
 
 
 @dataclass
@@ -284,6 +394,7 @@ def run_sweep(
     announce: str | None = None,
     budget: Any = None,
     episode_progress: Callable[[str, int, int], None] | None = None,
+    client: Any = None,
 ) -> SweepRun:
     """Run the sweep into the run folder ``out`` (resuming what it holds of the same sweep),
     then write the tables and the report. See the module docstring. progress: called with
@@ -294,9 +405,14 @@ def run_sweep(
     episodes finished so far saved. episode_progress: called after every tick of the
     episode running in this process with (which episode, ticks run, the time limit's
     ticks), locally: in this process or a pool's workers, not on Dask
-    (:meth:`navkit.experiments.progress.Progress.episode`)."""
+    (:meth:`navkit.experiments.progress.Progress.episode`). client: a
+    ``distributed.Client`` to run the episodes on, whatever its cluster (a LocalCluster, a
+    dask-jobqueue SLURMCluster or PBSCluster, ...), instead of ``scheduler``; navkit
+    neither starts nor closes it (docs/sweeps.md, "On a SLURM or PBS cluster")."""
 
     say = say or (lambda text: print(text, file=sys.stderr))
+    if client is not None and scheduler is not None:
+        raise SweepError(f"give a Dask client or a scheduler, not both (scheduler {scheduler!r} with a client)")
     if scheduler is not None:
         _require_dask()  # before the run folder is made
         check_scheduler_address(scheduler)
@@ -328,6 +444,7 @@ def run_sweep(
             announce=announce,
             budget=budget,
             episode_progress=episode_progress,
+            client=client,
         )
 
 
@@ -348,6 +465,7 @@ def _sweep_into(
     announce: str | None,
     budget: Any = None,
     episode_progress: Callable[[str, int, int], None] | None = None,
+    client: Any = None,
 ) -> SweepRun:
     """:func:`run_sweep` once its folder is locked and accepted (``store``)."""
 
@@ -392,6 +510,7 @@ def _sweep_into(
             registry=registry,
             budget=budget,
             episode_progress=episode_progress,
+            client=client,
         )
     wall = time.perf_counter() - started
     rows = [store.finished[k][0] for k in range(len(tasks))]
@@ -402,8 +521,8 @@ def _sweep_into(
             "episodes_run": len(todo),
             "episodes_per_s": len(todo) / wall if wall > 0 and todo else None,
             # The local workers; an existing cluster's are its own.
-            "jobs": jobs if scheduler in (None, "local") else None,
-            "scheduler": scheduler,
+            "jobs": jobs if scheduler in (None, "local") and client is None else None,
+            "scheduler": scheduler if client is None else client.scheduler.address,
         }
         written.append(atomic_write_text(out / "timing.json", json.dumps(timing, indent=2) + "\n"))
     written.extend(write_report(out, state="complete"))  # what run.json says next, once every output is there
