@@ -118,8 +118,10 @@ def test_a_client_of_the_callers_cluster_gives_the_rows_and_tables_of_one_proces
     episodes = 3 * 3 * 2  # base point and two values, three trials, two planners
     sizes_asked: list[tuple[int, int]] = []
 
-    def recording_sizes(unit_s, units, workers, **kwargs):
-        sizes = pool.task_sizes(unit_s, units, workers, **kwargs)
+    def recording_sizes(unit_s, units, workers):
+        # A generous target, so that groups of several episodes come even on a busy machine
+        # where an episode of this room takes longer than the default target allows.
+        sizes = pool.task_sizes(unit_s, units, workers, target_s=60.0)
         sizes_asked.append((units, workers))
         assert max(sizes) > 1, "the test needs groups of several episodes"
         return sizes
@@ -157,17 +159,20 @@ class Stop(Exception):
 
 
 @pytest.mark.slow
-def test_a_sweep_stopped_inside_a_group_resumes_with_no_episode_lost_or_saved_twice(tmp_path, registry):
+def test_a_sweep_stopped_inside_a_group_resumes_with_no_episode_lost_or_saved_twice(tmp_path, registry, monkeypatch):
     distributed = require_extra("distributed", "dask")
+    # Groups bounded by the workers alone (a target no episode of this room reaches), so
+    # that they are the same on a busy machine.
+    monkeypatch.setattr(sweep_run, "task_sizes", lambda unit_s, units, workers: pool.task_sizes(0.0, units, workers))
     axes = '"cost_terms.heading.weight" = [0.2, 0.4, 0.6, 0.8]'
     spec = load_sweep_spec(
         write_spec(tmp_path, axes, planners='["enhanced"]', trials=6, extra="include_base = false"), registry
     )
     episodes = 4 * 6
     run_sweep(spec, tmp_path / "inline", registry, jobs=1)
-    # 2 workers: episodes 0-1 and 2-3 first, then 20 in groups of at most ceil(20 / 4) = 5
-    # (episodes of this room take far less than the 2 s target). Stopping once 5 are saved
-    # stops while a group's episodes are being handed on: the first saved, the others not.
+    # 2 workers: episodes 0-1 and 2-3 first, then 20 in groups of 5, 4, 3, 2, 2, 1, 1, 1, 1
+    # (ceil(left / 4) each). Stopping once 5 are saved stops while the first of the groups
+    # of 5 and 4 to return is being handed on: its first episode saved, the others not.
     stop_at = 5
     saved_when_stopped: list[int] = []
 

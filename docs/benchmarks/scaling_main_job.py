@@ -49,10 +49,15 @@ def main() -> None:
             for name in args.only:
                 out = Path(scratch) / f"{repeat}-{name.replace(' ', '_')}"
                 command = [sys.executable, "-m", "navkit", *CONFIGURATIONS[name], "--out", str(out), "--quiet"]
+                load = os.getloadavg()[0]  # the machine's, before the run: other work slows a run down
                 subprocess.run(command, check=True, capture_output=True, env=os.environ)
                 wall = json.loads((out / "timing.json").read_text())["wall_time_s"]
                 runs[name].append(wall)
-                print(f"repeat {repeat + 1}: {name:34s} {wall:6.2f} s  {EPISODES / wall:5.2f} episodes/s", flush=True)
+                print(
+                    f"repeat {repeat + 1}: {name:34s} {wall:6.2f} s  {EPISODES / wall:5.2f} episodes/s  "
+                    f"(load {load:.2f} before)",
+                    flush=True,
+                )
     serial = {kind: min(runs.get(f"{kind} --jobs 1", [math.nan])) for kind in ("compare", "sweep")}
     print(f"\n{'configuration':34s} {'fastest [s]':>11s} {'median [s]':>10s} {'episodes/s':>10s} {'x serial':>8s}")
     for name, walls in runs.items():
