@@ -193,30 +193,37 @@ def check_scheduler_address(scheduler: str) -> None:
 WORKER_PRE_SPAWN_ENVIRON: dict[str, int | None] = {"MALLOC_ARENA_MAX": 1, "MALLOC_TRIM_THRESHOLD_": None}
 
 
+#: The rest of a Dask worker's configuration for episodes: its statistical profiler off (it
+#: samples the task's thread every 10 ms, under the GIL the episode needs).
+WORKER_DASK_SETTINGS: dict[str, Any] = {"distributed.worker.profile.enabled": False}
+
+_PRE_SPAWN_KEY = "distributed.nanny.pre-spawn-environ"
+
+
 def worker_dask_config() -> dict[str, Any]:
     """The Dask configuration (dotted keys, for ``dask.config.set``) of the workers navkit's
-    LocalCluster starts: :data:`WORKER_PRE_SPAWN_ENVIRON` and the worker's statistical
-    profiler off (it samples the task's thread every 10 ms, under the GIL the episode needs)."""
+    LocalCluster starts: :data:`WORKER_PRE_SPAWN_ENVIRON` and :data:`WORKER_DASK_SETTINGS`."""
 
-    config: dict[str, Any] = {
-        f"distributed.nanny.pre-spawn-environ.{name}": value for name, value in WORKER_PRE_SPAWN_ENVIRON.items()
-    }
-    config["distributed.worker.profile.enabled"] = False
-    return config
+    config = {f"{_PRE_SPAWN_KEY}.{name}": value for name, value in WORKER_PRE_SPAWN_ENVIRON.items()}
+    return {**config, **WORKER_DASK_SETTINGS}
+
+
+def _dask_variable(key: str) -> str:
+    """The environment variable Dask reads a dotted configuration key from."""
+    return "DASK_" + key.upper().replace(".", "__").replace("-", "_")
 
 
 def worker_environment() -> dict[str, str]:
     """:func:`worker_dask_config` as the environment variables Dask reads when a process
-    starts (``DASK_...``), for the job script of a cluster's workers (dask-jobqueue's
-    ``job_script_prologue``, docs/sweeps.md, "On a SLURM or PBS cluster"). The nanny's
-    variables go as one table, since Dask lowercases the names of variables it reads."""
+    starts (``DASK_...``, each value a Python literal), for the job script of a cluster's
+    workers (dask-jobqueue's ``job_script_prologue``, docs/sweeps.md, "On a SLURM or PBS
+    cluster"). The nanny's variables go as one table, since Dask lowercases the names of
+    the variables it reads: {"MALLOC_ARENA_MAX": 1, "MALLOC_TRIM_THRESHOLD_": None}."""
 
+    table = "{" + ", ".join(f'"{name}": {value!r}' for name, value in WORKER_PRE_SPAWN_ENVIRON.items()) + "}"
     return {
-        # A Python literal, as Dask reads it: {"MALLOC_ARENA_MAX": 1, "MALLOC_TRIM_THRESHOLD_": None}.
-        "DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON": "{"
-        + ", ".join(f'"{name}": {value!r}' for name, value in WORKER_PRE_SPAWN_ENVIRON.items())
-        + "}",
-        "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False",
+        _dask_variable(_PRE_SPAWN_KEY): table,
+        **{_dask_variable(key): repr(value) for key, value in WORKER_DASK_SETTINGS.items()},
     }
 
 
