@@ -104,6 +104,18 @@ def is_stop(exc: BaseException) -> bool:
     return signal.getsignal(signal.SIGINT) not in (signal.SIG_IGN, stop_on_signal)
 
 
+def stop_within(exc: BaseException) -> BaseException | None:
+    """The stop (:func:`is_stop`) that ``exc`` stands for, or None. A signal handler that
+    raises while compiled code is handing back its result (numba's dispatcher, a C
+    extension) makes CPython raise SystemError("... returned a result with an exception
+    set") with the handler's exception as its cause: the stop, not the plugin's error."""
+    if is_stop(exc):
+        return exc
+    if isinstance(exc, SystemError) and exc.__cause__ is not None and is_stop(exc.__cause__):
+        return exc.__cause__
+    return None
+
+
 def plugin_failure(who: str, method: str, exc: BaseException, at: str = "") -> PluginError:
     """The PluginError for ``exc``, raised by a plugin's code in ``method`` (``who`` names
     the component: ``"cost term 'risk' (plugin 'navkit')"``; ``at``: ``" at t=1.200 s"``):
@@ -159,7 +171,7 @@ def plugin_call(
 ) -> Any:
     """``fn(*args)``: a plugin's code, named ``who`` in errors (``"sensor 'noisy' (plugin
     'navkit')"``), in ``method`` at ``now`` [s] (None: before the episode's ticks). A stop
-    goes on (:func:`is_stop`), and so do the errors of ``passes``; anything
+    goes on (:func:`stop_within`: also one that reached compiled code), and so do the errors of ``passes``; anything
     else it raises, ``sys.exit`` and BaseExceptions included, is a PluginError naming it
     (:func:`plugin_failure`)."""
     try:
@@ -167,8 +179,11 @@ def plugin_call(
     except passes:
         raise
     except BaseException as exc:
-        if is_stop(exc):
+        stop = stop_within(exc)
+        if stop is exc:
             raise
+        if stop is not None:
+            raise stop from None
         error = plugin_failure(who, method, exc, "" if now is None else f" at t={now:.3f} s")
         raise error from error.__cause__  # the cause plugin_failure chose (none for a BaseException of a plugin's own)
 

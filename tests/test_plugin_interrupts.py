@@ -24,7 +24,7 @@ import pytest
 
 import navkit
 from conftest import SHORT_ROOM, require_extra
-from navkit.errors import PluginError, SignalStop, is_stop, stop_on_signal
+from navkit.errors import PluginError, SignalStop, is_stop, plugin_call, stop_on_signal
 from navkit.testing import install_distribution
 
 DIST = "navkit-rogue"
@@ -289,3 +289,32 @@ def test_compare_with_worker_processes_shows_the_ticks_of_their_episodes(world, 
         captured.err
     )
     assert "tick" not in captured.out
+
+
+def _signal_during_compiled_return():
+    # What CPython raises when a signal handler's exception is pending as compiled code
+    # (numba's dispatcher) hands back its result: a SystemError caused by the stop.
+    try:
+        raise SignalStop("SIGINT", 130)
+    except SignalStop as stop:
+        raise SystemError("CPUDispatcher(...) returned a result with an exception set") from stop
+
+
+def _error_during_compiled_return():
+    try:
+        raise ValueError("the plugin's own")
+    except ValueError as error:
+        raise SystemError("CPUDispatcher(...) returned a result with an exception set") from error
+
+
+def test_a_signal_that_lands_while_compiled_code_returns_is_the_stop_not_the_plugins_error():
+    with pytest.raises(SignalStop) as stopped:
+        plugin_call(
+            "constraint 'predicted_collision' (plugin 'navkit')", "evaluate", 0.3, _signal_during_compiled_return
+        )
+    assert stopped.value.status == 130
+    # A SystemError of any other cause is the plugin's, named as before.
+    with pytest.raises(PluginError, match=r"constraint 'predicted_collision' \(plugin 'navkit'\) raised in evaluate"):
+        plugin_call(
+            "constraint 'predicted_collision' (plugin 'navkit')", "evaluate", 0.3, _error_during_compiled_return
+        )
