@@ -1,6 +1,8 @@
 """The tick-time goals of docs/benchmarks.md ("Speed goals"), measured side by side: one
-``navkit benchmark --json`` run per kernel over every preset that measures distances, at
-12 and 1000 obstacles in [-8, 8]^2 m, then a table of each goal against its figure.
+``navkit benchmark --json`` run per kernel over every preset that measures distances but
+the two contingency presets (their fallback takes seconds a tick at 1000 obstacles: see
+the docs), at 12 and 1000 obstacles in [-8, 8]^2 m, then a table of each goal against its
+figure.
 
     python docs/benchmarks/speed_goals.py run [--ticks T]   # writes speed_goals_{numba,numpy}.json here
     python docs/benchmarks/speed_goals.py table             # the table, from those files
