@@ -213,8 +213,9 @@ def numba_available() -> bool:
 
 
 def use_kernel(name: str | None) -> str:
-    """Select the implementation of :func:`nearest_pass`: ``"numpy"``, ``"numba"``, or None
-    for the default (``NAVKIT_KERNEL`` if set, else numba where installed, else numpy).
+    """Select the implementation of navkit's kernels (:func:`nearest_pass`, and MPPI's in
+    :mod:`navkit.kernels.mppi`, loaded on the first MPPI tick): ``"numpy"``, ``"numba"``,
+    or None for the default (``NAVKIT_KERNEL`` if set, else numba where installed, else numpy).
     Returns the name selected. ``"numba"`` without numba installed raises ImportError
     naming the extra."""
     global _selected

@@ -183,7 +183,8 @@ class TrajectoryRequest:
         """(H, 2) the previous solution moved forward to now, or None if there is none.
 
         When the time elapsed since it was made is a whole number of rollout steps (one
-        step when the control period equals the step, as in every preset), its rows are
+        step when the control period equals the step, as in most presets; two for
+        ``enhanced_mppi_nav2``'s 0.05 s steps at a 0.1 s control period), its rows are
         shifted by that many and the last row repeated to fill the horizon. Otherwise each
         row is taken as the command at the middle of its step and the new steps' middles
         are interpolated linearly between them (the last row held beyond the end)."""
