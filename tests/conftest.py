@@ -58,6 +58,17 @@ def registry(plugins: navkit.Plugins) -> navkit.ComponentRegistry:
     return plugins.registry
 
 
+@pytest.fixture
+def restore_kernel():
+    """Put back the kernel selected before the test (navkit.kernels.use_kernel), for tests
+    that select one."""
+    from navkit import kernels
+
+    before = kernels.selected_kernel()
+    yield
+    kernels.use_kernel(before)
+
+
 def require_extra(module: str, extra: str):
     """Import ``module`` for a test of an optional extra; a missing one fails the test with a
     message naming the extra (CI installs every extra, so nothing goes untested)."""

@@ -55,21 +55,36 @@ class _TrustedButWrong(_ChoosesTheInadmissible):
     per_tick_checks = "light"
 
 
-def _planner(selector: str, checks: str | None) -> navkit.LocalPlanner:
+def _local_planner(table: dict, *added: tuple[str, type], checks: str | None = None) -> navkit.LocalPlanner:
+    """A planner of the composition ``table``, built from navkit's plugins and the test
+    plugin's components ``added``, (kind, class) pairs."""
     registry = navkit.ComponentRegistry()
     for info in navkit.load_plugins().registry:
         registry.add(info.kind, info.target, info.plugin, info.distribution)
-    registry.add("selector", _ChoosesTheInadmissible, "test-plugin", None)
-    registry.add("selector", _TrustedButWrong, "test-plugin", None)
+    for kind, target in added:
+        registry.add(kind, target, "test-plugin", None)
+    return navkit.LocalPlanner(
+        composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1, checks=checks
+    )
+
+
+def _one_term(predictor: str, selector: str) -> dict:
+    """A composition table: ``predictor``, ``selector`` and the velocity term alone."""
+    return {
+        "predictor": {"name": predictor},
+        "selector": {"name": selector},
+        "cost_terms": [{"name": "velocity", "weight": 1.0}],
+    }
+
+
+def _planner(selector: str, checks: str | None) -> navkit.LocalPlanner:
     table = {
         "predictor": {"name": "linear"},
         "selector": {"name": selector},
         "constraints": [{"name": "collision"}],
         "cost_terms": [{"name": "heading", "weight": 1.0}, {"name": "velocity", "weight": 1.0}],
     }
-    return navkit.LocalPlanner(
-        composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1, checks=checks
-    )
+    return _local_planner(table, ("selector", _ChoosesTheInadmissible), ("selector", _TrustedButWrong), checks=checks)
 
 
 def _plan_near_an_obstacle(planner: navkit.LocalPlanner) -> navkit.Decision:
@@ -128,18 +143,7 @@ def test_even_light_checks_keep_the_command_within_its_window():
             s = super().select(context, evaluation)
             return Selection(s.index, (s.command[0] + 5.0, s.command[1]), False, s.normalised_costs, s.total_cost)
 
-    registry = navkit.ComponentRegistry()
-    for info in navkit.load_plugins().registry:
-        registry.add(info.kind, info.target, info.plugin, info.distribution)
-    registry.add("selector", _Overshoots, "test-plugin", None)
-    table = {
-        "predictor": {"name": "static"},
-        "selector": {"name": "overshoots"},
-        "cost_terms": [{"name": "velocity", "weight": 1.0}],
-    }
-    planner = navkit.LocalPlanner(
-        composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1, checks="declared"
-    )
+    planner = _local_planner(_one_term("static", "overshoots"), ("selector", _Overshoots), checks="declared")
     with pytest.raises(PluginError, match=r"selector 'overshoots'.*outside the dynamic window"):
         _plan_near_an_obstacle(planner)
 
@@ -168,18 +172,7 @@ class _Renumbers(StaticPredictor):
 
 def test_a_light_predictor_is_still_checked_for_its_track_ids():
     # The tick pairs predictions with tracks by row: ids are checked whatever is declared.
-    registry = navkit.ComponentRegistry()
-    for info in navkit.load_plugins().registry:
-        registry.add(info.kind, info.target, info.plugin, info.distribution)
-    registry.add("predictor", _Renumbers, "test-plugin", None)
-    table = {
-        "predictor": {"name": "renumbers"},
-        "selector": {"name": "dwa"},
-        "cost_terms": [{"name": "velocity", "weight": 1.0}],
-    }
-    planner = navkit.LocalPlanner(
-        composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1, checks="declared"
-    )
+    planner = _local_planner(_one_term("renumbers", "dwa"), ("predictor", _Renumbers), checks="declared")
     obstacles = navkit.observations([[2.0, 0.0], [3.0, 1.0]], 0.25, 0.0)
     with pytest.raises(
         PluginError, match=r"predictor 'renumbers' \(plugin 'test-plugin'\).*predicted ids \[101, 100\]"
@@ -208,19 +201,10 @@ def test_an_unknown_declaration_is_refused_naming_the_component():
         name = "odd"
         per_tick_checks = "none"
 
-    registry = navkit.ComponentRegistry()
-    for info in navkit.load_plugins().registry:
-        registry.add(info.kind, info.target, info.plugin, info.distribution)
-    registry.add("selector", _Odd, "test-plugin", None)
-    table = {
-        "predictor": {"name": "static"},
-        "selector": {"name": "odd"},
-        "cost_terms": [{"name": "velocity", "weight": 1.0}],
-    }
     with pytest.raises(
         PluginError, match=r"selector 'odd' \(plugin 'test-plugin'\) declares per_tick_checks = 'none'; expected"
     ):
-        navkit.LocalPlanner(composition_from_table(table, registry), registry, navkit.RobotLimits(), 0.1)
+        _local_planner(_one_term("static", "odd"), ("selector", _Odd))
 
 
 @pytest.fixture(scope="module")

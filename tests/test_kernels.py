@@ -10,18 +10,10 @@ import pytest
 from reference_tick import SETTINGS, random_context, wide_controls
 
 import navkit.kernels as kernels
+from conftest import require_extra
 
-
-@pytest.fixture(autouse=True)
-def restore_kernel():
-    before = kernels.selected_kernel()
-    yield
-    kernels.use_kernel(before)
-
-
-def needs_numba() -> None:
-    if not kernels.numba_available():
-        pytest.fail('this test needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"')
+# Each test leaves the kernel selected as it found it (conftest.py).
+pytestmark = pytest.mark.usefixtures("restore_kernel")
 
 
 def contexts(seed: int, n: int):
@@ -39,7 +31,7 @@ def contexts(seed: int, n: int):
 
 @pytest.mark.parametrize("n", [1, 12, 150])
 def test_the_compiled_kernel_gives_the_numpy_bits(n):
-    needs_numba()
+    require_extra("numba", "fast")
     for make in contexts(50 + n, n):
         for setting in SETTINGS:
             results = {}
@@ -52,7 +44,7 @@ def test_the_compiled_kernel_gives_the_numpy_bits(n):
 
 
 def test_the_kernels_agree_on_the_sampled_minimum_they_keep_on_the_way():
-    needs_numba()
+    require_extra("numba", "fast")
     context = random_context(np.random.default_rng(3), 40, covariance=False)
     path = context.prediction.positions
     args = (
@@ -74,7 +66,7 @@ def test_the_kernels_agree_on_the_sampled_minimum_they_keep_on_the_way():
 
 
 def test_the_compiled_kernel_is_the_default_where_numba_is_installed(monkeypatch):
-    needs_numba()
+    require_extra("numba", "fast")
     monkeypatch.delenv("NAVKIT_KERNEL", raising=False)
     assert kernels.use_kernel(None) == "numba"
     monkeypatch.setenv("NAVKIT_KERNEL", "numpy")

@@ -16,23 +16,15 @@ from hypothesis import strategies as st
 
 import navkit
 import navkit.kernels as kernels
+from conftest import require_extra
 from navkit.plugin import TrajectoryRequest
 from navkit.plugin.rollout import rollout_time_axis
 from navkit.testing import make_context
 from navkit_builtins.selectors import control_effort
 from navkit_builtins.trajectory_generators import MPPISampler
 
-
-@pytest.fixture(autouse=True)
-def restore_kernel():
-    before = kernels.selected_kernel()
-    yield
-    kernels.use_kernel(before)
-
-
-def needs_numba() -> None:
-    if not kernels.numba_available():
-        pytest.fail('this test needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"')
+# Each test leaves the kernel selected as it found it (conftest.py).
+pytestmark = pytest.mark.usefixtures("restore_kernel")
 
 
 def bits(a: np.ndarray) -> np.ndarray:
@@ -72,7 +64,7 @@ states = st.builds(
 def test_the_compiled_sampler_gives_the_numpy_bits(
     state, horizon, samples, sigma, keep_previous, integration, previous
 ):
-    needs_numba()
+    require_extra("numba", "fast")
     axis = rollout_time_axis(*horizon)
     h = axis.shape[0]
     previous_controls = previous_time = None
@@ -98,7 +90,7 @@ def test_the_compiled_sampler_keeps_numpys_sign_of_zero_at_a_limit():
     # sample 0 (the previous solution, no noise) commands v = 0.0 at every step, equal to
     # the bound. np.clip keeps a value equal to a scalar bound, so its zero keeps its sign,
     # and the kernel must do the same.
-    needs_numba()
+    require_extra("numba", "fast")
     axis = rollout_time_axis(1.0, 0.1)
     for v, omega, v_min in ((0.0, 0.0, -0.0), (0.0, -0.0, -0.0), (-0.0, 0.0, 0.0), (-0.0, -0.0, 0.0)):
         limits = navkit.RobotLimits(v_min=v_min)
@@ -118,7 +110,7 @@ def test_the_compiled_sampler_keeps_numpys_sign_of_zero_at_a_limit():
 )
 def test_the_compiled_control_effort_gives_the_numpy_bits(k, h, seed, step_s):
     # Every H around numpy's unrolled and pairwise summation blocks (8, 128) and beyond.
-    needs_numba()
+    require_extra("numba", "fast")
     rng = np.random.default_rng(seed)
     h = rollout_time_axis(h * step_s, step_s).shape[0]
     controls = np.stack([rng.uniform(-0.5, 2.0, (k, h)), rng.uniform(-1.5, 1.5, (k, h))], axis=-1)
@@ -139,7 +131,7 @@ def test_the_compiled_control_effort_gives_the_numpy_bits(k, h, seed, step_s):
 def test_the_mppi_presets_plan_the_same_bits_with_either_kernel(preset):
     # Twelve ticks among moving obstacles, each kernel's planner from the same seed: every
     # command, every sample's total cost and every solution are equal to the bit.
-    needs_numba()
+    require_extra("numba", "fast")
     rng = np.random.default_rng(11)
     start = rng.uniform(-3.0, 3.0, (6, 2)) + [3.0, 0.0]
     velocity = rng.uniform(-0.8, 0.8, (6, 2))
@@ -181,6 +173,6 @@ kernels.use_kernel("numba"); tick("enhanced"); print("mppi" if "navkit.kernels.m
 kernels.use_kernel("numpy"); tick("enhanced_mppi"); print("mppi" if "navkit.kernels.mppi" in sys.modules else "-")
 kernels.use_kernel("numba"); tick("enhanced_mppi"); print("mppi" if "navkit.kernels.mppi" in sys.modules else "-")
 """
-    needs_numba()
+    require_extra("numba", "fast")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["-", "-", "mppi"]
