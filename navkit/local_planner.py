@@ -81,6 +81,15 @@ class _Named:
         return f"{kind}:{self.label}" if kind in ("constraint", "cost_term") else kind
 
 
+@dataclass(frozen=True)
+class _Stage:
+    """A stage of a tick that is not one component's own method: who errors name, and its
+    key in :attr:`LocalPlanner.stage_times`."""
+
+    who: str
+    stage: str
+
+
 class LocalPlanner:
     """A planner assembled from components: call :meth:`plan` once per control tick.
 
@@ -149,6 +158,19 @@ class LocalPlanner:
         every = (self._generator, self._predictor, self._selector, *self._constraints, *self._cost_terms)
         self._stage_names = {named.stage: named.who for named in every}
         self._stage_names["checks"] = "navkit's checks of the planner's components"
+        self._stage_names["fused"] = f"{self._selector.who}'s fused evaluation of the constraints and cost terms"
+        #: The selector's fused evaluation (``Selector.fuse``), asked once; never under full checks.
+        self._fused: Any = None
+        self._fused_stage = _Stage(self._selector.who, "fused")
+        if self.checks == "declared":
+            self._fused = self._guard(
+                self._selector,
+                "fuse",
+                None,
+                self._selector.component.fuse,
+                tuple(c.component for c in self._constraints),
+                tuple(t.component for t in self._cost_terms),
+            )
 
     @classmethod
     def from_composition(
@@ -284,9 +306,13 @@ class LocalPlanner:
         earliest_time = np.full(k, np.nan)
         earliest_obstacle = np.full(k, -1, dtype=np.int64)
         static_violation = np.zeros(k, dtype=bool)
-        for named in self._constraints:
-            result = self._guard(named, "evaluate", now, named.component.evaluate, context)
-            self._check_constraint(named, result, k, now)
+        fused = self._evaluate_fused(context, k, now) if self._fused is not None else None
+        for c, named in enumerate(self._constraints):
+            if fused is None:
+                result = self._guard(named, "evaluate", now, named.component.evaluate, context)
+                self._check_constraint(named, result, k, now)
+            else:
+                result = fused[0][c]
             rejected = ~result.admissible
             newly = rejected & admissible
             rejected_by[newly] = named.label
@@ -300,10 +326,18 @@ class LocalPlanner:
                 earliest_time[sooner] = result.violation_time_s[sooner]
                 earliest_obstacle[sooner] = result.obstacle_id[sooner]
 
-        raw = np.empty((len(self._cost_terms), k))
-        for t, named in enumerate(self._cost_terms):
-            cost = self._guard(named, "cost", now, named.component.cost, context)
-            raw[t] = self._check_cost(named, cost, k, admissible, now)
+        if fused is None:
+            raw = np.empty((len(self._cost_terms), k))
+            for t, named in enumerate(self._cost_terms):
+                cost = self._guard(named, "cost", now, named.component.cost, context)
+                raw[t] = self._check_cost(named, cost, k, admissible, now)
+        else:
+            raw = np.array(fused[1], dtype=float)
+            if not self._selector.light:
+                for t, named in enumerate(self._cost_terms):
+                    problem = cost_problem(raw[t], k, admissible)
+                    if problem is not None:
+                        raise self._fail(self._selector, now, f"fused evaluation, {named.who}: {problem}")
         raw.setflags(write=False)
         admissible.setflags(write=False)
 
@@ -354,6 +388,38 @@ class LocalPlanner:
             generator=self._generator.label,
         )
         return Decision((v, omega), bool(selection.braking), int(selection.index), window, explanation, prediction)
+
+    def _evaluate_fused(self, context: TickContext, k: int, now: float) -> tuple[list[Any], Any] | None:
+        """The selector's fused evaluation of this tick (``Selector.fuse``), or None where it
+        does not apply. A selector checked in full has its results checked as the
+        components' own would be: one result per constraint and (T, K) costs."""
+        fused = self._guard(self._fused_stage, "evaluate (fused)", now, self._fused.evaluate, context)
+        if fused is None:
+            return None
+        if not self._selector.light:
+            problem = None
+            try:
+                results, raw = fused
+                results = list(results)
+            except (TypeError, ValueError):
+                problem = f"fused evaluation: expected (constraint results, costs), found {type(fused).__name__}"
+            else:
+                if len(results) != len(self._constraints):
+                    problem = (
+                        f"fused evaluation: {len(results)} constraint results for {len(self._constraints)} constraints"
+                    )
+                elif np.shape(raw) != (len(self._cost_terms), k):
+                    problem = f"fused evaluation: costs of shape {np.shape(raw)}, expected {(len(self._cost_terms), k)}"
+                else:
+                    for named, result in zip(self._constraints, results, strict=True):
+                        problem = constraint_problem(result, k)
+                        if problem is not None:
+                            problem = f"fused evaluation, {named.who}: {problem}"
+                            break
+            if problem is not None:
+                raise self._fail(self._selector, now, problem)
+            return results, raw
+        return list(fused[0]), fused[1]
 
     # --- checks on what components return ---------------------------------------------
 

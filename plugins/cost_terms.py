@@ -18,6 +18,7 @@ from navkit.plugin import (
     TickContext,
     check_prediction_widening,
     hookimpl,
+    steps_within,
     wrap_angle,
 )
 
@@ -55,13 +56,26 @@ class HeadingCost(CostTerm):
             raise ValueError(f"arrival_radius_m must be a finite number >= 0, found {self.arrival_radius_m!r}")
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        final = context.final_poses
-        bearing = np.arctan2(context.goal[1] - final[:, 1], context.goal[0] - final[:, 0])
-        error = np.abs(wrap_angle(bearing - final[:, 2]))
-        if self.arrival_radius_m > 0:
-            arrived = context.goal_distance_along_rollout.min(axis=1) <= self.arrival_radius_m
-            error = np.where(arrived, 0.0, error)
-        return error
+        closest = context.goal_distance_along_rollout.min(axis=1) if self.arrival_radius_m > 0 else None
+        return heading_error(context.final_poses, context.goal, closest, self.arrival_radius_m)
+
+
+def heading_error(
+    final: NDArray[np.float64],
+    goal: NDArray[np.float64],
+    closest_goal: NDArray[np.float64] | None,
+    arrival_radius_m: float,
+) -> NDArray[np.float64]:
+    """(K,) ``heading``'s cost [rad]: |angle| between each final heading and the bearing from
+    its final position to the goal. final: (K, 3) final poses; goal: (2,) [m];
+    closest_goal: (K,) each rollout's closest approach to the goal [m], read where
+    ``arrival_radius_m`` > 0 (a rollout that came within it costs 0)."""
+    bearing = np.arctan2(goal[1] - final[:, 1], goal[0] - final[:, 0])
+    error = np.abs(wrap_angle(bearing - final[:, 2]))
+    if arrival_radius_m > 0:
+        assert closest_goal is not None
+        error = np.where(closest_goal <= arrival_radius_m, 0.0, error)
+    return error
 
 
 @dataclass(frozen=True)
@@ -149,7 +163,7 @@ class ClearanceCost(_ProximityCost):
     def cost(self, context: TickContext) -> NDArray[np.float64]:
         per_step = context.nearest_obstacle("current", measure=self.distance)[0]
         if math.isfinite(self.look_ahead_s):
-            per_step = per_step[:, : max(1, int(np.searchsorted(context.time_axis, self.look_ahead_s + 1e-9)))]
+            per_step = per_step[:, : steps_within(context.time_axis, self.look_ahead_s)]
         return exponential_proximity(_least(per_step, self.steps), context.d_safe, self.gain)
 
 

@@ -8,6 +8,7 @@ their ``fallback`` says (:mod:`navkit.plugin.fallback`)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -15,7 +16,10 @@ import numpy as np
 
 from navkit.plugin import (
     CandidateEvaluation,
+    Constraint,
+    CostTerm,
     Fallback,
+    FusedEvaluation,
     ManoeuvrePolicy,
     Selection,
     Selector,
@@ -26,6 +30,8 @@ from navkit.plugin import (
     fallback_selection,
     hookimpl,
 )
+
+from .fused_dwa import fused_dwa
 
 
 @dataclass(frozen=True)
@@ -54,6 +60,14 @@ class DWASelector(Selector):
     """The ``"manoeuvre"`` fallback's policy: what counts as a safe way out and where obstacles may be
     (``navkit.plugin.contingency.ManoeuvrePolicy``: the parameters of the ``contingency`` constraint, as a table
     ``{reachable_for_s = 1.0, ...}``); read only with ``fallback = "manoeuvre"``."""
+
+    def fuse(self, constraints: Sequence[Constraint], cost_terms: Sequence[CostTerm]) -> FusedEvaluation | None:
+        """The fused evaluation of a composition of built-in constraints and cost terms
+        (:mod:`navkit_builtins.fused_dwa`), or None: for another component, or a subclass
+        of this selector (which may read the costs differently)."""
+        if type(self) is not DWASelector:
+            return None
+        return fused_dwa(constraints, cost_terms)
 
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         admissible = evaluation.admissible

@@ -93,3 +93,27 @@ def test_asking_for_numba_without_it_names_the_extra(monkeypatch):
     monkeypatch.setenv("NAVKIT_KERNEL", "numba")
     with pytest.raises(ImportError, match=r"NAVKIT_KERNEL='numba' needs numba"):
         kernels.use_kernel(None)
+
+
+def test_the_kernels_agree_with_more_widening_terms_and_on_ties():
+    # Three widening terms (the compiled kernel's general case) and every obstacle twice,
+    # so that every least distance is a tie: the same bits and the same first rows.
+    require_extra("numba", "fast")
+    rng = np.random.default_rng(11)
+    context = random_context(rng, 8, covariance=False, spread_m=1.5)
+    h = context.time_axis.shape[0]
+    now = np.repeat(context.obstacles.positions, 2, axis=0)
+    path = np.repeat(context.prediction.positions, 2, axis=0)
+    contact = np.full(16, 0.5)
+    terms = [np.repeat(rng.uniform(0, 0.2, (h, 8)), 2, axis=1) for _ in range(3)]
+    for terms_used in (terms, terms[:2], []):
+        for between_steps in (True, False):
+            args = (context.trajectories, context.state.position, now, path, contact, terms_used)
+            kwargs = dict(surface=True, between_steps=between_steps, half_step=0.3, rows=True, sampled=between_steps)
+            results = {}
+            for name in kernels.KERNELS:
+                kernels.use_kernel(name)
+                results[name] = kernels.nearest_pass(*args, **kwargs)
+            for a, b in zip(results["numpy"], results["numba"], strict=True):
+                np.testing.assert_array_equal(a, b)
+            assert np.all(results["numba"][1] % 2 == 0)  # the first of each tied pair

@@ -165,3 +165,32 @@ def test_every_euler_step_moves_v_dt_along_the_heading_at_its_start(x, y, theta,
     np.testing.assert_allclose(step[:, 0], v * np.cos(poses[:-1, 2]) * dt, atol=1e-9)
     np.testing.assert_allclose(step[:, 1], v * np.sin(poses[:-1, 2]) * dt, atol=1e-9)
     np.testing.assert_allclose(step[:, 2], omega * dt, atol=1e-9)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 999),
+    k=st.integers(1, 300),
+    h=st.integers(1, 60),
+    uneven=st.booleans(),
+    integration=st.sampled_from(["move_then_turn", "turn_then_move"]),
+)
+def test_the_compiled_rollout_gives_numpy_bits(seed, k, h, uneven, integration):
+    # navkit[fast]'s rollout of held commands against numpy's, every pose bit for bit, over
+    # any commands, starts far from the origin and uneven steps.
+    from conftest import require_extra
+    from navkit import kernels
+
+    require_extra("numba", "fast")
+    rng = np.random.default_rng(seed)
+    candidates = np.stack([rng.uniform(-2, 2, k), rng.uniform(-3, 3, k)], axis=1)
+    time_axis = np.cumsum(rng.uniform(0.01, 0.3, h)) if uneven else rollout_time_axis(0.1 * h, 0.1)
+    state = RobotState(*rng.uniform(-50, 50, 2), rng.uniform(-10, 10), 0.5, 0.1)
+    poses, before = {}, kernels.selected_kernel()
+    try:
+        for name in kernels.KERNELS:
+            kernels.use_kernel(name)
+            poses[name] = rollout(state, candidates, time_axis, integration)
+    finally:
+        kernels.use_kernel(before)
+    np.testing.assert_array_equal(poses["numba"].view(np.uint64), poses["numpy"].view(np.uint64))

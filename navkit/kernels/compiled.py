@@ -26,63 +26,104 @@ def nearest_pass_compiled(
     exact_below,
 ):  # pragma: no cover - compiled
     """As :func:`navkit.kernels.nearest_pass`, with ``path`` (H, N, 2) step-major and the
-    widening terms stacked (T, H, N)."""
+    widening terms stacked (T, H, N).
+
+    Laid out for the CPU's vector units: for each step and obstacle, one loop over every
+    candidate, with no branch in it (the minimum taken by selection), over the rollout
+    positions transposed to (H, K). The exact closest approach of a step, where its ends
+    are close, is computed in a scalar loop over just those candidates, before the
+    widening is subtracted and the minimum taken. Each value is the same operations in the
+    same order as the numpy pass, and obstacles are taken in row order with a strict
+    comparison, so the minimum and its first row are the same bits."""
     k, h = trajectories.shape[0], trajectories.shape[1]
     n = path.shape[1]
     t = widen.shape[0]
-    distance = np.empty((k, h))
-    row = np.zeros((k, h), dtype=np.int64)
-    least_sampled = np.empty((k, h)) if sampled else np.empty((0, 0))
-    start = np.empty(n)
-    for j in range(n):
-        dx = here[0] - obstacle_now[j, 0]
-        dy = here[1] - obstacle_now[j, 1]
-        start[j] = math.hypot(dx, dy) - contact[j]
-    previous = np.empty(n)  # this candidate's sampled surface distance at the step before
+    xs = np.empty((h, k))
+    ys = np.empty((h, k))
     for c in range(k):
         for s in range(h):
-            x = trajectories[c, s, 0]
-            y = trajectories[c, s, 1]
-            best = np.inf
-            best_row = 0
-            best_sampled = np.inf
-            for j in range(n):
-                dx = x - path[s, j, 0]
-                dy = y - path[s, j, 1]
-                d = math.sqrt(dx * dx + dy * dy)
-                if surface:
-                    d = d - contact[j]
-                if sampled and d < best_sampled:
-                    best_sampled = d
-                if between_steps:
-                    before = start[j] if s == 0 else previous[j]
-                    previous[j] = d
+            xs[s, c] = trajectories[c, s, 0]
+            ys[s, c] = trajectories[c, s, 1]
+    least = np.empty((h, k))
+    nearest_row = np.zeros((h, k), dtype=np.int64)
+    least_sampled = np.empty((h, k) if sampled else (0, 0))
+    start = np.empty(n)
+    for j in range(n):
+        start[j] = math.hypot(here[0] - obstacle_now[j, 0], here[1] - obstacle_now[j, 1]) - contact[j]
+    previous = np.empty((n, k) if between_steps else (0, 0))  # each obstacle's sampled distance at the step before
+    value = np.empty(k)
+    for s in range(h):
+        best = least[s]
+        best_row = nearest_row[s]
+        x = xs[s]
+        y = ys[s]
+        for c in range(k):
+            best[c] = np.inf
+        if sampled:
+            for c in range(k):
+                least_sampled[s, c] = np.inf
+        for j in range(n):
+            ox = path[s, j, 0]
+            oy = path[s, j, 1]
+            radii = contact[j] if surface else 0.0  # less 0.0: the same bits
+            if between_steps:
+                ends = previous[j]
+                first = start[j]
+                close = 0
+                for c in range(k):
+                    dx = x[c] - ox
+                    dy = y[c] - oy
+                    d = math.sqrt(dx * dx + dy * dy) - radii
+                    if sampled:
+                        kept = least_sampled[s, c]
+                        least_sampled[s, c] = d if d < kept else kept
+                    before = first if s == 0 else ends[c]
+                    ends[c] = d
                     lesser = before if before < d else d
-                    if lesser - half_step < exact_below:
-                        if s > 0:
-                            rx, ry = trajectories[c, s - 1, 0], trajectories[c, s - 1, 1]
-                            ox, oy = path[s - 1, j, 0], path[s - 1, j, 1]
-                        else:
-                            rx, ry = here[0], here[1]
-                            ox, oy = obstacle_now[j, 0], obstacle_now[j, 1]
-                        a0 = rx - ox
-                        a1 = ry - oy
-                        d0 = (x - path[s, j, 0]) - a0
-                        d1 = (y - path[s, j, 1]) - a1
-                        length2 = d0 * d0 + d1 * d1
-                        q = -(a0 * d0 + a1 * d1) / (length2 if length2 > 0 else 1.0)
-                        q = q if q > 0.0 else 0.0
-                        q = q if q < 1.0 else 1.0
-                        lesser = math.hypot(a0 + q * d0, a1 + q * d1) - contact[j]
-                    d = lesser
+                    value[c] = lesser
+                    close += lesser - half_step < exact_below
+                if close:
+                    for c in range(k):
+                        if value[c] - half_step < exact_below:
+                            if s > 0:
+                                rx, ry = xs[s - 1, c], ys[s - 1, c]
+                                px, py = path[s - 1, j, 0], path[s - 1, j, 1]
+                            else:
+                                rx, ry = here[0], here[1]
+                                px, py = obstacle_now[j, 0], obstacle_now[j, 1]
+                            a0 = rx - px
+                            a1 = ry - py
+                            d0 = (x[c] - ox) - a0
+                            d1 = (y[c] - oy) - a1
+                            length2 = d0 * d0 + d1 * d1
+                            q = -(a0 * d0 + a1 * d1) / (length2 if length2 > 0 else 1.0)
+                            q = q if q > 0.0 else 0.0
+                            q = q if q < 1.0 else 1.0
+                            value[c] = math.hypot(a0 + q * d0, a1 + q * d1) - contact[j]
+            else:
+                for c in range(k):
+                    dx = x[c] - ox
+                    dy = y[c] - oy
+                    d = math.sqrt(dx * dx + dy * dy) - radii
+                    if sampled:
+                        kept = least_sampled[s, c]
+                        least_sampled[s, c] = d if d < kept else kept
+                    value[c] = d
+            # The widening, each term in turn (a missing one as 0.0: the same bits), then
+            # the minimum over obstacles so far, the first row kept on ties.
+            if t > 2:
                 for i in range(t):
-                    d = d - widen[i, s, j]
-                if d < best:
-                    best = d
-                    best_row = j
-            distance[c, s] = best
-            if rows:
-                row[c, s] = best_row
-            if sampled:
-                least_sampled[c, s] = best_sampled
-    return distance, row, least_sampled
+                    wi = widen[i, s, j]
+                    for c in range(k):
+                        value[c] = value[c] - wi
+            w0 = widen[0, s, j] if 0 < t <= 2 else 0.0
+            w1 = widen[1, s, j] if t == 2 else 0.0
+            for c in range(k):
+                d = (value[c] - w0) - w1
+                kept = best[c]
+                take = d < kept
+                best[c] = d if take else kept
+                best_row[c] = j if take else best_row[c]
+    distance = np.ascontiguousarray(least.T)
+    row = np.ascontiguousarray(nearest_row.T) if rows else np.zeros((k, h), dtype=np.int64)
+    return distance, row, np.ascontiguousarray(least_sampled.T) if sampled else np.empty((0, 0))

@@ -66,6 +66,16 @@ from navkit.plugin.explanation import (
     TickExplanation,
 )
 from navkit.plugin.fallback import Fallback, choose, fallback_selection
+from navkit.plugin.fused import (
+    FusedArrays,
+    FusedEvaluation,
+    FusedPass,
+    FusedSpec,
+    NearestRequest,
+    Proximity,
+    fuses,
+    steps_within,
+)
 from navkit.plugin.markers import PROJECT_NAME, hookimpl
 from navkit.plugin.mppi_kernels import compiled_mppi
 from navkit.plugin.obstacles import ObstacleObservations, Prediction
@@ -82,10 +92,6 @@ from navkit.plugin.window import DynamicWindow
 
 __all__ = [
     "BYTES_PER_CANDIDATE_STEP",
-    "MAX_CANDIDATES",
-    "MAX_OBSTACLE_SPEED_M_S",
-    "MAX_TICK_BYTES",
-    "PROJECT_NAME",
     "CandidateEvaluation",
     "Component",
     "Constraint",
@@ -96,12 +102,22 @@ __all__ = [
     "Decision",
     "DynamicWindow",
     "Fallback",
+    "FusedArrays",
+    "FusedEvaluation",
+    "FusedPass",
+    "FusedSpec",
     "Integration",
+    "MAX_CANDIDATES",
+    "MAX_OBSTACLE_SPEED_M_S",
+    "MAX_TICK_BYTES",
     "ManoeuvrePolicy",
     "MotionModel",
+    "NearestRequest",
     "ObstacleObservations",
+    "PROJECT_NAME",
     "Prediction",
     "Predictor",
+    "Proximity",
     "ReactiveMotionModel",
     "RobotLimits",
     "RobotState",
@@ -122,11 +138,13 @@ __all__ = [
     "choose",
     "compiled_mppi",
     "fallback_selection",
+    "fuses",
     "hookimpl",
     "judge",
     "rollout",
     "rollout_controls",
     "rollout_time_axis",
     "step_durations",
+    "steps_within",
     "wrap_angle",
 ]

@@ -66,8 +66,11 @@ def _size(n_bytes: float) -> str:
 
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from navkit.plugin.context import TickContext
     from navkit.plugin.explanation import CandidateEvaluation, Selection
+    from navkit.plugin.fused import FusedEvaluation
 
 
 class Component(ABC):
@@ -345,6 +348,16 @@ class Selector(Component):
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         """Choose one candidate; when none is admissible, apply a fallback
         (:func:`navkit.plugin.fallback.fallback_selection`) and say so in the selection."""
+
+    def fuse(self, constraints: Sequence[Constraint], cost_terms: Sequence[CostTerm]) -> FusedEvaluation | None:
+        """An evaluation of these components (the composition's, in order) that gives their
+        own bits faster, or None (the default): asked once, when the local planner is
+        built with declared checks. The built-in ``dwa`` fuses a composition of built-ins
+        (:mod:`navkit.plugin.fused`); the local planner then calls it each tick instead of
+        each constraint and cost term, and calls them where it returns None. A selector
+        that fuses answers for the bits: ``NAVKIT_CHECKS=full`` never fuses, so the two
+        paths can be compared."""
+        return None
 
 
 # --- the world around the planner ------------------------------------------------------

@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from navkit import kernels
 from navkit.plugin.robot import RobotLimits, RobotState
 
 #: How one step of the discrete unicycle is integrated (see :func:`rollout_controls`).
@@ -69,7 +70,9 @@ def rollout(
         theta_{k+1} = theta_k + omega dt
 
     ``"turn_then_move"`` turns first and moves along the new heading (cos(theta_{k+1})).
-    Identical to :func:`rollout_controls` on constant controls, computed in closed form.
+    Identical to :func:`rollout_controls` on constant controls, computed in closed form:
+    by numpy, or by the compiled kernel of ``navkit[fast]`` where it is selected
+    (:func:`navkit.kernels.selected_kernel`; the same bits, :mod:`navkit.kernels.rollout`).
 
     Parameters
     ----------
@@ -83,6 +86,21 @@ def rollout(
     _check_integration(integration)
     candidates = np.asarray(candidates, dtype=float)
     dt = np.diff(np.concatenate([[0.0], time_axis]))  # (H,)
+    if kernels.selected_kernel() == "numba":
+        from navkit.kernels.rollout import held_rollout  # noqa: PLC0415 (optional: navkit[fast], numba)
+
+        elapsed = np.concatenate([[0.0], np.cumsum(dt)[:-1]])
+        poses: NDArray[np.float64] = held_rollout(
+            float(state.x),
+            float(state.y),
+            float(state.theta),
+            np.ascontiguousarray(candidates),
+            np.ascontiguousarray(time_axis, dtype=float),
+            dt,
+            elapsed,
+            integration == "move_then_turn",
+        )
+        return poses
     v = candidates[:, 0:1]  # (K, 1)
     omega = candidates[:, 1:2]
     poses = np.empty((candidates.shape[0], time_axis.shape[0], 3))
