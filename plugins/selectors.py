@@ -226,6 +226,12 @@ class MPPISelector(Selector):
         if not (self.effort_weight >= 0 and math.isfinite(self.effort_weight)):
             raise ValueError(f"effort_weight must be a finite number >= 0, found {self.effort_weight!r}")
 
+    def fuse(self, constraints: Sequence[Constraint], cost_terms: Sequence[CostTerm]) -> FusedEvaluation | None:
+        """As ``dwa``'s: the fused evaluation of a composition of built-ins, or None."""
+        if type(self) is not MPPISelector:
+            return None
+        return fused_dwa(constraints, cost_terms)
+
     def select(self, context: TickContext, evaluation: CandidateEvaluation) -> Selection:
         admissible = evaluation.admissible
         if not admissible.any():

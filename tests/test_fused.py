@@ -182,16 +182,22 @@ def test_a_component_the_pass_does_not_know_is_not_fused(constraints, terms):
     assert DWASelector().fuse(constraints, terms) is None
 
 
-def test_only_the_dwa_selector_itself_fuses():
+def test_only_the_built_in_selectors_themselves_fuse():
     constraints, terms = COMPOSITIONS["enhanced"]
 
     @dataclass(frozen=True)
     class OwnDWA(DWASelector):
         pass
 
+    @dataclass(frozen=True)
+    class OwnMPPI(MPPISelector):
+        pass
+
     assert DWASelector().fuse(constraints, terms) is not None
+    assert MPPISelector().fuse(constraints, terms) is not None
     assert OwnDWA().fuse(constraints, terms) is None
-    assert MPPISelector().fuse(constraints, terms) is None
+    assert OwnMPPI().fuse(constraints, terms) is None
+    assert navkit.plugin.Selector.fuse(OwnDWA(), constraints, terms) is None  # the default: no fused evaluation
 
 
 def _tick(planner, n):
@@ -241,3 +247,18 @@ def test_a_third_party_fused_evaluation_is_checked_and_blamed(monkeypatch):
         r"fused evaluation: 0 constraint results for 1 constraints",
     ):
         _tick(planner, 12)
+
+
+def test_the_mppi_selector_fuses_too_and_decides_the_same(tmp_path):
+    require_extra("numba", "fast")
+    kernels.use_kernel("numba")
+    small = tmp_path / "small_mppi.toml"
+    small.write_text('extends = "enhanced_mppi"\n\n[trajectories]\nsamples = 150\n')
+    declared = navkit.build_local_planner(small, checks="declared")
+    full = navkit.build_local_planner(small, checks="full")
+    for n in (3, 12):
+        decisions = [_tick(planner, n) for planner in (declared, full)]
+        assert "fused" in declared.stage_times and "cost_term:risk" not in declared.stage_times
+        assert decisions[0].command == decisions[1].command
+        np.testing.assert_array_equal(decisions[0].explanation.raw_costs, decisions[1].explanation.raw_costs)
+        np.testing.assert_array_equal(decisions[0].explanation.total_cost, decisions[1].explanation.total_cost)

@@ -18,7 +18,10 @@ per-component path's bits.
 step x obstacle elements than the compiled kernel's pruning threshold
 (:data:`~navkit.plugin.context.PRUNE_FROM_ELEMENTS`), where the per-component path reads
 every pair too. Larger ticks, ticks without obstacles, the numpy kernel and full checks
-(``NAVKIT_CHECKS=full``) take the per-component path.
+(``NAVKIT_CHECKS=full``) take the per-component path. Above that size the per-component
+path first leaves out the obstacles that cannot be nearest, which pays: measured on
+``enhanced_mppi_nav2`` at 12 obstacles (1000 x 56 x 12 elements), the fused pass over every
+obstacle took 3.5 ms a tick, the pruned components 2.7 ms.
 """
 
 from __future__ import annotations
