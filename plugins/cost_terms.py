@@ -56,7 +56,7 @@ class HeadingCost(CostTerm):
             raise ValueError(f"arrival_radius_m must be a finite number >= 0, found {self.arrival_radius_m!r}")
 
     def cost(self, context: TickContext) -> NDArray[np.float64]:
-        closest = context.goal_distance_along_rollout.min(axis=1) if self.arrival_radius_m > 0 else None
+        closest = context.closest_goal_distance if self.arrival_radius_m > 0 else None
         return heading_error(context.final_poses, context.goal, closest, self.arrival_radius_m)
 
 
@@ -109,7 +109,7 @@ class GoalDistanceCost(CostTerm):
         if self.measure == "final":
             final = context.final_poses
             return np.hypot(context.goal[0] - final[:, 0], context.goal[1] - final[:, 1])
-        return context.goal_distance_along_rollout.min(axis=1)
+        return context.closest_goal_distance
 
 
 def _least(distance: NDArray[np.float64], steps: str) -> NDArray[np.float64]:

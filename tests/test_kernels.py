@@ -117,3 +117,23 @@ def test_the_kernels_agree_with_more_widening_terms_and_on_ties():
             for a, b in zip(results["numpy"], results["numba"], strict=True):
                 np.testing.assert_array_equal(a, b)
             assert np.all(results["numba"][1] % 2 == 0)  # the first of each tied pair
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_kernels_agree_on_the_closest_approach_to_a_point(seed):
+    # numba takes hypot only where it may be the least: the same least as numpy's over all,
+    # on rollouts that pass through the point, run away from it or circle it.
+    require_extra("numba", "fast")
+    rng = np.random.default_rng(seed)
+    context = random_context(rng, 1, covariance=False, controls=wide_controls(rng) if seed % 2 else None)
+    trajectories = context.trajectories
+    for point in (rng.uniform(-6, 6, 2), trajectories[3, 7, :2], np.array([1e6, -1e6])):
+        kernels.use_kernel("numpy")
+        expected = kernels.closest_approach(trajectories, point)
+        np.testing.assert_array_equal(
+            expected, np.hypot(trajectories[:, :, 0] - point[0], trajectories[:, :, 1] - point[1]).min(axis=1)
+        )
+        kernels.use_kernel("numba")
+        np.testing.assert_array_equal(
+            kernels.closest_approach(trajectories, point).view(np.uint64), expected.view(np.uint64)
+        )

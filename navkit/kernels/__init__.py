@@ -305,6 +305,22 @@ def nearest_pass(
     )
 
 
+def closest_approach(trajectories: NDArray[np.float64], point: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(K,) each rollout's closest approach [m] to ``point`` (2,): the least over its poses
+    (K, H, 2 or 3: x, y first) of ``hypot`` of the offset, as
+    ``np.hypot(x - px, y - py).min(axis=1)`` gives it (numpy), bit for bit (numba: the
+    same ``hypot``, taken only where it may be the least)."""
+    if selected_kernel() == "numba":
+        from navkit.kernels.compiled import closest_approach_compiled  # noqa: PLC0415 (optional: navkit[fast])
+
+        out = np.empty(trajectories.shape[0])
+        return closest_approach_compiled(  # type: ignore[no-any-return]
+            trajectories, np.ascontiguousarray(point, dtype=float), PRUNE_SLACK_M, out
+        )
+    distance: NDArray[np.float64] = np.hypot(trajectories[:, :, 0] - point[0], trajectories[:, :, 1] - point[1])
+    return distance.min(axis=1)
+
+
 def warm_up() -> str:
     """Load the selected kernel now (numba: import it and load its compiled code, about
     half a second): done before a pool of worker processes is forked, each worker inherits

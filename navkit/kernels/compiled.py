@@ -127,3 +127,24 @@ def nearest_pass_compiled(
     distance = np.ascontiguousarray(least.T)
     row = np.ascontiguousarray(nearest_row.T) if rows else np.zeros((k, h), dtype=np.int64)
     return distance, row, np.ascontiguousarray(least_sampled.T) if sampled else np.empty((0, 0))
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def closest_approach_compiled(trajectories, point, slack, out):  # pragma: no cover - compiled
+    """As :func:`navkit.kernels.closest_approach`, into ``out`` (K,): the least over each
+    rollout's poses of ``hypot`` (the C library's, as numpy's) to ``point``, with one exact
+    shortcut: a pose whose squared distance exceeds (the least so far + ``slack``)^2 is
+    farther than that least whatever the rounding, and its ``hypot`` is not taken."""
+    for c in range(trajectories.shape[0]):
+        best = np.inf
+        for s in range(trajectories.shape[1]):
+            dx = trajectories[c, s, 0] - point[0]
+            dy = trajectories[c, s, 1] - point[1]
+            bound = best + slack
+            if dx * dx + dy * dy > bound * bound:  # never true while best is inf
+                continue
+            d = math.hypot(dx, dy)
+            if d < best:
+                best = d
+        out[c] = best
+    return out

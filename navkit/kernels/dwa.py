@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from navkit.kernels.compiled import nearest_pass_compiled
+from navkit.kernels.compiled import closest_approach_compiled, nearest_pass_compiled
 
 _TWO_PI = 2.0 * math.pi
 _FOUR_PI = 4.0 * math.pi
@@ -173,22 +173,9 @@ def dwa_pass(
                 admissible[c, i] = False
                 violation_time[c, i] = time_axis[first]
                 obstacle_id[c, i] = ids[rows[r, i, first]]
-    # The rollout's closest approach to the goal: hypot per pose, least over steps.
-    # A pose whose squared distance exceeds (the least so far + slack)^2 is farther than
-    # that least whatever hypot's rounding (exact pruning, as the nearest pass's).
+    # The rollouts' closest approach to the goal, as TickContext.closest_goal_distance.
     if closest_goal.shape[0]:
-        for i in range(k):
-            best = np.inf
-            for s in range(h):
-                dx = trajectories[i, s, 0] - goal[0]
-                dy = trajectories[i, s, 1] - goal[1]
-                bound = best + slack
-                if dx * dx + dy * dy > bound * bound:  # never true while best is inf
-                    continue
-                d = math.hypot(dx, dy)
-                if d < best:
-                    best = d
-            closest_goal[i] = best
+        closest_approach_compiled(trajectories, goal, slack, closest_goal)
     # Proximity terms: the least over the steps read (numpy's min: NaN-free here).
     for q in range(proximity_request.shape[0]):
         r = proximity_request[q]

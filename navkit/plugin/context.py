@@ -194,6 +194,16 @@ class TickContext:
         )
 
     @cached_property
+    def closest_goal_distance(self) -> NDArray[np.float64]:
+        """(K,) each rollout's closest approach [m] to the goal: the least of
+        :attr:`goal_distance_along_rollout` over its poses, the same bits
+        (:func:`navkit.kernels.closest_approach`), without that (K, H) array under the
+        compiled kernel."""
+        if "goal_distance_along_rollout" in self.__dict__:
+            return _read_only(self.goal_distance_along_rollout.min(axis=1))
+        return _read_only(kernels.closest_approach(self.trajectories, self.goal))
+
+    @cached_property
     def contact_distance(self) -> NDArray[np.float64]:
         """(N,) centre distance [m] at which the robot touches each obstacle."""
         return _read_only(self.limits.radius_m + self.obstacles.radii)
