@@ -3,8 +3,10 @@ constraint and cost term is a built-in of this package is measured in one compil
 (:mod:`navkit.plugin.fused`) instead of component by component, with the same bits.
 
 The costs are built from the pass's arrays by the terms' own rules (``heading_error``,
-``exponential_proximity``, the risk sum); a term that the pass does not measure
-(``velocity``, ``goal_distance`` at the final pose) is asked for its cost as usual.
+``exponential_proximity``, the risk sum); a built-in that the pass does not measure
+(``velocity``, ``goal_distance`` at the final pose, the static map's ``static_collision``
+and ``static_clearance``) is asked for its verdict or cost as usual, unchecked as in
+declared checks (it passes the conformance suite).
 """
 
 from __future__ import annotations
@@ -40,6 +42,10 @@ from .cost_terms import (
     exponential_proximity,
     heading_error,
 )
+from .static_map import StaticClearanceCost, StaticCollisionConstraint
+
+#: Built-ins the fused evaluation calls as they are, in composition order.
+_CALLED_AS_THEY_ARE = (VelocityCost, StaticCollisionConstraint, StaticClearanceCost)
 
 
 def _constraint_request(constraint: Constraint) -> NearestRequest | None:
@@ -117,10 +123,17 @@ class FusedDWA:
             dtype=np.int64,
         )
         arrays = self._pass(context, steps)
-        results = [
-            ConstraintResult(arrays.admissible[c], arrays.violation_time_s[c], arrays.obstacle_id[c])
-            for c in range(len(self.constraints))
-        ]
+        results, fused_row = [], 0
+        for constraint in self.constraints:
+            if type(constraint) in _CALLED_AS_THEY_ARE:
+                results.append(constraint.evaluate(context))
+                continue
+            results.append(
+                ConstraintResult(
+                    arrays.admissible[fused_row], arrays.violation_time_s[fused_row], arrays.obstacle_id[fused_row]
+                )
+            )
+            fused_row += 1
         raw = np.empty((len(self.cost_terms), context.candidates.shape[0]))
         for t, (term, (slot, row)) in enumerate(zip(self.cost_terms, self._slots, strict=True)):
             raw[t] = self._cost(term, slot, row, context, arrays)
@@ -141,14 +154,17 @@ class FusedDWA:
             return arrays.risk_penalty[row].sum(axis=1)  # the term's own sum, over the same (K, N) layout
         if slot == "count":
             return arrays.count_imbalance[row]
-        return term.cost(context)  # velocity, goal_distance at the final pose: cheap, and their own
+        return term.cost(context)  # velocity, goal_distance at the final pose, static_clearance: their own
 
 
 def fused_dwa(constraints: Sequence[Constraint], cost_terms: Sequence[CostTerm]) -> FusedDWA | None:
     """The fused evaluation of these components, or None unless each is exactly a
-    built-in class this module knows (a subclass may change any rule)."""
+    built-in class this module knows (a subclass may change any rule). A composition
+    whose constraints the pass does not measure (only the static map's) is fused too."""
     requests = []
     for constraint in constraints:
+        if type(constraint) in _CALLED_AS_THEY_ARE:
+            continue
         request = _constraint_request(constraint)
         if request is None:
             return None
@@ -167,7 +183,7 @@ def fused_dwa(constraints: Sequence[Constraint], cost_terms: Sequence[CostTerm])
             risk_rules.append(np.array(term.active_rules, dtype=float))
         elif kind is CountCost:
             counts.append((float(term.cone_rad), float(term.max_distance_m)))
-        elif kind is not VelocityCost:
+        elif kind not in _CALLED_AS_THEY_ARE:
             return None
     spec = FusedSpec(tuple(requests), tuple(proximity), closest_goal, tuple(risk_rules), tuple(counts))
     return FusedDWA(constraints, cost_terms, spec)

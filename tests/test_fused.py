@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference_tick import random_context, wide_controls
@@ -32,6 +33,7 @@ from navkit_builtins.cost_terms import (
 )
 from navkit_builtins.fused_dwa import fused_dwa
 from navkit_builtins.selectors import DWASelector, MPPISelector
+from navkit_builtins.static_map import StaticClearanceCost, StaticCollisionConstraint
 
 pytestmark = pytest.mark.usefixtures("restore_kernel")
 
@@ -262,3 +264,37 @@ def test_the_mppi_selector_fuses_too_and_decides_the_same(tmp_path):
         assert decisions[0].command == decisions[1].command
         np.testing.assert_array_equal(decisions[0].explanation.raw_costs, decisions[1].explanation.raw_costs)
         np.testing.assert_array_equal(decisions[0].explanation.total_cost, decisions[1].explanation.total_cost)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_static_map_is_called_as_it_is_within_the_fused_evaluation(seed):
+    # enhanced_map's composition: the static map's components keep their own code, in
+    # composition order, among the fused ones; a wall across the robot's way rejects some.
+    require_extra("numba", "fast")
+    kernels.use_kernel("numba")
+    constraints = [PredictedCollisionConstraint(), StaticCollisionConstraint(margin_m=0.05)]
+    terms = [*COMPOSITIONS["enhanced"][1], StaticClearanceCost()]
+    wall = shapely.box(1.0, -3.0, 1.3, 3.0)
+
+    def make():
+        rng = np.random.default_rng(seed)
+        base = random_context(rng, 8, covariance=False, spread_m=3.0)
+        return navkit.testing.make_context(
+            state=navkit.RobotState(0.0, 0.0, 0.0, 1.0, 0.0),
+            goal=(6.0, 1.0),
+            obstacle_positions=base.obstacles.positions,
+            predicted_positions=base.prediction.positions,
+            obstacle_radii=base.obstacles.radii,
+            static_geometry=wall,
+        )
+
+    fused = fused_dwa(constraints, terms)
+    assert fused is not None
+    results, raw = fused.evaluate(make())
+    expected_results, expected_raw = _per_component(make, constraints, terms)
+    assert (~expected_results[1].admissible).any()  # the wall rejects some
+    np.testing.assert_array_equal(_bits(raw), _bits(expected_raw))
+    for got, want in zip(results, expected_results, strict=True):
+        np.testing.assert_array_equal(got.admissible, want.admissible)
+        np.testing.assert_array_equal(_bits(got.violation_time_s), _bits(want.violation_time_s))
+        np.testing.assert_array_equal(got.obstacle_id, want.obstacle_id)
