@@ -1,11 +1,22 @@
-# The documentation site: mkdocs build --strict (into out/site/), or mkdocs serve to preview.
-# Needs the docs extra: pip install -e ".[docs]".
+# The documentation site, from the checkout: .venv/bin/mkdocs build --strict (into out/site/),
+# or .venv/bin/mkdocs serve to preview. Needs the docs extra (.venv/bin/pip install -e ".[docs]"):
+# the reference pages are generated from navkit, so the mkdocs that builds them is the one
+# installed beside navkit (docs/_hooks/reference.py says so if it is not).
 site_name: navkit
 site_description: Local robot navigation among moving obstacles
 docs_dir: docs
 site_dir: out/site
+# Material, with a grid wider than its default (docs/stylesheets/site.css): the content
+# column holds the CLI reference's default column and 100-character TOML lines unclipped.
 theme:
-  name: readthedocs
+  name: material
+  features:
+    - navigation.sections
+    - toc.integrate
+    - navigation.top
+    - content.code.copy
+extra_css:
+  - stylesheets/site.css
 
 # The reference pages (reference/*.md) and the home page (the README) are generated when
 # the site builds; docs/_hooks/reference.py says how.
@@ -46,10 +57,11 @@ validation:
     unrecognized_links: warn
 
 markdown_extensions:
+  # Anchors as GitHub makes them (navkit.cli.reference.slug), so that a link between pages
+  # works there and here: docs/_hooks/reference.py sets the toc's slugify, so that this file
+  # loads even where navkit cannot be imported and the hook can say what to do.
   - toc:
       permalink: true
-      # Anchors as GitHub makes them, so that a link between pages works there and here.
-      slugify: !!python/name:navkit.cli.reference.slug
   - tables
   - fenced_code
 

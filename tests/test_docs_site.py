@@ -5,8 +5,12 @@ component there is."""
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import inspect
 import logging
+import os
+import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -32,11 +36,15 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     site_dir = tmp_path_factory.mktemp("site")
     warnings = _Warnings()
     logging.getLogger("mkdocs").addHandler(warnings)
+    # Built from another working directory: nothing in mkdocs.yml or its hooks may depend on it.
+    here = os.getcwd()
+    os.chdir(tmp_path_factory.mktemp("elsewhere"))
     try:
         build(load_config(str(ROOT / "mkdocs.yml"), strict=True, site_dir=str(site_dir)))
     except SystemExit as exc:  # mkdocs' Abort: strict mode met a warning
         pytest.fail(f"mkdocs build --strict failed: {exc}\n" + "\n".join(warnings.messages))
     finally:
+        os.chdir(here)
         logging.getLogger("mkdocs").removeHandler(warnings)
     return site_dir
 
@@ -68,6 +76,41 @@ def test_site_builds_in_strict_mode_with_the_home_page_and_every_reference_page(
 def test_site_leaves_out_the_data_folders_but_keeps_the_figures(site):
     assert not list(site.rglob("*.csv")) and not list(site.rglob("*.py")) and not list(site.rglob("*.parquet"))
     assert (site / "reproduction" / "case_ii_20" / "trials.png").is_file()
+
+
+def test_site_is_in_material_with_a_content_column_wider_than_materials(site):
+    """Material's grid is 61rem; the site's stylesheet widens it, so that the CLI reference's
+    default column and 100-character code lines fit (docs/stylesheets/site.css)."""
+    page = _page(site, "reference/cli.md")
+    assert 'name="generator" content="mkdocs-' in page and "mkdocs-material-" in page
+    assert "stylesheets/site.css" in page
+    css = (site / "stylesheets" / "site.css").read_text(encoding="utf-8")
+    (width,) = re.findall(r"\.md-grid\s*\{\s*max-width:\s*([0-9.]+)rem;", css)
+    assert float(width) > 61
+
+
+def test_site_anchors_are_githubs(site):
+    """The toc's slugify is navkit.cli.reference.slug (set by the site's hook), not Python-Markdown's own."""
+    assert "## Reports: `--report DIR`" in (ROOT / "docs" / "sweeps.md").read_text(encoding="utf-8")
+    # GitHub: lower case, ":" and "`" dropped, each space a "-"; Python-Markdown's own gives reports-report-dir.
+    assert 'id="reports---report-dir"' in _page(site, "sweeps.md")
+
+
+def test_site_hook_without_navkit_says_which_mkdocs_to_use(monkeypatch):
+    """A mkdocs installed apart from navkit cannot generate the reference pages: the hook
+    stops the build with one line naming the command that works."""
+    require_extra("mkdocs", "docs")
+    from mkdocs.exceptions import PluginError
+
+    monkeypatch.setitem(sys.modules, "navkit.cli", None)  # import navkit.cli now fails
+    spec = importlib.util.spec_from_file_location("site_hook_without_navkit", ROOT / "docs" / "_hooks" / "reference.py")
+    hook = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hook)
+    with pytest.raises(PluginError) as error:
+        hook.on_config(None)
+    message = str(error.value)
+    assert "\n" not in message and sys.executable in message
+    assert message.startswith("docs/_hooks/reference.py: ") and message.endswith(".venv/bin/mkdocs build --strict")
 
 
 def _commands(parser: argparse.ArgumentParser, prefix: str = "navkit") -> list[str]:

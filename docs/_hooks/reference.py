@@ -1,6 +1,9 @@
 """The site's build hooks (mkdocs.yml, ``hooks:``).
 
-- The reference pages are generated from the code (:mod:`navkit.cli.reference`).
+- The reference pages are generated from the code (:mod:`navkit.cli.reference`), and the
+  headings' anchors are GitHub's (:func:`navkit.cli.reference.slug`, the toc's ``slugify``).
+  So the site is built by the mkdocs installed beside navkit (``.venv/bin/mkdocs build
+  --strict`` from the checkout); any other mkdocs is told so in one line.
 - The home page is the project's README, its ``docs/...`` links made links within the site.
 - Files ``exclude_docs`` leaves out (the data and run folders) are dropped from the site's
   files altogether, so that a page linking one fails the strict build ("not found among
@@ -10,15 +13,33 @@
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
 
 from mkdocs.config.defaults import MkDocsConfig
+from mkdocs.exceptions import PluginError
 from mkdocs.structure.files import File, Files
 
-from navkit.cli import reference
+try:
+    from navkit.cli import reference
+except ImportError as exc:  # a mkdocs installed apart from navkit: on_config says what to do
+    reference = None
+    NAVKIT_MISSING = f"{type(exc).__name__}: {exc}"
 
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
+
+
+def on_config(config: MkDocsConfig) -> MkDocsConfig:
+    if reference is None:
+        raise PluginError(
+            f"docs/_hooks/reference.py: this mkdocs runs on {sys.executable}, which cannot import navkit "
+            f"({NAVKIT_MISSING}); the reference pages are generated from navkit, so build the site with the "
+            'mkdocs installed beside it, from the checkout: .venv/bin/pip install -e ".[docs]", then '
+            ".venv/bin/mkdocs build --strict"
+        )
+    config.mdx_configs.setdefault("toc", {})["slugify"] = reference.slug
+    return config
 
 
 def home_page(readme: str) -> str:
