@@ -78,15 +78,42 @@ def test_site_leaves_out_the_data_folders_but_keeps_the_figures(site):
     assert (site / "reproduction" / "case_ii_20" / "trials.png").is_file()
 
 
-def test_site_is_in_material_with_a_content_column_wider_than_materials(site):
-    """Material's grid is 61rem; the site's stylesheet widens it, so that the CLI reference's
-    default column and 100-character code lines fit (docs/stylesheets/site.css)."""
+def _rem(css: str, rule: str, prop: str) -> float:
+    """The first ``prop: N rem`` of ``rule`` in a stylesheet [rem]."""
+    match = re.search(re.escape(rule) + r"\s*\{[^}]*?" + re.escape(prop) + r":\s*([0-9.]+)rem", css)
+    assert match, f"no {rule} {{{prop}: ...rem}} in the stylesheet"
+    return float(match.group(1))
+
+
+def test_site_is_in_material_with_a_content_column_that_holds_100_characters_of_code(site):
+    """The column's width at a 1440 px window, from the built stylesheets: the grid (at most
+    its max-width), less the one sidebar (toc.integrate puts the table of contents in the
+    navigation) and the content's margins; at that width the root font is 125 % of 16 px.
+    A code line is 0.68 rem per character times Roboto Mono's advance, 0.6 em, plus the
+    block's padding (1.18 em each side). Material's own grid (61 rem, two sidebars) leaves
+    688 px, less than the 848 px of a 100-character line; the site's must hold it."""
     page = _page(site, "reference/cli.md")
     assert 'name="generator" content="mkdocs-' in page and "mkdocs-material-" in page
-    assert "stylesheets/site.css" in page
-    css = (site / "stylesheets" / "site.css").read_text(encoding="utf-8")
-    (width,) = re.findall(r"\.md-grid\s*\{\s*max-width:\s*([0-9.]+)rem;", css)
-    assert float(width) > 61
+    assert '"toc.integrate"' in page and "md-sidebar--secondary" not in page
+    (material_css,) = (site / "assets" / "stylesheets").glob("main.*.min.css")
+    material = material_css.read_text(encoding="utf-8")
+    ours = (site / "stylesheets" / "site.css").read_text(encoding="utf-8")
+    stylesheets = re.findall(r'<link rel="stylesheet" href="([^"]+)"', page)
+    assert stylesheets.index("../../stylesheets/site.css") > stylesheets.index(
+        f"../../assets/stylesheets/{material_css.name}"
+    )
+
+    px_per_rem, window_px = 1.25 * 16, 1440
+    sidebar_rem = _rem(material, ".md-sidebar", "width")
+    margins_rem = 2 * _rem(material, ".md-content__inner", "margin-left")
+    line_px = (100 * 0.68 * 0.6 + 2 * 1.1764705882 * 0.68) * px_per_rem
+
+    def column_px(grid_rem: float, sidebars: int) -> float:
+        return min(grid_rem * px_per_rem, window_px) - (sidebars * sidebar_rem + margins_rem) * px_per_rem
+
+    assert _rem(material, ".md-grid", "max-width") == 61
+    assert column_px(61, sidebars=2) == pytest.approx(688) and line_px == pytest.approx(848, abs=1)
+    assert column_px(_rem(ours, ".md-grid", "max-width"), sidebars=1) > line_px
 
 
 def test_site_anchors_are_githubs(site):
