@@ -77,4 +77,7 @@ def require_extra(module: str, extra: str):
     try:
         return importlib.import_module(module)
     except ImportError:
-        pytest.fail(f'this test needs {module}, the optional extra navkit[{extra}]: pip install "navkit[{extra}]"')
+        pytest.fail(
+            f"this test needs {module}, the optional extra navkit[{extra}]: "
+            f'pip install ".[{extra}]" (from the checkout)'
+        )

@@ -37,7 +37,7 @@ def tool(name: str, module: str) -> str:
     require_extra(module, "test")
     path = BIN / name
     if not path.exists():
-        pytest.fail(f'{name} is not installed beside {sys.executable}: pip install "navkit[test]"')
+        pytest.fail(f'{name} is not installed beside {sys.executable}: pip install ".[test]" (from the checkout)')
     return str(path)
 
 

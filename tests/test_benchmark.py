@@ -207,7 +207,9 @@ def test_the_kernel_is_chosen_and_recorded(tmp_path: Path) -> None:
     try:
         for kernel in ("numpy", "numba"):
             if kernel == "numba" and not navkit.kernels.numba_available():
-                pytest.fail('this test needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"')
+                pytest.fail(
+                    'this test needs numba, the optional extra navkit[fast]: pip install ".[fast]" (from the checkout)'
+                )
             report = run_json(tmp_path, "--presets", "enhanced", "--obstacles", "3", "--kernel", kernel)
             assert report["kernel"] == kernel
             (case,) = report["cases"]
@@ -224,4 +226,4 @@ def test_the_numba_kernel_without_numba_is_a_one_line_error(
 
     monkeypatch.setattr(navkit.kernels, "numba_available", lambda: False)
     message = one_line_error(capsys, ["benchmark", "--kernel", "numba", "--ticks", "1"])
-    assert 'needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"' in message
+    assert 'needs numba, the optional extra navkit[fast]: pip install ".[fast]" (from the checkout)' in message

@@ -50,7 +50,7 @@ def always_prune(request, monkeypatch):
     """Prune whatever the tick's size (the planner skips it on small ticks, where it costs
     more than it saves), with each kernel."""
     if request.param == "numba" and not navkit.kernels.numba_available():
-        pytest.fail('this test needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"')
+        pytest.fail('this test needs numba, the optional extra navkit[fast]: pip install ".[fast]" (from the checkout)')
     before = navkit.kernels.selected_kernel()
     navkit.kernels.use_kernel(request.param)
     monkeypatch.setattr(navkit.plugin.context, "PRUNE_FROM_ELEMENTS", {"numpy": 0, "numba": 0})

@@ -87,7 +87,8 @@ def test_an_unknown_kernel_is_refused_with_the_valid_names(monkeypatch):
 def test_asking_for_numba_without_it_names_the_extra(monkeypatch):
     monkeypatch.setattr(kernels, "numba_available", lambda: False)
     with pytest.raises(
-        ImportError, match=r'needs numba, the optional extra navkit\[fast\]: pip install "navkit\[fast\]"'
+        ImportError,
+        match=r'needs numba, the optional extra navkit\[fast\]: pip install "\.\[fast\]" \(from the checkout\)',
     ):
         kernels.use_kernel("numba")
     monkeypatch.setenv("NAVKIT_KERNEL", "numba")

@@ -342,7 +342,10 @@ def test_without_pyarrow_the_csv_is_written_and_reading_parquet_names_the_extra(
         return real_import(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", no_pyarrow)
-    with pytest.raises(navkit.NavkitError, match=r"navkit\[parquet\]"):
+    with pytest.raises(
+        navkit.NavkitError,
+        match=r'the optional extra navkit\[parquet\]: pip install "\.\[parquet\]" \(from the checkout\)',
+    ):
         read_parquet_rows(tmp_path / "out" / "episodes.parquet")
 
 
@@ -360,7 +363,10 @@ def test_dask_missing_is_a_message_naming_the_extra(tmp_path, registry, monkeypa
     spec = load_sweep_spec(
         write_spec(tmp_path, '"cost_terms.heading.weight" = [0.3]', planners='["enhanced"]', trials=1), registry
     )
-    with pytest.raises(navkit.NavkitError, match=r"pip install 'navkit\[dask\]'"):
+    with pytest.raises(
+        navkit.NavkitError,
+        match=r'needs Dask, the optional extra navkit\[dask\]: pip install "\.\[dask\]" \(from the checkout\)',
+    ):
         run_sweep(spec, tmp_path / "out", registry, jobs=1, scheduler="local")
 
 

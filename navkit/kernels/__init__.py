@@ -5,7 +5,7 @@ Two implementations give the same float64 bits:
 
 - ``numpy``: blocks of candidates whose (b, H, N) temporaries stay within a core's cache;
 - ``numba``: one compiled loop over candidates, steps and obstacles, with no temporaries
-  at all (the optional extra ``navkit[fast]``, ``pip install "navkit[fast]"``).
+  at all (the optional extra ``navkit[fast]``, ``pip install ".[fast]"`` from the checkout).
 
 :func:`nearest_pass` uses the compiled kernel when numba is installed and ``NAVKIT_KERNEL``
 is not ``numpy``; :func:`use_kernel` switches at run time. ``NAVKIT_KERNEL=numba`` without
@@ -229,7 +229,8 @@ def use_kernel(name: str | None) -> str:
     if name == "numba":
         if not numba_available():
             raise ImportError(
-                f'kernel {source} needs numba, the optional extra navkit[fast]: pip install "navkit[fast]"'
+                f"kernel {source} needs numba, the optional extra navkit[fast]: "
+                'pip install ".[fast]" (from the checkout)'
             )
         _load_numba()
     _selected = name

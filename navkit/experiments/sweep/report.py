@@ -115,7 +115,10 @@ def read_parquet_rows(path: Path) -> list[dict[str, Any]]:
     try:
         import pyarrow.parquet as pq  # noqa: PLC0415 (optional: navkit[parquet])
     except ImportError:
-        raise SweepError(f"{path}: reading Parquet needs pyarrow: pip install 'navkit[parquet]'") from None
+        raise SweepError(
+            f"{path}: reading Parquet needs pyarrow, the optional extra navkit[parquet]: "
+            'pip install ".[parquet]" (from the checkout)'
+        ) from None
     return pq.read_table(path).to_pylist()
 
 

@@ -163,7 +163,9 @@ def _require_dask() -> None:
     try:
         import distributed  # noqa: F401, PLC0415 (optional: navkit[dask])
     except ImportError:
-        raise SweepError("--scheduler needs Dask: pip install 'navkit[dask]'") from None
+        raise SweepError(
+            '--scheduler needs Dask, the optional extra navkit[dask]: pip install ".[dask]" (from the checkout)'
+        ) from None
 
 
 def check_scheduler_address(scheduler: str) -> None:
