@@ -170,6 +170,8 @@ EXTRA_MODULES = {
 }
 #: Extras for working on navkit itself, never imported by its commands.
 TOOL_EXTRAS = ("test", "docs")
+#: The extra that installs every other but test (tests/test_readme.py checks which).
+ALL_EXTRA = "all"
 
 CORE_ONLY = """
 import importlib.abc, sys
@@ -189,7 +191,7 @@ sys.exit(main(sys.argv[2:]))
 
 def test_every_extra_of_pyproject_is_listed_with_what_it_brings():
     extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
-    assert set(extras) == set(EXTRA_MODULES) | set(TOOL_EXTRAS)
+    assert set(extras) == set(EXTRA_MODULES) | set(TOOL_EXTRAS) | {ALL_EXTRA}
 
 
 @pytest.mark.parametrize(

@@ -31,6 +31,8 @@ README = ROOT / "README.md"
 
 
 def on_config(config: MkDocsConfig) -> MkDocsConfig:
+    """GitHub's anchors for the toc; a build by a mkdocs that cannot import navkit stops
+    here, with one line saying which mkdocs to run."""
     if reference is None:
         raise PluginError(
             f"docs/_hooks/reference.py: this mkdocs runs on {sys.executable}, which cannot import navkit "
