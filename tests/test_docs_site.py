@@ -5,8 +5,12 @@ component there is."""
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import inspect
 import logging
+import os
+import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -32,11 +36,15 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     site_dir = tmp_path_factory.mktemp("site")
     warnings = _Warnings()
     logging.getLogger("mkdocs").addHandler(warnings)
+    # Built from another working directory: nothing in mkdocs.yml or its hooks may depend on it.
+    here = os.getcwd()
+    os.chdir(tmp_path_factory.mktemp("elsewhere"))
     try:
         build(load_config(str(ROOT / "mkdocs.yml"), strict=True, site_dir=str(site_dir)))
     except SystemExit as exc:  # mkdocs' Abort: strict mode met a warning
         pytest.fail(f"mkdocs build --strict failed: {exc}\n" + "\n".join(warnings.messages))
     finally:
+        os.chdir(here)
         logging.getLogger("mkdocs").removeHandler(warnings)
     return site_dir
 
@@ -68,6 +76,68 @@ def test_site_builds_in_strict_mode_with_the_home_page_and_every_reference_page(
 def test_site_leaves_out_the_data_folders_but_keeps_the_figures(site):
     assert not list(site.rglob("*.csv")) and not list(site.rglob("*.py")) and not list(site.rglob("*.parquet"))
     assert (site / "reproduction" / "case_ii_20" / "trials.png").is_file()
+
+
+def _rem(css: str, rule: str, prop: str) -> float:
+    """The first ``prop: N rem`` of ``rule`` in a stylesheet [rem]."""
+    match = re.search(re.escape(rule) + r"\s*\{[^}]*?" + re.escape(prop) + r":\s*([0-9.]+)rem", css)
+    assert match, f"no {rule} {{{prop}: ...rem}} in the stylesheet"
+    return float(match.group(1))
+
+
+def test_site_is_in_material_with_a_content_column_that_holds_100_characters_of_code(site):
+    """The column's width at a 1440 px window, from the built stylesheets: the grid (at most
+    its max-width), less the one sidebar (toc.integrate puts the table of contents in the
+    navigation) and the content's margins; at that width the root font is 125 % of 16 px.
+    A code line is 0.68 rem per character times Roboto Mono's advance, 0.6 em, plus the
+    block's padding (1.18 em each side). Material's own grid (61 rem, two sidebars) leaves
+    688 px, less than the 848 px of a 100-character line; the site's must hold it."""
+    page = _page(site, "reference/cli.md")
+    assert 'name="generator" content="mkdocs-' in page and "mkdocs-material-" in page
+    assert '"toc.integrate"' in page and "md-sidebar--secondary" not in page
+    (material_css,) = (site / "assets" / "stylesheets").glob("main.*.min.css")
+    material = material_css.read_text(encoding="utf-8")
+    ours = (site / "stylesheets" / "site.css").read_text(encoding="utf-8")
+    stylesheets = re.findall(r'<link rel="stylesheet" href="([^"]+)"', page)
+    assert stylesheets.index("../../stylesheets/site.css") > stylesheets.index(
+        f"../../assets/stylesheets/{material_css.name}"
+    )
+
+    px_per_rem, window_px = 1.25 * 16, 1440
+    sidebar_rem = _rem(material, ".md-sidebar", "width")
+    margins_rem = 2 * _rem(material, ".md-content__inner", "margin-left")
+    line_px = (100 * 0.68 * 0.6 + 2 * 1.1764705882 * 0.68) * px_per_rem
+
+    def column_px(grid_rem: float, sidebars: int) -> float:
+        return min(grid_rem * px_per_rem, window_px) - (sidebars * sidebar_rem + margins_rem) * px_per_rem
+
+    assert _rem(material, ".md-grid", "max-width") == 61
+    assert column_px(61, sidebars=2) == pytest.approx(688) and line_px == pytest.approx(848, abs=1)
+    assert column_px(_rem(ours, ".md-grid", "max-width"), sidebars=1) > line_px
+
+
+def test_site_anchors_are_githubs(site):
+    """The toc's slugify is navkit.cli.reference.slug (set by the site's hook), not Python-Markdown's own."""
+    assert "## Reports: `--report DIR`" in (ROOT / "docs" / "sweeps.md").read_text(encoding="utf-8")
+    # GitHub: lower case, ":" and "`" dropped, each space a "-"; Python-Markdown's own gives reports-report-dir.
+    assert 'id="reports---report-dir"' in _page(site, "sweeps.md")
+
+
+def test_site_hook_without_navkit_says_which_mkdocs_to_use(monkeypatch):
+    """A mkdocs installed apart from navkit cannot generate the reference pages: the hook
+    stops the build with one line naming the command that works."""
+    require_extra("mkdocs", "docs")
+    from mkdocs.exceptions import PluginError
+
+    monkeypatch.setitem(sys.modules, "navkit.cli", None)  # import navkit.cli now fails
+    spec = importlib.util.spec_from_file_location("site_hook_without_navkit", ROOT / "docs" / "_hooks" / "reference.py")
+    hook = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hook)
+    with pytest.raises(PluginError) as error:
+        hook.on_config(None)
+    message = str(error.value)
+    assert "\n" not in message and sys.executable in message
+    assert message.startswith("docs/_hooks/reference.py: ") and message.endswith(".venv/bin/mkdocs build --strict")
 
 
 def _commands(parser: argparse.ArgumentParser, prefix: str = "navkit") -> list[str]:
