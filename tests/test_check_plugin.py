@@ -230,8 +230,35 @@ def test_a_plugin_that_registers_nothing_fails(broken):
     _, output = run(broken)
     assert "  idle = navkit_broken_idle: registers no component" in output.splitlines()
     assert row(output, "plugin idle", "registers_a_component") == (
-        'FAILED: plugin "idle" (navkit_broken_idle) registers no component: no register_* hook returned anything'
+        'FAILED: plugin "idle" (navkit_broken_idle) registers no component: no register_* hook returned anything; '
+        "return a list of component classes from a function marked @navkit.hookimpl and named for a registration "
+        "hook (register_trajectory_generators, register_predictors, register_constraints, register_cost_terms, "
+        "register_selectors, register_planners, register_sensors, register_motion_models, register_scenarios)"
     )
+
+
+def test_a_plugin_that_forgot_the_marker_is_asked_about_it_not_told_it_registers_nothing(installed):
+    unmarked = GOOD_SOURCE.replace("@navkit.hookimpl\n", "")
+    installed("navkit-unmarked", {"unmarked": "navkit_unmarked"}, {"navkit_unmarked.py": unmarked})
+    status, output = run("navkit-unmarked")
+    assert status == 1
+    assert row(output, "plugin unmarked", "loads") == (
+        "FAILED: plugin 'navkit_unmarked' (navkit_unmarked): no function is marked as a hook, so navkit never calls "
+        "register_cost_terms; did you mean to mark it with @navkit.hookimpl?"
+    )
+    assert "registers no component" not in output
+
+
+def test_a_misspelt_hook_is_answered_with_the_closest_hook(installed):
+    misspelt = GOOD_SOURCE.replace("def register_cost_terms", "def register_cost_term")
+    installed("navkit-misspelt", {"misspelt": "navkit_misspelt"}, {"navkit_misspelt.py": misspelt})
+    _, output = run("navkit-misspelt")
+    cell = row(output, "plugin misspelt", "loads")
+    assert cell.startswith(
+        "FAILED: plugin 'navkit_misspelt' (navkit_misspelt): register_cost_term is marked @navkit.hookimpl but is not "
+        "a navkit hook; did you mean 'register_cost_terms'? navkit's hooks: "
+    )
+    assert "unknown hook" not in cell
 
 
 def test_the_summary_counts_every_row(broken):

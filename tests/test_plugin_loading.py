@@ -166,7 +166,87 @@ def test_hookimpl_with_misspelled_hook_name_is_an_error_naming_the_plugin() -> N
     with pytest.raises(navkit.PluginError) as info:
         navkit.load_plugins(plugins=[plugin_module("typo_plugin", register_cost_term=register_cost_term)])
     message = str(info.value)
-    assert "'typo_plugin'" in message and "register_cost_term" in message
+    assert message.startswith("plugin 'typo_plugin' (typo_plugin): register_cost_term is marked @navkit.hookimpl")
+
+
+def test_a_misspelt_hook_name_gets_the_closest_hook_and_the_list_of_hooks() -> None:
+    @navkit.hookimpl
+    def register_cost_term():  # one letter from register_cost_terms
+        return []
+
+    with pytest.raises(navkit.PluginError) as info:
+        navkit.load_plugins(plugins=[plugin_module("typo_plugin", register_cost_term=register_cost_term)])
+    message = str(info.value)
+    assert "is not a navkit hook; did you mean 'register_cost_terms'?" in message
+    # hookspecs.py declares nine registration hooks (register_planners the old spelling) and three lifecycle ones.
+    assert message.endswith(
+        "navkit's hooks: episode_end, episode_start, register_constraints, register_cost_terms, "
+        "register_motion_models, register_planners, register_predictors, register_scenarios, register_selectors, "
+        "register_sensors, register_trajectory_generators, tick"
+    )
+    assert "unknown hook" not in message and "<module" not in message  # pluggy's wording, naming an object
+
+
+def test_a_marked_function_near_no_hook_name_gets_the_list_alone() -> None:
+    @navkit.hookimpl
+    def blink():
+        return None
+
+    with pytest.raises(navkit.PluginError) as info:
+        navkit.load_plugins(plugins=[plugin_module("odd_plugin", blink=blink)])
+    message = str(info.value)
+    assert "blink is marked @navkit.hookimpl but is not a navkit hook; navkit's hooks: episode_end," in message
+    assert "did you mean" not in message
+
+
+def test_hook_functions_without_the_marker_ask_for_it() -> None:
+    def register_cost_terms():  # @navkit.hookimpl forgotten: pluggy passes over it in silence
+        return [cost_term_class("forgotten")]
+
+    with pytest.raises(navkit.PluginError) as info:
+        navkit.load_plugins(plugins=[plugin_module("forgetful_plugin", register_cost_terms=register_cost_terms)])
+    assert str(info.value) == (
+        "plugin 'forgetful_plugin' (forgetful_plugin): no function is marked as a hook, so navkit never calls "
+        "register_cost_terms; did you mean to mark it with @navkit.hookimpl?"
+    )
+
+
+def test_several_unmarked_hook_functions_are_named_together_and_a_misspelt_one_gets_its_hook() -> None:
+    def register_constraints():
+        return []
+
+    def register_cost_term():
+        return []
+
+    plugin = plugin_module(
+        "forgetful_plugin", register_constraints=register_constraints, register_cost_term=register_cost_term
+    )
+    with pytest.raises(navkit.PluginError) as info:
+        navkit.load_plugins(plugins=[plugin])
+    message = str(info.value)
+    assert "never calls register_constraints, register_cost_term; did you mean to mark them with @navkit.hookimpl?" in (
+        message
+    )
+    assert message.endswith("(register_cost_term is not a hook name either; did you mean 'register_cost_terms'?)")
+
+
+def test_an_observer_without_the_marker_asks_for_it() -> None:
+    class Observer:
+        def tick(self, now_s, state, decision):  # a lifecycle hook's name, unmarked
+            pass
+
+    with pytest.raises(navkit.PluginError, match="never calls tick; did you mean to mark it with @navkit.hookimpl"):
+        navkit.load_plugins(plugins=[Observer()])
+
+
+def test_a_plugin_marking_its_hooks_may_keep_unmarked_helpers_named_register() -> None:
+    def register_defaults():  # a helper of the plugin's own, not a hook
+        return []
+
+    plugin = plugin_module(
+        "tidy_plugin", register_cost_terms=registering(cost_term_class("tidy")), register_defaults=register_defaults
+    )
+    assert "tidy" in navkit.load_plugins(plugins=[plugin]).registry.names("cost_term")
 
 
 def test_hookimpl_with_arguments_its_spec_does_not_offer_is_an_error_naming_the_plugin() -> None:

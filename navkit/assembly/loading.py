@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import pluggy
 
 from navkit.assembly.registry import ComponentRegistry
-from navkit.errors import NavkitError, PluginError, is_stop, raised_text
+from navkit.errors import NavkitError, PluginError, did_you_mean, is_stop, raised_text
 from navkit.plugin import hookspecs
 from navkit.plugin.markers import PROJECT_NAME
 
@@ -68,8 +68,10 @@ def get_plugin_manager(
         the entry points; their name is their ``__name__`` or their class name.
 
     Returns the manager and, per plugin name, where it came from. Raises
-    :class:`PluginError` naming the plugin if one fails to import, registers a hook
-    that has no spec, or takes arguments its spec does not offer.
+    :class:`PluginError` naming the plugin if one fails to import, marks a function
+    ``@navkit.hookimpl`` that is no hook (with the closest hook name), has hook functions
+    none of which is marked (:func:`unmarked_hook_functions`), or takes arguments its spec
+    does not offer.
     """
     if load_external is None:
         load_external = not external_plugins_disabled()
@@ -120,7 +122,45 @@ def _register(
         raise PluginError(f"plugin {name!r} ({source.module}): {exc}") from exc
     except ValueError as exc:  # pluggy: the same object registered twice
         raise PluginError(f"plugin {name!r} ({source.module}): {exc}") from exc
+    who = f"plugin {name!r} ({source.module})"
+    hooks = hook_names(pm)
+    callers = pm.get_hookcallers(plugin) or []
+    for caller in callers:
+        if not caller.has_spec():  # pluggy would refuse it later, at check_pending, naming no plugin
+            raise PluginError(
+                f"{who}: {caller.name} is marked @navkit.hookimpl but is not a navkit hook"
+                f"{did_you_mean(caller.name, hooks) or ';'} navkit's hooks: {', '.join(hooks)}"
+            )
+    unmarked = [] if callers else unmarked_hook_functions(pm, plugin)
+    if unmarked:
+        them = "it" if len(unmarked) == 1 else "them"
+        misspelt = "".join(
+            f" ({fn} is not a hook name either{did_you_mean(fn, hooks)})" for fn in unmarked if fn not in hooks
+        )
+        raise PluginError(
+            f"{who}: no function is marked as a hook, so navkit never calls {', '.join(unmarked)}; "
+            f"did you mean to mark {them} with @navkit.hookimpl?{misspelt}"
+        )
     sources[name] = source
+
+
+def hook_names(pm: pluggy.PluginManager) -> list[str]:
+    """The names of navkit's hooks (registration and lifecycle), sorted."""
+    return sorted(name for name in dir(hookspecs) if pm.parse_hookspec_opts(hookspecs, name) is not None)
+
+
+def unmarked_hook_functions(pm: pluggy.PluginManager, plugin: object) -> list[str]:
+    """The names of ``plugin``'s functions that look like hooks (``register_*``, or a hook's
+    name) but carry no ``@navkit.hookimpl`` marker: pluggy passes over them in silence."""
+    known = set(hook_names(pm))
+    found = []
+    for attribute in dir(plugin):
+        if not (attribute.startswith("register_") or attribute in known):
+            continue
+        value = getattr(plugin, attribute, None)
+        if callable(value) and not isinstance(value, type) and pm.parse_hookimpl_opts(plugin, attribute) is None:
+            found.append(attribute)
+    return found
 
 
 def collect_components(pm: pluggy.PluginManager, sources: dict[str, PluginSource]) -> ComponentRegistry:

@@ -34,6 +34,7 @@ from navkit.assembly.loading import (
 from navkit.assembly.parameters import parameters_of
 from navkit.assembly.registry import ComponentInfo, ComponentRegistry
 from navkit.errors import NavkitError, PluginError, did_you_mean
+from navkit.plugin.hookspecs import REGISTRATION_HOOKS
 from navkit.sim.scenario import load_scenario
 from navkit.testing.conformance import (
     ConformanceError,
@@ -304,7 +305,9 @@ def planned_checks(survey: PluginSurvey) -> list[PlannedCheck]:
             planned.append(PlannedCheck(PLUGIN_KIND, plugin.name, "loads", _raise(PluginError(plugin.error))))
         elif not plugin.components:
             error = PluginError(
-                f'plugin "{plugin.name}" ({plugin.value}) registers no component: no register_* hook returned anything'
+                f'plugin "{plugin.name}" ({plugin.value}) registers no component: no register_* hook returned '
+                f"anything; return a list of component classes from a function marked @navkit.hookimpl and named for a "
+                f"registration hook ({', '.join(REGISTRATION_HOOKS)})"
             )
             planned.append(PlannedCheck(PLUGIN_KIND, plugin.name, "registers_a_component", _raise(error)))
         for info in plugin.components:
