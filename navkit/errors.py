@@ -45,6 +45,43 @@ class ConfigError(NavkitError):
         super().__init__(f"{where}: {problem}")
 
 
+class MissingExtraError(ConfigError):
+    """A component needs a module of an optional extra that is not installed.
+
+    who: the component (``"motion model 'orca'"``); module: what failed to import
+    (``"pyrvo"``); extra: the extra's name (``"crowd"``); distribution: whose extra it is
+    (``"navkit"``, or a plugin's own distribution). ``navkit check-plugin`` reports the
+    checks that reach it as not checked, naming :attr:`requirement`, not as failures.
+    """
+
+    def __init__(self, who: str, module: str, extra: str, distribution: str = "navkit") -> None:
+        self.who, self.module, self.extra, self.distribution = who, module, extra, distribution
+        super().__init__(
+            who, "", f'needs {module}, the optional extra {self.requirement}: pip install "{self.requirement}"'
+        )
+
+    @property
+    def requirement(self) -> str:
+        """``distribution[extra]``: what to install."""
+        return f"{self.distribution}[{self.extra}]"
+
+    def __reduce__(self) -> tuple[Any, ...]:  # to cross a process boundary with its fields
+        return type(self), (self.who, self.module, self.extra, self.distribution)
+
+
+def missing_extra(exc: BaseException) -> MissingExtraError | None:
+    """The :class:`MissingExtraError` behind ``exc``: itself, or one in its chain of causes
+    (a component's error wrapped by a PluginError), or None."""
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        if isinstance(current, MissingExtraError):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None
+
+
 class UnknownComponentError(NavkitError, LookupError):
     """A component name that no plugin registered."""
 

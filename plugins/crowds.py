@@ -23,7 +23,7 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry.polygon import orient
 
-from navkit.errors import ConfigError
+from navkit.errors import ConfigError, MissingExtraError
 from navkit.plugin import (
     Crowd,
     CrowdView,
@@ -37,13 +37,12 @@ _EXTRA = "crowd"
 
 def import_extra(module: str, who: str, extra: str = _EXTRA) -> Any:
     """``module`` of the optional extra ``extra`` (default navkit[crowd]), or a one-line
-    ConfigError naming ``who`` needs it (``"motion model 'orca'"``) and the extra."""
+    MissingExtraError (a ConfigError) naming ``who`` needs it (``"motion model 'orca'"``)
+    and the extra."""
     try:
         return importlib.import_module(module)
     except ImportError as exc:
-        raise ConfigError(
-            who, "", f'needs {module}, the optional extra navkit[{extra}]: pip install "navkit[{extra}]"'
-        ) from exc
+        raise MissingExtraError(who, module, extra) from exc
 
 
 def social_force_simulator(

@@ -291,6 +291,99 @@ def test_the_command_line_checks_navkits_own_plugins():
     )
 
 
+#: The components whose docstrings say "Needs navkit[crowd]" (plugins/crowds.py, crowdnav.py,
+#: agent_selectors.py): pysocialforce or pyrvo.
+NEEDS_CROWD = {
+    "selector orca",
+    "selector social_force",
+    "motion_model orca",
+    "motion_model social_force",
+    "motion_model crowdnav_circle_crossing",
+}
+
+
+@pytest.fixture
+def without_the_crowd_extra(monkeypatch):
+    """navkit[crowd] uninstalled, as far as importing goes: None in sys.modules makes
+    ``import pyrvo`` (and pysocialforce) raise ImportError."""
+    for module in ("pyrvo", "pysocialforce"):
+        monkeypatch.setitem(sys.modules, module, None)
+
+
+def test_without_an_extra_its_components_are_not_checked_and_the_run_passes(without_the_crowd_extra):
+    status, output = run("navkit")
+    assert status == 0
+    assert "FAILED" not in output
+    missing = [line for line in output.splitlines() if "not checked: needs navkit[crowd]" in line]
+    assert {" ".join(line.split()[:2]) for line in missing} == NEEDS_CROWD
+    assert row(output, "motion_model orca", "check_motion_model_generates_finite_positions") == (
+        "not checked: needs navkit[crowd] (pyrvo is not installed)"
+    )
+    assert row(output, "selector social_force", "check_selector_is_deterministic") == (
+        "not checked: needs navkit[crowd] (pysocialforce is not installed)"
+    )
+    summary = output.rstrip().splitlines()[-1]
+    assert f", 0 failed, 0 expected failures, {len(missing) + 1} not checked" in summary  # + replay
+
+
+EXTRA_SOURCE = '''
+"""Cost terms needing modules that are not installed: one declared an extra, one not."""
+
+from dataclasses import dataclass
+
+import navkit
+from navkit.errors import MissingExtraError
+
+
+@dataclass(frozen=True)
+class OnTheGpu(navkit.CostTerm):
+    """Costs computed on a GPU: needs navkit-heavy[gpu]."""
+
+    name = "on_the_gpu"
+
+    def cost(self, context):
+        raise MissingExtraError(f"cost term {self.name!r}", "cupy", "gpu", distribution="navkit-heavy")
+
+
+@dataclass(frozen=True)
+class Undeclared(navkit.CostTerm):
+    """Imports a module no extra of its distribution provides."""
+
+    name = "undeclared"
+
+    def cost(self, context):
+        import not_a_module_anywhere  # noqa: F401
+
+        return context.candidates[:, 0]
+
+
+@navkit.hookimpl
+def register_cost_terms():
+    return [OnTheGpu, Undeclared]
+'''
+
+
+def test_a_plugins_own_extra_is_named_and_a_plain_import_error_still_fails(installed):
+    installed("navkit-heavy", {"heavy": "navkit_heavy"}, {"navkit_heavy.py": EXTRA_SOURCE})
+    status, output = run("navkit-heavy")
+    assert status == 1  # the undeclared import is a failure
+    assert row(output, "cost_term on_the_gpu", "check_cost_term_is_deterministic") == (
+        "not checked: needs navkit-heavy[gpu] (cupy is not installed)"
+    )
+    assert row(output, "cost_term undeclared", "check_cost_term_is_deterministic") == (
+        "FAILED: ModuleNotFoundError: No module named 'not_a_module_anywhere'"
+    )
+
+
+def test_the_pytest_plugin_skips_a_check_whose_extra_is_missing(pytester, installed):
+    installed("navkit-heavy", {"heavy": "navkit_heavy"}, {"navkit_heavy.py": EXTRA_SOURCE})
+    result = pytester.runpytest(
+        "-p", "navkit.testing.pytest_plugin", "--navkit-check", "navkit-heavy", "-k", "deterministic", "-rs"
+    )
+    result.assert_outcomes(skipped=1, failed=1, deselected=10)
+    result.stdout.fnmatch_lines(["*cost_term on_the_gpu: needs navkit-heavy[[]gpu[]] (cupy is not installed)*"])
+
+
 def test_an_unknown_name_is_one_line_listing_the_distributions_that_declare_plugins(installed, capsys):
     installed("navkit-straight", {"straight": "navkit_straight"}, {"navkit_straight.py": GOOD_SOURCE})
     assert main(["check-plugin", "navkit-straigth"]) == 2

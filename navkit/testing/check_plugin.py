@@ -33,7 +33,7 @@ from navkit.assembly.loading import (
 )
 from navkit.assembly.parameters import parameters_of
 from navkit.assembly.registry import ComponentInfo, ComponentRegistry
-from navkit.errors import NavkitError, PluginError, did_you_mean
+from navkit.errors import NavkitError, PluginError, did_you_mean, missing_extra
 from navkit.plugin.hookspecs import REGISTRATION_HOOKS
 from navkit.sim.scenario import load_scenario
 from navkit.testing.conformance import (
@@ -356,6 +356,14 @@ def _first_line(exc: BaseException) -> str:
     )
 
 
+def not_checked_reason(exc: BaseException) -> str:
+    """Why a check that raised ``exc`` was not run at all (its component needs an optional
+    extra that is not installed: ``"needs navkit[crowd] (pyrvo is not installed)"``), or
+    "" when it failed."""
+    extra = missing_extra(exc)
+    return f"needs {extra.requirement} ({extra.module} is not installed)" if extra is not None else ""
+
+
 def run_planned(planned: PlannedCheck) -> CheckResult:
     """Run one planned check and judge it, strict about expected failures."""
     if planned.run is None:
@@ -363,6 +371,9 @@ def run_planned(planned: PlannedCheck) -> CheckResult:
     try:
         planned.run()
     except Exception as exc:  # a check fails by raising; a component may raise anything
+        reason = not_checked_reason(exc)
+        if reason:
+            return CheckResult(planned, "not_run", reason)
         return CheckResult(planned, "xfail" if planned.expected_failure else "failed", _first_line(exc))
     return CheckResult(planned, "xpass" if planned.expected_failure else "passed")
 
@@ -378,9 +389,10 @@ def check_plugin(target: str, stream: TextIO | None = None) -> int:
     """Check every component ``target`` (a distribution or a module name) registers and
     print what each plugin registered and the table of results to ``stream``.
 
-    Returns 0 when everything passed (expected failures allowed), 1 on any failure: a
-    check that failed, an expected failure that passed, a plugin that does not import,
-    does not load or registers nothing. Raises :class:`~navkit.errors.NavkitError` for
+    Returns 0 when everything passed (expected failures allowed; a component needing a
+    parameter, or an optional extra that is not installed, is not checked), 1 on any
+    failure: a check that failed, an expected failure that passed, a plugin that does not
+    import, does not load or registers nothing. Raises :class:`~navkit.errors.NavkitError` for
     an unknown target (the command line exits with status 2).
     """
     stream = stream if stream is not None else sys.stdout
@@ -406,6 +418,7 @@ __all__ = [
     "SurveyedPlugin",
     "check_plugin",
     "declaring_distributions",
+    "not_checked_reason",
     "planned_checks",
     "run_planned",
     "survey_plugin",

@@ -15,7 +15,8 @@ navkit-example-plugin``. Each (component, check) pair becomes a test
 ``<target>::test_navkit_conformance[<kind>-<name>-<check>]``, so ``-k <check name>``
 selects a rule; a check the component declares it fails (its ``expected_failures``) is
 ``xfail(strict=True)`` with the declared reason; a component that cannot be built with
-its defaults is skipped with the reason; a plugin that does not import or registers
+its defaults, or whose check needs an optional extra that is not installed
+(:class:`navkit.errors.MissingExtraError`), is skipped with the reason; a plugin that does not import or registers
 nothing is a failing ``plugin-<name>-loads`` or ``plugin-<name>-registers_a_component``.
 
 The tests come from :func:`navkit.testing.check_plugin.planned_checks`, the list
@@ -32,7 +33,7 @@ from typing import Any
 import pytest
 
 from navkit.errors import NavkitError
-from navkit.testing.check_plugin import planned_checks, survey_plugin
+from navkit.testing.check_plugin import not_checked_reason, planned_checks, survey_plugin
 from navkit.testing.conformance import ConformanceError
 
 INI_OPTION = "navkit_check_plugin"
@@ -91,7 +92,13 @@ class NavkitCheckItem(pytest.Item):
             self.add_marker(pytest.mark.xfail(reason=planned.expected_failure, strict=True))
 
     def runtest(self) -> None:
-        self.planned.run()
+        try:
+            self.planned.run()
+        except Exception as exc:  # a component needing an optional extra that is not installed: not checked
+            reason = not_checked_reason(exc)
+            if not reason:
+                raise
+            pytest.skip(f"{self.planned.component}: {reason}")
 
     def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException], style: Any = None) -> Any:
 
