@@ -189,7 +189,8 @@ def test_a_non_finite_cost_fails_the_finite_check_only(broken):
     assert status == 1
     assert row(output, "cost_term always_nan", "check_cost_term_returns_one_finite_cost_per_candidate") == (
         "FAILED: cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: "
-        "tick 0: cost is nan for admissible candidate 0; expected finite values"
+        "tick 0: cost is nan for admissible candidate 0; expected finite values: "
+        "return a (K,) float array with one finite cost per row of context.candidates"
     )
     assert row(output, "cost_term always_nan", "check_cost_term_is_deterministic") == "passed"
     assert row(output, "cost_term always_nan", "check_cost_term_scores_each_candidate_on_its_own") == "passed"
@@ -492,7 +493,8 @@ def test_a_failure_reads_as_the_broken_rule(plugin_project):
     result.stdout.fnmatch_lines(
         [
             "cost_term 'always_nan' breaks check_cost_term_returns_one_finite_cost_per_candidate: "
-            "tick 0: cost is nan for admissible candidate 0; expected finite values"
+            "tick 0: cost is nan for admissible candidate 0; expected finite values: "
+            "return a (K,) float array with one finite cost per row of context.candidates"
         ]
     )
 

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
 
 import numpy as np
 import pytest
 
 import navkit
+from navkit.testing import conformance
 from navkit.testing.conformance import (
+    check_constraint_rejection_sentence_formats,
     check_cost_term_scores_each_candidate_on_its_own,
+    check_predictor_follows_the_observed_tracks,
     checks_for,
     default_instances,
     parametrize_with_checks,
@@ -155,3 +160,88 @@ def test_parametrize_with_checks_marks_declared_failures_strict_xfail():
             ("xfail", {"reason": "NaN until the map is loaded", "strict": True})
         ],
     }
+
+
+# --- each failure ends with what to change ---------------------------------------------------
+
+
+class _ReversedTracks(navkit.Predictor):
+    """Keeps the latest observation and lists its tracks last id first."""
+
+    name = "reversed_tracks"
+
+    def __init__(self) -> None:
+        self._last = None
+
+    def reset(self) -> None:
+        self._last = None
+
+    def observe(self, observations):
+        self._last = observations
+
+    def tracked(self, now_s):
+        o = self._last
+        return navkit.ObstacleObservations(o.ids[::-1], o.positions[::-1], o.radii[::-1], o.time_s)
+
+    def predict(self, times_s):
+        t = self.tracked(self._last.time_s)
+        positions = np.repeat(t.positions[:, None, :], len(times_s), axis=1)
+        return navkit.Prediction(t.ids, np.asarray(times_s), positions, None)
+
+
+def test_a_predictor_reordering_the_tracks_is_told_to_keep_the_observed_order():
+    # The suite's first observation (t = 0.0 s) holds tracks 1 and 2; this predictor lists them 2, 1.
+    with pytest.raises(AssertionError) as info:
+        check_predictor_follows_the_observed_tracks(_ReversedTracks())
+    assert str(info.value) == (
+        "predictor 'reversed_tracks' breaks check_predictor_follows_the_observed_tracks: at t=0.0 s tracks [2, 1], "
+        "predicted [2, 1], observed [1, 2]: return the tracks in the order of the observed ids, coasted tracks after "
+        "them"
+    )
+
+
+def test_a_non_finite_cost_is_told_to_return_finite_costs():
+    failed = {o.check: o.error for o in run_checks(_NanCost()) if not o.passed}
+    assert failed["check_cost_term_returns_one_finite_cost_per_candidate"].endswith(
+        "expected finite values: return a (K,) float array with one finite cost per row of context.candidates"
+    )
+
+
+def test_a_cost_term_normalising_over_the_batch_is_told_the_planner_normalises():
+    with pytest.raises(AssertionError) as info:
+        check_cost_term_scores_each_candidate_on_its_own(_NormalisingCost())
+    assert str(info.value).endswith(
+        "costs depend on the other candidates: score each candidate from its own rollout, without normalising over "
+        "the batch (the planner does)"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class _WrongPlaceholder(navkit.Constraint):
+    """Admits everything; its sentence names a placeholder navkit does not fill."""
+
+    name = "wrong_placeholder"
+    rejection = "too close to {obstacle}"
+
+    def evaluate(self, context):
+        k = len(context.candidates)
+        return navkit.ConstraintResult(np.ones(k, dtype=bool), np.full(k, np.nan), np.full(k, -1))
+
+
+def test_a_rejection_sentence_with_an_unknown_placeholder_is_told_which_it_may_use():
+    with pytest.raises(AssertionError) as info:
+        check_constraint_rejection_sentence_formats(_WrongPlaceholder())
+    assert str(info.value) == (
+        "constraint 'wrong_placeholder' breaks check_constraint_rejection_sentence_formats: 'too close to {obstacle}': "
+        "'obstacle': write the rejection sentence with no placeholders but {obstacle_id} and {time_s}"
+    )
+
+
+def test_every_failure_of_the_suite_says_what_to_change():
+    # Each rule's failures are raised by _fail, whose fix= is the instruction; a call without
+    # one would only fail (TypeError) when a component broke that rule.
+    tree = ast.parse(inspect.getsource(conformance))
+    calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "_fail"]
+    assert len(calls) >= 40  # every check of CHECKS raises through _fail
+    missing = [n.lineno for n in calls if not any(k.arg == "fix" for k in n.keywords)]
+    assert missing == []

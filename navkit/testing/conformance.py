@@ -72,8 +72,10 @@ class ConformanceError(AssertionError):
     """A component broke a rule of the conformance suite."""
 
 
-def _fail(component: Component, rule: str, problem: str) -> ConformanceError:
-    return ConformanceError(f"{component.kind} {component.name!r} breaks {rule}: {problem}")
+def _fail(component: Component, rule: str, problem: str, *, fix: str) -> ConformanceError:
+    """The error for ``component`` breaking ``rule``: what was found (``problem``), then what
+    to change (``fix``, an instruction to the component's author)."""
+    return ConformanceError(f"{component.kind} {component.name!r} breaks {rule}: {problem}: {fix}")
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -159,7 +161,12 @@ def check_name_is_valid(component: Component) -> None:
     """The name is a non-empty identifier-like string (what composition files say)."""
     name = getattr(component, "name", None)
     if not (isinstance(name, str) and name and name[0].isalpha() and all(c.isalnum() or c in "_-" for c in name)):
-        raise _fail(component, "check_name_is_valid", f"name {name!r} is not letters, digits, '_' or '-'")
+        raise _fail(
+            component,
+            "check_name_is_valid",
+            f"name {name!r} is not letters, digits, '_' or '-'",
+            fix='give the class a name attribute that starts with a letter, such as name = "my_term"',
+        )
 
 
 def check_has_docstring(component: Component) -> None:
@@ -167,7 +174,12 @@ def check_has_docstring(component: Component) -> None:
     doc = type(component).__doc__ or ""
     generated = doc.startswith(type(component).__name__ + "(")  # dataclass's automatic docstring
     if not doc.strip() or generated:
-        raise _fail(component, "check_has_docstring", "the class has no docstring of its own")
+        raise _fail(
+            component,
+            "check_has_docstring",
+            "the class has no docstring of its own",
+            fix="write a docstring whose first line says what the component does (navkit plugins lists it)",
+        )
 
 
 def _as_toml(value: Any) -> Any:
@@ -189,19 +201,31 @@ def check_parameters_read_from_toml(component: Component) -> None:
     try:
         params = parameters_of(type(component))
     except Exception as exc:
-        raise _fail(component, "check_parameters_read_from_toml", f"parameters cannot be inspected: {exc}") from exc
+        raise _fail(
+            component,
+            "check_parameters_read_from_toml",
+            f"parameters cannot be inspected: {exc}",
+            fix="declare the parameters as fields of a dataclass with type annotations navkit can resolve",
+        ) from exc
     for p in params.values():
         if p.required or p.default is None:  # TOML has no null: a None default is "not set"
             continue
         try:
             back = convert(_as_toml(p.default), p.annotation, "<check>", p.name)
         except TypeError as exc:
-            raise _fail(component, "check_parameters_read_from_toml", str(exc)) from exc
+            raise _fail(
+                component,
+                "check_parameters_read_from_toml",
+                str(exc),
+                fix="give the parameter a type a TOML file can hold: bool, int, float, str, or a tuple or dataclass of "
+                "them",
+            ) from exc
         if back != p.default:
             raise _fail(
                 component,
                 "check_parameters_read_from_toml",
                 f"default of {p.name!r} reads back as {back!r}, not {p.default!r}",
+                fix=f"give {p.name!r} a default of its declared type, or declare the type its default has",
             )
 
 
@@ -215,14 +239,24 @@ def check_cost_term_returns_one_finite_cost_per_candidate(component: CostTerm) -
         k = context.candidates.shape[0]
         problem = cost_problem(component.cost(context), k, np.ones(k, dtype=bool))
         if problem is not None:
-            raise _fail(component, "check_cost_term_returns_one_finite_cost_per_candidate", f"tick {i}: {problem}")
+            raise _fail(
+                component,
+                "check_cost_term_returns_one_finite_cost_per_candidate",
+                f"tick {i}: {problem}",
+                fix="return a (K,) float array with one finite cost per row of context.candidates",
+            )
 
 
 def check_cost_term_is_deterministic(component: CostTerm) -> None:
     """The same tick gives bit-identical costs."""
     for context in sample_contexts():
         if not _same(component.cost(context), component.cost(context)):
-            raise _fail(component, "check_cost_term_is_deterministic", "two calls on one tick differ")
+            raise _fail(
+                component,
+                "check_cost_term_is_deterministic",
+                "two calls on one tick differ",
+                fix="compute the cost from the context alone: no unseeded randomness, no state changed by cost",
+            )
 
 
 def check_cost_term_scores_each_candidate_on_its_own(component: CostTerm) -> None:
@@ -235,7 +269,10 @@ def check_cost_term_scores_each_candidate_on_its_own(component: CostTerm) -> Non
         got = np.asarray(component.cost(_permuted(context, order)))
         if not np.allclose(got, expected, rtol=1e-12, atol=1e-12, equal_nan=True):
             raise _fail(
-                component, "check_cost_term_scores_each_candidate_on_its_own", "costs depend on the other candidates"
+                component,
+                "check_cost_term_scores_each_candidate_on_its_own",
+                "costs depend on the other candidates",
+                fix="score each candidate from its own rollout, without normalising over the batch (the planner does)",
             )
 
 
@@ -252,16 +289,35 @@ def check_constraint_result_shapes(component: Constraint) -> None:
         rule = "check_constraint_result_shapes"
         problem = constraint_problem(result, k)  # the contract the local planner checks each tick
         if problem is not None:
-            raise _fail(component, rule, f"tick {i}: {problem}")
+            raise _fail(
+                component,
+                rule,
+                f"tick {i}: {problem}",
+                fix="return a ConstraintResult of three (K,) arrays: admissible (bool), violation_time_s (float), "
+                "obstacle_id (int)",
+            )
         ok, time_s, ids = result.admissible, result.violation_time_s, result.obstacle_id
         if not (np.all(np.isnan(time_s[ok])) and np.all(ids[ok] == -1)):
-            raise _fail(component, rule, f"tick {i}: admissible candidates carry a violation time or obstacle id")
+            raise _fail(
+                component,
+                rule,
+                f"tick {i}: admissible candidates carry a violation time or obstacle id",
+                fix="give every admissible candidate violation_time_s NaN and obstacle_id -1",
+            )
         if np.any(~ok) and not np.all(np.isin(np.round(time_s[~ok], 9), np.round(context.time_axis, 9))):
-            raise _fail(component, rule, f"tick {i}: violation times are not instants of the rollout's time axis")
+            raise _fail(
+                component,
+                rule,
+                f"tick {i}: violation times are not instants of the rollout's time axis",
+                fix="report each violation at an instant of context.time_axis (the first step that breaks it)",
+            )
         known = np.concatenate([context.obstacles.ids, [-1]])
         if not np.all(np.isin(ids, known)):
             raise _fail(
-                component, rule, f"tick {i}: obstacle ids {set(ids.tolist()) - set(known.tolist())} were not observed"
+                component,
+                rule,
+                f"tick {i}: obstacle ids {set(ids.tolist()) - set(known.tolist())} were not observed",
+                fix="name an obstacle by its id in context.obstacles.ids, or -1 for none",
             )
 
 
@@ -270,7 +326,12 @@ def check_constraint_is_deterministic(component: Constraint) -> None:
     for context in sample_contexts():
         a, b = component.evaluate(context), component.evaluate(context)
         if not (np.array_equal(a.admissible, b.admissible) and np.array_equal(a.obstacle_id, b.obstacle_id)):
-            raise _fail(component, "check_constraint_is_deterministic", "two calls on one tick differ")
+            raise _fail(
+                component,
+                "check_constraint_is_deterministic",
+                "two calls on one tick differ",
+                fix="judge from the context alone: no unseeded randomness, no state changed by evaluate",
+            )
 
 
 def check_constraint_judges_each_candidate_on_its_own(component: Constraint) -> None:
@@ -285,6 +346,7 @@ def check_constraint_judges_each_candidate_on_its_own(component: Constraint) -> 
                 component,
                 "check_constraint_judges_each_candidate_on_its_own",
                 "verdicts depend on the other candidates",
+                fix="judge each candidate from its own rollout, whatever the other candidates are",
             )
 
 
@@ -294,10 +356,18 @@ def check_constraint_rejection_sentence_formats(component: Constraint) -> None:
         text = type(component).rejection.format(obstacle_id=3, time_s=1.25)
     except (KeyError, IndexError, ValueError) as exc:
         raise _fail(
-            component, "check_constraint_rejection_sentence_formats", f"{type(component).rejection!r}: {exc}"
+            component,
+            "check_constraint_rejection_sentence_formats",
+            f"{type(component).rejection!r}: {exc}",
+            fix="write the rejection sentence with no placeholders but {obstacle_id} and {time_s}",
         ) from exc
     if not text.strip():
-        raise _fail(component, "check_constraint_rejection_sentence_formats", "the sentence is empty")
+        raise _fail(
+            component,
+            "check_constraint_rejection_sentence_formats",
+            "the sentence is empty",
+            fix="set the class attribute rejection to a sentence saying why a candidate is rejected",
+        )
 
 
 # --- predictors ---------------------------------------------------------------------------------
@@ -348,24 +418,57 @@ def check_predictor_follows_the_observed_tracks(component: Predictor) -> None:
         tracked = component.tracked(obs.time_s)
         pred = component.predict(obs.time_s + _AHEAD)
         if not isinstance(pred, Prediction) or not isinstance(tracked, ObstacleObservations):
-            raise _fail(component, rule, f"predict returned {type(pred).__name__}, tracked {type(tracked).__name__}")
-        if not np.array_equal(tracked.ids[: len(obs)], obs.ids) or not np.array_equal(pred.ids, tracked.ids):
             raise _fail(
                 component,
                 rule,
-                f"at t={obs.time_s:.1f} s tracks {tracked.ids.tolist()}, predicted {pred.ids.tolist()}, "
-                f"observed {obs.ids.tolist()}",
+                f"predict returned {type(pred).__name__}, tracked {type(tracked).__name__}",
+                fix="return a Prediction from predict and ObstacleObservations from tracked",
+            )
+        seen = f"at t={obs.time_s:.1f} s tracks {tracked.ids.tolist()}, predicted {pred.ids.tolist()}, observed "
+        if not np.array_equal(tracked.ids[: len(obs)], obs.ids):
+            raise _fail(
+                component,
+                rule,
+                f"{seen}{obs.ids.tolist()}",
+                fix="return the tracks in the order of the observed ids, coasted tracks after them",
+            )
+        if not np.array_equal(pred.ids, tracked.ids):
+            raise _fail(
+                component,
+                rule,
+                f"{seen}{obs.ids.tolist()}",
+                fix="predict the tracks tracked() returns, in its order",
             )
         if pred.positions.shape != (len(tracked), len(_AHEAD), 2):
-            raise _fail(component, rule, f"positions shape {pred.positions.shape}")
+            raise _fail(
+                component,
+                rule,
+                f"positions shape {pred.positions.shape}",
+                fix=f"return positions of shape (N, H, 2): {len(tracked)} tracks x the {len(_AHEAD)} times asked for",
+            )
         if np.any(np.hypot(*(tracked.positions[: len(obs)] - obs.positions).T) > 1.0):
-            raise _fail(component, rule, "an observed track's estimate is more than 1 m from its observation")
+            raise _fail(
+                component,
+                rule,
+                "an observed track's estimate is more than 1 m from its observation",
+                fix="let tracked() place each observed track near where it was just observed",
+            )
         if pred.covariance is not None:
             cov = pred.covariance
             if not np.allclose(cov, np.swapaxes(cov, -1, -2), atol=1e-12):
-                raise _fail(component, rule, "covariance is not symmetric")
+                raise _fail(
+                    component,
+                    rule,
+                    "covariance is not symmetric",
+                    fix="return covariances (N, H, 2, 2) equal to their transposes",
+                )
             if np.any(np.linalg.eigvalsh(cov) < -1e-12):
-                raise _fail(component, rule, "covariance is not positive semi-definite")
+                raise _fail(
+                    component,
+                    rule,
+                    "covariance is not positive semi-definite",
+                    fix="return covariances with no negative eigenvalue (variances >= 0, |correlation| <= 1)",
+                )
 
 
 def check_predictor_keeps_still_obstacles_still(component: Predictor) -> None:
@@ -376,7 +479,12 @@ def check_predictor_keeps_still_obstacles_still(component: Predictor) -> None:
         component.observe(obs)
     pred = component.predict(0.4 + _AHEAD)
     if not np.allclose(pred.positions, [1.5, -0.5], atol=1e-6):
-        raise _fail(component, "check_predictor_keeps_still_obstacles_still", f"moved to {pred.positions[0, -1]}")
+        raise _fail(
+            component,
+            "check_predictor_keeps_still_obstacles_still",
+            f"moved to {pred.positions[0, -1]}",
+            fix="predict an obstacle seen still at one place to stay there",
+        )
 
 
 def check_predictor_reset_forgets_tracks(component: Predictor) -> None:
@@ -386,7 +494,10 @@ def check_predictor_reset_forgets_tracks(component: Predictor) -> None:
     for a, b in zip(_predictions(component, _AHEAD), _predictions(fresh, _AHEAD), strict=True):
         if not _same(a.positions, b.positions):
             raise _fail(
-                component, "check_predictor_reset_forgets_tracks", "predictions after reset depend on earlier episodes"
+                component,
+                "check_predictor_reset_forgets_tracks",
+                "predictions after reset depend on earlier episodes",
+                fix="clear every track and all other state in reset",
             )
 
 
@@ -395,7 +506,12 @@ def check_predictor_is_deterministic(component: Predictor) -> None:
     twin = copy.deepcopy(component)
     for a, b in zip(_predictions(component, _AHEAD), _predictions(twin, _AHEAD), strict=True):
         if not _same(a.positions, b.positions):
-            raise _fail(component, "check_predictor_is_deterministic", "two copies disagree")
+            raise _fail(
+                component,
+                "check_predictor_is_deterministic",
+                "two copies disagree",
+                fix="predict from the observations alone: no unseeded randomness, no state shared between copies",
+            )
 
 
 # --- selectors ------------------------------------------------------------------------------------
@@ -424,12 +540,18 @@ def check_selector_chooses_an_admissible_candidate(component: Selector) -> None:
         for admissible in (np.arange(k) % 3 == 0, np.arange(k) == k // 2):
             selection = component.select(context, _evaluation(context, admissible))
             if not isinstance(selection, Selection):
-                raise _fail(component, rule, f"select returned {type(selection).__name__}")
+                raise _fail(
+                    component,
+                    rule,
+                    f"select returned {type(selection).__name__}",
+                    fix="return a navkit.plugin.Selection from select",
+                )
             if selection.braking or selection.fallback:
                 raise _fail(
                     component,
                     rule,
                     f"braking={selection.braking}, fallback {selection.fallback!r} although candidates are admissible",
+                    fix='choose an admissible candidate with braking=False and fallback "" while any is admissible',
                 )
             command = tuple(float(c) for c in selection.command)
             if selection.index == -1:
@@ -439,6 +561,8 @@ def check_selector_chooses_an_admissible_candidate(component: Selector) -> None:
                         component,
                         rule,
                         f"index -1 with command {command} needs a ({h}, 2) control_sequence beginning with it",
+                        fix="give a command of your own (index -1) with the control_sequence it begins, or choose a "
+                        "candidate's row",
                     )
                 chosen_from = context.candidates[admissible]
                 low, high = chosen_from.min(axis=0) - 1e-9, chosen_from.max(axis=0) + 1e-9
@@ -447,18 +571,40 @@ def check_selector_chooses_an_admissible_candidate(component: Selector) -> None:
                         component,
                         rule,
                         f"command {command} lies outside the range of the admissible candidates' commands",
+                        fix="build a command of your own from the admissible candidates alone",
                     )
             elif not (0 <= selection.index < k) or not admissible[selection.index]:
-                raise _fail(component, rule, f"chose index {selection.index}, not an admissible candidate")
+                raise _fail(
+                    component,
+                    rule,
+                    f"chose index {selection.index}, not an admissible candidate",
+                    fix="choose among the rows where evaluation.admissible is True",
+                )
             elif command != tuple(context.candidates[selection.index]):
-                raise _fail(component, rule, f"command {command} is not candidate {selection.index}")
+                raise _fail(
+                    component,
+                    rule,
+                    f"command {command} is not candidate {selection.index}",
+                    fix="return the chosen row's context.candidates[index] as the command",
+                )
             if admissible.sum() == 1 and command != tuple(context.candidates[k // 2]):
                 raise _fail(
                     component,
                     rule,
                     f"with only candidate {k // 2} admissible the command is {command}, "
                     f"not its {tuple(context.candidates[k // 2])}",
+                    fix="steer by admissible candidates only: a rejected candidate must not move the command",
                 )
+
+
+#: What each fallback must return, said to a selector's author.
+_FALLBACK_FIXES = {
+    "brake": "with fallback 'brake' return index -1, braking=True and the window's braking command "
+    "(context.window.brake())",
+    "escape": "with fallback 'escape' return braking=False and a candidate's row with its command",
+    "manoeuvre": "with fallback 'manoeuvre' return braking=False and a finite (H, 2) control_sequence beginning with "
+    "the command, inside the window (index -1, or the row of the candidate it begins with)",
+}
 
 
 def check_selector_falls_back_when_nothing_is_admissible(component: Selector) -> None:
@@ -499,7 +645,10 @@ def check_selector_falls_back_when_nothing_is_admissible(component: Selector) ->
             )
         else:
             raise _fail(
-                component, rule, f"fallback is {selection.fallback!r}; expected 'escape', 'brake' or 'manoeuvre'"
+                component,
+                rule,
+                f"fallback is {selection.fallback!r}; expected 'escape', 'brake' or 'manoeuvre'",
+                fix="name the fallback used when nothing is admissible: 'escape', 'brake' or 'manoeuvre'",
             )
         if not ok or not selection.fallback_reason:
             raise _fail(
@@ -507,6 +656,10 @@ def check_selector_falls_back_when_nothing_is_admissible(component: Selector) ->
                 rule,
                 f"fallback {selection.fallback!r} returned {selection.command} at index {selection.index}, "
                 f"braking={selection.braking}, reason {selection.fallback_reason!r}",
+                fix="; ".join(
+                    ([] if ok else [_FALLBACK_FIXES[selection.fallback]])
+                    + ([] if selection.fallback_reason else ["say why in fallback_reason, a sentence"])
+                ),
             )
 
 
@@ -516,7 +669,12 @@ def check_selector_is_deterministic(component: Selector) -> None:
         ev = _evaluation(context, np.ones(context.candidates.shape[0], dtype=bool))
         first, second = component.select(context, ev), component.select(context, ev)
         if first.index != second.index or not _same(first.command, second.command):
-            raise _fail(component, "check_selector_is_deterministic", "two calls differ")
+            raise _fail(
+                component,
+                "check_selector_is_deterministic",
+                "two calls differ",
+                fix="choose from the context and evaluation alone: no unseeded randomness, no state changed by select",
+            )
 
 
 # --- trajectory generators ------------------------------------------------------------------
@@ -553,7 +711,12 @@ def sample_requests() -> list[TrajectoryRequest]:
 def _batch(component: TrajectoryGenerator, request: TrajectoryRequest, rule: str) -> TrajectoryBatch:
     batch = component.generate(request)
     if not isinstance(batch, TrajectoryBatch):
-        raise _fail(component, rule, f"generate returned {type(batch).__name__}, expected a TrajectoryBatch")
+        raise _fail(
+            component,
+            rule,
+            f"generate returned {type(batch).__name__}, expected a TrajectoryBatch",
+            fix="return a navkit.plugin.TrajectoryBatch from generate",
+        )
     return batch
 
 
@@ -588,7 +751,13 @@ def check_trajectory_generator_stays_within_limits(component: TrajectoryGenerato
             )
         )
         if problem is not None:
-            raise _fail(component, rule, f"request {i}: {problem}")
+            raise _fail(
+                component,
+                rule,
+                f"request {i}: {problem}",
+                fix="sample commands inside request's reachable window and limits (navkit.plugin.DynamicWindow), "
+                "one control sequence (H, 2) per candidate starting with its command",
+            )
 
 
 def check_trajectory_generator_moves_as_commanded(component: TrajectoryGenerator) -> None:
@@ -603,7 +772,12 @@ def check_trajectory_generator_moves_as_commanded(component: TrajectoryGenerator
             np.asarray(batch.trajectories, dtype=float), request.state, request.limits, request.time_axis
         )
         if problem is not None:
-            raise _fail(component, rule, f"request {i}: {problem}")
+            raise _fail(
+                component,
+                rule,
+                f"request {i}: {problem}",
+                fix="roll the control sequences out with navkit.plugin.rollout_controls from request.state",
+            )
 
 
 def check_trajectory_generator_is_reproducible_from_its_seed(component: TrajectoryGenerator) -> None:
@@ -618,7 +792,12 @@ def check_trajectory_generator_is_reproducible_from_its_seed(component: Trajecto
     for run in runs[1:]:
         for i, (a, b) in enumerate(zip(runs[0], run, strict=True)):
             if not (_same(a.controls, b.controls) and _same(a.trajectories, b.trajectories)):
-                raise _fail(component, rule, f"request {i}: batches differ after reset(11)")
+                raise _fail(
+                    component,
+                    rule,
+                    f"request {i}: batches differ after reset(11)",
+                    fix="draw every random number from a generator seeded in reset(seed), and keep no other state",
+                )
 
 
 # --- sensors --------------------------------------------------------------------------------------
@@ -630,10 +809,18 @@ def check_sensor_reports_observations(component: Sensor) -> None:
     for obs in _observation_sequence():
         out = component.sense(obs)
         if not isinstance(out, ObstacleObservations):
-            raise _fail(component, "check_sensor_reports_observations", f"returned {type(out).__name__}")
+            raise _fail(
+                component,
+                "check_sensor_reports_observations",
+                f"returned {type(out).__name__}",
+                fix="return navkit.plugin.ObstacleObservations from sense",
+            )
         if out.time_s > obs.time_s + 1e-12 or not np.all(np.isin(out.ids, [1, 2, 5])):
             raise _fail(
-                component, "check_sensor_reports_observations", f"reported time {out.time_s} or ids {out.ids.tolist()}"
+                component,
+                "check_sensor_reports_observations",
+                f"reported time {out.time_s} or ids {out.ids.tolist()}",
+                fix="report no later than the true observations' time_s, with ids among those it was given",
             )
 
 
@@ -645,7 +832,12 @@ def check_sensor_is_reproducible_from_its_seed(component: Sensor) -> None:
         runs.append([component.sense(obs) for obs in _observation_sequence()])
     for a, b in zip(*runs, strict=True):
         if not (np.array_equal(a.ids, b.ids) and _same(a.positions, b.positions) and a.time_s == b.time_s):
-            raise _fail(component, "check_sensor_is_reproducible_from_its_seed", "same seed, different observations")
+            raise _fail(
+                component,
+                "check_sensor_is_reproducible_from_its_seed",
+                "same seed, different observations",
+                fix="draw every random number from the generator given to reset, and clear all other state there",
+            )
 
 
 # --- motion models ---------------------------------------------------------------------------------
@@ -680,20 +872,45 @@ def check_motion_model_generates_finite_positions(component: MotionModel) -> Non
             or positions.shape[1:] != (50, 2)
             or not np.array_equal(present, np.isfinite(positions[..., 1]))
         ):
-            raise _fail(component, rule, f"shape {positions.shape} or NaN in one coordinate only")
+            raise _fail(
+                component,
+                rule,
+                f"shape {positions.shape} or NaN in one coordinate only",
+                fix="return positions (M, T, 2) with T the times given, absent obstacles NaN in both coordinates",
+            )
         if not present.any(axis=1).all():
-            raise _fail(component, rule, "an obstacle is never present")
+            raise _fail(
+                component,
+                rule,
+                "an obstacle is never present",
+                fix="leave out an obstacle that never appears, or give it a finite position at some instant",
+            )
         return
     if positions.shape != (3, 50, 2) or not np.all(np.isfinite(positions)):
-        raise _fail(component, rule, f"shape {positions.shape}")
+        raise _fail(
+            component,
+            rule,
+            f"shape {positions.shape}",
+            fix="return finite positions (M, T, 2): one row per start position, one column per time given",
+        )
     if not np.allclose(positions[:, 0], [[0.0, 0.0], [2.0, 1.0], [-2.0, -1.0]]):
-        raise _fail(component, rule, "the first positions are not the starts")
+        raise _fail(
+            component,
+            rule,
+            "the first positions are not the starts",
+            fix="begin each obstacle's trajectory at its start position (or set supplies_starts = True)",
+        )
 
 
 def check_motion_model_is_reproducible_from_its_seed(component: MotionModel) -> None:
     """The same seed generates the same trajectories."""
     if not np.array_equal(_generate(component, 3), _generate(component, 3), equal_nan=True):
-        raise _fail(component, "check_motion_model_is_reproducible_from_its_seed", "same seed, different trajectories")
+        raise _fail(
+            component,
+            "check_motion_model_is_reproducible_from_its_seed",
+            "same seed, different trajectories",
+            fix="draw every random number from the generator given to generate",
+        )
 
 
 # --- selection and running -------------------------------------------------------------------------
