@@ -6,7 +6,8 @@ so have the composition's own sections, the robot's limits and every cost term's
 floor) or, for sensors and motion models, in docs/scenarios.md; docs/scenarios.md has a
 row for every key of a scenario file, with its default, and names every shipped
 scenario; every default docs/paper-notes.md states is the code's; the example plugin in
-docs/examples/ imports, registers and plans; every Python block of the docs runs (the
+docs/examples/ imports, registers and plans; docs/plugin-guide.md has a row for every
+keyword of navkit.testing.make_context, with its default; every Python block of the docs runs (the
 test_* functions it defines included) and every TOML block parses (compositions and
 scenarios are validated); the shipped presets are shown verbatim; docs/formats.md has a
 row for every key `navkit predict-eval --json` prints, for every episode field, contact
@@ -561,6 +562,21 @@ def test_plugin_guide_shows_every_file_of_the_example_package_that_holds_code():
         if p.suffix in (".py", ".toml") and not any(part in built or part.endswith(".egg-info") for part in p.parts)
     }
     assert files - set(EXAMPLE_PACKAGE_FILES) == {"src/navkit_example_plugin/__init__.py"}
+
+
+def test_plugin_guide_names_every_make_context_keyword_with_its_meaning_and_default():
+    from navkit.testing import make_context
+
+    rows = {row["keyword"]: row for row in table_rows(section_headed("plugin-guide.md", "Tests: `tests/`").body)}
+    for name, param in inspect.signature(make_context).parameters.items():
+        row = rows.get(f"`{name}`")
+        assert row is not None, f"docs/plugin-guide.md, section 'Tests': no row for make_context's `{name}`"
+        assert row["meaning, shape [unit]"] and row["default"], f"make_context's `{name}`: empty cell"
+        if param.default is not None and param.default != ():  # a literal default is shown as written
+            assert row["default"].startswith(f"`{param.default!r}`"), (
+                f"make_context's `{name}` defaults to {param.default!r}, the guide says {row['default']!r}"
+            )
+    assert set(rows) == {f"`{name}`" for name in inspect.signature(make_context).parameters}
 
 
 def test_example_package_composition_plans_with_its_components(example_package):
