@@ -45,8 +45,9 @@ def test_three_lines_append_a_term_and_keep_everything_else(tmp_path, registry, 
     path = write(tmp_path, "faster.toml", 'extends = "enhanced"\n[cost_terms.velocity]\nweight = 0.2\n')
     extended = load_composition(path, registry)
     assert terms(extended) == terms(enhanced) + [("velocity", "velocity", 0.2, {})]
-    for part in ("trajectories", "rollout", "predictor", "selector", "constraints", "description"):
+    for part in ("trajectories", "rollout", "predictor", "selector", "constraints"):
         assert getattr(extended, part) == getattr(enhanced, part), part
+    assert extended.description == "Extends enhanced, changing cost_terms.velocity"
 
 
 def test_an_item_named_by_its_label_is_edited_in_place(tmp_path, registry, enhanced):
@@ -351,3 +352,41 @@ def test_the_shown_scenario_writes_every_robot_limit(capsys, registry):
     assert set(table["robot"]) >= {
         f.name for f in dataclasses.fields(navkit.RobotLimits) if f.name != "safety_distance_m"
     }
+
+
+# --- an extension's description ---------------------------------------------------------------
+
+
+def test_an_extension_without_a_description_says_what_it_extends_and_changes(tmp_path, registry, enhanced):
+    path = write(
+        tmp_path,
+        "steady.toml",
+        'extends = "enhanced"\n[predictor]\nname = "kalman"\n[cost_terms.heading]\nweight = 0.3\n'
+        "[cost_terms.velocity]\nweight = 0.2\n",
+    )
+    extended = load_composition(path, registry)
+    assert "Hahn" in enhanced.description  # the base's words, which must not describe the extension
+    assert extended.description == "Extends enhanced, changing predictor, cost_terms.heading, cost_terms.velocity"
+
+
+def test_an_extension_of_an_extension_names_its_own_base_as_written(tmp_path, registry):
+    (tmp_path / "lib").mkdir()
+    write(
+        tmp_path / "lib",
+        "careful.toml",
+        'extends = "enhanced"\ndescription = "careful"\n[cost_terms.velocity]\nweight = 0.2\n',
+    )
+    top = write(tmp_path, "top.toml", 'extends = "lib/careful.toml"\n[[cost_terms]]\nname = "heading"\nweight = 1.0\n')
+    assert load_composition(top, registry).description == "Extends lib/careful.toml, changing cost_terms"
+
+
+def test_an_extension_that_changes_nothing_says_so(tmp_path, registry):
+    path = write(tmp_path, "same.toml", 'extends = "enhanced"\n')
+    assert load_composition(path, registry).description == "Extends enhanced, changing nothing"
+
+
+def test_an_extensions_own_description_is_kept(tmp_path, registry):
+    path = write(
+        tmp_path, "own.toml", 'extends = "enhanced"\ndescription = "mine"\n[cost_terms.velocity]\nweight = 0.2\n'
+    )
+    assert load_composition(path, registry).description == "mine"

@@ -426,3 +426,55 @@ def test_invalid_env_var_value_is_an_error_listing_the_accepted_values(monkeypat
     message = str(info.value)
     assert DISABLE_EXTERNAL_ENV in message and "'maybe'" in message
     assert all(accepted in message for accepted in ("1", "true", "0", "false"))
+
+
+# --- a component extending another is not summarised as its base ---------------------------------
+
+
+@dataclass(frozen=True)
+class _SteadyCost(CostTerm):
+    """Prefers holding the turn rate. Each candidate pays |omega - omega now|."""
+
+    name = "steady"
+
+    def cost(self, context):
+        return abs(context.candidates[:, 1] - context.state.omega)
+
+
+class _SteadierCost(_SteadyCost):
+    name = "steadier"
+
+
+# A dataclass writes its signature as the docstring; the summary names the nearest base
+# with words of its own.
+@dataclass(frozen=True)
+class _SteadiestCost(_SteadierCost):
+    name = "steadiest"
+
+
+class _OwnWordsCost(_SteadyCost):
+    """Prefers holding the turn rate twice as hard."""
+
+    name = "own_words"
+
+
+@dataclass(frozen=True)
+class _UndocumentedCost(CostTerm):
+    name = "undocumented"
+
+    def cost(self, context):
+        return context.candidates[:, 0] * 0.0
+
+
+def test_an_extension_without_a_docstring_is_summarised_as_extending_its_base():
+    classes = (_SteadyCost, _SteadierCost, _SteadiestCost, _OwnWordsCost, _UndocumentedCost)
+    plugin = plugin_module("steady_plugin", register_cost_terms=registering(*classes))
+    registry = navkit.load_plugins(plugins=[plugin], load_external=False).registry
+    summary = {info.name: info.summary for info in registry if info.plugin == "steady_plugin"}
+    assert summary == {
+        "steady": "Prefers holding the turn rate.",
+        "steadier": "Extends cost term 'steady': Prefers holding the turn rate.",
+        "steadiest": "Extends cost term 'steady': Prefers holding the turn rate.",
+        "own_words": "Prefers holding the turn rate twice as hard.",
+        "undocumented": "",  # not navkit.CostTerm's own docstring
+    }

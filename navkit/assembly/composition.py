@@ -280,8 +280,24 @@ def _resolve(path: Path, below: tuple[Path, ...]) -> ResolvedComposition:
         loop = " extends ".join(str(p) for p in (*visited, base_path))
         raise ConfigError(source, "extends", f"a loop of extensions: {loop}")
     base = _resolve(base_path, visited)
-    merged, origins = _extend(base, {k: v for k, v in table.items() if k != "extends"}, source, written)
+    edits = {k: v for k, v in table.items() if k != "extends"}
+    merged, origins = _extend(base, edits, source, written)
+    if "description" not in edits:  # the base's would describe the base, not this extension
+        merged["description"] = _extension_description(reference, edits)
     return ResolvedComposition(path, merged, (path, *base.chain), origins)
+
+
+def _extension_description(reference: str, edits: Mapping[str, Any]) -> str:
+    """What an extension that writes no ``description`` is described as: the base it
+    extends (``reference`` as written) and what it changes, such as ``Extends enhanced,
+    changing predictor, cost_terms.smooth_turning``."""
+    changed = []
+    for key, value in edits.items():
+        if key in LIST_SECTIONS and isinstance(value, Mapping):  # edits by label
+            changed += [f"{key}.{label}" for label in value]
+        else:
+            changed.append(key)
+    return f"Extends {reference}, changing {', '.join(changed) if changed else 'nothing'}"
 
 
 def _extend(

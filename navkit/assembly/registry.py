@@ -38,7 +38,8 @@ class ComponentInfo:
     module: the module that defines it (for a scenario, the path of its file).
     distribution: ``"name version"`` of the installed distribution that provides the
         plugin, or None for a plugin registered in-process.
-    summary: the first sentence of its docstring (:func:`first_sentence`).
+    summary: the first sentence of its own docstring, or for a class without one that
+        extends another component, ``Extends ...`` naming that base (:func:`component_summary`).
     """
 
     kind: str
@@ -118,9 +119,36 @@ def _describe(kind: str, target: object, plugin: str, distribution: str | None) 
         raise PluginError(
             f"{what}, but its 'name' is {name!r}; expected letters, digits, '_' or '-', starting with a letter"
         )
-    return ComponentInfo(
-        kind, name, target, plugin, target.__module__, distribution, first_sentence(inspect.getdoc(target) or "")
-    )
+    return ComponentInfo(kind, name, target, plugin, target.__module__, distribution, component_summary(target, kind))
+
+
+def own_docstring(cls: type) -> str:
+    """The docstring ``cls`` itself writes, cleaned (:func:`inspect.cleandoc`); "" when it
+    writes none, whatever its bases write, and when the one it has is the signature a
+    dataclass writes for a class without one (``MyTerm(weight: float = 1.0)``)."""
+    doc = cls.__dict__.get("__doc__")
+    if not isinstance(doc, str) or doc.startswith(cls.__name__ + "("):
+        return ""
+    return inspect.cleandoc(doc)
+
+
+def component_summary(target: type[Component], kind: str) -> str:
+    """The first sentence of ``target``'s own docstring (:func:`first_sentence`). A class
+    without one that extends a component is summarised as ``Extends cost term 'clearance':
+    ...`` with the first sentence of the nearest base that has one, so that it never passes
+    for its base; one without either has no summary ("")."""
+    own = own_docstring(target)
+    if own:
+        return first_sentence(own)
+    kind_class = KINDS[kind]
+    for base in target.__mro__[1:]:
+        if base is kind_class or not issubclass(base, kind_class):
+            continue
+        doc = own_docstring(base)
+        if doc:
+            base_name = getattr(base, "name", None) or base.__name__
+            return f"Extends {kind.replace('_', ' ')} {base_name!r}: {first_sentence(doc)}"
+    return ""
 
 
 _SENTENCE_END = re.compile(r"[.!?](?=\s+\S)")

@@ -35,6 +35,7 @@ import numpy as np
 from shapely.geometry import box
 
 from navkit.assembly.parameters import convert, parameters_of
+from navkit.assembly.registry import own_docstring
 from navkit.plugin.components import (
     KINDS,
     Component,
@@ -171,9 +172,7 @@ def check_name_is_valid(component: Component) -> None:
 
 def check_has_docstring(component: Component) -> None:
     """The class says what it does: its docstring's first line is listed by ``navkit plugins``."""
-    doc = type(component).__doc__ or ""
-    generated = doc.startswith(type(component).__name__ + "(")  # dataclass's automatic docstring
-    if not doc.strip() or generated:
+    if not own_docstring(type(component)).strip():
         raise _fail(
             component,
             "check_has_docstring",
