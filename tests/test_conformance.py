@@ -15,6 +15,7 @@ from navkit.testing.conformance import (
     check_constraint_rejection_sentence_formats,
     check_cost_term_scores_each_candidate_on_its_own,
     check_predictor_follows_the_observed_tracks,
+    check_selector_falls_back_when_nothing_is_admissible,
     checks_for,
     default_instances,
     parametrize_with_checks,
@@ -195,8 +196,8 @@ def test_a_predictor_reordering_the_tracks_is_told_to_keep_the_observed_order():
         check_predictor_follows_the_observed_tracks(_ReversedTracks())
     assert str(info.value) == (
         "predictor 'reversed_tracks' breaks check_predictor_follows_the_observed_tracks: at t=0.0 s tracks [2, 1], "
-        "predicted [2, 1], observed [1, 2]: return the tracks in the order of the observed ids, coasted tracks after "
-        "them"
+        "predicted [2, 1], observed [1, 2]: return tracks (tracked) and predictions (predict) in the order of the "
+        "observation ids, coasted tracks after them"
     )
 
 
@@ -245,3 +246,32 @@ def test_every_failure_of_the_suite_says_what_to_change():
     assert len(calls) >= 40  # every check of CHECKS raises through _fail
     missing = [n.lineno for n in calls if not any(k.arg == "fix" for k in n.keywords)]
     assert missing == []
+
+
+@dataclasses.dataclass(frozen=True)
+class _BrakesOnARow(navkit.Selector):
+    """Chooses candidate 0 whatever the evaluation, and calls it braking when nothing is admissible."""
+
+    name = "brakes_on_a_row"
+
+    def select(self, context, evaluation):
+        k = len(context.candidates)
+        nothing = not np.any(evaluation.admissible)
+        return navkit.Selection(
+            0,
+            tuple(context.candidates[0]),
+            nothing,
+            np.full((0, k), np.nan),
+            np.full(k, np.nan),
+            fallback="brake" if nothing else "",
+        )
+
+
+def test_a_brake_fallback_on_a_candidates_row_is_told_what_a_brake_returns_and_to_say_why():
+    # 'brake' must be index -1 with the window's braking command, and every fallback needs a reason.
+    with pytest.raises(AssertionError) as info:
+        check_selector_falls_back_when_nothing_is_admissible(_BrakesOnARow())
+    assert str(info.value).endswith(
+        ", braking=True, reason '': with fallback 'brake' return index -1, braking=True and the window's braking "
+        "command (context.window.brake()); say why in fallback_reason, a sentence"
+    )

@@ -423,19 +423,23 @@ def check_predictor_follows_the_observed_tracks(component: Predictor) -> None:
                 f"predict returned {type(pred).__name__}, tracked {type(tracked).__name__}",
                 fix="return a Prediction from predict and ObstacleObservations from tracked",
             )
-        seen = f"at t={obs.time_s:.1f} s tracks {tracked.ids.tolist()}, predicted {pred.ids.tolist()}, observed "
+        seen = (
+            f"at t={obs.time_s:.1f} s tracks {tracked.ids.tolist()}, predicted {pred.ids.tolist()}, "
+            f"observed {obs.ids.tolist()}"
+        )
         if not np.array_equal(tracked.ids[: len(obs)], obs.ids):
             raise _fail(
                 component,
                 rule,
-                f"{seen}{obs.ids.tolist()}",
-                fix="return the tracks in the order of the observed ids, coasted tracks after them",
+                seen,
+                fix="return tracks (tracked) and predictions (predict) in the order of the observation ids, "
+                "coasted tracks after them",
             )
         if not np.array_equal(pred.ids, tracked.ids):
             raise _fail(
                 component,
                 rule,
-                f"{seen}{obs.ids.tolist()}",
+                seen,
                 fix="predict the tracks tracked() returns, in its order",
             )
         if pred.positions.shape != (len(tracked), len(_AHEAD), 2):
