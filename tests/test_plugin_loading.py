@@ -249,6 +249,21 @@ def test_a_plugin_marking_its_hooks_may_keep_unmarked_helpers_named_register() -
     assert "tidy" in navkit.load_plugins(plugins=[plugin]).registry.names("cost_term")
 
 
+def test_a_hook_function_left_unmarked_beside_marked_ones_asks_for_the_marker() -> None:
+    def register_predictors():  # @navkit.hookimpl forgotten here only
+        return []
+
+    plugin = plugin_module(
+        "half_plugin", register_cost_terms=registering(cost_term_class("half")), register_predictors=register_predictors
+    )
+    with pytest.raises(navkit.PluginError) as info:
+        navkit.load_plugins(plugins=[plugin])
+    assert str(info.value) == (
+        "plugin 'half_plugin' (half_plugin): register_predictors is named for a hook but not marked, so navkit never "
+        "calls register_predictors; did you mean to mark it with @navkit.hookimpl?"
+    )
+
+
 def test_hookimpl_with_arguments_its_spec_does_not_offer_is_an_error_naming_the_plugin() -> None:
     @navkit.hookimpl
     def register_cost_terms(config):  # the spec takes no arguments

@@ -70,8 +70,9 @@ def get_plugin_manager(
     Returns the manager and, per plugin name, where it came from. Raises
     :class:`PluginError` naming the plugin if one fails to import, marks a function
     ``@navkit.hookimpl`` that is no hook (with the closest hook name), has hook functions
-    none of which is marked (:func:`unmarked_hook_functions`), or takes arguments its spec
-    does not offer.
+    none of which is marked (:func:`unmarked_hook_functions`) or leaves a function named
+    exactly for a hook unmarked beside marked ones, or takes arguments its spec does not
+    offer.
     """
     if load_external is None:
         load_external = not external_plugins_disabled()
@@ -131,14 +132,22 @@ def _register(
                 f"{who}: {caller.name} is marked @navkit.hookimpl but is not a navkit hook"
                 f"{did_you_mean(caller.name, hooks) or ';'} navkit's hooks: {', '.join(hooks)}"
             )
-    unmarked = [] if callers else unmarked_hook_functions(pm, plugin)
-    if unmarked:
-        them = "it" if len(unmarked) == 1 else "them"
+    unmarked = unmarked_hook_functions(pm, plugin)
+    # With other hooks marked, a register_* helper of the plugin's own may stay unmarked;
+    # a function named exactly for a hook may not.
+    forgotten = unmarked if not callers else [fn for fn in unmarked if fn in hooks]
+    if forgotten:
+        them = "it" if len(forgotten) == 1 else "them"
         misspelt = "".join(
-            f" ({fn} is not a hook name either{did_you_mean(fn, hooks)})" for fn in unmarked if fn not in hooks
+            f" ({fn} is not a hook name either{did_you_mean(fn, hooks)})" for fn in forgotten if fn not in hooks
+        )
+        marked = (
+            "no function is marked as a hook"
+            if not callers
+            else f"{', '.join(forgotten)} {'is' if len(forgotten) == 1 else 'are'} named for a hook but not marked"
         )
         raise PluginError(
-            f"{who}: no function is marked as a hook, so navkit never calls {', '.join(unmarked)}; "
+            f"{who}: {marked}, so navkit never calls {', '.join(forgotten)}; "
             f"did you mean to mark {them} with @navkit.hookimpl?{misspelt}"
         )
     sources[name] = source
