@@ -56,9 +56,13 @@ class MissingExtraError(ConfigError):
 
     def __init__(self, who: str, module: str, extra: str, distribution: str = "navkit") -> None:
         self.who, self.module, self.extra, self.distribution = who, module, extra, distribution
-        super().__init__(
-            who, "", f'needs {module}, the optional extra {self.requirement}: pip install "{self.requirement}"'
-        )
+        # navkit is installed from its checkout (it is not on the package index); a
+        # plugin's own distribution is named as its author publishes it.
+        if distribution == "navkit":
+            install = f'".[{extra}]" (from the checkout)'
+        else:
+            install = f'"{self.requirement}"'
+        super().__init__(who, "", f"needs {module}, the optional extra {self.requirement}: pip install {install}")
 
     @property
     def requirement(self) -> str:
