@@ -69,6 +69,7 @@ nav:
       - Hook specifications: reference/hooks.md
       - Component kinds: reference/components.md
       - Output formats: formats.md
+      - Figures for a paper: paper-figures.md
   - Reproduction and results:
       - Reproducing Hahn 2025: reproduction.md
       - Paper notes: paper-notes.md

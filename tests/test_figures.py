@@ -17,19 +17,27 @@ import math
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.text import Annotation
+from matplotlib.text import Annotation, Text
+from PIL import Image
 
+from navkit.cli.main import main
+from navkit.experiments.figure_style import DPI, paper_style
 from navkit.experiments.figures import (
     OBSTACLE_PALETTE,
     contact_positions,
     draw_contact_zoom,
+    draw_outcome_counts,
     draw_trajectory,
     episode_frames,
     obstacle_colours,
     outcome_text,
     save_animation,
+    save_sensitivity,
     save_trajectory,
+    save_trial_chart,
+    sensitivity_figure,
 )
 from navkit.sim.scenario import load_scenario
 
@@ -169,15 +177,50 @@ def test_the_robot_footprint_is_drawn_to_scale_at_start_markers_and_end(scenario
     assert centres == [(2.0, 2.0), (2.0, 2.0), (2.2, 2.0), (2.4, 2.0)]
 
 
-def test_the_numbered_markers_say_what_they_mean_and_stand_where_they_say(scenario):
+def test_time_marks_carry_their_unit_and_obstacles_are_marked_only_near_the_robot(scenario):
+    # Marks at ticks 0 and 2 (0 and 0.2 s). The robot is at (2, 2), then (2.2, 2). #7 is at
+    # (2.25, 2.5), then (2.25, 2.3): its surface 0.41 m and 0.15 m from the robot's centre,
+    # the nearest and within 2 m, so labelled; #4 at (5, 5) is 4.1 m away and #9 (8, 8) 8.3 m.
     ax = Figure().subplots()
+    draw_trajectory(ax, scenario, _episode(), marker_interval_s=0.2)
+    marks = sorted((t.get_text(), tuple(np.round(t.xy, 9))) for t in _by_gid(ax, "time-mark"))
+    assert marks == [("0 s", (2.0, 2.0)), ("0 s", (2.25, 2.5)), ("0.2 s", (2.2, 2.0)), ("0.2 s", (2.25, 2.3))]
+    assert (
+        "k s: robot (and nearest obstacle, if within 2 m) at t = k s, every 0.2 s" in ax.get_legend_handles_labels()[1]
+    )
+
+
+def test_only_the_nearest_obstacle_gets_a_time_mark_when_several_are_near(scenario):
+    # #4 moved next to #7: at t = 0 #7's surface is 0.41 m from the robot at (2, 2), #4's at
+    # (2.0, 2.8) 0.8 - 0.15 = 0.65 m: both within 2 m, only #7 (the nearer) is labelled.
     episode = _episode()
-    draw_trajectory(ax, scenario, episode, marker_interval_s=0.2)
-    assert "n: where each was at t = (n-1)·0.2 s" in ax.get_legend_handles_labels()[1]
-    robot_numbers = {t.get_text(): t.xy for t in ax.texts if t.get_text().isdigit() and t.get_fontweight() == "bold"}
-    # Marker 2 at t = (2 - 1) * 0.2 s: the robot was at x = 2 + 0.2.
-    np.testing.assert_allclose(robot_numbers["2"], (2.2, 2.0))
-    assert set(robot_numbers) == {"1", "2"}
+    episode["true_positions"][:, 0] = (2.0, 2.8)
+    ax = Figure().subplots()
+    draw_trajectory(ax, scenario, episode, marker_interval_s=10.0)  # one mark, at t = 0
+    marks = sorted((t.get_text(), tuple(np.round(t.xy, 9))) for t in _by_gid(ax, "time-mark"))
+    assert marks == [("0 s", (2.0, 2.0)), ("0 s", (2.25, 2.5))]
+
+
+def test_time_marks_and_obstacle_ids_cannot_be_mistaken_for_each_other(scenario):
+    ax = Figure().subplots()
+    draw_trajectory(ax, scenario, _episode(), marker_interval_s=0.1)
+    ids = [t for t in _by_gid(ax, "obstacle-id")]
+    marks = _by_gid(ax, "time-mark")
+    assert sorted(t.get_text() for t in ids) == ["#4", "#7", "#9"]
+    assert marks and all(t.get_text().endswith(" s") and not t.get_text().startswith("#") for t in marks)
+    assert {t.get_fontstyle() for t in marks} == {"italic"} and {t.get_fontweight() for t in ids} == {"bold"}
+
+
+def test_the_contact_point_is_on_the_robot_rim_towards_the_obstacle(scenario):
+    # At the contact the robot is at (2.26, 2.0), #7 at (2.25, 2.24): 0.2402 m apart along
+    # (-0.01, 0.24); the rim point is 0.1 m (the robot's radius) along it from the robot.
+    ax = Figure().subplots()
+    draw_trajectory(ax, scenario, _episode(), contacts=[CONTACT])
+    (marker,) = _by_gid(ax, "contact-point")
+    distance = math.hypot(-0.01, 0.24)
+    expected = (2.26 - 0.1 * 0.01 / distance, 2.0 + 0.1 * 0.24 / distance)
+    np.testing.assert_allclose(np.ravel(marker.get_data()), expected)
+    assert "contact point" in ax.get_legend_handles_labels()[1]
 
 
 def test_the_goal_tolerance_circle_is_drawn_bold_and_named_in_the_legend(scenario):
@@ -314,3 +357,195 @@ def test_contacts_of_an_episode_that_went_on_follow_its_outcome():
         outcome_text("goal", _episode(), PERIOD_S, [CONTACT])
         == "goal reached (episode ends at 0.4 s); collision with #7 at 0.3 s"
     )
+
+
+# Sizes for a paper: the inches of navkit.experiments.figure_style at 300 dpi
+
+
+def _pixels(path):
+    with Image.open(path) as image:
+        return image.size
+
+
+def _results(outcomes_by_planner):
+    """results.json's part trials.png reads: each trial's outcome, 12 s arrivals for goals."""
+    planners = {
+        label: {"episodes": [{"outcome": o, "arrival_time_s": 12.0 if o == "goal" else None} for o in outcomes]}
+        for label, outcomes in outcomes_by_planner.items()
+    }
+    return {"scenario": "case_ii", "seed": 5, "trials": 3, "planners": planners}
+
+
+def test_trials_png_is_two_columns_wide_and_no_strip(tmp_path):
+    # 7.0 x 2.4 in at 300 dpi: 2100 x 720 px, an aspect of 2.9 (the old strip was 5.75).
+    results = _results({"a": ["goal", "collision", "goal"], "b": ["timeout", "goal", "goal"]})
+    path = save_trial_chart(tmp_path / "trials.png", results, ["a", "b"])
+    assert DPI == 300 and _pixels(path) == (2100, 720)
+
+
+def test_the_outcome_panel_counts_successes_collisions_and_timeouts_per_planner():
+    ax = Figure().subplots()
+    results = _results({"a": ["goal", "collision", "goal"], "b": ["timeout", "goal", "collision"]})
+    draw_outcome_counts(ax, results["planners"], ["a", "b"])
+    widths = {
+        outcome: [bar.get_width() for bar in ax.patches if bar.get_gid() == f"outcome-{outcome}"]
+        for outcome in ("goal", "collision", "timeout")
+    }
+    assert widths == {"goal": [2, 1], "collision": [1, 1], "timeout": [0, 1]}  # a, then b
+    assert {t.get_text() for t in ax.texts} == {"1", "2"}  # counts in their segments, none for an empty one
+
+
+@pytest.mark.parametrize(
+    ("panels", "with_contact", "pixels"),
+    [
+        # Two panels across 7 in: each arena (case_i1 is square) 3.5 - 0.45 in (the y labels' side)
+        # = 3.05 in high, + 0.55 in margins, + 1.3 in zoom row, + 0.75 in legend = 5.65 in:
+        # 2100 x 1695 px; without the zoom 4.35 in, 1305 px.
+        (2, True, (2100, 1695)),
+        (2, False, (2100, 1305)),
+        # One panel in one column, 3.5 in: 3.05 + 0.55 + 1.3 + 1.45 (a one-column legend) = 6.35 in.
+        (1, True, (1050, 1905)),
+    ],
+)
+def test_trajectory_figures_have_the_column_widths_at_300_dpi(scenario, tmp_path, panels, with_contact, pixels):
+    contacts = [CONTACT] if with_contact else []
+    traces = [(f"p{k}", _episode(), "collision" if contacts else "goal", contacts) for k in range(panels)]
+    assert _pixels(save_trajectory(tmp_path / "t.png", scenario, traces)) == pixels
+
+
+def _sweep(axes_count):
+    """A one-at-a-time sweep of two planners over ``axes_count`` axes with a base point,
+    with a long path name, the kind that was clipped."""
+    axes = [
+        {"name": f"axis_{k}", "paths": [f"cost_terms.future_clearance.weight_{k}", "robot.v_max"]}
+        for k in range(axes_count)
+    ]
+    document = {
+        "axes": axes,
+        "planners": [{"label": "conventional"}, {"label": "enhanced"}],
+        "seed": 7,
+        "trials": 2,
+        "scenario": "case_ii_paper_scale",
+        "include_base": True,
+    }
+    summary = []
+    for planner in ("conventional", "enhanced"):
+        summary.append(
+            {
+                "planner": planner,
+                "axis": "base",
+                "value": None,
+                "mean_arrival_time_s": 20.0,
+                "ci95_arrival_time_s": [19.0, 21.0],
+                "collision_rate": 0.5,
+                "ci95_collision_rate": [0.1, 0.9],
+            }
+        )
+        for axis in axes:
+            for value in (0.2, 0.8):
+                summary.append(
+                    {
+                        "planner": planner,
+                        "axis": axis["name"],
+                        "value": value,
+                        "mean_arrival_time_s": 18.0 + value,
+                        "ci95_arrival_time_s": [17.0, 19.0 + value],
+                        "collision_rate": value / 2,
+                        "ci95_collision_rate": [0.0, value],
+                    }
+                )
+    return document, summary
+
+
+@pytest.mark.parametrize(
+    ("axes_count", "pixels"),
+    # One axis in one column: 3.5 x (2.1 + 0.9) in; four in two columns, three a row: 7.0 x (2 x 2.1 + 0.9) in.
+    [(1, (1050, 900)), (4, (2100, 1530))],
+)
+def test_summary_png_has_the_column_widths_at_300_dpi(tmp_path, axes_count, pixels):
+    assert _pixels(save_sensitivity(tmp_path / "summary.png", *_sweep(axes_count))) == pixels
+
+
+@pytest.mark.parametrize("axes_count", [1, 4])
+def test_summary_png_titles_fit_inside_the_figure(axes_count):
+    with paper_style():
+        fig = sensitivity_figure(*_sweep(axes_count))
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        fig.draw(renderer)
+        wanted = {fig.get_suptitle()} | {ax.get_title() for ax in fig.axes if ax.get_visible() and ax.get_title()}
+        titles = [t for t in fig.findobj(Text) if t.get_text() in wanted]
+        assert len(titles) == len(wanted) >= 2
+        for text in titles:
+            box = text.get_window_extent(renderer)
+            assert fig.bbox.x0 <= box.x0 and box.x1 <= fig.bbox.x1 and box.y1 <= fig.bbox.y1, text.get_text()
+
+
+def test_summary_png_draws_the_base_unlike_any_planner(tmp_path):
+    with paper_style():
+        fig = sensitivity_figure(*_sweep(1))
+    lines = [line for ax in fig.axes for line in ax.get_lines()]
+    base = [line for line in lines if line.get_gid() == "base-line"]
+    planners = [line for line in lines if line.get_gid() != "base-line" and len(line.get_xdata()) > 0]
+    assert len(base) == 4  # arrival time and collision rate, for each of the two planners
+    base_styles = {(line.get_linestyle(), line.get_linewidth()) for line in base}
+    assert base_styles.isdisjoint({(line.get_linestyle(), line.get_linewidth()) for line in planners})
+    assert "base point's value" in [t.get_text() for t in fig.legends[0].get_texts()]
+
+
+# navkit compare --figure-trials
+
+
+def _compare(out, *extra):
+    return [
+        "compare",
+        "case_ii",
+        "--planners",
+        "conventional",
+        "enhanced",
+        "--trials",
+        "2",
+        "--seed",
+        "5",
+        "--out",
+        str(out),
+        "--quiet",
+        "--no-external-plugins",
+        *extra,
+    ]
+
+
+def test_figure_trials_draws_each_trial_named_two_columns_wide(tmp_path):
+    out = tmp_path / "run"
+    assert main(_compare(out, "--figure-trials", "2", "1")) == 0
+    assert sorted(p.name for p in out.glob("trajectories_trial*.png")) == [
+        "trajectories_trial1.png",
+        "trajectories_trial2.png",
+    ]
+    for name in ("trajectories_trial1.png", "trajectories_trial2.png", "trials.png"):
+        assert _pixels(out / name)[0] == 2100  # 7 in at 300 dpi: two planners, two columns
+
+
+@pytest.mark.parametrize(
+    ("chosen", "message"),
+    [
+        (["3"], "--figure-trials 3: no trial 3 in a run of --trials 2; expected trial numbers 1 to 2"),
+        (
+            ["1", "2", "5", "7"],
+            "--figure-trials 1 2 5 7: no trials 5, 7 in a run of --trials 2; expected trial numbers 1 to 2",
+        ),
+        (["2", "2"], "--figure-trials 2 2: trial 2 given more than once; name each trial once"),
+    ],
+)
+def test_a_figure_trial_the_run_does_not_have_is_refused_before_any_work(tmp_path, capsys, chosen, message):
+    out = tmp_path / "run"
+    assert main(_compare(out, "--figure-trials", *chosen)) == 2
+    err = capsys.readouterr().err
+    assert err == f"navkit: error: {message}\n"
+    assert not out.exists()  # refused before the run folder
+
+
+def test_a_figure_trial_below_one_is_refused_by_the_parser(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(_compare(tmp_path / "run", "--figure-trials", "0"))
+    assert stop.value.code == 2
+    assert "argument --figure-trials: expected a whole number >= 1, found 0" in capsys.readouterr().err

@@ -87,7 +87,7 @@ def test_a_folder_that_cannot_be_written_is_refused(tmp_path, monkeypatch):
 
 def test_another_command_is_refused_naming_what_differs_and_overwrite_starts_clean(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(command(out, "--plot-trial", "2", trials=2, seed=5)) == 0
+    assert main(command(out, "--figure-trials", "2", trials=2, seed=5)) == 0
     assert (out / "trajectories_trial2.png").is_file() and state(out) == "complete"
     capsys.readouterr()
     err = one_line_error(capsys, command(out, trials=2, seed=6))
@@ -322,10 +322,10 @@ def test_trials_finished_beside_a_failing_one_are_kept(tmp_path, monkeypatch):
     assert recorded == [1]
 
 
-def test_another_plot_trial_is_the_same_run_and_replaces_the_figure(tmp_path):
+def test_other_figure_trials_are_the_same_run_and_replace_the_figures(tmp_path):
     out = tmp_path / "plots"
-    assert main(command(out, "--plot-trial", "2", trials=2)) == 0
-    assert main(command(out, "--plot-trial", "1", trials=2)) == 0  # resumed: no refusal
+    assert main(command(out, "--figure-trials", "2", trials=2)) == 0
+    assert main(command(out, "--figure-trials", "1", trials=2)) == 0  # resumed: no refusal
     assert (out / "trajectories_trial1.png").is_file() and not (out / "trajectories_trial2.png").exists()
 
 

@@ -366,6 +366,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     # Everything checked before run.json is written: a run refused for a bad scenario leaves
     # no record that would make the fixed command "another command's".
     scenario, planners = check_comparison(args.scenario, args.planners, registry, args.sensor)
+    check_figure_trials(args.figure_trials, args.trials)
     base_seed(scenario, args.seed, args.trials)  # every trial's seed within what every output stores
     # What makes two runs the same: the arguments that change results, the content of
     # every file they name (presets and shipped scenarios resolved to theirs), of every
@@ -405,6 +406,26 @@ def cmd_compare(args: argparse.Namespace) -> int:
             return _compare_and_write(args, (registry, scenario, planners), store, out, started)
 
 
+def check_figure_trials(chosen: list[int], trials: int) -> None:
+    """Refuse a ``--figure-trials`` that names a trial the run does not have, or one twice:
+    the valid numbers are 1 to ``trials`` (``--trials``)."""
+
+    beyond = [t for t in chosen if not 1 <= t <= trials]
+    if beyond:
+        valid = "1" if trials == 1 else f"1 to {trials}"
+        raise NavkitError(
+            f"--figure-trials {' '.join(map(str, chosen))}: no trial{'s' if len(beyond) > 1 else ''} "
+            f"{', '.join(map(str, beyond))} in a run of "
+            f"--trials {trials}; expected trial numbers {valid}"
+        )
+    repeated = sorted({t for t in chosen if chosen.count(t) > 1})
+    if repeated:
+        raise NavkitError(
+            f"--figure-trials {' '.join(map(str, chosen))}: trial {', '.join(map(str, repeated))} given more than "
+            "once; name each trial once"
+        )
+
+
 def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: Path, started: float) -> int:
     """The comparison, its outputs and figures, and the run marked complete."""
 
@@ -432,32 +453,36 @@ def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: 
     written.append(
         atomic_write(out / "trials.png", lambda p: save_trial_chart(p, comparison.results, comparison.labels))
     )
-    # Trajectories of one trial, every planner on the same obstacle motion.
+    # Trajectories of the chosen trials, every planner on each trial's obstacle motion.
     scenario = with_sensors(load_scenario(args.scenario, registry), args.sensor, registry)
-    trial = min(args.plot_trial, args.trials)
-    seed = trial_seed(comparison.results["seed"], trial)
-    motion = generate_obstacle_motion(scenario, registry, seed)
-    panels = []
-    for source, label in zip(args.planners, comparison.labels, strict=True):
-        result = run_episode(
-            scenario,
-            local_planner_for(source, scenario, registry),
-            registry,
-            seed=seed,
-            motion=motion,
-            planner_name=label,
-            budget=_budget(args),
-        )
-        panels.append(
-            (
-                f"{label}, trial {trial}: {result.metrics['outcome']}",
-                result.trace.arrays(),
-                result.metrics["outcome"],
-                result.metrics["contacts"],
+    remove_outputs(out, ["trajectories_trial*.png"])  # another --figure-trials's figures never stay
+    for trial in args.figure_trials:
+        seed = trial_seed(comparison.results["seed"], trial)
+        motion = generate_obstacle_motion(scenario, registry, seed)
+        panels = []
+        for source, label in zip(args.planners, comparison.labels, strict=True):
+            result = run_episode(
+                scenario,
+                local_planner_for(source, scenario, registry),
+                registry,
+                seed=seed,
+                motion=motion,
+                planner_name=label,
+                budget=_budget(args),
+            )
+            panels.append(
+                (
+                    f"{label}, trial {trial}: {result.metrics['outcome']}",
+                    result.trace.arrays(),
+                    result.metrics["outcome"],
+                    result.metrics["contacts"],
+                )
+            )
+        written.append(
+            atomic_write(
+                out / f"trajectories_trial{trial}.png", lambda p, panels=panels: save_trajectory(p, scenario, panels)
             )
         )
-    remove_outputs(out, ["trajectories_trial*.png"])  # another --plot-trial's figure never stays
-    written.append(atomic_write(out / f"trajectories_trial{trial}.png", lambda p: save_trajectory(p, scenario, panels)))
     store.complete()
     print(f"\nwall time {wall:.1f} s with --jobs {args.jobs}")
     for path in written:

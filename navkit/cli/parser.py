@@ -185,11 +185,12 @@ def _add_compare(sub: Any, common: argparse.ArgumentParser) -> None:
     c.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (default: 1)")
     c.add_argument("--out", default="out/compare", metavar="DIR", help="output folder (default: out/compare)")
     c.add_argument(
-        "--plot-trial",
+        "--figure-trials",
+        nargs="+",
         type=_positive_int,
-        default=1,
+        default=[1],
         metavar="N",
-        help="trial whose trajectories are plotted (default: 1)",
+        help="trials whose trajectories are drawn, one trajectories_trial<N>.png each (default: 1)",
     )
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.add_argument(

@@ -9,19 +9,22 @@ obstacle keeps one colour (:func:`obstacle_colours`) and its ``#id`` in every fi
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib import colormaps
+from matplotlib import colormaps, patheffects
 from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
+from navkit.experiments.figure_style import ONE_COLUMN_IN, TWO_COLUMNS_IN, paper_figure, paper_style, save_figure
 from navkit.plugin.robot import RobotState
 from navkit.plugin.rollout import rollout
 from navkit.sim.scenario import Scenario
@@ -117,12 +120,22 @@ def _marker_ticks(
     return np.arange(0, len(trace["time_s"]), every), every * period_s
 
 
+#: At each time mark the obstacle nearest the robot has its disc labelled with the time too,
+#: if its surface is at most this far from the robot's centre then [m]: there the reader
+#: asks "where was it when the robot was here"; the labels of every obstacle, or of every
+#: near one in a cluster, would bury the paths.
+TIME_LABEL_NEAR_M = 2.0
+
+
+def time_mark_text(time_s: float) -> str:
+    """A time mark's label, ``"5 s"``: a time with its unit, never read as an ``#id``."""
+    return f"{round(time_s, 2):g} s"
+
+
 def marker_legend_text(trace: Mapping[str, NDArray[Any]], period_s: float, marker_interval_s: float) -> str:
-    """What the numbered markers mean, e.g. ``"n: where each was at t = (n-1)·5 s"``."""
+    """What the time marks mean, e.g. ``"k s: robot (and nearest obstacle, if within 2 m) at t = k s, every 5 s"``."""
     _, spacing = _marker_ticks(trace, period_s, marker_interval_s)
-    t0 = float(trace["time_s"][0])
-    offset = f"{t0:g} s + " if abs(t0) > 1e-9 else ""
-    return f"n: where each was at t = {offset}(n-1)·{spacing:g} s"
+    return f"k s: robot (and nearest obstacle, if within {TIME_LABEL_NEAR_M:g} m) at t = k s, every {spacing:g} s"
 
 
 #: The most obstacles a trajectory plot draws in full: path, ``#id`` label, and discs at the
@@ -242,11 +255,12 @@ def draw_trajectory(
                 textcoords="offset points",
                 ha="center",
                 va="top",
-                fontsize=7,
+                fontsize=6,
                 fontweight="bold",
                 color=colours[m],
                 zorder=9,
-                bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.9},
+                gid="obstacle-id",
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": colours[m], "lw": 0.5, "alpha": 0.9},
             )
     d_safe = scenario.robot.limits.d_safe
     near = trace["nearest_surface_m"]
@@ -266,38 +280,26 @@ def draw_trajectory(
             )
     ticks, _ = _marker_ticks(trace, dt, marker_interval_s)
     for point in (path[0], *robot[ticks, :2], path[-1]):
-        ax.add_patch(Circle(point, r_robot, fc="white", ec=ROBOT_COLOUR, lw=0.8, zorder=7, gid="robot-footprint"))
-    _legend_disc(ax, f"robot footprint, r = {r_robot:g} m (to scale)", mfc="white", mec=ROBOT_COLOUR, ms=5)
-    for number, i in enumerate(ticks, start=1):
-        ax.annotate(
-            str(number),
-            robot[i, :2],
-            xytext=(4, 4),
-            textcoords="offset points",
-            fontsize=7,
-            fontweight="bold",
-            color=ROBOT_COLOUR,
-            zorder=8,
-        )
+        ax.add_patch(Circle(point, r_robot, fc="white", ec=ROBOT_COLOUR, lw=0.6, zorder=7, gid="robot-footprint"))
+    _legend_disc(ax, f"robot footprint, r = {r_robot:g} m (to scale)", mfc="white", mec=ROBOT_COLOUR, ms=4)
+    time_style = {"textcoords": "offset points", "fontstyle": "italic", "zorder": 8, "gid": "time-mark"}
+    for i in ticks:
+        mark = time_mark_text(float(trace["time_s"][i]))
+        ax.annotate(mark, robot[i, :2], xytext=(3, -3), va="top", fontsize=5.5, color=ROBOT_COLOUR, **time_style)
         for m in full:
             if np.isfinite(truth[i, m, 0]):
-                ax.add_patch(Circle(truth[i, m], radii[m], fc=colours[m], ec="none", alpha=0.7, zorder=6))
-                ax.annotate(
-                    str(number),
-                    truth[i, m],
-                    xytext=(4, 4),
-                    textcoords="offset points",
-                    fontsize=6,
-                    color="0.25",
-                    zorder=8,
-                )
+                ax.add_patch(Circle(truth[i, m], radii[m], fc=colours[m], ec="none", alpha=0.55, zorder=6))
+        gap = np.hypot(*(truth[i, full] - robot[i, :2]).T) - radii[full]  # (len(full),) [m], NaN where absent
+        if np.isfinite(gap).any() and np.nanmin(gap) <= TIME_LABEL_NEAR_M:
+            nearest = full[int(np.nanargmin(gap))]
+            ax.annotate(mark, truth[i, nearest], xytext=(3, 2), fontsize=5, color="0.3", **time_style)
     ax.plot(
         [],
         [],
         ls="none",
-        marker="$n$",
+        marker="$k\\,s$",
         color=ROBOT_COLOUR,
-        ms=6,
+        ms=7,
         label=marker_legend_text(trace, dt, marker_interval_s),
     )
     _draw_contacts(ax, scenario, trace, contacts, colours)
@@ -306,9 +308,9 @@ def draw_trajectory(
         ax.indicate_inset_zoom(zoom_ax, edgecolor="0.4")
     if outcome == "collision" and not contacts:
         ax.plot(
-            *path[-1], marker="X", ls="none", color=COLLISION_COLOUR, ms=10, zorder=9, label="collision (end of path)"
+            *path[-1], marker="X", ls="none", color=COLLISION_COLOUR, ms=7, zorder=9, label="collision (end of path)"
         )
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title)
 
 
 def _draw_paths(
@@ -327,7 +329,8 @@ def _draw_paths(
             truth[:, m, 0],
             truth[:, m, 1],
             color=colours[m],
-            lw=lw,
+            lw=0.7 * lw,
+            alpha=0.85,
             zorder=2,
             gid="obstacle-path",
             label="obstacle paths, #id at the start" if k == 0 else None,
@@ -346,7 +349,9 @@ def _draw_paths(
                 "nearest the robot)",
             )
         )
-    ax.plot(path[:, 0], path[:, 1], color=ROBOT_COLOUR, lw=1.5 * lw, zorder=3, label="robot path")
+    # A white casing lifts the robot's path off the obstacles' where they cross it.
+    casing = [patheffects.Stroke(linewidth=2.8 * lw, foreground="white"), patheffects.Normal()]
+    ax.plot(path[:, 0], path[:, 1], color=ROBOT_COLOUR, lw=1.3 * lw, zorder=3, label="robot path", path_effects=casing)
 
 
 def _draw_contacts(
@@ -365,6 +370,7 @@ def _draw_contacts(
     r_robot = scenario.robot.radius_m
     radii = np.asarray(trace["obstacle_radii"], dtype=float)
     robot, obstacle, row = contact_positions(trace, contacts, scenario.control_period_s, r_robot)
+    touch = contact_points(robot, obstacle, r_robot)
     drawn: list[Any] = []
     for k, contact in enumerate(contacts):
         if row[k] >= 0 and np.isfinite(obstacle[k, 0]):
@@ -388,18 +394,31 @@ def _draw_contacts(
         )
         if ring:
             drawn += ax.plot(
-                *robot[k], marker="o", ls="none", mfc="none", mec=COLLISION_COLOUR, mew=1.5, ms=16, zorder=10
+                *robot[k], marker="o", ls="none", mfc="none", mec=COLLISION_COLOUR, mew=1.0, ms=12, zorder=10
             )
+        drawn += ax.plot(
+            *touch[k],
+            marker="X",
+            ls="none",
+            color=COLLISION_COLOUR,
+            mec="white",
+            mew=0.4,
+            ms=6,
+            zorder=11,
+            gid="contact-point",
+        )
         if text:
+            # Towards the arena's middle, so that the text stays inside the panel.
+            leftwards = robot[k, 0] > sum(scenario.arena.x) / 2
             drawn.append(
                 ax.annotate(
                     describe_contact(contact),
                     robot[k],
-                    xytext=(12, -14 - 14 * k),
+                    xytext=(-10 if leftwards else 10, -12 - 10 * k),
                     textcoords="offset points",
-                    ha="left",
+                    ha="right" if leftwards else "left",
                     va="top",
-                    fontsize=8,
+                    fontsize=6,
                     fontweight="bold",
                     color=COLLISION_COLOUR,
                     zorder=11,
@@ -416,14 +435,33 @@ def _draw_contacts(
             marker="o",
             mfc="none",
             mec=COLLISION_COLOUR,
-            mew=1.2,
-            ms=8,
+            mew=1.0,
+            ms=7,
             label="collision: where robot and obstacle touched",
+        )
+        drawn += ax.plot(
+            [], [], ls="none", marker="X", color=COLLISION_COLOUR, mec="white", mew=0.4, ms=6, label="contact point"
         )
     return drawn
 
 
+def contact_points(
+    robot: NDArray[np.float64], obstacle: NDArray[np.float64], robot_radius_m: float
+) -> NDArray[np.float64]:
+    """Where the surfaces touched, (N, 2) [m]: on the robot's rim, ``robot_radius_m`` from its
+    centre ``robot`` (N, 2) [m] towards the obstacle's centre ``obstacle`` (N, 2) [m]; the
+    robot's centre where the obstacle is unknown (NaN: static geometry) or on it."""
+    towards = obstacle - robot
+    distance = np.hypot(towards[:, 0], towards[:, 1])
+    known = np.isfinite(distance) & (distance > 0)
+    points = robot.copy()
+    points[known] += robot_radius_m * towards[known] / distance[known, None]
+    return points
+
+
 ZOOM_SPAN_M = 2.0
+#: The base point's value in summary.png: a wide pale solid line, unlike any planner's line.
+BASE_LINE: dict[str, Any] = {"ls": "-", "lw": 3.0, "alpha": 0.25}
 
 
 def draw_contact_zoom(
@@ -464,65 +502,152 @@ Panel = (
 )
 
 
+#: A trajectory figure's rows besides the arena panels [in]: the zoom row (when a panel has
+#: a contact) and the legend below.
+ZOOM_ROW_IN = 1.3
+LEGEND_ROW_IN = 0.75
+#: The legend's row of a one-panel figure [in]: one column of entries, a column's width being too narrow for two.
+LEGEND_ONE_COLUMN_IN = 1.45
+#: The arena panels' row [in] besides the arena itself: title, tick labels, axis label.
+PANEL_MARGINS_IN = 0.55
+#: What a panel's width gives the y tick labels and axis label rather than the arena [in].
+PANEL_SIDE_IN = 0.45
+
+
+def trajectory_size_in(scenario: Scenario, panels: int, contacts: bool) -> tuple[float, float]:
+    """The size [in] of a trajectory figure of ``panels`` panels side by side: one column
+    (:data:`ONE_COLUMN_IN`) for one panel, two (:data:`TWO_COLUMNS_IN`) for more; the
+    height the arena's (as drawn, 0.5 m margins) at the panels' width less
+    :data:`PANEL_SIDE_IN`, plus
+    :data:`PANEL_MARGINS_IN`, :data:`ZOOM_ROW_IN` when ``contacts`` and the legend's row,
+    :data:`LEGEND_ROW_IN` (:data:`LEGEND_ONE_COLUMN_IN` for one panel)."""
+    width = ONE_COLUMN_IN if panels == 1 else TWO_COLUMNS_IN
+    (x0, x1), (y0, y1) = scenario.arena.x, scenario.arena.y
+    aspect = min(1.5, max(0.4, (y1 - y0 + 1.0) / (x1 - x0 + 1.0)))
+    height = (
+        (width / panels - PANEL_SIDE_IN) * aspect
+        + PANEL_MARGINS_IN
+        + (ZOOM_ROW_IN if contacts else 0.0)
+        + _legend_row_in(panels)
+    )
+    return width, round(height, 2)
+
+
+def _legend_row_in(panels: int) -> float:
+    return LEGEND_ONE_COLUMN_IN if panels == 1 else LEGEND_ROW_IN
+
+
 def save_trajectory(path: Path, scenario: Scenario, traces: Sequence[Panel], marker_interval_s: float = 5.0) -> Path:
     """One panel per ``(title, trace, outcome)`` or ``(title, trace, outcome, contacts)``,
-    side by side, as the paper's (a)/(b) panels (:func:`draw_trajectory`); a panel with
-    contacts has its first magnified beside it; one legend for all, below, clear of the paths."""
+    side by side, as the paper's (a)/(b) panels (:func:`draw_trajectory`), at
+    :func:`trajectory_size_in`; a panel with contacts has its first magnified below it;
+    one legend for all, below, clear of the paths."""
     panels = [(title, trace, outcome, rest[0] if rest else ()) for title, trace, outcome, *rest in traces]
-    ratios = [r for *_, contacts in panels for r in ((3.0, 1.1) if contacts else (3.0,))]
-    fig = Figure(figsize=(1.75 * sum(ratios), 6.3), layout="constrained")
-    grid = fig.add_gridspec(2, len(ratios), width_ratios=ratios, height_ratios=(1.0, 1.2))
-    axes, column = [], 0
-    for title, trace, outcome, contacts in panels:
-        ax = fig.add_subplot(grid[:, column])
-        zoom_ax = fig.add_subplot(grid[0, column + 1]) if contacts else None
-        draw_trajectory(ax, scenario, trace, title, marker_interval_s, outcome, contacts=contacts, zoom_ax=zoom_ax)
-        axes.append(ax)
-        column += 2 if contacts else 1
-    handles, labels = _legend_entries(axes)
-    fig.legend(
-        handles, labels, loc="outside lower center", ncol=2 if len(ratios) <= 2 else 4, fontsize=7, frameon=False
-    )
-    fig.suptitle(scenario.name, fontsize=9)
-    fig.savefig(path, dpi=130)
-    return path
+    any_contacts = any(contacts for *_, contacts in panels)
+    with paper_style():
+        fig = paper_figure(*trajectory_size_in(scenario, len(panels), any_contacts))
+        width_in, height_in = fig.get_size_inches()
+        arena_row_in = height_in - _legend_row_in(len(panels)) - (ZOOM_ROW_IN if any_contacts else 0.0)
+        rows = (arena_row_in, ZOOM_ROW_IN) if any_contacts else (arena_row_in,)
+        grid = fig.add_gridspec(len(rows), len(panels), height_ratios=rows)
+        axes = []
+        for column, (title, trace, outcome, contacts) in enumerate(panels):
+            ax = fig.add_subplot(grid[0, column])
+            zoom_ax = fig.add_subplot(grid[1, column]) if contacts else None
+            draw_trajectory(ax, scenario, trace, title, marker_interval_s, outcome, contacts=contacts, zoom_ax=zoom_ax)
+            axes.append(ax)
+        handles, labels = _legend_entries(axes)
+        fig.legend(handles, labels, loc="outside lower center", ncol=1 if len(panels) == 1 else 3)
+        fig.suptitle(scenario.name)
+        return save_figure(fig, path)
+
+
+#: The planners' colours in trials.png: tab10 without its red (collisions) and green (successes).
+PLANNER_COLOURS = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+SUCCESS_COLOUR = "#4d9221"
+TIMEOUT_COLOUR = "0.55"
+#: trials.png [in]: two columns wide, for a slot per trial and planner beside the outcome panel.
+TRIAL_CHART_SIZE_IN = (TWO_COLUMNS_IN, 2.4)
+#: The episode outcomes as trials.png's left panel stacks them: outcome, colour, name.
+OUTCOME_SEGMENTS = (
+    ("goal", SUCCESS_COLOUR, "success"),
+    ("collision", COLLISION_COLOUR, "collision"),
+    ("timeout", TIMEOUT_COLOUR, "timeout"),
+)
 
 
 def save_trial_chart(path: Path, results: Mapping[str, Any], labels: Sequence[str]) -> Path:
-    """Arrival time per trial for each planner (bars), collisions and timeouts marked."""
+    """trials.png, :data:`TRIAL_CHART_SIZE_IN`: left, each planner's trials as one bar split
+    into successes, collisions and timeouts, the counts written in
+    (:func:`draw_outcome_counts`); right, the arrival time [s] per trial, a bar per planner
+    in its colour (:data:`PLANNER_COLOURS`), and where a planner did not arrive a red cross
+    (collision) or a grey dash (timeout) in its slot, at the foot of the axis."""
     planners = results["planners"]
     n = results["trials"]
-    fig = Figure(figsize=(max(6.0, 0.35 * n * len(labels) + 2), 4.0), layout="constrained")
-    ax = fig.subplots()
-    width = 0.8 / len(labels)
-    trials = np.arange(1, n + 1)
-    top = max([e["arrival_time_s"] or 0 for label in labels for e in planners[label]["episodes"]] + [1.0])
-    for j, label in enumerate(labels):
-        episodes = planners[label]["episodes"]
-        x = trials - 0.4 + width * (j + 0.5)
-        times = np.array([e["arrival_time_s"] if e["outcome"] == "goal" else np.nan for e in episodes], dtype=float)
-        bars = ax.bar(x, np.nan_to_num(times), width, label=label)
-        colour = bars.patches[0].get_facecolor() if bars.patches else None
-        failed = [i for i, e in enumerate(episodes) if e["outcome"] != "goal"]
-        for i in failed:
-            ax.text(
-                x[i],
-                top * 0.03,
-                "C" if episodes[i]["outcome"] == "collision" else "T",
-                ha="center",
-                va="bottom",
-                fontsize=8,
-                fontweight="bold",
-                color=colour,
+    colours = [PLANNER_COLOURS[j % len(PLANNER_COLOURS)] for j in range(len(labels))]
+    with paper_style():
+        fig = paper_figure(*TRIAL_CHART_SIZE_IN)
+        outcomes_ax, arrival_ax = fig.subplots(1, 2, width_ratios=(1.0, 2.6))
+        draw_outcome_counts(outcomes_ax, planners, labels)
+        width = 0.8 / len(labels)
+        trials = np.arange(1, n + 1)
+        arrival = {
+            label: np.array(
+                [e["arrival_time_s"] if e["outcome"] == "goal" else np.nan for e in planners[label]["episodes"]],
+                dtype=float,
             )
-    ax.set_xlabel("trial")
-    ax.set_ylabel("arrival time [s]")
-    ax.set_title(f"{results['scenario']}: arrival time per paired trial (C = collision, T = timeout)", fontsize=10)
-    if n <= 40:
-        ax.set_xticks(trials)
-    ax.legend(fontsize=8)
-    fig.savefig(path, dpi=130)
-    return path
+            for label in labels
+        }
+        top = max([float(np.nanmax(t)) for t in arrival.values() if np.isfinite(t).any()] + [1.0])
+        failure_styles = {
+            "collision": {"marker": "X", "color": COLLISION_COLOUR, "ms": 5, "mec": "white", "mew": 0.3},
+            "timeout": {"marker": "_", "color": TIMEOUT_COLOUR, "ms": 5, "mew": 1.5},
+        }
+        for j, (label, colour) in enumerate(zip(labels, colours, strict=True)):
+            x = trials - 0.4 + width * (j + 0.5)
+            arrived = np.isfinite(arrival[label])
+            arrival_ax.bar(x[arrived], arrival[label][arrived], width, color=colour, label=label)
+            outcomes = np.array([e["outcome"] for e in planners[label]["episodes"]])
+            for outcome, style in failure_styles.items():
+                failed = outcomes == outcome
+                arrival_ax.plot(x[failed], np.full(failed.sum(), 0.05 * top), ls="none", zorder=4, **style)
+        for outcome, style in failure_styles.items():
+            arrival_ax.plot([], [], ls="none", label=f"{outcome}: no arrival time", **style)
+        arrival_ax.set_ylim(0.0, 1.05 * top)
+        arrival_ax.set_xlim(0.5, n + 0.5)
+        arrival_ax.set_xlabel("trial (every planner on the same obstacle motion)")
+        arrival_ax.set_ylabel("arrival time [s]")
+        arrival_ax.set_title("arrival time per trial")
+        if n <= 40:
+            arrival_ax.set_xticks(trials)
+        arrival_ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+        seed = int(results["seed"])
+        seeds = f"seeds {seed}-{seed + n - 1}" if n > 1 else f"seed {seed}"
+        fig.suptitle(f"{results['scenario']}: {n} paired trials ({seeds})")
+        return save_figure(fig, path)
+
+
+def draw_outcome_counts(ax: Any, planners: Mapping[str, Any], labels: Sequence[str]) -> None:
+    """Each planner's trials (``planners[label]["episodes"]``, results.json's) as one
+    horizontal bar, first planner on top, of :data:`OUTCOME_SEGMENTS`: successes, collisions,
+    timeouts, each segment's count written in it. Test seam: the gids ``"outcome-goal"``,
+    ``"outcome-collision"``, ``"outcome-timeout"`` on the segments (widths = counts)."""
+    rows = np.arange(len(labels))[::-1]
+    left = np.zeros(len(labels))
+    for outcome, colour, name in OUTCOME_SEGMENTS:
+        counts = np.array([sum(e["outcome"] == outcome for e in planners[label]["episodes"]) for label in labels])
+        for bar in ax.barh(rows, counts, 0.6, left=left, color=colour, label=name):
+            bar.set_gid(f"outcome-{outcome}")
+        for row, start, count in zip(rows, left, counts, strict=True):
+            if count:
+                ax.text(start + count / 2, row, str(count), ha="center", va="center", color="white", fontweight="bold")
+        left += counts
+    total = int(left.max()) if len(left) else 0
+    ax.set_yticks(rows, list(labels))
+    ax.set_xlim(0, max(total, 1))
+    ax.set_xlabel("trials")
+    ax.set_title("outcomes")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.3), ncol=3, handlelength=1.0, columnspacing=0.8)
 
 
 def outcome_text(
@@ -755,19 +880,64 @@ def save_animation(
 
 
 def save_sensitivity(path: Path, document: Mapping[str, Any], summary: Sequence[Mapping[str, Any]]) -> Path:
-    """A one-at-a-time sweep in the layout of Hahn 2025's Fig. 5: one panel per axis, the
-    mean arrival time [s] (left scale, 95% CI bars) and the collision rate [%] (right
-    scale, exact 95% CI band) against the axis's value; the base point as dashed lines.
-    Every panel shares both scales. Values that are not numbers are spaced evenly."""
+    """A one-at-a-time sweep in the layout of Hahn 2025's Fig. 5 (summary.png): one panel per
+    axis, the mean arrival time [s] (left scale, 95% CI bars) and the collision rate [%]
+    (right scale, exact 95% CI band) against the axis's value; each planner in its own
+    line style and marker; the base point's values as wide pale lines (no line style of a
+    planner). Every panel shares both scales. Values that are not numbers are spaced
+    evenly. Size: :func:`sensitivity_size_in`; titles wrapped to the width they have."""
+    with paper_style():
+        return save_figure(sensitivity_figure(document, summary), path)
+
+
+def sensitivity_figure(document: Mapping[str, Any], summary: Sequence[Mapping[str, Any]]) -> Figure:
+    """summary.png's figure, drawn (:func:`save_sensitivity`); make it inside :func:`paper_style`."""
     axes_names = [a["name"] for a in document["axes"]]
     planners = [p["label"] for p in document["planners"]]
     n = len(axes_names)
-    cols = min(n, 5)
+    cols = min(n, SENSITIVITY_COLUMNS)
     rows = -(-n // cols)
-    fig = Figure(figsize=(3.2 * cols + 0.6, 2.9 * rows + 0.5), layout="constrained")
+    fig = paper_figure(*sensitivity_size_in(n))
+    _draw_sensitivity(fig, document, summary, axes_names, planners, rows, cols)
+    return fig
+
+
+#: summary.png's panels a row at two columns' width: three of about 2.3 in, room for both scales.
+SENSITIVITY_COLUMNS = 3
+#: summary.png's height [in]: a row of panels, and the title and legend together.
+SENSITIVITY_ROW_IN = 2.1
+SENSITIVITY_FRAME_IN = 0.9
+
+
+def sensitivity_size_in(axes: int) -> tuple[float, float]:
+    """summary.png's size [in] for ``axes`` axes: one column (:data:`ONE_COLUMN_IN`) for one
+    axis, two (:data:`TWO_COLUMNS_IN`) for more, :data:`SENSITIVITY_COLUMNS` panels a row;
+    :data:`SENSITIVITY_ROW_IN` a row plus :data:`SENSITIVITY_FRAME_IN` for title and legend."""
+    rows = -(-axes // SENSITIVITY_COLUMNS)
+    return (ONE_COLUMN_IN if axes == 1 else TWO_COLUMNS_IN), SENSITIVITY_ROW_IN * rows + SENSITIVITY_FRAME_IN
+
+
+def _wrapped(text: str, width_in: float, size_pt: float) -> str:
+    """``text`` broken at spaces and commas into lines that fit ``width_in`` [in] of
+    ``size_pt`` [pt] text (an average character is at most 0.6 of the size wide)."""
+    per_line = max(12, int(width_in * 72 / (0.6 * size_pt)))
+    return "\n".join(textwrap.wrap(text, per_line, break_on_hyphens=False))
+
+
+def _draw_sensitivity(
+    fig: Figure,
+    document: Mapping[str, Any],
+    summary: Sequence[Mapping[str, Any]],
+    axes_names: Sequence[str],
+    planners: Sequence[str],
+    rows: int,
+    cols: int,
+) -> None:
+    n = len(axes_names)
+    width_in = fig.get_figwidth()
     panels = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
     arrival_colour, collision_colour = "tab:blue", "tab:red"
-    styles = ["-o", "--s", ":^", "-.D"]
+    styles = ["-o", "--s", ":^", "-.D"]  # the planners'; the base's line is BASE_LINE
     scored = [e for e in summary if "collision_rate" in e]
     arrivals = [
         v for e in scored for v in ([e["mean_arrival_time_s"]] + list(e["ci95_arrival_time_s"] or [])) if v is not None
@@ -806,19 +976,19 @@ def save_sensitivity(path: Path, document: Mapping[str, Any], summary: Sequence[
             base = next((e for e in scored if e["planner"] == planner and e["axis"] == "base"), None)
             if base is not None:
                 if base["mean_arrival_time_s"] is not None:
-                    ax.axhline(base["mean_arrival_time_s"], color=arrival_colour, ls=(0, (4, 3)), lw=0.8, alpha=0.7)
-                twin.axhline(100 * base["collision_rate"], color=collision_colour, ls=(0, (4, 3)), lw=0.8, alpha=0.7)
+                    ax.axhline(base["mean_arrival_time_s"], color=arrival_colour, **BASE_LINE, gid="base-line")
+                twin.axhline(100 * base["collision_rate"], color=collision_colour, **BASE_LINE, gid="base-line")
             if not numeric:
-                ax.set_xticks(x, [str(v) for v in values], rotation=30, fontsize=7)
+                ax.set_xticks(x, [str(v) for v in values], rotation=30)
         ax.set_ylim(*arrival_limits)
         twin.set_ylim(0.0, collision_top)
         paths = next(a["paths"] for a in document["axes"] if a["name"] == name)
-        ax.set_title(name if paths == [name] else f"{name}\n{', '.join(paths)}", fontsize=9)
-        ax.set_xlabel("value", fontsize=8)
-        ax.set_ylabel("mean arrival time [s]", color=arrival_colour, fontsize=8)
-        twin.set_ylabel("collision rate [%]", color=collision_colour, fontsize=8)
-        ax.tick_params(labelsize=7)
-        twin.tick_params(labelsize=7)
+        panel_in = width_in / cols - 0.7  # less both scales' labels
+        heading = name if paths == [name] else f"{name}\n{_wrapped(', '.join(paths), panel_in, 7.0)}"
+        ax.set_title(heading, fontsize=7.0)
+        ax.set_xlabel("value")
+        ax.set_ylabel("mean arrival time [s]", color=arrival_colour)
+        twin.set_ylabel("collision rate [%]", color=collision_colour)
     for ax in panels[n:]:
         ax.set_visible(False)
     handles, labels = [], []
@@ -826,13 +996,11 @@ def save_sensitivity(path: Path, document: Mapping[str, Any], summary: Sequence[
         shown_handles, shown_labels = ax.get_legend_handles_labels()
         handles += shown_handles
         labels += shown_labels
+    if any(a.get_gid() == "base-line" for ax in (*panels, *twins) for a in ax.get_lines()):
+        handles.append(Line2D([], [], color="0.45", **BASE_LINE))
+        labels.append("base point's value")
     seeds = f"seeds {document['seed']}-{document['seed'] + document['trials'] - 1}"
-    base_note = "; dashed: the base" if document.get("include_base") else ""
-    fig.suptitle(
-        f"{document['scenario']}: one axis at a time, {document['trials']} trials per value ({seeds}){base_note}",
-        fontsize=10,
-    )
+    title = f"{document['scenario']}: one axis at a time, {document['trials']} trials per value ({seeds})"
+    fig.suptitle(_wrapped(title, width_in - 0.2, 8.0))
     if handles:
-        fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
-    fig.savefig(path, dpi=130)
-    return path
+        fig.legend(handles, labels, loc="outside lower center", ncol=2 if width_in < TWO_COLUMNS_IN else 3)
