@@ -516,7 +516,7 @@ def _compare(out, *extra):
 
 def test_figure_trials_draws_each_trial_named_two_columns_wide(tmp_path):
     out = tmp_path / "run"
-    assert main(_compare(out, "--figure-trials", "2", "1")) == 0
+    assert main(_compare(out, "--figure-trials", "2,1")) == 0
     assert sorted(p.name for p in out.glob("trajectories_trial*.png")) == [
         "trajectories_trial1.png",
         "trajectories_trial2.png",
@@ -525,27 +525,46 @@ def test_figure_trials_draws_each_trial_named_two_columns_wide(tmp_path):
         assert _pixels(out / name)[0] == 2100  # 7 in at 300 dpi: two planners, two columns
 
 
+def test_figure_trials_all_draws_every_trial_and_the_default_only_the_first(tmp_path):
+    out = tmp_path / "run"
+    assert main(_compare(out, "--trials", "3", "--figure-trials", "all")) == 0
+    assert sorted(p.name for p in out.glob("trajectories_trial*.png")) == [
+        f"trajectories_trial{t}.png" for t in (1, 2, 3)
+    ]
+    assert main(_compare(out, "--trials", "3")) == 0  # the same run, resumed; the others' figures removed
+    assert [p.name for p in out.glob("trajectories_trial*.png")] == ["trajectories_trial1.png"]
+
+
 @pytest.mark.parametrize(
     ("chosen", "message"),
     [
-        (["3"], "--figure-trials 3: no trial 3 in a run of --trials 2; expected trial numbers 1 to 2"),
         (
-            ["1", "2", "5", "7"],
-            "--figure-trials 1 2 5 7: no trials 5, 7 in a run of --trials 2; expected trial numbers 1 to 2",
+            "3",
+            "--figure-trials 3: no trial 3 in a run of --trials 2; expected trial numbers 1 to 2, comma-separated, or all",
         ),
-        (["2", "2"], "--figure-trials 2 2: trial 2 given more than once; name each trial once"),
+        (
+            "1,2,5,0",
+            "--figure-trials 1,2,5,0: no trials 5, 0 in a run of --trials 2; expected trial numbers 1 to 2, "
+            "comma-separated, or all",
+        ),
+        ("2,2", "--figure-trials 2,2: trial 2 given more than once; name each trial once"),
     ],
 )
 def test_a_figure_trial_the_run_does_not_have_is_refused_before_any_work(tmp_path, capsys, chosen, message):
     out = tmp_path / "run"
-    assert main(_compare(out, "--figure-trials", *chosen)) == 2
+    assert main(_compare(out, "--figure-trials", chosen)) == 2
     err = capsys.readouterr().err
     assert err == f"navkit: error: {message}\n"
     assert not out.exists()  # refused before the run folder
 
 
-def test_a_figure_trial_below_one_is_refused_by_the_parser(tmp_path, capsys):
+@pytest.mark.parametrize("chosen", ["1;3", "first", "1,,2", "1 3"])
+def test_figure_trials_that_are_not_numbers_are_refused_by_the_parser(tmp_path, capsys, chosen):
     with pytest.raises(SystemExit) as stop:
-        main(_compare(tmp_path / "run", "--figure-trials", "0"))
+        main(_compare(tmp_path / "run", "--figure-trials", chosen))
     assert stop.value.code == 2
-    assert "argument --figure-trials: expected a whole number >= 1, found 0" in capsys.readouterr().err
+    assert (
+        f"argument --figure-trials: expected trial numbers separated by commas (e.g. 1,3,5) or all, found '{chosen}'"
+        in capsys.readouterr().err
+    )
+    assert not (tmp_path / "run").exists()

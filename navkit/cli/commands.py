@@ -366,7 +366,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     # Everything checked before run.json is written: a run refused for a bad scenario leaves
     # no record that would make the fixed command "another command's".
     scenario, planners = check_comparison(args.scenario, args.planners, registry, args.sensor)
-    check_figure_trials(args.figure_trials, args.trials)
+    args.figure_trials = figure_trials(args.figure_trials, args.trials)
     base_seed(scenario, args.seed, args.trials)  # every trial's seed within what every output stores
     # What makes two runs the same: the arguments that change results, the content of
     # every file they name (presets and shipped scenarios resolved to theirs), of every
@@ -406,24 +406,28 @@ def cmd_compare(args: argparse.Namespace) -> int:
             return _compare_and_write(args, (registry, scenario, planners), store, out, started)
 
 
-def check_figure_trials(chosen: list[int], trials: int) -> None:
-    """Refuse a ``--figure-trials`` that names a trial the run does not have, or one twice:
-    the valid numbers are 1 to ``trials`` (``--trials``)."""
+def figure_trials(chosen: list[int] | str, trials: int) -> list[int]:
+    """The trials ``--figure-trials`` names (a list, or ``"all"``: 1 to ``trials``), in its
+    order; refused (NavkitError, one line) when one is outside 1 to ``trials`` (``--trials``)
+    or named twice."""
 
+    if chosen == "all":
+        return list(range(1, trials + 1))
+    assert isinstance(chosen, list)
+    given = ",".join(map(str, chosen))
     beyond = [t for t in chosen if not 1 <= t <= trials]
     if beyond:
         valid = "1" if trials == 1 else f"1 to {trials}"
         raise NavkitError(
-            f"--figure-trials {' '.join(map(str, chosen))}: no trial{'s' if len(beyond) > 1 else ''} "
-            f"{', '.join(map(str, beyond))} in a run of "
-            f"--trials {trials}; expected trial numbers {valid}"
+            f"--figure-trials {given}: no trial{'s' if len(beyond) > 1 else ''} {', '.join(map(str, beyond))} "
+            f"in a run of --trials {trials}; expected trial numbers {valid}, comma-separated, or all"
         )
     repeated = sorted({t for t in chosen if chosen.count(t) > 1})
     if repeated:
         raise NavkitError(
-            f"--figure-trials {' '.join(map(str, chosen))}: trial {', '.join(map(str, repeated))} given more than "
-            "once; name each trial once"
+            f"--figure-trials {given}: trial {', '.join(map(str, repeated))} given more than once; name each trial once"
         )
+    return chosen
 
 
 def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: Path, started: float) -> int:

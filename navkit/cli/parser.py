@@ -59,6 +59,20 @@ _count = _whole_number(0)
 _trials = _whole_number(1, MAX_TRIALS, " (every trial's episodes are held in memory; split a larger run over seeds)")
 
 
+def _figure_trials(text: str) -> list[int] | str:
+    """An argparse type: the trials whose trajectories compare draws, ``"1,3,5"`` (in that
+    order) or ``"all"``; checked against ``--trials`` later (navkit.cli.commands.figure_trials)."""
+
+    if text.strip() == "all":
+        return "all"
+    try:
+        return [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected trial numbers separated by commas (e.g. 1,3,5) or all, found {text!r}"
+        ) from None
+
+
 def _seed(text: str) -> int:
     """An argparse type: a seed in [0, navkit.sim.scenario.MAX_SEED] (navkit.sim.scenario.seed_range_problem)."""
 
@@ -186,10 +200,9 @@ def _add_compare(sub: Any, common: argparse.ArgumentParser) -> None:
     c.add_argument("--out", default="out/compare", metavar="DIR", help="output folder (default: out/compare)")
     c.add_argument(
         "--figure-trials",
-        nargs="+",
-        type=_positive_int,
+        type=_figure_trials,
         default=[1],
-        metavar="N",
+        metavar="N,N,...|all",
         help="trials whose trajectories are drawn, one trajectories_trial<N>.png each (default: 1)",
     )
     c.add_argument("--quiet", action="store_true", help="no progress bar")
