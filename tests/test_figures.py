@@ -540,7 +540,8 @@ def test_figure_trials_all_draws_every_trial_and_the_default_only_the_first(tmp_
     [
         (
             "3",
-            "--figure-trials 3: no trial 3 in a run of --trials 2; expected trial numbers 1 to 2, comma-separated, or all",
+            "--figure-trials 3: no trial 3 in a run of --trials 2; expected trial numbers 1 to 2, "
+            "comma-separated, or all",
         ),
         (
             "1,2,5,0",
