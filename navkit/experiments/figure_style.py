@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from matplotlib import rc_context
+from matplotlib import colormaps, rc_context
 from matplotlib.figure import Figure
 
 #: A column of a two-column paper (IEEE, Elsevier, Springer: 3.3-3.5 in) [in].
@@ -25,6 +25,56 @@ ONE_COLUMN_IN = 3.5
 TWO_COLUMNS_IN = 7.0
 #: The resolution every figure is saved at [dots per inch]: what journals ask for line art with photos.
 DPI = 300
+
+#: The sizes of text set apart from the rc defaults below [pt]: an obstacle's ``#id`` and a
+#: contact's text; the robot's time marks and an obstacle's (smaller: they name a place,
+#: not a thing); a small panel's title (the contact zoom, a sweep's axis).
+ID_LABEL_PT = 6.0
+TIME_MARK_PT = 5.5
+OBSTACLE_TIME_MARK_PT = 5.0
+PANEL_TITLE_PT = 7.0
+
+#: The colours every figure shares: the robot; collisions and contacts; the goal; close
+#: approaches (< d_safe/3, < 2 d_safe/3, < d_safe); successes and timeouts (trials.png).
+ROBOT_COLOUR = "black"
+COLLISION_COLOUR = "#d62728"
+GOAL_COLOUR = "tab:green"
+CLOSE_COLOURS = ("#d62728", "#ff7f0e", "#e8c500")
+#: Greys: the arena's wall, static geometry's fill and edge (and the zoom's outline), an
+#: obstacle's time mark, the outline of an obstacle's disc in the animation.
+WALL_COLOUR = "0.3"
+GEOMETRY_FILL_COLOUR = "0.8"
+GEOMETRY_EDGE_COLOUR = "0.4"
+OBSTACLE_TIME_MARK_COLOUR = "0.3"
+OBSTACLE_EDGE_COLOUR = "0.2"
+#: The robot's disc and its chosen rollout in the animation.
+ANIMATION_ROBOT_COLOUR = "tab:blue"
+SUCCESS_COLOUR = "#4d9221"
+TIMEOUT_COLOUR = "0.55"
+#: The planners' colours in trials.png: tab10 without its red (collisions) and green (successes).
+PLANNER_COLOURS = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+# tab20's families but orange and red, which mark close approaches and collisions: dark shades, then light.
+_OBSTACLE_FAMILIES = (0, 2, 4, 5, 6, 7, 8, 9)
+#: The obstacles' colours, in trace order, cycled (navkit.experiments.figures.obstacle_colours).
+OBSTACLE_PALETTE = tuple(colormaps["tab20"].colors[2 * f + shade] for shade in (0, 1) for f in _OBSTACLE_FAMILIES)
+#: summary.png: the mean arrival time's colour (left scale), the collision rate's (right scale),
+#: the planners' line styles and markers, in order; the base point's value is a wide pale
+#: solid line, unlike any planner's.
+ARRIVAL_COLOUR = "tab:blue"
+COLLISION_RATE_COLOUR = "tab:red"
+PLANNER_LINE_STYLES = ("-o", "--s", ":^", "-.D")
+BASE_LINE: dict[str, Any] = {"ls": "-", "lw": 3.0, "alpha": 0.25}
+#: The base line's legend entry (both scales' base lines share it).
+BASE_LEGEND_COLOUR = "0.45"
+
+#: The episode animation (trajectory.gif), seen on a screen, not printed: its size [in] and
+#: text [pt] (an obstacle's #id, a predicted track's end, the outcome, the title and clock).
+ANIMATION_SIZE_IN = (5.5, 6.9)
+ANIMATION_ID_PT = 7.0
+ANIMATION_TRACK_END_PT = 6.0
+ANIMATION_LEGEND_PT = 7.0
+ANIMATION_VERDICT_PT = 9.0
+ANIMATION_TITLE_PT = 10.0
 
 #: The rc settings of every figure: text 6-8 pt at print size, thin lines, no legend frames.
 STYLE: dict[str, Any] = {

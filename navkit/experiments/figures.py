@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib import colormaps, patheffects
+from matplotlib import patheffects
 from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgb
@@ -24,18 +24,46 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from numpy.typing import NDArray
 
-from navkit.experiments.figure_style import ONE_COLUMN_IN, TWO_COLUMNS_IN, paper_figure, paper_style, save_figure
+from navkit.experiments.figure_style import (
+    ANIMATION_ID_PT,
+    ANIMATION_LEGEND_PT,
+    ANIMATION_ROBOT_COLOUR,
+    ANIMATION_SIZE_IN,
+    ANIMATION_TITLE_PT,
+    ANIMATION_TRACK_END_PT,
+    ANIMATION_VERDICT_PT,
+    ARRIVAL_COLOUR,
+    BASE_LEGEND_COLOUR,
+    BASE_LINE,
+    CLOSE_COLOURS,
+    COLLISION_COLOUR,
+    COLLISION_RATE_COLOUR,
+    GEOMETRY_EDGE_COLOUR,
+    GEOMETRY_FILL_COLOUR,
+    GOAL_COLOUR,
+    ID_LABEL_PT,
+    OBSTACLE_EDGE_COLOUR,
+    OBSTACLE_PALETTE,
+    OBSTACLE_TIME_MARK_COLOUR,
+    OBSTACLE_TIME_MARK_PT,
+    ONE_COLUMN_IN,
+    PANEL_TITLE_PT,
+    PLANNER_COLOURS,
+    PLANNER_LINE_STYLES,
+    ROBOT_COLOUR,
+    STYLE,
+    SUCCESS_COLOUR,
+    TIME_MARK_PT,
+    TIMEOUT_COLOUR,
+    TWO_COLUMNS_IN,
+    WALL_COLOUR,
+    paper_figure,
+    paper_style,
+    save_figure,
+)
 from navkit.plugin.robot import RobotState
 from navkit.plugin.rollout import rollout
 from navkit.sim.scenario import Scenario
-
-ROBOT_COLOUR = "black"
-COLLISION_COLOUR = "#d62728"
-GOAL_COLOUR = "tab:green"
-CLOSE_COLOURS = ("#d62728", "#ff7f0e", "#e8c500")  # < d_safe/3, < 2 d_safe/3, < d_safe
-# tab20's families but orange and red, which mark close approaches and collisions: dark shades, then light.
-_OBSTACLE_FAMILIES = (0, 2, 4, 5, 6, 7, 8, 9)
-OBSTACLE_PALETTE = tuple(colormaps["tab20"].colors[2 * f + shade] for shade in (0, 1) for f in _OBSTACLE_FAMILIES)
 
 
 def obstacle_colours(count: int) -> list[tuple[float, float, float]]:
@@ -168,12 +196,12 @@ def _legend_disc(ax: Any, label: str, **style: Any) -> None:
 def _draw_world(ax: Any, scenario: Scenario) -> None:
     x0, x1 = scenario.arena.x
     y0, y1 = scenario.arena.y
-    ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="0.3", lw=0.8)
+    ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color=WALL_COLOUR, lw=0.8)
     geometry = scenario.static_geometry
     if geometry is not None:
         for polygon in getattr(geometry, "geoms", [geometry]):
             xs, ys = polygon.exterior.xy
-            ax.fill(xs, ys, color="0.8", ec="0.4", lw=0.6, zorder=1)
+            ax.fill(xs, ys, color=GEOMETRY_FILL_COLOUR, ec=GEOMETRY_EDGE_COLOUR, lw=0.6, zorder=1)
     sx, sy = scenario.robot.start
     gx, gy = scenario.robot.goal
     ax.plot(sx, sy, marker="s", ls="none", mfc="white", mec=ROBOT_COLOUR, ms=7, zorder=5, label="start")
@@ -255,7 +283,7 @@ def draw_trajectory(
                 textcoords="offset points",
                 ha="center",
                 va="top",
-                fontsize=6,
+                fontsize=ID_LABEL_PT,
                 fontweight="bold",
                 color=colours[m],
                 zorder=9,
@@ -285,14 +313,23 @@ def draw_trajectory(
     time_style = {"textcoords": "offset points", "fontstyle": "italic", "zorder": 8, "gid": "time-mark"}
     for i in ticks:
         mark = time_mark_text(float(trace["time_s"][i]))
-        ax.annotate(mark, robot[i, :2], xytext=(3, -3), va="top", fontsize=5.5, color=ROBOT_COLOUR, **time_style)
+        ax.annotate(
+            mark, robot[i, :2], xytext=(3, -3), va="top", fontsize=TIME_MARK_PT, color=ROBOT_COLOUR, **time_style
+        )
         for m in full:
             if np.isfinite(truth[i, m, 0]):
                 ax.add_patch(Circle(truth[i, m], radii[m], fc=colours[m], ec="none", alpha=0.55, zorder=6))
         gap = np.hypot(*(truth[i, full] - robot[i, :2]).T) - radii[full]  # (len(full),) [m], NaN where absent
         if np.isfinite(gap).any() and np.nanmin(gap) <= TIME_LABEL_NEAR_M:
             nearest = full[int(np.nanargmin(gap))]
-            ax.annotate(mark, truth[i, nearest], xytext=(3, 2), fontsize=5, color="0.3", **time_style)
+            ax.annotate(
+                mark,
+                truth[i, nearest],
+                xytext=(3, 2),
+                fontsize=OBSTACLE_TIME_MARK_PT,
+                color=OBSTACLE_TIME_MARK_COLOUR,
+                **time_style,
+            )
     ax.plot(
         [],
         [],
@@ -305,7 +342,7 @@ def draw_trajectory(
     _draw_contacts(ax, scenario, trace, contacts, colours)
     if contacts and zoom_ax is not None:
         draw_contact_zoom(zoom_ax, scenario, trace, contacts[0])
-        ax.indicate_inset_zoom(zoom_ax, edgecolor="0.4")
+        ax.indicate_inset_zoom(zoom_ax, edgecolor=GEOMETRY_EDGE_COLOUR)
     if outcome == "collision" and not contacts:
         ax.plot(
             *path[-1], marker="X", ls="none", color=COLLISION_COLOUR, ms=7, zorder=9, label="collision (end of path)"
@@ -418,7 +455,7 @@ def _draw_contacts(
                     textcoords="offset points",
                     ha="right" if leftwards else "left",
                     va="top",
-                    fontsize=6,
+                    fontsize=ID_LABEL_PT,
                     fontweight="bold",
                     color=COLLISION_COLOUR,
                     zorder=11,
@@ -460,8 +497,6 @@ def contact_points(
 
 
 ZOOM_SPAN_M = 2.0
-#: The base point's value in summary.png: a wide pale solid line, unlike any planner's line.
-BASE_LINE: dict[str, Any] = {"ls": "-", "lw": 3.0, "alpha": 0.25}
 
 
 def draw_contact_zoom(
@@ -479,8 +514,10 @@ def draw_contact_zoom(
     ax.set_xlim(robot[0, 0] - half, robot[0, 0] + half)
     ax.set_ylim(robot[0, 1] - half, robot[0, 1] + half)
     ax.set_aspect("equal")
-    ax.tick_params(labelsize=6, length=2)
-    ax.set_title(f"{describe_contact(contact)}\n{ZOOM_SPAN_M:g} m x {ZOOM_SPAN_M:g} m, to scale", fontsize=7, pad=3)
+    ax.tick_params(length=2)
+    ax.set_title(
+        f"{describe_contact(contact)}\n{ZOOM_SPAN_M:g} m x {ZOOM_SPAN_M:g} m, to scale", fontsize=PANEL_TITLE_PT, pad=3
+    )
     for line in ax.get_lines():
         line.set_label("_zoom")  # the main panel's legend names them
 
@@ -562,10 +599,6 @@ def save_trajectory(path: Path, scenario: Scenario, traces: Sequence[Panel], mar
         return save_figure(fig, path)
 
 
-#: The planners' colours in trials.png: tab10 without its red (collisions) and green (successes).
-PLANNER_COLOURS = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
-SUCCESS_COLOUR = "#4d9221"
-TIMEOUT_COLOUR = "0.55"
 #: trials.png [in]: two columns wide, for a slot per trial and planner beside the outcome panel.
 TRIAL_CHART_SIZE_IN = (TWO_COLUMNS_IN, 2.4)
 #: The episode outcomes as trials.png's left panel stacks them: outcome, colour, name.
@@ -722,22 +755,22 @@ def episode_frames(
     (chosen,) = ax.plot(
         [],
         [],
-        color="tab:blue",
+        color=ANIMATION_ROBOT_COLOUR,
         lw=1.6,
         ls="--",
         zorder=6,
         label=f"chosen rollout: the command held {time_axis[-1]:g} s" if time_axis.size else "chosen rollout",
     )
     robot_disc = ax.add_patch(
-        Circle((0, 0), r_robot, fc="tab:blue", ec=ROBOT_COLOUR, lw=0.6, zorder=7, gid="robot-footprint")
+        Circle((0, 0), r_robot, fc=ANIMATION_ROBOT_COLOUR, ec=ROBOT_COLOUR, lw=0.6, zorder=7, gid="robot-footprint")
     )
-    _legend_disc(ax, f"robot, r = {r_robot:g} m (to scale)", mfc="tab:blue", mec=ROBOT_COLOUR, ms=6)
+    _legend_disc(ax, f"robot, r = {r_robot:g} m (to scale)", mfc=ANIMATION_ROBOT_COLOUR, mec=ROBOT_COLOUR, ms=6)
     tracks = ax.add_collection(LineCollection([], colors=colours, lw=1.0, alpha=0.8, zorder=4))
     ends = ax.scatter(np.zeros(truth.shape[1]), np.zeros(truth.shape[1]), s=10, c=colours, zorder=4, lw=0)
     ax.plot(
         [],
         [],
-        color=colours[0] if colours else "0.5",
+        color=colours[0] if colours else OBSTACLE_PALETTE[0],
         lw=1.0,
         marker="o",
         ms=3,
@@ -748,7 +781,9 @@ def episode_frames(
     )
     discs, names, end_names = [], [], []
     for m, colour in enumerate(colours):
-        discs.append(ax.add_patch(Circle((0, 0), radii[m], fc=colour, ec="0.2", lw=0.5, zorder=5, gid="obstacle")))
+        discs.append(
+            ax.add_patch(Circle((0, 0), radii[m], fc=colour, ec=OBSTACLE_EDGE_COLOUR, lw=0.5, zorder=5, gid="obstacle"))
+        )
         names.append(
             ax.annotate(
                 f"#{ids[m]}",
@@ -757,7 +792,7 @@ def episode_frames(
                 textcoords="offset points",
                 ha="center",
                 va="bottom",
-                fontsize=7,
+                fontsize=ANIMATION_ID_PT,
                 fontweight="bold",
                 color=colour,
                 zorder=8,
@@ -772,14 +807,20 @@ def episode_frames(
                 textcoords="offset points",
                 ha="left",
                 va="top",
-                fontsize=6,
+                fontsize=ANIMATION_TRACK_END_PT,
                 fontstyle="italic",
                 color=colour,
                 zorder=8,
                 visible=False,
             )
         )
-    _legend_disc(ax, "obstacles, a colour each, #id", mfc=colours[0] if colours else "0.5", mec="0.2", ms=6)
+    _legend_disc(
+        ax,
+        "obstacles, a colour each, #id",
+        mfc=colours[0] if colours else OBSTACLE_PALETTE[0],
+        mec=OBSTACLE_EDGE_COLOUR,
+        ms=6,
+    )
     # The text of a contact is the last frame's verdict, above the arena, where it hides nothing.
     contact_artists = [_draw_contacts(ax, scenario, trace, [c], colours, text=False) for c in contacts]
     contact_ticks = [int(np.searchsorted(trace["time_s"], float(c["time_s"]), side="right")) - 1 for c in contacts]
@@ -792,13 +833,15 @@ def episode_frames(
         textcoords="offset points",
         ha="center",
         va="bottom",
-        fontsize=9,
+        fontsize=ANIMATION_VERDICT_PT,
         fontweight="bold",
         zorder=12,
         visible=False,
         color=COLLISION_COLOUR if contacts or outcome == "collision" else ROBOT_COLOUR,
     )
-    status = ax.set_title("", fontsize=10, pad=18)  # two lines, title and clock, in every frame: the layout holds still
+    status = ax.set_title(
+        "", fontsize=ANIMATION_TITLE_PT, pad=18
+    )  # two lines, title and clock, in every frame: the layout holds still
 
     def draw(i: int) -> list[Any]:
         trail.set_data(robot[: i + 1, 0], robot[: i + 1, 1])
@@ -863,11 +906,11 @@ def save_animation(
     progress: called as ``progress(frames_done, frames_total)`` after each frame is drawn,
     frames_done from 1 to frames_total (the held frames counted).
     """
-    fig = Figure(figsize=(5.5, 6.9), layout="constrained")
+    fig = Figure(figsize=ANIMATION_SIZE_IN, layout="constrained")
     ax = fig.subplots()
     draw = episode_frames(ax, scenario, trace, title=title, contacts=contacts, outcome=outcome, time_axis=time_axis)
     handles, labels = _legend_entries([ax])
-    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=7, frameon=False)
+    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=ANIMATION_LEGEND_PT, frameon=False)
     last = len(trace["time_s"]) - 1
     draw(last)
     fig.draw_without_rendering()
@@ -936,8 +979,8 @@ def _draw_sensitivity(
     n = len(axes_names)
     width_in = fig.get_figwidth()
     panels = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
-    arrival_colour, collision_colour = "tab:blue", "tab:red"
-    styles = ["-o", "--s", ":^", "-.D"]  # the planners'; the base's line is BASE_LINE
+    arrival_colour, collision_colour = ARRIVAL_COLOUR, COLLISION_RATE_COLOUR
+    styles = PLANNER_LINE_STYLES  # the base's line is BASE_LINE
     scored = [e for e in summary if "collision_rate" in e]
     arrivals = [
         v for e in scored for v in ([e["mean_arrival_time_s"]] + list(e["ci95_arrival_time_s"] or [])) if v is not None
@@ -984,8 +1027,8 @@ def _draw_sensitivity(
         twin.set_ylim(0.0, collision_top)
         paths = next(a["paths"] for a in document["axes"] if a["name"] == name)
         panel_in = width_in / cols - 0.7  # less both scales' labels
-        heading = name if paths == [name] else f"{name}\n{_wrapped(', '.join(paths), panel_in, 7.0)}"
-        ax.set_title(heading, fontsize=7.0)
+        heading = name if paths == [name] else f"{name}\n{_wrapped(', '.join(paths), panel_in, PANEL_TITLE_PT)}"
+        ax.set_title(heading, fontsize=PANEL_TITLE_PT)
         ax.set_xlabel("value")
         ax.set_ylabel("mean arrival time [s]", color=arrival_colour)
         twin.set_ylabel("collision rate [%]", color=collision_colour)
@@ -997,10 +1040,10 @@ def _draw_sensitivity(
         handles += shown_handles
         labels += shown_labels
     if any(a.get_gid() == "base-line" for ax in (*panels, *twins) for a in ax.get_lines()):
-        handles.append(Line2D([], [], color="0.45", **BASE_LINE))
+        handles.append(Line2D([], [], color=BASE_LEGEND_COLOUR, **BASE_LINE))
         labels.append("base point's value")
     seeds = f"seeds {document['seed']}-{document['seed'] + document['trials'] - 1}"
     title = f"{document['scenario']}: one axis at a time, {document['trials']} trials per value ({seeds})"
-    fig.suptitle(_wrapped(title, width_in - 0.2, 8.0))
+    fig.suptitle(_wrapped(title, width_in - 0.2, STYLE["figure.titlesize"]))
     if handles:
         fig.legend(handles, labels, loc="outside lower center", ncol=2 if width_in < TWO_COLUMNS_IN else 3)
