@@ -184,10 +184,8 @@ def test_time_marks_carry_their_unit_and_obstacles_are_marked_only_near_the_robo
     ax = Figure().subplots()
     draw_trajectory(ax, scenario, _episode(), marker_interval_s=0.2)
     marks = sorted((t.get_text(), tuple(np.round(t.xy, 9))) for t in _by_gid(ax, "time-mark"))
-    assert marks == [("0 s", (2.0, 2.0)), ("0 s", (2.25, 2.5)), ("0.2 s", (2.2, 2.0)), ("0.2 s", (2.25, 2.3))]
-    assert (
-        "k s: robot (and nearest obstacle, if within 2 m) at t = k s, every 0.2 s" in ax.get_legend_handles_labels()[1]
-    )
+    assert marks == [("t=0 s", (2.0, 2.0)), ("t=0 s", (2.25, 2.5)), ("t=0.2 s", (2.2, 2.0)), ("t=0.2 s", (2.25, 2.3))]
+    assert "t=k s: robot (and nearest obstacle, if within 2 m) then, every 0.2 s" in ax.get_legend_handles_labels()[1]
 
 
 def test_only_the_nearest_obstacle_gets_a_time_mark_when_several_are_near(scenario):
@@ -198,7 +196,7 @@ def test_only_the_nearest_obstacle_gets_a_time_mark_when_several_are_near(scenar
     ax = Figure().subplots()
     draw_trajectory(ax, scenario, episode, marker_interval_s=10.0)  # one mark, at t = 0
     marks = sorted((t.get_text(), tuple(np.round(t.xy, 9))) for t in _by_gid(ax, "time-mark"))
-    assert marks == [("0 s", (2.0, 2.0)), ("0 s", (2.25, 2.5))]
+    assert marks == [("t=0 s", (2.0, 2.0)), ("t=0 s", (2.25, 2.5))]
 
 
 def test_time_marks_and_obstacle_ids_cannot_be_mistaken_for_each_other(scenario):
@@ -207,8 +205,28 @@ def test_time_marks_and_obstacle_ids_cannot_be_mistaken_for_each_other(scenario)
     ids = [t for t in _by_gid(ax, "obstacle-id")]
     marks = _by_gid(ax, "time-mark")
     assert sorted(t.get_text() for t in ids) == ["#4", "#7", "#9"]
-    assert marks and all(t.get_text().endswith(" s") and not t.get_text().startswith("#") for t in marks)
+    assert marks and all(t.get_text().startswith("t=") and t.get_text().endswith(" s") for t in marks)
     assert {t.get_fontstyle() for t in marks} == {"italic"} and {t.get_fontweight() for t in ids} == {"bold"}
+
+
+def test_a_robot_time_mark_moves_above_left_when_below_right_would_cover_an_id(scenario):
+    # #7's label hangs below its start (2.25, 2.5), 0.25 m right of and 0.5 m above the robot
+    # at t = 0 (2, 2): a few points at the panel's scale (an arena of about 21 m across 5 in),
+    # where the robot's mark would sit below right. #4 (5, 5) and #9 (8, 8) are metres away.
+    def robot_marks(episode):
+        ax = Figure().subplots()
+        draw_trajectory(ax, scenario, episode, marker_interval_s=0.2)
+        return {
+            t.get_text(): (t.xyann, t.get_horizontalalignment())
+            for t in _by_gid(ax, "time-mark")
+            if tuple(np.round(t.xy, 9)) in {(2.0, 2.0), (2.2, 2.0)}
+        }
+
+    near = robot_marks(_episode())
+    assert near["t=0 s"] == ((-3, 3), "right")
+    far = _episode()
+    far["true_positions"][:, 1, 0] += 10.0  # #7 10 m to the right: nothing under the mark
+    assert robot_marks(far)["t=0 s"] == ((3, -3), "left")
 
 
 def test_the_contact_point_is_on_the_robot_rim_towards_the_obstacle(scenario):
@@ -399,12 +417,12 @@ def test_the_outcome_panel_counts_successes_collisions_and_timeouts_per_planner(
     ("panels", "with_contact", "pixels"),
     [
         # Two panels across 7 in: each arena (case_i1 is square) 3.5 - 0.45 in (the y labels' side)
-        # = 3.05 in high, + 0.55 in margins, + 1.3 in zoom row, + 0.75 in legend = 5.65 in:
-        # 2100 x 1695 px; without the zoom 4.35 in, 1305 px.
-        (2, True, (2100, 1695)),
-        (2, False, (2100, 1305)),
-        # One panel in one column, 3.5 in: 3.05 + 0.55 + 1.3 + 1.45 (a one-column legend) = 6.35 in.
-        (1, True, (1050, 1905)),
+        # = 3.05 in high, + 0.7 in margins, + 1.3 in zoom row, + 0.75 in legend = 5.8 in:
+        # 2100 x 1740 px; without the zoom 4.5 in, 1350 px.
+        (2, True, (2100, 1740)),
+        (2, False, (2100, 1350)),
+        # One panel in one column, 3.5 in: 3.05 + 0.7 + 1.3 + 1.45 (a one-column legend) = 6.5 in.
+        (1, True, (1050, 1950)),
     ],
 )
 def test_trajectory_figures_have_the_column_widths_at_300_dpi(scenario, tmp_path, panels, with_contact, pixels):

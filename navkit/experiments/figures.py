@@ -156,14 +156,28 @@ TIME_LABEL_NEAR_M = 2.0
 
 
 def time_mark_text(time_s: float) -> str:
-    """A time mark's label, ``"5 s"``: a time with its unit, never read as an ``#id``."""
-    return f"{round(time_s, 2):g} s"
+    """A time mark's label, ``"t=5 s"``: a time with its name and unit, never read as an ``#id``."""
+    return f"t={round(time_s, 2):g} s"
 
 
 def marker_legend_text(trace: Mapping[str, NDArray[Any]], period_s: float, marker_interval_s: float) -> str:
-    """What the time marks mean, e.g. ``"k s: robot (and nearest obstacle, if within 2 m) at t = k s, every 5 s"``."""
+    """What the time marks mean, e.g. ``"t=k s: robot (and nearest obstacle, if within 2 m) then, every 5 s"``."""
     _, spacing = _marker_ticks(trace, period_s, marker_interval_s)
-    return f"k s: robot (and nearest obstacle, if within {TIME_LABEL_NEAR_M:g} m) at t = k s, every {spacing:g} s"
+    return f"t=k s: robot (and nearest obstacle, if within {TIME_LABEL_NEAR_M:g} m) then, every {spacing:g} s"
+
+
+def _robot_mark_offset(ax: Any, at: NDArray[np.float64], id_anchors: NDArray[np.float64]) -> dict[str, Any]:
+    """Where the robot's time mark at ``at`` (2,) [m] goes: below right of it, or above left
+    when that would cover an ``#id`` label (each hangs about 5-14 pt below its anchor,
+    ``id_anchors`` (K, 2) [m], 16 pt wide); the panel's scale [m/pt] from its size as laid out."""
+    x0, x1 = ax.get_xlim()
+    metres_per_pt = (x1 - x0) / max(1.0, ax.bbox.width / ax.figure.dpi * 72)
+    dx, dy = ((id_anchors - at) / metres_per_pt).T if len(id_anchors) else (np.zeros(0), np.zeros(0))
+    # The mark spans 3-22 pt right and 3-10 pt below; an id label 8 pt either side of its anchor, 5-14 pt below.
+    covers = (dx - 8 < 22) & (dx + 8 > 3) & (dy - 14 < -3) & (dy - 5 > -10)
+    if covers.any():
+        return {"xytext": (-3, 3), "ha": "right", "va": "bottom"}
+    return {"xytext": (3, -3), "ha": "left", "va": "top"}
 
 
 #: The most obstacles a trajectory plot draws in full: path, ``#id`` label, and discs at the
@@ -310,12 +324,21 @@ def draw_trajectory(
     for point in (path[0], *robot[ticks, :2], path[-1]):
         ax.add_patch(Circle(point, r_robot, fc="white", ec=ROBOT_COLOUR, lw=0.6, zorder=7, gid="robot-footprint"))
     _legend_disc(ax, f"robot footprint, r = {r_robot:g} m (to scale)", mfc="white", mec=ROBOT_COLOUR, ms=4)
-    time_style = {"textcoords": "offset points", "fontstyle": "italic", "zorder": 8, "gid": "time-mark"}
+    # Above the #id boxes, on a pale ground of their own: a time mark hidden behind an id would read as one.
+    time_style = {
+        "textcoords": "offset points",
+        "fontstyle": "italic",
+        "zorder": 10,
+        "gid": "time-mark",
+        "bbox": {"boxstyle": "square,pad=0.05", "fc": "white", "ec": "none", "alpha": 0.75},
+    }
+    id_anchors = np.array(
+        [truth[seen[0], m] for m in full if (seen := np.flatnonzero(np.isfinite(truth[:, m, 0]))).size]
+    )
     for i in ticks:
         mark = time_mark_text(float(trace["time_s"][i]))
-        ax.annotate(
-            mark, robot[i, :2], xytext=(3, -3), va="top", fontsize=TIME_MARK_PT, color=ROBOT_COLOUR, **time_style
-        )
+        place = _robot_mark_offset(ax, robot[i, :2], id_anchors.reshape(-1, 2))
+        ax.annotate(mark, robot[i, :2], fontsize=TIME_MARK_PT, color=ROBOT_COLOUR, **place, **time_style)
         for m in full:
             if np.isfinite(truth[i, m, 0]):
                 ax.add_patch(Circle(truth[i, m], radii[m], fc=colours[m], ec="none", alpha=0.55, zorder=6))
@@ -334,9 +357,9 @@ def draw_trajectory(
         [],
         [],
         ls="none",
-        marker="$k\\,s$",
+        marker="$t$",
         color=ROBOT_COLOUR,
-        ms=7,
+        ms=6,
         label=marker_legend_text(trace, dt, marker_interval_s),
     )
     _draw_contacts(ax, scenario, trace, contacts, colours)
@@ -546,7 +569,7 @@ LEGEND_ROW_IN = 0.75
 #: The legend's row of a one-panel figure [in]: one column of entries, a column's width being too narrow for two.
 LEGEND_ONE_COLUMN_IN = 1.45
 #: The arena panels' row [in] besides the arena itself: title, tick labels, axis label.
-PANEL_MARGINS_IN = 0.55
+PANEL_MARGINS_IN = 0.7
 #: What a panel's width gives the y tick labels and axis label rather than the arena [in].
 PANEL_SIDE_IN = 0.45
 
