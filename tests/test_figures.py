@@ -431,6 +431,27 @@ def test_trajectory_figures_have_the_column_widths_at_300_dpi(scenario, tmp_path
     assert _pixels(save_trajectory(tmp_path / "t.png", scenario, traces)) == pixels
 
 
+@pytest.mark.parametrize("panels", [1, 2])
+def test_trajectory_panel_titles_sit_below_the_figure_title(scenario, tmp_path, monkeypatch, panels):
+    import navkit.experiments.figures as figures
+
+    drawn = []
+    monkeypatch.setattr(figures, "save_figure", lambda fig, path: drawn.append(fig) or path)
+    # Close approaches at all three levels, so that the legend has every entry a collision brings.
+    episode = _episode()
+    episode["nearest_surface_m"] = np.linspace(0.3, 0.02, len(episode["time_s"]))
+    traces = [(f"p{k}: collision", episode, "collision", [CONTACT]) for k in range(panels)]
+    save_trajectory(tmp_path / "t.png", scenario, traces)
+    (fig,) = drawn
+    with paper_style():
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        fig.draw(renderer)
+        top = fig.get_suptitle() and fig._suptitle.get_window_extent(renderer)
+        titles = [ax.title.get_window_extent(renderer) for ax in fig.axes if ax.get_title().startswith("p")]
+    assert len(titles) == panels and top.y1 <= fig.bbox.y1
+    assert all(box.y1 <= top.y0 for box in titles)  # none reaches into the figure's title
+
+
 def _sweep(axes_count):
     """A one-at-a-time sweep of two planners over ``axes_count`` axes with a base point,
     with a long path name, the kind that was clipped."""

@@ -570,6 +570,8 @@ LEGEND_ROW_IN = 0.75
 LEGEND_ONE_COLUMN_IN = 1.45
 #: The arena panels' row [in] besides the arena itself: title, tick labels, axis label.
 PANEL_MARGINS_IN = 0.7
+#: The zoom row's two-line title and tick labels [in]: what is left of :data:`ZOOM_ROW_IN` is the zoom.
+ZOOM_MARGINS_IN = 0.5
 #: What a panel's width gives the y tick labels and axis label rather than the arena [in].
 PANEL_SIDE_IN = 0.45
 
@@ -608,7 +610,10 @@ def save_trajectory(path: Path, scenario: Scenario, traces: Sequence[Panel], mar
         fig = paper_figure(*trajectory_size_in(scenario, len(panels), any_contacts))
         width_in, height_in = fig.get_size_inches()
         arena_row_in = height_in - _legend_row_in(len(panels)) - (ZOOM_ROW_IN if any_contacts else 0.0)
-        rows = (arena_row_in, ZOOM_ROW_IN) if any_contacts else (arena_row_in,)
+        # The rows' heights less their titles and tick labels: constrained layout shares out
+        # what the decorations leave in these ratios.
+        arena_in, zoom_in = arena_row_in - PANEL_MARGINS_IN, ZOOM_ROW_IN - ZOOM_MARGINS_IN
+        rows = (arena_in, zoom_in) if any_contacts else (arena_in,)
         grid = fig.add_gridspec(len(rows), len(panels), height_ratios=rows)
         axes = []
         for column, (title, trace, outcome, contacts) in enumerate(panels):
