@@ -203,7 +203,8 @@ def _add_compare(sub: Any, common: argparse.ArgumentParser) -> None:
         type=_figure_trials,
         default=[1],
         metavar="N,N,...|all",
-        help="trials whose trajectories are drawn, one trajectories_trial<N>.png each (default: 1)",
+        help="trials whose trajectories are drawn, comma-separated (1,3,5) or all; one trajectories_trial<N>.png each "
+        "(default: 1)",
     )
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.add_argument(
