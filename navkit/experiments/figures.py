@@ -142,7 +142,7 @@ def contact_positions(
 def _marker_ticks(
     trace: Mapping[str, NDArray[Any]], period_s: float, marker_interval_s: float
 ) -> tuple[NDArray[np.int64], float]:
-    """The ticks the numbered markers stand at, (N,), marker n at tick (n - 1) * every, and
+    """The ticks the time marks stand at, (N,), mark k at tick k * every (0, every, ...), and
     their spacing in time, ``every`` ticks [s] (``marker_interval_s`` rounded to whole ticks)."""
     every = max(1, int(round(marker_interval_s / period_s)))
     return np.arange(0, len(trace["time_s"]), every), every * period_s
@@ -181,7 +181,7 @@ def _robot_mark_offset(ax: Any, at: NDArray[np.float64], id_anchors: NDArray[np.
 
 
 #: The most obstacles a trajectory plot draws in full: path, ``#id`` label, and discs at the
-#: numbered markers. Beyond it (a crowd of thousands, whose labels and discs would cover
+#: time marks. Beyond it (a crowd of thousands, whose labels and discs would cover
 #: the arena and take minutes to draw) those that came nearest the robot are drawn in
 #: full and the others' paths only, thinner, as one collection, and the legend says so.
 MAX_OBSTACLES_IN_FULL = 64
@@ -258,12 +258,13 @@ def draw_trajectory(
     of :func:`obstacles_in_full` get their label and discs; the others' paths are drawn
     thinner, without them, and the legend says how many.
 
-    Numbered markers every ``marker_interval_s`` [s] (rounded to whole control periods):
-    marker n is where the robot and every obstacle were at t = (n - 1) * interval, marker 1
-    at the start; there the robot's footprint (a disc of ``scenario.robot.radius_m``) and
-    the obstacles' discs (``obstacle_radii``) are drawn to scale, as at the path's start and
-    end. Close approaches (surface distance below d_safe, 2/3 and 1/3 of it) are dots on
-    the robot's path.
+    Time marks every ``marker_interval_s`` [s] (rounded to whole control periods), the first
+    at the start: there the robot's footprint (a disc of ``scenario.robot.radius_m``) and the
+    obstacles' discs (``obstacle_radii``) are drawn to scale, as at the path's start and end;
+    the robot's is labelled ``t=5 s`` (:func:`time_mark_text`), below right of it or, where
+    that would cover an ``#id``, above left, and so is the nearest obstacle's disc when its
+    surface is within :data:`TIME_LABEL_NEAR_M` of the robot. Close approaches (surface
+    distance below d_safe, 2/3 and 1/3 of it) are dots on the robot's path.
 
     contacts: the episode's ``metrics["contacts"]`` (docs/formats.md); each is marked where
     it happened (:func:`contact_positions`): robot and obstacle discs outlined in red at
