@@ -91,7 +91,7 @@ def test_another_command_is_refused_naming_what_differs_and_overwrite_starts_cle
     assert (out / "trajectories_trial2.png").is_file() and state(out) == "complete"
     capsys.readouterr()
     err = one_line_error(capsys, command(out, trials=2, seed=6))
-    assert "holds a complete run of another command" in err and "seed: 5 there, 6 now" in err and "--overwrite" in err
+    assert "holds another complete run: seed differs: this run 6, the folder's 5;" in err and "--overwrite" in err
     assert results(out)["seed"] == 5  # untouched
     assert main(command(out, "--overwrite", trials=2, seed=6)) == 0
     assert results(out)["seed"] == 6 and state(out) == "complete"

@@ -108,7 +108,7 @@ def identity(out: Path) -> dict:
 
 
 @pytest.mark.slow
-def test_a_changed_recording_is_refused_on_resume_with_both_digests(tmp_path, capsys):
+def test_a_changed_recording_is_refused_on_resume_naming_it_without_digests(tmp_path, capsys):
     scenario, recording = replay_world(tmp_path)
     out = tmp_path / "out"
     argv = compare(scenario, out, "--no-external-plugins")
@@ -121,7 +121,8 @@ def test_a_changed_recording_is_refused_on_resume_with_both_digests(tmp_path, ca
     after = sha256(recording)
     assert after != before
     err = refused(capsys, argv)
-    assert f"recording {recording}: sha256 {before[:12]}... there, sha256 {after[:12]}... now" in err
+    assert f"recording {recording} changed" in err
+    assert before[:12] not in err and after[:12] not in err  # the digests stay in run.json
     assert "--overwrite" in err
     assert identity(out)["recordings"] == {str(recording): before}  # the record of the run there is kept
 
@@ -230,10 +231,8 @@ def test_changed_plugin_code_is_refused_on_resume_naming_the_distribution(tmp_pa
     )
     after = code_sha256(probe_plugin)
     err = refused(capsys, argv)
-    assert (
-        f"code of {DIST}: version {VERSION}, sha256 {before[:12]}... there, "
-        f"version {VERSION}, sha256 {after[:12]}... now" in err
-    )
+    assert f"the code of {DIST} changed (version {VERSION})" in err
+    assert before[:12] not in err and after[:12] not in err
 
 
 def test_the_code_digest_covers_the_plugins_in_use_follows_an_edit_and_is_the_same_twice(tmp_path, probe_plugin):
@@ -470,7 +469,7 @@ def test_a_sweeps_episode_proof_covers_its_inputs(tmp_path, capsys):
     err = refused(capsys, ["sweep", "--report", str(out)])
     assert "episodes.jsonl line 1 holds episode 0 of another run" in err
     err = refused(capsys, argv)  # and the resume names what changed
-    assert f"code of navkit: version {navkit.__version__}, sha256 000000000000... there" in err
+    assert f"the code of navkit changed (version {navkit.__version__})" in err and "000000" not in err
 
 
 SCRIPT_WITH_ITS_OWN_COST_TERM = """

@@ -167,6 +167,6 @@ def test_a_changed_spec_in_the_same_folder_is_refused(tmp_path):
     again = subprocess.run(sweep_command(spec, out, "--jobs", "1"), capture_output=True, text=True)
     assert again.returncode == 2
     line = again.stderr.strip()
-    assert line.startswith(f"navkit: error: --out {out} holds a complete run of another command (spec.trials: ")
-    assert "'count': 8} there, {" in line and "'count': 9} now" in line
-    assert "give --overwrite to replace it, or another --out" in line and "\n" not in line
+    assert line.startswith(f"navkit: error: --out {out} holds another complete run: spec.trials differs: this run {{")
+    assert "count: 9}, the folder's {" in line and line.count("count: 8}") == 1
+    assert line.endswith("give another --out, or --overwrite to replace it") and "\n" not in line

@@ -58,6 +58,7 @@ from navkit.experiments.runstore import (
     RunStore,
     check_file_outside_run_folders,
     check_output_folder,
+    default_run_folder,
     remove_outputs,
     run_digest,
     saved_units,
@@ -65,7 +66,7 @@ from navkit.experiments.runstore import (
     took_over_text,
 )
 from navkit.experiments.sweep.report import EPISODE_LOG, write_report
-from navkit.experiments.sweep.run import run_sweep
+from navkit.experiments.sweep.run import run_sweep, sweep_run_identity
 from navkit.experiments.sweep.spec import load_sweep_spec
 from navkit.io.atomic import (
     OutputError,
@@ -272,10 +273,19 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def _stem(source: str) -> str:
+    """A scenario's or spec's name in a default folder's name: a file's stem, a shipped name as it is."""
+    return Path(source).stem
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """One episode: episode.json, timing.json, trace.npz, trajectory.png (and a GIF)."""
 
-    out = Path(args.out)
+    plugins = _plugins_from(args)
+    scenario = with_sensors(load_scenario(args.scenario, plugins.registry), args.sensor, plugins.registry)
+    planner = local_planner_for(args.planner, scenario, plugins.registry)
+    seed = scenario.seed if args.seed is None else args.seed
+    out = Path(args.out) if args.out is not None else _run_folder(args, scenario, planner, seed, plugins)
     check_output_folder(out)  # before any work
     if (out / MANIFEST).is_file():
         raise OutputError(
@@ -287,19 +297,37 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         if took_over is not None:
             print(took_over_text(out, took_over), file=sys.stderr)
-        return _run_and_write(args, out)
+        return _run_and_write(args, out, plugins, scenario, planner, seed)
     finally:
         lock.release()
 
 
-def _run_and_write(args: argparse.Namespace, out: Path) -> int:
+def _run_folder(args: argparse.Namespace, scenario: Any, planner: Any, seed: int, plugins: Plugins) -> Path:
+    """``navkit run``'s default folder (:func:`default_run_folder`): what defines its episode
+    (as a comparison's identity, with its one planner and seed), so that another episode
+    never replaces this one's files."""
+
+    identity = {
+        "command": "run",
+        "navkit": navkit.__version__,
+        "scenario": args.scenario,
+        "scenario_sha256": file_digest(resolve_scenario_source(args.scenario, plugins.registry)),
+        "planner": args.planner,
+        "planner_sha256": composition_digest(args.planner),
+        "seed": seed,
+        "sensors": list(args.sensor or []),
+        "external_plugins": not args.no_external_plugins,
+        **run_inputs([scenario], [planner.composition], plugins.registry),
+    }
+    return default_run_folder("run", _stem(args.scenario), identity)
+
+
+def _run_and_write(
+    args: argparse.Namespace, out: Path, plugins: Plugins, scenario: Any, planner: Any, seed: int
+) -> int:
     """The episode of ``navkit run`` and its files, into ``out`` (locked by the caller)."""
 
-    plugins = _plugins_from(args)
-    scenario = with_sensors(load_scenario(args.scenario, plugins.registry), args.sensor, plugins.registry)
-    planner = local_planner_for(args.planner, scenario, plugins.registry)
     label = planner_label(args.planner)
-    seed = scenario.seed if args.seed is None else args.seed
 
     try:
         result = run_episode(
@@ -361,7 +389,6 @@ def _run_and_write(args: argparse.Namespace, out: Path) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     """Paired trials: the table, results.json, timing.json, trials.csv and figures."""
 
-    out = Path(args.out)
     registry = _plugins_from(args).registry
     # Everything checked before run.json is written: a run refused for a bad scenario leaves
     # no record that would make the fixed command "another command's".
@@ -384,6 +411,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         **run_inputs([scenario], [p.composition for p in planners], registry),
     }
     run = run_digest(identity)
+    out = Path(args.out) if args.out is not None else default_run_folder("compare", _stem(args.scenario), identity)
 
     def proof(trial: int) -> str | None:
         """Trial ``trial``'s proof of which it is, in its line of trials.jsonl: its number
@@ -405,16 +433,22 @@ def cmd_compare(args: argparse.Namespace) -> int:
             return _compare_and_write(args, (registry, scenario, planners), store, out, started)
 
 
+def _jobs(args: argparse.Namespace) -> int:
+    """The worker processes of ``compare`` and ``sweep``: ``--jobs``, else :func:`default_jobs`."""
+    return args.jobs if args.jobs is not None else default_jobs()
+
+
 def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: Path, started: float) -> int:
     """The comparison, its outputs and figures, and the run marked complete."""
 
+    jobs = _jobs(args)
     bar = None if args.quiet else progress_bar(sys.stderr)
     comparison = compare(
         args.scenario,
         args.planners,
         trials=args.trials,
         seed=args.seed,
-        jobs=args.jobs,
+        jobs=jobs,
         load_external=False if args.no_external_plugins else None,
         progress=bar,
         sensors=args.sensor,
@@ -426,7 +460,7 @@ def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: 
     registry = checked[0]
     wall = time.perf_counter() - started
     comparison.timing["wall_time_s"] = wall
-    comparison.timing["jobs"] = args.jobs
+    comparison.timing["jobs"] = jobs
     print(trial_table(comparison))
     written = write_comparison(comparison, out)
     written.append(
@@ -459,7 +493,7 @@ def _compare_and_write(args: argparse.Namespace, checked: Any, store: Any, out: 
     remove_outputs(out, ["trajectories_trial*.png"])  # another --plot-trial's figure never stays
     written.append(atomic_write(out / f"trajectories_trial{trial}.png", lambda p: save_trajectory(p, scenario, panels)))
     store.complete()
-    print(f"\nwall time {wall:.1f} s with --jobs {args.jobs}")
+    print(f"\nwall time {wall:.1f} s with --jobs {jobs}")
     for path in written:
         print(f"wrote {path}")
     return 0
@@ -563,8 +597,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     spec = load_sweep_spec(
         args.spec, registry, progress=None if args.quiet else Progress("points checked", sys.stderr, silent_for_s=2.0)
     )
-    out = Path(args.out) if args.out is not None else Path("out") / "sweep" / Path(args.spec).stem
-    jobs = args.jobs if args.jobs is not None else default_jobs()
+    load_external = False if args.no_external_plugins else None
+    out = (
+        Path(args.out)
+        if args.out is not None
+        else default_run_folder("sweep", _stem(args.spec), sweep_run_identity(spec, registry, load_external))
+    )
+    jobs = _jobs(args)
     where = (
         f"the Dask scheduler at {args.scheduler}"
         if args.scheduler not in (None, "local")
@@ -589,7 +628,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             registry,
             jobs=jobs,
             scheduler=args.scheduler,
-            load_external=False if args.no_external_plugins else None,
+            load_external=load_external,
             overwrite=args.overwrite,
             progress=bar,
             announce=announce,

@@ -91,6 +91,26 @@ def _budget_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _jobs_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--jobs``, the same for every command that runs episodes in parallel (compare, sweep):
+    None until the command resolves it (navkit.experiments.pool.default_jobs). Every core by
+    default, since a result never depends on the number of processes."""
+    parser.add_argument(
+        "--jobs",
+        type=_positive_int,
+        default=None,
+        help=f"{what} (default: every core this process may use; the results are the same for any --jobs)",
+    )
+
+
+def _default_folder_help(command: str, named: str) -> str:
+    """The help of ``--out`` for a command that writes a run folder (navkit.experiments.runstore.default_run_folder)."""
+    return (
+        f"output folder (default: out/{command}-<the {named}'s name>-<8 hex digits of what defines the run>: "
+        "another run lands in another folder, the same run in the same one)"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
@@ -158,7 +178,7 @@ def _add_run(sub: Any, common: argparse.ArgumentParser) -> None:
     r.add_argument("scenario", metavar="SCENARIO", help="a shipped scenario's name or a scenario file")
     r.add_argument("--planner", required=True, metavar="NAME|FILE", help="a preset name or a composition file")
     r.add_argument("--seed", type=_seed, default=None, help="the episode's seed (default: the scenario's)")
-    r.add_argument("--out", default="out/run", metavar="DIR", help="output folder (default: out/run)")
+    r.add_argument("--out", default=None, metavar="DIR", help=_default_folder_help("run", "scenario"))
     r.add_argument("--gif", action="store_true", help="also write trajectory.gif")
     r.add_argument(
         "--sensor", nargs="+", metavar="SPEC", help="sensor chain replacing the scenario's: name or name:key=value,..."
@@ -182,8 +202,8 @@ def _add_compare(sub: Any, common: argparse.ArgumentParser) -> None:
     c.add_argument(
         "--seed", type=_seed, default=None, help="base seed: trial i uses seed + i - 1 (default: the scenario's)"
     )
-    c.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (default: 1)")
-    c.add_argument("--out", default="out/compare", metavar="DIR", help="output folder (default: out/compare)")
+    _jobs_argument(c, "worker processes")
+    c.add_argument("--out", default=None, metavar="DIR", help=_default_folder_help("compare", "scenario"))
     c.add_argument(
         "--plot-trial",
         type=_positive_int,
@@ -240,12 +260,7 @@ def _add_sweep(sub: Any, common: argparse.ArgumentParser) -> None:
         "sweep", parents=[common], help="episodes over axes of parameter values, locally or on Dask (resumable)"
     )
     w.add_argument("spec", nargs="?", metavar="SPEC.toml", help="a sweep spec (docs/sweeps.md)")
-    w.add_argument(
-        "--jobs",
-        type=_positive_int,
-        default=None,
-        help="local worker processes, or the LocalCluster's workers with --scheduler local (default: every core)",
-    )
+    _jobs_argument(w, "local worker processes, or the LocalCluster's workers with --scheduler local")
     w.add_argument(
         "--scheduler",
         default=None,
@@ -253,7 +268,7 @@ def _add_sweep(sub: Any, common: argparse.ArgumentParser) -> None:
         help="run on Dask (navkit[dask]): 'local' starts a LocalCluster on loopback, an address (tcp://host:8786) "
         "uses a running one",
     )
-    w.add_argument("--out", default=None, metavar="DIR", help="run folder (default: out/sweep/<the spec's name>)")
+    w.add_argument("--out", default=None, metavar="DIR", help=_default_folder_help("sweep", "spec"))
     w.add_argument(
         "--overwrite",
         action="store_true",

@@ -141,7 +141,9 @@ def run_pool_once(
 
     if board is not None:
         initializer, initargs = board_worker_init, (board, initializer, *initargs)
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=initializer, initargs=initargs)
+    # No more workers than tasks: each costs a process (and its memory) for nothing.
+    pool_size = max(1, min(jobs, len(tasks)))
+    pool = ProcessPoolExecutor(max_workers=pool_size, initializer=initializer, initargs=initargs)
     try:
         pending = {pool.submit(run, task) for task in tasks}
         while pending:
@@ -226,4 +228,9 @@ def run_group(
 
 
 def default_jobs() -> int:
-    return max(1, (os.cpu_count() or 1))
+    """``--jobs`` when none is given, for ``compare`` and ``sweep`` alike: every core this
+    process may use (its CPU affinity where the system has one, else ``os.cpu_count()``).
+    The most that helps, since a result never depends on how many processes ran it."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)

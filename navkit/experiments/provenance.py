@@ -200,29 +200,33 @@ def run_inputs(scenarios: Iterable[Any], compositions: Iterable[Any], registry: 
 
 
 def input_changes(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[str]:
-    """One phrase per input that differs between two identities' ``recordings`` and
-    ``code``: ``recording <path>: sha256 ab12cd34ef56... there, 0f1e2d3c4b5a... now``,
-    ``code of <distribution>: version 0.3.0, sha256 ... there, ... now``."""
-
-    def short(digest: Any) -> str:
-        return "none" if digest is None else f"sha256 {str(digest)[:12]}..."
+    """One short phrase per input that differs between two identities' ``recordings`` and
+    ``code`` (``old``: the run folder's, ``new``: this run's), naming it without its
+    digests (run.json keeps those): ``recording <path> changed``, ``recording <path> is read
+    by this run only``, ``the code of <distribution> changed (version 0.3.0)``, ``<distribution>'s
+    version differs: this run 0.4.0, the folder's 0.3.0``, ``<distribution> is used by the
+    folder's run only``."""
 
     phrases = []
     was, now = old.get(RECORDINGS) or {}, new.get(RECORDINGS) or {}
     for path in sorted(set(was) | set(now)):
-        if was.get(path) != now.get(path):
-            phrases.append(
-                f"recording {path}: {short(was.get(path)) if path in was else 'not read'} there, "
-                f"{short(now.get(path)) if path in now else 'not read'} now"
-            )
+        if was.get(path) == now.get(path):
+            continue
+        if path not in was or path not in now:
+            whose = "this" if path in now else "the folder's"
+            phrases.append(f"recording {path} is read by {whose} run only")
+        else:
+            phrases.append(f"recording {path} changed")
     was, now = old.get(CODE) or {}, new.get(CODE) or {}
     for name in sorted(set(was) | set(now)):
         a, b = was.get(name), now.get(name)
         if a == b:
             continue
-
-        def code(entry: Any) -> str:
-            return "not used" if entry is None else f"version {entry.get('version')}, {short(entry.get('sha256'))}"
-
-        phrases.append(f"code of {name}: {code(a)} there, {code(b)} now")
+        if a is None or b is None:
+            whose = "this" if b is not None else "the folder's"
+            phrases.append(f"{name} is used by {whose} run only")
+        elif a.get("version") != b.get("version"):
+            phrases.append(f"{name}'s version differs: this run {b.get('version')}, the folder's {a.get('version')}")
+        else:
+            phrases.append(f"the code of {name} changed (version {b.get('version')})")
     return phrases

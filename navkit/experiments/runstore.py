@@ -247,16 +247,10 @@ class RunStore:
                 f"--out {self.out} holds a {stored['state']} run: {EARLIER_NAVKIT}; give --overwrite to start "
                 "clean, or another --out"
             )
-
-        keys = sorted(
-            k for k in set(old) | set(self.identity) if k not in INPUT_KEYS and old.get(k) != self.identity.get(k)
-        )
-        differs = [f"{k}: {old.get(k)!r} there, {self.identity.get(k)!r} now" for k in keys] + input_changes(
-            old, self.identity
-        )
+        state = "complete" if stored.get("state") == "complete" else "unfinished"
         return (
-            f"--out {self.out} holds a {stored.get('state', 'partial')} run of another command ({'; '.join(differs)}); "
-            "give --overwrite to replace it, or another --out"
+            f"--out {self.out} holds another {state} run: {identity_differences(old, self.identity)}; "
+            "give another --out, or --overwrite to replace it"
         )
 
     def _write_manifest(self, state: str) -> None:
@@ -333,6 +327,86 @@ class RunStore:
     def complete(self) -> None:
         """Mark the run complete: every output has been written."""
         self._write_manifest("complete")
+
+
+#: How many differences a refusal names before "and N more" (run.json holds them all).
+NAMED_DIFFERENCES = 2
+#: The longest a value is quoted in a refusal, in characters (longer ones end in "...").
+QUOTED_VALUE_CHARS = 48
+#: Hex digits of a run's digest in its default folder's name (:func:`default_run_folder`).
+FOLDER_DIGEST_CHARS = 8
+
+
+def default_run_folder(command: str, name: str, identity: Mapping[str, Any]) -> Path:
+    """The folder a run writes into when no ``--out`` is given:
+    ``out/<command>-<name>-<the first 8 hex digits of run_digest(identity)>`` (``name``: the
+    scenario's or spec's file stem, characters other than letters, digits, ``.``, ``_`` and
+    ``-`` as ``_``). Two runs that differ in anything their identity holds (arguments, the
+    content of their files, recordings, plugin code) land in different folders; the same
+    run again lands in the same one, so it resumes or finds itself complete."""
+    stem = "".join(c if c.isalnum() or c in "._-" else "_" for c in name) or "run"
+    return Path("out") / f"{command}-{stem}-{run_digest(identity)[:FOLDER_DIGEST_CHARS]}"
+
+
+def _quoted(value: Any) -> str:
+    """A value of an identity as a refusal quotes it: strings bare, lists and tables in
+    brackets, at most :data:`QUOTED_VALUE_CHARS` characters."""
+    if isinstance(value, Mapping):
+        text = "{" + ", ".join(f"{k}: {_quoted(v)}" for k, v in value.items()) + "}"
+    elif isinstance(value, list | tuple):
+        text = "[" + ", ".join(_quoted(v) for v in value) + "]"
+    else:
+        text = "none" if value is None else str(value)
+    return text if len(text) <= QUOTED_VALUE_CHARS else text[: QUOTED_VALUE_CHARS - 3] + "..."
+
+
+def _changed_files(key: str, named: str, old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
+    """The phrase for a ``<base>_sha256`` key of two identities that name the same files
+    (their key ``named``) with other content: which of them changed (``the file of planner
+    enhanced changed``)."""
+    base = key.removesuffix("_sha256")
+    was, now, names = old.get(key), new.get(key), new.get(named)
+    if isinstance(was, Mapping) and isinstance(now, Mapping):
+        changed = [label for label in now if was.get(label) != now[label]]
+    elif isinstance(was, list) and isinstance(now, list) and isinstance(names, list) and len(names) == len(now):
+        changed = [names[i] for i in range(len(now)) if i >= len(was) or was[i] != now[i]]
+    else:
+        return f"the file of {base} {_quoted(names)} changed"
+    singular = base.removesuffix("s")
+    return f"the file of {singular} {', '.join(map(str, changed)) or _quoted(names)} changed"
+
+
+def _named_key(base: str, identity: Mapping[str, Any]) -> str:
+    """The key of an identity that names the files whose digests ``<base>_sha256`` holds:
+    ``base`` itself (a comparison's ``planners``) or the spec's (a sweep's ``spec.scenario``)."""
+    return f"spec.{base}" if f"spec.{base}" in identity else base
+
+
+def identity_differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> str:
+    """What differs between the identity of the run in a folder (``old``) and this run's
+    (``new``), in one short phrase for a refusal, without digests (run.json keeps those):
+    ``planners differ: this run [a, b], the folder's [a, c]``, ``the file of scenario
+    case_ii changed``, ``recording x.csv changed``, ``the code of navkit changed (version
+    0.3.0)``; the first :data:`NAMED_DIFFERENCES` named, then ``and N more``."""
+
+    phrases = []
+    keys = [k for k in new if k not in INPUT_KEYS] + [k for k in old if k not in new and k not in INPUT_KEYS]
+    for key in keys:
+        if old.get(key) == new.get(key):
+            continue
+        if key.endswith("_sha256"):
+            named = _named_key(key.removesuffix("_sha256"), new)
+            if old.get(named) == new.get(named):  # else the files named differ: said once, by name
+                phrases.append(_changed_files(key, named, old, new))
+            continue
+        verb = "differ" if isinstance(new.get(key, old.get(key)), list) else "differs"
+        phrases.append(f"{key} {verb}: this run {_quoted(new.get(key))}, the folder's {_quoted(old.get(key))}")
+    phrases += input_changes(old, new)
+    if not phrases:
+        return f"its {MANIFEST} records another run"
+    first = phrases[:NAMED_DIFFERENCES]
+    more = len(phrases) - len(first)
+    return "; ".join(first) + (f"; and {more} more difference{'s' if more > 1 else ''}" if more else "")
 
 
 def read_manifest(folder: Path) -> tuple[dict[str, Any] | None, str | None]:

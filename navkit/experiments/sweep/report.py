@@ -12,6 +12,7 @@ from typing import Any
 
 from navkit.experiments.figures import save_sensitivity
 from navkit.experiments.records import (
+    CONTACT_FIELDS,
     EPISODE_FIELDS,
     contact_csv_columns,
     first_contact_columns,
@@ -65,6 +66,53 @@ def flat_row(row: Mapping[str, Any], axis_names: Sequence[str]) -> dict[str, Any
     return flat
 
 
+#: The type of each column of episodes.parquet but the axis columns (which take their
+#: values' type) and ``contacts`` (:data:`CONTACT_TYPES`): ``int64``, ``double``, ``bool`` or
+#: ``string``, whatever the rows hold (a column every row leaves null keeps its type).
+COLUMN_TYPES: dict[str, str] = {
+    **dict.fromkeys(("episode", "point", "trial", "seed"), "int64"),
+    **dict.fromkeys(("axis", "value", "planner", "motion_sha256", "outcome", "error"), "string"),
+    **{
+        k: "int64" if k.startswith("collisions") or k.endswith("ticks") else "double"
+        for k in EPISODE_FIELDS
+        if k != "outcome"
+    },
+}
+
+#: The type of each field of a contact record (:data:`navkit.experiments.records.CONTACT_FIELDS`):
+#: the fields of episodes.parquet's ``contacts`` structs, and of its first-contact columns.
+CONTACT_TYPES: dict[str, str] = {
+    "time_s": "double",
+    "obstacle_id": "int64",
+    "robot_speed_m_s": "double",
+    "braking": "bool",
+    "fallback": "string",
+    "ticks_without_admissible": "int64",
+    "robot_closing_m_s": "double",
+    "obstacle_closing_m_s": "double",
+    "closed_by": "string",
+    "bearing_rad": "double",
+    "since_heading_change_s": "double",
+    "fault": "string",
+}
+
+#: Units of the columns and contact fields whose name carries none; the others' from the
+#: name's ending (:data:`UNIT_SUFFIXES`). "1": a fraction, "" : no unit (a count, a label).
+NAMED_UNITS = {"discomfort_frequency": "1", "mean_abs_angular_acceleration": "rad/s^2"}
+#: A name's ending and the unit it says, longest first (``speed_m_s`` is in m/s, not s).
+UNIT_SUFFIXES = (("_m_s", "m/s"), ("_rad", "rad"), ("_deg", "deg"), ("_s", "s"), ("_m", "m"))
+
+
+def column_unit(name: str) -> str:
+    """The unit of a column or contact field named ``name`` (an axis column by its path's
+    last key): :data:`NAMED_UNITS`, else the one its ending says (:data:`UNIT_SUFFIXES`),
+    else ``""`` (a count, an id, a label, or an axis whose key carries no unit)."""
+    key = name.rsplit(".", 1)[-1]
+    if key in NAMED_UNITS:
+        return NAMED_UNITS[key]
+    return next((unit for suffix, unit in UNIT_SUFFIXES if key.endswith(suffix)), "")
+
+
 def parquet_available() -> bool:
     try:
         import pyarrow  # noqa: F401, PLC0415 (optional: navkit[parquet])
@@ -73,9 +121,16 @@ def parquet_available() -> bool:
     return True
 
 
-def write_tables(out: Path, rows: Sequence[Mapping[str, Any]], axis_names: Sequence[str]) -> list[Path]:
+def write_tables(
+    out: Path,
+    rows: Sequence[Mapping[str, Any]],
+    axis_names: Sequence[str],
+    digests: Mapping[str, str | None] | None = None,
+) -> list[Path]:
     """episodes.csv and (with pyarrow, ``navkit[parquet]``) episodes.parquet, rows in episode
-    order, each written atomically. Returns the paths written."""
+    order, each written atomically. digests: what episodes.parquet's schema metadata
+    carries besides the units (``spec_sha256``, ``run_sha256``: :func:`table_metadata`).
+    Returns the paths written."""
 
     ordered = sorted(rows, key=lambda r: r["episode"])
     flat = [flat_row(r, axis_names) for r in ordered]
@@ -90,24 +145,59 @@ def write_tables(out: Path, rows: Sequence[Mapping[str, Any]], axis_names: Seque
 
     written = [atomic_write(out / "episodes.csv", write_csv)]
     if parquet_available():
-        written.append(atomic_write(out / "episodes.parquet", lambda p: _write_parquet(p, flat, columns)))
+        contacts = [list(r["contacts"] or []) for r in ordered]
+        metadata = table_metadata(columns, digests or {})
+        written.append(
+            atomic_write(out / "episodes.parquet", lambda p: _write_parquet(p, flat, contacts, columns, metadata))
+        )
     else:  # a Parquet file of an earlier run with pyarrow would be out of date
         (out / "episodes.parquet").unlink(missing_ok=True)
     return written
 
 
-def _write_parquet(path: Path, flat: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> None:
+def table_metadata(columns: Sequence[str], digests: Mapping[str, str | None]) -> dict[str, str]:
+    """The schema metadata of episodes.parquet (docs/formats.md): ``navkit.units``, a JSON
+    object {column: unit} (:func:`column_unit`; ``contacts`` as {field: unit}) and each of
+    ``digests`` as ``navkit.<key>`` (a None left out)."""
+    units: dict[str, Any] = {c: column_unit(c) for c in columns}
+    units["contacts"] = {k: column_unit(k) for k in CONTACT_FIELDS}
+    metadata = {"navkit.units": json.dumps(units)}
+    metadata.update({f"navkit.{k}": v for k, v in digests.items() if v is not None})
+    return metadata
+
+
+def _write_parquet(
+    path: Path,
+    flat: Sequence[Mapping[str, Any]],
+    contacts: Sequence[Sequence[Mapping[str, Any]]],
+    columns: Sequence[str],
+    metadata: Mapping[str, str],
+) -> None:
     import pyarrow as pa  # noqa: PLC0415 (optional: navkit[parquet])
     import pyarrow.parquet as pq  # noqa: PLC0415 (optional: navkit[parquet])
 
-    arrays = []
+    kinds = {"int64": pa.int64(), "double": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
+    contact = pa.struct([pa.field(k, kinds[t], metadata={"unit": column_unit(k)}) for k, t in CONTACT_TYPES.items()])
+    first = {column: CONTACT_TYPES[k] for k, column in zip(CONTACT_FIELDS, contact_csv_columns(), strict=True)}
+    fields, arrays = [], []
     for c in columns:
-        values = [r[c] for r in flat]
-        try:
-            arrays.append(pa.array(values))
-        except (pa.ArrowInvalid, pa.ArrowTypeError):  # an axis mixing kinds of values: as JSON text
-            arrays.append(pa.array([None if v is None else json.dumps(v) for v in values], type=pa.string()))
-    pq.write_table(pa.Table.from_arrays(arrays, names=list(columns)), path)
+        if c == "contacts":
+            records = [[{k: item.get(k) for k in CONTACT_FIELDS} for item in row] for row in contacts]
+            array = pa.array(records, type=pa.list_(contact))
+        elif c in COLUMN_TYPES or c in first:
+            array = pa.array([r[c] for r in flat], type=kinds[COLUMN_TYPES.get(c) or first[c]])
+        else:  # an axis column: its values' type
+            values = [r[c] for r in flat]
+            try:
+                array = pa.array(values)
+            except (pa.ArrowInvalid, pa.ArrowTypeError):  # an axis mixing kinds of values: as JSON text
+                array = pa.array([None if v is None else json.dumps(v) for v in values], type=pa.string())
+            if pa.types.is_null(array.type):  # no row has a value: text, as a mixed one
+                array = array.cast(pa.string())
+        fields.append(pa.field(c, array.type, metadata={"unit": column_unit(c)} if c != "contacts" else None))
+        arrays.append(array)
+    schema = pa.schema(fields, metadata=dict(metadata))
+    pq.write_table(pa.Table.from_arrays(arrays, schema=schema), path)
 
 
 def read_parquet_rows(path: Path) -> list[dict[str, Any]]:

@@ -93,6 +93,15 @@ def sweep_inputs(resolved: Sequence[ResolvedPoint], registry: ComponentRegistry)
     return run_inputs(scenarios.values(), compositions.values(), registry)
 
 
+def sweep_run_identity(spec: SweepSpec, registry: ComponentRegistry, load_external: bool | None) -> dict[str, Any]:
+    """The whole identity of a sweep's run folder (run.json's ``identity``): the spec and its
+    files (:func:`sweep_identity`) and what the points read (:func:`sweep_inputs`), from the
+    points built when the spec was loaded (built here otherwise)."""
+
+    resolved = list(spec.resolved) or check_points(spec, registry)
+    return {**sweep_identity(spec, resolved, load_external is not False), **sweep_inputs(resolved, registry)}
+
+
 def sweep_document(spec: SweepSpec, resolved: Sequence[ResolvedPoint]) -> dict[str, Any]:
     """sweep.json: what the folder's rows mean, for reports made from the folder alone."""
     return {
@@ -424,7 +433,7 @@ def run_sweep(
         _require_dask()  # before the run folder is made
         check_scheduler_address(scheduler)
     resolved = list(spec.resolved) or check_points(spec, registry)  # built when the spec was loaded
-    identity = {**sweep_identity(spec, resolved, load_external is not False), **sweep_inputs(resolved, registry)}
+    identity = sweep_run_identity(spec, registry, load_external)
     tasks = episode_tasks(spec, resolved, load_external)
     proofs = episode_proofs(tasks, run_digest(identity))
     store = RunStore(
@@ -487,6 +496,8 @@ def _sweep_into(
         say(f"resuming in {out}: {len(saved)} of {len(tasks)} episodes already saved")
     started = time.perf_counter()
     next_tables = [time.monotonic() + TABLE_EVERY_S]
+    # What episodes.parquet's schema metadata names the run by (docs/formats.md).
+    digests = {"spec_sha256": file_digest(spec.source), "run_sha256": run_digest(identity)}
 
     def finished(key: int, results: list) -> None:
         task = tasks[key]
@@ -497,7 +508,7 @@ def _sweep_into(
             progress(len(store.finished), len(tasks))
         if time.monotonic() >= next_tables[0]:
             began = time.monotonic()
-            write_tables(out, [r[0] for r in store.finished.values()], axis_names)
+            write_tables(out, [r[0] for r in store.finished.values()], axis_names, digests)
             # Every TABLE_EVERY_S, or less often once the tables take long to write (at
             # most 5 % of the time on them however large the sweep grows).
             took = time.monotonic() - began
@@ -521,7 +532,7 @@ def _sweep_into(
         )
     wall = time.perf_counter() - started
     rows = [store.finished[k][0] for k in range(len(tasks))]
-    written = write_tables(out, rows, axis_names)
+    written = write_tables(out, rows, axis_names, digests)
     if todo or not (out / "timing.json").is_file():  # a rerun with nothing left keeps the timing of the run that worked
         timing = {
             "wall_time_s": wall,
