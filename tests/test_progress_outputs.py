@@ -272,3 +272,32 @@ def test_a_worker_killed_while_it_posts_never_stops_the_parent():
         assert board.longest() is None
         board.post(0, "trial 1, enhanced", 1, 50)  # the slot works again for the next worker
         assert board.longest() == ("trial 1, enhanced", 1, 50)
+
+
+# --- the time left -----------------------------------------------------------------------------
+
+
+def test_the_first_eta_is_not_extrapolated_from_the_start_up_and_the_first_burst():
+    # Two workers that take 5 s to start, then finish an episode each every second, side by
+    # side: the episodes end in pairs at 6, 7, ..., 25 s, 40 in all.
+    clock = [0.0]
+    stream = Terminal()  # every status is drawn (at most every 0.1 s, and the pairs are 1 s apart)
+    progress = Progress("episodes", stream, clock=lambda: clock[0])
+    progress(0, 40)
+    shown = []
+    for done in range(1, 41):
+        clock[0] = 5.0 + (done + 1) // 2  # 1 and 2 at 6 s, 3 and 4 at 7 s, ...
+        progress(done, 40)
+        shown.append((clock[0], done, stream.getvalue().split("] ")[-1].replace("\x1b[K", "").strip()))
+    # A rate taken from the start would say 39 x 6 s = 3 min 54 s at the first episode, for 19 s.
+    assert shown[0][2] == "1/40 episodes  ETA estimating..."
+    etas = [(t, done, line.split("ETA ")[1]) for t, done, line in shown if "ETA " in line]
+    estimated = [(t, done, text) for t, done, text in etas if text != "estimating..."]
+    # Estimating until 3 more episodes over at least 5 s after the first (at 6 s): from 11 s on.
+    assert {t for t, _, text in etas if text == "estimating..."} == {6.0, 7.0, 8.0, 9.0, 10.0}
+    assert estimated and estimated[0][0] == 11.0
+    for t, done, text in estimated:
+        left = 25.0 - t  # the last pair ends at 25 s
+        seconds = float(text.removesuffix(" s"))
+        assert abs(seconds - left) <= 0.25 * left + 1.0, (t, done, text)
+    assert shown[-1][2] == "40/40 episodes  1.60/s  in 25 s"  # 40 in 25 s, start-up included

@@ -544,10 +544,12 @@ def test_progress_shows_the_rate_and_time_left_of_this_runs_work_only():
     progress(41, 100)  # within LINE_EVERY_S of the last line: nothing written
     assert stream.getvalue().count("\n") == 1
     now[0] += 8.0
-    progress(60, 100)  # 20 episodes in 10 s: 2/s, 40 left: 20 s
-    assert stream.getvalue().splitlines()[-1] == "60/100 episodes  2.00/s  ETA 20 s"
+    # The rate counts from this run's first episode (41, at 102 s): 19 more in 8 s, 2.375/s;
+    # 40 left: 16.8 s.
+    progress(60, 100)
+    assert stream.getvalue().splitlines()[-1] == "60/100 episodes  2.38/s  ETA 17 s"
     now[0] += 0.5
-    progress(100, 100)  # the last one is always written
+    progress(100, 100)  # the last one is always written: the whole, 60 episodes in 10.5 s
     assert stream.getvalue().splitlines()[-1] == "100/100 episodes  5.71/s  in 10 s"
 
 

@@ -229,7 +229,7 @@ def compare(
         if progress:
             progress(len(by_trial), trials)
 
-    if progress:  # from the start: the first trial counts in the rate, and an episode's ticks show beside "0/N"
+    if progress:  # from the start: the trials saved before this run, and an episode's ticks beside "0/N"
         progress(len(by_trial), trials)
     if jobs == 1 or len(tasks) <= 1:
         _WORKER["episode_progress"] = episode_progress

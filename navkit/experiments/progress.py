@@ -2,7 +2,12 @@
 few seconds otherwise (a log file, a CI job).
 
 The estimate counts only the work done by this run: units resumed from a run folder are
-shown as done but do not make the rate look faster than it is. Inside a unit, an episode
+shown as done but do not make the rate look faster than it is. It is measured from the
+first unit this run finishes on, not from the start: that unit bears the start-up (worker
+processes, a Dask cluster, imports), and with several workers the others finish in the
+same burst, so a rate taken from it is far off either way. Until
+:data:`ETA_AFTER_UNITS` more units have finished over at least :data:`ETA_AFTER_S`,
+the time left reads ``ETA estimating...``. Inside a unit, an episode
 that runs long shows how far into it it is (:meth:`Progress.episode`): where the episodes
 run in this process (one job), and in the worker processes of a local pool, which post
 their ticks on a :class:`TickBoard` in shared memory; not on Dask, whose ticks do not
@@ -23,6 +28,10 @@ LINE_EVERY_S = 5.0
 REDRAW_EVERY_S = 0.1
 #: Seconds an episode runs before the status says how far into it it is.
 EPISODE_SHOWN_AFTER_S = 2.0
+#: Units finished after this run's first one before the rate and the time left are shown.
+ETA_AFTER_UNITS = 3
+#: Seconds [of the clock] after this run's first unit before the rate and the time left are shown.
+ETA_AFTER_S = 5.0
 
 
 def format_duration(seconds: float) -> str:
@@ -33,6 +42,11 @@ def format_duration(seconds: float) -> str:
     if seconds < 3600:
         return f"{int(seconds // 60)} min {int(seconds % 60):02d} s"
     return f"{int(seconds // 3600)} h {int(seconds % 3600 // 60):02d} min"
+
+
+def _rate_text(rate: float) -> str:
+    """A rate [units/s] as the status shows it: ``"1.31/s"``, ``"42/s"``."""
+    return f"{rate:.2f}/s" if rate < 10 else f"{rate:.0f}/s"
 
 
 class Progress:
@@ -61,26 +75,48 @@ class Progress:
         self.interactive = hasattr(self.stream, "isatty") and self.stream.isatty()
         self._start_time = clock()
         self._start_done: int | None = None
+        self._first_unit: tuple[float, int] | None = None  # (when [s of clock], done) at this run's first unit
         self._last_line = -float("inf")
         self._units: tuple[int, int] | None = None  # the latest (done, total)
         self._episode: tuple[str, float] | None = None  # what runs now, and since when [s of clock]
         self._episode_ticks = (0, 0)
 
     def text(self, done: int, total: int) -> str:
-        """The status: ``done/total unit``, the rate and the time left once both are known."""
-        if self._start_done is None:
-            self._start_done = done  # the first call: what was done before this run
-        elapsed = self.clock() - self._start_time
-        ran = done - self._start_done
+        """The status: ``done/total unit``, then the rate and the time left once they can be
+        estimated (``ETA estimating...`` before), or at the end the whole's rate and time."""
+        now = self.clock()
+        self._count(now, done)
+        elapsed = now - self._start_time
+        ran = done - (self._start_done or 0)
         parts = [f"{done}/{total} {self.unit}"]
-        if ran > 0 and elapsed > 0:
-            rate = ran / elapsed
-            parts.append(f"{rate:.2f}/s" if rate < 10 else f"{rate:.0f}/s")
-            if done < total:
-                parts.append(f"ETA {format_duration((total - done) / rate)}")
-            else:
-                parts.append(f"in {format_duration(elapsed)}")
+        if done >= total and ran > 0 and elapsed > 0:  # the whole: its rate and how long it took
+            parts += [_rate_text(ran / elapsed), f"in {format_duration(elapsed)}"]
+        elif ran > 0:
+            rate = self._rate(now, done)
+            parts += (
+                ["ETA estimating..."]
+                if rate is None
+                else [_rate_text(rate), f"ETA {format_duration((total - done) / rate)}"]
+            )
         return "  ".join(parts + self._episode_part())
+
+    def _count(self, now: float, done: int) -> None:
+        """Note ``done`` units at ``now`` [s of clock]: the first call's are what was done
+        before this run; the first call with more is this run's first unit."""
+        if self._start_done is None:
+            self._start_done = done
+        elif self._first_unit is None and done > self._start_done:
+            self._first_unit = (now, done)
+
+    def _rate(self, now: float, done: int) -> float | None:
+        """Units per second [1/s] since this run's first unit finished, once
+        :data:`ETA_AFTER_UNITS` more have finished over at least :data:`ETA_AFTER_S`; else None."""
+        if self._first_unit is None:
+            return None
+        since, then = now - self._first_unit[0], done - self._first_unit[1]
+        if then < ETA_AFTER_UNITS or since < ETA_AFTER_S:
+            return None
+        return then / since
 
     def _episode_part(self) -> list[str]:
         """``["trial 3, enhanced: tick 120/1200"]`` once the episode running now has run for
@@ -111,8 +147,7 @@ class Progress:
 
     def __call__(self, done: int, total: int) -> None:
         now = self.clock()
-        if self._start_done is None:
-            self.text(done, total)  # the first call: remember what was done before this run
+        self._count(now, done)
         self._units = (done, total)
         self._episode = None  # a unit ended: so did the episode in it
         if now - self._start_time < self.silent_for_s:
