@@ -160,6 +160,8 @@ def test_a_plugins_keyboard_interrupt_in_a_serial_comparison_is_named(world):
         str(world["interrupting"]),
         "--trials",
         "2",
+        "--jobs",
+        "1",
         "--out",
         str(world["site"].parent / "out"),
         "--quiet",

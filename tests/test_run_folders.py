@@ -39,6 +39,8 @@ def command(out: Path, *extra: str, trials: int = 4, seed: int = 5) -> list[str]
         str(out),
         "--quiet",
         "--no-external-plugins",
+        "--jobs",  # in this process (a test's stand-in for run_trial reaches no worker); extra may say otherwise
+        "1",
         *extra,
     ]
 

@@ -83,6 +83,8 @@ def compare(
         "--out",
         str(out),
         "--quiet",
+        "--jobs",  # in this process (a test's stand-in for run_trial reaches no worker)
+        "1",
         *extra,
     ]
 

@@ -443,6 +443,8 @@ def compare_command(inputs: Path, out: Path, *extra: str) -> list[str]:
         "--out",
         str(out),
         "--quiet",
+        "--jobs",  # serial unless extra says otherwise
+        "1",
         *extra,
     ]
 
