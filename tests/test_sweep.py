@@ -306,7 +306,9 @@ def test_parquet_and_csv_hold_the_same_rows(tmp_path, registry):
         assert list(parquet_row) == list(csv_row)
         for key, value in parquet_row.items():
             cell = csv_row[key]
-            if value is None:
+            if key == "contacts":  # every contact record in Parquet, their number in the CSV
+                assert isinstance(value, list) and cell == str(len(value))
+            elif value is None:
                 assert cell == ""
             elif isinstance(value, float):
                 assert math.isclose(float(cell), value, rel_tol=0, abs_tol=0)
