@@ -590,7 +590,7 @@ def test_reordered_axes_are_another_sweep_and_a_new_description_the_same(tmp_pat
         ),
         registry,
     )
-    with pytest.raises(OutputError, match="spec.axes: "):
+    with pytest.raises(OutputError, match="spec.axes differ: this run "):
         run_sweep(swapped, out, registry, jobs=1)  # the order numbers the episodes
 
 
