@@ -45,6 +45,7 @@ def evaluation(context, admissible=None) -> CandidateEvaluation:
 
 
 @pytest.mark.parametrize("selector", SELECTORS, ids=lambda cls: cls.name)
+@pytest.mark.slow
 def test_each_passes_the_conformance_suite(selector):
     outcomes = run_checks(selector())
     assert outcomes and all(outcome.passed for outcome in outcomes), [o for o in outcomes if not o.passed]

@@ -135,6 +135,7 @@ def test_ruff_format_leaves_the_checkout_as_it_is():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
+@pytest.mark.slow
 def test_mypy_strict_passes_on_everything_a_component_may_import(tmp_path):
     result = subprocess.run(
         [
@@ -200,6 +201,7 @@ def test_every_extra_of_pyproject_is_listed_with_what_it_brings():
     ],
     ids=["plugins", "compare"],
 )
+@pytest.mark.slow
 def test_the_core_install_runs_without_any_optional_extra(tmp_path, command):
     """The README's main job and the plugin listing, with every module an optional extra
     brings made unimportable: a module-level import of one (say ``toml``, which only

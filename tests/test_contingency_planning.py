@@ -821,6 +821,7 @@ def test_the_fallback_conformance_check_rejects_a_manoeuvre_that_is_not_its_sequ
         check_selector_falls_back_when_nothing_is_admissible(Liar(fallback="manoeuvre"))
 
 
+@pytest.mark.slow
 def test_the_mppi_contingency_preset_is_enhanced_mppi_with_enhanced_contingencys_additions():
     """enhanced_mppi_contingency = enhanced_mppi + the predictor facts, the contingency
     constraint, the manoeuvre fallback policy and the velocity term of enhanced_contingency,

@@ -617,6 +617,7 @@ def _parametrized_calls(fn: Any) -> list[dict[str, Any]]:
 
 
 @pytest.mark.parametrize("page", DOC_PAGES)
+@pytest.mark.slow
 def test_every_python_block_runs(page, monkeypatch):
     """A page's Python blocks run in order as one script, from the project root, with
     docs/examples importable; the test_* functions they define are then called."""

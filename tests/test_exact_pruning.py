@@ -293,6 +293,7 @@ def test_the_whole_tick_test_covers_every_preset_that_measures_distances():
 
 
 @pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.slow
 def test_whole_ticks_decide_as_without_pruning(preset, registry, monkeypatch):
     """Commands, admissible sets, violation times, obstacle ids and raw costs of whole ticks
     through LocalPlanner.plan, with pruning and with pruning switched off."""

@@ -406,6 +406,7 @@ def test_run_trajectory_is_a_png(ran):
     assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_run_with_gif_also_writes_an_animation(tmp_path):
     short = tmp_path / "short.toml"
     short.write_text(SMALL.replace("time_limit_s = 12.0", "time_limit_s = 2.0"))

@@ -184,6 +184,7 @@ def test_a_resume_refuses_a_foreign_or_repeated_line_naming_it(tmp_path, tamper,
         assert store.finished == {}
 
 
+@pytest.mark.slow
 def test_a_compare_whose_log_holds_another_runs_trial_is_refused_with_status_2(tmp_path, capsys):
     args = [
         "compare",

@@ -703,6 +703,7 @@ def run_case(
 
 @FUZZ_SETTINGS
 @given(case=cases())
+@pytest.mark.slow
 def test_a_generated_scenario_and_composition_run_an_episode_within_the_limits_and_replay_exactly(
     fuzz_registry: navkit.ComponentRegistry, case
 ) -> None:

@@ -220,6 +220,7 @@ def test_a_killed_worker_of_a_comparison_is_replaced_and_the_comparison_complete
 
 
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.slow
 def test_a_signal_stops_the_run_with_one_line_and_the_rerun_finishes_it(tmp_path, signum, status):
     out, fresh = tmp_path / "stopped", tmp_path / "fresh"
     assert main(command(fresh, trials=8)) == 0
