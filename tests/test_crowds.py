@@ -209,8 +209,8 @@ def test_a_missing_extra_is_named_in_one_line(name, module, monkeypatch):
     with pytest.raises(ConfigError) as raised:
         model.start(START, np.random.default_rng(0), radii=np.full(1, 0.2), period_s=0.1, arena=ARENA)
     assert (
-        str(raised.value)
-        == f'motion model {name!r}: needs {module}, the optional extra navkit[crowd]: pip install ".[crowd]" (from the checkout)'
+        str(raised.value) == f"motion model {name!r}: needs {module}, the optional extra navkit[crowd]: "
+        'pip install ".[crowd]" (from the checkout)'
     )
 
 

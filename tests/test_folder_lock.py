@@ -89,7 +89,7 @@ def test_a_lock_left_by_a_process_that_no_longer_runs_is_taken_over_and_said(tmp
 
 def test_the_lock_is_given_back_when_a_store_is_refused_for_another_run(tmp_path):
     RunStore(tmp_path, IDENTITY, ["results.json"]).close()
-    with pytest.raises(OutputError, match="another command"):
+    with pytest.raises(OutputError, match="holds another unfinished run: value differs"):
         RunStore(tmp_path, {"command": "test", "value": 2}, ["results.json"])
     # Refused for a different identity: the lock was released, the same run can resume.
     with RunStore(tmp_path, IDENTITY, ["results.json"]) as store:

@@ -24,7 +24,8 @@ PRESETS = (
     "enhanced_mppi",
     pytest.param("enhanced_mppi_nav2", marks=pytest.mark.slow),  # 56 steps: about 2 s a test
     "enhanced_contingency",
-    str(Path(__file__).with_name("enhanced_contingency_guard_all.toml")),
+    # Every obstacle's reachable disc guarded: 15-65 s a test, the slowest of the fast subset.
+    pytest.param(str(Path(__file__).with_name("enhanced_contingency_guard_all.toml")), marks=pytest.mark.slow),
 )
 LIMITS = navkit.RobotLimits()  # Table 1 of Hahn 2025: v in [0, 1.5] m/s, |omega| <= 1 rad/s
 PERIOD = 0.1
