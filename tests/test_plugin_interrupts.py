@@ -103,7 +103,16 @@ def navkit_command(*argv: str, **kwargs) -> subprocess.CompletedProcess:
 # --- the rule --------------------------------------------------------------------------------
 
 
-def test_only_navkits_handler_tells_a_signal_from_code():
+@pytest.fixture
+def pythons_own_sigint_handler():
+    """SIGINT held by Python's default handler, as in a user's script (a pytest-xdist worker
+    ignores SIGINT, which is a pool worker's case, not a script's)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_only_navkits_handler_tells_a_signal_from_code(pythons_own_sigint_handler):
     raised = KeyboardInterrupt("by code")
     assert is_stop(SignalStop("SIGINT", 130))  # a signal, wherever it is seen
     assert is_stop(raised)  # Python's own handler holds SIGINT: it cannot be told, the user's
@@ -134,7 +143,7 @@ def test_a_signal_stop_is_a_keyboard_interrupt_with_the_signals_exit_status():
     assert (info.value.name, info.value.status) == ("SIGTERM", 128 + 15)
 
 
-def test_in_a_script_of_the_users_a_keyboard_interrupt_stays_the_users(world):
+def test_in_a_script_of_the_users_a_keyboard_interrupt_stays_the_users(world, pythons_own_sigint_handler):
     """navkit used as a library, Python's own handler on SIGINT: the interrupt goes on."""
     registry = navkit.load_plugins().registry
     from navkit.assembly.composition import load_composition
