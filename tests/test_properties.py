@@ -24,9 +24,9 @@ PRESETS = (
     "enhanced_mppi",
     pytest.param("enhanced_mppi_nav2", marks=pytest.mark.slow),  # 56 steps: about 2 s a test
     "enhanced_contingency",
-    # Every obstacle's reachable disc guarded: 15-65 s a test, the slowest of the fast subset.
-    pytest.param(str(Path(__file__).with_name("enhanced_contingency_guard_all.toml")), marks=pytest.mark.slow),
 )
+# Every obstacle's reachable disc guarded: its own test, below (its ticks cost 0.2-0.8 s).
+GUARD_ALL = str(Path(__file__).with_name("enhanced_contingency_guard_all.toml"))
 LIMITS = navkit.RobotLimits()  # Table 1 of Hahn 2025: v in [0, 1.5] m/s, |omega| <= 1 rad/s
 PERIOD = 0.1
 
@@ -69,64 +69,36 @@ def decide(preset: str, registry: navkit.ComponentRegistry, tick: dict) -> navki
     return planner.plan(tick["state"], tick["goal"], navkit.observations(tick["now"], tick["radius"], time_s=PERIOD))
 
 
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_command_lies_in_the_dynamic_window(shared_registry, preset: str, tick: dict) -> None:
-    decision = decide(preset, shared_registry, tick)
+# --- the invariants, each written once ------------------------------------------------------
+
+
+def command_lies_in_the_dynamic_window(decision: navkit.Decision) -> None:
     assert decision.window.contains(*decision.command)
 
 
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_command_respects_the_robots_limits_even_from_a_state_outside_them(
-    shared_registry, preset: str, tick: dict
-) -> None:
-    v, omega = decide(preset, shared_registry, tick).command
+def command_respects_the_robots_limits(decision: navkit.Decision) -> None:
+    v, omega = decision.command
     assert LIMITS.v_min <= v <= LIMITS.v_max and abs(omega) <= LIMITS.omega_max
 
 
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_command_is_never_nan(shared_registry, preset: str, tick: dict) -> None:
-    assert np.isfinite(decide(preset, shared_registry, tick).command).all()
+def command_is_finite(decision: navkit.Decision) -> None:
+    assert np.isfinite(decision.command).all()
 
 
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_same_observations_give_an_identical_command(shared_registry, preset: str, tick: dict) -> None:
-    # Two planners built the same way and fed the same observations: bit-identical output.
-    assert decide(preset, shared_registry, tick).command == decide(preset, shared_registry, tick).command
-
-
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_heading_cost_lies_between_zero_and_pi(shared_registry, preset: str, tick: dict) -> None:
+def heading_cost_lies_between_zero_and_pi(decision: navkit.Decision) -> None:
     # An absolute angle error wrapped to [-pi, pi) has magnitude in [0, pi].
-    heading = decide(preset, shared_registry, tick).explanation.raw("heading")
+    heading = decision.explanation.raw("heading")
     assert ((heading >= 0.0) & (heading <= math.pi)).all()
 
 
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_planner_falls_back_exactly_when_no_candidate_is_admissible(shared_registry, preset: str, tick: dict) -> None:
-    decision = decide(preset, shared_registry, tick)
+def falls_back_exactly_when_no_candidate_is_admissible(decision: navkit.Decision) -> None:
     nothing = not decision.explanation.admissible.any()
     assert (decision.fallback != "") == nothing
-    # Both presets escape (no static geometry here), so they never brake.
+    # Every preset escapes (no static geometry here), so none brakes.
     assert not decision.braking
 
 
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_chosen_candidate_is_admissible_unless_falling_back(shared_registry, preset: str, tick: dict) -> None:
-    decision = decide(preset, shared_registry, tick)
+def chosen_candidate_is_admissible_unless_falling_back(decision: navkit.Decision) -> None:
     e = decision.explanation
     if decision.fallback:
         return
@@ -138,13 +110,50 @@ def test_chosen_candidate_is_admissible_unless_falling_back(shared_registry, pre
         assert np.all(np.asarray(decision.command) <= chosen_from.max(axis=0) + 1e-9)
 
 
+def normalised_costs_lie_in_the_unit_interval_on_admissible_candidates(decision: navkit.Decision) -> None:
+    # min-max normalisation (every preset) maps each term onto [0, 1].
+    e = decision.explanation
+    normalised = e.normalised_costs[:, e.admissible]
+    assert ((normalised >= 0.0) & (normalised <= 1.0)).all()
+
+
+INVARIANTS = (
+    command_lies_in_the_dynamic_window,
+    command_respects_the_robots_limits,
+    command_is_finite,
+    heading_cost_lies_between_zero_and_pi,
+    falls_back_exactly_when_no_candidate_is_admissible,
+    chosen_candidate_is_admissible_unless_falling_back,
+    normalised_costs_lie_in_the_unit_interval_on_admissible_candidates,
+)
+
+
+@pytest.mark.parametrize("invariant", INVARIANTS, ids=lambda f: f.__name__)
 @pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
-def test_normalised_costs_lie_in_the_unit_interval_on_admissible_candidates(
-    shared_registry, preset: str, tick: dict
+def test_every_decision_keeps_the_invariant(shared_registry, preset: str, invariant, tick: dict) -> None:
+    """One invariant of the decision (the functions above), a preset at a time: a failure names both."""
+    invariant(decide(preset, shared_registry, tick))
+
+
+@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
+@SETTINGS
+@given(tick=ticks())
+def test_same_observations_give_an_identical_command(shared_registry, preset: str, tick: dict) -> None:
+    # Two planners built the same way and fed the same observations: bit-identical output.
+    assert decide(preset, shared_registry, tick).command == decide(preset, shared_registry, tick).command
+
+
+@pytest.mark.slow
+@SETTINGS
+@given(tick=ticks())
+def test_the_composition_guarding_every_obstacle_keeps_every_invariant_and_repeats_itself(
+    shared_registry, tick: dict
 ) -> None:
-    # min-max normalisation (both presets) maps each term onto [0, 1].
-    e = decide(preset, shared_registry, tick).explanation
-    normalised = e.normalised_costs[:, e.admissible]
-    assert ((normalised >= 0.0) & (normalised <= 1.0)).all()
+    """Its ticks cost 0.2-0.8 s, so one pair of decisions per example serves every invariant
+    (as many examples as each preset's test gets, at an eighth of the ticks)."""
+    decision = decide(GUARD_ALL, shared_registry, tick)
+    assert decide(GUARD_ALL, shared_registry, tick).command == decision.command
+    for invariant in INVARIANTS:
+        invariant(decision)
