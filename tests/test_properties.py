@@ -23,10 +23,13 @@ PRESETS = (
     "conventional_mppi",
     "enhanced_mppi",
     pytest.param("enhanced_mppi_nav2", marks=pytest.mark.slow),  # 56 steps: about 2 s a test
-    "enhanced_contingency",
 )
-# Every obstacle's reachable disc guarded: its own test, below (its ticks cost 0.2-0.8 s).
-GUARD_ALL = str(Path(__file__).with_name("enhanced_contingency_guard_all.toml"))
+# The contingency presets' ticks cost 0.05-0.8 s: one pair of decisions per example serves
+# every invariant (below). Guarding every obstacle's reachable disc is the slowest.
+CONTINGENCY = (
+    "enhanced_contingency",
+    pytest.param(str(Path(__file__).with_name("enhanced_contingency_guard_all.toml")), marks=pytest.mark.slow),
+)
 LIMITS = navkit.RobotLimits()  # Table 1 of Hahn 2025: v in [0, 1.5] m/s, |omega| <= 1 rad/s
 PERIOD = 0.1
 
@@ -145,15 +148,16 @@ def test_same_observations_give_an_identical_command(shared_registry, preset: st
     assert decide(preset, shared_registry, tick).command == decide(preset, shared_registry, tick).command
 
 
-@pytest.mark.slow
+@pytest.mark.parametrize("preset", CONTINGENCY, ids=lambda p: Path(p).stem)
 @SETTINGS
 @given(tick=ticks())
-def test_the_composition_guarding_every_obstacle_keeps_every_invariant_and_repeats_itself(
-    shared_registry, tick: dict
+def test_a_contingency_preset_keeps_every_invariant_and_repeats_itself(
+    shared_registry, preset: str, tick: dict
 ) -> None:
-    """Its ticks cost 0.2-0.8 s, so one pair of decisions per example serves every invariant
-    (as many examples as each preset's test gets, at an eighth of the ticks)."""
-    decision = decide(GUARD_ALL, shared_registry, tick)
-    assert decide(GUARD_ALL, shared_registry, tick).command == decision.command
+    """Every invariant above, and the identical command of a second planner, on one pair of
+    decisions per example: as many examples as each other preset's test gets, at a quarter
+    of the ticks."""
+    decision = decide(preset, shared_registry, tick)
+    assert decide(preset, shared_registry, tick).command == decision.command
     for invariant in INVARIANTS:
         invariant(decision)
