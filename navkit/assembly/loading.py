@@ -132,7 +132,7 @@ def _register(
                 f"{who}: {caller.name} is marked @navkit.hookimpl but is not a navkit hook"
                 f"{did_you_mean(caller.name, hooks) or ';'} navkit's hooks: {', '.join(hooks)}"
             )
-    unmarked = unmarked_hook_functions(pm, plugin)
+    unmarked = unmarked_hook_functions(pm, plugin, hooks)
     # With other hooks marked, a register_* helper of the plugin's own may stay unmarked;
     # a function named exactly for a hook may not.
     forgotten = unmarked if not callers else [fn for fn in unmarked if fn in hooks]
@@ -158,10 +158,11 @@ def hook_names(pm: pluggy.PluginManager) -> list[str]:
     return sorted(name for name in dir(hookspecs) if pm.parse_hookspec_opts(hookspecs, name) is not None)
 
 
-def unmarked_hook_functions(pm: pluggy.PluginManager, plugin: object) -> list[str]:
-    """The names of ``plugin``'s functions that look like hooks (``register_*``, or a hook's
-    name) but carry no ``@navkit.hookimpl`` marker: pluggy passes over them in silence."""
-    known = set(hook_names(pm))
+def unmarked_hook_functions(pm: pluggy.PluginManager, plugin: object, hooks: list[str]) -> list[str]:
+    """The names of ``plugin``'s functions that look like hooks (``register_*``, or one of
+    ``hooks``, :func:`hook_names`) but carry no ``@navkit.hookimpl`` marker: pluggy passes
+    over them in silence."""
+    known = set(hooks)
     found = []
     for attribute in dir(plugin):
         if not (attribute.startswith("register_") or attribute in known):

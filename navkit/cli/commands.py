@@ -307,19 +307,37 @@ def _run_folder(args: argparse.Namespace, scenario: Any, planner: Any, seed: int
     (as a comparison's identity, with its one planner and seed), so that another episode
     never replaces this one's files."""
 
-    identity = {
-        "command": "run",
+    identity = _run_identity(
+        "run",
+        args,
+        plugins.registry,
+        scenario,
+        [planner.composition],
+        planner=args.planner,
+        planner_sha256=composition_digest(args.planner),
+        seed=seed,
+    )
+    return default_run_folder("run", _stem(args.scenario), identity)
+
+
+def _run_identity(
+    command: str, args: argparse.Namespace, registry: Any, scenario: Any, compositions: list[Any], **own: Any
+) -> dict[str, Any]:
+    """What makes two runs of ``command`` the same: the arguments that change results
+    (``own``: the command's, between the scenario and the sensors), the content of every
+    file they name (presets and shipped scenarios resolved to theirs), of every file their
+    components read (recordings) and the code of the plugins that provide them."""
+
+    return {
+        "command": command,
         "navkit": navkit.__version__,
         "scenario": args.scenario,
-        "scenario_sha256": file_digest(resolve_scenario_source(args.scenario, plugins.registry)),
-        "planner": args.planner,
-        "planner_sha256": composition_digest(args.planner),
-        "seed": seed,
+        "scenario_sha256": file_digest(resolve_scenario_source(args.scenario, registry)),
+        **own,
         "sensors": list(args.sensor or []),
         "external_plugins": not args.no_external_plugins,
-        **run_inputs([scenario], [planner.composition], plugins.registry),
+        **run_inputs([scenario], compositions, registry),
     }
-    return default_run_folder("run", _stem(args.scenario), identity)
 
 
 def _run_and_write(
@@ -395,22 +413,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
     scenario, planners = check_comparison(args.scenario, args.planners, registry, args.sensor)
     args.figure_trials = figure_trials(args.figure_trials, args.trials)
     base_seed(scenario, args.seed, args.trials)  # every trial's seed within what every output stores
-    # What makes two runs the same: the arguments that change results, the content of
-    # every file they name (presets and shipped scenarios resolved to theirs), of every
-    # file their components read (recordings) and the code of the plugins that provide them.
-    identity = {
-        "command": "compare",
-        "navkit": navkit.__version__,
-        "scenario": args.scenario,
-        "scenario_sha256": file_digest(resolve_scenario_source(args.scenario, registry)),
-        "planners": list(args.planners),
-        "planners_sha256": [composition_digest(p) for p in args.planners],
-        "trials": args.trials,
-        "seed": args.seed,
-        "sensors": list(args.sensor or []),
-        "external_plugins": not args.no_external_plugins,
-        **run_inputs([scenario], [p.composition for p in planners], registry),
-    }
+    identity = _run_identity(
+        "compare",
+        args,
+        registry,
+        scenario,
+        [p.composition for p in planners],
+        planners=list(args.planners),
+        planners_sha256=[composition_digest(p) for p in args.planners],
+        trials=args.trials,
+        seed=args.seed,
+    )
     run = run_digest(identity)
     out = Path(args.out) if args.out is not None else default_run_folder("compare", _stem(args.scenario), identity)
 
