@@ -252,6 +252,44 @@ def test_the_least_swept_distance_and_its_row_do_not_depend_on_which_approaches_
     assert np.array_equal(np.argmin(least, axis=2), np.argmin(every, axis=2))
 
 
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    seed=st.integers(0, 999),
+    k=st.integers(1, 30),
+    h=st.integers(1, 8),
+    n=st.integers(1, 30),
+    exact_below_m=st.sampled_from([0.0, 0.3, 1.0, 5.0]),
+    contiguous=st.booleans(),
+)
+def test_every_approach_computed_at_once_has_the_bits_of_each_computed_alone(
+    seed, k, h, n, exact_below_m, contiguous, monkeypatch
+):
+    # sweep_block computes the exact approaches of a block all at once (obstacle-major)
+    # where most of its steps need one, one by one where few do: the same operations on the
+    # same values, so the same bits, whichever layout the sampled distances have.
+    rng = np.random.default_rng(seed)
+    here = rng.uniform(-1, 1, 2)
+    robot = here + np.cumsum(rng.uniform(-0.4, 0.4, (k, h, 2)), axis=1)
+    trajectories = np.concatenate([robot, rng.uniform(-3, 3, (k, h, 1))], axis=2)
+    now = here + rng.uniform(-2, 2, (n, 2))
+    path = now[:, None, :] + np.cumsum(rng.uniform(-0.3, 0.3, (n, h, 2)), axis=1)
+    contact = rng.uniform(0.2, 0.6, n)
+    sampled = centre_distance(trajectories, path[:, None, :, 0], path[:, None, :, 1]) - contact
+    if contiguous:
+        sampled = np.ascontiguousarray(sampled)
+    half_step = 0.5 * 0.4 * np.sqrt(2) + 0.5 * 0.3 * np.sqrt(2)
+    results = []
+    for dense_from in (0.0, 2.0):  # every block at once; every block one by one
+        monkeypatch.setattr(navkit.kernels, "DENSE_APPROACHES_FROM", dense_from)
+        results.append(sweep_block(sampled, trajectories, here, now, path, contact, half_step, exact_below_m))
+    at_once, alone = results
+    assert at_once.view(np.int64).tolist() == alone.view(np.int64).tolist()
+    ends = np.minimum(
+        np.concatenate([np.broadcast_to(np.hypot(*(here - now).T) - contact, (k, 1, n)), sampled[:, :-1]], 1), sampled
+    )
+    assert (at_once <= ends + 1e-12).all()  # never farther than the nearer end (but for rounding)
+
+
 def test_approaches_that_cannot_be_the_least_are_not_computed():
     # 400 obstacles within 4 m of the robot (6 a square metre): at each step tens of them
     # pass within a metre, where every approach is computed exactly, and several come

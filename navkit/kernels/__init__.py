@@ -41,6 +41,11 @@ KERNELS = ("numpy", "numba")
 #: the bound costs more than it saves; the results are the same either way).
 LEAST_ONLY_FROM_APPROACHES_PER_STEP = 1
 
+#: :func:`sweep_block` computes every step's exact approach, and keeps those it needs, where
+#: more than this fraction of a block's steps need one (the contingency checks' margins of
+#: several metres); below, it computes only those, one by one. The same bits either way.
+DENSE_APPROACHES_FROM = 0.25
+
 #: Rounding margin [m] of exact pruning (:func:`may_be_least`): far above float64
 #: rounding at any arena size, far below any distance that matters.
 PRUNE_SLACK_M = 1e-6
@@ -134,8 +139,24 @@ def sweep_block(
             upper = upper - term
             lower = lower - term
         exact &= may_be_least(lower, upper.min(axis=2, keepdims=True))
-    kk, hh, nn = _nonzero(exact)
-    if kk.size:
+    approaches = np.count_nonzero(exact)
+    if approaches > DENSE_APPROACHES_FROM * exact.size:
+        # Most steps need their approach: computing every step's, obstacle-major (N, b, H),
+        # and keeping those needed is several times faster than gathering and scattering
+        # them one by one; each is the same operations on the same values, so the same bits.
+        robot = np.moveaxis(trajectories[:, :, :2], 2, 0)  # (2, b, H)
+        robot_start = np.concatenate([np.broadcast_to(here[:, None, None], (2, b, 1)), robot[:, :, :-1]], axis=2)
+        obstacle = np.moveaxis(obstacle_path, 2, 0)[:, :, None, :]  # (2, N, 1, H)
+        obstacle_start = np.concatenate([obstacle_now.T[:, :, None, None], obstacle[..., :-1]], axis=3)
+        a = robot_start[:, None] - obstacle_start  # (2, N, b, H)
+        d = (robot[:, None] - obstacle) - a
+        a0, a1, d0, d1 = a[0], a[1], d[0], d[1]
+        length2 = d0 * d0 + d1 * d1
+        s = np.clip(-(a0 * d0 + a1 * d1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+        approach = np.hypot(a0 + s * d0, a1 + s * d1) - contact[:, None, None]
+        np.copyto(lesser, np.moveaxis(approach, 0, 2), where=exact)
+    elif approaches:
+        kk, hh, nn = _nonzero(exact)
         robot_end = trajectories[kk, hh, :2]
         robot_start = np.where((hh > 0)[:, None], trajectories[kk, np.maximum(hh - 1, 0), :2], here)
         obstacle_end = obstacle_path[nn, hh]
