@@ -3,7 +3,11 @@ property tests are derandomized (see below)."""
 
 from __future__ import annotations
 
+import fcntl
 import os
+import shutil
+from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
@@ -24,27 +28,11 @@ settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("NAVKIT_HYPOTHESIS_PROFILE", "deterministic"))
 
 
-#: A small, quick world for tests that run whole commands: a 6 m room, the robot from (1, 1)
-#: to (5, 5), two obstacles walking at 0.4 m/s and turning every second, 5 s at 0.1 s.
-SHORT_ROOM = """
-name = "short_room"
-seed = 0
-control_period_s = 0.1
-time_limit_s = 5.0
-[arena]
-x = [0.0, 6.0]
-y = [0.0, 6.0]
-[robot]
-start = [1.0, 1.0]
-goal = [5.0, 5.0]
-v_max = 1.0
-[[obstacles]]
-count = 2
-radius_m = 0.15
-spawn = { x = [2.0, 4.0], y = [2.0, 4.0] }
-min_start_gap_m = 0.5
-motion = { name = "random_heading", speed_m_s = 0.4, heading_period_s = 1.0 }
-"""
+#: A small, quick world for tests that run whole commands (tests/short_room.toml): a 6 m room,
+#: the robot from (1, 1) to (5, 5), two obstacles walking at 0.4 m/s and turning every second,
+#: 5 s at 0.1 s.
+SHORT_ROOM_FILE = Path(__file__).parent / "short_room.toml"
+SHORT_ROOM = SHORT_ROOM_FILE.read_text()
 
 
 @pytest.fixture
@@ -81,3 +69,22 @@ def require_extra(module: str, extra: str):
             f"this test needs {module}, the optional extra navkit[{extra}]: "
             f'pip install ".[{extra}]" (from the checkout)'
         )
+
+
+def build_once(tmp_path_factory: pytest.TempPathFactory, name: str, build: Callable[[Path], None]) -> Path:
+    """A folder ``build`` fills once per test session, however many pytest-xdist workers ask
+    for it: the first to take the lock builds, the others wait and read the same folder (the
+    pattern of pytest-xdist's "making session-scoped fixtures execute only once"). For
+    reference runs that several tests compare against; a test must not change the folder."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER") is not None:
+        root = root.parent  # the session's folder, above every worker's own
+    folder, built = root / f"shared-{name}", root / f"shared-{name}.built"
+    with open(root / f"shared-{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not built.exists():
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir()
+            build(folder)
+            built.touch()
+    return folder

@@ -5,6 +5,8 @@ with one line and exit 130 or 143, and a parent killed outright leaves no worker
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import signal
@@ -16,12 +18,13 @@ from pathlib import Path
 import pytest
 
 import navkit.experiments.compare as experiments
+from conftest import SHORT_ROOM_FILE, build_once
 from navkit.cli.main import main
 from navkit.experiments import pool
 from navkit.experiments.runstore import TRIALS, check_output_folder
 from navkit.io.atomic import OutputError
 
-SCENARIO = "case_ii"
+SCENARIO = str(SHORT_ROOM_FILE)  # 50 ticks an episode: what is tested is the folder, not the episodes
 PLANNERS = ["conventional", "enhanced"]
 
 
@@ -51,6 +54,23 @@ def results(out: Path) -> dict:
 
 def state(out: Path) -> str:
     return json.loads((out / "run.json").read_text())["state"]
+
+
+@pytest.fixture
+def uninterrupted(tmp_path_factory):
+    """``uninterrupted(n)``: the folder of ``command(trials=n)`` run without interruption,
+    once per session for every test that compares a stopped and resumed run with it (read
+    it, never write it). Call it before changing anything the run uses (a monkeypatched
+    trial or disk)."""
+
+    def of(trials: int) -> Path:
+        def build(folder: Path) -> None:
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()) as err:
+                assert main(command(folder / "out", trials=trials)) == 0, err.getvalue()
+
+        return build_once(tmp_path_factory, f"run-folders-{trials}-trials", build) / "out"
+
+    return of
 
 
 def one_line_error(capsys, argv) -> str:
@@ -112,9 +132,8 @@ def test_a_folder_with_outputs_but_no_run_record_is_not_mixed_into(tmp_path, cap
     assert (out / "notes.txt").read_text() == "mine"  # only files a run writes are removed
 
 
-def test_the_same_command_resumes_without_rerunning_or_duplicating(tmp_path, capsys, monkeypatch):
-    out, fresh = tmp_path / "interrupted", tmp_path / "fresh"
-    assert main(command(fresh, trials=4)) == 0
+def test_the_same_command_resumes_without_rerunning_or_duplicating(tmp_path, capsys, monkeypatch, uninterrupted):
+    out, fresh = tmp_path / "interrupted", uninterrupted(4)
 
     calls = []
     real = experiments.run_trial
@@ -146,9 +165,8 @@ def test_the_same_command_resumes_without_rerunning_or_duplicating(tmp_path, cap
     assert calls == [] and results(out) == results(fresh)
 
 
-def test_a_trial_cut_short_while_being_written_runs_again(tmp_path, monkeypatch):
-    out, fresh = tmp_path / "cut", tmp_path / "fresh"
-    assert main(command(fresh, trials=3)) == 0
+def test_a_trial_cut_short_while_being_written_runs_again(tmp_path, monkeypatch, uninterrupted):
+    out, fresh = tmp_path / "cut", uninterrupted(3)
     assert main(command(out, trials=3)) == 0
     log = (out / TRIALS).read_text().splitlines()
     (out / "run.json").write_text((out / "run.json").read_text().replace('"complete"', '"running"'))
@@ -162,6 +180,11 @@ def test_a_trial_cut_short_while_being_written_runs_again(tmp_path, monkeypatch)
 
 
 # --- signals and orphans (real processes) ----------------------------------------------------
+
+
+#: Trials of the runs stopped while they run: with 2 workers, about 2 s of trials are left
+#: after the first are saved, so a signal or a kill lands with trials still to run.
+STOPPED_TRIALS = 16
 
 
 def _start(out: Path, trials: int, jobs: int) -> subprocess.Popen:
@@ -203,12 +226,11 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.slow
-def test_a_killed_worker_of_a_comparison_is_replaced_and_the_comparison_completes(tmp_path):
+def test_a_killed_worker_of_a_comparison_is_replaced_and_the_comparison_completes(tmp_path, uninterrupted):
     # Before: the comparison ended with a BrokenProcessPool traceback, as a sweep did before
     # its pool was restarted; now both restart it through the same rule.
-    out, fresh = tmp_path / "killed", tmp_path / "fresh"
-    assert main(command(fresh, trials=8)) == 0
-    process = _start(out, trials=8, jobs=2)
+    out, fresh = tmp_path / "killed", uninterrupted(STOPPED_TRIALS)
+    process = _start(out, trials=STOPPED_TRIALS, jobs=2)
     _wait_for_trials(out, 1, process)
     workers = [w for w in _children(process.pid) if b"resource_tracker" not in Path(f"/proc/{w}/cmdline").read_bytes()]
     assert workers, "no worker process found"
@@ -218,15 +240,14 @@ def test_a_killed_worker_of_a_comparison_is_replaced_and_the_comparison_complete
     assert "a worker process ended without a result (killed, or out of memory?); restarting the pool for the" in err
     assert "trials left (1 of 2 restarts)" in err and "Traceback" not in err
     assert results(out) == results(fresh)  # no trial lost, none twice
-    assert len((out / TRIALS).read_text().splitlines()) == 8
+    assert len((out / TRIALS).read_text().splitlines()) == STOPPED_TRIALS
 
 
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 @pytest.mark.slow
-def test_a_signal_stops_the_run_with_one_line_and_the_rerun_finishes_it(tmp_path, signum, status):
-    out, fresh = tmp_path / "stopped", tmp_path / "fresh"
-    assert main(command(fresh, trials=8)) == 0
-    process = _start(out, trials=8, jobs=2)
+def test_a_signal_stops_the_run_with_one_line_and_the_rerun_finishes_it(tmp_path, uninterrupted, signum, status):
+    out, fresh = tmp_path / "stopped", uninterrupted(STOPPED_TRIALS)
+    process = _start(out, trials=STOPPED_TRIALS, jobs=2)
     _wait_for_trials(out, 2, process)
     workers = _children(process.pid)
     process.send_signal(signum)
@@ -240,17 +261,17 @@ def test_a_signal_stops_the_run_with_one_line_and_the_rerun_finishes_it(tmp_path
         except ValueError:
             pass
     assert err.count("\n") == 1 and "Traceback" not in err, err
-    assert f"{saved} of 8 trials saved in {out}; run the same command again to resume" in err
-    assert 2 <= saved < 8 and state(out) == "running"
+    assert f"{saved} of {STOPPED_TRIALS} trials saved in {out}; run the same command again to resume" in err
+    assert 2 <= saved < STOPPED_TRIALS and state(out) == "running"
     deadline = time.monotonic() + 10
     while any(_alive(w) for w in workers) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(_alive(w) for w in workers)
-    rerun = _start(out, trials=8, jobs=2)
+    rerun = _start(out, trials=STOPPED_TRIALS, jobs=2)
     _, err = rerun.communicate(timeout=300)
     assert rerun.returncode == 0, err
-    assert f"{saved} of 8 trials already saved" in err
-    assert results(out) == results(fresh)  # identical to the uninterrupted run
+    assert f"{saved} of {STOPPED_TRIALS} trials already saved" in err
+    assert results(out) == results(fresh)
 
 
 def test_killing_the_parent_leaves_no_worker_behind(tmp_path):
@@ -288,9 +309,8 @@ def test_an_error_inside_a_trial_names_the_trial_the_seed_and_the_planner(tmp_pa
     )
 
 
-def test_a_line_that_is_not_a_trial_is_dropped_not_fatal(tmp_path):
-    out, fresh = tmp_path / "odd", tmp_path / "fresh"
-    assert main(command(fresh, trials=2)) == 0
+def test_a_line_that_is_not_a_trial_is_dropped_not_fatal(tmp_path, uninterrupted):
+    out, fresh = tmp_path / "odd", uninterrupted(2)
     assert main(command(out, trials=2)) == 0
     log = (out / TRIALS).read_text().splitlines()
     (out / "run.json").write_text((out / "run.json").read_text().replace('"complete"', '"running"'))
@@ -371,10 +391,10 @@ def _disk_full_at(monkeypatch, name: str, succeeding: int = 0) -> None:
     monkeypatch.setattr(navkit.experiments.runstore.os, "fsync", fsync)
 
 
-def test_a_full_disk_while_saving_a_trial_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeypatch):
-    out, fresh = tmp_path / "full", tmp_path / "fresh"
-    assert main(command(fresh, trials=3)) == 0
-    capsys.readouterr()
+def test_a_full_disk_while_saving_a_trial_is_one_line_and_the_rerun_resumes(
+    tmp_path, capsys, monkeypatch, uninterrupted
+):
+    out, fresh = tmp_path / "full", uninterrupted(3)
     _disk_full_at(monkeypatch, TRIALS, succeeding=1)  # trial 1's line is saved, trial 2's is not
     err = one_line_error(capsys, command(out, trials=3))
     assert f"cannot write {out / TRIALS}: No space left on device; 1 of 3 trials saved in {out}" in err
@@ -387,10 +407,8 @@ def test_a_full_disk_while_saving_a_trial_is_one_line_and_the_rerun_resumes(tmp_
     assert results(out) == results(fresh)
 
 
-def test_a_full_disk_while_writing_the_results_keeps_every_trial(tmp_path, capsys, monkeypatch):
-    out, fresh = tmp_path / "full", tmp_path / "fresh"
-    assert main(command(fresh, trials=2)) == 0
-    capsys.readouterr()
+def test_a_full_disk_while_writing_the_results_keeps_every_trial(tmp_path, capsys, monkeypatch, uninterrupted):
+    out, fresh = tmp_path / "full", uninterrupted(2)
     _disk_full_at(monkeypatch, "results.json")  # after both trials are saved
     err = one_line_error(capsys, command(out, trials=2))
     assert f"cannot write {out / 'results.json'}: No space left on device; 2 of 2 trials saved" in err
@@ -403,15 +421,14 @@ def test_a_full_disk_while_writing_the_results_keeps_every_trial(tmp_path, capsy
 
 
 @pytest.mark.slow
-def test_a_file_size_limit_hit_mid_line_leaves_whole_lines_only(tmp_path):
+def test_a_file_size_limit_hit_mid_line_leaves_whole_lines_only(tmp_path, uninterrupted):
     """The kernel refuses the write itself (RLIMIT_FSIZE: EFBIG after part of the line, as a
     full disk refuses it with ENOSPC): the part written is cut back, and nothing of the line
     is flushed after the cut. The limit lets trial 1's line through and stops trial 2's
     halfway (the lines' lengths are taken from an unlimited run of the same command)."""
     import resource
 
-    fresh, out = tmp_path / "fresh", tmp_path / "limited"
-    assert main(command(fresh, trials=3)) == 0
+    fresh, out = uninterrupted(3), tmp_path / "limited"
     first, second = (len(line) for line in (fresh / TRIALS).read_bytes().splitlines(keepends=True)[:2])
     size = first + second // 2
     assert (fresh / "run.json").stat().st_size < size  # run.json itself fits

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 import navkit
-from conftest import require_extra
+from conftest import SHORT_ROOM, require_extra
 from navkit.assembly.composition import composition_from_table
 from navkit.cli.main import main
 from navkit.errors import ConfigError
@@ -40,9 +40,12 @@ def write_spec(
     trials: int = 3,
     extra: str = "",
     name: str = "spec",
+    scenario: str = SMALL_SCENARIO,
 ) -> Path:
+    """A sweep spec ``name``.toml in ``folder`` over ``axes``, with the scenario ``scenario``
+    (TOML text) beside it as small.toml."""
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "small.toml").write_text(SMALL_SCENARIO)
+    (folder / "small.toml").write_text(scenario)
     path = folder / f"{name}.toml"
     path.write_text(
         f'scenario = "small.toml"\nplanners = {planners}\n{extra}\n'
@@ -279,7 +282,9 @@ def test_rows_are_the_episodes_metrics_and_trials_are_paired_by_motion(tmp_path,
 @pytest.mark.slow
 def test_the_local_pool_and_a_dask_local_cluster_give_the_rows_of_one_process(tmp_path, registry):
     require_extra("distributed", "dask")
-    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.2, 0.8]', trials=3), registry)
+    spec = load_sweep_spec(
+        write_spec(tmp_path, '"cost_terms.heading.weight" = [0.2, 0.8]', trials=3, scenario=SHORT_ROOM), registry
+    )
     inline = run_sweep(spec, tmp_path / "inline", registry, jobs=1)
     pool = run_sweep(spec, tmp_path / "pool", registry, jobs=2)
     dask = run_sweep(spec, tmp_path / "dask", registry, jobs=2, scheduler="local")

@@ -17,7 +17,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from test_sweep import rows_without_timing, write_spec
 
-from conftest import require_extra
+from conftest import SHORT_ROOM, require_extra
 from navkit.experiments import pool
 from navkit.experiments.sweep import run as sweep_run
 from navkit.experiments.sweep.run import run_sweep
@@ -114,7 +114,9 @@ def test_a_client_of_the_callers_cluster_gives_the_rows_and_tables_of_one_proces
     tmp_path, registry, monkeypatch
 ):
     distributed = require_extra("distributed", "dask")
-    spec = load_sweep_spec(write_spec(tmp_path, '"cost_terms.heading.weight" = [0.2, 0.8]', trials=3), registry)
+    spec = load_sweep_spec(
+        write_spec(tmp_path, '"cost_terms.heading.weight" = [0.2, 0.8]', trials=3, scenario=SHORT_ROOM), registry
+    )
     episodes = 3 * 3 * 2  # base point and two values, three trials, two planners
     sizes_asked: list[tuple[int, int]] = []
 
@@ -166,7 +168,10 @@ def test_a_sweep_stopped_inside_a_group_resumes_with_no_episode_lost_or_saved_tw
     monkeypatch.setattr(sweep_run, "task_sizes", lambda unit_s, units, workers: pool.task_sizes(0.0, units, workers))
     axes = '"cost_terms.heading.weight" = [0.2, 0.4, 0.6, 0.8]'
     spec = load_sweep_spec(
-        write_spec(tmp_path, axes, planners='["enhanced"]', trials=6, extra="include_base = false"), registry
+        write_spec(
+            tmp_path, axes, planners='["enhanced"]', trials=6, extra="include_base = false", scenario=SHORT_ROOM
+        ),
+        registry,
     )
     episodes = 4 * 6
     run_sweep(spec, tmp_path / "inline", registry, jobs=1)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,18 +16,20 @@ from pathlib import Path
 import pytest
 from test_sweep import write_spec
 
-from conftest import require_extra
+from conftest import SHORT_ROOM, build_once, require_extra
 from navkit.experiments.sweep.report import read_sweep_folder
 
 pytestmark = pytest.mark.slow
 
 AXES = '"cost_terms.heading.weight" = [0.2, 0.4, 0.6, 0.8]'
-TRIALS = 8
-EPISODES = 4 * TRIALS  # one planner, no base point
+TRIALS = 12
+EPISODES = 4 * TRIALS  # one planner, no base point: with 50 ticks an episode, 3 to 6 s of episodes
 
 
 def spec_in(folder: Path) -> Path:
-    return write_spec(folder, AXES, planners='["enhanced"]', trials=TRIALS, extra="include_base = false")
+    return write_spec(
+        folder, AXES, planners='["enhanced"]', trials=TRIALS, extra="include_base = false", scenario=SHORT_ROOM
+    )
 
 
 def sweep_command(spec: Path, out: Path, *extra: str) -> list[str]:
@@ -64,13 +67,22 @@ def final_rows(out: Path) -> list[dict]:
     return [{k: v for k, v in r.items() if k != "_timing"} for r in rows]
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory) -> list[dict]:
-    """The rows of the same sweep, never interrupted."""
-    folder = tmp_path_factory.mktemp("reference")
+def _sweep_once(folder: Path) -> None:
     done = subprocess.run(sweep_command(spec_in(folder), folder / "out", "--jobs", "1"), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    rows = final_rows(folder / "out")
+
+
+@pytest.fixture
+def reference_folder(tmp_path_factory) -> Path:
+    """The folder of the same sweep, never interrupted: its spec and its ``out``, run once a
+    session for every test here (read it, never write it)."""
+    return build_once(tmp_path_factory, "sweep-resume-reference", _sweep_once)
+
+
+@pytest.fixture
+def reference(reference_folder) -> list[dict]:
+    """The rows of the same sweep, never interrupted."""
+    rows = final_rows(reference_folder / "out")
     assert [r["episode"] for r in rows] == list(range(EPISODES))
     return rows
 
@@ -159,14 +171,14 @@ def test_a_lost_dask_worker_is_replaced_and_the_sweep_completes(tmp_path, refere
     assert final_rows(out) == reference
 
 
-def test_a_changed_spec_in_the_same_folder_is_refused(tmp_path):
-    spec, out = spec_in(tmp_path), tmp_path / "out"
-    first = subprocess.run(sweep_command(spec, out, "--jobs", "1"), capture_output=True, text=True)
-    assert first.returncode == 0, first.stderr
+def test_a_changed_spec_in_the_same_folder_is_refused(tmp_path, reference_folder):
+    shutil.copytree(reference_folder, tmp_path, dirs_exist_ok=True)  # a complete sweep of the spec
+    spec, out = tmp_path / "spec.toml", tmp_path / "out"
+    assert json.loads((out / "run.json").read_text())["state"] == "complete"
     spec.write_text(spec.read_text().replace(f"count = {TRIALS}", f"count = {TRIALS + 1}"))
     again = subprocess.run(sweep_command(spec, out, "--jobs", "1"), capture_output=True, text=True)
     assert again.returncode == 2
     line = again.stderr.strip()
     assert line.startswith(f"navkit: error: --out {out} holds another complete run: spec.trials differs: this run {{")
-    assert "count: 9}, the folder's {" in line and line.count("count: 8}") == 1
+    assert f"count: {TRIALS + 1}}}, the folder's {{" in line and line.count(f"count: {TRIALS}}}") == 1
     assert line.endswith("give another --out, or --overwrite to replace it") and "\n" not in line
