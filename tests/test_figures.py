@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.text import Annotation, Text
 from PIL import Image
 
+from conftest import SHORT_ROOM_FILE
 from navkit.cli.main import main
 from navkit.experiments.figure_style import DPI, paper_style
 from navkit.experiments.figures import (
@@ -537,7 +538,7 @@ def test_summary_png_draws_the_base_unlike_any_planner(tmp_path):
 def _compare(out, *extra):
     return [
         "compare",
-        "case_ii",
+        str(SHORT_ROOM_FILE),  # what is tested is which figures are drawn and their size
         "--planners",
         "conventional",
         "enhanced",
