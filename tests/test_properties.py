@@ -24,8 +24,8 @@ PRESETS = (
     "enhanced_mppi",
     pytest.param("enhanced_mppi_nav2", marks=pytest.mark.slow),  # 56 steps: about 2 s a test
 )
-# The contingency presets' ticks cost 0.05-0.8 s: one pair of decisions per example serves
-# every invariant (below). Guarding every obstacle's reachable disc is the slowest.
+# The contingency presets' ticks cost 0.05-0.5 s; guarding every obstacle's reachable disc
+# is the slowest.
 CONTINGENCY = (
     "enhanced_contingency",
     pytest.param(str(Path(__file__).with_name("enhanced_contingency_guard_all.toml")), marks=pytest.mark.slow),
@@ -131,33 +131,23 @@ INVARIANTS = (
 )
 
 
-@pytest.mark.parametrize("invariant", INVARIANTS, ids=lambda f: f.__name__)
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_every_decision_keeps_the_invariant(shared_registry, preset: str, invariant, tick: dict) -> None:
-    """One invariant of the decision (the functions above), a preset at a time: a failure names both."""
-    invariant(decide(preset, shared_registry, tick))
-
-
-@pytest.mark.parametrize("preset", PRESETS, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_same_observations_give_an_identical_command(shared_registry, preset: str, tick: dict) -> None:
-    # Two planners built the same way and fed the same observations: bit-identical output.
-    assert decide(preset, shared_registry, tick).command == decide(preset, shared_registry, tick).command
-
-
-@pytest.mark.parametrize("preset", CONTINGENCY, ids=lambda p: Path(p).stem)
-@SETTINGS
-@given(tick=ticks())
-def test_a_contingency_preset_keeps_every_invariant_and_repeats_itself(
-    shared_registry, preset: str, tick: dict
-) -> None:
-    """Every invariant above, and the identical command of a second planner, on one pair of
-    decisions per example: as many examples as each other preset's test gets, at a quarter
-    of the ticks."""
-    decision = decide(preset, shared_registry, tick)
-    assert decide(preset, shared_registry, tick).command == decision.command
+def keeps_every_invariant(decision: navkit.Decision) -> None:
+    """Every invariant above on ``decision``; a failure names the invariant it broke."""
     for invariant in INVARIANTS:
-        invariant(decision)
+        try:
+            invariant(decision)
+        except AssertionError as broken:
+            raise AssertionError(f"{invariant.__name__}: {broken}") from broken
+
+
+@pytest.mark.parametrize("preset", PRESETS + CONTINGENCY, ids=lambda p: Path(p).stem)
+@SETTINGS
+@given(tick=ticks())
+def test_every_decision_keeps_every_invariant_and_repeats_itself(shared_registry, preset: str, tick: dict) -> None:
+    """Every invariant above, and the bit-identical command of a second planner built the
+    same way and fed the same observations, on one pair of decisions per example: each
+    invariant gets its 80 examples, as it did in a test of its own, at a fraction of the
+    ticks (one test per invariant decided each example again for every invariant)."""
+    decision = decide(preset, shared_registry, tick)
+    assert decide(preset, shared_registry, tick).command == decision.command, "a second planner decided otherwise"
+    keeps_every_invariant(decision)
