@@ -28,7 +28,8 @@ from navkit.sim.scenario import load_scenario
 
 PRESETS = Path(navkit.__file__).parent / "assembly" / "presets"
 
-#: A small, quick world: 4 obstacles turning every second in an 8 m room; about 0.1 s a run.
+#: A small, quick world (tests/small_crossing.toml): 4 obstacles turning every second in an 8 m
+#: room; about 0.3 s an episode under the suite's full checks.
 SMALL_SCENARIO = (Path(__file__).parent / "small_crossing.toml").read_text()
 
 
