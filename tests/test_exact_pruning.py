@@ -208,6 +208,45 @@ def test_a_prediction_that_moves_by_one_ulp_is_measured_on_its_own():
         assert nearest is not context.nearest_obstacle(**{**setting, "positions": "current"})[0], setting
 
 
+def random_steps(
+    rng: np.random.Generator,
+    k: int,
+    h: int,
+    n: int,
+    *,
+    spread: float,
+    robot_step: float,
+    obstacle_step: float,
+    twins: bool = False,
+) -> tuple:
+    """sweep_block's arguments for random rollouts (k, h) from a robot near the origin and
+    n obstacle paths within ``spread`` [m] of it, each step a random one of up to
+    ``robot_step`` and ``obstacle_step`` [m] (long steps cross, and come nearer between
+    their ends than at either); ``twins``: obstacle 1 is obstacle 0 again, for ties.
+    Returns (sampled, trajectories, here, now, path, contact, half_step)."""
+    here = rng.uniform(-1, 1, 2)
+    robot = here + np.cumsum(rng.uniform(-robot_step, robot_step, (k, h, 2)) / np.sqrt(2), axis=1)
+    trajectories = np.concatenate([robot, np.zeros((k, h, 1))], axis=2)
+    now = here + rng.uniform(-spread, spread, (n, 2))
+    path = now[:, None, :] + np.cumsum(rng.uniform(-obstacle_step, obstacle_step, (n, h, 2)) / np.sqrt(2), axis=1)
+    contact = rng.uniform(0.2, 0.6, n)
+    if twins and n > 1:
+        now[1], path[1], contact[1] = now[0], path[0], contact[0]
+    steps = np.diff(np.concatenate([here[None, None, :].repeat(k, 0), robot], axis=1), axis=1)
+    obstacle_steps = np.diff(np.concatenate([now[:, None, :], path], axis=1), axis=1)
+    half_step = 0.5 * (np.hypot(*np.moveaxis(steps, -1, 0)).max() + np.hypot(*np.moveaxis(obstacle_steps, -1, 0)).max())
+    sampled = centre_distance(trajectories, path[:, None, :, 0], path[:, None, :, 1]) - contact
+    return sampled, trajectories, here, now, path, contact, half_step
+
+
+def lesser_ends(sampled: np.ndarray, here: np.ndarray, now: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """(K, H, N) the lesser surface distance of each step's two ends: the start (the robot
+    ``here`` and the obstacles ``now``) or the step before, and its own (``sampled``)."""
+    start = np.hypot(*(here - now).T) - contact
+    k, _, n = sampled.shape
+    return np.minimum(np.concatenate([np.broadcast_to(start, (k, 1, n)), sampled[:, :-1]], 1), sampled)
+
+
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     seed=st.integers(0, 999),
@@ -231,19 +270,10 @@ def test_the_least_swept_distance_and_its_row_do_not_depend_on_which_approaches_
     # (bounded however few there are).
     monkeypatch.setattr(navkit.kernels, "LEAST_ONLY_FROM_APPROACHES_PER_STEP", -1)
     rng = np.random.default_rng(seed)
-    here = rng.uniform(-1, 1, 2)
-    robot = here + np.cumsum(rng.uniform(-robot_step, robot_step, (k, h, 2)) / np.sqrt(2), axis=1)
-    trajectories = np.concatenate([robot, np.zeros((k, h, 1))], axis=2)
-    now = here + rng.uniform(-spread, spread, (n, 2))
-    path = now[:, None, :] + np.cumsum(rng.uniform(-obstacle_step, obstacle_step, (n, h, 2)) / np.sqrt(2), axis=1)
-    contact = rng.uniform(0.2, 0.6, n)
-    if twins and n > 1:
-        now[1], path[1], contact[1] = now[0], path[0], contact[0]
-    steps = np.diff(np.concatenate([here[None, None, :].repeat(k, 0), robot], axis=1), axis=1)
-    obstacle_steps = np.diff(np.concatenate([now[:, None, :], path], axis=1), axis=1)
-    half_step = 0.5 * (np.hypot(*np.moveaxis(steps, -1, 0)).max() + np.hypot(*np.moveaxis(obstacle_steps, -1, 0)).max())
+    sampled, trajectories, here, now, path, contact, half_step = random_steps(
+        rng, k, h, n, spread=spread, robot_step=robot_step, obstacle_step=obstacle_step, twins=twins
+    )
     terms = [rng.uniform(0.0, 0.5, (h, n)) for _ in range(widening)]
-    sampled = centre_distance(trajectories, path[:, None, :, 0], path[:, None, :, 1]) - contact
     every = sweep_block(sampled, trajectories, here, now, path, contact, half_step)
     least = sweep_block(sampled, trajectories, here, now, path, contact, half_step, least_only=terms)
     for term in terms:
@@ -267,27 +297,20 @@ def test_every_approach_computed_at_once_has_the_bits_of_each_computed_alone(
     # sweep_block computes the exact approaches of a block all at once (obstacle-major)
     # where most of its steps need one, one by one where few do: the same operations on the
     # same values, so the same bits, whichever layout the sampled distances have.
-    rng = np.random.default_rng(seed)
-    here = rng.uniform(-1, 1, 2)
-    robot = here + np.cumsum(rng.uniform(-0.4, 0.4, (k, h, 2)), axis=1)
-    trajectories = np.concatenate([robot, rng.uniform(-3, 3, (k, h, 1))], axis=2)
-    now = here + rng.uniform(-2, 2, (n, 2))
-    path = now[:, None, :] + np.cumsum(rng.uniform(-0.3, 0.3, (n, h, 2)), axis=1)
-    contact = rng.uniform(0.2, 0.6, n)
-    sampled = centre_distance(trajectories, path[:, None, :, 0], path[:, None, :, 1]) - contact
+    sampled, trajectories, here, now, path, contact, half_step = random_steps(
+        np.random.default_rng(seed), k, h, n, spread=2.0, robot_step=0.5, obstacle_step=0.4
+    )
     if contiguous:
         sampled = np.ascontiguousarray(sampled)
-    half_step = 0.5 * 0.4 * np.sqrt(2) + 0.5 * 0.3 * np.sqrt(2)
     results = []
     for dense_from in (0.0, 2.0):  # every block at once; every block one by one
         monkeypatch.setattr(navkit.kernels, "DENSE_APPROACHES_FROM", dense_from)
         results.append(sweep_block(sampled, trajectories, here, now, path, contact, half_step, exact_below_m))
     at_once, alone = results
     assert at_once.view(np.int64).tolist() == alone.view(np.int64).tolist()
-    ends = np.minimum(
-        np.concatenate([np.broadcast_to(np.hypot(*(here - now).T) - contact, (k, 1, n)), sampled[:, :-1]], 1), sampled
-    )
-    assert (at_once <= ends + 1e-12).all()  # never farther than the nearer end (but for rounding)
+    assert (
+        at_once <= lesser_ends(sampled, here, now, contact) + 1e-12
+    ).all()  # never farther than the nearer end (but for rounding)
 
 
 def test_approaches_that_cannot_be_the_least_are_not_computed():
@@ -301,8 +324,7 @@ def test_approaches_that_cannot_be_the_least_are_not_computed():
     here, now, contact = context.state.position, context.obstacles.positions, context.contact_distance
     args = (sampled, context.trajectories, here, now, path, contact, context._half_step(path))
     every, least = sweep_block(*args), sweep_block(*args, least_only=[])
-    start = np.hypot(*(here - now).T) - contact
-    ends = np.minimum(np.concatenate([np.broadcast_to(start, (sampled.shape[0], 1, 400)), sampled[:, :-1]], 1), sampled)
+    ends = lesser_ends(sampled, here, now, contact)
     closer = every != ends  # where an exact approach comes out nearer than either end
     assert closer.sum() > 5 * context.candidates.shape[0] * 20  # more than 5 a step
     assert np.count_nonzero(least != ends) < 0.1 * closer.sum()

@@ -93,6 +93,19 @@ def _nonzero(mask: NDArray[np.bool_]) -> tuple[NDArray[np.intp], ...]:
     return kk, hh, nn
 
 
+def _closest_approach(a: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The least centre distance [m] over a step whose relative offset (robot less obstacle)
+    starts at ``a`` and changes by ``d`` (each (2, ...): x, then y): at the fraction s of
+    the step, clipped to [0, 1], nearest the line, as ``hypot``. Every exact approach of
+    :func:`sweep_block` is these operations, so each gives the same bits however many are
+    computed together."""
+    a0, a1, d0, d1 = a[0], a[1], d[0], d[1]
+    length2 = d0 * d0 + d1 * d1
+    s = np.clip(-(a0 * d0 + a1 * d1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    approach: NDArray[np.float64] = np.hypot(a0 + s * d0, a1 + s * d1)
+    return approach
+
+
 def sweep_block(
     sampled: NDArray[np.float64],
     trajectories: NDArray[np.float64],
@@ -149,11 +162,7 @@ def sweep_block(
         obstacle = np.moveaxis(obstacle_path, 2, 0)[:, :, None, :]  # (2, N, 1, H)
         obstacle_start = np.concatenate([obstacle_now.T[:, :, None, None], obstacle[..., :-1]], axis=3)
         a = robot_start[:, None] - obstacle_start  # (2, N, b, H)
-        d = (robot[:, None] - obstacle) - a
-        a0, a1, d0, d1 = a[0], a[1], d[0], d[1]
-        length2 = d0 * d0 + d1 * d1
-        s = np.clip(-(a0 * d0 + a1 * d1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-        approach = np.hypot(a0 + s * d0, a1 + s * d1) - contact[:, None, None]
+        approach = _closest_approach(a, (robot[:, None] - obstacle) - a) - contact[:, None, None]
         np.copyto(lesser, np.moveaxis(approach, 0, 2), where=exact)
     elif approaches:
         kk, hh, nn = _nonzero(exact)
@@ -162,11 +171,7 @@ def sweep_block(
         obstacle_end = obstacle_path[nn, hh]
         obstacle_start = np.where((hh > 0)[:, None], obstacle_path[nn, np.maximum(hh - 1, 0)], obstacle_now[nn])
         a = robot_start - obstacle_start
-        d = (robot_end - obstacle_end) - a
-        a0, a1, d0, d1 = a[:, 0], a[:, 1], d[:, 0], d[:, 1]
-        length2 = d0 * d0 + d1 * d1
-        s = np.clip(-(a0 * d0 + a1 * d1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-        lesser[kk, hh, nn] = np.hypot(a0 + s * d0, a1 + s * d1) - contact[nn]
+        lesser[kk, hh, nn] = _closest_approach(a.T, ((robot_end - obstacle_end) - a).T) - contact[nn]
     return lesser
 
 
