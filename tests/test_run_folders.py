@@ -271,7 +271,7 @@ def test_a_signal_stops_the_run_with_one_line_and_the_rerun_finishes_it(tmp_path
     _, err = rerun.communicate(timeout=300)
     assert rerun.returncode == 0, err
     assert f"{saved} of {STOPPED_TRIALS} trials already saved" in err
-    assert results(out) == results(fresh)
+    assert results(out) == results(fresh)  # identical to the uninterrupted run
 
 
 def test_killing_the_parent_leaves_no_worker_behind(tmp_path):
